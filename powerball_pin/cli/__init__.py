@@ -1,0 +1,57 @@
+"""The ``powerball`` command: a thin layer over the Python API.
+
+Each sub-command lives in its own module with a ``register(subparsers)``
+function; errors a user can cause print one line and exit with status 2
+(set ``POWERBALL_DEBUG=1`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+COMMAND_MODULES: tuple[str, ...] = (
+    "powerball_pin.cli.model_commands",
+    "powerball_pin.cli.demo_command",
+)
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="powerball",
+        description="Kinematics and calibration of the Schunk Powerball LWA 4P (and any 6R DH arm). "
+        "Units: metres, radians, seconds.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.func(args)
+    except KeyboardInterrupt:
+        print("powerball: interrupted", file=sys.stderr)
+        return 130
+    except (CliError, ValueError, KeyError, OSError, RuntimeError) as error:
+        if os.environ.get("POWERBALL_DEBUG"):
+            raise
+        message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        print(f"powerball {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    return int(result or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

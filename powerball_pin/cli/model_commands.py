@@ -1,0 +1,52 @@
+"""``powerball urdf`` and ``powerball fk``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..kinematics import Kinematics
+from ..urdf import urdf_from_model
+from .arguments import add_model_argument, finite_float, model_from_args
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    urdf = subparsers.add_parser("urdf", help="write the URDF generated from a model file")
+    add_model_argument(urdf)
+    urdf.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
+    urdf.set_defaults(func=run_urdf)
+
+    fk = subparsers.add_parser("fk", help="forward kinematics: pose of a frame (radians in, metres out)")
+    fk.add_argument("q", nargs=6, type=finite_float, metavar="Q", help="joint angles q1..q6 in radians")
+    add_model_argument(fk)
+    fk.add_argument("--frame", default="flange", help="frame name (default: flange)")
+    fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
+    fk.set_defaults(func=run_fk)
+
+
+def run_urdf(args: argparse.Namespace) -> int:
+    text = urdf_from_model(model_from_args(args))
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def run_fk(args: argparse.Namespace) -> int:
+    model = model_from_args(args)
+    kinematics = Kinematics(model)
+    pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame)
+    if args.json:
+        print(json.dumps({"model": model.name, "frame": args.frame, "q": list(args.q),
+                          "units": {"length": "m", "angle": "rad"},
+                          "transform_frame_to_world": pose.tolist()}))
+    else:
+        print(f"# T_{args.frame}_to_world of {model.name} (metres)")
+        for row in pose:
+            print("  ".join(f"{value: .12f}" for value in row))
+    return 0

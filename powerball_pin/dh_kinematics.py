@@ -1,0 +1,83 @@
+"""Pure-NumPy standard-DH forward kinematics, vectorised over N configurations.
+
+This is the independent reference for the Pinocchio model and the fast batch
+path. Each joint is eq. 4.1, ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` with
+``theta = q + theta_offset``, chained as eq. 4.2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .model import RobotModel
+
+
+def dh_transform(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
+    """Eq. 4.1, broadcast over the inputs: shape (..., 4, 4)."""
+    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    transform = np.zeros((*theta.shape, 4, 4))
+    transform[..., 0, 0] = ct
+    transform[..., 0, 1] = -st * ca
+    transform[..., 0, 2] = st * sa
+    transform[..., 0, 3] = a * ct
+    transform[..., 1, 0] = st
+    transform[..., 1, 1] = ct * ca
+    transform[..., 1, 2] = -ct * sa
+    transform[..., 1, 3] = a * st
+    transform[..., 2, 1] = sa
+    transform[..., 2, 2] = ca
+    transform[..., 2, 3] = d
+    transform[..., 3, 3] = 1.0
+    return transform
+
+
+def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], bool]:
+    q = np.asarray(q, dtype=float)
+    single = q.ndim == 1
+    q = np.atleast_2d(q)
+    if q.ndim != 2 or q.shape[1] != dof:
+        raise ValueError(f"configurations must have shape (N, {dof}) or ({dof},), got {np.shape(q)}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("configurations contain NaN or infinite joint angles")
+    return q, single
+
+
+def joint_frame_transforms(
+    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """DH frames 0..6 in the world for each configuration: shape (N, 7, 4, 4).
+
+    Frame 0 is the base (``T_base_to_world``); frame i is attached after joint i,
+    so the axis of joint i is the z axis of frame i-1.
+    """
+    q, _ = _as_configurations(q, model.dof)
+    table = model.dh_table() if dh_table is None else np.asarray(dh_table, dtype=float)
+    links = dh_transform(q + table[:, 0], table[:, 1], table[:, 2], table[:, 3])  # (N, 6, 4, 4)
+    frames = np.empty((q.shape[0], model.dof + 1, 4, 4))
+    frames[:, 0] = model.transform_base_to_world
+    for i in range(model.dof):
+        frames[:, i + 1] = frames[:, i] @ links[:, i]
+    return frames
+
+
+def forward_kinematics_dh(
+    model: RobotModel, q: ArrayLike, frame: str = "flange", dh_table: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Pose ``T_frame_to_world`` of a named frame: (4, 4) for one configuration, (N, 4, 4) for N."""
+    q_array, single = _as_configurations(q, model.dof)
+    flange = joint_frame_transforms(model, q_array, dh_table)[:, -1]
+    pose = flange @ model.transform_frame_to_flange(frame)
+    return pose[0] if single else pose
+
+
+def positions_dh(
+    model: RobotModel, q: ArrayLike, point_in_flange: ArrayLike, dh_table: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """World position of a point fixed on the flange, (N, 3)."""
+    q_array, _ = _as_configurations(q, model.dof)
+    flange = joint_frame_transforms(model, q_array, dh_table)[:, -1]
+    point = np.asarray(point_in_flange, dtype=float)
+    return flange[:, :3, :3] @ point + flange[:, :3, 3]

@@ -1,0 +1,138 @@
+"""Kinematic model of a 6R arm in standard Denavit-Hartenberg parameters.
+
+Joint ``i`` contributes (thesis eq. 4.1)::
+
+    T_{i-1,i} = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+
+and the flange pose in the world is (eq. 4.2 with a fixed base transform)::
+
+    T_flange_to_world = T_base_to_world T_{0,1} ... T_{5,6}
+
+``q`` is the joint (encoder) angle; ``theta_offset`` is added to it. Lengths
+are metres, angles radians, velocities rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
+"""Column order of :meth:`RobotModel.dh_table`."""
+
+FLANGE_FRAME = "flange"
+WORLD_FRAME = "world"
+
+
+@dataclass(frozen=True)
+class DHJoint:
+    """One revolute joint: standard DH constants and limits (SI units)."""
+
+    name: str
+    theta_offset: float
+    d: float
+    a: float
+    alpha: float
+    lower: float
+    upper: float
+    velocity: float
+
+    def dh(self) -> tuple[float, float, float, float]:
+        """(theta_offset, d, a, alpha)."""
+        return (self.theta_offset, self.d, self.a, self.alpha)
+
+
+@dataclass(frozen=True)
+class FixedFrame:
+    """A frame rigidly attached to ``parent`` (``flange`` or another fixed frame).
+
+    ``transform_frame_to_parent`` maps coordinates in this frame to the parent frame.
+    """
+
+    name: str
+    parent: str
+    transform_frame_to_parent: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """A 6R standard-DH arm with a base transform and named frames on the flange."""
+
+    name: str
+    joints: tuple[DHJoint, ...]
+    transform_base_to_world: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    frames: tuple[FixedFrame, ...] = ()
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [joint.name for joint in self.joints]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Every named frame: ``flange`` then the fixed frames in file order."""
+        return [FLANGE_FRAME] + [frame.name for frame in self.frames]
+
+    def dh_table(self) -> NDArray[np.float64]:
+        """(6, 4) array of (theta_offset, d, a, alpha) per joint."""
+        return np.array([joint.dh() for joint in self.joints], dtype=float)
+
+    def joint_limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(lower, upper) joint position limits in radians."""
+        lower = np.array([joint.lower for joint in self.joints])
+        upper = np.array([joint.upper for joint in self.joints])
+        return lower, upper
+
+    def velocity_limits(self) -> NDArray[np.float64]:
+        """Joint velocity limits in rad/s."""
+        return np.array([joint.velocity for joint in self.joints])
+
+    def within_limits(self, q: ArrayLike, tolerance: float = 0.0) -> NDArray[np.bool_]:
+        """True where every joint of ``q`` (..., 6) is inside its position limits."""
+        q = np.asarray(q, dtype=float)
+        lower, upper = self.joint_limits()
+        return np.all((q >= lower - tolerance) & (q <= upper + tolerance), axis=-1)
+
+    def frame(self, name: str) -> FixedFrame:
+        for frame in self.frames:
+            if frame.name == name:
+                return frame
+        raise KeyError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
+
+    def transform_frame_to_flange(self, name: str) -> NDArray[np.float64]:
+        """Fixed transform of a named frame into the flange frame (identity for ``flange``)."""
+        transform = np.eye(4)
+        while name != FLANGE_FRAME:
+            frame = self.frame(name)
+            transform = frame.transform_frame_to_parent @ transform
+            name = frame.parent
+        return transform
+
+    def with_dh_table(self, table: ArrayLike) -> RobotModel:
+        """Copy of the model with a new (6, 4) DH table, limits and frames unchanged."""
+        table = np.asarray(table, dtype=float)
+        if table.shape != (self.dof, 4):
+            raise ValueError(f"DH table must have shape ({self.dof}, 4), got {table.shape}")
+        if not np.all(np.isfinite(table)):
+            raise ValueError("DH table contains NaN or infinite values")
+        joints = tuple(
+            replace(joint, theta_offset=row[0], d=row[1], a=row[2], alpha=row[3])
+            for joint, row in zip(self.joints, table.tolist(), strict=False)
+        )
+        return replace(self, joints=joints)
+
+    def with_base(self, transform_base_to_world: ArrayLike) -> RobotModel:
+        return replace(self, transform_base_to_world=np.asarray(transform_base_to_world, float))
+
+    def with_frames(self, frames: tuple[FixedFrame, ...]) -> RobotModel:
+        return replace(self, frames=tuple(frames))
+
+    def random_configurations(self, count: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        """``count`` configurations drawn uniformly inside the position limits."""
+        lower, upper = self.joint_limits()
+        return rng.uniform(lower, upper, size=(count, self.dof))

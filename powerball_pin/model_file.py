@@ -1,0 +1,295 @@
+"""Read and write the YAML model file (see README, "Model file").
+
+Numbers are SI (metres, radians, rad/s). For hand editing a value may also be
+a string with a unit, converted here at the edge: ``"305 mm"``, ``"170 deg"``,
+``"72 deg/s"``, or a multiple of pi such as ``"-pi/2"`` or ``"3*pi/4 rad"``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
+from .transforms import (
+    is_rigid_transform,
+    quaternion_from_rotation,
+    transform_from_xyz_quaternion,
+    transform_from_xyz_rpy,
+)
+
+DEFAULT_MODEL_RESOURCE = "powerball_lwa4p.yaml"
+JOINT_COUNT = 6
+
+_TOP_KEYS = {"name", "joints", "base", "frames"}
+_JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits"}
+_LIMIT_KEYS = {"lower", "upper", "velocity"}
+_POSE_KEYS = {"xyz", "rpy", "quaternion", "matrix"}
+_FRAME_KEYS = _POSE_KEYS | {"parent"}
+
+_UNIT_SCALE = {
+    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "angle": {"rad": 1.0, "deg": math.pi / 180.0},
+    "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
+}
+_VALUE_PATTERN = re.compile(
+    r"^\s*(?P<sign>[+-])?\s*(?P<number>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*"
+    r"(?P<pi>pi)?\s*(/\s*(?P<divisor>\d+(\.\d*)?))?\s*(?P<unit>[a-z/]+)?\s*$"
+)
+
+
+class ModelFileError(ValueError):
+    """A model file is malformed; the message names the file, the key and the problem."""
+
+    def __init__(self, source: str, key: str, problem: str) -> None:
+        self.source, self.key, self.problem = source, key, problem
+        super().__init__(f"{source}: {key}: {problem}")
+
+
+def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
+    """A finite float in SI units from a number or a string such as ``"170 deg"``.
+
+    ``kind`` is ``length``, ``angle`` or ``angular_velocity``.
+    """
+    if isinstance(value, bool) or value is None:
+        raise ModelFileError(source, key, f"expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        number = float(value)
+    elif isinstance(value, str):
+        match = _VALUE_PATTERN.match(value)
+        if match is None or (match["number"] is None and match["pi"] is None):
+            raise ModelFileError(source, key, f"expected a number, got {value!r}")
+        number = float(match["number"]) if match["number"] else 1.0
+        if match["pi"]:
+            number *= math.pi
+        if match["divisor"]:
+            number /= float(match["divisor"])
+        if match["sign"] == "-":
+            number = -number
+        unit = match["unit"]
+        if unit is not None:
+            scales = _UNIT_SCALE[kind]
+            if unit not in scales:
+                raise ModelFileError(
+                    source, key, f"unit {unit!r} is not a {kind} unit (use {', '.join(scales)})"
+                )
+            if match["pi"] and kind == "length":
+                raise ModelFileError(source, key, "a length cannot be a multiple of pi")
+            number *= scales[unit]
+    else:
+        raise ModelFileError(source, key, f"expected a number, got {type(value).__name__}")
+    if not math.isfinite(number):
+        raise ModelFileError(source, key, f"value must be finite, got {value!r}")
+    return number
+
+
+def _require_mapping(value: Any, source: str, key: str) -> dict:
+    if not isinstance(value, dict):
+        raise ModelFileError(source, key, f"expected a mapping, got {type(value).__name__}")
+    return value
+
+
+def _check_keys(mapping: dict, allowed: set[str], required: set[str], source: str, key: str) -> None:
+    for name in mapping:
+        if name not in allowed:
+            raise ModelFileError(
+                source, f"{key}.{name}" if key else str(name),
+                f"unknown key (allowed: {', '.join(sorted(allowed))})",
+            )
+    for name in sorted(required):
+        if name not in mapping:
+            raise ModelFileError(source, f"{key}.{name}" if key else name, "missing")
+
+
+def _vector(value: Any, length: int, kind: str, source: str, key: str) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != length:
+        raise ModelFileError(source, key, f"expected a list of {length} numbers, got {value!r}")
+    return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
+
+
+def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
+    """A 4x4 transform from ``xyz`` plus one of ``rpy``, ``quaternion`` (w x y z) or ``matrix``."""
+    orientations = [name for name in ("rpy", "quaternion", "matrix") if name in mapping]
+    if len(orientations) > 1:
+        raise ModelFileError(source, key, f"give only one of rpy, quaternion, matrix (got {orientations})")
+    if "matrix" in mapping:
+        if "xyz" in mapping:
+            raise ModelFileError(source, key, "matrix already holds the translation; drop xyz")
+        rows = mapping["matrix"]
+        if not isinstance(rows, list) or len(rows) != 4:
+            raise ModelFileError(source, f"{key}.matrix", "expected 4 rows of 4 numbers")
+        matrix = np.array([
+            _vector(row, 4, "length", source, f"{key}.matrix[{i}]") for i, row in enumerate(rows)
+        ])
+        if not is_rigid_transform(matrix, 1e-6):
+            raise ModelFileError(source, f"{key}.matrix", "not a rigid transform (R orthonormal, last row 0 0 0 1)")
+        return matrix
+    xyz = _vector(mapping.get("xyz", [0, 0, 0]), 3, "length", source, f"{key}.xyz")
+    if "quaternion" in mapping:
+        quaternion = _vector(mapping["quaternion"], 4, "length", source, f"{key}.quaternion")
+        if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
+            raise ModelFileError(source, f"{key}.quaternion", "quaternion (w x y z) must have unit norm")
+        return transform_from_xyz_quaternion(xyz, quaternion)
+    rpy = _vector(mapping.get("rpy", [0, 0, 0]), 3, "angle", source, f"{key}.rpy")
+    return transform_from_xyz_rpy(xyz, rpy)
+
+
+def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
+    """Validate a parsed model-file mapping and build the :class:`RobotModel`."""
+    data = _require_mapping(data, source, "top level")
+    _check_keys(data, _TOP_KEYS, {"name", "joints"}, source, "")
+    name = data["name"]
+    if not isinstance(name, str) or not name.strip():
+        raise ModelFileError(source, "name", "expected a non-empty string")
+    joint_list = data["joints"]
+    if not isinstance(joint_list, list):
+        raise ModelFileError(source, "joints", "expected a list of joints")
+    if len(joint_list) != JOINT_COUNT:
+        raise ModelFileError(source, "joints", f"expected {JOINT_COUNT} joints, got {len(joint_list)}")
+    joints = []
+    for index, entry in enumerate(joint_list):
+        key = f"joints[{index}]"
+        entry = _require_mapping(entry, source, key)
+        _check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
+        limits = _require_mapping(entry["limits"], source, f"{key}.limits")
+        _check_keys(limits, _LIMIT_KEYS, _LIMIT_KEYS, source, f"{key}.limits")
+        lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
+        upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
+        velocity = parse_quantity(limits["velocity"], "angular_velocity", source, f"{key}.limits.velocity")
+        if lower > upper:
+            raise ModelFileError(source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)")
+        if velocity <= 0:
+            raise ModelFileError(source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s")
+        joint_name = entry.get("name", f"joint_{index + 1}")
+        if not isinstance(joint_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", joint_name):
+            raise ModelFileError(source, f"{key}.name", f"expected an identifier, got {joint_name!r}")
+        joints.append(DHJoint(
+            name=joint_name,
+            theta_offset=parse_quantity(entry["theta_offset"], "angle", source, f"{key}.theta_offset"),
+            d=parse_quantity(entry["d"], "length", source, f"{key}.d"),
+            a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
+            alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
+            lower=lower, upper=upper, velocity=velocity,
+        ))
+    if len({joint.name for joint in joints}) != len(joints):
+        raise ModelFileError(source, "joints", "joint names must be unique")
+
+    base = np.eye(4)
+    if data.get("base") is not None:
+        base_map = _require_mapping(data["base"], source, "base")
+        _check_keys(base_map, _POSE_KEYS, set(), source, "base")
+        base = _pose(base_map, source, "base")
+
+    frames: list[FixedFrame] = []
+    reserved = {FLANGE_FRAME, WORLD_FRAME, "base"} | {joint.name for joint in joints}
+    frame_map = data.get("frames") or {}
+    frame_map = _require_mapping(frame_map, source, "frames")
+    for frame_name, entry in frame_map.items():
+        key = f"frames.{frame_name}"
+        if not isinstance(frame_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", frame_name):
+            raise ModelFileError(source, key, "frame names must be identifiers")
+        if frame_name in reserved:
+            raise ModelFileError(source, key, f"name {frame_name!r} is reserved")
+        entry = _require_mapping(entry, source, key)
+        _check_keys(entry, _FRAME_KEYS, set(), source, key)
+        parent = entry.get("parent", FLANGE_FRAME)
+        known = {FLANGE_FRAME} | {frame.name for frame in frames}
+        if parent not in known:
+            raise ModelFileError(
+                source, f"{key}.parent",
+                f"unknown parent {parent!r} (use flange or a frame defined above: {', '.join(sorted(known))})",
+            )
+        frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
+    return RobotModel(name=name.strip(), joints=tuple(joints), transform_base_to_world=base, frames=tuple(frames))
+
+
+def load_model(path: str | Path | None = None) -> RobotModel:
+    """Load a model file; ``None`` gives the embedded nominal Powerball LWA 4P."""
+    if path is None:
+        text = resources.files("powerball_pin.data").joinpath(DEFAULT_MODEL_RESOURCE).read_text()
+        return model_from_yaml(text, source=f"<embedded {DEFAULT_MODEL_RESOURCE}>")
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ModelFileError(str(path), "file", f"cannot be read ({error.strerror})") from None
+    return model_from_yaml(text, source=str(path))
+
+
+def default_model() -> RobotModel:
+    """The embedded nominal Schunk Powerball LWA 4P (thesis Table 4.1, appendix A limits)."""
+    return load_model(None)
+
+
+def model_from_yaml(text: str, source: str = "<model>") -> RobotModel:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "file"
+        raise ModelFileError(source, where, f"not valid YAML ({getattr(error, 'problem', error)})") from None
+    if data is None:
+        raise ModelFileError(source, "file", "is empty")
+    return model_from_dict(data, source)
+
+
+def _pose_to_dict(transform: np.ndarray) -> dict:
+    return {
+        "xyz": [float(v) for v in transform[:3, 3]],
+        "quaternion": [float(v) for v in quaternion_from_rotation(transform[:3, :3])],
+    }
+
+
+def model_to_dict(model: RobotModel) -> dict:
+    """Plain mapping of the model in SI units (floats at full precision)."""
+    data: dict[str, Any] = {"name": model.name, "joints": []}
+    for joint in model.joints:
+        data["joints"].append({
+            "name": joint.name,
+            "theta_offset": float(joint.theta_offset),
+            "d": float(joint.d),
+            "a": float(joint.a),
+            "alpha": float(joint.alpha),
+            "limits": {"lower": float(joint.lower), "upper": float(joint.upper), "velocity": float(joint.velocity)},
+        })
+    if not np.array_equal(model.transform_base_to_world, np.eye(4)):
+        data["base"] = {"matrix": [[float(v) for v in row] for row in model.transform_base_to_world]}
+    if model.frames:
+        data["frames"] = {
+            frame.name: {"parent": frame.parent, **_pose_to_dict(frame.transform_frame_to_parent)}
+            for frame in model.frames
+        }
+    return data
+
+
+def model_to_yaml(model: RobotModel, header: str = "") -> str:
+    """YAML text of the model; :func:`model_from_yaml` reads it back exactly.
+
+    The base is written as a full matrix so that no rotation round-trip error creeps in.
+    """
+    body = yaml.safe_dump(model_to_dict(model), sort_keys=False, default_flow_style=None, width=120)
+    comment = "".join(f"# {line}\n" for line in header.splitlines())
+    return comment + "# SI units: metres, radians, rad/s.\n" + body
+
+
+def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:
+    Path(path).write_text(model_to_yaml(model, header))
+
+
+__all__ = [
+    "ModelFileError",
+    "default_model",
+    "load_model",
+    "model_from_dict",
+    "model_from_yaml",
+    "model_to_dict",
+    "model_to_yaml",
+    "parse_quantity",
+    "save_model",
+]

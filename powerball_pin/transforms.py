@@ -1,0 +1,172 @@
+"""Homogeneous transforms in SE(3), vectorised over leading batch axes.
+
+Conventions: a transform ``T_a_to_b`` (4x4) maps coordinates in frame ``a`` to
+frame ``b``: ``p_b = T_a_to_b @ p_a``. Roll-pitch-yaw follows URDF:
+``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``. Quaternions are ``(w, x, y, z)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def rotation_x(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rx(angle), shape (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    rotation = np.zeros((*angle.shape, 3, 3))
+    rotation[..., 0, 0] = 1.0
+    rotation[..., 1, 1] = c
+    rotation[..., 1, 2] = -s
+    rotation[..., 2, 1] = s
+    rotation[..., 2, 2] = c
+    return rotation
+
+
+def rotation_y(angle: ArrayLike) -> NDArray[np.float64]:
+    """Ry(angle), shape (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    rotation = np.zeros((*angle.shape, 3, 3))
+    rotation[..., 1, 1] = 1.0
+    rotation[..., 0, 0] = c
+    rotation[..., 0, 2] = s
+    rotation[..., 2, 0] = -s
+    rotation[..., 2, 2] = c
+    return rotation
+
+
+def rotation_z(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rz(angle), shape (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    rotation = np.zeros((*angle.shape, 3, 3))
+    rotation[..., 2, 2] = 1.0
+    rotation[..., 0, 0] = c
+    rotation[..., 0, 1] = -s
+    rotation[..., 1, 0] = s
+    rotation[..., 1, 1] = c
+    return rotation
+
+
+def rotation_from_rpy(rpy: ArrayLike) -> NDArray[np.float64]:
+    """URDF roll-pitch-yaw to rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    rpy = np.asarray(rpy, dtype=float)
+    return rotation_z(rpy[..., 2]) @ rotation_y(rpy[..., 1]) @ rotation_x(rpy[..., 0])
+
+
+def rpy_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
+    """Inverse of :func:`rotation_from_rpy`, pitch in [-pi/2, pi/2].
+
+    Yaw comes from the first column, then roll from Rx(roll) = Ry(pitch)^T Rz(yaw)^T R,
+    which stays accurate near pitch = +-pi/2 where only roll -/+ yaw is defined
+    (yaw is set to 0 exactly at the singularity).
+    """
+    r = np.asarray(rotation, dtype=float)
+    cos_pitch = np.hypot(r[0, 0], r[1, 0])
+    pitch = np.arctan2(-r[2, 0], cos_pitch)
+    yaw = np.arctan2(r[1, 0], r[0, 0]) if cos_pitch > 1e-15 else 0.0
+    remainder = rotation_y(pitch).T @ rotation_z(yaw).T @ r
+    roll = np.arctan2(remainder[2, 1], remainder[1, 1])
+    return np.array([roll, pitch, yaw])
+
+
+def rotation_from_quaternion(quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternion (w, x, y, z) to rotation matrix; the input is normalised."""
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise ValueError("quaternion has zero norm")
+    w, x, y, z = np.moveaxis(q / norm, -1, 0)
+    rotation = np.empty((*q.shape[:-1], 3, 3))
+    rotation[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    rotation[..., 0, 1] = 2 * (x * y - w * z)
+    rotation[..., 0, 2] = 2 * (x * z + w * y)
+    rotation[..., 1, 0] = 2 * (x * y + w * z)
+    rotation[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    rotation[..., 1, 2] = 2 * (y * z - w * x)
+    rotation[..., 2, 0] = 2 * (x * z - w * y)
+    rotation[..., 2, 1] = 2 * (y * z + w * x)
+    rotation[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return rotation
+
+
+def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrix to unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method)."""
+    r = np.asarray(rotation, dtype=float)
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    candidates = np.array([trace, r[0, 0], r[1, 1], r[2, 2]])
+    k = int(np.argmax(candidates))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + trace)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q if q[0] >= 0 else -q
+
+
+def transform_from_rotation_translation(
+    rotation: ArrayLike, translation: ArrayLike
+) -> NDArray[np.float64]:
+    """Assemble T = [[R, t], [0, 1]], batched over leading axes."""
+    rotation = np.asarray(rotation, dtype=float)
+    translation = np.asarray(translation, dtype=float)
+    shape = np.broadcast_shapes(rotation.shape[:-2], translation.shape[:-1])
+    transform = np.zeros((*shape, 4, 4))
+    transform[..., :3, :3] = rotation
+    transform[..., :3, 3] = translation
+    transform[..., 3, 3] = 1.0
+    return transform
+
+
+def transform_from_xyz_rpy(xyz: ArrayLike, rpy: ArrayLike) -> NDArray[np.float64]:
+    """URDF ``<origin xyz rpy>`` to a 4x4 transform."""
+    return transform_from_rotation_translation(rotation_from_rpy(rpy), xyz)
+
+
+def transform_from_xyz_quaternion(xyz: ArrayLike, quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
+    """Position and (w, x, y, z) quaternion to a 4x4 transform."""
+    return transform_from_rotation_translation(rotation_from_quaternion(quaternion_wxyz), xyz)
+
+
+def invert_transform(transform: ArrayLike) -> NDArray[np.float64]:
+    """T^-1 = [[R^T, -R^T t], [0, 1]], batched."""
+    transform = np.asarray(transform, dtype=float)
+    rotation_t = np.swapaxes(transform[..., :3, :3], -1, -2)
+    translation = -(rotation_t @ transform[..., :3, 3:4])[..., 0]
+    return transform_from_rotation_translation(rotation_t, translation)
+
+
+def is_rigid_transform(transform: ArrayLike, tolerance: float = 1e-9) -> bool:
+    """True if ``transform`` is a 4x4 homogeneous transform with an orthonormal, right-handed R."""
+    transform = np.asarray(transform, dtype=float)
+    if transform.shape != (4, 4) or not np.all(np.isfinite(transform)):
+        return False
+    rotation = transform[:3, :3]
+    return (
+        np.allclose(rotation.T @ rotation, np.eye(3), atol=tolerance)
+        and abs(np.linalg.det(rotation) - 1.0) < tolerance
+        and np.allclose(transform[3], [0.0, 0.0, 0.0, 1.0], atol=tolerance)
+    )
+
+
+def rotation_angle_between(rotation_a: ArrayLike, rotation_b: ArrayLike) -> NDArray[np.float64]:
+    """Geodesic angle |log(Ra^T Rb)| in radians, batched."""
+    ra = np.asarray(rotation_a, dtype=float)
+    rb = np.asarray(rotation_b, dtype=float)
+    relative = np.swapaxes(ra, -1, -2) @ rb
+    cos_angle = (np.trace(relative, axis1=-2, axis2=-1) - 1.0) / 2.0
+    skew = relative - np.swapaxes(relative, -1, -2)
+    sin_angle = 0.5 * np.linalg.norm(
+        np.stack([skew[..., 2, 1], skew[..., 0, 2], skew[..., 1, 0]], axis=-1), axis=-1
+    )
+    return np.arctan2(sin_angle, cos_angle)
