@@ -1,0 +1,54 @@
+"""``powerball urdf`` and ``powerball fk`` through the real entry point."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import DATA_DIR
+
+from powerball_pin import forward_kinematics_dh, urdf_from_model
+from powerball_pin.cli import main
+
+
+def test_urdf_to_stdout_and_file(capsys, tmp_path, nominal_model):
+    assert main(["urdf"]) == 0
+    assert capsys.readouterr().out == urdf_from_model(nominal_model)
+    out = tmp_path / "robot.urdf"
+    assert main(["urdf", "--model", str(DATA_DIR / "ur5_standard_dh.yaml"), "-o", str(out)]) == 0
+    assert '<robot name="ur5">' in out.read_text()
+
+
+def test_fk_json_matches_dh(capsys, nominal_model):
+    q = [0.1, -0.2, 0.3, -0.4, 0.5, -0.6]
+    assert main(["fk", *map(str, q), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(result["transform_frame_to_world"], forward_kinematics_dh(nominal_model, q), atol=1e-15)
+
+
+def test_fk_table(capsys):
+    assert main(["fk", "0", "0", "0", "0", "0", "0"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if not line.startswith("#")]
+    assert float(rows[2][3]) == pytest.approx(0.935, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["fk", "0", "0", "0", "0", "0", "0", "--frame", "gripper"], "unknown frame 'gripper'"),
+        (["fk", "0", "0", "0", "0", "0", "0", "--model", "/no/such/file.yaml"], "/no/such/file.yaml: file: cannot be read"),
+    ],
+)
+def test_bad_arguments_one_line_error(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv", [["fk", "0", "0", "0"], ["fk", "a", "0", "0", "0", "0", "0"], ["fk", *["nan"] * 6]])
+def test_argparse_errors_exit_2(capsys, argv):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert "Traceback" not in capsys.readouterr().err

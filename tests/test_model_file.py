@@ -1,0 +1,127 @@
+"""The YAML model file: the embedded default, units at the edge, round trips, clear errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from conftest import DATA_DIR, perturbed_model
+
+from powerball_pin import ModelFileError, load_model, model_to_yaml
+from powerball_pin.model_file import model_from_dict, model_from_yaml
+
+
+def test_default_is_thesis_table_4_1(nominal_model):
+    expected = np.array([
+        [0, 0.205, 0, -math.pi / 2],
+        [-math.pi / 2, 0, 0.350, math.pi],
+        [-math.pi / 2, 0, 0, -math.pi / 2],
+        [0, 0.305, 0, math.pi / 2],
+        [0, 0, 0, -math.pi / 2],
+        [0, 0.075, 0, 0],
+    ])
+    np.testing.assert_array_equal(nominal_model.dh_table(), expected)
+    lower, upper = nominal_model.joint_limits()
+    np.testing.assert_allclose(upper, np.radians([170, 110, 155, 170, 140, 170]), rtol=1e-15)
+    np.testing.assert_array_equal(lower, -upper)
+    np.testing.assert_array_equal(nominal_model.transform_base_to_world, np.eye(4))
+
+
+def test_round_trip_is_exact(nominal_model):
+    model = perturbed_model(nominal_model, np.random.default_rng(7))
+    again = model_from_yaml(model_to_yaml(model))
+    np.testing.assert_array_equal(again.dh_table(), model.dh_table())
+    np.testing.assert_array_equal(again.transform_base_to_world, model.transform_base_to_world)
+    np.testing.assert_array_equal(again.joint_limits(), model.joint_limits())
+    for frame in model.frame_names:
+        np.testing.assert_allclose(again.transform_frame_to_flange(frame), model.transform_frame_to_flange(frame),
+                                   atol=1e-15)
+
+
+def test_units_converted_at_the_edge():
+    data = _valid_dict()
+    data["joints"][0].update(d="205 mm", alpha="-90 deg")
+    data["joints"][0]["limits"].update(lower="-3*pi/4", upper="170 deg", velocity="72 deg/s")
+    joint = model_from_dict(data).joints[0]
+    assert joint.d == pytest.approx(0.205, abs=1e-15)
+    assert joint.alpha == pytest.approx(-math.pi / 2, abs=1e-15)
+    assert joint.lower == pytest.approx(-3 * math.pi / 4, abs=1e-15)
+    assert joint.velocity == pytest.approx(math.radians(72), abs=1e-15)
+
+
+def _valid_dict():
+    return yaml.safe_load((DATA_DIR / "powerball_lwa4p.yaml").read_text())
+
+
+def _mutate(change):
+    data = _valid_dict()
+    change(data)
+    return data
+
+
+MALFORMED = {
+    "missing joint": (lambda d: d["joints"].pop(), "joints: expected 6 joints, got 5"),
+    "wrong count": (lambda d: d["joints"].append(dict(d["joints"][0], name="joint_7")), "expected 6 joints, got 7"),
+    "missing key": (lambda d: d["joints"][2].pop("alpha"), "joints[2].alpha: missing"),
+    "non-numeric": (lambda d: d["joints"][1].update(a="long"), "joints[1].a: expected a number, got 'long'"),
+    "boolean": (lambda d: d["joints"][1].update(d=True), "joints[1].d: expected a number"),
+    "lower above upper": (
+        lambda d: d["joints"][3]["limits"].update(lower=1.0, upper=0.5), "joints[3].limits: lower (1.0 rad) > upper"
+    ),
+    "unknown key": (lambda d: d["joints"][0].update(beta=0.1), "joints[0].beta: unknown key"),
+    "unknown top key": (lambda d: d.update(tool=1), "tool: unknown key"),
+    "wrong unit": (lambda d: d["joints"][0].update(d="205 deg"), "unit 'deg' is not a length unit"),
+    "missing limits": (lambda d: d["joints"][4].pop("limits"), "joints[4].limits: missing"),
+    "nan": (lambda d: d["joints"][4].update(d=float("nan")), "joints[4].d: value must be finite"),
+    "zero velocity": (lambda d: d["joints"][5]["limits"].update(velocity=0), "velocity: must be positive"),
+    "bad frame parent": (
+        lambda d: d.update(frames={"tool": {"parent": "elbow", "xyz": [0, 0, 0.1]}}), "frames.tool.parent: unknown parent"
+    ),
+    "bad rotation": (
+        lambda d: d.update(base={"matrix": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}), "base.matrix: not a rigid"
+    ),
+    "short xyz": (lambda d: d.update(frames={"tool": {"xyz": [0, 0]}}), "frames.tool.xyz: expected a list of 3"),
+    "no name": (lambda d: d.pop("name"), "name: missing"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_malformed_file_names_file_key_and_problem(tmp_path, case):
+    change, message = MALFORMED[case]
+    path = tmp_path / "broken.yaml"
+    path.write_text(yaml.safe_dump(_mutate(change)))
+    with pytest.raises(ModelFileError) as error:
+        load_model(path)
+    assert str(path) in str(error.value)
+    assert message in str(error.value)
+
+
+def test_unreadable_and_empty_and_invalid_yaml(tmp_path):
+    with pytest.raises(ModelFileError, match="cannot be read"):
+        load_model(tmp_path / "absent.yaml")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    with pytest.raises(ModelFileError, match="is empty"):
+        load_model(empty)
+    invalid = tmp_path / "invalid.yaml"
+    invalid.write_text("name: [unclosed\n")
+    with pytest.raises(ModelFileError, match="not valid YAML"):
+        load_model(invalid)
+
+
+def test_frames_and_base(tmp_path):
+    data = _valid_dict()
+    data["base"] = {"xyz": [0.1, 0.2, 0.3], "rpy": [0, 0, "pi/2"]}
+    data["frames"] = {
+        "tool": {"xyz": [0, 0, "100 mm"]},
+        "marker_1": {"parent": "tool", "xyz": [0.05, 0, 0], "quaternion": [0, 0, 0, 1]},
+    }
+    model = model_from_dict(data)
+    np.testing.assert_allclose(model.transform_base_to_world[:3, 3], [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(model.transform_base_to_world[:3, 0], [0, 1, 0], atol=1e-15)
+    marker = model.transform_frame_to_flange("marker_1")
+    np.testing.assert_allclose(marker[:3, 3], [0.05, 0, 0.1], atol=1e-15)
+    np.testing.assert_allclose(np.diag(marker[:3, :3]), [-1, -1, 1], atol=1e-15)
+    assert model.frame_names == ["flange", "tool", "marker_1"]
