@@ -45,6 +45,46 @@ def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], boo
     return q, single
 
 
+def _chain_columns(model: RobotModel, q: NDArray[np.float64], dh_table: ArrayLike | None, keep_frames: bool):
+    """Eq. 4.2 on rotation columns: the fast batch path (no 4x4 products).
+
+    With frame i-1 axes (x, y, z) and origin p, frame i is
+    x' = c x + s y,  w = -s x + c y,  y' = ca w + sa z,  z' = ca z - sa w,  p' = p + a x' + d z
+    where (c, s) = (cos, sin)(q_i + theta_offset_i) and (ca, sa) = (cos, sin)(alpha_i).
+    """
+    table = model.dh_table() if dh_table is None else np.asarray(dh_table, dtype=float)
+    theta = np.ascontiguousarray(q.T + table[:, :1])  # (6, N): rows are contiguous
+    cos_theta, sin_theta = np.cos(theta), np.sin(theta)
+    base = model.transform_base_to_world
+    n = q.shape[0]
+    # columns are kept as (3, N) arrays so every product runs over contiguous memory
+    x = np.broadcast_to(base[:3, 0:1], (3, n))
+    y = np.broadcast_to(base[:3, 1:2], (3, n))
+    z = np.broadcast_to(base[:3, 2:3], (3, n))
+    p = np.broadcast_to(base[:3, 3:4], (3, n))
+    frames = [(x, y, z, p)]
+    for i in range(model.dof):
+        c, s = cos_theta[i], sin_theta[i]
+        ca, sa = np.cos(table[i, 3]), np.sin(table[i, 3])
+        x, w = c * x + s * y, c * y - s * x
+        p = p + table[i, 2] * x + table[i, 1] * z
+        y, z = ca * w + sa * z, ca * z - sa * w
+        if keep_frames:
+            frames.append((x, y, z, p))
+    return frames if keep_frames else [(x, y, z, p)]
+
+
+def _assemble(columns) -> NDArray[np.float64]:
+    x, y, z, p = columns
+    transform = np.zeros((x.shape[1], 4, 4))
+    transform[:, :3, 0] = x.T
+    transform[:, :3, 1] = y.T
+    transform[:, :3, 2] = z.T
+    transform[:, :3, 3] = p.T
+    transform[:, 3, 3] = 1.0
+    return transform
+
+
 def joint_frame_transforms(
     model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None
 ) -> NDArray[np.float64]:
@@ -54,13 +94,8 @@ def joint_frame_transforms(
     so the axis of joint i is the z axis of frame i-1.
     """
     q, _ = _as_configurations(q, model.dof)
-    table = model.dh_table() if dh_table is None else np.asarray(dh_table, dtype=float)
-    links = dh_transform(q + table[:, 0], table[:, 1], table[:, 2], table[:, 3])  # (N, 6, 4, 4)
-    frames = np.empty((q.shape[0], model.dof + 1, 4, 4))
-    frames[:, 0] = model.transform_base_to_world
-    for i in range(model.dof):
-        frames[:, i + 1] = frames[:, i] @ links[:, i]
-    return frames
+    frames = _chain_columns(model, q, dh_table, keep_frames=True)
+    return np.stack([_assemble(columns) for columns in frames], axis=1)
 
 
 def forward_kinematics_dh(
@@ -68,8 +103,9 @@ def forward_kinematics_dh(
 ) -> NDArray[np.float64]:
     """Pose ``T_frame_to_world`` of a named frame: (4, 4) for one configuration, (N, 4, 4) for N."""
     q_array, single = _as_configurations(q, model.dof)
-    flange = joint_frame_transforms(model, q_array, dh_table)[:, -1]
-    pose = flange @ model.transform_frame_to_flange(frame)
+    pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False)[0])
+    if frame != "flange":
+        pose = pose @ model.transform_frame_to_flange(frame)
     return pose[0] if single else pose
 
 
@@ -78,6 +114,6 @@ def positions_dh(
 ) -> NDArray[np.float64]:
     """World position of a point fixed on the flange, (N, 3)."""
     q_array, _ = _as_configurations(q, model.dof)
-    flange = joint_frame_transforms(model, q_array, dh_table)[:, -1]
+    x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False)[0]
     point = np.asarray(point_in_flange, dtype=float)
-    return flange[:, :3, :3] @ point + flange[:, :3, 3]
+    return (p + point[0] * x + point[1] * y + point[2] * z).T

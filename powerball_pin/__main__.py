@@ -1,0 +1,7 @@
+"""``python -m powerball_pin`` is the ``powerball`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
