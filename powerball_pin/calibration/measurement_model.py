@@ -1,0 +1,144 @@
+"""Predicted marker positions, residuals and the analytic Jacobian (thesis eq. 6.16-6.21).
+
+Marker k at sample n, seen by the tracker::
+
+    y_nk = R_c (T_flange_to_world(q_n; DH) m_k) + t_c,    (R_c, t_c) = T_world_to_camera
+
+Derivatives of the world point p (DH frames j in the world, origin o_j, axes
+x_j, z_j; the axis of joint i is z_{i-1})::
+
+    dp/dtheta_offset_i = z_{i-1} x (p - o_{i-1})     dp/dd_i     = z_{i-1}
+    dp/da_i            = x_i                         dp/dalpha_i = x_i x (p - o_i)
+
+then ``dy = R_c dp``; ``dy/dt_c = I``; ``dy/dr = -R_c [p]x Jr(r)`` for
+``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``. The hot path uses the
+vectorised NumPy DH frames; :func:`marker_jacobian_pinocchio` assembles the
+same columns from Pinocchio's joint placements and frame Jacobians and is the
+cross-check used by the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..dh_kinematics import dh_transform, joint_frame_transforms
+from ..kinematics import Kinematics
+from ..model import FixedFrame, RobotModel
+from ..transforms import transform_from_rotation_translation
+from .observations import MarkerObservations
+from .parameters import CalibrationState, ParameterSpace, right_jacobian_so3
+
+
+class MarkerMeasurementModel:
+    """Residuals ``predicted - measured`` over the seen markers and their Jacobian.
+
+    Residual order: for each seen (sample, marker) pair in row-major (n, k)
+    order, its x, y, z components.
+    """
+
+    def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace) -> None:
+        if space.marker_count != observations.marker_count:
+            raise ValueError(f"parameter space has {space.marker_count} markers, "
+                             f"observations have {observations.marker_count}")
+        self.robot = robot
+        self.observations = observations
+        self.space = space
+        valid = observations.valid
+        self.sample_index, self.marker_index = np.nonzero(valid)
+        self.measured = observations.positions[self.sample_index, self.marker_index]  # (V, 3)
+
+    @property
+    def residual_count(self) -> int:
+        return 3 * self.sample_index.size
+
+    def _frames(self, state: CalibrationState) -> NDArray[np.float64]:
+        return joint_frame_transforms(self.robot, self.observations.q, state.dh_table)
+
+    def predict_world(self, state: CalibrationState, frames: NDArray | None = None) -> NDArray[np.float64]:
+        """World positions of the seen markers, (V, 3)."""
+        frames = self._frames(state) if frames is None else frames
+        flange = frames[self.sample_index, -1]
+        offsets = state.marker_offsets[self.marker_index]
+        return np.einsum("vij,vj->vi", flange[:, :3, :3], offsets) + flange[:, :3, 3]
+
+    def predict(self, state: CalibrationState) -> NDArray[np.float64]:
+        """Camera-frame positions of the seen markers, (V, 3)."""
+        camera = state.transform_world_to_camera
+        return self.predict_world(state) @ camera[:3, :3].T + camera[:3, 3]
+
+    def errors(self, vector: ArrayLike) -> NDArray[np.float64]:
+        """Measured minus predicted, (V, 3) metres."""
+        return self.measured - self.predict(self.space.unpack(vector))
+
+    def residuals(self, vector: ArrayLike) -> NDArray[np.float64]:
+        """Predicted minus measured, flat (3V,)."""
+        return -self.errors(vector).reshape(-1)
+
+    def jacobian(self, vector: ArrayLike) -> NDArray[np.float64]:
+        """d residuals / d full parameter vector, (3V, P)."""
+        vector = np.asarray(vector, dtype=float)
+        state = self.space.unpack(vector)
+        frames = self._frames(state)
+        p = self.predict_world(state, frames)  # (V, 3)
+        F = frames[self.sample_index]  # (V, 7, 4, 4)
+        origins, x_axes, z_axes = F[:, :, :3, 3], F[:, :, :3, 0], F[:, :, :3, 2]
+        V = p.shape[0]
+        dp = np.empty((V, 24, 3))
+        dp[:, 0::4] = np.cross(z_axes[:, :6], p[:, None, :] - origins[:, :6])
+        dp[:, 1::4] = z_axes[:, :6]
+        dp[:, 2::4] = x_axes[:, 1:]
+        dp[:, 3::4] = np.cross(x_axes[:, 1:], p[:, None, :] - origins[:, 1:])
+        R_c = state.transform_world_to_camera[:3, :3]
+        J = np.zeros((V, 3, self.space.size))
+        J[:, :, :24] = np.einsum("ij,vpj->vip", R_c, dp)
+        # camera rotation: d(R_ref Exp(r) p)/dr = -R_c [p]x Jr(r)
+        Jr = right_jacobian_so3(self.space.camera_rotation_vector(vector))
+        cross_columns = np.cross(p[:, None, :], Jr.T[None, :, :])  # (V, 3 columns, 3): [p]x Jr[:, c]
+        J[:, :, 24:27] = -np.einsum("ij,vcj->vic", R_c, cross_columns)
+        J[:, :, 27:30] = np.eye(3)
+        flange_rotation = F[:, -1, :3, :3]
+        marker_block = R_c @ flange_rotation  # (V, 3, 3)
+        for k in range(self.space.marker_count):
+            rows = self.marker_index == k
+            J[rows, :, 30 + 3 * k:33 + 3 * k] = marker_block[rows]
+        return J.reshape(3 * V, self.space.size)
+
+
+def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.float64]:
+    """DH frames 0..6 in the world from Pinocchio's joint placements, (7, 4, 4).
+
+    ``link_i`` is DH frame i-1 rotated by q_i, so frame i-1 = link_i Rz(-q_i), and
+    frame 6 is the ``flange`` frame.
+    """
+    q = np.asarray(q, dtype=float)
+    placements = kinematics.joint_placements(q)
+    frames = np.empty((7, 4, 4))
+    for i in range(6):
+        frames[i] = placements[i] @ dh_transform(-q[i], 0.0, 0.0, 0.0)
+    frames[6] = kinematics.transform_frame_to_world(q, "flange")
+    return frames
+
+
+def marker_jacobian_pinocchio(robot: RobotModel, q: ArrayLike, marker_offset: ArrayLike) -> NDArray[np.float64]:
+    """d p_world / d DH for one configuration, (3, 24), from Pinocchio (reference implementation).
+
+    The theta-offset columns are the joint columns of Pinocchio's frame Jacobian
+    (linear part, ``LOCAL_WORLD_ALIGNED``) of a frame at the marker, since the
+    offset adds to q; the others use the joint placements' axes and origins.
+    """
+    marker_frame = FixedFrame("calibration_marker", "flange",
+                              transform_from_rotation_translation(np.eye(3), np.asarray(marker_offset, float)))
+    kinematics = Kinematics(robot.with_frames((*robot.frames, marker_frame)))
+    q = np.asarray(q, dtype=float)
+    frames = dh_frames_pinocchio(kinematics, q)
+    p = kinematics.transform_frame_to_world(q, "calibration_marker")[:3, 3]
+    frame_jacobian = kinematics.frame_jacobian(q, "calibration_marker", "local_world_aligned")
+    J = np.empty((3, 24))
+    for i in range(6):
+        z_prev, x_i, o_i = frames[i][:3, 2], frames[i + 1][:3, 0], frames[i + 1][:3, 3]
+        J[:, 4 * i] = frame_jacobian[:3, i]
+        J[:, 4 * i + 1] = z_prev
+        J[:, 4 * i + 2] = x_i
+        J[:, 4 * i + 3] = np.cross(x_i, p - o_i)
+    return J

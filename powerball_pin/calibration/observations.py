@@ -1,0 +1,109 @@
+"""Calibration input: joint angles and tracked marker positions at the same instants.
+
+``q`` (N, 6) radians; ``positions`` (N, K, 3) metres in the tracker (camera)
+frame, NaN where a marker was lost; ``marker_names`` (K); optional
+``timestamps_ns`` (N,) integer nanoseconds (tracker time). Anything with
+``q``, ``positions`` and ``marker_names`` attributes (such as the
+synchronisation module's ``CalibrationSamples``) converts with
+:meth:`MarkerObservations.from_samples`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+@dataclass(frozen=True)
+class MarkerObservations:
+    """Synchronised joint angles and marker positions (SI units, camera frame)."""
+
+    q: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    marker_names: tuple[str, ...]
+    timestamps_ns: NDArray[np.int64] | None = None
+
+    def __post_init__(self) -> None:
+        q = np.asarray(self.q, dtype=float)
+        positions = np.asarray(self.positions, dtype=float)
+        if positions.ndim == 2:
+            positions = positions[:, None, :]
+        names = tuple(str(name) for name in self.marker_names)
+        if q.ndim != 2 or q.shape[1] != 6:
+            raise ValueError(f"joint angles q must have shape (N, 6), got {q.shape}")
+        if positions.ndim != 3 or positions.shape[0] != q.shape[0] or positions.shape[2] != 3:
+            raise ValueError(f"marker positions must have shape ({q.shape[0]}, K, 3) to match q, "
+                             f"got {positions.shape}")
+        if positions.shape[1] != len(names):
+            raise ValueError(f"{positions.shape[1]} markers in positions but {len(names)} marker names")
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate marker names: {names}")
+        bad_rows = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
+        if bad_rows.size:
+            raise ValueError(f"joint angles contain NaN or infinite values (sample {int(bad_rows[0])}, "
+                             f"{bad_rows.size} samples in all)")
+        if np.any(np.isinf(positions)):
+            raise ValueError("marker positions contain infinite values (use NaN for a lost marker)")
+        partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
+        if partial.any():
+            n, k = np.argwhere(partial)[0]
+            raise ValueError(f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)")
+        stamps = None
+        if self.timestamps_ns is not None:
+            stamps = np.asarray(self.timestamps_ns)
+            if stamps.shape != (q.shape[0],) or not np.issubdtype(stamps.dtype, np.integer):
+                raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({q.shape[0]},), "
+                                 f"got {stamps.dtype} {stamps.shape}")
+            stamps = stamps.astype(np.int64)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "marker_names", names)
+        object.__setattr__(self, "timestamps_ns", stamps)
+
+    @classmethod
+    def from_arrays(cls, q: ArrayLike, positions: ArrayLike, marker_names: Sequence[str] | None = None,
+                    timestamps_ns: ArrayLike | None = None) -> MarkerObservations:
+        positions = np.asarray(positions, dtype=float)
+        count = 1 if positions.ndim == 2 else positions.shape[1]
+        names = tuple(marker_names) if marker_names is not None else tuple(f"m{k}" for k in range(count))
+        return cls(np.asarray(q, dtype=float), positions, names,
+                   None if timestamps_ns is None else np.asarray(timestamps_ns))
+
+    @classmethod
+    def from_samples(cls, samples: object) -> MarkerObservations:
+        """From any object with ``q``, ``positions``, ``marker_names`` (and optional ``timestamps_ns``)."""
+        if isinstance(samples, MarkerObservations):
+            return samples
+        return cls.from_arrays(samples.q, samples.positions, list(samples.marker_names),
+                               getattr(samples, "timestamps_ns", None))
+
+    @property
+    def sample_count(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def marker_count(self) -> int:
+        return len(self.marker_names)
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(N, K) True where the marker was seen."""
+        return np.all(np.isfinite(self.positions), axis=2)
+
+    @property
+    def measurement_count(self) -> int:
+        return int(self.valid.sum())
+
+    def times_s(self) -> NDArray[np.float64]:
+        """Seconds from the first sample (sample index if there are no timestamps)."""
+        if self.timestamps_ns is None:
+            return np.arange(self.sample_count, dtype=float)
+        return (self.timestamps_ns - self.timestamps_ns[0]) * 1e-9
+
+    def subset(self, indices: ArrayLike) -> MarkerObservations:
+        indices = np.asarray(indices)
+        return MarkerObservations(self.q[indices], self.positions[indices], self.marker_names,
+                                  None if self.timestamps_ns is None else self.timestamps_ns[indices])

@@ -1,0 +1,193 @@
+"""The calibration parameter vector: DH values, camera pose, marker offsets.
+
+Layout (all SI)::
+
+    theta_offset_1, d_1, a_1, alpha_1, ..., theta_offset_6, d_6, a_6, alpha_6   (24, absolute DH values)
+    camera_rx, camera_ry, camera_rz        rotation vector r: R_world_to_camera = R_ref Exp(r)
+    camera_x, camera_y, camera_z           translation of T_world_to_camera (metres)
+    marker_<name>_x, _y, _z                marker offset in the flange frame (metres), per marker
+
+``T_world_to_camera`` maps world (robot base) coordinates to tracker
+coordinates: ``y_camera = R p_world + t``. The rotation is a local
+parameterisation about a reference rotation so the vector stays small and
+free of singularities near the solution.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+from ..model import DH_PARAMETER_NAMES
+
+CAMERA_PARAMETER_NAMES: tuple[str, ...] = ("camera_rx", "camera_ry", "camera_rz", "camera_x", "camera_y", "camera_z")
+DH_PARAMETER_COUNT = 24
+ANGLE_UNIT = "rad"
+LENGTH_UNIT = "m"
+
+
+def dh_parameter_name(joint_index: int, column: int) -> str:
+    """Name of DH entry (joint ``joint_index`` 0-based, column 0..3), e.g. ``d_3``."""
+    return f"{DH_PARAMETER_NAMES[column]}_{joint_index + 1}"
+
+
+def rotation_exp(r: ArrayLike) -> NDArray[np.float64]:
+    """SO(3) exponential of a rotation vector."""
+    return Rotation.from_rotvec(np.asarray(r, dtype=float)).as_matrix()
+
+
+def rotation_log(R: ArrayLike) -> NDArray[np.float64]:
+    """Rotation vector of a rotation matrix (inverse of :func:`rotation_exp`)."""
+    return Rotation.from_matrix(np.asarray(R, dtype=float)).as_rotvec()
+
+
+def skew(v: ArrayLike) -> NDArray[np.float64]:
+    """[v]x, broadcast over leading dimensions: (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def right_jacobian_so3(r: ArrayLike) -> NDArray[np.float64]:
+    """Right Jacobian of SO(3): Exp(r + dr) ~ Exp(r) Exp(Jr(r) dr).
+
+    Jr = I - (1 - cos t)/t^2 [r]x + (t - sin t)/t^3 [r]x^2, t = |r|.
+    """
+    r = np.asarray(r, dtype=float)
+    angle = float(np.linalg.norm(r))
+    K = skew(r)
+    if angle < 1e-8:
+        return np.eye(3) - 0.5 * K + K @ K / 6.0
+    return (np.eye(3) - (1 - np.cos(angle)) / angle**2 * K
+            + (angle - np.sin(angle)) / angle**3 * K @ K)
+
+
+@dataclass(frozen=True)
+class CalibrationState:
+    """A point in parameter space, in physical form.
+
+    ``dh_table`` (6, 4) columns (theta_offset, d, a, alpha); ``transform_world_to_camera``
+    (4, 4); ``marker_offsets`` (K, 3), marker positions in the flange frame.
+    """
+
+    dh_table: NDArray[np.float64]
+    transform_world_to_camera: NDArray[np.float64]
+    marker_offsets: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        dh = np.asarray(self.dh_table, dtype=float)
+        camera = np.asarray(self.transform_world_to_camera, dtype=float)
+        markers = np.asarray(self.marker_offsets, dtype=float).reshape(-1, 3)
+        if dh.shape != (6, 4):
+            raise ValueError(f"DH table must have shape (6, 4), got {dh.shape}")
+        if camera.shape != (4, 4):
+            raise ValueError(f"transform_world_to_camera must be 4x4, got {camera.shape}")
+        for label, value in (("DH table", dh), ("camera transform", camera), ("marker offsets", markers)):
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{label} contains NaN or infinite values")
+        object.__setattr__(self, "dh_table", dh)
+        object.__setattr__(self, "transform_world_to_camera", camera)
+        object.__setattr__(self, "marker_offsets", markers)
+
+
+class ParameterSpace:
+    """Maps :class:`CalibrationState` to and from the flat vector; knows which entries are free."""
+
+    def __init__(self, reference: CalibrationState, marker_names: Sequence[str],
+                 free: ArrayLike | None = None) -> None:
+        self.reference = reference
+        self.marker_names = list(marker_names)
+        if len(self.marker_names) != reference.marker_offsets.shape[0]:
+            raise ValueError(f"{len(self.marker_names)} marker names for "
+                             f"{reference.marker_offsets.shape[0]} marker offsets")
+        self.names: list[str] = [dh_parameter_name(i, c) for i in range(6) for c in range(4)]
+        self.names += list(CAMERA_PARAMETER_NAMES)
+        self.names += [f"marker_{name}_{axis}" for name in self.marker_names for axis in "xyz"]
+        self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
+        self.free = np.ones(self.size, dtype=bool) if free is None else np.asarray(free, dtype=bool).copy()
+        if self.free.shape != (self.size,):
+            raise ValueError(f"free mask must have {self.size} entries, got {self.free.shape}")
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def marker_count(self) -> int:
+        return len(self.marker_names)
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"unknown calibration parameter {name!r}") from None
+
+    def kind(self, index: int) -> str:
+        """``dh``, ``camera_rotation``, ``camera_translation`` or ``marker``."""
+        if index < DH_PARAMETER_COUNT:
+            return "dh"
+        if index < DH_PARAMETER_COUNT + 3:
+            return "camera_rotation"
+        if index < DH_PARAMETER_COUNT + 6:
+            return "camera_translation"
+        return "marker"
+
+    def unit(self, index: int) -> str:
+        """``rad`` for angles, ``m`` for lengths."""
+        kind = self.kind(index)
+        if kind == "camera_rotation" or (kind == "dh" and index % 4 in (0, 3)):
+            return ANGLE_UNIT
+        return LENGTH_UNIT
+
+    def with_free(self, free: ArrayLike) -> ParameterSpace:
+        return ParameterSpace(self.reference, self.marker_names, free)
+
+    def rebased(self, state: CalibrationState) -> ParameterSpace:
+        """Same free set, reference rotation moved to ``state`` (so its camera rotation vector is 0)."""
+        return ParameterSpace(state, self.marker_names, self.free)
+
+    @property
+    def free_indices(self) -> NDArray[np.intp]:
+        return np.flatnonzero(self.free)
+
+    @property
+    def free_names(self) -> list[str]:
+        return [self.names[i] for i in self.free_indices]
+
+    def pack(self, state: CalibrationState) -> NDArray[np.float64]:
+        """Full parameter vector of ``state``."""
+        if state.marker_offsets.shape[0] != self.marker_count:
+            raise ValueError(f"state has {state.marker_offsets.shape[0]} markers, expected {self.marker_count}")
+        rotation = self._rotation_reference.T @ state.transform_world_to_camera[:3, :3]
+        return np.concatenate([
+            state.dh_table.reshape(-1),
+            rotation_log(rotation),
+            state.transform_world_to_camera[:3, 3],
+            state.marker_offsets.reshape(-1),
+        ])
+
+    def unpack(self, vector: ArrayLike) -> CalibrationState:
+        """State of a full parameter vector."""
+        vector = np.asarray(vector, dtype=float)
+        if vector.shape != (self.size,):
+            raise ValueError(f"parameter vector must have {self.size} entries, got {vector.shape}")
+        camera = np.eye(4)
+        camera[:3, :3] = self._rotation_reference @ rotation_exp(vector[24:27])
+        camera[:3, 3] = vector[27:30]
+        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:].reshape(-1, 3))
+
+    def camera_rotation_vector(self, vector: ArrayLike) -> NDArray[np.float64]:
+        return np.asarray(vector, dtype=float)[24:27]
+
+    def expand(self, free_values: ArrayLike, base_vector: ArrayLike) -> NDArray[np.float64]:
+        """Full vector: ``base_vector`` with the free entries replaced by ``free_values``."""
+        full = np.array(base_vector, dtype=float, copy=True)
+        full[self.free] = free_values
+        return full
