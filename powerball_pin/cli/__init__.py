@@ -16,6 +16,8 @@ from collections.abc import Sequence
 COMMAND_MODULES: tuple[str, ...] = (
     "powerball_pin.cli.model_commands",
     "powerball_pin.cli.demo_command",
+    "powerball_pin.cli.export_command",
+    "powerball_pin.cli.arm_command",
 )
 
 

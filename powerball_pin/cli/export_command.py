@@ -1,0 +1,94 @@
+"""``powerball export FORMAT [--model FILE] -o PATH``: a thin layer over :mod:`powerball_pin.export`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..export import (
+    camera_from_argument,
+    write_dh_csv,
+    write_dh_json,
+    write_mjcf,
+    write_opw,
+    write_ros_package,
+    write_urdf,
+)
+from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER
+from .arguments import add_model_argument, model_from_args
+
+FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    export = subparsers.add_parser(
+        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters",
+        description="Export a model file (nominal or calibrated). Formats: urdf (FILE), mjcf (FILE), "
+        "ros-package (DIR), dh (FILE.csv, FILE.json, or a DIR getting dh_parameters.csv and .json), "
+        "opw (FILE.yaml). Units: metres, radians.",
+    )
+    export.add_argument("format", choices=FORMATS, help="output format")
+    add_model_argument(export)
+    export.add_argument("-o", "--output", metavar="PATH", required=True, help="output file or directory")
+    export.add_argument("--no-frames", action="store_true",
+                        help="urdf/mjcf/ros-package: leave out the model's marker/tool frames")
+    export.add_argument("--with-camera", metavar="FILE-or-MATRIX",
+                        help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
+                        "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
+                        "(row-major T_camera_to_world, metres)")
+    export.add_argument("--package-name", help="ros-package: package name (default: <model>_description)")
+    export.add_argument("--maintainer", default=DEFAULT_MAINTAINER, help="ros-package: maintainer name")
+    export.add_argument("--maintainer-email", default=DEFAULT_EMAIL, help="ros-package: maintainer e-mail")
+    export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
+    export.add_argument("--force", action="store_true", help="ros-package: write into a non-empty directory")
+    export.add_argument("--approximate", action="store_true",
+                        help="opw: write the nearest OPW parameters for a model OPW cannot represent, "
+                        "with warnings listing what was dropped")
+    export.set_defaults(func=run_export)
+
+
+def _frame_options_used(args: argparse.Namespace) -> bool:
+    return bool(args.no_frames or args.with_camera)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    model = model_from_args(args)
+    output = Path(args.output)
+    camera = camera_from_argument(args.with_camera) if args.with_camera else None
+    include_frames = not args.no_frames
+    if args.format in ("dh", "opw") and _frame_options_used(args):
+        raise ValueError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
+    if args.approximate and args.format != "opw":
+        raise ValueError("--approximate applies to the opw format only")
+    if args.format == "urdf":
+        write_urdf(model, output, include_frames, camera)
+        print(f"wrote {output}")
+    elif args.format == "mjcf":
+        exported = write_mjcf(model, output, include_frames, camera)
+        print(f"wrote {output}")
+        for note in exported.notes:
+            print(f"note: {note}", file=sys.stderr)
+    elif args.format == "ros-package":
+        files = write_ros_package(model, output, args.package_name, include_frames, camera,
+                                  args.maintainer, args.maintainer_email, args.license, overwrite=args.force)
+        print(f"wrote ROS 2 (ament_cmake) package {output} ({len(files)} files)")
+    elif args.format == "dh":
+        suffix = output.suffix.lower()
+        if suffix == ".csv":
+            paths = [write_dh_csv(model, output)]
+        elif suffix == ".json":
+            paths = [write_dh_json(model, output)]
+        elif suffix:
+            raise ValueError(f"dh output {output}: use a .csv or .json file, or a directory for both")
+        else:
+            output.mkdir(parents=True, exist_ok=True)
+            paths = [write_dh_csv(model, output / "dh_parameters.csv"),
+                     write_dh_json(model, output / "dh_parameters.json")]
+        print("wrote " + ", ".join(str(p) for p in paths))
+    else:
+        params = write_opw(model, output, approximate=args.approximate)
+        print(f"wrote {output}")
+        for warning in params.dropped:
+            print(f"warning: {warning}", file=sys.stderr)
+    return 0

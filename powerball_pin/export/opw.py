@@ -1,0 +1,382 @@
+"""OPW parameters (opw_kinematics) of a 6R arm with an ortho-parallel basis and a spherical wrist.
+
+OPW geometry (Brandstoetter, Angerer, Hofbaur 2014), in the zero pose: axis 1 is the base
+z axis; axis 2 is parallel to y through ``(a1, ., c1)``; axis 3 is parallel to y,
+``c2`` above axis 2; the wrist centre is at ``(a1 + a2, b, c1 + c2 + c3)``; axis 4 is
+vertical through it, axis 5 parallel to y, axis 6 vertical; the tool frame has the
+base orientation and sits ``c4`` above the wrist centre. Forward kinematics::
+
+    C = Rz(q1) [ (a1 + c2 sin q2 + k sin(q2 + q3 + psi3), b, c2 cos q2 + k cos(q2 + q3 + psi3)) ] + (0, 0, c1)
+    R = Rz(q1) Ry(q2 + q3) Rz(q4) Ry(q5) Rz(q6),   tool = C + c4 R e_z
+    k = sqrt(a2^2 + c3^2), psi3 = atan2(a2, c3)
+
+with opw_kinematics' joint convention ``q_opw = sign_correction * q - offset``.
+
+Frame mapping (exact, for any model this module accepts)::
+
+    T_flange_to_world(q) = T_opw_base_to_world . T_tool_to_opw_base(q_opw) . T_flange_to_opw_tool
+
+where the OPW base is DH frame 0 (``T_opw_base_to_world`` = the model's
+``T_base_to_world``) and ``T_flange_to_opw_tool`` is a fixed rotation (identity when the
+flange z axis is joint 6's axis, as for the Powerball). Joint 1 is never sign-corrected.
+
+Models that are not of this type (axes 2, 3 not parallel, a non-spherical wrist, a flange
+off axis 6, ...) raise :class:`OPWNotRepresentableError` listing every defect, or with
+``approximate=True`` give the nearest parameter set (projected geometry) plus warnings
+listing what was dropped and the resulting flange error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+
+from ..dh_kinematics import forward_kinematics_dh, joint_frame_transforms
+from ..model import RobotModel
+from ..transforms import rotation_angle_between
+
+ANGLE_TOLERANCE = 1e-9
+"""Default tolerance (rad) on perpendicular/parallel axes."""
+LENGTH_TOLERANCE = 1e-9
+"""Default tolerance (m) on intersecting axes and on the flange lying on axis 6."""
+_X, _Y, _Z = np.eye(3)
+
+
+class OPWNotRepresentableError(ValueError):
+    """The model is not an ortho-parallel arm with a spherical wrist; ``problems`` lists why."""
+
+    def __init__(self, model_name: str, problems: list[str]) -> None:
+        self.problems = list(problems)
+        super().__init__(
+            f"model {model_name} cannot be represented by OPW parameters: " + "; ".join(problems)
+            + " (use approximate=True / --approximate for the nearest OPW parameter set)"
+        )
+
+
+@dataclass(frozen=True)
+class OPWParameters:
+    """opw_kinematics parameters (metres, radians) and the frame mapping to the model."""
+
+    a1: float
+    a2: float
+    b: float
+    c1: float
+    c2: float
+    c3: float
+    c4: float
+    offsets: tuple[float, ...]
+    sign_corrections: tuple[int, ...]
+    transform_opw_base_to_world: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    transform_flange_to_opw_tool: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    approximate: bool = False
+    dropped: tuple[str, ...] = ()
+
+    def geometric(self) -> dict[str, float]:
+        return {name: float(getattr(self, name)) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")}
+
+
+def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """OPW tool pose in the OPW base for robot joint angles ``q`` (N, 6) or (6,) (closed form above)."""
+    q = np.asarray(q, dtype=float)
+    single = q.ndim == 1
+    q = np.atleast_2d(q) * np.asarray(params.sign_corrections, float) - np.asarray(params.offsets, float)
+    q1, q2, q3, q4, q5, q6 = q.T
+    psi3 = math.atan2(params.a2, params.c3)
+    k = math.hypot(params.a2, params.c3)
+    cx1 = params.c2 * np.sin(q2) + k * np.sin(q2 + q3 + psi3) + params.a1
+    cz1 = params.c2 * np.cos(q2) + k * np.cos(q2 + q3 + psi3)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    centre = np.stack([cx1 * c1 - params.b * s1, cx1 * s1 + params.b * c1, cz1 + params.c1], axis=-1)
+    c23, s23 = np.cos(q2 + q3), np.sin(q2 + q3)
+    zeros = np.zeros_like(q1)
+    r_0c = np.stack([
+        np.stack([c1 * c23, -s1, c1 * s23], -1),
+        np.stack([s1 * c23, c1, s1 * s23], -1),
+        np.stack([-s23, zeros, c23], -1),
+    ], axis=-2)
+    c4, s4, c5, s5, c6, s6 = np.cos(q4), np.sin(q4), np.cos(q5), np.sin(q5), np.cos(q6), np.sin(q6)
+    r_ce = np.stack([
+        np.stack([c4 * c5 * c6 - s4 * s6, -c4 * c5 * s6 - s4 * c6, c4 * s5], -1),
+        np.stack([s4 * c5 * c6 + c4 * s6, -s4 * c5 * s6 + c4 * c6, s4 * s5], -1),
+        np.stack([-s5 * c6, s5 * s6, c5], -1),
+    ], axis=-2)
+    rotation = r_0c @ r_ce
+    poses = np.zeros((q.shape[0], 4, 4))
+    poses[:, :3, :3] = rotation
+    poses[:, :3, 3] = centre + params.c4 * rotation[:, :, 2]
+    poses[:, 3, 3] = 1.0
+    return poses[0] if single else poses
+
+
+def flange_poses_from_opw(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
+    """``T_flange_to_world`` through the OPW parameters (the frame mapping of the module docstring)."""
+    return params.transform_opw_base_to_world @ opw_forward(params, q) @ params.transform_flange_to_opw_tool
+
+
+# ---------------------------------------------------------------- extraction
+
+
+def _snap(value: float) -> float:
+    """Round-off below 1e-14 (m or rad) to exactly 0 so the file shows the clean zeros."""
+    return 0.0 if abs(value) < 1e-14 else float(value)
+
+
+def _wrap(angle: float) -> float:
+    wrapped = math.remainder(angle, 2 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def _closest_point(p: NDArray, d: NDArray, p_other: NDArray, d_other: NDArray) -> NDArray:
+    """Point on line (p, d) closest to line (p_other, d_other); for parallel lines the foot of p_other."""
+    w = p - p_other
+    b = float(d @ d_other)
+    denominator = 1.0 - b * b
+    if denominator < 1e-12:
+        return p + d * float((p_other - p) @ d)
+    t = (b * float(d_other @ w) - float(d @ w)) / denominator
+    return p + t * d
+
+
+def _line_distance(p: NDArray, d: NDArray, p_other: NDArray, d_other: NDArray) -> float:
+    if 1.0 - float(d @ d_other) ** 2 < 1e-12:
+        return _point_line_distance(p_other, p, d)
+    a = _closest_point(p, d, p_other, d_other)
+    b = _closest_point(p_other, d_other, p, d)
+    return float(np.linalg.norm(a - b))
+
+
+def _point_line_distance(point: NDArray, p: NDArray, d: NDArray) -> float:
+    w = point - p
+    return float(np.linalg.norm(w - d * float(w @ d)))
+
+
+def _nearest_point(points: list[NDArray], directions: list[NDArray]) -> NDArray:
+    """Least-squares point nearest to several lines (the wrist centre)."""
+    lhs = np.zeros((3, 3))
+    rhs = np.zeros(3)
+    for p, d in zip(points, directions, strict=True):
+        projector = np.eye(3) - np.outer(d, d)
+        lhs += projector
+        rhs += projector @ p
+    return np.linalg.solve(lhs, rhs)
+
+
+def _signed_angle(vector: NDArray, target: NDArray, axis: NDArray) -> float:
+    """Rotation about ``axis`` taking ``vector`` towards ``target`` (both projected on the plane)."""
+    return math.atan2(float(axis @ np.cross(vector, target)), float(vector @ target - (vector @ axis) * (target @ axis)))
+
+
+class _Arm:
+    """Joint axes of the model in DH frame 0 at configuration ``q``."""
+
+    def __init__(self, model: RobotModel) -> None:
+        self.model = model.with_base(np.eye(4))
+
+    def frames(self, q: NDArray) -> NDArray:
+        return joint_frame_transforms(self.model, q)[0]
+
+    def axes(self, q: NDArray) -> tuple[list[NDArray], list[NDArray], NDArray]:
+        frames = self.frames(q)
+        points = [frames[i, :3, 3] for i in range(6)]
+        directions = [frames[i, :3, 2] for i in range(6)]
+        return points, directions, frames[6]
+
+
+_GENERIC_CONFIGURATION = np.array([0.31, -0.47, 0.53, 0.71, 0.89, 1.13])
+"""Where the axis relations are checked: no two axes of a 6R arm are parallel there by accident."""
+
+
+def _geometry_problems(arm: _Arm, angle_tol: float, length_tol: float) -> list[str]:
+    points, z, flange = arm.axes(_GENERIC_CONFIGURATION)
+    problems = []
+
+    def perpendicular(i: int, j: int) -> None:
+        deviation = math.asin(min(1.0, abs(float(z[i - 1] @ z[j - 1]))))
+        if deviation > angle_tol:
+            problems.append(f"axes {i} and {j} are not perpendicular (off by {math.degrees(deviation):.6g} deg)")
+
+    perpendicular(1, 2)
+    parallel = math.asin(min(1.0, float(np.linalg.norm(np.cross(z[1], z[2])))))
+    if parallel > angle_tol:
+        problems.append(f"axes 2 and 3 are not parallel (off by {math.degrees(parallel):.6g} deg)")
+    perpendicular(3, 4)
+    perpendicular(4, 5)
+    perpendicular(5, 6)
+    for i, j in ((4, 5), (5, 6), (4, 6)):
+        distance = _line_distance(points[i - 1], z[i - 1], points[j - 1], z[j - 1])
+        if distance > length_tol:
+            problems.append(f"wrist not spherical: axes {i} and {j} miss each other by {distance * 1e3:.6g} mm")
+    wrist = _nearest_point(points[3:6], z[3:6])
+    off_axis = _point_line_distance(flange[:3, 3], points[5], z[5])
+    if off_axis > length_tol:
+        problems.append(f"flange origin is {off_axis * 1e3:.6g} mm off axis 6 (OPW has no tool offset)")
+    if _point_line_distance(wrist, points[2], z[2]) < length_tol:
+        problems.append("the wrist centre lies on axis 3 (c3 = a2 = 0), a degenerate OPW arm")
+    if _line_distance(points[1], z[1], points[2], z[2]) < length_tol and parallel <= angle_tol:
+        problems.append("axes 2 and 3 coincide (c2 = 0), a degenerate OPW arm")
+    return problems
+
+
+def opw_parameters(
+    model: RobotModel,
+    approximate: bool = False,
+    angle_tolerance: float = ANGLE_TOLERANCE,
+    length_tolerance: float = LENGTH_TOLERANCE,
+    check_configurations: int = 200,
+    rng: np.random.Generator | None = None,
+) -> OPWParameters:
+    """OPW parameters of ``model`` (see the module docstring for the frames and the refusal)."""
+    if model.dof != 6:
+        raise OPWNotRepresentableError(model.name, [f"OPW needs 6 joints, the model has {model.dof}"])
+    arm = _Arm(model)
+    problems = _geometry_problems(arm, angle_tolerance, length_tolerance)
+    if problems and not approximate:
+        raise OPWNotRepresentableError(model.name, problems)
+
+    q = np.zeros(6)
+    # joint 1: axis 2 along +y or -y of the OPW base (= DH frame 0)
+    _, z, _ = arm.axes(q)
+    phi = math.atan2(z[1][1], z[1][0])
+    q[0] = min((_wrap(math.pi / 2 - phi), _wrap(-math.pi / 2 - phi)), key=abs)
+    # joint 2: the common normal from axis 2 to axis 3 points up (+z), c2 > 0
+    points, z, _ = arm.axes(q)
+    normal = points[2] - points[1]
+    normal -= z[1] * float(normal @ z[1])
+    q[1] = _wrap(q[1] + _signed_angle(normal, _Z, z[1]))
+    # joint 3: axis 4 vertical with the wrist centre above the elbow (c3 > 0 when c3 != 0)
+    points, z, _ = arm.axes(q)
+    up = _signed_angle(z[3], _Z, z[2])
+    candidates = []
+    for angle in (up, up + math.pi):
+        trial = q.copy()
+        trial[2] = _wrap(q[2] + angle)
+        p, d, _ = arm.axes(trial)
+        wrist = _nearest_point(p[3:6], d[3:6])
+        elbow = _closest_point(p[2], d[2], p[1], d[1])
+        candidates.append((trial[2], float((wrist - elbow) @ _Z)))
+    q[2] = max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
+    # joint 4: axis 5 along +-y (smallest joint change)
+    _, z, _ = arm.axes(q)
+    along_y = _signed_angle(z[4], _Y, z[3])
+    q[3] = min((_wrap(q[3] + along_y), _wrap(q[3] + along_y + math.pi)), key=abs)
+    # joint 5: axis 6 vertical with the flange above the wrist centre (c4 > 0 when c4 != 0)
+    points, z, _ = arm.axes(q)
+    up = _signed_angle(z[5], _Z, z[4])
+    candidates = []
+    for angle in (up, up + math.pi):
+        trial = q.copy()
+        trial[4] = _wrap(q[4] + angle)
+        p, d, flange = arm.axes(trial)
+        wrist = _nearest_point(p[3:6], d[3:6])
+        candidates.append((trial[4], float((flange[:3, 3] - wrist) @ _Z)))
+    q[4] = max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
+    # joint 6: flange x towards +x (or flange y towards +y when flange x is along axis 6)
+    _, z, flange = arm.axes(q)
+    reference, target = (flange[:3, 0], _X) if np.linalg.norm(np.cross(flange[:3, 0], z[5])) > 1e-6 \
+        else (flange[:3, 1], _Y)
+    q[5] = _wrap(q[5] + _signed_angle(reference, target, z[5]))
+
+    points, z, flange = arm.axes(q)
+    signs = (1, *(int(np.sign(float(z[i] @ axis)) or 1) for i, axis in ((1, _Y), (2, _Y), (3, _Z), (4, _Y), (5, _Z))))
+    shoulder = _closest_point(points[1], z[1], points[0], z[0])
+    elbow = _closest_point(points[2], z[2], shoulder, z[1])
+    wrist = _nearest_point(points[3:6], z[3:6])
+    c1 = float(shoulder[2])
+    params = OPWParameters(
+        a1=_snap(shoulder[0]), a2=_snap(wrist[0] - elbow[0]), b=_snap(wrist[1]),
+        c1=_snap(c1), c2=_snap(elbow[2] - c1), c3=_snap(wrist[2] - elbow[2]), c4=_snap((flange[:3, 3] - wrist) @ _Z),
+        offsets=tuple(_snap(_wrap(s * qi)) for s, qi in zip(signs, q, strict=True)),
+        sign_corrections=signs,
+    )
+    tool_at_zero = opw_forward(params, q)
+    transform_flange_to_tool = np.linalg.solve(tool_at_zero, flange)
+    if not approximate:
+        transform_flange_to_tool[:3, 3] = 0.0
+    rotation = transform_flange_to_tool[:3, :3]
+    u, _, vt = np.linalg.svd(rotation)
+    transform_flange_to_tool[:3, :3] = u @ vt
+    transform_flange_to_tool[np.abs(transform_flange_to_tool) < 1e-15] = 0.0
+    params = _replace(params, transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
+                      transform_flange_to_opw_tool=transform_flange_to_tool)
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    qs = model.random_configurations(check_configurations, rng)
+    position_error, angle_error = flange_error(model, params, qs)
+    if approximate:
+        dropped = list(problems)
+        if np.linalg.norm(transform_flange_to_tool[:3, 3]) > 0:
+            dropped.append("the flange's offset from the OPW tool point is kept only in transform_flange_to_opw_tool "
+                           f"({np.linalg.norm(transform_flange_to_tool[:3, 3]) * 1e3:.6g} mm)")
+        dropped.append(f"resulting flange error on {check_configurations} random configurations: "
+                       f"max {position_error * 1e3:.6g} mm, {math.degrees(angle_error):.6g} deg")
+        return _replace(params, approximate=True, dropped=tuple(dropped))
+    if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
+        raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
+            f"OPW parameters of {model.name} do not reproduce the model: flange error {position_error:.3g} m, "
+            f"{angle_error:.3g} rad")
+    return params
+
+
+def _replace(params: OPWParameters, **changes) -> OPWParameters:
+    from dataclasses import replace
+
+    return replace(params, **changes)
+
+
+def flange_error(model: RobotModel, params: OPWParameters, q: ArrayLike) -> tuple[float, float]:
+    """Max flange position (m) and orientation (rad) error of the OPW parameters against the DH FK."""
+    truth = forward_kinematics_dh(model, np.atleast_2d(q))
+    opw = flange_poses_from_opw(params, np.atleast_2d(q))
+    position = float(np.max(np.linalg.norm(truth[:, :3, 3] - opw[:, :3, 3], axis=-1)))
+    angle = float(np.max(rotation_angle_between(truth[:, :3, :3], opw[:, :3, :3])))
+    return position, angle
+
+
+def opw_yaml(params: OPWParameters, model_name: str) -> str:
+    """YAML with the ``opw_kinematics_*`` keys of MoveIt's OPW plugin, the frame mapping and any warnings."""
+    header = (
+        f"# OPW kinematics parameters of {model_name} (opw_kinematics; Brandstoetter et al. 2014),\n"
+        "# generated by powerball_pin.export.opw. Units: metres, radians.\n"
+        "# Joint convention (opw_kinematics): q_opw = sign_correction * q - offset.\n"
+        "# Frames: T_flange_to_world = T_opw_base_to_world . FK_opw(q) . T_flange_to_opw_tool;\n"
+        "# the OPW base is DH frame 0 of the model.\n"
+    )
+    if params.approximate:
+        header += "# APPROXIMATE: the model is not an exact OPW arm; see 'dropped'.\n"
+    data = {
+        "model": model_name,
+        "opw_kinematics_geometric_parameters": params.geometric(),
+        "opw_kinematics_joint_offsets": [float(v) for v in params.offsets],
+        "opw_kinematics_joint_sign_corrections": [int(v) for v in params.sign_corrections],
+        "transform_opw_base_to_world": [[float(v) for v in row] for row in params.transform_opw_base_to_world],
+        "transform_flange_to_opw_tool": [[float(v) for v in row] for row in params.transform_flange_to_opw_tool],
+        "approximate": bool(params.approximate),
+        "dropped": list(params.dropped),
+    }
+    return header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
+
+
+def opw_from_yaml(text: str) -> OPWParameters:
+    """Read :func:`opw_yaml` output back (for tests and tools)."""
+    data = yaml.safe_load(text)
+    geometric = data["opw_kinematics_geometric_parameters"]
+    return OPWParameters(
+        **{name: float(geometric[name]) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")},
+        offsets=tuple(float(v) for v in data["opw_kinematics_joint_offsets"]),
+        sign_corrections=tuple(int(v) for v in data["opw_kinematics_joint_sign_corrections"]),
+        transform_opw_base_to_world=np.array(data.get("transform_opw_base_to_world", np.eye(4)), float),
+        transform_flange_to_opw_tool=np.array(data.get("transform_flange_to_opw_tool", np.eye(4)), float),
+        approximate=bool(data.get("approximate", False)),
+        dropped=tuple(data.get("dropped", ())),
+    )
+
+
+def write_opw(model: RobotModel, path: str | Path, approximate: bool = False, **options) -> OPWParameters:
+    params = opw_parameters(model, approximate=approximate, **options)
+    Path(path).write_text(opw_yaml(params, model.name))
+    return params

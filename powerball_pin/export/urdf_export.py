@@ -1,0 +1,207 @@
+"""URDF for export: the generated URDF, optionally with the marker frames and a camera frame.
+
+The arm part is :func:`powerball_pin.urdf.urdf_from_model` unchanged. The model's fixed
+frames (tracker markers, tools) are fixed links under ``flange`` (``include_frames``).
+A camera (tracker) frame is a fixed link ``camera`` whose joint origin is
+``T_camera_to_parent``, with parent ``world`` (camera fixed in the room) or
+``base_link``. A camera pose comes from :func:`camera_from_file` (YAML/JSON pose, a
+plain 4x4 matrix, or a calibration report holding ``transform_camera_to_world`` or
+``transform_camera_to_base``) or :func:`camera_from_text` (16 numbers, row-major).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+
+from ..model import RobotModel
+from ..model_file import parse_quantity
+from ..transforms import (
+    is_rigid_transform,
+    rpy_from_rotation,
+    transform_from_xyz_quaternion,
+    transform_from_xyz_rpy,
+)
+from ..urdf import urdf_from_model
+
+CAMERA_PARENTS = ("world", "base_link")
+_REPORT_KEYS = {"transform_camera_to_world": "world", "transform_camera_to_base": "base_link"}
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """A camera (tracker) frame fixed to ``parent``: ``transform_camera_to_parent`` maps camera to parent."""
+
+    transform_camera_to_parent: NDArray[np.float64]
+    parent: str = "world"
+    name: str = "camera"
+
+    def __post_init__(self) -> None:
+        transform = np.asarray(self.transform_camera_to_parent, dtype=float)
+        if transform.shape != (4, 4) or not is_rigid_transform(transform, 1e-6):
+            raise ValueError("camera transform must be a rigid 4x4 transform (R orthonormal, last row 0 0 0 1)")
+        if self.parent not in CAMERA_PARENTS:
+            raise ValueError(f"camera parent must be one of {', '.join(CAMERA_PARENTS)}, got {self.parent!r}")
+        if not _IDENTIFIER.fullmatch(self.name):
+            raise ValueError(f"camera frame name must be an identifier, got {self.name!r}")
+        object.__setattr__(self, "transform_camera_to_parent", transform)
+
+
+def _matrix(value: Any, source: str, key: str) -> NDArray[np.float64]:
+    try:
+        matrix = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{source}: {key}: expected a 4x4 matrix of numbers") from None
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+        raise ValueError(f"{source}: {key}: expected a finite 4x4 matrix, got shape {matrix.shape}")
+    if not is_rigid_transform(matrix, 1e-6):
+        raise ValueError(f"{source}: {key}: not a rigid transform (R orthonormal, last row 0 0 0 1)")
+    return matrix
+
+
+def _find_report_key(data: Any) -> tuple[str, Any] | None:
+    """Depth-first search of a calibration report for a camera transform key."""
+    if isinstance(data, dict):
+        for key in _REPORT_KEYS:
+            if key in data:
+                return key, data[key]
+        for value in data.values():
+            found = _find_report_key(value)
+            if found is not None:
+                return found
+    return None
+
+
+def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
+    """A :class:`CameraFrame` from parsed YAML/JSON (see the module docstring for the forms)."""
+    if isinstance(data, list):
+        return CameraFrame(_matrix(data, source, "matrix"))
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report")
+    found = _find_report_key(data) if not ({"matrix", "xyz", "rpy", "quaternion"} & set(data)) else None
+    if found is not None:
+        key, value = found
+        return CameraFrame(_matrix(value, source, key), parent=_REPORT_KEYS[key])
+    allowed = {"name", "parent", "matrix", "xyz", "rpy", "quaternion"}
+    unknown = set(data) - allowed
+    if unknown:
+        raise ValueError(f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
+                         f"or a report with {' or '.join(_REPORT_KEYS)})")
+    if "matrix" in data:
+        if {"xyz", "rpy", "quaternion"} & set(data):
+            raise ValueError(f"{source}: give either matrix or xyz with rpy/quaternion, not both")
+        transform = _matrix(data["matrix"], source, "matrix")
+    else:
+        if "rpy" in data and "quaternion" in data:
+            raise ValueError(f"{source}: give only one of rpy and quaternion")
+
+        def vector(key: str, length: int, kind: str, default: list) -> NDArray[np.float64]:
+            value = data.get(key, default)
+            if not isinstance(value, list) or len(value) != length:
+                raise ValueError(f"{source}: {key}: expected a list of {length} numbers, got {value!r}")
+            return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
+
+        xyz = vector("xyz", 3, "length", [0, 0, 0])
+        if "quaternion" in data:
+            quaternion = vector("quaternion", 4, "length", [1, 0, 0, 0])
+            if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
+                raise ValueError(f"{source}: quaternion (w x y z) must have unit norm")
+            transform = transform_from_xyz_quaternion(xyz, quaternion)
+        else:
+            transform = transform_from_xyz_rpy(xyz, vector("rpy", 3, "angle", [0, 0, 0]))
+    try:
+        return CameraFrame(transform, parent=str(data.get("parent", "world")), name=str(data.get("name", "camera")))
+    except ValueError as error:
+        raise ValueError(f"{source}: {error}") from None
+
+
+def camera_from_file(path: str | Path) -> CameraFrame:
+    """Read a camera pose from a YAML or JSON file (a calibration ``report.json`` works too)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"{path}: cannot be read ({error.strerror})") from None
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as error:
+        raise ValueError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})") from None
+    return camera_from_data(data, str(path))
+
+
+def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
+    """A camera from 16 numbers (row-major ``T_camera_to_parent``, metres), separated by spaces or commas."""
+    parts = [p for p in re.split(r"[\s,;]+", text.strip()) if p]
+    if len(parts) != 16:
+        raise ValueError(f"camera matrix: expected 16 numbers (row-major 4x4), got {len(parts)}")
+    return CameraFrame(_matrix([float(p) for p in parts], "camera matrix", "matrix").reshape(4, 4), parent=parent)
+
+
+def camera_from_argument(value: str) -> CameraFrame:
+    """``--with-camera``: an existing file, otherwise 16 inline numbers."""
+    if Path(value).is_file():
+        return camera_from_file(value)
+    if re.fullmatch(r"[\s,;0-9eE.+-]+", value):
+        return camera_from_text(value)
+    raise ValueError(f"--with-camera: {value!r} is neither a file nor 16 numbers")
+
+
+def _num(value: float) -> str:
+    value = float(value)
+    return "0.0" if value == 0.0 else repr(value)
+
+
+def camera_urdf_elements(camera: CameraFrame) -> str:
+    """URDF ``<link>`` and fixed ``<joint>`` of the camera frame."""
+    transform = camera.transform_camera_to_parent
+    xyz = " ".join(_num(v) for v in transform[:3, 3])
+    rpy = " ".join(_num(v) for v in rpy_from_rotation(transform[:3, :3]))
+    return (
+        f'  <link name="{camera.name}">\n'
+        '    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.08 0.04 0.04"/></geometry>'
+        '<material name="frame_marker"/></visual>\n'
+        "  </link>\n"
+        f'  <joint name="{camera.name}_joint" type="fixed"><parent link="{camera.parent}"/>'
+        f'<child link="{camera.name}"/><origin xyz="{xyz}" rpy="{rpy}"/></joint>\n'
+    )
+
+
+def urdf_for_export(model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None) -> str:
+    """URDF text: the generated arm, the fixed frames when ``include_frames``, and the camera link."""
+    if camera is not None:
+        taken = {"world", "base_link", "flange", *(f"link_{i + 1}" for i in range(model.dof)),
+                 *model.frame_names, *model.joint_names}
+        if camera.name in taken:
+            raise ValueError(f"camera frame name {camera.name!r} is already a link or joint of the model")
+    text = urdf_from_model(model if include_frames else model.with_frames(()))
+    if camera is None:
+        return text
+    closing = text.rindex("</robot>")
+    return text[:closing] + camera_urdf_elements(camera) + text[closing:]
+
+
+def write_urdf(model: RobotModel, path: str | Path, include_frames: bool = True,
+               camera: CameraFrame | None = None) -> Path:
+    path = Path(path)
+    path.write_text(urdf_for_export(model, include_frames, camera))
+    return path
+
+
+def camera_transform_to_world(model: RobotModel, camera: CameraFrame) -> NDArray[np.float64]:
+    """``T_camera_to_world`` of a camera frame (through the base when its parent is ``base_link``)."""
+    if camera.parent == "base_link":
+        return model.transform_base_to_world @ camera.transform_camera_to_parent
+    return camera.transform_camera_to_parent.copy()
+
+
+def as_camera(transform: ArrayLike, parent: str = "world", name: str = "camera") -> CameraFrame:
+    """Convenience: a :class:`CameraFrame` from a 4x4 ``T_camera_to_parent``."""
+    return CameraFrame(np.asarray(transform, dtype=float), parent, name)
