@@ -142,12 +142,20 @@ def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
     parts = [p for p in re.split(r"[\s,;]+", text.strip()) if p]
     if len(parts) != 16:
         raise ValueError(f"camera matrix: expected 16 numbers (row-major 4x4), got {len(parts)}")
-    return CameraFrame(_matrix([float(p) for p in parts], "camera matrix", "matrix").reshape(4, 4), parent=parent)
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"camera matrix: expected 16 numbers, got {text!r}") from None
+    return CameraFrame(_matrix(np.reshape(numbers, (4, 4)), "camera matrix", "matrix"), parent=parent)
 
 
 def camera_from_argument(value: str) -> CameraFrame:
     """``--with-camera``: an existing file, otherwise 16 inline numbers."""
-    if Path(value).is_file():
+    try:
+        is_file = Path(value).is_file()
+    except OSError:  # e.g. a name too long for the file system: 16 inline numbers
+        is_file = False
+    if is_file:
         return camera_from_file(value)
     if re.fullmatch(r"[\s,;0-9eE.+-]+", value):
         return camera_from_text(value)
