@@ -1,0 +1,15 @@
+"""CANopen (CiA 301 / CiA 402) control of the six Powerball drive modules.
+
+A separate subpackage: nothing else in ``powerball_pin`` imports it, so the
+kinematics and calibration code never needs python-can or canopen. Modules:
+
+- :mod:`.units`: radians <-> milli-degrees at the bus edge.
+- :mod:`.object_dictionary`: the object dictionary we use for the drives.
+- :mod:`.cia402`: the CiA 402 drive state machine (statusword / controlword).
+- :mod:`.watchdog`: feedback-staleness and heartbeat monitors, safety events.
+- :mod:`.drive`: one drive node seen from the master.
+- :mod:`.arm`: the six drives, SYNC loop, commanding, recording, safety.
+- :mod:`.simulated_arm`: a CANopen slave emulation of the six modules.
+
+Import the submodules directly (``from powerball_pin.can.arm import Arm``).
+"""

@@ -1,0 +1,424 @@
+"""A CANopen slave emulation of the six Powerball drive modules.
+
+Each module is a ``canopen.LocalNode`` with the object dictionary of
+:mod:`.object_dictionary` on its own ``canopen.Network`` (by default the
+python-can ``virtual`` interface, so a master on the same channel talks to it
+as to the real arm). A module:
+
+- boots (boot-up message), answers NMT, SDO and heartbeats (0x1017),
+- reads the PDO mapping the master wrote (0x1400.., 0x1600.., 0x1800.., 0x1A00..)
+  when it is started (NMT operational), applies synchronous RPDOs and sends its
+  synchronous TPDOs on every SYNC,
+- runs the CiA 402 state machine (:mod:`.cia402`) from the controlword,
+- follows the interpolated-position set-point with a first-order lag::
+
+      x(t + h) = s + (x(t) - s) exp(-h / tau),   dx/dt = (s - x) / tau
+
+  (``s`` the set-point applied at the last SYNC, ``tau`` the time constant),
+- monitors the master's heartbeat (0x1016) and the SYNC (0x200E, in ms): loss
+  of either while enabled drops it to fault with an EMCY (0x8130, 0x8100),
+- raises a following error (EMCY 0x8611, fault) when the set-point is more than
+  0x6065 milli-degrees from the position.
+
+Fault injection: :meth:`SimulatedArm.stop_responding`, :meth:`~SimulatedArm.delay_feedback`,
+:meth:`~SimulatedArm.send_emcy`, :meth:`~SimulatedArm.drop_to_fault`.
+All times are host ``time.monotonic()`` seconds.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+import struct
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import canopen
+import numpy as np
+from canopen.pdo.base import PdoMap
+
+from . import cia402
+from . import object_dictionary as odx
+from .cia402 import DriveState, OperationMode
+from .units import millidegree_to_radian, radian_to_millidegree
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_NODE_IDS: tuple[int, ...] = (3, 4, 5, 6, 7, 8)
+NMT_OPERATIONAL = 5
+NMT_PRE_OPERATIONAL = 127
+
+
+class _SimulationNetwork(canopen.Network):
+    """A network whose silent nodes neither send nor receive (fault injection)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.silent: set[int] = set()
+
+    def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        if can_id not in (0, 0x80) and can_id & 0x7F in self.silent:
+            return
+        super().send_message(can_id, data, remote)
+
+    def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if 0x200 <= can_id < 0x680 and can_id & 0x7F in self.silent:
+            return  # RPDOs and SDO requests to a silent node are lost
+        super().notify(can_id, data, timestamp)
+
+
+@dataclass
+class SimulatedDrive:
+    """State of one simulated module (SI units inside, milli-degrees on the bus)."""
+
+    node_id: int
+    node: canopen.LocalNode
+    position: float = 0.0
+    velocity: float = 0.0
+    setpoint: float = 0.0
+    time_constant_s: float = 0.02
+    state: DriveState = DriveState.SWITCH_ON_DISABLED
+    controlword: int = 0
+    mode: int = 0
+    last_update: float = field(default_factory=time.monotonic)
+    last_sync: float | None = None
+    last_master_heartbeat: float | None = None
+    master_id: int | None = None
+    silent: bool = False
+    feedback_hold_until: float = 0.0
+    state_history: list[tuple[float, DriveState]] = field(default_factory=list)
+    pending_sync_writes: dict[tuple[int, int], int] = field(default_factory=dict)
+    emcy_sent: list[tuple[float, int]] = field(default_factory=list)
+    sync_count: int = 0
+
+    def set_state(self, state: DriveState, now: float) -> None:
+        if state is not self.state:
+            if state is DriveState.OPERATION_ENABLED:
+                self.setpoint = self.position  # hold where it is when enabled
+            if state is not DriveState.OPERATION_ENABLED:
+                self.setpoint = self.position
+                self.velocity = 0.0
+            self.state = state
+            self.state_history.append((now, state))
+
+    def ip_active(self) -> bool:
+        return (self.state is DriveState.OPERATION_ENABLED and self.mode == OperationMode.INTERPOLATED_POSITION
+                and bool(self.controlword & cia402.ENABLE_INTERPOLATION))
+
+    def integrate(self, now: float) -> None:
+        """Advance the first-order lag to ``now`` with the current set-point."""
+        h = max(0.0, now - self.last_update)
+        self.last_update = now
+        if self.state is not DriveState.OPERATION_ENABLED:
+            self.velocity = 0.0
+            return
+        decay = math.exp(-h / self.time_constant_s)
+        self.position = self.setpoint + (self.position - self.setpoint) * decay
+        self.velocity = (self.setpoint - self.position) / self.time_constant_s
+
+    def statusword(self) -> int:
+        return cia402.statusword_for_state(self.state, ip_mode_active=self.ip_active())
+
+    def first_time_in(self, states: Sequence[DriveState], after: float = -math.inf) -> float | None:
+        """Host time the drive first entered one of ``states`` after ``after``."""
+        for moment, state in self.state_history:
+            if moment >= after and state in states:
+                return moment
+        return None
+
+
+class SimulatedArm:
+    """Six simulated Powerball modules on a python-can bus (default: ``virtual``).
+
+    Use as a context manager::
+
+        with SimulatedArm(channel="rehearsal") as sim, Arm(model, ArmConfig(channel="rehearsal")) as arm:
+            ...
+    """
+
+    def __init__(self, channel: str = "powerball", interface: str = "virtual",
+                 node_ids: Sequence[int] = DEFAULT_NODE_IDS, initial_positions: Sequence[float] | None = None,
+                 time_constant_s: float = 0.02, supervision_period_s: float = 0.005):
+        if not time_constant_s > 0.0:
+            raise ValueError(f"simulated time constant must be positive seconds, got {time_constant_s}")
+        self.channel = channel
+        self.interface = interface
+        self.node_ids = tuple(node_ids)
+        q0 = np.zeros(len(self.node_ids)) if initial_positions is None else np.asarray(initial_positions, float)
+        if q0.shape != (len(self.node_ids),):
+            raise ValueError(f"initial_positions needs {len(self.node_ids)} angles (rad), got shape {q0.shape}")
+        self._initial = q0
+        self.time_constant_s = time_constant_s
+        self.supervision_period_s = supervision_period_s
+        self.network = _SimulationNetwork()
+        self.drives: dict[int, SimulatedDrive] = {}
+        self._lock = threading.RLock()
+        self._delayed: list[tuple[float, int, int, bytes]] = []
+        self._delayed_counter = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._rpdo_callbacks: set[int] = set()
+
+    # --- life cycle --------------------------------------------------------------------
+    def start(self) -> SimulatedArm:
+        self.network.NOTIFIER_CYCLE = 0.1
+        self.network.connect(interface=self.interface, channel=self.channel, bitrate=500_000)
+        now = time.monotonic()
+        for node_id, q in zip(self.node_ids, self._initial, strict=True):
+            node = canopen.LocalNode(node_id, odx.drive_object_dictionary(node_id))
+            self.network.add_node(node)
+            drive = SimulatedDrive(node_id, node, position=float(q), setpoint=float(q),
+                                   time_constant_s=self.time_constant_s, last_update=now)
+            drive.state_history.append((now, drive.state))
+            self.drives[node_id] = drive
+            node.add_read_callback(self._reader(drive))
+            node.add_write_callback(self._writer(drive))
+        self.network.subscribe(0, self._on_nmt)
+        self.network.subscribe(0x80, self._on_sync)
+        for drive in self.drives.values():
+            self._boot(drive)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._supervise, name="simulated-arm", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        for drive in self.drives.values():
+            drive.node.nmt.stop_heartbeat()
+        if self.network.bus is not None:
+            self.network.disconnect()
+
+    def __enter__(self) -> SimulatedArm:
+        return self.start()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # --- inspection --------------------------------------------------------------------
+    def drive(self, node_id: int) -> SimulatedDrive:
+        return self.drives[node_id]
+
+    def positions(self) -> np.ndarray:
+        """Current joint positions (rad), node order."""
+        with self._lock:
+            now = time.monotonic()
+            for drive in self.drives.values():
+                drive.integrate(now)
+            return np.array([self.drives[n].position for n in self.node_ids])
+
+    def states(self) -> dict[int, DriveState]:
+        with self._lock:
+            return {node_id: drive.state for node_id, drive in self.drives.items()}
+
+    # --- fault injection ---------------------------------------------------------------
+    def stop_responding(self, node_id: int) -> float:
+        """Node ``node_id`` falls silent (no PDO, SDO, heartbeat, EMCY; ignores requests). Returns the time."""
+        with self._lock:
+            drive = self.drives[node_id]
+            drive.silent = True
+            self.network.silent.add(node_id)
+            drive.node.nmt.stop_heartbeat()
+            return time.monotonic()
+
+    def delay_feedback(self, node_id: int, seconds: float) -> float:
+        """Hold back node ``node_id``'s TPDOs for ``seconds`` and then release them in a burst (a feedback gap)."""
+        with self._lock:
+            now = time.monotonic()
+            self.drives[node_id].feedback_hold_until = now + seconds
+            return now
+
+    def send_emcy(self, node_id: int, code: int = 0x4310, register: int = 0x08) -> float:
+        """Node ``node_id`` sends an EMCY with ``code`` (default: excess temperature) and keeps running."""
+        with self._lock:
+            now = time.monotonic()
+            drive = self.drives[node_id]
+            drive.emcy_sent.append((now, code))
+            drive.node.emcy.send(code, register)
+            return now
+
+    def drop_to_fault(self, node_id: int, code: int = 0x2310, send_emcy: bool = True) -> float:
+        """Node ``node_id`` goes to the fault state (default: over-current), with or without an EMCY."""
+        with self._lock:
+            now = time.monotonic()
+            drive = self.drives[node_id]
+            drive.integrate(now)
+            drive.set_state(DriveState.FAULT, now)
+            if send_emcy:
+                drive.emcy_sent.append((now, code))
+                drive.node.emcy.send(code, 0x01)
+            return now
+
+    # --- CANopen behaviour ---------------------------------------------------------------
+    def _boot(self, drive: SimulatedDrive) -> None:
+        node = drive.node
+        node.nmt.stop_heartbeat()
+        node.nmt.send_command(0x81)  # -> INITIALISING: sends the boot-up message
+        node.nmt.send_command(0x80)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
+
+    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        command, target = struct.unpack_from("BB", data)
+        with self._lock:
+            now = time.monotonic()
+            for drive in self.drives.values():
+                if target not in (0, drive.node_id) or drive.silent:
+                    continue
+                if command in (0x81, 0x82):  # reset node / reset communication
+                    drive.integrate(now)
+                    for index in list(drive.node.data_store):
+                        if index < 0x2000 or command == 0x81:
+                            del drive.node.data_store[index]
+                    if command == 0x81:
+                        drive.set_state(DriveState.SWITCH_ON_DISABLED, now)
+                        drive.mode = 0
+                    drive.master_id = None
+                    drive.last_master_heartbeat = None
+                    self._boot(drive)
+                elif command == 0x01:  # start
+                    drive.node.rpdo.read()
+                    drive.node.tpdo.read()
+                    for pdo_map in drive.node.rpdo.map.values():
+                        if id(pdo_map) not in self._rpdo_callbacks:
+                            self._rpdo_callbacks.add(id(pdo_map))
+                            pdo_map.add_callback(self._rpdo_receiver(drive))
+                elif drive.state is DriveState.OPERATION_ENABLED:  # leaving operational while enabled
+                    drive.integrate(now)
+                    drive.set_state(DriveState.QUICK_STOP_ACTIVE, now)
+
+    def _rpdo_receiver(self, drive: SimulatedDrive):
+        def on_rpdo(pdo_map: PdoMap) -> None:
+            with self._lock:
+                if drive.silent or drive.node.nmt.state != "OPERATIONAL":
+                    return
+                synchronous = pdo_map.trans_type is not None and pdo_map.trans_type <= 240
+                for variable in pdo_map.map:
+                    value = int(variable.raw)
+                    if synchronous:
+                        drive.pending_sync_writes[(variable.index, variable.subindex)] = value
+                    else:
+                        self._apply_write(drive, variable.index, variable.subindex, value, time.monotonic())
+        return on_rpdo
+
+    def _reader(self, drive: SimulatedDrive):
+        def read(index: int, subindex: int, od: object) -> int | None:
+            with self._lock:
+                drive.integrate(time.monotonic())
+                if index == odx.STATUSWORD:
+                    return drive.statusword()
+                if index == odx.POSITION_ACTUAL_VALUE:
+                    return radian_to_millidegree(drive.position)
+                if index == odx.VELOCITY_ACTUAL_VALUE:
+                    return radian_to_millidegree(drive.velocity)
+                if index == odx.MODES_OF_OPERATION_DISPLAY:
+                    return drive.mode
+                if index == odx.CONTROLWORD:
+                    return drive.controlword
+                return None
+        return read
+
+    def _writer(self, drive: SimulatedDrive):
+        def write(index: int, subindex: int, od: canopen.objectdictionary.ODVariable, data: bytes) -> None:
+            with self._lock:
+                if index in (odx.CONTROLWORD, odx.MODES_OF_OPERATION, odx.INTERPOLATION_DATA_RECORD,
+                             odx.CONSUMER_HEARTBEAT_TIME):
+                    self._apply_write(drive, index, subindex, int(od.decode_raw(data)), time.monotonic())
+        return write
+
+    def _apply_write(self, drive: SimulatedDrive, index: int, subindex: int, value: int, now: float) -> None:
+        if index == odx.CONTROLWORD:
+            drive.integrate(now)
+            state = cia402.next_state(drive.state, value, drive.controlword)
+            drive.controlword = value
+            drive.set_state(state, now)
+        elif index == odx.MODES_OF_OPERATION:
+            drive.mode = value
+        elif index == odx.INTERPOLATION_DATA_RECORD and subindex == 1:
+            if drive.ip_active():
+                target = millidegree_to_radian(value)
+                window = millidegree_to_radian(self._od_value(drive, odx.FOLLOWING_ERROR_WINDOW))
+                if abs(target - drive.position) > window:
+                    self._fault(drive, 0x8611, now)
+                else:
+                    drive.setpoint = target
+        elif index == odx.CONSUMER_HEARTBEAT_TIME and subindex == 1:
+            drive.master_id = (value >> 16) & 0x7F or None
+            if drive.master_id is not None:
+                self.network.subscribe(0x700 + drive.master_id, self._on_master_heartbeat)
+
+    def _od_value(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
+        return int(drive.node.sdo[index].raw) if subindex == 0 else int(drive.node.sdo[index][subindex].raw)
+
+    def _fault(self, drive: SimulatedDrive, code: int, now: float) -> None:
+        drive.integrate(now)
+        drive.set_state(DriveState.FAULT, now)
+        drive.emcy_sent.append((now, code))
+        drive.node.emcy.send(code, 0x01)
+
+    def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for drive in self.drives.values():
+                if drive.master_id is not None and can_id == 0x700 + drive.master_id:
+                    drive.last_master_heartbeat = now
+
+    def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        with self._lock:
+            now = time.monotonic()
+            for drive in self.drives.values():
+                if drive.silent:
+                    continue
+                drive.last_sync = now
+                drive.sync_count += 1
+                drive.integrate(now)
+                if drive.node.nmt.state == "OPERATIONAL":
+                    self._transmit_tpdos(drive, now)
+                pending, drive.pending_sync_writes = drive.pending_sync_writes, {}
+                for (index, subindex), value in pending.items():
+                    self._apply_write(drive, index, subindex, value, now)
+
+    def _transmit_tpdos(self, drive: SimulatedDrive, now: float) -> None:
+        values = {odx.STATUSWORD: drive.statusword(), odx.POSITION_ACTUAL_VALUE: radian_to_millidegree(drive.position),
+                  odx.VELOCITY_ACTUAL_VALUE: radian_to_millidegree(drive.velocity),
+                  odx.MODES_OF_OPERATION_DISPLAY: drive.mode}
+        for pdo_map in drive.node.tpdo.map.values():
+            if not pdo_map.enabled or pdo_map.trans_type is None or not 1 <= pdo_map.trans_type <= 240:
+                continue
+            if drive.sync_count % pdo_map.trans_type:
+                continue
+            for variable in pdo_map.map:
+                variable.raw = values.get(variable.index, 0)
+            if now < drive.feedback_hold_until:
+                self._delayed_counter += 1
+                heapq.heappush(self._delayed, (drive.feedback_hold_until, self._delayed_counter, pdo_map.cob_id,
+                                               bytes(pdo_map.data)))
+            else:
+                pdo_map.transmit()
+
+    def _supervise(self) -> None:
+        """Heartbeat consumer, SYNC-loss timeout, release of held-back feedback."""
+        while not self._stop.wait(self.supervision_period_s):
+            with self._lock:
+                now = time.monotonic()
+                while self._delayed and self._delayed[0][0] <= now:
+                    _, _, cob_id, data = heapq.heappop(self._delayed)
+                    self.network.send_message(cob_id, data)
+                for drive in self.drives.values():
+                    if drive.silent or drive.state is not DriveState.OPERATION_ENABLED:
+                        continue
+                    consumer = drive.node.data_store.get(odx.CONSUMER_HEARTBEAT_TIME, {}).get(1)
+                    timeout_ms = struct.unpack("<L", consumer)[0] & 0xFFFF if consumer else 0
+                    if timeout_ms and drive.last_master_heartbeat is not None and \
+                            now - drive.last_master_heartbeat > timeout_ms / 1000.0:
+                        logger.warning("simulated node %d: master heartbeat lost", drive.node_id)
+                        self._fault(drive, 0x8130, now)
+                        continue
+                    sync_loss_ms = self._od_value(drive, odx.SYNC_LOSS_TIMEOUT)
+                    if sync_loss_ms and drive.last_sync is not None and now - drive.last_sync > sync_loss_ms / 1000.0:
+                        logger.warning("simulated node %d: SYNC lost", drive.node_id)
+                        self._fault(drive, 0x8100, now)

@@ -1,0 +1,46 @@
+"""Unit conversion at the bus edge: the drives speak milli-degrees.
+
+Positions on the bus are INTEGER32 milli-degrees, velocities INTEGER32
+milli-degrees per second (Schunk PRL/ERB modules). Inside the package all
+angles are radians: ``mdeg = round(q * 180000 / pi)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+MILLIDEGREES_PER_RADIAN = 180_000.0 / math.pi
+INT32_MIN = -(2**31)
+INT32_MAX = 2**31 - 1
+
+
+def radians_to_millidegrees(angle: ArrayLike) -> NDArray[np.int64]:
+    """Radians (or rad/s) to the nearest integer milli-degree (or mdeg/s).
+
+    Raises ``ValueError`` for NaN/inf or values outside INTEGER32.
+    """
+    values = np.asarray(angle, dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"cannot send a non-finite angle to a drive: {values}")
+    scaled = np.rint(values * MILLIDEGREES_PER_RADIAN)
+    if np.any(scaled < INT32_MIN) or np.any(scaled > INT32_MAX):
+        raise ValueError(f"angle {values} rad is outside the INTEGER32 milli-degree range")
+    return scaled.astype(np.int64)
+
+
+def millidegrees_to_radians(value: ArrayLike) -> NDArray[np.float64]:
+    """Milli-degrees (or mdeg/s) to radians (or rad/s)."""
+    return np.asarray(value, dtype=float) / MILLIDEGREES_PER_RADIAN
+
+
+def radian_to_millidegree(angle: float) -> int:
+    """Scalar :func:`radians_to_millidegrees` returning a Python ``int``."""
+    return int(radians_to_millidegrees(angle))
+
+
+def millidegree_to_radian(value: int) -> float:
+    """Scalar :func:`millidegrees_to_radians` returning a Python ``float``."""
+    return float(value) / MILLIDEGREES_PER_RADIAN

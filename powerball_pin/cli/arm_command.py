@@ -1,0 +1,116 @@
+"""``powerball arm run-sequence`` and ``powerball arm status``: the arm over CANopen.
+
+python-can and canopen are imported inside the command functions, so
+``powerball --help`` works without a CAN bus. ``--interface virtual`` starts
+the simulated arm (:mod:`powerball_pin.can.simulated_arm`) in this process on
+the virtual channel, for a rehearsal without hardware.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import sys
+
+import numpy as np
+
+from .arguments import add_model_argument, finite_float, model_from_args
+
+DEFAULT_NODE_IDS = "3,4,5,6,7,8"
+
+
+def _node_ids(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated node ids like 3,4,5,6,7,8, got {text!r}") from None
+    return ids
+
+
+def _add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--interface", default="socketcan",
+                        help="python-can interface: socketcan, virtual (the simulated arm), pcan, kvaser, ... "
+                        "(default: socketcan)")
+    parser.add_argument("--channel", default="can0", help="CAN channel (default: can0)")
+    parser.add_argument("--bitrate", type=int, default=500_000, help="bit/s (default: 500000)")
+    parser.add_argument("--node-ids", type=_node_ids, default=_node_ids(DEFAULT_NODE_IDS),
+                        help=f"CANopen node ids of joints 1..6 (default: {DEFAULT_NODE_IDS})")
+    parser.add_argument("--sync-period", type=finite_float, default=0.01, metavar="S",
+                        help="SYNC / set-point period in seconds (default: 0.01)")
+    parser.add_argument("--feedback-limit", type=finite_float, default=0.1, metavar="S",
+                        help="quick stop when any node's feedback is older than this (default: 0.1 s)")
+    add_model_argument(parser)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    arm = subparsers.add_parser("arm", help="drive the arm over CANopen (CiA 402): run the calibration sequence, "
+                                "status")
+    commands = arm.add_subparsers(dest="arm_command", metavar="ARM_COMMAND")
+    commands.required = True
+    run = commands.add_parser("run-sequence", help="run the calibration sequence open loop and record the joints")
+    _add_bus_arguments(run)
+    run.add_argument("--record", metavar="FILE", help="joint log to write (CSV: timestamp_ns, q1..q6 rad, dq1..dq6)")
+    run.add_argument("--velocity-scale", type=finite_float, default=0.5,
+                     help="peak speed of each move as a fraction of the velocity limit (default: 0.5)")
+    run.add_argument("--amplitude-scale", type=finite_float, default=1.0,
+                     help="scale of the default per-joint amplitudes (default: 1)")
+    run.add_argument("--dwell", type=finite_float, default=1.0, metavar="S", help="rest between moves (default: 1 s)")
+    run.set_defaults(func=run_sequence)
+    status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
+    _add_bus_arguments(status)
+    status.set_defaults(func=run_status)
+
+
+def _config(args: argparse.Namespace):
+    from ..can.arm import ArmConfig
+
+    return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
+                     node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+
+
+def _simulation(args: argparse.Namespace):
+    """The simulated arm for ``--interface virtual``, else a no-op context."""
+    if args.interface != "virtual":
+        return contextlib.nullcontext()
+    from ..can.simulated_arm import SimulatedArm
+
+    return SimulatedArm(channel=args.channel, node_ids=args.node_ids)
+
+
+def _quiet_library_logging() -> None:
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.WARNING, format="powerball arm: %(levelname)s: %(message)s")
+    logging.getLogger("canopen").setLevel(logging.CRITICAL)
+
+
+def run_sequence(args: argparse.Namespace) -> int:
+    from ..can.arm import Arm
+    from ..sequences import DEFAULT_AMPLITUDES, calibration_sequence
+
+    _quiet_library_logging()
+    model = model_from_args(args)
+    trajectory = calibration_sequence(model, amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale, dwell=args.dwell,
+                                      velocity_scale=args.velocity_scale)
+    print(f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
+          f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
+    with _simulation(args), Arm(model, _config(args)) as arm:
+        arm.enable()
+        summary = arm.run_trajectory(trajectory, record=args.record)
+        final = arm.positions()
+    if summary is not None:
+        print(f"recorded {summary}")
+    print("final positions (deg): " + " ".join(f"{value:.3f}" for value in np.degrees(final)))
+    return 0
+
+
+def run_status(args: argparse.Namespace) -> int:
+    from ..can.arm import Arm
+
+    _quiet_library_logging()
+    model = model_from_args(args)
+    with _simulation(args), Arm(model, _config(args)) as arm:
+        for line in arm.status():
+            print(line)
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,302 @@
+"""The CANopen master against the simulated arm on python-can's virtual bus.
+
+Every test uses its own virtual channel (no cross-talk). Timing assertions are
+safety bounds, not speed measurements: a quick stop must reach the drives
+within the watchdog limit plus a scheduling tolerance of 0.2 s (generous for a
+loaded 2-core CI machine), measured from the host times the simulation
+records when it injects a fault and when each drive changes state.
+"""
+
+from __future__ import annotations
+
+import _thread
+import dataclasses
+import itertools
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from powerball_pin import default_model
+from powerball_pin.can.arm import Arm, ArmConfig, CommandClampedWarning
+from powerball_pin.can.cia402 import DriveState
+from powerball_pin.can.drive import DriveError
+from powerball_pin.can.simulated_arm import SimulatedArm
+from powerball_pin.can.watchdog import SafetyStopError
+from powerball_pin.recording import read_joint_log
+from powerball_pin.sequences import calibration_sequence
+
+NODES = (3, 4, 5, 6, 7, 8)
+TOLERANCE_S = 0.2  # scheduling tolerance on top of the watchdog limit (loaded 2-core CI)
+STOPPED = (DriveState.QUICK_STOP_ACTIVE, DriveState.SWITCH_ON_DISABLED, DriveState.READY_TO_SWITCH_ON,
+           DriveState.FAULT, DriveState.SWITCHED_ON)
+_channels = itertools.count()
+
+
+def fast_model(velocity_deg_s: float = 180.0):
+    """The nominal Powerball with faster velocity limits, so test sequences take seconds."""
+    model = default_model()
+    joints = tuple(dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints)
+    return dataclasses.replace(model, joints=joints)
+
+
+@pytest.fixture
+def channel(request):
+    return f"pytest-{request.node.name}-{next(_channels)}-{time.monotonic_ns()}"
+
+
+def config(channel: str, **kwargs) -> ArmConfig:
+    return ArmConfig(interface="virtual", channel=channel, **kwargs)
+
+
+def assert_none_enabled(sim: SimulatedArm, skip: tuple[int, ...] = ()) -> None:
+    states = {node: state for node, state in sim.states().items() if node not in skip}
+    assert all(state is not DriveState.OPERATION_ENABLED for state in states.values()), states
+
+
+def stop_time(sim: SimulatedArm, node: int, after: float) -> float:
+    moment = sim.drive(node).first_time_in(STOPPED, after)
+    assert moment is not None, f"node {node} never left operation enabled: {sim.drive(node).state_history}"
+    return moment
+
+
+def test_start_up_configures_heartbeats_sync_and_pdos(channel):
+    model = fast_model()
+    with SimulatedArm(channel=channel) as sim, Arm(model, config(channel)) as arm:
+        status = arm.status()
+        assert [line.node_id for line in status] == list(NODES)
+        assert all(line.nmt_state == "operational" for line in status)
+        assert all(line.drive_state == "switch on disabled" for line in status)
+        for node in NODES:
+            drive = sim.drive(node).node
+            assert drive.nmt.state == "OPERATIONAL"
+            assert drive.sdo[0x1017].raw == 100
+            assert drive.sdo[0x1016][1].raw == (1 << 16) | 350  # consumes the master's (node 1) heartbeat
+            assert drive.sdo[0x60C2][1].raw == 10 and drive.sdo[0x60C2][2].raw == -3
+            assert drive.sdo[0x6060].raw == 7
+            assert drive.sdo[0x200E].raw > 0
+            assert [v.index for v in drive.tpdo[1].map] == [0x6041, 0x6064] and drive.tpdo[1].trans_type == 1
+            assert [(v.index, v.subindex) for v in drive.rpdo[2].map] == [(0x60C1, 1)]
+            assert drive.rpdo[1].trans_type == 255
+        assert "operational" in str(status[0])
+
+
+def test_missing_node_and_disabled_sync_loss_timeout_are_refused(channel):
+    model = fast_model()
+    with SimulatedArm(channel=channel, node_ids=NODES[:5]):
+        with pytest.raises(DriveError, match=r"no boot-up message from node\(s\) \[8\]"):
+            with Arm(model, config(channel, boot_timeout_s=0.3)):
+                pass
+    with SimulatedArm(channel=channel + "b") as sim:
+        sim.drive(6).node.sdo[0x200E].raw = 0  # switched off on the drive: the master must refuse
+        with pytest.raises(DriveError, match="node 6: SYNC-loss timeout 0x200E is switched off"):
+            with Arm(model, config(channel + "b")):
+                pass
+        assert_none_enabled(sim)
+
+
+def test_calibration_sequence_end_to_end_recording_matches_the_commanded_profile(channel, tmp_path):
+    model = fast_model(180.0)
+    amplitudes = np.radians([12.0, -10.0, 10.0, 15.0, 10.0, 15.0])
+    sequence = calibration_sequence(model, amplitudes=amplitudes, dwell=0.15, velocity_scale=0.8)
+    assert sequence.duration < 6.0
+    path = tmp_path / "joints.csv"
+    tau = 0.02
+    with SimulatedArm(channel=channel, time_constant_s=tau) as sim, Arm(model, config(channel)) as arm:
+        arm.enable()
+        summary = arm.run_trajectory(sequence, record=path)
+        assert arm.safety_event is None
+    assert all(state is DriveState.READY_TO_SWITCH_ON for state in sim.states().values())  # disabled at exit
+    log = read_joint_log(path)
+    assert summary.samples == len(log) and summary.path == path
+    assert len(log) >= 0.9 * sequence.duration / 0.01
+    assert np.all(np.diff(log.timestamps_ns) > 0)
+    assert summary.largest_sample_gap_s < 0.1 and set(summary.largest_feedback_gap_s) == set(NODES)
+    t = (log.timestamps_ns - summary.trajectory_start_ns) * 1e-9
+    q_cmd, dq_cmd = sequence.sample(t)
+    # first-order lag plus up to two SYNC periods of transport: |error| <= v (tau + 2 dt) + quantisation
+    bound = np.max(np.abs(dq_cmd), axis=0) * (tau + 0.02) + 1e-3
+    error = np.abs(log.q - q_cmd)
+    assert np.all(error.max(axis=0) <= bound), (error.max(axis=0), bound)
+    # and the lag is real: the recorded motion trails the command
+    moving = np.abs(dq_cmd[:, 0]) > 0.5 * np.abs(dq_cmd[:, 0]).max()
+    assert np.mean(np.abs(log.q[moving, 0] - q_cmd[moving, 0])) > 1e-3
+    # each joint reached its amplitude during the dwell (within the lag) and came back
+    for joint in range(6):
+        extreme = log.q[np.argmax(np.abs(log.q[:, joint])), joint]
+        assert extreme == pytest.approx(amplitudes[joint], abs=math.radians(0.2))
+    np.testing.assert_allclose(log.q[-1], 0.0, atol=math.radians(0.2))
+    # recorded velocities are the drives' 0x606C feedback: consistent with the recorded positions
+    dq_numeric = np.gradient(log.q[:, 3], t)
+    assert np.corrcoef(dq_numeric, log.dq[:, 3])[0, 1] > 0.95
+
+
+def test_velocity_commands_are_integrated_into_setpoints(channel):
+    model = fast_model()
+    with SimulatedArm(channel=channel) as sim, Arm(model, config(channel)) as arm:
+        arm.enable()
+        dq = np.array([0.2, -0.1, 0.0, 0.3, 0.0, -0.25])
+        start = time.monotonic()
+        arm.command_velocities(dq)
+        arm.wait(0.4)
+        arm.hold()
+        elapsed = time.monotonic() - start
+        q_set = arm.setpoint
+        # integrated over the commanded time, give or take two SYNC periods of scheduling
+        assert np.all(np.abs(q_set - dq * elapsed) <= np.abs(dq) * 0.03 + 1e-9), (q_set, dq * elapsed)
+        arm.wait(0.2)
+        np.testing.assert_allclose(sim.positions(), q_set, atol=math.radians(0.05))
+        np.testing.assert_allclose(arm.positions(), q_set, atol=math.radians(0.05))
+
+
+def test_commands_are_clamped_to_the_model_limits_with_a_warning(channel):
+    model = fast_model(90.0)
+    v_max = math.radians(90.0)
+    with SimulatedArm(channel=channel) as sim, Arm(model, config(channel)) as arm:
+        arm.enable()
+        with pytest.warns(CommandClampedWarning, match="joint_2: velocity command 5.0000 rad/s clamped"):
+            arm.command_velocities([0, 5.0, 0, 0, 0, 0])
+        arm.wait(0.3)
+        arm.hold()
+        assert arm.setpoint[1] <= v_max * 0.33 and arm.setpoint[1] > v_max * 0.2
+        upper_6 = model.joints[5].upper
+        with pytest.warns(CommandClampedWarning, match="joint_6: position target 4.0000 rad clamped"):
+            arm.move_to([0, arm.setpoint[1], 0, 0, 0, 4.0], velocity_scale=1.0, settle_s=0.15)
+        assert arm.setpoint[5] == pytest.approx(upper_6)
+        assert sim.positions()[5] == pytest.approx(upper_6, abs=math.radians(0.1))
+        assert sim.positions()[5] <= upper_6 + 1e-4
+
+
+def _moving(arm: Arm) -> None:
+    arm.enable()
+    arm.command_velocities([0.1, 0.1, -0.1, 0.1, 0.1, 0.1])
+    arm.wait(0.1)
+
+
+def test_silent_node_triggers_quick_stop_within_the_limit(channel):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            injected = sim.stop_responding(5)
+            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            assert_none_enabled(sim, skip=(5,))
+            arm.wait(0.1)
+        event = stopped.value.event
+        assert event.kind in ("stale feedback", "heartbeat lost") and event.node_id == 5
+        assert "node 5" in str(stopped.value)
+        for node in NODES:
+            if node != 5:
+                assert stop_time(sim, node, injected) - injected <= 0.1 + TOLERANCE_S
+        assert_none_enabled(sim, skip=(5,))
+
+
+def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            injected = sim.delay_feedback(7, 0.6)
+            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            assert_none_enabled(sim)
+            arm.wait(0.1)
+        event = stopped.value.event
+        assert event.kind == "stale feedback" and event.node_id == 7
+        assert "position feedback is" in event.message and "limit 100 ms" in event.message
+        assert event.time_monotonic - injected <= 0.1 + TOLERANCE_S
+        for node in NODES:
+            assert stop_time(sim, node, injected) - injected <= 0.1 + TOLERANCE_S
+        assert_none_enabled(sim)
+
+
+def test_emcy_stops_motion_and_reports_node_and_code(channel):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            injected = sim.send_emcy(4, code=0x4310)
+            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            assert_none_enabled(sim)
+            arm.wait(0.1)
+        event = stopped.value.event
+        assert event.kind == "emcy" and event.node_id == 4 and event.emcy_code == 0x4310
+        assert "EMCY from node 4: code 0x4310 (excess temperature drive)" in event.message
+        for node in NODES:
+            assert stop_time(sim, node, injected) - injected <= TOLERANCE_S
+            assert sim.drive(node).state is DriveState.QUICK_STOP_ACTIVE
+        assert arm.emcy_log[0][:2] == (4, 0x4310)
+
+
+@pytest.mark.parametrize("with_emcy", [True, False])
+def test_drive_fault_state_stops_all_drives(channel, with_emcy):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            injected = sim.drop_to_fault(6, code=0x2310, send_emcy=with_emcy)
+            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            assert_none_enabled(sim)
+            arm.wait(0.1)
+        event = stopped.value.event
+        assert event.node_id == 6
+        if with_emcy:
+            assert event.kind in ("emcy", "drive fault")
+        else:  # found from the statusword in the TPDO alone
+            assert event.kind == "drive fault" and "'fault'" in event.message and "statusword 0x" in event.message
+        for node in NODES:
+            assert stop_time(sim, node, injected) - injected <= TOLERANCE_S
+        assert sim.drive(6).state is DriveState.FAULT
+        assert_none_enabled(sim)
+
+
+def test_lost_master_heartbeat_faults_the_drives_and_stops_the_arm(channel):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            arm._heartbeat_task.stop()  # the master "dies" but keeps sending SYNC
+            injected = time.monotonic()
+            time.sleep(1.0)
+            assert_none_enabled(sim)
+            arm.wait(0.1)
+        event = stopped.value.event
+        assert event.kind in ("emcy", "drive fault")
+        assert any(code == 0x8130 for _, code, _, _ in arm.emcy_log)
+        for node in NODES:
+            # the drives' consumer time is 350 ms
+            assert stop_time(sim, node, injected) - injected <= 0.35 + TOLERANCE_S
+        assert_none_enabled(sim)
+
+
+def test_keyboard_interrupt_mid_run_leaves_no_node_enabled_and_a_readable_recording(channel, tmp_path):
+    model = fast_model(90.0)
+    sequence = calibration_sequence(model, amplitudes=np.radians([30.0] * 6), dwell=0.2, velocity_scale=1.0)
+    path = tmp_path / "interrupted.csv"
+    with SimulatedArm(channel=channel) as sim:
+        timer = threading.Timer(1.0, _thread.interrupt_main)
+        with pytest.raises(KeyboardInterrupt), Arm(model, config(channel)) as arm:
+            arm.enable()
+            started = time.time_ns()
+            timer.start()
+            arm.run_trajectory(sequence, record=path)
+        timer.cancel()
+        interrupted = time.time_ns()
+        assert_none_enabled(sim)
+        assert all(state is DriveState.QUICK_STOP_ACTIVE for state in sim.states().values())
+        assert arm.safety_event.kind == "interrupt"
+    log = read_joint_log(path)
+    assert 50 <= len(log) <= 110  # about 1 s of 10 ms samples before the interrupt
+    assert started < log.timestamps_ns[0] and log.timestamps_ns[-1] < interrupted
+    assert (interrupted - log.timestamps_ns[-1]) * 1e-9 < 0.5  # the recording ends at the interruption
+    assert np.max(np.abs(log.q[:, 0])) > math.radians(5.0)  # it was moving
+
+
+def test_exception_inside_the_context_manager_quick_stops(channel):
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(ZeroDivisionError), Arm(fast_model(), config(channel)) as arm:
+            _moving(arm)
+            _ = 1 / 0
+        assert arm.safety_event.kind == "exception" and "ZeroDivisionError" in arm.safety_event.message
+        assert all(state is DriveState.QUICK_STOP_ACTIVE for state in sim.states().values())
+        # re-enabling after acknowledging: the drives leave quick stop through disable voltage
+        with Arm(fast_model(), config(channel)) as arm:
+            arm.enable()
+            assert all(state is DriveState.OPERATION_ENABLED for state in sim.states().values())
+        assert_none_enabled(sim)
