@@ -47,13 +47,20 @@ class MarkerMeasurementModel:
         valid = observations.valid
         self.sample_index, self.marker_index = np.nonzero(valid)
         self.measured = observations.positions[self.sample_index, self.marker_index]  # (V, 3)
+        self._cache_key: bytes | None = None
+        self._cache_frames: NDArray[np.float64] | None = None
 
     @property
     def residual_count(self) -> int:
         return 3 * self.sample_index.size
 
     def _frames(self, state: CalibrationState) -> NDArray[np.float64]:
-        return joint_frame_transforms(self.robot, self.observations.q, state.dh_table)
+        """DH frames of every sample for the state's DH table (the last table's frames are cached)."""
+        key = state.dh_table.tobytes()
+        if self._cache_key != key:
+            self._cache_frames = joint_frame_transforms(self.robot, self.observations.q, state.dh_table)
+            self._cache_key = key
+        return self._cache_frames
 
     def predict_world(self, state: CalibrationState, frames: NDArray | None = None) -> NDArray[np.float64]:
         """World positions of the seen markers, (V, 3)."""
@@ -75,34 +82,55 @@ class MarkerMeasurementModel:
         """Predicted minus measured, flat (3V,)."""
         return -self.errors(vector).reshape(-1)
 
-    def jacobian(self, vector: ArrayLike) -> NDArray[np.float64]:
-        """d residuals / d full parameter vector, (3V, P)."""
+    def jacobian(self, vector: ArrayLike, free_only: bool = False) -> NDArray[np.float64]:
+        """d residuals / d parameters, (3V, P), or (3V, free count) with ``free_only``.
+
+        Built in camera coordinates (rotating axes and origins first, since
+        R (a x b) = Ra x Rb), one contiguous block per parameter.
+        """
         vector = np.asarray(vector, dtype=float)
         state = self.space.unpack(vector)
         frames = self._frames(state)
-        p = self.predict_world(state, frames)  # (V, 3)
-        F = frames[self.sample_index]  # (V, 7, 4, 4)
-        origins, x_axes, z_axes = F[:, :, :3, 3], F[:, :, :3, 0], F[:, :, :3, 2]
+        camera = state.transform_world_to_camera
+        R_c, t_c = camera[:3, :3], camera[:3, 3]
+        p = self.predict_world(state, frames) @ R_c.T + t_c  # (V, 3) camera frame
+        origins = frames[:, :, :3, 3] @ R_c.T + t_c  # (N, 7, 3)
+        x_axes = frames[:, :, :3, 0] @ R_c.T
+        z_axes = frames[:, :, :3, 2] @ R_c.T
+        n = self.sample_index
         V = p.shape[0]
-        dp = np.empty((V, 24, 3))
-        dp[:, 0::4] = np.cross(z_axes[:, :6], p[:, None, :] - origins[:, :6])
-        dp[:, 1::4] = z_axes[:, :6]
-        dp[:, 2::4] = x_axes[:, 1:]
-        dp[:, 3::4] = np.cross(x_axes[:, 1:], p[:, None, :] - origins[:, 1:])
-        R_c = state.transform_world_to_camera[:3, :3]
-        J = np.zeros((V, 3, self.space.size))
-        J[:, :, :24] = np.einsum("ij,vpj->vip", R_c, dp)
-        # camera rotation: d(R_ref Exp(r) p)/dr = -R_c [p]x Jr(r)
-        Jr = right_jacobian_so3(self.space.camera_rotation_vector(vector))
-        cross_columns = np.cross(p[:, None, :], Jr.T[None, :, :])  # (V, 3 columns, 3): [p]x Jr[:, c]
-        J[:, :, 24:27] = -np.einsum("ij,vcj->vic", R_c, cross_columns)
-        J[:, :, 27:30] = np.eye(3)
-        flange_rotation = F[:, -1, :3, :3]
-        marker_block = R_c @ flange_rotation  # (V, 3, 3)
+        wanted = self.space.free if free_only else np.ones(self.space.size, dtype=bool)
+        JT = np.zeros((self.space.size, V, 3))
+        for i in range(6):
+            if not wanted[4 * i:4 * i + 4].any():
+                continue
+            z_prev, x_i = z_axes[n, i], x_axes[n, i + 1]
+            JT[4 * i] = _cross(z_prev, p - origins[n, i])
+            JT[4 * i + 1] = z_prev
+            JT[4 * i + 2] = x_i
+            JT[4 * i + 3] = _cross(x_i, p - origins[n, i + 1])
+        # camera rotation: d(R_ref Exp(r) p_w)/dr = -R_c [p_w]x Jr(r) = (R_c Jr)[:, c] x (p - t_c)
+        rotated = R_c @ right_jacobian_so3(self.space.camera_rotation_vector(vector))
+        for c in range(3):
+            JT[24 + c] = _cross(rotated[:, c], p - t_c)
+            JT[27 + c, :, c] = 1.0
+        marker_block = R_c @ frames[:, -1, :3, :3]  # (N, 3, 3)
         for k in range(self.space.marker_count):
-            rows = self.marker_index == k
-            J[rows, :, 30 + 3 * k:33 + 3 * k] = marker_block[rows]
-        return J.reshape(3 * V, self.space.size)
+            rows = np.flatnonzero(self.marker_index == k)
+            for c in range(3):
+                JT[30 + 3 * k + c, rows] = marker_block[n[rows], :, c]
+        if free_only:
+            JT = JT[wanted]
+        return JT.reshape(JT.shape[0], 3 * V).T
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """Row-wise cross product of (..., 3) arrays (faster than np.cross for small last axes)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.float64]:

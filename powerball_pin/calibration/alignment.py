@@ -1,0 +1,99 @@
+"""Tracker-to-robot alignment: Kabsch/Horn rigid fit and the CPA axis-1 alignment (eq. 6.11-6.12).
+
+``T_world_to_camera`` maps world (robot base) coordinates to tracker coordinates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..dh_kinematics import joint_frame_transforms
+from ..model import RobotModel
+from .observations import MarkerObservations
+
+
+def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Rigid transform T (4x4) minimising sum w |T p_from - p_to|^2 (Kabsch / Horn, via SVD)."""
+    a = np.asarray(points_from, dtype=float)
+    b = np.asarray(points_to, dtype=float)
+    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
+    if a.shape[0] < 3:
+        raise ValueError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
+    w = np.ones(a.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    ca, cb = w @ a, w @ b
+    H = (a - ca).T @ ((b - cb) * w[:, None])
+    U, s, Vt = np.linalg.svd(H)
+    if s[1] < 1e-9 * max(s[0], 1e-300):
+        raise ValueError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = cb - R @ ca
+    return T
+
+
+def marker_offsets_given_camera(flange: NDArray, observations: MarkerObservations,
+                                transform_world_to_camera: NDArray) -> NDArray[np.float64]:
+    """Least-squares marker offsets in the flange frame for fixed DH and camera pose, (K, 3).
+
+    m_k = mean_n R6_n^T (R_c^T (y_nk - t_c) - o6_n).
+    """
+    R_c, t_c = transform_world_to_camera[:3, :3], transform_world_to_camera[:3, 3]
+    offsets = np.zeros((observations.marker_count, 3))
+    for k in range(observations.marker_count):
+        seen = observations.valid[:, k]
+        if not seen.any():
+            raise ValueError(f"marker {observations.marker_names[k]!r} was never seen")
+        world = (observations.positions[seen, k] - t_c) @ R_c
+        local = np.einsum("nji,nj->ni", flange[seen, :3, :3], world - flange[seen, :3, 3])
+        offsets[k] = local.mean(axis=0)
+    return offsets
+
+
+def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: ArrayLike,
+                 transform_world_to_camera: NDArray | None = None, iterations: int = 20,
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Camera pose and marker offsets for fixed DH values, by alternating Kabsch and marker fits.
+
+    Without a starting camera pose, the first Kabsch fit matches the flange origins
+    to the markers (as a laser-tracker static-pose dataset would be started).
+    """
+    flange = joint_frame_transforms(robot, observations.q, dh_table)[:, -1]
+    n_index, k_index = np.nonzero(observations.valid)
+    measured = observations.positions[n_index, k_index]
+    if transform_world_to_camera is None:
+        camera = kabsch(flange[n_index, :3, 3], measured)
+    else:
+        camera = np.asarray(transform_world_to_camera, dtype=float)
+    offsets = marker_offsets_given_camera(flange, observations, camera)
+    for _ in range(iterations):
+        world = np.einsum("nij,nj->ni", flange[n_index, :3, :3], offsets[k_index]) + flange[n_index, :3, 3]
+        camera = kabsch(world, measured)
+        new_offsets = marker_offsets_given_camera(flange, observations, camera)
+        if np.max(np.abs(new_offsets - offsets)) < 1e-9:
+            offsets = new_offsets
+            break
+        offsets = new_offsets
+    return camera, offsets
+
+
+def rotation_aligning(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Rotation taking unit vector a onto b about their common normal, R = exp([n]x theta) (eq. 6.11)."""
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.clip(a @ b, -1, 1))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perpendicular = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        perpendicular /= np.linalg.norm(perpendicular)
+        return 2 * np.outer(perpendicular, perpendicular) - np.eye(3)
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    angle = np.arctan2(s, c)
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K

@@ -1,0 +1,144 @@
+"""Which parameters can the data determine? (column-scaled regressor, rank-revealing order)
+
+The regressor ``J`` (residual Jacobian at the start) is column-scaled to unit
+norm, so lengths and angles compare. Columns are then taken in a priority
+order (camera pose, marker offsets, then DH values joint by joint) and a
+column is kept only if its distance from the span of the kept ones exceeds
+``tolerance`` (a Gram-Schmidt / rank-revealing QR with a prescribed order, so
+the choice of which member of a redundant group stays at nominal is
+deterministic: theta_offset_1 and d_1 are absorbed by the camera pose, joint
+6's offsets by the marker offsets, and along parallel axes 2 and 3 the later
+``d`` is fixed). A fixed parameter keeps its nominal value; the reason names
+the kept parameters its column is a combination of. ``scipy.linalg.qr`` with
+column pivoting on the same matrix gives an independent numerical rank.
+
+Condition number: ``s_max / s_min`` of the scaled regressor of the free
+parameters; observability index O1 (Borm and Menq): ``(s_1 ... s_p)^(1/p) / sqrt(m)``
+for m measured points.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from .parameters import DH_PARAMETER_COUNT, ParameterSpace
+
+DEFAULT_TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class IdentifiabilityReport:
+    free: NDArray[np.bool_]
+    fixed_reasons: dict[str, str]
+    condition_number: float
+    observability_index: float
+    singular_values: NDArray[np.float64]
+    rank_qr: int
+    tolerance: float
+    priority: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "method": "column-scaled regressor, ordered rank-revealing Gram-Schmidt; scipy pivoted QR rank check",
+            "tolerance": self.tolerance,
+            "free_parameter_count": int(self.free.sum()),
+            "rank_pivoted_qr": self.rank_qr,
+            "condition_number": self.condition_number,
+            "observability_index_O1": self.observability_index,
+            "fixed": self.fixed_reasons,
+        }
+
+
+def default_priority(space: ParameterSpace) -> list[int]:
+    """Camera pose, marker offsets, then DH entries joint by joint (theta_offset, d, a, alpha)."""
+    camera = list(range(DH_PARAMETER_COUNT, DH_PARAMETER_COUNT + 6))
+    markers = list(range(DH_PARAMETER_COUNT + 6, space.size))
+    return camera + markers + list(range(DH_PARAMETER_COUNT))
+
+
+def scaled_regressor(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Columns scaled to unit norm, and the norms (zero columns keep norm 1)."""
+    norms = np.linalg.norm(J, axis=0)
+    safe = np.where(norms > 0, norms, 1.0)
+    return J / safe, norms
+
+
+def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
+    if not contributors:
+        return "the data do not move the measured points with it (zero column)"
+    kinds = {space.kind(i) for i in contributors}
+    names = ", ".join(space.names[i] for i in contributors)
+    if kinds <= {"camera_rotation", "camera_translation"}:
+        return f"absorbed by the camera-to-world transform (combination of {names})"
+    if kinds <= {"marker", "camera_rotation", "camera_translation"}:
+        return f"absorbed by the marker offsets on the flange (combination of {names})"
+    dh = [space.names[i] for i in contributors if space.kind(i) == "dh"]
+    note = ""
+    if name.startswith("d_") and any(other.startswith("d_") for other in dh):
+        note = "; consecutive joint axes are parallel, so the common normal slides along them"
+    return f"redundant with {', '.join(dh)} (combination of {names}){note}"
+
+
+def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
+                            tolerance: float = DEFAULT_TOLERANCE, priority: Sequence[int] | None = None,
+                            forced_fixed: Iterable[str] = (), measured_points: int | None = None,
+                            ) -> IdentifiabilityReport:
+    """Free mask and reasons for the fixed parameters, from the regressor ``J`` (rows, P)."""
+    if J.shape[1] != space.size:
+        raise ValueError(f"regressor has {J.shape[1]} columns, parameter space has {space.size}")
+    forced = {space.names[space.index(name)] for name in forced_fixed}
+    Js, norms = scaled_regressor(J)
+    gram = Js.T @ Js
+    order = list(default_priority(space) if priority is None else priority)
+    kept: list[int] = []
+    reasons: dict[str, str] = {}
+    for j in order:
+        name = space.names[j]
+        if name in forced:
+            reasons[name] = "fixed by the user"
+            continue
+        if norms[j] == 0:
+            reasons[name] = _reason(space, [], name)
+            continue
+        if kept:
+            G_SS = gram[np.ix_(kept, kept)]
+            g = gram[kept, j]
+            coefficients = np.linalg.solve(G_SS, g)
+            residual = max(gram[j, j] - g @ coefficients, 0.0)
+        else:
+            coefficients, residual = np.zeros(0), gram[j, j]
+        if np.sqrt(residual) > tolerance:
+            kept.append(j)
+            continue
+        big = np.abs(coefficients) > 0.05 * max(np.abs(coefficients).max(initial=0.0), 1e-300)
+        reasons[name] = _reason(space, [kept[i] for i in np.flatnonzero(big)], name)
+    free = np.zeros(space.size, dtype=bool)
+    free[kept] = True
+    condition, o1, singular = regressor_conditioning(J[:, free], measured_points)
+    # B^T B = Js^T Js, so the pivoted QR of the small square B has the same column structure as Js.
+    eigenvalues, eigenvectors = np.linalg.eigh(gram)
+    B = np.sqrt(np.clip(eigenvalues, 0, None))[:, None] * eigenvectors.T
+    diagonal = np.abs(np.diag(scipy.linalg.qr(B, mode="r", pivoting=True)[0]))
+    rank_qr = int(np.sum(diagonal > tolerance * diagonal.max())) if diagonal.size else 0
+    return IdentifiabilityReport(free, reasons, condition, o1, singular, rank_qr, tolerance,
+                                 [space.names[i] for i in order])
+
+
+def regressor_conditioning(J: NDArray[np.float64], measured_points: int | None = None,
+                           ) -> tuple[float, float, NDArray[np.float64]]:
+    """(condition number, observability index O1, singular values) of the column-scaled ``J``."""
+    if J.shape[1] == 0:
+        return float("inf"), 0.0, np.zeros(0)
+    Js, _ = scaled_regressor(J)
+    # singular values from the (small) Gram matrix: s_i = sqrt(eig(Js^T Js))
+    singular = np.sqrt(np.clip(np.linalg.eigvalsh(Js.T @ Js), 0, None))[::-1]
+    m = measured_points if measured_points is not None else J.shape[0] // 3
+    condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
+    positive = singular[singular > 0]
+    o1 = float(np.exp(np.mean(np.log(positive))) / np.sqrt(max(m, 1))) if positive.size == singular.size else 0.0
+    return condition, o1, singular

@@ -1,0 +1,280 @@
+"""``calibrate(observations, nominal, options) -> CalibrationResult``: the whole calibration.
+
+1. checks: enough samples, every joint moved, some marker seen;
+2. start: Circle Point Analysis aligns the camera to the base when axes 1 and 2
+   each moved alone (eq. 6.11-6.12), else a Kabsch fit of nominal predictions
+   (static poses); marker offsets and camera pose are then refined by
+   alternating fits with the nominal DH values;
+3. identifiability at the start fixes the parameters the data cannot determine;
+4. held-out split by time blocks; "before" = nominal DH with the camera pose
+   and marker offsets fitted to the training data; "after" = full fit on the
+   training data; both scored on the held-out samples;
+5. the final fit on all samples (warm start) gives the calibrated model,
+   standard deviations from the Jacobian and the residual variance, and the
+   inlier/outlier count (robust loss, outliers beyond ``outlier_sigma``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model import RobotModel
+from .alignment import align_frames
+from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
+from .identifiability import DEFAULT_TOLERANCE, IdentifiabilityReport, analyse_identifiability, regressor_conditioning
+from .measurement_model import MarkerMeasurementModel
+from .observations import MarkerObservations
+from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
+from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt, solve_least_squares
+from .validation import ErrorStatistics, covariance, robust_sigma, time_block_split
+
+MIN_SAMPLES = 20
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """Choices of the calibration; lengths in metres, angles in radians."""
+
+    loss: str = "soft_l1"
+    solver: str = "lm"  # lm (our Levenberg-Marquardt) | scipy (scipy.optimize.least_squares)
+    f_scale: float | None = None  # robust loss scale (m); None: 3 x the robust noise estimate
+    start: str = "auto"  # auto | cpa | kabsch
+    holdout_fraction: float = 0.2
+    holdout_blocks: int = 50
+    identifiability_tolerance: float = DEFAULT_TOLERANCE
+    fixed: tuple[str, ...] = ()
+    min_joint_range: float = math.radians(5.0)
+    max_iterations: int = 100
+    outlier_sigma: float = 5.0
+    physical_length_bound: float = 0.05  # warn when a length moves further from nominal
+    physical_angle_bound: float = math.radians(5.0)
+
+    def __post_init__(self) -> None:
+        if self.loss not in ROBUST_LOSSES:
+            raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
+        if self.solver not in ("lm", "scipy"):
+            raise ValueError(f"solver must be lm or scipy, got {self.solver!r}")
+        if self.start not in ("auto", "cpa", "kabsch"):
+            raise ValueError(f"start must be auto, cpa or kabsch, got {self.start!r}")
+        if self.f_scale is not None and not self.f_scale > 0:
+            raise ValueError(f"f_scale must be positive metres, got {self.f_scale}")
+
+
+@dataclass
+class CalibrationResult:
+    model: RobotModel
+    nominal: RobotModel
+    state: CalibrationState
+    start_state: CalibrationState
+    space: ParameterSpace
+    vector: NDArray[np.float64]
+    std: NDArray[np.float64]  # full length, NaN for fixed parameters
+    covariance: NDArray[np.float64]  # free x free
+    sigma: float
+    identifiability: IdentifiabilityReport
+    condition_number: float
+    observability_index: float
+    start_method: str
+    cpa: CPAResult | None
+    errors_before: ErrorStatistics  # all samples, nominal DH + aligned frames
+    errors_after: ErrorStatistics  # all samples, final fit
+    holdout_before: ErrorStatistics
+    holdout_after: ErrorStatistics
+    training_samples: int
+    holdout_samples: int
+    inliers: int
+    outliers: int
+    solver: SolverResult
+    training_solver: SolverResult
+    time_s: float
+    observations: MarkerObservations
+    baseline_vector: NDArray[np.float64]
+    warnings: list[str] = field(default_factory=list)
+    dropped_markers: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def transform_world_to_camera(self) -> NDArray[np.float64]:
+        return self.state.transform_world_to_camera
+
+    @property
+    def marker_offsets(self) -> NDArray[np.float64]:
+        return self.state.marker_offsets
+
+
+def check_observations(observations: MarkerObservations, min_joint_range: float) -> None:
+    """Clear errors for data that cannot calibrate anything."""
+    n = observations.sample_count
+    if n < MIN_SAMPLES:
+        raise ValueError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
+    if observations.measurement_count == 0:
+        raise ValueError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
+                         f"in any of the {n} samples")
+    ranges = np.ptp(observations.q, axis=0)
+    still = [f"joint {j + 1} (range {math.degrees(r):.2f} deg)" for j, r in enumerate(ranges) if r < min_joint_range]
+    if still:
+        raise ValueError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
+                         "the data cannot calibrate it; move every joint")
+
+
+def _drop_unseen_markers(observations: MarkerObservations) -> tuple[MarkerObservations, list[str]]:
+    seen = observations.valid.any(axis=0)
+    if seen.all():
+        return observations, []
+    dropped = [name for name, s in zip(observations.marker_names, seen, strict=True) if not s]
+    kept = MarkerObservations(observations.q, observations.positions[:, seen],
+                              tuple(np.array(observations.marker_names)[seen]), observations.timestamps_ns)
+    return kept, dropped
+
+
+def _wrap_angles_near(vector: NDArray, reference: NDArray) -> NDArray:
+    """DH angles moved by multiples of 2 pi to lie within pi of the reference."""
+    out = vector.copy()
+    angles = np.r_[0:DH_PARAMETER_COUNT:4, 3:DH_PARAMETER_COUNT:4]
+    out[angles] = reference[angles] + np.angle(np.exp(1j * (vector[angles] - reference[angles])))
+    return out
+
+
+def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: CalibrationOptions,
+                progress: Progress | None, label: str, scale: float | None = None, stages: int = 2,
+                ) -> tuple[SolverResult, float | None]:
+    """Fit with the chosen loss; returns (result, robust scale used).
+
+    A robust loss without a given scale runs ``stages`` solves, the scale being
+    3 x the robust noise estimate of the residuals at the start of each.
+    """
+    def report(iteration: int, rms: float) -> None:
+        if progress is not None:
+            progress(f"{label}: iteration {iteration}, RMS error {rms * 1000:.4f} mm")
+
+    solve = levenberg_marquardt if options.solver == "lm" else solve_least_squares
+    if options.loss == "linear":
+        return solve(measurement, start, "linear", max_iterations=options.max_iterations, progress=report), None
+    fixed_scale = options.f_scale if options.f_scale is not None else scale
+    total: SolverResult | None = None
+    vector = start
+    for _ in range(1 if fixed_scale is not None else stages):
+        used = fixed_scale if fixed_scale is not None else max(3.0 * robust_sigma(measurement.residuals(vector)), 1e-7)
+        result = solve(measurement, vector, options.loss, used, options.max_iterations, report)
+        if total is None:
+            total = result
+        else:
+            result.history_vectors = total.history_vectors + result.history_vectors
+            result.history_rms = total.history_rms + result.history_rms
+            result.iterations += total.iterations
+            result.function_evaluations += total.function_evaluations
+            result.time_s += total.time_s
+            total = result
+        vector = result.vector
+    assert total is not None
+    return total, used
+
+
+def _frames_only(space: ParameterSpace) -> ParameterSpace:
+    free = space.free.copy()
+    free[:DH_PARAMETER_COUNT] = False
+    return space.with_free(free)
+
+
+def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions | None = None,
+              progress: Progress | None = None) -> CalibrationResult:
+    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``)."""
+    options = options or CalibrationOptions()
+    began = time.perf_counter()
+    say = progress or (lambda _message: None)
+    observations = MarkerObservations.from_samples(samples)
+    check_observations(observations, options.min_joint_range)
+    observations, dropped = _drop_unseen_markers(observations)
+    warnings = [f"marker {name!r} was never seen and is left out" for name in dropped]
+    notes: list[str] = []
+    dh_nominal = nominal.dh_table()
+
+    cpa: CPAResult | None = None
+    camera = None
+    start_method = "kabsch"
+    if options.start in ("auto", "cpa"):
+        try:
+            cpa = circle_point_analysis(observations, require=(0, 1) if options.start == "cpa" else ())
+            camera = camera_from_axes(cpa, nominal)
+            start_method = "circle_point_analysis"
+        except CircleFitError as error:
+            if options.start == "cpa":
+                raise
+            notes.append(f"Circle Point Analysis not used ({error}); camera pose from a Kabsch fit")
+    say(f"start: camera pose from {start_method.replace('_', ' ')}")
+    camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
+    start_state = CalibrationState(dh_nominal, camera, offsets)
+    space = ParameterSpace(start_state, observations.marker_names)
+    start_vector = space.pack(start_state)
+
+    measurement_all = MarkerMeasurementModel(nominal, observations, space)
+    identifiability = analyse_identifiability(
+        measurement_all.jacobian(start_vector), space, options.identifiability_tolerance, forced_fixed=options.fixed,
+        measured_points=observations.measurement_count)
+    space = space.with_free(identifiability.free)
+    measurement_all = MarkerMeasurementModel(nominal, observations, space)
+    say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
+    if observations.measurement_count * 3 < 2 * space.free.sum():
+        raise ValueError(f"too few samples: {observations.measurement_count} marker positions for "
+                         f"{int(space.free.sum())} free parameters")
+
+    training, held_out = time_block_split(observations.sample_count, options.holdout_fraction,
+                                          options.holdout_blocks)
+    train_obs = observations.subset(training)
+    if train_obs.measurement_count == 0:
+        raise ValueError("no marker is seen in the training samples")
+    measurement_train = MarkerMeasurementModel(nominal, train_obs, space)
+    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space)), start_vector,
+                              options, progress, "nominal DH, aligning camera and markers", stages=1)
+    training_fit, scale = _robust_fit(measurement_train, baseline.vector, options, progress, "training fit")
+
+    if held_out.size:
+        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space)
+        holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
+        holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
+        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, {holdout_after.rms * 1000:.3f} mm after")
+    else:
+        holdout_before = holdout_after = ErrorStatistics.of(np.zeros((0, 3)))
+
+    final, _ = _robust_fit(measurement_all, training_fit.vector, options, progress, "final fit", scale=scale)
+    vector = _wrap_angles_near(final.vector, start_vector)
+    state = space.unpack(vector)
+    residuals = measurement_all.residuals(vector)
+    sigma_robust = robust_sigma(residuals)
+    norms = np.linalg.norm(residuals.reshape(-1, 3), axis=1)
+    inlier_points = norms <= options.outlier_sigma * max(sigma_robust, 1e-12) * math.sqrt(3)
+    inlier_rows = np.repeat(inlier_points, 3)
+    J_free = measurement_all.jacobian(vector)[:, space.free]
+    cov, sigma = covariance(J_free[inlier_rows], residuals[inlier_rows])
+    std = np.full(space.size, np.nan)
+    std[space.free] = np.sqrt(np.diag(cov))
+    condition, o1, _ = regressor_conditioning(J_free, observations.measurement_count)
+    baseline_all = MarkerMeasurementModel(nominal, observations, space).errors(baseline.vector)
+    model = replace(nominal.with_dh_table(state.dh_table), name=f"{nominal.name}_calibrated")
+    deviation = state.dh_table - dh_nominal
+    for i in range(6):
+        for c, label in enumerate(("theta_offset", "d", "a", "alpha")):
+            bound = options.physical_angle_bound if c in (0, 3) else options.physical_length_bound
+            if abs(deviation[i, c]) > bound:
+                warnings.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} from nominal (bound {bound:.3g}): "
+                                "check the data and the nominal model")
+    result = CalibrationResult(
+        model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
+        covariance=cov, sigma=sigma, identifiability=identifiability, condition_number=condition,
+        observability_index=o1, start_method=start_method, cpa=cpa,
+        errors_before=ErrorStatistics.of(baseline_all), errors_after=ErrorStatistics.of(-residuals.reshape(-1, 3)),
+        holdout_before=holdout_before, holdout_after=holdout_after, training_samples=int(training.size),
+        holdout_samples=int(held_out.size), inliers=int(inlier_points.sum()),
+        outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
+        time_s=time.perf_counter() - began, observations=observations, baseline_vector=baseline.vector,
+        warnings=warnings, dropped_markers=dropped, notes=notes)
+    say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
+        f"{result.errors_after.rms * 1000:.3f} mm after")
+    return result

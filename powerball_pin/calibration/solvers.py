@@ -1,0 +1,270 @@
+"""Nonlinear least-squares solvers for the calibration (thesis section 6.2).
+
+* :func:`levenberg_marquardt`: the default. Levenberg-Marquardt with
+  Marquardt's diagonal scaling, ``(J^T W J + lambda diag(J^T W J)) dx = -J^T W r``,
+  on the free parameters with the analytic Jacobian; a robust loss is applied
+  by iteratively reweighted least squares (W = rho'(r^2 / f^2), the
+  Gauss-Newton model of the robust cost, as scipy does without its
+  second-order correction). It forms the small normal matrix instead of an
+  SVD of the tall Jacobian, which is what makes 10,000 samples fast.
+* :func:`solve_least_squares`: the same problem through
+  ``scipy.optimize.least_squares`` (trust-region reflective, ``x_scale='jac'``),
+  kept as an independent reference solver.
+* :func:`thesis_gauss_newton`: a faithful port of the thesis's appendix C:
+  all 24 DH values, the tracked point as the origin of DH frame 6 (the marker
+  offset is absorbed by d6/a6/theta6), data already aligned to the base,
+  ``dphi = pinv(J) dy`` (eq. 6.23), ``phi += relaxation * dphi`` with the
+  golden-ratio relaxation 2/(1+sqrt 5) of the text (the listing's line 238
+  reads ``2/(1+5^.2)``), angles wrapped with ``mod(., 2 pi)``, stop when
+  max |dphi| < 1e-4 or after 61 iterations. Kept for comparison only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from ..dh_kinematics import joint_frame_transforms
+from ..model import RobotModel
+from .measurement_model import MarkerMeasurementModel
+
+ROBUST_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
+GOLDEN_RATIO_RELAXATION = 2.0 / (1.0 + math.sqrt(5.0))
+
+ProgressCallback = Callable[[int, float], None]
+
+
+@dataclass
+class SolverResult:
+    vector: NDArray[np.float64]
+    iterations: int
+    function_evaluations: int
+    converged: bool
+    message: str
+    time_s: float
+    history_vectors: list[NDArray[np.float64]] = field(default_factory=list)
+    history_rms: list[float] = field(default_factory=list)
+
+
+def rms_error(errors: NDArray[np.float64]) -> float:
+    """Root mean square of the 3D error norms, sqrt(mean |e|^2), errors (V, 3)."""
+    errors = np.asarray(errors).reshape(-1, 3)
+    return float(np.sqrt(np.mean(np.sum(errors**2, axis=1)))) if errors.size else float("nan")
+
+
+def solve_least_squares(measurement: MarkerMeasurementModel, start: ArrayLike, loss: str = "linear",
+                        f_scale: float = 1e-3, max_iterations: int = 100,
+                        progress: ProgressCallback | None = None, tolerance: float = 1e-10) -> SolverResult:
+    """Minimise sum rho(r_i^2) of predicted minus measured over the free parameters.
+
+    ``f_scale`` (metres) is the residual size where the robust loss starts to
+    down-weight; ignored for ``linear``.
+    """
+    if loss not in ROBUST_LOSSES:
+        raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
+    space = measurement.space
+    start = np.asarray(start, dtype=float)
+    free = space.free
+    if not free.any():
+        raise ValueError("no free parameters to estimate")
+    if measurement.residual_count < free.sum():
+        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
+                         f"{free.sum()} free parameters")
+    history_vectors: list[NDArray[np.float64]] = []
+    history_rms: list[float] = []
+
+    def full(x: NDArray) -> NDArray:
+        return space.expand(x, start)
+
+    def fun(x: NDArray) -> NDArray:
+        return measurement.residuals(full(x))
+
+    def jac(x: NDArray) -> NDArray:
+        vector = full(x)
+        history_vectors.append(vector)
+        history_rms.append(rms_error(measurement.residuals(vector)))
+        if progress is not None:
+            progress(len(history_rms) - 1, history_rms[-1])
+        return measurement.jacobian(vector)[:, free]
+
+    began = time.perf_counter()
+    result = least_squares(fun, start[free], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
+                           max_nfev=max_iterations, xtol=tolerance, ftol=tolerance, gtol=tolerance,
+                           tr_solver="exact")
+    elapsed = time.perf_counter() - began
+    vector = full(result.x)
+    history_vectors.append(vector)
+    history_rms.append(rms_error(measurement.residuals(vector)))
+    return SolverResult(vector, int(result.njev or len(history_vectors) - 1), int(result.nfev), result.status > 0,
+                        str(result.message), elapsed, history_vectors, history_rms)
+
+
+def _loss_rho(z: NDArray, loss: str) -> tuple[NDArray, NDArray]:
+    """rho(z) and rho'(z) of scipy's robust losses, z = (r / f)^2."""
+    if loss == "linear":
+        return z, np.ones_like(z)
+    if loss == "soft_l1":
+        t = np.sqrt(1 + z)
+        return 2 * (t - 1), 1 / t
+    if loss == "huber":
+        small = z <= 1
+        sq = np.sqrt(np.maximum(z, 1e-300))
+        return np.where(small, z, 2 * sq - 1), np.where(small, 1.0, 1 / sq)
+    if loss == "cauchy":
+        return np.log1p(z), 1 / (1 + z)
+    if loss == "arctan":
+        return np.arctan(z), 1 / (1 + z**2)
+    raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
+
+
+def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, loss: str = "linear",
+                        f_scale: float = 1e-3, max_iterations: int = 100,
+                        progress: ProgressCallback | None = None, tolerance: float = 1e-9,
+                        cost_tolerance: float = 1e-7) -> SolverResult:
+    """Minimise sum f^2 rho((r_i / f)^2) over the free parameters (see the module docstring).
+
+    Stops when the step is below ``tolerance`` relative to the parameters or the
+    relative cost reduction is below ``tolerance``.
+    """
+    space = measurement.space
+    start = np.asarray(start, dtype=float)
+    free = space.free
+    if not free.any():
+        raise ValueError("no free parameters to estimate")
+    if measurement.residual_count < free.sum():
+        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
+                         f"{free.sum()} free parameters")
+    began = time.perf_counter()
+
+    def cost_and_weights(r: NDArray) -> tuple[float, NDArray]:
+        rho, weight = _loss_rho((r / f_scale) ** 2, loss)
+        return 0.5 * f_scale**2 * float(rho.sum()), weight
+
+    vector = start.copy()
+    r = measurement.residuals(vector)
+    cost, weights = cost_and_weights(r)
+    history_vectors, history_rms = [vector.copy()], [rms_error(r)]
+    if progress is not None:
+        progress(0, history_rms[-1])
+    damping = None
+    iterations, evaluations, converged, message = 0, 1, False, "maximum number of iterations reached"
+    while iterations < max_iterations:
+        J = measurement.jacobian(vector, free_only=True)
+        JW = J * weights[:, None]
+        A = J.T @ JW
+        g = JW.T @ r
+        diagonal = np.maximum(np.diag(A), 1e-300)
+        if damping is None:
+            damping = 1e-3
+        iterations += 1
+        accepted = False
+        while not accepted:
+            try:
+                step = -np.linalg.solve(A + damping * np.diag(diagonal), g)
+            except np.linalg.LinAlgError:
+                damping *= 10
+                continue
+            candidate = vector.copy()
+            candidate[free] += step
+            r_new = measurement.residuals(candidate)
+            evaluations += 1
+            cost_new, weights_new = cost_and_weights(r_new)
+            if np.isfinite(cost_new) and cost_new <= cost:
+                accepted = True
+            else:
+                damping *= 4.0
+                if damping > 1e12:
+                    break
+        if not accepted:
+            message = "no step reduces the cost (damping limit)"
+            converged = True
+            break
+        reduction = (cost - cost_new) / max(cost, 1e-300)
+        small_step = np.linalg.norm(step) <= tolerance * (np.linalg.norm(vector[free]) + tolerance)
+        vector, r, cost, weights = candidate, r_new, cost_new, weights_new
+        damping = max(damping / 3.0, 1e-9)
+        history_vectors.append(vector.copy())
+        history_rms.append(rms_error(r))
+        if progress is not None:
+            progress(iterations, history_rms[-1])
+        if small_step or reduction < cost_tolerance:
+            converged, message = True, "converged: step or cost reduction below tolerance"
+            break
+    return SolverResult(vector, iterations, evaluations, converged, message, time.perf_counter() - began,
+                        history_vectors, history_rms)
+
+
+def _frame6_origin_and_jacobian(robot: RobotModel, q: NDArray, dh: NDArray) -> tuple[NDArray, NDArray]:
+    """Origins of DH frame 6 (N, 3) and d origin / d (theta_offset, d, a, alpha) per joint, (3N, 24).
+
+    Rows ordered x of all points, then y, then z, as eq. 6.21.
+    """
+    frames = joint_frame_transforms(robot, q, dh)
+    p = frames[:, -1, :3, 3]
+    origins, x_axes, z_axes = frames[:, :, :3, 3], frames[:, :, :3, 0], frames[:, :, :3, 2]
+    dp = np.empty((q.shape[0], 24, 3))
+    dp[:, 0::4] = np.cross(z_axes[:, :6], p[:, None] - origins[:, :6])
+    dp[:, 1::4] = z_axes[:, :6]
+    dp[:, 2::4] = x_axes[:, 1:]
+    dp[:, 3::4] = np.cross(x_axes[:, 1:], p[:, None] - origins[:, 1:])
+    return p, dp.transpose(2, 0, 1).reshape(3 * q.shape[0], 24)
+
+
+@dataclass
+class ThesisGaussNewtonResult:
+    dh_table: NDArray[np.float64]
+    iterations: int
+    converged: bool
+    time_s: float
+    history_dh: list[NDArray[np.float64]]
+    history_mean_error: list[float]
+    history_rms: list[float]
+
+
+def thesis_gauss_newton(robot: RobotModel, q: ArrayLike, positions_world: ArrayLike, dh_start: ArrayLike,
+                        relaxation: float = GOLDEN_RATIO_RELAXATION, tolerance: float = 1e-4,
+                        max_iterations: int = 60) -> ThesisGaussNewtonResult:
+    """The thesis's appendix C Gauss-Newton on all 24 DH values (see the module docstring).
+
+    ``positions_world`` (N, 3): tracked points already aligned to the robot base;
+    the point model is the origin of DH frame 6. Angles are wrapped to [0, 2 pi).
+    """
+    q = np.asarray(q, dtype=float)
+    pose = np.asarray(positions_world, dtype=float)
+    if pose.shape != (q.shape[0], 3) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"positions_world must be finite with shape ({q.shape[0]}, 3), got {pose.shape}")
+    y = pose.T.reshape(-1)  # [x...; y...; z...]
+    phi = np.asarray(dh_start, dtype=float).reshape(-1).copy()  # joint-major (theta, d, a, alpha)
+    angle_entries = np.r_[0:24:4, 3:24:4]
+    began = time.perf_counter()
+    history_dh, history_mean, history_rms = [phi.reshape(6, 4).copy()], [], []
+    change = np.ones_like(phi)
+    i = 0
+    while np.max(np.abs(change)) > tolerance and i <= max_iterations:
+        i += 1
+        p, A = _frame6_origin_and_jacobian(robot, q, phi.reshape(6, 4))
+        error = y - p.T.reshape(-1)
+        history_mean.append(float(np.mean(np.linalg.norm(error.reshape(3, -1), axis=0))))
+        history_rms.append(float(np.sqrt(np.mean(np.sum(error.reshape(3, -1) ** 2, axis=0)))))
+        delta = np.linalg.pinv(A) @ error  # eq. 6.23
+        previous = phi.copy()
+        phi = phi + delta * relaxation
+        phi[angle_entries] = np.mod(phi[angle_entries], 2 * np.pi)
+        history_dh.append(phi.reshape(6, 4).copy())
+        change = previous - phi
+        if not np.all(np.isfinite(phi)):
+            break
+    elapsed = time.perf_counter() - began
+    p, _ = _frame6_origin_and_jacobian(robot, q, phi.reshape(6, 4)) if np.all(np.isfinite(phi)) else (pose * np.nan,
+                                                                                                       None)
+    final = pose - p
+    history_mean.append(float(np.mean(np.linalg.norm(final, axis=1))))
+    history_rms.append(float(np.sqrt(np.mean(np.sum(final**2, axis=1)))))
+    converged = bool(np.max(np.abs(change)) <= tolerance)
+    return ThesisGaussNewtonResult(phi.reshape(6, 4), i, converged, elapsed, history_dh, history_mean, history_rms)

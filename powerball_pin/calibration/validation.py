@@ -1,0 +1,72 @@
+"""Held-out validation and parameter uncertainty.
+
+Held-out split by time blocks: the samples are cut into ``blocks`` contiguous
+blocks and every ``round(1/fraction)``-th block is held out, so the test data
+are not neighbours of training samples yet every motion segment is represented
+in training. Covariance of the free parameters: ``sigma^2 (J^T J)^-1`` with
+``sigma^2 = |r|^2 / (m - p)`` over the inlier residuals at the solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def time_block_split(sample_count: int, fraction: float = 0.2, blocks: int = 50,
+                     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(training, held-out) sample indices; an empty held-out set for ``fraction`` 0."""
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f"held-out fraction must be in [0, 1), got {fraction}")
+    indices = np.arange(sample_count)
+    if fraction == 0.0:
+        return indices, indices[:0]
+    blocks = max(1, min(blocks, sample_count // 10))
+    block_of = (indices * blocks) // sample_count
+    step = max(2, round(1.0 / fraction))
+    held = (block_of % step) == (step // 2)
+    return indices[~held], indices[held]
+
+
+@dataclass(frozen=True)
+class ErrorStatistics:
+    """Position errors |measured - predicted| over the seen markers (metres)."""
+
+    rms: float
+    maximum: float
+    mean: float
+    count: int
+
+    @classmethod
+    def of(cls, errors: NDArray[np.float64]) -> ErrorStatistics:
+        norms = np.linalg.norm(np.asarray(errors).reshape(-1, 3), axis=1)
+        if norms.size == 0:
+            return cls(float("nan"), float("nan"), float("nan"), 0)
+        return cls(float(np.sqrt(np.mean(norms**2))), float(norms.max()), float(norms.mean()), int(norms.size))
+
+    def to_dict(self) -> dict:
+        return {"rms_m": self.rms, "max_m": self.maximum, "mean_m": self.mean, "points": self.count}
+
+
+def robust_sigma(residuals: NDArray[np.float64]) -> float:
+    """Per-component noise estimate 1.4826 * median |r - median r|."""
+    residuals = np.asarray(residuals, dtype=float).reshape(-1)
+    return float(1.4826 * np.median(np.abs(residuals - np.median(residuals))))
+
+
+def covariance(J: NDArray[np.float64], residuals: NDArray[np.float64],
+               ) -> tuple[NDArray[np.float64], float]:
+    """(covariance of the parameters, sigma) from the Jacobian and residuals (rows of inliers)."""
+    m, p = J.shape
+    if m <= p:
+        raise ValueError(f"covariance needs more residuals ({m}) than parameters ({p})")
+    sigma2 = float(residuals @ residuals) / (m - p)
+    normal = J.T @ J
+    scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
+    eigenvalues, eigenvectors = np.linalg.eigh(normal / np.outer(scale, scale))
+    if eigenvalues[0] <= eigenvalues[-1] * 1e-14:
+        raise ValueError("the Jacobian is rank deficient at the solution; parameter covariance is undefined")
+    cov = (eigenvectors / eigenvalues) @ eigenvectors.T / np.outer(scale, scale) * sigma2
+    return cov, float(np.sqrt(sigma2))
