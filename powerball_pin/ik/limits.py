@@ -1,0 +1,50 @@
+"""Wrapping joint angles into the joint range and checking limits.
+
+A revolute joint angle ``q`` and ``q + 2 pi k`` give the same pose. The IK
+returns, per joint, the equivalent nearest to a reference angle (the previous
+configuration, else 0); when that one is outside the limits but another
+equivalent is inside, the inside one is taken.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+TWO_PI = 2.0 * math.pi
+
+LIMIT_TOLERANCE = 1e-10
+"""Angles this far (rad) beyond a limit still count as inside (round-off of FK -> IK)."""
+
+
+def wrap_angle(q: float, lower: float, upper: float, reference: float = 0.0,
+               tolerance: float = LIMIT_TOLERANCE) -> float:
+    """The 2 pi-equivalent of ``q`` nearest ``reference``, moved inside [lower, upper] if possible."""
+    q = q + TWO_PI * round((reference - q) / TWO_PI)
+    if q < lower - tolerance:
+        shifted = q + TWO_PI * math.ceil((lower - tolerance - q) / TWO_PI)
+        if shifted <= upper + tolerance:
+            return shifted
+    elif q > upper + tolerance:
+        shifted = q - TWO_PI * math.ceil((q - upper - tolerance) / TWO_PI)
+        if shifted >= lower - tolerance:
+            return shifted
+    return q
+
+
+def wrap_angles(q: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64],
+                reference: NDArray[np.float64] | float = 0.0,
+                tolerance: float = LIMIT_TOLERANCE) -> NDArray[np.float64]:
+    """Vectorised :func:`wrap_angle` over (..., 6) arrays (limits broadcast on the last axis)."""
+    q = q + TWO_PI * np.round((reference - q) / TWO_PI)
+    up = q + TWO_PI * np.ceil((lower - tolerance - q) / TWO_PI)
+    down = q - TWO_PI * np.ceil((q - upper - tolerance) / TWO_PI)
+    q = np.where((q < lower - tolerance) & (up <= upper + tolerance), up, q)
+    return np.where((q > upper + tolerance) & (down >= lower - tolerance), down, q)
+
+
+def violated_joints(q, lower, upper, tolerance: float = LIMIT_TOLERANCE) -> list[int]:
+    """Indices of the joints of one configuration outside their limits."""
+    return [i for i in range(len(q)) if q[i] < lower[i] - tolerance or q[i] > upper[i] + tolerance]

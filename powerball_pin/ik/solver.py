@@ -1,0 +1,420 @@
+"""Inverse kinematics of a Powerball-type 6R arm: input/output objects and the solver.
+
+``solve_ik(model, T)`` returns an :class:`IKResult` with every solution
+(:class:`IKSolution`: joint angles, topology code of thesis Table 4.3,
+singular flag, joint-limit flag, distance to the previous configuration),
+the nearest one and the topologies dropped with their reason. Targets are the
+pose of the flange or of a named fixed frame (tool) in the world.
+
+Two paths, named in ``IKResult.method``:
+
+* ``"analytic"``: the model is of the exact nominal type
+  (:mod:`powerball_pin.ik.geometry`); the closed form of thesis section 4.2
+  is exact.
+* ``"refined"``: any other model (calibrated DH table, wrist offsets); the
+  analytic branches of the nearest nominal-type geometry seed a damped Newton
+  refinement on Pinocchio's frame Jacobian to 1e-10 m and 1e-10 rad
+  (:mod:`powerball_pin.ik.refine`); branches that do not converge are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..model import FLANGE_FRAME, RobotModel
+from .analytic import AnalyticSolution, solve_analytic
+from .batch import BatchIKResult, analytic_batch
+from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
+from .limits import LIMIT_TOLERANCE, TWO_PI, wrap_angle, wrap_angles
+from .refine import SINGULAR_VALUE_TOLERANCE, refine
+from .refine_batch import refine_batch
+from .topology import TOPOLOGIES
+
+ROTATION_TOLERANCE_INPUT = 1e-6
+"""Largest |R^T R - I| entry accepted in a target pose (a rotation given to ~6 decimals)."""
+
+DUPLICATE_TOLERANCE = 1e-7
+"""Refined branches closer than this (rad, every joint) are the same configuration."""
+
+
+@dataclass(slots=True, eq=False)
+class IKSolution:
+    """One configuration reaching the target.
+
+    ``q`` joint angles (rad, wrapped into the joint range where possible);
+    ``topology`` the code of Table 4.3 (wrist, elbow, shoulder bits);
+    ``singular`` True at an elbow, shoulder or wrist singularity (``singularity`` says which);
+    ``distance_to_previous`` Euclidean joint distance (rad) to the previous configuration, if given;
+    ``iterations``, ``position_error`` (m), ``rotation_error`` (rad): refinement figures
+    (0 and None on the analytic path, which is exact to round-off).
+    """
+
+    q: NDArray[np.float64]
+    topology: str
+    singular: bool
+    within_limits: bool
+    distance_to_previous: float | None = None
+    singularity: str = ""
+    iterations: int = 0
+    position_error: float | None = None
+    rotation_error: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "q": [float(x) for x in self.q], "topology": self.topology, "singular": self.singular,
+            "singularity": self.singularity, "within_limits": self.within_limits,
+            "distance_to_previous": self.distance_to_previous, "iterations": self.iterations,
+            "position_error": self.position_error, "rotation_error": self.rotation_error,
+        }
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """All IK solutions of one target pose.
+
+    ``solutions``: the usable ones (inside the joint limits when ``respect_limits``),
+    sorted by distance to ``previous`` when given, else in Table 4.3 order.
+    ``all_solutions``: every distinct branch that reaches the pose, limits
+    ignored, in Table 4.3 order (each with its ``within_limits`` flag).
+    ``dropped``: topology -> reason for each code not in ``solutions``
+    ("unreachable: ...", "outside joint limits: ...", "same configuration as
+    ...", "did not converge ..."). ``reason``: why ``solutions`` is empty.
+    """
+
+    solutions: list[IKSolution]
+    all_solutions: list[IKSolution]
+    dropped: dict[str, str]
+    method: str
+    frame: str
+    previous: NDArray[np.float64] | None = None
+    reason: str | None = None
+    geometry: NominalGeometry | None = field(default=None, repr=False)
+
+    @property
+    def found(self) -> bool:
+        return bool(self.solutions)
+
+    @property
+    def nearest(self) -> IKSolution | None:
+        """The usable solution nearest ``previous`` (None without a previous configuration)."""
+        if self.previous is None or not self.solutions:
+            return None
+        return self.solutions[0]
+
+    def by_topology(self, topology: str) -> IKSolution | None:
+        """The solution with this topology code among ``all_solutions``, or None."""
+        for solution in self.all_solutions:
+            if solution.topology == topology:
+                return solution
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        nearest = self.nearest
+        return {
+            "method": self.method, "frame": self.frame,
+            "units": {"angle": "rad", "length": "m"},
+            "solutions": [s.to_dict() for s in self.solutions],
+            "nearest": None if nearest is None else nearest.to_dict(),
+            "dropped": dict(self.dropped), "reason": self.reason,
+        }
+
+
+def _check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[float]]:
+    """Rows of a finite rigid 4x4 transform, or ValueError naming the problem (pure Python: fast)."""
+    try:
+        matrix = np.asarray(transform, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a 4x4 matrix of numbers") from None
+    if matrix.shape != (4, 4):
+        raise ValueError(f"{what} must be a 4x4 homogeneous transform, got shape {matrix.shape}")
+    rows = matrix.tolist()
+    (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), last = rows
+    if not all(map(math.isfinite, (r00, r01, r02, x, r10, r11, r12, y, r20, r21, r22, z, *last))):
+        raise ValueError(f"{what} contains NaN or infinite values")
+    if abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9:
+        raise ValueError(f"{what}: last row must be [0, 0, 0, 1], got {last}")
+    deviation = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0), abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+                    abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0), abs(r00 * r01 + r10 * r11 + r20 * r21),
+                    abs(r00 * r02 + r10 * r12 + r20 * r22), abs(r01 * r02 + r11 * r12 + r21 * r22))
+    if deviation > ROTATION_TOLERANCE_INPUT:
+        raise ValueError(f"{what}: the 3x3 block is not a rotation (|R^T R - I| = {deviation:.2e} > "
+                         f"{ROTATION_TOLERANCE_INPUT:g})")
+    if (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22 < 0.0:
+        raise ValueError(f"{what}: the 3x3 block is a reflection (det = -1), not a rotation")
+    return rows
+
+
+def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
+    """(N, 4, 4) finite rigid transforms, or ValueError naming the first bad pose."""
+    poses = np.asarray(transforms, dtype=float)
+    if poses.ndim == 2:
+        poses = poses[None]
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+        raise ValueError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
+    bad = ~np.isfinite(poses).all(axis=(1, 2))
+    if bad.any():
+        raise ValueError(f"target pose {int(np.argmax(bad))} contains NaN or infinite values")
+    bad = np.abs(poses[:, 3] - (0.0, 0.0, 0.0, 1.0)).max(axis=1) > 1e-9
+    if bad.any():
+        raise ValueError(f"target pose {int(np.argmax(bad))}: last row must be [0, 0, 0, 1]")
+    c0, c1, c2 = poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2]
+    deviation = np.max(np.abs(np.stack([
+        (c0 * c0).sum(1) - 1.0, (c1 * c1).sum(1) - 1.0, (c2 * c2).sum(1) - 1.0,
+        (c0 * c1).sum(1), (c0 * c2).sum(1), (c1 * c2).sum(1)])), axis=0)
+    bad = deviation > ROTATION_TOLERANCE_INPUT
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ValueError(f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})")
+    triple = (np.cross(c0, c1) * c2).sum(1)
+    if (triple < 0.0).any():
+        raise ValueError(f"target pose {int(np.argmax(triple < 0.0))}: the 3x3 block is a reflection (det = -1)")
+    return poses
+
+
+def _check_previous(previous: ArrayLike | None, dof: int) -> tuple[float, ...] | None:
+    if previous is None:
+        return None
+    try:
+        q = tuple(np.asarray(previous, dtype=float).reshape(-1).tolist())
+    except (TypeError, ValueError):
+        raise ValueError("previous configuration must be joint angles (numbers, rad)") from None
+    if len(q) != dof:
+        raise ValueError(f"previous configuration must have {dof} joint angles, got {len(q)}")
+    if not all(map(math.isfinite, q)):
+        raise ValueError("previous configuration contains NaN or infinite joint angles")
+    return q
+
+
+def _invert(transform: NDArray[np.float64]) -> NDArray[np.float64]:
+    inverse = np.eye(4)
+    inverse[:3, :3] = transform[:3, :3].T
+    inverse[:3, 3] = -transform[:3, :3].T @ transform[:3, 3]
+    return inverse
+
+
+class IKSolver:
+    """IK for one :class:`RobotModel`; construct once and call :meth:`solve` or :meth:`solve_batch`."""
+
+    def __init__(self, model: RobotModel) -> None:
+        exact = nominal_geometry(model)
+        self.model = model
+        self.method = "analytic" if exact is not None else "refined"
+        self.geometry: NominalGeometry = exact if exact is not None else nearest_nominal_geometry(model)
+        lower, upper = model.joint_limits()
+        self._lower, self._upper = lower.tolist(), upper.tolist()
+        self._names = model.joint_names
+        self._low = [x - LIMIT_TOLERANCE for x in self._lower]
+        self._high = [x + LIMIT_TOLERANCE for x in self._upper]
+        # joints whose range reaches past +-pi: there the 2 pi-equivalent inside the limits may not be principal
+        self._wide_joints = [i for i in range(6) if self._lower[i] < -math.pi or self._upper[i] > math.pi]
+        base = np.asarray(model.transform_base_to_world, dtype=float)
+        self._base_inverse = None if np.array_equal(base, np.eye(4)) else _invert(base)
+        self._tool_inverse: dict[str, NDArray[np.float64] | None] = {FLANGE_FRAME: None}
+        self._kinematics = None
+
+    @property
+    def kinematics(self):
+        """Pinocchio kinematics of the model (built on first use, for refinement)."""
+        if self._kinematics is None:
+            from ..kinematics import Kinematics
+
+            self._kinematics = Kinematics(self.model)
+        return self._kinematics
+
+    def _tool(self, frame: str) -> NDArray[np.float64] | None:
+        if frame not in self._tool_inverse:
+            self._tool_inverse[frame] = _invert(self.model.transform_frame_to_flange(frame))
+        return self._tool_inverse[frame]
+
+    def flange_in_base(self, transform_frame_to_world: NDArray[np.float64], frame: str) -> NDArray[np.float64]:
+        """``T_base^-1 T_frame_to_world T_frame_to_flange^-1``: the flange pose the chain must reach."""
+        pose = np.asarray(transform_frame_to_world, dtype=float)
+        tool = self._tool(frame)
+        if tool is not None:
+            pose = pose @ tool
+        if self._base_inverse is not None:
+            pose = self._base_inverse @ pose
+        return pose
+
+    # ---------------------------------------------------------------- one pose
+    def solve(self, transform_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+              previous: ArrayLike | None = None, respect_limits: bool = True) -> IKResult:
+        """All solutions for the pose of ``frame`` (4x4, metres) in the world.
+
+        ``previous`` (6 joint angles, rad): solutions are sorted by distance to it,
+        ``nearest`` is the first, and it fixes theta1/theta4 at singularities.
+        """
+        rows = _check_pose(transform_frame_to_world)
+        previous_tuple = _check_previous(previous, 6)
+        if self._base_inverse is not None or self._tool(frame) is not None:
+            rows = self.flange_in_base(np.array(rows), frame).tolist()
+        rotation = (rows[0][:3], rows[1][:3], rows[2][:3])
+        position = (rows[0][3], rows[1][3], rows[2][3])
+        analytic = solve_analytic(self.geometry, rotation, position, previous_tuple,
+                                  seeding=self.method == "refined")
+        if self.method == "analytic":
+            candidates, dropped = self._analytic_candidates(analytic, previous_tuple)
+        else:
+            candidates, dropped = self._refined_candidates(analytic, transform_frame_to_world, frame, previous_tuple)
+        return self._result(candidates, dropped, previous_tuple, frame, respect_limits)
+
+    def wrap(self, q: list[float] | tuple[float, ...], previous: tuple[float, ...] | None = None) -> list[float]:
+        """Each angle to its 2 pi-equivalent nearest ``previous`` (else 0), moved inside the limits if one is.
+
+        Angles of joints whose limits lie within [-pi, pi] are taken in [-pi, pi]
+        (the only candidate inside the limits).
+        """
+        out = [math.remainder(angle, TWO_PI) for angle in q]
+        for i in self._wide_joints:
+            out[i] = wrap_angle(q[i], self._lower[i], self._upper[i], previous[i] if previous is not None else 0.0)
+        return out
+
+    def _violation(self, q: list[float]) -> str:
+        """"" when inside the limits, else which joints are outside."""
+        lo, hi = self._low, self._high
+        if (lo[0] <= q[0] <= hi[0] and lo[1] <= q[1] <= hi[1] and lo[2] <= q[2] <= hi[2]
+                and lo[3] <= q[3] <= hi[3] and lo[4] <= q[4] <= hi[4] and lo[5] <= q[5] <= hi[5]):
+            return ""
+        return "; ".join(f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, {self._upper[i]:.4f}]"
+                         for i in range(6) if not lo[i] <= q[i] <= hi[i])
+
+    def _analytic_candidates(self, analytic: AnalyticSolution, previous: tuple[float, ...] | None):
+        if analytic.branches is None:
+            return [], {code: analytic.reason for code in TOPOLOGIES}
+        dropped: dict[str, str] = {}
+        candidates = []
+        wrap = self._wide_joints and self.wrap
+        for k, branch in enumerate(analytic.branches):
+            if branch.duplicate_of >= 0:
+                dropped[TOPOLOGIES[k]] = (f"same configuration as {TOPOLOGIES[branch.duplicate_of]} "
+                                          f"(singular: {branch.singular})")
+                continue
+            q = wrap(branch.q, previous) if wrap else list(branch.q)
+            candidates.append((k, q, branch.singular, 0, None, None))
+        return candidates, dropped
+
+    def _refined_candidates(self, analytic: AnalyticSolution, target: ArrayLike, frame: str,
+                            previous: tuple[float, ...] | None):
+        dropped: dict[str, str] = {}
+        candidates = []
+        kinematics = self.kinematics
+        target = np.asarray(target, dtype=float)
+        accepted: list[tuple[int, list[float]]] = []
+        for k, branch in enumerate(analytic.branches):
+            result = refine(kinematics, target, np.array(branch.q), frame)
+            if not result.converged:
+                dropped[TOPOLOGIES[k]] = (f"did not converge in {result.iterations} iterations (position error "
+                                          f"{result.position_error:.1e} m, rotation error "
+                                          f"{result.rotation_error:.1e} rad)")
+                continue
+            q = self.wrap(result.q.tolist(), previous)
+            duplicate = next((code for code, other in accepted
+                              if max(abs(math.remainder(a - b, TWO_PI)) for a, b in zip(q, other, strict=True))
+                              < DUPLICATE_TOLERANCE), None)
+            if duplicate is not None:
+                dropped[TOPOLOGIES[k]] = f"converged to the same configuration as {TOPOLOGIES[duplicate]}"
+                continue
+            accepted.append((k, q))
+            singular = result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE
+            note = f"Jacobian smallest singular value {result.smallest_singular_value:.1e}" if singular else ""
+            candidates.append((k, q, note, result.iterations, result.position_error, result.rotation_error))
+        return candidates, dropped
+
+    def _result(self, candidates, dropped, previous, frame, respect_limits) -> IKResult:
+        all_solutions = []
+        solutions = []
+        joint_angles = np.array([candidate[1] for candidate in candidates]) if candidates else ()
+        for (k, q, singular_note, iterations, position_error, rotation_error), q_array in zip(
+                candidates, joint_angles, strict=False):
+            violation = self._violation(q)
+            distance = None if previous is None else math.dist(q, previous)
+            solution = IKSolution(q_array, TOPOLOGIES[k], bool(singular_note), not violation, distance,
+                                  singular_note, iterations, position_error, rotation_error)
+            all_solutions.append(solution)
+            if violation and respect_limits:
+                dropped[TOPOLOGIES[k]] = f"outside joint limits: {violation}"
+            else:
+                solutions.append(solution)
+        if previous is not None:
+            solutions.sort(key=_distance)
+        reason = None
+        if not solutions:
+            if all_solutions:
+                reason = f"all {len(all_solutions)} solutions are outside the joint limits"
+            else:
+                reasons = set(dropped.values())
+                reason = reasons.pop() if len(reasons) == 1 else "; ".join(
+                    f"{code}: {dropped[code]}" for code in TOPOLOGIES if code in dropped)
+        if len(dropped) > 1:
+            dropped = {code: dropped[code] for code in TOPOLOGIES if code in dropped}
+        reference = None if previous is None else np.array(previous)
+        return IKResult(solutions, all_solutions, dropped, self.method, frame, reference, reason, self.geometry)
+
+    # ---------------------------------------------------------------- N poses
+    def solve_batch(self, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+                    previous: ArrayLike | None = None) -> BatchIKResult:
+        """All eight branches for N poses (N, 4, 4) of ``frame`` in the world, vectorised."""
+        targets = _check_poses(transforms_frame_to_world)
+        n = targets.shape[0]
+        reference = None
+        if previous is not None:
+            reference = np.asarray(previous, dtype=float)
+            if reference.shape not in ((6,), (n, 6)) or not np.all(np.isfinite(reference)):
+                raise ValueError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
+                                 f"{reference.shape}")
+        poses = targets
+        tool = self._tool(frame)
+        if tool is not None:
+            poses = poses @ tool
+        if self._base_inverse is not None:
+            poses = self._base_inverse @ poses
+        rotations, positions = poses[:, :3, :3], poses[:, :3, 3]
+        limits = (np.array(self._lower), np.array(self._upper))
+        # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only candidates
+        fast_limits = not self._wide_joints and self.method == "analytic"
+        q, valid, singular, within = analytic_batch(
+            self.geometry, rotations, positions, reference, seeding=self.method == "refined",
+            limits=limits if fast_limits else None)
+        if self.method == "refined":
+            q, valid, singular = refine_batch(self.model, targets, q, frame)
+        if not fast_limits:
+            q = wrap_angles(q, limits[0], limits[1], 0.0 if reference is None else
+                            np.broadcast_to(reference, (n, 6))[:, None, :])
+            q[~valid] = 0.0
+            within = valid & self.model.within_limits(q, LIMIT_TOLERANCE)
+        return BatchIKResult(q, valid, within, singular, TOPOLOGIES, self.method)
+
+
+_SOLVERS: dict[int, tuple[RobotModel, IKSolver]] = {}
+
+
+def _distance(solution: IKSolution) -> float:
+    return solution.distance_to_previous
+
+
+def solver_for(model: RobotModel) -> IKSolver:
+    """A cached :class:`IKSolver` for this model object."""
+    entry = _SOLVERS.get(id(model))
+    if entry is None or entry[0] is not model:
+        if len(_SOLVERS) >= 16:
+            _SOLVERS.clear()
+        entry = (model, IKSolver(model))
+        _SOLVERS[id(model)] = entry
+    return entry[1]
+
+
+def solve_ik(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+             previous: ArrayLike | None = None, respect_limits: bool = True) -> IKResult:
+    """All IK solutions for the pose of ``frame`` in the world (see :class:`IKResult`)."""
+    return solver_for(model).solve(transform_frame_to_world, frame, previous, respect_limits)
+
+
+def solve_ik_batch(model: RobotModel, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+                   previous: ArrayLike | None = None) -> BatchIKResult:
+    """Eight branches for each of N poses (N, 4, 4): see :class:`BatchIKResult`."""
+    return solver_for(model).solve_batch(transforms_frame_to_world, frame, previous)

@@ -1,0 +1,49 @@
+"""Topology codes of the eight inverse-kinematics branches (thesis Table 4.3).
+
+A code is three binary digits ``"wes"``: bit 2 (left) wrist up, bit 1 elbow
+up, bit 0 (right) shoulder right. Branch index ``k`` follows the thesis's
+column order, ``111, 110, 011, 010, 101, 100, 001, 000``:
+
+* elbow up for k = 0..3 (theta3 = +(pi - arccos(...)), eq. 4.6),
+* shoulder right for even k (the first Paden-Kahan subproblem-2 solution, eq. 4.7),
+* wrist up for k in {0, 1, 4, 5} (theta5 = +arccos(R33), eq. 4.9).
+"""
+
+from __future__ import annotations
+
+TOPOLOGIES: tuple[str, ...] = ("111", "110", "011", "010", "101", "100", "001", "000")
+"""Topology code of branch k, in the thesis's Table 4.3 order."""
+
+BRANCH_COUNT = 8
+
+
+def topology_code(shoulder_right: bool, elbow_up: bool, wrist_up: bool) -> str:
+    """The three-digit code: wrist bit, elbow bit, shoulder bit."""
+    return f"{int(wrist_up)}{int(elbow_up)}{int(shoulder_right)}"
+
+
+def branch_index(topology: str) -> int:
+    """Index k of a topology code in :data:`TOPOLOGIES` (ValueError if not a code)."""
+    try:
+        return TOPOLOGIES.index(topology)
+    except ValueError:
+        raise ValueError(f"unknown topology code {topology!r}; expected one of {', '.join(TOPOLOGIES)}") from None
+
+
+def is_shoulder_right(k: int) -> bool:
+    return k % 2 == 0
+
+
+def is_elbow_up(k: int) -> bool:
+    return k < 4
+
+
+def is_wrist_up(k: int) -> bool:
+    return k in (0, 1, 4, 5)
+
+
+def describe(topology: str) -> str:
+    """Human words for a code, e.g. ``"wrist up, elbow up, shoulder right"``."""
+    wrist, elbow, shoulder = (c == "1" for c in topology)
+    return (f"wrist {'up' if wrist else 'down'}, elbow {'up' if elbow else 'down'}, "
+            f"shoulder {'right' if shoulder else 'left'}")
