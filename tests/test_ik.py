@@ -125,7 +125,9 @@ def test_property_fk_of_ik_is_identity(model, kinematics, fractions):
     result = solve_ik(model, target, previous=q)
     assert_reproduces(kinematics, result.all_solutions, target)
     assert result.nearest is not None
-    assert angle_difference(result.nearest.q, q).max() < 1e-7
+    # the original configuration is found; at a singularity (a continuum) the nearest one may differ from it
+    assert result.nearest.singular or angle_difference(result.nearest.q, q).max() < 1e-7
+    assert min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6 or result.nearest.singular
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -46,7 +46,11 @@ REACH_TOLERANCE = 1e-12
 """|cos(beta)| up to 1 + this is clamped to 1 (a wrist-centre distance error of ~1e-13 m)."""
 
 SINGULAR_TOLERANCE = 1e-12
-"""Elbow: 1 - |cos(beta)|; shoulder: horizontal wrist-centre distance (m); wrist: |sin(t5)|."""
+"""Elbow singular (stretched or folded) when 1 - |cos(beta)| is below this."""
+SHOULDER_TOLERANCE = 1e-10
+"""Shoulder singular when the wrist centre is closer than this (m) to axis 1 (theta1 free)."""
+WRIST_TOLERANCE = 1e-10
+"""Wrist singular when |sin(theta5)| is below this; the pose error of fixing theta4 is below it too."""
 
 HALF_PI = 0.5 * math.pi
 
@@ -117,7 +121,7 @@ def solve_analytic(geometry: NominalGeometry, rotation: list[list[float]], posit
     # 3. shoulder, subproblem 2 (eq. 4.7): right puts the wrist centre on -x1
     horizontal = math.sqrt(wx * wx + wy * wy)
     shoulder_note = ""
-    if horizontal < SINGULAR_TOLERANCE:
+    if horizontal < SHOULDER_TOLERANCE:
         t1 = (previous[0] if previous is not None else 0.0) + o1
         c1, s1 = math.cos(t1), math.sin(t1)
         u = c1 * wx + s1 * wy
@@ -151,7 +155,7 @@ def solve_analytic(geometry: NominalGeometry, rotation: list[list[float]], posit
             m00, m02 = cp * n00 - sp * r20, cp * n02 - sp * r22
             m20, m22 = sp * n00 + cp * r20, sp * n02 + cp * r22
             s5 = math.sqrt(m02 * m02 + m12 * m12)
-            if s5 < SINGULAR_TOLERANCE:
+            if s5 < WRIST_TOLERANCE:
                 c4, s4 = math.cos(t4_previous), math.sin(t4_previous)
                 wrist_note = "wrist (joints 4 and 6 coupled)"
             else:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .analytic import REACH_TOLERANCE, SEED_ELBOW_MARGIN, SINGULAR_TOLERANCE
+from .analytic import REACH_TOLERANCE, SEED_ELBOW_MARGIN, SHOULDER_TOLERANCE, SINGULAR_TOLERANCE, WRIST_TOLERANCE
 from .geometry import NominalGeometry
 from .limits import LIMIT_TOLERANCE
 from .topology import TOPOLOGIES
@@ -152,7 +152,7 @@ def _analytic_block(geometry: NominalGeometry, r: NDArray[np.float64], p: NDArra
 
     # shoulder (eq. 4.7): right puts the wrist centre on -x1, left on +x1
     horizontal = np.sqrt(wx * wx + wy * wy)
-    shoulder_singular = horizontal < SINGULAR_TOLERANCE
+    shoulder_singular = horizontal < SHOULDER_TOLERANCE
     scale = 1.0 / np.where(shoulder_singular, 1.0, horizontal)
     c1 = -wx * scale
     s1 = -wy * scale
@@ -189,7 +189,7 @@ def _analytic_block(geometry: NominalGeometry, r: NDArray[np.float64], p: NDArra
             m20 = sin_phi * n00 + cos_phi * r20
             m22 = sin_phi * n02 + cos_phi * r22
             sin5 = np.sqrt(m02 * m02 + m12 * m12)
-            wrist_singular = sin5 < SINGULAR_TOLERANCE
+            wrist_singular = sin5 < WRIST_TOLERANCE
             inverse5 = 1.0 / np.where(wrist_singular, 1.0, sin5)
             c4 = -m02 * inverse5
             s4 = -m12 * inverse5
