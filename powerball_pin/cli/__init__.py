@@ -18,6 +18,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "powerball_pin.cli.demo_command",
     "powerball_pin.cli.export_command",
     "powerball_pin.cli.arm_command",
+    "powerball_pin.cli.calibrate_command",
+    "powerball_pin.cli.simulate_command",
 )
 
 

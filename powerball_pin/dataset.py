@@ -1,0 +1,161 @@
+"""A recorded (or simulated) calibration dataset: a directory of CSV logs and JSON metadata.
+
+Layout::
+
+    DIR/joints.csv          joint log (see recording.py)
+    DIR/tracker.csv         tracker log, marker positions in the camera frame
+    DIR/dataset.json        metadata calibration may use (marker names, rates, model, sequence)
+    DIR/model_nominal.yaml  optional: the nominal model the run was planned with
+    DIR/truth.json          simulated runs only: ground truth. No calibration code reads it;
+                            only tests and reports do (read_truth).
+
+``dataset.json`` keys: ``format`` ("powerball-dataset"), ``version`` (1),
+``joints`` / ``tracker`` (file names), ``marker_names``, ``joint_rate_hz``,
+``tracker_rate_hz``, ``model_name``, ``model_file`` (or null), ``sequence``
+("joint-by-joint", "multi-joint", "static-poses", or free text), ``static_poses``
+(bool: one tracker sample per pose at the joint sample's timestamp),
+``tracker_frame`` ("camera"), ``units``, ``source`` (free text).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .model import RobotModel
+from .model_file import default_model, load_model
+from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
+
+DATASET_FORMAT = "powerball-dataset"
+DATASET_VERSION = 1
+METADATA_FILE = "dataset.json"
+TRUTH_FILE = "truth.json"
+JOINTS_FILE = "joints.csv"
+TRACKER_FILE = "tracker.csv"
+MODEL_FILE = "model_nominal.yaml"
+UNITS = {"time": "ns (integer)", "angle": "rad", "angular_velocity": "rad/s", "length": "m",
+         "quaternion": "w x y z"}
+
+
+class DatasetError(ValueError):
+    """A dataset directory that is missing files or has malformed metadata."""
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Logs and metadata of one run, as read from (or written to) a directory."""
+
+    joints: JointLog
+    tracker: TrackerLog
+    metadata: dict[str, Any]
+    path: Path | None = None
+
+    @property
+    def static_poses(self) -> bool:
+        return bool(self.metadata.get("static_poses", False))
+
+    def nominal_model(self) -> RobotModel:
+        """The model file named in the metadata (relative to the directory), else the embedded Powerball."""
+        name = self.metadata.get("model_file")
+        if name and self.path is not None:
+            return load_model(self.path / name)
+        return default_model()
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth of a simulated dataset (SI units). For tests and reports only."""
+
+    dh_table: NDArray[np.float64]
+    transform_world_to_camera: NDArray[np.float64]
+    marker_offsets_in_flange: NDArray[np.float64]
+    delay_s: float
+    tracker_bias_m: NDArray[np.float64]
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    def true_model(self, nominal: RobotModel) -> RobotModel:
+        return nominal.with_dh_table(self.dh_table)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing (is {path.parent} a dataset directory?)") from None
+    except json.JSONDecodeError as error:
+        raise DatasetError(f"{path}: invalid JSON: {error}") from None
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: expected a JSON object")
+    return data
+
+
+def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", length_unit: str = "m") -> Dataset:
+    """Read ``DIR/dataset.json`` and the logs it names (default joints.csv, tracker.csv).
+
+    Marker names in the metadata, if given, must match the tracker log's columns.
+    """
+    path = Path(directory)
+    if not path.is_dir():
+        raise DatasetError(f"{path}: not a directory")
+    metadata = _read_json(path / METADATA_FILE)
+    if metadata.get("format", DATASET_FORMAT) != DATASET_FORMAT:
+        raise DatasetError(f"{path / METADATA_FILE}: format {metadata.get('format')!r} is not {DATASET_FORMAT!r}")
+    for key in ("joints", "tracker"):
+        if key in metadata and not isinstance(metadata[key], str):
+            raise DatasetError(f"{path / METADATA_FILE}: key {key!r} must be a file name")
+    joints = read_joint_log(path / metadata.get("joints", JOINTS_FILE), angle_unit=angle_unit)
+    tracker = read_tracker_log(path / metadata.get("tracker", TRACKER_FILE), length_unit=length_unit)
+    names = metadata.get("marker_names")
+    if names is not None and list(names) != tracker.marker_names:
+        raise DatasetError(f"{path / METADATA_FILE}: marker_names {names} do not match the tracker log's "
+                           f"{tracker.marker_names}")
+    return Dataset(joints, tracker, metadata, path)
+
+
+def write_dataset(directory: str | os.PathLike[str], dataset: Dataset, model: RobotModel | None = None,
+                  truth: dict[str, Any] | None = None, comment: str | None = None) -> Path:
+    """Write logs, metadata (plus ``model_nominal.yaml`` if ``model``, ``truth.json`` if ``truth``)."""
+    from .model_file import save_model
+
+    path = Path(directory)
+    path.mkdir(parents=True, exist_ok=True)
+    metadata = {"format": DATASET_FORMAT, "version": DATASET_VERSION, "joints": JOINTS_FILE,
+                "tracker": TRACKER_FILE, "marker_names": dataset.tracker.marker_names,
+                "tracker_frame": "camera", "units": UNITS, **dataset.metadata}
+    metadata["joints"], metadata["tracker"] = JOINTS_FILE, TRACKER_FILE
+    write_joint_log(path / JOINTS_FILE, dataset.joints, comment=comment)
+    write_tracker_log(path / TRACKER_FILE, dataset.tracker, comment=comment)
+    if model is not None:
+        save_model(model, path / MODEL_FILE, header="nominal model the run was planned with")
+        metadata["model_file"] = MODEL_FILE
+        metadata.setdefault("model_name", model.name)
+    (path / METADATA_FILE).write_text(json.dumps(metadata, indent=2) + "\n")
+    if truth is not None:
+        (path / TRUTH_FILE).write_text(json.dumps(truth, indent=2) + "\n")
+    return path
+
+
+def read_truth(directory: str | os.PathLike[str]) -> Truth:
+    """Ground truth of a simulated dataset (``truth.json``). Tests and reports only."""
+    path = Path(directory) / TRUTH_FILE
+    raw = _read_json(path)
+    try:
+        truth = Truth(
+            dh_table=np.array(raw["dh_table"], dtype=float),
+            transform_world_to_camera=np.array(raw["transform_world_to_camera"], dtype=float),
+            marker_offsets_in_flange=np.array(raw["marker_offsets_in_flange"], dtype=float),
+            delay_s=float(raw["delay_s"]),
+            tracker_bias_m=np.array(raw.get("tracker_bias_m", [0.0, 0.0, 0.0]), dtype=float),
+            raw=raw,
+        )
+    except KeyError as error:
+        raise DatasetError(f"{path}: missing key {error.args[0]!r}") from None
+    if truth.dh_table.shape != (6, 4) or truth.transform_world_to_camera.shape != (4, 4):
+        raise DatasetError(f"{path}: dh_table must be 6x4 and transform_world_to_camera 4x4")
+    return truth

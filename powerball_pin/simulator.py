@@ -1,0 +1,308 @@
+"""A realistic simulated calibration run, written in exactly the recording formats.
+
+The hidden true robot is the nominal model with every DH value perturbed
+uniformly within manufacturing tolerances (default +-2 mm, +-0.3 deg). A camera
+(the tracker) stands ``camera_distance_m`` from the base looking at the arm; K
+markers sit on a rigid tool 5-15 cm from the flange. The run executes a
+sequence (bounded-jerk moves, eq. 5.1) and records:
+
+* the tracker at ``tracker_rate_hz`` (timestamps with small jitter): marker
+  positions in the camera frame, ``p = T_world_to_camera T_flange_to_world(q) o_k``
+  plus Gaussian noise (``noise_m``, default 0.1 mm per axis) and a constant
+  ``bias_m``, lost in bursts (``dropout_rate`` of marker samples) and with
+  ``outlier_rate`` gross errors (5-50 mm);
+* the joint feedback at ``joint_rate_hz`` with irregular intervals (``joint_jitter``,
+  fraction of a period), ``joint_gap_count`` gaps of up to ``max_joint_gap_s``
+  (1.8 s, as the thesis saw), encoder noise, and stamps shifted by the delay:
+  a joint sample stamped ``t`` happened at tracker time ``t + delay_s``
+  (the convention of :mod:`powerball_pin.synchronisation`).
+
+Static poses (``sequence="static-poses"``): one tracker sample per pose with a
+joint sample at the same timestamp (a laser tracker's stop-and-measure run; no
+delay, no gaps). Ground truth goes to ``truth.json`` only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .dataset import Dataset, write_dataset
+from .dh_kinematics import joint_frame_transforms
+from .model import DH_PARAMETER_NAMES, RobotModel
+from .model_file import default_model
+from .recording import JointLog, TrackerLog
+from .sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
+from .transforms import invert_transform, transform_from_rotation_translation
+
+SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
+TIME_ORIGIN_NS = 1_700_000_000_000_000_000
+"""Tracker-clock time of the start of the trajectory (an epoch-like ROS time)."""
+READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
+"""Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
+UNIDENTIFIABLE_DH = ((0, 0), (0, 1), (5, 0), (5, 1), (5, 2), (5, 3))
+"""(joint, column) of theta_offset1, d1, theta_offset6, d6, a6, alpha6: absorbed by camera and marker poses."""
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Everything that shapes a simulated run (SI units). Defaults mimic the thesis's setup."""
+
+    seed: int = 0
+    sequence: str = "joint-by-joint"
+    marker_count: int = 3
+    noise_m: float = 1e-4
+    bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    dropout_rate: float = 0.02
+    dropout_burst_frames: float = 6.0
+    outlier_rate: float = 0.0
+    delay_s: float = 1.5
+    joint_rate_hz: float = 250.0
+    joint_jitter: float = 0.3
+    joint_gap_count: int = 3
+    max_joint_gap_s: float = 1.8
+    encoder_noise_rad: float = 1e-5
+    tracker_rate_hz: float = 120.0
+    tracker_jitter_s: float = 2e-4
+    record_margin_s: float = 2.0
+    length_tolerance_m: float = 2e-3
+    angle_tolerance_rad: float = math.radians(0.3)
+    perturb_unidentifiable: bool = True
+    camera_distance_m: float = 2.5
+    start: tuple[float, ...] = READY_POSE
+    pose_count: int | None = None
+    """Poses of a multi-joint (default 12) or static-poses (default 40) run."""
+    velocity_scale: float = 0.5
+    dwell_s: float = 1.0
+    with_velocities: bool = True
+
+    def __post_init__(self) -> None:
+        if self.sequence not in SEQUENCE_KINDS:
+            raise ValueError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
+        checks = {
+            "marker_count": self.marker_count >= 1,
+            "noise_m": self.noise_m >= 0,
+            "dropout_rate": 0 <= self.dropout_rate < 1,
+            "dropout_burst_frames": self.dropout_burst_frames >= 1,
+            "outlier_rate": 0 <= self.outlier_rate < 1,
+            "joint_rate_hz": self.joint_rate_hz > 0,
+            "joint_jitter": 0 <= self.joint_jitter < 1,
+            "joint_gap_count": self.joint_gap_count >= 0,
+            "max_joint_gap_s": self.max_joint_gap_s >= 0,
+            "encoder_noise_rad": self.encoder_noise_rad >= 0,
+            "tracker_rate_hz": self.tracker_rate_hz > 0,
+            "tracker_jitter_s": 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
+            "record_margin_s": self.record_margin_s >= 0,
+            "camera_distance_m": self.camera_distance_m > 0.5,
+            "pose_count": self.pose_count is None or self.pose_count >= 1,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"invalid simulation setting(s): {', '.join(f'{n}={getattr(self, n)!r}' for n in bad)}")
+        if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
+            raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
+        if not math.isfinite(self.delay_s):
+            raise ValueError("delay_s must be finite")
+
+
+@dataclass(frozen=True)
+class SimulatedDataset:
+    """A simulated run: the dataset (logs + metadata) and its hidden truth."""
+
+    dataset: Dataset
+    nominal_model: RobotModel
+    true_model: RobotModel
+    transform_world_to_camera: NDArray[np.float64]
+    marker_offsets_in_flange: NDArray[np.float64]
+    trajectory: JointTrajectory
+    settings: SimulationSettings
+    truth: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def joints(self) -> JointLog:
+        return self.dataset.joints
+
+    @property
+    def tracker(self) -> TrackerLog:
+        return self.dataset.tracker
+
+    def write(self, directory: str | Path) -> Path:
+        """Write joints.csv, tracker.csv, dataset.json, model_nominal.yaml and truth.json."""
+        comment = f"simulated by powerball_pin.simulator (seed {self.settings.seed}, {self.settings.sequence})"
+        return write_dataset(directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment)
+
+
+def perturbed_model(model: RobotModel, rng: np.random.Generator, length_tolerance: float, angle_tolerance: float,
+                    perturb_unidentifiable: bool = True) -> RobotModel:
+    """Nominal DH table + uniform errors within +-tolerance (lengths d, a; angles theta_offset, alpha)."""
+    tolerance = np.array([angle_tolerance, length_tolerance, length_tolerance, angle_tolerance])
+    delta = rng.uniform(-1.0, 1.0, (model.dof, 4)) * tolerance
+    if not perturb_unidentifiable:
+        for joint, column in UNIDENTIFIABLE_DH:
+            delta[joint, column] = 0.0
+    return model.with_dh_table(model.dh_table() + delta)
+
+
+def camera_pose(rng: np.random.Generator, distance: float, target: NDArray[np.float64] | None = None
+                ) -> NDArray[np.float64]:
+    """``T_world_to_camera`` of a camera ``distance`` m from the base, ~1.2-1.8 m high, looking at ``target``.
+
+    Camera axes: z along the line of sight, x to the right, y down (the usual optical frame).
+    """
+    target = np.array([0.0, 0.0, 0.5]) if target is None else np.asarray(target, dtype=float)
+    azimuth = rng.uniform(-math.pi, math.pi)
+    height = rng.uniform(1.2, 1.8)
+    position = np.array([distance * math.cos(azimuth), distance * math.sin(azimuth), height])
+    z = target - position
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    camera_to_world = transform_from_rotation_translation(np.column_stack([x, y, z]), position)
+    return invert_transform(camera_to_world)
+
+
+def marker_offsets(rng: np.random.Generator, count: int) -> NDArray[np.float64]:
+    """``count`` marker offsets on a tool, 5-15 cm from the flange origin, spread around the axis."""
+    angles = rng.uniform(0, 2 * math.pi) + 2 * math.pi * np.arange(count) / count + rng.uniform(-0.3, 0.3, count)
+    radius = rng.uniform(0.04, 0.09, count)
+    height = rng.uniform(0.03, 0.11, count)
+    return np.column_stack([radius * np.cos(angles), radius * np.sin(angles), height])
+
+
+def _trajectory(model: RobotModel, settings: SimulationSettings, rng: np.random.Generator) -> JointTrajectory:
+    if settings.sequence == "joint-by-joint":
+        return calibration_sequence(model, start=settings.start, dwell=settings.dwell_s,
+                                    velocity_scale=settings.velocity_scale)
+    if settings.sequence == "multi-joint":
+        return multi_joint_sequence(model, count=settings.pose_count or 12, rng=rng, start=settings.start,
+                                    dwell=settings.dwell_s,
+                                    velocity_scale=settings.velocity_scale)
+    return static_pose_sequence(model, count=settings.pose_count or 40, rng=rng, velocity_scale=settings.velocity_scale,
+                                dwell=max(settings.dwell_s, 0.5))
+
+
+def _marker_positions(model: RobotModel, q: NDArray[np.float64], offsets: NDArray[np.float64],
+                      world_to_camera: NDArray[np.float64]) -> NDArray[np.float64]:
+    flange = joint_frame_transforms(model, q)[:, -1]
+    world = np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
+    return world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
+
+
+def _dropouts(rng: np.random.Generator, frames: int, markers: int, rate: float, burst: float) -> NDArray[np.bool_]:
+    """Lost-marker mask from a two-state Markov chain: mean burst ``burst`` frames, lost fraction ``rate``."""
+    lost = np.zeros((frames, markers), dtype=bool)
+    if rate <= 0:
+        return lost
+    leave = 1.0 / burst
+    enter = rate * leave / (1.0 - rate)
+    for k in range(markers):
+        state = rng.random() < rate
+        draws = rng.random(frames)
+        column = lost[:, k]
+        for n in range(frames):
+            state = draws[n] >= leave if state else draws[n] < enter
+            column[n] = state
+    return lost
+
+
+def _seconds_to_ns(seconds: NDArray[np.float64]) -> NDArray[np.int64]:
+    return TIME_ORIGIN_NS + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
+
+
+def simulate_dataset(settings: SimulationSettings | None = None, model: RobotModel | None = None) -> SimulatedDataset:
+    """Simulate one calibration run of a hidden true robot (see the module docstring)."""
+    settings = SimulationSettings() if settings is None else settings
+    nominal = default_model() if model is None else model
+    rng = np.random.default_rng(settings.seed)
+    true_model = perturbed_model(nominal, rng, settings.length_tolerance_m, settings.angle_tolerance_rad,
+                                 settings.perturb_unidentifiable)
+    world_to_camera = camera_pose(rng, settings.camera_distance_m)
+    offsets = marker_offsets(rng, settings.marker_count)
+    names = [f"marker_{k + 1}" for k in range(settings.marker_count)]
+    trajectory = _trajectory(nominal, settings, rng)
+    static = settings.sequence == "static-poses"
+
+    if static:
+        times = np.array([segment.start_time + 0.5 * segment.duration for segment in trajectory.segments
+                          if segment.kind == "dwell"])
+        delay = 0.0
+        joint_times = times.copy()
+    else:
+        delay = settings.delay_s
+        start, stop = -settings.record_margin_s, trajectory.duration + settings.record_margin_s
+        period = 1.0 / settings.tracker_rate_hz
+        times = np.arange(start, stop, period)
+        times = times + rng.uniform(-1.0, 1.0, times.size) * settings.tracker_jitter_s
+        joint_period = 1.0 / settings.joint_rate_hz
+        count = int((stop - start) / joint_period * 1.2) + 10
+        steps = joint_period * (1.0 + rng.uniform(-1.0, 1.0, count) * settings.joint_jitter)
+        joint_times = start + np.cumsum(steps)
+        joint_times = joint_times[joint_times < stop]
+    # joint feedback gaps (true time), kept away from the ends of the record
+    gaps: list[tuple[float, float]] = []
+    keep = np.ones(joint_times.size, dtype=bool)
+    if not static and settings.joint_gap_count and settings.max_joint_gap_s > 0:
+        lengths = rng.uniform(0.2, 1.0, settings.joint_gap_count) * settings.max_joint_gap_s
+        lengths[0] = settings.max_joint_gap_s
+        starts = rng.uniform(0.0, max(trajectory.duration - settings.max_joint_gap_s, 0.0), lengths.size)
+        for gap_start, length in zip(starts, lengths, strict=True):
+            keep &= ~((joint_times > gap_start) & (joint_times < gap_start + length))
+    joint_times = joint_times[keep]
+    # the sample-free intervals longer than two nominal periods, in true (tracker) time
+    if joint_times.size > 1 and not static:
+        intervals = np.diff(joint_times)
+        long = np.flatnonzero(intervals > 2.0 / settings.joint_rate_hz)
+        gaps = [(float(joint_times[i]), float(joint_times[i + 1])) for i in long]
+
+    q_joint, dq_joint = trajectory.sample(joint_times)
+    q_joint = q_joint + rng.normal(0.0, settings.encoder_noise_rad, q_joint.shape) if settings.encoder_noise_rad else q_joint
+    joint_stamps = _seconds_to_ns(joint_times - delay)
+    joints = JointLog(joint_stamps, q_joint, dq_joint if settings.with_velocities else None)
+
+    q_tracker, _ = trajectory.sample(times)
+    positions = _marker_positions(true_model, q_tracker, offsets, world_to_camera)
+    positions = positions + np.asarray(settings.bias_m) + rng.normal(0.0, settings.noise_m, positions.shape)
+    outliers = rng.random(positions.shape[:2]) < settings.outlier_rate
+    if np.any(outliers):
+        direction = rng.normal(size=(int(outliers.sum()), 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        positions[outliers] += direction * rng.uniform(0.005, 0.05, (direction.shape[0], 1))
+    lost = _dropouts(rng, times.size, settings.marker_count, 0.0 if static else settings.dropout_rate,
+                     settings.dropout_burst_frames)
+    positions[lost] = np.nan
+    tracker = TrackerLog(_seconds_to_ns(times), names, positions)
+
+    metadata = {
+        "source": "powerball_pin.simulator",
+        "sequence": settings.sequence,
+        "static_poses": static,
+        "model_name": nominal.name,
+        "joint_rate_hz": settings.joint_rate_hz,
+        "tracker_rate_hz": settings.tracker_rate_hz,
+        "tracker_noise_m": settings.noise_m,
+    }
+    truth = {
+        "note": "ground truth of a simulated run; calibration code must not read this file",
+        "dh_parameter_names": list(DH_PARAMETER_NAMES),
+        "dh_table": true_model.dh_table().tolist(),
+        "dh_table_nominal": nominal.dh_table().tolist(),
+        "transform_world_to_camera": world_to_camera.tolist(),
+        "marker_names": names,
+        "marker_offsets_in_flange": offsets.tolist(),
+        "delay_s": delay,
+        "tracker_bias_m": list(settings.bias_m),
+        "trajectory_start_ns": TIME_ORIGIN_NS,
+        "trajectory_duration_s": trajectory.duration,
+        "joint_gaps_tracker_time_ns": [[int(_seconds_to_ns(a)), int(_seconds_to_ns(b))] for a, b in gaps],
+        "marker_samples_lost": int(lost.sum()),
+        "outlier_samples": [[int(n), int(k)] for n, k in np.argwhere(outliers & ~lost)],
+        "settings": asdict(settings),
+    }
+    dataset = Dataset(joints, tracker, metadata)
+    return SimulatedDataset(dataset, nominal, true_model, world_to_camera, offsets, trajectory, settings, truth)
