@@ -68,14 +68,17 @@ class AxisFit:
 
 def find_joint_segments(q: ArrayLike, step_tolerance: float = DEFAULT_STEP_TOLERANCE,
                         min_rotation: float = 0.0) -> list[JointSegment]:
-    """Runs of samples where exactly one joint moves (others still within ``step_tolerance`` per step).
+    """Runs of samples where exactly one joint moves, in time order, with at least ``min_rotation`` of travel.
 
-    All runs with at least ``min_rotation`` of travel, in time order.
+    A joint "moves" on a step larger than ``step_tolerance`` or 8 x the median
+    absolute step over all joints (whichever is larger), so encoder noise on
+    the resting joints does not split the runs.
     """
     q = np.asarray(q, dtype=float)
     if q.shape[0] < 2:
         return []
-    moving = np.abs(np.diff(q, axis=0)) > step_tolerance
+    steps = np.abs(np.diff(q, axis=0))
+    moving = steps > max(step_tolerance, 8.0 * float(np.median(steps)))
     segments = []
     for j in range(q.shape[1]):
         others = np.delete(moving, j, axis=1).any(axis=1)

@@ -1,0 +1,132 @@
+"""``report.json`` and the output directory of a calibration.
+
+Files: ``model_calibrated.yaml`` (model file, calibrated DH values, nominal
+limits and frames), ``robot_calibrated.urdf`` (generated from it, Pinocchio
+loadable), ``report.json`` and, unless disabled, the PNG plots of
+:mod:`.plots`. All numbers SI (m, rad, s); degrees only in ``*_deg`` keys.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..model_file import model_to_yaml
+from ..urdf import urdf_from_model
+from .pipeline import CalibrationResult
+
+MODEL_FILE = "model_calibrated.yaml"
+URDF_FILE = "robot_calibrated.urdf"
+REPORT_FILE = "report.json"
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_summary: Any = None,
+                source: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Everything about a calibration as plain JSON types."""
+    space = result.space
+    nominal_vector = space.pack(result.start_state)
+    parameters = []
+    for i, name in enumerate(space.names):
+        entry = {"name": name, "unit": space.unit(i), "value": float(result.vector[i]),
+                 "start": float(nominal_vector[i]), "free": bool(space.free[i])}
+        if space.free[i]:
+            entry["std"] = _finite(result.std[i])
+        else:
+            entry["fixed_reason"] = result.identifiability.fixed_reasons.get(name, "")
+        parameters.append(entry)
+    held = {"samples": result.holdout_samples, "before": result.holdout_before.to_dict(),
+            "after": result.holdout_after.to_dict()}
+    report = {
+        "format": "powerball-calibration-report", "version": 1,
+        "units": {"length": "m", "angle": "rad", "time": "s"},
+        "model": {"nominal": result.nominal.name, "calibrated": result.model.name,
+                  "dh_table_calibrated": result.state.dh_table.tolist(),
+                  "dh_table_nominal": result.nominal.dh_table().tolist(),
+                  "dh_columns": ["theta_offset", "d", "a", "alpha"]},
+        "transform_world_to_camera": result.transform_world_to_camera.tolist(),
+        "marker_offsets_in_flange": {name: result.marker_offsets[k].tolist()
+                                     for k, name in enumerate(space.marker_names)},
+        "parameters": parameters,
+        "fixed_parameters": result.identifiability.fixed_reasons,
+        "identifiability": result.identifiability.to_dict(),
+        "condition_number": _finite(result.condition_number),
+        "observability_index_O1": _finite(result.observability_index),
+        "residual_sigma_m": result.sigma,
+        "errors_all_samples": {"before": result.errors_before.to_dict(), "after": result.errors_after.to_dict(),
+                               "before_means": "nominal DH with the camera pose and marker offsets fitted"},
+        "held_out": held,
+        "start": result.start_method,
+        "circle_point_analysis": None if result.cpa is None else result.cpa.to_dict(),
+        "samples": {"used": result.observations.sample_count, "marker_positions": result.observations.measurement_count,
+                    "training": result.training_samples, "held_out": result.holdout_samples,
+                    "inliers": result.inliers, "outliers": result.outliers,
+                    "dropped_markers": result.dropped_markers,
+                    "synchronisation": None if sample_summary is None else str(sample_summary)},
+        "delay_s": delay_s,
+        "solver": {"name": "levenberg-marquardt", "iterations": result.solver.iterations,
+                   "training_iterations": result.training_solver.iterations,
+                   "converged": result.solver.converged, "message": result.solver.message},
+        "time_s": result.time_s,
+        "warnings": result.warnings,
+        "notes": result.notes,
+    }
+    if source:
+        report["source"] = source
+    return report
+
+
+def summary_lines(result: CalibrationResult) -> list[str]:
+    """A short human summary for the terminal."""
+    fixed = ", ".join(result.identifiability.fixed_reasons)
+    lines = [
+        f"samples: {result.observations.sample_count} ({result.observations.measurement_count} marker positions, "
+        f"{result.outliers} outliers), start from {result.start_method.replace('_', ' ')}",
+        f"free parameters: {int(result.space.free.sum())}; fixed at nominal: {fixed}",
+        f"RMS error: {result.errors_before.rms * 1e3:.3f} mm nominal -> {result.errors_after.rms * 1e3:.3f} mm "
+        f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> {result.holdout_after.rms * 1e3:.3f} mm "
+        f"(max {result.holdout_after.maximum * 1e3:.3f} mm)",
+        f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
+        f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
+    ]
+    table, nominal = result.state.dh_table, result.nominal.dh_table()
+    std = result.std[:24].reshape(6, 4)
+    for i in range(6):
+        cells = []
+        for c, label in enumerate(("theta", "d", "a", "alpha")):
+            scale, unit = (1.0, "rad") if c in (0, 3) else (1e3, "mm")
+            delta = (table[i, c] - nominal[i, c]) * scale
+            spread = "fixed" if math.isnan(std[i, c]) else f"+-{std[i, c] * scale:.2g}"
+            cells.append(f"{label} {delta:+.4g} {unit} ({spread})")
+        lines.append(f"  joint {i + 1} change: " + ", ".join(cells))
+    lines += [f"warning: {w}" for w in result.warnings]
+    return lines
+
+
+def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: float | None = None,
+                  sample_summary: Any = None, source: dict[str, Any] | None = None, plots: bool = True,
+                  ) -> dict[str, Path]:
+    """Write the model file, URDF, report.json and the plots; returns the paths by kind."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"model": out / MODEL_FILE, "urdf": out / URDF_FILE, "report": out / REPORT_FILE}
+    header = (f"Calibrated by powerball calibrate from {result.observations.sample_count} samples; "
+              f"held-out RMS {result.holdout_after.rms * 1e3:.3f} mm")
+    paths["model"].write_text(model_to_yaml(result.model, header))
+    paths["urdf"].write_text(urdf_from_model(result.model))
+    report = report_dict(result, delay_s, sample_summary, source)
+    if plots:
+        from .plots import write_plots
+
+        for name, path in write_plots(result, out).items():
+            paths[name] = path
+        report["plots"] = sorted(p.name for k, p in paths.items() if k not in ("model", "urdf", "report"))
+    paths["report"].write_text(json.dumps(report, indent=2) + "\n")
+    return paths

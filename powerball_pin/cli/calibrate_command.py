@@ -1,0 +1,103 @@
+"""``powerball calibrate``: calibrate from a dataset directory or a joint log and a tracker log.
+
+    powerball calibrate DATASET_DIR -o OUT
+    powerball calibrate --joints joints.csv --tracker tracker.csv -o OUT [--delay 0]
+
+Without ``--delay`` the joint-to-tracker delay is estimated (synchronisation
+module); ``--delay 0`` skips it (static poses at matching timestamps). Writes
+the calibrated model file, URDF, report.json and plots to OUT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import CliError
+from .arguments import finite_float
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "calibrate", help="calibrate DH values, camera pose and marker offsets from tracked markers",
+        description="Circle Point Analysis / Kabsch start, identifiability, Levenberg-Marquardt with the analytic "
+                    "Jacobian; writes model_calibrated.yaml, robot_calibrated.urdf, report.json and PNG plots.")
+    parser.add_argument("dataset", nargs="?", metavar="DATASET_DIR", help="dataset directory (powerball simulate -o)")
+    parser.add_argument("--joints", metavar="FILE", help="joint log CSV (timestamp_ns,q1..q6)")
+    parser.add_argument("--tracker", metavar="FILE", help="tracker log CSV (timestamp_ns,<marker>_x,...)")
+    parser.add_argument("--model", metavar="FILE", default=None,
+                        help="nominal model file (default: the dataset's model_nominal.yaml, else the embedded "
+                             "Powerball LWA 4P)")
+    parser.add_argument("-o", "--output", metavar="DIR", required=True, help="output directory")
+    parser.add_argument("--delay", type=finite_float, metavar="SECONDS", default=None,
+                        help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
+                             "t + delay); default: estimated; 0 for static poses")
+    parser.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="joint log angle unit")
+    parser.add_argument("--length-unit", choices=("m", "mm"), default="m", help="tracker log length unit")
+    parser.add_argument("--loss", default="soft_l1", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
+                        help="robust loss (default soft_l1; linear = plain least squares)")
+    parser.add_argument("--f-scale", type=finite_float, metavar="METRES", default=None,
+                        help="robust loss scale (default: 3 x the robust noise estimate)")
+    parser.add_argument("--start", choices=("auto", "cpa", "kabsch"), default="auto",
+                        help="camera alignment: Circle Point Analysis, Kabsch, or auto (CPA when joints 1 and 2 "
+                             "each moved alone)")
+    parser.add_argument("--holdout", type=finite_float, default=0.2, metavar="FRACTION",
+                        help="fraction of time blocks held out for validation (default 0.2)")
+    parser.add_argument("--fix", action="append", default=[], metavar="NAME",
+                        help="keep a parameter at its start value (e.g. marker_marker_1_x); repeatable")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(func=run_calibrate)
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    from ..calibration.pipeline import CalibrationOptions, calibrate
+    from ..calibration.report import summary_lines, write_outputs
+    from ..dataset import load_dataset
+    from ..model_file import load_model
+    from ..recording import read_joint_log, read_tracker_log
+    from ..synchronisation import build_samples, estimate_delay
+
+    def say(message: str) -> None:
+        if not args.quiet:
+            print(f"calibrate: {message}", file=sys.stderr, flush=True)
+
+    if args.dataset and (args.joints or args.tracker):
+        raise CliError("give either DATASET_DIR or --joints and --tracker, not both")
+    static = False
+    source: dict = {}
+    if args.dataset:
+        dataset = load_dataset(args.dataset, angle_unit=args.angle_unit, length_unit=args.length_unit)
+        joints, tracker = dataset.joints, dataset.tracker
+        nominal = load_model(args.model) if args.model else dataset.nominal_model()
+        static = dataset.static_poses
+        source = {"dataset": str(Path(args.dataset)), "sequence": dataset.metadata.get("sequence")}
+    elif args.joints and args.tracker:
+        joints = read_joint_log(args.joints, angle_unit=args.angle_unit)
+        tracker = read_tracker_log(args.tracker, length_unit=args.length_unit)
+        nominal = load_model(args.model)
+        source = {"joints": args.joints, "tracker": args.tracker}
+    else:
+        raise CliError("give a DATASET_DIR, or both --joints FILE and --tracker FILE")
+    delay = args.delay
+    if delay is None:
+        if static:
+            delay = 0.0
+            say("static-pose dataset: delay 0")
+        else:
+            say("estimating the joint-to-tracker delay")
+            estimate = estimate_delay(joints, tracker)
+            delay = estimate.delay_s
+            say(estimate.summary())
+    samples = build_samples(joints, tracker, delay)
+    say(str(samples.summary))
+    options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
+                                 holdout_fraction=args.holdout, fixed=tuple(args.fix))
+    result = calibrate(samples, nominal, options, progress=say)
+    paths = write_outputs(result, args.output, delay_s=delay, sample_summary=samples.summary, source=source,
+                          plots=not args.no_plots)
+    for line in summary_lines(result):
+        print(line)
+    print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output}")
+    return 0

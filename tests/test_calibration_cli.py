@@ -1,0 +1,62 @@
+"""``powerball calibrate`` on datasets written by the simulator (truth read only to score the result)."""
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from powerball_pin.cli import main
+from powerball_pin.dataset import read_truth
+from powerball_pin.model_file import load_model
+from powerball_pin.simulator import SimulationSettings, simulate_dataset
+
+
+def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
+    data, out = tmp_path / "static", tmp_path / "out"
+    simulate_dataset(SimulationSettings(seed=4, sequence="static-poses", pose_count=60)).write(data)
+    assert main(["calibrate", str(data), "-o", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "RMS error" in printed and "fixed at nominal" in printed
+    report = json.loads((out / "report.json").read_text())
+    assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
+    assert report["held_out"]["after"]["rms_m"] < report["held_out"]["before"]["rms_m"]
+    assert "d_3" in report["fixed_parameters"]
+    free = [p for p in report["parameters"] if p["free"]]
+    assert all(p["std"] > 0 for p in free)
+    for name in ("cpa_axes.png", "parameter_convergence.png", "per_axis.png", "tracks_3d.png",
+                 "error_per_iteration.png"):
+        if name != "cpa_axes.png":  # static poses: no Circle Point Analysis
+            assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    assert pin.buildModelFromUrdf(str(out / "robot_calibrated.urdf")).nq == 6
+    calibrated = load_model(out / "model_calibrated.yaml")
+    np.testing.assert_allclose(calibrated.dh_table(), report["model"]["dh_table_calibrated"], atol=1e-12)
+
+
+def test_joint_by_joint_dataset_recovers_truth(tmp_path):
+    data, out = tmp_path / "run", tmp_path / "out"
+    settings = SimulationSettings(seed=6, perturb_unidentifiable=False)
+    simulate_dataset(settings).write(data)
+    assert main(["calibrate", str(data), "-o", str(out), "--quiet", "--no-plots"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["start"] == "circle_point_analysis"
+    floor = settings.noise_m * math.sqrt(3)
+    assert report["held_out"]["after"]["rms_m"] < 1.5 * floor  # the estimated delay adds a little
+    truth = read_truth(data)
+    dh = np.array(report["model"]["dh_table_calibrated"])
+    error = dh - truth.dh_table
+    # axes 2 and 3 are parallel (alpha_2 = pi): only d_2 - d_3 is determined (d_3 is fixed at nominal)
+    assert abs(error[1, 1] - error[2, 1]) < 5e-4
+    error[1:3, 1] = 0.0
+    assert np.abs(error[:5, 1:3]).max() < 5e-4  # metres
+    assert np.abs(error[1:5, [0, 3]]).max() < math.radians(0.05)
+
+
+def test_cli_input_errors(tmp_path, capsys):
+    assert main(["calibrate", "-o", str(tmp_path)]) == 2
+    assert "give a DATASET_DIR" in capsys.readouterr().err
+    assert main(["calibrate", str(tmp_path / "missing"), "-o", str(tmp_path)]) == 2
+    assert "not a directory" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["calibrate", str(tmp_path), "-o", str(tmp_path), "--loss", "l2"])
