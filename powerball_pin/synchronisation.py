@@ -1,0 +1,503 @@
+"""Synchronising the joint stream with the tracker stream, and building calibration samples.
+
+Delay convention: a joint sample stamped ``t_joint`` happened at tracker time
+``t_joint + delay_s``. So the joint angles at tracker time ``t`` are the joint
+log interpolated at ``t - delay_s``. (The thesis found a multi-second delay by
+hand, from the start of motion; section 5.)
+
+:func:`estimate_delay` finds it automatically:
+
+1. both streams are resampled on one uniform grid (the tracker's median period
+   by default): joint speed ``|dq/dt|`` (2-norm over the joints, from the
+   angles) and marker speed (mean over the visible markers, spikes from
+   outliers clipped); stretches where a stream has a gap are masked;
+2. coarse: the lag maximising the normalised (Pearson) cross-correlation of
+   the two speed signals over ``|lag| <= max_delay_s``; the difference of the
+   motion onsets (first time each speed exceeds 5 % of its 99th percentile
+   and 5 times its rest level, the 10th percentile) is
+   reported alongside as a check;
+3. fine: a parabola through the correlation at the best lag and its two
+   neighbours gives the sub-grid peak.
+
+:func:`build_samples` then interpolates the joint angles at every tracker
+timestamp (shifted by the delay) whose bracketing joint samples are at most
+``max_gap_s`` apart (cubic Hermite with the logged velocities if there are
+any, else linear), keeps every marker the tracker saw (NaN for lost ones),
+rejects markers that break the rigid-tool distances (with 2+ markers), and
+says how many samples were kept and dropped, and why.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import median_filter
+
+from .model import RobotModel
+from .recording import JointLog, TrackerLog
+
+NS = 1e-9
+
+
+@dataclass(frozen=True)
+class DelayEstimate:
+    """Estimated joint-to-tracker delay (see the module's convention) and diagnostics."""
+
+    delay_s: float
+    coarse_delay_s: float
+    onset_delay_s: float | None
+    correlation: float
+    grid_period_s: float
+    lags_s: NDArray[np.float64] = field(repr=False)
+    correlations: NDArray[np.float64] = field(repr=False)
+    warnings: list[str] = field(default_factory=list)
+    refined: bool = False
+    residual_rms_m: float | None = None
+
+    def summary(self) -> str:
+        onset = "n/a" if self.onset_delay_s is None else f"{self.onset_delay_s:.4f} s"
+        text = (f"delay {self.delay_s:.4f} s (joint stamp + delay = tracker time); correlation peak "
+                f"{self.correlation:.3f} at grid {self.grid_period_s * 1e3:.2f} ms; motion onset says {onset}")
+        if self.refined and self.residual_rms_m is not None:
+            text += f"; refined by rigid fit to the model, RMS {self.residual_rms_m * 1e3:.3f} mm"
+        return text + "".join(f"; warning: {w}" for w in self.warnings)
+
+
+def _grid_speed_joints(joints: JointLog, grid_ns: NDArray[np.int64], max_gap_ns: int) -> NDArray[np.float64]:
+    """Joint speed norm on ``grid_ns`` (joint clock), from q interpolated on the grid; NaN outside and in gaps."""
+    t = joints.timestamps_ns
+    inside = (grid_ns >= t[0]) & (grid_ns <= t[-1])
+    index = np.clip(np.searchsorted(t, grid_ns), 1, t.size - 1)
+    usable = inside & ((t[index] - t[index - 1]) <= max_gap_ns)
+    q = np.column_stack([np.interp(grid_ns.astype(float), t.astype(float), column) for column in joints.q.T])
+    q[~usable] = np.nan
+    speed = np.full(grid_ns.size, np.nan)
+    step = (grid_ns[2:] - grid_ns[:-2]) * NS
+    speed[1:-1] = np.linalg.norm(q[2:] - q[:-2], axis=1) / step
+    valid = np.isfinite(speed)
+    if valid.sum() > 5:
+        speed[valid] = median_filter(speed[valid], size=5, mode="nearest")
+    return speed
+
+
+def _grid_speed_tracker(tracker: TrackerLog, grid_ns: NDArray[np.int64], max_gap_ns: int) -> NDArray[np.float64]:
+    """Mean marker speed on ``grid_ns``, NaN where no marker was seen in consecutive frames."""
+    t = tracker.timestamps_ns
+    dt = np.diff(t) * NS
+    step = np.linalg.norm(np.diff(tracker.positions, axis=0), axis=2) / dt[:, None]  # (M-1, K), NaN if lost
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no marker in both frames
+        speed = np.nanmedian(step, axis=1)
+    valid = np.isfinite(speed)
+    if valid.sum() < 2:
+        raise ValueError("the tracker log has too few consecutive frames with a visible marker to find a delay")
+    # an outlier makes a two-frame spike: a running median over 5 frames removes it
+    speed[valid] = median_filter(speed[valid], size=5, mode="nearest")
+    midpoints = (t[:-1] + np.diff(t) // 2)
+    values = np.interp(grid_ns.astype(float), midpoints[valid].astype(float), speed[valid])
+    values[(grid_ns < midpoints[valid][0]) | (grid_ns > midpoints[valid][-1])] = np.nan
+    index = np.clip(np.searchsorted(midpoints[valid], grid_ns), 1, int(valid.sum()) - 1)
+    span = midpoints[valid][index] - midpoints[valid][index - 1]
+    values[span > max_gap_ns] = np.nan
+    return values
+
+
+def _onset(times_ns: NDArray[np.int64], speed: NDArray[np.float64], hold: int = 10) -> float | None:
+    """Start of the first motion: the speed exceeds its threshold for ``hold`` grid points; back to 2x rest."""
+    valid = np.isfinite(speed)
+    if not valid.any():
+        return None
+    rest, high = np.percentile(speed[valid], [10, 99])
+    threshold = max(5.0 * rest, 0.05 * high)
+    if threshold <= 0:
+        return None
+    moving = (valid & (speed > threshold)).astype(int)
+    run = np.convolve(moving, np.ones(hold, dtype=int), mode="valid")
+    first = np.flatnonzero(run == hold)
+    if first.size == 0:
+        return None
+    # walk back from the sustained crossing to where the speed left its rest level
+    start = int(first[0])
+    floor = 2.0 * rest
+    while start > 0 and np.isfinite(speed[start - 1]) and speed[start - 1] > floor:
+        start -= 1
+    return float(times_ns[start]) * NS
+
+
+def _pearson_by_lag(a: NDArray[np.float64], b: NDArray[np.float64], lags: NDArray[np.int64], min_overlap: int
+                    ) -> NDArray[np.float64]:
+    """corr(a[n], b[n - lag]) over the overlap where both are finite, for each integer lag."""
+    result = np.full(lags.size, np.nan)
+    count = a.size
+    for i, lag in enumerate(lags.tolist()):
+        if lag >= 0:
+            x, y = a[lag:], b[: count - lag]
+        else:
+            x, y = a[: count + lag], b[-lag:]
+        both = np.isfinite(x) & np.isfinite(y)
+        if both.sum() < min_overlap:
+            continue
+        x, y = x[both], y[both]
+        x = x - x.mean()
+        y = y - y.mean()
+        denominator = np.sqrt(np.dot(x, x) * np.dot(y, y))
+        if denominator > 0:
+            result[i] = np.dot(x, y) / denominator
+    return result
+
+
+def _correlate(joints: JointLog, tracker: TrackerLog, period_ns: int, centre_s: float, half_range_s: float,
+               max_gap_ns: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Pearson correlation of marker speed against joint speed for delays ``centre +- half_range`` (s)."""
+    shift_ns = round(centre_s * 1e9)
+    start = max(tracker.timestamps_ns[0], joints.timestamps_ns[0] + shift_ns) - int(half_range_s * 1e9)
+    stop = min(tracker.timestamps_ns[-1], joints.timestamps_ns[-1] + shift_ns) + int(half_range_s * 1e9)
+    if stop <= start:
+        raise ValueError("the joint and tracker logs do not overlap in time within the delay search range")
+    grid = np.arange(start, stop + period_ns, period_ns, dtype=np.int64)
+    gap = max(max_gap_ns, 3 * period_ns)
+    marker_speed = _grid_speed_tracker(tracker, grid, gap)
+    joint_speed = _grid_speed_joints(joints, grid - shift_ns, gap)
+    max_lag = int(np.ceil(half_range_s / (period_ns * NS)))
+    lags = np.arange(-max_lag, max_lag + 1)
+    overlap = max(10, int(0.2 * min(np.isfinite(joint_speed).sum(), np.isfinite(marker_speed).sum())))
+    correlations = _pearson_by_lag(marker_speed, joint_speed, lags, overlap)
+    return centre_s + lags * period_ns * NS, correlations
+
+
+def _parabolic_peak(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float, float, int]:
+    best = int(np.nanargmax(y))
+    offset = 0.0
+    if 0 < best < y.size - 1 and np.all(np.isfinite(y[best - 1: best + 2])):
+        left, centre, right = y[best - 1: best + 2]
+        curvature = left - 2 * centre + right
+        if curvature < 0:
+            offset = float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
+    step = float(x[1] - x[0]) if x.size > 1 else 0.0
+    return float(x[best] + offset * step), float(y[best]), best
+
+
+def _rigid_fit(flange: NDArray[np.float64], positions: NDArray[np.float64], visible: NDArray[np.bool_],
+               offsets: NDArray[np.float64], iterations: int = 12) -> tuple[float, NDArray[np.float64]]:
+    """RMS of the best rigid fit ``p = T (T_flange o_k)`` over camera pose T and marker offsets o_k.
+
+    Alternates Kabsch (camera pose given offsets) and a linear solve (offsets given the pose).
+    """
+    rotation_f, translation_f = flange[:, :3, :3], flange[:, :3, 3]
+    measured = positions[visible]
+    residual = np.inf
+    for _ in range(iterations):
+        world = np.matmul(rotation_f, offsets.T).transpose(0, 2, 1) + translation_f[:, None, :]
+        source = world[visible]
+        source_mean, target_mean = source.mean(axis=0), measured.mean(axis=0)
+        u, _, vt = np.linalg.svd((source - source_mean).T @ (measured - target_mean))
+        sign = np.sign(np.linalg.det(vt.T @ u.T))
+        rotation_c = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+        translation_c = target_mean - rotation_c @ source_mean
+        residual = float(np.sqrt(np.mean(np.sum((source @ rotation_c.T + translation_c - measured) ** 2, axis=1))))
+        in_world = (positions - translation_c) @ rotation_c  # rotation_c^T (p - t)
+        in_flange = np.matmul(in_world - translation_f[:, None, :], rotation_f)  # R_f^T (w - t_f), row vectors
+        for k in range(offsets.shape[0]):
+            if visible[:, k].any():
+                offsets[k] = in_flange[visible[:, k], k].mean(axis=0)
+    return residual, offsets
+
+
+def _refine_with_model(model: RobotModel, joints: JointLog, tracker: TrackerLog, centre_s: float,
+                       half_range_s: float, max_gap_s: float, max_frames: int) -> tuple[float, float]:
+    """Delay minimising the rigid-fit residual of the markers against the model's flange poses."""
+    from scipy.optimize import minimize_scalar
+
+    from .dh_kinematics import joint_frame_transforms
+
+    t = joints.timestamps_ns
+    visible = tracker.visible & ~rigid_outliers(tracker.positions, 0.002)
+    usable = visible.any(axis=1)
+    for shift in (centre_s - half_range_s, centre_s, centre_s + half_range_s):
+        query = tracker.timestamps_ns - round(shift * 1e9)
+        inside = (query >= t[0]) & (query <= t[-1])
+        index = np.clip(np.searchsorted(t, query), 1, t.size - 1)
+        usable &= inside & ((t[index] - t[index - 1]) * NS <= max_gap_s)
+    frames = np.flatnonzero(usable)
+    if frames.size < 20:
+        raise ValueError("too few tracker frames overlap the joint log to refine the delay")
+    frames = frames[np.linspace(0, frames.size - 1, min(max_frames, frames.size)).round().astype(int)]
+    positions = np.where(visible[frames, :, None], tracker.positions[frames], 0.0)
+    mask = visible[frames]
+    offsets = np.zeros((tracker.positions.shape[1], 3))
+    _rigid_fit(joint_frame_transforms(model, interpolate_joints(
+        joints, tracker.timestamps_ns[frames] - round(centre_s * 1e9))[0])[:, -1], positions, mask, offsets, 20)
+
+    def residual(delay: float) -> float:
+        q, _, _ = interpolate_joints(joints, tracker.timestamps_ns[frames] - round(delay * 1e9))
+        flange = joint_frame_transforms(model, q)[:, -1]
+        value, _ = _rigid_fit(flange, positions, mask, offsets.copy(), 5)
+        return value
+
+    scan = np.linspace(centre_s - half_range_s, centre_s + half_range_s, 21)
+    values = np.array([residual(d) for d in scan])
+    best = int(np.argmin(values))
+    low, high = scan[max(best - 1, 0)], scan[min(best + 1, scan.size - 1)]
+    result = minimize_scalar(residual, bounds=(low, high), method="bounded", options={"xatol": 2e-4})
+    if not result.success or result.fun > values[best]:
+        return float(scan[best]), float(values[best])
+    return float(result.x), float(result.fun)
+
+
+def estimate_delay(
+    joints: JointLog,
+    tracker: TrackerLog,
+    max_delay_s: float = 5.0,
+    grid_period_s: float | None = None,
+    max_gap_s: float = 0.1,
+    model: RobotModel | None = None,
+    refine: bool = True,
+    refine_range_s: float = 0.25,
+    max_frames: int = 1500,
+) -> DelayEstimate:
+    """Delay ``d`` such that a joint sample stamped ``t`` happened at tracker time ``t + d`` (seconds).
+
+    1. coarse: cross-correlation of joint speed and marker speed on a 40 ms grid over ``|d| <= max_delay_s``;
+    2. the same on the tracker's frame period (or ``grid_period_s``) around it, with a parabolic peak;
+    3. (``refine``) the delay within ``+-refine_range_s`` that minimises the RMS of a rigid fit of the
+       markers to the flange poses of ``model`` (default: the nominal Powerball) at the delayed joint
+       angles, fitting the camera pose and marker offsets (``max_frames`` frames used).
+
+    Streams are masked across gaps longer than ``max_gap_s``.
+    """
+    if len(joints) < 3 or len(tracker) < 3:
+        raise ValueError("need at least 3 joint samples and 3 tracker frames to estimate a delay")
+    if max_delay_s <= 0:
+        raise ValueError(f"max_delay_s must be positive, got {max_delay_s}")
+    period = float(np.median(np.diff(tracker.timestamps_ns))) * NS if grid_period_s is None else grid_period_s
+    if not period > 0:
+        raise ValueError(f"grid period must be positive, got {period}")
+    period_ns = max(round(period * 1e9), 1)
+    max_gap_ns = int(max_gap_s * 1e9)
+    coarse_period_ns = max(period_ns, 40_000_000)
+    lags, correlations = _correlate(joints, tracker, coarse_period_ns, 0.0, max_delay_s, max_gap_ns)
+    if not np.any(np.isfinite(correlations)):
+        raise ValueError("the joint and tracker logs do not overlap in time within the delay search range "
+                         f"+-{max_delay_s} s")
+    coarse, _, best = _parabolic_peak(lags, correlations)
+    at_edge = best in (0, lags.size - 1)
+    fine_lags, fine_correlations = _correlate(joints, tracker, period_ns, coarse, 3 * coarse_period_ns * NS,
+                                              max_gap_ns)
+    if np.any(np.isfinite(fine_correlations)):
+        delay, peak, _ = _parabolic_peak(fine_lags, fine_correlations)
+    else:  # pragma: no cover - the coarse search succeeded on the same data
+        delay, peak = coarse, float(np.nanmax(correlations))
+    notes: list[str] = []
+    residual = None
+    refined = False
+    if refine:
+        from .model_file import default_model
+
+        try:
+            delay, residual = _refine_with_model(model or default_model(), joints, tracker, delay, refine_range_s,
+                                                 max_gap_s, max_frames)
+            refined = True
+        except ValueError as error:
+            notes.append(f"not refined: {error}")
+    onset_grid = np.arange(joints.timestamps_ns[0], joints.timestamps_ns[-1], period_ns, dtype=np.int64)
+    onset_joint = _onset(onset_grid, _grid_speed_joints(joints, onset_grid, max(max_gap_ns, 3 * period_ns)))
+    tracker_grid = np.arange(tracker.timestamps_ns[0], tracker.timestamps_ns[-1], period_ns, dtype=np.int64)
+    onset_tracker = _onset(tracker_grid, _grid_speed_tracker(tracker, tracker_grid, max(max_gap_ns, 3 * period_ns)))
+    onset_delay = None if onset_joint is None or onset_tracker is None else onset_tracker - onset_joint
+    if onset_delay is not None and abs(onset_delay - delay) > 1.0:
+        notes.append(f"motion onsets differ by {onset_delay:.3f} s, the estimate is {delay:.3f} s")
+    if peak < 0.5:
+        notes.append(f"weak correlation peak {peak:.2f}: is there motion in both logs?")
+    if at_edge:
+        notes.append(f"the best lag is at the edge of the search range +-{max_delay_s} s")
+    return DelayEstimate(delay, coarse, onset_delay, peak, period_ns * NS, lags, correlations, notes,
+                         refined, residual)
+
+
+@dataclass(frozen=True)
+class SampleSummary:
+    """How many tracker frames and marker samples were kept and dropped, and why."""
+
+    tracker_frames: int
+    kept_frames: int
+    dropped_outside_joint_log: int
+    dropped_joint_gap: int
+    dropped_no_marker: int
+    marker_samples_kept: int
+    marker_samples_lost: int
+    marker_samples_outlier: int
+    joint_samples: int
+    delay_s: float
+    max_gap_s: float
+
+    def __str__(self) -> str:
+        return (f"kept {self.kept_frames} of {self.tracker_frames} tracker frames "
+                f"({self.marker_samples_kept} marker positions) from {self.joint_samples} joint samples, "
+                f"delay {self.delay_s:.4f} s; dropped frames: {self.dropped_outside_joint_log} outside the joint log, "
+                f"{self.dropped_joint_gap} in joint gaps > {self.max_gap_s:g} s, {self.dropped_no_marker} with no "
+                f"marker left; marker samples dropped: {self.marker_samples_lost} lost by the tracker, "
+                f"{self.marker_samples_outlier} outliers (rigid-distance check)")
+
+    def as_dict(self) -> dict[str, float | int]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class CalibrationSamples:
+    """Synchronised samples: joint angles at the tracker timestamps and the marker positions there.
+
+    ``q`` (N, 6) rad; ``dq`` (N, 6) rad/s or None; ``positions`` (N, K, 3) m in
+    the camera frame, NaN where the marker was lost or rejected;
+    ``timestamps_ns`` (N,) tracker time; ``joint_gap_s`` (N,) the spacing of the
+    joint samples each q was interpolated between.
+    """
+
+    q: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    marker_names: list[str]
+    timestamps_ns: NDArray[np.int64]
+    summary: SampleSummary
+    dq: NDArray[np.float64] | None = None
+    joint_gap_s: NDArray[np.float64] | None = None
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+
+def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: str = "auto"
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
+    """Joint angles (and rates) at ``times_ns`` (joint clock, inside the log) and the bracket spacing (s).
+
+    ``method``: "hermite" (cubic Hermite through the logged q and dq), "linear",
+    or "auto" (Hermite when the log has velocities).
+    """
+    t = joints.timestamps_ns
+    times_ns = np.asarray(times_ns, dtype=np.int64)
+    if np.any((times_ns < t[0]) | (times_ns > t[-1])):
+        raise ValueError("interpolation times must lie inside the joint log")
+    if method == "auto":
+        method = "hermite" if joints.dq is not None else "linear"
+    if method not in ("hermite", "linear"):
+        raise ValueError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
+    if method == "hermite" and joints.dq is None:
+        raise ValueError("hermite interpolation needs joint velocities in the log")
+    upper = np.clip(np.searchsorted(t, times_ns, side="left"), 1, t.size - 1)
+    lower = upper - 1
+    h = (t[upper] - t[lower]) * NS
+    s = ((times_ns - t[lower]) * NS / h)[:, None]
+    q0, q1 = joints.q[lower], joints.q[upper]
+    if method == "linear":
+        q = q0 + s * (q1 - q0)
+        dq = None if joints.dq is None else joints.dq[lower] + s * (joints.dq[upper] - joints.dq[lower])
+        return q, dq, h
+    assert joints.dq is not None
+    m0, m1 = joints.dq[lower] * h[:, None], joints.dq[upper] * h[:, None]
+    s2, s3 = s * s, s * s * s
+    q = (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * q1 + (s3 - s2) * m1
+    dq = ((6 * s2 - 6 * s) * q0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * q1 + (3 * s2 - 2 * s) * m1) / h[:, None]
+    return q, dq, h
+
+
+def rigid_outliers(positions: NDArray[np.float64], tolerance_m: float) -> NDArray[np.bool_]:
+    """(M, K) mask of markers that break the tool's rigid inter-marker distances by more than ``tolerance_m``.
+
+    Reference distances are the medians over all frames. In each frame the marker
+    in most deviating pairs is removed until no pair deviates (ties remove all
+    tied markers; with two markers a bad pair removes both).
+    """
+    frames, markers = positions.shape[:2]
+    outlier = np.zeros((frames, markers), dtype=bool)
+    if markers < 2:
+        return outlier
+    pairs = [(i, j) for i in range(markers) for j in range(i + 1, markers)]
+    distances = np.stack([np.linalg.norm(positions[:, i] - positions[:, j], axis=1) for i, j in pairs], 1)
+    reference = np.nanmedian(distances, axis=0)
+    with np.errstate(invalid="ignore"):
+        deviating = np.abs(distances - reference) > tolerance_m  # NaN compares False
+    for frame in np.flatnonzero(deviating.any(axis=1)):
+        bad = deviating[frame].copy()
+        while bad.any():
+            counts = np.zeros(markers, dtype=int)
+            for (i, j), flag in zip(pairs, bad, strict=True):
+                if flag:
+                    counts[i] += 1
+                    counts[j] += 1
+            worst = np.flatnonzero(counts == counts.max())
+            outlier[frame, worst] = True
+            bad &= np.array([not (i in worst or j in worst) for i, j in pairs])
+    return outlier
+
+
+def build_samples(
+    joints: JointLog,
+    tracker: TrackerLog,
+    delay_s: float,
+    max_gap_s: float = 0.05,
+    interpolation: str = "auto",
+    rigid_tolerance_m: float | None = 0.002,
+) -> CalibrationSamples:
+    """Joint angles at every tracker frame the joint log supports, with the marker positions there.
+
+    A frame at tracker time ``t`` is kept when ``t - delay_s`` lies inside the
+    joint log and its bracketing joint samples are at most ``max_gap_s`` apart
+    (an exact timestamp match always counts), and at least one marker is left
+    after dropping lost markers and (``rigid_tolerance_m`` not None, 2+ markers)
+    markers that break the rigid-tool distances.
+    """
+    if max_gap_s <= 0:
+        raise ValueError(f"max_gap_s must be positive, got {max_gap_s}")
+    delay_ns = round(delay_s * 1e9)
+    query = tracker.timestamps_ns - delay_ns
+    t = joints.timestamps_ns
+    inside = (query >= t[0]) & (query <= t[-1])
+    upper = np.clip(np.searchsorted(t, query, side="left"), 1, max(t.size - 1, 1))
+    exact = np.zeros(query.size, dtype=bool)
+    if t.size:
+        nearest = np.clip(np.searchsorted(t, query), 0, t.size - 1)
+        exact = t[nearest] == query
+    if t.size > 1:
+        spacing = (t[upper] - t[upper - 1]) * NS
+    else:
+        spacing = np.full(query.size, np.inf)
+    in_gap = inside & ~exact & (spacing > max_gap_s)
+    positions = tracker.positions.copy()
+    lost = ~tracker.visible
+    outliers = np.zeros_like(lost)
+    if rigid_tolerance_m is not None:
+        outliers = rigid_outliers(positions, rigid_tolerance_m) & ~lost
+        positions[outliers] = np.nan
+    timing_ok = (inside | exact) & ~in_gap
+    no_marker = timing_ok & ~np.any(~lost & ~outliers, axis=1)
+    keep = timing_ok & ~no_marker
+    kept_times = query[keep]
+    if t.size > 1:
+        q, dq, h = interpolate_joints(joints, kept_times, interpolation)
+        h = np.where(exact[keep], 0.0, h)
+    else:
+        q = np.repeat(joints.q, kept_times.size, axis=0)
+        dq = None if joints.dq is None else np.repeat(joints.dq, kept_times.size, axis=0)
+        h = np.zeros(kept_times.size)
+    if np.any(exact[keep]):
+        matched = np.searchsorted(t, kept_times[exact[keep]])
+        q[exact[keep]] = joints.q[matched]
+        if dq is not None and joints.dq is not None:
+            dq[exact[keep]] = joints.dq[matched]
+    kept_positions = positions[keep]
+    summary = SampleSummary(
+        tracker_frames=len(tracker),
+        kept_frames=int(keep.sum()),
+        dropped_outside_joint_log=int((~(inside | exact)).sum()),
+        dropped_joint_gap=int(in_gap.sum()),
+        dropped_no_marker=int(no_marker.sum()),
+        marker_samples_kept=int(np.isfinite(kept_positions[..., 0]).sum()),
+        marker_samples_lost=int(lost[keep].sum()),
+        marker_samples_outlier=int(outliers[keep].sum()),
+        joint_samples=len(joints),
+        delay_s=float(delay_s),
+        max_gap_s=float(max_gap_s),
+    )
+    return CalibrationSamples(q, kept_positions, list(tracker.marker_names), tracker.timestamps_ns[keep], summary,
+                              dq, h)
