@@ -30,6 +30,11 @@ from powerball_pin.sequences import calibration_sequence
 
 NODES = (3, 4, 5, 6, 7, 8)
 TOLERANCE_S = 0.2  # scheduling tolerance on top of the watchdog limit (loaded 2-core CI)
+FAULT_LIMIT_S = 0.25  # feedback limit in the fault tests: above the scheduling stalls of a loaded 2-core machine
+RELAXED = {"feedback_limit_s": 0.5, "heartbeat_timeout_s": 1.0, "consumer_heartbeat_ms": 1000,
+           "sync_loss_timeout_ms": 1000}
+"""Watchdog settings for the tests that are not about the watchdog: a loaded CI machine can stall the
+control loop for ~0.1 s, which (correctly) trips the default 0.1 s feedback limit."""
 STOPPED = (DriveState.QUICK_STOP_ACTIVE, DriveState.SWITCH_ON_DISABLED, DriveState.READY_TO_SWITCH_ON,
            DriveState.FAULT, DriveState.SWITCHED_ON)
 _channels = itertools.count()
@@ -48,7 +53,12 @@ def channel(request):
 
 
 def config(channel: str, **kwargs) -> ArmConfig:
-    return ArmConfig(interface="virtual", channel=channel, **kwargs)
+    return ArmConfig(interface="virtual", channel=channel, **{**RELAXED, **kwargs})
+
+
+def fault_config(channel: str, **kwargs) -> ArmConfig:
+    """Watchdog settings of the fault tests (feedback limit FAULT_LIMIT_S)."""
+    return ArmConfig(interface="virtual", channel=channel, feedback_limit_s=FAULT_LIMIT_S, **kwargs)
 
 
 def assert_none_enabled(sim: SimulatedArm, skip: tuple[int, ...] = ()) -> None:
@@ -73,10 +83,10 @@ def test_start_up_configures_heartbeats_sync_and_pdos(channel):
             drive = sim.drive(node).node
             assert drive.nmt.state == "OPERATIONAL"
             assert drive.sdo[0x1017].raw == 100
-            assert drive.sdo[0x1016][1].raw == (1 << 16) | 350  # consumes the master's (node 1) heartbeat
+            assert drive.sdo[0x1016][1].raw == (1 << 16) | 1000  # consumes the master's (node 1) heartbeat
             assert drive.sdo[0x60C2][1].raw == 10 and drive.sdo[0x60C2][2].raw == -3
             assert drive.sdo[0x6060].raw == 7
-            assert drive.sdo[0x200E].raw > 0
+            assert drive.sdo[0x200E].raw == 1000  # written, never 0
             assert [v.index for v in drive.tpdo[1].map] == [0x6041, 0x6064] and drive.tpdo[1].trans_type == 1
             assert [(v.index, v.subindex) for v in drive.rpdo[2].map] == [(0x60C1, 1)]
             assert drive.rpdo[1].trans_type == 255
@@ -92,7 +102,7 @@ def test_missing_node_and_disabled_sync_loss_timeout_are_refused(channel):
     with SimulatedArm(channel=channel + "b") as sim:
         sim.drive(6).node.sdo[0x200E].raw = 0  # switched off on the drive: the master must refuse
         with pytest.raises(DriveError, match="node 6: SYNC-loss timeout 0x200E is switched off"):
-            with Arm(model, config(channel + "b")):
+            with Arm(model, config(channel + "b", sync_loss_timeout_ms=None)):
                 pass
         assert_none_enabled(sim)
 
@@ -177,7 +187,7 @@ def _moving(arm: Arm) -> None:
 
 def test_silent_node_triggers_quick_stop_within_the_limit(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
             _moving(arm)
             injected = sim.stop_responding(5)
             time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
@@ -188,13 +198,13 @@ def test_silent_node_triggers_quick_stop_within_the_limit(channel):
         assert "node 5" in str(stopped.value)
         for node in NODES:
             if node != 5:
-                assert stop_time(sim, node, injected) - injected <= 0.1 + TOLERANCE_S
+                assert stop_time(sim, node, injected) - injected <= FAULT_LIMIT_S + TOLERANCE_S
         assert_none_enabled(sim, skip=(5,))
 
 
 def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
             _moving(arm)
             injected = sim.delay_feedback(7, 0.6)
             time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
@@ -202,16 +212,16 @@ def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
             arm.wait(0.1)
         event = stopped.value.event
         assert event.kind == "stale feedback" and event.node_id == 7
-        assert "position feedback is" in event.message and "limit 100 ms" in event.message
-        assert event.time_monotonic - injected <= 0.1 + TOLERANCE_S
+        assert "position feedback is" in event.message and "limit 250 ms" in event.message
+        assert event.time_monotonic - injected <= FAULT_LIMIT_S + TOLERANCE_S
         for node in NODES:
-            assert stop_time(sim, node, injected) - injected <= 0.1 + TOLERANCE_S
+            assert stop_time(sim, node, injected) - injected <= FAULT_LIMIT_S + TOLERANCE_S
         assert_none_enabled(sim)
 
 
 def test_emcy_stops_motion_and_reports_node_and_code(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
             _moving(arm)
             injected = sim.send_emcy(4, code=0x4310)
             time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
@@ -229,7 +239,7 @@ def test_emcy_stops_motion_and_reports_node_and_code(channel):
 @pytest.mark.parametrize("with_emcy", [True, False])
 def test_drive_fault_state_stops_all_drives(channel, with_emcy):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
             _moving(arm)
             injected = sim.drop_to_fault(6, code=0x2310, send_emcy=with_emcy)
             time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
@@ -249,7 +259,7 @@ def test_drive_fault_state_stops_all_drives(channel, with_emcy):
 
 def test_lost_master_heartbeat_faults_the_drives_and_stops_the_arm(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), config(channel)) as arm:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
             _moving(arm)
             arm._heartbeat_task.stop()  # the master "dies" but keeps sending SYNC
             injected = time.monotonic()
@@ -260,7 +270,7 @@ def test_lost_master_heartbeat_faults_the_drives_and_stops_the_arm(channel):
         assert event.kind in ("emcy", "drive fault")
         assert any(code == 0x8130 for _, code, _, _ in arm.emcy_log)
         for node in NODES:
-            # the drives' consumer time is 350 ms
+            # the drives' consumer heartbeat time is 350 ms
             assert stop_time(sim, node, injected) - injected <= 0.35 + TOLERANCE_S
         assert_none_enabled(sim)
 

@@ -199,5 +199,8 @@ class Drive:
             raise DriveError(f"node {self.node_id}: still enabled after shutdown")
 
     def quick_stop(self) -> None:
-        """Quick stop over RPDO1 (unconfirmed, immediate)."""
-        self.send_controlword(cia402.QUICK_STOP)
+        """Quick stop over RPDO1 (unconfirmed, immediate); over SDO while the PDOs are not mapped yet."""
+        if self._mapped:
+            self.send_controlword(cia402.QUICK_STOP)
+        else:
+            self.write(odx.CONTROLWORD, cia402.QUICK_STOP)

@@ -20,6 +20,9 @@ as to the real arm). A module:
 - raises a following error (EMCY 0x8611, fault) when the set-point is more than
   0x6065 milli-degrees from the position.
 
+With ``record_truth=True`` it keeps the true positions at every SYNC (host
+``time.time_ns()``), from which tests make simulated tracker data.
+
 Fault injection: :meth:`SimulatedArm.stop_responding`, :meth:`~SimulatedArm.delay_feedback`,
 :meth:`~SimulatedArm.send_emcy`, :meth:`~SimulatedArm.drop_to_fault`.
 All times are host ``time.monotonic()`` seconds.
@@ -141,7 +144,7 @@ class SimulatedArm:
 
     def __init__(self, channel: str = "powerball", interface: str = "virtual",
                  node_ids: Sequence[int] = DEFAULT_NODE_IDS, initial_positions: Sequence[float] | None = None,
-                 time_constant_s: float = 0.02, supervision_period_s: float = 0.005):
+                 time_constant_s: float = 0.02, supervision_period_s: float = 0.005, record_truth: bool = False):
         if not time_constant_s > 0.0:
             raise ValueError(f"simulated time constant must be positive seconds, got {time_constant_s}")
         self.channel = channel
@@ -161,6 +164,9 @@ class SimulatedArm:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._rpdo_callbacks: set[int] = set()
+        self.record_truth = record_truth
+        self.truth: list[tuple[int, np.ndarray]] = []
+        """With ``record_truth``: (host ``time.time_ns()``, true positions in rad) at every SYNC."""
 
     # --- life cycle --------------------------------------------------------------------
     def start(self) -> SimulatedArm:
@@ -381,6 +387,8 @@ class SimulatedArm:
                 pending, drive.pending_sync_writes = drive.pending_sync_writes, {}
                 for (index, subindex), value in pending.items():
                     self._apply_write(drive, index, subindex, value, now)
+            if self.record_truth:
+                self.truth.append((time.time_ns(), np.array([self.drives[n].position for n in self.node_ids])))
 
     def _transmit_tpdos(self, drive: SimulatedDrive, now: float) -> None:
         values = {odx.STATUSWORD: drive.statusword(), odx.POSITION_ACTUAL_VALUE: radian_to_millidegree(drive.position),
