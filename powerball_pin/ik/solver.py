@@ -156,23 +156,27 @@ def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
         poses = poses[None]
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise ValueError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
-    bad = ~np.isfinite(poses).all(axis=(1, 2))
-    if bad.any():
+    if not np.isfinite(poses).all():
+        bad = ~np.isfinite(poses).all(axis=(1, 2))
         raise ValueError(f"target pose {int(np.argmax(bad))} contains NaN or infinite values")
-    bad = np.abs(poses[:, 3] - (0.0, 0.0, 0.0, 1.0)).max(axis=1) > 1e-9
-    if bad.any():
-        raise ValueError(f"target pose {int(np.argmax(bad))}: last row must be [0, 0, 0, 1]")
-    c0, c1, c2 = poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2]
-    deviation = np.max(np.abs(np.stack([
-        (c0 * c0).sum(1) - 1.0, (c1 * c1).sum(1) - 1.0, (c2 * c2).sum(1) - 1.0,
-        (c0 * c1).sum(1), (c0 * c2).sum(1), (c1 * c2).sum(1)])), axis=0)
+    last = np.abs(poses[:, 3, :3]).sum(axis=1) + np.abs(poses[:, 3, 3] - 1.0)
+    if last.max(initial=0.0) > 1e-9:
+        raise ValueError(f"target pose {int(np.argmax(last > 1e-9))}: last row must be [0, 0, 0, 1]")
+    # |R^T R - I| from the nine entries as (N,) vectors (fast: no small-axis reductions)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = [[poses[:, i, j] for j in range(3)] for i in range(3)]
+    deviation = np.abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
+    for value in (r01 * r01 + r11 * r11 + r21 * r21 - 1.0, r02 * r02 + r12 * r12 + r22 * r22 - 1.0,
+                  r00 * r01 + r10 * r11 + r20 * r21, r00 * r02 + r10 * r12 + r20 * r22,
+                  r01 * r02 + r11 * r12 + r21 * r22):
+        np.maximum(deviation, np.abs(value), out=deviation)
     bad = deviation > ROTATION_TOLERANCE_INPUT
     if bad.any():
         k = int(np.argmax(bad))
         raise ValueError(f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})")
-    triple = (np.cross(c0, c1) * c2).sum(1)
-    if (triple < 0.0).any():
-        raise ValueError(f"target pose {int(np.argmax(triple < 0.0))}: the 3x3 block is a reflection (det = -1)")
+    determinant = (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22
+    if (determinant < 0.0).any():
+        raise ValueError(f"target pose {int(np.argmax(determinant < 0.0))}: the 3x3 block is a reflection "
+                         "(det = -1)")
     return poses
 
 
