@@ -60,3 +60,13 @@ def test_cli_input_errors(tmp_path, capsys):
     assert "not a directory" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["calibrate", str(tmp_path), "-o", str(tmp_path), "--loss", "l2"])
+
+
+def test_demo_simulates_and_calibrates(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path), "--seed", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "start from circle point analysis" in printed
+    report = json.loads((tmp_path / "calibration" / "report.json").read_text())
+    assert report["held_out"]["after"]["rms_m"] < 0.5 * report["held_out"]["before"]["rms_m"]
+    assert (tmp_path / "dataset" / "truth.json").exists()
+    assert (tmp_path / "calibration" / "cpa_axes.png").exists()

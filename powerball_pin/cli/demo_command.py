@@ -1,8 +1,9 @@
 """``powerball demo``: the main job on the embedded default model.
 
-Today it builds the nominal Powerball model, writes its URDF and checks
-Pinocchio against the independent DH forward kinematics on the thesis's
-Table 4.2 configuration and on random configurations.
+Simulates a joint-by-joint calibration run of a hidden perturbed Powerball
+(simulator module), estimates the joint-to-tracker delay, calibrates
+(calibration pipeline) and prints a short summary, scoring the result against
+the simulation's truth. Writes DIR/dataset/ and DIR/calibration/.
 """
 
 from __future__ import annotations
@@ -11,13 +12,6 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-
-from ..dh_kinematics import forward_kinematics_dh
-from ..kinematics import Kinematics
-from ..model_file import default_model, model_to_yaml
-from ..urdf import urdf_from_model
-
-THESIS_TABLE_4_2 = np.array([-1.950, -0.717, -2.081, 2.575, 1.634, 0.938])
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,18 +23,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
+    from ..calibration.pipeline import calibrate
+    from ..calibration.report import summary_lines, write_outputs
+    from ..simulator import SimulationSettings, simulate_dataset
+    from ..synchronisation import build_samples, estimate_delay
+
     out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    model = default_model()
-    (out / "model.yaml").write_text(model_to_yaml(model, "Nominal model written by powerball demo"))
-    (out / "robot.urdf").write_text(urdf_from_model(model))
-    kinematics = Kinematics(model)
-    pose = kinematics.transform_frame_to_world(THESIS_TABLE_4_2)
-    print(f"model {model.name}: {model.dof} joints, URDF and model file in {out}/")
-    print("flange pose for thesis Table 4.2 angles (mm):",
-          np.array2string(pose[:3, 3] * 1000, precision=3))
-    rng = np.random.default_rng(args.seed)
-    q = model.random_configurations(1000, rng)
-    error = np.abs(kinematics.transforms_frame_to_world(q) - forward_kinematics_dh(model, q)).max()
-    print(f"Pinocchio vs NumPy DH FK on 1000 random configurations: max |dT| = {error:.2e}")
+    simulation = simulate_dataset(SimulationSettings(seed=args.seed))
+    simulation.write(out / "dataset")
+    print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
+          f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
+          f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
+    delay = estimate_delay(simulation.joints, simulation.tracker).delay_s
+    print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
+    samples = build_samples(simulation.joints, simulation.tracker, delay)
+    result = calibrate(samples, simulation.nominal_model)
+    write_outputs(result, out / "calibration", delay_s=delay, sample_summary=samples.summary)
+    for line in summary_lines(result)[:4]:
+        print(line)
+    signed = result.state.dh_table - simulation.true_model.dh_table()
+    error = np.abs(signed)
+    error[1, 1] = abs(signed[1, 1] - signed[2, 1])  # only d2 - d3 is identifiable (parallel axes 2 and 3)
+    free = result.space.free[:24].reshape(6, 4)
+    lengths = error[:, 1:3][free[:, 1:3]].max() * 1e3
+    angles = np.degrees(error[:, [0, 3]][free[:, [0, 3]]].max())
+    print(f"largest error of the estimated DH values against the truth: {lengths:.3f} mm, {angles:.4f} deg")
+    print(f"calibrated model, URDF, report.json and plots in {out / 'calibration'}/")
     return 0
