@@ -209,3 +209,77 @@ def test_quoted_cells_read_like_plain_ones(tmp_path: Path) -> None:
     a, b = read_joint_log(plain), read_joint_log(quoted)
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.timestamps_ns, b.timestamps_ns)
+
+
+def _write_bag(path: Path, version: int, joints: JointLog, tracker: TrackerLog, topics: list[str]) -> None:
+    """A ROS bag written with rosbags' own writers (ROS 1 .bag or ROS 2 sqlite3 directory)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC if version == 1 else Stores.ROS2_HUMBLE)
+    types = store.types
+    header = types["std_msgs/msg/Header"]
+    time = types["builtin_interfaces/msg/Time"]
+    if version == 1:
+        from rosbags.rosbag1 import Writer
+
+        writer, serialize = Writer(path), store.serialize_ros1
+    else:
+        from rosbags.rosbag2 import Writer
+
+        writer, serialize = Writer(path, version=9), store.serialize_cdr
+
+    def stamp(ns: int):
+        return header(stamp=time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="camera", **(
+            {"seq": 0} if version == 1 else {}))
+
+    with writer:
+        joint_topic = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
+        pose_topics = [writer.add_connection(t, "geometry_msgs/msg/PoseStamped", typestore=store) for t in topics]
+        names = ["arm_joint_6", "arm_joint_1", "arm_joint_2", "arm_joint_3", "arm_joint_4", "arm_joint_5"]
+        order = [5, 0, 1, 2, 3, 4]  # messages list joint 6 first: the reader must reorder by name
+        for ns, q, dq in zip(joints.timestamps_ns.tolist(), joints.q, joints.dq, strict=True):
+            message = types["sensor_msgs/msg/JointState"](header=stamp(ns), name=names, position=q[order],
+                                                         velocity=dq[order], effort=np.zeros(0))
+            writer.write(joint_topic, ns + 1000, serialize(message, "sensor_msgs/msg/JointState"))
+        point, quaternion, pose = (types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"],
+                                   types["geometry_msgs/msg/Pose"])
+        for n, ns in enumerate(tracker.timestamps_ns.tolist()):
+            for k, connection in enumerate(pose_topics):
+                if not tracker.visible[n, k]:
+                    continue
+                x, y, z = tracker.positions[n, k]
+                w, qx, qy, qz = tracker.quaternions[n, k]
+                message = types["geometry_msgs/msg/PoseStamped"](header=stamp(ns), pose=pose(
+                    position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w)))
+                writer.write(connection, ns + 2000, serialize(message, "geometry_msgs/msg/PoseStamped"))
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_ros_bags_read_like_csv_logs(tmp_path: Path, version: int) -> None:
+    pytest.importorskip("rosbags")
+    from powerball_pin.recording import read_rosbag_joint_log, read_rosbag_tracker_log
+
+    rng = np.random.default_rng(5)
+    joints = _joint_log(rng, count=30)
+    tracker = _tracker_log(rng, count=20, quaternions=True)
+    path = tmp_path / ("run.bag" if version == 1 else "run")
+    topics = ["/tracker/tool_a/pose", "/tracker/tool_b/pose", "/tracker/m3"]
+    _write_bag(path, version, joints, tracker, topics)
+    names = [f"arm_joint_{i}" for i in range(1, 7)]
+    back = read_rosbag_joint_log(path, joint_names=names)
+    np.testing.assert_array_equal(back.timestamps_ns, joints.timestamps_ns)
+    np.testing.assert_array_equal(back.q, joints.q)
+    np.testing.assert_array_equal(back.dq, joints.dq)
+    assert read_rosbag_joint_log(path, joint_names=names, stamp="bag").timestamps_ns[0] == joints.timestamps_ns[0] + 1000
+    seen = read_rosbag_tracker_log(path, topics=topics)
+    assert seen.marker_names == ["tool_a", "tool_b", "m3"]
+    frames = tracker.visible.any(axis=1)  # frame 7 lost every marker: it is not in the bag at all
+    np.testing.assert_array_equal(seen.timestamps_ns, tracker.timestamps_ns[frames])
+    np.testing.assert_array_equal(seen.positions, tracker.positions[frames])
+    np.testing.assert_allclose(seen.quaternions, tracker.quaternions[frames], atol=1e-15)
+    with pytest.raises(RecordingError, match=r"not all of"):
+        read_rosbag_joint_log(path, joint_names=["a", "b", "c", "d", "e", "f"])
+    with pytest.raises(RecordingError, match=r"no geometry_msgs/msg/PoseStamped topic /nope"):
+        read_rosbag_tracker_log(path, topics=["/nope"])
+    with pytest.raises(RecordingError, match="no such ROS bag"):
+        read_rosbag_joint_log(tmp_path / "missing.bag")
