@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "powerball_pin.cli.calibrate_command",
     "powerball_pin.cli.simulate_command",
     "powerball_pin.cli.ik_command",
+    "powerball_pin.cli.view_command",
 )
 
 

@@ -1,0 +1,120 @@
+"""``powerball view ik`` and ``powerball view calibration``: browser views with Meshcat.
+
+``--html FILE`` writes a self-contained static page (no server, no
+network); without it the view is served live by Meshcat's own server on
+127.0.0.1 until Ctrl-C (``--no-open`` to not start a browser).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from ..transforms import transform_from_xyz_quaternion
+from .arguments import add_model_argument, finite_float, model_from_args
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    view = subparsers.add_parser("view", help="browser views (Meshcat): IK solutions, calibration tracks")
+    views = view.add_subparsers(dest="view", metavar="VIEW")
+    views.required = True
+
+    ik = views.add_parser("ik", help="every IK solution of a pose, labelled with its topology code")
+    pose = ik.add_mutually_exclusive_group(required=True)
+    pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="M",
+                      help="target pose as a 4x4 matrix, 16 numbers row by row (metres)")
+    pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="target position (m)")
+    ik.add_argument("--quat", nargs=4, type=finite_float, metavar=("W", "X", "Y", "Z"),
+                    help="target orientation as a unit quaternion w x y z (with --xyz; default identity)")
+    add_model_argument(ik)
+    ik.add_argument("--frame", default="flange", help="frame whose pose is the target (default: flange)")
+    ik.add_argument("--previous", nargs=6, type=finite_float, metavar="Q",
+                    help="previous configuration q1..q6 (rad): its nearest solution is highlighted")
+    _add_output_arguments(ik)
+    ik.set_defaults(func=run_view_ik)
+
+    calibration = views.add_parser("calibration", help="measured vs nominal and calibrated marker tracks")
+    calibration.add_argument("directory", metavar="DIR",
+                             help="output directory of powerball calibrate, with samples.npz")
+    calibration.add_argument("--residual-min", type=finite_float, default=1.0, metavar="MM",
+                             help="draw residual vectors at least this long (millimetres, default 1)")
+    calibration.add_argument("--residual-scale", type=finite_float, default=1.0, metavar="K",
+                             help="draw residual vectors K times their length (default 1)")
+    calibration.add_argument("--no-animation", action="store_true", help="do not animate the arm")
+    _add_output_arguments(calibration)
+    calibration.set_defaults(func=run_view_calibration)
+
+
+def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
+    parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
+
+
+def _target_pose(args: argparse.Namespace) -> np.ndarray:
+    if args.matrix is not None:
+        if args.quat is not None:
+            raise ValueError("--quat goes with --xyz, not with --matrix")
+        return np.array(args.matrix, dtype=float).reshape(4, 4)
+    quaternion = np.array(args.quat if args.quat is not None else (1.0, 0.0, 0.0, 0.0))
+    norm = float(np.linalg.norm(quaternion))
+    if abs(norm - 1.0) > 1e-6:
+        raise ValueError(f"--quat must be a unit quaternion (w x y z), its norm is {norm:.9g}")
+    return transform_from_xyz_quaternion(args.xyz, quaternion / norm)
+
+
+def _viewer(args: argparse.Namespace):
+    if args.html:
+        from ..visualization.static_html import RecordingWindow
+
+        return RecordingWindow().visualizer()
+    from ..visualization.server import start_viewer
+
+    return start_viewer()
+
+
+def _finish(args: argparse.Namespace, viewer, title: str) -> int:
+    if args.html:
+        path = viewer.window.write_html(args.html, title)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a browser)")
+        return 0
+    from ..visualization.server import serve_until_interrupted
+
+    serve_until_interrupted(viewer, open_browser=not args.no_open)
+    return 0
+
+
+def run_view_ik(args: argparse.Namespace) -> int:
+    from ..ik import solve_ik
+    from ..visualization.ik_view import draw_ik_solutions
+
+    model = model_from_args(args)
+    target = _target_pose(args)
+    result = solve_ik(model, target, frame=args.frame, previous=args.previous)
+    found = {s.topology for s in result.all_solutions}
+    if not found:
+        print(f"no IK solution: {result.reason}", file=sys.stderr)
+    viewer = _viewer(args)
+    scene = draw_ik_solutions(viewer, model, result, target)
+    for code, cell in scene.cells.items():
+        print(f"{code}: {cell.state}: {cell.note}")
+    return _finish(args, viewer, f"IK solutions ({model.name})")
+
+
+def run_view_calibration(args: argparse.Namespace) -> int:
+    from ..visualization.calibration_files import load_calibration_view_data
+    from ..visualization.calibration_view import draw_calibration
+
+    if args.residual_min < 0:
+        raise ValueError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
+    if args.residual_scale <= 0:
+        raise ValueError(f"--residual-scale must be positive, got {args.residual_scale}")
+    data = load_calibration_view_data(args.directory)
+    viewer = _viewer(args)
+    scene = draw_calibration(viewer, data, residual_threshold=args.residual_min * 1e-3,
+                             residual_scale=args.residual_scale, animate=not args.no_animation)
+    print(f"{data.sample_count} samples, {len(data.marker_names)} markers; RMS nominal "
+          f"{data.rms_error('nominal') * 1e3:.3f} mm, calibrated {data.rms_error('calibrated') * 1e3:.3f} mm; "
+          f"{scene.residual_count} residuals >= {args.residual_min:g} mm; CPA axes {list(scene.axes)}")
+    return _finish(args, viewer, f"calibration ({data.calibrated.name})")

@@ -1,0 +1,217 @@
+"""The directory ``powerball view calibration DIR`` reads, and how to write it.
+
+``DIR`` is the output directory of ``powerball calibrate`` plus one file with
+the samples (SI units: m, rad, integer ns)::
+
+    DIR/model_calibrated.yaml  model file of the calibrated arm (required; written by powerball calibrate)
+    DIR/model_nominal.yaml     model file of the nominal arm (optional; else the nominal DH table of
+                               report.json on the calibrated model, else the embedded nominal)
+    DIR/report.json            powerball calibrate's report (optional): transform_world_to_camera,
+                               marker_offsets_in_flange, model.dh_table_nominal and
+                               circle_point_analysis.axes (camera frame) are used from it
+    DIR/samples.npz            NumPy archive (required):
+        q                        (N, 6) float, joint angles, rad
+        marker_names             (K,) str
+        positions_camera         (N, K, 3) float, measured marker positions in the tracker frame, m,
+                                 NaN = marker lost (needs transform_world_to_camera, here or in report.json)
+          or positions_world     (N, K, 3) the same already in the world frame
+        timestamps_ns            (N,) int64, optional
+        transform_world_to_camera (4, 4), optional (p_camera = T_world_to_camera p_world)
+        marker_offsets           (K, 3) optional if report.json has marker_offsets_in_flange
+        nominal_marker_offsets   (K, 3) optional (default: marker_offsets)
+        axis_joints (J,) int, axis_points_world (J, 3), axis_directions_world (J, 3): optional
+                                 CPA axes (override report.json's)
+
+Arrays in ``samples.npz`` take precedence over ``report.json``.
+:func:`save_samples` writes ``samples.npz`` next to a calibration's outputs;
+:func:`save_calibration_view_data` writes a whole directory from a
+:class:`CalibrationViewData`; :func:`view_data_from_result` builds one from
+the pipeline's ``CalibrationResult``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..model_file import load_model, save_model
+from .calibration_view import AxisLine, CalibrationViewData
+
+CALIBRATED_FILE = "model_calibrated.yaml"
+NOMINAL_FILE = "model_nominal.yaml"
+REPORT_FILE = "report.json"
+SAMPLES_FILE = "samples.npz"
+
+
+def camera_to_world(points: ArrayLike, transform_world_to_camera: ArrayLike) -> NDArray[np.float64]:
+    """``p_world = R^T (p_camera - t)`` for ``T_world_to_camera = [R t]`` over (..., 3) (NaN stays NaN)."""
+    camera = np.asarray(transform_world_to_camera, dtype=float)
+    return (np.asarray(points, dtype=float) - camera[:3, 3]) @ camera[:3, :3]
+
+
+def save_samples(path: str | Path, q: ArrayLike, positions_camera: ArrayLike, marker_names,
+                 timestamps_ns: ArrayLike | None = None,
+                 transform_world_to_camera: ArrayLike | None = None) -> Path:
+    """Write ``samples.npz`` (the samples a calibration used, tracker frame) for the calibration view."""
+    arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
+              "marker_names": np.array([str(n) for n in marker_names], dtype=str)}
+    if timestamps_ns is not None:
+        arrays["timestamps_ns"] = np.asarray(timestamps_ns, dtype=np.int64)
+    if transform_world_to_camera is not None:
+        arrays["transform_world_to_camera"] = np.asarray(transform_world_to_camera, dtype=float)
+    path = Path(path)
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def save_calibration_view_data(directory: str | Path, data: CalibrationViewData) -> Path:
+    """Write ``data`` as a directory the view reads (world-frame samples); returns the directory."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    save_model(data.calibrated, directory / CALIBRATED_FILE, header="calibrated model (powerball view calibration)")
+    save_model(data.nominal, directory / NOMINAL_FILE, header="nominal model (powerball view calibration)")
+    arrays = {"q": data.q, "positions_world": data.measured_positions,
+              "marker_names": np.array(data.marker_names, dtype=str), "marker_offsets": data.marker_offsets,
+              "nominal_marker_offsets": data.nominal_marker_offsets}
+    if data.timestamps_ns is not None:
+        arrays["timestamps_ns"] = data.timestamps_ns
+    if data.axes:
+        arrays["axis_joints"] = np.array([a.joint for a in data.axes], dtype=np.int64)
+        arrays["axis_points_world"] = np.array([a.point for a in data.axes])
+        arrays["axis_directions_world"] = np.array([a.direction for a in data.axes])
+    np.savez_compressed(directory / SAMPLES_FILE, **arrays)
+    return directory
+
+
+def _read_report(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    try:
+        report = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error.msg}, line {error.lineno})") from None
+    if not isinstance(report, dict):
+        raise ValueError(f"{path}: expected a JSON object")
+    return report
+
+
+def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[AxisLine, ...]:
+    cpa = report.get("circle_point_analysis") or {}
+    entries = cpa.get("axes") or {}
+    if not entries:
+        return ()
+    if camera is None:
+        raise ValueError(f"{path}: circle_point_analysis axes are in the camera frame but there is no "
+                         "transform_world_to_camera")
+    axes = []
+    for key, entry in sorted(entries.items()):
+        try:
+            joint = int(str(key).removeprefix("joint_"))
+            point = camera_to_world(entry["point_in_camera_m"], camera)
+            direction = np.asarray(entry["direction_in_camera"], dtype=float) @ camera[:3, :3]
+            axes.append(AxisLine(joint, point, direction))
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"{path}: circle_point_analysis axis {key!r}: {error}") from None
+    return tuple(axes)
+
+
+def _optional(archive, key: str):
+    return archive[key] if key in archive.files else None
+
+
+def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
+    """Read the directory described above; errors name the file and the problem."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise OSError(f"{directory}: not a directory (expected the output directory of powerball calibrate)")
+    calibrated_path = directory / CALIBRATED_FILE
+    if not calibrated_path.exists():
+        raise OSError(f"{calibrated_path}: missing (the calibrated model file written by powerball calibrate)")
+    calibrated = load_model(calibrated_path)
+    report_path = directory / REPORT_FILE
+    report = _read_report(report_path)
+    if (directory / NOMINAL_FILE).exists():
+        nominal = load_model(directory / NOMINAL_FILE)
+    elif "dh_table_nominal" in (report.get("model") or {}):
+        try:
+            nominal = calibrated.with_dh_table(np.asarray(report["model"]["dh_table_nominal"], dtype=float))
+        except ValueError as error:
+            raise ValueError(f"{report_path}: model.dh_table_nominal: {error}") from None
+    else:
+        nominal = load_model(None)
+
+    samples = directory / SAMPLES_FILE
+    if not samples.exists():
+        raise OSError(f"{samples}: missing (joint angles and measured marker positions; see "
+                      "powerball_pin.visualization.calibration_files.save_samples)")
+    with np.load(samples, allow_pickle=False) as archive:
+        missing = [key for key in ("q", "marker_names") if key not in archive.files]
+        if missing:
+            raise ValueError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
+        names = tuple(str(n) for n in archive["marker_names"])
+        camera = _optional(archive, "transform_world_to_camera")
+        if camera is None and "transform_world_to_camera" in report:
+            camera = report["transform_world_to_camera"]
+        if camera is not None:
+            camera = np.asarray(camera, dtype=float)
+            if camera.shape != (4, 4) or not np.all(np.isfinite(camera)):
+                raise ValueError(f"{directory}: transform_world_to_camera must be a finite 4x4 matrix")
+        positions = _optional(archive, "positions_world")
+        if positions is None:
+            if "positions_camera" not in archive.files:
+                raise ValueError(f"{samples}: needs positions_world or positions_camera")
+            if camera is None:
+                raise ValueError(f"{samples}: positions_camera needs transform_world_to_camera "
+                                 f"(in {SAMPLES_FILE} or {REPORT_FILE})")
+            positions = camera_to_world(archive["positions_camera"], camera)
+        offsets = _optional(archive, "marker_offsets")
+        if offsets is None:
+            table = report.get("marker_offsets_in_flange") or {}
+            unknown = [n for n in names if n not in table]
+            if unknown:
+                raise ValueError(f"{samples}: no marker_offsets, and {REPORT_FILE} has no marker_offsets_in_flange "
+                                 f"for {', '.join(unknown)}")
+            offsets = np.array([table[n] for n in names], dtype=float)
+        try:
+            data = CalibrationViewData(calibrated, nominal, archive["q"], positions, names, offsets,
+                                       _optional(archive, "nominal_marker_offsets"),
+                                       timestamps_ns=_optional(archive, "timestamps_ns"))
+        except ValueError as error:
+            raise ValueError(f"{samples}: {error}") from None
+        if "axis_joints" in archive.files:
+            try:
+                axes = tuple(AxisLine(int(j), p, d) for j, p, d in zip(
+                    archive["axis_joints"], archive["axis_points_world"], archive["axis_directions_world"],
+                    strict=True))
+            except (KeyError, ValueError) as error:
+                raise ValueError(f"{samples}: CPA axes: {error}") from None
+        else:
+            axes = _report_axes(report, camera, report_path)
+    return replace(data, axes=axes)
+
+
+def view_data_from_result(result) -> CalibrationViewData:
+    """:class:`CalibrationViewData` of a ``calibrate()`` result (its observations are in the camera frame).
+
+    Uses ``result.model``, ``result.nominal``, ``result.observations`` (q,
+    positions, marker_names, timestamps_ns), ``result.transform_world_to_camera``,
+    ``result.marker_offsets`` and ``result.cpa.axes`` (joint index -> line in
+    the camera frame) when present. The nominal track uses the same marker
+    offsets and camera pose, so it differs from the calibrated one by the DH
+    values alone.
+    """
+    camera = np.asarray(result.transform_world_to_camera, dtype=float)
+    observations = result.observations
+    lines = []
+    cpa = getattr(result, "cpa", None)
+    if cpa is not None:
+        for joint, fit in sorted(cpa.axes.items()):
+            lines.append(AxisLine(joint + 1, camera_to_world(fit.point, camera), fit.direction @ camera[:3, :3]))
+    return CalibrationViewData(
+        result.model, result.nominal, observations.q, camera_to_world(observations.positions, camera),
+        tuple(observations.marker_names), result.marker_offsets, None, tuple(lines),
+        getattr(observations, "timestamps_ns", None))

@@ -1,0 +1,174 @@
+"""Calibration view: drawn tracks against a simulated true robot, and the DIR contract round trip."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from powerball_pin.calibration.synthetic import (
+    DEFAULT_CAMERA_POSE,
+    DEFAULT_MARKER_OFFSETS,
+    joint_by_joint_configurations,
+    perturbed_model,
+)
+from powerball_pin.dh_kinematics import joint_frame_transforms
+from powerball_pin.model_file import default_model, save_model
+from powerball_pin.visualization.calibration_files import (
+    load_calibration_view_data,
+    save_calibration_view_data,
+    save_samples,
+)
+from powerball_pin.visualization.calibration_view import AxisLine, CalibrationViewData, draw_calibration
+from powerball_pin.visualization.static_html import RecordingWindow
+
+NOISE = 2e-4
+NAMES = ("m1", "m2", "m3")
+
+
+def simulated(seed: int = 3, samples_per_sweep: int = 40) -> tuple[CalibrationViewData, np.ndarray]:
+    """A perturbed "true" robot seen without camera error, as the calibrated model; returns data and truth."""
+    rng = np.random.default_rng(seed)
+    nominal = default_model()
+    true = perturbed_model(nominal, rng, length_std=0.01, angle_std=0.02)
+    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]),
+                                      samples_per_sweep=samples_per_sweep)
+    flange = joint_frame_transforms(true, q)[:, -1]
+    exact = np.einsum("nij,kj->nki", flange[:, :3, :3], DEFAULT_MARKER_OFFSETS) + flange[:, None, :3, 3]
+    measured = exact + rng.normal(scale=NOISE, size=exact.shape)
+    measured[rng.random(measured.shape[:2]) < 0.1] = np.nan
+    measured[7, 1] = exact[7, 1] + [0.02, 0.0, 0.01]  # one outlier of 22 mm
+    frames = joint_frame_transforms(true, q[:1])[0]
+    axes = tuple(AxisLine(j + 1, frames[j, :3, 3], frames[j, :3, 2]) for j in range(6))
+    stamps = (np.arange(q.shape[0]) * 1e7).astype(np.int64)
+    return CalibrationViewData(true, nominal, q, measured, NAMES, DEFAULT_MARKER_OFFSETS, axes=axes,
+                               timestamps_ns=stamps), exact
+
+
+def _vertices(window: RecordingWindow, path: str) -> np.ndarray:
+    command = [c for c in window.commands if c.type == "set_object" and c.path == path][-1]
+    attribute = command.data["object"]["geometries"][0]["data"]["attributes"]["position"]
+    return np.frombuffer(attribute["array"].data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def test_predicted_tracks_match_the_true_robot_and_the_nominal_one_does_not():
+    data, exact = simulated()
+    np.testing.assert_allclose(data.predicted_positions("calibrated"), exact, atol=1e-12)
+    assert data.rms_error("calibrated") < 0.01  # noise plus one outlier
+    assert data.rms_error("nominal") > 10 * NOISE
+    with pytest.raises(ValueError, match="which must be"):
+        data.predicted_positions("fitted")
+
+
+def test_scene_draws_points_tracks_axes_residuals_and_the_animated_arm():
+    data, exact = simulated()
+    window = RecordingWindow()
+    scene = draw_calibration(window.visualizer(), data, residual_threshold=0.005)
+    root = "/meshcat/calibration"
+    seen = np.all(np.isfinite(data.measured_positions), axis=2)
+    for k, name in enumerate(NAMES):
+        np.testing.assert_allclose(_vertices(window, f"{root}/measured/{name}"), data.measured_positions[seen[:, k], k],
+                                   atol=1e-6)  # float32 in the scene
+        np.testing.assert_allclose(_vertices(window, f"{root}/calibrated/{name}"), exact[:, k], atol=1e-6)
+        nominal = _vertices(window, f"{root}/nominal/{name}")
+        assert np.max(np.linalg.norm(nominal - exact[:, k], axis=1)) > 0.005
+        assert scene.measured_points[name] == int(seen[:, k].sum())
+    # exactly the 22 mm outlier is above 5 mm: a segment from the prediction to the measurement
+    assert scene.residual_count == 1
+    np.testing.assert_allclose(_vertices(window, f"{root}/residuals"),
+                               [exact[7, 1], data.measured_positions[7, 1]], atol=1e-6)
+    frames = joint_frame_transforms(data.calibrated, data.q[:1])[0]
+    for j in range(1, 7):
+        pose = window.scene_transform(f"{root}/axes/joint_{j}")
+        assert abs(pose[:3, 1] @ frames[j - 1, :3, 2]) == pytest.approx(1.0, abs=1e-12)  # cylinder along the axis
+        offset = pose[:3, 3] - frames[j - 1, :3, 3]
+        np.testing.assert_allclose(np.cross(offset, frames[j - 1, :3, 2]), 0, atol=1e-12)  # centred on the line
+    animation = [c for c in window.commands if c.type == "set_animation"]
+    assert len(animation) == 1 and scene.animation_frames == data.sample_count
+    clips = {entry["path"]: entry["clip"] for entry in animation[0].data["animations"]}
+    disc = clips["/meshcat/calibration/arm/visuals/link_6_0"]
+    position = next(t for t in disc["tracks"] if t["name"] == ".position")
+    assert len(position["keys"]) == data.sample_count
+    last = joint_frame_transforms(data.calibrated, data.q[-1:])[0, 5, :3, 3]  # joint 6 housing at DH frame 5
+    np.testing.assert_allclose(position["keys"][-1]["value"], last, atol=1e-12)
+
+
+def test_residual_scale_and_threshold_are_checked():
+    data, _ = simulated()
+    window = RecordingWindow()
+    scene = draw_calibration(window.visualizer(), data, residual_threshold=0.0, residual_scale=10.0, animate=False)
+    assert scene.residual_count == int(np.all(np.isfinite(data.measured_positions), axis=2).sum())
+    assert not [c for c in window.commands if c.type == "set_animation"]
+    for bad in ({"residual_threshold": -1e-3}, {"residual_scale": 0.0}, {"residual_threshold": float("nan")}):
+        with pytest.raises(ValueError, match="residual"):
+            draw_calibration(RecordingWindow().visualizer(), data, **bad)
+
+
+def test_view_data_rejects_inconsistent_arrays():
+    data, _ = simulated()
+    with pytest.raises(ValueError, match=r"measured positions must have shape \(\d+, 2, 3\)"):
+        replace(data, marker_names=("a", "b"))
+    with pytest.raises(ValueError, match="sample 4"):
+        q = data.q.copy()
+        q[4, 2] = np.nan
+        replace(data, q=q)
+    with pytest.raises(ValueError, match="marker_offsets must be 3 finite"):
+        replace(data, marker_offsets=np.zeros((2, 3)))
+
+
+def test_directory_round_trip(tmp_path):
+    data, _ = simulated()
+    save_calibration_view_data(tmp_path, data)
+    loaded = load_calibration_view_data(tmp_path)
+    np.testing.assert_allclose(loaded.q, data.q)
+    np.testing.assert_array_equal(np.isnan(loaded.measured_positions), np.isnan(data.measured_positions))
+    np.testing.assert_allclose(loaded.measured_positions, data.measured_positions, equal_nan=True)
+    np.testing.assert_allclose(loaded.calibrated.dh_table(), data.calibrated.dh_table(), atol=1e-12)
+    assert loaded.marker_names == NAMES and [a.joint for a in loaded.axes] == [1, 2, 3, 4, 5, 6]
+    np.testing.assert_array_equal(loaded.timestamps_ns, data.timestamps_ns)
+
+
+def test_calibrate_output_directory_with_camera_frame_samples_and_report(tmp_path):
+    """The layout of powerball calibrate: model_calibrated.yaml, report.json (camera pose, offsets, CPA axes)."""
+    data, _ = simulated()
+    camera = DEFAULT_CAMERA_POSE
+    positions_camera = data.measured_positions @ camera[:3, :3].T + camera[:3, 3]
+    save_model(data.calibrated, tmp_path / "model_calibrated.yaml")
+    axis = data.axes[1]
+    report = {
+        "model": {"dh_table_nominal": data.nominal.dh_table().tolist()},
+        "transform_world_to_camera": camera.tolist(),
+        "marker_offsets_in_flange": {name: data.marker_offsets[k].tolist() for k, name in enumerate(NAMES)},
+        "circle_point_analysis": {"axes": {"joint_2": {
+            "point_in_camera_m": (camera[:3, :3] @ axis.point + camera[:3, 3]).tolist(),
+            "direction_in_camera": (camera[:3, :3] @ axis.direction).tolist()}}},
+    }
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    save_samples(tmp_path / "samples.npz", data.q, positions_camera, NAMES, data.timestamps_ns)
+    loaded = load_calibration_view_data(tmp_path)
+    np.testing.assert_allclose(loaded.measured_positions, data.measured_positions, atol=1e-12, equal_nan=True)
+    np.testing.assert_allclose(loaded.nominal.dh_table(), data.nominal.dh_table(), atol=1e-12)
+    np.testing.assert_allclose(loaded.marker_offsets, data.marker_offsets)
+    assert [a.joint for a in loaded.axes] == [2]
+    np.testing.assert_allclose(loaded.axes[0].point, axis.point, atol=1e-12)
+    np.testing.assert_allclose(loaded.axes[0].direction, axis.direction, atol=1e-12)
+
+
+def test_directory_errors_name_the_file(tmp_path):
+    with pytest.raises(OSError, match=r"model_calibrated\.yaml: missing"):
+        load_calibration_view_data(tmp_path)
+    data, _ = simulated()
+    save_model(data.calibrated, tmp_path / "model_calibrated.yaml")
+    with pytest.raises(OSError, match=r"samples\.npz: missing"):
+        load_calibration_view_data(tmp_path)
+    np.savez(tmp_path / "samples.npz", q=data.q, marker_names=np.array(NAMES), positions_camera=data.measured_positions)
+    with pytest.raises(ValueError, match="positions_camera needs transform_world_to_camera"):
+        load_calibration_view_data(tmp_path)
+    np.savez(tmp_path / "samples.npz", marker_names=np.array(NAMES))
+    with pytest.raises(ValueError, match=r"samples\.npz: missing array q"):
+        load_calibration_view_data(tmp_path)
+    (tmp_path / "report.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"report\.json: not valid JSON"):
+        load_calibration_view_data(tmp_path)
