@@ -251,6 +251,7 @@ class Arm:
         self._heartbeat_task = None
         self._last_sync: tuple[float, int] | None = None  # (monotonic, wall ns) of the newest SYNC
         self._writer: JointLogWriter | None = None
+        self._record_lock = threading.Lock()  # the control thread writes rows, the caller opens / closes
         self._recording: RecordingSummary | None = None
         self._last_feedback_time: dict[int, float] = {}
         self.overruns = 0
@@ -285,6 +286,7 @@ class Arm:
         for node_id in config.node_ids:
             drive = Drive(self.network, node_id, config.sdo_timeout_s)
             drive.add_feedback_callback(self._on_feedback)
+            drive.add_velocity_callback(lambda _drive: self._try_record())
             drive.node.emcy.add_callback(self._emcy_callback(node_id))
             self.network.subscribe(0x700 + node_id, self._heartbeat_callback(node_id))
             self.drives.append(drive)
@@ -405,6 +407,7 @@ class Arm:
                 self._trip(SafetyEvent("drive fault", f"node {drive.node_id} left operation enabled: "
                                        f"'{state.value if state else 'invalid'}' (statusword "
                                        f"0x{feedback.statusword:04X})", feedback.time_monotonic, drive.node_id))
+        self._try_record()
 
     # --- safety -----------------------------------------------------------------------------
     @property
@@ -543,9 +546,8 @@ class Arm:
                     self._setpoint = setpoint
                 for drive, value in zip(self.drives, setpoint, strict=True):
                     drive.send_setpoint(float(value))
-                sync_time = (time.monotonic(), time.time_ns())  # before sending: replies may come at once
+                self._last_sync = (time.monotonic(), time.time_ns())  # before sending: replies come at once
                 self.network.sync.transmit()
-                self._last_sync = sync_time
                 next_tick += period
                 if next_tick < time.monotonic() - period:
                     self.overruns += 1
@@ -569,25 +571,44 @@ class Arm:
         return limited
 
     def _record_cycle(self) -> None:
-        """Write one joint-log row: positions sampled by every drive at the previous SYNC."""
-        recording, last_sync = self._recording, self._last_sync
-        if recording is None or last_sync is None or self._writer is None:
-            return
-        sync_monotonic, sync_ns = last_sync
-        if recording.start_monotonic is None or sync_monotonic < recording.start_monotonic:
-            return
-        feedback = [drive.feedback for drive in self.drives]
-        if any(f is None or f.time_monotonic < sync_monotonic for f in feedback):
-            recording.incomplete_cycles += 1
-            return
-        if any(d.velocity_time_monotonic is None or d.velocity_time_monotonic < sync_monotonic for d in self.drives):
-            recording.incomplete_cycles += 1
-            return
-        if recording.last_timestamp_ns is not None and sync_ns <= recording.last_timestamp_ns:
-            return
+        """Control thread, before the next SYNC: count the previous SYNC if its row is still incomplete."""
+        with self._record_lock:
+            recording, last_sync = self._recording, self._last_sync
+            if recording is None or last_sync is None or recording.start_monotonic is None:
+                return
+            sync_monotonic, sync_ns = last_sync
+            written = recording.last_timestamp_ns is not None and sync_ns <= recording.last_timestamp_ns
+            if sync_monotonic >= recording.start_monotonic and not written:
+                recording.incomplete_cycles += 1
+
+    def _try_record(self) -> None:
+        """Bus thread, on every TPDO: write the row of the newest SYNC once all drives answered it.
+
+        One row = the positions and velocities every drive sampled at one SYNC,
+        stamped with the host time the master sent that SYNC.
+        """
+        with self._record_lock:
+            recording, last_sync, writer = self._recording, self._last_sync, self._writer
+            if recording is None or last_sync is None or writer is None or recording.start_monotonic is None:
+                return
+            sync_monotonic, sync_ns = last_sync
+            if sync_monotonic < recording.start_monotonic:
+                return
+            if recording.last_timestamp_ns is not None and sync_ns <= recording.last_timestamp_ns:
+                return  # written already
+            feedback = [drive.feedback for drive in self.drives]
+            if any(f is None or f.time_monotonic < sync_monotonic for f in feedback):
+                return
+            if any(d.velocity_time_monotonic is None or d.velocity_time_monotonic < sync_monotonic
+                   for d in self.drives):
+                return
+            self._write_row(recording, writer, sync_ns, feedback)
+
+    def _write_row(self, recording: RecordingSummary, writer: JointLogWriter, sync_ns: int,
+                   feedback: list[DriveFeedback]) -> None:
         q = np.array([f.position for f in feedback])
         dq = np.array([d.velocity for d in self.drives])
-        self._writer.append(sync_ns, q, dq)
+        writer.append(sync_ns, q, dq)
         if recording.last_timestamp_ns is not None:
             recording.largest_sample_gap_s = max(recording.largest_sample_gap_s,
                                                  (sync_ns - recording.last_timestamp_ns) * 1e-9)
@@ -603,16 +624,19 @@ class Arm:
         header = comment or (f"powerball arm recording: {self.model.name}, nodes {list(self.config.node_ids)}, "
                              f"SYNC period {self.config.sync_period_s} s; timestamps = host time.time_ns() of the "
                              "SYNC at which the drives sampled their positions")
-        self._writer = JointLogWriter(path, with_velocities=True, comment=header)
-        self._recording = RecordingSummary(Path(path), start_monotonic=time.monotonic())
-        self.overruns = 0
-        self.clamped_setpoints = 0
+        writer = JointLogWriter(path, with_velocities=True, comment=header)
+        with self._record_lock:
+            self._writer = writer
+            self._recording = RecordingSummary(Path(path), start_monotonic=time.monotonic())
+            self.overruns = 0
+            self.clamped_setpoints = 0
 
     def stop_recording(self) -> RecordingSummary | None:
         """Close the recording; returns its summary (``None`` if none was running)."""
-        recording, writer = self._recording, self._writer
-        self._recording = None
-        self._writer = None
+        with self._record_lock:
+            recording, writer = self._recording, self._writer
+            self._recording = None
+            self._writer = None
         if writer is not None:
             writer.close()
         if recording is not None:

@@ -58,6 +58,7 @@ class Drive:
         self.velocity_time_monotonic: float | None = None
         self._io_lock = threading.Lock()
         self._feedback_callbacks: list[Callable[[Drive, DriveFeedback], None]] = []
+        self._velocity_callbacks: list[Callable[[Drive], None]] = []
         self._mapped = False
 
     # --- SDO configuration ------------------------------------------------------------
@@ -134,7 +135,12 @@ class Drive:
 
     # --- PDO I/O ----------------------------------------------------------------------
     def add_feedback_callback(self, callback: Callable[[Drive, DriveFeedback], None]) -> None:
+        """Called (in the bus thread) on every TPDO1: statusword and position."""
         self._feedback_callbacks.append(callback)
+
+    def add_velocity_callback(self, callback: Callable[[Drive], None]) -> None:
+        """Called (in the bus thread) on every TPDO2: velocity."""
+        self._velocity_callbacks.append(callback)
 
     def _on_tpdo1(self, pdo_map: PdoMap) -> None:
         feedback = DriveFeedback(self.node_id, millidegree_to_radian(int(pdo_map.map[1].raw)),
@@ -146,6 +152,8 @@ class Drive:
     def _on_tpdo2(self, pdo_map: PdoMap) -> None:
         self.velocity = millidegree_to_radian(int(pdo_map.map[0].raw))
         self.velocity_time_monotonic = time.monotonic()
+        for callback in self._velocity_callbacks:
+            callback(self)
 
     def send_controlword(self, controlword: int) -> None:
         """Controlword over RPDO1 (unconfirmed, acts at once)."""

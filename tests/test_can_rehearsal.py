@@ -1,0 +1,112 @@
+"""Rehearsal without hardware: ``powerball arm`` on the virtual bus, and a recording through synchronisation.
+
+The simulated tracker data come from the simulated arm's true joint positions
+(recorded inside the simulation at every SYNC, not from the master's log),
+through the forward kinematics to markers in a camera frame, with a known
+clock offset: the synchronisation must find that offset in the recording and
+the synchronised joint angles must reproduce the markers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+
+import numpy as np
+import pytest
+
+from powerball_pin import default_model
+from powerball_pin.can.arm import Arm, ArmConfig
+from powerball_pin.can.simulated_arm import SimulatedArm
+from powerball_pin.cli import main
+from powerball_pin.dh_kinematics import positions_dh
+from powerball_pin.model_file import save_model
+from powerball_pin.recording import TrackerLog, read_joint_log, read_tracker_log, write_tracker_log
+from powerball_pin.sequences import calibration_sequence
+from powerball_pin.synchronisation import build_samples, estimate_delay
+from powerball_pin.transforms import transform_from_xyz_rpy
+
+_channels = itertools.count()
+
+
+def fast_model(velocity_deg_s: float = 180.0):
+    model = default_model()
+    joints = tuple(dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints)
+    return dataclasses.replace(model, joints=joints)
+
+
+def marker_positions(model, q, offsets, world_to_camera):
+    """Markers (K offsets in the flange) in the camera frame, (N, K, 3) metres."""
+    world = np.stack([positions_dh(model, q, offset) for offset in offsets], axis=1)
+    return world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
+
+
+@pytest.fixture
+def channel(request):
+    return f"pytest-{request.node.name}-{next(_channels)}-{time.monotonic_ns()}"
+
+
+def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(channel, tmp_path, capsys):
+    model_file = tmp_path / "fast.yaml"
+    save_model(fast_model(), model_file, "nominal Powerball, 180 deg/s velocity limits (test)")
+    record = tmp_path / "joints.csv"
+    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--model", str(model_file),
+                 "--record", str(record), "--feedback-limit", "0.5", "--amplitude-scale", "0.1", "--dwell", "0.1", "--velocity-scale", "1"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "calibration sequence for schunk_powerball_lwa4p" in out and "recorded" in out
+    log = read_joint_log(record)
+    assert len(log) > 100 and log.dq is not None
+    # joint 1 went out by 0.1 x 90 deg and back
+    assert np.max(log.q[:, 0]) == pytest.approx(math.radians(9.0), abs=math.radians(0.2))
+    assert f"{len(log)} samples" in out
+
+    code = main(["arm", "status", "--interface", "virtual", "--channel", channel + "s"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert out.count("NMT operational") == 6 and "node 8 (joint_6)" in out
+
+
+def test_cli_reports_a_missing_bus_as_one_line(tmp_path, capsys):
+    code = main(["arm", "status", "--interface", "no-such-interface", "--channel", "x"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("powerball arm: error:") and err.count("\n") == 1
+
+
+def test_recording_synchronises_with_simulated_tracker_data(channel, tmp_path):
+    model = fast_model()
+    sequence = calibration_sequence(model, amplitudes=np.radians([25.0, 20.0, 20.0, 30.0, 25.0, 30.0]), dwell=0.3,
+                                    velocity_scale=0.7)
+    joints_path = tmp_path / "joints.csv"
+    with SimulatedArm(channel=channel, record_truth=True) as sim, \
+            Arm(model, ArmConfig(interface="virtual", channel=channel, feedback_limit_s=0.5, heartbeat_timeout_s=1.0,
+                                consumer_heartbeat_ms=1000, sync_loss_timeout_ms=1000)) as arm:
+        arm.enable()
+        arm.run_trajectory(sequence, record=joints_path)
+    joints = read_joint_log(joints_path)
+
+    # tracker: markers on the flange seen by a camera, the tracker clock 0.37 s ahead of the host clock
+    delay_s = 0.37
+    truth_ns = np.array([stamp for stamp, _ in sim.truth], dtype=np.int64)
+    truth_q = np.array([q for _, q in sim.truth])
+    keep = (truth_ns >= joints.timestamps_ns[0]) & (truth_ns <= joints.timestamps_ns[-1])
+    truth_ns, truth_q = truth_ns[keep][::2], truth_q[keep][::2]  # a 50 Hz tracker
+    offsets = np.array([[0.05, 0.0, 0.03], [-0.04, 0.05, 0.02], [0.0, -0.06, 0.04]])
+    world_to_camera = transform_from_xyz_rpy([0.2, -0.1, 2.0], [math.pi, 0.1, -0.3])
+    markers = marker_positions(model, truth_q, offsets, world_to_camera)
+    tracker_path = tmp_path / "tracker.csv"
+    write_tracker_log(tracker_path, TrackerLog(truth_ns + round(delay_s * 1e9), ["m1", "m2", "m3"], markers))
+    tracker = read_tracker_log(tracker_path)
+
+    estimate = estimate_delay(joints, tracker)
+    assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
+    samples = build_samples(joints, tracker, estimate.delay_s)
+    assert len(samples) > 0.8 * len(tracker)
+    predicted = marker_positions(model, samples.q, offsets, world_to_camera)
+    error = np.linalg.norm(predicted - samples.positions, axis=2)
+    # residual from the delay estimate error and interpolation: millimetres, not centimetres
+    print(f"delay {estimate.delay_s:.4f} s (true {delay_s}), marker residual max {np.nanmax(error) * 1e3:.2f} mm, "
+          f"median {np.nanmedian(error) * 1e3:.3f} mm, {len(samples)} of {len(tracker)} frames")
+    assert np.nanmax(error) < 0.01 and np.nanmedian(error) < 0.002, (np.nanmax(error), np.nanmedian(error))
