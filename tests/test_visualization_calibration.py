@@ -172,3 +172,24 @@ def test_directory_errors_name_the_file(tmp_path):
     (tmp_path / "report.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"report\.json: not valid JSON"):
         load_calibration_view_data(tmp_path)
+
+
+def test_view_of_a_real_calibration_result_agrees_with_its_error_figures():
+    from powerball_pin.calibration.pipeline import calibrate
+    from powerball_pin.calibration.synthetic import SyntheticTruth, synthetic_observations
+    from powerball_pin.visualization.calibration_files import view_data_from_result
+
+    rng = np.random.default_rng(0)
+    nominal = default_model()
+    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
+    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60)
+    result = calibrate(synthetic_observations(truth, q, rng), nominal)
+    data = view_data_from_result(result)
+    # camera -> world conversion and the drawn calibrated prediction reproduce the pipeline's own error
+    assert data.rms_error("calibrated") == pytest.approx(result.errors_after.rms, rel=1e-9)
+    assert data.rms_error("nominal") > 5 * data.rms_error("calibrated")
+    assert [a.joint for a in data.axes] == sorted(j + 1 for j in result.cpa.axes)
+    for axis in data.axes:
+        fit = result.cpa.axes[axis.joint - 1]
+        z = joint_frame_transforms(data.calibrated, fit.q_reference[None])[0, axis.joint - 1, :3, 2]
+        assert abs(axis.direction @ z) > np.cos(np.radians(0.5))  # CPA axis along the calibrated joint axis

@@ -246,11 +246,11 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
 
     import meshcat.geometry as mg
 
-    half_length = 0.35 * scale
+    half_length = 0.18 * scale
     for axis in data.axes:
         start, end = axis.point - half_length * axis.direction, axis.point + half_length * axis.direction
         node = root["axes"][f"joint_{axis.joint}"]
-        node.set_object(mg.Cylinder(2 * half_length, 0.006 * scale),
+        node.set_object(mg.Cylinder(2 * half_length, 0.004 * scale),
                         mg.MeshLambertMaterial(color=hex_color(AXIS_RGB), opacity=0.8))
         node.set_transform(_cylinder_along(start, end))
         extent_points.append(np.array([axis.point]))
@@ -269,7 +269,7 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
     low, high = points.min(axis=0), points.max(axis=0)
     span = float(max(np.max(high - low), 0.5 * scale))
     scene.camera_target = 0.5 * (low + high)
-    scene.camera_position = scene.camera_target + np.array([0.55, -1.0, 0.45]) * 1.25 * span
+    scene.camera_position = scene.camera_target + np.array([0.55, -1.0, 0.4]) * 1.0 * span
     legend = [
         "calibration: measured vs predicted marker tracks",
         f"dark points: measured ({int(seen.sum())} positions, {len(data.marker_names)} markers)",

@@ -130,9 +130,9 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     width = (GRID_COLUMNS - 1) * spacing[0]
     depth = (rows - 1) * spacing[1]
     centre = np.array([0.5 * width, 0.5 * depth, 0.0]) + 0.5 * (low + high) * np.array([1.0, 1.0, 0.0])
-    scene.camera_target = centre + np.array([0.0, -0.1 * depth, 0.35 * float(high[2])])
-    scene.camera_position = scene.camera_target + np.array([0.0, -0.42 * width - 0.8 * depth,
-                                                            0.36 * width + 0.8 * depth])
+    scene.camera_target = centre + np.array([0.0, -0.12 * depth, 0.2 * float(high[2])])
+    scene.camera_position = scene.camera_target + np.array([0.0, -0.36 * width - 0.75 * depth,
+                                                            0.3 * width + 0.8 * depth])
     view = scene.camera_position - scene.camera_target  # labels face the view direction, all alike
     set_background(viewer)
 
@@ -174,7 +174,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         base = placement[:3, 3] + model.transform_base_to_world[:3, 3] * np.array([1.0, 1.0, 0.0])
         text_rgb = (0.1, 0.1, 0.12) if state != "outside_limits" and state != "missing" else (0.45, 0.45, 0.48)
         front = np.array([base[0], placement[1, 3] + low[1] - 0.12 * scale, 0.1 * scale])
-        add_label(node["label"], [code, describe(code), note], front, front + view, height=0.2 * scale, text_rgb=text_rgb,
+        add_label(node["label"], [code, describe(code), note], front, front + view, height=0.24 * scale, text_rgb=text_rgb,
                   background_rgb=(1.0, 1.0, 1.0), background_alpha=1.0,
                   border_rgb=NEAREST_RGB if state == "nearest" else color)
 

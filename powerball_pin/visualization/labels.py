@@ -32,7 +32,7 @@ def label_png(lines: Sequence[str], text_rgb: Rgb = (0.1, 0.1, 0.12), background
     if not lines:
         raise ValueError("a label needs at least one line of text")
     font = ImageFont.load_default(size=FONT_PIXELS)
-    small = ImageFont.load_default(size=int(FONT_PIXELS * 0.62))
+    small = ImageFont.load_default(size=int(FONT_PIXELS * 0.7))
     fonts = [font] + [small] * (len(lines) - 1)
     boxes = [f.getbbox(text or " ") for f, text in zip(fonts, lines, strict=True)]
     line_heights = [int(f.size * 1.2) for f in fonts]
