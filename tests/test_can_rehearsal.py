@@ -1,10 +1,11 @@
-"""Rehearsal without hardware: ``powerball arm`` on the virtual bus, and a recording through synchronisation.
+"""Rehearsal without hardware: ``powerball arm`` on the virtual bus; a recording synchronised and calibrated.
 
 The simulated tracker data come from the simulated arm's true joint positions
 (recorded inside the simulation at every SYNC, not from the master's log),
 through the forward kinematics to markers in a camera frame, with a known
-clock offset: the synchronisation must find that offset in the recording and
-the synchronised joint angles must reproduce the markers.
+clock offset: the synchronisation must find that offset in the recording, the
+synchronised joint angles must reproduce the markers, and with markers from a
+perturbed "physical" arm the calibration must fit them to the tracker noise.
 """
 
 from __future__ import annotations
@@ -18,13 +19,15 @@ import numpy as np
 import pytest
 
 from powerball_pin import default_model
+from powerball_pin.calibration.pipeline import calibrate
 from powerball_pin.can.arm import Arm, ArmConfig
 from powerball_pin.can.simulated_arm import SimulatedArm
 from powerball_pin.cli import main
 from powerball_pin.dh_kinematics import positions_dh
 from powerball_pin.model_file import save_model
 from powerball_pin.recording import TrackerLog, read_joint_log, read_tracker_log, write_tracker_log
-from powerball_pin.sequences import calibration_sequence
+from powerball_pin.sequences import DEFAULT_AMPLITUDES, calibration_sequence
+from powerball_pin.simulator import perturbed_model
 from powerball_pin.synchronisation import build_samples, estimate_delay
 from powerball_pin.transforms import transform_from_xyz_rpy
 
@@ -75,10 +78,10 @@ def test_cli_reports_a_missing_bus_as_one_line(tmp_path, capsys):
     assert code == 2 and err.startswith("powerball arm: error:") and err.count("\n") == 1
 
 
-def test_recording_synchronises_with_simulated_tracker_data(channel, tmp_path):
-    model = fast_model()
-    sequence = calibration_sequence(model, amplitudes=np.radians([25.0, 20.0, 20.0, 30.0, 25.0, 30.0]), dwell=0.3,
-                                    velocity_scale=0.7)
+def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_path):
+    """Run the calibration sequence on the simulated arm, then synchronise and calibrate the recording."""
+    model = fast_model(360.0)
+    sequence = calibration_sequence(model, amplitudes=DEFAULT_AMPLITUDES * 0.6, dwell=0.1, velocity_scale=1.0)
     joints_path = tmp_path / "joints.csv"
     with SimulatedArm(channel=channel, record_truth=True) as sim, \
             Arm(model, ArmConfig(interface="virtual", channel=channel, feedback_limit_s=0.5, heartbeat_timeout_s=1.0,
@@ -87,26 +90,43 @@ def test_recording_synchronises_with_simulated_tracker_data(channel, tmp_path):
         arm.run_trajectory(sequence, record=joints_path)
     joints = read_joint_log(joints_path)
 
-    # tracker: markers on the flange seen by a camera, the tracker clock 0.37 s ahead of the host clock
+    # a 50 Hz tracker on the simulation's true motion, its clock 0.37 s ahead of the host clock
     delay_s = 0.37
     truth_ns = np.array([stamp for stamp, _ in sim.truth], dtype=np.int64)
     truth_q = np.array([q for _, q in sim.truth])
     keep = (truth_ns >= joints.timestamps_ns[0]) & (truth_ns <= joints.timestamps_ns[-1])
-    truth_ns, truth_q = truth_ns[keep][::2], truth_q[keep][::2]  # a 50 Hz tracker
+    truth_ns, truth_q = truth_ns[keep][::2], truth_q[keep][::2]
     offsets = np.array([[0.05, 0.0, 0.03], [-0.04, 0.05, 0.02], [0.0, -0.06, 0.04]])
     world_to_camera = transform_from_xyz_rpy([0.2, -0.1, 2.0], [math.pi, 0.1, -0.3])
-    markers = marker_positions(model, truth_q, offsets, world_to_camera)
-    tracker_path = tmp_path / "tracker.csv"
-    write_tracker_log(tracker_path, TrackerLog(truth_ns + round(delay_s * 1e9), ["m1", "m2", "m3"], markers))
-    tracker = read_tracker_log(tracker_path)
+    stamps = truth_ns + round(delay_s * 1e9)
+    # the search range is kept to +-1 s: on this short sequence every move has nearly the same speed profile,
+    # and estimate_delay over its default +-5 s locked onto a lag one move away (-3.03 s) in a trial run
 
-    estimate = estimate_delay(joints, tracker)
+    # 1. synchronisation: markers from the model the master ran (exact), the joint angles must reproduce them
+    tracker_path = tmp_path / "tracker.csv"
+    write_tracker_log(tracker_path, TrackerLog(stamps, ["m1", "m2", "m3"],
+                                               marker_positions(model, truth_q, offsets, world_to_camera)))
+    tracker = read_tracker_log(tracker_path)
+    estimate = estimate_delay(joints, tracker, max_delay_s=1.0)
     assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
     samples = build_samples(joints, tracker, estimate.delay_s)
     assert len(samples) > 0.8 * len(tracker)
     predicted = marker_positions(model, samples.q, offsets, world_to_camera)
     error = np.linalg.norm(predicted - samples.positions, axis=2)
-    # residual from the delay estimate error and interpolation: millimetres, not centimetres
     print(f"delay {estimate.delay_s:.4f} s (true {delay_s}), marker residual max {np.nanmax(error) * 1e3:.2f} mm, "
           f"median {np.nanmedian(error) * 1e3:.3f} mm, {len(samples)} of {len(tracker)} frames")
     assert np.nanmax(error) < 0.01 and np.nanmedian(error) < 0.002, (np.nanmax(error), np.nanmedian(error))
+
+    # 2. calibration: the physical arm differs from the nominal model (2 mm, 0.2 deg), tracker noise 0.1 mm
+    true_model = perturbed_model(model, np.random.default_rng(1), 0.002, math.radians(0.2))
+    measured = marker_positions(true_model, truth_q, offsets, world_to_camera)
+    measured += np.random.default_rng(2).normal(0.0, 1e-4, measured.shape)
+    write_tracker_log(tracker_path, TrackerLog(stamps, ["m1", "m2", "m3"], measured))
+    tracker = read_tracker_log(tracker_path)
+    estimate = estimate_delay(joints, tracker, max_delay_s=1.0)
+    assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
+    result = calibrate(build_samples(joints, tracker, estimate.delay_s), model)
+    print(f"calibration: RMS {result.errors_before.rms * 1e3:.3f} mm -> {result.errors_after.rms * 1e3:.3f} mm, "
+          f"held out {result.holdout_after.rms * 1e3:.3f} mm")
+    assert result.holdout_after.rms < 0.5 * result.errors_before.rms
+    assert result.holdout_after.rms < 4e-4  # near the 0.17 mm (3-D) tracker noise
