@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from powerball_pin.calibration.report import save_samples
 from powerball_pin.calibration.synthetic import (
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
@@ -16,11 +17,7 @@ from powerball_pin.calibration.synthetic import (
 )
 from powerball_pin.dh_kinematics import joint_frame_transforms
 from powerball_pin.model_file import default_model, save_model
-from powerball_pin.visualization.calibration_files import (
-    load_calibration_view_data,
-    save_calibration_view_data,
-    save_samples,
-)
+from powerball_pin.visualization.calibration_files import load_calibration_view_data, save_calibration_view_data
 from powerball_pin.visualization.calibration_view import AxisLine, CalibrationViewData, draw_calibration
 from powerball_pin.visualization.static_html import RecordingWindow
 

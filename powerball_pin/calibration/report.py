@@ -2,8 +2,9 @@
 
 Files: ``model_calibrated.yaml`` (model file, calibrated DH values, nominal
 limits and frames), ``robot_calibrated.urdf`` (generated from it, Pinocchio
-loadable), ``report.json`` and, unless disabled, the PNG plots of
-:mod:`.plots`. All numbers SI (m, rad, s); degrees only in ``*_deg`` keys.
+loadable), ``model_nominal.yaml`` (the start), ``samples.npz`` (the samples used,
+for ``powerball view calibration``), ``report.json`` and, unless disabled, the
+PNG plots of :mod:`.plots`. All numbers SI (m, rad, s); degrees only in ``*_deg`` keys.
 """
 
 from __future__ import annotations
@@ -22,6 +23,24 @@ from .pipeline import CalibrationResult
 MODEL_FILE = "model_calibrated.yaml"
 URDF_FILE = "robot_calibrated.urdf"
 REPORT_FILE = "report.json"
+NOMINAL_FILE = "model_nominal.yaml"
+SAMPLES_FILE = "samples.npz"
+
+
+def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: Any,
+                 timestamps_ns: Any = None, transform_world_to_camera: Any = None) -> Path:
+    """Write ``samples.npz``: the samples a calibration used (q rad (N,6), positions_camera m (N,K,3),
+    NaN = lost, marker_names (K,), optional timestamps_ns int64 and T_world_to_camera); read by
+    ``powerball view calibration``."""
+    arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
+              "marker_names": np.array([str(n) for n in marker_names], dtype=str)}
+    if timestamps_ns is not None:
+        arrays["timestamps_ns"] = np.asarray(timestamps_ns, dtype=np.int64)
+    if transform_world_to_camera is not None:
+        arrays["transform_world_to_camera"] = np.asarray(transform_world_to_camera, dtype=float)
+    path = Path(path)
+    np.savez_compressed(path, **arrays)
+    return path
 
 
 def _finite(value: float) -> float | None:
@@ -121,12 +140,17 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
               f"held-out RMS {result.holdout_after.rms * 1e3:.3f} mm")
     paths["model"].write_text(model_to_yaml(result.model, header))
     paths["urdf"].write_text(urdf_from_model(result.model))
+    paths["nominal_model"] = out / NOMINAL_FILE
+    paths["nominal_model"].write_text(model_to_yaml(result.nominal, "Nominal model the calibration started from"))
+    observations = result.observations
+    paths["samples"] = save_samples(out / SAMPLES_FILE, observations.q, observations.positions,
+                                    observations.marker_names, observations.timestamps_ns)
     report = report_dict(result, delay_s, sample_summary, source)
     if plots:
         from .plots import write_plots
 
         for name, path in write_plots(result, out).items():
             paths[name] = path
-        report["plots"] = sorted(p.name for k, p in paths.items() if k not in ("model", "urdf", "report"))
+        report["plots"] = sorted(p.name for p in paths.values() if p.suffix == ".png")
     paths["report"].write_text(json.dumps(report, indent=2) + "\n")
     return paths

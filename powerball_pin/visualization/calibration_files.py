@@ -23,7 +23,7 @@ the samples (SI units: m, rad, integer ns)::
                                  CPA axes (override report.json's)
 
 Arrays in ``samples.npz`` take precedence over ``report.json``.
-:func:`save_samples` writes ``samples.npz`` next to a calibration's outputs;
+:func:`powerball_pin.calibration.report.save_samples` writes ``samples.npz`` (``powerball calibrate`` does);
 :func:`save_calibration_view_data` writes a whole directory from a
 :class:`CalibrationViewData`; :func:`view_data_from_result` builds one from
 the pipeline's ``CalibrationResult``.
@@ -38,34 +38,19 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..calibration.report import SAMPLES_FILE
 from ..model_file import load_model, save_model
 from .calibration_view import AxisLine, CalibrationViewData
 
 CALIBRATED_FILE = "model_calibrated.yaml"
 NOMINAL_FILE = "model_nominal.yaml"
 REPORT_FILE = "report.json"
-SAMPLES_FILE = "samples.npz"
 
 
 def camera_to_world(points: ArrayLike, transform_world_to_camera: ArrayLike) -> NDArray[np.float64]:
     """``p_world = R^T (p_camera - t)`` for ``T_world_to_camera = [R t]`` over (..., 3) (NaN stays NaN)."""
     camera = np.asarray(transform_world_to_camera, dtype=float)
     return (np.asarray(points, dtype=float) - camera[:3, 3]) @ camera[:3, :3]
-
-
-def save_samples(path: str | Path, q: ArrayLike, positions_camera: ArrayLike, marker_names,
-                 timestamps_ns: ArrayLike | None = None,
-                 transform_world_to_camera: ArrayLike | None = None) -> Path:
-    """Write ``samples.npz`` (the samples a calibration used, tracker frame) for the calibration view."""
-    arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
-              "marker_names": np.array([str(n) for n in marker_names], dtype=str)}
-    if timestamps_ns is not None:
-        arrays["timestamps_ns"] = np.asarray(timestamps_ns, dtype=np.int64)
-    if transform_world_to_camera is not None:
-        arrays["transform_world_to_camera"] = np.asarray(transform_world_to_camera, dtype=float)
-    path = Path(path)
-    np.savez_compressed(path, **arrays)
-    return path
 
 
 def save_calibration_view_data(directory: str | Path, data: CalibrationViewData) -> Path:
@@ -147,7 +132,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     samples = directory / SAMPLES_FILE
     if not samples.exists():
         raise OSError(f"{samples}: missing (joint angles and measured marker positions; see "
-                      "powerball_pin.visualization.calibration_files.save_samples)")
+                      "powerball_pin.calibration.report.save_samples; powerball calibrate writes it)")
     with np.load(samples, allow_pickle=False) as archive:
         missing = [key for key in ("q", "marker_names") if key not in archive.files]
         if missing:
