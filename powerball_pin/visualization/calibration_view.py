@@ -279,7 +279,12 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
         + (f" (x{residual_scale:g})" if residual_scale != 1 else ""),
         f"purple: CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes",
     ]
-    legend_position = np.array([low[0] - 0.15 * span, low[1], high[2] + 0.12 * span])
+    forward = scene.camera_target - scene.camera_position
+    screen_right = np.cross(forward, [0.0, 0.0, 1.0])
+    screen_right /= np.linalg.norm(screen_right)
+    # above the scene, a little left of centre on screen, so it stays in view
+    legend_position = scene.camera_target - 0.3 * span * screen_right
+    legend_position[2] = high[2] + 0.12 * span
     add_label(root["legend"], legend, legend_position,
               legend_position + scene.camera_position - scene.camera_target, height=0.32 * span,
               border_rgb=(0.3, 0.3, 0.35))
