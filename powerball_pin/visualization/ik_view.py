@@ -123,7 +123,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     if spacing is None:
         margin = 0.3 * scale
         spacing = (max(float(high[0] - low[0]) + margin, 0.95 * scale),
-                   max(float(high[1] - low[1]) + margin + 0.3 * scale, 1.1 * scale))
+                   max(float(high[1] - low[1]) + margin + 0.6 * scale, 1.3 * scale))
     rows = int(np.ceil(len(TOPOLOGIES) / GRID_COLUMNS))
     scene = IKScene(spacing=spacing)
 
@@ -132,7 +132,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     centre = np.array([0.5 * width, 0.5 * depth, 0.0]) + 0.5 * (low + high) * np.array([1.0, 1.0, 0.0])
     scene.camera_target = centre + np.array([0.0, -0.12 * depth, 0.2 * float(high[2])])
     scene.camera_position = scene.camera_target + np.array([0.0, -0.36 * width - 0.75 * depth,
-                                                            0.3 * width + 0.8 * depth])
+                                                            0.3 * width + 1.1 * depth])
     view = scene.camera_position - scene.camera_target  # labels face the view direction, all alike
     set_background(viewer)
 
