@@ -112,9 +112,9 @@ class SimulatedDrive:
                 and bool(self.controlword & cia402.ENABLE_INTERPOLATION))
 
     def integrate(self, now: float) -> None:
-        """Advance the first-order lag to ``now`` with the current set-point."""
+        """Advance the first-order lag to ``now`` with the current set-point (never backwards)."""
         h = max(0.0, now - self.last_update)
-        self.last_update = now
+        self.last_update = max(now, self.last_update)
         if self.state is not DriveState.OPERATION_ENABLED:
             self.velocity = 0.0
             return
@@ -375,7 +375,12 @@ class SimulatedArm:
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         with self._lock:
-            now = time.monotonic()
+            # Sample at the instant the SYNC was sent (python-can's virtual bus stamps messages with the
+            # sender's time.time()), as a real drive does within microseconds; the simulation's own thread
+            # may run milliseconds later on a loaded machine.
+            lateness = time.time() - timestamp
+            lateness = lateness if 0.0 <= lateness < 1.0 else 0.0
+            now = time.monotonic() - lateness
             for drive in self.drives.values():
                 if drive.silent:
                     continue
@@ -388,7 +393,8 @@ class SimulatedArm:
                 for (index, subindex), value in pending.items():
                     self._apply_write(drive, index, subindex, value, now)
             if self.record_truth:
-                self.truth.append((time.time_ns(), np.array([self.drives[n].position for n in self.node_ids])))
+                self.truth.append((time.time_ns() - round(lateness * 1e9),
+                                   np.array([self.drives[n].position for n in self.node_ids])))
 
     def _transmit_tpdos(self, drive: SimulatedDrive, now: float) -> None:
         values = {odx.STATUSWORD: drive.statusword(), odx.POSITION_ACTUAL_VALUE: radian_to_millidegree(drive.position),
