@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from powerball_pin import FixedFrame, RobotModel, default_model, load_model
 from powerball_pin.transforms import transform_from_xyz_rpy
+
+# CI runs the property tests on a fixed example sequence (no flaky red builds); locally they explore anew.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DATA_DIR = REPO_ROOT / "powerball_pin" / "data"

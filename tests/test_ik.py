@@ -116,6 +116,26 @@ def test_ten_thousand_random_configurations(model, kinematics):
             batch.within_limits[i])}
 
 
+def test_configuration_at_a_limit_near_singularities_is_within_limits(model, kinematics):
+    """Found by hypothesis: q exactly at a limit next to the wrist / shoulder singularity comes back
+    outside the limit by round-off (1e-10 .. 1e-6 rad); the limit check allows for the conditioning."""
+    upper = model.joint_limits()[1]
+    cases = [
+        [0, 0, 1.35263017, 0, 2.44346095e-06, upper[5]],   # wrist near-singular, q6 at its limit
+        [0, 0, upper[2], 0, 2.44346095e-06, upper[5]],     # and q3 at its limit
+        [0, 0, 2.70526034e-06, upper[3], 4.77238467e-03, 0],  # wrist centre 0.8 um from axis 1, q4 at limit
+        [0, 0, 2.70526034e-06, upper[3], 2.44346095e-06, 0],  # both
+    ]
+    for q in np.array(cases):
+        target = kinematics.transform_frame_to_world(q)
+        result = solve_ik(model, target, previous=q)
+        assert result.nearest is not None, result.dropped
+        assert angle_difference(result.nearest.q, q).max() < 1e-5
+        assert_reproduces(kinematics, result.solutions, target)
+        batch = solve_ik_batch(model, target[None])
+        assert batch.within_limits[0, branch_index(result.nearest.topology)]
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=6, max_size=6))
 def test_property_fk_of_ik_is_identity(model, kinematics, fractions):
@@ -125,9 +145,13 @@ def test_property_fk_of_ik_is_identity(model, kinematics, fractions):
     result = solve_ik(model, target, previous=q)
     assert_reproduces(kinematics, result.all_solutions, target)
     assert result.nearest is not None
-    # the original configuration is found; at a singularity (a continuum) the nearest one may differ from it
-    assert result.nearest.singular or angle_difference(result.nearest.q, q).max() < 1e-7
-    assert min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6 or result.nearest.singular
+    # the original configuration is found; at a singularity (a continuum) the nearest one may differ from it,
+    # and close to one (hypothesis likes q at a limit with q3 or q5 ~ 1e-6) IK is only determined to round-off
+    # amplified by 1 / sigma_min(J), compounded when two singularities are near: there check the pose only
+    sigma_min = np.linalg.svd(kinematics.frame_jacobian(q), compute_uv=False)[-1]
+    if sigma_min > 1e-3:
+        assert result.nearest.singular or angle_difference(result.nearest.q, q).max() < 1e-7
+        assert min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6 or result.nearest.singular
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

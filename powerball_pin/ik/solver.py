@@ -30,7 +30,14 @@ from ..model import FLANGE_FRAME, RobotModel
 from .analytic import AnalyticSolution, solve_analytic
 from .batch import BatchIKResult, analytic_batch
 from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
-from .limits import LIMIT_TOLERANCE, TWO_PI, wrap_angle, wrap_angles
+from .limits import (
+    LIMIT_TOLERANCE,
+    TWO_PI,
+    roundoff_tolerance,
+    within_limits_with_roundoff,
+    wrap_angle,
+    wrap_angles,
+)
 from .refine import SINGULAR_VALUE_TOLERANCE, refine
 from .refine_batch import refine_batch
 from .topology import TOPOLOGIES
@@ -284,8 +291,13 @@ class IKSolver:
         if (lo[0] <= q[0] <= hi[0] and lo[1] <= q[1] <= hi[1] and lo[2] <= q[2] <= hi[2]
                 and lo[3] <= q[3] <= hi[3] and lo[4] <= q[4] <= hi[4] and lo[5] <= q[5] <= hi[5]):
             return ""
+        # near a singularity round-off grows as eps / sigma_min(J): recheck with that tolerance
+        tolerance = float(roundoff_tolerance(self.model, np.array([q]))[0])
+        outside = [i for i in range(6) if not self._lower[i] - tolerance <= q[i] <= self._upper[i] + tolerance]
+        if not outside:
+            return ""
         return "; ".join(f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, {self._upper[i]:.4f}]"
-                         for i in range(6) if not lo[i] <= q[i] <= hi[i])
+                         for i in outside)
 
     def _analytic_candidates(self, analytic: AnalyticSolution, previous: tuple[float, ...] | None):
         if analytic.branches is None:
@@ -391,6 +403,9 @@ class IKSolver:
                             np.broadcast_to(reference, (n, 6))[:, None, :])
             q[~valid] = 0.0
             within = valid & self.model.within_limits(q, LIMIT_TOLERANCE)
+        recheck = valid & ~within  # usually few: near a singularity round-off exceeds LIMIT_TOLERANCE
+        if recheck.any():
+            within[recheck] = within_limits_with_roundoff(self.model, q[recheck])
         return BatchIKResult(q, valid, within, singular, TOPOLOGIES, self.method)
 
 
