@@ -317,3 +317,15 @@ def test_exception_inside_the_context_manager_quick_stops(channel):
             arm.enable()
             assert all(state is DriveState.OPERATION_ENABLED for state in sim.states().values())
         assert_none_enabled(sim)
+
+
+def test_heartbeat_monitor_reports_a_node_lost_while_idle(channel):
+    with SimulatedArm(channel=channel) as sim, Arm(fast_model(), fault_config(channel)) as arm:
+        injected = sim.stop_responding(4)  # drives not enabled: no SYNC, no feedback watchdog, only heartbeats
+        time.sleep(0.35 + 0.1 + TOLERANCE_S)
+        event = arm.safety_event
+        assert event is not None and event.kind == "heartbeat lost" and event.node_id == 4
+        assert "node 4: no heartbeat" in event.message
+        assert event.time_monotonic - injected <= 0.35 + 0.1 + TOLERANCE_S  # timeout + one heartbeat period
+        with pytest.raises(SafetyStopError, match="node 4"):
+            arm.enable()
