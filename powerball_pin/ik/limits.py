@@ -24,6 +24,10 @@ about POSE_ROUNDOFF / sigma_min(J) (measured: 1.0e-10 rad at theta5 = 2.4e-6, 2.
 centre 0.8 um from axis 1), so a configuration exactly at a limit may come back just outside it."""
 
 
+MAX_ROUNDOFF_TOLERANCE = 1e-5
+"""Cap (rad) of :func:`roundoff_tolerance`: configurations further outside a limit are outside."""
+
+
 def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per configuration (M, 6) the limit tolerance LIMIT_TOLERANCE + POSE_ROUNDOFF / sigma_min(J) (rad,
     capped at 1e-5), with J the 6x6 geometric Jacobian [z x (p - o); z] from the DH frames."""
@@ -35,7 +39,7 @@ def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
     tip = frames[:, -1:, :3, 3]
     jacobian = np.concatenate([np.cross(axes, tip - origins), axes], axis=2).transpose(0, 2, 1)
     sigma_min = np.linalg.svd(jacobian, compute_uv=False)[:, -1]
-    return LIMIT_TOLERANCE + np.minimum(POSE_ROUNDOFF / np.maximum(sigma_min, 1e-12), 1e-5)
+    return LIMIT_TOLERANCE + np.minimum(POSE_ROUNDOFF / np.maximum(sigma_min, 1e-12), MAX_ROUNDOFF_TOLERANCE)
 
 
 def within_limits_with_roundoff(model, q: NDArray[np.float64]) -> NDArray[np.bool_]:

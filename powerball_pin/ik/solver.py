@@ -32,6 +32,7 @@ from .batch import BatchIKResult, analytic_batch
 from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
 from .limits import (
     LIMIT_TOLERANCE,
+    MAX_ROUNDOFF_TOLERANCE,
     TWO_PI,
     roundoff_tolerance,
     within_limits_with_roundoff,
@@ -291,11 +292,13 @@ class IKSolver:
         if (lo[0] <= q[0] <= hi[0] and lo[1] <= q[1] <= hi[1] and lo[2] <= q[2] <= hi[2]
                 and lo[3] <= q[3] <= hi[3] and lo[4] <= q[4] <= hi[4] and lo[5] <= q[5] <= hi[5]):
             return ""
-        # near a singularity round-off grows as eps / sigma_min(J): recheck with that tolerance
-        tolerance = float(roundoff_tolerance(self.model, np.array([q]))[0])
-        outside = [i for i in range(6) if not self._lower[i] - tolerance <= q[i] <= self._upper[i] + tolerance]
-        if not outside:
-            return ""
+        excess = max(max(self._lower[i] - q[i], q[i] - self._upper[i]) for i in range(6))
+        if excess <= MAX_ROUNDOFF_TOLERANCE:
+            # just outside: near a singularity round-off grows as eps / sigma_min(J), recheck with that
+            tolerance = float(roundoff_tolerance(self.model, np.array([q]))[0])
+            if excess <= tolerance:
+                return ""
+        outside = [i for i in range(6) if not lo[i] <= q[i] <= hi[i]]
         return "; ".join(f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, {self._upper[i]:.4f}]"
                          for i in outside)
 
@@ -403,9 +406,14 @@ class IKSolver:
                             np.broadcast_to(reference, (n, 6))[:, None, :])
             q[~valid] = 0.0
             within = valid & self.model.within_limits(q, LIMIT_TOLERANCE)
-        recheck = valid & ~within  # usually few: near a singularity round-off exceeds LIMIT_TOLERANCE
-        if recheck.any():
-            within[recheck] = within_limits_with_roundoff(self.model, q[recheck])
+        # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
+        outside = np.flatnonzero(valid & ~within)
+        if outside.size:
+            q_outside = q.reshape(-1, 6)[outside]
+            excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1)
+            recheck = outside[excess <= MAX_ROUNDOFF_TOLERANCE]
+            if recheck.size:
+                within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
         return BatchIKResult(q, valid, within, singular, TOPOLOGIES, self.method)
 
 
