@@ -36,7 +36,7 @@ def test_view_ik_matrix_form_equals_the_quaternion_form(tmp_path, capsys):
 @pytest.mark.parametrize(("arguments", "message"), [
     (["--xyz", "0.4", "0", "0.6", "--quat", "1", "1", "0", "0"], "unit quaternion"),
     (["--matrix", *["0"] * 16], "last row"),
-    (["--xyz", "0.4", "0", "0.6", "--frame", "nowhere"], "unknown frame"),
+    (["--xyz", "0.4", "0", "0.6", "--quat", "1", "0", "0", "0", "--frame", "nowhere"], "unknown frame"),
 ])
 def test_view_ik_bad_input_is_one_line_and_exit_2(tmp_path, capsys, arguments, message):
     assert main(["view", "ik", *arguments, "--html", str(tmp_path / "x.html")]) == 2

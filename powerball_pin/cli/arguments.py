@@ -5,8 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 
+import numpy as np
+
 from ..model import RobotModel
 from ..model_file import load_model
+from ..transforms import transform_from_xyz_quaternion
+
+QUATERNION_NORM_TOLERANCE = 1e-6
 
 
 def add_model_argument(parser: argparse.ArgumentParser) -> None:
@@ -29,3 +34,37 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+def add_pose_arguments(parser: argparse.ArgumentParser, what: str = "target pose") -> None:
+    """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat W X Y Z``; ``--orthonormalize``."""
+    pose = parser.add_mutually_exclusive_group(required=True)
+    pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="T",
+                      help=f"{what} as a 4x4 homogeneous transform, 16 numbers row-major (translation in metres)")
+    pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="position in metres")
+    parser.add_argument("--quat", nargs=4, type=finite_float, metavar=("W", "X", "Y", "Z"),
+                        help="orientation as a unit quaternion (w, x, y, z), with --xyz")
+    parser.add_argument("--orthonormalize", action="store_true",
+                        help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded matrices)")
+
+
+def pose_from_args(args: argparse.Namespace) -> np.ndarray:
+    """The 4x4 pose of :func:`add_pose_arguments`; ValueError naming the problem."""
+    if args.matrix is not None:
+        if args.quat is not None:
+            raise ValueError("--quat goes with --xyz, not with --matrix")
+        matrix = np.array(args.matrix, dtype=float).reshape(4, 4)
+        if args.orthonormalize:
+            u, _, vt = np.linalg.svd(matrix[:3, :3])
+            if np.linalg.det(u @ vt) < 0.0:
+                raise ValueError("--matrix: the 3x3 block is a reflection, not a rotation")
+            matrix[:3, :3] = u @ vt
+        return matrix
+    if args.quat is None:
+        raise ValueError("--xyz needs --quat W X Y Z")
+    if args.orthonormalize:
+        raise ValueError("--orthonormalize goes with --matrix")
+    norm = math.sqrt(sum(x * x for x in args.quat))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise ValueError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
+    return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)

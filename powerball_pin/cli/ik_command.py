@@ -9,16 +9,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-
-import numpy as np
 
 from ..ik import describe, solve_ik
-from ..transforms import transform_from_xyz_quaternion
-from . import CliError
-from .arguments import add_model_argument, finite_float, model_from_args
-
-QUATERNION_NORM_TOLERANCE = 1e-6
+from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,48 +19,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "ik", help="inverse kinematics: all solutions for a pose (metres in, radians out)",
         description="All IK solutions of a frame pose in the world, with the topology codes of thesis "
                     "Table 4.3 (wrist, elbow, shoulder bits).")
-    pose = ik.add_mutually_exclusive_group(required=True)
-    pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="T",
-                      help="4x4 homogeneous transform, 16 numbers row-major (translation in metres)")
-    pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="position in metres")
-    ik.add_argument("--quat", nargs=4, type=finite_float, metavar=("W", "X", "Y", "Z"),
-                    help="orientation quaternion (w, x, y, z), with --xyz")
+    add_pose_arguments(ik)
     add_model_argument(ik)
     ik.add_argument("--frame", default="flange", help="frame whose pose is given (default: flange)")
     ik.add_argument("--previous", nargs=6, type=finite_float, metavar="Q",
                     help="previous joint angles q1..q6 in radians: sort by distance, pick the nearest")
-    ik.add_argument("--orthonormalize", action="store_true",
-                    help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded matrices)")
     ik.add_argument("--all", action="store_true", help="include solutions outside the joint limits")
     ik.add_argument("--json", action="store_true", help="print JSON")
     ik.set_defaults(func=run_ik)
 
 
-def target_from_args(args: argparse.Namespace) -> np.ndarray:
-    """The 4x4 target pose from ``--matrix`` or ``--xyz`` + ``--quat``."""
-    if args.matrix is not None:
-        if args.quat is not None:
-            raise CliError("--quat goes with --xyz, not with --matrix")
-        matrix = np.array(args.matrix, dtype=float).reshape(4, 4)
-        if args.orthonormalize:
-            u, _, vt = np.linalg.svd(matrix[:3, :3])
-            if np.linalg.det(u @ vt) < 0.0:
-                raise CliError("--matrix: the 3x3 block is a reflection, not a rotation")
-            matrix[:3, :3] = u @ vt
-        return matrix
-    if args.quat is None:
-        raise CliError("--xyz needs --quat W X Y Z")
-    if args.orthonormalize:
-        raise CliError("--orthonormalize goes with --matrix")
-    norm = math.sqrt(sum(x * x for x in args.quat))
-    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise CliError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
-    return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)
-
-
 def run_ik(args: argparse.Namespace) -> int:
     model = model_from_args(args)
-    target = target_from_args(args)
+    target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous, respect_limits=not args.all)
     if args.json:
         print(json.dumps({"model": model.name, **result.to_dict()}))

@@ -10,10 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
-from ..transforms import transform_from_xyz_quaternion
-from .arguments import add_model_argument, finite_float, model_from_args
+from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,12 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     views.required = True
 
     ik = views.add_parser("ik", help="every IK solution of a pose, labelled with its topology code")
-    pose = ik.add_mutually_exclusive_group(required=True)
-    pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="M",
-                      help="target pose as a 4x4 matrix, 16 numbers row by row (metres)")
-    pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="target position (m)")
-    ik.add_argument("--quat", nargs=4, type=finite_float, metavar=("W", "X", "Y", "Z"),
-                    help="target orientation as a unit quaternion w x y z (with --xyz; default identity)")
+    add_pose_arguments(ik)
     add_model_argument(ik)
     ik.add_argument("--frame", default="flange", help="frame whose pose is the target (default: flange)")
     ik.add_argument("--previous", nargs=6, type=finite_float, metavar="Q",
@@ -50,18 +42,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
     parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
-
-
-def _target_pose(args: argparse.Namespace) -> np.ndarray:
-    if args.matrix is not None:
-        if args.quat is not None:
-            raise ValueError("--quat goes with --xyz, not with --matrix")
-        return np.array(args.matrix, dtype=float).reshape(4, 4)
-    quaternion = np.array(args.quat if args.quat is not None else (1.0, 0.0, 0.0, 0.0))
-    norm = float(np.linalg.norm(quaternion))
-    if abs(norm - 1.0) > 1e-6:
-        raise ValueError(f"--quat must be a unit quaternion (w x y z), its norm is {norm:.9g}")
-    return transform_from_xyz_quaternion(args.xyz, quaternion / norm)
 
 
 def _viewer(args: argparse.Namespace):
@@ -90,7 +70,7 @@ def run_view_ik(args: argparse.Namespace) -> int:
     from ..visualization.ik_view import draw_ik_solutions
 
     model = model_from_args(args)
-    target = _target_pose(args)
+    target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous)
     found = {s.topology for s in result.all_solutions}
     if not found:
