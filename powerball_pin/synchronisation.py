@@ -56,6 +56,8 @@ class DelayEstimate:
     warnings: list[str] = field(default_factory=list)
     refined: bool = False
     residual_rms_m: float | None = None
+    candidates: tuple[tuple[float, float | None], ...] = ()
+    """(delay s, rigid-fit RMS m) of each correlation peak tried; the smallest RMS wins."""
 
     def summary(self) -> str:
         onset = "n/a" if self.onset_delay_s is None else f"{self.onset_delay_s:.4f} s"
@@ -63,6 +65,9 @@ class DelayEstimate:
                 f"{self.correlation:.3f} at grid {self.grid_period_s * 1e3:.2f} ms; motion onset says {onset}")
         if self.refined and self.residual_rms_m is not None:
             text += f"; refined by rigid fit to the model, RMS {self.residual_rms_m * 1e3:.3f} mm"
+            others = [f"{d:.3f} s ({r * 1e3:.1f} mm)" for d, r in self.candidates if r is not None and d != self.delay_s]
+            if others:
+                text += f" (other correlation peaks: {', '.join(others)})"
         return text + "".join(f"; warning: {w}" for w in self.warnings)
 
 
@@ -168,6 +173,31 @@ def _correlate(joints: JointLog, tracker: TrackerLog, period_ns: int, centre_s: 
     return centre_s + lags * period_ns * NS, correlations
 
 
+CANDIDATE_PEAKS = 3
+"""Correlation peaks tried by the rigid-fit refinement (a joint-by-joint run correlates at several lags)."""
+CANDIDATE_SEPARATION_S = 0.5
+"""Minimum spacing (s) of candidate peaks."""
+
+
+def _peak_candidates(lags: NDArray[np.float64], values: NDArray[np.float64], count: int,
+                     separation_s: float) -> list[tuple[float, int]]:
+    """Up to ``count`` highest local maxima (parabolic lag, index), at least ``separation_s`` apart."""
+    finite = np.where(np.isfinite(values), values, -np.inf)
+    order = np.argsort(finite)[::-1]
+    chosen: list[int] = []
+    for index in order:
+        if not np.isfinite(finite[index]) or len(chosen) == count:
+            break
+        if all(abs(lags[index] - lags[other]) >= separation_s for other in chosen):
+            chosen.append(int(index))
+    result = []
+    for index in chosen:
+        window = slice(max(index - 1, 0), min(index + 2, lags.size))
+        lag, _, local = _parabolic_peak(lags[window], values[window])
+        result.append((lag, window.start + local))
+    return result
+
+
 def _parabolic_peak(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float, float, int]:
     best = int(np.nanargmax(y))
     offset = 0.0
@@ -264,7 +294,9 @@ def estimate_delay(
     2. the same on the tracker's frame period (or ``grid_period_s``) around it, with a parabolic peak;
     3. (``refine``) the delay within ``+-refine_range_s`` that minimises the RMS of a rigid fit of the
        markers to the flange poses of ``model`` (default: the nominal Powerball) at the delayed joint
-       angles, fitting the camera pose and marker offsets (``max_frames`` frames used).
+       angles, fitting the camera pose and marker offsets (``max_frames`` frames used). This is done
+       around each of the :data:`CANDIDATE_PEAKS` highest correlation peaks, and the smallest RMS wins:
+       a joint-by-joint run, where every move has a similar speed profile, also correlates one move away.
 
     Streams are masked across gaps longer than ``max_gap_s``.
     """
@@ -282,26 +314,37 @@ def estimate_delay(
     if not np.any(np.isfinite(correlations)):
         raise ValueError("the joint and tracker logs do not overlap in time within the delay search range "
                          f"+-{max_delay_s} s")
-    coarse, _, best = _parabolic_peak(lags, correlations)
-    at_edge = best in (0, lags.size - 1)
-    fine_lags, fine_correlations = _correlate(joints, tracker, period_ns, coarse, 3 * coarse_period_ns * NS,
-                                              max_gap_ns)
-    if np.any(np.isfinite(fine_correlations)):
-        delay, peak, _ = _parabolic_peak(fine_lags, fine_correlations)
-    else:  # pragma: no cover - the coarse search succeeded on the same data
-        delay, peak = coarse, float(np.nanmax(correlations))
+    candidates = _peak_candidates(lags, correlations, CANDIDATE_PEAKS if refine else 1,
+                                  separation_s=CANDIDATE_SEPARATION_S)
     notes: list[str] = []
-    residual = None
+    trials = []
+    for coarse, best in candidates:
+        fine_lags, fine_correlations = _correlate(joints, tracker, period_ns, coarse, 3 * coarse_period_ns * NS,
+                                                  max_gap_ns)
+        if np.any(np.isfinite(fine_correlations)):
+            delay, peak, _ = _parabolic_peak(fine_lags, fine_correlations)
+        else:  # pragma: no cover - the coarse search succeeded on the same data
+            delay, peak = coarse, float(correlations[best])
+        trials.append([delay, peak, coarse, best, None])
     refined = False
     if refine:
         from .model_file import default_model
 
-        try:
-            delay, residual = _refine_with_model(model or default_model(), joints, tracker, delay, refine_range_s,
-                                                 max_gap_s, max_frames)
-            refined = True
-        except ValueError as error:
-            notes.append(f"not refined: {error}")
+        # a periodic motion (one joint after another) correlates at several lags: keep the one whose delayed
+        # joint angles explain the markers best (smallest rigid-fit residual against the model)
+        for trial in trials:
+            try:
+                trial[0], trial[4] = _refine_with_model(model or default_model(), joints, tracker, trial[0],
+                                                        refine_range_s, max_gap_s, max_frames)
+                refined = True
+            except ValueError as error:
+                notes.append(f"not refined at {trial[0]:.3f} s: {error}")
+    if refined:
+        fitted = [trial for trial in trials if trial[4] is not None]
+        delay, peak, coarse, best, residual = min(fitted, key=lambda trial: trial[4])
+    else:
+        delay, peak, coarse, best, residual = trials[0]
+    at_edge = best in (0, lags.size - 1)
     onset_grid = np.arange(joints.timestamps_ns[0], joints.timestamps_ns[-1], period_ns, dtype=np.int64)
     onset_joint = _onset(onset_grid, _grid_speed_joints(joints, onset_grid, max(max_gap_ns, 3 * period_ns)))
     tracker_grid = np.arange(tracker.timestamps_ns[0], tracker.timestamps_ns[-1], period_ns, dtype=np.int64)
@@ -313,8 +356,9 @@ def estimate_delay(
         notes.append(f"weak correlation peak {peak:.2f}: is there motion in both logs?")
     if at_edge:
         notes.append(f"the best lag is at the edge of the search range +-{max_delay_s} s")
+    tried = tuple((float(trial[0]), None if trial[4] is None else float(trial[4])) for trial in trials)
     return DelayEstimate(delay, coarse, onset_delay, peak, period_ns * NS, lags, correlations, notes,
-                         refined, residual)
+                         refined, residual, tried)
 
 
 @dataclass(frozen=True)

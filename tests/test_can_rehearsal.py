@@ -99,16 +99,16 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
     offsets = np.array([[0.05, 0.0, 0.03], [-0.04, 0.05, 0.02], [0.0, -0.06, 0.04]])
     world_to_camera = transform_from_xyz_rpy([0.2, -0.1, 2.0], [math.pi, 0.1, -0.3])
     stamps = truth_ns + round(delay_s * 1e9)
-    # the search range is kept to +-1 s: on this short sequence every move has nearly the same speed profile,
-    # and estimate_delay over its default +-5 s locked onto a lag one move away (-3.03 s) in a trial run;
-    # it also missed (0.30 s) on faster runs (360 deg/s) whose recording had scheduling gaps
+    # on this short sequence every move has nearly the same speed profile, so the speed cross-correlation
+    # also peaks one move away (-3.03 s); estimate_delay's default +-5 s search must still pick 0.37 s
+    # (it does so by the rigid-fit residual of each candidate peak)
 
     # 1. synchronisation: markers from the model the master ran (exact), the joint angles must reproduce them
     tracker_path = tmp_path / "tracker.csv"
     write_tracker_log(tracker_path, TrackerLog(stamps, ["m1", "m2", "m3"],
                                                marker_positions(model, truth_q, offsets, world_to_camera)))
     tracker = read_tracker_log(tracker_path)
-    estimate = estimate_delay(joints, tracker, max_delay_s=1.0)
+    estimate = estimate_delay(joints, tracker)
     assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
     samples = build_samples(joints, tracker, estimate.delay_s)
     assert len(samples) > 0.8 * len(tracker)
@@ -124,7 +124,7 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
     measured += np.random.default_rng(2).normal(0.0, 1e-4, measured.shape)
     write_tracker_log(tracker_path, TrackerLog(stamps, ["m1", "m2", "m3"], measured))
     tracker = read_tracker_log(tracker_path)
-    estimate = estimate_delay(joints, tracker, max_delay_s=1.0)
+    estimate = estimate_delay(joints, tracker)
     assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
     result = calibrate(build_samples(joints, tracker, estimate.delay_s), model)
     print(f"calibration: RMS {result.errors_before.rms * 1e3:.3f} mm -> {result.errors_after.rms * 1e3:.3f} mm, "

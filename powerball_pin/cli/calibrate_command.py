@@ -87,7 +87,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
             say("static-pose dataset: delay 0")
         else:
             say("estimating the joint-to-tracker delay")
-            estimate = estimate_delay(joints, tracker)
+            estimate = estimate_delay(joints, tracker, model=nominal)
             delay = estimate.delay_s
             say(estimate.summary())
     samples = build_samples(joints, tracker, delay)

@@ -34,7 +34,7 @@ def run_demo(args: argparse.Namespace) -> int:
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
-    delay = estimate_delay(simulation.joints, simulation.tracker).delay_s
+    delay = estimate_delay(simulation.joints, simulation.tracker, model=simulation.nominal_model).delay_s
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
     samples = build_samples(simulation.joints, simulation.tracker, delay)
     result = calibrate(samples, simulation.nominal_model)
