@@ -13,15 +13,15 @@ import os
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES: tuple[str, ...] = (
-    "powerball_pin.cli.model_commands",
+COMMAND_MODULES: tuple[str, ...] = (  # in the order `powerball --help` lists them
     "powerball_pin.cli.demo_command",
+    "powerball_pin.cli.model_commands",
+    "powerball_pin.cli.ik_command",
+    "powerball_pin.cli.simulate_command",
+    "powerball_pin.cli.calibrate_command",
+    "powerball_pin.cli.view_command",
     "powerball_pin.cli.export_command",
     "powerball_pin.cli.arm_command",
-    "powerball_pin.cli.calibrate_command",
-    "powerball_pin.cli.simulate_command",
-    "powerball_pin.cli.ik_command",
-    "powerball_pin.cli.view_command",
 )
 
 
@@ -32,8 +32,8 @@ class CliError(Exception):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="powerball",
-        description="Kinematics and calibration of the Schunk Powerball LWA 4P (and any 6R DH arm). "
-        "Units: metres, radians, seconds.",
+        description="Kinematics, IK, calibration, views, export and CAN control of the Schunk Powerball LWA 4P "
+        "(and any 6R DH arm). Units: metres, radians, seconds.",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
