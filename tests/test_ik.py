@@ -4,7 +4,8 @@ nearest selection, degenerate and unreachable cases, batch, refinement on non-no
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+import pickle
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from hypothesis import strategies as st
 from powerball_pin import FixedFrame, Kinematics, default_model, forward_kinematics_dh
 from powerball_pin.ik import (
     TOPOLOGIES,
+    IKResult,
     IKSolver,
     branch_index,
     geometry_deviation,
@@ -199,6 +201,30 @@ def test_joint_limit_filtering_reports_dropped(model, kinematics):
         assert all(model.within_limits(s.q, 1e-10) for s in result.solutions)
         unfiltered = solver.solve(target, respect_limits=False)
         assert len(unfiltered.solutions) == len(unfiltered.all_solutions) == 8
+    assert checked > 20
+
+
+def test_dropped_reasons_formatted_on_read_name_the_joints_outside(model, kinematics):
+    """The analytic path formats the "outside joint limits" reasons only when ``dropped`` is read."""
+    lower, upper = model.joint_limits()
+    checked = 0
+    for q in model.random_configurations(40, np.random.default_rng(13)):
+        result = solve_ik(model, kinematics.transform_frame_to_world(q))
+        for solution in result.all_solutions:
+            if solution.within_limits:
+                assert solution.topology not in result.dropped
+                continue
+            checked += 1
+            outside = [i for i in range(6) if not lower[i] - 1e-10 <= solution.q[i] <= upper[i] + 1e-10]
+            assert outside and result.dropped[solution.topology] == "outside joint limits: " + "; ".join(
+                f"{model.joint_names[i]} = {solution.q[i]:.4f} rad not in [{lower[i]:.4f}, {upper[i]:.4f}]"
+                for i in outside)
+        assert list(result.dropped) == [code for code in TOPOLOGIES if code in result.dropped]
+        # the same object as the dataclass constructor builds, and it pickles with its reasons
+        rebuilt = IKResult(**{f.name: getattr(result, f.name) for f in fields(IKResult)})
+        assert rebuilt.to_dict() == result.to_dict()
+        unread = solve_ik(model, kinematics.transform_frame_to_world(q))
+        assert pickle.loads(pickle.dumps(unread)).dropped == result.dropped
     assert checked > 20
 
 

@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model import FLANGE_FRAME, RobotModel
-from .analytic import AnalyticSolution, solve_analytic
+from .analytic import AnalyticSolution, kernel_constants, solve_analytic, solve_branches
 from .batch import BatchIKResult, analytic_batch
 from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
 from .limits import (
@@ -48,6 +49,11 @@ ROTATION_TOLERANCE_INPUT = 1e-6
 
 DUPLICATE_TOLERANCE = 1e-7
 """Refined branches closer than this (rad, every joint) are the same configuration."""
+
+_HUGE = 1e300
+"""Translations beyond this take the detailed check (which tells infinite from finite)."""
+
+_by_distance = attrgetter("distance_to_previous")
 
 
 @dataclass(slots=True, eq=False)
@@ -133,7 +139,23 @@ class IKResult:
 
 
 def _check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[float]]:
-    """Rows of a finite rigid 4x4 transform, or ValueError naming the problem (pure Python: fast)."""
+    """Rows of a finite rigid 4x4 transform, or ValueError naming the problem (pure Python: fast).
+
+    The common case (a float64 4x4 array, last row exactly [0, 0, 0, 1], |R^T R - I| within the
+    tolerance, det > 0, finite translation) is accepted with one chain of comparisons; anything
+    else takes the detailed checks below, which raise with the reason (NaN fails every comparison).
+    """
+    if type(transform) is np.ndarray and transform.dtype == np.float64 and transform.shape == (4, 4):
+        rows = transform.tolist()
+        (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), (l0, l1, l2, l3) = rows
+        t = ROTATION_TOLERANCE_INPUT
+        if (-t <= r00 * r00 + r10 * r10 + r20 * r20 - 1.0 <= t and -t <= r01 * r01 + r11 * r11 + r21 * r21 - 1.0 <= t
+                and -t <= r02 * r02 + r12 * r12 + r22 * r22 - 1.0 <= t and -t <= r00 * r01 + r10 * r11 + r20 * r21 <= t
+                and -t <= r00 * r02 + r10 * r12 + r20 * r22 <= t and -t <= r01 * r02 + r11 * r12 + r21 * r22 <= t
+                and (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22 > 0.0
+                and -_HUGE < x < _HUGE and -_HUGE < y < _HUGE and -_HUGE < z < _HUGE
+                and l0 == 0.0 and l1 == 0.0 and l2 == 0.0 and l3 == 1.0):
+            return rows
     try:
         matrix = np.asarray(transform, dtype=float)
     except (TypeError, ValueError):
@@ -192,7 +214,10 @@ def _check_previous(previous: ArrayLike | None, dof: int) -> tuple[float, ...] |
     if previous is None:
         return None
     try:
-        q = tuple(np.asarray(previous, dtype=float).reshape(-1).tolist())
+        if type(previous) is np.ndarray and previous.dtype == np.float64 and previous.ndim == 1:
+            q = tuple(previous.tolist())
+        else:
+            q = tuple(np.asarray(previous, dtype=float).reshape(-1).tolist())
     except (TypeError, ValueError):
         raise ValueError("previous configuration must be joint angles (numbers, rad)") from None
     if len(q) != dof:
@@ -222,12 +247,18 @@ class IKSolver:
         self._names = model.joint_names
         self._low = [x - LIMIT_TOLERANCE for x in self._lower]
         self._high = [x + LIMIT_TOLERANCE for x in self._upper]
+        # beyond these (MAX_ROUNDOFF_TOLERANCE outside a limit) a joint is outside without the round-off recheck
+        self._low_roundoff = [x - MAX_ROUNDOFF_TOLERANCE for x in self._lower]
+        self._high_roundoff = [x + MAX_ROUNDOFF_TOLERANCE for x in self._upper]
+        self._limit_text = [f" rad not in [{low:.4f}, {high:.4f}]" for low, high in zip(
+            self._lower, self._upper, strict=True)]
         # joints whose range reaches past +-pi: there the 2 pi-equivalent inside the limits may not be principal
         self._wide_joints = [i for i in range(6) if self._lower[i] < -math.pi or self._upper[i] > math.pi]
         base = np.asarray(model.transform_base_to_world, dtype=float)
         self._base_inverse = None if np.array_equal(base, np.eye(4)) else _invert(base)
         self._tool_inverse: dict[str, NDArray[np.float64] | None] = {FLANGE_FRAME: None}
         self._kinematics = None
+        self._constants = kernel_constants(self.geometry)
 
     @property
     def kinematics(self):
@@ -262,17 +293,16 @@ class IKSolver:
         ``nearest`` is the first, and it fixes theta1/theta4 at singularities.
         """
         rows = _check_pose(transform_frame_to_world)
-        previous_tuple = _check_previous(previous, 6)
-        if self._base_inverse is not None or self._tool(frame) is not None:
+        previous_tuple = None if previous is None else _check_previous(previous, 6)
+        if (frame != FLANGE_FRAME or self._base_inverse is not None) and (
+                self._base_inverse is not None or self._tool(frame) is not None):
             rows = self.flange_in_base(np.array(rows), frame).tolist()
+        if self.method == "analytic":
+            return self._solve_analytic(rows, previous_tuple, frame, respect_limits)
         rotation = (rows[0][:3], rows[1][:3], rows[2][:3])
         position = (rows[0][3], rows[1][3], rows[2][3])
-        analytic = solve_analytic(self.geometry, rotation, position, previous_tuple,
-                                  seeding=self.method == "refined")
-        if self.method == "analytic":
-            candidates, dropped = self._analytic_candidates(analytic, previous_tuple)
-        else:
-            candidates, dropped = self._refined_candidates(analytic, transform_frame_to_world, frame, previous_tuple)
+        analytic = solve_analytic(self.geometry, rotation, position, previous_tuple, seeding=True)
+        candidates, dropped = self._refined_candidates(analytic, transform_frame_to_world, frame, previous_tuple)
         return self._result(candidates, dropped, previous_tuple, frame, respect_limits)
 
     def wrap(self, q: list[float] | tuple[float, ...], previous: tuple[float, ...] | None = None) -> list[float]:
@@ -288,34 +318,89 @@ class IKSolver:
 
     def _violation(self, q: list[float]) -> str:
         """"" when inside the limits, else which joints are outside."""
-        lo, hi = self._low, self._high
-        if (lo[0] <= q[0] <= hi[0] and lo[1] <= q[1] <= hi[1] and lo[2] <= q[2] <= hi[2]
-                and lo[3] <= q[3] <= hi[3] and lo[4] <= q[4] <= hi[4] and lo[5] <= q[5] <= hi[5]):
-            return ""
-        excess = max(max(self._lower[i] - q[i], q[i] - self._upper[i]) for i in range(6))
-        if excess <= MAX_ROUNDOFF_TOLERANCE:
-            # just outside: near a singularity round-off grows as eps / sigma_min(J), recheck with that
-            tolerance = float(roundoff_tolerance(self.model, np.array([q]))[0])
-            if excess <= tolerance:
-                return ""
-        outside = [i for i in range(6) if not lo[i] <= q[i] <= hi[i]]
-        return "; ".join(f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, {self._upper[i]:.4f}]"
-                         for i in outside)
+        return "" if self._inside(q) else self._outside_text(q)
 
-    def _analytic_candidates(self, analytic: AnalyticSolution, previous: tuple[float, ...] | None):
-        if analytic.branches is None:
-            return [], {code: analytic.reason for code in TOPOLOGIES}
-        dropped: dict[str, str] = {}
-        candidates = []
-        wrap = self._wide_joints and self.wrap
-        for k, branch in enumerate(analytic.branches):
-            if branch.duplicate_of >= 0:
-                dropped[TOPOLOGIES[k]] = (f"same configuration as {TOPOLOGIES[branch.duplicate_of]} "
-                                          f"(singular: {branch.singular})")
+    def _inside(self, q: list[float] | tuple[float, ...]) -> bool:
+        """Inside ``[lower, upper]`` within LIMIT_TOLERANCE, or just outside (at most MAX_ROUNDOFF_TOLERANCE)
+        but within the conditioning-aware round-off tolerance (near a singularity)."""
+        lo, hi = self._low, self._high
+        if all(lo[i] <= q[i] <= hi[i] for i in range(6)):
+            return True
+        low, high = self._low_roundoff, self._high_roundoff
+        return all(low[i] <= q[i] <= high[i] for i in range(6)) and self._within_roundoff(q)
+
+    def _within_roundoff(self, q: list[float] | tuple[float, ...]) -> bool:
+        """For q just outside a limit: near a singularity round-off grows as eps / sigma_min(J), recheck with that."""
+        lower, upper = self._lower, self._upper
+        excess = max(max(lower[i] - q[i], q[i] - upper[i]) for i in range(6))
+        return excess <= float(roundoff_tolerance(self.model, np.array([q]))[0])
+
+    def _outside_text(self, q: list[float] | tuple[float, ...]) -> str:
+        """Which joints of q are outside their limits, e.g. "joint_5 = 2.5000 rad not in [-2.4435, 2.4435]"."""
+        lo, hi = self._low, self._high
+        return "; ".join([f"{self._names[i]} = {q[i]:.4f}{self._limit_text[i]}" for i in range(6)
+                          if not lo[i] <= q[i] <= hi[i]])
+
+    def _solve_analytic(self, rows: list[list[float]], previous: tuple[float, ...] | None, frame: str,
+                        respect_limits: bool) -> IKResult:
+        """The analytic path of :meth:`solve` in plain floats: kernel, wrapping, limit check, one (m, 6) array.
+
+        The "outside joint limits" reasons are formatted when ``dropped`` is first read.
+        """
+        qs, notes, duplicates = solve_branches(self._constants, rows, previous)
+        reference = None if previous is None else np.array(previous)
+        if qs is None:  # unreachable: notes is the reason
+            return _new_result([], [], dict.fromkeys(TOPOLOGIES, notes), "analytic", frame, reference, notes,
+                               self.geometry)
+        lo0, lo1, lo2, lo3, lo4, lo5 = self._low
+        hi0, hi1, hi2, hi3, hi4, hi5 = self._high
+        low0, low1, low2, low3, low4, low5 = self._low_roundoff
+        high0, high1, high2, high3, high4, high5 = self._high_roundoff
+        wide = self._wide_joints
+        new = object.__new__
+        dropped = []  # (code, reason or q outside the limits), in Table 4.3 order
+        all_solutions = []
+        solutions = []
+        flat: list[float] = []
+        for k in range(8):
+            q = qs[k]
+            code = TOPOLOGIES[k]
+            if duplicates is not None and duplicates[k] >= 0:
+                dropped.append((code, f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {notes[k]})"))
                 continue
-            q = wrap(branch.q, previous) if wrap else list(branch.q)
-            candidates.append((k, q, branch.singular, 0, None, None))
-        return candidates, dropped
+            if wide:
+                q = self.wrap(q, previous)
+            a, b, c, d, e, f = q
+            if lo0 <= a <= hi0 and lo1 <= b <= hi1 and lo2 <= c <= hi2 and lo3 <= d <= hi3 and lo4 <= e <= hi4 \
+                    and lo5 <= f <= hi5:
+                inside = True
+            else:  # just outside (rare): the round-off recheck
+                inside = (low0 <= a <= high0 and low1 <= b <= high1 and low2 <= c <= high2 and low3 <= d <= high3
+                          and low4 <= e <= high4 and low5 <= f <= high5 and self._within_roundoff(q))
+            note = "" if notes is None else notes[k]
+            # the IKSolution fields without its __init__ call (q set below from one array)
+            solution = new(IKSolution)
+            solution.topology = code
+            solution.singular = note != ""
+            solution.within_limits = inside
+            solution.distance_to_previous = None if previous is None else math.dist(q, previous)
+            solution.singularity = note
+            solution.iterations = 0
+            solution.position_error = solution.rotation_error = None
+            all_solutions.append(solution)
+            flat += q
+            if inside or not respect_limits:
+                solutions.append(solution)
+            else:
+                dropped.append((code, q))
+        for solution, q_array in zip(all_solutions, np.fromiter(flat, dtype=float, count=len(flat)).reshape(
+                len(all_solutions), 6), strict=True):
+            solution.q = q_array
+        if previous is not None:
+            solutions.sort(key=_by_distance)
+        reason = None if solutions else f"all {len(all_solutions)} solutions are outside the joint limits"
+        return _new_result(solutions, all_solutions, _PendingReasons(self._outside_text, dropped) if dropped else {},
+                           "analytic", frame, reference, reason, self.geometry)
 
     def _refined_candidates(self, analytic: AnalyticSolution, target: ArrayLike, frame: str,
                             previous: tuple[float, ...] | None):
@@ -360,7 +445,7 @@ class IKSolver:
             else:
                 solutions.append(solution)
         if previous is not None:
-            solutions.sort(key=_distance)
+            solutions.sort(key=_by_distance)
         reason = None
         if not solutions:
             if all_solutions:
@@ -417,11 +502,47 @@ class IKSolver:
         return BatchIKResult(q, valid, within, singular, TOPOLOGIES, self.method)
 
 
+class _PendingReasons:
+    """Entries of :attr:`IKResult.dropped` not formatted yet: (code, reason) or (code, q outside the limits)."""
+
+    __slots__ = ("entries", "outside_text")
+
+    def __init__(self, outside_text, entries: list[tuple[str, str | list[float] | tuple[float, ...]]]) -> None:
+        self.outside_text = outside_text
+        self.entries = entries
+
+    def format(self) -> dict[str, str]:
+        return {code: reason if isinstance(reason, str) else f"outside joint limits: {self.outside_text(reason)}"
+                for code, reason in self.entries}
+
+    def __reduce__(self):  # pickles as the formatted dict
+        return dict, (self.format(),)
+
+
+def _get_dropped(result: IKResult) -> dict[str, str]:
+    value = result.__dict__["_dropped"]
+    if type(value) is _PendingReasons:
+        value = result.__dict__["_dropped"] = value.format()
+    return value
+
+
+def _set_dropped(result: IKResult, value) -> None:  # only the dataclass __init__ (object.__setattr__) gets here
+    result.__dict__["_dropped"] = value
+
+
+IKResult.dropped = property(_get_dropped, _set_dropped, doc="topology -> reason for each code not in ``solutions``")
+
+
+def _new_result(solutions: list[IKSolution], all_solutions: list[IKSolution], dropped, method: str, frame: str,
+                previous: NDArray[np.float64] | None, reason: str | None, geometry: NominalGeometry) -> IKResult:
+    """An :class:`IKResult` without the frozen-dataclass ``__init__`` (eight ``object.__setattr__`` calls)."""
+    result = object.__new__(IKResult)
+    result.__dict__.update(solutions=solutions, all_solutions=all_solutions, _dropped=dropped, method=method,
+                           frame=frame, previous=previous, reason=reason, geometry=geometry)
+    return result
+
+
 _SOLVERS: dict[int, tuple[RobotModel, IKSolver]] = {}
-
-
-def _distance(solution: IKSolution) -> float:
-    return solution.distance_to_previous
 
 
 def solver_for(model: RobotModel) -> IKSolver:
