@@ -44,6 +44,15 @@ _VALUE_PATTERN = re.compile(
 )
 
 
+_PLAUSIBLE = {
+    "length": (20.0, "millimetres", "205 mm"),
+    "angle": (2.0 * math.pi + 1e-9, "degrees", "170 deg"),
+    "angular_velocity": (20.0, "deg/s", "72 deg/s"),
+}
+"""Largest magnitude accepted per kind (m, rad, rad/s): beyond it a plain number is a unit mistake
+(20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a drive's)."""
+
+
 class ModelFileError(ValueError):
     """A model file is malformed; the message names the file, the key and the problem."""
 
@@ -69,7 +78,10 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
         if match["pi"]:
             number *= math.pi
         if match["divisor"]:
-            number /= float(match["divisor"])
+            divisor = float(match["divisor"])
+            if divisor == 0.0:
+                raise ModelFileError(source, key, f"division by zero in {value!r}")
+            number /= divisor
         if match["sign"] == "-":
             number = -number
         unit = match["unit"]
@@ -86,6 +98,13 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
         raise ModelFileError(source, key, f"expected a number, got {type(value).__name__}")
     if not math.isfinite(number):
         raise ModelFileError(source, key, f"value must be finite, got {value!r}")
+    limit, looks_like, hint = _PLAUSIBLE[kind]
+    if abs(number) > limit:
+        raise ModelFileError(
+            source, key,
+            f"{value!r} is {number!r} in SI units, beyond {limit:g}: this looks like {looks_like} "
+            f"(write it with its unit, e.g. {hint!r}, or in SI units)",
+        )
     return number
 
 

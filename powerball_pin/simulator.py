@@ -96,14 +96,17 @@ class SimulationSettings:
             "max_joint_gap_s": self.max_joint_gap_s >= 0,
             "encoder_noise_rad": self.encoder_noise_rad >= 0,
             "tracker_rate_hz": self.tracker_rate_hz > 0,
-            "tracker_jitter_s": 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
+            "tracker_jitter_s": self.tracker_rate_hz > 0 and 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
             "record_margin_s": self.record_margin_s >= 0,
             "camera_distance_m": self.camera_distance_m > 0.5,
             "pose_count": self.pose_count is None or self.pose_count >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"invalid simulation setting(s): {', '.join(f'{n}={getattr(self, n)!r}' for n in bad)}")
+            hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
+                                         f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
+            raise ValueError("invalid simulation setting(s): "
+                             + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
         if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
             raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):

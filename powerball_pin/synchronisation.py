@@ -58,6 +58,9 @@ class DelayEstimate:
     residual_rms_m: float | None = None
     candidates: tuple[tuple[float, float | None], ...] = ()
     """(delay s, rigid-fit RMS m) of each correlation peak tried; the smallest RMS wins."""
+    reliable: bool = True
+    """False when the best lag is at the edge of the search range or the refined rigid-fit RMS exceeds
+    :data:`UNRELIABLE_RMS_M`: do not calibrate with this delay."""
 
     def summary(self) -> str:
         onset = "n/a" if self.onset_delay_s is None else f"{self.onset_delay_s:.4f} s"
@@ -172,6 +175,10 @@ def _correlate(joints: JointLog, tracker: TrackerLog, period_ns: int, centre_s: 
     correlations = _pearson_by_lag(marker_speed, joint_speed, lags, overlap)
     return centre_s + lags * period_ns * NS, correlations
 
+
+UNRELIABLE_RMS_M = 0.02
+"""Rigid-fit RMS (m) above which a delay is not trusted: at the right delay the markers fit the nominal
+model to its errors plus noise (about 1 mm in the simulated runs); a wrong one leaves tens of centimetres."""
 
 CANDIDATE_PEAKS = 3
 """Correlation peaks tried by the rigid-fit refinement (a joint-by-joint run correlates at several lags)."""
@@ -356,9 +363,14 @@ def estimate_delay(
         notes.append(f"weak correlation peak {peak:.2f}: is there motion in both logs?")
     if at_edge:
         notes.append(f"the best lag is at the edge of the search range +-{max_delay_s} s")
+    if refined and residual is not None and residual > UNRELIABLE_RMS_M:
+        notes.append(f"the markers do not fit the model at this delay (rigid-fit RMS {residual * 1e3:.1f} mm > "
+                     f"{UNRELIABLE_RMS_M * 1e3:g} mm): the true delay is probably outside +-{max_delay_s} s "
+                     "or the logs do not belong together")
+    reliable = (not at_edge) and (not refined or residual is None or residual <= UNRELIABLE_RMS_M)
     tried = tuple((float(trial[0]), None if trial[4] is None else float(trial[4])) for trial in trials)
     return DelayEstimate(delay, coarse, onset_delay, peak, period_ns * NS, lags, correlations, notes,
-                         refined, residual, tried)
+                         refined, residual, tried, reliable)
 
 
 @dataclass(frozen=True)

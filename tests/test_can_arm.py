@@ -209,6 +209,23 @@ def test_silent_node_triggers_quick_stop_within_the_limit(channel):
         assert_none_enabled(sim, skip=(5,))
 
 
+def test_a_failing_watchdog_check_stops_the_arm(channel, monkeypatch):
+    """A watchdog that cannot check (a bug, a bus error) must quick-stop, not die silently."""
+    with SimulatedArm(channel=channel) as sim:
+        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+            _moving(arm)
+
+            def broken(now):
+                raise OSError("bus read failed")
+
+            monkeypatch.setattr(arm.feedback_watchdog, "check", broken)
+            time.sleep(0.4)
+            assert_none_enabled(sim)
+            arm.wait(0.1)
+        assert stopped.value.event.kind == "exception"
+        assert "watchdog check failed" in str(stopped.value) and "bus read failed" in str(stopped.value)
+
+
 def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
     with SimulatedArm(channel=channel) as sim:
         with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:

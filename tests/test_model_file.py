@@ -84,6 +84,13 @@ MALFORMED = {
     ),
     "short xyz": (lambda d: d.update(frames={"tool": {"xyz": [0, 0]}}), "frames.tool.xyz: expected a list of 3"),
     "no name": (lambda d: d.pop("name"), "name: missing"),
+    "millimetres as metres": (lambda d: d["joints"][0].update(d=205), "joints[0].d: 205 is 205.0 in SI units, beyond 20"),
+    "degrees as radians": (lambda d: d["joints"][0].update(alpha=-90), "joints[0].alpha: -90 is -90.0 in SI units"),
+    "degree limits": (
+        lambda d: d["joints"][2]["limits"].update(lower=-155, upper=155), "joints[2].limits.lower: -155 is -155.0"
+    ),
+    "deg/s as rad/s": (lambda d: d["joints"][1]["limits"].update(velocity=72), "this looks like deg/s"),
+    "division by zero": (lambda d: d["joints"][1].update(alpha="2*pi/0"), "division by zero"),
 }
 
 

@@ -98,6 +98,8 @@ class CalibrationResult:
     baseline_vector: NDArray[np.float64]
     warnings: list[str] = field(default_factory=list)
     dropped_markers: list[str] = field(default_factory=list)
+    implausible: list[str] = field(default_factory=list)
+    """DH values that moved further from nominal than a well-built arm allows (options.physical_*_bound)."""
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -259,12 +261,14 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     baseline_all = MarkerMeasurementModel(nominal, observations, space).errors(baseline.vector)
     model = replace(nominal.with_dh_table(state.dh_table), name=f"{nominal.name}_calibrated")
     deviation = state.dh_table - dh_nominal
+    implausible = []
     for i in range(6):
         for c, label in enumerate(("theta_offset", "d", "a", "alpha")):
             bound = options.physical_angle_bound if c in (0, 3) else options.physical_length_bound
             if abs(deviation[i, c]) > bound:
-                warnings.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} from nominal (bound {bound:.3g}): "
-                                "check the data and the nominal model")
+                implausible.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
+                                   f"from nominal (bound {bound:.3g})")
+    warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
     result = CalibrationResult(
         model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
         covariance=cov, sigma=sigma, identifiability=identifiability, condition_number=condition,
@@ -274,7 +278,7 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         holdout_samples=int(held_out.size), inliers=int(inlier_points.sum()),
         outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
         time_s=time.perf_counter() - began, observations=observations, baseline_vector=baseline.vector,
-        warnings=warnings, dropped_markers=dropped, notes=notes)
+        warnings=warnings, implausible=implausible, dropped_markers=dropped, notes=notes)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result

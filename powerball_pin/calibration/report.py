@@ -43,6 +43,17 @@ def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: 
     return path
 
 
+def _json_safe(value: Any) -> Any:
+    """NaN and infinities (e.g. the statistics of an empty held-out set) become null: strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(item) for item in value]
+    return value
+
+
 def _finite(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
@@ -110,8 +121,9 @@ def summary_lines(result: CalibrationResult) -> list[str]:
         f"{result.outliers} outliers), start from {result.start_method.replace('_', ' ')}",
         f"free parameters: {int(result.space.free.sum())}; fixed at nominal: {fixed}",
         f"RMS error: {result.errors_before.rms * 1e3:.3f} mm nominal -> {result.errors_after.rms * 1e3:.3f} mm "
-        f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> {result.holdout_after.rms * 1e3:.3f} mm "
-        f"(max {result.holdout_after.maximum * 1e3:.3f} mm)",
+        + (f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> {result.holdout_after.rms * 1e3:.3f} mm "
+           f"(max {result.holdout_after.maximum * 1e3:.3f} mm)" if result.holdout_samples else
+           "calibrated; no held-out samples (holdout fraction 0)"),
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
         f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
     ]
@@ -152,5 +164,5 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
         for name, path in write_plots(result, out).items():
             paths[name] = path
         report["plots"] = sorted(p.name for p in paths.values() if p.suffix == ".png")
-    paths["report"].write_text(json.dumps(report, indent=2) + "\n")
+    paths["report"].write_text(json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
     return paths

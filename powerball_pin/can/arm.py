@@ -467,7 +467,11 @@ class Arm:
         period = self.config.watchdog_period_s
         while not self._stop_threads.wait(period):
             now = time.monotonic()
-            event = self.feedback_watchdog.check(now) or self.heartbeats.check(now)
+            try:
+                event = self.feedback_watchdog.check(now) or self.heartbeats.check(now)
+            except Exception as error:  # a watchdog that cannot check must stop the arm, not die silently
+                logger.exception("watchdog check failed")
+                event = SafetyEvent("exception", f"watchdog check failed: {error!r}", now)
             if event is not None and self._fault is None:
                 self._trip(event)
 

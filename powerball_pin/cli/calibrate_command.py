@@ -14,6 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from . import CliError
 from .arguments import finite_float
 
@@ -33,6 +35,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--delay", type=finite_float, metavar="SECONDS", default=None,
                         help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
                              "t + delay); default: estimated; 0 for static poses")
+    parser.add_argument("--max-delay", type=finite_float, metavar="SECONDS", default=10.0,
+                        help="delay search range +-SECONDS when --delay is not given (default 10)")
+    parser.add_argument("--accept-large-changes", action="store_true",
+                        help="write the result even when DH values moved further from nominal than a well-built "
+                             "arm allows (5 cm, 5 deg); by default such a calibration is refused")
     parser.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="joint log angle unit")
     parser.add_argument("--length-unit", choices=("m", "mm"), default="m", help="tracker log length unit")
     parser.add_argument("--loss", default="soft_l1", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
@@ -82,19 +89,29 @@ def run_calibrate(args: argparse.Namespace) -> int:
         raise CliError("give a DATASET_DIR, or both --joints FILE and --tracker FILE")
     delay = args.delay
     if delay is None:
+        if not static and len(joints) == len(tracker) and np.array_equal(joints.timestamps_ns, tracker.timestamps_ns):
+            static = True
+            say("joint and tracker timestamps match one to one: static poses")
         if static:
             delay = 0.0
-            say("static-pose dataset: delay 0")
+            say("static-pose data: delay 0")
         else:
-            say("estimating the joint-to-tracker delay")
-            estimate = estimate_delay(joints, tracker, model=nominal)
+            say(f"estimating the joint-to-tracker delay (search +-{args.max_delay:g} s)")
+            estimate = estimate_delay(joints, tracker, max_delay_s=args.max_delay, model=nominal)
             delay = estimate.delay_s
             say(estimate.summary())
+            if not estimate.reliable:
+                raise CliError(f"the delay estimate {delay:.3f} s is not reliable ({'; '.join(estimate.warnings)}); "
+                               "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses")
     samples = build_samples(joints, tracker, delay)
     say(str(samples.summary))
     options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
                                  holdout_fraction=args.holdout, fixed=tuple(args.fix))
     result = calibrate(samples, nominal, options, progress=say)
+    if result.implausible and not args.accept_large_changes:
+        raise CliError("calibration refused, nothing written: " + "; ".join(result.implausible)
+                       + ". A well-built arm does not move that far from nominal: check the delay, the units and "
+                       "the nominal model (or pass --accept-large-changes)")
     paths = write_outputs(result, args.output, delay_s=delay, sample_summary=samples.summary, source=source,
                           plots=not args.no_plots)
     for line in summary_lines(result):
