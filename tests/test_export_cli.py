@@ -133,3 +133,20 @@ def test_exported_urdf_fk_matches_with_camera_link(nominal_model):
     assert text.count('<link name="camera">') == 1 and '<parent link="world"/><child link="camera"/>' in text
     with pytest.raises(ValueError, match="already a link"):
         urdf_for_export(nominal_model, camera=CameraFrame(CAMERA, name="flange"))
+
+
+def test_camera_from_the_report_powerball_calibrate_writes(tmp_path):
+    """``powerball calibrate`` writes transform_world_to_camera; the exported camera link is its inverse."""
+    from powerball_pin.simulator import SimulationSettings, simulate_dataset
+    from powerball_pin.transforms import invert_transform
+
+    data, calibration = tmp_path / "data", tmp_path / "calibration"
+    simulate_dataset(SimulationSettings(seed=2, sequence="static-poses", pose_count=40)).write(data)
+    assert main(["calibrate", str(data), "-o", str(calibration), "--no-plots", "--quiet"]) == 0
+    report = json.loads((calibration / "report.json").read_text())
+    out = tmp_path / "robot.urdf"
+    model_file = calibration / "model_calibrated.yaml"
+    assert main(["export", "urdf", "--model", str(model_file), "--with-camera", str(calibration / "report.json"),
+                 "-o", str(out)]) == 0
+    expected = invert_transform(np.array(report["transform_world_to_camera"]))
+    np.testing.assert_allclose(_camera_pose_from_urdf(out, load_model(model_file)), expected, atol=1e-12)

@@ -5,8 +5,8 @@ frames (tracker markers, tools) are fixed links under ``flange`` (``include_fram
 A camera (tracker) frame is a fixed link ``camera`` whose joint origin is
 ``T_camera_to_parent``, with parent ``world`` (camera fixed in the room) or
 ``base_link``. A camera pose comes from :func:`camera_from_file` (YAML/JSON pose, a
-plain 4x4 matrix, or a calibration report holding ``transform_camera_to_world`` or
-``transform_camera_to_base``) or :func:`camera_from_text` (16 numbers, row-major).
+plain 4x4 matrix, or a calibration report holding ``transform_world_to_camera`` (as
+``powerball calibrate`` writes), ``transform_camera_to_world`` or ``transform_camera_to_base``) or :func:`camera_from_text` (16 numbers, row-major).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import RobotModel
 from ..model_file import parse_quantity
 from ..transforms import (
+    invert_transform,
     is_rigid_transform,
     rpy_from_rotation,
     transform_from_xyz_quaternion,
@@ -32,7 +33,10 @@ from ..transforms import (
 from ..urdf import urdf_from_model
 
 CAMERA_PARENTS = ("world", "base_link")
-_REPORT_KEYS = {"transform_camera_to_world": "world", "transform_camera_to_base": "base_link"}
+_REPORT_KEYS = {"transform_world_to_camera": "world", "transform_camera_to_world": "world",
+                "transform_camera_to_base": "base_link"}
+"""Camera keys of a calibration report and the frame they refer to; ``powerball calibrate`` writes
+``transform_world_to_camera`` (p_camera = T p_world), which is inverted here."""
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -89,7 +93,10 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
     found = _find_report_key(data) if not ({"matrix", "xyz", "rpy", "quaternion"} & set(data)) else None
     if found is not None:
         key, value = found
-        return CameraFrame(_matrix(value, source, key), parent=_REPORT_KEYS[key])
+        matrix = _matrix(value, source, key)
+        if key == "transform_world_to_camera":
+            matrix = invert_transform(matrix)
+        return CameraFrame(matrix, parent=_REPORT_KEYS[key])
     allowed = {"name", "parent", "matrix", "xyz", "rpy", "quaternion"}
     unknown = set(data) - allowed
     if unknown:
