@@ -371,7 +371,7 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
         row, joint = where
         raise RecordingError(f"{table.where(row, JOINT_COLUMNS[joint])}: {q[row, joint] / scale:g} {angle_unit} "
                              f"is beyond 2 pi + 0.5 rad; this looks like degrees"
-                             + (" (pass angle_unit='deg')" if angle_unit == "rad" else ""))
+                             + (" (pass angle_unit='deg', on the command line --angle-unit deg)" if angle_unit == "rad" else ""))
     dq = None
     if has_velocities:
         dq = np.column_stack([_floats(table, index[name], name, False) for name in VELOCITY_COLUMNS]) * scale
@@ -380,7 +380,7 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
             row, joint = where
             raise RecordingError(f"{table.where(row, VELOCITY_COLUMNS[joint])}: {dq[row, joint] / scale:g} "
                                  f"{angle_unit}/s is beyond {MAX_PLAUSIBLE_JOINT_RATE:g} rad/s; "
-                                 f"this looks like deg/s" + (" (pass angle_unit='deg')" if angle_unit == "rad" else ""))
+                                 f"this looks like deg/s" + (" (pass angle_unit='deg', on the command line --angle-unit deg)" if angle_unit == "rad" else ""))
     return JointLog(timestamps, q, dq)
 
 
@@ -447,7 +447,7 @@ def read_tracker_log(path: str | os.PathLike[str], length_unit: str = "m") -> Tr
             raise RecordingError(f"{table.where(row, f'{marker}_{POSITION_SUFFIXES[axis]}')}: "
                                  f"{positions[row, k, axis]:g} {length_unit} is beyond "
                                  f"{MAX_PLAUSIBLE_DISTANCE_M:g} m from the camera; this looks like millimetres"
-                                 + (" (pass length_unit='mm')" if length_unit == "m" else ""))
+                                 + (" (pass length_unit='mm', on the command line --length-unit mm)" if length_unit == "m" else ""))
         if quaternions is not None and "qw" in columns[marker]:
             for axis, suffix in enumerate(QUATERNION_SUFFIXES):
                 quaternions[:, k, axis] = _floats(table, columns[marker][suffix], f"{marker}_{suffix}", True)

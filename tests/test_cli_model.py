@@ -46,7 +46,14 @@ def test_bad_arguments_one_line_error(capsys, argv, message):
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("argv", [["fk", "0", "0", "0"], ["fk", "a", "0", "0", "0", "0", "0"], ["fk", *["nan"] * 6]])
+def test_fk_wrong_count_and_degrees(capsys):
+    assert main(["fk", "0", "0", "0", "0", "0"]) == 2
+    assert "expected 6 joint angles q1..q6 in radians, got 5" in capsys.readouterr().err
+    assert main(["fk", "0", "0", "0", "0", "0", "90"]) == 0
+    assert "q6 = 90 rad is outside the joint limits" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["fk", "a", "0", "0", "0", "0", "0"], ["fk", *["nan"] * 6]])
 def test_argparse_errors_exit_2(capsys, argv):
     with pytest.raises(SystemExit) as exit_info:
         main(argv)

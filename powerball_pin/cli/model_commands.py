@@ -11,6 +11,7 @@ import numpy as np
 
 from ..kinematics import Kinematics
 from ..urdf import urdf_from_model
+from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
 
 
@@ -21,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     urdf.set_defaults(func=run_urdf)
 
     fk = subparsers.add_parser("fk", help="forward kinematics: pose of a frame (radians in, metres out)")
-    fk.add_argument("q", nargs=6, type=finite_float, metavar="Q", help="joint angles q1..q6 in radians")
+    fk.add_argument("q", nargs="*", type=finite_float, metavar="Q", help="six joint angles q1..q6 in radians")
     add_model_argument(fk)
     fk.add_argument("--frame", default="flange", help="frame name (default: flange)")
     fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
@@ -39,6 +40,14 @@ def run_urdf(args: argparse.Namespace) -> int:
 
 def run_fk(args: argparse.Namespace) -> int:
     model = model_from_args(args)
+    if len(args.q) != model.dof:
+        raise CliError(f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}")
+    lower, upper = model.joint_limits()
+    for i, value in enumerate(args.q):
+        if not lower[i] <= value <= upper[i]:
+            hint = " (degrees? the command takes radians)" if abs(value) > 2 * np.pi else ""
+            print(f"powerball fk: warning: q{i + 1} = {value:g} rad is outside the joint limits "
+                  f"[{lower[i]:.4f}, {upper[i]:.4f}]{hint}", file=sys.stderr)
     kinematics = Kinematics(model)
     pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame)
     if args.json:

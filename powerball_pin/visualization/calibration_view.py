@@ -273,7 +273,7 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
     legend = [
         "calibration: measured vs predicted marker tracks",
         f"dark points: measured ({int(seen.sum())} positions, {len(data.marker_names)} markers)",
-        f"red line: nominal model (RMS {1e3 * data.rms_error('nominal'):.2f} mm)",
+        f"red line: nominal DH, calibrated camera and markers (RMS {1e3 * data.rms_error('nominal'):.2f} mm)",
         f"blue line: calibrated model (RMS {1e3 * data.rms_error('calibrated'):.2f} mm)",
         f"magenta: {scene.residual_count} residuals >= {1e3 * residual_threshold:g} mm"
         + (f" (x{residual_scale:g})" if residual_scale != 1 else ""),
