@@ -135,3 +135,18 @@ def test_approximate_calibrated_model_lists_what_was_dropped(nominal_model):
     position, angle = _flange_errors(model, params, q)
     # nearest, not exact: sub-millimetre for offsets of 0.2 mm / 0.01 deg, but not zero
     assert 1e-7 < position < 2e-3 and angle < math.radians(0.1)
+
+
+def test_approximate_is_better_than_ignoring_the_calibration():
+    """The nearest OPW set of a calibrated arm must beat the nominal OPW set on the calibrated FK."""
+    from powerball_pin.export.opw import flange_error
+    from powerball_pin.model_file import default_model
+    from powerball_pin.simulator import perturbed_model
+
+    nominal = default_model()
+    calibrated = perturbed_model(nominal, np.random.default_rng(11), length_tolerance=0.002,
+                                 angle_tolerance=np.radians(0.3))
+    q = calibrated.random_configurations(1000, np.random.default_rng(12))
+    approximate = flange_error(calibrated, opw_parameters(calibrated, approximate=True), q)
+    baseline = flange_error(calibrated, opw_parameters(nominal), q)
+    assert approximate[0] < 0.8 * baseline[0] and approximate[1] < baseline[1]

@@ -308,6 +308,12 @@ def opw_parameters(
     qs = model.random_configurations(check_configurations, rng)
     position_error, angle_error = flange_error(model, params, qs)
     if approximate:
+        fitted = _fit_to_model(model, params, model.random_configurations(FIT_CONFIGURATIONS, rng))
+        fitted_errors = flange_error(model, fitted, qs)
+        if fitted_errors[0] <= position_error and fitted_errors[1] <= angle_error:
+            params, (position_error, angle_error) = fitted, fitted_errors
+            problems = [*problems, "parameters, base and tool transforms fitted by least squares to the model's "
+                        f"flange poses on {FIT_CONFIGURATIONS} random configurations"]
         dropped = list(problems)
         if np.linalg.norm(transform_flange_to_tool[:3, 3]) > 0:
             dropped.append("the flange's offset from the OPW tool point is kept only in transform_flange_to_opw_tool "
@@ -320,6 +326,50 @@ def opw_parameters(
             f"OPW parameters of {model.name} do not reproduce the model: flange error {position_error:.3g} m, "
             f"{angle_error:.3g} rad")
     return params
+
+
+FIT_CONFIGURATIONS = 300
+"""Configurations of the least-squares fit behind ``approximate=True``."""
+ORIENTATION_WEIGHT_M = 0.3
+"""Metres per radian of orientation error in that fit (about the arm's reach)."""
+
+
+def _fit_to_model(model: RobotModel, start: OPWParameters, q: NDArray[np.float64]) -> OPWParameters:
+    """Least-squares OPW parameters: min sum |p_model - p_opw|^2 + (w |log(R_model^T R_opw)|)^2 over ``q``.
+
+    Free: a1, a2, b, c1..c4, the six offsets and small corrections (rotation vector, translation) of
+    the base and tool transforms; the sign corrections stay. Starts from the projected geometry, so
+    the result is never worse than it on the fit configurations.
+    """
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    truth = forward_kinematics_dh(model, q)
+
+    def correction(vector: NDArray[np.float64]) -> NDArray[np.float64]:
+        transform = np.eye(4)
+        transform[:3, :3] = Rotation.from_rotvec(vector[:3]).as_matrix()
+        transform[:3, 3] = vector[3:]
+        return transform
+
+    def unpack(x: NDArray[np.float64]) -> OPWParameters:
+        return _replace(start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
+                        offsets=tuple(float(v) for v in x[7:13]),
+                        transform_opw_base_to_world=start.transform_opw_base_to_world @ correction(x[13:19]),
+                        transform_flange_to_opw_tool=correction(x[19:25]) @ start.transform_flange_to_opw_tool)
+
+    def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        poses = flange_poses_from_opw(unpack(x), q)
+        relative = np.swapaxes(truth[:, :3, :3], 1, 2) @ poses[:, :3, :3]
+        rotation_error = Rotation.from_matrix(relative).as_rotvec()
+        return np.concatenate([(poses[:, :3, 3] - truth[:, :3, 3]).ravel(),
+                               ORIENTATION_WEIGHT_M * rotation_error.ravel()])
+
+    x0 = np.concatenate([[start.a1, start.a2, start.b, start.c1, start.c2, start.c3, start.c4],
+                         start.offsets, np.zeros(12)])
+    solution = least_squares(residual, x0, method="lm", x_scale=np.r_[np.full(7, 0.1), np.ones(6), np.ones(12) * 0.1])
+    params = unpack(solution.x)
+    return _replace(params, offsets=tuple(_wrap(v) for v in params.offsets))
 
 
 def _replace(params: OPWParameters, **changes) -> OPWParameters:
