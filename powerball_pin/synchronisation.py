@@ -319,8 +319,13 @@ def estimate_delay(
     coarse_period_ns = max(period_ns, 40_000_000)
     lags, correlations = _correlate(joints, tracker, coarse_period_ns, 0.0, max_delay_s, max_gap_ns)
     if not np.any(np.isfinite(correlations)):
+        joint_span = (joints.timestamps_ns[-1] - joints.timestamps_ns[0]) * NS
+        tracker_span = (tracker.timestamps_ns[-1] - tracker.timestamps_ns[0]) * NS
+        start_gap = (tracker.timestamps_ns[0] - joints.timestamps_ns[0]) * NS
         raise ValueError("the joint and tracker logs do not overlap in time within the delay search range "
-                         f"+-{max_delay_s} s")
+                         f"+-{max_delay_s} s (joint log {len(joints)} samples over {joint_span:.6g} s, tracker log "
+                         f"{len(tracker)} frames over {tracker_span:.6g} s, starting {start_gap:+.6g} s apart; "
+                         "timestamps must be integer nanoseconds on comparable clocks)")
     candidates = _peak_candidates(lags, correlations, CANDIDATE_PEAKS if refine else 1,
                                   separation_s=CANDIDATE_SEPARATION_S)
     notes: list[str] = []
