@@ -4,8 +4,9 @@ All in this process, on the same poses (FK of random configurations inside
 the limits of the nominal Powerball): prints poses per second for
 ``solve_ik_batch`` (all eight branches, validation and limit flags included)
 and for a Python loop over the poses of the scalar kernel and of the full
-single-pose API, their ratios, the single-pose call time, and checks that the
-batch and the loop agree.
+single-pose API, their ratios, the single-pose call time (also with every
+solution's angles and the lazily formatted ``dropped`` reasons read), and checks
+that the batch and the loop agree.
 
     python scripts/bench_ik.py [--count N] [--repeats R]
 """
@@ -22,7 +23,7 @@ import numpy as np
 
 from powerball_pin import default_model, forward_kinematics_dh
 from powerball_pin.ik import IKSolver
-from powerball_pin.ik.analytic import solve_analytic
+from powerball_pin.ik.analytic import solve_branches
 
 
 def best_of(function, repeats: int) -> float:
@@ -45,23 +46,24 @@ def main() -> None:
     targets = forward_kinematics_dh(model, q_true)
 
     batch_time = best_of(lambda: solver.solve_batch(targets), args.repeats)
-    rows = [(t[:3, :3].tolist(), t[:3, 3].tolist()) for t in targets]
+    rows = [t.tolist() for t in targets]
+    constants = solver._constants  # the per-geometry constants IKSolver.solve passes to the scalar kernel
 
     def kernel_loop():
-        return [solve_analytic(solver.geometry, rotation, position) for rotation, position in rows]
+        return [solve_branches(constants, pose_rows) for pose_rows in rows]
 
     kernel_time = best_of(kernel_loop, 1)
     api_time = best_of(lambda: [solver.solve(t, respect_limits=False) for t in targets], 1)
 
     # agreement: batch against the scalar loop, every branch
     batch = solver.solve_batch(targets)
-    loop_q = np.array([[branch.q for branch in solution.branches] for solution in kernel_loop()])
+    loop_q = np.array([qs for qs, _, _ in kernel_loop()])
     difference = np.abs(np.remainder(batch.q - loop_q + np.pi, 2 * np.pi) - np.pi).max()
 
     # single-pose call time: median and best of 20 repeats of 200 calls on different poses
     sample = targets[:200]
     previous = q_true[:200] + 0.01
-    single, single_previous = [], []
+    single, single_previous, single_read = [], [], []
     for _ in range(20):
         start = time.perf_counter()
         for t in sample:
@@ -71,7 +73,12 @@ def main() -> None:
         for t, p in zip(sample, previous, strict=True):
             solver.solve(t, previous=p)
         single_previous.append((time.perf_counter() - start) / len(sample))
-    kernel_single = best_of(lambda: [solve_analytic(solver.geometry, r, p) for r, p in rows[:200]], 20) / 200
+        start = time.perf_counter()
+        for t in sample:
+            result = solver.solve(t)
+            _ = [solution.q[0] for solution in result.all_solutions], result.dropped
+        single_read.append((time.perf_counter() - start) / len(sample))
+    kernel_single = best_of(lambda: [solve_branches(constants, r) for r in rows[:200]], 20) / 200
 
     n = args.count
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -88,6 +95,8 @@ def main() -> None:
           f"best {min(single) * 1e6:6.1f} us")
     print(f"single pose IKSolver.solve(T, previous): median {statistics.median(single_previous) * 1e6:6.1f} us, "
           f"best {min(single_previous) * 1e6:6.1f} us")
+    print(f"single pose solve(T), q and dropped read: median {statistics.median(single_read) * 1e6:6.1f} us, "
+          f"best {min(single_read) * 1e6:6.1f} us")
     print(f"single pose scalar kernel only:          best {kernel_single * 1e6:6.1f} us")
     print(f"batch vs loop max angle difference: {difference:.2e} rad; all valid: {bool(batch.valid.all())}")
     print(f"targets: batch <= 1 us/pose: {'met' if batch_time / n <= 1e-6 else 'NOT met'}; "

@@ -4,23 +4,42 @@ Same equations as :mod:`powerball_pin.ik.analytic` (thesis eq. 4.4-4.9) in
 NumPy over (N,) arrays, written with as few transcendental calls as
 possible: the cosines and sines of theta1, theta2 - theta3 and theta4 come from
 the geometry (unit vectors and complex products), and each returned angle is
-one ``arctan2`` of a vector rotated by its theta offset, so it is already in
-(-pi, pi]. At exact singularities the coinciding branches are all kept (each
-flagged ``singular``); unreachable poses have ``valid`` False and joint
-angles 0, never NaN.
+one ``arctan2`` of a vector rotated by its theta offset (an exact swap at the
+multiples of pi/2 of the Powerball), so it is already in (-pi, pi]. At exact
+singularities the coinciding branches are all kept (each flagged
+``singular``); unreachable poses have ``valid`` False and joint angles 0,
+never NaN.
+
+Layout for speed: poses are processed in blocks of :data:`CHUNK`; a block's
+pose entries are first copied to contiguous (16, m) rows, every intermediate
+is a contiguous (m,) or (..., m) array, the angles are written with ``out=``
+into a (6, 8, m) block (joint, branch, pose) that is copied once, transposed,
+into the (N, 8, 6) result, and the joint-limit flags are computed in the same
+pass from the distinct angle values (theta1 has two per pose, theta2 four,
+theta3 two), as the largest excess over the limits per branch.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .analytic import REACH_TOLERANCE, SEED_ELBOW_MARGIN, SHOULDER_TOLERANCE, SINGULAR_TOLERANCE, WRIST_TOLERANCE
+from .analytic import (
+    REACH_TOLERANCE,
+    SEED_ELBOW_MARGIN,
+    SHOULDER_TOLERANCE,
+    SINGULAR_TOLERANCE,
+    WRIST_TOLERANCE,
+    KernelConstants,
+    kernel_constants,
+    unit_vector,
+)
 from .geometry import NominalGeometry
-from .limits import LIMIT_TOLERANCE
+from .limits import LIMIT_TOLERANCE, MAX_ROUNDOFF_TOLERANCE
 from .topology import TOPOLOGIES
 
 
@@ -51,17 +70,31 @@ class BatchIKResult:
         return self.within_limits if respect_limits else self.valid
 
 
-def _angle(y: NDArray[np.float64], x: NDArray[np.float64], offset: float) -> NDArray[np.float64]:
+def _turn(x: NDArray[np.float64], y: NDArray[np.float64], unit: tuple[float, float]
+          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``e^{-i o} (x + i y)`` for ``unit = (cos o, sin o)``: the vector whose angle is ``atan2(y, x) - o``.
+
+    At multiples of pi/2 (exact unit vectors, :func:`~powerball_pin.ik.analytic.unit_vector`) a swap and
+    sign changes, no multiplications.
+    """
+    c, s = unit
+    if s == 0.0:
+        return (x, y) if c > 0.0 else (-x, -y)
+    if c == 0.0:
+        return (y, -x) if s > 0.0 else (-y, x)
+    return x * c + y * s, y * c - x * s
+
+
+def _angle(y: NDArray[np.float64], x: NDArray[np.float64], offset: float,
+           out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """``atan2(y, x) - offset`` wrapped to (-pi, pi], as one arctan2 of the rotated vector."""
-    if offset == 0.0:
-        return np.arctan2(y, x)
-    c, s = math.cos(offset), math.sin(offset)
-    return np.arctan2(y * c - x * s, x * c + y * s)
+    x, y = _turn(x, y, unit_vector(offset))
+    return np.arctan2(y, x, out=out)
 
 
-def _flip(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+def _flip(angle: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """``angle + pi`` wrapped to [-pi, pi] for an angle in [-pi, pi]."""
-    return angle - np.copysign(np.pi, angle)
+    return np.subtract(angle, np.copysign(np.pi, angle), out=out)
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -69,7 +102,9 @@ def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 CHUNK = 4096
-"""Poses per block: keeps the intermediates and the output block in cache."""
+"""Poses per block. Measured on the 2-core x86_64 machine (kernel alone, ns/pose): 1024: 390, 2048: 330,
+4096: 285, 8192: 400, 32768: 540; below 4096 the fixed cost of the ~120 NumPy calls per block dominates,
+above it the (2, 2, m) intermediates (128 KiB at 4096) no longer stay in cache and come from fresh pages."""
 
 
 def analytic_batch(geometry: NominalGeometry, rotations: NDArray[np.float64], positions: NDArray[np.float64],
@@ -80,148 +115,272 @@ def analytic_batch(geometry: NominalGeometry, rotations: NDArray[np.float64], po
 
     Returns ``q`` (N, 8, 6) with every angle in [-pi, pi], ``valid`` (N, 8),
     ``singular`` (N, 8) and, if ``limits`` (lower, upper) are given, ``within``
-    (N, 8): valid and inside the limits (correct when the limits lie in
-    [-pi, pi], where the principal angle is the only candidate). ``previous`` (N, 6) or (6,) gives theta1 and theta4 at
-    the shoulder and wrist singularities (else 0); ``seeding`` as in
+    (N, 8): valid and inside the limits within LIMIT_TOLERANCE (correct when the
+    limits lie in [-pi, pi], where the principal angle is the only candidate).
+    ``previous`` (N, 6) or (6,) gives theta1 and theta4 at the shoulder and
+    wrist singularities (else 0); ``seeding`` as in
     :func:`powerball_pin.ik.analytic.solve_analytic`. The work is done in blocks
     of :data:`CHUNK` poses, each block fully vectorised.
     """
-    n = rotations.shape[0]
+    rotations = np.asarray(rotations, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    poses = np.concatenate([rotations, positions[:, :, None]], axis=2)  # (N, 3, 4): [R | p]
+    q, valid, singular, within, _ = analytic_poses(kernel_constants(geometry), poses, previous, seeding, limits)
+    return q, valid, singular, within
+
+
+def analytic_poses(constants: KernelConstants, poses: NDArray[np.float64], previous: NDArray[np.float64] | None,
+                   seeding: bool, limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+                   check: Callable[[NDArray[np.float64], int], None] | None = None,
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_] | None,
+                              NDArray[np.intp]]:
+    """:func:`analytic_batch` on poses (N, 3, 4) or (N, 4, 4) ``[R | p]`` row-major, blocked.
+
+    ``check(block, start)``, if given, validates each (16, m) block of entries
+    (poses ``start`` to ``start + m``) before it is solved. Also returns the flat
+    indices into the (N * 8) branches that are outside the limits by more than
+    LIMIT_TOLERANCE but at most MAX_ROUNDOFF_TOLERANCE (for the conditioning-aware recheck).
+    """
+    n = poses.shape[0]
+    entries = poses.reshape(n, poses.shape[1] * poses.shape[2])
     q = np.empty((n, 8, 6))
     valid = np.empty((n, 8), dtype=bool)
     singular = np.empty((n, 8), dtype=bool)
     within = None if limits is None else np.empty((n, 8), dtype=bool)
     checks = None if limits is None else _limit_checks(*limits)
-    rows = rotations.reshape(n, 9)
     if previous is not None:
         previous = np.broadcast_to(np.asarray(previous, dtype=float), (n, 6))
+    size = min(n, CHUNK)
+    angles = np.empty((8, 6, size))
+    rows = np.empty((entries.shape[1], size))
+    near = []
     for start in range(0, n, CHUNK):
         stop = min(n, start + CHUNK)
-        _analytic_block(geometry, rows[start:stop].T, positions[start:stop].T,
-                        None if previous is None else previous[start:stop], seeding,
-                        q[start:stop], valid[start:stop], singular[start:stop],
-                        checks, None if within is None else within[start:stop])
-    return q, valid, singular, within
+        m = stop - start
+        if m == size:
+            block, out = rows, angles
+        else:
+            block, out = np.empty((entries.shape[1], m)), np.empty((8, 6, m))
+        np.copyto(block, entries[start:stop].T)  # (12 or 16, m), one contiguous row per entry
+        if check is not None:
+            check(block, start)
+        reachable, singular8, within8, near8 = _analytic_block(
+            constants, block, None if previous is None else previous[start:stop], seeding, checks, out)
+        np.copyto(q[start:stop].reshape(m, 48), out.reshape(48, m).T)
+        np.copyto(singular[start:stop], singular8.T)
+        if within is not None:
+            np.copyto(within[start:stop], within8.T)
+            if near8 is not None:
+                pose, branch = np.nonzero(near8.T)
+                near.append((start + pose) * 8 + branch)
+        if reachable is None:
+            valid[start:stop] = True
+        else:
+            valid[start:stop] = reachable[:, None]
+            if not reachable.all():
+                q[start:stop][~reachable] = 0.0
+                if within is not None:
+                    within[start:stop][~reachable] = False
+    recheck = np.concatenate(near) if near else np.empty(0, dtype=np.intp)
+    if recheck.size:
+        recheck = recheck[valid.reshape(-1)[recheck]]
+    return q, valid, singular, within, recheck
 
 
 def _limit_checks(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> list[tuple[float, float] | None]:
-    """Per joint (middle, half width + tolerance) of the limits, None for a joint free over the circle."""
+    """Per joint (middle, half width) of the limits, None for a joint free over the circle."""
     checks: list[tuple[float, float] | None] = []
     for low, high in zip(np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True):
         free = low <= -np.pi and high >= np.pi
-        checks.append(None if free else (0.5 * (low + high), 0.5 * (high - low) + LIMIT_TOLERANCE))
+        checks.append(None if free else (0.5 * (low + high), 0.5 * (high - low)))
     return checks
 
 
-def _inside(angle: NDArray[np.float64], check: tuple[float, float] | None) -> NDArray[np.bool_] | bool:
+def _excess(angle: NDArray[np.float64], check: tuple[float, float] | None) -> NDArray[np.float64] | None:
+    """``max(lower - angle, angle - upper)`` = ``|angle - middle| - half width`` (<= 0 inside), None if free."""
     if check is None:
-        return True
-    return np.abs(angle - check[0]) <= check[1]
+        return None
+    middle, half = check
+    excess = np.abs(angle - middle) if middle != 0.0 else np.abs(angle)
+    excess -= half
+    return excess
 
 
-def _analytic_block(geometry: NominalGeometry, r: NDArray[np.float64], p: NDArray[np.float64],
-                    previous: NDArray[np.float64] | None, seeding: bool,
-                    q: NDArray[np.float64], valid: NDArray[np.bool_], singular: NDArray[np.bool_],
-                    checks: list[tuple[float, float] | None] | None, within: NDArray[np.bool_] | None) -> None:
-    """One block: ``r`` (9, n) rotation entries row-major, ``p`` (3, n); fills q, valid, singular."""
-    d1, a2, d4, d6 = geometry.d1, geometry.a2, geometry.d4, geometry.d6
-    o1, o2, o3, o4, o5, o6 = geometry.theta_offsets
-    n = r.shape[1]
-    r00, r02, r10, r12, r20, r22 = r[0], r[2], r[3], r[5], r[6], r[8]
-    wx = p[0] - d6 * r02
-    wy = p[1] - d6 * r12
-    wz = p[2] - d6 * r22 - d1
+def _largest(a: NDArray[np.float64] | None, b: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    if a is None:
+        return b
+    return a if b is None else np.maximum(a, b)
+
+
+def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDArray[np.float64] | None,
+                    seeding: bool, checks: list[tuple[float, float] | None] | None, out: NDArray[np.float64],
+                    ) -> tuple[NDArray[np.bool_] | None, NDArray[np.bool_], NDArray[np.bool_] | None,
+                               NDArray[np.bool_] | None]:
+    """One block: ``rows`` (12 or 16, m) pose entries row-major, each row contiguous; fills ``out`` (8, 6, m).
+
+    The four shoulder/elbow combinations are computed together as (elbow, shoulder, m) arrays
+    (broadcasting (2, 1, m) elbow and (2, m) shoulder factors), so each step is one NumPy call.
+    Returns ``reachable`` (m,) (None when seeding: all), ``singular`` (8, m), and with ``checks``
+    ``within`` (8, m) and ``near`` (8, m) (just outside, to recheck; None if there is none).
+    """
+    d1, d6, a2, d4, lengths_squared, half_inverse, o1, unit1, unit2, unit3, o4, o5, o6 = c[:13]
+    m = rows.shape[1]
+    grid = out.reshape(2, 2, 2, 6, m)  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
+    r00, r02, px, r10, r12, py, r20, r22, pz = (rows[i] for i in (0, 2, 3, 4, 6, 7, 8, 10, 11))
+    wx = d6 * r02
+    np.subtract(px, wx, out=wx)
+    wy = d6 * r12
+    np.subtract(py, wy, out=wy)
+    wz = d6 * r22
+    np.subtract(pz, wz, out=wz)
+    wz -= d1
 
     # elbow (eq. 4.6): cos(beta) with beta = t3 + pi/2, elbow up beta >= 0
-    distance_squared = wx * wx + wy * wy + wz * wz
-    cos_beta = (distance_squared - (a2 * a2 + d4 * d4)) * (0.5 / (a2 * d4))
-    abs_cos = np.abs(cos_beta)
+    horizontal_squared = wx * wx
+    horizontal_squared += wy * wy
+    distance_squared = wz * wz
+    distance_squared += horizontal_squared
+    cos_beta = distance_squared - lengths_squared
+    cos_beta *= half_inverse
     if seeding:  # eight distinct seeds: keep the elbow off stretched/folded
-        reachable = np.ones(n, dtype=bool)
-        elbow_singular = np.zeros(n, dtype=bool)
+        reachable = None
+        elbow_singular = None
         limit = math.cos(SEED_ELBOW_MARGIN)
         np.clip(cos_beta, -limit, limit, out=cos_beta)
     else:
+        abs_cos = np.abs(cos_beta)
         reachable = abs_cos <= 1.0 + REACH_TOLERANCE
         elbow_singular = abs_cos >= 1.0 - SINGULAR_TOLERANCE
         np.clip(cos_beta, -1.0, 1.0, out=cos_beta)
-    sin_beta = np.sqrt(1.0 - cos_beta * cos_beta)
-    sin3 = -cos_beta  # sin t3 = -cos(beta), cos t3 = +-sin(beta)
-    lateral = a2 + d4 * cos_beta  # P of subproblem 2
-    inverse_square = 1.0 / np.maximum(distance_squared, 1e-300)
+    cos3 = np.empty((2, 1, m))  # cos t3 = +-sin(beta) (elbow up, down); sin t3 = -cos(beta)
+    np.multiply(cos_beta, cos_beta, out=cos3[0, 0])
+    np.subtract(1.0, cos3[0, 0], out=cos3[0, 0])
+    np.sqrt(cos3[0, 0], out=cos3[0, 0])
+    np.negative(cos3[0, 0], out=cos3[1, 0])
+    inverse_square = np.maximum(distance_squared, 1e-300)
+    np.divide(1.0, inverse_square, out=inverse_square)
+    lateral = d4 * cos_beta  # P of subproblem 2
+    lateral += a2
 
     # shoulder (eq. 4.7): right puts the wrist centre on -x1, left on +x1
-    horizontal = np.sqrt(wx * wx + wy * wy)
+    horizontal = np.sqrt(horizontal_squared)
     shoulder_singular = horizontal < SHOULDER_TOLERANCE
-    scale = 1.0 / np.where(shoulder_singular, 1.0, horizontal)
-    c1 = -wx * scale
-    s1 = -wy * scale
-    u = -horizontal
+    scale = np.maximum(horizontal, 1e-300)
+    np.divide(-1.0, scale, out=scale)
+    c1 = wx * scale
+    s1 = wy * scale
+    u = np.negative(horizontal)
     if shoulder_singular.any():
         t1_previous = (previous[:, 0] if previous is not None else 0.0) + o1
         c1 = np.where(shoulder_singular, np.cos(t1_previous), c1)
         s1 = np.where(shoulder_singular, np.sin(t1_previous), s1)
         u = np.where(shoulder_singular, c1 * wx + s1 * wy, u)
-    q1_right = _angle(s1, c1, o1)
-    shoulders = []
-    for sign in (1.0, -1.0):  # right, left: theta1 + pi flips x1
-        c, s = sign * c1, sign * s1
-        # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's)
-        shoulders.append((c * r00 + s * r10, c * r02 + s * r12, c * r10 - s * r00, c * r12 - s * r02, sign * u))
-    t4_previous = None
-    any_singular = elbow_singular | shoulder_singular
+    x, y = _turn(c1, s1, unit1)
+    q1 = np.arctan2(y, x)
+    grid[:, :, 0, 0] = q1
+    grid[:, :, 1, 0] = _flip(q1)
+    # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's), as (shoulder, m): the left shoulder (t1 + pi) negates them
+    n00, n02, m10, m12, signed_u = (np.empty((2, m)) for _ in range(5))
+    np.multiply(c1, r00, out=n00[0])
+    n00[0] += s1 * r10
+    np.multiply(c1, r02, out=n02[0])
+    n02[0] += s1 * r12
+    np.multiply(c1, r10, out=m10[0])
+    m10[0] -= s1 * r00
+    np.multiply(c1, r12, out=m12[0])
+    m12[0] -= s1 * r02
+    signed_u[0] = u
+    for rows_of_m in (n00, n02, m10, m12, signed_u):
+        np.negative(rows_of_m[0], out=rows_of_m[1])
+    minus_m12 = m12[::-1]
 
-    for elbow, elbow_sign in ((0, 1.0), (1, -1.0)):
-        cos3 = elbow_sign * sin_beta
-        q3 = _angle(sin3, cos3, o3)
-        inside3 = checks is not None and _inside(q3, checks[2])
-        along = d4 * cos3  # Q of subproblem 2
-        for shoulder, (n00, n02, m10, m12, us) in enumerate(shoulders):
-            # e^{i t2} ~ (P + i Q)(u - i wz), modulus |w|^2
-            x2 = lateral * us + along * wz
-            y2 = along * us - lateral * wz
-            q2 = _angle(y2, x2, o2)
-            cos_phi = (x2 * cos3 + y2 * sin3) * inverse_square  # phi = t2 - t3
-            sin_phi = (y2 * cos3 - x2 * sin3) * inverse_square
-            # wrist: 4R6 = Ry(-phi) Rz(-t1) R (eq. 4.8)
-            m00 = cos_phi * n00 - sin_phi * r20
-            m02 = cos_phi * n02 - sin_phi * r22
-            m20 = sin_phi * n00 + cos_phi * r20
-            m22 = sin_phi * n02 + cos_phi * r22
-            sin5 = np.sqrt(m02 * m02 + m12 * m12)
-            wrist_singular = sin5 < WRIST_TOLERANCE
-            inverse5 = 1.0 / np.where(wrist_singular, 1.0, sin5)
-            c4 = -m02 * inverse5
-            s4 = -m12 * inverse5
-            if wrist_singular.any():
-                if t4_previous is None:
-                    t4_previous = (previous[:, 3] if previous is not None else np.zeros(n)) + o4
-                c4 = np.where(wrist_singular, np.cos(t4_previous), c4)
-                s4 = np.where(wrist_singular, np.sin(t4_previous), s4)
-            q4 = _angle(s4, c4, o4)
-            q5 = _angle(sin5, m22, o5)
-            q6 = _angle(c4 * m10 - s4 * m00, m22 * (c4 * m00 + s4 * m10) + sin5 * m20, o6)
-            q1 = q1_right if shoulder == 0 else _flip(q1_right)
-            is_singular = any_singular | wrist_singular
-            if checks is not None:
-                inside123 = _inside(q1, checks[0]) & _inside(q2, checks[1]) & inside3
-            for wrist in (0, 1):  # k = 4 elbow + 2 wrist + shoulder (Table 4.3 order)
-                k = 4 * elbow + 2 * wrist + shoulder
-                q[:, k, 0] = q1
-                q[:, k, 1] = q2
-                q[:, k, 2] = q3
-                if wrist == 0:
-                    wrist_angles = (q4, q5, q6)
-                else:  # (t4 + pi, -t5, t6 + pi)
-                    wrist_angles = (_flip(q4), -q5 if o5 == 0.0 else _wrap(-q5 - 2.0 * o5), _flip(q6))
-                for j, angle in enumerate(wrist_angles):
-                    q[:, k, 3 + j] = angle
-                singular[:, k] = is_singular
-                if checks is not None:
-                    within[:, k] = (inside123 & _inside(wrist_angles[0], checks[3])
-                                    & _inside(wrist_angles[1], checks[4]) & _inside(wrist_angles[2], checks[5]))
-    valid[:] = reachable[:, None]
-    if not reachable.all():
-        q[~reachable] = 0.0
-        if within is not None:
-            within[~reachable] = False
+    # theta3 per elbow; theta2 and phi = t2 - t3 for the four combinations (elbow, shoulder, m)
+    x, y = _turn(cos3, np.negative(cos_beta), unit3)
+    grid[:, :, :, 2] = np.arctan2(y, x)[:, None]
+    # (P + iQ) e^{-i o2} with Q = d4 cos t3: theta2 - o2 straight from arctan2; e^{i (o2 - t3)} / |w|^2 gives phi
+    p2, q2 = _turn(lateral, d4 * cos3, unit2)
+    e_cos, e_sin = _turn(cos3, cos_beta, (unit2[0], -unit2[1]))
+    e_cos = e_cos * inverse_square
+    e_sin = e_sin * inverse_square
+    # e^{i (t2 - o2)} ~ (P' + i Q')(+-u - i wz), modulus |w|^2
+    x2 = np.multiply(p2, signed_u, out=np.empty((2, 2, m)))  # (p2, q2 are (2, 1, m) or (m,))
+    x2 += q2 * wz
+    y2 = np.multiply(q2, signed_u, out=np.empty((2, 2, m)))
+    y2 -= p2 * wz
+    np.arctan2(y2, x2, out=grid[:, 0, :, 1])
+    grid[:, 1, :, 1] = grid[:, 0, :, 1]
+    cos_phi = x2 * e_cos
+    cos_phi -= y2 * e_sin
+    sin_phi = x2 * e_sin
+    sin_phi += y2 * e_cos
+
+    # wrist: 4R6 = Ry(-phi) Rz(-t1) R (eq. 4.8); minus_m02 = -m02
+    m00 = cos_phi * n00
+    m00 -= sin_phi * r20
+    minus_m02 = sin_phi * r22
+    minus_m02 -= cos_phi * n02
+    m20 = sin_phi * n00
+    m20 += cos_phi * r20
+    m22 = sin_phi * n02
+    m22 += cos_phi * r22
+    sin5_squared = minus_m02 * minus_m02
+    sin5_squared += m12 * m12
+    sin5 = np.sqrt(sin5_squared)
+    # t4 = atan2(-m12, -m02); t6 from Rz(t6) = Ry(t5) Rz(-t4) M, its arguments scaled by sin5 > 0
+    y6 = m12 * m00
+    y6 += minus_m02 * m10
+    x6 = minus_m02 * m00
+    x6 -= m12 * m10
+    x6 *= m22
+    x6 += sin5_squared * m20
+    up = grid[:, 0]  # (elbow, shoulder, joint, m), wrist up
+    q4 = _angle(minus_m12, minus_m02, o4, out=up[:, :, 3])
+    q5 = _angle(sin5, m22, o5, out=up[:, :, 4])
+    q6 = _angle(y6, x6, o6, out=up[:, :, 5])
+    wrist_singular = sin5 < WRIST_TOLERANCE
+    singular = np.empty((8, m), dtype=bool)
+    flags = singular.reshape(2, 2, 2, m)
+    if wrist_singular.any():  # theta4 from previous (or 0), theta6 solved
+        elbow, shoulder, pose = np.nonzero(wrist_singular)
+        t4 = (previous[pose, 3] if previous is not None else np.zeros(pose.size)) + o4
+        c4, s4 = np.cos(t4), np.sin(t4)
+        q4[elbow, shoulder, pose] = _angle(s4, c4, o4)
+        a, b = m00[elbow, shoulder, pose], m10[shoulder, pose]
+        q6[elbow, shoulder, pose] = _angle(c4 * b - s4 * a, m22[elbow, shoulder, pose] * (c4 * a + s4 * b)
+                                           + sin5[elbow, shoulder, pose] * m20[elbow, shoulder, pose], o6)
+        np.logical_or(any_singular(elbow_singular, shoulder_singular), wrist_singular, out=flags[:, 0])
+    else:
+        flags[:, 0] = any_singular(elbow_singular, shoulder_singular)
+    flags[:, 1] = flags[:, 0]
+    # wrist down: (t4 + pi, -t5, t6 + pi)
+    down = grid[:, 1]
+    _flip(q4, out=down[:, :, 3])
+    if o5 == 0.0:
+        np.negative(q5, out=down[:, :, 4])
+    else:
+        down[:, :, 4] = _wrap(-q5 - 2.0 * o5)
+    _flip(q6, out=down[:, :, 5])
+
+    if checks is None:
+        return reachable, singular, None, None
+    # largest excess over the limits per branch, from the distinct values of each joint
+    excess = _largest(_excess(grid[:, 0, :, 1], checks[1]), _excess(grid[0, 0, :, 0], checks[0]))  # (2, 2, m)
+    excess3 = _excess(grid[:, 0, 0, 2], checks[2])
+    excess = _largest(excess, None if excess3 is None else excess3[:, None])
+    excess = None if excess is None else excess[:, None]  # (elbow, 1, shoulder, m)
+    for j in (3, 4, 5):
+        excess = _largest(excess, _excess(grid[:, :, :, j], checks[j]))
+    if excess is None:  # no limits at all
+        within = np.ones((8, m), dtype=bool)
+        return reachable, singular, within, None
+    excess = np.broadcast_to(excess, (2, 2, 2, m)).reshape(8, m)
+    within = excess <= LIMIT_TOLERANCE
+    loose = excess <= MAX_ROUNDOFF_TOLERANCE
+    near = None
+    if np.count_nonzero(loose) != np.count_nonzero(within):
+        near = loose & ~within
+    return reachable, singular, within, near
+
+
+def any_singular(elbow: NDArray[np.bool_] | None, shoulder: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    return shoulder if elbow is None else elbow | shoulder

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..model import FLANGE_FRAME, RobotModel
 from .analytic import AnalyticSolution, kernel_constants, solve_analytic, solve_branches
-from .batch import BatchIKResult, analytic_batch
+from .batch import BatchIKResult, analytic_poses
 from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
 from .limits import (
     LIMIT_TOLERANCE,
@@ -179,13 +179,60 @@ def _check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[fl
     return rows
 
 
-def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
-    """(N, 4, 4) finite rigid transforms, or ValueError naming the first bad pose."""
-    poses = np.asarray(transforms, dtype=float)
+def _pose_array(transforms: ArrayLike) -> NDArray[np.float64]:
+    """(N, 4, 4) C-contiguous float64 array of the transforms (a single 4x4 is N = 1); shape checked only."""
+    poses = np.ascontiguousarray(transforms, dtype=float)
     if poses.ndim == 2:
         poses = poses[None]
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise ValueError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
+    return poses
+
+
+class _BlockCheck:
+    """The checks of :func:`_check_poses` on one (16, m) block of pose entries (rows = the 16 entries of
+    the 4x4, row-major) as booleans; a failing block runs the full check, which raises naming the pose."""
+
+    def __init__(self, poses: NDArray[np.float64]) -> None:
+        self.poses = poses
+
+    def __call__(self, block: NDArray[np.float64], start: int) -> None:
+        if not _block_is_rigid(block):
+            _check_poses(self.poses)
+
+
+def _block_is_rigid(block: NDArray[np.float64]) -> bool:
+    """True if all poses of the block pass :func:`_check_poses` (NaN fails every comparison here)."""
+    if not np.isfinite(block[3:12:4]).all():  # the translations; NaN or inf in R fail the comparisons below
+        return False
+    last = np.abs(block[12])
+    last += np.abs(block[13])
+    last += np.abs(block[14])
+    last += np.abs(block[15] - 1.0)
+    if not last.max(initial=0.0) <= 1e-9:
+        return False
+    m = block.shape[1]
+    rotation = block[:12].reshape(3, 4, m)
+    columns = [rotation[:, j] for j in range(3)]  # (3, m) each
+    tolerance = ROTATION_TOLERANCE_INPUT
+    for j, k in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+        product = columns[j] * columns[k]
+        entry = product[0] + product[1]
+        entry += product[2]  # entry (j, k) of R^T R
+        if j == k:
+            entry -= 1.0
+        if not (entry.min(initial=0.0) >= -tolerance and entry.max(initial=0.0) <= tolerance):
+            return False
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = ([block[4 * i + j] for j in range(3)] for i in range(3))
+    determinant = (r10 * r21 - r20 * r11) * r02
+    determinant += (r20 * r01 - r00 * r21) * r12
+    determinant += (r00 * r11 - r10 * r01) * r22
+    return bool(determinant.min(initial=1.0) >= 0.0)
+
+
+def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
+    """(N, 4, 4) finite rigid transforms, or ValueError naming the first bad pose."""
+    poses = _pose_array(transforms)
     if not np.isfinite(poses).all():
         bad = ~np.isfinite(poses).all(axis=(1, 2))
         raise ValueError(f"target pose {int(np.argmax(bad))} contains NaN or infinite values")
@@ -463,42 +510,45 @@ class IKSolver:
     def solve_batch(self, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
                     previous: ArrayLike | None = None) -> BatchIKResult:
         """All eight branches for N poses (N, 4, 4) of ``frame`` in the world, vectorised."""
-        targets = _check_poses(transforms_frame_to_world)
-        n = targets.shape[0]
+        poses = _pose_array(transforms_frame_to_world)
+        n = poses.shape[0]
         reference = None
         if previous is not None:
             reference = np.asarray(previous, dtype=float)
             if reference.shape not in ((6,), (n, 6)) or not np.all(np.isfinite(reference)):
                 raise ValueError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
                                  f"{reference.shape}")
-        poses = targets
         tool = self._tool(frame)
-        if tool is not None:
-            poses = poses @ tool
-        if self._base_inverse is not None:
-            poses = self._base_inverse @ poses
-        rotations, positions = poses[:, :3, :3], poses[:, :3, 3]
+        refined = self.method == "refined"
+        if tool is None and self._base_inverse is None and not refined:
+            # the kernel checks each block of poses as it copies it (the full check names a bad pose)
+            targets, flange, check = poses, poses, _BlockCheck(poses)
+        else:
+            targets = _check_poses(poses)
+            flange, check = targets, None
+            if tool is not None:
+                flange = flange @ tool
+            if self._base_inverse is not None:
+                flange = self._base_inverse @ flange
         limits = (np.array(self._lower), np.array(self._upper))
         # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only candidates
-        fast_limits = not self._wide_joints and self.method == "analytic"
-        q, valid, singular, within = analytic_batch(
-            self.geometry, rotations, positions, reference, seeding=self.method == "refined",
-            limits=limits if fast_limits else None)
-        if self.method == "refined":
+        fast_limits = not self._wide_joints and not refined
+        q, valid, singular, within, recheck = analytic_poses(
+            self._constants, flange, reference, refined, limits if fast_limits else None, check)
+        if refined:
             q, valid, singular = refine_batch(self.model, targets, q, frame)
         if not fast_limits:
             q = wrap_angles(q, limits[0], limits[1], 0.0 if reference is None else
                             np.broadcast_to(reference, (n, 6))[:, None, :])
             q[~valid] = 0.0
             within = valid & self.model.within_limits(q, LIMIT_TOLERANCE)
-        # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
-        outside = np.flatnonzero(valid & ~within)
-        if outside.size:
+            outside = np.flatnonzero(valid & ~within)
             q_outside = q.reshape(-1, 6)[outside]
-            excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1)
+            excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1, initial=-np.inf)
             recheck = outside[excess <= MAX_ROUNDOFF_TOLERANCE]
-            if recheck.size:
-                within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
+        # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
+        if recheck.size:
+            within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
         return BatchIKResult(q, valid, within, singular, TOPOLOGIES, self.method)
 
 
