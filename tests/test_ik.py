@@ -347,6 +347,31 @@ def test_tool_frame_and_base_transform(model):
         solve_ik(moved, target, frame="camera")
 
 
+def test_any_theta_offsets_stay_on_the_exact_analytic_path(model):
+    """A nominal-type geometry with theta offsets on all six joints (not multiples of pi/2): the kernels fold
+    them into their atan2 arguments; every branch reproduces the pose and the single and batch paths agree."""
+    table = model.dh_table()
+    table[:, 0] = (0.3, -0.2 - math.pi / 2, 0.7, 0.4, -0.5, 1.1)
+    shifted = model.with_dh_table(table)
+    kinematics = Kinematics(shifted)
+    solver = IKSolver(shifted)
+    assert solver.method == "analytic"
+    q_true = shifted.random_configurations(200, np.random.default_rng(17))
+    targets = forward_kinematics_dh(shifted, q_true)
+    batch = solver.solve_batch(targets)
+    assert batch.valid.all()
+    assert (angle_difference(batch.q, q_true[:, None]).max(axis=2).min(axis=1) < 1e-8).all()
+    poses = kinematics.transforms_frame_to_world(batch.q.reshape(-1, 6)).reshape(200, 8, 4, 4)
+    assert np.abs(poses - targets[:, None]).max() < 1e-9
+    assert np.array_equal(batch.within_limits, shifted.within_limits(batch.q, 1e-10))
+    for i in range(0, 200, 10):
+        result = solver.solve(targets[i], respect_limits=False)
+        assert len(result.all_solutions) == 8
+        for solution in result.all_solutions:
+            assert angle_difference(solution.q, batch.q[i, branch_index(solution.topology)]).max() < 1e-9
+            assert solution.within_limits == batch.within_limits[i, branch_index(solution.topology)]
+
+
 # ------------------------------------------------------------------ non-nominal models: refinement
 def test_geometry_classification(model):
     assert geometry_deviation(model) == 0.0 and nominal_geometry(model) is not None
@@ -404,6 +429,22 @@ def test_bad_target_rejected(model, bad, message):
         solve_ik(model, bad)
     with pytest.raises(ValueError, match=message):
         solve_ik_batch(model, np.stack([np.eye(4), bad]) if bad.shape == (4, 4) else bad[None])
+
+
+def test_bad_pose_in_a_later_block_is_named(model):
+    """The batch checks poses block by block as it solves them; the error still names the first bad pose."""
+    targets = forward_kinematics_dh(model, model.random_configurations(5000, np.random.default_rng(19)))
+    targets[4321, :3, :3] *= 1.01
+    targets[4500, 3, 3] = np.inf
+    with pytest.raises(ValueError, match="target pose 4500 contains NaN"):
+        solve_ik_batch(model, targets)
+    targets[4500, 3, 3] = 1.0
+    with pytest.raises(ValueError, match="target pose 4321: the 3x3 block is not a rotation"):
+        solve_ik_batch(model, targets)
+    targets[4321, :3, :3] /= 1.01
+    targets[4999, :3, 2] *= -1.0
+    with pytest.raises(ValueError, match="target pose 4999: the 3x3 block is a reflection"):
+        solve_ik_batch(model, targets)
 
 
 def test_bad_previous_rejected(model):
