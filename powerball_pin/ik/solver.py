@@ -409,11 +409,12 @@ class IKSolver:
         all_solutions = []
         solutions = []
         flat: list[float] = []
-        for k in range(8):
-            q = qs[k]
-            code = TOPOLOGIES[k]
+        topologies = TOPOLOGIES
+        dist = math.dist
+        for k, q in enumerate(qs):
             if duplicates is not None and duplicates[k] >= 0:
-                dropped.append((code, f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {notes[k]})"))
+                dropped.append((topologies[k], f"same configuration as {topologies[duplicates[k]]} "
+                                               f"(singular: {notes[k]})"))
                 continue
             if wide:
                 q = self.wrap(q, previous)
@@ -424,14 +425,17 @@ class IKSolver:
             else:  # just outside (rare): the round-off recheck
                 inside = (low0 <= a <= high0 and low1 <= b <= high1 and low2 <= c <= high2 and low3 <= d <= high3
                           and low4 <= e <= high4 and low5 <= f <= high5 and self._within_roundoff(q))
-            note = "" if notes is None else notes[k]
             # the IKSolution fields without its __init__ call (q set below from one array)
             solution = new(IKSolution)
-            solution.topology = code
-            solution.singular = note != ""
+            solution.topology = topologies[k]
+            if notes is None:
+                solution.singular = False
+                solution.singularity = ""
+            else:
+                solution.singularity = notes[k]
+                solution.singular = notes[k] != ""
             solution.within_limits = inside
-            solution.distance_to_previous = None if previous is None else math.dist(q, previous)
-            solution.singularity = note
+            solution.distance_to_previous = None if previous is None else dist(q, previous)
             solution.iterations = 0
             solution.position_error = solution.rotation_error = None
             all_solutions.append(solution)
@@ -439,7 +443,7 @@ class IKSolver:
             if inside or not respect_limits:
                 solutions.append(solution)
             else:
-                dropped.append((code, q))
+                dropped.append((topologies[k], q))
         for solution, q_array in zip(all_solutions, np.fromiter(flat, dtype=float, count=len(flat)).reshape(
                 len(all_solutions), 6), strict=True):
             solution.q = q_array
