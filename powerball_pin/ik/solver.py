@@ -98,6 +98,8 @@ class IKResult:
     ``dropped``: topology -> reason for each code not in ``solutions``
     ("unreachable: ...", "outside joint limits: ...", "same configuration as
     ...", "did not converge ..."). ``reason``: why ``solutions`` is empty.
+    On the analytic path the "outside joint limits" reasons are formatted when
+    ``dropped`` is first read (it is a property over the stored entries).
     """
 
     solutions: list[IKSolution]
