@@ -180,8 +180,11 @@ UNRELIABLE_RMS_M = 0.02
 """Rigid-fit RMS (m) above which a delay is not trusted: at the right delay the markers fit the nominal
 model to its errors plus noise (about 1 mm in the simulated runs); a wrong one leaves tens of centimetres."""
 
-CANDIDATE_PEAKS = 3
-"""Correlation peaks tried by the rigid-fit refinement (a joint-by-joint run correlates at several lags)."""
+CANDIDATE_PEAKS = 6
+"""Correlation peaks tried by the rigid-fit refinement (a joint-by-joint run correlates at several lags),
+plus the peak nearest the motion-onset difference."""
+SCREEN_FRAMES = 400
+"""Tracker frames of the quick rigid-fit screening of each candidate (the best two are refined fully)."""
 CANDIDATE_SEPARATION_S = 0.5
 """Minimum spacing (s) of candidate peaks."""
 
@@ -244,8 +247,10 @@ def _rigid_fit(flange: NDArray[np.float64], positions: NDArray[np.float64], visi
 
 
 def _refine_with_model(model: RobotModel, joints: JointLog, tracker: TrackerLog, centre_s: float,
-                       half_range_s: float, max_gap_s: float, max_frames: int) -> tuple[float, float]:
-    """Delay minimising the rigid-fit residual of the markers against the model's flange poses."""
+                       half_range_s: float, max_gap_s: float, max_frames: int, scan_points: int = 21,
+                       polish: bool = True) -> tuple[float, float]:
+    """Delay minimising the rigid-fit residual of the markers against the model's flange poses
+    (a scan of ``scan_points`` over ``centre_s +- half_range_s``, then a bounded search if ``polish``)."""
     from scipy.optimize import minimize_scalar
 
     from .dh_kinematics import joint_frame_transforms
@@ -274,9 +279,11 @@ def _refine_with_model(model: RobotModel, joints: JointLog, tracker: TrackerLog,
         value, _ = _rigid_fit(flange, positions, mask, offsets.copy(), 5)
         return value
 
-    scan = np.linspace(centre_s - half_range_s, centre_s + half_range_s, 21)
+    scan = np.linspace(centre_s - half_range_s, centre_s + half_range_s, scan_points)
     values = np.array([residual(d) for d in scan])
     best = int(np.argmin(values))
+    if not polish:
+        return float(scan[best]), float(values[best])
     low, high = scan[max(best - 1, 0)], scan[min(best + 1, scan.size - 1)]
     result = minimize_scalar(residual, bounds=(low, high), method="bounded", options={"xatol": 2e-4})
     if not result.success or result.fun > values[best]:
@@ -302,8 +309,9 @@ def estimate_delay(
     3. (``refine``) the delay within ``+-refine_range_s`` that minimises the RMS of a rigid fit of the
        markers to the flange poses of ``model`` (default: the nominal Powerball) at the delayed joint
        angles, fitting the camera pose and marker offsets (``max_frames`` frames used). This is done
-       around each of the :data:`CANDIDATE_PEAKS` highest correlation peaks, and the smallest RMS wins:
-       a joint-by-joint run, where every move has a similar speed profile, also correlates one move away.
+       around the :data:`CANDIDATE_PEAKS` highest correlation peaks and the one nearest the motion-onset
+       difference (a quick screening of each, then the best two in full), and the smallest RMS wins: a
+       joint-by-joint run, where every move has a similar speed profile, also correlates moves away.
 
     Streams are masked across gaps longer than ``max_gap_s``.
     """
@@ -326,8 +334,21 @@ def estimate_delay(
                          f"+-{max_delay_s} s (joint log {len(joints)} samples over {joint_span:.6g} s, tracker log "
                          f"{len(tracker)} frames over {tracker_span:.6g} s, starting {start_gap:+.6g} s apart; "
                          "timestamps must be integer nanoseconds on comparable clocks)")
+    onset_grid = np.arange(joints.timestamps_ns[0], joints.timestamps_ns[-1], period_ns, dtype=np.int64)
+    onset_joint = _onset(onset_grid, _grid_speed_joints(joints, onset_grid, max(max_gap_ns, 3 * period_ns)))
+    tracker_grid = np.arange(tracker.timestamps_ns[0], tracker.timestamps_ns[-1], period_ns, dtype=np.int64)
+    onset_tracker = _onset(tracker_grid, _grid_speed_tracker(tracker, tracker_grid, max(max_gap_ns, 3 * period_ns)))
+    onset_delay = None if onset_joint is None or onset_tracker is None else onset_tracker - onset_joint
+
     candidates = _peak_candidates(lags, correlations, CANDIDATE_PEAKS if refine else 1,
                                   separation_s=CANDIDATE_SEPARATION_S)
+    if refine and onset_delay is not None and abs(onset_delay) <= max_delay_s:
+        # the correlation peak nearest the motion onset, as one more candidate
+        near = np.flatnonzero(np.abs(lags - onset_delay) <= CANDIDATE_SEPARATION_S)
+        if near.size and np.any(np.isfinite(correlations[near])):
+            index = int(near[np.nanargmax(correlations[near])])
+            if all(abs(lags[index] - lag) >= 0.5 * CANDIDATE_SEPARATION_S for lag, _ in candidates):
+                candidates.append((float(lags[index]), index))
     notes: list[str] = []
     trials = []
     for coarse, best in candidates:
@@ -343,25 +364,26 @@ def estimate_delay(
         from .model_file import default_model
 
         # a periodic motion (one joint after another) correlates at several lags: keep the one whose delayed
-        # joint angles explain the markers best (smallest rigid-fit residual against the model)
+        # joint angles explain the markers best (smallest rigid-fit residual against the model). Screen every
+        # candidate with a short scan, then refine the best two fully.
+        nominal = model or default_model()
         for trial in trials:
             try:
-                trial[0], trial[4] = _refine_with_model(model or default_model(), joints, tracker, trial[0],
-                                                        refine_range_s, max_gap_s, max_frames)
-                refined = True
+                trial[4] = _refine_with_model(nominal, joints, tracker, trial[0], 2 * period_ns * NS, max_gap_s,
+                                              SCREEN_FRAMES, scan_points=5, polish=False)[1]
             except ValueError as error:
                 notes.append(f"not refined at {trial[0]:.3f} s: {error}")
+        screened = sorted((trial for trial in trials if trial[4] is not None), key=lambda trial: trial[4])
+        screened = screened[:2]
+        for trial in screened:
+            trial[0], trial[4] = _refine_with_model(nominal, joints, tracker, trial[0], refine_range_s, max_gap_s,
+                                                    max_frames)
+            refined = True
     if refined:
-        fitted = [trial for trial in trials if trial[4] is not None]
-        delay, peak, coarse, best, residual = min(fitted, key=lambda trial: trial[4])
+        delay, peak, coarse, best, residual = min(screened, key=lambda trial: trial[4])
     else:
         delay, peak, coarse, best, residual = trials[0]
     at_edge = best in (0, lags.size - 1)
-    onset_grid = np.arange(joints.timestamps_ns[0], joints.timestamps_ns[-1], period_ns, dtype=np.int64)
-    onset_joint = _onset(onset_grid, _grid_speed_joints(joints, onset_grid, max(max_gap_ns, 3 * period_ns)))
-    tracker_grid = np.arange(tracker.timestamps_ns[0], tracker.timestamps_ns[-1], period_ns, dtype=np.int64)
-    onset_tracker = _onset(tracker_grid, _grid_speed_tracker(tracker, tracker_grid, max(max_gap_ns, 3 * period_ns)))
-    onset_delay = None if onset_joint is None or onset_tracker is None else onset_tracker - onset_joint
     if onset_delay is not None and abs(onset_delay - delay) > 1.0:
         notes.append(f"motion onsets differ by {onset_delay:.3f} s, the estimate is {delay:.3f} s")
     if peak < 0.5:
