@@ -10,20 +10,11 @@ from __future__ import annotations
 
 import argparse
 import platform
-import time
 
 import numpy as np
+from timing import best_of
 
 from powerball_pin import Kinematics, default_model, forward_kinematics_dh
-
-
-def best_of(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

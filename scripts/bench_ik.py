@@ -20,19 +20,11 @@ import statistics
 import time
 
 import numpy as np
+from timing import best_of
 
 from powerball_pin import default_model, forward_kinematics_dh
 from powerball_pin.ik import IKSolver
 from powerball_pin.ik.analytic import solve_branches
-
-
-def best_of(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

@@ -52,6 +52,17 @@ class SolverResult:
     history_rms: list[float] = field(default_factory=list)
 
 
+
+def _check_problem(measurement) -> NDArray[np.bool_]:
+    """The free-parameter mask, after checking there is something to estimate and enough data for it."""
+    free = measurement.space.free
+    if not free.any():
+        raise ValueError("no free parameters to estimate")
+    if measurement.residual_count < free.sum():
+        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
+                         f"{free.sum()} free parameters")
+    return free
+
 def rms_error(errors: NDArray[np.float64]) -> float:
     """Root mean square of the 3D error norms, sqrt(mean |e|^2), errors (V, 3)."""
     errors = np.asarray(errors).reshape(-1, 3)
@@ -70,12 +81,7 @@ def solve_least_squares(measurement: MarkerMeasurementModel, start: ArrayLike, l
         raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
     space = measurement.space
     start = np.asarray(start, dtype=float)
-    free = space.free
-    if not free.any():
-        raise ValueError("no free parameters to estimate")
-    if measurement.residual_count < free.sum():
-        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
-                         f"{free.sum()} free parameters")
+    free = _check_problem(measurement)
     history_vectors: list[NDArray[np.float64]] = []
     history_rms: list[float] = []
 
@@ -132,14 +138,8 @@ def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, l
     Stops when the step is below ``tolerance`` relative to the parameters or the
     relative cost reduction is below ``tolerance``.
     """
-    space = measurement.space
     start = np.asarray(start, dtype=float)
-    free = space.free
-    if not free.any():
-        raise ValueError("no free parameters to estimate")
-    if measurement.residual_count < free.sum():
-        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
-                         f"{free.sum()} free parameters")
+    free = _check_problem(measurement)
     began = time.perf_counter()
 
     def cost_and_weights(r: NDArray) -> tuple[float, NDArray]:
