@@ -22,3 +22,22 @@ def test_readme_python_example_runs(capsys):
     assert namespace["T_batch"].shape == (100_000, 4, 4)
     assert namespace["J"].shape == (6, 6)
     assert '<robot name="ur5">' in capsys.readouterr().out
+
+
+def _python_blocks(readme: str, heading: str) -> list[str]:
+    section = readme.split(heading, 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```python\n(.*?)```", section, re.S)
+
+
+def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
+    """The measurement-data example writes run/, the calibration example calibrates it, as written."""
+    readme = (REPO_ROOT / "README.md").read_text()
+    data_example = _python_blocks(readme, "## Measurement data")[0]
+    calibration_example = _python_blocks(readme, "## Calibration")[0]
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"print": lambda *args, **kwargs: None}
+    exec(compile(data_example, "README.md (measurement data)", "exec"), namespace)
+    assert abs(namespace["estimate"].delay_s - 2.0) < 1 / 120
+    exec(compile(calibration_example, "README.md (calibration)", "exec"), namespace)
+    assert namespace["result"].holdout_after.rms < 3e-4
+    assert (tmp_path / "out" / "model_calibrated.yaml").exists()
