@@ -248,17 +248,23 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
                    None if frames is None else tuple(frames), {**metadata, "source": source})
 
 
+def _text_and_source(path_or_text: str | Path, is_path: bool, source: str | None,
+                     default_source: str) -> tuple[str, str]:
+    """The text to parse and the name errors give it: a file's contents and path, or the text itself."""
+    if not is_path:
+        return str(path_or_text), source or default_source
+    path = Path(path_or_text)
+    source = source or str(path)
+    try:
+        return path.read_text(), source
+    except OSError as error:
+        raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
+
+
 def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
     """Parse a DH CSV (a path, or the text itself when it contains a newline)."""
-    if isinstance(path_or_text, Path) or "\n" not in str(path_or_text):
-        path = Path(path_or_text)
-        source = source or str(path)
-        try:
-            text = path.read_text()
-        except OSError as error:
-            raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
-    else:
-        text, source = str(path_or_text), source or "<csv>"
+    is_path = isinstance(path_or_text, Path) or "\n" not in str(path_or_text)
+    text, source = _text_and_source(path_or_text, is_path, source, "<csv>")
     comments: list[tuple[int, str]] = []
     data_lines: list[tuple[int, str]] = []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -312,15 +318,8 @@ def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
 
 def read_dh_json(path_or_text: str | Path, source: str | None = None) -> DHTable:
     """Parse a DH JSON (a path, or the text itself when it starts with ``{``)."""
-    if isinstance(path_or_text, Path) or not str(path_or_text).lstrip().startswith("{"):
-        path = Path(path_or_text)
-        source = source or str(path)
-        try:
-            text = path.read_text()
-        except OSError as error:
-            raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
-    else:
-        text, source = str(path_or_text), source or "<json>"
+    is_path = isinstance(path_or_text, Path) or not str(path_or_text).lstrip().startswith("{")
+    text, source = _text_and_source(path_or_text, is_path, source, "<json>")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
