@@ -21,6 +21,8 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     assert "RMS error" in printed and "fixed at nominal" in printed
     report = json.loads((out / "report.json").read_text())
     assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
+    assert not report["delay_refinement"]["estimated"] and "static poses" in report["delay_refinement"]["fixed_reason"]
+    assert "residual delay: not estimated" in printed
     assert report["held_out"]["after"]["rms_m"] < report["held_out"]["before"]["rms_m"]
     assert "d_3" in report["fixed_parameters"]
     free = [p for p in report["parameters"] if p["free"]]
@@ -43,6 +45,11 @@ def test_joint_by_joint_dataset_recovers_truth(tmp_path):
     assert report["start"] == "circle_point_analysis"
     floor = settings.noise_m * math.sqrt(3)
     assert report["held_out"]["after"]["rms_m"] < 1.5 * floor  # the estimated delay adds a little
+    refinement = report["delay_refinement"]
+    assert refinement["estimated"] and refinement["velocity_source"] == "joint log"
+    assert refinement["refined_delay_s"] == pytest.approx(report["delay_s"] + refinement["residual_s"])
+    assert abs(refinement["refined_delay_s"] - settings.delay_s) < max(3 * refinement["std_s"], 1e-5)
+    assert next(p for p in report["parameters"] if p["name"] == "delay_residual")["unit"] == "s"
     truth = read_truth(data)
     dh = np.array(report["model"]["dh_table_calibrated"])
     error = dh - truth.dh_table

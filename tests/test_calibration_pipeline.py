@@ -11,6 +11,7 @@ from powerball_pin.calibration.circle_point_analysis import (
     circle_point_analysis,
     fit_axis,
 )
+from powerball_pin.calibration.identifiability import NO_VELOCITY_REASON
 from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.synthetic import (
@@ -49,7 +50,9 @@ def test_recovers_true_dh_within_three_sigma_and_reaches_noise_floor():
     result = calibrate(observations, nominal, CalibrationOptions(loss="linear"))
     assert result.start_method == "kabsch"
     assert set(result.identifiability.fixed_reasons) == {
-        "theta_offset_1", "d_1", "d_3", "theta_offset_6", "d_6", "a_6", "alpha_6"}
+        "theta_offset_1", "d_1", "d_3", "theta_offset_6", "d_6", "a_6", "alpha_6", "delay_residual"}
+    # random poses 10 ms apart are no continuous motion: no joint velocity, so no delay refinement
+    assert result.delay_fixed_reason == NO_VELOCITY_REASON and result.samples_with_velocity == 0
     free = result.space.free[:24]
     error = (result.state.dh_table - truth.model.dh_table()).reshape(-1)[free]
     std = result.std[:24][free]

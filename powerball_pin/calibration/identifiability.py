@@ -2,7 +2,8 @@
 
 The regressor ``J`` (residual Jacobian at the start) is column-scaled to unit
 norm, so lengths and angles compare. Columns are then taken in a priority
-order (camera pose, marker offsets, then DH values joint by joint) and a
+order (camera pose, marker offsets, DH values joint by joint, then the
+residual delay when the space has one) and a
 column is kept only if its distance from the span of the kept ones exceeds
 ``tolerance`` (a Gram-Schmidt / rank-revealing QR with a prescribed order, so
 the choice of which member of a redundant group stays at nominal is
@@ -19,7 +20,7 @@ for m measured points.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,10 +56,11 @@ class IdentifiabilityReport:
 
 
 def default_priority(space: ParameterSpace) -> list[int]:
-    """Camera pose, marker offsets, then DH entries joint by joint (theta_offset, d, a, alpha)."""
+    """Camera pose, marker offsets, DH entries joint by joint (theta_offset, d, a, alpha), then the delay."""
     camera = list(range(DH_PARAMETER_COUNT, DH_PARAMETER_COUNT + 6))
-    markers = list(range(DH_PARAMETER_COUNT + 6, space.size))
-    return camera + markers + list(range(DH_PARAMETER_COUNT))
+    markers = list(range(DH_PARAMETER_COUNT + 6, DH_PARAMETER_COUNT + 6 + 3 * space.marker_count))
+    delay = [] if space.delay_index is None else [space.delay_index]
+    return camera + markers + list(range(DH_PARAMETER_COUNT)) + delay
 
 
 def scaled_regressor(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -68,7 +70,16 @@ def scaled_regressor(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
     return J / safe, norms
 
 
+NO_VELOCITY_REASON = ("no joint velocity in the samples (static poses, or no usable velocities): "
+                      "a delay does not move the measured points")
+
+
 def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
+    if space.delay_index is not None and name == space.names[space.delay_index]:
+        if not contributors:
+            return NO_VELOCITY_REASON
+        return (f"the joint velocities make it a combination of {', '.join(space.names[i] for i in contributors)} "
+                "(e.g. one joint at constant speed): move joints with changing speeds")
     if not contributors:
         return "the data do not move the measured points with it (zero column)"
     kinds = {space.kind(i) for i in contributors}
@@ -87,11 +98,15 @@ def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
 def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
                             tolerance: float = DEFAULT_TOLERANCE, priority: Sequence[int] | None = None,
                             forced_fixed: Iterable[str] = (), measured_points: int | None = None,
-                            ) -> IdentifiabilityReport:
-    """Free mask and reasons for the fixed parameters, from the regressor ``J`` (rows, P)."""
+                            fixed_reasons: Mapping[str, str] | None = None) -> IdentifiabilityReport:
+    """Free mask and reasons for the fixed parameters, from the regressor ``J`` (rows, P).
+
+    ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the given reasons.
+    """
     if J.shape[1] != space.size:
         raise ValueError(f"regressor has {J.shape[1]} columns, parameter space has {space.size}")
     forced = {space.names[space.index(name)] for name in forced_fixed}
+    preset = {space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()}
     Js, norms = scaled_regressor(J)
     gram = Js.T @ Js
     order = list(default_priority(space) if priority is None else priority)
@@ -101,6 +116,9 @@ def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
         name = space.names[j]
         if name in forced:
             reasons[name] = "fixed by the user"
+            continue
+        if name in preset:
+            reasons[name] = preset[name]
             continue
         if norms[j] == 0:
             reasons[name] = _reason(space, [], name)

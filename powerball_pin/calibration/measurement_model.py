@@ -11,7 +11,13 @@ x_j, z_j; the axis of joint i is z_{i-1})::
     dp/da_i            = x_i                         dp/dalpha_i = x_i x (p - o_i)
 
 then ``dy = R_c dp``; ``dy/dt_c = I``; ``dy/dr = -R_c [p]x Jr(r)`` for
-``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``. The hot path uses the
+``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``.
+
+Residual delay delta (parameter space with ``delay=True``): the joint angles
+were interpolated at tracker time t - d, so a change delta of d gives
+``q = q0 - qdot delta`` (first order) and ``dp/d delta = -sum_i qdot_i dp/dtheta_offset_i``
+(the theta-offset column of every joint, fixed or not); samples without a
+usable velocity (NaN ``dq``) have qdot = 0 there. The hot path uses the
 vectorised NumPy DH frames; :func:`marker_jacobian_pinocchio` assembles the
 same columns from Pinocchio's joint placements and frame Jacobians and is the
 cross-check used by the tests.
@@ -47,6 +53,8 @@ class MarkerMeasurementModel:
         valid = observations.valid
         self.sample_index, self.marker_index = np.nonzero(valid)
         self.measured = observations.positions[self.sample_index, self.marker_index]  # (V, 3)
+        dq = observations.dq
+        self.velocities = np.zeros_like(observations.q) if dq is None else np.nan_to_num(dq, nan=0.0)  # (N, 6)
         self._cache_key: bytes | None = None
         self._cache_frames: NDArray[np.float64] | None = None
 
@@ -54,11 +62,18 @@ class MarkerMeasurementModel:
     def residual_count(self) -> int:
         return 3 * self.sample_index.size
 
+    def joint_angles(self, state: CalibrationState) -> NDArray[np.float64]:
+        """Predicted joint angles q0 - qdot delta (N, 6) (q0 when the space has no delay parameter)."""
+        if not self.space.delay or state.delay_s == 0.0:
+            return self.observations.q
+        return self.observations.q - self.velocities * state.delay_s
+
     def _frames(self, state: CalibrationState) -> NDArray[np.float64]:
-        """DH frames of every sample for the state's DH table (the last table's frames are cached)."""
-        key = state.dh_table.tobytes()
+        """DH frames of every sample for the state's DH table and delay (the last frames are cached)."""
+        delay = state.delay_s if self.space.delay else 0.0
+        key = state.dh_table.tobytes() + np.float64(delay).tobytes()
         if self._cache_key != key:
-            self._cache_frames = joint_frame_transforms(self.robot, self.observations.q, state.dh_table)
+            self._cache_frames = joint_frame_transforms(self.robot, self.joint_angles(state), state.dh_table)
             self._cache_key = key
         return self._cache_frames
 
@@ -101,11 +116,17 @@ class MarkerMeasurementModel:
         V = p.shape[0]
         wanted = self.space.free if free_only else np.ones(self.space.size, dtype=bool)
         JT = np.zeros((self.space.size, V, 3))
+        delay = self.space.delay_index
+        with_delay = delay is not None and wanted[delay]
+        velocities = self.velocities[n]
         for i in range(6):
+            if with_delay:  # dp/d delta = -sum_i qdot_i dp/dtheta_offset_i, over all six joints
+                theta_column = _cross(z_axes[n, i], p - origins[n, i])
+                JT[delay] -= velocities[:, i, None] * theta_column
             if not wanted[4 * i:4 * i + 4].any():
                 continue
             z_prev, x_i = z_axes[n, i], x_axes[n, i + 1]
-            JT[4 * i] = _cross(z_prev, p - origins[n, i])
+            JT[4 * i] = theta_column if with_delay else _cross(z_prev, p - origins[n, i])
             JT[4 * i + 1] = z_prev
             JT[4 * i + 2] = x_i
             JT[4 * i + 3] = _cross(x_i, p - origins[n, i + 1])

@@ -2,10 +2,14 @@
 
 ``q`` (N, 6) radians; ``positions`` (N, K, 3) metres in the tracker (camera)
 frame, NaN where a marker was lost; ``marker_names`` (K); optional
-``timestamps_ns`` (N,) integer nanoseconds (tracker time). Anything with
+``timestamps_ns`` (N,) integer nanoseconds (tracker time); optional ``dq``
+(N, 6) joint velocities in rad/s at those instants, NaN rows where there is no
+usable velocity (needed only to estimate a residual delay). Anything with
 ``q``, ``positions`` and ``marker_names`` attributes (such as the
-synchronisation module's ``CalibrationSamples``) converts with
-:meth:`MarkerObservations.from_samples`.
+synchronisation module's ``CalibrationSamples``, with its ``dq`` when the
+joint log had velocities) converts with :meth:`MarkerObservations.from_samples`.
+:func:`central_difference_velocities` derives ``dq`` from ``q`` and the
+timestamps when the log had none.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ class MarkerObservations:
     positions: NDArray[np.float64]
     marker_names: tuple[str, ...]
     timestamps_ns: NDArray[np.int64] | None = None
+    dq: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=float)
@@ -58,6 +63,15 @@ class MarkerObservations:
                 raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({q.shape[0]},), "
                                  f"got {stamps.dtype} {stamps.shape}")
             stamps = stamps.astype(np.int64)
+        dq = None
+        if self.dq is not None:
+            dq = np.asarray(self.dq, dtype=float)
+            if dq.shape != q.shape:
+                raise ValueError(f"joint velocities dq must have shape {q.shape} like q, got {dq.shape}")
+            if np.any(np.isinf(dq)):
+                raise ValueError("joint velocities dq contain infinite values (use NaN for no usable velocity)")
+            dq = np.where(np.isnan(dq).any(axis=1, keepdims=True), np.nan, dq)
+        object.__setattr__(self, "dq", dq)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "marker_names", names)
@@ -65,20 +79,21 @@ class MarkerObservations:
 
     @classmethod
     def from_arrays(cls, q: ArrayLike, positions: ArrayLike, marker_names: Sequence[str] | None = None,
-                    timestamps_ns: ArrayLike | None = None) -> MarkerObservations:
+                    timestamps_ns: ArrayLike | None = None, dq: ArrayLike | None = None) -> MarkerObservations:
         positions = np.asarray(positions, dtype=float)
         count = 1 if positions.ndim == 2 else positions.shape[1]
         names = tuple(marker_names) if marker_names is not None else tuple(f"m{k}" for k in range(count))
         return cls(np.asarray(q, dtype=float), positions, names,
-                   None if timestamps_ns is None else np.asarray(timestamps_ns))
+                   None if timestamps_ns is None else np.asarray(timestamps_ns),
+                   None if dq is None else np.asarray(dq, dtype=float))
 
     @classmethod
     def from_samples(cls, samples: object) -> MarkerObservations:
-        """From any object with ``q``, ``positions``, ``marker_names`` (and optional ``timestamps_ns``)."""
+        """From any object with ``q``, ``positions``, ``marker_names`` (and optional ``timestamps_ns``, ``dq``)."""
         if isinstance(samples, MarkerObservations):
             return samples
         return cls.from_arrays(samples.q, samples.positions, list(samples.marker_names),
-                               getattr(samples, "timestamps_ns", None))
+                               getattr(samples, "timestamps_ns", None), getattr(samples, "dq", None))
 
     @property
     def sample_count(self) -> int:
@@ -106,4 +121,34 @@ class MarkerObservations:
     def subset(self, indices: ArrayLike) -> MarkerObservations:
         indices = np.asarray(indices)
         return MarkerObservations(self.q[indices], self.positions[indices], self.marker_names,
-                                  None if self.timestamps_ns is None else self.timestamps_ns[indices])
+                                  None if self.timestamps_ns is None else self.timestamps_ns[indices],
+                                  None if self.dq is None else self.dq[indices])
+
+    def with_velocities(self, dq: ArrayLike | None) -> MarkerObservations:
+        """The same samples with joint velocities ``dq`` (N, 6) rad/s (NaN rows: none usable)."""
+        return MarkerObservations(self.q, self.positions, self.marker_names, self.timestamps_ns, dq)
+
+
+def central_difference_velocities(q: ArrayLike, timestamps_ns: ArrayLike, max_period_ratio: float = 1.5,
+                                  max_spacing_s: float = 0.05) -> NDArray[np.float64]:
+    """Joint velocities (N, 6) rad/s by central differences within continuous stretches, NaN elsewhere.
+
+    ``dq_n = (q_{n+1} - q_{n-1}) / (t_{n+1} - t_{n-1})`` where both neighbouring
+    spacings are at most ``max_period_ratio`` times the median spacing and at
+    most ``max_spacing_s`` (samples further apart are separate poses, as in a
+    static-pose run), so no difference spans a joint gap or dropped frames; the
+    first and last sample of each stretch (and isolated samples) get NaN.
+    """
+    q = np.asarray(q, dtype=float)
+    t = np.asarray(timestamps_ns, dtype=np.int64)
+    dq = np.full(q.shape, np.nan)
+    if q.shape[0] < 3:
+        return dq
+    spacing = np.diff(t) * 1e-9
+    period = float(np.median(spacing))
+    if not period > 0:
+        return dq
+    continuous = (spacing > 0) & (spacing <= max_period_ratio * period) & (spacing <= max_spacing_s)
+    usable = np.flatnonzero(continuous[:-1] & continuous[1:]) + 1
+    dq[usable] = (q[usable + 1] - q[usable - 1]) / (spacing[usable - 1] + spacing[usable])[:, None]
+    return dq

@@ -6,6 +6,8 @@ Layout (all SI)::
     camera_rx, camera_ry, camera_rz        rotation vector r: R_world_to_camera = R_ref Exp(r)
     camera_x, camera_y, camera_z           translation of T_world_to_camera (metres)
     marker_<name>_x, _y, _z                marker offset in the flange frame (metres), per marker
+    delay_residual                         (only with ``delay=True``) residual joint-to-tracker delay
+                                           delta (s): the joint angles used are q0 - qdot delta
 
 ``T_world_to_camera`` maps world (robot base) coordinates to tracker
 coordinates: ``y_camera = R p_world + t``. The rotation is a local
@@ -28,6 +30,8 @@ CAMERA_PARAMETER_NAMES: tuple[str, ...] = ("camera_rx", "camera_ry", "camera_rz"
 DH_PARAMETER_COUNT = 24
 ANGLE_UNIT = "rad"
 LENGTH_UNIT = "m"
+TIME_UNIT = "s"
+DELAY_PARAMETER_NAME = "delay_residual"
 
 
 def dh_parameter_name(joint_index: int, column: int) -> str:
@@ -74,12 +78,14 @@ class CalibrationState:
     """A point in parameter space, in physical form.
 
     ``dh_table`` (6, 4) columns (theta_offset, d, a, alpha); ``transform_world_to_camera``
-    (4, 4); ``marker_offsets`` (K, 3), marker positions in the flange frame.
+    (4, 4); ``marker_offsets`` (K, 3), marker positions in the flange frame;
+    ``delay_s`` the residual joint-to-tracker delay delta (s), 0 when not estimated.
     """
 
     dh_table: NDArray[np.float64]
     transform_world_to_camera: NDArray[np.float64]
     marker_offsets: NDArray[np.float64]
+    delay_s: float = 0.0
 
     def __post_init__(self) -> None:
         dh = np.asarray(self.dh_table, dtype=float)
@@ -92,6 +98,9 @@ class CalibrationState:
         for label, value in (("DH table", dh), ("camera transform", camera), ("marker offsets", markers)):
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"{label} contains NaN or infinite values")
+        if not np.isfinite(self.delay_s):
+            raise ValueError(f"residual delay must be finite seconds, got {self.delay_s}")
+        object.__setattr__(self, "delay_s", float(self.delay_s))
         object.__setattr__(self, "dh_table", dh)
         object.__setattr__(self, "transform_world_to_camera", camera)
         object.__setattr__(self, "marker_offsets", markers)
@@ -101,15 +110,18 @@ class ParameterSpace:
     """Maps :class:`CalibrationState` to and from the flat vector; knows which entries are free."""
 
     def __init__(self, reference: CalibrationState, marker_names: Sequence[str],
-                 free: ArrayLike | None = None) -> None:
+                 free: ArrayLike | None = None, delay: bool = False) -> None:
         self.reference = reference
         self.marker_names = list(marker_names)
+        self.delay = bool(delay)
         if len(self.marker_names) != reference.marker_offsets.shape[0]:
             raise ValueError(f"{len(self.marker_names)} marker names for "
                              f"{reference.marker_offsets.shape[0]} marker offsets")
         self.names: list[str] = [dh_parameter_name(i, c) for i in range(6) for c in range(4)]
         self.names += list(CAMERA_PARAMETER_NAMES)
         self.names += [f"marker_{name}_{axis}" for name in self.marker_names for axis in "xyz"]
+        if self.delay:
+            self.names.append(DELAY_PARAMETER_NAME)
         self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
         self.free = np.ones(self.size, dtype=bool) if free is None else np.asarray(free, dtype=bool).copy()
         if self.free.shape != (self.size,):
@@ -129,8 +141,19 @@ class ParameterSpace:
         except ValueError:
             raise KeyError(f"unknown calibration parameter {name!r}") from None
 
+    @property
+    def delay_index(self) -> int | None:
+        """Index of ``delay_residual`` (the last entry), None without a delay parameter."""
+        return self.size - 1 if self.delay else None
+
+    @property
+    def _marker_end(self) -> int:
+        return DH_PARAMETER_COUNT + 6 + 3 * self.marker_count
+
     def kind(self, index: int) -> str:
-        """``dh``, ``camera_rotation``, ``camera_translation`` or ``marker``."""
+        """``dh``, ``camera_rotation``, ``camera_translation``, ``marker`` or ``delay``."""
+        if self.delay and index == self.size - 1:
+            return "delay"
         if index < DH_PARAMETER_COUNT:
             return "dh"
         if index < DH_PARAMETER_COUNT + 3:
@@ -140,18 +163,20 @@ class ParameterSpace:
         return "marker"
 
     def unit(self, index: int) -> str:
-        """``rad`` for angles, ``m`` for lengths."""
+        """``rad`` for angles, ``m`` for lengths, ``s`` for the delay."""
         kind = self.kind(index)
+        if kind == "delay":
+            return TIME_UNIT
         if kind == "camera_rotation" or (kind == "dh" and index % 4 in (0, 3)):
             return ANGLE_UNIT
         return LENGTH_UNIT
 
     def with_free(self, free: ArrayLike) -> ParameterSpace:
-        return ParameterSpace(self.reference, self.marker_names, free)
+        return ParameterSpace(self.reference, self.marker_names, free, self.delay)
 
     def rebased(self, state: CalibrationState) -> ParameterSpace:
         """Same free set, reference rotation moved to ``state`` (so its camera rotation vector is 0)."""
-        return ParameterSpace(state, self.marker_names, self.free)
+        return ParameterSpace(state, self.marker_names, self.free, self.delay)
 
     @property
     def free_indices(self) -> NDArray[np.intp]:
@@ -171,6 +196,7 @@ class ParameterSpace:
             rotation_log(rotation),
             state.transform_world_to_camera[:3, 3],
             state.marker_offsets.reshape(-1),
+            [state.delay_s] if self.delay else [],
         ])
 
     def unpack(self, vector: ArrayLike) -> CalibrationState:
@@ -181,7 +207,8 @@ class ParameterSpace:
         camera = np.eye(4)
         camera[:3, :3] = self._rotation_reference @ rotation_exp(vector[24:27])
         camera[:3, 3] = vector[27:30]
-        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:].reshape(-1, 3))
+        delay = float(vector[-1]) if self.delay else 0.0
+        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:self._marker_end].reshape(-1, 3), delay)
 
     def camera_rotation_vector(self, vector: ArrayLike) -> NDArray[np.float64]:
         return np.asarray(vector, dtype=float)[24:27]

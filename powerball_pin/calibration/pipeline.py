@@ -9,6 +9,15 @@
 4. held-out split by time blocks; "before" = nominal DH with the camera pose
    and marker offsets fitted to the training data; "after" = full fit on the
    training data; both scored on the held-out samples;
+Residual delay (``estimate_delay``, default on): one more parameter delta, the
+error of the synchronisation delay; the joint angles are predicted as
+``q0 - qdot delta`` with the samples' joint velocities (the joint log's, else
+central differences of q within continuous stretches, see
+:func:`.observations.central_difference_velocities`); rows faster than
+``velocity_limit_factor`` x the joint velocity limits are not a continuous
+motion (e.g. static poses in a row) and get no velocity. It goes through the
+identifiability check last; without velocities it is fixed with that reason.
+
 5. the final fit on all samples (warm start) gives the calibrated model,
    standard deviations from the Jacobian and the residual variance, and the
    inlier/outlier count (robust loss, outliers beyond ``outlier_sigma``).
@@ -27,14 +36,22 @@ from numpy.typing import NDArray
 from ..model import RobotModel
 from .alignment import align_frames
 from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
-from .identifiability import DEFAULT_TOLERANCE, IdentifiabilityReport, analyse_identifiability, regressor_conditioning
+from .identifiability import (
+    DEFAULT_TOLERANCE,
+    NO_VELOCITY_REASON,
+    IdentifiabilityReport,
+    analyse_identifiability,
+    regressor_conditioning,
+)
 from .measurement_model import MarkerMeasurementModel
-from .observations import MarkerObservations
-from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
+from .observations import MarkerObservations, central_difference_velocities
+from .parameters import DELAY_PARAMETER_NAME, DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
 from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt, solve_least_squares
 from .validation import ErrorStatistics, covariance, robust_sigma, time_block_split
 
 MIN_SAMPLES = 20
+LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
+DISABLED_DELAY_REASON = "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
 Progress = Callable[[str], None]
 
 
@@ -55,6 +72,8 @@ class CalibrationOptions:
     outlier_sigma: float = 5.0
     physical_length_bound: float = 0.05  # warn when a length moves further from nominal
     physical_angle_bound: float = math.radians(5.0)
+    estimate_delay: bool = True  # residual joint-to-tracker delay, when the samples have joint velocities
+    velocity_limit_factor: float = 1.5  # |qdot| beyond this x the joint velocity limit: no usable velocity
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
@@ -65,6 +84,8 @@ class CalibrationOptions:
             raise ValueError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
             raise ValueError(f"f_scale must be positive metres, got {self.f_scale}")
+        if not self.velocity_limit_factor > 0:
+            raise ValueError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
 
 
 @dataclass
@@ -95,12 +116,34 @@ class CalibrationResult:
     training_solver: SolverResult
     time_s: float
     observations: MarkerObservations
+    """The samples as calibrated: q with the residual delay applied (q0 - qdot delta), no velocities."""
     baseline_vector: NDArray[np.float64]
     warnings: list[str] = field(default_factory=list)
     dropped_markers: list[str] = field(default_factory=list)
     implausible: list[str] = field(default_factory=list)
     """DH values that moved further from nominal than a well-built arm allows (options.physical_*_bound)."""
     notes: list[str] = field(default_factory=list)
+    velocity_source: str = "none"
+    """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
+    samples_with_velocity: int = 0
+    """Samples with a usable, non-zero joint velocity (the others have a zero delay column)."""
+
+    @property
+    def delay_estimated(self) -> bool:
+        return self.space.delay_index is not None and bool(self.space.free[self.space.delay_index])
+
+    @property
+    def delay_residual_s(self) -> float | None:
+        """Estimated residual delay delta (s): the true delay is the synchronisation delay + delta."""
+        return float(self.vector[self.space.delay_index]) if self.delay_estimated else None
+
+    @property
+    def delay_residual_std_s(self) -> float | None:
+        return float(self.std[self.space.delay_index]) if self.delay_estimated else None
+
+    @property
+    def delay_fixed_reason(self) -> str | None:
+        return None if self.delay_estimated else self.identifiability.fixed_reasons.get(DELAY_PARAMETER_NAME)
 
     @property
     def transform_world_to_camera(self) -> NDArray[np.float64]:
@@ -132,7 +175,8 @@ def _drop_unseen_markers(observations: MarkerObservations) -> tuple[MarkerObserv
         return observations, []
     dropped = [name for name, s in zip(observations.marker_names, seen, strict=True) if not s]
     kept = MarkerObservations(observations.q, observations.positions[:, seen],
-                              tuple(np.array(observations.marker_names)[seen]), observations.timestamps_ns)
+                              tuple(np.array(observations.marker_names)[seen]), observations.timestamps_ns,
+                              observations.dq)
     return kept, dropped
 
 
@@ -182,7 +226,40 @@ def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: Ca
 def _frames_only(space: ParameterSpace) -> ParameterSpace:
     free = space.free.copy()
     free[:DH_PARAMETER_COUNT] = False
+    if space.delay_index is not None:
+        free[space.delay_index] = False
     return space.with_free(free)
+
+
+def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limit_factor: float = 1.5,
+                     ) -> tuple[MarkerObservations, str, str | None]:
+    """Observations with usable joint velocities (NaN rows elsewhere), their source and a note.
+
+    Source: the samples' ``dq`` (joint log), else central differences of q
+    over the timestamps within continuous stretches, else none. Rows with a
+    joint faster than ``limit_factor`` x its velocity limit are not a
+    continuous motion and lose their velocity.
+    """
+    if observations.dq is not None:
+        dq, source = observations.dq, "joint log"
+    elif observations.timestamps_ns is not None:
+        dq, source = central_difference_velocities(observations.q, observations.timestamps_ns), "central differences"
+    else:
+        return observations, "none", None
+    with np.errstate(invalid="ignore"):
+        too_fast = np.any(np.abs(dq) > limit_factor * nominal.velocity_limits(), axis=1)
+    dq = np.where(too_fast[:, None], np.nan, dq)
+    usable = int(np.isfinite(dq).all(axis=1).sum())
+    n = observations.sample_count
+    if usable == 0:
+        return observations.with_velocities(None), "none", (
+            f"no usable joint velocity ({source}: {int(too_fast.sum())} of {n} samples faster than "
+            f"{limit_factor:g} x the velocity limits, the others without neighbours): no delay refinement")
+    note = None
+    if usable < n:
+        note = (f"{n - usable} of {n} samples have no usable joint velocity ({source}; stretch ends, gaps or "
+                f"{int(too_fast.sum())} faster than {limit_factor:g} x the velocity limits): their delay column is 0")
+    return observations.with_velocities(dq), source, note
 
 
 def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions | None = None,
@@ -196,6 +273,16 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     observations, dropped = _drop_unseen_markers(observations)
     warnings = [f"marker {name!r} was never seen and is left out" for name in dropped]
     notes: list[str] = []
+    velocity_source = "none"
+    if options.estimate_delay:
+        observations, velocity_source, velocity_note = joint_velocities(observations, nominal,
+                                                                        options.velocity_limit_factor)
+        if velocity_note:
+            notes.append(velocity_note)
+    else:
+        observations = observations.with_velocities(None)
+    samples_with_velocity = 0 if observations.dq is None else int(
+        np.sum(np.isfinite(observations.dq).all(axis=1) & (np.abs(np.nan_to_num(observations.dq)).max(axis=1) > 0)))
     dh_nominal = nominal.dh_table()
 
     cpa: CPAResult | None = None
@@ -213,13 +300,18 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     say(f"start: camera pose from {start_method.replace('_', ' ')}")
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
     start_state = CalibrationState(dh_nominal, camera, offsets)
-    space = ParameterSpace(start_state, observations.marker_names)
+    space = ParameterSpace(start_state, observations.marker_names, delay=True)
     start_vector = space.pack(start_state)
 
     measurement_all = MarkerMeasurementModel(nominal, observations, space)
+    preset = {}
+    if not options.estimate_delay:
+        preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
+    elif observations.dq is None:
+        preset[DELAY_PARAMETER_NAME] = NO_VELOCITY_REASON
     identifiability = analyse_identifiability(
         measurement_all.jacobian(start_vector), space, options.identifiability_tolerance, forced_fixed=options.fixed,
-        measured_points=observations.measurement_count)
+        measured_points=observations.measurement_count, fixed_reasons=preset)
     space = space.with_free(identifiability.free)
     measurement_all = MarkerMeasurementModel(nominal, observations, space)
     say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
@@ -269,6 +361,17 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
                 implausible.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
                                    f"from nominal (bound {bound:.3g})")
     warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
+    delay_index = space.delay_index
+    if delay_index is not None and space.free[delay_index]:
+        residual_delay = float(vector[delay_index])
+        say(f"residual delay {residual_delay * 1e3:+.3f} ms +- {std[delay_index] * 1e3:.3f} ms")
+        if abs(residual_delay) > LARGE_DELAY_RESIDUAL_S:
+            warnings.append(f"residual delay {residual_delay * 1e3:+.1f} ms is large for the first-order model "
+                            "q0 - qdot delta: rebuild the samples with the corrected delay and calibrate again")
+    # the samples as calibrated: q0 - qdot delta, without velocities (so the result's space and vector reproduce
+    # errors_after from them, and the delay is not applied twice)
+    as_calibrated = MarkerObservations(measurement_all.joint_angles(state), observations.positions,
+                                       observations.marker_names, observations.timestamps_ns)
     result = CalibrationResult(
         model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
         covariance=cov, sigma=sigma, identifiability=identifiability, condition_number=condition,
@@ -277,8 +380,9 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         holdout_before=holdout_before, holdout_after=holdout_after, training_samples=int(training.size),
         holdout_samples=int(held_out.size), inliers=int(inlier_points.sum()),
         outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
-        time_s=time.perf_counter() - began, observations=observations, baseline_vector=baseline.vector,
-        warnings=warnings, implausible=implausible, dropped_markers=dropped, notes=notes)
+        time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
+        warnings=warnings, implausible=implausible, dropped_markers=dropped, notes=notes,
+        velocity_source=velocity_source, samples_with_velocity=samples_with_velocity)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result

@@ -5,6 +5,9 @@ limits and frames), ``robot_calibrated.urdf`` (generated from it, Pinocchio
 loadable), ``model_nominal.yaml`` (the start), ``samples.npz`` (the samples used,
 for ``powerball view calibration``), ``report.json`` and, unless disabled, the
 PNG plots of :mod:`.plots`. All numbers SI (m, rad, s); degrees only in ``*_deg`` keys.
+``report.json`` ``delay_refinement``: the residual delay delta and its standard
+deviation (s), ``refined_delay_s`` = ``delay_s`` + delta, the velocity source,
+or the reason it was fixed.
 """
 
 from __future__ import annotations
@@ -29,7 +32,8 @@ SAMPLES_FILE = "samples.npz"
 
 def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: Any,
                  timestamps_ns: Any = None, transform_world_to_camera: Any = None) -> Path:
-    """Write ``samples.npz``: the samples a calibration used (q rad (N,6), positions_camera m (N,K,3),
+    """Write ``samples.npz``: the samples a calibration used (q rad (N,6), as calibrated, i.e. with the
+    residual delay applied; positions_camera m (N,K,3),
     NaN = lost, marker_names (K,), optional timestamps_ns int64 and T_world_to_camera); read by
     ``powerball view calibration``."""
     arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
@@ -72,6 +76,17 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         else:
             entry["fixed_reason"] = result.identifiability.fixed_reasons.get(name, "")
         parameters.append(entry)
+    residual, residual_std = result.delay_residual_s, result.delay_residual_std_s
+    delay_refinement = {
+        "estimated": result.delay_estimated,
+        "model": "q = q0 - qdot * delta (first order); true delay = delay_s + delta",
+        "residual_s": residual, "std_s": None if residual_std is None else _finite(residual_std),
+        "refined_delay_s": None if residual is None or delay_s is None else float(delay_s + residual),
+        "velocity_source": result.velocity_source,
+        "samples_with_velocity": result.samples_with_velocity,
+        "samples_without_velocity": result.observations.sample_count - result.samples_with_velocity,
+        "fixed_reason": result.delay_fixed_reason,
+    }
     held = {"samples": result.holdout_samples, "before": result.holdout_before.to_dict(),
             "after": result.holdout_after.to_dict()}
     report = {
@@ -101,6 +116,7 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
                     "dropped_markers": result.dropped_markers,
                     "synchronisation": None if sample_summary is None else str(sample_summary)},
         "delay_s": delay_s,
+        "delay_refinement": delay_refinement,
         "solver": {"name": "levenberg-marquardt", "iterations": result.solver.iterations,
                    "training_iterations": result.training_solver.iterations,
                    "converged": result.solver.converged, "message": result.solver.message},
@@ -127,6 +143,11 @@ def summary_lines(result: CalibrationResult) -> list[str]:
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
         f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
     ]
+    if result.delay_estimated:
+        lines.append(f"residual delay: {result.delay_residual_s * 1e3:+.3f} ms +- {result.delay_residual_std_s * 1e3:.3f} ms "
+                     f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)")
+    else:
+        lines.append(f"residual delay: not estimated ({result.delay_fixed_reason})")
     table, nominal = result.state.dh_table, result.nominal.dh_table()
     std = result.std[:24].reshape(6, 4)
     for i in range(6):

@@ -5,7 +5,9 @@
 
 Without ``--delay`` the joint-to-tracker delay is estimated (synchronisation
 module); ``--delay 0`` skips it (static poses at matching timestamps). Writes
-the calibrated model file, URDF, report.json and plots to OUT.
+the calibrated model file, URDF, report.json and plots to OUT. The calibration
+then refines a residual delay from the joint velocities unless
+``--no-delay-refinement``.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", metavar="DIR", required=True, help="output directory")
     parser.add_argument("--delay", type=finite_float, metavar="SECONDS", default=None,
                         help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
-                             "t + delay); default: estimated; 0 for static poses")
+                             "t + delay); default: estimated; 0 for static poses. A residual delay is then refined "
+                             "in the calibration (see --no-delay-refinement)")
     parser.add_argument("--max-delay", type=finite_float, metavar="SECONDS", default=10.0,
                         help="delay search range +-SECONDS when --delay is not given (default 10)")
     parser.add_argument("--accept-large-changes", action="store_true",
@@ -53,6 +56,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="fraction of time blocks held out for validation (default 0.2)")
     parser.add_argument("--fix", action="append", default=[], metavar="NAME",
                         help="keep a parameter at its start value (e.g. marker_marker_1_x); repeatable")
+    parser.add_argument("--no-delay-refinement", action="store_true",
+                        help="do not estimate a residual joint-to-tracker delay in the calibration (by default it is "
+                             "estimated when the samples have joint velocities)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run_calibrate)
@@ -106,7 +112,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     samples = build_samples(joints, tracker, delay)
     say(str(samples.summary))
     options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
-                                 holdout_fraction=args.holdout, fixed=tuple(args.fix))
+                                 holdout_fraction=args.holdout, fixed=tuple(args.fix),
+                                 estimate_delay=not args.no_delay_refinement)
     result = calibrate(samples, nominal, options, progress=say)
     if result.implausible and not args.accept_large_changes:
         raise CliError("calibration refused, nothing written: " + "; ".join(result.implausible)
