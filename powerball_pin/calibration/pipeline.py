@@ -122,6 +122,8 @@ class CalibrationResult:
     dropped_markers: list[str] = field(default_factory=list)
     implausible: list[str] = field(default_factory=list)
     """DH values that moved further from nominal than a well-built arm allows (options.physical_*_bound)."""
+    input_observations: MarkerObservations | None = None
+    """The samples as given (before the residual delay was applied); ``errors_before`` refers to them."""
     notes: list[str] = field(default_factory=list)
     velocity_source: str = "none"
     """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
@@ -381,8 +383,8 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         holdout_samples=int(held_out.size), inliers=int(inlier_points.sum()),
         outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
-        warnings=warnings, implausible=implausible, dropped_markers=dropped, notes=notes,
-        velocity_source=velocity_source, samples_with_velocity=samples_with_velocity)
+        warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
+        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result

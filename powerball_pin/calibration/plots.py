@@ -26,7 +26,10 @@ def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, P
     observations = result.observations
     model = MarkerMeasurementModel(result.nominal, observations, result.space)
     measured = model.measured
-    before = model.predict(result.space.unpack(result.baseline_vector))
+    # "before" on the samples as given (no residual delay), like errors_before; same rows as ``model``
+    given = result.input_observations if result.input_observations is not None else observations
+    before = MarkerMeasurementModel(result.nominal, given, result.space).predict(
+        result.space.unpack(result.baseline_vector))
     after = model.predict(result.state)
     first = model.marker_index == 0
     times = observations.times_s()[model.sample_index]
