@@ -126,3 +126,24 @@ def test_central_differences_stay_inside_continuous_stretches():
     np.testing.assert_allclose(dq[usable], exact[usable], atol=4e-3)  # h^2 w^3 / 6 = 3.6e-3 for w = 6 rad/s
     with pytest.raises(ValueError, match="dq must have shape"):
         MarkerObservations(q, np.zeros((39, 1, 3)), ("m",), stamps, dq[:5])
+
+
+def test_calibrate_logs_rebuilds_the_samples_for_a_large_residual(run):
+    """A 10 ms synchronisation error: the first-order fit alone is biased by several microseconds
+    (2-3 sigma); rebuilding the samples at the corrected delay takes that out."""
+    from powerball_pin.calibration.from_logs import RESAMPLE_THRESHOLD_S, calibrate_logs
+
+    settings, simulation = run
+    wrong = settings.delay_s - 0.010
+    single = calibrate(build_samples(simulation.joints, simulation.tracker, wrong), simulation.nominal_model)
+    calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, wrong)
+    assert calibration.resampled and abs(calibration.delay_s - wrong) > RESAMPLE_THRESHOLD_S
+    result = calibration.result
+    refined = calibration.delay_s + result.delay_residual_s
+    single_refined = wrong + single.delay_residual_s
+    assert abs(refined - settings.delay_s) < 2 * result.delay_residual_std_s
+    assert abs(refined - settings.delay_s) < abs(single_refined - settings.delay_s)
+    assert result.holdout_after.rms <= single.holdout_after.rms
+    # a small residual is not worth a second calibration
+    exact = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, settings.delay_s)
+    assert not exact.resampled and exact.delay_s == settings.delay_s

@@ -65,12 +65,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    from ..calibration.pipeline import CalibrationOptions, calibrate
+    from ..calibration.from_logs import calibrate_logs
+    from ..calibration.pipeline import CalibrationOptions
     from ..calibration.report import summary_lines, write_outputs
     from ..dataset import load_dataset
     from ..model_file import load_model
     from ..recording import read_joint_log, read_tracker_log
-    from ..synchronisation import build_samples, estimate_delay
+    from ..synchronisation import estimate_delay
 
     def say(message: str) -> None:
         if not args.quiet:
@@ -109,12 +110,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
             if not estimate.reliable:
                 raise CliError(f"the delay estimate {delay:.3f} s is not reliable ({'; '.join(estimate.warnings)}); "
                                "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses")
-    samples = build_samples(joints, tracker, delay)
-    say(str(samples.summary))
     options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
                                  holdout_fraction=args.holdout, fixed=tuple(args.fix),
                                  estimate_delay=not args.no_delay_refinement)
-    result = calibrate(samples, nominal, options, progress=say)
+    calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)
+    result, samples, delay = calibration.result, calibration.samples, calibration.delay_s
     if result.implausible and not args.accept_large_changes:
         raise CliError("calibration refused, nothing written: " + "; ".join(result.implausible)
                        + ". A well-built arm does not move that far from nominal: check the delay, the units and "

@@ -23,10 +23,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from ..calibration.pipeline import calibrate
+    from ..calibration.from_logs import calibrate_logs
     from ..calibration.report import summary_lines, write_outputs
     from ..simulator import SimulationSettings, simulate_dataset
-    from ..synchronisation import build_samples, estimate_delay
+    from ..synchronisation import estimate_delay
 
     out = Path(args.output)
     simulation = simulate_dataset(SimulationSettings(seed=args.seed))
@@ -36,9 +36,9 @@ def run_demo(args: argparse.Namespace) -> int:
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
     delay = estimate_delay(simulation.joints, simulation.tracker, model=simulation.nominal_model).delay_s
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
-    samples = build_samples(simulation.joints, simulation.tracker, delay)
-    result = calibrate(samples, simulation.nominal_model)
-    write_outputs(result, out / "calibration", delay_s=delay, sample_summary=samples.summary)
+    calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
+    result = calibration.result
+    write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
     for line in summary_lines(result)[:4]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()

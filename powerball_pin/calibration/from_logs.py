@@ -1,0 +1,51 @@
+"""Calibration straight from a joint log and a tracker log, with the residual delay folded back.
+
+The pipeline estimates a residual delay delta with the first-order model q0 - qdot delta
+(:mod:`.measurement_model`). That model is biased for larger residuals (measured: a 10 ms
+synchronisation error left the delay 2-3 sigma off and the held-out RMS 2-3 % above the
+noise floor), so when |delta| exceeds :data:`RESAMPLE_THRESHOLD_S` the samples are rebuilt
+by :func:`powerball_pin.synchronisation.build_samples` at ``delay_s + delta`` (an exact
+re-interpolation of the joint log) and the arm is calibrated once more.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ..model import RobotModel
+from ..recording import JointLog, TrackerLog
+from ..synchronisation import CalibrationSamples, build_samples
+from .pipeline import CalibrationOptions, CalibrationResult, calibrate
+
+RESAMPLE_THRESHOLD_S = 0.001
+"""Residual delay (s) beyond which the samples are rebuilt at the corrected delay and calibrated again."""
+
+
+@dataclass(frozen=True)
+class LogCalibration:
+    """The calibration, the samples it used and the delay (s) they were built with."""
+
+    result: CalibrationResult
+    samples: CalibrationSamples
+    delay_s: float
+    resampled: bool
+
+
+def calibrate_logs(joints: JointLog, tracker: TrackerLog, nominal: RobotModel, delay_s: float,
+                   options: CalibrationOptions | None = None, progress: Callable[[str], None] | None = None,
+                   max_gap_s: float | None = None) -> LogCalibration:
+    """Build samples at ``delay_s``, calibrate, and redo both at ``delay_s + delta`` when |delta| is large."""
+    say = progress or (lambda message: None)
+    gap = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
+    samples = build_samples(joints, tracker, delay_s, **gap)
+    say(str(samples.summary))
+    result = calibrate(samples, nominal, options, progress=progress)
+    residual = result.delay_residual_s
+    if residual is None or abs(residual) <= RESAMPLE_THRESHOLD_S:
+        return LogCalibration(result, samples, delay_s, False)
+    corrected = delay_s + residual
+    say(f"residual delay {residual * 1e3:+.3f} ms > {RESAMPLE_THRESHOLD_S * 1e3:g} ms: rebuilding the samples at "
+        f"{corrected:.6f} s and calibrating again")
+    samples = build_samples(joints, tracker, corrected, **gap)
+    return LogCalibration(calibrate(samples, nominal, options, progress=progress), samples, corrected, True)
