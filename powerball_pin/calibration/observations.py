@@ -21,6 +21,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 
+def checked_timestamps(timestamps_ns: ArrayLike | None, count: int) -> NDArray[np.int64] | None:
+    """``timestamps_ns`` as int64 of shape (count,), or ValueError; None stays None."""
+    if timestamps_ns is None:
+        return None
+    stamps = np.asarray(timestamps_ns)
+    if stamps.shape != (count,) or not np.issubdtype(stamps.dtype, np.integer):
+        raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({count},), "
+                         f"got {stamps.dtype} {stamps.shape}")
+    return stamps.astype(np.int64)
+
+
 @dataclass(frozen=True)
 class MarkerObservations:
     """Synchronised joint angles and marker positions (SI units, camera frame)."""
@@ -56,13 +67,7 @@ class MarkerObservations:
         if partial.any():
             n, k = np.argwhere(partial)[0]
             raise ValueError(f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)")
-        stamps = None
-        if self.timestamps_ns is not None:
-            stamps = np.asarray(self.timestamps_ns)
-            if stamps.shape != (q.shape[0],) or not np.issubdtype(stamps.dtype, np.integer):
-                raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({q.shape[0]},), "
-                                 f"got {stamps.dtype} {stamps.shape}")
-            stamps = stamps.astype(np.int64)
+        stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         dq = None
         if self.dq is not None:
             dq = np.asarray(self.dq, dtype=float)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..calibration.observations import checked_timestamps
 from ..dh_kinematics import joint_frame_transforms
 from ..model import RobotModel
 from .arm import ArmVisual, hex_color
@@ -104,12 +105,7 @@ class CalibrationViewData:
                    else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets"))
         if self.calibrated.dof != self.nominal.dof:
             raise ValueError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
-        stamps = None
-        if self.timestamps_ns is not None:
-            stamps = np.asarray(self.timestamps_ns)
-            if stamps.shape != (q.shape[0],) or not np.issubdtype(stamps.dtype, np.integer):
-                raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({q.shape[0]},), "
-                                 f"got {stamps.dtype} {stamps.shape}")
+        stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         for name, value in (("q", q), ("measured_positions", positions), ("marker_names", names),
                             ("marker_offsets", offsets), ("nominal_marker_offsets", nominal),
                             ("axes", tuple(self.axes)), ("timestamps_ns", stamps)):
