@@ -222,6 +222,19 @@ def _geometry_problems(arm: _Arm, angle_tol: float, length_tol: float) -> list[s
     return problems
 
 
+def _upright_joint_angle(arm: _Arm, q: NDArray, joint: int, height, length_tolerance: float) -> float:
+    """Angle of ``joint`` (0-based) that turns the next axis vertical, of the two that do (``up``, ``up + pi``)
+    the one where ``height(points, directions, flange)`` is positive (then the smaller joint change)."""
+    _, z, _ = arm.axes(q)
+    up = _signed_angle(z[joint + 1], _Z, z[joint])
+    candidates = []
+    for angle in (up, up + math.pi):
+        trial = q.copy()
+        trial[joint] = _wrap(q[joint] + angle)
+        candidates.append((trial[joint], height(*arm.axes(trial))))
+    return max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
+
+
 def opw_parameters(
     model: RobotModel,
     approximate: bool = False,
@@ -249,32 +262,15 @@ def opw_parameters(
     normal -= z[1] * float(normal @ z[1])
     q[1] = _wrap(q[1] + _signed_angle(normal, _Z, z[1]))
     # joint 3: axis 4 vertical with the wrist centre above the elbow (c3 > 0 when c3 != 0)
-    points, z, _ = arm.axes(q)
-    up = _signed_angle(z[3], _Z, z[2])
-    candidates = []
-    for angle in (up, up + math.pi):
-        trial = q.copy()
-        trial[2] = _wrap(q[2] + angle)
-        p, d, _ = arm.axes(trial)
-        wrist = _nearest_point(p[3:6], d[3:6])
-        elbow = _closest_point(p[2], d[2], p[1], d[1])
-        candidates.append((trial[2], float((wrist - elbow) @ _Z)))
-    q[2] = max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
+    q[2] = _upright_joint_angle(arm, q, 2, lambda p, d, flange: float(
+        (_nearest_point(p[3:6], d[3:6]) - _closest_point(p[2], d[2], p[1], d[1])) @ _Z), length_tolerance)
     # joint 4: axis 5 along +-y (smallest joint change)
     _, z, _ = arm.axes(q)
     along_y = _signed_angle(z[4], _Y, z[3])
     q[3] = min((_wrap(q[3] + along_y), _wrap(q[3] + along_y + math.pi)), key=abs)
     # joint 5: axis 6 vertical with the flange above the wrist centre (c4 > 0 when c4 != 0)
-    points, z, _ = arm.axes(q)
-    up = _signed_angle(z[5], _Z, z[4])
-    candidates = []
-    for angle in (up, up + math.pi):
-        trial = q.copy()
-        trial[4] = _wrap(q[4] + angle)
-        p, d, flange = arm.axes(trial)
-        wrist = _nearest_point(p[3:6], d[3:6])
-        candidates.append((trial[4], float((flange[:3, 3] - wrist) @ _Z)))
-    q[4] = max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
+    q[4] = _upright_joint_angle(arm, q, 4, lambda p, d, flange: float(
+        (flange[:3, 3] - _nearest_point(p[3:6], d[3:6])) @ _Z), length_tolerance)
     # joint 6: flange x towards +x (or flange y towards +y when flange x is along axis 6)
     _, z, flange = arm.axes(q)
     reference, target = (flange[:3, 0], _X) if np.linalg.norm(np.cross(flange[:3, 0], z[5])) > 1e-6 \
