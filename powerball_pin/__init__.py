@@ -1,10 +1,10 @@
 """powerball-pin: kinematics and calibration of the Schunk Powerball LWA 4P (and any 6R DH arm)."""
 
-from .dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
-from .kinematics import Kinematics
-from .model import DHJoint, FixedFrame, RobotModel
-from .model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
-from .urdf import urdf_from_model
+from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
+from .model.kinematics import Kinematics
+from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
+from .model.robot_model import DHJoint, FixedFrame, RobotModel
+from .model.urdf import urdf_from_model
 
 __version__ = "0.1.0"
 

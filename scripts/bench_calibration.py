@@ -27,8 +27,8 @@ from powerball_pin.calibration.synthetic import (
     perturbed_model,
     synthetic_observations,
 )
-from powerball_pin.dh_kinematics import joint_frame_transforms
-from powerball_pin.model_file import default_model
+from powerball_pin.model.dh_kinematics import joint_frame_transforms
+from powerball_pin.model.model_file import default_model
 
 
 def main() -> None:

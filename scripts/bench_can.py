@@ -24,8 +24,8 @@ import numpy as np
 
 from powerball_pin.can.arm import Arm, ArmConfig
 from powerball_pin.can.simulated_arm import SimulatedArm
-from powerball_pin.model_file import default_model
-from powerball_pin.recording import read_joint_log
+from powerball_pin.measurement.recording import read_joint_log
+from powerball_pin.model.model_file import default_model
 
 
 def baseline(period: float, seconds: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import settings
 
 from powerball_pin import FixedFrame, RobotModel, default_model, load_model
-from powerball_pin.transforms import transform_from_xyz_rpy
+from powerball_pin.model.transforms import transform_from_xyz_rpy
 
 # CI runs the property tests on a fixed example sequence (no flaky red builds); locally they explore anew.
 settings.register_profile("ci", derandomize=True, print_blob=True)

@@ -8,9 +8,9 @@ import pinocchio as pin
 import pytest
 
 from powerball_pin.cli import main
-from powerball_pin.dataset import read_truth
-from powerball_pin.model_file import load_model
-from powerball_pin.simulator import SimulationSettings, simulate_dataset
+from powerball_pin.measurement.dataset import read_truth
+from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+from powerball_pin.model.model_file import load_model
 
 
 def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):

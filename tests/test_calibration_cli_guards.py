@@ -6,10 +6,10 @@ import pytest
 import yaml
 
 from powerball_pin.cli import main
-from powerball_pin.dataset import read_truth
-from powerball_pin.model_file import default_model, model_to_yaml
-from powerball_pin.simulator import SimulationSettings, simulate_dataset
-from powerball_pin.synchronisation import estimate_delay
+from powerball_pin.measurement.dataset import read_truth
+from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+from powerball_pin.measurement.synchronisation import estimate_delay
+from powerball_pin.model.model_file import default_model, model_to_yaml
 
 
 @pytest.fixture(scope="module")

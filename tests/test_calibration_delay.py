@@ -11,8 +11,8 @@ from powerball_pin.calibration.observations import MarkerObservations, central_d
 from powerball_pin.calibration.parameters import CalibrationState, ParameterSpace
 from powerball_pin.calibration.pipeline import DISABLED_DELAY_REASON, CalibrationOptions, calibrate
 from powerball_pin.calibration.report import report_dict, summary_lines
-from powerball_pin.simulator import SimulationSettings, simulate_dataset
-from powerball_pin.synchronisation import build_samples
+from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+from powerball_pin.measurement.synchronisation import build_samples
 
 DELAY_ERROR = 0.004  # s, the synchronisation error the calibration must take out
 

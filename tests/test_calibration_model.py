@@ -13,8 +13,8 @@ from powerball_pin.calibration.synthetic import (
     marker_positions,
     perturbed_model,
 )
-from powerball_pin.dh_kinematics import positions_dh
-from powerball_pin.model_file import default_model
+from powerball_pin.model.dh_kinematics import positions_dh
+from powerball_pin.model.model_file import default_model
 
 
 @pytest.fixture

@@ -22,9 +22,9 @@ from powerball_pin.calibration.synthetic import (
     perturbed_model,
     synthetic_observations,
 )
-from powerball_pin.dh_kinematics import joint_frame_transforms
-from powerball_pin.kinematics import Kinematics
-from powerball_pin.model_file import default_model
+from powerball_pin.model.dh_kinematics import joint_frame_transforms
+from powerball_pin.model.kinematics import Kinematics
+from powerball_pin.model.model_file import default_model
 
 NOISE = 2e-4  # tracker noise per axis, metres
 # The DH entries a position-only tracker cannot separate from the camera pose, the marker

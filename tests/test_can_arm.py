@@ -25,8 +25,8 @@ from powerball_pin.can.cia402 import DriveState
 from powerball_pin.can.drive import DriveError
 from powerball_pin.can.simulated_arm import SimulatedArm
 from powerball_pin.can.watchdog import SafetyStopError
-from powerball_pin.recording import read_joint_log
-from powerball_pin.sequences import calibration_sequence
+from powerball_pin.measurement.recording import read_joint_log
+from powerball_pin.motion.sequences import calibration_sequence
 
 NODES = (3, 4, 5, 6, 7, 8)
 TOLERANCE_S = 0.2  # scheduling tolerance on top of the watchdog limit (loaded 2-core CI)

@@ -13,7 +13,7 @@ from powerball_pin.can.arm import ArmConfig, ProfileMove
 from powerball_pin.can.cia402 import DriveState
 from powerball_pin.can.units import millidegrees_to_radians, radian_to_millidegree, radians_to_millidegrees
 from powerball_pin.can.watchdog import FeedbackWatchdog, HeartbeatMonitor, describe_emcy
-from powerball_pin.profiles import BoundedJerkProfile
+from powerball_pin.motion.profiles import BoundedJerkProfile
 
 
 def test_millidegrees_round_trip_and_known_values():

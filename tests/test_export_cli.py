@@ -12,9 +12,9 @@ from conftest import DATA_DIR, perturbed_model
 from powerball_pin.cli import main
 from powerball_pin.export import camera_from_file, model_from_dh_csv, model_from_dh_json, opw_from_yaml
 from powerball_pin.export.opw import flange_error
-from powerball_pin.model_file import load_model, save_model
-from powerball_pin.transforms import transform_from_xyz_rpy
-from powerball_pin.urdf import urdf_from_model
+from powerball_pin.model.model_file import load_model, save_model
+from powerball_pin.model.transforms import transform_from_xyz_rpy
+from powerball_pin.model.urdf import urdf_from_model
 
 CAMERA = transform_from_xyz_rpy([1.5, -0.3, 1.2], [0.2, -0.4, 2.5])
 
@@ -137,8 +137,8 @@ def test_exported_urdf_fk_matches_with_camera_link(nominal_model):
 
 def test_camera_from_the_report_powerball_calibrate_writes(tmp_path):
     """``powerball calibrate`` writes transform_world_to_camera; the exported camera link is its inverse."""
-    from powerball_pin.simulator import SimulationSettings, simulate_dataset
-    from powerball_pin.transforms import invert_transform
+    from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+    from powerball_pin.model.transforms import invert_transform
 
     data, calibration = tmp_path / "data", tmp_path / "calibration"
     simulate_dataset(SimulationSettings(seed=2, sequence="static-poses", pose_count=40)).write(data)

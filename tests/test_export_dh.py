@@ -17,7 +17,7 @@ from powerball_pin.export import (
     read_dh_csv,
     write_dh_csv,
 )
-from powerball_pin.model_file import model_to_yaml
+from powerball_pin.model.model_file import model_to_yaml
 
 
 def _assert_same_model(a, b):

@@ -11,8 +11,8 @@ from conftest import perturbed_model
 
 from powerball_pin.export import mjcf_from_model, write_mjcf
 from powerball_pin.export.urdf_export import CameraFrame
-from powerball_pin.kinematics import Kinematics
-from powerball_pin.transforms import quaternion_from_rotation, transform_from_xyz_rpy
+from powerball_pin.model.kinematics import Kinematics
+from powerball_pin.model.transforms import quaternion_from_rotation, transform_from_xyz_rpy
 
 mujoco = pytest.importorskip("mujoco")
 

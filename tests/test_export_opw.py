@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from powerball_pin.dh_kinematics import forward_kinematics_dh
 from powerball_pin.export import OPWNotRepresentableError, opw_from_yaml, opw_parameters, opw_yaml
-from powerball_pin.transforms import rotation_angle_between, transform_from_xyz_rpy
+from powerball_pin.model.dh_kinematics import forward_kinematics_dh
+from powerball_pin.model.transforms import rotation_angle_between, transform_from_xyz_rpy
 
 
 def _rz(angle):
@@ -140,8 +140,8 @@ def test_approximate_calibrated_model_lists_what_was_dropped(nominal_model):
 def test_approximate_is_better_than_ignoring_the_calibration():
     """The nearest OPW set of a calibrated arm must beat the nominal OPW set on the calibrated FK."""
     from powerball_pin.export.opw import flange_error
-    from powerball_pin.model_file import default_model
-    from powerball_pin.simulator import perturbed_model
+    from powerball_pin.measurement.simulator import perturbed_model
+    from powerball_pin.model.model_file import default_model
 
     nominal = default_model()
     calibrated = perturbed_model(nominal, np.random.default_rng(11), length_tolerance=0.002,

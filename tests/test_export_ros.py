@@ -11,9 +11,9 @@ import yaml
 import yourdfpy
 from conftest import perturbed_model
 
-from powerball_pin.dh_kinematics import forward_kinematics_dh
 from powerball_pin.export import CameraFrame, write_ros_package
-from powerball_pin.transforms import transform_from_xyz_rpy
+from powerball_pin.model.dh_kinematics import forward_kinematics_dh
+from powerball_pin.model.transforms import transform_from_xyz_rpy
 
 
 @pytest.fixture()

@@ -7,8 +7,8 @@ import pytest
 from conftest import perturbed_model
 
 from powerball_pin import Kinematics, forward_kinematics_dh
-from powerball_pin.dh_kinematics import dh_transform, joint_frame_transforms, positions_dh
-from powerball_pin.transforms import rotation_x, rotation_z
+from powerball_pin.model.dh_kinematics import dh_transform, joint_frame_transforms, positions_dh
+from powerball_pin.model.transforms import rotation_x, rotation_z
 
 CONFIGURATIONS = 10_000
 

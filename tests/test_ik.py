@@ -25,7 +25,7 @@ from powerball_pin.ik import (
     solve_ik_batch,
     topology_code,
 )
-from powerball_pin.transforms import transform_from_xyz_rpy
+from powerball_pin.model.transforms import transform_from_xyz_rpy
 
 TABLE_4_2 = np.array([-1.950, -0.717, -2.081, 2.575, 1.634, 0.938])
 # thesis Table 4.3: columns are solutions 1..8, rows theta1..theta6, then the topology code

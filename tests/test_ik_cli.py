@@ -10,7 +10,7 @@ import pytest
 from powerball_pin import default_model, forward_kinematics_dh
 from powerball_pin.cli import main
 from powerball_pin.ik import TOPOLOGIES
-from powerball_pin.transforms import quaternion_from_rotation
+from powerball_pin.model.transforms import quaternion_from_rotation
 
 TABLE_4_2 = [-1.950, -0.717, -2.081, 2.575, 1.634, 0.938]
 

@@ -10,7 +10,7 @@ import yaml
 from conftest import DATA_DIR, perturbed_model
 
 from powerball_pin import ModelFileError, load_model, model_to_yaml
-from powerball_pin.model_file import model_from_dict, model_from_yaml
+from powerball_pin.model.model_file import model_from_dict, model_from_yaml
 
 
 def test_default_is_thesis_table_4_1(nominal_model):

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from powerball_pin.profiles import BoundedJerkProfile
+from powerball_pin.motion.profiles import BoundedJerkProfile
 
 
 @given(

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from powerball_pin.recording import (
+from powerball_pin.measurement.recording import (
     JointLog,
     JointLogWriter,
     RecordingError,
@@ -257,7 +257,7 @@ def _write_bag(path: Path, version: int, joints: JointLog, tracker: TrackerLog, 
 @pytest.mark.parametrize("version", [1, 2])
 def test_ros_bags_read_like_csv_logs(tmp_path: Path, version: int) -> None:
     pytest.importorskip("rosbags")
-    from powerball_pin.recording import read_rosbag_joint_log, read_rosbag_tracker_log
+    from powerball_pin.measurement.recording import read_rosbag_joint_log, read_rosbag_tracker_log
 
     rng = np.random.default_rng(5)
     joints = _joint_log(rng, count=30)

@@ -5,22 +5,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from powerball_pin.dh_kinematics import positions_dh
-from powerball_pin.model_file import default_model
-from powerball_pin.observability import (
+from powerball_pin.model.dh_kinematics import positions_dh
+from powerball_pin.model.model_file import default_model
+from powerball_pin.model.transforms import transform_from_xyz_rpy
+from powerball_pin.motion.observability import (
     DEFAULT_MARKER_OFFSETS,
     identifiable_count,
     nuisance_regressor,
     observability_index,
     position_regressor,
 )
-from powerball_pin.sequences import (
+from powerball_pin.motion.sequences import (
     calibration_sequence,
     multi_joint_sequence,
     static_pose_sequence,
     trajectory_observability,
 )
-from powerball_pin.transforms import transform_from_xyz_rpy
 
 MODEL = default_model()
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from powerball_pin.cli import main
-from powerball_pin.dataset import DatasetError, load_dataset, read_truth
-from powerball_pin.kinematics import Kinematics
-from powerball_pin.model_file import default_model
-from powerball_pin.simulator import UNIDENTIFIABLE_DH, SimulationSettings, simulate_dataset
-from powerball_pin.transforms import invert_transform, is_rigid_transform
+from powerball_pin.measurement.dataset import DatasetError, load_dataset, read_truth
+from powerball_pin.measurement.simulator import UNIDENTIFIABLE_DH, SimulationSettings, simulate_dataset
+from powerball_pin.model.kinematics import Kinematics
+from powerball_pin.model.model_file import default_model
+from powerball_pin.model.transforms import invert_transform, is_rigid_transform
 
 NOMINAL = default_model()
 QUIET = dict(noise_m=0.0, dropout_rate=0.0, outlier_rate=0.0, encoder_noise_rad=0.0, tracker_jitter_s=0.0)

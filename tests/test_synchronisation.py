@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from powerball_pin.recording import JointLog, TrackerLog
-from powerball_pin.simulator import SimulationSettings, simulate_dataset
-from powerball_pin.synchronisation import build_samples, estimate_delay, interpolate_joints, rigid_outliers
+from powerball_pin.measurement.recording import JointLog, TrackerLog
+from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+from powerball_pin.measurement.synchronisation import build_samples, estimate_delay, interpolate_joints, rigid_outliers
 
 TRACKER_PERIOD = 1 / 120
 

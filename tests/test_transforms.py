@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from powerball_pin.transforms import (
+from powerball_pin.model.transforms import (
     invert_transform,
     quaternion_from_rotation,
     rotation_angle_between,

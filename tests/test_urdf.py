@@ -8,7 +8,7 @@ import yourdfpy
 from conftest import DATA_DIR, REPO_ROOT, perturbed_model
 
 from powerball_pin import Kinematics, forward_kinematics_dh, load_model, urdf_from_model
-from powerball_pin.urdf import dh_origin
+from powerball_pin.model.urdf import dh_origin
 
 MODEL_FILES = sorted(DATA_DIR.glob("*.yaml"))
 
@@ -54,8 +54,8 @@ def test_urdf_numbers_at_full_precision(nominal_model):
 
 
 def test_dh_origin_composes_to_eq_4_1():
-    from powerball_pin.dh_kinematics import dh_transform
-    from powerball_pin.transforms import transform_from_xyz_rpy
+    from powerball_pin.model.dh_kinematics import dh_transform
+    from powerball_pin.model.transforms import transform_from_xyz_rpy
 
     for theta, d, a, alpha in np.random.default_rng(3).uniform(-2, 2, (20, 4)):
         np.testing.assert_allclose(transform_from_xyz_rpy(*dh_origin(theta, d, a, alpha)),

@@ -15,8 +15,8 @@ from powerball_pin.calibration.synthetic import (
     joint_by_joint_configurations,
     perturbed_model,
 )
-from powerball_pin.dh_kinematics import joint_frame_transforms
-from powerball_pin.model_file import default_model, save_model
+from powerball_pin.model.dh_kinematics import joint_frame_transforms
+from powerball_pin.model.model_file import default_model, save_model
 from powerball_pin.visualization.calibration_files import load_calibration_view_data, save_calibration_view_data
 from powerball_pin.visualization.calibration_view import AxisLine, CalibrationViewData, draw_calibration
 from powerball_pin.visualization.static_html import RecordingWindow

@@ -60,7 +60,7 @@ def test_view_calibration_writes_a_static_page(tmp_path, capsys):
 
 
 def test_live_server_listens_on_loopback_and_serves_the_viewer():
-    from powerball_pin.model_file import default_model
+    from powerball_pin.model.model_file import default_model
     from powerball_pin.visualization.arm import ArmVisual
     from powerball_pin.visualization.server import start_viewer
 

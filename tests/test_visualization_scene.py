@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import umsgpack
 
-from powerball_pin.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
 from powerball_pin.ik import TOPOLOGIES, solve_ik
-from powerball_pin.model_file import default_model
-from powerball_pin.transforms import transform_from_xyz_rpy
-from powerball_pin.urdf import visual_scale
+from powerball_pin.model.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
+from powerball_pin.model.model_file import default_model
+from powerball_pin.model.transforms import transform_from_xyz_rpy
+from powerball_pin.model.urdf import visual_scale
 from powerball_pin.visualization.arm import ArmVisual
 from powerball_pin.visualization.ik_view import OUTSIDE_LIMITS_OPACITY, SOLUTION_COLORS, draw_ik_solutions
 from powerball_pin.visualization.static_html import RecordingWindow

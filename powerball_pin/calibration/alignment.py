@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
 from .observations import MarkerObservations
 
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
 from .observations import MarkerObservations
 
 DEFAULT_MIN_ROTATION = math.radians(10.0)

@@ -4,7 +4,7 @@ The pipeline estimates a residual delay delta with the first-order model q0 - qd
 (:mod:`.measurement_model`). That model is biased for larger residuals (measured: a 10 ms
 synchronisation error left the delay 2-3 sigma off and the held-out RMS 2-3 % above the
 noise floor), so when |delta| exceeds :data:`RESAMPLE_THRESHOLD_S` the samples are rebuilt
-by :func:`powerball_pin.synchronisation.build_samples` at ``delay_s + delta`` (an exact
+by :func:`powerball_pin.measurement.synchronisation.build_samples` at ``delay_s + delta`` (an exact
 re-interpolation of the joint log) and the arm is calibrated once more.
 """
 
@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..model import RobotModel
-from ..recording import JointLog, TrackerLog
-from ..synchronisation import CalibrationSamples, build_samples
+from ..measurement.recording import JointLog, TrackerLog
+from ..measurement.synchronisation import CalibrationSamples, build_samples
+from ..model.robot_model import RobotModel
 from .pipeline import CalibrationOptions, CalibrationResult, calibrate
 
 RESAMPLE_THRESHOLD_S = 0.001

@@ -28,10 +28,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..dh_kinematics import dh_transform, joint_frame_transforms
-from ..kinematics import Kinematics
-from ..model import FixedFrame, RobotModel
-from ..transforms import transform_from_rotation_translation
+from ..model.dh_kinematics import dh_transform, joint_frame_transforms
+from ..model.kinematics import Kinematics
+from ..model.robot_model import FixedFrame, RobotModel
+from ..model.transforms import transform_from_rotation_translation
 from .observations import MarkerObservations
 from .parameters import CalibrationState, ParameterSpace, right_jacobian_so3
 

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from ..model import DH_PARAMETER_NAMES
+from ..model.robot_model import DH_PARAMETER_NAMES
 
 CAMERA_PARAMETER_NAMES: tuple[str, ...] = ("camera_rx", "camera_ry", "camera_rz", "camera_x", "camera_y", "camera_z")
 DH_PARAMETER_COUNT = 24

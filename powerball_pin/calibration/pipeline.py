@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model import RobotModel
+from ..model.robot_model import RobotModel
 from .alignment import align_frames
 from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
 from .identifiability import (

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from ..model_file import model_to_yaml
-from ..urdf import urdf_from_model
+from ..model.model_file import model_to_yaml
+from ..model.urdf import urdf_from_model
 from .pipeline import CalibrationResult
 
 MODEL_FILE = "model_calibrated.yaml"

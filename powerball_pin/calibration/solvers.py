@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
 from .measurement_model import MarkerMeasurementModel
 
 ROBUST_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")

@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
-from ..transforms import transform_from_xyz_rpy
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
+from ..model.transforms import transform_from_xyz_rpy
 from .observations import MarkerObservations
 
 DEFAULT_CAMERA_POSE = transform_from_xyz_rpy([0.4, -1.8, 0.9], [1.45, 0.05, 0.25])

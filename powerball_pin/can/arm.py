@@ -43,9 +43,9 @@ import canopen
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import RobotModel
-from ..profiles import BoundedJerkProfile
-from ..recording import JointLogWriter
+from ..measurement.recording import JointLogWriter
+from ..model.robot_model import RobotModel
+from ..motion.profiles import BoundedJerkProfile
 from . import cia402
 from .cia402 import DriveState
 from .drive import Drive, DriveError, DriveFeedback
@@ -162,7 +162,7 @@ class RecordingSummary:
 
 
 class Trajectory(Protocol):
-    """What :meth:`Arm.run_trajectory` needs (e.g. :class:`powerball_pin.sequences.JointTrajectory`)."""
+    """What :meth:`Arm.run_trajectory` needs (e.g. :class:`powerball_pin.motion.sequences.JointTrajectory`)."""
 
     @property
     def duration(self) -> float: ...

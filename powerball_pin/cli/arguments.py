@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from ..model import RobotModel
-from ..model_file import load_model
-from ..transforms import transform_from_xyz_quaternion
+from ..model.model_file import load_model
+from ..model.robot_model import RobotModel
+from ..model.transforms import transform_from_xyz_quaternion
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 

@@ -86,7 +86,7 @@ def _quiet_library_logging() -> None:
 
 def run_sequence(args: argparse.Namespace) -> int:
     from ..can.arm import Arm
-    from ..sequences import DEFAULT_AMPLITUDES, calibration_sequence
+    from ..motion.sequences import DEFAULT_AMPLITUDES, calibration_sequence
 
     _quiet_library_logging()
     model = model_from_args(args)

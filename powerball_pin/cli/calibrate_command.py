@@ -68,10 +68,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.pipeline import CalibrationOptions
     from ..calibration.report import summary_lines, write_outputs
-    from ..dataset import load_dataset
-    from ..model_file import load_model
-    from ..recording import read_joint_log, read_tracker_log
-    from ..synchronisation import estimate_delay
+    from ..measurement.dataset import load_dataset
+    from ..measurement.recording import read_joint_log, read_tracker_log
+    from ..measurement.synchronisation import estimate_delay
+    from ..model.model_file import load_model
 
     def say(message: str) -> None:
         if not args.quiet:

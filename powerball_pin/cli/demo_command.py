@@ -25,8 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.report import summary_lines, write_outputs
-    from ..simulator import SimulationSettings, simulate_dataset
-    from ..synchronisation import estimate_delay
+    from ..measurement.simulator import SimulationSettings, simulate_dataset
+    from ..measurement.synchronisation import estimate_delay
 
     out = Path(args.output)
     simulation = simulate_dataset(SimulationSettings(seed=args.seed))

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kinematics import Kinematics
-from ..urdf import urdf_from_model
+from ..model.kinematics import Kinematics
+from ..model.urdf import urdf_from_model
 from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
 

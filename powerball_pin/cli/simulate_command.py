@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
+from ..measurement.simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
 from .arguments import add_model_argument, finite_float, model_from_args
 
 

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model import FLANGE_FRAME, DHJoint, FixedFrame, RobotModel
-from ..transforms import is_rigid_transform
+from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, RobotModel
+from ..model.transforms import is_rigid_transform
 
 FORMAT_NAME = "powerball_pin.dh_table"
 FORMAT_VERSION = 1

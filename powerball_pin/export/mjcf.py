@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import FLANGE_FRAME, RobotModel
+from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
 BOUND_MASS = 1e-3

@@ -36,9 +36,9 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from ..dh_kinematics import forward_kinematics_dh, joint_frame_transforms
-from ..model import RobotModel
-from ..transforms import rotation_angle_between
+from ..model.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
+from ..model.robot_model import RobotModel
+from ..model.transforms import rotation_angle_between
 
 ANGLE_TOLERANCE = 1e-9
 """Default tolerance (rad) on perpendicular/parallel axes."""

@@ -21,7 +21,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import yaml
 
-from ..model import RobotModel
+from ..model.robot_model import RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
 PACKAGE_NAME = re.compile(r"[a-z][a-z0-9_]*")

@@ -1,6 +1,6 @@
 """URDF for export: the generated URDF, optionally with the marker frames and a camera frame.
 
-The arm part is :func:`powerball_pin.urdf.urdf_from_model` unchanged. The model's fixed
+The arm part is :func:`powerball_pin.model.urdf.urdf_from_model` unchanged. The model's fixed
 frames (tracker markers, tools) are fixed links under ``flange`` (``include_frames``).
 A camera (tracker) frame is a fixed link ``camera`` whose joint origin is
 ``T_camera_to_parent``, with parent ``world`` (camera fixed in the room) or
@@ -21,16 +21,16 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import RobotModel
-from ..model_file import parse_quantity
-from ..transforms import (
+from ..model.model_file import parse_quantity
+from ..model.robot_model import RobotModel
+from ..model.transforms import (
     invert_transform,
     is_rigid_transform,
     rpy_from_rotation,
     transform_from_xyz_quaternion,
     transform_from_xyz_rpy,
 )
-from ..urdf import urdf_from_model
+from ..model.urdf import urdf_from_model
 
 CAMERA_PARENTS = ("world", "base_link")
 _REPORT_KEYS = {"transform_world_to_camera": "world", "transform_camera_to_world": "world",

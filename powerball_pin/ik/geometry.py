@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import RobotModel
+from ..model.robot_model import RobotModel
 
 NOMINAL_ALPHA: tuple[float, ...] = (-math.pi / 2, math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
 """Twist angles of the nominal-type family (Table 4.1)."""

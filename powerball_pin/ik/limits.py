@@ -31,7 +31,7 @@ MAX_ROUNDOFF_TOLERANCE = 1e-5
 def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per configuration (M, 6) the limit tolerance LIMIT_TOLERANCE + POSE_ROUNDOFF / sigma_min(J) (rad,
     capped at 1e-5), with J the 6x6 geometric Jacobian [z x (p - o); z] from the DH frames."""
-    from ..dh_kinematics import joint_frame_transforms
+    from ..model.dh_kinematics import joint_frame_transforms
 
     q = np.atleast_2d(np.asarray(q, dtype=float))
     frames = joint_frame_transforms(model, q)

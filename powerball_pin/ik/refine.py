@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..kinematics import Kinematics
+from ..model.kinematics import Kinematics
 
 POSITION_TOLERANCE = 1e-10
 """Converged when the frame origin is within this distance (m) of the target ..."""

@@ -3,7 +3,7 @@
 The per-pose refinement (:mod:`powerball_pin.ik.refine`) calls Pinocchio once
 per iteration and pose; for a batch the same iteration runs in NumPy over
 every still-unconverged seed at once, on the DH forward kinematics of
-:mod:`powerball_pin.dh_kinematics` (the independent reference that agrees
+:mod:`powerball_pin.model.dh_kinematics` (the independent reference that agrees
 with Pinocchio to round-off) and the geometric Jacobian built from the joint
 frames: column i is ``[z_i x (p - o_i); z_i]`` (world axes, at the frame origin).
 Error ``[p_target - p; log(R_target R^T)]``; step
@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
 from .refine import DAMPING, POSITION_TOLERANCE, ROTATION_TOLERANCE, SINGULAR_VALUE_TOLERANCE
 
 MAX_ITERATIONS = 30

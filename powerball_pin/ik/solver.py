@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import FLANGE_FRAME, RobotModel
+from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .analytic import AnalyticSolution, kernel_constants, solve_analytic, solve_branches
 from .batch import BatchIKResult, analytic_poses
 from .geometry import NominalGeometry, nearest_nominal_geometry, nominal_geometry
@@ -313,7 +313,7 @@ class IKSolver:
     def kinematics(self):
         """Pinocchio kinematics of the model (built on first use, for refinement)."""
         if self._kinematics is None:
-            from ..kinematics import Kinematics
+            from ..model.kinematics import Kinematics
 
             self._kinematics = Kinematics(self.model)
         return self._kinematics

@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..kinematics import Kinematics
-from ..model import RobotModel
+from ..model.kinematics import Kinematics
+from ..model.robot_model import RobotModel
 
 Rgba = tuple[float, float, float, float]
 

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration.report import SAMPLES_FILE
-from ..model_file import load_model, save_model
+from ..model.model_file import load_model, save_model
 from .calibration_view import AxisLine, CalibrationViewData
 
 CALIBRATED_FILE = "model_calibrated.yaml"

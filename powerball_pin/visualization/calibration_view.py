@@ -26,8 +26,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration.observations import checked_timestamps
-from ..dh_kinematics import joint_frame_transforms
-from ..model import RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import RobotModel
 from .arm import ArmVisual, hex_color
 from .labels import add_label
 from .stage import floor_grid, set_background, set_camera

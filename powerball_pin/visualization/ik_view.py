@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..ik.topology import TOPOLOGIES, describe
-from ..kinematics import Kinematics
-from ..model import RobotModel
+from ..model.kinematics import Kinematics
+from ..model.robot_model import RobotModel
 from .arm import ArmVisual, hex_color
 from .labels import add_label
 from .stage import floor_grid, set_background, set_camera

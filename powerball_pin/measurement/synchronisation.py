@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
-from .model import RobotModel
+from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog
 
 NS = 1e-9
@@ -253,7 +253,7 @@ def _refine_with_model(model: RobotModel, joints: JointLog, tracker: TrackerLog,
     (a scan of ``scan_points`` over ``centre_s +- half_range_s``, then a bounded search if ``polish``)."""
     from scipy.optimize import minimize_scalar
 
-    from .dh_kinematics import joint_frame_transforms
+    from ..model.dh_kinematics import joint_frame_transforms
 
     t = joints.timestamps_ns
     visible = tracker.visible & ~rigid_outliers(tracker.positions, 0.002)
@@ -361,7 +361,7 @@ def estimate_delay(
         trials.append([delay, peak, coarse, best, None])
     refined = False
     if refine:
-        from .model_file import default_model
+        from ..model.model_file import default_model
 
         # a periodic motion (one joint after another) correlates at several lags: keep the one whose delayed
         # joint angles explain the markers best (smallest rigid-fit residual against the model). Screen every

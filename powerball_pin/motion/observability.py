@@ -31,11 +31,11 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from .dh_kinematics import joint_frame_transforms
-from .model import DH_PARAMETER_NAMES, RobotModel
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
 
 if TYPE_CHECKING:
-    from .sequences import JointTrajectory
+    from .trajectory import JointTrajectory
 
 DEFAULT_MARKER_OFFSETS = np.array([
     [0.080, 0.000, 0.050],

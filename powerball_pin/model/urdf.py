@@ -20,10 +20,10 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .model import FLANGE_FRAME, RobotModel
+from .robot_model import FLANGE_FRAME, RobotModel
 from .transforms import rpy_from_rotation
 
-GENERATOR = "powerball_pin.urdf"
+GENERATOR = "powerball_pin.model.urdf"
 
 
 def _num(value: float) -> str:

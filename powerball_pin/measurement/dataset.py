@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import RobotModel
-from .model_file import default_model, load_model
+from ..model.model_file import default_model, load_model
+from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
 
 DATASET_FORMAT = "powerball-dataset"
@@ -121,7 +121,7 @@ def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", len
 def write_dataset(directory: str | os.PathLike[str], dataset: Dataset, model: RobotModel | None = None,
                   truth: dict[str, Any] | None = None, comment: str | None = None) -> Path:
     """Write logs, metadata (plus ``model_nominal.yaml`` if ``model``, ``truth.json`` if ``truth``)."""
-    from .model_file import save_model
+    from ..model.model_file import save_model
 
     path = Path(directory)
     path.mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
+from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
 from .transforms import (
     is_rigid_transform,
     quaternion_from_rotation,

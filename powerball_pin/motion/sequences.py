@@ -9,21 +9,20 @@ line in joint space) and dwells. Two sequences:
   between moves (each move records the joint that moved);
 * :func:`multi_joint_sequence`: simultaneous moves of all joints through a set of
   poses (given, or random inside the limits), which conditions the calibration
-  better (compare with :func:`powerball_pin.observability.observability_index`).
+  better (compare with :func:`powerball_pin.motion.observability.observability_index`).
 
 Joint indices in :attr:`Segment.joint` are 0-based (0 = joint 1).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .model import RobotModel
+from ..model.robot_model import RobotModel
 from .observability import ObservabilityReport, observability_index, trajectory_observability
 from .profiles import BoundedJerkProfile
+from .trajectory import JointTrajectory, Segment
 
 __all__ = [
     "DEFAULT_AMPLITUDES",
@@ -39,89 +38,6 @@ __all__ = [
 
 DEFAULT_AMPLITUDES = np.radians([90.0, 60.0, 60.0, 90.0, 60.0, 90.0])
 """Default out-and-back amplitude per joint (rad) of :func:`calibration_sequence`."""
-
-
-@dataclass(frozen=True)
-class Segment:
-    """One piece of a trajectory: a bounded-jerk move from ``q_start`` to ``q_end`` or a dwell.
-
-    ``joint`` is the 0-based index of the single joint that moves, or None for a
-    multi-joint move or a dwell (``kind`` tells which).
-    """
-
-    start_time: float
-    duration: float
-    q_start: NDArray[np.float64]
-    q_end: NDArray[np.float64]
-    kind: str  # "move" or "dwell"
-    joint: int | None = None
-
-    @property
-    def end_time(self) -> float:
-        return self.start_time + self.duration
-
-    @property
-    def profile(self) -> BoundedJerkProfile:
-        """Normalised time law: position goes 0 -> 1 over the segment."""
-        return BoundedJerkProfile(1.0, self.duration)
-
-
-class JointTrajectory:
-    """A piecewise joint trajectory q(t), dq(t) for t in [0, duration] seconds (rad, rad/s)."""
-
-    def __init__(self, segments: list[Segment]) -> None:
-        if not segments:
-            raise ValueError("a trajectory needs at least one segment")
-        self.segments: tuple[Segment, ...] = tuple(segments)
-        self._starts = np.array([segment.start_time for segment in segments])
-        self._durations = np.array([segment.duration for segment in segments])
-        self._q_start = np.array([segment.q_start for segment in segments])
-        self._delta = np.array([segment.q_end - segment.q_start for segment in segments])
-        if np.any(self._durations <= 0):
-            raise ValueError("every segment needs a positive duration")
-        if not np.allclose(self._starts[1:], self._starts[:-1] + self._durations[:-1], rtol=0, atol=1e-9):
-            raise ValueError("segments must follow each other without gaps")
-        if not np.allclose(self._q_start[1:], self._q_start[:-1] + self._delta[:-1], rtol=0, atol=1e-12):
-            raise ValueError("each segment must start where the previous one ended")
-
-    @property
-    def duration(self) -> float:
-        return float(self._starts[-1] + self._durations[-1])
-
-    @property
-    def q_initial(self) -> NDArray[np.float64]:
-        return self._q_start[0].copy()
-
-    @property
-    def moves(self) -> list[Segment]:
-        return [segment for segment in self.segments if segment.kind == "move"]
-
-    def segment_index(self, t: ArrayLike) -> NDArray[np.intp]:
-        """Index of the segment that contains each time (clamped to the first / last)."""
-        t = np.asarray(t, dtype=float)
-        return np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.segments) - 1)
-
-    def sample(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Joint positions and velocities at times ``t`` (N,) -> (N, 6), (N, 6); held constant outside."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        if not np.all(np.isfinite(t)):
-            raise ValueError("sample times must be finite")
-        index = self.segment_index(t)
-        local = t - self._starts[index]
-        duration = self._durations[index]
-        frequency = 1.0 / duration
-        clipped = np.clip(local, 0.0, duration)
-        phase = 2.0 * np.pi * frequency * clipped
-        s = clipped * frequency - np.sin(phase) / (2.0 * np.pi)  # eq. 5.1 integrated, R = 1
-        ds = np.where((local >= 0) & (local <= duration), frequency * (1.0 - np.cos(phase)), 0.0)
-        q = self._q_start[index] + s[:, None] * self._delta[index]
-        dq = ds[:, None] * self._delta[index]
-        return q, dq
-
-    def moving_joint(self, t: ArrayLike) -> NDArray[np.int64]:
-        """Per time: 0-based index of the single moving joint, -1 for multi-joint moves and dwells."""
-        joints = np.array([-1 if s.joint is None else s.joint for s in self.segments], dtype=np.int64)
-        return joints[self.segment_index(t)]
 
 
 class _Builder:

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .model import RobotModel
+from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
 ReferenceFrame = Literal["local_world_aligned", "local"]

@@ -15,7 +15,7 @@ sequence (bounded-jerk moves, eq. 5.1) and records:
   fraction of a period), ``joint_gap_count`` gaps of up to ``max_joint_gap_s``
   (1.8 s, as the thesis saw), encoder noise, and stamps shifted by the delay:
   a joint sample stamped ``t`` happened at tracker time ``t + delay_s``
-  (the convention of :mod:`powerball_pin.synchronisation`).
+  (the convention of :mod:`powerball_pin.measurement.synchronisation`).
 
 Static poses (``sequence="static-poses"``): one tracker sample per pose with a
 joint sample at the same timestamp (a laser tracker's stop-and-measure run; no
@@ -32,13 +32,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model.dh_kinematics import joint_frame_transforms
+from ..model.model_file import default_model
+from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
+from ..model.transforms import invert_transform, transform_from_rotation_translation
+from ..motion.sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
 from .dataset import Dataset, write_dataset
-from .dh_kinematics import joint_frame_transforms
-from .model import DH_PARAMETER_NAMES, RobotModel
-from .model_file import default_model
 from .recording import JointLog, TrackerLog
-from .sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
-from .transforms import invert_transform, transform_from_rotation_translation
 
 SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
 TIME_ORIGIN_NS = 1_700_000_000_000_000_000
@@ -136,7 +136,7 @@ class SimulatedDataset:
 
     def write(self, directory: str | Path) -> Path:
         """Write joints.csv, tracker.csv, dataset.json, model_nominal.yaml and truth.json."""
-        comment = f"simulated by powerball_pin.simulator (seed {self.settings.seed}, {self.settings.sequence})"
+        comment = f"simulated by powerball_pin.measurement.simulator (seed {self.settings.seed}, {self.settings.sequence})"
         return write_dataset(directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment)
 
 
@@ -282,7 +282,7 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     tracker = TrackerLog(_seconds_to_ns(times), names, positions)
 
     metadata = {
-        "source": "powerball_pin.simulator",
+        "source": "powerball_pin.measurement.simulator",
         "sequence": settings.sequence,
         "static_poses": static,
         "model_name": nominal.name,
