@@ -1,4 +1,4 @@
-"""The README's first Python example runs as written (from the repository root)."""
+"""The Python examples of the README and docs/ run as written (from the repository root)."""
 
 from __future__ import annotations
 
@@ -24,16 +24,14 @@ def test_readme_python_example_runs(capsys):
     assert '<robot name="ur5">' in capsys.readouterr().out
 
 
-def _python_blocks(readme: str, heading: str) -> list[str]:
-    section = readme.split(heading, 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"```python\n(.*?)```", section, re.S)
+def _python_blocks(document: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", document, re.S)
 
 
 def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
     """The measurement-data example writes run/, the calibration example calibrates it, as written."""
-    readme = (REPO_ROOT / "README.md").read_text()
-    data_example = _python_blocks(readme, "## Measurement data")[0]
-    calibration_example = _python_blocks(readme, "## Calibration")[0]
+    data_example = _python_blocks((REPO_ROOT / "docs" / "measurement.md").read_text())[0]
+    calibration_example = _python_blocks((REPO_ROOT / "docs" / "calibration.md").read_text())[0]
     monkeypatch.chdir(tmp_path)
     namespace: dict = {"print": lambda *args, **kwargs: None}
     exec(compile(data_example, "README.md (measurement data)", "exec"), namespace)
