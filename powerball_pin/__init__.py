@@ -1,5 +1,6 @@
 """powerball-pin: kinematics and calibration of the Schunk Powerball LWA 4P (and any 6R DH arm)."""
 
+from .errors import PowerballError
 from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
 from .model.kinematics import Kinematics
 from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
@@ -13,6 +14,7 @@ __all__ = [
     "FixedFrame",
     "Kinematics",
     "ModelFileError",
+    "PowerballError",
     "RobotModel",
     "default_model",
     "dh_transform",

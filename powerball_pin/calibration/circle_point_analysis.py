@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
 from .observations import MarkerObservations
@@ -28,7 +29,7 @@ DEFAULT_MIN_RADIUS = 0.005
 DEFAULT_STEP_TOLERANCE = 1e-5
 
 
-class CircleFitError(ValueError):
+class CircleFitError(CalibrationError):
     """A joint segment cannot define a circle (too little rotation, too few points, radius too small)."""
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import canopen
 from canopen.pdo.base import PdoMap
 
+from ..errors import CanError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
@@ -42,7 +43,7 @@ class DriveFeedback:
         return cia402.state_from_statusword(self.statusword)
 
 
-class DriveError(RuntimeError):
+class DriveError(CanError):
     """A drive did not do what it was told (names the node)."""
 
 

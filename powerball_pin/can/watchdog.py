@@ -16,6 +16,8 @@ import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from ..errors import CanError
+
 DEFAULT_FEEDBACK_LIMIT_S = 0.1
 
 # CiA 301 / CiA 402 emergency error codes (the ones the Powerball modules and the simulation use).
@@ -70,7 +72,7 @@ class SafetyEvent:
 EVENT_KINDS = ("stale feedback", "heartbeat lost", "nmt state", "emcy", "drive fault", "exception", "interrupt")
 
 
-class SafetyStopError(RuntimeError):
+class SafetyStopError(CanError):
     """Raised in the caller's thread after the arm was quick-stopped; ``.event`` says why."""
 
     def __init__(self, event: SafetyEvent):

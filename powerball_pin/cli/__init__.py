@@ -13,6 +13,8 @@ import os
 import sys
 from collections.abc import Sequence
 
+from ..errors import PowerballError
+
 COMMAND_MODULES: tuple[str, ...] = (  # in the order `powerball --help` lists them
     "powerball_pin.cli.demo_command",
     "powerball_pin.cli.model_commands",
@@ -25,7 +27,7 @@ COMMAND_MODULES: tuple[str, ...] = (  # in the order `powerball --help` lists th
 )
 
 
-class CliError(Exception):
+class CliError(PowerballError):
     """A user error: printed as one line, exit status 2."""
 
 

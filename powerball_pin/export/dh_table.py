@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ExportError
 from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, RobotModel
 from ..model.transforms import is_rigid_transform
 
@@ -53,7 +54,7 @@ _COLUMN_UNIT = {"rad": "rad", "deg": "deg", "m": "m", "mm": "mm", "cm": "cm",
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-class DHTableError(ValueError):
+class DHTableError(ExportError):
     """A DH table file is malformed; the message names the file, the place and the problem."""
 
     def __init__(self, source: str, where: str, problem: str) -> None:

@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ExportError
 from ..model.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
 from ..model.robot_model import RobotModel
 from ..model.transforms import rotation_angle_between
@@ -47,7 +48,7 @@ LENGTH_TOLERANCE = 1e-9
 _X, _Y, _Z = np.eye(3)
 
 
-class OPWNotRepresentableError(ValueError):
+class OPWNotRepresentableError(ExportError):
     """The model is not an ortho-parallel arm with a spherical wrist; ``problems`` lists why."""
 
     def __init__(self, model_name: str, problems: list[str]) -> None:

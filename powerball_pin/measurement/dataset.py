@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import MeasurementError
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
@@ -43,7 +44,7 @@ UNITS = {"time": "ns (integer)", "angle": "rad", "angular_velocity": "rad/s", "l
          "quaternion": "w x y z"}
 
 
-class DatasetError(ValueError):
+class DatasetError(MeasurementError):
     """A dataset directory that is missing files or has malformed metadata."""
 
 

@@ -39,6 +39,8 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import MeasurementError
+
 JOINT_COUNT = 6
 JOINT_COLUMNS: tuple[str, ...] = tuple(f"q{i}" for i in range(1, JOINT_COUNT + 1))
 VELOCITY_COLUMNS: tuple[str, ...] = tuple(f"dq{i}" for i in range(1, JOINT_COUNT + 1))
@@ -58,7 +60,7 @@ ANGLE_UNITS: dict[str, float] = {"rad": 1.0, "deg": math.pi / 180.0}
 LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 
 
-class RecordingError(ValueError):
+class RecordingError(MeasurementError):
     """A recording that cannot be read as declared; the message names file, line and column."""
 
 

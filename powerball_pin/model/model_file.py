@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..errors import ModelError
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
 from .transforms import (
     is_rigid_transform,
@@ -53,7 +54,7 @@ _PLAUSIBLE = {
 (20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a drive's)."""
 
 
-class ModelFileError(ValueError):
+class ModelFileError(ModelError):
     """A model file is malformed; the message names the file, the key and the problem."""
 
     def __init__(self, source: str, key: str, problem: str) -> None:
