@@ -52,14 +52,27 @@ class CanError(PowerballError, RuntimeError):
     """A CAN bus or drive condition that stops a command (refused state change, timeout, safety stop)."""
 
 
+class CanSettingError(PowerballError, ValueError):
+    """A CAN setting or drive command value out of range (node id, SYNC period, angle, timeout)."""
+
+
+class UnknownNameError(PowerballError, KeyError):
+    """A frame, joint or parameter name the model does not have (the message lists the known names)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
 __all__ = [
     "CalibrationError",
     "CanError",
+    "CanSettingError",
     "ExportError",
     "IKError",
     "MeasurementError",
     "ModelError",
     "MotionError",
     "PowerballError",
+    "UnknownNameError",
     "VisualizationError",
 ]

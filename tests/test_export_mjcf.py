@@ -91,9 +91,9 @@ def test_package_imports_and_reports_without_mujoco():
         "import sys; sys.modules['mujoco'] = None\n"
         "import powerball_pin.export as e, powerball_pin.cli as c\n"
         "c.build_parser()\n"
-        "from powerball_pin import default_model\n"
+        "from powerball_pin import PowerballError, default_model\n"
         "try:\n    e.mjcf_from_model(default_model())\n"
-        "except RuntimeError as error:\n    print('refused:', error)\n"
+        "except PowerballError as error:\n    print('refused:', error)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "refused: MJCF export needs the 'mujoco' package" in result.stdout
+    assert "refused: MJCF export needs the optional 'mjcf' extra: pip install 'powerball-pin[mjcf]'" in result.stdout

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
 from .observations import MarkerObservations
@@ -18,16 +19,16 @@ def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | No
     a = np.asarray(points_from, dtype=float)
     b = np.asarray(points_to, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
+        raise CalibrationError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
     if a.shape[0] < 3:
-        raise ValueError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
+        raise CalibrationError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
     w = np.ones(a.shape[0]) if weights is None else np.asarray(weights, dtype=float)
     w = w / w.sum()
     ca, cb = w @ a, w @ b
     H = (a - ca).T @ ((b - cb) * w[:, None])
     U, s, Vt = np.linalg.svd(H)
     if s[1] < 1e-9 * max(s[0], 1e-300):
-        raise ValueError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
+        raise CalibrationError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     T = np.eye(4)
@@ -47,7 +48,7 @@ def marker_offsets_given_camera(flange: NDArray, observations: MarkerObservation
     for k in range(observations.marker_count):
         seen = observations.valid[:, k]
         if not seen.any():
-            raise ValueError(f"marker {observations.marker_names[k]!r} was never seen")
+            raise CalibrationError(f"marker {observations.marker_names[k]!r} was never seen")
         world = (observations.positions[seen, k] - t_c) @ R_c
         local = np.einsum("nji,nj->ni", flange[seen, :3, :3], world - flange[seen, :3, 3])
         offsets[k] = local.mean(axis=0)

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
 from .parameters import DH_PARAMETER_COUNT, ParameterSpace
 
 DEFAULT_TOLERANCE = 1e-4
@@ -104,7 +105,7 @@ def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
     ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the given reasons.
     """
     if J.shape[1] != space.size:
-        raise ValueError(f"regressor has {J.shape[1]} columns, parameter space has {space.size}")
+        raise CalibrationError(f"regressor has {J.shape[1]} columns, parameter space has {space.size}")
     forced = {space.names[space.index(name)] for name in forced_fixed}
     preset = {space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()}
     Js, norms = scaled_regressor(J)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
 from ..model.dh_kinematics import dh_transform, joint_frame_transforms
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FixedFrame, RobotModel
@@ -45,7 +46,7 @@ class MarkerMeasurementModel:
 
     def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace) -> None:
         if space.marker_count != observations.marker_count:
-            raise ValueError(f"parameter space has {space.marker_count} markers, "
+            raise CalibrationError(f"parameter space has {space.marker_count} markers, "
                              f"observations have {observations.marker_count}")
         self.robot = robot
         self.observations = observations

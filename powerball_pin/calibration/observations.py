@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
+
 
 def checked_timestamps(timestamps_ns: ArrayLike | None, count: int) -> NDArray[np.int64] | None:
     """``timestamps_ns`` as int64 of shape (count,), or ValueError; None stays None."""
@@ -27,7 +29,7 @@ def checked_timestamps(timestamps_ns: ArrayLike | None, count: int) -> NDArray[n
         return None
     stamps = np.asarray(timestamps_ns)
     if stamps.shape != (count,) or not np.issubdtype(stamps.dtype, np.integer):
-        raise ValueError(f"timestamps_ns must be integer nanoseconds of shape ({count},), "
+        raise CalibrationError(f"timestamps_ns must be integer nanoseconds of shape ({count},), "
                          f"got {stamps.dtype} {stamps.shape}")
     return stamps.astype(np.int64)
 
@@ -49,32 +51,32 @@ class MarkerObservations:
             positions = positions[:, None, :]
         names = tuple(str(name) for name in self.marker_names)
         if q.ndim != 2 or q.shape[1] != 6:
-            raise ValueError(f"joint angles q must have shape (N, 6), got {q.shape}")
+            raise CalibrationError(f"joint angles q must have shape (N, 6), got {q.shape}")
         if positions.ndim != 3 or positions.shape[0] != q.shape[0] or positions.shape[2] != 3:
-            raise ValueError(f"marker positions must have shape ({q.shape[0]}, K, 3) to match q, "
+            raise CalibrationError(f"marker positions must have shape ({q.shape[0]}, K, 3) to match q, "
                              f"got {positions.shape}")
         if positions.shape[1] != len(names):
-            raise ValueError(f"{positions.shape[1]} markers in positions but {len(names)} marker names")
+            raise CalibrationError(f"{positions.shape[1]} markers in positions but {len(names)} marker names")
         if len(set(names)) != len(names):
-            raise ValueError(f"duplicate marker names: {names}")
+            raise CalibrationError(f"duplicate marker names: {names}")
         bad_rows = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
         if bad_rows.size:
-            raise ValueError(f"joint angles contain NaN or infinite values (sample {int(bad_rows[0])}, "
+            raise CalibrationError(f"joint angles contain NaN or infinite values (sample {int(bad_rows[0])}, "
                              f"{bad_rows.size} samples in all)")
         if np.any(np.isinf(positions)):
-            raise ValueError("marker positions contain infinite values (use NaN for a lost marker)")
+            raise CalibrationError("marker positions contain infinite values (use NaN for a lost marker)")
         partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
         if partial.any():
             n, k = np.argwhere(partial)[0]
-            raise ValueError(f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)")
+            raise CalibrationError(f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)")
         stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         dq = None
         if self.dq is not None:
             dq = np.asarray(self.dq, dtype=float)
             if dq.shape != q.shape:
-                raise ValueError(f"joint velocities dq must have shape {q.shape} like q, got {dq.shape}")
+                raise CalibrationError(f"joint velocities dq must have shape {q.shape} like q, got {dq.shape}")
             if np.any(np.isinf(dq)):
-                raise ValueError("joint velocities dq contain infinite values (use NaN for no usable velocity)")
+                raise CalibrationError("joint velocities dq contain infinite values (use NaN for no usable velocity)")
             dq = np.where(np.isnan(dq).any(axis=1, keepdims=True), np.nan, dq)
         object.__setattr__(self, "dq", dq)
         object.__setattr__(self, "q", q)

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from ..errors import CalibrationError, UnknownNameError
 from ..model.robot_model import DH_PARAMETER_NAMES
 
 CAMERA_PARAMETER_NAMES: tuple[str, ...] = ("camera_rx", "camera_ry", "camera_rz", "camera_x", "camera_y", "camera_z")
@@ -92,14 +93,14 @@ class CalibrationState:
         camera = np.asarray(self.transform_world_to_camera, dtype=float)
         markers = np.asarray(self.marker_offsets, dtype=float).reshape(-1, 3)
         if dh.shape != (6, 4):
-            raise ValueError(f"DH table must have shape (6, 4), got {dh.shape}")
+            raise CalibrationError(f"DH table must have shape (6, 4), got {dh.shape}")
         if camera.shape != (4, 4):
-            raise ValueError(f"transform_world_to_camera must be 4x4, got {camera.shape}")
+            raise CalibrationError(f"transform_world_to_camera must be 4x4, got {camera.shape}")
         for label, value in (("DH table", dh), ("camera transform", camera), ("marker offsets", markers)):
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"{label} contains NaN or infinite values")
+                raise CalibrationError(f"{label} contains NaN or infinite values")
         if not np.isfinite(self.delay_s):
-            raise ValueError(f"residual delay must be finite seconds, got {self.delay_s}")
+            raise CalibrationError(f"residual delay must be finite seconds, got {self.delay_s}")
         object.__setattr__(self, "delay_s", float(self.delay_s))
         object.__setattr__(self, "dh_table", dh)
         object.__setattr__(self, "transform_world_to_camera", camera)
@@ -115,7 +116,7 @@ class ParameterSpace:
         self.marker_names = list(marker_names)
         self.delay = bool(delay)
         if len(self.marker_names) != reference.marker_offsets.shape[0]:
-            raise ValueError(f"{len(self.marker_names)} marker names for "
+            raise CalibrationError(f"{len(self.marker_names)} marker names for "
                              f"{reference.marker_offsets.shape[0]} marker offsets")
         self.names: list[str] = [dh_parameter_name(i, c) for i in range(6) for c in range(4)]
         self.names += list(CAMERA_PARAMETER_NAMES)
@@ -125,7 +126,7 @@ class ParameterSpace:
         self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
         self.free = np.ones(self.size, dtype=bool) if free is None else np.asarray(free, dtype=bool).copy()
         if self.free.shape != (self.size,):
-            raise ValueError(f"free mask must have {self.size} entries, got {self.free.shape}")
+            raise CalibrationError(f"free mask must have {self.size} entries, got {self.free.shape}")
 
     @property
     def size(self) -> int:
@@ -139,7 +140,7 @@ class ParameterSpace:
         try:
             return self.names.index(name)
         except ValueError:
-            raise KeyError(f"unknown calibration parameter {name!r}") from None
+            raise UnknownNameError(f"unknown calibration parameter {name!r}") from None
 
     @property
     def delay_index(self) -> int | None:
@@ -189,7 +190,7 @@ class ParameterSpace:
     def pack(self, state: CalibrationState) -> NDArray[np.float64]:
         """Full parameter vector of ``state``."""
         if state.marker_offsets.shape[0] != self.marker_count:
-            raise ValueError(f"state has {state.marker_offsets.shape[0]} markers, expected {self.marker_count}")
+            raise CalibrationError(f"state has {state.marker_offsets.shape[0]} markers, expected {self.marker_count}")
         rotation = self._rotation_reference.T @ state.transform_world_to_camera[:3, :3]
         return np.concatenate([
             state.dh_table.reshape(-1),
@@ -203,7 +204,7 @@ class ParameterSpace:
         """State of a full parameter vector."""
         vector = np.asarray(vector, dtype=float)
         if vector.shape != (self.size,):
-            raise ValueError(f"parameter vector must have {self.size} entries, got {vector.shape}")
+            raise CalibrationError(f"parameter vector must have {self.size} entries, got {vector.shape}")
         camera = np.eye(4)
         camera[:3, :3] = self._rotation_reference @ rotation_exp(vector[24:27])
         camera[:3, 3] = vector[27:30]

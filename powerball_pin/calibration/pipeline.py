@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
 from ..model.robot_model import RobotModel
 from .alignment import align_frames
 from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
@@ -77,15 +78,15 @@ class CalibrationOptions:
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
-            raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
+            raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
         if self.solver not in ("lm", "scipy"):
-            raise ValueError(f"solver must be lm or scipy, got {self.solver!r}")
+            raise CalibrationError(f"solver must be lm or scipy, got {self.solver!r}")
         if self.start not in ("auto", "cpa", "kabsch"):
-            raise ValueError(f"start must be auto, cpa or kabsch, got {self.start!r}")
+            raise CalibrationError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
-            raise ValueError(f"f_scale must be positive metres, got {self.f_scale}")
+            raise CalibrationError(f"f_scale must be positive metres, got {self.f_scale}")
         if not self.velocity_limit_factor > 0:
-            raise ValueError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
+            raise CalibrationError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
 
 
 @dataclass
@@ -160,14 +161,14 @@ def check_observations(observations: MarkerObservations, min_joint_range: float)
     """Clear errors for data that cannot calibrate anything."""
     n = observations.sample_count
     if n < MIN_SAMPLES:
-        raise ValueError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
+        raise CalibrationError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
     if observations.measurement_count == 0:
-        raise ValueError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
+        raise CalibrationError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
                          f"in any of the {n} samples")
     ranges = np.ptp(observations.q, axis=0)
     still = [f"joint {j + 1} (range {math.degrees(r):.2f} deg)" for j, r in enumerate(ranges) if r < min_joint_range]
     if still:
-        raise ValueError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
+        raise CalibrationError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
                          "the data cannot calibrate it; move every joint")
 
 
@@ -318,14 +319,14 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     measurement_all = MarkerMeasurementModel(nominal, observations, space)
     say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
     if observations.measurement_count * 3 < 2 * space.free.sum():
-        raise ValueError(f"too few samples: {observations.measurement_count} marker positions for "
+        raise CalibrationError(f"too few samples: {observations.measurement_count} marker positions for "
                          f"{int(space.free.sum())} free parameters")
 
     training, held_out = time_block_split(observations.sample_count, options.holdout_fraction,
                                           options.holdout_blocks)
     train_obs = observations.subset(training)
     if train_obs.measurement_count == 0:
-        raise ValueError("no marker is seen in the training samples")
+        raise CalibrationError("no marker is seen in the training samples")
     measurement_train = MarkerMeasurementModel(nominal, train_obs, space)
     baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space)), start_vector,
                               options, progress, "nominal DH, aligning camera and markers", stages=1)

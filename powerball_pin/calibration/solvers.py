@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from ..errors import CalibrationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
 from .measurement_model import MarkerMeasurementModel
@@ -57,9 +58,9 @@ def _check_problem(measurement) -> NDArray[np.bool_]:
     """The free-parameter mask, after checking there is something to estimate and enough data for it."""
     free = measurement.space.free
     if not free.any():
-        raise ValueError("no free parameters to estimate")
+        raise CalibrationError("no free parameters to estimate")
     if measurement.residual_count < free.sum():
-        raise ValueError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
+        raise CalibrationError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
                          f"{free.sum()} free parameters")
     return free
 
@@ -78,7 +79,7 @@ def solve_least_squares(measurement: MarkerMeasurementModel, start: ArrayLike, l
     down-weight; ignored for ``linear``.
     """
     if loss not in ROBUST_LOSSES:
-        raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
+        raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
     space = measurement.space
     start = np.asarray(start, dtype=float)
     free = _check_problem(measurement)
@@ -126,7 +127,7 @@ def _loss_rho(z: NDArray, loss: str) -> tuple[NDArray, NDArray]:
         return np.log1p(z), 1 / (1 + z)
     if loss == "arctan":
         return np.arctan(z), 1 / (1 + z**2)
-    raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
+    raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
 
 
 def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, loss: str = "linear",
@@ -238,7 +239,7 @@ def thesis_gauss_newton(robot: RobotModel, q: ArrayLike, positions_world: ArrayL
     q = np.asarray(q, dtype=float)
     pose = np.asarray(positions_world, dtype=float)
     if pose.shape != (q.shape[0], 3) or not np.all(np.isfinite(pose)):
-        raise ValueError(f"positions_world must be finite with shape ({q.shape[0]}, 3), got {pose.shape}")
+        raise CalibrationError(f"positions_world must be finite with shape ({q.shape[0]}, 3), got {pose.shape}")
     y = pose.T.reshape(-1)  # [x...; y...; z...]
     phi = np.asarray(dh_start, dtype=float).reshape(-1).copy()  # joint-major (theta, d, a, alpha)
     angle_entries = np.r_[0:24:4, 3:24:4]

@@ -14,12 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
+
 
 def time_block_split(sample_count: int, fraction: float = 0.2, blocks: int = 50,
                      ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """(training, held-out) sample indices; an empty held-out set for ``fraction`` 0."""
     if not 0.0 <= fraction < 1.0:
-        raise ValueError(f"held-out fraction must be in [0, 1), got {fraction}")
+        raise CalibrationError(f"held-out fraction must be in [0, 1), got {fraction}")
     indices = np.arange(sample_count)
     if fraction == 0.0:
         return indices, indices[:0]
@@ -61,12 +63,12 @@ def covariance(J: NDArray[np.float64], residuals: NDArray[np.float64],
     """(covariance of the parameters, sigma) from the Jacobian and residuals (rows of inliers)."""
     m, p = J.shape
     if m <= p:
-        raise ValueError(f"covariance needs more residuals ({m}) than parameters ({p})")
+        raise CalibrationError(f"covariance needs more residuals ({m}) than parameters ({p})")
     sigma2 = float(residuals @ residuals) / (m - p)
     normal = J.T @ J
     scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
     eigenvalues, eigenvectors = np.linalg.eigh(normal / np.outer(scale, scale))
     if eigenvalues[0] <= eigenvalues[-1] * 1e-14:
-        raise ValueError("the Jacobian is rank deficient at the solution; parameter covariance is undefined")
+        raise CalibrationError("the Jacobian is rank deficient at the solution; parameter covariance is undefined")
     cov = (eigenvectors / eigenvalues) @ eigenvectors.T / np.outer(scale, scale) * sigma2
     return cov, float(np.sqrt(sigma2))

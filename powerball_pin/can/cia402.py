@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import enum
 
+from ..errors import CanSettingError
+
 
 class DriveState(enum.Enum):
     """CiA 402 power drive system states."""
@@ -96,7 +98,7 @@ def state_from_statusword(statusword: int) -> DriveState:
     for mask, value, state in _DECODING:
         if statusword & mask == value:
             return state
-    raise ValueError(f"statusword 0x{statusword:04X} does not encode a CiA 402 state")
+    raise CanSettingError(f"statusword 0x{statusword:04X} does not encode a CiA 402 state")
 
 
 def statusword_for_state(state: DriveState, ip_mode_active: bool = False, target_reached: bool = False) -> int:
@@ -167,7 +169,7 @@ def controlwords_to_enable(state: DriveState, interpolation: bool = True) -> lis
         DriveState.QUICK_STOP_ACTIVE: [DISABLE_VOLTAGE, SHUTDOWN, SWITCH_ON, enable],
     }
     if state not in path:
-        raise ValueError(f"a drive in state '{state.value}' cannot be enabled by the master")
+        raise CanSettingError(f"a drive in state '{state.value}' cannot be enabled by the master")
     return path[state]
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import canopen
 from canopen.pdo.base import PdoMap
 
-from ..errors import CanError
+from ..errors import CanError, CanSettingError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
@@ -95,12 +95,12 @@ class Drive:
         self.write(odx.COMMUNICATION_CYCLE_PERIOD, round(sync_period_s * 1e6))
         period_ms = round(sync_period_s * 1000)
         if not 1 <= period_ms <= 255 or abs(period_ms - sync_period_s * 1000) > 1e-6:
-            raise ValueError(f"SYNC period must be a whole number of milliseconds 1..255, got {sync_period_s} s")
+            raise CanSettingError(f"SYNC period must be a whole number of milliseconds 1..255, got {sync_period_s} s")
         self.write(odx.INTERPOLATION_TIME_PERIOD, period_ms, 1)
         self.write(odx.INTERPOLATION_TIME_PERIOD, -3, 2)
         if sync_loss_timeout_ms is not None:
             if sync_loss_timeout_ms <= 0:
-                raise ValueError("the SYNC-loss timeout 0x200E must never be switched off (got 0)")
+                raise CanSettingError("the SYNC-loss timeout 0x200E must never be switched off (got 0)")
             self.write(odx.SYNC_LOSS_TIMEOUT, sync_loss_timeout_ms)
         timeout = self.read(odx.SYNC_LOSS_TIMEOUT)
         if timeout == 0:

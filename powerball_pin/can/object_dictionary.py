@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from canopen import objectdictionary as od
 
+from ..errors import CanSettingError
+
 # CiA 301 communication objects
 DEVICE_TYPE = 0x1000
 ERROR_REGISTER = 0x1001
@@ -76,7 +78,7 @@ def _add_record(dictionary: od.ObjectDictionary, name: str, index: int,
 def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
     """The object dictionary of the drive with CANopen ``node_id`` (1..127)."""
     if not 1 <= node_id <= 127:
-        raise ValueError(f"CANopen node id must be 1..127, got {node_id}")
+        raise CanSettingError(f"CANopen node id must be 1..127, got {node_id}")
     d = od.ObjectDictionary()
     d.node_id = node_id
     d.bitrate = 500_000

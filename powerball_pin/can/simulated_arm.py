@@ -43,6 +43,7 @@ import canopen
 import numpy as np
 from canopen.pdo.base import PdoMap
 
+from ..errors import CanSettingError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
@@ -146,13 +147,13 @@ class SimulatedArm:
                  node_ids: Sequence[int] = DEFAULT_NODE_IDS, initial_positions: Sequence[float] | None = None,
                  time_constant_s: float = 0.02, supervision_period_s: float = 0.005, record_truth: bool = False):
         if not time_constant_s > 0.0:
-            raise ValueError(f"simulated time constant must be positive seconds, got {time_constant_s}")
+            raise CanSettingError(f"simulated time constant must be positive seconds, got {time_constant_s}")
         self.channel = channel
         self.interface = interface
         self.node_ids = tuple(node_ids)
         q0 = np.zeros(len(self.node_ids)) if initial_positions is None else np.asarray(initial_positions, float)
         if q0.shape != (len(self.node_ids),):
-            raise ValueError(f"initial_positions needs {len(self.node_ids)} angles (rad), got shape {q0.shape}")
+            raise CanSettingError(f"initial_positions needs {len(self.node_ids)} angles (rad), got shape {q0.shape}")
         self._initial = q0
         self.time_constant_s = time_constant_s
         self.supervision_period_s = supervision_period_s

@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CanSettingError
+
 MILLIDEGREES_PER_RADIAN = 180_000.0 / math.pi
 INT32_MIN = -(2**31)
 INT32_MAX = 2**31 - 1
@@ -24,10 +26,10 @@ def radians_to_millidegrees(angle: ArrayLike) -> NDArray[np.int64]:
     """
     values = np.asarray(angle, dtype=float)
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"cannot send a non-finite angle to a drive: {values}")
+        raise CanSettingError(f"cannot send a non-finite angle to a drive: {values}")
     scaled = np.rint(values * MILLIDEGREES_PER_RADIAN)
     if np.any(scaled < INT32_MIN) or np.any(scaled > INT32_MAX):
-        raise ValueError(f"angle {values} rad is outside the INTEGER32 milli-degree range")
+        raise CanSettingError(f"angle {values} rad is outside the INTEGER32 milli-degree range")
     return scaled.astype(np.int64)
 
 

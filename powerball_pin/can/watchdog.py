@@ -16,7 +16,7 @@ import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from ..errors import CanError
+from ..errors import CanError, CanSettingError
 
 DEFAULT_FEEDBACK_LIMIT_S = 0.1
 
@@ -89,7 +89,7 @@ class FeedbackWatchdog:
 
     def __init__(self, node_ids: Iterable[int], limit_s: float = DEFAULT_FEEDBACK_LIMIT_S):
         if not limit_s > 0.0:
-            raise ValueError(f"feedback watchdog limit must be positive seconds, got {limit_s}")
+            raise CanSettingError(f"feedback watchdog limit must be positive seconds, got {limit_s}")
         self.node_ids = tuple(node_ids)
         self.limit_s = float(limit_s)
         self._last: dict[int, float] = {}
@@ -143,7 +143,7 @@ class HeartbeatMonitor:
 
     def __init__(self, node_ids: Iterable[int], timeout_s: float):
         if not timeout_s > 0.0:
-            raise ValueError(f"heartbeat timeout must be positive seconds, got {timeout_s}")
+            raise CanSettingError(f"heartbeat timeout must be positive seconds, got {timeout_s}")
         self.node_ids = tuple(node_ids)
         self.timeout_s = float(timeout_s)
         self._last: dict[int, float] = {}

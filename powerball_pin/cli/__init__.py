@@ -31,12 +31,19 @@ class CliError(PowerballError):
     """A user error: printed as one line, exit status 2."""
 
 
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="powerball",
         description="Kinematics, IK, calibration, views, export and CAN control of the Schunk Powerball LWA 4P "
         "(and any 6R DH arm). Units: metres, radians, seconds.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in COMMAND_MODULES:
@@ -52,11 +59,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("powerball: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError, KeyError, OSError, RuntimeError) as error:
+    except (PowerballError, OSError) as error:  # user errors; anything else is a bug and shows its traceback
         if os.environ.get("POWERBALL_DEBUG"):
             raise
-        message = error.args[0] if isinstance(error, KeyError) and error.args else error
-        print(f"powerball {args.command}: error: {message}", file=sys.stderr)
+        print(f"powerball {args.command}: error: {error}", file=sys.stderr)
         return 2
     return int(result or 0)
 

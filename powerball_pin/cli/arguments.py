@@ -10,6 +10,7 @@ import numpy as np
 from ..model.model_file import load_model
 from ..model.robot_model import RobotModel
 from ..model.transforms import transform_from_xyz_quaternion
+from . import CliError
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 
@@ -52,19 +53,19 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     """The 4x4 pose of :func:`add_pose_arguments`; ValueError naming the problem."""
     if args.matrix is not None:
         if args.quat is not None:
-            raise ValueError("--quat goes with --xyz, not with --matrix")
+            raise CliError("--quat goes with --xyz, not with --matrix")
         matrix = np.array(args.matrix, dtype=float).reshape(4, 4)
         if args.orthonormalize:
             u, _, vt = np.linalg.svd(matrix[:3, :3])
             if np.linalg.det(u @ vt) < 0.0:
-                raise ValueError("--matrix: the 3x3 block is a reflection, not a rotation")
+                raise CliError("--matrix: the 3x3 block is a reflection, not a rotation")
             matrix[:3, :3] = u @ vt
         return matrix
     if args.quat is None:
-        raise ValueError("--xyz needs --quat W X Y Z")
+        raise CliError("--xyz needs --quat W X Y Z")
     if args.orthonormalize:
-        raise ValueError("--orthonormalize goes with --matrix")
+        raise CliError("--orthonormalize goes with --matrix")
     norm = math.sqrt(sum(x * x for x in args.quat))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise ValueError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
+        raise CliError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
     return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)

@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 
+from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
 
 DEFAULT_NODE_IDS = "3,4,5,6,7,8"
@@ -65,8 +66,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _config(args: argparse.Namespace):
     from ..can.arm import ArmConfig
 
-    return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
-                     node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+    try:
+        return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
+                         node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+    except ValueError as error:  # ArmConfig validates its settings with ValueError
+        raise CliError(f"bus settings: {error}") from error
+
+
+@contextlib.contextmanager
+def _bus_errors():
+    """python-can's own errors (unknown interface, no such channel) as one-line user errors."""
+    import can
+
+    try:
+        yield
+    except can.CanError as error:
+        raise CliError(f"CAN bus: {error}") from error
 
 
 def _simulation(args: argparse.Namespace):
@@ -94,7 +109,7 @@ def run_sequence(args: argparse.Namespace) -> int:
                                       velocity_scale=args.velocity_scale)
     print(f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
           f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
-    with _simulation(args), Arm(model, _config(args)) as arm:
+    with _bus_errors(), _simulation(args), Arm(model, _config(args)) as arm:
         arm.enable()
         summary = arm.run_trajectory(trajectory, record=args.record)
         final = arm.positions()
@@ -109,7 +124,7 @@ def run_status(args: argparse.Namespace) -> int:
 
     _quiet_library_logging()
     model = model_from_args(args)
-    with _simulation(args), Arm(model, _config(args)) as arm:
+    with _bus_errors(), _simulation(args), Arm(model, _config(args)) as arm:
         for line in arm.status():
             print(line)
     sys.stdout.flush()

@@ -16,6 +16,7 @@ from ..export import (
     write_urdf,
 )
 from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER
+from . import CliError
 from .arguments import add_model_argument, model_from_args
 
 FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw")
@@ -58,9 +59,9 @@ def run_export(args: argparse.Namespace) -> int:
     camera = camera_from_argument(args.with_camera) if args.with_camera else None
     include_frames = not args.no_frames
     if args.format in ("dh", "opw") and _frame_options_used(args):
-        raise ValueError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
+        raise CliError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
     if args.approximate and args.format != "opw":
-        raise ValueError("--approximate applies to the opw format only")
+        raise CliError("--approximate applies to the opw format only")
     if args.format == "urdf":
         write_urdf(model, output, include_frames, camera)
         print(f"wrote {output}")
@@ -80,7 +81,7 @@ def run_export(args: argparse.Namespace) -> int:
         elif suffix == ".json":
             paths = [write_dh_json(model, output)]
         elif suffix:
-            raise ValueError(f"dh output {output}: use a .csv or .json file, or a directory for both")
+            raise CliError(f"dh output {output}: use a .csv or .json file, or a directory for both")
         else:
             output.mkdir(parents=True, exist_ok=True)
             paths = [write_dh_csv(model, output / "dh_parameters.csv"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 
@@ -87,9 +88,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     from ..visualization.calibration_view import draw_calibration
 
     if args.residual_min < 0:
-        raise ValueError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
+        raise CliError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
     if args.residual_scale <= 0:
-        raise ValueError(f"--residual-scale must be positive, got {args.residual_scale}")
+        raise CliError(f"--residual-scale must be positive, got {args.residual_scale}")
     data = load_calibration_view_data(args.directory)
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, residual_threshold=args.residual_min * 1e-3,

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ExportError
 from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
@@ -44,7 +45,8 @@ def _mujoco():
     try:
         import mujoco
     except ImportError as error:  # pragma: no cover - depends on the environment
-        raise RuntimeError("MJCF export needs the 'mujoco' package (pip install mujoco)") from error
+        raise ExportError("MJCF export needs the optional 'mjcf' extra: pip install 'powerball-pin[mjcf]' "
+                          "(it installs mujoco)") from error
     return mujoco
 
 
@@ -70,7 +72,7 @@ def _compile(xml: str):
     try:
         return mujoco.MjModel.from_xml_string(xml)
     except ValueError as error:
-        raise RuntimeError(f"MuJoCo could not compile the model: {error}") from None
+        raise ExportError(f"MuJoCo could not compile the model: {error}") from None
 
 
 def mjcf_from_model(model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None) -> MjcfExport:
@@ -130,7 +132,7 @@ def _check_reload(compiled, xml: str) -> None:
     }
     for name, (before, after) in checks.items():
         if before.shape != after.shape or not np.allclose(before, after, rtol=0.0, atol=1e-14):
-            raise RuntimeError(f"MJCF round trip changed {name}; refusing to write a lossy model")
+            raise ExportError(f"MJCF round trip changed {name}; refusing to write a lossy model")
 
 
 def write_mjcf(model: RobotModel, path: str | Path, include_frames: bool = True,

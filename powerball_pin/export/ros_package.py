@@ -21,6 +21,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import yaml
 
+from ..errors import ExportError
 from ..model.robot_model import RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
@@ -153,15 +154,15 @@ def write_ros_package(
     """Write the package into ``directory`` (created; must be empty unless ``overwrite``); returns the files."""
     package = package_name or default_package_name(model)
     if not PACKAGE_NAME.fullmatch(package):
-        raise ValueError(f"ROS package name {package!r} must be lower case letters, digits and _ "
+        raise ExportError(f"ROS package name {package!r} must be lower case letters, digits and _ "
                          "and start with a letter (REP 144)")
     if "@" not in email:
-        raise ValueError(f"maintainer email {email!r} is not an e-mail address")
+        raise ExportError(f"maintainer email {email!r} is not an e-mail address")
     root = Path(directory)
     if root.exists() and not root.is_dir():
-        raise ValueError(f"{root} exists and is not a directory")
+        raise ExportError(f"{root} exists and is not a directory")
     if root.is_dir() and any(root.iterdir()) and not overwrite:
-        raise ValueError(f"{root} is not empty; choose a new directory or pass overwrite (--force)")
+        raise ExportError(f"{root} is not empty; choose a new directory or pass overwrite (--force)")
     urdf_name = f"{re.sub(r'[^A-Za-z0-9_]+', '_', model.name)}.urdf"
     files = {
         "package.xml": package_xml(package, model, maintainer, email, license_name),

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ExportError
 from ..model.model_file import parse_quantity
 from ..model.robot_model import RobotModel
 from ..model.transforms import (
@@ -51,11 +52,11 @@ class CameraFrame:
     def __post_init__(self) -> None:
         transform = np.asarray(self.transform_camera_to_parent, dtype=float)
         if transform.shape != (4, 4) or not is_rigid_transform(transform, 1e-6):
-            raise ValueError("camera transform must be a rigid 4x4 transform (R orthonormal, last row 0 0 0 1)")
+            raise ExportError("camera transform must be a rigid 4x4 transform (R orthonormal, last row 0 0 0 1)")
         if self.parent not in CAMERA_PARENTS:
-            raise ValueError(f"camera parent must be one of {', '.join(CAMERA_PARENTS)}, got {self.parent!r}")
+            raise ExportError(f"camera parent must be one of {', '.join(CAMERA_PARENTS)}, got {self.parent!r}")
         if not _IDENTIFIER.fullmatch(self.name):
-            raise ValueError(f"camera frame name must be an identifier, got {self.name!r}")
+            raise ExportError(f"camera frame name must be an identifier, got {self.name!r}")
         object.__setattr__(self, "transform_camera_to_parent", transform)
 
 
@@ -63,11 +64,11 @@ def _matrix(value: Any, source: str, key: str) -> NDArray[np.float64]:
     try:
         matrix = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{source}: {key}: expected a 4x4 matrix of numbers") from None
+        raise ExportError(f"{source}: {key}: expected a 4x4 matrix of numbers") from None
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
-        raise ValueError(f"{source}: {key}: expected a finite 4x4 matrix, got shape {matrix.shape}")
+        raise ExportError(f"{source}: {key}: expected a finite 4x4 matrix, got shape {matrix.shape}")
     if not is_rigid_transform(matrix, 1e-6):
-        raise ValueError(f"{source}: {key}: not a rigid transform (R orthonormal, last row 0 0 0 1)")
+        raise ExportError(f"{source}: {key}: not a rigid transform (R orthonormal, last row 0 0 0 1)")
     return matrix
 
 
@@ -89,7 +90,7 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
     if isinstance(data, list):
         return CameraFrame(_matrix(data, source, "matrix"))
     if not isinstance(data, dict):
-        raise ValueError(f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report")
+        raise ExportError(f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report")
     found = _find_report_key(data) if not ({"matrix", "xyz", "rpy", "quaternion"} & set(data)) else None
     if found is not None:
         key, value = found
@@ -100,34 +101,34 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
     allowed = {"name", "parent", "matrix", "xyz", "rpy", "quaternion"}
     unknown = set(data) - allowed
     if unknown:
-        raise ValueError(f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
+        raise ExportError(f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
                          f"or a report with {' or '.join(_REPORT_KEYS)})")
     if "matrix" in data:
         if {"xyz", "rpy", "quaternion"} & set(data):
-            raise ValueError(f"{source}: give either matrix or xyz with rpy/quaternion, not both")
+            raise ExportError(f"{source}: give either matrix or xyz with rpy/quaternion, not both")
         transform = _matrix(data["matrix"], source, "matrix")
     else:
         if "rpy" in data and "quaternion" in data:
-            raise ValueError(f"{source}: give only one of rpy and quaternion")
+            raise ExportError(f"{source}: give only one of rpy and quaternion")
 
         def vector(key: str, length: int, kind: str, default: list) -> NDArray[np.float64]:
             value = data.get(key, default)
             if not isinstance(value, list) or len(value) != length:
-                raise ValueError(f"{source}: {key}: expected a list of {length} numbers, got {value!r}")
+                raise ExportError(f"{source}: {key}: expected a list of {length} numbers, got {value!r}")
             return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
 
         xyz = vector("xyz", 3, "length", [0, 0, 0])
         if "quaternion" in data:
             quaternion = vector("quaternion", 4, "length", [1, 0, 0, 0])
             if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
-                raise ValueError(f"{source}: quaternion (w x y z) must have unit norm")
+                raise ExportError(f"{source}: quaternion (w x y z) must have unit norm")
             transform = transform_from_xyz_quaternion(xyz, quaternion)
         else:
             transform = transform_from_xyz_rpy(xyz, vector("rpy", 3, "angle", [0, 0, 0]))
     try:
         return CameraFrame(transform, parent=str(data.get("parent", "world")), name=str(data.get("name", "camera")))
     except ValueError as error:
-        raise ValueError(f"{source}: {error}") from None
+        raise ExportError(f"{source}: {error}") from None
 
 
 def camera_from_file(path: str | Path) -> CameraFrame:
@@ -136,11 +137,11 @@ def camera_from_file(path: str | Path) -> CameraFrame:
     try:
         text = path.read_text()
     except OSError as error:
-        raise ValueError(f"{path}: cannot be read ({error.strerror})") from None
+        raise ExportError(f"{path}: cannot be read ({error.strerror})") from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as error:
-        raise ValueError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})") from None
+        raise ExportError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})") from None
     return camera_from_data(data, str(path))
 
 
@@ -148,11 +149,11 @@ def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
     """A camera from 16 numbers (row-major ``T_camera_to_parent``, metres), separated by spaces or commas."""
     parts = [p for p in re.split(r"[\s,;]+", text.strip()) if p]
     if len(parts) != 16:
-        raise ValueError(f"camera matrix: expected 16 numbers (row-major 4x4), got {len(parts)}")
+        raise ExportError(f"camera matrix: expected 16 numbers (row-major 4x4), got {len(parts)}")
     try:
         numbers = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(f"camera matrix: expected 16 numbers, got {text!r}") from None
+        raise ExportError(f"camera matrix: expected 16 numbers, got {text!r}") from None
     return CameraFrame(_matrix(np.reshape(numbers, (4, 4)), "camera matrix", "matrix"), parent=parent)
 
 
@@ -166,7 +167,7 @@ def camera_from_argument(value: str) -> CameraFrame:
         return camera_from_file(value)
     if re.fullmatch(r"[\s,;0-9eE.+-]+", value):
         return camera_from_text(value)
-    raise ValueError(f"--with-camera: {value!r} is neither a file nor 16 numbers")
+    raise ExportError(f"--with-camera: {value!r} is neither a file nor 16 numbers")
 
 
 def _num(value: float) -> str:
@@ -195,7 +196,7 @@ def urdf_for_export(model: RobotModel, include_frames: bool = True, camera: Came
         taken = {"world", "base_link", "flange", *(f"link_{i + 1}" for i in range(model.dof)),
                  *model.frame_names, *model.joint_names}
         if camera.name in taken:
-            raise ValueError(f"camera frame name {camera.name!r} is already a link or joint of the model")
+            raise ExportError(f"camera frame name {camera.name!r} is already a link or joint of the model")
     text = urdf_from_model(model if include_frames else model.with_frames(()))
     if camera is None:
         return text

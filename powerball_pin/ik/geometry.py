@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import IKError
 from ..model.robot_model import RobotModel
 
 NOMINAL_ALPHA: tuple[float, ...] = (-math.pi / 2, math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
@@ -53,7 +54,7 @@ def _angle_difference(a: float, b: float) -> float:
 def geometry_deviation(model: RobotModel) -> float:
     """Largest difference (m or rad) between the model's DH table and the nominal-type family."""
     if model.dof != 6:
-        raise ValueError(f"the analytic IK needs a 6-joint arm, the model has {model.dof} joints")
+        raise IKError(f"the analytic IK needs a 6-joint arm, the model has {model.dof} joints")
     table = model.dh_table()
     deviation = 0.0
     for i in range(6):
@@ -90,7 +91,7 @@ def nearest_nominal_geometry(model: RobotModel) -> NominalGeometry:
     table = model.dh_table()
     a2, a3, d4 = float(table[1, 2]), float(table[2, 2]), float(table[3, 1])
     if a2 <= 0.0 or d4 <= 0.0:
-        raise ValueError(
+        raise IKError(
             f"model {model.name!r} is too far from the Powerball geometry for this IK solver "
             f"(needs a2 > 0 and d4 > 0, got a2 = {a2} m, d4 = {d4} m)"
         )

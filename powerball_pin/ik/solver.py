@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import IKError
 from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .analytic import AnalyticSolution, kernel_constants, solve_analytic, solve_branches
 from .batch import BatchIKResult, analytic_poses
@@ -161,23 +162,23 @@ def _check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[fl
     try:
         matrix = np.asarray(transform, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a 4x4 matrix of numbers") from None
+        raise IKError(f"{what} must be a 4x4 matrix of numbers") from None
     if matrix.shape != (4, 4):
-        raise ValueError(f"{what} must be a 4x4 homogeneous transform, got shape {matrix.shape}")
+        raise IKError(f"{what} must be a 4x4 homogeneous transform, got shape {matrix.shape}")
     rows = matrix.tolist()
     (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), last = rows
     if not all(map(math.isfinite, (r00, r01, r02, x, r10, r11, r12, y, r20, r21, r22, z, *last))):
-        raise ValueError(f"{what} contains NaN or infinite values")
+        raise IKError(f"{what} contains NaN or infinite values")
     if abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9:
-        raise ValueError(f"{what}: last row must be [0, 0, 0, 1], got {last}")
+        raise IKError(f"{what}: last row must be [0, 0, 0, 1], got {last}")
     deviation = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0), abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
                     abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0), abs(r00 * r01 + r10 * r11 + r20 * r21),
                     abs(r00 * r02 + r10 * r12 + r20 * r22), abs(r01 * r02 + r11 * r12 + r21 * r22))
     if deviation > ROTATION_TOLERANCE_INPUT:
-        raise ValueError(f"{what}: the 3x3 block is not a rotation (|R^T R - I| = {deviation:.2e} > "
+        raise IKError(f"{what}: the 3x3 block is not a rotation (|R^T R - I| = {deviation:.2e} > "
                          f"{ROTATION_TOLERANCE_INPUT:g})")
     if (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22 < 0.0:
-        raise ValueError(f"{what}: the 3x3 block is a reflection (det = -1), not a rotation")
+        raise IKError(f"{what}: the 3x3 block is a reflection (det = -1), not a rotation")
     return rows
 
 
@@ -187,7 +188,7 @@ def _pose_array(transforms: ArrayLike) -> NDArray[np.float64]:
     if poses.ndim == 2:
         poses = poses[None]
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
-        raise ValueError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
+        raise IKError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
     return poses
 
 
@@ -237,10 +238,10 @@ def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
     poses = _pose_array(transforms)
     if not np.isfinite(poses).all():
         bad = ~np.isfinite(poses).all(axis=(1, 2))
-        raise ValueError(f"target pose {int(np.argmax(bad))} contains NaN or infinite values")
+        raise IKError(f"target pose {int(np.argmax(bad))} contains NaN or infinite values")
     last = np.abs(poses[:, 3, :3]).sum(axis=1) + np.abs(poses[:, 3, 3] - 1.0)
     if last.max(initial=0.0) > 1e-9:
-        raise ValueError(f"target pose {int(np.argmax(last > 1e-9))}: last row must be [0, 0, 0, 1]")
+        raise IKError(f"target pose {int(np.argmax(last > 1e-9))}: last row must be [0, 0, 0, 1]")
     # |R^T R - I| from the nine entries as (N,) vectors (fast: no small-axis reductions)
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = [[poses[:, i, j] for j in range(3)] for i in range(3)]
     deviation = np.abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
@@ -251,10 +252,10 @@ def _check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
     bad = deviation > ROTATION_TOLERANCE_INPUT
     if bad.any():
         k = int(np.argmax(bad))
-        raise ValueError(f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})")
+        raise IKError(f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})")
     determinant = (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22
     if (determinant < 0.0).any():
-        raise ValueError(f"target pose {int(np.argmax(determinant < 0.0))}: the 3x3 block is a reflection "
+        raise IKError(f"target pose {int(np.argmax(determinant < 0.0))}: the 3x3 block is a reflection "
                          "(det = -1)")
     return poses
 
@@ -268,11 +269,11 @@ def _check_previous(previous: ArrayLike | None, dof: int) -> tuple[float, ...] |
         else:
             q = tuple(np.asarray(previous, dtype=float).reshape(-1).tolist())
     except (TypeError, ValueError):
-        raise ValueError("previous configuration must be joint angles (numbers, rad)") from None
+        raise IKError("previous configuration must be joint angles (numbers, rad)") from None
     if len(q) != dof:
-        raise ValueError(f"previous configuration must have {dof} joint angles, got {len(q)}")
+        raise IKError(f"previous configuration must have {dof} joint angles, got {len(q)}")
     if not all(map(math.isfinite, q)):
-        raise ValueError("previous configuration contains NaN or infinite joint angles")
+        raise IKError("previous configuration contains NaN or infinite joint angles")
     return q
 
 
@@ -522,7 +523,7 @@ class IKSolver:
         if previous is not None:
             reference = np.asarray(previous, dtype=float)
             if reference.shape not in ((6,), (n, 6)) or not np.all(np.isfinite(reference)):
-                raise ValueError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
+                raise IKError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
                                  f"{reference.shape}")
         tool = self._tool(frame)
         refined = self.method == "refined"

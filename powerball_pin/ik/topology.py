@@ -11,6 +11,8 @@ column order, ``111, 110, 011, 010, 101, 100, 001, 000``:
 
 from __future__ import annotations
 
+from ..errors import IKError
+
 TOPOLOGIES: tuple[str, ...] = ("111", "110", "011", "010", "101", "100", "001", "000")
 """Topology code of branch k, in the thesis's Table 4.3 order."""
 
@@ -27,7 +29,7 @@ def branch_index(topology: str) -> int:
     try:
         return TOPOLOGIES.index(topology)
     except ValueError:
-        raise ValueError(f"unknown topology code {topology!r}; expected one of {', '.join(TOPOLOGIES)}") from None
+        raise IKError(f"unknown topology code {topology!r}; expected one of {', '.join(TOPOLOGIES)}") from None
 
 
 def is_shoulder_right(k: int) -> bool:

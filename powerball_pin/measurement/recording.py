@@ -73,12 +73,12 @@ class TruncatedRowWarning(UserWarning):
 # --------------------------------------------------------------------------------------
 def _check_timestamps(timestamps_ns: NDArray[np.int64], what: str) -> None:
     if timestamps_ns.ndim != 1:
-        raise ValueError(f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}")
+        raise RecordingError(f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}")
     steps = np.diff(timestamps_ns)
     if np.any(steps <= 0):
         index = int(np.argmax(steps <= 0)) + 1
         kind = "repeats" if steps[index - 1] == 0 else "goes backwards"
-        raise ValueError(f"{what} timestamp {index} ({timestamps_ns[index]} ns) {kind} "
+        raise RecordingError(f"{what} timestamp {index} ({timestamps_ns[index]} ns) {kind} "
                          f"after {timestamps_ns[index - 1]} ns; timestamps must strictly increase")
 
 
@@ -95,16 +95,16 @@ class JointLog:
         object.__setattr__(self, "q", np.asarray(self.q, dtype=float))
         count = self.timestamps_ns.shape[0] if self.timestamps_ns.ndim == 1 else -1
         if self.q.shape != (count, JOINT_COUNT):
-            raise ValueError(f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
+            raise RecordingError(f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
                              f"got {self.q.shape}")
         if not np.all(np.isfinite(self.q)):
-            raise ValueError("joint log q contains NaN or infinite angles")
+            raise RecordingError("joint log q contains NaN or infinite angles")
         if self.dq is not None:
             object.__setattr__(self, "dq", np.asarray(self.dq, dtype=float))
             if self.dq.shape != self.q.shape:
-                raise ValueError(f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}")
+                raise RecordingError(f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}")
             if not np.all(np.isfinite(self.dq)):
-                raise ValueError("joint log dq contains NaN or infinite velocities")
+                raise RecordingError("joint log dq contains NaN or infinite velocities")
         _check_timestamps(self.timestamps_ns, "joint log")
 
     def __len__(self) -> int:
@@ -134,17 +134,17 @@ class TrackerLog:
         count = self.timestamps_ns.shape[0] if self.timestamps_ns.ndim == 1 else -1
         markers = len(self.marker_names)
         if markers == 0:
-            raise ValueError("tracker log needs at least one marker")
+            raise RecordingError("tracker log needs at least one marker")
         if len(set(self.marker_names)) != markers:
-            raise ValueError(f"tracker log marker names repeat: {self.marker_names}")
+            raise RecordingError(f"tracker log marker names repeat: {self.marker_names}")
         if self.positions.shape != (count, markers, 3):
-            raise ValueError(f"tracker positions must have shape ({count}, {markers}, 3), got {self.positions.shape}")
+            raise RecordingError(f"tracker positions must have shape ({count}, {markers}, 3), got {self.positions.shape}")
         if np.any(np.isinf(self.positions)):
-            raise ValueError("tracker positions contain infinite values (use NaN for a lost marker)")
+            raise RecordingError("tracker positions contain infinite values (use NaN for a lost marker)")
         if self.quaternions is not None:
             object.__setattr__(self, "quaternions", np.asarray(self.quaternions, dtype=float))
             if self.quaternions.shape != (count, markers, 4):
-                raise ValueError(f"tracker quaternions must have shape ({count}, {markers}, 4), "
+                raise RecordingError(f"tracker quaternions must have shape ({count}, {markers}, 4), "
                                  f"got {self.quaternions.shape}")
         _check_timestamps(self.timestamps_ns, "tracker log")
 
@@ -343,7 +343,7 @@ def _check_columns(table: _Table, expected: list[str], optional: list[str], kind
 
 def _unit(units: dict[str, float], unit: str, what: str) -> float:
     if unit not in units:
-        raise ValueError(f"unknown {what} unit {unit!r}; use one of {', '.join(units)}")
+        raise RecordingError(f"unknown {what} unit {unit!r}; use one of {', '.join(units)}")
     return units[unit]
 
 
@@ -503,7 +503,7 @@ def write_tracker_log(path: str | os.PathLike[str], log: TrackerLog, comment: st
     """Write ``log`` as a tracker log CSV (metres, integer ns); lost markers become empty cells."""
     for name in log.marker_names:
         if "," in name or not name or name != name.strip():
-            raise ValueError(f"marker name {name!r} cannot be a CSV column prefix")
+            raise RecordingError(f"marker name {name!r} cannot be a CSV column prefix")
     parts = [log.positions]
     if log.quaternions is not None:
         parts.append(log.quaternions)
@@ -550,26 +550,26 @@ class JointLogWriter:
     def append(self, timestamp_ns: int, q: ArrayLike, dq: ArrayLike | None = None) -> None:
         """Append one sample: integer ns timestamp (strictly increasing), q in rad, dq in rad/s."""
         if self._handle is None:
-            raise ValueError(f"{self.path}: joint log writer is closed")
+            raise RecordingError(f"{self.path}: joint log writer is closed")
         stamp = int(timestamp_ns)
         if stamp != timestamp_ns:
-            raise ValueError(f"timestamp must be integer nanoseconds, got {timestamp_ns!r}")
+            raise RecordingError(f"timestamp must be integer nanoseconds, got {timestamp_ns!r}")
         if self._last_timestamp is not None and stamp <= self._last_timestamp:
-            raise ValueError(f"{self.path}: timestamp {stamp} ns is not after the previous {self._last_timestamp} ns")
+            raise RecordingError(f"{self.path}: timestamp {stamp} ns is not after the previous {self._last_timestamp} ns")
         values = np.asarray(q, dtype=float).reshape(-1)
         if values.shape != (JOINT_COUNT,):
-            raise ValueError(f"q must have {JOINT_COUNT} joint angles, got shape {np.shape(q)}")
+            raise RecordingError(f"q must have {JOINT_COUNT} joint angles, got shape {np.shape(q)}")
         if self.with_velocities:
             if dq is None:
-                raise ValueError("this joint log records velocities: append(timestamp_ns, q, dq)")
+                raise RecordingError("this joint log records velocities: append(timestamp_ns, q, dq)")
             rates = np.asarray(dq, dtype=float).reshape(-1)
             if rates.shape != (JOINT_COUNT,):
-                raise ValueError(f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}")
+                raise RecordingError(f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}")
             values = np.concatenate([values, rates])
         elif dq is not None:
-            raise ValueError("this joint log was opened without velocities (with_velocities=False)")
+            raise RecordingError("this joint log was opened without velocities (with_velocities=False)")
         if not np.all(np.isfinite(values)):
-            raise ValueError(f"joint sample at {stamp} ns contains NaN or infinite values")
+            raise RecordingError(f"joint sample at {stamp} ns contains NaN or infinite values")
         self._handle.write(f"{stamp}," + ",".join(repr(v) for v in values.tolist()) + "\n")
         self._last_timestamp = stamp
         self.rows_written += 1
@@ -673,7 +673,7 @@ def read_rosbag_joint_log(
     ``stamp``: "header" (``header.stamp``, the driver's time) or "bag" (receive time).
     """
     if stamp not in ("header", "bag"):
-        raise ValueError(f"stamp must be 'header' or 'bag', got {stamp!r}")
+        raise RecordingError(f"stamp must be 'header' or 'bag', got {stamp!r}")
     source = str(path)
     with _open_bag(path) as reader:
         connections = _topics(reader, JOINT_STATE_TYPE, None if topic is None else [topic], source)
@@ -740,7 +740,7 @@ def read_rosbag_tracker_log(
     (``/tracker/tool/pose`` -> ``tool``).
     """
     if stamp not in ("header", "bag"):
-        raise ValueError(f"stamp must be 'header' or 'bag', got {stamp!r}")
+        raise RecordingError(f"stamp must be 'header' or 'bag', got {stamp!r}")
     source = str(path)
     with _open_bag(path) as reader:
         connections = _topics(reader, POSE_STAMPED_TYPE, topics, source)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import MeasurementError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.model_file import default_model
 from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
@@ -83,7 +84,7 @@ class SimulationSettings:
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
-            raise ValueError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
+            raise MeasurementError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
         checks = {
             "marker_count": self.marker_count >= 1,
             "noise_m": self.noise_m >= 0,
@@ -105,12 +106,12 @@ class SimulationSettings:
         if bad:
             hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
                                          f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
-            raise ValueError("invalid simulation setting(s): "
+            raise MeasurementError("invalid simulation setting(s): "
                              + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
         if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
-            raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
+            raise MeasurementError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):
-            raise ValueError("delay_s must be finite")
+            raise MeasurementError("delay_s must be finite")
 
 
 @dataclass(frozen=True)

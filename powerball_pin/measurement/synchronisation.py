@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
+from ..errors import MeasurementError
 from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog
 
@@ -101,7 +102,7 @@ def _grid_speed_tracker(tracker: TrackerLog, grid_ns: NDArray[np.int64], max_gap
         speed = np.nanmedian(step, axis=1)
     valid = np.isfinite(speed)
     if valid.sum() < 2:
-        raise ValueError("the tracker log has too few consecutive frames with a visible marker to find a delay")
+        raise MeasurementError("the tracker log has too few consecutive frames with a visible marker to find a delay")
     # an outlier makes a two-frame spike: a running median over 5 frames removes it
     speed[valid] = median_filter(speed[valid], size=5, mode="nearest")
     midpoints = (t[:-1] + np.diff(t) // 2)
@@ -164,7 +165,7 @@ def _correlate(joints: JointLog, tracker: TrackerLog, period_ns: int, centre_s: 
     start = max(tracker.timestamps_ns[0], joints.timestamps_ns[0] + shift_ns) - int(half_range_s * 1e9)
     stop = min(tracker.timestamps_ns[-1], joints.timestamps_ns[-1] + shift_ns) + int(half_range_s * 1e9)
     if stop <= start:
-        raise ValueError("the joint and tracker logs do not overlap in time within the delay search range")
+        raise MeasurementError("the joint and tracker logs do not overlap in time within the delay search range")
     grid = np.arange(start, stop + period_ns, period_ns, dtype=np.int64)
     gap = max(max_gap_ns, 3 * period_ns)
     marker_speed = _grid_speed_tracker(tracker, grid, gap)
@@ -265,7 +266,7 @@ def _refine_with_model(model: RobotModel, joints: JointLog, tracker: TrackerLog,
         usable &= inside & ((t[index] - t[index - 1]) * NS <= max_gap_s)
     frames = np.flatnonzero(usable)
     if frames.size < 20:
-        raise ValueError("too few tracker frames overlap the joint log to refine the delay")
+        raise MeasurementError("too few tracker frames overlap the joint log to refine the delay")
     frames = frames[np.linspace(0, frames.size - 1, min(max_frames, frames.size)).round().astype(int)]
     positions = np.where(visible[frames, :, None], tracker.positions[frames], 0.0)
     mask = visible[frames]
@@ -316,12 +317,12 @@ def estimate_delay(
     Streams are masked across gaps longer than ``max_gap_s``.
     """
     if len(joints) < 3 or len(tracker) < 3:
-        raise ValueError("need at least 3 joint samples and 3 tracker frames to estimate a delay")
+        raise MeasurementError("need at least 3 joint samples and 3 tracker frames to estimate a delay")
     if max_delay_s <= 0:
-        raise ValueError(f"max_delay_s must be positive, got {max_delay_s}")
+        raise MeasurementError(f"max_delay_s must be positive, got {max_delay_s}")
     period = float(np.median(np.diff(tracker.timestamps_ns))) * NS if grid_period_s is None else grid_period_s
     if not period > 0:
-        raise ValueError(f"grid period must be positive, got {period}")
+        raise MeasurementError(f"grid period must be positive, got {period}")
     period_ns = max(round(period * 1e9), 1)
     max_gap_ns = int(max_gap_s * 1e9)
     coarse_period_ns = max(period_ns, 40_000_000)
@@ -330,7 +331,7 @@ def estimate_delay(
         joint_span = (joints.timestamps_ns[-1] - joints.timestamps_ns[0]) * NS
         tracker_span = (tracker.timestamps_ns[-1] - tracker.timestamps_ns[0]) * NS
         start_gap = (tracker.timestamps_ns[0] - joints.timestamps_ns[0]) * NS
-        raise ValueError("the joint and tracker logs do not overlap in time within the delay search range "
+        raise MeasurementError("the joint and tracker logs do not overlap in time within the delay search range "
                          f"+-{max_delay_s} s (joint log {len(joints)} samples over {joint_span:.6g} s, tracker log "
                          f"{len(tracker)} frames over {tracker_span:.6g} s, starting {start_gap:+.6g} s apart; "
                          "timestamps must be integer nanoseconds on comparable clocks)")
@@ -460,13 +461,13 @@ def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: st
     t = joints.timestamps_ns
     times_ns = np.asarray(times_ns, dtype=np.int64)
     if np.any((times_ns < t[0]) | (times_ns > t[-1])):
-        raise ValueError("interpolation times must lie inside the joint log")
+        raise MeasurementError("interpolation times must lie inside the joint log")
     if method == "auto":
         method = "hermite" if joints.dq is not None else "linear"
     if method not in ("hermite", "linear"):
-        raise ValueError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
+        raise MeasurementError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
     if method == "hermite" and joints.dq is None:
-        raise ValueError("hermite interpolation needs joint velocities in the log")
+        raise MeasurementError("hermite interpolation needs joint velocities in the log")
     upper = np.clip(np.searchsorted(t, times_ns, side="left"), 1, t.size - 1)
     lower = upper - 1
     h = (t[upper] - t[lower]) * NS
@@ -531,7 +532,7 @@ def build_samples(
     markers that break the rigid-tool distances.
     """
     if max_gap_s <= 0:
-        raise ValueError(f"max_gap_s must be positive, got {max_gap_s}")
+        raise MeasurementError(f"max_gap_s must be positive, got {max_gap_s}")
     delay_ns = round(delay_s * 1e9)
     query = tracker.timestamps_ns - delay_ns
     t = joints.timestamps_ns

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError
 from .robot_model import RobotModel
 
 
@@ -39,9 +40,9 @@ def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], boo
     single = q.ndim == 1
     q = np.atleast_2d(q)
     if q.ndim != 2 or q.shape[1] != dof:
-        raise ValueError(f"configurations must have shape (N, {dof}) or ({dof},), got {np.shape(q)}")
+        raise ModelError(f"configurations must have shape (N, {dof}) or ({dof},), got {np.shape(q)}")
     if not np.all(np.isfinite(q)):
-        raise ValueError("configurations contain NaN or infinite joint angles")
+        raise ModelError("configurations contain NaN or infinite joint angles")
     return q, single
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError, UnknownNameError
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
@@ -35,22 +36,22 @@ class Kinematics:
         self.model = pin.buildModelFromXML(self.urdf)
         self.data = self.model.createData()
         if self.model.nq != model.dof:
-            raise ValueError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
+            raise ModelError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
         self.flange_frame_id = self.frame_id("flange")
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of a link or fixed frame, with a clear error if unknown."""
         if not self.model.existFrame(name):
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
-            raise KeyError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
+            raise UnknownNameError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
         return self.model.getFrameId(name)
 
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self.model.nq,):
-            raise ValueError(f"configuration must have {self.model.nq} joint angles, got {q.size}")
+            raise ModelError(f"configuration must have {self.model.nq} joint angles, got {q.size}")
         if not np.all(np.isfinite(q)):
-            raise ValueError("configuration contains NaN or infinite joint angles")
+            raise ModelError("configuration contains NaN or infinite joint angles")
         return q
 
     def transform_frame_to_world(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
@@ -64,7 +65,7 @@ class Kinematics:
     ) -> NDArray[np.float64]:
         """6x6 frame Jacobian ``[v; omega] = J dq`` in the chosen reference frame."""
         if reference not in _REFERENCE:
-            raise ValueError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+            raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
         frame_id = self.frame_id(frame)
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)

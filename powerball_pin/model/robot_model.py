@@ -19,6 +19,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError, UnknownNameError
+
 DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 """Column order of :meth:`RobotModel.dh_table`."""
 
@@ -102,7 +104,7 @@ class RobotModel:
         for frame in self.frames:
             if frame.name == name:
                 return frame
-        raise KeyError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
+        raise UnknownNameError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
 
     def transform_frame_to_flange(self, name: str) -> NDArray[np.float64]:
         """Fixed transform of a named frame into the flange frame (identity for ``flange``)."""
@@ -117,9 +119,9 @@ class RobotModel:
         """Copy of the model with a new (6, 4) DH table, limits and frames unchanged."""
         table = np.asarray(table, dtype=float)
         if table.shape != (self.dof, 4):
-            raise ValueError(f"DH table must have shape ({self.dof}, 4), got {table.shape}")
+            raise ModelError(f"DH table must have shape ({self.dof}, 4), got {table.shape}")
         if not np.all(np.isfinite(table)):
-            raise ValueError("DH table contains NaN or infinite values")
+            raise ModelError("DH table contains NaN or infinite values")
         joints = tuple(
             replace(joint, theta_offset=row[0], d=row[1], a=row[2], alpha=row[3])
             for joint, row in zip(self.joints, table.tolist(), strict=False)

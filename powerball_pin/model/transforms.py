@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError
+
 
 def rotation_x(angle: ArrayLike) -> NDArray[np.float64]:
     """Rx(angle), shape (..., 3, 3)."""
@@ -77,7 +79,7 @@ def rotation_from_quaternion(quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
     q = np.asarray(quaternion_wxyz, dtype=float)
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
-        raise ValueError("quaternion has zero norm")
+        raise ModelError("quaternion has zero norm")
     w, x, y, z = np.moveaxis(q / norm, -1, 0)
     rotation = np.empty((*q.shape[:-1], 3, 3))
     rotation[..., 0, 0] = 1 - 2 * (y * y + z * z)

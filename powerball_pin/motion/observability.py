@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import MotionError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
 
@@ -100,7 +101,7 @@ def nuisance_regressor(model: RobotModel, q: ArrayLike, marker_offsets: ArrayLik
 def _markers(marker_offsets: ArrayLike | None) -> NDArray[np.float64]:
     markers = DEFAULT_MARKER_OFFSETS if marker_offsets is None else np.atleast_2d(np.asarray(marker_offsets, float))
     if markers.ndim != 2 or markers.shape[1] != 3 or not np.all(np.isfinite(markers)):
-        raise ValueError(f"marker offsets must be finite with shape (K, 3), got {np.shape(marker_offsets)}")
+        raise MotionError(f"marker offsets must be finite with shape (K, 3), got {np.shape(marker_offsets)}")
     return markers
 
 
@@ -192,7 +193,7 @@ def observability_index(
     """
     q = np.atleast_2d(np.asarray(q_samples, dtype=float))
     if q.ndim != 2 or q.shape[1] != model.dof or q.shape[0] == 0:
-        raise ValueError(f"q_samples must have shape (N, {model.dof}), got {np.shape(q_samples)}")
+        raise MotionError(f"q_samples must have shape (N, {model.dof}), got {np.shape(q_samples)}")
     markers = _markers(marker_offsets)
     singular, right = _scaled_singular_values(model, q, markers, with_nuisance)
     if rank is None:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import MotionError
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -34,9 +36,9 @@ class BoundedJerkProfile:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.displacement):
-            raise ValueError(f"profile displacement must be finite, got {self.displacement}")
+            raise MotionError(f"profile displacement must be finite, got {self.displacement}")
         if not (math.isfinite(self.duration) and self.duration > 0.0):
-            raise ValueError(f"profile duration must be a positive number of seconds, got {self.duration}")
+            raise MotionError(f"profile duration must be a positive number of seconds, got {self.duration}")
 
     # --- constructors from limits -------------------------------------------------
     @classmethod
@@ -65,7 +67,7 @@ class BoundedJerkProfile:
             durations.append(duration_for_acceleration_limit(displacement, acceleration_limit))
         duration = max(durations)
         if duration <= 0.0:
-            raise ValueError("a profile needs a velocity or acceleration limit or a positive min_duration")
+            raise MotionError("a profile needs a velocity or acceleration limit or a positive min_duration")
         return cls(displacement, duration)
 
     # --- derived quantities --------------------------------------------------------
@@ -120,18 +122,18 @@ class BoundedJerkProfile:
 def duration_for_velocity_limit(displacement: float, velocity_limit: float) -> float:
     """Inverse of the peak speed ``2|R|/T``: ``T = 2|R| / v_max`` (seconds)."""
     if not (math.isfinite(velocity_limit) and velocity_limit > 0.0):
-        raise ValueError(f"velocity limit must be positive, got {velocity_limit}")
+        raise MotionError(f"velocity limit must be positive, got {velocity_limit}")
     duration = 2.0 * abs(displacement) / velocity_limit
     if duration <= 0.0:
-        raise ValueError("a zero displacement has no duration from a velocity limit; give min_duration")
+        raise MotionError("a zero displacement has no duration from a velocity limit; give min_duration")
     return duration
 
 
 def duration_for_acceleration_limit(displacement: float, acceleration_limit: float) -> float:
     """Inverse of the peak acceleration ``2 pi |R|/T^2``: ``T = sqrt(2 pi |R| / a_max)``."""
     if not (math.isfinite(acceleration_limit) and acceleration_limit > 0.0):
-        raise ValueError(f"acceleration limit must be positive, got {acceleration_limit}")
+        raise MotionError(f"acceleration limit must be positive, got {acceleration_limit}")
     duration = math.sqrt(TWO_PI * abs(displacement) / acceleration_limit)
     if duration <= 0.0:
-        raise ValueError("a zero displacement has no duration from an acceleration limit; give min_duration")
+        raise MotionError("a zero displacement has no duration from an acceleration limit; give min_duration")
     return duration

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import MotionError
 from ..model.robot_model import RobotModel
 from .observability import ObservabilityReport, observability_index, trajectory_observability
 from .profiles import BoundedJerkProfile
@@ -44,7 +45,7 @@ class _Builder:
     def __init__(self, model: RobotModel, start: NDArray[np.float64], velocity_scale: float,
                  acceleration_limit: float | None, min_move_duration: float) -> None:
         if not 0.0 < velocity_scale <= 1.0:
-            raise ValueError(f"velocity_scale must be in (0, 1], got {velocity_scale}")
+            raise MotionError(f"velocity_scale must be in (0, 1], got {velocity_scale}")
         self.model = model
         self.velocity_limits = model.velocity_limits() * velocity_scale
         self.acceleration_limit = acceleration_limit
@@ -80,12 +81,12 @@ class _Builder:
 def _start(model: RobotModel, start: ArrayLike | None, margin: float) -> NDArray[np.float64]:
     q = np.zeros(model.dof) if start is None else np.asarray(start, dtype=float).reshape(-1)
     if q.shape != (model.dof,):
-        raise ValueError(f"start configuration must have {model.dof} joint angles, got shape {np.shape(start)}")
+        raise MotionError(f"start configuration must have {model.dof} joint angles, got shape {np.shape(start)}")
     lower, upper = model.joint_limits()
     outside = np.flatnonzero((q < lower + margin) | (q > upper - margin))
     if outside.size:
         joint = int(outside[0])
-        raise ValueError(f"start configuration: joint {joint + 1} at {q[joint]:.4f} rad is outside its limits "
+        raise MotionError(f"start configuration: joint {joint + 1} at {q[joint]:.4f} rad is outside its limits "
                          f"[{lower[joint]:.4f}, {upper[joint]:.4f}] less the margin {margin} rad")
     return q
 
@@ -113,11 +114,11 @@ def calibration_sequence(
     q0 = _start(model, start, margin)
     amplitude = DEFAULT_AMPLITUDES.copy() if amplitudes is None else np.asarray(amplitudes, dtype=float).reshape(-1)
     if amplitude.shape != (model.dof,):
-        raise ValueError(f"amplitudes must have {model.dof} values (rad), got shape {amplitude.shape}")
+        raise MotionError(f"amplitudes must have {model.dof} values (rad), got shape {amplitude.shape}")
     if not np.all(np.isfinite(amplitude)):
-        raise ValueError("amplitudes must be finite")
+        raise MotionError("amplitudes must be finite")
     if dwell < 0:
-        raise ValueError(f"dwell must be >= 0 s, got {dwell}")
+        raise MotionError(f"dwell must be >= 0 s, got {dwell}")
     lower, upper = model.joint_limits()
     builder = _Builder(model, q0, velocity_scale, acceleration_limit, min_move_duration=0.2)
     builder.dwell(dwell if initial_dwell is None else initial_dwell)
@@ -130,7 +131,7 @@ def calibration_sequence(
         if abs(reach) < 0.5 * abs(amplitude[joint]) and abs(other) > abs(reach):
             reach = other
         if abs(reach) < 1e-6:
-            raise ValueError(f"joint {joint + 1} cannot move from {q0[joint]:.4f} rad within its limits")
+            raise MotionError(f"joint {joint + 1} cannot move from {q0[joint]:.4f} rad within its limits")
         target = q0.copy()
         target[joint] += reach
         builder.move(target, joint)
@@ -146,15 +147,15 @@ def _poses(model: RobotModel, poses: ArrayLike | None, count: int, rng: np.rando
     if poses is not None:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         if poses.ndim != 2 or poses.shape[1] != model.dof:
-            raise ValueError(f"poses must have shape (N, {model.dof}), got {poses.shape}")
+            raise MotionError(f"poses must have shape (N, {model.dof}), got {poses.shape}")
         bad = ~model.within_limits(poses)
         if np.any(bad):
-            raise ValueError(f"pose {int(np.argmax(bad))} is outside the joint limits")
+            raise MotionError(f"pose {int(np.argmax(bad))} is outside the joint limits")
         return poses
     if count < 1:
-        raise ValueError(f"need at least one pose, got count={count}")
+        raise MotionError(f"need at least one pose, got count={count}")
     if not 0.0 < range_fraction <= 1.0:
-        raise ValueError(f"range_fraction must be in (0, 1], got {range_fraction}")
+        raise MotionError(f"range_fraction must be in (0, 1], got {range_fraction}")
     rng = np.random.default_rng(0) if rng is None else rng
     centre = 0.5 * (lower + upper)
     half = 0.5 * (upper - lower) * range_fraction - margin

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import MotionError
 from .profiles import BoundedJerkProfile
 
 __all__ = ["JointTrajectory", "Segment"]
@@ -49,18 +50,18 @@ class JointTrajectory:
 
     def __init__(self, segments: list[Segment]) -> None:
         if not segments:
-            raise ValueError("a trajectory needs at least one segment")
+            raise MotionError("a trajectory needs at least one segment")
         self.segments: tuple[Segment, ...] = tuple(segments)
         self._starts = np.array([segment.start_time for segment in segments])
         self._durations = np.array([segment.duration for segment in segments])
         self._q_start = np.array([segment.q_start for segment in segments])
         self._delta = np.array([segment.q_end - segment.q_start for segment in segments])
         if np.any(self._durations <= 0):
-            raise ValueError("every segment needs a positive duration")
+            raise MotionError("every segment needs a positive duration")
         if not np.allclose(self._starts[1:], self._starts[:-1] + self._durations[:-1], rtol=0, atol=1e-9):
-            raise ValueError("segments must follow each other without gaps")
+            raise MotionError("segments must follow each other without gaps")
         if not np.allclose(self._q_start[1:], self._q_start[:-1] + self._delta[:-1], rtol=0, atol=1e-12):
-            raise ValueError("each segment must start where the previous one ended")
+            raise MotionError("each segment must start where the previous one ended")
 
     @property
     def duration(self) -> float:
@@ -83,7 +84,7 @@ class JointTrajectory:
         """Joint positions and velocities at times ``t`` (N,) -> (N, 6), (N, 6); held constant outside."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not np.all(np.isfinite(t)):
-            raise ValueError("sample times must be finite")
+            raise MotionError("sample times must be finite")
         index = self.segment_index(t)
         local = t - self._starts[index]
         duration = self._durations[index]

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration.report import SAMPLES_FILE
+from ..errors import VisualizationError
 from ..model.model_file import load_model, save_model
 from .calibration_view import AxisLine, CalibrationViewData
 
@@ -78,9 +79,9 @@ def _read_report(path: Path) -> dict:
     try:
         report = json.loads(path.read_text())
     except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not valid JSON ({error.msg}, line {error.lineno})") from None
+        raise VisualizationError(f"{path}: not valid JSON ({error.msg}, line {error.lineno})") from None
     if not isinstance(report, dict):
-        raise ValueError(f"{path}: expected a JSON object")
+        raise VisualizationError(f"{path}: expected a JSON object")
     return report
 
 
@@ -90,7 +91,7 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
     if not entries:
         return ()
     if camera is None:
-        raise ValueError(f"{path}: circle_point_analysis axes are in the camera frame but there is no "
+        raise VisualizationError(f"{path}: circle_point_analysis axes are in the camera frame but there is no "
                          "transform_world_to_camera")
     axes = []
     for key, entry in sorted(entries.items()):
@@ -100,7 +101,7 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
             direction = np.asarray(entry["direction_in_camera"], dtype=float) @ camera[:3, :3]
             axes.append(AxisLine(joint, point, direction))
         except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f"{path}: circle_point_analysis axis {key!r}: {error}") from None
+            raise VisualizationError(f"{path}: circle_point_analysis axis {key!r}: {error}") from None
     return tuple(axes)
 
 
@@ -125,7 +126,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
         try:
             nominal = calibrated.with_dh_table(np.asarray(report["model"]["dh_table_nominal"], dtype=float))
         except ValueError as error:
-            raise ValueError(f"{report_path}: model.dh_table_nominal: {error}") from None
+            raise VisualizationError(f"{report_path}: model.dh_table_nominal: {error}") from None
     else:
         nominal = load_model(None)
 
@@ -136,7 +137,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     with np.load(samples, allow_pickle=False) as archive:
         missing = [key for key in ("q", "marker_names") if key not in archive.files]
         if missing:
-            raise ValueError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
+            raise VisualizationError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
         names = tuple(str(n) for n in archive["marker_names"])
         camera = _optional(archive, "transform_world_to_camera")
         if camera is None and "transform_world_to_camera" in report:
@@ -144,13 +145,13 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
         if camera is not None:
             camera = np.asarray(camera, dtype=float)
             if camera.shape != (4, 4) or not np.all(np.isfinite(camera)):
-                raise ValueError(f"{directory}: transform_world_to_camera must be a finite 4x4 matrix")
+                raise VisualizationError(f"{directory}: transform_world_to_camera must be a finite 4x4 matrix")
         positions = _optional(archive, "positions_world")
         if positions is None:
             if "positions_camera" not in archive.files:
-                raise ValueError(f"{samples}: needs positions_world or positions_camera")
+                raise VisualizationError(f"{samples}: needs positions_world or positions_camera")
             if camera is None:
-                raise ValueError(f"{samples}: positions_camera needs transform_world_to_camera "
+                raise VisualizationError(f"{samples}: positions_camera needs transform_world_to_camera "
                                  f"(in {SAMPLES_FILE} or {REPORT_FILE})")
             positions = camera_to_world(archive["positions_camera"], camera)
         offsets = _optional(archive, "marker_offsets")
@@ -158,7 +159,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
             table = report.get("marker_offsets_in_flange") or {}
             unknown = [n for n in names if n not in table]
             if unknown:
-                raise ValueError(f"{samples}: no marker_offsets, and {REPORT_FILE} has no marker_offsets_in_flange "
+                raise VisualizationError(f"{samples}: no marker_offsets, and {REPORT_FILE} has no marker_offsets_in_flange "
                                  f"for {', '.join(unknown)}")
             offsets = np.array([table[n] for n in names], dtype=float)
         try:
@@ -166,14 +167,14 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
                                        _optional(archive, "nominal_marker_offsets"),
                                        timestamps_ns=_optional(archive, "timestamps_ns"))
         except ValueError as error:
-            raise ValueError(f"{samples}: {error}") from None
+            raise VisualizationError(f"{samples}: {error}") from None
         if "axis_joints" in archive.files:
             try:
                 axes = tuple(AxisLine(int(j), p, d) for j, p, d in zip(
                     archive["axis_joints"], archive["axis_points_world"], archive["axis_directions_world"],
                     strict=True))
             except (KeyError, ValueError) as error:
-                raise ValueError(f"{samples}: CPA axes: {error}") from None
+                raise VisualizationError(f"{samples}: CPA axes: {error}") from None
         else:
             axes = _report_axes(report, camera, report_path)
     return replace(data, axes=axes)

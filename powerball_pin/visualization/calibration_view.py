@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..calibration.observations import checked_timestamps
+from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
 from .arm import ArmVisual, hex_color
@@ -55,10 +56,10 @@ class AxisLine:
         point = np.asarray(self.point, dtype=float).reshape(-1)
         direction = np.asarray(self.direction, dtype=float).reshape(-1)
         if point.shape != (3,) or direction.shape != (3,):
-            raise ValueError(f"axis of joint {self.joint}: point and direction must have 3 components")
+            raise VisualizationError(f"axis of joint {self.joint}: point and direction must have 3 components")
         norm = float(np.linalg.norm(direction))
         if not (np.all(np.isfinite(point)) and np.isfinite(norm) and norm > 1e-12):
-            raise ValueError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
+            raise VisualizationError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
         object.__setattr__(self, "point", point)
         object.__setattr__(self, "direction", direction / norm)
 
@@ -89,22 +90,22 @@ class CalibrationViewData:
         positions = np.asarray(self.measured_positions, dtype=float)
         names = tuple(str(n) for n in self.marker_names)
         if q.ndim != 2 or q.shape[1] != self.calibrated.dof or q.shape[0] == 0:
-            raise ValueError(f"q must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
+            raise VisualizationError(f"q must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
         if not np.all(np.isfinite(q)):
             row = int(np.flatnonzero(~np.all(np.isfinite(q), axis=1))[0])
-            raise ValueError(f"q contains NaN or infinite joint angles (sample {row})")
+            raise VisualizationError(f"q contains NaN or infinite joint angles (sample {row})")
         if positions.ndim == 2:
             positions = positions[:, None, :]
         if positions.shape != (q.shape[0], len(names), 3):
-            raise ValueError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
+            raise VisualizationError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
                              f"{q.shape[0]} samples and {len(names)} markers, got {positions.shape}")
         if np.any(np.isinf(positions)):
-            raise ValueError("measured positions contain infinite values (use NaN for a lost marker)")
+            raise VisualizationError("measured positions contain infinite values (use NaN for a lost marker)")
         offsets = self._offsets(self.marker_offsets, len(names), "marker_offsets")
         nominal = (offsets if self.nominal_marker_offsets is None
                    else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets"))
         if self.calibrated.dof != self.nominal.dof:
-            raise ValueError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
+            raise VisualizationError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
         stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         for name, value in (("q", q), ("measured_positions", positions), ("marker_names", names),
                             ("marker_offsets", offsets), ("nominal_marker_offsets", nominal),
@@ -115,7 +116,7 @@ class CalibrationViewData:
     def _offsets(value: ArrayLike, count: int, what: str) -> NDArray[np.float64]:
         offsets = np.asarray(value, dtype=float)
         if offsets.shape != (count, 3) or not np.all(np.isfinite(offsets)):
-            raise ValueError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
+            raise VisualizationError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
         return offsets
 
     @property
@@ -129,7 +130,7 @@ class CalibrationViewData:
         elif which == "nominal":
             model, offsets = self.nominal, self.nominal_marker_offsets
         else:
-            raise ValueError(f"which must be 'calibrated' or 'nominal', got {which!r}")
+            raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
         flange = joint_frame_transforms(model, self.q)[:, -1]
         return np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
 
@@ -212,9 +213,9 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
     import meshcat.animation
 
     if not residual_threshold >= 0 or not np.isfinite(residual_threshold):
-        raise ValueError(f"residual threshold must be a finite length >= 0 m, got {residual_threshold}")
+        raise VisualizationError(f"residual threshold must be a finite length >= 0 m, got {residual_threshold}")
     if not residual_scale > 0 or not np.isfinite(residual_scale):
-        raise ValueError(f"residual scale must be a positive finite factor, got {residual_scale}")
+        raise VisualizationError(f"residual scale must be a positive finite factor, got {residual_scale}")
     scene = CalibrationScene()
     root = viewer[ROOT]
     set_background(viewer)

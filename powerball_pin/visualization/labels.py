@@ -14,6 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import VisualizationError
+
 Rgb = tuple[float, float, float]
 
 FONT_PIXELS = 56
@@ -30,7 +32,7 @@ def label_png(lines: Sequence[str], text_rgb: Rgb = (0.1, 0.1, 0.12), background
     from PIL import Image, ImageDraw, ImageFont
 
     if not lines:
-        raise ValueError("a label needs at least one line of text")
+        raise VisualizationError("a label needs at least one line of text")
     font = ImageFont.load_default(size=FONT_PIXELS)
     small = ImageFont.load_default(size=int(FONT_PIXELS * 0.7))
     fonts = [font] + [small] * (len(lines) - 1)

@@ -12,6 +12,8 @@ import sys
 import time
 from collections.abc import Callable
 
+from ..errors import VisualizationError
+
 
 def start_viewer():
     """A ``meshcat.Visualizer`` with its own server on 127.0.0.1; its URL is ``viewer.url()``."""
@@ -24,7 +26,7 @@ def start_viewer():
         viewer = meshcat.Visualizer()
     url = viewer.url()
     if not url.startswith(("http://127.0.0.1:", "http://localhost:")):
-        raise RuntimeError(f"Meshcat server is not on loopback: {url}")
+        raise VisualizationError(f"Meshcat server is not on loopback: {url}")
     return viewer
 
 

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import VisualizationError
 from .arm import hex_color
 
 FLOOR_RGB = (0.62, 0.64, 0.68)
@@ -49,7 +50,7 @@ def floor_grid(viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, pa
     import meshcat.geometry as mg
 
     if not spacing > 0:
-        raise ValueError(f"grid spacing must be positive metres, got {spacing}")
+        raise VisualizationError(f"grid spacing must be positive metres, got {spacing}")
     low = np.floor(np.asarray(low, dtype=float)[:2] / spacing) * spacing
     high = np.ceil(np.asarray(high, dtype=float)[:2] / spacing) * spacing
     xs = np.arange(low[0], high[0] + 0.5 * spacing, spacing)

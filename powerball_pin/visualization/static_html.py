@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import VisualizationError
+
 VIEWER_SCRIPT = Path("viewer") / "dist" / "main.min.js"
 """Meshcat's viewer bundle, relative to the installed ``meshcat`` package."""
 
@@ -89,7 +91,7 @@ class RecordingWindow:
 
         path, root = path.rstrip("/"), root.rstrip("/")
         if not path.startswith(root + "/"):
-            raise ValueError(f"{path!r} is not below {root!r}")
+            raise VisualizationError(f"{path!r} is not below {root!r}")
         pose = np.eye(4)
         node = root
         for part in path[len(root) + 1:].split("/"):
