@@ -102,7 +102,7 @@ def test_opw_nominal_refusal_and_approximate(capsys, calibrated_file, nominal_mo
     assert "cannot be represented" in capsys.readouterr().err
     assert main(["export", "opw", "--model", str(calibrated_file), "--approximate", "-o", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "warning:" in err and "resulting flange error" in err
+    assert "warning:" in err and "opw_kinematics_* keys alone" in err and "with transform_opw_base_to_world" in err
     data = yaml.safe_load(out.read_text())
     assert data["approximate"] is True and data["dropped"]
 

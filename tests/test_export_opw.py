@@ -129,12 +129,91 @@ def test_approximate_calibrated_model_lists_what_was_dropped(nominal_model):
         opw_parameters(model)
     params = opw_parameters(model, approximate=True)
     assert params.approximate
-    assert any("resulting flange error" in d for d in params.dropped)
-    assert len(params.dropped) >= 2
+    assert any("opw_kinematics_* keys alone" in d for d in params.dropped)
+    assert any("with transform_opw_base_to_world" in d for d in params.dropped)
     q = model.random_configurations(500, np.random.default_rng(22))
     position, angle = _flange_errors(model, params, q)
     # nearest, not exact: sub-millimetre for offsets of 0.2 mm / 0.01 deg, but not zero
     assert 1e-7 < position < 2e-3 and angle < math.radians(0.1)
+
+
+def _py_opw_flange_poses(params, q):
+    """Flange poses in the OPW base from py-opw-kinematics (an independent OPW implementation), keys only."""
+    from py_opw_kinematics import KinematicModel, Robot
+
+    kinematic_model = KinematicModel(**params.geometric(), offsets=tuple(params.offsets),
+                                     flip_axes=tuple(s < 0 for s in params.sign_corrections))
+    return Robot(kinematic_model, degrees=False).batch_forward(q).as_matrix()
+
+
+def test_py_opw_kinematics_convention_matches_the_paper_chain():
+    """Conventions first: py-opw-kinematics' FK equals the chain drawn in the paper (flips = sign -1, offsets)."""
+    from powerball_pin.export.opw import OPWParameters
+
+    rng = np.random.default_rng(5)
+    params = OPWParameters(a1=0.1, a2=-0.05, b=0.02, c1=0.4, c2=0.5, c3=0.45, c4=0.09,
+                           offsets=tuple(rng.uniform(-1, 1, 6)), sign_corrections=(1, -1, 1, -1, 1, -1))
+    q = rng.uniform(-2, 2, (50, 6))
+    chain = np.array([opw_chain(params, qk) for qk in q])
+    np.testing.assert_allclose(_py_opw_flange_poses(params, q), chain, atol=1e-12)
+
+
+def _keys_only_errors(model, params, q):
+    """Flange error of the file's opw_kinematics_* keys alone, by py-opw-kinematics, against our DH FK."""
+    truth = forward_kinematics_dh(model, q)  # the model's base is the world here (DH frame 0 = OPW base)
+    opw = _py_opw_flange_poses(params, q)
+    return (np.linalg.norm(truth[:, :3, 3] - opw[:, :3, 3], axis=1).max(),
+            rotation_angle_between(truth[:, :3, :3], opw[:, :3, :3]).max())
+
+
+@pytest.mark.parametrize("seed", [11, 3])
+def test_approximate_fit_fixes_the_gauge_so_the_keys_alone_stay_within_millimetres(tmp_path, seed):
+    """A demo-like calibrated arm (2 mm, 0.3 deg on every DH value): c1 and c4 stay at the arm's, not metres off."""
+    from powerball_pin.export.opw import write_opw
+    from powerball_pin.measurement.simulator import perturbed_model
+    from powerball_pin.model.model_file import default_model
+
+    nominal = default_model()
+    calibrated = perturbed_model(nominal, np.random.default_rng(seed), length_tolerance=0.002,
+                                 angle_tolerance=np.radians(0.3))
+    path = tmp_path / "opw.yaml"
+    write_opw(calibrated, path, approximate=True, rng=np.random.default_rng(seed + 1))
+    params = opw_from_yaml(path.read_text())
+    assert params.c1 == pytest.approx(0.205, abs=0.005) and params.c4 == pytest.approx(0.075, abs=0.005)
+    assert params.c2 == pytest.approx(0.350, abs=0.005) and params.c3 == pytest.approx(0.305, abs=0.005)
+    np.testing.assert_allclose(params.offsets, 0.0, atol=np.radians(1.0))
+    q = calibrated.random_configurations(200, np.random.default_rng(seed + 1))  # the export's check set
+    keys_position, keys_angle = _keys_only_errors(calibrated, params, q)
+    assert keys_position < 0.010 and keys_angle < np.radians(1.5)   # millimetres, not the 16.7 m of issue 16
+    # the file's stated errors are what py-opw-kinematics and the independent chain give (6 digits in the file)
+    np.testing.assert_allclose((keys_position, keys_angle), params.keys_only_error, rtol=1e-5)
+    np.testing.assert_allclose(_flange_errors(calibrated, params, q), params.error, rtol=1e-5)
+    weight = 0.3  # metres per radian, as in the fit
+    assert params.error[0] + weight * params.error[1] <= params.keys_only_error[0] + weight * params.keys_only_error[1]
+    text = path.read_text()
+    assert "flange_error_keys_only" in text and "flange_error_with_transforms" in text
+    # the corrections hold only what OPW cannot: no z shift of base or tool (c1, c4 hold those)
+    assert abs(params.transform_opw_base_to_world[2, 3]) < 1e-12
+    assert abs(params.transform_flange_to_opw_tool[2, 3]) < 1e-12
+
+
+def test_approximate_fit_with_corrections_is_exact_where_the_geometry_allows(nominal_model):
+    """Calibration changes OPW + base/tool corrections can hold (joint offsets, lengths, a tilted shifted flange):
+    the keys alone are millimetres off (the flange offset), with the corrections far below any held-out error."""
+    rng = np.random.default_rng(8)
+    table = nominal_model.dh_table()
+    table[:, 0] += rng.uniform(-0.005, 0.005, 6)          # joint zero offsets
+    table[[0, 1, 2, 3, 5], 1] += rng.uniform(-0.002, 0.002, 5)  # d1 (c1), d2 + d3 (b), d4 (c3), d6 (c4)
+    table[1, 2] += 0.0015                                    # a2 (c2)
+    table[5, 2] += 0.002                                     # a6: flange 2 mm off axis 6
+    table[5, 3] += 0.004                                     # alpha6: flange tilted 0.23 deg
+    model = nominal_model.with_dh_table(table)
+    params = opw_parameters(model, approximate=True)
+    q = model.random_configurations(400, np.random.default_rng(9))
+    position, angle = _flange_errors(model, params, q)
+    assert position < 1e-6 and angle < 1e-6
+    keys_position, _ = _keys_only_errors(model, params, q)
+    assert 1e-3 < keys_position < 4e-3
 
 
 def test_approximate_is_better_than_ignoring_the_calibration():

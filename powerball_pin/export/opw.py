@@ -22,8 +22,27 @@ flange z axis is joint 6's axis, as for the Powerball). Joint 1 is never sign-co
 
 Models that are not of this type (axes 2, 3 not parallel, a non-spherical wrist, a flange
 off axis 6, ...) raise :class:`OPWNotRepresentableError` listing every defect, or with
-``approximate=True`` give the nearest parameter set (projected geometry) plus warnings
-listing what was dropped and the resulting flange error.
+``approximate=True`` give the nearest parameter set plus warnings listing what was dropped
+and both flange errors below.
+
+Approximate fit (a calibrated arm is never exactly OPW). The OPW parameters and the two
+transforms together have redundant directions: c1 against a base z shift, c4 against a tool z
+shift, offset 1 against a base yaw, offset 6 against a tool yaw. Fitting them all at once lets
+the solution drift along those directions (metres of c1 and c4 cancelled by the transforms),
+which is useless to a reader of the ``opw_kinematics_*`` keys alone, such as MoveIt's OPW
+plugin. So the gauge is fixed in two stages:
+
+1. the 7 lengths and 6 offsets alone are fitted, with the OPW base held at DH frame 0 and the
+   OPW tool at the flange (up to right-angle turns of its axes): least squares on the flange
+   position and orientation (0.3 m per rad) over random configurations;
+2. then the base and tool corrections are added, each restricted to the four directions OPW
+   cannot hold (rotation about x and y, shift along x and y), with a weak pull of the OPW
+   parameters toward stage 1.
+
+The file states both maxima over random configurations: the keys alone (base = DH frame 0,
+tool = flange) and the keys with both transforms. What is left is the part of the calibration
+no OPW arm can hold (axes 2 and 3 not parallel, a non-spherical wrist); where the calibration
+changed only what OPW and the corrections can hold, the error with the transforms is round-off.
 """
 
 from __future__ import annotations
@@ -76,6 +95,10 @@ class OPWParameters:
     transform_flange_to_opw_tool: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
     approximate: bool = False
     dropped: tuple[str, ...] = ()
+    error: tuple[float, float] = (0.0, 0.0)
+    """Max flange error (m, rad) with both transforms, on the check configurations."""
+    keys_only_error: tuple[float, float] = (0.0, 0.0)
+    """Max flange error (m, rad) of the ``opw_kinematics_*`` keys alone (base and tool frames as extracted)."""
 
     def geometric(self) -> dict[str, float]:
         return {name: float(getattr(self, name)) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")}
@@ -303,68 +326,120 @@ def opw_parameters(
 
     rng = np.random.default_rng(0) if rng is None else rng
     qs = model.random_configurations(check_configurations, rng)
-    position_error, angle_error = flange_error(model, params, qs)
     if approximate:
-        fitted = _fit_to_model(model, params, model.random_configurations(FIT_CONFIGURATIONS, rng))
-        fitted_errors = flange_error(model, fitted, qs)
-        if fitted_errors[0] <= position_error and fitted_errors[1] <= angle_error:
-            params, (position_error, angle_error) = fitted, fitted_errors
-            problems = [*problems, "parameters, base and tool transforms fitted by least squares to the model's "
-                        f"flange poses on {FIT_CONFIGURATIONS} random configurations"]
-        dropped = list(problems)
-        if np.linalg.norm(transform_flange_to_tool[:3, 3]) > 0:
-            dropped.append("the flange's offset from the OPW tool point is kept only in transform_flange_to_opw_tool "
-                           f"({np.linalg.norm(transform_flange_to_tool[:3, 3]) * 1e3:.6g} mm)")
-        dropped.append(f"resulting flange error on {check_configurations} random configurations: "
-                       f"max {position_error * 1e3:.6g} mm, {math.degrees(angle_error):.6g} deg")
-        return _replace(params, approximate=True, dropped=tuple(dropped))
+        return _approximate(model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng))
+    position_error, angle_error = flange_error(model, params, qs)
     if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
         raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
             f"OPW parameters of {model.name} do not reproduce the model: flange error {position_error:.3g} m, "
             f"{angle_error:.3g} rad")
-    return params
+    return _replace(params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error))
 
 
 FIT_CONFIGURATIONS = 300
-"""Configurations of the least-squares fit behind ``approximate=True``."""
+"""Configurations of the least-squares fits behind ``approximate=True``."""
 ORIENTATION_WEIGHT_M = 0.3
-"""Metres per radian of orientation error in that fit (about the arm's reach)."""
+"""Metres per radian of orientation error in those fits (about the arm's reach)."""
+GAUGE_WEIGHT = 1e-3
+"""Weight of the pull of the second fit toward the first (keys-only) solution, per metre or radian."""
 
 
-def _fit_to_model(model: RobotModel, start: OPWParameters, q: NDArray[np.float64]) -> OPWParameters:
-    """Least-squares OPW parameters: min sum |p_model - p_opw|^2 + (w |log(R_model^T R_opw)|)^2 over ``q``.
+def _approximate(model: RobotModel, projected: OPWParameters, problems: list[str], check: NDArray[np.float64],
+                 fit: NDArray[np.float64]) -> OPWParameters:
+    """The gauge-fixed two-stage fit (module docstring, "Approximate fit"); errors measured on ``check``."""
+    # keys alone: OPW base = DH frame 0 and OPW tool = flange up to right-angle turns of its axes (identity for the
+    # Powerball); the rest of the projected tool rotation and any offset is left to the corrections
+    structural_tool = np.eye(4)
+    structural_tool[:3, :3] = _right_angle_rotation(projected.transform_flange_to_opw_tool[:3, :3])
+    start = _replace(projected, transform_flange_to_opw_tool=structural_tool)
+    keys_fit = _fit_to_model(model, start, fit, corrections=False)
+    fitted = _fit_to_model(model, keys_fit, fit, corrections=True)
+    candidates = [start, keys_fit, fitted]
+    errors = [flange_error(model, c, check) for c in candidates]
+    keys_errors = [flange_error(model, _keys_only(c, start), check) for c in candidates]
+    # the smallest flange error with its corrections (metres, orientation weighted as in the fits)
+    best = min(range(3), key=lambda i: (errors[i][0] + ORIENTATION_WEIGHT_M * errors[i][1], -i))
+    params = candidates[best]
+    dropped = list(problems)
+    if best > 0:
+        dropped.append(f"OPW parameters fitted by least squares to the model's flange poses on {FIT_CONFIGURATIONS} "
+                       "random configurations, with the base and tool frames held")
+    if best > 1:
+        dropped.append("then base and tool corrections fitted in the four directions OPW cannot hold each (x, y "
+                       "shift and tilt), with the OPW parameters pulled toward the first fit")
+    position, angle = errors[best]
+    keys_position, keys_angle = keys_errors[best]
+    dropped.append(f"flange error of the opw_kinematics_* keys alone on {len(check)} random configurations: "
+                   f"max {keys_position * 1e3:.6g} mm, {math.degrees(keys_angle):.6g} deg")
+    dropped.append(f"flange error with transform_opw_base_to_world and transform_flange_to_opw_tool: "
+                   f"max {position * 1e3:.6g} mm, {math.degrees(angle):.6g} deg")
+    return _replace(params, approximate=True, dropped=tuple(dropped), error=(position, angle),
+                    keys_only_error=(keys_position, keys_angle))
 
-    Free: a1, a2, b, c1..c4, the six offsets and small corrections (rotation vector, translation) of
-    the base and tool transforms; the sign corrections stay. Starts from the projected geometry, so
-    the result is never worse than it on the fit configurations.
+
+def _right_angle_rotation(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotation among the 24 that permute the axes (entries 0, +-1) nearest to ``rotation``."""
+    rounded = np.zeros((3, 3))
+    remaining = np.abs(rotation).copy()
+    for _ in range(3):
+        i, j = np.unravel_index(np.argmax(remaining), remaining.shape)
+        rounded[i, j] = np.sign(rotation[i, j])
+        remaining[i, :] = -1.0
+        remaining[:, j] = -1.0
+    if np.linalg.det(rounded) < 0:  # pragma: no cover - only for rotations far from any right-angle turn
+        rounded[:, np.argmin(np.abs(rotation[np.nonzero(rounded)]))] *= -1.0
+    return rounded
+
+
+def _keys_only(params: OPWParameters, reference: OPWParameters) -> OPWParameters:
+    """``params`` with the base and tool frames of ``reference`` (what a reader of the keys alone sees)."""
+    return _replace(params, transform_opw_base_to_world=reference.transform_opw_base_to_world,
+                    transform_flange_to_opw_tool=reference.transform_flange_to_opw_tool)
+
+
+def _fit_to_model(model: RobotModel, start: OPWParameters, q: NDArray[np.float64], corrections: bool,
+                  ) -> OPWParameters:
+    """Least squares: min sum |p_model - p_opw|^2 + (w |log(R_model^T R_opw)|)^2 over ``q``.
+
+    Free: a1, a2, b, c1..c4 and the six offsets (the sign corrections stay). With ``corrections``
+    also the base and tool corrections that OPW cannot express itself: rotation about x, y and shift
+    along x, y of the base (DH frame 0) and of the tool; the base z shift is c1, the base yaw offset
+    1, the tool z shift c4 and the tool yaw offset 6, so leaving those out fixes the gauge. A small
+    pull (:data:`GAUGE_WEIGHT`) toward ``start`` removes any remaining near-flat direction.
     """
     from scipy.optimize import least_squares
     from scipy.spatial.transform import Rotation
 
     truth = forward_kinematics_dh(model, q)
 
-    def correction(vector: NDArray[np.float64]) -> NDArray[np.float64]:
+    def correction(vector: NDArray[np.float64]) -> NDArray[np.float64]:  # (rx, ry, tx, ty)
         transform = np.eye(4)
-        transform[:3, :3] = Rotation.from_rotvec(vector[:3]).as_matrix()
-        transform[:3, 3] = vector[3:]
+        transform[:3, :3] = Rotation.from_rotvec([vector[0], vector[1], 0.0]).as_matrix()
+        transform[:2, 3] = vector[2:4]
         return transform
 
     def unpack(x: NDArray[np.float64]) -> OPWParameters:
-        return _replace(start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
-                        offsets=tuple(float(v) for v in x[7:13]),
-                        transform_opw_base_to_world=start.transform_opw_base_to_world @ correction(x[13:19]),
-                        transform_flange_to_opw_tool=correction(x[19:25]) @ start.transform_flange_to_opw_tool)
+        params = _replace(start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
+                          offsets=tuple(float(v) for v in x[7:13]))
+        if corrections:
+            params = _replace(params,
+                              transform_opw_base_to_world=start.transform_opw_base_to_world @ correction(x[13:17]),
+                              transform_flange_to_opw_tool=correction(x[17:21]) @ start.transform_flange_to_opw_tool)
+        return params
+
+    x_start = np.concatenate([[start.a1, start.a2, start.b, start.c1, start.c2, start.c3, start.c4], start.offsets])
+    x0 = np.concatenate([x_start, np.zeros(8)]) if corrections else x_start
 
     def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
         poses = flange_poses_from_opw(unpack(x), q)
         relative = np.swapaxes(truth[:, :3, :3], 1, 2) @ poses[:, :3, :3]
         rotation_error = Rotation.from_matrix(relative).as_rotvec()
-        return np.concatenate([(poses[:, :3, 3] - truth[:, :3, 3]).ravel(),
-                               ORIENTATION_WEIGHT_M * rotation_error.ravel()])
+        parts = [(poses[:, :3, 3] - truth[:, :3, 3]).ravel(), ORIENTATION_WEIGHT_M * rotation_error.ravel()]
+        if corrections:
+            parts.append(GAUGE_WEIGHT * (x - x0))
+        return np.concatenate(parts)
 
-    x0 = np.concatenate([[start.a1, start.a2, start.b, start.c1, start.c2, start.c3, start.c4],
-                         start.offsets, np.zeros(12)])
-    solution = least_squares(residual, x0, method="lm", x_scale=np.r_[np.full(7, 0.1), np.ones(6), np.ones(12) * 0.1])
+    solution = least_squares(residual, x0, method="lm")
     params = unpack(solution.x)
     return _replace(params, offsets=tuple(_wrap(v) for v in params.offsets))
 
@@ -394,7 +469,12 @@ def opw_yaml(params: OPWParameters, model_name: str) -> str:
         "# the OPW base is DH frame 0 of the model.\n"
     )
     if params.approximate:
-        header += "# APPROXIMATE: the model is not an exact OPW arm; see 'dropped'.\n"
+        header += (
+            "# APPROXIMATE: the model is not an exact OPW arm; see 'dropped'.\n"
+            f"# The opw_kinematics_* keys alone (what MoveIt's OPW plugin reads): flange within "
+            f"{params.keys_only_error[0] * 1e3:.3g} mm, {math.degrees(params.keys_only_error[1]):.3g} deg;\n"
+            f"# with both transforms below: {params.error[0] * 1e3:.3g} mm, {math.degrees(params.error[1]):.3g} deg.\n"
+        )
     data = {
         "model": model_name,
         "opw_kinematics_geometric_parameters": params.geometric(),
@@ -403,9 +483,19 @@ def opw_yaml(params: OPWParameters, model_name: str) -> str:
         "transform_opw_base_to_world": [[float(v) for v in row] for row in params.transform_opw_base_to_world],
         "transform_flange_to_opw_tool": [[float(v) for v in row] for row in params.transform_flange_to_opw_tool],
         "approximate": bool(params.approximate),
+        "flange_error_keys_only": _error_entry(params.keys_only_error),
+        "flange_error_with_transforms": _error_entry(params.error),
         "dropped": list(params.dropped),
     }
     return header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
+
+
+def _error_entry(error: tuple[float, float]) -> dict[str, float]:
+    return {"max_position_m": float(f"{error[0]:.6g}"), "max_angle_rad": float(f"{error[1]:.6g}")}
+
+
+def _error_from(entry: dict | None) -> tuple[float, float]:
+    return (0.0, 0.0) if not entry else (float(entry["max_position_m"]), float(entry["max_angle_rad"]))
 
 
 def opw_from_yaml(text: str) -> OPWParameters:
@@ -420,6 +510,8 @@ def opw_from_yaml(text: str) -> OPWParameters:
         transform_flange_to_opw_tool=np.array(data.get("transform_flange_to_opw_tool", np.eye(4)), float),
         approximate=bool(data.get("approximate", False)),
         dropped=tuple(data.get("dropped", ())),
+        error=_error_from(data.get("flange_error_with_transforms")),
+        keys_only_error=_error_from(data.get("flange_error_keys_only")),
     )
 
 
