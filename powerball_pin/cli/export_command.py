@@ -19,15 +19,17 @@ from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER
 from . import CliError
 from .arguments import add_model_argument, model_from_args
 
-FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw")
+FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw", "eds")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     export = subparsers.add_parser(
-        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters",
+        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters; "
+        "the drives' CANopen EDS",
         description="Export a model file (nominal or calibrated). Formats: urdf (FILE), mjcf (FILE), "
         "ros-package (DIR), dh (FILE.csv, FILE.json, or a DIR getting dh_parameters.csv and .json), "
-        "opw (FILE.yaml). Units: metres, radians.",
+        "opw (FILE.yaml), eds (FILE.eds: the CANopen object dictionary of one drive module, COB-IDs relative to "
+        "$NODEID; --model is not used). Units: metres, radians.",
     )
     export.add_argument("format", choices=FORMATS, help="output format")
     add_model_argument(export)
@@ -54,6 +56,8 @@ def _frame_options_used(args: argparse.Namespace) -> bool:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    if args.format == "eds":
+        return _export_eds(args)
     model = model_from_args(args)
     output = Path(args.output)
     camera = camera_from_argument(args.with_camera) if args.with_camera else None
@@ -92,4 +96,17 @@ def run_export(args: argparse.Namespace) -> int:
         print(f"wrote {output}")
         for warning in params.dropped:
             print(f"warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _export_eds(args: argparse.Namespace) -> int:
+    from ..can.object_dictionary import drive_object_dictionary
+    from ..export.eds import write_eds
+
+    if _frame_options_used(args) or args.approximate:
+        raise CliError("--no-frames, --with-camera and --approximate do not apply to eds")
+    path = write_eds(drive_object_dictionary(1), args.output, product_name="Powerball LWA 4P drive module",
+                     vendor_name="SCHUNK", description="Object dictionary of one Powerball drive module as "
+                     "powerball-pin uses it (CiA 301 + CiA 402 subset)")
+    print(f"wrote {path}")
     return 0
