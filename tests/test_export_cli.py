@@ -112,10 +112,18 @@ def test_mjcf_and_ros_package_commands(capsys, tmp_path):
     assert main(["export", "mjcf", "-o", str(tmp_path / "arm.xml")]) == 0
     assert "velocity limits" in capsys.readouterr().err
     assert (tmp_path / "arm.xml").read_text().count("<joint ") == 6
-    assert main(["export", "ros-package", "-o", str(tmp_path / "pkg"), "--package-name", "lwa4p_description"]) == 0
-    assert "<name>lwa4p_description</name>" in (tmp_path / "pkg" / "package.xml").read_text()
-    assert main(["export", "ros-package", "-o", str(tmp_path / "pkg")]) == 2
+    # the package is named after its directory ...
+    assert main(["export", "ros-package", "-o", str(tmp_path / "lwa4p_description")]) == 0
+    assert "<name>lwa4p_description</name>" in (tmp_path / "lwa4p_description" / "package.xml").read_text()
+    # ... or, with --name, created inside the output directory (a workspace's src/)
+    assert main(["export", "ros-package", "-o", str(tmp_path / "src"), "--name", "arm_description",
+                 "--ros2-control"]) == 0
+    text = (tmp_path / "src" / "arm_description" / "package.xml").read_text()
+    assert "<name>arm_description</name>" in text and "<exec_depend>hardware_interface</exec_depend>" in text
+    assert main(["export", "ros-package", "-o", str(tmp_path / "lwa4p_description")]) == 2
     assert "not empty" in capsys.readouterr().err
+    assert main(["export", "ros-package", "-o", str(tmp_path / "Bad-Name")]) == 2
+    assert "is not a ROS package name" in capsys.readouterr().err
 
 
 def test_options_for_the_wrong_format_are_refused(capsys, tmp_path):

@@ -15,7 +15,7 @@ from ..export import (
     write_ros_package,
     write_urdf,
 )
-from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER
+from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER, MOCK_HARDWARE
 from . import CliError
 from .arguments import add_model_argument, model_from_args
 
@@ -40,7 +40,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
                         "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
                         "(row-major T_camera_to_world, metres)")
-    export.add_argument("--package-name", help="ros-package: package name (default: <model>_description)")
+    export.add_argument("--package-name", "--name", dest="package_name",
+                        help="ros-package: package name (default: the output directory's name; when it differs, "
+                        "the package is created inside the output directory)")
+    export.add_argument("--ros2-control", nargs="?", const=MOCK_HARDWARE, metavar="PLUGIN",
+                        help="ros-package: add a <ros2_control> system block to the URDF with this hardware plugin "
+                        f"(default when given without a value: {MOCK_HARDWARE})")
     export.add_argument("--maintainer", default=DEFAULT_MAINTAINER, help="ros-package: maintainer name")
     export.add_argument("--maintainer-email", default=DEFAULT_EMAIL, help="ros-package: maintainer e-mail")
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
@@ -64,6 +69,8 @@ def run_export(args: argparse.Namespace) -> int:
     include_frames = not args.no_frames
     if args.format in ("dh", "opw") and _frame_options_used(args):
         raise CliError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
+    if args.ros2_control and args.format != "ros-package":
+        raise CliError("--ros2-control applies to the ros-package format only")
     if args.approximate and args.format != "opw":
         raise CliError("--approximate applies to the opw format only")
     if args.format == "urdf":
@@ -76,8 +83,9 @@ def run_export(args: argparse.Namespace) -> int:
             print(f"note: {note}", file=sys.stderr)
     elif args.format == "ros-package":
         files = write_ros_package(model, output, args.package_name, include_frames, camera,
-                                  args.maintainer, args.maintainer_email, args.license, overwrite=args.force)
-        print(f"wrote ROS 2 (ament_cmake) package {output} ({len(files)} files)")
+                                  args.maintainer, args.maintainer_email, args.license, overwrite=args.force,
+                                  ros2_control=args.ros2_control)
+        print(f"wrote ROS 2 (ament_cmake) package {files[0].parent} ({len(files)} files)")
     elif args.format == "dh":
         suffix = output.suffix.lower()
         if suffix == ".csv":

@@ -1,21 +1,31 @@
-"""A minimal ROS 2 (ament_cmake) description package of a model.
+"""A ROS 2 (ament_cmake) description package of a model that builds and runs as it is.
 
 Layout::
 
-    <package>/package.xml              format 3, build type ament_cmake
-    <package>/CMakeLists.txt           installs urdf/, config/, launch/ to share/<package>
-    <package>/urdf/<robot>.urdf        the exported URDF (frames, optional camera)
+    <package>/package.xml              format 3, build type ament_cmake, every exec dependency
+    <package>/CMakeLists.txt           installs urdf/, config/, launch/, rviz/ to share/<package>
+    <package>/urdf/<robot>.urdf        the exported URDF (frames, optional camera, optional ros2_control)
     <package>/config/dh_parameters.yaml  the DH table (SI units) and the base transform
     <package>/config/joint_limits.yaml   MoveIt's joint_limits.yaml layout
-    <package>/launch/display.launch.py robot_state_publisher + joint_state_publisher_gui + rviz2
+    <package>/launch/display.launch.py robot_state_publisher + joint_state_publisher_gui + rviz2 -d rviz/display.rviz
+    <package>/rviz/display.rviz        RobotModel (from /robot_description), TF and a grid, fixed frame = URDF root
 
-ROS 1 (catkin) is not generated. The URDF has no meshes, so the package has no
-``meshes/`` directory and needs no ``package://`` resolution.
+The package is named after its directory: ``write_ros_package(model, "src/lwa4p_description")``
+gives the package ``lwa4p_description``. With an explicit ``package_name`` that differs from the
+directory's name, the directory is taken as the parent (a workspace's ``src/``) and the package
+goes into ``<directory>/<package_name>``. ROS 1 (catkin) is not generated. The URDF has no meshes,
+so the package has no ``meshes/`` directory and needs no ``package://`` resolution.
+
+``ros2_control``: with ``ros2_control=PLUGIN`` the URDF gets a ``<ros2_control type="system">``
+block with a position command interface (limits from the model) and position and velocity state
+interfaces per joint; the default plugin ``mock_components/GenericSystem`` (package
+``hardware_interface``) echoes commands, for trying controllers without the arm.
 """
 
 from __future__ import annotations
 
 import re
+from importlib import resources
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
@@ -28,6 +38,11 @@ from .urdf_export import CameraFrame, urdf_for_export
 PACKAGE_NAME = re.compile(r"[a-z][a-z0-9_]*")
 DEFAULT_MAINTAINER = "powerball-pin export"
 DEFAULT_EMAIL = "maintainer@example.com"
+MOCK_HARDWARE = "mock_components/GenericSystem"
+"""ros2_control's echoing hardware plugin (in the ROS package ``hardware_interface``)."""
+EXEC_DEPENDS = ("ament_index_python", "launch", "launch_ros", "robot_state_publisher", "joint_state_publisher_gui",
+                "rviz2")
+"""What ``launch/display.launch.py`` imports or starts."""
 
 
 def default_package_name(model: RobotModel) -> str:
@@ -80,8 +95,9 @@ def dh_parameters_yaml(model: RobotModel) -> str:
 
 
 def package_xml(package: str, model: RobotModel, maintainer: str, email: str, license_name: str,
-                version: str = "0.1.0") -> str:
-    """``package.xml`` in format 3 (ament_cmake build type)."""
+                version: str = "0.1.0", exec_depends: tuple[str, ...] = EXEC_DEPENDS) -> str:
+    """``package.xml`` in format 3 (REP 149), ament_cmake build type, one ``exec_depend`` per runtime package."""
+    depends = "".join(f"  <exec_depend>{escape(name)}</exec_depend>\n" for name in exec_depends)
     return (
         '<?xml version="1.0"?>\n'
         '<?xml-model href="http://download.ros.org/schema/package_format3.xsd" '
@@ -94,10 +110,7 @@ def package_xml(package: str, model: RobotModel, maintainer: str, email: str, li
         f"  <maintainer email={quoteattr(email)}>{escape(maintainer)}</maintainer>\n"
         f"  <license>{escape(license_name)}</license>\n"
         "  <buildtool_depend>ament_cmake</buildtool_depend>\n"
-        "  <exec_depend>robot_state_publisher</exec_depend>\n"
-        "  <exec_depend>joint_state_publisher_gui</exec_depend>\n"
-        "  <exec_depend>rviz2</exec_depend>\n"
-        "  <exec_depend>launch_ros</exec_depend>\n"
+        f"{depends}"
         "  <export>\n"
         "    <build_type>ament_cmake</build_type>\n"
         "  </export>\n"
@@ -111,13 +124,13 @@ def cmakelists(package: str) -> str:
         "cmake_minimum_required(VERSION 3.8)\n"
         f"project({package} NONE)\n"
         "find_package(ament_cmake REQUIRED)\n"
-        "install(DIRECTORY urdf config launch DESTINATION share/${PROJECT_NAME})\n"
+        "install(DIRECTORY urdf config launch rviz DESTINATION share/${PROJECT_NAME})\n"
         "ament_package()\n"
     )
 
 
 def display_launch(package: str, urdf_name: str) -> str:
-    """``launch/display.launch.py``: publish the URDF and show it in RViz 2."""
+    """``launch/display.launch.py``: publish the URDF and show it in RViz 2 with the shipped config."""
     return f'''"""Show {urdf_name} in RViz 2 with sliders for the joints (generated by powerball_pin.export)."""
 
 import os
@@ -128,16 +141,56 @@ from launch_ros.actions import Node
 
 
 def generate_launch_description():
-    urdf_path = os.path.join(get_package_share_directory("{package}"), "urdf", "{urdf_name}")
-    with open(urdf_path) as urdf_file:
+    share = get_package_share_directory("{package}")
+    with open(os.path.join(share, "urdf", "{urdf_name}")) as urdf_file:
         robot_description = urdf_file.read()
     return LaunchDescription([
         Node(package="robot_state_publisher", executable="robot_state_publisher",
              parameters=[{{"robot_description": robot_description}}]),
         Node(package="joint_state_publisher_gui", executable="joint_state_publisher_gui"),
-        Node(package="rviz2", executable="rviz2"),
+        Node(package="rviz2", executable="rviz2", arguments=["-d", os.path.join(share, "rviz", "display.rviz")]),
     ])
 '''
+
+
+def rviz_config(fixed_frame: str) -> str:
+    """The shipped RViz 2 config (``powerball_pin/data/display.rviz``) with ``fixed_frame`` filled in."""
+    template = resources.files("powerball_pin.data").joinpath("display.rviz").read_text()
+    return template.replace("@FIXED_FRAME@", fixed_frame)
+
+
+def ros2_control_block(model: RobotModel, plugin: str = MOCK_HARDWARE) -> str:
+    """``<ros2_control>`` system for ``model``: position commands within the limits, position/velocity states."""
+    joints = "".join(
+        f'    <joint name={quoteattr(joint.name)}>\n'
+        '      <command_interface name="position">'
+        f'<param name="min">{float(joint.lower)!r}</param><param name="max">{float(joint.upper)!r}</param>'
+        "</command_interface>\n"
+        '      <state_interface name="position"><param name="initial_value">0.0</param></state_interface>\n'
+        '      <state_interface name="velocity"/>\n'
+        "    </joint>\n"
+        for joint in model.joints
+    )
+    return (f"  <ros2_control name={quoteattr(model.name)} type=\"system\">\n"
+            f"    <hardware><plugin>{escape(plugin)}</plugin></hardware>\n{joints}  </ros2_control>\n")
+
+
+def _with_ros2_control(urdf: str, block: str) -> str:
+    end = urdf.rindex("</robot>")
+    return urdf[:end] + block + urdf[end:]
+
+
+def _package_directory(directory: str | Path, package_name: str | None, model: RobotModel) -> tuple[Path, str]:
+    """(package directory, package name) by the naming rule of the module docstring."""
+    root = Path(directory)
+    if package_name is None:
+        if not PACKAGE_NAME.fullmatch(root.name):
+            raise ExportError(f"output directory name {root.name!r} is not a ROS package name (REP 144: lower case "
+                              "letters, digits and _, starting with a letter); the package is named after its "
+                              f"directory, e.g. -o {root.parent / default_package_name(model)}, or give "
+                              "--package-name to create it inside this directory")
+        return root, root.name
+    return (root if root.name == package_name else root / package_name), package_name
 
 
 def write_ros_package(
@@ -150,27 +203,38 @@ def write_ros_package(
     email: str = DEFAULT_EMAIL,
     license_name: str = "BSD-3-Clause",
     overwrite: bool = False,
+    ros2_control: str | None = None,
 ) -> list[Path]:
-    """Write the package into ``directory`` (created; must be empty unless ``overwrite``); returns the files."""
-    package = package_name or default_package_name(model)
-    if not PACKAGE_NAME.fullmatch(package):
-        raise ExportError(f"ROS package name {package!r} must be lower case letters, digits and _ "
-                         "and start with a letter (REP 144)")
+    """Write the package (see the module docstring for its name and place); returns the files written.
+
+    The package directory is created and must be empty unless ``overwrite``. ``ros2_control`` names
+    a hardware plugin (``MOCK_HARDWARE`` for a mock system) to add a ``<ros2_control>`` block.
+    """
+    if package_name is not None and not PACKAGE_NAME.fullmatch(package_name):
+        raise ExportError(f"ROS package name {package_name!r} must be lower case letters, digits and _ "
+                          "and start with a letter (REP 144)")
     if "@" not in email:
         raise ExportError(f"maintainer email {email!r} is not an e-mail address")
-    root = Path(directory)
+    root, package = _package_directory(directory, package_name, model)
     if root.exists() and not root.is_dir():
         raise ExportError(f"{root} exists and is not a directory")
     if root.is_dir() and any(root.iterdir()) and not overwrite:
         raise ExportError(f"{root} is not empty; choose a new directory or pass overwrite (--force)")
     urdf_name = f"{re.sub(r'[^A-Za-z0-9_]+', '_', model.name)}.urdf"
+    urdf = urdf_for_export(model, include_frames, camera)
+    exec_depends = EXEC_DEPENDS
+    if ros2_control:
+        urdf = _with_ros2_control(urdf, ros2_control_block(model, ros2_control))
+        if ros2_control.startswith("mock_components/"):
+            exec_depends = (*exec_depends, "hardware_interface")
     files = {
-        "package.xml": package_xml(package, model, maintainer, email, license_name),
+        "package.xml": package_xml(package, model, maintainer, email, license_name, exec_depends=exec_depends),
         "CMakeLists.txt": cmakelists(package),
-        f"urdf/{urdf_name}": urdf_for_export(model, include_frames, camera),
+        f"urdf/{urdf_name}": urdf,
         "config/dh_parameters.yaml": dh_parameters_yaml(model),
         "config/joint_limits.yaml": joint_limits_yaml(model),
         "launch/display.launch.py": display_launch(package, urdf_name),
+        "rviz/display.rviz": rviz_config("world"),
     }
     written = []
     for relative, text in files.items():
