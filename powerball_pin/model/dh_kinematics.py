@@ -2,7 +2,12 @@
 
 This is the independent reference for the Pinocchio model and the fast batch
 path. Each joint is eq. 4.1, ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` with
-``theta = q + theta_offset``, chained as eq. 4.2.
+``theta = q + theta_offset``, followed by Hayati's ``Ry(beta)`` where the joint
+has a nonzero beta (skipped when beta is 0, so standard DH stays bit for bit),
+chained as eq. 4.2.
+
+``dh_table`` overrides the model's (6, 4) table and ``beta`` its (6,) betas
+(calibration evaluates candidate parameters this way).
 """
 
 from __future__ import annotations
@@ -13,8 +18,18 @@ from numpy.typing import ArrayLike, NDArray
 from .robot_model import RobotModel
 
 
-def dh_transform(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
-    """Eq. 4.1, broadcast over the inputs: shape (..., 4, 4)."""
+def dh_transform(
+    theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike, beta: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Eq. 4.1 (times ``Ry(beta)`` if given), broadcast over the inputs: shape (..., 4, 4)."""
+    if beta is not None:
+        transform = dh_transform(theta, d, a, alpha)
+        beta = np.asarray(beta, dtype=float)
+        cb, sb = np.cos(beta), np.sin(beta)
+        x, z = transform[..., :3, 0].copy(), transform[..., :3, 2].copy()
+        transform[..., :3, 0] = cb[..., None] * x - sb[..., None] * z
+        transform[..., :3, 2] = sb[..., None] * x + cb[..., None] * z
+        return transform
     theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
@@ -45,14 +60,19 @@ def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], boo
     return q, single
 
 
-def _chain_columns(model: RobotModel, q: NDArray[np.float64], dh_table: ArrayLike | None, keep_frames: bool):
+def _chain_columns(
+    model: RobotModel, q: NDArray[np.float64], dh_table: ArrayLike | None, keep_frames: bool,
+    beta: ArrayLike | None = None,
+):
     """Eq. 4.2 on rotation columns: the fast batch path (no 4x4 products).
 
     With frame i-1 axes (x, y, z) and origin p, frame i is
     x' = c x + s y,  w = -s x + c y,  y' = ca w + sa z,  z' = ca z - sa w,  p' = p + a x' + d z
-    where (c, s) = (cos, sin)(q_i + theta_offset_i) and (ca, sa) = (cos, sin)(alpha_i).
+    where (c, s) = (cos, sin)(q_i + theta_offset_i) and (ca, sa) = (cos, sin)(alpha_i);
+    a nonzero beta_i then turns (x', z') about y': x'' = cb x' - sb z', z'' = sb x' + cb z'.
     """
     table = model.dh_table() if dh_table is None else np.asarray(dh_table, dtype=float)
+    betas = model.betas() if beta is None else np.asarray(beta, dtype=float).reshape(-1)
     theta = np.ascontiguousarray(q.T + table[:, :1])  # (6, N): rows are contiguous
     cos_theta, sin_theta = np.cos(theta), np.sin(theta)
     base = model.transform_base_to_world
@@ -69,6 +89,9 @@ def _chain_columns(model: RobotModel, q: NDArray[np.float64], dh_table: ArrayLik
         x, w = c * x + s * y, c * y - s * x
         p = p + table[i, 2] * x + table[i, 1] * z
         y, z = ca * w + sa * z, ca * z - sa * w
+        if betas[i] != 0.0:
+            cb, sb = np.cos(betas[i]), np.sin(betas[i])
+            x, z = cb * x - sb * z, sb * x + cb * z
         if keep_frames:
             frames.append((x, y, z, p))
     return frames if keep_frames else [(x, y, z, p)]
@@ -86,7 +109,7 @@ def _assemble(columns) -> NDArray[np.float64]:
 
 
 def joint_frame_transforms(
-    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None
+    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None, beta: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """DH frames 0..6 in the world for each configuration: shape (N, 7, 4, 4).
 
@@ -94,26 +117,28 @@ def joint_frame_transforms(
     so the axis of joint i is the z axis of frame i-1.
     """
     q, _ = _as_configurations(q, model.dof)
-    frames = _chain_columns(model, q, dh_table, keep_frames=True)
+    frames = _chain_columns(model, q, dh_table, keep_frames=True, beta=beta)
     return np.stack([_assemble(columns) for columns in frames], axis=1)
 
 
 def forward_kinematics_dh(
-    model: RobotModel, q: ArrayLike, frame: str = "flange", dh_table: ArrayLike | None = None
+    model: RobotModel, q: ArrayLike, frame: str = "flange", dh_table: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Pose ``T_frame_to_world`` of a named frame: (4, 4) for one configuration, (N, 4, 4) for N."""
     q_array, single = _as_configurations(q, model.dof)
-    pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False)[0])
+    pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
     if frame != "flange":
         pose = pose @ model.transform_frame_to_flange(frame)
     return pose[0] if single else pose
 
 
 def positions_dh(
-    model: RobotModel, q: ArrayLike, point_in_flange: ArrayLike, dh_table: ArrayLike | None = None
+    model: RobotModel, q: ArrayLike, point_in_flange: ArrayLike, dh_table: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """World position of a point fixed on the flange, (N, 3)."""
     q_array, _ = _as_configurations(q, model.dof)
-    x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False)[0]
+    x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0]
     point = np.asarray(point_in_flange, dtype=float)
     return (p + point[0] * x + point[1] * y + point[2] * z).T

@@ -1,8 +1,13 @@
 """Kinematic model of a 6R arm in standard Denavit-Hartenberg parameters.
 
-Joint ``i`` contributes (thesis eq. 4.1)::
+Joint ``i`` contributes (thesis eq. 4.1, extended by Hayati's beta)::
 
-    T_{i-1,i} = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    T_{i-1,i} = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)
+
+``beta_i = 0`` (the default) is plain standard DH, bit for bit. A nonzero
+``beta_i`` is the Hayati/modified parameter for nearly parallel consecutive axes
+(joint i and joint i+1), where standard DH is singular: it tilts frame i about its
+own y axis, the misalignment that ``d`` cannot represent there (see docs/model.md).
 
 and the flange pose in the world is (eq. 4.2 with a fixed base transform)::
 
@@ -27,8 +32,26 @@ WORLD_FRAME = "world"
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """Mass (kg) and centre of mass (m) of a rigid body.
+
+    For a joint, the body is the link that joint moves and ``com`` is expressed in
+    that joint's DH frame i (the frame after ``T_{i-1,i}``); for the payload, in the
+    flange frame. Only mass and centre of mass enter the static gravity torque.
+    """
+
+    mass: float
+    com: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class DHJoint:
-    """One revolute joint: standard DH constants and limits (SI units)."""
+    """One revolute joint: DH constants, limits, and its link's physics (SI units).
+
+    ``beta`` (rad) is the Hayati parameter (0 = standard DH); ``compliance`` (rad/Nm)
+    is the joint's torsional compliance under load (effective angle ``q - compliance * tau``);
+    ``inertial`` is the mass and centre of mass of link i in DH frame i (``None``: massless).
+    """
 
     name: str
     theta_offset: float
@@ -38,6 +61,9 @@ class DHJoint:
     lower: float
     upper: float
     velocity: float
+    beta: float = 0.0
+    compliance: float = 0.0
+    inertial: Inertial | None = None
 
     def dh(self) -> tuple[float, float, float, float]:
         """(theta_offset, d, a, alpha)."""
@@ -64,6 +90,7 @@ class RobotModel:
     joints: tuple[DHJoint, ...]
     transform_base_to_world: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
     frames: tuple[FixedFrame, ...] = ()
+    payload: Inertial | None = None
 
     @property
     def dof(self) -> int:
@@ -81,6 +108,19 @@ class RobotModel:
     def dh_table(self) -> NDArray[np.float64]:
         """(6, 4) array of (theta_offset, d, a, alpha) per joint."""
         return np.array([joint.dh() for joint in self.joints], dtype=float)
+
+    def betas(self) -> NDArray[np.float64]:
+        """(6,) Hayati beta per joint, radians (0 where standard DH)."""
+        return np.array([joint.beta for joint in self.joints], dtype=float)
+
+    def compliances(self) -> NDArray[np.float64]:
+        """(6,) joint compliances, rad/Nm (the diagonal of C in ``q_eff = q - C g(q)``)."""
+        return np.array([joint.compliance for joint in self.joints], dtype=float)
+
+    @property
+    def has_inertials(self) -> bool:
+        """True when any link or the payload carries mass data."""
+        return self.payload is not None or any(joint.inertial is not None for joint in self.joints)
 
     def joint_limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(lower, upper) joint position limits in radians."""
@@ -126,6 +166,32 @@ class RobotModel:
         )
         return replace(self, joints=joints)
 
+    def with_betas(self, betas: ArrayLike) -> RobotModel:
+        """Copy of the model with new Hayati betas (rad), one per joint."""
+        return replace(self, joints=tuple(
+            replace(joint, beta=value) for joint, value in zip(self.joints, _per_joint(betas, self.dof, "betas"), strict=False)
+        ))
+
+    def with_compliances(self, compliances: ArrayLike) -> RobotModel:
+        """Copy of the model with new joint compliances (rad/Nm), one per joint."""
+        return replace(self, joints=tuple(
+            replace(joint, compliance=value)
+            for joint, value in zip(self.joints, _per_joint(compliances, self.dof, "compliances"), strict=False)
+        ))
+
+    def with_inertials(self, inertials: tuple[Inertial | None, ...]) -> RobotModel:
+        """Copy of the model with one :class:`Inertial` (or ``None``) per joint."""
+        inertials = tuple(inertials)
+        if len(inertials) != self.dof:
+            raise ValueError(f"expected {self.dof} inertials, got {len(inertials)}")
+        return replace(self, joints=tuple(
+            replace(joint, inertial=inertial) for joint, inertial in zip(self.joints, inertials, strict=False)
+        ))
+
+    def with_payload(self, payload: Inertial | None) -> RobotModel:
+        """Copy of the model with a payload (mass and com in the flange frame) or none."""
+        return replace(self, payload=payload)
+
     def with_base(self, transform_base_to_world: ArrayLike) -> RobotModel:
         return replace(self, transform_base_to_world=np.asarray(transform_base_to_world, float))
 
@@ -136,3 +202,12 @@ class RobotModel:
         """``count`` configurations drawn uniformly inside the position limits."""
         lower, upper = self.joint_limits()
         return rng.uniform(lower, upper, size=(count, self.dof))
+
+
+def _per_joint(values: ArrayLike, dof: int, what: str) -> list[float]:
+    array = np.asarray(values, dtype=float).reshape(-1)
+    if array.shape != (dof,):
+        raise ValueError(f"{what} must have {dof} values, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} contain NaN or infinite values")
+    return [float(v) for v in array]

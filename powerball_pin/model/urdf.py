@@ -9,8 +9,17 @@ Chain (``A_i`` is eq. 4.1 evaluated at ``theta = theta_offset_i``)::
 
 Because ``Rz(q) Rz(theta_offset) = Rz(theta_offset) Rz(q)``, moving each
 offset into the next joint's origin gives exactly eq. 4.2; the origin of
-``A_i`` is ``xyz = (a cos th, a sin th, d)``, ``rpy = (alpha, 0, th)``.
+``A_i`` is ``xyz = (a cos th, a sin th, d)``, ``rpy = (alpha, 0, th)``. A nonzero
+Hayati ``beta_i`` is folded into the same origin (``A_i`` times ``Ry(beta_i)``,
+written through its roll-pitch-yaw angles).
 Numbers are written with ``repr`` so the text carries full double precision.
+
+Inertials: link i carries ``<inertial>`` when joint i has one, with the centre of mass
+moved from DH frame i into the URDF link frame (``A_i com``) and the payload goes on the
+``flange`` link (Pinocchio lumps it into joint 6's body). The URDF needs an inertia
+tensor the model does not carry (static gravity does not depend on it): a uniform solid
+sphere of radius :data:`INERTIA_SPHERE_RADIUS` about the centre of mass,
+``ixx = iyy = izz = 2/5 m r^2``.
 """
 
 from __future__ import annotations
@@ -20,10 +29,13 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .robot_model import FLANGE_FRAME, RobotModel
+from .dh_kinematics import dh_transform
+from .robot_model import FLANGE_FRAME, DHJoint, Inertial, RobotModel
 from .transforms import rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
+INERTIA_SPHERE_RADIUS = 0.05
+"""Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see above)."""
 
 
 def _num(value: float) -> str:
@@ -50,6 +62,27 @@ def dh_origin(theta_offset: float, d: float, a: float, alpha: float) -> tuple[tu
     return (
         (a * math.cos(theta_offset), a * math.sin(theta_offset), d),
         (alpha, 0.0, theta_offset),
+    )
+
+
+def joint_origin(joint: DHJoint) -> str:
+    """URDF ``<origin>`` of joint i's constant transform ``A_i`` (with beta when nonzero)."""
+    if joint.beta == 0.0:
+        return _origin(*dh_origin(*joint.dh()))
+    return _origin_of_transform(dh_transform(*joint.dh(), joint.beta))
+
+
+def _inertial(inertial: Inertial | None, transform_frame_to_link: np.ndarray | None = None) -> str:
+    """``<inertial>`` of a body whose com is given in a frame ``transform_frame_to_link`` of the link."""
+    if inertial is None or inertial.mass == 0.0:
+        return ""
+    com = np.asarray(inertial.com, dtype=float)
+    if transform_frame_to_link is not None:
+        com = transform_frame_to_link[:3, :3] @ com + transform_frame_to_link[:3, 3]
+    moment = _num(0.4 * inertial.mass * INERTIA_SPHERE_RADIUS**2)
+    return (
+        f'    <inertial>{_origin(com, (0, 0, 0))}<mass value="{_num(inertial.mass)}"/>'
+        f'<inertia ixx="{moment}" ixy="0.0" ixz="0.0" iyy="{moment}" iyz="0.0" izz="{moment}"/></inertial>\n'
     )
 
 
@@ -110,11 +143,14 @@ def urdf_from_model(model: RobotModel) -> str:
         material = "link_orange" if i % 2 == 0 else "link_grey"
         lines.append(f'  <link name="{link}">')
         lines.append(_link_visuals(table[i, 0], table[i, 1], table[i, 2], radius, material).rstrip("\n"))
+        inertial = _inertial(joint.inertial, dh_transform(*joint.dh(), joint.beta))
+        if inertial:
+            lines.append(inertial.rstrip("\n"))
         lines.append("  </link>")
         if i == 0:
             origin = _origin((0, 0, 0), (0, 0, 0))
         else:
-            origin = _origin(*dh_origin(*table[i - 1]))
+            origin = joint_origin(model.joints[i - 1])
         lines.append(
             f'  <joint name="{joint.name}" type="revolute"><parent link="{parent}"/><child link="{link}"/>'
             f'{origin}<axis xyz="0 0 1"/>'
@@ -125,9 +161,13 @@ def urdf_from_model(model: RobotModel) -> str:
     lines += [
         f'  <link name="{FLANGE_FRAME}">',
         _cylinder("joint_housing", 0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0)).rstrip("\n"),
+    ]
+    if model.payload is not None and model.payload.mass != 0.0:
+        lines.append(_inertial(model.payload).rstrip("\n"))
+    lines += [
         "  </link>",
         f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/><child link="{FLANGE_FRAME}"/>'
-        f"{_origin(*dh_origin(*table[-1]))}</joint>",
+        f"{joint_origin(model.joints[-1])}</joint>",
     ]
     for frame in model.frames:
         lines += [
