@@ -46,7 +46,12 @@ def test_json_reimports_to_the_same_model(nominal_model):
 def test_csv_header_names_units_and_rows(nominal_model):
     text = dh_csv_text(nominal_model)
     header = next(line for line in text.splitlines() if not line.startswith("#"))
-    assert header == "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s"
+    # the embedded Powerball carries (estimated) link inertials, so the inertial columns follow the limits
+    assert header == ("joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s,"
+                      "mass_kg,com_x_m,com_y_m,com_z_m")
+    geometric = dh_csv_text(nominal_model.with_inertials((None,) * 6))
+    assert next(line for line in geometric.splitlines() if not line.startswith("#")) == (
+        "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s")
     rows = [line.split(",") for line in text.splitlines()[1:] if not line.startswith("#")][1:]
     assert [r[0] for r in rows] == nominal_model.joint_names
     np.testing.assert_array_equal(np.array([r[1:5] for r in rows], float), nominal_model.dh_table())
@@ -65,7 +70,7 @@ def test_hand_written_csv_in_degrees_and_millimetres(nominal_model):
     np.testing.assert_allclose(model.velocity_limits(), nominal_model.velocity_limits(), atol=1e-12)
 
 
-def test_beta_column_zero_is_accepted_nonzero_is_refused(nominal_model):
+def test_beta_column_is_read_into_the_model(nominal_model):
     text = dh_csv_text(nominal_model)
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("joint,"))
@@ -79,8 +84,26 @@ def test_beta_column_zero_is_accepted_nonzero_is_refused(nominal_model):
     cells = with_beta[start + 3].split(",")
     cells[5] = "0.001"
     with_beta[start + 3] = ",".join(cells)
-    with pytest.raises(DHTableError, match=r"row 3 \(joint_3\), beta.*Hayati"):
-        model_from_dh_csv("\n".join(with_beta) + "\n")
+    model = model_from_dh_csv("\n".join(with_beta) + "\n")
+    np.testing.assert_array_equal(model.betas(), [0, 0, 0.001, 0, 0, 0])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_physics_round_trips_through_csv_and_json(nominal_model, seed):
+    from powerball_pin.model.robot_model import Inertial
+
+    rng = np.random.default_rng(seed)
+    model = (perturbed_model(nominal_model, rng).with_betas([0, rng.uniform(-0.01, 0.01), 0, 0, 0, 0])
+             .with_compliances(rng.uniform(0, 2e-4, 6)).with_payload(Inertial(1.0 / 3.0, (0.0, 0.01, 0.1 / 7))))
+    for text, reader in ((dh_csv_text(model), model_from_dh_csv), (dh_json_text(model), model_from_dh_json)):
+        again = reader(text)
+        _assert_same_model(model, again)
+        assert again.payload == model.payload
+        assert model_to_yaml(again) == model_to_yaml(model)
+    # a table without physics takes it from the template
+    geometric = model.with_inertials((None,) * 6).with_compliances(np.zeros(6)).with_payload(None)
+    again = model_from_dh_csv(dh_csv_text(geometric), template=model)
+    assert again.joints == model.joints and again.payload == model.payload
 
 
 def test_missing_limits_need_a_template(nominal_model):

@@ -51,6 +51,48 @@ def test_units_converted_at_the_edge():
     assert joint.velocity == pytest.approx(math.radians(72), abs=1e-15)
 
 
+def test_physics_round_trip_is_exact(nominal_model):
+    from powerball_pin.model.robot_model import Inertial
+
+    rng = np.random.default_rng(3)
+    model = (perturbed_model(nominal_model, rng)
+             .with_betas(rng.uniform(-0.01, 0.01, 6)).with_compliances(rng.uniform(0, 3e-4, 6))
+             .with_inertials(tuple(Inertial(float(m), tuple(c)) for m, c in zip(rng.uniform(0.1, 4, 6),
+                                                                               rng.uniform(-0.2, 0.2, (6, 3)),
+                                                                               strict=True)))
+             .with_payload(Inertial(1.0 / 3.0, (0.0, 1e-3 / 7, 0.1))))
+    again = model_from_yaml(model_to_yaml(model))
+    assert again.joints == model.joints  # every field, bit for bit
+    assert again.payload == model.payload
+    np.testing.assert_array_equal(again.dh_table(), model.dh_table())
+    plain = model_from_yaml(model_to_yaml(nominal_model.with_inertials((None,) * 6)))
+    assert "beta" not in model_to_yaml(plain) and "compliance" not in model_to_yaml(plain)
+    assert plain.payload is None and all(j.beta == 0 and j.compliance == 0 and j.inertial is None for j in plain.joints)
+
+
+def test_physics_units_converted_at_the_edge():
+    data = _valid_dict()
+    data["joints"][1].update(beta="0.1 deg", compliance="1e-4 rad/Nm", inertial={"mass": "3900 g", "com": ["12 mm", 0, 0]})
+    data["joints"][2].update(compliance="50 urad/Nm")
+    data["payload"] = {"mass": "1.5 kg", "com": [0, 0, "40 mm"]}
+    model = model_from_dict(data)
+    joint = model.joints[1]
+    assert joint.beta == pytest.approx(math.radians(0.1), abs=1e-18)
+    assert joint.compliance == pytest.approx(1e-4, abs=1e-20)
+    assert model.joints[2].compliance == pytest.approx(5e-5, abs=1e-20)
+    assert joint.inertial.mass == pytest.approx(3.9, abs=1e-15)
+    np.testing.assert_allclose(joint.inertial.com, (0.012, 0, 0), atol=1e-17)
+    assert model.payload.mass == 1.5 and model.payload.com == pytest.approx((0, 0, 0.04), abs=1e-17)
+
+
+def test_embedded_powerball_carries_estimated_inertials(nominal_model):
+    assert nominal_model.has_inertials and nominal_model.payload is None
+    masses = [joint.inertial.mass for joint in nominal_model.joints]
+    assert all(m > 0 for m in masses) and 5.0 < sum(masses) < 20.0
+    assert not np.any(nominal_model.compliances()) and not np.any(nominal_model.betas())
+    assert "ESTIMATES" in (DATA_DIR / "powerball_lwa4p.yaml").read_text()
+
+
 def _valid_dict():
     return yaml.safe_load((DATA_DIR / "powerball_lwa4p.yaml").read_text())
 
@@ -70,7 +112,7 @@ MALFORMED = {
     "lower above upper": (
         lambda d: d["joints"][3]["limits"].update(lower=1.0, upper=0.5), "joints[3].limits: lower (1.0 rad) > upper"
     ),
-    "unknown key": (lambda d: d["joints"][0].update(beta=0.1), "joints[0].beta: unknown key"),
+    "unknown key": (lambda d: d["joints"][0].update(gamma=0.1), "joints[0].gamma: unknown key"),
     "unknown top key": (lambda d: d.update(tool=1), "tool: unknown key"),
     "wrong unit": (lambda d: d["joints"][0].update(d="205 deg"), "unit 'deg' is not a length unit"),
     "missing limits": (lambda d: d["joints"][4].pop("limits"), "joints[4].limits: missing"),
@@ -91,6 +133,20 @@ MALFORMED = {
     ),
     "deg/s as rad/s": (lambda d: d["joints"][1]["limits"].update(velocity=72), "this looks like deg/s"),
     "division by zero": (lambda d: d["joints"][1].update(alpha="2*pi/0"), "division by zero"),
+    "mass unit": (lambda d: d["joints"][1]["inertial"].update(mass="3.9 mm"), "joints[1].inertial.mass: unit 'mm' is not a mass"),
+    "grams as kg": (lambda d: d["joints"][1]["inertial"].update(mass=3900), "this looks like grams"),
+    "negative mass": (lambda d: d["joints"][1]["inertial"].update(mass=-1), "joints[1].inertial.mass: must not be negative"),
+    "short com": (lambda d: d["joints"][3]["inertial"].update(com=[0, 1]), "joints[3].inertial.com: expected a list of 3"),
+    "inertial not a mapping": (lambda d: d["joints"][0].update(inertial=3.9), "joints[0].inertial: expected a mapping"),
+    "inertial without mass": (lambda d: d["joints"][0]["inertial"].pop("mass"), "joints[0].inertial.mass: missing"),
+    "inertial unknown key": (
+        lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1]), "joints[0].inertial.inertia: unknown key"
+    ),
+    "stiffness as compliance": (lambda d: d["joints"][1].update(compliance=2e4), "looks like a stiffness in Nm/rad"),
+    "compliance unit": (lambda d: d["joints"][1].update(compliance="1e-4 Nm/rad"), "unit 'Nm/rad' is not a compliance"),
+    "beta in mm": (lambda d: d["joints"][1].update(beta="1 mm"), "joints[1].beta: unit 'mm' is not an angle unit"),
+    "payload com": (lambda d: d.update(payload={"mass": 1.0, "com": "far"}), "payload.com: expected a list of 3"),
+    "payload mass": (lambda d: d.update(payload={"mass": "heavy"}), "payload.mass: expected a number, got 'heavy'"),
 }
 
 

@@ -13,29 +13,35 @@
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.1025" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.205"/></geometry><material name="link_orange"/></visual>
+    <inertial><origin xyz="0.0 0.0 0.205" rpy="0.0 0.0 0.0"/><mass value="0.294"/><inertia ixx="0.00029400000000000004" ixy="0.0" ixz="0.0" iyy="0.00029400000000000004" iyz="0.0" izz="0.00029400000000000004"/></inertial>
   </link>
   <joint name="joint_1" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="1.071565949253934e-17 -0.175 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.04207499999999999" length="0.35"/></geometry><material name="link_grey"/></visual>
+    <inertial><origin xyz="1.0715659492539338e-17 -0.17499999999999996 0.0" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.0016830000000000005" ixy="0.0" ixz="0.0" iyy="0.0016830000000000005" iyz="0.0" izz="0.0016830000000000005"/></inertial>
   </link>
   <joint name="joint_2" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.205" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-1.9198621771937625" upper="1.9198621771937625" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
+    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="2.1"/><inertia ixx="0.0021000000000000007" ixy="0.0" ixz="0.0" iyy="0.0021000000000000007" iyz="0.0" izz="0.0021000000000000007"/></inertial>
   </link>
   <joint name="joint_3" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="2.143131898507868e-17 -0.35 0.0" rpy="3.141592653589793 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.705260340591211" upper="2.705260340591211" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.1525" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.305"/></geometry><material name="link_grey"/></visual>
+    <inertial><origin xyz="0.0 -9.337931843498568e-18 0.1525" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.0016830000000000005" ixy="0.0" ixz="0.0" iyy="0.0016830000000000005" iyz="0.0" izz="0.0016830000000000005"/></inertial>
   </link>
   <joint name="joint_4" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
+    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="0.807"/><inertia ixx="0.0008070000000000002" ixy="0.0" ixz="0.0" iyy="0.0008070000000000002" iyz="0.0" izz="0.0008070000000000002"/></inertial>
   </link>
   <joint name="joint_5" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.305" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.443460952792061" upper="2.443460952792061" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.075"/></geometry><material name="link_grey"/></visual>
+    <inertial><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><mass value="0.819"/><inertia ixx="0.0008190000000000002" ixy="0.0" ixz="0.0" iyy="0.0008190000000000002" iyz="0.0" izz="0.0008190000000000002"/></inertial>
   </link>
   <joint name="joint_6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
   <link name="flange">

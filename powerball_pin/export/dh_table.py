@@ -10,6 +10,12 @@ transform, fixed frames), then one header row whose column names carry the unit
 are accepted on read and converted to SI), then one row per joint. Numbers are written
 with ``repr`` so a written table reads back bit for bit. JSON carries the same content
 with a ``units`` mapping.
+
+Physics (optional, written only when the model has it): ``compliance_rad_per_Nm`` and the
+link inertial ``mass_kg, com_x_m, com_y_m, com_z_m`` (centre of mass in DH frame i) per
+joint, and the payload as a ``# payload: mass_kg=M com_m=X Y Z`` comment (JSON: the same
+keys per joint and a ``payload`` mapping). A joint without inertial data is written as
+mass 0 at the origin and read back as no inertial (the same physics).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, RobotModel
+from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from ..model.transforms import is_rigid_transform
 
 FORMAT_NAME = "powerball_pin.dh_table"
@@ -35,21 +41,29 @@ CONVENTION = (
     "standard DH (thesis eq. 4.1): T_{i-1,i} = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha) Ry(beta); "
     "beta is the optional Hayati rotation about y (0 when absent)"
 )
-PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha", "beta", "lower", "upper", "velocity")
+PARAMETERS: tuple[str, ...] = (
+    "theta_offset", "d", "a", "alpha", "beta", "lower", "upper", "velocity",
+    "compliance", "mass", "com_x", "com_y", "com_z",
+)
 REQUIRED_PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 LIMIT_PARAMETERS: tuple[str, ...] = ("lower", "upper", "velocity")
+INERTIAL_PARAMETERS: tuple[str, ...] = ("mass", "com_x", "com_y", "com_z")
 _KIND = {
     "theta_offset": "angle", "d": "length", "a": "length", "alpha": "angle", "beta": "angle",
     "lower": "angle", "upper": "angle", "velocity": "angular_velocity",
+    "compliance": "compliance", "mass": "mass", "com_x": "length", "com_y": "length", "com_z": "length",
 }
-SI_UNITS = {"angle": "rad", "length": "m", "angular_velocity": "rad/s"}
+SI_UNITS = {"angle": "rad", "length": "m", "angular_velocity": "rad/s", "compliance": "rad/Nm", "mass": "kg"}
 _UNIT_SCALE = {
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
+    "compliance": {"rad/Nm": 1.0, "urad/Nm": 1e-6},
+    "mass": {"kg": 1.0, "g": 1e-3},
 }
 _COLUMN_UNIT = {"rad": "rad", "deg": "deg", "m": "m", "mm": "mm", "cm": "cm",
-                "rad_per_s": "rad/s", "deg_per_s": "deg/s"}
+                "rad_per_s": "rad/s", "deg_per_s": "deg/s", "rad_per_Nm": "rad/Nm", "urad_per_Nm": "urad/Nm",
+                "kg": "kg", "g": "g"}
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -66,7 +80,9 @@ class DHTable:
     """A DH table in SI units, the content of the CSV/JSON files.
 
     ``table`` is (N, 4) of (theta_offset, d, a, alpha); ``beta`` is (N,) or None;
-    ``limits`` is (N, 3) of (lower, upper, velocity) or None when the file has none.
+    ``limits`` is (N, 3) of (lower, upper, velocity) or None when the file has none;
+    ``compliance`` is (N,) rad/Nm or None; ``inertial`` is (N, 4) of (mass, com_x, com_y, com_z)
+    or None; ``payload`` the payload or None.
     """
 
     model_name: str
@@ -77,17 +93,24 @@ class DHTable:
     transform_base_to_world: NDArray[np.float64] | None = None
     frames: tuple[FixedFrame, ...] | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
+    compliance: NDArray[np.float64] | None = None
+    inertial: NDArray[np.float64] | None = None
+    payload: Inertial | None = None
 
 
 def dh_table_from_model(model: RobotModel) -> DHTable:
-    """The model's DH table, limits, base and frames (beta taken from joints that carry one)."""
-    betas = [getattr(joint, "beta", None) for joint in model.joints]
-    beta = None if all(b is None for b in betas) else np.array([0.0 if b is None else b for b in betas])
+    """The model's DH table, limits, base and frames, and beta, compliance and inertials where it has them."""
+    beta = model.betas() if np.any(model.betas()) else None
+    compliance = model.compliances() if np.any(model.compliances()) else None
+    inertial = None
+    if any(joint.inertial is not None for joint in model.joints):
+        inertial = np.array([[0.0, 0.0, 0.0, 0.0] if j.inertial is None else [j.inertial.mass, *j.inertial.com]
+                             for j in model.joints], dtype=float)
     limits = np.array([[j.lower, j.upper, j.velocity] for j in model.joints], dtype=float)
     return DHTable(
         model_name=model.name, joint_names=tuple(model.joint_names), table=model.dh_table(), beta=beta,
         limits=limits, transform_base_to_world=np.array(model.transform_base_to_world, dtype=float),
-        frames=tuple(model.frames),
+        frames=tuple(model.frames), compliance=compliance, inertial=inertial, payload=model.payload,
     )
 
 
@@ -95,12 +118,17 @@ def _num(value: float) -> str:
     return repr(float(value))
 
 
-def _column_names(has_beta: bool, has_limits: bool) -> list[str]:
+def _column_names(has_beta: bool, has_limits: bool, has_compliance: bool = False,
+                  has_inertial: bool = False) -> list[str]:
     columns = ["joint", "theta_offset_rad", "d_m", "a_m", "alpha_rad"]
     if has_beta:
         columns.append("beta_rad")
     if has_limits:
         columns += ["lower_rad", "upper_rad", "velocity_rad_per_s"]
+    if has_compliance:
+        columns.append("compliance_rad_per_Nm")
+    if has_inertial:
+        columns += ["mass_kg", "com_x_m", "com_y_m", "com_z_m"]
     return columns
 
 
@@ -120,15 +148,22 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
     for frame in dh.frames or ():
         lines.append(f"# frame: {frame.name} parent={frame.parent} transform_frame_to_parent="
                      + " ".join(_num(v) for v in np.ravel(frame.transform_frame_to_parent)))
+    if dh.payload is not None:
+        lines.append(f"# payload: mass_kg={_num(dh.payload.mass)} com_m=" + " ".join(_num(v) for v in dh.payload.com))
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(_column_names(dh.beta is not None, dh.limits is not None))
+    writer.writerow(_column_names(dh.beta is not None, dh.limits is not None, dh.compliance is not None,
+                                  dh.inertial is not None))
     for i, name in enumerate(dh.joint_names):
         row = [name, *(_num(v) for v in dh.table[i])]
         if dh.beta is not None:
             row.append(_num(dh.beta[i]))
         if dh.limits is not None:
             row += [_num(v) for v in dh.limits[i]]
+        if dh.compliance is not None:
+            row.append(_num(dh.compliance[i]))
+        if dh.inertial is not None:
+            row += [_num(v) for v in dh.inertial[i]]
         writer.writerow(row)
     return "\n".join(lines) + "\n" + buffer.getvalue()
 
@@ -144,6 +179,10 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
             entry["beta"] = float(dh.beta[i])
         if dh.limits is not None:
             entry.update({key: float(v) for key, v in zip(LIMIT_PARAMETERS, dh.limits[i], strict=True)})
+        if dh.compliance is not None:
+            entry["compliance"] = float(dh.compliance[i])
+        if dh.inertial is not None:
+            entry.update({key: float(v) for key, v in zip(INERTIAL_PARAMETERS, dh.inertial[i], strict=True)})
         joints.append(entry)
     data: dict[str, Any] = {
         "format": FORMAT_NAME, "version": FORMAT_VERSION, "model": dh.model_name, "convention": CONVENTION,
@@ -158,6 +197,8 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
              "transform_frame_to_parent": np.asarray(f.transform_frame_to_parent, float).tolist()}
             for f in dh.frames
         ]
+    if dh.payload is not None:
+        data["payload"] = {"mass": float(dh.payload.mass), "com": [float(v) for v in dh.payload.com]}
     return json.dumps(data, indent=2) + "\n"
 
 
@@ -224,8 +265,19 @@ def _check_joint_names(names: list[str], source: str) -> None:
         raise DHTableError(source, "column joint", "joint names must be unique")
 
 
+def _payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
+    if not isinstance(com, (list, tuple)) or len(com) != 3:
+        raise DHTableError(source, where, f"payload com must be 3 numbers (m), got {com!r}")
+    value = _float(mass, source, f"{where} mass")
+    if value < 0.0:
+        raise DHTableError(source, where, f"payload mass must not be negative, got {value!r} kg")
+    x, y, z = (_float(c, source, f"{where} com") for c in com)
+    return Inertial(value, (x, y, z))
+
+
 def _assemble(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
-              base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict) -> DHTable:
+              base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict,
+              payload: Inertial | None = None) -> DHTable:
     for parameter in REQUIRED_PARAMETERS:
         if parameter not in values:
             raise DHTableError(source, "columns", f"missing {parameter} (give {parameter}_<unit>)")
@@ -244,8 +296,19 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
                 raise DHTableError(source, f"row {i + 1} ({names[i]}), velocity",
                                    f"must be positive, got {velocity!r} rad/s")
     beta = np.array(values["beta"]) if "beta" in values else None
+    compliance = np.array(values["compliance"]) if "compliance" in values else None
+    present = [p for p in INERTIAL_PARAMETERS if p in values]
+    if present and len(present) != 4:
+        missing = [p for p in INERTIAL_PARAMETERS if p not in values]
+        raise DHTableError(source, "columns", f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}")
+    inertial = np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4) if present else None
+    if inertial is not None:
+        for i, mass in enumerate(inertial[:, 0]):
+            if mass < 0:
+                raise DHTableError(source, f"row {i + 1} ({names[i]}), mass", f"must not be negative, got {mass!r} kg")
     return DHTable(model_name, tuple(names), table, beta, limits, base,
-                   None if frames is None else tuple(frames), {**metadata, "source": source})
+                   None if frames is None else tuple(frames), {**metadata, "source": source},
+                   compliance=compliance, inertial=inertial, payload=payload)
 
 
 def _text_and_source(path_or_text: str | Path, is_path: bool, source: str | None,
@@ -274,7 +337,7 @@ def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
         (comments if stripped.startswith("#") else data_lines).append((number, stripped))
     if not data_lines:
         raise DHTableError(source, "file", "has no header row and no joint rows")
-    model_name, base, frames = "dh_model", None, None
+    model_name, base, frames, payload = "dh_model", None, None, None
     metadata: dict[str, Any] = {}
     for number, line in comments:
         body = line.lstrip("#").strip()
@@ -291,6 +354,11 @@ def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
                 raise DHTableError(source, where, "expected 'frame: NAME parent=PARENT transform_frame_to_parent=16 numbers'")
             frames = frames or []
             frames.append(FixedFrame(match[1], match[2], _matrix(match[3].split(), source, f"{where} (frame {match[1]})")))
+        elif key == "payload":
+            match = re.fullmatch(r"mass_kg=(\S+)\s+com_m=(.*)", value)
+            if match is None:
+                raise DHTableError(source, where, "expected 'payload: mass_kg=M com_m=X Y Z'")
+            payload = _payload(match[1], match[2].split(), source, where)
         elif key:
             metadata[key] = value
     rows = list(csv.reader([line for _, line in data_lines]))
@@ -313,7 +381,7 @@ def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
         names.append(row[0].strip())
         for (parameter, scale), cell, column in zip(columns, row[1:], header[1:], strict=True):
             values[parameter].append(_float(cell, source, f"line {line_number}, column {column.strip()}") * scale)
-    return _assemble(source, model_name, names, values, base, frames, metadata)
+    return _assemble(source, model_name, names, values, base, frames, metadata, payload)
 
 
 def read_dh_json(path_or_text: str | Path, source: str | None = None) -> DHTable:
@@ -364,23 +432,25 @@ def read_dh_json(path_or_text: str | Path, source: str | None = None) -> DHTable
             matrix = _matrix(list(np.ravel(np.asarray(entry["transform_frame_to_parent"], dtype=object))),
                              source, f"{where}.transform_frame_to_parent")
             frames.append(FixedFrame(str(entry["name"]), str(entry.get("parent", FLANGE_FRAME)), matrix))
+    payload = None
+    if data.get("payload") is not None:
+        entry = data["payload"]
+        if not isinstance(entry, dict) or "mass" not in entry:
+            raise DHTableError(source, "payload", "expected a mapping with mass (kg) and com (m)")
+        payload = _payload(entry["mass"], entry.get("com", [0, 0, 0]), source, "payload")
     meta = {k: v for k, v in data.items() if k in ("format", "version", "convention")}
-    return _assemble(source, str(data.get("model", "dh_model")), names, values, base, frames, meta)
+    return _assemble(source, str(data.get("model", "dh_model")), names, values, base, frames, meta, payload)
 
 
 def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> RobotModel:
     """Build a :class:`RobotModel` from a DH table.
 
     Limits, base and frames missing from the table are taken from ``template``; without
-    one, missing limits are an error and the base is the identity with no frames. A
-    nonzero ``beta`` is refused: :class:`RobotModel` has no Hayati parameter yet.
+    one, missing limits are an error and the base is the identity with no frames. Beta,
+    compliance, inertials and payload come from the table; where the table has none of a
+    kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no inertial.
     """
     source = dh.metadata.get("source", dh.model_name)
-    if dh.beta is not None and np.any(dh.beta != 0.0):
-        row = int(np.flatnonzero(dh.beta != 0.0)[0])
-        raise DHTableError(source, f"row {row + 1} ({dh.joint_names[row]}), beta",
-                           f"is {dh.beta[row]!r} rad, but the model has no Hayati beta parameter yet; "
-                           "a nonzero beta cannot be represented")
     if template is not None and template.dof != len(dh.joint_names):
         raise DHTableError(source, "joints", f"the table has {len(dh.joint_names)} joints, "
                            f"the template model {template.dof}")
@@ -390,8 +460,20 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         limits = np.array([[j.lower, j.upper, j.velocity] for j in template.joints])
     else:
         limits = dh.limits
+    count = len(dh.joint_names)
+    beta = dh.beta if dh.beta is not None else (template.betas() if template is not None else np.zeros(count))
+    compliance = dh.compliance if dh.compliance is not None else (
+        template.compliances() if template is not None else np.zeros(count))
+    if dh.inertial is not None:
+        inertials = tuple(None if not np.any(row) else Inertial(float(row[0]), (float(row[1]), float(row[2]),
+                                                                                 float(row[3])))
+                          for row in dh.inertial)
+    else:
+        inertials = tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
+    payload = dh.payload if dh.payload is not None else (template.payload if template is not None else None)
     joints = tuple(
-        DHJoint(name, *(float(v) for v in dh.table[i]), *(float(v) for v in limits[i]))
+        DHJoint(name, *(float(v) for v in dh.table[i]), *(float(v) for v in limits[i]),
+                beta=float(beta[i]), compliance=float(compliance[i]), inertial=inertials[i])
         for i, name in enumerate(dh.joint_names)
     )
     if dh.transform_base_to_world is not None:
@@ -405,7 +487,7 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
             raise DHTableError(source, f"frame {frame.name}", f"unknown parent {frame.parent!r}")
         known.add(frame.name)
     return RobotModel(name=dh.model_name, joints=joints, transform_base_to_world=np.array(base, float),
-                      frames=tuple(frames))
+                      frames=tuple(frames), payload=payload)
 
 
 def model_from_dh_csv(path_or_text: str | Path, template: RobotModel | None = None) -> RobotModel:

@@ -2,7 +2,13 @@
 
 Numbers are SI (metres, radians, rad/s). For hand editing a value may also be
 a string with a unit, converted here at the edge: ``"305 mm"``, ``"170 deg"``,
-``"72 deg/s"``, or a multiple of pi such as ``"-pi/2"`` or ``"3*pi/4 rad"``.
+``"72 deg/s"``, ``"3.9 kg"``, ``"1e-4 rad/Nm"``, or a multiple of pi such as
+``"-pi/2"`` or ``"3*pi/4 rad"``.
+
+Physics (optional): a joint may carry ``beta`` (Hayati angle, default 0),
+``compliance`` (rad/Nm, default 0) and ``inertial: {mass, com}`` (kg; centre of mass
+in that joint's DH frame i, metres); the model may carry ``payload: {mass, com}``
+(com in the flange frame). See docs/model.md.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
+from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from .transforms import (
     is_rigid_transform,
     quaternion_from_rotation,
@@ -27,8 +33,9 @@ from .transforms import (
 DEFAULT_MODEL_RESOURCE = "powerball_lwa4p.yaml"
 JOINT_COUNT = 6
 
-_TOP_KEYS = {"name", "joints", "base", "frames"}
-_JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits"}
+_TOP_KEYS = {"name", "joints", "base", "frames", "payload"}
+_JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits", "beta", "compliance", "inertial"}
+_INERTIAL_KEYS = {"mass", "com"}
 _LIMIT_KEYS = {"lower", "upper", "velocity"}
 _POSE_KEYS = {"xyz", "rpy", "quaternion", "matrix"}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
@@ -37,10 +44,12 @@ _UNIT_SCALE = {
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
+    "mass": {"kg": 1.0, "g": 1e-3},
+    "compliance": {"rad/Nm": 1.0, "mrad/Nm": 1e-3, "urad/Nm": 1e-6, "deg/Nm": math.pi / 180.0},
 }
 _VALUE_PATTERN = re.compile(
     r"^\s*(?P<sign>[+-])?\s*(?P<number>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*"
-    r"(?P<pi>pi)?\s*(/\s*(?P<divisor>\d+(\.\d*)?))?\s*(?P<unit>[a-z/]+)?\s*$"
+    r"(?P<pi>pi)?\s*(/\s*(?P<divisor>\d+(\.\d*)?))?\s*(?P<unit>[A-Za-z/]+)?\s*$"
 )
 
 
@@ -48,9 +57,12 @@ _PLAUSIBLE = {
     "length": (20.0, "millimetres", "205 mm"),
     "angle": (2.0 * math.pi + 1e-9, "degrees", "170 deg"),
     "angular_velocity": (20.0, "deg/s", "72 deg/s"),
+    "mass": (1000.0, "grams", "3.9 kg"),
+    "compliance": (0.1, "a stiffness in Nm/rad rather than a compliance", "1e-4 rad/Nm"),
 }
 """Largest magnitude accepted per kind (m, rad, rad/s): beyond it a plain number is a unit mistake
-(20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a drive's)."""
+(20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a drive's,
+a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing)."""
 
 
 class ModelFileError(ValueError):
@@ -64,7 +76,7 @@ class ModelFileError(ValueError):
 def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
     """A finite float in SI units from a number or a string such as ``"170 deg"``.
 
-    ``kind`` is ``length``, ``angle`` or ``angular_velocity``.
+    ``kind`` is ``length``, ``angle``, ``angular_velocity``, ``mass`` or ``compliance``.
     """
     if isinstance(value, bool) or value is None:
         raise ModelFileError(source, key, f"expected a number, got {value!r}")
@@ -89,10 +101,10 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
             scales = _UNIT_SCALE[kind]
             if unit not in scales:
                 raise ModelFileError(
-                    source, key, f"unit {unit!r} is not a {kind} unit (use {', '.join(scales)})"
+                    source, key, f"unit {unit!r} is not {_article(kind)} unit (use {', '.join(scales)})"
                 )
-            if match["pi"] and kind == "length":
-                raise ModelFileError(source, key, "a length cannot be a multiple of pi")
+            if match["pi"] and kind != "angle":
+                raise ModelFileError(source, key, f"a {kind.replace('_', ' ')} cannot be a multiple of pi")
             number *= scales[unit]
     else:
         raise ModelFileError(source, key, f"expected a number, got {type(value).__name__}")
@@ -106,6 +118,11 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
             f"(write it with its unit, e.g. {hint!r}, or in SI units)",
         )
     return number
+
+
+def _article(kind: str) -> str:
+    words = kind.replace("_", " ")
+    return f"{'an' if words[0] in 'aeiou' else 'a'} {words}"
 
 
 def _require_mapping(value: Any, source: str, key: str) -> dict:
@@ -130,6 +147,17 @@ def _vector(value: Any, length: int, kind: str, source: str, key: str) -> np.nda
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise ModelFileError(source, key, f"expected a list of {length} numbers, got {value!r}")
     return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
+
+
+def _inertial(value: Any, source: str, key: str) -> Inertial:
+    """``{mass: KG, com: [x, y, z]}`` (com defaults to the frame origin)."""
+    mapping = _require_mapping(value, source, key)
+    _check_keys(mapping, _INERTIAL_KEYS, {"mass"}, source, key)
+    mass = parse_quantity(mapping["mass"], "mass", source, f"{key}.mass")
+    if mass < 0.0:
+        raise ModelFileError(source, f"{key}.mass", f"must not be negative, got {mass!r} kg")
+    com = _vector(mapping.get("com", [0, 0, 0]), 3, "length", source, f"{key}.com")
+    return Inertial(mass, (float(com[0]), float(com[1]), float(com[2])))
 
 
 def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
@@ -195,6 +223,9 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
             a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
             alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
             lower=lower, upper=upper, velocity=velocity,
+            beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
+            compliance=parse_quantity(entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"),
+            inertial=None if entry.get("inertial") is None else _inertial(entry["inertial"], source, f"{key}.inertial"),
         ))
     if len({joint.name for joint in joints}) != len(joints):
         raise ModelFileError(source, "joints", "joint names must be unique")
@@ -225,7 +256,9 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 f"unknown parent {parent!r} (use flange or a frame defined above: {', '.join(sorted(known))})",
             )
         frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
-    return RobotModel(name=name.strip(), joints=tuple(joints), transform_base_to_world=base, frames=tuple(frames))
+    payload = None if data.get("payload") is None else _inertial(data["payload"], source, "payload")
+    return RobotModel(name=name.strip(), joints=tuple(joints), transform_base_to_world=base, frames=tuple(frames),
+                      payload=payload)
 
 
 def load_model(path: str | Path | None = None) -> RobotModel:
@@ -265,18 +298,35 @@ def _pose_to_dict(transform: np.ndarray) -> dict:
     }
 
 
+def _inertial_to_dict(inertial: Inertial) -> dict:
+    return {"mass": float(inertial.mass), "com": [float(v) for v in inertial.com]}
+
+
 def model_to_dict(model: RobotModel) -> dict:
-    """Plain mapping of the model in SI units (floats at full precision)."""
+    """Plain mapping of the model in SI units (floats at full precision).
+
+    ``beta``, ``compliance`` and ``inertial`` are written only where set (nonzero / present),
+    so a purely geometric model reads as before.
+    """
     data: dict[str, Any] = {"name": model.name, "joints": []}
     for joint in model.joints:
-        data["joints"].append({
+        entry: dict[str, Any] = {
             "name": joint.name,
             "theta_offset": float(joint.theta_offset),
             "d": float(joint.d),
             "a": float(joint.a),
             "alpha": float(joint.alpha),
-            "limits": {"lower": float(joint.lower), "upper": float(joint.upper), "velocity": float(joint.velocity)},
-        })
+        }
+        if joint.beta != 0.0:
+            entry["beta"] = float(joint.beta)
+        entry["limits"] = {"lower": float(joint.lower), "upper": float(joint.upper), "velocity": float(joint.velocity)}
+        if joint.compliance != 0.0:
+            entry["compliance"] = float(joint.compliance)
+        if joint.inertial is not None:
+            entry["inertial"] = _inertial_to_dict(joint.inertial)
+        data["joints"].append(entry)
+    if model.payload is not None:
+        data["payload"] = _inertial_to_dict(model.payload)
     if not np.array_equal(model.transform_base_to_world, np.eye(4)):
         data["base"] = {"matrix": [[float(v) for v in row] for row in model.transform_base_to_world]}
     if model.frames:
@@ -294,7 +344,7 @@ def model_to_yaml(model: RobotModel, header: str = "") -> str:
     """
     body = yaml.safe_dump(model_to_dict(model), sort_keys=False, default_flow_style=None, width=120)
     comment = "".join(f"# {line}\n" for line in header.splitlines())
-    return comment + "# SI units: metres, radians, rad/s.\n" + body
+    return comment + "# SI units: metres, radians, rad/s, kg, rad/Nm.\n" + body
 
 
 def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:
