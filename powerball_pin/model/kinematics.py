@@ -1,14 +1,25 @@
-"""Forward kinematics and frame Jacobians through Pinocchio, from the generated URDF.
+"""Forward kinematics, frame Jacobians and gravity through Pinocchio, from the generated URDF.
 
 Frame names: ``world``, ``base_link``, ``link_1`` .. ``link_6`` (the moving
 joint frames), ``flange`` (DH frame 6) and every fixed frame of the model file.
 Jacobians map joint velocities to the frame's spatial velocity ``[v; omega]``,
 expressed either in the frame (``LOCAL``) or at the frame origin with world axes
 (``LOCAL_WORLD_ALIGNED``).
+
+Under load (``deflected=True``) the arm is at the effective angles
+``q_eff = q - C g(q)`` (``C = diag(compliance)``, ``g`` Pinocchio's generalized gravity
+on the URDF's inertials, gravity along -z of the world; see :mod:`.gravity`), and the
+Jacobian is that of the deflected pose with respect to the commanded ``q``:
+``J(q_eff) (I - C dg/dq)``.
+
+Single calls are kept thin (issue 14): frame ids are cached, the configuration is checked
+with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the frame
+asked for is updated (``forwardKinematics`` + ``updateFramePlacement``, ``computeFrameJacobian``).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -19,6 +30,7 @@ from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
 ReferenceFrame = Literal["local_world_aligned", "local"]
+_FLOAT64 = np.dtype(np.float64)
 
 _REFERENCE = {
     "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
@@ -36,40 +48,106 @@ class Kinematics:
         self.data = self.model.createData()
         if self.model.nq != model.dof:
             raise ValueError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
+        self._frame_ids: dict[str, int] = {}
+        for index, frame in enumerate(self.model.frames):
+            self._frame_ids.setdefault(frame.name, index)  # first match, as Model.getFrameId
+        self._nq = self.model.nq
+        self._ones = np.ones(self._nq)
+        self._shape = (self._nq,)
+        self.compliance = model.compliances()
         self.flange_frame_id = self.frame_id("flange")
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of a link or fixed frame, with a clear error if unknown."""
-        if not self.model.existFrame(name):
+        frame_id = self._frame_ids.get(name)
+        if frame_id is None:
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
             raise KeyError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
-        return self.model.getFrameId(name)
+        return frame_id
 
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        q = np.asarray(q, dtype=float).reshape(-1)
-        if q.shape != (self.model.nq,):
-            raise ValueError(f"configuration must have {self.model.nq} joint angles, got {q.size}")
-        if not np.all(np.isfinite(q)):
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape:
+            q = np.asarray(q, dtype=float).reshape(-1)
+            if q.shape != (self._nq,):
+                raise ValueError(f"configuration must have {self._nq} joint angles, got {q.size}")
+        # the sum is finite iff every angle is (NaN and inf propagate); it overflows only past 1e307
+        if not math.isfinite(q.dot(self._ones)) and not np.all(np.isfinite(q)):
             raise ValueError("configuration contains NaN or infinite joint angles")
         return q
 
-    def transform_frame_to_world(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
-        """4x4 pose of ``frame`` in the world at configuration ``q``."""
-        frame_id = self.frame_id(frame)
-        pin.framesForwardKinematics(self.model, self.data, self._configuration(q))
-        return self.data.oMf[frame_id].homogeneous.copy()
+    def _deflect(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        return q - self.compliance * pin.computeGeneralizedGravity(self.model, self.data, q)
+
+    def gravity_torques(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Pinocchio's generalized gravity ``g(q)`` (Nm): the torque that holds the arm still."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self._configuration(q)).copy()
+
+    def deflected_configuration(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Effective joint angles under gravity, ``q - C g(q)`` (rad)."""
+        return self._deflect(self._configuration(q))
+
+    def transform_frame_to_world(
+        self, q: ArrayLike, frame: str = "flange", deflected: bool = False
+    ) -> NDArray[np.float64]:
+        """4x4 pose of ``frame`` in the world at configuration ``q`` (under gravity if ``deflected``)."""
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            frame_id = self.frame_id(frame)
+        # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot path
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
+                or not math.isfinite(q.dot(self._ones)):
+            q = self._configuration(q)
+        if deflected:
+            q = self._deflect(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
 
     def frame_jacobian(
+        self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned",
+        deflected: bool = False,
+    ) -> NDArray[np.float64]:
+        """6x6 frame Jacobian ``[v; omega] = J dq`` in the chosen reference frame.
+
+        With ``deflected`` it is the Jacobian of the deflected pose with respect to the
+        commanded angles, ``J(q_eff) (I - C dg/dq)``.
+        """
+        reference_frame = _REFERENCE.get(reference)
+        if reference_frame is None:
+            raise ValueError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            frame_id = self.frame_id(frame)
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
+                or not math.isfinite(q.dot(self._ones)):
+            q = self._configuration(q)
+        if not deflected:
+            return pin.computeFrameJacobian(self.model, self.data, q, frame_id, reference_frame)
+        gravity_derivative = pin.computeGeneralizedGravityDerivatives(self.model, self.data, q)
+        q_eff = self._deflect(q)
+        jacobian = pin.computeFrameJacobian(self.model, self.data, q_eff, frame_id, reference_frame)
+        return jacobian @ (np.eye(self._nq) - self.compliance[:, None] * gravity_derivative)
+
+    def frame_jacobian_reference(
         self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned"
     ) -> NDArray[np.float64]:
-        """6x6 frame Jacobian ``[v; omega] = J dq`` in the chosen reference frame."""
+        """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` + ``getFrameJacobian``).
+
+        Kept as the reference the thin :meth:`frame_jacobian` is tested against.
+        """
         if reference not in _REFERENCE:
             raise ValueError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
-        frame_id = self.frame_id(frame)
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(self.model, self.data, frame_id, _REFERENCE[reference]).copy()
+        return pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _REFERENCE[reference]).copy()
+
+    def transform_frame_to_world_reference(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
+        """The all-frames path (``framesForwardKinematics``), the reference for :meth:`transform_frame_to_world`."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"configuration must be {self._nq} finite joint angles")
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
 
     def joint_placements(self, q: ArrayLike) -> NDArray[np.float64]:
         """World poses of the moving joint frames ``link_1..link_6``, shape (6, 4, 4).
@@ -79,12 +157,21 @@ class Kinematics:
         pin.forwardKinematics(self.model, self.data, self._configuration(q))
         return np.array([self.data.oMi[i].homogeneous for i in range(1, self.model.njoints)])
 
-    def transforms_frame_to_world(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
+    def transforms_frame_to_world(
+        self, q: ArrayLike, frame: str = "flange", deflected: bool = False
+    ) -> NDArray[np.float64]:
         """Loop of :meth:`transform_frame_to_world` over N configurations, (N, 4, 4)."""
         frame_id = self.frame_id(frame)
         q = np.atleast_2d(np.asarray(q, dtype=float))
+        if q.ndim != 2 or q.shape[1] != self._nq:
+            raise ValueError(f"configurations must have shape (N, {self._nq}), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError("configurations contain NaN or infinite joint angles")
         poses = np.empty((q.shape[0], 4, 4))
+        model, data = self.model, self.data
         for k, qk in enumerate(q):
-            pin.framesForwardKinematics(self.model, self.data, self._configuration(qk))
-            poses[k] = self.data.oMf[frame_id].homogeneous
+            if deflected:
+                qk = self._deflect(qk)
+            pin.forwardKinematics(model, data, qk)
+            poses[k] = pin.updateFramePlacement(model, data, frame_id).homogeneous
         return poses
