@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError, UnknownNameError
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
@@ -47,7 +48,7 @@ class Kinematics:
         self.model = pin.buildModelFromXML(self.urdf)
         self.data = self.model.createData()
         if self.model.nq != model.dof:
-            raise ValueError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
+            raise ModelError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
         self._frame_ids: dict[str, int] = {}
         for index, frame in enumerate(self.model.frames):
             self._frame_ids.setdefault(frame.name, index)  # first match, as Model.getFrameId
@@ -62,17 +63,17 @@ class Kinematics:
         frame_id = self._frame_ids.get(name)
         if frame_id is None:
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
-            raise KeyError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
+            raise UnknownNameError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
         return frame_id
 
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape:
             q = np.asarray(q, dtype=float).reshape(-1)
             if q.shape != (self._nq,):
-                raise ValueError(f"configuration must have {self._nq} joint angles, got {q.size}")
+                raise ModelError(f"configuration must have {self._nq} joint angles, got {q.size}")
         # the sum is finite iff every angle is (NaN and inf propagate); it overflows only past 1e307
         if not math.isfinite(q.dot(self._ones)) and not np.all(np.isfinite(q)):
-            raise ValueError("configuration contains NaN or infinite joint angles")
+            raise ModelError("configuration contains NaN or infinite joint angles")
         return q
 
     def _deflect(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -113,7 +114,7 @@ class Kinematics:
         """
         reference_frame = _REFERENCE.get(reference)
         if reference_frame is None:
-            raise ValueError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+            raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
         frame_id = self._frame_ids.get(frame)
         if frame_id is None:
             frame_id = self.frame_id(frame)
@@ -135,7 +136,7 @@ class Kinematics:
         Kept as the reference the thin :meth:`frame_jacobian` is tested against.
         """
         if reference not in _REFERENCE:
-            raise ValueError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+            raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
@@ -145,7 +146,7 @@ class Kinematics:
         """The all-frames path (``framesForwardKinematics``), the reference for :meth:`transform_frame_to_world`."""
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"configuration must be {self._nq} finite joint angles")
+            raise ModelError(f"configuration must be {self._nq} finite joint angles")
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
 
@@ -164,9 +165,9 @@ class Kinematics:
         frame_id = self.frame_id(frame)
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if q.ndim != 2 or q.shape[1] != self._nq:
-            raise ValueError(f"configurations must have shape (N, {self._nq}), got {q.shape}")
+            raise ModelError(f"configurations must have shape (N, {self._nq}), got {q.shape}")
         if not np.all(np.isfinite(q)):
-            raise ValueError("configurations contain NaN or infinite joint angles")
+            raise ModelError("configurations contain NaN or infinite joint angles")
         poses = np.empty((q.shape[0], 4, 4))
         model, data = self.model, self.data
         for k, qk in enumerate(q):

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..errors import ModelError
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from .transforms import (
     is_rigid_transform,
@@ -65,7 +66,7 @@ _PLAUSIBLE = {
 a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing)."""
 
 
-class ModelFileError(ValueError):
+class ModelFileError(ModelError):
     """A model file is malformed; the message names the file, the key and the problem."""
 
     def __init__(self, source: str, key: str, problem: str) -> None:
