@@ -5,6 +5,7 @@ from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_fram
 from .model.kinematics import Kinematics
 from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
 from .model.robot_model import DHJoint, FixedFrame, RobotModel
+from .model.robot_wrapper import load_robot
 from .model.urdf import urdf_from_model
 
 __version__ = "0.1.0"
@@ -20,6 +21,7 @@ __all__ = [
     "dh_transform",
     "forward_kinematics_dh",
     "joint_frame_transforms",
+    "load_robot",
     "load_model",
     "model_to_yaml",
     "save_model",

@@ -48,4 +48,8 @@
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><sphere radius="0.010732581"/></geometry><material name="frame_marker"/></visual>
   </link>
   <joint name="tool_joint" type="fixed"><parent link="flange"/><child link="tool"/><origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 1.5707963267948966"/></joint>
+  <link name="base"/>
+  <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/><child link="base"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <link name="tool0"/>
+  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
 </robot>

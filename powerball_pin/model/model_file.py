@@ -238,7 +238,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         base = _pose(base_map, source, "base")
 
     frames: list[FixedFrame] = []
-    reserved = {FLANGE_FRAME, WORLD_FRAME, "base"} | {joint.name for joint in joints}
+    reserved = {FLANGE_FRAME, WORLD_FRAME, "base", "base_link", "tool0"} | {joint.name for joint in joints}
     frame_map = data.get("frames") or {}
     frame_map = _require_mapping(frame_map, source, "frames")
     for frame_name, entry in frame_map.items():

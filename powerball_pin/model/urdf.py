@@ -6,6 +6,7 @@ Chain (``A_i`` is eq. 4.1 evaluated at ``theta = theta_offset_i``)::
           --joint_1(origin I,      axis z)--> link_1
           --joint_i(origin A_{i-1}, axis z)--> link_i          (i = 2..6)
           --flange_joint(origin A_6)--> flange --fixed--> tool / marker frames
+    base_link --fixed--> base;  flange --fixed--> tool0   (ROS-Industrial frames, REP 199)
 
 Because ``Rz(q) Rz(theta_offset) = Rz(theta_offset) Rz(q)``, moving each
 offset into the next joint's origin gives exactly eq. 4.2; the origin of
@@ -34,6 +35,10 @@ from .robot_model import FLANGE_FRAME, DHJoint, Inertial, RobotModel
 from .transforms import rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
+ROS_BASE_FRAME = "base"
+"""ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``."""
+ROS_TOOL_FRAME = "tool0"
+"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to ``flange``."""
 INERTIA_SPHERE_RADIUS = 0.05
 """Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see above)."""
 
@@ -177,5 +182,28 @@ def urdf_from_model(model: RobotModel) -> str:
             f'  <joint name="{frame.name}_joint" type="fixed"><parent link="{frame.parent}"/>'
             f'<child link="{frame.name}"/>{_origin_of_transform(frame.transform_frame_to_parent)}</joint>',
         ]
+    lines += _ros_industrial_frames(model)
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
+
+
+def transform_tool0_to_flange(model: RobotModel) -> np.ndarray:
+    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis points into
+    the arm instead of out of the flange (so z always points out of the flange; x stays the flange's)."""
+    last = model.joints[-1]
+    transform = dh_transform(*last.dh(), last.beta)  # DH frame 5 -> flange
+    outward = float(transform[:3, 3] @ transform[:3, 2])  # flange origin beyond the wrist along flange z?
+    return np.diag([1.0, 1.0, 1.0, 1.0]) if outward >= 0.0 else np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def _ros_industrial_frames(model: RobotModel) -> list[str]:
+    """REP 199 / ROS-Industrial frames: ``base`` (the robot's base, z up along axis 1, x forward: DH frame 0, so
+    identical to ``base_link``) and ``tool0`` (the flange, z out of it)."""
+    return [
+        f'  <link name="{ROS_BASE_FRAME}"/>',
+        f'  <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/>'
+        f'<child link="{ROS_BASE_FRAME}"/>{_origin((0, 0, 0), (0, 0, 0))}</joint>',
+        f'  <link name="{ROS_TOOL_FRAME}"/>',
+        f'  <joint name="flange-tool0" type="fixed"><parent link="{FLANGE_FRAME}"/><child link="{ROS_TOOL_FRAME}"/>'
+        f"{_origin_of_transform(transform_tool0_to_flange(model))}</joint>",
+    ]

@@ -1,0 +1,40 @@
+"""The model as a ``pinocchio.RobotWrapper``, the form the Pinocchio ecosystem passes robots around in.
+
+``load_robot(model)`` is what ``example-robot-data``'s ``load("ur5")`` and
+``robot_descriptions``' ``load_robot_description(...)`` give for their robots: a
+``RobotWrapper`` with ``model``, ``data``, ``visual_model``, ``collision_model`` and ``q0``.
+So it goes straight into pink (``pink.Configuration(robot.model, robot.data, q)``,
+``pink.visualization.start_meshcat_visualizer(robot)``) and into Pinocchio's
+``MeshcatVisualizer(robot.model, robot.collision_model, robot.visual_model)``.
+
+The kinematic model is built from :func:`urdf_from_model`, so the frame names are the
+URDF's: ``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, the model's
+fixed frames, and the ROS-Industrial ``base`` and ``tool0``. The visual model holds the
+URDF's primitive shapes (cylinders and spheres, no mesh files). The URDF has no
+``<collision>`` elements, so the collision model is a copy of the visual one: the same
+cylinders and spheres, which are convex and cheap for collision checks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .model_file import default_model
+from .robot_model import RobotModel
+from .urdf import urdf_from_model
+
+
+def load_robot(model: RobotModel | None = None) -> pin.RobotWrapper:
+    """``RobotWrapper`` of ``model`` (default: the embedded Powerball) with visual and collision models.
+
+    ``robot.q0`` is the zero configuration (radians), inside the limits of the shipped models.
+    """
+    model = default_model() if model is None else model
+    urdf = urdf_from_model(model)
+    pin_model = pin.buildModelFromXML(urdf)
+    visual_model = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.VISUAL)
+    collision_model = visual_model.copy()
+    robot = pin.RobotWrapper(pin_model, collision_model, visual_model)
+    robot.q0 = np.zeros(pin_model.nq)
+    return robot
