@@ -9,7 +9,7 @@ import numpy as np
 
 from ..model.model_file import load_model
 from ..model.robot_model import RobotModel
-from ..model.transforms import transform_from_xyz_quaternion
+from ..model.transforms import quaternion_to_wxyz, transform_from_xyz_quaternion
 from . import CliError
 
 QUATERNION_NORM_TOLERANCE = 1e-6
@@ -38,22 +38,31 @@ def finite_float(text: str) -> float:
 
 
 def add_pose_arguments(parser: argparse.ArgumentParser, what: str = "target pose") -> None:
-    """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat W X Y Z``; ``--orthonormalize``."""
+    """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat-wxyz W X Y Z`` (alias ``--quat``) or
+    ``--quat-xyzw X Y Z W`` (the ROS / scipy order); ``--orthonormalize``."""
     pose = parser.add_mutually_exclusive_group(required=True)
     pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="T",
                       help=f"{what} as a 4x4 homogeneous transform, 16 numbers row-major (translation in metres)")
     pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="position in metres")
-    parser.add_argument("--quat", nargs=4, type=finite_float, metavar=("W", "X", "Y", "Z"),
-                        help="orientation as a unit quaternion (w, x, y, z), with --xyz")
+    quaternion = parser.add_mutually_exclusive_group()
+    quaternion.add_argument("--quat-wxyz", "--quat", dest="quat_wxyz", nargs=4, type=finite_float,
+                            metavar=("W", "X", "Y", "Z"),
+                            help="orientation as a unit quaternion in the order w x y z (scalar first), with --xyz")
+    quaternion.add_argument("--quat-xyzw", dest="quat_xyzw", nargs=4, type=finite_float,
+                            metavar=("X", "Y", "Z", "W"),
+                            help="orientation as a unit quaternion in the order x y z w (scalar last: ROS "
+                            "geometry_msgs, scipy as_quat(), pin.Quaternion.coeffs()), with --xyz")
     parser.add_argument("--orthonormalize", action="store_true",
                         help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded matrices)")
 
 
 def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     """The 4x4 pose of :func:`add_pose_arguments`; ValueError naming the problem."""
+    given = [(values, order) for values, order in ((args.quat_wxyz, "wxyz"), (args.quat_xyzw, "xyzw"))
+             if values is not None]
     if args.matrix is not None:
-        if args.quat is not None:
-            raise CliError("--quat goes with --xyz, not with --matrix")
+        if given:
+            raise CliError("--quat-wxyz / --quat-xyzw go with --xyz, not with --matrix")
         matrix = np.array(args.matrix, dtype=float).reshape(4, 4)
         if args.orthonormalize:
             u, _, vt = np.linalg.svd(matrix[:3, :3])
@@ -61,11 +70,12 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
                 raise CliError("--matrix: the 3x3 block is a reflection, not a rotation")
             matrix[:3, :3] = u @ vt
         return matrix
-    if args.quat is None:
-        raise CliError("--xyz needs --quat W X Y Z")
+    if not given:
+        raise CliError("--xyz needs --quat-wxyz W X Y Z or --quat-xyzw X Y Z W")
     if args.orthonormalize:
         raise CliError("--orthonormalize goes with --matrix")
-    norm = math.sqrt(sum(x * x for x in args.quat))
+    values, order = given[0]
+    norm = math.sqrt(sum(x * x for x in values))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise CliError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
-    return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)
+        raise CliError(f"--quat-{order} must be a unit quaternion ({' '.join(order)}), its norm is {norm:.6g}")
+    return transform_from_xyz_quaternion(np.array(args.xyz), quaternion_to_wxyz(np.array(values) / norm, order))

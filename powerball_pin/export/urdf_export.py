@@ -25,8 +25,11 @@ from ..errors import ExportError
 from ..model.model_file import parse_quantity
 from ..model.robot_model import RobotModel
 from ..model.transforms import (
+    QUATERNION_KEYS,
     invert_transform,
     is_rigid_transform,
+    quaternion_key,
+    quaternion_to_wxyz,
     rpy_from_rotation,
     transform_from_xyz_quaternion,
     transform_from_xyz_rpy,
@@ -91,25 +94,27 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
         return CameraFrame(_matrix(data, source, "matrix"))
     if not isinstance(data, dict):
         raise ExportError(f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report")
-    found = _find_report_key(data) if not ({"matrix", "xyz", "rpy", "quaternion"} & set(data)) else None
+    pose_keys = {"matrix", "xyz", "rpy", *QUATERNION_KEYS}
+    found = _find_report_key(data) if not (pose_keys & set(data)) else None
     if found is not None:
         key, value = found
         matrix = _matrix(value, source, key)
         if key == "transform_world_to_camera":
             matrix = invert_transform(matrix)
         return CameraFrame(matrix, parent=_REPORT_KEYS[key])
-    allowed = {"name", "parent", "matrix", "xyz", "rpy", "quaternion"}
+    allowed = {"name", "parent", *pose_keys}
     unknown = set(data) - allowed
     if unknown:
         raise ExportError(f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
                          f"or a report with {' or '.join(_REPORT_KEYS)})")
     if "matrix" in data:
-        if {"xyz", "rpy", "quaternion"} & set(data):
+        if (pose_keys - {"matrix"}) & set(data):
             raise ExportError(f"{source}: give either matrix or xyz with rpy/quaternion, not both")
         transform = _matrix(data["matrix"], source, "matrix")
     else:
-        if "rpy" in data and "quaternion" in data:
-            raise ExportError(f"{source}: give only one of rpy and quaternion")
+        orientations = [key for key in ("rpy", *QUATERNION_KEYS) if key in data]
+        if len(orientations) > 1:
+            raise ExportError(f"{source}: give only one of {' and '.join(orientations)}")
 
         def vector(key: str, length: int, kind: str, default: list) -> NDArray[np.float64]:
             value = data.get(key, default)
@@ -118,11 +123,13 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
             return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
 
         xyz = vector("xyz", 3, "length", [0, 0, 0])
-        if "quaternion" in data:
-            quaternion = vector("quaternion", 4, "length", [1, 0, 0, 0])
+        quaternion_name = quaternion_key(data)
+        if quaternion_name is not None:
+            order = QUATERNION_KEYS[quaternion_name]
+            quaternion = vector(quaternion_name, 4, "length", [])
             if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
-                raise ExportError(f"{source}: quaternion (w x y z) must have unit norm")
-            transform = transform_from_xyz_quaternion(xyz, quaternion)
+                raise ExportError(f"{source}: {quaternion_name} ({' '.join(order)}) must have unit norm")
+            transform = transform_from_xyz_quaternion(xyz, quaternion_to_wxyz(quaternion, order))
         else:
             transform = transform_from_xyz_rpy(xyz, vector("rpy", 3, "angle", [0, 0, 0]))
     try:

@@ -25,8 +25,11 @@ import yaml
 from ..errors import ModelError
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from .transforms import (
+    QUATERNION_KEYS,
     is_rigid_transform,
     quaternion_from_rotation,
+    quaternion_key,
+    quaternion_to_wxyz,
     transform_from_xyz_quaternion,
     transform_from_xyz_rpy,
 )
@@ -38,7 +41,7 @@ _TOP_KEYS = {"name", "joints", "base", "frames", "payload"}
 _JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits", "beta", "compliance", "inertial"}
 _INERTIAL_KEYS = {"mass", "com"}
 _LIMIT_KEYS = {"lower", "upper", "velocity"}
-_POSE_KEYS = {"xyz", "rpy", "quaternion", "matrix"}
+_POSE_KEYS = {"xyz", "rpy", "matrix", *QUATERNION_KEYS}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
 
 _UNIT_SCALE = {
@@ -162,10 +165,15 @@ def _inertial(value: Any, source: str, key: str) -> Inertial:
 
 
 def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
-    """A 4x4 transform from ``xyz`` plus one of ``rpy``, ``quaternion`` (w x y z) or ``matrix``."""
-    orientations = [name for name in ("rpy", "quaternion", "matrix") if name in mapping]
+    """A 4x4 transform from ``xyz`` plus one of ``rpy``, a quaternion or ``matrix``.
+
+    Quaternion keys (:data:`~.transforms.QUATERNION_KEYS`): ``quaternion_wxyz``, ``quaternion_xyzw``, or
+    ``quaternion`` meaning w x y z.
+    """
+    orientations = [name for name in ("rpy", *QUATERNION_KEYS, "matrix") if name in mapping]
     if len(orientations) > 1:
-        raise ModelFileError(source, key, f"give only one of rpy, quaternion, matrix (got {orientations})")
+        raise ModelFileError(source, key, f"give only one of rpy, quaternion_wxyz, quaternion_xyzw, matrix "
+                             f"(got {orientations})")
     if "matrix" in mapping:
         if "xyz" in mapping:
             raise ModelFileError(source, key, "matrix already holds the translation; drop xyz")
@@ -179,11 +187,14 @@ def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
             raise ModelFileError(source, f"{key}.matrix", "not a rigid transform (R orthonormal, last row 0 0 0 1)")
         return matrix
     xyz = _vector(mapping.get("xyz", [0, 0, 0]), 3, "length", source, f"{key}.xyz")
-    if "quaternion" in mapping:
-        quaternion = _vector(mapping["quaternion"], 4, "length", source, f"{key}.quaternion")
-        if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
-            raise ModelFileError(source, f"{key}.quaternion", "quaternion (w x y z) must have unit norm")
-        return transform_from_xyz_quaternion(xyz, quaternion)
+    quaternion_name = quaternion_key(mapping)
+    if quaternion_name is not None:
+        order = QUATERNION_KEYS[quaternion_name]
+        values = _vector(mapping[quaternion_name], 4, "length", source, f"{key}.{quaternion_name}")
+        if abs(np.linalg.norm(values) - 1.0) > 1e-6:
+            raise ModelFileError(source, f"{key}.{quaternion_name}",
+                                 f"quaternion ({' '.join(order)}) must have unit norm")
+        return transform_from_xyz_quaternion(xyz, quaternion_to_wxyz(values, order))
     rpy = _vector(mapping.get("rpy", [0, 0, 0]), 3, "angle", source, f"{key}.rpy")
     return transform_from_xyz_rpy(xyz, rpy)
 
@@ -295,7 +306,7 @@ def model_from_yaml(text: str, source: str = "<model>") -> RobotModel:
 def _pose_to_dict(transform: np.ndarray) -> dict:
     return {
         "xyz": [float(v) for v in transform[:3, 3]],
-        "quaternion": [float(v) for v in quaternion_from_rotation(transform[:3, :3])],
+        "quaternion_wxyz": [float(v) for v in quaternion_from_rotation(transform[:3, :3])],
     }
 
 
@@ -345,7 +356,7 @@ def model_to_yaml(model: RobotModel, header: str = "") -> str:
     """
     body = yaml.safe_dump(model_to_dict(model), sort_keys=False, default_flow_style=None, width=120)
     comment = "".join(f"# {line}\n" for line in header.splitlines())
-    return comment + "# SI units: metres, radians, rad/s, kg, rad/Nm.\n" + body
+    return comment + "# SI units: metres, radians, rad/s, kg, rad/Nm. Quaternions: quaternion_wxyz = w x y z.\n" + body
 
 
 def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:

@@ -2,7 +2,13 @@
 
 Conventions: a transform ``T_a_to_b`` (4x4) maps coordinates in frame ``a`` to
 frame ``b``: ``p_b = T_a_to_b @ p_a``. Roll-pitch-yaw follows URDF:
-``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``. Quaternions are ``(w, x, y, z)``.
+``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``. Quaternions are ``(w, x, y, z)`` inside the
+package; ROS, scipy and ``pin.Quaternion.coeffs()`` use ``(x, y, z, w)``. Wherever a
+quaternion is read or written the order is named, and this module is the one place that
+converts: :func:`quaternion_to_wxyz` / :func:`quaternion_from_wxyz` with an order of
+:data:`QUATERNION_ORDERS`, and :data:`QUATERNION_KEYS` / :func:`quaternion_key` for the
+keys a file may use (``quaternion_wxyz``, ``quaternion_xyzw``; a bare ``quaternion``
+means w x y z).
 """
 
 from __future__ import annotations
@@ -114,6 +120,42 @@ def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
         q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
     q = np.array(q)
     return q if q[0] >= 0 else -q
+
+
+QUATERNION_ORDERS: tuple[str, ...] = ("wxyz", "xyzw")
+"""The two component orders in use: ours (and Eigen's constructor, MuJoCo) and ROS/scipy/``coeffs()``."""
+QUATERNION_KEYS: dict[str, str] = {"quaternion_wxyz": "wxyz", "quaternion_xyzw": "xyzw", "quaternion": "wxyz"}
+"""Keys of a pose mapping in a file that hold a quaternion, and the order each one means."""
+
+
+def _check_order(order: str) -> None:
+    if order not in QUATERNION_ORDERS:
+        raise ModelError(f"quaternion order must be one of {', '.join(QUATERNION_ORDERS)}, got {order!r}")
+
+
+def quaternion_to_wxyz(values: ArrayLike, order: str) -> NDArray[np.float64]:
+    """Quaternion(s) (..., 4) given in ``order`` ('wxyz' or 'xyzw') as (w, x, y, z)."""
+    _check_order(order)
+    q = np.asarray(values, dtype=float)
+    return q.copy() if order == "wxyz" else np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+
+
+def quaternion_from_wxyz(quaternion_wxyz: ArrayLike, order: str) -> NDArray[np.float64]:
+    """Quaternion(s) (..., 4) in (w, x, y, z) written in ``order`` ('wxyz' or 'xyzw')."""
+    _check_order(order)
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    return q.copy() if order == "wxyz" else np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+def quaternion_key(mapping: dict) -> str | None:
+    """The quaternion key of a pose mapping (one of :data:`QUATERNION_KEYS`), None if it has none.
+
+    More than one is refused (``ModelError``): a file must name one order.
+    """
+    keys = [key for key in QUATERNION_KEYS if key in mapping]
+    if len(keys) > 1:
+        raise ModelError(f"give one quaternion key, not {' and '.join(keys)}")
+    return keys[0] if keys else None
 
 
 def transform_from_rotation_translation(
