@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..model.model_file import load_model
-from ..model.robot_model import RobotModel
-from ..model.transforms import transform_from_xyz_quaternion
+if TYPE_CHECKING:  # the model modules load when a command runs, not when the parser is built
+    from ..model.robot_model import RobotModel
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 
@@ -22,6 +22,8 @@ def add_model_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def model_from_args(args: argparse.Namespace) -> RobotModel:
+    from ..model.model_file import load_model
+
     return load_model(args.model)
 
 
@@ -67,4 +69,6 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     norm = math.sqrt(sum(x * x for x in args.quat))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise ValueError(f"--quat must be a unit quaternion (w, x, y, z), its norm is {norm:.6g}")
+    from ..model.transforms import transform_from_xyz_quaternion
+
     return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)

@@ -6,16 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..export import (
-    camera_from_argument,
-    write_dh_csv,
-    write_dh_json,
-    write_mjcf,
-    write_opw,
-    write_ros_package,
-    write_urdf,
-)
-from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER
 from .arguments import add_model_argument, model_from_args
 
 FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw")
@@ -38,8 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
                         "(row-major T_camera_to_world, metres)")
     export.add_argument("--package-name", help="ros-package: package name (default: <model>_description)")
-    export.add_argument("--maintainer", default=DEFAULT_MAINTAINER, help="ros-package: maintainer name")
-    export.add_argument("--maintainer-email", default=DEFAULT_EMAIL, help="ros-package: maintainer e-mail")
+    export.add_argument("--maintainer", help="ros-package: maintainer name (default: powerball-pin export)")
+    export.add_argument("--maintainer-email", help="ros-package: maintainer e-mail (default: maintainer@example.com)")
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
     export.add_argument("--force", action="store_true", help="ros-package: write into a non-empty directory")
     export.add_argument("--approximate", action="store_true",
@@ -53,6 +43,10 @@ def _frame_options_used(args: argparse.Namespace) -> bool:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    from ..export.dh_table import write_dh_csv, write_dh_json
+    from ..export.opw import write_opw
+    from ..export.urdf_export import camera_from_argument, write_urdf
+
     model = model_from_args(args)
     output = Path(args.output)
     camera = camera_from_argument(args.with_camera) if args.with_camera else None
@@ -65,13 +59,19 @@ def run_export(args: argparse.Namespace) -> int:
         write_urdf(model, output, include_frames, camera)
         print(f"wrote {output}")
     elif args.format == "mjcf":
+        from ..export.mjcf import write_mjcf
+
         exported = write_mjcf(model, output, include_frames, camera)
         print(f"wrote {output}")
         for note in exported.notes:
             print(f"note: {note}", file=sys.stderr)
     elif args.format == "ros-package":
+        from ..export.ros_package import DEFAULT_EMAIL, DEFAULT_MAINTAINER, write_ros_package
+
+        maintainer = DEFAULT_MAINTAINER if args.maintainer is None else args.maintainer
+        email = DEFAULT_EMAIL if args.maintainer_email is None else args.maintainer_email
         files = write_ros_package(model, output, args.package_name, include_frames, camera,
-                                  args.maintainer, args.maintainer_email, args.license, overwrite=args.force)
+                                  maintainer, email, args.license, overwrite=args.force)
         print(f"wrote ROS 2 (ament_cmake) package {output} ({len(files)} files)")
     elif args.format == "dh":
         suffix = output.suffix.lower()

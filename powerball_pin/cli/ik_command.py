@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..ik import describe, solve_ik
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 
@@ -30,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_ik(args: argparse.Namespace) -> int:
+    from ..ik import describe, solve_ik
+
     model = model_from_args(args)
     target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous, respect_limits=not args.all)

@@ -9,8 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.kinematics import Kinematics
-from ..model.urdf import urdf_from_model
 from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
 
@@ -30,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_urdf(args: argparse.Namespace) -> int:
+    from ..model.urdf import urdf_from_model
+
     text = urdf_from_model(model_from_args(args))
     if args.output:
         Path(args.output).write_text(text)
@@ -39,6 +39,8 @@ def run_urdf(args: argparse.Namespace) -> int:
 
 
 def run_fk(args: argparse.Namespace) -> int:
+    from ..model.kinematics import Kinematics
+
     model = model_from_args(args)
     if len(args.q) != model.dof:
         raise CliError(f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}")

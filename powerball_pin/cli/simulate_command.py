@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..measurement.simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
+from ..measurement.simulation_settings import SEQUENCE_KINDS, SimulationSettings
 from .arguments import add_model_argument, finite_float, model_from_args
 
 
@@ -54,6 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    from ..measurement.simulator import simulate_dataset
+
     settings = SimulationSettings(
         seed=args.seed,
         sequence=args.sequence,

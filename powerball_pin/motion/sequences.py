@@ -16,13 +16,17 @@ Joint indices in :attr:`Segment.joint` are 0-based (0 = joint 1).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model.robot_model import RobotModel
-from .observability import ObservabilityReport, observability_index, trajectory_observability
 from .profiles import BoundedJerkProfile
 from .trajectory import JointTrajectory, Segment
+
+if TYPE_CHECKING:
+    from .observability import ObservabilityReport, observability_index, trajectory_observability
 
 __all__ = [
     "DEFAULT_AMPLITUDES",
@@ -38,6 +42,18 @@ __all__ = [
 
 DEFAULT_AMPLITUDES = np.radians([90.0, 60.0, 60.0, 90.0, 60.0, 90.0])
 """Default out-and-back amplitude per joint (rad) of :func:`calibration_sequence`."""
+
+_OBSERVABILITY_NAMES = ("ObservabilityReport", "observability_index", "trajectory_observability")
+
+
+def __getattr__(name: str) -> Any:
+    """Re-export the observability names on first use (PEP 562), so that building a
+    sequence (``powerball simulate``, the CAN rehearsal) does not load SciPy."""
+    if name in _OBSERVABILITY_NAMES:
+        from . import observability
+
+        return getattr(observability, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class _Builder:

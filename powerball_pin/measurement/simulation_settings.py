@@ -1,0 +1,78 @@
+"""The settings of a simulated calibration run (:class:`SimulationSettings`), SI units.
+
+Kept apart from :mod:`powerball_pin.measurement.simulator` and free of NumPy so that
+``powerball simulate --help`` can show the defaults without loading the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
+READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
+"""Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Everything that shapes a simulated run (SI units). Defaults mimic the thesis's setup."""
+
+    seed: int = 0
+    sequence: str = "joint-by-joint"
+    marker_count: int = 3
+    noise_m: float = 1e-4
+    bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    dropout_rate: float = 0.02
+    dropout_burst_frames: float = 6.0
+    outlier_rate: float = 0.0
+    delay_s: float = 1.5
+    joint_rate_hz: float = 250.0
+    joint_jitter: float = 0.3
+    joint_gap_count: int = 3
+    max_joint_gap_s: float = 1.8
+    encoder_noise_rad: float = 1e-5
+    tracker_rate_hz: float = 120.0
+    tracker_jitter_s: float = 2e-4
+    record_margin_s: float = 2.0
+    length_tolerance_m: float = 2e-3
+    angle_tolerance_rad: float = math.radians(0.3)
+    perturb_unidentifiable: bool = True
+    camera_distance_m: float = 2.5
+    start: tuple[float, ...] = READY_POSE
+    pose_count: int | None = None
+    """Poses of a multi-joint (default 12) or static-poses (default 40) run."""
+    velocity_scale: float = 0.5
+    dwell_s: float = 1.0
+    with_velocities: bool = True
+
+    def __post_init__(self) -> None:
+        if self.sequence not in SEQUENCE_KINDS:
+            raise ValueError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
+        checks = {
+            "marker_count": self.marker_count >= 1,
+            "noise_m": self.noise_m >= 0,
+            "dropout_rate": 0 <= self.dropout_rate < 1,
+            "dropout_burst_frames": self.dropout_burst_frames >= 1,
+            "outlier_rate": 0 <= self.outlier_rate < 1,
+            "joint_rate_hz": self.joint_rate_hz > 0,
+            "joint_jitter": 0 <= self.joint_jitter < 1,
+            "joint_gap_count": self.joint_gap_count >= 0,
+            "max_joint_gap_s": self.max_joint_gap_s >= 0,
+            "encoder_noise_rad": self.encoder_noise_rad >= 0,
+            "tracker_rate_hz": self.tracker_rate_hz > 0,
+            "tracker_jitter_s": self.tracker_rate_hz > 0 and 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
+            "record_margin_s": self.record_margin_s >= 0,
+            "camera_distance_m": self.camera_distance_m > 0.5,
+            "pose_count": self.pose_count is None or self.pose_count >= 1,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
+                                         f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
+            raise ValueError("invalid simulation setting(s): "
+                             + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
+        if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
+            raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
+        if not math.isfinite(self.delay_s):
+            raise ValueError("delay_s must be finite")
