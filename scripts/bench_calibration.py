@@ -20,15 +20,17 @@ import numpy as np
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.solvers import thesis_gauss_newton
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     joint_by_joint_configurations,
-    perturbed_model,
     synthetic_observations,
 )
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 
 def main() -> None:
@@ -41,7 +43,7 @@ def main() -> None:
 
     rng = np.random.default_rng(args.seed)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:args.markers],
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:args.markers],
                            args.noise)
     sweep = max(20, (args.samples - 70) // 6)
     q = joint_by_joint_configurations(nominal, start=np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1]),

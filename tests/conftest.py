@@ -10,6 +10,7 @@ import pytest
 from hypothesis import settings
 
 from powerball_pin import FixedFrame, RobotModel, default_model, load_model
+from powerball_pin.model.perturbation import perturbed_model as dh_perturbed_model
 from powerball_pin.model.transforms import transform_from_xyz_rpy
 
 # CI runs the property tests on a fixed example sequence (no flaky red builds); locally they explore anew.
@@ -26,11 +27,8 @@ def random_transform(rng: np.random.Generator, translation_scale: float = 0.5) -
 
 
 def perturbed_model(model: RobotModel, rng: np.random.Generator, with_frames: bool = True) -> RobotModel:
-    """Every one of the 24 DH values changed (cm, degrees), a random base and tool frame."""
-    table = model.dh_table()
-    table[:, [0, 3]] += rng.uniform(-0.1, 0.1, (model.dof, 2)) + np.sign(rng.uniform(-1, 1, (model.dof, 2))) * 0.01
-    table[:, [1, 2]] += rng.uniform(-0.02, 0.02, (model.dof, 2)) + np.sign(rng.uniform(-1, 1, (model.dof, 2))) * 0.002
-    perturbed = model.with_dh_table(table).with_base(random_transform(rng))
+    """Every one of the 24 DH values changed (up to 2 cm, 0.1 rad), a random base and tool frame."""
+    perturbed = dh_perturbed_model(model, rng, 0.02, 0.1, distribution="uniform").with_base(random_transform(rng))
     if with_frames:
         tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
         marker = FixedFrame("marker_1", "tool", random_transform(rng, 0.05))

@@ -7,20 +7,22 @@ from powerball_pin.calibration.measurement_model import MarkerMeasurementModel, 
 from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.parameters import CalibrationState, ParameterSpace, rotation_exp
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     marker_positions,
-    perturbed_model,
 )
 from powerball_pin.model.dh_kinematics import positions_dh
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 
 @pytest.fixture
 def setup():
     rng = np.random.default_rng(3)
-    model = perturbed_model(default_model(), rng)
+    model = perturbed_model(default_model(), rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")
     q = model.random_configurations(7, rng)
     state = CalibrationState(model.dh_table(), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:2])
     positions = np.zeros((7, 2, 3))

@@ -15,16 +15,18 @@ from powerball_pin.calibration.identifiability import NO_VELOCITY_REASON
 from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     joint_by_joint_configurations,
-    perturbed_model,
     synthetic_observations,
 )
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
 from powerball_pin.model.kinematics import Kinematics
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 NOISE = 2e-4  # tracker noise per axis, metres
 # The DH entries a position-only tracker cannot separate from the camera pose, the marker
@@ -39,7 +41,7 @@ START = np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1])
 def _random_poses_case(seed, count=1500, noise=NOISE, markers=2, mask=MASK):
     rng = np.random.default_rng(seed)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, mask=mask), DEFAULT_CAMERA_POSE,
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=mask), DEFAULT_CAMERA_POSE,
                            DEFAULT_MARKER_OFFSETS[:markers], noise)
     observations = synthetic_observations(truth, nominal.random_configurations(count, rng), rng, dropout=0.05)
     return nominal, truth, observations
@@ -107,7 +109,7 @@ def test_outliers_do_not_break_the_robust_fit():
 def test_joint_by_joint_sequence_uses_circle_point_analysis():
     rng = np.random.default_rng(8)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, mask=MASK), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS,
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=MASK), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS,
                            NOISE)
     q = joint_by_joint_configurations(nominal, start=START, samples_per_sweep=150)
     observations = synthetic_observations(truth, q, rng)
@@ -119,7 +121,7 @@ def test_joint_by_joint_sequence_uses_circle_point_analysis():
 def test_cpa_recovers_axis_directions_on_noise_free_data():
     rng = np.random.default_rng(2)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 0.0)
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 0.0)
     observations = synthetic_observations(truth, joint_by_joint_configurations(nominal, start=START), rng)
     cpa = circle_point_analysis(observations)
     assert sorted(cpa.axes) == [0, 1, 2, 3, 4, 5]

@@ -24,10 +24,10 @@ from powerball_pin.can.arm import Arm, ArmConfig
 from powerball_pin.can.simulated_arm import SimulatedArm
 from powerball_pin.cli import main
 from powerball_pin.measurement.recording import TrackerLog, read_joint_log, read_tracker_log, write_tracker_log
-from powerball_pin.measurement.simulator import perturbed_model
 from powerball_pin.measurement.synchronisation import build_samples, estimate_delay
 from powerball_pin.model.dh_kinematics import positions_dh
 from powerball_pin.model.model_file import save_model
+from powerball_pin.model.perturbation import perturbed_model
 from powerball_pin.model.transforms import transform_from_xyz_rpy
 from powerball_pin.motion.sequences import DEFAULT_AMPLITUDES, calibration_sequence
 

@@ -140,12 +140,12 @@ def test_approximate_calibrated_model_lists_what_was_dropped(nominal_model):
 def test_approximate_is_better_than_ignoring_the_calibration():
     """The nearest OPW set of a calibrated arm must beat the nominal OPW set on the calibrated FK."""
     from powerball_pin.export.opw import flange_error
-    from powerball_pin.measurement.simulator import perturbed_model
     from powerball_pin.model.model_file import default_model
+    from powerball_pin.model.perturbation import perturbed_model
 
     nominal = default_model()
-    calibrated = perturbed_model(nominal, np.random.default_rng(11), length_tolerance=0.002,
-                                 angle_tolerance=np.radians(0.3))
+    calibrated = perturbed_model(nominal, np.random.default_rng(11), 0.002, np.radians(0.3),
+                                 distribution="uniform")
     q = calibrated.random_configurations(1000, np.random.default_rng(12))
     approximate = flange_error(calibrated, opw_parameters(calibrated, approximate=True), q)
     baseline = flange_error(calibrated, opw_parameters(nominal), q)

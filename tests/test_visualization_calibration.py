@@ -10,13 +10,15 @@ import pytest
 
 from powerball_pin.calibration.report import save_samples
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     joint_by_joint_configurations,
-    perturbed_model,
 )
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
 from powerball_pin.model.model_file import default_model, save_model
+from powerball_pin.model.perturbation import perturbed_model
 from powerball_pin.visualization.calibration_files import load_calibration_view_data, save_calibration_view_data
 from powerball_pin.visualization.calibration_view import AxisLine, CalibrationViewData, draw_calibration
 from powerball_pin.visualization.static_html import RecordingWindow
@@ -29,7 +31,7 @@ def simulated(seed: int = 3, samples_per_sweep: int = 40) -> tuple[CalibrationVi
     """A perturbed "true" robot seen without camera error, as the calibrated model; returns data and truth."""
     rng = np.random.default_rng(seed)
     nominal = default_model()
-    true = perturbed_model(nominal, rng, length_std=0.01, angle_std=0.02)
+    true = perturbed_model(nominal, rng, 0.01, 0.02, distribution="gaussian")
     q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]),
                                       samples_per_sweep=samples_per_sweep)
     flange = joint_frame_transforms(true, q)[:, -1]
@@ -178,7 +180,7 @@ def test_view_of_a_real_calibration_result_agrees_with_its_error_figures():
 
     rng = np.random.default_rng(0)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
     q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60)
     result = calibrate(synthetic_observations(truth, q, rng), nominal)
     data = view_data_from_result(result)

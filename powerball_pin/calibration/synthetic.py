@@ -1,6 +1,7 @@
 """In-memory synthetic calibration data with known truth (tests, benchmark, demo).
 
-A true robot is the nominal one with its DH values perturbed; the tracker sees
+A true robot is the nominal one with its DH values perturbed
+(:func:`powerball_pin.model.perturbation.perturbed_model`); the tracker sees
 ``y = T_world_to_camera T_flange_to_world(q) m_k + noise`` (isotropic Gaussian,
 standard deviation ``noise_std`` metres per axis).
 """
@@ -8,7 +9,7 @@ standard deviation ``noise_std`` metres per axis).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,7 +24,10 @@ DEFAULT_CAMERA_POSE = transform_from_xyz_rpy([0.4, -1.8, 0.9], [1.45, 0.05, 0.25
 
 DEFAULT_MARKER_OFFSETS = np.array([[0.06, 0.02, 0.04], [-0.03, 0.07, 0.05], [0.02, -0.05, 0.09]])
 SWEEP_AMPLITUDE = math.radians(60.0)
+LENGTH_STD = 0.002
 ANGLE_STD = math.radians(0.2)
+"""Standard deviations (m, rad) of the DH errors of a synthetic true robot:
+``powerball_pin.model.perturbation.perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")``."""
 
 
 @dataclass(frozen=True)
@@ -32,20 +36,6 @@ class SyntheticTruth:
     transform_world_to_camera: NDArray[np.float64]
     marker_offsets: NDArray[np.float64]
     noise_std: float
-
-
-def perturbed_model(model: RobotModel, rng: np.random.Generator, length_std: float = 0.002,
-                    angle_std: float = ANGLE_STD, mask: ArrayLike | None = None) -> RobotModel:
-    """``model`` with Gaussian errors on its DH values (lengths in m, angles in rad).
-
-    ``mask`` (6, 4) bool limits which entries are perturbed.
-    """
-    table = model.dh_table()
-    scale = np.tile([angle_std, length_std, length_std, angle_std], (6, 1))
-    delta = rng.normal(size=table.shape) * scale
-    if mask is not None:
-        delta = np.where(np.asarray(mask, bool), delta, 0.0)
-    return replace(model.with_dh_table(table + delta), name=f"{model.name}_true")
 
 
 def marker_positions(truth: SyntheticTruth, q: ArrayLike, rng: np.random.Generator | None = None,

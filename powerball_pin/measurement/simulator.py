@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.model_file import default_model
+from ..model.perturbation import perturbed_model
 from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
 from ..model.transforms import invert_transform, transform_from_rotation_translation
 from ..motion.sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
@@ -74,17 +75,6 @@ class SimulatedDataset:
         """Write joints.csv, tracker.csv, dataset.json, model_nominal.yaml and truth.json."""
         comment = f"simulated by powerball_pin.measurement.simulator (seed {self.settings.seed}, {self.settings.sequence})"
         return write_dataset(directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment)
-
-
-def perturbed_model(model: RobotModel, rng: np.random.Generator, length_tolerance: float, angle_tolerance: float,
-                    perturb_unidentifiable: bool = True) -> RobotModel:
-    """Nominal DH table + uniform errors within +-tolerance (lengths d, a; angles theta_offset, alpha)."""
-    tolerance = np.array([angle_tolerance, length_tolerance, length_tolerance, angle_tolerance])
-    delta = rng.uniform(-1.0, 1.0, (model.dof, 4)) * tolerance
-    if not perturb_unidentifiable:
-        for joint, column in UNIDENTIFIABLE_DH:
-            delta[joint, column] = 0.0
-    return model.with_dh_table(model.dh_table() + delta)
 
 
 def camera_pose(rng: np.random.Generator, distance: float, target: NDArray[np.float64] | None = None
@@ -159,8 +149,11 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     settings = SimulationSettings() if settings is None else settings
     nominal = default_model() if model is None else model
     rng = np.random.default_rng(settings.seed)
+    mask = np.ones((nominal.dof, 4), dtype=bool)
+    if not settings.perturb_unidentifiable:
+        mask[tuple(np.array(UNIDENTIFIABLE_DH).T)] = False
     true_model = perturbed_model(nominal, rng, settings.length_tolerance_m, settings.angle_tolerance_rad,
-                                 settings.perturb_unidentifiable)
+                                 distribution="uniform", mask=mask)
     world_to_camera = camera_pose(rng, settings.camera_distance_m)
     offsets = marker_offsets(rng, settings.marker_count)
     names = [f"marker_{k + 1}" for k in range(settings.marker_count)]
