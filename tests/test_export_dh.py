@@ -40,7 +40,7 @@ def test_csv_reimports_to_the_same_model(nominal_model, tmp_path, seed):
 
 def test_json_reimports_to_the_same_model(nominal_model):
     model = perturbed_model(nominal_model, np.random.default_rng(5))
-    _assert_same_model(model, model_from_dh_json(dh_json_text(model)))
+    _assert_same_model(model, model_from_dh_json(text=dh_json_text(model)))
 
 
 def test_csv_header_names_units_and_rows(nominal_model):
@@ -58,7 +58,7 @@ def test_hand_written_csv_in_degrees_and_millimetres(nominal_model):
     for joint, limit in zip(nominal_model.joints, degrees, strict=True):
         lines.append(f"{joint.name},{math.degrees(joint.theta_offset)},{joint.d * 1000},{joint.a * 1000},"
                      f"{math.degrees(joint.alpha)},{-limit},{limit},72")
-    model = model_from_dh_csv("\n".join(lines) + "\n")
+    model = model_from_dh_csv(text="\n".join(lines) + "\n")
     np.testing.assert_allclose(model.dh_table(), nominal_model.dh_table(), atol=1e-12)
     for a, b in zip(model.joint_limits(), nominal_model.joint_limits(), strict=True):
         np.testing.assert_allclose(a, b, atol=1e-12)
@@ -73,14 +73,14 @@ def test_beta_column_zero_is_accepted_nonzero_is_refused(nominal_model):
     for line in lines[start + 1:]:
         cells = line.split(",")
         with_beta.append(",".join([*cells[:5], "0.0", *cells[5:]]))
-    table = read_dh_csv("\n".join(with_beta) + "\n")
+    table = read_dh_csv(text="\n".join(with_beta) + "\n")
     assert table.beta is not None and np.all(table.beta == 0.0)
-    _assert_same_model(model_from_dh_csv("\n".join(with_beta) + "\n"), nominal_model)
+    _assert_same_model(model_from_dh_csv(text="\n".join(with_beta) + "\n"), nominal_model)
     cells = with_beta[start + 3].split(",")
     cells[5] = "0.001"
     with_beta[start + 3] = ",".join(cells)
     with pytest.raises(DHTableError, match=r"row 3 \(joint_3\), beta.*Hayati"):
-        model_from_dh_csv("\n".join(with_beta) + "\n")
+        model_from_dh_csv(text="\n".join(with_beta) + "\n")
 
 
 def test_missing_limits_need_a_template(nominal_model):
@@ -88,8 +88,8 @@ def test_missing_limits_need_a_template(nominal_model):
     lines += [f"{j.name},{j.theta_offset!r},{j.d!r},{j.a!r},{j.alpha!r}" for j in nominal_model.joints]
     text = "\n".join(lines) + "\n"
     with pytest.raises(DHTableError, match="no joint limits"):
-        model_from_dh_csv(text)
-    model = model_from_dh_csv(text, template=nominal_model)
+        model_from_dh_csv(text=text)
+    model = model_from_dh_csv(text=text, template=nominal_model)
     assert model.joints == nominal_model.joints
 
 
@@ -108,9 +108,19 @@ def test_missing_limits_need_a_template(nominal_model):
 )
 def test_bad_csv_names_the_problem(header, row, message):
     with pytest.raises(DHTableError, match=message):
-        model_from_dh_csv(f"{header}\n{row}\n")
+        model_from_dh_csv(text=f"{header}\n{row}\n")
 
 
 def test_unreadable_file_is_a_clear_error(tmp_path):
     with pytest.raises(DHTableError, match=r"missing\.csv: file: cannot be read"):
         read_dh_csv(tmp_path / "missing.csv")
+
+
+def test_path_and_text_are_explicit(tmp_path, nominal_model):
+    path = tmp_path / "one line.csv"  # a file name without a newline, text without one: no guessing either way
+    path.write_text(dh_csv_text(nominal_model))
+    _assert_same_model(model_from_dh_csv(str(path)), model_from_dh_csv(text=path.read_text()))
+    with pytest.raises(TypeError, match=r"exactly one of path= .* or text="):
+        read_dh_csv(path, text=path.read_text())
+    with pytest.raises(TypeError, match="exactly one of path="):
+        model_from_dh_json()

@@ -248,12 +248,14 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
                    None if frames is None else tuple(frames), {**metadata, "source": source})
 
 
-def _text_and_source(path_or_text: str | Path, is_path: bool, source: str | None,
+def _text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
     """The text to parse and the name errors give it: a file's contents and path, or the text itself."""
-    if not is_path:
-        return str(path_or_text), source or default_source
-    path = Path(path_or_text)
+    if (path is None) == (text is None):
+        raise TypeError("give exactly one of path= (a file) or text= (its contents)")
+    if text is not None:
+        return text, source or default_source
+    path = Path(path)
     source = source or str(path)
     try:
         return path.read_text(), source
@@ -261,10 +263,13 @@ def _text_and_source(path_or_text: str | Path, is_path: bool, source: str | None
         raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
 
 
-def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
-    """Parse a DH CSV (a path, or the text itself when it contains a newline)."""
-    is_path = isinstance(path_or_text, Path) or "\n" not in str(path_or_text)
-    text, source = _text_and_source(path_or_text, is_path, source, "<csv>")
+def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:
+    """Parse a DH CSV from a file (``path``) or from its contents (``text=``); exactly one of them.
+
+    ``source`` names the input in error messages (default: the path, or ``<csv>``).
+    TypeError if both or neither are given; :class:`DHTableError` for bad content.
+    """
+    text, source = _text_and_source(path, text, source, "<csv>")
     comments: list[tuple[int, str]] = []
     data_lines: list[tuple[int, str]] = []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -316,10 +321,13 @@ def read_dh_csv(path_or_text: str | Path, source: str | None = None) -> DHTable:
     return _assemble(source, model_name, names, values, base, frames, metadata)
 
 
-def read_dh_json(path_or_text: str | Path, source: str | None = None) -> DHTable:
-    """Parse a DH JSON (a path, or the text itself when it starts with ``{``)."""
-    is_path = isinstance(path_or_text, Path) or not str(path_or_text).lstrip().startswith("{")
-    text, source = _text_and_source(path_or_text, is_path, source, "<json>")
+def read_dh_json(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:
+    """Parse a DH JSON from a file (``path``) or from its contents (``text=``); exactly one of them.
+
+    ``source`` names the input in error messages (default: the path, or ``<json>``).
+    TypeError if both or neither are given; :class:`DHTableError` for bad content.
+    """
+    text, source = _text_and_source(path, text, source, "<json>")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
@@ -408,11 +416,13 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
                       frames=tuple(frames))
 
 
-def model_from_dh_csv(path_or_text: str | Path, template: RobotModel | None = None) -> RobotModel:
-    """Read a DH CSV back to a model (see :func:`model_from_dh_table`)."""
-    return model_from_dh_table(read_dh_csv(path_or_text), template)
+def model_from_dh_csv(path: str | Path | None = None, template: RobotModel | None = None, *,
+                      text: str | None = None) -> RobotModel:
+    """Read a DH CSV (a file, or ``text=`` its contents) back to a model (see :func:`model_from_dh_table`)."""
+    return model_from_dh_table(read_dh_csv(path, text=text), template)
 
 
-def model_from_dh_json(path_or_text: str | Path, template: RobotModel | None = None) -> RobotModel:
-    """Read a DH JSON back to a model (see :func:`model_from_dh_table`)."""
-    return model_from_dh_table(read_dh_json(path_or_text), template)
+def model_from_dh_json(path: str | Path | None = None, template: RobotModel | None = None, *,
+                       text: str | None = None) -> RobotModel:
+    """Read a DH JSON (a file, or ``text=`` its contents) back to a model (see :func:`model_from_dh_table`)."""
+    return model_from_dh_table(read_dh_json(path, text=text), template)

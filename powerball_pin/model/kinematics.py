@@ -45,6 +45,20 @@ class Kinematics:
             raise KeyError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
         return self.model.getFrameId(name)
 
+    def configuration(self, q: ArrayLike) -> NDArray[np.float64]:
+        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio directly).
+
+        Args:
+            q: joint angles q1..q6, radians (any array-like of ``model.nq`` numbers).
+
+        Returns:
+            A float array of shape (nq,).
+
+        Raises:
+            ValueError: for a wrong number of angles or a NaN / infinite angle.
+        """
+        return self._configuration(q)
+
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self.model.nq,):

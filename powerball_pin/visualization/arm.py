@@ -81,7 +81,7 @@ class ArmVisual:
 
     def display(self, q: ArrayLike) -> None:
         """Place every link at configuration ``q`` (radians)."""
-        self.visualizer.display(self.kinematics._configuration(q))
+        self.visualizer.display(self.kinematics.configuration(q))
 
     def link_transforms(self, q: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """Scene-node name (relative to ``root``) -> 4x4 pose in the arm's world frame at ``q``."""
@@ -89,7 +89,7 @@ class ArmVisual:
 
         model, data = self.kinematics.model, self.kinematics.data
         geometry_data = self._geometry_data
-        pin.forwardKinematics(model, data, self.kinematics._configuration(q))
+        pin.forwardKinematics(model, data, self.kinematics.configuration(q))
         pin.updateGeometryPlacements(model, data, self.geometry, geometry_data)
         return {f"visuals/{g.name}": applyScalingOnHomegeneousTransform(geometry_data.oMg[i].homogeneous, g.meshScale)
                 for i, g in enumerate(self.geometry.geometryObjects)}

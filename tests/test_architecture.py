@@ -1,0 +1,192 @@
+"""The import graph of ``powerball_pin`` follows the layers of docs/architecture.md.
+
+Every module is parsed with :mod:`ast` (nothing is imported or executed); each
+``import`` / ``from ... import`` statement, at module level or inside a function,
+is an edge, except those under ``if TYPE_CHECKING:`` (annotations only). Checks:
+
+* no subpackage imports one on its own layer or above it (the table below,
+  bottom up: model -> motion, ik, export -> measurement -> calibration, can ->
+  visualization -> cli; the package ``__init__`` and ``data`` at the bottom);
+* no cycle between modules, and none between subpackages;
+* every subpackage is in the table and named in docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = "powerball_pin"
+SOURCE = ROOT / PACKAGE
+ROOT_GROUP = "(root)"  # powerball_pin/__init__.py and other top-level modules
+LAYERS: dict[str, int] = {
+    ROOT_GROUP: 0,
+    "data": 0,
+    "model": 1,
+    "motion": 2,
+    "ik": 2,
+    "export": 2,
+    "measurement": 3,
+    "calibration": 4,
+    "can": 4,
+    "visualization": 5,
+    "cli": 6,
+}
+ENTRY_POINTS = {f"{PACKAGE}.__main__": "cli"}  # `python -m powerball_pin` is the CLI
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES: dict[str, Path] = {_module_name(p): p for p in sorted(SOURCE.rglob("*.py"))}
+
+
+def _is_package(module: str) -> bool:
+    return MODULES[module].name == "__init__.py"
+
+
+def _is_type_checking_block(node: ast.AST) -> bool:
+    test = node.test if isinstance(node, ast.If) else None
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _resolve_from(module: str, node: ast.ImportFrom) -> str:
+    """The absolute module name a ``from X import ...`` in ``module`` reads from."""
+    if not node.level:
+        return node.module or ""
+    package = module if _is_package(module) else module.rpartition(".")[0]
+    parts = package.split(".")
+    return ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
+
+
+def _imports(module: str) -> set[str]:
+    """Modules of this package that ``module`` imports (resolved, relative imports included)."""
+    tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if _is_type_checking_block(node):
+            for child in node.orelse:  # the else branch runs
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve_from(module, node)
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names)  # `from . import submodule`
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return {name for name in found if name in MODULES and name != module}
+
+
+GRAPH: dict[str, set[str]] = {module: _imports(module) for module in MODULES}
+
+
+def _group(module: str) -> str:
+    if module in ENTRY_POINTS:
+        return ENTRY_POINTS[module]
+    parts = module.split(".")
+    if len(parts) == 1 or (len(parts) == 2 and not _is_package(module)):
+        return ROOT_GROUP
+    return parts[1]
+
+
+def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` as a list of nodes (first == last), or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return [*path[path.index(target):], target]
+            if target not in state:
+                cycle = visit(target)
+                if cycle:
+                    return cycle
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            cycle = visit(node)
+            if cycle:
+                return cycle
+    return None
+
+
+def test_the_parser_sees_the_imports_it_should() -> None:
+    """Guards the checks below against an import resolver that silently finds nothing."""
+    assert f"{PACKAGE}.model.robot_model" in GRAPH[f"{PACKAGE}.model.dh_kinematics"]  # relative, module level
+    assert f"{PACKAGE}.cli.arguments" in GRAPH[f"{PACKAGE}.cli.model_commands"]
+    assert f"{PACKAGE}.can.arm" in GRAPH[f"{PACKAGE}.cli.arm_command"]  # inside a function
+    assert f"{PACKAGE}.cli" in GRAPH[f"{PACKAGE}.__main__"]  # `from .cli import main`
+    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_every_subpackage_has_a_layer_and_is_documented() -> None:
+    groups = {_group(module) for module in MODULES}
+    assert groups - set(LAYERS) == set(), "add the new subpackage to LAYERS here and to docs/architecture.md"
+    architecture = (ROOT / "docs" / "architecture.md").read_text()
+    missing = [name for name in LAYERS if name != ROOT_GROUP and f"`{name}/`" not in architecture]
+    assert missing == [], f"docs/architecture.md does not name {missing}"
+
+
+def test_imports_go_only_downward() -> None:
+    violations = []
+    for module, targets in GRAPH.items():
+        source = _group(module)
+        for target in sorted(targets):
+            destination = _group(target)
+            if destination != source and LAYERS[destination] >= LAYERS[source]:
+                violations.append(f"{module} (layer {LAYERS[source]}, {source}) imports {target} "
+                                  f"(layer {LAYERS[destination]}, {destination})")
+    assert violations == [], "\n".join(violations)
+
+
+def test_no_import_cycle_between_modules() -> None:
+    assert _find_cycle(GRAPH) is None, " -> ".join(_find_cycle(GRAPH) or [])
+
+
+def test_no_import_cycle_between_subpackages() -> None:
+    groups: dict[str, set[str]] = defaultdict(set)
+    for module, targets in GRAPH.items():
+        groups[_group(module)].update(_group(t) for t in targets if _group(t) != _group(module))
+    assert _find_cycle(groups) is None, " -> ".join(_find_cycle(groups) or [])
+
+
+@pytest.mark.parametrize("core", ["model", "motion", "ik", "export", "measurement", "calibration"])
+def test_core_never_imports_can_or_visualization(core: str) -> None:
+    offending = [f"{m} imports {t}" for m, targets in GRAPH.items() if _group(m) == core
+                 for t in targets if _group(t) in ("can", "visualization", "cli")]
+    assert offending == []
+
+
+
+def test_no_private_name_imported_across_subpackages() -> None:
+    offending = []
+    for module, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            base = _resolve_from(module, node)
+            if base in MODULES and _group(base) != _group(module):
+                offending += [f"{module} imports {base}.{a.name}" for a in node.names
+                              if a.name.startswith("_") and not a.name.startswith("__")]
+    assert offending == []
