@@ -192,3 +192,9 @@ def test_refuses_bad_name_and_non_empty_directory(nominal_model, tmp_path):
         write_ros_package(nominal_model, tmp_path / "b")
     write_ros_package(nominal_model, tmp_path / "b", overwrite=True)
     assert (tmp_path / "b" / "keep.txt").read_text() == "mine"
+
+
+def test_cli_default_plugin_is_the_exporters():
+    from powerball_pin.cli import export_command
+
+    assert export_command.MOCK_HARDWARE == MOCK_HARDWARE

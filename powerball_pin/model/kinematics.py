@@ -66,6 +66,20 @@ class Kinematics:
             raise UnknownNameError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
         return frame_id
 
+    def configuration(self, q: ArrayLike) -> NDArray[np.float64]:
+        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio directly).
+
+        Args:
+            q: joint angles q1..q6, radians (any array-like of ``model.nq`` numbers).
+
+        Returns:
+            A float array of shape (nq,).
+
+        Raises:
+            ValueError: for a wrong number of angles or a NaN / infinite angle.
+        """
+        return self._configuration(q)
+
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape:
             q = np.asarray(q, dtype=float).reshape(-1)
