@@ -249,11 +249,11 @@ def _parse_column(name: str, source: str) -> tuple[str, float]:
         if name.startswith(parameter + "_"):
             suffix = name[len(parameter) + 1:]
             kind = _KIND[parameter]
-            unit = _COLUMN_UNIT.get(suffix)
-            if unit is None or unit not in _UNIT_SCALE[kind]:
+            column_unit = _COLUMN_UNIT.get(suffix)
+            if column_unit is None or column_unit not in _UNIT_SCALE[kind]:
                 allowed = ", ".join(f"{parameter}_{u.replace('/', '_per_')}" for u in _UNIT_SCALE[kind])
                 raise DHTableError(source, f"column {name!r}", f"unknown unit {suffix!r} (use {allowed})")
-            return parameter, _UNIT_SCALE[kind][unit]
+            return parameter, _UNIT_SCALE[kind][column_unit]
     raise DHTableError(source, f"column {name!r}", "unknown column (expected joint, " +
                        ", ".join(f"{p}_<unit>" for p in PARAMETERS) + ")")
 
@@ -319,6 +319,7 @@ def _text_and_source(path: str | Path | None, text: str | None, source: str | No
         raise TypeError("give exactly one of path= (a file) or text= (its contents)")
     if text is not None:
         return text, source or default_source
+    assert path is not None  # checked above: exactly one of path and text
     path = Path(path)
     source = source or str(path)
     try:
@@ -481,8 +482,10 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         inertials = tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
     payload = dh.payload if dh.payload is not None else (template.payload if template is not None else None)
     joints = tuple(
-        DHJoint(name, *(float(v) for v in dh.table[i]), *(float(v) for v in limits[i]),
-                beta=float(beta[i]), compliance=float(compliance[i]), inertial=inertials[i])
+        DHJoint(name, theta_offset=float(dh.table[i][0]), d=float(dh.table[i][1]), a=float(dh.table[i][2]),
+                alpha=float(dh.table[i][3]), lower=float(limits[i][0]), upper=float(limits[i][1]),
+                velocity=float(limits[i][2]), beta=float(beta[i]), compliance=float(compliance[i]),
+                inertial=inertials[i])
         for i, name in enumerate(dh.joint_names)
     )
     if dh.transform_base_to_world is not None:

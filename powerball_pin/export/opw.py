@@ -106,10 +106,10 @@ class OPWParameters:
 
 def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
     """OPW tool pose in the OPW base for robot joint angles ``q`` (N, 6) or (6,) (closed form above)."""
-    q = np.asarray(q, dtype=float)
-    single = q.ndim == 1
-    q = np.atleast_2d(q) * np.asarray(params.sign_corrections, float) - np.asarray(params.offsets, float)
-    q1, q2, q3, q4, q5, q6 = q.T
+    angles = np.asarray(q, dtype=float)
+    single = angles.ndim == 1
+    q_opw = np.atleast_2d(angles) * np.asarray(params.sign_corrections, float) - np.asarray(params.offsets, float)
+    q1, q2, q3, q4, q5, q6 = q_opw.T
     psi3 = math.atan2(params.a2, params.c3)
     k = math.hypot(params.a2, params.c3)
     cx1 = params.c2 * np.sin(q2) + k * np.sin(q2 + q3 + psi3) + params.a1
@@ -130,7 +130,7 @@ def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
         np.stack([-s5 * c6, s5 * s6, c5], -1),
     ], axis=-2)
     rotation = r_0c @ r_ce
-    poses = np.zeros((q.shape[0], 4, 4))
+    poses = np.zeros((q_opw.shape[0], 4, 4))
     poses[:, :3, :3] = rotation
     poses[:, :3, 3] = centre + params.c4 * rotation[:, :, 2]
     poses[:, 3, 3] = 1.0

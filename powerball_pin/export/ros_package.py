@@ -40,7 +40,7 @@ DEFAULT_MAINTAINER = "powerball-pin export"
 DEFAULT_EMAIL = "maintainer@example.com"
 MOCK_HARDWARE = "mock_components/GenericSystem"
 """ros2_control's echoing hardware plugin (in the ROS package ``hardware_interface``)."""
-EXEC_DEPENDS = ("ament_index_python", "launch", "launch_ros", "robot_state_publisher", "joint_state_publisher_gui",
+EXEC_DEPENDS: tuple[str, ...] = ("ament_index_python", "launch", "launch_ros", "robot_state_publisher", "joint_state_publisher_gui",
                 "rviz2")
 """What ``launch/display.launch.py`` imports or starts."""
 

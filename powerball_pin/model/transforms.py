@@ -118,8 +118,8 @@ def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
     else:
         s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
         q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    return q if q[0] >= 0 else -q
+    quaternion = np.array(q, dtype=float)
+    return quaternion if quaternion[0] >= 0 else -quaternion
 
 
 QUATERNION_ORDERS: tuple[str, ...] = ("wxyz", "xyzw")
