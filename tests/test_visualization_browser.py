@@ -6,16 +6,15 @@ Set ``POWERBALL_UPDATE_SCREENSHOTS=1`` to copy the screenshots to ``docs/images/
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 from browser import pixels_near, pixels_of_hue, require_chromium, screenshot
-from test_visualization_calibration import simulated
 
 from powerball_pin.cli import main
-from powerball_pin.visualization.calibration_files import save_calibration_view_data
-from powerball_pin.visualization.calibration_view import CALIBRATED_RGB, MEASURED_RGB, NOMINAL_RGB
+from powerball_pin.visualization.calibration_view import CALIBRATED_RGB, NOMINAL_RGB
 from powerball_pin.visualization.ik_view import NEAREST_RGB, SOLUTION_COLORS
 
 IMAGES = Path(__file__).resolve().parents[1] / "docs" / "images"
@@ -50,17 +49,57 @@ def test_ik_page_shows_the_solution_arms(tmp_path, capsys):
     assert pixels_near(image, NEAREST_RGB, 60) > 500  # the gold plate under the nearest solution
 
 
-def test_calibration_page_shows_tracks_and_arm(tmp_path):
+def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """(x0, x1, y0, y1) pixel bounding box of a boolean image."""
+    ys, xs = np.nonzero(mask)
+    assert xs.size, "nothing found"
+    return int(xs.min()), int(xs.max()), int(ys.min()), int(ys.max())
+
+
+def _largest_white_card(image: np.ndarray) -> tuple[int, int, int, int]:
+    """Bounding box of the largest connected region of pure white pixels: the legend card."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(np.all(image >= 254, axis=2))
+    sizes = np.bincount(labels.ravel())[1:]
+    return _box(labels == 1 + int(np.argmax(sizes)))
+
+
+def _content(image: np.ndarray) -> np.ndarray:
+    """Pixels of drawn content: saturated colours or dark shades (not the grey floor or the light background),
+    without Meshcat's "Open Controls" button (top right)."""
+    pixels = image.astype(float)
+    high, low = pixels.max(axis=2), pixels.min(axis=2)
+    mask = (((high - low) / np.maximum(high, 1) > 0.25) & (high > 40)) | (high < 90)
+    mask[:24, 1000:] = False
+    return mask
+
+
+def test_demo_calibration_page_shows_both_errors_apart_and_the_legend_beside_the_data(tmp_path, capsys):
     require_chromium()
-    data, _ = simulated(samples_per_sweep=80)
-    save_calibration_view_data(tmp_path / "calibration", data)
-    page = tmp_path / "calibration.html"
-    assert main(["view", "calibration", str(tmp_path / "calibration"), "--residual-min", "5",
-                 "--html", str(page)]) == 0
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    calibrate_rms = re.search(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", capsys.readouterr().out).groups()
+    page, bare = tmp_path / "calibration.html", tmp_path / "bare.html"
+    directory = str(tmp_path / "demo" / "calibration")
+    assert main(["view", "calibration", directory, "--html", str(page)]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", out).groups() == calibrate_rms
+    assert main(["view", "calibration", directory, "--hide", "legend", "--html", str(bare)]) == 0
     image = screenshot(page, tmp_path / "calibration.png")
     _keep(tmp_path / "calibration.png", "view_calibration.png")
-    assert _background_fraction(image) < 0.8
-    assert pixels_near(image, NOMINAL_RGB) > 100, "nominal tracks (red lines) not drawn"
-    assert pixels_near(image, CALIBRATED_RGB) > 100, "calibrated tracks (blue lines) not drawn"
-    assert pixels_near(image, MEASURED_RGB, 30) > 100, "measured points not drawn"
+    legend = _largest_white_card(image)
+    lx0, lx1, ly0, ly1 = legend
+    assert (lx1 - lx0) > 250 and (ly1 - ly0) > 200, f"legend card too small: {legend}"
+    outside = np.ones(image.shape[:2], dtype=bool)
+    outside[ly0:ly1 + 1, lx0:lx1 + 1] = False  # the legend's own colour swatches do not count
+    calibrated = (np.linalg.norm(image.astype(float) - np.array(CALIBRATED_RGB) * 255, axis=2) < 40) & outside
+    nominal = (np.linalg.norm(image.astype(float) - np.array(NOMINAL_RGB) * 255, axis=2) < 40) & outside
+    assert calibrated.sum() > 300, f"calibrated-error colour: {calibrated.sum()} pixels"
+    assert nominal.sum() > 300, f"nominal-error colour: {nominal.sum()} pixels"
+    assert not (calibrated & nominal).any()  # the two colour classes never meet: distinguishable
+    assert np.linalg.norm(np.subtract(CALIBRATED_RGB, NOMINAL_RGB)) * 255 > 200
     assert pixels_of_hue(image, (0.93, 0.55, 0.14)) > 100, "the arm (orange links of the URDF) not drawn"
+    # the same scene without the legend: everything drawn lies outside the legend's box
+    data = _box(_content(screenshot(bare, tmp_path / "bare.png")))
+    dx0, dx1, dy0, dy1 = data
+    assert lx1 < dx0 or dx1 < lx0 or ly1 < dy0 or dy1 < ly0, f"legend {legend} intersects the data {data}"

@@ -18,7 +18,15 @@ from powerball_pin.calibration.synthetic import (
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
 from powerball_pin.model.model_file import default_model, save_model
 from powerball_pin.visualization.calibration_files import load_calibration_view_data, save_calibration_view_data
-from powerball_pin.visualization.calibration_view import AxisLine, CalibrationViewData, draw_calibration
+from powerball_pin.visualization.calibration_view import (
+    ERROR_SCALE_RGB,
+    AxisLine,
+    CalibrationViewData,
+    draw_calibration,
+    error_colors,
+    nice_factor,
+    track_segments,
+)
 from powerball_pin.visualization.static_html import RecordingWindow
 
 NOISE = 2e-4
@@ -59,29 +67,38 @@ def test_predicted_tracks_match_the_true_robot_and_the_nominal_one_does_not():
         data.predicted_positions("fitted")
 
 
-def test_scene_draws_points_tracks_axes_residuals_and_the_animated_arm():
+def test_scene_draws_points_error_vectors_tracks_axes_and_the_animated_arm():
     data, exact = simulated()
     window = RecordingWindow()
-    scene = draw_calibration(window.visualizer(), data, residual_threshold=0.005)
+    scene = draw_calibration(window.visualizer(), data, magnify=20.0)
     root = "/meshcat/calibration"
     seen = np.all(np.isfinite(data.measured_positions), axis=2)
     for k, name in enumerate(NAMES):
         np.testing.assert_allclose(_vertices(window, f"{root}/measured/{name}"), data.measured_positions[seen[:, k], k],
                                    atol=1e-6)  # float32 in the scene
-        np.testing.assert_allclose(_vertices(window, f"{root}/calibrated/{name}"), exact[:, k], atol=1e-6)
+        calibrated = _vertices(window, f"{root}/calibrated/{name}")  # segments: pairs of consecutive samples
+        np.testing.assert_allclose(calibrated[0::2], exact[:-1, k], atol=1e-6)
+        np.testing.assert_allclose(calibrated[1::2], exact[1:, k], atol=1e-6)
         nominal = _vertices(window, f"{root}/nominal/{name}")
-        assert np.max(np.linalg.norm(nominal - exact[:, k], axis=1)) > 0.005
+        assert np.max(np.linalg.norm(nominal[0::2] - exact[:-1, k], axis=1)) > 0.005
         assert scene.measured_points[name] == int(seen[:, k].sum())
-    # exactly the 22 mm outlier is above 5 mm: a segment from the prediction to the measurement
-    assert scene.residual_count == 1
-    np.testing.assert_allclose(_vertices(window, f"{root}/residuals"),
-                               [exact[7, 1], data.measured_positions[7, 1]], atol=1e-6)
+    # one error vector per seen marker position and model: from the measurement, 20 x (prediction - measurement)
+    rows, markers = np.nonzero(seen)
+    measured = data.measured_positions[rows, markers]
+    assert scene.error_vectors == {"nominal": rows.size, "calibrated": rows.size} and scene.magnify == 20
+    vectors = _vertices(window, f"{root}/errors/calibrated")
+    np.testing.assert_allclose(vectors[0::2], measured, atol=1e-6)
+    np.testing.assert_allclose(vectors[1::2], measured + 20 * (exact[rows, markers] - measured), atol=1e-5)
+    nominal_vectors = _vertices(window, f"{root}/errors/nominal")
+    np.testing.assert_allclose(nominal_vectors[1::2], measured + 20 * (data.predicted_positions("nominal")[rows, markers]
+                                                                       - measured), atol=1e-5)
     frames = joint_frame_transforms(data.calibrated, data.q[:1])[0]
     for j in range(1, 7):
         pose = window.scene_transform(f"{root}/axes/joint_{j}")
         assert abs(pose[:3, 1] @ frames[j - 1, :3, 2]) == pytest.approx(1.0, abs=1e-12)  # cylinder along the axis
         offset = pose[:3, 3] - frames[j - 1, :3, 3]
         np.testing.assert_allclose(np.cross(offset, frames[j - 1, :3, 2]), 0, atol=1e-12)  # centred on the line
+        assert f"{root}/axes/label_{j}" in window.object_paths()  # each rod carries its joint number
     animation = [c for c in window.commands if c.type == "set_animation"]
     assert len(animation) == 1 and scene.animation_frames == data.sample_count
     clips = {entry["path"]: entry["clip"] for entry in animation[0].data["animations"]}
@@ -90,17 +107,63 @@ def test_scene_draws_points_tracks_axes_residuals_and_the_animated_arm():
     assert len(position["keys"]) == data.sample_count
     last = joint_frame_transforms(data.calibrated, data.q[-1:])[0, 5, :3, 3]  # joint 6 housing at DH frame 5
     np.testing.assert_allclose(position["keys"][-1]["value"], last, atol=1e-12)
+    assert window.properties("/Axes") == {"visible": False}  # no stray world axes
 
 
-def test_residual_scale_and_threshold_are_checked():
+def test_legend_is_beside_the_data_on_the_screen_and_states_the_magnification():
     data, _ = simulated()
     window = RecordingWindow()
-    scene = draw_calibration(window.visualizer(), data, residual_threshold=0.0, residual_scale=10.0, animate=False)
-    assert scene.residual_count == int(np.all(np.isfinite(data.measured_positions), axis=2).sum())
+    scene = draw_calibration(window.visualizer(), data)
+    # the pinhole image of everything drawn (recomputed here from the drawn vertices) stays right of the legend
+    drawn = np.vstack([_vertices(window, c.path) for c in window.commands if c.type == "set_object"
+                       and c.path.startswith("/meshcat/calibration/") and ("/errors/" in c.path or "/measured/" in c.path)])
+    data_x0 = scene.camera.ndc(drawn)[:, 0].min()
+    legend_x0, legend_x1, legend_y0, legend_y1 = scene.legend_ndc
+    assert legend_x1 < data_x0 and -1 < legend_x0 and -1 < legend_y0 < legend_y1 < 1
+    x0, x1, y0, y1 = scene.data_ndc
+    assert legend_x1 < x0 and -1 < y0 and y1 < 1 and x1 < 1
+    # default magnification: the median nominal error drawn at a few per cent of the scene
+    median = np.median(np.linalg.norm(data.residuals("nominal"), axis=2)[data.seen])
+    assert scene.magnify in (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000)
+    extent = np.max(np.ptp(data.measured_positions[data.seen], axis=0))
+    assert 0.015 * extent < scene.magnify * median < 0.05 * extent
+    assert f"error vectors x{scene.magnify:g}" in " ".join(scene.legend_lines)
+    assert f"RMS {data.rms_error('nominal') * 1e3:.3f} mm" in " ".join(scene.legend_lines)
+
+
+def test_tracks_break_at_gaps_in_time_and_static_poses_are_not_joined():
+    positions = np.column_stack([np.linspace(0, 1, 10), np.zeros(10), np.zeros(10)])
+    stamps = np.arange(10, dtype=np.int64) * 10_000_000
+    stamps[6:] += 500_000_000  # half a second without samples
+    joined = track_segments(positions, stamps)
+    assert joined.tolist() == [True] * 5 + [False] + [True] * 3
+    static = np.repeat(np.eye(3), 4, axis=0)[:10] * 0.3  # three poses, each held for a few samples
+    assert track_segments(static, None).tolist() == [bool(np.allclose(static[i], static[i + 1])) for i in range(9)]
+    data, _ = simulated()
+    stamps = data.timestamps_ns.copy()
+    stamps[40:] += 10**9
+    window = RecordingWindow()
+    scene = draw_calibration(window.visualizer(), replace(data, timestamps_ns=stamps), animate=False)
+    assert scene.track_pieces == 2 * len(NAMES) * 2
+    segments = _vertices(window, "/meshcat/calibration/calibrated/m1")
+    assert len(segments) == 2 * (data.sample_count - 2)  # one joint dropped across the gap
+
+
+def test_error_options_are_checked():
+    data, _ = simulated()
+    window = RecordingWindow()
+    scene = draw_calibration(window.visualizer(), data, error_min=0.005, animate=False, max_error_vectors=10_000)
+    assert scene.error_vectors["calibrated"] == 1  # only the 22 mm outlier is above 5 mm on the true robot
     assert not [c for c in window.commands if c.type == "set_animation"]
-    for bad in ({"residual_threshold": -1e-3}, {"residual_scale": 0.0}, {"residual_threshold": float("nan")}):
-        with pytest.raises(ValueError, match="residual"):
+    for bad in ({"error_min": -1e-3}, {"magnify": 0.0}, {"error_min": float("nan")}, {"color_by": "truth"}):
+        with pytest.raises(ValueError, match=r"error|color_by"):
             draw_calibration(RecordingWindow().visualizer(), data, **bad)
+
+
+def test_error_colours_follow_the_scale():
+    np.testing.assert_allclose(error_colors(np.array([0.0, 1.0, 5.0]), 1.0),
+                               [ERROR_SCALE_RGB[0], ERROR_SCALE_RGB[-1], ERROR_SCALE_RGB[-1]])
+    assert [nice_factor(v) for v in (0.5, 3, 47, 180, 1000)] == [1, 2, 20, 100, 1000]
 
 
 def test_view_data_rejects_inconsistent_arrays():
@@ -182,8 +245,11 @@ def test_view_of_a_real_calibration_result_agrees_with_its_error_figures():
     q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60)
     result = calibrate(synthetic_observations(truth, q, rng), nominal)
     data = view_data_from_result(result)
-    # camera -> world conversion and the drawn calibrated prediction reproduce the pipeline's own error
+    # camera -> world conversion and both drawn predictions reproduce the pipeline's own errors (the numbers
+    # powerball calibrate prints): nominal = nominal DH with camera and markers fitted, calibrated = the fit
     assert data.rms_error("calibrated") == pytest.approx(result.errors_after.rms, rel=1e-9)
+    assert data.rms_error("nominal") == pytest.approx(result.errors_before.rms, rel=1e-9)
+    assert data.error_statistics("nominal").maximum == pytest.approx(result.errors_before.maximum, rel=1e-9)
     assert data.rms_error("nominal") > 5 * data.rms_error("calibrated")
     assert [a.joint for a in data.axes] == sorted(j + 1 for j in result.cpa.axes)
     for axis in data.axes:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import urllib.request
 
 import numpy as np
@@ -49,14 +50,35 @@ def test_view_calibration_writes_a_static_page(tmp_path, capsys):
     data, _ = simulated()
     save_calibration_view_data(tmp_path / "out", data)
     page = tmp_path / "calibration.html"
-    assert main(["view", "calibration", str(tmp_path / "out"), "--residual-min", "5", "--html", str(page)]) == 0
+    assert main(["view", "calibration", str(tmp_path / "out"), "--error-min", "5", "--magnify", "10",
+                 "--html", str(page)]) == 0
     out = capsys.readouterr().out
-    assert "1 residuals >= 5 mm" in out and "CPA axes [1, 2, 3, 4, 5, 6]" in out
+    assert "error vectors x10:" in out and "1 to calibrated (>= 5 mm)" in out and "CPA axes [1, 2, 3, 4, 5, 6]" in out
     assert page.exists()
     assert main(["view", "calibration", str(tmp_path / "missing"), "--html", str(page)]) == 2
     assert "not a directory" in capsys.readouterr().err
-    assert main(["view", "calibration", str(tmp_path / "out"), "--residual-scale", "0", "--html", str(page)]) == 2
-    assert "--residual-scale must be positive" in capsys.readouterr().err
+    assert main(["view", "calibration", str(tmp_path / "out"), "--magnify", "0", "--html", str(page)]) == 2
+    assert "--magnify must be positive" in capsys.readouterr().err
+    # the old option names still work
+    assert main(["view", "calibration", str(tmp_path / "out"), "--residual-min", "5", "--residual-scale", "10",
+                 "--no-animation", "--html", str(page)]) == 0
+    assert "1 to calibrated (>= 5 mm)" in capsys.readouterr().out
+
+
+RMS_LINE = re.compile(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm calibrated")
+
+
+def test_view_prints_the_two_rms_numbers_powerball_calibrate_prints(tmp_path, capsys):
+    """One definition: nominal DH with camera and markers fitted, and calibrated, on the same samples."""
+    assert main(["simulate", "-o", str(tmp_path / "run"), "--tracker-rate", "30", "--joint-rate", "60",
+                 "--seed", "2"]) == 0
+    assert main(["calibrate", str(tmp_path / "run"), "-o", str(tmp_path / "out"), "--no-plots", "--quiet"]) == 0
+    calibrate_numbers = RMS_LINE.search(capsys.readouterr().out).groups()
+    assert main(["view", "calibration", str(tmp_path / "out"), "--no-animation",
+                 "--html", str(tmp_path / "view.html")]) == 0
+    view_numbers = RMS_LINE.search(capsys.readouterr().out).groups()
+    assert view_numbers == calibrate_numbers
+    assert float(calibrate_numbers[0]) > 3 * float(calibrate_numbers[1])  # the calibration did something
 
 
 def test_live_server_listens_on_loopback_and_serves_the_viewer():

@@ -31,15 +31,18 @@ SAMPLES_FILE = "samples.npz"
 
 
 def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: Any,
-                 timestamps_ns: Any = None, transform_world_to_camera: Any = None) -> Path:
+                 timestamps_ns: Any = None, transform_world_to_camera: Any = None, q_given: Any = None) -> Path:
     """Write ``samples.npz``: the samples a calibration used (q rad (N,6), as calibrated, i.e. with the
     residual delay applied; positions_camera m (N,K,3),
     NaN = lost, marker_names (K,), optional timestamps_ns int64 and T_world_to_camera); read by
-    ``powerball view calibration``."""
+    ``powerball view calibration``; ``q_given`` (N,6) rad, the joint angles as given (before the residual delay),
+    for the nominal error."""
     arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
               "marker_names": np.array([str(n) for n in marker_names], dtype=str)}
     if timestamps_ns is not None:
         arrays["timestamps_ns"] = np.asarray(timestamps_ns, dtype=np.int64)
+    if q_given is not None:
+        arrays["q_given"] = np.asarray(q_given, dtype=float)
     if transform_world_to_camera is not None:
         arrays["transform_world_to_camera"] = np.asarray(transform_world_to_camera, dtype=float)
     path = Path(path)
@@ -60,6 +63,14 @@ def _json_safe(value: Any) -> Any:
 
 def _finite(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
+
+
+def _nominal_fit(result: CalibrationResult) -> dict[str, Any]:
+    """Camera pose and marker offsets fitted with the nominal DH values (errors_all_samples.before)."""
+    baseline = result.space.unpack(result.baseline_vector)
+    return {"transform_world_to_camera": baseline.transform_world_to_camera.tolist(),
+            "marker_offsets_in_flange": {name: baseline.marker_offsets[k].tolist()
+                                         for k, name in enumerate(result.space.marker_names)}}
 
 
 def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_summary: Any = None,
@@ -107,6 +118,7 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         "residual_sigma_m": result.sigma,
         "errors_all_samples": {"before": result.errors_before.to_dict(), "after": result.errors_after.to_dict(),
                                "before_means": "nominal DH with the camera pose and marker offsets fitted"},
+        "nominal_fit": _nominal_fit(result),
         "held_out": held,
         "start": result.start_method,
         "circle_point_analysis": None if result.cpa is None else result.cpa.to_dict(),
@@ -177,7 +189,8 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
     paths["nominal_model"].write_text(model_to_yaml(result.nominal, "Nominal model the calibration started from"))
     observations = result.observations
     paths["samples"] = save_samples(out / SAMPLES_FILE, observations.q, observations.positions,
-                                    observations.marker_names, observations.timestamps_ns)
+                                    observations.marker_names, observations.timestamps_ns,
+                                    q_given=None if result.input_observations is None else result.input_observations.q)
     report = report_dict(result, delay_s, sample_summary, source)
     if plots:
         from .plots import write_plots

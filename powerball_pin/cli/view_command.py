@@ -12,6 +12,8 @@ import sys
 
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
+CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "legend", "floor")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     view = subparsers.add_parser("view", help="browser views (Meshcat): IK solutions, calibration tracks")
@@ -30,10 +32,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     calibration = views.add_parser("calibration", help="measured vs nominal and calibrated marker tracks")
     calibration.add_argument("directory", metavar="DIR",
                              help="output directory of powerball calibrate, with samples.npz")
-    calibration.add_argument("--residual-min", type=finite_float, default=1.0, metavar="MM",
-                             help="draw residual vectors at least this long (millimetres, default 1)")
-    calibration.add_argument("--residual-scale", type=finite_float, default=1.0, metavar="K",
-                             help="draw residual vectors K times their length (default 1)")
+    calibration.add_argument("--magnify", "--residual-scale", type=finite_float, default=None, metavar="K",
+                             help="draw the error vectors K times their length (default: a 1-2-5 factor that draws "
+                                  "the median nominal error at about 4 %% of the scene; shown in the legend)")
+    calibration.add_argument("--error-min", "--residual-min", type=finite_float, default=0.0, metavar="MM",
+                             help="draw only error vectors at least this long (millimetres, default 0: all)")
+    calibration.add_argument("--color-by", choices=("calibrated", "nominal"), default="calibrated",
+                             help="error that colours the measured points (default: calibrated)")
+    calibration.add_argument("--hide", action="append", default=[], choices=CALIBRATION_NODES, metavar="NODE",
+                             help="start with this scene node hidden (a toggle in the viewer's controls): "
+                                  f"{', '.join(CALIBRATION_NODES)}; repeatable")
     calibration.add_argument("--no-animation", action="store_true", help="do not animate the arm")
     _add_output_arguments(calibration)
     calibration.set_defaults(func=run_view_calibration)
@@ -86,15 +94,20 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     from ..visualization.calibration_files import load_calibration_view_data
     from ..visualization.calibration_view import draw_calibration
 
-    if args.residual_min < 0:
-        raise ValueError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
-    if args.residual_scale <= 0:
-        raise ValueError(f"--residual-scale must be positive, got {args.residual_scale}")
+    if args.error_min < 0:
+        raise ValueError(f"--error-min must be >= 0 mm, got {args.error_min}")
+    if args.magnify is not None and args.magnify <= 0:
+        raise ValueError(f"--magnify must be positive, got {args.magnify}")
     data = load_calibration_view_data(args.directory)
     viewer = _viewer(args)
-    scene = draw_calibration(viewer, data, residual_threshold=args.residual_min * 1e-3,
-                             residual_scale=args.residual_scale, animate=not args.no_animation)
-    print(f"{data.sample_count} samples, {len(data.marker_names)} markers; RMS nominal "
-          f"{data.rms_error('nominal') * 1e3:.3f} mm, calibrated {data.rms_error('calibrated') * 1e3:.3f} mm; "
-          f"{scene.residual_count} residuals >= {args.residual_min:g} mm; CPA axes {list(scene.axes)}")
+    scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,
+                             color_by=args.color_by, animate=not args.no_animation)
+    for name in args.hide:
+        viewer[f"calibration/{name}"].set_property("visible", False)
+    print(f"{data.sample_count} samples ({int(data.seen.sum())} marker positions, {len(data.marker_names)} markers)")
+    print(f"RMS error: {data.rms_error('nominal') * 1e3:.3f} mm nominal -> {data.rms_error('calibrated') * 1e3:.3f} mm "
+          "calibrated (nominal: camera and markers fitted with the nominal DH values, as powerball calibrate)")
+    print(f"error vectors x{scene.magnify:g}: {scene.error_vectors['nominal']} to nominal, "
+          f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
+          f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}")
     return _finish(args, viewer, f"calibration ({data.calibrated.name})")

@@ -7,8 +7,10 @@ the samples (SI units: m, rad, integer ns)::
     DIR/model_nominal.yaml     model file of the nominal arm (optional; else the nominal DH table of
                                report.json on the calibrated model, else the embedded nominal)
     DIR/report.json            powerball calibrate's report (optional): transform_world_to_camera,
-                               marker_offsets_in_flange, model.dh_table_nominal and
-                               circle_point_analysis.axes (camera frame) are used from it
+                               marker_offsets_in_flange, model.dh_table_nominal,
+                               circle_point_analysis.axes (camera frame) and nominal_fit
+                               (transform_world_to_camera, marker_offsets_in_flange of the
+                               nominal-DH fit, for the nominal error calibrate prints) are used from it
     DIR/samples.npz            NumPy archive (required):
         q                        (N, 6) float, joint angles, rad
         marker_names             (K,) str
@@ -18,7 +20,10 @@ the samples (SI units: m, rad, integer ns)::
         timestamps_ns            (N,) int64, optional
         transform_world_to_camera (4, 4), optional (p_camera = T_world_to_camera p_world)
         marker_offsets           (K, 3) optional if report.json has marker_offsets_in_flange
-        nominal_marker_offsets   (K, 3) optional (default: marker_offsets)
+        nominal_marker_offsets   (K, 3) optional (default: report.json's nominal_fit, else marker_offsets)
+        q_given                  (N, 6) optional, joint angles as given (before the residual delay), for the
+                                 nominal prediction (default: q)
+        transform_nominal_fit_to_world (4, 4) optional (default: from report.json's nominal_fit, else identity)
         axis_joints (J,) int, axis_points_world (J, 3), axis_directions_world (J, 3): optional
                                  CPA axes (override report.json's)
 
@@ -36,21 +41,23 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ..calibration.report import SAMPLES_FILE
 from ..model.model_file import load_model, save_model
-from .calibration_view import AxisLine, CalibrationViewData
+from .calibration_data import (
+    AxisLine,
+    CalibrationViewData,
+    camera_to_world,
+    nominal_fit_to_world,
+    view_data_from_result,
+)
+
+__all__ = ["camera_to_world", "load_calibration_view_data", "save_calibration_view_data", "view_data_from_result"]
 
 CALIBRATED_FILE = "model_calibrated.yaml"
 NOMINAL_FILE = "model_nominal.yaml"
 REPORT_FILE = "report.json"
-
-
-def camera_to_world(points: ArrayLike, transform_world_to_camera: ArrayLike) -> NDArray[np.float64]:
-    """``p_world = R^T (p_camera - t)`` for ``T_world_to_camera = [R t]`` over (..., 3) (NaN stays NaN)."""
-    camera = np.asarray(transform_world_to_camera, dtype=float)
-    return (np.asarray(points, dtype=float) - camera[:3, 3]) @ camera[:3, :3]
 
 
 def save_calibration_view_data(directory: str | Path, data: CalibrationViewData) -> Path:
@@ -61,7 +68,8 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
     save_model(data.nominal, directory / NOMINAL_FILE, header="nominal model (powerball view calibration)")
     arrays = {"q": data.q, "positions_world": data.measured_positions,
               "marker_names": np.array(data.marker_names, dtype=str), "marker_offsets": data.marker_offsets,
-              "nominal_marker_offsets": data.nominal_marker_offsets}
+              "nominal_marker_offsets": data.nominal_marker_offsets, "q_given": data.nominal_q,
+              "transform_nominal_fit_to_world": data.transform_nominal_fit_to_world}
     if data.timestamps_ns is not None:
         arrays["timestamps_ns"] = data.timestamps_ns
     if data.axes:
@@ -106,6 +114,25 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
 
 def _optional(archive, key: str):
     return archive[key] if key in archive.files else None
+
+
+def _nominal_fit(archive, report: dict, names: tuple[str, ...], camera: NDArray | None, path: Path,
+                 ) -> tuple[NDArray | None, NDArray | None]:
+    """Marker offsets and world pose of the nominal fit: from samples.npz, else report.json's ``nominal_fit``."""
+    offsets = _optional(archive, "nominal_marker_offsets")
+    fit = _optional(archive, "transform_nominal_fit_to_world")
+    entry = report.get("nominal_fit") or {}
+    if not entry:
+        return offsets, fit
+    try:
+        if offsets is None:
+            table = entry["marker_offsets_in_flange"]
+            offsets = np.array([table[n] for n in names], dtype=float)
+        if fit is None and camera is not None:
+            fit = nominal_fit_to_world(camera, np.asarray(entry["transform_world_to_camera"], dtype=float))
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: nominal_fit: {error!r}") from None
+    return offsets, fit
 
 
 def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
@@ -161,10 +188,11 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
                 raise ValueError(f"{samples}: no marker_offsets, and {REPORT_FILE} has no marker_offsets_in_flange "
                                  f"for {', '.join(unknown)}")
             offsets = np.array([table[n] for n in names], dtype=float)
+        nominal_offsets, fit = _nominal_fit(archive, report, names, camera, report_path)
         try:
-            data = CalibrationViewData(calibrated, nominal, archive["q"], positions, names, offsets,
-                                       _optional(archive, "nominal_marker_offsets"),
-                                       timestamps_ns=_optional(archive, "timestamps_ns"))
+            data = CalibrationViewData(calibrated, nominal, archive["q"], positions, names, offsets, nominal_offsets,
+                                       timestamps_ns=_optional(archive, "timestamps_ns"),
+                                       nominal_q=_optional(archive, "q_given"), transform_nominal_fit_to_world=fit)
         except ValueError as error:
             raise ValueError(f"{samples}: {error}") from None
         if "axis_joints" in archive.files:
@@ -177,26 +205,3 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
         else:
             axes = _report_axes(report, camera, report_path)
     return replace(data, axes=axes)
-
-
-def view_data_from_result(result) -> CalibrationViewData:
-    """:class:`CalibrationViewData` of a ``calibrate()`` result (its observations are in the camera frame).
-
-    Uses ``result.model``, ``result.nominal``, ``result.observations`` (q,
-    positions, marker_names, timestamps_ns), ``result.transform_world_to_camera``,
-    ``result.marker_offsets`` and ``result.cpa.axes`` (joint index -> line in
-    the camera frame) when present. The nominal track uses the same marker
-    offsets and camera pose, so it differs from the calibrated one by the DH
-    values alone.
-    """
-    camera = np.asarray(result.transform_world_to_camera, dtype=float)
-    observations = result.observations
-    lines = []
-    cpa = getattr(result, "cpa", None)
-    if cpa is not None:
-        for joint, fit in sorted(cpa.axes.items()):
-            lines.append(AxisLine(joint + 1, camera_to_world(fit.point, camera), fit.direction @ camera[:3, :3]))
-    return CalibrationViewData(
-        result.model, result.nominal, observations.q, camera_to_world(observations.positions, camera),
-        tuple(observations.marker_names), result.marker_offsets, None, tuple(lines),
-        getattr(observations, "timestamps_ns", None))

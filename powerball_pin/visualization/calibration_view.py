@@ -1,173 +1,142 @@
-"""Measured marker tracks against the tracks the nominal and the calibrated models predict.
+"""Where the model is wrong, by how much, and whether the calibration fixed it: the calibration view.
 
 Drawn in the world (robot base) frame, metres, under the Meshcat node
-``calibration``:
+``calibration`` (each a toggle in the viewer's scene tree):
 
-* ``measured/<marker>``: the tracked positions as points;
-* ``nominal/<marker>`` and ``calibrated/<marker>``: the predicted tracks
-  ``T_flange_to_world(q_n; DH) m_k`` (eq. 6.16 without the camera) as lines;
-* ``residuals``: ``measured - calibrated prediction`` as segments from the
-  prediction, for the samples whose error is above ``residual_threshold``
-  (optionally magnified by ``residual_scale``);
-* ``axes/joint_<j>``: the joint axes found by Circle Point Analysis as thin cylinders;
-* ``arm``: the calibrated arm, animated along the recorded joint trajectory.
+* ``measured/<marker>``: the tracked positions as points coloured by the size
+  of their error (``color_by``: to the calibrated prediction by default), on
+  the colour scale shown in the legend;
+* ``errors/nominal`` and ``errors/calibrated``: error vectors from each
+  measured point towards the position the nominal fit and the calibrated
+  model predict, magnified ``magnify`` times (default: a 1-2-5 factor that
+  draws the median nominal error at about 4 % of the scene), so errors of
+  tenths of a millimetre are visible in a metre-sized scene;
+* ``nominal/<marker>`` and ``calibrated/<marker>``: the predicted tracks as
+  lines, broken where the samples have a gap (see :func:`track_segments`);
+* ``axes/joint_<j>``: the joint axes found by Circle Point Analysis as rods,
+  each labelled ``J<j>``;
+* ``arm``: the calibrated arm, animated along the recorded joint trajectory;
+* ``legend``: both RMS errors (the numbers ``powerball calibrate`` prints, see
+  :mod:`.calibration_data`), the magnification and the colour scale, placed
+  beside the data on the screen, never over it (:mod:`.screen`).
 
-The input is :class:`CalibrationViewData` (plain arrays and two models, see
+The input is :class:`~.calibration_data.CalibrationViewData` (see
 :mod:`powerball_pin.visualization.calibration_files` for the directory
-format ``powerball view calibration DIR`` reads).
+``powerball view calibration DIR`` reads).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from ..calibration.observations import checked_timestamps
 from ..model.dh_kinematics import joint_frame_transforms
-from ..model.robot_model import RobotModel
 from .arm import ArmVisual, hex_color
-from .labels import add_label
+from .calibration_data import AxisLine, CalibrationViewData, view_data_from_result
+from .labels import add_label, legend_png, png_card
+from .screen import ScreenCamera, frame_points, ndc_box, screen_card_pose
 from .stage import floor_grid, set_background, set_camera
 from .static_html import RecordingWindow
 
-MEASURED_RGB = (0.05, 0.05, 0.08)
+__all__ = ["AxisLine", "CalibrationScene", "CalibrationViewData", "calibration_view", "draw_calibration",
+           "error_colors", "track_segments", "view_data_from_result"]
+
 NOMINAL_RGB = (0.90, 0.16, 0.10)
+"""Nominal fit: its error vectors and predicted track (red)."""
 CALIBRATED_RGB = (0.10, 0.45, 0.95)
-RESIDUAL_RGB = (0.85, 0.05, 0.85)
+"""Calibrated model: its error vectors and predicted track (blue)."""
 AXIS_RGB = (0.45, 0.15, 0.70)
+LEGEND_BORDER_RGB = (0.30, 0.30, 0.35)
+ERROR_SCALE_RGB = ((0.153, 0.497, 0.558), (0.122, 0.633, 0.530), (0.208, 0.718, 0.473), (0.431, 0.808, 0.345),
+                   (0.741, 0.873, 0.150), (0.993, 0.906, 0.144))
+"""Colour scale of the measured points, small to large error: the upper part of viridis (teal to yellow),
+so it shares no hue with the red and blue error vectors."""
 ROOT = "calibration"
 MAX_ANIMATION_FRAMES = 600
 ANIMATION_FPS = 30
-
-
-@dataclass(frozen=True)
-class AxisLine:
-    """A joint axis as a line in the world frame: ``point + s direction`` (metres, unit direction)."""
-
-    joint: int  # 1-based joint number
-    point: NDArray[np.float64]
-    direction: NDArray[np.float64]
-
-    def __post_init__(self) -> None:
-        point = np.asarray(self.point, dtype=float).reshape(-1)
-        direction = np.asarray(self.direction, dtype=float).reshape(-1)
-        if point.shape != (3,) or direction.shape != (3,):
-            raise ValueError(f"axis of joint {self.joint}: point and direction must have 3 components")
-        norm = float(np.linalg.norm(direction))
-        if not (np.all(np.isfinite(point)) and np.isfinite(norm) and norm > 1e-12):
-            raise ValueError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
-        object.__setattr__(self, "point", point)
-        object.__setattr__(self, "direction", direction / norm)
-
-
-@dataclass(frozen=True)
-class CalibrationViewData:
-    """What the calibration view draws (SI units, positions in the world frame).
-
-    ``q`` (N, 6) rad; ``measured_positions`` (N, K, 3) m, NaN where a marker
-    was lost; ``marker_names`` (K); ``marker_offsets`` (K, 3) marker positions
-    in the flange frame for the calibrated model, ``nominal_marker_offsets``
-    the same for the nominal model (default: ``marker_offsets``);
-    ``axes`` the CPA axis lines; ``timestamps_ns`` (N,) optional.
-    """
-
-    calibrated: RobotModel
-    nominal: RobotModel
-    q: NDArray[np.float64]
-    measured_positions: NDArray[np.float64]
-    marker_names: tuple[str, ...]
-    marker_offsets: NDArray[np.float64]
-    nominal_marker_offsets: NDArray[np.float64] | None = None
-    axes: tuple[AxisLine, ...] = ()
-    timestamps_ns: NDArray[np.int64] | None = None
-
-    def __post_init__(self) -> None:
-        q = np.asarray(self.q, dtype=float)
-        positions = np.asarray(self.measured_positions, dtype=float)
-        names = tuple(str(n) for n in self.marker_names)
-        if q.ndim != 2 or q.shape[1] != self.calibrated.dof or q.shape[0] == 0:
-            raise ValueError(f"q must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
-        if not np.all(np.isfinite(q)):
-            row = int(np.flatnonzero(~np.all(np.isfinite(q), axis=1))[0])
-            raise ValueError(f"q contains NaN or infinite joint angles (sample {row})")
-        if positions.ndim == 2:
-            positions = positions[:, None, :]
-        if positions.shape != (q.shape[0], len(names), 3):
-            raise ValueError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
-                             f"{q.shape[0]} samples and {len(names)} markers, got {positions.shape}")
-        if np.any(np.isinf(positions)):
-            raise ValueError("measured positions contain infinite values (use NaN for a lost marker)")
-        offsets = self._offsets(self.marker_offsets, len(names), "marker_offsets")
-        nominal = (offsets if self.nominal_marker_offsets is None
-                   else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets"))
-        if self.calibrated.dof != self.nominal.dof:
-            raise ValueError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
-        stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
-        for name, value in (("q", q), ("measured_positions", positions), ("marker_names", names),
-                            ("marker_offsets", offsets), ("nominal_marker_offsets", nominal),
-                            ("axes", tuple(self.axes)), ("timestamps_ns", stamps)):
-            object.__setattr__(self, name, value)
-
-    @staticmethod
-    def _offsets(value: ArrayLike, count: int, what: str) -> NDArray[np.float64]:
-        offsets = np.asarray(value, dtype=float)
-        if offsets.shape != (count, 3) or not np.all(np.isfinite(offsets)):
-            raise ValueError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
-        return offsets
-
-    @property
-    def sample_count(self) -> int:
-        return self.q.shape[0]
-
-    def predicted_positions(self, which: str = "calibrated") -> NDArray[np.float64]:
-        """World marker positions (N, K, 3) predicted by the ``"calibrated"`` or ``"nominal"`` model."""
-        if which == "calibrated":
-            model, offsets = self.calibrated, self.marker_offsets
-        elif which == "nominal":
-            model, offsets = self.nominal, self.nominal_marker_offsets
-        else:
-            raise ValueError(f"which must be 'calibrated' or 'nominal', got {which!r}")
-        flange = joint_frame_transforms(model, self.q)[:, -1]
-        return np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
-
-    def residuals(self, which: str = "calibrated") -> NDArray[np.float64]:
-        """``measured - predicted`` (N, K, 3), NaN where the marker was lost."""
-        return self.measured_positions - self.predicted_positions(which)
-
-    def rms_error(self, which: str = "calibrated") -> float:
-        """RMS position error (m) over the seen markers."""
-        norms = np.linalg.norm(self.residuals(which), axis=2)
-        norms = norms[np.isfinite(norms)]
-        return float(np.sqrt(np.mean(norms**2))) if norms.size else float("nan")
+MAX_ERROR_VECTORS = 3000
+"""Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small."""
+MEDIAN_ERROR_FRACTION = 0.04
+"""Default magnification: the median nominal error drawn at this fraction of the scene's extent."""
+GAP_FACTOR = 3.0
+"""A track is broken where the time step exceeds this many times the median step."""
+DATA_REGION = (-0.30, 0.96, -0.92, 0.90)
+"""Where the data goes on the screen (NDC x_min, x_max, y_min, y_max); the legend goes left of it."""
+LEGEND_REGION = (-0.97, -0.34, -0.95, 0.93)
 
 
 @dataclass
 class CalibrationScene:
-    """Counts of what was drawn (for tests and the command's summary)."""
+    """What was drawn (for tests and the command's summary)."""
 
     measured_points: dict[str, int] = field(default_factory=dict)
-    residual_count: int = 0
+    error_vectors: dict[str, int] = field(default_factory=dict)
+    magnify: float = 1.0
+    color_range_m: tuple[float, float] = (0.0, 0.0)
+    track_pieces: int = 0
     axes: tuple[int, ...] = ()
     animation_frames: int = 0
-    camera_target: NDArray[np.float64] | None = None
-    camera_position: NDArray[np.float64] | None = None
+    camera: ScreenCamera | None = None
+    legend_ndc: tuple[float, float, float, float] | None = None
+    data_ndc: tuple[float, float, float, float] | None = None
+    legend_lines: list[str] = field(default_factory=list)
+
+    @property
+    def camera_target(self) -> NDArray[np.float64] | None:
+        return None if self.camera is None else self.camera.target
+
+    @property
+    def camera_position(self) -> NDArray[np.float64] | None:
+        return None if self.camera is None else self.camera.position
 
 
-def _points(positions: NDArray[np.float64], rgb: Sequence[float], size: float):
+def nice_factor(value: float) -> float:
+    """The largest 1, 2 or 5 times a power of ten not above ``value`` (at least 1)."""
+    if not value > 1:
+        return 1.0
+    exponent = math.floor(math.log10(value))
+    for mantissa in (5.0, 2.0, 1.0):
+        if mantissa * 10**exponent <= value:
+            return mantissa * 10**exponent
+    return 10.0**exponent  # pragma: no cover - unreachable
+
+
+def error_colors(magnitudes: NDArray[np.float64], high: float) -> NDArray[np.float64]:
+    """RGB (M, 3) of error sizes on :data:`ERROR_SCALE_RGB` from 0 to ``high`` (clipped above)."""
+    stops = np.asarray(ERROR_SCALE_RGB)
+    f = np.clip(np.asarray(magnitudes, dtype=float) / max(high, 1e-12), 0.0, 1.0) * (len(stops) - 1)
+    i = np.minimum(f.astype(int), len(stops) - 2)
+    return stops[i] + (f - i)[:, None] * (stops[i + 1] - stops[i])
+
+
+def track_segments(positions: NDArray[np.float64], timestamps_ns: NDArray[np.int64] | None,
+                   gap_factor: float = GAP_FACTOR) -> NDArray[np.bool_]:
+    """(N - 1,) True where sample n and n + 1 are joined by the track.
+
+    A track is broken where the time step is more than ``gap_factor`` times
+    the median step (a gap in the joint feedback or the tracker), or, without
+    timestamps, where the step in position is more than ``gap_factor`` times
+    ten times the median step (static poses are never joined).
+    """
+    if positions.shape[0] < 2:
+        return np.zeros(0, dtype=bool)
+    if timestamps_ns is not None:
+        dt = np.diff(np.asarray(timestamps_ns, dtype=np.int64)).astype(float)
+        return dt <= gap_factor * float(np.median(dt))
+    step = np.linalg.norm(np.diff(positions, axis=0), axis=1)
+    return step <= gap_factor * 10 * max(float(np.median(step)), 1e-9)
+
+
+def _points(positions: NDArray[np.float64], colors: NDArray[np.float64], size: float):
     import meshcat.geometry as mg
 
-    colors = np.tile(np.asarray(rgb, dtype=np.float32)[:, None], (1, positions.shape[0]))
-    return mg.Points(mg.PointsGeometry(positions.T.astype(np.float32), colors),
-                     mg.PointsMaterial(size=size, color=hex_color(rgb)))
-
-
-def _line(positions: NDArray[np.float64], rgb: Sequence[float]):
-    import meshcat.geometry as mg
-
-    return mg.Line(mg.PointsGeometry(positions.T.astype(np.float32)), mg.LineBasicMaterial(color=hex_color(rgb)))
+    # PointsMaterial multiplies the vertex colours by its colour: white keeps them
+    return mg.Points(mg.PointsGeometry(positions.T.astype(np.float32), colors.T.astype(np.float32)),
+                     mg.PointsMaterial(size=size, color=0xFFFFFF))
 
 
 def _segments(starts: NDArray[np.float64], ends: NDArray[np.float64], rgb: Sequence[float]):
@@ -205,42 +174,76 @@ def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None) -> t
     return indices, fps
 
 
-def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: float = 0.001,
-                     residual_scale: float = 1.0, animate: bool = True) -> CalibrationScene:
-    """Draw ``data`` into ``viewer``; residuals at least ``residual_threshold`` metres are drawn
-    ``residual_scale`` times their size. Returns what was drawn."""
-    import meshcat.animation
+def _evenly(count: int, limit: int) -> NDArray[np.intp]:
+    if count <= limit:
+        return np.arange(count)
+    return np.unique(np.linspace(0, count - 1, limit).round().astype(np.intp))
 
-    if not residual_threshold >= 0 or not np.isfinite(residual_threshold):
-        raise ValueError(f"residual threshold must be a finite length >= 0 m, got {residual_threshold}")
-    if not residual_scale > 0 or not np.isfinite(residual_scale):
-        raise ValueError(f"residual scale must be a positive finite factor, got {residual_scale}")
+
+def _check_options(magnify: float | None, error_min: float, color_by: str) -> None:
+    if not (error_min >= 0 and np.isfinite(error_min)):
+        raise ValueError(f"error threshold must be a finite length >= 0 m, got {error_min}")
+    if magnify is not None and not (magnify > 0 and np.isfinite(magnify)):
+        raise ValueError(f"error magnification must be a positive finite factor, got {magnify}")
+    if color_by not in ("calibrated", "nominal"):
+        raise ValueError(f"color_by must be 'calibrated' or 'nominal', got {color_by!r}")
+
+
+def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = None, error_min: float = 0.0,
+                     color_by: str = "calibrated", animate: bool = True,
+                     max_error_vectors: int = MAX_ERROR_VECTORS) -> CalibrationScene:
+    """Draw ``data`` into ``viewer`` (see the module docstring); returns what was drawn.
+
+    ``magnify`` scales the error vectors (None: the default factor);
+    vectors shorter than ``error_min`` metres (before magnification) are not
+    drawn; ``color_by`` picks the error that colours the measured points.
+    """
+    import meshcat.animation
+    import meshcat.geometry as mg
+
+    _check_options(magnify, error_min, color_by)
     scene = CalibrationScene()
     root = viewer[ROOT]
     set_background(viewer)
-    nominal = data.predicted_positions("nominal")
-    calibrated = data.predicted_positions("calibrated")
     measured = data.measured_positions
-    seen = np.all(np.isfinite(measured), axis=2)
-    extent_points = [calibrated.reshape(-1, 3), measured[seen]]
+    seen = data.seen
+    predicted = {which: data.predicted_positions(which) for which in ("nominal", "calibrated")}
+    sizes = {which: np.linalg.norm(measured - predicted[which], axis=2) for which in predicted}
     scale = max(0.3, float(np.sum(np.abs(data.calibrated.dh_table()[:, 1:3]))))
+    extent = [predicted["calibrated"].reshape(-1, 3), measured[seen]]
+    span = float(np.max(np.ptp(np.vstack(extent), axis=0)))
+    median_nominal = float(np.median(sizes["nominal"][seen])) if seen.any() else 0.0
+    if magnify is None:
+        magnify = nice_factor(MEDIAN_ERROR_FRACTION * max(span, 0.5 * scale) / max(median_nominal, 1e-9))
+    scene.magnify = magnify
 
+    colour_sizes = sizes[color_by][seen]
+    high = float(np.percentile(colour_sizes, 95)) if colour_sizes.size else 1e-3
+    scene.color_range_m = (0.0, high)
     for k, name in enumerate(data.marker_names):
         if seen[:, k].any():
-            root["measured"][name].set_object(_points(measured[seen[:, k], k], MEASURED_RGB, 0.006 * scale))
+            root["measured"][name].set_object(_points(measured[seen[:, k], k], error_colors(sizes[color_by][seen[:, k], k], high),
+                                                      0.005 * scale))
         scene.measured_points[name] = int(seen[:, k].sum())
-        root["nominal"][name].set_object(_line(nominal[:, k], NOMINAL_RGB))
-        root["calibrated"][name].set_object(_line(calibrated[:, k], CALIBRATED_RGB))
+        for which in ("nominal", "calibrated"):
+            track = predicted[which][:, k]
+            joined = track_segments(track, data.timestamps_ns)
+            scene.track_pieces += int(np.sum(~joined)) + 1
+            if joined.any():
+                rgb = NOMINAL_RGB if which == "nominal" else CALIBRATED_RGB
+                root[which][name].set_object(_segments(track[:-1][joined], track[1:][joined], rgb))
 
-    residuals = measured - calibrated
-    size = np.linalg.norm(residuals, axis=2)
-    big = seen & (size >= residual_threshold)
-    scene.residual_count = int(big.sum())
-    if scene.residual_count:
-        starts = calibrated[big]
-        root["residuals"].set_object(_segments(starts, starts + residual_scale * residuals[big], RESIDUAL_RGB))
-
-    import meshcat.geometry as mg
+    rows, markers = np.nonzero(seen)
+    for which, rgb in (("nominal", NOMINAL_RGB), ("calibrated", CALIBRATED_RGB)):
+        keep = sizes[which][rows, markers] >= error_min
+        chosen = _evenly(int(keep.sum()), max_error_vectors)
+        n, k = rows[keep][chosen], markers[keep][chosen]
+        scene.error_vectors[which] = int(chosen.size)
+        if chosen.size:
+            starts = measured[n, k]
+            ends = starts + magnify * (predicted[which][n, k] - starts)
+            root["errors"][which].set_object(_segments(starts, ends, rgb))
+            extent.append(ends)
 
     half_length = 0.18 * scale
     for axis in data.axes:
@@ -249,44 +252,71 @@ def draw_calibration(viewer, data: CalibrationViewData, residual_threshold: floa
         node.set_object(mg.Cylinder(2 * half_length, 0.004 * scale),
                         mg.MeshLambertMaterial(color=hex_color(AXIS_RGB), opacity=0.8))
         node.set_transform(_cylinder_along(start, end))
-        extent_points.append(np.array([axis.point]))
+        extent.append(np.array([start, end]))
     scene.axes = tuple(axis.joint for axis in data.axes)
 
     arm = ArmVisual(viewer, data.calibrated, f"{ROOT}/arm", None)
     arm.display(data.q[0])
+    indices, fps = _animation_indices(data.sample_count, data.timestamps_ns)
+    arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[:, :, :3, 3]
+    extent.append(arm_points.reshape(-1, 3))
     if animate and data.sample_count > 1:
-        indices, fps = _animation_indices(data.sample_count, data.timestamps_ns)
         animation = meshcat.animation.Animation(default_framerate=fps)
         arm.animation_frames(animation, data.q[indices])
         viewer.set_animation(animation, play=True, repetitions=1000)
         scene.animation_frames = int(indices.size)
 
-    points = np.vstack([*extent_points, data.calibrated.transform_base_to_world[None, :3, 3]])
-    low, high = points.min(axis=0), points.max(axis=0)
-    span = float(max(np.max(high - low), 0.5 * scale))
-    scene.camera_target = 0.5 * (low + high)
-    scene.camera_position = scene.camera_target + np.array([0.55, -1.0, 0.4]) * 1.0 * span
-    legend = [
-        "calibration: measured vs predicted marker tracks",
-        f"dark points: measured ({int(seen.sum())} positions, {len(data.marker_names)} markers)",
-        f"red line: nominal DH, calibrated camera and markers (RMS {1e3 * data.rms_error('nominal'):.2f} mm)",
-        f"blue line: calibrated model (RMS {1e3 * data.rms_error('calibrated'):.2f} mm)",
-        f"magenta: {scene.residual_count} residuals >= {1e3 * residual_threshold:g} mm"
-        + (f" (x{residual_scale:g})" if residual_scale != 1 else ""),
-        f"purple: CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes",
-    ]
-    forward = scene.camera_target - scene.camera_position
-    screen_right = np.cross(forward, [0.0, 0.0, 1.0])
-    screen_right /= np.linalg.norm(screen_right)
-    # above the scene, a little left of centre on screen, so it stays in view
-    legend_position = scene.camera_target - 0.3 * span * screen_right
-    legend_position[2] = high[2] + 0.12 * span
-    add_label(root["legend"], legend, legend_position,
-              legend_position + scene.camera_position - scene.camera_target, height=0.32 * span,
-              border_rgb=(0.3, 0.3, 0.35))
-    floor_grid(root["floor"], low - 0.15 * span, high + 0.15 * span)
-    set_camera(viewer, scene.camera_target, scene.camera_position)
+    points = np.vstack([*extent, data.calibrated.transform_base_to_world[None, :3, 3]])
+    camera = frame_points(points, [0.55, -1.0, 0.45], DATA_REGION)
+    scene.camera = camera
+    scene.data_ndc = ndc_box(camera.ndc(points))
+    _axis_labels(root["axes"], data.axes, half_length, camera)
+    _legend(root["legend"], data, scene, median_nominal, color_by)
+    low, high_corner = points.min(axis=0), points.max(axis=0)
+    floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
+    set_camera(viewer, camera.target, camera.position)
     return scene
+
+
+def _axis_labels(node, axes: Sequence[AxisLine], half_length: float, camera: ScreenCamera) -> None:
+    """``J<j>`` beside the upper end of each CPA rod, about 24 px tall on the reference screen."""
+    _, metres_y = camera.metres_per_ndc()
+    for axis in axes:
+        direction = axis.direction if axis.direction[2] >= 0 else -axis.direction
+        end = axis.point + 1.12 * half_length * direction
+        add_label(node[f"label_{axis.joint}"], [f"J{axis.joint}"], end, end + (camera.position - camera.target),
+                  height=0.07 * metres_y, text_rgb=AXIS_RGB, border_rgb=AXIS_RGB)
+
+
+def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nominal: float, color_by: str) -> None:
+    nominal, calibrated = data.rms_error("nominal"), data.rms_error("calibrated")
+    vectors = scene.error_vectors
+    entries = [
+        (f"error to nominal: RMS {nominal * 1e3:.3f} mm", NOMINAL_RGB),
+        ("  (camera, markers fitted with nominal DH)", None),
+        (f"error to calibrated: RMS {calibrated * 1e3:.3f} mm", CALIBRATED_RGB),
+        (f"error vectors x{scene.magnify:g} (median nominal {median_nominal * 1e3:.2f} mm)", None),
+        (f"  {vectors['nominal']} + {vectors['calibrated']} vectors drawn", None),
+        ("red / blue lines: predicted tracks", None),
+        (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
+        (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
+    ]
+    colorbar = (ERROR_SCALE_RGB, "0", f"{scene.color_range_m[1] * 1e3:.2f} mm (95 %)",
+                f"measured points: |error to {color_by}|")
+    png, width_px, height_px = legend_png("Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB)
+    scene.legend_lines = [text for text, _ in entries]
+    camera = scene.camera
+    x0, x1, y0, y1 = LEGEND_REGION
+    metres_x, metres_y = camera.metres_per_ndc()
+    width_ndc = x1 - x0
+    height_ndc = width_ndc * metres_x / metres_y * height_px / width_px
+    if height_ndc > y1 - y0:
+        width_ndc *= (y1 - y0) / height_ndc
+        height_ndc = y1 - y0
+    centre = (x0 + 0.5 * width_ndc, y1 - 0.5 * height_ndc)
+    node.set_object(png_card(png, width_px, height_px, height_ndc * metres_y))
+    node.set_transform(screen_card_pose(camera, centre))
+    scene.legend_ndc = (x0, x0 + width_ndc, y1 - height_ndc, y1)
 
 
 def calibration_view(data: CalibrationViewData, viewer=None, **options):

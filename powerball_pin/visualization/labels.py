@@ -54,6 +54,61 @@ def label_png(lines: Sequence[str], text_rgb: Rgb = (0.1, 0.1, 0.12), background
     return buffer.getvalue(), width, height
 
 
+
+def legend_png(title: str, entries: Sequence[tuple[str, Rgb | None]],
+               colorbar: tuple[Sequence[Rgb], str, str, str] | None = None,
+               border_rgb: Rgb = (0.3, 0.3, 0.35)) -> tuple[bytes, int, int]:
+    """PNG bytes, width, height of a legend card: a title, one line per entry with a colour
+    swatch (``None``: no swatch), and an optional colour bar ``(colours low..high, low text,
+    high text, caption)``."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=FONT_PIXELS)
+    small = ImageFont.load_default(size=int(FONT_PIXELS * 0.7))
+    step = int(small.size * 1.3)
+    swatch = int(small.size * 0.8)
+    text_x = PADDING_PIXELS + swatch + PADDING_PIXELS
+    widths = [font.getbbox(title)[2] + 2 * PADDING_PIXELS] + [text_x + small.getbbox(t)[2] + PADDING_PIXELS
+                                                            for t, _ in entries]
+    bar_height = 0
+    if colorbar is not None:
+        widths.append(small.getbbox(colorbar[3])[2] + 2 * PADDING_PIXELS)
+        bar_height = 3 * step
+    width = max(max(widths), 16 * small.size)
+    height = int(font.size * 1.3) + step * len(entries) + bar_height + 2 * PADDING_PIXELS
+    image = Image.new("RGBA", (width, height), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    draw.rounded_rectangle([0, 0, width - 1, height - 1], radius=18, fill=(255, 255, 255, 255),
+                           outline=_rgb255(border_rgb), width=6)
+    text = _rgb255((0.1, 0.1, 0.12))
+    y = PADDING_PIXELS
+    draw.text((PADDING_PIXELS, y), title, font=font, fill=text)
+    y += int(font.size * 1.3)
+    for label, rgb in entries:
+        if rgb is not None:
+            top = y + (step - swatch) // 2
+            draw.rectangle([PADDING_PIXELS, top, PADDING_PIXELS + swatch, top + swatch], fill=_rgb255(rgb))
+        draw.text((text_x, y), label, font=small, fill=text)
+        y += step
+    if colorbar is not None:
+        colours, low, high, caption = colorbar
+        draw.text((PADDING_PIXELS, y), caption, font=small, fill=text)
+        y += step
+        left, right = PADDING_PIXELS, width - PADDING_PIXELS
+        stops = np.asarray(colours, dtype=float)
+        for x in range(left, right):
+            f = (x - left) / max(1, right - left - 1) * (len(stops) - 1)
+            i = min(int(f), len(stops) - 2)
+            rgb = stops[i] + (f - i) * (stops[i + 1] - stops[i])
+            draw.line([(x, y), (x, y + int(0.8 * step))], fill=_rgb255(rgb))
+        y += int(0.8 * step)
+        draw.text((left, y), low, font=small, fill=text)
+        draw.text((right - small.getbbox(high)[2], y), high, font=small, fill=text)
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    return buffer.getvalue(), width, height
+
+
 def facing_transform(position: ArrayLike, toward: ArrayLike) -> NDArray[np.float64]:
     """Pose of a plane at ``position`` whose normal (z) points at ``toward``, its x horizontal.
 
@@ -75,9 +130,15 @@ def facing_transform(position: ArrayLike, toward: ArrayLike) -> NDArray[np.float
 
 def label_object(lines: Sequence[str], height: float, **style):
     """A Meshcat mesh: the label card on a plane ``height`` metres tall (width from the text)."""
-    import meshcat.geometry as mg
+    return png_card(*label_png(lines, **style), height=height)
 
-    png, width_px, height_px = label_png(lines, **style)
+
+def png_card(png: bytes, width_px: int, height_px: int, height: float, depth_test: bool = True):
+    """A Meshcat mesh showing ``png`` on a plane ``height`` metres tall (width from the image's aspect).
+
+    ``depth_test=False`` draws it over everything in front of it (for cards that must never be hidden).
+    """
+    import meshcat.geometry as mg
 
     class _Plane(mg.Geometry):
         def __init__(self, width: float, height: float) -> None:
@@ -89,7 +150,8 @@ def label_object(lines: Sequence[str], height: float, **style):
                     "widthSegments": 1, "heightSegments": 1}
 
     texture = mg.ImageTexture(mg.PngImage(png))
-    material = mg.MeshBasicMaterial(map=texture, transparent=True, side=2)
+    extra = {} if depth_test else {"depthTest": False}
+    material = mg.MeshBasicMaterial(map=texture, transparent=True, side=2, **extra)
     return mg.Mesh(_Plane(height * width_px / height_px, height), material)
 
 

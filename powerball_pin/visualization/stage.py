@@ -3,7 +3,8 @@
 Meshcat's own 20 m grid is hidden (it can be switched back on in the
 viewer's controls): seen from a diagonal, its lines that pass behind the
 camera are dropped by software WebGL (headless Chromium's SwiftShader), so
-each view draws a floor grid covering its own content instead.
+each view draws a floor grid covering its own content instead. Meshcat's
+world axes are hidden too (they would sit at the shifted origin as stray lines).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def set_background(viewer, top: Sequence[float] = (0.97, 0.97, 0.98),
 
 
 def floor_grid(viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, path: str = "floor") -> None:
-    """Grid lines every ``spacing`` metres on z = 0 covering [low, high] in x and y; hides Meshcat's grid."""
+    """Grid lines every ``spacing`` metres on z = 0 covering [low, high] in x and y; hides Meshcat's grid and axes."""
     import meshcat.geometry as mg
 
     if not spacing > 0:
@@ -60,3 +61,4 @@ def floor_grid(viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, pa
     viewer[path].set_object(mg.LineSegments(mg.PointsGeometry(positions),
                                             mg.LineBasicMaterial(color=hex_color(FLOOR_RGB))))
     viewer["/Grid"].set_property("visible", False)
+    viewer["/Axes"].set_property("visible", False)  # Meshcat's world axes: stray lines at the shifted origin
