@@ -129,6 +129,8 @@ class CalibrationResult:
     """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
     samples_with_velocity: int = 0
     """Samples with a usable, non-zero joint velocity (the others have a zero delay column)."""
+    held_out_indices: NDArray[np.intp] | None = None
+    """Indices of the held-out samples (rows of ``observations``), for the plots."""
 
     @property
     def delay_estimated(self) -> bool:
@@ -384,7 +386,8 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
-        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity)
+        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
+        held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result

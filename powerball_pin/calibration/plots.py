@@ -1,28 +1,181 @@
-"""PNG plots like the thesis's figures 6.1-6.5 (matplotlib, Agg backend: no display needed).
+"""PNG plots of a calibration, drawn with ``matplotlib.figure.Figure`` (no pyplot, the user's backend untouched).
 
-``cpa_axes.png`` (6.1: marker tracks per joint segment and the fitted axes),
-``parameter_convergence.png`` (6.2: DH changes per iteration),
-``per_axis.png`` (6.3: measured x, y, z against FK before and after),
-``tracks_3d.png`` (6.4: measured track against FK), ``error_per_iteration.png`` (6.5).
+* ``per_axis.png``: the error of every seen marker position over time, per
+  camera axis, in mm: measured minus nominal fit (nominal DH, camera pose
+  and marker offsets fitted with them: the "before" of ``powerball
+  calibrate``) and measured minus calibrated; held-out time blocks shaded;
+* ``error_histogram.png``: the distribution of the error norms before and after;
+* ``parameter_convergence.png``: each free parameter's distance from its
+  final value over the iterations (training fit, then final fit), in units
+  of its standard deviation, one panel per group (DH lengths, DH angles,
+  camera, markers, delay), each with its own legend;
+* ``cpa_axes.png``: Circle Point Analysis tracks and the fitted axes (thesis fig. 6.1);
+* ``tracks_3d.png``: the measured track of the first marker against the calibrated FK (fig. 6.4);
+* ``error_per_iteration.png``: the RMS error per iteration (fig. 6.5).
+
+A ``Figure`` made directly (not through ``pyplot``) renders with the Agg
+canvas on ``savefig`` and is not registered with pyplot, so writing the
+plots neither opens a window nor changes ``matplotlib.get_backend()``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from .measurement_model import MarkerMeasurementModel
 from .pipeline import CalibrationResult
 
+NOMINAL_COLOR = "tab:red"
+CALIBRATED_COLOR = "tab:blue"
+HELD_OUT_COLOR = "0.85"
+GROUPS = (("DH lengths (d, a)", "dh_length"), ("DH angles (theta offset, alpha)", "dh_angle"),
+          ("camera pose", "camera"), ("marker offsets", "marker"), ("residual delay", "delay"))
+DPI = 110
 
-def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, Path]:
-    out = Path(directory)
-    paths: dict[str, Path] = {}
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _held_out_spans(times: NDArray[np.float64], held_out: NDArray[np.intp] | None) -> list[tuple[float, float]]:
+    """Time intervals (s) of contiguous held-out samples."""
+    if held_out is None or len(held_out) == 0:
+        return []
+    held = np.sort(np.asarray(held_out))
+    breaks = np.flatnonzero(np.diff(held) > 1)
+    starts = np.r_[held[0], held[breaks + 1]]
+    ends = np.r_[held[breaks], held[-1]]
+    return [(float(times[a]), float(times[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def _group_of(result: CalibrationResult, index: int) -> str:
+    kind = result.space.kind(index)
+    if kind == "dh":
+        return "dh_angle" if result.space.unit(index) == "rad" else "dh_length"
+    return "camera" if kind.startswith("camera") else kind
+
+
+def plot_errors_over_time(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray,
+                          times: NDArray[np.float64], sample_times: NDArray[np.float64]) -> Figure:
+    """Per-axis errors (mm) over time; ``errors_*`` (V, 3) measured minus predicted, camera frame."""
+    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    spans = _held_out_spans(sample_times, result.held_out_indices)
+    for c, (ax, label) in enumerate(zip(axes, "xyz", strict=True)):
+        for k, (start, end) in enumerate(spans):
+            ax.axvspan(start, end, color=HELD_OUT_COLOR, lw=0, label="held-out samples" if k == 0 else None)
+        ax.plot(times, errors_before[:, c] * 1e3, ".", ms=1.5, color=NOMINAL_COLOR, label="measured - nominal fit")
+        ax.plot(times, errors_after[:, c] * 1e3, ".", ms=1.5, color=CALIBRATED_COLOR,
+                label="measured - calibrated")
+        ax.axhline(0.0, color="0.3", lw=0.6)
+        ax.set_ylabel(f"{label} error (mm)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, markerscale=6, borderaxespad=0)
+    axes[0].set_title(f"Marker position errors per camera axis, all markers (RMS {result.errors_before.rms * 1e3:.3f} "
+                      f"mm nominal -> {result.errors_after.rms * 1e3:.3f} mm calibrated)")
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def plot_error_histogram(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray) -> Figure:
+    """Histograms of the error norms (mm) before and after."""
+    before = np.linalg.norm(errors_before, axis=1) * 1e3
+    after = np.linalg.norm(errors_after, axis=1) * 1e3
+    top = float(np.percentile(np.r_[before, after], 99.5)) if before.size else 1.0
+    bins = np.linspace(0.0, max(top, 1e-6), 60)
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.subplots()
+    ax.hist(np.clip(before, 0, top), bins, histtype="bar", rwidth=1.0, alpha=0.5, color=NOMINAL_COLOR,
+            label=f"nominal fit: RMS {result.errors_before.rms * 1e3:.3f} mm, max {result.errors_before.maximum * 1e3:.2f}")
+    ax.hist(np.clip(after, 0, top), bins, histtype="bar", rwidth=1.0, alpha=0.5, color=CALIBRATED_COLOR,
+            label=f"calibrated: RMS {result.errors_after.rms * 1e3:.3f} mm, max {result.errors_after.maximum * 1e3:.2f}")
+    ax.set(xlabel=f"|measured - predicted| (mm; the last bin holds everything above {top:.2f})",
+           ylabel="marker positions", title="Error distribution before and after calibration")
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def plot_parameter_convergence(result: CalibrationResult) -> Figure:
+    """(value_k - final) / sigma per free parameter over the iterations, one panel per group."""
+    history = np.array(result.training_solver.history_vectors + result.solver.history_vectors)
+    free = np.flatnonzero(result.space.free)
+    groups = [(title, [i for i in free if _group_of(result, i) == key]) for title, key in GROUPS]
+    groups = [(title, members) for title, members in groups if members]
+    fig = Figure(figsize=(11, 2.6 * len(groups) + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
+    boundary = len(result.training_solver.history_vectors) - 0.5
+    colors = [f"C{k}" for k in range(10)]
+    styles = ("-", "--", ":")
+    for ax, (title, members) in zip(axes, groups, strict=True):
+        for n, i in enumerate(members):
+            sigma = result.std[i] if np.isfinite(result.std[i]) and result.std[i] > 0 else 1.0
+            ax.plot((history[:, i] - result.vector[i]) / sigma, styles[n // 10 % 3], color=colors[n % 10], lw=1.2,
+                    label=result.space.names[i])
+        ax.axvline(boundary, color="0.4", lw=0.8, ls="--")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.axhspan(-1, 1, color="0.9", lw=0)
+        ax.set_ylabel("(value - final) / sigma")
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 + len(members) // 9,
+                  borderaxespad=0)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("iteration (training fit | final fit); shaded: within one standard deviation of the result")
+    fig.suptitle("Parameter convergence in units of each parameter's standard deviation")
+    return fig
+
+
+def plot_cpa_axes(result: CalibrationResult) -> Figure:
+    observations = result.observations
+    fig = Figure(figsize=(7, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    for j, axis in sorted(result.cpa.axes.items()):
+        rows = np.arange(axis.segment.start, axis.segment.stop)
+        k = observations.marker_names.index(axis.marker)
+        ax.plot(*observations.positions[rows, k].T, ".", ms=1.5, color=f"C{j}", label=f"joint {j + 1} track")
+        line = axis.point + np.outer([-0.3, 0.3], axis.direction)
+        ax.plot(*line.T, "-", color=f"C{j}", lw=1.5)
+        ax.text(*line[1], f"J{j + 1}", color=f"C{j}")
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Circle Point Analysis: tracks and axes (camera)")
+    ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def plot_track(measured: NDArray, after: NDArray) -> Figure:
+    fig = Figure(figsize=(7, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*measured.T, ".", ms=1, color="0.2", label="tracker")
+    ax.plot(*after.T, "-", lw=0.8, color=CALIBRATED_COLOR, label="FK calibrated")
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="First marker: measured track vs calibrated FK")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def plot_error_per_iteration(result: CalibrationResult) -> Figure:
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.subplots()
+    rms = np.array(result.training_solver.history_rms + result.solver.history_rms) * 1e3
+    ax.semilogy(rms, "o-")
+    ax.axvline(len(result.training_solver.history_rms) - 0.5, color="0.4", lw=0.8, ls="--")
+    ax.set(xlabel="iteration (training fit | final fit)", ylabel="RMS error (mm)", title="Error per iteration")
+    ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def error_series(result: CalibrationResult) -> dict[str, NDArray[np.float64]]:
+    """The errors the plots show, over the seen marker positions (rows of the pipeline's measurement model).
+
+    ``measured`` (V, 3) camera frame, m; ``before`` / ``after`` (V, 3) the
+    nominal fit's and the calibrated predictions; ``times`` (V,) s of each
+    position; ``sample_times`` (N,) s of each sample; ``first`` (V,) rows of
+    the first marker.
+    """
     observations = result.observations
     model = MarkerMeasurementModel(result.nominal, observations, result.space)
     measured = model.measured
@@ -31,69 +184,23 @@ def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, P
     before = MarkerMeasurementModel(result.nominal, given, result.space).predict(
         result.space.unpack(result.baseline_vector))
     after = model.predict(result.state)
-    first = model.marker_index == 0
-    times = observations.times_s()[model.sample_index]
+    sample_times = observations.times_s()
+    return {"measured": measured, "before": before, "after": after, "times": sample_times[model.sample_index],
+            "sample_times": sample_times, "first": model.marker_index == 0}
 
+
+def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, Path]:
+    """Write the PNG plots (see the module docstring) into ``directory``; returns their paths by name."""
+    out = Path(directory)
+    e = error_series(result)
+    before, after = e["measured"] - e["before"], e["measured"] - e["after"]
+    figures: dict[str, Callable[[], Figure]] = {
+        "per_axis": lambda: plot_errors_over_time(result, before, after, e["times"], e["sample_times"]),
+        "error_histogram": lambda: plot_error_histogram(result, before, after),
+        "parameter_convergence": lambda: plot_parameter_convergence(result),
+        "tracks_3d": lambda: plot_track(e["measured"][e["first"]], e["after"][e["first"]]),
+        "error_per_iteration": lambda: plot_error_per_iteration(result),
+    }
     if result.cpa is not None and result.cpa.axes:
-        fig = plt.figure(figsize=(7, 6))
-        ax = fig.add_subplot(projection="3d")
-        for j, axis in sorted(result.cpa.axes.items()):
-            rows = np.arange(axis.segment.start, axis.segment.stop)
-            k = observations.marker_names.index(axis.marker)
-            points = observations.positions[rows, k]
-            ax.plot(*points.T, ".", ms=1.5, label=f"joint {j + 1}")
-            line = axis.point + np.outer([-0.3, 0.3], axis.direction)
-            ax.plot(*line.T, "k-", lw=1)
-        ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Circle Point Analysis: tracks and axes (camera)")
-        ax.legend(fontsize=7)
-        paths["cpa_axes"] = out / "cpa_axes.png"
-        fig.savefig(paths["cpa_axes"], dpi=110)
-        plt.close(fig)
-
-    history = np.array(result.training_solver.history_vectors + result.solver.history_vectors)
-    free_dh = np.flatnonzero(result.space.free[:24])
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    start = result.space.pack(result.start_state)
-    for i in free_dh:
-        scale = 1e3 if result.space.unit(i) == "m" else np.degrees(1.0)
-        ax.plot((history[:, i] - start[i]) * scale, lw=1, label=result.space.names[i])
-    ax.set(xlabel="iteration (training fit, then final fit)", ylabel="change from nominal (mm or deg)",
-           title="Parameter convergence")
-    ax.legend(fontsize=6, ncol=3)
-    fig.tight_layout()
-    paths["parameter_convergence"] = out / "parameter_convergence.png"
-    fig.savefig(paths["parameter_convergence"], dpi=110)
-    plt.close(fig)
-
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for c, (ax, label) in enumerate(zip(axes, "xyz", strict=True)):
-        ax.plot(times[first], measured[first, c], ".", ms=2, color="tab:red", label="tracker")
-        ax.plot(times[first], before[first, c], "-", lw=0.8, color="tab:gray", label="FK nominal")
-        ax.plot(times[first], after[first, c], "-", lw=0.8, color="tab:blue", label="FK calibrated")
-        ax.set_ylabel(f"{label} (m)")
-    axes[0].legend(fontsize=7)
-    axes[0].set_title(f"Marker {observations.marker_names[0]} (camera frame): measured vs FK")
-    axes[-1].set_xlabel("time (s)")
-    paths["per_axis"] = out / "per_axis.png"
-    fig.savefig(paths["per_axis"], dpi=110)
-    plt.close(fig)
-
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(*measured[first].T, "r-", lw=0.8, label="tracker")
-    ax.plot(*after[first].T, "b-", lw=0.8, label="FK calibrated")
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Track vs FK")
-    ax.legend(fontsize=7)
-    paths["tracks_3d"] = out / "tracks_3d.png"
-    fig.savefig(paths["tracks_3d"], dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    rms = np.array(result.training_solver.history_rms + result.solver.history_rms) * 1e3
-    ax.semilogy(rms, "o-")
-    ax.set(xlabel="iteration (training fit, then final fit)", ylabel="RMS error (mm)", title="Error per iteration")
-    ax.grid(True, which="both", alpha=0.3)
-    paths["error_per_iteration"] = out / "error_per_iteration.png"
-    fig.savefig(paths["error_per_iteration"], dpi=110)
-    plt.close(fig)
-    return paths
+        figures["cpa_axes"] = lambda: plot_cpa_axes(result)
+    return {name: _save(make(), out / f"{name}.png") for name, make in figures.items()}
