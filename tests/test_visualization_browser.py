@@ -31,12 +31,40 @@ def _background_fraction(image: np.ndarray) -> float:
     return float(counts.max() / counts.sum())
 
 
-def test_ik_page_shows_the_solution_arms(tmp_path, capsys):
+IK_ARGUMENTS = ["view", "ik", "--xyz", "0.45", "0.15", "0.55", "--quat", "0", "1", "0", "0",
+                "--previous", "0.3", "0.2", "1.3", "0", "1.2", "0.3"]
+
+
+def _text_line_heights(image: np.ndarray, box: tuple[int, int, int, int]) -> list[int]:
+    """Heights (px) of the text lines inside a label card: runs of rows holding dark, unsaturated pixels."""
+    x0, x1, y0, y1 = box
+    crop = image[y0:y1 + 1, x0:x1 + 1].astype(float)
+    high, low = crop.max(axis=2), crop.min(axis=2)
+    rows = ((high < 170) & (high - low < 40)).any(axis=1)
+    heights, start = [], None
+    for y, inked in enumerate(np.r_[rows, False]):
+        if inked and start is None:
+            start = y
+        elif not inked and start is not None:
+            heights.append(y - start)
+            start = None
+    return heights
+
+
+def test_ik_page_shows_the_solution_arms_readable_labels_and_every_target(tmp_path, capsys):
+    from scipy import ndimage
+
+    from powerball_pin.ik import solve_ik
+    from powerball_pin.model.model_file import default_model
+    from powerball_pin.model.transforms import transform_from_xyz_quaternion
+    from powerball_pin.visualization.ik_view import TRIAD_COLORS, draw_ik_solutions
+    from powerball_pin.visualization.static_html import RecordingWindow
+
     require_chromium()
     page = tmp_path / "ik.html"
-    assert main(["view", "ik", "--xyz", "0.45", "0.15", "0.55", "--quat", "0", "1", "0", "0",
-                 "--previous", "0.3", "0.2", "1.3", "0", "1.2", "0.3", "--html", str(page)]) == 0
+    assert main([*IK_ARGUMENTS, "--html", str(page)]) == 0
     states = dict(line.split(": ")[:2] for line in capsys.readouterr().out.splitlines()[:8])
+    assert page.stat().st_size <= 5e6
     image = screenshot(page, tmp_path / "ik.png")
     _keep(tmp_path / "ik.png", "view_ik.png")
     assert image.shape == (800, 1280, 3)
@@ -47,6 +75,24 @@ def test_ik_page_shows_the_solution_arms(tmp_path, capsys):
         assert pixels_of_hue(image, SOLUTION_COLORS[code]) > 150, f"solution {code} not visible"
     assert "nearest" in states.values()
     assert pixels_near(image, NEAREST_RGB, 60) > 500  # the gold plate under the nearest solution
+    # label cards (opaque white): eight solutions and the legend, every text line at least 12 px tall
+    labels, _ = ndimage.label(np.all(image >= 254, axis=2))
+    sizes = np.bincount(labels.ravel())
+    cards = [_box(labels == k) for k in np.flatnonzero(sizes > 3000) if k != 0]
+    assert len(cards) == 9, f"expected 8 label cards and the legend, found {len(cards)}"
+    for card in cards:
+        heights = _text_line_heights(image, card)
+        assert len(heights) >= 2 and min(heights) >= 12, f"label at {card}: text lines {heights} px"
+    # the target triad is visible at every arm: its red x axis next to each cell's target on screen
+    target = transform_from_xyz_quaternion(np.array([0.45, 0.15, 0.55]), np.array([0.0, 1.0, 0.0, 0.0]))
+    model = default_model()
+    result = solve_ik(model, target, previous=np.array([0.3, 0.2, 1.3, 0, 1.2, 0.3]))
+    scene = draw_ik_solutions(RecordingWindow().visualizer(), model, result, target)
+    red = np.array([(TRIAD_COLORS["x"] >> s) & 0xFF for s in (16, 8, 0)], dtype=float)
+    for code, cell in scene.cells.items():
+        x, y = scene.camera.pixels((cell.transform_world_to_scene @ target)[None, :3, 3])[0].round().astype(int)
+        window = image[max(0, y - 40):y + 41, max(0, x - 40):x + 41].astype(float)
+        assert np.sum(np.linalg.norm(window - red, axis=2) < 50) > 30, f"target triad of {code} not visible"
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int]:

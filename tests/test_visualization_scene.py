@@ -134,3 +134,41 @@ def test_ik_view_marks_the_violated_joints():
     for cell in outside:
         violated = [i + 1 for i in range(6) if not lower[i] - 1e-10 <= cell.q[i] <= upper[i] + 1e-10]
         assert cell.note == "outside limits: joint " + ", ".join(map(str, violated))
+
+
+def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each_other_and_the_arms():
+    from powerball_pin.visualization.ik_view import _label_lines
+
+    target = forward_kinematics_dh(MODEL, Q)
+    result = solve_ik(MODEL, target, previous=Q + 0.03)
+    window = RecordingWindow()
+    scene = draw_ik_solutions(window.visualizer(), MODEL, result, target)
+    camera = scene.camera
+    boxes = {}
+    _, right, up = camera.axes
+    for name, (centre, height, width_px, height_px) in scene.labels.items():
+        width = height * width_px / height_px
+        corners = [centre + sx * 0.5 * width * right + sy * 0.5 * height * up for sx in (-1, 1) for sy in (-1, 1)]
+        pixels = camera.pixels(corners)
+        boxes[name] = (*pixels.min(axis=0), *pixels.max(axis=0))
+        x0, y0, x1, y1 = boxes[name]
+        assert 0 <= x0 and x1 <= 1280 and 0 <= y0 and y1 <= 800, f"label {name} leaves the screen: {boxes[name]}"
+    names = list(boxes)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            (ax0, ay0, ax1, ay1), (bx0, by0, bx1, by1) = boxes[a], boxes[b]
+            assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, f"labels {a} and {b} overlap"
+    for code, cell in scene.cells.items():
+        lines = _label_lines(code, cell.note, cell.q)
+        assert lines[-2] == "q1-3 " + " ".join(f"{v:+.2f}" for v in cell.q[:3])
+        assert lines[-1] == "q4-6 " + " ".join(f"{v:+.2f}" for v in cell.q[3:]) + " rad"
+        # no label covers any arm's joints (projected link origins) or its target triad
+        from powerball_pin.model.kinematics import Kinematics
+
+        kinematics = Kinematics(MODEL)
+        joints = camera.pixels(kinematics.joint_placements(cell.q)[:, :3, 3] + cell.transform_world_to_scene[:3, 3])
+        triad = camera.pixels((cell.transform_world_to_scene @ target)[None, :3, 3])
+        for x, y in np.vstack([joints, triad]):
+            for name, (x0, y0, x1, y1) in boxes.items():
+                assert not (x0 < x < x1 and y0 < y < y1), f"label {name} covers arm {code}"
+    assert window.properties("/Axes") == {"visible": False}

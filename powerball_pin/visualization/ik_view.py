@@ -22,7 +22,8 @@ from ..ik.topology import TOPOLOGIES, describe
 from ..model.kinematics import Kinematics
 from ..model.robot_model import RobotModel
 from .arm import ArmVisual, hex_color
-from .labels import add_label
+from .labels import FONT_PIXELS, facing_transform, label_png, png_card
+from .screen import REFERENCE_SIZE, ScreenCamera, frame_points
 from .stage import floor_grid, set_background, set_camera
 from .static_html import RecordingWindow
 
@@ -36,6 +37,12 @@ NEAREST_RGB = (0.95, 0.72, 0.05)
 OUTSIDE_LIMITS_OPACITY = 0.22
 ROOT = "ik"
 GRID_COLUMNS = 4
+TRIAD_COLORS = {"x": 0xE41A1C, "y": 0x2CA02C, "z": 0x1F5FD6}
+LABEL_TEXT_PIXELS = 18
+"""Font size (pixels) of the smallest label text on the reference screen (its letters are ~12-16 px tall)."""
+SMALL_FONT_PIXELS = int(FONT_PIXELS * 0.7)
+VIEW_DIRECTION = (0.0, -1.0, 0.85)
+SCREEN_REGION = (-0.97, 0.97, -0.95, 0.93)
 
 
 @dataclass(frozen=True)
@@ -58,8 +65,17 @@ class SolutionCell:
 class IKScene:
     cells: dict[str, SolutionCell] = field(default_factory=dict)
     spacing: tuple[float, float] = (1.0, 1.0)
-    camera_target: NDArray[np.float64] | None = None
-    camera_position: NDArray[np.float64] | None = None
+    camera: ScreenCamera | None = None
+    labels: dict[str, tuple[NDArray[np.float64], float, int, int]] = field(default_factory=dict)
+    """Code (or ``legend``) -> (centre in the scene, height m, image width px, image height px)."""
+
+    @property
+    def camera_target(self) -> NDArray[np.float64] | None:
+        return None if self.camera is None else self.camera.target
+
+    @property
+    def camera_position(self) -> NDArray[np.float64] | None:
+        return None if self.camera is None else self.camera.position
 
 
 def _translation(x: float, y: float, z: float = 0.0) -> NDArray[np.float64]:
@@ -80,31 +96,76 @@ def _violations(model: RobotModel, q: NDArray[np.float64]) -> list[int]:
 
 
 def _triad(node, transform: NDArray[np.float64], length: float) -> None:
-    """Target frame: x red, y green, z blue cylinders of ``length`` metres."""
+    """Target frame: x red, y green, z blue cylinders of ``length`` metres, drawn over everything
+    (no depth test), so no wrist housing hides it."""
     import meshcat.geometry as mg
 
-    radius = 0.045 * length
+    radius = 0.05 * length
     turn = {  # meshcat cylinders lie along their local y axis
         "x": np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]),
         "y": np.eye(4),
         "z": np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]]),
     }
-    colors = {"x": 0xE41A1C, "y": 0x2CA02C, "z": 0x1F5FD6}
     for axis, index in (("x", 0), ("y", 1), ("z", 2)):
         offset = np.eye(4)
         offset[:3, 3] = 0.5 * length * np.eye(3)[index]
-        node[axis].set_object(mg.Cylinder(length, radius), mg.MeshLambertMaterial(color=colors[axis]))
+        node[axis].set_object(mg.Cylinder(length, radius),
+                              mg.MeshBasicMaterial(color=TRIAD_COLORS[axis], opacity=0.99, depthTest=False))
         node[axis].set_transform(offset @ turn[axis])
-    node["origin"].set_object(mg.Sphere(1.6 * radius), mg.MeshLambertMaterial(color=0x202020))
+    node["origin"].set_object(mg.Sphere(1.8 * radius), mg.MeshBasicMaterial(color=0x202020, opacity=0.99,
+                                                                           depthTest=False))
     node.set_transform(transform)
 
 
+def _label_lines(code: str, note: str, q: NDArray[np.float64] | None) -> list[str]:
+    """Code, its words (two lines), the state and the joint angles (rad, two lines)."""
+    words = describe(code).split(", ")
+    lines = [code, f"{words[0]}, {words[1]},", words[2], note]
+    if q is not None:
+        lines += ["q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]), "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:])
+                  + " rad"]
+    return lines
+
+
+def _spread(xs: list[float], width: float, gap: float = 0.02, edge: float = 0.985) -> list[float]:
+    """NDC x of a row of cards ``width`` wide: their own x, spread about the row's centre when closer than
+    ``width + gap``, then shifted (or, when wider than the screen, squeezed) to stay within +-``edge``."""
+    out = np.asarray(xs, dtype=float)
+    step = width + gap
+    if out.size > 1 and np.diff(out).min() < step:
+        centre = 0.5 * (out[0] + out[-1])
+        out = centre + step / np.diff(out).min() * (out - centre)
+    low, high = -edge + 0.5 * width, edge - 0.5 * width
+    if out[-1] - out[0] > high - low:
+        out = low + (out - out[0]) * (high - low) / (out[-1] - out[0])
+    out = out + max(0.0, low - out[0]) - max(0.0, out[-1] - high)
+    return [float(x) for x in out]
+
+
+def _point_at(camera: ScreenCamera, ndc: tuple[float, float], reference: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The point seen at ``ndc`` at the depth of ``reference``."""
+    back, right, up = camera.axes
+    depth = camera.distance - (reference - camera.target) @ back
+    return camera.position + depth * (-back + camera.tan_half * (ndc[0] * camera.aspect * right + ndc[1] * up))
+
+
+def _metres_per_pixel(camera: ScreenCamera, point: NDArray[np.float64], size: tuple[int, int]) -> float:
+    """Size of one screen pixel (m) at the depth of ``point`` on a ``size`` window."""
+    back, _, _ = camera.axes
+    depth = camera.distance - (point - camera.target) @ back
+    return 2 * depth * camera.tan_half / size[1]
+
+
 def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_world: ArrayLike,
-                      spacing: tuple[float, float] | None = None) -> IKScene:
+                      spacing: tuple[float, float] | None = None,
+                      screen_size: tuple[int, int] = REFERENCE_SIZE) -> IKScene:
     """Draw an :class:`~powerball_pin.ik.IKResult` of the pose ``transform_target_to_world``.
 
     ``spacing`` (m) between grid columns and rows defaults to the arms' own
-    extent plus a margin. Returns the layout (cells, camera) that was drawn.
+    extent plus a margin. The camera frames all cells and labels on a
+    ``screen_size`` window, and each label is sized for its depth so its
+    smallest text is :data:`LABEL_TEXT_PIXELS` tall there. Returns the layout
+    (cells, camera, label placements) that was drawn.
     """
     import meshcat.geometry as mg
 
@@ -122,20 +183,17 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     low, high = points.min(axis=0), points.max(axis=0)
     if spacing is None:
         margin = 0.3 * scale
-        spacing = (max(float(high[0] - low[0]) + margin, 0.95 * scale),
-                   max(float(high[1] - low[1]) + margin + 0.6 * scale, 1.3 * scale))
+        spacing = (max(float(high[0] - low[0]) + margin, 1.0 * scale),
+                   max(float(high[1] - low[1]) + margin + 0.9 * scale, 1.6 * scale))
     rows = int(np.ceil(len(TOPOLOGIES) / GRID_COLUMNS))
     scene = IKScene(spacing=spacing)
-
     width = (GRID_COLUMNS - 1) * spacing[0]
     depth = (rows - 1) * spacing[1]
-    centre = np.array([0.5 * width, 0.5 * depth, 0.0]) + 0.5 * (low + high) * np.array([1.0, 1.0, 0.0])
-    scene.camera_target = centre + np.array([0.0, -0.12 * depth, 0.2 * float(high[2])])
-    scene.camera_position = scene.camera_target + np.array([0.0, -0.36 * width - 0.75 * depth,
-                                                            0.3 * width + 1.1 * depth])
-    view = scene.camera_position - scene.camera_target  # labels face the view direction, all alike
     set_background(viewer)
+    triad_length = 0.22 * scale
 
+    content: list[NDArray[np.float64]] = []
+    cards: dict[str, tuple[list[str], NDArray[np.float64], tuple[float, float, float]]] = {}
     for k, code in enumerate(TOPOLOGIES):
         column, row = k % GRID_COLUMNS, k // GRID_COLUMNS
         placement = _translation(column * spacing[0], (rows - 1 - row) * spacing[1])
@@ -163,7 +221,10 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
             opacity = OUTSIDE_LIMITS_OPACITY if state == "outside_limits" else 1.0
             arm = ArmVisual(viewer, kinematics, f"{cell.path}/arm", (*color, opacity), placement)
             arm.display(q)
-        _triad(node["target"], placement @ target, 0.16 * scale)
+            content.append(_link_origins(kinematics, q) + placement[:3, 3])
+        triad = placement @ target
+        _triad(node["target"], triad, triad_length)
+        content.append(triad[:3, 3] + triad_length * np.vstack([np.zeros(3), triad[:3, :3].T]))
         if state == "nearest":
             x, y, _ = placement[:3, 3] + 0.5 * (low + high)
             plate = _translation(x, y, -0.004)
@@ -172,21 +233,49 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
                 mg.MeshLambertMaterial(color=hex_color(NEAREST_RGB), opacity=0.55))
             node["nearest_plate"].set_transform(plate)
         base = placement[:3, 3] + model.transform_base_to_world[:3, 3] * np.array([1.0, 1.0, 0.0])
-        text_rgb = (0.1, 0.1, 0.12) if state != "outside_limits" and state != "missing" else (0.45, 0.45, 0.48)
-        front = np.array([base[0], placement[1, 3] + low[1] - 0.12 * scale, 0.1 * scale])
-        add_label(node["label"], [code, describe(code), note], front, front + view, height=0.24 * scale, text_rgb=text_rgb,
-                  background_rgb=(1.0, 1.0, 1.0), background_alpha=1.0,
-                  border_rgb=NEAREST_RGB if state == "nearest" else color)
+        text_rgb = (0.1, 0.1, 0.12) if state not in ("outside_limits", "missing") else (0.38, 0.38, 0.42)
+        anchor = np.array([base[0], placement[1, 3] + low[1] - 0.25 * scale, 0.0])
+        cards[code] = (_label_lines(code, note, q), anchor, text_rgb)
 
-    legend = ["IK solutions, Table 4.3 codes (wrist, elbow, shoulder)",
-              f"target: {result.frame}, triad x/y/z = red/green/blue",
-              "gold plate: nearest to previous" if nearest is not None else "no previous configuration given",
-              "translucent: outside joint limits"]
-    legend_position = centre + np.array([0.0, -0.5 * depth - 0.75 * spacing[1], 0.0])
-    add_label(viewer[f"{ROOT}/legend"], legend, legend_position, legend_position + view, height=0.3 * scale, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
+    legend = ["IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad",
+              f"target ({result.frame}): triad x/y/z = red/green/blue; "
+              + ("gold plate: nearest to previous; " if nearest is not None else "no previous configuration; ")
+              + "translucent: outside joint limits"]
+    pngs = {code: label_png(lines, text_rgb=rgb, background_rgb=(1.0, 1.0, 1.0), background_alpha=1.0,
+                            border_rgb=NEAREST_RGB if scene.cells[code].state == "nearest" else scene.cells[code].color)
+            for code, (lines, _, rgb) in cards.items()}
+    pngs["legend"] = label_png(legend, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
+    # screen layout: back-row labels in a band at the top, front-row labels and the legend in bands at the
+    # bottom, the arms framed in between (each card sized for its depth: LABEL_TEXT_PIXELS on screen)
+    pixel_height = {name: LABEL_TEXT_PIXELS / SMALL_FONT_PIXELS * png[2] for name, png in pngs.items()}
+    to_ndc = 2.0 / screen_size[1]
+    card_band = max(pixel_height[code] for code in cards) * to_ndc
+    legend_band = pixel_height["legend"] * to_ndc
+    gap = 0.03
+    x0, x1, y0, y1 = SCREEN_REGION
+    region = (x0 + 0.05, x1 - 0.05, y0 + legend_band + card_band + 3 * gap, y1 - card_band - 2 * gap)
+    camera = frame_points(np.vstack(content), VIEW_DIRECTION, region, screen_size[0] / screen_size[1])
+    scene.camera = camera
+    placements = {}
+    card_width = max(pixel_height[code] * pngs[code][1] / pngs[code][2] for code in cards) * 2.0 / screen_size[0]
+    for row in range(rows):
+        codes = TOPOLOGIES[row * GRID_COLUMNS:(row + 1) * GRID_COLUMNS]
+        xs = _spread([float(camera.ndc(cards[code][1])[0, 0]) for code in codes], card_width)
+        y_ndc = y1 - 0.5 * card_band if row == 0 else y0 + legend_band + gap + 0.5 * card_band
+        for code, x_ndc in zip(codes, xs, strict=True):
+            placements[code] = (x_ndc, y_ndc, cards[code][1])
+    placements["legend"] = (0.0, y0 + 0.5 * legend_band, np.array([*camera.target[:2], 0.0]))
+    for name, (x_ndc, y_ndc, anchor) in placements.items():
+        png, width_px, height_px = pngs[name]
+        centre_point = _point_at(camera, (x_ndc, y_ndc), anchor)
+        height = pixel_height[name] * _metres_per_pixel(camera, centre_point, screen_size)
+        path = f"{ROOT}/legend" if name == "legend" else f"{scene.cells[name].path}/label"
+        viewer[path].set_object(png_card(png, width_px, height_px, height, depth_test=False))
+        viewer[path].set_transform(facing_transform(centre_point, centre_point + camera.position - camera.target))
+        scene.labels[name] = (centre_point, height, width_px, height_px)
     cell_low = low - 0.5 * np.array([spacing[0], spacing[1], 0.0])
     floor_grid(viewer[f"{ROOT}/floor"], cell_low, cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]))
-    set_camera(viewer, scene.camera_target, scene.camera_position)
+    set_camera(viewer, camera.target, camera.position)
     return scene
 
 
