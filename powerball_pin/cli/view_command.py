@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "legend", "floor")
@@ -95,9 +96,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     from ..visualization.calibration_view import draw_calibration
 
     if args.error_min < 0:
-        raise ValueError(f"--error-min must be >= 0 mm, got {args.error_min}")
+        raise CliError(f"--error-min must be >= 0 mm, got {args.error_min}")
     if args.magnify is not None and args.magnify <= 0:
-        raise ValueError(f"--magnify must be positive, got {args.magnify}")
+        raise CliError(f"--magnify must be positive, got {args.magnify}")
     data = load_calibration_view_data(args.directory)
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,

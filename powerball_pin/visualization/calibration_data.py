@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..calibration.observations import checked_timestamps
 from ..calibration.validation import ErrorStatistics
+from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
 
@@ -44,10 +45,10 @@ class AxisLine:
         point = np.asarray(self.point, dtype=float).reshape(-1)
         direction = np.asarray(self.direction, dtype=float).reshape(-1)
         if point.shape != (3,) or direction.shape != (3,):
-            raise ValueError(f"axis of joint {self.joint}: point and direction must have 3 components")
+            raise VisualizationError(f"axis of joint {self.joint}: point and direction must have 3 components")
         norm = float(np.linalg.norm(direction))
         if not (np.all(np.isfinite(point)) and np.isfinite(norm) and norm > 1e-12):
-            raise ValueError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
+            raise VisualizationError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
         object.__setattr__(self, "point", point)
         object.__setattr__(self, "direction", direction / norm)
 
@@ -86,23 +87,23 @@ class CalibrationViewData:
         if positions.ndim == 2:
             positions = positions[:, None, :]
         if positions.shape != (q.shape[0], len(names), 3):
-            raise ValueError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
+            raise VisualizationError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
                              f"{q.shape[0]} samples and {len(names)} markers, got {positions.shape}")
         if np.any(np.isinf(positions)):
-            raise ValueError("measured positions contain infinite values (use NaN for a lost marker)")
+            raise VisualizationError("measured positions contain infinite values (use NaN for a lost marker)")
         offsets = self._offsets(self.marker_offsets, len(names), "marker_offsets")
         nominal = (offsets if self.nominal_marker_offsets is None
                    else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets"))
         if self.calibrated.dof != self.nominal.dof:
-            raise ValueError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
+            raise VisualizationError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
         nominal_q = q if self.nominal_q is None else self._joint_angles(self.nominal_q, "nominal_q")
         if nominal_q.shape != q.shape:
-            raise ValueError(f"nominal_q must have the shape of q {q.shape}, got {nominal_q.shape}")
+            raise VisualizationError(f"nominal_q must have the shape of q {q.shape}, got {nominal_q.shape}")
         fit = np.eye(4) if self.transform_nominal_fit_to_world is None else np.asarray(
             self.transform_nominal_fit_to_world, dtype=float)
         if fit.shape != (4, 4) or not np.all(np.isfinite(fit)) or not np.allclose(fit[:3, :3] @ fit[:3, :3].T,
                                                                                    np.eye(3), atol=1e-6):
-            raise ValueError("transform_nominal_fit_to_world must be a finite 4x4 rigid transform")
+            raise VisualizationError("transform_nominal_fit_to_world must be a finite 4x4 rigid transform")
         stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         for name, value in (("q", q), ("measured_positions", positions), ("marker_names", names),
                             ("marker_offsets", offsets), ("nominal_marker_offsets", nominal),
@@ -113,17 +114,17 @@ class CalibrationViewData:
     def _joint_angles(self, value: ArrayLike, what: str) -> NDArray[np.float64]:
         q = np.asarray(value, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.calibrated.dof or q.shape[0] == 0:
-            raise ValueError(f"{what} must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
+            raise VisualizationError(f"{what} must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
         if not np.all(np.isfinite(q)):
             row = int(np.flatnonzero(~np.all(np.isfinite(q), axis=1))[0])
-            raise ValueError(f"{what} contains NaN or infinite joint angles (sample {row})")
+            raise VisualizationError(f"{what} contains NaN or infinite joint angles (sample {row})")
         return q
 
     @staticmethod
     def _offsets(value: ArrayLike, count: int, what: str) -> NDArray[np.float64]:
         offsets = np.asarray(value, dtype=float)
         if offsets.shape != (count, 3) or not np.all(np.isfinite(offsets)):
-            raise ValueError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
+            raise VisualizationError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
         return offsets
 
     @property
@@ -143,7 +144,7 @@ class CalibrationViewData:
             model, offsets, q = self.nominal, self.nominal_marker_offsets, self.nominal_q
             pose = self.transform_nominal_fit_to_world
         else:
-            raise ValueError(f"which must be 'calibrated' or 'nominal', got {which!r}")
+            raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
         flange = joint_frame_transforms(model, q)[:, -1]
         if pose is not None:
             flange = pose @ flange

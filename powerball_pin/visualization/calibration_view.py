@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from .arm import ArmVisual, hex_color
 from .calibration_data import AxisLine, CalibrationViewData, view_data_from_result
@@ -182,11 +183,11 @@ def _evenly(count: int, limit: int) -> NDArray[np.intp]:
 
 def _check_options(magnify: float | None, error_min: float, color_by: str) -> None:
     if not (error_min >= 0 and np.isfinite(error_min)):
-        raise ValueError(f"error threshold must be a finite length >= 0 m, got {error_min}")
+        raise VisualizationError(f"error threshold must be a finite length >= 0 m, got {error_min}")
     if magnify is not None and not (magnify > 0 and np.isfinite(magnify)):
-        raise ValueError(f"error magnification must be a positive finite factor, got {magnify}")
+        raise VisualizationError(f"error magnification must be a positive finite factor, got {magnify}")
     if color_by not in ("calibrated", "nominal"):
-        raise ValueError(f"color_by must be 'calibrated' or 'nominal', got {color_by!r}")
+        raise VisualizationError(f"color_by must be 'calibrated' or 'nominal', got {color_by!r}")
 
 
 def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = None, error_min: float = 0.0,

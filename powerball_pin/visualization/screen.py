@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import VisualizationError
+
 FIELD_OF_VIEW_DEG = 75.0
 """Meshcat's default camera, vertical field of view."""
 REFERENCE_SIZE = (1280, 800)
@@ -66,7 +68,7 @@ class ScreenCamera:
         back, right, up = self.axes
         depth = self.distance - v @ back
         if np.any(depth <= 0):
-            raise ValueError("a point is behind the camera")
+            raise VisualizationError("a point is behind the camera")
         return np.column_stack([(v @ right) / (depth * self.tan_half * self.aspect), (v @ up) / (depth * self.tan_half)])
 
     def pixels(self, points: ArrayLike, size: tuple[int, int] = REFERENCE_SIZE) -> NDArray[np.float64]:
