@@ -17,6 +17,7 @@ import numpy as np
 
 from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
+from .progress import Progress
 
 DEFAULT_NODE_IDS = "3,4,5,6,7,8"
 
@@ -57,6 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--amplitude-scale", type=finite_float, default=1.0,
                      help="scale of the default per-joint amplitudes (default: 1)")
     run.add_argument("--dwell", type=finite_float, default=1.0, metavar="S", help="rest between moves (default: 1 s)")
+    run.add_argument("--degrees", action="store_true", help="print the final positions in degrees (default: rad)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (it is drawn only when stderr is a terminal)")
     run.set_defaults(func=run_sequence)
     status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
     _add_bus_arguments(status)
@@ -99,6 +102,29 @@ def _quiet_library_logging() -> None:
     logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
+def _positions_line(q: np.ndarray, degrees: bool = False) -> str:
+    """Final joint positions in rad (like every other command), or deg with ``--degrees``."""
+    if degrees:
+        return "final positions (deg): " + " ".join(f"{value:.3f}" for value in np.degrees(q))
+    return "final positions (rad): " + " ".join(f"{value:.5f}" for value in q)
+
+
+def _step(trajectory):
+    """``step k/N: move joint j`` (or ``rest``) at trajectory time t, for the progress bar."""
+    segments = trajectory.segments
+
+    def describe(t: float) -> str:
+        k = next((i for i, s in enumerate(segments) if t < s.start_time + s.duration), len(segments) - 1)
+        segment = segments[k]
+        if segment.kind != "move":
+            what = "rest"
+        else:
+            what = "move all joints" if segment.joint is None else f"move joint {segment.joint + 1}"
+        return f"step {k + 1}/{len(segments)}: {what}"
+
+    return describe
+
+
 def run_sequence(args: argparse.Namespace) -> int:
     from ..can.arm import Arm
     from ..motion.sequences import DEFAULT_AMPLITUDES, calibration_sequence
@@ -111,11 +137,12 @@ def run_sequence(args: argparse.Namespace) -> int:
           f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
     with _bus_errors(), _simulation(args), Arm(model, _config(args)) as arm:
         arm.enable()
-        summary = arm.run_trajectory(trajectory, record=args.record)
+        with Progress("arm run-sequence", args.quiet).timed(trajectory.duration, _step(trajectory)):
+            summary = arm.run_trajectory(trajectory, record=args.record)
         final = arm.positions()
     if summary is not None:
         print(f"recorded {summary}")
-    print("final positions (deg): " + " ".join(f"{value:.3f}" for value in np.degrees(final)))
+    print(_positions_line(final, args.degrees))
     return 0
 
 

@@ -13,12 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .progress import Progress
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the embedded Powerball model")
     demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
                       help="output directory (default: demo-output)")
     demo.add_argument("--seed", type=int, default=0, help="random seed")
+    demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     demo.set_defaults(func=run_demo)
 
 
@@ -28,16 +31,21 @@ def run_demo(args: argparse.Namespace) -> int:
     from ..measurement.simulator import SimulationSettings, simulate_dataset
     from ..measurement.synchronisation import estimate_delay
 
+    progress = Progress("demo", args.quiet)
     out = Path(args.output)
+    progress.stage("1/4 simulating the calibration run")
     simulation = simulate_dataset(SimulationSettings(seed=args.seed))
     simulation.write(out / "dataset")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
+    progress.stage("2/4 estimating the joint-to-tracker delay")
     delay = estimate_delay(simulation.joints, simulation.tracker, model=simulation.nominal_model).delay_s
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
+    progress.stage("3/4 calibrating")
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
+    progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
     for line in summary_lines(result)[:4]:
         print(line)
