@@ -13,7 +13,7 @@ import sys
 from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
-CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "legend", "floor")
+CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "arm_deflected", "legend", "floor")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,6 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                   "the median nominal error at about 4 %% of the scene; shown in the legend)")
     calibration.add_argument("--error-min", "--residual-min", type=finite_float, default=0.0, metavar="MM",
                              help="draw only error vectors at least this long (millimetres, default 0: all)")
+    calibration.add_argument("--deflection-magnify", type=finite_float, default=None, metavar="K",
+                             help="a calibrated model with joint compliance: draw its arm deflected under gravity with "
+                                  "the deflection K times magnified (default: a 1-2-5 factor, shown in the legend)")
     calibration.add_argument("--color-by", choices=("calibrated", "nominal"), default="calibrated",
                              help="error that colours the measured points (default: calibrated)")
     calibration.add_argument("--hide", action="append", default=[], choices=CALIBRATION_NODES, metavar="NODE",
@@ -99,10 +102,13 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         raise CliError(f"--error-min must be >= 0 mm, got {args.error_min}")
     if args.magnify is not None and args.magnify <= 0:
         raise CliError(f"--magnify must be positive, got {args.magnify}")
+    if args.deflection_magnify is not None and args.deflection_magnify <= 0:
+        raise CliError(f"--deflection-magnify must be positive, got {args.deflection_magnify}")
     data = load_calibration_view_data(args.directory)
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,
-                             color_by=args.color_by, animate=not args.no_animation)
+                             color_by=args.color_by, animate=not args.no_animation,
+                             deflection_magnify=args.deflection_magnify)
     for name in args.hide:
         viewer[f"calibration/{name}"].set_property("visible", False)
     print(f"{data.sample_count} samples ({int(data.seen.sum())} marker positions, {len(data.marker_names)} markers)")
@@ -111,4 +117,7 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     print(f"error vectors x{scene.magnify:g}: {scene.error_vectors['nominal']} to nominal, "
           f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
           f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}")
+    if scene.deflection_magnify is not None:
+        print(f"arm under gravity drawn x{scene.deflection_magnify:g} (largest flange sag "
+              f"{scene.max_flange_sag_m * 1e3:.3f} mm)")
     return _finish(args, viewer, f"calibration ({data.calibrated.name})")

@@ -28,6 +28,7 @@ from ..calibration.observations import checked_timestamps
 from ..calibration.validation import ErrorStatistics
 from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
+from ..model.gravity import deflected_configuration
 from ..model.robot_model import RobotModel
 
 WHICH = ("nominal", "calibrated")
@@ -137,7 +138,12 @@ class CalibrationViewData:
         return np.all(np.isfinite(self.measured_positions), axis=2)
 
     def predicted_positions(self, which: str = "calibrated") -> NDArray[np.float64]:
-        """World marker positions (N, K, 3) predicted by the ``"calibrated"`` model or the ``"nominal"`` fit."""
+        """World marker positions (N, K, 3) predicted by the ``"calibrated"`` model or the ``"nominal"`` fit.
+
+        A model with joint compliance is evaluated at its configuration deflected under gravity,
+        ``q - C g(q)`` (:func:`~powerball_pin.model.gravity.deflected_configuration`); Hayati betas are
+        part of its DH chain.
+        """
         if which == "calibrated":
             model, offsets, q, pose = self.calibrated, self.marker_offsets, self.q, None
         elif which == "nominal":
@@ -145,7 +151,7 @@ class CalibrationViewData:
             pose = self.transform_nominal_fit_to_world
         else:
             raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
-        flange = joint_frame_transforms(model, q)[:, -1]
+        flange = joint_frame_transforms(model, deflected_configuration(model, q))[:, -1]
         if pose is not None:
             flange = pose @ flange
         return np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]

@@ -16,6 +16,12 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
 * ``axes/joint_<j>``: the joint axes found by Circle Point Analysis as rods,
   each labelled ``J<j>``;
 * ``arm``: the calibrated arm, animated along the recorded joint trajectory;
+* ``arm_deflected`` (when the calibrated model has joint compliance): a
+  translucent copy at the configuration deflected under gravity, the
+  deflection ``q_eff - q = -C g(q)`` magnified ``deflection_magnify`` times
+  (default: a 1-2-5 factor that moves the flange by about 5 % of the scene);
+  the legend gives the factor, the largest true flange sag and the estimated
+  Hayati betas;
 * ``legend``: both RMS errors (the numbers ``powerball calibrate`` prints, see
   :mod:`.calibration_data`), the magnification and the colour scale, placed
   beside the data on the screen, never over it (:mod:`.screen`).
@@ -52,6 +58,10 @@ CALIBRATED_RGB = (0.10, 0.45, 0.95)
 """Calibrated model: its error vectors and predicted track (blue)."""
 AXIS_RGB = (0.45, 0.15, 0.70)
 LEGEND_BORDER_RGB = (0.30, 0.30, 0.35)
+DEFLECTED_RGB = (0.95, 0.45, 0.75)
+"""The translucent arm deflected under gravity (magnified)."""
+DEFLECTION_FRACTION = 0.05
+"""Default deflection magnification: the largest flange sag drawn at this fraction of the scene."""
 ERROR_SCALE_RGB = ((0.153, 0.497, 0.558), (0.122, 0.633, 0.530), (0.208, 0.718, 0.473), (0.431, 0.808, 0.345),
                    (0.741, 0.873, 0.150), (0.993, 0.906, 0.144))
 """Colour scale of the measured points, small to large error: the upper part of viridis (teal to yellow),
@@ -85,6 +95,9 @@ class CalibrationScene:
     legend_ndc: tuple[float, float, float, float] | None = None
     data_ndc: tuple[float, float, float, float] | None = None
     legend_lines: list[str] = field(default_factory=list)
+    deflection_magnify: float | None = None
+    max_flange_sag_m: float | None = None
+    deflected_arm: ArmVisual | None = None
 
     @property
     def camera_target(self) -> NDArray[np.float64] | None:
@@ -192,10 +205,12 @@ def _check_options(magnify: float | None, error_min: float, color_by: str) -> No
 
 def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = None, error_min: float = 0.0,
                      color_by: str = "calibrated", animate: bool = True,
-                     max_error_vectors: int = MAX_ERROR_VECTORS) -> CalibrationScene:
+                     max_error_vectors: int = MAX_ERROR_VECTORS,
+                     deflection_magnify: float | None = None) -> CalibrationScene:
     """Draw ``data`` into ``viewer`` (see the module docstring); returns what was drawn.
 
-    ``magnify`` scales the error vectors (None: the default factor);
+    ``magnify`` scales the error vectors (None: the default factor),
+    ``deflection_magnify`` the drawn gravity deflection of a compliant arm;
     vectors shorter than ``error_min`` metres (before magnification) are not
     drawn; ``color_by`` picks the error that colours the measured points.
     """
@@ -203,6 +218,8 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     import meshcat.geometry as mg
 
     _check_options(magnify, error_min, color_by)
+    if deflection_magnify is not None and not (deflection_magnify > 0 and np.isfinite(deflection_magnify)):
+        raise VisualizationError(f"deflection magnification must be a positive finite factor, got {deflection_magnify}")
     scene = CalibrationScene()
     root = viewer[ROOT]
     set_background(viewer)
@@ -261,9 +278,15 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     indices, fps = _animation_indices(data.sample_count, data.timestamps_ns)
     arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[:, :, :3, 3]
     extent.append(arm_points.reshape(-1, 3))
+    deflected = _deflected_arm(viewer, data, scene, deflection_magnify, span, scale)
+    if deflected is not None:
+        extent.append(joint_frame_transforms(data.calibrated, deflected[_evenly(data.sample_count, 80)])[:, :, :3, 3]
+                      .reshape(-1, 3))
     if animate and data.sample_count > 1:
         animation = meshcat.animation.Animation(default_framerate=fps)
         arm.animation_frames(animation, data.q[indices])
+        if deflected is not None:
+            scene.deflected_arm.animation_frames(animation, deflected[indices])
         viewer.set_animation(animation, play=True, repetitions=1000)
         scene.animation_frames = int(indices.size)
 
@@ -277,6 +300,27 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
     set_camera(viewer, camera.target, camera.position)
     return scene
+
+
+def _deflected_arm(viewer, data: CalibrationViewData, scene: CalibrationScene, magnify: float | None,
+                   span: float, scale: float) -> NDArray[np.float64] | None:
+    """Draw the translucent deflected arm of a compliant calibrated model; returns its (N, 6) configurations."""
+    from ..model.gravity import deflected_configuration
+
+    model = data.calibrated
+    if not np.any(model.compliances()):
+        return None
+    deflection = deflected_configuration(model, data.q) - data.q  # -C g(q), rad
+    flange = joint_frame_transforms(model, data.q)[:, -1, :3, 3]
+    sagged = joint_frame_transforms(model, data.q + deflection)[:, -1, :3, 3]
+    sag = float(np.max(np.linalg.norm(sagged - flange, axis=1)))
+    if magnify is None:
+        magnify = nice_factor(DEFLECTION_FRACTION * max(span, 0.5 * scale) / max(sag, 1e-12))
+    scene.deflection_magnify, scene.max_flange_sag_m = magnify, sag
+    configurations = data.q + magnify * deflection
+    scene.deflected_arm = ArmVisual(viewer, model, f"{ROOT}/arm_deflected", (*DEFLECTED_RGB, 0.45))
+    scene.deflected_arm.display(configurations[0])
+    return configurations
 
 
 def _axis_labels(node, axes: Sequence[AxisLine], half_length: float, camera: ScreenCamera) -> None:
@@ -302,6 +346,13 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nom
         (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
         (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
     ]
+    if scene.deflection_magnify is not None:
+        entries.insert(-1, (f"arm under gravity x{scene.deflection_magnify:g} (flange sag up to "
+                            f"{scene.max_flange_sag_m * 1e3:.2f} mm)", DEFLECTED_RGB))
+    betas = data.calibrated.betas()
+    if np.any(betas):
+        entries.insert(-1, ("Hayati beta: " + ", ".join(f"J{j + 1} {np.degrees(b):.3f} deg"
+                                                         for j, b in enumerate(betas) if b), None))
     colorbar = (ERROR_SCALE_RGB, "0", f"{scene.color_range_m[1] * 1e3:.2f} mm (95 %)",
                 f"measured points: |error to {color_by}|")
     png, width_px, height_px = legend_png("Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB)
