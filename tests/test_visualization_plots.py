@@ -19,21 +19,24 @@ from powerball_pin.calibration.plots import (
     write_plots,
 )
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     joint_by_joint_configurations,
-    perturbed_model,
     synthetic_observations,
 )
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 
 @pytest.fixture(scope="module")
 def result():
     rng = np.random.default_rng(0)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"),
+                           DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
     q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60)
     return calibrate(synthetic_observations(truth, q, rng), nominal)
 
