@@ -9,31 +9,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model.dh_kinematics import joint_frame_transforms
+from ..model.rigid_fit import kabsch
 from ..model.robot_model import RobotModel
 from .observations import MarkerObservations
 
-
-def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | None = None) -> NDArray[np.float64]:
-    """Rigid transform T (4x4) minimising sum w |T p_from - p_to|^2 (Kabsch / Horn, via SVD)."""
-    a = np.asarray(points_from, dtype=float)
-    b = np.asarray(points_to, dtype=float)
-    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
-    if a.shape[0] < 3:
-        raise ValueError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
-    w = np.ones(a.shape[0]) if weights is None else np.asarray(weights, dtype=float)
-    w = w / w.sum()
-    ca, cb = w @ a, w @ b
-    H = (a - ca).T @ ((b - cb) * w[:, None])
-    U, s, Vt = np.linalg.svd(H)
-    if s[1] < 1e-9 * max(s[0], 1e-300):
-        raise ValueError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    R = Vt.T @ D @ U.T
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = cb - R @ ca
-    return T
+__all__ = ["align_frames", "kabsch", "marker_offsets_given_camera", "rotation_aligning"]
 
 
 def marker_offsets_given_camera(flange: NDArray, observations: MarkerObservations,

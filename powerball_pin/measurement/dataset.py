@@ -2,7 +2,7 @@
 
 Layout::
 
-    DIR/joints.csv          joint log (see recording.py)
+    DIR/joints.csv          joint log (see readers/project_csv.py)
     DIR/tracker.csv         tracker log, marker positions in the camera frame
     DIR/dataset.json        metadata calibration may use (marker names, rates, model, sequence)
     DIR/model_nominal.yaml  optional: the nominal model the run was planned with
@@ -30,7 +30,9 @@ from numpy.typing import NDArray
 
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
-from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
+from .logs import JointLog, TrackerLog
+from .readers.project_csv import read_joint_log, read_tracker_log
+from .writers import write_joint_log, write_tracker_log
 
 DATASET_FORMAT = "powerball-dataset"
 DATASET_VERSION = 1
