@@ -2,6 +2,8 @@
 
     powerball calibrate DATASET_DIR -o OUT
     powerball calibrate --joints joints.csv --tracker tracker.csv -o OUT [--delay 0]
+    powerball calibrate --joints joints.csv|run.bag --tracker take.csv|trial.csv|run.tsv|run.c3d|points.csv
+                        [--tracker-format motive|vicon|qualisys|c3d|points|csv] [--markers A,B,C] -o OUT
 
 Without ``--delay`` the joint-to-tracker delay is estimated (synchronisation
 module); ``--delay 0`` skips it (static poses at matching timestamps). Writes
@@ -20,6 +22,7 @@ import numpy as np
 
 from . import CliError
 from .arguments import finite_float
+from .recording_arguments import add_recording_arguments, read_recordings, select_markers
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,8 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Circle Point Analysis / Kabsch start, identifiability, Levenberg-Marquardt with the analytic "
                     "Jacobian; writes model_calibrated.yaml, robot_calibrated.urdf, report.json and PNG plots.")
     parser.add_argument("dataset", nargs="?", metavar="DATASET_DIR", help="dataset directory (powerball simulate -o)")
-    parser.add_argument("--joints", metavar="FILE", help="joint log CSV (timestamp_ns,q1..q6)")
-    parser.add_argument("--tracker", metavar="FILE", help="tracker log CSV (timestamp_ns,<marker>_x,...)")
+    add_recording_arguments(parser)
     parser.add_argument("--model", metavar="FILE", default=None,
                         help="nominal model file (default: the dataset's model_nominal.yaml, else the embedded "
                              "Powerball LWA 4P)")
@@ -43,8 +45,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--accept-large-changes", action="store_true",
                         help="write the result even when DH values moved further from nominal than a well-built "
                              "arm allows (5 cm, 5 deg); by default such a calibration is refused")
-    parser.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="joint log angle unit")
-    parser.add_argument("--length-unit", choices=("m", "mm"), default="m", help="tracker log length unit")
     parser.add_argument("--loss", default="soft_l1", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
                         help="robust loss (default soft_l1; linear = plain least squares)")
     parser.add_argument("--f-scale", type=finite_float, metavar="METRES", default=None,
@@ -69,7 +69,6 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from ..calibration.pipeline import CalibrationOptions
     from ..calibration.report import summary_lines, write_outputs
     from ..measurement.dataset import load_dataset
-    from ..measurement.recording import read_joint_log, read_tracker_log
     from ..measurement.synchronisation import estimate_delay
     from ..model.model_file import load_model
 
@@ -82,18 +81,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
     static = False
     source: dict = {}
     if args.dataset:
-        dataset = load_dataset(args.dataset, angle_unit=args.angle_unit, length_unit=args.length_unit)
+        dataset = load_dataset(args.dataset, angle_unit=args.angle_unit, length_unit=args.length_unit or "m")
         joints, tracker = dataset.joints, dataset.tracker
+        tracker = select_markers(args, tracker, Path(args.dataset) / "tracker.csv")
         nominal = load_model(args.model) if args.model else dataset.nominal_model()
         static = dataset.static_poses
         source = {"dataset": str(Path(args.dataset)), "sequence": dataset.metadata.get("sequence")}
-    elif args.joints and args.tracker:
-        joints = read_joint_log(args.joints, angle_unit=args.angle_unit)
-        tracker = read_tracker_log(args.tracker, length_unit=args.length_unit)
-        nominal = load_model(args.model)
-        source = {"joints": args.joints, "tracker": args.tracker}
     else:
-        raise CliError("give a DATASET_DIR, or both --joints FILE and --tracker FILE")
+        recordings = read_recordings(args, say, max_delay_s=args.max_delay)
+        joints, tracker, static, source = recordings.joints, recordings.tracker, recordings.static, recordings.source
+        nominal = load_model(args.model)
     delay = args.delay
     if delay is None:
         if not static and len(joints) == len(tracker) and np.array_equal(joints.timestamps_ns, tracker.timestamps_ns):

@@ -156,7 +156,7 @@ class _Parser:
 
 
 def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: int, delimiter: str = ",",
-              integer_column: int | None = None, integer_hint: str = "") -> NumericRows:
+              integer_column: int | None = None, integer_hint: str = "", stop_at_blank: bool = False) -> NumericRows:
     """Parse the rest of ``handle`` (whose next line is line ``first_line``) as rows of ``len(columns)`` cells.
 
     Args:
@@ -167,9 +167,11 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
         delimiter: "," or "\\t".
         integer_column: index of a column parsed exactly as int64 (e.g. nanosecond timestamps), or None.
         integer_hint: appended to the error when that column holds a float.
+        stop_at_blank: end the body at the first blank line (a section of a multi-section export);
+            otherwise blank lines are skipped and the body runs to the end of the file.
 
     Returns:
-        :class:`NumericRows`; blank lines are skipped.
+        :class:`NumericRows`.
 
     Raises:
         RecordingError: a row with the wrong cell count or a cell that is not a number, naming line and column.
@@ -178,9 +180,14 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
     line = first_line
     previous: list[str] | None = None
     previous_line = line
+    done = False
     while True:
-        block = handle.readlines(CHUNK_BYTES)
-        if previous is not None and not block and previous and not previous[-1].endswith(("\n", "\r")):
+        block = [] if done else handle.readlines(CHUNK_BYTES)
+        if stop_at_blank and block:
+            blank = next((i for i, text in enumerate(block) if not text.strip(parser.strip)), None)
+            if blank is not None:
+                block, done = block[:blank], True
+        if previous is not None and not block and not done and previous and not previous[-1].endswith(("\n", "\r")):
             cut = previous.pop()
             if cut.strip(parser.strip):
                 warnings.warn(f"{source}: line {previous_line + len(previous)} has no end-of-line and was dropped "
@@ -188,6 +195,9 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
         if previous is not None:
             parser.block(previous, previous_line)
         if not block:
+            break
+        if done:
+            parser.block(block, line)
             break
         previous, previous_line = block, line
         line += len(block)

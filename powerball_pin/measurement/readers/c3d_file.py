@@ -1,0 +1,83 @@
+"""C3D files (the biomechanics binary standard; Vicon, Motive and QTM all export it), via the ``c3d`` package.
+
+Optional: ``pip install 'powerball-pin[c3d]'``; without it :func:`read_c3d` raises
+:class:`RecordingError` naming the extra. The ``c3d`` package (pure Python, NumPy
+only) reads the header, the ``POINT`` parameters and the frames; this module keeps
+the 3D points. Units: ``POINT:UNITS`` (usually mm), converted to metres. A gap is
+the C3D convention, a negative residual (the fourth value of a point), read as
+lost. Time: frame ``f`` at ``(f - first_frame) / POINT:RATE``, from the first
+frame; C3D holds no absolute start time.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import warnings
+
+import numpy as np
+
+from ..logs import RecordingError, TrackerLog
+from .formats import TrackerExport, check_increasing, check_plausible, frame_times_ns, length_scale, unique_names
+
+EXTRA = "pip install 'powerball-pin[c3d]' (or pip install c3d)"
+
+
+def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absolute_time: bool = True) -> TrackerExport:
+    """Read the 3D points of a C3D file (metres, ns, NaN = gap).
+
+    Args:
+        path: the file.
+        length_unit: override ``POINT:UNITS`` ("m", "cm", "mm").
+        absolute_time: unused (C3D has no absolute start); accepted for a common signature.
+
+    Returns:
+        A :class:`TrackerExport` whose notes state the units, gap convention and time base.
+
+    Raises:
+        RecordingError: the ``c3d`` package is missing (naming the extra), or the file is not a readable C3D.
+    """
+    try:
+        import c3d
+    except ImportError:
+        raise RecordingError(f"reading C3D files needs the c3d package: {EXTRA}") from None
+    source = str(path)
+    with open(path, "rb") as handle:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the package warns about vendor-specific header quirks
+                reader = c3d.Reader(handle)
+                labels = [str(label).strip() for label in reader.point_labels]
+                rate = float(reader.point_rate)
+                first = int(reader.first_frame)
+                count = int(reader.frame_count)
+                units_parameter = reader.get("POINT:UNITS")
+                units = units_parameter.string_value.strip() if units_parameter is not None else ""
+                frames = np.empty(count)
+                positions = np.full((count, len(labels), 3), np.nan)
+                row = -1
+                for row, (frame, points, _) in enumerate(reader.read_frames(copy=False)):
+                    if row >= count:
+                        break
+                    frames[row] = frame
+                    seen = points[:, 3] >= 0
+                    positions[row, seen] = points[seen, :3]
+        except (ValueError, AssertionError, struct.error, IndexError) as error:
+            raise RecordingError(f"{source}: not a readable C3D file: {error}") from None
+    count = row + 1
+    frames, positions = frames[:count], positions[:count]
+    if not labels or count == 0:
+        raise RecordingError(f"{source}: the C3D file has no 3D points")
+    if length_unit is None and not units:
+        raise RecordingError(f"{source}: no POINT:UNITS parameter; pass the unit (--length-unit)")
+    short, scale = length_scale(length_unit or units, source, "POINT:UNITS: ")
+    positions *= scale
+    check_plausible(positions, source, short)
+    times = frame_times_ns(frames, rate, float(first), 0)
+    check_increasing(times, None, source)
+    notes = [f"lengths in {short} ({'given' if length_unit else 'POINT:UNITS'}), converted to m",
+             "gaps: negative residual, read as lost",
+             f"time from frame numbers at POINT:RATE {rate:g} Hz from the first frame {first}",
+             "no absolute start in C3D: times are from the first frame"]
+    return TrackerExport(TrackerLog(times, unique_names(labels), positions), "c3d", notes, False)
+
