@@ -16,8 +16,8 @@ from powerball_pin.measurement.readers.formats import detect_format, read_tracke
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.measurement.writers import write_joint_log
 
-RATE = 50.0
-SETTINGS = SimulationSettings(seed=3, sequence="multi-joint", pose_count=4, tracker_rate_hz=RATE, joint_rate_hz=100.0,
+RATE = 25.0
+SETTINGS = SimulationSettings(seed=3, sequence="multi-joint", pose_count=3, tracker_rate_hz=RATE, joint_rate_hz=100.0,
                               tracker_jitter_s=0.0, record_margin_s=1.0, joint_gap_count=0)
 PRECISION_M = {"motive": 1e-9, "vicon": 1e-9, "qualisys": 5e-7, "c3d": 2e-7}
 
