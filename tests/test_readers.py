@@ -36,8 +36,10 @@ def exports(run, tmp_path_factory):
     write_motive(files["motive"], log, RATE, rigid_body="tool")
     write_vicon(files["vicon"], log, int(RATE))
     write_qualisys(files["qualisys"], log, RATE)
-    pytest.importorskip("c3d")
-    write_c3d(files["c3d"], log, RATE)
+    try:
+        write_c3d(files["c3d"], log, RATE)
+    except ImportError:  # the c3d extra is not installed: its tests skip
+        files["c3d"].write_bytes(b"")
     run.write(directory / "dataset")
     return directory, files
 
@@ -50,6 +52,8 @@ def _markers(fmt: str, log: TrackerLog) -> list[str]:
 @pytest.mark.parametrize("fmt", ["motive", "vicon", "qualisys", "c3d"])
 def test_vendor_exports_read_back_as_the_simulated_tracker(run, exports, fmt):
     _, files = exports
+    if fmt == "c3d":
+        pytest.importorskip("c3d")
     truth = run.tracker
     assert detect_format(files[fmt]) == fmt
     export, detected = read_tracker_file(files[fmt])
@@ -155,7 +159,7 @@ def test_c3d_reader_names_the_extra_when_the_package_is_missing(exports, monkeyp
     _, files = exports
     monkeypatch.setitem(sys.modules, "c3d", None)
     with pytest.raises(RecordingError, match=r"needs the c3d package: pip install 'powerball-pin\[c3d\]'"):
-        read_tracker_file(files["c3d"])
+        read_tracker_file(files["c3d"], "c3d")
 
 
 def test_unknown_marker_names_list_the_file_names(exports, capsys):
@@ -200,6 +204,8 @@ def csv_held_out(exports):
 @pytest.mark.parametrize("fmt", ["motive", "vicon", "qualisys", "c3d"])
 def test_calibration_through_each_format_matches_the_project_csv(run, exports, csv_held_out, fmt):
     directory, files = exports
+    if fmt == "c3d":
+        pytest.importorskip("c3d")
     out = directory / f"out_{fmt}"
     markers = ",".join(_markers(fmt, run.tracker))
     assert main(["calibrate", "--joints", str(directory / "dataset" / "joints.csv"), "--tracker", str(files[fmt]),

@@ -70,6 +70,16 @@ class _Parser:
 
     def block(self, raw: list[str], first_line: int) -> None:
         expected = len(self.columns)
+        text = "".join(raw)
+        if "\r" in text:
+            text = text.replace("\r\n", "\n").replace("\r", "\n")
+        if ('"' not in text and "\n\n" not in text and not text.startswith("\n") and text.endswith("\n")
+                and text.count("\n") == len(raw) and text.count(self.delimiter) == len(raw) * (expected - 1)):
+            # the common case: one full row per line, parsed in one call (a bad row falls through to the walk)
+            parsed = self._fast(len(raw), text[:-1])
+            if parsed is not None:
+                self._keep(parsed, np.arange(first_line, first_line + len(raw), dtype=np.int64))
+                return
         rows: list[str] = []
         numbers: list[int] = []
         quoted = False
@@ -90,29 +100,48 @@ class _Parser:
             numbers.append(first_line + offset)
         if not rows:
             return
-        parsed = None if quoted else self._fast(rows)
+        parsed = None if quoted else self._fast(len(rows), "\n".join(rows))
         if parsed is None:
             parsed = self._slow(rows, numbers)
+        self._keep(parsed, np.asarray(numbers, dtype=np.int64))
+
+    def _keep(self, parsed: tuple[NDArray[np.float64], NDArray[np.int64] | None], lines: NDArray[np.int64]) -> None:
         self.values.append(parsed[0])
         if parsed[1] is not None:
             self.integers.append(parsed[1])
-        self.lines.append(np.asarray(numbers, dtype=np.int64))
+        self.lines.append(lines)
 
-    def _fast(self, rows: list[str]) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
+    def _fast(self, count: int, text: str) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
+        """Parse ``count`` rows of ``text`` (no quotes) with numpy, or None when any row does not parse.
+
+        Empty cells are written as ``nan`` first: at once when the text has an empty cell inside a row,
+        else only after a failed parse (an empty first or last cell; scanning for those costs as much as
+        a parse).
+        """
+        filled = self.delimiter * 2 in text
+        if filled:
+            text = _fill_empty(text, self.delimiter)
+        while True:
+            try:
+                return self._loadtxt(count, text)
+            except (ValueError, OverflowError):
+                if filled:
+                    return None
+                text, filled = _fill_empty(text, self.delimiter), True
+
+    def _loadtxt(self, count: int, text: str) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
         expected = len(self.columns)
-        text = _fill_empty("\n".join(rows), self.delimiter)
-        try:
-            if self.integer_column is None:
-                values = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=float, ndmin=2)
-                return values.reshape(len(rows), expected), None
-            others = [i for i in range(expected) if i != self.integer_column]
-            dtype = np.dtype([("t", np.int64), ("v", float, (len(others),))])
-            parsed = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=dtype,
-                                usecols=[self.integer_column, *others], ndmin=1)
-        except (ValueError, OverflowError):
+        if self.integer_column is None:
+            values = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=float, ndmin=2)
+            return (values.reshape(count, expected), None) if values.shape == (count, expected) else None
+        others = [i for i in range(expected) if i != self.integer_column]
+        dtype = np.dtype([("t", np.int64), ("v", float, (len(others),))])
+        parsed = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=dtype,
+                            usecols=[self.integer_column, *others], ndmin=1)
+        if parsed.shape[0] != count:
             return None
-        values = np.empty((len(rows), expected))
-        values[:, others] = parsed["v"].reshape(len(rows), len(others))
+        values = np.empty((count, expected))
+        values[:, others] = parsed["v"].reshape(count, len(others))
         values[:, self.integer_column] = np.nan
         return values, np.ascontiguousarray(parsed["t"])
 
