@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.rigid_fit import kabsch
 from ..model.robot_model import RobotModel
@@ -27,7 +28,7 @@ def marker_offsets_given_camera(flange: NDArray, observations: MarkerObservation
     for k in range(observations.marker_count):
         seen = observations.valid[:, k]
         if not seen.any():
-            raise ValueError(f"marker {observations.marker_names[k]!r} was never seen")
+            raise CalibrationError(f"marker {observations.marker_names[k]!r} was never seen")
         world = (observations.positions[seen, k] - t_c) @ R_c
         local = np.einsum("nji,nj->ni", flange[seen, :3, :3], world - flange[seen, :3, 3])
         offsets[k] = local.mean(axis=0)

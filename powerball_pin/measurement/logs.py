@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import MeasurementError
+
 JOINT_COUNT = 6
 JOINT_COLUMNS: tuple[str, ...] = tuple(f"q{i}" for i in range(1, JOINT_COUNT + 1))
 VELOCITY_COLUMNS: tuple[str, ...] = tuple(f"dq{i}" for i in range(1, JOINT_COUNT + 1))
@@ -34,7 +36,7 @@ ANGLE_UNITS: dict[str, float] = {"rad": 1.0, "deg": math.pi / 180.0}
 LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 
 
-class RecordingError(ValueError):
+class RecordingError(MeasurementError):
     """A recording that cannot be read as declared; the message names file, line and column."""
 
 
@@ -47,12 +49,12 @@ class TruncatedRowWarning(UserWarning):
 # --------------------------------------------------------------------------------------
 def _check_timestamps(timestamps_ns: NDArray[np.int64], what: str) -> None:
     if timestamps_ns.ndim != 1:
-        raise ValueError(f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}")
+        raise RecordingError(f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}")
     steps = np.diff(timestamps_ns)
     if np.any(steps <= 0):
         index = int(np.argmax(steps <= 0)) + 1
         kind = "repeats" if steps[index - 1] == 0 else "goes backwards"
-        raise ValueError(f"{what} timestamp {index} ({timestamps_ns[index]} ns) {kind} "
+        raise RecordingError(f"{what} timestamp {index} ({timestamps_ns[index]} ns) {kind} "
                          f"after {timestamps_ns[index - 1]} ns; timestamps must strictly increase")
 
 
@@ -69,16 +71,16 @@ class JointLog:
         object.__setattr__(self, "q", np.asarray(self.q, dtype=float))
         count = self.timestamps_ns.shape[0] if self.timestamps_ns.ndim == 1 else -1
         if self.q.shape != (count, JOINT_COUNT):
-            raise ValueError(f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
+            raise RecordingError(f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
                              f"got {self.q.shape}")
         if not np.all(np.isfinite(self.q)):
-            raise ValueError("joint log q contains NaN or infinite angles")
+            raise RecordingError("joint log q contains NaN or infinite angles")
         if self.dq is not None:
             object.__setattr__(self, "dq", np.asarray(self.dq, dtype=float))
             if self.dq.shape != self.q.shape:
-                raise ValueError(f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}")
+                raise RecordingError(f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}")
             if not np.all(np.isfinite(self.dq)):
-                raise ValueError("joint log dq contains NaN or infinite velocities")
+                raise RecordingError("joint log dq contains NaN or infinite velocities")
         _check_timestamps(self.timestamps_ns, "joint log")
 
     def __len__(self) -> int:
@@ -108,17 +110,17 @@ class TrackerLog:
         count = self.timestamps_ns.shape[0] if self.timestamps_ns.ndim == 1 else -1
         markers = len(self.marker_names)
         if markers == 0:
-            raise ValueError("tracker log needs at least one marker")
+            raise RecordingError("tracker log needs at least one marker")
         if len(set(self.marker_names)) != markers:
-            raise ValueError(f"tracker log marker names repeat: {self.marker_names}")
+            raise RecordingError(f"tracker log marker names repeat: {self.marker_names}")
         if self.positions.shape != (count, markers, 3):
-            raise ValueError(f"tracker positions must have shape ({count}, {markers}, 3), got {self.positions.shape}")
+            raise RecordingError(f"tracker positions must have shape ({count}, {markers}, 3), got {self.positions.shape}")
         if np.any(np.isinf(self.positions)):
-            raise ValueError("tracker positions contain infinite values (use NaN for a lost marker)")
+            raise RecordingError("tracker positions contain infinite values (use NaN for a lost marker)")
         if self.quaternions is not None:
             object.__setattr__(self, "quaternions", np.asarray(self.quaternions, dtype=float))
             if self.quaternions.shape != (count, markers, 4):
-                raise ValueError(f"tracker quaternions must have shape ({count}, {markers}, 4), "
+                raise RecordingError(f"tracker quaternions must have shape ({count}, {markers}, 4), "
                                  f"got {self.quaternions.shape}")
         _check_timestamps(self.timestamps_ns, "tracker log")
 

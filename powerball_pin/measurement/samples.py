@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import MeasurementError
 from .logs import JointLog, TrackerLog
 
 NS = 1e-9
@@ -83,13 +84,13 @@ def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: st
     t = joints.timestamps_ns
     times_ns = np.asarray(times_ns, dtype=np.int64)
     if np.any((times_ns < t[0]) | (times_ns > t[-1])):
-        raise ValueError("interpolation times must lie inside the joint log")
+        raise MeasurementError("interpolation times must lie inside the joint log")
     if method == "auto":
         method = "hermite" if joints.dq is not None else "linear"
     if method not in ("hermite", "linear"):
-        raise ValueError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
+        raise MeasurementError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
     if method == "hermite" and joints.dq is None:
-        raise ValueError("hermite interpolation needs joint velocities in the log")
+        raise MeasurementError("hermite interpolation needs joint velocities in the log")
     upper = np.clip(np.searchsorted(t, times_ns, side="left"), 1, t.size - 1)
     lower = upper - 1
     h = (t[upper] - t[lower]) * NS
@@ -154,7 +155,7 @@ def build_samples(
     markers that break the rigid-tool distances.
     """
     if max_gap_s <= 0:
-        raise ValueError(f"max_gap_s must be positive, got {max_gap_s}")
+        raise MeasurementError(f"max_gap_s must be positive, got {max_gap_s}")
     delay_ns = round(delay_s * 1e9)
     query = tracker.timestamps_ns - delay_ns
     t = joints.timestamps_ns

@@ -24,6 +24,7 @@ from .logs import (
     TIMESTAMP_COLUMN,
     VELOCITY_COLUMNS,
     JointLog,
+    RecordingError,
     TrackerLog,
 )
 
@@ -73,7 +74,7 @@ def write_tracker_log(path: str | os.PathLike[str], log: TrackerLog, comment: st
     """Write ``log`` as a tracker log CSV (metres, integer ns); lost markers become empty cells."""
     for name in log.marker_names:
         if "," in name or not name or name != name.strip():
-            raise ValueError(f"marker name {name!r} cannot be a CSV column prefix")
+            raise RecordingError(f"marker name {name!r} cannot be a CSV column prefix")
     parts = [log.positions]
     if log.quaternions is not None:
         parts.append(log.quaternions)
@@ -119,26 +120,26 @@ class JointLogWriter:
     def append(self, timestamp_ns: int, q: ArrayLike, dq: ArrayLike | None = None) -> None:
         """Append one sample: integer ns timestamp (strictly increasing), q in rad, dq in rad/s."""
         if self._handle is None:
-            raise ValueError(f"{self.path}: joint log writer is closed")
+            raise RecordingError(f"{self.path}: joint log writer is closed")
         stamp = int(timestamp_ns)
         if stamp != timestamp_ns:
-            raise ValueError(f"timestamp must be integer nanoseconds, got {timestamp_ns!r}")
+            raise RecordingError(f"timestamp must be integer nanoseconds, got {timestamp_ns!r}")
         if self._last_timestamp is not None and stamp <= self._last_timestamp:
-            raise ValueError(f"{self.path}: timestamp {stamp} ns is not after the previous {self._last_timestamp} ns")
+            raise RecordingError(f"{self.path}: timestamp {stamp} ns is not after the previous {self._last_timestamp} ns")
         values = np.asarray(q, dtype=float).reshape(-1)
         if values.shape != (JOINT_COUNT,):
-            raise ValueError(f"q must have {JOINT_COUNT} joint angles, got shape {np.shape(q)}")
+            raise RecordingError(f"q must have {JOINT_COUNT} joint angles, got shape {np.shape(q)}")
         if self.with_velocities:
             if dq is None:
-                raise ValueError("this joint log records velocities: append(timestamp_ns, q, dq)")
+                raise RecordingError("this joint log records velocities: append(timestamp_ns, q, dq)")
             rates = np.asarray(dq, dtype=float).reshape(-1)
             if rates.shape != (JOINT_COUNT,):
-                raise ValueError(f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}")
+                raise RecordingError(f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}")
             values = np.concatenate([values, rates])
         elif dq is not None:
-            raise ValueError("this joint log was opened without velocities (with_velocities=False)")
+            raise RecordingError("this joint log was opened without velocities (with_velocities=False)")
         if not np.all(np.isfinite(values)):
-            raise ValueError(f"joint sample at {stamp} ns contains NaN or infinite values")
+            raise RecordingError(f"joint sample at {stamp} ns contains NaN or infinite values")
         self._handle.write(f"{stamp}," + ",".join(repr(v) for v in values.tolist()) + "\n")
         self._last_timestamp = stamp
         self.rows_written += 1

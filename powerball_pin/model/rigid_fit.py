@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError
+
 
 def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | None = None,
            check_degenerate: bool = True) -> NDArray[np.float64]:
@@ -29,22 +31,22 @@ def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | No
         The 4x4 homogeneous transform ``[[R, t], [0, 1]]``.
 
     Raises:
-        ValueError: shapes differ or are not (N, 3), fewer than 3 points, or (with
+        ModelError: (a ValueError) shapes differ or are not (N, 3), fewer than 3 points, or (with
             ``check_degenerate``) collinear points.
     """
     a = np.asarray(points_from, dtype=float)
     b = np.asarray(points_to, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
+        raise ModelError(f"point sets must both be (N, 3), got {a.shape} and {b.shape}")
     if a.shape[0] < 3:
-        raise ValueError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
+        raise ModelError(f"a rigid fit needs at least 3 points, got {a.shape[0]}")
     w = np.ones(a.shape[0]) if weights is None else np.asarray(weights, dtype=float)
     w = w / w.sum()
     ca, cb = w @ a, w @ b
     H = (a - ca).T @ ((b - cb) * w[:, None])
     U, s, Vt = np.linalg.svd(H)
     if check_degenerate and s[1] < 1e-9 * max(s[0], 1e-300):
-        raise ValueError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
+        raise ModelError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     T = np.eye(4)

@@ -12,7 +12,6 @@ frame; C3D holds no absolute start time.
 from __future__ import annotations
 
 import os
-import struct
 import warnings
 
 import numpy as np
@@ -62,7 +61,7 @@ def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absol
                     frames[row] = frame
                     seen = points[:, 3] >= 0
                     positions[row, seen] = points[seen, :3]
-        except (ValueError, AssertionError, struct.error, IndexError) as error:
+        except Exception as error:  # the c3d package raises assorted types for a damaged file
             raise RecordingError(f"{source}: not a readable C3D file: {error}") from None
     count = row + 1
     frames, positions = frames[:count], positions[:count]

@@ -11,6 +11,7 @@ this machine's time zone (the notes say so).
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -63,7 +64,7 @@ def length_scale(unit: str, source: str, where: str = "") -> tuple[str, float]:
 def frame_times_ns(frames: NDArray[np.float64], rate_hz: float, first_frame: float, start_ns: int) -> NDArray[np.int64]:
     """``start_ns + round((frame - first_frame) / rate_hz * 1e9)`` as int64 nanoseconds."""
     if not (rate_hz > 0 and np.isfinite(rate_hz)):
-        raise ValueError(f"frame rate must be positive, got {rate_hz!r}")
+        raise RecordingError(f"frame rate must be positive, got {rate_hz!r}")
     offsets = np.round((np.asarray(frames, dtype=float) - first_frame) * (1e9 / rate_hz)).astype(np.int64)
     return offsets + np.int64(start_ns)
 
@@ -194,4 +195,9 @@ def read_tracker_file(path: str | os.PathLike[str], tracker_format: str = "auto"
         raise RecordingError(f"unknown tracker format {fmt!r}; use one of {', '.join(TRACKER_FORMATS)} or auto")
     if not Path(path).exists():
         raise RecordingError(f"{path}: no such file")
-    return readers[fmt](path, length_unit=length_unit, absolute_time=absolute_time), detected
+    try:
+        return readers[fmt](path, length_unit=length_unit, absolute_time=absolute_time), detected
+    except UnicodeDecodeError as error:
+        raise RecordingError(f"{path}: not a UTF-8 text file (is --tracker-format {fmt} right?): {error}") from None
+    except csv.Error as error:
+        raise RecordingError(f"{path}: unreadable as {FORMAT_TITLES[fmt]}: {error}") from None

@@ -53,9 +53,9 @@ TIMESTAMP_HINT = " (timestamps are integer nanoseconds, not seconds or floats)"
 
 
 def unit_scale(units: dict[str, float], unit: str, what: str) -> float:
-    """The factor to SI of ``unit`` in ``units``; ValueError naming the choices otherwise."""
+    """The factor to SI of ``unit`` in ``units``; RecordingError naming the choices otherwise."""
     if unit not in units:
-        raise ValueError(f"unknown {what} unit {unit!r}; use one of {', '.join(units)}")
+        raise RecordingError(f"unknown {what} unit {unit!r}; use one of {', '.join(units)}")
     return units[unit]
 
 

@@ -88,7 +88,7 @@ def read_rosbag_joint_log(
     ``stamp``: "header" (``header.stamp``, the driver's time) or "bag" (receive time).
     """
     if stamp not in ("header", "bag"):
-        raise ValueError(f"stamp must be 'header' or 'bag', got {stamp!r}")
+        raise RecordingError(f"stamp must be 'header' or 'bag', got {stamp!r}")
     source = str(path)
     with _open_bag(path) as reader:
         connections = _topics(reader, JOINT_STATE_TYPE, None if topic is None else [topic], source)
@@ -155,7 +155,7 @@ def read_rosbag_tracker_log(
     (``/tracker/tool/pose`` -> ``tool``).
     """
     if stamp not in ("header", "bag"):
-        raise ValueError(f"stamp must be 'header' or 'bag', got {stamp!r}")
+        raise RecordingError(f"stamp must be 'header' or 'bag', got {stamp!r}")
     source = str(path)
     with _open_bag(path) as reader:
         connections = _topics(reader, POSE_STAMPED_TYPE, topics, source)
