@@ -37,7 +37,7 @@ def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absol
         RecordingError: the ``c3d`` package is missing (naming the extra), or the file is not a readable C3D.
     """
     try:
-        import c3d
+        import c3d  # type: ignore[import-untyped]
     except ImportError:
         raise RecordingError(f"reading C3D files needs the c3d package: {EXTRA}") from None
     source = str(path)

@@ -145,10 +145,10 @@ class _Csv:
         missing = [name for name in expected if name not in index]
         if missing:
             raise RecordingError(f"{self.source}: line {self.header_line}: {kind} is missing column(s) "
-                                 f"{', '.join(missing)} (header: {','.join(self.header)})")
+                                 f"{', '.join(missing)} (header: {','.join(self.header)[:200]})")
         extra = [name for name in self.header if name not in expected]
         if extra:
-            raise RecordingError(f"{self.source}: line {self.header_line}: unexpected column(s) {', '.join(extra)} "
+            raise RecordingError(f"{self.source}: line {self.header_line}: unexpected column(s) {', '.join(extra)[:200]} "
                                  f"in a {kind} (expected {','.join(expected)})")
         return index
 
