@@ -186,6 +186,11 @@ def test_convert_writes_the_project_csv_and_detection_is_printed(run, exports, t
     np.testing.assert_array_equal(back.log.timestamps_ns, run.tracker.timestamps_ns)
     assert main(["convert", "--tracker", str(files["qualisys"]), "-o", str(out)]) == 2  # not empty, no --force
     assert "not empty" in capsys.readouterr().err
+    bad = tmp_path / "bad.tsv"
+    bad.write_text(files["qualisys"].read_text().replace("\t0.000\t", "\tzero\t", 1))
+    assert main(["convert", "--tracker", str(bad), "-o", str(tmp_path / "other")]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "bad.tsv: line" in error[0] and "'zero' is not a number" in error[0]
 
 
 def _held_out(out: Path) -> float:

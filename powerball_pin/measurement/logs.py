@@ -144,8 +144,10 @@ class TrackerLog:
         """
         unknown = [name for name in names if name not in self.marker_names]
         if unknown:
-            raise RecordingError(f"{source}: no marker {', '.join(repr(n[:40]) for n in unknown)}; the file has "
-                                 f"{', '.join(self.marker_names)}")
+            known = ", ".join(self.marker_names)
+            known = known if len(known) <= 300 else known[:300] + f"... ({len(self.marker_names)} markers)"
+            raise RecordingError(f"{source}: no marker {', '.join(repr(n[:40]) for n in unknown[:5])}; the file has "
+                                 f"{known}")
         if len(set(names)) != len(names):
             raise RecordingError(f"{source}: marker names repeat in the selection {names}")
         index = [self.marker_names.index(name) for name in names]
