@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import ModelError
 from .robot_model import RobotModel
 
 Distribution = Literal["uniform", "gaussian"]
@@ -59,16 +60,16 @@ def perturbed_model(
             or a mask of the wrong shape.
     """
     if distribution not in DISTRIBUTIONS:
-        raise ValueError(f"unknown distribution {distribution!r}; use one of {', '.join(DISTRIBUTIONS)}")
+        raise ModelError(f"unknown distribution {distribution!r}; use one of {', '.join(DISTRIBUTIONS)}")
     for name, value in (("length_error", length_error), ("angle_error", angle_error)):
         if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            raise ModelError(f"{name} must be a finite number >= 0, got {value!r}")
     shape = (model.dof, 4)
     unit = rng.uniform(-1.0, 1.0, shape) if distribution == "uniform" else rng.normal(size=shape)
     delta = unit * np.array([angle_error, length_error, length_error, angle_error])
     if mask is not None:
         keep = np.asarray(mask, dtype=bool)
         if keep.shape != shape:
-            raise ValueError(f"mask must have shape {shape} (joints x theta_offset, d, a, alpha), got {keep.shape}")
+            raise ModelError(f"mask must have shape {shape} (joints x theta_offset, d, a, alpha), got {keep.shape}")
         delta = np.where(keep, delta, 0.0)
     return model.with_dh_table(model.dh_table() + delta)

@@ -185,7 +185,7 @@ class RobotModel:
         """Copy of the model with one :class:`Inertial` (or ``None``) per joint."""
         inertials = tuple(inertials)
         if len(inertials) != self.dof:
-            raise ValueError(f"expected {self.dof} inertials, got {len(inertials)}")
+            raise ModelError(f"expected {self.dof} inertials, got {len(inertials)}")
         return replace(self, joints=tuple(
             replace(joint, inertial=inertial) for joint, inertial in zip(self.joints, inertials, strict=False)
         ))
@@ -209,7 +209,7 @@ class RobotModel:
 def _per_joint(values: ArrayLike, dof: int, what: str) -> list[float]:
     array = np.asarray(values, dtype=float).reshape(-1)
     if array.shape != (dof,):
-        raise ValueError(f"{what} must have {dof} values, got {array.size}")
+        raise ModelError(f"{what} must have {dof} values, got {array.size}")
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} contain NaN or infinite values")
+        raise ModelError(f"{what} contain NaN or infinite values")
     return [float(v) for v in array]
