@@ -30,6 +30,7 @@ import os
 
 import numpy as np
 
+from ...model.transforms import quaternion_to_wxyz
 from ..logs import RecordingError, TrackerLog
 from .formats import (
     TrackerExport,
@@ -144,7 +145,7 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
         for k, key in enumerate(markers):
             if key in with_rotation:
                 xyzw = body.values[:, [columns[key][f"R{a}"] for a in "XYZW"]]
-                quaternions[:, k] = xyzw[:, [3, 0, 1, 2]]
+                quaternions[:, k] = quaternion_to_wxyz(xyzw, "xyzw")
         norm = np.linalg.norm(quaternions, axis=2, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             quaternions = np.where(norm > 0, quaternions / norm, np.nan)
