@@ -198,3 +198,36 @@ def test_cli_default_plugin_is_the_exporters():
     from powerball_pin.cli import export_command
 
     assert export_command.MOCK_HARDWARE == MOCK_HARDWARE
+
+
+def test_calibrated_package_from_a_calibration_report_has_camera_and_marker_frames(calibrated, tmp_path, capsys):
+    """powerball calibrate's report.json gives the camera (transform_world_to_camera) and the estimated markers."""
+    import json
+
+    from powerball_pin.cli import main
+    from powerball_pin.model.model_file import save_model
+    from powerball_pin.model.transforms import invert_transform
+
+    markers = {"marker_1": [0.07, 0.02, 0.09], "marker_2": [-0.03, 0.05, 0.07]}
+    world_to_camera = transform_from_xyz_rpy([0.4, -1.8, 0.9], [1.45, 0.05, 0.25])
+    report = {"format": "powerball-calibration-report", "transform_world_to_camera": world_to_camera.tolist(),
+              "marker_offsets_in_flange": markers,
+              "start": {"marker_offsets_in_flange": {"marker_1": [0, 0, 0], "marker_2": [0, 0, 0]}}}
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    save_model(calibrated, tmp_path / "model_calibrated.yaml")
+    assert main(["export", "ros-package", "--model", str(tmp_path / "model_calibrated.yaml"),
+                 "--with-camera", str(tmp_path / "report.json"), "--with-markers", str(tmp_path / "report.json"),
+                 "-o", str(tmp_path / "src" / "lwa4p_description")]) == 0
+    urdf_path = next((tmp_path / "src" / "lwa4p_description" / "urdf").glob("*.urdf"))
+    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=True)
+    q = np.array([0.3, -0.5, 0.7, 0.2, 0.9, -0.4])
+    robot.update_cfg(q)
+    flange = forward_kinematics_dh(calibrated, q[None])[0]
+    for name, offset in markers.items():
+        np.testing.assert_allclose(robot.get_transform(name, "world")[:3, 3], flange[:3, :3] @ offset + flange[:3, 3],
+                                   atol=1e-12)
+    np.testing.assert_allclose(robot.get_transform("camera", "world"), invert_transform(world_to_camera), atol=1e-12)
+    capsys.readouterr()
+    assert main(["export", "urdf", "--with-markers", str(tmp_path / "model_calibrated.yaml"),
+                 "-o", str(tmp_path / "x.urdf")]) == 2
+    assert "no marker_offsets_in_flange" in capsys.readouterr().err

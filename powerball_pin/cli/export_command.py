@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
                         "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
                         "(row-major T_camera_to_world, metres)")
+    export.add_argument("--with-markers", metavar="REPORT",
+                        help="urdf/mjcf/ros-package: add the markers a calibration estimated as fixed links under "
+                        "flange (marker_offsets_in_flange of powerball calibrate's report.json, metres)")
     export.add_argument("--package-name", "--name", dest="package_name",
                         help="ros-package: package name (default: the output directory's name; when it differs, "
                         "the package is created inside the output directory)")
@@ -48,7 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _frame_options_used(args: argparse.Namespace) -> bool:
-    return bool(args.no_frames or args.with_camera)
+    return bool(args.no_frames or args.with_camera or args.with_markers)
 
 
 def run_export(args: argparse.Namespace) -> int:
@@ -63,7 +66,14 @@ def run_export(args: argparse.Namespace) -> int:
     camera = camera_from_argument(args.with_camera) if args.with_camera else None
     include_frames = not args.no_frames
     if args.format in ("dh", "opw") and _frame_options_used(args):
-        raise CliError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
+        raise CliError(f"--no-frames, --with-camera and --with-markers apply to urdf, mjcf and ros-package, "
+                       f"not {args.format}")
+    if args.with_markers:
+        if args.no_frames:
+            raise CliError("--with-markers adds frames; it does not go with --no-frames")
+        from ..export.urdf_export import marker_frames_from_file, with_marker_frames
+
+        model = with_marker_frames(model, marker_frames_from_file(args.with_markers))
     if args.ros2_control and args.format != "ros-package":
         raise CliError("--ros2-control applies to the ros-package format only")
     if args.approximate and args.format != "opw":
@@ -113,7 +123,7 @@ def _export_eds(args: argparse.Namespace) -> int:
     from ..export.eds import write_eds
 
     if _frame_options_used(args) or args.approximate:
-        raise CliError("--no-frames, --with-camera and --approximate do not apply to eds")
+        raise CliError("--no-frames, --with-camera, --with-markers and --approximate do not apply to eds")
     path = write_eds(drive_object_dictionary(1), args.output, product_name="Powerball LWA 4P drive module",
                      vendor_name="SCHUNK", description="Object dictionary of one Powerball drive module as "
                      "powerball-pin uses it (CiA 301 + CiA 402 subset)")

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ExportError
 from ..model.model_file import parse_quantity
-from ..model.robot_model import RobotModel
+from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import (
     QUATERNION_KEYS,
     invert_transform,
@@ -138,18 +138,75 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
         raise ExportError(f"{source}: {error}") from None
 
 
-def camera_from_file(path: str | Path) -> CameraFrame:
-    """Read a camera pose from a YAML or JSON file (a calibration ``report.json`` works too)."""
-    path = Path(path)
+def _read_data_file(path: Path) -> Any:
+    """Parsed JSON (``.json``) or YAML (anything else), with one-line errors."""
     try:
         text = path.read_text()
     except OSError as error:
         raise ExportError(f"{path}: cannot be read ({error.strerror})") from None
     try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as error:
         raise ExportError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})") from None
-    return camera_from_data(data, str(path))
+
+
+def camera_from_file(path: str | Path) -> CameraFrame:
+    """Read a camera pose from a YAML or JSON file (a calibration ``report.json`` works too)."""
+    path = Path(path)
+    return camera_from_data(_read_data_file(path), str(path))
+
+
+MARKER_REPORT_KEY = "marker_offsets_in_flange"
+"""Key of the calibration report (``report.json`` of ``powerball calibrate``) holding the estimated markers."""
+
+
+def _find_key(data: Any, key: str) -> Any:
+    if isinstance(data, dict):
+        if key in data:
+            return data[key]
+        for value in data.values():
+            found = _find_key(value, key)
+            if found is not None:
+                return found
+    return None
+
+
+def marker_frames_from_file(path: str | Path) -> tuple[FixedFrame, ...]:
+    """Marker frames from a calibration report's ``marker_offsets_in_flange`` (name -> [x, y, z] metres).
+
+    Each marker becomes a fixed frame under ``flange`` with that offset and the flange's orientation
+    (a marker is a point; the report has no orientation for it).
+    """
+    path = Path(path)
+    offsets = _find_key(_read_data_file(path), MARKER_REPORT_KEY)
+    if not isinstance(offsets, dict) or not offsets:
+        raise ExportError(f"{path}: no {MARKER_REPORT_KEY} mapping (marker name -> [x, y, z] m); "
+                          "the report.json of powerball calibrate has one")
+    frames = []
+    for name, values in offsets.items():
+        where = f"{path}: {MARKER_REPORT_KEY}.{name}"
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ExportError(f"{where}: marker name must be an identifier")
+        if not isinstance(values, list) or len(values) != 3:
+            raise ExportError(f"{where}: expected [x, y, z] in metres, got {values!r}")
+        transform = np.eye(4)
+        transform[:3, 3] = [parse_quantity(v, "length", str(path), f"{MARKER_REPORT_KEY}.{name}") for v in values]
+        frames.append(FixedFrame(name, FLANGE_FRAME, transform))
+    return tuple(frames)
+
+
+def with_marker_frames(model: RobotModel, markers: tuple[FixedFrame, ...]) -> RobotModel:
+    """``model`` with the marker frames added; a model frame of the same name is replaced (the report holds the
+    calibrated estimate), unless another frame hangs from it. Joint and reserved link names are refused."""
+    names = {marker.name for marker in markers}
+    reserved = sorted(names & ({FLANGE_FRAME, "world", "base", "base_link", "tool0"} | set(model.joint_names)))
+    if reserved:
+        raise ExportError(f"marker name(s) {', '.join(reserved)} are joint or reserved link names of {model.name}")
+    children = sorted(f"{frame.name} (parent {frame.parent})" for frame in model.frames if frame.parent in names)
+    if children:
+        raise ExportError(f"cannot replace the model's marker frames: {', '.join(children)} hang(s) from them")
+    kept = tuple(frame for frame in model.frames if frame.name not in names)
+    return model.with_frames((*kept, *markers))
 
 
 def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
