@@ -158,3 +158,52 @@ def test_cli_simulate_writes_a_readable_dataset(tmp_path: Path, capsys: pytest.C
     assert dataset.tracker.positions.shape[1] == 2
     assert main(["simulate", "-o", str(out), "--dropout", "2"]) == 2
     assert "dropout_rate=2.0" in capsys.readouterr().err
+
+
+def test_compliant_arm_with_beta_and_payload_is_measured_under_load() -> None:
+    """Markers follow Pinocchio's deflected FK of the true robot (beta in the URDF, gravity on its inertials)."""
+    from powerball_pin.measurement.simulator import REALISTIC_POWERBALL_COMPLIANCE
+
+    physics = dict(compliance_rad_per_nm=REALISTIC_POWERBALL_COMPLIANCE, beta_rad=(0, math.radians(0.1), 0, 0, 0, 0),
+                   payload_kg=1.5, payload_com_m=(0.0, 0.0, 0.06))
+    simulated = simulate_dataset(SimulationSettings(seed=2, **QUIET, **physics))
+    rigid = simulate_dataset(SimulationSettings(seed=2, **QUIET))
+    true_model = simulated.true_model
+    np.testing.assert_array_equal(true_model.dh_table(), rigid.true_model.dh_table())  # same geometry per seed
+    np.testing.assert_array_equal(true_model.compliances(), REALISTIC_POWERBALL_COMPLIANCE)
+    assert true_model.betas()[1] == math.radians(0.1) and true_model.payload.mass == 1.5
+    assert simulated.nominal_model.payload == true_model.payload  # the user knows the payload
+    tracker = simulated.tracker
+    times = (tracker.timestamps_ns - tracker.timestamps_ns[0]) * 1e-9 - 2.0
+    picks = np.linspace(0, len(tracker) - 1, 40).astype(int)
+    q, _ = simulated.trajectory.sample(times[picks])
+    kinematics = Kinematics(true_model)
+    for row, configuration in zip(picks, q, strict=True):
+        flange = simulated.transform_world_to_camera @ kinematics.transform_frame_to_world(configuration, deflected=True)
+        expected = flange[:3, :3] @ simulated.marker_offsets_in_flange.T + flange[:3, 3:4]
+        np.testing.assert_allclose(tracker.positions[row], expected.T, atol=1e-9)
+    sag = np.nanmax(np.linalg.norm(tracker.positions - rigid.tracker.positions, axis=-1))
+    assert 3e-4 < sag < 1e-2  # sub-millimetre to millimetres, as a harmonic-drive arm
+    truth = simulated.truth
+    assert truth["compliance_rad_per_nm"] == list(REALISTIC_POWERBALL_COMPLIANCE)
+    assert truth["payload"] == {"mass_kg": 1.5, "com_m": [0.0, 0.0, 0.06]}
+
+
+def test_simulate_cli_physics_flags(tmp_path: Path, capsys) -> None:
+    assert main(["simulate", "-o", str(tmp_path / "d"), "--sequence", "static-poses", "--poses", "5",
+                 "--compliance", "realistic", "--beta", "0.05", "--payload", "2,0,0,50"]) == 0
+    assert "joint stiffness 1.2e+04" in capsys.readouterr().out
+    truth = json.loads((tmp_path / "d" / "truth.json").read_text())
+    assert truth["beta_rad"][1] == pytest.approx(math.radians(0.05), abs=1e-18)
+    assert truth["payload"]["com_m"] == [0.0, 0.0, 0.05]
+    from powerball_pin.model.model_file import load_model
+
+    assert load_model(tmp_path / "d" / "model_nominal.yaml").payload.mass == 2.0
+    for flags, message in ((["--compliance", "12000"], "6 values in rad/Nm"),
+                           (["--compliance", "0,1,0,0,0,0"], "below 0.1"),
+                           (["--beta", "1,2"], "one angle (joint 2) or 6 angles"),
+                           (["--payload", "heavy"], "expected none or numbers")):
+        with pytest.raises(SystemExit) as error:
+            main(["simulate", "-o", str(tmp_path / "e"), *flags])
+        assert error.value.code == 2
+        assert message in capsys.readouterr().err

@@ -1,7 +1,9 @@
 """``powerball demo``: the main job on the embedded default model.
 
 Simulates a joint-by-joint calibration run of a hidden perturbed Powerball
-(simulator module), estimates the joint-to-tracker delay, calibrates
+(simulator module) that is, by default, a realistic compliant arm (harmonic-drive
+joint stiffness, sagging under gravity) with a small Hayati beta (0.1 deg) on joint 2,
+estimates the joint-to-tracker delay, calibrates
 (calibration pipeline) and prints a short summary, scoring the result against
 the simulation's truth. Writes DIR/dataset/ and DIR/calibration/.
 """
@@ -13,12 +15,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .physics_arguments import add_physics_arguments, physics_settings, physics_summary
+
+DEMO_COMPLIANCE = "realistic"
+DEMO_BETA_DEG = "0.1"
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the embedded Powerball model")
     demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
                       help="output directory (default: demo-output)")
     demo.add_argument("--seed", type=int, default=0, help="random seed")
+    add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
     demo.set_defaults(func=run_demo)
 
 
@@ -29,8 +37,9 @@ def run_demo(args: argparse.Namespace) -> int:
     from ..measurement.synchronisation import estimate_delay
 
     out = Path(args.output)
-    simulation = simulate_dataset(SimulationSettings(seed=args.seed))
+    simulation = simulate_dataset(SimulationSettings(seed=args.seed, **physics_settings(args)))
     simulation.write(out / "dataset")
+    print(f"true robot: {physics_summary(simulation.settings)}")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")

@@ -7,6 +7,7 @@ import math
 
 from ..measurement.simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
 from .arguments import add_model_argument, finite_float, model_from_args
+from .physics_arguments import add_physics_arguments, physics_settings, physics_summary
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -50,6 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--angle-tolerance-deg", type=finite_float,
                         default=math.degrees(defaults.angle_tolerance_rad),
                         help="DH angle errors of the true robot, +- degrees (default: %(default).2f)")
+    add_physics_arguments(parser)
     parser.set_defaults(func=run_simulate)
 
 
@@ -70,10 +72,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         tracker_rate_hz=args.tracker_rate,
         length_tolerance_m=args.length_tolerance_mm * 1e-3,
         angle_tolerance_rad=math.radians(args.angle_tolerance_deg),
+        **physics_settings(args),
     )
     simulated = simulate_dataset(settings, model_from_args(args))
     path = simulated.write(args.output)
     print(f"wrote {path}: {len(simulated.joints)} joint samples, {len(simulated.tracker)} tracker frames x "
           f"{settings.marker_count} markers, {simulated.trajectory.duration:.1f} s {settings.sequence} run "
-          f"(ground truth in {path / 'truth.json'})")
+          f"(ground truth in {path / 'truth.json'}); true robot: {physics_summary(settings)}")
     return 0

@@ -20,6 +20,18 @@ sequence (bounded-jerk moves, eq. 5.1) and records:
 Static poses (``sequence="static-poses"``): one tracker sample per pose with a
 joint sample at the same timestamp (a laser tracker's stop-and-measure run; no
 delay, no gaps). Ground truth goes to ``truth.json`` only.
+
+Physics of the true robot (all off by default, deterministic: they draw no random
+numbers, so a seed gives the same geometry with or without them):
+
+* ``compliance_rad_per_nm``: joint compliances; the markers are measured at the
+  DEFLECTED configuration ``q - C g(q)`` (:mod:`powerball_pin.model.gravity`), gravity
+  from the model's link inertials (the lumped-mass estimate where it has none) plus the
+  payload. :data:`REALISTIC_POWERBALL_STIFFNESS` gives realistic values.
+* ``beta_rad``: Hayati betas of the true robot (e.g. on joint 2, the nearly parallel
+  axes 2-3), which a standard-DH model cannot represent.
+* ``payload_kg`` at ``payload_com_m`` (flange frame): a known payload, written into the
+  nominal model too (the user knows what is mounted).
 """
 
 from __future__ import annotations
@@ -33,8 +45,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.dh_kinematics import joint_frame_transforms
+from ..model.gravity import deflected_configuration, with_lumped_mass_inertials
 from ..model.model_file import default_model
-from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
+from ..model.robot_model import DH_PARAMETER_NAMES, Inertial, RobotModel
 from ..model.transforms import invert_transform, transform_from_rotation_translation
 from ..motion.sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
 from .dataset import Dataset, write_dataset
@@ -47,6 +60,16 @@ READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
 """Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
 UNIDENTIFIABLE_DH = ((0, 0), (0, 1), (5, 0), (5, 1), (5, 2), (5, 3))
 """(joint, column) of theta_offset1, d1, theta_offset6, d6, a6, alpha6: absorbed by camera and marker poses."""
+REALISTIC_POWERBALL_STIFFNESS: tuple[float, ...] = (1.2e4, 1.2e4, 6.0e3, 6.0e3, 2.0e3, 2.0e3)
+"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4), ERB 070 (5-6).
+
+An ASSUMPTION, not a measurement: the order of magnitude of a harmonic drive's low-load torsional
+stiffness for the gear sizes such modules carry (roughly 1e4 Nm/rad for the shoulder, a few 1e3 at
+the wrist, as in Harmonic Drive's catalogue tables for sizes 14-25), lowered somewhat for the
+housings and links, which add their own flex. With the embedded (estimated) link masses the
+shoulder (joint 2) then sags up to about 2.4 mrad, 1-2 mm at the flange."""
+REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS)
+"""rad/Nm, the inverse of :data:`REALISTIC_POWERBALL_STIFFNESS`."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +103,12 @@ class SimulationSettings:
     velocity_scale: float = 0.5
     dwell_s: float = 1.0
     with_velocities: bool = True
+    compliance_rad_per_nm: tuple[float, ...] | None = None
+    """Joint compliances of the true robot (rad/Nm), one per joint; None: rigid."""
+    beta_rad: tuple[float, ...] | None = None
+    """Hayati betas of the true robot (rad), one per joint; None: standard DH."""
+    payload_kg: float = 0.0
+    payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
@@ -111,6 +140,16 @@ class SimulationSettings:
             raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):
             raise ValueError("delay_s must be finite")
+        if self.compliance_rad_per_nm is not None and not all(
+                math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm):
+            raise ValueError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
+                             f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
+        if self.beta_rad is not None and not all(math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad):
+            raise ValueError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
+        if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
+            raise ValueError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
+        if len(self.payload_com_m) != 3 or not all(math.isfinite(c) for c in self.payload_com_m):
+            raise ValueError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
 
 
 @dataclass(frozen=True)
@@ -149,6 +188,21 @@ def perturbed_model(model: RobotModel, rng: np.random.Generator, length_toleranc
         for joint, column in UNIDENTIFIABLE_DH:
             delta[joint, column] = 0.0
     return model.with_dh_table(model.dh_table() + delta)
+
+
+def physical_true_model(true_model: RobotModel, settings: SimulationSettings) -> RobotModel:
+    """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where none)."""
+    for name, values in (("beta_rad", settings.beta_rad), ("compliance_rad_per_nm", settings.compliance_rad_per_nm)):
+        if values is not None and len(values) != true_model.dof:
+            raise ValueError(f"{name} needs {true_model.dof} values (one per joint), got {len(values)}")
+    model = true_model
+    if settings.beta_rad is not None:
+        model = model.with_betas(settings.beta_rad)
+    if settings.payload_kg > 0.0:
+        model = model.with_payload(Inertial(float(settings.payload_kg), tuple(map(float, settings.payload_com_m))))
+    if settings.compliance_rad_per_nm is not None and any(settings.compliance_rad_per_nm):
+        model = with_lumped_mass_inertials(model).with_compliances(settings.compliance_rad_per_nm)
+    return model
 
 
 def camera_pose(rng: np.random.Generator, distance: float, target: NDArray[np.float64] | None = None
@@ -192,7 +246,8 @@ def _trajectory(model: RobotModel, settings: SimulationSettings, rng: np.random.
 
 def _marker_positions(model: RobotModel, q: NDArray[np.float64], offsets: NDArray[np.float64],
                       world_to_camera: NDArray[np.float64]) -> NDArray[np.float64]:
-    flange = joint_frame_transforms(model, q)[:, -1]
+    """Markers in the camera frame with the arm at its deflected configuration (``q`` itself if rigid)."""
+    flange = joint_frame_transforms(model, deflected_configuration(model, q))[:, -1]
     world = np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
     return world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
 
@@ -223,8 +278,11 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     settings = SimulationSettings() if settings is None else settings
     nominal = default_model() if model is None else model
     rng = np.random.default_rng(settings.seed)
+    if settings.payload_kg > 0.0:
+        nominal = nominal.with_payload(Inertial(float(settings.payload_kg), tuple(map(float, settings.payload_com_m))))
     true_model = perturbed_model(nominal, rng, settings.length_tolerance_m, settings.angle_tolerance_rad,
                                  settings.perturb_unidentifiable)
+    true_model = physical_true_model(true_model, settings)
     world_to_camera = camera_pose(rng, settings.camera_distance_m)
     offsets = marker_offsets(rng, settings.marker_count)
     names = [f"marker_{k + 1}" for k in range(settings.marker_count)]
@@ -295,6 +353,12 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
         "dh_parameter_names": list(DH_PARAMETER_NAMES),
         "dh_table": true_model.dh_table().tolist(),
         "dh_table_nominal": nominal.dh_table().tolist(),
+        "beta_rad": true_model.betas().tolist(),
+        "compliance_rad_per_nm": true_model.compliances().tolist(),
+        "link_masses_kg": [0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints],
+        "link_coms_m": [[0.0, 0.0, 0.0] if j.inertial is None else list(j.inertial.com) for j in true_model.joints],
+        "payload": None if true_model.payload is None else {"mass_kg": true_model.payload.mass,
+                                                            "com_m": list(true_model.payload.com)},
         "transform_world_to_camera": world_to_camera.tolist(),
         "marker_names": names,
         "marker_offsets_in_flange": offsets.tolist(),
