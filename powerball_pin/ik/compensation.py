@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import IKError
 from ..model.gravity import gravity_torques
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FLANGE_FRAME, RobotModel
@@ -42,14 +43,14 @@ def compensate_deflection(model: RobotModel, q_effective: ArrayLike, tolerance: 
     """Commanded angles whose deflected configuration is ``q_effective``: (6,) or (N, 6), rad.
 
     ``q_effective`` is where the arm must stand (e.g. a rigid IK solution of the target).
-    A model without compliance returns a copy. Raises ``ValueError`` when the iteration does
+    A model without compliance returns a copy. Raises ``IKError`` (a ValueError) when the iteration does
     not converge (compliance too large for the load).
     """
     q_effective = np.asarray(q_effective, dtype=float)
     if q_effective.shape[-1:] != (model.dof,) or q_effective.ndim > 2:
-        raise ValueError(f"configurations must have shape (N, {model.dof}) or ({model.dof},), got {q_effective.shape}")
+        raise IKError(f"configurations must have shape (N, {model.dof}) or ({model.dof},), got {q_effective.shape}")
     if not np.all(np.isfinite(q_effective)):
-        raise ValueError("configurations contain NaN or infinite joint angles")
+        raise IKError("configurations contain NaN or infinite joint angles")
     compliance = model.compliances()
     if not np.any(compliance):
         return q_effective.copy()
@@ -61,7 +62,7 @@ def compensate_deflection(model: RobotModel, q_effective: ArrayLike, tolerance: 
         if residual < tolerance:
             return q_commanded
         q_commanded = q_commanded - residual_vector
-    raise ValueError(
+    raise IKError(
         f"deflection compensation did not converge in {max_iterations} iterations (residual {residual:.1e} rad): "
         "the joint compliances are too large for the gravity load"
     )

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import MeasurementError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.gravity import deflected_configuration, with_lumped_mass_inertials
 from ..model.model_file import default_model
@@ -112,7 +113,7 @@ class SimulationSettings:
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
-            raise ValueError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
+            raise MeasurementError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
         checks = {
             "marker_count": self.marker_count >= 1,
             "noise_m": self.noise_m >= 0,
@@ -134,22 +135,22 @@ class SimulationSettings:
         if bad:
             hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
                                          f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
-            raise ValueError("invalid simulation setting(s): "
+            raise MeasurementError("invalid simulation setting(s): "
                              + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
         if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
-            raise ValueError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
+            raise MeasurementError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):
-            raise ValueError("delay_s must be finite")
+            raise MeasurementError("delay_s must be finite")
         if self.compliance_rad_per_nm is not None and not all(
                 math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm):
-            raise ValueError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
-                             f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
+            raise MeasurementError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
+                                   f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
         if self.beta_rad is not None and not all(math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad):
-            raise ValueError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
+            raise MeasurementError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
         if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
-            raise ValueError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
+            raise MeasurementError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
         if len(self.payload_com_m) != 3 or not all(math.isfinite(c) for c in self.payload_com_m):
-            raise ValueError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
+            raise MeasurementError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
 
 
 @dataclass(frozen=True)
@@ -194,7 +195,7 @@ def physical_true_model(true_model: RobotModel, settings: SimulationSettings) ->
     """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where none)."""
     for name, values in (("beta_rad", settings.beta_rad), ("compliance_rad_per_nm", settings.compliance_rad_per_nm)):
         if values is not None and len(values) != true_model.dof:
-            raise ValueError(f"{name} needs {true_model.dof} values (one per joint), got {len(values)}")
+            raise MeasurementError(f"{name} needs {true_model.dof} values (one per joint), got {len(values)}")
     model = true_model
     if settings.beta_rad is not None:
         model = model.with_betas(settings.beta_rad)

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError, UnknownNameError
+
 DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 """Column order of :meth:`RobotModel.dh_table`."""
 
@@ -142,7 +144,7 @@ class RobotModel:
         for frame in self.frames:
             if frame.name == name:
                 return frame
-        raise KeyError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
+        raise UnknownNameError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
 
     def transform_frame_to_flange(self, name: str) -> NDArray[np.float64]:
         """Fixed transform of a named frame into the flange frame (identity for ``flange``)."""
@@ -157,9 +159,9 @@ class RobotModel:
         """Copy of the model with a new (6, 4) DH table, limits and frames unchanged."""
         table = np.asarray(table, dtype=float)
         if table.shape != (self.dof, 4):
-            raise ValueError(f"DH table must have shape ({self.dof}, 4), got {table.shape}")
+            raise ModelError(f"DH table must have shape ({self.dof}, 4), got {table.shape}")
         if not np.all(np.isfinite(table)):
-            raise ValueError("DH table contains NaN or infinite values")
+            raise ModelError("DH table contains NaN or infinite values")
         joints = tuple(
             replace(joint, theta_offset=row[0], d=row[1], a=row[2], alpha=row[3])
             for joint, row in zip(self.joints, table.tolist(), strict=False)
@@ -183,7 +185,7 @@ class RobotModel:
         """Copy of the model with one :class:`Inertial` (or ``None``) per joint."""
         inertials = tuple(inertials)
         if len(inertials) != self.dof:
-            raise ValueError(f"expected {self.dof} inertials, got {len(inertials)}")
+            raise ModelError(f"expected {self.dof} inertials, got {len(inertials)}")
         return replace(self, joints=tuple(
             replace(joint, inertial=inertial) for joint, inertial in zip(self.joints, inertials, strict=False)
         ))
@@ -207,7 +209,7 @@ class RobotModel:
 def _per_joint(values: ArrayLike, dof: int, what: str) -> list[float]:
     array = np.asarray(values, dtype=float).reshape(-1)
     if array.shape != (dof,):
-        raise ValueError(f"{what} must have {dof} values, got {array.size}")
+        raise ModelError(f"{what} must have {dof} values, got {array.size}")
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} contain NaN or infinite values")
+        raise ModelError(f"{what} contain NaN or infinite values")
     return [float(v) for v in array]
