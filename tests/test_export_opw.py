@@ -229,3 +229,14 @@ def test_approximate_is_better_than_ignoring_the_calibration():
     approximate = flange_error(calibrated, opw_parameters(calibrated, approximate=True), q)
     baseline = flange_error(calibrated, opw_parameters(nominal), q)
     assert approximate[0] < 0.8 * baseline[0] and approximate[1] < baseline[1]
+
+
+def test_strict_opw_refuses_a_hayati_beta_and_approximate_states_the_error(nominal_model):
+    """A beta on joint 2 tilts axis 3 out of parallel with axis 2: strict OPW names it, approximate fits it."""
+    model = nominal_model.with_betas([0, math.radians(0.05), 0, 0, 0, 0])
+    with pytest.raises(OPWNotRepresentableError, match="axes 2 and 3 are not parallel"):
+        opw_parameters(model)
+    params = opw_parameters(model, approximate=True)
+    assert params.approximate and params.dropped
+    position, _ = _flange_errors(model, params, model.random_configurations(300, np.random.default_rng(5)))
+    assert 1e-7 < position < 2e-3
