@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 
+import numpy as np
 from conftest import REPO_ROOT
 
 
@@ -39,3 +40,14 @@ def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
     exec(compile(calibration_example, "README.md (calibration)", "exec"), namespace)
     assert namespace["result"].holdout_after.rms < 3e-4
     assert (tmp_path / "out" / "model_calibrated.yaml").exists()
+
+
+def test_model_physics_example_runs():
+    """docs/model.md's physics example runs as written, and its commanded angles hit the loaded pose."""
+    (example,) = _python_blocks((REPO_ROOT / "docs" / "model.md").read_text())
+    namespace: dict = {"print": lambda *args, **kwargs: None}
+    exec(compile(example, "docs/model.md (physics)", "exec"), namespace)
+    kin, q_cmd, q = namespace["kin"], namespace["q_cmd"], namespace["q"]
+    assert abs(namespace["tau"][1]) > 1.0  # the shoulder carries the arm
+    assert np.abs(kin.deflected_configuration(q_cmd) - q).max() < 1e-13
+    assert namespace["solutions"] and all(s.position_error < 1e-10 for s in namespace["solutions"])
