@@ -88,7 +88,7 @@ def add_physics_arguments(parser: argparse.ArgumentParser, compliance: str = NON
 
 def physics_settings(args: argparse.Namespace) -> dict[str, Any]:
     """Keyword arguments for :class:`powerball_pin.measurement.simulator.SimulationSettings`."""
-    from ..measurement.simulator import REALISTIC_POWERBALL_COMPLIANCE
+    from ..measurement.simulation_settings import REALISTIC_POWERBALL_COMPLIANCE
 
     settings: dict[str, Any] = {
         "compliance_rad_per_nm": REALISTIC_POWERBALL_COMPLIANCE if args.compliance == REALISTIC else args.compliance,
