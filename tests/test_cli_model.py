@@ -59,3 +59,21 @@ def test_argparse_errors_exit_2(capsys, argv):
         main(argv)
     assert exit_info.value.code == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_fk_deflected_is_the_pose_under_gravity(capsys, nominal_model, tmp_path):
+    from powerball_pin.model.gravity import deflected_configuration
+    from powerball_pin.model.model_file import save_model
+
+    model = nominal_model.with_compliances([0, 1 / 1.2e4, 1 / 6e3, 1 / 6e3, 1 / 2e3, 1 / 2e3])
+    path = tmp_path / "compliant.yaml"
+    save_model(model, path)
+    q = [0.1, 1.2, -0.4, 0.3, 0.5, 0.2]
+    assert main(["fk", *map(str, q), "--model", str(path), "--json", "--deflected"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    expected = forward_kinematics_dh(model, deflected_configuration(model, np.array(q)))
+    np.testing.assert_allclose(data["transform_frame_to_world"], expected, rtol=0, atol=1e-12)
+    assert data["deflected"] is True
+    assert np.abs(expected - forward_kinematics_dh(model, np.array(q))).max() > 1e-4
+    assert main(["fk", *map(str, q), "--deflected"]) == 0
+    assert "changes nothing" in capsys.readouterr().err

@@ -24,6 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_model_argument(fk)
     fk.add_argument("--frame", default="flange", help="frame name (default: flange)")
     fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
+    fk.add_argument("--deflected", action="store_true",
+                    help="the pose under gravity: FK at q - C g(q) with the model's joint compliances and inertials")
     fk.set_defaults(func=run_fk)
 
 
@@ -51,13 +53,17 @@ def run_fk(args: argparse.Namespace) -> int:
             print(f"powerball fk: warning: q{i + 1} = {value:g} rad is outside the joint limits "
                   f"[{lower[i]:.4f}, {upper[i]:.4f}]{hint}", file=sys.stderr)
     kinematics = Kinematics(model)
-    pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame)
+    pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame, deflected=args.deflected)
+    if args.deflected and not np.any(model.compliances()):
+        print("powerball fk: warning: --deflected on a model without joint compliance changes nothing",
+              file=sys.stderr)
     if args.json:
-        print(json.dumps({"model": model.name, "frame": args.frame, "q": list(args.q),
+        print(json.dumps({"model": model.name, "frame": args.frame, "q": list(args.q), "deflected": args.deflected,
                           "units": {"length": "m", "angle": "rad"},
                           "transform_frame_to_world": pose.tolist()}))
     else:
-        print(f"# T_{args.frame}_to_world of {model.name} (metres)")
+        loaded = ", under gravity (deflected)" if args.deflected else ""
+        print(f"# T_{args.frame}_to_world of {model.name} (metres{loaded})")
         for row in pose:
             print("  ".join(f"{value: .12f}" for value in row))
     return 0
