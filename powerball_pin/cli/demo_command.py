@@ -1,7 +1,9 @@
 """``powerball demo``: the main job on the embedded default model.
 
 Simulates a joint-by-joint calibration run of a hidden perturbed Powerball
-(simulator module), estimates the joint-to-tracker delay, calibrates
+(simulator module) that is, by default, a realistic compliant arm (harmonic-drive
+joint stiffness, sagging under gravity) with a small Hayati beta (0.1 deg) on joint 2,
+estimates the joint-to-tracker delay, calibrates
 (calibration pipeline) and prints a short summary, scoring the result against
 the simulation's truth. Writes DIR/dataset/ and DIR/calibration/.
 """
@@ -13,7 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .physics_arguments import add_physics_arguments, physics_settings, physics_summary
 from .progress import Progress
+
+DEMO_COMPLIANCE = "realistic"
+DEMO_BETA_DEG = "0.1"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                       help="output directory (default: demo-output)")
     demo.add_argument("--seed", type=int, default=0, help="random seed")
     demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
     demo.set_defaults(func=run_demo)
 
 
@@ -34,8 +41,9 @@ def run_demo(args: argparse.Namespace) -> int:
     progress = Progress("demo", args.quiet)
     out = Path(args.output)
     progress.stage("1/4 simulating the calibration run")
-    simulation = simulate_dataset(SimulationSettings(seed=args.seed))
+    simulation = simulate_dataset(SimulationSettings(seed=args.seed, **physics_settings(args)))
     simulation.write(out / "dataset")
+    print(f"true robot: {physics_summary(simulation.settings)}")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")

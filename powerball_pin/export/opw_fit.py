@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from ..model.dh_kinematics import forward_kinematics_dh
 from ..model.robot_model import RobotModel
-from .opw import OPWParameters, _replace, _wrap, flange_error, flange_poses_from_opw
+from .opw_chain import OPWParameters, _replace, _wrap, flange_error, flange_poses_from_opw
 
 FIT_CONFIGURATIONS = 300
 """Configurations of the least-squares fits behind ``approximate=True``."""
