@@ -56,12 +56,16 @@ def marker_offsets_given_camera(flange: NDArray, observations: MarkerObservation
 
 def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: ArrayLike,
                  transform_world_to_camera: NDArray | None = None, iterations: int = 20,
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                 max_samples: int = 20_000) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Camera pose and marker offsets for fixed DH values, by alternating Kabsch and marker fits.
 
     Without a starting camera pose, the first Kabsch fit matches the flange origins
     to the markers (as a laser-tracker static-pose dataset would be started).
+    Beyond ``max_samples`` samples an evenly spaced subset is used: this is only
+    the start of the least-squares fit.
     """
+    if observations.sample_count > max_samples:
+        observations = observations.subset(np.linspace(0, observations.sample_count - 1, max_samples).astype(int))
     flange = joint_frame_transforms(robot, observations.q, dh_table)[:, -1]
     n_index, k_index = np.nonzero(observations.valid)
     measured = observations.positions[n_index, k_index]

@@ -1,9 +1,11 @@
 """Which parameters can the data determine? (column-scaled regressor, rank-revealing order)
 
-The regressor ``J`` (residual Jacobian at the start) is column-scaled to unit
-norm, so lengths and angles compare. Columns are then taken in a priority
-order (camera pose, marker offsets, DH values joint by joint, then the
-residual delay when the space has one) and a
+The regressor ``J`` (residual Jacobian at the start) enters through its normal
+matrix ``J^T J`` (accumulated chunk by chunk, never the tall ``J`` itself) and
+is column-scaled to unit norm, so lengths, angles and compliances compare. Columns are then taken in a priority
+order (camera pose, marker offsets, DH values joint by joint with each joint's
+beta after its alpha, the compliances, then the residual delay when the space
+has them) and a
 column is kept only if its distance from the span of the kept ones exceeds
 ``tolerance`` (a Gram-Schmidt / rank-revealing QR with a prescribed order, so
 the choice of which member of a redundant group stays at nominal is
@@ -56,18 +58,26 @@ class IdentifiabilityReport:
 
 
 def default_priority(space: ParameterSpace) -> list[int]:
-    """Camera pose, marker offsets, DH entries joint by joint (theta_offset, d, a, alpha), then the delay."""
+    """Camera pose, marker offsets, DH entries joint by joint (theta_offset, d, a, alpha, beta), compliances,
+    then the delay."""
     camera = list(range(DH_PARAMETER_COUNT, DH_PARAMETER_COUNT + 6))
     markers = list(range(DH_PARAMETER_COUNT + 6, DH_PARAMETER_COUNT + 6 + 3 * space.marker_count))
+    dh: list[int] = []
+    for i in range(6):
+        dh += list(range(4 * i, 4 * i + 4))
+        if space.beta_slice is not None:
+            dh.append(space.beta_slice.start + i)
+    compliance = [] if space.compliance_slice is None else list(range(space.compliance_slice.start,
+                                                                        space.compliance_slice.stop))
     delay = [] if space.delay_index is None else [space.delay_index]
-    return camera + markers + list(range(DH_PARAMETER_COUNT)) + delay
+    return camera + markers + dh + compliance + delay
 
 
-def scaled_regressor(J: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Columns scaled to unit norm, and the norms (zero columns keep norm 1)."""
-    norms = np.linalg.norm(J, axis=0)
+def scaled_normal(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``Js^T Js`` of the column-scaled regressor from ``J^T J``, and the column norms (zero columns keep 1)."""
+    norms = np.sqrt(np.clip(np.diag(normal), 0.0, None))
     safe = np.where(norms > 0, norms, 1.0)
-    return J / safe, norms
+    return normal / np.outer(safe, safe), norms
 
 
 NO_VELOCITY_REASON = ("no joint velocity in the samples (static poses, or no usable velocities): "
@@ -95,20 +105,19 @@ def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
     return f"redundant with {', '.join(dh)} (combination of {names}){note}"
 
 
-def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
+def analyse_identifiability(normal: NDArray[np.float64], space: ParameterSpace,
                             tolerance: float = DEFAULT_TOLERANCE, priority: Sequence[int] | None = None,
                             forced_fixed: Iterable[str] = (), measured_points: int | None = None,
                             fixed_reasons: Mapping[str, str] | None = None) -> IdentifiabilityReport:
-    """Free mask and reasons for the fixed parameters, from the regressor ``J`` (rows, P).
+    """Free mask and reasons for the fixed parameters, from the normal matrix ``J^T J`` (P, P) of the regressor.
 
     ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the given reasons.
     """
-    if J.shape[1] != space.size:
-        raise ValueError(f"regressor has {J.shape[1]} columns, parameter space has {space.size}")
+    if normal.shape != (space.size, space.size):
+        raise ValueError(f"normal matrix has shape {normal.shape}, parameter space has {space.size} parameters")
     forced = {space.names[space.index(name)] for name in forced_fixed}
     preset = {space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()}
-    Js, norms = scaled_regressor(J)
-    gram = Js.T @ Js
+    gram, norms = scaled_normal(normal)
     order = list(default_priority(space) if priority is None else priority)
     kept: list[int] = []
     reasons: dict[str, str] = {}
@@ -137,7 +146,7 @@ def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
         reasons[name] = _reason(space, [kept[i] for i in np.flatnonzero(big)], name)
     free = np.zeros(space.size, dtype=bool)
     free[kept] = True
-    condition, o1, singular = regressor_conditioning(J[:, free], measured_points)
+    condition, o1, singular = regressor_conditioning(normal[np.ix_(free, free)], measured_points)
     # B^T B = Js^T Js, so the pivoted QR of the small square B has the same column structure as Js.
     eigenvalues, eigenvectors = np.linalg.eigh(gram)
     B = np.sqrt(np.clip(eigenvalues, 0, None))[:, None] * eigenvectors.T
@@ -147,15 +156,16 @@ def analyse_identifiability(J: NDArray[np.float64], space: ParameterSpace,
                                  [space.names[i] for i in order])
 
 
-def regressor_conditioning(J: NDArray[np.float64], measured_points: int | None = None,
+def regressor_conditioning(normal: NDArray[np.float64], measured_points: int | None = None,
                            ) -> tuple[float, float, NDArray[np.float64]]:
-    """(condition number, observability index O1, singular values) of the column-scaled ``J``."""
-    if J.shape[1] == 0:
+    """(condition number, observability index O1, singular values) of the column-scaled regressor,
+    from its normal matrix ``J^T J``; ``measured_points`` m (default 1) enters O1."""
+    if normal.shape[1] == 0:
         return float("inf"), 0.0, np.zeros(0)
-    Js, _ = scaled_regressor(J)
+    gram, _ = scaled_normal(normal)
     # singular values from the (small) Gram matrix: s_i = sqrt(eig(Js^T Js))
-    singular = np.sqrt(np.clip(np.linalg.eigvalsh(Js.T @ Js), 0, None))[::-1]
-    m = measured_points if measured_points is not None else J.shape[0] // 3
+    singular = np.sqrt(np.clip(np.linalg.eigvalsh(gram), 0, None))[::-1]
+    m = measured_points if measured_points is not None else 1
     condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
     positive = singular[singular > 0]
     o1 = float(np.exp(np.mean(np.log(positive))) / np.sqrt(max(m, 1))) if positive.size == singular.size else 0.0

@@ -2,25 +2,35 @@
 
 Marker k at sample n, seen by the tracker::
 
-    y_nk = R_c (T_flange_to_world(q_n; DH) m_k) + t_c,    (R_c, t_c) = T_world_to_camera
+    y_nk = R_c (T_flange_to_world(q_eff,n; DH, beta) m_k) + t_c,    (R_c, t_c) = T_world_to_camera
 
-Derivatives of the world point p (DH frames j in the world, origin o_j, axes
-x_j, z_j; the axis of joint i is z_{i-1})::
+with the effective joint angles (joint compliance under gravity, residual delay)::
 
-    dp/dtheta_offset_i = z_{i-1} x (p - o_{i-1})     dp/dd_i     = z_{i-1}
-    dp/da_i            = x_i                         dp/dalpha_i = x_i x (p - o_i)
+    q_eff = q - qdot delta - C g(q),    C = diag(compliance_1..6) rad/Nm
 
-then ``dy = R_c dp``; ``dy/dt_c = I``; ``dy/dr = -R_c [p]x Jr(r)`` for
-``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``.
+where g(q) (N m) is the gravity torque that holds the arm still, computed once
+at the starting model (:mod:`powerball_pin.model.gravity`, Pinocchio's
+generalized gravity on the model's inertials, or the lumped-mass estimate) and
+kept fixed during the fit: the compliance is small, so the torque change of
+the estimated geometry is second order.
 
-Residual delay delta (parameter space with ``delay=True``): the joint angles
-were interpolated at tracker time t - d, so a change delta of d gives
-``q = q0 - qdot delta`` (first order) and ``dp/d delta = -sum_i qdot_i dp/dtheta_offset_i``
-(the theta-offset column of every joint, fixed or not); samples without a
-usable velocity (NaN ``dq``) have qdot = 0 there. The hot path uses the
-vectorised NumPy DH frames; :func:`marker_jacobian_pinocchio` assembles the
-same columns from Pinocchio's joint placements and frame Jacobians and is the
-cross-check used by the tests.
+Derivatives of the tracker-frame point y: the DH and beta columns are those of
+:mod:`powerball_pin.model.dh_jacobian` evaluated with the chain expressed in the
+tracker frame (base ``T_world_to_camera T_base_to_world``), so no rotation of
+columns is needed; ``dy/dt_c = I``; ``dy/dr = -R_c [p]x Jr(r)`` for
+``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``;
+``dy/dc_j = -g_j(q) dy/dtheta_offset_j``; residual delay (``delay=True``):
+``dy/d delta = -sum_i qdot_i dy/dtheta_offset_i`` (the theta-offset column of
+every joint, fixed or not); samples without a usable velocity (NaN ``dq``)
+have qdot = 0 there.
+
+Evaluation runs over chunks of ``chunk_size`` (sample, marker) pairs with
+frame and Jacobian buffers allocated once, and the solver asks for the normal
+equations ``J^T W J`` and ``J^T W r`` (:meth:`normal_equations`), so the tall
+Jacobian is never held in memory: 100,000 samples need a few megabytes of
+buffers. :meth:`jacobian` assembles the full matrix (tests, small problems).
+:func:`marker_jacobian_pinocchio` assembles the DH columns from Pinocchio's
+joint placements and frame Jacobians and is the cross-check used by the tests.
 """
 
 from __future__ import annotations
@@ -28,22 +38,36 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model.dh_kinematics import dh_transform, joint_frame_transforms
+from ..model.dh_jacobian import DH_COLUMN_COUNT, DHFrames, cross_into, position_jacobian_into
+from ..model.dh_kinematics import dh_transform
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .observations import MarkerObservations
-from .parameters import CalibrationState, ParameterSpace, right_jacobian_so3
+from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace, right_jacobian_so3
+
+CHUNK_SIZE = 8192
+"""(sample, marker) pairs per evaluation chunk: the buffers stay in cache, the loop overhead small."""
+
+
+def gravity_torques_for(robot: RobotModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see model.gravity)."""
+    from ..model.gravity import gravity_torques
+
+    return np.asarray(gravity_torques(robot, q), dtype=float)
 
 
 class MarkerMeasurementModel:
     """Residuals ``predicted - measured`` over the seen markers and their Jacobian.
 
     Residual order: for each seen (sample, marker) pair in row-major (n, k)
-    order, its x, y, z components.
+    order, its x, y, z components. ``torques`` (N, 6) N m: g(q) of the samples
+    for the compliance columns (default: computed on ``robot`` when the space
+    has compliance parameters, else zero).
     """
 
-    def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace) -> None:
+    def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace,
+                 torques: ArrayLike | None = None, chunk_size: int = CHUNK_SIZE) -> None:
         if space.marker_count != observations.marker_count:
             raise ValueError(f"parameter space has {space.marker_count} markers, "
                              f"observations have {observations.marker_count}")
@@ -55,39 +79,56 @@ class MarkerMeasurementModel:
         self.measured = observations.positions[self.sample_index, self.marker_index]  # (V, 3)
         dq = observations.dq
         self.velocities = np.zeros_like(observations.q) if dq is None else np.nan_to_num(dq, nan=0.0)  # (N, 6)
-        self._cache_key: bytes | None = None
-        self._cache_frames: NDArray[np.float64] | None = None
+        if torques is None:
+            torques = gravity_torques_for(robot, observations.q) if space.compliance else np.zeros_like(observations.q)
+        self.torques = np.asarray(torques, dtype=float)
+        if self.torques.shape != observations.q.shape:
+            raise ValueError(f"gravity torques must have shape {observations.q.shape}, got {self.torques.shape}")
+        V = self.sample_index.size
+        self.chunk_size = int(max(1, min(chunk_size, V)))
+        self._chunks = [(v0, min(v0 + self.chunk_size, V)) for v0 in range(0, V, self.chunk_size)]
+        self._frames = DHFrames(self.chunk_size)
+        self._buffer: NDArray[np.float64] | None = None
+        self._theta_columns = np.empty((6, 3, self.chunk_size))
 
     @property
     def residual_count(self) -> int:
         return 3 * self.sample_index.size
 
     def joint_angles(self, state: CalibrationState) -> NDArray[np.float64]:
-        """Predicted joint angles q0 - qdot delta (N, 6) (q0 when the space has no delay parameter)."""
-        if not self.space.delay or state.delay_s == 0.0:
-            return self.observations.q
-        return self.observations.q - self.velocities * state.delay_s
+        """Effective joint angles q - qdot delta - C g(q), (N, 6) (q when delay and compliance are zero)."""
+        q = self.observations.q
+        if self.space.delay and state.delay_s != 0.0:
+            q = q - self.velocities * state.delay_s
+        if np.any(state.compliance != 0.0):
+            q = q - self.torques * state.compliance
+        return q
 
-    def _frames(self, state: CalibrationState) -> NDArray[np.float64]:
-        """DH frames of every sample for the state's DH table and delay (the last frames are cached)."""
-        delay = state.delay_s if self.space.delay else 0.0
-        key = state.dh_table.tobytes() + np.float64(delay).tobytes()
-        if self._cache_key != key:
-            self._cache_frames = joint_frame_transforms(self.robot, self.joint_angles(state), state.dh_table)
-            self._cache_key = key
-        return self._cache_frames
+    def _compute_frames(self, state: CalibrationState, theta: NDArray, v0: int, v1: int, camera: bool) -> None:
+        base = self.robot.transform_base_to_world
+        if camera:
+            base = state.transform_world_to_camera @ base
+        pairs = theta[:, self.sample_index[v0:v1]]
+        self._frames.compute(pairs, state.dh_table, state.beta, base)
 
-    def predict_world(self, state: CalibrationState, frames: NDArray | None = None) -> NDArray[np.float64]:
+    def _theta(self, state: CalibrationState) -> NDArray[np.float64]:
+        return np.ascontiguousarray(self.joint_angles(state).T + state.dh_table[:, :1])
+
+    def _points(self, state: CalibrationState, camera: bool) -> NDArray[np.float64]:
+        theta = self._theta(state)
+        out = np.empty((self.sample_index.size, 3))
+        for v0, v1 in self._chunks:
+            self._compute_frames(state, theta, v0, v1, camera)
+            out[v0:v1] = self._frames.points(state.marker_offsets[self.marker_index[v0:v1]].T).T
+        return out
+
+    def predict_world(self, state: CalibrationState) -> NDArray[np.float64]:
         """World positions of the seen markers, (V, 3)."""
-        frames = self._frames(state) if frames is None else frames
-        flange = frames[self.sample_index, -1]
-        offsets = state.marker_offsets[self.marker_index]
-        return np.einsum("vij,vj->vi", flange[:, :3, :3], offsets) + flange[:, :3, 3]
+        return self._points(state, camera=False)
 
     def predict(self, state: CalibrationState) -> NDArray[np.float64]:
         """Camera-frame positions of the seen markers, (V, 3)."""
-        camera = state.transform_world_to_camera
-        return self.predict_world(state) @ camera[:3, :3].T + camera[:3, 3]
+        return self._points(state, camera=True)
 
     def errors(self, vector: ArrayLike) -> NDArray[np.float64]:
         """Measured minus predicted, (V, 3) metres."""
@@ -97,61 +138,102 @@ class MarkerMeasurementModel:
         """Predicted minus measured, flat (3V,)."""
         return -self.errors(vector).reshape(-1)
 
-    def jacobian(self, vector: ArrayLike, free_only: bool = False) -> NDArray[np.float64]:
-        """d residuals / d parameters, (3V, P), or (3V, free count) with ``free_only``.
+    def _columns(self, vector: NDArray, wanted: NDArray[np.bool_]):
+        """Yield (v0, v1, block) with block (W, 3, m) the wanted Jacobian columns of pairs v0..v1 (component-major).
 
-        Built in camera coordinates (rotating axes and origins first, since
-        R (a x b) = Ra x Rb), one contiguous block per parameter.
+        The block is a view of a buffer reused by the next chunk.
+        """
+        space = self.space
+        state = space.unpack(vector)
+        rows_of = np.full(space.size, -1, dtype=np.intp)
+        rows_of[wanted] = np.arange(int(wanted.sum()))
+        W = int(wanted.sum())
+        if self._buffer is None or self._buffer.shape[0] < W:
+            self._buffer = np.empty((W, 3 * self.chunk_size))
+        dh_rows = np.full((6, DH_COLUMN_COUNT), -1, dtype=np.intp)
+        dh_rows[:, :4] = rows_of[:DH_PARAMETER_COUNT].reshape(6, 4)
+        if space.beta_slice is not None:
+            dh_rows[:, 4] = rows_of[space.beta_slice]
+        compliance_rows = rows_of[space.compliance_slice] if space.compliance_slice is not None else np.full(6, -1)
+        delay_row = rows_of[space.delay_index] if space.delay_index is not None else -1
+        need_theta = delay_row >= 0 or bool(np.any(compliance_rows >= 0))
+        camera = state.transform_world_to_camera
+        t_c = camera[:3, 3, None]
+        rotated = camera[:3, :3] @ right_jacobian_so3(space.camera_rotation_vector(vector))
+        theta = self._theta(state)
+        for v0, v1 in self._chunks:
+            m = v1 - v0
+            block = self._buffer[:W, :3 * m].reshape(W, 3, m)
+            self._compute_frames(state, theta, v0, v1, camera=True)
+            frames = self._frames
+            markers = self.marker_index[v0:v1]
+            points = frames.points(state.marker_offsets[markers].T)
+            position_jacobian_into(frames, points, block, dh_rows, self._theta_columns[:, :, :m] if need_theta else None)
+            relative = points - t_c
+            for c in range(3):
+                row = rows_of[24 + c]
+                if row >= 0:
+                    cross_into(rotated[:, c, None], relative, block[row])
+                row = rows_of[27 + c]
+                if row >= 0:
+                    block[row] = 0.0
+                    block[row, c] = 1.0
+            last = frames.axes[-1, :, :, :m]  # axes of the flange in the tracker frame: R_c R_flange
+            for k in range(space.marker_count):
+                seen = markers == k
+                for c in range(3):
+                    row = rows_of[30 + 3 * k + c]
+                    if row >= 0:
+                        np.multiply(last[c], seen, out=block[row])
+            if need_theta:
+                samples = self.sample_index[v0:v1]
+                theta_columns = self._theta_columns[:, :, :m]
+                for j in range(6):
+                    if compliance_rows[j] >= 0:
+                        np.multiply(theta_columns[j], -self.torques[samples, j], out=block[compliance_rows[j]])
+                if delay_row >= 0:
+                    velocities = self.velocities[samples].T
+                    out = block[delay_row]
+                    np.multiply(theta_columns[0], -velocities[0], out=out)
+                    for i in range(1, 6):
+                        out -= velocities[i] * theta_columns[i]
+            yield v0, v1, block
+
+    def jacobian(self, vector: ArrayLike, free_only: bool = False) -> NDArray[np.float64]:
+        """d residuals / d parameters, (3V, P), or (3V, free count) with ``free_only``."""
+        vector = np.asarray(vector, dtype=float)
+        wanted = self.space.free if free_only else np.ones(self.space.size, dtype=bool)
+        V = self.sample_index.size
+        J = np.empty((V, 3, int(wanted.sum())))
+        for v0, v1, block in self._columns(vector, wanted):
+            J[v0:v1] = block.transpose(2, 1, 0)
+        return J.reshape(3 * V, -1)
+
+    def normal_equations(self, vector: ArrayLike, residuals: NDArray[np.float64] | None = None,
+                         weights: NDArray[np.float64] | None = None, free_only: bool = True,
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        """(J^T W J, J^T W r) over the free (or all) parameters, accumulated chunk by chunk.
+
+        ``residuals`` and ``weights`` are flat (3V,) in residual order; without
+        weights W = I; without residuals the gradient is None.
         """
         vector = np.asarray(vector, dtype=float)
-        state = self.space.unpack(vector)
-        frames = self._frames(state)
-        camera = state.transform_world_to_camera
-        R_c, t_c = camera[:3, :3], camera[:3, 3]
-        p = self.predict_world(state, frames) @ R_c.T + t_c  # (V, 3) camera frame
-        origins = frames[:, :, :3, 3] @ R_c.T + t_c  # (N, 7, 3)
-        x_axes = frames[:, :, :3, 0] @ R_c.T
-        z_axes = frames[:, :, :3, 2] @ R_c.T
-        n = self.sample_index
-        V = p.shape[0]
         wanted = self.space.free if free_only else np.ones(self.space.size, dtype=bool)
-        JT = np.zeros((self.space.size, V, 3))
-        delay = self.space.delay_index
-        with_delay = delay is not None and wanted[delay]
-        velocities = self.velocities[n]
-        for i in range(6):
-            if with_delay:  # dp/d delta = -sum_i qdot_i dp/dtheta_offset_i, over all six joints
-                theta_column = _cross(z_axes[n, i], p - origins[n, i])
-                JT[delay] -= velocities[:, i, None] * theta_column
-            if not wanted[4 * i:4 * i + 4].any():
-                continue
-            z_prev, x_i = z_axes[n, i], x_axes[n, i + 1]
-            JT[4 * i] = theta_column if with_delay else _cross(z_prev, p - origins[n, i])
-            JT[4 * i + 1] = z_prev
-            JT[4 * i + 2] = x_i
-            JT[4 * i + 3] = _cross(x_i, p - origins[n, i + 1])
-        # camera rotation: d(R_ref Exp(r) p_w)/dr = -R_c [p_w]x Jr(r) = (R_c Jr)[:, c] x (p - t_c)
-        rotated = R_c @ right_jacobian_so3(self.space.camera_rotation_vector(vector))
-        for c in range(3):
-            JT[24 + c] = _cross(rotated[:, c], p - t_c)
-            JT[27 + c, :, c] = 1.0
-        marker_block = R_c @ frames[:, -1, :3, :3]  # (N, 3, 3)
-        for k in range(self.space.marker_count):
-            rows = np.flatnonzero(self.marker_index == k)
-            for c in range(3):
-                JT[30 + 3 * k + c, rows] = marker_block[n[rows], :, c]
-        if free_only:
-            JT = JT[wanted]
-        return JT.reshape(JT.shape[0], 3 * V).T
-
-
-def _cross(a: NDArray, b: NDArray) -> NDArray:
-    """Row-wise cross product of (..., 3) arrays (faster than np.cross for small last axes)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+        W = int(wanted.sum())
+        A = np.zeros((W, W))
+        g = None if residuals is None else np.zeros(W)
+        r3 = None if residuals is None else np.asarray(residuals, dtype=float).reshape(-1, 3)
+        w3 = None if weights is None else np.asarray(weights, dtype=float).reshape(-1, 3)
+        for v0, v1, block in self._columns(vector, wanted):
+            M = block.reshape(W, -1)
+            root = None if w3 is None else np.sqrt(w3[v0:v1].T.reshape(-1))
+            if root is not None:
+                M = M * root
+            A += M @ M.T  # X @ X.T: NumPy's symmetric rank-k update
+            if r3 is not None:
+                r = r3[v0:v1].T.reshape(-1)
+                g += M @ (r if root is None else r * root)
+        return A, g
 
 
 def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.float64]:

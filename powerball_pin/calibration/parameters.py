@@ -6,6 +6,10 @@ Layout (all SI)::
     camera_rx, camera_ry, camera_rz        rotation vector r: R_world_to_camera = R_ref Exp(r)
     camera_x, camera_y, camera_z           translation of T_world_to_camera (metres)
     marker_<name>_x, _y, _z                marker offset in the flange frame (metres), per marker
+    beta_1 ... beta_6                      (only with ``beta=True``) Hayati rotation about the y axis of
+                                           DH frame i (rad), T_i = Rz Tz Tx Rx(alpha_i) Ry(beta_i)
+    compliance_1 ... compliance_6          (only with ``compliance=True``) joint compliance c_j (rad/Nm):
+                                           the joint angles used are q - c_j g_j(q)
     delay_residual                         (only with ``delay=True``) residual joint-to-tracker delay
                                            delta (s): the joint angles used are q0 - qdot delta
 
@@ -31,6 +35,7 @@ DH_PARAMETER_COUNT = 24
 ANGLE_UNIT = "rad"
 LENGTH_UNIT = "m"
 TIME_UNIT = "s"
+COMPLIANCE_UNIT = "rad/Nm"
 DELAY_PARAMETER_NAME = "delay_residual"
 
 
@@ -79,13 +84,16 @@ class CalibrationState:
 
     ``dh_table`` (6, 4) columns (theta_offset, d, a, alpha); ``transform_world_to_camera``
     (4, 4); ``marker_offsets`` (K, 3), marker positions in the flange frame;
-    ``delay_s`` the residual joint-to-tracker delay delta (s), 0 when not estimated.
+    ``delay_s`` the residual joint-to-tracker delay delta (s), 0 when not estimated;
+    ``beta`` (6,) Hayati angles (rad); ``compliance`` (6,) joint compliances (rad/Nm).
     """
 
     dh_table: NDArray[np.float64]
     transform_world_to_camera: NDArray[np.float64]
     marker_offsets: NDArray[np.float64]
     delay_s: float = 0.0
+    beta: NDArray[np.float64] | None = None
+    compliance: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         dh = np.asarray(self.dh_table, dtype=float)
@@ -100,6 +108,11 @@ class CalibrationState:
                 raise ValueError(f"{label} contains NaN or infinite values")
         if not np.isfinite(self.delay_s):
             raise ValueError(f"residual delay must be finite seconds, got {self.delay_s}")
+        for label in ("beta", "compliance"):
+            value = np.zeros(6) if getattr(self, label) is None else np.asarray(getattr(self, label), dtype=float)
+            if value.shape != (6,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"{label} must be 6 finite values, got {value}")
+            object.__setattr__(self, label, value)
         object.__setattr__(self, "delay_s", float(self.delay_s))
         object.__setattr__(self, "dh_table", dh)
         object.__setattr__(self, "transform_world_to_camera", camera)
@@ -110,16 +123,23 @@ class ParameterSpace:
     """Maps :class:`CalibrationState` to and from the flat vector; knows which entries are free."""
 
     def __init__(self, reference: CalibrationState, marker_names: Sequence[str],
-                 free: ArrayLike | None = None, delay: bool = False) -> None:
+                 free: ArrayLike | None = None, delay: bool = False, beta: bool = False,
+                 compliance: bool = False) -> None:
         self.reference = reference
         self.marker_names = list(marker_names)
         self.delay = bool(delay)
+        self.beta = bool(beta)
+        self.compliance = bool(compliance)
         if len(self.marker_names) != reference.marker_offsets.shape[0]:
             raise ValueError(f"{len(self.marker_names)} marker names for "
                              f"{reference.marker_offsets.shape[0]} marker offsets")
         self.names: list[str] = [dh_parameter_name(i, c) for i in range(6) for c in range(4)]
         self.names += list(CAMERA_PARAMETER_NAMES)
         self.names += [f"marker_{name}_{axis}" for name in self.marker_names for axis in "xyz"]
+        if self.beta:
+            self.names += [f"beta_{i + 1}" for i in range(6)]
+        if self.compliance:
+            self.names += [f"compliance_{i + 1}" for i in range(6)]
         if self.delay:
             self.names.append(DELAY_PARAMETER_NAME)
         self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
@@ -150,10 +170,24 @@ class ParameterSpace:
     def _marker_end(self) -> int:
         return DH_PARAMETER_COUNT + 6 + 3 * self.marker_count
 
+    @property
+    def beta_slice(self) -> slice | None:
+        """Indices of beta_1..beta_6, None without beta parameters."""
+        return slice(self._marker_end, self._marker_end + 6) if self.beta else None
+
+    @property
+    def compliance_slice(self) -> slice | None:
+        """Indices of compliance_1..compliance_6, None without compliance parameters."""
+        start = self._marker_end + (6 if self.beta else 0)
+        return slice(start, start + 6) if self.compliance else None
+
     def kind(self, index: int) -> str:
-        """``dh``, ``camera_rotation``, ``camera_translation``, ``marker`` or ``delay``."""
+        """``dh``, ``camera_rotation``, ``camera_translation``, ``marker``, ``beta``, ``compliance`` or ``delay``."""
         if self.delay and index == self.size - 1:
             return "delay"
+        for kind, part in (("beta", self.beta_slice), ("compliance", self.compliance_slice)):
+            if part is not None and part.start <= index < part.stop:
+                return kind
         if index < DH_PARAMETER_COUNT:
             return "dh"
         if index < DH_PARAMETER_COUNT + 3:
@@ -163,20 +197,22 @@ class ParameterSpace:
         return "marker"
 
     def unit(self, index: int) -> str:
-        """``rad`` for angles, ``m`` for lengths, ``s`` for the delay."""
+        """``rad`` for angles, ``m`` for lengths, ``s`` for the delay, ``rad/Nm`` for compliances."""
         kind = self.kind(index)
         if kind == "delay":
             return TIME_UNIT
-        if kind == "camera_rotation" or (kind == "dh" and index % 4 in (0, 3)):
+        if kind == "compliance":
+            return COMPLIANCE_UNIT
+        if kind in ("camera_rotation", "beta") or (kind == "dh" and index % 4 in (0, 3)):
             return ANGLE_UNIT
         return LENGTH_UNIT
 
     def with_free(self, free: ArrayLike) -> ParameterSpace:
-        return ParameterSpace(self.reference, self.marker_names, free, self.delay)
+        return ParameterSpace(self.reference, self.marker_names, free, self.delay, self.beta, self.compliance)
 
     def rebased(self, state: CalibrationState) -> ParameterSpace:
         """Same free set, reference rotation moved to ``state`` (so its camera rotation vector is 0)."""
-        return ParameterSpace(state, self.marker_names, self.free, self.delay)
+        return ParameterSpace(state, self.marker_names, self.free, self.delay, self.beta, self.compliance)
 
     @property
     def free_indices(self) -> NDArray[np.intp]:
@@ -196,6 +232,8 @@ class ParameterSpace:
             rotation_log(rotation),
             state.transform_world_to_camera[:3, 3],
             state.marker_offsets.reshape(-1),
+            state.beta if self.beta else [],
+            state.compliance if self.compliance else [],
             [state.delay_s] if self.delay else [],
         ])
 
@@ -208,7 +246,11 @@ class ParameterSpace:
         camera[:3, :3] = self._rotation_reference @ rotation_exp(vector[24:27])
         camera[:3, 3] = vector[27:30]
         delay = float(vector[-1]) if self.delay else 0.0
-        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:self._marker_end].reshape(-1, 3), delay)
+        # without their block, beta and compliance stay at the reference's values
+        beta = vector[self.beta_slice] if self.beta_slice is not None else self.reference.beta
+        compliance = vector[self.compliance_slice] if self.compliance_slice is not None else self.reference.compliance
+        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:self._marker_end].reshape(-1, 3), delay,
+                                beta, compliance)
 
     def camera_rotation_vector(self, vector: ArrayLike) -> NDArray[np.float64]:
         return np.asarray(vector, dtype=float)[24:27]

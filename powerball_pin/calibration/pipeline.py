@@ -46,8 +46,8 @@ from .identifiability import (
 from .measurement_model import MarkerMeasurementModel
 from .observations import MarkerObservations, central_difference_velocities
 from .parameters import DELAY_PARAMETER_NAME, DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
-from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt, solve_least_squares
-from .validation import ErrorStatistics, covariance, robust_sigma, time_block_split
+from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt
+from .validation import ErrorStatistics, covariance_from_normal, robust_sigma, time_block_split
 
 MIN_SAMPLES = 20
 LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
@@ -60,7 +60,6 @@ class CalibrationOptions:
     """Choices of the calibration; lengths in metres, angles in radians."""
 
     loss: str = "soft_l1"
-    solver: str = "lm"  # lm (our Levenberg-Marquardt) | scipy (scipy.optimize.least_squares)
     f_scale: float | None = None  # robust loss scale (m); None: 3 x the robust noise estimate
     start: str = "auto"  # auto | cpa | kabsch
     holdout_fraction: float = 0.2
@@ -78,8 +77,6 @@ class CalibrationOptions:
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
             raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
-        if self.solver not in ("lm", "scipy"):
-            raise ValueError(f"solver must be lm or scipy, got {self.solver!r}")
         if self.start not in ("auto", "cpa", "kabsch"):
             raise ValueError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
@@ -202,7 +199,7 @@ def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: Ca
         if progress is not None:
             progress(f"{label}: iteration {iteration}, RMS error {rms * 1000:.4f} mm")
 
-    solve = levenberg_marquardt if options.solver == "lm" else solve_least_squares
+    solve = levenberg_marquardt
     if options.loss == "linear":
         return solve(measurement, start, "linear", max_iterations=options.max_iterations, progress=report), None
     fixed_scale = options.f_scale if options.f_scale is not None else scale
@@ -312,7 +309,7 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     elif observations.dq is None:
         preset[DELAY_PARAMETER_NAME] = NO_VELOCITY_REASON
     identifiability = analyse_identifiability(
-        measurement_all.jacobian(start_vector), space, options.identifiability_tolerance, forced_fixed=options.fixed,
+        measurement_all.normal_equations(start_vector, free_only=False)[0], space, options.identifiability_tolerance, forced_fixed=options.fixed,
         measured_points=observations.measurement_count, fixed_reasons=preset)
     space = space.with_free(identifiability.free)
     measurement_all = MarkerMeasurementModel(nominal, observations, space)
@@ -347,11 +344,13 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     norms = np.linalg.norm(residuals.reshape(-1, 3), axis=1)
     inlier_points = norms <= options.outlier_sigma * max(sigma_robust, 1e-12) * math.sqrt(3)
     inlier_rows = np.repeat(inlier_points, 3)
-    J_free = measurement_all.jacobian(vector)[:, space.free]
-    cov, sigma = covariance(J_free[inlier_rows], residuals[inlier_rows])
+    normal_inliers, _ = measurement_all.normal_equations(vector, weights=inlier_rows.astype(float))
+    cov, sigma = covariance_from_normal(normal_inliers, float(np.sum(residuals[inlier_rows] ** 2)),
+                                        int(inlier_rows.sum()))
     std = np.full(space.size, np.nan)
     std[space.free] = np.sqrt(np.diag(cov))
-    condition, o1, _ = regressor_conditioning(J_free, observations.measurement_count)
+    normal_all, _ = measurement_all.normal_equations(vector)
+    condition, o1, _ = regressor_conditioning(normal_all, observations.measurement_count)
     baseline_all = MarkerMeasurementModel(nominal, observations, space).errors(baseline.vector)
     model = replace(nominal.with_dh_table(state.dh_table), name=f"{nominal.name}_calibrated")
     deviation = state.dh_table - dh_nominal

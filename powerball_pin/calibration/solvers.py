@@ -5,11 +5,15 @@
   on the free parameters with the analytic Jacobian; a robust loss is applied
   by iteratively reweighted least squares (W = rho'(r^2 / f^2), the
   Gauss-Newton model of the robust cost, as scipy does without its
-  second-order correction). It forms the small normal matrix instead of an
-  SVD of the tall Jacobian, which is what makes 10,000 samples fast.
-* :func:`solve_least_squares`: the same problem through
-  ``scipy.optimize.least_squares`` (trust-region reflective, ``x_scale='jac'``),
-  kept as an independent reference solver.
+  second-order correction). It asks the measurement model for the small
+  normal matrix, accumulated chunk by chunk, instead of an SVD of the tall
+  Jacobian: memory stays flat in the number of samples.
+  It is the only solver of the pipeline: ``scipy.optimize.least_squares``
+  needs the tall Jacobian in memory and an SVD or QR of it per iteration, and
+  measured on the whole pipeline (scripts/bench_calibration.py, one BLAS
+  thread) it took 0.66-0.76 s against 0.43 s for 10,000 samples and 5.2-6.7 s
+  against 1.8 s for 50,000, with the same optimum; it stays in the tests as
+  the independent reference (tests/test_calibration_solver.py).
 * :func:`thesis_gauss_newton`: a faithful port of the thesis's appendix C:
   all 24 DH values, the tracked point as the origin of DH frame 6 (the marker
   offset is absorbed by d6/a6/theta6), data already aligned to the base,
@@ -28,7 +32,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
 
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
@@ -67,48 +70,6 @@ def rms_error(errors: NDArray[np.float64]) -> float:
     """Root mean square of the 3D error norms, sqrt(mean |e|^2), errors (V, 3)."""
     errors = np.asarray(errors).reshape(-1, 3)
     return float(np.sqrt(np.mean(np.sum(errors**2, axis=1)))) if errors.size else float("nan")
-
-
-def solve_least_squares(measurement: MarkerMeasurementModel, start: ArrayLike, loss: str = "linear",
-                        f_scale: float = 1e-3, max_iterations: int = 100,
-                        progress: ProgressCallback | None = None, tolerance: float = 1e-10) -> SolverResult:
-    """Minimise sum rho(r_i^2) of predicted minus measured over the free parameters.
-
-    ``f_scale`` (metres) is the residual size where the robust loss starts to
-    down-weight; ignored for ``linear``.
-    """
-    if loss not in ROBUST_LOSSES:
-        raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
-    space = measurement.space
-    start = np.asarray(start, dtype=float)
-    free = _check_problem(measurement)
-    history_vectors: list[NDArray[np.float64]] = []
-    history_rms: list[float] = []
-
-    def full(x: NDArray) -> NDArray:
-        return space.expand(x, start)
-
-    def fun(x: NDArray) -> NDArray:
-        return measurement.residuals(full(x))
-
-    def jac(x: NDArray) -> NDArray:
-        vector = full(x)
-        history_vectors.append(vector)
-        history_rms.append(rms_error(measurement.residuals(vector)))
-        if progress is not None:
-            progress(len(history_rms) - 1, history_rms[-1])
-        return measurement.jacobian(vector)[:, free]
-
-    began = time.perf_counter()
-    result = least_squares(fun, start[free], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
-                           max_nfev=max_iterations, xtol=tolerance, ftol=tolerance, gtol=tolerance,
-                           tr_solver="exact")
-    elapsed = time.perf_counter() - began
-    vector = full(result.x)
-    history_vectors.append(vector)
-    history_rms.append(rms_error(measurement.residuals(vector)))
-    return SolverResult(vector, int(result.njev or len(history_vectors) - 1), int(result.nfev), result.status > 0,
-                        str(result.message), elapsed, history_vectors, history_rms)
 
 
 def _loss_rho(z: NDArray, loss: str) -> tuple[NDArray, NDArray]:
@@ -155,10 +116,7 @@ def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, l
     damping = None
     iterations, evaluations, converged, message = 0, 1, False, "maximum number of iterations reached"
     while iterations < max_iterations:
-        J = measurement.jacobian(vector, free_only=True)
-        JW = J * weights[:, None]
-        A = J.T @ JW
-        g = JW.T @ r
+        A, g = measurement.normal_equations(vector, r, weights)
         diagonal = np.maximum(np.diag(A), 1e-300)
         if damping is None:
             damping = 1e-3

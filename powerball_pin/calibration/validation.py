@@ -59,11 +59,16 @@ def robust_sigma(residuals: NDArray[np.float64]) -> float:
 def covariance(J: NDArray[np.float64], residuals: NDArray[np.float64],
                ) -> tuple[NDArray[np.float64], float]:
     """(covariance of the parameters, sigma) from the Jacobian and residuals (rows of inliers)."""
-    m, p = J.shape
+    return covariance_from_normal(J.T @ J, float(residuals @ residuals), J.shape[0])
+
+
+def covariance_from_normal(normal: NDArray[np.float64], residual_sum_squares: float, residual_count: int,
+                           ) -> tuple[NDArray[np.float64], float]:
+    """(covariance, sigma) from ``J^T J`` (p, p), ``|r|^2`` and the number m of residuals (inlier rows)."""
+    m, p = residual_count, normal.shape[0]
     if m <= p:
         raise ValueError(f"covariance needs more residuals ({m}) than parameters ({p})")
-    sigma2 = float(residuals @ residuals) / (m - p)
-    normal = J.T @ J
+    sigma2 = residual_sum_squares / (m - p)
     scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
     eigenvalues, eigenvectors = np.linalg.eigh(normal / np.outer(scale, scale))
     if eigenvalues[0] <= eigenvalues[-1] * 1e-14:
