@@ -49,7 +49,8 @@ def test_recovers_true_dh_within_three_sigma_and_reaches_noise_floor():
     nominal, truth, observations = _random_poses_case(11)
     result = calibrate(observations, nominal, CalibrationOptions(loss="linear"))
     assert result.start_method == "kabsch"
-    assert set(result.identifiability.fixed_reasons) == {
+    # beta and compliance entries (not applicable, or not kept by the model selection) are listed with reasons too
+    assert {name for name in result.identifiability.fixed_reasons if not name.startswith(("beta_", "compliance_"))} == {
         "theta_offset_1", "d_1", "d_3", "theta_offset_6", "d_6", "a_6", "alpha_6", "delay_residual"}
     # random poses 10 ms apart are no continuous motion: no joint velocity, so no delay refinement
     assert result.delay_fixed_reason == NO_VELOCITY_REASON and result.samples_with_velocity == 0

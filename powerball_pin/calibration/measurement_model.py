@@ -50,11 +50,18 @@ CHUNK_SIZE = 8192
 """(sample, marker) pairs per evaluation chunk: the buffers stay in cache, the loop overhead small."""
 
 
+def mass_model_for(robot: RobotModel) -> RobotModel:
+    """``robot`` if it carries inertial data, else with the lumped-mass estimate from its DH lengths."""
+    from ..model.gravity import with_lumped_mass_inertials
+
+    return robot if robot.has_inertials else with_lumped_mass_inertials(robot)
+
+
 def gravity_torques_for(robot: RobotModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see model.gravity)."""
     from ..model.gravity import gravity_torques
 
-    return np.asarray(gravity_torques(robot, q), dtype=float)
+    return np.asarray(gravity_torques(mass_model_for(robot), q), dtype=float)
 
 
 class MarkerMeasurementModel:

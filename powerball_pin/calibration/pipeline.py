@@ -33,7 +33,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.robot_model import RobotModel
+from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
+from ..model.transforms import transform_from_rotation_translation
 from .alignment import align_frames
 from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
 from .identifiability import (
@@ -43,7 +44,16 @@ from .identifiability import (
     analyse_identifiability,
     regressor_conditioning,
 )
-from .measurement_model import MarkerMeasurementModel
+from .measurement_model import MarkerMeasurementModel, gravity_torques_for, mass_model_for
+from .model_selection import (
+    DEFAULT_ALPHA,
+    DEFAULT_FOLDS,
+    SELECTION_TEST,
+    ModelSelection,
+    fold_of_samples,
+    select_groups,
+    term_reasons,
+)
 from .observations import MarkerObservations, central_difference_velocities
 from .parameters import DELAY_PARAMETER_NAME, DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
 from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt
@@ -73,6 +83,11 @@ class CalibrationOptions:
     physical_angle_bound: float = math.radians(5.0)
     estimate_delay: bool = True  # residual joint-to-tracker delay, when the samples have joint velocities
     velocity_limit_factor: float = 1.5  # |qdot| beyond this x the joint velocity limit: no usable velocity
+    compliance: str | tuple[int, ...] = "auto"  # auto | none | all | joint numbers (1-based) to estimate
+    beta: str = "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
+    selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
+    selection_alpha: float = DEFAULT_ALPHA  # significance of the one-sided paired t-test behind "auto"
+    threads: int | None = 1  # BLAS threads during the calibration (None: the libraries' default)
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
@@ -83,6 +98,22 @@ class CalibrationOptions:
             raise ValueError(f"f_scale must be positive metres, got {self.f_scale}")
         if not self.velocity_limit_factor > 0:
             raise ValueError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
+        if self.beta not in ("auto", "none", "on"):
+            raise ValueError(f"beta must be auto, none or on, got {self.beta!r}")
+        if isinstance(self.compliance, str):
+            if self.compliance not in ("auto", "none", "all"):
+                raise ValueError(f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}")
+        else:
+            joints = tuple(int(j) for j in self.compliance)
+            if not joints or any(j < 1 or j > 6 for j in joints):
+                raise ValueError(f"compliance joints must be numbers 1..6, got {self.compliance!r}")
+            object.__setattr__(self, "compliance", joints)
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"threads must be a positive count or None, got {self.threads}")
+        if self.selection_folds < 2:
+            raise ValueError(f"selection_folds must be at least 2, got {self.selection_folds}")
+        if not 0.0 < self.selection_alpha < 1.0:
+            raise ValueError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
 
 
 @dataclass
@@ -126,6 +157,38 @@ class CalibrationResult:
     """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
     samples_with_velocity: int = 0
     """Samples with a usable, non-zero joint velocity (the others have a zero delay column)."""
+    gravity_torques: NDArray[np.float64] | None = None
+    """g(q) (N, 6) N m of the samples at the starting model, behind the compliance columns."""
+    holdout_geometric: ErrorStatistics | None = None
+    """Held-out errors of the geometric model (no beta, no compliance) fitted to the training samples."""
+    model_selection: ModelSelection | None = None
+    effective_compliance: bool = False
+    """True when the torques came from the lumped-mass estimate (no inertial data): compliances are effective."""
+
+    def _block(self, kind: str) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        part = self.space.beta_slice if kind == "beta" else self.space.compliance_slice
+        if part is None:
+            return np.zeros(6), np.full(6, np.nan), np.zeros(6, dtype=bool)
+        return self.vector[part], self.std[part], self.space.free[part]
+
+    @property
+    def beta(self) -> NDArray[np.float64]:
+        """Hayati beta per joint (rad), estimated or at the start value."""
+        return self._block("beta")[0]
+
+    @property
+    def compliance(self) -> NDArray[np.float64]:
+        """Joint compliance (rad/Nm), estimated or at the start value."""
+        return self._block("compliance")[0]
+
+    @property
+    def compliance_std(self) -> NDArray[np.float64]:
+        """Standard deviation of the compliances (rad/Nm), NaN where not estimated."""
+        return self._block("compliance")[1]
+
+    @property
+    def beta_std(self) -> NDArray[np.float64]:
+        return self._block("beta")[1]
 
     @property
     def delay_estimated(self) -> bool:
@@ -223,11 +286,10 @@ def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: Ca
 
 
 def _frames_only(space: ParameterSpace) -> ParameterSpace:
-    free = space.free.copy()
-    free[:DH_PARAMETER_COUNT] = False
-    if space.delay_index is not None:
-        free[space.delay_index] = False
-    return space.with_free(free)
+    """Only the camera pose and the marker offsets free."""
+    free = np.zeros(space.size, dtype=bool)
+    free[DH_PARAMETER_COUNT:DH_PARAMETER_COUNT + 6 + 3 * space.marker_count] = True
+    return space.with_free(free & space.free)
 
 
 def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limit_factor: float = 1.5,
@@ -261,10 +323,49 @@ def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limi
     return observations.with_velocities(dq), source, note
 
 
+def _delayed_angles(measurement: MarkerMeasurementModel, state: CalibrationState) -> NDArray[np.float64]:
+    """q0 - qdot delta: the joint angles as commanded, with the residual delay but without the deflection."""
+    return measurement.joint_angles(replace(state, compliance=np.zeros(6)))
+
+
+def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names: tuple[str, ...],
+                     mass_model: RobotModel | None = None) -> RobotModel:
+    """The nominal model with the estimated DH values, betas and compliances, its frames and the marker frames.
+
+    Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
+    ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the same name
+    is replaced. ``mass_model`` supplies the inertials when the compliances refer to its (lumped) masses.
+    """
+    model = nominal.with_dh_table(state.dh_table).with_betas(state.beta).with_compliances(state.compliance)
+    if mass_model is not None:
+        model = model.with_inertials(tuple(joint.inertial for joint in mass_model.joints))
+    markers = tuple(FixedFrame(name, FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
+                    for name, offset in zip(marker_names, state.marker_offsets, strict=True))
+    kept = tuple(frame for frame in nominal.frames if frame.name not in marker_names)
+    return replace(model.with_frames(kept + markers), name=f"{nominal.name}_calibrated")
+
+
 def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions | None = None,
               progress: Progress | None = None) -> CalibrationResult:
-    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``)."""
+    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``).
+
+    BLAS runs with ``options.threads`` threads (default 1, threadpoolctl): the
+    normal matrices are a few dozen columns wide, so more threads only add
+    synchronisation, and on a shared machine they oversubscribe the cores
+    (10,000 samples: 1.7 s with one thread, 21.7 s with OpenBLAS's default
+    beside other processes). ``threads=None`` leaves the libraries' default.
+    """
     options = options or CalibrationOptions()
+    if options.threads is None:
+        return _calibrate(samples, nominal, options, progress)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=options.threads):
+        return _calibrate(samples, nominal, options, progress)
+
+
+def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions,
+               progress: Progress | None) -> CalibrationResult:
     began = time.perf_counter()
     say = progress or (lambda _message: None)
     observations = MarkerObservations.from_samples(samples)
@@ -298,12 +399,14 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
             notes.append(f"Circle Point Analysis not used ({error}); camera pose from a Kabsch fit")
     say(f"start: camera pose from {start_method.replace('_', ' ')}")
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
-    start_state = CalibrationState(dh_nominal, camera, offsets)
-    space = ParameterSpace(start_state, observations.marker_names, delay=True)
+    start_state = CalibrationState(dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances())
+    space = ParameterSpace(start_state, observations.marker_names, delay=True, beta=True, compliance=True)
     start_vector = space.pack(start_state)
+    mass_model = mass_model_for(nominal)
+    torques = gravity_torques_for(nominal, observations.q)  # g(q) once, at the starting model
 
-    measurement_all = MarkerMeasurementModel(nominal, observations, space)
-    preset = {}
+    measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
+    preset = term_reasons(nominal, space, torques, options.beta, options.compliance)
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:
@@ -312,7 +415,6 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         measurement_all.normal_equations(start_vector, free_only=False)[0], space, options.identifiability_tolerance, forced_fixed=options.fixed,
         measured_points=observations.measurement_count, fixed_reasons=preset)
     space = space.with_free(identifiability.free)
-    measurement_all = MarkerMeasurementModel(nominal, observations, space)
     say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
     if observations.measurement_count * 3 < 2 * space.free.sum():
         raise ValueError(f"too few samples: {observations.measurement_count} marker positions for "
@@ -323,16 +425,85 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     train_obs = observations.subset(training)
     if train_obs.measurement_count == 0:
         raise ValueError("no marker is seen in the training samples")
-    measurement_train = MarkerMeasurementModel(nominal, train_obs, space)
-    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space)), start_vector,
-                              options, progress, "nominal DH, aligning camera and markers", stages=1)
-    training_fit, scale = _robust_fit(measurement_train, baseline.vector, options, progress, "training fit")
+    train_torques = torques[training]
+    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
+                              start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
+    groups = {}
+    base_free = space.free.copy()
+    for kind, part in (("beta", space.beta_slice), ("compliance", space.compliance_slice)):
+        indices = np.arange(part.start, part.stop)[space.free[part]]
+        if getattr(options, kind) == "auto" and indices.size:
+            groups[kind] = indices
+            base_free[indices] = False
+    geometric_free = base_free.copy()
+    geometric_free[space.beta_slice] = False
+    geometric_free[space.compliance_slice] = False
+    geometric_space = space.with_free(geometric_free)
+    geometric_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, geometric_space, train_torques),
+                                       baseline.vector, options, progress, "training fit, geometric model")
+    fits: dict[bytes, SolverResult] = {geometric_free.tobytes(): geometric_fit}
 
+    def training_fit_of(free: NDArray[np.bool_]) -> SolverResult:
+        key = free.tobytes()
+        if key not in fits:
+            label = "training fit, " + ", ".join(sorted({space.kind(i) for i in np.flatnonzero(free & ~geometric_free)}))
+            fits[key] = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
+                                    geometric_fit.vector, options, progress, label, scale=scale)[0]
+        return fits[key]
+
+    selection = ModelSelection("explicit" if not groups else "auto", [])
+    chosen_free = base_free
+    if groups:
+        fold, block = fold_of_samples(train_obs.sample_count, options.selection_folds, options.holdout_blocks)
+
+        def fold_errors(free: NDArray[np.bool_]) -> NDArray[np.float64]:
+            start = training_fit_of(free).vector
+            fold_space = space.with_free(free)
+            squared = np.full(train_obs.sample_count, np.nan)
+            for f in range(options.selection_folds):
+                inside, outside = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
+                fit = _robust_fit(MarkerMeasurementModel(nominal, train_obs.subset(inside), fold_space,
+                                                         train_torques[inside]), start, options, None, "fold",
+                                  scale=scale)[0]
+                test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space, train_torques[outside])
+                error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
+                sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
+                counts = np.bincount(test.sample_index, minlength=outside.size)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    squared[outside] = sums / counts
+            return squared
+
+        say(f"model selection: {options.selection_folds}-fold cross-validation of "
+            f"{', '.join(groups)} ({SELECTION_TEST}, alpha {options.selection_alpha:g})")
+        chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
+                                               options.selection_folds)
+        for candidate in selection.candidates:
+            say(f"  {candidate.name}: cross-validated RMS {candidate.rms_m * 1e3:.4f} mm"
+                + ("" if candidate.p_value is None else f", p = {candidate.p_value:.3g}"
+                   + (" (kept)" if candidate.kept else " (not kept)")))
+        for kind, indices in groups.items():
+            if kind not in selection.chosen:
+                score = next(c for c in selection.candidates if c.name == f"geometric + {kind}")
+                for i in indices:
+                    identifiability.fixed_reasons[space.names[i]] = (
+                        f"not kept by the model selection: the cross-validated error did not drop beyond noise "
+                        f"(p = {score.p_value:.3g} >= {options.selection_alpha:g})")
+    space = space.with_free(chosen_free)
+    for i in np.arange(space.beta_slice.start, space.beta_slice.stop)[space.free[space.beta_slice]]:
+        joint = i - space.beta_slice.start + 1
+        notes.append(f"{space.names[i]} (Hayati, rotation about the y axis of DH frame {joint}) estimated in place of "
+                     f"the redundant d: axes {joint} and {joint + 1} are within 1 deg of parallel")
+    training_fit = training_fit_of(chosen_free)
+    measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
+
+    holdout_geometric = None
     if held_out.size:
-        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space)
+        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, torques[held_out])
         holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
         holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
-        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, {holdout_after.rms * 1000:.3f} mm after")
+        holdout_geometric = ErrorStatistics.of(test_model.errors(geometric_fit.vector))
+        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, {holdout_geometric.rms * 1000:.3f} mm "
+            f"geometric, {holdout_after.rms * 1000:.3f} mm after")
     else:
         holdout_before = holdout_after = ErrorStatistics.of(np.zeros((0, 3)))
 
@@ -351,8 +522,15 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     std[space.free] = np.sqrt(np.diag(cov))
     normal_all, _ = measurement_all.normal_equations(vector)
     condition, o1, _ = regressor_conditioning(normal_all, observations.measurement_count)
-    baseline_all = MarkerMeasurementModel(nominal, observations, space).errors(baseline.vector)
-    model = replace(nominal.with_dh_table(state.dh_table), name=f"{nominal.name}_calibrated")
+    baseline_all = measurement_all.errors(baseline.vector)
+    compliance_estimated = bool(space.free[space.compliance_slice].any())
+    effective = compliance_estimated and not nominal.has_inertials
+    model = calibrated_model(nominal, state, observations.marker_names,
+                             mass_model if effective else None)
+    if effective:
+        notes.append("no inertial data in the nominal model: the gravity torques come from the lumped-mass estimate "
+                     "from the DH lengths, so the compliances are effective values (right deflections, not physical "
+                     "stiffnesses); the calibrated model carries those estimated inertials")
     deviation = state.dh_table - dh_nominal
     implausible = []
     for i in range(6):
@@ -361,7 +539,17 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
             if abs(deviation[i, c]) > bound:
                 implausible.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
                                    f"from nominal (bound {bound:.3g})")
+    for i in range(6):
+        if abs(state.beta[i] - start_state.beta[i]) > options.physical_angle_bound:
+            implausible.append(f"beta_{i + 1} moved {state.beta[i] - start_state.beta[i]:+.4g} rad from nominal "
+                               f"(bound {options.physical_angle_bound:.3g})")
     warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
+    part = space.compliance_slice
+    for j in np.flatnonzero(space.free[part]):
+        value, spread = vector[part][j], std[part][j]
+        if value < -3.0 * spread:
+            warnings.append(f"compliance_{j + 1} = {value:.3g} rad/Nm is negative beyond 3 sigma ({spread:.2g}): "
+                            "a joint does not stiffen under load; check the masses and the base orientation")
     delay_index = space.delay_index
     if delay_index is not None and space.free[delay_index]:
         residual_delay = float(vector[delay_index])
@@ -371,7 +559,7 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
                             "q0 - qdot delta: rebuild the samples with the corrected delay and calibrate again")
     # the samples as calibrated: q0 - qdot delta, without velocities (so the result's space and vector reproduce
     # errors_after from them, and the delay is not applied twice)
-    as_calibrated = MarkerObservations(measurement_all.joint_angles(state), observations.positions,
+    as_calibrated = MarkerObservations(_delayed_angles(measurement_all, state), observations.positions,
                                        observations.marker_names, observations.timestamps_ns)
     result = CalibrationResult(
         model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
@@ -383,7 +571,9 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
-        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity)
+        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
+        gravity_torques=torques, holdout_geometric=holdout_geometric, model_selection=selection,
+        effective_compliance=effective)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result

@@ -7,7 +7,12 @@ for ``powerball view calibration``), ``report.json`` and, unless disabled, the
 PNG plots of :mod:`.plots`. All numbers SI (m, rad, s); degrees only in ``*_deg`` keys.
 ``report.json`` ``delay_refinement``: the residual delay delta and its standard
 deviation (s), ``refined_delay_s`` = ``delay_s`` + delta, the velocity source,
-or the reason it was fixed.
+or the reason it was fixed. ``deflection`` (see :func:`deflection_dict`): the
+compliance (rad/Nm) and stiffness (Nm/rad) of each joint with standard
+deviations, the Hayati betas, the torque source; ``model_selection``: the
+k-fold cross-validated errors of the candidate models and the test;
+``held_out``: ``before`` (nominal geometry), ``geometric`` (DH only, no beta,
+no compliance) and ``after`` (the chosen model), side by side.
 """
 
 from __future__ import annotations
@@ -62,6 +67,42 @@ def _finite(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
+def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
+    """Compliance, stiffness and beta of each joint, with their standard deviations and the torque source."""
+    fixed = result.identifiability.fixed_reasons
+    torques = result.gravity_torques
+    joints = []
+    for j in range(6):
+        c, c_std = float(result.compliance[j]), result.compliance_std[j]
+        b, b_std = float(result.beta[j]), result.beta_std[j]
+        entry: dict[str, Any] = {"joint": j + 1, "compliance_rad_per_Nm": c,
+                                 "compliance_estimated": bool(np.isfinite(c_std)),
+                                 "beta_rad": b, "beta_estimated": bool(np.isfinite(b_std))}
+        if torques is not None:
+            entry["gravity_torque_range_Nm"] = [float(torques[:, j].min()), float(torques[:, j].max())]
+        if np.isfinite(c_std):
+            entry["compliance_std_rad_per_Nm"] = float(c_std)
+            if c > 0:
+                entry["stiffness_Nm_per_rad"] = 1.0 / c
+                entry["stiffness_std_Nm_per_rad"] = float(c_std) / c**2
+        else:
+            entry["compliance_fixed_reason"] = fixed.get(f"compliance_{j + 1}", "")
+        if np.isfinite(b_std):
+            entry["beta_std_rad"] = float(b_std)
+        else:
+            entry["beta_fixed_reason"] = fixed.get(f"beta_{j + 1}", "")
+        joints.append(entry)
+    return {
+        "model": "q_eff = q - C g(q) - qdot delta; g(q) = gravity torque holding the arm (Pinocchio generalized "
+                 "gravity, gravity along world -z), computed once at the starting model; "
+                 "T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)",
+        "torques_from": ("lumped-mass estimate from the DH lengths (compliances are effective values)"
+                         if result.effective_compliance else "the nominal model's inertials and payload"),
+        "effective_compliance": result.effective_compliance,
+        "joints": joints,
+    }
+
+
 def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_summary: Any = None,
                 source: dict[str, Any] | None = None) -> dict[str, Any]:
     """Everything about a calibration as plain JSON types."""
@@ -88,7 +129,10 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         "fixed_reason": result.delay_fixed_reason,
     }
     held = {"samples": result.holdout_samples, "before": result.holdout_before.to_dict(),
-            "after": result.holdout_after.to_dict()}
+            "geometric": None if result.holdout_geometric is None else result.holdout_geometric.to_dict(),
+            "after": result.holdout_after.to_dict(),
+            "before_means": "nominal model", "geometric_means": "DH values fitted, no beta, no compliance",
+            "after_means": "the chosen model (see model_selection)"}
     report = {
         "format": "powerball-calibration-report", "version": 1,
         "units": {"length": "m", "angle": "rad", "time": "s"},
@@ -117,6 +161,8 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
                     "synchronisation": None if sample_summary is None else str(sample_summary)},
         "delay_s": delay_s,
         "delay_refinement": delay_refinement,
+        "deflection": deflection_dict(result),
+        "model_selection": None if result.model_selection is None else result.model_selection.to_dict(),
         "solver": {"name": "levenberg-marquardt", "iterations": result.solver.iterations,
                    "training_iterations": result.training_solver.iterations,
                    "converged": result.solver.converged, "message": result.solver.message},
@@ -143,6 +189,20 @@ def summary_lines(result: CalibrationResult) -> list[str]:
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
         f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
     ]
+    if result.holdout_geometric is not None and result.holdout_samples:
+        lines.append(f"held-out RMS: geometric model {result.holdout_geometric.rms * 1e3:.3f} mm, chosen model "
+                     f"{result.holdout_after.rms * 1e3:.3f} mm")
+    selection = result.model_selection
+    if selection is not None:
+        chosen = ", ".join(selection.chosen) or "none"
+        lines.append(f"model selection ({selection.mode}): terms kept beyond the geometry: {chosen}")
+    for j in np.flatnonzero(np.isfinite(result.compliance_std)):
+        c, c_std = result.compliance[j], result.compliance_std[j]
+        stiffness = f", stiffness {1 / c:.4g} Nm/rad" if c > 0 else ""
+        lines.append(f"  joint {j + 1} compliance {c:.4g} +- {c_std:.2g} rad/Nm{stiffness}"
+                     + (" (effective: lumped masses)" if result.effective_compliance else ""))
+    for i in np.flatnonzero(np.isfinite(result.beta_std)):
+        lines.append(f"  beta_{i + 1} {result.beta[i]:+.4g} +- {result.beta_std[i]:.2g} rad (Hayati, parallel axes)")
     if result.delay_estimated:
         lines.append(f"residual delay: {result.delay_residual_s * 1e3:+.3f} ms +- {result.delay_residual_std_s * 1e3:.3f} ms "
                      f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)")

@@ -59,9 +59,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-delay-refinement", action="store_true",
                         help="do not estimate a residual joint-to-tracker delay in the calibration (by default it is "
                              "estimated when the samples have joint velocities)")
+    parser.add_argument("--compliance", default="auto", metavar="auto|none|all|JOINT[,JOINT...]",
+                        type=compliance_choice,
+                        help="joint compliance under gravity (q_eff = q - c g(q)): auto (default) keeps it only if it "
+                             "lowers the k-fold cross-validated error beyond noise; none; all joints whose gravity "
+                             "torque varies; or the listed joints, e.g. 2,3")
+    parser.add_argument("--beta", default="auto", choices=("auto", "none", "on"),
+                        help="Hayati beta where consecutive axes are within 1 deg of parallel: auto (default, kept "
+                             "only on cross-validated evidence), none, on")
+    parser.add_argument("--threads", type=int, default=1, metavar="N",
+                        help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
+                             "oversubscribe a shared machine; 0 = the libraries' default)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run_calibrate)
+
+
+def compliance_choice(text: str) -> str | tuple[int, ...]:
+    """``auto``, ``none``, ``all`` or comma-separated joint numbers 1..6."""
+    if text in ("auto", "none", "all"):
+        return text
+    try:
+        joints = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected auto, none, all or joint numbers like 2,3, got {text!r}") from None
+    if not joints or any(j < 1 or j > 6 for j in joints):
+        raise argparse.ArgumentTypeError(f"joint numbers must be 1..6, got {text!r}")
+    return joints
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
@@ -110,9 +134,12 @@ def run_calibrate(args: argparse.Namespace) -> int:
             if not estimate.reliable:
                 raise CliError(f"the delay estimate {delay:.3f} s is not reliable ({'; '.join(estimate.warnings)}); "
                                "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses")
+    if args.threads < 0:
+        raise CliError(f"--threads must be 0 (library default) or a positive count, got {args.threads}")
     options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
                                  holdout_fraction=args.holdout, fixed=tuple(args.fix),
-                                 estimate_delay=not args.no_delay_refinement)
+                                 estimate_delay=not args.no_delay_refinement, compliance=args.compliance,
+                                 beta=args.beta, threads=None if args.threads == 0 else args.threads)
     calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)
     result, samples, delay = calibration.result, calibration.samples, calibration.delay_s
     if result.implausible and not args.accept_large_changes:

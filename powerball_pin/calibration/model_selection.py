@@ -1,0 +1,173 @@
+"""Which physical terms does the calibration estimate? Hayati beta, joint compliance, chosen by held-out evidence.
+
+Candidates:
+
+* ``beta_i`` (Hayati) only where the axes of joints i and i+1 are within
+  :data:`PARALLEL_AXES_TOLERANCE` (1 deg) of parallel (``|sin alpha_i|`` small):
+  there standard DH is singular (the common normal slides along the axes, so
+  one ``d`` is redundant and fixed) and a misalignment of axis i+1 about the y
+  axis of frame i cannot be represented; beta takes the place of that d.
+  Elsewhere standard DH is complete and beta stays 0. beta_6 has no next axis.
+* ``compliance_j`` for the joints whose gravity torque g_j(q) varies in the
+  data (range at least :data:`TORQUE_RANGE_FRACTION` of the largest range):
+  a constant torque only shifts theta_offset_j.
+
+Selection (``auto``): the training samples are cut into time blocks and the
+blocks dealt to ``k`` folds; every model is fitted k times without one fold
+and scored on it, so each block gets one held-out mean squared error per model.
+A group of terms (all beta, or all candidate compliances) is kept only if
+adding it to the geometric model lowers the per-block held-out error by more
+than noise explains: a one-sided paired t-test on the per-block differences
+``d_b = mse_geometric,b - mse_with_term,b`` (H0: mean d <= 0) at significance
+``alpha`` (default 0.01). Blocks, not single points, are the pairs because
+neighbouring samples of a trajectory share their errors.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model.robot_model import RobotModel
+from .parameters import ParameterSpace
+
+PARALLEL_AXES_TOLERANCE = math.radians(1.0)
+TORQUE_RANGE_FRACTION = 0.05
+DEFAULT_ALPHA = 0.01
+DEFAULT_FOLDS = 5
+SELECTION_TEST = "one-sided paired t-test on per-block k-fold held-out mean squared errors"
+
+
+def parallel_axes_joints(model: RobotModel, tolerance: float = PARALLEL_AXES_TOLERANCE) -> list[int]:
+    """0-based joints i (< dof - 1) whose axis z_{i-1} and the next axis z_i are within ``tolerance`` of parallel."""
+    table = model.dh_table()
+    return [i for i in range(model.dof - 1) if abs(math.sin(table[i, 3])) < math.sin(tolerance)]
+
+
+def term_reasons(model: RobotModel, space: ParameterSpace, torques: NDArray[np.float64],
+                 beta: str, compliance: str | Sequence[int]) -> dict[str, str]:
+    """Reasons for the beta and compliance entries fixed before the identifiability analysis."""
+    reasons: dict[str, str] = {}
+    parallel = parallel_axes_joints(model)
+    table = model.dh_table()
+    for i in range(model.dof):
+        name = f"beta_{i + 1}"
+        if beta == "none":
+            reasons[name] = "Hayati beta switched off (--beta none)"
+        elif i == model.dof - 1:
+            reasons[name] = "joint 6 has no next axis: a rotation of the flange is absorbed by the marker offsets"
+        elif i not in parallel:
+            reasons[name] = (f"axes {i + 1} and {i + 2} are {math.degrees(abs(math.asin(abs(math.sin(table[i, 3]))))):.1f}"
+                             " deg from parallel: standard DH is complete there (beta only replaces the redundant d "
+                             "of nearly parallel axes)")
+    ranges = np.ptp(torques, axis=0) if torques.size else np.zeros(model.dof)
+    largest = float(ranges.max(initial=0.0))
+    chosen = None if isinstance(compliance, str) else {int(j) for j in compliance}
+    for j in range(model.dof):
+        name = f"compliance_{j + 1}"
+        if compliance == "none":
+            reasons[name] = "compliance switched off (--compliance none)"
+        elif chosen is not None and j + 1 not in chosen:
+            reasons[name] = "not among the joints given to --compliance"
+        elif largest <= 0.0 or ranges[j] < TORQUE_RANGE_FRACTION * largest:
+            reasons[name] = (f"the gravity torque of joint {j + 1} hardly varies in the data (range {ranges[j]:.3g} Nm): "
+                             "its deflection is a constant offset")
+    return {name: reason for name, reason in reasons.items() if name in space.names}
+
+
+def fold_of_samples(sample_count: int, folds: int, blocks: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(fold, block) index of every sample: contiguous time blocks dealt round-robin to the folds."""
+    blocks = max(folds, min(blocks, sample_count // 5))
+    block = (np.arange(sample_count) * blocks) // max(sample_count, 1)
+    return block % folds, block
+
+
+def paired_one_sided_p_value(differences: NDArray[np.float64]) -> float:
+    """p-value of H0 mean(d) <= 0 against mean(d) > 0 (Student t with B - 1 degrees of freedom)."""
+    from scipy.special import stdtr  # Student t CDF (scipy.stats would cost a 0.3 s import)
+
+    d = np.asarray(differences, dtype=float)
+    if d.size < 2:
+        return 1.0
+    spread = float(d.std(ddof=1))
+    if spread == 0.0:
+        return 0.0 if d.mean() > 0 else 1.0
+    statistic = float(d.mean()) / (spread / math.sqrt(d.size))
+    return float(stdtr(d.size - 1, -statistic))
+
+
+@dataclass
+class CandidateScore:
+    """k-fold held-out errors of one candidate model."""
+
+    name: str
+    free_count: int
+    rms_m: float
+    block_mse: NDArray[np.float64]
+    p_value: float | None = None
+    kept: bool | None = None
+
+    def to_dict(self) -> dict:
+        return {"model": self.name, "free_parameters": self.free_count, "cross_validated_rms_m": self.rms_m,
+                "p_value": self.p_value, "kept": self.kept}
+
+
+@dataclass
+class ModelSelection:
+    """Outcome of the selection: which groups were kept and the scores behind it."""
+
+    mode: str
+    chosen: list[str]
+    candidates: list[CandidateScore] = field(default_factory=list)
+    folds: int = 0
+    alpha: float = DEFAULT_ALPHA
+
+    def to_dict(self) -> dict:
+        return {"mode": self.mode, "test": SELECTION_TEST if self.candidates else None, "alpha": self.alpha,
+                "folds": self.folds, "chosen_terms": self.chosen,
+                "candidates": [c.to_dict() for c in self.candidates]}
+
+
+FoldErrors = Callable[[NDArray[np.bool_]], NDArray[np.float64]]
+"""free mask -> per-sample held-out squared error (N,) summed over the sample's markers, NaN if unseen."""
+
+
+def block_mse(squared: NDArray[np.float64], block: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Mean of the per-sample squared errors in each block (blocks without a seen marker are dropped)."""
+    seen = np.isfinite(squared)
+    sums = np.bincount(block[seen], weights=squared[seen], minlength=block.max() + 1)
+    counts = np.bincount(block[seen], minlength=block.max() + 1)
+    return sums[counts > 0] / counts[counts > 0]
+
+
+def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.intp]], fold_errors: FoldErrors,
+                  block: NDArray[np.intp], alpha: float = DEFAULT_ALPHA, folds: int = DEFAULT_FOLDS,
+                  ) -> tuple[NDArray[np.bool_], ModelSelection]:
+    """Free mask of the chosen model: ``base_free`` plus each group that passes the test against the base."""
+    base_squared = fold_errors(base_free)
+    base_blocks = block_mse(base_squared, block)
+    candidates = [CandidateScore("geometric", int(base_free.sum()), float(np.sqrt(np.nanmean(base_squared))),
+                                 base_blocks)]
+    chosen = base_free.copy()
+    kept: list[str] = []
+    for name, indices in groups.items():
+        free = base_free.copy()
+        free[indices] = True
+        squared = fold_errors(free)
+        blocks = block_mse(squared, block)
+        p = paired_one_sided_p_value(base_blocks - blocks)
+        accept = p < alpha
+        candidates.append(CandidateScore(f"geometric + {name}", int(free.sum()),
+                                         float(np.sqrt(np.nanmean(squared))), blocks, p, accept))
+        if accept:
+            chosen[indices] = True
+            kept.append(name)
+    if len(kept) > 1:
+        squared = fold_errors(chosen)
+        candidates.append(CandidateScore("chosen (" + " + ".join(kept) + ")", int(chosen.sum()),
+                                         float(np.sqrt(np.nanmean(squared))), block_mse(squared, block)))
+    return chosen, ModelSelection("auto", kept, candidates, folds, alpha)
