@@ -29,6 +29,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
 from .parameters import DH_PARAMETER_COUNT, ParameterSpace
 
 DEFAULT_TOLERANCE = 1e-4
@@ -114,7 +115,7 @@ def analyse_identifiability(normal: NDArray[np.float64], space: ParameterSpace,
     ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the given reasons.
     """
     if normal.shape != (space.size, space.size):
-        raise ValueError(f"normal matrix has shape {normal.shape}, parameter space has {space.size} parameters")
+        raise CalibrationError(f"normal matrix has shape {normal.shape}, parameter space has {space.size} parameters")
     forced = {space.names[space.index(name)] for name in forced_fixed}
     preset = {space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()}
     gram, norms = scaled_normal(normal)

@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CalibrationError
 from ..model.dh_jacobian import DH_COLUMN_COUNT, DHFrames, cross_into, position_jacobian_into
 from ..model.dh_kinematics import dh_transform
 from ..model.kinematics import Kinematics
@@ -76,7 +77,7 @@ class MarkerMeasurementModel:
     def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace,
                  torques: ArrayLike | None = None, chunk_size: int = CHUNK_SIZE) -> None:
         if space.marker_count != observations.marker_count:
-            raise ValueError(f"parameter space has {space.marker_count} markers, "
+            raise CalibrationError(f"parameter space has {space.marker_count} markers, "
                              f"observations have {observations.marker_count}")
         self.robot = robot
         self.observations = observations
@@ -90,7 +91,7 @@ class MarkerMeasurementModel:
             torques = gravity_torques_for(robot, observations.q) if space.compliance else np.zeros_like(observations.q)
         self.torques = np.asarray(torques, dtype=float)
         if self.torques.shape != observations.q.shape:
-            raise ValueError(f"gravity torques must have shape {observations.q.shape}, got {self.torques.shape}")
+            raise CalibrationError(f"gravity torques must have shape {observations.q.shape}, got {self.torques.shape}")
         V = self.sample_index.size
         self.chunk_size = int(max(1, min(chunk_size, V)))
         self._chunks = [(v0, min(v0 + self.chunk_size, V)) for v0 in range(0, V, self.chunk_size)]

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
 from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .alignment import align_frames
@@ -91,29 +92,29 @@ class CalibrationOptions:
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
-            raise ValueError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
+            raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
         if self.start not in ("auto", "cpa", "kabsch"):
-            raise ValueError(f"start must be auto, cpa or kabsch, got {self.start!r}")
+            raise CalibrationError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
-            raise ValueError(f"f_scale must be positive metres, got {self.f_scale}")
+            raise CalibrationError(f"f_scale must be positive metres, got {self.f_scale}")
         if not self.velocity_limit_factor > 0:
-            raise ValueError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
+            raise CalibrationError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
         if self.beta not in ("auto", "none", "on"):
-            raise ValueError(f"beta must be auto, none or on, got {self.beta!r}")
+            raise CalibrationError(f"beta must be auto, none or on, got {self.beta!r}")
         if isinstance(self.compliance, str):
             if self.compliance not in ("auto", "none", "all"):
-                raise ValueError(f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}")
+                raise CalibrationError(f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}")
         else:
             joints = tuple(int(j) for j in self.compliance)
             if not joints or any(j < 1 or j > 6 for j in joints):
-                raise ValueError(f"compliance joints must be numbers 1..6, got {self.compliance!r}")
+                raise CalibrationError(f"compliance joints must be numbers 1..6, got {self.compliance!r}")
             object.__setattr__(self, "compliance", joints)
         if self.threads is not None and self.threads < 1:
-            raise ValueError(f"threads must be a positive count or None, got {self.threads}")
+            raise CalibrationError(f"threads must be a positive count or None, got {self.threads}")
         if self.selection_folds < 2:
-            raise ValueError(f"selection_folds must be at least 2, got {self.selection_folds}")
+            raise CalibrationError(f"selection_folds must be at least 2, got {self.selection_folds}")
         if not 0.0 < self.selection_alpha < 1.0:
-            raise ValueError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
+            raise CalibrationError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
 
 
 @dataclass
@@ -220,14 +221,14 @@ def check_observations(observations: MarkerObservations, min_joint_range: float)
     """Clear errors for data that cannot calibrate anything."""
     n = observations.sample_count
     if n < MIN_SAMPLES:
-        raise ValueError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
+        raise CalibrationError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
     if observations.measurement_count == 0:
-        raise ValueError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
+        raise CalibrationError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
                          f"in any of the {n} samples")
     ranges = np.ptp(observations.q, axis=0)
     still = [f"joint {j + 1} (range {math.degrees(r):.2f} deg)" for j, r in enumerate(ranges) if r < min_joint_range]
     if still:
-        raise ValueError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
+        raise CalibrationError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
                          "the data cannot calibrate it; move every joint")
 
 
@@ -417,14 +418,14 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     space = space.with_free(identifiability.free)
     say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
     if observations.measurement_count * 3 < 2 * space.free.sum():
-        raise ValueError(f"too few samples: {observations.measurement_count} marker positions for "
+        raise CalibrationError(f"too few samples: {observations.measurement_count} marker positions for "
                          f"{int(space.free.sum())} free parameters")
 
     training, held_out = time_block_split(observations.sample_count, options.holdout_fraction,
                                           options.holdout_blocks)
     train_obs = observations.subset(training)
     if train_obs.measurement_count == 0:
-        raise ValueError("no marker is seen in the training samples")
+        raise CalibrationError("no marker is seen in the training samples")
     train_torques = torques[training]
     baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
                               start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
