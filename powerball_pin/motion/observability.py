@@ -2,7 +2,9 @@
 
 The position regressor ``J = d p / d phi`` (3 rows per marker and configuration,
 24 columns: the DH table flattened joint by joint, ``theta_offset, d, a, alpha``)
-is taken by central finite differences of :func:`positions_dh`. Columns are
+is the analytic position Jacobian of :mod:`powerball_pin.model.dh_jacobian`
+(the same columns the calibration's measurement model uses; the model's Hayati
+betas enter the frames, their own columns are not part of the 24). Columns are
 scaled by a parameter tolerance (1 mm for lengths, 1 mrad for angles) so the
 singular values are metres of marker motion per tolerance unit.
 
@@ -32,6 +34,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import MotionError
+from ..model.dh_jacobian import marker_position_jacobian
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import DH_PARAMETER_NAMES, RobotModel
 
@@ -63,21 +66,18 @@ def _marker_positions(model: RobotModel, q: NDArray[np.float64], markers: NDArra
 
 
 def position_regressor(
-    model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None, step: float = 1e-6
+    model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """``d p / d phi``: (N*K*3, 24), rows ordered configuration, marker, axis (metres per unit parameter)."""
+    """``d p / d phi``: (N*K*3, 24), rows ordered configuration, marker, axis (metres per unit parameter).
+
+    Analytic (:func:`powerball_pin.model.dh_jacobian.marker_position_jacobian`), columns
+    ``theta_offset, d, a, alpha`` joint by joint.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     markers = _markers(marker_offsets)
-    table = model.dh_table()
-    columns = []
-    for index in range(table.size):
-        delta = np.zeros(table.size)
-        delta[index] = step
-        delta = delta.reshape(table.shape)
-        plus, _ = _marker_positions(model, q, markers, table + delta)
-        minus, _ = _marker_positions(model, q, markers, table - delta)
-        columns.append(((plus - minus) / (2.0 * step)).reshape(-1))
-    return np.column_stack(columns)
+    _, jacobian = marker_position_jacobian(q, model.dh_table(), model.transform_base_to_world, markers,
+                                           model.betas())
+    return jacobian[..., :4].reshape(q.shape[0] * markers.shape[0] * 3, 4 * model.dof)
 
 
 def nuisance_regressor(model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None) -> NDArray[np.float64]:
