@@ -1,22 +1,37 @@
-"""Benchmark: full calibration of 10,000 samples, our pipeline vs the thesis's Gauss-Newton port.
+"""Benchmark the calibration: against the thesis's Gauss-Newton, with compliance and beta, threads, growth with N.
 
-Same simulated data for both (a perturbed Powerball, one marker, 0.1 mm tracker
-noise, a joint-by-joint sequence like the thesis's). The thesis port gets the
-data aligned to the base with our start's camera pose (the thesis aligned with
-CPA too), all 24 DH values free, the nominal start, pinv steps with the
-golden-ratio relaxation. Prints time, iterations, final RMS error and the ratio.
+All cases on simulated data in this process (a perturbed Powerball, 0.1 mm
+tracker noise, a joint-by-joint sequence like the thesis's), each figure the
+minimum of ``--repeat`` runs and printed as a ratio to its baseline:
 
-    /work/venv/bin/python scripts/bench_calibration.py [--samples 10000] [--markers 1]
+1. pipeline vs a faithful port of the thesis Gauss-Newton (24 DH values, pinv
+   steps, golden-ratio relaxation) on ``--samples`` samples;
+2. compliant case: the true arm sags under gravity (compliance on joints 2, 3)
+   and axis 3 is tilted (beta_2); calibration with compliance and beta free
+   (``compliance="all", beta="on"``) against the geometric-only calibration
+   (``compliance="none", beta="none"``) of the same data (target <= 1.3x);
+   the default ``auto`` selection (k-fold cross-validation) is timed too;
+3. one BLAS thread (the default) against the libraries' default thread count
+   while two busy processes share the cores (``--no-load`` skips the load);
+4. growth: time and peak traced memory (tracemalloc: NumPy's allocations) of
+   the geometric calibration for N in ``--growth`` (default 1k..1M).
+
+    python scripts/bench_calibration.py [--samples 10000] [--repeat 3] [--growth 1000,10000,100000,1000000]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import os
 import platform
 import time
+import tracemalloc
 
 import numpy as np
+from timing import best_of
 
+from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.solvers import thesis_gauss_newton
 from powerball_pin.calibration.synthetic import (
@@ -24,11 +39,123 @@ from powerball_pin.calibration.synthetic import (
     DEFAULT_MARKER_OFFSETS,
     SyntheticTruth,
     joint_by_joint_configurations,
+    marker_positions,
     perturbed_model,
-    synthetic_observations,
 )
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
+from powerball_pin.model.gravity import deflected_configuration
 from powerball_pin.model.model_file import default_model
+
+START = np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1])
+COMPLIANCE = [0.0, 1.0e-4, 1.5e-4, 0.0, 0.0, 0.0]  # rad/Nm (stiffness 10,000 and 6,700 Nm/rad)
+BETA = [0.0, 1.5e-3, 0.0, 0.0, 0.0, 0.0]  # rad
+
+
+def observations_of(count: int, markers: int, noise: float, seed: int, compliant: bool = False):
+    """Simulated samples of a perturbed (optionally compliant, beta-tilted) Powerball, and the truth."""
+    rng = np.random.default_rng(seed)
+    nominal = default_model()
+    true = perturbed_model(nominal, rng)
+    if compliant:
+        true = true.with_compliances(COMPLIANCE).with_betas(BETA)
+    truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:markers], noise)
+    sweep = max(20, (count - 70) // 6)
+    q = joint_by_joint_configurations(nominal, start=START, samples_per_sweep=sweep)
+    q = np.resize(q, (count, 6)) if len(q) < count else q[:count]
+    positions = marker_positions(truth, deflected_configuration(true, q), rng)
+    stamps = (np.arange(count) * 0.01e9).astype(np.int64)
+    names = tuple(f"marker_{k + 1}" for k in range(markers))
+    return nominal, truth, MarkerObservations(q, positions, names, stamps)
+
+
+def _busy(stop) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(10_000))
+
+
+def against_thesis(args) -> None:
+    nominal, _, observations = observations_of(args.samples, args.markers, args.noise, args.seed)
+    floor = args.noise * np.sqrt(3)
+    calibrate(observations.subset(np.arange(0, observations.sample_count, 20)), nominal,
+              CalibrationOptions(holdout_fraction=0.0))  # warm-up
+    results = []
+    ours = best_of(lambda: results.append(calibrate(observations, nominal)), args.repeat)
+    result = results[-1]
+    iterations = result.training_solver.iterations + result.solver.iterations
+    print(f"1. pipeline (start, identifiability, beta/compliance selection, LM soft_l1, held-out, covariance): "
+          f"{ours:.3f} s, {iterations} iterations (training + final), RMS {result.errors_after.rms * 1e3:.4f} mm "
+          f"(held-out {result.holdout_after.rms * 1e3:.4f} mm; noise floor {floor * 1e3:.4f} mm)")
+    q = observations.q
+    camera = result.start_state.transform_world_to_camera
+    world = (observations.positions[:, 0] - camera[:3, 3]) @ camera[:3, :3]  # aligned to the base
+    flange_origin = joint_frame_transforms(nominal, q)[:, -1, :3, 3]
+    began = time.perf_counter()
+    thesis = thesis_gauss_newton(nominal, q, world, nominal.dh_table())
+    theirs = time.perf_counter() - began
+    d = thesis.dh_table[:, 1]
+    print(f"   thesis Gauss-Newton port: {theirs:.3f} s, {thesis.iterations} iterations, converged "
+          f"{thesis.converged}, RMS {thesis.history_rms[-1] * 1e3:.4f} mm; d2 = {d[1]:.3f} m, d3 = {d[2]:.3f} m; "
+          f"start RMS against nominal FK {np.sqrt(np.mean(np.sum((world - flange_origin) ** 2, 1))) * 1e3:.2f} mm")
+    print(f"   ratio thesis port / pipeline time: {theirs / ours:.2f}x; "
+          f"final RMS ratio: {thesis.history_rms[-1] / result.errors_after.rms:.2f}x")
+
+
+def compliant_case(args) -> None:
+    nominal, _, observations = observations_of(10_000, args.markers, args.noise, args.seed, compliant=True)
+    floor = args.noise * np.sqrt(3)
+    runs = {"geometric only": CalibrationOptions(compliance="none", beta="none"),
+            "compliance and beta free": CalibrationOptions(compliance="all", beta="on"),
+            "auto (5-fold selection)": CalibrationOptions()}
+    times, results = {}, {}
+    for label, options in runs.items():
+        times[label] = best_of(lambda options=options, label=label: results.__setitem__(
+            label, calibrate(observations, nominal, options)), args.repeat)
+    base = times["geometric only"]
+    print("2. compliant arm (10,000 samples, compliance 1e-4/1.5e-4 rad/Nm on joints 2/3, beta_2 1.5 mrad):")
+    for label, seconds in times.items():
+        result = results[label]
+        chosen = ", ".join(result.model_selection.chosen) if result.model_selection.mode == "auto" else "explicit"
+        print(f"   {label}: {seconds:.3f} s ({seconds / base:.2f}x geometric), held-out RMS "
+              f"{result.holdout_after.rms * 1e3:.4f} mm (floor {floor * 1e3:.4f}), terms: {chosen}; "
+              f"compliance_2 {result.compliance[1]:.4g}, compliance_3 {result.compliance[2]:.4g} rad/Nm, "
+              f"beta_2 {result.beta[1]:.4g} rad")
+
+
+def threads_under_load(args) -> None:
+    nominal, _, observations = observations_of(args.samples, args.markers, args.noise, args.seed)
+    stop = multiprocessing.Event()
+    workers = [] if args.no_load else [multiprocessing.Process(target=_busy, args=(stop,)) for _ in range(2)]
+    for worker in workers:
+        worker.start()
+    try:
+        one = best_of(lambda: calibrate(observations, nominal, CalibrationOptions(threads=1)), args.repeat)
+        default = best_of(lambda: calibrate(observations, nominal, CalibrationOptions(threads=None)), args.repeat)
+    finally:
+        stop.set()
+        for worker in workers:
+            worker.join()
+    load = "no load" if args.no_load else "two busy processes beside it"
+    print(f"3. {args.samples} samples, {load}: one BLAS thread {one:.3f} s, library default threads "
+          f"{default:.3f} s: default / one = {default / one:.2f}x")
+
+
+def growth(args) -> None:
+    print("4. growth (geometric calibration, time and peak traced memory above the data):")
+    previous = None
+    for count in (int(n) for n in args.growth.split(",")):
+        nominal, _, observations = observations_of(count, args.markers, args.noise, args.seed)
+        options = CalibrationOptions(compliance="none", beta="none")
+        repeat = args.repeat if count <= 100_000 else 1
+        seconds = best_of(lambda nominal=nominal, observations=observations, options=options: calibrate(
+            observations, nominal, options), repeat)
+        tracemalloc.start()
+        calibrate(observations, nominal, options)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        scale = "" if previous is None else f", x{seconds / previous[1]:.1f} time for x{count / previous[0]:.0f} N"
+        print(f"   N = {count:>9,}: {seconds:7.3f} s, {seconds / count * 1e6:6.2f} us/sample, "
+              f"peak +{peak / 2**20:7.1f} MB{scale}")
+        previous = (count, seconds)
 
 
 def main() -> None:
@@ -37,44 +164,18 @@ def main() -> None:
     parser.add_argument("--markers", type=int, default=1)
     parser.add_argument("--noise", type=float, default=1e-4, help="tracker noise per axis (m)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--growth", default="1000,10000,100000,1000000")
+    parser.add_argument("--no-load", action="store_true", help="threads case without the two busy processes")
+    parser.add_argument("--only", choices=("thesis", "compliant", "threads", "growth"), default=None)
     args = parser.parse_args()
-
-    rng = np.random.default_rng(args.seed)
-    nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:args.markers],
-                           args.noise)
-    sweep = max(20, (args.samples - 70) // 6)
-    q = joint_by_joint_configurations(nominal, start=np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1]),
-                                      samples_per_sweep=sweep)[:args.samples]
-    observations = synthetic_observations(truth, q, rng)
-    print(f"machine: {platform.machine()} {platform.processor() or ''}, python {platform.python_version()}; "
-          f"{observations.sample_count} samples x {args.markers} marker(s), noise {args.noise * 1e3:.2f} mm")
-    floor = args.noise * np.sqrt(3)
-
-    calibrate(observations.subset(np.arange(0, observations.sample_count, 20)), nominal, CalibrationOptions(holdout_fraction=0.0))  # warm-up
-    began = time.perf_counter()
-    result = calibrate(observations, nominal)
-    ours = time.perf_counter() - began
-    iterations = result.training_solver.iterations + result.solver.iterations
-    print(f"pipeline (CPA start, identifiability, LM soft_l1, held-out split, covariance): {ours:.3f} s, "
-          f"{iterations} iterations (training + final), RMS {result.errors_after.rms * 1e3:.4f} mm "
-          f"(held-out {result.holdout_after.rms * 1e3:.4f} mm; noise floor {floor * 1e3:.4f} mm); "
-          f"LM solves alone {result.training_solver.time_s + result.solver.time_s:.3f} s")
-
-    camera = result.start_state.transform_world_to_camera
-    world = (observations.positions[:, 0] - camera[:3, 3]) @ camera[:3, :3]  # aligned to the base
-    flange_origin = joint_frame_transforms(nominal, q)[:, -1, :3, 3]
-    began = time.perf_counter()
-    thesis = thesis_gauss_newton(nominal, q, world, nominal.dh_table())
-    theirs = time.perf_counter() - began
-    d = thesis.dh_table[:, 1]
-    print(f"thesis Gauss-Newton port (24 DH, pinv, relaxation 0.618, mod 2 pi): {theirs:.3f} s, "
-          f"{thesis.iterations} iterations, converged {thesis.converged}, RMS {thesis.history_rms[-1] * 1e3:.4f} mm; "
-          f"d2 = {d[1]:.3f} m, d3 = {d[2]:.3f} m (nominal 0)")
-    print(f"start RMS of the aligned data against nominal FK: "
-          f"{np.sqrt(np.mean(np.sum((world - flange_origin) ** 2, axis=1))) * 1e3:.2f} mm (marker offset not modelled)")
-    print(f"ratio thesis port / pipeline time: {theirs / ours:.2f}x; "
-          f"final RMS ratio: {thesis.history_rms[-1] / result.errors_after.rms:.2f}x")
+    print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, python "
+          f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f}; {args.markers} marker(s), "
+          f"noise {args.noise * 1e3:.2f} mm; minimum of {args.repeat} runs")
+    cases = {"thesis": against_thesis, "compliant": compliant_case, "threads": threads_under_load, "growth": growth}
+    for name, case in cases.items():
+        if args.only in (None, name):
+            case(args)
 
 
 if __name__ == "__main__":

@@ -113,7 +113,7 @@ def test_beta_compliance_and_delay_columns_match_central_differences_and_normal_
 def test_compliant_arm_with_beta_recovered_within_three_sigma_at_the_noise_floor():
     nominal, truth, observations = _case(7, 500, COMPLIANCE, BETA_2)
     result = calibrate(observations, nominal, CalibrationOptions(loss="linear"))
-    assert result.model_selection.chosen == ["beta", "compliance"]
+    assert sorted(result.model_selection.chosen) == ["beta", "compliance"]
     assert any("beta_2 (Hayati" in note for note in result.notes)
     true_vector = result.space.pack(CalibrationState(truth.model.dh_table(), DEFAULT_CAMERA_POSE,
                                                      DEFAULT_MARKER_OFFSETS, beta=truth.model.betas(),

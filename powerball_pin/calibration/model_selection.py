@@ -147,27 +147,37 @@ def block_mse(squared: NDArray[np.float64], block: NDArray[np.intp]) -> NDArray[
 def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.intp]], fold_errors: FoldErrors,
                   block: NDArray[np.intp], alpha: float = DEFAULT_ALPHA, folds: int = DEFAULT_FOLDS,
                   ) -> tuple[NDArray[np.bool_], ModelSelection]:
-    """Free mask of the chosen model: ``base_free`` plus each group that passes the test against the base."""
-    base_squared = fold_errors(base_free)
-    base_blocks = block_mse(base_squared, block)
-    candidates = [CandidateScore("geometric", int(base_free.sum()), float(np.sqrt(np.nanmean(base_squared))),
-                                 base_blocks)]
-    chosen = base_free.copy()
+    """Free mask of the chosen model, by forward selection from ``base_free``.
+
+    Each round scores every remaining group added to the current model and
+    keeps the most significant one if its p-value is below ``alpha``; the
+    next round tests the rest against the enlarged model (so a large effect,
+    such as the sag under gravity, does not hide a smaller one, such as beta).
+    """
+    current = base_free.copy()
+    squared = fold_errors(current)
+    current_blocks = block_mse(squared, block)
+    candidates = [CandidateScore("geometric", int(current.sum()), float(np.sqrt(np.nanmean(squared))),
+                                 current_blocks)]
     kept: list[str] = []
-    for name, indices in groups.items():
-        free = base_free.copy()
-        free[indices] = True
-        squared = fold_errors(free)
-        blocks = block_mse(squared, block)
-        p = paired_one_sided_p_value(base_blocks - blocks)
-        accept = p < alpha
-        candidates.append(CandidateScore(f"geometric + {name}", int(free.sum()),
-                                         float(np.sqrt(np.nanmean(squared))), blocks, p, accept))
-        if accept:
-            chosen[indices] = True
-            kept.append(name)
-    if len(kept) > 1:
-        squared = fold_errors(chosen)
-        candidates.append(CandidateScore("chosen (" + " + ".join(kept) + ")", int(chosen.sum()),
-                                         float(np.sqrt(np.nanmean(squared))), block_mse(squared, block)))
-    return chosen, ModelSelection("auto", kept, candidates, folds, alpha)
+    remaining = dict(groups)
+    while remaining:
+        round_scores = []
+        for name, indices in remaining.items():
+            free = current.copy()
+            free[indices] = True
+            squared = fold_errors(free)
+            blocks = block_mse(squared, block)
+            p = paired_one_sided_p_value(current_blocks - blocks)
+            label = " + ".join(["geometric", *kept, name])
+            score = CandidateScore(label, int(free.sum()), float(np.sqrt(np.nanmean(squared))), blocks, p, False)
+            candidates.append(score)
+            round_scores.append((p, name, free, score))
+        p, name, free, score = min(round_scores, key=lambda item: item[0])
+        if not p < alpha:
+            break
+        score.kept = True
+        kept.append(name)
+        current, current_blocks = free, score.block_mse
+        del remaining[name]
+    return current, ModelSelection("auto", kept, candidates, folds, alpha)

@@ -439,17 +439,21 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     geometric_free = base_free.copy()
     geometric_free[space.beta_slice] = False
     geometric_free[space.compliance_slice] = False
-    geometric_space = space.with_free(geometric_free)
-    geometric_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, geometric_space, train_torques),
-                                       baseline.vector, options, progress, "training fit, geometric model")
-    fits: dict[bytes, SolverResult] = {geometric_free.tobytes(): geometric_fit}
+    # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes first
+    first_free = geometric_free if groups or np.array_equal(base_free, geometric_free) else base_free
+    first_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(first_free),
+                                                          train_torques),
+                                   baseline.vector, options, progress,
+                                   "training fit" + (", geometric model" if first_free is geometric_free else ""))
+    fits: dict[bytes, SolverResult] = {first_free.tobytes(): first_fit}
+    geometric_fit = first_fit if first_free is geometric_free else None
 
     def training_fit_of(free: NDArray[np.bool_]) -> SolverResult:
         key = free.tobytes()
         if key not in fits:
             label = "training fit, " + ", ".join(sorted({space.kind(i) for i in np.flatnonzero(free & ~geometric_free)}))
             fits[key] = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
-                                    geometric_fit.vector, options, progress, label, scale=scale)[0]
+                                    first_fit.vector, options, progress, label, scale=scale)[0]
         return fits[key]
 
     selection = ModelSelection("explicit" if not groups else "auto", [])
@@ -484,7 +488,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
                    + (" (kept)" if candidate.kept else " (not kept)")))
         for kind, indices in groups.items():
             if kind not in selection.chosen:
-                score = next(c for c in selection.candidates if c.name == f"geometric + {kind}")
+                score = [c for c in selection.candidates if c.name.endswith(f" + {kind}")][-1]
                 for i in indices:
                     identifiability.fixed_reasons[space.names[i]] = (
                         f"not kept by the model selection: the cross-validated error did not drop beyond noise "
@@ -502,9 +506,11 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
         test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, torques[held_out])
         holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
         holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
-        holdout_geometric = ErrorStatistics.of(test_model.errors(geometric_fit.vector))
-        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, {holdout_geometric.rms * 1000:.3f} mm "
-            f"geometric, {holdout_after.rms * 1000:.3f} mm after")
+        if geometric_fit is not None:
+            holdout_geometric = ErrorStatistics.of(test_model.errors(geometric_fit.vector))
+        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, "
+            + ("" if holdout_geometric is None else f"{holdout_geometric.rms * 1000:.3f} mm geometric, ")
+            + f"{holdout_after.rms * 1000:.3f} mm after")
     else:
         holdout_before = holdout_after = ErrorStatistics.of(np.zeros((0, 3)))
 
