@@ -39,7 +39,9 @@ def run_demo(args: argparse.Namespace) -> int:
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
     write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
-    for line in summary_lines(result)[:4]:
+    lines = summary_lines(result)
+    physics = ("held-out RMS: geometric", "model selection", "  beta_")
+    for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()
     error = np.abs(signed)
