@@ -171,3 +171,33 @@ def test_options_and_cli_reject_bad_terms(capsys):
     with pytest.raises(SystemExit) as raised:
         main(["calibrate", "x", "-o", "y", "--compliance", "2,9"])
     assert raised.value.code == 2 and "joint numbers must be 1..6" in capsys.readouterr().err
+
+
+def test_cli_on_the_simulators_realistic_compliant_arm(tmp_path, capsys):
+    """The measurement simulator as it is (realistic Powerball stiffness, 0.1 deg beta_2), through the CLI."""
+    from powerball_pin.measurement.simulator import (
+        REALISTIC_POWERBALL_COMPLIANCE,
+        SimulationSettings,
+        simulate_dataset,
+    )
+
+    settings = SimulationSettings(seed=3, sequence="static-poses", pose_count=60,
+                                  compliance_rad_per_nm=REALISTIC_POWERBALL_COMPLIANCE,
+                                  beta_rad=(0.0, math.radians(0.1), 0.0, 0.0, 0.0, 0.0))
+    simulation = simulate_dataset(settings)
+    simulation.write(tmp_path / "data")
+    assert main(["calibrate", str(tmp_path / "data"), "-o", str(tmp_path / "out"), "--quiet", "--no-plots"]) == 0
+    capsys.readouterr()
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert sorted(report["model_selection"]["chosen_terms"]) == ["beta", "compliance"]
+    held = report["held_out"]
+    assert held["after"]["rms_m"] < 1.1 * settings.noise_m * math.sqrt(3) < 2 * held["geometric"]["rms_m"]
+    true_compliance, true_beta = simulation.true_model.compliances(), simulation.true_model.betas()
+    for joint in report["deflection"]["joints"]:
+        j = joint["joint"] - 1
+        if joint["compliance_estimated"]:
+            assert abs(joint["compliance_rad_per_Nm"] - true_compliance[j]) < 3 * joint["compliance_std_rad_per_Nm"]
+        if joint["beta_estimated"]:
+            assert abs(joint["beta_rad"] - true_beta[j]) < 3 * joint["beta_std_rad"]
+    assert report["deflection"]["joints"][1]["compliance_estimated"] and report["deflection"]["joints"][2][
+        "compliance_estimated"] and report["deflection"]["joints"][1]["beta_estimated"]
