@@ -22,7 +22,7 @@ free of singularities near the solution.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -93,8 +93,8 @@ class CalibrationState:
     transform_world_to_camera: NDArray[np.float64]
     marker_offsets: NDArray[np.float64]
     delay_s: float = 0.0
-    beta: NDArray[np.float64] | None = None
-    compliance: NDArray[np.float64] | None = None
+    beta: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    compliance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
 
     def __post_init__(self) -> None:
         dh = np.asarray(self.dh_table, dtype=float)

@@ -402,6 +402,8 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
     start_state = CalibrationState(dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances())
     space = ParameterSpace(start_state, observations.marker_names, delay=True, beta=True, compliance=True)
+    beta_part, compliance_part = space.beta_slice, space.compliance_slice
+    assert beta_part is not None and compliance_part is not None
     start_vector = space.pack(start_state)
     mass_model = mass_model_for(nominal)
     torques = gravity_torques_for(nominal, observations.q)  # g(q) once, at the starting model
@@ -431,14 +433,14 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
                               start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
     groups = {}
     base_free = space.free.copy()
-    for kind, part in (("beta", space.beta_slice), ("compliance", space.compliance_slice)):
+    for kind, part in (("beta", beta_part), ("compliance", compliance_part)):
         indices = np.arange(part.start, part.stop)[space.free[part]]
         if getattr(options, kind) == "auto" and indices.size:
             groups[kind] = indices
             base_free[indices] = False
     geometric_free = base_free.copy()
-    geometric_free[space.beta_slice] = False
-    geometric_free[space.compliance_slice] = False
+    geometric_free[beta_part] = False
+    geometric_free[compliance_part] = False
     # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes first
     first_free = geometric_free if groups or np.array_equal(base_free, geometric_free) else base_free
     first_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(first_free),
@@ -451,7 +453,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     def training_fit_of(free: NDArray[np.bool_]) -> SolverResult:
         key = free.tobytes()
         if key not in fits:
-            label = "training fit, " + ", ".join(sorted({space.kind(i) for i in np.flatnonzero(free & ~geometric_free)}))
+            label = "training fit, " + ", ".join(sorted({space.kind(int(i)) for i in np.flatnonzero(free & ~geometric_free)}))
             fits[key] = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
                                     first_fit.vector, options, progress, label, scale=scale)[0]
         return fits[key]
@@ -494,8 +496,8 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
                         f"not kept by the model selection: the cross-validated error did not drop beyond noise "
                         f"(p = {score.p_value:.3g} >= {options.selection_alpha:g})")
     space = space.with_free(chosen_free)
-    for i in np.arange(space.beta_slice.start, space.beta_slice.stop)[space.free[space.beta_slice]]:
-        joint = i - space.beta_slice.start + 1
+    for i in np.arange(beta_part.start, beta_part.stop)[space.free[beta_part]]:
+        joint = i - beta_part.start + 1
         notes.append(f"{space.names[i]} (Hayati, rotation about the y axis of DH frame {joint}) estimated in place of "
                      f"the redundant d: axes {joint} and {joint + 1} are within 1 deg of parallel")
     training_fit = training_fit_of(chosen_free)
@@ -530,7 +532,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     normal_all, _ = measurement_all.normal_equations(vector)
     condition, o1, _ = regressor_conditioning(normal_all, observations.measurement_count)
     baseline_all = measurement_all.errors(baseline.vector)
-    compliance_estimated = bool(space.free[space.compliance_slice].any())
+    compliance_estimated = bool(space.free[compliance_part].any())
     effective = compliance_estimated and not nominal.has_inertials
     model = calibrated_model(nominal, state, observations.marker_names,
                              mass_model if effective else None)
@@ -551,9 +553,8 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
             implausible.append(f"beta_{i + 1} moved {state.beta[i] - start_state.beta[i]:+.4g} rad from nominal "
                                f"(bound {options.physical_angle_bound:.3g})")
     warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
-    part = space.compliance_slice
-    for j in np.flatnonzero(space.free[part]):
-        value, spread = vector[part][j], std[part][j]
+    for j in np.flatnonzero(space.free[compliance_part]):
+        value, spread = vector[compliance_part][j], std[compliance_part][j]
         if value < -3.0 * spread:
             warnings.append(f"compliance_{j + 1} = {value:.3g} rad/Nm is negative beyond 3 sigma ({spread:.2g}): "
                             "a joint does not stiffen under load; check the masses and the base orientation")

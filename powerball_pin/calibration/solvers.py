@@ -118,6 +118,7 @@ def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, l
     iterations, evaluations, converged, message = 0, 1, False, "maximum number of iterations reached"
     while iterations < max_iterations:
         A, g = measurement.normal_equations(vector, r, weights)
+        assert g is not None
         diagonal = np.maximum(np.diag(A), 1e-300)
         if damping is None:
             damping = 1e-3

@@ -55,6 +55,7 @@ class DHFrames:
         not used: it is already in ``theta``); ``beta`` (dof,) rad or None.
         """
         table = np.asarray(dh_table, dtype=float)
+        betas = np.zeros(self.dof) if beta is None else np.asarray(beta, dtype=float)
         n = theta.shape[1]
         if n > self.capacity:
             raise ValueError(f"{n} configurations exceed the frame buffer capacity {self.capacity}")
@@ -90,7 +91,7 @@ class DHFrames:
             np.multiply(sa, w, out=tmp)
             z_next -= tmp
             self.normals[i, :, :n] = x1
-            b = 0.0 if beta is None else float(beta[i])
+            b = float(betas[i])
             if b == 0.0:
                 x_next[...] = x1
             else:  # Ry(beta): x' = cb x1 - sb z1, z' = sb x1 + cb z1
