@@ -88,6 +88,7 @@ class CalibrationOptions:
     beta: str = "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
     selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
     selection_alpha: float = DEFAULT_ALPHA  # significance of the one-sided paired t-test behind "auto"
+    selection_blocks: int = 50  # time blocks of the training samples, the pairs of that test
     threads: int | None = 1  # BLAS threads during the calibration (None: the libraries' default)
 
     def __post_init__(self) -> None:
@@ -461,7 +462,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     selection = ModelSelection("explicit" if not groups else "auto", [])
     chosen_free = base_free
     if groups:
-        fold, block = fold_of_samples(train_obs.sample_count, options.selection_folds, options.holdout_blocks)
+        fold, block = fold_of_samples(train_obs.sample_count, options.selection_folds, options.selection_blocks)
 
         def fold_errors(free: NDArray[np.bool_]) -> NDArray[np.float64]:
             start = training_fit_of(free).vector
