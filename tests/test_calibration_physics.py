@@ -201,3 +201,17 @@ def test_cli_on_the_simulators_realistic_compliant_arm(tmp_path, capsys):
             assert abs(joint["beta_rad"] - true_beta[j]) < 3 * joint["beta_std_rad"]
     assert report["deflection"]["joints"][1]["compliance_estimated"] and report["deflection"]["joints"][2][
         "compliance_estimated"] and report["deflection"]["joints"][1]["beta_estimated"]
+
+
+def test_selection_test_is_the_wilcoxon_signed_rank_test_of_scipy():
+    from scipy.stats import wilcoxon
+
+    from powerball_pin.calibration.model_selection import paired_one_sided_p_value
+
+    rng = np.random.default_rng(4)
+    for n in (6, 16, 17, 60):
+        d = rng.standard_t(3, size=n) + 0.4
+        method = "exact" if n <= 16 else "approx"
+        expected = wilcoxon(d, alternative="greater", method=method, correction=n > 16).pvalue
+        assert paired_one_sided_p_value(d) == pytest.approx(expected, rel=1e-9)
+    assert paired_one_sided_p_value(np.zeros(10)) == 1.0
