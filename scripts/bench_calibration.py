@@ -35,16 +35,18 @@ from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.solvers import thesis_gauss_newton
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     joint_by_joint_configurations,
     marker_positions,
-    perturbed_model,
 )
 from powerball_pin.model.dh_kinematics import joint_frame_transforms
 from powerball_pin.model.gravity import deflected_configuration
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 START = np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1])
 COMPLIANCE = [0.0, 1.0e-4, 1.5e-4, 0.0, 0.0, 0.0]  # rad/Nm (stiffness 10,000 and 6,700 Nm/rad)
@@ -55,7 +57,7 @@ def observations_of(count: int, markers: int, noise: float, seed: int, compliant
     """Simulated samples of a perturbed (optionally compliant, beta-tilted) Powerball, and the truth."""
     rng = np.random.default_rng(seed)
     nominal = default_model()
-    true = perturbed_model(nominal, rng)
+    true = perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")
     if compliant:
         true = true.with_compliances(COMPLIANCE).with_betas(BETA)
     truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:markers], noise)

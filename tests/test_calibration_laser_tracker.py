@@ -10,10 +10,11 @@ import math
 
 import numpy as np
 
-from powerball_pin.calibration.synthetic import DEFAULT_CAMERA_POSE, SyntheticTruth, marker_positions, perturbed_model
+from powerball_pin.calibration.synthetic import DEFAULT_CAMERA_POSE, SyntheticTruth, marker_positions
 from powerball_pin.cli import main
 from powerball_pin.model.gravity import deflected_configuration
 from powerball_pin.model.model_file import default_model, load_model
+from powerball_pin.model.perturbation import perturbed_model
 
 NESTS = np.array([[0.08, 0.0, 0.05], [-0.04, 0.07, 0.08], [-0.04, -0.07, 0.11]])  # m, flange frame
 NOISE = 3e-5  # m per axis: a laser tracker at 2 m
@@ -22,7 +23,7 @@ NOISE = 3e-5  # m per axis: a laser tracker at 2 m
 def test_static_poses_from_degree_and_millimetre_csv_files(tmp_path, capsys):
     rng = np.random.default_rng(21)
     nominal = default_model()
-    true = perturbed_model(nominal, rng, length_std=0.001, angle_std=math.radians(0.1))
+    true = perturbed_model(nominal, rng, 0.001, math.radians(0.1), distribution="gaussian")
     true = true.with_compliances([0.0, 1.0e-4, 1.5e-4, 0.0, 0.0, 0.0])
     q = nominal.random_configurations(60, rng)
     q[17] = 0.0  # the zero configuration, as any other pose

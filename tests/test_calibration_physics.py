@@ -18,11 +18,12 @@ from powerball_pin.calibration.parameters import CalibrationState, ParameterSpac
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
 from powerball_pin.calibration.report import write_outputs
 from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
     SyntheticTruth,
     marker_positions,
-    perturbed_model,
 )
 from powerball_pin.cli import main
 from powerball_pin.model.dh_jacobian import marker_position_jacobian
@@ -30,6 +31,7 @@ from powerball_pin.model.dh_kinematics import positions_dh
 from powerball_pin.model.gravity import deflected_configuration
 from powerball_pin.model.kinematics import Kinematics
 from powerball_pin.model.model_file import default_model, load_model
+from powerball_pin.model.perturbation import perturbed_model
 
 NOISE = 1e-4
 # DH entries a position-only tracker cannot separate from the camera, the markers or each other stay at nominal
@@ -44,7 +46,7 @@ BETA_2 = 1.5e-3  # rad: axis 3 tilted by 0.09 deg about the y axis of frame 2
 def _case(seed, count, compliance=None, beta_2=0.0, markers=3):
     rng = np.random.default_rng(seed)
     nominal = default_model()
-    true = perturbed_model(nominal, rng, mask=MASK)
+    true = perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=MASK)
     if compliance is not None:
         true = true.with_compliances(compliance)
     true = true.with_betas([0.0, beta_2, 0.0, 0.0, 0.0, 0.0])
@@ -57,7 +59,8 @@ def _case(seed, count, compliance=None, beta_2=0.0, markers=3):
 
 def test_dh_jacobian_with_beta_matches_numpy_fk_pinocchio_and_finite_differences():
     rng = np.random.default_rng(2)
-    model = perturbed_model(default_model(), rng).with_betas([0.0, 0.004, 0.0, -0.002, 0.0, 0.0])
+    model = perturbed_model(default_model(), rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")
+    model = model.with_betas([0.0, 0.004, 0.0, -0.002, 0.0, 0.0])
     q = model.random_configurations(4, rng)
     offset = np.array([0.03, -0.02, 0.08])
     positions, jacobian = marker_position_jacobian(q, model.dh_table(), model.transform_base_to_world, offset,

@@ -5,6 +5,8 @@ Jacobian) is the independent reference: both must reach the same optimum, with
 the plain and with a robust loss.
 """
 
+import math
+
 import numpy as np
 import pytest
 from scipy.optimize import least_squares
@@ -16,10 +18,10 @@ from powerball_pin.calibration.synthetic import (
     DEFAULT_CAMERA_POSE,
     DEFAULT_MARKER_OFFSETS,
     SyntheticTruth,
-    perturbed_model,
     synthetic_observations,
 )
 from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
 
 
 def scipy_reference(measurement: MarkerMeasurementModel, start: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
@@ -41,7 +43,8 @@ def scipy_reference(measurement: MarkerMeasurementModel, start: np.ndarray, loss
 def test_levenberg_marquardt_reaches_the_scipy_optimum(loss):
     rng = np.random.default_rng(11)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:2], 1e-4)
+    true = perturbed_model(nominal, rng, 0.002, math.radians(0.2), distribution="gaussian")
+    truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:2], 1e-4)
     observations = synthetic_observations(truth, nominal.random_configurations(120, rng), rng)
     state = CalibrationState(nominal.dh_table(), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:2])
     space = ParameterSpace(state, observations.marker_names)
