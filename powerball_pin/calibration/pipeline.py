@@ -191,6 +191,8 @@ class CalibrationResult:
     @property
     def beta_std(self) -> NDArray[np.float64]:
         return self._block("beta")[1]
+    held_out_indices: NDArray[np.intp] | None = None
+    """Indices of the held-out samples (rows of ``observations``), for the plots."""
 
     @property
     def delay_estimated(self) -> bool:
@@ -582,7 +584,8 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
         notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
         gravity_torques=torques, holdout_geometric=holdout_geometric, model_selection=selection,
-        effective_compliance=effective)
+        effective_compliance=effective,
+        held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
     return result
