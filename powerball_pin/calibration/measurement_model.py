@@ -58,11 +58,19 @@ def mass_model_for(robot: RobotModel) -> RobotModel:
     return robot if robot.has_inertials else with_lumped_mass_inertials(robot)
 
 
-def gravity_torques_for(robot: RobotModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see model.gravity)."""
+def gravity_torques_for(robot: RobotModel, q: NDArray[np.float64], chunk: int = 50_000) -> NDArray[np.float64]:
+    """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see model.gravity).
+
+    Evaluated ``chunk`` configurations at a time: the torque pass keeps every DH frame of its batch.
+    """
     from ..model.gravity import gravity_torques
 
-    return np.asarray(gravity_torques(mass_model_for(robot), q), dtype=float)
+    masses = mass_model_for(robot)
+    q = np.asarray(q, dtype=float)
+    out = np.empty(q.shape)
+    for start in range(0, q.shape[0], chunk):
+        out[start:start + chunk] = gravity_torques(masses, q[start:start + chunk])
+    return out
 
 
 class MarkerMeasurementModel:

@@ -409,7 +409,9 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     assert beta_part is not None and compliance_part is not None
     start_vector = space.pack(start_state)
     mass_model = mass_model_for(nominal)
-    torques = gravity_torques_for(nominal, observations.q)  # g(q) once, at the starting model
+    # g(q) once, at the starting model (not needed when the compliances are neither estimated nor given)
+    with_torques = options.compliance != "none" or bool(np.any(start_state.compliance))
+    torques = gravity_torques_for(nominal, observations.q) if with_torques else np.zeros_like(observations.q)
 
     measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
     preset = term_reasons(nominal, space, torques, options.beta, options.compliance)
@@ -583,7 +585,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
         notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
-        gravity_torques=torques, holdout_geometric=holdout_geometric, model_selection=selection,
+        gravity_torques=torques if with_torques else None, holdout_geometric=holdout_geometric, model_selection=selection,
         effective_compliance=effective,
         held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
