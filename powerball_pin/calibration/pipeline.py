@@ -29,6 +29,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,6 +62,9 @@ from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt
 from .validation import ErrorStatistics, covariance_from_normal, robust_sigma, time_block_split
 
 MIN_SAMPLES = 20
+FOLD_COST_TOLERANCE = 1e-4
+"""Relative cost change that ends a cross-validation fold's fit: it starts at the model's fit on all training
+samples, a Gauss-Newton step or two from the fold's optimum, and its held-out error is all that is used."""
 LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
 DISABLED_DELAY_REASON = "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
 Progress = Callable[[str], None]
@@ -256,17 +260,17 @@ def _wrap_angles_near(vector: NDArray, reference: NDArray) -> NDArray:
 
 def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: CalibrationOptions,
                 progress: Progress | None, label: str, scale: float | None = None, stages: int = 2,
-                ) -> tuple[SolverResult, float | None]:
+                cost_tolerance: float = 1e-7) -> tuple[SolverResult, float | None]:
     """Fit with the chosen loss; returns (result, robust scale used).
 
     A robust loss without a given scale runs ``stages`` solves, the scale being
     3 x the robust noise estimate of the residuals at the start of each.
     """
+    solve = partial(levenberg_marquardt, cost_tolerance=cost_tolerance)
     def report(iteration: int, rms: float) -> None:
         if progress is not None:
             progress(f"{label}: iteration {iteration}, RMS error {rms * 1000:.4f} mm")
 
-    solve = levenberg_marquardt
     if options.loss == "linear":
         return solve(measurement, start, "linear", max_iterations=options.max_iterations, progress=report), None
     fixed_scale = options.f_scale if options.f_scale is not None else scale
@@ -476,7 +480,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
                 inside, outside = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
                 fit = _robust_fit(MarkerMeasurementModel(nominal, train_obs.subset(inside), fold_space,
                                                          train_torques[inside]), start, options, None, "fold",
-                                  scale=scale)[0]
+                                  scale=scale, cost_tolerance=FOLD_COST_TOLERANCE)[0]
                 test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space, train_torques[outside])
                 error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
                 sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
