@@ -16,6 +16,10 @@ minimum of ``--repeat`` runs and printed as a ratio to its baseline:
 4. growth: time and peak traced memory (tracemalloc: NumPy's allocations) of
    the geometric calibration for N in ``--growth`` (default 1k..1M).
 
+Wall times depend on what else runs on the machine; the CPU time of this
+process (``time.process_time``, one BLAS thread) is what a run costs on a core
+of its own, and cases 2 and 4 print both.
+
     python scripts/bench_calibration.py [--samples 10000] [--repeat 3] [--growth 1000,10000,100000,1000000]
 """
 
@@ -70,6 +74,16 @@ def observations_of(count: int, markers: int, noise: float, seed: int, compliant
     return nominal, truth, MarkerObservations(q, positions, names, stamps)
 
 
+def best_of_cpu(function, repeats: int) -> float:
+    """Smallest CPU time of this process over ``repeats`` runs (s): what the run costs on a core of its own."""
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        function()
+        times.append(time.process_time() - start)
+    return min(times)
+
+
 def _busy(stop) -> None:
     while not stop.is_set():
         sum(i * i for i in range(10_000))
@@ -108,16 +122,18 @@ def compliant_case(args) -> None:
     runs = {"geometric only": CalibrationOptions(compliance="none", beta="none"),
             "compliance and beta free": CalibrationOptions(compliance="all", beta="on"),
             "auto (5-fold selection)": CalibrationOptions()}
-    times, results = {}, {}
+    times, results, cpu = {}, {}, {}
     for label, options in runs.items():
         times[label] = best_of(lambda options=options, label=label: results.__setitem__(
             label, calibrate(observations, nominal, options)), args.repeat)
-    base = times["geometric only"]
+        cpu[label] = best_of_cpu(lambda options=options: calibrate(observations, nominal, options), args.repeat)
+    base, base_cpu = times["geometric only"], cpu["geometric only"]
     print("2. compliant arm (10,000 samples, compliance 1e-4/1.5e-4 rad/Nm on joints 2/3, beta_2 1.5 mrad):")
     for label, seconds in times.items():
         result = results[label]
         chosen = ", ".join(result.model_selection.chosen) if result.model_selection.mode == "auto" else "explicit"
-        print(f"   {label}: {seconds:.3f} s ({seconds / base:.2f}x geometric), held-out RMS "
+        print(f"   {label}: {seconds:.3f} s wall ({seconds / base:.2f}x geometric), {cpu[label]:.3f} s CPU "
+              f"({cpu[label] / base_cpu:.2f}x), held-out RMS "
               f"{result.holdout_after.rms * 1e3:.4f} mm (floor {floor * 1e3:.4f}), terms: {chosen}; "
               f"compliance_2 {result.compliance[1]:.4g}, compliance_3 {result.compliance[2]:.4g} rad/Nm, "
               f"beta_2 {result.beta[1]:.4g} rad")
@@ -150,14 +166,16 @@ def growth(args) -> None:
         repeat = args.repeat if count <= 100_000 else 1
         seconds = best_of(lambda nominal=nominal, observations=observations, options=options: calibrate(
             observations, nominal, options), repeat)
+        cpu = best_of_cpu(lambda nominal=nominal, observations=observations, options=options: calibrate(
+            observations, nominal, options), repeat)
         tracemalloc.start()
         calibrate(observations, nominal, options)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        scale = "" if previous is None else f", x{seconds / previous[1]:.1f} time for x{count / previous[0]:.0f} N"
-        print(f"   N = {count:>9,}: {seconds:7.3f} s, {seconds / count * 1e6:6.2f} us/sample, "
+        scale = "" if previous is None else f", x{cpu / previous[1]:.1f} CPU time for x{count / previous[0]:.0f} N"
+        print(f"   N = {count:>9,}: {seconds:7.3f} s wall, {cpu:7.3f} s CPU ({cpu / count * 1e6:6.2f} us/sample), "
               f"peak +{peak / 2**20:7.1f} MB{scale}")
-        previous = (count, seconds)
+        previous = (count, cpu)
 
 
 def main() -> None:
