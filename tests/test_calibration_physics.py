@@ -218,3 +218,26 @@ def test_selection_test_is_the_wilcoxon_signed_rank_test_of_scipy():
         expected = wilcoxon(d, alternative="greater", method=method, correction=n > 16).pvalue
         assert paired_one_sided_p_value(d) == pytest.approx(expected, rel=1e-9)
     assert paired_one_sided_p_value(np.zeros(10)) == 1.0
+
+
+def test_without_inertial_data_the_compliances_are_effective_values_on_lumped_masses():
+    from powerball_pin.model.gravity import with_lumped_mass_inertials
+
+    rng = np.random.default_rng(9)
+    nominal = default_model().with_inertials((None,) * 6)
+    assert not nominal.has_inertials
+    # the true arm's masses are the lumped estimate from the nominal lengths: the torque shape the estimate assumes
+    true = perturbed_model(with_lumped_mass_inertials(nominal), rng, LENGTH_STD, ANGLE_STD, distribution="gaussian",
+                           mask=MASK).with_compliances(COMPLIANCE)
+    truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS[:2], NOISE)
+    q = nominal.random_configurations(200, rng)
+    observations = MarkerObservations(q, marker_positions(truth, deflected_configuration(true, q), rng),
+                                      ("marker_1", "marker_2"))
+    result = calibrate(observations, nominal, CalibrationOptions(loss="linear", beta="none"))
+    assert result.effective_compliance and any("effective values" in note for note in result.notes)
+    assert "compliance" in result.model_selection.chosen
+    for j in (1, 2):
+        assert abs(result.compliance[j] - COMPLIANCE[j]) < 3 * result.compliance_std[j]
+    assert result.model.has_inertials  # the lumped masses the compliances refer to travel with them
+    carried = [joint.inertial for joint in result.model.joints]
+    assert carried == list(with_lumped_mass_inertials(nominal).joints[j].inertial for j in range(6))
