@@ -27,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
                       help="output directory (default: demo-output)")
     demo.add_argument("--seed", type=int, default=0, help="random seed")
-    add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
     demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
     demo.set_defaults(func=run_demo)
 
 
