@@ -394,22 +394,25 @@ def test_refinement_reaches_tolerance(model, case):
     other = model.with_dh_table(table).with_base(transform_from_xyz_rpy([0.1, 0.0, 0.3], [0.0, 0.0, 0.5]))
     kinematics = Kinematics(other)
     solver = IKSolver(other)
-    assert solver.method == "refined"
+    # an elbow offset a3 keeps the arm in the OPW family: closed form since issue 13
+    method = "refined" if case == "calibrated" else "analytic"
+    assert solver.method == method
     q_true = other.random_configurations(12, rng)
     for q in q_true:
         target = kinematics.transform_frame_to_world(q)
         result = solver.solve(target, previous=q, respect_limits=False)
-        assert result.method == "refined"
+        assert result.method == method
         for solution in result.all_solutions:
             pose = kinematics.transform_frame_to_world(solution.q)
             assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) < 1e-10
-            assert solution.position_error < 1e-10 and solution.rotation_error < 1e-10
+            if method == "refined":
+                assert solution.position_error < 1e-10 and solution.rotation_error < 1e-10
             assert np.abs(forward_kinematics_dh(other, solution.q) - target).max() < 1e-9  # independent FK
         assert angle_difference(result.nearest.q, q).max() < 1e-7
         for code, reason in result.dropped.items():
-            assert code in TOPOLOGIES and ("converge" in reason or "same configuration" in reason)
+            assert code in TOPOLOGIES and reason.startswith(("unreachable", "merges with", "same configuration"))
     batch = solve_ik_batch(other, forward_kinematics_dh(other, q_true))
-    assert batch.method == "refined"
+    assert batch.method == method
     flat = batch.q[batch.valid]
     assert np.abs(forward_kinematics_dh(other, flat) - np.repeat(forward_kinematics_dh(other, q_true), 8, axis=0)[
         batch.valid.reshape(-1)]).max() < 1e-9

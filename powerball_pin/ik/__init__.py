@@ -1,27 +1,36 @@
-"""Analytic inverse kinematics of the Powerball LWA 4P and its calibrated variants (thesis section 4.2).
+"""Inverse kinematics of any 6R arm a model file describes (thesis section 4.2 for the Powerball).
 
-``solve_ik(model, T)`` -> :class:`IKResult` (single pose, up to eight
-solutions with topology codes of Table 4.3); ``solve_ik_batch(model, Ts)`` ->
-:class:`BatchIKResult` ((N, 8, 6) joint angles with masks, vectorised).
+``solve_ik(model, T)`` -> :class:`IKResult` (single pose: every solution with
+its topology code, limits and singular flags, the branches dropped with their
+reason); ``solve_ik_batch(model, Ts)`` -> :class:`BatchIKResult` ((N, B, 6)
+joint angles with masks, vectorised). The geometry class of the model
+(:func:`classify`) picks the solver: closed form for the OPW and UR families,
+refinement of the nearest ideal closed form for calibrated models, a
+multi-start search for a general 6R arm.
 """
 
-from .batch import BatchIKResult, analytic_batch
+from .batch import analytic_batch
+from .chain import CLASSES, Classification, classify
 from .geometry import NominalGeometry, geometry_deviation, nearest_nominal_geometry, nominal_geometry
 from .refine import POSITION_TOLERANCE, ROTATION_TOLERANCE
-from .solver import IKResult, IKSolution, IKSolver, solve_ik, solve_ik_batch, solver_for
+from .result import BatchIKResult, IKResult, IKSolution
+from .solver import IKSolver, solve_ik, solve_ik_batch, solver_for
 from .topology import TOPOLOGIES, branch_index, describe, topology_code
 
 __all__ = [
+    "CLASSES",
     "POSITION_TOLERANCE",
     "ROTATION_TOLERANCE",
     "TOPOLOGIES",
     "BatchIKResult",
+    "Classification",
     "IKResult",
     "IKSolution",
     "IKSolver",
     "NominalGeometry",
     "analytic_batch",
     "branch_index",
+    "classify",
     "describe",
     "geometry_deviation",
     "nearest_nominal_geometry",

@@ -139,8 +139,10 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     """
     atan2 = math.atan2
     sqrt = math.sqrt
-    d1, d6, a2, d4, lengths_squared, half_inverse, o1, (c1o, s1o), (c2o, s2o), (c3o, s3o), o4, o5, o6 = \
-        constants[:13]
+    d1, d6, a2, d4 = constants.d1, constants.d6, constants.a2, constants.d4
+    lengths_squared, half_inverse = constants.lengths_squared, constants.half_inverse
+    o1, o4, o5, o6 = constants.o1, constants.o4, constants.o5, constants.o6
+    (c1o, s1o), (c2o, s2o), (c3o, s3o) = constants.unit1, constants.unit2, constants.unit3
     (r00, _, r02, px), (r10, _, r12, py), (r20, _, r22, pz) = rows[0], rows[1], rows[2]
 
     # 1. wrist centre from the shoulder (eq. 4.4-4.5)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,34 +39,6 @@ from .analytic import (
 )
 from .geometry import NominalGeometry
 from .limits import LIMIT_TOLERANCE, MAX_ROUNDOFF_TOLERANCE
-from .topology import TOPOLOGIES
-
-
-@dataclass(frozen=True)
-class BatchIKResult:
-    """IK of N poses; branch axis in :data:`TOPOLOGIES` order (thesis Table 4.3).
-
-    ``q`` (N, 8, 6) joint angles (rad), ``valid`` (N, 8) the branch reaches the
-    pose, ``within_limits`` (N, 8) valid and inside the joint limits,
-    ``singular`` (N, 8) at an elbow, shoulder or wrist singularity,
-    ``topologies`` the eight codes. ``method`` is ``"analytic"`` (exact
-    nominal-type geometry) or ``"refined"`` (analytic seeds + damped Newton).
-    """
-
-    q: NDArray[np.float64]
-    valid: NDArray[np.bool_]
-    within_limits: NDArray[np.bool_]
-    singular: NDArray[np.bool_]
-    topologies: tuple[str, ...] = TOPOLOGIES
-    method: str = "analytic"
-
-    @property
-    def count(self) -> int:
-        return self.q.shape[0]
-
-    def usable(self, respect_limits: bool = True) -> NDArray[np.bool_]:
-        """(N, 8) mask of the branches to use: valid, and inside the limits if asked."""
-        return self.within_limits if respect_limits else self.valid
 
 
 def _turn(x: NDArray[np.float64], y: NDArray[np.float64], unit: tuple[float, float]
@@ -223,7 +194,8 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
     Returns ``reachable`` (m,) (None when seeding: all), ``singular`` (8, m), and with ``checks``
     ``within`` (8, m) and ``near`` (8, m) (just outside, to recheck; None if there is none).
     """
-    d1, d6, a2, d4, lengths_squared, half_inverse, o1, unit1, unit2, unit3, o4, o5, o6 = c[:13]
+    d1, d6, a2, d4, lengths_squared, half_inverse = c.d1, c.d6, c.a2, c.d4, c.lengths_squared, c.half_inverse
+    unit1, unit2, unit3, o4, o5, o6 = c.unit1, c.unit2, c.unit3, c.o4, c.o5, c.o6
     m = rows.shape[1]
     grid = out.reshape(2, 2, 2, 6, m)  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
     r00, r02, px, r10, r12, py, r20, r22, pz = (rows[i] for i in (0, 2, 3, 4, 6, 7, 8, 10, 11))
@@ -271,7 +243,7 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
     s1 = wy * scale
     u = np.negative(horizontal)
     if shoulder_singular.any():
-        t1_previous = (previous[:, 0] if previous is not None else 0.0) + o1
+        t1_previous = (previous[:, 0] if previous is not None else 0.0) + c.o1
         c1 = np.where(shoulder_singular, np.cos(t1_previous), c1)
         s1 = np.where(shoulder_singular, np.sin(t1_previous), s1)
         u = np.where(shoulder_singular, c1 * wx + s1 * wy, u)

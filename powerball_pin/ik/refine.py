@@ -1,80 +1,157 @@
-"""Damped Newton (Levenberg-Marquardt) refinement of IK seeds on Pinocchio's frame Jacobian.
+"""Damped Newton (Levenberg-Marquardt) refinement of IK seeds, vectorised over M seeds at once.
 
-For a model that is not of the exact nominal type (calibrated DH values,
-offsets at the wrist), each analytic branch of the nearest nominal-type
-geometry is a seed. With the pose error in the frame,
-``e = log6(T(q)^-1 T_target)`` (SE(3) logarithm, ``[v; omega]``), and the
-LOCAL frame Jacobian ``J``, one step is ``dq = (J^T J + lambda I)^-1 J^T e``
-with ``lambda = mu |e|^2`` (damping vanishes at the solution, so the last
-steps are Newton steps) and step halving when the error grows.
+The one refiner of the IK, used for a single pose (M = its eight seeds) as for
+a batch (M = 8 N): calibrated models seeded by the closed form of the nearest
+ideal geometry, polishing of closed-form and search solutions.
+
+Forward kinematics: the DH joint transform factors as ``Rz(q_i + o_i) C_i``
+with a constant ``C_i`` (``Tz(d) Tx(a) Rx(alpha)``, and whatever further
+constant factor the model's DH convention appends, e.g. ``Ry(beta)``), so
+``C_i`` is read once from the model's own DH frames at q = 0
+(:func:`powerball_pin.model.dh_kinematics.joint_frame_transforms`) and every
+evaluation is ``F_i = F_{i-1} Rz(q_i + o_i) C_i`` on (M, 4, 4) arrays.
+Jacobian: the geometric one, column ``i = [z_{i-1} x (p - o_{i-1}); z_{i-1}]``
+in the world (exact for any chain of revolute joints, whatever the constant
+factors). Error ``e = [p_target - p; log(R_target R^T)]``; step
+``dq = (J^T J + lambda I)^-1 J^T e`` with ``lambda = mu |e|^2 + 1e-14``
+(the damping vanishes at the solution, so the last steps are Newton steps).
 """
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..model.kinematics import Kinematics
+from ..model.robot_model import RobotModel
 
 POSITION_TOLERANCE = 1e-10
 """Converged when the frame origin is within this distance (m) of the target ..."""
 ROTATION_TOLERANCE = 1e-10
 """... and the rotation error angle is below this (rad)."""
-MAX_ITERATIONS = 40
+POLISH_TOLERANCE = 1e-13
+"""Closed-form and search solutions are polished (Newton steps) until within this (m, rad), if they can be."""
+MAX_ITERATIONS = 30
 DAMPING = 1e-3
-
-
 SINGULAR_VALUE_TOLERANCE = 1e-9
 """A refined solution is flagged singular when the Jacobian's smallest singular value is below this."""
 
 
-class Refinement(NamedTuple):
+@dataclass(frozen=True)
+class Refinement:
+    """Refined configurations (M, 6) with per-seed ``converged``, ``iterations``, ``position_error`` (m),
+    ``rotation_error`` (rad) and ``smallest_singular_value`` (of the 6x6 geometric Jacobian)."""
+
     q: NDArray[np.float64]
-    converged: bool
-    iterations: int
-    position_error: float  # m
-    rotation_error: float  # rad
-    smallest_singular_value: float  # of the LOCAL frame Jacobian at q
+    converged: NDArray[np.bool_]
+    iterations: NDArray[np.intp]
+    position_error: NDArray[np.float64]
+    rotation_error: NDArray[np.float64]
+    smallest_singular_value: NDArray[np.float64]
 
 
-def pose_error(kinematics: Kinematics, q: NDArray[np.float64], frame: str,
-               target: pin.SE3) -> tuple[NDArray[np.float64], float, float]:
-    """Local SE(3) error ``log6(T(q)^-1 T_target)``, position error (m) and rotation angle (rad)."""
-    current = pin.SE3(kinematics.transform_frame_to_world(q, frame))
-    error = pin.log6(current.actInv(target)).vector
-    position_error = float(np.linalg.norm(target.translation - current.translation))
-    return error, position_error, float(np.linalg.norm(error[3:]))
+class ChainKinematics:
+    """FK and geometric Jacobian of a model's DH chain on (M, 6) configurations (world frame, with a tool)."""
+
+    def __init__(self, model: RobotModel, transform_frame_to_flange: NDArray[np.float64] | None = None) -> None:
+        from ..model.dh_kinematics import joint_frame_transforms
+
+        frames = joint_frame_transforms(model, np.zeros((1, model.dof)))[0]
+        offsets = model.dh_table()[:, 0]
+        self.offsets = offsets
+        self.base = frames[0]
+        constants = []
+        for i in range(model.dof):
+            step = np.linalg.solve(frames[i], frames[i + 1])  # Rz(o_i) C_i
+            c, s = np.cos(offsets[i]), np.sin(offsets[i])
+            unturn = np.array([[c, s, 0, 0], [-s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+            constants.append(unturn @ step)
+        self.constants = constants
+        self.tool = np.eye(4) if transform_frame_to_flange is None else np.asarray(transform_frame_to_flange, float)
+
+    def frames(self, q: NDArray[np.float64]) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
+        """Frames 0..5 (the joint axes are their z columns), each (M, 4, 4), and the tool pose (M, 4, 4)."""
+        theta = q + self.offsets
+        cos, sin = np.cos(theta), np.sin(theta)
+        frame = np.broadcast_to(self.base, (q.shape[0], 4, 4))
+        frames = [frame]
+        for i, constant in enumerate(self.constants):
+            c, s = cos[:, i, None], sin[:, i, None]
+            turned = frame.copy()
+            turned[:, :, 0] = c * frame[:, :, 0] + s * frame[:, :, 1]
+            turned[:, :, 1] = c * frame[:, :, 1] - s * frame[:, :, 0]
+            frame = turned @ constant
+            frames.append(frame)
+        return frames[:-1], frame @ self.tool
+
+    def pose(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.frames(q)[1]
+
+    @staticmethod
+    def jacobian(frames: list[NDArray[np.float64]], point: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3)."""
+        stacked = np.stack(frames, axis=1)  # (M, 6, 4, 4)
+        axes = stacked[:, :, :3, 2]
+        origins = stacked[:, :, :3, 3]
+        columns = np.concatenate([np.cross(axes, point[:, None, :] - origins), axes], axis=2)
+        return np.swapaxes(columns, 1, 2)
 
 
-def refine(kinematics: Kinematics, target: NDArray[np.float64], seed: NDArray[np.float64], frame: str = "flange",
+def rotation_vectors(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Axis-angle vectors of rotations (M, 3, 3) with angle < pi (log map of SO(3))."""
+    trace = rotations[:, 0, 0] + rotations[:, 1, 1] + rotations[:, 2, 2]
+    skew = np.stack([rotations[:, 2, 1] - rotations[:, 1, 2], rotations[:, 0, 2] - rotations[:, 2, 0],
+                     rotations[:, 1, 0] - rotations[:, 0, 1]], axis=1)
+    sine = 0.5 * np.linalg.norm(skew, axis=1)
+    angle = np.arctan2(sine, 0.5 * (trace - 1.0))
+    factor = np.where(sine > 1e-12, angle / (2.0 * np.maximum(sine, 1e-300)), 0.5)
+    return factor[:, None] * skew
+
+
+def pose_errors(pose: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, 6) errors ``[p_target - p; log(R_target R^T)]`` of poses against targets, both (M, 4, 4)."""
+    position = target[:, :3, 3] - pose[:, :3, 3]
+    rotation = rotation_vectors(target[:, :3, :3] @ np.swapaxes(pose[:, :3, :3], 1, 2))
+    return np.concatenate([position, rotation], axis=1)
+
+
+def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDArray[np.float64],
            position_tolerance: float = POSITION_TOLERANCE, rotation_tolerance: float = ROTATION_TOLERANCE,
            max_iterations: int = MAX_ITERATIONS) -> Refinement:
-    """Refine ``seed`` until ``T_frame_to_world(q)`` matches ``target`` (4x4) to the tolerances."""
-    target_se3 = pin.SE3(np.asarray(target, dtype=float))
-    q = np.array(seed, dtype=float)
-    error, position_error, rotation_error = pose_error(kinematics, q, frame, target_se3)
+    """Refine seeds (M, 6) until the tool poses match targets (M, 4, 4) (world) to the tolerances."""
+    q = np.array(seeds, dtype=float).reshape(-1, 6)
+    m = q.shape[0]
+    targets = np.broadcast_to(targets, (m, 4, 4))
+    converged = np.zeros(m, dtype=bool)
+    iterations = np.zeros(m, dtype=np.intp)
+    position_error = np.full(m, np.inf)
+    rotation_error = np.full(m, np.inf)
+    smallest = np.zeros(m)
+    active = np.arange(m)
+    eye = np.eye(6)
     for iteration in range(max_iterations + 1):
-        jacobian = kinematics.frame_jacobian(q, frame, reference="local")
-        if position_error < position_tolerance and rotation_error < rotation_tolerance:
-            return Refinement(q, True, iteration, position_error, rotation_error, _smallest(jacobian))
-        if iteration == max_iterations:
+        frames, pose = kinematics.frames(q[active])
+        error = pose_errors(pose, targets[active])
+        position = np.linalg.norm(error[:, :3], axis=1)
+        rotation = np.linalg.norm(error[:, 3:], axis=1)
+        position_error[active], rotation_error[active] = position, rotation
+        iterations[active] = iteration
+        jacobian = kinematics.jacobian(frames, pose[:, :3, 3])
+        done = (position < position_tolerance) & (rotation < rotation_tolerance)
+        if done.any():
+            converged[active[done]] = True
+            smallest[active[done]] = np.linalg.svd(jacobian[done], compute_uv=False)[:, -1]
+        keep = ~done & np.isfinite(position)
+        if iteration == max_iterations or not keep.any():
+            rest = active[keep]
+            if rest.size:
+                smallest[rest] = np.linalg.svd(jacobian[keep], compute_uv=False)[:, -1]
             break
-        squared = float(error @ error)
-        normal = jacobian.T @ jacobian + (DAMPING * squared) * np.eye(q.size)
-        step = np.linalg.solve(normal, jacobian.T @ error)
-        for _ in range(8):  # halve the step while the error grows
-            candidate = q + step
-            new_error, new_position, new_rotation = pose_error(kinematics, candidate, frame, target_se3)
-            if float(new_error @ new_error) <= squared or not math.isfinite(squared):
-                break
-            step *= 0.5
-        q, error, position_error, rotation_error = candidate, new_error, new_position, new_rotation
-    return Refinement(q, False, max_iterations, position_error, rotation_error, _smallest(jacobian))
-
-
-def _smallest(jacobian: NDArray[np.float64]) -> float:
-    return float(np.linalg.svd(jacobian, compute_uv=False)[-1])
+        jacobian, error = jacobian[keep], error[keep]
+        active = active[keep]
+        damping = DAMPING * np.einsum("ij,ij->i", error, error) + 1e-14
+        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + damping[:, None, None] * eye
+        gradient = np.einsum("mji,mj->mi", jacobian, error)
+        q[active] += np.linalg.solve(normal, gradient[..., None])[..., 0]
+    return Refinement(q, converged, iterations, position_error, rotation_error, smallest)
