@@ -17,8 +17,9 @@ from .arguments import add_model_argument, add_pose_arguments, finite_float, mod
 def register(subparsers: argparse._SubParsersAction) -> None:
     ik = subparsers.add_parser(
         "ik", help="inverse kinematics: all solutions for a pose (metres in, radians out)",
-        description="All IK solutions of a frame pose in the world, with the topology codes of thesis "
-                    "Table 4.3 (wrist, elbow, shoulder bits).")
+        description="All IK solutions of a frame pose in the world, with topology codes (wrist, elbow, "
+                    "shoulder bits; thesis Table 4.3 for the Powerball; g01.. for a general 6R arm). The solver "
+                    "follows the model's geometry class (OPW family, UR family, general 6R) and is named.")
     add_pose_arguments(ik)
     add_model_argument(ik)
     ik.add_argument("--frame", default="flange", help="frame whose pose is given (default: flange)")
@@ -37,6 +38,7 @@ def run_ik(args: argparse.Namespace) -> int:
         print(json.dumps({"model": model.name, **result.to_dict()}))
         return 0 if result.found else 1
     print(f"# IK of {model.name}, frame {args.frame} ({result.method} path); angles in radians")
+    print(f"# solver: {result.solver}")
     if not result.found:
         print(f"no solution: {result.reason}")
     else:
@@ -51,7 +53,9 @@ def run_ik(args: argparse.Namespace) -> int:
         print(f"{'singular':10}" + "".join(f"{'yes' if s.singular else '-':>{width}}" for s in solutions))
         if result.previous is not None:
             print(f"{'distance':10}" + "".join(f"{s.distance_to_previous:>{width}.4f}" for s in solutions))
-            print(f"nearest: solution 1, topology {result.nearest.topology} ({describe(result.nearest.topology)})")
+            code = result.nearest.topology
+            words = f" ({describe(code)})" if result.geometry_class != "general" else ""
+            print(f"nearest: solution 1, topology {code}{words}")
     for code, reason in result.dropped.items():
         print(f"dropped {code}: {reason}")
     return 0 if result.found else 1

@@ -46,8 +46,10 @@ from typing import NamedTuple
 from .geometry import NominalGeometry
 from .topology import BRANCH_COUNT
 
-SEED_ELBOW_MARGIN = 0.02
-"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded."""
+SEED_ELBOW_MARGIN = 0.2
+"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded: a calibrated arm's
+reach differs by millimetres, which moves a near-stretched elbow by ~0.1 rad; a seed on the far side of the
+stretched configuration would leave the damped Newton in the singular valley between the two branches."""
 
 REACH_TOLERANCE = 1e-12
 """|cos(beta)| up to 1 + this is clamped to 1 (a wrist-centre distance error of ~1e-13 m)."""

@@ -33,7 +33,9 @@ branches ordered as :data:`~powerball_pin.ik.topology.TOPOLOGIES`. A double
 root (the two roots meet: stretched or folded elbow, wrist centre on a
 shoulder boundary, aligned wrist axes) marks the branches singular and the
 ``-`` branch a duplicate of the ``+`` one; an angle the pose does not fix
-(wrist centre on axis 1, axes 4 and 6 aligned) is taken from ``previous``, else 0.
+(wrist centre on axis 1, axes 4 and 6 aligned) is taken from ``previous``, else 0. ``seeding`` (refinement
+of a calibrated model) keeps every root at least SEED_ELBOW_MARGIN from a double root and the angles of
+branches without a root.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from .analytic import SEED_ELBOW_MARGIN
 from .chain import Chain, rotations
 from .subproblems import perpendicular, rotate, subproblem1, subproblem3, subproblem4
 from .topology import TOPOLOGIES
@@ -133,14 +136,15 @@ def solve_opw(chain: Chain, poses: NDArray[np.float64], previous: NDArray[np.flo
     """Eight branches of the OPW family for flange poses (N, 4, 4) in the base frame (see the module)."""
     h, p = chain.h, chain.p
     n = poses.shape[0]
+    margin = SEED_ELBOW_MARGIN if seeding else 0.0
     r06 = poses[:, :3, :3] @ chain.rotation_tool.T
     x = poses[:, :3, 3] - r06 @ p[6] - p[0]
     pose1 = np.arange(n)
-    plus, minus, ok1, double1, free1 = subproblem4(x, h[1], h[0], np.full(n, float(h[1] @ (p[1] + p[2] + p[3]))))
+    plus, minus, ok1, double1, free1 = subproblem4(x, h[1], h[0], np.full(n, float(h[1] @ (p[1] + p[2] + p[3]))), margin)
     q1 = _free_angle(_two(plus, minus), np.repeat(free1, 2), previous, np.repeat(pose1, 2), 0)
     pose2 = np.repeat(pose1, 2)
     y = rotate(h[0], -q1, x[pose2]) - p[1]
-    plus, minus, ok3, double3, _ = subproblem3(p[3], -p[2], h[2], np.linalg.norm(y, axis=1))
+    plus, minus, ok3, double3, _ = subproblem3(p[3], -p[2], h[2], np.linalg.norm(y, axis=1), margin)
     q3 = _two(plus, minus)
     pose4, branch4 = np.repeat(pose2, 2), np.repeat(np.arange(2 * n), 2)
     q1 = q1[branch4]
@@ -148,7 +152,7 @@ def solve_opw(chain: Chain, poses: NDArray[np.float64], previous: NDArray[np.flo
     r03 = rotations(h[0], q1) @ rotations(h[1], q2) @ rotations(h[2], q3)
     wrist = np.swapaxes(r03, 1, 2) @ r06[pose4]
     target6 = wrist @ h[5]
-    plus, minus, ok5, double5, _ = subproblem4(h[3], h[5], h[4], target6 @ h[3])
+    plus, minus, ok5, double5, _ = subproblem4(h[3], h[5], h[4], target6 @ h[3], margin)
     q5 = _two(plus, minus)
     branch8 = np.repeat(np.arange(4 * n), 2)
     pose8 = pose4[branch8]
@@ -166,17 +170,18 @@ def solve_three_parallel(chain: Chain, poses: NDArray[np.float64], previous: NDA
     """Eight branches of the UR family for flange poses (N, 4, 4) in the base frame (see the module)."""
     h, p = chain.h, chain.p
     n = poses.shape[0]
+    margin = SEED_ELBOW_MARGIN if seeding else 0.0
     s3, s4 = float(np.sign(h[1] @ h[2])), float(np.sign(h[1] @ h[3]))
     r06 = poses[:, :3, :3] @ chain.rotation_tool.T
     e = poses[:, :3, 3] - r06 @ p[6] - p[0]
     pose1 = np.arange(n)
     delta = float(h[1] @ (p[1] + p[2] + p[3] + p[4]))
-    plus, minus, ok1, double1, free1 = subproblem4(e, h[1], h[0], np.full(n, delta))
+    plus, minus, ok1, double1, free1 = subproblem4(e, h[1], h[0], np.full(n, delta), margin)
     pose2 = np.repeat(pose1, 2)
     q1 = _free_angle(_two(plus, minus), np.repeat(free1, 2), previous, pose2, 0)
     r1 = rotations(h[0], q1)
     r1t_r06 = np.swapaxes(r1, 1, 2) @ r06[pose2]
-    plus, minus, ok5, double5, _ = subproblem4(h[1], h[5], h[4], r1t_r06 @ h[5] @ h[1])
+    plus, minus, ok5, double5, _ = subproblem4(h[1], h[5], h[4], r1t_r06 @ h[5] @ h[1], margin)
     q5 = _two(plus, minus)
     branch4 = np.repeat(np.arange(2 * n), 2)
     pose4 = pose2[branch4]
@@ -187,7 +192,7 @@ def solve_three_parallel(chain: Chain, poses: NDArray[np.float64], previous: NDA
     v = perpendicular(h[1])
     phi, _ = subproblem1(v, r24 @ v, h[1])
     y = np.einsum("nji,nj->ni", r1[branch4], e[pose4]) - p[1] - r24 @ p[4]
-    plus, minus, ok3, double3, _ = subproblem3(p[3], -p[2], h[2], np.linalg.norm(y, axis=1))
+    plus, minus, ok3, double3, _ = subproblem3(p[3], -p[2], h[2], np.linalg.norm(y, axis=1), margin)
     q3 = _two(plus, minus)
     branch8 = np.repeat(np.arange(4 * n), 2)
     q2, _ = subproblem1(p[2] + rotate(h[2], q3, p[3]), y[branch8], h[1])

@@ -14,7 +14,8 @@ Jacobian: the geometric one, column ``i = [z_{i-1} x (p - o_{i-1}); z_{i-1}]``
 in the world (exact for any chain of revolute joints, whatever the constant
 factors). Error ``e = [p_target - p; log(R_target R^T)]``; step
 ``dq = (J^T J + lambda I)^-1 J^T e`` with ``lambda = mu |e|^2 + 1e-14``
-(the damping vanishes at the solution, so the last steps are Newton steps).
+(the damping vanishes at the solution, so the last steps are Newton steps),
+at most :data:`MAX_STEP` per joint and halved while the error grows.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ POLISH_TOLERANCE = 1e-13
 """Closed-form and search solutions are polished (Newton steps) until within this (m, rad), if they can be."""
 MAX_ITERATIONS = 30
 DAMPING = 1e-3
+MAX_STEP = 0.3
+"""Largest change (rad) of any joint in one step."""
+HALVINGS = 6
+"""A step that increases the error is halved up to this many times (then taken anyway)."""
 SINGULAR_VALUE_TOLERANCE = 1e-9
 """A refined solution is flagged singular when the Jacobian's smallest singular value is below this."""
 
@@ -130,9 +135,9 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
     smallest = np.zeros(m)
     active = np.arange(m)
     eye = np.eye(6)
+    frames, pose = kinematics.frames(q)
+    error = pose_errors(pose, targets)
     for iteration in range(max_iterations + 1):
-        frames, pose = kinematics.frames(q[active])
-        error = pose_errors(pose, targets[active])
         position = np.linalg.norm(error[:, :3], axis=1)
         rotation = np.linalg.norm(error[:, 3:], axis=1)
         position_error[active], rotation_error[active] = position, rotation
@@ -150,8 +155,20 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
             break
         jacobian, error = jacobian[keep], error[keep]
         active = active[keep]
-        damping = DAMPING * np.einsum("ij,ij->i", error, error) + 1e-14
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + damping[:, None, None] * eye
+        squared = np.einsum("ij,ij->i", error, error)
+        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + (DAMPING * squared + 1e-14)[:, None, None] * eye
         gradient = np.einsum("mji,mj->mi", jacobian, error)
-        q[active] += np.linalg.solve(normal, gradient[..., None])[..., 0]
+        step = np.linalg.solve(normal, gradient[..., None])[..., 0]
+        # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved while the
+        # error grows
+        step *= np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))[:, None]
+        for _ in range(HALVINGS):
+            candidate = q[active] + step
+            frames, pose = kinematics.frames(candidate)
+            error = pose_errors(pose, targets[active])
+            worse = np.einsum("ij,ij->i", error, error) > squared
+            if not worse.any():
+                break
+            step[worse] *= 0.5
+        q[active] = candidate
     return Refinement(q, converged, iterations, position_error, rotation_error, smallest)

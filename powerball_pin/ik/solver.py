@@ -239,9 +239,10 @@ class IKSolver:
         for k in range(8):
             code = TOPOLOGIES[k]
             if not result.converged[k]:
-                dropped[code] = (f"unreachable: the seed of the ideal geometry did not converge in "
-                                 f"{result.iterations[k]} iterations (position error {result.position_error[k]:.1e}"
-                                 f" m, rotation error {result.rotation_error[k]:.1e} rad)")
+                dropped[code] = (f"unreachable: refined from the ideal geometry's branch it stays "
+                                 f"{result.position_error[k]:.1e} m, {result.rotation_error[k]:.1e} rad off after "
+                                 f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
+                                 f"this model, or at a singularity)")
                 continue
             q = np.remainder(result.q[k] + np.pi, TWO_PI) - np.pi
             merged = next((j for j, other in accepted if _wrapped(q, other).max() < DUPLICATE_TOLERANCE), None)
@@ -372,8 +373,11 @@ class IKSolver:
             seeds = self._seeds(flange, broadcast)
             result = refine(self.kinematics, np.repeat(flange, 8, axis=0), seeds.reshape(-1, 6),
                             REFINED_TOLERANCE, REFINED_TOLERANCE)
-            q = result.q.reshape(n, 8, 6)
+            q = np.remainder(result.q.reshape(n, 8, 6) + np.pi, TWO_PI) - np.pi
             valid = result.converged.reshape(n, 8)
+            # a branch whose seed converged to an earlier branch's configuration has merged into it
+            same = (_wrapped(q[:, :, None], q[:, None]).max(axis=3) < DUPLICATE_TOLERANCE) & valid[:, None, :]
+            valid &= ~np.tril(same, -1).any(axis=2)
             singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(n, 8) & valid
         else:
             q = np.zeros((n, MAX_SOLUTIONS, 6))

@@ -39,7 +39,7 @@ def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.einsum("...i,...i->...", a, b)
 
 
-def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
+def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], margin: float = 0.0
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
                               NDArray[np.bool_]]:
     """Roots of ``a cos(t) + b sin(t) = c``: (plus, minus, solvable, double, free), all (N,).
@@ -56,6 +56,8 @@ def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np
     centre = np.arctan2(b, a)
     spread = np.arccos(np.clip(ratio, -1.0, 1.0))
     spread[free] = 0.0
+    if margin:  # away from both double roots (ratio +1: spread 0; ratio -1: spread pi)
+        np.clip(spread, margin, np.pi - margin, out=spread)
     return centre + spread, centre - spread, solvable, double, free
 
 
@@ -87,21 +89,23 @@ def perpendicular(axis: NDArray[np.float64]) -> NDArray[np.float64]:
     return v / np.linalg.norm(v)
 
 
-def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64]):
+def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64],
+                margin: float = 0.0):
     """Roots of ``|rot(k, theta) p1 - p2| = d``: see :func:`harmonic_roots` (p1, p2 (N, 3) or (3,), d (N,))."""
     p1_along = dot(p1, k)
     p1_perp = p1 - p1_along[..., None] * k
     a = dot(p2, p1_perp)
     b = dot(p2, np.cross(k, p1))
     c = 0.5 * (dot(p1, p1) + dot(p2, p2) - d * d) - p1_along * dot(p2, k)
-    return harmonic_roots(*np.broadcast_arrays(a, b, c))
+    return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
 
 
-def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64]):
+def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64],
+                margin: float = 0.0):
     """Roots of ``h . rot(k, theta) p = d``: see :func:`harmonic_roots` (h, p (N, 3) or (3,), d (N,))."""
     p_along = dot(p, k)
     p_perp = p - p_along[..., None] * k
     a = dot(h, p_perp)
     b = dot(h, np.cross(k, p))
     c = d - dot(h, k) * p_along
-    return harmonic_roots(*np.broadcast_arrays(a, b, c))
+    return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
