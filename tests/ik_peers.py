@@ -9,6 +9,8 @@ transposed (row-major buffer read as column-major); py-opw-kinematics takes the 
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from powerball_pin.ik.chain import chain_of, classify
@@ -34,8 +36,9 @@ class IKGeo:
     """ik-geo's solver for the model's class (``spherical_two_parallel``, ``three_parallel_two_intersecting``
     or ``gen_six_dof``), on flange poses in the base frame."""
 
-    FACTORIES = {"opw": "spherical_two_parallel", "three_parallel": "three_parallel_two_intersecting",
-                 "general": "gen_six_dof"}
+    FACTORIES: ClassVar[dict[str, str]] = {"opw": "spherical_two_parallel",
+                                           "three_parallel": "three_parallel_two_intersecting",
+                                           "general": "gen_six_dof"}
 
     def __init__(self, model: RobotModel) -> None:
         import ik_geo

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DATA_DIR
 from ik_peers import IKGeo, PyOPW, check_conventions, same_solution_sets, wrapped_difference
 
 from powerball_pin import Kinematics, RobotModel, forward_kinematics_dh, load_model
@@ -18,8 +19,6 @@ from powerball_pin.ik.refine import ChainKinematics
 from powerball_pin.ik.search import search
 from powerball_pin.model.robot_model import DHJoint
 from powerball_pin.model.transforms import transform_from_xyz_rpy
-
-from conftest import DATA_DIR
 
 ARMS = {"powerball_lwa4p": "opw", "abb_irb120_type": "opw", "kuka_kr6_type": "opw",
         "ur5_standard_dh": "three_parallel", "ur10_standard_dh": "three_parallel"}
@@ -124,7 +123,7 @@ def test_single_pose_path_equals_the_batch_and_explains_every_branch(name):
         # two distinct branches (only at a singularity, where the branches meet)
         usable = {s.topology for s in result.solutions}
         assert usable | set(result.dropped) == set(TOPOLOGIES) and not usable & set(result.dropped)
-        for code, reason in result.dropped.items():
+        for reason in result.dropped.values():
             assert reason.startswith(("unreachable", "outside joint limits")) or "singular" in reason, reason
 
 
