@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import IKError
 from ..model.robot_model import RobotModel
 
 CLASS_TOLERANCE = 1e-9
@@ -151,7 +152,7 @@ def three_parallel_deviations(h, c) -> dict[str, float]:
 def classify(model: RobotModel) -> Classification:
     """Geometry class of the model's chain: the exact class if any, else the nearest one."""
     if model.dof != 6:
-        raise ValueError(f"the IK needs a 6-joint arm, the model has {model.dof} joints")
+        raise IKError(f"the IK needs a 6-joint arm, the model has {model.dof} joints")
     h, c, _ = axes_at_zero(model)
     candidates = []
     if _angle_between(h[0], h[1]) > 1e-3:  # axis 1 must cross axis 2's direction

@@ -29,6 +29,7 @@ from operator import attrgetter
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import IKError
 from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .analytic import kernel_constants, solve_branches
 from .batch import analytic_poses
@@ -349,7 +350,7 @@ class IKSolver:
         if previous is not None:
             reference = np.asarray(previous, dtype=float)
             if reference.shape not in ((6,), (n, 6)) or not np.all(np.isfinite(reference)):
-                raise ValueError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
+                raise IKError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
                                  f"{reference.shape}")
         tool = self._tool(frame)
         fast = self._kernel and self.method == "analytic"
