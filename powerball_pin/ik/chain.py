@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from ..errors import IKError
 from ..model.robot_model import RobotModel
+from .subproblems import cross
 
 CLASS_TOLERANCE = 1e-9
 """Axes count as parallel or meeting when they are within this (rad, m) of it: the closed form is exact."""
@@ -96,7 +97,7 @@ def _closest_points(c1, h1, c2, h2) -> tuple[NDArray[np.float64], NDArray[np.flo
 
 def _angle_between(h1, h2) -> float:
     """Angle (rad) between two lines' directions, 0 when parallel or antiparallel."""
-    return float(np.arcsin(min(1.0, np.linalg.norm(np.cross(h1, h2)))))
+    return float(np.arcsin(min(1.0, np.linalg.norm(cross(h1, h2)))))
 
 
 @dataclass(frozen=True)

@@ -32,12 +32,13 @@ def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per configuration (M, 6) the limit tolerance LIMIT_TOLERANCE + POSE_ROUNDOFF / sigma_min(J) (rad,
     capped at 1e-5), with J the 6x6 geometric Jacobian [z x (p - o); z] from the DH frames."""
     from ..model.dh_kinematics import joint_frame_transforms
+    from .subproblems import cross
 
     q = np.atleast_2d(np.asarray(q, dtype=float))
     frames = joint_frame_transforms(model, q)
     axes, origins = frames[:, :-1, :3, 2], frames[:, :-1, :3, 3]
     tip = frames[:, -1:, :3, 3]
-    jacobian = np.concatenate([np.cross(axes, tip - origins), axes], axis=2).transpose(0, 2, 1)
+    jacobian = np.concatenate([cross(axes, tip - origins), axes], axis=2).transpose(0, 2, 1)
     sigma_min = np.linalg.svd(jacobian, compute_uv=False)[:, -1]
     return LIMIT_TOLERANCE + np.minimum(POSE_ROUNDOFF / np.maximum(sigma_min, 1e-12), MAX_ROUNDOFF_TOLERANCE)
 

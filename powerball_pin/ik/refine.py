@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.robot_model import RobotModel
+from .subproblems import cross
 
 POSITION_TOLERANCE = 1e-10
 """Converged when the frame origin is within this distance (m) of the target ..."""
@@ -37,6 +38,11 @@ MAX_ITERATIONS = 30
 DAMPING = 1e-3
 MAX_STEP = 0.3
 """Largest change (rad) of any joint in one step."""
+STALL_RATIO = 0.25
+STALL_ITERATIONS = 3
+"""A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
+squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
+the error by orders of magnitude)."""
 HALVINGS = 6
 """A step that increases the error is halved up to this many times (then taken anyway)."""
 SINGULAR_VALUE_TOLERANCE = 1e-9
@@ -72,34 +78,34 @@ class ChainKinematics:
             c, s = np.cos(offsets[i]), np.sin(offsets[i])
             unturn = np.array([[c, s, 0, 0], [-s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
             constants.append(unturn @ step)
-        self.constants = constants
+        self.constants = np.array(constants)  # (6, 4, 4)
         self.tool = np.eye(4) if transform_frame_to_flange is None else np.asarray(transform_frame_to_flange, float)
 
-    def frames(self, q: NDArray[np.float64]) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
-        """Frames 0..5 (the joint axes are their z columns), each (M, 4, 4), and the tool pose (M, 4, 4)."""
-        theta = q + self.offsets
+    def frames(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4, 4)."""
+        m = q.shape[0]
+        theta = (q + self.offsets)[:, :, None]
         cos, sin = np.cos(theta), np.sin(theta)
-        frame = np.broadcast_to(self.base, (q.shape[0], 4, 4))
-        frames = [frame]
-        for i, constant in enumerate(self.constants):
-            c, s = cos[:, i, None], sin[:, i, None]
-            turned = frame.copy()
-            turned[:, :, 0] = c * frame[:, :, 0] + s * frame[:, :, 1]
-            turned[:, :, 1] = c * frame[:, :, 1] - s * frame[:, :, 0]
-            frame = turned @ constant
-            frames.append(frame)
-        return frames[:-1], frame @ self.tool
+        constants = self.constants
+        local = np.empty((m, 6, 4, 4))  # Rz(theta_i) C_i for all joints at once
+        local[:, :, 0] = cos * constants[:, 0] - sin * constants[:, 1]
+        local[:, :, 1] = sin * constants[:, 0] + cos * constants[:, 1]
+        local[:, :, 2:] = constants[:, 2:]
+        chain = np.empty((m, 7, 4, 4))
+        chain[:, 0] = self.base
+        for i in range(6):
+            np.matmul(chain[:, i], local[:, i], out=chain[:, i + 1])
+        return chain[:, :6], chain[:, 6] @ self.tool
 
     def pose(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.frames(q)[1]
 
     @staticmethod
-    def jacobian(frames: list[NDArray[np.float64]], point: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3)."""
-        stacked = np.stack(frames, axis=1)  # (M, 6, 4, 4)
-        axes = stacked[:, :, :3, 2]
-        origins = stacked[:, :, :3, 3]
-        columns = np.concatenate([np.cross(axes, point[:, None, :] - origins), axes], axis=2)
+    def jacobian(frames: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3), from frames 0..5."""
+        axes = frames[:, :, :3, 2]
+        origins = frames[:, :, :3, 3]
+        columns = np.concatenate([cross(axes, point[:, None, :] - origins), axes], axis=2)
         return np.swapaxes(columns, 1, 2)
 
 
@@ -137,6 +143,7 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
     eye = np.eye(6)
     frames, pose = kinematics.frames(q)
     error = pose_errors(pose, targets)
+    stalled = np.zeros(m, dtype=np.intp)
     for iteration in range(max_iterations + 1):
         position = np.linalg.norm(error[:, :3], axis=1)
         rotation = np.linalg.norm(error[:, 3:], axis=1)
@@ -147,17 +154,17 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         if done.any():
             converged[active[done]] = True
             smallest[active[done]] = np.linalg.svd(jacobian[done], compute_uv=False)[:, -1]
-        keep = ~done & np.isfinite(position)
+        keep = ~done & np.isfinite(position) & (stalled < STALL_ITERATIONS)
         if iteration == max_iterations or not keep.any():
             rest = active[keep]
             if rest.size:
                 smallest[rest] = np.linalg.svd(jacobian[keep], compute_uv=False)[:, -1]
             break
-        jacobian, error = jacobian[keep], error[keep]
+        jacobian, error, stalled = jacobian[keep], error[keep], stalled[keep]
         active = active[keep]
-        squared = np.einsum("ij,ij->i", error, error)
+        squared = (error * error).sum(axis=1)
         normal = np.swapaxes(jacobian, 1, 2) @ jacobian + (DAMPING * squared + 1e-14)[:, None, None] * eye
-        gradient = np.einsum("mji,mj->mi", jacobian, error)
+        gradient = (error[:, None, :] @ jacobian)[:, 0]
         step = np.linalg.solve(normal, gradient[..., None])[..., 0]
         # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved while the
         # error grows
@@ -166,9 +173,12 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
             candidate = q[active] + step
             frames, pose = kinematics.frames(candidate)
             error = pose_errors(pose, targets[active])
-            worse = np.einsum("ij,ij->i", error, error) > squared
+            worse = (error * error).sum(axis=1) > squared
             if not worse.any():
                 break
             step[worse] *= 0.5
         q[active] = candidate
+        # a least-squares minimum short of the target (an unreachable branch): the error stops shrinking
+        progress = (error * error).sum(axis=1) > STALL_RATIO * squared
+        stalled = np.where(progress, stalled + 1, 0)
     return Refinement(q, converged, iterations, position_error, rotation_error, smallest)

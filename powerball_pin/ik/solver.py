@@ -290,8 +290,9 @@ class IKSolver:
     def _inside(self, q: list[float] | tuple[float, ...]) -> bool:
         """Inside ``[lower, upper]`` within LIMIT_TOLERANCE, or just outside (at most MAX_ROUNDOFF_TOLERANCE)
         but within the conditioning-aware round-off tolerance (near a singularity)."""
-        lo, hi = self._low, self._high
-        if all(lo[i] <= q[i] <= hi[i] for i in range(6)):
+        (l0, l1, l2, l3, l4, l5), (h0, h1, h2, h3, h4, h5) = self._low, self._high
+        a, b, c, d, e, f = q
+        if l0 <= a <= h0 and l1 <= b <= h1 and l2 <= c <= h2 and l3 <= d <= h3 and l4 <= e <= h4 and l5 <= f <= h5:
             return True
         low, high = self._low_roundoff, self._high_roundoff
         if not all(low[i] <= q[i] <= high[i] for i in range(6)):
@@ -309,8 +310,10 @@ class IKSolver:
                 frame: str, respect_limits: bool) -> IKResult:
         all_solutions = []
         solutions = []
+        wide = self._wide_joints
         for k, q, note, iterations, position_error, rotation_error in entries:
-            q = self.wrap(q, previous)
+            if wide or self.method != "analytic":  # the closed forms return angles in [-pi, pi] already
+                q = self.wrap(q, previous)
             inside = self._inside(q)
             distance = None if previous is None else math.dist(q, previous)
             solution = IKSolution(np.array(q), self.topologies[k], bool(note), inside, distance, note, iterations,

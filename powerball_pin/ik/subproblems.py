@@ -35,8 +35,17 @@ not change the equation (it is free, singular); the pose error of fixing it is b
 
 
 def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise dot product of (N, 3) arrays (either may be a (3,) vector)."""
-    return np.einsum("...i,...i->...", a, b)
+    """Row-wise dot product of (..., 3) arrays (either may be a (3,) vector)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross product of (..., 3) arrays, broadcast (``np.cross`` costs ~150 us on small arrays)."""
+    out = np.empty(np.broadcast_shapes(np.shape(a), np.shape(b)))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], margin: float = 0.0
@@ -65,7 +74,7 @@ def rotate(k: NDArray[np.float64], theta: NDArray[np.float64], p: NDArray[np.flo
     """``rot(k, theta) p`` for an axis (3,), angles (N,) and vectors (N, 3) or (3,)."""
     c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
     along = dot(p, k)[..., None] * k
-    return along + c * (p - along) + s * np.cross(k, p)
+    return along + c * (p - along) + s * cross(k, p)
 
 
 def subproblem1(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.float64]
@@ -76,7 +85,7 @@ def subproblem1(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
     to ``k``), so the angle error is eps / |p_perp| rather than eps / (|p1_perp| |p2_perp|).
     """
     u = perpendicular(k)
-    w = np.cross(k, u)
+    w = cross(k, u)
     u1, w1, u2, w2 = dot(p1, u), dot(p1, w), dot(p2, u), dot(p2, w)
     free = np.minimum(np.hypot(u1, w1), np.hypot(u2, w2)) < FREE_TOLERANCE
     return np.arctan2(w2, u2) - np.arctan2(w1, u1), free
@@ -85,7 +94,7 @@ def subproblem1(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
 def perpendicular(axis: NDArray[np.float64]) -> NDArray[np.float64]:
     """A unit vector perpendicular to ``axis``."""
     other = np.eye(3)[int(np.argmin(np.abs(axis)))]
-    v = np.cross(axis, other)
+    v = cross(axis, other)
     return v / np.linalg.norm(v)
 
 
@@ -95,7 +104,7 @@ def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
     p1_along = dot(p1, k)
     p1_perp = p1 - p1_along[..., None] * k
     a = dot(p2, p1_perp)
-    b = dot(p2, np.cross(k, p1))
+    b = dot(p2, cross(k, p1))
     c = 0.5 * (dot(p1, p1) + dot(p2, p2) - d * d) - p1_along * dot(p2, k)
     return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
 
@@ -106,6 +115,6 @@ def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.fl
     p_along = dot(p, k)
     p_perp = p - p_along[..., None] * k
     a = dot(h, p_perp)
-    b = dot(h, np.cross(k, p))
+    b = dot(h, cross(k, p))
     c = d - dot(h, k) * p_along
     return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
