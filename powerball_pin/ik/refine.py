@@ -129,8 +129,12 @@ def pose_errors(pose: NDArray[np.float64], target: NDArray[np.float64]) -> NDArr
 
 def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDArray[np.float64],
            position_tolerance: float = POSITION_TOLERANCE, rotation_tolerance: float = ROTATION_TOLERANCE,
-           max_iterations: int = MAX_ITERATIONS) -> Refinement:
-    """Refine seeds (M, 6) until the tool poses match targets (M, 4, 4) (world) to the tolerances."""
+           max_iterations: int = MAX_ITERATIONS, stall_iterations: int = STALL_ITERATIONS) -> Refinement:
+    """Refine seeds (M, 6) until the tool poses match targets (M, 4, 4) (world) to the tolerances.
+
+    A seed stops unconverged after ``stall_iterations`` steps in a row without real progress (see
+    :data:`STALL_ITERATIONS`).
+    """
     q = np.array(seeds, dtype=float).reshape(-1, 6)
     m = q.shape[0]
     targets = np.broadcast_to(targets, (m, 4, 4))
@@ -154,7 +158,7 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         if done.any():
             converged[active[done]] = True
             smallest[active[done]] = np.linalg.svd(jacobian[done], compute_uv=False)[:, -1]
-        keep = ~done & np.isfinite(position) & (stalled < STALL_ITERATIONS)
+        keep = ~done & np.isfinite(position) & (stalled < stall_iterations)
         if iteration == max_iterations or not keep.any():
             rest = active[keep]
             if rest.size:

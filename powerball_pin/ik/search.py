@@ -66,7 +66,8 @@ def search(kinematics: ChainKinematics, target: NDArray[np.float64], extra_seeds
     seeds = halton_seeds()
     if extra_seeds is not None and len(extra_seeds):
         seeds = np.concatenate([extra_seeds, seeds])
-    result = refine(kinematics, target[None], seeds, POLISH_TOLERANCE, POLISH_TOLERANCE, SEARCH_ITERATIONS)
+    result = refine(kinematics, target[None], seeds, POLISH_TOLERANCE, POLISH_TOLERANCE, SEARCH_ITERATIONS,
+                    stall_iterations=SEARCH_ITERATIONS)
     found = result.converged
     q = np.remainder(result.q[found] + np.pi, 2.0 * np.pi) - np.pi
     position, rotation = result.position_error[found], result.rotation_error[found]
