@@ -43,6 +43,9 @@ STALL_ITERATIONS = 3
 """A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
 squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
 the error by orders of magnitude)."""
+SMALL_BATCH = 64
+"""Up to this many configurations the FK multiplies per-joint constants (fewest NumPy calls); beyond, the
+column-wise chain of :mod:`powerball_pin.model.dh_kinematics` (contiguous (N,) arrays) is faster."""
 HALVINGS = 6
 """A step that increases the error is halved up to this many times (then taken anyway)."""
 SINGULAR_VALUE_TOLERANCE = 1e-9
@@ -68,6 +71,7 @@ class ChainKinematics:
     def __init__(self, model: RobotModel, transform_frame_to_flange: NDArray[np.float64] | None = None) -> None:
         from ..model.dh_kinematics import joint_frame_transforms
 
+        self.model = model
         frames = joint_frame_transforms(model, np.zeros((1, model.dof)))[0]
         offsets = model.dh_table()[:, 0]
         self.offsets = offsets
@@ -84,6 +88,11 @@ class ChainKinematics:
     def frames(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4, 4)."""
         m = q.shape[0]
+        if m > SMALL_BATCH:  # the column-wise DH chain of dh_kinematics is faster on many configurations
+            from ..model.dh_kinematics import joint_frame_transforms
+
+            frames = joint_frame_transforms(self.model, q)
+            return frames[:, :6], frames[:, 6] @ self.tool
         theta = (q + self.offsets)[:, :, None]
         cos, sin = np.cos(theta), np.sin(theta)
         constants = self.constants
@@ -98,6 +107,11 @@ class ChainKinematics:
         return chain[:, :6], chain[:, 6] @ self.tool
 
     def pose(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Tool poses (M, 4, 4) in the world."""
+        if q.shape[0] > SMALL_BATCH:
+            from ..model.dh_kinematics import forward_kinematics_dh
+
+            return forward_kinematics_dh(self.model, q) @ self.tool
         return self.frames(q)[1]
 
     @staticmethod
@@ -173,16 +187,25 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved while the
         # error grows
         step *= np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))[:, None]
-        for _ in range(HALVINGS):
-            candidate = q[active] + step
-            frames, pose = kinematics.frames(candidate)
-            error = pose_errors(pose, targets[active])
-            worse = (error * error).sum(axis=1) > squared
-            if not worse.any():
+        start = q[active]
+        candidate = start + step
+        frames, pose = kinematics.frames(candidate)
+        active_targets = targets[active]
+        error = pose_errors(pose, active_targets)
+        new_squared = (error * error).sum(axis=1)
+        worse = np.flatnonzero(new_squared > squared)
+        for _ in range(HALVINGS):  # only the seeds whose error grew are re-evaluated
+            if worse.size == 0:
                 break
             step[worse] *= 0.5
+            candidate[worse] = start[worse] + step[worse]
+            retry_frames, retry_pose = kinematics.frames(candidate[worse])
+            frames[worse], pose[worse] = retry_frames, retry_pose
+            error[worse] = pose_errors(retry_pose, active_targets[worse])
+            new_squared[worse] = (error[worse] * error[worse]).sum(axis=1)
+            worse = worse[new_squared[worse] > squared[worse]]
         q[active] = candidate
         # a least-squares minimum short of the target (an unreachable branch): the error stops shrinking
-        progress = (error * error).sum(axis=1) > STALL_RATIO * squared
+        progress = new_squared > STALL_RATIO * squared
         stalled = np.where(progress, stalled + 1, 0)
     return Refinement(q, converged, iterations, position_error, rotation_error, smallest)

@@ -78,7 +78,8 @@ class IKSolver:
     def __init__(self, model: RobotModel) -> None:
         self.model = model
         self.classification = classification = classify(model)
-        self.geometry = nominal_geometry(model)
+        # the Powerball kernel reads only the DH table: exact only if the axes are too (no Hayati beta, ...)
+        self.geometry = nominal_geometry(model) if classification.exact else None
         self.geometry_class = classification.geometry_class
         self.topologies = TOPOLOGIES
         self._kernel = self.geometry is not None  # the Powerball kernel (exact or as the seed)
@@ -232,7 +233,10 @@ class IKSolver:
         return self._closed_form(flange, previous, seeding=True).q
 
     def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
-        seeds = self._seeds(flange[None], None if previous is None else np.array([previous]))[0]
+        if self._kernel:  # the scalar kernel: one pose costs a few microseconds
+            seeds = np.array(solve_branches(self._constants, flange.tolist(), previous, seeding=True)[0])
+        else:
+            seeds = self._seeds(flange[None], None if previous is None else np.array([previous]))[0]
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
         entries: list[Entry] = []
         dropped: dict[str, str] = {}
