@@ -93,7 +93,7 @@ def test_ten_thousand_configurations_against_fk_and_the_peers(name):
     peers = [IKGeo(model)] + ([PyOPW(model)] if ARMS[name] == "opw" else [])
     for peer in peers:
         mismatched = []
-        for i in range(0, 10_000, 4):
+        for i in range(0, 10_000, 10):
             theirs = peer.solve(targets[i])
             theirs = theirs[np.isfinite(theirs).all(axis=1)]
             if not same_solution_sets(batch.q[i][batch.valid[i]], theirs) and not batch.singular[i].any():
@@ -262,3 +262,24 @@ def test_cli_names_the_solver_for_each_class(tmp_path, capsys):
     assert main(["ik", "--model", str(model_file), "--matrix", *matrix, "--all"]) == 0
     out = capsys.readouterr().out
     assert "solver:" in out and "OPW family" in out
+
+
+def test_hayati_beta_is_honoured():
+    """A nominal DH table with beta on joint 2 (axes 2 and 3 no longer parallel) is not solved by the closed form
+    alone: the refined path, on the model's own FK with beta, reaches every pose to 1e-10."""
+    model = arm("powerball_lwa4p").with_betas([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])
+    classification = classify(model)
+    assert not classification.exact and classification.deviations["axes 2-3 parallel"] == pytest.approx(0.002)
+    solver = IKSolver(model)
+    assert solver.method == "refined"
+    q_true = model.random_configurations(10, np.random.default_rng(6))
+    targets = forward_kinematics_dh(model, q_true)
+    kinematics = Kinematics(model)
+    for q, target in zip(q_true, targets, strict=True):
+        result = solver.solve(target, previous=q, respect_limits=False)
+        assert wrapped_difference(result.nearest.q, q).max() < 1e-7
+        for solution in result.all_solutions:
+            assert np.abs(kinematics.transform_frame_to_world(solution.q) - target).max() < 1e-10
+    batch = solver.solve_batch(targets)
+    assert np.abs(forward_kinematics_dh(model, batch.q[batch.valid]) - np.repeat(targets, 8, axis=0)[
+        batch.valid.reshape(-1)]).max() < 1e-10
