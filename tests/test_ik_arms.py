@@ -283,3 +283,31 @@ def test_hayati_beta_is_honoured():
     batch = solver.solve_batch(targets)
     assert np.abs(forward_kinematics_dh(model, batch.q[batch.valid]) - np.repeat(targets, 8, axis=0)[
         batch.valid.reshape(-1)]).max() < 1e-10
+
+
+@pytest.mark.parametrize("name", ["abb_irb120_type", "kuka_kr6_type", "ur5_standard_dh", "ur10_standard_dh"])
+def test_scalar_closed_form_equals_the_vectorised_one(name):
+    """The single-pose scalar code and the batch's NumPy code give the same branches, flags and duplicates,
+    on random poses and on wrist-singular ones (q5 = 0)."""
+    from powerball_pin.ik.chain import chain_of
+    from powerball_pin.ik.closed_form import SOLVERS
+    from powerball_pin.ik.closed_form_scalar import SCALAR_SOLVERS, scalar_chain
+
+    model = arm(name)
+    geometry_class = ARMS[name]
+    chain = chain_of(model, geometry_class)
+    q = model.random_configurations(400, np.random.default_rng(10))
+    q[:40, 4] = 0.0  # aligned wrist
+    targets = forward_kinematics_dh(model, q)
+    vectorised = SOLVERS[geometry_class](chain, targets)
+    for i in range(len(q)):
+        branches = SCALAR_SOLVERS[geometry_class](scalar_chain(chain), targets[i].tolist())
+        for k, branch in enumerate(branches):
+            assert (branch.q is not None) == vectorised.valid[i, k]
+            assert branch.failed == vectorised.failed[i, k]
+            assert branch.duplicate_of == vectorised.duplicate_of[i, k] or not vectorised.valid[i, k]
+            if branch.q is not None:
+                assert branch.singular == vectorised.singular[i, k]
+                # at a double root arccos is only determined to sqrt(eps) (both are polished afterwards)
+                tolerance = 1e-7 if branch.rough else 1e-9
+                assert wrapped_difference(branch.q, vectorised.q[i, k]).max() < tolerance

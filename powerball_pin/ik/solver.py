@@ -35,6 +35,7 @@ from .analytic import kernel_constants, solve_branches
 from .batch import analytic_poses
 from .chain import CLASS_DESCRIPTIONS, chain_of, classify, nearest_ideal_model
 from .closed_form import FAILURE_REASONS, SOLVERS, ClosedFormBranches
+from .closed_form_scalar import SCALAR_SOLVERS, scalar_chain
 from .geometry import geometry_deviation, nearest_nominal_geometry, nominal_geometry
 from .limits import (
     LIMIT_TOLERANCE,
@@ -109,6 +110,7 @@ class IKSolver:
             self.solver = f"{what}; geometry: {CLASS_DESCRIPTIONS['general']} (nearest closed-form class " \
                           f"{classification.describe()})"
         self._constants = kernel_constants(self.geometry) if self._kernel else None
+        self._scalar_chain = None if self._ideal_chain is None else scalar_chain(self._ideal_chain)
         lower, upper = model.joint_limits()
         self._lower, self._upper = lower.tolist(), upper.tolist()
         self._names = model.joint_names
@@ -181,27 +183,30 @@ class IKSolver:
         return entries, dropped
 
     def _closed_form_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
-        branches = self._closed_form(flange[None], None if previous is None else np.array([previous]))
+        branches = SCALAR_SOLVERS[self.geometry_class](self._scalar_chain, flange.tolist(), previous)
+        rough = [k for k, branch in enumerate(branches) if branch.rough and branch.q is not None]
+        polished = {}
+        if rough:  # near a double root the arccos lost digits: Newton steps
+            q = np.array([branches[k].q for k in rough])
+            self._polish(flange[None], q[None], np.ones((1, len(rough)), dtype=bool))
+            polished = dict(zip(rough, q.tolist(), strict=True))
         entries, dropped = [], {}
-        for k in range(8):
+        for k, branch in enumerate(branches):
             code = TOPOLOGIES[k]
-            if not branches.valid[0, k]:
-                dropped[code] = f"unreachable: {FAILURE_REASONS[self.geometry_class, branches.failed[0, k]]} " \
-                                f"(no {branches.failed[0, k]} on this branch)"
-            elif branches.duplicate_of[0, k] >= 0:
-                dropped[code] = f"same configuration as {TOPOLOGIES[branches.duplicate_of[0, k]]} (singular: " \
-                                f"{_SINGULAR_NOTE}{self._stage_note(code)})"
+            if branch.failed:
+                dropped[code] = f"unreachable: {FAILURE_REASONS[self.geometry_class, branch.failed]} " \
+                                f"(no {branch.failed} on this branch)"
+            elif branch.duplicate_of >= 0:
+                dropped[code] = f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: " \
+                                f"{_SINGULAR_NOTE})"
             else:
-                note = f"{_SINGULAR_NOTE}{self._stage_note(code)}" if branches.singular[0, k] else ""
-                entries.append((k, branches.q[0, k].tolist(), note, 0, None, None))
+                entries.append((k, polished.get(k, list(branch.q)), _SINGULAR_NOTE if branch.singular else "", 0,
+                                None, None))
         if not entries:
             reasons = set(dropped.values())
             if len(reasons) == 1:
                 dropped = dict.fromkeys(TOPOLOGIES, reasons.pop())
         return entries, dropped
-
-    def _stage_note(self, code: str) -> str:
-        return ""
 
     def _closed_form(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None,
                      seeding: bool = False) -> ClosedFormBranches:
@@ -233,10 +238,11 @@ class IKSolver:
         return self._closed_form(flange, previous, seeding=True).q
 
     def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
-        if self._kernel:  # the scalar kernel: one pose costs a few microseconds
+        if self._kernel:  # the scalar kernels: one pose costs microseconds
             seeds = np.array(solve_branches(self._constants, flange.tolist(), previous, seeding=True)[0])
         else:
-            seeds = self._seeds(flange[None], None if previous is None else np.array([previous]))[0]
+            seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
+                self._scalar_chain, flange.tolist(), previous, seeding=True)])
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
         entries: list[Entry] = []
         dropped: dict[str, str] = {}
