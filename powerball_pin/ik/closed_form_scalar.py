@@ -103,8 +103,11 @@ def _rotation(k: Vector, t: float) -> Matrix:
 
 
 def _matmul(a: Matrix, b: Matrix) -> Matrix:
-    bt = tuple(zip(*b, strict=True))
-    return tuple(tuple(_dot(row, col) for col in bt) for row in a)  # type: ignore[return-value]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = b
+    return ((a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21, a00 * b02 + a01 * b12 + a02 * b22),
+            (a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21, a10 * b02 + a11 * b12 + a12 * b22),
+            (a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21, a20 * b02 + a21 * b12 + a22 * b22))
 
 
 def _transpose(a: Matrix) -> Matrix:
@@ -150,26 +153,42 @@ def _sp4(h: Vector, p: Vector, k: Vector, d: float, margin: float):
     return _harmonic(_dot(h, perp), _dot(h, _cross(k, p)), d - _dot(h, k) * along, margin)
 
 
-def _wrap(angle: float) -> float:
-    return math.remainder(angle, 2.0 * math.pi)
+TWO_PI = 2.0 * math.pi
+_NO_LEVELS: frozenset[int] = frozenset()
+
+
+def _levels(first: bool, second: bool, third: bool) -> frozenset[int]:
+    """The stages (0, 1, 2) at a double root."""
+    if not (first or second or third):
+        return _NO_LEVELS
+    return frozenset(level for level, flag in enumerate((first, second, third)) if flag)
+
+
+@lru_cache(maxsize=4)
+def _layout(order: str) -> tuple[tuple[tuple[int, int, int], ...], dict[tuple[int, int, int], int]]:
+    """Per TOPOLOGIES index the stage-root key (root bit 0 = '+') for stages in ``order``, and its inverse."""
+    keys = []
+    for code in TOPOLOGIES:
+        bits = dict(zip("wes", code, strict=True))
+        keys.append(tuple(1 - int(bits[stage]) for stage in order))
+    return tuple(keys), {key: k for k, key in enumerate(keys)}  # type: ignore[misc]
 
 
 def _collect(nodes: dict, order: str) -> list[ScalarBranch]:
     """Branches in TOPOLOGIES order from ``nodes[(b0, b1, b2)] = (q, singular, failed, rough, doubles)``
     with the stages in ``order`` (root bit 0 = '+'); ``doubles`` the stages (0, 1, 2) at a double root."""
+    keys, index = _layout(order)
     branches = []
-    for code in TOPOLOGIES:
-        bits = dict(zip("wes", code, strict=True))
-        key = tuple(1 - int(bits[stage]) for stage in order)
+    for key in keys:
         q, singular, failed, rough, _ = nodes[key]
-        canonical = list(key)
-        for level in range(3):  # the '-' root of a double stage coincides with the '+' one
-            if nodes[tuple(canonical)][4] and level in nodes[tuple(canonical)][4]:
-                canonical[level] = 0
         duplicate = -1
-        if tuple(canonical) != key and not failed:
-            bits_of = dict(zip(order, (1 - b for b in canonical), strict=True))
-            duplicate = TOPOLOGIES.index(f"{bits_of['w']}{bits_of['e']}{bits_of['s']}")
+        if singular and not failed:
+            canonical = list(key)
+            for level in range(3):  # the '-' root of a double stage coincides with the '+' one
+                if level in nodes[tuple(canonical)][4]:
+                    canonical[level] = 0
+            if tuple(canonical) != key:
+                duplicate = index[tuple(canonical)]
         branches.append(ScalarBranch(None if failed else q, singular and not failed, duplicate, failed, rough))
     return branches
 
@@ -206,8 +225,10 @@ def solve_opw_scalar(chain: ScalarChain, rows, previous=None, seeding: bool = Fa
                 rest = _matmul(_transpose(_matmul(_rotation(h[3], q4), _rotation(h[4], q5))), wrist)
                 q6, _ = _sp1(chain.v6, _apply(rest, chain.v6), chain.bases[5])
                 failed = "" if seeding else ("q1" if not ok1 else "q3" if not ok3 else "q5" if not ok5 else "")
-                doubles = {level for level, flag in enumerate((double1 or free1, double3, double5 or free4)) if flag}
-                nodes[(s, e, w)] = (tuple(_wrap(a) for a in (q1, q2, q3, q4, q5, q6)), bool(doubles), failed,
+                doubles = _levels(double1 or free1, double3, double5 or free4)
+                rem = math.remainder
+                nodes[(s, e, w)] = ((rem(q1, TWO_PI), rem(q2, TWO_PI), rem(q3, TWO_PI), rem(q4, TWO_PI),
+                                     rem(q5, TWO_PI), rem(q6, TWO_PI)), bool(doubles), failed,
                                     rough1 or rough3 or rough5, doubles)
     return _collect(nodes, "sew")
 
@@ -250,8 +271,10 @@ def solve_three_parallel_scalar(chain: ScalarChain, rows, previous=None, seeding
                 q2, _ = _sp1((p[2][0] + v[0], p[2][1] + v[1], p[2][2] + v[2]), y, chain.bases[1])
                 q4 = s4 * (phi - q2 - s3 * q3)
                 failed = "" if seeding else ("q1" if not ok1 else "q5" if not ok5 else "q3" if not ok3 else "")
-                doubles = {level for level, flag in enumerate((double1 or free1, double5 or free6, double3)) if flag}
-                nodes[(s, w, e)] = (tuple(_wrap(a) for a in (q1, q2, q3, q4, q5, q6)), bool(doubles), failed,
+                doubles = _levels(double1 or free1, double5 or free6, double3)
+                rem = math.remainder
+                nodes[(s, w, e)] = ((rem(q1, TWO_PI), rem(q2, TWO_PI), rem(q3, TWO_PI), rem(q4, TWO_PI),
+                                     rem(q5, TWO_PI), rem(q6, TWO_PI)), bool(doubles), failed,
                                     rough1 or rough3 or rough5, doubles)
     return _collect(nodes, "swe")
 
