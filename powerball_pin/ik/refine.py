@@ -126,19 +126,23 @@ class ChainKinematics:
 def rotation_vectors(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
     """Axis-angle vectors of rotations (M, 3, 3) with angle < pi (log map of SO(3))."""
     trace = rotations[:, 0, 0] + rotations[:, 1, 1] + rotations[:, 2, 2]
-    skew = np.stack([rotations[:, 2, 1] - rotations[:, 1, 2], rotations[:, 0, 2] - rotations[:, 2, 0],
-                     rotations[:, 1, 0] - rotations[:, 0, 1]], axis=1)
-    sine = 0.5 * np.linalg.norm(skew, axis=1)
+    skew = np.empty((rotations.shape[0], 3))
+    np.subtract(rotations[:, 2, 1], rotations[:, 1, 2], out=skew[:, 0])
+    np.subtract(rotations[:, 0, 2], rotations[:, 2, 0], out=skew[:, 1])
+    np.subtract(rotations[:, 1, 0], rotations[:, 0, 1], out=skew[:, 2])
+    sine = 0.5 * np.sqrt((skew * skew).sum(axis=1))
     angle = np.arctan2(sine, 0.5 * (trace - 1.0))
     factor = np.where(sine > 1e-12, angle / (2.0 * np.maximum(sine, 1e-300)), 0.5)
-    return factor[:, None] * skew
+    skew *= factor[:, None]
+    return skew
 
 
 def pose_errors(pose: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
     """(M, 6) errors ``[p_target - p; log(R_target R^T)]`` of poses against targets, both (M, 4, 4)."""
-    position = target[:, :3, 3] - pose[:, :3, 3]
-    rotation = rotation_vectors(target[:, :3, :3] @ np.swapaxes(pose[:, :3, :3], 1, 2))
-    return np.concatenate([position, rotation], axis=1)
+    error = np.empty((pose.shape[0], 6))
+    np.subtract(target[:, :3, 3], pose[:, :3, 3], out=error[:, :3])
+    error[:, 3:] = rotation_vectors(target[:, :3, :3] @ np.swapaxes(pose[:, :3, :3], 1, 2))
+    return error
 
 
 def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDArray[np.float64],
@@ -163,8 +167,9 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
     error = pose_errors(pose, targets)
     stalled = np.zeros(m, dtype=np.intp)
     for iteration in range(max_iterations + 1):
-        position = np.linalg.norm(error[:, :3], axis=1)
-        rotation = np.linalg.norm(error[:, 3:], axis=1)
+        squares = error * error
+        position = np.sqrt(squares[:, :3].sum(axis=1))
+        rotation = np.sqrt(squares[:, 3:].sum(axis=1))
         position_error[active], rotation_error[active] = position, rotation
         iterations[active] = iteration
         jacobian = kinematics.jacobian(frames, pose[:, :3, 3])

@@ -246,7 +246,9 @@ class IKSolver:
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
         entries: list[Entry] = []
         dropped: dict[str, str] = {}
-        accepted: list[tuple[int, NDArray[np.float64]]] = []
+        accepted: list[tuple[int, list[float]]] = []
+        rem = math.remainder
+        refined_q = np.remainder(result.q + np.pi, TWO_PI) - np.pi
         for k in range(8):
             code = TOPOLOGIES[k]
             if not result.converged[k]:
@@ -255,8 +257,10 @@ class IKSolver:
                                  f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
                                  f"this model, or at a singularity)")
                 continue
-            q = np.remainder(result.q[k] + np.pi, TWO_PI) - np.pi
-            merged = next((j for j, other in accepted if _wrapped(q, other).max() < DUPLICATE_TOLERANCE), None)
+            q = refined_q[k].tolist()
+            merged = next((j for j, other in accepted
+                           if max(abs(rem(a - b, TWO_PI)) for a, b in zip(q, other, strict=True)) < DUPLICATE_TOLERANCE),
+                          None)
             if merged is not None:
                 dropped[code] = (f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
                                  f"(the pose is near a singularity; Jacobian smallest singular value "
@@ -265,7 +269,7 @@ class IKSolver:
             accepted.append((k, q))
             singular = result.smallest_singular_value[k] < SINGULAR_VALUE_TOLERANCE
             note = f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}" if singular else ""
-            entries.append((k, q.tolist(), note, int(result.iterations[k]), float(result.position_error[k]),
+            entries.append((k, q, note, int(result.iterations[k]), float(result.position_error[k]),
                             float(result.rotation_error[k])))
         return entries, dropped
 
