@@ -63,7 +63,7 @@ DUPLICATE_TOLERANCE = 1e-7
 
 _by_distance = attrgetter("distance_to_previous")
 
-Entry = tuple[int, list[float], str, int, "float | None", "float | None"]
+Entry = tuple[int, list[float], str, int, float | None, float | None]
 """(branch index, q, singularity note, iterations, position error, rotation error) of one solution."""
 
 
@@ -171,29 +171,34 @@ class IKSolver:
         return self._result(entries, dropped, previous_tuple, frame, respect_limits)
 
     def _kernel_entries(self, rows, previous) -> tuple[list[Entry], dict[str, str]]:
+        assert self._constants is not None
         qs, notes, duplicates = solve_branches(self._constants, rows, previous)
         if qs is None:  # unreachable: notes is the reason
-            return [], dict.fromkeys(TOPOLOGIES, notes)
-        entries, dropped = [], {}
+            return [], dict.fromkeys(TOPOLOGIES, str(notes))
+        entries: list[Entry] = []
+        dropped: dict[str, str] = {}
         for k, q in enumerate(qs):
+            note = "" if notes is None else notes[k]
             if duplicates is not None and duplicates[k] >= 0:
-                dropped[TOPOLOGIES[k]] = f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {notes[k]})"
+                dropped[TOPOLOGIES[k]] = f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {note})"
             else:
-                entries.append((k, list(q), "" if notes is None else notes[k], 0, None, None))
+                entries.append((k, list(q), note, 0, None, None))
         return entries, dropped
 
     def _closed_form_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
+        assert self._scalar_chain is not None
         branches = SCALAR_SOLVERS[self.geometry_class](self._scalar_chain, flange.tolist(), previous)
         rough = [k for k, branch in enumerate(branches) if branch.rough and branch.q is not None]
-        polished = {}
+        polished: dict[int, list[float]] = {}
         if rough:  # near a double root the arccos lost digits: Newton steps
             q = np.array([branches[k].q for k in rough])
             self._polish(flange[None], q[None], np.ones((1, len(rough)), dtype=bool))
             polished = dict(zip(rough, q.tolist(), strict=True))
-        entries, dropped = [], {}
+        entries: list[Entry] = []
+        dropped: dict[str, str] = {}
         for k, branch in enumerate(branches):
             code = TOPOLOGIES[k]
-            if branch.failed:
+            if branch.failed or branch.q is None:
                 dropped[code] = f"unreachable: {FAILURE_REASONS[self.geometry_class, branch.failed]} " \
                                 f"(no {branch.failed} on this branch)"
             elif branch.duplicate_of >= 0:
@@ -275,7 +280,8 @@ class IKSolver:
 
     def _search_entries(self, flange: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
         q, position, rotation = search(self.kinematics, flange, self._search_seeds(flange[None]))
-        entries = [(k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k])) for k in range(q.shape[0])]
+        entries: list[Entry] = [(k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k]))
+                                for k in range(q.shape[0])]
         dropped = {code: "no further solution found by the search" for code in GENERAL_TOPOLOGIES[q.shape[0]:]}
         if not entries:
             dropped = dict.fromkeys(GENERAL_TOPOLOGIES, "unreachable: no seed of the search converged")
