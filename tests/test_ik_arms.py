@@ -225,7 +225,8 @@ def test_general_arms_all_solutions_found_and_exact():
         for q in model.random_configurations(3, rng):
             target = forward_kinematics_dh(model, q)
             result = solve_ik(model, target, respect_limits=False)
-            assert result.method == "search"
+            assert result.method == "search" and result.topologies[0] == "g01" and len(result.topologies) == 16
+            assert [s.topology for s in result.all_solutions] == list(result.topologies[:len(result.all_solutions)])
             found = np.array([s.q for s in result.all_solutions])
             assert len(found) % 2 == 0 and len(found) <= 16  # real roots of a degree-16 polynomial come in pairs
             assert wrapped_difference(found, q).max(axis=1).min() < 1e-8

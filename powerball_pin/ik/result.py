@@ -60,7 +60,8 @@ class IKResult:
     ("unreachable: ...", "outside joint limits: ...", "same configuration as
     ... (singular: ...)", "merges with ...", "did not converge ..."). ``reason``: why ``solutions`` is empty.
     ``method``: ``"analytic"`` (closed form), ``"refined"`` (closed-form seeds of the nearest ideal geometry
-    + damped Newton) or ``"search"`` (general 6R); ``geometry_class`` and ``solver`` say which solver.
+    + damped Newton) or ``"search"`` (general 6R); ``geometry_class`` and ``solver`` say which solver;
+    ``topologies`` every branch code of the model, in branch order (Table 4.3's eight, or ``g01``..``g16``).
     """
 
     solutions: list[IKSolution]
@@ -73,6 +74,7 @@ class IKResult:
     geometry: NominalGeometry | None = None
     geometry_class: str = "opw"
     solver: str = ""
+    topologies: tuple[str, ...] = TOPOLOGIES
 
     @property
     def found(self) -> bool:

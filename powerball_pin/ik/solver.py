@@ -357,7 +357,7 @@ class IKSolver:
             dropped = {code: dropped[code] for code in self.topologies if code in dropped}
         reference = None if previous is None else np.array(previous)
         return IKResult(solutions, all_solutions, dropped, self.method, frame, reference, reason,
-                        self.geometry if self._kernel else None, self.geometry_class, self.solver)
+                        self.geometry if self._kernel else None, self.geometry_class, self.solver, self.topologies)
 
     # ---------------------------------------------------------------- N poses
     def solve_batch(self, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
