@@ -27,6 +27,7 @@ _LAZY_NAMES: dict[str, str] = {
     "forward_kinematics_dh": ".model.dh_kinematics",
     "joint_frame_transforms": ".model.dh_kinematics",
     "urdf_from_model": ".model.urdf",
+    "load_robot": ".model.robot_wrapper",
     "PowerballError": ".errors",
 }
 
@@ -41,6 +42,7 @@ __all__ = [
     "dh_transform",
     "forward_kinematics_dh",
     "joint_frame_transforms",
+    "load_robot",
     "load_model",
     "model_to_yaml",
     "save_model",
@@ -53,6 +55,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from .model.kinematics import Kinematics
     from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
     from .model.robot_model import DHJoint, FixedFrame, RobotModel
+    from .model.robot_wrapper import load_robot
     from .model.urdf import urdf_from_model
 
 

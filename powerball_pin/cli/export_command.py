@@ -9,15 +9,18 @@ from pathlib import Path
 from . import CliError
 from .arguments import add_model_argument, model_from_args
 
-FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw")
+FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw", "eds")
+MOCK_HARDWARE = "mock_components/GenericSystem"  # = export.ros_package.MOCK_HARDWARE (not imported: keeps --help light)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     export = subparsers.add_parser(
-        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters",
+        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters; "
+        "the drives' CANopen EDS",
         description="Export a model file (nominal or calibrated). Formats: urdf (FILE), mjcf (FILE), "
         "ros-package (DIR), dh (FILE.csv, FILE.json, or a DIR getting dh_parameters.csv and .json), "
-        "opw (FILE.yaml). Units: metres, radians.",
+        "opw (FILE.yaml), eds (FILE.eds: the CANopen object dictionary of one drive module, COB-IDs relative to "
+        "$NODEID; --model is not used). Units: metres, radians.",
     )
     export.add_argument("format", choices=FORMATS, help="output format")
     add_model_argument(export)
@@ -28,7 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
                         "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
                         "(row-major T_camera_to_world, metres)")
-    export.add_argument("--package-name", help="ros-package: package name (default: <model>_description)")
+    export.add_argument("--package-name", "--name", dest="package_name",
+                        help="ros-package: package name (default: the output directory's name; when it differs, "
+                        "the package is created inside the output directory)")
+    export.add_argument("--ros2-control", nargs="?", const=MOCK_HARDWARE, metavar="PLUGIN",
+                        help="ros-package: add a <ros2_control> system block to the URDF with this hardware plugin "
+                        f"(default when given without a value: {MOCK_HARDWARE})")
     export.add_argument("--maintainer", help="ros-package: maintainer name (default: powerball-pin export)")
     export.add_argument("--maintainer-email", help="ros-package: maintainer e-mail (default: maintainer@example.com)")
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
@@ -44,6 +52,8 @@ def _frame_options_used(args: argparse.Namespace) -> bool:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    if args.format == "eds":
+        return _export_eds(args)
     from ..export.dh_table import write_dh_csv, write_dh_json
     from ..export.opw import write_opw
     from ..export.urdf_export import camera_from_argument, write_urdf
@@ -54,6 +64,8 @@ def run_export(args: argparse.Namespace) -> int:
     include_frames = not args.no_frames
     if args.format in ("dh", "opw") and _frame_options_used(args):
         raise CliError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
+    if args.ros2_control and args.format != "ros-package":
+        raise CliError("--ros2-control applies to the ros-package format only")
     if args.approximate and args.format != "opw":
         raise CliError("--approximate applies to the opw format only")
     if args.format == "urdf":
@@ -72,8 +84,9 @@ def run_export(args: argparse.Namespace) -> int:
         maintainer = DEFAULT_MAINTAINER if args.maintainer is None else args.maintainer
         email = DEFAULT_EMAIL if args.maintainer_email is None else args.maintainer_email
         files = write_ros_package(model, output, args.package_name, include_frames, camera,
-                                  maintainer, email, args.license, overwrite=args.force)
-        print(f"wrote ROS 2 (ament_cmake) package {output} ({len(files)} files)")
+                                  maintainer, email, args.license, overwrite=args.force,
+                                  ros2_control=args.ros2_control)
+        print(f"wrote ROS 2 (ament_cmake) package {files[0].parent} ({len(files)} files)")
     elif args.format == "dh":
         suffix = output.suffix.lower()
         if suffix == ".csv":
@@ -92,4 +105,17 @@ def run_export(args: argparse.Namespace) -> int:
         print(f"wrote {output}")
         for warning in params.dropped:
             print(f"warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _export_eds(args: argparse.Namespace) -> int:
+    from ..can.object_dictionary import drive_object_dictionary
+    from ..export.eds import write_eds
+
+    if _frame_options_used(args) or args.approximate:
+        raise CliError("--no-frames, --with-camera and --approximate do not apply to eds")
+    path = write_eds(drive_object_dictionary(1), args.output, product_name="Powerball LWA 4P drive module",
+                     vendor_name="SCHUNK", description="Object dictionary of one Powerball drive module as "
+                     "powerball-pin uses it (CiA 301 + CiA 402 subset)")
+    print(f"wrote {path}")
     return 0
