@@ -163,11 +163,11 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     elif cos_beta >= 1.0 - SINGULAR_TOLERANCE:
         if cos_beta > 1.0 + REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
-        cos_beta, elbow_note = 1.0, "elbow stretched"
+        cos_beta, elbow_note = min(cos_beta, 1.0), "elbow stretched"  # not snapped: q3 keeps its digits
     elif cos_beta <= -1.0 + SINGULAR_TOLERANCE:
         if cos_beta < -1.0 - REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
-        cos_beta, elbow_note = -1.0, "elbow folded"
+        cos_beta, elbow_note = max(cos_beta, -1.0), "elbow folded"
     sin_beta = sqrt(1.0 - cos_beta * cos_beta)
     inverse_square = 1.0 / distance_squared if distance_squared > 0.0 else 0.0
     lateral = a2 + d4 * cos_beta  # P of subproblem 2; Q = d4 sin(beta) = d4 cos(t3)
