@@ -55,7 +55,8 @@ SINGULAR_VALUE_TOLERANCE = 1e-9
 @dataclass(frozen=True)
 class Refinement:
     """Refined configurations (M, 6) with per-seed ``converged``, ``iterations``, ``position_error`` (m),
-    ``rotation_error`` (rad) and ``smallest_singular_value`` (of the 6x6 geometric Jacobian)."""
+    ``rotation_error`` (rad) and ``smallest_singular_value`` (of the 6x6 geometric Jacobian; see
+    :func:`smallest_singular_values`: exact below 1e-6, a lower bound above)."""
 
     q: NDArray[np.float64]
     converged: NDArray[np.bool_]
@@ -123,6 +124,22 @@ class ChainKinematics:
         return np.swapaxes(columns, 1, 2)
 
 
+SCREEN_BOUND = 1e-6
+"""Jacobians whose lower bound ``|det J| / |J|_F^5`` on the smallest singular value is above this skip the SVD."""
+
+
+def smallest_singular_values(jacobians: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Smallest singular value of each (M, 6, 6) Jacobian: exact (SVD) where the cheap lower bound
+    ``|det J| / |J|_F^5 <= sigma_min`` is below :data:`SCREEN_BOUND`, else that bound (a 6x6 SVD costs
+    ~10 us, a determinant ~1 us; only the near-singular ones need the exact figure)."""
+    norm = np.sqrt((jacobians * jacobians).sum(axis=(1, 2)))
+    bound = np.abs(np.linalg.det(jacobians)) / np.maximum(norm, 1e-300) ** 5
+    suspect = np.flatnonzero(bound < SCREEN_BOUND)
+    if suspect.size:
+        bound[suspect] = np.linalg.svd(jacobians[suspect], compute_uv=False)[:, -1]
+    return bound
+
+
 def rotation_vectors(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
     """Axis-angle vectors of rotations (M, 3, 3) with angle < pi (log map of SO(3))."""
     trace = rotations[:, 0, 0] + rotations[:, 1, 1] + rotations[:, 2, 2]
@@ -176,12 +193,12 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         done = (position < position_tolerance) & (rotation < rotation_tolerance)
         if done.any():
             converged[active[done]] = True
-            smallest[active[done]] = np.linalg.svd(jacobian[done], compute_uv=False)[:, -1]
+            smallest[active[done]] = smallest_singular_values(jacobian[done])
         keep = ~done & np.isfinite(position) & (stalled < stall_iterations)
         if iteration == max_iterations or not keep.any():
             rest = active[keep]
             if rest.size:
-                smallest[rest] = np.linalg.svd(jacobian[keep], compute_uv=False)[:, -1]
+                smallest[rest] = smallest_singular_values(jacobian[keep])
             break
         jacobian, error, stalled = jacobian[keep], error[keep], stalled[keep]
         active = active[keep]
