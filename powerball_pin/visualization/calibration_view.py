@@ -285,7 +285,7 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     if animate and data.sample_count > 1:
         animation = meshcat.animation.Animation(default_framerate=fps)
         arm.animation_frames(animation, data.q[indices])
-        if deflected is not None:
+        if deflected is not None and scene.deflected_arm is not None:
             scene.deflected_arm.animation_frames(animation, deflected[indices])
         viewer.set_animation(animation, play=True, repetitions=1000)
         scene.animation_frames = int(indices.size)
@@ -346,7 +346,7 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nom
         (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
         (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
     ]
-    if scene.deflection_magnify is not None:
+    if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:
         entries.insert(-1, (f"arm under gravity x{scene.deflection_magnify:g} (flange sag up to "
                             f"{scene.max_flange_sag_m * 1e3:.2f} mm)", DEFLECTED_RGB))
     betas = data.calibrated.betas()
@@ -358,6 +358,7 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nom
     png, width_px, height_px = legend_png("Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB)
     scene.legend_lines = [text for text, _ in entries]
     camera = scene.camera
+    assert camera is not None  # framed before the legend is placed
     x0, x1, y0, y1 = LEGEND_REGION
     metres_x, metres_y = camera.metres_per_ndc()
     width_ndc = x1 - x0

@@ -153,7 +153,7 @@ def _metres_per_pixel(camera: ScreenCamera, point: NDArray[np.float64], size: tu
     """Size of one screen pixel (m) at the depth of ``point`` on a ``size`` window."""
     back, _, _ = camera.axes
     depth = camera.distance - (point - camera.target) @ back
-    return 2 * depth * camera.tan_half / size[1]
+    return float(2 * depth * camera.tan_half / size[1])
 
 
 def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_world: ArrayLike,
