@@ -290,3 +290,26 @@ def test_a_compliant_calibrated_arm_is_predicted_deflected_and_drawn_sagging_mag
     assert draw_calibration(rigid.visualizer(), replace(data, calibrated=data.nominal), animate=False
                             ).deflection_magnify is None
     assert not [p for p in rigid.object_paths() if "arm_deflected" in p]
+
+
+def test_long_tracks_are_thinned_but_still_break_at_their_gaps():
+    from powerball_pin.visualization import calibration_view
+
+    data, _ = simulated()
+    stamps = data.timestamps_ns.copy()
+    stamps[100:] += 10**9
+    window = RecordingWindow()
+    limit = calibration_view.MAX_TRACK_POINTS
+    try:
+        calibration_view.MAX_TRACK_POINTS = 50
+        draw_calibration(window.visualizer(), replace(data, timestamps_ns=stamps), animate=False)
+    finally:
+        calibration_view.MAX_TRACK_POINTS = limit
+    segments = _vertices(window, "/meshcat/calibration/calibrated/m1")
+    assert len(segments) == 2 * (50 - 2)  # 49 links between 50 kept samples, one across the gap dropped
+    exact = data.predicted_positions("calibrated")[:, 0]
+    gap = 0.5 * (exact[99] + exact[100])
+    assert not any(np.linalg.norm(0.5 * (a + b) - gap) < 1e-9 for a, b in zip(segments[0::2], segments[1::2],
+                                                                                strict=True))
+    ends = {tuple(np.round(p, 6)) for p in segments}
+    assert all(min(np.linalg.norm(exact - p, axis=1)) < 1e-6 for p in map(np.array, ends))  # on the track

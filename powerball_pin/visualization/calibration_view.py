@@ -71,6 +71,8 @@ MAX_ANIMATION_FRAMES = 600
 ANIMATION_FPS = 30
 MAX_ERROR_VECTORS = 3000
 """Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small."""
+MAX_TRACK_POINTS = 1500
+"""Samples per predicted track at most (evenly spaced; the track still breaks at every gap)."""
 MEDIAN_ERROR_FRACTION = 0.04
 """Default magnification: the median nominal error drawn at this fraction of the scene's extent."""
 GAP_FACTOR = 3.0
@@ -244,9 +246,12 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
                                                       0.005 * scale))
         scene.measured_points[name] = int(seen[:, k].sum())
         for which in ("nominal", "calibrated"):
-            track = predicted[which][:, k]
-            joined = track_segments(track, data.timestamps_ns)
+            joined = track_segments(predicted[which][:, k], data.timestamps_ns)
             scene.track_pieces += int(np.sum(~joined)) + 1
+            kept = _evenly(data.sample_count, MAX_TRACK_POINTS)  # a smooth track needs fewer points
+            breaks = np.r_[0, np.cumsum(~joined)]
+            joined = breaks[kept[1:]] == breaks[kept[:-1]]  # no break between two kept samples
+            track = predicted[which][kept, k]
             if joined.any():
                 rgb = NOMINAL_RGB if which == "nominal" else CALIBRATED_RGB
                 root[which][name].set_object(_segments(track[:-1][joined], track[1:][joined], rgb))
