@@ -14,6 +14,16 @@ from ..errors import MeasurementError
 SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
 READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
 """Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
+REALISTIC_POWERBALL_STIFFNESS: tuple[float, ...] = (1.2e4, 1.2e4, 6.0e3, 6.0e3, 2.0e3, 2.0e3)
+"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4), ERB 070 (5-6).
+
+An ASSUMPTION, not a measurement: the order of magnitude of a harmonic drive's low-load torsional
+stiffness for the gear sizes such modules carry (roughly 1e4 Nm/rad for the shoulder, a few 1e3 at
+the wrist, as in Harmonic Drive's catalogue tables for sizes 14-25), lowered somewhat for the
+housings and links, which add their own flex. With the embedded (estimated) link masses the
+shoulder (joint 2) then sags up to about 2.4 mrad, 1-2 mm at the flange."""
+REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS)
+"""rad/Nm, the inverse of :data:`REALISTIC_POWERBALL_STIFFNESS`."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,12 @@ class SimulationSettings:
     velocity_scale: float = 0.5
     dwell_s: float = 1.0
     with_velocities: bool = True
+    compliance_rad_per_nm: tuple[float, ...] | None = None
+    """Joint compliances of the true robot (rad/Nm), one per joint; None: rigid."""
+    beta_rad: tuple[float, ...] | None = None
+    """Hayati betas of the true robot (rad), one per joint; None: standard DH."""
+    payload_kg: float = 0.0
+    payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
@@ -78,3 +94,13 @@ class SimulationSettings:
             raise MeasurementError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):
             raise MeasurementError("delay_s must be finite")
+        if self.compliance_rad_per_nm is not None and not all(
+                math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm):
+            raise MeasurementError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
+                                   f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
+        if self.beta_rad is not None and not all(math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad):
+            raise MeasurementError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
+        if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
+            raise MeasurementError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
+        if len(self.payload_com_m) != 3 or not all(math.isfinite(c) for c in self.payload_com_m):
+            raise MeasurementError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
