@@ -261,17 +261,22 @@ def test_view_of_a_real_calibration_result_agrees_with_its_error_figures():
 
 
 def test_a_compliant_calibrated_arm_is_predicted_deflected_and_drawn_sagging_magnified():
-    from powerball_pin.model.gravity import with_lumped_mass_inertials
     from powerball_pin.model.kinematics import Kinematics
 
     data, _ = simulated(samples_per_sweep=20)
-    compliant = with_lumped_mass_inertials(data.calibrated).with_compliances([0, 2e-5, 3e-5, 0, 1e-5, 0])
+    assert data.nominal.has_inertials  # the embedded Powerball's estimated link masses
+    compliant = data.calibrated.with_compliances([0, 2e-5, 3e-5, 0, 1e-5, 0])
     data = replace(data, calibrated=compliant)
-    # prediction at q - C g(q), against Pinocchio's deflected flange pose (independent path)
-    kinematics = Kinematics(compliant)
-    flange = np.array([kinematics.transform_frame_to_world(q, deflected=True) for q in data.q[::7]])
+    # as the calibration does: q - C g(q), g from the nominal model's masses at the joint angles as given
+    # (here against Pinocchio's generalized gravity on the nominal URDF: an independent path)
+    torques = np.array([Kinematics(data.nominal).gravity_torques(q) for q in data.q])
+    np.testing.assert_allclose(data.gravity_torques, torques, atol=1e-9)
+    effective = data.q - compliant.compliances() * torques
+    flange = joint_frame_transforms(compliant, effective)[:, -1]
     expected = np.einsum("nij,kj->nki", flange[:, :3, :3], data.marker_offsets) + flange[:, None, :3, 3]
-    np.testing.assert_allclose(data.predicted_positions("calibrated")[::7], expected, atol=1e-9)
+    np.testing.assert_allclose(data.predicted_positions("calibrated"), expected, atol=1e-12)
+    assert np.max(np.linalg.norm(expected - replace(data, calibrated=data.calibrated.with_compliances(np.zeros(6)))
+                                 .predicted_positions("calibrated"), axis=2)) > 1e-5  # the deflection matters
     window = RecordingWindow()
     scene = draw_calibration(window.visualizer(), data, deflection_magnify=100.0)
     assert scene.deflection_magnify == 100 and 1e-5 < scene.max_flange_sag_m < 5e-3
@@ -280,11 +285,10 @@ def test_a_compliant_calibrated_arm_is_predicted_deflected_and_drawn_sagging_mag
              next(c for c in window.commands if c.type == "set_animation").data["animations"]}
     disc = clips["/meshcat/calibration/arm_deflected/visuals/link_6_0"]
     keys = next(t for t in disc["tracks"] if t["name"] == ".position")["keys"]
-    q = data.q[-1]
-    magnified = q + 100 * (kinematics.deflected_configuration(q) - q)
+    magnified = data.q[-1] + 100 * (effective[-1] - data.q[-1])
     np.testing.assert_allclose(keys[-1]["value"], joint_frame_transforms(compliant, magnified[None])[0, 5, :3, 3],
                                atol=1e-9)
-    assert np.linalg.norm(magnified - q) > 1e-3  # visibly sagging
+    assert np.linalg.norm(magnified - data.q[-1]) > 1e-3  # visibly sagging
     # a rigid arm gets no deflected copy
     rigid = RecordingWindow()
     assert draw_calibration(rigid.visualizer(), replace(data, calibrated=data.nominal), animate=False

@@ -10,6 +10,12 @@ nominal -> Y mm calibrated``), computed by the same functions
 * **calibrated**: the calibrated model, camera pose and marker offsets, on
   the joint angles as calibrated (``q0 - qdot delta`` with the residual delay).
 
+Joint compliance (a model with nonzero ``compliance``) follows the calibration:
+``q_eff = q - C g(q)`` with the gravity torques ``g`` computed once, at the
+nominal model (its inertials, else the lumped-mass estimate of
+:func:`~powerball_pin.model.gravity.with_lumped_mass_inertials`) on the joint
+angles as given, for both models (:func:`gravity_torques_of`).
+
 Everything is drawn in the world frame of the calibrated camera pose:
 ``p_world = T_world_to_camera^-1 p_camera``. The nominal fit has its own
 camera pose, so its predictions are mapped by
@@ -28,7 +34,7 @@ from ..calibration.observations import checked_timestamps
 from ..calibration.validation import ErrorStatistics
 from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
-from ..model.gravity import deflected_configuration
+from ..model.gravity import gravity_torques, with_lumped_mass_inertials
 from ..model.robot_model import RobotModel
 
 WHICH = ("nominal", "calibrated")
@@ -141,7 +147,7 @@ class CalibrationViewData:
         """World marker positions (N, K, 3) predicted by the ``"calibrated"`` model or the ``"nominal"`` fit.
 
         A model with joint compliance is evaluated at its configuration deflected under gravity,
-        ``q - C g(q)`` (:func:`~powerball_pin.model.gravity.deflected_configuration`); Hayati betas are
+        ``q - C g`` with the torques :attr:`gravity_torques` (see the module docstring); Hayati betas are
         part of its DH chain.
         """
         if which == "calibrated":
@@ -151,10 +157,22 @@ class CalibrationViewData:
             pose = self.transform_nominal_fit_to_world
         else:
             raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
-        flange = joint_frame_transforms(model, deflected_configuration(model, q))[:, -1]
+        compliance = model.compliances()
+        if np.any(compliance):
+            q = q - compliance * self.gravity_torques
+        flange = joint_frame_transforms(model, q)[:, -1]
         if pose is not None:
             flange = pose @ flange
         return np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
+
+    @property
+    def gravity_torques(self) -> NDArray[np.float64]:
+        """(N, 6) Nm: :func:`gravity_torques_of` the nominal model at ``nominal_q`` (computed once, kept)."""
+        cached = self.__dict__.get("_gravity_torques")
+        if cached is None:
+            cached = gravity_torques_of(self.nominal, self.nominal_q)
+            object.__setattr__(self, "_gravity_torques", cached)
+        return cached
 
     def residuals(self, which: str = "calibrated") -> NDArray[np.float64]:
         """``measured - predicted`` (N, K, 3), NaN where the marker was lost."""
@@ -167,6 +185,13 @@ class CalibrationViewData:
     def rms_error(self, which: str = "calibrated") -> float:
         """RMS position error (m) over the seen markers, ``sqrt(mean |e|^2)``."""
         return self.error_statistics(which).rms
+
+
+def gravity_torques_of(nominal: RobotModel, q: ArrayLike) -> NDArray[np.float64]:
+    """Gravity torques (N, 6) Nm holding ``nominal`` at ``q``: its inertials, else the lumped-mass estimate
+    (the torques the calibration computes once at its starting model)."""
+    masses = nominal if nominal.has_inertials else with_lumped_mass_inertials(nominal)
+    return np.atleast_2d(gravity_torques(masses, np.asarray(q, dtype=float)))
 
 
 def camera_to_world(points: ArrayLike, transform_world_to_camera: ArrayLike) -> NDArray[np.float64]:

@@ -18,7 +18,8 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
 * ``arm``: the calibrated arm, animated along the recorded joint trajectory;
 * ``arm_deflected`` (when the calibrated model has joint compliance): a
   translucent copy at the configuration deflected under gravity, the
-  deflection ``q_eff - q = -C g(q)`` magnified ``deflection_magnify`` times
+  deflection ``q_eff - q = -C g(q)`` (the torques of
+  :attr:`~.calibration_data.CalibrationViewData.gravity_torques`) magnified ``deflection_magnify`` times
   (default: a 1-2-5 factor that moves the flange by about 5 % of the scene);
   the legend gives the factor, the largest true flange sag and the estimated
   Hayati betas;
@@ -310,12 +311,10 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 def _deflected_arm(viewer, data: CalibrationViewData, scene: CalibrationScene, magnify: float | None,
                    span: float, scale: float) -> NDArray[np.float64] | None:
     """Draw the translucent deflected arm of a compliant calibrated model; returns its (N, 6) configurations."""
-    from ..model.gravity import deflected_configuration
-
     model = data.calibrated
     if not np.any(model.compliances()):
         return None
-    deflection = deflected_configuration(model, data.q) - data.q  # -C g(q), rad
+    deflection = -model.compliances() * data.gravity_torques  # -C g(q), rad (the calibration's torques)
     flange = joint_frame_transforms(model, data.q)[:, -1, :3, 3]
     sagged = joint_frame_transforms(model, data.q + deflection)[:, -1, :3, 3]
     sag = float(np.max(np.linalg.norm(sagged - flange, axis=1)))
