@@ -52,11 +52,15 @@ def test_view_calibration_writes_a_static_page(tmp_path, capsys):
     page = tmp_path / "calibration.html"
     assert main(["view", "calibration", str(tmp_path / "out"), "--error-min", "5", "--magnify", "10",
                  "--html", str(page)]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "error vectors x10:" in out and "1 to calibrated (>= 5 mm)" in out and "CPA axes [1, 2, 3, 4, 5, 6]" in out
     assert page.exists()
+    assert "view calibration: drawing" in err and f"view calibration: writing {page}" in err  # progress
+    assert main(["view", "calibration", str(tmp_path / "out"), "--quiet", "--html", str(page)]) == 0
+    assert capsys.readouterr().err == ""
     assert main(["view", "calibration", str(tmp_path / "missing"), "--html", str(page)]) == 2
-    assert "not a directory" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "not a directory" in err and len(err.strip().splitlines()) == 1
     assert main(["view", "calibration", str(tmp_path / "out"), "--magnify", "0", "--html", str(page)]) == 2
     assert "--magnify must be positive" in capsys.readouterr().err
     # the old option names still work

@@ -12,6 +12,7 @@ import sys
 
 from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
+from .progress import Progress
 
 CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "arm_deflected", "legend", "floor")
 
@@ -54,6 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
     parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def _viewer(args: argparse.Namespace):
@@ -68,6 +70,7 @@ def _viewer(args: argparse.Namespace):
 
 def _finish(args: argparse.Namespace, viewer, title: str) -> int:
     if args.html:
+        Progress(f"view {args.view}", args.quiet).stage(f"writing {args.html}")
         path = viewer.window.write_html(args.html, title)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a browser)")
         return 0
@@ -81,9 +84,11 @@ def run_view_ik(args: argparse.Namespace) -> int:
     from ..ik import solve_ik
     from ..visualization.ik_view import draw_ik_solutions
 
+    progress = Progress("view ik", args.quiet)
     model = model_from_args(args)
     target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous)
+    progress.stage(f"drawing the {len(result.all_solutions)} solutions")
     found = {s.topology for s in result.all_solutions}
     if not found:
         print(f"no IK solution: {result.reason}", file=sys.stderr)
@@ -104,7 +109,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         raise CliError(f"--magnify must be positive, got {args.magnify}")
     if args.deflection_magnify is not None and args.deflection_magnify <= 0:
         raise CliError(f"--deflection-magnify must be positive, got {args.deflection_magnify}")
+    progress = Progress("view calibration", args.quiet)
     data = load_calibration_view_data(args.directory)
+    progress.stage(f"drawing {data.sample_count} samples")
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,
                              color_by=args.color_by, animate=not args.no_animation,
