@@ -20,7 +20,7 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
   translucent copy at the configuration deflected under gravity, the
   deflection ``q_eff - q = -C g(q)`` (the torques of
   :attr:`~.calibration_data.CalibrationViewData.gravity_torques`) magnified ``deflection_magnify`` times
-  (default: a 1-2-5 factor that moves the flange by about 5 % of the scene);
+  (default: a 1-2-5 factor that moves the flange by up to about 12 % of the scene);
   the legend gives the factor, the largest true flange sag and the estimated
   Hayati betas;
 * ``legend``: both RMS errors (the numbers ``powerball calibrate`` prints, see
@@ -61,7 +61,7 @@ AXIS_RGB = (0.45, 0.15, 0.70)
 LEGEND_BORDER_RGB = (0.30, 0.30, 0.35)
 DEFLECTED_RGB = (0.95, 0.45, 0.75)
 """The translucent arm deflected under gravity (magnified)."""
-DEFLECTION_FRACTION = 0.05
+DEFLECTION_FRACTION = 0.12
 """Default deflection magnification: the largest flange sag drawn at this fraction of the scene."""
 ERROR_SCALE_RGB = ((0.153, 0.497, 0.558), (0.122, 0.633, 0.530), (0.208, 0.718, 0.473), (0.431, 0.808, 0.345),
                    (0.741, 0.873, 0.150), (0.993, 0.906, 0.144))
@@ -178,11 +178,13 @@ def _cylinder_along(start: NDArray[np.float64], end: NDArray[np.float64]) -> NDA
     return pose
 
 
-def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None) -> tuple[NDArray[np.intp], float]:
-    """Samples to key-frame and the frame rate that plays them at recorded speed (30 fps if unknown)."""
+def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None, limit: int = MAX_ANIMATION_FRAMES,
+                       ) -> tuple[NDArray[np.intp], float]:
+    """Samples to key-frame (at most ``limit``) and the frame rate that plays them at recorded speed
+    (30 fps if unknown)."""
     indices = np.arange(count)
-    if count > MAX_ANIMATION_FRAMES:
-        indices = np.unique(np.linspace(0, count - 1, MAX_ANIMATION_FRAMES).round().astype(np.intp))
+    if count > limit:
+        indices = np.unique(np.linspace(0, count - 1, limit).round().astype(np.intp))
     fps = float(ANIMATION_FPS)
     if timestamps_ns is not None and count > 1:
         duration = float(timestamps_ns[-1] - timestamps_ns[0]) * 1e-9
@@ -281,13 +283,15 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 
     arm = ArmVisual(viewer, data.calibrated, f"{ROOT}/arm", None)
     arm.display(data.q[0])
-    indices, fps = _animation_indices(data.sample_count, data.timestamps_ns)
     arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[:, :, :3, 3]
     extent.append(arm_points.reshape(-1, 3))
     deflected = _deflected_arm(viewer, data, scene, deflection_magnify, span, scale)
     if deflected is not None:
         extent.append(joint_frame_transforms(data.calibrated, deflected[_evenly(data.sample_count, 80)])[:, :, :3, 3]
                       .reshape(-1, 3))
+    # two animated arms: half the key frames each, so the page stays the same size
+    indices, fps = _animation_indices(data.sample_count, data.timestamps_ns,
+                                      MAX_ANIMATION_FRAMES // (1 if deflected is None else 2))
     if animate and data.sample_count > 1:
         animation = meshcat.animation.Animation(default_framerate=fps)
         arm.animation_frames(animation, data.q[indices])
