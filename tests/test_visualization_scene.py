@@ -136,10 +136,13 @@ def test_ik_view_marks_the_violated_joints():
         assert cell.note == "outside limits: joint " + ", ".join(map(str, violated))
 
 
-def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each_other_and_the_arms():
+@pytest.mark.parametrize("reachable", [True, False])
+def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each_other_and_the_arms(reachable):
     from powerball_pin.visualization.ik_view import _label_lines
 
     target = forward_kinematics_dh(MODEL, Q)
+    if not reachable:  # long reasons ("unreachable: the wrist centre is ...") must wrap, not widen the cards
+        target[:3, 3] = [0.3, 0.1, 0.9]
     result = solve_ik(MODEL, target, previous=Q + 0.03)
     window = RecordingWindow()
     scene = draw_ik_solutions(window.visualizer(), MODEL, result, target)
@@ -160,6 +163,10 @@ def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each
             assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, f"labels {a} and {b} overlap"
     for code, cell in scene.cells.items():
         lines = _label_lines(code, cell.note, cell.q)
+        assert " ".join(lines[3:len(lines) - (2 if cell.q is not None else 0)]) == cell.note
+        if cell.q is None:
+            assert not reachable and "unreachable" in cell.note
+            continue
         assert lines[-2] == "q1-3 " + " ".join(f"{v:+.2f}" for v in cell.q[:3])
         assert lines[-1] == "q4-6 " + " ".join(f"{v:+.2f}" for v in cell.q[3:]) + " rad"
         # no label covers any arm's joints (projected link origins) or its target triad

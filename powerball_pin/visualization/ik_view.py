@@ -13,6 +13,7 @@ joints named; codes without a solution get an empty cell with the reason.
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,8 @@ LABEL_TEXT_PIXELS = 18
 """Font size (pixels) of the smallest label text on the reference screen (its letters are ~12-16 px tall)."""
 SMALL_FONT_PIXELS = int(FONT_PIXELS * 0.7)
 VIEW_DIRECTION = (0.0, -1.0, 0.85)
+NOTE_WIDTH = 26
+"""Characters per line of a label's state note (e.g. the IK's reason), so four cards fit side by side."""
 SCREEN_REGION = (-0.97, 0.97, -0.95, 0.93)
 
 
@@ -118,9 +121,10 @@ def _triad(node, transform: NDArray[np.float64], length: float) -> None:
 
 
 def _label_lines(code: str, note: str, q: NDArray[np.float64] | None) -> list[str]:
-    """Code, its words (two lines), the state and the joint angles (rad, two lines)."""
+    """Code, its words (two lines), the state (wrapped at :data:`NOTE_WIDTH` characters) and the joint
+    angles (rad, two lines)."""
     words = describe(code).split(", ")
-    lines = [code, f"{words[0]}, {words[1]},", words[2], note]
+    lines = [code, f"{words[0]}, {words[1]},", words[2], *textwrap.wrap(note, NOTE_WIDTH)]
     if q is not None:
         lines += ["q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]), "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:])
                   + " rad"]
