@@ -4,7 +4,7 @@
 
 Writes a joint log (q and dq, 13 columns) and a tracker log (3 markers) with the project's
 writers into a temporary directory, then reads each in a fresh subprocess and prints the wall
-time and the child's peak resident memory next to the size of the arrays the log keeps. As a
+and CPU time and the child's peak resident memory (VmHWM, Linux) next to the size of the arrays the log keeps. As a
 baseline in the same run it reads the same files with a whole-file ``numpy.loadtxt`` (what a
 reader that does not chunk costs), and prints the ratios.
 """
@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 CHILD = r"""
-import resource, sys, time
+import sys, time
 kind, path = sys.argv[1], sys.argv[2]
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 if kind == "joints":
     from powerball_pin.measurement.readers.project_csv import read_joint_log
     log = read_joint_log(path)
@@ -36,16 +36,18 @@ else:
     import numpy as np
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     kept = data.nbytes
-elapsed = time.perf_counter() - start
-print(elapsed, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, kept)
+elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
+# VmHWM: the peak resident set of this process image (ru_maxrss would include the parent's before exec)
+peak = next(int(line.split()[1]) * 1024 for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(elapsed, cpu, peak, kept)
 """
 
 
-def _child(kind: str, path: Path) -> tuple[float, int, int]:
+def _child(kind: str, path: Path) -> tuple[float, float, int, int]:
     out = subprocess.run([sys.executable, "-c", CHILD, kind, str(path)], check=True, capture_output=True, text=True,
                          cwd=Path(__file__).resolve().parents[1])
-    elapsed, peak, kept = out.stdout.split()
-    return float(elapsed), int(peak), int(kept)
+    elapsed, cpu, peak, kept = out.stdout.split()
+    return float(elapsed), float(cpu), int(peak), int(kept)
 
 
 def main() -> None:
@@ -73,11 +75,12 @@ def main() -> None:
         print(f"wrote {n:,} joint rows ({joints.stat().st_size / 2**20:.0f} MiB) and {m:,} tracker frames "
               f"({tracker.stat().st_size / 2**20:.0f} MiB) in {time.perf_counter() - start:.1f} s")
         for kind, path in (("joints", joints), ("tracker", tracker)):
-            elapsed, peak, kept = _child(kind, path)
-            print(f"read_{kind[:-1] if kind == 'joints' else kind}_log: {elapsed:.1f} s, peak RSS "
+            elapsed, cpu, peak, kept = _child(kind, path)
+            print(f"read_{kind[:-1] if kind == 'joints' else kind}_log: {elapsed:.1f} s wall, {cpu:.1f} s CPU, peak RSS "
                   f"{peak / 2**20:.0f} MiB, arrays kept {kept / 2**20:.0f} MiB")
-        elapsed, peak, kept = _child("loadtxt", joints)
-        print(f"baseline whole-file numpy.loadtxt of the joint log: {elapsed:.1f} s, peak RSS {peak / 2**20:.0f} MiB")
+        elapsed, cpu, peak, kept = _child("loadtxt", joints)
+        print(f"baseline whole-file numpy.loadtxt of the joint log (all floats, so not exact ns): {elapsed:.1f} s "
+              f"wall, {cpu:.1f} s CPU, peak RSS {peak / 2**20:.0f} MiB")
 
 
 if __name__ == "__main__":
