@@ -13,6 +13,7 @@ from vendor_files import write_c3d, write_motive, write_points, write_qualisys, 
 from powerball_pin.cli import main
 from powerball_pin.measurement.logs import RecordingError, TrackerLog
 from powerball_pin.measurement.readers.formats import detect_format, read_tracker_file
+from powerball_pin.measurement.readers.project_csv import read_joint_log
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.measurement.writers import write_joint_log
 
@@ -232,3 +233,25 @@ def test_calibration_through_a_point_list_matches_the_project_csv(tmp_path):
     assert _held_out(tmp_path / "b") == pytest.approx(_held_out(tmp_path / "a"), rel=0.02)
     report = json.loads((tmp_path / "b" / "report.json").read_text())
     assert report["delay_s"] == 0.0
+
+
+def test_convert_reads_joints_and_poses_from_a_ros_bag(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    from test_recording import _joint_log, _tracker_log, _write_bag
+
+    rng = np.random.default_rng(5)
+    joints, tracker = _joint_log(rng, count=30), _tracker_log(rng, count=20, quaternions=True)
+    bag = tmp_path / "run.bag"
+    _write_bag(bag, 1, joints, tracker, ["/tracker/tool_a/pose", "/tracker/tool_b/pose", "/tracker/m3"])
+    out = tmp_path / "out"
+    assert main(["convert", "--joints", str(bag), "--joint-topic", "/joint_states", "--tracker", str(bag),
+                 "--markers", "m3,tool_a", "-o", str(out)]) == 0
+    assert "ROS bag (PoseStamped topics) (detected from its header)" in capsys.readouterr().err
+    back, _ = read_tracker_file(out / "tracker.csv")
+    assert back.log.marker_names == ["m3", "tool_a"]
+    frames = tracker.visible.any(axis=1)
+    np.testing.assert_array_equal(back.log.positions[:, 1], tracker.positions[frames][:, 0])
+    np.testing.assert_array_equal(read_joint_log(out / "joints.csv").timestamps_ns, joints.timestamps_ns)
+    assert main(["convert", "--joints", str(out / "joints.csv"), "--joint-topic", "/x", "--tracker", str(bag), "-o",
+                 str(tmp_path / "o2")]) == 2
+    assert "--joint-topic is for ROS bags" in capsys.readouterr().err
