@@ -255,3 +255,40 @@ def test_convert_reads_joints_and_poses_from_a_ros_bag(tmp_path, capsys):
     assert main(["convert", "--joints", str(out / "joints.csv"), "--joint-topic", "/x", "--tracker", str(bag), "-o",
                  str(tmp_path / "o2")]) == 2
     assert "--joint-topic is for ROS bags" in capsys.readouterr().err
+
+
+SMALL = simulate_dataset(SimulationSettings(seed=8, sequence="static-poses", pose_count=3, tracker_jitter_s=0.0)).tracker
+
+
+@pytest.mark.parametrize("fmt", ["motive", "vicon", "qualisys", "points"])
+def test_damaged_exports_raise_a_recording_error_never_a_traceback(tmp_path_factory, fmt):
+    """Cells and lines of a valid export replaced by hostile text: the reader reads it or raises RecordingError."""
+    hypothesis = pytest.importorskip("hypothesis")
+    from hypothesis import strategies as st
+
+    directory = tmp_path_factory.mktemp(f"damaged_{fmt}")
+    clean = directory / "clean"
+    log = TrackerLog(np.arange(len(SMALL), dtype=np.int64) * 10_000_000, SMALL.marker_names, SMALL.positions)
+    {"motive": lambda: write_motive(clean, log, 100.0, rigid_body="tool"), "vicon": lambda: write_vicon(clean, log, 100),
+     "qualisys": lambda: write_qualisys(clean, log, 100.0), "points": lambda: write_points(clean, log)}[fmt]()
+    lines = clean.read_text().splitlines()
+    junk = st.sampled_from(["", "nan", "inf", "-1e400", "1e300", "x", '"', "\t", ",", "0", "-0.5", "9" * 30,
+                            "Frame", "Trajectories", "NO_OF_FRAMES", "\ufeff", "\x00", "é"])
+
+    @hypothesis.settings(max_examples=60, deadline=None, derandomize=True)
+    @hypothesis.given(st.lists(st.tuples(st.integers(0, len(lines) - 1), st.integers(0, 40), junk), min_size=1,
+                               max_size=4), st.booleans())
+    def check(edits, cut):
+        damaged = list(lines)
+        for row, cell, text in edits:
+            cells = damaged[row].split("\t" if fmt == "qualisys" else ",")
+            cells[cell % len(cells)] = text
+            damaged[row] = ("\t" if fmt == "qualisys" else ",").join(cells)
+        path = directory / "damaged"
+        path.write_text("\n".join(damaged[: len(damaged) - 1] if cut else damaged) + "\n", encoding="utf-8")
+        try:
+            read_tracker_file(path, fmt)
+        except RecordingError:
+            pass
+
+    check()

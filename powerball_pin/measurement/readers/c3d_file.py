@@ -11,6 +11,7 @@ frame; C3D holds no absolute start time.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 
@@ -69,10 +70,12 @@ def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absol
         raise RecordingError(f"{source}: the C3D file has no 3D points")
     if length_unit is None and not units:
         raise RecordingError(f"{source}: no POINT:UNITS parameter; pass the unit (--length-unit)")
+    if not (rate > 0 and math.isfinite(rate)):
+        raise RecordingError(f"{source}: POINT:RATE {rate:g} is not a positive number")
     short, scale = length_scale(length_unit or units, source, "POINT:UNITS: ")
     positions *= scale
     check_plausible(positions, source, short)
-    times = frame_times_ns(frames, rate, float(first), 0)
+    times = frame_times_ns(frames, rate, float(first), 0, source)
     check_increasing(times, None, source)
     notes = [f"lengths in {short} ({'given' if length_unit else 'POINT:UNITS'}), converted to m",
              "gaps: negative residual, read as lost",

@@ -61,12 +61,16 @@ def length_scale(unit: str, source: str, where: str = "") -> tuple[str, float]:
     return short, LENGTH_UNITS[short]
 
 
-def frame_times_ns(frames: NDArray[np.float64], rate_hz: float, first_frame: float, start_ns: int) -> NDArray[np.int64]:
+def frame_times_ns(frames: NDArray[np.float64], rate_hz: float, first_frame: float, start_ns: int,
+                   source: str = "tracker export") -> NDArray[np.int64]:
     """``start_ns + round((frame - first_frame) / rate_hz * 1e9)`` as int64 nanoseconds."""
     if not (rate_hz > 0 and np.isfinite(rate_hz)):
-        raise RecordingError(f"frame rate must be positive, got {rate_hz!r}")
-    offsets = np.round((np.asarray(frames, dtype=float) - first_frame) * (1e9 / rate_hz)).astype(np.int64)
-    return offsets + np.int64(start_ns)
+        raise RecordingError(f"{source}: frame rate must be positive and finite, got {rate_hz!r}")
+    offsets = np.round((np.asarray(frames, dtype=float) - first_frame) * (1e9 / rate_hz))
+    if offsets.size and not np.all(np.abs(offsets) < 4e18):
+        raise RecordingError(f"{source}: frame numbers up to {np.nanmax(np.abs(frames)):.4g} at {rate_hz:g} Hz give times beyond "
+                             "the int64 nanosecond range")
+    return offsets.astype(np.int64) + np.int64(start_ns)
 
 
 def local_time_ns(text: str, formats: tuple[str, ...]) -> int | None:

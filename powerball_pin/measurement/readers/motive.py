@@ -159,13 +159,13 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
         if parsed is not None:
             start_ns, absolute = parsed, True
     if rate and np.all(np.isfinite(frames)):
-        times = frame_times_ns(frames, rate, 0.0, start_ns)
+        times = frame_times_ns(frames, rate, 0.0, start_ns, source)
         notes.append(f"time from frame numbers at the Export Frame Rate {rate:g} Hz")
     else:
         seconds = body.values[:, 1]
         if not np.all(np.isfinite(seconds)):
             raise RecordingError(f"{source}: no frame rate in line 1 and the Time (Seconds) column has gaps")
-        times = start_ns + np.round(seconds * 1e9).astype(np.int64)
+        times = frame_times_ns(seconds, 1.0, 0.0, start_ns, source)  # seconds x 1e9
         notes.append("time from the Time (Seconds) column")
     notes.append(f"absolute start: Capture Start Time {meta['Capture Start Time']} (local time, this machine's zone)"
                  if absolute else "no absolute start used: times are from the take's start")

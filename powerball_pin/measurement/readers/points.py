@@ -108,7 +108,7 @@ def _pose(cell: str, source: str, number: int) -> int:
     except ValueError:
         raise RecordingError(f"{source}: line {number}, column 'pose': {cell[:40]!r} is not an integer "
                              f"pose index") from None
-    if not -(2**53) < value < 2**53:
+    if not -(10**9) < value < 10**9:
         raise RecordingError(f"{source}: line {number}, column 'pose': {cell[:40]!r} is out of range")
     return value
 

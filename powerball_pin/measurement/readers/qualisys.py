@@ -27,6 +27,7 @@ machine's zone; QTM itself warns that it marks the start only roughly) when
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -95,8 +96,8 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
             raise RecordingError(f"{source}: line {lines['FREQUENCY']}: FREQUENCY "
                                  f"{' '.join(header['FREQUENCY'])[:20]!r} is not a number (EXT timebase: "
                                  "re-export with a fixed frequency)") from None
-        if not rate > 0:
-            raise RecordingError(f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not positive")
+        if not (rate > 0 and math.isfinite(rate)):
+            raise RecordingError(f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not a positive number")
         first = handle.readline()
         handle.seek(position)
         cells = first.rstrip("\r\n").split("\t") if first else []
@@ -133,7 +134,7 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
         parsed = local_time_ns(stamp[0], TIME_STAMP_FORMATS)
         if parsed is not None:
             start_ns, absolute = parsed, True
-    times = frame_times_ns(frames, rate, 1.0, start_ns)
+    times = frame_times_ns(frames, rate, 1.0, start_ns, source)
     check_increasing(times, body.lines, source)
     declared = header.get("NO_OF_FRAMES", [""])[0]
     notes = [f"lengths in {short} ({'given' if length_unit else 'QTM TSV unit'}), converted to m",

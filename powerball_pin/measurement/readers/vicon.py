@@ -20,6 +20,7 @@ are from the capture's first frame.
 from __future__ import annotations
 
 import csv
+import math
 import os
 
 import numpy as np
@@ -69,8 +70,8 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
         except (ValueError, IndexError):
             raise RecordingError(f"{source}: line {found + 1}: expected the frame rate (Hz) under "
                                  f"'{SECTION}', got {','.join(rate_cells)[:40]!r}") from None
-        if not rate > 0:
-            raise RecordingError(f"{source}: line {found + 1}: frame rate {rate:g} Hz is not positive")
+        if not (rate > 0 and math.isfinite(rate)):
+            raise RecordingError(f"{source}: line {found + 1}: frame rate {rate:g} Hz is not a positive number")
         if axis_cells[:2] != ["Frame", "Sub Frame"]:
             raise RecordingError(f"{source}: line {found + 3}: expected 'Frame,Sub Frame,X,Y,Z,...', got "
                                  f"{','.join(axis_cells)[:60]!r}")
@@ -103,7 +104,7 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
         row = int(np.argmax(~(np.isfinite(frames) & np.isfinite(sub_frames))))
         raise RecordingError(f"{source}: line {body.lines[row]}: Frame and Sub Frame must be numbers")
     per_frame = float(sub_frames.max()) + 1.0
-    times = frame_times_ns(frames + sub_frames / per_frame, rate, 1.0, 0)
+    times = frame_times_ns(frames + sub_frames / per_frame, rate, 1.0, 0, source)
     check_increasing(times, body.lines, source)
     notes = [f"lengths in {short} ({'given' if length_unit else 'units row'}), converted to m",
              f"time from Frame and Sub Frame at {rate:g} Hz, frame 1 = 0 s",
