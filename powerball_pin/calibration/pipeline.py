@@ -29,12 +29,14 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import CalibrationError
-from ..model.robot_model import RobotModel
+from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
+from ..model.transforms import transform_from_rotation_translation
 from .alignment import align_frames
 from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
 from .identifiability import (
@@ -44,13 +46,25 @@ from .identifiability import (
     analyse_identifiability,
     regressor_conditioning,
 )
-from .measurement_model import MarkerMeasurementModel
+from .measurement_model import MarkerMeasurementModel, gravity_torques_for, mass_model_for
+from .model_selection import (
+    DEFAULT_ALPHA,
+    DEFAULT_FOLDS,
+    SELECTION_TEST,
+    ModelSelection,
+    fold_of_samples,
+    select_groups,
+    term_reasons,
+)
 from .observations import MarkerObservations, central_difference_velocities
 from .parameters import DELAY_PARAMETER_NAME, DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
-from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt, solve_least_squares
-from .validation import ErrorStatistics, covariance, robust_sigma, time_block_split
+from .solvers import ROBUST_LOSSES, SolverResult, levenberg_marquardt
+from .validation import ErrorStatistics, covariance_from_normal, robust_sigma, time_block_split
 
 MIN_SAMPLES = 20
+FOLD_COST_TOLERANCE = 1e-4
+"""Relative cost change that ends a cross-validation fold's fit: it starts at the model's fit on all training
+samples, a Gauss-Newton step or two from the fold's optimum, and its held-out error is all that is used."""
 LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
 DISABLED_DELAY_REASON = "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
 Progress = Callable[[str], None]
@@ -61,7 +75,6 @@ class CalibrationOptions:
     """Choices of the calibration; lengths in metres, angles in radians."""
 
     loss: str = "soft_l1"
-    solver: str = "lm"  # lm (our Levenberg-Marquardt) | scipy (scipy.optimize.least_squares)
     f_scale: float | None = None  # robust loss scale (m); None: 3 x the robust noise estimate
     start: str = "auto"  # auto | cpa | kabsch
     holdout_fraction: float = 0.2
@@ -75,18 +88,38 @@ class CalibrationOptions:
     physical_angle_bound: float = math.radians(5.0)
     estimate_delay: bool = True  # residual joint-to-tracker delay, when the samples have joint velocities
     velocity_limit_factor: float = 1.5  # |qdot| beyond this x the joint velocity limit: no usable velocity
+    compliance: str | tuple[int, ...] = "auto"  # auto | none | all | joint numbers (1-based) to estimate
+    beta: str = "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
+    selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
+    selection_alpha: float = DEFAULT_ALPHA  # significance of the one-sided paired t-test behind "auto"
+    selection_blocks: int = 50  # time blocks of the training samples, the pairs of that test
+    threads: int | None = 1  # BLAS threads during the calibration (None: the libraries' default)
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
             raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
-        if self.solver not in ("lm", "scipy"):
-            raise CalibrationError(f"solver must be lm or scipy, got {self.solver!r}")
         if self.start not in ("auto", "cpa", "kabsch"):
             raise CalibrationError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
             raise CalibrationError(f"f_scale must be positive metres, got {self.f_scale}")
         if not self.velocity_limit_factor > 0:
             raise CalibrationError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
+        if self.beta not in ("auto", "none", "on"):
+            raise CalibrationError(f"beta must be auto, none or on, got {self.beta!r}")
+        if isinstance(self.compliance, str):
+            if self.compliance not in ("auto", "none", "all"):
+                raise CalibrationError(f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}")
+        else:
+            joints = tuple(int(j) for j in self.compliance)
+            if not joints or any(j < 1 or j > 6 for j in joints):
+                raise CalibrationError(f"compliance joints must be numbers 1..6, got {self.compliance!r}")
+            object.__setattr__(self, "compliance", joints)
+        if self.threads is not None and self.threads < 1:
+            raise CalibrationError(f"threads must be a positive count or None, got {self.threads}")
+        if self.selection_folds < 2:
+            raise CalibrationError(f"selection_folds must be at least 2, got {self.selection_folds}")
+        if not 0.0 < self.selection_alpha < 1.0:
+            raise CalibrationError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
 
 
 @dataclass
@@ -130,6 +163,38 @@ class CalibrationResult:
     """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
     samples_with_velocity: int = 0
     """Samples with a usable, non-zero joint velocity (the others have a zero delay column)."""
+    gravity_torques: NDArray[np.float64] | None = None
+    """g(q) (N, 6) N m of the samples at the starting model, behind the compliance columns."""
+    holdout_geometric: ErrorStatistics | None = None
+    """Held-out errors of the geometric model (no beta, no compliance) fitted to the training samples."""
+    model_selection: ModelSelection | None = None
+    effective_compliance: bool = False
+    """True when the torques came from the lumped-mass estimate (no inertial data): compliances are effective."""
+
+    def _block(self, kind: str) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        part = self.space.beta_slice if kind == "beta" else self.space.compliance_slice
+        if part is None:
+            return np.zeros(6), np.full(6, np.nan), np.zeros(6, dtype=bool)
+        return self.vector[part], self.std[part], self.space.free[part]
+
+    @property
+    def beta(self) -> NDArray[np.float64]:
+        """Hayati beta per joint (rad), estimated or at the start value."""
+        return self._block("beta")[0]
+
+    @property
+    def compliance(self) -> NDArray[np.float64]:
+        """Joint compliance (rad/Nm), estimated or at the start value."""
+        return self._block("compliance")[0]
+
+    @property
+    def compliance_std(self) -> NDArray[np.float64]:
+        """Standard deviation of the compliances (rad/Nm), NaN where not estimated."""
+        return self._block("compliance")[1]
+
+    @property
+    def beta_std(self) -> NDArray[np.float64]:
+        return self._block("beta")[1]
     held_out_indices: NDArray[np.intp] | None = None
     """Indices of the held-out samples (rows of ``observations``), for the plots."""
 
@@ -195,17 +260,17 @@ def _wrap_angles_near(vector: NDArray, reference: NDArray) -> NDArray:
 
 def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: CalibrationOptions,
                 progress: Progress | None, label: str, scale: float | None = None, stages: int = 2,
-                ) -> tuple[SolverResult, float | None]:
+                cost_tolerance: float = 1e-7) -> tuple[SolverResult, float | None]:
     """Fit with the chosen loss; returns (result, robust scale used).
 
     A robust loss without a given scale runs ``stages`` solves, the scale being
     3 x the robust noise estimate of the residuals at the start of each.
     """
+    solve = partial(levenberg_marquardt, cost_tolerance=cost_tolerance)
     def report(iteration: int, rms: float) -> None:
         if progress is not None:
             progress(f"{label}: iteration {iteration}, RMS error {rms * 1000:.4f} mm")
 
-    solve = levenberg_marquardt if options.solver == "lm" else solve_least_squares
     if options.loss == "linear":
         return solve(measurement, start, "linear", max_iterations=options.max_iterations, progress=report), None
     fixed_scale = options.f_scale if options.f_scale is not None else scale
@@ -229,11 +294,10 @@ def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: Ca
 
 
 def _frames_only(space: ParameterSpace) -> ParameterSpace:
-    free = space.free.copy()
-    free[:DH_PARAMETER_COUNT] = False
-    if space.delay_index is not None:
-        free[space.delay_index] = False
-    return space.with_free(free)
+    """Only the camera pose and the marker offsets free."""
+    free = np.zeros(space.size, dtype=bool)
+    free[DH_PARAMETER_COUNT:DH_PARAMETER_COUNT + 6 + 3 * space.marker_count] = True
+    return space.with_free(free & space.free)
 
 
 def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limit_factor: float = 1.5,
@@ -267,10 +331,49 @@ def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limi
     return observations.with_velocities(dq), source, note
 
 
+def _delayed_angles(measurement: MarkerMeasurementModel, state: CalibrationState) -> NDArray[np.float64]:
+    """q0 - qdot delta: the joint angles as commanded, with the residual delay but without the deflection."""
+    return measurement.joint_angles(replace(state, compliance=np.zeros(6)))
+
+
+def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names: tuple[str, ...],
+                     mass_model: RobotModel | None = None) -> RobotModel:
+    """The nominal model with the estimated DH values, betas and compliances, its frames and the marker frames.
+
+    Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
+    ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the same name
+    is replaced. ``mass_model`` supplies the inertials when the compliances refer to its (lumped) masses.
+    """
+    model = nominal.with_dh_table(state.dh_table).with_betas(state.beta).with_compliances(state.compliance)
+    if mass_model is not None:
+        model = model.with_inertials(tuple(joint.inertial for joint in mass_model.joints))
+    markers = tuple(FixedFrame(name, FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
+                    for name, offset in zip(marker_names, state.marker_offsets, strict=True))
+    kept = tuple(frame for frame in nominal.frames if frame.name not in marker_names)
+    return replace(model.with_frames(kept + markers), name=f"{nominal.name}_calibrated")
+
+
 def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions | None = None,
               progress: Progress | None = None) -> CalibrationResult:
-    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``)."""
+    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``).
+
+    BLAS runs with ``options.threads`` threads (default 1, threadpoolctl): the
+    normal matrices are a few dozen columns wide, so more threads only add
+    synchronisation, and on a shared machine they oversubscribe the cores
+    (10,000 samples: 1.7 s with one thread, 21.7 s with OpenBLAS's default
+    beside other processes). ``threads=None`` leaves the libraries' default.
+    """
     options = options or CalibrationOptions()
+    if options.threads is None:
+        return _calibrate(samples, nominal, options, progress)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=options.threads):
+        return _calibrate(samples, nominal, options, progress)
+
+
+def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions,
+               progress: Progress | None) -> CalibrationResult:
     began = time.perf_counter()
     say = progress or (lambda _message: None)
     observations = MarkerObservations.from_samples(samples)
@@ -304,21 +407,26 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
             notes.append(f"Circle Point Analysis not used ({error}); camera pose from a Kabsch fit")
     say(f"start: camera pose from {start_method.replace('_', ' ')}")
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
-    start_state = CalibrationState(dh_nominal, camera, offsets)
-    space = ParameterSpace(start_state, observations.marker_names, delay=True)
+    start_state = CalibrationState(dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances())
+    space = ParameterSpace(start_state, observations.marker_names, delay=True, beta=True, compliance=True)
+    beta_part, compliance_part = space.beta_slice, space.compliance_slice
+    assert beta_part is not None and compliance_part is not None
     start_vector = space.pack(start_state)
+    mass_model = mass_model_for(nominal)
+    # g(q) once, at the starting model (not needed when the compliances are neither estimated nor given)
+    with_torques = options.compliance != "none" or bool(np.any(start_state.compliance))
+    torques = gravity_torques_for(nominal, observations.q) if with_torques else np.zeros_like(observations.q)
 
-    measurement_all = MarkerMeasurementModel(nominal, observations, space)
-    preset = {}
+    measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
+    preset = term_reasons(nominal, space, torques, options.beta, options.compliance)
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:
         preset[DELAY_PARAMETER_NAME] = NO_VELOCITY_REASON
     identifiability = analyse_identifiability(
-        measurement_all.jacobian(start_vector), space, options.identifiability_tolerance, forced_fixed=options.fixed,
+        measurement_all.normal_equations(start_vector, free_only=False)[0], space, options.identifiability_tolerance, forced_fixed=options.fixed,
         measured_points=observations.measurement_count, fixed_reasons=preset)
     space = space.with_free(identifiability.free)
-    measurement_all = MarkerMeasurementModel(nominal, observations, space)
     say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
     if observations.measurement_count * 3 < 2 * space.free.sum():
         raise CalibrationError(f"too few samples: {observations.measurement_count} marker positions for "
@@ -329,16 +437,91 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     train_obs = observations.subset(training)
     if train_obs.measurement_count == 0:
         raise CalibrationError("no marker is seen in the training samples")
-    measurement_train = MarkerMeasurementModel(nominal, train_obs, space)
-    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space)), start_vector,
-                              options, progress, "nominal DH, aligning camera and markers", stages=1)
-    training_fit, scale = _robust_fit(measurement_train, baseline.vector, options, progress, "training fit")
+    train_torques = torques[training]
+    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
+                              start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
+    groups = {}
+    base_free = space.free.copy()
+    for kind, part in (("beta", beta_part), ("compliance", compliance_part)):
+        indices = np.arange(part.start, part.stop)[space.free[part]]
+        if getattr(options, kind) == "auto" and indices.size:
+            groups[kind] = indices
+            base_free[indices] = False
+    geometric_free = base_free.copy()
+    geometric_free[beta_part] = False
+    geometric_free[compliance_part] = False
+    # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes first
+    first_free = geometric_free if groups or np.array_equal(base_free, geometric_free) else base_free
+    first_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(first_free),
+                                                          train_torques),
+                                   baseline.vector, options, progress,
+                                   "training fit" + (", geometric model" if first_free is geometric_free else ""))
+    fits: dict[bytes, SolverResult] = {first_free.tobytes(): first_fit}
+    geometric_fit = first_fit if first_free is geometric_free else None
 
+    def training_fit_of(free: NDArray[np.bool_]) -> SolverResult:
+        key = free.tobytes()
+        if key not in fits:
+            label = "training fit, " + ", ".join(sorted({space.kind(int(i)) for i in np.flatnonzero(free & ~geometric_free)}))
+            fits[key] = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
+                                    first_fit.vector, options, progress, label, scale=scale)[0]
+        return fits[key]
+
+    selection = ModelSelection("explicit" if not groups else "auto", [])
+    chosen_free = base_free
+    if groups:
+        fold, block = fold_of_samples(train_obs.sample_count, options.selection_folds, options.selection_blocks)
+
+        def fold_errors(free: NDArray[np.bool_]) -> NDArray[np.float64]:
+            start = training_fit_of(free).vector
+            fold_space = space.with_free(free)
+            squared = np.full(train_obs.sample_count, np.nan)
+            for f in range(options.selection_folds):
+                inside, outside = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
+                fit = _robust_fit(MarkerMeasurementModel(nominal, train_obs.subset(inside), fold_space,
+                                                         train_torques[inside]), start, options, None, "fold",
+                                  scale=scale, cost_tolerance=FOLD_COST_TOLERANCE)[0]
+                test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space, train_torques[outside])
+                error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
+                sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
+                counts = np.bincount(test.sample_index, minlength=outside.size)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    squared[outside] = sums / counts
+            return squared
+
+        say(f"model selection: {options.selection_folds}-fold cross-validation of "
+            f"{', '.join(groups)} ({SELECTION_TEST}, alpha {options.selection_alpha:g})")
+        chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
+                                               options.selection_folds)
+        for candidate in selection.candidates:
+            say(f"  {candidate.name}: cross-validated RMS {candidate.rms_m * 1e3:.4f} mm"
+                + ("" if candidate.p_value is None else f", p = {candidate.p_value:.3g}"
+                   + (" (kept)" if candidate.kept else " (not kept)")))
+        for kind, indices in groups.items():
+            if kind not in selection.chosen:
+                score = [c for c in selection.candidates if c.name.endswith(f" + {kind}")][-1]
+                for i in indices:
+                    identifiability.fixed_reasons[space.names[i]] = (
+                        f"not kept by the model selection: the cross-validated error did not drop beyond noise "
+                        f"(p = {score.p_value:.3g} >= {options.selection_alpha:g})")
+    space = space.with_free(chosen_free)
+    for i in np.arange(beta_part.start, beta_part.stop)[space.free[beta_part]]:
+        joint = i - beta_part.start + 1
+        notes.append(f"{space.names[i]} (Hayati, rotation about the y axis of DH frame {joint}) estimated in place of "
+                     f"the redundant d: axes {joint} and {joint + 1} are within 1 deg of parallel")
+    training_fit = training_fit_of(chosen_free)
+    measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
+
+    holdout_geometric = None
     if held_out.size:
-        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space)
+        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, torques[held_out])
         holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
         holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
-        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, {holdout_after.rms * 1000:.3f} mm after")
+        if geometric_fit is not None:
+            holdout_geometric = ErrorStatistics.of(test_model.errors(geometric_fit.vector))
+        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, "
+            + ("" if holdout_geometric is None else f"{holdout_geometric.rms * 1000:.3f} mm geometric, ")
+            + f"{holdout_after.rms * 1000:.3f} mm after")
     else:
         holdout_before = holdout_after = ErrorStatistics.of(np.zeros((0, 3)))
 
@@ -350,13 +533,22 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
     norms = np.linalg.norm(residuals.reshape(-1, 3), axis=1)
     inlier_points = norms <= options.outlier_sigma * max(sigma_robust, 1e-12) * math.sqrt(3)
     inlier_rows = np.repeat(inlier_points, 3)
-    J_free = measurement_all.jacobian(vector)[:, space.free]
-    cov, sigma = covariance(J_free[inlier_rows], residuals[inlier_rows])
+    normal_inliers, _ = measurement_all.normal_equations(vector, weights=inlier_rows.astype(float))
+    cov, sigma = covariance_from_normal(normal_inliers, float(np.sum(residuals[inlier_rows] ** 2)),
+                                        int(inlier_rows.sum()))
     std = np.full(space.size, np.nan)
     std[space.free] = np.sqrt(np.diag(cov))
-    condition, o1, _ = regressor_conditioning(J_free, observations.measurement_count)
-    baseline_all = MarkerMeasurementModel(nominal, observations, space).errors(baseline.vector)
-    model = replace(nominal.with_dh_table(state.dh_table), name=f"{nominal.name}_calibrated")
+    normal_all, _ = measurement_all.normal_equations(vector)
+    condition, o1, _ = regressor_conditioning(normal_all, observations.measurement_count)
+    baseline_all = measurement_all.errors(baseline.vector)
+    compliance_estimated = bool(space.free[compliance_part].any())
+    effective = compliance_estimated and not nominal.has_inertials
+    model = calibrated_model(nominal, state, observations.marker_names,
+                             mass_model if effective else None)
+    if effective:
+        notes.append("no inertial data in the nominal model: the gravity torques come from the lumped-mass estimate "
+                     "from the DH lengths, so the compliances are effective values (right deflections, not physical "
+                     "stiffnesses); the calibrated model carries those estimated inertials")
     deviation = state.dh_table - dh_nominal
     implausible = []
     for i in range(6):
@@ -365,7 +557,16 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
             if abs(deviation[i, c]) > bound:
                 implausible.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
                                    f"from nominal (bound {bound:.3g})")
+    for i in range(6):
+        if abs(state.beta[i] - start_state.beta[i]) > options.physical_angle_bound:
+            implausible.append(f"beta_{i + 1} moved {state.beta[i] - start_state.beta[i]:+.4g} rad from nominal "
+                               f"(bound {options.physical_angle_bound:.3g})")
     warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
+    for j in np.flatnonzero(space.free[compliance_part]):
+        value, spread = vector[compliance_part][j], std[compliance_part][j]
+        if value < -3.0 * spread:
+            warnings.append(f"compliance_{j + 1} = {value:.3g} rad/Nm is negative beyond 3 sigma ({spread:.2g}): "
+                            "a joint does not stiffen under load; check the masses and the base orientation")
     delay_index = space.delay_index
     if delay_index is not None and space.free[delay_index]:
         residual_delay = float(vector[delay_index])
@@ -375,7 +576,7 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
                             "q0 - qdot delta: rebuild the samples with the corrected delay and calibrate again")
     # the samples as calibrated: q0 - qdot delta, without velocities (so the result's space and vector reproduce
     # errors_after from them, and the delay is not applied twice)
-    as_calibrated = MarkerObservations(measurement_all.joint_angles(state), observations.positions,
+    as_calibrated = MarkerObservations(_delayed_angles(measurement_all, state), observations.positions,
                                        observations.marker_names, observations.timestamps_ns)
     result = CalibrationResult(
         model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
@@ -388,6 +589,8 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
         notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
+        gravity_torques=torques if with_torques else None, holdout_geometric=holdout_geometric, model_selection=selection,
+        effective_compliance=effective,
         held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
         f"{result.errors_after.rms * 1000:.3f} mm after")
