@@ -45,8 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
     export.add_argument("--force", action="store_true", help="ros-package: write into a non-empty directory")
     export.add_argument("--approximate", action="store_true",
-                        help="opw: write the nearest OPW parameters for a model OPW cannot represent, "
-                        "with warnings listing what was dropped")
+                        help="opw: write the nearest OPW parameters for a model OPW cannot represent (a gauge-fixed "
+                        "fit: c1, c4 and the offsets stay the arm's), with warnings listing what was dropped and "
+                        "the flange error of the opw_kinematics_* keys alone and with the base/tool transforms")
     export.set_defaults(func=run_export)
 
 
