@@ -47,9 +47,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         result = args.func(args)
-    except KeyboardInterrupt:
-        print("powerball: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
+        print(f"powerball: {interrupt or 'interrupted'}", file=sys.stderr)
+        return int(getattr(interrupt, "exit_status", 130))
     except (CliError, ValueError, KeyError, OSError, RuntimeError) as error:
         if os.environ.get("POWERBALL_DEBUG"):
             raise

@@ -15,9 +15,19 @@ import sys
 
 import numpy as np
 
+from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
 
 DEFAULT_NODE_IDS = "3,4,5,6,7,8"
+MAX_DWELL_S = 600.0
+MAX_AMPLITUDE_SCALE = 2.0
+
+
+def _in_range(name: str, value: float, low: float, high: float, low_open: bool = False) -> None:
+    """One line naming the flag when ``value`` is outside ``[low, high]`` (``(low, high]`` if ``low_open``)."""
+    if value < low or value > high or (low_open and value == low):
+        bracket = "(" if low_open else "["
+        raise CliError(f"{name} must be in {bracket}{low:g}, {high:g}], got {value:g}")
 
 
 def _node_ids(text: str) -> tuple[int, ...]:
@@ -33,13 +43,14 @@ def _add_bus_arguments(parser: argparse.ArgumentParser) -> None:
                         help="python-can interface: socketcan, virtual (the simulated arm), pcan, kvaser, ... "
                         "(default: socketcan)")
     parser.add_argument("--channel", default="can0", help="CAN channel (default: can0)")
-    parser.add_argument("--bitrate", type=int, default=500_000, help="bit/s (default: 500000)")
+    parser.add_argument("--bitrate", type=int, default=500_000, help="bit/s, 10000..1000000 (default: 500000)")
     parser.add_argument("--node-ids", type=_node_ids, default=_node_ids(DEFAULT_NODE_IDS),
                         help=f"CANopen node ids of joints 1..6 (default: {DEFAULT_NODE_IDS})")
     parser.add_argument("--sync-period", type=finite_float, default=0.01, metavar="S",
                         help="SYNC / set-point period in seconds (default: 0.01)")
     parser.add_argument("--feedback-limit", type=finite_float, default=0.1, metavar="S",
-                        help="quick stop when any node's feedback is older than this (default: 0.1 s)")
+                        help="quick stop when any node's feedback is older than this, SYNC period..2 s "
+                        "(default: 0.1 s)")
     add_model_argument(parser)
 
 
@@ -50,12 +61,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     commands.required = True
     run = commands.add_parser("run-sequence", help="run the calibration sequence open loop and record the joints")
     _add_bus_arguments(run)
-    run.add_argument("--record", metavar="FILE", help="joint log to write (CSV: timestamp_ns, q1..q6 rad, dq1..dq6)")
+    run.add_argument("--record", metavar="FILE", help="joint log to write (CSV: timestamp_ns, q1..q6 rad, dq1..dq6); "
+                     "written as FILE.partial and renamed when the run ends")
     run.add_argument("--velocity-scale", type=finite_float, default=0.5,
-                     help="peak speed of each move as a fraction of the velocity limit (default: 0.5)")
+                     help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5)")
     run.add_argument("--amplitude-scale", type=finite_float, default=1.0,
-                     help="scale of the default per-joint amplitudes (default: 1)")
-    run.add_argument("--dwell", type=finite_float, default=1.0, metavar="S", help="rest between moves (default: 1 s)")
+                     help=f"scale of the default per-joint amplitudes, (0, {MAX_AMPLITUDE_SCALE:g}] (default: 1)")
+    run.add_argument("--dwell", type=finite_float, default=1.0, metavar="S",
+                     help=f"rest between moves, 0..{MAX_DWELL_S:g} s (default: 1 s)")
+    run.add_argument("--recover-limits", action="store_true",
+                     help="if a joint is outside the model's limits, enable anyway and move it back inside at "
+                     "25%% of its velocity limit (default: refuse to enable, naming the joint)")
     run.set_defaults(func=run_sequence)
     status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
     _add_bus_arguments(status)
@@ -63,10 +79,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace):
+    """The bus settings, checked (ranges, node ids) before anything touches the bus."""
     from ..can.arm import ArmConfig
 
     return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
                      node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+
+
+@contextlib.contextmanager
+def _bus_errors(args: argparse.Namespace):
+    """A CAN failure (bus-off, lost interface) as one line naming the bus (exit 2), after the arm's clean-up."""
+    import can
+
+    try:
+        yield
+    except can.CanError as error:
+        raise CliError(f"CAN bus {args.interface} {args.channel} failed: {error}") from error
 
 
 def _simulation(args: argparse.Namespace):
@@ -86,16 +114,25 @@ def _quiet_library_logging() -> None:
 
 def run_sequence(args: argparse.Namespace) -> int:
     from ..can.arm import Arm
+    from ..can.recorder import check_writable
     from ..motion.sequences import DEFAULT_AMPLITUDES, calibration_sequence
+    from ..signals import interrupt_on_termination
 
     _quiet_library_logging()
+    _in_range("--velocity-scale", args.velocity_scale, 0.0, 1.0, low_open=True)
+    _in_range("--amplitude-scale", args.amplitude_scale, 0.0, MAX_AMPLITUDE_SCALE, low_open=True)
+    _in_range("--dwell", args.dwell, 0.0, MAX_DWELL_S)
+    config = _config(args)
+    if args.record is not None:
+        check_writable(args.record)  # before any drive is enabled
     model = model_from_args(args)
+    acceleration = float(np.min(model.velocity_limits())) / config.acceleration_time_s
     trajectory = calibration_sequence(model, amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale, dwell=args.dwell,
-                                      velocity_scale=args.velocity_scale)
+                                      velocity_scale=args.velocity_scale, acceleration_limit=acceleration)
     print(f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
           f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
-    with _simulation(args), Arm(model, _config(args)) as arm:
-        arm.enable()
+    with interrupt_on_termination(), _bus_errors(args), _simulation(args), Arm(model, config) as arm:
+        arm.enable(recover=args.recover_limits)
         summary = arm.run_trajectory(trajectory, record=args.record)
         final = arm.positions()
     if summary is not None:
@@ -106,10 +143,12 @@ def run_sequence(args: argparse.Namespace) -> int:
 
 def run_status(args: argparse.Namespace) -> int:
     from ..can.arm import Arm
+    from ..signals import interrupt_on_termination
 
     _quiet_library_logging()
+    config = _config(args)
     model = model_from_args(args)
-    with _simulation(args), Arm(model, _config(args)) as arm:
+    with interrupt_on_termination(), _bus_errors(args), _simulation(args), Arm(model, config) as arm:
         for line in arm.status():
             print(line)
     sys.stdout.flush()

@@ -1,0 +1,39 @@
+"""CiA 301 protocol constants the master and the simulated drives use: NMT commands and states, COB-IDs.
+
+Object dictionary indices (0x6040 controlword, ...) are in :mod:`.object_dictionary`,
+CiA 402 controlwords and statusword bits in :mod:`.cia402`.
+"""
+
+from __future__ import annotations
+
+# NMT commands (first data byte of the NMT message, COB-ID 0; second byte = node id, 0 = all nodes)
+NMT_START = 0x01
+NMT_STOP = 0x02
+NMT_ENTER_PRE_OPERATIONAL = 0x80
+NMT_RESET_NODE = 0x81
+NMT_RESET_COMMUNICATION = 0x82
+
+# NMT states as heartbeats report them (data byte 0, bit 7 = toggle, masked off)
+NMT_BOOT_UP = 0
+NMT_STOPPED = 4
+NMT_OPERATIONAL = 5
+NMT_PRE_OPERATIONAL = 127
+NMT_STATE_MASK = 0x7F
+NMT_STATE_NAMES = {NMT_BOOT_UP: "boot-up", NMT_STOPPED: "stopped", NMT_OPERATIONAL: "operational",
+                   NMT_PRE_OPERATIONAL: "pre-operational"}
+
+# COB-IDs (function code base + node id), predefined connection set
+COB_NMT = 0x000
+COB_SYNC = 0x080
+COB_EMCY = 0x080  # + node id
+COB_TPDO1 = 0x180
+COB_RPDO1 = 0x200
+COB_TPDO2 = 0x280
+COB_RPDO2 = 0x300
+COB_HEARTBEAT = 0x700
+NODE_ID_MASK = 0x7F
+
+PDO_SYNCHRONOUS = 1  # transmission type: every SYNC
+PDO_ASYNCHRONOUS = 255  # transmission type: on change / at once
+
+EMCY_ERROR_RESET_MASK = 0xFF00  # an EMCY whose code has no bits here is "error reset / no error"

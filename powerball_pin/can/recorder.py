@@ -1,0 +1,176 @@
+"""The arm's joint recorder: one CSV row per SYNC once every drive answered it.
+
+The SYNC loop tells the recorder when it sent a SYNC (:meth:`JointRecorder.sync_sent`)
+and when a new cycle starts (:meth:`JointRecorder.cycle`); the bus thread offers
+every TPDO (:meth:`JointRecorder.offer`). A row holds the positions (rad) and
+velocities (rad/s) all drives sampled at one SYNC, stamped with the host
+``time.time_ns()`` at which the master sent that SYNC.
+
+While recording, rows go to ``<name>.partial`` (flushed every few rows, so a
+crash loses at most the last few); :meth:`JointRecorder.stop` renames it to the
+requested name. A file under the requested name is therefore always a closed
+recording; a ``.partial`` left behind is one that was cut off by a crash.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..measurement.recording import JointLogWriter
+from .drive import Drive, DriveFeedback
+from .watchdog import SafetyEvent
+
+logger = logging.getLogger(__name__)
+
+PARTIAL_SUFFIX = ".partial"
+
+
+@dataclass
+class RecordingSummary:
+    """What a recording holds: samples and the largest gaps (seconds)."""
+
+    path: Path | None
+    samples: int = 0
+    first_timestamp_ns: int | None = None
+    last_timestamp_ns: int | None = None
+    largest_sample_gap_s: float = 0.0
+    largest_feedback_gap_s: dict[int, float] = field(default_factory=dict)
+    incomplete_cycles: int = 0
+    overruns: int = 0
+    clamped_setpoints: int = 0
+    start_monotonic: float | None = None
+    trajectory_start_ns: int | None = None  # host wall time of t = 0 of the played trajectory
+    safety_event: SafetyEvent | None = None
+
+    @property
+    def duration_s(self) -> float:
+        if self.first_timestamp_ns is None or self.last_timestamp_ns is None:
+            return 0.0
+        return (self.last_timestamp_ns - self.first_timestamp_ns) * 1e-9
+
+    def __str__(self) -> str:
+        gaps = ", ".join(f"{node}: {gap * 1000:.0f} ms" for node, gap in sorted(self.largest_feedback_gap_s.items()))
+        text = (f"{self.samples} samples over {self.duration_s:.2f} s"
+                + (f" in {self.path}" if self.path else "")
+                + f"; largest gap between samples {self.largest_sample_gap_s * 1000:.0f} ms; "
+                f"largest feedback gap per node: {gaps or '-'}; "
+                f"{self.incomplete_cycles} SYNC cycles without complete feedback, {self.overruns} control overruns, "
+                f"{self.clamped_setpoints} clamped set-points")
+        if self.safety_event is not None:
+            text += f"; STOPPED: {self.safety_event.message}"
+        return text
+
+
+def check_writable(path: str | Path) -> Path:
+    """Fail early (before any drive is enabled) if ``path`` cannot be recorded to; returns it as a Path."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise OSError(f"{path}: recording path is a directory")
+    if not parent.is_dir():
+        raise OSError(f"{path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OSError(f"{path}: directory {parent} is not writable")
+    return path
+
+
+class JointRecorder:
+    """Records the drives' feedback row by row; state shared by the SYNC loop and the bus thread."""
+
+    def __init__(self, drives: Sequence[Drive]):
+        self.drives = list(drives)
+        self._lock = threading.Lock()  # the bus thread writes rows, the SYNC loop counts, the caller starts / stops
+        self._writer: JointLogWriter | None = None
+        self._summary: RecordingSummary | None = None
+        self._last_sync: tuple[float, int] | None = None  # (monotonic, wall ns) of the newest SYNC
+        self._last_feedback_time: dict[int, float] = {}
+
+    @property
+    def active(self) -> bool:
+        return self._summary is not None
+
+    def start(self, path: str | Path, comment: str) -> None:
+        """Open ``<path>.partial`` for a new recording (closing any running one first)."""
+        path = check_writable(path)
+        self.stop()
+        writer = JointLogWriter(path.with_name(path.name + PARTIAL_SUFFIX), with_velocities=True, comment=comment)
+        with self._lock:
+            self._writer = writer
+            self._summary = RecordingSummary(path, start_monotonic=time.monotonic())
+
+    def stop(self, finish: Callable[[RecordingSummary], None] | None = None) -> RecordingSummary | None:
+        """Close the recording and rename it into place; returns its summary (``None`` if none was running)."""
+        with self._lock:
+            summary, writer = self._summary, self._writer
+            self._summary = None
+            self._writer = None
+        if writer is not None:
+            writer.close()
+            if summary is not None and summary.path is not None:
+                os.replace(writer.path, summary.path)
+        if summary is not None and finish is not None:
+            finish(summary)
+        return summary
+
+    # --- called by the SYNC loop ------------------------------------------------------------
+    def sync_sent(self, monotonic: float, wall_ns: int) -> None:
+        self._last_sync = (monotonic, wall_ns)
+
+    def cycle(self) -> None:
+        """Before the next SYNC: count the previous SYNC if its row is still incomplete."""
+        with self._lock:
+            summary, last_sync = self._summary, self._last_sync
+            if summary is None or last_sync is None or summary.start_monotonic is None:
+                return
+            sync_monotonic, sync_ns = last_sync
+            written = summary.last_timestamp_ns is not None and sync_ns <= summary.last_timestamp_ns
+            if sync_monotonic >= summary.start_monotonic and not written:
+                summary.incomplete_cycles += 1
+
+    # --- called by the bus thread -----------------------------------------------------------
+    def feedback(self, drive: Drive, feedback: DriveFeedback) -> None:
+        """Track the largest gap between one node's feedback messages while recording."""
+        previous = self._last_feedback_time.get(drive.node_id)
+        self._last_feedback_time[drive.node_id] = feedback.time_monotonic
+        summary = self._summary
+        if summary is not None and previous is not None and summary.start_monotonic is not None \
+                and previous >= summary.start_monotonic:
+            gap = feedback.time_monotonic - previous
+            if gap > summary.largest_feedback_gap_s.get(drive.node_id, 0.0):
+                summary.largest_feedback_gap_s[drive.node_id] = gap
+
+    def offer(self) -> None:
+        """On every TPDO: write the row of the newest SYNC once all drives answered it."""
+        with self._lock:
+            summary, last_sync, writer = self._summary, self._last_sync, self._writer
+            if summary is None or last_sync is None or writer is None or summary.start_monotonic is None:
+                return
+            sync_monotonic, sync_ns = last_sync
+            if sync_monotonic < summary.start_monotonic:
+                return
+            if summary.last_timestamp_ns is not None and sync_ns <= summary.last_timestamp_ns:
+                return  # written already
+            feedback = [drive.feedback for drive in self.drives]
+            if any(f is None or f.time_monotonic < sync_monotonic for f in feedback):
+                return
+            if any(d.velocity_time_monotonic is None or d.velocity_time_monotonic < sync_monotonic
+                   for d in self.drives):
+                return
+            q = np.array([f.position for f in feedback if f is not None])
+            dq = np.array([d.velocity for d in self.drives])
+            writer.append(sync_ns, q, dq)
+            if summary.last_timestamp_ns is not None:
+                summary.largest_sample_gap_s = max(summary.largest_sample_gap_s,
+                                                   (sync_ns - summary.last_timestamp_ns) * 1e-9)
+            else:
+                summary.first_timestamp_ns = sync_ns
+            summary.last_timestamp_ns = sync_ns
+            summary.samples += 1

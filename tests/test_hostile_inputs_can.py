@@ -1,0 +1,263 @@
+"""Issue 15, CAN part: limits that cannot undo each other, out-of-limit enable, signals, bus-off, early checks.
+
+All on the simulated arm (python-can's virtual bus, one channel per test). The
+velocity assertions use the simulation's own record of the true joint positions
+at every SYNC (``record_truth``), averaged over 50 ms windows so scheduling
+jitter of the host times cannot fake a speed; the failure being guarded against
+was a 0 -> 25 deg jump within 60 ms (1183 deg/s against a 72 deg/s limit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import signal
+import time
+
+import can
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from powerball_pin import default_model
+from powerball_pin.can import simulated_arm
+from powerball_pin.can.arm import Arm, ArmConfig, OutOfLimitsError
+from powerball_pin.can.cia402 import DriveState
+from powerball_pin.can.limits import LimiterState, SetpointLimiter
+from powerball_pin.can.simulated_arm import SimulatedArm
+from powerball_pin.cli import main
+from powerball_pin.measurement.recording import read_joint_log
+from powerball_pin.model.model_file import save_model
+
+RELAXED = {"feedback_limit_s": 0.5, "heartbeat_timeout_s": 1.0, "consumer_heartbeat_ms": 1000,
+           "sync_loss_timeout_ms": 1000}
+_channels = itertools.count()
+
+
+@pytest.fixture
+def channel(request):
+    return f"hostile-{request.node.name}-{next(_channels)}-{time.monotonic_ns()}"
+
+
+def model_with(lower_1_deg: float | None = None, velocity_deg_s: float = 72.0):
+    """The nominal Powerball with ``velocity_deg_s`` on every joint and joint 1's lower limit moved."""
+    model = default_model()
+    joints = [dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints]
+    if lower_1_deg is not None:
+        joints[0] = dataclasses.replace(joints[0], lower=math.radians(lower_1_deg))
+    return dataclasses.replace(model, joints=tuple(joints))
+
+
+def window_speeds(truth: list[tuple[int, np.ndarray]], window_s: float = 0.05) -> np.ndarray:
+    """Mean joint speeds (rad/s) over consecutive windows of at least ``window_s`` of the simulation's truth."""
+    t = np.array([stamp for stamp, _ in truth]) * 1e-9
+    q = np.array([positions for _, positions in truth])
+    speeds, start = [], 0
+    for end in range(1, len(t)):
+        if t[end] - t[start] >= window_s:
+            speeds.append(np.abs(q[end] - q[start]) / (t[end] - t[start]))
+            start = end
+    return np.array(speeds)
+
+
+# --- the limiter alone -----------------------------------------------------------------------
+limits = SetpointLimiter(lower=np.radians([-170.0, 25.0]), upper=np.radians([170.0, 90.0]),
+                         velocity=np.radians([72.0, 72.0]), acceleration=np.radians([1440.0, 1440.0]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-10, 10), st.floats(-10, 10)), min_size=1, max_size=40),
+       st.tuples(st.floats(-3, 3), st.floats(-3, 3)))
+def test_every_limited_setpoint_obeys_position_velocity_and_acceleration(wishes, start):
+    dt = 0.01
+    state = LimiterState.at_rest(start)
+    inside_before = (state.setpoint >= limits.lower) & (state.setpoint <= limits.upper)
+    for wish in wishes:
+        new = limits.limit(np.array(wish), state, dt)
+        step = new.setpoint - state.setpoint
+        assert np.all(np.abs(step) <= limits.velocity * dt * (1 + 1e-12))  # velocity: always
+        # position: inside stays inside; outside never moves further out
+        lo, hi = np.minimum(limits.lower, state.setpoint), np.maximum(limits.upper, state.setpoint)
+        assert np.all((new.setpoint >= lo - 1e-12) & (new.setpoint <= hi + 1e-12))
+        assert np.all(~inside_before | ((new.setpoint >= limits.lower - 1e-12) & (new.setpoint <= limits.upper
+                                                                                 + 1e-12)))
+        state = new
+
+
+def test_a_wish_at_the_far_limit_is_reached_at_limited_speed_and_acceleration():
+    dt = 0.01
+    state = LimiterState.at_rest([0.0, math.radians(30.0)])
+    path = [state]
+    for _ in range(400):
+        path.append(limits.limit(np.array([math.radians(170.0), math.radians(90.0)]), path[-1], dt))
+    q = np.array([s.setpoint for s in path])
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    assert np.max(np.abs(v)) <= math.radians(72.0) * (1 + 1e-9)
+    assert np.max(np.abs(a)) <= math.radians(1440.0) * (1 + 1e-6)
+    np.testing.assert_allclose(q[-1], np.radians([170.0, 90.0]), atol=1e-9)  # reached, not overshot
+    assert np.all(q <= np.radians([170.0, 90.0]) + 1e-12)
+
+
+def test_from_outside_the_limits_the_limiter_neither_yanks_back_nor_lets_it_go_further_out():
+    state = LimiterState.at_rest([0.0, 0.0])  # joint 2 at 0 deg, its lower limit is 25 deg
+    for _ in range(50):
+        state = limits.limit(np.array([0.0, -1.0]), state, 0.01)
+    assert state.setpoint[1] == 0.0
+
+
+# --- the arm on the simulated bus ------------------------------------------------------------
+def test_enabling_an_arm_outside_its_limits_is_refused_naming_the_joint(channel):
+    model = model_with(lower_1_deg=25.0)
+    with SimulatedArm(channel=channel) as sim, Arm(model, ArmConfig(interface="virtual", channel=channel,
+                                                                    **RELAXED)) as arm:
+        with pytest.raises(OutOfLimitsError, match=r"joint_1 at 0.00 deg is outside its limits \[25.00"):
+            arm.enable()
+        assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
+        assert all(DriveState.OPERATION_ENABLED not in [s for _, s in sim.drive(n).state_history]
+                   for n in sim.node_ids)
+        np.testing.assert_allclose(sim.positions(), 0.0, atol=1e-12)
+
+
+def test_recovery_enable_moves_back_inside_below_the_velocity_limit(channel):
+    model = model_with(lower_1_deg=25.0, velocity_deg_s=72.0)
+    v_max = math.radians(72.0)
+    with SimulatedArm(channel=channel, record_truth=True) as sim, \
+            Arm(model, ArmConfig(interface="virtual", channel=channel, **RELAXED)) as arm:
+        arm.enable(recover=True)
+        arm.wait(0.2)
+        q = sim.positions()
+        truth = list(sim.truth)
+    assert q[0] == pytest.approx(math.radians(25.0), abs=math.radians(0.3))
+    speeds = window_speeds(truth)
+    peak = speeds[:, 0].max()
+    assert 0.1 * v_max < peak <= v_max, math.degrees(peak)  # it moved, and never faster than the limit
+    assert np.all(speeds[:, 1:] < math.radians(0.5))  # the other joints stayed
+
+
+def test_cli_run_sequence_with_the_pose_outside_the_model_refuses_with_one_line(channel, tmp_path, capsys,
+                                                                                 monkeypatch):
+    model_file = tmp_path / "fast.yaml"
+    save_model(model_with(velocity_deg_s=180.0), model_file, "nominal limits, joint 1 within +-170 deg")
+    capture = _Capture(monkeypatch, initial_positions=np.radians([175.0, 0, 0, 0, 0, 0]))
+    record = tmp_path / "joints.csv"
+    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--model", str(model_file),
+                 "--record", str(record), "--amplitude-scale", "0.1", "--dwell", "0.1"])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("powerball arm: error")]
+    assert code == 2 and len(lines) == 1 and "joint_1 at 175.00 deg is outside its limits" in lines[0], err
+    assert not record.exists()
+    sim = capture.instances[0]
+    assert all(DriveState.OPERATION_ENABLED not in [s for _, s in sim.drive(n).state_history] for n in sim.node_ids)
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--dwell", "1e9", "--dwell must be in"), ("--feedback-limit", "1e9", "feedback limit"),
+    ("--bitrate", "-5", "bit rate"), ("--velocity-scale", "3", "--velocity-scale must be in")])
+def test_out_of_range_arguments_are_refused_before_the_bus_is_touched(flag, value, message, capsys, monkeypatch):
+    def no_bus(*args, **kwargs):
+        raise AssertionError("the bus was touched")
+    monkeypatch.setattr(simulated_arm.SimulatedArm, "start", no_bus)
+    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", "unused", flag, value])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_unwritable_record_path_is_refused_before_the_bus_is_touched(tmp_path, capsys, monkeypatch):
+    def no_bus(*args, **kwargs):
+        raise AssertionError("the bus was touched")
+    monkeypatch.setattr(simulated_arm.SimulatedArm, "start", no_bus)
+    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", "unused",
+                 "--record", str(tmp_path / "no" / "such" / "dir" / "joints.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and "does not exist" in err and err.count("\n") == 1, err
+
+
+class _Capture:
+    """Wraps SimulatedArm so the test can inspect the simulation the CLI created."""
+
+    def __init__(self, monkeypatch, **overrides):
+        original = simulated_arm.SimulatedArm
+        self.instances: list[SimulatedArm] = []
+
+        def make(*args, **kwargs):
+            sim = original(*args, **{**kwargs, **overrides})
+            self.instances.append(sim)
+            return sim
+        monkeypatch.setattr(simulated_arm, "SimulatedArm", make)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_quick_stop_like_ctrl_c(signum, channel, tmp_path, capsys, monkeypatch):
+    capture = _Capture(monkeypatch)
+    original_enable = Arm.enable
+
+    def enable_then_signal(self, recover=False):
+        original_enable(self, recover)
+        signal.setitimer(signal.ITIMER_REAL, 0.3)  # SIGALRM -> the signal under test, in the main thread
+
+    monkeypatch.setattr(Arm, "enable", enable_then_signal)
+    previous = signal.signal(signal.SIGALRM, lambda *_: signal.raise_signal(signum))
+    try:
+        record = tmp_path / "joints.csv"
+        code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--feedback-limit", "0.5",
+                     "--record", str(record), "--dwell", "0.5"])
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert code == 128 + signum, capsys.readouterr().err
+    sim = capture.instances[0]
+    assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
+    for node in sim.node_ids:  # every drive got the quick stop, not its own timeout
+        assert DriveState.QUICK_STOP_ACTIVE in [state for _, state in sim.drive(node).state_history]
+
+
+def test_two_interrupts_during_close_cannot_cut_it_short(channel):
+    with SimulatedArm(channel=channel) as sim:
+        arm = Arm(model_with(velocity_deg_s=180.0), ArmConfig(interface="virtual", channel=channel, **RELAXED))
+        arm.open()
+        arm.enable()
+        original_disable = arm.disable
+
+        def disable_interrupted():
+            signal.raise_signal(signal.SIGINT)  # two Ctrl-C within microseconds, inside close()
+            signal.raise_signal(signal.SIGINT)
+            original_disable()
+
+        arm.disable = disable_interrupted
+        with pytest.raises(KeyboardInterrupt):
+            arm.close()  # finishes, then delivers the interrupt
+        assert arm.network.bus is None  # disconnected
+        assert not arm.supervisor.expect_enabled
+        assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
+
+
+def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording(channel, tmp_path, capsys,
+                                                                                    monkeypatch, caplog):
+    original_enable = Arm.enable
+
+    def enable_then_bus_off(self, recover=False):
+        original_enable(self, recover)
+        bus = self.network.bus
+
+        def bus_off(*args, **kwargs):
+            raise can.CanOperationError("bus-off (simulated)")
+        threading_timer = __import__("threading").Timer(0.4, lambda: setattr(bus, "send", bus_off))
+        threading_timer.start()
+
+    monkeypatch.setattr(Arm, "enable", enable_then_bus_off)
+    record = tmp_path / "joints.csv"
+    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--feedback-limit", "0.5",
+                 "--record", str(record), "--dwell", "0.3"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = [line for line in err.splitlines() if line.startswith("powerball arm: error")]
+    assert len(lines) == 1 and "bus-off" in lines[0], err
+    assert "Traceback" not in err
+    errors = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert any("quick stop" in r.getMessage() for r in errors)
+    assert len(errors) <= 6, [r.getMessage() for r in errors]
+    assert len(read_joint_log(record)) > 10  # the recording is closed under its name and readable
+    assert not (tmp_path / "joints.csv.partial").exists()
