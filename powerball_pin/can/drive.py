@@ -24,6 +24,7 @@ from canopen.pdo.base import PdoMap
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
+from .protocol import COB_RPDO1, COB_RPDO2, COB_SYNC, COB_TPDO1, COB_TPDO2, PDO_ASYNCHRONOUS, PDO_SYNCHRONOUS
 from .units import millidegree_to_radian, radian_to_millidegree
 
 
@@ -90,7 +91,7 @@ class Drive:
         """
         self.write(odx.PRODUCER_HEARTBEAT_TIME, producer_heartbeat_ms)
         self.write(odx.CONSUMER_HEARTBEAT_TIME, (master_node_id << 16) | consumer_heartbeat_ms, 1)
-        self.write(odx.COB_ID_SYNC, 0x80)
+        self.write(odx.COB_ID_SYNC, COB_SYNC)
         self.write(odx.COMMUNICATION_CYCLE_PERIOD, round(sync_period_s * 1e6))
         period_ms = round(sync_period_s * 1000)
         if not 1 <= period_ms <= 255 or abs(period_ms - sync_period_s * 1000) > 1e-6:
@@ -112,10 +113,10 @@ class Drive:
         """Write the PDO layout of the module docstring (node must be pre-operational)."""
         node_id = self.node_id
         layout = (
-            (self.node.rpdo[1], 0x200, 255, ((odx.CONTROLWORD, 0),)),
-            (self.node.rpdo[2], 0x300, 1, ((odx.INTERPOLATION_DATA_RECORD, 1),)),
-            (self.node.tpdo[1], 0x180, 1, ((odx.STATUSWORD, 0), (odx.POSITION_ACTUAL_VALUE, 0))),
-            (self.node.tpdo[2], 0x280, 1, ((odx.VELOCITY_ACTUAL_VALUE, 0),)),
+            (self.node.rpdo[1], COB_RPDO1, PDO_ASYNCHRONOUS, ((odx.CONTROLWORD, 0),)),
+            (self.node.rpdo[2], COB_RPDO2, PDO_SYNCHRONOUS, ((odx.INTERPOLATION_DATA_RECORD, 1),)),
+            (self.node.tpdo[1], COB_TPDO1, PDO_SYNCHRONOUS, ((odx.STATUSWORD, 0), (odx.POSITION_ACTUAL_VALUE, 0))),
+            (self.node.tpdo[2], COB_TPDO2, PDO_SYNCHRONOUS, ((odx.VELOCITY_ACTUAL_VALUE, 0),)),
         )
         try:
             for pdo_map, cob_base, transmission, variables in layout:

@@ -30,10 +30,14 @@ COB_TPDO1 = 0x180
 COB_RPDO1 = 0x200
 COB_TPDO2 = 0x280
 COB_RPDO2 = 0x300
+COB_SDO_TX = 0x580  # server -> client (node answers)
+COB_SDO_RX = 0x600  # client -> server (requests to the node)
 COB_HEARTBEAT = 0x700
 NODE_ID_MASK = 0x7F
 
 PDO_SYNCHRONOUS = 1  # transmission type: every SYNC
 PDO_ASYNCHRONOUS = 255  # transmission type: on change / at once
+
+MANUFACTURER_AREA = 0x2000  # object indices from here on are manufacturer specific (kept by a communication reset)
 
 EMCY_ERROR_RESET_MASK = 0xFF00  # an EMCY whose code has no bits here is "error reset / no error"

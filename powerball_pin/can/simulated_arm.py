@@ -46,13 +46,26 @@ from canopen.pdo.base import PdoMap
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
+from .protocol import (
+    COB_HEARTBEAT,
+    COB_NMT,
+    COB_RPDO1,
+    COB_SDO_RX,
+    COB_SYNC,
+    MANUFACTURER_AREA,
+    NMT_ENTER_PRE_OPERATIONAL,
+    NMT_RESET_COMMUNICATION,
+    NMT_RESET_NODE,
+    NMT_START,
+    NODE_ID_MASK,
+)
 from .units import millidegree_to_radian, radian_to_millidegree
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_NODE_IDS: tuple[int, ...] = (3, 4, 5, 6, 7, 8)
 NMT_OPERATIONAL = 5
-NMT_PRE_OPERATIONAL = 127
+
 
 
 class _SimulationNetwork(canopen.Network):
@@ -63,12 +76,12 @@ class _SimulationNetwork(canopen.Network):
         self.silent: set[int] = set()
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
-        if can_id not in (0, 0x80) and can_id & 0x7F in self.silent:
+        if can_id not in (COB_NMT, COB_SYNC) and can_id & NODE_ID_MASK in self.silent:
             return
         super().send_message(can_id, data, remote)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if 0x200 <= can_id < 0x680 and can_id & 0x7F in self.silent:
+        if COB_RPDO1 <= can_id <= COB_SDO_RX + NODE_ID_MASK and can_id & NODE_ID_MASK in self.silent:
             return  # RPDOs and SDO requests to a silent node are lost
         super().notify(can_id, data, timestamp)
 
@@ -182,8 +195,8 @@ class SimulatedArm:
             self.drives[node_id] = drive
             node.add_read_callback(self._reader(drive))
             node.add_write_callback(self._writer(drive))
-        self.network.subscribe(0, self._on_nmt)
-        self.network.subscribe(0x80, self._on_sync)
+        self.network.subscribe(COB_NMT, self._on_nmt)
+        self.network.subscribe(COB_SYNC, self._on_sync)
         for drive in self.drives.values():
             self._boot(drive)
         self._stop.clear()
@@ -265,8 +278,8 @@ class SimulatedArm:
     def _boot(self, drive: SimulatedDrive) -> None:
         node = drive.node
         node.nmt.stop_heartbeat()
-        node.nmt.send_command(0x81)  # -> INITIALISING: sends the boot-up message
-        node.nmt.send_command(0x80)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
+        node.nmt.send_command(NMT_RESET_NODE)  # -> INITIALISING: sends the boot-up message
+        node.nmt.send_command(NMT_ENTER_PRE_OPERATIONAL)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         command, target = struct.unpack_from("BB", data)
@@ -275,18 +288,18 @@ class SimulatedArm:
             for drive in self.drives.values():
                 if target not in (0, drive.node_id) or drive.silent:
                     continue
-                if command in (0x81, 0x82):  # reset node / reset communication
+                if command in (NMT_RESET_NODE, NMT_RESET_COMMUNICATION):
                     drive.integrate(now)
                     for index in list(drive.node.data_store):
-                        if index < 0x2000 or command == 0x81:
+                        if index < MANUFACTURER_AREA or command == NMT_RESET_NODE:
                             del drive.node.data_store[index]
-                    if command == 0x81:
+                    if command == NMT_RESET_NODE:
                         drive.set_state(DriveState.SWITCH_ON_DISABLED, now)
                         drive.mode = 0
                     drive.master_id = None
                     drive.last_master_heartbeat = None
                     self._boot(drive)
-                elif command == 0x01:  # start
+                elif command == NMT_START:
                     drive.node.rpdo.read()
                     drive.node.tpdo.read()
                     for pdo_map in drive.node.rpdo.map.values():
@@ -355,7 +368,7 @@ class SimulatedArm:
         elif index == odx.CONSUMER_HEARTBEAT_TIME and subindex == 1:
             drive.master_id = (value >> 16) & 0x7F or None
             if drive.master_id is not None:
-                self.network.subscribe(0x700 + drive.master_id, self._on_master_heartbeat)
+                self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
     def _od_value(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
         return int(drive.node.sdo[index].raw) if subindex == 0 else int(drive.node.sdo[index][subindex].raw)
@@ -370,7 +383,7 @@ class SimulatedArm:
         now = time.monotonic()
         with self._lock:
             for drive in self.drives.values():
-                if drive.master_id is not None and can_id == 0x700 + drive.master_id:
+                if drive.master_id is not None and can_id == COB_HEARTBEAT + drive.master_id:
                     drive.last_master_heartbeat = now
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
