@@ -95,4 +95,5 @@ def test_refuses_bad_name_and_non_empty_directory(nominal_model, tmp_path):
     with pytest.raises(ValueError, match="is not empty"):
         write_ros_package(nominal_model, tmp_path / "b")
     write_ros_package(nominal_model, tmp_path / "b", overwrite=True)
-    assert (tmp_path / "b" / "keep.txt").read_text() == "mine"
+    # one output-directory policy (issue 16 item 6): --force replaces the directory whole, no stale files
+    assert not (tmp_path / "b" / "keep.txt").exists() and (tmp_path / "b" / "package.xml").is_file()

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic_output import atomic_file, write_text_atomic
 from ..model.model_file import model_to_yaml
 from ..model.urdf import urdf_from_model
 from .pipeline import CalibrationResult
@@ -43,7 +44,8 @@ def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: 
     if transform_world_to_camera is not None:
         arrays["transform_world_to_camera"] = np.asarray(transform_world_to_camera, dtype=float)
     path = Path(path)
-    np.savez_compressed(path, **arrays)
+    with atomic_file(path, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
     return path
 
 
@@ -171,10 +173,10 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
     paths = {"model": out / MODEL_FILE, "urdf": out / URDF_FILE, "report": out / REPORT_FILE}
     header = (f"Calibrated by powerball calibrate from {result.observations.sample_count} samples; "
               f"held-out RMS {result.holdout_after.rms * 1e3:.3f} mm")
-    paths["model"].write_text(model_to_yaml(result.model, header))
-    paths["urdf"].write_text(urdf_from_model(result.model))
+    write_text_atomic(paths["model"], model_to_yaml(result.model, header))
+    write_text_atomic(paths["urdf"], urdf_from_model(result.model))
     paths["nominal_model"] = out / NOMINAL_FILE
-    paths["nominal_model"].write_text(model_to_yaml(result.nominal, "Nominal model the calibration started from"))
+    write_text_atomic(paths["nominal_model"], model_to_yaml(result.nominal, "Nominal model the calibration started from"))
     observations = result.observations
     paths["samples"] = save_samples(out / SAMPLES_FILE, observations.q, observations.positions,
                                     observations.marker_names, observations.timestamps_ns)
@@ -185,5 +187,5 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
         for name, path in write_plots(result, out).items():
             paths[name] = path
         report["plots"] = sorted(p.name for p in paths.values() if p.suffix == ".png")
-    paths["report"].write_text(json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
+    write_text_atomic(paths["report"], json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
     return paths

@@ -21,6 +21,13 @@ def add_model_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    """``--force``: the one output-directory policy (:mod:`powerball_pin.atomic_output`)."""
+    parser.add_argument("--force", action="store_true",
+                        help="replace a non-empty output directory whole (default: refuse it); never one that "
+                        "holds an input")
+
+
 def model_from_args(args: argparse.Namespace) -> RobotModel:
     return load_model(args.model)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import CliError
-from .arguments import finite_float
+from .arguments import add_force_argument, finite_float
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,7 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", metavar="FILE", default=None,
                         help="nominal model file (default: the dataset's model_nominal.yaml, else the embedded "
                              "Powerball LWA 4P)")
-    parser.add_argument("-o", "--output", metavar="DIR", required=True, help="output directory")
+    parser.add_argument("-o", "--output", metavar="DIR", required=True,
+                        help="output directory: must be new or empty (or --force); written whole or not at all")
+    add_force_argument(parser)
     parser.add_argument("--delay", type=finite_float, metavar="SECONDS", default=None,
                         help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
                              "t + delay); default: estimated; 0 for static poses. A residual delay is then refined "
@@ -65,6 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
+    from ..atomic_output import check_output_directory, output_directory
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.pipeline import CalibrationOptions
     from ..calibration.report import summary_lines, write_outputs
@@ -94,6 +97,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
         source = {"joints": args.joints, "tracker": args.tracker}
     else:
         raise CliError("give a DATASET_DIR, or both --joints FILE and --tracker FILE")
+    inputs = [args.dataset, args.joints, args.tracker, args.model]
+    check_output_directory(args.output, args.force, inputs)  # before the fit, not after it
     delay = args.delay
     if delay is None:
         if not static and len(joints) == len(tracker) and np.array_equal(joints.timestamps_ns, tracker.timestamps_ns):
@@ -119,8 +124,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
         raise CliError("calibration refused, nothing written: " + "; ".join(result.implausible)
                        + ". A well-built arm does not move that far from nominal: check the delay, the units and "
                        "the nominal model (or pass --accept-large-changes)")
-    paths = write_outputs(result, args.output, delay_s=delay, sample_summary=samples.summary, source=source,
-                          plots=not args.no_plots)
+    with output_directory(args.output, args.force, inputs) as staging:
+        paths = write_outputs(result, staging, delay_s=delay, sample_summary=samples.summary, source=source,
+                              plots=not args.no_plots)
     for line in summary_lines(result):
         print(line)
     print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output}")

@@ -13,24 +13,35 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import add_force_argument
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the embedded Powerball model")
     demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
-                      help="output directory (default: demo-output)")
+                      help="output directory, must be new or empty or --force (default: demo-output)")
+    add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
     demo.set_defaults(func=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
+    from ..atomic_output import check_output_directory, output_directory
+
+    out = Path(args.output)
+    check_output_directory(out, args.force)
+    with output_directory(out, args.force) as staging:
+        return _demo(args, out, staging)
+
+
+def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.report import summary_lines, write_outputs
     from ..measurement.simulator import SimulationSettings, simulate_dataset
     from ..measurement.synchronisation import estimate_delay
 
-    out = Path(args.output)
     simulation = simulate_dataset(SimulationSettings(seed=args.seed))
-    simulation.write(out / "dataset")
+    simulation.write(staging / "dataset")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
@@ -38,7 +49,7 @@ def run_demo(args: argparse.Namespace) -> int:
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
-    write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
+    write_outputs(result, staging / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
     for line in summary_lines(result)[:4]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..atomic_output import check_not_input, output_directory
 from ..export import (
     camera_from_argument,
     write_dh_csv,
@@ -41,7 +42,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--maintainer", default=DEFAULT_MAINTAINER, help="ros-package: maintainer name")
     export.add_argument("--maintainer-email", default=DEFAULT_EMAIL, help="ros-package: maintainer e-mail")
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
-    export.add_argument("--force", action="store_true", help="ros-package: write into a non-empty directory")
+    export.add_argument("--force", action="store_true",
+                        help="ros-package, dh DIR: replace a non-empty output directory whole (default: refuse it)")
     export.add_argument("--approximate", action="store_true",
                         help="opw: write the nearest OPW parameters for a model OPW cannot represent, "
                         "with warnings listing what was dropped")
@@ -61,6 +63,7 @@ def run_export(args: argparse.Namespace) -> int:
         raise ValueError(f"--no-frames and --with-camera apply to urdf, mjcf and ros-package, not {args.format}")
     if args.approximate and args.format != "opw":
         raise ValueError("--approximate applies to the opw format only")
+    check_not_input(output, [args.model])
     if args.format == "urdf":
         write_urdf(model, output, include_frames, camera)
         print(f"wrote {output}")
@@ -82,9 +85,10 @@ def run_export(args: argparse.Namespace) -> int:
         elif suffix:
             raise ValueError(f"dh output {output}: use a .csv or .json file, or a directory for both")
         else:
-            output.mkdir(parents=True, exist_ok=True)
-            paths = [write_dh_csv(model, output / "dh_parameters.csv"),
-                     write_dh_json(model, output / "dh_parameters.json")]
+            with output_directory(output, args.force, [args.model]) as staging:
+                write_dh_csv(model, staging / "dh_parameters.csv")
+                write_dh_json(model, staging / "dh_parameters.json")
+            paths = [output / "dh_parameters.csv", output / "dh_parameters.json"]
         print("wrote " + ", ".join(str(p) for p in paths))
     else:
         params = write_opw(model, output, approximate=args.approximate)

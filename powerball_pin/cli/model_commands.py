@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
+from ..atomic_output import write_text_atomic
 from ..model.kinematics import Kinematics
 from ..model.urdf import urdf_from_model
 from . import CliError
@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_urdf(args: argparse.Namespace) -> int:
     text = urdf_from_model(model_from_args(args))
     if args.output:
-        Path(args.output).write_text(text)
+        write_text_atomic(args.output, text, inputs=[args.model])
     else:
         sys.stdout.write(text)
     return 0

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
+from ..atomic_output import check_output_directory, output_directory
 from ..measurement.simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
-from .arguments import add_model_argument, finite_float, model_from_args
+from .arguments import add_force_argument, add_model_argument, finite_float, model_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,7 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Writes DIR/joints.csv, DIR/tracker.csv, DIR/dataset.json, DIR/model_nominal.yaml and the "
         "ground truth DIR/truth.json (which calibration must not read). Units: metres, radians, seconds.",
     )
-    parser.add_argument("-o", "--output", required=True, metavar="DIR", help="dataset directory to write")
+    parser.add_argument("-o", "--output", required=True, metavar="DIR",
+                        help="dataset directory to write: must be new or empty (or --force)")
+    add_force_argument(parser)
     add_model_argument(parser)
     defaults = SimulationSettings()
     parser.add_argument("--seed", type=int, default=defaults.seed, help="random seed (default: %(default)s)")
@@ -71,8 +75,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         length_tolerance_m=args.length_tolerance_mm * 1e-3,
         angle_tolerance_rad=math.radians(args.angle_tolerance_deg),
     )
+    check_output_directory(args.output, args.force, [args.model])
     simulated = simulate_dataset(settings, model_from_args(args))
-    path = simulated.write(args.output)
+    with output_directory(args.output, args.force, [args.model]) as staging:
+        simulated.write(staging)
+    path = Path(args.output)
     print(f"wrote {path}: {len(simulated.joints)} joint samples, {len(simulated.tracker)} tracker frames x "
           f"{settings.marker_count} markers, {simulated.trajectory.duration:.1f} s {settings.sequence} run "
           f"(ground truth in {path / 'truth.json'})")

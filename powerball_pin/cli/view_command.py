@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
@@ -54,6 +55,14 @@ def _viewer(args: argparse.Namespace):
     return start_viewer()
 
 
+def _check_html_target(args: argparse.Namespace, inputs: list) -> None:
+    """``--html`` must not overwrite a file the view reads (the model file, the calibration's files)."""
+    if args.html:
+        from ..atomic_output import check_not_input
+
+        check_not_input(args.html, inputs)
+
+
 def _finish(args: argparse.Namespace, viewer, title: str) -> int:
     if args.html:
         path = viewer.window.write_html(args.html, title)
@@ -69,6 +78,7 @@ def run_view_ik(args: argparse.Namespace) -> int:
     from ..ik import solve_ik
     from ..visualization.ik_view import draw_ik_solutions
 
+    _check_html_target(args, [args.model])
     model = model_from_args(args)
     target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous)
@@ -90,6 +100,8 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         raise ValueError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
     if args.residual_scale <= 0:
         raise ValueError(f"--residual-scale must be positive, got {args.residual_scale}")
+    directory = Path(args.directory)
+    _check_html_target(args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else [])
     data = load_calibration_view_data(args.directory)
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, residual_threshold=args.residual_min * 1e-3,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..atomic_output import write_text_atomic
 from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, RobotModel
 from ..model.transforms import is_rigid_transform
 
@@ -163,13 +164,13 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
 
 def write_dh_csv(model: RobotModel, path: str | Path) -> Path:
     path = Path(path)
-    path.write_text(dh_csv_text(model))
+    write_text_atomic(path, dh_csv_text(model))
     return path
 
 
 def write_dh_json(model: RobotModel, path: str | Path) -> Path:
     path = Path(path)
-    path.write_text(dh_json_text(model))
+    write_text_atomic(path, dh_json_text(model))
     return path
 
 

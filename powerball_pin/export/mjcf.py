@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic_output import write_text_atomic
 from ..model.robot_model import FLANGE_FRAME, RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
@@ -136,5 +137,5 @@ def _check_reload(compiled, xml: str) -> None:
 def write_mjcf(model: RobotModel, path: str | Path, include_frames: bool = True,
                camera: CameraFrame | None = None) -> MjcfExport:
     exported = mjcf_from_model(model, include_frames, camera)
-    Path(path).write_text(exported.xml)
+    write_text_atomic(path, exported.xml)
     return exported

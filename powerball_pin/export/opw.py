@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ..atomic_output import write_text_atomic
 from ..model.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
 from ..model.robot_model import RobotModel
 from ..model.transforms import rotation_angle_between
@@ -424,5 +425,5 @@ def opw_from_yaml(text: str) -> OPWParameters:
 
 def write_opw(model: RobotModel, path: str | Path, approximate: bool = False, **options) -> OPWParameters:
     params = opw_parameters(model, approximate=approximate, **options)
-    Path(path).write_text(opw_yaml(params, model.name))
+    write_text_atomic(path, opw_yaml(params, model.name))
     return params

@@ -21,6 +21,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import yaml
 
+from ..atomic_output import output_directory
 from ..model.robot_model import RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
@@ -172,9 +173,10 @@ def write_ros_package(
         "launch/display.launch.py": display_launch(package, urdf_name),
     }
     written = []
-    for relative, text in files.items():
-        path = root / relative
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
-        written.append(path)
+    with output_directory(root, force=overwrite) as staging:  # swapped in whole: no stale file, no symlink followed
+        for relative, text in files.items():
+            path = staging / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+            written.append(root / relative)
     return written

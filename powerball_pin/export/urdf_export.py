@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ..atomic_output import write_text_atomic
 from ..model.model_file import parse_quantity
 from ..model.robot_model import RobotModel
 from ..model.transforms import (
@@ -206,7 +207,7 @@ def urdf_for_export(model: RobotModel, include_frames: bool = True, camera: Came
 def write_urdf(model: RobotModel, path: str | Path, include_frames: bool = True,
                camera: CameraFrame | None = None) -> Path:
     path = Path(path)
-    path.write_text(urdf_for_export(model, include_frames, camera))
+    write_text_atomic(path, urdf_for_export(model, include_frames, camera))
     return path
 
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..atomic_output import write_text_atomic
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
@@ -135,9 +136,9 @@ def write_dataset(directory: str | os.PathLike[str], dataset: Dataset, model: Ro
         save_model(model, path / MODEL_FILE, header="nominal model the run was planned with")
         metadata["model_file"] = MODEL_FILE
         metadata.setdefault("model_name", model.name)
-    (path / METADATA_FILE).write_text(json.dumps(metadata, indent=2) + "\n")
+    write_text_atomic(path / METADATA_FILE, json.dumps(metadata, indent=2) + "\n")
     if truth is not None:
-        (path / TRUTH_FILE).write_text(json.dumps(truth, indent=2) + "\n")
+        write_text_atomic(path / TRUTH_FILE, json.dumps(truth, indent=2) + "\n")
     return path
 
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..atomic_output import write_text_atomic
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
 from .transforms import (
     is_rigid_transform,
@@ -298,7 +299,7 @@ def model_to_yaml(model: RobotModel, header: str = "") -> str:
 
 
 def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:
-    Path(path).write_text(model_to_yaml(model, header))
+    write_text_atomic(path, model_to_yaml(model, header))
 
 
 __all__ = [

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..atomic_output import write_text_atomic
+
 VIEWER_SCRIPT = Path("viewer") / "dist" / "main.min.js"
 """Meshcat's viewer bundle, relative to the installed ``meshcat`` package."""
 
@@ -106,7 +108,7 @@ class RecordingWindow:
     def write_html(self, path: str | Path, title: str = "powerball-pin scene") -> Path:
         """Write :meth:`html` to ``path`` (parent directories must exist) and return the path."""
         path = Path(path)
-        path.write_text(self.html(title), encoding="utf-8")
+        write_text_atomic(path, self.html(title))
         return path
 
 
