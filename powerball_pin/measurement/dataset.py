@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..atomic_output import write_text_atomic
+from ..model.input_limits import InputLimitError, decode_text, excerpt, load_json
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
 from .recording import JointLog, TrackerLog, read_joint_log, read_tracker_log, write_joint_log, write_tracker_log
@@ -85,15 +86,51 @@ class Truth:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
+    """A JSON object from ``path``: UTF-8 (BOM allowed), strict JSON, bounded (:mod:`..model.input_limits`)."""
     try:
-        data = json.loads(path.read_text())
+        data = load_json(decode_text(path.read_bytes()))
     except FileNotFoundError:
         raise DatasetError(f"{path}: missing (is {path.parent} a dataset directory?)") from None
-    except json.JSONDecodeError as error:
-        raise DatasetError(f"{path}: invalid JSON: {error}") from None
+    except OSError as error:
+        raise DatasetError(f"{path}: cannot be read ({error.strerror})") from None
+    except InputLimitError as error:
+        raise DatasetError(f"{path}: {error}") from None
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a JSON object")
     return data
+
+
+_NUMBER = (int, float)
+METADATA_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "format": ((str,), "a string"),
+    "version": ((int,), "an integer"),
+    "joints": ((str,), "a file name"),
+    "tracker": ((str,), "a file name"),
+    "marker_names": ((list,), "a list of strings"),
+    "joint_rate_hz": (_NUMBER, "a number (Hz)"),
+    "tracker_rate_hz": (_NUMBER, "a number (Hz)"),
+    "model_name": ((str,), "a string"),
+    "model_file": ((str,), "a file name"),
+    "sequence": ((str,), "a string"),
+    "static_poses": ((bool,), "true or false (a JSON boolean, not a string)"),
+    "tracker_frame": ((str,), "a string"),
+    "units": ((dict,), "an object"),
+    "source": ((str,), "a string"),
+}
+"""Type of every known ``dataset.json`` key (``null`` is allowed for all but ``static_poses``); others are kept."""
+
+
+def check_metadata(metadata: dict[str, Any], source: str) -> None:
+    """Strict types for the known keys; raises :class:`DatasetError` naming the file, key and value."""
+    for key, (types, wanted) in METADATA_TYPES.items():
+        if key not in metadata or (metadata[key] is None and key != "static_poses"):
+            continue
+        value = metadata[key]
+        ok = isinstance(value, types) and (bool in types or not isinstance(value, bool))
+        if ok and key == "marker_names":
+            ok = all(isinstance(name, str) for name in value)
+        if not ok:
+            raise DatasetError(f"{source}: key {key!r} must be {wanted}, got {excerpt(value)}")
 
 
 def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", length_unit: str = "m") -> Dataset:
@@ -105,17 +142,15 @@ def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", len
     if not path.is_dir():
         raise DatasetError(f"{path}: not a directory")
     metadata = _read_json(path / METADATA_FILE)
+    check_metadata(metadata, str(path / METADATA_FILE))
     if metadata.get("format", DATASET_FORMAT) != DATASET_FORMAT:
         raise DatasetError(f"{path / METADATA_FILE}: format {metadata.get('format')!r} is not {DATASET_FORMAT!r}")
-    for key in ("joints", "tracker"):
-        if key in metadata and not isinstance(metadata[key], str):
-            raise DatasetError(f"{path / METADATA_FILE}: key {key!r} must be a file name")
-    joints = read_joint_log(path / metadata.get("joints", JOINTS_FILE), angle_unit=angle_unit)
-    tracker = read_tracker_log(path / metadata.get("tracker", TRACKER_FILE), length_unit=length_unit)
+    joints = read_joint_log(path / (metadata.get("joints") or JOINTS_FILE), angle_unit=angle_unit)
+    tracker = read_tracker_log(path / (metadata.get("tracker") or TRACKER_FILE), length_unit=length_unit)
     names = metadata.get("marker_names")
     if names is not None and list(names) != tracker.marker_names:
-        raise DatasetError(f"{path / METADATA_FILE}: marker_names {names} do not match the tracker log's "
-                           f"{tracker.marker_names}")
+        raise DatasetError(f"{path / METADATA_FILE}: marker_names {excerpt(names)} do not match the tracker log's "
+                           f"{excerpt(tracker.marker_names)}")
     return Dataset(joints, tracker, metadata, path)
 
 
@@ -136,9 +171,9 @@ def write_dataset(directory: str | os.PathLike[str], dataset: Dataset, model: Ro
         save_model(model, path / MODEL_FILE, header="nominal model the run was planned with")
         metadata["model_file"] = MODEL_FILE
         metadata.setdefault("model_name", model.name)
-    write_text_atomic(path / METADATA_FILE, json.dumps(metadata, indent=2) + "\n")
+    write_text_atomic(path / METADATA_FILE, json.dumps(metadata, indent=2, allow_nan=False) + "\n")
     if truth is not None:
-        write_text_atomic(path / TRUTH_FILE, json.dumps(truth, indent=2) + "\n")
+        write_text_atomic(path / TRUTH_FILE, json.dumps(truth, indent=2, allow_nan=False) + "\n")
     return path
 
 

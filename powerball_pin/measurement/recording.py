@@ -225,10 +225,11 @@ class _Table:
 def _read_table(path: str | os.PathLike[str]) -> _Table:
     source = str(path)
     try:
-        with open(path, newline="") as handle:
+        with open(path, newline="", encoding="utf-8-sig") as handle:  # a spreadsheet's byte-order mark is fine
             text = handle.read()
     except UnicodeDecodeError as error:
-        raise RecordingError(f"{source}: not a text (UTF-8) CSV file: {error}") from None
+        raise RecordingError(f"{source}: not a text (UTF-8) CSV file (byte 0x{error.object[error.start]:02X} at "
+                             f"offset {error.start})") from None
     if not text.strip():
         raise RecordingError(f"{source}: empty file (expected a CSV header and data rows)")
     lines = text.splitlines(keepends=True)

@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from ..atomic_output import write_text_atomic
+from .input_limits import InputLimitError, decode_text, excerpt, load_yaml
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, RobotModel
 from .transforms import (
     is_rigid_transform,
@@ -33,6 +34,12 @@ _JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits"}
 _LIMIT_KEYS = {"lower", "upper", "velocity"}
 _POSE_KEYS = {"xyz", "rpy", "quaternion", "matrix"}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
+
+GENERATED_NAMES = frozenset({WORLD_FRAME, "base", "base_link", "base_joint", FLANGE_FRAME, "flange_joint", "tool0"}
+                            | {f"link_{i}" for i in range(1, JOINT_COUNT + 1)})
+"""Names the URDF (and Pinocchio's frame list) generates itself: no joint or frame may take one."""
+MAX_NAME_LENGTH = 200
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 _UNIT_SCALE = {
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
@@ -68,20 +75,24 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
     ``kind`` is ``length``, ``angle`` or ``angular_velocity``.
     """
     if isinstance(value, bool) or value is None:
-        raise ModelFileError(source, key, f"expected a number, got {value!r}")
-    if isinstance(value, (int, float)):
+        raise ModelFileError(source, key, f"expected a number, got {excerpt(value)}")
+    if isinstance(value, int):
+        if abs(value) > 10**30:  # float() of a 400-digit integer overflows
+            raise ModelFileError(source, key, f"number {excerpt(value)} is far too large")
         number = float(value)
+    elif isinstance(value, float):
+        number = value
     elif isinstance(value, str):
-        match = _VALUE_PATTERN.match(value)
+        match = _VALUE_PATTERN.match(value) if len(value) <= 200 else None
         if match is None or (match["number"] is None and match["pi"] is None):
-            raise ModelFileError(source, key, f"expected a number, got {value!r}")
+            raise ModelFileError(source, key, f"expected a number, got {excerpt(value)}")
         number = float(match["number"]) if match["number"] else 1.0
         if match["pi"]:
             number *= math.pi
         if match["divisor"]:
             divisor = float(match["divisor"])
             if divisor == 0.0:
-                raise ModelFileError(source, key, f"division by zero in {value!r}")
+                raise ModelFileError(source, key, f"division by zero in {excerpt(value)}")
             number /= divisor
         if match["sign"] == "-":
             number = -number
@@ -90,7 +101,7 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
             scales = _UNIT_SCALE[kind]
             if unit not in scales:
                 raise ModelFileError(
-                    source, key, f"unit {unit!r} is not a {kind} unit (use {', '.join(scales)})"
+                    source, key, f"unit {excerpt(unit)} is not a {kind} unit (use {', '.join(scales)})"
                 )
             if match["pi"] and kind == "length":
                 raise ModelFileError(source, key, "a length cannot be a multiple of pi")
@@ -98,15 +109,31 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
     else:
         raise ModelFileError(source, key, f"expected a number, got {type(value).__name__}")
     if not math.isfinite(number):
-        raise ModelFileError(source, key, f"value must be finite, got {value!r}")
+        raise ModelFileError(source, key, f"value must be finite, got {excerpt(value)}")
     limit, looks_like, hint = _PLAUSIBLE[kind]
     if abs(number) > limit:
         raise ModelFileError(
             source, key,
-            f"{value!r} is {number!r} in SI units, beyond {limit:g}: this looks like {looks_like} "
+            f"{excerpt(value)} is {number!r} in SI units, beyond {limit:g}: this looks like {looks_like} "
             f"(write it with its unit, e.g. {hint!r}, or in SI units)",
         )
     return number
+
+
+def _key_part(name: Any) -> str:
+    """A key as it appears in a message: short printable strings as they are, anything else as an excerpt."""
+    if isinstance(name, str) and len(name) <= 40 and name.isprintable():
+        return name
+    return excerpt(name, 40)
+
+
+def _identifier(name: Any, reserved: frozenset[str] | set[str], source: str, key: str) -> str:
+    """A joint or frame name: an identifier (letters, digits, _) that the URDF does not generate itself."""
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
+        raise ModelFileError(source, key, f"expected an identifier (letters, digits, _), got {excerpt(name)}")
+    if name in reserved:
+        raise ModelFileError(source, key, f"name {name!r} is reserved (the URDF or another joint / frame uses it)")
+    return name
 
 
 def _require_mapping(value: Any, source: str, key: str) -> dict:
@@ -119,7 +146,7 @@ def _check_keys(mapping: dict, allowed: set[str], required: set[str], source: st
     for name in mapping:
         if name not in allowed:
             raise ModelFileError(
-                source, f"{key}.{name}" if key else str(name),
+                source, f"{key}.{_key_part(name)}" if key else _key_part(name),
                 f"unknown key (allowed: {', '.join(sorted(allowed))})",
             )
     for name in sorted(required):
@@ -129,7 +156,7 @@ def _check_keys(mapping: dict, allowed: set[str], required: set[str], source: st
 
 def _vector(value: Any, length: int, kind: str, source: str, key: str) -> np.ndarray:
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise ModelFileError(source, key, f"expected a list of {length} numbers, got {value!r}")
+        raise ModelFileError(source, key, f"expected a list of {length} numbers, got {excerpt(value)}")
     return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
 
 
@@ -167,6 +194,9 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     name = data["name"]
     if not isinstance(name, str) or not name.strip():
         raise ModelFileError(source, "name", "expected a non-empty string")
+    if len(name) > MAX_NAME_LENGTH or any(not char.isprintable() for char in name):
+        raise ModelFileError(source, "name", f"expected one line of at most {MAX_NAME_LENGTH} printable characters, "
+                             f"got {excerpt(name)}")
     joint_list = data["joints"]
     if not isinstance(joint_list, list):
         raise ModelFileError(source, "joints", "expected a list of joints")
@@ -186,9 +216,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
             raise ModelFileError(source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)")
         if velocity <= 0:
             raise ModelFileError(source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s")
-        joint_name = entry.get("name", f"joint_{index + 1}")
-        if not isinstance(joint_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", joint_name):
-            raise ModelFileError(source, f"{key}.name", f"expected an identifier, got {joint_name!r}")
+        joint_name = _identifier(entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name")
         joints.append(DHJoint(
             name=joint_name,
             theta_offset=parse_quantity(entry["theta_offset"], "angle", source, f"{key}.theta_offset"),
@@ -207,25 +235,27 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         base = _pose(base_map, source, "base")
 
     frames: list[FixedFrame] = []
-    reserved = {FLANGE_FRAME, WORLD_FRAME, "base"} | {joint.name for joint in joints}
+    reserved = GENERATED_NAMES | {joint.name for joint in joints}
     frame_map = data.get("frames") or {}
     frame_map = _require_mapping(frame_map, source, "frames")
+    known = {FLANGE_FRAME}  # parents a frame may name: the flange and the frames above it (grows; linear)
     for frame_name, entry in frame_map.items():
-        key = f"frames.{frame_name}"
-        if not isinstance(frame_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", frame_name):
-            raise ModelFileError(source, key, "frame names must be identifiers")
-        if frame_name in reserved:
-            raise ModelFileError(source, key, f"name {frame_name!r} is reserved")
+        key = f"frames.{_key_part(frame_name)}"
+        frame_name = _identifier(frame_name, reserved, source, key)
+        if f"{frame_name}_joint" in reserved:  # the URDF joint that carries the frame
+            raise ModelFileError(source, key, f"name {frame_name!r} would make the URDF joint "
+                                 f"'{frame_name}_joint', which is taken")
         entry = _require_mapping(entry, source, key)
         _check_keys(entry, _FRAME_KEYS, set(), source, key)
         parent = entry.get("parent", FLANGE_FRAME)
-        known = {FLANGE_FRAME} | {frame.name for frame in frames}
-        if parent not in known:
+        if not isinstance(parent, str) or parent not in known:
+            shown = ", ".join(sorted(known)[:8]) + (", ..." if len(known) > 8 else "")
             raise ModelFileError(
                 source, f"{key}.parent",
-                f"unknown parent {parent!r} (use flange or a frame defined above: {', '.join(sorted(known))})",
+                f"unknown parent {excerpt(parent)} (use flange or a frame defined above: {shown})",
             )
         frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
+        known.add(frame_name)
     return RobotModel(name=name.strip(), joints=tuple(joints), transform_base_to_world=base, frames=tuple(frames))
 
 
@@ -236,9 +266,13 @@ def load_model(path: str | Path | None = None) -> RobotModel:
         return model_from_yaml(text, source=f"<embedded {DEFAULT_MODEL_RESOURCE}>")
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as error:
         raise ModelFileError(str(path), "file", f"cannot be read ({error.strerror})") from None
+    try:
+        text = decode_text(data)
+    except InputLimitError as error:
+        raise ModelFileError(str(path), error.where, error.problem) from None
     return model_from_yaml(text, source=str(path))
 
 
@@ -248,12 +282,11 @@ def default_model() -> RobotModel:
 
 
 def model_from_yaml(text: str, source: str = "<model>") -> RobotModel:
+    """Parse model-file text (bounded: see :mod:`.input_limits`) and build the :class:`RobotModel`."""
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "file"
-        raise ModelFileError(source, where, f"not valid YAML ({getattr(error, 'problem', error)})") from None
+        data = load_yaml(text)
+    except InputLimitError as error:
+        raise ModelFileError(source, error.where, error.problem) from None
     if data is None:
         raise ModelFileError(source, "file", "is empty")
     return model_from_dict(data, source)
