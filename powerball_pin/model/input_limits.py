@@ -129,18 +129,20 @@ def load_yaml(text: str) -> Any:
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_BYTES:
         raise InputLimitError("file", f"is {size} bytes, more than the {MAX_BYTES} accepted")
-    loader = _LimitedLoader(text, max(MIN_NODE_BUDGET, NODES_PER_BYTE * size))
+    loader = None
     try:
+        loader = _LimitedLoader(text, max(MIN_NODE_BUDGET, NODES_PER_BYTE * size))  # checks the characters
         return loader.get_single_data()
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "file"
-        problem = getattr(error, "problem", None) or str(error)
+        problem = getattr(error, "problem", None) or getattr(error, "reason", None) or str(error)
         raise InputLimitError(where, f"not valid YAML ({excerpt(problem, 120)})") from None
     except RecursionError:
         raise InputLimitError("file", "nested too deeply") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def _no_constant(name: str) -> Any:
