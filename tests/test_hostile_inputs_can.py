@@ -27,6 +27,7 @@ from powerball_pin.can.arm import Arm, ArmConfig, OutOfLimitsError
 from powerball_pin.can.cia402 import DriveState
 from powerball_pin.can.limits import LimiterState, SetpointLimiter
 from powerball_pin.can.simulated_arm import SimulatedArm
+from powerball_pin.can.sync_loop import ProfileMove
 from powerball_pin.cli import main
 from powerball_pin.measurement.recording import read_joint_log
 from powerball_pin.model.model_file import save_model
@@ -261,3 +262,21 @@ def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording
     assert len(errors) <= 6, [r.getMessage() for r in errors]
     assert len(read_joint_log(record)) > 10  # the recording is closed under its name and readable
     assert not (tmp_path / "joints.csv.partial").exists()
+
+
+def test_after_a_stall_the_setpoint_catches_up_without_overshooting_its_wish():
+    dt = 0.01
+    move = ProfileMove([0.0], [0.3], velocity_limits=[math.radians(60.0)], acceleration_limits=[math.radians(1200)])
+    wish_path = move.sample(np.arange(0.0, move.duration + 0.5, dt))[0][:, 0]  # a feasible move ending at 0.3 rad
+    state = LimiterState.at_rest([0.0, math.radians(30.0)])
+    q = []
+    for k, wish in enumerate(wish_path):
+        if 30 <= k < 45:
+            continue  # the loop stalled for 150 ms while the move slowed down: the wish is far ahead, nearly still
+        state = limits.limit(np.array([wish, math.radians(30.0)]), state, dt)
+        q.append(state.setpoint[0])
+    assert max(q) <= 0.3 + 1e-9 and q[-1] == pytest.approx(0.3, abs=1e-9)
+    steady = LimiterState.at_rest([0.0, math.radians(30.0)])  # a followed trajectory is not changed at all
+    for wish in wish_path:
+        steady = limits.limit(np.array([wish, math.radians(30.0)]), steady, dt)
+        assert steady.setpoint[0] == pytest.approx(wish, abs=1e-12)

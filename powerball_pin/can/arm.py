@@ -40,6 +40,7 @@ import canopen
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CanError, CanSettingError
 from ..model.robot_model import RobotModel
 from ..signals import deferred_interrupts
 from . import object_dictionary as odx
@@ -77,7 +78,7 @@ class Arm:
         self.model = model
         self.config = config or ArmConfig()
         if len(self.config.node_ids) != model.dof:
-            raise ValueError(f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids were given")
+            raise CanSettingError(f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids were given")
         self.lower, self.upper = (np.asarray(v, dtype=float) for v in model.joint_limits())
         self.velocity_limits = np.asarray(model.velocity_limits(), dtype=float)
         self.acceleration_limits = self.velocity_limits / self.config.acceleration_time_s
@@ -264,7 +265,7 @@ class Arm:
         """
         self.supervisor.raise_if_stopped()
         if self.loop is None:
-            raise RuntimeError("the arm is not open: use it as a context manager or call open() first")
+            raise CanError("the arm is not open: use it as a context manager or call open() first")
         q = np.array([drive.read_position() for drive in self.drives])
         if not recover:
             self.check_within_limits(q)
@@ -344,7 +345,7 @@ class Arm:
     def _require_enabled(self) -> SyncLoop:
         self.supervisor.raise_if_stopped()
         if not self.supervisor.expect_enabled or self.loop is None:
-            raise RuntimeError("the arm is not enabled: call enable() first")
+            raise CanError("the arm is not enabled: call enable() first")
         return self.loop
 
     def _warn(self, joint: int, text: str) -> None:
@@ -354,7 +355,7 @@ class Arm:
         """Clamp joint velocities (rad/s) to the model's limits, warning per clamped joint."""
         dq = np.asarray(velocities, dtype=float).reshape(-1)
         if dq.shape != (self.model.dof,) or not np.all(np.isfinite(dq)):
-            raise ValueError(f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities}")
+            raise CanSettingError(f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities}")
         clamped = np.clip(dq, -self.velocity_limits, self.velocity_limits)
         for joint in np.flatnonzero(clamped != dq):
             self._warn(joint, f"velocity command {dq[joint]:.4f} rad/s clamped to the limit "
@@ -365,7 +366,7 @@ class Arm:
         """Clamp joint positions (rad) to the model's limits, warning per clamped joint."""
         q = np.asarray(positions, dtype=float).reshape(-1)
         if q.shape != (self.model.dof,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"position target needs {self.model.dof} finite values (rad), got {positions}")
+            raise CanSettingError(f"position target needs {self.model.dof} finite values (rad), got {positions}")
         clamped = np.clip(q, self.lower, self.upper)
         for joint in np.flatnonzero(clamped != q):
             self._warn(joint, f"position target {q[joint]:.4f} rad clamped to the limit {clamped[joint]:.4f} rad")
@@ -409,7 +410,7 @@ class Arm:
         """Direct position target: a bounded-jerk move from the current set-point, blocking."""
         self._require_enabled()
         if not 0.0 < velocity_scale <= 1.0:
-            raise ValueError(f"velocity_scale must be in (0, 1], got {velocity_scale}")
+            raise CanSettingError(f"velocity_scale must be in (0, 1], got {velocity_scale}")
         target = self.clamp_positions(q_target)
         move = ProfileMove(self.setpoint, target, self.velocity_limits * velocity_scale,
                            acceleration_limits=self.acceleration_limits * velocity_scale)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..errors import CanSettingError
 from .watchdog import DEFAULT_FEEDBACK_LIMIT_S
 
 
@@ -34,24 +35,24 @@ class ArmConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "node_ids", tuple(int(n) for n in self.node_ids))
         if len(set(self.node_ids)) != len(self.node_ids) or not all(1 <= n <= 127 for n in self.node_ids):
-            raise ValueError(f"node ids must be distinct and in 1..127, got {self.node_ids}")
+            raise CanSettingError(f"node ids must be distinct and in 1..127, got {self.node_ids}")
         if self.master_node_id in self.node_ids or not 1 <= self.master_node_id <= 127:
-            raise ValueError(f"master node id {self.master_node_id} must be 1..127 and not a drive's id")
+            raise CanSettingError(f"master node id {self.master_node_id} must be 1..127 and not a drive's id")
         if not 10_000 <= self.bitrate <= 1_000_000:
-            raise ValueError(f"CAN bit rate must be 10000..1000000 bit/s, got {self.bitrate}")
+            raise CanSettingError(f"CAN bit rate must be 10000..1000000 bit/s, got {self.bitrate}")
         if not 0.001 <= self.sync_period_s <= 0.255:
-            raise ValueError(f"SYNC period must be 0.001..0.255 s, got {self.sync_period_s}")
+            raise CanSettingError(f"SYNC period must be 0.001..0.255 s, got {self.sync_period_s}")
         if not self.sync_period_s < self.feedback_limit_s <= 2.0:
-            raise ValueError(f"feedback limit must exceed the SYNC period and be at most 2 s, "
+            raise CanSettingError(f"feedback limit must exceed the SYNC period and be at most 2 s, "
                              f"got {self.feedback_limit_s} s")
         if self.sync_loss_timeout_ms is not None and self.sync_loss_timeout_ms <= 0:
-            raise ValueError("the SYNC-loss timeout 0x200E must never be switched off (0)")
+            raise CanSettingError("the SYNC-loss timeout 0x200E must never be switched off (0)")
         if self.heartbeat_timeout_s * 1000 <= self.producer_heartbeat_ms:
-            raise ValueError("heartbeat timeout must be longer than the drives' heartbeat period")
+            raise CanSettingError("heartbeat timeout must be longer than the drives' heartbeat period")
         if self.consumer_heartbeat_ms <= self.master_heartbeat_ms:
-            raise ValueError("the drives' consumer heartbeat time must be longer than the master's heartbeat period")
+            raise CanSettingError("the drives' consumer heartbeat time must be longer than the master's heartbeat period")
         if not 0.0 < self.acceleration_time_s <= 10.0:
-            raise ValueError(f"acceleration time must be in (0, 10] s, got {self.acceleration_time_s}")
+            raise CanSettingError(f"acceleration time must be in (0, 10] s, got {self.acceleration_time_s}")
 
 
 @dataclass(frozen=True)

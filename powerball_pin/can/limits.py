@@ -11,20 +11,27 @@ one order in which no later step can undo an earlier one:
    already outside its range (only possible after an explicit recovery enable)
    never moves *further* out but is not yanked back either. The wish is clipped
    into the box.
-2. **Acceleration.** The wished velocity ``(q_wish - q_k) / dt`` is clipped to
-   ``[v_k - a dt, v_k + a dt]``.
-3. **Velocity.** Then to ``[-v_max, v_max]`` (hard).
-4. **Braking distance.** Then to the largest speed from which the joint can
+2. **Approach without overshoot** (shapes the wish, no limit yet). The wished
+   velocity is ``(q_wish - q_k) / dt``. It may exceed the wish's own velocity
+   ``w`` (catching up after a stalled cycle, or a target that jumped) only as far
+   as the set-point could still stop on the wish (the braking speed of step 5 for
+   the distance to the wish), so it closes the gap without overshooting a wish
+   that stops. On a trajectory that is followed the wished velocity is ``w`` and
+   this step changes nothing.
+3. **Acceleration.** The velocity is clipped to ``[v_k - a dt, v_k + a dt]``.
+4. **Velocity.** Then to ``[-v_max, v_max]`` (hard).
+5. **Braking distance.** Then to the largest speed from which the joint can
    still stop inside the box losing at most ``a dt`` of speed per SYNC period,
    ``d`` being the distance to the box edge in the direction of motion (the
    discrete form of ``v^2 <= 2 a d``, see :meth:`SetpointLimiter._braking_speed`).
-5. **Position.** ``q_{k+1} = clip(q_k + v dt, lo, hi)`` (hard). Because the box
+6. **Position.** ``q_{k+1} = clip(q_k + v dt, lo, hi)`` (hard). Because the box
    contains ``q_k``, this clip only shortens the step, so it cannot raise the
-   speed above step 3's bound.
+   speed above step 4's bound.
 
-Steps 3 and 5 are hard guarantees; the acceleration bound of step 2 holds
-except when step 4 must brake harder to keep step 5 (which only happens if the
-wish itself jumped, e.g. a trajectory starting away from the set-point).
+Steps 4 and 6 are hard guarantees; the acceleration bound of step 3 holds
+except when step 5 must brake harder to keep step 6 (which only happens if the
+set-point was already moving towards the limit faster than it could stop, e.g.
+right after a recovery enable).
 """
 
 from __future__ import annotations
@@ -34,11 +41,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import CanError, CanSettingError
+
 TOLERANCE_RAD = 1e-9
 """A set-point that differs from its wish by more than this counts as clamped."""
 
 
-class OutOfLimitsError(ValueError):
+class OutOfLimitsError(CanError):
     """A joint is outside the model's position limits; the message names the joint, value and range."""
 
 
@@ -48,11 +57,13 @@ class LimiterState:
 
     setpoint: NDArray[np.float64]
     velocity: NDArray[np.float64]
+    wish: NDArray[np.float64] | None = None
+    """The previous cycle's wish (rad, clipped into the box); ``None`` = the set-point."""
 
     @classmethod
     def at_rest(cls, q: ArrayLike) -> LimiterState:
         q = np.array(q, dtype=float)
-        return cls(q, np.zeros_like(q))
+        return cls(q, np.zeros_like(q), q.copy())
 
 
 @dataclass(frozen=True)
@@ -68,23 +79,29 @@ class SetpointLimiter:
         for name in ("lower", "upper", "velocity", "acceleration"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float).reshape(-1))
         if not (self.lower.shape == self.upper.shape == self.velocity.shape == self.acceleration.shape):
-            raise ValueError("limiter: lower, upper, velocity and acceleration limits need one value per joint")
+            raise CanSettingError("limiter: lower, upper, velocity and acceleration limits need one value per joint")
         if not np.all(self.lower <= self.upper):
-            raise ValueError("limiter: every lower position limit must be <= its upper limit")
+            raise CanSettingError("limiter: every lower position limit must be <= its upper limit")
         if not (np.all(self.velocity > 0) and np.all(self.acceleration > 0)):
-            raise ValueError("limiter: velocity and acceleration limits must be positive")
+            raise CanSettingError("limiter: velocity and acceleration limits must be positive")
 
     def limit(self, wish: NDArray[np.float64], state: LimiterState, dt: float) -> LimiterState:
         """The next set-point and its velocity from the wished set-point ``wish`` (rad), ``dt`` seconds on."""
         q, v_prev = state.setpoint, state.velocity
         lo, hi = np.minimum(self.lower, q), np.maximum(self.upper, q)
         wish = np.clip(np.where(np.isfinite(wish), wish, q), lo, hi)
+        previous_wish = q if state.wish is None else state.wish
+        w = np.clip((wish - previous_wish) / dt, -self.velocity, self.velocity)  # the wish's own velocity
+        error = wish - q
+        v = error / dt
+        v = np.where(error >= 0.0, np.minimum(v, np.maximum(w, self._braking_speed(error, dt))),
+                     np.maximum(v, np.minimum(w, -self._braking_speed(-error, dt))))
         a_dt = self.acceleration * dt
-        v = np.clip((wish - q) / dt, v_prev - a_dt, v_prev + a_dt)
+        v = np.clip(v, v_prev - a_dt, v_prev + a_dt)
         v = np.clip(v, -self.velocity, self.velocity)
         v = np.clip(v, -self._braking_speed(q - lo, dt), self._braking_speed(hi - q, dt))
         q_next = np.clip(q + v * dt, lo, hi)
-        return LimiterState(q_next, (q_next - q) / dt)
+        return LimiterState(q_next, (q_next - q) / dt, wish)
 
     def _braking_speed(self, distance: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
         """Largest speed (rad/s) that can still stop within ``distance`` (rad) losing at most ``a dt`` per period.

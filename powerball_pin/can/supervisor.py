@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 
 import canopen
 
+from ..errors import CanError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState
@@ -180,7 +181,7 @@ class SafetySupervisor:
     def raise_if_stopped(self) -> None:
         if self.loop_error is not None:
             error, self.loop_error = self.loop_error, None
-            raise RuntimeError(f"control loop failed: {error}") from error
+            raise CanError(f"control loop failed: {error}") from error
         if self.fault is not None:
             raise SafetyStopError(self.fault)
 

@@ -82,13 +82,17 @@ def _config(args: argparse.Namespace):
     """The bus settings, checked (ranges, node ids) before anything touches the bus."""
     from ..can.arm import ArmConfig
 
-    return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
-                     node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+    try:
+        return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
+                         node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+    except ValueError as error:  # ArmConfig validates its settings with ValueError
+        raise CliError(f"bus settings: {error}") from error
 
 
 @contextlib.contextmanager
 def _bus_errors(args: argparse.Namespace):
-    """A CAN failure (bus-off, lost interface) as one line naming the bus (exit 2), after the arm's clean-up."""
+    """python-can's errors (unknown interface, no such channel, bus-off) as one line naming the bus (exit 2),
+    raised after the arm's clean-up."""
     import can
 
     try:

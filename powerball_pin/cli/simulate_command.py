@@ -6,8 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from ..atomic_output import check_output_directory, output_directory
-from ..measurement.simulator import SEQUENCE_KINDS, SimulationSettings, simulate_dataset
+from ..measurement.simulation_settings import SEQUENCE_KINDS, SimulationSettings
 from .arguments import add_force_argument, add_model_argument, finite_float, model_from_args
 
 
@@ -58,6 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    from ..atomic_output import check_output_directory, output_directory
+    from ..measurement.simulator import simulate_dataset
+
     settings = SimulationSettings(
         seed=args.seed,
         sequence=args.sequence,

@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
 
 
@@ -97,9 +98,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     from ..visualization.calibration_view import draw_calibration
 
     if args.residual_min < 0:
-        raise ValueError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
+        raise CliError(f"--residual-min must be >= 0 mm, got {args.residual_min}")
     if args.residual_scale <= 0:
-        raise ValueError(f"--residual-scale must be positive, got {args.residual_scale}")
+        raise CliError(f"--residual-scale must be positive, got {args.residual_scale}")
     directory = Path(args.directory)
     _check_html_target(args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else [])
     data = load_calibration_view_data(args.directory)

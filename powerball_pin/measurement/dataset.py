@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..atomic_output import write_text_atomic
+from ..errors import MeasurementError
 from ..model.input_limits import InputLimitError, decode_text, excerpt, load_json
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
@@ -45,7 +46,7 @@ UNITS = {"time": "ns (integer)", "angle": "rad", "angular_velocity": "rad/s", "l
          "quaternion": "w x y z"}
 
 
-class DatasetError(ValueError):
+class DatasetError(MeasurementError):
     """A dataset directory that is missing files or has malformed metadata."""
 
 

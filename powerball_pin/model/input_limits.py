@@ -26,6 +26,8 @@ from typing import Any
 
 import yaml
 
+from ..errors import PowerballError
+
 MAX_BYTES = 64 * 1024 * 1024
 """Largest input file read (64 MiB): far beyond any model file or dataset.json."""
 MAX_DEPTH = 64
@@ -42,7 +44,7 @@ _repr.maxstring = _repr.maxother = 40
 _repr.maxlong = 24
 
 
-class InputLimitError(ValueError):
+class InputLimitError(PowerballError, ValueError):
     """Input rejected by a limit or a syntax error; ``where`` is e.g. ``line 3`` or ``file``."""
 
     def __init__(self, where: str, problem: str):

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic_output import write_text_atomic
+from ..errors import VisualizationError
 
 VIEWER_SCRIPT = Path("viewer") / "dist" / "main.min.js"
 """Meshcat's viewer bundle, relative to the installed ``meshcat`` package."""
@@ -91,7 +92,7 @@ class RecordingWindow:
 
         path, root = path.rstrip("/"), root.rstrip("/")
         if not path.startswith(root + "/"):
-            raise ValueError(f"{path!r} is not below {root!r}")
+            raise VisualizationError(f"{path!r} is not below {root!r}")
         pose = np.eye(4)
         node = root
         for part in path[len(root) + 1:].split("/"):
