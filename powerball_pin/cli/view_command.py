@@ -1,8 +1,9 @@
 """``powerball view ik`` and ``powerball view calibration``: browser views with Meshcat.
 
 ``--html FILE`` writes a self-contained static page (no server, no
-network); without it the view is served live by Meshcat's own server on
-127.0.0.1 until Ctrl-C (``--no-open`` to not start a browser).
+network); without it the view is served live by a Meshcat server on
+127.0.0.1 (``--host`` to change it, with a warning) until Ctrl-C, SIGTERM or
+SIGHUP, and the server ends with the command (``--no-open`` to not start a browser).
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
     parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="live view: address the server listens on (default 127.0.0.1, this machine only; "
+                        "any other address is reachable by others and is announced with a warning)")
 
 
 def _viewer(args: argparse.Namespace):
@@ -53,7 +57,7 @@ def _viewer(args: argparse.Namespace):
         return RecordingWindow().visualizer()
     from ..visualization.server import start_viewer
 
-    return start_viewer()
+    return start_viewer(args.host)
 
 
 def _check_html_target(args: argparse.Namespace, inputs: list) -> None:

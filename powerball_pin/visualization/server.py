@@ -1,9 +1,10 @@
-"""Live views: Meshcat's own server on loopback, kept running until Ctrl-C.
+"""Live views: a Meshcat server on loopback, kept running until Ctrl-C, SIGTERM or SIGHUP.
 
-``meshcat.Visualizer()`` starts ``meshcat.servers.zmqserver`` as a
-subprocess bound to 127.0.0.1 (ports from 6000 for ZeroMQ, 7000 for the web
-page) and keeps the scene tree, so a browser opened later gets the whole
-scene. Nothing listens on other interfaces.
+:func:`start_viewer` starts :mod:`.meshcat_server` (Meshcat's bridge with its web
+server bound to one address, 127.0.0.1 unless ``host`` says otherwise; ports from
+6000 for ZeroMQ, 7000 for the web page) as a subprocess that keeps the scene tree,
+so a browser opened later gets the whole scene, and that stops when the command
+that started it ends, however it ends.
 """
 
 from __future__ import annotations
@@ -14,20 +15,60 @@ from collections.abc import Callable
 
 from ..errors import VisualizationError
 
+LOOPBACK = "127.0.0.1"
 
-def start_viewer():
-    """A ``meshcat.Visualizer`` with its own server on 127.0.0.1; its URL is ``viewer.url()``."""
+
+def start_viewer(host: str = LOOPBACK):
+    """A ``meshcat.Visualizer`` whose server listens on ``host`` only (default 127.0.0.1); URL: ``viewer.url()``.
+
+    The server (:mod:`.meshcat_server`) ends when this process ends. Any ``host`` other than loopback
+    is announced with a warning on stderr: everyone who can reach it sees the scene.
+    """
     import contextlib
     import io
+    import os
+    import subprocess
+    from pathlib import Path
 
     import meshcat
 
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself; we print it once
-        viewer = meshcat.Visualizer()
+    if host not in (LOOPBACK, "localhost", "::1"):
+        print(f"powerball view: warning: the live view listens on {host}: anyone who can reach this machine "
+              "there can open the scene", file=sys.stderr)
+    env = dict(os.environ)
+    package_root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    process = subprocess.Popen(
+        [sys.executable, "-u", "-m", "powerball_pin.visualization.meshcat_server", "--host", host,
+         "--parent-pid", str(os.getpid())],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    try:
+        urls = _read_urls(process)
+        with contextlib.redirect_stdout(io.StringIO()):
+            viewer = meshcat.Visualizer(zmq_url=urls["zmq_url"])
+    except BaseException:
+        process.kill()
+        process.wait()
+        raise
+    viewer.window.server_proc = process  # ended by serve_until_interrupted, or when this process ends
     url = viewer.url()
-    if not url.startswith(("http://127.0.0.1:", "http://localhost:")):
+    if host == LOOPBACK and not url.startswith(f"http://{LOOPBACK}:"):
+        process.kill()
         raise VisualizationError(f"Meshcat server is not on loopback: {url}")
     return viewer
+
+
+def _read_urls(process) -> dict[str, str]:
+    """The ``zmq_url=`` and ``web_url=`` lines the server prints when it is up."""
+    urls: dict[str, str] = {}
+    while len(urls) < 2:
+        line = process.stdout.readline().decode("utf-8", "replace").strip()
+        if not line and process.poll() is not None:
+            raise VisualizationError(f"the Meshcat server exited with status {process.returncode} before serving")
+        key, _, value = line.partition("=")
+        if key in ("zmq_url", "web_url"):
+            urls[key] = value
+    return urls
 
 
 def serve_until_interrupted(viewer, open_browser: bool = True, announce: Callable[[str], None] | None = None,
@@ -40,9 +81,12 @@ def serve_until_interrupted(viewer, open_browser: bool = True, announce: Callabl
         import webbrowser
 
         webbrowser.open(url, new=2)
+    from ..signals import interrupt_on_termination
+
     try:
-        while True:
-            time.sleep(poll_s)
+        with interrupt_on_termination():  # SIGTERM / SIGHUP end the view like Ctrl-C, server included
+            while True:
+                time.sleep(poll_s)
     finally:
         process = getattr(viewer.window, "server_proc", None)
         if process is not None and process.poll() is None:
