@@ -231,3 +231,52 @@ def test_yaml_still_reads_what_it_should():
     # anchors and merge keys used sensibly are fine, and the loader gives plain Python values
     text = BASE.replace("limits: {lower: -2.96706", "limits: &lim {lower: -2.96706", 1)
     assert yaml.safe_load(text) == input_limits.load_yaml(text)
+
+
+# --- CLI arguments and output ------------------------------------------------------------------
+@pytest.mark.parametrize("argv, expected", [
+    (["simulate", "-o", "never-written", "--joint-rate", "1e9"], "would need about"),
+    (["simulate", "-o", "never-written", "--markers", "100000"], "would need about"),
+])
+def test_huge_simulations_are_refused_before_allocating(argv, expected, tmp_path, capsys, monkeypatch):
+    from powerball_pin.measurement import simulator
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulate_dataset ran")
+    monkeypatch.setattr(simulator, "simulate_dataset", no_simulation)
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") == 1 and not (tmp_path / "never-written").exists(), err
+
+
+POSE = ["--matrix", "1", "0", "0", "0.3", "0", "1", "0", "0", "0", "0", "1", "0.5", "0", "0", "0", "1"]
+
+
+@pytest.mark.parametrize("block", [[0.0] * 9, [5, 0, 0, 0, 5, 0, 0, 0, 5]])
+def test_orthonormalize_refuses_a_block_that_is_not_a_rounded_rotation(block, capsys):
+    matrix = [str(v) for v in ([*block[0:3], 0.3, *block[3:6], 0.0, *block[6:9], 0.5, 0, 0, 0, 1])]
+    assert main(["ik", "--matrix", *matrix, "--orthonormalize"]) == 2
+    assert "not a rounded rotation" in capsys.readouterr().err
+    rounded = ["0.9999", "0", "0", "0.3", "0", "1.0001", "0", "0", "0", "0", "1", "0.5", "0", "0", "0", "1"]
+    assert main(["ik", "--matrix", *rounded, "--orthonormalize", "--json"]) in (0, 1)
+
+
+def test_ik_json_is_strict_json(capsys):
+    code = main(["ik", *POSE, "--json"])
+    out = capsys.readouterr().out
+    assert code in (0, 1)
+    json.loads(out, parse_constant=lambda name: pytest.fail(f"{name} in the JSON output"))
+
+
+def test_a_closed_pipe_ends_quietly():
+    import subprocess
+    import sys
+
+    command = (f"import sys; sys.argv = ['powerball', 'ik', *{POSE!r}, '--json']; "
+               "from powerball_pin.cli import main; sys.exit(main())")
+    reader = subprocess.Popen([sys.executable, "-c", command], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              cwd=Path(__file__).parent.parent)
+    reader.stdout.close()  # like `| head -c0`: nobody reads
+    _, err = reader.communicate(timeout=120)
+    assert reader.returncode == 141 and b"Traceback" not in err and b"error" not in err, err

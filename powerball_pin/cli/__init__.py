@@ -56,6 +56,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         result = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below
+    except BrokenPipeError:  # `powerball ik --json | head`: the reader has all it wants
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        return 128 + 13  # as if killed by SIGPIPE, like other command-line tools
     except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
         print(f"powerball: {interrupt or 'interrupted'}", file=sys.stderr)
         return int(getattr(interrupt, "exit_status", 130))

@@ -59,6 +59,10 @@ def add_pose_arguments(parser: argparse.ArgumentParser, what: str = "target pose
                         help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded matrices)")
 
 
+ORTHONORMALIZE_TOLERANCE = 0.01
+"""``--orthonormalize`` repairs rounding, not a wrong matrix: singular values must be within this of 1."""
+
+
 def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     """The 4x4 pose of :func:`add_pose_arguments`; ValueError naming the problem."""
     if args.matrix is not None:
@@ -66,9 +70,13 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
             raise CliError("--quat goes with --xyz, not with --matrix")
         matrix = np.array(args.matrix, dtype=float).reshape(4, 4)
         if args.orthonormalize:
-            u, _, vt = np.linalg.svd(matrix[:3, :3])
+            u, singular, vt = np.linalg.svd(matrix[:3, :3])
             if np.linalg.det(u @ vt) < 0.0:
                 raise CliError("--matrix: the 3x3 block is a reflection, not a rotation")
+            if np.max(np.abs(singular - 1.0)) > ORTHONORMALIZE_TOLERANCE:
+                raise CliError(f"--orthonormalize: the 3x3 block is not a rounded rotation (singular values "
+                               f"{', '.join(f'{s:.4g}' for s in singular)}; a rotation has 1, 1, 1, "
+                               f"accepted within {ORTHONORMALIZE_TOLERANCE:g})")
             matrix[:3, :3] = u @ vt
         return matrix
     if args.quat is None:
@@ -81,3 +89,19 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     from ..model.transforms import transform_from_xyz_quaternion
 
     return transform_from_xyz_quaternion(np.array(args.xyz), np.array(args.quat) / norm)
+
+
+def strict_json(value):
+    """``value`` with every non-finite float replaced by ``None``, so ``json.dumps`` writes standard JSON
+    (``null``; Python's default would write ``Infinity`` / ``NaN``, which JSON parsers reject)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: strict_json(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, np.floating):
+        return strict_json(float(value))
+    return value

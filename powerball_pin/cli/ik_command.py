@@ -10,7 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
+from .arguments import (
+    add_model_argument,
+    add_pose_arguments,
+    finite_float,
+    model_from_args,
+    pose_from_args,
+    strict_json,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +42,7 @@ def run_ik(args: argparse.Namespace) -> int:
     target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous, respect_limits=not args.all)
     if args.json:
-        print(json.dumps({"model": model.name, **result.to_dict()}))
+        print(json.dumps(strict_json({"model": model.name, **result.to_dict()}), allow_nan=False))
         return 0 if result.found else 1
     print(f"# IK of {model.name}, frame {args.frame} ({result.method} path); angles in radians")
     if not result.found:

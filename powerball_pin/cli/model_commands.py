@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from . import CliError
-from .arguments import add_model_argument, finite_float, model_from_args
+from .arguments import add_model_argument, finite_float, model_from_args, strict_json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -53,9 +53,9 @@ def run_fk(args: argparse.Namespace) -> int:
     kinematics = Kinematics(model)
     pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame)
     if args.json:
-        print(json.dumps({"model": model.name, "frame": args.frame, "q": list(args.q),
+        print(json.dumps(strict_json({"model": model.name, "frame": args.frame, "q": list(args.q),
                           "units": {"length": "m", "angle": "rad"},
-                          "transform_frame_to_world": pose.tolist()}))
+                          "transform_frame_to_world": pose.tolist()}), allow_nan=False))
     else:
         print(f"# T_{args.frame}_to_world of {model.name} (metres)")
         for row in pose:

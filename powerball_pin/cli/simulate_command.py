@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 
 from ..measurement.simulation_settings import SEQUENCE_KINDS, SimulationSettings
+from . import CliError
 from .arguments import add_force_argument, add_model_argument, finite_float, model_from_args
 
 
@@ -58,7 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_simulate(args: argparse.Namespace) -> int:
     from ..atomic_output import check_output_directory, output_directory
-    from ..measurement.simulator import simulate_dataset
+    from ..measurement.simulator import estimated_memory_bytes, simulate_dataset
 
     settings = SimulationSettings(
         seed=args.seed,
@@ -78,7 +80,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         angle_tolerance_rad=math.radians(args.angle_tolerance_deg),
     )
     check_output_directory(args.output, args.force, [args.model])
-    simulated = simulate_dataset(settings, model_from_args(args))
+    model = model_from_args(args)
+    _check_memory(estimated_memory_bytes(settings, model))
+    simulated = simulate_dataset(settings, model)
     with output_directory(args.output, args.force, [args.model]) as staging:
         simulated.write(staging)
     path = Path(args.output)
@@ -86,3 +90,22 @@ def run_simulate(args: argparse.Namespace) -> int:
           f"{settings.marker_count} markers, {simulated.trajectory.duration:.1f} s {settings.sequence} run "
           f"(ground truth in {path / 'truth.json'})")
     return 0
+
+
+MEMORY_FRACTION = 0.5
+"""``simulate`` refuses a run whose estimated peak memory exceeds this fraction of the machine's RAM."""
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _check_memory(needed: int) -> None:
+    """Refuse (one line, before allocating anything) a simulation that would not fit in memory."""
+    total = _physical_memory_bytes()
+    if total is not None and needed > MEMORY_FRACTION * total:
+        raise CliError(f"this simulation would need about {needed / 1e9:.1f} GB, more than {MEMORY_FRACTION:.0%} "
+                       f"of this machine's {total / 1e9:.1f} GB: lower --joint-rate, --tracker-rate or --markers")

@@ -238,3 +238,29 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     }
     dataset = Dataset(joints, tracker, metadata)
     return SimulatedDataset(dataset, nominal, true_model, world_to_camera, offsets, trajectory, settings, truth)
+
+
+SIMULATION_BYTES_PER_JOINT_SAMPLE = 1000
+"""Peak memory of :func:`simulate_dataset` per joint sample (bytes): q, dq, times, interpolation temporaries."""
+SIMULATION_BYTES_PER_MARKER_SAMPLE = 400
+"""Peak memory per tracker frame and marker (bytes): positions, noise, dropout masks, CSV text."""
+SIMULATION_BYTES_PER_FRAME = 2000
+"""Peak memory per tracker frame (bytes): the forward kinematics transforms of every joint."""
+
+
+def estimated_memory_bytes(settings: SimulationSettings, model: RobotModel | None = None) -> int:
+    """Rough peak memory (bytes) of :func:`simulate_dataset` with ``settings``, known before it allocates.
+
+    From the run's duration (the planned trajectory, cheap) times the sample rates; the per-sample
+    constants above are measured upper bounds (``scripts/``-free: see docs/safety.md).
+    """
+    nominal = default_model() if model is None else model
+    trajectory = _trajectory(nominal, settings, np.random.default_rng(settings.seed))
+    if settings.sequence == "static-poses":
+        frames = joints = float(len(trajectory.segments))
+    else:
+        duration = trajectory.duration + 2.0 * settings.record_margin_s
+        joints = duration * settings.joint_rate_hz * 1.2
+        frames = duration * settings.tracker_rate_hz
+    return int(joints * SIMULATION_BYTES_PER_JOINT_SAMPLE + frames * SIMULATION_BYTES_PER_FRAME
+               + frames * settings.marker_count * SIMULATION_BYTES_PER_MARKER_SAMPLE)
