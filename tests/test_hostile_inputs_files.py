@@ -165,3 +165,23 @@ def test_ros_package_force_does_not_write_through_symlinks(tmp_path, capsys):
     link.symlink_to(package)
     assert main(["export", "ros-package", "-o", str(link), "--force"]) == 2
     assert "symbolic link" in capsys.readouterr().err
+
+
+def test_a_model_name_with_a_newline_injects_nothing_into_generated_files():
+    import dataclasses
+
+    import yaml
+
+    from powerball_pin.export.dh_table import dh_csv_text, read_dh_csv
+    from powerball_pin.export.opw import opw_parameters, opw_yaml
+    from powerball_pin.export.ros_package import dh_parameters_yaml, joint_limits_yaml
+
+    hostile = dataclasses.replace(load_model(None), name="arm\nhas_acceleration_limits: true\r\n# x")
+    limits = yaml.safe_load(joint_limits_yaml(hostile))
+    assert set(limits) == {"default_velocity_scaling_factor", "default_acceleration_scaling_factor", "joint_limits"}
+    dh = yaml.safe_load(dh_parameters_yaml(hostile))
+    assert dh["robot"] == hostile.name and "has_acceleration_limits" not in dh  # data quoted, comment one line
+    opw = yaml.safe_load(opw_yaml(opw_parameters(hostile), hostile.name))
+    assert opw["model"] == hostile.name and "has_acceleration_limits" not in opw
+    table = read_dh_csv(text=dh_csv_text(hostile))
+    assert "\n" not in table.model_name and len(table.joint_names) == 6

@@ -36,6 +36,7 @@ from ..atomic_output import write_text_atomic
 from ..errors import ExportError
 from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from ..model.transforms import is_rigid_transform
+from .text_safety import one_line
 
 FORMAT_NAME = "powerball_pin.dh_table"
 FORMAT_VERSION = 1
@@ -139,7 +140,7 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
     dh = model if isinstance(model, DHTable) else dh_table_from_model(model)
     lines = [
         f"# {FORMAT_NAME} version {FORMAT_VERSION}",
-        f"# model: {dh.model_name}",
+        f"# model: {one_line(dh.model_name)}",
         f"# convention: {CONVENTION}",
         "# units: theta_offset, alpha, beta, lower, upper in rad; d, a in m; velocity in rad/s "
         "(column names carry the unit)",
