@@ -185,3 +185,27 @@ def test_a_model_name_with_a_newline_injects_nothing_into_generated_files():
     assert opw["model"] == hostile.name and "has_acceleration_limits" not in opw
     table = read_dh_csv(text=dh_csv_text(hostile))
     assert "\n" not in table.model_name and len(table.joint_names) == 6
+
+
+def test_a_truncated_samples_file_is_one_line_in_view_calibration(dataset, tmp_path, capsys):
+    out = tmp_path / "calibration"
+    assert main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--no-plots"]) == 0
+    samples = out / "samples.npz"
+    samples.write_bytes(samples.read_bytes()[:200])  # what a full disk left before the atomic writers
+    assert main(["view", "calibration", str(out), "--html", str(tmp_path / "view.html")]) == 2
+    err = capsys.readouterr().err
+    assert "samples.npz: damaged or cut short" in err and err.count("\n") == 1, err
+
+
+def test_an_unusable_output_directory_is_refused_before_the_fit(dataset, tmp_path, capsys, monkeypatch):
+    from powerball_pin.calibration import from_logs
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("the calibration ran")
+    monkeypatch.setattr(from_logs, "calibrate_logs", no_fit)
+    code = main(["calibrate", str(dataset), "-o", str(tmp_path / "no" / "such" / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "parent directory" in err and "does not exist" in err, err
+    (tmp_path / "file").write_text("x")
+    assert main(["calibrate", str(dataset), "-o", str(tmp_path / "file"), "--quiet"]) == 2
+    assert "not a directory" in capsys.readouterr().err

@@ -31,9 +31,14 @@ the pipeline's ``CalibrationResult``.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import zipfile
+import zlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -109,6 +114,18 @@ def _optional(archive, key: str):
     return archive[key] if key in archive.files else None
 
 
+@contextlib.contextmanager
+def _samples_archive(path: Path) -> Iterator[Any]:
+    """``np.load`` of ``samples.npz``; a damaged or truncated archive (e.g. a full disk) is one line naming it."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            yield archive
+    except VisualizationError:
+        raise
+    except (zipfile.BadZipFile, EOFError, zlib.error, ValueError) as error:
+        raise VisualizationError(f"{path}: damaged or cut short ({error}); run powerball calibrate again") from None
+
+
 def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     """Read the directory described above; errors name the file and the problem."""
     directory = Path(directory)
@@ -134,7 +151,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     if not samples.exists():
         raise OSError(f"{samples}: missing (joint angles and measured marker positions; see "
                       "powerball_pin.calibration.report.save_samples; powerball calibrate writes it)")
-    with np.load(samples, allow_pickle=False) as archive:
+    with _samples_archive(samples) as archive:
         missing = [key for key in ("q", "marker_names") if key not in archive.files]
         if missing:
             raise VisualizationError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
