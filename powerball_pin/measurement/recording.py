@@ -39,6 +39,7 @@ from typing import Any, TextIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..atomic_output import atomic_file
 from ..errors import MeasurementError
 
 JOINT_COUNT = 6
@@ -484,7 +485,7 @@ def joint_log_header(with_velocities: bool) -> str:
 def write_joint_log(path: str | os.PathLike[str], log: JointLog, comment: str | None = None) -> None:
     """Write ``log`` as a joint log CSV (radians, rad/s, integer ns), full float precision."""
     values = log.q if log.dq is None else np.hstack([log.q, log.dq])
-    with open(path, "w", newline="") as handle:
+    with atomic_file(path, "w", newline="") as handle:  # complete or not at all
         handle.write(_comment_lines(comment))
         handle.write(joint_log_header(log.dq is not None) + "\n")
         handle.writelines(f"{stamp}," + ",".join(map(_cell, row)) + "\n"
@@ -503,13 +504,13 @@ def tracker_log_header(marker_names: list[str], with_quaternions: bool) -> str:
 def write_tracker_log(path: str | os.PathLike[str], log: TrackerLog, comment: str | None = None) -> None:
     """Write ``log`` as a tracker log CSV (metres, integer ns); lost markers become empty cells."""
     for name in log.marker_names:
-        if "," in name or not name or name != name.strip():
+        if "," in name or not name or name != name.strip() or not name.isprintable():
             raise RecordingError(f"marker name {name!r} cannot be a CSV column prefix")
     parts = [log.positions]
     if log.quaternions is not None:
         parts.append(log.quaternions)
     values = np.concatenate(parts, axis=2).reshape(len(log), -1)
-    with open(path, "w", newline="") as handle:
+    with atomic_file(path, "w", newline="") as handle:  # complete or not at all
         handle.write(_comment_lines(comment))
         handle.write(tracker_log_header(log.marker_names, log.quaternions is not None) + "\n")
         handle.writelines(f"{stamp}," + ",".join(map(_cell, row)) + "\n"

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..atomic_output import atomic_file
 from ..calibration.report import SAMPLES_FILE
 from ..errors import VisualizationError
 from ..model.model_file import load_model, save_model
@@ -74,7 +75,8 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
         arrays["axis_joints"] = np.array([a.joint for a in data.axes], dtype=np.int64)
         arrays["axis_points_world"] = np.array([a.point for a in data.axes])
         arrays["axis_directions_world"] = np.array([a.direction for a in data.axes])
-    np.savez_compressed(directory / SAMPLES_FILE, **arrays)
+    with atomic_file(directory / SAMPLES_FILE, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
     return directory
 
 
