@@ -14,6 +14,7 @@ a directory (``calibrate``, ``simulate``, ``demo``, ``export ros-package``, ``ex
   *whole*: no file of the previous run survives beside the new ones;
 - a directory that holds (or is) one of the command's inputs is refused even with
   ``force`` (``calibrate ds -o ds`` would destroy its own dataset);
+- missing parent directories are created;
 - everything is written into a fresh temporary directory next to the target,
   which is swapped in only when the command succeeded, so a run's outputs appear
   together or not at all; on failure the temporary directory is removed and the
@@ -126,12 +127,19 @@ def check_output_directory(target: PathLike, force: bool = False, inputs: Iterab
     if target.is_dir() and any(target.iterdir()) and not force:
         raise OutputError(f"{target}: output directory is not empty; choose a new directory or pass --force "
                           "to replace it whole")
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"{target}: parent directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{target}: parent directory {parent} is not writable")
+    existing = _nearest_existing(target.parent if str(target.parent) else Path("."))
+    if not existing.is_dir():
+        raise OutputError(f"{target}: {existing} is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{target}: directory {existing} is not writable")
     return target
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest existing ancestor (missing parents of an output directory are created)."""
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
 
 
 @contextlib.contextmanager
@@ -141,6 +149,7 @@ def output_directory(target: PathLike, force: bool = False, inputs: Iterable[Pat
     target = check_output_directory(target, force, inputs)
     parent = target.parent if str(target.parent) else Path(".")
     try:
+        parent.mkdir(parents=True, exist_ok=True)
         temporary = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
     except OSError as error:
         raise _named(error, target) from error

@@ -203,9 +203,9 @@ def test_an_unusable_output_directory_is_refused_before_the_fit(dataset, tmp_pat
     def no_fit(*args, **kwargs):
         raise AssertionError("the calibration ran")
     monkeypatch.setattr(from_logs, "calibrate_logs", no_fit)
-    code = main(["calibrate", str(dataset), "-o", str(tmp_path / "no" / "such" / "out"), "--quiet"])
-    err = capsys.readouterr().err
-    assert code == 2 and "parent directory" in err and "does not exist" in err, err
     (tmp_path / "file").write_text("x")
+    code = main(["calibrate", str(dataset), "-o", str(tmp_path / "file" / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "file is not a directory" in err, err
     assert main(["calibrate", str(dataset), "-o", str(tmp_path / "file"), "--quiet"]) == 2
-    assert "not a directory" in capsys.readouterr().err
+    assert "exists and is not a directory" in capsys.readouterr().err

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import CliError
 from .arguments import add_model_argument, finite_float, model_from_args
+from .progress import Progress
 
 DEFAULT_NODE_IDS = "3,4,5,6,7,8"
 MAX_DWELL_S = 600.0
@@ -72,6 +73,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--recover-limits", action="store_true",
                      help="if a joint is outside the model's limits, enable anyway and move it back inside at "
                      "25%% of its velocity limit (default: refuse to enable, naming the joint)")
+    run.add_argument("--degrees", action="store_true", help="print the final positions in degrees (default: rad)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (it is drawn only when stderr is a terminal)")
     run.set_defaults(func=run_sequence)
     status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
     _add_bus_arguments(status)
@@ -116,6 +119,29 @@ def _quiet_library_logging() -> None:
     logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
+def _positions_line(q: np.ndarray, degrees: bool = False) -> str:
+    """Final joint positions in rad (like every other command), or deg with ``--degrees``."""
+    if degrees:
+        return "final positions (deg): " + " ".join(f"{value:.3f}" for value in np.degrees(q))
+    return "final positions (rad): " + " ".join(f"{value:.5f}" for value in q)
+
+
+def _step(trajectory):
+    """``step k/N: move joint j`` (or ``rest``) at trajectory time t, for the progress bar."""
+    segments = trajectory.segments
+
+    def describe(t: float) -> str:
+        k = next((i for i, s in enumerate(segments) if t < s.start_time + s.duration), len(segments) - 1)
+        segment = segments[k]
+        if segment.kind != "move":
+            what = "rest"
+        else:
+            what = "move all joints" if segment.joint is None else f"move joint {segment.joint + 1}"
+        return f"step {k + 1}/{len(segments)}: {what}"
+
+    return describe
+
+
 def run_sequence(args: argparse.Namespace) -> int:
     from ..can.arm import Arm
     from ..can.recorder import check_writable
@@ -137,11 +163,12 @@ def run_sequence(args: argparse.Namespace) -> int:
           f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
     with interrupt_on_termination(), _bus_errors(args), _simulation(args), Arm(model, config) as arm:
         arm.enable(recover=args.recover_limits)
-        summary = arm.run_trajectory(trajectory, record=args.record)
+        with Progress("arm run-sequence", args.quiet).timed(trajectory.duration, _step(trajectory)):
+            summary = arm.run_trajectory(trajectory, record=args.record)
         final = arm.positions()
     if summary is not None:
         print(f"recorded {summary}")
-    print("final positions (deg): " + " ".join(f"{value:.3f}" for value in np.degrees(final)))
+    print(_positions_line(final, args.degrees))
     return 0
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .arguments import add_force_argument
+from .progress import Progress
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,6 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                       help="output directory, must be new or empty or --force (default: demo-output)")
     add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
+    demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     demo.set_defaults(func=run_demo)
 
 
@@ -40,15 +42,20 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     from ..measurement.simulator import SimulationSettings, simulate_dataset
     from ..measurement.synchronisation import estimate_delay
 
+    progress = Progress("demo", args.quiet)
+    progress.stage("1/4 simulating the calibration run")
     simulation = simulate_dataset(SimulationSettings(seed=args.seed))
     simulation.write(staging / "dataset")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
+    progress.stage("2/4 estimating the joint-to-tracker delay")
     delay = estimate_delay(simulation.joints, simulation.tracker, model=simulation.nominal_model).delay_s
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
+    progress.stage("3/4 calibrating")
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
+    progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, staging / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
     for line in summary_lines(result)[:4]:
         print(line)
