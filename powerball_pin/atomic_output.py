@@ -82,7 +82,9 @@ def atomic_file(path: PathLike, mode: str = "w", inputs: Iterable[PathLike | Non
     except OSError as error:
         raise _named(error, target) from error
     try:
-        with os.fdopen(handle_fd, mode, **({} if binary else {"encoding": encoding, "newline": newline})) as handle:
+        handle_io = os.fdopen(handle_fd, mode) if binary else os.fdopen(handle_fd, mode, encoding=encoding,
+                                                                         newline=newline)
+        with handle_io as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

@@ -129,7 +129,7 @@ class Arm:
         self.supervisor.drives = self.recorder.drives = self.drives
         self.loop = SyncLoop(self.network, self.drives, self.limiter, config.sync_period_s, self.recorder,
                              self.supervisor, self._on_clamp)
-        self._heartbeat_task = self.network.send_periodic(COB_HEARTBEAT + config.master_node_id, [NMT_OPERATIONAL],
+        self._heartbeat_task = self.network.send_periodic(COB_HEARTBEAT + config.master_node_id, bytes([NMT_OPERATIONAL]),
                                                           config.master_heartbeat_ms / 1000.0)
         self.heartbeats.clear_boot_ups()
         self.network.nmt.send_command(NMT_RESET_COMMUNICATION)  # all nodes
@@ -154,8 +154,7 @@ class Arm:
             if not waiting:
                 return
             if time.monotonic() > deadline:
-                states = {n: NMT_STATE_NAMES.get(self.heartbeats.state(n), str(self.heartbeats.state(n)))
-                          for n in waiting}
+                states = {n: _nmt_name(self.heartbeats.state(n)) for n in waiting}
                 raise DriveError(f"node(s) not operational after NMT start (heartbeat states {states})")
             time.sleep(0.005)
 
@@ -348,6 +347,12 @@ class Arm:
             raise CanError("the arm is not enabled: call enable() first")
         return self.loop
 
+    def _current_setpoint(self) -> NDArray[np.float64]:
+        setpoint = self._require_enabled().setpoint
+        if setpoint is None:
+            raise CanError("the SYNC loop has no set-point: call enable() first")
+        return setpoint
+
     def _warn(self, joint: int, text: str) -> None:
         warnings.warn(CommandClampedWarning(f"{self.model.joints[joint].name}: {text}"), stacklevel=3)
 
@@ -355,10 +360,10 @@ class Arm:
         """Clamp joint velocities (rad/s) to the model's limits, warning per clamped joint."""
         dq = np.asarray(velocities, dtype=float).reshape(-1)
         if dq.shape != (self.model.dof,) or not np.all(np.isfinite(dq)):
-            raise CanSettingError(f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities}")
+            raise CanSettingError(f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities!r}")
         clamped = np.clip(dq, -self.velocity_limits, self.velocity_limits)
         for joint in np.flatnonzero(clamped != dq):
-            self._warn(joint, f"velocity command {dq[joint]:.4f} rad/s clamped to the limit "
+            self._warn(int(joint), f"velocity command {dq[joint]:.4f} rad/s clamped to the limit "
                        f"{self.velocity_limits[joint]:.4f} rad/s")
         return clamped
 
@@ -366,10 +371,10 @@ class Arm:
         """Clamp joint positions (rad) to the model's limits, warning per clamped joint."""
         q = np.asarray(positions, dtype=float).reshape(-1)
         if q.shape != (self.model.dof,) or not np.all(np.isfinite(q)):
-            raise CanSettingError(f"position target needs {self.model.dof} finite values (rad), got {positions}")
+            raise CanSettingError(f"position target needs {self.model.dof} finite values (rad), got {positions!r}")
         clamped = np.clip(q, self.lower, self.upper)
         for joint in np.flatnonzero(clamped != q):
-            self._warn(joint, f"position target {q[joint]:.4f} rad clamped to the limit {clamped[joint]:.4f} rad")
+            self._warn(int(joint), f"position target {q[joint]:.4f} rad clamped to the limit {clamped[joint]:.4f} rad")
         return clamped
 
     def command_velocities(self, velocities: ArrayLike) -> None:
@@ -408,11 +413,11 @@ class Arm:
 
     def move_to(self, q_target: ArrayLike, velocity_scale: float = 0.5, settle_s: float = 0.0) -> ProfileMove:
         """Direct position target: a bounded-jerk move from the current set-point, blocking."""
-        self._require_enabled()
+        current = self._current_setpoint()
         if not 0.0 < velocity_scale <= 1.0:
             raise CanSettingError(f"velocity_scale must be in (0, 1], got {velocity_scale}")
         target = self.clamp_positions(q_target)
-        move = ProfileMove(self.setpoint, target, self.velocity_limits * velocity_scale,
+        move = ProfileMove(current, target, self.velocity_limits * velocity_scale,
                            acceleration_limits=self.acceleration_limits * velocity_scale)
         self._play(move, settle_s)
         return move
@@ -446,12 +451,12 @@ class Arm:
         Returns the recording summary (samples, largest feedback gap). The recording is
         closed (and readable) even when the run is interrupted.
         """
-        self._require_enabled()
+        current = self._current_setpoint()
         if record is not None:
             check_writable(record)
         self.check_trajectory(trajectory)
         start = self.clamp_positions(trajectory.sample(np.array([0.0]))[0][0])
-        if np.max(np.abs(start - self.setpoint)) > 1e-6:
+        if np.max(np.abs(start - current)) > 1e-6:
             self.move_to(start, approach_velocity_scale, settle_s=settle_s)
         if record is not None:
             self.start_recording(record)
@@ -475,9 +480,13 @@ class Arm:
                 position = drive.read_position()
             except (DriveError, ValueError) as error:
                 word, state, position = None, f"unknown ({error})", None
-            lines.append(NodeStatus(drive.node_id, joint.name, NMT_STATE_NAMES.get(nmt, str(nmt)), state, position,
+            lines.append(NodeStatus(drive.node_id, joint.name, _nmt_name(nmt), state, position,
                                     word))
         return lines
+
+
+def _nmt_name(state: int | None) -> str:
+    return "none" if state is None else NMT_STATE_NAMES.get(state, str(state))
 
 
 def arm_states(arm: Arm) -> dict[int, DriveState]:
