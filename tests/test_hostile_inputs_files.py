@@ -209,3 +209,22 @@ def test_an_unusable_output_directory_is_refused_before_the_fit(dataset, tmp_pat
     assert code == 2 and "file is not a directory" in err, err
     assert main(["calibrate", str(dataset), "-o", str(tmp_path / "file"), "--quiet"]) == 2
     assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_sigterm_mid_run_leaves_neither_output_nor_staging_directory(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "demo"
+    command = subprocess.Popen([sys.executable, "-m", "powerball_pin", "demo", "-o", str(out), "--quiet"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=Path(__file__).parent.parent)
+    deadline = time.monotonic() + 120  # only bounds a broken build; the staging directory appears at once
+    while not leftovers(tmp_path) and command.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert leftovers(tmp_path), "the demo never created its staging directory"
+    command.send_signal(signal.SIGTERM)
+    _, err = command.communicate(timeout=120)
+    assert command.returncode == 143, err
+    assert not out.exists() and leftovers(tmp_path) == [], leftovers(tmp_path)

@@ -55,8 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..signals import interrupt_on_termination
+
     try:
-        result = args.func(args)
+        with interrupt_on_termination():  # SIGTERM / SIGHUP run every clean-up, like Ctrl-C
+            result = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
     except BrokenPipeError:  # `powerball ik --json | head`: the reader has all it wants
         devnull = os.open(os.devnull, os.O_WRONLY)
