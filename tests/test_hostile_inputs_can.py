@@ -280,3 +280,23 @@ def test_after_a_stall_the_setpoint_catches_up_without_overshooting_its_wish():
     for wish in wish_path:
         steady = limits.limit(np.array([wish, math.radians(30.0)]), steady, dt)
         assert steady.setpoint[0] == pytest.approx(wish, abs=1e-12)
+
+
+def test_a_late_cycle_cannot_command_a_step_longer_than_one_period_at_the_velocity_limit():
+    from types import SimpleNamespace
+
+    from powerball_pin.can.sync_loop import SyncLoop, TrajectorySource
+
+    period = 0.01
+    move = ProfileMove([0.0, math.radians(30.0)], [1.0, math.radians(30.0)], velocity_limits=limits.velocity)
+    loop = SyncLoop(network=None, drives=[], limiter=limits, period_s=period, recorder=None,
+                    supervisor=SimpleNamespace(fault=None), on_clamp=lambda *args: None)
+    loop.hold_at([0.0, math.radians(30.0)])
+    loop.set_source(TrajectorySource(move, start=0.0))
+    now, previous = 0.0, loop.setpoint
+    for dt in [period] * 20 + [3 * period] * 10 + [period] * 20:  # the host stalls: 30 ms between cycles
+        now += dt
+        setpoint = loop._next_setpoint(now, dt)
+        # the drive spreads each step over its interpolation period (0x60C2 = the SYNC period)
+        assert np.all(np.abs(setpoint - previous) <= limits.velocity * period * (1 + 1e-9))
+        previous = setpoint

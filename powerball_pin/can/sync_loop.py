@@ -187,13 +187,16 @@ class SyncLoop:
             self.supervisor.loop_failed(error)
 
     def _next_setpoint(self, now: float, dt: float) -> NDArray[np.float64]:
+        """The limited set-point for this cycle; ``dt`` (measured, capped) advances the sources only."""
         with self.lock:
             state = self.state
             if state is None:
                 raise RuntimeError("SYNC loop started without a set-point")
             wish = state.setpoint if self.supervisor.fault is not None else \
                 self.source.setpoint(now, dt, state.setpoint)
-            new = self.limiter.limit(np.asarray(wish, dtype=float), state, dt)
+            # the drives interpolate each set-point over the configured period (0x60C2), whatever the
+            # host's timing: a step is limited per period, so a late cycle cannot command a faster move
+            new = self.limiter.limit(np.asarray(wish, dtype=float), state, self.period_s)
             self.state = new
         deviation = np.abs(new.setpoint - wish)
         if np.any(deviation > TOLERANCE_RAD):
