@@ -1,7 +1,9 @@
 """``powerball demo``: the main job on the embedded default model.
 
 Simulates a joint-by-joint calibration run of a hidden perturbed Powerball
-(simulator module), estimates the joint-to-tracker delay, calibrates
+(simulator module) that is, by default, a realistic compliant arm (harmonic-drive
+joint stiffness, sagging under gravity) with a small Hayati beta (0.1 deg) on joint 2,
+estimates the joint-to-tracker delay, calibrates
 (calibration pipeline) and prints a short summary, scoring the result against
 the simulation's truth. Writes DIR/dataset/ and DIR/calibration/.
 """
@@ -14,7 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from .arguments import add_force_argument
+from .physics_arguments import add_physics_arguments, physics_settings, physics_summary
 from .progress import Progress
+
+DEMO_COMPLIANCE = "realistic"
+DEMO_BETA_DEG = "0.1"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,6 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
     demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
     demo.set_defaults(func=run_demo)
 
 
@@ -44,8 +51,9 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
 
     progress = Progress("demo", args.quiet)
     progress.stage("1/4 simulating the calibration run")
-    simulation = simulate_dataset(SimulationSettings(seed=args.seed))
+    simulation = simulate_dataset(SimulationSettings(seed=args.seed, **physics_settings(args)))
     simulation.write(staging / "dataset")
+    print(f"true robot: {physics_summary(simulation.settings)}")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
           f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
@@ -57,7 +65,9 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     result = calibration.result
     progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, staging / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
-    for line in summary_lines(result)[:4]:
+    lines = summary_lines(result)
+    physics = ("held-out RMS: geometric", "model selection", "  beta_")
+    for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()
     error = np.abs(signed)

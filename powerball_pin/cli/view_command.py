@@ -14,6 +14,7 @@ from pathlib import Path
 
 from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
+from .progress import Progress
 
 CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "arm_deflected", "legend", "floor")
 
@@ -59,6 +60,7 @@ def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1",
                         help="live view: address the server listens on (default 127.0.0.1, this machine only; "
                         "any other address is reachable by others and is announced with a warning)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def _viewer(args: argparse.Namespace):
@@ -81,6 +83,7 @@ def _check_html_target(args: argparse.Namespace, inputs: list) -> None:
 
 def _finish(args: argparse.Namespace, viewer, title: str) -> int:
     if args.html:
+        Progress(f"view {args.view}", args.quiet).stage(f"writing {args.html}")
         path = viewer.window.write_html(args.html, title)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a browser)")
         return 0
@@ -95,9 +98,11 @@ def run_view_ik(args: argparse.Namespace) -> int:
     from ..visualization.ik_view import draw_ik_solutions
 
     _check_html_target(args, [args.model])
+    progress = Progress("view ik", args.quiet)
     model = model_from_args(args)
     target = pose_from_args(args)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous)
+    progress.stage(f"drawing the {len(result.all_solutions)} solutions")
     found = {s.topology for s in result.all_solutions}
     if not found:
         print(f"no IK solution: {result.reason}", file=sys.stderr)
@@ -120,7 +125,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         raise CliError(f"--deflection-magnify must be positive, got {args.deflection_magnify}")
     directory = Path(args.directory)
     _check_html_target(args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else [])
+    progress = Progress("view calibration", args.quiet)
     data = load_calibration_view_data(args.directory)
+    progress.stage(f"drawing {data.sample_count} samples")
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,
                              color_by=args.color_by, animate=not args.no_animation,

@@ -483,8 +483,10 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         inertials = tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
     payload = dh.payload if dh.payload is not None else (template.payload if template is not None else None)
     joints = tuple(
-        DHJoint(name, *(float(v) for v in dh.table[i]), *(float(v) for v in limits[i]),
-                beta=float(beta[i]), compliance=float(compliance[i]), inertial=inertials[i])
+        DHJoint(name, theta_offset=float(dh.table[i, 0]), d=float(dh.table[i, 1]), a=float(dh.table[i, 2]),
+                alpha=float(dh.table[i, 3]), lower=float(limits[i][0]), upper=float(limits[i][1]),
+                velocity=float(limits[i][2]), beta=float(beta[i]), compliance=float(compliance[i]),
+                inertial=inertials[i])
         for i, name in enumerate(dh.joint_names)
     )
     if dh.transform_base_to_world is not None:

@@ -18,8 +18,9 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
 * ``arm``: the calibrated arm, animated along the recorded joint trajectory;
 * ``arm_deflected`` (when the calibrated model has joint compliance): a
   translucent copy at the configuration deflected under gravity, the
-  deflection ``q_eff - q = -C g(q)`` magnified ``deflection_magnify`` times
-  (default: a 1-2-5 factor that moves the flange by about 5 % of the scene);
+  deflection ``q_eff - q = -C g(q)`` (the torques of
+  :attr:`~.calibration_data.CalibrationViewData.gravity_torques`) magnified ``deflection_magnify`` times
+  (default: a 1-2-5 factor that moves the flange by up to about 12 % of the scene);
   the legend gives the factor, the largest true flange sag and the estimated
   Hayati betas;
 * ``legend``: both RMS errors (the numbers ``powerball calibrate`` prints, see
@@ -60,7 +61,7 @@ AXIS_RGB = (0.45, 0.15, 0.70)
 LEGEND_BORDER_RGB = (0.30, 0.30, 0.35)
 DEFLECTED_RGB = (0.95, 0.45, 0.75)
 """The translucent arm deflected under gravity (magnified)."""
-DEFLECTION_FRACTION = 0.05
+DEFLECTION_FRACTION = 0.12
 """Default deflection magnification: the largest flange sag drawn at this fraction of the scene."""
 ERROR_SCALE_RGB = ((0.153, 0.497, 0.558), (0.122, 0.633, 0.530), (0.208, 0.718, 0.473), (0.431, 0.808, 0.345),
                    (0.741, 0.873, 0.150), (0.993, 0.906, 0.144))
@@ -71,6 +72,8 @@ MAX_ANIMATION_FRAMES = 600
 ANIMATION_FPS = 30
 MAX_ERROR_VECTORS = 3000
 """Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small."""
+MAX_TRACK_POINTS = 1500
+"""Samples per predicted track at most (evenly spaced; the track still breaks at every gap)."""
 MEDIAN_ERROR_FRACTION = 0.04
 """Default magnification: the median nominal error drawn at this fraction of the scene's extent."""
 GAP_FACTOR = 3.0
@@ -175,11 +178,13 @@ def _cylinder_along(start: NDArray[np.float64], end: NDArray[np.float64]) -> NDA
     return pose
 
 
-def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None) -> tuple[NDArray[np.intp], float]:
-    """Samples to key-frame and the frame rate that plays them at recorded speed (30 fps if unknown)."""
+def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None, limit: int = MAX_ANIMATION_FRAMES,
+                       ) -> tuple[NDArray[np.intp], float]:
+    """Samples to key-frame (at most ``limit``) and the frame rate that plays them at recorded speed
+    (30 fps if unknown)."""
     indices = np.arange(count)
-    if count > MAX_ANIMATION_FRAMES:
-        indices = np.unique(np.linspace(0, count - 1, MAX_ANIMATION_FRAMES).round().astype(np.intp))
+    if count > limit:
+        indices = np.unique(np.linspace(0, count - 1, limit).round().astype(np.intp))
     fps = float(ANIMATION_FPS)
     if timestamps_ns is not None and count > 1:
         duration = float(timestamps_ns[-1] - timestamps_ns[0]) * 1e-9
@@ -244,9 +249,12 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
                                                       0.005 * scale))
         scene.measured_points[name] = int(seen[:, k].sum())
         for which in ("nominal", "calibrated"):
-            track = predicted[which][:, k]
-            joined = track_segments(track, data.timestamps_ns)
+            joined = track_segments(predicted[which][:, k], data.timestamps_ns)
             scene.track_pieces += int(np.sum(~joined)) + 1
+            kept = _evenly(data.sample_count, MAX_TRACK_POINTS)  # a smooth track needs fewer points
+            breaks = np.r_[0, np.cumsum(~joined)]
+            joined = breaks[kept[1:]] == breaks[kept[:-1]]  # no break between two kept samples
+            track = predicted[which][kept, k]
             if joined.any():
                 rgb = NOMINAL_RGB if which == "nominal" else CALIBRATED_RGB
                 root[which][name].set_object(_segments(track[:-1][joined], track[1:][joined], rgb))
@@ -275,17 +283,19 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 
     arm = ArmVisual(viewer, data.calibrated, f"{ROOT}/arm", None)
     arm.display(data.q[0])
-    indices, fps = _animation_indices(data.sample_count, data.timestamps_ns)
     arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[:, :, :3, 3]
     extent.append(arm_points.reshape(-1, 3))
     deflected = _deflected_arm(viewer, data, scene, deflection_magnify, span, scale)
     if deflected is not None:
         extent.append(joint_frame_transforms(data.calibrated, deflected[_evenly(data.sample_count, 80)])[:, :, :3, 3]
                       .reshape(-1, 3))
+    # two animated arms: half the key frames each, so the page stays the same size
+    indices, fps = _animation_indices(data.sample_count, data.timestamps_ns,
+                                      MAX_ANIMATION_FRAMES // (1 if deflected is None else 2))
     if animate and data.sample_count > 1:
         animation = meshcat.animation.Animation(default_framerate=fps)
         arm.animation_frames(animation, data.q[indices])
-        if deflected is not None:
+        if deflected is not None and scene.deflected_arm is not None:
             scene.deflected_arm.animation_frames(animation, deflected[indices])
         viewer.set_animation(animation, play=True, repetitions=1000)
         scene.animation_frames = int(indices.size)
@@ -305,12 +315,10 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 def _deflected_arm(viewer, data: CalibrationViewData, scene: CalibrationScene, magnify: float | None,
                    span: float, scale: float) -> NDArray[np.float64] | None:
     """Draw the translucent deflected arm of a compliant calibrated model; returns its (N, 6) configurations."""
-    from ..model.gravity import deflected_configuration
-
     model = data.calibrated
     if not np.any(model.compliances()):
         return None
-    deflection = deflected_configuration(model, data.q) - data.q  # -C g(q), rad
+    deflection = -model.compliances() * data.gravity_torques  # -C g(q), rad (the calibration's torques)
     flange = joint_frame_transforms(model, data.q)[:, -1, :3, 3]
     sagged = joint_frame_transforms(model, data.q + deflection)[:, -1, :3, 3]
     sag = float(np.max(np.linalg.norm(sagged - flange, axis=1)))
@@ -346,7 +354,7 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nom
         (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
         (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
     ]
-    if scene.deflection_magnify is not None:
+    if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:
         entries.insert(-1, (f"arm under gravity x{scene.deflection_magnify:g} (flange sag up to "
                             f"{scene.max_flange_sag_m * 1e3:.2f} mm)", DEFLECTED_RGB))
     betas = data.calibrated.betas()
@@ -358,6 +366,7 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nom
     png, width_px, height_px = legend_png("Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB)
     scene.legend_lines = [text for text, _ in entries]
     camera = scene.camera
+    assert camera is not None  # framed before the legend is placed
     x0, x1, y0, y1 = LEGEND_REGION
     metres_x, metres_y = camera.metres_per_ndc()
     width_ndc = x1 - x0
