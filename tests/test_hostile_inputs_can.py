@@ -300,3 +300,33 @@ def test_a_late_cycle_cannot_command_a_step_longer_than_one_period_at_the_veloci
         # the drive spreads each step over its interpolation period (0x60C2 = the SYNC period)
         assert np.all(np.abs(setpoint - previous) <= limits.velocity * period * (1 + 1e-9))
         previous = setpoint
+
+
+def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_name(channel, tmp_path):
+    import subprocess
+    import sys
+    import warnings
+    from pathlib import Path
+
+    record = tmp_path / "joints.csv"
+    partial = tmp_path / "joints.csv.partial"
+    command = subprocess.Popen(
+        [sys.executable, "-m", "powerball_pin", "arm", "run-sequence", "--interface", "virtual", "--channel", channel,
+         "--feedback-limit", "0.5", "--record", str(record), "--quiet"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=Path(__file__).parent.parent)
+    try:
+        deadline = time.monotonic() + 120  # only bounds a broken build
+        while time.monotonic() < deadline and command.poll() is None and (
+                not partial.exists() or partial.stat().st_size < 5000):
+            time.sleep(0.02)
+        assert partial.exists(), "the recording never started"
+        command.kill()
+        command.wait(timeout=30)
+    finally:
+        if command.poll() is None:
+            command.kill()
+    assert not record.exists()  # a cut-off recording never looks finished
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the last row may be cut off mid-write
+        log = read_joint_log(partial)
+    assert len(log) > 10 and log.dq is not None
