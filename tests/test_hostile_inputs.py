@@ -155,7 +155,8 @@ def test_csv_header_with_a_byte_order_mark_is_read(dataset_dir, tmp_path):
 
 
 # --- fuzz -------------------------------------------------------------------------------------
-YAML_PIECES = st.sampled_from(["&a ", "*a", "[", "]", "{", "}", ":", "- ", "\n", "  ", "'", '"', "#", "!!python/object ",
+YAML_PIECES = st.sampled_from(["&a ", "*a", "[", "]", "{", "}", ":", "- ", "\n", "  ", "'", '"', "#",
+                               "!!python/object ",
                                "<<: *a", "1e400", "9" * 40, "-pi/2", "170 deg", "\ufeff", "\x00", "name", "frames",
                                "joints", "parent: flange", ",", "? ", "|", ">", "%YAML 1.1\n", "---\n", "..."])
 

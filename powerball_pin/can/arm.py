@@ -78,7 +78,8 @@ class Arm:
         self.model = model
         self.config = config or ArmConfig()
         if len(self.config.node_ids) != model.dof:
-            raise CanSettingError(f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids were given")
+            raise CanSettingError(f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids "
+                                  "were given")
         self.lower, self.upper = (np.asarray(v, dtype=float) for v in model.joint_limits())
         self.velocity_limits = np.asarray(model.velocity_limits(), dtype=float)
         self.acceleration_limits = self.velocity_limits / self.config.acceleration_time_s
@@ -129,7 +130,8 @@ class Arm:
         self.supervisor.drives = self.recorder.drives = self.drives
         self.loop = SyncLoop(self.network, self.drives, self.limiter, config.sync_period_s, self.recorder,
                              self.supervisor, self._on_clamp)
-        self._heartbeat_task = self.network.send_periodic(COB_HEARTBEAT + config.master_node_id, bytes([NMT_OPERATIONAL]),
+        self._heartbeat_task = self.network.send_periodic(COB_HEARTBEAT + config.master_node_id,
+                                                          bytes([NMT_OPERATIONAL]),
                                                           config.master_heartbeat_ms / 1000.0)
         self.heartbeats.clear_boot_ups()
         self.network.nmt.send_command(NMT_RESET_COMMUNICATION)  # all nodes

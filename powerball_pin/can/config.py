@@ -50,7 +50,8 @@ class ArmConfig:
         if self.heartbeat_timeout_s * 1000 <= self.producer_heartbeat_ms:
             raise CanSettingError("heartbeat timeout must be longer than the drives' heartbeat period")
         if self.consumer_heartbeat_ms <= self.master_heartbeat_ms:
-            raise CanSettingError("the drives' consumer heartbeat time must be longer than the master's heartbeat period")
+            raise CanSettingError("the drives' consumer heartbeat time must be longer than the master's heartbeat "
+                                  "period")
         if not 0.0 < self.acceleration_time_s <= 10.0:
             raise CanSettingError(f"acceleration time must be in (0, 10] s, got {self.acceleration_time_s}")
 

@@ -64,7 +64,8 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
     progress.stage("4/4 writing the model, URDF, report.json and plots")
-    write_outputs(result, staging / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
+    write_outputs(result, staging / "calibration", delay_s=calibration.delay_s,
+                  sample_summary=calibration.samples.summary)
     lines = summary_lines(result)
     physics = ("held-out RMS: geometric", "model selection", "  beta_")
     for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
