@@ -8,7 +8,7 @@ a ``.<name>.*.tmp`` file, never a truncated file under the real name. The rename
 replaces a symbolic link at the target instead of writing through it.
 
 Directories (:func:`output_directory`), the policy of every command that writes
-a directory (``calibrate``, ``simulate``, ``demo``, ``export ros-package``, ``export dh DIR``):
+a directory (``calibrate``, ``simulate``, ``demo``, ``convert``, ``export ros-package``, ``export dh DIR``):
 
 - an existing non-empty directory is refused unless ``force``, which replaces it
   *whole*: no file of the previous run survives beside the new ones;
