@@ -64,8 +64,9 @@ def deferred_interrupts(deliver: bool = True) -> Iterator[list[int]]:
 
     On leaving, the previous handlers come back and, if ``deliver``, the first held
     signal is delivered to them (so a Ctrl-C during clean-up still ends the program
-    once the clean-up is complete). With ``deliver=False`` held signals are only logged
-    (use it while an exception is already on its way out).
+    once the clean-up is complete). With ``deliver=False`` a signal that Python code
+    handles is only logged (use it while an exception is already on its way out); one
+    with the default action (e.g. SIGTERM outside the CLI) is still delivered.
     """
     pending: list[int] = []
     if not _in_main_thread():
@@ -82,5 +83,5 @@ def deferred_interrupts(deliver: bool = True) -> Iterator[list[int]]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
-        if pending and deliver:
-            signal.raise_signal(pending[0])
+        if pending and (deliver or not callable(previous[signal.Signals(pending[0])])):
+            signal.raise_signal(pending[0])  # a default action (terminate) is never dropped

@@ -330,3 +330,15 @@ def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_
         warnings.simplefilter("ignore")  # the last row may be cut off mid-write
         log = read_joint_log(partial)
     assert len(log) > 10 and log.dq is not None
+
+
+def test_held_signals_are_delivered_after_the_clean_up():
+    from powerball_pin.signals import deferred_interrupts
+
+    with pytest.raises(KeyboardInterrupt), deferred_interrupts() as pending:
+        signal.raise_signal(signal.SIGINT)
+        signal.raise_signal(signal.SIGINT)
+        assert pending == [signal.SIGINT, signal.SIGINT]  # held: this line still runs
+    with deferred_interrupts(deliver=False) as pending:  # an exception is already on its way out: logged only
+        signal.raise_signal(signal.SIGINT)
+    assert pending == [signal.SIGINT]
