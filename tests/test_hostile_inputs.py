@@ -61,7 +61,8 @@ class CountingLoader:
 
 @pytest.mark.parametrize("text, expected", [
     (alias_bomb(), "expands to more than"),
-    (BASE.replace("name:", "x: " + "[" * 5000 + "]" * 5000 + "\nname:", 1), "nested more than 64 levels"),
+    (BASE.replace("name:", "x: " + "[" * 5000 + "]" * 5000 + "\nname:", 1), "nest"),
+    (BASE.replace("name:", "x: " + "[" * 100 + "]" * 100 + "\nname:", 1), "nested more than 64 levels"),
     (BASE + "name: twice\n", "duplicate key 'name'"),
     (BASE.replace("d: 0.205", "d: " + "9" * 400, 1), "far too large"),
     (BASE.replace("d: 0.205", "d: '" + "9" * 400 + " mm'", 1), "joints[0].d"),

@@ -5,7 +5,8 @@ most a small multiple of its size and fail with one line naming the file:
 
 - :func:`decode_text`: bytes to text, UTF-8 with or without a byte-order mark;
   anything else is an :class:`InputLimitError` naming the byte offset.
-- :func:`load_yaml`: PyYAML's safe loader plus four limits. The *expanded* size of
+- :func:`load_yaml`: PyYAML's safe loader (on libyaml's parser when PyYAML has it, about
+  5x faster) plus four limits. The *expanded* size of
   the document (every alias counted as a full copy of what it refers to) is at most
   ``max(MIN_NODE_BUDGET, NODES_PER_BYTE * bytes)`` nodes, so an "alias bomb" (1.6 KB
   of nested anchors that would expand to billions of nodes) is refused in time
@@ -25,6 +26,9 @@ import reprlib
 from typing import Any
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
+from yaml.resolver import Resolver
 
 from ..errors import PowerballError
 
@@ -73,8 +77,23 @@ def decode_text(data: bytes) -> str:
                               f"{error.start}); save the file as UTF-8") from None
 
 
-class _LimitedLoader(yaml.SafeLoader):
-    """SafeLoader that counts expanded nodes, bounds the depth and refuses duplicate keys."""
+if getattr(yaml, "__with_libyaml__", False):
+    from yaml._yaml import CParser as _EventParser  # libyaml's scanner and parser: the same events, ~5x faster
+
+    class _SafeBase(Composer, _EventParser, SafeConstructor, Resolver):  # type: ignore[misc]
+        """libyaml events, composed and constructed in Python (so the limits below see every node)."""
+
+        def __init__(self, stream: str):
+            _EventParser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+else:  # pragma: no cover - PyYAML without libyaml
+    _SafeBase = yaml.SafeLoader  # type: ignore[misc, assignment]
+
+
+class _LimitedLoader(_SafeBase):
+    """Safe loader that counts expanded nodes, bounds the depth and refuses duplicate keys."""
 
     def __init__(self, stream: str, budget: int):
         super().__init__(stream)
