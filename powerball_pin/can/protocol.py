@@ -41,3 +41,13 @@ PDO_ASYNCHRONOUS = 255  # transmission type: on change / at once
 MANUFACTURER_AREA = 0x2000  # object indices from here on are manufacturer specific (kept by a communication reset)
 
 EMCY_ERROR_RESET_MASK = 0xFF00  # an EMCY whose code has no bits here is "error reset / no error"
+
+# EMCY error codes the drives (and the simulated drives) send (CiA 301 / CiA 402 table; see watchdog.describe_emcy)
+EMCY_OVER_CURRENT = 0x2310
+EMCY_EXCESS_TEMPERATURE = 0x4310
+EMCY_SYNC_LOST = 0x8100
+EMCY_HEARTBEAT_ERROR = 0x8130
+EMCY_FOLLOWING_ERROR = 0x8611
+ERROR_REGISTER_GENERIC = 0x01  # error register 0x1001, bit 0
+ERROR_REGISTER_TEMPERATURE = 0x08  # bit 3
+CONSUMER_HEARTBEAT_TIME_MASK = 0xFFFF  # 0x1016 sub-entry: bits 0-15 time in ms, bits 16-22 the node id

@@ -53,6 +53,14 @@ from .protocol import (
     COB_RPDO1,
     COB_SDO_RX,
     COB_SYNC,
+    CONSUMER_HEARTBEAT_TIME_MASK,
+    EMCY_EXCESS_TEMPERATURE,
+    EMCY_FOLLOWING_ERROR,
+    EMCY_HEARTBEAT_ERROR,
+    EMCY_OVER_CURRENT,
+    EMCY_SYNC_LOST,
+    ERROR_REGISTER_GENERIC,
+    ERROR_REGISTER_TEMPERATURE,
     MANUFACTURER_AREA,
     NMT_ENTER_PRE_OPERATIONAL,
     NMT_RESET_COMMUNICATION,
@@ -254,7 +262,8 @@ class SimulatedArm:
             self.drives[node_id].feedback_hold_until = now + seconds
             return now
 
-    def send_emcy(self, node_id: int, code: int = 0x4310, register: int = 0x08) -> float:
+    def send_emcy(self, node_id: int, code: int = EMCY_EXCESS_TEMPERATURE,
+                  register: int = ERROR_REGISTER_TEMPERATURE) -> float:
         """Node ``node_id`` sends an EMCY with ``code`` (default: excess temperature) and keeps running."""
         with self._lock:
             now = time.monotonic()
@@ -263,7 +272,7 @@ class SimulatedArm:
             drive.node.emcy.send(code, register)
             return now
 
-    def drop_to_fault(self, node_id: int, code: int = 0x2310, send_emcy: bool = True) -> float:
+    def drop_to_fault(self, node_id: int, code: int = EMCY_OVER_CURRENT, send_emcy: bool = True) -> float:
         """Node ``node_id`` goes to the fault state (default: over-current), with or without an EMCY."""
         with self._lock:
             now = time.monotonic()
@@ -272,7 +281,7 @@ class SimulatedArm:
             drive.set_state(DriveState.FAULT, now)
             if send_emcy:
                 drive.emcy_sent.append((now, code))
-                drive.node.emcy.send(code, 0x01)
+                drive.node.emcy.send(code, ERROR_REGISTER_GENERIC)
             return now
 
     # --- CANopen behaviour ---------------------------------------------------------------
@@ -363,11 +372,11 @@ class SimulatedArm:
                 target = millidegree_to_radian(value)
                 window = millidegree_to_radian(self._od_value(drive, odx.FOLLOWING_ERROR_WINDOW))
                 if abs(target - drive.position) > window:
-                    self._fault(drive, 0x8611, now)
+                    self._fault(drive, EMCY_FOLLOWING_ERROR, now)
                 else:
                     drive.setpoint = target
         elif index == odx.CONSUMER_HEARTBEAT_TIME and subindex == 1:
-            drive.master_id = (value >> 16) & 0x7F or None
+            drive.master_id = (value >> 16) & NODE_ID_MASK or None
             if drive.master_id is not None:
                 self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
@@ -378,7 +387,7 @@ class SimulatedArm:
         drive.integrate(now)
         drive.set_state(DriveState.FAULT, now)
         drive.emcy_sent.append((now, code))
-        drive.node.emcy.send(code, 0x01)
+        drive.node.emcy.send(code, ERROR_REGISTER_GENERIC)
 
     def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         now = time.monotonic()
@@ -440,13 +449,13 @@ class SimulatedArm:
                     if drive.silent or drive.state is not DriveState.OPERATION_ENABLED:
                         continue
                     consumer = drive.node.data_store.get(odx.CONSUMER_HEARTBEAT_TIME, {}).get(1)
-                    timeout_ms = struct.unpack("<L", consumer)[0] & 0xFFFF if consumer else 0
+                    timeout_ms = struct.unpack("<L", consumer)[0] & CONSUMER_HEARTBEAT_TIME_MASK if consumer else 0
                     if timeout_ms and drive.last_master_heartbeat is not None and \
                             now - drive.last_master_heartbeat > timeout_ms / 1000.0:
                         logger.warning("simulated node %d: master heartbeat lost", drive.node_id)
-                        self._fault(drive, 0x8130, now)
+                        self._fault(drive, EMCY_HEARTBEAT_ERROR, now)
                         continue
                     sync_loss_ms = self._od_value(drive, odx.SYNC_LOSS_TIMEOUT)
                     if sync_loss_ms and drive.last_sync is not None and now - drive.last_sync > sync_loss_ms / 1000.0:
                         logger.warning("simulated node %d: SYNC lost", drive.node_id)
-                        self._fault(drive, 0x8100, now)
+                        self._fault(drive, EMCY_SYNC_LOST, now)
