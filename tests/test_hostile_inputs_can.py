@@ -235,6 +235,7 @@ def test_two_interrupts_during_close_cannot_cut_it_short(channel):
         assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # python-can's heartbeat
 def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording(channel, tmp_path, capsys,
                                                                                     monkeypatch, caplog):
     original_enable = Arm.enable
