@@ -124,11 +124,12 @@ def test_legend_is_beside_the_data_on_the_screen_and_states_the_magnification():
     assert legend_x1 < data_x0 and -1 < legend_x0 and -1 < legend_y0 < legend_y1 < 1
     x0, x1, y0, y1 = scene.data_ndc
     assert legend_x1 < x0 and -1 < y0 and y1 < 1 and x1 < 1
-    # default magnification: the median nominal error drawn at a few per cent of the scene
-    median = np.median(np.linalg.norm(data.residuals("nominal"), axis=2)[data.seen])
+    # default magnification: the typical (geometric mean of the median) errors drawn at 1-2.5 % of the scene
+    typical = np.sqrt(np.prod([np.median(np.linalg.norm(data.residuals(w), axis=2)[data.seen])
+                               for w in ("nominal", "calibrated")]))
     assert scene.magnify in (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000)
-    extent = np.max(np.ptp(data.measured_positions[data.seen], axis=0))
-    assert 0.015 * extent < scene.magnify * median < 0.05 * extent
+    extent = np.max(np.ptp(data.predicted_positions("calibrated").reshape(-1, 3), axis=0))
+    assert 0.4 * 0.025 * extent <= scene.magnify * typical <= 0.025 * extent
     assert f"error vectors x{scene.magnify:g}" in " ".join(scene.legend_lines)
     assert f"RMS {data.rms_error('nominal') * 1e3:.3f} mm" in " ".join(scene.legend_lines)
 
@@ -141,6 +142,8 @@ def test_tracks_break_at_gaps_in_time_and_static_poses_are_not_joined():
     assert joined.tolist() == [True] * 5 + [False] + [True] * 3
     static = np.repeat(np.eye(3), 4, axis=0)[:10] * 0.3  # three poses, each held for a few samples
     assert track_segments(static, None).tolist() == [bool(np.allclose(static[i], static[i + 1])) for i in range(9)]
+    poses = np.arange(10, dtype=np.int64) * 8_000_000_000  # one sample per static pose, 8 s apart
+    assert not track_segments(positions, poses).any()
     data, _ = simulated()
     stamps = data.timestamps_ns.copy()
     stamps[40:] += 10**9

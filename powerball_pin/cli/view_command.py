@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              help="output directory of powerball calibrate, with samples.npz")
     calibration.add_argument("--magnify", "--residual-scale", type=finite_float, default=None, metavar="K",
                              help="draw the error vectors K times their length (default: a 1-2-5 factor that draws "
-                                  "the median nominal error at about 4 %% of the scene; shown in the legend)")
+                                  "the median errors at a few %% of the scene; shown in the legend)")
     calibration.add_argument("--error-min", "--residual-min", type=finite_float, default=0.0, metavar="MM",
                              help="draw only error vectors at least this long (millimetres, default 0: all)")
     calibration.add_argument("--deflection-magnify", type=finite_float, default=None, metavar="K",

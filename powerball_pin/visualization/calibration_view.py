@@ -9,7 +9,8 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
 * ``errors/nominal`` and ``errors/calibrated``: error vectors from each
   measured point towards the position the nominal fit and the calibrated
   model predict, magnified ``magnify`` times (default: a 1-2-5 factor that
-  draws the median nominal error at about 4 % of the scene), so errors of
+  draws the geometric mean of the median nominal and calibrated errors at
+  about 2.5 % of the scene, so both are visible), so errors of
   tenths of a millimetre are visible in a metre-sized scene;
 * ``nominal/<marker>`` and ``calibrated/<marker>``: the predicted tracks as
   lines, broken where the samples have a gap (see :func:`track_segments`);
@@ -74,10 +75,13 @@ MAX_ERROR_VECTORS = 3000
 """Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small."""
 MAX_TRACK_POINTS = 1500
 """Samples per predicted track at most (evenly spaced; the track still breaks at every gap)."""
-MEDIAN_ERROR_FRACTION = 0.04
-"""Default magnification: the median nominal error drawn at this fraction of the scene's extent."""
+MEDIAN_ERROR_FRACTION = 0.025
+"""Default magnification: sqrt(median nominal error x median calibrated error) drawn at this fraction of the
+scene's extent (then rounded down to 1, 2 or 5 x 10^n)."""
 GAP_FACTOR = 3.0
 """A track is broken where the time step exceeds this many times the median step."""
+MAX_JOIN_S = 0.5
+"""Samples further apart in time are never joined by a track line."""
 DATA_REGION = (-0.30, 0.96, -0.92, 0.90)
 """Where the data goes on the screen (NDC x_min, x_max, y_min, y_max); the legend goes left of it."""
 LEGEND_REGION = (-0.97, -0.34, -0.95, 0.93)
@@ -135,7 +139,8 @@ def track_segments(positions: NDArray[np.float64], timestamps_ns: NDArray[np.int
     """(N - 1,) True where sample n and n + 1 are joined by the track.
 
     A track is broken where the time step is more than ``gap_factor`` times
-    the median step (a gap in the joint feedback or the tracker), or, without
+    the median step (a gap in the joint feedback or the tracker) or more than
+    :data:`MAX_JOIN_S` (static poses: the motion between them was not seen), or, without
     timestamps, where the step in position is more than ``gap_factor`` times
     ten times the median step (static poses are never joined).
     """
@@ -143,7 +148,7 @@ def track_segments(positions: NDArray[np.float64], timestamps_ns: NDArray[np.int
         return np.zeros(0, dtype=bool)
     if timestamps_ns is not None:
         dt = np.diff(np.asarray(timestamps_ns, dtype=np.int64)).astype(float)
-        return dt <= gap_factor * float(np.median(dt))
+        return (dt <= gap_factor * float(np.median(dt))) & (dt <= MAX_JOIN_S * 1e9)
     step = np.linalg.norm(np.diff(positions, axis=0), axis=1)
     return step <= gap_factor * 10 * max(float(np.median(step)), 1e-9)
 
@@ -235,18 +240,21 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     scale = max(0.3, float(np.sum(np.abs(data.calibrated.dh_table()[:, 1:3]))))
     extent = [predicted["calibrated"].reshape(-1, 3), measured[seen]]
     span = float(np.max(np.ptp(np.vstack(extent), axis=0)))
-    median_nominal = float(np.median(sizes["nominal"][seen])) if seen.any() else 0.0
+    medians = {which: float(np.median(sizes[which][seen])) if seen.any() else 0.0 for which in sizes}
     if magnify is None:
-        magnify = nice_factor(MEDIAN_ERROR_FRACTION * max(span, 0.5 * scale) / max(median_nominal, 1e-9))
+        typical = math.sqrt(max(medians["nominal"], 1e-9) * max(medians["calibrated"], 1e-9))
+        magnify = nice_factor(MEDIAN_ERROR_FRACTION * max(span, 0.5 * scale) / typical)
     scene.magnify = magnify
 
     colour_sizes = sizes[color_by][seen]
     high = float(np.percentile(colour_sizes, 95)) if colour_sizes.size else 1e-3
     scene.color_range_m = (0.0, high)
+    # dense tracks: small points; a few static poses: larger ones, so their colour (the error) reads
+    point_size = float(np.clip(0.5 * span / math.sqrt(max(int(seen.sum()), 1)), 0.005 * scale, 0.02 * scale))
     for k, name in enumerate(data.marker_names):
         if seen[:, k].any():
-            root["measured"][name].set_object(_points(measured[seen[:, k], k], error_colors(sizes[color_by][seen[:, k], k], high),
-                                                      0.005 * scale))
+            colors = error_colors(sizes[color_by][seen[:, k], k], high)
+            root["measured"][name].set_object(_points(measured[seen[:, k], k], colors, point_size))
         scene.measured_points[name] = int(seen[:, k].sum())
         for which in ("nominal", "calibrated"):
             joined = track_segments(predicted[which][:, k], data.timestamps_ns)
@@ -305,7 +313,7 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     scene.camera = camera
     scene.data_ndc = ndc_box(camera.ndc(points))
     _axis_labels(root["axes"], data.axes, half_length, camera)
-    _legend(root["legend"], data, scene, median_nominal, color_by)
+    _legend(root["legend"], data, scene, medians, color_by)
     low, high_corner = points.min(axis=0), points.max(axis=0)
     floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
     set_camera(viewer, camera.target, camera.position)
@@ -341,14 +349,16 @@ def _axis_labels(node, axes: Sequence[AxisLine], half_length: float, camera: Scr
                   height=0.07 * metres_y, text_rgb=AXIS_RGB, border_rgb=AXIS_RGB)
 
 
-def _legend(node, data: CalibrationViewData, scene: CalibrationScene, median_nominal: float, color_by: str) -> None:
+def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: dict[str, float],
+            color_by: str) -> None:
     nominal, calibrated = data.rms_error("nominal"), data.rms_error("calibrated")
     vectors = scene.error_vectors
     entries = [
         (f"error to nominal: RMS {nominal * 1e3:.3f} mm", NOMINAL_RGB),
         ("  (camera, markers fitted with nominal DH)", None),
         (f"error to calibrated: RMS {calibrated * 1e3:.3f} mm", CALIBRATED_RGB),
-        (f"error vectors x{scene.magnify:g} (median nominal {median_nominal * 1e3:.2f} mm)", None),
+        (f"error vectors x{scene.magnify:g} (medians {medians['nominal'] * 1e3:.2f}, "
+         f"{medians['calibrated'] * 1e3:.2f} mm)", None),
         (f"  {vectors['nominal']} + {vectors['calibrated']} vectors drawn", None),
         ("red / blue lines: predicted tracks", None),
         (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
