@@ -46,8 +46,10 @@ from typing import NamedTuple
 from .geometry import NominalGeometry
 from .topology import BRANCH_COUNT
 
-SEED_ELBOW_MARGIN = 0.02
-"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded."""
+SEED_ELBOW_MARGIN = 0.2
+"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded: a calibrated arm's
+reach differs by millimetres, which moves a near-stretched elbow by ~0.1 rad; a seed on the far side of the
+stretched configuration would leave the damped Newton in the singular valley between the two branches."""
 
 REACH_TOLERANCE = 1e-12
 """|cos(beta)| up to 1 + this is clamped to 1 (a wrist-centre distance error of ~1e-13 m)."""
@@ -139,8 +141,10 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     """
     atan2 = math.atan2
     sqrt = math.sqrt
-    d1, d6, a2, d4, lengths_squared, half_inverse, o1, (c1o, s1o), (c2o, s2o), (c3o, s3o), o4, o5, o6 = \
-        constants[:13]
+    d1, d6, a2, d4 = constants.d1, constants.d6, constants.a2, constants.d4
+    lengths_squared, half_inverse = constants.lengths_squared, constants.half_inverse
+    o1, o4, o5, o6 = constants.o1, constants.o4, constants.o5, constants.o6
+    (c1o, s1o), (c2o, s2o), (c3o, s3o) = constants.unit1, constants.unit2, constants.unit3
     (r00, _, r02, px), (r10, _, r12, py), (r20, _, r22, pz) = rows[0], rows[1], rows[2]
 
     # 1. wrist centre from the shoulder (eq. 4.4-4.5)
@@ -159,11 +163,11 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     elif cos_beta >= 1.0 - SINGULAR_TOLERANCE:
         if cos_beta > 1.0 + REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
-        cos_beta, elbow_note = 1.0, "elbow stretched"
+        cos_beta, elbow_note = min(cos_beta, 1.0), "elbow stretched"  # not snapped: q3 keeps its digits
     elif cos_beta <= -1.0 + SINGULAR_TOLERANCE:
         if cos_beta < -1.0 - REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
-        cos_beta, elbow_note = -1.0, "elbow folded"
+        cos_beta, elbow_note = max(cos_beta, -1.0), "elbow folded"
     sin_beta = sqrt(1.0 - cos_beta * cos_beta)
     inverse_square = 1.0 / distance_squared if distance_squared > 0.0 else 0.0
     lateral = a2 + d4 * cos_beta  # P of subproblem 2; Q = d4 sin(beta) = d4 cos(t3)
