@@ -182,7 +182,8 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
     index = table.check_columns(expected, "joint log")
     timestamps = table.timestamps()
     hint = " (pass angle_unit='deg', on the command line --angle-unit deg)" if angle_unit == "rad" else ""
-    q = np.column_stack([table.floats(index[name], False) for name in JOINT_COLUMNS]) * scale
+    q = np.column_stack([table.floats(index[name], False) for name in JOINT_COLUMNS])
+    q *= scale  # in place: no second copy of a large log
     where = _first_over(q, MAX_PLAUSIBLE_ANGLE_RAD)
     if where is not None:
         row, joint = where
@@ -190,7 +191,8 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
                              f"is beyond 2 pi + 0.5 rad; this looks like degrees{hint}")
     dq = None
     if has_velocities:
-        dq = np.column_stack([table.floats(index[name], False) for name in VELOCITY_COLUMNS]) * scale
+        dq = np.column_stack([table.floats(index[name], False) for name in VELOCITY_COLUMNS])
+        dq *= scale
         where = _first_over(dq, MAX_PLAUSIBLE_JOINT_RATE)
         if where is not None:
             row, joint = where
