@@ -55,7 +55,8 @@ def run_ik(args: argparse.Namespace) -> int:
         if result.previous is not None:
             print(f"{'distance':10}" + "".join(f"{s.distance_to_previous:>{width}.4f}" for s in solutions))
             code = result.nearest.topology
-            words = f" ({describe(code)})" if result.geometry_class != "general" else ""
+            # the words of Table 4.3 belong to the Powerball kernel's codes (docs/ik.md, topology codes)
+            words = f" ({describe(code)})" if result.geometry is not None else ""
             print(f"nearest: solution 1, topology {code}{words}")
     for code, reason in result.dropped.items():
         print(f"dropped {code}: {reason}")
