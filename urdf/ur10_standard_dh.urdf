@@ -44,4 +44,8 @@
     <visual><origin xyz="0.0 0.0 -0.007575484499999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0681793605" length="0.015150968999999999"/></geometry><material name="joint_housing"/></visual>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.0922" rpy="0.0 0.0 0.0"/></joint>
+  <link name="base"/>
+  <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/><child link="base"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <link name="tool0"/>
+  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
 </robot>
