@@ -42,13 +42,18 @@ class ScalarChain(NamedTuple):
 
 class ScalarBranch(NamedTuple):
     """One branch: ``q`` (6 angles in [-pi, pi], or None if ``failed``), ``singular``, ``duplicate_of``
-    (-1 or a branch index), ``failed`` ("" or the joint without a root), ``rough`` (to polish)."""
+    (-1 or a branch index), ``failed`` ("" or the joint without a root), ``rough`` (to polish),
+    ``singularity`` (which subproblems are at a double root, e.g. "elbow (q3 double root)")."""
 
     q: tuple[float, ...] | None
     singular: bool
     duplicate_of: int
     failed: str
     rough: bool
+    singularity: str = ""
+
+
+_STAGE_WORDS = {"s": "shoulder (q1", "e": "elbow (q3", "w": "wrist (q5"}
 
 
 def _vector(x) -> Vector:
@@ -180,7 +185,7 @@ def _collect(nodes: dict, order: str) -> list[ScalarBranch]:
     keys, index = _layout(order)
     branches = []
     for key in keys:
-        q, singular, failed, rough, _ = nodes[key]
+        q, singular, failed, rough, doubles = nodes[key]
         duplicate = -1
         if singular and not failed:
             canonical = list(key)
@@ -189,7 +194,9 @@ def _collect(nodes: dict, order: str) -> list[ScalarBranch]:
                     canonical[level] = 0
             if tuple(canonical) != key:
                 duplicate = index[tuple(canonical)]
-        branches.append(ScalarBranch(None if failed else q, singular and not failed, duplicate, failed, rough))
+        words = ", ".join(f"{_STAGE_WORDS[order[level]]} double root)" for level in sorted(doubles)) \
+            if singular and not failed else ""
+        branches.append(ScalarBranch(None if failed else q, singular and not failed, duplicate, failed, rough, words))
     return branches
 
 

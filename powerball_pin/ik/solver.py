@@ -203,10 +203,9 @@ class IKSolver:
                                 f"(no {branch.failed} on this branch)"
             elif branch.duplicate_of >= 0:
                 dropped[code] = f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: " \
-                                f"{_SINGULAR_NOTE})"
+                                f"{branch.singularity})"
             else:
-                entries.append((k, polished.get(k, list(branch.q)), _SINGULAR_NOTE if branch.singular else "", 0,
-                                None, None))
+                entries.append((k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None))
         if not entries:
             reasons = set(dropped.values())
             if len(reasons) == 1:
@@ -422,9 +421,6 @@ class IKSolver:
         if recheck.size:
             within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)
-
-
-_SINGULAR_NOTE = "two branches meet (double root)"
 
 
 def _wrapped(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
