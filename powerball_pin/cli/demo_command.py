@@ -55,7 +55,9 @@ def run_demo(args: argparse.Namespace) -> int:
     result = calibration.result
     progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
-    for line in summary_lines(result)[:4]:
+    lines = summary_lines(result)
+    physics = ("held-out RMS: geometric", "model selection", "  beta_")
+    for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()
     error = np.abs(signed)
