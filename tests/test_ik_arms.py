@@ -312,3 +312,22 @@ def test_scalar_closed_form_equals_the_vectorised_one(name):
                 # at a double root arccos is only determined to sqrt(eps) (both are polished afterwards)
                 tolerance = 1e-7 if branch.rough else 1e-9
                 assert wrapped_difference(branch.q, vectorised.q[i, k]).max() < tolerance
+
+
+def test_calibrated_model_with_beta_finds_the_producing_configuration_near_singularities_too():
+    """Like `powerball demo`'s calibrated model (mm/mrad DH changes and a Hayati beta on joint 2): the batch finds
+    the configuration that produced each of 300 poses, also the near-singular ones (smallest singular value
+    down to 5e-3, where the damped Newton has slow phases), every branch to 1e-10, as the single-pose path."""
+    model = calibrated_like(arm("powerball_lwa4p"), np.random.default_rng(30)).with_betas([0, 0.0018, 0, 0, 0, 0])
+    solver = IKSolver(model)
+    q = model.random_configurations(300, np.random.default_rng(0))
+    targets = forward_kinematics_dh(model, q)
+    batch = solver.solve_batch(targets)
+    frames, pose = solver.kinematics.frames(q)
+    conditioning = np.linalg.svd(solver.kinematics.jacobian(frames, pose[:, :3, 3]), compute_uv=False)[:, -1]
+    difference = np.where(batch.valid, wrapped_difference(batch.q, q[:, None]).max(axis=2), np.inf).min(axis=1)
+    assert (difference[conditioning > 5e-3] < 1e-7).all()
+    assert np.abs(forward_kinematics_dh(model, batch.q[batch.valid]) - np.repeat(targets, 8, axis=0)[
+        batch.valid.reshape(-1)]).max() < 1e-10
+    for i in range(0, 300, 30):
+        assert len(solver.solve(targets[i], respect_limits=False).all_solutions) == batch.valid[i].sum()

@@ -39,7 +39,7 @@ DAMPING = 1e-3
 MAX_STEP = 0.3
 """Largest change (rad) of any joint in one step."""
 STALL_RATIO = 0.25
-STALL_ITERATIONS = 3
+STALL_ITERATIONS = 8
 """A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
 squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
 the error by orders of magnitude)."""

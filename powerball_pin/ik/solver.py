@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import IKError
 from ..model.robot_model import FLANGE_FRAME, RobotModel
-from .analytic import kernel_constants, solve_branches
+from .analytic import SEED_ELBOW_MARGIN, kernel_constants, solve_branches
 from .batch import analytic_poses
 from .chain import CLASS_DESCRIPTIONS, chain_of, classify, nearest_ideal_model
 from .closed_form import FAILURE_REASONS, SOLVERS, ClosedFormBranches
@@ -238,12 +238,26 @@ class IKSolver:
     def _seeds(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
         """(N, 8, 6) seeds of the refined path: every branch of the nearest ideal geometry."""
         if self._kernel:
-            return analytic_poses(self._constants, flange, previous, True, None)[0]
+            return self._wrist_margin(analytic_poses(self._constants, flange, previous, True, None)[0])
         return self._closed_form(flange, previous, seeding=True).q
+
+    def _wrist_margin(self, seeds: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Kernel seeds (..., 8, 6) with the wrist angle t5 = q5 + o5 kept SEED_ELBOW_MARGIN from 0 (wrist up
+        t5 > 0, wrist down t5 < 0), as the subproblem seeds are: near the aligned wrist a seed on the wrong side
+        leaves the damped Newton in the valley between the two wrist branches."""
+        assert self.geometry is not None
+        offset = self.geometry.theta_offsets[4]
+        up = np.array([k in (0, 1, 4, 5) for k in range(8)])
+        t5 = np.remainder(seeds[..., 4] + offset + np.pi, TWO_PI) - np.pi
+        kept = np.where(up, np.maximum(t5, SEED_ELBOW_MARGIN), np.minimum(t5, -SEED_ELBOW_MARGIN))
+        seeds = seeds.copy()
+        seeds[..., 4] = kept - offset
+        return seeds
 
     def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
         if self._kernel:  # the scalar kernels: one pose costs microseconds
-            seeds = np.array(solve_branches(self._constants, flange.tolist(), previous, seeding=True)[0])
+            seeds = self._wrist_margin(np.array(solve_branches(self._constants, flange.tolist(), previous,
+                                                               seeding=True)[0]))
         else:
             seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
                 self._scalar_chain, flange.tolist(), previous, seeding=True)])
