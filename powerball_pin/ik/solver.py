@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import IKError
 from ..model.robot_model import FLANGE_FRAME, RobotModel
-from .analytic import kernel_constants, solve_branches
+from .analytic import SEED_ELBOW_MARGIN, kernel_constants, solve_branches
 from .batch import analytic_poses
 from .chain import CLASS_DESCRIPTIONS, chain_of, classify, nearest_ideal_model
 from .closed_form import FAILURE_REASONS, SOLVERS, ClosedFormBranches
@@ -203,10 +203,9 @@ class IKSolver:
                                 f"(no {branch.failed} on this branch)"
             elif branch.duplicate_of >= 0:
                 dropped[code] = f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: " \
-                                f"{_SINGULAR_NOTE})"
+                                f"{branch.singularity})"
             else:
-                entries.append((k, polished.get(k, list(branch.q)), _SINGULAR_NOTE if branch.singular else "", 0,
-                                None, None))
+                entries.append((k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None))
         if not entries:
             reasons = set(dropped.values())
             if len(reasons) == 1:
@@ -239,12 +238,26 @@ class IKSolver:
     def _seeds(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
         """(N, 8, 6) seeds of the refined path: every branch of the nearest ideal geometry."""
         if self._kernel:
-            return analytic_poses(self._constants, flange, previous, True, None)[0]
+            return self._wrist_margin(analytic_poses(self._constants, flange, previous, True, None)[0])
         return self._closed_form(flange, previous, seeding=True).q
+
+    def _wrist_margin(self, seeds: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Kernel seeds (..., 8, 6) with the wrist angle t5 = q5 + o5 kept SEED_ELBOW_MARGIN from 0 (wrist up
+        t5 > 0, wrist down t5 < 0), as the subproblem seeds are: near the aligned wrist a seed on the wrong side
+        leaves the damped Newton in the valley between the two wrist branches."""
+        assert self.geometry is not None
+        offset = self.geometry.theta_offsets[4]
+        up = np.array([k in (0, 1, 4, 5) for k in range(8)])
+        t5 = np.remainder(seeds[..., 4] + offset + np.pi, TWO_PI) - np.pi
+        kept = np.where(up, np.maximum(t5, SEED_ELBOW_MARGIN), np.minimum(t5, -SEED_ELBOW_MARGIN))
+        seeds = seeds.copy()
+        seeds[..., 4] = kept - offset
+        return seeds
 
     def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
         if self._kernel:  # the scalar kernels: one pose costs microseconds
-            seeds = np.array(solve_branches(self._constants, flange.tolist(), previous, seeding=True)[0])
+            seeds = self._wrist_margin(np.array(solve_branches(self._constants, flange.tolist(), previous,
+                                                               seeding=True)[0]))
         else:
             seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
                 self._scalar_chain, flange.tolist(), previous, seeding=True)])
@@ -422,9 +435,6 @@ class IKSolver:
         if recheck.size:
             within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)
-
-
-_SINGULAR_NOTE = "two branches meet (double root)"
 
 
 def _wrapped(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
