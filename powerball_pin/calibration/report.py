@@ -189,7 +189,11 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
 
 def summary_lines(result: CalibrationResult) -> list[str]:
     """A short human summary for the terminal."""
-    fixed = ", ".join(result.identifiability.fixed_reasons)
+    reasons = result.identifiability.fixed_reasons
+    physics = [name for name in reasons if name.startswith(("beta_", "compliance_"))]
+    fixed = ", ".join(name for name in reasons if name not in physics)
+    if physics:  # the beta / compliance entries that do not apply or were not kept: counted, named in report.json
+        fixed += f" (and {len(physics)} beta/compliance entries, reasons in report.json)"
     lines = [
         f"samples: {result.observations.sample_count} ({result.observations.measurement_count} marker positions, "
         f"{result.outliers} outliers), start from {result.start_method.replace('_', ' ')}",
