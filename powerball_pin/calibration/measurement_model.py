@@ -78,8 +78,10 @@ class MarkerMeasurementModel:
 
     Residual order: for each seen (sample, marker) pair in row-major (n, k)
     order, its x, y, z components. ``torques`` (N, 6) N m: g(q) of the samples
-    for the compliance columns (default: computed on ``robot`` when the space
-    has compliance parameters, else zero).
+    for the compliance columns (default: computed on ``robot`` the first time a
+    compliance column or a nonzero compliance needs them). Without joint
+    velocities (``dq`` None) the delay column is zero; neither array is then
+    held, so a model costs only its seen-marker arrays and the chunk buffers.
     """
 
     def __init__(self, robot: RobotModel, observations: MarkerObservations, space: ParameterSpace,
@@ -94,12 +96,10 @@ class MarkerMeasurementModel:
         self.sample_index, self.marker_index = np.nonzero(valid)
         self.measured = observations.positions[self.sample_index, self.marker_index]  # (V, 3)
         dq = observations.dq
-        self.velocities = np.zeros_like(observations.q) if dq is None else np.nan_to_num(dq, nan=0.0)  # (N, 6)
-        if torques is None:
-            torques = gravity_torques_for(robot, observations.q) if space.compliance else np.zeros_like(observations.q)
-        self.torques = np.asarray(torques, dtype=float)
-        if self.torques.shape != observations.q.shape:
-            raise CalibrationError(f"gravity torques must have shape {observations.q.shape}, got {self.torques.shape}")
+        self.velocities = None if dq is None else np.nan_to_num(dq, nan=0.0)  # (N, 6) rad/s
+        self._torques = None if torques is None else np.asarray(torques, dtype=float)
+        if self._torques is not None and self._torques.shape != observations.q.shape:
+            raise CalibrationError(f"gravity torques must have shape {observations.q.shape}, got {self._torques.shape}")
         V = self.sample_index.size
         self.chunk_size = int(max(1, min(chunk_size, V)))
         self._chunks = [(v0, min(v0 + self.chunk_size, V)) for v0 in range(0, V, self.chunk_size)]
@@ -108,13 +108,20 @@ class MarkerMeasurementModel:
         self._theta_columns = np.empty((6, 3, self.chunk_size))
 
     @property
+    def torques(self) -> NDArray[np.float64]:
+        """g(q) (N, 6) N m of the samples (computed on ``robot`` on first use when not given)."""
+        if self._torques is None:
+            self._torques = gravity_torques_for(self.robot, self.observations.q)
+        return self._torques
+
+    @property
     def residual_count(self) -> int:
         return 3 * self.sample_index.size
 
     def joint_angles(self, state: CalibrationState) -> NDArray[np.float64]:
         """Effective joint angles q - qdot delta - C g(q), (N, 6) (q when delay and compliance are zero)."""
         q = self.observations.q
-        if self.space.delay and state.delay_s != 0.0:
+        if self.space.delay and state.delay_s != 0.0 and self.velocities is not None:
             q = q - self.velocities * state.delay_s
         if np.any(state.compliance != 0.0):
             q = q - self.torques * state.compliance
@@ -207,7 +214,10 @@ class MarkerMeasurementModel:
                 for j in range(6):
                     if compliance_rows[j] >= 0:
                         np.multiply(theta_columns[j], -self.torques[samples, j], out=block[compliance_rows[j]])
-                if delay_row >= 0:
+                if delay_row >= 0 and self.velocities is None:
+                    block[delay_row] = 0.0  # no joint velocity: a delay does not move the points
+                elif delay_row >= 0:
+                    assert self.velocities is not None
                     velocities = self.velocities[samples].T
                     out = block[delay_row]
                     np.multiply(theta_columns[0], -velocities[0], out=out)

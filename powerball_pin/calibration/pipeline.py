@@ -415,10 +415,14 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     mass_model = mass_model_for(nominal)
     # g(q) once, at the starting model (not needed when the compliances are neither estimated nor given)
     with_torques = options.compliance != "none" or bool(np.any(start_state.compliance))
-    torques = gravity_torques_for(nominal, observations.q) if with_torques else np.zeros_like(observations.q)
+    torques = gravity_torques_for(nominal, observations.q) if with_torques else None
+
+    def rows(indices: NDArray[np.intp]) -> NDArray[np.float64] | None:
+        return None if torques is None else torques[indices]
 
     measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
-    preset = term_reasons(nominal, space, torques, options.beta, options.compliance)
+    preset = term_reasons(nominal, space, np.zeros((0, 6)) if torques is None else torques, options.beta,
+                          options.compliance)
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:
@@ -437,7 +441,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
     train_obs = observations.subset(training)
     if train_obs.measurement_count == 0:
         raise CalibrationError("no marker is seen in the training samples")
-    train_torques = torques[training]
+    train_torques = rows(training)
     baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
                               start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
     groups = {}
@@ -479,9 +483,11 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
             for f in range(options.selection_folds):
                 inside, outside = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
                 fit = _robust_fit(MarkerMeasurementModel(nominal, train_obs.subset(inside), fold_space,
-                                                         train_torques[inside]), start, options, None, "fold",
+                                                         None if train_torques is None else train_torques[inside]),
+                                  start, options, None, "fold",
                                   scale=scale, cost_tolerance=FOLD_COST_TOLERANCE)[0]
-                test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space, train_torques[outside])
+                test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space,
+                                              None if train_torques is None else train_torques[outside])
                 error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
                 sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
                 counts = np.bincount(test.sample_index, minlength=outside.size)
@@ -514,7 +520,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
 
     holdout_geometric = None
     if held_out.size:
-        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, torques[held_out])
+        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, rows(held_out))
         holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
         holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
         if geometric_fit is not None:
@@ -589,7 +595,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
         time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
         warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
         notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
-        gravity_torques=torques if with_torques else None, holdout_geometric=holdout_geometric, model_selection=selection,
+        gravity_torques=torques, holdout_geometric=holdout_geometric, model_selection=selection,
         effective_compliance=effective,
         held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
