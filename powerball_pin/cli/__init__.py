@@ -55,11 +55,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..signals import interrupt_on_termination
+
     try:
-        result = args.func(args)
-    except KeyboardInterrupt:
-        print("powerball: interrupted", file=sys.stderr)
-        return 130
+        with interrupt_on_termination():  # SIGTERM / SIGHUP run every clean-up, like Ctrl-C
+            result = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below
+    except BrokenPipeError:  # `powerball ik --json | head`: the reader has all it wants
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        return 128 + 13  # as if killed by SIGPIPE, like other command-line tools
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
+        print(f"powerball: {interrupt or 'interrupted'}", file=sys.stderr)
+        return int(getattr(interrupt, "exit_status", 130))
     except (PowerballError, OSError) as error:  # user errors; anything else is a bug and shows its traceback
         if os.environ.get("POWERBALL_DEBUG"):
             raise

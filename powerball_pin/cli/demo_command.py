@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import add_force_argument
 from .physics_arguments import add_physics_arguments, physics_settings, physics_summary
 from .progress import Progress
 
@@ -25,7 +26,8 @@ DEMO_BETA_DEG = "0.1"
 def register(subparsers: argparse._SubParsersAction) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the embedded Powerball model")
     demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
-                      help="output directory (default: demo-output)")
+                      help="output directory, must be new or empty or --force (default: demo-output)")
+    add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
     demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     add_physics_arguments(demo, compliance=DEMO_COMPLIANCE, beta=DEMO_BETA_DEG)
@@ -33,16 +35,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
+    from ..atomic_output import check_output_directory, output_directory
+
+    out = Path(args.output)
+    check_output_directory(out, args.force)
+    with output_directory(out, args.force) as staging:
+        return _demo(args, out, staging)
+
+
+def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.report import summary_lines, write_outputs
     from ..measurement.simulator import SimulationSettings, simulate_dataset
     from ..measurement.synchronisation import estimate_delay
 
     progress = Progress("demo", args.quiet)
-    out = Path(args.output)
     progress.stage("1/4 simulating the calibration run")
     simulation = simulate_dataset(SimulationSettings(seed=args.seed, **physics_settings(args)))
-    simulation.write(out / "dataset")
+    simulation.write(staging / "dataset")
     print(f"true robot: {physics_summary(simulation.settings)}")
     print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
           f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
@@ -54,7 +64,8 @@ def run_demo(args: argparse.Namespace) -> int:
     calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
     result = calibration.result
     progress.stage("4/4 writing the model, URDF, report.json and plots")
-    write_outputs(result, out / "calibration", delay_s=calibration.delay_s, sample_summary=calibration.samples.summary)
+    write_outputs(result, staging / "calibration", delay_s=calibration.delay_s,
+                  sample_summary=calibration.samples.summary)
     lines = summary_lines(result)
     physics = ("held-out RMS: geometric", "model selection", "  beta_")
     for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
