@@ -343,19 +343,24 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
 
         say(f"model selection: {options.selection_folds}-fold cross-validation of "
             f"{', '.join(groups)} ({SELECTION_TEST}, alpha {options.selection_alpha:g})")
-        chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
-                                               options.selection_folds)
+        try:
+            chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
+                                                   options.selection_folds)
+        except CalibrationError as error:  # e.g. a fold too small for the free parameters
+            notes.append(f"model selection skipped ({error}): {', '.join(groups)} not estimated")
+            chosen_free, selection = base_free, ModelSelection("skipped", [])
         for candidate in selection.candidates:
             say(f"  {candidate.name}: cross-validated RMS {candidate.rms_m * 1e3:.4f} mm"
                 + ("" if candidate.p_value is None else f", p = {candidate.p_value:.3g}"
                    + (" (kept)" if candidate.kept else " (not kept)")))
         for kind, indices in groups.items():
             if kind not in selection.chosen:
-                score = [c for c in selection.candidates if c.name.endswith(f" + {kind}")][-1]
+                scores = [c for c in selection.candidates if c.name.endswith(f" + {kind}")]
+                reason = ("model selection skipped (see notes)" if not scores else
+                          f"not kept by the model selection: the cross-validated error did not drop beyond noise "
+                          f"(p = {scores[-1].p_value:.3g} >= {options.selection_alpha:g})")
                 for i in indices:
-                    identifiability.fixed_reasons[space.names[i]] = (
-                        f"not kept by the model selection: the cross-validated error did not drop beyond noise "
-                        f"(p = {score.p_value:.3g} >= {options.selection_alpha:g})")
+                    identifiability.fixed_reasons[space.names[i]] = reason
     space = space.with_free(chosen_free)
     for i in np.arange(beta_part.start, beta_part.stop)[space.free[beta_part]]:
         joint = i - beta_part.start + 1
