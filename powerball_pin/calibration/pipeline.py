@@ -5,10 +5,15 @@
    each moved alone (eq. 6.11-6.12), else a Kabsch fit of nominal predictions
    (static poses); marker offsets and camera pose are then refined by
    alternating fits with the nominal DH values;
-3. identifiability at the start fixes the parameters the data cannot determine;
+3. identifiability at the start fixes the parameters the data cannot determine
+   (with the candidate Hayati betas and joint compliances of
+   :mod:`.model_selection`; g(q) is computed once, at the nominal model);
 4. held-out split by time blocks; "before" = nominal DH with the camera pose
-   and marker offsets fitted to the training data; "after" = full fit on the
-   training data; both scored on the held-out samples;
+   and marker offsets fitted to the training data; "geometric" = DH values
+   fitted, no beta, no compliance; with ``auto`` terms, k-fold forward
+   selection on the training samples decides which of beta and compliance
+   stay; "after" = the chosen model fitted to the training data; all scored
+   on the held-out samples;
 Residual delay (``estimate_delay``, default on): one more parameter delta, the
 error of the synchronisation delay; the joint angles are predicted as
 ``q0 - qdot delta`` with the samples' joint velocities (the joint log's, else
