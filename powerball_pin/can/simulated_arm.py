@@ -47,13 +47,34 @@ from ..errors import CanSettingError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
+from .protocol import (
+    COB_HEARTBEAT,
+    COB_NMT,
+    COB_RPDO1,
+    COB_SDO_RX,
+    COB_SYNC,
+    CONSUMER_HEARTBEAT_TIME_MASK,
+    EMCY_EXCESS_TEMPERATURE,
+    EMCY_FOLLOWING_ERROR,
+    EMCY_HEARTBEAT_ERROR,
+    EMCY_OVER_CURRENT,
+    EMCY_SYNC_LOST,
+    ERROR_REGISTER_GENERIC,
+    ERROR_REGISTER_TEMPERATURE,
+    MANUFACTURER_AREA,
+    NMT_ENTER_PRE_OPERATIONAL,
+    NMT_RESET_COMMUNICATION,
+    NMT_RESET_NODE,
+    NMT_START,
+    NODE_ID_MASK,
+)
 from .units import millidegree_to_radian, radian_to_millidegree
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_NODE_IDS: tuple[int, ...] = (3, 4, 5, 6, 7, 8)
 NMT_OPERATIONAL = 5
-NMT_PRE_OPERATIONAL = 127
+
 
 
 class _SimulationNetwork(canopen.Network):
@@ -64,12 +85,12 @@ class _SimulationNetwork(canopen.Network):
         self.silent: set[int] = set()
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
-        if can_id not in (0, 0x80) and can_id & 0x7F in self.silent:
+        if can_id not in (COB_NMT, COB_SYNC) and can_id & NODE_ID_MASK in self.silent:
             return
         super().send_message(can_id, data, remote)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if 0x200 <= can_id < 0x680 and can_id & 0x7F in self.silent:
+        if COB_RPDO1 <= can_id <= COB_SDO_RX + NODE_ID_MASK and can_id & NODE_ID_MASK in self.silent:
             return  # RPDOs and SDO requests to a silent node are lost
         super().notify(can_id, data, timestamp)
 
@@ -183,8 +204,8 @@ class SimulatedArm:
             self.drives[node_id] = drive
             node.add_read_callback(self._reader(drive))
             node.add_write_callback(self._writer(drive))
-        self.network.subscribe(0, self._on_nmt)
-        self.network.subscribe(0x80, self._on_sync)
+        self.network.subscribe(COB_NMT, self._on_nmt)
+        self.network.subscribe(COB_SYNC, self._on_sync)
         for drive in self.drives.values():
             self._boot(drive)
         self._stop.clear()
@@ -241,7 +262,8 @@ class SimulatedArm:
             self.drives[node_id].feedback_hold_until = now + seconds
             return now
 
-    def send_emcy(self, node_id: int, code: int = 0x4310, register: int = 0x08) -> float:
+    def send_emcy(self, node_id: int, code: int = EMCY_EXCESS_TEMPERATURE,
+                  register: int = ERROR_REGISTER_TEMPERATURE) -> float:
         """Node ``node_id`` sends an EMCY with ``code`` (default: excess temperature) and keeps running."""
         with self._lock:
             now = time.monotonic()
@@ -250,7 +272,7 @@ class SimulatedArm:
             drive.node.emcy.send(code, register)
             return now
 
-    def drop_to_fault(self, node_id: int, code: int = 0x2310, send_emcy: bool = True) -> float:
+    def drop_to_fault(self, node_id: int, code: int = EMCY_OVER_CURRENT, send_emcy: bool = True) -> float:
         """Node ``node_id`` goes to the fault state (default: over-current), with or without an EMCY."""
         with self._lock:
             now = time.monotonic()
@@ -259,15 +281,15 @@ class SimulatedArm:
             drive.set_state(DriveState.FAULT, now)
             if send_emcy:
                 drive.emcy_sent.append((now, code))
-                drive.node.emcy.send(code, 0x01)
+                drive.node.emcy.send(code, ERROR_REGISTER_GENERIC)
             return now
 
     # --- CANopen behaviour ---------------------------------------------------------------
     def _boot(self, drive: SimulatedDrive) -> None:
         node = drive.node
         node.nmt.stop_heartbeat()
-        node.nmt.send_command(0x81)  # -> INITIALISING: sends the boot-up message
-        node.nmt.send_command(0x80)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
+        node.nmt.send_command(NMT_RESET_NODE)  # -> INITIALISING: sends the boot-up message
+        node.nmt.send_command(NMT_ENTER_PRE_OPERATIONAL)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         command, target = struct.unpack_from("BB", data)
@@ -276,18 +298,18 @@ class SimulatedArm:
             for drive in self.drives.values():
                 if target not in (0, drive.node_id) or drive.silent:
                     continue
-                if command in (0x81, 0x82):  # reset node / reset communication
+                if command in (NMT_RESET_NODE, NMT_RESET_COMMUNICATION):
                     drive.integrate(now)
                     for index in list(drive.node.data_store):
-                        if index < 0x2000 or command == 0x81:
+                        if index < MANUFACTURER_AREA or command == NMT_RESET_NODE:
                             del drive.node.data_store[index]
-                    if command == 0x81:
+                    if command == NMT_RESET_NODE:
                         drive.set_state(DriveState.SWITCH_ON_DISABLED, now)
                         drive.mode = 0
                     drive.master_id = None
                     drive.last_master_heartbeat = None
                     self._boot(drive)
-                elif command == 0x01:  # start
+                elif command == NMT_START:
                     drive.node.rpdo.read()
                     drive.node.tpdo.read()
                     for pdo_map in drive.node.rpdo.map.values():
@@ -350,13 +372,13 @@ class SimulatedArm:
                 target = millidegree_to_radian(value)
                 window = millidegree_to_radian(self._od_value(drive, odx.FOLLOWING_ERROR_WINDOW))
                 if abs(target - drive.position) > window:
-                    self._fault(drive, 0x8611, now)
+                    self._fault(drive, EMCY_FOLLOWING_ERROR, now)
                 else:
                     drive.setpoint = target
         elif index == odx.CONSUMER_HEARTBEAT_TIME and subindex == 1:
-            drive.master_id = (value >> 16) & 0x7F or None
+            drive.master_id = (value >> 16) & NODE_ID_MASK or None
             if drive.master_id is not None:
-                self.network.subscribe(0x700 + drive.master_id, self._on_master_heartbeat)
+                self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
     def _od_value(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
         return int(drive.node.sdo[index].raw) if subindex == 0 else int(drive.node.sdo[index][subindex].raw)
@@ -365,13 +387,13 @@ class SimulatedArm:
         drive.integrate(now)
         drive.set_state(DriveState.FAULT, now)
         drive.emcy_sent.append((now, code))
-        drive.node.emcy.send(code, 0x01)
+        drive.node.emcy.send(code, ERROR_REGISTER_GENERIC)
 
     def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         now = time.monotonic()
         with self._lock:
             for drive in self.drives.values():
-                if drive.master_id is not None and can_id == 0x700 + drive.master_id:
+                if drive.master_id is not None and can_id == COB_HEARTBEAT + drive.master_id:
                     drive.last_master_heartbeat = now
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
@@ -427,13 +449,13 @@ class SimulatedArm:
                     if drive.silent or drive.state is not DriveState.OPERATION_ENABLED:
                         continue
                     consumer = drive.node.data_store.get(odx.CONSUMER_HEARTBEAT_TIME, {}).get(1)
-                    timeout_ms = struct.unpack("<L", consumer)[0] & 0xFFFF if consumer else 0
+                    timeout_ms = struct.unpack("<L", consumer)[0] & CONSUMER_HEARTBEAT_TIME_MASK if consumer else 0
                     if timeout_ms and drive.last_master_heartbeat is not None and \
                             now - drive.last_master_heartbeat > timeout_ms / 1000.0:
                         logger.warning("simulated node %d: master heartbeat lost", drive.node_id)
-                        self._fault(drive, 0x8130, now)
+                        self._fault(drive, EMCY_HEARTBEAT_ERROR, now)
                         continue
                     sync_loss_ms = self._od_value(drive, odx.SYNC_LOSS_TIMEOUT)
                     if sync_loss_ms and drive.last_sync is not None and now - drive.last_sync > sync_loss_ms / 1000.0:
                         logger.warning("simulated node %d: SYNC lost", drive.node_id)
-                        self._fault(drive, 0x8100, now)
+                        self._fault(drive, EMCY_SYNC_LOST, now)

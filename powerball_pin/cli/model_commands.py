@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from . import CliError
-from .arguments import add_model_argument, finite_float, model_from_args
+from .arguments import add_model_argument, finite_float, model_from_args, strict_json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,11 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_urdf(args: argparse.Namespace) -> int:
+    from ..atomic_output import write_text_atomic
     from ..model.urdf import urdf_from_model
 
     text = urdf_from_model(model_from_args(args))
     if args.output:
-        Path(args.output).write_text(text)
+        write_text_atomic(args.output, text, inputs=[args.model])
     else:
         sys.stdout.write(text)
     return 0
@@ -58,9 +58,9 @@ def run_fk(args: argparse.Namespace) -> int:
         print("powerball fk: warning: --deflected on a model without joint compliance changes nothing",
               file=sys.stderr)
     if args.json:
-        print(json.dumps({"model": model.name, "frame": args.frame, "q": list(args.q), "deflected": args.deflected,
-                          "units": {"length": "m", "angle": "rad"},
-                          "transform_frame_to_world": pose.tolist()}))
+        print(json.dumps(strict_json({"model": model.name, "frame": args.frame, "q": list(args.q),
+                                      "deflected": args.deflected, "units": {"length": "m", "angle": "rad"},
+                                      "transform_frame_to_world": pose.tolist()}), allow_nan=False))
     else:
         loaded = ", under gravity (deflected)" if args.deflected else ""
         print(f"# T_{args.frame}_to_world of {model.name} (metres{loaded})")
