@@ -241,3 +241,13 @@ def test_without_inertial_data_the_compliances_are_effective_values_on_lumped_ma
     assert result.model.has_inertials  # the lumped masses the compliances refer to travel with them
     carried = [joint.inertial for joint in result.model.joints]
     assert carried == list(with_lumped_mass_inertials(nominal).joints[j].inertial for j in range(6))
+
+
+def test_selection_prunes_a_compliance_the_data_do_not_need():
+    only_shoulder = np.array([0.0, 1.0e-4, 0.0, 0.0, 0.0, 0.0])
+    nominal, _, observations = _case(12, 300, only_shoulder, markers=2)
+    result = calibrate(observations, nominal, CalibrationOptions(loss="linear", beta="none"))
+    assert result.model_selection.chosen == ["compliance"]
+    assert "dropped by the model selection" in result.identifiability.fixed_reasons["compliance_3"]
+    assert abs(result.compliance[1] - 1.0e-4) < 3 * result.compliance_std[1]
+    assert np.isnan(result.compliance_std[2]) and result.compliance[2] == 0.0

@@ -156,6 +156,8 @@ class ModelSelection:
     candidates: list[CandidateScore] = field(default_factory=list)
     folds: int = 0
     alpha: float = DEFAULT_ALPHA
+    pruned: dict[int, float] = field(default_factory=dict)
+    """Parameter index -> p-value of the members of a kept group that were dropped again on their own."""
 
     def to_dict(self) -> dict:
         return {"mode": self.mode, "test": SELECTION_TEST if self.candidates else None, "alpha": self.alpha,
@@ -177,13 +179,18 @@ def block_mse(squared: NDArray[np.float64], block: NDArray[np.intp]) -> NDArray[
 
 def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.intp]], fold_errors: FoldErrors,
                   block: NDArray[np.intp], alpha: float = DEFAULT_ALPHA, folds: int = DEFAULT_FOLDS,
-                  ) -> tuple[NDArray[np.bool_], ModelSelection]:
-    """Free mask of the chosen model, by forward selection from ``base_free``.
+                  names: Sequence[str] | None = None) -> tuple[NDArray[np.bool_], ModelSelection]:
+    """Free mask of the chosen model, by forward selection from ``base_free``, then pruning inside the groups.
 
     Each round scores every remaining group added to the current model and
     keeps the most significant one if its p-value is below ``alpha``; the
     next round tests the rest against the enlarged model (so a large effect,
     such as the sag under gravity, does not hide a smaller one, such as beta).
+    Then each kept group of several parameters (e.g. the compliances of
+    joints 2 and 3) is pruned backward: the member whose removal is least
+    significantly worse (largest p of "with it is better") is dropped while
+    that p is not below ``alpha`` and more than one member is left.
+    ``names`` (parameter names by index) label the pruning candidates.
     """
     current = base_free.copy()
     squared = fold_errors(current)
@@ -211,4 +218,26 @@ def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.int
         kept.append(name)
         current, current_blocks = free, score.block_mse
         del remaining[name]
-    return current, ModelSelection("auto", kept, candidates, folds, alpha)
+    pruned: dict[int, float] = {}
+    for name in kept:
+        members = [int(i) for i in groups[name]]
+        while len(members) > 1:
+            trials = []
+            for i in members:
+                free = current.copy()
+                free[i] = False
+                squared = fold_errors(free)
+                blocks = block_mse(squared, block)
+                p = paired_one_sided_p_value(blocks - current_blocks)  # > 0: the member lowers the error
+                label = f"pruning: without {names[i] if names is not None else i}"
+                trials.append((p, i, free, CandidateScore(label, int(free.sum()), float(np.sqrt(np.nanmean(squared))),
+                                                          blocks, p, True)))
+            p, i, free, score = max(trials, key=lambda item: item[0])
+            candidates.extend(trial[3] for trial in trials)
+            if p < alpha:
+                break
+            score.kept = False  # the smaller model is as good: the member goes
+            pruned[i] = p
+            members.remove(i)
+            current, current_blocks = free, score.block_mse
+    return current, ModelSelection("auto", kept, candidates, folds, alpha, pruned)

@@ -350,7 +350,7 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
             f"{', '.join(groups)} ({SELECTION_TEST}, alpha {options.selection_alpha:g})")
         try:
             chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
-                                                   options.selection_folds)
+                                                   options.selection_folds, space.names)
         except CalibrationError as error:  # e.g. a fold too small for the free parameters
             notes.append(f"model selection skipped ({error}): {', '.join(groups)} not estimated")
             chosen_free, selection = base_free, ModelSelection("skipped", [])
@@ -366,6 +366,10 @@ def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions
                           f"(p = {scores[-1].p_value:.3g} >= {options.selection_alpha:g})")
                 for i in indices:
                     identifiability.fixed_reasons[space.names[i]] = reason
+        for i, p in selection.pruned.items():
+            identifiability.fixed_reasons[space.names[i]] = (
+                f"dropped by the model selection: without it the cross-validated error is not significantly worse "
+                f"(p = {p:.3g} >= {options.selection_alpha:g})")
     space = space.with_free(chosen_free)
     for i in np.arange(beta_part.start, beta_part.stop)[space.free[beta_part]]:
         joint = i - beta_part.start + 1
