@@ -97,7 +97,7 @@ def _closest_points(c1, h1, c2, h2) -> tuple[NDArray[np.float64], NDArray[np.flo
 
 def _angle_between(h1, h2) -> float:
     """Angle (rad) between two lines' directions, 0 when parallel or antiparallel."""
-    return float(np.arcsin(min(1.0, np.linalg.norm(cross(h1, h2)))))
+    return float(np.arcsin(min(1.0, float(np.linalg.norm(cross(h1, h2))))))
 
 
 @dataclass(frozen=True)

@@ -172,11 +172,12 @@ def _levels(first: bool, second: bool, third: bool) -> frozenset[int]:
 @lru_cache(maxsize=4)
 def _layout(order: str) -> tuple[tuple[tuple[int, int, int], ...], dict[tuple[int, int, int], int]]:
     """Per TOPOLOGIES index the stage-root key (root bit 0 = '+') for stages in ``order``, and its inverse."""
-    keys = []
+    keys: list[tuple[int, int, int]] = []
     for code in TOPOLOGIES:
         bits = dict(zip("wes", code, strict=True))
-        keys.append(tuple(1 - int(bits[stage]) for stage in order))
-    return tuple(keys), {key: k for k, key in enumerate(keys)}  # type: ignore[misc]
+        first, second, third = (1 - int(bits[stage]) for stage in order)
+        keys.append((first, second, third))
+    return tuple(keys), {key: k for k, key in enumerate(keys)}
 
 
 def _collect(nodes: dict, order: str) -> list[ScalarBranch]:
@@ -188,12 +189,13 @@ def _collect(nodes: dict, order: str) -> list[ScalarBranch]:
         q, singular, failed, rough, doubles = nodes[key]
         duplicate = -1
         if singular and not failed:
-            canonical = list(key)
+            canonical = key
             for level in range(3):  # the '-' root of a double stage coincides with the '+' one
-                if level in nodes[tuple(canonical)][4]:
-                    canonical[level] = 0
-            if tuple(canonical) != key:
-                duplicate = index[tuple(canonical)]
+                if level in nodes[canonical][4]:
+                    canonical = (0, canonical[1], canonical[2]) if level == 0 else \
+                        (canonical[0], 0, canonical[2]) if level == 1 else (canonical[0], canonical[1], 0)
+            if canonical != key:
+                duplicate = index[canonical]
         words = ", ".join(f"{_STAGE_WORDS[order[level]]} double root)" for level in sorted(doubles)) \
             if singular and not failed else ""
         branches.append(ScalarBranch(None if failed else q, singular and not failed, duplicate, failed, rough, words))
@@ -250,7 +252,8 @@ def solve_three_parallel_scalar(chain: ScalarChain, rows, previous=None, seeding
     r06 = _matmul(rotation, chain.rotation_tool_transposed)
     tool = _apply(r06, p[6])
     e_vec = (rows[0][3] - tool[0] - p[0][0], rows[1][3] - tool[1] - p[0][1], rows[2][3] - tool[2] - p[0][2])
-    total = tuple(p[1][i] + p[2][i] + p[3][i] + p[4][i] for i in range(3))
+    total = (p[1][0] + p[2][0] + p[3][0] + p[4][0], p[1][1] + p[2][1] + p[3][1] + p[4][1],
+             p[1][2] + p[2][2] + p[3][2] + p[4][2])
     nodes = {}
     plus1, minus1, ok1, double1, free1, rough1 = _sp4(e_vec, h[1], h[0], _dot(h[1], total), margin)
     minus_p23 = (-p[2][0], -p[2][1], -p[2][2])

@@ -215,6 +215,7 @@ class IKSolver:
     def _closed_form(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None,
                      seeding: bool = False) -> ClosedFormBranches:
         """Closed-form branches (N poses) of the (ideal) chain; polished unless seeding."""
+        assert self._ideal_chain is not None
         branches = SOLVERS[self.geometry_class](self._ideal_chain, flange, previous, seeding)
         if not seeding:
             self._polish(flange, branches.q, branches.valid)
@@ -238,6 +239,7 @@ class IKSolver:
     def _seeds(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
         """(N, 8, 6) seeds of the refined path: every branch of the nearest ideal geometry."""
         if self._kernel:
+            assert self._constants is not None
             return self._wrist_margin(analytic_poses(self._constants, flange, previous, True, None)[0])
         return self._closed_form(flange, previous, seeding=True).q
 
@@ -256,9 +258,11 @@ class IKSolver:
 
     def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
         if self._kernel:  # the scalar kernels: one pose costs microseconds
+            assert self._constants is not None
             seeds = self._wrist_margin(np.array(solve_branches(self._constants, flange.tolist(), previous,
                                                                seeding=True)[0]))
         else:
+            assert self._scalar_chain is not None
             seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
                 self._scalar_chain, flange.tolist(), previous, seeding=True)])
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
@@ -401,6 +405,7 @@ class IKSolver:
         # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only candidates
         fast_limits = fast and not self._wide_joints
         if fast:
+            assert self._constants is not None
             q, valid, singular, within, recheck = analytic_poses(
                 self._constants, flange, reference, False, limits if fast_limits else None, check)
         elif self.method == "analytic":
@@ -432,6 +437,7 @@ class IKSolver:
             excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1, initial=-np.inf)
             recheck = outside[excess <= MAX_ROUNDOFF_TOLERANCE]
         # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
+        assert within is not None and recheck is not None
         if recheck.size:
             within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)

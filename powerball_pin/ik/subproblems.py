@@ -106,7 +106,8 @@ def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
     a = dot(p2, p1_perp)
     b = dot(p2, cross(k, p1))
     c = 0.5 * (dot(p1, p1) + dot(p2, p2) - d * d) - p1_along * dot(p2, k)
-    return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
+    a, b, c = np.broadcast_arrays(a, b, c)
+    return harmonic_roots(a, b, c, margin)
 
 
 def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64],
@@ -117,4 +118,5 @@ def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.fl
     a = dot(h, p_perp)
     b = dot(h, cross(k, p))
     c = d - dot(h, k) * p_along
-    return harmonic_roots(*np.broadcast_arrays(a, b, c), margin)
+    a, b, c = np.broadcast_arrays(a, b, c)
+    return harmonic_roots(a, b, c, margin)
