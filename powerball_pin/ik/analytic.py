@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from .geometry import NominalGeometry
 from .topology import BRANCH_COUNT
@@ -67,7 +67,7 @@ HALF_PI = 0.5 * math.pi
 class Branch(NamedTuple):
     """One analytic branch: joint angles in [-pi, pi], singularity note, duplicate index."""
 
-    q: tuple[float, float, float, float, float, float]
+    q: tuple[float, ...]  # six joint angles, rad
     singular: str  # "" when regular, else e.g. "elbow stretched, wrist (joints 4 and 6 coupled)"
     duplicate_of: int  # -1, or the index of the branch this one coincides with
 
@@ -199,7 +199,7 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     n00, n02 = c1 * r00 + s1 * r10, c1 * r02 + s1 * r12
     m10, m12 = c1 * r10 - s1 * r00, c1 * r12 - s1 * r02
     pi = math.pi
-    shoulders = ((0, q1, u, n00, n02, m10, m12),)
+    shoulders: tuple[tuple[Any, ...], ...] = ((0, q1, u, n00, n02, m10, m12),)
     if not shoulder_note:
         shoulders += ((1, q1 - pi if q1 > 0.0 else q1 + pi, -u, -n00, -n02, -m10, -m12),)
     wrist_offsets = o4 != 0.0 or o5 != 0.0 or o6 != 0.0
@@ -281,8 +281,8 @@ def solve_analytic(geometry: NominalGeometry, rotation: list[list[float]], posit
     rows = [(*rotation[i], position[i]) for i in range(3)]
     qs, notes, duplicates = solve_branches(kernel_constants(geometry), rows, previous, seeding)
     if qs is None:
-        return AnalyticSolution(None, notes)
+        return AnalyticSolution(None, str(notes))
     if notes is None:
         return AnalyticSolution(tuple(Branch(q, "", -1) for q in qs), None)
     return AnalyticSolution(tuple(Branch(q, note, duplicate) for q, note, duplicate in zip(
-        qs, notes, duplicates, strict=True)), None)
+        qs, notes, duplicates or [-1] * BRANCH_COUNT, strict=True)), None)

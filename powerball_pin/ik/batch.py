@@ -140,6 +140,7 @@ def analytic_poses(constants: KernelConstants, poses: NDArray[np.float64], previ
         np.copyto(q[start:stop].reshape(m, 48), out.reshape(48, m).T)
         np.copyto(singular[start:stop], singular8.T)
         if within is not None:
+            assert within8 is not None
             np.copyto(within[start:stop], within8.T)
             if near8 is not None:
                 pose, branch = np.nonzero(near8.T)

@@ -38,7 +38,7 @@ class NominalGeometry:
     a2: float
     d4: float
     d6: float
-    theta_offsets: tuple[float, float, float, float, float, float]
+    theta_offsets: tuple[float, ...]  # six, rad
 
     def dh_table(self) -> np.ndarray:
         """(6, 4) DH table of this geometry, columns (theta_offset, d, a, alpha)."""
