@@ -40,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--maintainer", help="ros-package: maintainer name (default: powerball-pin export)")
     export.add_argument("--maintainer-email", help="ros-package: maintainer e-mail (default: maintainer@example.com)")
     export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
-    export.add_argument("--force", action="store_true", help="ros-package: write into a non-empty directory")
+    export.add_argument("--force", action="store_true",
+                        help="ros-package, dh DIR: replace a non-empty output directory whole (default: refuse it)")
     export.add_argument("--approximate", action="store_true",
                         help="opw: write the nearest OPW parameters for a model OPW cannot represent, "
                         "with warnings listing what was dropped")
@@ -54,6 +55,7 @@ def _frame_options_used(args: argparse.Namespace) -> bool:
 def run_export(args: argparse.Namespace) -> int:
     if args.format == "eds":
         return _export_eds(args)
+    from ..atomic_output import check_not_input, output_directory
     from ..export.dh_table import write_dh_csv, write_dh_json
     from ..export.opw import write_opw
     from ..export.urdf_export import camera_from_argument, write_urdf
@@ -68,6 +70,7 @@ def run_export(args: argparse.Namespace) -> int:
         raise CliError("--ros2-control applies to the ros-package format only")
     if args.approximate and args.format != "opw":
         raise CliError("--approximate applies to the opw format only")
+    check_not_input(output, [args.model])
     if args.format == "urdf":
         write_urdf(model, output, include_frames, camera)
         print(f"wrote {output}")
@@ -96,9 +99,10 @@ def run_export(args: argparse.Namespace) -> int:
         elif suffix:
             raise CliError(f"dh output {output}: use a .csv or .json file, or a directory for both")
         else:
-            output.mkdir(parents=True, exist_ok=True)
-            paths = [write_dh_csv(model, output / "dh_parameters.csv"),
-                     write_dh_json(model, output / "dh_parameters.json")]
+            with output_directory(output, args.force, [args.model]) as staging:
+                write_dh_csv(model, staging / "dh_parameters.csv")
+                write_dh_json(model, staging / "dh_parameters.json")
+            paths = [output / "dh_parameters.csv", output / "dh_parameters.json"]
         print("wrote " + ", ".join(str(p) for p in paths))
     else:
         params = write_opw(model, output, approximate=args.approximate)

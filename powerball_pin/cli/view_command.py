@@ -1,14 +1,16 @@
 """``powerball view ik`` and ``powerball view calibration``: browser views with Meshcat.
 
 ``--html FILE`` writes a self-contained static page (no server, no
-network); without it the view is served live by Meshcat's own server on
-127.0.0.1 until Ctrl-C (``--no-open`` to not start a browser).
+network); without it the view is served live by a Meshcat server on
+127.0.0.1 (``--host`` to change it, with a warning) until Ctrl-C, SIGTERM or
+SIGHUP, and the server ends with the command (``--no-open`` to not start a browser).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from . import CliError
 from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
@@ -55,6 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
     parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="live view: address the server listens on (default 127.0.0.1, this machine only; "
+                        "any other address is reachable by others and is announced with a warning)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -65,7 +70,15 @@ def _viewer(args: argparse.Namespace):
         return RecordingWindow().visualizer()
     from ..visualization.server import start_viewer
 
-    return start_viewer()
+    return start_viewer(args.host)
+
+
+def _check_html_target(args: argparse.Namespace, inputs: list) -> None:
+    """``--html`` must not overwrite a file the view reads (the model file, the calibration's files)."""
+    if args.html:
+        from ..atomic_output import check_not_input
+
+        check_not_input(args.html, inputs)
 
 
 def _finish(args: argparse.Namespace, viewer, title: str) -> int:
@@ -84,6 +97,7 @@ def run_view_ik(args: argparse.Namespace) -> int:
     from ..ik import solve_ik
     from ..visualization.ik_view import draw_ik_solutions
 
+    _check_html_target(args, [args.model])
     progress = Progress("view ik", args.quiet)
     model = model_from_args(args)
     target = pose_from_args(args)
@@ -109,6 +123,8 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         raise CliError(f"--magnify must be positive, got {args.magnify}")
     if args.deflection_magnify is not None and args.deflection_magnify <= 0:
         raise CliError(f"--deflection-magnify must be positive, got {args.deflection_magnify}")
+    directory = Path(args.directory)
+    _check_html_target(args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else [])
     progress = Progress("view calibration", args.quiet)
     data = load_calibration_view_data(args.directory)
     progress.stage(f"drawing {data.sample_count} samples")
