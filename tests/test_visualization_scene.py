@@ -179,3 +179,25 @@ def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each
             for name, (x0, y0, x1, y1) in boxes.items():
                 assert not (x0 < x < x1 and y0 < y < y1), f"label {name} covers arm {code}"
     assert window.properties("/Axes") == {"visible": False}
+
+
+def test_ik_view_of_a_general_6r_arm_draws_every_solution_found():
+    """A general arm's branch codes (g01..g16) are drawn: one cell per solution found, each on its target."""
+    from powerball_pin.model.robot_model import DHJoint, RobotModel
+
+    rng = np.random.default_rng(3)
+    joints = tuple(DHJoint(f"joint_{i + 1}", rng.uniform(-np.pi, np.pi), rng.uniform(-0.3, 0.3),
+                           rng.uniform(0.05, 0.4), rng.uniform(-np.pi, np.pi), -np.pi, np.pi, 1.0)
+                   for i in range(6))
+    model = RobotModel("random_6r", joints)
+    q = rng.uniform(-np.pi, np.pi, 6)
+    target = forward_kinematics_dh(model, q)
+    result = solve_ik(model, target)
+    assert result.geometry_class == "general" and len(result.all_solutions) >= 1
+    window = RecordingWindow()
+    scene = draw_ik_solutions(window.visualizer(), model, result, target)
+    assert set(scene.cells) == {s.topology for s in result.all_solutions}
+    for code, cell in scene.cells.items():
+        assert cell.q is not None and code.startswith("g")
+        np.testing.assert_allclose(forward_kinematics_dh(model, cell.q), target, atol=1e-9)
+    assert len({cell.color for cell in scene.cells.values()}) == len(scene.cells)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..ik.result import IKResult
 from ..ik.topology import TOPOLOGIES, describe
 from ..model.kinematics import Kinematics
 from ..model.robot_model import RobotModel
@@ -120,11 +121,14 @@ def _triad(node, transform: NDArray[np.float64], length: float) -> None:
     node.set_transform(transform)
 
 
-def _label_lines(code: str, note: str, q: NDArray[np.float64] | None) -> list[str]:
-    """Code, its words (two lines), the state (wrapped at :data:`NOTE_WIDTH` characters) and the joint
-    angles (rad, two lines)."""
-    words = describe(code).split(", ")
-    lines = [code, f"{words[0]}, {words[1]},", words[2], *textwrap.wrap(note, NOTE_WIDTH)]
+def _label_lines(code: str, note: str, q: NDArray[np.float64] | None, table_words: bool = True) -> list[str]:
+    """Code, its Table 4.3 words (two lines, Powerball kernel only), the state (wrapped at
+    :data:`NOTE_WIDTH` characters) and the joint angles (rad, two lines)."""
+    lines = [code]
+    if table_words:
+        words = describe(code).split(", ")
+        lines += [f"{words[0]}, {words[1]},", words[2]]
+    lines += textwrap.wrap(note, NOTE_WIDTH)
     if q is not None:
         lines += ["q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]), "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:])
                   + " rad"]
@@ -189,19 +193,22 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         margin = 0.3 * scale
         spacing = (max(float(high[0] - low[0]) + margin, 1.0 * scale),
                    max(float(high[1] - low[1]) + margin + 0.9 * scale, 1.6 * scale))
-    rows = int(np.ceil(len(TOPOLOGIES) / GRID_COLUMNS))
+    codes_drawn = _codes_to_draw(result)
+    table_words = "Powerball kernel" in result.solver  # Table 4.3's words describe the Powerball's branches
+    columns = max(GRID_COLUMNS, int(np.ceil(len(codes_drawn) / 2)))
+    rows = int(np.ceil(len(codes_drawn) / columns))
     scene = IKScene(spacing=spacing)
-    width = (GRID_COLUMNS - 1) * spacing[0]
+    width = (columns - 1) * spacing[0]
     depth = (rows - 1) * spacing[1]
     set_background(viewer)
     triad_length = 0.22 * scale
 
     content: list[NDArray[np.float64]] = []
     cards: dict[str, tuple[list[str], NDArray[np.float64], tuple[float, float, float]]] = {}
-    for k, code in enumerate(TOPOLOGIES):
-        column, row = k % GRID_COLUMNS, k // GRID_COLUMNS
+    for k, code in enumerate(codes_drawn):
+        column, row = k % columns, k // columns
         placement = _translation(column * spacing[0], (rows - 1 - row) * spacing[1])
-        color = SOLUTION_COLORS[code]
+        color = _solution_color(code, k, len(codes_drawn))
         solution = by_code.get(code)
         if solution is None:
             state, q = "missing", None
@@ -239,9 +246,11 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         base = placement[:3, 3] + model.transform_base_to_world[:3, 3] * np.array([1.0, 1.0, 0.0])
         text_rgb = (0.1, 0.1, 0.12) if state not in ("outside_limits", "missing") else (0.38, 0.38, 0.42)
         anchor = np.array([base[0], placement[1, 3] + low[1] - 0.25 * scale, 0.0])
-        cards[code] = (_label_lines(code, note, q), anchor, text_rgb)
+        cards[code] = (_label_lines(code, note, q, table_words), anchor, text_rgb)
 
-    legend = ["IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad",
+    heading = ("IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad" if table_words
+               else f"IK solutions: {len(codes_drawn)} branches ({result.geometry_class} class); q in rad")
+    legend = [heading,
               f"target ({result.frame}): triad x/y/z = red/green/blue; "
               + ("gold plate: nearest to previous; " if nearest is not None else "no previous configuration; ")
               + "translucent: outside joint limits"]
@@ -263,7 +272,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     placements = {}
     card_width = max(pixel_height[code] * pngs[code][1] / pngs[code][2] for code in cards) * 2.0 / screen_size[0]
     for row in range(rows):
-        codes = TOPOLOGIES[row * GRID_COLUMNS:(row + 1) * GRID_COLUMNS]
+        codes = codes_drawn[row * columns:(row + 1) * columns]
         xs = _spread([float(camera.ndc(cards[code][1])[0, 0]) for code in codes], card_width)
         y_ndc = y1 - 0.5 * card_band if row == 0 else y0 + legend_band + gap + 0.5 * card_band
         for code, x_ndc in zip(codes, xs, strict=True):
@@ -281,6 +290,23 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     floor_grid(viewer[f"{ROOT}/floor"], cell_low, cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]))
     set_camera(viewer, camera.target, camera.position)
     return scene
+
+
+def _codes_to_draw(result: IKResult) -> tuple[str, ...]:
+    """Every branch of a closed-form class (Table 4.3's eight); for a general 6R arm, the solutions found."""
+    if tuple(result.topologies) == TOPOLOGIES:
+        return TOPOLOGIES
+    found = {s.topology for s in result.all_solutions}
+    return tuple(code for code in result.topologies if code in found) or tuple(result.topologies[:1])
+
+
+def _solution_color(code: str, index: int, count: int) -> tuple[float, float, float]:
+    """Table 4.3 codes keep their colours; other branch codes get evenly spaced hues."""
+    if code in SOLUTION_COLORS:
+        return SOLUTION_COLORS[code]
+    import colorsys
+
+    return colorsys.hsv_to_rgb(index / max(count, 1), 0.75, 0.85)
 
 
 def ik_view(model: RobotModel, transform_target_to_world: ArrayLike, previous: ArrayLike | None = None,
