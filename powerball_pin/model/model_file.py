@@ -1,4 +1,4 @@
-"""Read and write the YAML model file (see README, "Model file").
+"""Read and write the YAML model file (format: docs/model.md, "Model file").
 
 Numbers are SI (metres, radians, rad/s). For hand editing a value may also be
 a string with a unit, converted here at the edge: ``"305 mm"``, ``"170 deg"``,
