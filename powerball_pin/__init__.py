@@ -14,6 +14,7 @@ __version__ = "0.1.0"
 
 # public name -> module (relative to this package) that defines it
 _LAZY_NAMES: dict[str, str] = {
+    "PowerballError": ".errors",
     "DHJoint": ".model.robot_model",
     "FixedFrame": ".model.robot_model",
     "RobotModel": ".model.robot_model",
@@ -34,6 +35,7 @@ __all__ = [
     "FixedFrame",
     "Kinematics",
     "ModelFileError",
+    "PowerballError",
     "RobotModel",
     "default_model",
     "dh_transform",
@@ -46,6 +48,7 @@ __all__ = [
 ]  # the keys of _LAZY_NAMES (a test checks)
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
+    from .errors import PowerballError
     from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
     from .model.kinematics import Kinematics
     from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model

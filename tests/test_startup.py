@@ -17,6 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("pinocchio", "scipy", "meshcat", "matplotlib", "mujoco")
+# light modules the parser needs besides powerball_pin.cli.*: the error classes, the simulator's defaults
+PARSER_MAY_LOAD = {"powerball_pin.errors", "powerball_pin.measurement", "powerball_pin.measurement.simulation_settings"}
 
 # runs a statement (or the CLI with the given arguments), then prints the loaded modules as JSON
 PROBE = """
@@ -52,9 +54,8 @@ def _heavy(modules: set[str], names: tuple[str, ...] = HEAVY) -> list[str]:
 def test_help_loads_no_heavy_library_and_no_sub_command(arguments: tuple[str, ...]) -> None:
     modules = _loaded_modules(arguments=arguments)
     assert _heavy(modules, (*HEAVY, "yaml", "urllib.request", "can", "canopen")) == []
-    implementations = [m for m in modules if m.startswith("powerball_pin.")
-                       and not m.startswith(("powerball_pin.cli", "powerball_pin.measurement.simulation_settings"))
-                       and m not in ("powerball_pin.measurement",)]
+    implementations = [m for m in modules if m.startswith("powerball_pin.") and not m.startswith("powerball_pin.cli")
+                       and m not in PARSER_MAY_LOAD]
     assert implementations == []
 
 
