@@ -22,7 +22,20 @@ from .robot_model import RobotModel
 def dh_transform(
     theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike, beta: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """Eq. 4.1 (times ``Ry(beta)`` if given), broadcast over the inputs: shape (..., 4, 4)."""
+    """One DH link transform, eq. 4.1 ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, times ``Ry(beta)`` if given.
+
+    Args:
+        theta: joint angle plus offset (rad).
+        d: offset along the previous z axis (m).
+        a: length along the new x axis (m).
+        alpha: twist about the new x axis (rad).
+        beta: optional Hayati twist about the new y axis (rad).
+
+    All arguments broadcast against each other (scalars or arrays).
+
+    Returns:
+        Shape (..., 4, 4), the broadcast shape followed by the 4x4 transform (metres).
+    """
     if beta is not None:
         transform = dh_transform(theta, d, a, alpha)
         beta = np.asarray(beta, dtype=float)
@@ -112,10 +125,22 @@ def _assemble(columns) -> NDArray[np.float64]:
 def joint_frame_transforms(
     model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None, beta: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """DH frames 0..6 in the world for each configuration: shape (N, 7, 4, 4).
+    """DH frames 0..6 in the world for each configuration (eq. 4.2, keeping every partial product).
 
     Frame 0 is the base (``T_base_to_world``); frame i is attached after joint i,
     so the axis of joint i is the z axis of frame i-1.
+
+    Args:
+        model: the robot.
+        q: joint angles (rad), shape (N, dof) or (dof,).
+        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the model's.
+        beta: optional (dof,) Hayati betas (rad) used instead of the model's.
+
+    Returns:
+        Shape (N, dof + 1, 4, 4), metres (N = 1 for a single configuration).
+
+    Raises:
+        ModelError: for a wrong shape or a non-finite angle.
     """
     q, _ = _as_configurations(q, model.dof)
     frames = _chain_columns(model, q, dh_table, keep_frames=True, beta=beta)
@@ -126,7 +151,25 @@ def forward_kinematics_dh(
     model: RobotModel, q: ArrayLike, frame: str = "flange", dh_table: ArrayLike | None = None,
     beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Pose ``T_frame_to_world`` of a named frame: (4, 4) for one configuration, (N, 4, 4) for N."""
+    """Pose ``T_frame_to_world`` of a named frame, in pure NumPy (eq. 4.1, 4.2), vectorised over N.
+
+    The fast path for many configurations and the independent reference for
+    :class:`powerball_pin.model.kinematics.Kinematics` (Pinocchio); the two agree to 1e-12.
+
+    Args:
+        model: the robot.
+        q: joint angles (rad), shape (dof,) or (N, dof).
+        frame: ``flange`` or a fixed frame of the model (tool, marker).
+        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the model's.
+        beta: optional (dof,) Hayati betas (rad) used instead of the model's.
+
+    Returns:
+        Shape (4, 4) for one configuration, (N, 4, 4) for N; translation in metres.
+
+    Raises:
+        ModelError: for a wrong shape or a non-finite angle.
+        UnknownNameError: for an unknown frame.
+    """
     q_array, single = _as_configurations(q, model.dof)
     pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
     if frame != "flange":
@@ -138,7 +181,21 @@ def positions_dh(
     model: RobotModel, q: ArrayLike, point_in_flange: ArrayLike, dh_table: ArrayLike | None = None,
     beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """World position of a point fixed on the flange, (N, 3)."""
+    """World position of a point fixed on the flange (e.g. a marker), vectorised over N.
+
+    Args:
+        model: the robot.
+        q: joint angles (rad), shape (N, dof) or (dof,).
+        point_in_flange: the point in flange coordinates (m), shape (3,).
+        dh_table: optional (dof, 4) table used instead of the model's.
+        beta: optional (dof,) Hayati betas (rad) used instead of the model's.
+
+    Returns:
+        Shape (N, 3), metres.
+
+    Raises:
+        ModelError: for a wrong shape or a non-finite angle.
+    """
     q_array, _ = _as_configurations(q, model.dof)
     x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0]
     point = np.asarray(point_in_flange, dtype=float)

@@ -40,7 +40,24 @@ _REFERENCE = {
 
 
 class Kinematics:
-    """Pinocchio model and data of a :class:`RobotModel`, built from its URDF."""
+    """Pinocchio model and data of a :class:`RobotModel`, built from its URDF.
+
+    Args:
+        model: the robot (DH table, base, fixed frames, limits, compliances, inertials).
+
+    Raises:
+        ModelError: if the generated URDF does not give one Pinocchio joint per DH joint.
+
+    Attributes:
+        robot_model: the :class:`RobotModel` it was built from.
+        urdf: the URDF text (:func:`powerball_pin.model.urdf.urdf_from_model`).
+        model, data: the Pinocchio ``Model`` and ``Data``, for callers that use Pinocchio directly
+            (pass configurations through :meth:`configuration`).
+        compliance: joint compliances (rad/Nm), shape (dof,).
+        flange_frame_id: Pinocchio frame index of ``flange``.
+
+    A ``Kinematics`` holds one Pinocchio ``Data``: use one instance per thread.
+    """
 
     def __init__(self, model: RobotModel) -> None:
         self.robot_model = model
@@ -59,7 +76,18 @@ class Kinematics:
         self.flange_frame_id = self.frame_id("flange")
 
     def frame_id(self, name: str) -> int:
-        """Pinocchio frame index of a link or fixed frame, with a clear error if unknown."""
+        """Pinocchio frame index of a link or fixed frame.
+
+        Args:
+            name: frame name (``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, or a
+                fixed frame of the model file).
+
+        Returns:
+            The index into ``self.model.frames``.
+
+        Raises:
+            UnknownNameError: (a KeyError) naming the unknown frame and listing the known ones.
+        """
         frame_id = self._frame_ids.get(name)
         if frame_id is None:
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
@@ -76,7 +104,7 @@ class Kinematics:
             A float array of shape (nq,).
 
         Raises:
-            ValueError: for a wrong number of angles or a NaN / infinite angle.
+            ModelError: (a ValueError) for a wrong number of angles or a NaN / infinite angle.
         """
         return self._configuration(q)
 
@@ -94,17 +122,50 @@ class Kinematics:
         return q - self.compliance * pin.computeGeneralizedGravity(self.model, self.data, q)
 
     def gravity_torques(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Pinocchio's generalized gravity ``g(q)`` (Nm): the torque that holds the arm still."""
+        """Pinocchio's generalized gravity ``g(q)``: the joint torques that hold the arm still.
+
+        Args:
+            q: joint angles (rad), shape (dof,).
+
+        Returns:
+            Torques (Nm), shape (dof,), from the URDF's inertials, gravity along -z of the world.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+        """
         return pin.computeGeneralizedGravity(self.model, self.data, self._configuration(q)).copy()
 
     def deflected_configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Effective joint angles under gravity, ``q - C g(q)`` (rad)."""
+        """Effective joint angles under gravity, ``q - C g(q)``.
+
+        Args:
+            q: commanded joint angles (rad), shape (dof,).
+
+        Returns:
+            The deflected angles (rad), shape (dof,); equal to ``q`` for a rigid model (C = 0).
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+        """
         return self._deflect(self._configuration(q))
 
     def transform_frame_to_world(
         self, q: ArrayLike, frame: str = "flange", deflected: bool = False
     ) -> NDArray[np.float64]:
-        """4x4 pose of ``frame`` in the world at configuration ``q`` (under gravity if ``deflected``)."""
+        """Pose of ``frame`` in the world, ``T_frame_to_world`` (eq. 4.2 with base and fixed frames).
+
+        Args:
+            q: joint angles (rad), shape (dof,).
+            frame: frame name (see :meth:`frame_id`).
+            deflected: evaluate at the deflected angles ``q - C g(q)`` (the arm under gravity).
+
+        Returns:
+            A 4x4 homogeneous transform, translation in metres; a new array on each call.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+            UnknownNameError: for an unknown frame.
+        """
         frame_id = self._frame_ids.get(frame)
         if frame_id is None:
             frame_id = self.frame_id(frame)
@@ -121,10 +182,22 @@ class Kinematics:
         self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned",
         deflected: bool = False,
     ) -> NDArray[np.float64]:
-        """6x6 frame Jacobian ``[v; omega] = J dq`` in the chosen reference frame.
+        """Frame Jacobian: the frame's spatial velocity ``[v; omega] = J dq``.
 
-        With ``deflected`` it is the Jacobian of the deflected pose with respect to the
-        commanded angles, ``J(q_eff) (I - C dg/dq)``.
+        Args:
+            q: joint angles (rad), shape (dof,).
+            frame: frame name (see :meth:`frame_id`).
+            reference: ``"local_world_aligned"`` (at the frame origin, world axes) or ``"local"``
+                (frame axes).
+            deflected: the Jacobian of the deflected pose with respect to the commanded angles,
+                ``J(q_eff) (I - C dg/dq)``.
+
+        Returns:
+            A (6, dof) array: rows ``v`` (m/s per rad/s) then ``omega`` (rad/s per rad/s).
+
+        Raises:
+            ModelError: for an unknown ``reference``, a wrong number of angles or a non-finite angle.
+            UnknownNameError: for an unknown frame.
         """
         reference_frame = _REFERENCE.get(reference)
         if reference_frame is None:
@@ -165,9 +238,16 @@ class Kinematics:
         return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
 
     def joint_placements(self, q: ArrayLike) -> NDArray[np.float64]:
-        """World poses of the moving joint frames ``link_1..link_6``, shape (6, 4, 4).
+        """World poses of the moving joint frames ``link_1`` .. ``link_6``.
 
-        The z axis of ``link_i`` is the axis of joint i.
+        Args:
+            q: joint angles (rad), shape (dof,).
+
+        Returns:
+            Shape (dof, 4, 4), metres; the z axis of ``link_i`` is the axis of joint i.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
         """
         pin.forwardKinematics(self.model, self.data, self._configuration(q))
         return np.array([self.data.oMi[i].homogeneous for i in range(1, self.model.njoints)])
@@ -175,7 +255,23 @@ class Kinematics:
     def transforms_frame_to_world(
         self, q: ArrayLike, frame: str = "flange", deflected: bool = False
     ) -> NDArray[np.float64]:
-        """Loop of :meth:`transform_frame_to_world` over N configurations, (N, 4, 4)."""
+        """:meth:`transform_frame_to_world` for N configurations (a Pinocchio loop).
+
+        For large N without Pinocchio, :func:`powerball_pin.model.dh_kinematics.forward_kinematics_dh`
+        is the vectorised path.
+
+        Args:
+            q: joint angles (rad), shape (N, dof) (or (dof,) for one).
+            frame: frame name (see :meth:`frame_id`).
+            deflected: evaluate each configuration under gravity.
+
+        Returns:
+            Shape (N, 4, 4), metres.
+
+        Raises:
+            ModelError: for a wrong shape or a non-finite angle.
+            UnknownNameError: for an unknown frame.
+        """
         frame_id = self.frame_id(frame)
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if q.ndim != 2 or q.shape[1] != self._nq:

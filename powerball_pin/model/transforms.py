@@ -14,7 +14,14 @@ from ..errors import ModelError
 
 
 def rotation_x(angle: ArrayLike) -> NDArray[np.float64]:
-    """Rx(angle), shape (..., 3, 3)."""
+    """Rotation about the x axis.
+
+    Args:
+        angle: rad, any shape.
+
+    Returns:
+        Shape (..., 3, 3): one rotation matrix per angle.
+    """
     angle = np.asarray(angle, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
     rotation = np.zeros((*angle.shape, 3, 3))
@@ -27,7 +34,14 @@ def rotation_x(angle: ArrayLike) -> NDArray[np.float64]:
 
 
 def rotation_y(angle: ArrayLike) -> NDArray[np.float64]:
-    """Ry(angle), shape (..., 3, 3)."""
+    """Rotation about the y axis.
+
+    Args:
+        angle: rad, any shape.
+
+    Returns:
+        Shape (..., 3, 3): one rotation matrix per angle.
+    """
     angle = np.asarray(angle, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
     rotation = np.zeros((*angle.shape, 3, 3))
@@ -40,7 +54,14 @@ def rotation_y(angle: ArrayLike) -> NDArray[np.float64]:
 
 
 def rotation_z(angle: ArrayLike) -> NDArray[np.float64]:
-    """Rz(angle), shape (..., 3, 3)."""
+    """Rotation about the z axis.
+
+    Args:
+        angle: rad, any shape.
+
+    Returns:
+        Shape (..., 3, 3): one rotation matrix per angle.
+    """
     angle = np.asarray(angle, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
     rotation = np.zeros((*angle.shape, 3, 3))
@@ -53,7 +74,14 @@ def rotation_z(angle: ArrayLike) -> NDArray[np.float64]:
 
 
 def rotation_from_rpy(rpy: ArrayLike) -> NDArray[np.float64]:
-    """URDF roll-pitch-yaw to rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    """URDF roll-pitch-yaw to rotation: ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Args:
+        rpy: (roll, pitch, yaw) in rad, shape (..., 3).
+
+    Returns:
+        Shape (..., 3, 3).
+    """
     rpy = np.asarray(rpy, dtype=float)
     return rotation_z(rpy[..., 2]) @ rotation_y(rpy[..., 1]) @ rotation_x(rpy[..., 0])
 
@@ -64,6 +92,12 @@ def rpy_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
     Yaw comes from the first column, then roll from Rx(roll) = Ry(pitch)^T Rz(yaw)^T R,
     which stays accurate near pitch = +-pi/2 where only roll -/+ yaw is defined
     (yaw is set to 0 exactly at the singularity).
+
+    Args:
+        rotation: one 3x3 rotation matrix.
+
+    Returns:
+        (roll, pitch, yaw) in rad, shape (3,).
     """
     r = np.asarray(rotation, dtype=float)
     cos_pitch = np.hypot(r[0, 0], r[1, 0])
@@ -75,7 +109,17 @@ def rpy_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
 
 
 def rotation_from_quaternion(quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
-    """Unit quaternion (w, x, y, z) to rotation matrix; the input is normalised."""
+    """Quaternion to rotation matrix.
+
+    Args:
+        quaternion_wxyz: (w, x, y, z), scalar first, shape (..., 4); normalised here.
+
+    Returns:
+        Shape (..., 3, 3).
+
+    Raises:
+        ModelError: for a quaternion of (near) zero norm.
+    """
     q = np.asarray(quaternion_wxyz, dtype=float)
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
@@ -95,7 +139,14 @@ def rotation_from_quaternion(quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
 
 
 def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
-    """Rotation matrix to unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method)."""
+    """Rotation matrix to unit quaternion (Shepperd's method).
+
+    Args:
+        rotation: one 3x3 rotation matrix.
+
+    Returns:
+        (w, x, y, z), scalar first, shape (4,), with w >= 0.
+    """
     r = np.asarray(rotation, dtype=float)
     trace = r[0, 0] + r[1, 1] + r[2, 2]
     candidates = np.array([trace, r[0, 0], r[1, 1], r[2, 2]])
@@ -119,7 +170,15 @@ def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
 def transform_from_rotation_translation(
     rotation: ArrayLike, translation: ArrayLike
 ) -> NDArray[np.float64]:
-    """Assemble T = [[R, t], [0, 1]], batched over leading axes."""
+    """Assemble ``T = [[R, t], [0, 1]]``, batched over leading axes.
+
+    Args:
+        rotation: shape (..., 3, 3).
+        translation: metres, shape (..., 3); broadcast against ``rotation``'s leading axes.
+
+    Returns:
+        Shape (..., 4, 4).
+    """
     rotation = np.asarray(rotation, dtype=float)
     translation = np.asarray(translation, dtype=float)
     shape = np.broadcast_shapes(rotation.shape[:-2], translation.shape[:-1])
@@ -131,17 +190,43 @@ def transform_from_rotation_translation(
 
 
 def transform_from_xyz_rpy(xyz: ArrayLike, rpy: ArrayLike) -> NDArray[np.float64]:
-    """URDF ``<origin xyz rpy>`` to a 4x4 transform."""
+    """URDF ``<origin xyz rpy>`` to a transform.
+
+    Args:
+        xyz: translation in metres, shape (..., 3).
+        rpy: roll, pitch, yaw in rad, shape (..., 3) (see :func:`rotation_from_rpy`).
+
+    Returns:
+        Shape (..., 4, 4).
+    """
     return transform_from_rotation_translation(rotation_from_rpy(rpy), xyz)
 
 
 def transform_from_xyz_quaternion(xyz: ArrayLike, quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
-    """Position and (w, x, y, z) quaternion to a 4x4 transform."""
+    """Position and quaternion to a transform.
+
+    Args:
+        xyz: translation in metres, shape (..., 3).
+        quaternion_wxyz: (w, x, y, z), scalar first, shape (..., 4); normalised here.
+
+    Returns:
+        Shape (..., 4, 4).
+
+    Raises:
+        ModelError: for a quaternion of (near) zero norm.
+    """
     return transform_from_rotation_translation(rotation_from_quaternion(quaternion_wxyz), xyz)
 
 
 def invert_transform(transform: ArrayLike) -> NDArray[np.float64]:
-    """T^-1 = [[R^T, -R^T t], [0, 1]], batched."""
+    """Inverse of a rigid transform, ``T^-1 = [[R^T, -R^T t], [0, 1]]``, batched.
+
+    Args:
+        transform: ``T_a_to_b``, shape (..., 4, 4) (assumed rigid; not checked).
+
+    Returns:
+        ``T_b_to_a``, shape (..., 4, 4).
+    """
     transform = np.asarray(transform, dtype=float)
     rotation_t = np.swapaxes(transform[..., :3, :3], -1, -2)
     translation = -(rotation_t @ transform[..., :3, 3:4])[..., 0]
@@ -149,7 +234,15 @@ def invert_transform(transform: ArrayLike) -> NDArray[np.float64]:
 
 
 def is_rigid_transform(transform: ArrayLike, tolerance: float = 1e-9) -> bool:
-    """True if ``transform`` is a 4x4 homogeneous transform with an orthonormal, right-handed R."""
+    """Whether ``transform`` is a rigid 4x4 homogeneous transform.
+
+    Args:
+        transform: the candidate.
+        tolerance: absolute tolerance on ``R^T R = I``, ``det R = 1`` and the bottom row.
+
+    Returns:
+        True for a finite 4x4 matrix with an orthonormal, right-handed R and bottom row (0, 0, 0, 1).
+    """
     transform = np.asarray(transform, dtype=float)
     if transform.shape != (4, 4) or not np.all(np.isfinite(transform)):
         return False
@@ -162,7 +255,15 @@ def is_rigid_transform(transform: ArrayLike, tolerance: float = 1e-9) -> bool:
 
 
 def rotation_angle_between(rotation_a: ArrayLike, rotation_b: ArrayLike) -> NDArray[np.float64]:
-    """Geodesic angle |log(Ra^T Rb)| in radians, batched."""
+    """Geodesic angle between two rotations, ``|log(Ra^T Rb)|``, batched.
+
+    Args:
+        rotation_a: shape (..., 3, 3).
+        rotation_b: shape (..., 3, 3).
+
+    Returns:
+        Angles in rad, in [0, pi], shape (...).
+    """
     ra = np.asarray(rotation_a, dtype=float)
     rb = np.asarray(rotation_b, dtype=float)
     relative = np.swapaxes(ra, -1, -2) @ rb
