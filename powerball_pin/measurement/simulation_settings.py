@@ -47,6 +47,12 @@ class SimulationSettings:
     velocity_scale: float = 0.5
     dwell_s: float = 1.0
     with_velocities: bool = True
+    compliance_rad_per_nm: tuple[float, ...] | None = None
+    """Joint compliances of the true robot (rad/Nm), one per joint; None: rigid."""
+    beta_rad: tuple[float, ...] | None = None
+    """Hayati betas of the true robot (rad), one per joint; None: standard DH."""
+    payload_kg: float = 0.0
+    payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
@@ -73,8 +79,18 @@ class SimulationSettings:
             hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
                                          f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
             raise MeasurementError("invalid simulation setting(s): "
-                                   + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
+                             + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
         if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
             raise MeasurementError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
         if not math.isfinite(self.delay_s):
             raise MeasurementError("delay_s must be finite")
+        if self.compliance_rad_per_nm is not None and not all(
+                math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm):
+            raise MeasurementError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
+                                   f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
+        if self.beta_rad is not None and not all(math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad):
+            raise MeasurementError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
+        if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
+            raise MeasurementError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
+        if len(self.payload_com_m) != 3 or not all(math.isfinite(c) for c in self.payload_com_m):
+            raise MeasurementError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
