@@ -315,16 +315,15 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
 def _text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
     """The text to parse and the name errors give it: a file's contents and path, or the text itself."""
-    if (path is None) == (text is None):
-        raise TypeError("give exactly one of path= (a file) or text= (its contents)")
-    if text is not None:
+    if path is None or text is not None:
+        if path is not None or text is None:
+            raise TypeError("give exactly one of path= (a file) or text= (its contents)")
         return text, source or default_source
-    path = Path(path)
-    source = source or str(path)
+    name = source or str(path)
     try:
-        return path.read_text(), source
+        return Path(path).read_text(), name
     except OSError as error:
-        raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
+        raise DHTableError(name, "file", f"cannot be read ({error.strerror})") from None
 
 
 def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:
