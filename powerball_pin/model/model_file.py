@@ -263,7 +263,18 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
 
 
 def load_model(path: str | Path | None = None) -> RobotModel:
-    """Load a model file; ``None`` gives the embedded nominal Powerball LWA 4P."""
+    """Read a model file (YAML with units, format in docs/model.md).
+
+    Args:
+        path: the file; ``None`` gives the embedded nominal Powerball LWA 4P.
+
+    Returns:
+        The :class:`RobotModel`, in SI units (m, rad, rad/s, kg, rad/Nm).
+
+    Raises:
+        ModelFileError: (a ValueError) naming the file, the key and the problem, for an unreadable
+            file, invalid YAML, a missing or unknown key, a bad unit or an implausible value.
+    """
     if path is None:
         text = resources.files("powerball_pin.data").joinpath(DEFAULT_MODEL_RESOURCE).read_text()
         return model_from_yaml(text, source=f"<embedded {DEFAULT_MODEL_RESOURCE}>")
@@ -276,7 +287,11 @@ def load_model(path: str | Path | None = None) -> RobotModel:
 
 
 def default_model() -> RobotModel:
-    """The embedded nominal Schunk Powerball LWA 4P (thesis Table 4.1, appendix A limits)."""
+    """The embedded nominal Schunk Powerball LWA 4P (thesis Table 4.1, appendix A limits).
+
+    Returns:
+        The :class:`RobotModel` of ``powerball_pin/data/powerball_lwa4p.yaml``.
+    """
     return load_model(None)
 
 
@@ -349,6 +364,16 @@ def model_to_yaml(model: RobotModel, header: str = "") -> str:
 
 
 def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:
+    """Write ``model`` as a model file that :func:`load_model` reads back exactly.
+
+    Args:
+        model: the robot.
+        path: the file to write (replaced if it exists).
+        header: text written as ``#`` comment lines at the top.
+
+    Raises:
+        OSError: if the file cannot be written.
+    """
     Path(path).write_text(model_to_yaml(model, header))
 
 

@@ -127,7 +127,16 @@ def visual_scale(model: RobotModel) -> float:
 
 
 def urdf_from_model(model: RobotModel) -> str:
-    """URDF text of ``model`` (deterministic: the same model gives the same bytes)."""
+    """URDF text of ``model``, the chain of the module docstring (eq. 4.1 / 4.2 as fixed origins).
+
+    Deterministic: the same model gives the same bytes; numbers carry full double precision.
+
+    Args:
+        model: the robot (DH table, Hayati betas, base, fixed frames, limits, inertials).
+
+    Returns:
+        The URDF document as text (metres, radians), loadable by Pinocchio and yourdfpy.
+    """
     table = model.dh_table()
     radius = 0.045 * visual_scale(model)
     lines = [
