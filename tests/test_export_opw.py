@@ -170,12 +170,12 @@ def _keys_only_errors(model, params, q):
 def test_approximate_fit_fixes_the_gauge_so_the_keys_alone_stay_within_millimetres(tmp_path, seed):
     """A demo-like calibrated arm (2 mm, 0.3 deg on every DH value): c1 and c4 stay at the arm's, not metres off."""
     from powerball_pin.export.opw import write_opw
-    from powerball_pin.measurement.simulator import perturbed_model
     from powerball_pin.model.model_file import default_model
+    from powerball_pin.model.perturbation import perturbed_model
 
     nominal = default_model()
-    calibrated = perturbed_model(nominal, np.random.default_rng(seed), length_tolerance=0.002,
-                                 angle_tolerance=np.radians(0.3))
+    calibrated = perturbed_model(nominal, np.random.default_rng(seed), length_error=0.002,
+                                 angle_error=np.radians(0.3))
     path = tmp_path / "opw.yaml"
     write_opw(calibrated, path, approximate=True, rng=np.random.default_rng(seed + 1))
     params = opw_from_yaml(path.read_text())
