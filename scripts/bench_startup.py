@@ -32,7 +32,7 @@ COMMANDS = (
     ("powerball --help", ["--help"]),
     ("powerball simulate --help", ["simulate", "--help"]),
     ("powerball fk 0 0 0 0 0 0", ["fk", "0", "0", "0", "0", "0", "0"]),
-    ("powerball ik --xyz ... --quat ...", ["ik", "--xyz", "0.3", "0.1", "0.4", "--quat", "0", "1", "0", "0"]),
+    ("powerball ik --xyz ... --quat-wxyz ...", ["ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"]),
     ("powerball urdf", ["urdf"]),
     ("powerball export dh", ["export", "dh", "-o", "{tmp}/dh.csv"]),
 )
@@ -48,9 +48,12 @@ PROBE = (
 
 def _run(arguments: list[str]) -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, *arguments], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   check=False)
-    return time.perf_counter() - start
+    done = subprocess.run([sys.executable, *arguments], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          check=False)
+    elapsed = time.perf_counter() - start
+    if done.returncode not in (0, 1):  # 1: ik found no solution, still a full run
+        raise SystemExit(f"{arguments} failed ({done.returncode}): {done.stderr.decode()[-300:]}")
+    return elapsed
 
 
 def _modules(arguments: list[str]) -> list[str]:
