@@ -4,12 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_kinematics_physics import compliant_model
+from conftest import random_transform
+from test_gravity import loaded_model
 
 from powerball_pin import Kinematics, forward_kinematics_dh
 from powerball_pin.ik import solve_ik
 from powerball_pin.ik.compensation import compensate_deflection, solve_ik_compensated
 from powerball_pin.model.gravity import deflected_configuration, with_lumped_mass_inertials
+from powerball_pin.model.robot_model import FixedFrame
+
+
+def calibrated_compliant_model(nominal_model, rng):
+    """A calibrated-looking arm (mm and 0.3 deg errors, a tool, random masses, a payload) with realistic stiffness."""
+    table = nominal_model.dh_table()
+    table[:, [0, 3]] += rng.uniform(-0.005, 0.005, (6, 2))
+    table[:, [1, 2]] += rng.uniform(-0.002, 0.002, (6, 2))
+    tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
+    model = loaded_model(nominal_model.with_dh_table(table).with_frames((tool,)), rng)
+    return model.with_compliances(1.0 / np.array([2e4, 1.2e4, 1.5e4, 8e3, 6e3, 4e3]))
 
 
 def _pose_error(a, b):
@@ -52,7 +64,7 @@ def test_ik_round_trip_under_load_to_1e_10(nominal_model):
 @pytest.mark.parametrize("seed", [2, 3])
 def test_solve_ik_compensated_with_beta_tool_and_payload(nominal_model, seed):
     rng = np.random.default_rng(seed)
-    model = compliant_model(nominal_model, rng).with_betas([0, 0.004, -0.002, 0, 0, 0])
+    model = calibrated_compliant_model(nominal_model, rng).with_betas([0, 0.004, -0.002, 0, 0, 0])
     kinematics = Kinematics(model)
     for q_true in model.random_configurations(5, rng):
         target = kinematics.transform_frame_to_world(q_true, "tool", deflected=True)

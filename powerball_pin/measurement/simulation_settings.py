@@ -14,6 +14,16 @@ from ..errors import MeasurementError
 SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
 READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
 """Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
+REALISTIC_POWERBALL_STIFFNESS: tuple[float, ...] = (1.2e4, 1.2e4, 6.0e3, 6.0e3, 2.0e3, 2.0e3)
+"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4), ERB 070 (5-6).
+
+An ASSUMPTION, not a measurement: the order of magnitude of a harmonic drive's low-load torsional
+stiffness for the gear sizes such modules carry (roughly 1e4 Nm/rad for the shoulder, a few 1e3 at
+the wrist, as in Harmonic Drive's catalogue tables for sizes 14-25), lowered somewhat for the
+housings and links, which add their own flex. With the embedded (estimated) link masses the
+shoulder (joint 2) then sags up to about 2.4 mrad, 1-2 mm at the flange."""
+REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS)
+"""rad/Nm, the inverse of :data:`REALISTIC_POWERBALL_STIFFNESS`."""
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,8 @@ from ..motion.sequences import JointTrajectory, calibration_sequence, multi_join
 from .dataset import Dataset, write_dataset
 from .recording import JointLog, TrackerLog
 from .simulation_settings import READY_POSE as READY_POSE  # re-exported: part of the simulator API
+from .simulation_settings import REALISTIC_POWERBALL_COMPLIANCE as REALISTIC_POWERBALL_COMPLIANCE
+from .simulation_settings import REALISTIC_POWERBALL_STIFFNESS as REALISTIC_POWERBALL_STIFFNESS
 from .simulation_settings import SEQUENCE_KINDS as SEQUENCE_KINDS
 from .simulation_settings import SimulationSettings
 
@@ -62,16 +64,6 @@ TIME_ORIGIN_NS = 1_700_000_000_000_000_000
 """Tracker-clock time of the start of the trajectory (an epoch-like ROS time)."""
 UNIDENTIFIABLE_DH = ((0, 0), (0, 1), (5, 0), (5, 1), (5, 2), (5, 3))
 """(joint, column) of theta_offset1, d1, theta_offset6, d6, a6, alpha6: absorbed by camera and marker poses."""
-REALISTIC_POWERBALL_STIFFNESS: tuple[float, ...] = (1.2e4, 1.2e4, 6.0e3, 6.0e3, 2.0e3, 2.0e3)
-"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4), ERB 070 (5-6).
-
-An ASSUMPTION, not a measurement: the order of magnitude of a harmonic drive's low-load torsional
-stiffness for the gear sizes such modules carry (roughly 1e4 Nm/rad for the shoulder, a few 1e3 at
-the wrist, as in Harmonic Drive's catalogue tables for sizes 14-25), lowered somewhat for the
-housings and links, which add their own flex. With the embedded (estimated) link masses the
-shoulder (joint 2) then sags up to about 2.4 mrad, 1-2 mm at the flange."""
-REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS)
-"""rad/Nm, the inverse of :data:`REALISTIC_POWERBALL_STIFFNESS`."""
 
 
 @dataclass(frozen=True)
@@ -101,6 +93,11 @@ class SimulatedDataset:
         return write_dataset(directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment)
 
 
+def _payload(settings: SimulationSettings) -> Inertial:
+    x, y, z = (float(c) for c in settings.payload_com_m)
+    return Inertial(float(settings.payload_kg), (x, y, z))
+
+
 def physical_true_model(true_model: RobotModel, settings: SimulationSettings) -> RobotModel:
     """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where none)."""
     for name, values in (("beta_rad", settings.beta_rad), ("compliance_rad_per_nm", settings.compliance_rad_per_nm)):
@@ -110,7 +107,7 @@ def physical_true_model(true_model: RobotModel, settings: SimulationSettings) ->
     if settings.beta_rad is not None:
         model = model.with_betas(settings.beta_rad)
     if settings.payload_kg > 0.0:
-        model = model.with_payload(Inertial(float(settings.payload_kg), tuple(map(float, settings.payload_com_m))))
+        model = model.with_payload(_payload(settings))
     if settings.compliance_rad_per_nm is not None and any(settings.compliance_rad_per_nm):
         model = with_lumped_mass_inertials(model).with_compliances(settings.compliance_rad_per_nm)
     return model
@@ -190,7 +187,7 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     nominal = default_model() if model is None else model
     rng = np.random.default_rng(settings.seed)
     if settings.payload_kg > 0.0:
-        nominal = nominal.with_payload(Inertial(float(settings.payload_kg), tuple(map(float, settings.payload_com_m))))
+        nominal = nominal.with_payload(_payload(settings))
     mask = np.ones((nominal.dof, 4), dtype=bool)
     if not settings.perturb_unidentifiable:
         mask[tuple(np.array(UNIDENTIFIABLE_DH).T)] = False
