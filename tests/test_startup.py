@@ -76,6 +76,8 @@ def test_commands_load_only_what_they_use(tmp_path: Path) -> None:
     assert _heavy(exported, (*HEAVY, "urllib.request")) == []
     assert "powerball_pin.export.ros_package" not in exported
     assert _heavy(_loaded_modules("from powerball_pin.measurement.simulator import simulate_dataset")) == []
+    ik = _loaded_modules(arguments=("ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"))
+    assert _heavy(ik) == []  # the closed form and the NumPy refiner need no Pinocchio
     fk = _loaded_modules(arguments=("fk", "0", "0", "0", "0", "0", "0"))
     assert "pinocchio" in fk  # the probe sees what a command loads
     assert _heavy(fk, ("scipy", "meshcat", "matplotlib", "mujoco")) == []
