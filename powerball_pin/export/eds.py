@@ -27,6 +27,7 @@ from pathlib import Path
 from canopen import objectdictionary as od
 from canopen.objectdictionary import datatypes
 
+from ..atomic_output import write_text_atomic
 from ..errors import ExportError
 
 MANDATORY = (0x1000, 0x1001, 0x1018)
@@ -121,5 +122,5 @@ def write_eds(dictionary: od.ObjectDictionary, path: str | Path, product_name: s
               description: str = "") -> Path:
     """Write :func:`eds_text` to ``path`` (the file name goes into ``[FileInfo]``)."""
     path = Path(path)
-    path.write_text(eds_text(dictionary, product_name, vendor_name, path.name, description))
+    write_text_atomic(path, eds_text(dictionary, product_name, vendor_name, path.name, description))
     return path

@@ -36,13 +36,19 @@ the pipeline's ``CalibrationResult``.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import zipfile
+import zlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..atomic_output import atomic_file
 from ..calibration.report import SAMPLES_FILE
 from ..errors import VisualizationError
 from ..model.model_file import load_model, save_model
@@ -77,7 +83,8 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
         arrays["axis_joints"] = np.array([a.joint for a in data.axes], dtype=np.int64)
         arrays["axis_points_world"] = np.array([a.point for a in data.axes])
         arrays["axis_directions_world"] = np.array([a.direction for a in data.axes])
-    np.savez_compressed(directory / SAMPLES_FILE, **arrays)
+    with atomic_file(directory / SAMPLES_FILE, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
     return directory
 
 
@@ -115,6 +122,18 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
 
 def _optional(archive, key: str):
     return archive[key] if key in archive.files else None
+
+
+@contextlib.contextmanager
+def _samples_archive(path: Path) -> Iterator[Any]:
+    """``np.load`` of ``samples.npz``; a damaged or truncated archive (e.g. a full disk) is one line naming it."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            yield archive
+    except VisualizationError:
+        raise
+    except (zipfile.BadZipFile, EOFError, zlib.error, ValueError) as error:
+        raise VisualizationError(f"{path}: damaged or cut short ({error}); run powerball calibrate again") from None
 
 
 def _nominal_fit(archive, report: dict, names: tuple[str, ...], camera: NDArray | None, path: Path,
@@ -161,7 +180,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     if not samples.exists():
         raise OSError(f"{samples}: missing (joint angles and measured marker positions; see "
                       "powerball_pin.calibration.report.save_samples; powerball calibrate writes it)")
-    with np.load(samples, allow_pickle=False) as archive:
+    with _samples_archive(samples) as archive:
         missing = [key for key in ("q", "marker_names") if key not in archive.files]
         if missing:
             raise VisualizationError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
