@@ -53,7 +53,13 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from .errors import PowerballError
     from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
     from .model.kinematics import Kinematics
-    from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
+    from .model.model_file import (
+        ModelFileError,
+        default_model,
+        load_model,
+        model_to_yaml,
+        save_model,
+    )
     from .model.robot_model import DHJoint, FixedFrame, RobotModel
     from .model.robot_wrapper import load_robot
     from .model.urdf import urdf_from_model

@@ -1,4 +1,5 @@
-"""Output that appears complete or not at all, never over its own inputs: one policy for every writer.
+"""Output that appears complete or not at all, never over its own inputs: one policy for every
+writer.
 
 Files (:func:`write_text_atomic`, :func:`write_bytes_atomic`, :func:`atomic_file`):
 written to a hidden temporary file in the same directory, flushed to disk and
@@ -8,7 +9,8 @@ a ``.<name>.*.tmp`` file, never a truncated file under the real name. The rename
 replaces a symbolic link at the target instead of writing through it.
 
 Directories (:func:`output_directory`), the policy of every command that writes
-a directory (``calibrate``, ``simulate``, ``demo``, ``convert``, ``export ros-package``, ``export dh DIR``):
+a directory (``calibrate``, ``simulate``, ``demo``, ``convert``, ``export ros-package``, ``export dh
+DIR``):
 
 - an existing non-empty directory is refused unless ``force``, which replaces it
   *whole*: no file of the previous run survives beside the new ones;
@@ -37,7 +39,8 @@ PathLike = str | os.PathLike[str]
 
 
 class OutputError(OSError):
-    """An output cannot be written where asked (non-empty directory, input in the way, write failed)."""
+    """An output cannot be written where asked (non-empty directory, input in the way, write
+    failed)."""
 
 
 def _resolved(path: PathLike) -> Path:
@@ -54,7 +57,9 @@ def check_not_input(output: PathLike, inputs: Iterable[PathLike | None]) -> None
         if source == target:
             raise OutputError(f"{output}: refusing to overwrite the input {item} with the output")
         if target in source.parents:
-            raise OutputError(f"{output}: refusing to replace a directory that holds the input {item}")
+            raise OutputError(
+                f"{output}: refusing to replace a directory that holds the input {item}"
+            )
 
 
 def _named(error: OSError, path: PathLike) -> OutputError:
@@ -70,7 +75,8 @@ def _named(error: OSError, path: PathLike) -> OutputError:
 @contextlib.contextmanager
 def atomic_file(path: PathLike, mode: str = "w", inputs: Iterable[PathLike | None] = (),
                 encoding: str | None = "utf-8", newline: str | None = None) -> Iterator[IO]:
-    """Open a temporary file next to ``path``; on success it replaces ``path``, on any error it is removed."""
+    """Open a temporary file next to ``path``; on success it replaces ``path``, on any error it is
+    removed."""
     target = Path(path)
     check_not_input(target, inputs)
     if target.is_dir():
@@ -78,12 +84,17 @@ def atomic_file(path: PathLike, mode: str = "w", inputs: Iterable[PathLike | Non
     parent = target.parent if str(target.parent) else Path(".")
     binary = "b" in mode
     try:
-        handle_fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
+        handle_fd, temporary = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=".tmp", dir=parent
+        )
     except OSError as error:
         raise _named(error, target) from error
     try:
-        handle_io = os.fdopen(handle_fd, mode) if binary else os.fdopen(handle_fd, mode, encoding=encoding,
-                                                                         newline=newline)
+        handle_io = (
+            os.fdopen(handle_fd, mode)
+            if binary
+            else os.fdopen(handle_fd, mode, encoding=encoding, newline=newline)
+        )
         with handle_io as handle:
             yield handle
             handle.flush()
@@ -118,7 +129,9 @@ def write_bytes_atomic(path: PathLike, data: bytes, inputs: Iterable[PathLike | 
     return Path(path)
 
 
-def check_output_directory(target: PathLike, force: bool = False, inputs: Iterable[PathLike | None] = ()) -> Path:
+def check_output_directory(
+    target: PathLike, force: bool = False, inputs: Iterable[PathLike | None] = ()
+) -> Path:
     """The checks of :func:`output_directory` alone (run them before any long computation)."""
     target = Path(target)
     if target.is_symlink():
@@ -127,8 +140,10 @@ def check_output_directory(target: PathLike, force: bool = False, inputs: Iterab
         raise OutputError(f"{target}: exists and is not a directory")
     check_not_input(target, inputs)
     if target.is_dir() and any(target.iterdir()) and not force:
-        raise OutputError(f"{target}: output directory is not empty; choose a new directory or pass --force "
-                          "to replace it whole")
+        raise OutputError(
+            f"{target}: output directory is not empty; choose a new directory or pass --force "
+            "to replace it whole"
+        )
     existing = _nearest_existing(target.parent if str(target.parent) else Path("."))
     if not existing.is_dir():
         raise OutputError(f"{target}: {existing} is not a directory")
@@ -138,15 +153,19 @@ def check_output_directory(target: PathLike, force: bool = False, inputs: Iterab
 
 
 def _nearest_existing(path: Path) -> Path:
-    """``path`` or its nearest existing ancestor (missing parents of an output directory are created)."""
+    """``path`` or its nearest existing ancestor (missing parents of an output directory are
+    created)."""
     while not path.exists() and path != path.parent:
         path = path.parent
     return path
 
 
 @contextlib.contextmanager
-def output_directory(target: PathLike, force: bool = False, inputs: Iterable[PathLike | None] = ()) -> Iterator[Path]:
-    """Yield a fresh temporary directory; on success it becomes ``target`` (see the module docstring)."""
+def output_directory(
+    target: PathLike, force: bool = False, inputs: Iterable[PathLike | None] = ()
+) -> Iterator[Path]:
+    """Yield a fresh temporary directory; on success it becomes ``target`` (see the module
+    docstring)."""
     inputs = list(inputs)
     target = check_output_directory(target, force, inputs)
     parent = target.parent if str(target.parent) else Path(".")
@@ -168,7 +187,8 @@ def output_directory(target: PathLike, force: bool = False, inputs: Iterable[Pat
 
 
 def _swap(temporary: Path, target: Path) -> None:
-    """Put ``temporary`` in place of ``target`` (which may exist); the old content is removed afterwards."""
+    """Put ``temporary`` in place of ``target`` (which may exist); the old content is removed
+    afterwards."""
     if not target.exists():
         os.rename(temporary, target)
         return

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 
 class PowerballError(Exception):
-    """Base class of every user error raised by powerball-pin (the CLI prints it as one line, exit status 2)."""
+    """Base class of every user error raised by powerball-pin (the CLI prints it as one line, exit
+    status 2)."""
 
 
 class ModelError(PowerballError, ValueError):
@@ -49,7 +50,8 @@ class VisualizationError(PowerballError, ValueError):
 
 
 class CanError(PowerballError, RuntimeError):
-    """A CAN bus or drive condition that stops a command (refused state change, timeout, safety stop)."""
+    """A CAN bus or drive condition that stops a command (refused state change, timeout, safety
+    stop)."""
 
 
 class CanSettingError(PowerballError, ValueError):
@@ -57,7 +59,8 @@ class CanSettingError(PowerballError, ValueError):
 
 
 class UnknownNameError(PowerballError, KeyError):
-    """A frame, joint or parameter name the model does not have (the message lists the known names)."""
+    """A frame, joint or parameter name the model does not have (the message lists the known names).
+    """
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""

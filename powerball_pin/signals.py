@@ -1,4 +1,5 @@
-"""Signals as the commands need them: SIGTERM / SIGHUP end a command like Ctrl-C, and clean-up cannot be cut short.
+"""Signals as the commands need them: SIGTERM / SIGHUP end a command like Ctrl-C, and clean-up
+cannot be cut short.
 
 - :func:`interrupt_on_termination`: inside it, SIGTERM and SIGHUP raise
   :class:`TerminationRequest` (a ``KeyboardInterrupt``), so every ``finally`` and
@@ -75,7 +76,9 @@ def deferred_interrupts(deliver: bool = True) -> Iterator[list[int]]:
 
     def hold(signum: int, frame: FrameType | None) -> None:
         pending.append(signum)
-        logger.warning("%s during clean-up: finishing the clean-up first", signal.Signals(signum).name)
+        logger.warning(
+            "%s during clean-up: finishing the clean-up first", signal.Signals(signum).name
+        )
 
     previous = {sig: signal.signal(sig, hold) for sig in INTERRUPT_SIGNALS}
     try:

@@ -1,4 +1,4 @@
-"""Benchmark the calibration: against the thesis's Gauss-Newton, with compliance and beta, threads, growth with N.
+"""Benchmark the calibration: thesis Gauss-Newton, compliance and beta, threads, growth with N.
 
 All cases on simulated data in this process (a perturbed Powerball, 0.1 mm
 tracker noise, a joint-by-joint sequence like the thesis's), each figure the
@@ -20,7 +20,8 @@ Wall times depend on what else runs on the machine; the CPU time of this
 process (``time.process_time``, one BLAS thread) is what a run costs on a core
 of its own, and cases 2 and 4 print both.
 
-    python scripts/bench_calibration.py [--samples 10000] [--repeat 3] [--growth 1000,10000,100000,1000000]
+    python scripts/bench_calibration.py [--samples 10000] [--repeat 3] [--growth
+    1000,10000,100000,1000000]
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ BETA = [0.0, 1.5e-3, 0.0, 0.0, 0.0, 0.0]  # rad
 
 
 def observations_of(count: int, markers: int, noise: float, seed: int, compliant: bool = False):
-    """Simulated samples of a perturbed (optionally compliant, beta-tilted) Powerball, and the truth."""
+    """Simulated samples of a perturbed (optionally compliant, beta-tilted) Powerball, and the
+    truth."""
     rng = np.random.default_rng(seed)
     nominal = default_model()
     true = perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")
@@ -75,7 +77,8 @@ def observations_of(count: int, markers: int, noise: float, seed: int, compliant
 
 
 def best_of_cpu(function, repeats: int) -> float:
-    """Smallest CPU time of this process over ``repeats`` runs (s): what the run costs on a core of its own."""
+    """Smallest CPU time of this process over ``repeats`` runs (s): what the run costs on a core of
+    its own."""
     times = []
     for _ in range(repeats):
         start = time.process_time()
@@ -98,9 +101,13 @@ def against_thesis(args) -> None:
     ours = best_of(lambda: results.append(calibrate(observations, nominal)), args.repeat)
     result = results[-1]
     iterations = result.training_solver.iterations + result.solver.iterations
-    print(f"1. pipeline (start, identifiability, beta/compliance selection, LM soft_l1, held-out, covariance): "
-          f"{ours:.3f} s, {iterations} iterations (training + final), RMS {result.errors_after.rms * 1e3:.4f} mm "
-          f"(held-out {result.holdout_after.rms * 1e3:.4f} mm; noise floor {floor * 1e3:.4f} mm)")
+    print(
+        "1. pipeline (start, identifiability, beta/compliance selection, LM soft_l1, held-out, "
+        "covariance): "
+        f"{ours:.3f} s, {iterations} iterations (training + final), RMS "
+        f"{result.errors_after.rms * 1e3:.4f} mm "
+        f"(held-out {result.holdout_after.rms * 1e3:.4f} mm; noise floor {floor * 1e3:.4f} mm)"
+    )
     q = observations.q
     camera = result.start_state.transform_world_to_camera
     world = (observations.positions[:, 0] - camera[:3, 3]) @ camera[:3, :3]  # aligned to the base
@@ -109,52 +116,87 @@ def against_thesis(args) -> None:
     thesis = thesis_gauss_newton(nominal, q, world, nominal.dh_table())
     theirs = time.perf_counter() - began
     d = thesis.dh_table[:, 1]
-    print(f"   thesis Gauss-Newton port: {theirs:.3f} s, {thesis.iterations} iterations, converged "
-          f"{thesis.converged}, RMS {thesis.history_rms[-1] * 1e3:.4f} mm; d2 = {d[1]:.3f} m, d3 = {d[2]:.3f} m; "
-          f"start RMS against nominal FK {np.sqrt(np.mean(np.sum((world - flange_origin) ** 2, 1))) * 1e3:.2f} mm")
-    print(f"   ratio thesis port / pipeline time: {theirs / ours:.2f}x; "
-          f"final RMS ratio: {thesis.history_rms[-1] / result.errors_after.rms:.2f}x")
+    print(
+        f"   thesis Gauss-Newton port: {theirs:.3f} s, {thesis.iterations} iterations, converged "
+        f"{thesis.converged}, RMS {thesis.history_rms[-1] * 1e3:.4f} mm; d2 = {d[1]:.3f} m, d3 = "
+        f"{d[2]:.3f} m; "
+        "start RMS against nominal FK "
+        f"{np.sqrt(np.mean(np.sum((world - flange_origin) ** 2, 1))) * 1e3:.2f} mm"
+    )
+    print(
+        f"   ratio thesis port / pipeline time: {theirs / ours:.2f}x; "
+        f"final RMS ratio: {thesis.history_rms[-1] / result.errors_after.rms:.2f}x"
+    )
 
 
 def compliant_case(args) -> None:
-    nominal, _, observations = observations_of(10_000, args.markers, args.noise, args.seed, compliant=True)
+    nominal, _, observations = observations_of(
+        10_000, args.markers, args.noise, args.seed, compliant=True
+    )
     floor = args.noise * np.sqrt(3)
     runs = {"geometric only": CalibrationOptions(compliance="none", beta="none"),
             "compliance and beta free": CalibrationOptions(compliance="all", beta="on"),
             "auto (5-fold selection)": CalibrationOptions()}
     times, results, cpu = {}, {}, {}
     for label, options in runs.items():
-        times[label] = best_of(lambda options=options, label=label: results.__setitem__(
-            label, calibrate(observations, nominal, options)), args.repeat)
-        cpu[label] = best_of_cpu(lambda options=options: calibrate(observations, nominal, options), args.repeat)
+        times[label] = best_of(
+            lambda options=options, label=label: results.__setitem__(
+                label, calibrate(observations, nominal, options)
+            ),
+            args.repeat,
+        )
+        cpu[label] = best_of_cpu(
+            lambda options=options: calibrate(observations, nominal, options), args.repeat
+        )
     base, base_cpu = times["geometric only"], cpu["geometric only"]
-    print("2. compliant arm (10,000 samples, compliance 1e-4/1.5e-4 rad/Nm on joints 2/3, beta_2 1.5 mrad):")
+    print(
+        "2. compliant arm (10,000 samples, compliance 1e-4/1.5e-4 rad/Nm on joints 2/3, beta_2 1.5 "
+        "mrad):"
+    )
     for label, seconds in times.items():
         result = results[label]
-        chosen = ", ".join(result.model_selection.chosen) if result.model_selection.mode == "auto" else "explicit"
-        print(f"   {label}: {seconds:.3f} s wall ({seconds / base:.2f}x geometric), {cpu[label]:.3f} s CPU "
-              f"({cpu[label] / base_cpu:.2f}x), held-out RMS "
-              f"{result.holdout_after.rms * 1e3:.4f} mm (floor {floor * 1e3:.4f}), terms: {chosen}; "
-              f"compliance_2 {result.compliance[1]:.4g}, compliance_3 {result.compliance[2]:.4g} rad/Nm, "
-              f"beta_2 {result.beta[1]:.4g} rad")
+        chosen = (
+            ", ".join(result.model_selection.chosen)
+            if result.model_selection.mode == "auto"
+            else "explicit"
+        )
+        print(
+            f"   {label}: {seconds:.3f} s wall ({seconds / base:.2f}x geometric), {cpu[label]:.3f} "
+            "s CPU "
+            f"({cpu[label] / base_cpu:.2f}x), held-out RMS "
+            f"{result.holdout_after.rms * 1e3:.4f} mm (floor {floor * 1e3:.4f}), terms: {chosen}; "
+            f"compliance_2 {result.compliance[1]:.4g}, compliance_3 {result.compliance[2]:.4g} "
+            "rad/Nm, "
+            f"beta_2 {result.beta[1]:.4g} rad"
+        )
 
 
 def threads_under_load(args) -> None:
     nominal, _, observations = observations_of(args.samples, args.markers, args.noise, args.seed)
     stop = multiprocessing.Event()
-    workers = [] if args.no_load else [multiprocessing.Process(target=_busy, args=(stop,)) for _ in range(2)]
+    workers = (
+        []
+        if args.no_load
+        else [multiprocessing.Process(target=_busy, args=(stop,)) for _ in range(2)]
+    )
     for worker in workers:
         worker.start()
     try:
-        one = best_of(lambda: calibrate(observations, nominal, CalibrationOptions(threads=1)), args.repeat)
-        default = best_of(lambda: calibrate(observations, nominal, CalibrationOptions(threads=None)), args.repeat)
+        one = best_of(
+            lambda: calibrate(observations, nominal, CalibrationOptions(threads=1)), args.repeat
+        )
+        default = best_of(
+            lambda: calibrate(observations, nominal, CalibrationOptions(threads=None)), args.repeat
+        )
     finally:
         stop.set()
         for worker in workers:
             worker.join()
     load = "no load" if args.no_load else "two busy processes beside it"
-    print(f"3. {args.samples} samples, {load}: one BLAS thread {one:.3f} s, library default threads "
-          f"{default:.3f} s: default / one = {default / one:.2f}x")
+    print(
+        f"3. {args.samples} samples, {load}: one BLAS thread {one:.3f} s, library default threads "
+        f"{default:.3f} s: default / one = {default / one:.2f}x"
+    )
 
 
 def growth(args) -> None:
@@ -164,17 +206,32 @@ def growth(args) -> None:
         nominal, _, observations = observations_of(count, args.markers, args.noise, args.seed)
         options = CalibrationOptions(compliance="none", beta="none")
         repeat = args.repeat if count <= 100_000 else 1
-        seconds = best_of(lambda nominal=nominal, observations=observations, options=options: calibrate(
-            observations, nominal, options), repeat)
-        cpu = best_of_cpu(lambda nominal=nominal, observations=observations, options=options: calibrate(
-            observations, nominal, options), repeat)
+        seconds = best_of(
+            lambda nominal=nominal, observations=observations, options=options: calibrate(
+                observations, nominal, options
+            ),
+            repeat,
+        )
+        cpu = best_of_cpu(
+            lambda nominal=nominal, observations=observations, options=options: calibrate(
+                observations, nominal, options
+            ),
+            repeat,
+        )
         tracemalloc.start()
         calibrate(observations, nominal, options)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        scale = "" if previous is None else f", x{cpu / previous[1]:.1f} CPU time for x{count / previous[0]:.0f} N"
-        print(f"   N = {count:>9,}: {seconds:7.3f} s wall, {cpu:7.3f} s CPU ({cpu / count * 1e6:6.2f} us/sample), "
-              f"peak +{peak / 2**20:7.1f} MB{scale}")
+        scale = (
+            ""
+            if previous is None
+            else f", x{cpu / previous[1]:.1f} CPU time for x{count / previous[0]:.0f} N"
+        )
+        print(
+            f"   N = {count:>9,}: {seconds:7.3f} s wall, {cpu:7.3f} s CPU "
+            f"({cpu / count * 1e6:6.2f} us/sample), "
+            f"peak +{peak / 2**20:7.1f} MB{scale}"
+        )
         previous = (count, cpu)
 
 
@@ -186,13 +243,26 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--growth", default="1000,10000,100000,1000000")
-    parser.add_argument("--no-load", action="store_true", help="threads case without the two busy processes")
-    parser.add_argument("--only", choices=("thesis", "compliant", "threads", "growth"), default=None)
+    parser.add_argument(
+        "--no-load", action="store_true", help="threads case without the two busy processes"
+    )
+    parser.add_argument(
+        "--only", choices=("thesis", "compliant", "threads", "growth"), default=None
+    )
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, python "
-          f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f}; {args.markers} marker(s), "
-          f"noise {args.noise * 1e3:.2f} mm; minimum of {args.repeat} runs")
-    cases = {"thesis": against_thesis, "compliant": compliant_case, "threads": threads_under_load, "growth": growth}
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, "
+        "python "
+        f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f}; {args.markers} "
+        "marker(s), "
+        f"noise {args.noise * 1e3:.2f} mm; minimum of {args.repeat} runs"
+    )
+    cases = {
+        "thesis": against_thesis,
+        "compliant": compliant_case,
+        "threads": threads_under_load,
+        "growth": growth,
+    }
     for name, case in cases.items():
         if args.only in (None, name):
             case(args)

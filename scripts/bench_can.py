@@ -44,8 +44,11 @@ def baseline(period: float, seconds: float) -> np.ndarray:
 
 def stats(intervals: np.ndarray) -> str:
     ms = intervals * 1e3
-    return (f"median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} ms, "
-            f"std {ms.std():.3f} ms")
+    return (
+        f"median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} "
+        "ms, "
+        f"std {ms.std():.3f} ms"
+    )
 
 
 def main() -> None:
@@ -53,16 +56,30 @@ def main() -> None:
     parser.add_argument("--period", type=float, default=0.01, help="SYNC period (s)")
     parser.add_argument("--seconds", type=float, default=5.0)
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"machine: {platform.machine()} {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
     base = baseline(args.period, args.seconds)
     print(f"baseline sleep loop at {args.period * 1e3:.0f} ms: {stats(base)}")
 
     model = default_model()
     channel = f"bench-{time.monotonic_ns()}"
-    config = ArmConfig(interface="virtual", channel=channel, sync_period_s=args.period, feedback_limit_s=0.5,
-                       heartbeat_timeout_s=1.0, consumer_heartbeat_ms=1000, sync_loss_timeout_ms=1000)
-    with tempfile.TemporaryDirectory() as tmp, SimulatedArm(channel=channel) as sim, Arm(model, config) as arm:
+    config = ArmConfig(
+        interface="virtual",
+        channel=channel,
+        sync_period_s=args.period,
+        feedback_limit_s=0.5,
+        heartbeat_timeout_s=1.0,
+        consumer_heartbeat_ms=1000,
+        sync_loss_timeout_ms=1000,
+    )
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        SimulatedArm(channel=channel) as sim,
+        Arm(model, config) as arm,
+    ):
         path = Path(tmp) / "joints.csv"
         arm.enable()
         arm.start_recording(path)
@@ -70,16 +87,28 @@ def main() -> None:
         arm.command_velocities(np.full(6, 0.05))
         arm.wait(args.seconds)
         arm.hold()
-        cpu, wall, syncs = time.process_time() - cpu0, time.monotonic() - wall0, sim.drive(3).sync_count - syncs0
+        cpu, wall, syncs = (
+            time.process_time() - cpu0,
+            time.monotonic() - wall0,
+            sim.drive(3).sync_count - syncs0,
+        )
         summary = arm.stop_recording()
         log = read_joint_log(path)
     intervals = np.diff(log.timestamps_ns) * 1e-9
-    print(f"CAN SYNC loop at {args.period * 1e3:.0f} ms (master + 6 simulated drives in one process): "
-          f"{stats(intervals)}")
+    print(
+        f"CAN SYNC loop at {args.period * 1e3:.0f} ms (master + 6 simulated drives in one "
+        "process): "
+        f"{stats(intervals)}"
+    )
     print(f"  {summary}")
-    print(f"  CPU per SYNC cycle (master + simulation): {cpu / max(syncs, 1) * 1e3:.2f} ms "
-          f"({cpu / wall * 100:.0f} % of one core)")
-    print(f"  jitter ratio (std of intervals, CAN / baseline): {intervals.std() / max(base.std(), 1e-9):.1f}")
+    print(
+        f"  CPU per SYNC cycle (master + simulation): {cpu / max(syncs, 1) * 1e3:.2f} ms "
+        f"({cpu / wall * 100:.0f} % of one core)"
+    )
+    print(
+        "  jitter ratio (std of intervals, CAN / baseline): "
+        f"{intervals.std() / max(base.std(), 1e-9):.1f}"
+    )
 
 
 if __name__ == "__main__":

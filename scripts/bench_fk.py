@@ -24,7 +24,8 @@ from powerball_pin import Kinematics, default_model, forward_kinematics_dh
 
 
 def interleaved(bare, wrapped, calls: int = 2_000, repeats: int = 300) -> tuple[float, float]:
-    """Fastest mean time of one call (seconds) of each, measured alternately so both see the same load."""
+    """Fastest mean time of one call (seconds) of each, measured alternately so both see the same
+    load."""
     best_bare = best_wrapped = float("inf")
     for _ in range(repeats):
         best_bare = min(best_bare, timeit.timeit(bare, number=calls) / calls)
@@ -50,14 +51,24 @@ def single_call_ratios(kinematics: Kinematics) -> None:
 
     rows = [
         ("FK          ", bare_fk, lambda: kinematics.transform_frame_to_world(q)),
-        ("Jacobian    ", lambda: pin.computeFrameJacobian(model, data, q, frame_id, world_aligned),
-         lambda: kinematics.frame_jacobian(q)),
-        ("FK deflected", bare_loaded_fk, lambda: loaded.transform_frame_to_world(q, deflected=True)),
+        (
+            "Jacobian    ",
+            lambda: pin.computeFrameJacobian(model, data, q, frame_id, world_aligned),
+            lambda: kinematics.frame_jacobian(q),
+        ),
+        (
+            "FK deflected",
+            bare_loaded_fk,
+            lambda: loaded.transform_frame_to_world(q, deflected=True),
+        ),
     ]
     for name, bare, wrapped in rows:
         bare_time, wrapped_time = interleaved(bare, wrapped)
-        print(f"single {name}: Kinematics {wrapped_time * 1e6:5.2f} us, bare Pinocchio {bare_time * 1e6:5.2f} us, "
-              f"ratio {wrapped_time / bare_time:.2f}x   (target <= 2.5x)")
+        print(
+            f"single {name}: Kinematics {wrapped_time * 1e6:5.2f} us, bare Pinocchio "
+            f"{bare_time * 1e6:5.2f} us, "
+            f"ratio {wrapped_time / bare_time:.2f}x   (target <= 2.5x)"
+        )
 
 
 def main() -> None:
@@ -73,11 +84,23 @@ def main() -> None:
     loop_time = best_of(lambda: kinematics.transforms_frame_to_world(q), max(1, args.repeats - 2))
     error = np.abs(forward_kinematics_dh(model, q) - kinematics.transforms_frame_to_world(q)).max()
 
-    print(f"machine: {platform.machine()} {platform.processor() or ''} ({platform.python_implementation()} "
-          f"{platform.python_version()}), {args.count} configurations")
-    print(f"NumPy DH batch      : {args.count / batch_time:12,.0f} configurations/s ({batch_time * 1e3:.1f} ms)")
-    print(f"Pinocchio loop      : {args.count / loop_time:12,.0f} configurations/s ({loop_time * 1e3:.1f} ms)")
-    print(f"ratio batch / loop  : {loop_time / batch_time:.1f}x   (target >= 10x); max |dT| = {error:.1e}")
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''} "
+        f"({platform.python_implementation()} "
+        f"{platform.python_version()}), {args.count} configurations"
+    )
+    print(
+        f"NumPy DH batch      : {args.count / batch_time:12,.0f} configurations/s "
+        f"({batch_time * 1e3:.1f} ms)"
+    )
+    print(
+        f"Pinocchio loop      : {args.count / loop_time:12,.0f} configurations/s "
+        f"({loop_time * 1e3:.1f} ms)"
+    )
+    print(
+        f"ratio batch / loop  : {loop_time / batch_time:.1f}x   (target >= 10x); max |dT| = "
+        f"{error:.1e}"
+    )
     single_call_ratios(kinematics)
 
 

@@ -1,4 +1,4 @@
-"""Benchmark: IK of every geometry class against ik-geo and py-opw-kinematics, calibrated against nominal.
+"""Benchmark: IK of every geometry class vs ik-geo and py-opw-kinematics, calibrated vs nominal.
 
 All in this process, on the same poses (FK of random configurations inside the limits):
 
@@ -7,7 +7,8 @@ All in this process, on the same poses (FK of random configurations inside the l
   (us per pose), against ik-geo's ``get_ik`` (one pose per call, from Python) and, for the OPW arms,
   py-opw-kinematics' ``inverse`` (one pose) and ``batch_inverse``; ratios ours / peer;
 * calibrated-like Powerball (2 mm / 0.3 deg random perturbation, refined path) against the nominal
-  analytic path: single pose and batch, with the issue's targets (at most 10x, at most 10 us per pose);
+  analytic path: single pose and batch, with the issue's targets (at most 10x, at most 10 us per
+      pose);
 * the Powerball kernel's batch against a loop of its scalar kernel (agreement of the two).
 
 Each figure is the minimum over ``--repeats`` runs (the machine is shared: quote the load printed).
@@ -32,15 +33,34 @@ from powerball_pin.ik.analytic import solve_branches
 from powerball_pin.model.robot_model import DHJoint, RobotModel
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))  # the peer adapters, conventions checked by FK (tests/ik_peers.py)
+sys.path.insert(
+    0, str(ROOT / "tests")
+)  # the peer adapters, conventions checked by FK (tests/ik_peers.py)
 
-ARMS = ("powerball_lwa4p", "abb_irb120_type", "kuka_kr6_type", "ur5_standard_dh", "ur10_standard_dh")
+ARMS = (
+    "powerball_lwa4p",
+    "abb_irb120_type",
+    "kuka_kr6_type",
+    "ur5_standard_dh",
+    "ur10_standard_dh",
+)
 
 
 def general_arm() -> RobotModel:
     rng = np.random.default_rng(5)
-    joints = tuple(DHJoint(f"joint_{i + 1}", rng.uniform(-np.pi, np.pi), rng.uniform(-0.3, 0.3),
-                           rng.uniform(0.05, 0.4), rng.uniform(-np.pi, np.pi), -np.pi, np.pi, 1.0) for i in range(6))
+    joints = tuple(
+        DHJoint(
+            f"joint_{i + 1}",
+            rng.uniform(-np.pi, np.pi),
+            rng.uniform(-0.3, 0.3),
+            rng.uniform(0.05, 0.4),
+            rng.uniform(-np.pi, np.pi),
+            -np.pi,
+            np.pi,
+            1.0,
+        )
+        for i in range(6)
+    )
     return RobotModel("random_general_6r", joints)
 
 
@@ -85,11 +105,18 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
-          f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start")
-    print(f"{'arm':20} {'method':9} {'single us':>10} {'batch us':>9} {'ik-geo us':>10} {'ratio':>6} "
-          f"{'py-opw us':>10} {'ratio':>6} {'opw batch':>10} {'ratio':>6}")
-    models = [load_model(ROOT / "powerball_pin" / "data" / f"{name}.yaml") for name in ARMS] + [general_arm()]
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, "
+        f"{platform.python_implementation()} "
+        f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start"
+    )
+    print(
+        f"{'arm':20} {'method':9} {'single us':>10} {'batch us':>9} {'ik-geo us':>10} {'ratio':>6} "
+        f"{'py-opw us':>10} {'ratio':>6} {'opw batch':>10} {'ratio':>6}"
+    )
+    models = [load_model(ROOT / "powerball_pin" / "data" / f"{name}.yaml") for name in ARMS] + [
+        general_arm()
+    ]
     nominal_single = nominal_batch = None
     for model in models:
         solver = IKSolver(model)
@@ -101,7 +128,10 @@ def main() -> None:
         sample = list(targets[:single_count])
         repeats = 1 if general else args.repeats
         single = per_pose(solver.solve, sample, repeats)
-        batch = best_of(lambda solver=solver, targets=targets: solver.solve_batch(targets), repeats) / count
+        batch = (
+            best_of(lambda solver=solver, targets=targets: solver.solve_batch(targets), repeats)
+            / count
+        )
         if model.name == "schunk_powerball_lwa4p":
             nominal_single, nominal_batch = single, batch
         row = f"{model.name:20} {solver.method:9} {single * 1e6:10.1f} {batch * 1e6:9.2f}"
@@ -116,7 +146,15 @@ def main() -> None:
             opw = found["py-opw"]
             correction = np.linalg.inv(opw.flange_correction)
             raw = targets @ correction
-            opw_batch = best_of(lambda raw=raw, opw=opw: opw.robot.batch_inverse(opw.transform.from_matrix(raw)), args.repeats) / count
+            opw_batch = (
+                best_of(
+                    lambda raw=raw, opw=opw: opw.robot.batch_inverse(
+                        opw.transform.from_matrix(raw)
+                    ),
+                    args.repeats,
+                )
+                / count
+            )
             row += f" {opw_batch * 1e6:10.2f} {batch / opw_batch:6.1f}"
         print(row)
 
@@ -128,23 +166,31 @@ def main() -> None:
     targets = forward_kinematics_dh(calibrated, q)
     single = per_pose(solver.solve, list(targets[:args.single]), args.repeats)
     batch = best_of(lambda: solver.solve_batch(targets), args.repeats) / args.count
-    print(f"calibrated-like Powerball ({solver.method}): single {single * 1e6:.1f} us = "
-          f"{single / nominal_single:.1f}x nominal (target <= 10x: {'met' if single <= 10 * nominal_single else 'NOT met'}),"
-          f" batch {batch * 1e6:.2f} us/pose = {batch / nominal_batch:.1f}x nominal "
-          f"(target <= 10 us: {'met' if batch <= 10e-6 else 'NOT met'})")
+    print(
+        f"calibrated-like Powerball ({solver.method}): single {single * 1e6:.1f} us = "
+        f"{single / nominal_single:.1f}x nominal (target <= 10x: "
+        f"{'met' if single <= 10 * nominal_single else 'NOT met'}),"
+        f" batch {batch * 1e6:.2f} us/pose = {batch / nominal_batch:.1f}x nominal "
+        f"(target <= 10 us: {'met' if batch <= 10e-6 else 'NOT met'})"
+    )
 
     # the Powerball kernel: batch against the scalar loop, agreement
     kernel_solver = IKSolver(nominal)
     q = nominal.random_configurations(args.count, np.random.default_rng(2))
     targets = forward_kinematics_dh(nominal, q)
     rows = [t.tolist() for t in targets]
-    constants = kernel_solver._constants  # the per-geometry constants IKSolver.solve passes to the kernel
+    constants = (
+        kernel_solver._constants
+    )  # the per-geometry constants IKSolver.solve passes to the kernel
     kernel = best_of(lambda: [solve_branches(constants, r) for r in rows], 1) / args.count
     batch_result = kernel_solver.solve_batch(targets)
     loop_q = np.array([solve_branches(constants, r)[0] for r in rows])
     difference = np.abs(np.remainder(batch_result.q - loop_q + np.pi, 2 * np.pi) - np.pi).max()
-    print(f"Powerball scalar kernel alone: {kernel * 1e6:.2f} us/pose; batch vs kernel loop max angle difference "
-          f"{difference:.1e} rad")
+    print(
+        f"Powerball scalar kernel alone: {kernel * 1e6:.2f} us/pose; batch vs kernel loop max "
+        "angle difference "
+        f"{difference:.1e} rad"
+    )
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"load average {load:.2f} at the end")
 

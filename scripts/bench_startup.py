@@ -32,7 +32,10 @@ COMMANDS = (
     ("powerball --help", ["--help"]),
     ("powerball simulate --help", ["simulate", "--help"]),
     ("powerball fk 0 0 0 0 0 0", ["fk", "0", "0", "0", "0", "0", "0"]),
-    ("powerball ik --xyz ... --quat-wxyz ...", ["ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"]),
+    (
+        "powerball ik --xyz ... --quat-wxyz ...",
+        ["ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"],
+    ),
     ("powerball urdf", ["urdf"]),
     ("powerball export dh", ["export", "dh", "-o", "{tmp}/dh.csv"]),
 )
@@ -48,8 +51,13 @@ PROBE = (
 
 def _run(arguments: list[str]) -> float:
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, *arguments], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          check=False)
+    done = subprocess.run(
+        [sys.executable, *arguments],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        check=False,
+    )
     elapsed = time.perf_counter() - start
     if done.returncode not in (0, 1):  # 1: ik found no solution, still a full run
         raise SystemExit(f"{arguments} failed ({done.returncode}): {done.stderr.decode()[-300:]}")
@@ -57,8 +65,13 @@ def _run(arguments: list[str]) -> float:
 
 
 def _modules(arguments: list[str]) -> list[str]:
-    done = subprocess.run([sys.executable, "-c", PROBE, *arguments], cwd=ROOT, capture_output=True, text=True,
-                          check=False)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, *arguments],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     for line in done.stderr.splitlines():
         if line.startswith("MODULES "):
             return line.split()[1:]
@@ -67,26 +80,46 @@ def _modules(arguments: list[str]) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=15, help="runs of each command (default: %(default)s)")
+    parser.add_argument(
+        "--repeats", type=int, default=15, help="runs of each command (default: %(default)s)"
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [EMPTY, BASELINE, *((label, ["-m", "powerball_pin", *(a.format(tmp=tmp) for a in arguments)])
-                                   for label, arguments in COMMANDS)]
+        rows = [
+            EMPTY,
+            BASELINE,
+            *(
+                (label, ["-m", "powerball_pin", *(a.format(tmp=tmp) for a in arguments)])
+                for label, arguments in COMMANDS
+            ),
+        ]
         best = {label: float("inf") for label, _ in rows}
         for _ in range(args.repeats):
             for label, arguments in rows:
                 best[label] = min(best[label], _run(arguments))
-        modules = {label: _modules([a.format(tmp=tmp) for a in arguments]) for label, arguments in COMMANDS}
+        modules = {
+            label: _modules([a.format(tmp=tmp) for a in arguments]) for label, arguments in COMMANDS
+        }
     baseline = best[BASELINE[0]]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"# {platform.machine()}, {os.cpu_count()} cores, load average {load:.2f}, Python "
-          f"{platform.python_version()}; minimum of {args.repeats} runs, wall time of a fresh interpreter")
+    print(
+        f"# {platform.machine()}, {os.cpu_count()} cores, load average {load:.2f}, Python "
+        f"{platform.python_version()}; minimum of {args.repeats} runs, wall time of a fresh "
+        "interpreter"
+    )
     print(f"{'command':38} {'ms':>7} {'x numpy':>8} {'modules':>8}  heavy modules loaded")
     for label, _ in rows:
         names = modules.get(label)
         count = f"{len(names):8d}" if names is not None else f"{'':8}"
-        heavy = ", ".join(h for h in HEAVY if names is not None and h in names) if names is not None else ""
-        print(f"{label:38} {best[label] * 1e3:7.1f} {best[label] / baseline:8.2f} {count}  {heavy or '-'}")
+        heavy = (
+            ", ".join(h for h in HEAVY if names is not None and h in names)
+            if names is not None
+            else ""
+        )
+        print(
+            f"{label:38} {best[label] * 1e3:7.1f} {best[label] / baseline:8.2f} {count}  "
+            f"{heavy or '-'}"
+        )
 
 
 if __name__ == "__main__":

@@ -48,28 +48,46 @@ def screenshot(html: str | Path, png: str | Path, size: tuple[int, int] = (1280,
     png.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory(prefix="chromium-profile-") as profile:
         command = [
-            browser, "--headless=new", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--no-sandbox", "--disable-gpu-sandbox", "--no-first-run", "--disable-background-networking",
-            "--disable-component-update", "--disable-sync", "--hide-scrollbars", f"--user-data-dir={profile}",
-            f"--screenshot={png}", f"--window-size={size[0]},{size[1]}",
-            f"--virtual-time-budget={virtual_time_ms}", html.as_uri(),
+            browser,
+            "--headless=new",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--no-sandbox",
+            "--disable-gpu-sandbox",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            f"--user-data-dir={profile}",
+            f"--screenshot={png}",
+            f"--window-size={size[0]},{size[1]}",
+            f"--virtual-time-budget={virtual_time_ms}",
+            html.as_uri(),
         ]
-        completed = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s, check=False)
+        completed = subprocess.run(
+            command, capture_output=True, text=True, timeout=timeout_s, check=False
+        )
     if not png.exists():
-        raise AssertionError(f"Chromium wrote no screenshot (exit {completed.returncode}): {completed.stderr[-2000:]}")
+        raise AssertionError(
+            f"Chromium wrote no screenshot (exit {completed.returncode}): "
+            f"{completed.stderr[-2000:]}"
+        )
     with Image.open(png) as image:
         return np.asarray(image.convert("RGB"))
 
 
 def pixels_near(image: np.ndarray, rgb: tuple[float, float, float], tolerance: float = 40.0) -> int:
-    """Number of pixels within ``tolerance`` (0-255 units, Euclidean) of the colour ``rgb`` in [0, 1]."""
+    """Number of pixels within ``tolerance`` (0-255 units, Euclidean) of the colour ``rgb`` in [0,
+    1]."""
     target = np.asarray(rgb, dtype=float) * 255.0
     return int(np.sum(np.linalg.norm(image.astype(float) - target, axis=2) < tolerance))
 
 
 def pixels_of_hue(image: np.ndarray, rgb: tuple[float, float, float], min_cosine: float = 0.995,
                   min_saturation: float = 0.25) -> int:
-    """Pixels whose colour points the same way as ``rgb`` (any brightness: lit surfaces), and saturated."""
+    """Pixels whose colour points the same way as ``rgb`` (any brightness: lit surfaces), and
+    saturated."""
     pixels = image.reshape(-1, 3).astype(float)
     norms = np.linalg.norm(pixels, axis=1)
     target = np.asarray(rgb, dtype=float)

@@ -1,10 +1,12 @@
 """Independent IK references for the tests and the benchmark: ik-geo and py-opw-kinematics.
 
-Both are test-only dependencies (the ``test`` extra). Their conventions are checked by forward kinematics
-before use (:func:`check_conventions`): ik-geo takes the POE axes ``H`` (6, 3) and offsets ``P`` (7, 3) and
-assumes the flange rotation at q = 0 is the identity, and its Python binding reads the rotation matrix
-transposed (row-major buffer read as column-major); py-opw-kinematics takes the OPW parameters, radians with
-``degrees=False``, and its flange differs from ours by a fixed rotation ``flange_correction`` found by FK.
+Both are test-only dependencies (the ``test`` extra). Their conventions are checked by forward
+kinematics
+before use (:func:`check_conventions`): ik-geo takes the POE axes ``H`` (6, 3) and offsets ``P`` (7,
+    3) and assumes the flange rotation at q = 0 is the identity, and its Python binding reads the
+    rotation matrix transposed (row-major buffer read as column-major); py-opw-kinematics takes the
+    OPW parameters, radians with ``degrees=False``, and its flange differs from ours by a fixed
+    rotation ``flange_correction`` found by FK.
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ def wrapped_difference(a, b):
 
 
 class IKGeo:
-    """ik-geo's solver for the model's class (``spherical_two_parallel``, ``three_parallel_two_intersecting``
-    or ``gen_six_dof``), on flange poses in the base frame."""
+    """ik-geo's solver for the model's class (``spherical_two_parallel``,
+    ``three_parallel_two_intersecting`` or ``gen_six_dof``), on flange poses in the base frame."""
 
     FACTORIES: ClassVar[dict[str, str]] = {"opw": "spherical_two_parallel",
                                            "three_parallel": "three_parallel_two_intersecting",
@@ -51,7 +53,9 @@ class IKGeo:
     def forward(self, q) -> np.ndarray:
         rotation, position = self.robot.forward_kinematics(list(map(float, q)))
         pose = np.eye(4)
-        pose[:3, :3] = np.array(rotation).T @ self.chain.rotation_tool  # the binding's transposed rotation
+        pose[:3, :3] = (
+            np.array(rotation).T @ self.chain.rotation_tool
+        )  # the binding's transposed rotation
         pose[:3, 3] = position
         return pose
 
@@ -69,10 +73,14 @@ class PyOPW:
         import py_opw_kinematics as opw
 
         parameters, offsets, flips = OPW_PARAMETERS[model.name]
-        self.robot = opw.Robot(opw.KinematicModel(**parameters, offsets=offsets, flip_axes=flips), degrees=False)
+        self.robot = opw.Robot(
+            opw.KinematicModel(**parameters, offsets=offsets, flip_axes=flips), degrees=False
+        )
         self.transform = opw.RigidTransform
         q = np.zeros(6)
-        self.flange_correction = np.linalg.inv(self.forward_raw(q)) @ forward_kinematics_dh(model, q)
+        self.flange_correction = np.linalg.inv(self.forward_raw(q)) @ forward_kinematics_dh(
+            model, q
+        )
 
     def forward_raw(self, q) -> np.ndarray:
         return self.robot.forward(np.asarray(q, dtype=float)).as_matrix()
@@ -86,7 +94,8 @@ class PyOPW:
 
 
 def check_conventions(peer, model: RobotModel, count: int = 20, seed: int = 0) -> None:
-    """The peer's FK equals ours on random configurations (else its IK answers would mean nothing)."""
+    """The peer's FK equals ours on random configurations (else its IK answers would mean nothing).
+    """
     q = model.random_configurations(count, np.random.default_rng(seed))
     ours = forward_kinematics_dh(model.with_base(np.eye(4)), q)
     theirs = np.array([peer.forward(x) for x in q])
@@ -94,8 +103,11 @@ def check_conventions(peer, model: RobotModel, count: int = 20, seed: int = 0) -
 
 
 def same_solution_sets(ours: np.ndarray, theirs: np.ndarray, tolerance: float = 1e-6) -> bool:
-    """Every solution of each set (K, 6) has one in the other within ``tolerance`` rad (modulo 2 pi)."""
+    """Every solution of each set (K, 6) has one in the other within ``tolerance`` rad (modulo 2
+    pi)."""
     if len(ours) == 0 or len(theirs) == 0:
         return len(ours) == len(theirs)
     difference = wrapped_difference(ours[:, None], theirs[None]).max(axis=2)
-    return bool((difference.min(axis=1) < tolerance).all() and (difference.min(axis=0) < tolerance).all())
+    return bool(
+        (difference.min(axis=1) < tolerance).all() and (difference.min(axis=0) < tolerance).all()
+    )

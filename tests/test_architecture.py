@@ -83,7 +83,9 @@ def _imports(module: str) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = _resolve_from(module, node)
             found.add(base)
-            found.update(f"{base}.{alias.name}" for alias in node.names)  # `from . import submodule`
+            found.update(
+                f"{base}.{alias.name}" for alias in node.names
+            )  # `from . import submodule`
         for child in ast.iter_child_nodes(node):
             visit(child)
 
@@ -132,7 +134,9 @@ def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_parser_sees_the_imports_it_should() -> None:
     """Guards the checks below against an import resolver that silently finds nothing."""
-    assert f"{PACKAGE}.model.robot_model" in GRAPH[f"{PACKAGE}.model.dh_kinematics"]  # relative, module level
+    assert (
+        f"{PACKAGE}.model.robot_model" in GRAPH[f"{PACKAGE}.model.dh_kinematics"]
+    )  # relative, module level
     assert f"{PACKAGE}.cli.arguments" in GRAPH[f"{PACKAGE}.cli.model_commands"]
     assert f"{PACKAGE}.can.arm" in GRAPH[f"{PACKAGE}.cli.arm_command"]  # inside a function
     assert f"{PACKAGE}.cli" in GRAPH[f"{PACKAGE}.__main__"]  # `from .cli import main`
@@ -142,7 +146,9 @@ def test_the_parser_sees_the_imports_it_should() -> None:
 
 def test_every_subpackage_has_a_layer_and_is_documented() -> None:
     groups = {_group(module) for module in MODULES}
-    assert groups - set(LAYERS) == set(), "add the new subpackage to LAYERS here and to docs/architecture.md"
+    assert groups - set(LAYERS) == set(), (
+        "add the new subpackage to LAYERS here and to docs/architecture.md"
+    )
     architecture = (ROOT / "docs" / "architecture.md").read_text()
     missing = [name for name in LAYERS if name != ROOT_GROUP and f"`{name}/`" not in architecture]
     assert missing == [], f"docs/architecture.md does not name {missing}"

@@ -1,4 +1,5 @@
-"""``powerball calibrate`` on datasets written by the simulator (truth read only to score the result)."""
+"""``powerball calibrate`` on datasets written by the simulator (truth read only to score the
+result)."""
 
 import json
 import math
@@ -21,7 +22,10 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     assert "RMS error" in printed and "fixed at nominal" in printed
     report = json.loads((out / "report.json").read_text())
     assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
-    assert not report["delay_refinement"]["estimated"] and "static poses" in report["delay_refinement"]["fixed_reason"]
+    assert (
+        not report["delay_refinement"]["estimated"]
+        and "static poses" in report["delay_refinement"]["fixed_reason"]
+    )
     assert "residual delay: not estimated" in printed
     assert report["held_out"]["after"]["rms_m"] < report["held_out"]["before"]["rms_m"]
     assert "d_3" in report["fixed_parameters"]
@@ -33,7 +37,9 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
             assert (out / name).read_bytes()[:4] == b"\x89PNG"
     assert pin.buildModelFromUrdf(str(out / "robot_calibrated.urdf")).nq == 6
     calibrated = load_model(out / "model_calibrated.yaml")
-    np.testing.assert_allclose(calibrated.dh_table(), report["model"]["dh_table_calibrated"], atol=1e-12)
+    np.testing.assert_allclose(
+        calibrated.dh_table(), report["model"]["dh_table_calibrated"], atol=1e-12
+    )
 
 
 def test_joint_by_joint_dataset_recovers_truth(tmp_path):
@@ -47,13 +53,18 @@ def test_joint_by_joint_dataset_recovers_truth(tmp_path):
     assert report["held_out"]["after"]["rms_m"] < 1.5 * floor  # the estimated delay adds a little
     refinement = report["delay_refinement"]
     assert refinement["estimated"] and refinement["velocity_source"] == "joint log"
-    assert refinement["refined_delay_s"] == pytest.approx(report["delay_s"] + refinement["residual_s"])
-    assert abs(refinement["refined_delay_s"] - settings.delay_s) < max(3 * refinement["std_s"], 1e-5)
+    assert refinement["refined_delay_s"] == pytest.approx(
+        report["delay_s"] + refinement["residual_s"]
+    )
+    assert abs(refinement["refined_delay_s"] - settings.delay_s) < max(
+        3 * refinement["std_s"], 1e-5
+    )
     assert next(p for p in report["parameters"] if p["name"] == "delay_residual")["unit"] == "s"
     truth = read_truth(data)
     dh = np.array(report["model"]["dh_table_calibrated"])
     error = dh - truth.dh_table
-    # axes 2 and 3 are parallel (alpha_2 = pi): only d_2 - d_3 is determined (d_3 is fixed at nominal)
+    # axes 2 and 3 are parallel (alpha_2 = pi): only d_2 - d_3 is determined (d_3 is fixed at
+    # nominal)
     assert abs(error[1, 1] - error[2, 1]) < 5e-4
     error[1:3, 1] = 0.0
     assert np.abs(error[:5, 1:3]).max() < 5e-4  # metres

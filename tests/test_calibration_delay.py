@@ -1,4 +1,5 @@
-"""Residual joint-to-tracker delay as a calibration parameter (simulated runs with a known delay error)."""
+"""Residual joint-to-tracker delay as a calibration parameter (simulated runs with a known delay
+error)."""
 
 import math
 
@@ -23,9 +24,13 @@ def run():
     return settings, simulate_dataset(settings)
 
 
-@pytest.mark.parametrize("with_velocities", [True, False], ids=["joint-log-velocities", "central-differences"])
+@pytest.mark.parametrize(
+    "with_velocities", [True, False], ids=["joint-log-velocities", "central-differences"]
+)
 def test_recovers_a_4_ms_delay_error_and_the_noise_floor(with_velocities):
-    settings = SimulationSettings(seed=6, perturb_unidentifiable=False, with_velocities=with_velocities)
+    settings = SimulationSettings(
+        seed=6, perturb_unidentifiable=False, with_velocities=with_velocities
+    )
     simulation = simulate_dataset(settings)
     samples = build_samples(simulation.joints, simulation.tracker, settings.delay_s + DELAY_ERROR)
     assert (samples.dq is not None) == with_velocities
@@ -51,24 +56,45 @@ def test_recovers_a_4_ms_delay_error_and_the_noise_floor(with_velocities):
 
 def test_delay_column_matches_a_shifted_interpolation(run):
     settings, simulation = run
-    delay, step = settings.delay_s, 1e-6  # a whole number of nanoseconds; error ~ step^2 q''' (encoder noise)
-    shifted = {h: build_samples(simulation.joints, simulation.tracker, delay + h) for h in (-step, 0.0, step, 1e-3)}
+    delay, step = (
+        settings.delay_s,
+        1e-6,
+    )  # a whole number of nanoseconds; error ~ step^2 q''' (encoder noise)
+    shifted = {
+        h: build_samples(simulation.joints, simulation.tracker, delay + h)
+        for h in (-step, 0.0, step, 1e-3)
+    }
     common = np.intersect1d(shifted[-step].timestamps_ns, shifted[step].timestamps_ns)
     common = np.intersect1d(common, shifted[1e-3].timestamps_ns)
-    # keep the instants whose +-step window stays inside one Hermite piece (q'' jumps at the joint samples)
-    query, step_ns, joint_ns = common - round(delay * 1e9), round(step * 1e9), simulation.joints.timestamps_ns
-    common = common[np.searchsorted(joint_ns, query - step_ns) == np.searchsorted(joint_ns, query + step_ns)]
+    # keep the instants whose +-step window stays inside one Hermite piece (q'' jumps at the joint
+    # samples)
+    query, step_ns, joint_ns = (
+        common - round(delay * 1e9),
+        round(step * 1e9),
+        simulation.joints.timestamps_ns,
+    )
+    common = common[
+        np.searchsorted(joint_ns, query - step_ns) == np.searchsorted(joint_ns, query + step_ns)
+    ]
     assert common.size > 5000
 
     def observations(samples):
         keep = np.isin(samples.timestamps_ns, common)
-        return MarkerObservations(samples.q[keep], samples.positions[keep], tuple(samples.marker_names),
-                                  samples.timestamps_ns[keep], samples.dq[keep])
+        return MarkerObservations(
+            samples.q[keep],
+            samples.positions[keep],
+            tuple(samples.marker_names),
+            samples.timestamps_ns[keep],
+            samples.dq[keep],
+        )
 
     truth = CalibrationState(simulation.true_model.dh_table(), simulation.transform_world_to_camera,
                              simulation.marker_offsets_in_flange)
     space = ParameterSpace(truth, simulation.tracker.marker_names, delay=True)
-    models = {h: MarkerMeasurementModel(simulation.nominal_model, observations(s), space) for h, s in shifted.items()}
+    models = {
+        h: MarkerMeasurementModel(simulation.nominal_model, observations(s), space)
+        for h, s in shifted.items()
+    }
     base = models[0.0]
     assert np.abs(base.velocities).max() > 0.1  # the arm moves: a real test of the column
 
@@ -85,8 +111,12 @@ def test_delay_column_matches_a_shifted_interpolation(run):
     # all six theta-offset columns enter even when theta_offset_1 and _6 are fixed
     free = np.ones(space.size, dtype=bool)
     free[[space.index("theta_offset_1"), space.index("theta_offset_6")]] = False
-    restricted = MarkerMeasurementModel(simulation.nominal_model, base.observations, space.with_free(free))
-    np.testing.assert_allclose(restricted.jacobian(vector, free_only=True)[:, -1], analytic, atol=1e-12)
+    restricted = MarkerMeasurementModel(
+        simulation.nominal_model, base.observations, space.with_free(free)
+    )
+    np.testing.assert_allclose(
+        restricted.jacobian(vector, free_only=True)[:, -1], analytic, atol=1e-12
+    )
     # first order, q0 - qdot delta, is good to micrometres for a millisecond
     first_order = predicted(base, 1e-3)
     assert np.abs(first_order - predicted(models[1e-3])).max() < 1e-5
@@ -106,7 +136,9 @@ def test_static_poses_fix_the_delay():
     assert not entry["free"] and "static poses" in entry["fixed_reason"]
     assert report["delay_refinement"]["residual_s"] is None
     # without the log's (zero) velocities the static poses are no continuous motion either
-    no_log = MarkerObservations(samples.q, samples.positions, tuple(samples.marker_names), samples.timestamps_ns)
+    no_log = MarkerObservations(
+        samples.q, samples.positions, tuple(samples.marker_names), samples.timestamps_ns
+    )
     again = calibrate(no_log, simulation.nominal_model)
     assert again.delay_fixed_reason == NO_VELOCITY_REASON and again.velocity_source == "none"
 
@@ -123,7 +155,9 @@ def test_central_differences_stay_inside_continuous_stretches():
     assert missing.tolist() == [0, 19, 20, 29, 30, 38]
     usable = np.isfinite(dq).all(axis=1)
     exact = np.stack([(j + 1) * np.cos(t * (j + 1)) for j in range(6)], axis=1)
-    np.testing.assert_allclose(dq[usable], exact[usable], atol=4e-3)  # h^2 w^3 / 6 = 3.6e-3 for w = 6 rad/s
+    np.testing.assert_allclose(
+        dq[usable], exact[usable], atol=4e-3
+    )  # h^2 w^3 / 6 = 3.6e-3 for w = 6 rad/s
     with pytest.raises(ValueError, match="dq must have shape"):
         MarkerObservations(q, np.zeros((39, 1, 3)), ("m",), stamps, dq[:5])
 
@@ -135,8 +169,12 @@ def test_calibrate_logs_rebuilds_the_samples_for_a_large_residual(run):
 
     settings, simulation = run
     wrong = settings.delay_s - 0.010
-    single = calibrate(build_samples(simulation.joints, simulation.tracker, wrong), simulation.nominal_model)
-    calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, wrong)
+    single = calibrate(
+        build_samples(simulation.joints, simulation.tracker, wrong), simulation.nominal_model
+    )
+    calibration = calibrate_logs(
+        simulation.joints, simulation.tracker, simulation.nominal_model, wrong
+    )
     assert calibration.resampled and abs(calibration.delay_s - wrong) > RESAMPLE_THRESHOLD_S
     result = calibration.result
     refined = calibration.delay_s + result.delay_residual_s
@@ -145,5 +183,7 @@ def test_calibrate_logs_rebuilds_the_samples_for_a_large_residual(run):
     assert abs(refined - settings.delay_s) < abs(single_refined - settings.delay_s)
     assert result.holdout_after.rms <= single.holdout_after.rms
     # a small residual is not worth a second calibration
-    exact = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, settings.delay_s)
+    exact = calibrate_logs(
+        simulation.joints, simulation.tracker, simulation.nominal_model, settings.delay_s
+    )
     assert not exact.resampled and exact.delay_s == settings.delay_s

@@ -1,4 +1,5 @@
-"""Static-pose laser-tracker workflow: joint angles in degrees and points in millimetres, from CSV files.
+"""Static-pose laser-tracker workflow: joint angles in degrees and points in millimetres, from CSV
+files.
 
 A laser tracker measures a few reflector nests on the tool at each of a few
 dozen static poses; one of them is the zero configuration (an ordinary pose).
@@ -10,7 +11,11 @@ import math
 
 import numpy as np
 
-from powerball_pin.calibration.synthetic import DEFAULT_CAMERA_POSE, SyntheticTruth, marker_positions
+from powerball_pin.calibration.synthetic import (
+    DEFAULT_CAMERA_POSE,
+    SyntheticTruth,
+    marker_positions,
+)
 from powerball_pin.cli import main
 from powerball_pin.model.gravity import deflected_configuration
 from powerball_pin.model.model_file import default_model, load_model
@@ -28,19 +33,46 @@ def test_static_poses_from_degree_and_millimetre_csv_files(tmp_path, capsys):
     q = nominal.random_configurations(60, rng)
     q[17] = 0.0  # the zero configuration, as any other pose
     truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, NESTS, NOISE)
-    points = marker_positions(truth, deflected_configuration(true, q), rng)  # (N, 3, 3) m, tracker frame
+    points = marker_positions(
+        truth, deflected_configuration(true, q), rng
+    )  # (N, 3, 3) m, tracker frame
     stamps = np.arange(len(q)) * 5_000_000_000  # one pose every 5 s
     joints = tmp_path / "joints.csv"
     tracker = tmp_path / "tracker.csv"
-    joints.write_text("timestamp_ns,q1,q2,q3,q4,q5,q6\n" + "".join(
-        f"{t}," + ",".join(f"{v:.6f}" for v in np.degrees(row)) + "\n" for t, row in zip(stamps, q, strict=True)))
+    joints.write_text(
+        "timestamp_ns,q1,q2,q3,q4,q5,q6\n"
+        + "".join(
+            f"{t}," + ",".join(f"{v:.6f}" for v in np.degrees(row)) + "\n"
+            for t, row in zip(stamps, q, strict=True)
+        )
+    )
     header = ",".join(f"nest{k + 1}_{axis}" for k in range(3) for axis in "xyz")
     tracker.write_text(f"timestamp_ns,{header}\n" + "".join(
         f"{t}," + ",".join(f"{v:.5f}" for v in row.reshape(-1) * 1e3) + "\n"
         for t, row in zip(stamps, points, strict=True)))
     out = tmp_path / "out"
-    assert main(["calibrate", "--joints", str(joints), "--tracker", str(tracker), "--angle-unit", "deg",
-                 "--length-unit", "mm", "--delay", "0", "-o", str(out), "--no-plots", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                "--joints",
+                str(joints),
+                "--tracker",
+                str(tracker),
+                "--angle-unit",
+                "deg",
+                "--length-unit",
+                "mm",
+                "--delay",
+                "0",
+                "-o",
+                str(out),
+                "--no-plots",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "held-out RMS: geometric model" in printed
     report = json.loads((out / "report.json").read_text())

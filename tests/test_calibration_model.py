@@ -1,9 +1,13 @@
-"""Parameter vector, measurement model and analytic Jacobian (against finite differences and Pinocchio)."""
+"""Parameter vector, measurement model and analytic Jacobian (against finite differences and
+Pinocchio)."""
 
 import numpy as np
 import pytest
 
-from powerball_pin.calibration.measurement_model import MarkerMeasurementModel, marker_jacobian_pinocchio
+from powerball_pin.calibration.measurement_model import (
+    MarkerMeasurementModel,
+    marker_jacobian_pinocchio,
+)
 from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.parameters import CalibrationState, ParameterSpace, rotation_exp
 from powerball_pin.calibration.synthetic import (
@@ -53,7 +57,9 @@ def test_prediction_matches_independent_forward_kinematics(setup):
     expected = marker_positions(truth, q)[observations.valid]
     np.testing.assert_allclose(measurement.predict(state), expected, atol=1e-12)
     world = positions_dh(model, q, DEFAULT_MARKER_OFFSETS[0])
-    np.testing.assert_allclose(measurement.predict_world(state)[measurement.marker_index == 0], world, atol=1e-12)
+    np.testing.assert_allclose(
+        measurement.predict_world(state)[measurement.marker_index == 0], world, atol=1e-12
+    )
 
 
 def test_analytic_jacobian_matches_central_differences(setup):
@@ -67,7 +73,9 @@ def test_analytic_jacobian_matches_central_differences(setup):
     for j in range(space.size):
         e = np.zeros(space.size)
         e[j] = step
-        numeric[:, j] = (measurement.residuals(vector + e) - measurement.residuals(vector - e)) / (2 * step)
+        numeric[:, j] = (measurement.residuals(vector + e) - measurement.residuals(vector - e)) / (
+            2 * step
+        )
     np.testing.assert_allclose(analytic, numeric, atol=1e-8)
 
 

@@ -41,9 +41,15 @@ START = np.array([0.3, -0.4, 0.6, 0.2, 0.5, 0.1])
 def _random_poses_case(seed, count=1500, noise=NOISE, markers=2, mask=MASK):
     rng = np.random.default_rng(seed)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=mask), DEFAULT_CAMERA_POSE,
-                           DEFAULT_MARKER_OFFSETS[:markers], noise)
-    observations = synthetic_observations(truth, nominal.random_configurations(count, rng), rng, dropout=0.05)
+    truth = SyntheticTruth(
+        perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=mask),
+        DEFAULT_CAMERA_POSE,
+        DEFAULT_MARKER_OFFSETS[:markers],
+        noise,
+    )
+    observations = synthetic_observations(
+        truth, nominal.random_configurations(count, rng), rng, dropout=0.05
+    )
     return nominal, truth, observations
 
 
@@ -51,18 +57,35 @@ def test_recovers_true_dh_within_three_sigma_and_reaches_noise_floor():
     nominal, truth, observations = _random_poses_case(11)
     result = calibrate(observations, nominal, CalibrationOptions(loss="linear"))
     assert result.start_method == "kabsch"
-    # beta and compliance entries (not applicable, or not kept by the model selection) are listed with reasons too
-    assert {name for name in result.identifiability.fixed_reasons if not name.startswith(("beta_", "compliance_"))} == {
-        "theta_offset_1", "d_1", "d_3", "theta_offset_6", "d_6", "a_6", "alpha_6", "delay_residual"}
+    # beta and compliance entries (not applicable, or not kept by the model selection) are listed
+    # with reasons too
+    assert {
+        name
+        for name in result.identifiability.fixed_reasons
+        if not name.startswith(("beta_", "compliance_"))
+    } == {
+        "theta_offset_1",
+        "d_1",
+        "d_3",
+        "theta_offset_6",
+        "d_6",
+        "a_6",
+        "alpha_6",
+        "delay_residual",
+    }
     # random poses 10 ms apart are no continuous motion: no joint velocity, so no delay refinement
     assert result.delay_fixed_reason == NO_VELOCITY_REASON and result.samples_with_velocity == 0
     free = result.space.free[:24]
     error = (result.state.dh_table - truth.model.dh_table()).reshape(-1)[free]
     std = result.std[:24][free]
     assert np.all(np.abs(error) < 3 * std), np.round(error / std, 2)
-    assert np.all(std < 1e-3)  # metres / radians: the fit is informative, not trivially within 3 sigma
+    assert np.all(
+        std < 1e-3
+    )  # metres / radians: the fit is informative, not trivially within 3 sigma
     # camera and marker offsets too
-    np.testing.assert_allclose(result.transform_world_to_camera[:3, 3], DEFAULT_CAMERA_POSE[:3, 3], atol=2e-3)
+    np.testing.assert_allclose(
+        result.transform_world_to_camera[:3, 3], DEFAULT_CAMERA_POSE[:3, 3], atol=2e-3
+    )
     floor = NOISE * math.sqrt(3)
     assert result.holdout_after.rms < 1.1 * floor
     assert result.holdout_before.rms > 3 * floor
@@ -78,14 +101,18 @@ def test_fully_perturbed_robot_stays_physical_and_predicts_to_noise_floor():
     nominal, _truth, observations = _random_poses_case(5, mask=None)
     result = calibrate(observations, nominal)
     deviation = np.abs(result.state.dh_table - nominal.dh_table())
-    assert deviation[:, 1:3].max() < 0.02 and deviation[:, [0, 3]].max() < 0.05  # never the thesis's d2 = -1.585 m
+    assert (
+        deviation[:, 1:3].max() < 0.02 and deviation[:, [0, 3]].max() < 0.05
+    )  # never the thesis's d2 = -1.585 m
     assert result.holdout_after.rms < 1.1 * NOISE * math.sqrt(3)
 
 
 @pytest.mark.parametrize("seed", range(20))
 def test_converges_from_nominal_for_random_true_robots(seed):
     nominal, _truth, observations = _random_poses_case(100 + seed, count=400, markers=1, mask=None)
-    result = calibrate(observations, nominal, CalibrationOptions(holdout_fraction=0.0, loss="linear"))
+    result = calibrate(
+        observations, nominal, CalibrationOptions(holdout_fraction=0.0, loss="linear")
+    )
     assert result.solver.converged
     assert result.errors_after.rms < 1.15 * NOISE * math.sqrt(3)
     assert result.errors_after.rms < 0.5 * result.errors_before.rms
@@ -97,7 +124,9 @@ def test_outliers_do_not_break_the_robust_fit():
     rng = np.random.default_rng(4)
     hit = rng.random(positions.shape[:2]) < 0.03
     positions[hit] += rng.normal(scale=0.05, size=(hit.sum(), 3))  # 3 % gross reflections, 5 cm
-    corrupted = MarkerObservations(observations.q, positions, observations.marker_names, observations.timestamps_ns)
+    corrupted = MarkerObservations(
+        observations.q, positions, observations.marker_names, observations.timestamps_ns
+    )
     robust = calibrate(corrupted, nominal, CalibrationOptions(loss="soft_l1"))
     clean = calibrate(observations, nominal, CalibrationOptions(loss="soft_l1"))
     free = robust.space.free[:24]
@@ -110,8 +139,12 @@ def test_outliers_do_not_break_the_robust_fit():
 def test_joint_by_joint_sequence_uses_circle_point_analysis():
     rng = np.random.default_rng(8)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=MASK), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS,
-                           NOISE)
+    truth = SyntheticTruth(
+        perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian", mask=MASK),
+        DEFAULT_CAMERA_POSE,
+        DEFAULT_MARKER_OFFSETS,
+        NOISE,
+    )
     q = joint_by_joint_configurations(nominal, start=START, samples_per_sweep=150)
     observations = synthetic_observations(truth, q, rng)
     result = calibrate(observations, nominal)
@@ -122,8 +155,15 @@ def test_joint_by_joint_sequence_uses_circle_point_analysis():
 def test_cpa_recovers_axis_directions_on_noise_free_data():
     rng = np.random.default_rng(2)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"), DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 0.0)
-    observations = synthetic_observations(truth, joint_by_joint_configurations(nominal, start=START), rng)
+    truth = SyntheticTruth(
+        perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"),
+        DEFAULT_CAMERA_POSE,
+        DEFAULT_MARKER_OFFSETS,
+        0.0,
+    )
+    observations = synthetic_observations(
+        truth, joint_by_joint_configurations(nominal, start=START), rng
+    )
     cpa = circle_point_analysis(observations)
     assert sorted(cpa.axes) == [0, 1, 2, 3, 4, 5]
     frames = joint_frame_transforms(truth.model, START[None])[0]

@@ -1,4 +1,5 @@
-"""The one least-squares solver (our Levenberg-Marquardt on chunked normal equations) against scipy's.
+"""The one least-squares solver (our Levenberg-Marquardt on chunked normal equations) against
+scipy's.
 
 ``scipy.optimize.least_squares`` (trust-region reflective on the full analytic
 Jacobian) is the independent reference: both must reach the same optimum, with
@@ -24,7 +25,9 @@ from powerball_pin.model.model_file import default_model
 from powerball_pin.model.perturbation import perturbed_model
 
 
-def scipy_reference(measurement: MarkerMeasurementModel, start: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
+def scipy_reference(
+    measurement: MarkerMeasurementModel, start: np.ndarray, loss: str, f_scale: float
+) -> np.ndarray:
     space = measurement.space
     free = space.free
 
@@ -34,8 +37,19 @@ def scipy_reference(measurement: MarkerMeasurementModel, start: np.ndarray, loss
     def jac(x):
         return measurement.jacobian(space.expand(x, start))[:, free]
 
-    result = least_squares(fun, start[free], jac=jac, method="trf", x_scale="jac", loss=loss, f_scale=f_scale,
-                           xtol=1e-12, ftol=1e-12, gtol=1e-12, tr_solver="exact")
+    result = least_squares(
+        fun,
+        start[free],
+        jac=jac,
+        method="trf",
+        x_scale="jac",
+        loss=loss,
+        f_scale=f_scale,
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        tr_solver="exact",
+    )
     return space.expand(result.x, start)
 
 
@@ -50,9 +64,13 @@ def test_levenberg_marquardt_reaches_the_scipy_optimum(loss):
     space = ParameterSpace(state, observations.marker_names)
     free = np.ones(space.size, dtype=bool)
     for name in ("theta_offset_1", "d_1", "d_3", "theta_offset_6", "d_6", "a_6", "alpha_6"):
-        free[space.index(name)] = False  # absorbed by the camera pose, the markers and the parallel axes
+        free[space.index(name)] = (
+            False  # absorbed by the camera pose, the markers and the parallel axes
+        )
     space = space.with_free(free)
-    measurement = MarkerMeasurementModel(nominal, observations, space, chunk_size=50)  # several chunks
+    measurement = MarkerMeasurementModel(
+        nominal, observations, space, chunk_size=50
+    )  # several chunks
     start = space.pack(state)
     ours = levenberg_marquardt(measurement, start, loss, 3e-4, max_iterations=200, tolerance=1e-12,
                                cost_tolerance=1e-14)

@@ -30,20 +30,28 @@ from powerball_pin.motion.sequences import calibration_sequence
 
 NODES = (3, 4, 5, 6, 7, 8)
 TOLERANCE_S = 0.2  # scheduling tolerance on top of the watchdog limit (loaded 2-core CI)
-FAULT_LIMIT_S = 0.25  # feedback limit in the fault tests: above the scheduling stalls of a loaded 2-core machine
+# feedback limit in the fault tests: above the scheduling stalls of a loaded 2-core machine
+FAULT_LIMIT_S = 0.25
 RELAXED = {"feedback_limit_s": 0.5, "heartbeat_timeout_s": 1.0, "consumer_heartbeat_ms": 1000,
            "sync_loss_timeout_ms": 1000}
-"""Watchdog settings for the tests that are not about the watchdog: a loaded CI machine can stall the
-control loop for ~0.1 s, which (correctly) trips the default 0.1 s feedback limit."""
-STOPPED = (DriveState.QUICK_STOP_ACTIVE, DriveState.SWITCH_ON_DISABLED, DriveState.READY_TO_SWITCH_ON,
-           DriveState.FAULT, DriveState.SWITCHED_ON)
+"""Watchdog settings for the tests that are not about the watchdog: a loaded CI machine can stall
+the control loop for ~0.1 s, which (correctly) trips the default 0.1 s feedback limit."""
+STOPPED = (
+    DriveState.QUICK_STOP_ACTIVE,
+    DriveState.SWITCH_ON_DISABLED,
+    DriveState.READY_TO_SWITCH_ON,
+    DriveState.FAULT,
+    DriveState.SWITCHED_ON,
+)
 _channels = itertools.count()
 
 
 def fast_model(velocity_deg_s: float = 180.0):
     """The nominal Powerball with faster velocity limits, so test sequences take seconds."""
     model = default_model()
-    joints = tuple(dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints)
+    joints = tuple(
+        dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints
+    )
     return dataclasses.replace(model, joints=joints)
 
 
@@ -68,7 +76,9 @@ def assert_none_enabled(sim: SimulatedArm, skip: tuple[int, ...] = ()) -> None:
 
 def stop_time(sim: SimulatedArm, node: int, after: float) -> float:
     moment = sim.drive(node).first_time_in(STOPPED, after)
-    assert moment is not None, f"node {node} never left operation enabled: {sim.drive(node).state_history}"
+    assert moment is not None, (
+        f"node {node} never left operation enabled: {sim.drive(node).state_history}"
+    )
     return moment
 
 
@@ -83,11 +93,15 @@ def test_start_up_configures_heartbeats_sync_and_pdos(channel):
             drive = sim.drive(node).node
             assert drive.nmt.state == "OPERATIONAL"
             assert drive.sdo[0x1017].raw == 100
-            assert drive.sdo[0x1016][1].raw == (1 << 16) | 1000  # consumes the master's (node 1) heartbeat
+            assert (
+                drive.sdo[0x1016][1].raw == (1 << 16) | 1000
+            )  # consumes the master's (node 1) heartbeat
             assert drive.sdo[0x60C2][1].raw == 10 and drive.sdo[0x60C2][2].raw == -3
             assert drive.sdo[0x6060].raw == 7
             assert drive.sdo[0x200E].raw == 1000  # written, never 0
-            assert [v.index for v in drive.tpdo[1].map] == [0x6041, 0x6064] and drive.tpdo[1].trans_type == 1
+            assert [v.index for v in drive.tpdo[1].map] == [0x6041, 0x6064] and drive.tpdo[
+                1
+            ].trans_type == 1
             assert [(v.index, v.subindex) for v in drive.rpdo[2].map] == [(0x60C1, 1)]
             assert drive.rpdo[1].trans_type == 255
         assert "operational" in str(status[0])
@@ -114,25 +128,38 @@ def test_calibration_sequence_end_to_end_recording_matches_the_commanded_profile
     assert sequence.duration < 6.0
     path = tmp_path / "joints.csv"
     tau = 0.02
-    with SimulatedArm(channel=channel, time_constant_s=tau) as sim, Arm(model, config(channel)) as arm:
+    with (
+        SimulatedArm(channel=channel, time_constant_s=tau) as sim,
+        Arm(model, config(channel)) as arm,
+    ):
         arm.enable()
         summary = arm.run_trajectory(sequence, record=path)
         assert arm.safety_event is None
-    assert all(state is DriveState.READY_TO_SWITCH_ON for state in sim.states().values())  # disabled at exit
+    assert all(
+        state is DriveState.READY_TO_SWITCH_ON for state in sim.states().values()
+    )  # disabled at exit
     log = read_joint_log(path)
     assert summary.samples == len(log) and summary.path == path
-    assert len(log) >= 0.7 * sequence.duration / 0.01  # a loaded machine loses some cycles (counted)
+    assert (
+        len(log) >= 0.7 * sequence.duration / 0.01
+    )  # a loaded machine loses some cycles (counted)
     assert summary.incomplete_cycles + len(log) >= 0.95 * sequence.duration / 0.01
     assert np.all(np.diff(log.timestamps_ns) > 0)
-    assert summary.largest_sample_gap_s < RELAXED["feedback_limit_s"]  # else the watchdog had stopped the arm
+    assert (
+        summary.largest_sample_gap_s < RELAXED["feedback_limit_s"]
+    )  # else the watchdog had stopped the arm
     assert set(summary.largest_feedback_gap_s) == set(NODES)
     t = (log.timestamps_ns - summary.trajectory_start_ns) * 1e-9
     q_cmd, dq_cmd = sequence.sample(t)
-    # first-order lag plus up to two SYNC periods of transport: |error| <= v (tau + 2 dt) + quantisation,
-    # for 98 % of the samples (a loaded machine stalls the loop now and then: the set-points pause and catch up)
+    # first-order lag plus up to two SYNC periods of transport: |error| <= v (tau + 2 dt) +
+    # quantisation, for 98 % of the samples (a loaded machine stalls the loop now and then: the
+    # set-points pause and catch up)
     speed = np.max(np.abs(dq_cmd), axis=0)
     error = np.abs(log.q - q_cmd)
-    assert np.all(np.percentile(error, 98, axis=0) <= speed * (tau + 0.02) + 1e-3), (error.max(axis=0), speed)
+    assert np.all(np.percentile(error, 98, axis=0) <= speed * (tau + 0.02) + 1e-3), (
+        error.max(axis=0),
+        speed,
+    )
     # and the lag is real: the recorded motion trails the command
     moving = np.abs(dq_cmd[:, 0]) > 0.5 * np.abs(dq_cmd[:, 0]).max()
     assert np.mean(np.abs(log.q[moving, 0] - q_cmd[moving, 0])) > 1e-3
@@ -142,7 +169,8 @@ def test_calibration_sequence_end_to_end_recording_matches_the_commanded_profile
         assert extreme == pytest.approx(amplitudes[joint], abs=math.radians(0.2))
     np.testing.assert_allclose(log.q[-1], 0.0, atol=math.radians(0.2))
     # recorded velocities are the drives' 0x606C feedback: consistent with the recorded positions
-    # (central differences over +-5 samples: the timestamps carry the scheduling jitter of the simulation)
+    # (central differences over +-5 samples: the timestamps carry the scheduling jitter of the
+    # simulation)
     dq_numeric = (log.q[10:, 3] - log.q[:-10, 3]) / (t[10:] - t[:-10])
     assert np.corrcoef(dq_numeric, log.dq[5:-5, 3])[0, 1] > 0.9
 
@@ -158,10 +186,12 @@ def test_velocity_commands_are_integrated_into_setpoints(channel):
         arm.hold()
         elapsed = time.monotonic() - start
         q_set = arm.setpoint
-        # q_set = dq * (sum of the SYNC periods integrated): one common integration time for every joint ...
+        # q_set = dq * (sum of the SYNC periods integrated): one common integration time for every
+        # joint ...
         integrated_s = q_set[0] / dq[0]
         np.testing.assert_allclose(q_set, dq * integrated_s, rtol=0, atol=1e-12)
-        # ... close to the commanded time (each period's dt is capped at 3 SYNC periods, so stalls lose time)
+        # ... close to the commanded time (each period's dt is capped at 3 SYNC periods, so stalls
+        # lose time)
         assert 0.6 * elapsed <= integrated_s <= elapsed + 0.03, (integrated_s, elapsed)
         arm.wait(0.2)
         np.testing.assert_allclose(sim.positions(), q_set, atol=math.radians(0.05))
@@ -173,13 +203,19 @@ def test_commands_are_clamped_to_the_model_limits_with_a_warning(channel):
     v_max = math.radians(90.0)
     with SimulatedArm(channel=channel) as sim, Arm(model, config(channel)) as arm:
         arm.enable()
-        with pytest.warns(CommandClampedWarning, match="joint_2: velocity command 5.0000 rad/s clamped"):
+        with pytest.warns(
+            CommandClampedWarning, match="joint_2: velocity command 5.0000 rad/s clamped"
+        ):
             arm.command_velocities([0, 5.0, 0, 0, 0, 0])
         arm.wait(0.3)
         arm.hold()
-        assert v_max * 0.15 < arm.setpoint[1] <= v_max * 0.33  # moved at the clamped speed, not at 5 rad/s
+        assert (
+            v_max * 0.15 < arm.setpoint[1] <= v_max * 0.33
+        )  # moved at the clamped speed, not at 5 rad/s
         upper_6 = model.joints[5].upper
-        with pytest.warns(CommandClampedWarning, match="joint_6: position target 4.0000 rad clamped"):
+        with pytest.warns(
+            CommandClampedWarning, match="joint_6: position target 4.0000 rad clamped"
+        ):
             arm.move_to([0, arm.setpoint[1], 0, 0, 0, 4.0], velocity_scale=1.0, settle_s=0.15)
         assert arm.setpoint[5] == pytest.approx(upper_6)
         assert sim.positions()[5] == pytest.approx(upper_6, abs=math.radians(0.1))
@@ -194,10 +230,15 @@ def _moving(arm: Arm) -> None:
 
 def test_silent_node_triggers_quick_stop_within_the_limit(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
             injected = sim.stop_responding(5)
-            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            time.sleep(
+                0.6
+            )  # the user's code is busy: the watchdog thread alone must stop the drives
             assert_none_enabled(sim, skip=(5,))
             arm.wait(0.1)
         event = stopped.value.event
@@ -212,7 +253,10 @@ def test_silent_node_triggers_quick_stop_within_the_limit(channel):
 def test_a_failing_watchdog_check_stops_the_arm(channel, monkeypatch):
     """A watchdog that cannot check (a bug, a bus error) must quick-stop, not die silently."""
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
 
             def broken(now):
@@ -223,15 +267,22 @@ def test_a_failing_watchdog_check_stops_the_arm(channel, monkeypatch):
             assert_none_enabled(sim)
             arm.wait(0.1)
         assert stopped.value.event.kind == "exception"
-        assert "watchdog check failed" in str(stopped.value) and "bus read failed" in str(stopped.value)
+        assert "watchdog check failed" in str(stopped.value) and "bus read failed" in str(
+            stopped.value
+        )
 
 
 def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
             injected = sim.delay_feedback(7, 0.6)
-            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            time.sleep(
+                0.6
+            )  # the user's code is busy: the watchdog thread alone must stop the drives
             assert_none_enabled(sim)
             arm.wait(0.1)
         event = stopped.value.event
@@ -245,10 +296,15 @@ def test_delayed_feedback_triggers_quick_stop_within_the_limit(channel):
 
 def test_emcy_stops_motion_and_reports_node_and_code(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
             injected = sim.send_emcy(4, code=0x4310)
-            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            time.sleep(
+                0.6
+            )  # the user's code is busy: the watchdog thread alone must stop the drives
             assert_none_enabled(sim)
             arm.wait(0.1)
         event = stopped.value.event
@@ -263,10 +319,15 @@ def test_emcy_stops_motion_and_reports_node_and_code(channel):
 @pytest.mark.parametrize("with_emcy", [True, False])
 def test_drive_fault_state_stops_all_drives(channel, with_emcy):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
             injected = sim.drop_to_fault(6, code=0x2310, send_emcy=with_emcy)
-            time.sleep(0.6)  # the user's code is busy: the watchdog thread alone must stop the drives
+            time.sleep(
+                0.6
+            )  # the user's code is busy: the watchdog thread alone must stop the drives
             assert_none_enabled(sim)
             arm.wait(0.1)
         event = stopped.value.event
@@ -274,7 +335,11 @@ def test_drive_fault_state_stops_all_drives(channel, with_emcy):
         if with_emcy:
             assert event.kind in ("emcy", "drive fault")
         else:  # found from the statusword in the TPDO alone
-            assert event.kind == "drive fault" and "'fault'" in event.message and "statusword 0x" in event.message
+            assert (
+                event.kind == "drive fault"
+                and "'fault'" in event.message
+                and "statusword 0x" in event.message
+            )
         for node in NODES:
             assert stop_time(sim, node, injected) - injected <= TOLERANCE_S
         assert sim.drive(6).state is DriveState.FAULT
@@ -283,7 +348,10 @@ def test_drive_fault_state_stops_all_drives(channel, with_emcy):
 
 def test_lost_master_heartbeat_faults_the_drives_and_stops_the_arm(channel):
     with SimulatedArm(channel=channel) as sim:
-        with pytest.raises(SafetyStopError) as stopped, Arm(fast_model(), fault_config(channel)) as arm:
+        with (
+            pytest.raises(SafetyStopError) as stopped,
+            Arm(fast_model(), fault_config(channel)) as arm,
+        ):
             _moving(arm)
             arm._heartbeat_task.stop()  # the master "dies" but keeps sending SYNC
             injected = time.monotonic()
@@ -299,9 +367,13 @@ def test_lost_master_heartbeat_faults_the_drives_and_stops_the_arm(channel):
         assert_none_enabled(sim)
 
 
-def test_keyboard_interrupt_mid_run_leaves_no_node_enabled_and_a_readable_recording(channel, tmp_path):
+def test_keyboard_interrupt_mid_run_leaves_no_node_enabled_and_a_readable_recording(
+    channel, tmp_path
+):
     model = fast_model(90.0)
-    sequence = calibration_sequence(model, amplitudes=np.radians([30.0] * 6), dwell=0.2, velocity_scale=1.0)
+    sequence = calibration_sequence(
+        model, amplitudes=np.radians([30.0] * 6), dwell=0.2, velocity_scale=1.0
+    )
     path = tmp_path / "interrupted.csv"
     with SimulatedArm(channel=channel) as sim:
         timer = threading.Timer(1.0, _thread.interrupt_main)
@@ -316,9 +388,13 @@ def test_keyboard_interrupt_mid_run_leaves_no_node_enabled_and_a_readable_record
         assert all(state is DriveState.QUICK_STOP_ACTIVE for state in sim.states().values())
         assert arm.safety_event.kind == "interrupt"
     log = read_joint_log(path)
-    assert 30 <= len(log) <= 110  # about 1 s of 10 ms samples before the interrupt (fewer on a loaded machine)
+    assert (
+        30 <= len(log) <= 110
+    )  # about 1 s of 10 ms samples before the interrupt (fewer on a loaded machine)
     assert started < log.timestamps_ns[0] and log.timestamps_ns[-1] < interrupted
-    assert (interrupted - log.timestamps_ns[-1]) * 1e-9 < 0.5  # the recording ends at the interruption
+    assert (
+        interrupted - log.timestamps_ns[-1]
+    ) * 1e-9 < 0.5  # the recording ends at the interruption
     assert np.max(np.abs(log.q[:, 0])) > math.radians(5.0)  # it was moving
 
 
@@ -327,7 +403,9 @@ def test_exception_inside_the_context_manager_quick_stops(channel):
         with pytest.raises(ZeroDivisionError), Arm(fast_model(), config(channel)) as arm:
             _moving(arm)
             _ = 1 / 0
-        assert arm.safety_event.kind == "exception" and "ZeroDivisionError" in arm.safety_event.message
+        assert (
+            arm.safety_event.kind == "exception" and "ZeroDivisionError" in arm.safety_event.message
+        )
         assert all(state is DriveState.QUICK_STOP_ACTIVE for state in sim.states().values())
         # re-enabling after acknowledging: the drives leave quick stop through disable voltage
         with Arm(fast_model(), config(channel)) as arm:
@@ -338,11 +416,15 @@ def test_exception_inside_the_context_manager_quick_stops(channel):
 
 def test_heartbeat_monitor_reports_a_node_lost_while_idle(channel):
     with SimulatedArm(channel=channel) as sim, Arm(fast_model(), fault_config(channel)) as arm:
-        injected = sim.stop_responding(4)  # drives not enabled: no SYNC, no feedback watchdog, only heartbeats
+        injected = sim.stop_responding(
+            4
+        )  # drives not enabled: no SYNC, no feedback watchdog, only heartbeats
         time.sleep(0.35 + 0.1 + TOLERANCE_S)
         event = arm.safety_event
         assert event is not None and event.kind == "heartbeat lost" and event.node_id == 4
         assert "node 4: no heartbeat" in event.message
-        assert event.time_monotonic - injected <= 0.35 + 0.1 + TOLERANCE_S  # timeout + one heartbeat period
+        assert (
+            event.time_monotonic - injected <= 0.35 + 0.1 + TOLERANCE_S
+        )  # timeout + one heartbeat period
         with pytest.raises(SafetyStopError, match="node 4"):
             arm.enable()

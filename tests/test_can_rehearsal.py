@@ -1,4 +1,5 @@
-"""Rehearsal without hardware: ``powerball arm`` on the virtual bus; a recording synchronised and calibrated.
+"""Rehearsal without hardware: ``powerball arm`` on the virtual bus; a recording synchronised and
+calibrated.
 
 The simulated tracker data come from the simulated arm's true joint positions
 (recorded inside the simulation at every SYNC, not from the master's log),
@@ -23,7 +24,12 @@ from powerball_pin.calibration.pipeline import calibrate
 from powerball_pin.can.arm import Arm, ArmConfig
 from powerball_pin.can.simulated_arm import SimulatedArm
 from powerball_pin.cli import main
-from powerball_pin.measurement.recording import TrackerLog, read_joint_log, read_tracker_log, write_tracker_log
+from powerball_pin.measurement.recording import (
+    TrackerLog,
+    read_joint_log,
+    read_tracker_log,
+    write_tracker_log,
+)
 from powerball_pin.measurement.synchronisation import build_samples, estimate_delay
 from powerball_pin.model.dh_kinematics import positions_dh
 from powerball_pin.model.model_file import save_model
@@ -36,7 +42,9 @@ _channels = itertools.count()
 
 def fast_model(velocity_deg_s: float = 180.0):
     model = default_model()
-    joints = tuple(dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints)
+    joints = tuple(
+        dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints
+    )
     return dataclasses.replace(model, joints=joints)
 
 
@@ -51,12 +59,34 @@ def channel(request):
     return f"pytest-{request.node.name}-{next(_channels)}-{time.monotonic_ns()}"
 
 
-def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(channel, tmp_path, capsys):
+def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
+    channel, tmp_path, capsys
+):
     model_file = tmp_path / "fast.yaml"
     save_model(fast_model(), model_file, "nominal Powerball, 180 deg/s velocity limits (test)")
     record = tmp_path / "joints.csv"
-    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--model", str(model_file),
-                 "--record", str(record), "--feedback-limit", "0.5", "--amplitude-scale", "0.1", "--dwell", "0.1", "--velocity-scale", "1"])
+    code = main(
+        [
+            "arm",
+            "run-sequence",
+            "--interface",
+            "virtual",
+            "--channel",
+            channel,
+            "--model",
+            str(model_file),
+            "--record",
+            str(record),
+            "--feedback-limit",
+            "0.5",
+            "--amplitude-scale",
+            "0.1",
+            "--dwell",
+            "0.1",
+            "--velocity-scale",
+            "1",
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 0, out
     assert "calibration sequence for schunk_powerball_lwa4p" in out and "recorded" in out
@@ -79,13 +109,27 @@ def test_cli_reports_a_missing_bus_as_one_line(tmp_path, capsys):
 
 
 def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_path):
-    """Run the calibration sequence on the simulated arm, then synchronise and calibrate the recording."""
+    """Run the calibration sequence on the simulated arm, then synchronise and calibrate the
+    recording."""
     model = fast_model(180.0)
-    sequence = calibration_sequence(model, amplitudes=DEFAULT_AMPLITUDES * 0.6, dwell=0.1, velocity_scale=1.0)
+    sequence = calibration_sequence(
+        model, amplitudes=DEFAULT_AMPLITUDES * 0.6, dwell=0.1, velocity_scale=1.0
+    )
     joints_path = tmp_path / "joints.csv"
-    with SimulatedArm(channel=channel, record_truth=True) as sim, \
-            Arm(model, ArmConfig(interface="virtual", channel=channel, feedback_limit_s=0.5, heartbeat_timeout_s=1.0,
-                                consumer_heartbeat_ms=1000, sync_loss_timeout_ms=1000)) as arm:
+    with (
+        SimulatedArm(channel=channel, record_truth=True) as sim,
+        Arm(
+            model,
+            ArmConfig(
+                interface="virtual",
+                channel=channel,
+                feedback_limit_s=0.5,
+                heartbeat_timeout_s=1.0,
+                consumer_heartbeat_ms=1000,
+                sync_loss_timeout_ms=1000,
+            ),
+        ) as arm,
+    ):
         arm.enable()
         arm.run_trajectory(sequence, record=joints_path)
     joints = read_joint_log(joints_path)
@@ -99,14 +143,19 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
     offsets = np.array([[0.05, 0.0, 0.03], [-0.04, 0.05, 0.02], [0.0, -0.06, 0.04]])
     world_to_camera = transform_from_xyz_rpy([0.2, -0.1, 2.0], [math.pi, 0.1, -0.3])
     stamps = truth_ns + round(delay_s * 1e9)
-    # on this short sequence every move has nearly the same speed profile, so the speed cross-correlation
-    # also peaks one move away (-3.03 s); estimate_delay's default +-5 s search must still pick 0.37 s
-    # (it does so by the rigid-fit residual of each candidate peak)
+    # on this short sequence every move has nearly the same speed profile, so the speed
+    # cross-correlation also peaks one move away (-3.03 s); estimate_delay's default +-5 s search
+    # must still pick 0.37 s (it does so by the rigid-fit residual of each candidate peak)
 
-    # 1. synchronisation: markers from the model the master ran (exact), the joint angles must reproduce them
+    # 1. synchronisation: markers from the model the master ran (exact), the joint angles must
+    # reproduce them
     tracker_path = tmp_path / "tracker.csv"
-    write_tracker_log(tracker_path, TrackerLog(stamps, ["m1", "m2", "m3"],
-                                               marker_positions(model, truth_q, offsets, world_to_camera)))
+    write_tracker_log(
+        tracker_path,
+        TrackerLog(
+            stamps, ["m1", "m2", "m3"], marker_positions(model, truth_q, offsets, world_to_camera)
+        ),
+    )
     tracker = read_tracker_log(tracker_path)
     estimate = estimate_delay(joints, tracker)
     assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
@@ -114,11 +163,18 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
     assert len(samples) > 0.8 * len(tracker)
     predicted = marker_positions(model, samples.q, offsets, world_to_camera)
     error = np.linalg.norm(predicted - samples.positions, axis=2)
-    print(f"delay {estimate.delay_s:.4f} s (true {delay_s}), marker residual max {np.nanmax(error) * 1e3:.2f} mm, "
-          f"median {np.nanmedian(error) * 1e3:.3f} mm, {len(samples)} of {len(tracker)} frames")
-    assert np.nanmax(error) < 0.01 and np.nanmedian(error) < 0.002, (np.nanmax(error), np.nanmedian(error))
+    print(
+        f"delay {estimate.delay_s:.4f} s (true {delay_s}), marker residual max "
+        f"{np.nanmax(error) * 1e3:.2f} mm, "
+        f"median {np.nanmedian(error) * 1e3:.3f} mm, {len(samples)} of {len(tracker)} frames"
+    )
+    assert np.nanmax(error) < 0.01 and np.nanmedian(error) < 0.002, (
+        np.nanmax(error),
+        np.nanmedian(error),
+    )
 
-    # 2. calibration: the physical arm differs from the nominal model (2 mm, 0.2 deg), tracker noise 0.1 mm
+    # 2. calibration: the physical arm differs from the nominal model (2 mm, 0.2 deg), tracker noise
+    # 0.1 mm
     true_model = perturbed_model(model, np.random.default_rng(1), 0.002, math.radians(0.2))
     measured = marker_positions(true_model, truth_q, offsets, world_to_camera)
     measured += np.random.default_rng(2).normal(0.0, 1e-4, measured.shape)
@@ -127,7 +183,10 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
     estimate = estimate_delay(joints, tracker)
     assert estimate.delay_s == pytest.approx(delay_s, abs=0.02), estimate.summary()
     result = calibrate(build_samples(joints, tracker, estimate.delay_s), model)
-    print(f"calibration: RMS {result.errors_before.rms * 1e3:.3f} mm -> {result.errors_after.rms * 1e3:.3f} mm, "
-          f"held out {result.holdout_after.rms * 1e3:.3f} mm")
+    print(
+        f"calibration: RMS {result.errors_before.rms * 1e3:.3f} mm -> "
+        f"{result.errors_after.rms * 1e3:.3f} mm, "
+        f"held out {result.holdout_after.rms * 1e3:.3f} mm"
+    )
     assert result.holdout_after.rms < 0.5 * result.errors_before.rms
     assert result.holdout_after.rms < 4e-4  # near the 0.17 mm (3-D) tracker noise

@@ -1,4 +1,5 @@
-"""CAN module pieces that need no bus: units, CiA 402 state machine, object dictionary, watchdogs."""
+"""CAN module pieces that need no bus: units, CiA 402 state machine, object dictionary, watchdogs.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +12,11 @@ from powerball_pin.can import cia402
 from powerball_pin.can import object_dictionary as odx
 from powerball_pin.can.arm import ArmConfig, ProfileMove
 from powerball_pin.can.cia402 import DriveState
-from powerball_pin.can.units import millidegrees_to_radians, radian_to_millidegree, radians_to_millidegrees
+from powerball_pin.can.units import (
+    millidegrees_to_radians,
+    radian_to_millidegree,
+    radians_to_millidegrees,
+)
 from powerball_pin.can.watchdog import FeedbackWatchdog, HeartbeatMonitor, describe_emcy
 from powerball_pin.motion.profiles import BoundedJerkProfile
 
@@ -45,8 +50,16 @@ def test_statusword_table_of_cia402():
     assert cia402.state_from_statusword(0x0218) is DriveState.FAULT
 
 
-@pytest.mark.parametrize("start", [DriveState.FAULT, DriveState.SWITCH_ON_DISABLED, DriveState.READY_TO_SWITCH_ON,
-                                   DriveState.SWITCHED_ON, DriveState.QUICK_STOP_ACTIVE])
+@pytest.mark.parametrize(
+    "start",
+    [
+        DriveState.FAULT,
+        DriveState.SWITCH_ON_DISABLED,
+        DriveState.READY_TO_SWITCH_ON,
+        DriveState.SWITCHED_ON,
+        DriveState.QUICK_STOP_ACTIVE,
+    ],
+)
 def test_master_enable_path_reaches_operation_enabled_on_the_device_state_machine(start):
     state, previous = start, 0
     for controlword in cia402.controlwords_to_enable(start):
@@ -61,10 +74,16 @@ def test_quick_stop_and_fault_transitions():
     assert cia402.next_state(enabled, cia402.QUICK_STOP) is DriveState.QUICK_STOP_ACTIVE
     # no transition 16: enable operation does not leave quick stop
     assert cia402.next_state(DriveState.QUICK_STOP_ACTIVE, 0x1F) is DriveState.QUICK_STOP_ACTIVE
-    assert cia402.next_state(DriveState.QUICK_STOP_ACTIVE, cia402.DISABLE_VOLTAGE) is DriveState.SWITCH_ON_DISABLED
+    assert (
+        cia402.next_state(DriveState.QUICK_STOP_ACTIVE, cia402.DISABLE_VOLTAGE)
+        is DriveState.SWITCH_ON_DISABLED
+    )
     # fault reset needs a rising edge of bit 7
     assert cia402.next_state(DriveState.FAULT, 0x80, previous_controlword=0x80) is DriveState.FAULT
-    assert cia402.next_state(DriveState.FAULT, 0x80, previous_controlword=0x00) is DriveState.SWITCH_ON_DISABLED
+    assert (
+        cia402.next_state(DriveState.FAULT, 0x80, previous_controlword=0x00)
+        is DriveState.SWITCH_ON_DISABLED
+    )
     assert cia402.next_state(DriveState.FAULT, 0x0F) is DriveState.FAULT
     assert cia402.next_state(DriveState.SWITCH_ON_DISABLED, 0x0F) is DriveState.SWITCH_ON_DISABLED
     assert cia402.next_state(enabled, cia402.SHUTDOWN) is DriveState.READY_TO_SWITCH_ON
@@ -74,8 +93,29 @@ def test_quick_stop_and_fault_transitions():
 
 def test_object_dictionary_has_the_objects_the_master_uses():
     d = odx.drive_object_dictionary(5)
-    for index in (0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x606C, 0x60C1, 0x607A, 0x1017, 0x1016, 0x1005, 0x1006,
-                  0x200E, 0x1400, 0x1401, 0x1600, 0x1601, 0x1800, 0x1801, 0x1A00, 0x1A01):
+    for index in (
+        0x6040,
+        0x6041,
+        0x6060,
+        0x6061,
+        0x6064,
+        0x606C,
+        0x60C1,
+        0x607A,
+        0x1017,
+        0x1016,
+        0x1005,
+        0x1006,
+        0x200E,
+        0x1400,
+        0x1401,
+        0x1600,
+        0x1601,
+        0x1800,
+        0x1801,
+        0x1A00,
+        0x1A01,
+    ):
         assert index in d, hex(index)
     assert d[0x1800][1].default == 0x8000_0185  # pre-defined connection set, disabled until mapped
     assert d[0x1401][1].default == 0x8000_0305

@@ -24,12 +24,16 @@ def test_fk_json_matches_dh(capsys, nominal_model):
     q = [0.1, -0.2, 0.3, -0.4, 0.5, -0.6]
     assert main(["fk", *map(str, q), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    np.testing.assert_allclose(result["transform_frame_to_world"], forward_kinematics_dh(nominal_model, q), atol=1e-15)
+    np.testing.assert_allclose(
+        result["transform_frame_to_world"], forward_kinematics_dh(nominal_model, q), atol=1e-15
+    )
 
 
 def test_fk_table(capsys):
     assert main(["fk", "0", "0", "0", "0", "0", "0"]) == 0
-    rows = [line.split() for line in capsys.readouterr().out.splitlines() if not line.startswith("#")]
+    rows = [
+        line.split() for line in capsys.readouterr().out.splitlines() if not line.startswith("#")
+    ]
     assert float(rows[2][3]) == pytest.approx(0.935, abs=1e-12)
 
 
@@ -37,7 +41,10 @@ def test_fk_table(capsys):
     "argv, message",
     [
         (["fk", "0", "0", "0", "0", "0", "0", "--frame", "gripper"], "unknown frame 'gripper'"),
-        (["fk", "0", "0", "0", "0", "0", "0", "--model", "/no/such/file.yaml"], "/no/such/file.yaml: file: cannot be read"),
+        (
+            ["fk", "0", "0", "0", "0", "0", "0", "--model", "/no/such/file.yaml"],
+            "/no/such/file.yaml: file: cannot be read",
+        ),
     ],
 )
 def test_bad_arguments_one_line_error(capsys, argv, message):

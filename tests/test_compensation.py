@@ -15,7 +15,8 @@ from powerball_pin.model.robot_model import FixedFrame
 
 
 def calibrated_compliant_model(nominal_model, rng):
-    """A calibrated-looking arm (mm and 0.3 deg errors, a tool, random masses, a payload) with realistic stiffness."""
+    """A calibrated-looking arm (mm and 0.3 deg errors, a tool, random masses, a payload) with
+    realistic stiffness."""
     table = nominal_model.dh_table()
     table[:, [0, 3]] += rng.uniform(-0.005, 0.005, (6, 2))
     table[:, [1, 2]] += rng.uniform(-0.002, 0.002, (6, 2))
@@ -32,17 +33,24 @@ def _pose_error(a, b):
 
 def test_compensation_inverts_the_deflection(nominal_model):
     rng = np.random.default_rng(0)
-    model = with_lumped_mass_inertials(nominal_model).with_compliances([0, 1 / 1.2e4, 1 / 1.5e4, 1e-4, 2e-4, 2e-4])
+    model = with_lumped_mass_inertials(nominal_model).with_compliances(
+        [0, 1 / 1.2e4, 1 / 1.5e4, 1e-4, 2e-4, 2e-4]
+    )
     q = model.random_configurations(2000, rng)
     q_commanded = compensate_deflection(model, q)
     np.testing.assert_allclose(deflected_configuration(model, q_commanded), q, rtol=0, atol=1e-13)
     assert np.abs(q_commanded - q).max() > 1e-5  # the correction is real
-    np.testing.assert_allclose(compensate_deflection(model, q[3]), q_commanded[3], rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(compensate_deflection(nominal_model, q), q)  # no compliance: unchanged
+    np.testing.assert_allclose(
+        compensate_deflection(model, q[3]), q_commanded[3], rtol=0, atol=1e-15
+    )
+    np.testing.assert_array_equal(
+        compensate_deflection(nominal_model, q), q
+    )  # no compliance: unchanged
 
 
 def test_ik_round_trip_under_load_to_1e_10(nominal_model):
-    """Target pose -> rigid IK -> compensated command -> deflected FK (Pinocchio) hits the target."""
+    """Target pose -> rigid IK -> compensated command -> deflected FK (Pinocchio) hits the target.
+    """
     rng = np.random.default_rng(1)
     model = nominal_model.with_compliances([0, 1 / 1.2e4, 1 / 1.5e4, 1 / 8e3, 1 / 6e3, 1 / 4e3])
     kinematics = Kinematics(model)
@@ -51,13 +59,19 @@ def test_ik_round_trip_under_load_to_1e_10(nominal_model):
         target = forward_kinematics_dh(model, q_true)
         for solution in solve_ik(model, target).solutions:
             q_commanded = compensate_deflection(model, solution.q)
-            position, rotation = _pose_error(kinematics.transform_frame_to_world(q_commanded, deflected=True), target)
+            position, rotation = _pose_error(
+                kinematics.transform_frame_to_world(q_commanded, deflected=True), target
+            )
             assert position < 1e-10 and rotation < 1e-10
             # without compensation the loaded arm misses by a measurable amount
             checked += 1
     assert checked > 100
-    sag = [_pose_error(kinematics.transform_frame_to_world(q, deflected=True), forward_kinematics_dh(model, q))[0]
-           for q in model.random_configurations(40, rng)]
+    sag = [
+        _pose_error(
+            kinematics.transform_frame_to_world(q, deflected=True), forward_kinematics_dh(model, q)
+        )[0]
+        for q in model.random_configurations(40, rng)
+    ]
     assert max(sag) > 1e-4
 
 
@@ -68,11 +82,15 @@ def test_solve_ik_compensated_with_beta_tool_and_payload(nominal_model, seed):
     kinematics = Kinematics(model)
     for q_true in model.random_configurations(5, rng):
         target = kinematics.transform_frame_to_world(q_true, "tool", deflected=True)
-        solutions = solve_ik_compensated(model, target, "tool", previous=q_true, kinematics=kinematics)
+        solutions = solve_ik_compensated(
+            model, target, "tool", previous=q_true, kinematics=kinematics
+        )
         assert solutions, "the commanded configuration itself is a solution"
         for solution in solutions:
             assert solution.position_error < 1e-10 and solution.rotation_error < 1e-10
-            reached = kinematics.transform_frame_to_world(solution.q_commanded, "tool", deflected=True)
+            reached = kinematics.transform_frame_to_world(
+                solution.q_commanded, "tool", deflected=True
+            )
             assert max(_pose_error(reached, target)) < 1e-10
             assert solution.within_limits
         # the nearest branch is the configuration the target came from

@@ -18,9 +18,21 @@ from powerball_pin.measurement.recording import RecordingError
 from powerball_pin.model.model_file import ModelFileError
 
 
-@pytest.mark.parametrize("cls", [ModelFileError, RecordingError, DatasetError, DHTableError, OPWNotRepresentableError,
-                                 errors.IKError, errors.CalibrationError, errors.CanError, errors.ExportError,
-                                 errors.UnknownNameError])
+@pytest.mark.parametrize(
+    "cls",
+    [
+        ModelFileError,
+        RecordingError,
+        DatasetError,
+        DHTableError,
+        OPWNotRepresentableError,
+        errors.IKError,
+        errors.CalibrationError,
+        errors.CanError,
+        errors.ExportError,
+        errors.UnknownNameError,
+    ],
+)
 def test_every_user_error_is_a_powerball_error(cls):
     assert issubclass(cls, errors.PowerballError)
 
@@ -28,7 +40,9 @@ def test_every_user_error_is_a_powerball_error(cls):
 def test_the_existing_builtin_bases_are_kept():
     assert issubclass(ModelFileError, ValueError) and issubclass(errors.CanError, RuntimeError)
     assert issubclass(errors.UnknownNameError, KeyError)
-    assert str(errors.UnknownNameError("unknown frame 'x'")) == "unknown frame 'x'"  # not KeyError's quoted repr
+    assert (
+        str(errors.UnknownNameError("unknown frame 'x'")) == "unknown frame 'x'"
+    )  # not KeyError's quoted repr
 
 
 def test_unknown_frame_is_a_one_line_user_error(capsys):
@@ -50,7 +64,11 @@ def test_a_bug_is_not_reported_as_a_user_error(monkeypatch):
 
 
 def test_version_is_one_string():
-    result = subprocess.run([sys.executable, "-m", "powerball_pin", "--version"], capture_output=True, text=True,
-                            check=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "powerball_pin", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert result.stdout.strip() == f"powerball {powerball_pin.__version__}"
     assert metadata.version("powerball-pin") == powerball_pin.__version__

@@ -46,9 +46,12 @@ def test_json_reimports_to_the_same_model(nominal_model):
 def test_csv_header_names_units_and_rows(nominal_model):
     text = dh_csv_text(nominal_model)
     header = next(line for line in text.splitlines() if not line.startswith("#"))
-    # the embedded Powerball carries (estimated) link inertials, so the inertial columns follow the limits
-    assert header == ("joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s,"
-                      "mass_kg,com_x_m,com_y_m,com_z_m")
+    # the embedded Powerball carries (estimated) link inertials, so the inertial columns follow the
+    # limits
+    assert header == (
+        "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s,"
+        "mass_kg,com_x_m,com_y_m,com_z_m"
+    )
     geometric = dh_csv_text(nominal_model.with_inertials((None,) * 6))
     assert next(line for line in geometric.splitlines() if not line.startswith("#")) == (
         "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s")
@@ -61,8 +64,10 @@ def test_hand_written_csv_in_degrees_and_millimetres(nominal_model):
     lines = ["joint,theta_offset_deg,d_mm,a_mm,alpha_deg,lower_deg,upper_deg,velocity_deg_per_s"]
     degrees = [170, 110, 155, 170, 140, 170]
     for joint, limit in zip(nominal_model.joints, degrees, strict=True):
-        lines.append(f"{joint.name},{math.degrees(joint.theta_offset)},{joint.d * 1000},{joint.a * 1000},"
-                     f"{math.degrees(joint.alpha)},{-limit},{limit},72")
+        lines.append(
+            f"{joint.name},{math.degrees(joint.theta_offset)},{joint.d * 1000},{joint.a * 1000},"
+            f"{math.degrees(joint.alpha)},{-limit},{limit},72"
+        )
     model = model_from_dh_csv(text="\n".join(lines) + "\n")
     np.testing.assert_allclose(model.dh_table(), nominal_model.dh_table(), atol=1e-12)
     for a, b in zip(model.joint_limits(), nominal_model.joint_limits(), strict=True):
@@ -93,9 +98,16 @@ def test_physics_round_trips_through_csv_and_json(nominal_model, seed):
     from powerball_pin.model.robot_model import Inertial
 
     rng = np.random.default_rng(seed)
-    model = (perturbed_model(nominal_model, rng).with_betas([0, rng.uniform(-0.01, 0.01), 0, 0, 0, 0])
-             .with_compliances(rng.uniform(0, 2e-4, 6)).with_payload(Inertial(1.0 / 3.0, (0.0, 0.01, 0.1 / 7))))
-    for text, reader in ((dh_csv_text(model), model_from_dh_csv), (dh_json_text(model), model_from_dh_json)):
+    model = (
+        perturbed_model(nominal_model, rng)
+        .with_betas([0, rng.uniform(-0.01, 0.01), 0, 0, 0, 0])
+        .with_compliances(rng.uniform(0, 2e-4, 6))
+        .with_payload(Inertial(1.0 / 3.0, (0.0, 0.01, 0.1 / 7)))
+    )
+    for text, reader in (
+        (dh_csv_text(model), model_from_dh_csv),
+        (dh_json_text(model), model_from_dh_json),
+    ):
         again = reader(text=text)
         _assert_same_model(model, again)
         assert again.payload == model.payload
@@ -108,7 +120,9 @@ def test_physics_round_trips_through_csv_and_json(nominal_model, seed):
 
 def test_missing_limits_need_a_template(nominal_model):
     lines = ["joint,theta_offset_rad,d_m,a_m,alpha_rad"]
-    lines += [f"{j.name},{j.theta_offset!r},{j.d!r},{j.a!r},{j.alpha!r}" for j in nominal_model.joints]
+    lines += [
+        f"{j.name},{j.theta_offset!r},{j.d!r},{j.a!r},{j.alpha!r}" for j in nominal_model.joints
+    ]
     text = "\n".join(lines) + "\n"
     with pytest.raises(DHTableError, match="no joint limits"):
         model_from_dh_csv(text=text)
@@ -119,13 +133,37 @@ def test_missing_limits_need_a_template(nominal_model):
 @pytest.mark.parametrize(
     ("header", "row", "message"),
     [
-        ("joint,theta_offset,d_m,a_m,alpha_rad", "j1,0,0,0,0", "column 'theta_offset': has no unit"),
-        ("joint,theta_offset_rad,d_in,a_m,alpha_rad", "j1,0,0,0,0", "column 'd_in': unknown unit 'in'"),
+        (
+            "joint,theta_offset,d_m,a_m,alpha_rad",
+            "j1,0,0,0,0",
+            "column 'theta_offset': has no unit",
+        ),
+        (
+            "joint,theta_offset_rad,d_in,a_m,alpha_rad",
+            "j1,0,0,0,0",
+            "column 'd_in': unknown unit 'in'",
+        ),
         ("joint,theta_offset_rad,d_m,a_m", "j1,0,0,0", "missing alpha"),
-        ("joint,theta_offset_rad,d_m,a_m,alpha_rad", "j1,0,abc,0,0", "line 2, column d_m: expected a number"),
-        ("joint,theta_offset_rad,d_m,a_m,alpha_rad", "j1,0,nan,0,0", "line 2, column d_m: value must be finite"),
-        ("joint,theta_offset_rad,d_m,a_m,alpha_rad", "j1,0,0,0", "line 2: expected 5 columns, got 4"),
-        ("joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad", "j1,0,0,0,0,0", "limits need lower, upper"),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad",
+            "j1,0,abc,0,0",
+            "line 2, column d_m: expected a number",
+        ),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad",
+            "j1,0,nan,0,0",
+            "line 2, column d_m: value must be finite",
+        ),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad",
+            "j1,0,0,0",
+            "line 2: expected 5 columns, got 4",
+        ),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad",
+            "j1,0,0,0,0,0",
+            "limits need lower, upper",
+        ),
         ("name,theta_offset_rad", "j1,0", "must start with the column 'joint'"),
     ],
 )
@@ -140,7 +178,9 @@ def test_unreadable_file_is_a_clear_error(tmp_path):
 
 
 def test_path_and_text_are_explicit(tmp_path, nominal_model):
-    path = tmp_path / "one line.csv"  # a file name without a newline, text without one: no guessing either way
+    path = (
+        tmp_path / "one line.csv"
+    )  # a file name without a newline, text without one: no guessing either way
     path.write_text(dh_csv_text(nominal_model))
     _assert_same_model(model_from_dh_csv(str(path)), model_from_dh_csv(text=path.read_text()))
     with pytest.raises(TypeError, match=r"exactly one of path= .* or text="):

@@ -67,7 +67,9 @@ def test_mjcf_fk_equals_pinocchio_calibrated_with_frames_and_camera(nominal_mode
     camera_pose = transform_from_xyz_rpy([1.2, -0.4, 1.5], [0.3, -0.2, 2.0])
     path = tmp_path / "calibrated.xml"
     exported = write_mjcf(model, path, camera=CameraFrame(camera_pose, parent="world"))
-    mj_model = _check_against_pinocchio(model, path, ["flange", "tool", "marker_1"], count=1000, seed=3)
+    mj_model = _check_against_pinocchio(
+        model, path, ["flange", "tool", "marker_1"], count=1000, seed=3
+    )
     data = mujoco.MjData(mj_model)
     mujoco.mj_kinematics(mj_model, data)
     camera = mj_model.body("camera").id
@@ -95,23 +97,35 @@ def test_package_imports_and_reports_without_mujoco():
         "try:\n    e.mjcf_from_model(default_model())\n"
         "except PowerballError as error:\n    print('refused:', error)\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "refused: MJCF export needs the optional 'mjcf' extra: pip install 'powerball-pin[mjcf]'" in result.stdout
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert (
+        "refused: MJCF export needs the optional 'mjcf' extra: pip install 'powerball-pin[mjcf]'"
+        in result.stdout
+    )
 
 
 def test_mjcf_carries_beta_and_the_gravity_of_the_inertials(nominal_model, tmp_path):
-    """MuJoCo's own gravity (qfrc_bias at rest) equals ours on the exported inertials, with beta in the chain."""
+    """MuJoCo's own gravity (qfrc_bias at rest) equals ours on the exported inertials, with beta in
+    the chain."""
     from powerball_pin.model.gravity import gravity_torques
     from powerball_pin.model.robot_model import Inertial
 
-    model = (perturbed_model(nominal_model, np.random.default_rng(8)).with_betas([0, 0.01, -0.005, 0, 0, 0])
-             .with_payload(Inertial(1.5, (0.01, 0.0, 0.06))).with_compliances([0, 1e-4, 1e-4, 0, 0, 0]))
+    model = (
+        perturbed_model(nominal_model, np.random.default_rng(8))
+        .with_betas([0, 0.01, -0.005, 0, 0, 0])
+        .with_payload(Inertial(1.5, (0.01, 0.0, 0.06)))
+        .with_compliances([0, 1e-4, 1e-4, 0, 0, 0])
+    )
     path = tmp_path / "loaded.xml"
     exported = write_mjcf(model, path)
     mj_model = _check_against_pinocchio(model, path, ["flange", "tool"], count=300, seed=4)
     from powerball_pin.export.mjcf import BOUND_MASS
 
-    mj_model.body_mass[mj_model.body_mass == BOUND_MASS] = 0.0  # the 1 g placeholders of the massless frame bodies
+    mj_model.body_mass[mj_model.body_mass == BOUND_MASS] = (
+        0.0  # the 1 g placeholders of the massless frame bodies
+    )
     data = mujoco.MjData(mj_model)
     addresses = [mj_model.joint(name).qposadr[0] for name in model.joint_names]
     dofs = [mj_model.joint(name).dofadr[0] for name in model.joint_names]
@@ -120,6 +134,8 @@ def test_mjcf_carries_beta_and_the_gravity_of_the_inertials(nominal_model, tmp_p
         data.qpos[addresses] = q
         data.qvel[:] = 0.0
         mujoco.mj_forward(mj_model, data)
-        np.testing.assert_allclose(data.qfrc_bias[dofs], gravity_torques(model, q), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            data.qfrc_bias[dofs], gravity_torques(model, q), rtol=0, atol=1e-9
+        )
     assert any("masses and centres of mass are the model's" in note for note in exported.notes)
     assert any("compliances (rad/Nm) are not carried" in note for note in exported.notes)

@@ -46,13 +46,17 @@ def test_dh_transform_is_eq_4_1():
     rz, rx = np.eye(4), np.eye(4)
     rz[:3, :3] = rotation_z(theta)
     rx[:3, :3] = rotation_x(alpha)
-    np.testing.assert_allclose(dh_transform(theta, d, a, alpha), rz @ translation_z @ translation_x @ rx, atol=1e-15)
+    np.testing.assert_allclose(
+        dh_transform(theta, d, a, alpha), rz @ translation_z @ translation_x @ rx, atol=1e-15
+    )
 
 
 def test_thesis_table_4_2_example(nominal_model):
     """Table 4.2 angles give the 0T6 printed under it (mm there; angles rounded to 3 decimals)."""
     q = [-1.950, -0.717, -2.081, 2.575, 1.634, 0.938]
-    thesis_rotation = np.array([[-0.834, -0.118, -0.538], [-0.200, 0.975, 0.095], [0.514, 0.187, -0.837]])
+    thesis_rotation = np.array(
+        [[-0.834, -0.118, -0.538], [-0.200, 0.975, 0.095], [0.514, 0.187, -0.837]]
+    )
     thesis_position_mm = np.array([-65.739, -56.379, 468.762])
     pose = Kinematics(nominal_model).transform_frame_to_world(q)
     np.testing.assert_allclose(pose[:3, :3], thesis_rotation, atol=2e-3)
@@ -88,7 +92,11 @@ def _numerical_twist(kinematics, q, frame, step=1e-6):
         plus = kinematics.transform_frame_to_world(q + dq, frame)
         minus = kinematics.transform_frame_to_world(q - dq, frame)
         jacobian[:3, j] = (plus[:3, 3] - minus[:3, 3]) / (2 * step)
-        rotation_rate = (plus[:3, :3] - minus[:3, :3]) / (2 * step) @ kinematics.transform_frame_to_world(q, frame)[:3, :3].T
+        rotation_rate = (
+            (plus[:3, :3] - minus[:3, :3])
+            / (2 * step)
+            @ kinematics.transform_frame_to_world(q, frame)[:3, :3].T
+        )
         jacobian[3:, j] = [rotation_rate[2, 1], rotation_rate[0, 2], rotation_rate[1, 0]]
     return jacobian
 

@@ -1,4 +1,5 @@
-"""Issue 15, input part: hostile model files, dataset.json and CSV logs give one short line and exit 2.
+"""Issue 15, input part: hostile model files, dataset.json and CSV logs give one short line and exit
+2.
 
 Work is bounded by input size, not by the clock: the YAML loader's expanded-node
 count is at most ``max(MIN_NODE_BUDGET, NODES_PER_BYTE * bytes)`` and every error
@@ -24,7 +25,12 @@ from powerball_pin.measurement.dataset import DatasetError, load_dataset
 from powerball_pin.measurement.recording import RecordingError, read_joint_log, read_tracker_log
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.model import input_limits
-from powerball_pin.model.model_file import ModelFileError, default_model, model_from_yaml, model_to_yaml
+from powerball_pin.model.model_file import (
+    ModelFileError,
+    default_model,
+    model_from_yaml,
+    model_to_yaml,
+)
 
 MAX_MESSAGE = 400
 BASE = model_to_yaml(default_model())
@@ -42,7 +48,9 @@ def error_of(text: str) -> str:
     with pytest.raises(ModelFileError) as error:
         model_from_yaml(text, "hostile.yaml")
     message = str(error.value)
-    assert message.startswith("hostile.yaml: ") and len(message) < MAX_MESSAGE and "\n" not in message, message
+    assert (
+        message.startswith("hostile.yaml: ") and len(message) < MAX_MESSAGE and "\n" not in message
+    ), message
     return message
 
 
@@ -59,24 +67,39 @@ class CountingLoader:
         monkeypatch.setattr(input_limits._LimitedLoader, "compose_node", counting)
 
 
-@pytest.mark.parametrize("text, expected", [
-    (alias_bomb(), "expands to more than"),
-    (BASE.replace("name:", "x: " + "[" * 5000 + "]" * 5000 + "\nname:", 1), "nest"),
-    (BASE.replace("name:", "x: " + "[" * 100 + "]" * 100 + "\nname:", 1), "nested more than 64 levels"),
-    (BASE + "name: twice\n", "duplicate key 'name'"),
-    (BASE.replace("d: 0.205", "d: " + "9" * 400, 1), "far too large"),
-    (BASE.replace("d: 0.205", "d: '" + "9" * 400 + " mm'", 1), "joints[0].d"),
-    (BASE.replace("d: 0.205", "d: [" + ", ".join(["1"] * 5000) + "]", 1), "joints[0].d: expected a number"),
-    (BASE.replace("name: joint_1", "name: flange", 1), "'flange' is reserved"),
-    (BASE + "frames:\n  link_1: {xyz: [0, 0, 0.1]}\n", "'link_1' is reserved"),
-    (BASE + "frames:\n  tool0: {xyz: [0, 0, 0.1]}\n", "'tool0' is reserved"),
-    (BASE.replace("name: schunk_powerball_lwa4p", 'name: "arm\\nhas_acceleration_limits: true"', 1),
-     "one line of at most"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (alias_bomb(), "expands to more than"),
+        (BASE.replace("name:", "x: " + "[" * 5000 + "]" * 5000 + "\nname:", 1), "nest"),
+        (
+            BASE.replace("name:", "x: " + "[" * 100 + "]" * 100 + "\nname:", 1),
+            "nested more than 64 levels",
+        ),
+        (BASE + "name: twice\n", "duplicate key 'name'"),
+        (BASE.replace("d: 0.205", "d: " + "9" * 400, 1), "far too large"),
+        (BASE.replace("d: 0.205", "d: '" + "9" * 400 + " mm'", 1), "joints[0].d"),
+        (
+            BASE.replace("d: 0.205", "d: [" + ", ".join(["1"] * 5000) + "]", 1),
+            "joints[0].d: expected a number",
+        ),
+        (BASE.replace("name: joint_1", "name: flange", 1), "'flange' is reserved"),
+        (BASE + "frames:\n  link_1: {xyz: [0, 0, 0.1]}\n", "'link_1' is reserved"),
+        (BASE + "frames:\n  tool0: {xyz: [0, 0, 0.1]}\n", "'tool0' is reserved"),
+        (
+            BASE.replace(
+                "name: schunk_powerball_lwa4p", 'name: "arm\\nhas_acceleration_limits: true"', 1
+            ),
+            "one line of at most",
+        ),
+    ],
+)
 def test_hostile_model_files_give_one_short_line(text, expected, monkeypatch):
     counter = CountingLoader(monkeypatch)
     assert expected in error_of(text)
-    assert counter.nodes <= 2 * len(text) + 100  # linear in the input, however it is nested or aliased
+    assert (
+        counter.nodes <= 2 * len(text) + 100
+    )  # linear in the input, however it is nested or aliased
 
 
 def test_the_alias_bomb_is_refused_within_a_budget_linear_in_its_size(monkeypatch):
@@ -98,8 +121,10 @@ def test_non_utf8_and_bom_model_files(tmp_path, capsys):
 
 
 def test_many_frames_parse_in_linear_work(monkeypatch):
-    frames = "".join(f"  f{i}: {{parent: {'flange' if i == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
-                     for i in range(2000))
+    frames = "".join(
+        f"  f{i}: {{parent: {'flange' if i == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
+        for i in range(2000)
+    )
     model = model_from_yaml(BASE + "frames:\n" + frames, "frames.yaml")
     assert len(model.frames) == 2000 and model.frames[-1].parent == "f1998"
 
@@ -156,10 +181,42 @@ def test_csv_header_with_a_byte_order_mark_is_read(dataset_dir, tmp_path):
 
 
 # --- fuzz -------------------------------------------------------------------------------------
-YAML_PIECES = st.sampled_from(["&a ", "*a", "[", "]", "{", "}", ":", "- ", "\n", "  ", "'", '"', "#",
-                               "!!python/object ",
-                               "<<: *a", "1e400", "9" * 40, "-pi/2", "170 deg", "\ufeff", "\x00", "name", "frames",
-                               "joints", "parent: flange", ",", "? ", "|", ">", "%YAML 1.1\n", "---\n", "..."])
+YAML_PIECES = st.sampled_from(
+    [
+        "&a ",
+        "*a",
+        "[",
+        "]",
+        "{",
+        "}",
+        ":",
+        "- ",
+        "\n",
+        "  ",
+        "'",
+        '"',
+        "#",
+        "!!python/object ",
+        "<<: *a",
+        "1e400",
+        "9" * 40,
+        "-pi/2",
+        "170 deg",
+        "\ufeff",
+        "\x00",
+        "name",
+        "frames",
+        "joints",
+        "parent: flange",
+        ",",
+        "? ",
+        "|",
+        ">",
+        "%YAML 1.1\n",
+        "---\n",
+        "...",
+    ]
+)
 
 
 @st.composite
@@ -193,8 +250,29 @@ def test_fuzzed_model_files_give_a_model_or_one_short_error(text):
     assert nodes <= 2 * len(text.encode()) + 100
 
 
-CSV_PIECES = st.sampled_from([",", "\n", "\r\n", "#", '"', "timestamp_ns", "q1", "nan", "inf", "-", "1e400",
-                              "9" * 30, "\ufeff", "\x00", " ", "m1_x", ",,,", "0.5", "123456789012345678901234"])
+CSV_PIECES = st.sampled_from(
+    [
+        ",",
+        "\n",
+        "\r\n",
+        "#",
+        '"',
+        "timestamp_ns",
+        "q1",
+        "nan",
+        "inf",
+        "-",
+        "1e400",
+        "9" * 30,
+        "\ufeff",
+        "\x00",
+        " ",
+        "m1_x",
+        ",,,",
+        "0.5",
+        "123456789012345678901234",
+    ]
+)
 
 
 @st.composite
@@ -214,7 +292,9 @@ TRACKER_CSV = "timestamp_ns,m1_x,m1_y,m1_z,m2_x,m2_y,m2_z\n" + "".join(
     f"{1000 + 10 * i},0.1,0.2,1.5,0.2,0.1,1.4\n" for i in range(8))
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(st.data())
 def test_fuzzed_csv_logs_give_a_log_or_one_short_error(tmp_path, data):
     for original, reader in ((JOINTS_CSV, read_joint_log), (TRACKER_CSV, read_tracker_log)):
@@ -236,11 +316,16 @@ def test_yaml_still_reads_what_it_should():
 
 
 # --- CLI arguments and output ------------------------------------------------------------------
-@pytest.mark.parametrize("argv, expected", [
-    (["simulate", "-o", "never-written", "--joint-rate", "1e9"], "would need about"),
-    (["simulate", "-o", "never-written", "--markers", "100000"], "would need about"),
-])
-def test_huge_simulations_are_refused_before_allocating(argv, expected, tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["simulate", "-o", "never-written", "--joint-rate", "1e9"], "would need about"),
+        (["simulate", "-o", "never-written", "--markers", "100000"], "would need about"),
+    ],
+)
+def test_huge_simulations_are_refused_before_allocating(
+    argv, expected, tmp_path, capsys, monkeypatch
+):
     from powerball_pin.measurement import simulator
 
     def no_simulation(*args, **kwargs):
@@ -249,10 +334,30 @@ def test_huge_simulations_are_refused_before_allocating(argv, expected, tmp_path
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert expected in err and err.count("\n") == 1 and not (tmp_path / "never-written").exists(), err
+    assert expected in err and err.count("\n") == 1 and not (tmp_path / "never-written").exists(), (
+        err
+    )
 
 
-POSE = ["--matrix", "1", "0", "0", "0.3", "0", "1", "0", "0", "0", "0", "1", "0.5", "0", "0", "0", "1"]
+POSE = [
+    "--matrix",
+    "1",
+    "0",
+    "0",
+    "0.3",
+    "0",
+    "1",
+    "0",
+    "0",
+    "0",
+    "0",
+    "1",
+    "0.5",
+    "0",
+    "0",
+    "0",
+    "1",
+]
 
 
 @pytest.mark.parametrize("block", [[0.0] * 9, [5, 0, 0, 0, 5, 0, 0, 0, 5]])
@@ -260,7 +365,24 @@ def test_orthonormalize_refuses_a_block_that_is_not_a_rounded_rotation(block, ca
     matrix = [str(v) for v in ([*block[0:3], 0.3, *block[3:6], 0.0, *block[6:9], 0.5, 0, 0, 0, 1])]
     assert main(["ik", "--matrix", *matrix, "--orthonormalize"]) == 2
     assert "not a rounded rotation" in capsys.readouterr().err
-    rounded = ["0.9999", "0", "0", "0.3", "0", "1.0001", "0", "0", "0", "0", "1", "0.5", "0", "0", "0", "1"]
+    rounded = [
+        "0.9999",
+        "0",
+        "0",
+        "0.3",
+        "0",
+        "1.0001",
+        "0",
+        "0",
+        "0",
+        "0",
+        "1",
+        "0.5",
+        "0",
+        "0",
+        "0",
+        "1",
+    ]
     assert main(["ik", "--matrix", *rounded, "--orthonormalize", "--json"]) in (0, 1)
 
 
@@ -275,10 +397,16 @@ def test_a_closed_pipe_ends_quietly():
     import subprocess
     import sys
 
-    command = (f"import sys; sys.argv = ['powerball', 'ik', *{POSE!r}, '--json']; "
-               "from powerball_pin.cli import main; sys.exit(main())")
-    reader = subprocess.Popen([sys.executable, "-c", command], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              cwd=Path(__file__).parent.parent)
+    command = (
+        f"import sys; sys.argv = ['powerball', 'ik', *{POSE!r}, '--json']; "
+        "from powerball_pin.cli import main; sys.exit(main())"
+    )
+    reader = subprocess.Popen(
+        [sys.executable, "-c", command],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=Path(__file__).parent.parent,
+    )
     reader.stdout.close()  # like `| head -c0`: nobody reads
     _, err = reader.communicate(timeout=120)
     assert reader.returncode == 141 and b"Traceback" not in err and b"error" not in err, err

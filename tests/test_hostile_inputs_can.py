@@ -1,4 +1,5 @@
-"""Issue 15, CAN part: limits that cannot undo each other, out-of-limit enable, signals, bus-off, early checks.
+"""Issue 15, CAN part: limits that cannot undo each other, out-of-limit enable, signals, bus-off,
+early checks.
 
 All on the simulated arm (python-can's virtual bus, one channel per test). The
 velocity assertions use the simulation's own record of the true joint positions
@@ -43,7 +44,8 @@ def channel(request):
 
 
 def model_with(lower_1_deg: float | None = None, velocity_deg_s: float = 72.0):
-    """The nominal Powerball with ``velocity_deg_s`` on every joint and joint 1's lower limit moved."""
+    """The nominal Powerball with ``velocity_deg_s`` on every joint and joint 1's lower limit moved.
+    """
     model = default_model()
     joints = [dataclasses.replace(j, velocity=math.radians(velocity_deg_s)) for j in model.joints]
     if lower_1_deg is not None:
@@ -52,7 +54,8 @@ def model_with(lower_1_deg: float | None = None, velocity_deg_s: float = 72.0):
 
 
 def window_speeds(truth: list[tuple[int, np.ndarray]], window_s: float = 0.05) -> np.ndarray:
-    """Mean joint speeds (rad/s) over consecutive windows of at least ``window_s`` of the simulation's truth."""
+    """Mean joint speeds (rad/s) over consecutive windows of at least ``window_s`` of the
+    simulation's truth."""
     t = np.array([stamp for stamp, _ in truth]) * 1e-9
     q = np.array([positions for _, positions in truth])
     speeds, start = [], 0
@@ -64,8 +67,12 @@ def window_speeds(truth: list[tuple[int, np.ndarray]], window_s: float = 0.05) -
 
 
 # --- the limiter alone -----------------------------------------------------------------------
-limits = SetpointLimiter(lower=np.radians([-170.0, 25.0]), upper=np.radians([170.0, 90.0]),
-                         velocity=np.radians([72.0, 72.0]), acceleration=np.radians([1440.0, 1440.0]))
+limits = SetpointLimiter(
+    lower=np.radians([-170.0, 25.0]),
+    upper=np.radians([170.0, 90.0]),
+    velocity=np.radians([72.0, 72.0]),
+    acceleration=np.radians([1440.0, 1440.0]),
+)
 
 
 @settings(max_examples=60, deadline=None)
@@ -82,8 +89,10 @@ def test_every_limited_setpoint_obeys_position_velocity_and_acceleration(wishes,
         # position: inside stays inside; outside never moves further out
         lo, hi = np.minimum(limits.lower, state.setpoint), np.maximum(limits.upper, state.setpoint)
         assert np.all((new.setpoint >= lo - 1e-12) & (new.setpoint <= hi + 1e-12))
-        assert np.all(~inside_before | ((new.setpoint >= limits.lower - 1e-12) & (new.setpoint <= limits.upper
-                                                                                 + 1e-12)))
+        assert np.all(
+            ~inside_before
+            | ((new.setpoint >= limits.lower - 1e-12) & (new.setpoint <= limits.upper + 1e-12))
+        )
         state = new
 
 
@@ -112,9 +121,13 @@ def test_from_outside_the_limits_the_limiter_neither_yanks_back_nor_lets_it_go_f
 # --- the arm on the simulated bus ------------------------------------------------------------
 def test_enabling_an_arm_outside_its_limits_is_refused_naming_the_joint(channel):
     model = model_with(lower_1_deg=25.0)
-    with SimulatedArm(channel=channel) as sim, Arm(model, ArmConfig(interface="virtual", channel=channel,
-                                                                    **RELAXED)) as arm:
-        with pytest.raises(OutOfLimitsError, match=r"joint_1 at 0.00 deg is outside its limits \[25.00"):
+    with (
+        SimulatedArm(channel=channel) as sim,
+        Arm(model, ArmConfig(interface="virtual", channel=channel, **RELAXED)) as arm,
+    ):
+        with pytest.raises(
+            OutOfLimitsError, match=r"joint_1 at 0.00 deg is outside its limits \[25.00"
+        ):
             arm.enable()
         assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
         assert all(DriveState.OPERATION_ENABLED not in [s for _, s in sim.drive(n).state_history]
@@ -134,34 +147,70 @@ def test_recovery_enable_moves_back_inside_below_the_velocity_limit(channel):
     assert q[0] == pytest.approx(math.radians(25.0), abs=math.radians(0.3))
     speeds = window_speeds(truth)
     peak = speeds[:, 0].max()
-    assert 0.1 * v_max < peak <= v_max, math.degrees(peak)  # it moved, and never faster than the limit
+    assert 0.1 * v_max < peak <= v_max, math.degrees(
+        peak
+    )  # it moved, and never faster than the limit
     assert np.all(speeds[:, 1:] < math.radians(0.5))  # the other joints stayed
 
 
-def test_cli_run_sequence_with_the_pose_outside_the_model_refuses_with_one_line(channel, tmp_path, capsys,
-                                                                                 monkeypatch):
+def test_cli_run_sequence_with_the_pose_outside_the_model_refuses_with_one_line(
+    channel, tmp_path, capsys, monkeypatch
+):
     model_file = tmp_path / "fast.yaml"
-    save_model(model_with(velocity_deg_s=180.0), model_file, "nominal limits, joint 1 within +-170 deg")
+    save_model(
+        model_with(velocity_deg_s=180.0), model_file, "nominal limits, joint 1 within +-170 deg"
+    )
     capture = _Capture(monkeypatch, initial_positions=np.radians([175.0, 0, 0, 0, 0, 0]))
     record = tmp_path / "joints.csv"
-    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--model", str(model_file),
-                 "--record", str(record), "--amplitude-scale", "0.1", "--dwell", "0.1"])
+    code = main(
+        [
+            "arm",
+            "run-sequence",
+            "--interface",
+            "virtual",
+            "--channel",
+            channel,
+            "--model",
+            str(model_file),
+            "--record",
+            str(record),
+            "--amplitude-scale",
+            "0.1",
+            "--dwell",
+            "0.1",
+        ]
+    )
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.startswith("powerball arm: error")]
-    assert code == 2 and len(lines) == 1 and "joint_1 at 175.00 deg is outside its limits" in lines[0], err
+    assert (
+        code == 2 and len(lines) == 1 and "joint_1 at 175.00 deg is outside its limits" in lines[0]
+    ), err
     assert not record.exists()
     sim = capture.instances[0]
-    assert all(DriveState.OPERATION_ENABLED not in [s for _, s in sim.drive(n).state_history] for n in sim.node_ids)
+    assert all(
+        DriveState.OPERATION_ENABLED not in [s for _, s in sim.drive(n).state_history]
+        for n in sim.node_ids
+    )
 
 
-@pytest.mark.parametrize("flag, value, message", [
-    ("--dwell", "1e9", "--dwell must be in"), ("--feedback-limit", "1e9", "feedback limit"),
-    ("--bitrate", "-5", "bit rate"), ("--velocity-scale", "3", "--velocity-scale must be in")])
-def test_out_of_range_arguments_are_refused_before_the_bus_is_touched(flag, value, message, capsys, monkeypatch):
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--dwell", "1e9", "--dwell must be in"),
+        ("--feedback-limit", "1e9", "feedback limit"),
+        ("--bitrate", "-5", "bit rate"),
+        ("--velocity-scale", "3", "--velocity-scale must be in"),
+    ],
+)
+def test_out_of_range_arguments_are_refused_before_the_bus_is_touched(
+    flag, value, message, capsys, monkeypatch
+):
     def no_bus(*args, **kwargs):
         raise AssertionError("the bus was touched")
     monkeypatch.setattr(simulated_arm.SimulatedArm, "start", no_bus)
-    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", "unused", flag, value])
+    code = main(
+        ["arm", "run-sequence", "--interface", "virtual", "--channel", "unused", flag, value]
+    )
     err = capsys.readouterr().err
     assert code == 2 and message in err and err.count("\n") == 1, err
 
@@ -197,14 +246,30 @@ def test_sigterm_and_sighup_quick_stop_like_ctrl_c(signum, channel, tmp_path, ca
 
     def enable_then_signal(self, recover=False):
         original_enable(self, recover)
-        signal.setitimer(signal.ITIMER_REAL, 0.3)  # SIGALRM -> the signal under test, in the main thread
+        signal.setitimer(
+            signal.ITIMER_REAL, 0.3
+        )  # SIGALRM -> the signal under test, in the main thread
 
     monkeypatch.setattr(Arm, "enable", enable_then_signal)
     previous = signal.signal(signal.SIGALRM, lambda *_: signal.raise_signal(signum))
     try:
         record = tmp_path / "joints.csv"
-        code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--feedback-limit", "0.5",
-                     "--record", str(record), "--dwell", "0.5"])
+        code = main(
+            [
+                "arm",
+                "run-sequence",
+                "--interface",
+                "virtual",
+                "--channel",
+                channel,
+                "--feedback-limit",
+                "0.5",
+                "--record",
+                str(record),
+                "--dwell",
+                "0.5",
+            ]
+        )
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
@@ -217,7 +282,10 @@ def test_sigterm_and_sighup_quick_stop_like_ctrl_c(signum, channel, tmp_path, ca
 
 def test_two_interrupts_during_close_cannot_cut_it_short(channel):
     with SimulatedArm(channel=channel) as sim:
-        arm = Arm(model_with(velocity_deg_s=180.0), ArmConfig(interface="virtual", channel=channel, **RELAXED))
+        arm = Arm(
+            model_with(velocity_deg_s=180.0),
+            ArmConfig(interface="virtual", channel=channel, **RELAXED),
+        )
         arm.open()
         arm.enable()
         original_disable = arm.disable
@@ -235,9 +303,12 @@ def test_two_interrupts_during_close_cannot_cut_it_short(channel):
         assert all(state is not DriveState.OPERATION_ENABLED for state in sim.states().values())
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # python-can's heartbeat
-def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording(channel, tmp_path, capsys,
-                                                                                    monkeypatch, caplog):
+@pytest.mark.filterwarnings(
+    "ignore::pytest.PytestUnhandledThreadExceptionWarning"
+)  # python-can's heartbeat
+def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording(
+    channel, tmp_path, capsys, monkeypatch, caplog
+):
     original_enable = Arm.enable
 
     def enable_then_bus_off(self, recover=False):
@@ -251,8 +322,22 @@ def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording
 
     monkeypatch.setattr(Arm, "enable", enable_then_bus_off)
     record = tmp_path / "joints.csv"
-    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel, "--feedback-limit", "0.5",
-                 "--record", str(record), "--dwell", "0.3"])
+    code = main(
+        [
+            "arm",
+            "run-sequence",
+            "--interface",
+            "virtual",
+            "--channel",
+            channel,
+            "--feedback-limit",
+            "0.5",
+            "--record",
+            str(record),
+            "--dwell",
+            "0.3",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2, err
     lines = [line for line in err.splitlines() if line.startswith("powerball arm: error")]
@@ -267,17 +352,25 @@ def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording
 
 def test_after_a_stall_the_setpoint_catches_up_without_overshooting_its_wish():
     dt = 0.01
-    move = ProfileMove([0.0], [0.3], velocity_limits=[math.radians(60.0)], acceleration_limits=[math.radians(1200)])
-    wish_path = move.sample(np.arange(0.0, move.duration + 0.5, dt))[0][:, 0]  # a feasible move ending at 0.3 rad
+    move = ProfileMove(
+        [0.0], [0.3], velocity_limits=[math.radians(60.0)], acceleration_limits=[math.radians(1200)]
+    )
+    wish_path = move.sample(np.arange(0.0, move.duration + 0.5, dt))[0][
+        :, 0
+    ]  # a feasible move ending at 0.3 rad
     state = LimiterState.at_rest([0.0, math.radians(30.0)])
     q = []
     for k, wish in enumerate(wish_path):
         if 30 <= k < 45:
-            continue  # the loop stalled for 150 ms while the move slowed down: the wish is far ahead, nearly still
+            # the loop stalled for 150 ms while the move slowed down: the wish is far ahead and
+            # nearly still
+            continue
         state = limits.limit(np.array([wish, math.radians(30.0)]), state, dt)
         q.append(state.setpoint[0])
     assert max(q) <= 0.3 + 1e-9 and q[-1] == pytest.approx(0.3, abs=1e-9)
-    steady = LimiterState.at_rest([0.0, math.radians(30.0)])  # a followed trajectory is not changed at all
+    steady = LimiterState.at_rest(
+        [0.0, math.radians(30.0)]
+    )  # a followed trajectory is not changed at all
     for wish in wish_path:
         steady = limits.limit(np.array([wish, math.radians(30.0)]), steady, dt)
         assert steady.setpoint[0] == pytest.approx(wish, abs=1e-12)
@@ -289,13 +382,24 @@ def test_a_late_cycle_cannot_command_a_step_longer_than_one_period_at_the_veloci
     from powerball_pin.can.sync_loop import SyncLoop, TrajectorySource
 
     period = 0.01
-    move = ProfileMove([0.0, math.radians(30.0)], [1.0, math.radians(30.0)], velocity_limits=limits.velocity)
-    loop = SyncLoop(network=None, drives=[], limiter=limits, period_s=period, recorder=None,
-                    supervisor=SimpleNamespace(fault=None), on_clamp=lambda *args: None)
+    move = ProfileMove(
+        [0.0, math.radians(30.0)], [1.0, math.radians(30.0)], velocity_limits=limits.velocity
+    )
+    loop = SyncLoop(
+        network=None,
+        drives=[],
+        limiter=limits,
+        period_s=period,
+        recorder=None,
+        supervisor=SimpleNamespace(fault=None),
+        on_clamp=lambda *args: None,
+    )
     loop.hold_at([0.0, math.radians(30.0)])
     loop.set_source(TrajectorySource(move, start=0.0))
     now, previous = 0.0, loop.setpoint
-    for dt in [period] * 20 + [3 * period] * 10 + [period] * 20:  # the host stalls: 30 ms between cycles
+    for dt in (
+        [period] * 20 + [3 * period] * 10 + [period] * 20
+    ):  # the host stalls: 30 ms between cycles
         now += dt
         setpoint = loop._next_setpoint(now, dt)
         # the drive spreads each step over its interpolation period (0x60C2 = the SYNC period)
@@ -303,7 +407,9 @@ def test_a_late_cycle_cannot_command_a_step_longer_than_one_period_at_the_veloci
         previous = setpoint
 
 
-def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_name(channel, tmp_path):
+def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_name(
+    channel, tmp_path
+):
     import subprocess
     import sys
     import warnings
@@ -312,9 +418,26 @@ def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_
     record = tmp_path / "joints.csv"
     partial = tmp_path / "joints.csv.partial"
     command = subprocess.Popen(
-        [sys.executable, "-m", "powerball_pin", "arm", "run-sequence", "--interface", "virtual", "--channel", channel,
-         "--feedback-limit", "0.5", "--record", str(record), "--quiet"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=Path(__file__).parent.parent)
+        [
+            sys.executable,
+            "-m",
+            "powerball_pin",
+            "arm",
+            "run-sequence",
+            "--interface",
+            "virtual",
+            "--channel",
+            channel,
+            "--feedback-limit",
+            "0.5",
+            "--record",
+            str(record),
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=Path(__file__).parent.parent,
+    )
     try:
         deadline = time.monotonic() + 120  # only bounds a broken build
         while time.monotonic() < deadline and command.poll() is None and (
@@ -340,6 +463,8 @@ def test_held_signals_are_delivered_after_the_clean_up():
         signal.raise_signal(signal.SIGINT)
         signal.raise_signal(signal.SIGINT)
         assert pending == [signal.SIGINT, signal.SIGINT]  # held: this line still runs
-    with deferred_interrupts(deliver=False) as pending:  # an exception is already on its way out: logged only
+    with deferred_interrupts(
+        deliver=False
+    ) as pending:  # an exception is already on its way out: logged only
         signal.raise_signal(signal.SIGINT)
     assert pending == [signal.SIGINT]

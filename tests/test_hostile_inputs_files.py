@@ -1,4 +1,5 @@
-"""Issue 15, file part: outputs appear whole or not at all, never over their inputs; one output-directory policy.
+"""Issue 15, file part: outputs appear whole or not at all, never over their inputs; one
+output-directory policy.
 
 Disk-full and plotting failures are injected by replacing the writer at the
 point it writes (``numpy.savez_compressed`` writes half its bytes and then fails
@@ -15,7 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from powerball_pin.atomic_output import OutputError, atomic_file, output_directory, write_text_atomic
+from powerball_pin.atomic_output import (
+    OutputError,
+    atomic_file,
+    output_directory,
+    write_text_atomic,
+)
 from powerball_pin.cli import main
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.model.model_file import load_model, save_model
@@ -30,11 +36,19 @@ def dataset(tmp_path_factory) -> Path:
 
 def leftovers(directory: Path) -> list[str]:
     """Temporary files or directories of the atomic writers left in ``directory``."""
-    return sorted(p.name for p in directory.iterdir() if p.name.startswith(".") and p.suffix in (".tmp", ".old"))
+    return sorted(
+        p.name
+        for p in directory.iterdir()
+        if p.name.startswith(".") and p.suffix in (".tmp", ".old")
+    )
 
 
 def snapshot(directory: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(directory)): p.read_bytes()
+        for p in sorted(directory.rglob("*"))
+        if p.is_file()
+    }
 
 
 # --- the module alone --------------------------------------------------------------------------
@@ -69,14 +83,18 @@ def test_non_empty_directories_and_directories_holding_inputs_are_refused(tmp_pa
     (out / "joints.csv").write_text("mine")
     with pytest.raises(OutputError, match=r"not empty.*--force"), output_directory(out):
         pass
-    with pytest.raises(OutputError, match="holds the input"), output_directory(out, force=True,
-                                                                             inputs=[out / "joints.csv"]):
+    with (
+        pytest.raises(OutputError, match="holds the input"),
+        output_directory(out, force=True, inputs=[out / "joints.csv"]),
+    ):
         pass
     assert (out / "joints.csv").read_text() == "mine"
 
 
 # --- the commands ------------------------------------------------------------------------------
-def test_calibrate_on_a_full_disk_writes_nothing_and_names_the_file(dataset, tmp_path, capsys, monkeypatch):
+def test_calibrate_on_a_full_disk_writes_nothing_and_names_the_file(
+    dataset, tmp_path, capsys, monkeypatch
+):
     real = np.savez_compressed
 
     def full_disk(file, **arrays):
@@ -89,11 +107,17 @@ def test_calibrate_on_a_full_disk_writes_nothing_and_names_the_file(dataset, tmp
     out = tmp_path / "out"
     code = main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--no-plots"])
     err = capsys.readouterr().err
-    assert code == 2 and "samples.npz" in err and "No space left" in err and err.count("\n") == 1, err
-    assert not out.exists() and leftovers(tmp_path) == []  # no model file or URDF that looks like success
+    assert code == 2 and "samples.npz" in err and "No space left" in err and err.count("\n") == 1, (
+        err
+    )
+    assert (
+        not out.exists() and leftovers(tmp_path) == []
+    )  # no model file or URDF that looks like success
 
 
-def test_calibrate_with_failing_plots_leaves_the_previous_run_untouched(dataset, tmp_path, capsys, monkeypatch):
+def test_calibrate_with_failing_plots_leaves_the_previous_run_untouched(
+    dataset, tmp_path, capsys, monkeypatch
+):
     out = tmp_path / "out"
     assert main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--no-plots"]) == 0
     before = snapshot(out)
@@ -103,7 +127,9 @@ def test_calibrate_with_failing_plots_leaves_the_previous_run_untouched(dataset,
         raise OSError(errno.EIO, "plot backend failed", str(out / "per_axis.png"))
 
     monkeypatch.setattr(plots, "write_plots", broken)
-    code = main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--force", "--holdout", "0.3"])
+    code = main(
+        ["calibrate", str(dataset), "-o", str(out), "--quiet", "--force", "--holdout", "0.3"]
+    )
     capsys.readouterr()
     assert code == 2
     assert snapshot(out) == before and leftovers(tmp_path) == []  # old report beside no new model
@@ -135,7 +161,9 @@ def test_view_calibration_html_onto_the_model_file_is_refused(dataset, tmp_path,
     out = tmp_path / "calibration"
     assert main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--no-plots"]) == 0
     model = (out / "model_calibrated.yaml").read_bytes()
-    assert main(["view", "calibration", str(out), "--html", str(out / "model_calibrated.yaml")]) == 2
+    assert (
+        main(["view", "calibration", str(out), "--html", str(out / "model_calibrated.yaml")]) == 2
+    )
     assert "refusing to overwrite the input" in capsys.readouterr().err
     assert (out / "model_calibrated.yaml").read_bytes() == model
 
@@ -157,7 +185,9 @@ def test_ros_package_force_does_not_write_through_symlinks(tmp_path, capsys):
     package.mkdir()
     (package / "package.xml").symlink_to(outside)
     (package / "urdf").symlink_to(tmp_path)
-    assert main(["export", "ros-package", "-o", str(package), "--force"]) == 0, capsys.readouterr().err
+    assert main(["export", "ros-package", "-o", str(package), "--force"]) == 0, (
+        capsys.readouterr().err
+    )
     assert outside.read_text() == "precious"
     assert not (package / "package.xml").is_symlink() and not (package / "urdf").is_symlink()
     assert "<package" in (package / "package.xml").read_text()
@@ -176,11 +206,19 @@ def test_a_model_name_with_a_newline_injects_nothing_into_generated_files():
     from powerball_pin.export.opw import opw_parameters, opw_yaml
     from powerball_pin.export.ros_package import dh_parameters_yaml, joint_limits_yaml
 
-    hostile = dataclasses.replace(load_model(None), name="arm\nhas_acceleration_limits: true\r\n# x")
+    hostile = dataclasses.replace(
+        load_model(None), name="arm\nhas_acceleration_limits: true\r\n# x"
+    )
     limits = yaml.safe_load(joint_limits_yaml(hostile))
-    assert set(limits) == {"default_velocity_scaling_factor", "default_acceleration_scaling_factor", "joint_limits"}
+    assert set(limits) == {
+        "default_velocity_scaling_factor",
+        "default_acceleration_scaling_factor",
+        "joint_limits",
+    }
     dh = yaml.safe_load(dh_parameters_yaml(hostile))
-    assert dh["robot"] == hostile.name and "has_acceleration_limits" not in dh  # data quoted, comment one line
+    assert (
+        dh["robot"] == hostile.name and "has_acceleration_limits" not in dh
+    )  # data quoted, comment one line
     opw = yaml.safe_load(opw_yaml(opw_parameters(hostile), hostile.name))
     assert opw["model"] == hostile.name and "has_acceleration_limits" not in opw
     table = read_dh_csv(text=dh_csv_text(hostile))
@@ -191,13 +229,17 @@ def test_a_truncated_samples_file_is_one_line_in_view_calibration(dataset, tmp_p
     out = tmp_path / "calibration"
     assert main(["calibrate", str(dataset), "-o", str(out), "--quiet", "--no-plots"]) == 0
     samples = out / "samples.npz"
-    samples.write_bytes(samples.read_bytes()[:200])  # what a full disk left before the atomic writers
+    samples.write_bytes(
+        samples.read_bytes()[:200]
+    )  # what a full disk left before the atomic writers
     assert main(["view", "calibration", str(out), "--html", str(tmp_path / "view.html")]) == 2
     err = capsys.readouterr().err
     assert "samples.npz: damaged or cut short" in err and err.count("\n") == 1, err
 
 
-def test_an_unusable_output_directory_is_refused_before_the_fit(dataset, tmp_path, capsys, monkeypatch):
+def test_an_unusable_output_directory_is_refused_before_the_fit(
+    dataset, tmp_path, capsys, monkeypatch
+):
     from powerball_pin.calibration import from_logs
 
     def no_fit(*args, **kwargs):
@@ -218,9 +260,15 @@ def test_sigterm_mid_run_leaves_neither_output_nor_staging_directory(tmp_path):
     import time
 
     out = tmp_path / "demo"
-    command = subprocess.Popen([sys.executable, "-m", "powerball_pin", "demo", "-o", str(out), "--quiet"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=Path(__file__).parent.parent)
-    deadline = time.monotonic() + 120  # only bounds a broken build; the staging directory appears at once
+    command = subprocess.Popen(
+        [sys.executable, "-m", "powerball_pin", "demo", "-o", str(out), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        cwd=Path(__file__).parent.parent,
+    )
+    deadline = (
+        time.monotonic() + 120
+    )  # only bounds a broken build; the staging directory appears at once
     while not leftovers(tmp_path) and command.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert leftovers(tmp_path), "the demo never created its staging directory"

@@ -1,4 +1,5 @@
-"""Issue 15, network part: the live view listens on loopback only and its server ends with the command.
+"""Issue 15, network part: the live view listens on loopback only and its server ends with the
+command.
 
 The listening sockets are read from ``/proc/net/tcp`` and ``/proc/net/tcp6``
 (Linux); the "remote client" is every local address that is not loopback.
@@ -15,7 +16,9 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc/net/tcp")
+pytestmark = pytest.mark.skipif(
+    not Path("/proc/net/tcp").exists(), reason="needs Linux /proc/net/tcp"
+)
 LISTEN = "0A"
 
 
@@ -34,7 +37,8 @@ def listening_addresses(port: int) -> set[str]:
 
 
 def wait_for_exit(process_id: int, timeout_s: float = 15.0) -> bool:
-    """True once ``process_id`` is gone (polled; the bound only keeps a broken build from hanging)."""
+    """True once ``process_id`` is gone (polled; the bound only keeps a broken build from hanging).
+    """
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         try:
@@ -57,7 +61,9 @@ def test_the_live_view_listens_on_ipv4_loopback_only():
     process = viewer.window.server_proc
     try:
         port = int(viewer.url().rsplit(":", 1)[1].split("/")[0])
-        assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, and nothing on 0.0.0.0 or [::]
+        assert listening_addresses(port) == {
+            "0100007F"
+        }  # 127.0.0.1, and nothing on 0.0.0.0 or [::]
     finally:
         process.kill()
         process.wait()
@@ -74,7 +80,9 @@ serve_until_interrupted(viewer, open_browser=False, announce=lambda text: None)
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
 def test_the_server_ends_with_the_command(signum):
-    command = subprocess.Popen([sys.executable, "-c", SCRIPT], stdout=subprocess.PIPE, cwd=Path(__file__).parent.parent)
+    command = subprocess.Popen(
+        [sys.executable, "-c", SCRIPT], stdout=subprocess.PIPE, cwd=Path(__file__).parent.parent
+    )
     try:
         server_pid = int(command.stdout.readline())
         os.kill(command.pid, signum)

@@ -67,7 +67,9 @@ def assert_reproduces(kinematics, solutions, target, frame="flange", tolerance=1
 def test_topology_codes_follow_table_4_3_order():
     assert TOPOLOGIES == ("111", "110", "011", "010", "101", "100", "001", "000")
     for k, code in enumerate(TOPOLOGIES):
-        assert code == topology_code(shoulder_right=k % 2 == 0, elbow_up=k < 4, wrist_up=k in (0, 1, 4, 5))
+        assert code == topology_code(
+            shoulder_right=k % 2 == 0, elbow_up=k < 4, wrist_up=k in (0, 1, 4, 5)
+        )
         assert branch_index(code) == k
     with pytest.raises(ValueError, match="unknown topology"):
         branch_index("121")
@@ -114,18 +116,27 @@ def test_ten_thousand_random_configurations(model, kinematics):
         for solution in result.all_solutions:
             k = branch_index(solution.topology)
             assert angle_difference(solution.q, batch.q[i, k]).max() < 1e-9
-        assert {s.topology for s in result.all_solutions if s.within_limits} == {TOPOLOGIES[k] for k in np.flatnonzero(
-            batch.within_limits[i])}
+        assert {s.topology for s in result.all_solutions if s.within_limits} == {
+            TOPOLOGIES[k] for k in np.flatnonzero(batch.within_limits[i])
+        }
 
 
 def test_configuration_at_a_limit_near_singularities_is_within_limits(model, kinematics):
     """Found by hypothesis: q exactly at a limit next to the wrist / shoulder singularity comes back
-    outside the limit by round-off (1e-10 .. 1e-6 rad); the limit check allows for the conditioning."""
+    outside the limit by round-off (1e-10 .. 1e-6 rad); the limit check allows for the conditioning.
+    """
     upper = model.joint_limits()[1]
     cases = [
-        [0, 0, 1.35263017, 0, 2.44346095e-06, upper[5]],   # wrist near-singular, q6 at its limit
-        [0, 0, upper[2], 0, 2.44346095e-06, upper[5]],     # and q3 at its limit
-        [0, 0, 2.70526034e-06, upper[3], 4.77238467e-03, 0],  # wrist centre 0.8 um from axis 1, q4 at limit
+        [0, 0, 1.35263017, 0, 2.44346095e-06, upper[5]],  # wrist near-singular, q6 at its limit
+        [0, 0, upper[2], 0, 2.44346095e-06, upper[5]],  # and q3 at its limit
+        [
+            0,
+            0,
+            2.70526034e-06,
+            upper[3],
+            4.77238467e-03,
+            0,
+        ],  # wrist centre 0.8 um from axis 1, q4 at limit
         [0, 0, 2.70526034e-06, upper[3], 2.44346095e-06, 0],  # both
     ]
     for q in np.array(cases):
@@ -138,7 +149,9 @@ def test_configuration_at_a_limit_near_singularities_is_within_limits(model, kin
         assert batch.within_limits[0, branch_index(result.nearest.topology)]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=6, max_size=6))
 def test_property_fk_of_ik_is_identity(model, kinematics, fractions):
     lower, upper = model.joint_limits()
@@ -147,18 +160,26 @@ def test_property_fk_of_ik_is_identity(model, kinematics, fractions):
     result = solve_ik(model, target, previous=q)
     assert_reproduces(kinematics, result.all_solutions, target)
     assert result.nearest is not None
-    # the original configuration is found; at a singularity (a continuum) the nearest one may differ from it,
-    # and close to one (hypothesis likes q at a limit with q3 or q5 ~ 1e-6) IK is only determined to round-off
-    # amplified by 1 / sigma_min(J), compounded when two singularities are near: there check the pose only
+    # the original configuration is found; at a singularity (a continuum) the nearest one may differ
+    # from it, and close to one (hypothesis likes q at a limit with q3 or q5 ~ 1e-6) IK is only
+    # determined to round-off amplified by 1 / sigma_min(J), compounded when two singularities are
+    # near: there check the pose only
     sigma_min = np.linalg.svd(kinematics.frame_jacobian(q), compute_uv=False)[-1]
     if sigma_min > 1e-3:
         assert result.nearest.singular or angle_difference(result.nearest.q, q).max() < 1e-7
-        assert min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6 or result.nearest.singular
+        assert (
+            min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6
+            or result.nearest.singular
+        )
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3),
-       st.lists(st.floats(-math.pi, math.pi, allow_nan=False), min_size=3, max_size=3))
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3),
+    st.lists(st.floats(-math.pi, math.pi, allow_nan=False), min_size=3, max_size=3),
+)
 def test_property_arbitrary_poses_solved_or_explained(model, kinematics, xyz, rpy):
     target = transform_from_xyz_rpy(np.array(xyz) * 0.9 + (0.0, 0.0, 0.2), rpy)
     result = solve_ik(model, target, respect_limits=False)
@@ -205,7 +226,8 @@ def test_joint_limit_filtering_reports_dropped(model, kinematics):
 
 
 def test_dropped_reasons_formatted_on_read_name_the_joints_outside(model, kinematics):
-    """The analytic path formats the "outside joint limits" reasons only when ``dropped`` is read."""
+    """The analytic path formats the "outside joint limits" reasons only when ``dropped`` is read.
+    """
     lower, upper = model.joint_limits()
     checked = 0
     for q in model.random_configurations(40, np.random.default_rng(13)):
@@ -215,9 +237,14 @@ def test_dropped_reasons_formatted_on_read_name_the_joints_outside(model, kinema
                 assert solution.topology not in result.dropped
                 continue
             checked += 1
-            outside = [i for i in range(6) if not lower[i] - 1e-10 <= solution.q[i] <= upper[i] + 1e-10]
-            assert outside and result.dropped[solution.topology] == "outside joint limits: " + "; ".join(
-                f"{model.joint_names[i]} = {solution.q[i]:.4f} rad not in [{lower[i]:.4f}, {upper[i]:.4f}]"
+            outside = [
+                i for i in range(6) if not lower[i] - 1e-10 <= solution.q[i] <= upper[i] + 1e-10
+            ]
+            assert outside and result.dropped[
+                solution.topology
+            ] == "outside joint limits: " + "; ".join(
+                f"{model.joint_names[i]} = {solution.q[i]:.4f} rad not in [{lower[i]:.4f}, "
+                f"{upper[i]:.4f}]"
                 for i in outside)
         assert list(result.dropped) == [code for code in TOPOLOGIES if code in result.dropped]
         # the same object as the dataclass constructor builds, and it pickles with its reasons
@@ -230,18 +257,24 @@ def test_dropped_reasons_formatted_on_read_name_the_joints_outside(model, kinema
 
 def test_all_solutions_outside_limits_gives_reason(model, kinematics):
     target = kinematics.transform_frame_to_world(TABLE_4_2)
-    joints = tuple(replace(j, lower=0.0, upper=0.1) if i == 4 else j for i, j in enumerate(model.joints))
+    joints = tuple(
+        replace(j, lower=0.0, upper=0.1) if i == 4 else j for i, j in enumerate(model.joints)
+    )
     narrow = replace(model, joints=joints)  # same geometry, joint 5 limited to [0, 0.1] rad
     result = solve_ik(narrow, target)
     assert result.solutions == [] and len(result.all_solutions) == 8
     assert result.reason == "all 8 solutions are outside the joint limits"
-    assert all(reason.startswith("outside joint limits: joint_5") for reason in result.dropped.values())
+    assert all(
+        reason.startswith("outside joint limits: joint_5") for reason in result.dropped.values()
+    )
 
 
 def test_angles_wrapped_into_wide_joint_ranges(model):
     joints = list(model.joints)
     joints[0] = replace(joints[0], lower=0.0, upper=2 * math.pi)  # joint 1 only in [0, 2 pi]
-    joints[5] = replace(joints[5], lower=-3 * math.pi, upper=-math.pi)  # joint 6 only in [-3 pi, -pi]
+    joints[5] = replace(
+        joints[5], lower=-3 * math.pi, upper=-math.pi
+    )  # joint 6 only in [-3 pi, -pi]
     wide = replace(model, joints=tuple(joints))
     kinematics = Kinematics(wide)
     target = kinematics.transform_frame_to_world(TABLE_4_2)
@@ -255,7 +288,8 @@ def test_angles_wrapped_into_wide_joint_ranges(model):
     assert np.all((batch.q[..., 0] >= 0.0) & (batch.q[..., 5] <= -math.pi))
 
 
-# ------------------------------------------------------------------ degenerate and unreachable cases
+# ------------------------------------------------------------------ degenerate and unreachable
+# cases
 def test_unreachable_far_pose_gives_empty_result_with_reason(model):
     target = transform_from_xyz_rpy([2.0, 0.0, 0.5], [0.0, 0.0, 0.0])
     result = solve_ik(model, target)
@@ -284,12 +318,16 @@ def test_wrist_singularity_keeps_theta4_from_previous(model, kinematics):
         result = solve_ik(model, target, previous=previous, respect_limits=False)
         singular = [s for s in result.all_solutions if s.singular]
         assert singular and len(result.all_solutions) == 8 - len(singular)
-        for solution in singular:  # q5 = 0: q4 kept from previous, the wrist-down twin is the same configuration
+        for solution in (
+            singular
+        ):  # q5 = 0: q4 kept from previous, the wrist-down twin is the same configuration
             assert abs(solution.q[4]) < 1e-9 and "wrist" in solution.singularity
             assert solution.q[3] == pytest.approx(previous_q4, abs=1e-12)
             twin = ("0" if solution.topology[0] == "1" else "1") + solution.topology[1:]
             assert result.dropped[twin].startswith(f"same configuration as {solution.topology}")
-        assert result.nearest.singular and result.nearest.q[3] == pytest.approx(previous_q4, abs=1e-12)
+        assert result.nearest.singular and result.nearest.q[3] == pytest.approx(
+            previous_q4, abs=1e-12
+        )
         assert result.nearest.q[3] + result.nearest.q[5] == pytest.approx(0.7, abs=1e-9)
         assert_reproduces(kinematics, result.all_solutions, target)
     without = solve_ik(model, target, respect_limits=False)  # no previous: q4 = 0
@@ -311,7 +349,10 @@ def test_shoulder_singularity_keeps_theta1_from_previous(model, kinematics):
     for solution in result.all_solutions:
         assert solution.q[0] == pytest.approx(0.7, abs=1e-12)
         assert solution.singular and "shoulder" in solution.singularity
-    assert all(result.dropped[code].startswith("same configuration as") for code in ("110", "010", "100", "000"))
+    assert all(
+        result.dropped[code].startswith("same configuration as")
+        for code in ("110", "010", "100", "000")
+    )
     assert_reproduces(kinematics, result.all_solutions, target)
 
 
@@ -322,7 +363,10 @@ def test_stretched_elbow_reported_once(model, kinematics):
     assert len(result.all_solutions) == 4
     assert {s.topology[1] for s in result.all_solutions} == {"1"}  # elbow-up codes only
     for code in ("101", "100", "001", "000"):
-        assert result.dropped[code].startswith("same configuration as") and "elbow stretched" in result.dropped[code]
+        assert (
+            result.dropped[code].startswith("same configuration as")
+            and "elbow stretched" in result.dropped[code]
+        )
     assert all(s.singular and abs(s.q[2]) < 1e-6 for s in result.all_solutions)
     assert_reproduces(kinematics, result.all_solutions, target)
     assert min(angle_difference(s.q, q).max() for s in result.all_solutions) < 1e-6
@@ -330,8 +374,12 @@ def test_stretched_elbow_reported_once(model, kinematics):
 
 # ------------------------------------------------------------------ base transform and tool frame
 def test_tool_frame_and_base_transform(model):
-    tool = FixedFrame("tool", "flange", transform_from_xyz_rpy([0.01, -0.02, 0.12], [0.1, 0.2, -0.3]))
-    moved = model.with_base(transform_from_xyz_rpy([0.5, -0.2, 0.8], [math.pi, 0.1, 0.4])).with_frames((tool,))
+    tool = FixedFrame(
+        "tool", "flange", transform_from_xyz_rpy([0.01, -0.02, 0.12], [0.1, 0.2, -0.3])
+    )
+    moved = model.with_base(
+        transform_from_xyz_rpy([0.5, -0.2, 0.8], [math.pi, 0.1, 0.4])
+    ).with_frames((tool,))
     kinematics = Kinematics(moved)
     rng = np.random.default_rng(11)
     for q in moved.random_configurations(20, rng):
@@ -340,16 +388,20 @@ def test_tool_frame_and_base_transform(model):
         assert result.method == "analytic" and result.frame == "tool"
         assert_reproduces(kinematics, result.solutions, target, "tool")
         assert angle_difference(result.nearest.q, q).max() < 1e-8
-    batch = solve_ik_batch(moved, kinematics.transforms_frame_to_world(moved.random_configurations(50, rng), "tool"),
-                           frame="tool")
+    batch = solve_ik_batch(
+        moved,
+        kinematics.transforms_frame_to_world(moved.random_configurations(50, rng), "tool"),
+        frame="tool",
+    )
     assert batch.valid.all()
     with pytest.raises(KeyError, match="unknown frame"):
         solve_ik(moved, target, frame="camera")
 
 
 def test_any_theta_offsets_stay_on_the_exact_analytic_path(model):
-    """A nominal-type geometry with theta offsets on all six joints (not multiples of pi/2): the kernels fold
-    them into their atan2 arguments; every branch reproduces the pose and the single and batch paths agree."""
+    """A nominal-type geometry with theta offsets on all six joints (not multiples of pi/2): the
+    kernels fold them into their atan2 arguments; every branch reproduces the pose and the single
+    and batch paths agree."""
     table = model.dh_table()
     table[:, 0] = (0.3, -0.2 - math.pi / 2, 0.7, 0.4, -0.5, 1.1)
     shifted = model.with_dh_table(table)
@@ -368,7 +420,10 @@ def test_any_theta_offsets_stay_on_the_exact_analytic_path(model):
         result = solver.solve(targets[i], respect_limits=False)
         assert len(result.all_solutions) == 8
         for solution in result.all_solutions:
-            assert angle_difference(solution.q, batch.q[i, branch_index(solution.topology)]).max() < 1e-9
+            assert (
+                angle_difference(solution.q, batch.q[i, branch_index(solution.topology)]).max()
+                < 1e-9
+            )
             assert solution.within_limits == batch.within_limits[i, branch_index(solution.topology)]
 
 
@@ -391,7 +446,9 @@ def test_refinement_reaches_tolerance(model, case):
         table += rng.normal(0.0, 1e-3, table.shape)
     else:  # a second 6R arm with an elbow offset a3 and a longer forearm
         table[2, 2], table[3, 1] = 0.04, 0.33
-    other = model.with_dh_table(table).with_base(transform_from_xyz_rpy([0.1, 0.0, 0.3], [0.0, 0.0, 0.5]))
+    other = model.with_dh_table(table).with_base(
+        transform_from_xyz_rpy([0.1, 0.0, 0.3], [0.0, 0.0, 0.5])
+    )
     kinematics = Kinematics(other)
     solver = IKSolver(other)
     # an elbow offset a3 keeps the arm in the OPW family: closed form since issue 13
@@ -407,15 +464,24 @@ def test_refinement_reaches_tolerance(model, case):
             assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) < 1e-10
             if method == "refined":
                 assert solution.position_error < 1e-10 and solution.rotation_error < 1e-10
-            assert np.abs(forward_kinematics_dh(other, solution.q) - target).max() < 1e-9  # independent FK
+            assert (
+                np.abs(forward_kinematics_dh(other, solution.q) - target).max() < 1e-9
+            )  # independent FK
         assert angle_difference(result.nearest.q, q).max() < 1e-7
         for code, reason in result.dropped.items():
-            assert code in TOPOLOGIES and reason.startswith(("unreachable", "merges with", "same configuration"))
+            assert code in TOPOLOGIES and reason.startswith(
+                ("unreachable", "merges with", "same configuration")
+            )
     batch = solve_ik_batch(other, forward_kinematics_dh(other, q_true))
     assert batch.method == method
     flat = batch.q[batch.valid]
-    assert np.abs(forward_kinematics_dh(other, flat) - np.repeat(forward_kinematics_dh(other, q_true), 8, axis=0)[
-        batch.valid.reshape(-1)]).max() < 1e-9
+    assert (
+        np.abs(
+            forward_kinematics_dh(other, flat)
+            - np.repeat(forward_kinematics_dh(other, q_true), 8, axis=0)[batch.valid.reshape(-1)]
+        ).max()
+        < 1e-9
+    )
     assert (angle_difference(batch.q, q_true[:, None]).max(axis=2).min(axis=1) < 1e-7).all()
 
 
@@ -435,8 +501,11 @@ def test_bad_target_rejected(model, bad, message):
 
 
 def test_bad_pose_in_a_later_block_is_named(model):
-    """The batch checks poses block by block as it solves them; the error still names the first bad pose."""
-    targets = forward_kinematics_dh(model, model.random_configurations(5000, np.random.default_rng(19)))
+    """The batch checks poses block by block as it solves them; the error still names the first bad
+    pose."""
+    targets = forward_kinematics_dh(
+        model, model.random_configurations(5000, np.random.default_rng(19))
+    )
     targets[4321, :3, :3] *= 1.01
     targets[4500, 3, 3] = np.inf
     with pytest.raises(ValueError, match="target pose 4500 contains NaN"):

@@ -49,7 +49,14 @@ def test_json_output_and_previous(target, capsys):
 
 def test_xyz_quaternion_input(target, capsys):
     quaternion = quaternion_from_rotation(target[:3, :3])
-    argv = ["ik", "--xyz", *map(repr, target[:3, 3].tolist()), "--quat", *map(repr, quaternion.tolist()), "--json"]
+    argv = [
+        "ik",
+        "--xyz",
+        *map(repr, target[:3, 3].tolist()),
+        "--quat",
+        *map(repr, quaternion.tolist()),
+        "--json",
+    ]
     assert main(argv) == 0
     data = json.loads(capsys.readouterr().out)
     assert {s["topology"] for s in data["solutions"]} == set(TOPOLOGIES)
@@ -73,12 +80,18 @@ def test_unreachable_exit_status_and_reason(capsys):
     assert data["solutions"] == [] and data["reason"].startswith("unreachable")
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--xyz", "0.3", "0", "0.5"], "--xyz needs --quat"),
-    (["--xyz", "0.3", "0", "0.5", "--quat", "1", "0", "0", "1"], "unit quaternion"),
-    (["--matrix", *"1 0 0 0 0 1 0 0 0 0 2 0 0 0 0 1".split()], "not a rotation"),
-    (["--matrix", *"1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1".split(), "--frame", "camera"], "unknown frame"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--xyz", "0.3", "0", "0.5"], "--xyz needs --quat"),
+        (["--xyz", "0.3", "0", "0.5", "--quat", "1", "0", "0", "1"], "unit quaternion"),
+        (["--matrix", *"1 0 0 0 0 1 0 0 0 0 2 0 0 0 0 1".split()], "not a rotation"),
+        (
+            ["--matrix", *"1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1".split(), "--frame", "camera"],
+            "unknown frame",
+        ),
+    ],
+)
 def test_bad_input_one_line_error(argv, message, capsys):
     assert main(["ik", *argv]) == 2
     err = capsys.readouterr().err.strip()

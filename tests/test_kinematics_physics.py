@@ -1,4 +1,5 @@
-"""Hayati beta and deflection through Pinocchio, and the thin single-call paths (issues 11 and 14)."""
+"""Hayati beta and deflection through Pinocchio, and the thin single-call paths (issues 11 and 14).
+"""
 
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ from powerball_pin.model.transforms import rotation_y, transform_from_xyz_rpy
 
 def beta_model(nominal_model, rng):
     """A perturbed arm with beta on every joint (a real misalignment about y, up to 1 degree)."""
-    return perturbed_model(nominal_model, rng).with_betas(rng.uniform(-0.0175, 0.0175, nominal_model.dof))
+    return perturbed_model(nominal_model, rng).with_betas(
+        rng.uniform(-0.0175, 0.0175, nominal_model.dof)
+    )
 
 
 def compliant_model(nominal_model, rng):
@@ -28,14 +31,20 @@ def test_dh_transform_with_beta_is_eq_4_1_times_ry():
     theta, d, a, alpha, beta = 0.3, 0.2, -0.1, 1.1, 0.02
     ry = np.eye(4)
     ry[:3, :3] = rotation_y(beta)
-    np.testing.assert_allclose(dh_transform(theta, d, a, alpha, beta), dh_transform(theta, d, a, alpha) @ ry,
-                               rtol=0, atol=1e-16)
+    np.testing.assert_allclose(
+        dh_transform(theta, d, a, alpha, beta),
+        dh_transform(theta, d, a, alpha) @ ry,
+        rtol=0,
+        atol=1e-16,
+    )
     # beta = 0 is standard DH bit for bit, in the batch chain too
     q = np.random.default_rng(0).uniform(-2, 2, (20, 6))
     from powerball_pin import default_model
 
     model = default_model()
-    np.testing.assert_array_equal(joint_frame_transforms(model, q), joint_frame_transforms(model, q, beta=np.zeros(6)))
+    np.testing.assert_array_equal(
+        joint_frame_transforms(model, q), joint_frame_transforms(model, q, beta=np.zeros(6))
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -46,7 +55,9 @@ def test_urdf_with_beta_equals_numpy_fk(nominal_model, seed):
     q = model.random_configurations(3000, rng)
     for frame in ("flange", "tool", "marker_1"):
         reference = forward_kinematics_dh(model, q, frame=frame)
-        assert np.abs(kinematics.transforms_frame_to_world(q, frame=frame) - reference).max() < 1e-12, frame
+        assert (
+            np.abs(kinematics.transforms_frame_to_world(q, frame=frame) - reference).max() < 1e-12
+        ), frame
     # every DH frame: link_{i+1} (joint i+1's frame) sits at DH frame i
     frames = joint_frame_transforms(model, q[:50])
     for k, qk in enumerate(q[:50]):
@@ -56,7 +67,8 @@ def test_urdf_with_beta_equals_numpy_fk(nominal_model, seed):
 
 
 def _numeric_jacobian(pose_of, q, step=1e-6):
-    """Central differences of a pose function: rows [v; omega] with world axes at the frame origin."""
+    """Central differences of a pose function: rows [v; omega] with world axes at the frame origin.
+    """
     columns = []
     for e in np.eye(q.size):
         plus, minus = pose_of(q + step * e), pose_of(q - step * e)
@@ -87,23 +99,43 @@ def test_deflected_fk_is_fk_at_q_minus_c_g(nominal_model):
     for qk in q:
         q_eff = qk - model.compliances() * pin.computeGeneralizedGravity(pin_model, pin_data, qk)
         expected = forward_kinematics_dh(model, q_eff, frame="tool")
-        np.testing.assert_allclose(kinematics.transform_frame_to_world(qk, "tool", deflected=True), expected,
-                                   rtol=0, atol=1e-12)
-        largest = max(largest, float(np.linalg.norm(expected[:3, 3] - forward_kinematics_dh(model, qk, "tool")[:3, 3])))
+        np.testing.assert_allclose(
+            kinematics.transform_frame_to_world(qk, "tool", deflected=True),
+            expected,
+            rtol=0,
+            atol=1e-12,
+        )
+        largest = max(
+            largest,
+            float(
+                np.linalg.norm(expected[:3, 3] - forward_kinematics_dh(model, qk, "tool")[:3, 3])
+            ),
+        )
     assert largest > 1e-4  # the deflection is real (sub-millimetre to millimetres), not a no-op
-    np.testing.assert_allclose(kinematics.transforms_frame_to_world(q, "tool", deflected=True),
-                               forward_kinematics_dh(model, deflected_configuration(model, q), frame="tool"),
-                               rtol=0, atol=1e-12)
-    np.testing.assert_allclose(kinematics.deflected_configuration(q[0]), deflected_configuration(model, q[0]),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        kinematics.transforms_frame_to_world(q, "tool", deflected=True),
+        forward_kinematics_dh(model, deflected_configuration(model, q), frame="tool"),
+        rtol=0,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        kinematics.deflected_configuration(q[0]),
+        deflected_configuration(model, q[0]),
+        rtol=0,
+        atol=1e-15,
+    )
 
 
 def test_deflected_jacobian_matches_central_differences(nominal_model):
     rng = np.random.default_rng(5)
-    model = compliant_model(nominal_model, rng).with_compliances([1e-3] * 6)  # exaggerated, so the term shows
+    model = compliant_model(nominal_model, rng).with_compliances(
+        [1e-3] * 6
+    )  # exaggerated, so the term shows
     kinematics = Kinematics(model)
     for q in model.random_configurations(5, rng):
-        numeric = _numeric_jacobian(lambda x: kinematics.transform_frame_to_world(x, "flange", deflected=True), q)
+        numeric = _numeric_jacobian(
+            lambda x: kinematics.transform_frame_to_world(x, "flange", deflected=True), q
+        )
         deflected = kinematics.frame_jacobian(q, deflected=True)
         np.testing.assert_allclose(deflected, numeric, atol=1e-7)
         assert np.abs(deflected - kinematics.frame_jacobian(q)).max() > 1e-4
@@ -119,15 +151,25 @@ def test_fast_single_calls_equal_the_reference_paths(nominal_model):
     for k, qk in enumerate(q):
         frame = frames[k % len(frames)]
         reference = "local" if k % 2 else "local_world_aligned"
-        np.testing.assert_array_equal(kinematics.transform_frame_to_world(qk, frame),
-                                      kinematics.transform_frame_to_world_reference(qk, frame))
-        np.testing.assert_allclose(kinematics.frame_jacobian(qk, frame, reference),
-                                   kinematics.frame_jacobian_reference(qk, frame, reference), rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(
+            kinematics.transform_frame_to_world(qk, frame),
+            kinematics.transform_frame_to_world_reference(qk, frame),
+        )
+        np.testing.assert_allclose(
+            kinematics.frame_jacobian(qk, frame, reference),
+            kinematics.frame_jacobian_reference(qk, frame, reference),
+            rtol=0,
+            atol=1e-14,
+        )
 
 
 def test_single_calls_reject_bad_input(nominal_model):
     kinematics = Kinematics(nominal_model)
-    for bad in ([0, 0, np.nan, 0, 0, 0], [0, np.inf, 0, 0, 0, 0], np.array([1e200, 0, 0, 0, 0, -np.inf])):
+    for bad in (
+        [0, 0, np.nan, 0, 0, 0],
+        [0, np.inf, 0, 0, 0, 0],
+        np.array([1e200, 0, 0, 0, 0, -np.inf]),
+    ):
         with pytest.raises(ValueError, match="NaN or infinite"):
             kinematics.transform_frame_to_world(bad)
         with pytest.raises(ValueError, match="NaN or infinite"):
@@ -138,12 +180,17 @@ def test_single_calls_reject_bad_input(nominal_model):
         kinematics.transform_frame_to_world(np.zeros(6), "elbow")
     with pytest.raises(ValueError, match="reference must be one of"):
         kinematics.frame_jacobian(np.zeros(6), reference="world")
-    # huge but finite angles are still angles (the dot-product check overflows, the exact fallback accepts)
+    # huge but finite angles are still angles (the dot-product check overflows, the exact fallback
+    # accepts)
     q = np.array([1e200, 0, 0, 0, 0, 0])
-    np.testing.assert_array_equal(kinematics.transform_frame_to_world(q), kinematics.transform_frame_to_world_reference(q))
+    np.testing.assert_array_equal(
+        kinematics.transform_frame_to_world(q), kinematics.transform_frame_to_world_reference(q)
+    )
     # lists and integer arrays go through the conversion path
-    np.testing.assert_array_equal(kinematics.transform_frame_to_world([0, 1, 0, 0, 0, 0]),
-                                  kinematics.transform_frame_to_world(np.array([0.0, 1, 0, 0, 0, 0])))
+    np.testing.assert_array_equal(
+        kinematics.transform_frame_to_world([0, 1, 0, 0, 0, 0]),
+        kinematics.transform_frame_to_world(np.array([0.0, 1, 0, 0, 0, 0])),
+    )
 
 
 def test_gravity_follows_the_world_z_axis_through_the_base(nominal_model):
@@ -153,4 +200,6 @@ def test_gravity_follows_the_world_z_axis_through_the_base(nominal_model):
     flipped = model.with_base(transform_from_xyz_rpy([0, 0, 2.0], [np.pi, 0, 0]))
     upright, hanging = Kinematics(model), Kinematics(flipped)
     for q in model.random_configurations(20, rng):
-        np.testing.assert_allclose(hanging.gravity_torques(q), -upright.gravity_torques(q), atol=1e-12)
+        np.testing.assert_allclose(
+            hanging.gravity_torques(q), -upright.gravity_torques(q), atol=1e-12
+        )

@@ -8,8 +8,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 METHOD = ROOT / "docs" / "method.md"
-SOURCES = sorted({*ROOT.glob("powerball_pin/**/*.py"), *ROOT.glob("powerball_pin/**/*.yaml"), *ROOT.glob("docs/*.md"),
-                  ROOT / "README.md", *ROOT.glob("tests/*.py"), *ROOT.glob("scripts/*.py")} - {METHOD, Path(__file__)})
+SOURCES = sorted(
+    {
+        *ROOT.glob("powerball_pin/**/*.py"),
+        *ROOT.glob("powerball_pin/**/*.yaml"),
+        *ROOT.glob("docs/*.md"),
+        ROOT / "README.md",
+        *ROOT.glob("tests/*.py"),
+        *ROOT.glob("scripts/*.py"),
+    }
+    - {METHOD, Path(__file__)}
+)
 
 NUMBER = r"\(?(\d+)\.(\d+)\)?"
 RANGE = rf"{NUMBER}(?:\s*(?:-|–|to)\s*{NUMBER})?"
@@ -32,7 +41,9 @@ def _expand(match: re.Match[str]) -> list[tuple[int, int]]:
 
 def _citations() -> dict[str, dict[str, set[str]]]:
     """kind -> cited key -> files citing it."""
-    found: dict[str, dict[str, set[str]]] = {kind: {} for kind in (*PATTERNS, "section", "appendix")}
+    found: dict[str, dict[str, set[str]]] = {
+        kind: {} for kind in (*PATTERNS, "section", "appendix")
+    }
     for path in SOURCES:
         text = path.read_text()
         where = str(path.relative_to(ROOT))
@@ -50,8 +61,16 @@ def _citations() -> dict[str, dict[str, set[str]]]:
 
 def _documented() -> dict[str, set[str]]:
     text = METHOD.read_text()
-    documented: dict[str, set[str]] = {"eq": set(), "table": set(), "figure": set(), "section": set(), "appendix": set()}
-    for match in re.finditer(r"\*\*\((\d+)\.(\d+)\)(?:-\((\d+)\.(\d+)\))?\*\*", text):  # **(6.2)** or **(6.2)-(6.4)**
+    documented: dict[str, set[str]] = {
+        "eq": set(),
+        "table": set(),
+        "figure": set(),
+        "section": set(),
+        "appendix": set(),
+    }
+    for match in re.finditer(
+        r"\*\*\((\d+)\.(\d+)\)(?:-\((\d+)\.(\d+)\))?\*\*", text
+    ):  # **(6.2)** or **(6.2)-(6.4)**
         documented["eq"].update(f"{c}.{m}" for c, m in _expand(match))
     for kind, word in (("table", "Tables?"), ("figure", "Figures?")):
         for match in re.finditer(rf"\*\*{word} (\d+)\.(\d+)(?:-(\d+)\.(\d+))?\*\*", text):
@@ -65,7 +84,9 @@ def _documented() -> dict[str, set[str]]:
 
 def test_the_scanner_finds_citations() -> None:
     found = _citations()
-    assert {"4.1", "5.1", "6.11", "6.12", "6.14"} <= set(found["eq"])  # 6.14 from the range "eq. 6.13-6.15"
+    assert {"4.1", "5.1", "6.11", "6.12", "6.14"} <= set(
+        found["eq"]
+    )  # 6.14 from the range "eq. 6.13-6.15"
     assert "4.3" in found["table"] and "6.1" in found["section"] and "A" in found["appendix"]
     assert {"4.1", "4.9", "6.23"} <= _documented()["eq"]
 

@@ -36,8 +36,11 @@ def test_round_trip_is_exact(nominal_model):
     np.testing.assert_array_equal(again.transform_base_to_world, model.transform_base_to_world)
     np.testing.assert_array_equal(again.joint_limits(), model.joint_limits())
     for frame in model.frame_names:
-        np.testing.assert_allclose(again.transform_frame_to_flange(frame), model.transform_frame_to_flange(frame),
-                                   atol=1e-15)
+        np.testing.assert_allclose(
+            again.transform_frame_to_flange(frame),
+            model.transform_frame_to_flange(frame),
+            atol=1e-15,
+        )
 
 
 def test_units_converted_at_the_edge():
@@ -55,24 +58,36 @@ def test_physics_round_trip_is_exact(nominal_model):
     from powerball_pin.model.robot_model import Inertial
 
     rng = np.random.default_rng(3)
-    model = (perturbed_model(nominal_model, rng)
-             .with_betas(rng.uniform(-0.01, 0.01, 6)).with_compliances(rng.uniform(0, 3e-4, 6))
-             .with_inertials(tuple(Inertial(float(m), tuple(c)) for m, c in zip(rng.uniform(0.1, 4, 6),
-                                                                               rng.uniform(-0.2, 0.2, (6, 3)),
-                                                                               strict=True)))
-             .with_payload(Inertial(1.0 / 3.0, (0.0, 1e-3 / 7, 0.1))))
+    model = (
+        perturbed_model(nominal_model, rng)
+        .with_betas(rng.uniform(-0.01, 0.01, 6))
+        .with_compliances(rng.uniform(0, 3e-4, 6))
+        .with_inertials(
+            tuple(
+                Inertial(float(m), tuple(c))
+                for m, c in zip(rng.uniform(0.1, 4, 6), rng.uniform(-0.2, 0.2, (6, 3)), strict=True)
+            )
+        )
+        .with_payload(Inertial(1.0 / 3.0, (0.0, 1e-3 / 7, 0.1)))
+    )
     again = model_from_yaml(model_to_yaml(model))
     assert again.joints == model.joints  # every field, bit for bit
     assert again.payload == model.payload
     np.testing.assert_array_equal(again.dh_table(), model.dh_table())
     plain = model_from_yaml(model_to_yaml(nominal_model.with_inertials((None,) * 6)))
     assert "beta" not in model_to_yaml(plain) and "compliance" not in model_to_yaml(plain)
-    assert plain.payload is None and all(j.beta == 0 and j.compliance == 0 and j.inertial is None for j in plain.joints)
+    assert plain.payload is None and all(
+        j.beta == 0 and j.compliance == 0 and j.inertial is None for j in plain.joints
+    )
 
 
 def test_physics_units_converted_at_the_edge():
     data = _valid_dict()
-    data["joints"][1].update(beta="0.1 deg", compliance="1e-4 rad/Nm", inertial={"mass": "3900 g", "com": ["12 mm", 0, 0]})
+    data["joints"][1].update(
+        beta="0.1 deg",
+        compliance="1e-4 rad/Nm",
+        inertial={"mass": "3900 g", "com": ["12 mm", 0, 0]},
+    )
     data["joints"][2].update(compliance="50 urad/Nm")
     data["payload"] = {"mass": "1.5 kg", "com": [0, 0, "40 mm"]}
     model = model_from_dict(data)
@@ -105,48 +120,109 @@ def _mutate(change):
 
 MALFORMED = {
     "missing joint": (lambda d: d["joints"].pop(), "joints: expected 6 joints, got 5"),
-    "wrong count": (lambda d: d["joints"].append(dict(d["joints"][0], name="joint_7")), "expected 6 joints, got 7"),
+    "wrong count": (
+        lambda d: d["joints"].append(dict(d["joints"][0], name="joint_7")),
+        "expected 6 joints, got 7",
+    ),
     "missing key": (lambda d: d["joints"][2].pop("alpha"), "joints[2].alpha: missing"),
-    "non-numeric": (lambda d: d["joints"][1].update(a="long"), "joints[1].a: expected a number, got 'long'"),
+    "non-numeric": (
+        lambda d: d["joints"][1].update(a="long"),
+        "joints[1].a: expected a number, got 'long'",
+    ),
     "boolean": (lambda d: d["joints"][1].update(d=True), "joints[1].d: expected a number"),
     "lower above upper": (
-        lambda d: d["joints"][3]["limits"].update(lower=1.0, upper=0.5), "joints[3].limits: lower (1.0 rad) > upper"
+        lambda d: d["joints"][3]["limits"].update(lower=1.0, upper=0.5),
+        "joints[3].limits: lower (1.0 rad) > upper",
     ),
     "unknown key": (lambda d: d["joints"][0].update(gamma=0.1), "joints[0].gamma: unknown key"),
     "unknown top key": (lambda d: d.update(tool=1), "tool: unknown key"),
     "wrong unit": (lambda d: d["joints"][0].update(d="205 deg"), "unit 'deg' is not a length unit"),
     "missing limits": (lambda d: d["joints"][4].pop("limits"), "joints[4].limits: missing"),
     "nan": (lambda d: d["joints"][4].update(d=float("nan")), "joints[4].d: value must be finite"),
-    "zero velocity": (lambda d: d["joints"][5]["limits"].update(velocity=0), "velocity: must be positive"),
+    "zero velocity": (
+        lambda d: d["joints"][5]["limits"].update(velocity=0),
+        "velocity: must be positive",
+    ),
     "bad frame parent": (
-        lambda d: d.update(frames={"tool": {"parent": "elbow", "xyz": [0, 0, 0.1]}}), "frames.tool.parent: unknown parent"
+        lambda d: d.update(frames={"tool": {"parent": "elbow", "xyz": [0, 0, 0.1]}}),
+        "frames.tool.parent: unknown parent",
     ),
     "bad rotation": (
-        lambda d: d.update(base={"matrix": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}), "base.matrix: not a rigid"
+        lambda d: d.update(
+            base={"matrix": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}
+        ),
+        "base.matrix: not a rigid",
     ),
-    "short xyz": (lambda d: d.update(frames={"tool": {"xyz": [0, 0]}}), "frames.tool.xyz: expected a list of 3"),
+    "short xyz": (
+        lambda d: d.update(frames={"tool": {"xyz": [0, 0]}}),
+        "frames.tool.xyz: expected a list of 3",
+    ),
     "no name": (lambda d: d.pop("name"), "name: missing"),
-    "millimetres as metres": (lambda d: d["joints"][0].update(d=205), "joints[0].d: 205 is 205.0 in SI units, beyond 20"),
-    "degrees as radians": (lambda d: d["joints"][0].update(alpha=-90), "joints[0].alpha: -90 is -90.0 in SI units"),
+    "millimetres as metres": (
+        lambda d: d["joints"][0].update(d=205),
+        "joints[0].d: 205 is 205.0 in SI units, beyond 20",
+    ),
+    "degrees as radians": (
+        lambda d: d["joints"][0].update(alpha=-90),
+        "joints[0].alpha: -90 is -90.0 in SI units",
+    ),
     "degree limits": (
-        lambda d: d["joints"][2]["limits"].update(lower=-155, upper=155), "joints[2].limits.lower: -155 is -155.0"
+        lambda d: d["joints"][2]["limits"].update(lower=-155, upper=155),
+        "joints[2].limits.lower: -155 is -155.0",
     ),
-    "deg/s as rad/s": (lambda d: d["joints"][1]["limits"].update(velocity=72), "this looks like deg/s"),
+    "deg/s as rad/s": (
+        lambda d: d["joints"][1]["limits"].update(velocity=72),
+        "this looks like deg/s",
+    ),
     "division by zero": (lambda d: d["joints"][1].update(alpha="2*pi/0"), "division by zero"),
-    "mass unit": (lambda d: d["joints"][1]["inertial"].update(mass="3.9 mm"), "joints[1].inertial.mass: unit 'mm' is not a mass"),
-    "grams as kg": (lambda d: d["joints"][1]["inertial"].update(mass=3900), "this looks like grams"),
-    "negative mass": (lambda d: d["joints"][1]["inertial"].update(mass=-1), "joints[1].inertial.mass: must not be negative"),
-    "short com": (lambda d: d["joints"][3]["inertial"].update(com=[0, 1]), "joints[3].inertial.com: expected a list of 3"),
-    "inertial not a mapping": (lambda d: d["joints"][0].update(inertial=3.9), "joints[0].inertial: expected a mapping"),
-    "inertial without mass": (lambda d: d["joints"][0]["inertial"].pop("mass"), "joints[0].inertial.mass: missing"),
-    "inertial unknown key": (
-        lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1]), "joints[0].inertial.inertia: unknown key"
+    "mass unit": (
+        lambda d: d["joints"][1]["inertial"].update(mass="3.9 mm"),
+        "joints[1].inertial.mass: unit 'mm' is not a mass",
     ),
-    "stiffness as compliance": (lambda d: d["joints"][1].update(compliance=2e4), "looks like a stiffness in Nm/rad"),
-    "compliance unit": (lambda d: d["joints"][1].update(compliance="1e-4 Nm/rad"), "unit 'Nm/rad' is not a compliance"),
-    "beta in mm": (lambda d: d["joints"][1].update(beta="1 mm"), "joints[1].beta: unit 'mm' is not an angle unit"),
-    "payload com": (lambda d: d.update(payload={"mass": 1.0, "com": "far"}), "payload.com: expected a list of 3"),
-    "payload mass": (lambda d: d.update(payload={"mass": "heavy"}), "payload.mass: expected a number, got 'heavy'"),
+    "grams as kg": (
+        lambda d: d["joints"][1]["inertial"].update(mass=3900),
+        "this looks like grams",
+    ),
+    "negative mass": (
+        lambda d: d["joints"][1]["inertial"].update(mass=-1),
+        "joints[1].inertial.mass: must not be negative",
+    ),
+    "short com": (
+        lambda d: d["joints"][3]["inertial"].update(com=[0, 1]),
+        "joints[3].inertial.com: expected a list of 3",
+    ),
+    "inertial not a mapping": (
+        lambda d: d["joints"][0].update(inertial=3.9),
+        "joints[0].inertial: expected a mapping",
+    ),
+    "inertial without mass": (
+        lambda d: d["joints"][0]["inertial"].pop("mass"),
+        "joints[0].inertial.mass: missing",
+    ),
+    "inertial unknown key": (
+        lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1]),
+        "joints[0].inertial.inertia: unknown key",
+    ),
+    "stiffness as compliance": (
+        lambda d: d["joints"][1].update(compliance=2e4),
+        "looks like a stiffness in Nm/rad",
+    ),
+    "compliance unit": (
+        lambda d: d["joints"][1].update(compliance="1e-4 Nm/rad"),
+        "unit 'Nm/rad' is not a compliance",
+    ),
+    "beta in mm": (
+        lambda d: d["joints"][1].update(beta="1 mm"),
+        "joints[1].beta: unit 'mm' is not an angle unit",
+    ),
+    "payload com": (
+        lambda d: d.update(payload={"mass": 1.0, "com": "far"}),
+        "payload.com: expected a list of 3",
+    ),
+    "payload mass": (
+        lambda d: d.update(payload={"mass": "heavy"}),
+        "payload.mass: expected a number, got 'heavy'",
+    ),
 }
 
 

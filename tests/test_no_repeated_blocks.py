@@ -41,5 +41,7 @@ def test_no_block_of_six_lines_is_repeated_in_the_package() -> None:
     files = {str(path.relative_to(PACKAGE.parent)): path.read_text().splitlines()
              for path in sorted(PACKAGE.rglob("*.py"))}
     found = repeated_blocks(files)
-    report = "\n".join(f"{', '.join(places)}:\n    " + "\n    ".join(window) for window, places in found.items())
+    report = "\n".join(
+        f"{', '.join(places)}:\n    " + "\n    ".join(window) for window, places in found.items()
+    )
     assert found == {}, "repeated blocks (move them into one function):\n" + report

@@ -15,9 +15,20 @@ SCALE = np.array([math.radians(0.3), 2e-3, 2e-3, math.radians(0.3)])
 
 
 def _errors(distribution: str, seeds: range, **kwargs) -> np.ndarray:
-    return np.array([perturbed_model(MODEL, np.random.default_rng(seed), 2e-3, math.radians(0.3),
-                                     distribution=distribution, **kwargs).dh_table() - MODEL.dh_table()
-                     for seed in seeds])
+    return np.array(
+        [
+            perturbed_model(
+                MODEL,
+                np.random.default_rng(seed),
+                2e-3,
+                math.radians(0.3),
+                distribution=distribution,
+                **kwargs,
+            ).dh_table()
+            - MODEL.dh_table()
+            for seed in seeds
+        ]
+    )
 
 
 def test_uniform_errors_stay_within_the_tolerance_and_fill_it() -> None:
@@ -38,9 +49,13 @@ def test_mask_keeps_entries_and_seed_gives_one_robot() -> None:
     mask[0, :2] = mask[5, :] = False
     errors = _errors("uniform", range(3), mask=mask)
     assert np.all(errors[:, ~mask] == 0.0) and np.all(errors[:, mask] != 0.0)
-    np.testing.assert_array_equal(_errors("gaussian", range(5, 6)), _errors("gaussian", range(5, 6)))
+    np.testing.assert_array_equal(
+        _errors("gaussian", range(5, 6)), _errors("gaussian", range(5, 6))
+    )
     perturbed = perturbed_model(MODEL, np.random.default_rng(0))
-    assert perturbed.frames == MODEL.frames and np.array_equal(perturbed.joint_limits(), MODEL.joint_limits())
+    assert perturbed.frames == MODEL.frames and np.array_equal(
+        perturbed.joint_limits(), MODEL.joint_limits()
+    )
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

@@ -18,7 +18,9 @@ from powerball_pin.motion.profiles import BoundedJerkProfile
     duration=st.floats(0.2, 20.0),
 )
 @settings(max_examples=60, deadline=None)
-def test_velocity_integrates_to_displacement_and_peaks(displacement: float, duration: float) -> None:
+def test_velocity_integrates_to_displacement_and_peaks(
+    displacement: float, duration: float
+) -> None:
     profile = BoundedJerkProfile(displacement, duration)
     integral, _ = quad(lambda t: float(profile.velocity(t)), 0.0, duration, limit=200)
     assert integral == pytest.approx(displacement, rel=1e-9, abs=1e-12)
@@ -28,7 +30,9 @@ def test_velocity_integrates_to_displacement_and_peaks(displacement: float, dura
     velocity = profile.velocity(t)
     acceleration = profile.acceleration(t)
     assert np.max(np.abs(velocity)) == pytest.approx(2 * abs(displacement) / duration, rel=1e-6)
-    assert np.max(np.abs(acceleration)) == pytest.approx(2 * math.pi * abs(displacement) / duration**2, rel=1e-6)
+    assert np.max(np.abs(acceleration)) == pytest.approx(
+        2 * math.pi * abs(displacement) / duration**2, rel=1e-6
+    )
     assert float(profile.velocity(duration / 2)) == pytest.approx(profile.peak_velocity, rel=1e-12)
     # the velocity never changes sign: the move is monotonic in the direction of R
     assert np.all(velocity * np.sign(displacement) >= -1e-15)
@@ -38,12 +42,17 @@ def test_derivatives_are_consistent_by_finite_differences() -> None:
     profile = BoundedJerkProfile(-1.3, 2.7)
     t = np.linspace(0.05, 2.65, 400)
     h = 1e-6
-    for lower, higher in ((profile.position, profile.velocity), (profile.velocity, profile.acceleration),
-                          (profile.acceleration, profile.jerk)):
+    for lower, higher in (
+        (profile.position, profile.velocity),
+        (profile.velocity, profile.acceleration),
+        (profile.acceleration, profile.jerk),
+    ):
         numeric = (lower(t + h) - lower(t - h)) / (2 * h)
         np.testing.assert_allclose(numeric, higher(t), rtol=1e-5, atol=1e-6)
     # acceleration integrates to zero velocity change, jerk to zero acceleration change
-    assert quad(lambda x: float(profile.acceleration(x)), 0, 2.7)[0] == pytest.approx(0.0, abs=1e-10)
+    assert quad(lambda x: float(profile.acceleration(x)), 0, 2.7)[0] == pytest.approx(
+        0.0, abs=1e-10
+    )
 
 
 def test_rest_outside_the_move() -> None:
@@ -57,10 +66,14 @@ def test_rest_outside_the_move() -> None:
 def test_inverse_from_velocity_and_acceleration_limits() -> None:
     profile = BoundedJerkProfile.from_velocity_limit(-1.2, 0.6)
     assert profile.duration == pytest.approx(4.0)
-    assert np.max(np.abs(profile.velocity(np.linspace(0, profile.duration, 10001)))) == pytest.approx(0.6, rel=1e-6)
+    assert np.max(
+        np.abs(profile.velocity(np.linspace(0, profile.duration, 10001)))
+    ) == pytest.approx(0.6, rel=1e-6)
     profile = BoundedJerkProfile.from_acceleration_limit(0.5, 2.0)
     assert profile.duration == pytest.approx(math.sqrt(2 * math.pi * 0.5 / 2.0))
-    assert np.max(profile.acceleration(np.linspace(0, profile.duration, 10001))) == pytest.approx(2.0, rel=1e-6)
+    assert np.max(profile.acceleration(np.linspace(0, profile.duration, 10001))) == pytest.approx(
+        2.0, rel=1e-6
+    )
     both = BoundedJerkProfile.from_limits(0.5, velocity_limit=10.0, acceleration_limit=2.0)
     assert both.duration == pytest.approx(profile.duration)  # the acceleration limit binds
     both = BoundedJerkProfile.from_limits(0.5, velocity_limit=0.1, acceleration_limit=2.0)

@@ -30,7 +30,8 @@ def _python_blocks(document: str) -> list[str]:
 
 
 def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
-    """The measurement-data example writes run/, the calibration example calibrates it, as written."""
+    """The measurement-data example writes run/, the calibration example calibrates it, as written.
+    """
     data_example = _python_blocks((REPO_ROOT / "docs" / "measurement.md").read_text())[0]
     calibration_example = _python_blocks((REPO_ROOT / "docs" / "calibration.md").read_text())[0]
     monkeypatch.chdir(tmp_path)
@@ -43,7 +44,8 @@ def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
 
 
 def test_model_physics_example_runs():
-    """docs/model.md's physics example runs as written, and its commanded angles hit the loaded pose."""
+    """docs/model.md's physics example runs as written, and its commanded angles hit the loaded
+    pose."""
     (example,) = _python_blocks((REPO_ROOT / "docs" / "model.md").read_text())
     namespace: dict = {"print": lambda *args, **kwargs: None}
     exec(compile(example, "docs/model.md (physics)", "exec"), namespace)

@@ -31,7 +31,9 @@ def _joint_log(rng: np.random.Generator, count: int = 50, velocities: bool = Tru
     return JointLog(stamps, q, dq)
 
 
-def _tracker_log(rng: np.random.Generator, count: int = 40, quaternions: bool = False) -> TrackerLog:
+def _tracker_log(
+    rng: np.random.Generator, count: int = 40, quaternions: bool = False
+) -> TrackerLog:
     stamps = np.arange(count, dtype=np.int64) * 8_333_333 + 5
     positions = rng.normal(0, 1, (count, 3, 3))
     positions[3, 1] = np.nan
@@ -62,7 +64,9 @@ def test_joint_log_round_trip_is_bit_exact(tmp_path: Path) -> None:
             np.testing.assert_array_equal(back.dq, log.dq)
         else:
             assert back.dq is None
-    assert (tmp_path / "j.csv").read_text().startswith("# simulated\n# second line\ntimestamp_ns,q1")
+    assert (
+        (tmp_path / "j.csv").read_text().startswith("# simulated\n# second line\ntimestamp_ns,q1")
+    )
 
 
 def test_tracker_log_round_trip_keeps_losses(tmp_path: Path) -> None:
@@ -82,11 +86,18 @@ def test_tracker_log_round_trip_keeps_losses(tmp_path: Path) -> None:
 
 
 def test_column_order_is_free_and_units_convert_at_the_edge(tmp_path: Path) -> None:
-    path = _write(tmp_path, "q6,q5,q4,q3,q2,q1,timestamp_ns\n6,5,4,3,2,1,10\n60,50,40,30,20,10,20\n")
+    path = _write(
+        tmp_path, "q6,q5,q4,q3,q2,q1,timestamp_ns\n6,5,4,3,2,1,10\n60,50,40,30,20,10,20\n"
+    )
     log = read_joint_log(path, angle_unit="deg")
     np.testing.assert_allclose(log.q[1], np.radians([10, 20, 30, 40, 50, 60]))
-    path = _write(tmp_path, "timestamp_ns,a_x,a_y,a_z\n1,1500,-200,3000.5\n2,,,\n3,nan,NaN,nan\n", "t.csv")
-    with pytest.raises(RecordingError, match=r"t\.csv: line 2, column 'a_x': 1500 m .*millimetres.*length_unit='mm'"):
+    path = _write(
+        tmp_path, "timestamp_ns,a_x,a_y,a_z\n1,1500,-200,3000.5\n2,,,\n3,nan,NaN,nan\n", "t.csv"
+    )
+    with pytest.raises(
+        RecordingError,
+        match=r"t\.csv: line 2, column 'a_x': 1500 m .*millimetres.*length_unit='mm'",
+    ):
         read_tracker_log(path)
     log = read_tracker_log(path, length_unit="mm")
     np.testing.assert_allclose(log.positions[0, 0], [1.5, -0.2, 3.0005])
@@ -101,21 +112,38 @@ def test_column_order_is_free_and_units_convert_at_the_edge(tmp_path: Path) -> N
         ("", r"empty file"),
         ("# only a comment\n", r"empty file|no header"),
         (HEADER + "\n", r"no data rows after the header \(line 1\)"),
-        ("timestamp_ns,q1,q2,q3,q4,q5\n1,0,0,0,0,0\n", r"line 1: joint log is missing column\(s\) q6"),
+        (
+            "timestamp_ns,q1,q2,q3,q4,q5\n1,0,0,0,0,0\n",
+            r"line 1: joint log is missing column\(s\) q6",
+        ),
         (HEADER + ",q7\n1,0,0,0,0,0,0,0\n", r"unexpected column\(s\) q7"),
         (HEADER + ",dq1\n1,0,0,0,0,0,0,0\n", r"missing column\(s\) dq2, dq3, dq4, dq5, dq6"),
         ("timestamp_ns,q1,q1,q3,q4,q5,q6\n1,0,0,0,0,0,0\n", r"column 'q1' appears twice"),
-        (HEADER + "\n1,0,0,0,0,0,0\n2,0,0,abc,0,0,0\n", r"line 3, column 'q3': 'abc' is not a number"),
+        (
+            HEADER + "\n1,0,0,0,0,0,0\n2,0,0,abc,0,0,0\n",
+            r"line 3, column 'q3': 'abc' is not a number",
+        ),
         (HEADER + "\n1,0,0,0,0,0,0\n2,0,0,,0,0,0\n", r"line 3, column 'q3': is empty"),
         (HEADER + "\n1,0,0,0,0,0,0\n2,0,nan,0,0,0,0\n", r"line 3, column 'q2': NaN is not allowed"),
         (HEADER + "\n1,0,0,0,0,0,inf\n", r"line 2, column 'q6': infinite"),
         (HEADER + "\n1,0,0,0,0,0,0\n2,0,0,0,0,0\n", r"line 3: has 6 cells, the header has 7"),
-        (HEADER + "\n5,0,0,0,0,0,0\n4,0,0,0,0,0,0\n", r"line 3, column 'timestamp_ns': timestamp 4 goes backwards"),
+        (
+            HEADER + "\n5,0,0,0,0,0,0\n4,0,0,0,0,0,0\n",
+            r"line 3, column 'timestamp_ns': timestamp 4 goes backwards",
+        ),
         (HEADER + "\n5,0,0,0,0,0,0\n5,0,0,0,0,0,0\n", r"line 3, .*repeats the previous timestamp"),
-        (HEADER + "\n1.5,0,0,0,0,0,0\n", r"line 2, column 'timestamp_ns': '1.5' is not an integer .*nanoseconds"),
-        (HEADER + "\n1,0,0,0,0,0,0\n2,0,90,0,0,0,0\n", r"line 3, column 'q2': 90 rad .*degrees.*angle_unit='deg'"),
-        (HEADER + ",dq1,dq2,dq3,dq4,dq5,dq6\n1,0,0,0,0,0,0,0,0,45,0,0,0\n",
-         r"column 'dq3': 45 rad/s .*deg/s"),
+        (
+            HEADER + "\n1.5,0,0,0,0,0,0\n",
+            r"line 2, column 'timestamp_ns': '1.5' is not an integer .*nanoseconds",
+        ),
+        (
+            HEADER + "\n1,0,0,0,0,0,0\n2,0,90,0,0,0,0\n",
+            r"line 3, column 'q2': 90 rad .*degrees.*angle_unit='deg'",
+        ),
+        (
+            HEADER + ",dq1,dq2,dq3,dq4,dq5,dq6\n1,0,0,0,0,0,0,0,0,45,0,0,0\n",
+            r"column 'dq3': 45 rad/s .*deg/s",
+        ),
     ],
 )
 def test_bad_joint_logs_fail_clearly(tmp_path: Path, text: str, message: str) -> None:
@@ -131,11 +159,23 @@ def test_bad_joint_logs_fail_clearly(tmp_path: Path, text: str, message: str) ->
         ("timestamp_ns\n1\n", r"no marker columns"),
         ("timestamp_ns,a_x,a_y\n1,0,0\n", r"missing column\(s\) a_z"),
         ("timestamp_ns,a_x,a_y,a_z,a_w\n1,0,0,0,0\n", r"unexpected column 'a_w'"),
-        ("timestamp_ns,a_x,a_y,a_z,a_qw,a_qx\n1,0,0,0,1,0\n", r"partial quaternion, missing column\(s\) a_qy, a_qz"),
+        (
+            "timestamp_ns,a_x,a_y,a_z,a_qw,a_qx\n1,0,0,0,1,0\n",
+            r"partial quaternion, missing column\(s\) a_qy, a_qz",
+        ),
         ("timestamp_ns,a_x,a_y,a_z\n1,0,,0\n", r"line 2: marker 'a' has only some of x, y, z"),
-        ("timestamp_ns,a_x,a_y,a_z\n1,0,0,0\n2,0,zero,0\n", r"line 3, column 'a_y': 'zero' is not a number"),
-        ("timestamp_ns,a_x,a_y,a_z,a_qw,a_qx,a_qy,a_qz\n1,0,0,0,2,0,0,0\n", r"line 2: quaternion .* norm 2"),
-        ("timestamp_ns,a_x,a_y,a_z\n3,0,0,0\n2,0,0,0\n", r"line 3, column 'timestamp_ns'.*goes backwards"),
+        (
+            "timestamp_ns,a_x,a_y,a_z\n1,0,0,0\n2,0,zero,0\n",
+            r"line 3, column 'a_y': 'zero' is not a number",
+        ),
+        (
+            "timestamp_ns,a_x,a_y,a_z,a_qw,a_qx,a_qy,a_qz\n1,0,0,0,2,0,0,0\n",
+            r"line 2: quaternion .* norm 2",
+        ),
+        (
+            "timestamp_ns,a_x,a_y,a_z\n3,0,0,0\n2,0,0,0\n",
+            r"line 3, column 'timestamp_ns'.*goes backwards",
+        ),
     ],
 )
 def test_bad_tracker_logs_fail_clearly(tmp_path: Path, text: str, message: str) -> None:
@@ -144,7 +184,9 @@ def test_bad_tracker_logs_fail_clearly(tmp_path: Path, text: str, message: str) 
         read_tracker_log(path)
 
 
-def test_writer_flushes_and_a_file_cut_mid_row_reads_up_to_the_last_full_row(tmp_path: Path) -> None:
+def test_writer_flushes_and_a_file_cut_mid_row_reads_up_to_the_last_full_row(
+    tmp_path: Path,
+) -> None:
     path = tmp_path / "live.csv"
     rng = np.random.default_rng(3)
     q = rng.uniform(-1, 1, (25, 6))
@@ -211,7 +253,9 @@ def test_quoted_cells_read_like_plain_ones(tmp_path: Path) -> None:
     np.testing.assert_array_equal(a.timestamps_ns, b.timestamps_ns)
 
 
-def _write_bag(path: Path, version: int, joints: JointLog, tracker: TrackerLog, topics: list[str]) -> None:
+def _write_bag(
+    path: Path, version: int, joints: JointLog, tracker: TrackerLog, topics: list[str]
+) -> None:
     """A ROS bag written with rosbags' own writers (ROS 1 .bag or ROS 2 sqlite3 directory)."""
     from rosbags.typesys import Stores, get_typestore
 
@@ -233,25 +277,51 @@ def _write_bag(path: Path, version: int, joints: JointLog, tracker: TrackerLog, 
             {"seq": 0} if version == 1 else {}))
 
     with writer:
-        joint_topic = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
-        pose_topics = [writer.add_connection(t, "geometry_msgs/msg/PoseStamped", typestore=store) for t in topics]
-        names = ["arm_joint_6", "arm_joint_1", "arm_joint_2", "arm_joint_3", "arm_joint_4", "arm_joint_5"]
+        joint_topic = writer.add_connection(
+            "/joint_states", "sensor_msgs/msg/JointState", typestore=store
+        )
+        pose_topics = [
+            writer.add_connection(t, "geometry_msgs/msg/PoseStamped", typestore=store)
+            for t in topics
+        ]
+        names = [
+            "arm_joint_6",
+            "arm_joint_1",
+            "arm_joint_2",
+            "arm_joint_3",
+            "arm_joint_4",
+            "arm_joint_5",
+        ]
         order = [5, 0, 1, 2, 3, 4]  # messages list joint 6 first: the reader must reorder by name
         for ns, q, dq in zip(joints.timestamps_ns.tolist(), joints.q, joints.dq, strict=True):
-            message = types["sensor_msgs/msg/JointState"](header=stamp(ns), name=names, position=q[order],
-                                                         velocity=dq[order], effort=np.zeros(0))
+            message = types["sensor_msgs/msg/JointState"](
+                header=stamp(ns),
+                name=names,
+                position=q[order],
+                velocity=dq[order],
+                effort=np.zeros(0),
+            )
             writer.write(joint_topic, ns + 1000, serialize(message, "sensor_msgs/msg/JointState"))
-        point, quaternion, pose = (types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Quaternion"],
-                                   types["geometry_msgs/msg/Pose"])
+        point, quaternion, pose = (
+            types["geometry_msgs/msg/Point"],
+            types["geometry_msgs/msg/Quaternion"],
+            types["geometry_msgs/msg/Pose"],
+        )
         for n, ns in enumerate(tracker.timestamps_ns.tolist()):
             for k, connection in enumerate(pose_topics):
                 if not tracker.visible[n, k]:
                     continue
                 x, y, z = tracker.positions[n, k]
                 w, qx, qy, qz = tracker.quaternions[n, k]
-                message = types["geometry_msgs/msg/PoseStamped"](header=stamp(ns), pose=pose(
-                    position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w)))
-                writer.write(connection, ns + 2000, serialize(message, "geometry_msgs/msg/PoseStamped"))
+                message = types["geometry_msgs/msg/PoseStamped"](
+                    header=stamp(ns),
+                    pose=pose(
+                        position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w)
+                    ),
+                )
+                writer.write(
+                    connection, ns + 2000, serialize(message, "geometry_msgs/msg/PoseStamped")
+                )
 
 
 @pytest.mark.parametrize("version", [1, 2])
@@ -270,7 +340,10 @@ def test_ros_bags_read_like_csv_logs(tmp_path: Path, version: int) -> None:
     np.testing.assert_array_equal(back.timestamps_ns, joints.timestamps_ns)
     np.testing.assert_array_equal(back.q, joints.q)
     np.testing.assert_array_equal(back.dq, joints.dq)
-    assert read_rosbag_joint_log(path, joint_names=names, stamp="bag").timestamps_ns[0] == joints.timestamps_ns[0] + 1000
+    assert (
+        read_rosbag_joint_log(path, joint_names=names, stamp="bag").timestamps_ns[0]
+        == joints.timestamps_ns[0] + 1000
+    )
     seen = read_rosbag_tracker_log(path, topics=topics)
     assert seen.marker_names == ["tool_a", "tool_b", "m3"]
     frames = tracker.visible.any(axis=1)  # frame 7 lost every marker: it is not in the bag at all

@@ -23,26 +23,39 @@ def test_robot_wrapper_has_the_model_visual_and_collision_geometry(calibrated):
     robot = load_robot(calibrated)
     assert isinstance(robot, pin.RobotWrapper)
     assert robot.model.nq == 6 and robot.q0.shape == (6,)
-    assert robot.visual_model.ngeoms > 6 and robot.collision_model.ngeoms == robot.visual_model.ngeoms
+    assert (
+        robot.visual_model.ngeoms > 6 and robot.collision_model.ngeoms == robot.visual_model.ngeoms
+    )
     q = calibrated.random_configurations(20, np.random.default_rng(3))
     truth = forward_kinematics_dh(calibrated, q)
     for qk, tk in zip(q, truth, strict=True):
         robot.framesForwardKinematics(qk)
-        np.testing.assert_allclose(robot.data.oMf[robot.model.getFrameId("flange")].homogeneous, tk, atol=1e-12)
-        pin.updateGeometryPlacements(robot.model, robot.data, robot.collision_model, robot.collision_data)
-        assert np.all(np.isfinite([placement.translation for placement in robot.collision_data.oMg]))
+        np.testing.assert_allclose(
+            robot.data.oMf[robot.model.getFrameId("flange")].homogeneous, tk, atol=1e-12
+        )
+        pin.updateGeometryPlacements(
+            robot.model, robot.data, robot.collision_model, robot.collision_data
+        )
+        assert np.all(
+            np.isfinite([placement.translation for placement in robot.collision_data.oMg])
+        )
 
 
 def test_ros_industrial_base_and_tool0(calibrated):
-    """REP 199: base = robot base (z up along axis 1, x forward = DH frame 0), tool0 = flange, z out of it."""
+    """REP 199: base = robot base (z up along axis 1, x forward = DH frame 0), tool0 = flange, z out
+    of it."""
     kinematics = Kinematics(calibrated)
     q = calibrated.random_configurations(10, np.random.default_rng(4))
     for qk in q:
         frames = joint_frame_transforms(calibrated, qk[None])[0]
         tool0 = kinematics.transform_frame_to_world(qk, "tool0")
         flange = kinematics.transform_frame_to_world(qk, "flange")
-        np.testing.assert_allclose(tool0, flange @ transform_tool0_to_flange(calibrated), atol=1e-12)
-        outward = tool0[:3, 3] - frames[5, :3, 3]  # from DH frame 5 (on axis 6, at the wrist) to the flange
+        np.testing.assert_allclose(
+            tool0, flange @ transform_tool0_to_flange(calibrated), atol=1e-12
+        )
+        outward = (
+            tool0[:3, 3] - frames[5, :3, 3]
+        )  # from DH frame 5 (on axis 6, at the wrist) to the flange
         assert outward @ tool0[:3, 2] > 0.05  # z points out of the flange (d6 = 75 mm)
         np.testing.assert_allclose(kinematics.transform_frame_to_world(qk, "base"),
                                    calibrated.transform_base_to_world, atol=1e-15)
@@ -78,7 +91,9 @@ def test_pink_solves_a_tool0_task_on_the_wrapper(calibrated):
         velocity = pink.solve_ik(configuration, [task], dt=0.05, solver="daqp")
         configuration.integrate_inplace(velocity, 0.05)
     reached = configuration.get_transform_frame_to_world("tool0")
-    truth = forward_kinematics_dh(calibrated, configuration.q[None])[0] @ transform_tool0_to_flange(calibrated)
+    truth = forward_kinematics_dh(calibrated, configuration.q[None])[0] @ transform_tool0_to_flange(
+        calibrated
+    )
     np.testing.assert_allclose(reached.homogeneous, truth, atol=1e-12)  # pink's FK is the model's
     assert np.linalg.norm(reached.translation - target.translation) < 1e-4
 
@@ -98,8 +113,9 @@ def test_pinocchio_meshcat_visualizer_via_pink(calibrated):
         robot.forwardKinematics(q)
         for index, geometry in enumerate(robot.visual_model.geometryObjects):
             expected = robot.data.oMi[geometry.parentJoint] * geometry.placement
-            np.testing.assert_allclose(visualizer.visual_data.oMg[index].homogeneous, expected.homogeneous,
-                                       atol=1e-12)  # the visualizer drew the arm at q
+            np.testing.assert_allclose(
+                visualizer.visual_data.oMg[index].homogeneous, expected.homogeneous, atol=1e-12
+            )  # the visualizer drew the arm at q
     finally:
         process = getattr(visualizer.viewer.window, "server_proc", None)
         if process is not None:

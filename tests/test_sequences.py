@@ -1,4 +1,5 @@
-"""Calibration sequences stay inside limits, move one joint at a time; observability compares them."""
+"""Calibration sequences stay inside limits, move one joint at a time; observability compares them.
+"""
 
 from __future__ import annotations
 
@@ -57,8 +58,9 @@ def test_joint_by_joint_sequence_moves_one_joint_at_a_time_inside_limits() -> No
 def test_amplitudes_are_clipped_to_the_limits_with_a_margin() -> None:
     lower, upper = MODEL.joint_limits()
     start = np.array([upper[0] - 0.2, 0.0, lower[2] + 0.2, 0.0, 0.0, 0.0])
-    trajectory = calibration_sequence(MODEL, start=start, amplitudes=[1.0, 5.0, 1.0, -5.0, 0.0, 0.3],
-                                      margin=0.1)
+    trajectory = calibration_sequence(
+        MODEL, start=start, amplitudes=[1.0, 5.0, 1.0, -5.0, 0.0, 0.3], margin=0.1
+    )
     _, q, _ = _dense(trajectory)
     assert np.all(q >= lower + 0.1 - 1e-12) and np.all(q <= upper - 0.1 + 1e-12)
     targets = {segment.joint: segment.q_end for segment in trajectory.moves[::2]}
@@ -100,10 +102,15 @@ def test_regressor_predicts_the_effect_of_a_small_dh_change() -> None:
     regressor = position_regressor(MODEL, q, DEFAULT_MARKER_OFFSETS)
     nominal = np.stack([positions_dh(MODEL, q, m) for m in DEFAULT_MARKER_OFFSETS], 1)  # (N, K, 3)
     direction = rng.normal(0, 1, 24)
-    for size, tolerance in ((1e-5, 1e-3), (1e-6, 1e-4)):  # the linearisation error shrinks with the step
+    for size, tolerance in (
+        (1e-5, 1e-3),
+        (1e-6, 1e-4),
+    ):  # the linearisation error shrinks with the step
         delta = size * direction
         changed = MODEL.with_dh_table(MODEL.dh_table() + delta.reshape(6, 4))
-        actual = (np.stack([positions_dh(changed, q, m) for m in DEFAULT_MARKER_OFFSETS], 1) - nominal).reshape(-1)
+        actual = (
+            np.stack([positions_dh(changed, q, m) for m in DEFAULT_MARKER_OFFSETS], 1) - nominal
+        ).reshape(-1)
         assert np.linalg.norm(regressor @ delta - actual) < tolerance * np.linalg.norm(actual)
     # a change of camera pose lies exactly in the nuisance span
     camera = transform_from_xyz_rpy([1e-5, -2e-5, 3e-5], [2e-6, 1e-6, -3e-6])
@@ -124,12 +131,16 @@ def test_identifiable_parameters_of_the_powerball() -> None:
 
 def test_multi_joint_sequence_is_better_conditioned_than_joint_by_joint() -> None:
     joint_by_joint = trajectory_observability(MODEL, calibration_sequence(MODEL))
-    multi_joint = trajectory_observability(MODEL, multi_joint_sequence(MODEL, rng=np.random.default_rng(0)))
+    multi_joint = trajectory_observability(
+        MODEL, multi_joint_sequence(MODEL, rng=np.random.default_rng(0))
+    )
     print("joint-by-joint:", joint_by_joint.summary())
     print("multi-joint:   ", multi_joint.summary())
     assert joint_by_joint.rank == multi_joint.rank == 17
     assert multi_joint.borm_menq_index > 1.5 * joint_by_joint.borm_menq_index
     assert multi_joint.smallest_singular_value > 1.5 * joint_by_joint.smallest_singular_value
     # a sequence that never moves joint 3 cannot see a3, d4 ... : s_min collapses
-    frozen = trajectory_observability(MODEL, calibration_sequence(MODEL, amplitudes=[1.5, 1.0, 0, 1.5, 1.0, 1.5]))
+    frozen = trajectory_observability(
+        MODEL, calibration_sequence(MODEL, amplitudes=[1.5, 1.0, 0, 1.5, 1.0, 1.5])
+    )
     assert frozen.smallest_singular_value < 1e-3 * joint_by_joint.smallest_singular_value

@@ -11,19 +11,27 @@ import pytest
 
 from powerball_pin.cli import main
 from powerball_pin.measurement.dataset import DatasetError, load_dataset, read_truth
-from powerball_pin.measurement.simulator import UNIDENTIFIABLE_DH, SimulationSettings, simulate_dataset
+from powerball_pin.measurement.simulator import (
+    UNIDENTIFIABLE_DH,
+    SimulationSettings,
+    simulate_dataset,
+)
 from powerball_pin.model.kinematics import Kinematics
 from powerball_pin.model.model_file import default_model
 from powerball_pin.model.transforms import invert_transform, is_rigid_transform
 
 NOMINAL = default_model()
-QUIET = dict(noise_m=0.0, dropout_rate=0.0, outlier_rate=0.0, encoder_noise_rad=0.0, tracker_jitter_s=0.0)
+QUIET = dict(
+    noise_m=0.0, dropout_rate=0.0, outlier_rate=0.0, encoder_noise_rad=0.0, tracker_jitter_s=0.0
+)
 
 
 def test_truth_is_realistic() -> None:
     simulated = simulate_dataset(SimulationSettings(seed=5))
     error = simulated.true_model.dh_table() - NOMINAL.dh_table()
-    assert np.all(np.abs(error[:, [1, 2]]) <= 2e-3) and np.all(np.abs(error[:, [0, 3]]) <= math.radians(0.3))
+    assert np.all(np.abs(error[:, [1, 2]]) <= 2e-3) and np.all(
+        np.abs(error[:, [0, 3]]) <= math.radians(0.3)
+    )
     assert np.count_nonzero(error) == 24  # every DH value is perturbed
     camera = simulated.transform_world_to_camera
     assert is_rigid_transform(camera)
@@ -33,7 +41,9 @@ def test_truth_is_realistic() -> None:
     assert np.all(simulated.tracker.positions[..., 2][simulated.tracker.visible] > 1.0)
     distances = np.linalg.norm(simulated.marker_offsets_in_flange, axis=1)
     assert np.all((distances >= 0.05) & (distances <= 0.15))
-    untouched = simulate_dataset(SimulationSettings(seed=5, perturb_unidentifiable=False)).true_model.dh_table()
+    untouched = simulate_dataset(
+        SimulationSettings(seed=5, perturb_unidentifiable=False)
+    ).true_model.dh_table()
     for joint, column in UNIDENTIFIABLE_DH:
         assert untouched[joint, column] == NOMINAL.dh_table()[joint, column]
 
@@ -41,18 +51,24 @@ def test_truth_is_realistic() -> None:
 def test_tracker_positions_match_pinocchio_forward_kinematics() -> None:
     simulated = simulate_dataset(SimulationSettings(seed=2, **QUIET))
     tracker = simulated.tracker
-    times = (tracker.timestamps_ns - tracker.timestamps_ns[0]) * 1e-9 - 2.0  # record starts 2 s before the run
+    times = (
+        tracker.timestamps_ns - tracker.timestamps_ns[0]
+    ) * 1e-9 - 2.0  # record starts 2 s before the run
     picks = np.linspace(0, len(tracker) - 1, 40).astype(int)
     q, _ = simulated.trajectory.sample(times[picks])
     kinematics = Kinematics(simulated.true_model)
     for row, configuration in zip(picks, q, strict=True):
-        flange = simulated.transform_world_to_camera @ kinematics.transform_frame_to_world(configuration)
+        flange = simulated.transform_world_to_camera @ kinematics.transform_frame_to_world(
+            configuration
+        )
         expected = flange[:3, :3] @ simulated.marker_offsets_in_flange.T + flange[:3, 3:4]
         np.testing.assert_allclose(tracker.positions[row], expected.T, atol=1e-9)
 
 
 def test_joint_log_is_delayed_gapped_and_jittered() -> None:
-    settings = SimulationSettings(seed=4, delay_s=2.25, encoder_noise_rad=0.0, joint_gap_count=3, max_joint_gap_s=1.8)
+    settings = SimulationSettings(
+        seed=4, delay_s=2.25, encoder_noise_rad=0.0, joint_gap_count=3, max_joint_gap_s=1.8
+    )
     simulated = simulate_dataset(settings)
     joints = simulated.joints
     origin = simulated.truth["trajectory_start_ns"]
@@ -70,8 +86,9 @@ def test_joint_log_is_delayed_gapped_and_jittered() -> None:
 
 
 def test_noise_bias_dropouts_and_outliers_follow_the_settings() -> None:
-    settings = SimulationSettings(seed=6, noise_m=2e-4, bias_m=(1e-3, -2e-3, 0.5e-3), dropout_rate=0.05,
-                                  outlier_rate=0.01)
+    settings = SimulationSettings(
+        seed=6, noise_m=2e-4, bias_m=(1e-3, -2e-3, 0.5e-3), dropout_rate=0.05, outlier_rate=0.01
+    )
     noisy = simulate_dataset(settings)
     clean = simulate_dataset(SimulationSettings(seed=6, **QUIET))
     lost = ~noisy.tracker.visible
@@ -108,12 +125,18 @@ def test_written_dataset_reads_back_through_the_readers(tmp_path: Path) -> None:
     assert dataset.metadata["sequence"] == "multi-joint"
     assert dataset.nominal_model().dh_table() == pytest.approx(NOMINAL.dh_table())
     metadata_text = (tmp_path / "run" / "dataset.json").read_text()
-    assert "delay" not in metadata_text and "dh_table" not in metadata_text  # no truth in the metadata
+    assert (
+        "delay" not in metadata_text and "dh_table" not in metadata_text
+    )  # no truth in the metadata
     truth = read_truth(tmp_path / "run")
     assert truth.delay_s == simulated.settings.delay_s
     np.testing.assert_array_equal(truth.dh_table, simulated.true_model.dh_table())
-    np.testing.assert_array_equal(truth.transform_world_to_camera, simulated.transform_world_to_camera)
-    np.testing.assert_array_equal(truth.marker_offsets_in_flange, simulated.marker_offsets_in_flange)
+    np.testing.assert_array_equal(
+        truth.transform_world_to_camera, simulated.transform_world_to_camera
+    )
+    np.testing.assert_array_equal(
+        truth.marker_offsets_in_flange, simulated.marker_offsets_in_flange
+    )
 
 
 def test_dataset_errors(tmp_path: Path) -> None:
@@ -124,7 +147,9 @@ def test_dataset_errors(tmp_path: Path) -> None:
     (tmp_path / "dataset.json").write_text("{not json")
     with pytest.raises(DatasetError, match="invalid JSON"):
         load_dataset(tmp_path)
-    simulate_dataset(SimulationSettings(seed=1, sequence="static-poses", pose_count=3)).write(tmp_path / "ok")
+    simulate_dataset(SimulationSettings(seed=1, sequence="static-poses", pose_count=3)).write(
+        tmp_path / "ok"
+    )
     metadata = json.loads((tmp_path / "ok" / "dataset.json").read_text())
     metadata["marker_names"] = ["a", "b", "c"]
     (tmp_path / "ok" / "dataset.json").write_text(json.dumps(metadata))
@@ -147,7 +172,9 @@ def test_bad_settings(settings: dict, message: str) -> None:
         SimulationSettings(**settings)
 
 
-def test_cli_simulate_writes_a_readable_dataset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_simulate_writes_a_readable_dataset(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "sim"
     assert main(["simulate", "-o", str(out), "--seed", "3", "--delay", "0.8", "--markers", "2",
                  "--noise-mm", "0.2", "--sequence", "joint-by-joint"]) == 0
@@ -161,15 +188,22 @@ def test_cli_simulate_writes_a_readable_dataset(tmp_path: Path, capsys: pytest.C
 
 
 def test_compliant_arm_with_beta_and_payload_is_measured_under_load() -> None:
-    """Markers follow Pinocchio's deflected FK of the true robot (beta in the URDF, gravity on its inertials)."""
+    """Markers follow Pinocchio's deflected FK of the true robot (beta in the URDF, gravity on its
+    inertials)."""
     from powerball_pin.measurement.simulator import REALISTIC_POWERBALL_COMPLIANCE
 
-    physics = dict(compliance_rad_per_nm=REALISTIC_POWERBALL_COMPLIANCE, beta_rad=(0, math.radians(0.1), 0, 0, 0, 0),
-                   payload_kg=1.5, payload_com_m=(0.0, 0.0, 0.06))
+    physics = dict(
+        compliance_rad_per_nm=REALISTIC_POWERBALL_COMPLIANCE,
+        beta_rad=(0, math.radians(0.1), 0, 0, 0, 0),
+        payload_kg=1.5,
+        payload_com_m=(0.0, 0.0, 0.06),
+    )
     simulated = simulate_dataset(SimulationSettings(seed=2, **QUIET, **physics))
     rigid = simulate_dataset(SimulationSettings(seed=2, **QUIET))
     true_model = simulated.true_model
-    np.testing.assert_array_equal(true_model.dh_table(), rigid.true_model.dh_table())  # same geometry per seed
+    np.testing.assert_array_equal(
+        true_model.dh_table(), rigid.true_model.dh_table()
+    )  # same geometry per seed
     np.testing.assert_array_equal(true_model.compliances(), REALISTIC_POWERBALL_COMPLIANCE)
     assert true_model.betas()[1] == math.radians(0.1) and true_model.payload.mass == 1.5
     assert simulated.nominal_model.payload == true_model.payload  # the user knows the payload
@@ -179,7 +213,9 @@ def test_compliant_arm_with_beta_and_payload_is_measured_under_load() -> None:
     q, _ = simulated.trajectory.sample(times[picks])
     kinematics = Kinematics(true_model)
     for row, configuration in zip(picks, q, strict=True):
-        flange = simulated.transform_world_to_camera @ kinematics.transform_frame_to_world(configuration, deflected=True)
+        flange = simulated.transform_world_to_camera @ kinematics.transform_frame_to_world(
+            configuration, deflected=True
+        )
         expected = flange[:3, :3] @ simulated.marker_offsets_in_flange.T + flange[:3, 3:4]
         np.testing.assert_allclose(tracker.positions[row], expected.T, atol=1e-9)
     sag = np.nanmax(np.linalg.norm(tracker.positions - rigid.tracker.positions, axis=-1))
@@ -190,8 +226,26 @@ def test_compliant_arm_with_beta_and_payload_is_measured_under_load() -> None:
 
 
 def test_simulate_cli_physics_flags(tmp_path: Path, capsys) -> None:
-    assert main(["simulate", "-o", str(tmp_path / "d"), "--sequence", "static-poses", "--poses", "5",
-                 "--compliance", "realistic", "--beta", "0.05", "--payload", "2,0,0,50"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "-o",
+                str(tmp_path / "d"),
+                "--sequence",
+                "static-poses",
+                "--poses",
+                "5",
+                "--compliance",
+                "realistic",
+                "--beta",
+                "0.05",
+                "--payload",
+                "2,0,0,50",
+            ]
+        )
+        == 0
+    )
     assert "joint stiffness 1.2e+04" in capsys.readouterr().out
     truth = json.loads((tmp_path / "d" / "truth.json").read_text())
     assert truth["beta_rad"][1] == pytest.approx(math.radians(0.05), abs=1e-18)

@@ -17,8 +17,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("pinocchio", "scipy", "meshcat", "matplotlib", "mujoco")
-# light modules the parser needs besides powerball_pin.cli.*: the error classes, the simulator's defaults
-PARSER_MAY_LOAD = {"powerball_pin.errors", "powerball_pin.measurement", "powerball_pin.measurement.simulation_settings"}
+# light modules the parser needs besides powerball_pin.cli.*: the error classes, the simulator's
+# defaults
+PARSER_MAY_LOAD = {
+    "powerball_pin.errors",
+    "powerball_pin.measurement",
+    "powerball_pin.measurement.simulation_settings",
+}
 
 # runs a statement (or the CLI with the given arguments), then prints the loaded modules as JSON
 PROBE = """
@@ -39,8 +44,14 @@ print(json.dumps(sorted(sys.modules)))
 
 
 def _loaded_modules(statement: str = "", arguments: tuple[str, ...] = ()) -> set[str]:
-    done = subprocess.run([sys.executable, "-c", PROBE, statement, *arguments], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120, check=False)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, statement, *arguments],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     return set(json.loads(done.stdout.splitlines()[-1]))
 
@@ -54,8 +65,13 @@ def _heavy(modules: set[str], names: tuple[str, ...] = HEAVY) -> list[str]:
 def test_help_loads_no_heavy_library_and_no_sub_command(arguments: tuple[str, ...]) -> None:
     modules = _loaded_modules(arguments=arguments)
     assert _heavy(modules, (*HEAVY, "yaml", "urllib.request", "can", "canopen")) == []
-    implementations = [m for m in modules if m.startswith("powerball_pin.") and not m.startswith("powerball_pin.cli")
-                       and m not in PARSER_MAY_LOAD]
+    implementations = [
+        m
+        for m in modules
+        if m.startswith("powerball_pin.")
+        and not m.startswith("powerball_pin.cli")
+        and m not in PARSER_MAY_LOAD
+    ]
     assert implementations == []
 
 
@@ -75,8 +91,13 @@ def test_commands_load_only_what_they_use(tmp_path: Path) -> None:
     exported = _loaded_modules(arguments=("export", "dh", "-o", str(tmp_path / "dh.csv")))
     assert _heavy(exported, (*HEAVY, "urllib.request")) == []
     assert "powerball_pin.export.ros_package" not in exported
-    assert _heavy(_loaded_modules("from powerball_pin.measurement.simulator import simulate_dataset")) == []
-    ik = _loaded_modules(arguments=("ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"))
+    assert (
+        _heavy(_loaded_modules("from powerball_pin.measurement.simulator import simulate_dataset"))
+        == []
+    )
+    ik = _loaded_modules(
+        arguments=("ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0")
+    )
     assert _heavy(ik) == []  # the closed form and the NumPy refiner need no Pinocchio
     fk = _loaded_modules(arguments=("fk", "0", "0", "0", "0", "0", "0"))
     assert "pinocchio" in fk  # the probe sees what a command loads

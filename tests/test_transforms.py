@@ -28,7 +28,9 @@ def test_rpy_round_trip(roll, pitch, yaw):
 def test_rpy_at_gimbal_lock():
     for pitch in (np.pi / 2, -np.pi / 2):
         rotation = rotation_from_rpy([0.3, pitch, -1.2])
-        np.testing.assert_allclose(rotation_from_rpy(rpy_from_rotation(rotation)), rotation, atol=1e-15)
+        np.testing.assert_allclose(
+            rotation_from_rpy(rpy_from_rotation(rotation)), rotation, atol=1e-15
+        )
 
 
 @given(angles, st.floats(-np.pi / 2, np.pi / 2), angles)

@@ -18,7 +18,8 @@ def test_checked_in_urdf_is_current(model_file):
     checked_in = REPO_ROOT / "urdf" / f"{model_file.stem}.urdf"
     assert checked_in.exists(), f"run: powerball urdf --model {model_file} -o {checked_in}"
     assert checked_in.read_text() == urdf_from_model(load_model(model_file)), (
-        f"{checked_in} is stale; regenerate with: powerball urdf --model {model_file} -o {checked_in}"
+        f"{checked_in} is stale; regenerate with: powerball urdf --model {model_file} -o "
+        f"{checked_in}"
     )
 
 
@@ -41,8 +42,11 @@ def test_urdf_round_trips_through_yourdfpy(nominal_model, tmp_path):
     for q in model.random_configurations(20, rng):
         robot.update_cfg(q)
         for frame in ("flange", "tool", "marker_1"):
-            np.testing.assert_allclose(robot.get_transform(frame, "world"), forward_kinematics_dh(model, q, frame),
-                                       atol=1e-12)
+            np.testing.assert_allclose(
+                robot.get_transform(frame, "world"),
+                forward_kinematics_dh(model, q, frame),
+                atol=1e-12,
+            )
     rewritten = _load_yourdfpy(robot.write_xml_string().decode(), tmp_path)
     assert rewritten.actuated_joint_names == model.joint_names
 

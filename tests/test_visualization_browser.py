@@ -36,7 +36,8 @@ IK_ARGUMENTS = ["view", "ik", "--xyz", "0.45", "0.15", "0.55", "--quat", "0", "1
 
 
 def _text_line_heights(image: np.ndarray, box: tuple[int, int, int, int]) -> list[int]:
-    """Heights (px) of the text lines inside a label card: runs of rows holding dark, unsaturated pixels."""
+    """Heights (px) of the text lines inside a label card: runs of rows holding dark, unsaturated
+    pixels."""
     x0, x1, y0, y1 = box
     crop = image[y0:y1 + 1, x0:x1 + 1].astype(float)
     high, low = crop.max(axis=2), crop.min(axis=2)
@@ -75,7 +76,8 @@ def test_ik_page_shows_the_solution_arms_readable_labels_and_every_target(tmp_pa
         assert pixels_of_hue(image, SOLUTION_COLORS[code]) > 150, f"solution {code} not visible"
     assert "nearest" in states.values()
     assert pixels_near(image, NEAREST_RGB, 60) > 500  # the gold plate under the nearest solution
-    # label cards (opaque white): eight solutions and the legend, every text line at least 12 px tall
+    # label cards (opaque white): eight solutions and the legend, every text line at least 12 px
+    # tall
     labels, _ = ndimage.label(np.all(image >= 254, axis=2))
     sizes = np.bincount(labels.ravel())
     cards = [_box(labels == k) for k in np.flatnonzero(sizes > 3000) if k != 0]
@@ -84,15 +86,23 @@ def test_ik_page_shows_the_solution_arms_readable_labels_and_every_target(tmp_pa
         heights = _text_line_heights(image, card)
         assert len(heights) >= 2 and min(heights) >= 12, f"label at {card}: text lines {heights} px"
     # the target triad is visible at every arm: its red x axis next to each cell's target on screen
-    target = transform_from_xyz_quaternion(np.array([0.45, 0.15, 0.55]), np.array([0.0, 1.0, 0.0, 0.0]))
+    target = transform_from_xyz_quaternion(
+        np.array([0.45, 0.15, 0.55]), np.array([0.0, 1.0, 0.0, 0.0])
+    )
     model = default_model()
     result = solve_ik(model, target, previous=np.array([0.3, 0.2, 1.3, 0, 1.2, 0.3]))
     scene = draw_ik_solutions(RecordingWindow().visualizer(), model, result, target)
     red = np.array([(TRIAD_COLORS["x"] >> s) & 0xFF for s in (16, 8, 0)], dtype=float)
     for code, cell in scene.cells.items():
-        x, y = scene.camera.pixels((cell.transform_world_to_scene @ target)[None, :3, 3])[0].round().astype(int)
-        window = image[max(0, y - 40):y + 41, max(0, x - 40):x + 41].astype(float)
-        assert np.sum(np.linalg.norm(window - red, axis=2) < 50) > 30, f"target triad of {code} not visible"
+        x, y = (
+            scene.camera.pixels((cell.transform_world_to_scene @ target)[None, :3, 3])[0]
+            .round()
+            .astype(int)
+        )
+        window = image[max(0, y - 40) : y + 41, max(0, x - 40) : x + 41].astype(float)
+        assert np.sum(np.linalg.norm(window - red, axis=2) < 50) > 30, (
+            f"target triad of {code} not visible"
+        )
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -112,8 +122,8 @@ def _largest_white_card(image: np.ndarray) -> tuple[int, int, int, int]:
 
 
 def _content(image: np.ndarray) -> np.ndarray:
-    """Pixels of drawn content: saturated colours or dark shades (not the grey floor or the light background),
-    without Meshcat's "Open Controls" button (top right)."""
+    """Pixels of drawn content: saturated colours or dark shades (not the grey floor or the light
+    background), without Meshcat's "Open Controls" button (top right)."""
     pixels = image.astype(float)
     high, low = pixels.max(axis=2), pixels.min(axis=2)
     mask = (((high - low) / np.maximum(high, 1) > 0.25) & (high > 40)) | (high < 90)
@@ -121,15 +131,21 @@ def _content(image: np.ndarray) -> np.ndarray:
     return mask
 
 
-def test_demo_calibration_page_shows_both_errors_apart_and_the_legend_beside_the_data(tmp_path, capsys):
+def test_demo_calibration_page_shows_both_errors_apart_and_the_legend_beside_the_data(
+    tmp_path, capsys
+):
     require_chromium()
     assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
-    calibrate_rms = re.search(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", capsys.readouterr().out).groups()
+    calibrate_rms = re.search(
+        r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", capsys.readouterr().out
+    ).groups()
     page, bare = tmp_path / "calibration.html", tmp_path / "bare.html"
     directory = str(tmp_path / "demo" / "calibration")
     assert main(["view", "calibration", directory, "--html", str(page)]) == 0
     out = capsys.readouterr().out
-    assert re.search(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", out).groups() == calibrate_rms
+    assert (
+        re.search(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm", out).groups() == calibrate_rms
+    )
     assert main(["view", "calibration", directory, "--hide", "legend", "--html", str(bare)]) == 0
     image = screenshot(page, tmp_path / "calibration.png")
     _keep(tmp_path / "calibration.png", "view_calibration.png")
@@ -137,15 +153,23 @@ def test_demo_calibration_page_shows_both_errors_apart_and_the_legend_beside_the
     lx0, lx1, ly0, ly1 = legend
     assert (lx1 - lx0) > 250 and (ly1 - ly0) > 200, f"legend card too small: {legend}"
     outside = np.ones(image.shape[:2], dtype=bool)
-    outside[ly0:ly1 + 1, lx0:lx1 + 1] = False  # the legend's own colour swatches do not count
-    calibrated = (np.linalg.norm(image.astype(float) - np.array(CALIBRATED_RGB) * 255, axis=2) < 40) & outside
-    nominal = (np.linalg.norm(image.astype(float) - np.array(NOMINAL_RGB) * 255, axis=2) < 40) & outside
+    outside[ly0 : ly1 + 1, lx0 : lx1 + 1] = False  # the legend's own colour swatches do not count
+    calibrated = (
+        np.linalg.norm(image.astype(float) - np.array(CALIBRATED_RGB) * 255, axis=2) < 40
+    ) & outside
+    nominal = (
+        np.linalg.norm(image.astype(float) - np.array(NOMINAL_RGB) * 255, axis=2) < 40
+    ) & outside
     assert calibrated.sum() > 300, f"calibrated-error colour: {calibrated.sum()} pixels"
     assert nominal.sum() > 300, f"nominal-error colour: {nominal.sum()} pixels"
     assert not (calibrated & nominal).any()  # the two colour classes never meet: distinguishable
     assert np.linalg.norm(np.subtract(CALIBRATED_RGB, NOMINAL_RGB)) * 255 > 200
-    assert pixels_of_hue(image, (0.93, 0.55, 0.14)) > 100, "the arm (orange links of the URDF) not drawn"
+    assert pixels_of_hue(image, (0.93, 0.55, 0.14)) > 100, (
+        "the arm (orange links of the URDF) not drawn"
+    )
     # the same scene without the legend: everything drawn lies outside the legend's box
     data = _box(_content(screenshot(bare, tmp_path / "bare.png")))
     dx0, dx1, dy0, dy1 = data
-    assert lx1 < dx0 or dx1 < lx0 or ly1 < dy0 or dy1 < ly0, f"legend {legend} intersects the data {data}"
+    assert lx1 < dx0 or dx1 < lx0 or ly1 < dy0 or dy1 < ly0, (
+        f"legend {legend} intersects the data {data}"
+    )

@@ -1,4 +1,5 @@
-"""Calibration plots: the plotted errors are the pipeline's, held-out blocks are marked, the backend is untouched."""
+"""Calibration plots: the plotted errors are the pipeline's, held-out blocks are marked, the backend
+is untouched."""
 
 from __future__ import annotations
 
@@ -35,9 +36,15 @@ from powerball_pin.model.perturbation import perturbed_model
 def result():
     rng = np.random.default_rng(0)
     nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"),
-                           DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
-    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60)
+    truth = SyntheticTruth(
+        perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian"),
+        DEFAULT_CAMERA_POSE,
+        DEFAULT_MARKER_OFFSETS,
+        1e-4,
+    )
+    q = joint_by_joint_configurations(
+        nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]), samples_per_sweep=60
+    )
     return calibrate(synthetic_observations(truth, q, rng), nominal)
 
 
@@ -53,16 +60,25 @@ def test_per_axis_plot_shows_the_errors_calibrate_reports_and_marks_held_out_sam
     fig = plot_errors_over_time(result, before, after, e["times"], e["sample_times"])
     axes = fig.axes[:3]
     for c, ax in enumerate(axes):
-        nominal, calibrated = (line for line in ax.get_lines() if line.get_label().startswith("measured"))
-        np.testing.assert_allclose(nominal.get_ydata(), before[:, c] * 1e3)  # mm, measured minus nominal fit
+        nominal, calibrated = (
+            line for line in ax.get_lines() if line.get_label().startswith("measured")
+        )
+        np.testing.assert_allclose(
+            nominal.get_ydata(), before[:, c] * 1e3
+        )  # mm, measured minus nominal fit
         np.testing.assert_allclose(calibrated.get_ydata(), after[:, c] * 1e3)
     # shaded spans cover exactly the held-out sample times
-    spans = [p.get_x() for p in axes[0].patches], [p.get_x() + p.get_width() for p in axes[0].patches]
+    spans = (
+        [p.get_x() for p in axes[0].patches],
+        [p.get_x() + p.get_width() for p in axes[0].patches],
+    )
     held = e["sample_times"][result.held_out_indices]
     inside = np.zeros(e["sample_times"].size, dtype=bool)
     for start, end in zip(*spans, strict=True):
         inside |= (e["sample_times"] >= start) & (e["sample_times"] <= end)
-    assert result.holdout_samples > 0 and np.array_equal(np.flatnonzero(inside), np.sort(result.held_out_indices))
+    assert result.holdout_samples > 0 and np.array_equal(
+        np.flatnonzero(inside), np.sort(result.held_out_indices)
+    )
     assert held.size == result.holdout_samples
 
 
@@ -90,11 +106,16 @@ def test_parameter_convergence_is_in_sigma_units_in_groups_with_distinct_styles(
         assert len(lines) <= 30
         for line in lines:
             i = names.index(line.get_label())
-            np.testing.assert_allclose(line.get_ydata(), (history[:, i] - result.vector[i]) / result.std[i])
+            np.testing.assert_allclose(
+                line.get_ydata(), (history[:, i] - result.vector[i]) / result.std[i]
+            )
             assert line.get_ydata()[-1] == pytest.approx(0.0, abs=1e-12)
         plotted += len(lines)
     assert plotted == int(result.space.free.sum())
-    assert [ax.get_title(loc="left") for ax in fig.axes][:2] == ["DH lengths (d, a)", "DH angles (theta offset, alpha)"]
+    assert [ax.get_title(loc="left") for ax in fig.axes][:2] == [
+        "DH lengths (d, a)",
+        "DH angles (theta offset, alpha)",
+    ]
 
 
 def test_write_plots_leaves_the_backend_and_pyplot_alone(result, tmp_path):
@@ -113,8 +134,12 @@ def test_write_plots_leaves_the_backend_and_pyplot_alone(result, tmp_path):
         "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend()\n"
         "assert 'matplotlib.pyplot' not in sys.modules\n"
     )
-    completed = subprocess.run([sys.executable, "-c", script, str(tmp_path / "x.png")], capture_output=True,
-                               text=True, check=False)
+    completed = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path / "x.png")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert completed.returncode == 0, completed.stderr
     with Image.open(tmp_path / "x.png") as image:
         assert image.format == "PNG"

@@ -1,4 +1,5 @@
-"""Progress on stderr: a bar with the step and time left on a terminal, nothing in a pipe or with --quiet."""
+"""Progress on stderr: a bar with the step and time left on a terminal, nothing in a pipe or with
+--quiet."""
 
 from __future__ import annotations
 
@@ -42,15 +43,36 @@ def test_stage_lines_go_to_stderr_unless_quiet():
     assert stream.getvalue() == "demo: 1/4 simulating\n"
 
 
-def test_run_sequence_shows_the_step_and_time_left_and_reports_radians(tmp_path, monkeypatch, capsys):
+def test_run_sequence_shows_the_step_and_time_left_and_reports_radians(
+    tmp_path, monkeypatch, capsys
+):
     model_file = tmp_path / "fast.yaml"
     save_model(fast_model(), model_file, "nominal Powerball, 180 deg/s velocity limits (test)")
     record = tmp_path / "joints.csv"
     terminal = Terminal()
     monkeypatch.setattr(sys, "stderr", terminal)
-    code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", f"progress-{time.monotonic_ns()}",
-                 "--model", str(model_file), "--record", str(record), "--feedback-limit", "0.5",
-                 "--amplitude-scale", "0.1", "--dwell", "0.1", "--velocity-scale", "1"])
+    code = main(
+        [
+            "arm",
+            "run-sequence",
+            "--interface",
+            "virtual",
+            "--channel",
+            f"progress-{time.monotonic_ns()}",
+            "--model",
+            str(model_file),
+            "--record",
+            str(record),
+            "--feedback-limit",
+            "0.5",
+            "--amplitude-scale",
+            "0.1",
+            "--dwell",
+            "0.1",
+            "--velocity-scale",
+            "1",
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 0, out + terminal.getvalue()
     steps = re.findall(r"step (\d+)/(\d+): (move joint \d|rest)", terminal.getvalue())
@@ -59,10 +81,15 @@ def test_run_sequence_shows_the_step_and_time_left_and_reports_radians(tmp_path,
     line = next(line for line in out.splitlines() if line.startswith("final positions"))
     assert line.startswith("final positions (rad): ")
     final = np.array([float(v) for v in line.split(":")[1].split()])
-    np.testing.assert_allclose(final, read_joint_log(record).q[-1], atol=2e-3)  # radians, not degrees
+    np.testing.assert_allclose(
+        final, read_joint_log(record).q[-1], atol=2e-3
+    )  # radians, not degrees
 
 
 def test_degrees_only_on_request():
     q = np.array([0.1, -0.2, 0.3, 0.0, 1.0, -1.0])
-    assert _positions_line(q) == "final positions (rad): 0.10000 -0.20000 0.30000 0.00000 1.00000 -1.00000"
+    assert (
+        _positions_line(q)
+        == "final positions (rad): 0.10000 -0.20000 0.30000 0.00000 1.00000 -1.00000"
+    )
     assert _positions_line(q, degrees=True).split(": ")[1].split()[4] == f"{np.degrees(1.0):.3f}"

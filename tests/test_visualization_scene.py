@@ -1,4 +1,5 @@
-"""Scene content of the Meshcat views, without a browser: the recorded command tree against FK and IK truth."""
+"""Scene content of the Meshcat views, without a browser: the recorded command tree against FK and
+IK truth."""
 
 from __future__ import annotations
 
@@ -16,7 +17,11 @@ from powerball_pin.model.model_file import default_model
 from powerball_pin.model.transforms import transform_from_xyz_rpy
 from powerball_pin.model.urdf import visual_scale
 from powerball_pin.visualization.arm import ArmVisual
-from powerball_pin.visualization.ik_view import OUTSIDE_LIMITS_OPACITY, SOLUTION_COLORS, draw_ik_solutions
+from powerball_pin.visualization.ik_view import (
+    OUTSIDE_LIMITS_OPACITY,
+    SOLUTION_COLORS,
+    draw_ik_solutions,
+)
 from powerball_pin.visualization.static_html import RecordingWindow
 
 MODEL = default_model()
@@ -44,7 +49,12 @@ def test_recording_window_keeps_commands_in_order_and_the_page_replays_them_all(
     viewer["a/box"].set_transform(transform_from_xyz_rpy([1, 2, 3], [0.1, 0.2, 0.3]))
     viewer["b"].set_object(mg.Sphere(0.1))
     viewer["a"].delete()
-    assert [c.type for c in window.commands] == ["set_object", "set_transform", "set_object", "delete"]
+    assert [c.type for c in window.commands] == [
+        "set_object",
+        "set_transform",
+        "set_object",
+        "delete",
+    ]
     assert window.object_paths() == ["/meshcat/b"]
     np.testing.assert_allclose(window.last_transform("/meshcat/a/box"),
                                transform_from_xyz_rpy([1, 2, 3], [0.1, 0.2, 0.3]), atol=1e-12)
@@ -54,7 +64,9 @@ def test_recording_window_keeps_commands_in_order_and_the_page_replays_them_all(
     assert "MeshCat.Viewer" in page and "handle_command_bytearray" in page
     assert not re.search(r"<script[^>]+src=|<link[^>]+href=|fetch\(", page.split("var commands")[1])
     encoded = json.loads(re.search(r"var commands = (\[.*?\]);", page, re.S).group(1))
-    assert [umsgpack.unpackb(base64.b64decode(e)) for e in encoded] == [c.data for c in window.commands]
+    assert [umsgpack.unpackb(base64.b64decode(e)) for e in encoded] == [
+        c.data for c in window.commands
+    ]
 
 
 def test_arm_links_sit_on_the_dh_frames():
@@ -63,13 +75,19 @@ def test_arm_links_sit_on_the_dh_frames():
     arm.display(Q)
     frames = joint_frame_transforms(MODEL, Q[None])[0]
     for i in range(1, 7):
-        pose = window.scene_transform(f"/meshcat/arm/visuals/link_{i}_0")  # joint housing at joint i
+        pose = window.scene_transform(
+            f"/meshcat/arm/visuals/link_{i}_0"
+        )  # joint housing at joint i
         np.testing.assert_allclose(pose[:3, 3], frames[i - 1, :3, 3], atol=1e-12)
         np.testing.assert_allclose(pose[:3, 2], frames[i - 1, :3, 2], atol=1e-12)
     flange_disc = window.scene_transform("/meshcat/arm/visuals/flange_0")
     offset = -0.1 * 0.045 * visual_scale(MODEL)  # the URDF's flange disc below the flange frame
-    np.testing.assert_allclose(flange_disc, forward_kinematics_dh(MODEL, Q) @ _tz(offset), atol=1e-12)
-    assert len(arm.geometry_names) == len([p for p in window.object_paths() if p.startswith("/meshcat/arm/")])
+    np.testing.assert_allclose(
+        flange_disc, forward_kinematics_dh(MODEL, Q) @ _tz(offset), atol=1e-12
+    )
+    assert len(arm.geometry_names) == len(
+        [p for p in window.object_paths() if p.startswith("/meshcat/arm/")]
+    )
 
 
 def test_ik_view_draws_eight_labelled_arms_whose_flanges_sit_on_the_target_triads():
@@ -94,7 +112,9 @@ def test_ik_view_draws_eight_labelled_arms_whose_flanges_sit_on_the_target_triad
         np.testing.assert_allclose(triad, cell.transform_world_to_scene @ target, atol=1e-12)
         disc = window.scene_transform(f"{root}/arm/visuals/flange_0")
         offset = -0.1 * 0.045 * visual_scale(MODEL)
-        np.testing.assert_allclose(disc, triad @ _tz(offset), atol=1e-9)  # IK truth: flange on its target
+        np.testing.assert_allclose(
+            disc, triad @ _tz(offset), atol=1e-9
+        )  # IK truth: flange on its target
         within[code] = bool(np.all((cell.q >= lower - 1e-10) & (cell.q <= upper + 1e-10)))
         material = _object_data(window, f"{root}/arm/visuals/link_2_1")["materials"][0]
         channels = [(material["color"] >> shift) & 0xFF for shift in (16, 8, 0)]
@@ -102,7 +122,10 @@ def test_ik_view_draws_eight_labelled_arms_whose_flanges_sit_on_the_target_triad
         if within[code]:
             assert material["opacity"] == 1.0 and cell.state in ("within_limits", "nearest")
         else:
-            assert material["opacity"] == pytest.approx(OUTSIDE_LIMITS_OPACITY) and cell.state == "outside_limits"
+            assert (
+                material["opacity"] == pytest.approx(OUTSIDE_LIMITS_OPACITY)
+                and cell.state == "outside_limits"
+            )
     candidates = [c for c in scene.cells.values() if within[c.topology]]
     nearest = min(candidates, key=lambda c: np.linalg.norm(c.q - previous))
     assert [c.topology for c in scene.cells.values() if c.state == "nearest"] == [nearest.topology]
@@ -132,16 +155,22 @@ def test_ik_view_marks_the_violated_joints():
     outside = [c for c in scene.cells.values() if c.state == "outside_limits"]
     assert outside, "this pose has solutions beyond the joint limits"
     for cell in outside:
-        violated = [i + 1 for i in range(6) if not lower[i] - 1e-10 <= cell.q[i] <= upper[i] + 1e-10]
+        violated = [
+            i + 1 for i in range(6) if not lower[i] - 1e-10 <= cell.q[i] <= upper[i] + 1e-10
+        ]
         assert cell.note == "outside limits: joint " + ", ".join(map(str, violated))
 
 
 @pytest.mark.parametrize("reachable", [True, False])
-def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each_other_and_the_arms(reachable):
+def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each_other_and_the_arms(
+    reachable,
+):
     from powerball_pin.visualization.ik_view import _label_lines
 
     target = forward_kinematics_dh(MODEL, Q)
-    if not reachable:  # long reasons ("unreachable: the wrist centre is ...") must wrap, not widen the cards
+    if (
+        not reachable
+    ):  # long reasons ("unreachable: the wrist centre is ...") must wrap, not widen the cards
         target[:3, 3] = [0.3, 0.1, 0.9]
     result = solve_ik(MODEL, target, previous=Q + 0.03)
     window = RecordingWindow()
@@ -151,16 +180,24 @@ def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each
     _, right, up = camera.axes
     for name, (centre, height, width_px, height_px) in scene.labels.items():
         width = height * width_px / height_px
-        corners = [centre + sx * 0.5 * width * right + sy * 0.5 * height * up for sx in (-1, 1) for sy in (-1, 1)]
+        corners = [
+            centre + sx * 0.5 * width * right + sy * 0.5 * height * up
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+        ]
         pixels = camera.pixels(corners)
         boxes[name] = (*pixels.min(axis=0), *pixels.max(axis=0))
         x0, y0, x1, y1 = boxes[name]
-        assert 0 <= x0 and x1 <= 1280 and 0 <= y0 and y1 <= 800, f"label {name} leaves the screen: {boxes[name]}"
+        assert 0 <= x0 and x1 <= 1280 and 0 <= y0 and y1 <= 800, (
+            f"label {name} leaves the screen: {boxes[name]}"
+        )
     names = list(boxes)
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             (ax0, ay0, ax1, ay1), (bx0, by0, bx1, by1) = boxes[a], boxes[b]
-            assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, f"labels {a} and {b} overlap"
+            assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, (
+                f"labels {a} and {b} overlap"
+            )
     for code, cell in scene.cells.items():
         lines = _label_lines(code, cell.note, cell.q)
         assert " ".join(lines[3:len(lines) - (2 if cell.q is not None else 0)]) == cell.note
@@ -173,7 +210,9 @@ def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each
         from powerball_pin.model.kinematics import Kinematics
 
         kinematics = Kinematics(MODEL)
-        joints = camera.pixels(kinematics.joint_placements(cell.q)[:, :3, 3] + cell.transform_world_to_scene[:3, 3])
+        joints = camera.pixels(
+            kinematics.joint_placements(cell.q)[:, :3, 3] + cell.transform_world_to_scene[:3, 3]
+        )
         triad = camera.pixels((cell.transform_world_to_scene @ target)[None, :3, 3])
         for x, y in np.vstack([joints, triad]):
             for name, (x0, y0, x1, y1) in boxes.items():
@@ -182,7 +221,8 @@ def test_ik_view_labels_give_the_joint_angles_and_stay_on_screen_apart_from_each
 
 
 def test_ik_view_of_a_general_6r_arm_draws_every_solution_found():
-    """A general arm's branch codes (g01..g16) are drawn: one cell per solution found, each on its target."""
+    """A general arm's branch codes (g01..g16) are drawn: one cell per solution found, each on its
+    target."""
     from powerball_pin.model.robot_model import DHJoint, RobotModel
 
     rng = np.random.default_rng(3)

@@ -46,7 +46,9 @@ def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: 
     the start of the least-squares fit.
     """
     if observations.sample_count > max_samples:
-        observations = observations.subset(np.linspace(0, observations.sample_count - 1, max_samples).astype(int))
+        observations = observations.subset(
+            np.linspace(0, observations.sample_count - 1, max_samples).astype(int)
+        )
     flange = joint_frame_transforms(robot, observations.q, dh_table)[:, -1]
     n_index, k_index = np.nonzero(observations.valid)
     measured = observations.positions[n_index, k_index]
@@ -56,7 +58,10 @@ def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: 
         camera = np.asarray(transform_world_to_camera, dtype=float)
     offsets = marker_offsets_given_camera(flange, observations, camera)
     for _ in range(iterations):
-        world = np.einsum("nij,nj->ni", flange[n_index, :3, :3], offsets[k_index]) + flange[n_index, :3, 3]
+        world = (
+            np.einsum("nij,nj->ni", flange[n_index, :3, :3], offsets[k_index])
+            + flange[n_index, :3, 3]
+        )
         camera = kabsch(world, measured)
         new_offsets = marker_offsets_given_camera(flange, observations, camera)
         if np.max(np.abs(new_offsets - offsets)) < 1e-9:
@@ -67,7 +72,8 @@ def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: 
 
 
 def rotation_aligning(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
-    """Rotation taking unit vector a onto b about their common normal, R = exp([n]x theta) (eq. 6.11)."""
+    """Rotation taking unit vector a onto b about their common normal, R = exp([n]x theta) (eq.
+    6.11)."""
     a = np.asarray(a, float) / np.linalg.norm(a)
     b = np.asarray(b, float) / np.linalg.norm(b)
     axis = np.cross(a, b)

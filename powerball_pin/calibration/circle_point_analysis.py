@@ -30,7 +30,8 @@ DEFAULT_STEP_TOLERANCE = 1e-5
 
 
 class CircleFitError(CalibrationError):
-    """A joint segment cannot define a circle (too little rotation, too few points, radius too small)."""
+    """A joint segment cannot define a circle (too little rotation, too few points, radius too
+    small)."""
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,8 @@ class AxisFit:
 
 def find_joint_segments(q: ArrayLike, step_tolerance: float = DEFAULT_STEP_TOLERANCE,
                         min_rotation: float = 0.0) -> list[JointSegment]:
-    """Runs of samples where exactly one joint moves, in time order, with at least ``min_rotation`` of travel.
+    """Runs of samples where exactly one joint moves, in time order, with at least ``min_rotation``
+    of travel.
 
     A joint "moves" on a step larger than ``step_tolerance`` or 8 x the median
     absolute step over all joints (whichever is larger), so encoder noise on
@@ -108,17 +110,31 @@ def fit_circle(points: ArrayLike) -> CircleFit:
     centre = centroid + a * u + b * v
     in_plane = np.hypot(s - a, t - b)
     angles = np.unwrap(np.arctan2(t - b, s - a))
-    return CircleFit(centre, normal, radius, float(np.sqrt(np.mean((centred @ normal) ** 2))),
-                     float(np.sqrt(np.mean((in_plane - radius) ** 2))), float(np.ptp(angles)), points.shape[0])
+    return CircleFit(
+        centre,
+        normal,
+        radius,
+        float(np.sqrt(np.mean((centred @ normal) ** 2))),
+        float(np.sqrt(np.mean((in_plane - radius) ** 2))),
+        float(np.ptp(angles)),
+        points.shape[0],
+    )
 
 
-def fit_axis(observations: MarkerObservations, segment: JointSegment, min_points: int = DEFAULT_MIN_POINTS,
-             min_radius: float = DEFAULT_MIN_RADIUS, min_rotation: float = DEFAULT_MIN_ROTATION) -> AxisFit:
+def fit_axis(
+    observations: MarkerObservations,
+    segment: JointSegment,
+    min_points: int = DEFAULT_MIN_POINTS,
+    min_radius: float = DEFAULT_MIN_RADIUS,
+    min_rotation: float = DEFAULT_MIN_ROTATION,
+) -> AxisFit:
     """The axis of ``segment.joint`` from the best marker track in the segment."""
     name = f"joint {segment.joint + 1}"
     if segment.rotation < min_rotation:
-        raise CircleFitError(f"{name}: the segment rotates only {math.degrees(segment.rotation):.2f} deg "
-                             f"(need {math.degrees(min_rotation):.1f} deg) to define a circle")
+        raise CircleFitError(
+            f"{name}: the segment rotates only {math.degrees(segment.rotation):.2f} deg "
+            f"(need {math.degrees(min_rotation):.1f} deg) to define a circle"
+        )
     rows = np.arange(segment.start, segment.stop)
     q = observations.q[rows]
     best: tuple[float, AxisFit] | None = None
@@ -126,7 +142,9 @@ def fit_axis(observations: MarkerObservations, segment: JointSegment, min_points
     for k, marker in enumerate(observations.marker_names):
         seen = observations.valid[rows, k]
         if seen.sum() < min_points:
-            problems.append(f"marker {marker!r} seen in {int(seen.sum())} samples (need {min_points})")
+            problems.append(
+                f"marker {marker!r} seen in {int(seen.sum())} samples (need {min_points})"
+            )
             continue
         points = observations.positions[rows[seen], k]
         circle = fit_circle(points)
@@ -160,20 +178,40 @@ class CPAResult:
 
     def to_dict(self) -> dict:
         return {
-            "segments": [{"joint": s.joint + 1, "start": s.start, "stop": s.stop,
-                          "rotation_deg": math.degrees(s.rotation)} for s in self.segments],
-            "axes": {f"joint_{j + 1}": {
-                "direction_in_camera": a.direction.tolist(), "point_in_camera_m": a.point.tolist(),
-                "radius_m": a.circle.radius, "plane_rms_m": a.circle.plane_rms,
-                "circle_rms_m": a.circle.circle_rms, "swept_angle_deg": math.degrees(a.circle.swept_angle),
-                "points": a.circle.point_count, "marker": a.marker} for j, a in sorted(self.axes.items())},
+            "segments": [
+                {
+                    "joint": s.joint + 1,
+                    "start": s.start,
+                    "stop": s.stop,
+                    "rotation_deg": math.degrees(s.rotation),
+                }
+                for s in self.segments
+            ],
+            "axes": {
+                f"joint_{j + 1}": {
+                    "direction_in_camera": a.direction.tolist(),
+                    "point_in_camera_m": a.point.tolist(),
+                    "radius_m": a.circle.radius,
+                    "plane_rms_m": a.circle.plane_rms,
+                    "circle_rms_m": a.circle.circle_rms,
+                    "swept_angle_deg": math.degrees(a.circle.swept_angle),
+                    "points": a.circle.point_count,
+                    "marker": a.marker,
+                }
+                for j, a in sorted(self.axes.items())
+            },
         }
 
 
-def circle_point_analysis(observations: MarkerObservations, joints: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
-                          step_tolerance: float = DEFAULT_STEP_TOLERANCE, min_rotation: float = DEFAULT_MIN_ROTATION,
-                          min_points: int = DEFAULT_MIN_POINTS, min_radius: float = DEFAULT_MIN_RADIUS,
-                          require: tuple[int, ...] = ()) -> CPAResult:
+def circle_point_analysis(
+    observations: MarkerObservations,
+    joints: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
+    step_tolerance: float = DEFAULT_STEP_TOLERANCE,
+    min_rotation: float = DEFAULT_MIN_ROTATION,
+    min_points: int = DEFAULT_MIN_POINTS,
+    min_radius: float = DEFAULT_MIN_RADIUS,
+    require: tuple[int, ...] = (),
+) -> CPAResult:
     """Axis lines (camera frame) for the requested joints (0-based) with a single-joint segment.
 
     Per joint the segment with the largest rotation is used. Joints in ``require``
@@ -185,8 +223,10 @@ def circle_point_analysis(observations: MarkerObservations, joints: tuple[int, .
         candidates = [s for s in segments if s.joint == j]
         if not candidates:
             if j in require:
-                raise CircleFitError(f"joint {j + 1} never moves alone in the joint log: no segment for "
-                                     "Circle Point Analysis")
+                raise CircleFitError(
+                    f"joint {j + 1} never moves alone in the joint log: no segment for "
+                    "Circle Point Analysis"
+                )
             continue
         segment = max(candidates, key=lambda s: s.rotation)
         try:
@@ -197,8 +237,12 @@ def circle_point_analysis(observations: MarkerObservations, joints: tuple[int, .
     return CPAResult(axes, segments)
 
 
-def common_normal(point_1: ArrayLike, direction_1: ArrayLike, point_2: ArrayLike, direction_2: ArrayLike,
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+def common_normal(
+    point_1: ArrayLike,
+    direction_1: ArrayLike,
+    point_2: ArrayLike,
+    direction_2: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """Feet of the common normal on two lines and its length (eq. 6.13-6.15).
 
     For (nearly) parallel lines the foot on line 1 is ``point_1``.
@@ -247,7 +291,9 @@ def camera_from_axes(cpa: CPAResult, model: RobotModel) -> NDArray[np.float64]:
     axis 2 at the configuration where axis 2 was measured.
     """
     if 0 not in cpa.axes or 1 not in cpa.axes:
-        raise CircleFitError("Circle Point Analysis needs axes 1 and 2 to align the camera to the base")
+        raise CircleFitError(
+            "Circle Point Analysis needs axes 1 and 2 to align the camera to the base"
+        )
     axis_1, axis_2 = cpa.axes[0], cpa.axes[1]
     points, directions = nominal_axis_lines(model, axis_2.q_reference)
     world = _frame_from_axes(points[0], directions[0], points[1], directions[1])
@@ -256,7 +302,8 @@ def camera_from_axes(cpa: CPAResult, model: RobotModel) -> NDArray[np.float64]:
 
 
 def axis_geometry(cpa: CPAResult) -> list[dict]:
-    """Common normals between consecutive measured axes: distance (a) and angle (alpha), camera frame.
+    """Common normals between consecutive measured axes: distance (a) and angle (alpha), camera
+    frame.
 
     Valid when both axes were measured at the same configuration of the joints before them.
     """

@@ -19,7 +19,8 @@ from ..model.robot_model import RobotModel
 from .pipeline import CalibrationOptions, CalibrationResult, calibrate
 
 RESAMPLE_THRESHOLD_S = 0.001
-"""Residual delay (s) beyond which the samples are rebuilt at the corrected delay and calibrated again."""
+"""Residual delay (s) beyond which the samples are rebuilt at the corrected delay and calibrated
+again."""
 
 
 @dataclass(frozen=True)
@@ -32,10 +33,17 @@ class LogCalibration:
     resampled: bool
 
 
-def calibrate_logs(joints: JointLog, tracker: TrackerLog, nominal: RobotModel, delay_s: float,
-                   options: CalibrationOptions | None = None, progress: Callable[[str], None] | None = None,
-                   max_gap_s: float | None = None) -> LogCalibration:
-    """Build samples at ``delay_s``, calibrate, and redo both at ``delay_s + delta`` when |delta| is large."""
+def calibrate_logs(
+    joints: JointLog,
+    tracker: TrackerLog,
+    nominal: RobotModel,
+    delay_s: float,
+    options: CalibrationOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+    max_gap_s: float | None = None,
+) -> LogCalibration:
+    """Build samples at ``delay_s``, calibrate, and redo both at ``delay_s + delta`` when |delta| is
+    large."""
     say = progress or (lambda message: None)
     gap = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
     samples = build_samples(joints, tracker, delay_s, **gap)
@@ -45,7 +53,12 @@ def calibrate_logs(joints: JointLog, tracker: TrackerLog, nominal: RobotModel, d
     if residual is None or abs(residual) <= RESAMPLE_THRESHOLD_S:
         return LogCalibration(result, samples, delay_s, False)
     corrected = delay_s + residual
-    say(f"residual delay {residual * 1e3:+.3f} ms > {RESAMPLE_THRESHOLD_S * 1e3:g} ms: rebuilding the samples at "
-        f"{corrected:.6f} s and calibrating again")
+    say(
+        f"residual delay {residual * 1e3:+.3f} ms > {RESAMPLE_THRESHOLD_S * 1e3:g} ms: rebuilding "
+        "the samples at "
+        f"{corrected:.6f} s and calibrating again"
+    )
     samples = build_samples(joints, tracker, corrected, **gap)
-    return LogCalibration(calibrate(samples, nominal, options, progress=progress), samples, corrected, True)
+    return LogCalibration(
+        calibrate(samples, nominal, options, progress=progress), samples, corrected, True
+    )

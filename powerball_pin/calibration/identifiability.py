@@ -2,13 +2,12 @@
 
 The regressor ``J`` (residual Jacobian at the start) enters through its normal
 matrix ``J^T J`` (accumulated chunk by chunk, never the tall ``J`` itself) and
-is column-scaled to unit norm, so lengths, angles and compliances compare. Columns are then taken in a priority
-order (camera pose, marker offsets, DH values joint by joint with each joint's
-beta after its alpha, the compliances, then the residual delay when the space
-has them) and a
-column is kept only if its distance from the span of the kept ones exceeds
-``tolerance`` (a Gram-Schmidt / rank-revealing QR with a prescribed order, so
-the choice of which member of a redundant group stays at nominal is
+is column-scaled to unit norm, so lengths, angles and compliances compare. Columns are then taken in
+a priority order (camera pose, marker offsets, DH values joint by joint with each joint's beta after
+its alpha, the compliances, then the residual delay when the space has them) and a column is kept
+only if its distance from the span of the kept ones exceeds ``tolerance`` (a Gram-Schmidt /
+rank-revealing QR with a prescribed order, so the choice of which member of a redundant group stays
+at nominal is
 deterministic: theta_offset_1 and d_1 are absorbed by the camera pose, joint
 6's offsets by the marker offsets, and along parallel axes 2 and 3 the later
 ``d`` is fixed). A fixed parameter keeps its nominal value; the reason names
@@ -48,7 +47,8 @@ class IdentifiabilityReport:
 
     def to_dict(self) -> dict:
         return {
-            "method": "column-scaled regressor, ordered rank-revealing Gram-Schmidt; scipy pivoted QR rank check",
+            "method": "column-scaled regressor, ordered rank-revealing Gram-Schmidt; scipy pivoted "
+                      "QR rank check",
             "tolerance": self.tolerance,
             "free_parameter_count": int(self.free.sum()),
             "rank_pivoted_qr": self.rank_qr,
@@ -59,8 +59,8 @@ class IdentifiabilityReport:
 
 
 def default_priority(space: ParameterSpace) -> list[int]:
-    """Camera pose, marker offsets, DH entries joint by joint (theta_offset, d, a, alpha, beta), compliances,
-    then the delay."""
+    """Camera pose, marker offsets, DH entries joint by joint (theta_offset, d, a, alpha, beta),
+    compliances, then the delay."""
     camera = list(range(DH_PARAMETER_COUNT, DH_PARAMETER_COUNT + 6))
     markers = list(range(DH_PARAMETER_COUNT + 6, DH_PARAMETER_COUNT + 6 + 3 * space.marker_count))
     dh: list[int] = []
@@ -68,14 +68,18 @@ def default_priority(space: ParameterSpace) -> list[int]:
         dh += list(range(4 * i, 4 * i + 4))
         if space.beta_slice is not None:
             dh.append(space.beta_slice.start + i)
-    compliance = [] if space.compliance_slice is None else list(range(space.compliance_slice.start,
-                                                                        space.compliance_slice.stop))
+    compliance = (
+        []
+        if space.compliance_slice is None
+        else list(range(space.compliance_slice.start, space.compliance_slice.stop))
+    )
     delay = [] if space.delay_index is None else [space.delay_index]
     return camera + markers + dh + compliance + delay
 
 
 def scaled_normal(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``Js^T Js`` of the column-scaled regressor from ``J^T J``, and the column norms (zero columns keep 1)."""
+    """``Js^T Js`` of the column-scaled regressor from ``J^T J``, and the column norms (zero columns
+    keep 1)."""
     norms = np.sqrt(np.clip(np.diag(normal), 0.0, None))
     safe = np.where(norms > 0, norms, 1.0)
     return normal / np.outer(safe, safe), norms
@@ -89,8 +93,11 @@ def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
     if space.delay_index is not None and name == space.names[space.delay_index]:
         if not contributors:
             return NO_VELOCITY_REASON
-        return (f"the joint velocities make it a combination of {', '.join(space.names[i] for i in contributors)} "
-                "(e.g. one joint at constant speed): move joints with changing speeds")
+        return (
+            "the joint velocities make it a combination of "
+            f"{', '.join(space.names[i] for i in contributors)} "
+            "(e.g. one joint at constant speed): move joints with changing speeds"
+        )
     if not contributors:
         return "the data do not move the measured points with it (zero column)"
     kinds = {space.kind(i) for i in contributors}
@@ -106,18 +113,29 @@ def _reason(space: ParameterSpace, contributors: list[int], name: str) -> str:
     return f"redundant with {', '.join(dh)} (combination of {names}){note}"
 
 
-def analyse_identifiability(normal: NDArray[np.float64], space: ParameterSpace,
-                            tolerance: float = DEFAULT_TOLERANCE, priority: Sequence[int] | None = None,
-                            forced_fixed: Iterable[str] = (), measured_points: int | None = None,
-                            fixed_reasons: Mapping[str, str] | None = None) -> IdentifiabilityReport:
-    """Free mask and reasons for the fixed parameters, from the normal matrix ``J^T J`` (P, P) of the regressor.
+def analyse_identifiability(
+    normal: NDArray[np.float64],
+    space: ParameterSpace,
+    tolerance: float = DEFAULT_TOLERANCE,
+    priority: Sequence[int] | None = None,
+    forced_fixed: Iterable[str] = (),
+    measured_points: int | None = None,
+    fixed_reasons: Mapping[str, str] | None = None,
+) -> IdentifiabilityReport:
+    """Free mask and reasons for the fixed parameters, from the normal matrix ``J^T J`` (P, P) of
+    the regressor.
 
-    ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the given reasons.
+    ``forced_fixed`` are fixed "by the user"; ``fixed_reasons`` fixes parameters up front with the
+    given reasons.
     """
     if normal.shape != (space.size, space.size):
-        raise CalibrationError(f"normal matrix has shape {normal.shape}, parameter space has {space.size} parameters")
+        raise CalibrationError(
+            f"normal matrix has shape {normal.shape}, parameter space has {space.size} parameters"
+        )
     forced = {space.names[space.index(name)] for name in forced_fixed}
-    preset = {space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()}
+    preset = {
+        space.names[space.index(name)]: reason for name, reason in (fixed_reasons or {}).items()
+    }
     gram, norms = scaled_normal(normal)
     order = list(default_priority(space) if priority is None else priority)
     kept: list[int] = []
@@ -169,5 +187,9 @@ def regressor_conditioning(normal: NDArray[np.float64], measured_points: int | N
     m = measured_points if measured_points is not None else 1
     condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
     positive = singular[singular > 0]
-    o1 = float(np.exp(np.mean(np.log(positive))) / np.sqrt(max(m, 1))) if positive.size == singular.size else 0.0
+    o1 = (
+        float(np.exp(np.mean(np.log(positive))) / np.sqrt(max(m, 1)))
+        if positive.size == singular.size
+        else 0.0
+    )
     return condition, o1, singular

@@ -48,18 +48,23 @@ from .observations import MarkerObservations
 from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace, right_jacobian_so3
 
 CHUNK_SIZE = 8192
-"""(sample, marker) pairs per evaluation chunk: the buffers stay in cache, the loop overhead small."""
+"""(sample, marker) pairs per evaluation chunk: the buffers stay in cache, the loop overhead small.
+"""
 
 
 def mass_model_for(robot: RobotModel) -> RobotModel:
-    """``robot`` if it carries inertial data, else with the lumped-mass estimate from its DH lengths."""
+    """``robot`` if it carries inertial data, else with the lumped-mass estimate from its DH
+    lengths."""
     from ..model.gravity import with_lumped_mass_inertials
 
     return robot if robot.has_inertials else with_lumped_mass_inertials(robot)
 
 
-def gravity_torques_for(robot: RobotModel, q: NDArray[np.float64], chunk: int = 50_000) -> NDArray[np.float64]:
-    """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see model.gravity).
+def gravity_torques_for(
+    robot: RobotModel, q: NDArray[np.float64], chunk: int = 50_000
+) -> NDArray[np.float64]:
+    """g(q) (N, 6) N m on ``robot`` (its inertials, else the lumped-mass estimate; see
+    model.gravity).
 
     Evaluated ``chunk`` configurations at a time: the torque pass keeps every DH frame of its batch.
     """
@@ -99,7 +104,9 @@ class MarkerMeasurementModel:
         self.velocities = None if dq is None else np.nan_to_num(dq, nan=0.0)  # (N, 6) rad/s
         self._torques = None if torques is None else np.asarray(torques, dtype=float)
         if self._torques is not None and self._torques.shape != observations.q.shape:
-            raise CalibrationError(f"gravity torques must have shape {observations.q.shape}, got {self._torques.shape}")
+            raise CalibrationError(
+                f"gravity torques must have shape {observations.q.shape}, got {self._torques.shape}"
+            )
         V = self.sample_index.size
         self.chunk_size = int(max(1, min(chunk_size, V)))
         self._chunks = [(v0, min(v0 + self.chunk_size, V)) for v0 in range(0, V, self.chunk_size)]
@@ -119,7 +126,8 @@ class MarkerMeasurementModel:
         return 3 * self.sample_index.size
 
     def joint_angles(self, state: CalibrationState) -> NDArray[np.float64]:
-        """Effective joint angles q - qdot delta - C g(q), (N, 6) (q when delay and compliance are zero)."""
+        """Effective joint angles q - qdot delta - C g(q), (N, 6) (q when delay and compliance are
+        zero)."""
         q = self.observations.q
         if self.space.delay and state.delay_s != 0.0 and self.velocities is not None:
             q = q - self.velocities * state.delay_s
@@ -127,7 +135,9 @@ class MarkerMeasurementModel:
             q = q - self.torques * state.compliance
         return q
 
-    def _compute_frames(self, state: CalibrationState, theta: NDArray, v0: int, v1: int, camera: bool) -> None:
+    def _compute_frames(
+        self, state: CalibrationState, theta: NDArray, v0: int, v1: int, camera: bool
+    ) -> None:
         base = self.robot.transform_base_to_world
         if camera:
             base = state.transform_world_to_camera @ base
@@ -162,7 +172,8 @@ class MarkerMeasurementModel:
         return -self.errors(vector).reshape(-1)
 
     def _columns(self, vector: NDArray, wanted: NDArray[np.bool_]):
-        """Yield (v0, v1, block) with block (W, 3, m) the wanted Jacobian columns of pairs v0..v1 (component-major).
+        """Yield (v0, v1, block) with block (W, 3, m) the wanted Jacobian columns of pairs v0..v1
+        (component-major).
 
         The block is a view of a buffer reused by the next chunk.
         """
@@ -177,7 +188,11 @@ class MarkerMeasurementModel:
         dh_rows[:, :4] = rows_of[:DH_PARAMETER_COUNT].reshape(6, 4)
         if space.beta_slice is not None:
             dh_rows[:, 4] = rows_of[space.beta_slice]
-        compliance_rows = rows_of[space.compliance_slice] if space.compliance_slice is not None else np.full(6, -1)
+        compliance_rows = (
+            rows_of[space.compliance_slice]
+            if space.compliance_slice is not None
+            else np.full(6, -1)
+        )
         delay_row = rows_of[space.delay_index] if space.delay_index is not None else -1
         need_theta = delay_row >= 0 or bool(np.any(compliance_rows >= 0))
         camera = state.transform_world_to_camera
@@ -191,7 +206,13 @@ class MarkerMeasurementModel:
             frames = self._frames
             markers = self.marker_index[v0:v1]
             points = frames.points(state.marker_offsets[markers].T)
-            position_jacobian_into(frames, points, block, dh_rows, self._theta_columns[:, :, :m] if need_theta else None)
+            position_jacobian_into(
+                frames,
+                points,
+                block,
+                dh_rows,
+                self._theta_columns[:, :, :m] if need_theta else None,
+            )
             relative = points - t_c
             for c in range(3):
                 row = rows_of[24 + c]
@@ -201,7 +222,9 @@ class MarkerMeasurementModel:
                 if row >= 0:
                     block[row] = 0.0
                     block[row, c] = 1.0
-            last = frames.axes[-1, :, :, :m]  # axes of the flange in the tracker frame: R_c R_flange
+            last = frames.axes[
+                -1, :, :, :m
+            ]  # axes of the flange in the tracker frame: R_c R_flange
             for k in range(space.marker_count):
                 seen = markers == k
                 for c in range(3):
@@ -213,7 +236,11 @@ class MarkerMeasurementModel:
                 theta_columns = self._theta_columns[:, :, :m]
                 for j in range(6):
                     if compliance_rows[j] >= 0:
-                        np.multiply(theta_columns[j], -self.torques[samples, j], out=block[compliance_rows[j]])
+                        np.multiply(
+                            theta_columns[j],
+                            -self.torques[samples, j],
+                            out=block[compliance_rows[j]],
+                        )
                 if delay_row >= 0 and self.velocities is None:
                     block[delay_row] = 0.0  # no joint velocity: a delay does not move the points
                 elif delay_row >= 0:
@@ -277,15 +304,20 @@ def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.floa
     return frames
 
 
-def marker_jacobian_pinocchio(robot: RobotModel, q: ArrayLike, marker_offset: ArrayLike) -> NDArray[np.float64]:
+def marker_jacobian_pinocchio(
+    robot: RobotModel, q: ArrayLike, marker_offset: ArrayLike
+) -> NDArray[np.float64]:
     """d p_world / d DH for one configuration, (3, 24), from Pinocchio (reference implementation).
 
     The theta-offset columns are the joint columns of Pinocchio's frame Jacobian
     (linear part, ``LOCAL_WORLD_ALIGNED``) of a frame at the marker, since the
     offset adds to q; the others use the joint placements' axes and origins.
     """
-    marker_frame = FixedFrame("calibration_marker", "flange",
-                              transform_from_rotation_translation(np.eye(3), np.asarray(marker_offset, float)))
+    marker_frame = FixedFrame(
+        "calibration_marker",
+        "flange",
+        transform_from_rotation_translation(np.eye(3), np.asarray(marker_offset, float)),
+    )
     kinematics = Kinematics(robot.with_frames((*robot.frames, marker_frame)))
     q = np.asarray(q, dtype=float)
     frames = dh_frames_pinocchio(kinematics, q)

@@ -53,30 +53,44 @@ class MarkerObservations:
         if q.ndim != 2 or q.shape[1] != 6:
             raise CalibrationError(f"joint angles q must have shape (N, 6), got {q.shape}")
         if positions.ndim != 3 or positions.shape[0] != q.shape[0] or positions.shape[2] != 3:
-            raise CalibrationError(f"marker positions must have shape ({q.shape[0]}, K, 3) to match q, "
-                             f"got {positions.shape}")
+            raise CalibrationError(
+                f"marker positions must have shape ({q.shape[0]}, K, 3) to match q, "
+                f"got {positions.shape}"
+            )
         if positions.shape[1] != len(names):
-            raise CalibrationError(f"{positions.shape[1]} markers in positions but {len(names)} marker names")
+            raise CalibrationError(
+                f"{positions.shape[1]} markers in positions but {len(names)} marker names"
+            )
         if len(set(names)) != len(names):
             raise CalibrationError(f"duplicate marker names: {names}")
         bad_rows = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
         if bad_rows.size:
-            raise CalibrationError(f"joint angles contain NaN or infinite values (sample {int(bad_rows[0])}, "
-                             f"{bad_rows.size} samples in all)")
+            raise CalibrationError(
+                f"joint angles contain NaN or infinite values (sample {int(bad_rows[0])}, "
+                f"{bad_rows.size} samples in all)"
+            )
         if np.any(np.isinf(positions)):
-            raise CalibrationError("marker positions contain infinite values (use NaN for a lost marker)")
+            raise CalibrationError(
+                "marker positions contain infinite values (use NaN for a lost marker)"
+            )
         partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
         if partial.any():
             n, k = np.argwhere(partial)[0]
-            raise CalibrationError(f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)")
+            raise CalibrationError(
+                f"marker {names[k]!r} at sample {n} has some but not all of x, y, z (NaN)"
+            )
         stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
         dq = None
         if self.dq is not None:
             dq = np.asarray(self.dq, dtype=float)
             if dq.shape != q.shape:
-                raise CalibrationError(f"joint velocities dq must have shape {q.shape} like q, got {dq.shape}")
+                raise CalibrationError(
+                    f"joint velocities dq must have shape {q.shape} like q, got {dq.shape}"
+                )
             if np.any(np.isinf(dq)):
-                raise CalibrationError("joint velocities dq contain infinite values (use NaN for no usable velocity)")
+                raise CalibrationError(
+                    "joint velocities dq contain infinite values (use NaN for no usable velocity)"
+                )
             dq = np.where(np.isnan(dq).any(axis=1, keepdims=True), np.nan, dq)
         object.__setattr__(self, "dq", dq)
         object.__setattr__(self, "q", q)
@@ -85,22 +99,42 @@ class MarkerObservations:
         object.__setattr__(self, "timestamps_ns", stamps)
 
     @classmethod
-    def from_arrays(cls, q: ArrayLike, positions: ArrayLike, marker_names: Sequence[str] | None = None,
-                    timestamps_ns: ArrayLike | None = None, dq: ArrayLike | None = None) -> MarkerObservations:
+    def from_arrays(
+        cls,
+        q: ArrayLike,
+        positions: ArrayLike,
+        marker_names: Sequence[str] | None = None,
+        timestamps_ns: ArrayLike | None = None,
+        dq: ArrayLike | None = None,
+    ) -> MarkerObservations:
         positions = np.asarray(positions, dtype=float)
         count = 1 if positions.ndim == 2 else positions.shape[1]
-        names = tuple(marker_names) if marker_names is not None else tuple(f"m{k}" for k in range(count))
-        return cls(np.asarray(q, dtype=float), positions, names,
-                   None if timestamps_ns is None else np.asarray(timestamps_ns),
-                   None if dq is None else np.asarray(dq, dtype=float))
+        names = (
+            tuple(marker_names)
+            if marker_names is not None
+            else tuple(f"m{k}" for k in range(count))
+        )
+        return cls(
+            np.asarray(q, dtype=float),
+            positions,
+            names,
+            None if timestamps_ns is None else np.asarray(timestamps_ns),
+            None if dq is None else np.asarray(dq, dtype=float),
+        )
 
     @classmethod
     def from_samples(cls, samples: object) -> MarkerObservations:
-        """From any object with ``q``, ``positions``, ``marker_names`` (and optional ``timestamps_ns``, ``dq``)."""
+        """From any object with ``q``, ``positions``, ``marker_names`` (and optional
+        ``timestamps_ns``, ``dq``)."""
         if isinstance(samples, MarkerObservations):
             return samples
-        return cls.from_arrays(samples.q, samples.positions, list(samples.marker_names),
-                               getattr(samples, "timestamps_ns", None), getattr(samples, "dq", None))
+        return cls.from_arrays(
+            samples.q,
+            samples.positions,
+            list(samples.marker_names),
+            getattr(samples, "timestamps_ns", None),
+            getattr(samples, "dq", None),
+        )
 
     @property
     def sample_count(self) -> int:
@@ -127,18 +161,27 @@ class MarkerObservations:
 
     def subset(self, indices: ArrayLike) -> MarkerObservations:
         indices = np.asarray(indices)
-        return MarkerObservations(self.q[indices], self.positions[indices], self.marker_names,
-                                  None if self.timestamps_ns is None else self.timestamps_ns[indices],
-                                  None if self.dq is None else self.dq[indices])
+        return MarkerObservations(
+            self.q[indices],
+            self.positions[indices],
+            self.marker_names,
+            None if self.timestamps_ns is None else self.timestamps_ns[indices],
+            None if self.dq is None else self.dq[indices],
+        )
 
     def with_velocities(self, dq: ArrayLike | None) -> MarkerObservations:
         """The same samples with joint velocities ``dq`` (N, 6) rad/s (NaN rows: none usable)."""
         return MarkerObservations(self.q, self.positions, self.marker_names, self.timestamps_ns, dq)
 
 
-def central_difference_velocities(q: ArrayLike, timestamps_ns: ArrayLike, max_period_ratio: float = 1.5,
-                                  max_spacing_s: float = 0.05) -> NDArray[np.float64]:
-    """Joint velocities (N, 6) rad/s by central differences within continuous stretches, NaN elsewhere.
+def central_difference_velocities(
+    q: ArrayLike,
+    timestamps_ns: ArrayLike,
+    max_period_ratio: float = 1.5,
+    max_spacing_s: float = 0.05,
+) -> NDArray[np.float64]:
+    """Joint velocities (N, 6) rad/s by central differences within continuous stretches, NaN
+    elsewhere.
 
     ``dq_n = (q_{n+1} - q_{n-1}) / (t_{n+1} - t_{n-1})`` where both neighbouring
     spacings are at most ``max_period_ratio`` times the median spacing and at

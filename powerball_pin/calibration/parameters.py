@@ -2,16 +2,19 @@
 
 Layout (all SI)::
 
-    theta_offset_1, d_1, a_1, alpha_1, ..., theta_offset_6, d_6, a_6, alpha_6   (24, absolute DH values)
+    theta_offset_1, d_1, a_1, alpha_1, ..., theta_offset_6, d_6, a_6, alpha_6
+                                           (24, absolute DH values)
     camera_rx, camera_ry, camera_rz        rotation vector r: R_world_to_camera = R_ref Exp(r)
     camera_x, camera_y, camera_z           translation of T_world_to_camera (metres)
     marker_<name>_x, _y, _z                marker offset in the flange frame (metres), per marker
-    beta_1 ... beta_6                      (only with ``beta=True``) Hayati rotation about the y axis of
-                                           DH frame i (rad), T_i = Rz Tz Tx Rx(alpha_i) Ry(beta_i)
-    compliance_1 ... compliance_6          (only with ``compliance=True``) joint compliance c_j (rad/Nm):
-                                           the joint angles used are q - c_j g_j(q)
-    delay_residual                         (only with ``delay=True``) residual joint-to-tracker delay
-                                           delta (s): the joint angles used are q0 - qdot delta
+    beta_1 ... beta_6                      (only with ``beta=True``) Hayati rotation about the
+                                           y axis of DH frame i (rad),
+                                           T_i = Rz Tz Tx Rx(alpha_i) Ry(beta_i)
+    compliance_1 ... compliance_6          (only with ``compliance=True``) joint compliance
+                                           c_j (rad/Nm): the joint angles used are q - c_j g_j(q)
+    delay_residual                         (only with ``delay=True``) residual joint-to-tracker
+                                           delay delta (s): the joint angles used are
+                                           q0 - qdot delta
 
 ``T_world_to_camera`` maps world (robot base) coordinates to tracker
 coordinates: ``y_camera = R p_world + t``. The rotation is a local
@@ -31,7 +34,14 @@ from scipy.spatial.transform import Rotation
 from ..errors import CalibrationError, UnknownNameError
 from ..model.robot_model import DH_PARAMETER_NAMES
 
-CAMERA_PARAMETER_NAMES: tuple[str, ...] = ("camera_rx", "camera_ry", "camera_rz", "camera_x", "camera_y", "camera_z")
+CAMERA_PARAMETER_NAMES: tuple[str, ...] = (
+    "camera_rx",
+    "camera_ry",
+    "camera_rz",
+    "camera_x",
+    "camera_y",
+    "camera_z",
+)
 DH_PARAMETER_COUNT = 24
 ANGLE_UNIT = "rad"
 LENGTH_UNIT = "m"
@@ -104,13 +114,21 @@ class CalibrationState:
             raise CalibrationError(f"DH table must have shape (6, 4), got {dh.shape}")
         if camera.shape != (4, 4):
             raise CalibrationError(f"transform_world_to_camera must be 4x4, got {camera.shape}")
-        for label, value in (("DH table", dh), ("camera transform", camera), ("marker offsets", markers)):
+        for label, value in (
+            ("DH table", dh),
+            ("camera transform", camera),
+            ("marker offsets", markers),
+        ):
             if not np.all(np.isfinite(value)):
                 raise CalibrationError(f"{label} contains NaN or infinite values")
         if not np.isfinite(self.delay_s):
             raise CalibrationError(f"residual delay must be finite seconds, got {self.delay_s}")
         for label in ("beta", "compliance"):
-            value = np.zeros(6) if getattr(self, label) is None else np.asarray(getattr(self, label), dtype=float)
+            value = (
+                np.zeros(6)
+                if getattr(self, label) is None
+                else np.asarray(getattr(self, label), dtype=float)
+            )
             if value.shape != (6,) or not np.all(np.isfinite(value)):
                 raise CalibrationError(f"{label} must be 6 finite values, got {value}")
             object.__setattr__(self, label, value)
@@ -144,9 +162,13 @@ class ParameterSpace:
         if self.delay:
             self.names.append(DELAY_PARAMETER_NAME)
         self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
-        self.free = np.ones(self.size, dtype=bool) if free is None else np.asarray(free, dtype=bool).copy()
+        self.free = (
+            np.ones(self.size, dtype=bool) if free is None else np.asarray(free, dtype=bool).copy()
+        )
         if self.free.shape != (self.size,):
-            raise CalibrationError(f"free mask must have {self.size} entries, got {self.free.shape}")
+            raise CalibrationError(
+                f"free mask must have {self.size} entries, got {self.free.shape}"
+            )
 
     @property
     def size(self) -> int:
@@ -183,7 +205,8 @@ class ParameterSpace:
         return slice(start, start + 6) if self.compliance else None
 
     def kind(self, index: int) -> str:
-        """``dh``, ``camera_rotation``, ``camera_translation``, ``marker``, ``beta``, ``compliance`` or ``delay``."""
+        """``dh``, ``camera_rotation``, ``camera_translation``, ``marker``, ``beta``, ``compliance``
+        or ``delay``."""
         if self.delay and index == self.size - 1:
             return "delay"
         for kind, part in (("beta", self.beta_slice), ("compliance", self.compliance_slice)):
@@ -198,7 +221,8 @@ class ParameterSpace:
         return "marker"
 
     def unit(self, index: int) -> str:
-        """``rad`` for angles, ``m`` for lengths, ``s`` for the delay, ``rad/Nm`` for compliances."""
+        """``rad`` for angles, ``m`` for lengths, ``s`` for the delay, ``rad/Nm`` for compliances.
+        """
         kind = self.kind(index)
         if kind == "delay":
             return TIME_UNIT
@@ -209,11 +233,16 @@ class ParameterSpace:
         return LENGTH_UNIT
 
     def with_free(self, free: ArrayLike) -> ParameterSpace:
-        return ParameterSpace(self.reference, self.marker_names, free, self.delay, self.beta, self.compliance)
+        return ParameterSpace(
+            self.reference, self.marker_names, free, self.delay, self.beta, self.compliance
+        )
 
     def rebased(self, state: CalibrationState) -> ParameterSpace:
-        """Same free set, reference rotation moved to ``state`` (so its camera rotation vector is 0)."""
-        return ParameterSpace(state, self.marker_names, self.free, self.delay, self.beta, self.compliance)
+        """Same free set, reference rotation moved to ``state`` (so its camera rotation vector is
+        0)."""
+        return ParameterSpace(
+            state, self.marker_names, self.free, self.delay, self.beta, self.compliance
+        )
 
     @property
     def free_indices(self) -> NDArray[np.intp]:
@@ -226,7 +255,9 @@ class ParameterSpace:
     def pack(self, state: CalibrationState) -> NDArray[np.float64]:
         """Full parameter vector of ``state``."""
         if state.marker_offsets.shape[0] != self.marker_count:
-            raise CalibrationError(f"state has {state.marker_offsets.shape[0]} markers, expected {self.marker_count}")
+            raise CalibrationError(
+                f"state has {state.marker_offsets.shape[0]} markers, expected {self.marker_count}"
+            )
         rotation = self._rotation_reference.T @ state.transform_world_to_camera[:3, :3]
         return np.concatenate([
             state.dh_table.reshape(-1),
@@ -242,16 +273,28 @@ class ParameterSpace:
         """State of a full parameter vector."""
         vector = np.asarray(vector, dtype=float)
         if vector.shape != (self.size,):
-            raise CalibrationError(f"parameter vector must have {self.size} entries, got {vector.shape}")
+            raise CalibrationError(
+                f"parameter vector must have {self.size} entries, got {vector.shape}"
+            )
         camera = np.eye(4)
         camera[:3, :3] = self._rotation_reference @ rotation_exp(vector[24:27])
         camera[:3, 3] = vector[27:30]
         delay = float(vector[-1]) if self.delay else 0.0
         # without their block, beta and compliance stay at the reference's values
         beta = vector[self.beta_slice] if self.beta_slice is not None else self.reference.beta
-        compliance = vector[self.compliance_slice] if self.compliance_slice is not None else self.reference.compliance
-        return CalibrationState(vector[:24].reshape(6, 4), camera, vector[30:self._marker_end].reshape(-1, 3), delay,
-                                beta, compliance)
+        compliance = (
+            vector[self.compliance_slice]
+            if self.compliance_slice is not None
+            else self.reference.compliance
+        )
+        return CalibrationState(
+            vector[:24].reshape(6, 4),
+            camera,
+            vector[30 : self._marker_end].reshape(-1, 3),
+            delay,
+            beta,
+            compliance,
+        )
 
     def camera_rotation_vector(self, vector: ArrayLike) -> NDArray[np.float64]:
         return np.asarray(vector, dtype=float)[24:27]

@@ -1,4 +1,5 @@
-"""PNG plots of a calibration, drawn with ``matplotlib.figure.Figure`` (no pyplot, the user's backend untouched).
+"""PNG plots of a calibration, drawn with ``matplotlib.figure.Figure`` (no pyplot, the user's
+backend untouched).
 
 * ``per_axis.png``: the error of every seen marker position over time, per
   camera axis, in mm: measured minus nominal fit (nominal DH, camera pose
@@ -43,7 +44,9 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _held_out_spans(times: NDArray[np.float64], held_out: NDArray[np.intp] | None) -> list[tuple[float, float]]:
+def _held_out_spans(
+    times: NDArray[np.float64], held_out: NDArray[np.intp] | None
+) -> list[tuple[float, float]]:
     """Time intervals (s) of contiguous held-out samples."""
     if held_out is None or len(held_out) == 0:
         return []
@@ -63,27 +66,50 @@ def _group_of(result: CalibrationResult, index: int) -> str:
 
 def plot_errors_over_time(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray,
                           times: NDArray[np.float64], sample_times: NDArray[np.float64]) -> Figure:
-    """Per-axis errors (mm) over time; ``errors_*`` (V, 3) measured minus predicted, camera frame."""
+    """Per-axis errors (mm) over time; ``errors_*`` (V, 3) measured minus predicted, camera frame.
+    """
     fig = Figure(figsize=(10, 7.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     spans = _held_out_spans(sample_times, result.held_out_indices)
     for c, (ax, label) in enumerate(zip(axes, "xyz", strict=True)):
         for k, (start, end) in enumerate(spans):
-            ax.axvspan(start, end, color=HELD_OUT_COLOR, lw=0, label="held-out samples" if k == 0 else None)
-        ax.plot(times, errors_before[:, c] * 1e3, ".", ms=1.5, color=NOMINAL_COLOR, label="measured - nominal fit")
-        ax.plot(times, errors_after[:, c] * 1e3, ".", ms=1.5, color=CALIBRATED_COLOR,
-                label="measured - calibrated")
+            ax.axvspan(
+                start, end, color=HELD_OUT_COLOR, lw=0, label="held-out samples" if k == 0 else None
+            )
+        ax.plot(
+            times,
+            errors_before[:, c] * 1e3,
+            ".",
+            ms=1.5,
+            color=NOMINAL_COLOR,
+            label="measured - nominal fit",
+        )
+        ax.plot(
+            times,
+            errors_after[:, c] * 1e3,
+            ".",
+            ms=1.5,
+            color=CALIBRATED_COLOR,
+            label="measured - calibrated",
+        )
         ax.axhline(0.0, color="0.3", lw=0.6)
         ax.set_ylabel(f"{label} error (mm)")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, markerscale=6, borderaxespad=0)
-    axes[0].set_title(f"Marker position errors per camera axis, all markers (RMS {result.errors_before.rms * 1e3:.3f} "
-                      f"mm nominal -> {result.errors_after.rms * 1e3:.3f} mm calibrated)")
+    axes[0].legend(
+        loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, markerscale=6, borderaxespad=0
+    )
+    axes[0].set_title(
+        "Marker position errors per camera axis, all markers (RMS "
+        f"{result.errors_before.rms * 1e3:.3f} "
+        f"mm nominal -> {result.errors_after.rms * 1e3:.3f} mm calibrated)"
+    )
     axes[-1].set_xlabel("time (s)")
     return fig
 
 
-def plot_error_histogram(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray) -> Figure:
+def plot_error_histogram(
+    result: CalibrationResult, errors_before: NDArray, errors_after: NDArray
+) -> Figure:
     """Histograms of the error norms (mm) before and after."""
     before = np.linalg.norm(errors_before, axis=1) * 1e3
     after = np.linalg.norm(errors_after, axis=1) * 1e3
@@ -91,12 +117,31 @@ def plot_error_histogram(result: CalibrationResult, errors_before: NDArray, erro
     bins = np.linspace(0.0, max(top, 1e-6), 60)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
-    ax.hist(np.clip(before, 0, top), bins, histtype="bar", rwidth=1.0, alpha=0.5, color=NOMINAL_COLOR,
-            label=f"nominal fit: RMS {result.errors_before.rms * 1e3:.3f} mm, max {result.errors_before.maximum * 1e3:.2f}")
-    ax.hist(np.clip(after, 0, top), bins, histtype="bar", rwidth=1.0, alpha=0.5, color=CALIBRATED_COLOR,
-            label=f"calibrated: RMS {result.errors_after.rms * 1e3:.3f} mm, max {result.errors_after.maximum * 1e3:.2f}")
-    ax.set(xlabel=f"|measured - predicted| (mm; the last bin holds everything above {top:.2f})",
-           ylabel="marker positions", title="Error distribution before and after calibration")
+    ax.hist(
+        np.clip(before, 0, top),
+        bins,
+        histtype="bar",
+        rwidth=1.0,
+        alpha=0.5,
+        color=NOMINAL_COLOR,
+        label=f"nominal fit: RMS {result.errors_before.rms * 1e3:.3f} mm, max "
+              f"{result.errors_before.maximum * 1e3:.2f}",
+    )
+    ax.hist(
+        np.clip(after, 0, top),
+        bins,
+        histtype="bar",
+        rwidth=1.0,
+        alpha=0.5,
+        color=CALIBRATED_COLOR,
+        label=f"calibrated: RMS {result.errors_after.rms * 1e3:.3f} mm, max "
+              f"{result.errors_after.maximum * 1e3:.2f}",
+    )
+    ax.set(
+        xlabel=f"|measured - predicted| (mm; the last bin holds everything above {top:.2f})",
+        ylabel="marker positions",
+        title="Error distribution before and after calibration",
+    )
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
     return fig
@@ -116,17 +161,29 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
     for ax, (title, members) in zip(axes, groups, strict=True):
         for n, i in enumerate(members):
             sigma = result.std[i] if np.isfinite(result.std[i]) and result.std[i] > 0 else 1.0
-            ax.plot((history[:, i] - result.vector[i]) / sigma, styles[n // 10 % 3], color=colors[n % 10], lw=1.2,
-                    label=result.space.names[i])
+            ax.plot(
+                (history[:, i] - result.vector[i]) / sigma,
+                styles[n // 10 % 3],
+                color=colors[n % 10],
+                lw=1.2,
+                label=result.space.names[i],
+            )
         ax.axvline(boundary, color="0.4", lw=0.8, ls="--")
         ax.set_yscale("symlog", linthresh=1.0)
         ax.axhspan(-1, 1, color="0.9", lw=0)
         ax.set_ylabel("(value - final) / sigma")
         ax.set_title(title, fontsize=10, loc="left")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 + len(members) // 9,
-                  borderaxespad=0)
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=7,
+            ncol=1 + len(members) // 9,
+            borderaxespad=0,
+        )
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("iteration (training fit | final fit); shaded: within one standard deviation of the result")
+    axes[-1].set_xlabel(
+        "iteration (training fit | final fit); shaded: within one standard deviation of the result"
+    )
     fig.suptitle("Parameter convergence in units of each parameter's standard deviation")
     return fig
 
@@ -138,11 +195,22 @@ def plot_cpa_axes(result: CalibrationResult) -> Figure:
     for j, axis in sorted(result.cpa.axes.items()):
         rows = np.arange(axis.segment.start, axis.segment.stop)
         k = observations.marker_names.index(axis.marker)
-        ax.plot(*observations.positions[rows, k].T, ".", ms=1.5, color=f"C{j}", label=f"joint {j + 1} track")
+        ax.plot(
+            *observations.positions[rows, k].T,
+            ".",
+            ms=1.5,
+            color=f"C{j}",
+            label=f"joint {j + 1} track",
+        )
         line = axis.point + np.outer([-0.3, 0.3], axis.direction)
         ax.plot(*line.T, "-", color=f"C{j}", lw=1.5)
         ax.text(*line[1], f"J{j + 1}", color=f"C{j}")
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Circle Point Analysis: tracks and axes (camera)")
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        zlabel="z (m)",
+        title="Circle Point Analysis: tracks and axes (camera)",
+    )
     ax.legend(fontsize=7, loc="upper left")
     return fig
 
@@ -152,7 +220,12 @@ def plot_track(measured: NDArray, after: NDArray) -> Figure:
     ax = fig.add_subplot(projection="3d")
     ax.plot(*measured.T, ".", ms=1, color="0.2", label="tracker")
     ax.plot(*after.T, "-", lw=0.8, color=CALIBRATED_COLOR, label="FK calibrated")
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="First marker: measured track vs calibrated FK")
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        zlabel="z (m)",
+        title="First marker: measured track vs calibrated FK",
+    )
     ax.legend(fontsize=7)
     return fig
 
@@ -163,13 +236,18 @@ def plot_error_per_iteration(result: CalibrationResult) -> Figure:
     rms = np.array(result.training_solver.history_rms + result.solver.history_rms) * 1e3
     ax.semilogy(rms, "o-")
     ax.axvline(len(result.training_solver.history_rms) - 0.5, color="0.4", lw=0.8, ls="--")
-    ax.set(xlabel="iteration (training fit | final fit)", ylabel="RMS error (mm)", title="Error per iteration")
+    ax.set(
+        xlabel="iteration (training fit | final fit)",
+        ylabel="RMS error (mm)",
+        title="Error per iteration",
+    )
     ax.grid(True, which="both", alpha=0.3)
     return fig
 
 
 def error_series(result: CalibrationResult) -> dict[str, NDArray[np.float64]]:
-    """The errors the plots show, over the seen marker positions (rows of the pipeline's measurement model).
+    """The errors the plots show, over the seen marker positions (rows of the pipeline's measurement
+    model).
 
     ``measured`` (V, 3) camera frame, m; ``before`` / ``after`` (V, 3) the
     nominal fit's and the calibrated predictions; ``times`` (V,) s of each
@@ -179,23 +257,33 @@ def error_series(result: CalibrationResult) -> dict[str, NDArray[np.float64]]:
     observations = result.observations
     model = MarkerMeasurementModel(result.nominal, observations, result.space)
     measured = model.measured
-    # "before" on the samples as given (no residual delay), like errors_before; same rows as ``model``
+    # "before" on the samples as given (no residual delay), like errors_before; same rows as
+    # ``model``
     given = result.input_observations if result.input_observations is not None else observations
     before = MarkerMeasurementModel(result.nominal, given, result.space).predict(
         result.space.unpack(result.baseline_vector))
     after = model.predict(result.state)
     sample_times = observations.times_s()
-    return {"measured": measured, "before": before, "after": after, "times": sample_times[model.sample_index],
-            "sample_times": sample_times, "first": model.marker_index == 0}
+    return {
+        "measured": measured,
+        "before": before,
+        "after": after,
+        "times": sample_times[model.sample_index],
+        "sample_times": sample_times,
+        "first": model.marker_index == 0,
+    }
 
 
 def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, Path]:
-    """Write the PNG plots (see the module docstring) into ``directory``; returns their paths by name."""
+    """Write the PNG plots (see the module docstring) into ``directory``; returns their paths by
+    name."""
     out = Path(directory)
     e = error_series(result)
     before, after = e["measured"] - e["before"], e["measured"] - e["after"]
     figures: dict[str, Callable[[], Figure]] = {
-        "per_axis": lambda: plot_errors_over_time(result, before, after, e["times"], e["sample_times"]),
+        "per_axis": lambda: plot_errors_over_time(
+            result, before, after, e["times"], e["sample_times"]
+        ),
         "error_histogram": lambda: plot_error_histogram(result, before, after),
         "parameter_convergence": lambda: plot_parameter_convergence(result),
         "tracks_3d": lambda: plot_track(e["measured"][e["first"]], e["after"][e["first"]]),

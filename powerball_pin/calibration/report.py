@@ -36,15 +36,24 @@ NOMINAL_FILE = "model_nominal.yaml"
 SAMPLES_FILE = "samples.npz"
 
 
-def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: Any,
-                 timestamps_ns: Any = None, transform_world_to_camera: Any = None, q_given: Any = None) -> Path:
-    """Write ``samples.npz``: the samples a calibration used (q rad (N,6), as calibrated, i.e. with the
-    residual delay applied; positions_camera m (N,K,3),
-    NaN = lost, marker_names (K,), optional timestamps_ns int64 and T_world_to_camera); read by
-    ``powerball view calibration``; ``q_given`` (N,6) rad, the joint angles as given (before the residual delay),
-    for the nominal error."""
-    arrays = {"q": np.asarray(q, dtype=float), "positions_camera": np.asarray(positions_camera, dtype=float),
-              "marker_names": np.array([str(n) for n in marker_names], dtype=str)}
+def save_samples(
+    path: str | Path,
+    q: Any,
+    positions_camera: Any,
+    marker_names: Any,
+    timestamps_ns: Any = None,
+    transform_world_to_camera: Any = None,
+    q_given: Any = None,
+) -> Path:
+    """Write ``samples.npz``: the samples a calibration used (q rad (N,6), as calibrated, i.e. with
+    the residual delay applied; positions_camera m (N,K,3), NaN = lost, marker_names (K,), optional
+    timestamps_ns int64 and T_world_to_camera); read by ``powerball view calibration``; ``q_given``
+    (N,6) rad, the joint angles as given (before the residual delay), for the nominal error."""
+    arrays = {
+        "q": np.asarray(q, dtype=float),
+        "positions_camera": np.asarray(positions_camera, dtype=float),
+        "marker_names": np.array([str(n) for n in marker_names], dtype=str),
+    }
     if timestamps_ns is not None:
         arrays["timestamps_ns"] = np.asarray(timestamps_ns, dtype=np.int64)
     if q_given is not None:
@@ -58,7 +67,8 @@ def save_samples(path: str | Path, q: Any, positions_camera: Any, marker_names: 
 
 
 def _json_safe(value: Any) -> Any:
-    """NaN and infinities (e.g. the statistics of an empty held-out set) become null: strict JSON."""
+    """NaN and infinities (e.g. the statistics of an empty held-out set) become null: strict JSON.
+    """
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
@@ -73,7 +83,8 @@ def _finite(value: float) -> float | None:
 
 
 def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
-    """Compliance, stiffness and beta of each joint, with their standard deviations and the torque source."""
+    """Compliance, stiffness and beta of each joint, with their standard deviations and the torque
+    source."""
     fixed = result.identifiability.fixed_reasons
     torques = result.gravity_torques
     joints = []
@@ -84,7 +95,10 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
                                  "compliance_estimated": bool(np.isfinite(c_std)),
                                  "beta_rad": b, "beta_estimated": bool(np.isfinite(b_std))}
         if torques is not None:
-            entry["gravity_torque_range_Nm"] = [float(torques[:, j].min()), float(torques[:, j].max())]
+            entry["gravity_torque_range_Nm"] = [
+                float(torques[:, j].min()),
+                float(torques[:, j].max()),
+            ]
         if np.isfinite(c_std):
             entry["compliance_std_rad_per_Nm"] = float(c_std)
             if c > 0:
@@ -98,18 +112,23 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
             entry["beta_fixed_reason"] = fixed.get(f"beta_{j + 1}", "")
         joints.append(entry)
     return {
-        "model": "q_eff = q - C g(q) - qdot delta; g(q) = gravity torque holding the arm (Pinocchio generalized "
-                 "gravity, gravity along world -z), computed once at the starting model; "
-                 "T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)",
-        "torques_from": ("lumped-mass estimate from the DH lengths (compliances are effective values)"
-                         if result.effective_compliance else "the nominal model's inertials and payload"),
+        "model": "q_eff = q - C g(q) - qdot delta; g(q) = gravity torque holding the arm "
+                 "(Pinocchio generalized "
+        "gravity, gravity along world -z), computed once at the starting model; "
+        "T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)",
+        "torques_from": (
+            "lumped-mass estimate from the DH lengths (compliances are effective values)"
+            if result.effective_compliance
+            else "the nominal model's inertials and payload"
+        ),
         "effective_compliance": result.effective_compliance,
         "joints": joints,
     }
 
 
 def _nominal_fit(result: CalibrationResult) -> dict[str, Any]:
-    """Camera pose and marker offsets fitted with the nominal DH values (errors_all_samples.before)."""
+    """Camera pose and marker offsets fitted with the nominal DH values (errors_all_samples.before).
+    """
     baseline = result.space.unpack(result.baseline_vector)
     return {"transform_world_to_camera": baseline.transform_world_to_camera.tolist(),
             "marker_offsets_in_flange": {name: baseline.marker_offsets[k].tolist()
@@ -134,18 +153,27 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
     delay_refinement = {
         "estimated": result.delay_estimated,
         "model": "q = q0 - qdot * delta (first order); true delay = delay_s + delta",
-        "residual_s": residual, "std_s": None if residual_std is None else _finite(residual_std),
-        "refined_delay_s": None if residual is None or delay_s is None else float(delay_s + residual),
+        "residual_s": residual,
+        "std_s": None if residual_std is None else _finite(residual_std),
+        "refined_delay_s": None
+        if residual is None or delay_s is None
+        else float(delay_s + residual),
         "velocity_source": result.velocity_source,
         "samples_with_velocity": result.samples_with_velocity,
         "samples_without_velocity": result.observations.sample_count - result.samples_with_velocity,
         "fixed_reason": result.delay_fixed_reason,
     }
-    held = {"samples": result.holdout_samples, "before": result.holdout_before.to_dict(),
-            "geometric": None if result.holdout_geometric is None else result.holdout_geometric.to_dict(),
-            "after": result.holdout_after.to_dict(),
-            "before_means": "nominal model", "geometric_means": "DH values fitted, no beta, no compliance",
-            "after_means": "the chosen model (see model_selection)"}
+    held = {
+        "samples": result.holdout_samples,
+        "before": result.holdout_before.to_dict(),
+        "geometric": None
+        if result.holdout_geometric is None
+        else result.holdout_geometric.to_dict(),
+        "after": result.holdout_after.to_dict(),
+        "before_means": "nominal model",
+        "geometric_means": "DH values fitted, no beta, no compliance",
+        "after_means": "the chosen model (see model_selection)",
+    }
     report = {
         "format": "powerball-calibration-report", "version": 1,
         "units": {"length": "m", "angle": "rad", "time": "s"},
@@ -162,24 +190,38 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         "condition_number": _finite(result.condition_number),
         "observability_index_O1": _finite(result.observability_index),
         "residual_sigma_m": result.sigma,
-        "errors_all_samples": {"before": result.errors_before.to_dict(), "after": result.errors_after.to_dict(),
-                               "before_means": "nominal DH with the camera pose and marker offsets fitted"},
+        "errors_all_samples": {
+            "before": result.errors_before.to_dict(),
+            "after": result.errors_after.to_dict(),
+            "before_means": "nominal DH with the camera pose and marker offsets fitted",
+        },
         "nominal_fit": _nominal_fit(result),
         "held_out": held,
         "start": result.start_method,
         "circle_point_analysis": None if result.cpa is None else result.cpa.to_dict(),
-        "samples": {"used": result.observations.sample_count, "marker_positions": result.observations.measurement_count,
-                    "training": result.training_samples, "held_out": result.holdout_samples,
-                    "inliers": result.inliers, "outliers": result.outliers,
-                    "dropped_markers": result.dropped_markers,
-                    "synchronisation": None if sample_summary is None else str(sample_summary)},
+        "samples": {
+            "used": result.observations.sample_count,
+            "marker_positions": result.observations.measurement_count,
+            "training": result.training_samples,
+            "held_out": result.holdout_samples,
+            "inliers": result.inliers,
+            "outliers": result.outliers,
+            "dropped_markers": result.dropped_markers,
+            "synchronisation": None if sample_summary is None else str(sample_summary),
+        },
         "delay_s": delay_s,
         "delay_refinement": delay_refinement,
         "deflection": deflection_dict(result),
-        "model_selection": None if result.model_selection is None else result.model_selection.to_dict(),
-        "solver": {"name": "levenberg-marquardt", "iterations": result.solver.iterations,
-                   "training_iterations": result.training_solver.iterations,
-                   "converged": result.solver.converged, "message": result.solver.message},
+        "model_selection": None
+        if result.model_selection is None
+        else result.model_selection.to_dict(),
+        "solver": {
+            "name": "levenberg-marquardt",
+            "iterations": result.solver.iterations,
+            "training_iterations": result.training_solver.iterations,
+            "converged": result.solver.converged,
+            "message": result.solver.message,
+        },
         "time_s": result.time_s,
         "warnings": result.warnings,
         "notes": result.notes,
@@ -194,36 +236,54 @@ def summary_lines(result: CalibrationResult) -> list[str]:
     reasons = result.identifiability.fixed_reasons
     physics = [name for name in reasons if name.startswith(("beta_", "compliance_"))]
     fixed = ", ".join(name for name in reasons if name not in physics)
-    if physics:  # the beta / compliance entries that do not apply or were not kept: counted, named in report.json
+    # the beta / compliance entries that do not apply or were not kept: counted, named in the report
+    if physics:
         fixed += f" (and {len(physics)} beta/compliance entries, reasons in report.json)"
     lines = [
-        f"samples: {result.observations.sample_count} ({result.observations.measurement_count} marker positions, "
+        f"samples: {result.observations.sample_count} ({result.observations.measurement_count} "
+        "marker positions, "
         f"{result.outliers} outliers), start from {result.start_method.replace('_', ' ')}",
         f"free parameters: {int(result.space.free.sum())}; fixed at nominal: {fixed}",
-        f"RMS error: {result.errors_before.rms * 1e3:.3f} mm nominal -> {result.errors_after.rms * 1e3:.3f} mm "
-        + (f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> {result.holdout_after.rms * 1e3:.3f} mm "
-           f"(max {result.holdout_after.maximum * 1e3:.3f} mm)" if result.holdout_samples else
-           "calibrated; no held-out samples (holdout fraction 0)"),
+        f"RMS error: {result.errors_before.rms * 1e3:.3f} mm nominal -> "
+        f"{result.errors_after.rms * 1e3:.3f} mm "
+        + (
+            f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> "
+            f"{result.holdout_after.rms * 1e3:.3f} mm "
+            f"(max {result.holdout_after.maximum * 1e3:.3f} mm)"
+            if result.holdout_samples
+            else "calibrated; no held-out samples (holdout fraction 0)"
+        ),
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
         f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
     ]
     if result.holdout_geometric is not None and result.holdout_samples:
-        lines.append(f"held-out RMS: geometric model {result.holdout_geometric.rms * 1e3:.3f} mm, chosen model "
-                     f"{result.holdout_after.rms * 1e3:.3f} mm")
+        lines.append(
+            f"held-out RMS: geometric model {result.holdout_geometric.rms * 1e3:.3f} mm, chosen "
+            "model "
+            f"{result.holdout_after.rms * 1e3:.3f} mm"
+        )
     selection = result.model_selection
     if selection is not None:
         chosen = ", ".join(selection.chosen) or "none"
-        lines.append(f"model selection ({selection.mode}): terms kept beyond the geometry: {chosen}")
+        lines.append(
+            f"model selection ({selection.mode}): terms kept beyond the geometry: {chosen}"
+        )
     for j in np.flatnonzero(np.isfinite(result.compliance_std)):
         c, c_std = result.compliance[j], result.compliance_std[j]
         stiffness = f", stiffness {1 / c:.4g} Nm/rad" if c > 0 else ""
         lines.append(f"  joint {j + 1} compliance {c:.4g} +- {c_std:.2g} rad/Nm{stiffness}"
                      + (" (effective: lumped masses)" if result.effective_compliance else ""))
     for i in np.flatnonzero(np.isfinite(result.beta_std)):
-        lines.append(f"  beta_{i + 1} {result.beta[i]:+.4g} +- {result.beta_std[i]:.2g} rad (Hayati, parallel axes)")
+        lines.append(
+            f"  beta_{i + 1} {result.beta[i]:+.4g} +- {result.beta_std[i]:.2g} rad (Hayati, "
+            "parallel axes)"
+        )
     if result.delay_estimated:
-        lines.append(f"residual delay: {result.delay_residual_s * 1e3:+.3f} ms +- {result.delay_residual_std_s * 1e3:.3f} ms "
-                     f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)")
+        lines.append(
+            f"residual delay: {result.delay_residual_s * 1e3:+.3f} ms +- "
+            f"{result.delay_residual_std_s * 1e3:.3f} ms "
+            f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)"
+        )
     else:
         lines.append(f"residual delay: not estimated ({result.delay_fixed_reason})")
     table, nominal = result.state.dh_table, result.nominal.dh_table()
@@ -240,9 +300,14 @@ def summary_lines(result: CalibrationResult) -> list[str]:
     return lines
 
 
-def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: float | None = None,
-                  sample_summary: Any = None, source: dict[str, Any] | None = None, plots: bool = True,
-                  ) -> dict[str, Path]:
+def write_outputs(
+    result: CalibrationResult,
+    directory: str | Path,
+    delay_s: float | None = None,
+    sample_summary: Any = None,
+    source: dict[str, Any] | None = None,
+    plots: bool = True,
+) -> dict[str, Path]:
     """Write the model file, URDF, report.json and the plots; returns the paths by kind."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -252,11 +317,19 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
     write_text_atomic(paths["model"], model_to_yaml(result.model, header))
     write_text_atomic(paths["urdf"], urdf_from_model(result.model))
     paths["nominal_model"] = out / NOMINAL_FILE
-    write_text_atomic(paths["nominal_model"], model_to_yaml(result.nominal, "Nominal model the calibration started from"))
+    write_text_atomic(
+        paths["nominal_model"],
+        model_to_yaml(result.nominal, "Nominal model the calibration started from"),
+    )
     observations = result.observations
-    paths["samples"] = save_samples(out / SAMPLES_FILE, observations.q, observations.positions,
-                                    observations.marker_names, observations.timestamps_ns,
-                                    q_given=None if result.input_observations is None else result.input_observations.q)
+    paths["samples"] = save_samples(
+        out / SAMPLES_FILE,
+        observations.q,
+        observations.positions,
+        observations.marker_names,
+        observations.timestamps_ns,
+        q_given=None if result.input_observations is None else result.input_observations.q,
+    )
     report = report_dict(result, delay_s, sample_summary, source)
     if plots:
         from .plots import write_plots
@@ -264,5 +337,7 @@ def write_outputs(result: CalibrationResult, directory: str | Path, delay_s: flo
         for name, path in write_plots(result, out).items():
             paths[name] = path
         report["plots"] = sorted(p.name for p in paths.values() if p.suffix == ".png")
-    write_text_atomic(paths["report"], json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n")
+    write_text_atomic(
+        paths["report"], json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n"
+    )
     return paths

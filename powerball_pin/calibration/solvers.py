@@ -58,13 +58,16 @@ class SolverResult:
 
 
 def _check_problem(measurement) -> NDArray[np.bool_]:
-    """The free-parameter mask, after checking there is something to estimate and enough data for it."""
+    """The free-parameter mask, after checking there is something to estimate and enough data for
+    it."""
     free = measurement.space.free
     if not free.any():
         raise CalibrationError("no free parameters to estimate")
     if measurement.residual_count < free.sum():
-        raise CalibrationError(f"too few measurements: {measurement.residual_count // 3} marker positions for "
-                         f"{free.sum()} free parameters")
+        raise CalibrationError(
+            f"too few measurements: {measurement.residual_count // 3} marker positions for "
+            f"{free.sum()} free parameters"
+        )
     return free
 
 def rms_error(errors: NDArray[np.float64]) -> float:
@@ -115,7 +118,12 @@ def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, l
     if progress is not None:
         progress(0, history_rms[-1])
     damping = None
-    iterations, evaluations, converged, message = 0, 1, False, "maximum number of iterations reached"
+    iterations, evaluations, converged, message = (
+        0,
+        1,
+        False,
+        "maximum number of iterations reached",
+    )
     while iterations < max_iterations:
         A, g = measurement.normal_equations(vector, r, weights)
         assert g is not None
@@ -156,12 +164,23 @@ def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, l
         if small_step or reduction < cost_tolerance:
             converged, message = True, "converged: step or cost reduction below tolerance"
             break
-    return SolverResult(vector, iterations, evaluations, converged, message, time.perf_counter() - began,
-                        history_vectors, history_rms)
+    return SolverResult(
+        vector,
+        iterations,
+        evaluations,
+        converged,
+        message,
+        time.perf_counter() - began,
+        history_vectors,
+        history_rms,
+    )
 
 
-def _frame6_origin_and_jacobian(robot: RobotModel, q: NDArray, dh: NDArray) -> tuple[NDArray, NDArray]:
-    """Origins of DH frame 6 (N, 3) and d origin / d (theta_offset, d, a, alpha) per joint, (3N, 24).
+def _frame6_origin_and_jacobian(
+    robot: RobotModel, q: NDArray, dh: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Origins of DH frame 6 (N, 3) and d origin / d (theta_offset, d, a, alpha) per joint, (3N,
+    24).
 
     Rows ordered x of all points, then y, then z, as eq. 6.21.
     """
@@ -187,9 +206,15 @@ class ThesisGaussNewtonResult:
     history_rms: list[float]
 
 
-def thesis_gauss_newton(robot: RobotModel, q: ArrayLike, positions_world: ArrayLike, dh_start: ArrayLike,
-                        relaxation: float = GOLDEN_RATIO_RELAXATION, tolerance: float = 1e-4,
-                        max_iterations: int = 60) -> ThesisGaussNewtonResult:
+def thesis_gauss_newton(
+    robot: RobotModel,
+    q: ArrayLike,
+    positions_world: ArrayLike,
+    dh_start: ArrayLike,
+    relaxation: float = GOLDEN_RATIO_RELAXATION,
+    tolerance: float = 1e-4,
+    max_iterations: int = 60,
+) -> ThesisGaussNewtonResult:
     """The thesis's appendix C Gauss-Newton on all 24 DH values (see the module docstring).
 
     ``positions_world`` (N, 3): tracked points already aligned to the robot base;
@@ -198,7 +223,9 @@ def thesis_gauss_newton(robot: RobotModel, q: ArrayLike, positions_world: ArrayL
     q = np.asarray(q, dtype=float)
     pose = np.asarray(positions_world, dtype=float)
     if pose.shape != (q.shape[0], 3) or not np.all(np.isfinite(pose)):
-        raise CalibrationError(f"positions_world must be finite with shape ({q.shape[0]}, 3), got {pose.shape}")
+        raise CalibrationError(
+            f"positions_world must be finite with shape ({q.shape[0]}, 3), got {pose.shape}"
+        )
     y = pose.T.reshape(-1)  # [x...; y...; z...]
     phi = np.asarray(dh_start, dtype=float).reshape(-1).copy()  # joint-major (theta, d, a, alpha)
     angle_entries = np.r_[0:24:4, 3:24:4]
@@ -221,10 +248,15 @@ def thesis_gauss_newton(robot: RobotModel, q: ArrayLike, positions_world: ArrayL
         if not np.all(np.isfinite(phi)):
             break
     elapsed = time.perf_counter() - began
-    p, _ = _frame6_origin_and_jacobian(robot, q, phi.reshape(6, 4)) if np.all(np.isfinite(phi)) else (pose * np.nan,
-                                                                                                       None)
+    p, _ = (
+        _frame6_origin_and_jacobian(robot, q, phi.reshape(6, 4))
+        if np.all(np.isfinite(phi))
+        else (pose * np.nan, None)
+    )
     final = pose - p
     history_mean.append(float(np.mean(np.linalg.norm(final, axis=1))))
     history_rms.append(float(np.sqrt(np.mean(np.sum(final**2, axis=1)))))
     converged = bool(np.max(np.abs(change)) <= tolerance)
-    return ThesisGaussNewtonResult(phi.reshape(6, 4), i, converged, elapsed, history_dh, history_mean, history_rms)
+    return ThesisGaussNewtonResult(
+        phi.reshape(6, 4), i, converged, elapsed, history_dh, history_mean, history_rms
+    )

@@ -27,7 +27,8 @@ SWEEP_AMPLITUDE = math.radians(60.0)
 LENGTH_STD = 0.002
 ANGLE_STD = math.radians(0.2)
 """Standard deviations (m, rad) of the DH errors of a synthetic true robot:
-``powerball_pin.model.perturbation.perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD, distribution="gaussian")``."""
+``powerball_pin.model.perturbation.perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD,
+distribution="gaussian")``."""
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,9 @@ def marker_positions(truth: SyntheticTruth, q: ArrayLike, rng: np.random.Generat
                      ) -> NDArray[np.float64]:
     """Camera-frame marker positions (N, K, 3), with noise if ``rng`` is given."""
     frames = joint_frame_transforms(truth.model, q)[:, -1]
-    world = np.einsum("nij,kj->nki", frames[:, :3, :3], truth.marker_offsets) + frames[:, None, :3, 3]
+    world = (
+        np.einsum("nij,kj->nki", frames[:, :3, :3], truth.marker_offsets) + frames[:, None, :3, 3]
+    )
     camera = truth.transform_world_to_camera
     positions = world @ camera[:3, :3].T + camera[:3, 3]
     if rng is not None and truth.noise_std > 0:
@@ -50,9 +53,15 @@ def marker_positions(truth: SyntheticTruth, q: ArrayLike, rng: np.random.Generat
     return positions
 
 
-def synthetic_observations(truth: SyntheticTruth, q: ArrayLike, rng: np.random.Generator,
-                           dropout: float = 0.0, sample_period_s: float = 0.01) -> MarkerObservations:
-    """Noisy observations of ``truth`` at configurations ``q``; ``dropout`` = probability a marker is lost."""
+def synthetic_observations(
+    truth: SyntheticTruth,
+    q: ArrayLike,
+    rng: np.random.Generator,
+    dropout: float = 0.0,
+    sample_period_s: float = 0.01,
+) -> MarkerObservations:
+    """Noisy observations of ``truth`` at configurations ``q``; ``dropout`` = probability a marker
+    is lost."""
     q = np.asarray(q, dtype=float)
     positions = marker_positions(truth, q, rng)
     if dropout > 0:
@@ -63,10 +72,15 @@ def synthetic_observations(truth: SyntheticTruth, q: ArrayLike, rng: np.random.G
     return MarkerObservations(q, positions, tuple(names), stamps)
 
 
-def joint_by_joint_configurations(model: RobotModel, start: ArrayLike | None = None,
-                                  amplitude: ArrayLike | float = SWEEP_AMPLITUDE,
-                                  samples_per_sweep: int = 200, dwell: int = 10) -> NDArray[np.float64]:
-    """Joints 1..6 moved one at a time, start -> +amplitude -> -amplitude -> start, clipped to limits.
+def joint_by_joint_configurations(
+    model: RobotModel,
+    start: ArrayLike | None = None,
+    amplitude: ArrayLike | float = SWEEP_AMPLITUDE,
+    samples_per_sweep: int = 200,
+    dwell: int = 10,
+) -> NDArray[np.float64]:
+    """Joints 1..6 moved one at a time, start -> +amplitude -> -amplitude -> start, clipped to
+    limits.
 
     A stand-in for the sequence module's ``calibration_sequence`` sampled at the tracker rate.
     """

@@ -46,7 +46,12 @@ class ErrorStatistics:
         norms = np.linalg.norm(np.asarray(errors).reshape(-1, 3), axis=1)
         if norms.size == 0:
             return cls(float("nan"), float("nan"), float("nan"), 0)
-        return cls(float(np.sqrt(np.mean(norms**2))), float(norms.max()), float(norms.mean()), int(norms.size))
+        return cls(
+            float(np.sqrt(np.mean(norms**2))),
+            float(norms.max()),
+            float(norms.mean()),
+            int(norms.size),
+        )
 
     def to_dict(self) -> dict:
         return {"rms_m": self.rms, "max_m": self.maximum, "mean_m": self.mean, "points": self.count}
@@ -64,9 +69,13 @@ def covariance(J: NDArray[np.float64], residuals: NDArray[np.float64],
     return covariance_from_normal(J.T @ J, float(residuals @ residuals), J.shape[0])
 
 
-def covariance_from_normal(normal: NDArray[np.float64], residual_sum_squares: float, residual_count: int,
-                           ) -> tuple[NDArray[np.float64], float]:
-    """(covariance, sigma) from ``J^T J`` (p, p), ``|r|^2`` and the number m of residuals (inlier rows)."""
+def covariance_from_normal(
+    normal: NDArray[np.float64],
+    residual_sum_squares: float,
+    residual_count: int,
+) -> tuple[NDArray[np.float64], float]:
+    """(covariance, sigma) from ``J^T J`` (p, p), ``|r|^2`` and the number m of residuals (inlier
+    rows)."""
     m, p = residual_count, normal.shape[0]
     if m <= p:
         raise CalibrationError(f"covariance needs more residuals ({m}) than parameters ({p})")
@@ -74,6 +83,8 @@ def covariance_from_normal(normal: NDArray[np.float64], residual_sum_squares: fl
     scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
     eigenvalues, eigenvectors = np.linalg.eigh(normal / np.outer(scale, scale))
     if eigenvalues[0] <= eigenvalues[-1] * 1e-14:
-        raise CalibrationError("the Jacobian is rank deficient at the solution; parameter covariance is undefined")
+        raise CalibrationError(
+            "the Jacobian is rank deficient at the solution; parameter covariance is undefined"
+        )
     cov = (eigenvectors / eigenvalues) @ eigenvectors.T / np.outer(scale, scale) * sigma2
     return cov, float(np.sqrt(sigma2))

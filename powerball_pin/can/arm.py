@@ -48,23 +48,48 @@ from .cia402 import DriveState, state_from_statusword
 from .config import ArmConfig, NodeStatus
 from .drive import Drive, DriveError
 from .limits import OutOfLimitsError, SetpointLimiter
-from .protocol import COB_HEARTBEAT, NMT_OPERATIONAL, NMT_RESET_COMMUNICATION, NMT_START, NMT_STATE_NAMES
+from .protocol import (
+    COB_HEARTBEAT,
+    NMT_OPERATIONAL,
+    NMT_RESET_COMMUNICATION,
+    NMT_START,
+    NMT_STATE_NAMES,
+)
 from .recorder import JointRecorder, RecordingSummary, check_writable
 from .supervisor import SafetySupervisor
-from .sync_loop import HoldSource, ProfileMove, SyncLoop, Trajectory, TrajectorySource, VelocitySource
+from .sync_loop import (
+    HoldSource,
+    ProfileMove,
+    SyncLoop,
+    Trajectory,
+    TrajectorySource,
+    VelocitySource,
+)
 from .watchdog import FeedbackWatchdog, HeartbeatMonitor, SafetyEvent, SafetyStopError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["Arm", "ArmConfig", "CommandClampedWarning", "NodeStatus", "OutOfLimitsError", "ProfileMove",
-           "RecordingSummary", "Trajectory", "arm_states", "nodes_enabled"]
+__all__ = [
+    "Arm",
+    "ArmConfig",
+    "CommandClampedWarning",
+    "NodeStatus",
+    "OutOfLimitsError",
+    "ProfileMove",
+    "RecordingSummary",
+    "Trajectory",
+    "arm_states",
+    "nodes_enabled",
+]
 
 RECOVERY_VELOCITY_SCALE = 0.25
-"""``enable(recover=True)`` moves an out-of-limit joint back at this fraction of its velocity limit."""
+"""``enable(recover=True)`` moves an out-of-limit joint back at this fraction of its velocity limit.
+"""
 
 
 MAX_CHECK_SAMPLES = 200_000
-""":meth:`Arm.check_trajectory` samples at the SYNC period, or coarser for very long trajectories."""
+""":meth:`Arm.check_trajectory` samples at the SYNC period, or coarser for very long trajectories.
+"""
 
 
 class CommandClampedWarning(UserWarning):
@@ -78,18 +103,29 @@ class Arm:
         self.model = model
         self.config = config or ArmConfig()
         if len(self.config.node_ids) != model.dof:
-            raise CanSettingError(f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids "
-                                  "were given")
+            raise CanSettingError(
+                f"{model.name} has {model.dof} joints but {len(self.config.node_ids)} node ids "
+                "were given"
+            )
         self.lower, self.upper = (np.asarray(v, dtype=float) for v in model.joint_limits())
         self.velocity_limits = np.asarray(model.velocity_limits(), dtype=float)
         self.acceleration_limits = self.velocity_limits / self.config.acceleration_time_s
-        self.limiter = SetpointLimiter(self.lower, self.upper, self.velocity_limits, self.acceleration_limits)
+        self.limiter = SetpointLimiter(
+            self.lower, self.upper, self.velocity_limits, self.acceleration_limits
+        )
         self.network: canopen.Network | None = None
         self.drives: list[Drive] = []
-        self.feedback_watchdog = FeedbackWatchdog(self.config.node_ids, self.config.feedback_limit_s)
+        self.feedback_watchdog = FeedbackWatchdog(
+            self.config.node_ids, self.config.feedback_limit_s
+        )
         self.heartbeats = HeartbeatMonitor(self.config.node_ids, self.config.heartbeat_timeout_s)
-        self.supervisor = SafetySupervisor(self.drives, self.feedback_watchdog, self.heartbeats,
-                                           self.config.watchdog_period_s, on_trip=self._hold_quietly)
+        self.supervisor = SafetySupervisor(
+            self.drives,
+            self.feedback_watchdog,
+            self.heartbeats,
+            self.config.watchdog_period_s,
+            on_trip=self._hold_quietly,
+        )
         self.recorder = JointRecorder(self.drives)
         self.loop: SyncLoop | None = None
         self._heartbeat_task: canopen.network.PeriodicMessageTask | None = None
@@ -105,7 +141,9 @@ class Arm:
             self.close(emergency=True)
             raise
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object
+    ) -> None:
         with deferred_interrupts(deliver=exc is None):
             if exc is not None and self.supervisor.fault is None:
                 kind = "interrupt" if isinstance(exc, KeyboardInterrupt) else "exception"
@@ -118,30 +156,50 @@ class Arm:
         config = self.config
         self.network = canopen.Network()
         self.network.NOTIFIER_CYCLE = 0.1  # receive timeout: bounds how long disconnect() waits
-        self.network.connect(interface=config.interface, channel=config.channel, bitrate=config.bitrate)
+        self.network.connect(
+            interface=config.interface, channel=config.channel, bitrate=config.bitrate
+        )
         self._opened = True
         for node_id in config.node_ids:
             drive = Drive(self.network, node_id, config.sdo_timeout_s)
             drive.add_feedback_callback(self._on_feedback)
             drive.add_velocity_callback(lambda _drive: self.recorder.offer())
             drive.node.emcy.add_callback(self.supervisor.emcy_callback(node_id))
-            self.network.subscribe(COB_HEARTBEAT + node_id, self.supervisor.heartbeat_callback(node_id))
+            self.network.subscribe(
+                COB_HEARTBEAT + node_id, self.supervisor.heartbeat_callback(node_id)
+            )
             self.drives.append(drive)
         self.supervisor.drives = self.recorder.drives = self.drives
-        self.loop = SyncLoop(self.network, self.drives, self.limiter, config.sync_period_s, self.recorder,
-                             self.supervisor, self._on_clamp)
-        self._heartbeat_task = self.network.send_periodic(COB_HEARTBEAT + config.master_node_id,
-                                                          bytes([NMT_OPERATIONAL]),
-                                                          config.master_heartbeat_ms / 1000.0)
+        self.loop = SyncLoop(
+            self.network,
+            self.drives,
+            self.limiter,
+            config.sync_period_s,
+            self.recorder,
+            self.supervisor,
+            self._on_clamp,
+        )
+        self._heartbeat_task = self.network.send_periodic(
+            COB_HEARTBEAT + config.master_node_id,
+            bytes([NMT_OPERATIONAL]),
+            config.master_heartbeat_ms / 1000.0,
+        )
         self.heartbeats.clear_boot_ups()
         self.network.nmt.send_command(NMT_RESET_COMMUNICATION)  # all nodes
         missing = self.heartbeats.wait_for_boot_ups(config.boot_timeout_s)
         if missing:
-            raise DriveError(f"no boot-up message from node(s) {missing} within {config.boot_timeout_s} s "
-                             f"on {config.interface} {config.channel}")
+            raise DriveError(
+                f"no boot-up message from node(s) {missing} within {config.boot_timeout_s} s "
+                f"on {config.interface} {config.channel}"
+            )
         for drive in self.drives:
-            drive.configure(config.producer_heartbeat_ms, config.master_node_id, config.consumer_heartbeat_ms,
-                            config.sync_period_s, config.sync_loss_timeout_ms)
+            drive.configure(
+                config.producer_heartbeat_ms,
+                config.master_node_id,
+                config.consumer_heartbeat_ms,
+                config.sync_period_s,
+                config.sync_loss_timeout_ms,
+            )
             drive.map_pdos()
         self.network.nmt.send_command(NMT_START)  # all nodes
         self._wait_for_nmt_operational()
@@ -152,19 +210,25 @@ class Arm:
     def _wait_for_nmt_operational(self) -> None:
         deadline = time.monotonic() + max(3 * self.config.producer_heartbeat_ms / 1000.0, 0.5)
         while True:
-            waiting = [n for n in self.config.node_ids if self.heartbeats.state(n) != NMT_OPERATIONAL]
+            waiting = [
+                n for n in self.config.node_ids if self.heartbeats.state(n) != NMT_OPERATIONAL
+            ]
             if not waiting:
                 return
             if time.monotonic() > deadline:
                 states = {n: _nmt_name(self.heartbeats.state(n)) for n in waiting}
-                raise DriveError(f"node(s) not operational after NMT start (heartbeat states {states})")
+                raise DriveError(
+                    f"node(s) not operational after NMT start (heartbeat states {states})"
+                )
             time.sleep(0.005)
 
     def close(self, emergency: bool = False) -> None:
-        """Stop (quick stop if ``emergency``, else disable), stop threads and the recording, disconnect.
+        """Stop (quick stop if ``emergency``, else disable), stop threads and the recording,
+        disconnect.
 
         Runs to the end even if interrupted: SIGINT, SIGTERM and SIGHUP are held until it is done,
-        and a failing step (e.g. a bus-off while disconnecting) is logged, not raised over the cause.
+        and a failing step (e.g. a bus-off while disconnecting) is logged, not raised over the
+        cause.
         """
         if not self._opened:
             return
@@ -185,11 +249,16 @@ class Arm:
 
     def _release(self) -> None:
         """Threads, recording, heartbeat, bus: each step runs even if an earlier one failed."""
-        steps = [("stop the SYNC loop", self.loop.stop if self.loop is not None else None),
-                 ("stop the watchdog", self.supervisor.stop),
-                 ("close the recording", self.stop_recording),
-                 ("stop the master heartbeat", self._heartbeat_task.stop if self._heartbeat_task else None),
-                 ("disconnect", self.network.disconnect if self.network is not None else None)]
+        steps = [
+            ("stop the SYNC loop", self.loop.stop if self.loop is not None else None),
+            ("stop the watchdog", self.supervisor.stop),
+            ("close the recording", self.stop_recording),
+            (
+                "stop the master heartbeat",
+                self._heartbeat_task.stop if self._heartbeat_task else None,
+            ),
+            ("disconnect", self.network.disconnect if self.network is not None else None),
+        ]
         for what, step in steps:
             if step is None:
                 continue
@@ -213,8 +282,13 @@ class Arm:
     def _on_clamp(self, joint: int, wish: float, limited: float) -> None:
         if joint not in self._warned_limits:
             self._warned_limits.add(joint)
-            logger.warning("%s: set-point %.4f rad limited to %.4f rad (model position / velocity / "
-                           "acceleration limits)", self.model.joints[joint].name, wish, limited)
+            logger.warning(
+                "%s: set-point %.4f rad limited to %.4f rad (model position / velocity / "
+                "acceleration limits)",
+                self.model.joints[joint].name,
+                wish,
+                limited,
+            )
 
     # --- safety -----------------------------------------------------------------------------
     @property
@@ -248,21 +322,25 @@ class Arm:
 
     # --- enabling ---------------------------------------------------------------------------
     def check_within_limits(self, q: ArrayLike | None = None) -> None:
-        """Raise :class:`OutOfLimitsError` naming every joint of ``q`` (default: actual, SDO) outside the limits."""
+        """Raise :class:`OutOfLimitsError` naming every joint of ``q`` (default: actual, SDO)
+        outside the limits."""
         if q is None:
             q = np.array([drive.read_position() for drive in self.drives])
         problems = self.limiter.violations(q, self.model.joint_names)
         if problems:
-            raise OutOfLimitsError(f"{self.model.name}: refusing to enable: " + "; ".join(problems)
-                                   + " (move the joint inside by hand, or enable with recovery to move it back "
-                                   f"at {RECOVERY_VELOCITY_SCALE:.0%} of its velocity limit)")
+            raise OutOfLimitsError(
+                f"{self.model.name}: refusing to enable: "
+                + "; ".join(problems)
+                + " (move the joint inside by hand, or enable with recovery to move it back "
+                f"at {RECOVERY_VELOCITY_SCALE:.0%} of its velocity limit)"
+            )
 
     def enable(self, recover: bool = False) -> None:
         """Start the SYNC loop holding the actual positions, then enable every drive (mode 7).
 
         Refuses (:class:`OutOfLimitsError`, before any drive is enabled) if a joint is outside the
-        model's position limits; with ``recover`` it enables and moves such joints back to the nearest
-        limit at :data:`RECOVERY_VELOCITY_SCALE` of their velocity limits instead.
+        model's position limits; with ``recover`` it enables and moves such joints back to the
+        nearest limit at :data:`RECOVERY_VELOCITY_SCALE` of their velocity limits instead.
         """
         self.supervisor.raise_if_stopped()
         if self.loop is None:
@@ -301,23 +379,38 @@ class Arm:
             raise DriveError("; ".join(errors))
 
     def _wait_for_feedback(self, after: float, timeout_s: float | None = None) -> None:
-        deadline = time.monotonic() + (timeout_s or 10 * self.config.sync_period_s + self.config.feedback_limit_s)
+        deadline = time.monotonic() + (
+            timeout_s or 10 * self.config.sync_period_s + self.config.feedback_limit_s
+        )
         while True:
-            missing = [d.node_id for d in self.drives if d.feedback is None or d.feedback.time_monotonic < after]
+            missing = [
+                d.node_id
+                for d in self.drives
+                if d.feedback is None or d.feedback.time_monotonic < after
+            ]
             if not missing:
                 return
             if time.monotonic() > deadline:
-                self.supervisor.trip(SafetyEvent("stale feedback", f"no position feedback from node(s) {missing} "
-                                                 "after the SYNC started", time.monotonic(), missing[0]))
+                self.supervisor.trip(
+                    SafetyEvent(
+                        "stale feedback",
+                        f"no position feedback from node(s) {missing} after the SYNC started",
+                        time.monotonic(),
+                        missing[0],
+                    )
+                )
                 self.supervisor.raise_if_stopped()
             time.sleep(0.002)
 
     # --- recording --------------------------------------------------------------------------
     def start_recording(self, path: str | Path, comment: str | None = None) -> None:
-        """Record joint feedback (rad, rad/s, host ns timestamps of the SYNC) to a joint log, incrementally."""
-        header = comment or (f"powerball arm recording: {self.model.name}, nodes {list(self.config.node_ids)}, "
-                             f"SYNC period {self.config.sync_period_s} s; timestamps = host time.time_ns() of the "
-                             "SYNC at which the drives sampled their positions")
+        """Record joint feedback (rad, rad/s, host ns timestamps of the SYNC) to a joint log,
+        incrementally."""
+        header = comment or (
+            f"powerball arm recording: {self.model.name}, nodes {list(self.config.node_ids)}, "
+            f"SYNC period {self.config.sync_period_s} s; timestamps = host time.time_ns() of the "
+            "SYNC at which the drives sampled their positions"
+        )
         self.recorder.start(path, header)
         if self.loop is not None:
             self.loop.overruns = self.loop.clamped_setpoints = 0
@@ -334,7 +427,9 @@ class Arm:
     # --- commanding -------------------------------------------------------------------------
     def positions(self) -> NDArray[np.float64]:
         """Newest actual positions (rad) from the TPDOs (``NaN`` where none arrived yet)."""
-        return np.array([np.nan if d.feedback is None else d.feedback.position for d in self.drives])
+        return np.array(
+            [np.nan if d.feedback is None else d.feedback.position for d in self.drives]
+        )
 
     def velocities(self) -> NDArray[np.float64]:
         return np.array([d.velocity for d in self.drives])
@@ -356,13 +451,17 @@ class Arm:
         return setpoint
 
     def _warn(self, joint: int, text: str) -> None:
-        warnings.warn(CommandClampedWarning(f"{self.model.joints[joint].name}: {text}"), stacklevel=3)
+        warnings.warn(
+            CommandClampedWarning(f"{self.model.joints[joint].name}: {text}"), stacklevel=3
+        )
 
     def clamp_velocities(self, velocities: ArrayLike) -> NDArray[np.float64]:
         """Clamp joint velocities (rad/s) to the model's limits, warning per clamped joint."""
         dq = np.asarray(velocities, dtype=float).reshape(-1)
         if dq.shape != (self.model.dof,) or not np.all(np.isfinite(dq)):
-            raise CanSettingError(f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities!r}")
+            raise CanSettingError(
+                f"velocity command needs {self.model.dof} finite values (rad/s), got {velocities!r}"
+            )
         clamped = np.clip(dq, -self.velocity_limits, self.velocity_limits)
         for joint in np.flatnonzero(clamped != dq):
             self._warn(int(joint), f"velocity command {dq[joint]:.4f} rad/s clamped to the limit "
@@ -373,14 +472,20 @@ class Arm:
         """Clamp joint positions (rad) to the model's limits, warning per clamped joint."""
         q = np.asarray(positions, dtype=float).reshape(-1)
         if q.shape != (self.model.dof,) or not np.all(np.isfinite(q)):
-            raise CanSettingError(f"position target needs {self.model.dof} finite values (rad), got {positions!r}")
+            raise CanSettingError(
+                f"position target needs {self.model.dof} finite values (rad), got {positions!r}"
+            )
         clamped = np.clip(q, self.lower, self.upper)
         for joint in np.flatnonzero(clamped != q):
-            self._warn(int(joint), f"position target {q[joint]:.4f} rad clamped to the limit {clamped[joint]:.4f} rad")
+            self._warn(
+                int(joint),
+                f"position target {q[joint]:.4f} rad clamped to the limit {clamped[joint]:.4f} rad",
+            )
         return clamped
 
     def command_velocities(self, velocities: ArrayLike) -> None:
-        """Joint velocity command (rad/s), integrated into set-points every SYNC period until changed."""
+        """Joint velocity command (rad/s), integrated into set-points every SYNC period until
+        changed."""
         loop = self._require_enabled()
         loop.set_source(VelocitySource(self.clamp_velocities(velocities)))
 
@@ -413,7 +518,9 @@ class Arm:
                 loop.source = HoldSource()
         self.wait(settle_s)
 
-    def move_to(self, q_target: ArrayLike, velocity_scale: float = 0.5, settle_s: float = 0.0) -> ProfileMove:
+    def move_to(
+        self, q_target: ArrayLike, velocity_scale: float = 0.5, settle_s: float = 0.0
+    ) -> ProfileMove:
         """Direct position target: a bounded-jerk move from the current set-point, blocking."""
         current = self._current_setpoint()
         if not 0.0 < velocity_scale <= 1.0:
@@ -427,15 +534,20 @@ class Arm:
     def check_trajectory(self, trajectory: Trajectory) -> None:
         """Warn (per joint) if a trajectory leaves the position, velocity or acceleration limits."""
         duration = float(trajectory.duration)
-        period = max(self.config.sync_period_s, duration / MAX_CHECK_SAMPLES)  # bounded memory for long runs
+        period = max(
+            self.config.sync_period_s, duration / MAX_CHECK_SAMPLES
+        )  # bounded memory for long runs
         t = np.arange(0.0, duration + period, period)
         q, dq = trajectory.sample(t)
         ddq = np.diff(dq, axis=0) / period if len(t) > 1 else np.zeros_like(dq)
         for joint in range(self.model.dof):
             low, high = q[:, joint].min(), q[:, joint].max()
             if low < self.lower[joint] or high > self.upper[joint]:
-                self._warn(joint, f"trajectory spans [{low:.4f}, {high:.4f}] rad, outside the limits "
-                           f"[{self.lower[joint]:.4f}, {self.upper[joint]:.4f}] rad: clamped")
+                self._warn(
+                    joint,
+                    f"trajectory spans [{low:.4f}, {high:.4f}] rad, outside the limits "
+                    f"[{self.lower[joint]:.4f}, {self.upper[joint]:.4f}] rad: clamped",
+                )
             speed = np.abs(dq[:, joint]).max()
             if speed > self.velocity_limits[joint] * (1 + 1e-9):
                 self._warn(joint, f"trajectory reaches {speed:.4f} rad/s, above the limit "
@@ -445,9 +557,15 @@ class Arm:
                 self._warn(joint, f"trajectory reaches {acceleration:.3f} rad/s^2, above the limit "
                            f"{self.acceleration_limits[joint]:.3f} rad/s^2: acceleration-limited")
 
-    def run_trajectory(self, trajectory: Trajectory, record: str | Path | None = None,
-                       approach_velocity_scale: float = 0.5, settle_s: float = 0.1) -> RecordingSummary | None:
-        """Play ``trajectory`` open loop in time (e.g. the calibration sequence), recording if asked.
+    def run_trajectory(
+        self,
+        trajectory: Trajectory,
+        record: str | Path | None = None,
+        approach_velocity_scale: float = 0.5,
+        settle_s: float = 0.1,
+    ) -> RecordingSummary | None:
+        """Play ``trajectory`` open loop in time (e.g. the calibration sequence), recording if
+        asked.
 
         First moves to the trajectory's start with a bounded-jerk move when the arm is not there.
         Returns the recording summary (samples, largest feedback gap). The recording is

@@ -101,7 +101,9 @@ def state_from_statusword(statusword: int) -> DriveState:
     raise CanSettingError(f"statusword 0x{statusword:04X} does not encode a CiA 402 state")
 
 
-def statusword_for_state(state: DriveState, ip_mode_active: bool = False, target_reached: bool = False) -> int:
+def statusword_for_state(
+    state: DriveState, ip_mode_active: bool = False, target_reached: bool = False
+) -> int:
     """The statusword a drive reports in ``state`` (remote bit set)."""
     word = _STATUSWORDS[state] | STATUS_REMOTE
     if ip_mode_active and state is DriveState.OPERATION_ENABLED:
@@ -124,7 +126,11 @@ def next_state(state: DriveState, controlword: int, previous_controlword: int = 
     supported: leaving quick stop needs disable voltage and a new enable.
     """
     if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
-        if state is DriveState.FAULT and controlword & FAULT_RESET and not previous_controlword & FAULT_RESET:
+        if (
+            state is DriveState.FAULT
+            and controlword & FAULT_RESET
+            and not previous_controlword & FAULT_RESET
+        ):
             return DriveState.SWITCH_ON_DISABLED
         return state
     if state is DriveState.NOT_READY_TO_SWITCH_ON:
@@ -141,7 +147,11 @@ def next_state(state: DriveState, controlword: int, previous_controlword: int = 
     if command & 0x07 == 0x06:  # shutdown: xxxx x110
         return DriveState.READY_TO_SWITCH_ON
     if command == 0x07:  # switch on / disable operation: xxxx 0111
-        if state in (DriveState.READY_TO_SWITCH_ON, DriveState.SWITCHED_ON, DriveState.OPERATION_ENABLED):
+        if state in (
+            DriveState.READY_TO_SWITCH_ON,
+            DriveState.SWITCHED_ON,
+            DriveState.OPERATION_ENABLED,
+        ):
             return DriveState.SWITCHED_ON
         return state
     if command == 0x0F:  # enable operation: xxxx 1111

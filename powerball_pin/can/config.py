@@ -30,14 +30,19 @@ class ArmConfig:
     sdo_timeout_s: float = 0.3
     watchdog_period_s: float = 0.005
     acceleration_time_s: float = 0.05
-    """Acceleration limit per joint = its velocity limit / this time (s): full speed is reached in 0.05 s."""
+    """Acceleration limit per joint = its velocity limit / this time (s): full speed is reached in
+    0.05 s."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "node_ids", tuple(int(n) for n in self.node_ids))
-        if len(set(self.node_ids)) != len(self.node_ids) or not all(1 <= n <= 127 for n in self.node_ids):
+        if len(set(self.node_ids)) != len(self.node_ids) or not all(
+            1 <= n <= 127 for n in self.node_ids
+        ):
             raise CanSettingError(f"node ids must be distinct and in 1..127, got {self.node_ids}")
         if self.master_node_id in self.node_ids or not 1 <= self.master_node_id <= 127:
-            raise CanSettingError(f"master node id {self.master_node_id} must be 1..127 and not a drive's id")
+            raise CanSettingError(
+                f"master node id {self.master_node_id} must be 1..127 and not a drive's id"
+            )
         if not 10_000 <= self.bitrate <= 1_000_000:
             raise CanSettingError(f"CAN bit rate must be 10000..1000000 bit/s, got {self.bitrate}")
         if not 0.001 <= self.sync_period_s <= 0.255:
@@ -48,12 +53,18 @@ class ArmConfig:
         if self.sync_loss_timeout_ms is not None and self.sync_loss_timeout_ms <= 0:
             raise CanSettingError("the SYNC-loss timeout 0x200E must never be switched off (0)")
         if self.heartbeat_timeout_s * 1000 <= self.producer_heartbeat_ms:
-            raise CanSettingError("heartbeat timeout must be longer than the drives' heartbeat period")
+            raise CanSettingError(
+                "heartbeat timeout must be longer than the drives' heartbeat period"
+            )
         if self.consumer_heartbeat_ms <= self.master_heartbeat_ms:
-            raise CanSettingError("the drives' consumer heartbeat time must be longer than the master's heartbeat "
-                                  "period")
+            raise CanSettingError(
+                "the drives' consumer heartbeat time must be longer than the master's heartbeat "
+                "period"
+            )
         if not 0.0 < self.acceleration_time_s <= 10.0:
-            raise CanSettingError(f"acceleration time must be in (0, 10] s, got {self.acceleration_time_s}")
+            raise CanSettingError(
+                f"acceleration time must be in (0, 10] s, got {self.acceleration_time_s}"
+            )
 
 
 @dataclass(frozen=True)
@@ -70,5 +81,8 @@ class NodeStatus:
     def __str__(self) -> str:
         position = "-" if self.position is None else f"{math.degrees(self.position):9.3f} deg"
         word = "-" if self.statusword is None else f"0x{self.statusword:04X}"
-        return f"node {self.node_id} ({self.joint}): NMT {self.nmt_state}, CiA 402 {self.drive_state}, " \
-               f"statusword {word}, position {position}"
+        return (
+            f"node {self.node_id} ({self.joint}): NMT {self.nmt_state}, CiA 402 "
+            f"{self.drive_state}, "
+            f"statusword {word}, position {position}"
+        )

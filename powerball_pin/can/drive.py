@@ -25,7 +25,15 @@ from ..errors import CanError, CanSettingError
 from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState, OperationMode
-from .protocol import COB_RPDO1, COB_RPDO2, COB_SYNC, COB_TPDO1, COB_TPDO2, PDO_ASYNCHRONOUS, PDO_SYNCHRONOUS
+from .protocol import (
+    COB_RPDO1,
+    COB_RPDO2,
+    COB_SYNC,
+    COB_TPDO1,
+    COB_TPDO2,
+    PDO_ASYNCHRONOUS,
+    PDO_SYNCHRONOUS,
+)
 from .units import millidegree_to_radian, radian_to_millidegree
 
 
@@ -53,7 +61,9 @@ class Drive:
 
     def __init__(self, network: canopen.Network, node_id: int, sdo_timeout_s: float = 0.3):
         self.node_id = node_id
-        self.node: canopen.RemoteNode = network.add_node(node_id, odx.drive_object_dictionary(node_id))
+        self.node: canopen.RemoteNode = network.add_node(
+            node_id, odx.drive_object_dictionary(node_id)
+        )
         self.node.sdo.RESPONSE_TIMEOUT = sdo_timeout_s
         self.feedback: DriveFeedback | None = None
         self.velocity: float = 0.0  # rad/s, newest TPDO2
@@ -71,7 +81,9 @@ class Drive:
             entry.raw = value
         except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as error:
             where = f"0x{index:04X}" + ("" if subindex is None else f":{subindex:02X}")
-            raise DriveError(f"node {self.node_id}: writing {value} to {where} failed: {error}") from error
+            raise DriveError(
+                f"node {self.node_id}: writing {value} to {where} failed: {error}"
+            ) from error
 
     def read(self, index: int, subindex: int | None = None) -> int:
         """SDO upload; raises :class:`DriveError` naming the node and object."""
@@ -84,7 +96,8 @@ class Drive:
 
     def configure(self, producer_heartbeat_ms: int, master_node_id: int, consumer_heartbeat_ms: int,
                   sync_period_s: float, sync_loss_timeout_ms: int | None = None) -> int:
-        """Heartbeats (0x1017, 0x1016), SYNC (0x1005, 0x1006), interpolation period (0x60C2), mode 7.
+        """Heartbeats (0x1017, 0x1016), SYNC (0x1005, 0x1006), interpolation period (0x60C2), mode
+        7.
 
         Never switches the SYNC-loss timeout 0x200E off: writes ``sync_loss_timeout_ms``
         if given (must be > 0), otherwise reads it and refuses a drive on which it is 0.
@@ -96,12 +109,16 @@ class Drive:
         self.write(odx.COMMUNICATION_CYCLE_PERIOD, round(sync_period_s * 1e6))
         period_ms = round(sync_period_s * 1000)
         if not 1 <= period_ms <= 255 or abs(period_ms - sync_period_s * 1000) > 1e-6:
-            raise CanSettingError(f"SYNC period must be a whole number of milliseconds 1..255, got {sync_period_s} s")
+            raise CanSettingError(
+                f"SYNC period must be a whole number of milliseconds 1..255, got {sync_period_s} s"
+            )
         self.write(odx.INTERPOLATION_TIME_PERIOD, period_ms, 1)
         self.write(odx.INTERPOLATION_TIME_PERIOD, -3, 2)
         if sync_loss_timeout_ms is not None:
             if sync_loss_timeout_ms <= 0:
-                raise CanSettingError("the SYNC-loss timeout 0x200E must never be switched off (got 0)")
+                raise CanSettingError(
+                    "the SYNC-loss timeout 0x200E must never be switched off (got 0)"
+                )
             self.write(odx.SYNC_LOSS_TIMEOUT, sync_loss_timeout_ms)
         timeout = self.read(odx.SYNC_LOSS_TIMEOUT)
         if timeout == 0:
@@ -116,7 +133,12 @@ class Drive:
         layout = (
             (self.node.rpdo[1], COB_RPDO1, PDO_ASYNCHRONOUS, ((odx.CONTROLWORD, 0),)),
             (self.node.rpdo[2], COB_RPDO2, PDO_SYNCHRONOUS, ((odx.INTERPOLATION_DATA_RECORD, 1),)),
-            (self.node.tpdo[1], COB_TPDO1, PDO_SYNCHRONOUS, ((odx.STATUSWORD, 0), (odx.POSITION_ACTUAL_VALUE, 0))),
+            (
+                self.node.tpdo[1],
+                COB_TPDO1,
+                PDO_SYNCHRONOUS,
+                ((odx.STATUSWORD, 0), (odx.POSITION_ACTUAL_VALUE, 0)),
+            ),
             (self.node.tpdo[2], COB_TPDO2, PDO_SYNCHRONOUS, ((odx.VELOCITY_ACTUAL_VALUE, 0),)),
         )
         try:
@@ -165,7 +187,8 @@ class Drive:
             pdo_map.transmit()
 
     def send_setpoint(self, position: float) -> None:
-        """Interpolated-position set-point (rad) over RPDO2; the drive applies it at the next SYNC."""
+        """Interpolated-position set-point (rad) over RPDO2; the drive applies it at the next SYNC.
+        """
         with self._io_lock:
             pdo_map = self.node.rpdo[2]
             pdo_map.map[0].raw = radian_to_millidegree(position)
@@ -194,7 +217,9 @@ class Drive:
         """Step the CiA 402 state machine to operation enabled, checking every step (SDO)."""
         state = self.read_state()
         if state is DriveState.FAULT:
-            self.write(odx.CONTROLWORD, cia402.DISABLE_VOLTAGE)  # bit 7 low: the reset needs a rising edge
+            self.write(
+                odx.CONTROLWORD, cia402.DISABLE_VOLTAGE
+            )  # bit 7 low: the reset needs a rising edge
         for controlword in cia402.controlwords_to_enable(state, interpolation):
             self.write(odx.CONTROLWORD, controlword)
             self.wait_for_state(cia402.expected_state_after(controlword), timeout_s)
@@ -209,7 +234,8 @@ class Drive:
             raise DriveError(f"node {self.node_id}: still enabled after shutdown")
 
     def quick_stop(self) -> None:
-        """Quick stop over RPDO1 (unconfirmed, immediate); over SDO while the PDOs are not mapped yet."""
+        """Quick stop over RPDO1 (unconfirmed, immediate); over SDO while the PDOs are not mapped
+        yet."""
         if self._mapped:
             self.send_controlword(cia402.QUICK_STOP)
         else:

@@ -1,4 +1,5 @@
-"""Joint position, velocity and acceleration limits applied to every set-point (last line of defence).
+"""Joint position, velocity and acceleration limits applied to every set-point (last line of
+defence).
 
 Pure NumPy, no bus: the SYNC loop (:mod:`.sync_loop`) calls
 :meth:`SetpointLimiter.limit` once per SYNC period ``dt`` with the wished
@@ -48,12 +49,14 @@ TOLERANCE_RAD = 1e-9
 
 
 class OutOfLimitsError(CanError):
-    """A joint is outside the model's position limits; the message names the joint, value and range."""
+    """A joint is outside the model's position limits; the message names the joint, value and range.
+    """
 
 
 @dataclass
 class LimiterState:
-    """Explicit state of the limiter between SYNC periods: set-point (rad) and its velocity (rad/s)."""
+    """Explicit state of the limiter between SYNC periods: set-point (rad) and its velocity (rad/s).
+    """
 
     setpoint: NDArray[np.float64]
     velocity: NDArray[np.float64]
@@ -68,7 +71,8 @@ class LimiterState:
 
 @dataclass(frozen=True)
 class SetpointLimiter:
-    """Position (rad), velocity (rad/s) and acceleration (rad/s^2) limits per joint; see the module docstring."""
+    """Position (rad), velocity (rad/s) and acceleration (rad/s^2) limits per joint; see the module
+    docstring."""
 
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
@@ -78,20 +82,27 @@ class SetpointLimiter:
     def __post_init__(self) -> None:
         for name in ("lower", "upper", "velocity", "acceleration"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float).reshape(-1))
-        if not (self.lower.shape == self.upper.shape == self.velocity.shape == self.acceleration.shape):
-            raise CanSettingError("limiter: lower, upper, velocity and acceleration limits need one value per joint")
+        if not (
+            self.lower.shape == self.upper.shape == self.velocity.shape == self.acceleration.shape
+        ):
+            raise CanSettingError(
+                "limiter: lower, upper, velocity and acceleration limits need one value per joint"
+            )
         if not np.all(self.lower <= self.upper):
             raise CanSettingError("limiter: every lower position limit must be <= its upper limit")
         if not (np.all(self.velocity > 0) and np.all(self.acceleration > 0)):
             raise CanSettingError("limiter: velocity and acceleration limits must be positive")
 
     def limit(self, wish: NDArray[np.float64], state: LimiterState, dt: float) -> LimiterState:
-        """The next set-point and its velocity from the wished set-point ``wish`` (rad), ``dt`` seconds on."""
+        """The next set-point and its velocity from the wished set-point ``wish`` (rad), ``dt``
+        seconds on."""
         q, v_prev = state.setpoint, state.velocity
         lo, hi = np.minimum(self.lower, q), np.maximum(self.upper, q)
         wish = np.clip(np.where(np.isfinite(wish), wish, q), lo, hi)
         previous_wish = q if state.wish is None else state.wish
-        w = np.clip((wish - previous_wish) / dt, -self.velocity, self.velocity)  # the wish's own velocity
+        w = np.clip(
+            (wish - previous_wish) / dt, -self.velocity, self.velocity
+        )  # the wish's own velocity
         error = wish - q
         v = error / dt
         v = np.where(error >= 0.0, np.minimum(v, np.maximum(w, self._braking_speed(error, dt))),
@@ -104,23 +115,31 @@ class SetpointLimiter:
         return LimiterState(q_next, (q_next - q) / dt, wish)
 
     def _braking_speed(self, distance: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        """Largest speed (rad/s) that can still stop within ``distance`` (rad) losing at most ``a dt`` per period.
+        """Largest speed (rad/s) that can still stop within ``distance`` (rad) losing at most ``a
+        dt`` per period.
 
-        In units of ``a dt`` (speed) and ``a dt^2`` (distance ``D``): from speed ``x`` the shortest stop
-        takes the steps ``x, x - 1, ..., x - m`` with ``x - m`` in ``(0, 1]``, a distance
-        ``S(x) = (m + 1) x - m (m + 1) / 2``; ``S`` is increasing and piecewise linear, so its inverse is
-        ``x = (D + m (m + 1) / 2) / (m + 1)`` with ``m = floor(sqrt(2 D + 1/4) - 1/2)``.
+        In units of ``a dt`` (speed) and ``a dt^2`` (distance ``D``): from speed ``x`` the shortest
+        stop takes the steps ``x, x - 1, ..., x - m`` with ``x - m`` in ``(0, 1]``, a distance
+        ``S(x) = (m + 1) x - m (m + 1) / 2``; ``S`` is increasing and piecewise linear, so its
+        inverse is ``x = (D + m (m + 1) / 2) / (m + 1)`` with ``m = floor(sqrt(2 D + 1/4) - 1/2)``.
         """
         a_dt = self.acceleration * dt
         d = np.maximum(distance, 0.0) / (a_dt * dt)
         m = np.floor(np.sqrt(2.0 * d + 0.25) - 0.5)
         return a_dt * (d + 0.5 * m * (m + 1.0)) / (m + 1.0)
 
-    def violations(self, q: ArrayLike, names: list[str], tolerance: float = TOLERANCE_RAD) -> list[str]:
-        """One text per joint of ``q`` (rad) outside ``[lower, upper]``, naming joint, value and range in degrees."""
+    def violations(
+        self, q: ArrayLike, names: list[str], tolerance: float = TOLERANCE_RAD
+    ) -> list[str]:
+        """One text per joint of ``q`` (rad) outside ``[lower, upper]``, naming joint, value and
+        range in degrees."""
         q = np.asarray(q, dtype=float).reshape(-1)
         out = []
-        for joint in np.flatnonzero((q < self.lower - tolerance) | (q > self.upper + tolerance) | ~np.isfinite(q)):
-            out.append(f"{names[joint]} at {np.degrees(q[joint]):.2f} deg is outside its limits "
-                       f"[{np.degrees(self.lower[joint]):.2f}, {np.degrees(self.upper[joint]):.2f}] deg")
+        for joint in np.flatnonzero(
+            (q < self.lower - tolerance) | (q > self.upper + tolerance) | ~np.isfinite(q)
+        ):
+            out.append(
+                f"{names[joint]} at {np.degrees(q[joint]):.2f} deg is outside its limits "
+                f"[{np.degrees(self.lower[joint]):.2f}, {np.degrees(self.upper[joint]):.2f}] deg"
+            )
         return out

@@ -47,7 +47,8 @@ TARGET_VELOCITY = 0x60FF  # mdeg/s
 SUPPORTED_DRIVE_MODES = 0x6502
 
 PDO_COUNT = 2
-"""RPDOs and TPDOs per drive: RPDO1 controlword, RPDO2 IP set-point, TPDO1 statusword+position, TPDO2 velocity."""
+"""RPDOs and TPDOs per drive: RPDO1 controlword, RPDO2 IP set-point, TPDO1 statusword+position,
+TPDO2 velocity."""
 
 DEFAULT_SYNC_LOSS_TIMEOUT_MS = 200
 
@@ -63,7 +64,9 @@ def _variable(name: str, index: int, subindex: int, data_type: int, access: str 
     return variable
 
 
-def _add_variable(dictionary: od.ObjectDictionary, name: str, index: int, data_type: int, **kwargs) -> None:
+def _add_variable(
+    dictionary: od.ObjectDictionary, name: str, index: int, data_type: int, **kwargs
+) -> None:
     dictionary.add_object(_variable(name, index, 0, data_type, **kwargs))
 
 
@@ -71,7 +74,9 @@ def _add_record(dictionary: od.ObjectDictionary, name: str, index: int,
                 members: list[tuple[int, str, int, str, int | None, bool]]) -> None:
     record = od.ODRecord(name, index)
     for subindex, member_name, data_type, access, default, mappable in members:
-        record.add_member(_variable(member_name, index, subindex, data_type, access, default, mappable))
+        record.add_member(
+            _variable(member_name, index, subindex, data_type, access, default, mappable)
+        )
     dictionary.add_object(record)
 
 
@@ -85,14 +90,23 @@ def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
     _add_variable(d, "Device type", DEVICE_TYPE, od.UNSIGNED32, access="ro", default=0x00020192)
     _add_variable(d, "Error register", ERROR_REGISTER, od.UNSIGNED8, access="ro")
     _add_variable(d, "COB-ID SYNC", COB_ID_SYNC, od.UNSIGNED32, default=0x80)
-    _add_variable(d, "Communication cycle period", COMMUNICATION_CYCLE_PERIOD, od.UNSIGNED32, unit="us")
+    _add_variable(
+        d, "Communication cycle period", COMMUNICATION_CYCLE_PERIOD, od.UNSIGNED32, unit="us"
+    )
     consumer = od.ODArray("Consumer heartbeat time", CONSUMER_HEARTBEAT_TIME)
-    consumer.add_member(_variable("Number of entries", CONSUMER_HEARTBEAT_TIME, 0, od.UNSIGNED8, "ro", 1))
-    consumer.add_member(_variable("Consumer heartbeat time 1", CONSUMER_HEARTBEAT_TIME, 1, od.UNSIGNED32))
+    consumer.add_member(
+        _variable("Number of entries", CONSUMER_HEARTBEAT_TIME, 0, od.UNSIGNED8, "ro", 1)
+    )
+    consumer.add_member(
+        _variable("Consumer heartbeat time 1", CONSUMER_HEARTBEAT_TIME, 1, od.UNSIGNED32)
+    )
     d.add_object(consumer)
     _add_variable(d, "Producer heartbeat time", PRODUCER_HEARTBEAT_TIME, od.UNSIGNED16, unit="ms")
     for number in range(PDO_COUNT):
-        for base, kind, cob_base in ((RPDO_COMMUNICATION, "RPDO", 0x200), (TPDO_COMMUNICATION, "TPDO", 0x180)):
+        for base, kind, cob_base in (
+            (RPDO_COMMUNICATION, "RPDO", 0x200),
+            (TPDO_COMMUNICATION, "TPDO", 0x180),
+        ):
             cob_id = 0x8000_0000 | (cob_base + 0x100 * number + node_id)
             _add_record(d, f"{kind} {number + 1} communication parameter", base + number, [
                 (0, "Highest sub-index supported", od.UNSIGNED8, "ro", 5, False),
@@ -103,33 +117,82 @@ def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
             ])
         for base, kind in ((RPDO_MAPPING, "RPDO"), (TPDO_MAPPING, "TPDO")):
             members = [(0, "Number of mapped objects", od.UNSIGNED8, "rw", 0, False)]
-            members += [(sub, f"Mapped object {sub}", od.UNSIGNED32, "rw", 0, False) for sub in range(1, 9)]
+            members += [
+                (sub, f"Mapped object {sub}", od.UNSIGNED32, "rw", 0, False) for sub in range(1, 9)
+            ]
             _add_record(d, f"{kind} {number + 1} mapping parameter", base + number, members)
-    _add_variable(d, "SYNC-loss timeout", SYNC_LOSS_TIMEOUT, od.UNSIGNED16, default=DEFAULT_SYNC_LOSS_TIMEOUT_MS,
-                  unit="ms")
+    _add_variable(
+        d,
+        "SYNC-loss timeout",
+        SYNC_LOSS_TIMEOUT,
+        od.UNSIGNED16,
+        default=DEFAULT_SYNC_LOSS_TIMEOUT_MS,
+        unit="ms",
+    )
     _add_variable(d, "Controlword", CONTROLWORD, od.UNSIGNED16, mappable=True)
     _add_variable(d, "Statusword", STATUSWORD, od.UNSIGNED16, access="ro", mappable=True)
     _add_variable(d, "Quick stop option code", QUICK_STOP_OPTION_CODE, od.INTEGER16, default=6)
     _add_variable(d, "Modes of operation", MODES_OF_OPERATION, od.INTEGER8, mappable=True)
-    _add_variable(d, "Modes of operation display", MODES_OF_OPERATION_DISPLAY, od.INTEGER8, access="ro",
-                  mappable=True)
-    _add_variable(d, "Position actual value", POSITION_ACTUAL_VALUE, od.INTEGER32, access="ro", mappable=True,
-                  unit="mdeg")
-    _add_variable(d, "Following error window", FOLLOWING_ERROR_WINDOW, od.UNSIGNED32, default=30_000, unit="mdeg")
-    _add_variable(d, "Velocity actual value", VELOCITY_ACTUAL_VALUE, od.INTEGER32, access="ro", mappable=True,
-                  unit="mdeg/s")
+    _add_variable(
+        d,
+        "Modes of operation display",
+        MODES_OF_OPERATION_DISPLAY,
+        od.INTEGER8,
+        access="ro",
+        mappable=True,
+    )
+    _add_variable(
+        d,
+        "Position actual value",
+        POSITION_ACTUAL_VALUE,
+        od.INTEGER32,
+        access="ro",
+        mappable=True,
+        unit="mdeg",
+    )
+    _add_variable(
+        d,
+        "Following error window",
+        FOLLOWING_ERROR_WINDOW,
+        od.UNSIGNED32,
+        default=30_000,
+        unit="mdeg",
+    )
+    _add_variable(
+        d,
+        "Velocity actual value",
+        VELOCITY_ACTUAL_VALUE,
+        od.INTEGER32,
+        access="ro",
+        mappable=True,
+        unit="mdeg/s",
+    )
     _add_variable(d, "Target position", TARGET_POSITION, od.INTEGER32, mappable=True, unit="mdeg")
-    _add_variable(d, "Profile velocity", PROFILE_VELOCITY, od.UNSIGNED32, default=10_000, unit="mdeg/s")
-    _add_record(d, "Interpolation data record", INTERPOLATION_DATA_RECORD, [
-        (0, "Highest sub-index supported", od.UNSIGNED8, "ro", 1, False),
-        (1, "Position set-point", od.INTEGER32, "rw", 0, True),
-    ])
-    _add_record(d, "Interpolation time period", INTERPOLATION_TIME_PERIOD, [
-        (0, "Highest sub-index supported", od.UNSIGNED8, "ro", 2, False),
-        (1, "Interpolation time period value", od.UNSIGNED8, "rw", 10, False),
-        (2, "Interpolation time index", od.INTEGER8, "rw", -3, False),
-    ])
+    _add_variable(
+        d, "Profile velocity", PROFILE_VELOCITY, od.UNSIGNED32, default=10_000, unit="mdeg/s"
+    )
+    _add_record(
+        d,
+        "Interpolation data record",
+        INTERPOLATION_DATA_RECORD,
+        [
+            (0, "Highest sub-index supported", od.UNSIGNED8, "ro", 1, False),
+            (1, "Position set-point", od.INTEGER32, "rw", 0, True),
+        ],
+    )
+    _add_record(
+        d,
+        "Interpolation time period",
+        INTERPOLATION_TIME_PERIOD,
+        [
+            (0, "Highest sub-index supported", od.UNSIGNED8, "ro", 2, False),
+            (1, "Interpolation time period value", od.UNSIGNED8, "rw", 10, False),
+            (2, "Interpolation time index", od.INTEGER8, "rw", -3, False),
+        ],
+    )
     _add_variable(d, "Target velocity", TARGET_VELOCITY, od.INTEGER32, mappable=True, unit="mdeg/s")
     # bit 0 profile position (1), bit 1 velocity (2), bit 6 interpolated position (7)
-    _add_variable(d, "Supported drive modes", SUPPORTED_DRIVE_MODES, od.UNSIGNED32, access="ro", default=0x43)
+    _add_variable(
+        d, "Supported drive modes", SUPPORTED_DRIVE_MODES, od.UNSIGNED32, access="ro", default=0x43
+    )
     return d

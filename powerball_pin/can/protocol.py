@@ -1,4 +1,5 @@
-"""CiA 301 protocol constants the master and the simulated drives use: NMT commands and states, COB-IDs.
+"""CiA 301 protocol constants the master and the simulated drives use: NMT commands and states,
+COB-IDs.
 
 Object dictionary indices (0x6040 controlword, ...) are in :mod:`.object_dictionary`,
 CiA 402 controlwords and statusword bits in :mod:`.cia402`.
@@ -38,11 +39,14 @@ NODE_ID_MASK = 0x7F
 PDO_SYNCHRONOUS = 1  # transmission type: every SYNC
 PDO_ASYNCHRONOUS = 255  # transmission type: on change / at once
 
-MANUFACTURER_AREA = 0x2000  # object indices from here on are manufacturer specific (kept by a communication reset)
+MANUFACTURER_AREA = (
+    0x2000  # object indices from here on are manufacturer specific (kept by a communication reset)
+)
 
 EMCY_ERROR_RESET_MASK = 0xFF00  # an EMCY whose code has no bits here is "error reset / no error"
 
-# EMCY error codes the drives (and the simulated drives) send (CiA 301 / CiA 402 table; see watchdog.describe_emcy)
+# EMCY error codes the drives (and the simulated drives) send (CiA 301 / CiA 402 table; see
+# watchdog.describe_emcy)
 EMCY_OVER_CURRENT = 0x2310
 EMCY_EXCESS_TEMPERATURE = 0x4310
 EMCY_SYNC_LOST = 0x8100
@@ -50,4 +54,6 @@ EMCY_HEARTBEAT_ERROR = 0x8130
 EMCY_FOLLOWING_ERROR = 0x8611
 ERROR_REGISTER_GENERIC = 0x01  # error register 0x1001, bit 0
 ERROR_REGISTER_TEMPERATURE = 0x08  # bit 3
-CONSUMER_HEARTBEAT_TIME_MASK = 0xFFFF  # 0x1016 sub-entry: bits 0-15 time in ms, bits 16-22 the node id
+CONSUMER_HEARTBEAT_TIME_MASK = (
+    0xFFFF  # 0x1016 sub-entry: bits 0-15 time in ms, bits 16-22 the node id
+)

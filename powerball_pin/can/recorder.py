@@ -57,20 +57,27 @@ class RecordingSummary:
         return (self.last_timestamp_ns - self.first_timestamp_ns) * 1e-9
 
     def __str__(self) -> str:
-        gaps = ", ".join(f"{node}: {gap * 1000:.0f} ms" for node, gap in sorted(self.largest_feedback_gap_s.items()))
-        text = (f"{self.samples} samples over {self.duration_s:.2f} s"
-                + (f" in {self.path}" if self.path else "")
-                + f"; largest gap between samples {self.largest_sample_gap_s * 1000:.0f} ms; "
-                f"largest feedback gap per node: {gaps or '-'}; "
-                f"{self.incomplete_cycles} SYNC cycles without complete feedback, {self.overruns} control overruns, "
-                f"{self.clamped_setpoints} clamped set-points")
+        gaps = ", ".join(
+            f"{node}: {gap * 1000:.0f} ms"
+            for node, gap in sorted(self.largest_feedback_gap_s.items())
+        )
+        text = (
+            f"{self.samples} samples over {self.duration_s:.2f} s"
+            + (f" in {self.path}" if self.path else "")
+            + f"; largest gap between samples {self.largest_sample_gap_s * 1000:.0f} ms; "
+            f"largest feedback gap per node: {gaps or '-'}; "
+            f"{self.incomplete_cycles} SYNC cycles without complete feedback, {self.overruns} "
+            "control overruns, "
+            f"{self.clamped_setpoints} clamped set-points"
+        )
         if self.safety_event is not None:
             text += f"; STOPPED: {self.safety_event.message}"
         return text
 
 
 def check_writable(path: str | Path) -> Path:
-    """Fail early (before any drive is enabled) if ``path`` cannot be recorded to; returns it as a Path."""
+    """Fail early (before any drive is enabled) if ``path`` cannot be recorded to; returns it as a
+    Path."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
@@ -87,7 +94,9 @@ class JointRecorder:
 
     def __init__(self, drives: Sequence[Drive]):
         self.drives = list(drives)
-        self._lock = threading.Lock()  # the bus thread writes rows, the SYNC loop counts, the caller starts / stops
+        self._lock = (
+            threading.Lock()
+        )  # the bus thread writes rows, the SYNC loop counts, the caller starts / stops
         self._writer: JointLogWriter | None = None
         self._summary: RecordingSummary | None = None
         self._last_sync: tuple[float, int] | None = None  # (monotonic, wall ns) of the newest SYNC
@@ -101,13 +110,18 @@ class JointRecorder:
         """Open ``<path>.partial`` for a new recording (closing any running one first)."""
         path = check_writable(path)
         self.stop()
-        writer = JointLogWriter(path.with_name(path.name + PARTIAL_SUFFIX), with_velocities=True, comment=comment)
+        writer = JointLogWriter(
+            path.with_name(path.name + PARTIAL_SUFFIX), with_velocities=True, comment=comment
+        )
         with self._lock:
             self._writer = writer
             self._summary = RecordingSummary(path, start_monotonic=time.monotonic())
 
-    def stop(self, finish: Callable[[RecordingSummary], None] | None = None) -> RecordingSummary | None:
-        """Close the recording and rename it into place; returns its summary (``None`` if none was running)."""
+    def stop(
+        self, finish: Callable[[RecordingSummary], None] | None = None
+    ) -> RecordingSummary | None:
+        """Close the recording and rename it into place; returns its summary (``None`` if none was
+        running)."""
         with self._lock:
             summary, writer = self._summary, self._writer
             self._summary = None
@@ -151,7 +165,12 @@ class JointRecorder:
         """On every TPDO: write the row of the newest SYNC once all drives answered it."""
         with self._lock:
             summary, last_sync, writer = self._summary, self._last_sync, self._writer
-            if summary is None or last_sync is None or writer is None or summary.start_monotonic is None:
+            if (
+                summary is None
+                or last_sync is None
+                or writer is None
+                or summary.start_monotonic is None
+            ):
                 return
             sync_monotonic, sync_ns = last_sync
             if sync_monotonic < summary.start_monotonic:

@@ -90,7 +90,10 @@ class _SimulationNetwork(canopen.Network):
         super().send_message(can_id, data, remote)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if COB_RPDO1 <= can_id <= COB_SDO_RX + NODE_ID_MASK and can_id & NODE_ID_MASK in self.silent:
+        if (
+            COB_RPDO1 <= can_id <= COB_SDO_RX + NODE_ID_MASK
+            and can_id & NODE_ID_MASK in self.silent
+        ):
             return  # RPDOs and SDO requests to a silent node are lost
         super().notify(can_id, data, timestamp)
 
@@ -130,8 +133,11 @@ class SimulatedDrive:
             self.state_history.append((now, state))
 
     def ip_active(self) -> bool:
-        return (self.state is DriveState.OPERATION_ENABLED and self.mode == OperationMode.INTERPOLATED_POSITION
-                and bool(self.controlword & cia402.ENABLE_INTERPOLATION))
+        return (
+            self.state is DriveState.OPERATION_ENABLED
+            and self.mode == OperationMode.INTERPOLATED_POSITION
+            and bool(self.controlword & cia402.ENABLE_INTERPOLATION)
+        )
 
     def integrate(self, now: float) -> None:
         """Advance the first-order lag to ``now`` with the current set-point (never backwards)."""
@@ -160,21 +166,37 @@ class SimulatedArm:
 
     Use as a context manager::
 
-        with SimulatedArm(channel="rehearsal") as sim, Arm(model, ArmConfig(channel="rehearsal")) as arm:
+        with SimulatedArm(channel="rehearsal") as sim, \
+                Arm(model, ArmConfig(channel="rehearsal")) as arm:
             ...
     """
 
-    def __init__(self, channel: str = "powerball", interface: str = "virtual",
-                 node_ids: Sequence[int] = DEFAULT_NODE_IDS, initial_positions: Sequence[float] | None = None,
-                 time_constant_s: float = 0.02, supervision_period_s: float = 0.005, record_truth: bool = False):
+    def __init__(
+        self,
+        channel: str = "powerball",
+        interface: str = "virtual",
+        node_ids: Sequence[int] = DEFAULT_NODE_IDS,
+        initial_positions: Sequence[float] | None = None,
+        time_constant_s: float = 0.02,
+        supervision_period_s: float = 0.005,
+        record_truth: bool = False,
+    ):
         if not time_constant_s > 0.0:
-            raise CanSettingError(f"simulated time constant must be positive seconds, got {time_constant_s}")
+            raise CanSettingError(
+                f"simulated time constant must be positive seconds, got {time_constant_s}"
+            )
         self.channel = channel
         self.interface = interface
         self.node_ids = tuple(node_ids)
-        q0 = np.zeros(len(self.node_ids)) if initial_positions is None else np.asarray(initial_positions, float)
+        q0 = (
+            np.zeros(len(self.node_ids))
+            if initial_positions is None
+            else np.asarray(initial_positions, float)
+        )
         if q0.shape != (len(self.node_ids),):
-            raise CanSettingError(f"initial_positions needs {len(self.node_ids)} angles (rad), got shape {q0.shape}")
+            raise CanSettingError(
+                f"initial_positions needs {len(self.node_ids)} angles (rad), got shape {q0.shape}"
+            )
         self._initial = q0
         self.time_constant_s = time_constant_s
         self.supervision_period_s = supervision_period_s
@@ -247,7 +269,8 @@ class SimulatedArm:
 
     # --- fault injection ---------------------------------------------------------------
     def stop_responding(self, node_id: int) -> float:
-        """Node ``node_id`` falls silent (no PDO, SDO, heartbeat, EMCY; ignores requests). Returns the time."""
+        """Node ``node_id`` falls silent (no PDO, SDO, heartbeat, EMCY; ignores requests). Returns
+        the time."""
         with self._lock:
             drive = self.drives[node_id]
             drive.silent = True
@@ -256,7 +279,8 @@ class SimulatedArm:
             return time.monotonic()
 
     def delay_feedback(self, node_id: int, seconds: float) -> float:
-        """Hold back node ``node_id``'s TPDOs for ``seconds`` and then release them in a burst (a feedback gap)."""
+        """Hold back node ``node_id``'s TPDOs for ``seconds`` and then release them in a burst (a
+        feedback gap)."""
         with self._lock:
             now = time.monotonic()
             self.drives[node_id].feedback_hold_until = now + seconds
@@ -264,7 +288,8 @@ class SimulatedArm:
 
     def send_emcy(self, node_id: int, code: int = EMCY_EXCESS_TEMPERATURE,
                   register: int = ERROR_REGISTER_TEMPERATURE) -> float:
-        """Node ``node_id`` sends an EMCY with ``code`` (default: excess temperature) and keeps running."""
+        """Node ``node_id`` sends an EMCY with ``code`` (default: excess temperature) and keeps
+        running."""
         with self._lock:
             now = time.monotonic()
             drive = self.drives[node_id]
@@ -272,8 +297,11 @@ class SimulatedArm:
             drive.node.emcy.send(code, register)
             return now
 
-    def drop_to_fault(self, node_id: int, code: int = EMCY_OVER_CURRENT, send_emcy: bool = True) -> float:
-        """Node ``node_id`` goes to the fault state (default: over-current), with or without an EMCY."""
+    def drop_to_fault(
+        self, node_id: int, code: int = EMCY_OVER_CURRENT, send_emcy: bool = True
+    ) -> float:
+        """Node ``node_id`` goes to the fault state (default: over-current), with or without an
+        EMCY."""
         with self._lock:
             now = time.monotonic()
             drive = self.drives[node_id]
@@ -289,7 +317,9 @@ class SimulatedArm:
         node = drive.node
         node.nmt.stop_heartbeat()
         node.nmt.send_command(NMT_RESET_NODE)  # -> INITIALISING: sends the boot-up message
-        node.nmt.send_command(NMT_ENTER_PRE_OPERATIONAL)  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
+        node.nmt.send_command(
+            NMT_ENTER_PRE_OPERATIONAL
+        )  # -> PRE-OPERATIONAL: starts the heartbeat from 0x1017
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         command, target = struct.unpack_from("BB", data)
@@ -316,7 +346,9 @@ class SimulatedArm:
                         if id(pdo_map) not in self._rpdo_callbacks:
                             self._rpdo_callbacks.add(id(pdo_map))
                             pdo_map.add_callback(self._rpdo_receiver(drive))
-                elif drive.state is DriveState.OPERATION_ENABLED:  # leaving operational while enabled
+                elif (
+                    drive.state is DriveState.OPERATION_ENABLED
+                ):  # leaving operational while enabled
                     drive.integrate(now)
                     drive.set_state(DriveState.QUICK_STOP_ACTIVE, now)
 
@@ -331,7 +363,10 @@ class SimulatedArm:
                     if synchronous:
                         drive.pending_sync_writes[(variable.index, variable.subindex)] = value
                     else:
-                        self._apply_write(drive, variable.index, variable.subindex, value, time.monotonic())
+                        self._apply_write(
+                            drive, variable.index, variable.subindex, value, time.monotonic()
+                        )
+
         return on_rpdo
 
     def _reader(self, drive: SimulatedDrive):
@@ -352,14 +387,25 @@ class SimulatedArm:
         return read
 
     def _writer(self, drive: SimulatedDrive):
-        def write(index: int, subindex: int, od: canopen.objectdictionary.ODVariable, data: bytes) -> None:
+        def write(
+            index: int, subindex: int, od: canopen.objectdictionary.ODVariable, data: bytes
+        ) -> None:
             with self._lock:
-                if index in (odx.CONTROLWORD, odx.MODES_OF_OPERATION, odx.INTERPOLATION_DATA_RECORD,
-                             odx.CONSUMER_HEARTBEAT_TIME):
-                    self._apply_write(drive, index, subindex, int(od.decode_raw(data)), time.monotonic())
+                if index in (
+                    odx.CONTROLWORD,
+                    odx.MODES_OF_OPERATION,
+                    odx.INTERPOLATION_DATA_RECORD,
+                    odx.CONSUMER_HEARTBEAT_TIME,
+                ):
+                    self._apply_write(
+                        drive, index, subindex, int(od.decode_raw(data)), time.monotonic()
+                    )
+
         return write
 
-    def _apply_write(self, drive: SimulatedDrive, index: int, subindex: int, value: int, now: float) -> None:
+    def _apply_write(
+        self, drive: SimulatedDrive, index: int, subindex: int, value: int, now: float
+    ) -> None:
         if index == odx.CONTROLWORD:
             drive.integrate(now)
             state = cia402.next_state(drive.state, value, drive.controlword)
@@ -381,7 +427,11 @@ class SimulatedArm:
                 self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
     def _od_value(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
-        return int(drive.node.sdo[index].raw) if subindex == 0 else int(drive.node.sdo[index][subindex].raw)
+        return (
+            int(drive.node.sdo[index].raw)
+            if subindex == 0
+            else int(drive.node.sdo[index][subindex].raw)
+        )
 
     def _fault(self, drive: SimulatedDrive, code: int, now: float) -> None:
         drive.integrate(now)
@@ -398,9 +448,9 @@ class SimulatedArm:
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         with self._lock:
-            # Sample at the instant the SYNC was sent (python-can's virtual bus stamps messages with the
-            # sender's time.time()), as a real drive does within microseconds; the simulation's own thread
-            # may run milliseconds later on a loaded machine.
+            # Sample at the instant the SYNC was sent (python-can's virtual bus stamps messages with
+            # the sender's time.time()), as a real drive does within microseconds; the simulation's
+            # own thread may run milliseconds later on a loaded machine.
             lateness = time.time() - timestamp
             lateness = lateness if 0.0 <= lateness < 1.0 else 0.0
             now = time.monotonic() - lateness
@@ -420,11 +470,18 @@ class SimulatedArm:
                                    np.array([self.drives[n].position for n in self.node_ids])))
 
     def _transmit_tpdos(self, drive: SimulatedDrive, now: float) -> None:
-        values = {odx.STATUSWORD: drive.statusword(), odx.POSITION_ACTUAL_VALUE: radian_to_millidegree(drive.position),
-                  odx.VELOCITY_ACTUAL_VALUE: radian_to_millidegree(drive.velocity),
-                  odx.MODES_OF_OPERATION_DISPLAY: drive.mode}
+        values = {
+            odx.STATUSWORD: drive.statusword(),
+            odx.POSITION_ACTUAL_VALUE: radian_to_millidegree(drive.position),
+            odx.VELOCITY_ACTUAL_VALUE: radian_to_millidegree(drive.velocity),
+            odx.MODES_OF_OPERATION_DISPLAY: drive.mode,
+        }
         for pdo_map in drive.node.tpdo.map.values():
-            if not pdo_map.enabled or pdo_map.trans_type is None or not 1 <= pdo_map.trans_type <= 240:
+            if (
+                not pdo_map.enabled
+                or pdo_map.trans_type is None
+                or not 1 <= pdo_map.trans_type <= 240
+            ):
                 continue
             if drive.sync_count % pdo_map.trans_type:
                 continue
@@ -432,8 +489,15 @@ class SimulatedArm:
                 variable.raw = values.get(variable.index, 0)
             if now < drive.feedback_hold_until:
                 self._delayed_counter += 1
-                heapq.heappush(self._delayed, (drive.feedback_hold_until, self._delayed_counter, pdo_map.cob_id,
-                                               bytes(pdo_map.data)))
+                heapq.heappush(
+                    self._delayed,
+                    (
+                        drive.feedback_hold_until,
+                        self._delayed_counter,
+                        pdo_map.cob_id,
+                        bytes(pdo_map.data),
+                    ),
+                )
             else:
                 pdo_map.transmit()
 
@@ -449,13 +513,24 @@ class SimulatedArm:
                     if drive.silent or drive.state is not DriveState.OPERATION_ENABLED:
                         continue
                     consumer = drive.node.data_store.get(odx.CONSUMER_HEARTBEAT_TIME, {}).get(1)
-                    timeout_ms = struct.unpack("<L", consumer)[0] & CONSUMER_HEARTBEAT_TIME_MASK if consumer else 0
-                    if timeout_ms and drive.last_master_heartbeat is not None and \
-                            now - drive.last_master_heartbeat > timeout_ms / 1000.0:
+                    timeout_ms = (
+                        struct.unpack("<L", consumer)[0] & CONSUMER_HEARTBEAT_TIME_MASK
+                        if consumer
+                        else 0
+                    )
+                    if (
+                        timeout_ms
+                        and drive.last_master_heartbeat is not None
+                        and now - drive.last_master_heartbeat > timeout_ms / 1000.0
+                    ):
                         logger.warning("simulated node %d: master heartbeat lost", drive.node_id)
                         self._fault(drive, EMCY_HEARTBEAT_ERROR, now)
                         continue
                     sync_loss_ms = self._od_value(drive, odx.SYNC_LOSS_TIMEOUT)
-                    if sync_loss_ms and drive.last_sync is not None and now - drive.last_sync > sync_loss_ms / 1000.0:
+                    if (
+                        sync_loss_ms
+                        and drive.last_sync is not None
+                        and now - drive.last_sync > sync_loss_ms / 1000.0
+                    ):
                         logger.warning("simulated node %d: SYNC lost", drive.node_id)
                         self._fault(drive, EMCY_SYNC_LOST, now)

@@ -24,23 +24,38 @@ from . import object_dictionary as odx
 from .cia402 import DriveState
 from .drive import Drive, DriveFeedback
 from .protocol import EMCY_ERROR_RESET_MASK
-from .watchdog import FeedbackWatchdog, HeartbeatMonitor, SafetyEvent, SafetyStopError, describe_emcy
+from .watchdog import (
+    FeedbackWatchdog,
+    HeartbeatMonitor,
+    SafetyEvent,
+    SafetyStopError,
+    describe_emcy,
+)
 
 logger = logging.getLogger(__name__)
 
 
 class SafetySupervisor:
-    """Fault state of the arm and the quick stop (state: ``fault``, ``events``, ``expect_enabled``)."""
+    """Fault state of the arm and the quick stop (state: ``fault``, ``events``, ``expect_enabled``).
+    """
 
-    def __init__(self, drives: Sequence[Drive], feedback_watchdog: FeedbackWatchdog, heartbeats: HeartbeatMonitor,
-                 period_s: float, on_trip: Callable[[], None]):
+    def __init__(
+        self,
+        drives: Sequence[Drive],
+        feedback_watchdog: FeedbackWatchdog,
+        heartbeats: HeartbeatMonitor,
+        period_s: float,
+        on_trip: Callable[[], None],
+    ):
         self.drives = list(drives)
         self.feedback_watchdog = feedback_watchdog
         self.heartbeats = heartbeats
         self.period_s = period_s
         self.on_trip = on_trip
         self.events: list[SafetyEvent] = []
-        self.emcy_log: list[tuple[int, int, int, float]] = []  # node, code, register, host monotonic time
+        self.emcy_log: list[
+            tuple[int, int, int, float]
+        ] = []  # node, code, register, host monotonic time
         self.fault: SafetyEvent | None = None
         self.expect_enabled = False
         self.loop_error: BaseException | None = None
@@ -65,7 +80,9 @@ class SafetySupervisor:
             now = time.monotonic()
             try:
                 event = self.feedback_watchdog.check(now) or self.heartbeats.check(now)
-            except Exception as error:  # a watchdog that cannot check must stop the arm, not die silently
+            except (
+                Exception
+            ) as error:  # a watchdog that cannot check must stop the arm, not die silently
                 logger.exception("watchdog check failed")
                 event = SafetyEvent("exception", f"watchdog check failed: {error!r}", now)
             if event is not None and self.fault is None:
@@ -95,13 +112,22 @@ class SafetySupervisor:
             self.emcy_log.append((node_id, error.code, error.register, now))
             if error.code & EMCY_ERROR_RESET_MASK == 0:
                 return  # error reset
-            self.trip(SafetyEvent("emcy", f"EMCY from node {node_id}: code 0x{error.code:04X} "
-                                  f"({describe_emcy(error.code)}), error register 0x{error.register:02X}",
-                                  now, node_id, error.code))
+            self.trip(
+                SafetyEvent(
+                    "emcy",
+                    f"EMCY from node {node_id}: code 0x{error.code:04X} "
+                    f"({describe_emcy(error.code)}), error register 0x{error.register:02X}",
+                    now,
+                    node_id,
+                    error.code,
+                )
+            )
+
         return on_emcy
 
     def feedback(self, drive: Drive, feedback: DriveFeedback) -> None:
-        """Every TPDO1: feed the watchdog; while enabled, trip on any state but operation enabled."""
+        """Every TPDO1: feed the watchdog; while enabled, trip on any state but operation enabled.
+        """
         self.feedback_watchdog.feed(drive.node_id, feedback.time_monotonic)
         if not self.expect_enabled:
             return
@@ -110,13 +136,26 @@ class SafetySupervisor:
         except ValueError:
             state = None
         if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
-            self.trip(SafetyEvent("drive fault", f"node {drive.node_id} reports '{state.value}' "
-                                  f"(statusword 0x{feedback.statusword:04X})", feedback.time_monotonic,
-                                  drive.node_id))
+            self.trip(
+                SafetyEvent(
+                    "drive fault",
+                    f"node {drive.node_id} reports '{state.value}' "
+                    f"(statusword 0x{feedback.statusword:04X})",
+                    feedback.time_monotonic,
+                    drive.node_id,
+                )
+            )
         elif state is not DriveState.OPERATION_ENABLED:
-            self.trip(SafetyEvent("drive fault", f"node {drive.node_id} left operation enabled: "
-                                  f"'{state.value if state else 'invalid'}' (statusword "
-                                  f"0x{feedback.statusword:04X})", feedback.time_monotonic, drive.node_id))
+            self.trip(
+                SafetyEvent(
+                    "drive fault",
+                    f"node {drive.node_id} left operation enabled: "
+                    f"'{state.value if state else 'invalid'}' (statusword "
+                    f"0x{feedback.statusword:04X})",
+                    feedback.time_monotonic,
+                    drive.node_id,
+                )
+            )
 
     # --- the quick stop ---------------------------------------------------------------------
     def trip(self, event: SafetyEvent) -> None:
@@ -139,12 +178,15 @@ class SafetySupervisor:
         self.trip(SafetyEvent("exception", f"control loop failed: {error}", time.monotonic()))
 
     def quick_stop_all(self, confirm: bool) -> None:
-        """Quick stop PDO to every drive; with ``confirm`` also check each over SDO (one error line at most)."""
+        """Quick stop PDO to every drive; with ``confirm`` also check each over SDO (one error line
+        at most)."""
         failures = []
         for drive in self.drives:
             try:
                 drive.quick_stop()
-            except Exception as error:  # keep going: every other drive must still get its quick stop
+            except (
+                Exception
+            ) as error:  # keep going: every other drive must still get its quick stop
                 failures.append(f"node {drive.node_id}: {error}")
         if confirm:
             for drive in self.drives:
@@ -159,7 +201,8 @@ class SafetySupervisor:
             self.expect_enabled = False
 
     def ensure_not_enabled(self) -> None:
-        """Read every statusword; quick-stop any drive still enabled (a last check before leaving)."""
+        """Read every statusword; quick-stop any drive still enabled (a last check before leaving).
+        """
         unconfirmed = []
         for drive in self.drives:
             try:
@@ -170,7 +213,9 @@ class SafetySupervisor:
             except Exception as error:
                 unconfirmed.append(f"node {drive.node_id}: {error}")
         if unconfirmed:
-            logger.error("cannot confirm %d node(s) are stopped: %s", len(unconfirmed), unconfirmed[0])
+            logger.error(
+                "cannot confirm %d node(s) are stopped: %s", len(unconfirmed), unconfirmed[0]
+            )
 
     def acknowledge(self) -> SafetyEvent | None:
         """Clear a safety stop (after fixing its cause)."""

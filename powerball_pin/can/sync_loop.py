@@ -39,7 +39,8 @@ logger = logging.getLogger(__name__)
 
 
 class Trajectory(Protocol):
-    """What the loop plays (e.g. :class:`powerball_pin.motion.trajectory.JointTrajectory`): rad, rad/s."""
+    """What the loop plays (e.g. :class:`powerball_pin.motion.trajectory.JointTrajectory`): rad,
+    rad/s."""
 
     @property
     def duration(self) -> float: ...
@@ -54,17 +55,28 @@ class ProfileMove:
     given, ``acceleration_limits`` (rad/s^2), and at least ``min_duration`` seconds.
     """
 
-    def __init__(self, q_start: ArrayLike, q_end: ArrayLike, velocity_limits: ArrayLike, min_duration: float = 0.05,
-                 acceleration_limits: ArrayLike | None = None):
+    def __init__(
+        self,
+        q_start: ArrayLike,
+        q_end: ArrayLike,
+        velocity_limits: ArrayLike,
+        min_duration: float = 0.05,
+        acceleration_limits: ArrayLike | None = None,
+    ):
         self.q_start = np.asarray(q_start, dtype=float)
         self.q_end = np.asarray(q_end, dtype=float)
         delta = self.q_end - self.q_start
         velocity = np.broadcast_to(np.asarray(velocity_limits, float), delta.shape)
-        durations = [min_duration] + [2.0 * abs(d) / v for d, v in zip(delta, velocity, strict=True) if d != 0.0]
+        durations = [min_duration] + [
+            2.0 * abs(d) / v for d, v in zip(delta, velocity, strict=True) if d != 0.0
+        ]
         if acceleration_limits is not None:
             acceleration = np.broadcast_to(np.asarray(acceleration_limits, float), delta.shape)
-            durations += [duration_for_acceleration_limit(d, a) for d, a in zip(delta, acceleration, strict=True)
-                          if d != 0.0]
+            durations += [
+                duration_for_acceleration_limit(d, a)
+                for d, a in zip(delta, acceleration, strict=True)
+                if d != 0.0
+            ]
         self._law = BoundedJerkProfile(1.0, max(durations))
         self._delta = delta
 
@@ -112,16 +124,25 @@ class TrajectorySource(HoldSource):
 class SyncLoop:
     """The control thread; state: the limiter state (set-point, velocity), the source, counters."""
 
-    def __init__(self, network: canopen.Network, drives: Sequence[Drive], limiter: SetpointLimiter, period_s: float,
-                 recorder: JointRecorder, supervisor: SafetySupervisor,
-                 on_clamp: Callable[[int, float, float], None]):
+    def __init__(
+        self,
+        network: canopen.Network,
+        drives: Sequence[Drive],
+        limiter: SetpointLimiter,
+        period_s: float,
+        recorder: JointRecorder,
+        supervisor: SafetySupervisor,
+        on_clamp: Callable[[int, float, float], None],
+    ):
         self.network = network
         self.drives = list(drives)
         self.limiter = limiter
         self.period_s = period_s
         self.recorder = recorder
         self.supervisor = supervisor
-        self.on_clamp = on_clamp  # (joint index, wished rad, limited rad), once per clamped cycle and joint
+        self.on_clamp = (
+            on_clamp  # (joint index, wished rad, limited rad), once per clamped cycle and joint
+        )
         self.lock = threading.Lock()
         self.source: HoldSource = HoldSource()
         self.state: LimiterState | None = None
@@ -177,7 +198,9 @@ class SyncLoop:
                 setpoint = self._next_setpoint(now, dt)
                 for drive, value in zip(self.drives, setpoint, strict=True):
                     drive.send_setpoint(float(value))
-                self.recorder.sync_sent(time.monotonic(), time.time_ns())  # before sending: replies come at once
+                self.recorder.sync_sent(
+                    time.monotonic(), time.time_ns()
+                )  # before sending: replies come at once
                 self.network.sync.transmit()
                 next_tick += period
                 if next_tick < time.monotonic() - period:
@@ -187,15 +210,17 @@ class SyncLoop:
             self.supervisor.loop_failed(error)
 
     def _next_setpoint(self, now: float, dt: float) -> NDArray[np.float64]:
-        """The limited set-point for this cycle; ``dt`` (measured, capped) advances the sources only."""
+        """The limited set-point for this cycle; ``dt`` (measured, capped) advances the sources
+        only."""
         with self.lock:
             state = self.state
             if state is None:
                 raise RuntimeError("SYNC loop started without a set-point")
             wish = state.setpoint if self.supervisor.fault is not None else \
                 self.source.setpoint(now, dt, state.setpoint)
-            # the drives interpolate each set-point over the configured period (0x60C2), whatever the
-            # host's timing: a step is limited per period, so a late cycle cannot command a faster move
+            # the drives interpolate each set-point over the configured period (0x60C2), whatever
+            # the host's timing: a step is limited per period, so a late cycle cannot command a
+            # faster move
             new = self.limiter.limit(np.asarray(wish, dtype=float), state, self.period_s)
             self.state = new
         deviation = np.abs(new.setpoint - wish)

@@ -39,9 +39,15 @@ EMCY_DESCRIPTIONS: dict[int, str] = {
 }
 
 _EMCY_CLASSES: tuple[tuple[int, int, str], ...] = (
-    (0x2000, 0xF000, "current"), (0x3000, 0xF000, "voltage"), (0x4000, 0xF000, "temperature"),
-    (0x5000, 0xFF00, "device hardware"), (0x6000, 0xF000, "device software"), (0x7000, 0xFF00, "additional modules"),
-    (0x8000, 0xF000, "monitoring"), (0x9000, 0xFF00, "external error"), (0xFF00, 0xFF00, "device specific"),
+    (0x2000, 0xF000, "current"),
+    (0x3000, 0xF000, "voltage"),
+    (0x4000, 0xF000, "temperature"),
+    (0x5000, 0xFF00, "device hardware"),
+    (0x6000, 0xF000, "device software"),
+    (0x7000, 0xFF00, "additional modules"),
+    (0x8000, 0xF000, "monitoring"),
+    (0x9000, 0xFF00, "external error"),
+    (0xFF00, 0xFF00, "device specific"),
 )
 
 
@@ -69,7 +75,15 @@ class SafetyEvent:
         return self.message
 
 
-EVENT_KINDS = ("stale feedback", "heartbeat lost", "nmt state", "emcy", "drive fault", "exception", "interrupt")
+EVENT_KINDS = (
+    "stale feedback",
+    "heartbeat lost",
+    "nmt state",
+    "emcy",
+    "drive fault",
+    "exception",
+    "interrupt",
+)
 
 
 class SafetyStopError(CanError):
@@ -89,7 +103,9 @@ class FeedbackWatchdog:
 
     def __init__(self, node_ids: Iterable[int], limit_s: float = DEFAULT_FEEDBACK_LIMIT_S):
         if not limit_s > 0.0:
-            raise CanSettingError(f"feedback watchdog limit must be positive seconds, got {limit_s}")
+            raise CanSettingError(
+                f"feedback watchdog limit must be positive seconds, got {limit_s}"
+            )
         self.node_ids = tuple(node_ids)
         self.limit_s = float(limit_s)
         self._last: dict[int, float] = {}
@@ -130,8 +146,13 @@ class FeedbackWatchdog:
         node, age = max(ages.items(), key=lambda item: item[1])
         if age <= self.limit_s:
             return None
-        return SafetyEvent("stale feedback", f"node {node}: position feedback is {age * 1000:.0f} ms old "
-                           f"(limit {self.limit_s * 1000:.0f} ms)", now, node)
+        return SafetyEvent(
+            "stale feedback",
+            f"node {node}: position feedback is {age * 1000:.0f} ms old "
+            f"(limit {self.limit_s * 1000:.0f} ms)",
+            now,
+            node,
+        )
 
 
 class HeartbeatMonitor:
@@ -197,8 +218,13 @@ class HeartbeatMonitor:
         for node in self.node_ids:
             age = now - self._last.get(node, now)
             if age > self.timeout_s:
-                return SafetyEvent("heartbeat lost", f"node {node}: no heartbeat for {age * 1000:.0f} ms "
-                                   f"(timeout {self.timeout_s * 1000:.0f} ms)", now, node)
+                return SafetyEvent(
+                    "heartbeat lost",
+                    f"node {node}: no heartbeat for {age * 1000:.0f} ms "
+                    f"(timeout {self.timeout_s * 1000:.0f} ms)",
+                    now,
+                    node,
+                )
             state = self._state.get(node)
             if self._expected is not None and state is not None and state != self._expected:
                 return SafetyEvent("nmt state", f"node {node}: heartbeat reports NMT state {state} "

@@ -41,7 +41,8 @@ def _version() -> str:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="powerball",
-        description="Kinematics, IK, calibration, views, export and CAN control of the Schunk Powerball LWA 4P "
+        description="Kinematics, IK, calibration, views, export and CAN control of the Schunk "
+                    "Powerball LWA 4P "
         "(and any 6R DH arm). Units: metres, radians, seconds.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
@@ -65,10 +66,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
         return 128 + 13  # as if killed by SIGPIPE, like other command-line tools
-    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
+    except (
+        KeyboardInterrupt
+    ) as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
         print(f"powerball: {interrupt or 'interrupted'}", file=sys.stderr)
         return int(getattr(interrupt, "exit_status", 130))
-    except (PowerballError, OSError) as error:  # user errors; anything else is a bug and shows its traceback
+    except (
+        PowerballError,
+        OSError,
+    ) as error:  # user errors; anything else is a bug and shows its traceback
         if os.environ.get("POWERBALL_DEBUG"):
             raise
         print(f"powerball {args.command}: error: {error}", file=sys.stderr)

@@ -25,9 +25,12 @@ def add_model_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_force_argument(parser: argparse.ArgumentParser) -> None:
     """``--force``: the one output-directory policy (:mod:`powerball_pin.atomic_output`)."""
-    parser.add_argument("--force", action="store_true",
-                        help="replace a non-empty output directory whole (default: refuse it); never one that "
-                        "holds an input")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace a non-empty output directory whole (default: refuse it); never one that "
+        "holds an input",
+    )
 
 
 def model_from_args(args: argparse.Namespace) -> RobotModel:
@@ -48,32 +51,58 @@ def finite_float(text: str) -> float:
 
 
 def add_pose_arguments(parser: argparse.ArgumentParser, what: str = "target pose") -> None:
-    """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat-wxyz W X Y Z`` (alias ``--quat``) or
-    ``--quat-xyzw X Y Z W`` (the ROS / scipy order); ``--orthonormalize``."""
+    """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat-wxyz W X Y Z`` (alias
+    ``--quat``) or ``--quat-xyzw X Y Z W`` (the ROS / scipy order); ``--orthonormalize``."""
     pose = parser.add_mutually_exclusive_group(required=True)
-    pose.add_argument("--matrix", nargs=16, type=finite_float, metavar="T",
-                      help=f"{what} as a 4x4 homogeneous transform, 16 numbers row-major (translation in metres)")
-    pose.add_argument("--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="position in metres")
+    pose.add_argument(
+        "--matrix",
+        nargs=16,
+        type=finite_float,
+        metavar="T",
+        help=f"{what} as a 4x4 homogeneous transform, 16 numbers row-major (translation in metres)",
+    )
+    pose.add_argument(
+        "--xyz", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="position in metres"
+    )
     quaternion = parser.add_mutually_exclusive_group()
-    quaternion.add_argument("--quat-wxyz", "--quat", dest="quat_wxyz", nargs=4, type=finite_float,
-                            metavar=("W", "X", "Y", "Z"),
-                            help="orientation as a unit quaternion in the order w x y z (scalar first), with --xyz")
-    quaternion.add_argument("--quat-xyzw", dest="quat_xyzw", nargs=4, type=finite_float,
-                            metavar=("X", "Y", "Z", "W"),
-                            help="orientation as a unit quaternion in the order x y z w (scalar last: ROS "
-                            "geometry_msgs, scipy as_quat(), pin.Quaternion.coeffs()), with --xyz")
-    parser.add_argument("--orthonormalize", action="store_true",
-                        help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded matrices)")
+    quaternion.add_argument(
+        "--quat-wxyz",
+        "--quat",
+        dest="quat_wxyz",
+        nargs=4,
+        type=finite_float,
+        metavar=("W", "X", "Y", "Z"),
+        help="orientation as a unit quaternion in the order w x y z (scalar first), with --xyz",
+    )
+    quaternion.add_argument(
+        "--quat-xyzw",
+        dest="quat_xyzw",
+        nargs=4,
+        type=finite_float,
+        metavar=("X", "Y", "Z", "W"),
+        help="orientation as a unit quaternion in the order x y z w (scalar last: ROS "
+        "geometry_msgs, scipy as_quat(), pin.Quaternion.coeffs()), with --xyz",
+    )
+    parser.add_argument(
+        "--orthonormalize",
+        action="store_true",
+        help="replace the rotation of --matrix by the nearest rotation (for hand-typed, rounded "
+             "matrices)",
+    )
 
 
 ORTHONORMALIZE_TOLERANCE = 0.01
-"""``--orthonormalize`` repairs rounding, not a wrong matrix: singular values must be within this of 1."""
+"""``--orthonormalize`` repairs rounding, not a wrong matrix: singular values must be within this of
+1."""
 
 
 def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     """The 4x4 pose of :func:`add_pose_arguments`; ValueError naming the problem."""
-    given = [(values, order) for values, order in ((args.quat_wxyz, "wxyz"), (args.quat_xyzw, "xyzw"))
-             if values is not None]
+    given = [
+        (values, order)
+        for values, order in ((args.quat_wxyz, "wxyz"), (args.quat_xyzw, "xyzw"))
+        if values is not None
+    ]
     if args.matrix is not None:
         if given:
             raise CliError("--quat-wxyz / --quat-xyzw go with --xyz, not with --matrix")
@@ -83,9 +112,11 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
             if np.linalg.det(u @ vt) < 0.0:
                 raise CliError("--matrix: the 3x3 block is a reflection, not a rotation")
             if np.max(np.abs(singular - 1.0)) > ORTHONORMALIZE_TOLERANCE:
-                raise CliError(f"--orthonormalize: the 3x3 block is not a rounded rotation (singular values "
-                               f"{', '.join(f'{s:.4g}' for s in singular)}; a rotation has 1, 1, 1, "
-                               f"accepted within {ORTHONORMALIZE_TOLERANCE:g})")
+                raise CliError(
+                    f"--orthonormalize: the 3x3 block is not a rounded rotation (singular values "
+                    f"{', '.join(f'{s:.4g}' for s in singular)}; a rotation has 1, 1, 1, "
+                    f"accepted within {ORTHONORMALIZE_TOLERANCE:g})"
+                )
             matrix[:3, :3] = u @ vt
         return matrix
     if not given:
@@ -95,15 +126,20 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
     values, order = given[0]
     norm = math.sqrt(sum(x * x for x in values))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise CliError(f"--quat-{order} must be a unit quaternion ({' '.join(order)}), its norm is {norm:.6g}")
+        raise CliError(
+            f"--quat-{order} must be a unit quaternion ({' '.join(order)}), its norm is {norm:.6g}"
+        )
     from ..model.transforms import quaternion_to_wxyz, transform_from_xyz_quaternion
 
-    return transform_from_xyz_quaternion(np.array(args.xyz), quaternion_to_wxyz(np.array(values) / norm, order))
+    return transform_from_xyz_quaternion(
+        np.array(args.xyz), quaternion_to_wxyz(np.array(values) / norm, order)
+    )
 
 
 def strict_json(value):
-    """``value`` with every non-finite float replaced by ``None``, so ``json.dumps`` writes standard JSON
-    (``null``; Python's default would write ``Infinity`` / ``NaN``, which JSON parsers reject)."""
+    """``value`` with every non-finite float replaced by ``None``, so ``json.dumps`` writes standard
+    JSON (``null``; Python's default would write ``Infinity`` / ``NaN``, which JSON parsers reject).
+    """
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):

@@ -25,7 +25,8 @@ MAX_AMPLITUDE_SCALE = 2.0
 
 
 def _in_range(name: str, value: float, low: float, high: float, low_open: bool = False) -> None:
-    """One line naming the flag when ``value`` is outside ``[low, high]`` (``(low, high]`` if ``low_open``)."""
+    """One line naming the flag when ``value`` is outside ``[low, high]`` (``(low, high]`` if
+    ``low_open``)."""
     if value < low or value > high or (low_open and value == low):
         bracket = "(" if low_open else "["
         raise CliError(f"{name} must be in {bracket}{low:g}, {high:g}], got {value:g}")
@@ -35,46 +36,97 @@ def _node_ids(text: str) -> tuple[int, ...]:
     try:
         ids = tuple(int(part) for part in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated node ids like 3,4,5,6,7,8, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated node ids like 3,4,5,6,7,8, got {text!r}"
+        ) from None
     return ids
 
 
 def _add_bus_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--interface", default="socketcan",
-                        help="python-can interface: socketcan, virtual (the simulated arm), pcan, kvaser, ... "
-                        "(default: socketcan)")
+    parser.add_argument(
+        "--interface",
+        default="socketcan",
+        help="python-can interface: socketcan, virtual (the simulated arm), pcan, kvaser, ... "
+        "(default: socketcan)",
+    )
     parser.add_argument("--channel", default="can0", help="CAN channel (default: can0)")
-    parser.add_argument("--bitrate", type=int, default=500_000, help="bit/s, 10000..1000000 (default: 500000)")
-    parser.add_argument("--node-ids", type=_node_ids, default=_node_ids(DEFAULT_NODE_IDS),
-                        help=f"CANopen node ids of joints 1..6 (default: {DEFAULT_NODE_IDS})")
-    parser.add_argument("--sync-period", type=finite_float, default=0.01, metavar="S",
-                        help="SYNC / set-point period in seconds (default: 0.01)")
-    parser.add_argument("--feedback-limit", type=finite_float, default=0.1, metavar="S",
-                        help="quick stop when any node's feedback is older than this, SYNC period..2 s "
-                        "(default: 0.1 s)")
+    parser.add_argument(
+        "--bitrate", type=int, default=500_000, help="bit/s, 10000..1000000 (default: 500000)"
+    )
+    parser.add_argument(
+        "--node-ids",
+        type=_node_ids,
+        default=_node_ids(DEFAULT_NODE_IDS),
+        help=f"CANopen node ids of joints 1..6 (default: {DEFAULT_NODE_IDS})",
+    )
+    parser.add_argument(
+        "--sync-period",
+        type=finite_float,
+        default=0.01,
+        metavar="S",
+        help="SYNC / set-point period in seconds (default: 0.01)",
+    )
+    parser.add_argument(
+        "--feedback-limit",
+        type=finite_float,
+        default=0.1,
+        metavar="S",
+        help="quick stop when any node's feedback is older than this, SYNC period..2 s "
+        "(default: 0.1 s)",
+    )
     add_model_argument(parser)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    arm = subparsers.add_parser("arm", help="drive the arm over CANopen (CiA 402): run the calibration sequence, "
-                                "status")
+    arm = subparsers.add_parser(
+        "arm", help="drive the arm over CANopen (CiA 402): run the calibration sequence, status"
+    )
     commands = arm.add_subparsers(dest="arm_command", metavar="ARM_COMMAND")
     commands.required = True
-    run = commands.add_parser("run-sequence", help="run the calibration sequence open loop and record the joints")
+    run = commands.add_parser(
+        "run-sequence", help="run the calibration sequence open loop and record the joints"
+    )
     _add_bus_arguments(run)
-    run.add_argument("--record", metavar="FILE", help="joint log to write (CSV: timestamp_ns, q1..q6 rad, dq1..dq6); "
-                     "written as FILE.partial and renamed when the run ends")
-    run.add_argument("--velocity-scale", type=finite_float, default=0.5,
-                     help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5)")
-    run.add_argument("--amplitude-scale", type=finite_float, default=1.0,
-                     help=f"scale of the default per-joint amplitudes, (0, {MAX_AMPLITUDE_SCALE:g}] (default: 1)")
-    run.add_argument("--dwell", type=finite_float, default=1.0, metavar="S",
-                     help=f"rest between moves, 0..{MAX_DWELL_S:g} s (default: 1 s)")
-    run.add_argument("--recover-limits", action="store_true",
-                     help="if a joint is outside the model's limits, enable anyway and move it back inside at "
-                     "25%% of its velocity limit (default: refuse to enable, naming the joint)")
-    run.add_argument("--degrees", action="store_true", help="print the final positions in degrees (default: rad)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar (it is drawn only when stderr is a terminal)")
+    run.add_argument(
+        "--record",
+        metavar="FILE",
+        help="joint log to write (CSV: timestamp_ns, q1..q6 rad, dq1..dq6); "
+        "written as FILE.partial and renamed when the run ends",
+    )
+    run.add_argument(
+        "--velocity-scale",
+        type=finite_float,
+        default=0.5,
+        help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5)",
+    )
+    run.add_argument(
+        "--amplitude-scale",
+        type=finite_float,
+        default=1.0,
+        help=f"scale of the default per-joint amplitudes, (0, {MAX_AMPLITUDE_SCALE:g}] (default: "
+             "1)",
+    )
+    run.add_argument(
+        "--dwell",
+        type=finite_float,
+        default=1.0,
+        metavar="S",
+        help=f"rest between moves, 0..{MAX_DWELL_S:g} s (default: 1 s)",
+    )
+    run.add_argument(
+        "--recover-limits",
+        action="store_true",
+        help="if a joint is outside the model's limits, enable anyway and move it back inside at "
+        "25%% of its velocity limit (default: refuse to enable, naming the joint)",
+    )
+    run.add_argument(
+        "--degrees", action="store_true", help="print the final positions in degrees (default: rad)"
+    )
+    run.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar (it is drawn only when stderr is a terminal)",
+    )
     run.set_defaults(func=run_sequence)
     status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
     _add_bus_arguments(status)
@@ -86,16 +138,22 @@ def _config(args: argparse.Namespace):
     from ..can.arm import ArmConfig
 
     try:
-        return ArmConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate,
-                         node_ids=args.node_ids, sync_period_s=args.sync_period, feedback_limit_s=args.feedback_limit)
+        return ArmConfig(
+            interface=args.interface,
+            channel=args.channel,
+            bitrate=args.bitrate,
+            node_ids=args.node_ids,
+            sync_period_s=args.sync_period,
+            feedback_limit_s=args.feedback_limit,
+        )
     except ValueError as error:  # ArmConfig validates its settings with ValueError
         raise CliError(f"bus settings: {error}") from error
 
 
 @contextlib.contextmanager
 def _bus_errors(args: argparse.Namespace):
-    """python-can's errors (unknown interface, no such channel, bus-off) as one line naming the bus (exit 2),
-    raised after the arm's clean-up."""
+    """python-can's errors (unknown interface, no such channel, bus-off) as one line naming the bus
+    (exit 2), raised after the arm's clean-up."""
     import can
 
     try:
@@ -115,7 +173,9 @@ def _simulation(args: argparse.Namespace):
 
 def _quiet_library_logging() -> None:
     if not logging.getLogger().handlers:
-        logging.basicConfig(level=logging.WARNING, format="powerball arm: %(levelname)s: %(message)s")
+        logging.basicConfig(
+            level=logging.WARNING, format="powerball arm: %(levelname)s: %(message)s"
+        )
     logging.getLogger("canopen").setLevel(logging.CRITICAL)
 
 
@@ -131,7 +191,9 @@ def _step(trajectory):
     segments = trajectory.segments
 
     def describe(t: float) -> str:
-        k = next((i for i, s in enumerate(segments) if t < s.start_time + s.duration), len(segments) - 1)
+        k = next(
+            (i for i, s in enumerate(segments) if t < s.start_time + s.duration), len(segments) - 1
+        )
         segment = segments[k]
         if segment.kind != "move":
             what = "rest"
@@ -157,11 +219,23 @@ def run_sequence(args: argparse.Namespace) -> int:
         check_writable(args.record)  # before any drive is enabled
     model = model_from_args(args)
     acceleration = float(np.min(model.velocity_limits())) / config.acceleration_time_s
-    trajectory = calibration_sequence(model, amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale, dwell=args.dwell,
-                                      velocity_scale=args.velocity_scale, acceleration_limit=acceleration)
-    print(f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
-          f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}")
-    with interrupt_on_termination(), _bus_errors(args), _simulation(args), Arm(model, config) as arm:
+    trajectory = calibration_sequence(
+        model,
+        amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale,
+        dwell=args.dwell,
+        velocity_scale=args.velocity_scale,
+        acceleration_limit=acceleration,
+    )
+    print(
+        f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
+        f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}"
+    )
+    with (
+        interrupt_on_termination(),
+        _bus_errors(args),
+        _simulation(args),
+        Arm(model, config) as arm,
+    ):
         arm.enable(recover=args.recover_limits)
         with Progress("arm run-sequence", args.quiet).timed(trajectory.duration, _step(trajectory)):
             summary = arm.run_trajectory(trajectory, record=args.record)
@@ -179,7 +253,12 @@ def run_status(args: argparse.Namespace) -> int:
     _quiet_library_logging()
     config = _config(args)
     model = model_from_args(args)
-    with interrupt_on_termination(), _bus_errors(args), _simulation(args), Arm(model, config) as arm:
+    with (
+        interrupt_on_termination(),
+        _bus_errors(args),
+        _simulation(args),
+        Arm(model, config) as arm,
+    ):
         for line in arm.status():
             print(line)
     sys.stdout.flush()

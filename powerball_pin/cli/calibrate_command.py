@@ -2,8 +2,10 @@
 
     powerball calibrate DATASET_DIR -o OUT
     powerball calibrate --joints joints.csv --tracker tracker.csv -o OUT [--delay 0]
-    powerball calibrate --joints joints.csv|run.bag --tracker take.csv|trial.csv|run.tsv|run.c3d|points.csv
-                        [--tracker-format motive|vicon|qualisys|c3d|points|csv] [--markers A,B,C] -o OUT
+    powerball calibrate --joints joints.csv|run.bag
+                        --tracker take.csv|trial.csv|run.tsv|run.c3d|points.csv
+                        [--tracker-format motive|vicon|qualisys|c3d|points|csv]
+                        [--markers A,B,C] -o OUT
 
 Without ``--delay`` the joint-to-tracker delay is estimated (synchronisation
 module); ``--delay 0`` skips it (static poses at matching timestamps). Writes
@@ -27,51 +29,122 @@ from .recording_arguments import add_recording_arguments, read_recordings, selec
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "calibrate", help="calibrate DH values, camera pose and marker offsets from tracked markers",
-        description="Circle Point Analysis / Kabsch start, identifiability, Levenberg-Marquardt with the analytic "
-                    "Jacobian; writes model_calibrated.yaml, robot_calibrated.urdf, report.json and PNG plots.")
-    parser.add_argument("dataset", nargs="?", metavar="DATASET_DIR", help="dataset directory (powerball simulate -o)")
+        "calibrate",
+        help="calibrate DH values, camera pose and marker offsets from tracked markers",
+        description="Circle Point Analysis / Kabsch start, identifiability, Levenberg-Marquardt "
+                    "with the analytic "
+        "Jacobian; writes model_calibrated.yaml, robot_calibrated.urdf, report.json and PNG plots.",
+    )
+    parser.add_argument(
+        "dataset",
+        nargs="?",
+        metavar="DATASET_DIR",
+        help="dataset directory (powerball simulate -o)",
+    )
     add_recording_arguments(parser)
-    parser.add_argument("--model", metavar="FILE", default=None,
-                        help="nominal model file (default: the dataset's model_nominal.yaml, else the embedded "
-                             "Powerball LWA 4P)")
-    parser.add_argument("-o", "--output", metavar="DIR", required=True,
-                        help="output directory: must be new or empty (or --force); written whole or not at all")
+    parser.add_argument(
+        "--model",
+        metavar="FILE",
+        default=None,
+        help="nominal model file (default: the dataset's model_nominal.yaml, else the embedded "
+        "Powerball LWA 4P)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        required=True,
+        help="output directory: must be new or empty (or --force); written whole or not at all",
+    )
     add_force_argument(parser)
-    parser.add_argument("--delay", type=finite_float, metavar="SECONDS", default=None,
-                        help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
-                             "t + delay); default: estimated; 0 for static poses. A residual delay is then refined "
-                             "in the calibration (see --no-delay-refinement)")
-    parser.add_argument("--max-delay", type=finite_float, metavar="SECONDS", default=10.0,
-                        help="delay search range +-SECONDS when --delay is not given (default 10)")
-    parser.add_argument("--accept-large-changes", action="store_true",
-                        help="write the result even when DH values moved further from nominal than a well-built "
-                             "arm allows (5 cm, 5 deg); by default such a calibration is refused")
-    parser.add_argument("--loss", default="soft_l1", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
-                        help="robust loss (default soft_l1; linear = plain least squares)")
-    parser.add_argument("--f-scale", type=finite_float, metavar="METRES", default=None,
-                        help="robust loss scale (default: 3 x the robust noise estimate)")
-    parser.add_argument("--start", choices=("auto", "cpa", "kabsch"), default="auto",
-                        help="camera alignment: Circle Point Analysis, Kabsch, or auto (CPA when joints 1 and 2 "
-                             "each moved alone)")
-    parser.add_argument("--holdout", type=finite_float, default=0.2, metavar="FRACTION",
-                        help="fraction of time blocks held out for validation (default 0.2)")
-    parser.add_argument("--fix", action="append", default=[], metavar="NAME",
-                        help="keep a parameter at its start value (e.g. marker_marker_1_x); repeatable")
-    parser.add_argument("--no-delay-refinement", action="store_true",
-                        help="do not estimate a residual joint-to-tracker delay in the calibration (by default it is "
-                             "estimated when the samples have joint velocities)")
-    parser.add_argument("--compliance", default="auto", metavar="auto|none|all|JOINT[,JOINT...]",
-                        type=compliance_choice,
-                        help="joint compliance under gravity (q_eff = q - c g(q)): auto (default) keeps it only if it "
-                             "lowers the k-fold cross-validated error beyond noise; none; all joints whose gravity "
-                             "torque varies; or the listed joints, e.g. 2,3")
-    parser.add_argument("--beta", default="auto", choices=("auto", "none", "on"),
-                        help="Hayati beta where consecutive axes are within 1 deg of parallel: auto (default, kept "
-                             "only on cross-validated evidence), none, on")
-    parser.add_argument("--threads", type=int, default=1, metavar="N",
-                        help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
-                             "oversubscribe a shared machine; 0 = the libraries' default)")
+    parser.add_argument(
+        "--delay",
+        type=finite_float,
+        metavar="SECONDS",
+        default=None,
+        help="joint-to-tracker delay in seconds (a joint sample stamped t happened at tracker time "
+        "t + delay); default: estimated; 0 for static poses. A residual delay is then refined "
+        "in the calibration (see --no-delay-refinement)",
+    )
+    parser.add_argument(
+        "--max-delay",
+        type=finite_float,
+        metavar="SECONDS",
+        default=10.0,
+        help="delay search range +-SECONDS when --delay is not given (default 10)",
+    )
+    parser.add_argument(
+        "--accept-large-changes",
+        action="store_true",
+        help="write the result even when DH values moved further from nominal than a well-built "
+        "arm allows (5 cm, 5 deg); by default such a calibration is refused",
+    )
+    parser.add_argument(
+        "--loss",
+        default="soft_l1",
+        choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
+        help="robust loss (default soft_l1; linear = plain least squares)",
+    )
+    parser.add_argument(
+        "--f-scale",
+        type=finite_float,
+        metavar="METRES",
+        default=None,
+        help="robust loss scale (default: 3 x the robust noise estimate)",
+    )
+    parser.add_argument(
+        "--start",
+        choices=("auto", "cpa", "kabsch"),
+        default="auto",
+        help="camera alignment: Circle Point Analysis, Kabsch, or auto (CPA when joints 1 and 2 "
+        "each moved alone)",
+    )
+    parser.add_argument(
+        "--holdout",
+        type=finite_float,
+        default=0.2,
+        metavar="FRACTION",
+        help="fraction of time blocks held out for validation (default 0.2)",
+    )
+    parser.add_argument(
+        "--fix",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="keep a parameter at its start value (e.g. marker_marker_1_x); repeatable",
+    )
+    parser.add_argument(
+        "--no-delay-refinement",
+        action="store_true",
+        help="do not estimate a residual joint-to-tracker delay in the calibration (by default it "
+             "is "
+        "estimated when the samples have joint velocities)",
+    )
+    parser.add_argument(
+        "--compliance",
+        default="auto",
+        metavar="auto|none|all|JOINT[,JOINT...]",
+        type=compliance_choice,
+        help="joint compliance under gravity (q_eff = q - c g(q)): auto (default) keeps it only if "
+             "it "
+        "lowers the k-fold cross-validated error beyond noise; none; all joints whose gravity "
+        "torque varies; or the listed joints, e.g. 2,3",
+    )
+    parser.add_argument(
+        "--beta",
+        default="auto",
+        choices=("auto", "none", "on"),
+        help="Hayati beta where consecutive axes are within 1 deg of parallel: auto (default, kept "
+        "only on cross-validated evidence), none, on",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
+        "oversubscribe a shared machine; 0 = the libraries' default)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run_calibrate)
@@ -84,7 +157,9 @@ def compliance_choice(text: str) -> str | tuple[int, ...]:
     try:
         joints = tuple(int(part) for part in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected auto, none, all or joint numbers like 2,3, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected auto, none, all or joint numbers like 2,3, got {text!r}"
+        ) from None
     if not joints or any(j < 1 or j > 6 for j in joints):
         raise argparse.ArgumentTypeError(f"joint numbers must be 1..6, got {text!r}")
     return joints
@@ -108,7 +183,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     static = False
     source: dict = {}
     if args.dataset:
-        dataset = load_dataset(args.dataset, angle_unit=args.angle_unit, length_unit=args.length_unit or "m")
+        dataset = load_dataset(
+            args.dataset, angle_unit=args.angle_unit, length_unit=args.length_unit or "m"
+        )
         joints, tracker = dataset.joints, dataset.tracker
         tracker = select_markers(args, tracker, Path(args.dataset) / "tracker.csv")
         nominal = load_model(args.model) if args.model else dataset.nominal_model()
@@ -116,13 +193,27 @@ def run_calibrate(args: argparse.Namespace) -> int:
         source = {"dataset": str(Path(args.dataset)), "sequence": dataset.metadata.get("sequence")}
     else:
         recordings = read_recordings(args, say, max_delay_s=args.max_delay)
-        joints, tracker, static, source = recordings.joints, recordings.tracker, recordings.static, recordings.source
+        joints, tracker, static, source = (
+            recordings.joints,
+            recordings.tracker,
+            recordings.static,
+            recordings.source,
+        )
         nominal = load_model(args.model)
-    inputs = [args.dataset, getattr(args, "joints", None), getattr(args, "tracker", None), args.model]
+    inputs = [
+        args.dataset,
+        getattr(args, "joints", None),
+        getattr(args, "tracker", None),
+        args.model,
+    ]
     check_output_directory(args.output, args.force, inputs)  # before the fit, not after it
     delay = args.delay
     if delay is None:
-        if not static and len(joints) == len(tracker) and np.array_equal(joints.timestamps_ns, tracker.timestamps_ns):
+        if (
+            not static
+            and len(joints) == len(tracker)
+            and np.array_equal(joints.timestamps_ns, tracker.timestamps_ns)
+        ):
             static = True
             say("joint and tracker timestamps match one to one: static poses")
         if static:
@@ -134,23 +225,45 @@ def run_calibrate(args: argparse.Namespace) -> int:
             delay = estimate.delay_s
             say(estimate.summary())
             if not estimate.reliable:
-                raise CliError(f"the delay estimate {delay:.3f} s is not reliable ({'; '.join(estimate.warnings)}); "
-                               "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses")
+                raise CliError(
+                    f"the delay estimate {delay:.3f} s is not reliable "
+                    f"({'; '.join(estimate.warnings)}); "
+                    "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses"
+                )
     if args.threads < 0:
-        raise CliError(f"--threads must be 0 (library default) or a positive count, got {args.threads}")
-    options = CalibrationOptions(loss=args.loss, f_scale=args.f_scale, start=args.start,
-                                 holdout_fraction=args.holdout, fixed=tuple(args.fix),
-                                 estimate_delay=not args.no_delay_refinement, compliance=args.compliance,
-                                 beta=args.beta, threads=None if args.threads == 0 else args.threads)
+        raise CliError(
+            f"--threads must be 0 (library default) or a positive count, got {args.threads}"
+        )
+    options = CalibrationOptions(
+        loss=args.loss,
+        f_scale=args.f_scale,
+        start=args.start,
+        holdout_fraction=args.holdout,
+        fixed=tuple(args.fix),
+        estimate_delay=not args.no_delay_refinement,
+        compliance=args.compliance,
+        beta=args.beta,
+        threads=None if args.threads == 0 else args.threads,
+    )
     calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)
     result, samples, delay = calibration.result, calibration.samples, calibration.delay_s
     if result.implausible and not args.accept_large_changes:
-        raise CliError("calibration refused, nothing written: " + "; ".join(result.implausible)
-                       + ". A well-built arm does not move that far from nominal: check the delay, the units and "
-                       "the nominal model (or pass --accept-large-changes)")
+        raise CliError(
+            "calibration refused, nothing written: "
+            + "; ".join(result.implausible)
+            + ". A well-built arm does not move that far from nominal: check the delay, the units "
+              "and "
+            "the nominal model (or pass --accept-large-changes)"
+        )
     with output_directory(args.output, args.force, inputs) as staging:
-        paths = write_outputs(result, staging, delay_s=delay, sample_summary=samples.summary, source=source,
-                              plots=not args.no_plots)
+        paths = write_outputs(
+            result,
+            staging,
+            delay_s=delay,
+            sample_summary=samples.summary,
+            source=source,
+            plots=not args.no_plots,
+        )
     for line in summary_lines(result):
         print(line)
     print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output}")

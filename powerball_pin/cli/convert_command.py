@@ -22,15 +22,24 @@ from .recording_arguments import add_recording_arguments, read_recordings
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "convert", help="convert a tracker export (Motive, Vicon, Qualisys, C3D, point list, bag) to the project's CSV",
-        description="Read a joint log and a tracker recording in any supported format and write the project's "
-                    "joints.csv / tracker.csv (and dataset.json) for inspection or for powerball calibrate.")
+        "convert",
+        help="convert a tracker export (Motive, Vicon, Qualisys, C3D, point list, bag) to the "
+             "project's CSV",
+        description="Read a joint log and a tracker recording in any supported format and write "
+                    "the project's "
+        "joints.csv / tracker.csv (and dataset.json) for inspection or for powerball calibrate.",
+    )
     add_recording_arguments(parser)
     parser.add_argument("-o", "--output", metavar="DIR", required=True, help="output directory")
     add_force_argument(parser)
-    parser.add_argument("--max-delay", type=finite_float, default=10.0, metavar="SECONDS",
-                        help="a tracker whose absolute time is further than this from the joint log is shifted to "
-                             "start with it (default 10, as powerball calibrate)")
+    parser.add_argument(
+        "--max-delay",
+        type=finite_float,
+        default=10.0,
+        metavar="SECONDS",
+        help="a tracker whose absolute time is further than this from the joint log is shifted to "
+        "start with it (default 10, as powerball calibrate)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run_convert)
 
@@ -46,15 +55,23 @@ def run_convert(args: argparse.Namespace) -> int:
 
     out = Path(args.output)
     inputs = [args.joints, args.tracker]
-    check_output_directory(out, args.force, inputs)  # the one output-directory policy, before reading
+    check_output_directory(
+        out, args.force, inputs
+    )  # the one output-directory policy, before reading
     recordings = read_recordings(args, say, joints_required=False, max_delay_s=args.max_delay)
     with output_directory(out, args.force, inputs) as staging:
-        comment = f"converted by powerball convert from {args.tracker} ({recordings.source['tracker_format']})"
+        tracker_format = recordings.source["tracker_format"]
+        comment = f"converted by powerball convert from {args.tracker} ({tracker_format})"
         if recordings.joints is not None:
-            metadata = {"source": comment, "static_poses": recordings.static,
-                        "tracker_format": recordings.source["tracker_format"],
-                        "tracker_notes": recordings.source["tracker_notes"]}
-            write_dataset(staging, Dataset(recordings.joints, recordings.tracker, metadata), comment=comment)
+            metadata = {
+                "source": comment,
+                "static_poses": recordings.static,
+                "tracker_format": recordings.source["tracker_format"],
+                "tracker_notes": recordings.source["tracker_notes"],
+            }
+            write_dataset(
+                staging, Dataset(recordings.joints, recordings.tracker, metadata), comment=comment
+            )
         else:
             write_tracker_log(staging / TRACKER_FILE, recordings.tracker, comment=comment)
         written = sorted(file.name for file in staging.iterdir())

@@ -25,8 +25,13 @@ DEMO_BETA_DEG = "0.1"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     demo = subparsers.add_parser("demo", help="run the main job on the embedded Powerball model")
-    demo.add_argument("-o", "--output", metavar="DIR", default="demo-output",
-                      help="output directory, must be new or empty or --force (default: demo-output)")
+    demo.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        default="demo-output",
+        help="output directory, must be new or empty or --force (default: demo-output)",
+    )
     add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
     demo.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -54,28 +59,43 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     simulation = simulate_dataset(SimulationSettings(seed=args.seed, **physics_settings(args)))
     simulation.write(staging / "dataset")
     print(f"true robot: {physics_summary(simulation.settings)}")
-    print(f"simulated {simulation.settings.sequence} run of a perturbed {simulation.nominal_model.name}: "
-          f"{len(simulation.joints.timestamps_ns)} joint samples, {len(simulation.tracker.timestamps_ns)} tracker "
-          f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/")
+    print(
+        f"simulated {simulation.settings.sequence} run of a perturbed "
+        f"{simulation.nominal_model.name}: "
+        f"{len(simulation.joints.timestamps_ns)} joint samples, "
+        f"{len(simulation.tracker.timestamps_ns)} tracker "
+        f"frames, {simulation.settings.marker_count} markers -> {out / 'dataset'}/"
+    )
     progress.stage("2/4 estimating the joint-to-tracker delay")
-    delay = estimate_delay(simulation.joints, simulation.tracker, model=simulation.nominal_model).delay_s
+    delay = estimate_delay(
+        simulation.joints, simulation.tracker, model=simulation.nominal_model
+    ).delay_s
     print(f"delay estimated {delay:.4f} s (true {simulation.settings.delay_s:.4f} s)")
     progress.stage("3/4 calibrating")
-    calibration = calibrate_logs(simulation.joints, simulation.tracker, simulation.nominal_model, delay)
+    calibration = calibrate_logs(
+        simulation.joints, simulation.tracker, simulation.nominal_model, delay
+    )
     result = calibration.result
     progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, staging / "calibration", delay_s=calibration.delay_s,
                   sample_summary=calibration.samples.summary)
     lines = summary_lines(result)
     physics = ("held-out RMS: geometric", "model selection", "  beta_")
-    for line in lines[:4] + [line for line in lines[4:] if line.startswith(physics) or " compliance " in line]:
+    for line in lines[:4] + [
+        line for line in lines[4:] if line.startswith(physics) or " compliance " in line
+    ]:
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()
     error = np.abs(signed)
-    error[1, 1] = abs(signed[1, 1] - signed[2, 1])  # only d2 - d3 is identifiable (parallel axes 2 and 3)
+    error[1, 1] = abs(
+        signed[1, 1] - signed[2, 1]
+    )  # only d2 - d3 is identifiable (parallel axes 2 and 3)
     free = result.space.free[:24].reshape(6, 4)
     lengths = error[:, 1:3][free[:, 1:3]].max() * 1e3
     angles = np.degrees(error[:, [0, 3]][free[:, [0, 3]]].max())
-    print(f"largest error of the estimated DH values against the truth: {lengths:.3f} mm, {angles:.4f} deg")
+    print(
+        f"largest error of the estimated DH values against the truth: {lengths:.3f} mm, "
+        f"{angles:.4f} deg"
+    )
     print(f"calibrated model, URDF, report.json and plots in {out / 'calibration'}/")
     return 0

@@ -18,13 +18,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     urdf.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
     urdf.set_defaults(func=run_urdf)
 
-    fk = subparsers.add_parser("fk", help="forward kinematics: pose of a frame (radians in, metres out)")
-    fk.add_argument("q", nargs="*", type=finite_float, metavar="Q", help="six joint angles q1..q6 in radians")
+    fk = subparsers.add_parser(
+        "fk", help="forward kinematics: pose of a frame (radians in, metres out)"
+    )
+    fk.add_argument(
+        "q", nargs="*", type=finite_float, metavar="Q", help="six joint angles q1..q6 in radians"
+    )
     add_model_argument(fk)
     fk.add_argument("--frame", default="flange", help="frame name (default: flange)")
     fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
-    fk.add_argument("--deflected", action="store_true",
-                    help="the pose under gravity: FK at q - C g(q) with the model's joint compliances and inertials")
+    fk.add_argument(
+        "--deflected",
+        action="store_true",
+        help="the pose under gravity: FK at q - C g(q) with the model's joint compliances and "
+             "inertials",
+    )
     fk.set_defaults(func=run_fk)
 
 
@@ -45,7 +53,9 @@ def run_fk(args: argparse.Namespace) -> int:
 
     model = model_from_args(args)
     if len(args.q) != model.dof:
-        raise CliError(f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}")
+        raise CliError(
+            f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}"
+        )
     lower, upper = model.joint_limits()
     for i, value in enumerate(args.q):
         if not lower[i] <= value <= upper[i]:
@@ -53,14 +63,31 @@ def run_fk(args: argparse.Namespace) -> int:
             print(f"powerball fk: warning: q{i + 1} = {value:g} rad is outside the joint limits "
                   f"[{lower[i]:.4f}, {upper[i]:.4f}]{hint}", file=sys.stderr)
     kinematics = Kinematics(model)
-    pose = kinematics.transform_frame_to_world(np.array(args.q), args.frame, deflected=args.deflected)
+    pose = kinematics.transform_frame_to_world(
+        np.array(args.q), args.frame, deflected=args.deflected
+    )
     if args.deflected and not np.any(model.compliances()):
-        print("powerball fk: warning: --deflected on a model without joint compliance changes nothing",
-              file=sys.stderr)
+        print(
+            "powerball fk: warning: --deflected on a model without joint compliance changes "
+            "nothing",
+            file=sys.stderr,
+        )
     if args.json:
-        print(json.dumps(strict_json({"model": model.name, "frame": args.frame, "q": list(args.q),
-                                      "deflected": args.deflected, "units": {"length": "m", "angle": "rad"},
-                                      "transform_frame_to_world": pose.tolist()}), allow_nan=False))
+        print(
+            json.dumps(
+                strict_json(
+                    {
+                        "model": model.name,
+                        "frame": args.frame,
+                        "q": list(args.q),
+                        "deflected": args.deflected,
+                        "units": {"length": "m", "angle": "rad"},
+                        "transform_frame_to_world": pose.tolist(),
+                    }
+                ),
+                allow_nan=False,
+            )
+        )
     else:
         loaded = ", under gravity (deflected)" if args.deflected else ""
         print(f"# T_{args.frame}_to_world of {model.name} (metres{loaded})")

@@ -19,14 +19,17 @@ def _numbers(text: str, what: str) -> list[float]:
     try:
         values = [float(part) for part in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what} or numbers separated by commas, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected {what} or numbers separated by commas, got {text!r}"
+        ) from None
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"values must be finite, got {text!r}")
     return values
 
 
 def compliance_argument(text: str) -> tuple[float, ...] | str | None:
-    """``none``, ``realistic`` or six compliances in rad/Nm (``0,8.3e-5,8.3e-5,1.7e-4,5e-4,5e-4``)."""
+    """``none``, ``realistic`` or six compliances in rad/Nm (``0,8.3e-5,8.3e-5,1.7e-4,5e-4,5e-4``).
+    """
     text = text.strip().lower()
     if text == NONE:
         return None
@@ -43,7 +46,8 @@ def compliance_argument(text: str) -> tuple[float, ...] | str | None:
 
 
 def beta_argument(text: str) -> tuple[float, ...] | None:
-    """``none``, one angle in degrees (on joint 2, the nearly parallel axes 2-3) or six angles in degrees."""
+    """``none``, one angle in degrees (on joint 2, the nearly parallel axes 2-3) or six angles in
+    degrees."""
     text = text.strip().lower()
     if text == NONE:
         return None
@@ -51,15 +55,20 @@ def beta_argument(text: str) -> tuple[float, ...] | None:
     if len(values) == 1:
         values = [0.0, values[0], 0.0, 0.0, 0.0, 0.0]
     if len(values) != JOINTS:
-        raise argparse.ArgumentTypeError(f"expected none, one angle (joint 2) or {JOINTS} angles in degrees, "
-                                         f"got {len(values)} values")
+        raise argparse.ArgumentTypeError(
+            f"expected none, one angle (joint 2) or {JOINTS} angles in degrees, "
+            f"got {len(values)} values"
+        )
     if any(abs(v) >= 10.0 for v in values):
-        raise argparse.ArgumentTypeError(f"angles are degrees and must be small (|beta| < 10 deg), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"angles are degrees and must be small (|beta| < 10 deg), got {text!r}"
+        )
     return tuple(math.radians(v) for v in values)
 
 
 def payload_argument(text: str) -> tuple[float, tuple[float, float, float]] | None:
-    """``none``, ``KG`` or ``KG,X_MM,Y_MM,Z_MM`` (centre of mass in the flange frame, millimetres)."""
+    """``none``, ``KG`` or ``KG,X_MM,Y_MM,Z_MM`` (centre of mass in the flange frame, millimetres).
+    """
     text = text.strip().lower()
     if text == NONE:
         return None
@@ -72,18 +81,34 @@ def payload_argument(text: str) -> tuple[float, tuple[float, float, float]] | No
     return values[0], (com[0], com[1], com[2])
 
 
-def add_physics_arguments(parser: argparse.ArgumentParser, compliance: str = NONE, beta: str = NONE) -> None:
-    parser.add_argument("--compliance", type=compliance_argument, default=compliance_argument(compliance),
-                        metavar="none|realistic|C1,...,C6",
-                        help="joint compliances of the true robot: none (rigid), realistic (harmonic-drive "
-                        "stiffness of the Powerball modules, 1.2e4/6e3/2e3 Nm/rad for shoulder/elbow/wrist) or six "
-                        f"values in rad/Nm; the markers are measured under gravity (default: {compliance})")
-    parser.add_argument("--beta", type=beta_argument, default=beta_argument(beta), metavar="none|DEG|D1,...,D6",
-                        help="Hayati beta of the true robot in degrees: one value for joint 2 (axes 2-3 are "
-                        f"parallel) or six values (default: {beta})")
-    parser.add_argument("--payload", type=payload_argument, default=None, metavar="none|KG[,X_MM,Y_MM,Z_MM]",
-                        help="payload on the flange, mass in kg and centre of mass in mm in the flange frame; "
-                        "also written into the nominal model (default: none)")
+def add_physics_arguments(
+    parser: argparse.ArgumentParser, compliance: str = NONE, beta: str = NONE
+) -> None:
+    parser.add_argument(
+        "--compliance",
+        type=compliance_argument,
+        default=compliance_argument(compliance),
+        metavar="none|realistic|C1,...,C6",
+        help="joint compliances of the true robot: none (rigid), realistic (harmonic-drive "
+        "stiffness of the Powerball modules, 1.2e4/6e3/2e3 Nm/rad for shoulder/elbow/wrist) or six "
+        f"values in rad/Nm; the markers are measured under gravity (default: {compliance})",
+    )
+    parser.add_argument(
+        "--beta",
+        type=beta_argument,
+        default=beta_argument(beta),
+        metavar="none|DEG|D1,...,D6",
+        help="Hayati beta of the true robot in degrees: one value for joint 2 (axes 2-3 are "
+        f"parallel) or six values (default: {beta})",
+    )
+    parser.add_argument(
+        "--payload",
+        type=payload_argument,
+        default=None,
+        metavar="none|KG[,X_MM,Y_MM,Z_MM]",
+        help="payload on the flange, mass in kg and centre of mass in mm in the flange frame; "
+        "also written into the nominal model (default: none)",
+    )
 
 
 def physics_settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -91,7 +116,9 @@ def physics_settings(args: argparse.Namespace) -> dict[str, Any]:
     from ..measurement.simulation_settings import REALISTIC_POWERBALL_COMPLIANCE
 
     settings: dict[str, Any] = {
-        "compliance_rad_per_nm": REALISTIC_POWERBALL_COMPLIANCE if args.compliance == REALISTIC else args.compliance,
+        "compliance_rad_per_nm": REALISTIC_POWERBALL_COMPLIANCE
+        if args.compliance == REALISTIC
+        else args.compliance,
         "beta_rad": args.beta,
     }
     if args.payload is not None:
@@ -103,7 +130,9 @@ def physics_summary(settings: Any) -> str:
     """One line describing the true robot's physics (for the commands' output)."""
     parts = []
     if settings.compliance_rad_per_nm is not None and any(settings.compliance_rad_per_nm):
-        stiffness = ", ".join("rigid" if c == 0 else f"{1.0 / c:.3g}" for c in settings.compliance_rad_per_nm)
+        stiffness = ", ".join(
+            "rigid" if c == 0 else f"{1.0 / c:.3g}" for c in settings.compliance_rad_per_nm
+        )
         parts.append(f"joint stiffness {stiffness} Nm/rad")
     if settings.beta_rad is not None and any(settings.beta_rad):
         parts.append("beta " + ", ".join(f"J{i + 1} {math.degrees(b):.3g} deg"

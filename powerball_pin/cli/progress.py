@@ -1,4 +1,5 @@
-"""Progress of the long commands on stderr: stage lines, and a bar while something runs for a known time.
+"""Progress of the long commands on stderr: stage lines, and a bar while something runs for a known
+time.
 
 * :meth:`Progress.stage` prints ``<command>: <message>`` on stderr (stages of
   ``powerball demo``, the solver's iterations in ``powerball calibrate``);
@@ -65,8 +66,9 @@ class Progress:
 
     @contextlib.contextmanager
     def timed(self, total_s: float, describe: Callable[[float], str]) -> Iterator[None]:
-        """While the body runs, redraw a bar every :data:`REDRAW_PERIOD_S`: ``describe(t)`` names the step
-        at ``t`` seconds since the start, out of ``total_s``. The bar line is cleared at the end."""
+        """While the body runs, redraw a bar every :data:`REDRAW_PERIOD_S`: ``describe(t)`` names
+        the step at ``t`` seconds since the start, out of ``total_s``. The bar line is cleared at
+        the end."""
         if not self.draws_bars or total_s <= 0:
             yield
             return
@@ -77,7 +79,9 @@ class Progress:
         def draw() -> None:
             while not done.wait(REDRAW_PERIOD_S):
                 elapsed = time.monotonic() - began
-                line = f"{self.name}: " + bar_line(elapsed / total_s, describe(elapsed), elapsed, total_s)
+                line = f"{self.name}: " + bar_line(
+                    elapsed / total_s, describe(elapsed), elapsed, total_s
+                )
                 self.stream.write("\r" + line.ljust(width[0]))
                 self.stream.flush()
                 width[0] = len(line)

@@ -1,4 +1,5 @@
-"""Arguments and loading of joint and tracker recordings, shared by ``powerball calibrate`` and ``powerball convert``.
+"""Arguments and loading of joint and tracker recordings, shared by ``powerball calibrate`` and
+``powerball convert``.
 
 ``--joints`` takes the project's joint CSV or a ROS bag (a ``.bag`` file or a ROS 2 bag
 directory, ``--joint-topic`` to choose the JointState topic). ``--tracker`` takes any
@@ -27,22 +28,48 @@ TRACKER_FORMAT_CHOICES = ("auto", "csv", "motive", "vicon", "qualisys", "c3d", "
 
 
 def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--joints``, ``--joint-topic``, ``--tracker``, ``--tracker-format``, ``--markers`` and the unit flags."""
-    parser.add_argument("--joints", metavar="FILE",
-                        help="joint log: the project's CSV (timestamp_ns,q1..q6[,dq1..dq6]) or a ROS bag "
-                             "(sensor_msgs/JointState)")
-    parser.add_argument("--joint-topic", metavar="TOPIC", default=None,
-                        help="JointState topic when --joints is a ROS bag (default: the only one)")
-    parser.add_argument("--tracker", metavar="FILE",
-                        help="tracker recording: the project's CSV, an OptiTrack Motive CSV, a Vicon Nexus CSV, a "
-                             "Qualisys TSV, a C3D file, a laser-tracker point list or a ROS bag")
-    parser.add_argument("--tracker-format", choices=TRACKER_FORMAT_CHOICES, default="auto",
-                        help="format of --tracker (default auto: detected from the file's header and printed)")
-    parser.add_argument("--markers", metavar="A,B,C", default=None,
-                        help="use these markers, in this order (names as in the tracker file)")
-    parser.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="joint log angle unit")
-    parser.add_argument("--length-unit", choices=("m", "cm", "mm"), default=None,
-                        help="tracker length unit (default: the unit the file states; metres for the project's CSV)")
+    """``--joints``, ``--joint-topic``, ``--tracker``, ``--tracker-format``, ``--markers`` and the
+    unit flags."""
+    parser.add_argument(
+        "--joints",
+        metavar="FILE",
+        help="joint log: the project's CSV (timestamp_ns,q1..q6[,dq1..dq6]) or a ROS bag "
+        "(sensor_msgs/JointState)",
+    )
+    parser.add_argument(
+        "--joint-topic",
+        metavar="TOPIC",
+        default=None,
+        help="JointState topic when --joints is a ROS bag (default: the only one)",
+    )
+    parser.add_argument(
+        "--tracker",
+        metavar="FILE",
+        help="tracker recording: the project's CSV, an OptiTrack Motive CSV, a Vicon Nexus CSV, a "
+        "Qualisys TSV, a C3D file, a laser-tracker point list or a ROS bag",
+    )
+    parser.add_argument(
+        "--tracker-format",
+        choices=TRACKER_FORMAT_CHOICES,
+        default="auto",
+        help="format of --tracker (default auto: detected from the file's header and printed)",
+    )
+    parser.add_argument(
+        "--markers",
+        metavar="A,B,C",
+        default=None,
+        help="use these markers, in this order (names as in the tracker file)",
+    )
+    parser.add_argument(
+        "--angle-unit", choices=("rad", "deg"), default="rad", help="joint log angle unit"
+    )
+    parser.add_argument(
+        "--length-unit",
+        choices=("m", "cm", "mm"),
+        default=None,
+        help="tracker length unit (default: the unit the file states; metres for the project's "
+             "CSV)",
+    )
 
 
 @dataclass
@@ -61,7 +88,9 @@ def marker_list(text: str | None) -> list[str] | None:
         return None
     names = [name.strip() for name in text.split(",")]
     if not all(names):
-        raise CliError(f"--markers {text[:60]!r}: empty marker name (give names separated by commas)")
+        raise CliError(
+            f"--markers {text[:60]!r}: empty marker name (give names separated by commas)"
+        )
     return names
 
 
@@ -85,13 +114,20 @@ def read_joints(args: argparse.Namespace) -> Any:
 
         return read_rosbag_joint_log(args.joints, topic=args.joint_topic)
     if args.joint_topic is not None:
-        raise CliError(f"--joint-topic is for ROS bags; {args.joints} is read as the project's joint CSV")
+        raise CliError(
+            f"--joint-topic is for ROS bags; {args.joints} is read as the project's joint CSV"
+        )
     return read_joint_log(args.joints, angle_unit=args.angle_unit)
 
 
-def read_recordings(args: argparse.Namespace, say: Callable[[str], None], joints_required: bool = True,
-                    max_delay_s: float = 10.0) -> Recordings:
-    """Read ``--joints`` and ``--tracker``, convert the tracker's time base, select ``--markers``."""
+def read_recordings(
+    args: argparse.Namespace,
+    say: Callable[[str], None],
+    joints_required: bool = True,
+    max_delay_s: float = 10.0,
+) -> Recordings:
+    """Read ``--joints`` and ``--tracker``, convert the tracker's time base, select ``--markers``.
+    """
     from ..measurement.logs import TrackerLog
     from ..measurement.readers.formats import FORMAT_TITLES, read_tracker_file
 
@@ -105,25 +141,47 @@ def read_recordings(args: argparse.Namespace, say: Callable[[str], None], joints
         say(f"  {note}")
     tracker = select_markers(args, export.log, args.tracker)
     say(f"  markers: {', '.join(tracker.marker_names)}; {len(tracker)} frames")
-    source: dict[str, Any] = {"joints": args.joints, "tracker": args.tracker, "tracker_format": export.format,
-                              "tracker_format_detected": detected, "tracker_notes": list(export.notes)}
+    source: dict[str, Any] = {
+        "joints": args.joints,
+        "tracker": args.tracker,
+        "tracker_format": export.format,
+        "tracker_format_detected": detected,
+        "tracker_notes": list(export.notes),
+    }
     static = False
     if joints is not None and export.format == "points":
         if len(joints) != len(tracker):
-            raise CliError(f"{args.tracker}: {len(tracker)} poses but the joint log {args.joints} has {len(joints)} "
-                           f"rows; a point list needs one joint row per pose, in pose order")
-        tracker = TrackerLog(joints.timestamps_ns, tracker.marker_names, tracker.positions, tracker.quaternions)
+            raise CliError(
+                f"{args.tracker}: {len(tracker)} poses but the joint log {args.joints} has "
+                f"{len(joints)} "
+                f"rows; a point list needs one joint row per pose, in pose order"
+            )
+        tracker = TrackerLog(
+            joints.timestamps_ns, tracker.marker_names, tracker.positions, tracker.quaternions
+        )
         static = True
         say("  static poses: pose k paired with joint row k (its timestamp)")
-    elif joints is not None and export.format not in ("csv", "rosbag"):  # those share the joint log's clock
+    elif joints is not None and export.format not in (
+        "csv",
+        "rosbag",
+    ):  # those share the joint log's clock
         shift = _time_shift(joints, tracker, export.absolute_start, max_delay_s)
         if shift:
-            tracker = TrackerLog(tracker.timestamps_ns + shift, tracker.marker_names, tracker.positions,
-                                 tracker.quaternions)
-            reason = ("the export has no absolute start" if not export.absolute_start else
-                      "its absolute time does not come within the delay search of the joint log")
-            say(f"  {reason}: its first frame is placed at the joint log's first sample "
-                f"(shift {shift * 1e-9:+.3f} s); the delay estimate absorbs the difference")
+            tracker = TrackerLog(
+                tracker.timestamps_ns + shift,
+                tracker.marker_names,
+                tracker.positions,
+                tracker.quaternions,
+            )
+            reason = (
+                "the export has no absolute start"
+                if not export.absolute_start
+                else "its absolute time does not come within the delay search of the joint log"
+            )
+            say(
+                f"  {reason}: its first frame is placed at the joint log's first sample "
+                f"(shift {shift * 1e-9:+.3f} s); the delay estimate absorbs the difference"
+            )
             source["tracker_time_shift_ns"] = int(shift)
     return Recordings(joints, tracker, static, source)
 

@@ -1,4 +1,5 @@
-"""``powerball simulate``: write a simulated calibration dataset (joints.csv, tracker.csv, metadata, truth)."""
+"""``powerball simulate``: write a simulated calibration dataset (joints.csv, tracker.csv, metadata,
+truth)."""
 
 from __future__ import annotations
 
@@ -16,46 +17,109 @@ from .physics_arguments import add_physics_arguments, physics_settings, physics_
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate",
-        help="simulate a calibration run of a hidden true robot and write it as a dataset directory",
-        description="Writes DIR/joints.csv, DIR/tracker.csv, DIR/dataset.json, DIR/model_nominal.yaml and the "
-        "ground truth DIR/truth.json (which calibration must not read). Units: metres, radians, seconds.",
+        help="simulate a calibration run of a hidden true robot and write it as a dataset "
+             "directory",
+        description="Writes DIR/joints.csv, DIR/tracker.csv, DIR/dataset.json, "
+                    "DIR/model_nominal.yaml and the "
+        "ground truth DIR/truth.json (which calibration must not read). Units: metres, radians, "
+        "seconds.",
     )
     parser.add_argument("-o", "--output", required=True, metavar="DIR",
                         help="dataset directory to write: must be new or empty (or --force)")
     add_force_argument(parser)
     add_model_argument(parser)
     defaults = SimulationSettings()
-    parser.add_argument("--seed", type=int, default=defaults.seed, help="random seed (default: %(default)s)")
-    parser.add_argument("--sequence", choices=SEQUENCE_KINDS, default=defaults.sequence,
-                        help="motion: joint-by-joint (the thesis's), multi-joint, or static-poses (laser-tracker "
-                        "style, one sample per pose) (default: %(default)s)")
-    parser.add_argument("--markers", type=int, default=defaults.marker_count, help="markers on the tool (default: 3)")
-    parser.add_argument("--poses", type=int, default=None, help="poses of a multi-joint / static-poses run "
-                        "(default: 12 / 40)")
-    parser.add_argument("--noise-mm", type=finite_float, default=defaults.noise_m * 1e3,
-                        help="tracker noise sigma per axis in mm (default: %(default)s)")
-    parser.add_argument("--bias-mm", type=finite_float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                        help="constant tracker bias in mm, camera frame (default: none)")
-    parser.add_argument("--dropout", type=finite_float, default=defaults.dropout_rate,
-                        help="fraction of marker samples lost, in bursts (default: %(default)s)")
-    parser.add_argument("--outliers", type=finite_float, default=defaults.outlier_rate,
-                        help="fraction of marker samples with a 5-50 mm gross error (default: %(default)s)")
-    parser.add_argument("--delay", type=finite_float, default=defaults.delay_s,
-                        help="joint-stream delay in s: a joint sample stamped t happened at tracker time t + delay "
-                        "(default: %(default)s)")
-    parser.add_argument("--gaps", type=int, default=defaults.joint_gap_count,
-                        help="joint-feedback gaps (default: %(default)s)")
-    parser.add_argument("--max-gap", type=finite_float, default=defaults.max_joint_gap_s,
-                        help="longest joint-feedback gap in s (default: %(default)s)")
-    parser.add_argument("--joint-rate", type=finite_float, default=defaults.joint_rate_hz,
-                        help="joint feedback rate in Hz (default: %(default)s)")
-    parser.add_argument("--tracker-rate", type=finite_float, default=defaults.tracker_rate_hz,
-                        help="tracker frame rate in Hz (default: %(default)s)")
-    parser.add_argument("--length-tolerance-mm", type=finite_float, default=defaults.length_tolerance_m * 1e3,
-                        help="DH length errors of the true robot, +- mm (default: %(default)s)")
-    parser.add_argument("--angle-tolerance-deg", type=finite_float,
-                        default=math.degrees(defaults.angle_tolerance_rad),
-                        help="DH angle errors of the true robot, +- degrees (default: %(default).2f)")
+    parser.add_argument(
+        "--seed", type=int, default=defaults.seed, help="random seed (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--sequence",
+        choices=SEQUENCE_KINDS,
+        default=defaults.sequence,
+        help="motion: joint-by-joint (the thesis's), multi-joint, or static-poses (laser-tracker "
+        "style, one sample per pose) (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--markers",
+        type=int,
+        default=defaults.marker_count,
+        help="markers on the tool (default: 3)",
+    )
+    parser.add_argument(
+        "--poses",
+        type=int,
+        default=None,
+        help="poses of a multi-joint / static-poses run (default: 12 / 40)",
+    )
+    parser.add_argument(
+        "--noise-mm",
+        type=finite_float,
+        default=defaults.noise_m * 1e3,
+        help="tracker noise sigma per axis in mm (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--bias-mm",
+        type=finite_float,
+        nargs=3,
+        default=None,
+        metavar=("X", "Y", "Z"),
+        help="constant tracker bias in mm, camera frame (default: none)",
+    )
+    parser.add_argument(
+        "--dropout",
+        type=finite_float,
+        default=defaults.dropout_rate,
+        help="fraction of marker samples lost, in bursts (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--outliers",
+        type=finite_float,
+        default=defaults.outlier_rate,
+        help="fraction of marker samples with a 5-50 mm gross error (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--delay",
+        type=finite_float,
+        default=defaults.delay_s,
+        help="joint-stream delay in s: a joint sample stamped t happened at tracker time t + delay "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
+        "--gaps",
+        type=int,
+        default=defaults.joint_gap_count,
+        help="joint-feedback gaps (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--max-gap",
+        type=finite_float,
+        default=defaults.max_joint_gap_s,
+        help="longest joint-feedback gap in s (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--joint-rate",
+        type=finite_float,
+        default=defaults.joint_rate_hz,
+        help="joint feedback rate in Hz (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--tracker-rate",
+        type=finite_float,
+        default=defaults.tracker_rate_hz,
+        help="tracker frame rate in Hz (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--length-tolerance-mm",
+        type=finite_float,
+        default=defaults.length_tolerance_m * 1e3,
+        help="DH length errors of the true robot, +- mm (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--angle-tolerance-deg",
+        type=finite_float,
+        default=math.degrees(defaults.angle_tolerance_rad),
+        help="DH angle errors of the true robot, +- degrees (default: %(default).2f)",
+    )
     add_physics_arguments(parser)
     parser.set_defaults(func=run_simulate)
 
@@ -89,14 +153,19 @@ def run_simulate(args: argparse.Namespace) -> int:
     with output_directory(args.output, args.force, [args.model]) as staging:
         simulated.write(staging)
     path = Path(args.output)
-    print(f"wrote {path}: {len(simulated.joints)} joint samples, {len(simulated.tracker)} tracker frames x "
-          f"{settings.marker_count} markers, {simulated.trajectory.duration:.1f} s {settings.sequence} run "
-          f"(ground truth in {path / 'truth.json'}); true robot: {physics_summary(settings)}")
+    print(
+        f"wrote {path}: {len(simulated.joints)} joint samples, {len(simulated.tracker)} tracker "
+        "frames x "
+        f"{settings.marker_count} markers, {simulated.trajectory.duration:.1f} s "
+        f"{settings.sequence} run "
+        f"(ground truth in {path / 'truth.json'}); true robot: {physics_summary(settings)}"
+    )
     return 0
 
 
 MEMORY_FRACTION = 0.5
-"""``simulate`` refuses a run whose estimated peak memory exceeds this fraction of the machine's RAM."""
+"""``simulate`` refuses a run whose estimated peak memory exceeds this fraction of the machine's
+RAM."""
 
 
 def _physical_memory_bytes() -> int | None:
@@ -110,5 +179,9 @@ def _check_memory(needed: int) -> None:
     """Refuse (one line, before allocating anything) a simulation that would not fit in memory."""
     total = _physical_memory_bytes()
     if total is not None and needed > MEMORY_FRACTION * total:
-        raise CliError(f"this simulation would need about {needed / 1e9:.1f} GB, more than {MEMORY_FRACTION:.0%} "
-                       f"of this machine's {total / 1e9:.1f} GB: lower --joint-rate, --tracker-rate or --markers")
+        raise CliError(
+            f"this simulation would need about {needed / 1e9:.1f} GB, more than "
+            f"{MEMORY_FRACTION:.0%} "
+            f"of this machine's {total / 1e9:.1f} GB: lower --joint-rate, --tracker-rate or "
+            "--markers"
+        )

@@ -13,53 +13,113 @@ import sys
 from pathlib import Path
 
 from . import CliError
-from .arguments import add_model_argument, add_pose_arguments, finite_float, model_from_args, pose_from_args
+from .arguments import (
+    add_model_argument,
+    add_pose_arguments,
+    finite_float,
+    model_from_args,
+    pose_from_args,
+)
 from .progress import Progress
 
-CALIBRATION_NODES = ("measured", "nominal", "calibrated", "errors", "axes", "arm", "arm_deflected", "legend", "floor")
+CALIBRATION_NODES = (
+    "measured",
+    "nominal",
+    "calibrated",
+    "errors",
+    "axes",
+    "arm",
+    "arm_deflected",
+    "legend",
+    "floor",
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    view = subparsers.add_parser("view", help="browser views (Meshcat): IK solutions, calibration tracks")
+    view = subparsers.add_parser(
+        "view", help="browser views (Meshcat): IK solutions, calibration tracks"
+    )
     views = view.add_subparsers(dest="view", metavar="VIEW")
     views.required = True
 
     ik = views.add_parser("ik", help="every IK solution of a pose, labelled with its topology code")
     add_pose_arguments(ik)
     add_model_argument(ik)
-    ik.add_argument("--frame", default="flange", help="frame whose pose is the target (default: flange)")
-    ik.add_argument("--previous", nargs=6, type=finite_float, metavar="Q",
-                    help="previous configuration q1..q6 (rad): its nearest solution is highlighted")
+    ik.add_argument(
+        "--frame", default="flange", help="frame whose pose is the target (default: flange)"
+    )
+    ik.add_argument(
+        "--previous",
+        nargs=6,
+        type=finite_float,
+        metavar="Q",
+        help="previous configuration q1..q6 (rad): its nearest solution is highlighted",
+    )
     _add_output_arguments(ik)
     ik.set_defaults(func=run_view_ik)
 
-    calibration = views.add_parser("calibration", help="measured vs nominal and calibrated marker tracks")
-    calibration.add_argument("directory", metavar="DIR",
-                             help="output directory of powerball calibrate, with samples.npz")
-    calibration.add_argument("--magnify", "--residual-scale", type=finite_float, default=None, metavar="K",
-                             help="draw the error vectors K times their length (default: a 1-2-5 factor that draws "
-                                  "the median errors at a few %% of the scene; shown in the legend)")
-    calibration.add_argument("--error-min", "--residual-min", type=finite_float, default=0.0, metavar="MM",
-                             help="draw only error vectors at least this long (millimetres, default 0: all)")
-    calibration.add_argument("--deflection-magnify", type=finite_float, default=None, metavar="K",
-                             help="a calibrated model with joint compliance: draw its arm deflected under gravity with "
-                                  "the deflection K times magnified (default: a 1-2-5 factor, shown in the legend)")
-    calibration.add_argument("--color-by", choices=("calibrated", "nominal"), default="calibrated",
-                             help="error that colours the measured points (default: calibrated)")
-    calibration.add_argument("--hide", action="append", default=[], choices=CALIBRATION_NODES, metavar="NODE",
-                             help="start with this scene node hidden (a toggle in the viewer's controls): "
-                                  f"{', '.join(CALIBRATION_NODES)}; repeatable")
+    calibration = views.add_parser(
+        "calibration", help="measured vs nominal and calibrated marker tracks"
+    )
+    calibration.add_argument(
+        "directory", metavar="DIR", help="output directory of powerball calibrate, with samples.npz"
+    )
+    calibration.add_argument(
+        "--magnify",
+        "--residual-scale",
+        type=finite_float,
+        default=None,
+        metavar="K",
+        help="draw the error vectors K times their length (default: a 1-2-5 factor that draws "
+        "the median errors at a few %% of the scene; shown in the legend)",
+    )
+    calibration.add_argument(
+        "--error-min",
+        "--residual-min",
+        type=finite_float,
+        default=0.0,
+        metavar="MM",
+        help="draw only error vectors at least this long (millimetres, default 0: all)",
+    )
+    calibration.add_argument(
+        "--deflection-magnify",
+        type=finite_float,
+        default=None,
+        metavar="K",
+        help="a calibrated model with joint compliance: draw its arm deflected under gravity with "
+        "the deflection K times magnified (default: a 1-2-5 factor, shown in the legend)",
+    )
+    calibration.add_argument(
+        "--color-by",
+        choices=("calibrated", "nominal"),
+        default="calibrated",
+        help="error that colours the measured points (default: calibrated)",
+    )
+    calibration.add_argument(
+        "--hide",
+        action="append",
+        default=[],
+        choices=CALIBRATION_NODES,
+        metavar="NODE",
+        help="start with this scene node hidden (a toggle in the viewer's controls): "
+        f"{', '.join(CALIBRATION_NODES)}; repeatable",
+    )
     calibration.add_argument("--no-animation", action="store_true", help="do not animate the arm")
     _add_output_arguments(calibration)
     calibration.set_defaults(func=run_view_calibration)
 
 
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--html", metavar="FILE", help="write a self-contained static HTML page and exit")
+    parser.add_argument(
+        "--html", metavar="FILE", help="write a self-contained static HTML page and exit"
+    )
     parser.add_argument("--no-open", action="store_true", help="live view: do not open a browser")
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="live view: address the server listens on (default 127.0.0.1, this machine only; "
-                        "any other address is reachable by others and is announced with a warning)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="live view: address the server listens on (default 127.0.0.1, this machine only; "
+        "any other address is reachable by others and is announced with a warning)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -74,7 +134,8 @@ def _viewer(args: argparse.Namespace):
 
 
 def _check_html_target(args: argparse.Namespace, inputs: list) -> None:
-    """``--html`` must not overwrite a file the view reads (the model file, the calibration's files)."""
+    """``--html`` must not overwrite a file the view reads (the model file, the calibration's
+    files)."""
     if args.html:
         from ..atomic_output import check_not_input
 
@@ -85,7 +146,10 @@ def _finish(args: argparse.Namespace, viewer, title: str) -> int:
     if args.html:
         Progress(f"view {args.view}", args.quiet).stage(f"writing {args.html}")
         path = viewer.window.write_html(args.html, title)
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a browser)")
+        print(
+            f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, self-contained; open it in a "
+            "browser)"
+        )
         return 0
     from ..visualization.server import serve_until_interrupted
 
@@ -124,7 +188,9 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     if args.deflection_magnify is not None and args.deflection_magnify <= 0:
         raise CliError(f"--deflection-magnify must be positive, got {args.deflection_magnify}")
     directory = Path(args.directory)
-    _check_html_target(args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else [])
+    _check_html_target(
+        args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else []
+    )
     progress = Progress("view calibration", args.quiet)
     data = load_calibration_view_data(args.directory)
     progress.stage(f"drawing {data.sample_count} samples")
@@ -134,12 +200,21 @@ def run_view_calibration(args: argparse.Namespace) -> int:
                              deflection_magnify=args.deflection_magnify)
     for name in args.hide:
         viewer[f"calibration/{name}"].set_property("visible", False)
-    print(f"{data.sample_count} samples ({int(data.seen.sum())} marker positions, {len(data.marker_names)} markers)")
-    print(f"RMS error: {data.rms_error('nominal') * 1e3:.3f} mm nominal -> {data.rms_error('calibrated') * 1e3:.3f} mm "
-          "calibrated (nominal: camera and markers fitted with the nominal DH values, as powerball calibrate)")
-    print(f"error vectors x{scene.magnify:g}: {scene.error_vectors['nominal']} to nominal, "
-          f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
-          f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}")
+    print(
+        f"{data.sample_count} samples ({int(data.seen.sum())} marker positions, "
+        f"{len(data.marker_names)} markers)"
+    )
+    print(
+        f"RMS error: {data.rms_error('nominal') * 1e3:.3f} mm nominal -> "
+        f"{data.rms_error('calibrated') * 1e3:.3f} mm "
+        "calibrated (nominal: camera and markers fitted with the nominal DH values, as powerball "
+        "calibrate)"
+    )
+    print(
+        f"error vectors x{scene.magnify:g}: {scene.error_vectors['nominal']} to nominal, "
+        f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
+        f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}"
+    )
     if scene.deflection_magnify is not None:
         print(f"arm under gravity drawn x{scene.deflection_magnify:g} (largest flange sag "
               f"{scene.max_flange_sag_m * 1e3:.3f} mm)")

@@ -1,4 +1,5 @@
-"""Model export to other tools: URDF, MuJoCo MJCF, ROS description package, DH tables, OPW parameters.
+"""Model export to other tools: URDF, MuJoCo MJCF, ROS description package, DH tables, OPW
+parameters.
 
 One module per format; each is a Python API first, ``powerball export FORMAT`` is a thin
 layer over it. ``mujoco`` is imported only when an MJCF is made.

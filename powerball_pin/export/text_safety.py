@@ -16,6 +16,7 @@ MAX_COMMENT_TEXT = 200
 
 
 def one_line(text: object, limit: int = MAX_COMMENT_TEXT) -> str:
-    """``str(text)`` safe for a comment line: non-printable characters as spaces, at most ``limit`` characters."""
+    """``str(text)`` safe for a comment line: non-printable characters as spaces, at most ``limit``
+    characters."""
     line = "".join(char if char.isprintable() else " " for char in str(text))
     return line if len(line) <= limit else line[: limit - 3] + "..."

@@ -11,7 +11,12 @@ multi-start search for a general 6R arm.
 
 from .batch import analytic_batch
 from .chain import CLASSES, Classification, classify
-from .geometry import NominalGeometry, geometry_deviation, nearest_nominal_geometry, nominal_geometry
+from .geometry import (
+    NominalGeometry,
+    geometry_deviation,
+    nearest_nominal_geometry,
+    nominal_geometry,
+)
 from .refine import POSITION_TOLERANCE, ROTATION_TOLERANCE
 from .result import BatchIKResult, IKResult, IKSolution
 from .solver import IKSolver, solve_ik, solve_ik_batch, solver_for

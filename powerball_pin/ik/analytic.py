@@ -47,9 +47,10 @@ from .geometry import NominalGeometry
 from .topology import BRANCH_COUNT
 
 SEED_ELBOW_MARGIN = 0.2
-"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded: a calibrated arm's
-reach differs by millimetres, which moves a near-stretched elbow by ~0.1 rad; a seed on the far side of the
-stretched configuration would leave the damped Newton in the singular valley between the two branches."""
+"""When seeding refinement, the elbow angle is kept this far (rad) from stretched/folded: a
+calibrated arm's reach differs by millimetres, which moves a near-stretched elbow by ~0.1 rad; a
+seed on the far side of the stretched configuration would leave the damped Newton in the singular
+valley between the two branches."""
 
 REACH_TOLERANCE = 1e-12
 """|cos(beta)| up to 1 + this is clamped to 1 (a wrist-centre distance error of ~1e-13 m)."""
@@ -59,7 +60,8 @@ SINGULAR_TOLERANCE = 1e-12
 SHOULDER_TOLERANCE = 1e-10
 """Shoulder singular when the wrist centre is closer than this (m) to axis 1 (theta1 free)."""
 WRIST_TOLERANCE = 1e-10
-"""Wrist singular when |sin(theta5)| is below this; the pose error of fixing theta4 is below it too."""
+"""Wrist singular when |sin(theta5)| is below this; the pose error of fixing theta4 is below it too.
+"""
 
 HALF_PI = 0.5 * math.pi
 
@@ -78,7 +80,8 @@ class AnalyticSolution(NamedTuple):
 
 
 class KernelConstants(NamedTuple):
-    """Per-geometry constants of :func:`solve_branches` (lengths in m, unit vectors of the theta offsets)."""
+    """Per-geometry constants of :func:`solve_branches` (lengths in m, unit vectors of the theta
+    offsets)."""
 
     d1: float
     d6: float
@@ -98,7 +101,8 @@ class KernelConstants(NamedTuple):
 
 
 def unit_vector(angle: float) -> tuple[float, float]:
-    """``(cos, sin)`` of an angle, exactly (0, +-1) or (+-1, 0) at multiples of pi/2 (rotation = exact swap)."""
+    """``(cos, sin)`` of an angle, exactly (0, +-1) or (+-1, 0) at multiples of pi/2 (rotation =
+    exact swap)."""
     c, s = math.cos(angle), math.sin(angle)
     if abs(c) < 1e-15:
         return 0.0, math.copysign(1.0, s)
@@ -112,8 +116,23 @@ def kernel_constants(geometry: NominalGeometry) -> KernelConstants:
     """The constants :func:`solve_branches` needs for this geometry (computed once per geometry)."""
     o1, o2, o3, o4, o5, o6 = geometry.theta_offsets
     a2, d4 = geometry.a2, geometry.d4
-    return KernelConstants(geometry.d1, geometry.d6, a2, d4, a2 * a2 + d4 * d4, 0.5 / (a2 * d4),
-                           o1, unit_vector(o1), unit_vector(o2), unit_vector(o3), o4, o5, o6, abs(a2 - d4), a2 + d4)
+    return KernelConstants(
+        geometry.d1,
+        geometry.d6,
+        a2,
+        d4,
+        a2 * a2 + d4 * d4,
+        0.5 / (a2 * d4),
+        o1,
+        unit_vector(o1),
+        unit_vector(o2),
+        unit_vector(o3),
+        o4,
+        o5,
+        o6,
+        abs(a2 - d4),
+        a2 + d4,
+    )
 
 
 def reach_reason(distance: float, geometry: NominalGeometry | KernelConstants) -> str:
@@ -163,7 +182,10 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     elif cos_beta >= 1.0 - SINGULAR_TOLERANCE:
         if cos_beta > 1.0 + REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
-        cos_beta, elbow_note = min(cos_beta, 1.0), "elbow stretched"  # not snapped: q3 keeps its digits
+        cos_beta, elbow_note = (
+            min(cos_beta, 1.0),
+            "elbow stretched",
+        )  # not snapped: q3 keeps its digits
     elif cos_beta <= -1.0 + SINGULAR_TOLERANCE:
         if cos_beta < -1.0 - REACH_TOLERANCE:
             return None, reach_reason(sqrt(distance_squared), constants), None
@@ -177,10 +199,18 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
     for first, sign in ((0, 1.0), (4, -1.0)) if not elbow_note else ((0, 1.0),):
         cos3 = sign * sin_beta
         q_along = sign * along
-        # (P + iQ) e^{-i o2}: theta2 - o2 straight from atan2; e^{i (o2 - t3)} / |w|^2 turns it into phi = t2 - t3
-        elbows.append((first, lateral * c2o + q_along * s2o, q_along * c2o - lateral * s2o,
-                       (c2o * cos3 + s2o * sin3) * inverse_square, (s2o * cos3 - c2o * sin3) * inverse_square,
-                       atan2(sin3 * c3o - cos3 * s3o, cos3 * c3o + sin3 * s3o)))
+        # (P + iQ) e^{-i o2}: theta2 - o2 straight from atan2; e^{i (o2 - t3)} / |w|^2 turns it into
+        # phi = t2 - t3
+        elbows.append(
+            (
+                first,
+                lateral * c2o + q_along * s2o,
+                q_along * c2o - lateral * s2o,
+                (c2o * cos3 + s2o * sin3) * inverse_square,
+                (s2o * cos3 - c2o * sin3) * inverse_square,
+                atan2(sin3 * c3o - cos3 * s3o, cos3 * c3o + sin3 * s3o),
+            )
+        )
 
     # 3. shoulder, subproblem 2 (eq. 4.7): right puts the wrist centre on -x1
     shoulder_note = ""
@@ -241,7 +271,14 @@ def solve_branches(constants: KernelConstants, rows, previous: tuple[float, ...]
                 q4, q5, q6, q5_down = t4, t5, t6, -t5
             qs[k] = (q1, q2, q3, q4, q5, q6)
             # wrist down: (t4 + pi, -t5, t6 + pi), still in [-pi, pi]
-            qs[k + 2] = (q1, q2, q3, q4 - pi if q4 > 0.0 else q4 + pi, q5_down, q6 - pi if q6 > 0.0 else q6 + pi)
+            qs[k + 2] = (
+                q1,
+                q2,
+                q3,
+                q4 - pi if q4 > 0.0 else q4 + pi,
+                q5_down,
+                q6 - pi if q6 > 0.0 else q6 + pi,
+            )
     if not (elbow_note or shoulder_note or wrist_singular):
         return qs, None, None
     return _singular_branches(qs, elbow_note, shoulder_note, wrist_singular, seeding)
@@ -254,7 +291,11 @@ def _singular_branches(qs: list, elbow_note: str, shoulder_note: str, wrist_sing
     duplicates = [-1] * BRANCH_COUNT
     for k in range(BRANCH_COUNT):
         if qs[k] is not None:
-            wrist = "wrist (joints 4 and 6 coupled)" if (k if k % 4 < 2 else k - 2) in wrist_singular else ""
+            wrist = (
+                "wrist (joints 4 and 6 coupled)"
+                if (k if k % 4 < 2 else k - 2) in wrist_singular
+                else ""
+            )
             notes[k] = ", ".join(n for n in (elbow_note, shoulder_note, wrist) if n)
             if wrist and not seeding and k % 4 >= 2:  # the wrist-down twin of a wrist singularity
                 qs[k] = qs[k - 2]
@@ -268,8 +309,13 @@ def _singular_branches(qs: list, elbow_note: str, shoulder_note: str, wrist_sing
     return qs, notes, duplicates
 
 
-def solve_analytic(geometry: NominalGeometry, rotation: list[list[float]], position: list[float],
-                   previous: tuple[float, ...] | None = None, seeding: bool = False) -> AnalyticSolution:
+def solve_analytic(
+    geometry: NominalGeometry,
+    rotation: list[list[float]],
+    position: list[float],
+    previous: tuple[float, ...] | None = None,
+    seeding: bool = False,
+) -> AnalyticSolution:
     """All eight branches for the flange pose ``(rotation, position)`` in the base frame.
 
     ``previous`` (encoder angles) fixes theta1 and theta4 at the shoulder and

@@ -43,10 +43,11 @@ from .limits import LIMIT_TOLERANCE, MAX_ROUNDOFF_TOLERANCE
 
 def _turn(x: NDArray[np.float64], y: NDArray[np.float64], unit: tuple[float, float]
           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``e^{-i o} (x + i y)`` for ``unit = (cos o, sin o)``: the vector whose angle is ``atan2(y, x) - o``.
+    """``e^{-i o} (x + i y)`` for ``unit = (cos o, sin o)``: the vector whose angle is ``atan2(y, x)
+    - o``.
 
-    At multiples of pi/2 (exact unit vectors, :func:`~powerball_pin.ik.analytic.unit_vector`) a swap and
-    sign changes, no multiplications.
+    At multiples of pi/2 (exact unit vectors, :func:`~powerball_pin.ik.analytic.unit_vector`) a swap
+    and sign changes, no multiplications.
     """
     c, s = unit
     if s == 0.0:
@@ -63,7 +64,9 @@ def _angle(y: NDArray[np.float64], x: NDArray[np.float64], offset: float,
     return np.arctan2(y, x, out=out)
 
 
-def _flip(angle: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def _flip(
+    angle: NDArray[np.float64], out: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """``angle + pi`` wrapped to [-pi, pi] for an angle in [-pi, pi]."""
     return np.subtract(angle, np.copysign(np.pi, angle), out=out)
 
@@ -73,15 +76,20 @@ def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 CHUNK = 4096
-"""Poses per block. Measured on the 2-core x86_64 machine (kernel alone, ns/pose): 1024: 390, 2048: 330,
-4096: 285, 8192: 400, 32768: 540; below 4096 the fixed cost of the ~120 NumPy calls per block dominates,
-above it the (2, 2, m) intermediates (128 KiB at 4096) no longer stay in cache and come from fresh pages."""
+"""Poses per block. Measured on the 2-core x86_64 machine (kernel alone, ns/pose): 1024: 390, 2048:
+330, 4096: 285, 8192: 400, 32768: 540; below 4096 the fixed cost of the ~120 NumPy calls per block
+dominates, above it the (2, 2, m) intermediates (128 KiB at 4096) no longer stay in cache and come
+from fresh pages."""
 
 
-def analytic_batch(geometry: NominalGeometry, rotations: NDArray[np.float64], positions: NDArray[np.float64],
-                   previous: NDArray[np.float64] | None = None, seeding: bool = False,
-                   limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_] | None]:
+def analytic_batch(
+    geometry: NominalGeometry,
+    rotations: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    previous: NDArray[np.float64] | None = None,
+    seeding: bool = False,
+    limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_] | None]:
     """Branches for flange poses in the base frame: rotations (N, 3, 3), positions (N, 3).
 
     Returns ``q`` (N, 8, 6) with every angle in [-pi, pi], ``valid`` (N, 8),
@@ -96,15 +104,26 @@ def analytic_batch(geometry: NominalGeometry, rotations: NDArray[np.float64], po
     rotations = np.asarray(rotations, dtype=float)
     positions = np.asarray(positions, dtype=float)
     poses = np.concatenate([rotations, positions[:, :, None]], axis=2)  # (N, 3, 4): [R | p]
-    q, valid, singular, within, _ = analytic_poses(kernel_constants(geometry), poses, previous, seeding, limits)
+    q, valid, singular, within, _ = analytic_poses(
+        kernel_constants(geometry), poses, previous, seeding, limits
+    )
     return q, valid, singular, within
 
 
-def analytic_poses(constants: KernelConstants, poses: NDArray[np.float64], previous: NDArray[np.float64] | None,
-                   seeding: bool, limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
-                   check: Callable[[NDArray[np.float64], int], None] | None = None,
-                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_] | None,
-                              NDArray[np.intp]]:
+def analytic_poses(
+    constants: KernelConstants,
+    poses: NDArray[np.float64],
+    previous: NDArray[np.float64] | None,
+    seeding: bool,
+    limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    check: Callable[[NDArray[np.float64], int], None] | None = None,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.bool_],
+    NDArray[np.bool_],
+    NDArray[np.bool_] | None,
+    NDArray[np.intp],
+]:
     """:func:`analytic_batch` on poses (N, 3, 4) or (N, 4, 4) ``[R | p]`` row-major, blocked.
 
     ``check(block, start)``, if given, validates each (16, m) block of entries
@@ -136,7 +155,13 @@ def analytic_poses(constants: KernelConstants, poses: NDArray[np.float64], previ
         if check is not None:
             check(block, start)
         reachable, singular8, within8, near8 = _analytic_block(
-            constants, block, None if previous is None else previous[start:stop], seeding, checks, out)
+            constants,
+            block,
+            None if previous is None else previous[start:stop],
+            seeding,
+            checks,
+            out,
+        )
         np.copyto(q[start:stop].reshape(m, 48), out.reshape(48, m).T)
         np.copyto(singular[start:stop], singular8.T)
         if within is not None:
@@ -159,17 +184,24 @@ def analytic_poses(constants: KernelConstants, poses: NDArray[np.float64], previ
     return q, valid, singular, within, recheck
 
 
-def _limit_checks(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> list[tuple[float, float] | None]:
+def _limit_checks(
+    lower: NDArray[np.float64], upper: NDArray[np.float64]
+) -> list[tuple[float, float] | None]:
     """Per joint (middle, half width) of the limits, None for a joint free over the circle."""
     checks: list[tuple[float, float] | None] = []
-    for low, high in zip(np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True):
+    for low, high in zip(
+        np.asarray(lower, float).tolist(), np.asarray(upper, float).tolist(), strict=True
+    ):
         free = low <= -np.pi and high >= np.pi
         checks.append(None if free else (0.5 * (low + high), 0.5 * (high - low)))
     return checks
 
 
-def _excess(angle: NDArray[np.float64], check: tuple[float, float] | None) -> NDArray[np.float64] | None:
-    """``max(lower - angle, angle - upper)`` = ``|angle - middle| - half width`` (<= 0 inside), None if free."""
+def _excess(
+    angle: NDArray[np.float64], check: tuple[float, float] | None
+) -> NDArray[np.float64] | None:
+    """``max(lower - angle, angle - upper)`` = ``|angle - middle| - half width`` (<= 0 inside), None
+    if free."""
     if check is None:
         return None
     middle, half = check
@@ -178,27 +210,45 @@ def _excess(angle: NDArray[np.float64], check: tuple[float, float] | None) -> ND
     return excess
 
 
-def _largest(a: NDArray[np.float64] | None, b: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+def _largest(
+    a: NDArray[np.float64] | None, b: NDArray[np.float64] | None
+) -> NDArray[np.float64] | None:
     if a is None:
         return b
     return a if b is None else np.maximum(a, b)
 
 
-def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDArray[np.float64] | None,
-                    seeding: bool, checks: list[tuple[float, float] | None] | None, out: NDArray[np.float64],
-                    ) -> tuple[NDArray[np.bool_] | None, NDArray[np.bool_], NDArray[np.bool_] | None,
-                               NDArray[np.bool_] | None]:
-    """One block: ``rows`` (12 or 16, m) pose entries row-major, each row contiguous; fills ``out`` (8, 6, m).
+def _analytic_block(
+    c: KernelConstants,
+    rows: NDArray[np.float64],
+    previous: NDArray[np.float64] | None,
+    seeding: bool,
+    checks: list[tuple[float, float] | None] | None,
+    out: NDArray[np.float64],
+) -> tuple[
+    NDArray[np.bool_] | None, NDArray[np.bool_], NDArray[np.bool_] | None, NDArray[np.bool_] | None
+]:
+    """One block: ``rows`` (12 or 16, m) pose entries row-major, each row contiguous; fills ``out``
+    (8, 6, m).
 
     The four shoulder/elbow combinations are computed together as (elbow, shoulder, m) arrays
     (broadcasting (2, 1, m) elbow and (2, m) shoulder factors), so each step is one NumPy call.
     Returns ``reachable`` (m,) (None when seeding: all), ``singular`` (8, m), and with ``checks``
     ``within`` (8, m) and ``near`` (8, m) (just outside, to recheck; None if there is none).
     """
-    d1, d6, a2, d4, lengths_squared, half_inverse = c.d1, c.d6, c.a2, c.d4, c.lengths_squared, c.half_inverse
+    d1, d6, a2, d4, lengths_squared, half_inverse = (
+        c.d1,
+        c.d6,
+        c.a2,
+        c.d4,
+        c.lengths_squared,
+        c.half_inverse,
+    )
     unit1, unit2, unit3, o4, o5, o6 = c.unit1, c.unit2, c.unit3, c.o4, c.o5, c.o6
     m = rows.shape[1]
-    grid = out.reshape(2, 2, 2, 6, m)  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
+    grid = out.reshape(
+        2, 2, 2, 6, m
+    )  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
     r00, r02, px, r10, r12, py, r20, r22, pz = (rows[i] for i in (0, 2, 3, 4, 6, 7, 8, 10, 11))
     wx = d6 * r02
     np.subtract(px, wx, out=wx)
@@ -252,7 +302,8 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
     q1 = np.arctan2(y, x)
     grid[:, :, 0, 0] = q1
     grid[:, :, 1, 0] = _flip(q1)
-    # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's), as (shoulder, m): the left shoulder (t1 + pi) negates them
+    # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's), as (shoulder, m): the left shoulder (t1 + pi)
+    # negates them
     n00, n02, m10, m12, signed_u = (np.empty((2, m)) for _ in range(5))
     np.multiply(c1, r00, out=n00[0])
     n00[0] += s1 * r10
@@ -270,7 +321,8 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
     # theta3 per elbow; theta2 and phi = t2 - t3 for the four combinations (elbow, shoulder, m)
     x, y = _turn(cos3, np.negative(cos_beta), unit3)
     grid[:, :, :, 2] = np.arctan2(y, x)[:, None]
-    # (P + iQ) e^{-i o2} with Q = d4 cos t3: theta2 - o2 straight from arctan2; e^{i (o2 - t3)} / |w|^2 gives phi
+    # (P + iQ) e^{-i o2} with Q = d4 cos t3: theta2 - o2 straight from arctan2; e^{i (o2 - t3)} /
+    # |w|^2 gives phi
     p2, q2 = _turn(lateral, d4 * cos3, unit2)
     e_cos, e_sin = _turn(cos3, cos_beta, (unit2[0], -unit2[1]))
     e_cos = e_cos * inverse_square
@@ -319,9 +371,15 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
         c4, s4 = np.cos(t4), np.sin(t4)
         q4[elbow, shoulder, pose] = _angle(s4, c4, o4)
         a, b = m00[elbow, shoulder, pose], m10[shoulder, pose]
-        q6[elbow, shoulder, pose] = _angle(c4 * b - s4 * a, m22[elbow, shoulder, pose] * (c4 * a + s4 * b)
-                                           + sin5[elbow, shoulder, pose] * m20[elbow, shoulder, pose], o6)
-        np.logical_or(any_singular(elbow_singular, shoulder_singular), wrist_singular, out=flags[:, 0])
+        q6[elbow, shoulder, pose] = _angle(
+            c4 * b - s4 * a,
+            m22[elbow, shoulder, pose] * (c4 * a + s4 * b)
+            + sin5[elbow, shoulder, pose] * m20[elbow, shoulder, pose],
+            o6,
+        )
+        np.logical_or(
+            any_singular(elbow_singular, shoulder_singular), wrist_singular, out=flags[:, 0]
+        )
     else:
         flags[:, 0] = any_singular(elbow_singular, shoulder_singular)
     flags[:, 1] = flags[:, 0]
@@ -337,7 +395,9 @@ def _analytic_block(c: KernelConstants, rows: NDArray[np.float64], previous: NDA
     if checks is None:
         return reachable, singular, None, None
     # largest excess over the limits per branch, from the distinct values of each joint
-    excess = _largest(_excess(grid[:, 0, :, 1], checks[1]), _excess(grid[0, 0, :, 0], checks[0]))  # (2, 2, m)
+    excess = _largest(
+        _excess(grid[:, 0, :, 1], checks[1]), _excess(grid[0, 0, :, 0], checks[0])
+    )  # (2, 2, m)
     excess3 = _excess(grid[:, 0, 0, 2], checks[2])
     excess = _largest(excess, None if excess3 is None else excess3[:, None])
     excess = None if excess is None else excess[:, None]  # (elbow, 1, shoulder, m)

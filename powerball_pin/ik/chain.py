@@ -38,7 +38,8 @@ from ..model.robot_model import RobotModel
 from .subproblems import cross
 
 CLASS_TOLERANCE = 1e-9
-"""Axes count as parallel or meeting when they are within this (rad, m) of it: the closed form is exact."""
+"""Axes count as parallel or meeting when they are within this (rad, m) of it: the closed form is
+exact."""
 
 CLASSES = ("opw", "three_parallel", "general")
 
@@ -51,14 +52,16 @@ CLASS_DESCRIPTIONS = {
 
 @dataclass(frozen=True)
 class Chain:
-    """Axes ``h`` (6, 3), offsets ``p`` (7, 3) (rows p_01 .. p_6T) and ``rotation_tool`` R_6T (3, 3), metres."""
+    """Axes ``h`` (6, 3), offsets ``p`` (7, 3) (rows p_01 .. p_6T) and ``rotation_tool`` R_6T (3,
+    3), metres."""
 
     h: NDArray[np.float64]
     p: NDArray[np.float64]
     rotation_tool: NDArray[np.float64]
 
     def forward(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Flange poses (N, 4, 4) in the base frame for configurations (N, 6) (the check of the POE form)."""
+        """Flange poses (N, 4, 4) in the base frame for configurations (N, 6) (the check of the POE
+        form)."""
         q = np.atleast_2d(q)
         n = q.shape[0]
         rotation = np.broadcast_to(np.eye(3), (n, 3, 3))
@@ -81,7 +84,8 @@ def rotations(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray[
 
 
 def _closest_points(c1, h1, c2, h2) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-    """Closest points of two lines (point, unit direction) and their distance (parallel lines: c1 and its foot)."""
+    """Closest points of two lines (point, unit direction) and their distance (parallel lines: c1
+    and its foot)."""
     w = c1 - c2
     b = float(h1 @ h2)
     denominator = 1.0 - b * b
@@ -104,8 +108,9 @@ def _angle_between(h1, h2) -> float:
 class Classification:
     """Geometry class of a chain and how far (m or rad) it is from being exactly of that class.
 
-    ``deviation`` is 0 up to round-off for a model of the class; ``deviations`` names each condition's
-    figure (e.g. ``{"axes 2-3 parallel": 0.0, "wrist axes 4-5 meet": 2e-3}``) for the nearest class.
+    ``deviation`` is 0 up to round-off for a model of the class; ``deviations`` names each
+    condition's figure (e.g. ``{"axes 2-3 parallel": 0.0, "wrist axes 4-5 meet": 2e-3}``) for the
+    nearest class.
     """
 
     geometry_class: str
@@ -124,8 +129,11 @@ class Classification:
         return f"nearest {text}, {self.deviation:.2e} off ({worst})"
 
 
-def axes_at_zero(model: RobotModel) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Joint axis directions (6, 3), points on them (6, 3) and the flange pose (4, 4) at q = 0, base frame."""
+def axes_at_zero(
+    model: RobotModel,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Joint axis directions (6, 3), points on them (6, 3) and the flange pose (4, 4) at q = 0, base
+    frame."""
     from ..model.dh_kinematics import joint_frame_transforms
 
     frames = joint_frame_transforms(model.with_base(np.eye(4)), np.zeros((1, model.dof)))[0]
@@ -133,7 +141,8 @@ def axes_at_zero(model: RobotModel) -> tuple[NDArray[np.float64], NDArray[np.flo
 
 
 def opw_deviations(h, c) -> dict[str, float]:
-    """Figures (m, rad) of the OPW conditions: wrist axes meeting in one point, axes 2 and 3 parallel."""
+    """Figures (m, rad) of the OPW conditions: wrist axes meeting in one point, axes 2 and 3
+    parallel."""
     _, _, d45 = _closest_points(c[3], h[3], c[4], h[4])
     _, _, d56 = _closest_points(c[4], h[4], c[5], h[5])
     w45, _, _ = _closest_points(c[3], h[3], c[4], h[4])
@@ -146,8 +155,11 @@ def opw_deviations(h, c) -> dict[str, float]:
 def three_parallel_deviations(h, c) -> dict[str, float]:
     """Figures (m, rad) of the UR-family conditions: axes 2, 3, 4 parallel, axes 5 and 6 meeting."""
     _, _, d56 = _closest_points(c[4], h[4], c[5], h[5])
-    return {"axes 2-3 parallel": _angle_between(h[1], h[2]), "axes 3-4 parallel": _angle_between(h[2], h[3]),
-            "axes 5-6 meet": d56}
+    return {
+        "axes 2-3 parallel": _angle_between(h[1], h[2]),
+        "axes 3-4 parallel": _angle_between(h[2], h[3]),
+        "axes 5-6 meet": d56,
+    }
 
 
 def classify(model: RobotModel) -> Classification:
@@ -157,7 +169,10 @@ def classify(model: RobotModel) -> Classification:
     h, c, _ = axes_at_zero(model)
     candidates = []
     if _angle_between(h[0], h[1]) > 1e-3:  # axis 1 must cross axis 2's direction
-        for name, figures in (("opw", opw_deviations(h, c)), ("three_parallel", three_parallel_deviations(h, c))):
+        for name, figures in (
+            ("opw", opw_deviations(h, c)),
+            ("three_parallel", three_parallel_deviations(h, c)),
+        ):
             candidates.append(Classification(name, max(figures.values()), figures))
     exact = [x for x in candidates if x.exact]
     if exact:
@@ -190,16 +205,21 @@ def chain_of(model: RobotModel, geometry_class: str = "general") -> Chain:
 
 def _snap_parallel(alpha: float) -> float:
     """The twist 0 or pi nearest ``alpha`` (consecutive axes parallel)."""
-    return 0.0 if abs(np.remainder(alpha + np.pi / 2, 2 * np.pi) - np.pi / 2) <= np.pi / 2 else float(np.pi)
+    return (
+        0.0
+        if abs(np.remainder(alpha + np.pi / 2, 2 * np.pi) - np.pi / 2) <= np.pi / 2
+        else float(np.pi)
+    )
 
 
 def nearest_ideal_model(model: RobotModel, geometry_class: str) -> RobotModel:
     """The model with the DH values that break ``geometry_class`` set to the class's ideal values.
 
-    OPW: twist alpha2 to 0 or pi (axes 2, 3 parallel), a4 = a5 = d5 = 0 (axes 4, 5, 6 meet in one point).
-    UR family: alpha2 and alpha3 to 0 or pi (axes 2, 3, 4 parallel), a5 = 0 (axes 5 and 6 meet). Any other
-    DH parameter beyond the four (e.g. a Hayati ``beta``) is set to 0. Used to seed the refinement of a
-    calibrated model; the caller checks that the result classifies exactly.
+    OPW: twist alpha2 to 0 or pi (axes 2, 3 parallel), a4 = a5 = d5 = 0 (axes 4, 5, 6 meet in one
+        point).
+    UR family: alpha2 and alpha3 to 0 or pi (axes 2, 3, 4 parallel), a5 = 0 (axes 5 and 6 meet). Any
+        other DH parameter beyond the four (e.g. a Hayati ``beta``) is set to 0. Used to seed the
+        refinement of a calibrated model; the caller checks that the result classifies exactly.
     """
     from dataclasses import fields, replace
 

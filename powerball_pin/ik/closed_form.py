@@ -1,4 +1,5 @@
-"""Closed-form IK of the two closed-form geometry classes, all eight branches, vectorised over N poses.
+"""Closed-form IK of the two closed-form geometry classes, all eight branches, vectorised over N
+poses.
 
 Written on the product-of-exponentials chain of :mod:`powerball_pin.ik.chain`
 with the subproblems of :mod:`powerball_pin.ik.subproblems` (the method of
@@ -33,9 +34,9 @@ branches ordered as :data:`~powerball_pin.ik.topology.TOPOLOGIES`. A double
 root (the two roots meet: stretched or folded elbow, wrist centre on a
 shoulder boundary, aligned wrist axes) marks the branches singular and the
 ``-`` branch a duplicate of the ``+`` one; an angle the pose does not fix
-(wrist centre on axis 1, axes 4 and 6 aligned) is taken from ``previous``, else 0. ``seeding`` (refinement
-of a calibrated model) keeps every root at least SEED_ELBOW_MARGIN from a double root and the angles of
-branches without a root.
+(wrist centre on axis 1, axes 4 and 6 aligned) is taken from ``previous``, else 0. ``seeding``
+(refinement of a calibrated model) keeps every root at least SEED_ELBOW_MARGIN from a double root
+and the angles of branches without a root.
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ class ClosedFormBranches(NamedTuple):
 
     ``q`` (N, 8, 6) in [-pi, pi] (0 where not valid); ``valid`` (N, 8); ``singular`` (N, 8);
     ``duplicate_of`` (N, 8): -1, or the branch index this branch coincides with (a double root);
-    ``failed`` (N, 8): "" or the joint whose subproblem has no root on this branch (``"q1"``, ``"q3"``, ``"q5"``).
+    ``failed`` (N, 8): "" or the joint whose subproblem has no root on this branch (``"q1"``,
+        ``"q3"``, ``"q5"``).
     """
 
     q: NDArray[np.float64]
@@ -67,7 +69,8 @@ class ClosedFormBranches(NamedTuple):
 
 
 def _permutation(order: tuple[str, str, str]) -> NDArray[np.intp]:
-    """For each TOPOLOGIES index, the flat branch index when the stages run in ``order`` (root 0 = '+')."""
+    """For each TOPOLOGIES index, the flat branch index when the stages run in ``order`` (root 0 =
+    '+')."""
     index = []
     for code in TOPOLOGIES:
         bits = dict(zip("wes", code, strict=True))
@@ -86,8 +89,13 @@ def _two(plus: NDArray[np.float64], minus: NDArray[np.float64]) -> NDArray[np.fl
     return np.stack([plus, minus], axis=1).reshape(-1)
 
 
-def _free_angle(angle: NDArray[np.float64], free: NDArray[np.bool_], previous: NDArray[np.float64] | None,
-                poses: NDArray[np.intp], joint: int) -> NDArray[np.float64]:
+def _free_angle(
+    angle: NDArray[np.float64],
+    free: NDArray[np.bool_],
+    previous: NDArray[np.float64] | None,
+    poses: NDArray[np.intp],
+    joint: int,
+) -> NDArray[np.float64]:
     if free.any():
         angle = angle.copy()
         angle[free] = 0.0 if previous is None else previous[poses[free], joint]
@@ -97,11 +105,18 @@ def _free_angle(angle: NDArray[np.float64], free: NDArray[np.bool_], previous: N
 _STAGE_JOINTS = {"s": "q1", "e": "q3", "w": "q5"}
 
 
-def _finish(q_stages: list[NDArray[np.float64]], n: int, order: tuple[str, str, str], valid_stages, double_stages,
-            seeding: bool) -> ClosedFormBranches:
+def _finish(
+    q_stages: list[NDArray[np.float64]],
+    n: int,
+    order: tuple[str, str, str],
+    valid_stages,
+    double_stages,
+    seeding: bool,
+) -> ClosedFormBranches:
     """Assemble (N, 8, 6) in TOPOLOGIES order from flat (8N,) joint angles and per-stage flags.
 
-    ``seeding``: keep the angles of branches without an exact root (arccos clamped), as refinement seeds.
+    ``seeding``: keep the angles of branches without an exact root (arccos clamped), as refinement
+        seeds.
     """
     q = np.remainder(np.stack(q_stages, axis=1) + np.pi, 2.0 * np.pi) - np.pi
     q = q.reshape(n, 8, 6)
@@ -118,7 +133,9 @@ def _finish(q_stages: list[NDArray[np.float64]], n: int, order: tuple[str, str, 
         singular |= flag
         bit = 4 >> level
         # the '-' root of a double stage is the '+' one (looked up on the canonical branch above it)
-        canonical = np.where(np.take_along_axis(flag, canonical, axis=1), canonical & ~bit, canonical)
+        canonical = np.where(
+            np.take_along_axis(flag, canonical, axis=1), canonical & ~bit, canonical
+        )
     permutation = _permutation(order)
     inverse = np.argsort(permutation)
     q = q[:, permutation]
@@ -133,14 +150,17 @@ def _finish(q_stages: list[NDArray[np.float64]], n: int, order: tuple[str, str, 
 
 def solve_opw(chain: Chain, poses: NDArray[np.float64], previous: NDArray[np.float64] | None = None,
               seeding: bool = False) -> ClosedFormBranches:
-    """Eight branches of the OPW family for flange poses (N, 4, 4) in the base frame (see the module)."""
+    """Eight branches of the OPW family for flange poses (N, 4, 4) in the base frame (see the
+    module)."""
     h, p = chain.h, chain.p
     n = poses.shape[0]
     margin = SEED_ELBOW_MARGIN if seeding else 0.0
     r06 = poses[:, :3, :3] @ chain.rotation_tool.T
     x = poses[:, :3, 3] - r06 @ p[6] - p[0]
     pose1 = np.arange(n)
-    plus, minus, ok1, double1, free1 = subproblem4(x, h[1], h[0], np.full(n, float(h[1] @ (p[1] + p[2] + p[3]))), margin)
+    plus, minus, ok1, double1, free1 = subproblem4(
+        x, h[1], h[0], np.full(n, float(h[1] @ (p[1] + p[2] + p[3]))), margin
+    )
     q1 = _free_angle(_two(plus, minus), np.repeat(free1, 2), previous, np.repeat(pose1, 2), 0)
     pose2 = np.repeat(pose1, 2)
     y = rotate(h[0], -q1, x[pose2]) - p[1]
@@ -162,12 +182,24 @@ def solve_opw(chain: Chain, poses: NDArray[np.float64], previous: NDArray[np.flo
     v = perpendicular(h[5])
     q6, _ = subproblem1(v, rest @ v, h[5])
     stages = [q1[branch8], q2[branch8], q3[branch8], q4, q5, q6]
-    return _finish(stages, n, _OPW_ORDER, (ok1, ok3, ok5), (double1 | free1, double3, double5 | free4[::2]), seeding)
+    return _finish(
+        stages,
+        n,
+        _OPW_ORDER,
+        (ok1, ok3, ok5),
+        (double1 | free1, double3, double5 | free4[::2]),
+        seeding,
+    )
 
 
-def solve_three_parallel(chain: Chain, poses: NDArray[np.float64], previous: NDArray[np.float64] | None = None,
-                         seeding: bool = False) -> ClosedFormBranches:
-    """Eight branches of the UR family for flange poses (N, 4, 4) in the base frame (see the module)."""
+def solve_three_parallel(
+    chain: Chain,
+    poses: NDArray[np.float64],
+    previous: NDArray[np.float64] | None = None,
+    seeding: bool = False,
+) -> ClosedFormBranches:
+    """Eight branches of the UR family for flange poses (N, 4, 4) in the base frame (see the
+    module)."""
     h, p = chain.h, chain.p
     n = poses.shape[0]
     margin = SEED_ELBOW_MARGIN if seeding else 0.0
@@ -186,7 +218,9 @@ def solve_three_parallel(chain: Chain, poses: NDArray[np.float64], previous: NDA
     branch4 = np.repeat(np.arange(2 * n), 2)
     pose4 = pose2[branch4]
     q1_4 = q1[branch4]
-    theta, free6 = subproblem1(rotate(h[4], -q5, h[1]), np.einsum("nji,nj->ni", r06[pose4], r1[branch4] @ h[1]), h[5])
+    theta, free6 = subproblem1(
+        rotate(h[4], -q5, h[1]), np.einsum("nji,nj->ni", r06[pose4], r1[branch4] @ h[1]), h[5]
+    )
     q6 = _free_angle(-theta, free6, previous, pose4, 5)
     r24 = r1t_r06[branch4] @ np.swapaxes(rotations(h[4], q5) @ rotations(h[5], q6), 1, 2)
     v = perpendicular(h[1])
@@ -198,7 +232,14 @@ def solve_three_parallel(chain: Chain, poses: NDArray[np.float64], previous: NDA
     q2, _ = subproblem1(p[2] + rotate(h[2], q3, p[3]), y[branch8], h[1])
     q4 = s4 * (phi[branch8] - q2 - s3 * q3)
     stages = [q1_4[branch8], q2, q3, q4, q5[branch8], q6[branch8]]
-    return _finish(stages, n, _UR_ORDER, (ok1, ok5, ok3), (double1 | free1, double5 | free6[::2], double3), seeding)
+    return _finish(
+        stages,
+        n,
+        _UR_ORDER,
+        (ok1, ok5, ok3),
+        (double1 | free1, double5 | free6[::2], double3),
+        seeding,
+    )
 
 
 SOLVERS = {"opw": solve_opw, "three_parallel": solve_three_parallel}
@@ -208,7 +249,10 @@ FAILURE_REASONS = {
     ("opw", "q1"): "the wrist centre is too close to axis 1 for the shoulder offset",
     ("opw", "q3"): "the wrist centre is out of the elbow's reach on this shoulder branch",
     ("opw", "q5"): "the wrist cannot turn the flange axis onto the target",
-    ("three_parallel", "q1"): "the flange-offset point is too close to axis 1 for the shoulder offset",
+    (
+        "three_parallel",
+        "q1",
+    ): "the flange-offset point is too close to axis 1 for the shoulder offset",
     ("three_parallel", "q5"): "the flange axis cannot be reached with this shoulder branch",
     ("three_parallel", "q3"): "the wrist is out of the elbow's reach on this branch",
 }

@@ -38,17 +38,24 @@ POSE_TOLERANCE = 1e-12
 """Newton polish of a rigid IK solution: position (m) and rotation (rad) error below this."""
 
 
-def compensate_deflection(model: RobotModel, q_effective: ArrayLike, tolerance: float = JOINT_TOLERANCE,
-                          max_iterations: int = MAX_ITERATIONS) -> NDArray[np.float64]:
+def compensate_deflection(
+    model: RobotModel,
+    q_effective: ArrayLike,
+    tolerance: float = JOINT_TOLERANCE,
+    max_iterations: int = MAX_ITERATIONS,
+) -> NDArray[np.float64]:
     """Commanded angles whose deflected configuration is ``q_effective``: (6,) or (N, 6), rad.
 
     ``q_effective`` is where the arm must stand (e.g. a rigid IK solution of the target).
-    A model without compliance returns a copy. Raises ``IKError`` (a ValueError) when the iteration does
-    not converge (compliance too large for the load).
+    A model without compliance returns a copy. Raises ``IKError`` (a ValueError) when the iteration
+    does not converge (compliance too large for the load).
     """
     q_effective = np.asarray(q_effective, dtype=float)
     if q_effective.shape[-1:] != (model.dof,) or q_effective.ndim > 2:
-        raise IKError(f"configurations must have shape (N, {model.dof}) or ({model.dof},), got {q_effective.shape}")
+        raise IKError(
+            f"configurations must have shape (N, {model.dof}) or ({model.dof},), got "
+            f"{q_effective.shape}"
+        )
     if not np.all(np.isfinite(q_effective)):
         raise IKError("configurations contain NaN or infinite joint angles")
     compliance = model.compliances()
@@ -57,13 +64,16 @@ def compensate_deflection(model: RobotModel, q_effective: ArrayLike, tolerance: 
     q_commanded = q_effective + compliance * gravity_torques(model, q_effective)
     residual = np.inf
     for _ in range(max_iterations):
-        residual_vector = q_commanded - compliance * gravity_torques(model, q_commanded) - q_effective
+        residual_vector = (
+            q_commanded - compliance * gravity_torques(model, q_commanded) - q_effective
+        )
         residual = float(np.max(np.abs(residual_vector)))
         if residual < tolerance:
             return q_commanded
         q_commanded = q_commanded - residual_vector
     raise IKError(
-        f"deflection compensation did not converge in {max_iterations} iterations (residual {residual:.1e} rad): "
+        f"deflection compensation did not converge in {max_iterations} iterations (residual "
+        f"{residual:.1e} rad): "
         "the joint compliances are too large for the gravity load"
     )
 
@@ -91,14 +101,25 @@ def _polish(kinematics: Kinematics, q: NDArray[np.float64], frame: str, target: 
         rotation_error = float(np.linalg.norm(error[3:]))
         if position_error < POSE_TOLERANCE and rotation_error < POSE_TOLERANCE:
             break
-        q = q + np.linalg.lstsq(kinematics.frame_jacobian(q, frame, reference="local"), error, rcond=None)[0]
+        q = (
+            q
+            + np.linalg.lstsq(
+                kinematics.frame_jacobian(q, frame, reference="local"), error, rcond=None
+            )[0]
+        )
     return q, position_error, rotation_error
 
 
-def solve_ik_compensated(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
-                         previous: ArrayLike | None = None, respect_limits: bool = True,
-                         kinematics: Kinematics | None = None) -> list[CompensatedSolution]:
-    """IK under load: every branch's commanded angles whose DEFLECTED pose of ``frame`` is the target.
+def solve_ik_compensated(
+    model: RobotModel,
+    transform_frame_to_world: ArrayLike,
+    frame: str = FLANGE_FRAME,
+    previous: ArrayLike | None = None,
+    respect_limits: bool = True,
+    kinematics: Kinematics | None = None,
+) -> list[CompensatedSolution]:
+    """IK under load: every branch's commanded angles whose DEFLECTED pose of ``frame`` is the
+    target.
 
     Sorted as :func:`powerball_pin.ik.solve_ik` sorts them (nearest ``previous`` first); with
     ``respect_limits`` only branches whose commanded angles are inside the limits are kept.
@@ -109,7 +130,9 @@ def solve_ik_compensated(model: RobotModel, transform_frame_to_world: ArrayLike,
     target_se3 = pin.SE3(target)
     solutions = []
     for solution in result.all_solutions:
-        q_effective, _, _ = _polish(kinematics, np.array(solution.q, dtype=float), frame, target_se3)
+        q_effective, _, _ = _polish(
+            kinematics, np.array(solution.q, dtype=float), frame, target_se3
+        )
         q_commanded = compensate_deflection(model, q_effective)
         reached = pin.SE3(kinematics.transform_frame_to_world(q_commanded, frame, deflected=True))
         inside = bool(model.within_limits(q_commanded))

@@ -23,7 +23,14 @@ import numpy as np
 from ..errors import IKError
 from ..model.robot_model import RobotModel
 
-NOMINAL_ALPHA: tuple[float, ...] = (-math.pi / 2, math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
+NOMINAL_ALPHA: tuple[float, ...] = (
+    -math.pi / 2,
+    math.pi,
+    -math.pi / 2,
+    math.pi / 2,
+    -math.pi / 2,
+    0.0,
+)
 """Twist angles of the nominal-type family (Table 4.1)."""
 
 GEOMETRY_TOLERANCE = 1e-12
@@ -67,8 +74,11 @@ def geometry_deviation(model: RobotModel) -> float:
     return deviation
 
 
-def nominal_geometry(model: RobotModel, tolerance: float = GEOMETRY_TOLERANCE) -> NominalGeometry | None:
-    """The model's geometry if it is exactly of the nominal type (within ``tolerance``), else None."""
+def nominal_geometry(
+    model: RobotModel, tolerance: float = GEOMETRY_TOLERANCE
+) -> NominalGeometry | None:
+    """The model's geometry if it is exactly of the nominal type (within ``tolerance``), else None.
+    """
     if geometry_deviation(model) > tolerance:
         return None
     table = model.dh_table()
@@ -81,7 +91,8 @@ def nominal_geometry(model: RobotModel, tolerance: float = GEOMETRY_TOLERANCE) -
 
 
 def nearest_nominal_geometry(model: RobotModel) -> NominalGeometry:
-    """Nominal-type geometry closest to a calibrated or non-spherical model, used to seed refinement.
+    """Nominal-type geometry closest to a calibrated or non-spherical model, used to seed
+    refinement.
 
     Keeps the theta offsets, d1, a2 and d6; folds an elbow offset a3 into the
     forearm, ``d4' = hypot(d4, a3)`` and ``o3' = o3 - atan2(a3, d4)``, so the

@@ -19,9 +19,10 @@ LIMIT_TOLERANCE = 1e-10
 """Angles this far (rad) beyond a limit still count as inside (round-off of FK -> IK)."""
 
 POSE_ROUNDOFF = 2e-15
-"""Round-off (m, rad) of a pose computed by FK; near a singularity the IK angles are only determined to
-about POSE_ROUNDOFF / sigma_min(J) (measured: 1.0e-10 rad at theta5 = 2.4e-6, 2.6e-10 rad with the wrist
-centre 0.8 um from axis 1), so a configuration exactly at a limit may come back just outside it."""
+"""Round-off (m, rad) of a pose computed by FK; near a singularity the IK angles are only determined
+to about POSE_ROUNDOFF / sigma_min(J) (measured: 1.0e-10 rad at theta5 = 2.4e-6, 2.6e-10 rad with
+the wrist centre 0.8 um from axis 1), so a configuration exactly at a limit may come back just
+outside it."""
 
 
 MAX_ROUNDOFF_TOLERANCE = 1e-5
@@ -29,8 +30,8 @@ MAX_ROUNDOFF_TOLERANCE = 1e-5
 
 
 def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per configuration (M, 6) the limit tolerance LIMIT_TOLERANCE + POSE_ROUNDOFF / sigma_min(J) (rad,
-    capped at 1e-5), with J the 6x6 geometric Jacobian [z x (p - o); z] from the DH frames."""
+    """Per configuration (M, 6) the limit tolerance LIMIT_TOLERANCE + POSE_ROUNDOFF / sigma_min(J)
+    (rad, capped at 1e-5), with J the 6x6 geometric Jacobian [z x (p - o); z] from the DH frames."""
     from ..model.dh_kinematics import joint_frame_transforms
     from .subproblems import cross
 
@@ -40,11 +41,14 @@ def roundoff_tolerance(model, q: NDArray[np.float64]) -> NDArray[np.float64]:
     tip = frames[:, -1:, :3, 3]
     jacobian = np.concatenate([cross(axes, tip - origins), axes], axis=2).transpose(0, 2, 1)
     sigma_min = np.linalg.svd(jacobian, compute_uv=False)[:, -1]
-    return LIMIT_TOLERANCE + np.minimum(POSE_ROUNDOFF / np.maximum(sigma_min, 1e-12), MAX_ROUNDOFF_TOLERANCE)
+    return LIMIT_TOLERANCE + np.minimum(
+        POSE_ROUNDOFF / np.maximum(sigma_min, 1e-12), MAX_ROUNDOFF_TOLERANCE
+    )
 
 
 def within_limits_with_roundoff(model, q: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Limit check of (M, 6) configurations with the conditioning-aware :func:`roundoff_tolerance`."""
+    """Limit check of (M, 6) configurations with the conditioning-aware :func:`roundoff_tolerance`.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     lower, upper = model.joint_limits()
     tolerance = roundoff_tolerance(model, q)[:, None]
@@ -53,7 +57,8 @@ def within_limits_with_roundoff(model, q: NDArray[np.float64]) -> NDArray[np.boo
 
 def wrap_angle(q: float, lower: float, upper: float, reference: float = 0.0,
                tolerance: float = LIMIT_TOLERANCE) -> float:
-    """The 2 pi-equivalent of ``q`` nearest ``reference``, moved inside [lower, upper] if possible."""
+    """The 2 pi-equivalent of ``q`` nearest ``reference``, moved inside [lower, upper] if possible.
+    """
     q = q + TWO_PI * round((reference - q) / TWO_PI)
     if q < lower - tolerance:
         shifted = q + TWO_PI * math.ceil((lower - tolerance - q) / TWO_PI)

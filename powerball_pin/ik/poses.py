@@ -26,16 +26,33 @@ def check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[flo
     tolerance, det > 0, finite translation) is accepted with one chain of comparisons; anything
     else takes the detailed checks below, which raise with the reason (NaN fails every comparison).
     """
-    if type(transform) is np.ndarray and transform.dtype == np.float64 and transform.shape == (4, 4):
+    if (
+        type(transform) is np.ndarray
+        and transform.dtype == np.float64
+        and transform.shape == (4, 4)
+    ):
         rows = transform.tolist()
         (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), (l0, l1, l2, l3) = rows
         t = ROTATION_TOLERANCE_INPUT
-        if (-t <= r00 * r00 + r10 * r10 + r20 * r20 - 1.0 <= t and -t <= r01 * r01 + r11 * r11 + r21 * r21 - 1.0 <= t
-                and -t <= r02 * r02 + r12 * r12 + r22 * r22 - 1.0 <= t and -t <= r00 * r01 + r10 * r11 + r20 * r21 <= t
-                and -t <= r00 * r02 + r10 * r12 + r20 * r22 <= t and -t <= r01 * r02 + r11 * r12 + r21 * r22 <= t
-                and (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22 > 0.0
-                and -_HUGE < x < _HUGE and -_HUGE < y < _HUGE and -_HUGE < z < _HUGE
-                and l0 == 0.0 and l1 == 0.0 and l2 == 0.0 and l3 == 1.0):
+        if (
+            -t <= r00 * r00 + r10 * r10 + r20 * r20 - 1.0 <= t
+            and -t <= r01 * r01 + r11 * r11 + r21 * r21 - 1.0 <= t
+            and -t <= r02 * r02 + r12 * r12 + r22 * r22 - 1.0 <= t
+            and -t <= r00 * r01 + r10 * r11 + r20 * r21 <= t
+            and -t <= r00 * r02 + r10 * r12 + r20 * r22 <= t
+            and -t <= r01 * r02 + r11 * r12 + r21 * r22 <= t
+            and (r10 * r21 - r20 * r11) * r02
+            + (r20 * r01 - r00 * r21) * r12
+            + (r00 * r11 - r10 * r01) * r22
+            > 0.0
+            and -_HUGE < x < _HUGE
+            and -_HUGE < y < _HUGE
+            and -_HUGE < z < _HUGE
+            and l0 == 0.0
+            and l1 == 0.0
+            and l2 == 0.0
+            and l3 == 1.0
+        ):
             return rows
     try:
         matrix = np.asarray(transform, dtype=float)
@@ -49,30 +66,43 @@ def check_pose(transform: ArrayLike, what: str = "target pose") -> list[list[flo
         raise IKError(f"{what} contains NaN or infinite values")
     if abs(last[0]) + abs(last[1]) + abs(last[2]) + abs(last[3] - 1.0) > 1e-9:
         raise IKError(f"{what}: last row must be [0, 0, 0, 1], got {last}")
-    deviation = max(abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0), abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
-                    abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0), abs(r00 * r01 + r10 * r11 + r20 * r21),
-                    abs(r00 * r02 + r10 * r12 + r20 * r22), abs(r01 * r02 + r11 * r12 + r21 * r22))
+    deviation = max(
+        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0),
+        abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0),
+        abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0),
+        abs(r00 * r01 + r10 * r11 + r20 * r21),
+        abs(r00 * r02 + r10 * r12 + r20 * r22),
+        abs(r01 * r02 + r11 * r12 + r21 * r22),
+    )
     if deviation > ROTATION_TOLERANCE_INPUT:
-        raise IKError(f"{what}: the 3x3 block is not a rotation (|R^T R - I| = {deviation:.2e} > "
-                         f"{ROTATION_TOLERANCE_INPUT:g})")
-    if (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22 < 0.0:
+        raise IKError(
+            f"{what}: the 3x3 block is not a rotation (|R^T R - I| = {deviation:.2e} > "
+            f"{ROTATION_TOLERANCE_INPUT:g})"
+        )
+    if (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (
+        r00 * r11 - r10 * r01
+    ) * r22 < 0.0:
         raise IKError(f"{what}: the 3x3 block is a reflection (det = -1), not a rotation")
     return rows
 
 
 def pose_array(transforms: ArrayLike) -> NDArray[np.float64]:
-    """(N, 4, 4) C-contiguous float64 array of the transforms (a single 4x4 is N = 1); shape checked only."""
+    """(N, 4, 4) C-contiguous float64 array of the transforms (a single 4x4 is N = 1); shape checked
+    only."""
     poses = np.ascontiguousarray(transforms, dtype=float)
     if poses.ndim == 2:
         poses = poses[None]
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
-        raise IKError(f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}")
+        raise IKError(
+            f"target poses must be 4x4 transforms, shape (N, 4, 4), got {np.shape(transforms)}"
+        )
     return poses
 
 
 class BlockCheck:
-    """The checks of :func:`check_poses` on one (16, m) block of pose entries (rows = the 16 entries of
-    the 4x4, row-major) as booleans; a failing block runs the full check, which raises naming the pose."""
+    """The checks of :func:`check_poses` on one (16, m) block of pose entries (rows = the 16 entries
+    of the 4x4, row-major) as booleans; a failing block runs the full check, which raises naming the
+    pose."""
 
     def __init__(self, poses: NDArray[np.float64]) -> None:
         self.poses = poses
@@ -84,7 +114,9 @@ class BlockCheck:
 
 def _block_is_rigid(block: NDArray[np.float64]) -> bool:
     """True if all poses of the block pass :func:`check_poses` (NaN fails every comparison here)."""
-    if not np.isfinite(block[3:12:4]).all():  # the translations; NaN or inf in R fail the comparisons below
+    if not np.isfinite(
+        block[3:12:4]
+    ).all():  # the translations; NaN or inf in R fail the comparisons below
         return False
     last = np.abs(block[12])
     last += np.abs(block[13])
@@ -104,7 +136,9 @@ def _block_is_rigid(block: NDArray[np.float64]) -> bool:
             entry -= 1.0
         if not (entry.min(initial=0.0) >= -tolerance and entry.max(initial=0.0) <= tolerance):
             return False
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = ([block[4 * i + j] for j in range(3)] for i in range(3))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
+        [block[4 * i + j] for j in range(3)] for i in range(3)
+    )
     determinant = (r10 * r21 - r20 * r11) * r02
     determinant += (r20 * r01 - r00 * r21) * r12
     determinant += (r00 * r11 - r10 * r01) * r22
@@ -121,7 +155,9 @@ def check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
     if last.max(initial=0.0) > 1e-9:
         raise IKError(f"target pose {int(np.argmax(last > 1e-9))}: last row must be [0, 0, 0, 1]")
     # |R^T R - I| from the nine entries as (N,) vectors (fast: no small-axis reductions)
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = [[poses[:, i, j] for j in range(3)] for i in range(3)]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = [
+        [poses[:, i, j] for j in range(3)] for i in range(3)
+    ]
     deviation = np.abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
     for value in (r01 * r01 + r11 * r11 + r21 * r21 - 1.0, r02 * r02 + r12 * r12 + r22 * r22 - 1.0,
                   r00 * r01 + r10 * r11 + r20 * r21, r00 * r02 + r10 * r12 + r20 * r22,
@@ -130,11 +166,19 @@ def check_poses(transforms: ArrayLike) -> NDArray[np.float64]:
     bad = deviation > ROTATION_TOLERANCE_INPUT
     if bad.any():
         k = int(np.argmax(bad))
-        raise IKError(f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})")
-    determinant = (r10 * r21 - r20 * r11) * r02 + (r20 * r01 - r00 * r21) * r12 + (r00 * r11 - r10 * r01) * r22
+        raise IKError(
+            f"target pose {k}: the 3x3 block is not a rotation (|R^T R - I| = {deviation[k]:.2e})"
+        )
+    determinant = (
+        (r10 * r21 - r20 * r11) * r02
+        + (r20 * r01 - r00 * r21) * r12
+        + (r00 * r11 - r10 * r01) * r22
+    )
     if (determinant < 0.0).any():
-        raise IKError(f"target pose {int(np.argmax(determinant < 0.0))}: the 3x3 block is a reflection "
-                         "(det = -1)")
+        raise IKError(
+            f"target pose {int(np.argmax(determinant < 0.0))}: the 3x3 block is a reflection "
+            "(det = -1)"
+        )
     return poses
 
 

@@ -33,30 +33,34 @@ POSITION_TOLERANCE = 1e-10
 ROTATION_TOLERANCE = 1e-10
 """... and the rotation error angle is below this (rad)."""
 POLISH_TOLERANCE = 1e-13
-"""Closed-form and search solutions are polished (Newton steps) until within this (m, rad), if they can be."""
+"""Closed-form and search solutions are polished (Newton steps) until within this (m, rad), if they
+can be."""
 MAX_ITERATIONS = 30
 DAMPING = 1e-3
 MAX_STEP = 0.3
 """Largest change (rad) of any joint in one step."""
 STALL_RATIO = 0.25
 STALL_ITERATIONS = 8
-"""A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
-squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
-the error by orders of magnitude)."""
+"""A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO
+of the
+squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution
+    cut the error by orders of magnitude)."""
 SMALL_BATCH = 64
-"""Up to this many configurations the FK multiplies per-joint constants (fewest NumPy calls); beyond, the
-column-wise chain of :mod:`powerball_pin.model.dh_kinematics` (contiguous (N,) arrays) is faster."""
+"""Up to this many configurations the FK multiplies per-joint constants (fewest NumPy calls);
+beyond, the column-wise chain of :mod:`powerball_pin.model.dh_kinematics` (contiguous (N,) arrays)
+is faster."""
 HALVINGS = 6
 """A step that increases the error is halved up to this many times (then taken anyway)."""
 SINGULAR_VALUE_TOLERANCE = 1e-9
-"""A refined solution is flagged singular when the Jacobian's smallest singular value is below this."""
+"""A refined solution is flagged singular when the Jacobian's smallest singular value is below this.
+"""
 
 
 @dataclass(frozen=True)
 class Refinement:
-    """Refined configurations (M, 6) with per-seed ``converged``, ``iterations``, ``position_error`` (m),
-    ``rotation_error`` (rad) and ``smallest_singular_value`` (of the 6x6 geometric Jacobian; see
-    :func:`smallest_singular_values`: exact below 1e-6, a lower bound above)."""
+    """Refined configurations (M, 6) with per-seed ``converged``, ``iterations``, ``position_error``
+    (m), ``rotation_error`` (rad) and ``smallest_singular_value`` (of the 6x6 geometric Jacobian;
+    see :func:`smallest_singular_values`: exact below 1e-6, a lower bound above)."""
 
     q: NDArray[np.float64]
     converged: NDArray[np.bool_]
@@ -67,9 +71,12 @@ class Refinement:
 
 
 class ChainKinematics:
-    """FK and geometric Jacobian of a model's DH chain on (M, 6) configurations (world frame, with a tool)."""
+    """FK and geometric Jacobian of a model's DH chain on (M, 6) configurations (world frame, with a
+    tool)."""
 
-    def __init__(self, model: RobotModel, transform_frame_to_flange: NDArray[np.float64] | None = None) -> None:
+    def __init__(
+        self, model: RobotModel, transform_frame_to_flange: NDArray[np.float64] | None = None
+    ) -> None:
         from ..model.dh_kinematics import joint_frame_transforms
 
         self.model = model
@@ -84,12 +91,19 @@ class ChainKinematics:
             unturn = np.array([[c, s, 0, 0], [-s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
             constants.append(unturn @ step)
         self.constants = np.array(constants)  # (6, 4, 4)
-        self.tool = np.eye(4) if transform_frame_to_flange is None else np.asarray(transform_frame_to_flange, float)
+        self.tool = (
+            np.eye(4)
+            if transform_frame_to_flange is None
+            else np.asarray(transform_frame_to_flange, float)
+        )
 
     def frames(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4, 4)."""
+        """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4,
+        4)."""
         m = q.shape[0]
-        if m > SMALL_BATCH:  # the column-wise DH chain of dh_kinematics is faster on many configurations
+        if (
+            m > SMALL_BATCH
+        ):  # the column-wise DH chain of dh_kinematics is faster on many configurations
             from ..model.dh_kinematics import joint_frame_transforms
 
             frames = joint_frame_transforms(self.model, q)
@@ -117,7 +131,8 @@ class ChainKinematics:
 
     @staticmethod
     def jacobian(frames: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3), from frames 0..5."""
+        """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3), from
+        frames 0..5."""
         axes = frames[:, :, :3, 2]
         origins = frames[:, :, :3, 3]
         columns = np.concatenate([cross(axes, point[:, None, :] - origins), axes], axis=2)
@@ -125,13 +140,14 @@ class ChainKinematics:
 
 
 SCREEN_BOUND = 1e-6
-"""Jacobians whose lower bound ``|det J| / |J|_F^5`` on the smallest singular value is above this skip the SVD."""
+"""Jacobians whose lower bound ``|det J| / |J|_F^5`` on the smallest singular value is above this
+skip the SVD."""
 
 
 def smallest_singular_values(jacobians: NDArray[np.float64]) -> NDArray[np.float64]:
     """Smallest singular value of each (M, 6, 6) Jacobian: exact (SVD) where the cheap lower bound
-    ``|det J| / |J|_F^5 <= sigma_min`` is below :data:`SCREEN_BOUND`, else that bound (a 6x6 SVD costs
-    ~10 us, a determinant ~1 us; only the near-singular ones need the exact figure)."""
+    ``|det J| / |J|_F^5 <= sigma_min`` is below :data:`SCREEN_BOUND`, else that bound (a 6x6 SVD
+    costs ~10 us, a determinant ~1 us; only the near-singular ones need the exact figure)."""
     norm = np.sqrt((jacobians * jacobians).sum(axis=(1, 2)))
     bound = np.abs(np.linalg.det(jacobians)) / np.maximum(norm, 1e-300) ** 5
     suspect = np.flatnonzero(bound < SCREEN_BOUND)
@@ -155,16 +171,23 @@ def rotation_vectors(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def pose_errors(pose: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, 6) errors ``[p_target - p; log(R_target R^T)]`` of poses against targets, both (M, 4, 4)."""
+    """(M, 6) errors ``[p_target - p; log(R_target R^T)]`` of poses against targets, both (M, 4, 4).
+    """
     error = np.empty((pose.shape[0], 6))
     np.subtract(target[:, :3, 3], pose[:, :3, 3], out=error[:, :3])
     error[:, 3:] = rotation_vectors(target[:, :3, :3] @ np.swapaxes(pose[:, :3, :3], 1, 2))
     return error
 
 
-def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDArray[np.float64],
-           position_tolerance: float = POSITION_TOLERANCE, rotation_tolerance: float = ROTATION_TOLERANCE,
-           max_iterations: int = MAX_ITERATIONS, stall_iterations: int = STALL_ITERATIONS) -> Refinement:
+def refine(
+    kinematics: ChainKinematics,
+    targets: NDArray[np.float64],
+    seeds: NDArray[np.float64],
+    position_tolerance: float = POSITION_TOLERANCE,
+    rotation_tolerance: float = ROTATION_TOLERANCE,
+    max_iterations: int = MAX_ITERATIONS,
+    stall_iterations: int = STALL_ITERATIONS,
+) -> Refinement:
     """Refine seeds (M, 6) until the tool poses match targets (M, 4, 4) (world) to the tolerances.
 
     A seed stops unconverged after ``stall_iterations`` steps in a row without real progress (see
@@ -203,11 +226,14 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         jacobian, error, stalled = jacobian[keep], error[keep], stalled[keep]
         active = active[keep]
         squared = (error * error).sum(axis=1)
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + (DAMPING * squared + 1e-14)[:, None, None] * eye
+        normal = (
+            np.swapaxes(jacobian, 1, 2) @ jacobian
+            + (DAMPING * squared + 1e-14)[:, None, None] * eye
+        )
         gradient = (error[:, None, :] @ jacobian)[:, 0]
         step = np.linalg.solve(normal, gradient[..., None])[..., 0]
-        # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved while the
-        # error grows
+        # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved
+        # while the error grows
         step *= np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))[:, None]
         start = q[active]
         candidate = start + step
@@ -227,7 +253,8 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
             new_squared[worse] = (error[worse] * error[worse]).sum(axis=1)
             worse = worse[new_squared[worse] > squared[worse]]
         q[active] = candidate
-        # a least-squares minimum short of the target (an unreachable branch): the error stops shrinking
+        # a least-squares minimum short of the target (an unreachable branch): the error stops
+        # shrinking
         progress = new_squared > STALL_RATIO * squared
         stalled = np.where(progress, stalled + 1, 0)
     return Refinement(q, converged, iterations, position_error, rotation_error, smallest)

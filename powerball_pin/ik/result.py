@@ -22,11 +22,11 @@ class IKSolution:
     """One configuration reaching the target.
 
     ``q`` joint angles (rad, wrapped into the joint range where possible);
-    ``topology`` the branch code (Table 4.3's ``"wes"`` bits for the closed-form classes, ``"g01"``.. for a
-    general 6R arm); ``singular`` True at an elbow, shoulder or wrist singularity (``singularity`` says which);
-    ``distance_to_previous`` Euclidean joint distance (rad) to the previous configuration, if given;
-    ``iterations``, ``position_error`` (m), ``rotation_error`` (rad): refinement figures
-    (0 and None on the analytic path, which is exact to round-off).
+    ``topology`` the branch code (Table 4.3's ``"wes"`` bits for the closed-form classes,
+    ``"g01"``.. for a general 6R arm); ``singular`` True at an elbow, shoulder or wrist singularity
+    (``singularity`` says which); ``distance_to_previous`` Euclidean joint distance (rad) to the
+    previous configuration, if given; ``iterations``, ``position_error`` (m), ``rotation_error``
+    (rad): refinement figures (0 and None on the analytic path, which is exact to round-off).
     """
 
     q: NDArray[np.float64]
@@ -58,10 +58,12 @@ class IKResult:
     ignored, in branch order (each with its ``within_limits`` flag).
     ``dropped``: topology -> reason for each code not in ``solutions``
     ("unreachable: ...", "outside joint limits: ...", "same configuration as
-    ... (singular: ...)", "merges with ...", "did not converge ..."). ``reason``: why ``solutions`` is empty.
-    ``method``: ``"analytic"`` (closed form), ``"refined"`` (closed-form seeds of the nearest ideal geometry
-    + damped Newton) or ``"search"`` (general 6R); ``geometry_class`` and ``solver`` say which solver;
-    ``topologies`` every branch code of the model, in branch order (Table 4.3's eight, or ``g01``..``g16``).
+    ... (singular: ...)", "merges with ...", "did not converge ...").
+    ``reason``: why ``solutions`` is empty.
+    ``method``: ``"analytic"`` (closed form), ``"refined"`` (closed-form seeds of the nearest ideal
+        geometry + damped Newton) or ``"search"`` (general 6R); ``geometry_class`` and ``solver``
+        say which solver; ``topologies`` every branch code of the model, in branch order (Table
+        4.3's eight, or ``g01``..``g16``).
     """
 
     solutions: list[IKSolution]
@@ -109,10 +111,10 @@ class IKResult:
 class BatchIKResult:
     """IK of N poses; branch axis in ``topologies`` order (Table 4.3 for the closed-form classes).
 
-    ``q`` (N, B, 6) joint angles (rad), ``valid`` (N, B) the branch reaches the pose, ``within_limits``
-    (N, B) valid and inside the joint limits, ``singular`` (N, B) at an elbow, shoulder or wrist
-    singularity, ``topologies`` the B codes (8, or 16 for a general 6R arm). ``method`` as in
-    :class:`IKResult`.
+    ``q`` (N, B, 6) joint angles (rad), ``valid`` (N, B) the branch reaches the pose,
+    ``within_limits`` (N, B) valid and inside the joint limits, ``singular`` (N, B) at an elbow,
+    shoulder or wrist singularity, ``topologies`` the B codes (8, or 16 for a general 6R arm).
+    ``method`` as in :class:`IKResult`.
     """
 
     q: NDArray[np.float64]

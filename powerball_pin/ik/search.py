@@ -59,15 +59,25 @@ def wrapped_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArra
     return np.abs(np.remainder(a - b + np.pi, 2.0 * np.pi) - np.pi)
 
 
-def search(kinematics: ChainKinematics, target: NDArray[np.float64], extra_seeds: NDArray[np.float64] | None = None
-           ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Distinct solutions (K, 6) in [-pi, pi] (K <= 16, lexicographic order) of the flange pose ``target``
-    (4, 4) for the chain, with their position (m) and rotation (rad) errors."""
+def search(
+    kinematics: ChainKinematics,
+    target: NDArray[np.float64],
+    extra_seeds: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Distinct solutions (K, 6) in [-pi, pi] (K <= 16, lexicographic order) of the flange pose
+    ``target`` (4, 4) for the chain, with their position (m) and rotation (rad) errors."""
     seeds = halton_seeds()
     if extra_seeds is not None and len(extra_seeds):
         seeds = np.concatenate([extra_seeds, seeds])
-    result = refine(kinematics, target[None], seeds, POLISH_TOLERANCE, POLISH_TOLERANCE, SEARCH_ITERATIONS,
-                    stall_iterations=SEARCH_ITERATIONS)
+    result = refine(
+        kinematics,
+        target[None],
+        seeds,
+        POLISH_TOLERANCE,
+        POLISH_TOLERANCE,
+        SEARCH_ITERATIONS,
+        stall_iterations=SEARCH_ITERATIONS,
+    )
     found = result.converged
     q = np.remainder(result.q[found] + np.pi, 2.0 * np.pi) - np.pi
     position, rotation = result.position_error[found], result.rotation_error[found]

@@ -53,7 +53,8 @@ from .search import GENERAL_TOPOLOGIES, MAX_SOLUTIONS, search
 from .topology import TOPOLOGIES
 
 REFINE_LIMIT = 0.05
-"""A model within this (m or rad) of a geometry class is solved by refining that class's closed form."""
+"""A model within this (m or rad) of a geometry class is solved by refining that class's closed
+form."""
 
 REFINED_TOLERANCE = 1e-12
 """The refined path converges every branch to this (m, rad)."""
@@ -64,22 +65,24 @@ DUPLICATE_TOLERANCE = 1e-7
 _by_distance = attrgetter("distance_to_previous")
 
 Entry = tuple[int, list[float], str, int, float | None, float | None]
-"""(branch index, q, singularity note, iterations, position error, rotation error) of one solution."""
+"""(branch index, q, singularity note, iterations, position error, rotation error) of one solution.
+"""
 
 
 class IKSolver:
     """IK for one :class:`RobotModel`; construct once and call :meth:`solve` or :meth:`solve_batch`.
 
     Attributes: ``method`` (see the module), ``geometry_class`` (``"opw"``, ``"three_parallel"`` or
-    ``"general"``), ``classification`` (with the deviation figures), ``solver`` (one line saying which
-    solver and why), ``topologies`` (the branch codes), ``geometry`` (the Powerball kernel's nominal-type
-    geometry when that kernel is used, else None).
+    ``"general"``), ``classification`` (with the deviation figures), ``solver`` (one line saying
+    which solver and why), ``topologies`` (the branch codes), ``geometry`` (the Powerball kernel's
+    nominal-type geometry when that kernel is used, else None).
     """
 
     def __init__(self, model: RobotModel) -> None:
         self.model = model
         self.classification = classification = classify(model)
-        # the Powerball kernel reads only the DH table: exact only if the axes are too (no Hayati beta, ...)
+        # the Powerball kernel reads only the DH table: exact only if the axes are too (no Hayati
+        # beta, ...)
         self.geometry = nominal_geometry(model) if classification.exact else None
         self.geometry_class = classification.geometry_class
         self.topologies = TOPOLOGIES
@@ -92,23 +95,37 @@ class IKSolver:
         elif classification.exact:
             self.method, what = "analytic", "closed form by subproblems"
             self._ideal_chain = chain_of(model, classification.geometry_class)
-        elif geometry_deviation(model) <= REFINE_LIMIT and model.dh_table()[1, 2] > 0 and model.dh_table()[3, 1] > 0:
+        elif (
+            geometry_deviation(model) <= REFINE_LIMIT
+            and model.dh_table()[1, 2] > 0
+            and model.dh_table()[3, 1] > 0
+        ):
             self.geometry = nearest_nominal_geometry(model)
             self._kernel = True
             self.geometry_class = "opw"
-            self.method, what = "refined", "Powerball kernel of the nearest nominal-type geometry + damped Newton"
-        elif classification.deviation <= REFINE_LIMIT and classify(
-                ideal := nearest_ideal_model(model, classification.geometry_class)).exact:
+            self.method, what = (
+                "refined",
+                "Powerball kernel of the nearest nominal-type geometry + damped Newton",
+            )
+        elif (
+            classification.deviation <= REFINE_LIMIT
+            and classify(ideal := nearest_ideal_model(model, classification.geometry_class)).exact
+        ):
             self._ideal_chain = chain_of(ideal, classification.geometry_class)
-            self.method, what = "refined", "closed form of the nearest ideal geometry + damped Newton"
+            self.method, what = (
+                "refined",
+                "closed form of the nearest ideal geometry + damped Newton",
+            )
         else:
             self.geometry_class = "general"
             self.topologies = GENERAL_TOPOLOGIES
             self.method, what = "search", "multi-start damped Newton (general 6R)"
         self.solver = f"{what}; geometry: {classification.describe()}"
         if self.geometry_class == "general":
-            self.solver = f"{what}; geometry: {CLASS_DESCRIPTIONS['general']} (nearest closed-form class " \
-                          f"{classification.describe()})"
+            self.solver = (
+                f"{what}; geometry: {CLASS_DESCRIPTIONS['general']} (nearest closed-form class "
+                f"{classification.describe()})"
+            )
         self._constants = kernel_constants(self.geometry) if self._kernel else None
         self._scalar_chain = None if self._ideal_chain is None else scalar_chain(self._ideal_chain)
         lower, upper = model.joint_limits()
@@ -118,8 +135,11 @@ class IKSolver:
         self._high = [x + LIMIT_TOLERANCE for x in self._upper]
         self._low_roundoff = [x - MAX_ROUNDOFF_TOLERANCE for x in self._lower]
         self._high_roundoff = [x + MAX_ROUNDOFF_TOLERANCE for x in self._upper]
-        # joints whose range reaches past +-pi: there the 2 pi-equivalent inside the limits may not be principal
-        self._wide_joints = [i for i in range(6) if self._lower[i] < -math.pi or self._upper[i] > math.pi]
+        # joints whose range reaches past +-pi: there the 2 pi-equivalent inside the limits may not
+        # be principal
+        self._wide_joints = [
+            i for i in range(6) if self._lower[i] < -math.pi or self._upper[i] > math.pi
+        ]
         base = np.asarray(model.transform_base_to_world, dtype=float)
         self._base_inverse = None if np.array_equal(base, np.eye(4)) else invert(base)
         self._tool_inverse: dict[str, NDArray[np.float64] | None] = {FLANGE_FRAME: None}
@@ -129,8 +149,11 @@ class IKSolver:
             self._tool_inverse[frame] = invert(self.model.transform_frame_to_flange(frame))
         return self._tool_inverse[frame]
 
-    def flange_in_base(self, transform_frame_to_world: NDArray[np.float64], frame: str) -> NDArray[np.float64]:
-        """``T_base^-1 T_frame_to_world T_frame_to_flange^-1``: the flange pose(s) the chain must reach."""
+    def flange_in_base(
+        self, transform_frame_to_world: NDArray[np.float64], frame: str
+    ) -> NDArray[np.float64]:
+        """``T_base^-1 T_frame_to_world T_frame_to_flange^-1``: the flange pose(s) the chain must
+        reach."""
         pose = np.asarray(transform_frame_to_world, dtype=float)
         tool = self._tool(frame)
         if tool is not None:
@@ -147,13 +170,14 @@ class IKSolver:
         Args:
             transform_frame_to_world: target pose of ``frame`` (rigid 4x4, metres).
             frame: ``"flange"`` or a fixed frame of the model.
-            previous: 6 joint angles (rad): solutions are sorted by distance to it, ``nearest`` is the first,
+            previous: 6 joint angles (rad): solutions are sorted by distance to it, ``nearest`` is
+                the first,
                 and it fixes the free angles at singularities.
             respect_limits: only solutions inside the joint limits in ``solutions``.
 
         Returns:
-            The :class:`IKResult`. Raises ValueError for a bad pose or previous configuration, KeyError for
-            an unknown frame.
+            The :class:`IKResult`. Raises ValueError for a bad pose or previous configuration,
+            KeyError for an unknown frame.
         """
         rows = check_pose(transform_frame_to_world)
         previous_tuple = None if previous is None else check_previous(previous, 6)
@@ -180,14 +204,20 @@ class IKSolver:
         for k, q in enumerate(qs):
             note = "" if notes is None else notes[k]
             if duplicates is not None and duplicates[k] >= 0:
-                dropped[TOPOLOGIES[k]] = f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {note})"
+                dropped[TOPOLOGIES[k]] = (
+                    f"same configuration as {TOPOLOGIES[duplicates[k]]} (singular: {note})"
+                )
             else:
                 entries.append((k, list(q), note, 0, None, None))
         return entries, dropped
 
-    def _closed_form_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
+    def _closed_form_entries(
+        self, flange: NDArray[np.float64], previous
+    ) -> tuple[list[Entry], dict[str, str]]:
         assert self._scalar_chain is not None
-        branches = SCALAR_SOLVERS[self.geometry_class](self._scalar_chain, flange.tolist(), previous)
+        branches = SCALAR_SOLVERS[self.geometry_class](
+            self._scalar_chain, flange.tolist(), previous
+        )
         rough = [k for k, branch in enumerate(branches) if branch.rough and branch.q is not None]
         polished: dict[int, list[float]] = {}
         if rough:  # near a double root the arccos lost digits: Newton steps
@@ -199,13 +229,19 @@ class IKSolver:
         for k, branch in enumerate(branches):
             code = TOPOLOGIES[k]
             if branch.failed or branch.q is None:
-                dropped[code] = f"unreachable: {FAILURE_REASONS[self.geometry_class, branch.failed]} " \
-                                f"(no {branch.failed} on this branch)"
+                dropped[code] = (
+                    f"unreachable: {FAILURE_REASONS[self.geometry_class, branch.failed]} "
+                    f"(no {branch.failed} on this branch)"
+                )
             elif branch.duplicate_of >= 0:
-                dropped[code] = f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: " \
-                                f"{branch.singularity})"
+                dropped[code] = (
+                    f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: "
+                    f"{branch.singularity})"
+                )
             else:
-                entries.append((k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None))
+                entries.append(
+                    (k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None)
+                )
         if not entries:
             reasons = set(dropped.values())
             if len(reasons) == 1:
@@ -221,8 +257,11 @@ class IKSolver:
             self._polish(flange, branches.q, branches.valid)
         return branches
 
-    def _polish(self, flange: NDArray[np.float64], q: NDArray[np.float64], valid: NDArray[np.bool_]) -> None:
-        """Newton steps, in place, on the valid branches (N, 8, 6) whose pose error exceeds POLISH_TOLERANCE."""
+    def _polish(
+        self, flange: NDArray[np.float64], q: NDArray[np.float64], valid: NDArray[np.bool_]
+    ) -> None:
+        """Newton steps, in place, on the valid branches (N, 8, 6) whose pose error exceeds
+        POLISH_TOLERANCE."""
         index = np.flatnonzero(valid.reshape(-1))
         if index.size == 0:
             return
@@ -232,21 +271,30 @@ class IKSolver:
         rough = error > POLISH_TOLERANCE
         if rough.any():
             which = index[rough]
-            result = refine(self.kinematics, targets[rough], flat[which], POLISH_TOLERANCE, POLISH_TOLERANCE, 4)
-            better = result.converged | (np.maximum(result.position_error, result.rotation_error) < error[rough])
+            result = refine(
+                self.kinematics, targets[rough], flat[which], POLISH_TOLERANCE, POLISH_TOLERANCE, 4
+            )
+            better = result.converged | (
+                np.maximum(result.position_error, result.rotation_error) < error[rough]
+            )
             flat[which[better]] = np.remainder(result.q[better] + np.pi, TWO_PI) - np.pi
 
-    def _seeds(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    def _seeds(
+        self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None
+    ) -> NDArray[np.float64]:
         """(N, 8, 6) seeds of the refined path: every branch of the nearest ideal geometry."""
         if self._kernel:
             assert self._constants is not None
-            return self._wrist_margin(analytic_poses(self._constants, flange, previous, True, None)[0])
+            return self._wrist_margin(
+                analytic_poses(self._constants, flange, previous, True, None)[0]
+            )
         return self._closed_form(flange, previous, seeding=True).q
 
     def _wrist_margin(self, seeds: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Kernel seeds (..., 8, 6) with the wrist angle t5 = q5 + o5 kept SEED_ELBOW_MARGIN from 0 (wrist up
-        t5 > 0, wrist down t5 < 0), as the subproblem seeds are: near the aligned wrist a seed on the wrong side
-        leaves the damped Newton in the valley between the two wrist branches."""
+        """Kernel seeds (..., 8, 6) with the wrist angle t5 = q5 + o5 kept SEED_ELBOW_MARGIN from 0
+        (wrist up t5 > 0, wrist down t5 < 0), as the subproblem seeds are: near the aligned wrist a
+        seed on the wrong side leaves the damped Newton in the valley between the two wrist
+        branches."""
         assert self.geometry is not None
         offset = self.geometry.theta_offsets[4]
         up = np.array([k in (0, 1, 4, 5) for k in range(8)])
@@ -256,11 +304,16 @@ class IKSolver:
         seeds[..., 4] = kept - offset
         return seeds
 
-    def _refined_entries(self, flange: NDArray[np.float64], previous) -> tuple[list[Entry], dict[str, str]]:
+    def _refined_entries(
+        self, flange: NDArray[np.float64], previous
+    ) -> tuple[list[Entry], dict[str, str]]:
         if self._kernel:  # the scalar kernels: one pose costs microseconds
             assert self._constants is not None
-            seeds = self._wrist_margin(np.array(solve_branches(self._constants, flange.tolist(), previous,
-                                                               seeding=True)[0]))
+            seeds = self._wrist_margin(
+                np.array(
+                    solve_branches(self._constants, flange.tolist(), previous, seeding=True)[0]
+                )
+            )
         else:
             assert self._scalar_chain is not None
             seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
@@ -274,62 +327,110 @@ class IKSolver:
         for k in range(8):
             code = TOPOLOGIES[k]
             if not result.converged[k]:
-                dropped[code] = (f"unreachable: refined from the ideal geometry's branch it stays "
-                                 f"{result.position_error[k]:.1e} m, {result.rotation_error[k]:.1e} rad off after "
-                                 f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
-                                 f"this model, or at a singularity)")
+                dropped[code] = (
+                    f"unreachable: refined from the ideal geometry's branch it stays "
+                    f"{result.position_error[k]:.1e} m, {result.rotation_error[k]:.1e} rad off "
+                    "after "
+                    f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
+                    f"this model, or at a singularity)"
+                )
                 continue
             q = refined_q[k].tolist()
-            merged = next((j for j, other in accepted
-                           if max(abs(rem(a - b, TWO_PI)) for a, b in zip(q, other, strict=True)) < DUPLICATE_TOLERANCE),
-                          None)
+            merged = next(
+                (
+                    j
+                    for j, other in accepted
+                    if max(abs(rem(a - b, TWO_PI)) for a, b in zip(q, other, strict=True))
+                    < DUPLICATE_TOLERANCE
+                ),
+                None,
+            )
             if merged is not None:
-                dropped[code] = (f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
-                                 f"(the pose is near a singularity; Jacobian smallest singular value "
-                                 f"{result.smallest_singular_value[k]:.1e})")
+                dropped[code] = (
+                    f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
+                    f"(the pose is near a singularity; Jacobian smallest singular value "
+                    f"{result.smallest_singular_value[k]:.1e})"
+                )
                 continue
             accepted.append((k, q))
             singular = result.smallest_singular_value[k] < SINGULAR_VALUE_TOLERANCE
-            note = f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}" if singular else ""
-            entries.append((k, q, note, int(result.iterations[k]), float(result.position_error[k]),
-                            float(result.rotation_error[k])))
+            note = (
+                f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}"
+                if singular
+                else ""
+            )
+            entries.append(
+                (
+                    k,
+                    q,
+                    note,
+                    int(result.iterations[k]),
+                    float(result.position_error[k]),
+                    float(result.rotation_error[k]),
+                )
+            )
         return entries, dropped
 
     def _search_entries(self, flange: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
         q, position, rotation = search(self.kinematics, flange, self._search_seeds(flange[None]))
-        entries: list[Entry] = [(k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k]))
-                                for k in range(q.shape[0])]
-        dropped = {code: "no further solution found by the search" for code in GENERAL_TOPOLOGIES[q.shape[0]:]}
+        entries: list[Entry] = [
+            (k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k]))
+            for k in range(q.shape[0])
+        ]
+        dropped = {
+            code: "no further solution found by the search"
+            for code in GENERAL_TOPOLOGIES[q.shape[0] :]
+        }
         if not entries:
-            dropped = dict.fromkeys(GENERAL_TOPOLOGIES, "unreachable: no seed of the search converged")
+            dropped = dict.fromkeys(
+                GENERAL_TOPOLOGIES, "unreachable: no seed of the search converged"
+            )
         return entries, dropped
 
     def _search_seeds(self, flange: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Closed-form branches of the nearest ideal model of each closed-form class, as extra search seeds."""
+        """Closed-form branches of the nearest ideal model of each closed-form class, as extra
+        search seeds."""
         seeds = []
         for geometry_class in ("opw", "three_parallel"):
             ideal = nearest_ideal_model(self.model.with_base(np.eye(4)), geometry_class)
             if classify(ideal).geometry_class == geometry_class and classify(ideal).exact:
-                seeds.append(SOLVERS[geometry_class](chain_of(ideal, geometry_class), flange, None, True).q[0])
+                seeds.append(
+                    SOLVERS[geometry_class](chain_of(ideal, geometry_class), flange, None, True).q[
+                        0
+                    ]
+                )
         return np.concatenate(seeds) if seeds else None
 
-    def wrap(self, q: list[float] | tuple[float, ...], previous: tuple[float, ...] | None = None) -> list[float]:
-        """Each angle to its 2 pi-equivalent nearest ``previous`` (else 0), moved inside the limits if one is.
+    def wrap(
+        self, q: list[float] | tuple[float, ...], previous: tuple[float, ...] | None = None
+    ) -> list[float]:
+        """Each angle to its 2 pi-equivalent nearest ``previous`` (else 0), moved inside the limits
+        if one is.
 
         Angles of joints whose limits lie within [-pi, pi] are taken in [-pi, pi]
         (the only candidate inside the limits).
         """
         out = [math.remainder(angle, TWO_PI) for angle in q]
         for i in self._wide_joints:
-            out[i] = wrap_angle(q[i], self._lower[i], self._upper[i], previous[i] if previous is not None else 0.0)
+            out[i] = wrap_angle(
+                q[i], self._lower[i], self._upper[i], previous[i] if previous is not None else 0.0
+            )
         return out
 
     def _inside(self, q: list[float] | tuple[float, ...]) -> bool:
-        """Inside ``[lower, upper]`` within LIMIT_TOLERANCE, or just outside (at most MAX_ROUNDOFF_TOLERANCE)
-        but within the conditioning-aware round-off tolerance (near a singularity)."""
+        """Inside ``[lower, upper]`` within LIMIT_TOLERANCE, or just outside (at most
+        MAX_ROUNDOFF_TOLERANCE) but within the conditioning-aware round-off tolerance (near a
+        singularity)."""
         (l0, l1, l2, l3, l4, l5), (h0, h1, h2, h3, h4, h5) = self._low, self._high
         a, b, c, d, e, f = q
-        if l0 <= a <= h0 and l1 <= b <= h1 and l2 <= c <= h2 and l3 <= d <= h3 and l4 <= e <= h4 and l5 <= f <= h5:
+        if (
+            l0 <= a <= h0
+            and l1 <= b <= h1
+            and l2 <= c <= h2
+            and l3 <= d <= h3
+            and l4 <= e <= h4
+            and l5 <= f <= h5
+        ):
             return True
         low, high = self._low_roundoff, self._high_roundoff
         if not all(low[i] <= q[i] <= high[i] for i in range(6)):
@@ -338,23 +439,47 @@ class IKSolver:
         return excess <= float(roundoff_tolerance(self.model, np.array([q]))[0])
 
     def _outside_text(self, q: list[float] | tuple[float, ...]) -> str:
-        """Which joints of q are outside their limits, e.g. "joint_5 = 2.5000 rad not in [-2.4435, 2.4435]"."""
+        """Which joints of q are outside their limits, e.g. "joint_5 = 2.5000 rad not in [-2.4435,
+        2.4435]"."""
         lo, hi = self._low, self._high
-        return "; ".join([f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, {self._upper[i]:.4f}]"
-                          for i in range(6) if not lo[i] <= q[i] <= hi[i]])
+        return "; ".join(
+            [
+                f"{self._names[i]} = {q[i]:.4f} rad not in [{self._lower[i]:.4f}, "
+                f"{self._upper[i]:.4f}]"
+                for i in range(6)
+                if not lo[i] <= q[i] <= hi[i]
+            ]
+        )
 
-    def _result(self, entries: list[Entry], dropped: dict[str, str], previous: tuple[float, ...] | None,
-                frame: str, respect_limits: bool) -> IKResult:
+    def _result(
+        self,
+        entries: list[Entry],
+        dropped: dict[str, str],
+        previous: tuple[float, ...] | None,
+        frame: str,
+        respect_limits: bool,
+    ) -> IKResult:
         all_solutions = []
         solutions = []
         wide = self._wide_joints
         for k, q, note, iterations, position_error, rotation_error in entries:
-            if wide or self.method != "analytic":  # the closed forms return angles in [-pi, pi] already
+            if (
+                wide or self.method != "analytic"
+            ):  # the closed forms return angles in [-pi, pi] already
                 q = self.wrap(q, previous)
             inside = self._inside(q)
             distance = None if previous is None else math.dist(q, previous)
-            solution = IKSolution(np.array(q), self.topologies[k], bool(note), inside, distance, note, iterations,
-                                  position_error, rotation_error)
+            solution = IKSolution(
+                np.array(q),
+                self.topologies[k],
+                bool(note),
+                inside,
+                distance,
+                note,
+                iterations,
+                position_error,
+                rotation_error,
+            )
             all_solutions.append(solution)
             if inside or not respect_limits:
                 solutions.append(solution)
@@ -373,16 +498,28 @@ class IKSolver:
         if len(dropped) > 1:
             dropped = {code: dropped[code] for code in self.topologies if code in dropped}
         reference = None if previous is None else np.array(previous)
-        return IKResult(solutions, all_solutions, dropped, self.method, frame, reference, reason,
-                        self.geometry if self._kernel else None, self.geometry_class, self.solver, self.topologies)
+        return IKResult(
+            solutions,
+            all_solutions,
+            dropped,
+            self.method,
+            frame,
+            reference,
+            reason,
+            self.geometry if self._kernel else None,
+            self.geometry_class,
+            self.solver,
+            self.topologies,
+        )
 
     # ---------------------------------------------------------------- N poses
     def solve_batch(self, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
                     previous: ArrayLike | None = None) -> BatchIKResult:
-        """Every branch for N poses (N, 4, 4) of ``frame`` in the world, vectorised (see :class:`BatchIKResult`).
+        """Every branch for N poses (N, 4, 4) of ``frame`` in the world, vectorised (see
+        :class:`BatchIKResult`).
 
-        ``previous`` (6,) or (N, 6) joint angles (rad) fix the free angles at singularities and pick the 2 pi
-        equivalents of joints with ranges wider than [-pi, pi].
+        ``previous`` (6,) or (N, 6) joint angles (rad) fix the free angles at singularities and pick
+        the 2 pi equivalents of joints with ranges wider than [-pi, pi].
         """
         poses = pose_array(transforms_frame_to_world)
         n = poses.shape[0]
@@ -390,19 +527,23 @@ class IKSolver:
         if previous is not None:
             reference = np.asarray(previous, dtype=float)
             if reference.shape not in ((6,), (n, 6)) or not np.all(np.isfinite(reference)):
-                raise IKError(f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
-                                 f"{reference.shape}")
+                raise IKError(
+                    f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
+                    f"{reference.shape}"
+                )
         tool = self._tool(frame)
         fast = self._kernel and self.method == "analytic"
         if tool is None and self._base_inverse is None and fast:
-            # the kernel checks each block of poses as it copies it (the full check names a bad pose)
+            # the kernel checks each block of poses as it copies it (the full check names a bad
+            # pose)
             flange, check = poses, BlockCheck(poses)
         else:
             flange, check = self.flange_in_base(check_poses(poses), frame), None
         limits = (np.array(self._lower), np.array(self._upper))
         broadcast = None if reference is None else np.broadcast_to(reference, (n, 6))
         recheck = None
-        # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only candidates
+        # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only
+        # candidates
         fast_limits = fast and not self._wide_joints
         if fast:
             assert self._constants is not None
@@ -418,9 +559,13 @@ class IKSolver:
             q = np.remainder(result.q.reshape(n, 8, 6) + np.pi, TWO_PI) - np.pi
             valid = result.converged.reshape(n, 8)
             # a branch whose seed converged to an earlier branch's configuration has merged into it
-            same = (_wrapped(q[:, :, None], q[:, None]).max(axis=3) < DUPLICATE_TOLERANCE) & valid[:, None, :]
+            same = (_wrapped(q[:, :, None], q[:, None]).max(axis=3) < DUPLICATE_TOLERANCE) & valid[
+                :, None, :
+            ]
             valid &= ~np.tril(same, -1).any(axis=2)
-            singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(n, 8) & valid
+            singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(
+                n, 8
+            ) & valid
         else:
             q = np.zeros((n, MAX_SOLUTIONS, 6))
             valid = np.zeros((n, MAX_SOLUTIONS), dtype=bool)
@@ -429,17 +574,23 @@ class IKSolver:
                 q[i, :len(found)], valid[i, :len(found)] = found, True
             singular = np.zeros_like(valid)
         if not fast_limits:
-            q = wrap_angles(q, limits[0], limits[1], 0.0 if broadcast is None else broadcast[:, None, :])
+            q = wrap_angles(
+                q, limits[0], limits[1], 0.0 if broadcast is None else broadcast[:, None, :]
+            )
             q[~valid] = 0.0
             within = valid & self.model.within_limits(q, LIMIT_TOLERANCE)
             outside = np.flatnonzero(valid & ~within)
             q_outside = q.reshape(-1, 6)[outside]
-            excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1, initial=-np.inf)
+            excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(
+                axis=-1, initial=-np.inf
+            )
             recheck = outside[excess <= MAX_ROUNDOFF_TOLERANCE]
         # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
         assert within is not None and recheck is not None
         if recheck.size:
-            within.reshape(-1)[recheck] = within_limits_with_roundoff(self.model, q.reshape(-1, 6)[recheck])
+            within.reshape(-1)[recheck] = within_limits_with_roundoff(
+                self.model, q.reshape(-1, 6)[recheck]
+            )
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)
 
 
@@ -467,7 +618,11 @@ def solve_ik(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str 
     return solver_for(model).solve(transform_frame_to_world, frame, previous, respect_limits)
 
 
-def solve_ik_batch(model: RobotModel, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
-                   previous: ArrayLike | None = None) -> BatchIKResult:
+def solve_ik_batch(
+    model: RobotModel,
+    transforms_frame_to_world: ArrayLike,
+    frame: str = FLANGE_FRAME,
+    previous: ArrayLike | None = None,
+) -> BatchIKResult:
     """Every branch for each of N poses (N, 4, 4): see :meth:`IKSolver.solve_batch`."""
     return solver_for(model).solve_batch(transforms_frame_to_world, frame, previous)

@@ -24,14 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 REACH_TOLERANCE = 1e-9
-"""``|C| / hypot(A, B)`` up to 1 + this is clamped to 1 (round-off at a stretched elbow); beyond it no root."""
+"""``|C| / hypot(A, B)`` up to 1 + this is clamped to 1 (round-off at a stretched elbow); beyond it
+no root."""
 
 DOUBLE_ROOT_TOLERANCE = 1e-12
-"""The two roots count as one (double root, singular) when ``1 - |C| / hypot(A, B)`` is below this."""
+"""The two roots count as one (double root, singular) when ``1 - |C| / hypot(A, B)`` is below this.
+"""
 
 FREE_TOLERANCE = 1e-12
-"""``hypot(A, B)`` (m or 1), or a subproblem-1 vector's part normal to the axis, below this: the angle does
-not change the equation (it is free, singular); the pose error of fixing it is below this too."""
+"""``hypot(A, B)`` (m or 1), or a subproblem-1 vector's part normal to the axis, below this: the
+angle does not change the equation (it is free, singular); the pose error of fixing it is below this
+too."""
 
 
 def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -40,7 +43,8 @@ def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise cross product of (..., 3) arrays, broadcast (``np.cross`` costs ~150 us on small arrays)."""
+    """Row-wise cross product of (..., 3) arrays, broadcast (``np.cross`` costs ~150 us on small
+    arrays)."""
     out = np.empty(np.broadcast_shapes(np.shape(a), np.shape(b)))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
@@ -48,13 +52,20 @@ def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]
     return out
 
 
-def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], margin: float = 0.0
-                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
-                              NDArray[np.bool_]]:
+def harmonic_roots(
+    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], margin: float = 0.0
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.bool_],
+    NDArray[np.bool_],
+    NDArray[np.bool_],
+]:
     """Roots of ``a cos(t) + b sin(t) = c``: (plus, minus, solvable, double, free), all (N,).
 
-    ``plus``/``minus`` are ``atan2(b, a) +- arccos(c / hypot(a, b))``; ``solvable`` False when no root
-    exists; ``double`` where the roots coincide; ``free`` where ``hypot(a, b)`` vanishes (any t, if c ~ 0).
+    ``plus``/``minus`` are ``atan2(b, a) +- arccos(c / hypot(a, b))``; ``solvable`` False when no
+    root exists; ``double`` where the roots coincide; ``free`` where ``hypot(a, b)`` vanishes (any
+    t, if c ~ 0).
     """
     r = np.hypot(a, b)
     free = r < FREE_TOLERANCE
@@ -70,7 +81,9 @@ def harmonic_roots(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np
     return centre + spread, centre - spread, solvable, double, free
 
 
-def rotate(k: NDArray[np.float64], theta: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+def rotate(
+    k: NDArray[np.float64], theta: NDArray[np.float64], p: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """``rot(k, theta) p`` for an axis (3,), angles (N,) and vectors (N, 3) or (3,)."""
     c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
     along = dot(p, k)[..., None] * k
@@ -81,8 +94,8 @@ def subproblem1(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """``theta`` with ``rot(k, theta) p1 = p2`` (N,), and where it is free (p1 or p2 on the axis).
 
-    Taken as the difference of the two vectors' angles about ``k`` (each an ``atan2`` in the plane normal
-    to ``k``), so the angle error is eps / |p_perp| rather than eps / (|p1_perp| |p2_perp|).
+    Taken as the difference of the two vectors' angles about ``k`` (each an ``atan2`` in the plane
+    normal to ``k``), so the angle error is eps / |p_perp| rather than eps / (|p1_perp| |p2_perp|).
     """
     u = perpendicular(k)
     w = cross(k, u)
@@ -98,9 +111,15 @@ def perpendicular(axis: NDArray[np.float64]) -> NDArray[np.float64]:
     return v / np.linalg.norm(v)
 
 
-def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64],
-                margin: float = 0.0):
-    """Roots of ``|rot(k, theta) p1 - p2| = d``: see :func:`harmonic_roots` (p1, p2 (N, 3) or (3,), d (N,))."""
+def subproblem3(
+    p1: NDArray[np.float64],
+    p2: NDArray[np.float64],
+    k: NDArray[np.float64],
+    d: NDArray[np.float64],
+    margin: float = 0.0,
+):
+    """Roots of ``|rot(k, theta) p1 - p2| = d``: see :func:`harmonic_roots` (p1, p2 (N, 3) or (3,),
+    d (N,))."""
     p1_along = dot(p1, k)
     p1_perp = p1 - p1_along[..., None] * k
     a = dot(p2, p1_perp)
@@ -110,9 +129,15 @@ def subproblem3(p1: NDArray[np.float64], p2: NDArray[np.float64], k: NDArray[np.
     return harmonic_roots(a, b, c, margin)
 
 
-def subproblem4(h: NDArray[np.float64], p: NDArray[np.float64], k: NDArray[np.float64], d: NDArray[np.float64],
-                margin: float = 0.0):
-    """Roots of ``h . rot(k, theta) p = d``: see :func:`harmonic_roots` (h, p (N, 3) or (3,), d (N,))."""
+def subproblem4(
+    h: NDArray[np.float64],
+    p: NDArray[np.float64],
+    k: NDArray[np.float64],
+    d: NDArray[np.float64],
+    margin: float = 0.0,
+):
+    """Roots of ``h . rot(k, theta) p = d``: see :func:`harmonic_roots` (h, p (N, 3) or (3,), d
+    (N,))."""
     p_along = dot(p, k)
     p_perp = p - p_along[..., None] * k
     a = dot(h, p_perp)

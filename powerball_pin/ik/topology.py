@@ -29,7 +29,9 @@ def branch_index(topology: str) -> int:
     try:
         return TOPOLOGIES.index(topology)
     except ValueError:
-        raise IKError(f"unknown topology code {topology!r}; expected one of {', '.join(TOPOLOGIES)}") from None
+        raise IKError(
+            f"unknown topology code {topology!r}; expected one of {', '.join(TOPOLOGIES)}"
+        ) from None
 
 
 def is_shoulder_right(k: int) -> bool:

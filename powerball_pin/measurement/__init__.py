@@ -1,4 +1,5 @@
-"""Measurement data: joint and tracker recordings, dataset directories, synchronisation, the simulator.
+"""Measurement data: joint and tracker recordings, dataset directories, synchronisation, the
+simulator.
 
 Pipeline stage 3 (after :mod:`powerball_pin.model` and :mod:`powerball_pin.motion`).
 Modules: :mod:`.logs` (``JointLog``, ``TrackerLog``), :mod:`.readers` (one module per file

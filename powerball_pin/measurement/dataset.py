@@ -66,7 +66,8 @@ class Dataset:
         return bool(self.metadata.get("static_poses", False))
 
     def nominal_model(self) -> RobotModel:
-        """The model file named in the metadata (relative to the directory), else the embedded Powerball."""
+        """The model file named in the metadata (relative to the directory), else the embedded
+        Powerball."""
         name = self.metadata.get("model_file")
         if name and self.path is not None:
             return load_model(self.path / name)
@@ -89,7 +90,8 @@ class Truth:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    """A JSON object from ``path``: UTF-8 (BOM allowed), strict JSON, bounded (:mod:`..model.input_limits`)."""
+    """A JSON object from ``path``: UTF-8 (BOM allowed), strict JSON, bounded
+    (:mod:`..model.input_limits`)."""
     try:
         data = load_json(decode_text(path.read_bytes()))
     except FileNotFoundError:
@@ -120,11 +122,13 @@ METADATA_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
     "units": ((dict,), "an object"),
     "source": ((str,), "a string"),
 }
-"""Type of every known ``dataset.json`` key (``null`` is allowed for all but ``static_poses``); others are kept."""
+"""Type of every known ``dataset.json`` key (``null`` is allowed for all but ``static_poses``);
+others are kept."""
 
 
 def check_metadata(metadata: dict[str, Any], source: str) -> None:
-    """Strict types for the known keys; raises :class:`DatasetError` naming the file, key and value."""
+    """Strict types for the known keys; raises :class:`DatasetError` naming the file, key and value.
+    """
     for key, (types, wanted) in METADATA_TYPES.items():
         if key not in metadata or (metadata[key] is None and key != "static_poses"):
             continue
@@ -136,7 +140,9 @@ def check_metadata(metadata: dict[str, Any], source: str) -> None:
             raise DatasetError(f"{source}: key {key!r} must be {wanted}, got {excerpt(value)}")
 
 
-def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", length_unit: str = "m") -> Dataset:
+def load_dataset(
+    directory: str | os.PathLike[str], angle_unit: str = "rad", length_unit: str = "m"
+) -> Dataset:
     """Read ``DIR/dataset.json`` and the logs it names (default joints.csv, tracker.csv).
 
     Marker names in the metadata, if given, must match the tracker log's columns.
@@ -147,19 +153,31 @@ def load_dataset(directory: str | os.PathLike[str], angle_unit: str = "rad", len
     metadata = _read_json(path / METADATA_FILE)
     check_metadata(metadata, str(path / METADATA_FILE))
     if metadata.get("format", DATASET_FORMAT) != DATASET_FORMAT:
-        raise DatasetError(f"{path / METADATA_FILE}: format {metadata.get('format')!r} is not {DATASET_FORMAT!r}")
+        raise DatasetError(
+            f"{path / METADATA_FILE}: format {metadata.get('format')!r} is not {DATASET_FORMAT!r}"
+        )
     joints = read_joint_log(path / (metadata.get("joints") or JOINTS_FILE), angle_unit=angle_unit)
-    tracker = read_tracker_log(path / (metadata.get("tracker") or TRACKER_FILE), length_unit=length_unit)
+    tracker = read_tracker_log(
+        path / (metadata.get("tracker") or TRACKER_FILE), length_unit=length_unit
+    )
     names = metadata.get("marker_names")
     if names is not None and list(names) != tracker.marker_names:
-        raise DatasetError(f"{path / METADATA_FILE}: marker_names {excerpt(names)} do not match the tracker log's "
-                           f"{excerpt(tracker.marker_names)}")
+        raise DatasetError(
+            f"{path / METADATA_FILE}: marker_names {excerpt(names)} do not match the tracker log's "
+            f"{excerpt(tracker.marker_names)}"
+        )
     return Dataset(joints, tracker, metadata, path)
 
 
-def write_dataset(directory: str | os.PathLike[str], dataset: Dataset, model: RobotModel | None = None,
-                  truth: dict[str, Any] | None = None, comment: str | None = None) -> Path:
-    """Write logs, metadata (plus ``model_nominal.yaml`` if ``model``, ``truth.json`` if ``truth``)."""
+def write_dataset(
+    directory: str | os.PathLike[str],
+    dataset: Dataset,
+    model: RobotModel | None = None,
+    truth: dict[str, Any] | None = None,
+    comment: str | None = None,
+) -> Path:
+    """Write logs, metadata (plus ``model_nominal.yaml`` if ``model``, ``truth.json`` if ``truth``).
+    """
     from ..model.model_file import save_model
 
     path = Path(directory)

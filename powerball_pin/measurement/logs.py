@@ -49,7 +49,9 @@ class TruncatedRowWarning(UserWarning):
 # --------------------------------------------------------------------------------------
 def _check_timestamps(timestamps_ns: NDArray[np.int64], what: str) -> None:
     if timestamps_ns.ndim != 1:
-        raise RecordingError(f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}")
+        raise RecordingError(
+            f"{what} timestamps must be one-dimensional, got shape {timestamps_ns.shape}"
+        )
     steps = np.diff(timestamps_ns)
     if np.any(steps <= 0):
         index = int(np.argmax(steps <= 0)) + 1
@@ -60,7 +62,8 @@ def _check_timestamps(timestamps_ns: NDArray[np.int64], what: str) -> None:
 
 @dataclass(frozen=True)
 class JointLog:
-    """Joint feedback: ``timestamps_ns`` int64 (N,), ``q`` (N, 6) rad, ``dq`` (N, 6) rad/s or None."""
+    """Joint feedback: ``timestamps_ns`` int64 (N,), ``q`` (N, 6) rad, ``dq`` (N, 6) rad/s or None.
+    """
 
     timestamps_ns: NDArray[np.int64]
     q: NDArray[np.float64]
@@ -71,14 +74,18 @@ class JointLog:
         object.__setattr__(self, "q", np.asarray(self.q, dtype=float))
         count = self.timestamps_ns.shape[0] if self.timestamps_ns.ndim == 1 else -1
         if self.q.shape != (count, JOINT_COUNT):
-            raise RecordingError(f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
-                             f"got {self.q.shape}")
+            raise RecordingError(
+                f"joint log q must have shape (N, {JOINT_COUNT}) matching {count} timestamps, "
+                f"got {self.q.shape}"
+            )
         if not np.all(np.isfinite(self.q)):
             raise RecordingError("joint log q contains NaN or infinite angles")
         if self.dq is not None:
             object.__setattr__(self, "dq", np.asarray(self.dq, dtype=float))
             if self.dq.shape != self.q.shape:
-                raise RecordingError(f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}")
+                raise RecordingError(
+                    f"joint log dq must have shape {self.q.shape}, got {self.dq.shape}"
+                )
             if not np.all(np.isfinite(self.dq)):
                 raise RecordingError("joint log dq contains NaN or infinite velocities")
         _check_timestamps(self.timestamps_ns, "joint log")
@@ -93,9 +100,11 @@ class JointLog:
 
 @dataclass(frozen=True)
 class TrackerLog:
-    """Tracker frames: ``timestamps_ns`` (M,), ``positions`` (M, K, 3) m in the camera frame, NaN = lost.
+    """Tracker frames: ``timestamps_ns`` (M,), ``positions`` (M, K, 3) m in the camera frame, NaN =
+    lost.
 
-    ``quaternions`` (M, K, 4) (w, x, y, z), orientation of each marker body in the camera frame, or None.
+    ``quaternions`` (M, K, 4) (w, x, y, z), orientation of each marker body in the camera frame, or
+    None.
     """
 
     timestamps_ns: NDArray[np.int64]
@@ -114,14 +123,21 @@ class TrackerLog:
         if len(set(self.marker_names)) != markers:
             raise RecordingError(f"tracker log marker names repeat: {self.marker_names}")
         if self.positions.shape != (count, markers, 3):
-            raise RecordingError(f"tracker positions must have shape ({count}, {markers}, 3), got {self.positions.shape}")
+            raise RecordingError(
+                f"tracker positions must have shape ({count}, {markers}, 3), got "
+                f"{self.positions.shape}"
+            )
         if np.any(np.isinf(self.positions)):
-            raise RecordingError("tracker positions contain infinite values (use NaN for a lost marker)")
+            raise RecordingError(
+                "tracker positions contain infinite values (use NaN for a lost marker)"
+            )
         if self.quaternions is not None:
             object.__setattr__(self, "quaternions", np.asarray(self.quaternions, dtype=float))
             if self.quaternions.shape != (count, markers, 4):
-                raise RecordingError(f"tracker quaternions must have shape ({count}, {markers}, 4), "
-                                 f"got {self.quaternions.shape}")
+                raise RecordingError(
+                    f"tracker quaternions must have shape ({count}, {markers}, 4), "
+                    f"got {self.quaternions.shape}"
+                )
         _check_timestamps(self.timestamps_ns, "tracker log")
 
     def __len__(self) -> int:
@@ -145,9 +161,15 @@ class TrackerLog:
         unknown = [name for name in names if name not in self.marker_names]
         if unknown:
             known = ", ".join(self.marker_names)
-            known = known if len(known) <= 300 else known[:300] + f"... ({len(self.marker_names)} markers)"
-            raise RecordingError(f"{source}: no marker {', '.join(repr(n[:40]) for n in unknown[:5])}; the file has "
-                                 f"{known}")
+            known = (
+                known
+                if len(known) <= 300
+                else known[:300] + f"... ({len(self.marker_names)} markers)"
+            )
+            raise RecordingError(
+                f"{source}: no marker {', '.join(repr(n[:40]) for n in unknown[:5])}; the file has "
+                f"{known}"
+            )
         if len(set(names)) != len(names):
             raise RecordingError(f"{source}: marker names repeat in the selection {names}")
         index = [self.marker_names.index(name) for name in names]

@@ -1,4 +1,5 @@
-"""Calibration samples: the joint angles at each tracker frame (shifted by the delay), and the markers there.
+"""Calibration samples: the joint angles at each tracker frame (shifted by the delay), and the
+markers there.
 
 Delay convention (see :mod:`.synchronisation`): a joint sample stamped ``t_joint``
 happened at tracker time ``t_joint + delay_s``.
@@ -41,12 +42,17 @@ class SampleSummary:
     max_gap_s: float
 
     def __str__(self) -> str:
-        return (f"kept {self.kept_frames} of {self.tracker_frames} tracker frames "
-                f"({self.marker_samples_kept} marker positions) from {self.joint_samples} joint samples, "
-                f"delay {self.delay_s:.4f} s; dropped frames: {self.dropped_outside_joint_log} outside the joint log, "
-                f"{self.dropped_joint_gap} in joint gaps > {self.max_gap_s:g} s, {self.dropped_no_marker} with no "
-                f"marker left; marker samples dropped: {self.marker_samples_lost} lost by the tracker, "
-                f"{self.marker_samples_outlier} outliers (rigid-distance check)")
+        return (
+            f"kept {self.kept_frames} of {self.tracker_frames} tracker frames "
+            f"({self.marker_samples_kept} marker positions) from {self.joint_samples} joint "
+            "samples, "
+            f"delay {self.delay_s:.4f} s; dropped frames: {self.dropped_outside_joint_log} outside "
+            "the joint log, "
+            f"{self.dropped_joint_gap} in joint gaps > {self.max_gap_s:g} s, "
+            f"{self.dropped_no_marker} with no "
+            f"marker left; marker samples dropped: {self.marker_samples_lost} lost by the tracker, "
+            f"{self.marker_samples_outlier} outliers (rigid-distance check)"
+        )
 
     def as_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -74,9 +80,11 @@ class CalibrationSamples:
         return int(self.q.shape[0])
 
 
-def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: str = "auto"
-                       ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
-    """Joint angles (and rates) at ``times_ns`` (joint clock, inside the log) and the bracket spacing (s).
+def interpolate_joints(
+    joints: JointLog, times_ns: NDArray[np.int64], method: str = "auto"
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
+    """Joint angles (and rates) at ``times_ns`` (joint clock, inside the log) and the bracket
+    spacing (s).
 
     ``method``: "hermite" (cubic Hermite through the logged q and dq), "linear",
     or "auto" (Hermite when the log has velocities).
@@ -88,7 +96,9 @@ def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: st
     if method == "auto":
         method = "hermite" if joints.dq is not None else "linear"
     if method not in ("hermite", "linear"):
-        raise MeasurementError(f"unknown interpolation method {method!r}; use hermite, linear or auto")
+        raise MeasurementError(
+            f"unknown interpolation method {method!r}; use hermite, linear or auto"
+        )
     if method == "hermite" and joints.dq is None:
         raise MeasurementError("hermite interpolation needs joint velocities in the log")
     upper = np.clip(np.searchsorted(t, times_ns, side="left"), 1, t.size - 1)
@@ -98,18 +108,33 @@ def interpolate_joints(joints: JointLog, times_ns: NDArray[np.int64], method: st
     q0, q1 = joints.q[lower], joints.q[upper]
     if method == "linear":
         q = q0 + s * (q1 - q0)
-        dq = None if joints.dq is None else joints.dq[lower] + s * (joints.dq[upper] - joints.dq[lower])
+        dq = (
+            None
+            if joints.dq is None
+            else joints.dq[lower] + s * (joints.dq[upper] - joints.dq[lower])
+        )
         return q, dq, h
     assert joints.dq is not None
     m0, m1 = joints.dq[lower] * h[:, None], joints.dq[upper] * h[:, None]
     s2, s3 = s * s, s * s * s
-    q = (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * q1 + (s3 - s2) * m1
-    dq = ((6 * s2 - 6 * s) * q0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * q1 + (3 * s2 - 2 * s) * m1) / h[:, None]
+    q = (
+        (2 * s3 - 3 * s2 + 1) * q0
+        + (s3 - 2 * s2 + s) * m0
+        + (-2 * s3 + 3 * s2) * q1
+        + (s3 - s2) * m1
+    )
+    dq = (
+        (6 * s2 - 6 * s) * q0
+        + (3 * s2 - 4 * s + 1) * m0
+        + (-6 * s2 + 6 * s) * q1
+        + (3 * s2 - 2 * s) * m1
+    ) / h[:, None]
     return q, dq, h
 
 
 def rigid_outliers(positions: NDArray[np.float64], tolerance_m: float) -> NDArray[np.bool_]:
-    """(M, K) mask of markers that break the tool's rigid inter-marker distances by more than ``tolerance_m``.
+    """(M, K) mask of markers that break the tool's rigid inter-marker distances by more than
+    ``tolerance_m``.
 
     Reference distances are the medians over all frames. In each frame the marker
     in most deviating pairs is removed until no pair deviates (ties remove all
@@ -120,7 +145,9 @@ def rigid_outliers(positions: NDArray[np.float64], tolerance_m: float) -> NDArra
     if markers < 2:
         return outlier
     pairs = [(i, j) for i in range(markers) for j in range(i + 1, markers)]
-    distances = np.stack([np.linalg.norm(positions[:, i] - positions[:, j], axis=1) for i, j in pairs], 1)
+    distances = np.stack(
+        [np.linalg.norm(positions[:, i] - positions[:, j], axis=1) for i, j in pairs], 1
+    )
     reference = np.nanmedian(distances, axis=0)
     with np.errstate(invalid="ignore"):
         deviating = np.abs(distances - reference) > tolerance_m  # NaN compares False
@@ -206,5 +233,6 @@ def build_samples(
         delay_s=float(delay_s),
         max_gap_s=float(max_gap_s),
     )
-    return CalibrationSamples(q, kept_positions, list(tracker.marker_names), tracker.timestamps_ns[keep], summary,
-                              dq, h)
+    return CalibrationSamples(
+        q, kept_positions, list(tracker.marker_names), tracker.timestamps_ns[keep], summary, dq, h
+    )

@@ -13,16 +13,20 @@ from ..errors import MeasurementError
 
 SEQUENCE_KINDS: tuple[str, ...] = ("joint-by-joint", "multi-joint", "static-poses")
 READY_POSE = (0.0, 0.6, -0.9, 0.0, 0.8, 0.0)
-"""Default start of a simulated run (rad): arm reaching forward, away from the straight-up singularity."""
+"""Default start of a simulated run (rad): arm reaching forward, away from the straight-up
+singularity."""
 REALISTIC_POWERBALL_STIFFNESS: tuple[float, ...] = (1.2e4, 1.2e4, 6.0e3, 6.0e3, 2.0e3, 2.0e3)
-"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4), ERB 070 (5-6).
+"""Joint stiffness (Nm/rad) of a realistic simulated Powerball: ERB 145 (joints 1-2), ERB 115 (3-4),
+ERB 070 (5-6).
 
 An ASSUMPTION, not a measurement: the order of magnitude of a harmonic drive's low-load torsional
 stiffness for the gear sizes such modules carry (roughly 1e4 Nm/rad for the shoulder, a few 1e3 at
 the wrist, as in Harmonic Drive's catalogue tables for sizes 14-25), lowered somewhat for the
 housings and links, which add their own flex. With the embedded (estimated) link masses the
 shoulder (joint 2) then sags up to about 2.4 mrad, 1-2 mm at the flange."""
-REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS)
+REALISTIC_POWERBALL_COMPLIANCE: tuple[float, ...] = tuple(
+    1.0 / k for k in REALISTIC_POWERBALL_STIFFNESS
+)
 """rad/Nm, the inverse of :data:`REALISTIC_POWERBALL_STIFFNESS`."""
 
 
@@ -66,7 +70,9 @@ class SimulationSettings:
 
     def __post_init__(self) -> None:
         if self.sequence not in SEQUENCE_KINDS:
-            raise MeasurementError(f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}")
+            raise MeasurementError(
+                f"unknown sequence {self.sequence!r}; use one of {', '.join(SEQUENCE_KINDS)}"
+            )
         checks = {
             "marker_count": self.marker_count >= 1,
             "noise_m": self.noise_m >= 0,
@@ -79,28 +85,44 @@ class SimulationSettings:
             "max_joint_gap_s": self.max_joint_gap_s >= 0,
             "encoder_noise_rad": self.encoder_noise_rad >= 0,
             "tracker_rate_hz": self.tracker_rate_hz > 0,
-            "tracker_jitter_s": self.tracker_rate_hz > 0 and 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
+            "tracker_jitter_s": self.tracker_rate_hz > 0
+            and 0 <= self.tracker_jitter_s < 0.25 / self.tracker_rate_hz,
             "record_margin_s": self.record_margin_s >= 0,
             "camera_distance_m": self.camera_distance_m > 0.5,
             "pose_count": self.pose_count is None or self.pose_count >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
-            hints = {"tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
-                                         f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"}
-            raise MeasurementError("invalid simulation setting(s): "
-                             + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad))
+            hints = {
+                "tracker_jitter_s": f" (must be >= 0 and below a quarter of the tracker period, "
+                f"{0.25 / self.tracker_rate_hz if self.tracker_rate_hz > 0 else 0:.3g} s)"
+            }
+            raise MeasurementError(
+                "invalid simulation setting(s): "
+                + ", ".join(f"{n}={getattr(self, n)!r}{hints.get(n, '')}" for n in bad)
+            )
         if len(self.bias_m) != 3 or not all(math.isfinite(b) for b in self.bias_m):
-            raise MeasurementError(f"bias_m must be three finite numbers (metres), got {self.bias_m!r}")
+            raise MeasurementError(
+                f"bias_m must be three finite numbers (metres), got {self.bias_m!r}"
+            )
         if not math.isfinite(self.delay_s):
             raise MeasurementError("delay_s must be finite")
         if self.compliance_rad_per_nm is not None and not all(
-                math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm):
-            raise MeasurementError(f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
-                                   f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}")
-        if self.beta_rad is not None and not all(math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad):
-            raise MeasurementError(f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}")
+            math.isfinite(c) and 0.0 <= c < 0.1 for c in self.compliance_rad_per_nm
+        ):
+            raise MeasurementError(
+                f"compliance_rad_per_nm must be finite, >= 0 and below 0.1 rad/Nm "
+                f"(a compliance, not a stiffness), got {self.compliance_rad_per_nm!r}"
+            )
+        if self.beta_rad is not None and not all(
+            math.isfinite(b) and abs(b) < 0.2 for b in self.beta_rad
+        ):
+            raise MeasurementError(
+                f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}"
+            )
         if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
             raise MeasurementError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")
         if len(self.payload_com_m) != 3 or not all(math.isfinite(c) for c in self.payload_com_m):
-            raise MeasurementError(f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}")
+            raise MeasurementError(
+                f"payload_com_m must be three finite numbers (metres), got {self.payload_com_m!r}"
+            )

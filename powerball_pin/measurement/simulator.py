@@ -51,7 +51,12 @@ from ..model.model_file import default_model
 from ..model.perturbation import perturbed_model
 from ..model.robot_model import DH_PARAMETER_NAMES, Inertial, RobotModel
 from ..model.transforms import invert_transform, transform_from_rotation_translation
-from ..motion.sequences import JointTrajectory, calibration_sequence, multi_joint_sequence, static_pose_sequence
+from ..motion.sequences import (
+    JointTrajectory,
+    calibration_sequence,
+    multi_joint_sequence,
+    static_pose_sequence,
+)
 from .dataset import Dataset, write_dataset
 from .recording import JointLog, TrackerLog
 from .simulation_settings import READY_POSE as READY_POSE  # re-exported: part of the simulator API
@@ -63,7 +68,8 @@ from .simulation_settings import SimulationSettings
 TIME_ORIGIN_NS = 1_700_000_000_000_000_000
 """Tracker-clock time of the start of the trajectory (an epoch-like ROS time)."""
 UNIDENTIFIABLE_DH = ((0, 0), (0, 1), (5, 0), (5, 1), (5, 2), (5, 3))
-"""(joint, column) of theta_offset1, d1, theta_offset6, d6, a6, alpha6: absorbed by camera and marker poses."""
+"""(joint, column) of theta_offset1, d1, theta_offset6, d6, a6, alpha6: absorbed by camera and
+marker poses."""
 
 
 @dataclass(frozen=True)
@@ -89,8 +95,12 @@ class SimulatedDataset:
 
     def write(self, directory: str | Path) -> Path:
         """Write joints.csv, tracker.csv, dataset.json, model_nominal.yaml and truth.json."""
-        comment = f"simulated by powerball_pin.measurement.simulator (seed {self.settings.seed}, {self.settings.sequence})"
-        return write_dataset(directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment)
+        settings = self.settings
+        comment = (f"simulated by powerball_pin.measurement.simulator "
+                   f"(seed {settings.seed}, {settings.sequence})")
+        return write_dataset(
+            directory, self.dataset, model=self.nominal_model, truth=self.truth, comment=comment
+        )
 
 
 def _payload(settings: SimulationSettings) -> Inertial:
@@ -99,10 +109,16 @@ def _payload(settings: SimulationSettings) -> Inertial:
 
 
 def physical_true_model(true_model: RobotModel, settings: SimulationSettings) -> RobotModel:
-    """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where none)."""
-    for name, values in (("beta_rad", settings.beta_rad), ("compliance_rad_per_nm", settings.compliance_rad_per_nm)):
+    """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where
+    none)."""
+    for name, values in (
+        ("beta_rad", settings.beta_rad),
+        ("compliance_rad_per_nm", settings.compliance_rad_per_nm),
+    ):
         if values is not None and len(values) != true_model.dof:
-            raise MeasurementError(f"{name} needs {true_model.dof} values (one per joint), got {len(values)}")
+            raise MeasurementError(
+                f"{name} needs {true_model.dof} values (one per joint), got {len(values)}"
+            )
     model = true_model
     if settings.beta_rad is not None:
         model = model.with_betas(settings.beta_rad)
@@ -115,7 +131,8 @@ def physical_true_model(true_model: RobotModel, settings: SimulationSettings) ->
 
 def camera_pose(rng: np.random.Generator, distance: float, target: NDArray[np.float64] | None = None
                 ) -> NDArray[np.float64]:
-    """``T_world_to_camera`` of a camera ``distance`` m from the base, ~1.2-1.8 m high, looking at ``target``.
+    """``T_world_to_camera`` of a camera ``distance`` m from the base, ~1.2-1.8 m high, looking at
+    ``target``.
 
     Camera axes: z along the line of sight, x to the right, y down (the usual optical frame).
     """
@@ -133,35 +150,56 @@ def camera_pose(rng: np.random.Generator, distance: float, target: NDArray[np.fl
 
 
 def marker_offsets(rng: np.random.Generator, count: int) -> NDArray[np.float64]:
-    """``count`` marker offsets on a tool, 5-15 cm from the flange origin, spread around the axis."""
-    angles = rng.uniform(0, 2 * math.pi) + 2 * math.pi * np.arange(count) / count + rng.uniform(-0.3, 0.3, count)
+    """``count`` marker offsets on a tool, 5-15 cm from the flange origin, spread around the axis.
+    """
+    angles = (
+        rng.uniform(0, 2 * math.pi)
+        + 2 * math.pi * np.arange(count) / count
+        + rng.uniform(-0.3, 0.3, count)
+    )
     radius = rng.uniform(0.04, 0.09, count)
     height = rng.uniform(0.03, 0.11, count)
     return np.column_stack([radius * np.cos(angles), radius * np.sin(angles), height])
 
 
-def _trajectory(model: RobotModel, settings: SimulationSettings, rng: np.random.Generator) -> JointTrajectory:
+def _trajectory(
+    model: RobotModel, settings: SimulationSettings, rng: np.random.Generator
+) -> JointTrajectory:
     if settings.sequence == "joint-by-joint":
         return calibration_sequence(model, start=settings.start, dwell=settings.dwell_s,
                                     velocity_scale=settings.velocity_scale)
     if settings.sequence == "multi-joint":
-        return multi_joint_sequence(model, count=settings.pose_count or 12, rng=rng, start=settings.start,
-                                    dwell=settings.dwell_s,
-                                    velocity_scale=settings.velocity_scale)
-    return static_pose_sequence(model, count=settings.pose_count or 40, rng=rng, velocity_scale=settings.velocity_scale,
-                                dwell=max(settings.dwell_s, 0.5))
+        return multi_joint_sequence(
+            model,
+            count=settings.pose_count or 12,
+            rng=rng,
+            start=settings.start,
+            dwell=settings.dwell_s,
+            velocity_scale=settings.velocity_scale,
+        )
+    return static_pose_sequence(
+        model,
+        count=settings.pose_count or 40,
+        rng=rng,
+        velocity_scale=settings.velocity_scale,
+        dwell=max(settings.dwell_s, 0.5),
+    )
 
 
 def _marker_positions(model: RobotModel, q: NDArray[np.float64], offsets: NDArray[np.float64],
                       world_to_camera: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Markers in the camera frame with the arm at its deflected configuration (``q`` itself if rigid)."""
+    """Markers in the camera frame with the arm at its deflected configuration (``q`` itself if
+    rigid)."""
     flange = joint_frame_transforms(model, deflected_configuration(model, q))[:, -1]
     world = np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
     return world @ world_to_camera[:3, :3].T + world_to_camera[:3, 3]
 
 
-def _dropouts(rng: np.random.Generator, frames: int, markers: int, rate: float, burst: float) -> NDArray[np.bool_]:
-    """Lost-marker mask from a two-state Markov chain: mean burst ``burst`` frames, lost fraction ``rate``."""
+def _dropouts(
+    rng: np.random.Generator, frames: int, markers: int, rate: float, burst: float
+) -> NDArray[np.bool_]:
+    """Lost-marker mask from a two-state Markov chain: mean burst ``burst`` frames, lost fraction
+    ``rate``."""
     lost = np.zeros((frames, markers), dtype=bool)
     if rate <= 0:
         return lost
@@ -181,7 +219,9 @@ def _seconds_to_ns(seconds: NDArray[np.float64]) -> NDArray[np.int64]:
     return TIME_ORIGIN_NS + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
 
 
-def simulate_dataset(settings: SimulationSettings | None = None, model: RobotModel | None = None) -> SimulatedDataset:
+def simulate_dataset(
+    settings: SimulationSettings | None = None, model: RobotModel | None = None
+) -> SimulatedDataset:
     """Simulate one calibration run of a hidden true robot (see the module docstring)."""
     settings = SimulationSettings() if settings is None else settings
     nominal = default_model() if model is None else model
@@ -191,8 +231,14 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     mask = np.ones((nominal.dof, 4), dtype=bool)
     if not settings.perturb_unidentifiable:
         mask[tuple(np.array(UNIDENTIFIABLE_DH).T)] = False
-    true_model = perturbed_model(nominal, rng, settings.length_tolerance_m, settings.angle_tolerance_rad,
-                                 distribution="uniform", mask=mask)
+    true_model = perturbed_model(
+        nominal,
+        rng,
+        settings.length_tolerance_m,
+        settings.angle_tolerance_rad,
+        distribution="uniform",
+        mask=mask,
+    )
     true_model = physical_true_model(true_model, settings)
     world_to_camera = camera_pose(rng, settings.camera_distance_m)
     offsets = marker_offsets(rng, settings.marker_count)
@@ -201,8 +247,13 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     static = settings.sequence == "static-poses"
 
     if static:
-        times = np.array([segment.start_time + 0.5 * segment.duration for segment in trajectory.segments
-                          if segment.kind == "dwell"])
+        times = np.array(
+            [
+                segment.start_time + 0.5 * segment.duration
+                for segment in trajectory.segments
+                if segment.kind == "dwell"
+            ]
+        )
         delay = 0.0
         joint_times = times.copy()
     else:
@@ -222,7 +273,9 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
     if not static and settings.joint_gap_count and settings.max_joint_gap_s > 0:
         lengths = rng.uniform(0.2, 1.0, settings.joint_gap_count) * settings.max_joint_gap_s
         lengths[0] = settings.max_joint_gap_s
-        starts = rng.uniform(0.0, max(trajectory.duration - settings.max_joint_gap_s, 0.0), lengths.size)
+        starts = rng.uniform(
+            0.0, max(trajectory.duration - settings.max_joint_gap_s, 0.0), lengths.size
+        )
         for gap_start, length in zip(starts, lengths, strict=True):
             keep &= ~((joint_times > gap_start) & (joint_times < gap_start + length))
     joint_times = joint_times[keep]
@@ -233,20 +286,31 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
         gaps = [(float(joint_times[i]), float(joint_times[i + 1])) for i in long]
 
     q_joint, dq_joint = trajectory.sample(joint_times)
-    q_joint = q_joint + rng.normal(0.0, settings.encoder_noise_rad, q_joint.shape) if settings.encoder_noise_rad else q_joint
+    q_joint = (
+        q_joint + rng.normal(0.0, settings.encoder_noise_rad, q_joint.shape)
+        if settings.encoder_noise_rad
+        else q_joint
+    )
     joint_stamps = _seconds_to_ns(joint_times - delay)
     joints = JointLog(joint_stamps, q_joint, dq_joint if settings.with_velocities else None)
 
     q_tracker, _ = trajectory.sample(times)
     positions = _marker_positions(true_model, q_tracker, offsets, world_to_camera)
-    positions = positions + np.asarray(settings.bias_m) + rng.normal(0.0, settings.noise_m, positions.shape)
+    positions = (
+        positions + np.asarray(settings.bias_m) + rng.normal(0.0, settings.noise_m, positions.shape)
+    )
     outliers = rng.random(positions.shape[:2]) < settings.outlier_rate
     if np.any(outliers):
         direction = rng.normal(size=(int(outliers.sum()), 3))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
         positions[outliers] += direction * rng.uniform(0.005, 0.05, (direction.shape[0], 1))
-    lost = _dropouts(rng, times.size, settings.marker_count, 0.0 if static else settings.dropout_rate,
-                     settings.dropout_burst_frames)
+    lost = _dropouts(
+        rng,
+        times.size,
+        settings.marker_count,
+        0.0 if static else settings.dropout_rate,
+        settings.dropout_burst_frames,
+    )
     positions[lost] = np.nan
     tracker = TrackerLog(_seconds_to_ns(times), names, positions)
 
@@ -266,10 +330,16 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
         "dh_table_nominal": nominal.dh_table().tolist(),
         "beta_rad": true_model.betas().tolist(),
         "compliance_rad_per_nm": true_model.compliances().tolist(),
-        "link_masses_kg": [0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints],
-        "link_coms_m": [[0.0, 0.0, 0.0] if j.inertial is None else list(j.inertial.com) for j in true_model.joints],
-        "payload": None if true_model.payload is None else {"mass_kg": true_model.payload.mass,
-                                                            "com_m": list(true_model.payload.com)},
+        "link_masses_kg": [
+            0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints
+        ],
+        "link_coms_m": [
+            [0.0, 0.0, 0.0] if j.inertial is None else list(j.inertial.com)
+            for j in true_model.joints
+        ],
+        "payload": None
+        if true_model.payload is None
+        else {"mass_kg": true_model.payload.mass, "com_m": list(true_model.payload.com)},
         "transform_world_to_camera": world_to_camera.tolist(),
         "marker_names": names,
         "marker_offsets_in_flange": offsets.tolist(),
@@ -277,17 +347,22 @@ def simulate_dataset(settings: SimulationSettings | None = None, model: RobotMod
         "tracker_bias_m": list(settings.bias_m),
         "trajectory_start_ns": TIME_ORIGIN_NS,
         "trajectory_duration_s": trajectory.duration,
-        "joint_gaps_tracker_time_ns": [[int(_seconds_to_ns(a)), int(_seconds_to_ns(b))] for a, b in gaps],
+        "joint_gaps_tracker_time_ns": [
+            [int(_seconds_to_ns(a)), int(_seconds_to_ns(b))] for a, b in gaps
+        ],
         "marker_samples_lost": int(lost.sum()),
         "outlier_samples": [[int(n), int(k)] for n, k in np.argwhere(outliers & ~lost)],
         "settings": asdict(settings),
     }
     dataset = Dataset(joints, tracker, metadata)
-    return SimulatedDataset(dataset, nominal, true_model, world_to_camera, offsets, trajectory, settings, truth)
+    return SimulatedDataset(
+        dataset, nominal, true_model, world_to_camera, offsets, trajectory, settings, truth
+    )
 
 
 SIMULATION_BYTES_PER_JOINT_SAMPLE = 1000
-"""Peak memory of :func:`simulate_dataset` per joint sample (bytes): q, dq, times, interpolation temporaries."""
+"""Peak memory of :func:`simulate_dataset` per joint sample (bytes): q, dq, times, interpolation
+temporaries."""
 SIMULATION_BYTES_PER_MARKER_SAMPLE = 400
 """Peak memory per tracker frame and marker (bytes): positions, noise, dropout masks, CSV text."""
 SIMULATION_BYTES_PER_FRAME = 2000
@@ -295,7 +370,8 @@ SIMULATION_BYTES_PER_FRAME = 2000
 
 
 def estimated_memory_bytes(settings: SimulationSettings, model: RobotModel | None = None) -> int:
-    """Rough peak memory (bytes) of :func:`simulate_dataset` with ``settings``, known before it allocates.
+    """Rough peak memory (bytes) of :func:`simulate_dataset` with ``settings``, known before it
+    allocates.
 
     From the run's duration (the planned trajectory, cheap) times the sample rates; the per-sample
     constants above are measured upper bounds (``scripts/``-free: see docs/safety.md).

@@ -1,4 +1,5 @@
-"""Writers of the project's joint and tracker log CSV files (full precision: ``repr`` of each float).
+"""Writers of the project's joint and tracker log CSV files (full precision: ``repr`` of each
+float).
 
 Formats: see :mod:`powerball_pin.measurement.readers.project_csv`. Rows are written in blocks, so
 memory stays at the log plus one block of text. :class:`JointLogWriter` appends rows while
@@ -32,11 +33,17 @@ from .logs import (
 WRITE_BLOCK_ROWS = 65536
 
 
-def _write_rows(handle: TextIO, timestamps_ns: NDArray[np.int64], values: NDArray[np.float64]) -> None:
+def _write_rows(
+    handle: TextIO, timestamps_ns: NDArray[np.int64], values: NDArray[np.float64]
+) -> None:
     for start in range(0, timestamps_ns.size, WRITE_BLOCK_ROWS):
         block = slice(start, start + WRITE_BLOCK_ROWS)
-        handle.writelines(f"{stamp}," + ",".join(map(_cell, row)) + "\n"
-                          for stamp, row in zip(timestamps_ns[block].tolist(), values[block].tolist(), strict=True))
+        handle.writelines(
+            f"{stamp}," + ",".join(map(_cell, row)) + "\n"
+            for stamp, row in zip(
+                timestamps_ns[block].tolist(), values[block].tolist(), strict=True
+            )
+        )
 
 
 def _cell(value: float) -> str:
@@ -50,10 +57,14 @@ def _comment_lines(comment: str | None) -> str:
 
 
 def joint_log_header(with_velocities: bool) -> str:
-    return ",".join([TIMESTAMP_COLUMN, *JOINT_COLUMNS, *(VELOCITY_COLUMNS if with_velocities else ())])
+    return ",".join(
+        [TIMESTAMP_COLUMN, *JOINT_COLUMNS, *(VELOCITY_COLUMNS if with_velocities else ())]
+    )
 
 
-def write_joint_log(path: str | os.PathLike[str], log: JointLog, comment: str | None = None) -> None:
+def write_joint_log(
+    path: str | os.PathLike[str], log: JointLog, comment: str | None = None
+) -> None:
     """Write ``log`` as a joint log CSV (radians, rad/s, integer ns), full float precision."""
     values = log.q if log.dq is None else np.hstack([log.q, log.dq])
     with atomic_file(path, "w", newline="") as handle:  # complete or not at all
@@ -71,7 +82,9 @@ def tracker_log_header(marker_names: list[str], with_quaternions: bool) -> str:
     return ",".join(columns)
 
 
-def write_tracker_log(path: str | os.PathLike[str], log: TrackerLog, comment: str | None = None) -> None:
+def write_tracker_log(
+    path: str | os.PathLike[str], log: TrackerLog, comment: str | None = None
+) -> None:
     """Write ``log`` as a tracker log CSV (metres, integer ns); lost markers become empty cells."""
     for name in log.marker_names:
         if "," in name or not name or name != name.strip() or not name.isprintable():
@@ -126,19 +139,28 @@ class JointLogWriter:
         if stamp != timestamp_ns:
             raise RecordingError(f"timestamp must be integer nanoseconds, got {timestamp_ns!r}")
         if self._last_timestamp is not None and stamp <= self._last_timestamp:
-            raise RecordingError(f"{self.path}: timestamp {stamp} ns is not after the previous {self._last_timestamp} ns")
+            raise RecordingError(
+                f"{self.path}: timestamp {stamp} ns is not after the previous "
+                f"{self._last_timestamp} ns"
+            )
         values = np.asarray(q, dtype=float).reshape(-1)
         if values.shape != (JOINT_COUNT,):
             raise RecordingError(f"q must have {JOINT_COUNT} joint angles, got shape {np.shape(q)}")
         if self.with_velocities:
             if dq is None:
-                raise RecordingError("this joint log records velocities: append(timestamp_ns, q, dq)")
+                raise RecordingError(
+                    "this joint log records velocities: append(timestamp_ns, q, dq)"
+                )
             rates = np.asarray(dq, dtype=float).reshape(-1)
             if rates.shape != (JOINT_COUNT,):
-                raise RecordingError(f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}")
+                raise RecordingError(
+                    f"dq must have {JOINT_COUNT} joint velocities, got shape {np.shape(dq)}"
+                )
             values = np.concatenate([values, rates])
         elif dq is not None:
-            raise RecordingError("this joint log was opened without velocities (with_velocities=False)")
+            raise RecordingError(
+                "this joint log was opened without velocities (with_velocities=False)"
+            )
         if not np.all(np.isfinite(values)):
             raise RecordingError(f"joint sample at {stamp} ns contains NaN or infinite values")
         self._handle.write(f"{stamp}," + ",".join(repr(v) for v in values.tolist()) + "\n")

@@ -1,4 +1,5 @@
-"""The robot model: DH table and frames, model files, generated URDF, NumPy DH chain, Pinocchio kinematics.
+"""The robot model: DH table and frames, model files, generated URDF, NumPy DH chain, Pinocchio
+kinematics.
 
 Pipeline stage 1. Modules: :mod:`.robot_model` (the data types), :mod:`.model_file`
 (YAML with units), :mod:`.urdf` (URDF text), :mod:`.dh_kinematics` (batched NumPy FK),

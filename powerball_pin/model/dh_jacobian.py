@@ -103,7 +103,9 @@ class DHFrames:
                 z_next *= cb
                 z_next += tmp
 
-    def points(self, offsets: NDArray[np.float64], out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def points(
+        self, offsets: NDArray[np.float64], out: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """P = o_6 + R_6 m for offsets m (3, n) in the last frame: (3, n)."""
         n = self.count
         last = self.axes[self.dof, :, :, :n]
@@ -126,9 +128,15 @@ def cross_into(a: NDArray, b: NDArray, out: NDArray) -> NDArray:
     return out
 
 
-def position_jacobian_into(frames: DHFrames, points: NDArray[np.float64], out: NDArray[np.float64],
-                           rows: NDArray[np.intp], theta_out: NDArray[np.float64] | None = None) -> None:
-    """Write dP/d(theta_offset, d, a, alpha, beta) of every joint into ``out``, in the frames' coordinates.
+def position_jacobian_into(
+    frames: DHFrames,
+    points: NDArray[np.float64],
+    out: NDArray[np.float64],
+    rows: NDArray[np.intp],
+    theta_out: NDArray[np.float64] | None = None,
+) -> None:
+    """Write dP/d(theta_offset, d, a, alpha, beta) of every joint into ``out``, in the frames'
+    coordinates.
 
     ``points`` (3, n); ``out`` (R, 3, n); ``rows`` (dof, 5): the row of ``out``
     for each derivative, -1 to skip it. ``theta_out`` (dof, 3, n), if given,
@@ -161,7 +169,8 @@ def position_jacobian_into(frames: DHFrames, points: NDArray[np.float64], out: N
 def marker_position_jacobian(q: ArrayLike, dh_table: ArrayLike, transform_base_to_world: ArrayLike,
                              marker_offsets: ArrayLike, beta: ArrayLike | None = None,
                              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """World marker positions and their DH Jacobian for N configurations and K markers on the flange.
+    """World marker positions and their DH Jacobian for N configurations and K markers on the
+    flange.
 
     Returns ``positions`` (N, K, 3) metres and ``jacobian`` (N, K, 3, dof, 5),
     the derivatives by (theta_offset, d, a, alpha, beta) of each joint (metres
@@ -173,7 +182,12 @@ def marker_position_jacobian(q: ArrayLike, dh_table: ArrayLike, transform_base_t
     dof = table.shape[0]
     count, marker_count = q.shape[0], markers.shape[0]
     frames = DHFrames(count, dof)
-    frames.compute(np.ascontiguousarray(q.T + table[:, :1]), table, beta, np.asarray(transform_base_to_world, float))
+    frames.compute(
+        np.ascontiguousarray(q.T + table[:, :1]),
+        table,
+        beta,
+        np.asarray(transform_base_to_world, float),
+    )
     rows = np.arange(dof * DH_COLUMN_COUNT).reshape(dof, DH_COLUMN_COUNT)
     positions = np.empty((count, marker_count, 3))
     jacobian = np.empty((count, marker_count, 3, dof, DH_COLUMN_COUNT))

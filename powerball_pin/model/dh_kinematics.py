@@ -22,7 +22,8 @@ from .robot_model import RobotModel
 def dh_transform(
     theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike, beta: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """One DH link transform, eq. 4.1 ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, times ``Ry(beta)`` if given.
+    """One DH link transform, eq. 4.1 ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``, times ``Ry(beta)`` if
+    given.
 
     Args:
         theta: joint angle plus offset (rad).
@@ -44,7 +45,9 @@ def dh_transform(
         transform[..., :3, 0] = cb[..., None] * x - sb[..., None] * z
         transform[..., :3, 2] = sb[..., None] * x + cb[..., None] * z
         return transform
-    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
+    theta, d, a, alpha = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (theta, d, a, alpha))
+    )
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
     transform = np.zeros((*theta.shape, 4, 4))
@@ -68,7 +71,9 @@ def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], boo
     single = q.ndim == 1
     q = np.atleast_2d(q)
     if q.ndim != 2 or q.shape[1] != dof:
-        raise ModelError(f"configurations must have shape (N, {dof}) or ({dof},), got {np.shape(q)}")
+        raise ModelError(
+            f"configurations must have shape (N, {dof}) or ({dof},), got {np.shape(q)}"
+        )
     if not np.all(np.isfinite(q)):
         raise ModelError("configurations contain NaN or infinite joint angles")
     return q, single
@@ -123,7 +128,10 @@ def _assemble(columns) -> NDArray[np.float64]:
 
 
 def joint_frame_transforms(
-    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None, beta: ArrayLike | None = None
+    model: RobotModel,
+    q: ArrayLike,
+    dh_table: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """DH frames 0..6 in the world for each configuration (eq. 4.2, keeping every partial product).
 
@@ -133,7 +141,8 @@ def joint_frame_transforms(
     Args:
         model: the robot.
         q: joint angles (rad), shape (N, dof) or (dof,).
-        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the model's.
+        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the
+            model's.
         beta: optional (dof,) Hayati betas (rad) used instead of the model's.
 
     Returns:
@@ -160,7 +169,8 @@ def forward_kinematics_dh(
         model: the robot.
         q: joint angles (rad), shape (dof,) or (N, dof).
         frame: ``flange`` or a fixed frame of the model (tool, marker).
-        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the model's.
+        dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the
+            model's.
         beta: optional (dof,) Hayati betas (rad) used instead of the model's.
 
     Returns:

@@ -1,4 +1,5 @@
-"""Static gravity torques and the joint deflection they cause (NumPy, vectorised over N configurations).
+"""Static gravity torques and the joint deflection they cause (NumPy, vectorised over N
+configurations).
 
 Gravity acts along -z of the WORLD frame, ``g_vec = (0, 0, -GRAVITY)``, so the model's
 base transform matters (a wall-mounted arm loads different joints). Each link i has
@@ -37,7 +38,8 @@ aluminium link with its drive; only the torque SHAPE matters, see there)."""
 
 
 def _mass_distribution(model: RobotModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(7,) masses and (7, 3) centres of mass: links 1..6 in DH frames 1..6, then the payload in frame 6."""
+    """(7,) masses and (7, 3) centres of mass: links 1..6 in DH frames 1..6, then the payload in
+    frame 6."""
     masses = np.zeros(model.dof + 1)
     coms = np.zeros((model.dof + 1, 3))
     bodies = [joint.inertial for joint in model.joints] + [model.payload]
@@ -49,7 +51,10 @@ def _mass_distribution(model: RobotModel) -> tuple[NDArray[np.float64], NDArray[
 
 
 def gravity_torques(
-    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None, beta: ArrayLike | None = None
+    model: RobotModel,
+    q: ArrayLike,
+    dh_table: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Generalized gravity ``g(q)`` in Nm: (6,) for one configuration, (N, 6) for N.
 
@@ -67,11 +72,15 @@ def gravity_torques(
         total_mass = 0.0  # M_j
         for j in range(model.dof, 0, -1):
             # bodies carried by joint j: link j (frame j) and, for j = 6, the payload (frame 6)
-            carried = [(j - 1, frames[j])] + ([(model.dof, frames[model.dof])] if j == model.dof else [])
+            carried = [(j - 1, frames[j])] + (
+                [(model.dof, frames[model.dof])] if j == model.dof else []
+            )
             for body, (x, y, z, p) in carried:
                 if masses[body] != 0.0:
                     c = coms[body]
-                    first_moment = first_moment + masses[body] * (p + c[0] * x + c[1] * y + c[2] * z)
+                    first_moment = first_moment + masses[body] * (
+                        p + c[0] * x + c[1] * y + c[2] * z
+                    )
                     total_mass += masses[body]
             _, _, axis, origin = frames[j - 1]
             lever = first_moment - total_mass * origin
@@ -80,7 +89,10 @@ def gravity_torques(
 
 
 def deflected_configuration(
-    model: RobotModel, q: ArrayLike, dh_table: ArrayLike | None = None, beta: ArrayLike | None = None
+    model: RobotModel,
+    q: ArrayLike,
+    dh_table: ArrayLike | None = None,
+    beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Effective joint angles under gravity, ``q - C g(q)`` (rad), same shape as ``q``."""
     q_array = np.asarray(q, dtype=float)
@@ -121,16 +133,24 @@ def lumped_mass_inertials(
         com_moving = (length_d * rod_d + length_a * rod_a) / length
         transform = dh_transform(joint.theta_offset, joint.d, joint.a, joint.alpha, joint.beta)
         com = transform[:3, :3].T @ (com_moving - transform[:3, 3])
-        inertials.append(Inertial(float(linear_density * length), (float(com[0]), float(com[1]), float(com[2]))))
+        inertials.append(
+            Inertial(float(linear_density * length), (float(com[0]), float(com[1]), float(com[2])))
+        )
     return tuple(inertials)
 
 
-def with_lumped_mass_inertials(model: RobotModel, linear_density: float = LUMPED_LINEAR_DENSITY) -> RobotModel:
-    """The model with :func:`lumped_mass_inertials` wherever a joint has no inertial (payload kept)."""
+def with_lumped_mass_inertials(
+    model: RobotModel, linear_density: float = LUMPED_LINEAR_DENSITY
+) -> RobotModel:
+    """The model with :func:`lumped_mass_inertials` wherever a joint has no inertial (payload kept).
+    """
     lumped = lumped_mass_inertials(model, linear_density)
-    return model.with_inertials(tuple(
-        joint.inertial if joint.inertial is not None else estimate for joint, estimate in zip(model.joints, lumped, strict=False)
-    ))
+    return model.with_inertials(
+        tuple(
+            joint.inertial if joint.inertial is not None else estimate
+            for joint, estimate in zip(model.joints, lumped, strict=False)
+        )
+    )
 
 
 __all__ = [

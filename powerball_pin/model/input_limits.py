@@ -1,4 +1,5 @@
-"""Bounded parsing of untrusted input files: YAML and JSON loading with limits, short excerpts for messages.
+"""Bounded parsing of untrusted input files: YAML and JSON loading with limits, short excerpts for
+messages.
 
 A model file or ``dataset.json`` comes from anywhere, so reading it must cost at
 most a small multiple of its size and fail with one line naming the file:
@@ -38,7 +39,8 @@ MAX_DEPTH = 64
 """Deepest nesting of lists / mappings accepted (a model file needs 4)."""
 MIN_NODE_BUDGET = 100_000
 NODES_PER_BYTE = 4
-"""Expanded YAML node budget: ``max(MIN_NODE_BUDGET, NODES_PER_BYTE * bytes)`` (a node takes at least 1 byte)."""
+"""Expanded YAML node budget: ``max(MIN_NODE_BUDGET, NODES_PER_BYTE * bytes)`` (a node takes at
+least 1 byte)."""
 EXCERPT_CHARS = 80
 
 _repr = reprlib.Repr()
@@ -66,22 +68,29 @@ def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
 
 
 def decode_text(data: bytes) -> str:
-    """UTF-8 text (a leading byte-order mark is dropped); raises :class:`InputLimitError` otherwise."""
+    """UTF-8 text (a leading byte-order mark is dropped); raises :class:`InputLimitError` otherwise.
+    """
     if len(data) > MAX_BYTES:
         raise InputLimitError("file", f"is {len(data)} bytes, more than the {MAX_BYTES} accepted")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         line = data[: error.start].count(b"\n") + 1
-        raise InputLimitError(f"line {line}", f"not UTF-8 text (byte 0x{data[error.start]:02X} at offset "
-                              f"{error.start}); save the file as UTF-8") from None
+        raise InputLimitError(
+            f"line {line}",
+            f"not UTF-8 text (byte 0x{data[error.start]:02X} at offset "
+            f"{error.start}); save the file as UTF-8",
+        ) from None
 
 
 if getattr(yaml, "__with_libyaml__", False):
-    from yaml._yaml import CParser as _EventParser  # libyaml's scanner and parser: the same events, ~5x faster
+    from yaml._yaml import (
+        CParser as _EventParser,
+    )  # libyaml's scanner and parser: the same events, ~5x faster
 
     class _SafeBase(Composer, _EventParser, SafeConstructor, Resolver):  # type: ignore[misc]
-        """libyaml events, composed and constructed in Python (so the limits below see every node)."""
+        """libyaml events, composed and constructed in Python (so the limits below see every node).
+        """
 
         def __init__(self, stream: str):
             _EventParser.__init__(self, stream)
@@ -99,7 +108,9 @@ class _LimitedLoader(_SafeBase):
         super().__init__(stream)
         self.budget = budget
         self.depth = 0
-        self.sizes: dict[int, int] = {}  # id(node) -> expanded size; every node stays alive in the tree
+        self.sizes: dict[
+            int, int
+        ] = {}  # id(node) -> expanded size; every node stays alive in the tree
 
     def _refuse(self, mark: Any, problem: str) -> InputLimitError:
         where = f"line {mark.line + 1}" if mark is not None else "file"
@@ -110,7 +121,9 @@ class _LimitedLoader(_SafeBase):
             return super().compose_node(parent, index)  # its size is already known
         self.depth += 1
         if self.depth > MAX_DEPTH:
-            raise self._refuse(self.peek_event().start_mark, f"nested more than {MAX_DEPTH} levels deep")
+            raise self._refuse(
+                self.peek_event().start_mark, f"nested more than {MAX_DEPTH} levels deep"
+            )
         try:
             node = super().compose_node(parent, index)
         finally:
@@ -118,13 +131,18 @@ class _LimitedLoader(_SafeBase):
         if isinstance(node, yaml.SequenceNode):
             size = 1 + sum(self.sizes.get(id(child), 1) for child in node.value)
         elif isinstance(node, yaml.MappingNode):
-            size = 1 + sum(self.sizes.get(id(k), 1) + self.sizes.get(id(v), 1) for k, v in node.value)
+            size = 1 + sum(
+                self.sizes.get(id(k), 1) + self.sizes.get(id(v), 1) for k, v in node.value
+            )
         else:
             size = 1
         self.sizes[id(node)] = size
         if size > self.budget:
-            raise self._refuse(node.start_mark, f"expands to more than {self.budget} values through anchors and "
-                               "aliases (&name / *name); write the values out or use fewer aliases")
+            raise self._refuse(
+                node.start_mark,
+                f"expands to more than {self.budget} values through anchors and "
+                "aliases (&name / *name); write the values out or use fewer aliases",
+            )
         return node
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
@@ -140,8 +158,10 @@ class _LimitedLoader(_SafeBase):
                 except TypeError:
                     continue  # unhashable: the base class reports it
                 if duplicate:
-                    raise self._refuse(key_node.start_mark, f"duplicate key {excerpt(key)} (each key may appear "
-                                       "once per mapping)")
+                    raise self._refuse(
+                        key_node.start_mark,
+                        f"duplicate key {excerpt(key)} (each key may appear once per mapping)",
+                    )
         return super().construct_mapping(node, deep)
 
 
@@ -152,7 +172,9 @@ def load_yaml(text: str) -> Any:
         raise InputLimitError("file", f"is {size} bytes, more than the {MAX_BYTES} accepted")
     loader = None
     try:
-        loader = _LimitedLoader(text, max(MIN_NODE_BUDGET, NODES_PER_BYTE * size))  # checks the characters
+        loader = _LimitedLoader(
+            text, max(MIN_NODE_BUDGET, NODES_PER_BYTE * size)
+        )  # checks the characters
         return loader.get_single_data()
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
@@ -171,9 +193,12 @@ def _no_constant(name: str) -> Any:
 
 
 def load_json(text: str) -> Any:
-    """Strict JSON (no NaN / Infinity) under the size and depth limits; raises :class:`InputLimitError`."""
+    """Strict JSON (no NaN / Infinity) under the size and depth limits; raises
+    :class:`InputLimitError`."""
     if len(text) > MAX_BYTES:
-        raise InputLimitError("file", f"is {len(text)} characters, more than the {MAX_BYTES} accepted")
+        raise InputLimitError(
+            "file", f"is {len(text)} characters, more than the {MAX_BYTES} accepted"
+        )
     depth = deepest = 0
     in_string = escaped = False
     for char in text:  # bracket depth outside strings, before json's recursive parser sees it

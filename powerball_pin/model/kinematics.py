@@ -13,8 +13,9 @@ Jacobian is that of the deflected pose with respect to the commanded ``q``:
 ``J(q_eff) (I - C dg/dq)``.
 
 Single calls are kept thin (issue 14): frame ids are cached, the configuration is checked
-with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the frame
-asked for is updated (``forwardKinematics`` + ``updateFramePlacement``, ``computeFrameJacobian``).
+with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the
+frame asked for is updated (``forwardKinematics`` + ``updateFramePlacement``,
+``computeFrameJacobian``).
 """
 
 from __future__ import annotations
@@ -95,7 +96,8 @@ class Kinematics:
         return frame_id
 
     def configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio directly).
+        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio
+        directly).
 
         Args:
             q: joint angles q1..q6, radians (any array-like of ``model.nq`` numbers).
@@ -152,7 +154,8 @@ class Kinematics:
     def transform_frame_to_world(
         self, q: ArrayLike, frame: str = "flange", deflected: bool = False
     ) -> NDArray[np.float64]:
-        """Pose of ``frame`` in the world, ``T_frame_to_world`` (eq. 4.2 with base and fixed frames).
+        """Pose of ``frame`` in the world, ``T_frame_to_world`` (eq. 4.2 with base and fixed
+        frames).
 
         Args:
             q: joint angles (rad), shape (dof,).
@@ -169,7 +172,8 @@ class Kinematics:
         frame_id = self._frame_ids.get(frame)
         if frame_id is None:
             frame_id = self.frame_id(frame)
-        # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot path
+        # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot
+        # path
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
                 or not math.isfinite(q.dot(self._ones)):
             q = self._configuration(q)
@@ -179,7 +183,10 @@ class Kinematics:
         return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
 
     def frame_jacobian(
-        self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned",
+        self,
+        q: ArrayLike,
+        frame: str = "flange",
+        reference: ReferenceFrame = "local_world_aligned",
         deflected: bool = False,
     ) -> NDArray[np.float64]:
         """Frame Jacobian: the frame's spatial velocity ``[v; omega] = J dq``.
@@ -196,7 +203,8 @@ class Kinematics:
             A (6, dof) array: rows ``v`` (m/s per rad/s) then ``omega`` (rad/s per rad/s).
 
         Raises:
-            ModelError: for an unknown ``reference``, a wrong number of angles or a non-finite angle.
+            ModelError: for an unknown ``reference``, a wrong number of angles or a non-finite
+                angle.
             UnknownNameError: for an unknown frame.
         """
         reference_frame = _REFERENCE.get(reference)
@@ -218,7 +226,8 @@ class Kinematics:
     def frame_jacobian_reference(
         self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned"
     ) -> NDArray[np.float64]:
-        """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` + ``getFrameJacobian``).
+        """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` +
+        ``getFrameJacobian``).
 
         Kept as the reference the thin :meth:`frame_jacobian` is tested against.
         """
@@ -227,10 +236,15 @@ class Kinematics:
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _REFERENCE[reference]).copy()
+        return pin.getFrameJacobian(
+            self.model, self.data, self.frame_id(frame), _REFERENCE[reference]
+        ).copy()
 
-    def transform_frame_to_world_reference(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
-        """The all-frames path (``framesForwardKinematics``), the reference for :meth:`transform_frame_to_world`."""
+    def transform_frame_to_world_reference(
+        self, q: ArrayLike, frame: str = "flange"
+    ) -> NDArray[np.float64]:
+        """The all-frames path (``framesForwardKinematics``), the reference for
+        :meth:`transform_frame_to_world`."""
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
             raise ModelError(f"configuration must be {self._nq} finite joint angles")
@@ -257,8 +271,8 @@ class Kinematics:
     ) -> NDArray[np.float64]:
         """:meth:`transform_frame_to_world` for N configurations (a Pinocchio loop).
 
-        For large N without Pinocchio, :func:`powerball_pin.model.dh_kinematics.forward_kinematics_dh`
-        is the vectorised path.
+        For large N without Pinocchio,
+        :func:`powerball_pin.model.dh_kinematics.forward_kinematics_dh` is the vectorised path.
 
         Args:
             q: joint angles (rad), shape (N, dof) (or (dof,) for one).

@@ -40,14 +40,26 @@ DEFAULT_MODEL_RESOURCE = "powerball_lwa4p.yaml"
 JOINT_COUNT = 6
 
 _TOP_KEYS = {"name", "joints", "base", "frames", "payload"}
-_JOINT_KEYS = {"name", "theta_offset", "d", "a", "alpha", "limits", "beta", "compliance", "inertial"}
+_JOINT_KEYS = {
+    "name",
+    "theta_offset",
+    "d",
+    "a",
+    "alpha",
+    "limits",
+    "beta",
+    "compliance",
+    "inertial",
+}
 _INERTIAL_KEYS = {"mass", "com"}
 _LIMIT_KEYS = {"lower", "upper", "velocity"}
 _POSE_KEYS = {"xyz", "rpy", "matrix", *QUATERNION_KEYS}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
 
-GENERATED_NAMES = frozenset({WORLD_FRAME, "base", "base_link", "base_joint", FLANGE_FRAME, "flange_joint", "tool0"}
-                            | {f"link_{i}" for i in range(1, JOINT_COUNT + 1)})
+GENERATED_NAMES = frozenset(
+    {WORLD_FRAME, "base", "base_link", "base_joint", FLANGE_FRAME, "flange_joint", "tool0"}
+    | {f"link_{i}" for i in range(1, JOINT_COUNT + 1)}
+)
 """Names the URDF (and Pinocchio's frame list) generates itself: no joint or frame may take one."""
 MAX_NAME_LENGTH = 200
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -73,8 +85,9 @@ _PLAUSIBLE = {
     "compliance": (0.1, "a stiffness in Nm/rad rather than a compliance", "1e-4 rad/Nm"),
 }
 """Largest magnitude accepted per kind (m, rad, rad/s): beyond it a plain number is a unit mistake
-(20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a drive's,
-a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing)."""
+(20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a
+drive's, a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing).
+"""
 
 
 class ModelFileError(ModelError):
@@ -117,10 +130,14 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
             scales = _UNIT_SCALE[kind]
             if unit not in scales:
                 raise ModelFileError(
-                    source, key, f"unit {excerpt(unit)} is not {_article(kind)} unit (use {', '.join(scales)})"
+                    source,
+                    key,
+                    f"unit {excerpt(unit)} is not {_article(kind)} unit (use {', '.join(scales)})",
                 )
             if match["pi"] and kind != "angle":
-                raise ModelFileError(source, key, f"a {kind.replace('_', ' ')} cannot be a multiple of pi")
+                raise ModelFileError(
+                    source, key, f"a {kind.replace('_', ' ')} cannot be a multiple of pi"
+                )
             number *= scales[unit]
     else:
         raise ModelFileError(source, key, f"expected a number, got {type(value).__name__}")
@@ -130,25 +147,32 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
     if abs(number) > limit:
         raise ModelFileError(
             source, key,
-            f"{excerpt(value)} is {number!r} in SI units, beyond {limit:g}: this looks like {looks_like} "
+            f"{excerpt(value)} is {number!r} in SI units, beyond {limit:g}: this looks like "
+            f"{looks_like} "
             f"(write it with its unit, e.g. {hint!r}, or in SI units)",
         )
     return number
 
 
 def _key_part(name: Any) -> str:
-    """A key as it appears in a message: short printable strings as they are, anything else as an excerpt."""
+    """A key as it appears in a message: short printable strings as they are, anything else as an
+    excerpt."""
     if isinstance(name, str) and len(name) <= 40 and name.isprintable():
         return name
     return excerpt(name, 40)
 
 
 def _identifier(name: Any, reserved: frozenset[str] | set[str], source: str, key: str) -> str:
-    """A joint or frame name: an identifier (letters, digits, _) that the URDF does not generate itself."""
+    """A joint or frame name: an identifier (letters, digits, _) that the URDF does not generate
+    itself."""
     if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
-        raise ModelFileError(source, key, f"expected an identifier (letters, digits, _), got {excerpt(name)}")
+        raise ModelFileError(
+            source, key, f"expected an identifier (letters, digits, _), got {excerpt(name)}"
+        )
     if name in reserved:
-        raise ModelFileError(source, key, f"name {name!r} is reserved (the URDF or another joint / frame uses it)")
+        raise ModelFileError(
+            source, key, f"name {name!r} is reserved (the URDF or another joint / frame uses it)"
+        )
     return name
 
 
@@ -163,7 +187,9 @@ def _require_mapping(value: Any, source: str, key: str) -> dict:
     return value
 
 
-def _check_keys(mapping: dict, allowed: set[str], required: set[str], source: str, key: str) -> None:
+def _check_keys(
+    mapping: dict, allowed: set[str], required: set[str], source: str, key: str
+) -> None:
     for name in mapping:
         if name not in allowed:
             raise ModelFileError(
@@ -177,7 +203,9 @@ def _check_keys(mapping: dict, allowed: set[str], required: set[str], source: st
 
 def _vector(value: Any, length: int, kind: str, source: str, key: str) -> np.ndarray:
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise ModelFileError(source, key, f"expected a list of {length} numbers, got {excerpt(value)}")
+        raise ModelFileError(
+            source, key, f"expected a list of {length} numbers, got {excerpt(value)}"
+        )
     return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
 
 
@@ -195,13 +223,16 @@ def _inertial(value: Any, source: str, key: str) -> Inertial:
 def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
     """A 4x4 transform from ``xyz`` plus one of ``rpy``, a quaternion or ``matrix``.
 
-    Quaternion keys (:data:`~.transforms.QUATERNION_KEYS`): ``quaternion_wxyz``, ``quaternion_xyzw``, or
-    ``quaternion`` meaning w x y z.
+    Quaternion keys (:data:`~.transforms.QUATERNION_KEYS`): ``quaternion_wxyz``,
+        ``quaternion_xyzw``, or ``quaternion`` meaning w x y z.
     """
     orientations = [name for name in ("rpy", *QUATERNION_KEYS, "matrix") if name in mapping]
     if len(orientations) > 1:
-        raise ModelFileError(source, key, f"give only one of rpy, quaternion_wxyz, quaternion_xyzw, matrix "
-                             f"(got {orientations})")
+        raise ModelFileError(
+            source,
+            key,
+            f"give only one of rpy, quaternion_wxyz, quaternion_xyzw, matrix (got {orientations})",
+        )
     if "matrix" in mapping:
         if "xyz" in mapping:
             raise ModelFileError(source, key, "matrix already holds the translation; drop xyz")
@@ -212,7 +243,9 @@ def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
             _vector(row, 4, "length", source, f"{key}.matrix[{i}]") for i, row in enumerate(rows)
         ])
         if not is_rigid_transform(matrix, 1e-6):
-            raise ModelFileError(source, f"{key}.matrix", "not a rigid transform (R orthonormal, last row 0 0 0 1)")
+            raise ModelFileError(
+                source, f"{key}.matrix", "not a rigid transform (R orthonormal, last row 0 0 0 1)"
+            )
         return matrix
     xyz = _vector(mapping.get("xyz", [0, 0, 0]), 3, "length", source, f"{key}.xyz")
     quaternion_name = quaternion_key(mapping)
@@ -235,13 +268,19 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     if not isinstance(name, str) or not name.strip():
         raise ModelFileError(source, "name", "expected a non-empty string")
     if len(name) > MAX_NAME_LENGTH or any(not char.isprintable() for char in name):
-        raise ModelFileError(source, "name", f"expected one line of at most {MAX_NAME_LENGTH} printable characters, "
-                             f"got {excerpt(name)}")
+        raise ModelFileError(
+            source,
+            "name",
+            f"expected one line of at most {MAX_NAME_LENGTH} printable characters, "
+            f"got {excerpt(name)}",
+        )
     joint_list = data["joints"]
     if not isinstance(joint_list, list):
         raise ModelFileError(source, "joints", "expected a list of joints")
     if len(joint_list) != JOINT_COUNT:
-        raise ModelFileError(source, "joints", f"expected {JOINT_COUNT} joints, got {len(joint_list)}")
+        raise ModelFileError(
+            source, "joints", f"expected {JOINT_COUNT} joints, got {len(joint_list)}"
+        )
     joints = []
     for index, entry in enumerate(joint_list):
         key = f"joints[{index}]"
@@ -251,23 +290,41 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         _check_keys(limits, _LIMIT_KEYS, _LIMIT_KEYS, source, f"{key}.limits")
         lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
         upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
-        velocity = parse_quantity(limits["velocity"], "angular_velocity", source, f"{key}.limits.velocity")
+        velocity = parse_quantity(
+            limits["velocity"], "angular_velocity", source, f"{key}.limits.velocity"
+        )
         if lower > upper:
-            raise ModelFileError(source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)")
+            raise ModelFileError(
+                source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)"
+            )
         if velocity <= 0:
-            raise ModelFileError(source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s")
-        joint_name = _identifier(entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name")
-        joints.append(DHJoint(
-            name=joint_name,
-            theta_offset=parse_quantity(entry["theta_offset"], "angle", source, f"{key}.theta_offset"),
-            d=parse_quantity(entry["d"], "length", source, f"{key}.d"),
-            a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
-            alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
-            lower=lower, upper=upper, velocity=velocity,
-            beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
-            compliance=parse_quantity(entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"),
-            inertial=None if entry.get("inertial") is None else _inertial(entry["inertial"], source, f"{key}.inertial"),
-        ))
+            raise ModelFileError(
+                source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s"
+            )
+        joint_name = _identifier(
+            entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name"
+        )
+        joints.append(
+            DHJoint(
+                name=joint_name,
+                theta_offset=parse_quantity(
+                    entry["theta_offset"], "angle", source, f"{key}.theta_offset"
+                ),
+                d=parse_quantity(entry["d"], "length", source, f"{key}.d"),
+                a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
+                alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
+                lower=lower,
+                upper=upper,
+                velocity=velocity,
+                beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
+                compliance=parse_quantity(
+                    entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"
+                ),
+                inertial=None
+                if entry.get("inertial") is None
+                else _inertial(entry["inertial"], source, f"{key}.inertial"),
+            )
+        )
     if len({joint.name for joint in joints}) != len(joints):
         raise ModelFileError(source, "joints", "joint names must be unique")
 
@@ -281,7 +338,9 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     reserved = GENERATED_NAMES | {joint.name for joint in joints}
     frame_map = data.get("frames") or {}
     frame_map = _require_mapping(frame_map, source, "frames")
-    known = {FLANGE_FRAME}  # parents a frame may name: the flange and the frames above it (grows; linear)
+    known = {
+        FLANGE_FRAME
+    }  # parents a frame may name: the flange and the frames above it (grows; linear)
     for frame_name, entry in frame_map.items():
         key = f"frames.{_key_part(frame_name)}"
         frame_name = _identifier(frame_name, reserved, source, key)
@@ -300,8 +359,13 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
         known.add(frame_name)
     payload = None if data.get("payload") is None else _inertial(data["payload"], source, "payload")
-    return RobotModel(name=name.strip(), joints=tuple(joints), transform_base_to_world=base, frames=tuple(frames),
-                      payload=payload)
+    return RobotModel(
+        name=name.strip(),
+        joints=tuple(joints),
+        transform_base_to_world=base,
+        frames=tuple(frames),
+        payload=payload,
+    )
 
 
 def load_model(path: str | Path | None = None) -> RobotModel:
@@ -342,7 +406,8 @@ def default_model() -> RobotModel:
 
 
 def model_from_yaml(text: str, source: str = "<model>") -> RobotModel:
-    """Parse model-file text (bounded: see :mod:`.input_limits`) and build the :class:`RobotModel`."""
+    """Parse model-file text (bounded: see :mod:`.input_limits`) and build the :class:`RobotModel`.
+    """
     try:
         data = load_yaml(text)
     except InputLimitError as error:
@@ -380,7 +445,11 @@ def model_to_dict(model: RobotModel) -> dict:
         }
         if joint.beta != 0.0:
             entry["beta"] = float(joint.beta)
-        entry["limits"] = {"lower": float(joint.lower), "upper": float(joint.upper), "velocity": float(joint.velocity)}
+        entry["limits"] = {
+            "lower": float(joint.lower),
+            "upper": float(joint.upper),
+            "velocity": float(joint.velocity),
+        }
         if joint.compliance != 0.0:
             entry["compliance"] = float(joint.compliance)
         if joint.inertial is not None:
@@ -389,7 +458,9 @@ def model_to_dict(model: RobotModel) -> dict:
     if model.payload is not None:
         data["payload"] = _inertial_to_dict(model.payload)
     if not np.array_equal(model.transform_base_to_world, np.eye(4)):
-        data["base"] = {"matrix": [[float(v) for v in row] for row in model.transform_base_to_world]}
+        data["base"] = {
+            "matrix": [[float(v) for v in row] for row in model.transform_base_to_world]
+        }
     if model.frames:
         data["frames"] = {
             frame.name: {"parent": frame.parent, **_pose_to_dict(frame.transform_frame_to_parent)}
@@ -405,7 +476,12 @@ def model_to_yaml(model: RobotModel, header: str = "") -> str:
     """
     body = yaml.safe_dump(model_to_dict(model), sort_keys=False, default_flow_style=None, width=120)
     comment = "".join(f"# {line}\n" for line in header.splitlines())
-    return comment + "# SI units: metres, radians, rad/s, kg, rad/Nm. Quaternions: quaternion_wxyz = w x y z.\n" + body
+    return (
+        comment
+        + "# SI units: metres, radians, rad/s, kg, rad/Nm. Quaternions: quaternion_wxyz = w x y "
+          "z.\n"
+        + body
+    )
 
 
 def save_model(model: RobotModel, path: str | Path, header: str = "") -> None:

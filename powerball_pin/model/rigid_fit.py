@@ -1,4 +1,5 @@
-"""Rigid fit of two point sets (Kabsch / Horn): the one implementation used by measurement and calibration.
+"""Rigid fit of two point sets (Kabsch / Horn): the one implementation used by measurement and
+calibration.
 
 Given points ``a_i`` and ``b_i`` (N, 3) and weights ``w_i``, the rotation R and translation t
 minimising ``sum_i w_i |R a_i + t - b_i|^2`` are: centroids ``c_a = sum w_i a_i``, ``c_b``
@@ -46,7 +47,9 @@ def kabsch(points_from: ArrayLike, points_to: ArrayLike, weights: ArrayLike | No
     H = (a - ca).T @ ((b - cb) * w[:, None])
     U, s, Vt = np.linalg.svd(H)
     if check_degenerate and s[1] < 1e-9 * max(s[0], 1e-300):
-        raise ModelError("the points are (nearly) collinear: a rigid fit is not defined; move more joints")
+        raise ModelError(
+            "the points are (nearly) collinear: a rigid fit is not defined; move more joints"
+        )
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     T = np.eye(4)

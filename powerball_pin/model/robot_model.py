@@ -144,7 +144,9 @@ class RobotModel:
         for frame in self.frames:
             if frame.name == name:
                 return frame
-        raise UnknownNameError(f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}")
+        raise UnknownNameError(
+            f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}"
+        )
 
     def transform_frame_to_flange(self, name: str) -> NDArray[np.float64]:
         """Fixed transform of a named frame into the flange frame (identity for ``flange``)."""
@@ -170,25 +172,40 @@ class RobotModel:
 
     def with_betas(self, betas: ArrayLike) -> RobotModel:
         """Copy of the model with new Hayati betas (rad), one per joint."""
-        return replace(self, joints=tuple(
-            replace(joint, beta=value) for joint, value in zip(self.joints, _per_joint(betas, self.dof, "betas"), strict=False)
-        ))
+        return replace(
+            self,
+            joints=tuple(
+                replace(joint, beta=value)
+                for joint, value in zip(
+                    self.joints, _per_joint(betas, self.dof, "betas"), strict=False
+                )
+            ),
+        )
 
     def with_compliances(self, compliances: ArrayLike) -> RobotModel:
         """Copy of the model with new joint compliances (rad/Nm), one per joint."""
-        return replace(self, joints=tuple(
-            replace(joint, compliance=value)
-            for joint, value in zip(self.joints, _per_joint(compliances, self.dof, "compliances"), strict=False)
-        ))
+        return replace(
+            self,
+            joints=tuple(
+                replace(joint, compliance=value)
+                for joint, value in zip(
+                    self.joints, _per_joint(compliances, self.dof, "compliances"), strict=False
+                )
+            ),
+        )
 
     def with_inertials(self, inertials: tuple[Inertial | None, ...]) -> RobotModel:
         """Copy of the model with one :class:`Inertial` (or ``None``) per joint."""
         inertials = tuple(inertials)
         if len(inertials) != self.dof:
             raise ModelError(f"expected {self.dof} inertials, got {len(inertials)}")
-        return replace(self, joints=tuple(
-            replace(joint, inertial=inertial) for joint, inertial in zip(self.joints, inertials, strict=False)
-        ))
+        return replace(
+            self,
+            joints=tuple(
+                replace(joint, inertial=inertial)
+                for joint, inertial in zip(self.joints, inertials, strict=False)
+            ),
+        )
 
     def with_payload(self, payload: Inertial | None) -> RobotModel:
         """Copy of the model with a payload (mass and com in the flange frame) or none."""

@@ -1,4 +1,5 @@
-"""The model as a ``pinocchio.RobotWrapper``, the form the Pinocchio ecosystem passes robots around in.
+"""The model as a ``pinocchio.RobotWrapper``, the form the Pinocchio ecosystem passes robots around
+in.
 
 ``load_robot(model)`` is what ``example-robot-data``'s ``load("ur5")`` and
 ``robot_descriptions``' ``load_robot_description(...)`` give for their robots: a
@@ -26,7 +27,8 @@ from .urdf import urdf_from_model
 
 
 def load_robot(model: RobotModel | None = None) -> pin.RobotWrapper:
-    """``RobotWrapper`` of ``model`` (default: the embedded Powerball) with visual and collision models.
+    """``RobotWrapper`` of ``model`` (default: the embedded Powerball) with visual and collision
+    models.
 
     ``robot.q0`` is the zero configuration (radians), inside the limits of the shipped models.
     """

@@ -35,19 +35,30 @@ from .transforms import rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
 ROS_BASE_FRAME = "base"
-"""ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``."""
+"""ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``.
+"""
 ROS_TOOL_FRAME = "tool0"
-"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to ``flange``."""
+"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to
+``flange``."""
 INERTIA_SPHERE_RADIUS = 0.05
-"""Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see above)."""
+"""Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see
+above)."""
 
 
-_XML_ATTRIBUTE_ESCAPES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\n": "&#10;", "\r": "&#13;",
-                          "\t": "&#9;"}
+_XML_ATTRIBUTE_ESCAPES = {
+    "&": "&amp;",
+    "<": "&lt;",
+    ">": "&gt;",
+    '"': "&quot;",
+    "\n": "&#10;",
+    "\r": "&#13;",
+    "\t": "&#9;",
+}
 
 
 def _quoted_attribute(text: str) -> str:
-    """``text`` as a double-quoted XML attribute value (``xml.sax.saxutils.quoteattr`` would load urllib)."""
+    """``text`` as a double-quoted XML attribute value (``xml.sax.saxutils.quoteattr`` would load
+    urllib)."""
     return '"' + "".join(_XML_ATTRIBUTE_ESCAPES.get(c, c) for c in text) + '"'
 
 
@@ -86,7 +97,8 @@ def joint_origin(joint: DHJoint) -> str:
 
 
 def _inertial(inertial: Inertial | None, transform_frame_to_link: np.ndarray | None = None) -> str:
-    """``<inertial>`` of a body whose com is given in a frame ``transform_frame_to_link`` of the link."""
+    """``<inertial>`` of a body whose com is given in a frame ``transform_frame_to_link`` of the
+    link."""
     if inertial is None or inertial.mass == 0.0:
         return ""
     com = np.asarray(inertial.com, dtype=float)
@@ -95,7 +107,8 @@ def _inertial(inertial: Inertial | None, transform_frame_to_link: np.ndarray | N
     moment = _num(0.4 * inertial.mass * INERTIA_SPHERE_RADIUS**2)
     return (
         f'    <inertial>{_origin(com, (0, 0, 0))}<mass value="{_num(inertial.mass)}"/>'
-        f'<inertia ixx="{moment}" ixy="0.0" ixz="0.0" iyy="{moment}" iyz="0.0" izz="{moment}"/></inertial>\n'
+        f'<inertia ixx="{moment}" ixy="0.0" ixz="0.0" iyy="{moment}" iyz="0.0" '
+        f'izz="{moment}"/></inertial>\n'
     )
 
 
@@ -154,7 +167,9 @@ def urdf_from_model(model: RobotModel) -> str:
         '  <material name="frame_marker"><color rgba="0.1 0.7 0.3 1.0"/></material>',
         '  <link name="world"/>',
         '  <link name="base_link">',
-        _cylinder("link_grey", 1.6 * radius, 0.6 * radius, (0, 0, 0.3 * radius), (0, 0, 0)).rstrip("\n"),
+        _cylinder("link_grey", 1.6 * radius, 0.6 * radius, (0, 0, 0.3 * radius), (0, 0, 0)).rstrip(
+            "\n"
+        ),
         "  </link>",
         '  <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/>'
         f"{_origin_of_transform(model.transform_base_to_world)}</joint>",
@@ -164,7 +179,9 @@ def urdf_from_model(model: RobotModel) -> str:
         link = f"link_{i + 1}"
         material = "link_orange" if i % 2 == 0 else "link_grey"
         lines.append(f'  <link name="{link}">')
-        lines.append(_link_visuals(table[i, 0], table[i, 1], table[i, 2], radius, material).rstrip("\n"))
+        lines.append(
+            _link_visuals(table[i, 0], table[i, 1], table[i, 2], radius, material).rstrip("\n")
+        )
         inertial = _inertial(joint.inertial, dh_transform(*joint.dh(), joint.beta))
         if inertial:
             lines.append(inertial.rstrip("\n"))
@@ -174,7 +191,8 @@ def urdf_from_model(model: RobotModel) -> str:
         else:
             origin = joint_origin(model.joints[i - 1])
         lines.append(
-            f'  <joint name="{joint.name}" type="revolute"><parent link="{parent}"/><child link="{link}"/>'
+            f'  <joint name="{joint.name}" type="revolute"><parent link="{parent}"/><child '
+            f'link="{link}"/>'
             f'{origin}<axis xyz="0 0 1"/>'
             f'<limit lower="{_num(joint.lower)}" upper="{_num(joint.upper)}" '
             f'velocity="{_num(joint.velocity)}" effort="0.0"/></joint>'
@@ -182,13 +200,16 @@ def urdf_from_model(model: RobotModel) -> str:
         parent = link
     lines += [
         f'  <link name="{FLANGE_FRAME}">',
-        _cylinder("joint_housing", 0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0)).rstrip("\n"),
+        _cylinder(
+            "joint_housing", 0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0)
+        ).rstrip("\n"),
     ]
     if model.payload is not None and model.payload.mass != 0.0:
         lines.append(_inertial(model.payload).rstrip("\n"))
     lines += [
         "  </link>",
-        f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/><child link="{FLANGE_FRAME}"/>'
+        f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/><child '
+        f'link="{FLANGE_FRAME}"/>'
         f"{joint_origin(model.joints[-1])}</joint>",
     ]
     for frame in model.frames:
@@ -197,7 +218,8 @@ def urdf_from_model(model: RobotModel) -> str:
             _sphere("frame_marker", 0.2 * radius, (0, 0, 0)).rstrip("\n"),
             "  </link>",
             f'  <joint name="{frame.name}_joint" type="fixed"><parent link="{frame.parent}"/>'
-            f'<child link="{frame.name}"/>{_origin_of_transform(frame.transform_frame_to_parent)}</joint>',
+            f'<child link="{frame.name}"/>'
+            f"{_origin_of_transform(frame.transform_frame_to_parent)}</joint>",
         ]
     lines += _ros_industrial_frames(model)
     lines.append("</robot>")
@@ -205,22 +227,26 @@ def urdf_from_model(model: RobotModel) -> str:
 
 
 def transform_tool0_to_flange(model: RobotModel) -> np.ndarray:
-    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis points into
-    the arm instead of out of the flange (so z always points out of the flange; x stays the flange's)."""
+    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis
+    points into the arm instead of out of the flange (so z always points out of the flange; x stays
+    the flange's)."""
     last = model.joints[-1]
     transform = dh_transform(*last.dh(), last.beta)  # DH frame 5 -> flange
-    outward = float(transform[:3, 3] @ transform[:3, 2])  # flange origin beyond the wrist along flange z?
+    outward = float(
+        transform[:3, 3] @ transform[:3, 2]
+    )  # flange origin beyond the wrist along flange z?
     return np.diag([1.0, 1.0, 1.0, 1.0]) if outward >= 0.0 else np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 def _ros_industrial_frames(model: RobotModel) -> list[str]:
-    """REP 199 / ROS-Industrial frames: ``base`` (the robot's base, z up along axis 1, x forward: DH frame 0, so
-    identical to ``base_link``) and ``tool0`` (the flange, z out of it)."""
+    """REP 199 / ROS-Industrial frames: ``base`` (the robot's base, z up along axis 1, x forward: DH
+    frame 0, so identical to ``base_link``) and ``tool0`` (the flange, z out of it)."""
     return [
         f'  <link name="{ROS_BASE_FRAME}"/>',
         f'  <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/>'
         f'<child link="{ROS_BASE_FRAME}"/>{_origin((0, 0, 0), (0, 0, 0))}</joint>',
         f'  <link name="{ROS_TOOL_FRAME}"/>',
-        f'  <joint name="flange-tool0" type="fixed"><parent link="{FLANGE_FRAME}"/><child link="{ROS_TOOL_FRAME}"/>'
+        f'  <joint name="flange-tool0" type="fixed"><parent link="{FLANGE_FRAME}"/><child '
+        f'link="{ROS_TOOL_FRAME}"/>'
         f"{_origin_of_transform(transform_tool0_to_flange(model))}</joint>",
     ]

@@ -57,8 +57,12 @@ def parameter_names(dof: int = 6) -> list[str]:
     return [f"{name}{joint}" for joint in range(1, dof + 1) for name in DH_PARAMETER_NAMES]
 
 
-def _marker_positions(model: RobotModel, q: NDArray[np.float64], markers: NDArray[np.float64],
-                      table: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _marker_positions(
+    model: RobotModel,
+    q: NDArray[np.float64],
+    markers: NDArray[np.float64],
+    table: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     flange = joint_frame_transforms(model, q, table)[:, -1]
     rotation, translation = flange[:, :3, :3], flange[:, :3, 3]
     positions = np.einsum("nij,kj->nki", rotation, markers) + translation[:, None, :]  # (N, K, 3)
@@ -68,20 +72,25 @@ def _marker_positions(model: RobotModel, q: NDArray[np.float64], markers: NDArra
 def position_regressor(
     model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """``d p / d phi``: (N*K*3, 24), rows ordered configuration, marker, axis (metres per unit parameter).
+    """``d p / d phi``: (N*K*3, 24), rows ordered configuration, marker, axis (metres per unit
+    parameter).
 
     Analytic (:func:`powerball_pin.model.dh_jacobian.marker_position_jacobian`), columns
     ``theta_offset, d, a, alpha`` joint by joint.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     markers = _markers(marker_offsets)
-    _, jacobian = marker_position_jacobian(q, model.dh_table(), model.transform_base_to_world, markers,
-                                           model.betas())
+    _, jacobian = marker_position_jacobian(
+        q, model.dh_table(), model.transform_base_to_world, markers, model.betas()
+    )
     return jacobian[..., :4].reshape(q.shape[0] * markers.shape[0] * 3, 4 * model.dof)
 
 
-def nuisance_regressor(model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None) -> NDArray[np.float64]:
-    """Columns a camera-pose change (translation, small rotation) and marker-offset changes produce."""
+def nuisance_regressor(
+    model: RobotModel, q: ArrayLike, marker_offsets: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Columns a camera-pose change (translation, small rotation) and marker-offset changes produce.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     markers = _markers(marker_offsets)
     positions, rotation = _marker_positions(model, q, markers, model.dh_table())
@@ -99,15 +108,24 @@ def nuisance_regressor(model: RobotModel, q: ArrayLike, marker_offsets: ArrayLik
 
 
 def _markers(marker_offsets: ArrayLike | None) -> NDArray[np.float64]:
-    markers = DEFAULT_MARKER_OFFSETS if marker_offsets is None else np.atleast_2d(np.asarray(marker_offsets, float))
+    markers = (
+        DEFAULT_MARKER_OFFSETS
+        if marker_offsets is None
+        else np.atleast_2d(np.asarray(marker_offsets, float))
+    )
     if markers.ndim != 2 or markers.shape[1] != 3 or not np.all(np.isfinite(markers)):
-        raise MotionError(f"marker offsets must be finite with shape (K, 3), got {np.shape(marker_offsets)}")
+        raise MotionError(
+            f"marker offsets must be finite with shape (K, 3), got {np.shape(marker_offsets)}"
+        )
     return markers
 
 
-def _scaled_singular_values(model: RobotModel, q: NDArray[np.float64], markers: NDArray[np.float64],
-                            with_nuisance: bool) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    scale = np.tile([ANGLE_TOLERANCE, LENGTH_TOLERANCE, LENGTH_TOLERANCE, ANGLE_TOLERANCE], model.dof)
+def _scaled_singular_values(
+    model: RobotModel, q: NDArray[np.float64], markers: NDArray[np.float64], with_nuisance: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    scale = np.tile(
+        [ANGLE_TOLERANCE, LENGTH_TOLERANCE, LENGTH_TOLERANCE, ANGLE_TOLERANCE], model.dof
+    )
     regressor = position_regressor(model, q, markers) * scale
     if with_nuisance:
         basis, _ = np.linalg.qr(nuisance_regressor(model, q, markers))
@@ -116,8 +134,13 @@ def _scaled_singular_values(model: RobotModel, q: NDArray[np.float64], markers: 
     return singular, right
 
 
-def identifiable_count(model: RobotModel, marker_offsets: ArrayLike | None = None, with_nuisance: bool = True,
-                       samples: int = 200, seed: int = 0) -> int:
+def identifiable_count(
+    model: RobotModel,
+    marker_offsets: ArrayLike | None = None,
+    with_nuisance: bool = True,
+    samples: int = 200,
+    seed: int = 0,
+) -> int:
     """Generic rank of the (projected) regressor: DH combinations any data can determine."""
     q = model.random_configurations(samples, np.random.default_rng(seed))
     singular, _ = _scaled_singular_values(model, q, _markers(marker_offsets), with_nuisance)
@@ -126,7 +149,8 @@ def identifiable_count(model: RobotModel, marker_offsets: ArrayLike | None = Non
 
 @dataclass(frozen=True)
 class ObservabilityReport:
-    """Singular values of the scaled (projected) position regressor at ``sample_count`` configurations."""
+    """Singular values of the scaled (projected) position regressor at ``sample_count``
+    configurations."""
 
     singular_values: NDArray[np.float64]
     rank: int
@@ -158,7 +182,8 @@ class ObservabilityReport:
 
 
 def _null_directions(null_rows: NDArray[np.float64], dof: int) -> list[str]:
-    """Readable basis of the unobservable directions: each is one pivot parameter plus a combination.
+    """Readable basis of the unobservable directions: each is one pivot parameter plus a
+    combination.
 
     The columns of the null-space basis are recombined so each has a 1 at its own
     pivot parameter (chosen by pivoted QR) and 0 at the others (in the tolerance-scaled units).
@@ -172,7 +197,11 @@ def _null_directions(null_rows: NDArray[np.float64], dof: int) -> list[str]:
     basis = null @ np.linalg.inv(null[pivots, :])
     directions = []
     for column in basis.T:
-        terms = [f"{value:+.2g} {name}" for value, name in zip(column, names, strict=True) if abs(value) > 1e-3]
+        terms = [
+            f"{value:+.2g} {name}"
+            for value, name in zip(column, names, strict=True)
+            if abs(value) > 1e-3
+        ]
         directions.append(" ".join(terms).lstrip("+"))
     return directions
 
@@ -184,7 +213,8 @@ def observability_index(
     with_nuisance: bool = True,
     rank: int | None = None,
 ) -> ObservabilityReport:
-    """Observability of the DH parameters from marker positions at configurations ``q_samples`` (N, 6).
+    """Observability of the DH parameters from marker positions at configurations ``q_samples`` (N,
+    6).
 
     ``marker_offsets`` (K, 3) metres in the flange (default
     :data:`DEFAULT_MARKER_OFFSETS`); ``with_nuisance`` projects out what an
@@ -198,7 +228,9 @@ def observability_index(
     singular, right = _scaled_singular_values(model, q, markers, with_nuisance)
     if rank is None:
         rank = identifiable_count(model, markers, with_nuisance)
-    return ObservabilityReport(singular, int(rank), int(q.shape[0]), _null_directions(right[rank:], model.dof))
+    return ObservabilityReport(
+        singular, int(rank), int(q.shape[0]), _null_directions(right[rank:], model.dof)
+    )
 
 
 def trajectory_observability(
@@ -209,7 +241,8 @@ def trajectory_observability(
     with_nuisance: bool = True,
     rank: int | None = None,
 ) -> ObservabilityReport:
-    """:func:`observability_index` at ``samples`` configurations evenly spaced in time along a trajectory."""
+    """:func:`observability_index` at ``samples`` configurations evenly spaced in time along a
+    trajectory."""
     times = np.linspace(0.0, trajectory.duration, int(samples))
     q, _ = trajectory.sample(times)
     return observability_index(model, q, marker_offsets, with_nuisance, rank)

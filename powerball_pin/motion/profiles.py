@@ -38,16 +38,21 @@ class BoundedJerkProfile:
         if not math.isfinite(self.displacement):
             raise MotionError(f"profile displacement must be finite, got {self.displacement}")
         if not (math.isfinite(self.duration) and self.duration > 0.0):
-            raise MotionError(f"profile duration must be a positive number of seconds, got {self.duration}")
+            raise MotionError(
+                f"profile duration must be a positive number of seconds, got {self.duration}"
+            )
 
     # --- constructors from limits -------------------------------------------------
     @classmethod
     def from_velocity_limit(cls, displacement: float, velocity_limit: float) -> BoundedJerkProfile:
-        """Shortest profile whose peak speed ``2|R|/T`` equals ``velocity_limit``: ``T = 2|R|/v_max``."""
+        """Shortest profile whose peak speed ``2|R|/T`` equals ``velocity_limit``: ``T =
+        2|R|/v_max``."""
         return cls(displacement, duration_for_velocity_limit(displacement, velocity_limit))
 
     @classmethod
-    def from_acceleration_limit(cls, displacement: float, acceleration_limit: float) -> BoundedJerkProfile:
+    def from_acceleration_limit(
+        cls, displacement: float, acceleration_limit: float
+    ) -> BoundedJerkProfile:
         """Shortest profile whose peak acceleration ``2 pi |R|/T^2`` equals the limit."""
         return cls(displacement, duration_for_acceleration_limit(displacement, acceleration_limit))
 
@@ -67,7 +72,9 @@ class BoundedJerkProfile:
             durations.append(duration_for_acceleration_limit(displacement, acceleration_limit))
         duration = max(durations)
         if duration <= 0.0:
-            raise MotionError("a profile needs a velocity or acceleration limit or a positive min_duration")
+            raise MotionError(
+                "a profile needs a velocity or acceleration limit or a positive min_duration"
+            )
         return cls(displacement, duration)
 
     # --- derived quantities --------------------------------------------------------
@@ -92,7 +99,9 @@ class BoundedJerkProfile:
         return TWO_PI**2 * self.displacement / self.duration**3
 
     # --- evaluation (vectorised over t) --------------------------------------------
-    def _phase(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    def _phase(
+        self, t: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         t = np.asarray(t, dtype=float)
         clipped = np.clip(t, 0.0, self.duration)
         inside = (t >= 0.0) & (t <= self.duration)
@@ -116,7 +125,9 @@ class BoundedJerkProfile:
     def jerk(self, t: ArrayLike) -> NDArray[np.float64]:
         """``j(t) = 4 pi^2 R F^3 cos(2 pi F t)``, zero outside ``[0, T]``."""
         _, phase, inside = self._phase(t)
-        return np.where(inside, TWO_PI**2 * self.displacement * self.frequency**3 * np.cos(phase), 0.0)
+        return np.where(
+            inside, TWO_PI**2 * self.displacement * self.frequency**3 * np.cos(phase), 0.0
+        )
 
 
 def duration_for_velocity_limit(displacement: float, velocity_limit: float) -> float:
@@ -125,7 +136,9 @@ def duration_for_velocity_limit(displacement: float, velocity_limit: float) -> f
         raise MotionError(f"velocity limit must be positive, got {velocity_limit}")
     duration = 2.0 * abs(displacement) / velocity_limit
     if duration <= 0.0:
-        raise MotionError("a zero displacement has no duration from a velocity limit; give min_duration")
+        raise MotionError(
+            "a zero displacement has no duration from a velocity limit; give min_duration"
+        )
     return duration
 
 
@@ -135,5 +148,7 @@ def duration_for_acceleration_limit(displacement: float, acceleration_limit: flo
         raise MotionError(f"acceleration limit must be positive, got {acceleration_limit}")
     duration = math.sqrt(TWO_PI * abs(displacement) / acceleration_limit)
     if duration <= 0.0:
-        raise MotionError("a zero displacement has no duration from an acceleration limit; give min_duration")
+        raise MotionError(
+            "a zero displacement has no duration from an acceleration limit; give min_duration"
+        )
     return duration

@@ -72,7 +72,9 @@ class _Builder:
 
     def dwell(self, duration: float) -> None:
         if duration > 0.0:
-            self.segments.append(Segment(self.time, duration, self.q.copy(), self.q.copy(), "dwell"))
+            self.segments.append(
+                Segment(self.time, duration, self.q.copy(), self.q.copy(), "dwell")
+            )
             self.time += duration
 
     def move(self, target: NDArray[np.float64], joint: int | None) -> None:
@@ -81,12 +83,18 @@ class _Builder:
             return
         # all joints share one time law: the slowest joint (peak speed 2|R|/T) sets T
         durations = [self.min_move_duration]
-        durations += [2.0 * abs(d) / v for d, v in zip(delta, self.velocity_limits, strict=True) if d != 0.0]
+        durations += [
+            2.0 * abs(d) / v for d, v in zip(delta, self.velocity_limits, strict=True) if d != 0.0
+        ]
         if self.acceleration_limit is not None:
             peak = float(np.max(np.abs(delta)))
-            durations.append(BoundedJerkProfile.from_acceleration_limit(peak, self.acceleration_limit).duration)
+            durations.append(
+                BoundedJerkProfile.from_acceleration_limit(peak, self.acceleration_limit).duration
+            )
         duration = max(durations)
-        self.segments.append(Segment(self.time, duration, self.q.copy(), target.copy(), "move", joint))
+        self.segments.append(
+            Segment(self.time, duration, self.q.copy(), target.copy(), "move", joint)
+        )
         self.q = target.copy()
         self.time += duration
 
@@ -97,13 +105,17 @@ class _Builder:
 def _start(model: RobotModel, start: ArrayLike | None, margin: float) -> NDArray[np.float64]:
     q = np.zeros(model.dof) if start is None else np.asarray(start, dtype=float).reshape(-1)
     if q.shape != (model.dof,):
-        raise MotionError(f"start configuration must have {model.dof} joint angles, got shape {np.shape(start)}")
+        raise MotionError(
+            f"start configuration must have {model.dof} joint angles, got shape {np.shape(start)}"
+        )
     lower, upper = model.joint_limits()
     outside = np.flatnonzero((q < lower + margin) | (q > upper - margin))
     if outside.size:
         joint = int(outside[0])
-        raise MotionError(f"start configuration: joint {joint + 1} at {q[joint]:.4f} rad is outside its limits "
-                         f"[{lower[joint]:.4f}, {upper[joint]:.4f}] less the margin {margin} rad")
+        raise MotionError(
+            f"start configuration: joint {joint + 1} at {q[joint]:.4f} rad is outside its limits "
+            f"[{lower[joint]:.4f}, {upper[joint]:.4f}] less the margin {margin} rad"
+        )
     return q
 
 
@@ -128,9 +140,15 @@ def calibration_sequence(
     run starts with ``initial_dwell`` (default ``dwell``) at rest.
     """
     q0 = _start(model, start, margin)
-    amplitude = DEFAULT_AMPLITUDES.copy() if amplitudes is None else np.asarray(amplitudes, dtype=float).reshape(-1)
+    amplitude = (
+        DEFAULT_AMPLITUDES.copy()
+        if amplitudes is None
+        else np.asarray(amplitudes, dtype=float).reshape(-1)
+    )
     if amplitude.shape != (model.dof,):
-        raise MotionError(f"amplitudes must have {model.dof} values (rad), got shape {amplitude.shape}")
+        raise MotionError(
+            f"amplitudes must have {model.dof} values (rad), got shape {amplitude.shape}"
+        )
     if not np.all(np.isfinite(amplitude)):
         raise MotionError("amplitudes must be finite")
     if dwell < 0:
@@ -147,7 +165,9 @@ def calibration_sequence(
         if abs(reach) < 0.5 * abs(amplitude[joint]) and abs(other) > abs(reach):
             reach = other
         if abs(reach) < 1e-6:
-            raise MotionError(f"joint {joint + 1} cannot move from {q0[joint]:.4f} rad within its limits")
+            raise MotionError(
+                f"joint {joint + 1} cannot move from {q0[joint]:.4f} rad within its limits"
+            )
         target = q0.copy()
         target[joint] += reach
         builder.move(target, joint)
@@ -191,7 +211,8 @@ def multi_joint_sequence(
     range_fraction: float = 0.7,
     return_to_start: bool = True,
 ) -> JointTrajectory:
-    """Simultaneous moves of all joints from ``start`` through ``poses`` (and back), dwelling at each.
+    """Simultaneous moves of all joints from ``start`` through ``poses`` (and back), dwelling at
+    each.
 
     Without ``poses``, ``count`` poses are drawn uniformly from the central
     ``range_fraction`` of each joint's range (less ``margin``) with ``rng``
@@ -221,10 +242,19 @@ def static_pose_sequence(
     margin: float = np.radians(5.0),
     range_fraction: float = 0.7,
 ) -> JointTrajectory:
-    """Stop-and-measure run for a laser tracker: like :func:`multi_joint_sequence` with longer dwells.
+    """Stop-and-measure run for a laser tracker: like :func:`multi_joint_sequence` with longer
+    dwells.
 
     The measurements are the dwell segments (``kind == "dwell"``) after each move.
     """
-    return multi_joint_sequence(model, poses=poses, count=count, rng=rng, dwell=dwell,
-                                velocity_scale=velocity_scale, margin=margin, range_fraction=range_fraction,
-                                return_to_start=False)
+    return multi_joint_sequence(
+        model,
+        poses=poses,
+        count=count,
+        rng=rng,
+        dwell=dwell,
+        velocity_scale=velocity_scale,
+        margin=margin,
+        range_fraction=range_fraction,
+        return_to_start=False,
+    )

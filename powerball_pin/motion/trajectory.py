@@ -58,9 +58,13 @@ class JointTrajectory:
         self._delta = np.array([segment.q_end - segment.q_start for segment in segments])
         if np.any(self._durations <= 0):
             raise MotionError("every segment needs a positive duration")
-        if not np.allclose(self._starts[1:], self._starts[:-1] + self._durations[:-1], rtol=0, atol=1e-9):
+        if not np.allclose(
+            self._starts[1:], self._starts[:-1] + self._durations[:-1], rtol=0, atol=1e-9
+        ):
             raise MotionError("segments must follow each other without gaps")
-        if not np.allclose(self._q_start[1:], self._q_start[:-1] + self._delta[:-1], rtol=0, atol=1e-12):
+        if not np.allclose(
+            self._q_start[1:], self._q_start[:-1] + self._delta[:-1], rtol=0, atol=1e-12
+        ):
             raise MotionError("each segment must start where the previous one ended")
 
     @property
@@ -78,10 +82,13 @@ class JointTrajectory:
     def segment_index(self, t: ArrayLike) -> NDArray[np.intp]:
         """Index of the segment that contains each time (clamped to the first / last)."""
         t = np.asarray(t, dtype=float)
-        return np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        return np.clip(
+            np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.segments) - 1
+        )
 
     def sample(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Joint positions and velocities at times ``t`` (N,) -> (N, 6), (N, 6); held constant outside."""
+        """Joint positions and velocities at times ``t`` (N,) -> (N, 6), (N, 6); held constant
+        outside."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not np.all(np.isfinite(t)):
             raise MotionError("sample times must be finite")
@@ -98,6 +105,9 @@ class JointTrajectory:
         return q, dq
 
     def moving_joint(self, t: ArrayLike) -> NDArray[np.int64]:
-        """Per time: 0-based index of the single moving joint, -1 for multi-joint moves and dwells."""
-        joints = np.array([-1 if s.joint is None else s.joint for s in self.segments], dtype=np.int64)
+        """Per time: 0-based index of the single moving joint, -1 for multi-joint moves and dwells.
+        """
+        joints = np.array(
+            [-1 if s.joint is None else s.joint for s in self.segments], dtype=np.int64
+        )
         return joints[self.segment_index(t)]

@@ -69,7 +69,9 @@ class ArmVisual:
         self.visualizer.display_visuals = True
         self.visualizer.display_collisions = False
         self.visualizer.display_frames = False
-        self.set_placement(np.eye(4) if transform_world_to_scene is None else transform_world_to_scene)
+        self.set_placement(
+            np.eye(4) if transform_world_to_scene is None else transform_world_to_scene
+        )
 
     @property
     def geometry_names(self) -> list[str]:
@@ -91,11 +93,16 @@ class ArmVisual:
         geometry_data = self._geometry_data
         pin.forwardKinematics(model, data, self.kinematics.configuration(q))
         pin.updateGeometryPlacements(model, data, self.geometry, geometry_data)
-        return {f"visuals/{g.name}": applyScalingOnHomegeneousTransform(geometry_data.oMg[i].homogeneous, g.meshScale)
-                for i, g in enumerate(self.geometry.geometryObjects)}
+        return {
+            f"visuals/{g.name}": applyScalingOnHomegeneousTransform(
+                geometry_data.oMg[i].homogeneous, g.meshScale
+            )
+            for i, g in enumerate(self.geometry.geometryObjects)
+        }
 
     def animation_frames(self, animation, q_trajectory: ArrayLike, frame_step: int = 1) -> None:
-        """Key frames of ``q_trajectory`` (N, 6) into a ``meshcat.animation.Animation``, one per sample."""
+        """Key frames of ``q_trajectory`` (N, 6) into a ``meshcat.animation.Animation``, one per
+        sample."""
         q_trajectory = np.atleast_2d(np.asarray(q_trajectory, dtype=float))
         for k, q in enumerate(q_trajectory):
             with animation.at_frame(self.viewer[self.root], k * frame_step) as frame:

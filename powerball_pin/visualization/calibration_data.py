@@ -42,7 +42,8 @@ WHICH = ("nominal", "calibrated")
 
 @dataclass(frozen=True)
 class AxisLine:
-    """A joint axis as a line in the world frame: ``point + s direction`` (metres, unit direction)."""
+    """A joint axis as a line in the world frame: ``point + s direction`` (metres, unit direction).
+    """
 
     joint: int  # 1-based joint number
     point: NDArray[np.float64]
@@ -52,10 +53,14 @@ class AxisLine:
         point = np.asarray(self.point, dtype=float).reshape(-1)
         direction = np.asarray(self.direction, dtype=float).reshape(-1)
         if point.shape != (3,) or direction.shape != (3,):
-            raise VisualizationError(f"axis of joint {self.joint}: point and direction must have 3 components")
+            raise VisualizationError(
+                f"axis of joint {self.joint}: point and direction must have 3 components"
+            )
         norm = float(np.linalg.norm(direction))
         if not (np.all(np.isfinite(point)) and np.isfinite(norm) and norm > 1e-12):
-            raise VisualizationError(f"axis of joint {self.joint}: point must be finite and direction non-zero")
+            raise VisualizationError(
+                f"axis of joint {self.joint}: point must be finite and direction non-zero"
+            )
         object.__setattr__(self, "point", point)
         object.__setattr__(self, "direction", direction / norm)
 
@@ -94,34 +99,63 @@ class CalibrationViewData:
         if positions.ndim == 2:
             positions = positions[:, None, :]
         if positions.shape != (q.shape[0], len(names), 3):
-            raise VisualizationError(f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
-                             f"{q.shape[0]} samples and {len(names)} markers, got {positions.shape}")
+            raise VisualizationError(
+                f"measured positions must have shape ({q.shape[0]}, {len(names)}, 3) for "
+                f"{q.shape[0]} samples and {len(names)} markers, got {positions.shape}"
+            )
         if np.any(np.isinf(positions)):
-            raise VisualizationError("measured positions contain infinite values (use NaN for a lost marker)")
+            raise VisualizationError(
+                "measured positions contain infinite values (use NaN for a lost marker)"
+            )
         offsets = self._offsets(self.marker_offsets, len(names), "marker_offsets")
-        nominal = (offsets if self.nominal_marker_offsets is None
-                   else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets"))
+        nominal = (
+            offsets
+            if self.nominal_marker_offsets is None
+            else self._offsets(self.nominal_marker_offsets, len(names), "nominal_marker_offsets")
+        )
         if self.calibrated.dof != self.nominal.dof:
-            raise VisualizationError(f"the calibrated model has {self.calibrated.dof} joints, the nominal {self.nominal.dof}")
+            raise VisualizationError(
+                f"the calibrated model has {self.calibrated.dof} joints, the nominal "
+                f"{self.nominal.dof}"
+            )
         nominal_q = q if self.nominal_q is None else self._joint_angles(self.nominal_q, "nominal_q")
         if nominal_q.shape != q.shape:
-            raise VisualizationError(f"nominal_q must have the shape of q {q.shape}, got {nominal_q.shape}")
-        fit = np.eye(4) if self.transform_nominal_fit_to_world is None else np.asarray(
-            self.transform_nominal_fit_to_world, dtype=float)
-        if fit.shape != (4, 4) or not np.all(np.isfinite(fit)) or not np.allclose(fit[:3, :3] @ fit[:3, :3].T,
-                                                                                   np.eye(3), atol=1e-6):
-            raise VisualizationError("transform_nominal_fit_to_world must be a finite 4x4 rigid transform")
+            raise VisualizationError(
+                f"nominal_q must have the shape of q {q.shape}, got {nominal_q.shape}"
+            )
+        fit = (
+            np.eye(4)
+            if self.transform_nominal_fit_to_world is None
+            else np.asarray(self.transform_nominal_fit_to_world, dtype=float)
+        )
+        if (
+            fit.shape != (4, 4)
+            or not np.all(np.isfinite(fit))
+            or not np.allclose(fit[:3, :3] @ fit[:3, :3].T, np.eye(3), atol=1e-6)
+        ):
+            raise VisualizationError(
+                "transform_nominal_fit_to_world must be a finite 4x4 rigid transform"
+            )
         stamps = checked_timestamps(self.timestamps_ns, q.shape[0])
-        for name, value in (("q", q), ("measured_positions", positions), ("marker_names", names),
-                            ("marker_offsets", offsets), ("nominal_marker_offsets", nominal),
-                            ("axes", tuple(self.axes)), ("timestamps_ns", stamps), ("nominal_q", nominal_q),
-                            ("transform_nominal_fit_to_world", fit)):
+        for name, value in (
+            ("q", q),
+            ("measured_positions", positions),
+            ("marker_names", names),
+            ("marker_offsets", offsets),
+            ("nominal_marker_offsets", nominal),
+            ("axes", tuple(self.axes)),
+            ("timestamps_ns", stamps),
+            ("nominal_q", nominal_q),
+            ("transform_nominal_fit_to_world", fit),
+        ):
             object.__setattr__(self, name, value)
 
     def _joint_angles(self, value: ArrayLike, what: str) -> NDArray[np.float64]:
         q = np.asarray(value, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.calibrated.dof or q.shape[0] == 0:
-            raise VisualizationError(f"{what} must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}")
+            raise VisualizationError(
+                f"{what} must have shape (N, {self.calibrated.dof}) with N > 0, got {q.shape}"
+            )
         if not np.all(np.isfinite(q)):
             row = int(np.flatnonzero(~np.all(np.isfinite(q), axis=1))[0])
             raise VisualizationError(f"{what} contains NaN or infinite joint angles (sample {row})")
@@ -131,7 +165,9 @@ class CalibrationViewData:
     def _offsets(value: ArrayLike, count: int, what: str) -> NDArray[np.float64]:
         offsets = np.asarray(value, dtype=float)
         if offsets.shape != (count, 3) or not np.all(np.isfinite(offsets)):
-            raise VisualizationError(f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}")
+            raise VisualizationError(
+                f"{what} must be {count} finite (x, y, z) rows in metres, got shape {offsets.shape}"
+            )
         return offsets
 
     @property
@@ -144,11 +180,12 @@ class CalibrationViewData:
         return np.all(np.isfinite(self.measured_positions), axis=2)
 
     def predicted_positions(self, which: str = "calibrated") -> NDArray[np.float64]:
-        """World marker positions (N, K, 3) predicted by the ``"calibrated"`` model or the ``"nominal"`` fit.
+        """World marker positions (N, K, 3) predicted by the ``"calibrated"`` model or the
+        ``"nominal"`` fit.
 
         A model with joint compliance is evaluated at its configuration deflected under gravity,
-        ``q - C g`` with the torques :attr:`gravity_torques` (see the module docstring); Hayati betas are
-        part of its DH chain.
+        ``q - C g`` with the torques :attr:`gravity_torques` (see the module docstring); Hayati
+        betas are part of its DH chain.
         """
         if which == "calibrated":
             model, offsets, q, pose = self.calibrated, self.marker_offsets, self.q, None
@@ -167,7 +204,8 @@ class CalibrationViewData:
 
     @property
     def gravity_torques(self) -> NDArray[np.float64]:
-        """(N, 6) Nm: :func:`gravity_torques_of` the nominal model at ``nominal_q`` (computed once, kept)."""
+        """(N, 6) Nm: :func:`gravity_torques_of` the nominal model at ``nominal_q`` (computed once,
+        kept)."""
         cached = self.__dict__.get("_gravity_torques")
         if cached is None:
             cached = gravity_torques_of(self.nominal, self.nominal_q)
@@ -179,7 +217,8 @@ class CalibrationViewData:
         return self.measured_positions - self.predicted_positions(which)
 
     def error_statistics(self, which: str = "calibrated") -> ErrorStatistics:
-        """RMS, maximum and mean position error over the seen markers (m): the statistics calibrate prints."""
+        """RMS, maximum and mean position error over the seen markers (m): the statistics calibrate
+        prints."""
         return ErrorStatistics.of(self.residuals(which)[self.seen])
 
     def rms_error(self, which: str = "calibrated") -> float:
@@ -188,27 +227,30 @@ class CalibrationViewData:
 
 
 def gravity_torques_of(nominal: RobotModel, q: ArrayLike) -> NDArray[np.float64]:
-    """Gravity torques (N, 6) Nm holding ``nominal`` at ``q``: its inertials, else the lumped-mass estimate
-    (the torques the calibration computes once at its starting model)."""
+    """Gravity torques (N, 6) Nm holding ``nominal`` at ``q``: its inertials, else the lumped-mass
+    estimate (the torques the calibration computes once at its starting model)."""
     masses = nominal if nominal.has_inertials else with_lumped_mass_inertials(nominal)
     return np.atleast_2d(gravity_torques(masses, np.asarray(q, dtype=float)))
 
 
 def camera_to_world(points: ArrayLike, transform_world_to_camera: ArrayLike) -> NDArray[np.float64]:
-    """``p_world = R^T (p_camera - t)`` for ``T_world_to_camera = [R t]`` over (..., 3) (NaN stays NaN)."""
+    """``p_world = R^T (p_camera - t)`` for ``T_world_to_camera = [R t]`` over (..., 3) (NaN stays
+    NaN)."""
     camera = np.asarray(transform_world_to_camera, dtype=float)
     return (np.asarray(points, dtype=float) - camera[:3, 3]) @ camera[:3, :3]
 
 
 def nominal_fit_to_world(transform_world_to_camera: ArrayLike,
                          nominal_fit_world_to_camera: ArrayLike) -> NDArray[np.float64]:
-    """``T_world_to_camera^-1 T_world_to_camera,nominal``: the nominal fit's world frame in the calibrated one."""
+    """``T_world_to_camera^-1 T_world_to_camera,nominal``: the nominal fit's world frame in the
+    calibrated one."""
     return np.linalg.inv(np.asarray(transform_world_to_camera, dtype=float)) @ np.asarray(
         nominal_fit_world_to_camera, dtype=float)
 
 
 def view_data_from_result(result) -> CalibrationViewData:
-    """:class:`CalibrationViewData` of a ``calibrate()`` result (its observations are in the camera frame).
+    """:class:`CalibrationViewData` of a ``calibrate()`` result (its observations are in the camera
+    frame).
 
     Uses ``result.model``, ``result.nominal``, ``result.observations`` (q as
     calibrated, positions, marker_names, timestamps_ns),
@@ -226,9 +268,23 @@ def view_data_from_result(result) -> CalibrationViewData:
     cpa = getattr(result, "cpa", None)
     if cpa is not None:
         for joint, fit in sorted(cpa.axes.items()):
-            lines.append(AxisLine(joint + 1, camera_to_world(fit.point, camera), fit.direction @ camera[:3, :3]))
+            lines.append(
+                AxisLine(
+                    joint + 1, camera_to_world(fit.point, camera), fit.direction @ camera[:3, :3]
+                )
+            )
     return CalibrationViewData(
-        result.model, result.nominal, observations.q, camera_to_world(observations.positions, camera),
-        tuple(observations.marker_names), result.marker_offsets, baseline.marker_offsets, tuple(lines),
-        getattr(observations, "timestamps_ns", None), nominal_q=given.q,
-        transform_nominal_fit_to_world=nominal_fit_to_world(camera, baseline.transform_world_to_camera))
+        result.model,
+        result.nominal,
+        observations.q,
+        camera_to_world(observations.positions, camera),
+        tuple(observations.marker_names),
+        result.marker_offsets,
+        baseline.marker_offsets,
+        tuple(lines),
+        getattr(observations, "timestamps_ns", None),
+        nominal_q=given.q,
+        transform_nominal_fit_to_world=nominal_fit_to_world(
+            camera, baseline.transform_world_to_camera
+        ),
+    )

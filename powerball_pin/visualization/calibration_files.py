@@ -60,7 +60,12 @@ from .calibration_data import (
     view_data_from_result,
 )
 
-__all__ = ["camera_to_world", "load_calibration_view_data", "save_calibration_view_data", "view_data_from_result"]
+__all__ = [
+    "camera_to_world",
+    "load_calibration_view_data",
+    "save_calibration_view_data",
+    "view_data_from_result",
+]
 
 CALIBRATED_FILE = "model_calibrated.yaml"
 NOMINAL_FILE = "model_nominal.yaml"
@@ -71,12 +76,23 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
     """Write ``data`` as a directory the view reads (world-frame samples); returns the directory."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    save_model(data.calibrated, directory / CALIBRATED_FILE, header="calibrated model (powerball view calibration)")
-    save_model(data.nominal, directory / NOMINAL_FILE, header="nominal model (powerball view calibration)")
-    arrays = {"q": data.q, "positions_world": data.measured_positions,
-              "marker_names": np.array(data.marker_names, dtype=str), "marker_offsets": data.marker_offsets,
-              "nominal_marker_offsets": data.nominal_marker_offsets, "q_given": data.nominal_q,
-              "transform_nominal_fit_to_world": data.transform_nominal_fit_to_world}
+    save_model(
+        data.calibrated,
+        directory / CALIBRATED_FILE,
+        header="calibrated model (powerball view calibration)",
+    )
+    save_model(
+        data.nominal, directory / NOMINAL_FILE, header="nominal model (powerball view calibration)"
+    )
+    arrays = {
+        "q": data.q,
+        "positions_world": data.measured_positions,
+        "marker_names": np.array(data.marker_names, dtype=str),
+        "marker_offsets": data.marker_offsets,
+        "nominal_marker_offsets": data.nominal_marker_offsets,
+        "q_given": data.nominal_q,
+        "transform_nominal_fit_to_world": data.transform_nominal_fit_to_world,
+    }
     if data.timestamps_ns is not None:
         arrays["timestamps_ns"] = data.timestamps_ns
     if data.axes:
@@ -94,7 +110,9 @@ def _read_report(path: Path) -> dict:
     try:
         report = json.loads(path.read_text())
     except json.JSONDecodeError as error:
-        raise VisualizationError(f"{path}: not valid JSON ({error.msg}, line {error.lineno})") from None
+        raise VisualizationError(
+            f"{path}: not valid JSON ({error.msg}, line {error.lineno})"
+        ) from None
     if not isinstance(report, dict):
         raise VisualizationError(f"{path}: expected a JSON object")
     return report
@@ -106,8 +124,10 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
     if not entries:
         return ()
     if camera is None:
-        raise VisualizationError(f"{path}: circle_point_analysis axes are in the camera frame but there is no "
-                         "transform_world_to_camera")
+        raise VisualizationError(
+            f"{path}: circle_point_analysis axes are in the camera frame but there is no "
+            "transform_world_to_camera"
+        )
     axes = []
     for key, entry in sorted(entries.items()):
         try:
@@ -116,7 +136,9 @@ def _report_axes(report: dict, camera: NDArray | None, path: Path) -> tuple[Axis
             direction = np.asarray(entry["direction_in_camera"], dtype=float) @ camera[:3, :3]
             axes.append(AxisLine(joint, point, direction))
         except (KeyError, TypeError, ValueError) as error:
-            raise VisualizationError(f"{path}: circle_point_analysis axis {key!r}: {error}") from None
+            raise VisualizationError(
+                f"{path}: circle_point_analysis axis {key!r}: {error}"
+            ) from None
     return tuple(axes)
 
 
@@ -126,19 +148,23 @@ def _optional(archive, key: str):
 
 @contextlib.contextmanager
 def _samples_archive(path: Path) -> Iterator[Any]:
-    """``np.load`` of ``samples.npz``; a damaged or truncated archive (e.g. a full disk) is one line naming it."""
+    """``np.load`` of ``samples.npz``; a damaged or truncated archive (e.g. a full disk) is one line
+    naming it."""
     try:
         with np.load(path, allow_pickle=False) as archive:
             yield archive
     except VisualizationError:
         raise
     except (zipfile.BadZipFile, EOFError, zlib.error, ValueError) as error:
-        raise VisualizationError(f"{path}: damaged or cut short ({error}); run powerball calibrate again") from None
+        raise VisualizationError(
+            f"{path}: damaged or cut short ({error}); run powerball calibrate again"
+        ) from None
 
 
 def _nominal_fit(archive, report: dict, names: tuple[str, ...], camera: NDArray | None, path: Path,
                  ) -> tuple[NDArray | None, NDArray | None]:
-    """Marker offsets and world pose of the nominal fit: from samples.npz, else report.json's ``nominal_fit``."""
+    """Marker offsets and world pose of the nominal fit: from samples.npz, else report.json's
+    ``nominal_fit``."""
     offsets = _optional(archive, "nominal_marker_offsets")
     fit = _optional(archive, "transform_nominal_fit_to_world")
     entry = report.get("nominal_fit") or {}
@@ -149,7 +175,9 @@ def _nominal_fit(archive, report: dict, names: tuple[str, ...], camera: NDArray 
             table = entry["marker_offsets_in_flange"]
             offsets = np.array([table[n] for n in names], dtype=float)
         if fit is None and camera is not None:
-            fit = nominal_fit_to_world(camera, np.asarray(entry["transform_world_to_camera"], dtype=float))
+            fit = nominal_fit_to_world(
+                camera, np.asarray(entry["transform_world_to_camera"], dtype=float)
+            )
     except (KeyError, TypeError, ValueError) as error:
         raise VisualizationError(f"{path}: nominal_fit: {error!r}") from None
     return offsets, fit
@@ -159,10 +187,14 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     """Read the directory described above; errors name the file and the problem."""
     directory = Path(directory)
     if not directory.is_dir():
-        raise OSError(f"{directory}: not a directory (expected the output directory of powerball calibrate)")
+        raise OSError(
+            f"{directory}: not a directory (expected the output directory of powerball calibrate)"
+        )
     calibrated_path = directory / CALIBRATED_FILE
     if not calibrated_path.exists():
-        raise OSError(f"{calibrated_path}: missing (the calibrated model file written by powerball calibrate)")
+        raise OSError(
+            f"{calibrated_path}: missing (the calibrated model file written by powerball calibrate)"
+        )
     calibrated = load_model(calibrated_path)
     report_path = directory / REPORT_FILE
     report = _read_report(report_path)
@@ -170,7 +202,9 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
         nominal = load_model(directory / NOMINAL_FILE)
     elif "dh_table_nominal" in (report.get("model") or {}):
         try:
-            nominal = calibrated.with_dh_table(np.asarray(report["model"]["dh_table_nominal"], dtype=float))
+            nominal = calibrated.with_dh_table(
+                np.asarray(report["model"]["dh_table_nominal"], dtype=float)
+            )
         except ValueError as error:
             raise VisualizationError(f"{report_path}: model.dh_table_nominal: {error}") from None
     else:
@@ -178,12 +212,17 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
 
     samples = directory / SAMPLES_FILE
     if not samples.exists():
-        raise OSError(f"{samples}: missing (joint angles and measured marker positions; see "
-                      "powerball_pin.calibration.report.save_samples; powerball calibrate writes it)")
+        raise OSError(
+            f"{samples}: missing (joint angles and measured marker positions; see "
+            "powerball_pin.calibration.report.save_samples; powerball calibrate writes it)"
+        )
     with _samples_archive(samples) as archive:
         missing = [key for key in ("q", "marker_names") if key not in archive.files]
         if missing:
-            raise VisualizationError(f"{samples}: missing array {', '.join(missing)} (has {', '.join(sorted(archive.files))})")
+            raise VisualizationError(
+                f"{samples}: missing array {', '.join(missing)} (has "
+                f"{', '.join(sorted(archive.files))})"
+            )
         names = tuple(str(n) for n in archive["marker_names"])
         camera = _optional(archive, "transform_world_to_camera")
         if camera is None and "transform_world_to_camera" in report:
@@ -191,35 +230,57 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
         if camera is not None:
             camera = np.asarray(camera, dtype=float)
             if camera.shape != (4, 4) or not np.all(np.isfinite(camera)):
-                raise VisualizationError(f"{directory}: transform_world_to_camera must be a finite 4x4 matrix")
+                raise VisualizationError(
+                    f"{directory}: transform_world_to_camera must be a finite 4x4 matrix"
+                )
         positions = _optional(archive, "positions_world")
         if positions is None:
             if "positions_camera" not in archive.files:
                 raise VisualizationError(f"{samples}: needs positions_world or positions_camera")
             if camera is None:
-                raise VisualizationError(f"{samples}: positions_camera needs transform_world_to_camera "
-                                 f"(in {SAMPLES_FILE} or {REPORT_FILE})")
+                raise VisualizationError(
+                    f"{samples}: positions_camera needs transform_world_to_camera "
+                    f"(in {SAMPLES_FILE} or {REPORT_FILE})"
+                )
             positions = camera_to_world(archive["positions_camera"], camera)
         offsets = _optional(archive, "marker_offsets")
         if offsets is None:
             table = report.get("marker_offsets_in_flange") or {}
             unknown = [n for n in names if n not in table]
             if unknown:
-                raise VisualizationError(f"{samples}: no marker_offsets, and {REPORT_FILE} has no marker_offsets_in_flange "
-                                 f"for {', '.join(unknown)}")
+                raise VisualizationError(
+                    f"{samples}: no marker_offsets, and {REPORT_FILE} has no "
+                    "marker_offsets_in_flange "
+                    f"for {', '.join(unknown)}"
+                )
             offsets = np.array([table[n] for n in names], dtype=float)
         nominal_offsets, fit = _nominal_fit(archive, report, names, camera, report_path)
         try:
-            data = CalibrationViewData(calibrated, nominal, archive["q"], positions, names, offsets, nominal_offsets,
-                                       timestamps_ns=_optional(archive, "timestamps_ns"),
-                                       nominal_q=_optional(archive, "q_given"), transform_nominal_fit_to_world=fit)
+            data = CalibrationViewData(
+                calibrated,
+                nominal,
+                archive["q"],
+                positions,
+                names,
+                offsets,
+                nominal_offsets,
+                timestamps_ns=_optional(archive, "timestamps_ns"),
+                nominal_q=_optional(archive, "q_given"),
+                transform_nominal_fit_to_world=fit,
+            )
         except ValueError as error:
             raise VisualizationError(f"{samples}: {error}") from None
         if "axis_joints" in archive.files:
             try:
-                axes = tuple(AxisLine(int(j), p, d) for j, p, d in zip(
-                    archive["axis_joints"], archive["axis_points_world"], archive["axis_directions_world"],
-                    strict=True))
+                axes = tuple(
+                    AxisLine(int(j), p, d)
+                    for j, p, d in zip(
+                        archive["axis_joints"],
+                        archive["axis_points_world"],
+                        archive["axis_directions_world"],
+                        strict=True,
+                    )
+                )
             except (KeyError, ValueError) as error:
                 raise VisualizationError(f"{samples}: CPA axes: {error}") from None
         else:

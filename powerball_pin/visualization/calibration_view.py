@@ -1,4 +1,5 @@
-"""Where the model is wrong, by how much, and whether the calibration fixed it: the calibration view.
+"""Where the model is wrong, by how much, and whether the calibration fixed it: the calibration
+view.
 
 Drawn in the world (robot base) frame, metres, under the Meshcat node
 ``calibration`` (each a toggle in the viewer's scene tree):
@@ -20,7 +21,8 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
 * ``arm_deflected`` (when the calibrated model has joint compliance): a
   translucent copy at the configuration deflected under gravity, the
   deflection ``q_eff - q = -C g(q)`` (the torques of
-  :attr:`~.calibration_data.CalibrationViewData.gravity_torques`) magnified ``deflection_magnify`` times
+  :attr:`~.calibration_data.CalibrationViewData.gravity_torques`) magnified
+  ``deflection_magnify`` times
   (default: a 1-2-5 factor that moves the flange by up to about 12 % of the scene);
   the legend gives the factor, the largest true flange sag and the estimated
   Hayati betas;
@@ -51,8 +53,16 @@ from .screen import ScreenCamera, frame_points, ndc_box, screen_card_pose
 from .stage import floor_grid, set_background, set_camera
 from .static_html import RecordingWindow
 
-__all__ = ["AxisLine", "CalibrationScene", "CalibrationViewData", "calibration_view", "draw_calibration",
-           "error_colors", "track_segments", "view_data_from_result"]
+__all__ = [
+    "AxisLine",
+    "CalibrationScene",
+    "CalibrationViewData",
+    "calibration_view",
+    "draw_calibration",
+    "error_colors",
+    "track_segments",
+    "view_data_from_result",
+]
 
 NOMINAL_RGB = (0.90, 0.16, 0.10)
 """Nominal fit: its error vectors and predicted track (red)."""
@@ -64,26 +74,34 @@ DEFLECTED_RGB = (0.95, 0.45, 0.75)
 """The translucent arm deflected under gravity (magnified)."""
 DEFLECTION_FRACTION = 0.12
 """Default deflection magnification: the largest flange sag drawn at this fraction of the scene."""
-ERROR_SCALE_RGB = ((0.153, 0.497, 0.558), (0.122, 0.633, 0.530), (0.208, 0.718, 0.473), (0.431, 0.808, 0.345),
-                   (0.741, 0.873, 0.150), (0.993, 0.906, 0.144))
-"""Colour scale of the measured points, small to large error: the upper part of viridis (teal to yellow),
-so it shares no hue with the red and blue error vectors."""
+ERROR_SCALE_RGB = (
+    (0.153, 0.497, 0.558),
+    (0.122, 0.633, 0.530),
+    (0.208, 0.718, 0.473),
+    (0.431, 0.808, 0.345),
+    (0.741, 0.873, 0.150),
+    (0.993, 0.906, 0.144),
+)
+"""Colour scale of the measured points, small to large error: the upper part of viridis (teal to
+yellow), so it shares no hue with the red and blue error vectors."""
 ROOT = "calibration"
 MAX_ANIMATION_FRAMES = 600
 ANIMATION_FPS = 30
 MAX_ERROR_VECTORS = 3000
-"""Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small."""
+"""Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small.
+"""
 MAX_TRACK_POINTS = 1500
 """Samples per predicted track at most (evenly spaced; the track still breaks at every gap)."""
 MEDIAN_ERROR_FRACTION = 0.025
-"""Default magnification: sqrt(median nominal error x median calibrated error) drawn at this fraction of the
-scene's extent (then rounded down to 1, 2 or 5 x 10^n)."""
+"""Default magnification: sqrt(median nominal error x median calibrated error) drawn at this
+fraction of the scene's extent (then rounded down to 1, 2 or 5 x 10^n)."""
 GAP_FACTOR = 3.0
 """A track is broken where the time step exceeds this many times the median step."""
 MAX_JOIN_S = 0.5
 """Samples further apart in time are never joined by a track line."""
 DATA_REGION = (-0.30, 0.96, -0.92, 0.90)
-"""Where the data goes on the screen (NDC x_min, x_max, y_min, y_max); the legend goes left of it."""
+"""Where the data goes on the screen (NDC x_min, x_max, y_min, y_max); the legend goes left of it.
+"""
 LEGEND_REGION = (-0.97, -0.34, -0.95, 0.93)
 
 
@@ -183,8 +201,11 @@ def _cylinder_along(start: NDArray[np.float64], end: NDArray[np.float64]) -> NDA
     return pose
 
 
-def _animation_indices(count: int, timestamps_ns: NDArray[np.int64] | None, limit: int = MAX_ANIMATION_FRAMES,
-                       ) -> tuple[NDArray[np.intp], float]:
+def _animation_indices(
+    count: int,
+    timestamps_ns: NDArray[np.int64] | None,
+    limit: int = MAX_ANIMATION_FRAMES,
+) -> tuple[NDArray[np.intp], float]:
     """Samples to key-frame (at most ``limit``) and the frame rate that plays them at recorded speed
     (30 fps if unknown)."""
     indices = np.arange(count)
@@ -208,15 +229,23 @@ def _check_options(magnify: float | None, error_min: float, color_by: str) -> No
     if not (error_min >= 0 and np.isfinite(error_min)):
         raise VisualizationError(f"error threshold must be a finite length >= 0 m, got {error_min}")
     if magnify is not None and not (magnify > 0 and np.isfinite(magnify)):
-        raise VisualizationError(f"error magnification must be a positive finite factor, got {magnify}")
+        raise VisualizationError(
+            f"error magnification must be a positive finite factor, got {magnify}"
+        )
     if color_by not in ("calibrated", "nominal"):
         raise VisualizationError(f"color_by must be 'calibrated' or 'nominal', got {color_by!r}")
 
 
-def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = None, error_min: float = 0.0,
-                     color_by: str = "calibrated", animate: bool = True,
-                     max_error_vectors: int = MAX_ERROR_VECTORS,
-                     deflection_magnify: float | None = None) -> CalibrationScene:
+def draw_calibration(
+    viewer,
+    data: CalibrationViewData,
+    magnify: float | None = None,
+    error_min: float = 0.0,
+    color_by: str = "calibrated",
+    animate: bool = True,
+    max_error_vectors: int = MAX_ERROR_VECTORS,
+    deflection_magnify: float | None = None,
+) -> CalibrationScene:
     """Draw ``data`` into ``viewer`` (see the module docstring); returns what was drawn.
 
     ``magnify`` scales the error vectors (None: the default factor),
@@ -228,8 +257,12 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     import meshcat.geometry as mg
 
     _check_options(magnify, error_min, color_by)
-    if deflection_magnify is not None and not (deflection_magnify > 0 and np.isfinite(deflection_magnify)):
-        raise VisualizationError(f"deflection magnification must be a positive finite factor, got {deflection_magnify}")
+    if deflection_magnify is not None and not (
+        deflection_magnify > 0 and np.isfinite(deflection_magnify)
+    ):
+        raise VisualizationError(
+            f"deflection magnification must be a positive finite factor, got {deflection_magnify}"
+        )
     scene = CalibrationScene()
     root = viewer[ROOT]
     set_background(viewer)
@@ -240,7 +273,9 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     scale = max(0.3, float(np.sum(np.abs(data.calibrated.dh_table()[:, 1:3]))))
     extent = [predicted["calibrated"].reshape(-1, 3), measured[seen]]
     span = float(np.max(np.ptp(np.vstack(extent), axis=0)))
-    medians = {which: float(np.median(sizes[which][seen])) if seen.any() else 0.0 for which in sizes}
+    medians = {
+        which: float(np.median(sizes[which][seen])) if seen.any() else 0.0 for which in sizes
+    }
     if magnify is None:
         typical = math.sqrt(max(medians["nominal"], 1e-9) * max(medians["calibrated"], 1e-9))
         magnify = nice_factor(MEDIAN_ERROR_FRACTION * max(span, 0.5 * scale) / typical)
@@ -250,7 +285,9 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     high = float(np.percentile(colour_sizes, 95)) if colour_sizes.size else 1e-3
     scene.color_range_m = (0.0, high)
     # dense tracks: small points; a few static poses: larger ones, so their colour (the error) reads
-    point_size = float(np.clip(0.5 * span / math.sqrt(max(int(seen.sum()), 1)), 0.005 * scale, 0.02 * scale))
+    point_size = float(
+        np.clip(0.5 * span / math.sqrt(max(int(seen.sum()), 1)), 0.005 * scale, 0.02 * scale)
+    )
     for k, name in enumerate(data.marker_names):
         if seen[:, k].any():
             colors = error_colors(sizes[color_by][seen[:, k], k], high)
@@ -281,7 +318,10 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 
     half_length = 0.18 * scale
     for axis in data.axes:
-        start, end = axis.point - half_length * axis.direction, axis.point + half_length * axis.direction
+        start, end = (
+            axis.point - half_length * axis.direction,
+            axis.point + half_length * axis.direction,
+        )
         node = root["axes"][f"joint_{axis.joint}"]
         node.set_object(mg.Cylinder(2 * half_length, 0.004 * scale),
                         mg.MeshLambertMaterial(color=hex_color(AXIS_RGB), opacity=0.8))
@@ -291,12 +331,17 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
 
     arm = ArmVisual(viewer, data.calibrated, f"{ROOT}/arm", None)
     arm.display(data.q[0])
-    arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[:, :, :3, 3]
+    arm_points = joint_frame_transforms(data.calibrated, data.q[_evenly(data.sample_count, 80)])[
+        :, :, :3, 3
+    ]
     extent.append(arm_points.reshape(-1, 3))
     deflected = _deflected_arm(viewer, data, scene, deflection_magnify, span, scale)
     if deflected is not None:
-        extent.append(joint_frame_transforms(data.calibrated, deflected[_evenly(data.sample_count, 80)])[:, :, :3, 3]
-                      .reshape(-1, 3))
+        extent.append(
+            joint_frame_transforms(data.calibrated, deflected[_evenly(data.sample_count, 80)])[
+                :, :, :3, 3
+            ].reshape(-1, 3)
+        )
     # two animated arms: half the key frames each, so the page stays the same size
     indices, fps = _animation_indices(data.sample_count, data.timestamps_ns,
                                       MAX_ANIMATION_FRAMES // (1 if deflected is None else 2))
@@ -320,13 +365,22 @@ def draw_calibration(viewer, data: CalibrationViewData, magnify: float | None = 
     return scene
 
 
-def _deflected_arm(viewer, data: CalibrationViewData, scene: CalibrationScene, magnify: float | None,
-                   span: float, scale: float) -> NDArray[np.float64] | None:
-    """Draw the translucent deflected arm of a compliant calibrated model; returns its (N, 6) configurations."""
+def _deflected_arm(
+    viewer,
+    data: CalibrationViewData,
+    scene: CalibrationScene,
+    magnify: float | None,
+    span: float,
+    scale: float,
+) -> NDArray[np.float64] | None:
+    """Draw the translucent deflected arm of a compliant calibrated model; returns its (N, 6)
+    configurations."""
     model = data.calibrated
     if not np.any(model.compliances()):
         return None
-    deflection = -model.compliances() * data.gravity_torques  # -C g(q), rad (the calibration's torques)
+    deflection = (
+        -model.compliances() * data.gravity_torques
+    )  # -C g(q), rad (the calibration's torques)
     flange = joint_frame_transforms(model, data.q)[:, -1, :3, 3]
     sagged = joint_frame_transforms(model, data.q + deflection)[:, -1, :3, 3]
     sag = float(np.max(np.linalg.norm(sagged - flange, axis=1)))
@@ -345,8 +399,15 @@ def _axis_labels(node, axes: Sequence[AxisLine], half_length: float, camera: Scr
     for axis in axes:
         direction = axis.direction if axis.direction[2] >= 0 else -axis.direction
         end = axis.point + 1.12 * half_length * direction
-        add_label(node[f"label_{axis.joint}"], [f"J{axis.joint}"], end, end + (camera.position - camera.target),
-                  height=0.07 * metres_y, text_rgb=AXIS_RGB, border_rgb=AXIS_RGB)
+        add_label(
+            node[f"label_{axis.joint}"],
+            [f"J{axis.joint}"],
+            end,
+            end + (camera.position - camera.target),
+            height=0.07 * metres_y,
+            text_rgb=AXIS_RGB,
+            border_rgb=AXIS_RGB,
+        )
 
 
 def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: dict[str, float],
@@ -361,7 +422,12 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: d
          f"{medians['calibrated'] * 1e3:.2f} mm)", None),
         (f"  {vectors['nominal']} + {vectors['calibrated']} vectors drawn", None),
         ("red / blue lines: predicted tracks", None),
-        (f"CPA joint axes {', '.join(str(j) for j in scene.axes)}" if scene.axes else "no CPA axes", AXIS_RGB),
+        (
+            f"CPA joint axes {', '.join(str(j) for j in scene.axes)}"
+            if scene.axes
+            else "no CPA axes",
+            AXIS_RGB,
+        ),
         (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
     ]
     if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:
@@ -369,11 +435,23 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: d
                             f"{scene.max_flange_sag_m * 1e3:.2f} mm)", DEFLECTED_RGB))
     betas = data.calibrated.betas()
     if np.any(betas):
-        entries.insert(-1, ("Hayati beta: " + ", ".join(f"J{j + 1} {np.degrees(b):.3f} deg"
-                                                         for j, b in enumerate(betas) if b), None))
-    colorbar = (ERROR_SCALE_RGB, "0", f"{scene.color_range_m[1] * 1e3:.2f} mm (95 %)",
-                f"measured points: |error to {color_by}|")
-    png, width_px, height_px = legend_png("Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB)
+        entries.insert(
+            -1,
+            (
+                "Hayati beta: "
+                + ", ".join(f"J{j + 1} {np.degrees(b):.3f} deg" for j, b in enumerate(betas) if b),
+                None,
+            ),
+        )
+    colorbar = (
+        ERROR_SCALE_RGB,
+        "0",
+        f"{scene.color_range_m[1] * 1e3:.2f} mm (95 %)",
+        f"measured points: |error to {color_by}|",
+    )
+    png, width_px, height_px = legend_png(
+        "Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB
+    )
     scene.legend_lines = [text for text, _ in entries]
     camera = scene.camera
     assert camera is not None  # framed before the legend is placed
@@ -391,7 +469,8 @@ def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: d
 
 
 def calibration_view(data: CalibrationViewData, viewer=None, **options):
-    """Draw ``data`` into ``viewer`` (default: a new :class:`RecordingWindow`); returns ``(viewer, scene)``."""
+    """Draw ``data`` into ``viewer`` (default: a new :class:`RecordingWindow`); returns ``(viewer,
+    scene)``."""
     if viewer is None:
         viewer = RecordingWindow().visualizer()
     return viewer, draw_calibration(viewer, data, **options)

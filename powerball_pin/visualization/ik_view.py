@@ -30,8 +30,14 @@ from .stage import floor_grid, set_background, set_camera
 from .static_html import RecordingWindow
 
 SOLUTION_COLORS: dict[str, tuple[float, float, float]] = {
-    "111": (0.12, 0.47, 0.71), "110": (1.00, 0.50, 0.05), "011": (0.17, 0.63, 0.17), "010": (0.84, 0.15, 0.16),
-    "101": (0.58, 0.40, 0.74), "100": (0.55, 0.34, 0.29), "001": (0.89, 0.47, 0.76), "000": (0.09, 0.75, 0.81),
+    "111": (0.12, 0.47, 0.71),
+    "110": (1.00, 0.50, 0.05),
+    "011": (0.17, 0.63, 0.17),
+    "010": (0.84, 0.15, 0.16),
+    "101": (0.58, 0.40, 0.74),
+    "100": (0.55, 0.34, 0.29),
+    "001": (0.89, 0.47, 0.76),
+    "000": (0.09, 0.75, 0.81),
 }
 """One colour per topology code (Tableau 10), RGB in [0, 1]."""
 
@@ -41,11 +47,13 @@ ROOT = "ik"
 GRID_COLUMNS = 4
 TRIAD_COLORS = {"x": 0xE41A1C, "y": 0x2CA02C, "z": 0x1F5FD6}
 LABEL_TEXT_PIXELS = 18
-"""Font size (pixels) of the smallest label text on the reference screen (its letters are ~12-16 px tall)."""
+"""Font size (pixels) of the smallest label text on the reference screen (its letters are ~12-16 px
+tall)."""
 SMALL_FONT_PIXELS = int(FONT_PIXELS * 0.7)
 VIEW_DIRECTION = (0.0, -1.0, 0.85)
 NOTE_WIDTH = 26
-"""Characters per line of a label's state note (e.g. the IK's reason), so four cards fit side by side."""
+"""Characters per line of a label's state note (e.g. the IK's reason), so four cards fit side by
+side."""
 SCREEN_REGION = (-0.97, 0.97, -0.95, 0.93)
 
 
@@ -113,15 +121,20 @@ def _triad(node, transform: NDArray[np.float64], length: float) -> None:
     for axis, index in (("x", 0), ("y", 1), ("z", 2)):
         offset = np.eye(4)
         offset[:3, 3] = 0.5 * length * np.eye(3)[index]
-        node[axis].set_object(mg.Cylinder(length, radius),
-                              mg.MeshBasicMaterial(color=TRIAD_COLORS[axis], opacity=0.99, depthTest=False))
+        node[axis].set_object(
+            mg.Cylinder(length, radius),
+            mg.MeshBasicMaterial(color=TRIAD_COLORS[axis], opacity=0.99, depthTest=False),
+        )
         node[axis].set_transform(offset @ turn[axis])
-    node["origin"].set_object(mg.Sphere(1.8 * radius), mg.MeshBasicMaterial(color=0x202020, opacity=0.99,
-                                                                           depthTest=False))
+    node["origin"].set_object(
+        mg.Sphere(1.8 * radius), mg.MeshBasicMaterial(color=0x202020, opacity=0.99, depthTest=False)
+    )
     node.set_transform(transform)
 
 
-def _label_lines(code: str, note: str, q: NDArray[np.float64] | None, table_words: bool = True) -> list[str]:
+def _label_lines(
+    code: str, note: str, q: NDArray[np.float64] | None, table_words: bool = True
+) -> list[str]:
     """Code, its Table 4.3 words (two lines, Powerball kernel only), the state (wrapped at
     :data:`NOTE_WIDTH` characters) and the joint angles (rad, two lines)."""
     lines = [code]
@@ -130,14 +143,17 @@ def _label_lines(code: str, note: str, q: NDArray[np.float64] | None, table_word
         lines += [f"{words[0]}, {words[1]},", words[2]]
     lines += textwrap.wrap(note, NOTE_WIDTH)
     if q is not None:
-        lines += ["q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]), "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:])
-                  + " rad"]
+        lines += [
+            "q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]),
+            "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:]) + " rad",
+        ]
     return lines
 
 
 def _spread(xs: list[float], width: float, gap: float = 0.02, edge: float = 0.985) -> list[float]:
-    """NDC x of a row of cards ``width`` wide: their own x, spread about the row's centre when closer than
-    ``width + gap``, then shifted (or, when wider than the screen, squeezed) to stay within +-``edge``."""
+    """NDC x of a row of cards ``width`` wide: their own x, spread about the row's centre when
+    closer than ``width + gap``, then shifted (or, when wider than the screen, squeezed) to stay
+    within +-``edge``."""
     out = np.asarray(xs, dtype=float)
     step = width + gap
     if out.size > 1 and np.diff(out).min() < step:
@@ -150,14 +166,20 @@ def _spread(xs: list[float], width: float, gap: float = 0.02, edge: float = 0.98
     return [float(x) for x in out]
 
 
-def _point_at(camera: ScreenCamera, ndc: tuple[float, float], reference: NDArray[np.float64]) -> NDArray[np.float64]:
+def _point_at(
+    camera: ScreenCamera, ndc: tuple[float, float], reference: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """The point seen at ``ndc`` at the depth of ``reference``."""
     back, right, up = camera.axes
     depth = camera.distance - (reference - camera.target) @ back
-    return camera.position + depth * (-back + camera.tan_half * (ndc[0] * camera.aspect * right + ndc[1] * up))
+    return camera.position + depth * (
+        -back + camera.tan_half * (ndc[0] * camera.aspect * right + ndc[1] * up)
+    )
 
 
-def _metres_per_pixel(camera: ScreenCamera, point: NDArray[np.float64], size: tuple[int, int]) -> float:
+def _metres_per_pixel(
+    camera: ScreenCamera, point: NDArray[np.float64], size: tuple[int, int]
+) -> float:
     """Size of one screen pixel (m) at the depth of ``point`` on a ``size`` window."""
     back, _, _ = camera.axes
     depth = camera.distance - (point - camera.target) @ back
@@ -194,7 +216,9 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         spacing = (max(float(high[0] - low[0]) + margin, 1.0 * scale),
                    max(float(high[1] - low[1]) + margin + 0.9 * scale, 1.6 * scale))
     codes_drawn = _codes_to_draw(result)
-    table_words = "Powerball kernel" in result.solver  # Table 4.3's words describe the Powerball's branches
+    table_words = (
+        "Powerball kernel" in result.solver
+    )  # Table 4.3's words describe the Powerball's branches
     columns = max(GRID_COLUMNS, int(np.ceil(len(codes_drawn) / 2)))
     rows = int(np.ceil(len(codes_drawn) / columns))
     scene = IKScene(spacing=spacing)
@@ -216,14 +240,25 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         elif not solution.within_limits:
             state, q = "outside_limits", np.asarray(solution.q, dtype=float)
             joints = _violations(model, q)
-            note = "outside limits: joint " + ", ".join(str(j) for j in joints) if joints else "outside limits"
+            note = (
+                "outside limits: joint " + ", ".join(str(j) for j in joints)
+                if joints
+                else "outside limits"
+            )
         else:
             q = np.asarray(solution.q, dtype=float)
-            state = "nearest" if nearest is not None and nearest.topology == code else "within_limits"
-            note = "nearest to previous" if state == "nearest" else ("within limits" if code in usable else
-                                                                         result.dropped.get(code, ""))
+            state = (
+                "nearest" if nearest is not None and nearest.topology == code else "within_limits"
+            )
+            note = (
+                "nearest to previous"
+                if state == "nearest"
+                else ("within limits" if code in usable else result.dropped.get(code, ""))
+            )
         if solution is not None and solution.singular:
-            note += f" (singular: {solution.singularity})" if solution.singularity else " (singular)"
+            note += (
+                f" (singular: {solution.singularity})" if solution.singularity else " (singular)"
+            )
         cell = SolutionCell(code, placement, state, q, note, color)
         scene.cells[code] = cell
         node = viewer[cell.path]
@@ -244,33 +279,67 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
                 mg.MeshLambertMaterial(color=hex_color(NEAREST_RGB), opacity=0.55))
             node["nearest_plate"].set_transform(plate)
         base = placement[:3, 3] + model.transform_base_to_world[:3, 3] * np.array([1.0, 1.0, 0.0])
-        text_rgb = (0.1, 0.1, 0.12) if state not in ("outside_limits", "missing") else (0.38, 0.38, 0.42)
+        text_rgb = (
+            (0.1, 0.1, 0.12) if state not in ("outside_limits", "missing") else (0.38, 0.38, 0.42)
+        )
         anchor = np.array([base[0], placement[1, 3] + low[1] - 0.25 * scale, 0.0])
         cards[code] = (_label_lines(code, note, q, table_words), anchor, text_rgb)
 
-    heading = ("IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad" if table_words
-               else f"IK solutions: {len(codes_drawn)} branches ({result.geometry_class} class); q in rad")
-    legend = [heading,
-              f"target ({result.frame}): triad x/y/z = red/green/blue; "
-              + ("gold plate: nearest to previous; " if nearest is not None else "no previous configuration; ")
-              + "translucent: outside joint limits"]
-    pngs = {code: label_png(lines, text_rgb=rgb, background_rgb=(1.0, 1.0, 1.0), background_alpha=1.0,
-                            border_rgb=NEAREST_RGB if scene.cells[code].state == "nearest" else scene.cells[code].color)
-            for code, (lines, _, rgb) in cards.items()}
+    heading = (
+        "IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad"
+        if table_words
+        else f"IK solutions: {len(codes_drawn)} branches ({result.geometry_class} class); q in rad"
+    )
+    legend = [
+        heading,
+        f"target ({result.frame}): triad x/y/z = red/green/blue; "
+        + (
+            "gold plate: nearest to previous; "
+            if nearest is not None
+            else "no previous configuration; "
+        )
+        + "translucent: outside joint limits",
+    ]
+    pngs = {
+        code: label_png(
+            lines,
+            text_rgb=rgb,
+            background_rgb=(1.0, 1.0, 1.0),
+            background_alpha=1.0,
+            border_rgb=NEAREST_RGB
+            if scene.cells[code].state == "nearest"
+            else scene.cells[code].color,
+        )
+        for code, (lines, _, rgb) in cards.items()
+    }
     pngs["legend"] = label_png(legend, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
-    # screen layout: back-row labels in a band at the top, front-row labels and the legend in bands at the
-    # bottom, the arms framed in between (each card sized for its depth: LABEL_TEXT_PIXELS on screen)
-    pixel_height = {name: LABEL_TEXT_PIXELS / SMALL_FONT_PIXELS * png[2] for name, png in pngs.items()}
+    # screen layout: back-row labels in a band at the top, front-row labels and the legend in bands
+    # at the bottom, the arms framed in between (each card sized for its depth: LABEL_TEXT_PIXELS on
+    # screen)
+    pixel_height = {
+        name: LABEL_TEXT_PIXELS / SMALL_FONT_PIXELS * png[2] for name, png in pngs.items()
+    }
     to_ndc = 2.0 / screen_size[1]
     card_band = max(pixel_height[code] for code in cards) * to_ndc
     legend_band = pixel_height["legend"] * to_ndc
     gap = 0.03
     x0, x1, y0, y1 = SCREEN_REGION
-    region = (x0 + 0.05, x1 - 0.05, y0 + legend_band + card_band + 3 * gap, y1 - card_band - 2 * gap)
-    camera = frame_points(np.vstack(content), VIEW_DIRECTION, region, screen_size[0] / screen_size[1])
+    region = (
+        x0 + 0.05,
+        x1 - 0.05,
+        y0 + legend_band + card_band + 3 * gap,
+        y1 - card_band - 2 * gap,
+    )
+    camera = frame_points(
+        np.vstack(content), VIEW_DIRECTION, region, screen_size[0] / screen_size[1]
+    )
     scene.camera = camera
     placements = {}
-    card_width = max(pixel_height[code] * pngs[code][1] / pngs[code][2] for code in cards) * 2.0 / screen_size[0]
+    card_width = (
+        max(pixel_height[code] * pngs[code][1] / pngs[code][2] for code in cards)
+        * 2.0
+        / screen_size[0]
+    )
     for row in range(rows):
         codes = codes_drawn[row * columns:(row + 1) * columns]
         xs = _spread([float(camera.ndc(cards[code][1])[0, 0]) for code in codes], card_width)
@@ -284,20 +353,29 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         height = pixel_height[name] * _metres_per_pixel(camera, centre_point, screen_size)
         path = f"{ROOT}/legend" if name == "legend" else f"{scene.cells[name].path}/label"
         viewer[path].set_object(png_card(png, width_px, height_px, height, depth_test=False))
-        viewer[path].set_transform(facing_transform(centre_point, centre_point + camera.position - camera.target))
+        viewer[path].set_transform(
+            facing_transform(centre_point, centre_point + camera.position - camera.target)
+        )
         scene.labels[name] = (centre_point, height, width_px, height_px)
     cell_low = low - 0.5 * np.array([spacing[0], spacing[1], 0.0])
-    floor_grid(viewer[f"{ROOT}/floor"], cell_low, cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]))
+    floor_grid(
+        viewer[f"{ROOT}/floor"],
+        cell_low,
+        cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]),
+    )
     set_camera(viewer, camera.target, camera.position)
     return scene
 
 
 def _codes_to_draw(result: IKResult) -> tuple[str, ...]:
-    """Every branch of a closed-form class (Table 4.3's eight); for a general 6R arm, the solutions found."""
+    """Every branch of a closed-form class (Table 4.3's eight); for a general 6R arm, the solutions
+    found."""
     if tuple(result.topologies) == TOPOLOGIES:
         return TOPOLOGIES
     found = {s.topology for s in result.all_solutions}
-    return tuple(code for code in result.topologies if code in found) or tuple(result.topologies[:1])
+    return tuple(code for code in result.topologies if code in found) or tuple(
+        result.topologies[:1]
+    )
 
 
 def _solution_color(code: str, index: int, count: int) -> tuple[float, float, float]:
@@ -309,8 +387,14 @@ def _solution_color(code: str, index: int, count: int) -> tuple[float, float, fl
     return colorsys.hsv_to_rgb(index / max(count, 1), 0.75, 0.85)
 
 
-def ik_view(model: RobotModel, transform_target_to_world: ArrayLike, previous: ArrayLike | None = None,
-            frame: str = "flange", viewer=None, respect_limits: bool = True):
+def ik_view(
+    model: RobotModel,
+    transform_target_to_world: ArrayLike,
+    previous: ArrayLike | None = None,
+    frame: str = "flange",
+    viewer=None,
+    respect_limits: bool = True,
+):
     """Solve the IK of the pose and draw it; returns ``(viewer, IKResult, IKScene)``.
 
     ``viewer`` defaults to a new :class:`RecordingWindow`'s visualizer (for

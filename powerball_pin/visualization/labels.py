@@ -26,8 +26,13 @@ def _rgb255(rgb: Sequence[float], alpha: float = 1.0) -> tuple[int, int, int, in
     return (*(round(255 * min(1.0, max(0.0, float(c)))) for c in rgb[:3]), round(255 * alpha))
 
 
-def label_png(lines: Sequence[str], text_rgb: Rgb = (0.1, 0.1, 0.12), background_rgb: Rgb = (1.0, 1.0, 1.0),
-              border_rgb: Rgb | None = None, background_alpha: float = 0.85) -> tuple[bytes, int, int]:
+def label_png(
+    lines: Sequence[str],
+    text_rgb: Rgb = (0.1, 0.1, 0.12),
+    background_rgb: Rgb = (1.0, 1.0, 1.0),
+    border_rgb: Rgb | None = None,
+    background_alpha: float = 0.85,
+) -> tuple[bytes, int, int]:
     """PNG bytes, width and height (pixels) of ``lines`` of text on a rounded, bordered card."""
     from PIL import Image, ImageDraw, ImageFont
 
@@ -43,9 +48,13 @@ def label_png(lines: Sequence[str], text_rgb: Rgb = (0.1, 0.1, 0.12), background
     image = Image.new("RGBA", (width, height), (0, 0, 0, 0))
     draw = ImageDraw.Draw(image)
     border = 6 if border_rgb is not None else 0
-    draw.rounded_rectangle([0, 0, width - 1, height - 1], radius=18,
-                           fill=_rgb255(background_rgb, background_alpha),
-                           outline=_rgb255(border_rgb) if border_rgb is not None else None, width=border)
+    draw.rounded_rectangle(
+        [0, 0, width - 1, height - 1],
+        radius=18,
+        fill=_rgb255(background_rgb, background_alpha),
+        outline=_rgb255(border_rgb) if border_rgb is not None else None,
+        width=border,
+    )
     y = PADDING_PIXELS
     for f, text, step in zip(fonts, lines, line_heights, strict=True):
         text_width = f.getbbox(text or " ")[2]
@@ -70,8 +79,9 @@ def legend_png(title: str, entries: Sequence[tuple[str, Rgb | None]],
     step = int(small.size * 1.3)
     swatch = int(small.size * 0.8)
     text_x = PADDING_PIXELS + swatch + PADDING_PIXELS
-    widths = [font.getbbox(title)[2] + 2 * PADDING_PIXELS] + [text_x + small.getbbox(t)[2] + PADDING_PIXELS
-                                                            for t, _ in entries]
+    widths = [font.getbbox(title)[2] + 2 * PADDING_PIXELS] + [
+        text_x + small.getbbox(t)[2] + PADDING_PIXELS for t, _ in entries
+    ]
     bar_height = 0
     if colorbar is not None:
         widths.append(small.getbbox(colorbar[3])[2] + 2 * PADDING_PIXELS)
@@ -89,7 +99,9 @@ def legend_png(title: str, entries: Sequence[tuple[str, Rgb | None]],
     for label, rgb in entries:
         if rgb is not None:
             top = y + (step - swatch) // 2
-            draw.rectangle([PADDING_PIXELS, top, PADDING_PIXELS + swatch, top + swatch], fill=_rgb255(rgb))
+            draw.rectangle(
+                [PADDING_PIXELS, top, PADDING_PIXELS + swatch, top + swatch], fill=_rgb255(rgb)
+            )
         draw.text((text_x, y), label, font=small, fill=text)
         y += step
     if colorbar is not None:
@@ -136,9 +148,11 @@ def label_object(lines: Sequence[str], height: float, **style):
 
 
 def png_card(png: bytes, width_px: int, height_px: int, height: float, depth_test: bool = True):
-    """A Meshcat mesh showing ``png`` on a plane ``height`` metres tall (width from the image's aspect).
+    """A Meshcat mesh showing ``png`` on a plane ``height`` metres tall (width from the image's
+    aspect).
 
-    ``depth_test=False`` draws it over everything in front of it (for cards that must never be hidden).
+    ``depth_test=False`` draws it over everything in front of it (for cards that must never be
+    hidden).
     """
     import meshcat.geometry as mg
 
@@ -148,8 +162,14 @@ def png_card(png: bytes, width_px: int, height_px: int, height: float, depth_tes
             self.width, self.height = width, height
 
         def lower(self, object_data):
-            return {"uuid": self.uuid, "type": "PlaneGeometry", "width": self.width, "height": self.height,
-                    "widthSegments": 1, "heightSegments": 1}
+            return {
+                "uuid": self.uuid,
+                "type": "PlaneGeometry",
+                "width": self.width,
+                "height": self.height,
+                "widthSegments": 1,
+                "heightSegments": 1,
+            }
 
     texture = mg.ImageTexture(mg.PngImage(png))
     extra = {} if depth_test else {"depthTest": False}
@@ -157,8 +177,10 @@ def png_card(png: bytes, width_px: int, height_px: int, height: float, depth_tes
     return mg.Mesh(_Plane(height * width_px / height_px, height), material)
 
 
-def add_label(node, lines: Sequence[str], position: ArrayLike, toward: ArrayLike, height: float = 0.1,
-              **style) -> None:
-    """Draw a label at ``node`` (a ``meshcat.Visualizer`` path), centred at ``position``, facing ``toward``."""
+def add_label(
+    node, lines: Sequence[str], position: ArrayLike, toward: ArrayLike, height: float = 0.1, **style
+) -> None:
+    """Draw a label at ``node`` (a ``meshcat.Visualizer`` path), centred at ``position``, facing
+    ``toward``."""
     node.set_object(label_object(lines, height, **style))
     node.set_transform(facing_transform(position, toward))

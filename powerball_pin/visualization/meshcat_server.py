@@ -1,4 +1,5 @@
-"""Meshcat's ZeroMQ / websocket server, bound to one address and ending with the command that started it.
+"""Meshcat's ZeroMQ / websocket server, bound to one address and ending with the command that
+started it.
 
 Meshcat's own ``meshcat.servers.zmqserver`` binds ZeroMQ to 127.0.0.1 but its web
 server (tornado ``Application.listen(port)``) to every interface, IPv4 and IPv6,
@@ -21,7 +22,9 @@ import os
 PARENT_POLL_MS = 500
 
 
-def main() -> None:  # pragma: no cover - runs in the server subprocess (exercised by the live-view tests)
+def main() -> (
+    None
+):  # pragma: no cover - runs in the server subprocess (exercised by the live-view tests)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--parent-pid", type=int, default=None)

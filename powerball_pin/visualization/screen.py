@@ -1,4 +1,5 @@
-"""Where things land on the screen: Meshcat's default camera as a pinhole, framing and screen-placed cards.
+"""Where things land on the screen: Meshcat's default camera as a pinhole, framing and screen-placed
+cards.
 
 Meshcat's default camera is a three.js ``PerspectiveCamera`` with a vertical
 field of view of 75 degrees, its aspect ratio the window's; the orbit
@@ -37,7 +38,8 @@ REFERENCE_SIZE = (1280, 800)
 
 @dataclass(frozen=True)
 class ScreenCamera:
-    """A camera looking at ``target`` from ``position`` (metres, z up) with Meshcat's field of view."""
+    """A camera looking at ``target`` from ``position`` (metres, z up) with Meshcat's field of view.
+    """
 
     target: NDArray[np.float64]
     position: NDArray[np.float64]
@@ -69,9 +71,16 @@ class ScreenCamera:
         depth = self.distance - v @ back
         if np.any(depth <= 0):
             raise VisualizationError("a point is behind the camera")
-        return np.column_stack([(v @ right) / (depth * self.tan_half * self.aspect), (v @ up) / (depth * self.tan_half)])
+        return np.column_stack(
+            [
+                (v @ right) / (depth * self.tan_half * self.aspect),
+                (v @ up) / (depth * self.tan_half),
+            ]
+        )
 
-    def pixels(self, points: ArrayLike, size: tuple[int, int] = REFERENCE_SIZE) -> NDArray[np.float64]:
+    def pixels(
+        self, points: ArrayLike, size: tuple[int, int] = REFERENCE_SIZE
+    ) -> NDArray[np.float64]:
         """(M, 2) pixel coordinates (x right, y down) in a window of ``size`` (width, height)."""
         camera = ScreenCamera(self.target, self.position, size[0] / size[1], self.fov_deg)
         ndc = camera.ndc(points)
@@ -84,11 +93,21 @@ class ScreenCamera:
 
 def ndc_box(ndc: NDArray[np.float64]) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of NDC points."""
-    return float(ndc[:, 0].min()), float(ndc[:, 0].max()), float(ndc[:, 1].min()), float(ndc[:, 1].max())
+    return (
+        float(ndc[:, 0].min()),
+        float(ndc[:, 0].max()),
+        float(ndc[:, 1].min()),
+        float(ndc[:, 1].max()),
+    )
 
 
-def frame_points(points: ArrayLike, view_direction: ArrayLike, region: tuple[float, float, float, float],
-                 aspect: float = REFERENCE_SIZE[0] / REFERENCE_SIZE[1], iterations: int = 60) -> ScreenCamera:
+def frame_points(
+    points: ArrayLike,
+    view_direction: ArrayLike,
+    region: tuple[float, float, float, float],
+    aspect: float = REFERENCE_SIZE[0] / REFERENCE_SIZE[1],
+    iterations: int = 60,
+) -> ScreenCamera:
     """Camera looking along ``-view_direction`` whose image of ``points`` fits the NDC ``region``.
 
     ``region`` is (x_min, x_max, y_min, y_max) in NDC; the points' image
@@ -120,7 +139,8 @@ def frame_points(points: ArrayLike, view_direction: ArrayLike, region: tuple[flo
 
 
 def screen_card_pose(camera: ScreenCamera, ndc_centre: tuple[float, float]) -> NDArray[np.float64]:
-    """Pose of a flat card (normal toward the viewer, x along the screen's right) centred at ``ndc_centre``.
+    """Pose of a flat card (normal toward the viewer, x along the screen's right) centred at
+    ``ndc_centre``.
 
     The card lies in the plane through the target parallel to the screen, so
     its image is an undistorted rectangle; a card ``h`` NDC units tall is

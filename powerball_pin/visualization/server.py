@@ -19,9 +19,11 @@ LOOPBACK = "127.0.0.1"
 
 
 def start_viewer(host: str = LOOPBACK):
-    """A ``meshcat.Visualizer`` whose server listens on ``host`` only (default 127.0.0.1); URL: ``viewer.url()``.
+    """A ``meshcat.Visualizer`` whose server listens on ``host`` only (default 127.0.0.1); URL:
+    ``viewer.url()``.
 
-    The server (:mod:`.meshcat_server`) ends when this process ends. Any ``host`` other than loopback
+    The server (:mod:`.meshcat_server`) ends when this process ends. Any ``host`` other than
+    loopback
     is announced with a warning on stderr: everyone who can reach it sees the scene.
     """
     import contextlib
@@ -33,11 +35,17 @@ def start_viewer(host: str = LOOPBACK):
     import meshcat
 
     if host not in (LOOPBACK, "localhost", "::1"):
-        print(f"powerball view: warning: the live view listens on {host}: anyone who can reach this machine "
-              "there can open the scene", file=sys.stderr)
+        print(
+            f"powerball view: warning: the live view listens on {host}: anyone who can reach this "
+            "machine "
+            "there can open the scene",
+            file=sys.stderr,
+        )
     env = dict(os.environ)
     package_root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = package_root + (
+        os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else ""
+    )
     process = subprocess.Popen(
         [sys.executable, "-u", "-m", "powerball_pin.visualization.meshcat_server", "--host", host,
          "--parent-pid", str(os.getpid())],
@@ -50,7 +58,9 @@ def start_viewer(host: str = LOOPBACK):
         process.kill()
         process.wait()
         raise
-    viewer.window.server_proc = process  # ended by serve_until_interrupted, or when this process ends
+    viewer.window.server_proc = (
+        process  # ended by serve_until_interrupted, or when this process ends
+    )
     url = viewer.url()
     if host == LOOPBACK and not url.startswith(f"http://{LOOPBACK}:"):
         process.kill()
@@ -64,15 +74,21 @@ def _read_urls(process) -> dict[str, str]:
     while len(urls) < 2:
         line = process.stdout.readline().decode("utf-8", "replace").strip()
         if not line and process.poll() is not None:
-            raise VisualizationError(f"the Meshcat server exited with status {process.returncode} before serving")
+            raise VisualizationError(
+                f"the Meshcat server exited with status {process.returncode} before serving"
+            )
         key, _, value = line.partition("=")
         if key in ("zmq_url", "web_url"):
             urls[key] = value
     return urls
 
 
-def serve_until_interrupted(viewer, open_browser: bool = True, announce: Callable[[str], None] | None = None,
-                            poll_s: float = 0.5) -> None:
+def serve_until_interrupted(
+    viewer,
+    open_browser: bool = True,
+    announce: Callable[[str], None] | None = None,
+    poll_s: float = 0.5,
+) -> None:
     """Print the viewer URL, open it in a browser unless told not to, and wait for Ctrl-C."""
     announce = announce or (lambda text: print(text, file=sys.stdout, flush=True))
     url = viewer.url()
@@ -84,7 +100,9 @@ def serve_until_interrupted(viewer, open_browser: bool = True, announce: Callabl
     from ..signals import interrupt_on_termination
 
     try:
-        with interrupt_on_termination():  # SIGTERM / SIGHUP end the view like Ctrl-C, server included
+        with (
+            interrupt_on_termination()
+        ):  # SIGTERM / SIGHUP end the view like Ctrl-C, server included
             while True:
                 time.sleep(poll_s)
     finally:

@@ -46,8 +46,11 @@ def set_background(viewer, top: Sequence[float] = (0.97, 0.97, 0.98),
     viewer["/Background"].set_property("bottom_color", list(bottom))
 
 
-def floor_grid(viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, path: str = "floor") -> None:
-    """Grid lines every ``spacing`` metres on z = 0 covering [low, high] in x and y; hides Meshcat's grid and axes."""
+def floor_grid(
+    viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, path: str = "floor"
+) -> None:
+    """Grid lines every ``spacing`` metres on z = 0 covering [low, high] in x and y; hides Meshcat's
+    grid and axes."""
     import meshcat.geometry as mg
 
     if not spacing > 0:
@@ -62,4 +65,6 @@ def floor_grid(viewer, low: ArrayLike, high: ArrayLike, spacing: float = 0.1, pa
     viewer[path].set_object(mg.LineSegments(mg.PointsGeometry(positions),
                                             mg.LineBasicMaterial(color=hex_color(FLOOR_RGB))))
     viewer["/Grid"].set_property("visible", False)
-    viewer["/Axes"].set_property("visible", False)  # Meshcat's world axes: stray lines at the shifted origin
+    viewer["/Axes"].set_property(
+        "visible", False
+    )  # Meshcat's world axes: stray lines at the shifted origin

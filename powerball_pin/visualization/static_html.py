@@ -61,7 +61,8 @@ class RecordingWindow:
         return meshcat.Visualizer(window=self)
 
     def object_paths(self) -> list[str]:
-        """Scene paths that hold an object at the end of the recording (deletes applied), in order."""
+        """Scene paths that hold an object at the end of the recording (deletes applied), in order.
+        """
         paths: dict[str, None] = {}
         for command in self.commands:
             if command.type == "set_object":
@@ -81,13 +82,16 @@ class RecordingWindow:
         """The last 4x4 transform set on ``path`` (NumPy array), or None."""
         import numpy as np
 
-        matrices = [c.data["matrix"] for c in self.commands if c.type == "set_transform" and c.path == path]
+        matrices = [
+            c.data["matrix"] for c in self.commands if c.type == "set_transform" and c.path == path
+        ]
         if not matrices:
             return None
         return np.asarray(matrices[-1], dtype=float).reshape(4, 4).T
 
     def scene_transform(self, path: str, root: str = "/meshcat"):
-        """Pose of ``path`` in the frame of ``root``: the product of the last transforms of the nodes between."""
+        """Pose of ``path`` in the frame of ``root``: the product of the last transforms of the
+        nodes between."""
         import numpy as np
 
         path, root = path.rstrip("/"), root.rstrip("/")
@@ -121,7 +125,9 @@ def viewer_script() -> str:
     try:
         return script.read_text(encoding="utf-8")
     except OSError as error:
-        raise OSError(f"{script}: cannot read Meshcat's viewer script ({error.strerror})") from error
+        raise OSError(
+            f"{script}: cannot read Meshcat's viewer script ({error.strerror})"
+        ) from error
 
 
 _PAGE = """<!DOCTYPE html>

@@ -1,4 +1,5 @@
-"""C3D files (the biomechanics binary standard; Vicon, Motive and QTM all export it), via the ``c3d`` package.
+"""C3D files (the biomechanics binary standard; Vicon, Motive and QTM all export it), via the
+``c3d`` package.
 
 Optional: ``pip install 'powerball-pin[c3d]'``; without it :func:`read_c3d` raises
 :class:`RecordingError` naming the extra. The ``c3d`` package (pure Python, NumPy
@@ -18,12 +19,21 @@ import warnings
 import numpy as np
 
 from ..logs import RecordingError, TrackerLog
-from .formats import TrackerExport, check_increasing, check_plausible, frame_times_ns, length_scale, unique_names
+from .formats import (
+    TrackerExport,
+    check_increasing,
+    check_plausible,
+    frame_times_ns,
+    length_scale,
+    unique_names,
+)
 
 EXTRA = "pip install 'powerball-pin[c3d]' (or pip install c3d)"
 
 
-def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absolute_time: bool = True) -> TrackerExport:
+def read_c3d(
+    path: str | os.PathLike[str], length_unit: str | None = None, absolute_time: bool = True
+) -> TrackerExport:
     """Read the 3D points of a C3D file (metres, ns, NaN = gap).
 
     Args:
@@ -35,7 +45,8 @@ def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absol
         A :class:`TrackerExport` whose notes state the units, gap convention and time base.
 
     Raises:
-        RecordingError: the ``c3d`` package is missing (naming the extra), or the file is not a readable C3D.
+        RecordingError: the ``c3d`` package is missing (naming the extra), or the file is not a
+            readable C3D.
     """
     try:
         import c3d  # type: ignore[import-untyped]
@@ -45,7 +56,9 @@ def read_c3d(path: str | os.PathLike[str], length_unit: str | None = None, absol
     with open(path, "rb") as handle:
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # the package warns about vendor-specific header quirks
+                warnings.simplefilter(
+                    "ignore"
+                )  # the package warns about vendor-specific header quirks
                 reader = c3d.Reader(handle)
                 labels = [str(label).strip() for label in reader.point_labels]
                 rate = float(reader.point_rate)

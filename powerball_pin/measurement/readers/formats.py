@@ -1,4 +1,5 @@
-"""Tracker export formats: detection from the file's header, dispatch to the reader, and the shared conversions.
+"""Tracker export formats: detection from the file's header, dispatch to the reader, and the shared
+conversions.
 
 Every reader returns a :class:`TrackerExport`: the :class:`TrackerLog` (metres, integer
 nanoseconds, NaN = lost) and notes saying how the file's units, gaps and time base were
@@ -36,14 +37,24 @@ FORMAT_TITLES: dict[str, str] = {
     "rosbag": "ROS bag (PoseStamped topics)",
 }
 
-UNIT_NAMES: dict[str, str] = {"m": "m", "meters": "m", "metres": "m", "meter": "m", "cm": "cm",
-                              "centimeters": "cm", "centimetres": "cm", "mm": "mm", "millimeters": "mm",
-                              "millimetres": "mm"}
+UNIT_NAMES: dict[str, str] = {
+    "m": "m",
+    "meters": "m",
+    "metres": "m",
+    "meter": "m",
+    "cm": "cm",
+    "centimeters": "cm",
+    "centimetres": "cm",
+    "mm": "mm",
+    "millimeters": "mm",
+    "millimetres": "mm",
+}
 
 
 @dataclass(frozen=True)
 class TrackerExport:
-    """A tracker log read from a vendor export, with what was converted (for the user and report.json)."""
+    """A tracker log read from a vendor export, with what was converted (for the user and
+    report.json)."""
 
     log: TrackerLog
     format: str
@@ -53,7 +64,8 @@ class TrackerExport:
 
 
 def length_scale(unit: str, source: str, where: str = "") -> tuple[str, float]:
-    """(short unit, factor to metres) of a unit name as exports write it ("Millimeters", "mm", ...)."""
+    """(short unit, factor to metres) of a unit name as exports write it ("Millimeters", "mm", ...).
+    """
     key = unit.strip().lower()
     if key not in UNIT_NAMES:
         raise RecordingError(f"{source}: {where}length unit {unit[:30]!r} is not one of m, cm, mm")
@@ -68,13 +80,17 @@ def frame_times_ns(frames: NDArray[np.float64], rate_hz: float, first_frame: flo
         raise RecordingError(f"{source}: frame rate must be positive and finite, got {rate_hz!r}")
     offsets = np.round((np.asarray(frames, dtype=float) - first_frame) * (1e9 / rate_hz))
     if offsets.size and not np.all(np.abs(offsets) < 4e18):
-        raise RecordingError(f"{source}: frame numbers up to {np.nanmax(np.abs(frames)):.4g} at {rate_hz:g} Hz give times beyond "
-                             "the int64 nanosecond range")
+        raise RecordingError(
+            f"{source}: frame numbers up to {np.nanmax(np.abs(frames)):.4g} at {rate_hz:g} Hz give "
+            "times beyond "
+            "the int64 nanosecond range"
+        )
     return offsets.astype(np.int64) + np.int64(start_ns)
 
 
 def local_time_ns(text: str, formats: tuple[str, ...]) -> int | None:
-    """ns since the epoch of a local date-time written in one of ``formats`` (this machine's zone), else None."""
+    """ns since the epoch of a local date-time written in one of ``formats`` (this machine's zone),
+    else None."""
     for pattern in formats:
         try:
             moment = datetime.strptime(text.strip(), pattern)
@@ -88,18 +104,24 @@ def check_plausible(positions: NDArray[np.float64], source: str, unit: str) -> N
     """Refuse coordinates beyond 10 m after conversion (a unit the file misstates)."""
     finite = positions[np.isfinite(positions)]
     if finite.size and np.abs(finite).max() > MAX_PLAUSIBLE_DISTANCE_M:
-        raise RecordingError(f"{source}: coordinates up to {np.abs(finite).max():.4g} m after converting from "
-                             f"{unit}: beyond {MAX_PLAUSIBLE_DISTANCE_M:g} m, is the unit right?")
+        raise RecordingError(
+            f"{source}: coordinates up to {np.abs(finite).max():.4g} m after converting from "
+            f"{unit}: beyond {MAX_PLAUSIBLE_DISTANCE_M:g} m, is the unit right?"
+        )
 
 
-def check_increasing(times: NDArray[np.int64], lines: NDArray[np.int64] | None, source: str) -> None:
+def check_increasing(
+    times: NDArray[np.int64], lines: NDArray[np.int64] | None, source: str
+) -> None:
     """Refuse frame times that repeat or go backwards, naming the line (or frame index)."""
     steps = np.diff(times)
     if np.any(steps <= 0):
         row = int(np.argmax(steps <= 0)) + 1
         where = f"line {lines[row]}" if lines is not None else f"frame {row}"
-        raise RecordingError(f"{source}: {where}: frame time does not increase (frames must be in order and "
-                             f"not repeat)")
+        raise RecordingError(
+            f"{source}: {where}: frame time does not increase (frames must be in order and "
+            f"not repeat)"
+        )
 
 
 def unique_names(names: list[str], ids: list[str] | None = None) -> list[str]:
@@ -115,7 +137,8 @@ def unique_names(names: list[str], ids: list[str] | None = None) -> list[str]:
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
-    """The export format from the file's first bytes, or RecordingError when it is not recognised."""
+    """The export format from the file's first bytes, or RecordingError when it is not recognised.
+    """
     file = Path(path)
     if file.is_dir() or file.suffix.lower() in (".bag", ".db3", ".mcap"):
         return "rosbag"
@@ -129,11 +152,19 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if len(head) >= 2 and head[1] == 0x50 and b"\n" not in head[:512]:
         return "c3d"
     text = head.decode("utf-8-sig", errors="replace")
-    lines = [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    lines = [
+        line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")
+    ]
     first = lines[0] if lines else ""
     if first.startswith("Format Version,"):
         return "motive"
-    if first.split(",")[0].strip() in ("Trajectories", "Devices", "Model Outputs", "Segments", "Joints"):
+    if first.split(",")[0].strip() in (
+        "Trajectories",
+        "Devices",
+        "Model Outputs",
+        "Segments",
+        "Joints",
+    ):
         return "vicon"
     if first.split("\t")[0] in ("NO_OF_FRAMES", "FILE_VERSION", "NO_OF_CAMERAS"):
         return "qualisys"
@@ -142,12 +173,16 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         return "points"
     if "timestamp_ns" in cells:
         return "csv"
-    raise RecordingError(f"{file}: cannot tell the tracker format from its first line {first[:60]!r}; pass "
-                         f"--tracker-format ({', '.join(TRACKER_FORMATS)})")
+    raise RecordingError(
+        f"{file}: cannot tell the tracker format from its first line {first[:60]!r}; pass "
+        f"--tracker-format ({', '.join(TRACKER_FORMATS)})"
+    )
 
 
 def _readers() -> dict[str, Callable[..., TrackerExport]]:
-    def csv(path: str | os.PathLike[str], length_unit: str | None = None, absolute_time: bool = True) -> TrackerExport:
+    def csv(
+        path: str | os.PathLike[str], length_unit: str | None = None, absolute_time: bool = True
+    ) -> TrackerExport:
         from .project_csv import read_tracker_log
 
         unit = length_unit or "m"
@@ -160,7 +195,9 @@ def _readers() -> dict[str, Callable[..., TrackerExport]]:
         from .rosbag import read_rosbag_tracker_log
 
         log = read_rosbag_tracker_log(path)
-        return TrackerExport(log, "rosbag", ["PoseStamped in metres, header stamps (ns since the epoch)"], True)
+        return TrackerExport(
+            log, "rosbag", ["PoseStamped in metres, header stamps (ns since the epoch)"], True
+        )
 
     def lazy(module: str, function: str) -> Callable[..., TrackerExport]:
         def read(path: str | os.PathLike[str], **options: object) -> TrackerExport:
@@ -170,19 +207,30 @@ def _readers() -> dict[str, Callable[..., TrackerExport]]:
             return reader(path, **options)  # type: ignore[no-any-return]
         return read
 
-    return {"csv": csv, "rosbag": rosbag, "motive": lazy("motive", "read_motive_csv"),
-            "vicon": lazy("vicon", "read_vicon_csv"), "qualisys": lazy("qualisys", "read_qualisys_tsv"),
-            "c3d": lazy("c3d_file", "read_c3d"), "points": lazy("points", "read_point_list")}
+    return {
+        "csv": csv,
+        "rosbag": rosbag,
+        "motive": lazy("motive", "read_motive_csv"),
+        "vicon": lazy("vicon", "read_vicon_csv"),
+        "qualisys": lazy("qualisys", "read_qualisys_tsv"),
+        "c3d": lazy("c3d_file", "read_c3d"),
+        "points": lazy("points", "read_point_list"),
+    }
 
 
-def read_tracker_file(path: str | os.PathLike[str], tracker_format: str = "auto", length_unit: str | None = None,
-                      absolute_time: bool = True) -> tuple[TrackerExport, bool]:
+def read_tracker_file(
+    path: str | os.PathLike[str],
+    tracker_format: str = "auto",
+    length_unit: str | None = None,
+    absolute_time: bool = True,
+) -> tuple[TrackerExport, bool]:
     """Read a tracker recording in any supported format.
 
     Args:
         path: the export.
         tracker_format: one of :data:`TRACKER_FORMATS`, or "auto" to detect it from the header.
-        length_unit: override the file's length unit ("m", "cm", "mm"); None uses what the file states
+        length_unit: override the file's length unit ("m", "cm", "mm"); None uses what the file
+            states
             (the project's CSV: metres).
         absolute_time: use the export's absolute capture start when it has one.
 
@@ -190,18 +238,23 @@ def read_tracker_file(path: str | os.PathLike[str], tracker_format: str = "auto"
         (the export, True if the format was detected rather than given).
 
     Raises:
-        RecordingError: unknown format, undetectable format, or a malformed file (naming file, line, column).
+        RecordingError: unknown format, undetectable format, or a malformed file (naming file, line,
+            column).
     """
     detected = tracker_format == "auto"
     fmt = detect_format(path) if detected else tracker_format
     readers = _readers()
     if fmt not in readers:
-        raise RecordingError(f"unknown tracker format {fmt!r}; use one of {', '.join(TRACKER_FORMATS)} or auto")
+        raise RecordingError(
+            f"unknown tracker format {fmt!r}; use one of {', '.join(TRACKER_FORMATS)} or auto"
+        )
     if not Path(path).exists():
         raise RecordingError(f"{path}: no such file")
     try:
         return readers[fmt](path, length_unit=length_unit, absolute_time=absolute_time), detected
     except UnicodeDecodeError as error:
-        raise RecordingError(f"{path}: not a UTF-8 text file (is --tracker-format {fmt} right?): {error}") from None
+        raise RecordingError(
+            f"{path}: not a UTF-8 text file (is --tracker-format {fmt} right?): {error}"
+        ) from None
     except csv.Error as error:
         raise RecordingError(f"{path}: unreadable as {FORMAT_TITLES[fmt]}: {error}") from None

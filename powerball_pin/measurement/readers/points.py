@@ -45,7 +45,8 @@ def read_point_list(path: str | os.PathLike[str], length_unit: str | None = None
         A :class:`TrackerExport`; its log has one frame per pose at ``pose index x 1 s``.
 
     Raises:
-        RecordingError: missing columns, a non-integer pose, a repeated (pose, name), naming the line.
+        RecordingError: missing columns, a non-integer pose, a repeated (pose, name), naming the
+            line.
     """
     source = str(path)
     short, scale = length_scale(length_unit or "mm", source)
@@ -63,28 +64,38 @@ def read_point_list(path: str | os.PathLike[str], length_unit: str | None = None
                 lowered = [cell.lower() for cell in cells]
                 missing = [name for name in COLUMNS if name not in lowered]
                 if missing:
-                    raise RecordingError(f"{source}: line {number}: point list header is missing column(s) "
-                                         f"{', '.join(missing)} (expected {','.join(COLUMNS)})")
+                    raise RecordingError(
+                        f"{source}: line {number}: point list header is missing column(s) "
+                        f"{', '.join(missing)} (expected {','.join(COLUMNS)})"
+                    )
                 index = {name: lowered.index(name) for name in COLUMNS}
                 width = len(cells)
                 continue
             if len(cells) != width:
-                raise RecordingError(f"{source}: line {number}: has {len(cells)} cells, the header has {width}")
+                raise RecordingError(
+                    f"{source}: line {number}: has {len(cells)} cells, the header has {width}"
+                )
             pose = _pose(cells[index["pose"]], source, number)
             name = cells[index["name"]]
             if not name:
                 raise RecordingError(f"{source}: line {number}, column 'name': is empty")
             values = [_coordinate(cells[index[axis]], source, number, axis) for axis in "xyz"]
             if (pose, name) in points:
-                raise RecordingError(f"{source}: line {number}: point {name!r} measured twice at pose {pose}")
+                raise RecordingError(
+                    f"{source}: line {number}: point {name!r} measured twice at pose {pose}"
+                )
             nan = [math.isnan(v) for v in values]
             if any(nan) and not all(nan):
-                raise RecordingError(f"{source}: line {number}: point {name!r} has only some of x, y, z")
+                raise RecordingError(
+                    f"{source}: line {number}: point {name!r} has only some of x, y, z"
+                )
             points[(pose, name)] = None if all(nan) else (values[0], values[1], values[2])
             if name not in names:
                 names.append(name)
     if index is None:
-        raise RecordingError(f"{source}: empty point list (expected a header {','.join(COLUMNS)} and rows)")
+        raise RecordingError(
+            f"{source}: empty point list (expected a header {','.join(COLUMNS)} and rows)"
+        )
     if not points:
         raise RecordingError(f"{source}: no points after the header")
     poses = sorted({pose for pose, _ in points})
@@ -97,8 +108,12 @@ def read_point_list(path: str | os.PathLike[str], length_unit: str | None = None
     positions *= scale
     check_plausible(positions, source, short)
     times = np.array(poses, dtype=np.int64) * POSE_PERIOD_NS
-    notes = [f"lengths in {short}, converted to m", f"{len(poses)} static poses, {len(names)} targets; a target not "
-             "measured at a pose is lost there", "time: pose index x 1 s (paired with the joint log row by row)"]
+    notes = [
+        f"lengths in {short}, converted to m",
+        f"{len(poses)} static poses, {len(names)} targets; a target not "
+        "measured at a pose is lost there",
+        "time: pose index x 1 s (paired with the joint log row by row)",
+    ]
     return TrackerExport(TrackerLog(times, names, positions), "points", notes, False)
 
 
@@ -106,10 +121,13 @@ def _pose(cell: str, source: str, number: int) -> int:
     try:
         value = int(cell)
     except ValueError:
-        raise RecordingError(f"{source}: line {number}, column 'pose': {cell[:40]!r} is not an integer "
-                             f"pose index") from None
+        raise RecordingError(
+            f"{source}: line {number}, column 'pose': {cell[:40]!r} is not an integer pose index"
+        ) from None
     if not -(10**9) < value < 10**9:
-        raise RecordingError(f"{source}: line {number}, column 'pose': {cell[:40]!r} is out of range")
+        raise RecordingError(
+            f"{source}: line {number}, column 'pose': {cell[:40]!r} is out of range"
+        )
     return value
 
 
@@ -119,7 +137,9 @@ def _coordinate(cell: str, source: str, number: int, axis: str) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise RecordingError(f"{source}: line {number}, column {axis!r}: {cell[:40]!r} is not a number") from None
+        raise RecordingError(
+            f"{source}: line {number}, column {axis!r}: {cell[:40]!r} is not a number"
+        ) from None
     if math.isinf(value):
         raise RecordingError(f"{source}: line {number}, column {axis!r}: infinite value")
     return value

@@ -1,4 +1,5 @@
-"""The project's own joint and tracker logs (CSV, SI units, integer nanoseconds), with validating readers.
+"""The project's own joint and tracker logs (CSV, SI units, integer nanoseconds), with validating
+readers.
 
 Joint log (``joints.csv``)::
 
@@ -60,7 +61,8 @@ def unit_scale(units: dict[str, float], unit: str, what: str) -> float:
 
 
 def open_text(path: str | os.PathLike[str]) -> TextIO:
-    """Open a text export (UTF-8, a byte-order mark skipped); a missing file is an OSError naming it."""
+    """Open a text export (UTF-8, a byte-order mark skipped); a missing file is an OSError naming
+    it."""
     return open(path, newline="", encoding="utf-8-sig")
 
 
@@ -75,12 +77,21 @@ class _Csv:
                 self.header, self.header_line = self._header(handle)
                 index = self.column_index()
                 stamp = index.get(TIMESTAMP_COLUMN)
-                self.rows: NumericRows = read_rows(handle, self.source, self.header, self.header_line + 1, ",",
-                                                   stamp, TIMESTAMP_HINT)
+                self.rows: NumericRows = read_rows(
+                    handle,
+                    self.source,
+                    self.header,
+                    self.header_line + 1,
+                    ",",
+                    stamp,
+                    TIMESTAMP_HINT,
+                )
         except UnicodeDecodeError as error:
             raise RecordingError(f"{self.source}: not a text (UTF-8) CSV file: {error}") from None
         if not len(self.rows):
-            raise RecordingError(f"{self.source}: no data rows after the header (line {self.header_line})")
+            raise RecordingError(
+                f"{self.source}: no data rows after the header (line {self.header_line})"
+            )
 
     def _header(self, handle: TextIO) -> tuple[list[str], int]:
         seen_text = False
@@ -100,7 +111,9 @@ class _Csv:
         index: dict[str, int] = {}
         for position, name in enumerate(self.header):
             if name in index:
-                raise RecordingError(f"{self.source}: line {self.header_line}: column {name!r} appears twice")
+                raise RecordingError(
+                    f"{self.source}: line {self.header_line}: column {name!r} appears twice"
+                )
             index[name] = position
         return index
 
@@ -123,9 +136,11 @@ class _Csv:
         if np.any(steps <= 0):
             row = int(np.argmax(steps <= 0)) + 1
             kind = "repeats the previous timestamp" if steps[row - 1] == 0 else "goes backwards"
-            raise RecordingError(f"{self.where(row, TIMESTAMP_COLUMN)}: timestamp {timestamps[row]} {kind} "
-                                 f"({timestamps[row - 1]} on line {self.rows.lines[row - 1]}); timestamps must "
-                                 f"strictly increase")
+            raise RecordingError(
+                f"{self.where(row, TIMESTAMP_COLUMN)}: timestamp {timestamps[row]} {kind} "
+                f"({timestamps[row - 1]} on line {self.rows.lines[row - 1]}); timestamps must "
+                f"strictly increase"
+            )
         return timestamps
 
     def floats(self, column: int, allow_missing: bool) -> NDArray[np.float64]:
@@ -144,12 +159,17 @@ class _Csv:
         index = self.column_index()
         missing = [name for name in expected if name not in index]
         if missing:
-            raise RecordingError(f"{self.source}: line {self.header_line}: {kind} is missing column(s) "
-                                 f"{', '.join(missing)} (header: {','.join(self.header)[:200]})")
+            raise RecordingError(
+                f"{self.source}: line {self.header_line}: {kind} is missing column(s) "
+                f"{', '.join(missing)} (header: {','.join(self.header)[:200]})"
+            )
         extra = [name for name in self.header if name not in expected]
         if extra:
-            raise RecordingError(f"{self.source}: line {self.header_line}: unexpected column(s) {', '.join(extra)[:200]} "
-                                 f"in a {kind} (expected {','.join(expected)})")
+            raise RecordingError(
+                f"{self.source}: line {self.header_line}: unexpected column(s) "
+                f"{', '.join(extra)[:200]} "
+                f"in a {kind} (expected {','.join(expected)})"
+            )
         return index
 
 
@@ -181,14 +201,20 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
     expected = [TIMESTAMP_COLUMN, *JOINT_COLUMNS, *(VELOCITY_COLUMNS if has_velocities else ())]
     index = table.check_columns(expected, "joint log")
     timestamps = table.timestamps()
-    hint = " (pass angle_unit='deg', on the command line --angle-unit deg)" if angle_unit == "rad" else ""
+    hint = (
+        " (pass angle_unit='deg', on the command line --angle-unit deg)"
+        if angle_unit == "rad"
+        else ""
+    )
     q = np.column_stack([table.floats(index[name], False) for name in JOINT_COLUMNS])
     q *= scale  # in place: no second copy of a large log
     where = _first_over(q, MAX_PLAUSIBLE_ANGLE_RAD)
     if where is not None:
         row, joint = where
-        raise RecordingError(f"{table.where(row, JOINT_COLUMNS[joint])}: {q[row, joint] / scale:g} {angle_unit} "
-                             f"is beyond 2 pi + 0.5 rad; this looks like degrees{hint}")
+        raise RecordingError(
+            f"{table.where(row, JOINT_COLUMNS[joint])}: {q[row, joint] / scale:g} {angle_unit} "
+            f"is beyond 2 pi + 0.5 rad; this looks like degrees{hint}"
+        )
     dq = None
     if has_velocities:
         dq = np.column_stack([table.floats(index[name], False) for name in VELOCITY_COLUMNS])
@@ -196,15 +222,21 @@ def read_joint_log(path: str | os.PathLike[str], angle_unit: str = "rad") -> Joi
         where = _first_over(dq, MAX_PLAUSIBLE_JOINT_RATE)
         if where is not None:
             row, joint = where
-            raise RecordingError(f"{table.where(row, VELOCITY_COLUMNS[joint])}: {dq[row, joint] / scale:g} "
-                                 f"{angle_unit}/s is beyond {MAX_PLAUSIBLE_JOINT_RATE:g} rad/s; "
-                                 f"this looks like deg/s{hint}")
+            raise RecordingError(
+                f"{table.where(row, VELOCITY_COLUMNS[joint])}: {dq[row, joint] / scale:g} "
+                f"{angle_unit}/s is beyond {MAX_PLAUSIBLE_JOINT_RATE:g} rad/s; "
+                f"this looks like deg/s{hint}"
+            )
     return JointLog(timestamps, q, dq)
 
 
-def _marker_columns(source: str, header: list[str], header_line: int) -> tuple[list[str], dict[str, dict[str, int]]]:
+def _marker_columns(
+    source: str, header: list[str], header_line: int
+) -> tuple[list[str], dict[str, dict[str, int]]]:
     if TIMESTAMP_COLUMN not in header:
-        raise RecordingError(f"{source}: line {header_line}: tracker log is missing column {TIMESTAMP_COLUMN!r}")
+        raise RecordingError(
+            f"{source}: line {header_line}: tracker log is missing column {TIMESTAMP_COLUMN!r}"
+        )
     names: list[str] = []
     columns: dict[str, dict[str, int]] = {}
     for position, column in enumerate(header):
@@ -212,8 +244,10 @@ def _marker_columns(source: str, header: list[str], header_line: int) -> tuple[l
             continue
         marker, _, suffix = column.rpartition("_")
         if not marker or suffix not in POSITION_SUFFIXES + QUATERNION_SUFFIXES:
-            raise RecordingError(f"{source}: line {header_line}: unexpected column {column[:60]!r} in a "
-                                 f"tracker log (expected <marker>_x/_y/_z and optionally _qw/_qx/_qy/_qz)")
+            raise RecordingError(
+                f"{source}: line {header_line}: unexpected column {column[:60]!r} in a "
+                f"tracker log (expected <marker>_x/_y/_z and optionally _qw/_qx/_qy/_qz)"
+            )
         if marker not in columns:
             names.append(marker)
             columns[marker] = {}
@@ -257,7 +291,11 @@ def read_tracker_log(path: str | os.PathLike[str], length_unit: str = "m") -> Tr
     positions = np.empty((count, len(names), 3))
     with_quaternions = any("qw" in columns[name] for name in names)
     quaternions = np.full((count, len(names), 4), np.nan) if with_quaternions else None
-    hint = " (pass length_unit='mm', on the command line --length-unit mm)" if length_unit == "m" else ""
+    hint = (
+        " (pass length_unit='mm', on the command line --length-unit mm)"
+        if length_unit == "m"
+        else ""
+    )
     for k, marker in enumerate(names):
         for axis, suffix in enumerate(POSITION_SUFFIXES):
             positions[:, k, axis] = table.floats(columns[marker][suffix], True)
@@ -271,9 +309,11 @@ def read_tracker_log(path: str | os.PathLike[str], length_unit: str = "m") -> Tr
         where = _first_over(positions[:, k], MAX_PLAUSIBLE_DISTANCE_M)
         if where is not None:
             row, axis = where
-            raise RecordingError(f"{table.where(row, f'{marker}_{POSITION_SUFFIXES[axis]}')}: "
-                                 f"{positions[row, k, axis] / scale:g} {length_unit} is beyond "
-                                 f"{MAX_PLAUSIBLE_DISTANCE_M:g} m from the camera; this looks like millimetres{hint}")
+            raise RecordingError(
+                f"{table.where(row, f'{marker}_{POSITION_SUFFIXES[axis]}')}: "
+                f"{positions[row, k, axis] / scale:g} {length_unit} is beyond "
+                f"{MAX_PLAUSIBLE_DISTANCE_M:g} m from the camera; this looks like millimetres{hint}"
+            )
         if quaternions is not None and "qw" in columns[marker]:
             for axis, suffix in enumerate(QUATERNION_SUFFIXES):
                 quaternions[:, k, axis] = table.floats(columns[marker][suffix], True)
@@ -281,13 +321,16 @@ def read_tracker_log(path: str | os.PathLike[str], length_unit: str = "m") -> Tr
             bad = np.isfinite(norm) & (np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE)
             if np.any(bad):
                 row = int(np.argmax(bad))
-                raise RecordingError(f"{table.where(row)}: quaternion of marker {marker!r} has norm "
-                                     f"{norm[row]:.6g}, not 1")
+                raise RecordingError(
+                    f"{table.where(row)}: quaternion of marker {marker!r} has norm "
+                    f"{norm[row]:.6g}, not 1"
+                )
             quaternions[:, k] /= norm[:, None]
     del table
     return TrackerLog(timestamps, names, positions, quaternions)
 
 
 def is_project_tracker_csv(header: list[str]) -> bool:
-    """True when a CSV header is the project's tracker log (``timestamp_ns`` and ``<m>_x/_y/_z`` columns)."""
+    """True when a CSV header is the project's tracker log (``timestamp_ns`` and ``<m>_x/_y/_z``
+    columns)."""
     return TIMESTAMP_COLUMN in header and any(cell.endswith("_x") for cell in header)

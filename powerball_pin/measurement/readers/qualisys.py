@@ -33,11 +33,23 @@ import os
 import numpy as np
 
 from ..logs import RecordingError, TrackerLog
-from .formats import TrackerExport, check_increasing, check_plausible, frame_times_ns, length_scale, local_time_ns
+from .formats import (
+    TrackerExport,
+    check_increasing,
+    check_plausible,
+    frame_times_ns,
+    length_scale,
+    local_time_ns,
+)
 from .project_csv import open_text
 from .text_table import read_rows
 
-TIME_STAMP_FORMATS = ("%Y-%m-%d, %H:%M:%S.%f", "%Y-%m-%d, %H:%M:%S", "%Y-%m-%d %H:%M:%S.%f", "%Y-%m-%d %H:%M:%S")
+TIME_STAMP_FORMATS = (
+    "%Y-%m-%d, %H:%M:%S.%f",
+    "%Y-%m-%d, %H:%M:%S",
+    "%Y-%m-%d %H:%M:%S.%f",
+    "%Y-%m-%d %H:%M:%S",
+)
 
 
 def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = None,
@@ -53,7 +65,8 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
         A :class:`TrackerExport` whose notes state the units, gap convention and time base.
 
     Raises:
-        RecordingError: a header without ``FREQUENCY`` or ``MARKER_NAMES``, 2D data, or malformed rows.
+        RecordingError: a header without ``FREQUENCY`` or ``MARKER_NAMES``, 2D data, or malformed
+            rows.
     """
     source = str(path)
     header: dict[str, list[str]] = {}
@@ -81,23 +94,31 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
         handle.seek(position)
         for needed in ("FREQUENCY", "MARKER_NAMES"):
             if needed not in header:
-                raise RecordingError(f"{source}: no {needed} line in the TSV header (export with 'Include TSV "
-                                     f"header' on)")
+                raise RecordingError(
+                    f"{source}: no {needed} line in the TSV header (export with 'Include TSV "
+                    f"header' on)"
+                )
         if header.get("DATA_INCLUDED", ["3D"])[0].upper() != "3D":
             raise RecordingError(f"{source}: line {lines['DATA_INCLUDED']}: DATA_INCLUDED is "
                                  f"{header['DATA_INCLUDED'][0]!r}; export 3D data")
         names = [name for name in header["MARKER_NAMES"] if name]
         if "NO_OF_MARKERS" in header and header["NO_OF_MARKERS"][0] != str(len(names)):
-            raise RecordingError(f"{source}: line {lines['NO_OF_MARKERS']}: NO_OF_MARKERS "
-                                 f"{header['NO_OF_MARKERS'][0]} but MARKER_NAMES lists {len(names)}")
+            raise RecordingError(
+                f"{source}: line {lines['NO_OF_MARKERS']}: NO_OF_MARKERS "
+                f"{header['NO_OF_MARKERS'][0]} but MARKER_NAMES lists {len(names)}"
+            )
         try:
             rate = float(header["FREQUENCY"][0])
         except (ValueError, IndexError):
-            raise RecordingError(f"{source}: line {lines['FREQUENCY']}: FREQUENCY "
-                                 f"{' '.join(header['FREQUENCY'])[:20]!r} is not a number (EXT timebase: "
-                                 "re-export with a fixed frequency)") from None
+            raise RecordingError(
+                f"{source}: line {lines['FREQUENCY']}: FREQUENCY "
+                f"{' '.join(header['FREQUENCY'])[:20]!r} is not a number (EXT timebase: "
+                "re-export with a fixed frequency)"
+            ) from None
         if not (rate > 0 and math.isfinite(rate)):
-            raise RecordingError(f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not a positive number")
+            raise RecordingError(
+                f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not a positive number"
+            )
         first = handle.readline()
         handle.seek(position)
         cells = first.rstrip("\r\n").split("\t") if first else []
@@ -107,9 +128,13 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
             width -= 1  # a trailing tab
         with_frame = width == 3 * len(names) + 2
         if not with_frame and width != 3 * len(names):
-            raise RecordingError(f"{source}: line {number + 1}: {width} values, expected {3 * len(names)} "
-                                 f"(3 per marker) or {3 * len(names) + 2} (with Frame and Time)")
-        columns = (["Frame", "Time"] if with_frame else []) + [f"{n} {a}" for n in names for a in "XYZ"]
+            raise RecordingError(
+                f"{source}: line {number + 1}: {width} values, expected {3 * len(names)} "
+                f"(3 per marker) or {3 * len(names) + 2} (with Frame and Time)"
+            )
+        columns = (["Frame", "Time"] if with_frame else []) + [
+            f"{n} {a}" for n in names for a in "XYZ"
+        ]
         if columns_row is not None and len(columns_row) >= len(columns):
             columns = columns_row[:len(columns)]
         body = read_rows(handle, source, columns, number + 1, "\t")
@@ -127,7 +152,9 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
     check_plausible(positions, source, short)
     frames = body.values[:, 0] if with_frame else np.arange(1, len(body) + 1, dtype=float)
     if not np.all(np.isfinite(frames)):
-        raise RecordingError(f"{source}: line {body.lines[int(np.argmax(~np.isfinite(frames)))]}: Frame is empty")
+        raise RecordingError(
+            f"{source}: line {body.lines[int(np.argmax(~np.isfinite(frames)))]}: Frame is empty"
+        )
     start_ns, absolute = 0, False
     stamp = header.get("TIME_STAMP")
     if absolute_time and stamp:
@@ -137,11 +164,15 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
     times = frame_times_ns(frames, rate, 1.0, start_ns, source)
     check_increasing(times, body.lines, source)
     declared = header.get("NO_OF_FRAMES", [""])[0]
-    notes = [f"lengths in {short} ({'given' if length_unit else 'QTM TSV unit'}), converted to m",
-             "gaps: 0.000 in all three coordinates or blank cells, read as lost",
-             f"time from {'Frame numbers' if with_frame else 'row order'} at FREQUENCY {rate:g} Hz, frame 1 = start",
-             f"absolute start: TIME_STAMP {stamp[0]} (local time, this machine's zone)" if absolute and stamp
-             else "no absolute start used: times are from the first frame"]
+    notes = [
+        f"lengths in {short} ({'given' if length_unit else 'QTM TSV unit'}), converted to m",
+        "gaps: 0.000 in all three coordinates or blank cells, read as lost",
+        f"time from {'Frame numbers' if with_frame else 'row order'} at FREQUENCY {rate:g} Hz, "
+        "frame 1 = start",
+        f"absolute start: TIME_STAMP {stamp[0]} (local time, this machine's zone)"
+        if absolute and stamp
+        else "no absolute start used: times are from the first frame",
+    ]
     if declared and declared != str(len(body)):
         notes.append(f"NO_OF_FRAMES says {declared}, the file has {len(body)} rows")
     return TrackerExport(TrackerLog(times, names, positions), "qualisys", notes, absolute)

@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..logs import JOINT_COUNT, MAX_PLAUSIBLE_ANGLE_RAD, MAX_PLAUSIBLE_DISTANCE_M, JointLog, RecordingError, TrackerLog
+from ..logs import (
+    JOINT_COUNT,
+    MAX_PLAUSIBLE_ANGLE_RAD,
+    MAX_PLAUSIBLE_DISTANCE_M,
+    JointLog,
+    RecordingError,
+    TrackerLog,
+)
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 POSE_STAMPED_TYPE = "geometry_msgs/msg/PoseStamped"
@@ -29,8 +36,10 @@ def _open_bag(path: str | os.PathLike[str]) -> Iterator[Any]:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
-        raise RecordingError("reading ROS bags needs the rosbags package: pip install 'powerball-pin[rosbag]' "
-                             "(or pip install rosbags)") from None
+        raise RecordingError(
+            "reading ROS bags needs the rosbags package: pip install 'powerball-pin[rosbag]' "
+            "(or pip install rosbags)"
+        ) from None
     bag = Path(path)
     if not bag.exists():
         raise RecordingError(f"{bag}: no such ROS bag (a ROS 1 .bag file or a ROS 2 bag directory)")
@@ -53,7 +62,8 @@ def _stamp_ns(message: object, bag_time_ns: int, stamp: str) -> int:
 
 
 def _topics(reader: object, msgtype: str, topics: list[str] | None, source: str) -> list[object]:
-    connections = [c for c in reader.connections if c.msgtype == msgtype]  # type: ignore[attr-defined]
+    every = reader.connections  # type: ignore[attr-defined]
+    connections = [c for c in every if c.msgtype == msgtype]
     available = sorted({c.topic for c in connections})
     if topics is not None:
         missing = [topic for topic in topics if topic not in available]
@@ -72,8 +82,13 @@ def _unique_stamps(stamps: NDArray[np.int64], source: str, topic: str) -> NDArra
     keep = np.ones(order.size, dtype=bool)
     keep[1:] = np.diff(stamps[order]) != 0
     if not keep.all():
-        warnings.warn(f"{source}: topic {topic}: {int((~keep).sum())} messages repeat an earlier timestamp and "
-                      f"were dropped", RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            f"{source}: topic {topic}: {int((~keep).sum())} messages repeat an earlier timestamp "
+            "and "
+            f"were dropped",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     return order[keep]
 
 
@@ -94,30 +109,44 @@ def read_rosbag_joint_log(
         connections = _topics(reader, JOINT_STATE_TYPE, None if topic is None else [topic], source)
         topics = sorted({c.topic for c in connections})
         if len(topics) > 1:
-            raise RecordingError(f"{source}: several JointState topics ({', '.join(topics)}); choose one with topic=")
+            raise RecordingError(
+                f"{source}: several JointState topics ({', '.join(topics)}); choose one with topic="
+            )
         stamps: list[int] = []
         rows: list[NDArray[np.float64]] = []
         rates: list[NDArray[np.float64] | None] = []
         names = list(joint_names) if joint_names is not None else None
-        for index, (connection, bag_time, raw) in enumerate(reader.messages(connections=connections)):
+        for index, (connection, bag_time, raw) in enumerate(
+            reader.messages(connections=connections)
+        ):
             message = reader.deserialize(raw, connection.msgtype)
             message_names = list(message.name)
             if names is None:
-                names = message_names if message_names else [f"joint_{i}" for i in range(1, JOINT_COUNT + 1)]
+                names = (
+                    message_names
+                    if message_names
+                    else [f"joint_{i}" for i in range(1, JOINT_COUNT + 1)]
+                )
             if len(names) != JOINT_COUNT:
-                raise RecordingError(f"{source}: topic {topics[0]}: {len(names)} joints {names}; give the six "
-                                     f"joint_names in q1..q6 order")
+                raise RecordingError(
+                    f"{source}: topic {topics[0]}: {len(names)} joints {names}; give the six "
+                    f"joint_names in q1..q6 order"
+                )
             if message_names:
                 try:
                     select = [message_names.index(name) for name in names]
                 except ValueError:
-                    raise RecordingError(f"{source}: topic {topics[0]}: message {index} has joints {message_names}, "
-                                         f"not all of {names}") from None
+                    raise RecordingError(
+                        f"{source}: topic {topics[0]}: message {index} has joints {message_names}, "
+                        f"not all of {names}"
+                    ) from None
             else:
                 select = list(range(JOINT_COUNT))
             position = np.asarray(message.position, dtype=float)
             if position.size < len(select) or max(select) >= position.size:
-                raise RecordingError(f"{source}: topic {topics[0]}: message {index} has {position.size} positions")
+                raise RecordingError(
+                    f"{source}: topic {topics[0]}: message {index} has {position.size} positions"
+                )
             velocity = np.asarray(message.velocity, dtype=float)
             stamps.append(_stamp_ns(message, bag_time, stamp))
             rows.append(position[select])
@@ -129,8 +158,10 @@ def read_rosbag_joint_log(
     if not np.all(np.isfinite(q)):
         raise RecordingError(f"{source}: topic {topics[0]}: NaN or infinite joint positions")
     if np.any(np.abs(q) > MAX_PLAUSIBLE_ANGLE_RAD):
-        raise RecordingError(f"{source}: topic {topics[0]}: joint positions up to {np.abs(q).max():g} rad look "
-                             f"like degrees (JointState is radians)")
+        raise RecordingError(
+            f"{source}: topic {topics[0]}: joint positions up to {np.abs(q).max():g} rad look "
+            f"like degrees (JointState is radians)"
+        )
     if dq is not None and not np.all(np.isfinite(dq)):
         dq = None
     return JointLog(stamps_array[keep], q, dq)
@@ -144,10 +175,13 @@ def _marker_name(topic: str) -> str:
 
 
 def read_rosbag_tracker_log(
-    path: str | os.PathLike[str], topics: list[str] | None = None, marker_names: list[str] | None = None,
+    path: str | os.PathLike[str],
+    topics: list[str] | None = None,
+    marker_names: list[str] | None = None,
     stamp: str = "header",
 ) -> TrackerLog:
-    """Tracker log from ``geometry_msgs/PoseStamped`` topics of a ROS 1 or ROS 2 bag, one topic per marker.
+    """Tracker log from ``geometry_msgs/PoseStamped`` topics of a ROS 1 or ROS 2 bag, one topic per
+    marker.
 
     Positions in metres (the message's frame is the camera frame), orientations
     as (w, x, y, z). Frames are the union of all stamps; a marker absent at a
@@ -160,22 +194,40 @@ def read_rosbag_tracker_log(
     with _open_bag(path) as reader:
         connections = _topics(reader, POSE_STAMPED_TYPE, topics, source)
         topic_list = list(topics) if topics is not None else sorted({c.topic for c in connections})
-        names = list(marker_names) if marker_names is not None else [_marker_name(t) for t in topic_list]
+        names = (
+            list(marker_names)
+            if marker_names is not None
+            else [_marker_name(t) for t in topic_list]
+        )
         if len(names) != len(topic_list) or len(set(names)) != len(names):
-            raise RecordingError(f"{source}: marker names {names} must be unique, one per topic {topic_list}")
+            raise RecordingError(
+                f"{source}: marker names {names} must be unique, one per topic {topic_list}"
+            )
         data: dict[str, tuple[list[int], list[list[float]]]] = {t: ([], []) for t in topic_list}
         for connection, bag_time, raw in reader.messages(connections=connections):
             message = reader.deserialize(raw, connection.msgtype)
             position, orientation = message.pose.position, message.pose.orientation
             stamps, values = data[connection.topic]
             stamps.append(_stamp_ns(message, bag_time, stamp))
-            values.append([position.x, position.y, position.z, orientation.w, orientation.x, orientation.y,
-                           orientation.z])
+            values.append(
+                [
+                    position.x,
+                    position.y,
+                    position.z,
+                    orientation.w,
+                    orientation.x,
+                    orientation.y,
+                    orientation.z,
+                ]
+            )
     per_topic = {}
     for topic in topic_list:
         stamps = np.array(data[topic][0], dtype=np.int64)
         keep = _unique_stamps(stamps, source, topic)
-        per_topic[topic] = (stamps[keep], np.array(data[topic][1], dtype=float).reshape(-1, 7)[keep])
+        per_topic[topic] = (
+            stamps[keep],
+            np.array(data[topic][1], dtype=float).reshape(-1, 7)[keep],
+        )
     all_stamps = np.unique(np.concatenate([stamps for stamps, _ in per_topic.values()]))
     values = np.full((all_stamps.size, len(topic_list), 7), np.nan)
     for k, topic in enumerate(topic_list):
@@ -183,8 +235,10 @@ def read_rosbag_tracker_log(
         values[np.searchsorted(all_stamps, stamps), k] = rows
     positions, quaternions = values[..., :3], values[..., 3:]
     if np.any(np.abs(positions[np.isfinite(positions)]) > MAX_PLAUSIBLE_DISTANCE_M):
-        raise RecordingError(f"{source}: marker positions beyond {MAX_PLAUSIBLE_DISTANCE_M:g} m look like "
-                             f"millimetres (PoseStamped is metres)")
+        raise RecordingError(
+            f"{source}: marker positions beyond {MAX_PLAUSIBLE_DISTANCE_M:g} m look like "
+            f"millimetres (PoseStamped is metres)"
+        )
     norm = np.linalg.norm(quaternions, axis=2)
     with np.errstate(invalid="ignore"):
         quaternions = np.where((norm > 0)[..., None], quaternions / norm[..., None], np.nan)

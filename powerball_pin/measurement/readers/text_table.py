@@ -1,4 +1,5 @@
-"""Chunked parsing of the numeric body of a delimited text file (CSV or TSV), shared by every text reader.
+"""Chunked parsing of the numeric body of a delimited text file (CSV or TSV), shared by every text
+reader.
 
 The body is read in blocks of about :data:`CHUNK_BYTES` and each block is parsed by
 ``numpy.loadtxt`` (C), so memory stays at the parsed values plus one block of text,
@@ -30,8 +31,9 @@ CHUNK_BYTES = 1 << 22
 
 @dataclass(frozen=True)
 class NumericRows:
-    """The parsed body: ``values`` (N, C) float with NaN for empty cells, ``integers`` (N,) int64 of the
-    integer column (None if none was asked for; its column in ``values`` is NaN), ``lines`` (N,) 1-based."""
+    """The parsed body: ``values`` (N, C) float with NaN for empty cells, ``integers`` (N,) int64 of
+    the integer column (None if none was asked for; its column in ``values`` is NaN), ``lines`` (N,)
+    1-based."""
 
     values: NDArray[np.float64]
     integers: NDArray[np.int64] | None
@@ -48,12 +50,22 @@ def _fill_empty(text: str, delimiter: str) -> str:
     text = "\n" + text + "\n"
     for _ in range(2):
         text = text.replace(double, filled)
-    return text.replace("\n" + delimiter, "\nnan" + delimiter).replace(delimiter + "\n", delimiter + "nan\n").strip("\n")
+    return (
+        text.replace("\n" + delimiter, "\nnan" + delimiter)
+        .replace(delimiter + "\n", delimiter + "nan\n")
+        .strip("\n")
+    )
 
 
 class _Parser:
-    def __init__(self, source: str, columns: Sequence[str], delimiter: str, integer_column: int | None,
-                 integer_hint: str) -> None:
+    def __init__(
+        self,
+        source: str,
+        columns: Sequence[str],
+        delimiter: str,
+        integer_column: int | None,
+        integer_hint: str,
+    ) -> None:
         self.source = source
         self.columns = list(columns)
         self.delimiter = delimiter
@@ -73,9 +85,16 @@ class _Parser:
         text = "".join(raw)
         if "\r" in text:
             text = text.replace("\r\n", "\n").replace("\r", "\n")
-        if ('"' not in text and "\n\n" not in text and not text.startswith("\n") and text.endswith("\n")
-                and text.count("\n") == len(raw) and text.count(self.delimiter) == len(raw) * (expected - 1)):
-            # the common case: one full row per line, parsed in one call (a bad row falls through to the walk)
+        if (
+            '"' not in text
+            and "\n\n" not in text
+            and not text.startswith("\n")
+            and text.endswith("\n")
+            and text.count("\n") == len(raw)
+            and text.count(self.delimiter) == len(raw) * (expected - 1)
+        ):
+            # the common case: one full row per line, parsed in one call (a bad row falls through to
+            # the walk)
             parsed = self._fast(len(raw), text[:-1])
             if parsed is not None:
                 self._keep(parsed, np.arange(first_line, first_line + len(raw), dtype=np.int64))
@@ -88,14 +107,18 @@ class _Parser:
             if not text:
                 continue
             count = text.count(self.delimiter) + 1
-            if count == expected + 1 and text.endswith(self.delimiter):  # a trailing delimiter (Qualisys, Excel)
+            if count == expected + 1 and text.endswith(
+                self.delimiter
+            ):  # a trailing delimiter (Qualisys, Excel)
                 text = text[:-1]
                 count -= 1
             if '"' in text:
                 quoted = True
             elif count != expected:
-                raise RecordingError(f"{self.where(first_line + offset)}: has {count} cells, the header has "
-                                     f"{expected}")
+                raise RecordingError(
+                    f"{self.where(first_line + offset)}: has {count} cells, the header has "
+                    f"{expected}"
+                )
             rows.append(text)
             numbers.append(first_line + offset)
         if not rows:
@@ -105,18 +128,23 @@ class _Parser:
             parsed = self._slow(rows, numbers)
         self._keep(parsed, np.asarray(numbers, dtype=np.int64))
 
-    def _keep(self, parsed: tuple[NDArray[np.float64], NDArray[np.int64] | None], lines: NDArray[np.int64]) -> None:
+    def _keep(
+        self, parsed: tuple[NDArray[np.float64], NDArray[np.int64] | None], lines: NDArray[np.int64]
+    ) -> None:
         self.values.append(parsed[0])
         if parsed[1] is not None:
             self.integers.append(parsed[1])
         self.lines.append(lines)
 
-    def _fast(self, count: int, text: str) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
-        """Parse ``count`` rows of ``text`` (no quotes) with numpy, or None when any row does not parse.
+    def _fast(
+        self, count: int, text: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
+        """Parse ``count`` rows of ``text`` (no quotes) with numpy, or None when any row does not
+        parse.
 
-        Empty cells are written as ``nan`` first: at once when the text has an empty cell inside a row,
-        else only after a failed parse (an empty first or last cell; scanning for those costs as much as
-        a parse).
+        Empty cells are written as ``nan`` first: at once when the text has an empty cell inside a
+            row, else only after a failed parse (an empty first or last cell; scanning for those
+            costs as much as a parse).
         """
         filled = self.delimiter * 2 in text
         if filled:
@@ -129,11 +157,17 @@ class _Parser:
                     return None
                 text, filled = _fill_empty(text, self.delimiter), True
 
-    def _loadtxt(self, count: int, text: str) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
+    def _loadtxt(
+        self, count: int, text: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64] | None] | None:
         expected = len(self.columns)
         if self.integer_column is None:
             values = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=float, ndmin=2)
-            return (values.reshape(count, expected), None) if values.shape == (count, expected) else None
+            return (
+                (values.reshape(count, expected), None)
+                if values.shape == (count, expected)
+                else None
+            )
         others = [i for i in range(expected) if i != self.integer_column]
         dtype = np.dtype([("t", np.int64), ("v", float, (len(others),))])
         parsed = np.loadtxt(io.StringIO(text), delimiter=self.delimiter, dtype=dtype,
@@ -145,14 +179,18 @@ class _Parser:
         values[:, self.integer_column] = np.nan
         return values, np.ascontiguousarray(parsed["t"])
 
-    def _slow(self, rows: list[str], numbers: list[int]) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
+    def _slow(
+        self, rows: list[str], numbers: list[int]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
         expected = len(self.columns)
         values = np.full((len(rows), expected), np.nan)
         integers = None if self.integer_column is None else np.zeros(len(rows), dtype=np.int64)
         for row, cells in enumerate(csv.reader(rows, delimiter=self.delimiter)):
             line = numbers[row]
             if len(cells) != expected:
-                raise RecordingError(f"{self.where(line)}: has {len(cells)} cells, the header has {expected}")
+                raise RecordingError(
+                    f"{self.where(line)}: has {len(cells)} cells, the header has {expected}"
+                )
             for column, cell in enumerate(cells):
                 cell = cell.strip()
                 if column == self.integer_column:
@@ -164,7 +202,9 @@ class _Parser:
                 try:
                     values[row, column] = float(cell)
                 except ValueError:
-                    raise RecordingError(f"{self.where(line, column)}: {cell[:40]!r} is not a number") from None
+                    raise RecordingError(
+                        f"{self.where(line, column)}: {cell[:40]!r} is not a number"
+                    ) from None
         return values, integers
 
     def _integer(self, cell: str, line: int) -> int:
@@ -178,15 +218,28 @@ class _Parser:
             except ValueError:
                 pass
             problem = "is empty" if not cell else f"{cell[:40]!r} is not an integer"
-            raise RecordingError(f"{self.where(line, self.integer_column)}: {problem}{hint}") from None
+            raise RecordingError(
+                f"{self.where(line, self.integer_column)}: {problem}{hint}"
+            ) from None
         if not -(2**63) <= value < 2**63:
-            raise RecordingError(f"{self.where(line, self.integer_column)}: {cell[:40]!r} is out of range")
+            raise RecordingError(
+                f"{self.where(line, self.integer_column)}: {cell[:40]!r} is out of range"
+            )
         return value
 
 
-def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: int, delimiter: str = ",",
-              integer_column: int | None = None, integer_hint: str = "", stop_at_blank: bool = False) -> NumericRows:
-    """Parse the rest of ``handle`` (whose next line is line ``first_line``) as rows of ``len(columns)`` cells.
+def read_rows(
+    handle: TextIO,
+    source: str,
+    columns: Sequence[str],
+    first_line: int,
+    delimiter: str = ",",
+    integer_column: int | None = None,
+    integer_hint: str = "",
+    stop_at_blank: bool = False,
+) -> NumericRows:
+    """Parse the rest of ``handle`` (whose next line is line ``first_line``) as rows of
+    ``len(columns)`` cells.
 
     Args:
         handle: text file positioned at the first data line.
@@ -194,7 +247,8 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
         columns: column names (for messages and the expected cell count).
         first_line: 1-based number of the next line in ``handle``.
         delimiter: "," or "\\t".
-        integer_column: index of a column parsed exactly as int64 (e.g. nanosecond timestamps), or None.
+        integer_column: index of a column parsed exactly as int64 (e.g. nanosecond timestamps), or
+            None.
         integer_hint: appended to the error when that column holds a float.
         stop_at_blank: end the body at the first blank line (a section of a multi-section export);
             otherwise blank lines are skipped and the body runs to the end of the file.
@@ -203,7 +257,8 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
         :class:`NumericRows`.
 
     Raises:
-        RecordingError: a row with the wrong cell count or a cell that is not a number, naming line and column.
+        RecordingError: a row with the wrong cell count or a cell that is not a number, naming line
+            and column.
     """
     parser = _Parser(source, columns, delimiter, integer_column, integer_hint)
     line = first_line
@@ -216,11 +271,22 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
             blank = next((i for i, text in enumerate(block) if not text.strip(parser.strip)), None)
             if blank is not None:
                 block, done = block[:blank], True
-        if previous is not None and not block and not done and previous and not previous[-1].endswith(("\n", "\r")):
+        if (
+            previous is not None
+            and not block
+            and not done
+            and previous
+            and not previous[-1].endswith(("\n", "\r"))
+        ):
             cut = previous.pop()
             if cut.strip(parser.strip):
-                warnings.warn(f"{source}: line {previous_line + len(previous)} has no end-of-line and was dropped "
-                              f"as a row cut off mid-write: {cut.strip()[:60]!r}", TruncatedRowWarning, stacklevel=3)
+                warnings.warn(
+                    f"{source}: line {previous_line + len(previous)} has no end-of-line and was "
+                    "dropped "
+                    f"as a row cut off mid-write: {cut.strip()[:60]!r}",
+                    TruncatedRowWarning,
+                    stacklevel=3,
+                )
         if previous is not None:
             parser.block(previous, previous_line)
         if not block:
@@ -237,13 +303,16 @@ def read_rows(handle: TextIO, source: str, columns: Sequence[str], first_line: i
         values, lines = np.empty((0, len(columns))), np.empty(0, dtype=np.int64)
     integers = None
     if integer_column is not None:
-        integers = np.concatenate(parser.integers) if parser.integers else np.empty(0, dtype=np.int64)
+        integers = (
+            np.concatenate(parser.integers) if parser.integers else np.empty(0, dtype=np.int64)
+        )
     parser.values.clear()
     return NumericRows(values, integers, lines)
 
 
 def first_bad(values: NDArray[np.float64], allow_nan: bool) -> tuple[int, int, str] | None:
-    """(row, column, problem) of the first infinite (or, unless ``allow_nan``, NaN) value, else None."""
+    """(row, column, problem) of the first infinite (or, unless ``allow_nan``, NaN) value, else
+    None."""
     bad = np.isinf(values) if allow_nan else ~np.isfinite(values)
     if not bad.any():
         return None

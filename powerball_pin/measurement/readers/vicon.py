@@ -26,7 +26,14 @@ import os
 import numpy as np
 
 from ..logs import RecordingError, TrackerLog
-from .formats import TrackerExport, check_increasing, check_plausible, frame_times_ns, length_scale, unique_names
+from .formats import (
+    TrackerExport,
+    check_increasing,
+    check_plausible,
+    frame_times_ns,
+    length_scale,
+    unique_names,
+)
 from .project_csv import open_text
 from .text_table import read_rows
 
@@ -40,7 +47,8 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
     Args:
         path: the export.
         length_unit: override the units row ("m", "cm", "mm").
-        absolute_time: unused (a Nexus CSV has no absolute start time); accepted for a common signature.
+        absolute_time: unused (a Nexus CSV has no absolute start time); accepted for a common
+            signature.
 
     Returns:
         A :class:`TrackerExport` whose notes state the units and time base.
@@ -58,7 +66,9 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
                 found = number
                 break
         if not found:
-            raise RecordingError(f"{source}: no '{SECTION}' section (export the trajectories to CSV from Nexus)")
+            raise RecordingError(
+                f"{source}: no '{SECTION}' section (export the trajectories to CSV from Nexus)"
+            )
         header = []
         for _ in range(4):
             text = handle.readline()
@@ -71,10 +81,14 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
             raise RecordingError(f"{source}: line {found + 1}: expected the frame rate (Hz) under "
                                  f"'{SECTION}', got {','.join(rate_cells)[:40]!r}") from None
         if not (rate > 0 and math.isfinite(rate)):
-            raise RecordingError(f"{source}: line {found + 1}: frame rate {rate:g} Hz is not a positive number")
+            raise RecordingError(
+                f"{source}: line {found + 1}: frame rate {rate:g} Hz is not a positive number"
+            )
         if axis_cells[:2] != ["Frame", "Sub Frame"]:
-            raise RecordingError(f"{source}: line {found + 3}: expected 'Frame,Sub Frame,X,Y,Z,...', got "
-                                 f"{','.join(axis_cells)[:60]!r}")
+            raise RecordingError(
+                f"{source}: line {found + 3}: expected 'Frame,Sub Frame,X,Y,Z,...', got "
+                f"{','.join(axis_cells)[:60]!r}"
+            )
         body = read_rows(handle, source, axis_cells, number + 1, stop_at_blank=True)
     if len(body) == 0:
         raise RecordingError(f"{source}: no data rows in the {SECTION} section (line {found})")
@@ -83,14 +97,20 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
     unit_cells = (unit_cells + [""] * width)[:width]
     markers: list[tuple[str, int]] = []
     for index in range(2, width - 2):
-        if name_cells[index] and [a.upper() for a in axis_cells[index:index + 3]] == ["X", "Y", "Z"]:
+        if name_cells[index] and [a.upper() for a in axis_cells[index : index + 3]] == [
+            "X",
+            "Y",
+            "Z",
+        ]:
             markers.append((name_cells[index], index))
     if not markers:
         raise RecordingError(f"{source}: line {found + 2}: no marker names over X, Y, Z columns")
     units = {unit_cells[index + axis] for _, index in markers for axis in range(3)}
     if length_unit is None and len(units) != 1:
-        raise RecordingError(f"{source}: line {found + 4}: mixed or missing length units {sorted(units)}; pass the "
-                             f"unit (--length-unit)")
+        raise RecordingError(
+            f"{source}: line {found + 4}: mixed or missing length units {sorted(units)}; pass the "
+            f"unit (--length-unit)"
+        )
     short, scale = length_scale(length_unit or units.pop(), source, f"line {found + 4}: ")
     positions = np.stack([body.values[:, index:index + 3] for _, index in markers], axis=1)
     if np.isinf(positions).any():
@@ -102,7 +122,9 @@ def read_vicon_csv(path: str | os.PathLike[str], length_unit: str | None = None,
     frames, sub_frames = body.values[:, 0], body.values[:, 1]
     if not (np.all(np.isfinite(frames)) and np.all(np.isfinite(sub_frames))):
         row = int(np.argmax(~(np.isfinite(frames) & np.isfinite(sub_frames))))
-        raise RecordingError(f"{source}: line {body.lines[row]}: Frame and Sub Frame must be numbers")
+        raise RecordingError(
+            f"{source}: line {body.lines[row]}: Frame and Sub Frame must be numbers"
+        )
     per_frame = float(sub_frames.max()) + 1.0
     times = frame_times_ns(frames + sub_frames / per_frame, rate, 1.0, 0, source)
     check_increasing(times, body.lines, source)
