@@ -58,7 +58,14 @@ from ..atomic_output import write_text_atomic
 from ..errors import ExportError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
-from .opw_chain import OPWParameters, _replace, _wrap, flange_error, flange_poses_from_opw, opw_forward
+from .opw_chain import (
+    OPWParameters,
+    _replace,
+    _wrap,
+    flange_error,
+    flange_poses_from_opw,
+    opw_forward,
+)
 from .text_safety import one_line
 
 ANGLE_TOLERANCE = 1e-9

@@ -1,4 +1,5 @@
-"""OPW parameter sets and their forward kinematics (the closed form of :mod:`powerball_pin.export.opw`).
+"""OPW parameter sets and their forward kinematics (the closed form of
+:mod:`powerball_pin.export.opw`).
 
 The bottom of the OPW export: :mod:`.opw` (extraction, refusal, files) and :mod:`.opw_fit`
 (the approximate fit) both build on it.
@@ -37,24 +38,32 @@ class OPWParameters:
     error: tuple[float, float] = (0.0, 0.0)
     """Max flange error (m, rad) with both transforms, on the check configurations."""
     keys_only_error: tuple[float, float] = (0.0, 0.0)
-    """Max flange error (m, rad) of the ``opw_kinematics_*`` keys alone (base and tool frames as extracted)."""
+    """Max flange error (m, rad) of the ``opw_kinematics_*`` keys alone (base and tool frames as
+    extracted)."""
 
     def geometric(self) -> dict[str, float]:
-        return {name: float(getattr(self, name)) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")}
+        return {
+            name: float(getattr(self, name)) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")
+        }
 
 
 def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """OPW tool pose in the OPW base for robot joint angles ``q`` (N, 6) or (6,) (closed form above)."""
+    """OPW tool pose in the OPW base for robot joint angles ``q`` (N, 6) or (6,) (closed form
+    above)."""
     angles = np.asarray(q, dtype=float)
     single = angles.ndim == 1
-    q_opw = np.atleast_2d(angles) * np.asarray(params.sign_corrections, float) - np.asarray(params.offsets, float)
+    q_opw = np.atleast_2d(angles) * np.asarray(params.sign_corrections, float) - np.asarray(
+        params.offsets, float
+    )
     q1, q2, q3, q4, q5, q6 = q_opw.T
     psi3 = math.atan2(params.a2, params.c3)
     k = math.hypot(params.a2, params.c3)
     cx1 = params.c2 * np.sin(q2) + k * np.sin(q2 + q3 + psi3) + params.a1
     cz1 = params.c2 * np.cos(q2) + k * np.cos(q2 + q3 + psi3)
     c1, s1 = np.cos(q1), np.sin(q1)
-    centre = np.stack([cx1 * c1 - params.b * s1, cx1 * s1 + params.b * c1, cz1 + params.c1], axis=-1)
+    centre = np.stack(
+        [cx1 * c1 - params.b * s1, cx1 * s1 + params.b * c1, cz1 + params.c1], axis=-1
+    )
     c23, s23 = np.cos(q2 + q3), np.sin(q2 + q3)
     zeros = np.zeros_like(q1)
     r_0c = np.stack([
@@ -77,8 +86,13 @@ def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
 
 
 def flange_poses_from_opw(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """``T_flange_to_world`` through the OPW parameters (the frame mapping of the module docstring)."""
-    return params.transform_opw_base_to_world @ opw_forward(params, q) @ params.transform_flange_to_opw_tool
+    """``T_flange_to_world`` through the OPW parameters (the frame mapping of the module docstring).
+    """
+    return (
+        params.transform_opw_base_to_world
+        @ opw_forward(params, q)
+        @ params.transform_flange_to_opw_tool
+    )
 
 
 def _wrap(angle: float) -> float:
@@ -91,7 +105,8 @@ def _replace(params: OPWParameters, **changes) -> OPWParameters:
 
 
 def flange_error(model: RobotModel, params: OPWParameters, q: ArrayLike) -> tuple[float, float]:
-    """Max flange position (m) and orientation (rad) error of the OPW parameters against the DH FK."""
+    """Max flange position (m) and orientation (rad) error of the OPW parameters against the DH FK.
+    """
     truth = forward_kinematics_dh(model, np.atleast_2d(q))
     opw = flange_poses_from_opw(params, np.atleast_2d(q))
     position = float(np.max(np.linalg.norm(truth[:, :3, 3] - opw[:, :3, 3], axis=-1)))
