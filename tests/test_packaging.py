@@ -41,22 +41,35 @@ def _owners_by_files(module):
 def test_every_imported_package_is_declared():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
     core = _requirement_names(project["dependencies"])
-    extras = {name: _requirement_names(deps) for name, deps in project["optional-dependencies"].items()}
+    extras = {
+        name: _requirement_names(deps) for name, deps in project["optional-dependencies"].items()
+    }
     declared = core | set().union(*(deps for name, deps in extras.items() if name != "test"))
     distributions = metadata.packages_distributions()
     undeclared = {}
     for module in _imported_top_level_modules():
-        owners = distributions.get(module) or _owners_by_files(module)  # cmeel wheels (pin) install elsewhere
+        owners = distributions.get(module) or _owners_by_files(
+            module
+        )  # cmeel wheels (pin) install elsewhere
         names = {name.lower().replace("_", "-") for name in owners}
         if not names & declared:
             undeclared[module] = sorted(names)
     assert undeclared == {}
     assert "mujoco" not in core and "mujoco" in extras["mjcf"]  # 80 MB for one exporter: an extra
-    assert {"pin", "yourdfpy", "numpy", "scipy", "meshcat", "python-can"} <= core  # the design card's stack
+    assert {
+        "pin",
+        "yourdfpy",
+        "numpy",
+        "scipy",
+        "meshcat",
+        "python-can",
+    } <= core  # the design card's stack
 
 
 def test_typed_marker_and_data_files_are_package_data():
-    config = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    config = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"
+    ]
     assert (PACKAGE / "py.typed").exists() and "py.typed" in config["powerball_pin"]
     assert (PACKAGE / "data" / "display.rviz").exists() and "*.rviz" in config["powerball_pin.data"]
 
@@ -64,11 +77,18 @@ def test_typed_marker_and_data_files_are_package_data():
 def test_the_version_is_written_once():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
     assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
-    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "powerball_pin.__version__"}
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {
+        "attr": "powerball_pin.__version__"
+    }
 
 
 def test_importing_the_package_and_the_cli_parser_stays_light():
-    code = ("import sys, powerball_pin, powerball_pin.cli as c; c.build_parser(); "
-            "print(sorted(m for m in ('pinocchio', 'mujoco', 'canopen', 'scipy', 'meshcat') if m in sys.modules))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO_ROOT)
+    code = (
+        "import sys, powerball_pin, powerball_pin.cli as c; c.build_parser(); "
+        "print(sorted(m for m in ('pinocchio', 'mujoco', 'canopen', 'scipy', 'meshcat') if m in "
+        "sys.modules))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO_ROOT
+    )
     assert result.stdout.strip() == "[]"

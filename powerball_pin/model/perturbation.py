@@ -56,7 +56,7 @@ def perturbed_model(
         A new :class:`RobotModel` with the perturbed DH table.
 
     Raises:
-        ValueError: for an unknown distribution, a negative or non-finite error,
+        ModelError: (a ValueError) for an unknown distribution, a negative or non-finite error,
             or a mask of the wrong shape.
     """
     if distribution not in DISTRIBUTIONS:
