@@ -26,7 +26,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.robot_model import RobotModel
-from .subproblems import cross
 
 POSITION_TOLERANCE = 1e-10
 """Converged when the frame origin is within this distance (m) of the target ..."""
@@ -43,11 +42,15 @@ STALL_ITERATIONS = 8
 """A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
 squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
 the error by orders of magnitude)."""
-SMALL_BATCH = 64
-"""Up to this many configurations the FK multiplies per-joint constants (fewest NumPy calls); beyond, the
-column-wise chain of :mod:`powerball_pin.model.dh_kinematics` (contiguous (N,) arrays) is faster."""
+LAPACK_BATCH = 64
+"""Up to this many 6x6 systems NumPy's batched LAPACK (fewest calls) solves them; beyond, the Cholesky
+factorisation of :func:`solve_normal_equations` on (6, 6, M) rows (LAPACK costs ~0.6 us per system,
+the row-wise factorisation ~0.1 us on the 2-core x86_64 machine)."""
 HALVINGS = 6
 """A step that increases the error is halved up to this many times (then taken anyway)."""
+BLOCK = 2048
+"""Seeds refined together at most (a larger set is cut into blocks). Measured on the 2-core x86_64 machine,
+FK of the chain per seed: 0.5 us in blocks of 512-2048, 1.6 us for 16000 at once (arrays out of cache)."""
 SINGULAR_VALUE_TOLERANCE = 1e-9
 """A refined solution is flagged singular when the Jacobian's smallest singular value is below this."""
 
@@ -64,6 +67,9 @@ class Refinement:
     position_error: NDArray[np.float64]
     rotation_error: NDArray[np.float64]
     smallest_singular_value: NDArray[np.float64]
+
+
+_FIELDS = ("q", "converged", "iterations", "position_error", "rotation_error", "smallest_singular_value")
 
 
 class ChainKinematics:
@@ -85,15 +91,14 @@ class ChainKinematics:
             constants.append(unturn @ step)
         self.constants = np.array(constants)  # (6, 4, 4)
         self.tool = np.eye(4) if transform_frame_to_flange is None else np.asarray(transform_frame_to_flange, float)
+        self._identity_tool = bool(np.array_equal(self.tool, np.eye(4)))
 
     def frames(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4, 4)."""
-        m = q.shape[0]
-        if m > SMALL_BATCH:  # the column-wise DH chain of dh_kinematics is faster on many configurations
-            from ..model.dh_kinematics import joint_frame_transforms
+        """Frames 0..5 (M, 6, 4, 4) (the joint axes are their z columns) and the tool pose (M, 4, 4).
 
-            frames = joint_frame_transforms(self.model, q)
-            return frames[:, :6], frames[:, 6] @ self.tool
+        ``Rz(theta_i) C_i`` for all joints at once (two rows of ``C_i`` mixed by cos and sin), then six
+        stacked 4x4 products (~30 ns per product in NumPy, for one configuration as for 10^5)."""
+        m = q.shape[0]
         theta = (q + self.offsets)[:, :, None]
         cos, sin = np.cos(theta), np.sin(theta)
         constants = self.constants
@@ -105,23 +110,32 @@ class ChainKinematics:
         chain[:, 0] = self.base
         for i in range(6):
             np.matmul(chain[:, i], local[:, i], out=chain[:, i + 1])
-        return chain[:, :6], chain[:, 6] @ self.tool
+        pose = chain[:, 6] if self._identity_tool else chain[:, 6] @ self.tool
+        return chain[:, :6], pose
 
     def pose(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Tool poses (M, 4, 4) in the world."""
-        if q.shape[0] > SMALL_BATCH:
-            from ..model.dh_kinematics import forward_kinematics_dh
-
-            return forward_kinematics_dh(self.model, q) @ self.tool
         return self.frames(q)[1]
 
     @staticmethod
     def jacobian(frames: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
         """Geometric Jacobians (M, 6, 6), rows [v; omega] in the world, at ``point`` (M, 3), from frames 0..5."""
+        return np.swapaxes(ChainKinematics.jacobian_columns(frames, point), 1, 2)
+
+    @staticmethod
+    def jacobian_columns(frames: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The transposed Jacobians (M, 6, 6), contiguous: row i is column i, ``[z_i x (p - o_i); z_i]``."""
+        m = frames.shape[0]
         axes = frames[:, :, :3, 2]
-        origins = frames[:, :, :3, 3]
-        columns = np.concatenate([cross(axes, point[:, None, :] - origins), axes], axis=2)
-        return np.swapaxes(columns, 1, 2)
+        lever = point[:, None, :] - frames[:, :, :3, 3]  # (M, 6, 3)
+        columns = np.empty((m, 6, 6))
+        ax, ay, az = axes[..., 0], axes[..., 1], axes[..., 2]
+        rx, ry, rz = lever[..., 0], lever[..., 1], lever[..., 2]
+        np.subtract(ay * rz, az * ry, out=columns[:, :, 0])
+        np.subtract(az * rx, ax * rz, out=columns[:, :, 1])
+        np.subtract(ax * ry, ay * rx, out=columns[:, :, 2])
+        columns[:, :, 3:] = axes
+        return columns
 
 
 SCREEN_BOUND = 1e-6
@@ -131,13 +145,62 @@ SCREEN_BOUND = 1e-6
 def smallest_singular_values(jacobians: NDArray[np.float64]) -> NDArray[np.float64]:
     """Smallest singular value of each (M, 6, 6) Jacobian: exact (SVD) where the cheap lower bound
     ``|det J| / |J|_F^5 <= sigma_min`` is below :data:`SCREEN_BOUND`, else that bound (a 6x6 SVD costs
-    ~10 us, a determinant ~1 us; only the near-singular ones need the exact figure)."""
+    ~10 us, a determinant ~1 us; only the near-singular ones need the exact figure). Beyond
+    :data:`LAPACK_BATCH` Jacobians ``|det J|`` is the product of the diagonal of the Cholesky factor of
+    ``J^T J`` (NaN where that is not positive definite in floating point: then the SVD decides)."""
     norm = np.sqrt((jacobians * jacobians).sum(axis=(1, 2)))
-    bound = np.abs(np.linalg.det(jacobians)) / np.maximum(norm, 1e-300) ** 5
-    suspect = np.flatnonzero(bound < SCREEN_BOUND)
+    if jacobians.shape[0] <= LAPACK_BATCH:
+        determinant = np.abs(np.linalg.det(jacobians))
+    else:
+        factor = _cholesky(np.ascontiguousarray((np.swapaxes(jacobians, 1, 2) @ jacobians).transpose(1, 2, 0)))[0]
+        determinant = np.prod(factor[_DIAGONAL, _DIAGONAL], axis=0)
+    bound = determinant / np.maximum(norm, 1e-300) ** 5
+    suspect = np.flatnonzero(~(bound >= SCREEN_BOUND))
     if suspect.size:
         bound[suspect] = np.linalg.svd(jacobians[suspect], compute_uv=False)[:, -1]
     return bound
+
+
+_DIAGONAL = np.arange(6)
+
+
+def _cholesky(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Lower Cholesky factors of symmetric (n, n, M) matrices, in place (lower triangle), and 1 / diagonal (n, M).
+
+    ``L_jj = sqrt(A_jj - sum_k<j L_jk^2)``, ``L_ij = (A_ij - sum_k<j L_ik L_jk) / L_jj`` (i > j), one column
+    of all M at once; a matrix that is not positive definite gets NaN."""
+    n = a.shape[0]
+    inverse = np.empty((n, a.shape[2]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(n):
+            if j:
+                a[j:, j] -= (a[j:, :j] * a[j, :j]).sum(axis=1)
+            diagonal = np.sqrt(a[j, j])
+            np.divide(1.0, diagonal, out=inverse[j])
+            a[j + 1:, j] *= inverse[j]
+            a[j, j] = diagonal
+    return a, inverse
+
+
+def solve_normal_equations(normal: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve the symmetric positive definite systems ``normal x = rhs``: (M, 6, 6), (M, 6) -> (M, 6).
+
+    LAPACK up to :data:`LAPACK_BATCH` systems, else Cholesky ``L L^T`` (:func:`_cholesky`) with forward and
+    back substitution, each step over all M systems (contiguous (M,) rows)."""
+    if normal.shape[0] <= LAPACK_BATCH:
+        return np.linalg.solve(normal, rhs[..., None])[..., 0]
+    factor, inverse = _cholesky(np.ascontiguousarray(normal.transpose(1, 2, 0)))
+    x = np.ascontiguousarray(rhs.T)  # (6, M)
+    n = x.shape[0]
+    for j in range(n):  # L y = b
+        if j:
+            x[j] -= (factor[j, :j] * x[:j]).sum(axis=0)
+        x[j] *= inverse[j]
+    for j in range(n - 1, -1, -1):  # L^T x = y
+        if j < n - 1:
+            x[j] -= (factor[j + 1:, j] * x[j + 1:]).sum(axis=0)
+        x[j] *= inverse[j]
+    return x.T
 
 
 def rotation_vectors(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -173,13 +236,16 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
     q = np.array(seeds, dtype=float).reshape(-1, 6)
     m = q.shape[0]
     targets = np.broadcast_to(targets, (m, 4, 4))
+    if m > BLOCK:  # blocks whose arrays stay in cache (one (M, 7, 4, 4) chain of 10^5 seeds is 90 MB)
+        parts = [refine(kinematics, targets[start:start + BLOCK], q[start:start + BLOCK], position_tolerance,
+                        rotation_tolerance, max_iterations, stall_iterations) for start in range(0, m, BLOCK)]
+        return Refinement(*(np.concatenate([getattr(part, name) for part in parts]) for name in _FIELDS))
     converged = np.zeros(m, dtype=bool)
     iterations = np.zeros(m, dtype=np.intp)
     position_error = np.full(m, np.inf)
     rotation_error = np.full(m, np.inf)
     smallest = np.zeros(m)
     active = np.arange(m)
-    eye = np.eye(6)
     frames, pose = kinematics.frames(q)
     error = pose_errors(pose, targets)
     stalled = np.zeros(m, dtype=np.intp)
@@ -189,7 +255,8 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         rotation = np.sqrt(squares[:, 3:].sum(axis=1))
         position_error[active], rotation_error[active] = position, rotation
         iterations[active] = iteration
-        jacobian = kinematics.jacobian(frames, pose[:, :3, 3])
+        columns = kinematics.jacobian_columns(frames, pose[:, :3, 3])  # J^T, contiguous
+        jacobian = np.swapaxes(columns, 1, 2)
         done = (position < position_tolerance) & (rotation < rotation_tolerance)
         if done.any():
             converged[active[done]] = True
@@ -200,12 +267,14 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
             if rest.size:
                 smallest[rest] = smallest_singular_values(jacobian[keep])
             break
-        jacobian, error, stalled = jacobian[keep], error[keep], stalled[keep]
-        active = active[keep]
+        if not keep.all():
+            columns, error, stalled = columns[keep], error[keep], stalled[keep]
+            active = active[keep]
         squared = (error * error).sum(axis=1)
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + (DAMPING * squared + 1e-14)[:, None, None] * eye
-        gradient = (error[:, None, :] @ jacobian)[:, 0]
-        step = np.linalg.solve(normal, gradient[..., None])[..., 0]
+        normal = columns @ np.swapaxes(columns, 1, 2)  # J^T J
+        normal[:, _DIAGONAL, _DIAGONAL] += (DAMPING * squared + 1e-14)[:, None]
+        gradient = (columns @ error[:, :, None])[:, :, 0]  # J^T e
+        step = solve_normal_equations(normal, gradient)
         # at most MAX_STEP rad on any joint (near a singularity the Newton step is huge), halved while the
         # error grows
         step *= np.minimum(1.0, MAX_STEP / np.maximum(np.abs(step).max(axis=1), 1e-300))[:, None]

@@ -268,9 +268,9 @@ class IKSolver:
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
         entries: list[Entry] = []
         dropped: dict[str, str] = {}
-        accepted: list[tuple[int, list[float]]] = []
-        rem = math.remainder
+        accepted: list[int] = []
         refined_q = np.remainder(result.q + np.pi, TWO_PI) - np.pi
+        same = _same_configuration(refined_q[None])[0]  # (8, 8): every joint within DUPLICATE_TOLERANCE
         for k in range(8):
             code = TOPOLOGIES[k]
             if not result.converged[k]:
@@ -280,15 +280,13 @@ class IKSolver:
                                  f"this model, or at a singularity)")
                 continue
             q = refined_q[k].tolist()
-            merged = next((j for j, other in accepted
-                           if max(abs(rem(a - b, TWO_PI)) for a, b in zip(q, other, strict=True)) < DUPLICATE_TOLERANCE),
-                          None)
+            merged = next((j for j in accepted if same[k, j]), None)
             if merged is not None:
                 dropped[code] = (f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
                                  f"(the pose is near a singularity; Jacobian smallest singular value "
                                  f"{result.smallest_singular_value[k]:.1e})")
                 continue
-            accepted.append((k, q))
+            accepted.append(k)
             singular = result.smallest_singular_value[k] < SINGULAR_VALUE_TOLERANCE
             note = f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}" if singular else ""
             entries.append((k, q, note, int(result.iterations[k]), float(result.position_error[k]),
@@ -418,7 +416,7 @@ class IKSolver:
             q = np.remainder(result.q.reshape(n, 8, 6) + np.pi, TWO_PI) - np.pi
             valid = result.converged.reshape(n, 8)
             # a branch whose seed converged to an earlier branch's configuration has merged into it
-            same = (_wrapped(q[:, :, None], q[:, None]).max(axis=3) < DUPLICATE_TOLERANCE) & valid[:, None, :]
+            same = _same_configuration(q) & valid[:, None, :]
             valid &= ~np.tril(same, -1).any(axis=2)
             singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(n, 8) & valid
         else:
@@ -443,8 +441,13 @@ class IKSolver:
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)
 
 
-def _wrapped(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.abs(np.remainder(a - b + np.pi, TWO_PI) - np.pi)
+def _same_configuration(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(N, 8, 8): branches j, k of q (N, 8, 6), angles in [-pi, pi], agree within DUPLICATE_TOLERANCE (rad) on
+    every joint modulo 2 pi. A difference of two such angles is in [-2 pi, 2 pi], so it is 2 pi-equivalent to 0
+    exactly when ``|d| < tol`` or ``|d| > 2 pi - tol`` (no remainder needed)."""
+    difference = np.abs(q[:, :, None] - q[:, None])
+    close = (difference < DUPLICATE_TOLERANCE) | (difference > TWO_PI - DUPLICATE_TOLERANCE)
+    return close.all(axis=3)
 
 
 _SOLVERS: dict[int, tuple[RobotModel, IKSolver]] = {}
