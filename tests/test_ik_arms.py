@@ -331,3 +331,45 @@ def test_calibrated_model_with_beta_finds_the_producing_configuration_near_singu
         batch.valid.reshape(-1)]).max() < 1e-10
     for i in range(0, 300, 30):
         assert len(solver.solve(targets[i], respect_limits=False).all_solutions) == batch.valid[i].sum()
+
+
+def test_refiner_fast_linear_algebra_equals_lapack():
+    """Beyond LAPACK_BATCH systems the refiner solves its normal equations by its own row-wise Cholesky and takes
+    |det J| from that factor: on random damped normal equations (well and badly conditioned Jacobians of a real
+    chain, and random ones) the solutions equal LAPACK's to 1e-12 (relative), the singular-value figures the
+    LAPACK-determinant path's, and a batch refined in blocks equals the poses refined one by one."""
+    from powerball_pin.ik import refine as refiner
+
+    rng = np.random.default_rng(21)
+    model = calibrated_like(arm("powerball_lwa4p"), rng)
+    kinematics = ChainKinematics(model)
+    q = model.random_configurations(300, rng)
+    q[:50, 4] = rng.normal(0.0, 1e-4, 50)  # near the wrist singularity: badly conditioned J^T J
+    frames, pose = kinematics.frames(q)
+    jacobians = np.concatenate([kinematics.jacobian(frames, pose[:, :3, 3]), rng.normal(size=(100, 6, 6))])
+    errors = rng.normal(0.0, 1e-3, (jacobians.shape[0], 6))
+    normal = np.swapaxes(jacobians, 1, 2) @ jacobians
+    normal[:, range(6), range(6)] += 1e-3 * (errors * errors).sum(axis=1)[:, None] + 1e-14
+    rhs = (errors[:, None, :] @ jacobians)[:, 0]
+    assert jacobians.shape[0] > refiner.LAPACK_BATCH
+    fast = refiner.solve_normal_equations(normal, rhs)
+    reference = np.linalg.solve(normal, rhs[..., None])[..., 0]
+    scale = np.abs(reference).max(axis=1, keepdims=True)
+    conditioning = np.linalg.cond(normal)[:, None]
+    assert (np.abs(fast - reference) / scale <= 1e-15 * conditioning + 1e-12).all()
+    small = np.concatenate([refiner.smallest_singular_values(jacobians[i:i + 50]) for i in range(0, 400, 50)])
+    large = refiner.smallest_singular_values(jacobians)
+    exact = np.linalg.svd(jacobians, compute_uv=False)[:, -1]
+    assert (large <= exact * (1 + 1e-12)).all() and (small <= exact * (1 + 1e-12)).all()  # lower bounds
+    assert np.allclose(large, small, rtol=1e-10, atol=0.0)
+    # the whole refined path: blocks (Cholesky) against one pose at a time (LAPACK), same poses
+    solver = IKSolver(model)
+    targets = forward_kinematics_dh(model, model.random_configurations(300, rng))
+    batch = solver.solve_batch(targets)
+    for i, target in enumerate(targets):
+        single = solver.solve(target, respect_limits=False)
+        codes = {s.topology for s in single.all_solutions}
+        assert codes == {TOPOLOGIES[k] for k in np.flatnonzero(batch.valid[i])}
+        for solution in single.all_solutions:
+            k = TOPOLOGIES.index(solution.topology)
+            assert wrapped_difference(solution.q, batch.q[i, k]).max() < 1e-12
