@@ -245,6 +245,8 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
     position_error = np.full(m, np.inf)
     rotation_error = np.full(m, np.inf)
     smallest = np.zeros(m)
+    final_columns = np.empty((m, 6, 6))  # J^T where a seed stops (converged or out of iterations)
+    scored = np.zeros(m, dtype=bool)
     active = np.arange(m)
     frames, pose = kinematics.frames(q)
     error = pose_errors(pose, targets)
@@ -256,16 +258,17 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         position_error[active], rotation_error[active] = position, rotation
         iterations[active] = iteration
         columns = kinematics.jacobian_columns(frames, pose[:, :3, 3])  # J^T, contiguous
-        jacobian = np.swapaxes(columns, 1, 2)
         done = (position < position_tolerance) & (rotation < rotation_tolerance)
         if done.any():
-            converged[active[done]] = True
-            smallest[active[done]] = smallest_singular_values(jacobian[done])
+            finished = active[done]
+            converged[finished] = scored[finished] = True
+            final_columns[finished] = columns[done]
         keep = ~done & np.isfinite(position) & (stalled < stall_iterations)
         if iteration == max_iterations or not keep.any():
             rest = active[keep]
             if rest.size:
-                smallest[rest] = smallest_singular_values(jacobian[keep])
+                scored[rest] = True
+                final_columns[rest] = columns[keep]
             break
         if not keep.all():
             columns, error, stalled = columns[keep], error[keep], stalled[keep]
@@ -299,4 +302,7 @@ def refine(kinematics: ChainKinematics, targets: NDArray[np.float64], seeds: NDA
         # a least-squares minimum short of the target (an unreachable branch): the error stops shrinking
         progress = new_squared > STALL_RATIO * squared
         stalled = np.where(progress, stalled + 1, 0)
+    which = np.flatnonzero(scored)  # one singular-value screen for all (not one per iteration)
+    if which.size:
+        smallest[which] = smallest_singular_values(np.swapaxes(final_columns[which], 1, 2))
     return Refinement(q, converged, iterations, position_error, rotation_error, smallest)
