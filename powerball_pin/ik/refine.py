@@ -42,6 +42,9 @@ STALL_ITERATIONS = 8
 """A seed stops (not converged) after this many iterations in a row that kept more than STALL_RATIO of the
 squared error: it sits at a least-squares minimum short of the target (Newton steps near a solution cut
 the error by orders of magnitude)."""
+SMALL_BATCH = 64
+"""Up to this many configurations :meth:`ChainKinematics.pose` multiplies the stacked joint transforms (fewest
+NumPy calls); beyond, the column-wise chain of :mod:`powerball_pin.model.dh_kinematics` is faster."""
 LAPACK_BATCH = 64
 """Up to this many 6x6 systems NumPy's batched LAPACK (fewest calls) solves them; beyond, the Cholesky
 factorisation of :func:`solve_normal_equations` on (6, 6, M) rows (LAPACK costs ~0.6 us per system,
@@ -114,7 +117,13 @@ class ChainKinematics:
         return chain[:, :6], pose
 
     def pose(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Tool poses (M, 4, 4) in the world."""
+        """Tool poses (M, 4, 4) in the world (beyond :data:`SMALL_BATCH` the column-wise chain of
+        :mod:`powerball_pin.model.dh_kinematics`, faster when the frames are not needed)."""
+        if q.shape[0] > SMALL_BATCH:
+            from ..model.dh_kinematics import forward_kinematics_dh
+
+            pose = forward_kinematics_dh(self.model, q)
+            return pose if self._identity_tool else pose @ self.tool
         return self.frames(q)[1]
 
     @staticmethod
