@@ -357,6 +357,12 @@ def test_refiner_fast_linear_algebra_equals_lapack():
     scale = np.abs(reference).max(axis=1, keepdims=True)
     conditioning = np.linalg.cond(normal)[:, None]
     assert (np.abs(fast - reference) / scale <= 1e-15 * conditioning + 1e-12).all()
+    indefinite = normal.copy()
+    indefinite[:5, 2, 2] = -1.0  # the factorisation breaks down on these: handed to LAPACK
+    fallback = refiner.solve_normal_equations(indefinite, rhs)
+    assert np.isfinite(fallback).all()
+    assert np.allclose(fallback[:5], np.linalg.solve(indefinite[:5], rhs[:5, :, None])[..., 0], rtol=1e-12, atol=0)
+    assert np.array_equal(fallback[5:], fast[5:])
     small = np.concatenate([refiner.smallest_singular_values(jacobians[i:i + 50]) for i in range(0, 400, 50)])
     large = refiner.smallest_singular_values(jacobians)
     exact = np.linalg.svd(jacobians, compute_uv=False)[:, -1]

@@ -195,7 +195,8 @@ def solve_normal_equations(normal: NDArray[np.float64], rhs: NDArray[np.float64]
     """Solve the symmetric positive definite systems ``normal x = rhs``: (M, 6, 6), (M, 6) -> (M, 6).
 
     LAPACK up to :data:`LAPACK_BATCH` systems, else Cholesky ``L L^T`` (:func:`_cholesky`) with forward and
-    back substitution, each step over all M systems (contiguous (M,) rows)."""
+    back substitution, each step over all M systems (contiguous (M,) rows); a system whose factorisation
+    breaks down (not positive definite in floating point) is handed to LAPACK."""
     if normal.shape[0] <= LAPACK_BATCH:
         return np.linalg.solve(normal, rhs[..., None])[..., 0]
     factor, inverse = _cholesky(np.ascontiguousarray(normal.transpose(1, 2, 0)))
@@ -209,6 +210,9 @@ def solve_normal_equations(normal: NDArray[np.float64], rhs: NDArray[np.float64]
         if j < n - 1:
             x[j] -= (factor[j + 1:, j] * x[j + 1:]).sum(axis=0)
         x[j] *= inverse[j]
+    failed = np.flatnonzero(~np.isfinite(x).all(axis=0))
+    if failed.size:  # not positive definite in floating point (a singular J with vanishing damping): LAPACK
+        x[:, failed] = np.linalg.solve(normal[failed], rhs[failed][..., None])[..., 0].T
     return x.T
 
 
