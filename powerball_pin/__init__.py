@@ -14,6 +14,7 @@ __version__ = "0.1.0"
 
 # public name -> module (relative to this package) that defines it
 _LAZY_NAMES: dict[str, str] = {
+    "PowerballError": ".errors",
     "DHJoint": ".model.robot_model",
     "FixedFrame": ".model.robot_model",
     "RobotModel": ".model.robot_model",
@@ -28,7 +29,6 @@ _LAZY_NAMES: dict[str, str] = {
     "joint_frame_transforms": ".model.dh_kinematics",
     "urdf_from_model": ".model.urdf",
     "load_robot": ".model.robot_wrapper",
-    "PowerballError": ".errors",
 }
 
 __all__ = [
@@ -53,7 +53,13 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     from .errors import PowerballError
     from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
     from .model.kinematics import Kinematics
-    from .model.model_file import ModelFileError, default_model, load_model, model_to_yaml, save_model
+    from .model.model_file import (
+        ModelFileError,
+        default_model,
+        load_model,
+        model_to_yaml,
+        save_model,
+    )
     from .model.robot_model import DHJoint, FixedFrame, RobotModel
     from .model.robot_wrapper import load_robot
     from .model.urdf import urdf_from_model

@@ -251,11 +251,11 @@ def _parse_column(name: str, source: str) -> tuple[str, float]:
         if name.startswith(parameter + "_"):
             suffix = name[len(parameter) + 1:]
             kind = _KIND[parameter]
-            unit = _COLUMN_UNIT.get(suffix)
-            if unit is None or unit not in _UNIT_SCALE[kind]:
+            column_unit = _COLUMN_UNIT.get(suffix)
+            if column_unit is None or column_unit not in _UNIT_SCALE[kind]:
                 allowed = ", ".join(f"{parameter}_{u.replace('/', '_per_')}" for u in _UNIT_SCALE[kind])
                 raise DHTableError(source, f"column {name!r}", f"unknown unit {suffix!r} (use {allowed})")
-            return parameter, _UNIT_SCALE[kind][unit]
+            return parameter, _UNIT_SCALE[kind][column_unit]
     raise DHTableError(source, f"column {name!r}", "unknown column (expected joint, " +
                        ", ".join(f"{p}_<unit>" for p in PARAMETERS) + ")")
 
@@ -317,16 +317,15 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
 def _text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
     """The text to parse and the name errors give it: a file's contents and path, or the text itself."""
-    if (path is None) == (text is None):
-        raise TypeError("give exactly one of path= (a file) or text= (its contents)")
-    if text is not None:
+    if path is None or text is not None:
+        if path is not None or text is None:
+            raise TypeError("give exactly one of path= (a file) or text= (its contents)")
         return text, source or default_source
-    path = Path(path)
-    source = source or str(path)
+    name = source or str(path)
     try:
-        return path.read_text(), source
+        return Path(path).read_text(), name
     except OSError as error:
-        raise DHTableError(source, "file", f"cannot be read ({error.strerror})") from None
+        raise DHTableError(name, "file", f"cannot be read ({error.strerror})") from None
 
 
 def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:

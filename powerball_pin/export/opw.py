@@ -48,18 +48,24 @@ changed only what OPW and the corrections can hold, the error with the transform
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ..atomic_output import write_text_atomic
 from ..errors import ExportError
-from ..model.dh_kinematics import forward_kinematics_dh, joint_frame_transforms
+from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
-from ..model.transforms import rotation_angle_between
+from .opw_chain import (
+    OPWParameters,
+    _replace,
+    _wrap,
+    flange_error,
+    flange_poses_from_opw,
+    opw_forward,
+)
 from .text_safety import one_line
 
 ANGLE_TOLERANCE = 1e-9
@@ -80,81 +86,12 @@ class OPWNotRepresentableError(ExportError):
         )
 
 
-@dataclass(frozen=True)
-class OPWParameters:
-    """opw_kinematics parameters (metres, radians) and the frame mapping to the model."""
-
-    a1: float
-    a2: float
-    b: float
-    c1: float
-    c2: float
-    c3: float
-    c4: float
-    offsets: tuple[float, ...]
-    sign_corrections: tuple[int, ...]
-    transform_opw_base_to_world: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
-    transform_flange_to_opw_tool: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
-    approximate: bool = False
-    dropped: tuple[str, ...] = ()
-    error: tuple[float, float] = (0.0, 0.0)
-    """Max flange error (m, rad) with both transforms, on the check configurations."""
-    keys_only_error: tuple[float, float] = (0.0, 0.0)
-    """Max flange error (m, rad) of the ``opw_kinematics_*`` keys alone (base and tool frames as extracted)."""
-
-    def geometric(self) -> dict[str, float]:
-        return {name: float(getattr(self, name)) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")}
-
-
-def opw_forward(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """OPW tool pose in the OPW base for robot joint angles ``q`` (N, 6) or (6,) (closed form above)."""
-    q = np.asarray(q, dtype=float)
-    single = q.ndim == 1
-    q = np.atleast_2d(q) * np.asarray(params.sign_corrections, float) - np.asarray(params.offsets, float)
-    q1, q2, q3, q4, q5, q6 = q.T
-    psi3 = math.atan2(params.a2, params.c3)
-    k = math.hypot(params.a2, params.c3)
-    cx1 = params.c2 * np.sin(q2) + k * np.sin(q2 + q3 + psi3) + params.a1
-    cz1 = params.c2 * np.cos(q2) + k * np.cos(q2 + q3 + psi3)
-    c1, s1 = np.cos(q1), np.sin(q1)
-    centre = np.stack([cx1 * c1 - params.b * s1, cx1 * s1 + params.b * c1, cz1 + params.c1], axis=-1)
-    c23, s23 = np.cos(q2 + q3), np.sin(q2 + q3)
-    zeros = np.zeros_like(q1)
-    r_0c = np.stack([
-        np.stack([c1 * c23, -s1, c1 * s23], -1),
-        np.stack([s1 * c23, c1, s1 * s23], -1),
-        np.stack([-s23, zeros, c23], -1),
-    ], axis=-2)
-    c4, s4, c5, s5, c6, s6 = np.cos(q4), np.sin(q4), np.cos(q5), np.sin(q5), np.cos(q6), np.sin(q6)
-    r_ce = np.stack([
-        np.stack([c4 * c5 * c6 - s4 * s6, -c4 * c5 * s6 - s4 * c6, c4 * s5], -1),
-        np.stack([s4 * c5 * c6 + c4 * s6, -s4 * c5 * s6 + c4 * c6, s4 * s5], -1),
-        np.stack([-s5 * c6, s5 * s6, c5], -1),
-    ], axis=-2)
-    rotation = r_0c @ r_ce
-    poses = np.zeros((q.shape[0], 4, 4))
-    poses[:, :3, :3] = rotation
-    poses[:, :3, 3] = centre + params.c4 * rotation[:, :, 2]
-    poses[:, 3, 3] = 1.0
-    return poses[0] if single else poses
-
-
-def flange_poses_from_opw(params: OPWParameters, q: ArrayLike) -> NDArray[np.float64]:
-    """``T_flange_to_world`` through the OPW parameters (the frame mapping of the module docstring)."""
-    return params.transform_opw_base_to_world @ opw_forward(params, q) @ params.transform_flange_to_opw_tool
-
-
 # ---------------------------------------------------------------- extraction
 
 
 def _snap(value: float) -> float:
     """Round-off below 1e-14 (m or rad) to exactly 0 so the file shows the clean zeros."""
     return 0.0 if abs(value) < 1e-14 else float(value)
-
-
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, 2 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 def _closest_point(p: NDArray, d: NDArray, p_other: NDArray, d_other: NDArray) -> NDArray:
@@ -329,136 +266,15 @@ def opw_parameters(
     rng = np.random.default_rng(0) if rng is None else rng
     qs = model.random_configurations(check_configurations, rng)
     if approximate:
-        return _approximate(model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng))
+        from .opw_fit import FIT_CONFIGURATIONS, approximate_fit
+
+        return approximate_fit(model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng))
     position_error, angle_error = flange_error(model, params, qs)
     if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
         raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
             f"OPW parameters of {model.name} do not reproduce the model: flange error {position_error:.3g} m, "
             f"{angle_error:.3g} rad")
     return _replace(params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error))
-
-
-FIT_CONFIGURATIONS = 300
-"""Configurations of the least-squares fits behind ``approximate=True``."""
-ORIENTATION_WEIGHT_M = 0.3
-"""Metres per radian of orientation error in those fits (about the arm's reach)."""
-GAUGE_WEIGHT = 1e-3
-"""Weight of the pull of the second fit toward the first (keys-only) solution, per metre or radian."""
-
-
-def _approximate(model: RobotModel, projected: OPWParameters, problems: list[str], check: NDArray[np.float64],
-                 fit: NDArray[np.float64]) -> OPWParameters:
-    """The gauge-fixed two-stage fit (module docstring, "Approximate fit"); errors measured on ``check``."""
-    # keys alone: OPW base = DH frame 0 and OPW tool = flange up to right-angle turns of its axes (identity for the
-    # Powerball); the rest of the projected tool rotation and any offset is left to the corrections
-    structural_tool = np.eye(4)
-    structural_tool[:3, :3] = _right_angle_rotation(projected.transform_flange_to_opw_tool[:3, :3])
-    start = _replace(projected, transform_flange_to_opw_tool=structural_tool)
-    keys_fit = _fit_to_model(model, start, fit, corrections=False)
-    fitted = _fit_to_model(model, keys_fit, fit, corrections=True)
-    candidates = [start, keys_fit, fitted]
-    errors = [flange_error(model, c, check) for c in candidates]
-    keys_errors = [flange_error(model, _keys_only(c, start), check) for c in candidates]
-    # the smallest flange error with its corrections (metres, orientation weighted as in the fits)
-    best = min(range(3), key=lambda i: (errors[i][0] + ORIENTATION_WEIGHT_M * errors[i][1], -i))
-    params = candidates[best]
-    dropped = list(problems)
-    if best > 0:
-        dropped.append(f"OPW parameters fitted by least squares to the model's flange poses on {FIT_CONFIGURATIONS} "
-                       "random configurations, with the base and tool frames held")
-    if best > 1:
-        dropped.append("then base and tool corrections fitted in the four directions OPW cannot hold each (x, y "
-                       "shift and tilt), with the OPW parameters pulled toward the first fit")
-    position, angle = errors[best]
-    keys_position, keys_angle = keys_errors[best]
-    dropped.append(f"flange error of the opw_kinematics_* keys alone on {len(check)} random configurations: "
-                   f"max {keys_position * 1e3:.6g} mm, {math.degrees(keys_angle):.6g} deg")
-    dropped.append(f"flange error with transform_opw_base_to_world and transform_flange_to_opw_tool: "
-                   f"max {position * 1e3:.6g} mm, {math.degrees(angle):.6g} deg")
-    return _replace(params, approximate=True, dropped=tuple(dropped), error=(position, angle),
-                    keys_only_error=(keys_position, keys_angle))
-
-
-def _right_angle_rotation(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The rotation among the 24 that permute the axes (entries 0, +-1) nearest to ``rotation``."""
-    rounded = np.zeros((3, 3))
-    remaining = np.abs(rotation).copy()
-    for _ in range(3):
-        i, j = np.unravel_index(np.argmax(remaining), remaining.shape)
-        rounded[i, j] = np.sign(rotation[i, j])
-        remaining[i, :] = -1.0
-        remaining[:, j] = -1.0
-    if np.linalg.det(rounded) < 0:  # pragma: no cover - only for rotations far from any right-angle turn
-        rounded[:, np.argmin(np.abs(rotation[np.nonzero(rounded)]))] *= -1.0
-    return rounded
-
-
-def _keys_only(params: OPWParameters, reference: OPWParameters) -> OPWParameters:
-    """``params`` with the base and tool frames of ``reference`` (what a reader of the keys alone sees)."""
-    return _replace(params, transform_opw_base_to_world=reference.transform_opw_base_to_world,
-                    transform_flange_to_opw_tool=reference.transform_flange_to_opw_tool)
-
-
-def _fit_to_model(model: RobotModel, start: OPWParameters, q: NDArray[np.float64], corrections: bool,
-                  ) -> OPWParameters:
-    """Least squares: min sum |p_model - p_opw|^2 + (w |log(R_model^T R_opw)|)^2 over ``q``.
-
-    Free: a1, a2, b, c1..c4 and the six offsets (the sign corrections stay). With ``corrections``
-    also the base and tool corrections that OPW cannot express itself: rotation about x, y and shift
-    along x, y of the base (DH frame 0) and of the tool; the base z shift is c1, the base yaw offset
-    1, the tool z shift c4 and the tool yaw offset 6, so leaving those out fixes the gauge. A small
-    pull (:data:`GAUGE_WEIGHT`) toward ``start`` removes any remaining near-flat direction.
-    """
-    from scipy.optimize import least_squares
-    from scipy.spatial.transform import Rotation
-
-    truth = forward_kinematics_dh(model, q)
-
-    def correction(vector: NDArray[np.float64]) -> NDArray[np.float64]:  # (rx, ry, tx, ty)
-        transform = np.eye(4)
-        transform[:3, :3] = Rotation.from_rotvec([vector[0], vector[1], 0.0]).as_matrix()
-        transform[:2, 3] = vector[2:4]
-        return transform
-
-    def unpack(x: NDArray[np.float64]) -> OPWParameters:
-        params = _replace(start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
-                          offsets=tuple(float(v) for v in x[7:13]))
-        if corrections:
-            params = _replace(params,
-                              transform_opw_base_to_world=start.transform_opw_base_to_world @ correction(x[13:17]),
-                              transform_flange_to_opw_tool=correction(x[17:21]) @ start.transform_flange_to_opw_tool)
-        return params
-
-    x_start = np.concatenate([[start.a1, start.a2, start.b, start.c1, start.c2, start.c3, start.c4], start.offsets])
-    x0 = np.concatenate([x_start, np.zeros(8)]) if corrections else x_start
-
-    def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        poses = flange_poses_from_opw(unpack(x), q)
-        relative = np.swapaxes(truth[:, :3, :3], 1, 2) @ poses[:, :3, :3]
-        rotation_error = Rotation.from_matrix(relative).as_rotvec()
-        parts = [(poses[:, :3, 3] - truth[:, :3, 3]).ravel(), ORIENTATION_WEIGHT_M * rotation_error.ravel()]
-        if corrections:
-            parts.append(GAUGE_WEIGHT * (x - x0))
-        return np.concatenate(parts)
-
-    solution = least_squares(residual, x0, method="lm")
-    params = unpack(solution.x)
-    return _replace(params, offsets=tuple(_wrap(v) for v in params.offsets))
-
-
-def _replace(params: OPWParameters, **changes) -> OPWParameters:
-    from dataclasses import replace
-
-    return replace(params, **changes)
-
-
-def flange_error(model: RobotModel, params: OPWParameters, q: ArrayLike) -> tuple[float, float]:
-    """Max flange position (m) and orientation (rad) error of the OPW parameters against the DH FK."""
-    truth = forward_kinematics_dh(model, np.atleast_2d(q))
-    opw = flange_poses_from_opw(params, np.atleast_2d(q))
-    position = float(np.max(np.linalg.norm(truth[:, :3, 3] - opw[:, :3, 3], axis=-1)))
-    angle = float(np.max(rotation_angle_between(truth[:, :3, :3], opw[:, :3, :3])))
-    return position, angle
 
 
 def opw_yaml(params: OPWParameters, model_name: str) -> str:
@@ -521,3 +337,18 @@ def write_opw(model: RobotModel, path: str | Path, approximate: bool = False, **
     params = opw_parameters(model, approximate=approximate, **options)
     write_text_atomic(path, opw_yaml(params, model.name))
     return params
+
+
+__all__ = [  # the OPW API, including the parameter set and its FK from .opw_chain
+    "ANGLE_TOLERANCE",
+    "LENGTH_TOLERANCE",
+    "OPWNotRepresentableError",
+    "OPWParameters",
+    "flange_error",
+    "flange_poses_from_opw",
+    "opw_forward",
+    "opw_from_yaml",
+    "opw_parameters",
+    "opw_yaml",
+    "write_opw",
+]

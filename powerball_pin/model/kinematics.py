@@ -13,8 +13,9 @@ Jacobian is that of the deflected pose with respect to the commanded ``q``:
 ``J(q_eff) (I - C dg/dq)``.
 
 Single calls are kept thin (issue 14): frame ids are cached, the configuration is checked
-with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the frame
-asked for is updated (``forwardKinematics`` + ``updateFramePlacement``, ``computeFrameJacobian``).
+with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the
+frame asked for is updated (``forwardKinematics`` + ``updateFramePlacement``,
+``computeFrameJacobian``).
 """
 
 from __future__ import annotations
@@ -40,7 +41,24 @@ _REFERENCE = {
 
 
 class Kinematics:
-    """Pinocchio model and data of a :class:`RobotModel`, built from its URDF."""
+    """Pinocchio model and data of a :class:`RobotModel`, built from its URDF.
+
+    Args:
+        model: the robot (DH table, base, fixed frames, limits, compliances, inertials).
+
+    Raises:
+        ModelError: if the generated URDF does not give one Pinocchio joint per DH joint.
+
+    Attributes:
+        robot_model: the :class:`RobotModel` it was built from.
+        urdf: the URDF text (:func:`powerball_pin.model.urdf.urdf_from_model`).
+        model, data: the Pinocchio ``Model`` and ``Data``, for callers that use Pinocchio directly
+            (pass configurations through :meth:`configuration`).
+        compliance: joint compliances (rad/Nm), shape (dof,).
+        flange_frame_id: Pinocchio frame index of ``flange``.
+
+    A ``Kinematics`` holds one Pinocchio ``Data``: use one instance per thread.
+    """
 
     def __init__(self, model: RobotModel) -> None:
         self.robot_model = model
@@ -59,7 +77,18 @@ class Kinematics:
         self.flange_frame_id = self.frame_id("flange")
 
     def frame_id(self, name: str) -> int:
-        """Pinocchio frame index of a link or fixed frame, with a clear error if unknown."""
+        """Pinocchio frame index of a link or fixed frame.
+
+        Args:
+            name: frame name (``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, or a
+                fixed frame of the model file).
+
+        Returns:
+            The index into ``self.model.frames``.
+
+        Raises:
+            UnknownNameError: (a KeyError) naming the unknown frame and listing the known ones.
+        """
         frame_id = self._frame_ids.get(name)
         if frame_id is None:
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
@@ -67,7 +96,8 @@ class Kinematics:
         return frame_id
 
     def configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio directly).
+        """``q`` as Pinocchio's configuration vector, checked (for callers that use Pinocchio
+        directly).
 
         Args:
             q: joint angles q1..q6, radians (any array-like of ``model.nq`` numbers).
@@ -76,7 +106,7 @@ class Kinematics:
             A float array of shape (nq,).
 
         Raises:
-            ValueError: for a wrong number of angles or a NaN / infinite angle.
+            ModelError: (a ValueError) for a wrong number of angles or a NaN / infinite angle.
         """
         return self._configuration(q)
 
@@ -94,21 +124,56 @@ class Kinematics:
         return q - self.compliance * pin.computeGeneralizedGravity(self.model, self.data, q)
 
     def gravity_torques(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Pinocchio's generalized gravity ``g(q)`` (Nm): the torque that holds the arm still."""
+        """Pinocchio's generalized gravity ``g(q)``: the joint torques that hold the arm still.
+
+        Args:
+            q: joint angles (rad), shape (dof,).
+
+        Returns:
+            Torques (Nm), shape (dof,), from the URDF's inertials, gravity along -z of the world.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+        """
         return pin.computeGeneralizedGravity(self.model, self.data, self._configuration(q)).copy()
 
     def deflected_configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Effective joint angles under gravity, ``q - C g(q)`` (rad)."""
+        """Effective joint angles under gravity, ``q - C g(q)``.
+
+        Args:
+            q: commanded joint angles (rad), shape (dof,).
+
+        Returns:
+            The deflected angles (rad), shape (dof,); equal to ``q`` for a rigid model (C = 0).
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+        """
         return self._deflect(self._configuration(q))
 
     def transform_frame_to_world(
         self, q: ArrayLike, frame: str = "flange", deflected: bool = False
     ) -> NDArray[np.float64]:
-        """4x4 pose of ``frame`` in the world at configuration ``q`` (under gravity if ``deflected``)."""
+        """Pose of ``frame`` in the world, ``T_frame_to_world`` (eq. 4.2 with base and fixed
+        frames).
+
+        Args:
+            q: joint angles (rad), shape (dof,).
+            frame: frame name (see :meth:`frame_id`).
+            deflected: evaluate at the deflected angles ``q - C g(q)`` (the arm under gravity).
+
+        Returns:
+            A 4x4 homogeneous transform, translation in metres; a new array on each call.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
+            UnknownNameError: for an unknown frame.
+        """
         frame_id = self._frame_ids.get(frame)
         if frame_id is None:
             frame_id = self.frame_id(frame)
-        # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot path
+        # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot
+        # path
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
                 or not math.isfinite(q.dot(self._ones)):
             q = self._configuration(q)
@@ -118,13 +183,29 @@ class Kinematics:
         return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
 
     def frame_jacobian(
-        self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned",
+        self,
+        q: ArrayLike,
+        frame: str = "flange",
+        reference: ReferenceFrame = "local_world_aligned",
         deflected: bool = False,
     ) -> NDArray[np.float64]:
-        """6x6 frame Jacobian ``[v; omega] = J dq`` in the chosen reference frame.
+        """Frame Jacobian: the frame's spatial velocity ``[v; omega] = J dq``.
 
-        With ``deflected`` it is the Jacobian of the deflected pose with respect to the
-        commanded angles, ``J(q_eff) (I - C dg/dq)``.
+        Args:
+            q: joint angles (rad), shape (dof,).
+            frame: frame name (see :meth:`frame_id`).
+            reference: ``"local_world_aligned"`` (at the frame origin, world axes) or ``"local"``
+                (frame axes).
+            deflected: the Jacobian of the deflected pose with respect to the commanded angles,
+                ``J(q_eff) (I - C dg/dq)``.
+
+        Returns:
+            A (6, dof) array: rows ``v`` (m/s per rad/s) then ``omega`` (rad/s per rad/s).
+
+        Raises:
+            ModelError: for an unknown ``reference``, a wrong number of angles or a non-finite
+                angle.
+            UnknownNameError: for an unknown frame.
         """
         reference_frame = _REFERENCE.get(reference)
         if reference_frame is None:
@@ -145,7 +226,8 @@ class Kinematics:
     def frame_jacobian_reference(
         self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned"
     ) -> NDArray[np.float64]:
-        """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` + ``getFrameJacobian``).
+        """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` +
+        ``getFrameJacobian``).
 
         Kept as the reference the thin :meth:`frame_jacobian` is tested against.
         """
@@ -154,10 +236,15 @@ class Kinematics:
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _REFERENCE[reference]).copy()
+        return pin.getFrameJacobian(
+            self.model, self.data, self.frame_id(frame), _REFERENCE[reference]
+        ).copy()
 
-    def transform_frame_to_world_reference(self, q: ArrayLike, frame: str = "flange") -> NDArray[np.float64]:
-        """The all-frames path (``framesForwardKinematics``), the reference for :meth:`transform_frame_to_world`."""
+    def transform_frame_to_world_reference(
+        self, q: ArrayLike, frame: str = "flange"
+    ) -> NDArray[np.float64]:
+        """The all-frames path (``framesForwardKinematics``), the reference for
+        :meth:`transform_frame_to_world`."""
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
             raise ModelError(f"configuration must be {self._nq} finite joint angles")
@@ -165,9 +252,16 @@ class Kinematics:
         return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
 
     def joint_placements(self, q: ArrayLike) -> NDArray[np.float64]:
-        """World poses of the moving joint frames ``link_1..link_6``, shape (6, 4, 4).
+        """World poses of the moving joint frames ``link_1`` .. ``link_6``.
 
-        The z axis of ``link_i`` is the axis of joint i.
+        Args:
+            q: joint angles (rad), shape (dof,).
+
+        Returns:
+            Shape (dof, 4, 4), metres; the z axis of ``link_i`` is the axis of joint i.
+
+        Raises:
+            ModelError: for a wrong number of angles or a non-finite angle.
         """
         pin.forwardKinematics(self.model, self.data, self._configuration(q))
         return np.array([self.data.oMi[i].homogeneous for i in range(1, self.model.njoints)])
@@ -175,7 +269,23 @@ class Kinematics:
     def transforms_frame_to_world(
         self, q: ArrayLike, frame: str = "flange", deflected: bool = False
     ) -> NDArray[np.float64]:
-        """Loop of :meth:`transform_frame_to_world` over N configurations, (N, 4, 4)."""
+        """:meth:`transform_frame_to_world` for N configurations (a Pinocchio loop).
+
+        For large N without Pinocchio,
+        :func:`powerball_pin.model.dh_kinematics.forward_kinematics_dh` is the vectorised path.
+
+        Args:
+            q: joint angles (rad), shape (N, dof) (or (dof,) for one).
+            frame: frame name (see :meth:`frame_id`).
+            deflected: evaluate each configuration under gravity.
+
+        Returns:
+            Shape (N, 4, 4), metres.
+
+        Raises:
+            ModelError: for a wrong shape or a non-finite angle.
+            UnknownNameError: for an unknown frame.
+        """
         frame_id = self.frame_id(frame)
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if q.ndim != 2 or q.shape[1] != self._nq:
