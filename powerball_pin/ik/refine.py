@@ -226,15 +226,14 @@ def _cholesky(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.f
 def solve_normal_equations(
     normal: NDArray[np.float64], rhs: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """Solve the symmetric positive definite systems ``normal x = rhs``: (M, 6, 6), (M, 6) -> (M,
-    6).
+    """Solve the symmetric SPD systems ``normal x = rhs``: (M, 6, 6), (M, 6) to (M, 6).
 
     LAPACK up to :data:`LAPACK_BATCH` systems, else Cholesky ``L L^T`` (:func:`_cholesky`) with
     forward and back substitution, each step over all M systems (contiguous (M,) rows); a system
     whose factorisation breaks down (not positive definite in floating point) is handed to LAPACK.
     """
     if normal.shape[0] <= LAPACK_BATCH:
-        return np.linalg.solve(normal, rhs[..., None])[..., 0]
+        return np.asarray(np.linalg.solve(normal, rhs[..., None])[..., 0], dtype=np.float64)
     factor, inverse = _cholesky(np.ascontiguousarray(normal.transpose(1, 2, 0)))
     x = np.ascontiguousarray(rhs.T)  # (6, M)
     n = x.shape[0]

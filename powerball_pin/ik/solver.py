@@ -593,7 +593,7 @@ def _same_configuration(q: NDArray[np.float64]) -> NDArray[np.bool_]:
     remainder needed)."""
     difference = np.abs(q[:, :, None] - q[:, None])
     close = (difference < DUPLICATE_TOLERANCE) | (difference > TWO_PI - DUPLICATE_TOLERANCE)
-    return close.all(axis=3)
+    return np.asarray(close.all(axis=3), dtype=np.bool_)
 
 
 _SOLVERS: dict[int, tuple[RobotModel, IKSolver]] = {}
