@@ -323,46 +323,34 @@ class IKSolver:
         dropped: dict[str, str] = {}
         accepted: list[int] = []
         refined_q = np.remainder(result.q + np.pi, TWO_PI) - np.pi
-        same = _same_configuration(refined_q[None])[
-            0
-        ]  # (8, 8): every joint within DUPLICATE_TOLERANCE
+        # (8, 8): every joint within DUPLICATE_TOLERANCE
+        same = _same_configuration(refined_q[None])[0].tolist()
+        # Python lists once (not one NumPy scalar access per branch and field)
+        converged, iterations = result.converged.tolist(), result.iterations.tolist()
+        position, rotation = result.position_error.tolist(), result.rotation_error.tolist()
+        smallest, qs = result.smallest_singular_value.tolist(), refined_q.tolist()
         for k in range(8):
             code = TOPOLOGIES[k]
-            if not result.converged[k]:
+            if not converged[k]:
                 dropped[code] = (
                     f"unreachable: refined from the ideal geometry's branch it stays "
-                    f"{result.position_error[k]:.1e} m, {result.rotation_error[k]:.1e} rad off "
-                    "after "
-                    f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
-                    f"this model, or at a singularity)"
+                    f"{position[k]:.1e} m, {rotation[k]:.1e} rad off after {iterations[k]} "
+                    f"iterations (the pose is beyond this branch's reach on this model, or at a "
+                    f"singularity)"
                 )
                 continue
-            q = refined_q[k].tolist()
-            merged = next((j for j in accepted if same[k, j]), None)
+            merged = next((j for j in accepted if same[k][j]), None)
             if merged is not None:
                 dropped[code] = (
                     f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
                     f"(the pose is near a singularity; Jacobian smallest singular value "
-                    f"{result.smallest_singular_value[k]:.1e})"
+                    f"{smallest[k]:.1e})"
                 )
                 continue
             accepted.append(k)
-            singular = result.smallest_singular_value[k] < SINGULAR_VALUE_TOLERANCE
-            note = (
-                f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}"
-                if singular
-                else ""
-            )
-            entries.append(
-                (
-                    k,
-                    q,
-                    note,
-                    int(result.iterations[k]),
-                    float(result.position_error[k]),
-                    float(result.rotation_error[k]),
-                )
-            )
+            singular = smallest[k] < SINGULAR_VALUE_TOLERANCE
+            note = f"Jacobian smallest singular value {smallest[k]:.1e}" if singular else ""
+            entries.append((k, qs[k], note, iterations[k], position[k], rotation[k]))
         return entries, dropped
 
     def _search_entries(self, flange: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
