@@ -321,54 +321,36 @@ class IKSolver:
         result = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE, REFINED_TOLERANCE)
         entries: list[Entry] = []
         dropped: dict[str, str] = {}
-        accepted: list[tuple[int, list[float]]] = []
-        rem = math.remainder
+        accepted: list[int] = []
         refined_q = np.remainder(result.q + np.pi, TWO_PI) - np.pi
+        # (8, 8): every joint within DUPLICATE_TOLERANCE
+        same = _same_configuration(refined_q[None])[0].tolist()
+        # Python lists once (not one NumPy scalar access per branch and field)
+        converged, iterations = result.converged.tolist(), result.iterations.tolist()
+        position, rotation = result.position_error.tolist(), result.rotation_error.tolist()
+        smallest, qs = result.smallest_singular_value.tolist(), refined_q.tolist()
         for k in range(8):
             code = TOPOLOGIES[k]
-            if not result.converged[k]:
+            if not converged[k]:
                 dropped[code] = (
                     f"unreachable: refined from the ideal geometry's branch it stays "
-                    f"{result.position_error[k]:.1e} m, {result.rotation_error[k]:.1e} rad off "
-                    "after "
-                    f"{result.iterations[k]} iterations (the pose is beyond this branch's reach on "
-                    f"this model, or at a singularity)"
+                    f"{position[k]:.1e} m, {rotation[k]:.1e} rad off after {iterations[k]} "
+                    f"iterations (the pose is beyond this branch's reach on this model, or at a "
+                    f"singularity)"
                 )
                 continue
-            q = refined_q[k].tolist()
-            merged = next(
-                (
-                    j
-                    for j, other in accepted
-                    if max(abs(rem(a - b, TWO_PI)) for a, b in zip(q, other, strict=True))
-                    < DUPLICATE_TOLERANCE
-                ),
-                None,
-            )
+            merged = next((j for j in accepted if same[k][j]), None)
             if merged is not None:
                 dropped[code] = (
                     f"merges with {TOPOLOGIES[merged]}: both seeds converge to one configuration "
                     f"(the pose is near a singularity; Jacobian smallest singular value "
-                    f"{result.smallest_singular_value[k]:.1e})"
+                    f"{smallest[k]:.1e})"
                 )
                 continue
-            accepted.append((k, q))
-            singular = result.smallest_singular_value[k] < SINGULAR_VALUE_TOLERANCE
-            note = (
-                f"Jacobian smallest singular value {result.smallest_singular_value[k]:.1e}"
-                if singular
-                else ""
-            )
-            entries.append(
-                (
-                    k,
-                    q,
-                    note,
-                    int(result.iterations[k]),
-                    float(result.position_error[k]),
-                    float(result.rotation_error[k]),
-                )
-            )
+            accepted.append(k)
+            singular = smallest[k] < SINGULAR_VALUE_TOLERANCE
+            note = f"Jacobian smallest singular value {smallest[k]:.1e}" if singular else ""
+            entries.append((k, qs[k], note, iterations[k], position[k], rotation[k]))
         return entries, dropped
 
     def _search_entries(self, flange: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
@@ -559,9 +541,7 @@ class IKSolver:
             q = np.remainder(result.q.reshape(n, 8, 6) + np.pi, TWO_PI) - np.pi
             valid = result.converged.reshape(n, 8)
             # a branch whose seed converged to an earlier branch's configuration has merged into it
-            same = (_wrapped(q[:, :, None], q[:, None]).max(axis=3) < DUPLICATE_TOLERANCE) & valid[
-                :, None, :
-            ]
+            same = _same_configuration(q) & valid[:, None, :]
             valid &= ~np.tril(same, -1).any(axis=2)
             singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(
                 n, 8
@@ -594,8 +574,14 @@ class IKSolver:
         return BatchIKResult(q, valid, within, singular, self.topologies, self.method)
 
 
-def _wrapped(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.abs(np.remainder(a - b + np.pi, TWO_PI) - np.pi)
+def _same_configuration(q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(N, 8, 8): branches j, k of q (N, 8, 6), angles in [-pi, pi], agree within
+    DUPLICATE_TOLERANCE (rad) on every joint modulo 2 pi. A difference of two such angles is in [-2
+    pi, 2 pi], so it is 2 pi-equivalent to 0 exactly when ``|d| < tol`` or ``|d| > 2 pi - tol`` (no
+    remainder needed)."""
+    difference = np.abs(q[:, :, None] - q[:, None])
+    close = (difference < DUPLICATE_TOLERANCE) | (difference > TWO_PI - DUPLICATE_TOLERANCE)
+    return np.asarray(close.all(axis=3), dtype=np.bool_)
 
 
 _SOLVERS: dict[int, tuple[RobotModel, IKSolver]] = {}
