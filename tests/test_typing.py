@@ -1,5 +1,4 @@
-"""mypy stays clean on the public API: the top-level package, errors, model/ and export/ (the rest:
-docs/export.md)."""
+"""mypy stays clean on the whole package (configuration: pyproject.toml [tool.mypy])."""
 
 from __future__ import annotations
 
@@ -9,15 +8,10 @@ import sys
 import pytest
 from conftest import REPO_ROOT
 
-CHECKED = [
-    "powerball_pin/__init__.py",
-    "powerball_pin/errors.py",
-    "powerball_pin/model",
-    "powerball_pin/export",
-]
+CHECKED = ["powerball_pin"]
 
 
-def test_mypy_is_clean_on_the_public_api():
+def test_mypy_is_clean_on_the_whole_package():
     pytest.importorskip("mypy")
     result = subprocess.run(
         [

@@ -74,14 +74,14 @@ def align_frames(robot: RobotModel, observations: MarkerObservations, dh_table: 
 def rotation_aligning(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Rotation taking unit vector a onto b about their common normal, R = exp([n]x theta) (eq.
     6.11)."""
-    a = np.asarray(a, float) / np.linalg.norm(a)
-    b = np.asarray(b, float) / np.linalg.norm(b)
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(np.clip(a @ b, -1, 1))
+    u = np.asarray(a, float) / np.linalg.norm(a)
+    v = np.asarray(b, float) / np.linalg.norm(b)
+    axis = np.cross(u, v)
+    s, c = np.linalg.norm(axis), float(np.clip(u @ v, -1, 1))
     if s < 1e-12:
         if c > 0:
             return np.eye(3)
-        perpendicular = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        perpendicular = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])
         perpendicular /= np.linalg.norm(perpendicular)
         return 2 * np.outer(perpendicular, perpendicular) - np.eye(3)
     k = axis / s

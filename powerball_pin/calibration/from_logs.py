@@ -45,8 +45,13 @@ def calibrate_logs(
     """Build samples at ``delay_s``, calibrate, and redo both at ``delay_s + delta`` when |delta| is
     large."""
     say = progress or (lambda message: None)
-    gap = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
-    samples = build_samples(joints, tracker, delay_s, **gap)
+
+    def build(delay: float) -> CalibrationSamples:
+        if max_gap_s is None:  # build_samples' own default
+            return build_samples(joints, tracker, delay)
+        return build_samples(joints, tracker, delay, max_gap_s=max_gap_s)
+
+    samples = build(delay_s)
     say(str(samples.summary))
     result = calibrate(samples, nominal, options, progress=progress)
     residual = result.delay_residual_s
@@ -58,7 +63,7 @@ def calibrate_logs(
         "the samples at "
         f"{corrected:.6f} s and calibrating again"
     )
-    samples = build_samples(joints, tracker, corrected, **gap)
+    samples = build(corrected)
     return LogCalibration(
         calibrate(samples, nominal, options, progress=progress), samples, corrected, True
     )

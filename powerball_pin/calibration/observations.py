@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,6 +33,20 @@ def checked_timestamps(timestamps_ns: ArrayLike | None, count: int) -> NDArray[n
         raise CalibrationError(f"timestamps_ns must be integer nanoseconds of shape ({count},), "
                          f"got {stamps.dtype} {stamps.shape}")
     return stamps.astype(np.int64)
+
+
+class SampleArrays(Protocol):
+    """What :meth:`MarkerObservations.from_samples` reads (``timestamps_ns`` and ``dq`` are
+    optional and read with getattr)."""
+
+    @property
+    def q(self) -> ArrayLike: ...
+
+    @property
+    def positions(self) -> ArrayLike: ...
+
+    @property
+    def marker_names(self) -> Sequence[str]: ...
 
 
 @dataclass(frozen=True)
@@ -123,7 +138,7 @@ class MarkerObservations:
         )
 
     @classmethod
-    def from_samples(cls, samples: object) -> MarkerObservations:
+    def from_samples(cls, samples: SampleArrays) -> MarkerObservations:
         """From any object with ``q``, ``positions``, ``marker_names`` (and optional
         ``timestamps_ns``, ``dq``)."""
         if isinstance(samples, MarkerObservations):
@@ -171,7 +186,13 @@ class MarkerObservations:
 
     def with_velocities(self, dq: ArrayLike | None) -> MarkerObservations:
         """The same samples with joint velocities ``dq`` (N, 6) rad/s (NaN rows: none usable)."""
-        return MarkerObservations(self.q, self.positions, self.marker_names, self.timestamps_ns, dq)
+        return MarkerObservations(
+            self.q,
+            self.positions,
+            self.marker_names,
+            self.timestamps_ns,
+            None if dq is None else np.asarray(dq, dtype=float),
+        )
 
 
 def central_difference_velocities(

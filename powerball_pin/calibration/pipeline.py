@@ -57,7 +57,7 @@ from .model_selection import (
     select_groups,
     term_reasons,
 )
-from .observations import MarkerObservations, central_difference_velocities
+from .observations import MarkerObservations, SampleArrays, central_difference_velocities
 from .parameters import DELAY_PARAMETER_NAME, DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
 from .result import CalibrationOptions, CalibrationResult
 from .solvers import SolverResult, levenberg_marquardt
@@ -91,7 +91,7 @@ def check_observations(observations: MarkerObservations, min_joint_range: float)
 
 
 def _drop_unseen_markers(observations: MarkerObservations) -> tuple[MarkerObservations, list[str]]:
-    seen = observations.valid.any(axis=0)
+    seen = np.asarray(observations.valid.any(axis=0))
     if seen.all():
         return observations, []
     dropped = [name for name, s in zip(observations.marker_names, seen, strict=True) if not s]
@@ -204,7 +204,7 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
     return replace(model.with_frames(kept + markers), name=f"{nominal.name}_calibrated")
 
 
-def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions | None = None,
+def calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationOptions | None = None,
               progress: Progress | None = None) -> CalibrationResult:
     """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``).
 
@@ -223,7 +223,7 @@ def calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions 
         return _calibrate(samples, nominal, options, progress)
 
 
-def _calibrate(samples: object, nominal: RobotModel, options: CalibrationOptions,
+def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationOptions,
                progress: Progress | None) -> CalibrationResult:
     began = time.perf_counter()
     say = progress or (lambda _message: None)

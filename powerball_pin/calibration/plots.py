@@ -28,6 +28,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from ..errors import CalibrationError
 from .measurement_model import MarkerMeasurementModel
 from .pipeline import CalibrationResult
 
@@ -119,7 +120,7 @@ def plot_error_histogram(
     ax = fig.subplots()
     ax.hist(
         np.clip(before, 0, top),
-        bins,
+        bins.tolist(),
         histtype="bar",
         rwidth=1.0,
         alpha=0.5,
@@ -129,7 +130,7 @@ def plot_error_histogram(
     )
     ax.hist(
         np.clip(after, 0, top),
-        bins,
+        bins.tolist(),
         histtype="bar",
         rwidth=1.0,
         alpha=0.5,
@@ -151,7 +152,9 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
     """(value_k - final) / sigma per free parameter over the iterations, one panel per group."""
     history = np.array(result.training_solver.history_vectors + result.solver.history_vectors)
     free = np.flatnonzero(result.space.free)
-    groups = [(title, [i for i in free if _group_of(result, i) == key]) for title, key in GROUPS]
+    groups = [
+        (title, [i for i in free if _group_of(result, int(i)) == key]) for title, key in GROUPS
+    ]
     groups = [(title, members) for title, members in groups if members]
     fig = Figure(figsize=(11, 2.6 * len(groups) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
@@ -190,9 +193,12 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
 
 def plot_cpa_axes(result: CalibrationResult) -> Figure:
     observations = result.observations
+    if result.cpa is None:
+        raise CalibrationError("the calibration result has no circle-point analysis to plot")
+    cpa = result.cpa
     fig = Figure(figsize=(7, 6), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    for j, axis in sorted(result.cpa.axes.items()):
+    for j, axis in sorted(cpa.axes.items()):
         rows = np.arange(axis.segment.start, axis.segment.stop)
         k = observations.marker_names.index(axis.marker)
         ax.plot(

@@ -49,7 +49,8 @@ def save_samples(
     the residual delay applied; positions_camera m (N,K,3), NaN = lost, marker_names (K,), optional
     timestamps_ns int64 and T_world_to_camera); read by ``powerball view calibration``; ``q_given``
     (N,6) rad, the joint angles as given (before the residual delay), for the nominal error."""
-    arrays = {
+    # Any: np.savez_compressed's **kwds share their type with its allow_pickle: bool
+    arrays: dict[str, Any] = {
         "q": np.asarray(q, dtype=float),
         "positions_camera": np.asarray(positions_camera, dtype=float),
         "marker_names": np.array([str(n) for n in marker_names], dtype=str),
@@ -273,15 +274,16 @@ def summary_lines(result: CalibrationResult) -> list[str]:
         stiffness = f", stiffness {1 / c:.4g} Nm/rad" if c > 0 else ""
         lines.append(f"  joint {j + 1} compliance {c:.4g} +- {c_std:.2g} rad/Nm{stiffness}"
                      + (" (effective: lumped masses)" if result.effective_compliance else ""))
-    for i in np.flatnonzero(np.isfinite(result.beta_std)):
+    for b in np.flatnonzero(np.isfinite(result.beta_std)):
         lines.append(
-            f"  beta_{i + 1} {result.beta[i]:+.4g} +- {result.beta_std[i]:.2g} rad (Hayati, "
+            f"  beta_{b + 1} {result.beta[b]:+.4g} +- {result.beta_std[b]:.2g} rad (Hayati, "
             "parallel axes)"
         )
-    if result.delay_estimated:
+    residual_s, residual_std_s = result.delay_residual_s, result.delay_residual_std_s
+    if residual_s is not None and residual_std_s is not None:  # the delay was estimated
         lines.append(
-            f"residual delay: {result.delay_residual_s * 1e3:+.3f} ms +- "
-            f"{result.delay_residual_std_s * 1e3:.3f} ms "
+            f"residual delay: {residual_s * 1e3:+.3f} ms +- "
+            f"{residual_std_s * 1e3:.3f} ms "
             f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)"
         )
     else:

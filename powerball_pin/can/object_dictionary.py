@@ -13,6 +13,8 @@ master only reads it unless told to write a value.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from canopen import objectdictionary as od
 
 from ..errors import CanSettingError
@@ -71,7 +73,7 @@ def _add_variable(
 
 
 def _add_record(dictionary: od.ObjectDictionary, name: str, index: int,
-                members: list[tuple[int, str, int, str, int | None, bool]]) -> None:
+                members: Sequence[tuple[int, str, int, str, int | None, bool]]) -> None:
     record = od.ODRecord(name, index)
     for subindex, member_name, data_type, access, default, mappable in members:
         record.add_member(

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import canopen
 import numpy as np
 from canopen.pdo.base import PdoMap
+from canopen.sdo import SdoArray, SdoRecord, SdoVariable
 
 from ..errors import CanSettingError
 from . import cia402
@@ -342,7 +343,9 @@ class SimulatedArm:
                 elif command == NMT_START:
                     drive.node.rpdo.read()
                     drive.node.tpdo.read()
-                    for pdo_map in drive.node.rpdo.map.values():
+                    rpdo_maps = drive.node.rpdo.map
+                    assert rpdo_maps is not None  # RPDO() always builds its maps
+                    for pdo_map in rpdo_maps.values():
                         if id(pdo_map) not in self._rpdo_callbacks:
                             self._rpdo_callbacks.add(id(pdo_map))
                             pdo_map.add_callback(self._rpdo_receiver(drive))
@@ -427,11 +430,12 @@ class SimulatedArm:
                 self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
     def _od_value(self, drive: SimulatedDrive, index: int, subindex: int = 0) -> int:
-        return (
-            int(drive.node.sdo[index].raw)
-            if subindex == 0
-            else int(drive.node.sdo[index][subindex].raw)
-        )
+        entry = drive.node.sdo[index]
+        if subindex != 0:
+            assert isinstance(entry, (SdoArray, SdoRecord))  # a sub-index addresses a member
+            entry = entry[subindex]
+        assert isinstance(entry, SdoVariable)
+        return int(entry.raw)
 
     def _fault(self, drive: SimulatedDrive, code: int, now: float) -> None:
         drive.integrate(now)
@@ -476,7 +480,9 @@ class SimulatedArm:
             odx.VELOCITY_ACTUAL_VALUE: radian_to_millidegree(drive.velocity),
             odx.MODES_OF_OPERATION_DISPLAY: drive.mode,
         }
-        for pdo_map in drive.node.tpdo.map.values():
+        tpdo_maps = drive.node.tpdo.map
+        assert tpdo_maps is not None  # TPDO() always builds its maps
+        for pdo_map in tpdo_maps.values():
             if (
                 not pdo_map.enabled
                 or pdo_map.trans_type is None

@@ -83,7 +83,9 @@ def run_ik(args: argparse.Namespace) -> int:
                 f"{'distance':10}"
                 + "".join(f"{s.distance_to_previous:>{width}.4f}" for s in solutions)
             )
-            code = result.nearest.topology
+            nearest = result.nearest
+            assert nearest is not None  # a previous configuration and at least one solution
+            code = nearest.topology
             # the words of Table 4.3 belong to the Powerball kernel's codes (docs/ik.md, topology
             # codes)
             words = f" ({describe(code)})" if result.geometry is not None else ""

@@ -215,7 +215,7 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
         f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}"
     )
-    if scene.deflection_magnify is not None:
+    if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:  # set together
         print(f"arm under gravity drawn x{scene.deflection_magnify:g} (largest flange sag "
               f"{scene.max_flange_sag_m * 1e3:.3f} mm)")
     return _finish(args, viewer, f"calibration ({data.calibrated.name})")

@@ -103,7 +103,7 @@ def interpolate_joints(
         raise MeasurementError("hermite interpolation needs joint velocities in the log")
     upper = np.clip(np.searchsorted(t, times_ns, side="left"), 1, t.size - 1)
     lower = upper - 1
-    h = (t[upper] - t[lower]) * NS
+    h = np.asarray((t[upper] - t[lower]) * NS, dtype=np.float64)
     s = ((times_ns - t[lower]) * NS / h)[:, None]
     q0, q1 = joints.q[lower], joints.q[upper]
     if method == "linear":

@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import MeasurementError
 from ..model.dh_kinematics import joint_frame_transforms
@@ -215,7 +215,7 @@ def _dropouts(
     return lost
 
 
-def _seconds_to_ns(seconds: NDArray[np.float64]) -> NDArray[np.int64]:
+def _seconds_to_ns(seconds: ArrayLike) -> NDArray[np.int64]:
     return TIME_ORIGIN_NS + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
 
 

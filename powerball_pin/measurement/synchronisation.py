@@ -58,6 +58,22 @@ __all__ = [
 NS = 1e-9
 
 
+@dataclass
+class _Trial:
+    """One delay candidate of estimate_delay: the correlation peak and, once refined against the
+    model, its rigid-fit residual."""
+
+    delay: float
+    peak: float
+    coarse: float
+    best: int
+    residual: float | None = None
+
+    def residual_key(self) -> float:
+        """Sort key for refined trials (every trial sorted by it has a residual)."""
+        return float("inf") if self.residual is None else self.residual
+
+
 @dataclass(frozen=True)
 class DelayEstimate:
     """Estimated joint-to-tracker delay (see the module's convention) and diagnostics."""
@@ -224,7 +240,7 @@ def _correlate(
         10, int(0.2 * min(np.isfinite(joint_speed).sum(), np.isfinite(marker_speed).sum()))
     )
     correlations = _pearson_by_lag(marker_speed, joint_speed, lags, overlap)
-    return centre_s + lags * period_ns * NS, correlations
+    return np.asarray(centre_s + lags * period_ns * NS, dtype=np.float64), correlations
 
 
 UNRELIABLE_RMS_M = 0.02
@@ -455,7 +471,7 @@ def estimate_delay(
             if all(abs(lags[index] - lag) >= 0.5 * CANDIDATE_SEPARATION_S for lag, _ in candidates):
                 candidates.append((float(lags[index]), index))
     notes: list[str] = []
-    trials = []
+    trials: list[_Trial] = []
     for coarse, best in candidates:
         fine_lags, fine_correlations = _correlate(
             joints, tracker, period_ns, coarse, 3 * coarse_period_ns * NS, max_gap_ns
@@ -464,7 +480,7 @@ def estimate_delay(
             delay, peak, _ = _parabolic_peak(fine_lags, fine_correlations)
         else:  # pragma: no cover - the coarse search succeeded on the same data
             delay, peak = coarse, float(correlations[best])
-        trials.append([delay, peak, coarse, best, None])
+        trials.append(_Trial(delay, peak, coarse, best))
     refined = False
     if refine:
         from ..model.model_file import default_model
@@ -475,11 +491,11 @@ def estimate_delay(
         nominal = model or default_model()
         for trial in trials:
             try:
-                trial[4] = _refine_with_model(
+                trial.residual = _refine_with_model(
                     nominal,
                     joints,
                     tracker,
-                    trial[0],
+                    trial.delay,
                     2 * period_ns * NS,
                     max_gap_s,
                     SCREEN_FRAMES,
@@ -487,20 +503,23 @@ def estimate_delay(
                     polish=False,
                 )[1]
             except ValueError as error:
-                notes.append(f"not refined at {trial[0]:.3f} s: {error}")
+                notes.append(f"not refined at {trial.delay:.3f} s: {error}")
         screened = sorted(
-            (trial for trial in trials if trial[4] is not None), key=lambda trial: trial[4]
+            (trial for trial in trials if trial.residual is not None), key=_Trial.residual_key
         )
         screened = screened[:2]
         for trial in screened:
-            trial[0], trial[4] = _refine_with_model(
-                nominal, joints, tracker, trial[0], refine_range_s, max_gap_s, max_frames
+            trial.delay, trial.residual = _refine_with_model(
+                nominal, joints, tracker, trial.delay, refine_range_s, max_gap_s, max_frames
             )
             refined = True
     if refined:
-        delay, peak, coarse, best, residual = min(screened, key=lambda trial: trial[4])
+        chosen = min(screened, key=_Trial.residual_key)
     else:
-        delay, peak, coarse, best, residual = trials[0]
+        chosen = trials[0]
+    delay, peak, coarse, best, residual = (
+        chosen.delay, chosen.peak, chosen.coarse, chosen.best, chosen.residual
+    )
     at_edge = best in (0, lags.size - 1)
     if onset_delay is not None and abs(onset_delay - delay) > 1.0:
         notes.append(f"motion onsets differ by {onset_delay:.3f} s, the estimate is {delay:.3f} s")
@@ -517,7 +536,8 @@ def estimate_delay(
         )
     reliable = (not at_edge) and (not refined or residual is None or residual <= UNRELIABLE_RMS_M)
     tried = tuple(
-        (float(trial[0]), None if trial[4] is None else float(trial[4])) for trial in trials
+        (float(trial.delay), None if trial.residual is None else float(trial.residual))
+        for trial in trials
     )
     return DelayEstimate(
         delay,

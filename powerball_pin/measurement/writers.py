@@ -12,7 +12,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import TextIO
+from typing import IO, TextIO
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,7 +34,7 @@ WRITE_BLOCK_ROWS = 65536
 
 
 def _write_rows(
-    handle: TextIO, timestamps_ns: NDArray[np.int64], values: NDArray[np.float64]
+    handle: IO[str], timestamps_ns: NDArray[np.int64], values: NDArray[np.float64]
 ) -> None:
     for start in range(0, timestamps_ns.size, WRITE_BLOCK_ROWS):
         block = slice(start, start + WRITE_BLOCK_ROWS)

@@ -115,7 +115,8 @@ def _markers(marker_offsets: ArrayLike | None) -> NDArray[np.float64]:
     )
     if markers.ndim != 2 or markers.shape[1] != 3 or not np.all(np.isfinite(markers)):
         raise MotionError(
-            f"marker offsets must be finite with shape (K, 3), got {np.shape(marker_offsets)}"
+            "marker offsets must be finite with shape (K, 3), got "
+            f"{np.shape(np.asarray(marker_offsets, float))}"
         )
     return markers
 

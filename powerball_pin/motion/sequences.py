@@ -106,7 +106,8 @@ def _start(model: RobotModel, start: ArrayLike | None, margin: float) -> NDArray
     q = np.zeros(model.dof) if start is None else np.asarray(start, dtype=float).reshape(-1)
     if q.shape != (model.dof,):
         raise MotionError(
-            f"start configuration must have {model.dof} joint angles, got shape {np.shape(start)}"
+            f"start configuration must have {model.dof} joint angles, got shape "
+            f"{np.shape(np.asarray(start, dtype=float))}"
         )
     lower, upper = model.joint_limits()
     outside = np.flatnonzero((q < lower + margin) | (q > upper - margin))

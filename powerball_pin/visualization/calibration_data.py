@@ -150,6 +150,19 @@ class CalibrationViewData:
         ):
             object.__setattr__(self, name, value)
 
+    @property
+    def _nominal_q(self) -> NDArray[np.float64]:
+        """``nominal_q``, never None once constructed (``__post_init__`` fills in ``q``)."""
+        assert self.nominal_q is not None
+        return self.nominal_q
+
+    @property
+    def _nominal_offsets(self) -> NDArray[np.float64]:
+        """``nominal_marker_offsets``, never None once constructed (``__post_init__`` fills in
+        ``marker_offsets``)."""
+        assert self.nominal_marker_offsets is not None
+        return self.nominal_marker_offsets
+
     def _joint_angles(self, value: ArrayLike, what: str) -> NDArray[np.float64]:
         q = np.asarray(value, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.calibrated.dof or q.shape[0] == 0:
@@ -190,7 +203,7 @@ class CalibrationViewData:
         if which == "calibrated":
             model, offsets, q, pose = self.calibrated, self.marker_offsets, self.q, None
         elif which == "nominal":
-            model, offsets, q = self.nominal, self.nominal_marker_offsets, self.nominal_q
+            model, offsets, q = self.nominal, self._nominal_offsets, self._nominal_q
             pose = self.transform_nominal_fit_to_world
         else:
             raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
@@ -208,7 +221,7 @@ class CalibrationViewData:
         kept)."""
         cached = self.__dict__.get("_gravity_torques")
         if cached is None:
-            cached = gravity_torques_of(self.nominal, self.nominal_q)
+            cached = gravity_torques_of(self.nominal, self._nominal_q)
             object.__setattr__(self, "_gravity_torques", cached)
         return cached
 

@@ -84,7 +84,8 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
     save_model(
         data.nominal, directory / NOMINAL_FILE, header="nominal model (powerball view calibration)"
     )
-    arrays = {
+    # Any: np.savez_compressed's **kwds share their type with its allow_pickle: bool
+    arrays: dict[str, Any] = {
         "q": data.q,
         "positions_world": data.measured_positions,
         "marker_names": np.array(data.marker_names, dtype=str),

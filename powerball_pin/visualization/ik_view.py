@@ -206,10 +206,10 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     nearest = result.nearest
     scale = max(0.3, float(np.sum(np.abs(model.dh_table()[:, 1:3]))))
 
-    points = [target[:3, 3], model.transform_base_to_world[:3, 3]]
+    origins = [target[:3, 3], model.transform_base_to_world[:3, 3]]
     for solution in by_code.values():
-        points.extend(_link_origins(kinematics, solution.q))
-    points = np.asarray(points)
+        origins.extend(_link_origins(kinematics, solution.q))
+    points = np.asarray(origins)
     low, high = points.min(axis=0), points.max(axis=0)
     if spacing is None:
         margin = 0.3 * scale

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import io
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import VisualizationError
+
+if TYPE_CHECKING:
+    from PIL.ImageFont import FreeTypeFont
 
 Rgb = tuple[float, float, float]
 
@@ -23,7 +27,23 @@ PADDING_PIXELS = 14
 
 
 def _rgb255(rgb: Sequence[float], alpha: float = 1.0) -> tuple[int, int, int, int]:
-    return (*(round(255 * min(1.0, max(0.0, float(c)))) for c in rgb[:3]), round(255 * alpha))
+    r, g, b = (round(255 * min(1.0, max(0.0, float(c)))) for c in rgb[:3])
+    return (r, g, b, round(255 * alpha))
+
+
+def _font(size: int) -> FreeTypeFont:
+    """Pillow's default font at ``size`` pixels (a FreeType font: sizes need FreeType)."""
+    from PIL import ImageFont
+
+    font = ImageFont.load_default(size=size)
+    if not isinstance(font, ImageFont.FreeTypeFont):
+        raise VisualizationError("text labels need Pillow built with FreeType")
+    return font
+
+
+def _text_width(font: FreeTypeFont, text: str) -> int:
+    """Right edge of ``text``'s bounding box in pixels (whole pixels: Pillow's box is integer)."""
+    return int(font.getbbox(text)[2])
 
 
 def label_png(
@@ -34,16 +54,18 @@ def label_png(
     background_alpha: float = 0.85,
 ) -> tuple[bytes, int, int]:
     """PNG bytes, width and height (pixels) of ``lines`` of text on a rounded, bordered card."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     if not lines:
         raise VisualizationError("a label needs at least one line of text")
-    font = ImageFont.load_default(size=FONT_PIXELS)
-    small = ImageFont.load_default(size=int(FONT_PIXELS * 0.7))
+    font = _font(FONT_PIXELS)
+    small = _font(int(FONT_PIXELS * 0.7))
     fonts = [font] + [small] * (len(lines) - 1)
-    boxes = [f.getbbox(text or " ") for f, text in zip(fonts, lines, strict=True)]
     line_heights = [int(f.size * 1.2) for f in fonts]
-    width = max(b[2] for b in boxes) + 2 * PADDING_PIXELS
+    width = (
+        max(_text_width(f, text or " ") for f, text in zip(fonts, lines, strict=True))
+        + 2 * PADDING_PIXELS
+    )
     height = sum(line_heights) + 2 * PADDING_PIXELS
     image = Image.new("RGBA", (width, height), (0, 0, 0, 0))
     draw = ImageDraw.Draw(image)
@@ -57,7 +79,7 @@ def label_png(
     )
     y = PADDING_PIXELS
     for f, text, step in zip(fonts, lines, line_heights, strict=True):
-        text_width = f.getbbox(text or " ")[2]
+        text_width = _text_width(f, text or " ")
         draw.text(((width - text_width) / 2, y), text, font=f, fill=_rgb255(text_rgb))
         y += step
     buffer = io.BytesIO()
@@ -72,21 +94,21 @@ def legend_png(title: str, entries: Sequence[tuple[str, Rgb | None]],
     """PNG bytes, width, height of a legend card: a title, one line per entry with a colour
     swatch (``None``: no swatch), and an optional colour bar ``(colours low..high, low text,
     high text, caption)``."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
-    font = ImageFont.load_default(size=FONT_PIXELS)
-    small = ImageFont.load_default(size=int(FONT_PIXELS * 0.7))
+    font = _font(FONT_PIXELS)
+    small = _font(int(FONT_PIXELS * 0.7))
     step = int(small.size * 1.3)
     swatch = int(small.size * 0.8)
     text_x = PADDING_PIXELS + swatch + PADDING_PIXELS
-    widths = [font.getbbox(title)[2] + 2 * PADDING_PIXELS] + [
-        text_x + small.getbbox(t)[2] + PADDING_PIXELS for t, _ in entries
+    widths = [_text_width(font, title) + 2 * PADDING_PIXELS] + [
+        text_x + _text_width(small, t) + PADDING_PIXELS for t, _ in entries
     ]
     bar_height = 0
     if colorbar is not None:
-        widths.append(small.getbbox(colorbar[3])[2] + 2 * PADDING_PIXELS)
+        widths.append(_text_width(small, colorbar[3]) + 2 * PADDING_PIXELS)
         bar_height = 3 * step
-    width = max(max(widths), 16 * small.size)
+    width = max(max(widths), int(16 * small.size))
     height = int(font.size * 1.3) + step * len(entries) + bar_height + 2 * PADDING_PIXELS
     image = Image.new("RGBA", (width, height), (0, 0, 0, 0))
     draw = ImageDraw.Draw(image)
@@ -117,7 +139,7 @@ def legend_png(title: str, entries: Sequence[tuple[str, Rgb | None]],
             draw.line([(x, y), (x, y + int(0.8 * step))], fill=_rgb255(rgb))
         y += int(0.8 * step)
         draw.text((left, y), low, font=small, fill=text)
-        draw.text((right - small.getbbox(high)[2], y), high, font=small, fill=text)
+        draw.text((right - _text_width(small, high), y), high, font=small, fill=text)
     buffer = io.BytesIO()
     image.save(buffer, format="PNG")
     return buffer.getvalue(), width, height

@@ -61,8 +61,10 @@ def _stamp_ns(message: object, bag_time_ns: int, stamp: str) -> int:
     return int(header.sec) * 1_000_000_000 + int(header.nanosec)
 
 
-def _topics(reader: object, msgtype: str, topics: list[str] | None, source: str) -> list[object]:
-    every = reader.connections  # type: ignore[attr-defined]
+def _topics(reader: Any, msgtype: str, topics: list[str] | None, source: str) -> list[Any]:
+    """The bag's connections (rosbags ``Connection``s; rosbags is optional, hence Any) of
+    ``msgtype``, only ``topics`` when given."""
+    every = reader.connections
     connections = [c for c in every if c.msgtype == msgtype]
     available = sorted({c.topic for c in connections})
     if topics is not None:
@@ -222,18 +224,18 @@ def read_rosbag_tracker_log(
             )
     per_topic = {}
     for topic in topic_list:
-        stamps = np.array(data[topic][0], dtype=np.int64)
-        keep = _unique_stamps(stamps, source, topic)
+        topic_stamps = np.array(data[topic][0], dtype=np.int64)
+        keep = _unique_stamps(topic_stamps, source, topic)
         per_topic[topic] = (
-            stamps[keep],
+            topic_stamps[keep],
             np.array(data[topic][1], dtype=float).reshape(-1, 7)[keep],
         )
-    all_stamps = np.unique(np.concatenate([stamps for stamps, _ in per_topic.values()]))
-    values = np.full((all_stamps.size, len(topic_list), 7), np.nan)
+    all_stamps = np.unique(np.concatenate([s for s, _ in per_topic.values()]))
+    frames = np.full((all_stamps.size, len(topic_list), 7), np.nan)
     for k, topic in enumerate(topic_list):
-        stamps, rows = per_topic[topic]
-        values[np.searchsorted(all_stamps, stamps), k] = rows
-    positions, quaternions = values[..., :3], values[..., 3:]
+        topic_stamps, rows = per_topic[topic]
+        frames[np.searchsorted(all_stamps, topic_stamps), k] = rows
+    positions, quaternions = frames[..., :3], frames[..., 3:]
     if np.any(np.abs(positions[np.isfinite(positions)]) > MAX_PLAUSIBLE_DISTANCE_M):
         raise RecordingError(
             f"{source}: marker positions beyond {MAX_PLAUSIBLE_DISTANCE_M:g} m look like "
