@@ -1,4 +1,5 @@
-"""Which physical terms does the calibration estimate? Hayati beta, joint compliance, chosen by held-out evidence.
+"""Which physical terms does the calibration estimate? Hayati beta, joint compliance, chosen by
+held-out evidence.
 
 Candidates:
 
@@ -44,11 +45,16 @@ PARALLEL_AXES_TOLERANCE = math.radians(1.0)
 TORQUE_RANGE_FRACTION = 0.05
 DEFAULT_ALPHA = 0.01
 DEFAULT_FOLDS = 5
-SELECTION_TEST = "one-sided Wilcoxon signed-rank test on per-block k-fold held-out mean squared errors"
+SELECTION_TEST = (
+    "one-sided Wilcoxon signed-rank test on per-block k-fold held-out mean squared errors"
+)
 
 
-def parallel_axes_joints(model: RobotModel, tolerance: float = PARALLEL_AXES_TOLERANCE) -> list[int]:
-    """0-based joints i (< dof - 1) whose axis z_{i-1} and the next axis z_i are within ``tolerance`` of parallel."""
+def parallel_axes_joints(
+    model: RobotModel, tolerance: float = PARALLEL_AXES_TOLERANCE
+) -> list[int]:
+    """0-based joints i (< dof - 1) whose axis z_{i-1} and the next axis z_i are within
+    ``tolerance`` of parallel."""
     table = model.dh_table()
     return [i for i in range(model.dof - 1) if abs(math.sin(table[i, 3])) < math.sin(tolerance)]
 
@@ -64,11 +70,18 @@ def term_reasons(model: RobotModel, space: ParameterSpace, torques: NDArray[np.f
         if beta == "none":
             reasons[name] = "Hayati beta switched off (--beta none)"
         elif i == model.dof - 1:
-            reasons[name] = "joint 6 has no next axis: a rotation of the flange is absorbed by the marker offsets"
+            reasons[name] = (
+                "joint 6 has no next axis: a rotation of the flange is absorbed by the marker "
+                "offsets"
+            )
         elif i not in parallel:
-            reasons[name] = (f"axes {i + 1} and {i + 2} are {math.degrees(abs(math.asin(abs(math.sin(table[i, 3]))))):.1f}"
-                             " deg from parallel: standard DH is complete there (beta only replaces the redundant d "
-                             "of nearly parallel axes)")
+            reasons[name] = (
+                f"axes {i + 1} and {i + 2} are "
+                f"{math.degrees(abs(math.asin(abs(math.sin(table[i, 3]))))):.1f}"
+                " deg from parallel: standard DH is complete there (beta only replaces the "
+                "redundant d "
+                "of nearly parallel axes)"
+            )
     ranges = np.ptp(torques, axis=0) if torques.size else np.zeros(model.dof)
     largest = float(ranges.max(initial=0.0))
     chosen = None if isinstance(compliance, str) else {int(j) for j in compliance}
@@ -79,13 +92,19 @@ def term_reasons(model: RobotModel, space: ParameterSpace, torques: NDArray[np.f
         elif chosen is not None and j + 1 not in chosen:
             reasons[name] = "not among the joints given to --compliance"
         elif largest <= 0.0 or ranges[j] < TORQUE_RANGE_FRACTION * largest:
-            reasons[name] = (f"the gravity torque of joint {j + 1} hardly varies in the data (range {ranges[j]:.3g} Nm): "
-                             "its deflection is a constant offset")
+            reasons[name] = (
+                f"the gravity torque of joint {j + 1} hardly varies in the data (range "
+                f"{ranges[j]:.3g} Nm): "
+                "its deflection is a constant offset"
+            )
     return {name: reason for name, reason in reasons.items() if name in space.names}
 
 
-def fold_of_samples(sample_count: int, folds: int, blocks: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """(fold, block) index of every sample: contiguous time blocks dealt round-robin to the folds."""
+def fold_of_samples(
+    sample_count: int, folds: int, blocks: int
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(fold, block) index of every sample: contiguous time blocks dealt round-robin to the folds.
+    """
     blocks = max(folds, min(blocks, sample_count // 5))
     block = (np.arange(sample_count) * blocks) // max(sample_count, 1)
     return block % folds, block
@@ -109,7 +128,8 @@ EXACT_LIMIT = 16
 
 
 def paired_one_sided_p_value(differences: NDArray[np.float64]) -> float:
-    """Wilcoxon signed-rank p-value of H0 "d is symmetric about 0 or below" against "d is shifted above 0".
+    """Wilcoxon signed-rank p-value of H0 "d is symmetric about 0 or below" against "d is shifted
+    above 0".
 
     Zero differences are dropped; ranks of |d| with ties averaged; W+ = the rank sum of the
     positive d. Exact over all sign patterns for n <= :data:`EXACT_LIMIT`, else the normal
@@ -143,8 +163,13 @@ class CandidateScore:
     kept: bool | None = None
 
     def to_dict(self) -> dict:
-        return {"model": self.name, "free_parameters": self.free_count, "cross_validated_rms_m": self.rms_m,
-                "p_value": self.p_value, "kept": self.kept}
+        return {
+            "model": self.name,
+            "free_parameters": self.free_count,
+            "cross_validated_rms_m": self.rms_m,
+            "p_value": self.p_value,
+            "kept": self.kept,
+        }
 
 
 @dataclass
@@ -157,30 +182,45 @@ class ModelSelection:
     folds: int = 0
     alpha: float = DEFAULT_ALPHA
     pruned: dict[int, float] = field(default_factory=dict)
-    """Parameter index -> p-value of the members of a kept group that were dropped again on their own."""
+    """Parameter index -> p-value of the members of a kept group that were dropped again on their
+    own."""
 
     def to_dict(self) -> dict:
-        return {"mode": self.mode, "test": SELECTION_TEST if self.candidates else None, "alpha": self.alpha,
-                "folds": self.folds, "chosen_terms": self.chosen,
-                "candidates": [c.to_dict() for c in self.candidates]}
+        return {
+            "mode": self.mode,
+            "test": SELECTION_TEST if self.candidates else None,
+            "alpha": self.alpha,
+            "folds": self.folds,
+            "chosen_terms": self.chosen,
+            "candidates": [c.to_dict() for c in self.candidates],
+        }
 
 
 FoldErrors = Callable[[NDArray[np.bool_]], NDArray[np.float64]]
-"""free mask -> per-sample held-out squared error (N,) summed over the sample's markers, NaN if unseen."""
+"""free mask -> per-sample held-out squared error (N,) summed over the sample's markers, NaN if
+unseen."""
 
 
 def block_mse(squared: NDArray[np.float64], block: NDArray[np.intp]) -> NDArray[np.float64]:
-    """Mean of the per-sample squared errors in each block (blocks without a seen marker are dropped)."""
+    """Mean of the per-sample squared errors in each block (blocks without a seen marker are
+    dropped)."""
     seen = np.isfinite(squared)
     sums = np.bincount(block[seen], weights=squared[seen], minlength=block.max() + 1)
     counts = np.bincount(block[seen], minlength=block.max() + 1)
     return sums[counts > 0] / counts[counts > 0]
 
 
-def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.intp]], fold_errors: FoldErrors,
-                  block: NDArray[np.intp], alpha: float = DEFAULT_ALPHA, folds: int = DEFAULT_FOLDS,
-                  names: Sequence[str] | None = None) -> tuple[NDArray[np.bool_], ModelSelection]:
-    """Free mask of the chosen model, by forward selection from ``base_free``, then pruning inside the groups.
+def select_groups(
+    base_free: NDArray[np.bool_],
+    groups: dict[str, NDArray[np.intp]],
+    fold_errors: FoldErrors,
+    block: NDArray[np.intp],
+    alpha: float = DEFAULT_ALPHA,
+    folds: int = DEFAULT_FOLDS,
+    names: Sequence[str] | None = None,
+) -> tuple[NDArray[np.bool_], ModelSelection]:
+    """Free mask of the chosen model, by forward selection from ``base_free``, then pruning inside
+    the groups.
 
     Each round scores every remaining group added to the current model and
     keeps the most significant one if its p-value is below ``alpha``; the
@@ -195,8 +235,11 @@ def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.int
     current = base_free.copy()
     squared = fold_errors(current)
     current_blocks = block_mse(squared, block)
-    candidates = [CandidateScore("geometric", int(current.sum()), float(np.sqrt(np.nanmean(squared))),
-                                 current_blocks)]
+    candidates = [
+        CandidateScore(
+            "geometric", int(current.sum()), float(np.sqrt(np.nanmean(squared))), current_blocks
+        )
+    ]
     kept: list[str] = []
     remaining = dict(groups)
     while remaining:
@@ -208,7 +251,9 @@ def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.int
             blocks = block_mse(squared, block)
             p = paired_one_sided_p_value(current_blocks - blocks)
             label = " + ".join(["geometric", *kept, name])
-            score = CandidateScore(label, int(free.sum()), float(np.sqrt(np.nanmean(squared))), blocks, p, False)
+            score = CandidateScore(
+                label, int(free.sum()), float(np.sqrt(np.nanmean(squared))), blocks, p, False
+            )
             candidates.append(score)
             round_scores.append((p, name, free, score))
         p, name, free, score = min(round_scores, key=lambda item: item[0])
@@ -228,10 +273,25 @@ def select_groups(base_free: NDArray[np.bool_], groups: dict[str, NDArray[np.int
                 free[i] = False
                 squared = fold_errors(free)
                 blocks = block_mse(squared, block)
-                p = paired_one_sided_p_value(blocks - current_blocks)  # > 0: the member lowers the error
+                p = paired_one_sided_p_value(
+                    blocks - current_blocks
+                )  # > 0: the member lowers the error
                 label = f"pruning: without {names[i] if names is not None else i}"
-                trials.append((p, i, free, CandidateScore(label, int(free.sum()), float(np.sqrt(np.nanmean(squared))),
-                                                          blocks, p, True)))
+                trials.append(
+                    (
+                        p,
+                        i,
+                        free,
+                        CandidateScore(
+                            label,
+                            int(free.sum()),
+                            float(np.sqrt(np.nanmean(squared))),
+                            blocks,
+                            p,
+                            True,
+                        ),
+                    )
+                )
             p, i, free, score = max(trials, key=lambda item: item[0])
             candidates.extend(trial[3] for trial in trials)
             if p < alpha:

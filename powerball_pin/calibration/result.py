@@ -1,4 +1,5 @@
-"""What a calibration is asked to do (:class:`CalibrationOptions`) and what it returns (:class:`CalibrationResult`).
+"""What a calibration is asked to do (:class:`CalibrationOptions`) and what it returns
+(:class:`CalibrationResult`).
 
 Lengths in metres, angles in radians, times in seconds, compliances in rad/Nm.
 Both are re-exported by :mod:`powerball_pin.calibration.pipeline`.
@@ -39,38 +40,58 @@ class CalibrationOptions:
     outlier_sigma: float = 5.0
     physical_length_bound: float = 0.05  # warn when a length moves further from nominal
     physical_angle_bound: float = math.radians(5.0)
-    estimate_delay: bool = True  # residual joint-to-tracker delay, when the samples have joint velocities
-    velocity_limit_factor: float = 1.5  # |qdot| beyond this x the joint velocity limit: no usable velocity
-    compliance: str | tuple[int, ...] = "auto"  # auto | none | all | joint numbers (1-based) to estimate
-    beta: str = "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
+    estimate_delay: bool = (
+        True  # residual joint-to-tracker delay, when the samples have joint velocities
+    )
+    velocity_limit_factor: float = (
+        1.5  # |qdot| beyond this x the joint velocity limit: no usable velocity
+    )
+    compliance: str | tuple[int, ...] = (
+        "auto"  # auto | none | all | joint numbers (1-based) to estimate
+    )
+    beta: str = (
+        "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
+    )
     selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
-    selection_alpha: float = DEFAULT_ALPHA  # significance of the one-sided paired t-test behind "auto"
+    selection_alpha: float = (
+        DEFAULT_ALPHA  # significance of the one-sided paired t-test behind "auto"
+    )
     selection_blocks: int = 50  # time blocks of the training samples, the pairs of that test
     threads: int | None = 1  # BLAS threads during the calibration (None: the libraries' default)
 
     def __post_init__(self) -> None:
         if self.loss not in ROBUST_LOSSES:
-            raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}")
+            raise CalibrationError(
+                f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {self.loss!r}"
+            )
         if self.start not in ("auto", "cpa", "kabsch"):
             raise CalibrationError(f"start must be auto, cpa or kabsch, got {self.start!r}")
         if self.f_scale is not None and not self.f_scale > 0:
             raise CalibrationError(f"f_scale must be positive metres, got {self.f_scale}")
         if not self.velocity_limit_factor > 0:
-            raise CalibrationError(f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}")
+            raise CalibrationError(
+                f"velocity_limit_factor must be positive, got {self.velocity_limit_factor}"
+            )
         if self.beta not in ("auto", "none", "on"):
             raise CalibrationError(f"beta must be auto, none or on, got {self.beta!r}")
         if isinstance(self.compliance, str):
             if self.compliance not in ("auto", "none", "all"):
-                raise CalibrationError(f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}")
+                raise CalibrationError(
+                    f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}"
+                )
         else:
             joints = tuple(int(j) for j in self.compliance)
             if not joints or any(j < 1 or j > 6 for j in joints):
-                raise CalibrationError(f"compliance joints must be numbers 1..6, got {self.compliance!r}")
+                raise CalibrationError(
+                    f"compliance joints must be numbers 1..6, got {self.compliance!r}"
+                )
             object.__setattr__(self, "compliance", joints)
         if self.threads is not None and self.threads < 1:
             raise CalibrationError(f"threads must be a positive count or None, got {self.threads}")
         if self.selection_folds < 2:
-            raise CalibrationError(f"selection_folds must be at least 2, got {self.selection_folds}")
+            raise CalibrationError(
+                f"selection_folds must be at least 2, got {self.selection_folds}"
+            )
         if not 0.0 < self.selection_alpha < 1.0:
             raise CalibrationError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
 
@@ -103,28 +124,36 @@ class CalibrationResult:
     training_solver: SolverResult
     time_s: float
     observations: MarkerObservations
-    """The samples as calibrated: q with the residual delay applied (q0 - qdot delta), no velocities."""
+    """The samples as calibrated: q with the residual delay applied (q0 - qdot delta), no
+    velocities."""
     baseline_vector: NDArray[np.float64]
     warnings: list[str] = field(default_factory=list)
     dropped_markers: list[str] = field(default_factory=list)
     implausible: list[str] = field(default_factory=list)
-    """DH values that moved further from nominal than a well-built arm allows (options.physical_*_bound)."""
+    """DH values that moved further from nominal than a well-built arm allows
+    (options.physical_*_bound)."""
     input_observations: MarkerObservations | None = None
-    """The samples as given (before the residual delay was applied); ``errors_before`` refers to them."""
+    """The samples as given (before the residual delay was applied); ``errors_before`` refers to
+    them."""
     notes: list[str] = field(default_factory=list)
     velocity_source: str = "none"
-    """Where the joint velocities for the delay column came from: joint log, central differences, or none."""
+    """Where the joint velocities for the delay column came from: joint log, central differences, or
+    none."""
     samples_with_velocity: int = 0
     """Samples with a usable, non-zero joint velocity (the others have a zero delay column)."""
     gravity_torques: NDArray[np.float64] | None = None
     """g(q) (N, 6) N m of the samples at the starting model, behind the compliance columns."""
     holdout_geometric: ErrorStatistics | None = None
-    """Held-out errors of the geometric model (no beta, no compliance) fitted to the training samples."""
+    """Held-out errors of the geometric model (no beta, no compliance) fitted to the training
+    samples."""
     model_selection: ModelSelection | None = None
     effective_compliance: bool = False
-    """True when the torques came from the lumped-mass estimate (no inertial data): compliances are effective."""
+    """True when the torques came from the lumped-mass estimate (no inertial data): compliances are
+    effective."""
 
-    def _block(self, kind: str) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    def _block(
+        self, kind: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         part = self.space.beta_slice if kind == "beta" else self.space.compliance_slice
         if part is None:
             return np.zeros(6), np.full(6, np.nan), np.zeros(6, dtype=bool)
@@ -157,7 +186,8 @@ class CalibrationResult:
 
     @property
     def delay_residual_s(self) -> float | None:
-        """Estimated residual delay delta (s): the true delay is the synchronisation delay + delta."""
+        """Estimated residual delay delta (s): the true delay is the synchronisation delay + delta.
+        """
         return float(self.vector[self.space.delay_index]) if self.delay_estimated else None
 
     @property
@@ -166,7 +196,11 @@ class CalibrationResult:
 
     @property
     def delay_fixed_reason(self) -> str | None:
-        return None if self.delay_estimated else self.identifiability.fixed_reasons.get(DELAY_PARAMETER_NAME)
+        return (
+            None
+            if self.delay_estimated
+            else self.identifiability.fixed_reasons.get(DELAY_PARAMETER_NAME)
+        )
 
     @property
     def transform_world_to_camera(self) -> NDArray[np.float64]:

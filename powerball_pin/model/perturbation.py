@@ -60,7 +60,9 @@ def perturbed_model(
             or a mask of the wrong shape.
     """
     if distribution not in DISTRIBUTIONS:
-        raise ModelError(f"unknown distribution {distribution!r}; use one of {', '.join(DISTRIBUTIONS)}")
+        raise ModelError(
+            f"unknown distribution {distribution!r}; use one of {', '.join(DISTRIBUTIONS)}"
+        )
     for name, value in (("length_error", length_error), ("angle_error", angle_error)):
         if not (math.isfinite(value) and value >= 0.0):
             raise ModelError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -70,6 +72,9 @@ def perturbed_model(
     if mask is not None:
         keep = np.asarray(mask, dtype=bool)
         if keep.shape != shape:
-            raise ModelError(f"mask must have shape {shape} (joints x theta_offset, d, a, alpha), got {keep.shape}")
+            raise ModelError(
+                f"mask must have shape {shape} (joints x theta_offset, d, a, alpha), got "
+                f"{keep.shape}"
+            )
         delta = np.where(keep, delta, 0.0)
     return model.with_dh_table(model.dh_table() + delta)

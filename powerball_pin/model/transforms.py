@@ -174,14 +174,21 @@ def quaternion_from_rotation(rotation: ArrayLike) -> NDArray[np.float64]:
 
 
 QUATERNION_ORDERS: tuple[str, ...] = ("wxyz", "xyzw")
-"""The two component orders in use: ours (and Eigen's constructor, MuJoCo) and ROS/scipy/``coeffs()``."""
-QUATERNION_KEYS: dict[str, str] = {"quaternion_wxyz": "wxyz", "quaternion_xyzw": "xyzw", "quaternion": "wxyz"}
+"""The two component orders in use: ours (and Eigen's constructor, MuJoCo) and
+ROS/scipy/``coeffs()``."""
+QUATERNION_KEYS: dict[str, str] = {
+    "quaternion_wxyz": "wxyz",
+    "quaternion_xyzw": "xyzw",
+    "quaternion": "wxyz",
+}
 """Keys of a pose mapping in a file that hold a quaternion, and the order each one means."""
 
 
 def _check_order(order: str) -> None:
     if order not in QUATERNION_ORDERS:
-        raise ModelError(f"quaternion order must be one of {', '.join(QUATERNION_ORDERS)}, got {order!r}")
+        raise ModelError(
+            f"quaternion order must be one of {', '.join(QUATERNION_ORDERS)}, got {order!r}"
+        )
 
 
 def quaternion_to_wxyz(values: ArrayLike, order: str) -> NDArray[np.float64]:
@@ -244,7 +251,9 @@ def transform_from_xyz_rpy(xyz: ArrayLike, rpy: ArrayLike) -> NDArray[np.float64
     return transform_from_rotation_translation(rotation_from_rpy(rpy), xyz)
 
 
-def transform_from_xyz_quaternion(xyz: ArrayLike, quaternion_wxyz: ArrayLike) -> NDArray[np.float64]:
+def transform_from_xyz_quaternion(
+    xyz: ArrayLike, quaternion_wxyz: ArrayLike
+) -> NDArray[np.float64]:
     """Position and quaternion to a transform.
 
     Args:
@@ -283,7 +292,8 @@ def is_rigid_transform(transform: ArrayLike, tolerance: float = 1e-9) -> bool:
         tolerance: absolute tolerance on ``R^T R = I``, ``det R = 1`` and the bottom row.
 
     Returns:
-        True for a finite 4x4 matrix with an orthonormal, right-handed R and bottom row (0, 0, 0, 1).
+        True for a finite 4x4 matrix with an orthonormal, right-handed R and bottom row (0, 0, 0,
+        1).
     """
     transform = np.asarray(transform, dtype=float)
     if transform.shape != (4, 4) or not np.all(np.isfinite(transform)):
