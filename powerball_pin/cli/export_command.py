@@ -1,4 +1,5 @@
-"""``powerball export FORMAT [--model FILE] -o PATH``: a thin layer over :mod:`powerball_pin.export`."""
+"""``powerball export FORMAT [--model FILE] -o PATH``: a thin layer over
+:mod:`powerball_pin.export`."""
 
 from __future__ import annotations
 
@@ -10,45 +11,84 @@ from . import CliError
 from .arguments import add_model_argument, model_from_args
 
 FORMATS = ("urdf", "mjcf", "ros-package", "dh", "opw", "eds")
-MOCK_HARDWARE = "mock_components/GenericSystem"  # = export.ros_package.MOCK_HARDWARE (not imported: keeps --help light)
+# = export.ros_package.MOCK_HARDWARE (not imported: keeps --help light)
+MOCK_HARDWARE = "mock_components/GenericSystem"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     export = subparsers.add_parser(
-        "export", help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters; "
+        "export",
+        help="export a model to URDF, MuJoCo MJCF, a ROS package, DH CSV/JSON or OPW parameters; "
         "the drives' CANopen EDS",
-        description="Export a model file (nominal or calibrated). Formats: urdf (FILE), mjcf (FILE), "
-        "ros-package (DIR), dh (FILE.csv, FILE.json, or a DIR getting dh_parameters.csv and .json), "
-        "opw (FILE.yaml), eds (FILE.eds: the CANopen object dictionary of one drive module, COB-IDs relative to "
+        description="Export a model file (nominal or calibrated). Formats: urdf (FILE), mjcf "
+                    "(FILE), "
+        "ros-package (DIR), dh (FILE.csv, FILE.json, or a DIR getting dh_parameters.csv and "
+        ".json), "
+        "opw (FILE.yaml), eds (FILE.eds: the CANopen object dictionary of one drive module, "
+        "COB-IDs relative to "
         "$NODEID; --model is not used). Units: metres, radians.",
     )
     export.add_argument("format", choices=FORMATS, help="output format")
     add_model_argument(export)
-    export.add_argument("-o", "--output", metavar="PATH", required=True, help="output file or directory")
-    export.add_argument("--no-frames", action="store_true",
-                        help="urdf/mjcf/ros-package: leave out the model's marker/tool frames")
-    export.add_argument("--with-camera", metavar="FILE-or-MATRIX",
-                        help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
-                        "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
-                        "(row-major T_camera_to_world, metres)")
-    export.add_argument("--with-markers", metavar="REPORT",
-                        help="urdf/mjcf/ros-package: add the markers a calibration estimated as fixed links under "
-                        "flange (marker_offsets_in_flange of powerball calibrate's report.json, metres)")
-    export.add_argument("--package-name", "--name", dest="package_name",
-                        help="ros-package: package name (default: the output directory's name; when it differs, "
-                        "the package is created inside the output directory)")
-    export.add_argument("--ros2-control", nargs="?", const=MOCK_HARDWARE, metavar="PLUGIN",
-                        help="ros-package: add a <ros2_control> system block to the URDF with this hardware plugin "
-                        f"(default when given without a value: {MOCK_HARDWARE})")
-    export.add_argument("--maintainer", help="ros-package: maintainer name (default: powerball-pin export)")
-    export.add_argument("--maintainer-email", help="ros-package: maintainer e-mail (default: maintainer@example.com)")
-    export.add_argument("--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)")
-    export.add_argument("--force", action="store_true",
-                        help="ros-package, dh DIR: replace a non-empty output directory whole (default: refuse it)")
-    export.add_argument("--approximate", action="store_true",
-                        help="opw: write the nearest OPW parameters for a model OPW cannot represent (a gauge-fixed "
-                        "fit: c1, c4 and the offsets stay the arm's), with warnings listing what was dropped and "
-                        "the flange error of the opw_kinematics_* keys alone and with the base/tool transforms")
+    export.add_argument(
+        "-o", "--output", metavar="PATH", required=True, help="output file or directory"
+    )
+    export.add_argument(
+        "--no-frames",
+        action="store_true",
+        help="urdf/mjcf/ros-package: leave out the model's marker/tool frames",
+    )
+    export.add_argument(
+        "--with-camera",
+        metavar="FILE-or-MATRIX",
+        help="urdf/mjcf/ros-package: add a fixed 'camera' link; a YAML/JSON pose file, a "
+        "calibration report with transform_camera_to_world (or _to_base), or 16 numbers "
+        "(row-major T_camera_to_world, metres)",
+    )
+    export.add_argument(
+        "--with-markers",
+        metavar="REPORT",
+        help="urdf/mjcf/ros-package: add the markers a calibration estimated as fixed links under "
+        "flange (marker_offsets_in_flange of powerball calibrate's report.json, metres)",
+    )
+    export.add_argument(
+        "--package-name",
+        "--name",
+        dest="package_name",
+        help="ros-package: package name (default: the output directory's name; when it differs, "
+        "the package is created inside the output directory)",
+    )
+    export.add_argument(
+        "--ros2-control",
+        nargs="?",
+        const=MOCK_HARDWARE,
+        metavar="PLUGIN",
+        help="ros-package: add a <ros2_control> system block to the URDF with this hardware plugin "
+        f"(default when given without a value: {MOCK_HARDWARE})",
+    )
+    export.add_argument(
+        "--maintainer", help="ros-package: maintainer name (default: powerball-pin export)"
+    )
+    export.add_argument(
+        "--maintainer-email",
+        help="ros-package: maintainer e-mail (default: maintainer@example.com)",
+    )
+    export.add_argument(
+        "--license", default="BSD-3-Clause", help="ros-package: license (default BSD-3-Clause)"
+    )
+    export.add_argument(
+        "--force",
+        action="store_true",
+        help="ros-package, dh DIR: replace a non-empty output directory whole (default: refuse it)",
+    )
+    export.add_argument(
+        "--approximate",
+        action="store_true",
+        help="opw: write the nearest OPW parameters for a model OPW cannot represent (a "
+             "gauge-fixed "
+        "fit: c1, c4 and the offsets stay the arm's), with warnings listing what was dropped and "
+        "the flange error of the opw_kinematics_* keys alone and with the base/tool transforms",
+    )
     export.set_defaults(func=run_export)
 
 
@@ -69,8 +109,10 @@ def run_export(args: argparse.Namespace) -> int:
     camera = camera_from_argument(args.with_camera) if args.with_camera else None
     include_frames = not args.no_frames
     if args.format in ("dh", "opw") and _frame_options_used(args):
-        raise CliError(f"--no-frames, --with-camera and --with-markers apply to urdf, mjcf and ros-package, "
-                       f"not {args.format}")
+        raise CliError(
+            f"--no-frames, --with-camera and --with-markers apply to urdf, mjcf and ros-package, "
+            f"not {args.format}"
+        )
     if args.with_markers:
         if args.no_frames:
             raise CliError("--with-markers adds frames; it does not go with --no-frames")
@@ -128,9 +170,16 @@ def _export_eds(args: argparse.Namespace) -> int:
     from ..export.eds import write_eds
 
     if _frame_options_used(args) or args.approximate:
-        raise CliError("--no-frames, --with-camera, --with-markers and --approximate do not apply to eds")
-    path = write_eds(drive_object_dictionary(1), args.output, product_name="Powerball LWA 4P drive module",
-                     vendor_name="SCHUNK", description="Object dictionary of one Powerball drive module as "
-                     "powerball-pin uses it (CiA 301 + CiA 402 subset)")
+        raise CliError(
+            "--no-frames, --with-camera, --with-markers and --approximate do not apply to eds"
+        )
+    path = write_eds(
+        drive_object_dictionary(1),
+        args.output,
+        product_name="Powerball LWA 4P drive module",
+        vendor_name="SCHUNK",
+        description="Object dictionary of one Powerball drive module as "
+        "powerball-pin uses it (CiA 301 + CiA 402 subset)",
+    )
     print(f"wrote {path}")
     return 0

@@ -41,7 +41,8 @@ from .text_safety import one_line
 FORMAT_NAME = "powerball_pin.dh_table"
 FORMAT_VERSION = 1
 CONVENTION = (
-    "standard DH (thesis eq. 4.1): T_{i-1,i} = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha) Ry(beta); "
+    "standard DH (thesis eq. 4.1): T_{i-1,i} = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha) "
+    "Ry(beta); "
     "beta is the optional Hayati rotation about y (0 when absent)"
 )
 PARAMETERS: tuple[str, ...] = (
@@ -52,11 +53,27 @@ REQUIRED_PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 LIMIT_PARAMETERS: tuple[str, ...] = ("lower", "upper", "velocity")
 INERTIAL_PARAMETERS: tuple[str, ...] = ("mass", "com_x", "com_y", "com_z")
 _KIND = {
-    "theta_offset": "angle", "d": "length", "a": "length", "alpha": "angle", "beta": "angle",
-    "lower": "angle", "upper": "angle", "velocity": "angular_velocity",
-    "compliance": "compliance", "mass": "mass", "com_x": "length", "com_y": "length", "com_z": "length",
+    "theta_offset": "angle",
+    "d": "length",
+    "a": "length",
+    "alpha": "angle",
+    "beta": "angle",
+    "lower": "angle",
+    "upper": "angle",
+    "velocity": "angular_velocity",
+    "compliance": "compliance",
+    "mass": "mass",
+    "com_x": "length",
+    "com_y": "length",
+    "com_z": "length",
 }
-SI_UNITS = {"angle": "rad", "length": "m", "angular_velocity": "rad/s", "compliance": "rad/Nm", "mass": "kg"}
+SI_UNITS = {
+    "angle": "rad",
+    "length": "m",
+    "angular_velocity": "rad/s",
+    "compliance": "rad/Nm",
+    "mass": "kg",
+}
 _UNIT_SCALE = {
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
@@ -64,9 +81,19 @@ _UNIT_SCALE = {
     "compliance": {"rad/Nm": 1.0, "urad/Nm": 1e-6},
     "mass": {"kg": 1.0, "g": 1e-3},
 }
-_COLUMN_UNIT = {"rad": "rad", "deg": "deg", "m": "m", "mm": "mm", "cm": "cm",
-                "rad_per_s": "rad/s", "deg_per_s": "deg/s", "rad_per_Nm": "rad/Nm", "urad_per_Nm": "urad/Nm",
-                "kg": "kg", "g": "g"}
+_COLUMN_UNIT = {
+    "rad": "rad",
+    "deg": "deg",
+    "m": "m",
+    "mm": "mm",
+    "cm": "cm",
+    "rad_per_s": "rad/s",
+    "deg_per_s": "deg/s",
+    "rad_per_Nm": "rad/Nm",
+    "urad_per_Nm": "urad/Nm",
+    "kg": "kg",
+    "g": "g",
+}
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -102,18 +129,31 @@ class DHTable:
 
 
 def dh_table_from_model(model: RobotModel) -> DHTable:
-    """The model's DH table, limits, base and frames, and beta, compliance and inertials where it has them."""
+    """The model's DH table, limits, base and frames, and beta, compliance and inertials where it
+    has them."""
     beta = model.betas() if np.any(model.betas()) else None
     compliance = model.compliances() if np.any(model.compliances()) else None
     inertial = None
     if any(joint.inertial is not None for joint in model.joints):
-        inertial = np.array([[0.0, 0.0, 0.0, 0.0] if j.inertial is None else [j.inertial.mass, *j.inertial.com]
-                             for j in model.joints], dtype=float)
+        inertial = np.array(
+            [
+                [0.0, 0.0, 0.0, 0.0] if j.inertial is None else [j.inertial.mass, *j.inertial.com]
+                for j in model.joints
+            ],
+            dtype=float,
+        )
     limits = np.array([[j.lower, j.upper, j.velocity] for j in model.joints], dtype=float)
     return DHTable(
-        model_name=model.name, joint_names=tuple(model.joint_names), table=model.dh_table(), beta=beta,
-        limits=limits, transform_base_to_world=np.array(model.transform_base_to_world, dtype=float),
-        frames=tuple(model.frames), compliance=compliance, inertial=inertial, payload=model.payload,
+        model_name=model.name,
+        joint_names=tuple(model.joint_names),
+        table=model.dh_table(),
+        beta=beta,
+        limits=limits,
+        transform_base_to_world=np.array(model.transform_base_to_world, dtype=float),
+        frames=tuple(model.frames),
+        compliance=compliance,
+        inertial=inertial,
+        payload=model.payload,
     )
 
 
@@ -152,11 +192,20 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
         lines.append(f"# frame: {frame.name} parent={frame.parent} transform_frame_to_parent="
                      + " ".join(_num(v) for v in np.ravel(frame.transform_frame_to_parent)))
     if dh.payload is not None:
-        lines.append(f"# payload: mass_kg={_num(dh.payload.mass)} com_m=" + " ".join(_num(v) for v in dh.payload.com))
+        lines.append(
+            f"# payload: mass_kg={_num(dh.payload.mass)} com_m="
+            + " ".join(_num(v) for v in dh.payload.com)
+        )
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(_column_names(dh.beta is not None, dh.limits is not None, dh.compliance is not None,
-                                  dh.inertial is not None))
+    writer.writerow(
+        _column_names(
+            dh.beta is not None,
+            dh.limits is not None,
+            dh.compliance is not None,
+            dh.inertial is not None,
+        )
+    )
     for i, name in enumerate(dh.joint_names):
         row = [name, *(_num(v) for v in dh.table[i])]
         if dh.beta is not None:
@@ -177,18 +226,27 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
     joints = []
     for i, name in enumerate(dh.joint_names):
         entry: dict[str, Any] = {"name": name}
-        entry.update({key: float(v) for key, v in zip(REQUIRED_PARAMETERS, dh.table[i], strict=True)})
+        entry.update(
+            {key: float(v) for key, v in zip(REQUIRED_PARAMETERS, dh.table[i], strict=True)}
+        )
         if dh.beta is not None:
             entry["beta"] = float(dh.beta[i])
         if dh.limits is not None:
-            entry.update({key: float(v) for key, v in zip(LIMIT_PARAMETERS, dh.limits[i], strict=True)})
+            entry.update(
+                {key: float(v) for key, v in zip(LIMIT_PARAMETERS, dh.limits[i], strict=True)}
+            )
         if dh.compliance is not None:
             entry["compliance"] = float(dh.compliance[i])
         if dh.inertial is not None:
-            entry.update({key: float(v) for key, v in zip(INERTIAL_PARAMETERS, dh.inertial[i], strict=True)})
+            entry.update(
+                {key: float(v) for key, v in zip(INERTIAL_PARAMETERS, dh.inertial[i], strict=True)}
+            )
         joints.append(entry)
     data: dict[str, Any] = {
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "model": dh.model_name, "convention": CONVENTION,
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "model": dh.model_name,
+        "convention": CONVENTION,
         "units": {name: SI_UNITS[_KIND[name]] for name in PARAMETERS},
         "joints": joints,
     }
@@ -201,7 +259,10 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
             for f in dh.frames
         ]
     if dh.payload is not None:
-        data["payload"] = {"mass": float(dh.payload.mass), "com": [float(v) for v in dh.payload.com]}
+        data["payload"] = {
+            "mass": float(dh.payload.mass),
+            "com": [float(v) for v in dh.payload.com],
+        }
     return json.dumps(data, indent=2) + "\n"
 
 
@@ -246,15 +307,21 @@ def _parse_column(name: str, source: str) -> tuple[str, float]:
     name = name.strip()
     if name in _KIND:
         unit = SI_UNITS[_KIND[name]].replace("/", "_per_")
-        raise DHTableError(source, f"column {name!r}", f"has no unit; name it {name}_{unit} (or another unit)")
+        raise DHTableError(
+            source, f"column {name!r}", f"has no unit; name it {name}_{unit} (or another unit)"
+        )
     for parameter in sorted(_KIND, key=len, reverse=True):
         if name.startswith(parameter + "_"):
             suffix = name[len(parameter) + 1:]
             kind = _KIND[parameter]
             column_unit = _COLUMN_UNIT.get(suffix)
             if column_unit is None or column_unit not in _UNIT_SCALE[kind]:
-                allowed = ", ".join(f"{parameter}_{u.replace('/', '_per_')}" for u in _UNIT_SCALE[kind])
-                raise DHTableError(source, f"column {name!r}", f"unknown unit {suffix!r} (use {allowed})")
+                allowed = ", ".join(
+                    f"{parameter}_{u.replace('/', '_per_')}" for u in _UNIT_SCALE[kind]
+                )
+                raise DHTableError(
+                    source, f"column {name!r}", f"unknown unit {suffix!r} (use {allowed})"
+                )
             return parameter, _UNIT_SCALE[kind][column_unit]
     raise DHTableError(source, f"column {name!r}", "unknown column (expected joint, " +
                        ", ".join(f"{p}_<unit>" for p in PARAMETERS) + ")")
@@ -263,7 +330,9 @@ def _parse_column(name: str, source: str) -> tuple[str, float]:
 def _check_joint_names(names: list[str], source: str) -> None:
     for i, name in enumerate(names):
         if not _IDENTIFIER.fullmatch(name):
-            raise DHTableError(source, f"row {i + 1}, column joint", f"expected an identifier, got {name!r}")
+            raise DHTableError(
+                source, f"row {i + 1}, column joint", f"expected an identifier, got {name!r}"
+            )
     if len(set(names)) != len(names):
         raise DHTableError(source, "column joint", "joint names must be unique")
 
@@ -287,14 +356,26 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
     present = [p for p in LIMIT_PARAMETERS if p in values]
     if present and len(present) != 3:
         missing = [p for p in LIMIT_PARAMETERS if p not in values]
-        raise DHTableError(source, "columns", f"limits need lower, upper and velocity; missing {', '.join(missing)}")
+        raise DHTableError(
+            source,
+            "columns",
+            f"limits need lower, upper and velocity; missing {', '.join(missing)}",
+        )
     _check_joint_names(names, source)
     table = np.array([values[p] for p in REQUIRED_PARAMETERS]).T.reshape(len(names), 4)
-    limits = np.array([values[p] for p in LIMIT_PARAMETERS]).T.reshape(len(names), 3) if present else None
+    limits = (
+        np.array([values[p] for p in LIMIT_PARAMETERS]).T.reshape(len(names), 3)
+        if present
+        else None
+    )
     if limits is not None:
         for i, (lower, upper, velocity) in enumerate(limits):
             if lower > upper:
-                raise DHTableError(source, f"row {i + 1} ({names[i]})", f"lower ({lower!r} rad) > upper ({upper!r} rad)")
+                raise DHTableError(
+                    source,
+                    f"row {i + 1} ({names[i]})",
+                    f"lower ({lower!r} rad) > upper ({upper!r} rad)",
+                )
             if velocity <= 0:
                 raise DHTableError(source, f"row {i + 1} ({names[i]}), velocity",
                                    f"must be positive, got {velocity!r} rad/s")
@@ -303,20 +384,43 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
     present = [p for p in INERTIAL_PARAMETERS if p in values]
     if present and len(present) != 4:
         missing = [p for p in INERTIAL_PARAMETERS if p not in values]
-        raise DHTableError(source, "columns", f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}")
-    inertial = np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4) if present else None
+        raise DHTableError(
+            source,
+            "columns",
+            f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}",
+        )
+    inertial = (
+        np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4)
+        if present
+        else None
+    )
     if inertial is not None:
         for i, mass in enumerate(inertial[:, 0]):
             if mass < 0:
-                raise DHTableError(source, f"row {i + 1} ({names[i]}), mass", f"must not be negative, got {mass!r} kg")
-    return DHTable(model_name, tuple(names), table, beta, limits, base,
-                   None if frames is None else tuple(frames), {**metadata, "source": source},
-                   compliance=compliance, inertial=inertial, payload=payload)
+                raise DHTableError(
+                    source,
+                    f"row {i + 1} ({names[i]}), mass",
+                    f"must not be negative, got {mass!r} kg",
+                )
+    return DHTable(
+        model_name,
+        tuple(names),
+        table,
+        beta,
+        limits,
+        base,
+        None if frames is None else tuple(frames),
+        {**metadata, "source": source},
+        compliance=compliance,
+        inertial=inertial,
+        payload=payload,
+    )
 
 
 def _text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
-    """The text to parse and the name errors give it: a file's contents and path, or the text itself."""
+    """The text to parse and the name errors give it: a file's contents and path, or the text
+    itself."""
     if path is None or text is not None:
         if path is not None or text is None:
             raise TypeError("give exactly one of path= (a file) or text= (its contents)")
@@ -328,7 +432,9 @@ def _text_and_source(path: str | Path | None, text: str | None, source: str | No
         raise DHTableError(name, "file", f"cannot be read ({error.strerror})") from None
 
 
-def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:
+def read_dh_csv(
+    path: str | Path | None = None, *, text: str | None = None, source: str | None = None
+) -> DHTable:
     """Parse a DH CSV from a file (``path``) or from its contents (``text=``); exactly one of them.
 
     ``source`` names the input in error messages (default: the path, or ``<csv>``).
@@ -358,9 +464,19 @@ def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, sour
         elif key == "frame":
             match = re.fullmatch(r"(\S+)\s+parent=(\S+)\s+transform_frame_to_parent=(.*)", value)
             if match is None:
-                raise DHTableError(source, where, "expected 'frame: NAME parent=PARENT transform_frame_to_parent=16 numbers'")
+                raise DHTableError(
+                    source,
+                    where,
+                    "expected 'frame: NAME parent=PARENT transform_frame_to_parent=16 numbers'",
+                )
             frames = frames or []
-            frames.append(FixedFrame(match[1], match[2], _matrix(match[3].split(), source, f"{where} (frame {match[1]})")))
+            frames.append(
+                FixedFrame(
+                    match[1],
+                    match[2],
+                    _matrix(match[3].split(), source, f"{where} (frame {match[1]})"),
+                )
+            )
         elif key == "payload":
             match = re.fullmatch(r"mass_kg=(\S+)\s+com_m=(.*)", value)
             if match is None:
@@ -371,7 +487,9 @@ def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, sour
     rows = list(csv.reader([line for _, line in data_lines]))
     header, body_rows = rows[0], rows[1:]
     if not header or header[0].strip() != "joint":
-        raise DHTableError(source, f"line {data_lines[0][0]}", "the header row must start with the column 'joint'")
+        raise DHTableError(
+            source, f"line {data_lines[0][0]}", "the header row must start with the column 'joint'"
+        )
     columns = [_parse_column(name, source) for name in header[1:]]
     seen = [parameter for parameter, _ in columns]
     for parameter in set(seen):
@@ -384,14 +502,20 @@ def read_dh_csv(path: str | Path | None = None, *, text: str | None = None, sour
     for index, row in enumerate(body_rows):
         line_number = data_lines[index + 1][0]
         if len(row) != len(header):
-            raise DHTableError(source, f"line {line_number}", f"expected {len(header)} columns, got {len(row)}")
+            raise DHTableError(
+                source, f"line {line_number}", f"expected {len(header)} columns, got {len(row)}"
+            )
         names.append(row[0].strip())
         for (parameter, scale), cell, column in zip(columns, row[1:], header[1:], strict=True):
-            values[parameter].append(_float(cell, source, f"line {line_number}, column {column.strip()}") * scale)
+            values[parameter].append(
+                _float(cell, source, f"line {line_number}, column {column.strip()}") * scale
+            )
     return _assemble(source, model_name, names, values, base, frames, metadata, payload)
 
 
-def read_dh_json(path: str | Path | None = None, *, text: str | None = None, source: str | None = None) -> DHTable:
+def read_dh_json(
+    path: str | Path | None = None, *, text: str | None = None, source: str | None = None
+) -> DHTable:
     """Parse a DH JSON from a file (``path``) or from its contents (``text=``); exactly one of them.
 
     ``source`` names the input in error messages (default: the path, or ``<json>``).
@@ -401,7 +525,9 @@ def read_dh_json(path: str | Path | None = None, *, text: str | None = None, sou
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
-        raise DHTableError(source, f"line {error.lineno}", f"not valid JSON ({error.msg})") from None
+        raise DHTableError(
+            source, f"line {error.lineno}", f"not valid JSON ({error.msg})"
+        ) from None
     if not isinstance(data, dict) or not isinstance(data.get("joints"), list) or not data["joints"]:
         raise DHTableError(source, "joints", "expected a non-empty list of joints")
     units = data.get("units", {})
@@ -418,30 +544,49 @@ def read_dh_json(path: str | Path | None = None, *, text: str | None = None, sou
         if unknown:
             raise DHTableError(source, where, f"unknown keys {sorted(unknown)}")
         if [p for p in PARAMETERS if p in entry] != keys:
-            raise DHTableError(source, where, f"every joint must give the same parameters ({', '.join(keys)})")
+            raise DHTableError(
+                source, where, f"every joint must give the same parameters ({', '.join(keys)})"
+            )
         names.append(str(entry.get("name", f"joint_{index + 1}")))
         for parameter in keys:
             kind = _KIND[parameter]
             unit = units.get(parameter, SI_UNITS[kind])
             if unit not in _UNIT_SCALE[kind]:
-                raise DHTableError(source, f"units.{parameter}", f"unknown {kind} unit {unit!r} "
-                                   f"(use {', '.join(_UNIT_SCALE[kind])})")
-            value = _float(entry[parameter], source, f"{where}.{parameter}") * _UNIT_SCALE[kind][unit]
+                raise DHTableError(
+                    source,
+                    f"units.{parameter}",
+                    f"unknown {kind} unit {unit!r} (use {', '.join(_UNIT_SCALE[kind])})",
+                )
+            value = (
+                _float(entry[parameter], source, f"{where}.{parameter}") * _UNIT_SCALE[kind][unit]
+            )
             values.setdefault(parameter, []).append(value)
     base = None
     if data.get("transform_base_to_world") is not None:
-        base = _matrix(list(np.ravel(np.asarray(data["transform_base_to_world"], dtype=object))), source,
-                       "transform_base_to_world")
+        base = _matrix(
+            list(np.ravel(np.asarray(data["transform_base_to_world"], dtype=object))),
+            source,
+            "transform_base_to_world",
+        )
     frames = None
     if data.get("frames") is not None:
         frames = []
         for index, entry in enumerate(data["frames"]):
             where = f"frames[{index}]"
-            if not isinstance(entry, dict) or not {"name", "transform_frame_to_parent"} <= set(entry):
-                raise DHTableError(source, where, "expected name, parent and transform_frame_to_parent")
-            matrix = _matrix(list(np.ravel(np.asarray(entry["transform_frame_to_parent"], dtype=object))),
-                             source, f"{where}.transform_frame_to_parent")
-            frames.append(FixedFrame(str(entry["name"]), str(entry.get("parent", FLANGE_FRAME)), matrix))
+            if not isinstance(entry, dict) or not {"name", "transform_frame_to_parent"} <= set(
+                entry
+            ):
+                raise DHTableError(
+                    source, where, "expected name, parent and transform_frame_to_parent"
+                )
+            matrix = _matrix(
+                list(np.ravel(np.asarray(entry["transform_frame_to_parent"], dtype=object))),
+                source,
+                f"{where}.transform_frame_to_parent",
+            )
+            frames.append(
+                FixedFrame(str(entry["name"]), str(entry.get("parent", FLANGE_FRAME)), matrix)
+            )
     payload = None
     if data.get("payload") is not None:
         entry = data["payload"]
@@ -449,7 +594,9 @@ def read_dh_json(path: str | Path | None = None, *, text: str | None = None, sou
             raise DHTableError(source, "payload", "expected a mapping with mass (kg) and com (m)")
         payload = _payload(entry["mass"], entry.get("com", [0, 0, 0]), source, "payload")
     meta = {k: v for k, v in data.items() if k in ("format", "version", "convention")}
-    return _assemble(source, str(data.get("model", "dh_model")), names, values, base, frames, meta, payload)
+    return _assemble(
+        source, str(data.get("model", "dh_model")), names, values, base, frames, meta, payload
+    )
 
 
 def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> RobotModel:
@@ -466,49 +613,85 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
                            f"the template model {template.dof}")
     if dh.limits is None:
         if template is None:
-            raise DHTableError(source, "columns", "no joint limits (lower, upper, velocity) and no template model")
+            raise DHTableError(
+                source, "columns", "no joint limits (lower, upper, velocity) and no template model"
+            )
         limits = np.array([[j.lower, j.upper, j.velocity] for j in template.joints])
     else:
         limits = dh.limits
     count = len(dh.joint_names)
-    beta = dh.beta if dh.beta is not None else (template.betas() if template is not None else np.zeros(count))
-    compliance = dh.compliance if dh.compliance is not None else (
-        template.compliances() if template is not None else np.zeros(count))
+    beta = (
+        dh.beta
+        if dh.beta is not None
+        else (template.betas() if template is not None else np.zeros(count))
+    )
+    compliance = (
+        dh.compliance
+        if dh.compliance is not None
+        else (template.compliances() if template is not None else np.zeros(count))
+    )
     if dh.inertial is not None:
-        inertials = tuple(None if not np.any(row) else Inertial(float(row[0]), (float(row[1]), float(row[2]),
-                                                                                 float(row[3])))
-                          for row in dh.inertial)
+        inertials = tuple(
+            None
+            if not np.any(row)
+            else Inertial(float(row[0]), (float(row[1]), float(row[2]), float(row[3])))
+            for row in dh.inertial
+        )
     else:
-        inertials = tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
-    payload = dh.payload if dh.payload is not None else (template.payload if template is not None else None)
+        inertials = (
+            tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
+        )
+    payload = (
+        dh.payload
+        if dh.payload is not None
+        else (template.payload if template is not None else None)
+    )
     joints = tuple(
-        DHJoint(name, theta_offset=float(dh.table[i, 0]), d=float(dh.table[i, 1]), a=float(dh.table[i, 2]),
-                alpha=float(dh.table[i, 3]), lower=float(limits[i][0]), upper=float(limits[i][1]),
-                velocity=float(limits[i][2]), beta=float(beta[i]), compliance=float(compliance[i]),
-                inertial=inertials[i])
+        DHJoint(
+            name,
+            theta_offset=float(dh.table[i, 0]),
+            d=float(dh.table[i, 1]),
+            a=float(dh.table[i, 2]),
+            alpha=float(dh.table[i, 3]),
+            lower=float(limits[i][0]),
+            upper=float(limits[i][1]),
+            velocity=float(limits[i][2]),
+            beta=float(beta[i]),
+            compliance=float(compliance[i]),
+            inertial=inertials[i],
+        )
         for i, name in enumerate(dh.joint_names)
     )
     if dh.transform_base_to_world is not None:
         base = dh.transform_base_to_world
     else:
         base = template.transform_base_to_world if template is not None else np.eye(4)
-    frames = dh.frames if dh.frames is not None else (template.frames if template is not None else ())
+    frames = (
+        dh.frames if dh.frames is not None else (template.frames if template is not None else ())
+    )
     known = {FLANGE_FRAME}
     for frame in frames:
         if frame.parent not in known:
             raise DHTableError(source, f"frame {frame.name}", f"unknown parent {frame.parent!r}")
         known.add(frame.name)
-    return RobotModel(name=dh.model_name, joints=joints, transform_base_to_world=np.array(base, float),
-                      frames=tuple(frames), payload=payload)
+    return RobotModel(
+        name=dh.model_name,
+        joints=joints,
+        transform_base_to_world=np.array(base, float),
+        frames=tuple(frames),
+        payload=payload,
+    )
 
 
 def model_from_dh_csv(path: str | Path | None = None, template: RobotModel | None = None, *,
                       text: str | None = None) -> RobotModel:
-    """Read a DH CSV (a file, or ``text=`` its contents) back to a model (see :func:`model_from_dh_table`)."""
+    """Read a DH CSV (a file, or ``text=`` its contents) back to a model (see
+    :func:`model_from_dh_table`)."""
     return model_from_dh_table(read_dh_csv(path, text=text), template)
 
 
 def model_from_dh_json(path: str | Path | None = None, template: RobotModel | None = None, *,
                        text: str | None = None) -> RobotModel:
-    """Read a DH JSON (a file, or ``text=`` its contents) back to a model (see :func:`model_from_dh_table`)."""
+    """Read a DH JSON (a file, or ``text=`` its contents) back to a model (see
+    :func:`model_from_dh_table`)."""
     return model_from_dh_table(read_dh_json(path, text=text), template)

@@ -6,7 +6,8 @@ z axis; axis 2 is parallel to y through ``(a1, ., c1)``; axis 3 is parallel to y
 vertical through it, axis 5 parallel to y, axis 6 vertical; the tool frame has the
 base orientation and sits ``c4`` above the wrist centre. Forward kinematics::
 
-    C = Rz(q1) [ (a1 + c2 sin q2 + k sin(q2 + q3 + psi3), b, c2 cos q2 + k cos(q2 + q3 + psi3)) ] + (0, 0, c1)
+    C = Rz(q1) [ (a1 + c2 sin q2 + k sin(q2 + q3 + psi3), b, c2 cos q2 + k cos(q2 + q3 + psi3)) ]
+        + (0, 0, c1)
     R = Rz(q1) Ry(q2 + q3) Rz(q4) Ry(q5) Rz(q6),   tool = C + c4 R e_z
     k = sqrt(a2^2 + c3^2), psi3 = atan2(a2, c3)
 
@@ -81,7 +82,8 @@ class OPWNotRepresentableError(ExportError):
     def __init__(self, model_name: str, problems: list[str]) -> None:
         self.problems = list(problems)
         super().__init__(
-            f"model {model_name} cannot be represented by OPW parameters: " + "; ".join(problems)
+            f"model {model_name} cannot be represented by OPW parameters: "
+            + "; ".join(problems)
             + " (use approximate=True / --approximate for the nearest OPW parameter set)"
         )
 
@@ -95,7 +97,8 @@ def _snap(value: float) -> float:
 
 
 def _closest_point(p: NDArray, d: NDArray, p_other: NDArray, d_other: NDArray) -> NDArray:
-    """Point on line (p, d) closest to line (p_other, d_other); for parallel lines the foot of p_other."""
+    """Point on line (p, d) closest to line (p_other, d_other); for parallel lines the foot of
+    p_other."""
     w = p - p_other
     b = float(d @ d_other)
     denominator = 1.0 - b * b
@@ -130,8 +133,12 @@ def _nearest_point(points: list[NDArray], directions: list[NDArray]) -> NDArray:
 
 
 def _signed_angle(vector: NDArray, target: NDArray, axis: NDArray) -> float:
-    """Rotation about ``axis`` taking ``vector`` towards ``target`` (both projected on the plane)."""
-    return math.atan2(float(axis @ np.cross(vector, target)), float(vector @ target - (vector @ axis) * (target @ axis)))
+    """Rotation about ``axis`` taking ``vector`` towards ``target`` (both projected on the plane).
+    """
+    return math.atan2(
+        float(axis @ np.cross(vector, target)),
+        float(vector @ target - (vector @ axis) * (target @ axis)),
+    )
 
 
 class _Arm:
@@ -161,7 +168,9 @@ def _geometry_problems(arm: _Arm, angle_tol: float, length_tol: float) -> list[s
     def perpendicular(i: int, j: int) -> None:
         deviation = math.asin(min(1.0, abs(float(z[i - 1] @ z[j - 1]))))
         if deviation > angle_tol:
-            problems.append(f"axes {i} and {j} are not perpendicular (off by {math.degrees(deviation):.6g} deg)")
+            problems.append(
+                f"axes {i} and {j} are not perpendicular (off by {math.degrees(deviation):.6g} deg)"
+            )
 
     perpendicular(1, 2)
     parallel = math.asin(min(1.0, float(np.linalg.norm(np.cross(z[1], z[2])))))
@@ -173,11 +182,15 @@ def _geometry_problems(arm: _Arm, angle_tol: float, length_tol: float) -> list[s
     for i, j in ((4, 5), (5, 6), (4, 6)):
         distance = _line_distance(points[i - 1], z[i - 1], points[j - 1], z[j - 1])
         if distance > length_tol:
-            problems.append(f"wrist not spherical: axes {i} and {j} miss each other by {distance * 1e3:.6g} mm")
+            problems.append(
+                f"wrist not spherical: axes {i} and {j} miss each other by {distance * 1e3:.6g} mm"
+            )
     wrist = _nearest_point(points[3:6], z[3:6])
     off_axis = _point_line_distance(flange[:3, 3], points[5], z[5])
     if off_axis > length_tol:
-        problems.append(f"flange origin is {off_axis * 1e3:.6g} mm off axis 6 (OPW has no tool offset)")
+        problems.append(
+            f"flange origin is {off_axis * 1e3:.6g} mm off axis 6 (OPW has no tool offset)"
+        )
     if _point_line_distance(wrist, points[2], z[2]) < length_tol:
         problems.append("the wrist centre lies on axis 3 (c3 = a2 = 0), a degenerate OPW arm")
     if _line_distance(points[1], z[1], points[2], z[2]) < length_tol and parallel <= angle_tol:
@@ -185,9 +198,12 @@ def _geometry_problems(arm: _Arm, angle_tol: float, length_tol: float) -> list[s
     return problems
 
 
-def _upright_joint_angle(arm: _Arm, q: NDArray, joint: int, height, length_tolerance: float) -> float:
-    """Angle of ``joint`` (0-based) that turns the next axis vertical, of the two that do (``up``, ``up + pi``)
-    the one where ``height(points, directions, flange)`` is positive (then the smaller joint change)."""
+def _upright_joint_angle(
+    arm: _Arm, q: NDArray, joint: int, height, length_tolerance: float
+) -> float:
+    """Angle of ``joint`` (0-based) that turns the next axis vertical, of the two that do (``up``,
+    ``up + pi``) the one where ``height(points, directions, flange)`` is positive (then the smaller
+    joint change)."""
     _, z, _ = arm.axes(q)
     up = _signed_angle(z[joint + 1], _Z, z[joint])
     candidates = []
@@ -208,7 +224,9 @@ def opw_parameters(
 ) -> OPWParameters:
     """OPW parameters of ``model`` (see the module docstring for the frames and the refusal)."""
     if model.dof != 6:
-        raise OPWNotRepresentableError(model.name, [f"OPW needs 6 joints, the model has {model.dof}"])
+        raise OPWNotRepresentableError(
+            model.name, [f"OPW needs 6 joints, the model has {model.dof}"]
+        )
     arm = _Arm(model)
     problems = _geometry_problems(arm, angle_tolerance, length_tolerance)
     if problems and not approximate:
@@ -225,30 +243,56 @@ def opw_parameters(
     normal -= z[1] * float(normal @ z[1])
     q[1] = _wrap(q[1] + _signed_angle(normal, _Z, z[1]))
     # joint 3: axis 4 vertical with the wrist centre above the elbow (c3 > 0 when c3 != 0)
-    q[2] = _upright_joint_angle(arm, q, 2, lambda p, d, flange: float(
-        (_nearest_point(p[3:6], d[3:6]) - _closest_point(p[2], d[2], p[1], d[1])) @ _Z), length_tolerance)
+    q[2] = _upright_joint_angle(
+        arm,
+        q,
+        2,
+        lambda p, d, flange: float(
+            (_nearest_point(p[3:6], d[3:6]) - _closest_point(p[2], d[2], p[1], d[1])) @ _Z
+        ),
+        length_tolerance,
+    )
     # joint 4: axis 5 along +-y (smallest joint change)
     _, z, _ = arm.axes(q)
     along_y = _signed_angle(z[4], _Y, z[3])
     q[3] = min((_wrap(q[3] + along_y), _wrap(q[3] + along_y + math.pi)), key=abs)
     # joint 5: axis 6 vertical with the flange above the wrist centre (c4 > 0 when c4 != 0)
-    q[4] = _upright_joint_angle(arm, q, 4, lambda p, d, flange: float(
-        (flange[:3, 3] - _nearest_point(p[3:6], d[3:6])) @ _Z), length_tolerance)
+    q[4] = _upright_joint_angle(
+        arm,
+        q,
+        4,
+        lambda p, d, flange: float((flange[:3, 3] - _nearest_point(p[3:6], d[3:6])) @ _Z),
+        length_tolerance,
+    )
     # joint 6: flange x towards +x (or flange y towards +y when flange x is along axis 6)
     _, z, flange = arm.axes(q)
-    reference, target = (flange[:3, 0], _X) if np.linalg.norm(np.cross(flange[:3, 0], z[5])) > 1e-6 \
+    reference, target = (
+        (flange[:3, 0], _X)
+        if np.linalg.norm(np.cross(flange[:3, 0], z[5])) > 1e-6
         else (flange[:3, 1], _Y)
+    )
     q[5] = _wrap(q[5] + _signed_angle(reference, target, z[5]))
 
     points, z, flange = arm.axes(q)
-    signs = (1, *(int(np.sign(float(z[i] @ axis)) or 1) for i, axis in ((1, _Y), (2, _Y), (3, _Z), (4, _Y), (5, _Z))))
+    signs = (
+        1,
+        *(
+            int(np.sign(float(z[i] @ axis)) or 1)
+            for i, axis in ((1, _Y), (2, _Y), (3, _Z), (4, _Y), (5, _Z))
+        ),
+    )
     shoulder = _closest_point(points[1], z[1], points[0], z[0])
     elbow = _closest_point(points[2], z[2], shoulder, z[1])
     wrist = _nearest_point(points[3:6], z[3:6])
     c1 = float(shoulder[2])
     params = OPWParameters(
-        a1=_snap(shoulder[0]), a2=_snap(wrist[0] - elbow[0]), b=_snap(wrist[1]),
-        c1=_snap(c1), c2=_snap(elbow[2] - c1), c3=_snap(wrist[2] - elbow[2]), c4=_snap((flange[:3, 3] - wrist) @ _Z),
+        a1=_snap(shoulder[0]),
+        a2=_snap(wrist[0] - elbow[0]),
+        b=_snap(wrist[1]),
+        c1=_snap(c1),
+        c2=_snap(elbow[2] - c1),
+        c3=_snap(wrist[2] - elbow[2]),
+        c4=_snap((flange[:3, 3] - wrist) @ _Z),
         offsets=tuple(_snap(_wrap(s * qi)) for s, qi in zip(signs, q, strict=True)),
         sign_corrections=signs,
     )
@@ -260,27 +304,38 @@ def opw_parameters(
     u, _, vt = np.linalg.svd(rotation)
     transform_flange_to_tool[:3, :3] = u @ vt
     transform_flange_to_tool[np.abs(transform_flange_to_tool) < 1e-15] = 0.0
-    params = _replace(params, transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
-                      transform_flange_to_opw_tool=transform_flange_to_tool)
+    params = _replace(
+        params,
+        transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
+        transform_flange_to_opw_tool=transform_flange_to_tool,
+    )
 
     rng = np.random.default_rng(0) if rng is None else rng
     qs = model.random_configurations(check_configurations, rng)
     if approximate:
         from .opw_fit import FIT_CONFIGURATIONS, approximate_fit
 
-        return approximate_fit(model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng))
+        return approximate_fit(
+            model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng)
+        )
     position_error, angle_error = flange_error(model, params, qs)
     if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
         raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
-            f"OPW parameters of {model.name} do not reproduce the model: flange error {position_error:.3g} m, "
-            f"{angle_error:.3g} rad")
-    return _replace(params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error))
+            f"OPW parameters of {model.name} do not reproduce the model: flange error "
+            f"{position_error:.3g} m, "
+            f"{angle_error:.3g} rad"
+        )
+    return _replace(
+        params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error)
+    )
 
 
 def opw_yaml(params: OPWParameters, model_name: str) -> str:
-    """YAML with the ``opw_kinematics_*`` keys of MoveIt's OPW plugin, the frame mapping and any warnings."""
+    """YAML with the ``opw_kinematics_*`` keys of MoveIt's OPW plugin, the frame mapping and any
+    warnings."""
     header = (
-        f"# OPW kinematics parameters of {one_line(model_name)} (opw_kinematics; Brandstoetter et al. 2014),\n"
+        f"# OPW kinematics parameters of {one_line(model_name)} (opw_kinematics; Brandstoetter et "
+        "al. 2014),\n"
         "# generated by powerball_pin.export.opw. Units: metres, radians.\n"
         "# Joint convention (opw_kinematics): q_opw = sign_correction * q - offset.\n"
         "# Frames: T_flange_to_world = T_opw_base_to_world . FK_opw(q) . T_flange_to_opw_tool;\n"
@@ -290,16 +345,22 @@ def opw_yaml(params: OPWParameters, model_name: str) -> str:
         header += (
             "# APPROXIMATE: the model is not an exact OPW arm; see 'dropped'.\n"
             f"# The opw_kinematics_* keys alone (what MoveIt's OPW plugin reads): flange within "
-            f"{params.keys_only_error[0] * 1e3:.3g} mm, {math.degrees(params.keys_only_error[1]):.3g} deg;\n"
-            f"# with both transforms below: {params.error[0] * 1e3:.3g} mm, {math.degrees(params.error[1]):.3g} deg.\n"
+            f"{params.keys_only_error[0] * 1e3:.3g} mm, "
+            f"{math.degrees(params.keys_only_error[1]):.3g} deg;\n"
+            f"# with both transforms below: {params.error[0] * 1e3:.3g} mm, "
+            f"{math.degrees(params.error[1]):.3g} deg.\n"
         )
     data = {
         "model": model_name,
         "opw_kinematics_geometric_parameters": params.geometric(),
         "opw_kinematics_joint_offsets": [float(v) for v in params.offsets],
         "opw_kinematics_joint_sign_corrections": [int(v) for v in params.sign_corrections],
-        "transform_opw_base_to_world": [[float(v) for v in row] for row in params.transform_opw_base_to_world],
-        "transform_flange_to_opw_tool": [[float(v) for v in row] for row in params.transform_flange_to_opw_tool],
+        "transform_opw_base_to_world": [
+            [float(v) for v in row] for row in params.transform_opw_base_to_world
+        ],
+        "transform_flange_to_opw_tool": [
+            [float(v) for v in row] for row in params.transform_flange_to_opw_tool
+        ],
         "approximate": bool(params.approximate),
         "flange_error_keys_only": _error_entry(params.keys_only_error),
         "flange_error_with_transforms": _error_entry(params.error),
@@ -313,7 +374,9 @@ def _error_entry(error: tuple[float, float]) -> dict[str, float]:
 
 
 def _error_from(entry: dict | None) -> tuple[float, float]:
-    return (0.0, 0.0) if not entry else (float(entry["max_position_m"]), float(entry["max_angle_rad"]))
+    return (
+        (0.0, 0.0) if not entry else (float(entry["max_position_m"]), float(entry["max_angle_rad"]))
+    )
 
 
 def opw_from_yaml(text: str) -> OPWParameters:
@@ -324,8 +387,12 @@ def opw_from_yaml(text: str) -> OPWParameters:
         **{name: float(geometric[name]) for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4")},
         offsets=tuple(float(v) for v in data["opw_kinematics_joint_offsets"]),
         sign_corrections=tuple(int(v) for v in data["opw_kinematics_joint_sign_corrections"]),
-        transform_opw_base_to_world=np.array(data.get("transform_opw_base_to_world", np.eye(4)), float),
-        transform_flange_to_opw_tool=np.array(data.get("transform_flange_to_opw_tool", np.eye(4)), float),
+        transform_opw_base_to_world=np.array(
+            data.get("transform_opw_base_to_world", np.eye(4)), float
+        ),
+        transform_flange_to_opw_tool=np.array(
+            data.get("transform_flange_to_opw_tool", np.eye(4)), float
+        ),
         approximate=bool(data.get("approximate", False)),
         dropped=tuple(data.get("dropped", ())),
         error=_error_from(data.get("flange_error_with_transforms")),
@@ -333,7 +400,9 @@ def opw_from_yaml(text: str) -> OPWParameters:
     )
 
 
-def write_opw(model: RobotModel, path: str | Path, approximate: bool = False, **options) -> OPWParameters:
+def write_opw(
+    model: RobotModel, path: str | Path, approximate: bool = False, **options
+) -> OPWParameters:
     params = opw_parameters(model, approximate=approximate, **options)
     write_text_atomic(path, opw_yaml(params, model.name))
     return params

@@ -6,7 +6,8 @@ A camera (tracker) frame is a fixed link ``camera`` whose joint origin is
 ``T_camera_to_parent``, with parent ``world`` (camera fixed in the room) or
 ``base_link``. A camera pose comes from :func:`camera_from_file` (YAML/JSON pose, a
 plain 4x4 matrix, or a calibration report holding ``transform_world_to_camera`` (as
-``powerball calibrate`` writes), ``transform_camera_to_world`` or ``transform_camera_to_base``) or :func:`camera_from_text` (16 numbers, row-major).
+``powerball calibrate`` writes), ``transform_camera_to_world`` or ``transform_camera_to_base``) or
+:func:`camera_from_text` (16 numbers, row-major).
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 @dataclass(frozen=True)
 class CameraFrame:
-    """A camera (tracker) frame fixed to ``parent``: ``transform_camera_to_parent`` maps camera to parent."""
+    """A camera (tracker) frame fixed to ``parent``: ``transform_camera_to_parent`` maps camera to
+    parent."""
 
     transform_camera_to_parent: NDArray[np.float64]
     parent: str = "world"
@@ -56,9 +58,13 @@ class CameraFrame:
     def __post_init__(self) -> None:
         transform = np.asarray(self.transform_camera_to_parent, dtype=float)
         if transform.shape != (4, 4) or not is_rigid_transform(transform, 1e-6):
-            raise ExportError("camera transform must be a rigid 4x4 transform (R orthonormal, last row 0 0 0 1)")
+            raise ExportError(
+                "camera transform must be a rigid 4x4 transform (R orthonormal, last row 0 0 0 1)"
+            )
         if self.parent not in CAMERA_PARENTS:
-            raise ExportError(f"camera parent must be one of {', '.join(CAMERA_PARENTS)}, got {self.parent!r}")
+            raise ExportError(
+                f"camera parent must be one of {', '.join(CAMERA_PARENTS)}, got {self.parent!r}"
+            )
         if not _IDENTIFIER.fullmatch(self.name):
             raise ExportError(f"camera frame name must be an identifier, got {self.name!r}")
         object.__setattr__(self, "transform_camera_to_parent", transform)
@@ -70,9 +76,13 @@ def _matrix(value: Any, source: str, key: str) -> NDArray[np.float64]:
     except (TypeError, ValueError):
         raise ExportError(f"{source}: {key}: expected a 4x4 matrix of numbers") from None
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
-        raise ExportError(f"{source}: {key}: expected a finite 4x4 matrix, got shape {matrix.shape}")
+        raise ExportError(
+            f"{source}: {key}: expected a finite 4x4 matrix, got shape {matrix.shape}"
+        )
     if not is_rigid_transform(matrix, 1e-6):
-        raise ExportError(f"{source}: {key}: not a rigid transform (R orthonormal, last row 0 0 0 1)")
+        raise ExportError(
+            f"{source}: {key}: not a rigid transform (R orthonormal, last row 0 0 0 1)"
+        )
     return matrix
 
 
@@ -94,7 +104,9 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
     if isinstance(data, list):
         return CameraFrame(_matrix(data, source, "matrix"))
     if not isinstance(data, dict):
-        raise ExportError(f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report")
+        raise ExportError(
+            f"{source}: expected a 4x4 matrix, a pose mapping or a calibration report"
+        )
     pose_keys = {"matrix", "xyz", "rpy", *QUATERNION_KEYS}
     found = _find_report_key(data) if not (pose_keys & set(data)) else None
     if found is not None:
@@ -106,8 +118,10 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
     allowed = {"name", "parent", *pose_keys}
     unknown = set(data) - allowed
     if unknown:
-        raise ExportError(f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
-                         f"or a report with {' or '.join(_REPORT_KEYS)})")
+        raise ExportError(
+            f"{source}: unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(allowed))}, "
+            f"or a report with {' or '.join(_REPORT_KEYS)})"
+        )
     if "matrix" in data:
         if (pose_keys - {"matrix"}) & set(data):
             raise ExportError(f"{source}: give either matrix or xyz with rpy/quaternion, not both")
@@ -120,8 +134,12 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
         def vector(key: str, length: int, kind: str, default: list) -> NDArray[np.float64]:
             value = data.get(key, default)
             if not isinstance(value, list) or len(value) != length:
-                raise ExportError(f"{source}: {key}: expected a list of {length} numbers, got {value!r}")
-            return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
+                raise ExportError(
+                    f"{source}: {key}: expected a list of {length} numbers, got {value!r}"
+                )
+            return np.array(
+                [parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)]
+            )
 
         xyz = vector("xyz", 3, "length", [0, 0, 0])
         quaternion_name = quaternion_key(data)
@@ -129,12 +147,16 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
             order = QUATERNION_KEYS[quaternion_name]
             quaternion = vector(quaternion_name, 4, "length", [])
             if abs(np.linalg.norm(quaternion) - 1.0) > 1e-6:
-                raise ExportError(f"{source}: {quaternion_name} ({' '.join(order)}) must have unit norm")
+                raise ExportError(
+                    f"{source}: {quaternion_name} ({' '.join(order)}) must have unit norm"
+                )
             transform = transform_from_xyz_quaternion(xyz, quaternion_to_wxyz(quaternion, order))
         else:
             transform = transform_from_xyz_rpy(xyz, vector("rpy", 3, "angle", [0, 0, 0]))
     try:
-        return CameraFrame(transform, parent=str(data.get("parent", "world")), name=str(data.get("name", "camera")))
+        return CameraFrame(
+            transform, parent=str(data.get("parent", "world")), name=str(data.get("name", "camera"))
+        )
     except ValueError as error:
         raise ExportError(f"{source}: {error}") from None
 
@@ -148,7 +170,9 @@ def _read_data_file(path: Path) -> Any:
     try:
         return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as error:
-        raise ExportError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})") from None
+        raise ExportError(
+            f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})"
+        ) from None
 
 
 def camera_from_file(path: str | Path) -> CameraFrame:
@@ -158,7 +182,8 @@ def camera_from_file(path: str | Path) -> CameraFrame:
 
 
 MARKER_REPORT_KEY = "marker_offsets_in_flange"
-"""Key of the calibration report (``report.json`` of ``powerball calibrate``) holding the estimated markers."""
+"""Key of the calibration report (``report.json`` of ``powerball calibrate``) holding the estimated
+markers."""
 
 
 def _find_key(data: Any, key: str) -> Any:
@@ -173,7 +198,8 @@ def _find_key(data: Any, key: str) -> Any:
 
 
 def marker_frames_from_file(path: str | Path) -> tuple[FixedFrame, ...]:
-    """Marker frames from a calibration report's ``marker_offsets_in_flange`` (name -> [x, y, z] metres).
+    """Marker frames from a calibration report's ``marker_offsets_in_flange`` (name -> [x, y, z]
+    metres).
 
     Each marker becomes a fixed frame under ``flange`` with that offset and the flange's orientation
     (a marker is a point; the report has no orientation for it).
@@ -191,27 +217,39 @@ def marker_frames_from_file(path: str | Path) -> tuple[FixedFrame, ...]:
         if not isinstance(values, list) or len(values) != 3:
             raise ExportError(f"{where}: expected [x, y, z] in metres, got {values!r}")
         transform = np.eye(4)
-        transform[:3, 3] = [parse_quantity(v, "length", str(path), f"{MARKER_REPORT_KEY}.{name}") for v in values]
+        transform[:3, 3] = [
+            parse_quantity(v, "length", str(path), f"{MARKER_REPORT_KEY}.{name}") for v in values
+        ]
         frames.append(FixedFrame(name, FLANGE_FRAME, transform))
     return tuple(frames)
 
 
 def with_marker_frames(model: RobotModel, markers: tuple[FixedFrame, ...]) -> RobotModel:
-    """``model`` with the marker frames added; a model frame of the same name is replaced (the report holds the
-    calibrated estimate), unless another frame hangs from it. Joint and reserved link names are refused."""
+    """``model`` with the marker frames added; a model frame of the same name is replaced (the
+    report holds the calibrated estimate), unless another frame hangs from it. Joint and reserved
+    link names are refused."""
     names = {marker.name for marker in markers}
-    reserved = sorted(names & ({FLANGE_FRAME, "world", "base", "base_link", "tool0"} | set(model.joint_names)))
+    reserved = sorted(
+        names & ({FLANGE_FRAME, "world", "base", "base_link", "tool0"} | set(model.joint_names))
+    )
     if reserved:
-        raise ExportError(f"marker name(s) {', '.join(reserved)} are joint or reserved link names of {model.name}")
-    children = sorted(f"{frame.name} (parent {frame.parent})" for frame in model.frames if frame.parent in names)
+        raise ExportError(
+            f"marker name(s) {', '.join(reserved)} are joint or reserved link names of {model.name}"
+        )
+    children = sorted(
+        f"{frame.name} (parent {frame.parent})" for frame in model.frames if frame.parent in names
+    )
     if children:
-        raise ExportError(f"cannot replace the model's marker frames: {', '.join(children)} hang(s) from them")
+        raise ExportError(
+            f"cannot replace the model's marker frames: {', '.join(children)} hang(s) from them"
+        )
     kept = tuple(frame for frame in model.frames if frame.name not in names)
     return model.with_frames((*kept, *markers))
 
 
 def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
-    """A camera from 16 numbers (row-major ``T_camera_to_parent``, metres), separated by spaces or commas."""
+    """A camera from 16 numbers (row-major ``T_camera_to_parent``, metres), separated by spaces or
+    commas."""
     parts = [p for p in re.split(r"[\s,;]+", text.strip()) if p]
     if len(parts) != 16:
         raise ExportError(f"camera matrix: expected 16 numbers (row-major 4x4), got {len(parts)}")
@@ -219,7 +257,9 @@ def camera_from_text(text: str, parent: str = "world") -> CameraFrame:
         numbers = [float(p) for p in parts]
     except ValueError:
         raise ExportError(f"camera matrix: expected 16 numbers, got {text!r}") from None
-    return CameraFrame(_matrix(np.reshape(numbers, (4, 4)), "camera matrix", "matrix"), parent=parent)
+    return CameraFrame(
+        _matrix(np.reshape(numbers, (4, 4)), "camera matrix", "matrix"), parent=parent
+    )
 
 
 def camera_from_argument(value: str) -> CameraFrame:
@@ -247,7 +287,8 @@ def camera_urdf_elements(camera: CameraFrame) -> str:
     rpy = " ".join(_num(v) for v in rpy_from_rotation(transform[:3, :3]))
     return (
         f'  <link name="{camera.name}">\n'
-        '    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.08 0.04 0.04"/></geometry>'
+        '    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.08 0.04 '
+        '0.04"/></geometry>'
         '<material name="frame_marker"/></visual>\n'
         "  </link>\n"
         f'  <joint name="{camera.name}_joint" type="fixed"><parent link="{camera.parent}"/>'
@@ -255,13 +296,18 @@ def camera_urdf_elements(camera: CameraFrame) -> str:
     )
 
 
-def urdf_for_export(model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None) -> str:
-    """URDF text: the generated arm, the fixed frames when ``include_frames``, and the camera link."""
+def urdf_for_export(
+    model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None
+) -> str:
+    """URDF text: the generated arm, the fixed frames when ``include_frames``, and the camera link.
+    """
     if camera is not None:
         taken = {"world", "base_link", "flange", *(f"link_{i + 1}" for i in range(model.dof)),
                  *model.frame_names, *model.joint_names}
         if camera.name in taken:
-            raise ExportError(f"camera frame name {camera.name!r} is already a link or joint of the model")
+            raise ExportError(
+                f"camera frame name {camera.name!r} is already a link or joint of the model"
+            )
     text = urdf_from_model(model if include_frames else model.with_frames(()))
     if camera is None:
         return text
@@ -277,7 +323,8 @@ def write_urdf(model: RobotModel, path: str | Path, include_frames: bool = True,
 
 
 def camera_transform_to_world(model: RobotModel, camera: CameraFrame) -> NDArray[np.float64]:
-    """``T_camera_to_world`` of a camera frame (through the base when its parent is ``base_link``)."""
+    """``T_camera_to_world`` of a camera frame (through the base when its parent is ``base_link``).
+    """
     if camera.parent == "base_link":
         return model.transform_base_to_world @ camera.transform_camera_to_parent
     return camera.transform_camera_to_parent.copy()
