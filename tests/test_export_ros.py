@@ -1,4 +1,5 @@
-"""ROS package: the URDF loads in Pinocchio and yourdfpy with the model's limits; MoveIt limits file."""
+"""ROS package: the URDF loads in Pinocchio and yourdfpy with the model's limits; MoveIt limits
+file."""
 
 from __future__ import annotations
 
@@ -27,14 +28,23 @@ def calibrated(nominal_model):
 
 
 def test_package_layout_and_urdf_loads_with_model_limits(calibrated, tmp_path):
-    camera = CameraFrame(transform_from_xyz_rpy([1.0, 0.5, 1.8], [0.1, 0.2, 0.3]), parent="base_link")
+    camera = CameraFrame(
+        transform_from_xyz_rpy([1.0, 0.5, 1.8], [0.1, 0.2, 0.3]), parent="base_link"
+    )
     files = write_ros_package(calibrated, tmp_path / "pkg", camera=camera)
     root = tmp_path / "pkg"
     names = sorted(str(p.relative_to(root)) for p in files)
-    assert names == sorted([
-        "package.xml", "CMakeLists.txt", "urdf/schunk_powerball_lwa4p.urdf", "config/dh_parameters.yaml",
-        "config/joint_limits.yaml", "launch/display.launch.py", "rviz/display.rviz",
-    ])
+    assert names == sorted(
+        [
+            "package.xml",
+            "CMakeLists.txt",
+            "urdf/schunk_powerball_lwa4p.urdf",
+            "config/dh_parameters.yaml",
+            "config/joint_limits.yaml",
+            "launch/display.launch.py",
+            "rviz/display.rviz",
+        ]
+    )
     urdf_path = root / "urdf" / "schunk_powerball_lwa4p.urdf"
     lower, upper = calibrated.joint_limits()
     velocity = calibrated.velocity_limits()
@@ -49,16 +59,25 @@ def test_package_layout_and_urdf_loads_with_model_limits(calibrated, tmp_path):
     truth = forward_kinematics_dh(calibrated, q)
     for qk, tk in zip(q, truth, strict=True):
         pin.framesForwardKinematics(pin_model, data, qk)
-        np.testing.assert_allclose(data.oMf[pin_model.getFrameId("flange")].homogeneous, tk, atol=1e-12)
+        np.testing.assert_allclose(
+            data.oMf[pin_model.getFrameId("flange")].homogeneous, tk, atol=1e-12
+        )
     camera_pose = data.oMf[pin_model.getFrameId("camera")].homogeneous
-    np.testing.assert_allclose(camera_pose, calibrated.transform_base_to_world @ camera.transform_camera_to_parent,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        camera_pose,
+        calibrated.transform_base_to_world @ camera.transform_camera_to_parent,
+        atol=1e-12,
+    )
 
     robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=True)
     assert robot.actuated_joint_names == calibrated.joint_names
     for joint in calibrated.joints:
         limit = robot.joint_map[joint.name].limit
-        assert (limit.lower, limit.upper, limit.velocity) == (joint.lower, joint.upper, joint.velocity)
+        assert (limit.lower, limit.upper, limit.velocity) == (
+            joint.lower,
+            joint.upper,
+            joint.velocity,
+        )
     robot.update_cfg(q[0])
     np.testing.assert_allclose(robot.get_transform("flange", "world"), truth[0], atol=1e-12)
     assert {"camera", "tool", "marker_1"} <= set(robot.link_map)
@@ -73,8 +92,10 @@ def test_package_layout_and_urdf_loads_with_model_limits(calibrated, tmp_path):
         assert entry["has_acceleration_limits"] is False
 
     dh = yaml.safe_load((root / "config" / "dh_parameters.yaml").read_text())
-    np.testing.assert_array_equal([[j[k] for k in ("theta_offset", "d", "a", "alpha")] for j in dh["joints"]],
-                                  calibrated.dh_table())
+    np.testing.assert_array_equal(
+        [[j[k] for k in ("theta_offset", "d", "a", "alpha")] for j in dh["joints"]],
+        calibrated.dh_table(),
+    )
     np.testing.assert_array_equal(dh["transform_base_to_world"], calibrated.transform_base_to_world)
 
 
@@ -88,7 +109,12 @@ def _package_xml_errors(path):
 
 
 def test_package_xml_format_3_and_ament_cmake(nominal_model, tmp_path):
-    write_ros_package(nominal_model, tmp_path / "lwa4p_description", maintainer="A. Engineer", email="a@example.org")
+    write_ros_package(
+        nominal_model,
+        tmp_path / "lwa4p_description",
+        maintainer="A. Engineer",
+        email="a@example.org",
+    )
     root = tmp_path / "lwa4p_description"
     assert _package_xml_errors(root / "package.xml") == []
     package = ET.parse(root / "package.xml").getroot()
@@ -113,7 +139,8 @@ def test_the_schema_check_can_fail(nominal_model, tmp_path):
 
 
 def _launch_dependencies(text):
-    """Top-level packages the launch file imports, and the ``package=`` of every launched Node (by ast)."""
+    """Top-level packages the launch file imports, and the ``package=`` of every launched Node (by
+    ast)."""
     tree = ast.parse(text)
     imported = set()
     for node in ast.walk(tree):
@@ -121,12 +148,19 @@ def _launch_dependencies(text):
             imported.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
             imported.update(alias.name.split(".")[0] for alias in node.names)
-    launched = {keyword.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                for keyword in node.keywords if keyword.arg == "package" and isinstance(keyword.value, ast.Constant)}
+    launched = {
+        keyword.value.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call)
+        for keyword in node.keywords
+        if keyword.arg == "package" and isinstance(keyword.value, ast.Constant)
+    }
     return imported - set(sys.stdlib_module_names), launched
 
 
-def test_launch_file_uses_only_declared_packages_and_the_shipped_rviz_config(nominal_model, tmp_path):
+def test_launch_file_uses_only_declared_packages_and_the_shipped_rviz_config(
+    nominal_model, tmp_path
+):
     write_ros_package(nominal_model, tmp_path / "arm_description")
     root = tmp_path / "arm_description"
     text = (root / "launch" / "display.launch.py").read_text()
@@ -142,8 +176,12 @@ def test_launch_file_uses_only_declared_packages_and_the_shipped_rviz_config(nom
     manager = rviz["Visualization Manager"]
     classes = {display["Class"] for display in manager["Displays"]}
     assert {"rviz_default_plugins/RobotModel", "rviz_default_plugins/TF"} <= classes
-    robot_display = next(d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/RobotModel")
-    assert robot_display["Description Topic"]["Value"] == "/robot_description"  # what robot_state_publisher sends
+    robot_display = next(
+        d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/RobotModel"
+    )
+    assert (
+        robot_display["Description Topic"]["Value"] == "/robot_description"
+    )  # what robot_state_publisher sends
     urdf = ET.parse(next((root / "urdf").glob("*.urdf"))).getroot()
     links = {link.get("name") for link in urdf.findall("link")}
     children = {joint.find("child").get("link") for joint in urdf.findall("joint")}
@@ -159,14 +197,20 @@ def test_ros2_control_block_is_optional_and_follows_the_model(nominal_model, tmp
     root = tmp_path / "controlled"
     robot = ET.parse(next((root / "urdf").glob("*.urdf"))).getroot()
     (block,) = robot.findall("ros2_control")
-    assert block.get("type") == "system" and block.findtext("hardware/plugin") == "mock_components/GenericSystem"
+    assert (
+        block.get("type") == "system"
+        and block.findtext("hardware/plugin") == "mock_components/GenericSystem"
+    )
     assert [j.get("name") for j in block.findall("joint")] == nominal_model.joint_names
     for joint, element in zip(nominal_model.joints, block.findall("joint"), strict=True):
         command = element.find("command_interface")
         assert command.get("name") == "position"
         limits = {param.get("name"): float(param.text) for param in command.findall("param")}
         assert limits == {"min": joint.lower, "max": joint.upper}
-        assert [s.get("name") for s in element.findall("state_interface")] == ["position", "velocity"]
+        assert [s.get("name") for s in element.findall("state_interface")] == [
+            "position",
+            "velocity",
+        ]
     assert _package_xml_errors(root / "package.xml") == []
     assert "<exec_depend>hardware_interface</exec_depend>" in (root / "package.xml").read_text()
     # the block does not disturb the kinematics
@@ -191,7 +235,8 @@ def test_refuses_bad_name_and_non_empty_directory(nominal_model, tmp_path):
     with pytest.raises(ValueError, match="is not empty"):
         write_ros_package(nominal_model, tmp_path / "b")
     write_ros_package(nominal_model, tmp_path / "b", overwrite=True)
-    # one output-directory policy (issue 16 item 6): --force replaces the directory whole, no stale files
+    # one output-directory policy (issue 16 item 6): --force replaces the directory whole, no stale
+    # files
     assert not (tmp_path / "b" / "keep.txt").exists() and (tmp_path / "b" / "package.xml").is_file()
 
 
@@ -201,8 +246,11 @@ def test_cli_default_plugin_is_the_exporters():
     assert export_command.MOCK_HARDWARE == MOCK_HARDWARE
 
 
-def test_calibrated_package_from_a_calibration_report_has_camera_and_marker_frames(calibrated, tmp_path, capsys):
-    """powerball calibrate's report.json gives the camera (transform_world_to_camera) and the estimated markers."""
+def test_calibrated_package_from_a_calibration_report_has_camera_and_marker_frames(
+    calibrated, tmp_path, capsys
+):
+    """powerball calibrate's report.json gives the camera (transform_world_to_camera) and the
+    estimated markers."""
     import json
 
     from powerball_pin.cli import main
@@ -211,23 +259,45 @@ def test_calibrated_package_from_a_calibration_report_has_camera_and_marker_fram
 
     markers = {"marker_1": [0.07, 0.02, 0.09], "marker_2": [-0.03, 0.05, 0.07]}
     world_to_camera = transform_from_xyz_rpy([0.4, -1.8, 0.9], [1.45, 0.05, 0.25])
-    report = {"format": "powerball-calibration-report", "transform_world_to_camera": world_to_camera.tolist(),
-              "marker_offsets_in_flange": markers,
-              "start": {"marker_offsets_in_flange": {"marker_1": [0, 0, 0], "marker_2": [0, 0, 0]}}}
+    report = {
+        "format": "powerball-calibration-report",
+        "transform_world_to_camera": world_to_camera.tolist(),
+        "marker_offsets_in_flange": markers,
+        "start": {"marker_offsets_in_flange": {"marker_1": [0, 0, 0], "marker_2": [0, 0, 0]}},
+    }
     (tmp_path / "report.json").write_text(json.dumps(report))
     save_model(calibrated, tmp_path / "model_calibrated.yaml")
-    assert main(["export", "ros-package", "--model", str(tmp_path / "model_calibrated.yaml"),
-                 "--with-camera", str(tmp_path / "report.json"), "--with-markers", str(tmp_path / "report.json"),
-                 "-o", str(tmp_path / "src" / "lwa4p_description")]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "ros-package",
+                "--model",
+                str(tmp_path / "model_calibrated.yaml"),
+                "--with-camera",
+                str(tmp_path / "report.json"),
+                "--with-markers",
+                str(tmp_path / "report.json"),
+                "-o",
+                str(tmp_path / "src" / "lwa4p_description"),
+            ]
+        )
+        == 0
+    )
     urdf_path = next((tmp_path / "src" / "lwa4p_description" / "urdf").glob("*.urdf"))
     robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=True)
     q = np.array([0.3, -0.5, 0.7, 0.2, 0.9, -0.4])
     robot.update_cfg(q)
     flange = forward_kinematics_dh(calibrated, q[None])[0]
     for name, offset in markers.items():
-        np.testing.assert_allclose(robot.get_transform(name, "world")[:3, 3], flange[:3, :3] @ offset + flange[:3, 3],
-                                   atol=1e-12)
-    np.testing.assert_allclose(robot.get_transform("camera", "world"), invert_transform(world_to_camera), atol=1e-12)
+        np.testing.assert_allclose(
+            robot.get_transform(name, "world")[:3, 3],
+            flange[:3, :3] @ offset + flange[:3, 3],
+            atol=1e-12,
+        )
+    np.testing.assert_allclose(
+        robot.get_transform("camera", "world"), invert_transform(world_to_camera), atol=1e-12
+    )
     capsys.readouterr()
     assert main(["export", "urdf", "--with-markers", str(tmp_path / "model_calibrated.yaml"),
                  "-o", str(tmp_path / "x.urdf")]) == 2

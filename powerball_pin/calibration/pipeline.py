@@ -43,7 +43,12 @@ from ..errors import CalibrationError
 from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .alignment import align_frames
-from .circle_point_analysis import CircleFitError, CPAResult, camera_from_axes, circle_point_analysis
+from .circle_point_analysis import (
+    CircleFitError,
+    CPAResult,
+    camera_from_axes,
+    circle_point_analysis,
+)
 from .identifiability import (
     NO_VELOCITY_REASON,
     analyse_identifiability,
@@ -63,15 +68,24 @@ from .result import CalibrationOptions, CalibrationResult
 from .solvers import SolverResult, levenberg_marquardt
 from .validation import ErrorStatistics, covariance_from_normal, robust_sigma, time_block_split
 
-__all__ = ["CalibrationOptions", "CalibrationResult", "calibrate", "calibrated_model", "check_observations",
-           "joint_velocities"]
+__all__ = [
+    "CalibrationOptions",
+    "CalibrationResult",
+    "calibrate",
+    "calibrated_model",
+    "check_observations",
+    "joint_velocities",
+]
 
 MIN_SAMPLES = 20
 FOLD_COST_TOLERANCE = 1e-4
-"""Relative cost change that ends a cross-validation fold's fit: it starts at the model's fit on all training
-samples, a Gauss-Newton step or two from the fold's optimum, and its held-out error is all that is used."""
+"""Relative cost change that ends a cross-validation fold's fit: it starts at the model's fit on all
+training samples, a Gauss-Newton step or two from the fold's optimum, and its held-out error is all
+that is used."""
 LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
-DISABLED_DELAY_REASON = "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
+DISABLED_DELAY_REASON = (
+    "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
+)
 Progress = Callable[[str], None]
 
 
@@ -79,15 +93,25 @@ def check_observations(observations: MarkerObservations, min_joint_range: float)
     """Clear errors for data that cannot calibrate anything."""
     n = observations.sample_count
     if n < MIN_SAMPLES:
-        raise CalibrationError(f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)")
+        raise CalibrationError(
+            f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)"
+        )
     if observations.measurement_count == 0:
-        raise CalibrationError(f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
-                         f"in any of the {n} samples")
+        raise CalibrationError(
+            f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
+            f"in any of the {n} samples"
+        )
     ranges = np.ptp(observations.q, axis=0)
-    still = [f"joint {j + 1} (range {math.degrees(r):.2f} deg)" for j, r in enumerate(ranges) if r < min_joint_range]
+    still = [
+        f"joint {j + 1} (range {math.degrees(r):.2f} deg)"
+        for j, r in enumerate(ranges)
+        if r < min_joint_range
+    ]
     if still:
-        raise CalibrationError(f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
-                         "the data cannot calibrate it; move every joint")
+        raise CalibrationError(
+            f"{', '.join(still)} never moved by {math.degrees(min_joint_range):.1f} deg or more: "
+            "the data cannot calibrate it; move every joint"
+        )
 
 
 def _drop_unseen_markers(observations: MarkerObservations) -> tuple[MarkerObservations, list[str]]:
@@ -95,9 +119,13 @@ def _drop_unseen_markers(observations: MarkerObservations) -> tuple[MarkerObserv
     if seen.all():
         return observations, []
     dropped = [name for name, s in zip(observations.marker_names, seen, strict=True) if not s]
-    kept = MarkerObservations(observations.q, observations.positions[:, seen],
-                              tuple(np.array(observations.marker_names)[seen]), observations.timestamps_ns,
-                              observations.dq)
+    kept = MarkerObservations(
+        observations.q,
+        observations.positions[:, seen],
+        tuple(np.array(observations.marker_names)[seen]),
+        observations.timestamps_ns,
+        observations.dq,
+    )
     return kept, dropped
 
 
@@ -123,12 +151,18 @@ def _robust_fit(measurement: MarkerMeasurementModel, start: NDArray, options: Ca
             progress(f"{label}: iteration {iteration}, RMS error {rms * 1000:.4f} mm")
 
     if options.loss == "linear":
-        return solve(measurement, start, "linear", max_iterations=options.max_iterations, progress=report), None
+        return solve(
+            measurement, start, "linear", max_iterations=options.max_iterations, progress=report
+        ), None
     fixed_scale = options.f_scale if options.f_scale is not None else scale
     total: SolverResult | None = None
     vector = start
     for _ in range(1 if fixed_scale is not None else stages):
-        used = fixed_scale if fixed_scale is not None else max(3.0 * robust_sigma(measurement.residuals(vector)), 1e-7)
+        used = (
+            fixed_scale
+            if fixed_scale is not None
+            else max(3.0 * robust_sigma(measurement.residuals(vector)), 1e-7)
+        )
         result = solve(measurement, vector, options.loss, used, options.max_iterations, report)
         if total is None:
             total = result
@@ -151,8 +185,11 @@ def _frames_only(space: ParameterSpace) -> ParameterSpace:
     return space.with_free(free & space.free)
 
 
-def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limit_factor: float = 1.5,
-                     ) -> tuple[MarkerObservations, str, str | None]:
+def joint_velocities(
+    observations: MarkerObservations,
+    nominal: RobotModel,
+    limit_factor: float = 1.5,
+) -> tuple[MarkerObservations, str, str | None]:
     """Observations with usable joint velocities (NaN rows elsewhere), their source and a note.
 
     Source: the samples' ``dq`` (joint log), else central differences of q
@@ -163,7 +200,10 @@ def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limi
     if observations.dq is not None:
         dq, source = observations.dq, "joint log"
     elif observations.timestamps_ns is not None:
-        dq, source = central_difference_velocities(observations.q, observations.timestamps_ns), "central differences"
+        dq, source = (
+            central_difference_velocities(observations.q, observations.timestamps_ns),
+            "central differences",
+        )
     else:
         return observations, "none", None
     with np.errstate(invalid="ignore"):
@@ -172,41 +212,64 @@ def joint_velocities(observations: MarkerObservations, nominal: RobotModel, limi
     usable = int(np.isfinite(dq).all(axis=1).sum())
     n = observations.sample_count
     if usable == 0:
-        return observations.with_velocities(None), "none", (
-            f"no usable joint velocity ({source}: {int(too_fast.sum())} of {n} samples faster than "
-            f"{limit_factor:g} x the velocity limits, the others without neighbours): no delay refinement")
+        return (
+            observations.with_velocities(None),
+            "none",
+            (
+                f"no usable joint velocity ({source}: {int(too_fast.sum())} of {n} samples faster "
+                "than "
+                f"{limit_factor:g} x the velocity limits, the others without neighbours): no delay "
+                "refinement"
+            ),
+        )
     note = None
     if usable < n:
-        note = (f"{n - usable} of {n} samples have no usable joint velocity ({source}; stretch ends, gaps or "
-                f"{int(too_fast.sum())} faster than {limit_factor:g} x the velocity limits): their delay column is 0")
+        note = (
+            f"{n - usable} of {n} samples have no usable joint velocity ({source}; stretch ends, "
+            "gaps or "
+            f"{int(too_fast.sum())} faster than {limit_factor:g} x the velocity limits): their "
+            "delay column is 0"
+        )
     return observations.with_velocities(dq), source, note
 
 
-def _delayed_angles(measurement: MarkerMeasurementModel, state: CalibrationState) -> NDArray[np.float64]:
-    """q0 - qdot delta: the joint angles as commanded, with the residual delay but without the deflection."""
+def _delayed_angles(
+    measurement: MarkerMeasurementModel, state: CalibrationState
+) -> NDArray[np.float64]:
+    """q0 - qdot delta: the joint angles as commanded, with the residual delay but without the
+    deflection."""
     return measurement.joint_angles(replace(state, compliance=np.zeros(6)))
 
 
 def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names: tuple[str, ...],
                      mass_model: RobotModel | None = None) -> RobotModel:
-    """The nominal model with the estimated DH values, betas and compliances, its frames and the marker frames.
+    """The nominal model with the estimated DH values, betas and compliances, its frames and the
+    marker frames.
 
     Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
-    ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the same name
-    is replaced. ``mass_model`` supplies the inertials when the compliances refer to its (lumped) masses.
+    ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the
+    same name is replaced. ``mass_model`` supplies the inertials when the compliances refer to its
+    (lumped) masses.
     """
-    model = nominal.with_dh_table(state.dh_table).with_betas(state.beta).with_compliances(state.compliance)
+    model = (
+        nominal.with_dh_table(state.dh_table)
+        .with_betas(state.beta)
+        .with_compliances(state.compliance)
+    )
     if mass_model is not None:
         model = model.with_inertials(tuple(joint.inertial for joint in mass_model.joints))
-    markers = tuple(FixedFrame(name, FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
-                    for name, offset in zip(marker_names, state.marker_offsets, strict=True))
+    markers = tuple(
+        FixedFrame(name, FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
+        for name, offset in zip(marker_names, state.marker_offsets, strict=True)
+    )
     kept = tuple(frame for frame in nominal.frames if frame.name not in marker_names)
     return replace(model.with_frames(kept + markers), name=f"{nominal.name}_calibrated")
 
 
 def calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationOptions | None = None,
               progress: Progress | None = None) -> CalibrationResult:
-    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or ``CalibrationSamples``).
+    """Calibrate ``nominal`` from synchronised samples (``MarkerObservations`` or
+    ``CalibrationSamples``).
 
     BLAS runs with ``options.threads`` threads (default 1, threadpoolctl): the
     normal matrices are a few dozen columns wide, so more threads only add
@@ -234,14 +297,23 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     notes: list[str] = []
     velocity_source = "none"
     if options.estimate_delay:
-        observations, velocity_source, velocity_note = joint_velocities(observations, nominal,
-                                                                        options.velocity_limit_factor)
+        observations, velocity_source, velocity_note = joint_velocities(
+            observations, nominal, options.velocity_limit_factor
+        )
         if velocity_note:
             notes.append(velocity_note)
     else:
         observations = observations.with_velocities(None)
-    samples_with_velocity = 0 if observations.dq is None else int(
-        np.sum(np.isfinite(observations.dq).all(axis=1) & (np.abs(np.nan_to_num(observations.dq)).max(axis=1) > 0)))
+    samples_with_velocity = (
+        0
+        if observations.dq is None
+        else int(
+            np.sum(
+                np.isfinite(observations.dq).all(axis=1)
+                & (np.abs(np.nan_to_num(observations.dq)).max(axis=1) > 0)
+            )
+        )
+    )
     dh_nominal = nominal.dh_table()
 
     cpa: CPAResult | None = None
@@ -249,7 +321,9 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     start_method = "kabsch"
     if options.start in ("auto", "cpa"):
         try:
-            cpa = circle_point_analysis(observations, require=(0, 1) if options.start == "cpa" else ())
+            cpa = circle_point_analysis(
+                observations, require=(0, 1) if options.start == "cpa" else ()
+            )
             camera = camera_from_axes(cpa, nominal)
             start_method = "circle_point_analysis"
         except CircleFitError as error:
@@ -258,13 +332,18 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
             notes.append(f"Circle Point Analysis not used ({error}); camera pose from a Kabsch fit")
     say(f"start: camera pose from {start_method.replace('_', ' ')}")
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
-    start_state = CalibrationState(dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances())
-    space = ParameterSpace(start_state, observations.marker_names, delay=True, beta=True, compliance=True)
+    start_state = CalibrationState(
+        dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances()
+    )
+    space = ParameterSpace(
+        start_state, observations.marker_names, delay=True, beta=True, compliance=True
+    )
     beta_part, compliance_part = space.beta_slice, space.compliance_slice
     assert beta_part is not None and compliance_part is not None
     start_vector = space.pack(start_state)
     mass_model = mass_model_for(nominal)
-    # g(q) once, at the starting model (not needed when the compliances are neither estimated nor given)
+    # g(q) once, at the starting model (not needed when the compliances are neither estimated nor
+    # given)
     with_torques = options.compliance != "none" or bool(np.any(start_state.compliance))
     torques = gravity_torques_for(nominal, observations.q) if with_torques else None
 
@@ -272,20 +351,35 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
         return None if torques is None else torques[indices]
 
     measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
-    preset = term_reasons(nominal, space, np.zeros((0, 6)) if torques is None else torques, options.beta,
-                          options.compliance)
+    preset = term_reasons(
+        nominal,
+        space,
+        np.zeros((0, 6)) if torques is None else torques,
+        options.beta,
+        options.compliance,
+    )
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:
         preset[DELAY_PARAMETER_NAME] = NO_VELOCITY_REASON
     identifiability = analyse_identifiability(
-        measurement_all.normal_equations(start_vector, free_only=False)[0], space, options.identifiability_tolerance, forced_fixed=options.fixed,
-        measured_points=observations.measurement_count, fixed_reasons=preset)
+        measurement_all.normal_equations(start_vector, free_only=False)[0],
+        space,
+        options.identifiability_tolerance,
+        forced_fixed=options.fixed,
+        measured_points=observations.measurement_count,
+        fixed_reasons=preset,
+    )
     space = space.with_free(identifiability.free)
-    say(f"identifiability: {int(space.free.sum())} free parameters, {len(identifiability.fixed_reasons)} fixed")
+    say(
+        f"identifiability: {int(space.free.sum())} free parameters, "
+        f"{len(identifiability.fixed_reasons)} fixed"
+    )
     if observations.measurement_count * 3 < 2 * space.free.sum():
-        raise CalibrationError(f"too few samples: {observations.measurement_count} marker positions for "
-                         f"{int(space.free.sum())} free parameters")
+        raise CalibrationError(
+            f"too few samples: {observations.measurement_count} marker positions for "
+            f"{int(space.free.sum())} free parameters"
+        )
 
     training, held_out = time_block_split(observations.sample_count, options.holdout_fraction,
                                           options.holdout_blocks)
@@ -293,8 +387,14 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     if train_obs.measurement_count == 0:
         raise CalibrationError("no marker is seen in the training samples")
     train_torques = rows(training)
-    baseline, _ = _robust_fit(MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
-                              start_vector, options, progress, "nominal DH, aligning camera and markers", stages=1)
+    baseline, _ = _robust_fit(
+        MarkerMeasurementModel(nominal, train_obs, _frames_only(space), train_torques),
+        start_vector,
+        options,
+        progress,
+        "nominal DH, aligning camera and markers",
+        stages=1,
+    )
     groups = {}
     base_free = space.free.copy()
     for kind, part in (("beta", beta_part), ("compliance", compliance_part)):
@@ -305,27 +405,43 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     geometric_free = base_free.copy()
     geometric_free[beta_part] = False
     geometric_free[compliance_part] = False
-    # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes first
-    first_free = geometric_free if groups or np.array_equal(base_free, geometric_free) else base_free
-    first_fit, scale = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(first_free),
-                                                          train_torques),
-                                   baseline.vector, options, progress,
-                                   "training fit" + (", geometric model" if first_free is geometric_free else ""))
+    # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes
+    # first
+    first_free = (
+        geometric_free if groups or np.array_equal(base_free, geometric_free) else base_free
+    )
+    first_fit, scale = _robust_fit(
+        MarkerMeasurementModel(nominal, train_obs, space.with_free(first_free), train_torques),
+        baseline.vector,
+        options,
+        progress,
+        "training fit" + (", geometric model" if first_free is geometric_free else ""),
+    )
     fits: dict[bytes, SolverResult] = {first_free.tobytes(): first_fit}
     geometric_fit = first_fit if first_free is geometric_free else None
 
     def training_fit_of(free: NDArray[np.bool_]) -> SolverResult:
         key = free.tobytes()
         if key not in fits:
-            label = "training fit, " + ", ".join(sorted({space.kind(int(i)) for i in np.flatnonzero(free & ~geometric_free)}))
-            fits[key] = _robust_fit(MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
-                                    first_fit.vector, options, progress, label, scale=scale)[0]
+            label = "training fit, " + ", ".join(
+                sorted({space.kind(int(i)) for i in np.flatnonzero(free & ~geometric_free)})
+            )
+            fits[key] = _robust_fit(
+                MarkerMeasurementModel(nominal, train_obs, space.with_free(free), train_torques),
+                first_fit.vector,
+                options,
+                progress,
+                label,
+                scale=scale,
+            )[0]
         return fits[key]
 
     selection = ModelSelection("explicit" if not groups else "auto", [])
     chosen_free = base_free
     if groups:
-        fold, block = fold_of_samples(train_obs.sample_count, options.selection_folds, options.selection_blocks)
+        fold, block = fold_of_samples(
+            train_obs.sample_count, options.selection_folds, options.selection_blocks
+        )
 
         def fold_errors(free: NDArray[np.bool_]) -> NDArray[np.float64]:
             start = training_fit_of(free).vector
@@ -333,12 +449,26 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
             squared = np.full(train_obs.sample_count, np.nan)
             for f in range(options.selection_folds):
                 inside, outside = np.flatnonzero(fold != f), np.flatnonzero(fold == f)
-                fit = _robust_fit(MarkerMeasurementModel(nominal, train_obs.subset(inside), fold_space,
-                                                         None if train_torques is None else train_torques[inside]),
-                                  start, options, None, "fold",
-                                  scale=scale, cost_tolerance=FOLD_COST_TOLERANCE)[0]
-                test = MarkerMeasurementModel(nominal, train_obs.subset(outside), fold_space,
-                                              None if train_torques is None else train_torques[outside])
+                fit = _robust_fit(
+                    MarkerMeasurementModel(
+                        nominal,
+                        train_obs.subset(inside),
+                        fold_space,
+                        None if train_torques is None else train_torques[inside],
+                    ),
+                    start,
+                    options,
+                    None,
+                    "fold",
+                    scale=scale,
+                    cost_tolerance=FOLD_COST_TOLERANCE,
+                )[0]
+                test = MarkerMeasurementModel(
+                    nominal,
+                    train_obs.subset(outside),
+                    fold_space,
+                    None if train_torques is None else train_torques[outside],
+                )
                 error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
                 sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
                 counts = np.bincount(test.sample_index, minlength=outside.size)
@@ -349,8 +479,15 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
         say(f"model selection: {options.selection_folds}-fold cross-validation of "
             f"{', '.join(groups)} ({SELECTION_TEST}, alpha {options.selection_alpha:g})")
         try:
-            chosen_free, selection = select_groups(base_free, groups, fold_errors, block, options.selection_alpha,
-                                                   options.selection_folds, space.names)
+            chosen_free, selection = select_groups(
+                base_free,
+                groups,
+                fold_errors,
+                block,
+                options.selection_alpha,
+                options.selection_folds,
+                space.names,
+            )
         except CalibrationError as error:  # e.g. a fold too small for the free parameters
             notes.append(f"model selection skipped ({error}): {', '.join(groups)} not estimated")
             chosen_free, selection = base_free, ModelSelection("skipped", [])
@@ -361,37 +498,55 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
         for kind, indices in groups.items():
             if kind not in selection.chosen:
                 scores = [c for c in selection.candidates if c.name.endswith(f" + {kind}")]
-                reason = ("model selection skipped (see notes)" if not scores else
-                          f"not kept by the model selection: the cross-validated error did not drop beyond noise "
-                          f"(p = {scores[-1].p_value:.3g} >= {options.selection_alpha:g})")
+                reason = (
+                    "model selection skipped (see notes)"
+                    if not scores
+                    else "not kept by the model selection: the cross-validated error did not drop "
+                         "beyond noise "
+                    f"(p = {scores[-1].p_value:.3g} >= {options.selection_alpha:g})"
+                )
                 for i in indices:
                     identifiability.fixed_reasons[space.names[i]] = reason
         for i, p in selection.pruned.items():
             identifiability.fixed_reasons[space.names[i]] = (
-                f"dropped by the model selection: without it the cross-validated error is not significantly worse "
+                "dropped by the model selection: without it the cross-validated error is not "
+                "significantly worse "
                 f"(p = {p:.3g} >= {options.selection_alpha:g})")
     space = space.with_free(chosen_free)
     for i in np.arange(beta_part.start, beta_part.stop)[space.free[beta_part]]:
         joint = i - beta_part.start + 1
-        notes.append(f"{space.names[i]} (Hayati, rotation about the y axis of DH frame {joint}) estimated in place of "
-                     f"the redundant d: axes {joint} and {joint + 1} are within 1 deg of parallel")
+        notes.append(
+            f"{space.names[i]} (Hayati, rotation about the y axis of DH frame {joint}) estimated "
+            "in place of "
+            f"the redundant d: axes {joint} and {joint + 1} are within 1 deg of parallel"
+        )
     training_fit = training_fit_of(chosen_free)
     measurement_all = MarkerMeasurementModel(nominal, observations, space, torques)
 
     holdout_geometric = None
     if held_out.size:
-        test_model = MarkerMeasurementModel(nominal, observations.subset(held_out), space, rows(held_out))
+        test_model = MarkerMeasurementModel(
+            nominal, observations.subset(held_out), space, rows(held_out)
+        )
         holdout_before = ErrorStatistics.of(test_model.errors(baseline.vector))
         holdout_after = ErrorStatistics.of(test_model.errors(training_fit.vector))
         if geometric_fit is not None:
             holdout_geometric = ErrorStatistics.of(test_model.errors(geometric_fit.vector))
-        say(f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, "
-            + ("" if holdout_geometric is None else f"{holdout_geometric.rms * 1000:.3f} mm geometric, ")
-            + f"{holdout_after.rms * 1000:.3f} mm after")
+        say(
+            f"held-out RMS: {holdout_before.rms * 1000:.3f} mm before, "
+            + (
+                ""
+                if holdout_geometric is None
+                else f"{holdout_geometric.rms * 1000:.3f} mm geometric, "
+            )
+            + f"{holdout_after.rms * 1000:.3f} mm after"
+        )
     else:
         holdout_before = holdout_after = ErrorStatistics.of(np.zeros((0, 3)))
 
-    final, _ = _robust_fit(measurement_all, training_fit.vector, options, progress, "final fit", scale=scale)
+    final, _ = _robust_fit(
+        measurement_all, training_fit.vector, options, progress, "final fit", scale=scale
+    )
     vector = _wrap_angles_near(final.vector, start_vector)
     state = space.unpack(vector)
     residuals = measurement_all.residuals(vector)
@@ -412,50 +567,93 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     model = calibrated_model(nominal, state, observations.marker_names,
                              mass_model if effective else None)
     if effective:
-        notes.append("no inertial data in the nominal model: the gravity torques come from the lumped-mass estimate "
-                     "from the DH lengths, so the compliances are effective values (right deflections, not physical "
-                     "stiffnesses); the calibrated model carries those estimated inertials")
+        notes.append(
+            "no inertial data in the nominal model: the gravity torques come from the lumped-mass "
+            "estimate "
+            "from the DH lengths, so the compliances are effective values (right deflections, not "
+            "physical "
+            "stiffnesses); the calibrated model carries those estimated inertials"
+        )
     deviation = state.dh_table - dh_nominal
     implausible = []
     for i in range(6):
         for c, label in enumerate(("theta_offset", "d", "a", "alpha")):
             bound = options.physical_angle_bound if c in (0, 3) else options.physical_length_bound
             if abs(deviation[i, c]) > bound:
-                implausible.append(f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
-                                   f"from nominal (bound {bound:.3g})")
+                implausible.append(
+                    f"{label}_{i + 1} moved {deviation[i, c]:+.4g} {'rad' if c in (0, 3) else 'm'} "
+                    f"from nominal (bound {bound:.3g})"
+                )
     for i in range(6):
         if abs(state.beta[i] - start_state.beta[i]) > options.physical_angle_bound:
-            implausible.append(f"beta_{i + 1} moved {state.beta[i] - start_state.beta[i]:+.4g} rad from nominal "
-                               f"(bound {options.physical_angle_bound:.3g})")
+            implausible.append(
+                f"beta_{i + 1} moved {state.beta[i] - start_state.beta[i]:+.4g} rad from nominal "
+                f"(bound {options.physical_angle_bound:.3g})"
+            )
     warnings.extend(f"{text}: check the data and the nominal model" for text in implausible)
     for j in np.flatnonzero(space.free[compliance_part]):
         value, spread = vector[compliance_part][j], std[compliance_part][j]
         if value < -3.0 * spread:
-            warnings.append(f"compliance_{j + 1} = {value:.3g} rad/Nm is negative beyond 3 sigma ({spread:.2g}): "
-                            "a joint does not stiffen under load; check the masses and the base orientation")
+            warnings.append(
+                f"compliance_{j + 1} = {value:.3g} rad/Nm is negative beyond 3 sigma "
+                f"({spread:.2g}): "
+                "a joint does not stiffen under load; check the masses and the base orientation"
+            )
     delay_index = space.delay_index
     if delay_index is not None and space.free[delay_index]:
         residual_delay = float(vector[delay_index])
         say(f"residual delay {residual_delay * 1e3:+.3f} ms +- {std[delay_index] * 1e3:.3f} ms")
         if abs(residual_delay) > LARGE_DELAY_RESIDUAL_S:
-            warnings.append(f"residual delay {residual_delay * 1e3:+.1f} ms is large for the first-order model "
-                            "q0 - qdot delta: rebuild the samples with the corrected delay and calibrate again")
-    # the samples as calibrated: q0 - qdot delta, without velocities (so the result's space and vector reproduce
-    # errors_after from them, and the delay is not applied twice)
-    as_calibrated = MarkerObservations(_delayed_angles(measurement_all, state), observations.positions,
-                                       observations.marker_names, observations.timestamps_ns)
+            warnings.append(
+                f"residual delay {residual_delay * 1e3:+.1f} ms is large for the first-order model "
+                "q0 - qdot delta: rebuild the samples with the corrected delay and calibrate again"
+            )
+    # the samples as calibrated: q0 - qdot delta, without velocities (so the result's space and
+    # vector reproduce errors_after from them, and the delay is not applied twice)
+    as_calibrated = MarkerObservations(
+        _delayed_angles(measurement_all, state),
+        observations.positions,
+        observations.marker_names,
+        observations.timestamps_ns,
+    )
     result = CalibrationResult(
-        model=model, nominal=nominal, state=state, start_state=start_state, space=space, vector=vector, std=std,
-        covariance=cov, sigma=sigma, identifiability=identifiability, condition_number=condition,
-        observability_index=o1, start_method=start_method, cpa=cpa,
-        errors_before=ErrorStatistics.of(baseline_all), errors_after=ErrorStatistics.of(-residuals.reshape(-1, 3)),
-        holdout_before=holdout_before, holdout_after=holdout_after, training_samples=int(training.size),
-        holdout_samples=int(held_out.size), inliers=int(inlier_points.sum()),
-        outliers=int((~inlier_points).sum()), solver=final, training_solver=training_fit,
-        time_s=time.perf_counter() - began, observations=as_calibrated, baseline_vector=baseline.vector,
-        warnings=warnings, implausible=implausible, input_observations=observations, dropped_markers=dropped,
-        notes=notes, velocity_source=velocity_source, samples_with_velocity=samples_with_velocity,
-        gravity_torques=torques, holdout_geometric=holdout_geometric, model_selection=selection,
+        model=model,
+        nominal=nominal,
+        state=state,
+        start_state=start_state,
+        space=space,
+        vector=vector,
+        std=std,
+        covariance=cov,
+        sigma=sigma,
+        identifiability=identifiability,
+        condition_number=condition,
+        observability_index=o1,
+        start_method=start_method,
+        cpa=cpa,
+        errors_before=ErrorStatistics.of(baseline_all),
+        errors_after=ErrorStatistics.of(-residuals.reshape(-1, 3)),
+        holdout_before=holdout_before,
+        holdout_after=holdout_after,
+        training_samples=int(training.size),
+        holdout_samples=int(held_out.size),
+        inliers=int(inlier_points.sum()),
+        outliers=int((~inlier_points).sum()),
+        solver=final,
+        training_solver=training_fit,
+        time_s=time.perf_counter() - began,
+        observations=as_calibrated,
+        baseline_vector=baseline.vector,
+        warnings=warnings,
+        implausible=implausible,
+        input_observations=observations,
+        dropped_markers=dropped,
+        notes=notes,
+        velocity_source=velocity_source,
+        samples_with_velocity=samples_with_velocity,
+        gravity_torques=torques,
+        holdout_geometric=holdout_geometric,
+        model_selection=selection,
         effective_compliance=effective,
         held_out_indices=held_out)
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "

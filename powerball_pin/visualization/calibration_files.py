@@ -3,32 +3,38 @@
 ``DIR`` is the output directory of ``powerball calibrate`` plus one file with
 the samples (SI units: m, rad, integer ns)::
 
-    DIR/model_calibrated.yaml  model file of the calibrated arm (required; written by powerball calibrate)
+    DIR/model_calibrated.yaml  model file of the calibrated arm (required; written by powerball
+                               calibrate)
     DIR/model_nominal.yaml     model file of the nominal arm (optional; else the nominal DH table of
                                report.json on the calibrated model, else the embedded nominal)
     DIR/report.json            powerball calibrate's report (optional): transform_world_to_camera,
                                marker_offsets_in_flange, model.dh_table_nominal,
                                circle_point_analysis.axes (camera frame) and nominal_fit
                                (transform_world_to_camera, marker_offsets_in_flange of the
-                               nominal-DH fit, for the nominal error calibrate prints) are used from it
+                               nominal-DH fit, for the nominal error calibrate prints) are used
+                               from it
     DIR/samples.npz            NumPy archive (required):
         q                        (N, 6) float, joint angles, rad
         marker_names             (K,) str
         positions_camera         (N, K, 3) float, measured marker positions in the tracker frame, m,
-                                 NaN = marker lost (needs transform_world_to_camera, here or in report.json)
+                                 NaN = marker lost (needs transform_world_to_camera, here or in
+                                 report.json)
           or positions_world     (N, K, 3) the same already in the world frame
         timestamps_ns            (N,) int64, optional
         transform_world_to_camera (4, 4), optional (p_camera = T_world_to_camera p_world)
         marker_offsets           (K, 3) optional if report.json has marker_offsets_in_flange
-        nominal_marker_offsets   (K, 3) optional (default: report.json's nominal_fit, else marker_offsets)
-        q_given                  (N, 6) optional, joint angles as given (before the residual delay), for the
-                                 nominal prediction (default: q)
-        transform_nominal_fit_to_world (4, 4) optional (default: from report.json's nominal_fit, else identity)
+        nominal_marker_offsets   (K, 3) optional (default: report.json's nominal_fit, else
+                                 marker_offsets)
+        q_given                  (N, 6) optional, joint angles as given (before the residual
+                                 delay), for the nominal prediction (default: q)
+        transform_nominal_fit_to_world (4, 4) optional (default: from report.json's nominal_fit,
+                                 else identity)
         axis_joints (J,) int, axis_points_world (J, 3), axis_directions_world (J, 3): optional
                                  CPA axes (override report.json's)
 
 Arrays in ``samples.npz`` take precedence over ``report.json``.
-:func:`powerball_pin.calibration.report.save_samples` writes ``samples.npz`` (``powerball calibrate`` does);
+:func:`powerball_pin.calibration.report.save_samples` writes ``samples.npz`` (``powerball
+calibrate`` does);
 :func:`save_calibration_view_data` writes a whole directory from a
 :class:`CalibrationViewData`; :func:`view_data_from_result` builds one from
 the pipeline's ``CalibrationResult``.

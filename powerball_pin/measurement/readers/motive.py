@@ -2,8 +2,9 @@
 
 Layout (as Motive's CSV export documentation describes it)::
 
-    Format Version,1.23,Take Name,...,Export Frame Rate,120.000000,Capture Start Time,2023-11-14 11.13.20.000 PM,
-        ...,Rotation Type,Quaternion,Length Units,Millimeters,Coordinate Space,Global
+    Format Version,1.23,Take Name,...,Export Frame Rate,120.000000,
+        Capture Start Time,2023-11-14 11.13.20.000 PM,...,Rotation Type,Quaternion,
+        Length Units,Millimeters,Coordinate Space,Global
     <blank>
     ,Type,Marker,Marker,Marker,Rigid Body,... (Rigid Body, Rigid Body Marker, Marker, Bone, ...)
     ,Name,tool:m1,tool:m1,tool:m1,tool,...
@@ -44,7 +45,12 @@ from .formats import (
 from .project_csv import open_text
 from .text_table import read_rows
 
-START_TIME_FORMATS = ("%Y-%m-%d %I.%M.%S.%f %p", "%Y-%m-%d %I.%M.%S %p", "%Y-%m-%d %H.%M.%S.%f", "%Y-%m-%d %H:%M:%S.%f")
+START_TIME_FORMATS = (
+    "%Y-%m-%d %I.%M.%S.%f %p",
+    "%Y-%m-%d %I.%M.%S %p",
+    "%Y-%m-%d %H.%M.%S.%f",
+    "%Y-%m-%d %H:%M:%S.%f",
+)
 SKIPPED_TYPES = ("Rigid Body Marker", "RigidBodyMarker", "Bone Marker", "BoneMarker")
 
 
@@ -55,7 +61,8 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     Args:
         path: the export.
         length_unit: override the header's "Length Units" ("m", "cm", "mm").
-        absolute_time: timestamps from the "Capture Start Time" (ns since the epoch) when it is there.
+        absolute_time: timestamps from the "Capture Start Time" (ns since the epoch) when it is
+            there.
 
     Returns:
         A :class:`TrackerExport` whose notes state the units, time base and skipped columns.
@@ -85,12 +92,17 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
                 break
             rows[label or "Property"] = (number, [cell.strip() for cell in cells])
         if not axis_line:
-            raise RecordingError(f"{source}: no 'Frame,Time (Seconds),X,Y,Z,...' column row: not a Motive CSV "
-                                 f"export (export it with Header information on)")
+            raise RecordingError(
+                f"{source}: no 'Frame,Time (Seconds),X,Y,Z,...' column row: not a Motive CSV "
+                f"export (export it with Header information on)"
+            )
         for needed in ("Type", "Name"):
             if needed not in rows:
-                raise RecordingError(f"{source}: no ',{needed},...' header row above line {axis_line} (Motive writes "
-                                     f"Type, Name, ID and the Position/Rotation row above the Frame row)")
+                raise RecordingError(
+                    f"{source}: no ',{needed},...' header row above line {axis_line} (Motive "
+                    "writes "
+                    f"Type, Name, ID and the Position/Rotation row above the Frame row)"
+                )
         axis = rows["Axis"][1]
         body = read_rows(handle, source, axis, axis_line + 1)
     width = len(axis)
@@ -102,10 +114,14 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     unit = length_unit
     if unit is None:
         if "Length Units" not in meta:
-            raise RecordingError(f"{source}: line 1 has no 'Length Units'; pass the unit (--length-unit)")
+            raise RecordingError(
+                f"{source}: line 1 has no 'Length Units'; pass the unit (--length-unit)"
+            )
         unit = meta["Length Units"]
     short, scale = length_scale(unit, source, "line 1: ")
-    notes.append(f"lengths in {short} ({'given' if length_unit else 'Length Units'}), converted to m")
+    notes.append(
+        f"lengths in {short} ({'given' if length_unit else 'Length Units'}), converted to m"
+    )
     quaternion_rotation = meta.get("Rotation Type", "Quaternion").strip().lower() == "quaternion"
 
     columns: dict[tuple[str, str], dict[str, int]] = {}
@@ -124,12 +140,18 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
             order.append(key)
         columns[key][f"{prop[0]}{ax}"] = index
     if skipped:
-        notes.append(f"skipped {', '.join(sorted(skipped))} columns (expected positions, not measurements)")
+        notes.append(
+            f"skipped {', '.join(sorted(skipped))} columns (expected positions, not measurements)"
+        )
     markers = [key for key in order if all(f"P{a}" in columns[key] for a in "XYZ")]
     if not markers:
-        raise RecordingError(f"{source}: line {rows['Type'][0]}: no Marker or Rigid Body with Position X, Y, Z "
-                             f"columns (types found: {', '.join(sorted(set(types[2:]) - {''})) or 'none'})")
-    positions = np.stack([body.values[:, [columns[key][f"P{a}"] for a in "XYZ"]] for key in markers], axis=1)
+        raise RecordingError(
+            f"{source}: line {rows['Type'][0]}: no Marker or Rigid Body with Position X, Y, Z "
+            f"columns (types found: {', '.join(sorted(set(types[2:]) - {''})) or 'none'})"
+        )
+    positions = np.stack(
+        [body.values[:, [columns[key][f"P{a}"] for a in "XYZ"]] for key in markers], axis=1
+    )
     bad = np.isinf(positions)
     if bad.any():
         row = int(np.argwhere(bad)[0][0])
@@ -151,7 +173,10 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
             quaternions = np.where(norm > 0, quaternions / norm, np.nan)
         notes.append("rigid-body rotations read as quaternions (Motive X, Y, Z, W -> w, x, y, z)")
     elif with_rotation:
-        notes.append(f"rigid-body rotations ignored (Rotation Type {meta.get('Rotation Type')}, not Quaternion)")
+        notes.append(
+            f"rigid-body rotations ignored (Rotation Type {meta.get('Rotation Type')}, not "
+            "Quaternion)"
+        )
     frames = body.values[:, 0]
     rate = _number(meta.get("Export Frame Rate") or meta.get("Capture Frame Rate"))
     start_ns, absolute = 0, False
@@ -165,14 +190,22 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     else:
         seconds = body.values[:, 1]
         if not np.all(np.isfinite(seconds)):
-            raise RecordingError(f"{source}: no frame rate in line 1 and the Time (Seconds) column has gaps")
+            raise RecordingError(
+                f"{source}: no frame rate in line 1 and the Time (Seconds) column has gaps"
+            )
         times = frame_times_ns(seconds, 1.0, 0.0, start_ns, source)  # seconds x 1e9
         notes.append("time from the Time (Seconds) column")
-    notes.append(f"absolute start: Capture Start Time {meta['Capture Start Time']} (local time, this machine's zone)"
-                 if absolute else "no absolute start used: times are from the take's start")
+    notes.append(
+        f"absolute start: Capture Start Time {meta['Capture Start Time']} (local time, this "
+        "machine's zone)"
+        if absolute
+        else "no absolute start used: times are from the take's start"
+    )
     labels = unique_names([name for name, _ in markers], [marker_id for _, marker_id in markers])
     check_increasing(times, body.lines, source)
-    return TrackerExport(TrackerLog(times, labels, positions, quaternions), "motive", notes, absolute)
+    return TrackerExport(
+        TrackerLog(times, labels, positions, quaternions), "motive", notes, absolute
+    )
 
 
 def _padded(cells: list[str], width: int) -> list[str]:
