@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -344,7 +345,7 @@ def plot_error_per_iteration(result: CalibrationResult) -> Figure:
     return fig
 
 
-def error_series(result: CalibrationResult) -> dict[str, NDArray[np.float64]]:
+def error_series(result: CalibrationResult) -> dict[str, NDArray[Any]]:
     """The errors the plots show, over the seen marker positions (rows of the pipeline's measurement
     model).
 
@@ -354,7 +355,7 @@ def error_series(result: CalibrationResult) -> dict[str, NDArray[np.float64]]:
     Returns:
         ``measured`` (V, 3) camera frame, m; ``before`` / ``after`` (V, 3) the nominal fit's and
         the calibrated predictions, m; ``times`` (V,) s of each position; ``sample_times`` (N,) s
-        of each sample; ``first`` (V,) True on the rows of the first marker.
+        of each sample (all float64); ``first`` (V,) bool, True on the rows of the first marker.
     """
     observations = result.observations
     model = MarkerMeasurementModel(result.nominal, observations, result.space)
