@@ -45,6 +45,7 @@ from ..errors import CanError, CanSettingError
 from ..model.robot_model import RobotModel
 from ..signals import deferred_interrupts
 from .arm_motion import ArmMotion
+from .cia402 import DriveState
 from .command_limits import CommandClampedWarning, CommandLimits
 from .config import ArmConfig, NodeStatus
 from .drive import Drive, DriveError
@@ -52,7 +53,7 @@ from .limits import OutOfLimitsError, SetpointLimiter
 from .protocol import COB_HEARTBEAT, NMT_OPERATIONAL
 from .recorder import JointRecorder, RecordingSummary
 from .startup import start_up_nodes
-from .status import arm_states, node_statuses, nodes_enabled
+from .status import node_statuses, nodes_enabled
 from .supervisor import SafetySupervisor
 from .sync_loop import ProfileMove, SyncLoop, Trajectory
 from .watchdog import FeedbackWatchdog, HeartbeatMonitor, SafetyEvent, SafetyStopError
@@ -410,3 +411,18 @@ class Arm(ArmMotion):
             One :class:`NodeStatus` per node ("unknown" where a node does not answer).
         """
         return node_statuses(self.drives, self.model.joints, self.heartbeats)
+
+
+def arm_states(arm: Arm) -> dict[int, DriveState]:
+    """CiA 402 state of every node read over SDO (for checks after a stop).
+
+    Args:
+        arm: an open arm.
+
+    Returns:
+        Node id -> drive state.
+
+    Raises:
+        DriveError: an SDO read failed.
+    """
+    return {drive.node_id: drive.read_state() for drive in arm.drives}

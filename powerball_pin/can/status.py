@@ -4,7 +4,6 @@ status``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from ..model.robot_model import DHJoint
 from . import object_dictionary as odx
@@ -13,9 +12,6 @@ from .config import NodeStatus
 from .drive import Drive, DriveError
 from .protocol import nmt_state_name
 from .watchdog import HeartbeatMonitor
-
-if TYPE_CHECKING:
-    from .arm import Arm
 
 
 def node_statuses(
@@ -43,21 +39,6 @@ def node_statuses(
         lines.append(NodeStatus(drive.node_id, joint.name, nmt_state_name(nmt), state, position,
                                 word))
     return lines
-
-
-def arm_states(arm: Arm) -> dict[int, DriveState]:
-    """CiA 402 state of every node read over SDO (for checks after a stop).
-
-    Args:
-        arm: an open arm.
-
-    Returns:
-        Node id -> drive state.
-
-    Raises:
-        DriveError: an SDO read failed.
-    """
-    return {drive.node_id: drive.read_state() for drive in arm.drives}
 
 
 def nodes_enabled(states: Sequence[DriveState]) -> list[int]:
