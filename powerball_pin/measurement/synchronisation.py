@@ -188,6 +188,68 @@ def estimate_delay(
         MeasurementError: fewer than 3 samples or frames, a non-positive range or grid, logs that do
             not overlap within the search range, too few frames with a visible marker.
     """
+    period_ns, max_gap_ns = _grid(joints, tracker, max_delay_s, grid_period_s, max_gap_s)
+    coarse_period_ns = max(period_ns, 40_000_000)
+    frame_speed = FrameSpeed.of(tracker)  # once: every correlation below resamples it
+    lags, correlations = correlate_speeds(
+        joints, tracker, frame_speed, coarse_period_ns, 0.0, max_delay_s, max_gap_ns
+    )
+    if not np.any(np.isfinite(correlations)):
+        raise MeasurementError(_no_overlap_message(joints, tracker, max_delay_s))
+    onset_delay = _onset_delay(joints, tracker, frame_speed, period_ns, max_gap_ns)
+    candidates = peak_candidates(lags, correlations, CANDIDATE_PEAKS if refine else 1,
+                                  separation_s=CANDIDATE_SEPARATION_S)
+    if refine and onset_delay is not None and abs(onset_delay) <= max_delay_s:
+        candidates += _onset_candidate(lags, correlations, onset_delay, candidates)
+    trials = [
+        _fine_trial(joints, tracker, frame_speed, period_ns, coarse_period_ns, max_gap_ns,
+                    coarse, float(correlations[best]), best)
+        for coarse, best in candidates
+    ]
+    notes: list[str] = []
+    refined_trials: list[_Trial] = []
+    if refine:
+        from ..model.model_file import default_model
+
+        refined_trials = _refine_trials(
+            model or default_model(), joints, tracker, trials, period_ns, max_gap_s,
+            refine_range_s, max_frames, notes,
+        )
+    chosen = min(refined_trials, key=_Trial.residual_key) if refined_trials else trials[0]
+    at_edge = chosen.best in (0, lags.size - 1)
+    notes += _warnings(chosen, onset_delay, at_edge, bool(refined_trials), max_delay_s)
+    residual = chosen.residual
+    reliable = (not at_edge) and (
+        not refined_trials or residual is None or residual <= UNRELIABLE_RMS_M
+    )
+    tried = tuple(
+        (float(trial.delay), None if trial.residual is None else float(trial.residual))
+        for trial in trials
+    )
+    return DelayEstimate(
+        chosen.delay,
+        chosen.coarse,
+        onset_delay,
+        chosen.peak,
+        period_ns * NS,
+        lags,
+        correlations,
+        notes,
+        bool(refined_trials),
+        residual,
+        tried,
+        reliable,
+    )
+
+
+def _grid(
+    joints: JointLog,
+    tracker: TrackerLog,
+    max_delay_s: float,
+    grid_period_s: float | None,
+    max_gap_s: float,
+) -> tuple[int, int]:
+    """The fine grid period and the masking gap (ns), after checking the inputs."""
     if len(joints) < 3 or len(tracker) < 3:
         raise MeasurementError(
             "need at least 3 joint samples and 3 tracker frames to estimate a delay"
@@ -201,105 +263,124 @@ def estimate_delay(
     )
     if not period > 0:
         raise MeasurementError(f"grid period must be positive, got {period}")
-    period_ns = max(round(period * 1e9), 1)
-    max_gap_ns = int(max_gap_s * 1e9)
-    coarse_period_ns = max(period_ns, 40_000_000)
-    frame_speed = FrameSpeed.of(tracker)  # once: every correlation below resamples it
-    lags, correlations = correlate_speeds(
-        joints, tracker, frame_speed, coarse_period_ns, 0.0, max_delay_s, max_gap_ns
+    return max(round(period * 1e9), 1), int(max_gap_s * 1e9)
+
+
+def _no_overlap_message(joints: JointLog, tracker: TrackerLog, max_delay_s: float) -> str:
+    """The one line for logs whose speed signals never overlap within the search range."""
+    joint_span = (joints.timestamps_ns[-1] - joints.timestamps_ns[0]) * NS
+    tracker_span = (tracker.timestamps_ns[-1] - tracker.timestamps_ns[0]) * NS
+    start_gap = (tracker.timestamps_ns[0] - joints.timestamps_ns[0]) * NS
+    return (
+        "the joint and tracker logs do not overlap in time within the delay search range "
+        f"+-{max_delay_s} s (joint log {len(joints)} samples over {joint_span:.6g} s, tracker "
+        "log "
+        f"{len(tracker)} frames over {tracker_span:.6g} s, starting {start_gap:+.6g} s apart; "
+        "timestamps must be integer nanoseconds on comparable clocks)"
     )
-    if not np.any(np.isfinite(correlations)):
-        joint_span = (joints.timestamps_ns[-1] - joints.timestamps_ns[0]) * NS
-        tracker_span = (tracker.timestamps_ns[-1] - tracker.timestamps_ns[0]) * NS
-        start_gap = (tracker.timestamps_ns[0] - joints.timestamps_ns[0]) * NS
-        raise MeasurementError(
-            "the joint and tracker logs do not overlap in time within the delay search range "
-            f"+-{max_delay_s} s (joint log {len(joints)} samples over {joint_span:.6g} s, tracker "
-            "log "
-            f"{len(tracker)} frames over {tracker_span:.6g} s, starting {start_gap:+.6g} s apart; "
-            "timestamps must be integer nanoseconds on comparable clocks)"
-        )
+
+
+def _onset_delay(
+    joints: JointLog, tracker: TrackerLog, frame_speed: FrameSpeed, period_ns: int, max_gap_ns: int
+) -> float | None:
+    """Tracker motion onset minus joint motion onset (s), or None when either stream never moves."""
+    gap_ns = max(max_gap_ns, 3 * period_ns)
     onset_grid = np.arange(
         joints.timestamps_ns[0], joints.timestamps_ns[-1], period_ns, dtype=np.int64
     )
-    onset_joint = motion_onset(
-        onset_grid, grid_speed_joints(joints, onset_grid, max(max_gap_ns, 3 * period_ns))
-    )
+    onset_joint = motion_onset(onset_grid, grid_speed_joints(joints, onset_grid, gap_ns))
     tracker_grid = np.arange(
         tracker.timestamps_ns[0], tracker.timestamps_ns[-1], period_ns, dtype=np.int64
     )
     onset_tracker = motion_onset(
-        tracker_grid,
-        grid_speed_tracker(frame_speed, tracker_grid, max(max_gap_ns, 3 * period_ns)),
+        tracker_grid, grid_speed_tracker(frame_speed, tracker_grid, gap_ns)
     )
-    onset_delay = (
-        None if onset_joint is None or onset_tracker is None else onset_tracker - onset_joint
-    )
+    return None if onset_joint is None or onset_tracker is None else onset_tracker - onset_joint
 
-    candidates = peak_candidates(lags, correlations, CANDIDATE_PEAKS if refine else 1,
-                                  separation_s=CANDIDATE_SEPARATION_S)
-    if refine and onset_delay is not None and abs(onset_delay) <= max_delay_s:
-        # the correlation peak nearest the motion onset, as one more candidate
-        near = np.flatnonzero(np.abs(lags - onset_delay) <= CANDIDATE_SEPARATION_S)
-        if near.size and np.any(np.isfinite(correlations[near])):
-            index = int(near[np.nanargmax(correlations[near])])
-            if all(abs(lags[index] - lag) >= 0.5 * CANDIDATE_SEPARATION_S for lag, _ in candidates):
-                candidates.append((float(lags[index]), index))
-    notes: list[str] = []
-    trials: list[_Trial] = []
-    for coarse, best in candidates:
-        fine_lags, fine_correlations = correlate_speeds(
-            joints, tracker, frame_speed, period_ns, coarse, 3 * coarse_period_ns * NS, max_gap_ns
-        )
-        if np.any(np.isfinite(fine_correlations)):
-            delay, peak, _ = parabolic_peak(fine_lags, fine_correlations)
-        else:  # pragma: no cover - the coarse search succeeded on the same data
-            delay, peak = coarse, float(correlations[best])
-        trials.append(_Trial(delay, peak, coarse, best))
-    refined = False
-    if refine:
-        from ..model.model_file import default_model
 
-        # a periodic motion (one joint after another) correlates at several lags: keep the one whose
-        # delayed joint angles explain the markers best (smallest rigid-fit residual against the
-        # model). Screen every candidate with a short scan, then refine the best two fully.
-        nominal = model or default_model()
-        for trial in trials:
-            try:
-                trial.residual = refine_delay_with_model(
-                    nominal,
-                    joints,
-                    tracker,
-                    trial.delay,
-                    2 * period_ns * NS,
-                    max_gap_s,
-                    SCREEN_FRAMES,
-                    scan_points=5,
-                    polish=False,
-                )[1]
-            except ValueError as error:
-                notes.append(f"not refined at {trial.delay:.3f} s: {error}")
-        screened = sorted(
-            (trial for trial in trials if trial.residual is not None), key=_Trial.residual_key
-        )
-        screened = screened[:2]
-        for trial in screened:
-            trial.delay, trial.residual = refine_delay_with_model(
-                nominal, joints, tracker, trial.delay, refine_range_s, max_gap_s, max_frames
-            )
-            refined = True
-    if refined:
-        chosen = min(screened, key=_Trial.residual_key)
-    else:
-        chosen = trials[0]
-    delay, peak, coarse, best, residual = (
-        chosen.delay, chosen.peak, chosen.coarse, chosen.best, chosen.residual
+def _onset_candidate(
+    lags: NDArray[np.float64],
+    correlations: NDArray[np.float64],
+    onset_delay: float,
+    candidates: list[tuple[float, int]],
+) -> list[tuple[float, int]]:
+    """The correlation peak nearest the motion-onset difference, unless a candidate is that near."""
+    near = np.flatnonzero(np.abs(lags - onset_delay) <= CANDIDATE_SEPARATION_S)
+    if not (near.size and np.any(np.isfinite(correlations[near]))):
+        return []
+    index = int(near[np.nanargmax(correlations[near])])
+    if all(abs(lags[index] - lag) >= 0.5 * CANDIDATE_SEPARATION_S for lag, _ in candidates):
+        return [(float(lags[index]), index)]
+    return []
+
+
+def _fine_trial(
+    joints: JointLog,
+    tracker: TrackerLog,
+    frame_speed: FrameSpeed,
+    period_ns: int,
+    coarse_period_ns: int,
+    max_gap_ns: int,
+    coarse: float,
+    coarse_peak: float,
+    best: int,
+) -> _Trial:
+    """A coarse candidate refined on the fine grid around it, with a parabolic peak."""
+    fine_lags, fine_correlations = correlate_speeds(
+        joints, tracker, frame_speed, period_ns, coarse, 3 * coarse_period_ns * NS, max_gap_ns
     )
-    at_edge = best in (0, lags.size - 1)
+    if np.any(np.isfinite(fine_correlations)):
+        delay, peak, _ = parabolic_peak(fine_lags, fine_correlations)
+    else:  # pragma: no cover - the coarse search succeeded on the same data
+        delay, peak = coarse, coarse_peak
+    return _Trial(delay, peak, coarse, best)
+
+
+def _refine_trials(
+    model: RobotModel,
+    joints: JointLog,
+    tracker: TrackerLog,
+    trials: list[_Trial],
+    period_ns: int,
+    max_gap_s: float,
+    refine_range_s: float,
+    max_frames: int,
+    notes: list[str],
+) -> list[_Trial]:
+    """Screen every trial by a short rigid-fit scan, then refine the best two fully (in place).
+
+    A periodic motion (one joint after another) correlates at several lags: the delayed joint
+    angles that explain the markers best (smallest rigid-fit residual against ``model``) win.
+    Returns the fully refined trials (empty when none could be screened).
+    """
+    for trial in trials:
+        try:
+            trial.residual = refine_delay_with_model(
+                model, joints, tracker, trial.delay, 2 * period_ns * NS, max_gap_s,
+                SCREEN_FRAMES, scan_points=5, polish=False,
+            )[1]
+        except ValueError as error:
+            notes.append(f"not refined at {trial.delay:.3f} s: {error}")
+    screened = sorted(
+        (trial for trial in trials if trial.residual is not None), key=_Trial.residual_key
+    )[:2]
+    for trial in screened:
+        trial.delay, trial.residual = refine_delay_with_model(
+            model, joints, tracker, trial.delay, refine_range_s, max_gap_s, max_frames
+        )
+    return screened
+
+
+def _warnings(
+    chosen: _Trial, onset_delay: float | None, at_edge: bool, refined: bool, max_delay_s: float
+) -> list[str]:
+    """What the diagnostics of the chosen delay say against it."""
+    notes = []
+    delay, residual = chosen.delay, chosen.residual
     if onset_delay is not None and abs(onset_delay - delay) > 1.0:
         notes.append(f"motion onsets differ by {onset_delay:.3f} s, the estimate is {delay:.3f} s")
-    if peak < 0.5:
-        notes.append(f"weak correlation peak {peak:.2f}: is there motion in both logs?")
+    if chosen.peak < 0.5:
+        notes.append(f"weak correlation peak {chosen.peak:.2f}: is there motion in both logs?")
     if at_edge:
         notes.append(f"the best lag is at the edge of the search range +-{max_delay_s} s")
     if refined and residual is not None and residual > UNRELIABLE_RMS_M:
@@ -309,22 +390,4 @@ def estimate_delay(
             f"{UNRELIABLE_RMS_M * 1e3:g} mm): the true delay is probably outside +-{max_delay_s} s "
             "or the logs do not belong together"
         )
-    reliable = (not at_edge) and (not refined or residual is None or residual <= UNRELIABLE_RMS_M)
-    tried = tuple(
-        (float(trial.delay), None if trial.residual is None else float(trial.residual))
-        for trial in trials
-    )
-    return DelayEstimate(
-        delay,
-        coarse,
-        onset_delay,
-        peak,
-        period_ns * NS,
-        lags,
-        correlations,
-        notes,
-        refined,
-        residual,
-        tried,
-        reliable,
-    )
+    return notes
