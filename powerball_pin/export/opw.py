@@ -253,6 +253,41 @@ def opw_parameters(
     if problems and not approximate:
         raise OPWNotRepresentableError(model.name, problems)
 
+    q = _opw_zero_configuration(arm, length_tolerance)
+    params, flange = _parameters_at(arm, q)
+    params = _replace(
+        params,
+        transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
+        transform_flange_to_opw_tool=_flange_to_tool(params, q, flange, approximate),
+    )
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    qs = model.random_configurations(check_configurations, rng)
+    if approximate:
+        from .opw_fit import FIT_CONFIGURATIONS, approximate_fit
+
+        return approximate_fit(
+            model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng)
+        )
+    position_error, angle_error = flange_error(model, params, qs)
+    if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
+        raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
+            f"OPW parameters of {model.name} do not reproduce the model: flange error "
+            f"{position_error:.3g} m, "
+            f"{angle_error:.3g} rad"
+        )
+    return _replace(
+        params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error)
+    )
+
+
+def _opw_zero_configuration(arm: _Arm, length_tolerance: float) -> NDArray[np.float64]:
+    """The joint angles (rad) that put the arm in the OPW zero pose, joint after joint.
+
+    Axis 2 along +-y of the OPW base, the 2-3 common normal up, axis 4 vertical with the wrist
+    centre above the elbow, axis 5 along +-y, axis 6 vertical with the flange above the wrist
+    centre, flange x towards +x (flange y towards +y when flange x is along axis 6).
+    """
     q = np.zeros(6)
     # joint 1: axis 2 along +y or -y of the OPW base (= DH frame 0)
     _, z, _ = arm.axes(q)
@@ -293,7 +328,14 @@ def opw_parameters(
         else (flange[:3, 1], _Y)
     )
     q[5] = _wrap(q[5] + _signed_angle(reference, target, z[5]))
+    return q
 
+
+def _parameters_at(
+    arm: _Arm, q: NDArray[np.float64]
+) -> tuple[OPWParameters, NDArray[np.float64]]:
+    """The OPW lengths (m), offsets (rad) and sign corrections read off the arm at its OPW zero
+    pose ``q``, and the flange pose there (4x4, OPW base frame)."""
     points, z, flange = arm.axes(q)
     signs = (
         1,
@@ -317,38 +359,25 @@ def opw_parameters(
         offsets=tuple(_snap(_wrap(s * qi)) for s, qi in zip(signs, q, strict=True)),
         sign_corrections=signs,
     )
+    return params, flange
+
+
+def _flange_to_tool(
+    params: OPWParameters,
+    q: NDArray[np.float64],
+    flange: NDArray[np.float64],
+    approximate: bool,
+) -> NDArray[np.float64]:
+    """The OPW tool frame in the model's flange frame (4x4): a pure rotation for an exact OPW
+    arm, re-orthonormalised by SVD; with ``approximate`` it keeps the translation too."""
     tool_at_zero = opw_forward(params, q)
     transform_flange_to_tool = np.linalg.solve(tool_at_zero, flange)
     if not approximate:
         transform_flange_to_tool[:3, 3] = 0.0
-    rotation = transform_flange_to_tool[:3, :3]
-    u, _, vt = np.linalg.svd(rotation)
+    u, _, vt = np.linalg.svd(transform_flange_to_tool[:3, :3])
     transform_flange_to_tool[:3, :3] = u @ vt
     transform_flange_to_tool[np.abs(transform_flange_to_tool) < 1e-15] = 0.0
-    params = _replace(
-        params,
-        transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
-        transform_flange_to_opw_tool=transform_flange_to_tool,
-    )
-
-    rng = np.random.default_rng(0) if rng is None else rng
-    qs = model.random_configurations(check_configurations, rng)
-    if approximate:
-        from .opw_fit import FIT_CONFIGURATIONS, approximate_fit
-
-        return approximate_fit(
-            model, params, problems, qs, model.random_configurations(FIT_CONFIGURATIONS, rng)
-        )
-    position_error, angle_error = flange_error(model, params, qs)
-    if position_error > 1e3 * length_tolerance + 1e-9 or angle_error > 1e3 * angle_tolerance + 1e-9:
-        raise RuntimeError(  # pragma: no cover - a geometry the checks above missed
-            f"OPW parameters of {model.name} do not reproduce the model: flange error "
-            f"{position_error:.3g} m, "
-            f"{angle_error:.3g} rad"
-        )
-    return _replace(
-        params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error)
-    )
+    return transform_flange_to_tool
 
 
 def opw_yaml(params: OPWParameters, model_name: str) -> str:
