@@ -198,9 +198,6 @@ def draw_calibration(
         VisualizationError: a negative ``error_min``, a magnification that is not positive and
             finite, another ``color_by``.
     """
-    import meshcat.animation
-    import meshcat.geometry as mg
-
     _check_options(magnify, error_min, color_by)
     if deflection_magnify is not None and not (
         deflection_magnify > 0 and np.isfinite(deflection_magnify)
@@ -229,13 +226,46 @@ def draw_calibration(
     colour_sizes = sizes[color_by][seen]
     high = float(np.percentile(colour_sizes, 95)) if colour_sizes.size else 1e-3
     scene.color_range_m = (0.0, high)
+    _draw_points_and_tracks(root, data, scene, predicted, sizes[color_by], high, span, scale)
+    extent += _draw_error_vectors(root, data, scene, predicted, sizes, error_min,
+                                  max_error_vectors)
+    half_length = 0.18 * scale
+    extent += _draw_axes(root["axes"], data, half_length, scale)
+    scene.axes = tuple(axis.joint for axis in data.axes)
+    extent += _draw_arms(viewer, data, scene, deflection_magnify, span, scale, animate)
+
+    points = np.vstack([*extent, data.calibrated.transform_base_to_world[None, :3, 3]])
+    camera = frame_points(points, [0.55, -1.0, 0.45], DATA_REGION)
+    scene.camera = camera
+    scene.data_ndc = ndc_box(camera.ndc(points))
+    _axis_labels(root["axes"], data.axes, half_length, camera)
+    _legend(root["legend"], data, scene, medians, color_by)
+    low, high_corner = points.min(axis=0), points.max(axis=0)
+    floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
+    set_camera(viewer, camera.target, camera.position)
+    return scene
+
+
+def _draw_points_and_tracks(
+    root,
+    data: CalibrationViewData,
+    scene: CalibrationScene,
+    predicted: dict[str, NDArray[np.float64]],
+    colour_sizes: NDArray[np.float64],
+    high: float,
+    span: float,
+    scale: float,
+) -> None:
+    """The measured points of each marker coloured by their error (m, 0 to ``high``) and the
+    predicted tracks of both models, broken at the gaps of the samples."""
+    measured, seen = data.measured_positions, data.seen
     # dense tracks: small points; a few static poses: larger ones, so their colour (the error) reads
     point_size = float(
         np.clip(0.5 * span / math.sqrt(max(int(seen.sum()), 1)), 0.005 * scale, 0.02 * scale)
     )
     for k, name in enumerate(data.marker_names):
         if seen[:, k].any():
-            colors = error_colors(sizes[color_by][seen[:, k], k], high)
+            colors = error_colors(colour_sizes[seen[:, k], k], high)
             root["measured"][name].set_object(_points(measured[seen[:, k], k], colors, point_size))
         scene.measured_points[name] = int(seen[:, k].sum())
         for which in ("nominal", "calibrated"):
@@ -250,7 +280,21 @@ def draw_calibration(
                 rgb = NOMINAL_RGB if which == "nominal" else CALIBRATED_RGB
                 root[which][name].set_object(_segments(track[:-1][joined], track[1:][joined], rgb))
 
-    rows, markers = np.nonzero(seen)
+
+def _draw_error_vectors(
+    root,
+    data: CalibrationViewData,
+    scene: CalibrationScene,
+    predicted: dict[str, NDArray[np.float64]],
+    sizes: dict[str, NDArray[np.float64]],
+    error_min: float,
+    max_error_vectors: int,
+) -> list[NDArray[np.float64]]:
+    """Magnified error vectors from each measured point to each model's prediction (at most
+    ``max_error_vectors`` per model, none shorter than ``error_min`` m); returns their ends."""
+    measured = data.measured_positions
+    rows, markers = np.nonzero(data.seen)
+    ends_drawn = []
     for which, rgb in (("nominal", NOMINAL_RGB), ("calibrated", CALIBRATED_RGB)):
         keep = sizes[which][rows, markers] >= error_min
         chosen = evenly_spaced(int(keep.sum()), max_error_vectors)
@@ -258,29 +302,51 @@ def draw_calibration(
         scene.error_vectors[which] = int(chosen.size)
         if chosen.size:
             starts = measured[n, k]
-            ends = starts + magnify * (predicted[which][n, k] - starts)
+            ends = starts + scene.magnify * (predicted[which][n, k] - starts)
             root["errors"][which].set_object(_segments(starts, ends, rgb))
-            extent.append(ends)
+            ends_drawn.append(ends)
+    return ends_drawn
 
-    half_length = 0.18 * scale
+
+def _draw_axes(
+    node, data: CalibrationViewData, half_length: float, scale: float
+) -> list[NDArray[np.float64]]:
+    """The CPA joint axes as cylinders ``2 half_length`` m long; returns their end points."""
+    import meshcat.geometry as mg
+
+    ends = []
     for axis in data.axes:
         start, end = (
             axis.point - half_length * axis.direction,
             axis.point + half_length * axis.direction,
         )
-        node = root["axes"][f"joint_{axis.joint}"]
-        node.set_object(mg.Cylinder(2 * half_length, 0.004 * scale),
-                        mg.MeshLambertMaterial(color=hex_color(AXIS_RGB), opacity=0.8))
-        node.set_transform(_cylinder_along(start, end))
-        extent.append(np.array([start, end]))
-    scene.axes = tuple(axis.joint for axis in data.axes)
+        cylinder = node[f"joint_{axis.joint}"]
+        cylinder.set_object(mg.Cylinder(2 * half_length, 0.004 * scale),
+                            mg.MeshLambertMaterial(color=hex_color(AXIS_RGB), opacity=0.8))
+        cylinder.set_transform(_cylinder_along(start, end))
+        ends.append(np.array([start, end]))
+    return ends
+
+
+def _draw_arms(
+    viewer,
+    data: CalibrationViewData,
+    scene: CalibrationScene,
+    deflection_magnify: float | None,
+    span: float,
+    scale: float,
+    animate: bool,
+) -> list[NDArray[np.float64]]:
+    """The calibrated arm (and the magnified deflected one of a compliant arm), animated along
+    the samples; returns the joint origins they pass through."""
+    import meshcat.animation
 
     arm = ArmVisual(viewer, data.calibrated, f"{ROOT}/arm", None)
     arm.display(data.q[0])
-    extent.append(_joint_origins(data, data.q))
+    origins = [_joint_origins(data, data.q)]
     deflected = _deflected_arm(viewer, data, scene, deflection_magnify, span, scale)
     if deflected is not None:
-        extent.append(_joint_origins(data, deflected))
+        origins.append(_joint_origins(data, deflected))
     # two animated arms: half the key frames each, so the page stays the same size
     indices, fps = animation_indices(data.sample_count, data.timestamps_ns,
                                       MAX_ANIMATION_FRAMES // (1 if deflected is None else 2))
@@ -291,17 +357,7 @@ def draw_calibration(
             scene.deflected_arm.animation_frames(animation, deflected[indices])
         viewer.set_animation(animation, play=True, repetitions=1000)
         scene.animation_frames = int(indices.size)
-
-    points = np.vstack([*extent, data.calibrated.transform_base_to_world[None, :3, 3]])
-    camera = frame_points(points, [0.55, -1.0, 0.45], DATA_REGION)
-    scene.camera = camera
-    scene.data_ndc = ndc_box(camera.ndc(points))
-    _axis_labels(root["axes"], data.axes, half_length, camera)
-    _legend(root["legend"], data, scene, medians, color_by)
-    low, high_corner = points.min(axis=0), points.max(axis=0)
-    floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
-    set_camera(viewer, camera.target, camera.position)
-    return scene
+    return origins
 
 
 def _joint_origins(data: CalibrationViewData, q: NDArray[np.float64]) -> NDArray[np.float64]:
