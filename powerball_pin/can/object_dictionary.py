@@ -100,6 +100,14 @@ def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
     d = od.ObjectDictionary()
     d.node_id = node_id
     d.bitrate = 500_000
+    _add_communication_objects(d, node_id)
+    _add_drive_objects(d)
+    return d
+
+
+def _add_communication_objects(d: od.ObjectDictionary, node_id: int) -> None:
+    """CiA 301 objects: device type, error register, SYNC, heartbeats and the PDO parameters
+    (COB-IDs from ``node_id``, every PDO disabled until the master maps it)."""
     _add_variable(d, "Device type", DEVICE_TYPE, od.UNSIGNED32, access="ro", default=0x00020192)
     _add_variable(d, "Error register", ERROR_REGISTER, od.UNSIGNED8, access="ro")
     _add_variable(d, "COB-ID SYNC", COB_ID_SYNC, od.UNSIGNED32, default=0x80)
@@ -134,6 +142,11 @@ def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
                 (sub, f"Mapped object {sub}", od.UNSIGNED32, "rw", 0, False) for sub in range(1, 9)
             ]
             _add_record(d, f"{kind} {number + 1} mapping parameter", base + number, members)
+
+
+def _add_drive_objects(d: od.ObjectDictionary) -> None:
+    """CiA 402 objects: controlword, statusword, modes, positions and velocities (mdeg, mdeg/s),
+    interpolation data, supported modes."""
     _add_variable(
         d,
         "SYNC-loss timeout",
@@ -208,4 +221,3 @@ def drive_object_dictionary(node_id: int) -> od.ObjectDictionary:
     _add_variable(
         d, "Supported drive modes", SUPPORTED_DRIVE_MODES, od.UNSIGNED32, access="ro", default=0x43
     )
-    return d
