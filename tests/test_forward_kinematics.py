@@ -127,4 +127,4 @@ def test_bad_configurations_rejected(nominal_model):
     with pytest.raises(KeyError, match="unknown frame"):
         kinematics.transform_frame_to_world(np.zeros(6), "gripper")
     with pytest.raises(ValueError, match="reference"):
-        kinematics.frame_jacobian(np.zeros(6), "flange", "world")
+        kinematics.frame_jacobian(np.zeros(6), "flange", "global")

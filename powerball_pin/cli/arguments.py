@@ -138,10 +138,13 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
 
 def strict_json(value):
     """``value`` with every non-finite float replaced by ``None``, so ``json.dumps`` writes standard
-    JSON (``null``; Python's default would write ``Infinity`` / ``NaN``, which JSON parsers reject).
+    JSON (``null``; Python's default would write ``Infinity`` / ``NaN``, which JSON parsers reject),
+    and ``-0.0`` written as ``0.0`` (:func:`powerball_pin.number_format.plain_float`).
     """
+    from ..number_format import plain_float  # here: the parser must not load it
+
     if isinstance(value, float):
-        return value if math.isfinite(value) else None
+        return plain_float(value) if math.isfinite(value) else None
     if isinstance(value, dict):
         return {key: strict_json(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

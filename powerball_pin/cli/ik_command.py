@@ -32,7 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_pose_arguments(ik)
     add_model_argument(ik)
-    ik.add_argument("--frame", default="flange", help="frame whose pose is given (default: flange)")
+    ik.add_argument(
+        "--frame", default="flange",
+        help="frame whose pose is given, rigid to the flange: flange, tool0, link_6 or a fixed "
+             "frame of the model file (default: flange)",
+    )
     ik.add_argument(
         "--previous",
         nargs=6,
@@ -46,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_ik(args: argparse.Namespace) -> int:
-    from ..ik import describe, solve_ik
+    from ..ik import solve_ik
 
     model = model_from_args(args)
     target = pose_from_args(args)
@@ -56,40 +60,47 @@ def run_ik(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(strict_json({"model": model.name, **result.to_dict()}), allow_nan=False))
         return 0 if result.found else 1
-    print(f"# IK of {model.name}, frame {args.frame} ({result.method} path); angles in radians")
-    print(f"# solver: {result.solver}")
+    print("\n".join(ik_report_lines(model.name, args.frame, result)))
+    return 0 if result.found else 1
+
+
+def ik_report_lines(model_name: str, frame: str, result) -> list[str]:
+    """The printed report of one ``IKResult``: header, solution table (4 decimals, never
+    ``-0.0000``), nearest, and each distinct drop reason once with the codes it applies to (none
+    repeating the ``no solution`` line)."""
+    from ..ik import describe
+    from ..number_format import fixed
+
+    lines = [f"# IK of {model_name}, frame {frame} ({result.method} path); angles in radians",
+             f"# solver: {result.solver}"]
     if not result.found:
-        print(f"no solution: {result.reason}")
+        lines.append(f"no solution: {result.reason}")
     else:
         solutions = result.solutions
         width = 9
-        header = "".join(f"{'sol ' + str(i + 1):>{width}}" for i in range(len(solutions)))
-        print(f"{'':10}{header}")
-        for j in range(6):
-            print(
-                f"{'theta' + str(j + 1):10}" + "".join(f"{s.q[j]:>{width}.4f}" for s in solutions)
-            )
-        print(f"{'topology':10}" + "".join(f"{s.topology:>{width}}" for s in solutions))
-        print(
-            f"{'limits':10}"
-            + "".join(f"{'ok' if s.within_limits else 'OUT':>{width}}" for s in solutions)
-        )
-        print(
-            f"{'singular':10}"
-            + "".join(f"{'yes' if s.singular else '-':>{width}}" for s in solutions)
-        )
+
+        def row(label: str, cells: list[str]) -> str:
+            return f"{label:10}" + "".join(f"{cell:>{width}}" for cell in cells)
+
+        lines.append(row("", [f"sol {i + 1}" for i in range(len(solutions))]))
+        for j in range(len(solutions[0].q)):
+            lines.append(row(f"theta{j + 1}", [fixed(s.q[j]) for s in solutions]))
+        lines.append(row("topology", [s.topology for s in solutions]))
+        lines.append(row("limits", ["ok" if s.within_limits else "OUT" for s in solutions]))
+        lines.append(row("singular", ["yes" if s.singular else "-" for s in solutions]))
         if result.previous is not None:
-            print(
-                f"{'distance':10}"
-                + "".join(f"{s.distance_to_previous:>{width}.4f}" for s in solutions)
-            )
+            lines.append(row("distance", [fixed(s.distance_to_previous) for s in solutions]))
             nearest = result.nearest
             assert nearest is not None  # a previous configuration and at least one solution
             code = nearest.topology
             # the words of Table 4.3 belong to the Powerball kernel's codes (docs/ik.md, topology
             # codes)
             words = f" ({describe(code)})" if result.geometry is not None else ""
-            print(f"nearest: solution 1, topology {code}{words}")
+            lines.append(f"nearest: solution 1, topology {code}{words}")
+    codes_by_reason: dict[str, list[str]] = {}
     for code, reason in result.dropped.items():
-        print(f"dropped {code}: {reason}")
-    return 0 if result.found else 1
+        codes_by_reason.setdefault(reason, []).append(code)
+    for reason, codes in codes_by_reason.items():
+        if result.found or reason != result.reason:
+            lines.append(f"dropped {', '.join(codes)}: {reason}")
+    return lines

@@ -25,7 +25,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "q", nargs="*", type=finite_float, metavar="Q", help="six joint angles q1..q6 in radians"
     )
     add_model_argument(fk)
-    fk.add_argument("--frame", default="flange", help="frame name (default: flange)")
+    fk.add_argument(
+        "--frame", default="flange",
+        help="frame name: world, base_link, base, link_1..link_6, flange, tool0 or a fixed frame "
+             "of the model file (default: flange)",
+    )
     fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
     fk.add_argument(
         "--deflected",
@@ -49,9 +53,12 @@ def run_urdf(args: argparse.Namespace) -> int:
 
 
 def run_fk(args: argparse.Namespace) -> int:
+    from ..model.dh_kinematics import frame_attachment
     from ..model.kinematics import Kinematics
+    from ..number_format import fixed
 
     model = model_from_args(args)
+    frame_attachment(model, args.frame)  # an unknown frame: one line listing the known ones
     if len(args.q) != model.dof:
         raise CliError(
             f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}"
@@ -92,5 +99,5 @@ def run_fk(args: argparse.Namespace) -> int:
         loaded = ", under gravity (deflected)" if args.deflected else ""
         print(f"# T_{args.frame}_to_world of {model.name} (metres{loaded})")
         for row in pose:
-            print("  ".join(f"{value: .12f}" for value in row))
+            print("  ".join(f"{fixed(value, 12):>15}" for value in row))
     return 0

@@ -144,8 +144,8 @@ class Classification:
         return self.deviation <= CLASS_TOLERANCE
 
     def describe(self) -> str:
-        """One line for people, e.g. ``"nearest ... (OPW family), 2.00e-03 off (wrist axes 4-5
-        meet)"``.
+        """One line for people, e.g. ``"nearest ... (OPW family), 2.00e-03 m off (wrist axes 4-5
+        meet)"`` (the unit of the worst condition: m for a distance, rad for an angle).
 
         Returns:
             The class's description, and for an inexact class the deviation and its worst
@@ -155,7 +155,8 @@ class Classification:
         if self.exact:
             return f"{text}, within {CLASS_TOLERANCE:g}"
         worst = max(self.deviations, key=self.deviations.__getitem__)
-        return f"nearest {text}, {self.deviation:.2e} off ({worst})"
+        unit = "rad" if "parallel" in worst else "m"  # an angle between axes, else a distance
+        return f"nearest {text}, {self.deviation:.2e} {unit} off ({worst})"
 
 
 def axes_at_zero(

@@ -29,6 +29,7 @@ from ..errors import IKError
 from ..model.gravity import gravity_torques
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FLANGE_FRAME, RobotModel
+from ..model.transforms import as_transform
 from . import solve_ik  # the public API (the package is initialised before this module)
 
 JOINT_TOLERANCE = 1e-14
@@ -150,7 +151,8 @@ def solve_ik_compensated(
 
     Args:
         model: the compliant arm.
-        transform_frame_to_world: the target pose of ``frame`` (4, 4), metres.
+        transform_frame_to_world: the target pose of ``frame``, metres: a 4x4 array, ``pin.SE3``,
+            scipy ``RigidTransform`` or :class:`~powerball_pin.model.transforms.Pose`.
         frame: the frame to place (default the flange).
         previous: the current configuration (6,), rad, or None.
         respect_limits: keep only branches whose COMMANDED angles are inside the limits.
@@ -165,7 +167,7 @@ def solve_ik_compensated(
             compensation does not converge.
     """
     kinematics = kinematics if kinematics is not None else Kinematics(model)
-    target = np.asarray(transform_frame_to_world, dtype=float)
+    target = np.array(as_transform(transform_frame_to_world, "target pose"), dtype=float)
     result = solve_ik(model, target, frame, previous, respect_limits=False)
     target_se3 = pin.SE3(target)
     solutions = []

@@ -30,7 +30,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..model.dh_kinematics import transform_frame_to_flange
 from ..model.robot_model import FLANGE_FRAME, RobotModel
+from ..model.transforms import as_transform
 from .analytic import (
     BAD_POSE,
     REACHABLE,
@@ -144,7 +146,7 @@ class IKSolver:
 
     def _tool(self, frame: str) -> NDArray[np.float64] | None:
         if frame not in self._tool_inverse:
-            self._tool_inverse[frame] = invert(self.model.transform_frame_to_flange(frame))
+            self._tool_inverse[frame] = invert(transform_frame_to_flange(self.model, frame))
         return self._tool_inverse[frame]
 
     def flange_in_base(
@@ -174,8 +176,12 @@ class IKSolver:
         """All solutions for the pose of ``frame`` (4x4, metres) in the world.
 
         Args:
-            transform_frame_to_world: target pose of ``frame`` (rigid 4x4, metres).
-            frame: ``"flange"`` or a fixed frame of the model.
+            transform_frame_to_world: target pose of ``frame`` (metres): a rigid 4x4 array,
+                ``pin.SE3``, scipy ``RigidTransform`` or
+                :class:`~powerball_pin.model.transforms.Pose` (position and a named quaternion
+                order; :func:`~powerball_pin.model.transforms.as_transform`).
+            frame: a frame rigid to the flange: ``"flange"``, ``"tool0"``, ``"link_6"`` or a fixed
+                frame of the model (:func:`~powerball_pin.model.dh_kinematics.frame_attachment`).
             previous: 6 joint angles (rad): solutions are sorted by distance to it, ``nearest`` is
                 the first,
                 and it fixes the free angles at singularities.
@@ -186,9 +192,12 @@ class IKSolver:
             are assembled on first access).
 
         Raises:
-            ValueError: a bad pose or previous configuration (one line naming the problem).
+            ValueError: a bad pose or previous configuration (one line naming the problem), a
+                frame that is not rigid to the flange.
             KeyError: an unknown frame.
         """
+        if type(transform_frame_to_world) is not np.ndarray:  # pin.SE3, RigidTransform, Pose
+            transform_frame_to_world = as_transform(transform_frame_to_world, "target pose")
         if self._kernel_constants is not None:
             if self.method == "analytic":
                 return self._kernel_solve(transform_frame_to_world, frame, previous,
@@ -429,17 +438,23 @@ class IKSolver:
         the 2 pi equivalents of joints with ranges wider than [-pi, pi].
 
         Args:
-            transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres).
-            frame: ``"flange"`` or a fixed frame of the model.
+            transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres), or N
+                poses as a list of ``pin.SE3``, a stacked ``RigidTransform`` or a batched
+                :class:`~powerball_pin.model.transforms.Pose`.
+            frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed
+                frame of the model).
             previous: (6,) or (N, 6) joint angles (rad), or None.
 
         Returns:
             The :class:`BatchIKResult`.
 
         Raises:
-            ValueError: a bad pose (named by index) or previous configuration.
+            ValueError: a bad pose (named by index) or previous configuration, a frame that is not
+                rigid to the flange.
             KeyError: an unknown frame.
         """
+        if type(transforms_frame_to_world) is not np.ndarray:
+            transforms_frame_to_world = as_transform(transforms_frame_to_world, "target poses")
         return solve_poses(self, transforms_frame_to_world, frame, previous)
 
 
@@ -470,8 +485,10 @@ def solve_ik(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str 
 
     Args:
         model: the robot model.
-        transform_frame_to_world: target pose of ``frame`` (rigid 4x4, metres).
-        frame: ``"flange"`` or a fixed frame of the model.
+        transform_frame_to_world: target pose of ``frame`` (metres): a rigid 4x4 array,
+            ``pin.SE3``, scipy ``RigidTransform`` or :class:`~powerball_pin.model.transforms.Pose`.
+        frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
+            of the model).
         previous: 6 joint angles (rad) the solutions are sorted by, or None.
         respect_limits: only solutions inside the joint limits in ``solutions``.
 
@@ -495,8 +512,11 @@ def solve_ik_batch(
 
     Args:
         model: the robot model.
-        transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres).
-        frame: ``"flange"`` or a fixed frame of the model.
+        transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres), a list of
+            ``pin.SE3``, a stacked ``RigidTransform`` or a batched
+            :class:`~powerball_pin.model.transforms.Pose`.
+        frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
+            of the model).
         previous: (6,) or (N, 6) joint angles (rad), or None.
 
     Returns:

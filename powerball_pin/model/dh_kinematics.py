@@ -8,6 +8,20 @@ chained as eq. 4.2.
 
 ``dh_table`` overrides the model's (6, 4) table and ``beta`` its (6,) betas
 (calibration evaluates candidate parameters this way).
+
+Named frames (:func:`frame_attachment`, the one frame resolution of the package): every frame the
+URDF and so :class:`powerball_pin.model.kinematics.Kinematics` has is a DH frame ``k`` (0 = the
+base, 6 = the flange; ``-1`` stands for the world) times a fixed transform::
+
+    world                      k = -1   identity
+    base_link, base            k = 0    identity (REP 199 ``base`` is DH frame 0 here)
+    link_i  (i = 1..6)         k = i    A_i(q_i = 0)^-1, since DH frame i = link_i A_i(0)
+    flange                     k = 6    identity
+    tool0                      k = 6    identity or diag(1, -1, -1, 1) (z out of the flange)
+    fixed frames of the file   k = 6    T_frame_to_flange (chained through their parents)
+
+IK places frames with ``k = 6`` only (rigid to the flange); the others move with fewer joints
+and are refused by :func:`transform_frame_to_flange`.
 """
 
 from __future__ import annotations
@@ -15,8 +29,17 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ModelError
-from .robot_model import RobotModel
+from ..errors import ModelError, UnknownNameError
+from .robot_model import (
+    BASE_LINK_FRAME,
+    FLANGE_FRAME,
+    LINK_FRAME_PREFIX,
+    ROS_BASE_FRAME,
+    ROS_TOOL_FRAME,
+    WORLD_FRAME,
+    RobotModel,
+)
+from .transforms import invert_transform
 
 
 def dh_transform(
@@ -168,9 +191,10 @@ def forward_kinematics_dh(
     Args:
         model: the robot.
         q: joint angles (rad), shape (dof,) or (N, dof).
-        frame: ``flange`` or a fixed frame of the model (tool, marker).
+        frame: any frame of :func:`frame_names` (``flange``, ``tool0``, ``base``, ``link_3``, a
+            fixed frame of the model; :func:`frame_attachment`).
         dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the
-            model's.
+            model's (link frames then use its values too).
         beta: optional (dof,) Hayati betas (rad) used instead of the model's.
 
     Returns:
@@ -181,9 +205,22 @@ def forward_kinematics_dh(
         UnknownNameError: for an unknown frame.
     """
     q_array, single = _as_configurations(q, model.dof)
-    pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
-    if frame != "flange":
-        pose = pose @ model.transform_frame_to_flange(frame)
+    if frame == FLANGE_FRAME:
+        pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
+        return pose[0] if single else pose
+    chain = model
+    if dh_table is not None or beta is not None:  # link frames and tool0 follow the table used
+        chain = model if dh_table is None else model.with_dh_table(dh_table)
+        chain = chain if beta is None else chain.with_betas(beta)
+    k, transform = frame_attachment(chain, frame)
+    if k == model.dof:
+        pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
+    elif k < 0:
+        pose = np.broadcast_to(np.eye(4), (q_array.shape[0], 4, 4))
+    else:
+        frames = _chain_columns(model, q_array, dh_table, keep_frames=True, beta=beta)
+        pose = _assemble(frames[k])
+    pose = pose @ transform
     return pose[0] if single else pose
 
 
@@ -210,3 +247,102 @@ def positions_dh(
     x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0]
     point = np.asarray(point_in_flange, dtype=float)
     return (p + point[0] * x + point[1] * y + point[2] * z).T
+
+
+def transform_tool0_to_flange(model: RobotModel) -> NDArray[np.float64]:
+    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis
+    points into the arm instead of out of the flange (so z always points out of the flange; x stays
+    the flange's).
+
+    Args:
+        model: the robot.
+
+    Returns:
+        (4, 4) ``T_tool0_to_flange``: the identity or ``diag(1, -1, -1, 1)``.
+    """
+    last = model.joints[-1]
+    transform = dh_transform(*last.dh(), last.beta)  # DH frame 5 -> flange
+    outward = float(transform[:3, 3] @ transform[:3, 2])  # flange origin beyond the wrist, along z?
+    return np.diag([1.0, 1.0, 1.0, 1.0]) if outward >= 0.0 else np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def frame_names(model: RobotModel) -> list[str]:
+    """Every frame name :func:`frame_attachment` resolves (those of the URDF and of ``Kinematics``).
+
+    Args:
+        model: the robot.
+
+    Returns:
+        ``world``, ``base_link``, ``base``, ``link_1`` .. ``link_<dof>``, ``flange``, ``tool0``,
+        then the model's fixed frames in file order.
+    """
+    links = [f"{LINK_FRAME_PREFIX}{i + 1}" for i in range(model.dof)]
+    return [WORLD_FRAME, BASE_LINK_FRAME, ROS_BASE_FRAME, *links, FLANGE_FRAME, ROS_TOOL_FRAME,
+            *(frame.name for frame in model.frames)]
+
+
+def frame_attachment(model: RobotModel, frame: str) -> tuple[int, NDArray[np.float64]]:
+    """Where a named frame sits on the chain: DH frame ``k`` and the fixed ``T_frame_to_dh_k``.
+
+    ``T_frame_to_world(q) = T_dh_k_to_world(q) T_frame_to_dh_k`` (see the module docstring for
+    each frame); the one frame resolution that NumPy FK, IK and the command line call.
+
+    Args:
+        model: the robot.
+        frame: a name of :func:`frame_names`.
+
+    Returns:
+        ``(k, transform)``: ``k`` in -1 (the world), 0 (the base) .. dof (the flange), and the
+        (4, 4) fixed transform of the frame into DH frame ``k`` (metres), a new array.
+
+    Raises:
+        UnknownNameError: (a KeyError) an unknown frame, the message listing the known ones.
+    """
+    if frame == FLANGE_FRAME:
+        return model.dof, np.eye(4)
+    if frame == ROS_TOOL_FRAME:
+        return model.dof, transform_tool0_to_flange(model)
+    if frame == WORLD_FRAME:
+        return -1, np.eye(4)
+    if frame in (BASE_LINK_FRAME, ROS_BASE_FRAME):
+        return 0, np.eye(4)
+    if frame.startswith(LINK_FRAME_PREFIX) and frame[len(LINK_FRAME_PREFIX):].isdigit():
+        i = int(frame[len(LINK_FRAME_PREFIX):])
+        if 1 <= i <= model.dof and frame == f"{LINK_FRAME_PREFIX}{i}":
+            joint = model.joints[i - 1]
+            return i, invert_transform(dh_transform(*joint.dh(), joint.beta))
+    if any(fixed.name == frame for fixed in model.frames):
+        return model.dof, model.transform_frame_to_flange(frame)
+    known = ", ".join(frame_names(model))
+    raise UnknownNameError(f"unknown frame {frame!r}; known frames: {known}")
+
+
+def transform_frame_to_flange(model: RobotModel, frame: str) -> NDArray[np.float64]:
+    """The fixed ``T_frame_to_flange`` of a frame rigid to the flange, the frames IK can place.
+
+    IK solves for the flange and maps a target of ``frame`` through this transform:
+    ``T_flange_to_world = T_frame_to_world T_frame_to_flange^-1``.
+
+    Args:
+        model: the robot.
+        frame: ``flange``, ``tool0``, ``link_<dof>`` or a fixed frame of the model.
+
+    Returns:
+        (4, 4) ``T_frame_to_flange`` (metres), a new array.
+
+    Raises:
+        UnknownNameError: an unknown frame.
+        ModelError: a frame that moves with fewer than all joints (``world``, ``base``, ``link_1``
+            .. ``link_<dof-1>``): one line naming it and the frames accepted.
+    """
+    k, transform = frame_attachment(model, frame)
+    if k != model.dof:
+        rigid = [name for name in frame_names(model) if name == ROS_TOOL_FRAME or name ==
+                 FLANGE_FRAME or name == f"{LINK_FRAME_PREFIX}{model.dof}"
+                 or any(fixed.name == name for fixed in model.frames)]
+        moved = "no joint" if k <= 0 else f"joints 1-{k} only"
+        raise ModelError(
+            f"frame {frame!r} moves with {moved}: a pose target must be rigid to the flange "
+            f"(downstream of joint {model.dof}): {', '.join(rigid)}"
+        )
+    return transform

@@ -3,8 +3,12 @@
 Frame names: ``world``, ``base_link``, ``link_1`` .. ``link_6`` (the moving
 joint frames), ``flange`` (DH frame 6) and every fixed frame of the model file.
 Jacobians map joint velocities to the frame's spatial velocity ``[v; omega]``,
-expressed either in the frame (``LOCAL``) or at the frame origin with world axes
-(``LOCAL_WORLD_ALIGNED``).
+expressed in the frame (``"local"``, ``pin.LOCAL``), at the frame origin with world axes
+(``"local_world_aligned"``, ``pin.LOCAL_WORLD_ALIGNED``, the default) or in the world frame
+(``"world"``, ``pin.WORLD``). ``"world"`` is Pinocchio's WORLD: the spatial velocity at the world
+origin, so ``v`` is the velocity of the point of the moving body that is momentarily at the world
+origin, ``v_world = v_frame_origin - omega x p_frame``; ``omega`` is the same as in
+LOCAL_WORLD_ALIGNED. For the velocity of the frame origin take ``"local_world_aligned"``.
 
 Under load (``deflected=True``) the arm is at the effective angles
 ``q_eff = q - C g(q)`` (``C = diag(compliance)``, ``g`` Pinocchio's generalized gravity
@@ -31,13 +35,28 @@ from ..errors import ModelError, UnknownNameError
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
-ReferenceFrame = Literal["local_world_aligned", "local"]
+ReferenceFrame = Literal["local_world_aligned", "local", "world"] | pin.ReferenceFrame
+"""A Jacobian's reference: one of the names or a ``pin.ReferenceFrame`` value."""
 _FLOAT64 = np.dtype(np.float64)
 
 _REFERENCE = {
     "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
     "local": pin.ReferenceFrame.LOCAL,
+    "world": pin.ReferenceFrame.WORLD,
 }
+
+
+def _reference_frame(reference: ReferenceFrame) -> pin.ReferenceFrame:
+    """The ``pin.ReferenceFrame`` of a name or of a ``pin.ReferenceFrame``; ModelError otherwise."""
+    if isinstance(reference, pin.ReferenceFrame):
+        return reference
+    reference_frame = _REFERENCE.get(reference) if isinstance(reference, str) else None
+    if reference_frame is None:
+        raise ModelError(
+            f"reference must be one of {', '.join(sorted(_REFERENCE))} or a pin.ReferenceFrame, "
+            f"got {reference!r}"
+        )
+    return reference_frame
 
 
 class Kinematics:
@@ -194,8 +213,9 @@ class Kinematics:
         Args:
             q: joint angles (rad), shape (dof,).
             frame: frame name (see :meth:`frame_id`).
-            reference: ``"local_world_aligned"`` (at the frame origin, world axes) or ``"local"``
-                (frame axes).
+            reference: ``"local_world_aligned"`` (at the frame origin, world axes), ``"local"``
+                (frame axes), ``"world"`` (Pinocchio's WORLD: at the world origin, world axes; not
+                LOCAL_WORLD_ALIGNED, see the module) or a ``pin.ReferenceFrame`` value.
             deflected: the Jacobian of the deflected pose with respect to the commanded angles,
                 ``J(q_eff) (I - C dg/dq)``.
 
@@ -203,13 +223,11 @@ class Kinematics:
             A (6, dof) array: rows ``v`` (m/s per rad/s) then ``omega`` (rad/s per rad/s).
 
         Raises:
-            ModelError: for an unknown ``reference``, a wrong number of angles or a non-finite
-                angle.
+            ModelError: for an unknown ``reference`` (one line listing the accepted ones), a wrong
+                number of angles or a non-finite angle.
             UnknownNameError: for an unknown frame.
         """
-        reference_frame = _REFERENCE.get(reference)
-        if reference_frame is None:
-            raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+        reference_frame = _reference_frame(reference)
         frame_id = self._frame_ids.get(frame)
         if frame_id is None:
             frame_id = self.frame_id(frame)
@@ -234,7 +252,7 @@ class Kinematics:
         Args:
             q: (dof,) joint angles, rad.
             frame: a frame name.
-            reference: ``local``, ``world`` or ``local_world_aligned``.
+            reference: ``local``, ``world``, ``local_world_aligned`` or a ``pin.ReferenceFrame``.
 
         Returns:
             (6, dof) Jacobian, rows ``[v; omega]`` (m/s and rad/s per rad/s).
@@ -243,13 +261,12 @@ class Kinematics:
             ModelError: an unknown reference or a bad configuration.
             UnknownNameError: an unknown frame.
         """
-        if reference not in _REFERENCE:
-            raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
+        reference_frame = _reference_frame(reference)
         q = self._configuration(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         return pin.getFrameJacobian(
-            self.model, self.data, self.frame_id(frame), _REFERENCE[reference]
+            self.model, self.data, self.frame_id(frame), reference_frame
         ).copy()
 
     def transform_frame_to_world_reference(

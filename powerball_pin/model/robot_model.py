@@ -31,6 +31,44 @@ DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 
 FLANGE_FRAME = "flange"
 WORLD_FRAME = "world"
+BASE_LINK_FRAME = "base_link"
+"""DH frame 0, the arm's base (``T_base_to_world`` places it in the world)."""
+ROS_BASE_FRAME = "base"
+"""ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``.
+"""
+ROS_TOOL_FRAME = "tool0"
+"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to
+``flange``."""
+LINK_FRAME_PREFIX = "link_"
+"""``link_1`` .. ``link_6``: the URDF link each joint moves (joint i's frame at q_i = 0 is DH frame
+i-1)."""
+
+
+def _canonical(value: object) -> object:
+    """A hashable, comparable form of a model value: arrays as (shape, entries), dataclasses as
+    (type name, canonical fields), tuples element by element (``-0.0 == 0.0``, as for floats)."""
+    if isinstance(value, np.ndarray):
+        return ("array", value.shape, tuple(value.ravel().tolist()))
+    if isinstance(value, tuple):
+        return tuple(_canonical(item) for item in value)
+    if hasattr(value, "__dataclass_fields__"):
+        return (type(value).__name__,
+                tuple(_canonical(getattr(value, name)) for name in value.__dataclass_fields__))
+    return value
+
+
+class _ValueEquality:
+    """Value equality and a hash for frozen dataclasses with NumPy fields (the generated ``__eq__``
+    would compare arrays element-wise, and arrays have no hash): both go through
+    :func:`_canonical`, so two models built the same way are equal and hash alike."""
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return self is other or _canonical(self) == _canonical(other)
+
+    def __hash__(self) -> int:
+        return hash(_canonical(self))
 
 
 @dataclass(frozen=True)
@@ -76,8 +114,8 @@ class DHJoint:
         return (self.theta_offset, self.d, self.a, self.alpha)
 
 
-@dataclass(frozen=True)
-class FixedFrame:
+@dataclass(frozen=True, eq=False)
+class FixedFrame(_ValueEquality):
     """A frame rigidly attached to ``parent`` (``flange`` or another fixed frame).
 
     ``transform_frame_to_parent`` maps coordinates in this frame to the parent frame.
@@ -88,9 +126,14 @@ class FixedFrame:
     transform_frame_to_parent: NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class RobotModel:
-    """A 6R standard-DH arm with a base transform and named frames on the flange."""
+@dataclass(frozen=True, eq=False)
+class RobotModel(_ValueEquality):
+    """A 6R standard-DH arm with a base transform and named frames on the flange.
+
+    Models compare by value (``==`` on every field, arrays entry by entry) and hash alike when
+    equal, so a model can be a dict key or a cache key; nothing in it may be mutated (the arrays
+    included).
+    """
 
     name: str
     joints: tuple[DHJoint, ...]

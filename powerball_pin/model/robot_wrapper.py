@@ -18,27 +18,42 @@ cylinders and spheres, which are convex and cheap for collision checks.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pinocchio as pin
 
-from .model_file import default_model
+from ..errors import ModelError
+from .model_file import default_model, load_model
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
 
-def load_robot(model: RobotModel | None = None) -> pin.RobotWrapper:
+def load_robot(model: RobotModel | str | os.PathLike[str] | None = None) -> pin.RobotWrapper:
     """``RobotWrapper`` of ``model`` with visual and collision models (the collision model is a copy
     of the visual one).
 
     ``robot.q0`` is the zero configuration (radians), inside the limits of the shipped models.
 
     Args:
-        model: the robot (default: the embedded Powerball).
+        model: the robot: a :class:`RobotModel`, the path of a model file (YAML, read by
+            :func:`~.model_file.load_model`), or None for the embedded Powerball.
 
     Returns:
         The wrapper, built from :func:`~.urdf.urdf_from_model`.
+
+    Raises:
+        ModelError: a malformed model file, or ``model`` of another type.
+        OSError: a model file that cannot be read.
     """
-    model = default_model() if model is None else model
+    if model is None:
+        model = default_model()
+    elif isinstance(model, (str, os.PathLike)):
+        model = load_model(os.fspath(model))
+    elif not isinstance(model, RobotModel):
+        raise ModelError(
+            f"load_robot takes a RobotModel or a model file path, got {type(model).__name__}"
+        )
     urdf = urdf_from_model(model)
     pin_model = pin.buildModelFromXML(urdf)
     visual_model = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.VISUAL)

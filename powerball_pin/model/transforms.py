@@ -9,6 +9,11 @@ converts: :func:`quaternion_to_wxyz` / :func:`quaternion_from_wxyz` with an orde
 :data:`QUATERNION_ORDERS`, and :data:`QUATERNION_KEYS` / :func:`quaternion_key` for the
 keys a file may use (``quaternion_wxyz``, ``quaternion_xyzw``; a bare ``quaternion``
 means w x y z).
+
+Poses in the API (:func:`as_transform`, the one conversion IK, compensation and the views call): a
+4x4 array (or (N, 4, 4)), a ``pin.SE3`` (or a list of them), a scipy ``RigidTransform`` (scipy >=
+1.16; single or stacked), or a :class:`Pose`, a position with a quaternion whose order is named by
+its keyword. A bare ``(position, quaternion)`` pair is refused: it does not say the order.
 """
 
 from __future__ import annotations
@@ -17,6 +22,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError
+
+QUATERNION_NORM_TOLERANCE = 1e-3
+"""Largest ``| |q| - 1 |`` accepted in a :class:`Pose` (then normalised): a rounded unit quaternion
+passes, a scaled or half-typed one does not."""
 
 
 def rotation_x(angle: ArrayLike) -> NDArray[np.float64]:
@@ -354,3 +363,121 @@ def rotation_angle_between(rotation_a: ArrayLike, rotation_b: ArrayLike) -> NDAr
         np.stack([skew[..., 2, 1], skew[..., 0, 2], skew[..., 1, 0]], axis=-1), axis=-1
     )
     return np.arctan2(sin_angle, cos_angle)
+
+
+class Pose:
+    """A pose given as a position and a unit quaternion whose component order is named.
+
+    ``Pose(p, quaternion_wxyz=(w, x, y, z))`` or ``Pose(p, quaternion_xyzw=(x, y, z, w))`` (ROS,
+    scipy ``as_quat()``, ``pin.Quaternion.coeffs()``); exactly one of the two. Batched: position
+    (N, 3) with quaternions (N, 4) is N poses.
+
+    Args:
+        position: translation, metres, shape (3,) or (N, 3).
+        quaternion_wxyz: the rotation, scalar first, shape (4,) or (N, 4).
+        quaternion_xyzw: the rotation, scalar last, shape (4,) or (N, 4).
+
+    Raises:
+        ModelError: neither or both orders given, wrong shapes, non-finite values, or a quaternion
+            whose norm is not 1 within :data:`QUATERNION_NORM_TOLERANCE`.
+
+    Attributes:
+        position: (3,) or (N, 3) metres; quaternion_wxyz: (4,) or (N, 4), normalised, w first.
+    """
+
+    __slots__ = ("position", "quaternion_wxyz")
+
+    def __init__(self, position: ArrayLike, *, quaternion_wxyz: ArrayLike | None = None,
+                 quaternion_xyzw: ArrayLike | None = None) -> None:
+        if (quaternion_wxyz is None) == (quaternion_xyzw is None):
+            raise ModelError("Pose takes one quaternion: quaternion_wxyz=(w, x, y, z) or "
+                             "quaternion_xyzw=(x, y, z, w)")
+        order = "wxyz" if quaternion_xyzw is None else "xyzw"
+        try:
+            xyz = np.array(position, dtype=float)
+            quaternion = quaternion_to_wxyz(
+                np.asarray(quaternion_wxyz if quaternion_xyzw is None else quaternion_xyzw,
+                           dtype=float), order)
+        except (TypeError, ValueError):
+            raise ModelError(f"Pose: position and quaternion_{order} must be numbers") from None
+        if xyz.shape[-1:] != (3,) or quaternion.shape[-1:] != (4,) or xyz.ndim > 2 \
+                or xyz.shape[:-1] != quaternion.shape[:-1]:
+            raise ModelError(f"Pose: position must have shape (3,) or (N, 3) and quaternion_{order}"
+                             f" (4,) or (N, 4), got {xyz.shape} and {quaternion.shape}")
+        if not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(quaternion))):
+            raise ModelError("Pose: position or quaternion contains NaN or infinite values")
+        norm = np.linalg.norm(quaternion, axis=-1, keepdims=True)
+        if np.any(np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE):
+            worst = float(norm.reshape(-1)[np.argmax(np.abs(norm - 1.0))])
+            raise ModelError(f"Pose: quaternion_{order} must be a unit quaternion, its norm is "
+                             f"{worst:.6g}")
+        self.position = xyz
+        self.quaternion_wxyz = quaternion / norm
+
+    def transform(self) -> NDArray[np.float64]:
+        """The pose as a homogeneous transform.
+
+        Returns:
+            (4, 4), or (N, 4, 4) for N poses; metres.
+        """
+        return transform_from_xyz_quaternion(self.position, self.quaternion_wxyz)
+
+    def __repr__(self) -> str:
+        return (f"Pose(position={self.position.tolist()}, "
+                f"quaternion_wxyz={self.quaternion_wxyz.tolist()})")
+
+
+def _single_transform(pose: object) -> NDArray[np.float64] | None:
+    """The 4x4 (or stacked) array of a pose object (Pose, pin.SE3, RigidTransform), else None."""
+    if isinstance(pose, Pose):
+        return pose.transform()
+    homogeneous = getattr(pose, "homogeneous", None)  # pin.SE3 (and pin.SE3 subclasses)
+    if homogeneous is not None and not callable(homogeneous):
+        return np.array(homogeneous, dtype=float)
+    if type(pose).__name__ == "RigidTransform" and callable(getattr(pose, "as_matrix", None)):
+        return np.array(pose.as_matrix(), dtype=float)  # type: ignore[attr-defined]
+    return None
+
+
+def as_transform(pose: object, what: str = "pose") -> NDArray[np.float64]:
+    """Any pose the API accepts as a homogeneous transform ``T_frame_to_world`` (4x4 or N stacked).
+
+    Accepted: a (4, 4) or (N, 4, 4) array-like (returned as a float array; a float64 ndarray is
+    returned itself, unchecked, for the callers' fast paths); a ``pin.SE3`` or a list of them; a
+    scipy ``RigidTransform`` (one or stacked, scipy >= 1.16); a :class:`Pose` (position and a named
+    quaternion order) or a list of them. Rigidity is the caller's check (the IK checks every pose).
+
+    Args:
+        pose: the pose(s), translation in metres.
+        what: how a message names it.
+
+    Returns:
+        (4, 4) or (N, 4, 4) float array, metres.
+
+    Raises:
+        ModelError: a (position, quaternion) pair (the order is not named: use :class:`Pose`), a
+            rotation without a translation, or something that is not numbers.
+    """
+    if type(pose) is np.ndarray and pose.dtype == np.float64:
+        return pose
+    single = _single_transform(pose)
+    if single is not None:
+        return single
+    if isinstance(pose, (list, tuple)) and pose:
+        stacked = [_single_transform(item) for item in pose]
+        if all(item is not None and item.shape == (4, 4) for item in stacked):
+            return np.stack(stacked)  # type: ignore[arg-type]
+        sizes = [np.size(item) if isinstance(item, (list, tuple, np.ndarray)) else None
+                 for item in pose]
+        if sizes == [3, 4]:
+            raise ModelError(f"{what}: a (position, quaternion) pair does not name the quaternion "
+                             "order: pass Pose(position, quaternion_wxyz=...) or "
+                             "Pose(position, quaternion_xyzw=...)")
+    if type(pose).__name__ == "Rotation":
+        raise ModelError(f"{what}: a rotation alone is not a pose (give a RigidTransform, a 4x4 "
+                         "transform or a Pose with a position)")
+    try:
+        return np.asarray(pose, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be a 4x4 transform, pin.SE3, RigidTransform or Pose, got "
+                         f"{type(pose).__name__}") from None

@@ -29,17 +29,18 @@ import math
 
 import numpy as np
 
-from .dh_kinematics import dh_transform
-from .robot_model import FLANGE_FRAME, DHJoint, Inertial, RobotModel
+from .dh_kinematics import dh_transform, transform_tool0_to_flange
+from .robot_model import (
+    FLANGE_FRAME,
+    ROS_BASE_FRAME,
+    ROS_TOOL_FRAME,
+    DHJoint,
+    Inertial,
+    RobotModel,
+)
 from .transforms import rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
-ROS_BASE_FRAME = "base"
-"""ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``.
-"""
-ROS_TOOL_FRAME = "tool0"
-"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to
-``flange``."""
 INERTIA_SPHERE_RADIUS = 0.05
 """Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see
 above)."""
@@ -248,25 +249,6 @@ def urdf_from_model(model: RobotModel) -> str:
     lines += _ros_industrial_frames(model)
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
-
-
-def transform_tool0_to_flange(model: RobotModel) -> np.ndarray:
-    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis
-    points into the arm instead of out of the flange (so z always points out of the flange; x stays
-    the flange's).
-
-    Args:
-        model: the robot.
-
-    Returns:
-        (4, 4) ``T_tool0_to_flange``: the identity or ``diag(1, -1, -1, 1)``.
-    """
-    last = model.joints[-1]
-    transform = dh_transform(*last.dh(), last.beta)  # DH frame 5 -> flange
-    outward = float(
-        transform[:3, 3] @ transform[:3, 2]
-    )  # flange origin beyond the wrist along flange z?
-    return np.diag([1.0, 1.0, 1.0, 1.0]) if outward >= 0.0 else np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 def _ros_industrial_frames(model: RobotModel) -> list[str]:

@@ -23,6 +23,8 @@ from ..ik.result import IKResult
 from ..ik.topology import TOPOLOGIES, describe
 from ..model.kinematics import Kinematics
 from ..model.robot_model import RobotModel
+from ..model.transforms import as_transform
+from ..number_format import fixed
 from .arm import ArmVisual, hex_color
 from .labels import FONT_PIXELS, facing_transform, label_png, png_card
 from .screen import REFERENCE_SIZE, ScreenCamera, frame_points
@@ -150,8 +152,8 @@ def _label_lines(
     lines += textwrap.wrap(note, NOTE_WIDTH)
     if q is not None:
         lines += [
-            "q1-3 " + " ".join(f"{v:+.2f}" for v in q[:3]),
-            "q4-6 " + " ".join(f"{v:+.2f}" for v in q[3:]) + " rad",
+            "q1-3 " + " ".join(fixed(v, 2, sign=True) for v in q[:3]),
+            "q4-6 " + " ".join(fixed(v, 2, sign=True) for v in q[3:]) + " rad",
         ]
     return lines
 
@@ -204,7 +206,8 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         viewer: the ``meshcat.Visualizer``.
         model: the robot.
         result: the IK result (every branch, with its state).
-        transform_target_to_world: (4, 4) the target pose, m.
+        transform_target_to_world: the target pose, m (any pose of
+            :func:`~powerball_pin.model.transforms.as_transform`).
         spacing: (columns, rows) distance between grid cells, m (default: the arms' own extent
             plus a margin).
         screen_size: (width, height) of the window the layout is made for, pixels.
@@ -214,7 +217,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     """
     import meshcat.geometry as mg
 
-    target = np.asarray(transform_target_to_world, dtype=float)
+    target = np.array(as_transform(transform_target_to_world, "target pose"), dtype=float)
     kinematics = Kinematics(model)
     by_code = {s.topology: s for s in result.all_solutions}
     usable = {s.topology for s in result.solutions}
@@ -414,7 +417,8 @@ def ik_view(
 
     Args:
         model: the robot.
-        transform_target_to_world: (4, 4) the target pose of ``frame``, m.
+        transform_target_to_world: the target pose of ``frame``, m: a 4x4 array, ``pin.SE3``,
+            scipy ``RigidTransform`` or :class:`~powerball_pin.model.transforms.Pose`.
         previous: (dof,) configuration the solutions are sorted by, rad, or None.
         frame: the frame that reaches the target.
         viewer: a ``meshcat.Visualizer``, or None for a new :class:`RecordingWindow`'s (for
@@ -426,9 +430,10 @@ def ik_view(
     """
     from ..ik import solve_ik
 
-    result = solve_ik(model, transform_target_to_world, frame=frame, previous=previous,
+    target = as_transform(transform_target_to_world, "target pose")
+    result = solve_ik(model, target, frame=frame, previous=previous,
                       respect_limits=respect_limits)
     if viewer is None:
         viewer = RecordingWindow().visualizer()
-    scene = draw_ik_solutions(viewer, model, result, transform_target_to_world)
+    scene = draw_ik_solutions(viewer, model, result, target)
     return viewer, result, scene
