@@ -43,8 +43,8 @@ def load_robot(model: RobotModel | str | os.PathLike[str] | None = None) -> pin.
         The wrapper, built from :func:`~.urdf.urdf_from_model`.
 
     Raises:
-        ModelError: a malformed model file, or ``model`` of another type.
-        OSError: a model file that cannot be read.
+        ModelError: a model file that is missing, unreadable or malformed (one line naming the file
+            and key), or ``model`` of another type.
     """
     if model is None:
         model = default_model()
