@@ -29,6 +29,8 @@ _LAZY_NAMES: dict[str, str] = {
     "joint_frame_transforms": ".model.dh_kinematics",
     "urdf_from_model": ".model.urdf",
     "load_robot": ".model.robot_wrapper",
+    "Pose": ".model.transforms",
+    "frame_names": ".model.dh_kinematics",
 }
 
 __all__ = [
@@ -36,11 +38,13 @@ __all__ = [
     "FixedFrame",
     "Kinematics",
     "ModelFileError",
+    "Pose",
     "PowerballError",
     "RobotModel",
     "default_model",
     "dh_transform",
     "forward_kinematics_dh",
+    "frame_names",
     "joint_frame_transforms",
     "load_robot",
     "load_model",
@@ -51,7 +55,12 @@ __all__ = [
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazily
     from .errors import PowerballError
-    from .model.dh_kinematics import dh_transform, forward_kinematics_dh, joint_frame_transforms
+    from .model.dh_kinematics import (
+        dh_transform,
+        forward_kinematics_dh,
+        frame_names,
+        joint_frame_transforms,
+    )
     from .model.kinematics import Kinematics
     from .model.model_file import (
         ModelFileError,
@@ -62,6 +71,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load lazi
     )
     from .model.robot_model import DHJoint, FixedFrame, RobotModel
     from .model.robot_wrapper import load_robot
+    from .model.transforms import Pose
     from .model.urdf import urdf_from_model
 
 

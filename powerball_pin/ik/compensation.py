@@ -29,7 +29,7 @@ from ..errors import IKError
 from ..model.gravity import gravity_torques
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FLANGE_FRAME, RobotModel
-from ..model.transforms import as_transform
+from ..model.transforms import PoseLike, as_transform
 from . import solve_ik  # the public API (the package is initialised before this module)
 
 JOINT_TOLERANCE = 1e-14
@@ -136,7 +136,7 @@ def _polish(kinematics: Kinematics, q: NDArray[np.float64], frame: str, target: 
 
 def solve_ik_compensated(
     model: RobotModel,
-    transform_frame_to_world: ArrayLike,
+    transform_frame_to_world: PoseLike,
     frame: str = FLANGE_FRAME,
     previous: ArrayLike | None = None,
     respect_limits: bool = True,

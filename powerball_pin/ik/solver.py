@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..model.dh_kinematics import transform_frame_to_flange
 from ..model.robot_model import FLANGE_FRAME, RobotModel
-from ..model.transforms import as_transform
+from ..model.transforms import PoseLike, as_transform
 from .analytic import (
     BAD_POSE,
     REACHABLE,
@@ -171,7 +171,7 @@ class IKSolver:
         return pose
 
     # ---------------------------------------------------------------- one pose
-    def solve(self, transform_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+    def solve(self, transform_frame_to_world: PoseLike, frame: str = FLANGE_FRAME,
               previous: ArrayLike | None = None, respect_limits: bool = True) -> IKResult:
         """All solutions for the pose of ``frame`` (4x4, metres) in the world.
 
@@ -429,7 +429,7 @@ class IKSolver:
         return self._general
 
     # ---------------------------------------------------------------- N poses
-    def solve_batch(self, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+    def solve_batch(self, transforms_frame_to_world: PoseLike, frame: str = FLANGE_FRAME,
                     previous: ArrayLike | None = None) -> BatchIKResult:
         """Every branch for N poses (N, 4, 4) of ``frame`` in the world, vectorised (see
         :class:`BatchIKResult`).
@@ -479,7 +479,7 @@ def solver_for(model: RobotModel) -> IKSolver:
     return entry[1]
 
 
-def solve_ik(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
+def solve_ik(model: RobotModel, transform_frame_to_world: PoseLike, frame: str = FLANGE_FRAME,
              previous: ArrayLike | None = None, respect_limits: bool = True) -> IKResult:
     """All IK solutions for the pose of ``frame`` in the world (see :meth:`IKSolver.solve`).
 
@@ -504,7 +504,7 @@ def solve_ik(model: RobotModel, transform_frame_to_world: ArrayLike, frame: str 
 
 def solve_ik_batch(
     model: RobotModel,
-    transforms_frame_to_world: ArrayLike,
+    transforms_frame_to_world: PoseLike,
     frame: str = FLANGE_FRAME,
     previous: ArrayLike | None = None,
 ) -> BatchIKResult:

@@ -25,7 +25,7 @@ frame asked for is updated (``forwardKinematics`` + ``updateFramePlacement``,
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, TypeAlias
 
 import numpy as np
 import pinocchio as pin
@@ -35,7 +35,7 @@ from ..errors import ModelError, UnknownNameError
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
-ReferenceFrame = Literal["local_world_aligned", "local", "world"] | pin.ReferenceFrame
+ReferenceFrame: TypeAlias = 'Literal["local_world_aligned", "local", "world"] | pin.ReferenceFrame'
 """A Jacobian's reference: one of the names or a ``pin.ReferenceFrame`` value."""
 _FLOAT64 = np.dtype(np.float64)
 

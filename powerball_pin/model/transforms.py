@@ -18,10 +18,17 @@ its keyword. A bare ``(position, quaternion)`` pair is refused: it does not say 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError
+
+PoseLike = Any
+"""A pose :func:`as_transform` accepts: a 4x4 (or (N, 4, 4)) array-like, ``pin.SE3`` (or a list),
+scipy ``RigidTransform``, :class:`Pose` (or a list). ``Any`` to type checkers: Pinocchio ships no
+type stubs, and the accepted forms have no common protocol."""
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 """Largest ``| |q| - 1 |`` accepted in a :class:`Pose` (then normalised): a rounded unit quaternion
@@ -427,7 +434,7 @@ class Pose:
                 f"quaternion_wxyz={self.quaternion_wxyz.tolist()})")
 
 
-def _single_transform(pose: object) -> NDArray[np.float64] | None:
+def _single_transform(pose: Any) -> NDArray[np.float64] | None:
     """The 4x4 (or stacked) array of a pose object (Pose, pin.SE3, RigidTransform), else None."""
     if isinstance(pose, Pose):
         return pose.transform()
@@ -435,11 +442,11 @@ def _single_transform(pose: object) -> NDArray[np.float64] | None:
     if homogeneous is not None and not callable(homogeneous):
         return np.array(homogeneous, dtype=float)
     if type(pose).__name__ == "RigidTransform" and callable(getattr(pose, "as_matrix", None)):
-        return np.array(pose.as_matrix(), dtype=float)  # type: ignore[attr-defined]
+        return np.asarray(pose.as_matrix(), dtype=np.float64)
     return None
 
 
-def as_transform(pose: object, what: str = "pose") -> NDArray[np.float64]:
+def as_transform(pose: PoseLike, what: str = "pose") -> NDArray[np.float64]:
     """Any pose the API accepts as a homogeneous transform ``T_frame_to_world`` (4x4 or N stacked).
 
     Accepted: a (4, 4) or (N, 4, 4) array-like (returned as a float array; a float64 ndarray is

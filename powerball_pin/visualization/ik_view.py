@@ -23,7 +23,7 @@ from ..ik.result import IKResult
 from ..ik.topology import TOPOLOGIES, describe
 from ..model.kinematics import Kinematics
 from ..model.robot_model import RobotModel
-from ..model.transforms import as_transform
+from ..model.transforms import PoseLike, as_transform
 from ..number_format import fixed
 from .arm import ArmVisual, hex_color
 from .labels import FONT_PIXELS, facing_transform, label_png, png_card
@@ -194,7 +194,7 @@ def _metres_per_pixel(
     return float(2 * depth * camera.tan_half / size[1])
 
 
-def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_world: ArrayLike,
+def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_world: PoseLike,
                       spacing: tuple[float, float] | None = None,
                       screen_size: tuple[int, int] = REFERENCE_SIZE) -> IKScene:
     """Draw an :class:`~powerball_pin.ik.IKResult` of the pose ``transform_target_to_world``.
@@ -407,7 +407,7 @@ def _solution_color(code: str, index: int, count: int) -> tuple[float, float, fl
 
 def ik_view(
     model: RobotModel,
-    transform_target_to_world: ArrayLike,
+    transform_target_to_world: PoseLike,
     previous: ArrayLike | None = None,
     frame: str = "flange",
     viewer=None,
