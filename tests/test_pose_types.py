@@ -226,3 +226,19 @@ def test_robot_model_value_equality_and_hash(tmp_path):
     assert table[rebuilt] == "gross" and len({model, rebuilt, default_model()}) == 2
     assert model.frames[0] == rebuilt.frames[0] and hash(model.frames[0]) == hash(rebuilt.frames[0])
     assert model != "a model" and (model == 3) is False
+
+
+def test_docs_ik_frames_example_runs():
+    """docs/ik.md's "Frames and pose types" example runs as written, and its forms agree."""
+    from conftest import REPO_ROOT
+
+    document = (REPO_ROOT / "docs" / "ik.md").read_text()
+    section = document.split("### Frames and pose types", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    namespace: dict = {}
+    exec(compile(code, "docs/ik.md (frames and pose types)", "exec"), namespace)
+    reference = _solutions(namespace["by_matrix"])
+    assert len(reference) == 8
+    for name in ("by_se3", "by_pose", "by_scipy"):
+        np.testing.assert_allclose(_solutions(namespace[name]), reference, atol=1e-9)
+    assert namespace["batch"].valid.any(axis=1).all()
