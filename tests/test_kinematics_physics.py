@@ -179,7 +179,7 @@ def test_single_calls_reject_bad_input(nominal_model):
     with pytest.raises(KeyError, match="unknown frame 'elbow'"):
         kinematics.transform_frame_to_world(np.zeros(6), "elbow")
     with pytest.raises(ValueError, match="reference must be one of"):
-        kinematics.frame_jacobian(np.zeros(6), reference="world")
+        kinematics.frame_jacobian(np.zeros(6), reference="global")
     # huge but finite angles are still angles (the dot-product check overflows, the exact fallback
     # accepts)
     q = np.array([1e200, 0, 0, 0, 0, 0])
