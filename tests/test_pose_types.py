@@ -242,3 +242,15 @@ def test_docs_ik_frames_example_runs():
     for name in ("by_se3", "by_pose", "by_scipy"):
         np.testing.assert_allclose(_solutions(namespace[name]), reference, atol=1e-9)
     assert namespace["batch"].valid.any(axis=1).all()
+
+
+def test_with_base_takes_the_pose_types(target):
+    model = default_model()
+    xyzw = pin.Quaternion(target[:3, :3]).coeffs()
+    for base in (pin.SE3(target), Pose(target[:3, 3], quaternion_xyzw=xyzw), target.tolist()):
+        placed = model.with_base(base)
+        np.testing.assert_allclose(placed.transform_base_to_world, target, atol=1e-12)
+        np.testing.assert_allclose(Kinematics(placed).transform_frame_to_world(np.zeros(6), "base"),
+                                   target, atol=1e-12)
+    with pytest.raises(ModelError, match=r"one 4x4 transform, got shape \(2, 4, 4\)"):
+        model.with_base([target, target])

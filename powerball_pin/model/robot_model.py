@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, UnknownNameError
+from .transforms import PoseLike, as_transform
 
 DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 """Column order of :meth:`RobotModel.dh_table`."""
@@ -356,16 +357,24 @@ class RobotModel(_ValueEquality):
         """
         return replace(self, payload=payload)
 
-    def with_base(self, transform_base_to_world: ArrayLike) -> RobotModel:
+    def with_base(self, transform_base_to_world: PoseLike) -> RobotModel:
         """Copy of the model with a new base pose.
 
         Args:
-            transform_base_to_world: (4, 4) ``T_base_to_world``, m.
+            transform_base_to_world: ``T_base_to_world``, m: a (4, 4) array, ``pin.SE3``, scipy
+                ``RigidTransform`` or :class:`~powerball_pin.model.transforms.Pose`
+                (:func:`~powerball_pin.model.transforms.as_transform`).
 
         Returns:
             The new model.
+
+        Raises:
+            ModelError: not a pose of one of those forms, or not (4, 4).
         """
-        return replace(self, transform_base_to_world=np.asarray(transform_base_to_world, float))
+        transform = np.array(as_transform(transform_base_to_world, "base pose"), dtype=float)
+        if transform.shape != (4, 4):
+            raise ModelError(f"base pose must be one 4x4 transform, got shape {transform.shape}")
+        return replace(self, transform_base_to_world=transform)
 
     def with_frames(self, frames: tuple[FixedFrame, ...]) -> RobotModel:
         """Copy of the model with new fixed frames (replacing all of them).
