@@ -61,15 +61,30 @@ def _canonical(value: object) -> object:
 class _ValueEquality:
     """Value equality and a hash for frozen dataclasses with NumPy fields (the generated ``__eq__``
     would compare arrays element-wise, and arrays have no hash): both go through
-    :func:`_canonical`, so two models built the same way are equal and hash alike."""
+    :func:`_canonical`, so two models built the same way are equal and hash alike. The canonical
+    tuple and the hash are computed once per instance (kept in its ``__dict__``, not fields: models
+    are immutable, arrays included)."""
+
+    def _value(self) -> object:
+        """The canonical tuple, computed once per instance (the instance is immutable)."""
+        value = self.__dict__.get("_canonical_value")
+        if value is None:
+            value = _canonical(self)
+            object.__setattr__(self, "_canonical_value", value)  # frozen: a cache, not a field
+        return value
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
             return NotImplemented
-        return self is other or _canonical(self) == _canonical(other)
+        assert isinstance(other, _ValueEquality)
+        return self is other or self._value() == other._value()
 
     def __hash__(self) -> int:
-        return hash(_canonical(self))
+        value = self.__dict__.get("_canonical_hash")
+        if value is None:
+            value = hash(self._value())
+            object.__setattr__(self, "_canonical_hash", value)
+        return value
 
 
 @dataclass(frozen=True)
