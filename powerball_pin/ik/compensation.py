@@ -1,13 +1,15 @@
 """Deflection compensation: the commanded joint angles whose pose UNDER GRAVITY is the target.
 
-A compliant arm at commanded angles ``q_cmd`` stands at ``q_eff = q_cmd - C g(q_cmd)``
-(:mod:`powerball_pin.model.gravity`). To reach a pose, solve the rigid IK for ``q_eff``
-(any solver: its pose is the target) and then invert the deflection map,
+A compliant arm at commanded angles ``q_cmd`` stands at ``q_eff = q_cmd + h(q_cmd) - C g(q_cmd)``
+(:mod:`powerball_pin.model.gravity`; ``h_j(q) = s_j sin q_j + c_j cos q_j`` the joint-angle
+harmonic errors of :mod:`powerball_pin.model.joint_harmonics`). To reach a pose, solve the rigid
+IK for ``q_eff`` (any solver: its pose is the target) and then invert the effective-angle map,
 
-    find q_cmd  with  q_cmd - C g(q_cmd) = q_eff,
+    find q_cmd  with  q_cmd + h(q_cmd) - C g(q_cmd) = q_eff,
 
-by the fixed-point iteration ``q_cmd <- q_eff + C g(q_cmd)``. It contracts with rate
-``|C dg/dq|`` (about 1e-3 for harmonic-drive stiffness of 1e4 Nm/rad on a 1 m arm), so a
+by the fixed-point iteration ``q_cmd <- q_eff - h(q_cmd) + C g(q_cmd)``. It contracts with rate
+``|dh/dq - C dg/dq|`` (about 1e-3 for harmonic-drive stiffness of 1e4 Nm/rad on a 1 m arm, and
+at most the harmonic amplitude ``sqrt(s_j^2 + c_j^2)``, a few mrad, for the harmonics), so a
 handful of steps reach round-off; a model whose compliance is so large that it does not
 contract (the arm would buckle) is refused with the reason.
 
@@ -26,13 +28,14 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import IKError
-from ..model.gravity import gravity_torques
+from ..model.gravity import deflected_configuration
 from ..model.kinematics import Kinematics
 from ..model.robot_model import FLANGE_FRAME, RobotModel
 from . import solve_ik  # the public API (the package is initialised before this module)
 
 JOINT_TOLERANCE = 1e-14
-"""Fixed point reached when ``|q_cmd - C g(q_cmd) - q_eff|`` is below this (rad) on every joint."""
+"""Fixed point reached when ``|q_cmd + h(q_cmd) - C g(q_cmd) - q_eff|`` is below this (rad) on every
+joint."""
 MAX_ITERATIONS = 50
 POSE_TOLERANCE = 1e-12
 """Newton polish of a rigid IK solution: position (m) and rotation (rad) error below this."""
@@ -44,14 +47,15 @@ def compensate_deflection(
     tolerance: float = JOINT_TOLERANCE,
     max_iterations: int = MAX_ITERATIONS,
 ) -> NDArray[np.float64]:
-    """Commanded angles whose deflected configuration is ``q_effective``.
+    """Commanded angles whose effective configuration is ``q_effective``.
 
-    Solves ``q_cmd - C g(q_cmd) = q_eff`` by the fixed-point iteration
-    ``q_cmd <- q_eff + C g(q_cmd)`` (C the diagonal joint compliances, rad/(N m); g(q) the gravity
-    torques, N m), started at ``q_eff + C g(q_eff)``. A model without compliance returns a copy.
+    Solves ``q_cmd + h(q_cmd) - C g(q_cmd) = q_eff`` by the fixed-point iteration
+    ``q_cmd <- q_eff - h(q_cmd) + C g(q_cmd)`` (C the diagonal joint compliances, rad/(N m); g(q)
+    the gravity torques, N m; h the joint-angle harmonic errors, rad), started at
+    ``q_eff - h(q_eff) + C g(q_eff)``. A model without compliance and harmonics returns a copy.
 
     Args:
-        model: the arm with its joint compliances and inertial parameters.
+        model: the arm with its joint compliances, harmonic errors and inertial parameters.
         q_effective: where the arm must stand (e.g. a rigid IK solution of the target), (6,) or
             (N, 6), rad.
         tolerance: the fixed point is reached when the residual is below this on every joint, rad.
@@ -72,15 +76,12 @@ def compensate_deflection(
         )
     if not np.all(np.isfinite(q_effective)):
         raise IKError("configurations contain NaN or infinite joint angles")
-    compliance = model.compliances()
-    if not np.any(compliance):
+    if not np.any(model.compliances()) and not model.has_harmonics:
         return q_effective.copy()
-    q_commanded = q_effective + compliance * gravity_torques(model, q_effective)
+    q_commanded = 2.0 * q_effective - deflected_configuration(model, q_effective)
     residual = np.inf
     for _ in range(max_iterations):
-        residual_vector = (
-            q_commanded - compliance * gravity_torques(model, q_commanded) - q_effective
-        )
+        residual_vector = deflected_configuration(model, q_commanded) - q_effective
         residual = float(np.max(np.abs(residual_vector)))
         if residual < tolerance:
             return q_commanded
@@ -88,7 +89,8 @@ def compensate_deflection(
     raise IKError(
         f"deflection compensation did not converge in {max_iterations} iterations (residual "
         f"{residual:.1e} rad): "
-        "the joint compliances are too large for the gravity load"
+        "the joint compliances are too large for the gravity load (or the harmonic errors for "
+        "their joints)"
     )
 
 

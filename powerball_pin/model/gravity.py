@@ -18,7 +18,9 @@ is the Pinocchio path itself).
 
 Joint compliance (rad/Nm) turns this torque into a deflection: the effective angles are
 ``q_eff = q - C g(q)`` with ``C = diag(compliance)``, so a positive compliance lets the
-arm sag under its own weight (the torque needed to hold it is not fully delivered).
+arm sag under its own weight (the torque needed to hold it is not fully delivered). The
+joint-angle harmonic errors (:mod:`.joint_harmonics`) join the same effective angles,
+``q_eff = q + h(q) - C g(q)``, both functions of the commanded ``q``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .dh_kinematics import _as_configurations, _chain_columns, dh_transform
+from .joint_harmonics import harmonic_error
 from .robot_model import Inertial, RobotModel
 
 GRAVITY = 9.81
@@ -106,10 +109,14 @@ def deflected_configuration(
     dh_table: ArrayLike | None = None,
     beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Effective joint angles under gravity, ``q_eff = q - C g(q)`` (C the diagonal compliances).
+    """Effective joint angles of the arm as it stands, ``q_eff = q + h(q) - C g(q)``.
+
+    ``C`` is the diagonal of the compliances, ``g(q)`` the gravity torques and
+    ``h_j(q) = s_j sin(q_j) + c_j cos(q_j)`` the joint-angle harmonic errors
+    (:mod:`.joint_harmonics`), all evaluated at the commanded ``q``.
 
     Args:
-        model: the robot (compliances in rad/Nm; all zero gives ``q`` back).
+        model: the robot (compliances in rad/Nm, harmonics in rad; all zero gives ``q`` back).
         q: (dof,) or (N, dof) joint angles, rad.
         dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; rad, m) used instead of the
             model's.
@@ -125,8 +132,12 @@ def deflected_configuration(
     compliance = model.compliances()
     if not np.any(compliance):
         _as_configurations(q_array, model.dof)  # same validation as the loaded path
-        return q_array.copy()
-    return q_array - compliance * gravity_torques(model, q_array, dh_table, beta)
+        q_eff = q_array.copy()
+    else:
+        q_eff = q_array - compliance * gravity_torques(model, q_array, dh_table, beta)
+    if model.has_harmonics:
+        q_eff += harmonic_error(model.harmonics(), q_array)
+    return q_eff
 
 
 def lumped_mass_inertials(

@@ -7,10 +7,12 @@ expressed either in the frame (``LOCAL``) or at the frame origin with world axes
 (``LOCAL_WORLD_ALIGNED``).
 
 Under load (``deflected=True``) the arm is at the effective angles
-``q_eff = q - C g(q)`` (``C = diag(compliance)``, ``g`` Pinocchio's generalized gravity
-on the URDF's inertials, gravity along -z of the world; see :mod:`.gravity`), and the
+``q_eff = q + h(q) - C g(q)`` (``C = diag(compliance)``, ``g`` Pinocchio's generalized gravity
+on the URDF's inertials, gravity along -z of the world; see :mod:`.gravity`; ``h`` the
+joint-angle harmonic errors ``s_j sin q_j + c_j cos q_j``, :mod:`.joint_harmonics`), and the
 Jacobian is that of the deflected pose with respect to the commanded ``q``:
-``J(q_eff) (I - C dg/dq)``.
+``J(q_eff) (I + dh/dq - C dg/dq)``. The rigid path (``deflected=False``) is the DH chain at
+``q`` itself: the URDF holds neither compliance nor harmonics.
 
 Single calls are kept thin (issue 14): frame ids are cached, the configuration is checked
 with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the
@@ -28,6 +30,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, UnknownNameError
+from .joint_harmonics import harmonic_error, harmonic_error_derivative
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
@@ -55,6 +58,8 @@ class Kinematics:
         model, data: the Pinocchio ``Model`` and ``Data``, for callers that use Pinocchio directly
             (pass configurations through :meth:`configuration`).
         compliance: joint compliances (rad/Nm), shape (dof,).
+        harmonics: joint-angle harmonic errors (s_j, c_j), rad, shape (dof, 2), or None without
+            them.
         flange_frame_id: Pinocchio frame index of ``flange``.
 
     A ``Kinematics`` holds one Pinocchio ``Data``: use one instance per thread.
@@ -74,6 +79,7 @@ class Kinematics:
         self._ones = np.ones(self._nq)
         self._shape = (self._nq,)
         self.compliance = model.compliances()
+        self.harmonics = model.harmonics() if model.has_harmonics else None
         self.flange_frame_id = self.frame_id("flange")
 
     def frame_id(self, name: str) -> int:
@@ -121,7 +127,10 @@ class Kinematics:
         return q
 
     def _deflect(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        return q - self.compliance * pin.computeGeneralizedGravity(self.model, self.data, q)
+        q_eff = q - self.compliance * pin.computeGeneralizedGravity(self.model, self.data, q)
+        if self.harmonics is not None:
+            q_eff += harmonic_error(self.harmonics, q)
+        return q_eff
 
     def gravity_torques(self, q: ArrayLike) -> NDArray[np.float64]:
         """Pinocchio's generalized gravity ``g(q)``: the joint torques that hold the arm still.
@@ -138,13 +147,14 @@ class Kinematics:
         return pin.computeGeneralizedGravity(self.model, self.data, self._configuration(q)).copy()
 
     def deflected_configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        """Effective joint angles under gravity, ``q - C g(q)``.
+        """Effective joint angles of the arm as it stands, ``q + h(q) - C g(q)``.
 
         Args:
             q: commanded joint angles (rad), shape (dof,).
 
         Returns:
-            The deflected angles (rad), shape (dof,); equal to ``q`` for a rigid model (C = 0).
+            The effective angles (rad), shape (dof,); equal to ``q`` for a rigid model without
+            harmonics (C = 0, h = 0).
 
         Raises:
             ModelError: for a wrong number of angles or a non-finite angle.
@@ -160,7 +170,8 @@ class Kinematics:
         Args:
             q: joint angles (rad), shape (dof,).
             frame: frame name (see :meth:`frame_id`).
-            deflected: evaluate at the deflected angles ``q - C g(q)`` (the arm under gravity).
+            deflected: evaluate at the effective angles ``q + h(q) - C g(q)`` (the arm under
+                gravity, with its joint-angle harmonic errors).
 
         Returns:
             A 4x4 homogeneous transform, translation in metres; a new array on each call.
@@ -197,7 +208,7 @@ class Kinematics:
             reference: ``"local_world_aligned"`` (at the frame origin, world axes) or ``"local"``
                 (frame axes).
             deflected: the Jacobian of the deflected pose with respect to the commanded angles,
-                ``J(q_eff) (I - C dg/dq)``.
+                ``J(q_eff) (I + dh/dq - C dg/dq)``.
 
         Returns:
             A (6, dof) array: rows ``v`` (m/s per rad/s) then ``omega`` (rad/s per rad/s).
@@ -219,9 +230,12 @@ class Kinematics:
         if not deflected:
             return pin.computeFrameJacobian(self.model, self.data, q, frame_id, reference_frame)
         gravity_derivative = pin.computeGeneralizedGravityDerivatives(self.model, self.data, q)
+        chain = np.eye(self._nq) - self.compliance[:, None] * gravity_derivative
+        if self.harmonics is not None:
+            chain += np.diag(harmonic_error_derivative(self.harmonics, q))
         q_eff = self._deflect(q)
         jacobian = pin.computeFrameJacobian(self.model, self.data, q_eff, frame_id, reference_frame)
-        return jacobian @ (np.eye(self._nq) - self.compliance[:, None] * gravity_derivative)
+        return jacobian @ chain
 
     def frame_jacobian_reference(
         self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned"
@@ -301,7 +315,7 @@ class Kinematics:
         Args:
             q: joint angles (rad), shape (N, dof) (or (dof,) for one).
             frame: frame name (see :meth:`frame_id`).
-            deflected: evaluate each configuration under gravity.
+            deflected: evaluate each configuration at its effective angles (gravity, harmonics).
 
         Returns:
             Shape (N, 4, 4), metres.

@@ -7,9 +7,10 @@ a string with a unit, converted at the edge: ``"305 mm"``, ``"170 deg"``,
 checks of each field's value are in :mod:`.model_file_values`).
 
 Physics (optional): a joint may carry ``beta`` (Hayati angle, default 0),
-``compliance`` (rad/Nm, default 0) and ``inertial: {mass, com}`` (kg; centre of mass
-in that joint's DH frame i, metres); the model may carry ``payload: {mass, com}``
-(com in the flange frame). See docs/model.md.
+``compliance`` (rad/Nm, default 0), ``harmonic_sin`` and ``harmonic_cos`` (the joint-angle
+harmonic error ``s sin q + c cos q``, rad, default 0; :mod:`.joint_harmonics`) and
+``inertial: {mass, com}`` (kg; centre of mass in that joint's DH frame i, metres); the model may
+carry ``payload: {mass, com}`` (com in the flange frame). See docs/model.md.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import yaml
 
 from ..atomic_output import write_text_atomic
 from .input_limits import InputLimitError, decode_text, excerpt, load_yaml
+from .joint_harmonics import HARMONIC_KEYS
 from .model_file_values import (
     ModelFileError,
     _check_keys,
@@ -50,6 +52,7 @@ _JOINT_KEYS = {
     "beta",
     "compliance",
     "inertial",
+    *HARMONIC_KEYS,
 }
 _LIMIT_KEYS = {"lower", "upper", "velocity"}
 _POSE_KEYS = {"xyz", "rpy", "matrix", *QUATERNION_KEYS}
@@ -138,6 +141,12 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 inertial=None
                 if entry.get("inertial") is None
                 else _inertial(entry["inertial"], source, f"{key}.inertial"),
+                harmonic_sin=parse_quantity(
+                    entry.get("harmonic_sin", 0.0), "harmonic", source, f"{key}.harmonic_sin"
+                ),
+                harmonic_cos=parse_quantity(
+                    entry.get("harmonic_cos", 0.0), "harmonic", source, f"{key}.harmonic_cos"
+                ),
             )
         )
     if len({joint.name for joint in joints}) != len(joints):
@@ -256,8 +265,8 @@ def _inertial_to_dict(inertial: Inertial) -> dict:
 def model_to_dict(model: RobotModel) -> dict:
     """Plain mapping of the model in SI units (floats at full precision).
 
-    ``beta``, ``compliance`` and ``inertial`` are written only where set (nonzero / present),
-    so a purely geometric model reads as before.
+    ``beta``, ``compliance``, the harmonics and ``inertial`` are written only where set (nonzero
+    / present), so a purely geometric model reads as before.
 
     Args:
         model: the robot.
@@ -283,6 +292,9 @@ def model_to_dict(model: RobotModel) -> dict:
         }
         if joint.compliance != 0.0:
             entry["compliance"] = float(joint.compliance)
+        if joint.harmonic_sin != 0.0 or joint.harmonic_cos != 0.0:
+            entry["harmonic_sin"] = float(joint.harmonic_sin)
+            entry["harmonic_cos"] = float(joint.harmonic_cos)
         if joint.inertial is not None:
             entry["inertial"] = _inertial_to_dict(joint.inertial)
         data["joints"].append(entry)

@@ -37,6 +37,10 @@ _UNIT_SCALE = {
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
     "mass": {"kg": 1.0, "g": 1e-3},
     "compliance": {"rad/Nm": 1.0, "mrad/Nm": 1e-3, "urad/Nm": 1e-6, "deg/Nm": math.pi / 180.0},
+    "harmonic": {
+        "rad": 1.0, "mrad": 1e-3, "urad": 1e-6, "deg": math.pi / 180.0,
+        "arcmin": math.pi / 10800.0, "arcsec": math.pi / 648000.0,
+    },
 }
 _VALUE_PATTERN = re.compile(
     r"^\s*(?P<sign>[+-])?\s*(?P<number>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)?\s*\*?\s*"
@@ -50,10 +54,13 @@ _PLAUSIBLE = {
     "angular_velocity": (20.0, "deg/s", "72 deg/s"),
     "mass": (1000.0, "grams", "3.9 kg"),
     "compliance": (0.1, "a stiffness in Nm/rad rather than a compliance", "1e-4 rad/Nm"),
+    "harmonic": (0.1, "degrees", "0.02 deg"),
 }
 """Largest magnitude accepted per kind (m, rad, rad/s): beyond it a plain number is a unit mistake
 (20 m is far beyond any 6R arm, a joint range beyond +-360 deg or a speed of 20 rad/s is not a
-drive's, a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing).
+drive's, a link of a tonne is not a 6R arm's, a joint that turns 0.1 rad under 1 Nm holds nothing,
+a once-per-revolution joint-angle error of 0.1 rad (5.7 deg) is a broken gear, not an eccentric
+one).
 """
 
 
@@ -76,7 +83,8 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
 
     Args:
         value: a number (SI), or a string with a unit or a multiple of pi.
-        kind: ``length``, ``angle``, ``angular_velocity``, ``mass`` or ``compliance``.
+        kind: ``length``, ``angle``, ``angular_velocity``, ``mass``, ``compliance`` or
+            ``harmonic`` (a joint-angle harmonic error, rad).
         source: the file, for the message.
         key: the key, for the message.
 

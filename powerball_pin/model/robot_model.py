@@ -52,7 +52,9 @@ class DHJoint:
 
     ``beta`` (rad) is the Hayati parameter (0 = standard DH); ``compliance`` (rad/Nm)
     is the joint's torsional compliance under load (effective angle ``q - compliance * tau``);
-    ``inertial`` is the mass and centre of mass of link i in DH frame i (``None``: massless).
+    ``inertial`` is the mass and centre of mass of link i in DH frame i (``None``: massless);
+    ``harmonic_sin`` and ``harmonic_cos`` (rad) are the joint-angle harmonic error
+    ``s sin(q) + c cos(q)`` added to the angle (:mod:`.joint_harmonics`).
     """
 
     name: str
@@ -66,6 +68,8 @@ class DHJoint:
     beta: float = 0.0
     compliance: float = 0.0
     inertial: Inertial | None = None
+    harmonic_sin: float = 0.0
+    harmonic_cos: float = 0.0
 
     def dh(self) -> tuple[float, float, float, float]:
         """The joint's DH row.
@@ -136,6 +140,21 @@ class RobotModel:
             (dof,) rad/Nm, the diagonal of C in ``q_eff = q - C g(q)``.
         """
         return np.array([joint.compliance for joint in self.joints], dtype=float)
+
+    def harmonics(self) -> NDArray[np.float64]:
+        """Joint-angle harmonic errors (:mod:`.joint_harmonics`).
+
+        Returns:
+            (dof, 2) of (s_j, c_j), rad: joint j's angle is off by ``s_j sin(q_j) + c_j cos(q_j)``.
+        """
+        return np.array(
+            [(joint.harmonic_sin, joint.harmonic_cos) for joint in self.joints], dtype=float
+        ).reshape(self.dof, 2)
+
+    @property
+    def has_harmonics(self) -> bool:
+        """True when any joint has a nonzero harmonic error."""
+        return any(joint.harmonic_sin != 0.0 or joint.harmonic_cos != 0.0 for joint in self.joints)
 
     @property
     def has_inertials(self) -> bool:
@@ -276,6 +295,30 @@ class RobotModel:
                 for joint, value in zip(
                     self.joints, _per_joint(compliances, self.dof, "compliances"), strict=False
                 )
+            ),
+        )
+
+    def with_harmonics(self, harmonics: ArrayLike) -> RobotModel:
+        """Copy of the model with new joint-angle harmonic errors.
+
+        Args:
+            harmonics: (dof, 2) of (s_j, c_j), rad.
+
+        Returns:
+            The new model.
+
+        Raises:
+            ModelError: not dof x 2 finite values.
+        """
+        table = np.asarray(harmonics, dtype=float)
+        if table.shape != (self.dof, 2):
+            raise ModelError(f"harmonics must have shape ({self.dof}, 2), got {table.shape}")
+        values = _per_joint(table.reshape(-1), 2 * self.dof, "harmonics")
+        return replace(
+            self,
+            joints=tuple(
+                replace(joint, harmonic_sin=values[2 * i], harmonic_cos=values[2 * i + 1])
+                for i, joint in enumerate(self.joints)
             ),
         )
 
