@@ -51,13 +51,15 @@ def delayed_angles(
     Returns:
         (N, 6) rad.
     """
-    return measurement.joint_angles(replace(state, compliance=np.zeros(6)))
+    return measurement.joint_angles(
+        replace(state, compliance=np.zeros(6), harmonics=np.zeros((6, 2)))
+    )
 
 
 def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names: tuple[str, ...],
                      mass_model: RobotModel | None = None) -> RobotModel:
-    """The nominal model with the estimated DH values, betas and compliances, its frames and the
-    marker frames.
+    """The nominal model with the estimated DH values, betas, compliances and joint-angle harmonic
+    errors, its frames and the marker frames.
 
     Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
     ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the
@@ -65,7 +67,8 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
 
     Args:
         nominal: the nominal model (frames, limits, inertials are kept).
-        state: the estimate (DH table m/rad, beta rad, compliance rad/Nm, marker offsets m).
+        state: the estimate (DH table m/rad, beta rad, compliance rad/Nm, harmonics rad, marker
+            offsets m).
         marker_names: the K marker names.
         mass_model: supplies the inertials when the compliances refer to its (lumped) masses, or
             None.
@@ -77,6 +80,7 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
         nominal.with_dh_table(state.dh_table)
         .with_betas(state.beta)
         .with_compliances(state.compliance)
+        .with_harmonics(state.harmonics)
     )
     if mass_model is not None:
         model = model.with_inertials(tuple(joint.inertial for joint in mass_model.joints))

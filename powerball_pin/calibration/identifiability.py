@@ -71,7 +71,7 @@ class IdentifiabilityReport:
 
 def default_priority(space: ParameterSpace) -> list[int]:
     """The order in which columns are taken: camera pose, marker offsets, DH entries joint by joint
-    (theta_offset, d, a, alpha, beta), compliances, then the delay.
+    (theta_offset, d, a, alpha, beta), compliances, joint-angle harmonics, then the delay.
 
     Args:
         space: the parameter space.
@@ -91,8 +91,10 @@ def default_priority(space: ParameterSpace) -> list[int]:
         if space.compliance_slice is None
         else list(range(space.compliance_slice.start, space.compliance_slice.stop))
     )
+    part = space.harmonic_slice
+    harmonics = [] if part is None else list(range(part.start, part.stop))
     delay = [] if space.delay_index is None else [space.delay_index]
-    return camera + markers + dh + compliance + delay
+    return camera + markers + dh + compliance + harmonics + delay
 
 
 def scaled_normal(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -4,9 +4,14 @@ Marker k at sample n, seen by the tracker::
 
     y_nk = R_c (T_flange_to_world(q_eff,n; DH, beta) m_k) + t_c,    (R_c, t_c) = T_world_to_camera
 
-with the effective joint angles (joint compliance under gravity, residual delay)::
+with the effective joint angles (joint compliance under gravity, joint-angle harmonic errors,
+residual delay)::
 
-    q_eff = q - qdot delta - C g(q),    C = diag(compliance_1..6) rad/Nm
+    q_eff = q - qdot delta - C g(q) + h(q),    C = diag(compliance_1..6) rad/Nm,
+    h_j(q) = s_j sin(q_j) + c_j cos(q_j)       (rad; :mod:`powerball_pin.model.joint_harmonics`)
+
+where q is the recorded joint angle: the harmonic, like the torque, is a function of the
+reading (not of the delay-corrected angle; the difference is second order).
 
 where g(q) (N m) is the gravity torque that holds the arm still, computed once
 at the starting model (:mod:`powerball_pin.model.gravity`, Pinocchio's
@@ -19,7 +24,9 @@ Derivatives of the tracker-frame point y: the DH and beta columns are those of
 tracker frame (base ``T_world_to_camera T_base_to_world``), so no rotation of
 columns is needed; ``dy/dt_c = I``; ``dy/dr = -R_c [p]x Jr(r)`` for
 ``R_c = R_ref Exp(r)``; ``dy/dm_k = R_c R_flange``;
-``dy/dc_j = -g_j(q) dy/dtheta_offset_j``; residual delay (``delay=True``):
+``dy/dc_j = -g_j(q) dy/dtheta_offset_j`` (c_j the compliance); harmonics
+``dy/d harmonic_sin_j = sin(q_j) dy/dtheta_offset_j`` and
+``dy/d harmonic_cos_j = cos(q_j) dy/dtheta_offset_j``; residual delay (``delay=True``):
 ``dy/d delta = -sum_i qdot_i dy/dtheta_offset_i`` (the theta-offset column of
 every joint, fixed or not); samples without a usable velocity (NaN ``dq``)
 have qdot = 0 there.
@@ -141,6 +148,7 @@ class MarkerMeasurementModel:
         self._frames = DHFrames(self.chunk_size)
         self._buffer: NDArray[np.float64] | None = None
         self._theta_columns = np.empty((6, 3, self.chunk_size))
+        self._harmonic_basis: NDArray[np.float64] | None = None
 
     @property
     def torques(self) -> NDArray[np.float64]:
@@ -150,15 +158,24 @@ class MarkerMeasurementModel:
         return self._torques
 
     @property
+    def harmonic_basis(self) -> NDArray[np.float64]:
+        """(N, 6, 2) ``sin(q_j)``, ``cos(q_j)`` of the recorded angles (computed on first use)."""
+        if self._harmonic_basis is None:
+            q = self.observations.q
+            self._harmonic_basis = np.stack([np.sin(q), np.cos(q)], axis=-1)
+        return self._harmonic_basis
+
+    @property
     def residual_count(self) -> int:
         """3V, the number of residuals (x, y, z of each seen marker)."""
         return 3 * self.sample_index.size
 
     def joint_angles(self, state: CalibrationState) -> NDArray[np.float64]:
-        """Effective joint angles q - qdot delta - C g(q) (q when delay and compliance are zero).
+        """Effective joint angles q - qdot delta - C g(q) + h(q) (q when delay, compliance and
+        harmonics are zero).
 
         Args:
-            state: the parameters (residual delay s, compliances rad/Nm).
+            state: the parameters (residual delay s, compliances rad/Nm, harmonics rad).
 
         Returns:
             (N, 6) rad.
@@ -168,6 +185,8 @@ class MarkerMeasurementModel:
             q = q - self.velocities * state.delay_s
         if np.any(state.compliance != 0.0):
             q = q - self.torques * state.compliance
+        if np.any(state.harmonics != 0.0):
+            q = q + np.einsum("njk,jk->nj", self.harmonic_basis, state.harmonics)
         return q
 
     def _compute_frames(
@@ -256,8 +275,15 @@ class MarkerMeasurementModel:
             if space.compliance_slice is not None
             else np.full(6, -1)
         )
+        harmonic_rows = (
+            rows_of[space.harmonic_slice].reshape(6, 2)
+            if space.harmonic_slice is not None
+            else np.full((6, 2), -1)
+        )
         delay_row = rows_of[space.delay_index] if space.delay_index is not None else -1
-        need_theta = delay_row >= 0 or bool(np.any(compliance_rows >= 0))
+        need_theta = (
+            delay_row >= 0 or bool(np.any(compliance_rows >= 0)) or bool(np.any(harmonic_rows >= 0))
+        )
         camera = state.transform_world_to_camera
         t_c = camera[:3, 3, None]
         rotated = camera[:3, :3] @ right_jacobian_so3(space.camera_rotation_vector(vector))
@@ -304,6 +330,13 @@ class MarkerMeasurementModel:
                             -self.torques[samples, j],
                             out=block[compliance_rows[j]],
                         )
+                    for part in range(2):
+                        if harmonic_rows[j, part] >= 0:
+                            np.multiply(
+                                theta_columns[j],
+                                self.harmonic_basis[samples, j, part],
+                                out=block[harmonic_rows[j, part]],
+                            )
                 if delay_row >= 0 and self.velocities is None:
                     block[delay_row] = 0.0  # no joint velocity: a delay does not move the points
                 elif delay_row >= 0:

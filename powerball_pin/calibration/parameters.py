@@ -12,6 +12,9 @@ Layout (all SI)::
                                            T_i = Rz Tz Tx Rx(alpha_i) Ry(beta_i)
     compliance_1 ... compliance_6          (only with ``compliance=True``) joint compliance
                                            c_j (rad/Nm): the joint angles used are q - c_j g_j(q)
+    harmonic_sin_1, harmonic_cos_1, ...    (only with ``harmonics=True``) joint-angle harmonic
+    ..., harmonic_sin_6, harmonic_cos_6    error (rad): the joint angles used gain
+                                           s_j sin(q_j) + c_j cos(q_j) (q the reading)
     delay_residual                         (only with ``delay=True``) residual joint-to-tracker
                                            delay delta (s): the joint angles used are
                                            q0 - qdot delta
@@ -132,7 +135,8 @@ class CalibrationState:
     ``dh_table`` (6, 4) columns (theta_offset, d, a, alpha); ``transform_world_to_camera``
     (4, 4); ``marker_offsets`` (K, 3), marker positions in the flange frame;
     ``delay_s`` the residual joint-to-tracker delay delta (s), 0 when not estimated;
-    ``beta`` (6,) Hayati angles (rad); ``compliance`` (6,) joint compliances (rad/Nm).
+    ``beta`` (6,) Hayati angles (rad); ``compliance`` (6,) joint compliances (rad/Nm);
+    ``harmonics`` (6, 2) joint-angle harmonic errors (s_j, c_j), rad.
     """
 
     dh_table: NDArray[np.float64]
@@ -141,6 +145,7 @@ class CalibrationState:
     delay_s: float = 0.0
     beta: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
     compliance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(6))
+    harmonics: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 2)))
 
     def __post_init__(self) -> None:
         dh = np.asarray(self.dh_table, dtype=float)
@@ -168,6 +173,12 @@ class CalibrationState:
             if value.shape != (6,) or not np.all(np.isfinite(value)):
                 raise CalibrationError(f"{label} must be 6 finite values, got {value}")
             object.__setattr__(self, label, value)
+        harmonics = (
+            np.zeros((6, 2)) if self.harmonics is None else np.asarray(self.harmonics, dtype=float)
+        )
+        if harmonics.shape != (6, 2) or not np.all(np.isfinite(harmonics)):
+            raise CalibrationError(f"harmonics must be 6 x 2 finite values, got {harmonics}")
+        object.__setattr__(self, "harmonics", harmonics)
         object.__setattr__(self, "delay_s", float(self.delay_s))
         object.__setattr__(self, "dh_table", dh)
         object.__setattr__(self, "transform_world_to_camera", camera)
@@ -178,8 +189,8 @@ class ParameterSpace:
     """Maps :class:`CalibrationState` to and from the flat vector; knows which entries are free.
 
     The vector is the 24 DH entries (theta offset rad, d m, a m, alpha rad per joint), the camera
-    pose, 3 offset entries (m) per marker, then the optional beta (rad), compliance (rad/(N m))
-    and delay (s) entries.
+    pose, 3 offset entries (m) per marker, then the optional beta (rad), compliance (rad/(N m)),
+    harmonic (rad) and delay (s) entries.
 
     Args:
         reference: the state the vector is measured from (its camera rotation is the reference
@@ -189,6 +200,7 @@ class ParameterSpace:
         delay: include the joint-to-camera time delay entry.
         beta: include the six Hayati angle entries (rad).
         compliance: include the six joint compliance entries.
+        harmonics: include the twelve joint-angle harmonic entries (sin, cos per joint; rad).
 
     Raises:
         CalibrationError: the marker names do not match the reference's offsets, or ``free``
@@ -197,12 +209,13 @@ class ParameterSpace:
 
     def __init__(self, reference: CalibrationState, marker_names: Sequence[str],
                  free: ArrayLike | None = None, delay: bool = False, beta: bool = False,
-                 compliance: bool = False) -> None:
+                 compliance: bool = False, harmonics: bool = False) -> None:
         self.reference = reference
         self.marker_names = list(marker_names)
         self.delay = bool(delay)
         self.beta = bool(beta)
         self.compliance = bool(compliance)
+        self.harmonics = bool(harmonics)
         if len(self.marker_names) != reference.marker_offsets.shape[0]:
             raise CalibrationError(f"{len(self.marker_names)} marker names for "
                              f"{reference.marker_offsets.shape[0]} marker offsets")
@@ -213,6 +226,8 @@ class ParameterSpace:
             self.names += [f"beta_{i + 1}" for i in range(6)]
         if self.compliance:
             self.names += [f"compliance_{i + 1}" for i in range(6)]
+        if self.harmonics:
+            self.names += [f"harmonic_{part}_{i + 1}" for i in range(6) for part in ("sin", "cos")]
         if self.delay:
             self.names.append(DELAY_PARAMETER_NAME)
         self._rotation_reference = reference.transform_world_to_camera[:3, :3].copy()
@@ -271,6 +286,13 @@ class ParameterSpace:
         start = self._marker_end + (6 if self.beta else 0)
         return slice(start, start + 6) if self.compliance else None
 
+    @property
+    def harmonic_slice(self) -> slice | None:
+        """Indices of harmonic_sin_1, harmonic_cos_1, ..., harmonic_cos_6 (sin and cos of each
+        joint in turn), None without harmonic parameters."""
+        start = self._marker_end + (6 if self.beta else 0) + (6 if self.compliance else 0)
+        return slice(start, start + 12) if self.harmonics else None
+
     def kind(self, index: int) -> str:
         """The kind of a parameter.
 
@@ -279,11 +301,12 @@ class ParameterSpace:
 
         Returns:
             ``dh``, ``camera_rotation``, ``camera_translation``, ``marker``, ``beta``,
-            ``compliance`` or ``delay``.
+            ``compliance``, ``harmonic`` or ``delay``.
         """
         if self.delay and index == self.size - 1:
             return "delay"
-        for kind, part in (("beta", self.beta_slice), ("compliance", self.compliance_slice)):
+        for kind, part in (("beta", self.beta_slice), ("compliance", self.compliance_slice),
+                           ("harmonic", self.harmonic_slice)):
             if part is not None and part.start <= index < part.stop:
                 return kind
         if index < DH_PARAMETER_COUNT:
@@ -308,7 +331,8 @@ class ParameterSpace:
             return TIME_UNIT
         if kind == "compliance":
             return COMPLIANCE_UNIT
-        if kind in ("camera_rotation", "beta") or (kind == "dh" and index % 4 in (0, 3)):
+        angular = ("camera_rotation", "beta", "harmonic")
+        if kind in angular or (kind == "dh" and index % 4 in (0, 3)):
             return ANGLE_UNIT
         return LENGTH_UNIT
 
@@ -325,7 +349,8 @@ class ParameterSpace:
             CalibrationError: a mask of the wrong length.
         """
         return ParameterSpace(
-            self.reference, self.marker_names, free, self.delay, self.beta, self.compliance
+            self.reference, self.marker_names, free, self.delay, self.beta, self.compliance,
+            self.harmonics,
         )
 
     def rebased(self, state: CalibrationState) -> ParameterSpace:
@@ -338,7 +363,8 @@ class ParameterSpace:
             A new :class:`ParameterSpace`.
         """
         return ParameterSpace(
-            state, self.marker_names, self.free, self.delay, self.beta, self.compliance
+            state, self.marker_names, self.free, self.delay, self.beta, self.compliance,
+            self.harmonics,
         )
 
     @property
@@ -359,7 +385,7 @@ class ParameterSpace:
 
         Returns:
             (size,): DH values, camera rotation vector (relative to the reference) and translation,
-            marker offsets, then beta, compliance and delay where the space has them.
+            marker offsets, then beta, compliance, harmonics and delay where the space has them.
 
         Raises:
             CalibrationError: a state with another number of markers.
@@ -376,6 +402,7 @@ class ParameterSpace:
             state.marker_offsets.reshape(-1),
             state.beta if self.beta else [],
             state.compliance if self.compliance else [],
+            state.harmonics.reshape(-1) if self.harmonics else [],
             [state.delay_s] if self.delay else [],
         ])
 
@@ -386,8 +413,8 @@ class ParameterSpace:
             vector: (size,).
 
         Returns:
-            The :class:`CalibrationState`; beta and compliance stay at the reference's values when
-            the space has no such block.
+            The :class:`CalibrationState`; beta, compliance and harmonics stay at the reference's
+            values when the space has no such block.
 
         Raises:
             CalibrationError: a vector of the wrong length.
@@ -408,6 +435,11 @@ class ParameterSpace:
             if self.compliance_slice is not None
             else self.reference.compliance
         )
+        harmonics = (
+            vector[self.harmonic_slice].reshape(6, 2)
+            if self.harmonic_slice is not None
+            else self.reference.harmonics
+        )
         return CalibrationState(
             vector[:24].reshape(6, 4),
             camera,
@@ -415,6 +447,7 @@ class ParameterSpace:
             delay,
             beta,
             compliance,
+            harmonics,
         )
 
     def camera_rotation_vector(self, vector: ArrayLike) -> NDArray[np.float64]:

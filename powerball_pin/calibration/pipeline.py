@@ -54,6 +54,7 @@ from .circle_point_analysis import (
     circle_point_analysis,
 )
 from .cross_validation import CrossValidation, select_terms
+from .harmonic_terms import harmonic_groups, harmonic_reasons, harmonics_in_space
 from .identifiability import (
     NO_VELOCITY_REASON,
     analyse_identifiability,
@@ -168,10 +169,12 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
     say(f"start: camera pose from {start_method.replace('_', ' ')}")
     camera, offsets = align_frames(nominal, observations, dh_nominal, camera)
     start_state = CalibrationState(
-        dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances()
+        dh_nominal, camera, offsets, beta=nominal.betas(), compliance=nominal.compliances(),
+        harmonics=nominal.harmonics(),
     )
     space = ParameterSpace(
-        start_state, observations.marker_names, delay=True, beta=True, compliance=True
+        start_state, observations.marker_names, delay=True, beta=True, compliance=True,
+        harmonics=harmonics_in_space(options.harmonics, nominal),
     )
     beta_part, compliance_part = space.beta_slice, space.compliance_slice
     assert beta_part is not None and compliance_part is not None
@@ -193,6 +196,7 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
         options.beta,
         options.compliance,
     )
+    preset.update(harmonic_reasons(space, options.harmonics))
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:
@@ -246,9 +250,15 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
         if getattr(options, kind) == "auto" and indices.size:
             groups[kind] = indices
             base_free[indices] = False
+    harmonics = harmonic_groups(space, space.free, options.harmonics)
+    for indices in harmonics.values():
+        base_free[indices] = False
+    groups.update(harmonics)
     geometric_free = base_free.copy()
     geometric_free[beta_part] = False
     geometric_free[compliance_part] = False
+    if space.harmonic_slice is not None:
+        geometric_free[space.harmonic_slice] = False
     # explicit terms: one fit of the model asked for; auto (or no terms): the geometric fit comes
     # first
     first_free = (

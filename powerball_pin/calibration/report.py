@@ -138,7 +138,8 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
             entry["beta_fixed_reason"] = fixed.get(f"beta_{j + 1}", "")
         joints.append(entry)
     return {
-        "model": "q_eff = q - C g(q) - qdot delta; g(q) = gravity torque holding the arm "
+        "model": "q_eff = q - C g(q) + h(q) - qdot delta (h: joint_harmonics); g(q) = gravity "
+                 "torque holding the arm "
                  "(Pinocchio generalized "
         "gravity, gravity along world -z), computed once at the starting model; "
         "T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)",
@@ -148,6 +149,40 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
             else "the nominal model's inertials and payload"
         ),
         "effective_compliance": result.effective_compliance,
+        "joints": joints,
+    }
+
+
+def harmonics_dict(result: CalibrationResult) -> dict[str, Any]:
+    """The ``joint_harmonics`` entry of ``report.json``.
+
+    Args:
+        result: a calibration result.
+
+    Returns:
+        The equation and, per joint, ``sin_rad`` and ``cos_rad`` (s_j, c_j), their standard
+        deviations (null where fixed), the amplitude ``sqrt(s^2 + c^2)`` (rad), whether they were
+        estimated and the reason where not.
+    """
+    fixed = result.identifiability.fixed_reasons
+    values, std = result.harmonics, result.harmonics_std
+    joints = []
+    for j in range(6):
+        estimated = bool(np.isfinite(std[j]).any())
+        entry: dict[str, Any] = {
+            "joint": j + 1, "sin_rad": float(values[j, 0]), "cos_rad": float(values[j, 1]),
+            "sin_std_rad": _finite(std[j, 0]), "cos_std_rad": _finite(std[j, 1]),
+            "amplitude_rad": float(np.hypot(values[j, 0], values[j, 1])), "estimated": estimated,
+        }
+        if not estimated:
+            entry["fixed_reason"] = fixed.get(
+                f"harmonic_sin_{j + 1}", "not in the parameter space (--harmonics none)"
+            )
+        joints.append(entry)
+    return {
+        "model": "q_eff,j = q_j + harmonic_sin_j sin(q_j) + harmonic_cos_j cos(q_j) (rad; q the "
+                 "recorded angle), beside the compliance term of deflection.model",
+        "in_parameter_space": result.space.harmonic_slice is not None,
         "joints": joints,
     }
 
@@ -207,7 +242,7 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         else result.holdout_geometric.to_dict(),
         "after": result.holdout_after.to_dict(),
         "before_means": "nominal model",
-        "geometric_means": "DH values fitted, no beta, no compliance",
+        "geometric_means": "DH values fitted, no beta, no compliance, no harmonics",
         "after_means": "the chosen model (see model_selection)",
     }
     report = {
@@ -248,6 +283,7 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         "delay_s": delay_s,
         "delay_refinement": delay_refinement,
         "deflection": deflection_dict(result),
+        "joint_harmonics": harmonics_dict(result),
         "model_selection": None
         if result.model_selection is None
         else result.model_selection.to_dict(),
@@ -323,6 +359,10 @@ def summary_lines(result: CalibrationResult) -> list[str]:
             f"  beta_{b + 1} {result.beta[b]:+.4g} +- {result.beta_std[b]:.2g} rad (Hayati, "
             "parallel axes)"
         )
+    for j in np.flatnonzero(np.isfinite(result.harmonics_std).any(axis=1)):
+        (s, c), (s_std, c_std) = result.harmonics[j] * 1e3, result.harmonics_std[j] * 1e3
+        lines.append(f"  joint {j + 1} harmonic error {s:+.4g} sin q + {c:+.4g} cos q mrad "
+                     f"(+- {s_std:.2g}, {c_std:.2g} mrad; amplitude {np.hypot(s, c):.3g} mrad)")
     residual_s, residual_std_s = result.delay_residual_s, result.delay_residual_std_s
     if residual_s is not None and residual_std_s is not None:  # the delay was estimated
         lines.append(

@@ -1,7 +1,8 @@
 """What a calibration is asked to do (:class:`CalibrationOptions`) and what it returns
 (:class:`CalibrationResult`).
 
-Lengths in metres, angles in radians, times in seconds, compliances in rad/Nm.
+Lengths in metres, angles in radians (also the joint-angle harmonic errors), times in seconds,
+compliances in rad/Nm.
 Both are re-exported by :mod:`powerball_pin.calibration.pipeline`.
 """
 
@@ -52,6 +53,8 @@ class CalibrationOptions:
     beta: str = (
         "auto"  # auto | none | on: Hayati beta where consecutive axes are within 1 deg of parallel
     )
+    # joint-angle harmonic errors s_j sin q_j + c_j cos q_j: none (default) | auto | all | joints
+    harmonics: str | tuple[int, ...] = "none"
     selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
     selection_alpha: float = DEFAULT_ALPHA  # significance of the signed-rank test behind "auto"
     selection_blocks: int = 50  # time blocks of the training samples, the pairs of that test
@@ -75,18 +78,8 @@ class CalibrationOptions:
             )
         if self.beta not in ("auto", "none", "on"):
             raise CalibrationError(f"beta must be auto, none or on, got {self.beta!r}")
-        if isinstance(self.compliance, str):
-            if self.compliance not in ("auto", "none", "all"):
-                raise CalibrationError(
-                    f"compliance must be auto, none, all or joint numbers, got {self.compliance!r}"
-                )
-        else:
-            joints = tuple(int(j) for j in self.compliance)
-            if not joints or any(j < 1 or j > 6 for j in joints):
-                raise CalibrationError(
-                    f"compliance joints must be numbers 1..6, got {self.compliance!r}"
-                )
-            object.__setattr__(self, "compliance", joints)
+        for term in ("compliance", "harmonics"):
+            object.__setattr__(self, term, _joint_choice(term, getattr(self, term)))
         if self.threads is not None and self.threads < 1:
             raise CalibrationError(f"threads must be a positive count or None, got {self.threads}")
         if self.selection_folds < 2:
@@ -100,6 +93,20 @@ class CalibrationOptions:
                 f"thinned_samples must be at least 100 or None, got "
                 f"{self.thinned_samples}"
             )
+
+
+def _joint_choice(term: str, value: str | tuple[int, ...]) -> str | tuple[int, ...]:
+    """``auto``, ``none``, ``all`` or a tuple of 1-based joint numbers, checked."""
+    if isinstance(value, str):
+        if value not in ("auto", "none", "all"):
+            raise CalibrationError(
+                f"{term} must be auto, none, all or joint numbers, got {value!r}"
+            )
+        return value
+    joints = tuple(int(j) for j in value)
+    if not joints or any(j < 1 or j > 6 for j in joints):
+        raise CalibrationError(f"{term} joints must be numbers 1..6, got {value!r}")
+    return joints
 
 
 @dataclass
@@ -197,6 +204,17 @@ class CalibrationResult:
         return self._block("beta")[1]
     held_out_indices: NDArray[np.intp] | None = None
     """Indices of the held-out samples (rows of ``observations``), for the plots."""
+
+    @property
+    def harmonics(self) -> NDArray[np.float64]:
+        """Joint-angle harmonic errors (6, 2) of (s_j, c_j), rad, estimated or at the start."""
+        return self.state.harmonics
+
+    @property
+    def harmonics_std(self) -> NDArray[np.float64]:
+        """Standard deviations (6, 2) of the harmonic errors, rad; NaN where not estimated."""
+        part = self.space.harmonic_slice
+        return np.full((6, 2), np.nan) if part is None else self.std[part].reshape(6, 2)
 
     @property
     def delay_estimated(self) -> bool:

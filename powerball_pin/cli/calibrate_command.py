@@ -138,6 +138,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "only on cross-validated evidence), none, on",
     )
     parser.add_argument(
+        "--harmonics",
+        default="none",
+        metavar="auto|none|all|JOINT[,JOINT...]",
+        type=compliance_choice,
+        help="joint-angle harmonic errors s_j sin q_j + c_j cos q_j (gear/encoder eccentricity): "
+        "none (default); auto keeps a joint's pair only on cross-validated evidence; all; or the "
+        "listed joints, e.g. 4",
+    )
+    parser.add_argument(
         "--threads",
         type=int,
         default=1,
@@ -254,6 +263,7 @@ def _calibrate_command(args: argparse.Namespace) -> int:
         estimate_delay=not args.no_delay_refinement,
         compliance=args.compliance,
         beta=args.beta,
+        harmonics=args.harmonics,
         threads=None if args.threads == 0 else args.threads,
     )
     calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)

@@ -1,4 +1,5 @@
-"""``--compliance``, ``--beta`` and ``--payload`` of ``powerball simulate`` and ``powerball demo``.
+"""``--compliance``, ``--beta``, ``--harmonic-error`` and ``--payload`` of ``powerball simulate``
+and ``powerball demo``.
 
 Values are parsed here into the simulator's SI settings (rad/Nm, rad, kg, m); a bad value is one
 argparse error line (exit status 2). Imports nothing heavy.
@@ -66,6 +67,35 @@ def beta_argument(text: str) -> tuple[float, ...] | None:
     return tuple(math.radians(v) for v in values)
 
 
+def harmonic_argument(text: str) -> tuple[float, ...] | None:
+    """``none`` or ``JOINT:S_MRAD:C_MRAD`` terms separated by commas (``4:0.5:-0.3``): joint j's
+    angle off by ``s sin q + c cos q``, milliradians; returned as 12 values in rad."""
+    text = text.strip().lower()
+    if text == NONE:
+        return None
+    values = [0.0] * (2 * JOINTS)
+    for term in text.split(","):
+        parts = term.split(":")
+        try:
+            joint, sine, cosine = int(parts[0]), float(parts[1]), float(parts[2])
+        except (ValueError, IndexError):
+            raise argparse.ArgumentTypeError(
+                f"expected none or JOINT:S_MRAD:C_MRAD terms like 4:0.5:-0.3, got {term!r}"
+            ) from None
+        if len(parts) != 3 or not 1 <= joint <= JOINTS:
+            raise argparse.ArgumentTypeError(
+                f"expected JOINT:S_MRAD:C_MRAD with a joint 1..{JOINTS}, got {term!r}"
+            )
+        if not (math.isfinite(sine) and math.isfinite(cosine)) or max(
+            abs(sine), abs(cosine)
+        ) >= 100.0:
+            raise argparse.ArgumentTypeError(
+                f"harmonic errors are milliradians, finite and below 100, got {term!r}"
+            )
+        values[2 * joint - 2], values[2 * joint - 1] = sine * 1e-3, cosine * 1e-3
+    return tuple(values)
+
+
 def payload_argument(text: str) -> tuple[float, tuple[float, float, float]] | None:
     """``none``, ``KG`` or ``KG,X_MM,Y_MM,Z_MM`` (centre of mass in the flange frame, millimetres).
     """
@@ -102,6 +132,14 @@ def add_physics_arguments(
         f"parallel) or six values (default: {beta})",
     )
     parser.add_argument(
+        "--harmonic-error",
+        type=harmonic_argument,
+        default=None,
+        metavar="none|J:S_MRAD:C_MRAD[,...]",
+        help="joint-angle harmonic error of the true robot (gear/encoder eccentricity): joint J's "
+        "angle off by S sin q + C cos q milliradians, e.g. 4:0.5:-0.3 (default: none)",
+    )
+    parser.add_argument(
         "--payload",
         type=payload_argument,
         default=None,
@@ -120,6 +158,7 @@ def physics_settings(args: argparse.Namespace) -> dict[str, Any]:
         if args.compliance == REALISTIC
         else args.compliance,
         "beta_rad": args.beta,
+        "harmonics_rad": args.harmonic_error,
     }
     if args.payload is not None:
         settings["payload_kg"], settings["payload_com_m"] = args.payload
@@ -137,6 +176,11 @@ def physics_summary(settings: Any) -> str:
     if settings.beta_rad is not None and any(settings.beta_rad):
         parts.append("beta " + ", ".join(f"J{i + 1} {math.degrees(b):.3g} deg"
                                          for i, b in enumerate(settings.beta_rad) if b))
+    harmonics = settings.harmonics_rad or ()
+    if any(harmonics):
+        parts.append("harmonic error " + ", ".join(
+            f"J{j + 1} {harmonics[2 * j] * 1e3:.3g} sin q + {harmonics[2 * j + 1] * 1e3:.3g} cos q "
+            "mrad" for j in range(len(harmonics) // 2) if harmonics[2 * j] or harmonics[2 * j + 1]))
     if settings.payload_kg:
         parts.append(f"payload {settings.payload_kg:g} kg")
     return "; ".join(parts) if parts else "rigid, standard DH, no payload"

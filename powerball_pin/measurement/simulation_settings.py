@@ -65,6 +65,10 @@ class SimulationSettings:
     """Joint compliances of the true robot (rad/Nm), one per joint; None: rigid."""
     beta_rad: tuple[float, ...] | None = None
     """Hayati betas of the true robot (rad), one per joint; None: standard DH."""
+    harmonics_rad: tuple[float, ...] | None = None
+    """Joint-angle harmonic errors of the true robot, rad: (s_1, c_1, ..., s_6, c_6), joint j's
+    angle off by ``s_j sin q_j + c_j cos q_j`` (:mod:`powerball_pin.model.joint_harmonics`);
+    None: none."""
     payload_kg: float = 0.0
     payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -119,6 +123,13 @@ class SimulationSettings:
         ):
             raise MeasurementError(
                 f"beta_rad must be finite and small (|beta| < 0.2 rad), got {self.beta_rad!r}"
+            )
+        if self.harmonics_rad is not None and not all(
+            math.isfinite(h) and abs(h) < 0.1 for h in self.harmonics_rad
+        ):
+            raise MeasurementError(
+                f"harmonics_rad must be finite and small (|value| < 0.1 rad), got "
+                f"{self.harmonics_rad!r}"
             )
         if not (math.isfinite(self.payload_kg) and self.payload_kg >= 0.0):
             raise MeasurementError(f"payload_kg must be finite and >= 0, got {self.payload_kg!r}")

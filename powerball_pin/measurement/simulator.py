@@ -121,19 +121,20 @@ def _payload(settings: SimulationSettings) -> Inertial:
 
 
 def physical_true_model(true_model: RobotModel, settings: SimulationSettings) -> RobotModel:
-    """The perturbed geometry with the settings' beta, compliance and payload (lumped masses where
-    none).
+    """The perturbed geometry with the settings' beta, compliance, joint-angle harmonic errors and
+    payload (lumped masses where none).
 
     Args:
         true_model: the perturbed (geometric) true robot.
-        settings: ``beta_rad`` (rad), ``compliance_rad_per_nm`` (rad/Nm), ``payload_kg`` and its
-            centre of mass (m).
+        settings: ``beta_rad`` (rad), ``compliance_rad_per_nm`` (rad/Nm), ``harmonics_rad``
+            (rad, s and c per joint), ``payload_kg`` and its centre of mass (m).
 
     Returns:
         The true robot the markers are measured on.
 
     Raises:
-        MeasurementError: a beta or compliance list without one value per joint.
+        MeasurementError: a beta or compliance list without one value per joint, or harmonics
+            without two.
     """
     for name, values in (
         ("beta_rad", settings.beta_rad),
@@ -150,6 +151,13 @@ def physical_true_model(true_model: RobotModel, settings: SimulationSettings) ->
         model = model.with_payload(_payload(settings))
     if settings.compliance_rad_per_nm is not None and any(settings.compliance_rad_per_nm):
         model = with_lumped_mass_inertials(model).with_compliances(settings.compliance_rad_per_nm)
+    if settings.harmonics_rad is not None:
+        if len(settings.harmonics_rad) != 2 * true_model.dof:
+            raise MeasurementError(
+                f"harmonics_rad needs {2 * true_model.dof} values (sin and cos per joint), got "
+                f"{len(settings.harmonics_rad)}"
+            )
+        model = model.with_harmonics(np.reshape(settings.harmonics_rad, (true_model.dof, 2)))
     return model
 
 
@@ -382,6 +390,7 @@ def simulate_dataset(
         "dh_table_nominal": nominal.dh_table().tolist(),
         "beta_rad": true_model.betas().tolist(),
         "compliance_rad_per_nm": true_model.compliances().tolist(),
+        "harmonics_rad": true_model.harmonics().tolist(),
         "link_masses_kg": [
             0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints
         ],
