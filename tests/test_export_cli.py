@@ -201,8 +201,8 @@ def test_mjcf_and_ros_package_commands(capsys, tmp_path):
 def test_options_for_the_wrong_format_are_refused(capsys, tmp_path):
     assert main(["export", "dh", "--no-frames", "-o", str(tmp_path / "dh.csv")]) == 2
     assert "apply to urdf, mjcf and ros-package" in capsys.readouterr().err
-    assert main(["export", "urdf", "--approximate", "-o", str(tmp_path / "x.urdf")]) == 2
-    assert "opw format only" in capsys.readouterr().err
+    assert main(["export", "dh", "--approximate", "-o", str(tmp_path / "x.csv")]) == 2
+    assert "not dh" in capsys.readouterr().err
 
 
 def test_exported_urdf_fk_matches_with_camera_link(nominal_model):

@@ -87,7 +87,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="opw: write the nearest OPW parameters for a model OPW cannot represent (a "
              "gauge-fixed "
         "fit: c1, c4 and the offsets stay the arm's), with warnings listing what was dropped and "
-        "the flange error of the opw_kinematics_* keys alone and with the base/tool transforms",
+        "the flange error of the opw_kinematics_* keys alone and with the base/tool transforms; "
+        "urdf, mjcf, ros-package, opw: drop joint-angle harmonic errors (which they cannot hold), "
+        "with a warning stating the flange error that costs",
     )
     export.set_defaults(func=run_export)
 
@@ -122,8 +124,14 @@ def run_export(args: argparse.Namespace) -> int:
         model = with_marker_frames(model, marker_frames_from_file(args.with_markers))
     if args.ros2_control and args.format != "ros-package":
         raise CliError("--ros2-control applies to the ros-package format only")
-    if args.approximate and args.format != "opw":
-        raise CliError("--approximate applies to the opw format only")
+    if args.approximate and args.format == "dh":
+        raise CliError("--approximate applies to opw, urdf, mjcf and ros-package, not dh")
+    if args.approximate and args.format != "opw":  # opw drops them itself, into its warnings
+        from ..export.harmonic_support import without_harmonics
+
+        model, dropped = without_harmonics(model)
+        if dropped:
+            print(f"warning: {dropped}", file=sys.stderr)
     check_not_input(output, [args.model])
     if args.format == "urdf":
         write_urdf(model, output, include_frames, camera)

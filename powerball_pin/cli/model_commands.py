@@ -38,9 +38,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_urdf(args: argparse.Namespace) -> int:
     from ..atomic_output import write_text_atomic
+    from ..export.harmonic_support import check_representable
     from ..model.urdf import urdf_from_model
 
-    text = urdf_from_model(model_from_args(args))
+    model = model_from_args(args)
+    check_representable(model, "a URDF (powerball export urdf --approximate)")
+    text = urdf_from_model(model)
     if args.output:
         write_text_atomic(args.output, text, inputs=[args.model])
     else:

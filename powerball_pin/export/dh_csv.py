@@ -60,7 +60,7 @@ def _num(value: float) -> str:
 
 
 def _column_names(has_beta: bool, has_limits: bool, has_compliance: bool = False,
-                  has_inertial: bool = False) -> list[str]:
+                  has_inertial: bool = False, has_harmonics: bool = False) -> list[str]:
     columns = ["joint", "theta_offset_rad", "d_m", "a_m", "alpha_rad"]
     if has_beta:
         columns.append("beta_rad")
@@ -70,6 +70,8 @@ def _column_names(has_beta: bool, has_limits: bool, has_compliance: bool = False
         columns.append("compliance_rad_per_Nm")
     if has_inertial:
         columns += ["mass_kg", "com_x_m", "com_y_m", "com_z_m"]
+    if has_harmonics:
+        columns += ["harmonic_sin_rad", "harmonic_cos_rad"]
     return columns
 
 
@@ -88,8 +90,8 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
         f"# {FORMAT_NAME} version {FORMAT_VERSION}",
         f"# model: {one_line(dh.model_name)}",
         f"# convention: {CONVENTION}",
-        "# units: theta_offset, alpha, beta, lower, upper in rad; d, a in m; velocity in rad/s "
-        "(column names carry the unit)",
+        "# units: theta_offset, alpha, beta, lower, upper, harmonic_sin, harmonic_cos in rad; "
+        "d, a in m; velocity in rad/s (column names carry the unit)",
     ]
     if dh.transform_base_to_world is not None:
         lines.append("# transform_base_to_world (row-major 4x4, m): "
@@ -110,6 +112,7 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
             dh.limits is not None,
             dh.compliance is not None,
             dh.inertial is not None,
+            dh.harmonics is not None,
         )
     )
     for i, name in enumerate(dh.joint_names):
@@ -122,6 +125,8 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
             row.append(_num(dh.compliance[i]))
         if dh.inertial is not None:
             row += [_num(v) for v in dh.inertial[i]]
+        if dh.harmonics is not None:
+            row += [_num(v) for v in dh.harmonics[i]]
         writer.writerow(row)
     return "\n".join(lines) + "\n" + buffer.getvalue()
 

@@ -2,7 +2,8 @@
 
 The same content as the CSV (``dh_csv.py``): a ``joints`` list with one mapping per joint
 (``name``, ``theta_offset``, ``d``, ``a``, ``alpha`` and optionally ``beta``, ``lower``,
-``upper``, ``velocity``, ``compliance``, ``mass``, ``com_x``, ``com_y``, ``com_z``), a ``units``
+``upper``, ``velocity``, ``compliance``, ``mass``, ``com_x``, ``com_y``, ``com_z``,
+``harmonic_sin``, ``harmonic_cos``), a ``units``
 mapping (SI when written; ``deg``, ``mm``, ``deg/s`` ... are accepted on read and converted),
 ``transform_base_to_world`` and ``frames`` as nested 4x4 lists, and a ``payload`` mapping. The
 table itself and its checks are in ``dh_table.py``.
@@ -69,6 +70,8 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
             entry.update(
                 {key: float(v) for key, v in zip(INERTIAL_PARAMETERS, dh.inertial[i], strict=True)}
             )
+        if dh.harmonics is not None:
+            entry["harmonic_sin"], entry["harmonic_cos"] = (float(v) for v in dh.harmonics[i])
         joints.append(entry)
     data: dict[str, Any] = {
         "format": FORMAT_NAME,

@@ -10,7 +10,9 @@ The file formats are one module each: ``dh_csv.py`` (CSV, the units in the colum
 pass (:class:`DHTableError` names the file, the place and the problem), and the conversions
 :func:`dh_table_from_model` / :func:`model_from_dh_table`.
 
-Physics (optional, present only when the model has it): the compliance (rad/Nm) and the link
+Physics (optional, present only when the model has it): the joint-angle harmonic errors
+``harmonic_sin`` and ``harmonic_cos`` (rad; joint j's angle gains ``s sin q + c cos q``,
+:mod:`powerball_pin.model.joint_harmonics`), the compliance (rad/Nm) and the link
 inertial (mass in kg, centre of mass in DH frame i in m) per joint, and the payload. A joint
 without inertial data is a row of mass 0 at the origin and reads back as no inertial (the same
 physics).
@@ -40,8 +42,9 @@ CONVENTION = (
 )
 PARAMETERS: tuple[str, ...] = (
     "theta_offset", "d", "a", "alpha", "beta", "lower", "upper", "velocity",
-    "compliance", "mass", "com_x", "com_y", "com_z",
+    "compliance", "mass", "com_x", "com_y", "com_z", "harmonic_sin", "harmonic_cos",
 )
+HARMONIC_PARAMETERS: tuple[str, ...] = ("harmonic_sin", "harmonic_cos")
 REQUIRED_PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 LIMIT_PARAMETERS: tuple[str, ...] = ("lower", "upper", "velocity")
 INERTIAL_PARAMETERS: tuple[str, ...] = ("mass", "com_x", "com_y", "com_z")
@@ -59,6 +62,8 @@ _KIND = {
     "com_x": "length",
     "com_y": "length",
     "com_z": "length",
+    "harmonic_sin": "angle",
+    "harmonic_cos": "angle",
 }
 SI_UNITS = {
     "angle": "rad",
@@ -98,7 +103,8 @@ class DHTable:
     ``table`` is (N, 4) of (theta_offset, d, a, alpha); ``beta`` is (N,) or None;
     ``limits`` is (N, 3) of (lower, upper, velocity) or None when the file has none;
     ``compliance`` is (N,) rad/Nm or None; ``inertial`` is (N, 4) of (mass, com_x, com_y, com_z)
-    or None; ``payload`` the payload or None.
+    or None; ``payload`` the payload or None; ``harmonics`` (N, 2) of (harmonic_sin,
+    harmonic_cos), rad, or None.
     """
 
     model_name: str
@@ -112,6 +118,7 @@ class DHTable:
     compliance: NDArray[np.float64] | None = None
     inertial: NDArray[np.float64] | None = None
     payload: Inertial | None = None
+    harmonics: NDArray[np.float64] | None = None
 
 
 def dh_table_from_model(model: RobotModel) -> DHTable:
@@ -122,8 +129,8 @@ def dh_table_from_model(model: RobotModel) -> DHTable:
         model: the robot.
 
     Returns:
-        The table in SI units; ``beta`` / ``compliance`` are None when all zero, ``inertial``
-        when no joint has one.
+        The table in SI units; ``beta`` / ``compliance`` / ``harmonics`` are None when all zero,
+        ``inertial`` when no joint has one.
     """
     beta = model.betas() if np.any(model.betas()) else None
     compliance = model.compliances() if np.any(model.compliances()) else None
@@ -148,6 +155,7 @@ def dh_table_from_model(model: RobotModel) -> DHTable:
         compliance=compliance,
         inertial=inertial,
         payload=model.payload,
+        harmonics=model.harmonics() if model.has_harmonics else None,
     )
 
 
@@ -228,6 +236,14 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
                                    f"must be positive, got {velocity!r} rad/s")
     beta = np.array(values["beta"]) if "beta" in values else None
     compliance = np.array(values["compliance"]) if "compliance" in values else None
+    present = [p for p in HARMONIC_PARAMETERS if p in values]
+    if len(present) == 1:
+        raise DHTableError(source, "columns", "harmonics need harmonic_sin and harmonic_cos")
+    harmonics = (
+        np.array([values[p] for p in HARMONIC_PARAMETERS]).T.reshape(len(names), 2)
+        if present
+        else None
+    )
     present = [p for p in INERTIAL_PARAMETERS if p in values]
     if present and len(present) != 4:
         missing = [p for p in INERTIAL_PARAMETERS if p not in values]
@@ -261,6 +277,7 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
         compliance=compliance,
         inertial=inertial,
         payload=payload,
+        harmonics=harmonics,
     )
 
 
@@ -284,7 +301,7 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
 
     Limits, base and frames missing from the table are taken from ``template``; without
     one, missing limits are an error and the base is the identity with no frames. Beta,
-    compliance, inertials and payload come from the table; where the table has none of a
+    compliance, harmonics, inertials and payload come from the table; where the table has none of a
     kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no inertial.
 
     Args:
@@ -321,6 +338,11 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         if dh.compliance is not None
         else (template.compliances() if template is not None else np.zeros(count))
     )
+    harmonics = (
+        dh.harmonics
+        if dh.harmonics is not None
+        else (template.harmonics() if template is not None else np.zeros((count, 2)))
+    )
     if dh.inertial is not None:
         inertials = tuple(
             None
@@ -350,6 +372,8 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
             beta=float(beta[i]),
             compliance=float(compliance[i]),
             inertial=inertials[i],
+            harmonic_sin=float(harmonics[i][0]),
+            harmonic_cos=float(harmonics[i][1]),
         )
         for i, name in enumerate(dh.joint_names)
     )

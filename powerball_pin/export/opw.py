@@ -49,6 +49,7 @@ changed only what OPW and the corrections can hold, the error with the transform
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,7 @@ from ..atomic_output import write_text_atomic
 from ..errors import ExportError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.robot_model import RobotModel
+from .harmonic_support import check_representable, without_harmonics
 from .opw_chain import (
     OPWParameters,
     _replace,
@@ -243,6 +245,9 @@ def opw_parameters(
 
     Raises:
         OPWNotRepresentableError: not 6 joints, or (without ``approximate``) not OPW geometry.
+        HarmonicsNotRepresentableError: (without ``approximate``) the model has joint-angle
+            harmonic errors; with ``approximate`` they are dropped and ``dropped`` says what that
+            costs.
     """
     if model.dof != 6:
         raise OPWNotRepresentableError(
@@ -252,6 +257,13 @@ def opw_parameters(
     problems = _geometry_problems(arm, angle_tolerance, length_tolerance)
     if problems and not approximate:
         raise OPWNotRepresentableError(model.name, problems)
+    if not approximate:
+        check_representable(model, "an OPW parameter set")
+    rigid, harmonic_warning = without_harmonics(model)
+    if harmonic_warning is not None:  # approximate: fitted to the arm without its harmonics
+        fitted = opw_parameters(rigid, True, angle_tolerance, length_tolerance,
+                                check_configurations, rng)
+        return replace(fitted, dropped=(*fitted.dropped, harmonic_warning))
 
     q = np.zeros(6)
     # joint 1: axis 2 along +y or -y of the OPW base (= DH frame 0)

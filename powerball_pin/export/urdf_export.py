@@ -37,6 +37,7 @@ from ..model.transforms import (
     transform_from_xyz_rpy,
 )
 from ..model.urdf import urdf_from_model
+from .harmonic_support import check_representable
 
 CAMERA_PARENTS = ("world", "base_link")
 _REPORT_KEYS = {"transform_world_to_camera": "world", "transform_camera_to_world": "world",
@@ -379,8 +380,10 @@ def urdf_for_export(
         The URDF text.
 
     Raises:
-        ExportError: a camera named as a link or joint of the model.
+        ExportError: a camera named as a link or joint of the model, or a model with joint-angle
+            harmonic errors (a URDF cannot hold them; see :mod:`.harmonic_support`).
     """
+    check_representable(model, "a URDF (nor MJCF or a ROS package built from it)")
     if camera is not None:
         taken = {"world", "base_link", "flange", *(f"link_{i + 1}" for i in range(model.dof)),
                  *model.frame_names, *model.joint_names}
