@@ -11,8 +11,8 @@ nominal -> Y mm calibrated``), computed by the same functions
   the joint angles as calibrated (``q0 - qdot delta`` with the residual delay).
 
 Joint compliance (a model with nonzero ``compliance``) follows the calibration:
-``q_eff = q - C g(q)`` with the gravity torques ``g`` computed once, at the
-nominal model (its inertials, else the lumped-mass estimate of
+``q_eff = q - C g(q) + h(q)`` (h the joint-angle harmonic errors) with the gravity torques ``g``
+computed once, at the nominal model (its inertials, else the lumped-mass estimate of
 :func:`~powerball_pin.model.gravity.with_lumped_mass_inertials`) on the joint
 angles as given, for both models (:func:`gravity_torques_of`).
 
@@ -35,6 +35,7 @@ from ..calibration.validation import ErrorStatistics
 from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from ..model.gravity import gravity_torques, with_lumped_mass_inertials
+from ..model.joint_harmonics import harmonic_error
 from ..model.robot_model import RobotModel
 
 WHICH = ("nominal", "calibrated")
@@ -216,10 +217,13 @@ class CalibrationViewData:
             pose = self.transform_nominal_fit_to_world
         else:
             raise VisualizationError(f"which must be 'calibrated' or 'nominal', got {which!r}")
+        q_eff = q
         compliance = model.compliances()
         if np.any(compliance):
-            q = q - compliance * self.gravity_torques
-        flange = joint_frame_transforms(model, q)[:, -1]
+            q_eff = q_eff - compliance * self.gravity_torques
+        if model.has_harmonics:  # the joint-angle harmonic errors, functions of the recorded q
+            q_eff = q_eff + harmonic_error(model.harmonics(), q)
+        flange = joint_frame_transforms(model, q_eff)[:, -1]
         if pose is not None:
             flange = pose @ flange
         return np.einsum("nij,kj->nki", flange[:, :3, :3], offsets) + flange[:, None, :3, 3]
