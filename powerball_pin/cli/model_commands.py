@@ -30,8 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fk.add_argument(
         "--deflected",
         action="store_true",
-        help="the pose under gravity: FK at q - C g(q) with the model's joint compliances and "
-             "inertials",
+        help="the pose as the arm stands: FK at q + h(q) - C g(q) with the model's joint "
+             "compliances, inertials and joint-angle harmonic errors h",
     )
     fk.set_defaults(func=run_fk)
 
@@ -69,10 +69,10 @@ def run_fk(args: argparse.Namespace) -> int:
     pose = kinematics.transform_frame_to_world(
         np.array(args.q), args.frame, deflected=args.deflected
     )
-    if args.deflected and not np.any(model.compliances()):
+    if args.deflected and not np.any(model.compliances()) and not model.has_harmonics:
         print(
-            "powerball fk: warning: --deflected on a model without joint compliance changes "
-            "nothing",
+            "powerball fk: warning: --deflected on a model without joint compliance or harmonic "
+            "errors changes nothing",
             file=sys.stderr,
         )
     if args.json:
