@@ -117,9 +117,10 @@ class CalibrationResult:
     deviations over ``space`` (NaN where fixed, ``identifiability.fixed_reasons`` says why),
     ``covariance`` over the free parameters; ``errors_*`` and ``holdout_*`` the position error
     statistics on all and on the held-out samples ("before" = nominal DH with the camera pose and
-    marker offsets fitted, "geometric" = DH values fitted without beta and compliance, "after" =
-    the chosen model); ``model_selection`` the choice of the physical terms; ``observations`` the
-    samples as calibrated (residual delay applied), ``input_observations`` as given.
+    marker offsets fitted, "geometric" = DH values fitted without beta, compliance and harmonics,
+    "after" = the chosen model); ``model_selection`` the choice of the physical terms;
+    ``observations`` the samples as calibrated (residual delay applied), ``input_observations`` as
+    given.
     """
 
     model: RobotModel
