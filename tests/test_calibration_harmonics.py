@@ -174,3 +174,18 @@ def test_bad_harmonic_arguments_are_one_line(argv, message, capsys):
     assert message in capsys.readouterr().err
     with pytest.raises(ValueError, match="harmonics must be auto, none, all or joint numbers"):
         CalibrationOptions(harmonics="sometimes")
+
+
+def test_harmonic_and_compliance_together_are_both_recovered():
+    """q_eff = q + h(q) - C g(q) in the simulated truth and in the measurement model alike: a
+    compliant shoulder and elbow and a joint-4 harmonic, estimated together, within 3 sigma."""
+    nominal, truth, observations = _static_case(12, 40, HARMONIC_4, COMPLIANCE)
+    assert nominal.has_inertials  # the embedded Powerball's masses give g(q)
+    options = CalibrationOptions(**{**STATIC, "compliance": (2, 3)}, harmonics=(4,))
+    result = calibrate(observations, nominal, options)
+    estimate, std = result.harmonics[3], result.harmonics_std[3]
+    assert np.all(np.abs(estimate - HARMONIC_4) < 3 * std), (estimate, std)
+    for j in (1, 2):
+        error = result.compliance[j] - truth.model.compliances()[j]
+        assert abs(error) < 3 * result.compliance_std[j]
+        assert result.compliance_std[j] < 0.1 * COMPLIANCE[j]
