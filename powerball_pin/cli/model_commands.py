@@ -34,17 +34,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fk.add_argument(
         "--deflected",
         action="store_true",
-        help="the pose under gravity: FK at q - C g(q) with the model's joint compliances and "
-             "inertials",
+        help="the pose as the arm stands: FK at q + h(q) - C g(q) with the model's joint "
+             "compliances, inertials and joint-angle harmonic errors h",
     )
     fk.set_defaults(func=run_fk)
 
 
 def run_urdf(args: argparse.Namespace) -> int:
     from ..atomic_output import write_text_atomic
+    from ..export.harmonic_support import check_representable
     from ..model.urdf import urdf_from_model
 
-    text = urdf_from_model(model_from_args(args))
+    model = model_from_args(args)
+    check_representable(model, "a URDF (powerball export urdf --approximate)")
+    text = urdf_from_model(model)
     if args.output:
         write_text_atomic(args.output, text, inputs=[args.model])
     else:
@@ -73,10 +76,10 @@ def run_fk(args: argparse.Namespace) -> int:
     pose = kinematics.transform_frame_to_world(
         np.array(args.q), args.frame, deflected=args.deflected
     )
-    if args.deflected and not np.any(model.compliances()):
+    if args.deflected and not np.any(model.compliances()) and not model.has_harmonics:
         print(
-            "powerball fk: warning: --deflected on a model without joint compliance changes "
-            "nothing",
+            "powerball fk: warning: --deflected on a model without joint compliance or harmonic "
+            "errors changes nothing",
             file=sys.stderr,
         )
     if args.json:
