@@ -5,7 +5,9 @@ Simulates a joint-by-joint calibration run of a hidden perturbed Powerball
 joint stiffness, sagging under gravity) with a small Hayati beta (0.1 deg) on joint 2,
 estimates the joint-to-tracker delay, calibrates
 (calibration pipeline) and prints a short summary, scoring the result against
-the simulation's truth. Writes DIR/dataset/ and DIR/calibration/.
+the simulation's truth. Writes DIR/dataset/ and DIR/calibration/, and the marker
+DIR/.powerball-demo.json (:mod:`.demo_marker`) by which a second run recognises its own output
+and replaces it (any other non-empty directory needs ``--force``).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--output",
         metavar="DIR",
         default="demo-output",
-        help="output directory, must be new or empty or --force (default: demo-output)",
+        help="output directory: new, empty, the unchanged output of an earlier demo (replaced), or "
+        "--force (default: demo-output)",
     )
     add_force_argument(demo)
     demo.add_argument("--seed", type=int, default=0, help="random seed")
@@ -40,12 +43,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from ..atomic_output import check_output_directory, output_directory
+    from ..atomic_output import OutputError, check_output_directory, output_directory
+    from .demo_marker import MARKER_NAME, demo_output_mismatch, write_marker
 
     out = Path(args.output)
-    check_output_directory(out, args.force)
-    with output_directory(out, args.force) as staging:
-        return _demo(args, out, staging)
+    replace = args.force
+    if not replace and (out / MARKER_NAME).exists() and not out.is_symlink() and out.is_dir():
+        mismatch = demo_output_mismatch(out)
+        if mismatch is not None:
+            raise OutputError(
+                f"{out}: output directory is not empty and not an unchanged output of powerball "
+                f"demo ({mismatch}); choose a new directory or pass --force to replace it whole"
+            )
+        replace = True
+        print(f"replacing {out}/: the unchanged output of an earlier powerball demo")
+    check_output_directory(out, replace)
+    with output_directory(out, replace) as staging:
+        code = _demo(args, out, staging)
+        write_marker(staging)
+        return code
 
 
 def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
