@@ -1,25 +1,21 @@
-"""The Python examples of the README and docs/ run as written (from the repository root)."""
+"""The Python examples of the README and docs/ run as written (the README's from a temporary
+directory)."""
 
 from __future__ import annotations
 
-import os
 import re
 
 import numpy as np
 from conftest import REPO_ROOT
 
 
-def test_readme_python_example_runs(capsys):
+def test_readme_python_example_runs_from_any_directory(capsys, tmp_path, monkeypatch):
     readme = (REPO_ROOT / "README.md").read_text()
     section = readme.split("## Python in a few lines", 1)[1]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
-    cwd = os.getcwd()
-    os.chdir(REPO_ROOT)
-    try:
-        namespace: dict = {}
-        exec(compile(code, "README.md", "exec"), namespace)
-    finally:
-        os.chdir(cwd)
+    monkeypatch.chdir(tmp_path)  # not the repository root: bundled models are found from anywhere
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
     assert namespace["T_batch"].shape == (100_000, 4, 4)
     assert namespace["J"].shape == (6, 6)
     assert '<robot name="ur5">' in capsys.readouterr().out

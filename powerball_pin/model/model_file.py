@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from ..atomic_output import write_text_atomic
+from ..data import bundled_models
 from .input_limits import InputLimitError, decode_text, excerpt, load_yaml
 from .model_file_values import (
     ModelFileError,
@@ -187,7 +188,10 @@ def load_model(path: str | Path | None = None) -> RobotModel:
     """Read a model file (YAML with units, format in docs/model.md).
 
     Args:
-        path: the file; ``None`` gives the embedded nominal Powerball LWA 4P.
+        path: the file; or the name of a bundled model (``"ur5"``, ``"ur10"``, ``"abb_irb120"``,
+            ``"kuka_kr6"``, ``"powerball_lwa4p"``: :func:`powerball_pin.data.bundled_models`),
+            used when no file of that name exists; ``None`` gives the embedded nominal
+            Powerball LWA 4P.
 
     Returns:
         The :class:`RobotModel`, in SI units (m, rad, rad/s, kg, rad/Nm).
@@ -199,11 +203,16 @@ def load_model(path: str | Path | None = None) -> RobotModel:
     if path is None:
         text = resources.files("powerball_pin.data").joinpath(DEFAULT_MODEL_RESOURCE).read_text()
         return model_from_yaml(text, source=f"<embedded {DEFAULT_MODEL_RESOURCE}>")
+    bundled = bundled_models()
+    if str(path) in bundled and not Path(path).exists():
+        path = bundled[str(path)]
     path = Path(path)
     try:
         data = path.read_bytes()
     except OSError as error:
-        raise ModelFileError(str(path), "file", f"cannot be read ({error.strerror})") from None
+        hint = f"; bundled models: {', '.join(sorted(bundled))}" if not path.suffix else ""
+        problem = f"cannot be read ({error.strerror}){hint}"
+        raise ModelFileError(str(path), "file", problem) from None
     try:
         text = decode_text(data)
     except InputLimitError as error:
