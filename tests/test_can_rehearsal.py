@@ -12,12 +12,14 @@ perturbed "physical" arm the calibration must fit them to the tracker noise.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import time
 
 import numpy as np
 import pytest
+from can_timing import RELAXED
 
 from powerball_pin import default_model
 from powerball_pin.calibration.pipeline import calibrate
@@ -60,8 +62,14 @@ def channel(request):
 
 
 def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
-    channel, tmp_path, capsys
+    channel, tmp_path, capsys, monkeypatch
 ):
+    # the CLI's wiring is under test, not its timeouts: relax those it has no option for (SDO,
+    # heartbeats), as a busy machine needs (can_timing.RELAXED)
+    import powerball_pin.can.arm as can_arm
+
+    relaxed = {key: value for key, value in RELAXED.items() if key != "feedback_limit_s"}
+    monkeypatch.setattr(can_arm, "ArmConfig", functools.partial(ArmConfig, **relaxed))
     model_file = tmp_path / "fast.yaml"
     save_model(fast_model(), model_file, "nominal Powerball, 180 deg/s velocity limits (test)")
     record = tmp_path / "joints.csv"
@@ -78,7 +86,7 @@ def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
             "--record",
             str(record),
             "--feedback-limit",
-            "0.5",
+            "2.0",
             "--amplitude-scale",
             "0.1",
             "--dwell",
@@ -91,12 +99,13 @@ def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
     assert code == 0, out
     assert "calibration sequence for schunk_powerball_lwa4p" in out and "recorded" in out
     log = read_joint_log(record)
-    assert len(log) > 100 and log.dq is not None
+    assert len(log) > 20 and log.dq is not None  # 10 ms SYNCs, however many a busy host sends
     # joint 1 went out by 0.1 x 90 deg and back
     assert np.max(log.q[:, 0]) == pytest.approx(math.radians(9.0), abs=math.radians(0.2))
     assert f"{len(log)} samples" in out
 
-    code = main(["arm", "status", "--interface", "virtual", "--channel", channel + "s"])
+    code = main(["arm", "status", "--interface", "virtual", "--channel", channel + "s",
+                 "--feedback-limit", "2.0"])
     out = capsys.readouterr().out
     assert code == 0
     assert out.count("NMT operational") == 6 and "node 8 (joint_6)" in out
@@ -120,14 +129,7 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
         SimulatedArm(channel=channel, record_truth=True) as sim,
         Arm(
             model,
-            ArmConfig(
-                interface="virtual",
-                channel=channel,
-                feedback_limit_s=0.5,
-                heartbeat_timeout_s=1.0,
-                consumer_heartbeat_ms=1000,
-                sync_loss_timeout_ms=1000,
-            ),
+            ArmConfig(interface="virtual", channel=channel, **RELAXED),
         ) as arm,
     ):
         arm.enable()

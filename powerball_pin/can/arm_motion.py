@@ -206,12 +206,21 @@ class ArmMotion:
             self.trajectory_start_ns = time.time_ns() + round((start - time.monotonic()) * 1e9)
             source = TrajectorySource(trajectory, start)
             loop.source = source
-        while not source.done:
+        # done once the trajectory's end was sampled and the limited set-point has come to rest
+        # there: after a stalled cycle (a busy host) the set-point trails the trajectory and
+        # catches up at the limits, so switching to hold at the trajectory's end would stop short
+        while not source.done or not self._setpoint_at_rest(loop):
             self.wait(self.config.sync_period_s)
         with loop.lock:
             if loop.source is source:
                 loop.source = HoldSource()
         self.wait(settle_s)
+
+    @staticmethod
+    def _setpoint_at_rest(loop: SyncLoop) -> bool:
+        with loop.lock:
+            state = loop.state
+            return state is not None and bool(np.all(np.abs(state.velocity) <= 1e-9))
 
     def move_to(
         self, q_target: ArrayLike, velocity_scale: float = 0.5, settle_s: float = 0.0

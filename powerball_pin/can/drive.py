@@ -39,18 +39,37 @@ from .units import millidegree_to_radian, radian_to_millidegree
 
 @dataclass(frozen=True)
 class DriveFeedback:
-    """The newest TPDO feedback of one drive: SI units, host receive times."""
+    """The newest TPDO feedback of one drive: SI units, host receive times and the bus time."""
 
     node_id: int
     position: float  # rad
     statusword: int
     time_monotonic: float  # s, host monotonic clock at reception
     time_ns: int  # host wall clock (time.time_ns) at reception
+    bus_time_ns: int = 0  # wall clock of the frame on the bus (python-can's stamp), ns
 
     @property
     def state(self) -> DriveState:
         """The CiA 402 state its statusword encodes."""
         return cia402.state_from_statusword(self.statusword)
+
+
+def bus_time_ns(pdo_map: PdoMap, received_ns: int) -> int:
+    """The bus time stamp of the PDO just received (python-can's ``Message.timestamp``: the
+    kernel's receive time on SocketCAN, the sender's time on the ``virtual`` bus), falling back
+    to the host receive time when the interface gives none.
+
+    Args:
+        pdo_map: the PDO whose ``timestamp`` canopen set from the frame, s (wall clock).
+        received_ns: host ``time.time_ns()`` at reception, the fallback.
+
+    Returns:
+        The wall-clock time of the frame, ns.
+    """
+    stamp = pdo_map.timestamp
+    if not stamp or abs(stamp * 1e9 - received_ns) > 60e9:  # none, or not a wall-clock stamp
+        return received_ns
+    return round(stamp * 1e9)
 
 
 class DriveError(CanError):
@@ -75,6 +94,7 @@ class Drive:
         self.feedback: DriveFeedback | None = None
         self.velocity: float = 0.0  # rad/s, newest TPDO2
         self.velocity_time_monotonic: float | None = None
+        self.velocity_bus_time_ns: int = 0  # bus time of the newest TPDO2, ns (see bus_time_ns)
         self._io_lock = threading.Lock()
         self._feedback_callbacks: list[Callable[[Drive, DriveFeedback], None]] = []
         self._velocity_callbacks: list[Callable[[Drive], None]] = []
@@ -215,8 +235,10 @@ class Drive:
         self._velocity_callbacks.append(callback)
 
     def _on_tpdo1(self, pdo_map: PdoMap) -> None:
+        received_ns = time.time_ns()
         feedback = DriveFeedback(self.node_id, millidegree_to_radian(int(pdo_map.map[1].raw)),
-                                 int(pdo_map.map[0].raw), time.monotonic(), time.time_ns())
+                                 int(pdo_map.map[0].raw), time.monotonic(), received_ns,
+                                 bus_time_ns(pdo_map, received_ns))
         self.feedback = feedback
         for callback in self._feedback_callbacks:
             callback(self, feedback)
@@ -224,6 +246,7 @@ class Drive:
     def _on_tpdo2(self, pdo_map: PdoMap) -> None:
         self.velocity = millidegree_to_radian(int(pdo_map.map[0].raw))
         self.velocity_time_monotonic = time.monotonic()
+        self.velocity_bus_time_ns = bus_time_ns(pdo_map, time.time_ns())
         for callback in self._velocity_callbacks:
             callback(self)
 

@@ -6,6 +6,15 @@ every TPDO (:meth:`JointRecorder.offer`). A row holds the positions (rad) and
 velocities (rad/s) all drives sampled at one SYNC, stamped with the host
 ``time.time_ns()`` at which the master sent that SYNC.
 
+Each TPDO belongs to the newest SYNC sent before the frame's bus time stamp
+(:attr:`~.drive.DriveFeedback.bus_time_ns`), not to the newest SYNC at the moment the
+host's bus thread gets to it: on a loaded machine the bus thread runs late, and an
+answer to SYNC k handled after SYNC k+1 was sent would otherwise be written under
+k+1's time. Rows of the last :data:`PENDING_SYNCS` SYNCs are filled in as their
+answers come; a row is written once all drives answered (rows stay in time order),
+and every SYNC sent while recording that never got a complete row is counted as an
+incomplete cycle.
+
 While recording, rows go to ``<name>.partial`` (flushed every few rows, so a
 crash loses at most the last few); :meth:`JointRecorder.stop` renames it to the
 requested name. A file under the requested name is therefore always a closed
@@ -14,10 +23,12 @@ recording; a ``.partial`` left behind is one that was cut off by a crash.
 
 from __future__ import annotations
 
+import bisect
 import logging
 import os
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +42,8 @@ from .watchdog import SafetyEvent
 logger = logging.getLogger(__name__)
 
 PARTIAL_SUFFIX = ".partial"
+PENDING_SYNCS = 64
+"""SYNCs whose rows may still be completed by late answers (0.64 s at the default 10 ms)."""
 
 
 @dataclass
@@ -114,6 +127,9 @@ class JointRecorder:
         self._writer: JointLogWriter | None = None
         self._summary: RecordingSummary | None = None
         self._last_sync: tuple[float, int] | None = None  # (monotonic, wall ns) of the newest SYNC
+        self._sync_ns: deque[int] = deque(maxlen=PENDING_SYNCS)  # wall ns of the recent SYNCs
+        self._rows: dict[int, dict[str, dict[int, float]]] = {}  # SYNC ns -> positions, velocities
+        self._syncs_recorded = 0  # SYNCs sent while recording
         self._last_feedback_time: dict[int, float] = {}
 
     @property
@@ -139,6 +155,8 @@ class JointRecorder:
         with self._lock:
             self._writer = writer
             self._summary = RecordingSummary(path, start_monotonic=time.monotonic())
+            self._rows.clear()
+            self._syncs_recorded = 0
 
     def stop(
         self, finish: Callable[[RecordingSummary], None] | None = None
@@ -153,8 +171,11 @@ class JointRecorder:
         """
         with self._lock:
             summary, writer = self._summary, self._writer
+            if summary is not None:
+                summary.incomplete_cycles = max(0, self._syncs_recorded - summary.samples)
             self._summary = None
             self._writer = None
+            self._rows.clear()
         if writer is not None:
             writer.close()
             if summary is not None and summary.path is not None:
@@ -171,18 +192,25 @@ class JointRecorder:
             monotonic: host ``time.monotonic()`` of the SYNC, s.
             wall_ns: host ``time.time_ns()`` of the SYNC, ns.
         """
-        self._last_sync = (monotonic, wall_ns)
+        with self._lock:
+            self._last_sync = (monotonic, wall_ns)
+            self._sync_ns.append(wall_ns)
+            summary = self._summary
+            if summary is not None and summary.start_monotonic is not None \
+                    and monotonic >= summary.start_monotonic:
+                self._syncs_recorded += 1
+                self._rows[wall_ns] = {"q": {}, "dq": {}}
 
     def cycle(self) -> None:
-        """Before the next SYNC: count the previous SYNC if its row is still incomplete."""
+        """Before the next SYNC: the running count of SYNCs without a complete row (rows of the
+        last :data:`PENDING_SYNCS` SYNCs may still complete; :meth:`stop` gives the final count).
+        """
         with self._lock:
-            summary, last_sync = self._summary, self._last_sync
-            if summary is None or last_sync is None or summary.start_monotonic is None:
-                return
-            sync_monotonic, sync_ns = last_sync
-            written = summary.last_timestamp_ns is not None and sync_ns <= summary.last_timestamp_ns
-            if sync_monotonic >= summary.start_monotonic and not written:
-                summary.incomplete_cycles += 1
+            summary = self._summary
+            if summary is not None:
+                summary.incomplete_cycles = max(
+                    0, self._syncs_recorded - summary.samples - len(self._rows)
+                )
 
     # --- called by the bus thread -----------------------------------------------------------
     def feedback(self, drive: Drive, feedback: DriveFeedback) -> None:
@@ -201,35 +229,51 @@ class JointRecorder:
             if gap > summary.largest_feedback_gap_s.get(drive.node_id, 0.0):
                 summary.largest_feedback_gap_s[drive.node_id] = gap
 
+    def _sync_of(self, bus_time_ns: int) -> int | None:
+        """The wall ns of the newest SYNC sent at or before ``bus_time_ns`` (None: older than the
+        SYNCs kept)."""
+        index = bisect.bisect_right(self._sync_ns, bus_time_ns) - 1
+        return self._sync_ns[index] if index >= 0 else None
+
     def offer(self) -> None:
-        """On every TPDO: write the row of the newest SYNC once all drives answered it."""
+        """On every TPDO: file each drive's newest answers under the SYNC they answer (by bus
+        time) and write the rows that are complete, in time order."""
         with self._lock:
-            summary, last_sync, writer = self._summary, self._last_sync, self._writer
-            if (
-                summary is None
-                or last_sync is None
-                or writer is None
-                or summary.start_monotonic is None
-            ):
+            summary, writer = self._summary, self._writer
+            if summary is None or writer is None or not self._rows:
                 return
-            sync_monotonic, sync_ns = last_sync
-            if sync_monotonic < summary.start_monotonic:
-                return
-            if summary.last_timestamp_ns is not None and sync_ns <= summary.last_timestamp_ns:
-                return  # written already
-            feedback = [drive.feedback for drive in self.drives]
-            if any(f is None or f.time_monotonic < sync_monotonic for f in feedback):
-                return
-            if any(d.velocity_time_monotonic is None or d.velocity_time_monotonic < sync_monotonic
-                   for d in self.drives):
-                return
-            q = np.array([f.position for f in feedback if f is not None])
-            dq = np.array([d.velocity for d in self.drives])
-            writer.append(sync_ns, q, dq)
-            if summary.last_timestamp_ns is not None:
-                summary.largest_sample_gap_s = max(summary.largest_sample_gap_s,
-                                                   (sync_ns - summary.last_timestamp_ns) * 1e-9)
-            else:
-                summary.first_timestamp_ns = sync_ns
-            summary.last_timestamp_ns = sync_ns
-            summary.samples += 1
+            for drive in self.drives:
+                feedback = drive.feedback
+                if feedback is not None:
+                    row = self._rows.get(self._sync_of(feedback.bus_time_ns) or -1)
+                    if row is not None:
+                        row["q"][drive.node_id] = feedback.position
+                if drive.velocity_time_monotonic is not None:
+                    row = self._rows.get(self._sync_of(drive.velocity_bus_time_ns) or -1)
+                    if row is not None:
+                        row["dq"][drive.node_id] = drive.velocity
+            nodes = [drive.node_id for drive in self.drives]
+            for sync_ns in sorted(self._rows):
+                row = self._rows.get(sync_ns)
+                if row is None or len(row["q"]) < len(nodes) or len(row["dq"]) < len(nodes):
+                    continue
+                for older in [stamp for stamp in self._rows if stamp <= sync_ns]:
+                    del self._rows[older]  # written now, or never (rows stay in time order)
+                self._write_row(summary, writer, sync_ns,
+                                np.array([row["q"][node] for node in nodes]),
+                                np.array([row["dq"][node] for node in nodes]))
+            oldest = self._sync_ns[0] if self._sync_ns else 0
+            for stale in [stamp for stamp in self._rows if stamp < oldest]:
+                del self._rows[stale]  # no answer can be filed under it any more
+
+    @staticmethod
+    def _write_row(summary: RecordingSummary, writer: JointLogWriter, sync_ns: int,
+                   q: np.ndarray, dq: np.ndarray) -> None:
+        writer.append(sync_ns, q, dq)
+        if summary.last_timestamp_ns is not None:
+            summary.largest_sample_gap_s = max(summary.largest_sample_gap_s,
+                                               (sync_ns - summary.last_timestamp_ns) * 1e-9)
+        else:
+            summary.first_timestamp_ns = sync_ns
+        summary.last_timestamp_ns = sync_ns
+        summary.samples += 1

@@ -61,7 +61,7 @@ from .protocol import (
     NMT_START,
     NODE_ID_MASK,
 )
-from .simulated_drive import SimulatedDrive, SimulationNetwork
+from .simulated_drive import SimulatedDrive, SimulationNetwork, bus_moment
 from .units import millidegree_to_radian, radian_to_millidegree
 
 logger = logging.getLogger(__name__)
@@ -129,6 +129,7 @@ class SimulatedArm:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._rpdo_callbacks: set[int] = set()
+        self._backlog_s = 0.0  # how far behind the bus this simulation's bus thread is, s
         self.record_truth = record_truth
         self.truth: list[tuple[int, np.ndarray]] = []
         """With ``record_truth``: (host ``time.time_ns()``, true positions in rad) at every SYNC."""
@@ -141,7 +142,10 @@ class SimulatedArm:
             The simulated arm.
         """
         self.network.NOTIFIER_CYCLE = 0.1
-        self.network.connect(interface=self.interface, channel=self.channel, bitrate=500_000)
+        # on the virtual bus the drives' answers carry their own time (SimulationNetwork)
+        options = {"preserve_timestamps": True} if self.interface == "virtual" else {}
+        self.network.connect(interface=self.interface, channel=self.channel, bitrate=500_000,
+                             **options)
         now = time.monotonic()
         for node_id, q in zip(self.node_ids, self._initial, strict=True):
             node = canopen.LocalNode(node_id, odx.drive_object_dictionary(node_id))
@@ -338,14 +342,19 @@ class SimulatedArm:
                     if synchronous:
                         drive.pending_sync_writes[(variable.index, variable.subindex)] = value
                     else:
-                        self._apply_write(
-                            drive, variable.index, variable.subindex, value, time.monotonic()
-                        )
+                        # acts when the frame was on the bus (a real drive: on arrival), however
+                        # late this thread handles it
+                        self._apply_write(drive, variable.index, variable.subindex, value,
+                                          bus_moment(pdo_map.timestamp)[0])
 
         return on_rpdo
 
     def _reader(self, drive: SimulatedDrive):
         def read(index: int, subindex: int, od: object) -> int | None:
+            if index not in (odx.STATUSWORD, odx.POSITION_ACTUAL_VALUE,
+                             odx.VELOCITY_ACTUAL_VALUE, odx.MODES_OF_OPERATION_DISPLAY,
+                             odx.CONTROLWORD):
+                return None  # stored objects; reading them (e.g. 0x6065 at a SYNC) moves nothing
             with self._lock:
                 drive.integrate(time.monotonic())
                 if index == odx.STATUSWORD:
@@ -402,7 +411,7 @@ class SimulatedArm:
                 self.network.subscribe(COB_HEARTBEAT + drive.master_id, self._on_master_heartbeat)
 
     def _on_master_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        now = time.monotonic()
+        now = bus_moment(timestamp)[0]
         with self._lock:
             for drive in self.drives.values():
                 if drive.master_id is not None and can_id == COB_HEARTBEAT + drive.master_id:
@@ -413,22 +422,25 @@ class SimulatedArm:
             # Sample at the instant the SYNC was sent (python-can's virtual bus stamps messages with
             # the sender's time.time()), as a real drive does within microseconds; the simulation's
             # own thread may run milliseconds later on a loaded machine.
-            lateness = time.time() - timestamp
-            lateness = lateness if 0.0 <= lateness < 1.0 else 0.0
-            now = time.monotonic() - lateness
-            for drive in self.drives.values():
-                if drive.silent:
-                    continue
-                drive.last_sync = now
-                drive.sync_count += 1
-                drive.integrate(now)
-                if drive.node.nmt.state == "OPERATIONAL":
-                    self._transmit_tpdos(drive, now)
-                pending, drive.pending_sync_writes = drive.pending_sync_writes, {}
-                for (index, subindex), value in pending.items():
-                    self._apply_write(drive, index, subindex, value, now)
-            if self.record_truth:
-                self.truth.append((time.time_ns() - round(lateness * 1e9),
+            now, sync_wall = bus_moment(timestamp)
+            self._backlog_s = time.monotonic() - now
+            self.network.answer_time_s = sync_wall  # the answers' bus time (virtual)
+            try:
+                for drive in self.drives.values():
+                    if drive.silent:
+                        continue
+                    drive.last_sync = now
+                    drive.sync_count += 1
+                    drive.integrate(now)
+                    if drive.node.nmt.state == "OPERATIONAL":
+                        self._transmit_tpdos(drive, now)
+                    pending, drive.pending_sync_writes = drive.pending_sync_writes, {}
+                    for (index, subindex), value in pending.items():
+                        self._apply_write(drive, index, subindex, value, now)
+            finally:
+                self.network.answer_time_s = None
+            if self.record_truth:  # stamped with the SYNC's bus time, as the answers are
+                self.truth.append((round(sync_wall * 1e9),
                                    np.array([self.drives[n].position for n in self.node_ids])))
 
     def _transmit_tpdos(self, drive: SimulatedDrive, now: float) -> None:
@@ -473,6 +485,7 @@ class SimulatedArm:
                 while self._delayed and self._delayed[0][0] <= now:
                     _, _, cob_id, data = heapq.heappop(self._delayed)
                     self.network.send_message(cob_id, data)
+                now -= self._backlog_s  # the drives' time: as far as this thread has read the bus
                 for drive in self.drives.values():
                     if drive.silent or drive.state is not DriveState.OPERATION_ENABLED:
                         continue

@@ -19,6 +19,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import can
 import canopen
 from canopen.sdo import SdoArray, SdoRecord, SdoVariable
 
@@ -26,13 +27,46 @@ from . import cia402
 from .cia402 import DriveState, OperationMode
 from .protocol import COB_NMT, COB_RPDO1, COB_SDO_RX, COB_SYNC, ERROR_REGISTER_GENERIC, NODE_ID_MASK
 
+MAX_LATENESS_S = 60.0
+"""A frame stamped further in the past than this (s) is taken as arriving now (a foreign clock)."""
+
+
+def bus_moment(timestamp: float | None) -> tuple[float, float]:
+    """The moment a frame was on the bus, from its python-can stamp (the sender's ``time.time()``
+    on the virtual bus): the simulated drives act at that moment, as real ones do on arrival,
+    whatever the delay before this thread handled it.
+
+    Args:
+        timestamp: the frame's ``timestamp``, s (wall clock), or None.
+
+    Returns:
+        (host ``time.monotonic()``, host ``time.time()``) of that moment, s.
+    """
+    wall, now = time.time(), time.monotonic()
+    lateness = wall - timestamp if timestamp else 0.0
+    lateness = lateness if 0.0 <= lateness < MAX_LATENESS_S else 0.0
+    return now - lateness, wall - lateness
+
+
+ANSWER_LATENCY_S = 20e-6
+"""Bus time of a drive's answer after the SYNC it answers, s (a real module: well under 1 ms)."""
+
 
 class SimulationNetwork(canopen.Network):
-    """A network whose silent nodes neither send nor receive (fault injection)."""
+    """A network whose silent nodes neither send nor receive (fault injection), and whose answers
+    to a SYNC carry the drives' own (virtual) time on the bus.
+
+    While :attr:`answer_time_s` is set (the simulation sets it to the SYNC's bus time stamp while
+    it sends the TPDOs of that SYNC), frames are stamped ``answer_time_s + ANSWER_LATENCY_S``:
+    the time a real module's answer would be on the bus, however late the simulation's own
+    thread got to it. On python-can's ``virtual`` bus the stamp reaches the master as the
+    frame's ``timestamp`` (``preserve_timestamps``); other frames carry the sending time.
+    """
 
     def __init__(self) -> None:
         super().__init__()
         self.silent: set[int] = set()
+        self.answer_time_s: float | None = None
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         """Send a frame, unless it comes from a silent node (NMT and SYNC always go).
@@ -44,7 +78,17 @@ class SimulationNetwork(canopen.Network):
         """
         if can_id not in (COB_NMT, COB_SYNC) and can_id & NODE_ID_MASK in self.silent:
             return
-        super().send_message(can_id, data, remote)
+        if not self.bus:
+            raise RuntimeError("Not connected to CAN bus")
+        answer = self.answer_time_s
+        message = can.Message(
+            timestamp=time.time() if answer is None else answer + ANSWER_LATENCY_S,
+            is_extended_id=can_id > 0x7FF, arbitration_id=can_id, data=data,
+            is_remote_frame=remote,
+        )
+        with self.send_lock:
+            self.bus.send(message)
+        self.check()
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
         """Deliver a received frame, except RPDOs and SDO requests to a silent node.
