@@ -185,10 +185,14 @@ def test_calibration_sequence_end_to_end_recording_matches_the_commanded_profile
     # and the lag is real: the recorded motion trails the command
     moving = np.abs(dq_cmd[:, 0]) > 0.5 * np.abs(dq_cmd[:, 0]).max()
     assert np.mean(np.abs(log.q[moving, 0] - q_cmd[moving, 0])) > 1e-3
-    # each joint reached its amplitude during the dwell (within the lag) and came back
+    # each joint went to its amplitude, never beyond it, and came back; it reached it during the
+    # dwell (within the lag) unless a stall ate the dwell (the set-points are played in time, a
+    # late cycle cannot command a faster move: the shortfall is at most the speed times the stall)
     for joint in range(6):
         extreme = log.q[np.argmax(np.abs(log.q[:, joint])), joint]
-        assert extreme == pytest.approx(amplitudes[joint], abs=math.radians(0.2))
+        assert abs(extreme) <= abs(amplitudes[joint]) + math.radians(0.2)
+        assert abs(extreme - amplitudes[joint]) <= math.radians(0.2) + speed[joint] * stall, (
+            joint, extreme, stall)
     np.testing.assert_allclose(log.q[-1], 0.0, atol=math.radians(0.2))
     # recorded velocities are the drives' 0x606C feedback at the same SYNC: the first-order lag's
     # (s - x) / tau, consistent with the recorded positions (central differences over +-5 rows)

@@ -31,9 +31,21 @@ def test_readme_simulate_then_calibrate_examples_run(tmp_path, monkeypatch):
     data_example = _python_blocks((REPO_ROOT / "docs" / "measurement.md").read_text())[0]
     calibration_example = _python_blocks((REPO_ROOT / "docs" / "calibration.md").read_text())[0]
     monkeypatch.chdir(tmp_path)
-    namespace: dict = {"print": lambda *args, **kwargs: None}
+    printed: list[str] = []
+    namespace: dict = {"print": lambda *args, **kwargs: printed.append(" ".join(map(str, args)))}
     exec(compile(data_example, "README.md (measurement data)", "exec"), namespace)
     assert abs(namespace["estimate"].delay_s - 2.0) < 1 / 120
+    # the figures in the example's comments are what it prints (seeded: deterministic)
+    quoted = re.search(r"print\(estimate\.summary\(\)\).*# delay ([\d.]+) s .* RMS ([\d.]+) mm",
+                       data_example)
+    assert quoted, "docs/measurement.md: the summary comment changed"
+    shown = re.search(r"delay ([\d.]+) s .*refined by rigid fit to the model, RMS ([\d.]+) mm",
+                      printed[0])
+    assert shown, printed[0]
+    assert quoted.groups() == shown.groups(), (quoted.groups(), printed[0])
+    kept = re.search(r"# kept (\d+) of (\d+) tracker frames", data_example)
+    assert kept and f"kept {kept.group(1)} of {kept.group(2)} tracker frames" in printed[1], (
+        printed[1])
     exec(compile(calibration_example, "README.md (calibration)", "exec"), namespace)
     assert namespace["result"].holdout_after.rms < 3e-4
     assert (tmp_path / "out" / "model_calibrated.yaml").exists()
