@@ -175,7 +175,7 @@ def closed_form_kernels(models: list[RobotModel], count: int, single_count: int,
     its single-pose wrapper and its batch, against py-opw-kinematics in the same run."""
     for model in models:
         solver = IKSolver(model)
-        if solver._ideal_chain is not None and solver.method == "analytic":
+        if solver.ideal_chain is not None and solver.method == "analytic":
             print(_closed_form_row(solver, count, single_count, repeats))
 
 
@@ -184,7 +184,7 @@ def _closed_form_row(solver: IKSolver, count: int, single_count: int, repeats: i
     from powerball_pin.ik.closed_form import solve_pose, solve_poses
     from powerball_pin.ik.closed_form_kernel import pose_branches as compiled
 
-    model, constants, chain = solver.model, solver._scalar_chain, solver._ideal_chain
+    model, constants, chain = solver.model, solver.scalar_constants, solver.ideal_chain
     assert constants is not None and chain is not None
     q = model.random_configurations(count, np.random.default_rng(0))
     targets = forward_kinematics_dh(model, q)
@@ -323,7 +323,7 @@ def main() -> None:
     q = nominal.random_configurations(args.big, np.random.default_rng(2))
     targets = forward_kinematics_dh(nominal, q)
     sample = list(targets[:args.single])
-    constants = constants_array(kernel_solver._constants, *nominal.joint_limits())
+    constants = constants_array(kernel_solver.constants, *nominal.joint_limits())
     listed = constants.tolist()
     out, flags = np.empty(48), np.empty(8, dtype=np.int64)
     out_list, flags_list = [0.0] * 48, [0] * 8

@@ -69,7 +69,7 @@ def main() -> None:
     for model in arms():
         start = time.perf_counter()
         solver = IKSolver(model)
-        general = solver._general_ik()
+        general = solver.general_ik()
         build = time.perf_counter() - start
         q = model.random_configurations(args.poses, np.random.default_rng(0))
         targets = forward_kinematics_dh(model, q)

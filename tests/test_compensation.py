@@ -20,7 +20,7 @@ def calibrated_compliant_model(nominal_model, rng):
     (model/perturbation.py's tolerance draw), a tool, random masses, a payload, a random base.
 
     That size is the premise of the calibrated-model IK this test relies on to return the
-    producing branch (docs/ik.md, "Calibrated and near-ideal models"). With the conftest's gross
+    producing branch (docs/ik.md, "Calibrated models"). With the conftest's gross
     2 cm / 0.1 rad errors the rigid IK (method "refined", before any compensation) misses the
     producing configuration on a few seeds in a hundred (e.g. seed 7: one branch returned, 0.47 rad
     from it) although the compensation itself is exact.

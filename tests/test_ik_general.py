@@ -153,7 +153,7 @@ def test_special_general_arms_choose_a_closure_that_works(model):
     and on other poses every solution the dense multi-start finds."""
     solver = IKSolver(model)
     assert solver.geometry_class == "general"
-    general = solver._general_ik()
+    general = solver.general_ik()
     assert general.score is not None and general.score.recovered == general.score.poses
     rng = np.random.default_rng(4)
     for k, q in enumerate(model.random_configurations(12, rng)):

@@ -153,7 +153,7 @@ def _random_inputs(rng: np.random.Generator):
         solver = IKSolver(model)
         targets = forward_kinematics_dh(model, model.random_configurations(20, rng))
         targets[-2:, :3, 3] *= 4.0  # out of reach
-        seeds = solver._seeds(targets, None).reshape(-1, 6)
+        seeds = solver.refined_seeds(targets, None).reshape(-1, 6)
         seeds[-40:-20] = rng.uniform(-np.pi, np.pi, (20, 6))  # far seeds
         seeds[-20:-16, 4] = 0.0  # wrist-singular seeds
         kinematics = solver.kinematics
@@ -346,7 +346,7 @@ def test_refined_path_with_compiled_seeds_equals_interpreted_seeds(powerball):
     rng = np.random.default_rng(12)
     model = calibrated_like(powerball, rng, beta=0.0015)
     solver = IKSolver(model)
-    assert solver.method == "refined" and solver._kernel
+    assert solver.method == "refined" and solver.uses_kernel
     q = model.random_configurations(1200, rng)
     q[:100, 4] = rng.normal(0.0, 1e-3, 100)  # near the wrist singularity
     q[100:150, 2] = -math.pi / 2 - model.dh_table()[2, 0] + rng.normal(0.0, 1e-3, 50)  # elbow

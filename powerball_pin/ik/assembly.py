@@ -18,12 +18,14 @@ import math
 from collections.abc import Callable
 from functools import partial
 from operator import attrgetter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..model.robot_model import RobotModel
 from .analytic import DUPLICATE_MASK, NEAR, SINGULAR_MASK, WITHIN, branch_note
+from .elimination import GENERAL_TOPOLOGIES
 from .geometry import NominalGeometry
 from .limits import (
     LIMIT_TOLERANCE,
@@ -42,6 +44,7 @@ from .refine import (
     SINGULAR_VALUE_TOLERANCE,
 )
 from .result import IKResult, IKSolution, LazyIKResult, Resolution
+from .topology import TOPOLOGIES
 
 Entry = tuple[int, list[float], str, int, float | None, float | None]
 """(branch index, q, singularity note, iterations, position error, rotation error) of one solution.
@@ -362,3 +365,58 @@ class ResultAssembly:
                 note = f"Jacobian smallest singular value {smallest:.1e}" if singular else ""
                 entries.append((k, row[:6], note, iterations, position, rotation))
         return self.resolve(entries, dropped, previous, respect_limits, None, values[:, :6])
+
+
+def closed_form_entries(branches: list[Any], polished: dict[int, list[float]],
+                        reasons: dict[tuple[str, str], str], geometry_class: str
+                        ) -> tuple[list[Entry], dict[str, str]]:
+    """The entries and dropped codes of one pose's closed-form branches.
+
+    Args:
+        branches: the eight :class:`~powerball_pin.ik.closed_form.ScalarBranch` (TOPOLOGIES order).
+        polished: branch index -> Newton-polished angles (rad) replacing the branch's.
+        reasons: (class, failed joint) -> why a branch has no root.
+        geometry_class: ``"opw"`` or ``"three_parallel"``.
+
+    Returns:
+        ``(entries, dropped)``; with no entry and one reason, that reason for every code.
+    """
+    entries: list[Entry] = []
+    dropped: dict[str, str] = {}
+    for k, branch in enumerate(branches):
+        code = TOPOLOGIES[k]
+        if branch.failed or branch.q is None:
+            dropped[code] = (f"unreachable: {reasons[geometry_class, branch.failed]} "
+                             f"(no {branch.failed} on this branch)")
+        elif branch.duplicate_of >= 0:
+            dropped[code] = (f"same configuration as {TOPOLOGIES[branch.duplicate_of]} "
+                             f"(singular: {branch.singularity})")
+        else:
+            entries.append((k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None))
+    if not entries:
+        unique = set(dropped.values())
+        if len(unique) == 1:
+            dropped = dict.fromkeys(TOPOLOGIES, unique.pop())
+    return entries, dropped
+
+
+def search_entries(q: NDArray[np.float64], position: NDArray[np.float64],
+                   rotation: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
+    """The entries and dropped codes of one pose's general-6R solutions (elimination).
+
+    Args:
+        q: (K, 6) solutions (rad).
+        position: (K,) their position errors (m).
+        rotation: (K,) their rotation errors (rad).
+
+    Returns:
+        ``(entries, dropped)``: codes g01.. for the solutions, the rest dropped with the count.
+    """
+    entries: list[Entry] = [(k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k]))
+                            for k in range(q.shape[0])]
+    dropped = {code: f"no such solution: the pose has {q.shape[0]} (real roots of the elimination)"
+               for code in GENERAL_TOPOLOGIES[q.shape[0]:]}
+    if not entries:
+        dropped = dict.fromkeys(GENERAL_TOPOLOGIES,
+                                "unreachable: the elimination polynomial has no real root")
+    return entries, dropped

@@ -70,45 +70,48 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
                 f"previous must be 6 finite joint angles or an (N, 6) array, got shape "
                 f"{reference.shape}"
             )
-    tool = solver._tool(frame)
-    fast = solver._kernel and solver.method == "analytic"
-    if tool is None and solver._base_inverse is None and fast:
+    tool = solver.tool_inverse(frame)
+    fast = solver.uses_kernel and solver.method == "analytic"
+    if tool is None and solver.base_inverse is None and fast:
         # the kernel checks each block of poses as it copies it (the full check names a bad
         # pose)
         flange, check = poses, BlockCheck(poses)
     else:
         flange, check = solver.flange_in_base(check_poses(poses), frame), None
-    limits = (np.array(solver._lower), np.array(solver._upper))
+    limits = (np.array(solver.assembly.lower), np.array(solver.assembly.upper))
     broadcast = None if reference is None else np.broadcast_to(reference, (n, 6))
     recheck = None
     # joint ranges inside [-pi, pi]: the principal angles from the kernel are the only
     # candidates
-    fast_limits = fast and not solver._wide_joints
+    fast_limits = fast and not solver.assembly.wide_joints
     compiled = fast and compiled_batch(n)
     within: NDArray[np.bool_] | None = None
     if compiled:  # one compiled pass per block (its own pose check; check_poses names a bad one)
         from .nominal_kernel import batch_branches
 
-        assert solver._kernel_constants is not None
+        assert solver.kernel_array is not None
         bad, q, valid, singular, within, recheck = batch_branches(
-            solver._kernel_constants, np.ascontiguousarray(flange), reference, False)
+            solver.kernel_array, np.ascontiguousarray(flange), reference, False)
         if bad >= 0:
             check_poses(poses)  # raises; a pose it accepts (last row within 1e-9) takes NumPy
             compiled = False
     if compiled:
         pass  # solved above
     elif fast:
-        assert solver._constants is not None
+        assert solver.constants is not None
         q, valid, singular, within, recheck = analytic_poses(
-            solver._constants, flange, reference, False, limits if fast_limits else None, check)
+            solver.constants, flange, reference, False, limits if fast_limits else None, check)
     elif solver.method == "analytic":
-        branches = solver._closed_form(flange, broadcast)
+        branches = solver.closed_form_branches(flange, broadcast)
         q, valid, singular = branches.q, branches.valid, branches.singular
     elif solver.method == "refined":
-        seeds = solver._seeds(flange, broadcast)
+        seeds = solver.refined_seeds(flange, broadcast)
         result = refine(solver.kinematics, flange, seeds.reshape(-1, 6), REFINED_TOLERANCE,
                         REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
-        if not solver._wide_joints:  # the refiner's angles in [-pi, pi] are the only candidates
+        assert solver.fallback is not None
+        solver.fallback.repair(flange, seeds, result.values, result.counts)
+        # the refiner's angles in [-pi, pi] are the only candidates
+        if not solver.assembly.wide_joints:
             q, valid, within, singular, recheck = _refined_masks(solver, result, n)
             fast_limits = True
         else:
@@ -120,7 +123,7 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
     else:
         q = np.zeros((n, MAX_SOLUTIONS, 6))
         valid = np.zeros((n, MAX_SOLUTIONS), dtype=bool)
-        for i, (found, _, _) in enumerate(solver._general_ik().solve_many(flange)):
+        for i, (found, _, _) in enumerate(solver.general_ik().solve_many(flange)):
             q[i, :len(found)], valid[i, :len(found)] = found, True
         singular = np.zeros_like(valid)
     if not fast_limits:
@@ -153,7 +156,7 @@ def _refined_masks(solver: IKSolver, result: Refinement, n: int) -> tuple[
     (:func:`powerball_pin.ik.refined_kernels.batch_masks`; joint ranges inside [-pi, pi])."""
     from .refined_kernels import batch_masks
 
-    lower, upper = np.array(solver._lower), np.array(solver._upper)
+    lower, upper = np.array(solver.assembly.lower), np.array(solver.assembly.upper)
     limits = np.ascontiguousarray(
         np.stack([lower - LIMIT_TOLERANCE, upper + LIMIT_TOLERANCE, lower, upper]))
     m = 8 * n

@@ -248,8 +248,8 @@ def _interpreted_batch(c: list[float], poses: NDArray[np.float64],
 
 
 def solve_poses(chain: Chain, poses: NDArray[np.float64], geometry_class: str,
-                previous: NDArray[np.float64] | None = None, seeding: bool = False
-                ) -> ClosedFormBranches:
+                previous: NDArray[np.float64] | None = None, seeding: bool = False,
+                compiled: bool | None = None) -> ClosedFormBranches:
     """The eight branches of N flange poses (base frame) of an OPW or UR-family chain.
 
     Args:
@@ -258,13 +258,15 @@ def solve_poses(chain: Chain, poses: NDArray[np.float64], geometry_class: str,
         geometry_class: "opw" or "three_parallel".
         previous: (N, 6) or (6,) joint angles (rad) fixing the free angles, or None (0).
         seeding: as in :func:`solve_pose`; the angles of branches without a root are kept.
+        compiled: True runs the compiled kernel (when Numba is there: a caller that has loaded
+            Numba anyway), None the policy of the module.
 
     Returns:
         The :class:`ClosedFormBranches`.
     """
     constants = scalar_chain(chain, geometry_class)
     poses = np.ascontiguousarray(poses, dtype=float)
-    if _compiled_batch(poses.shape[0]):
+    if (numba_available() if compiled else _compiled_batch(poses.shape[0])):
         from .closed_form_kernel import batch_branches
 
         q, flags = batch_branches(constants.array, poses, previous, seeding)

@@ -280,11 +280,13 @@ class GeneralIK:
         out = []
         for pose in range(targets.shape[0]):
             rows = np.flatnonzero(accepted & (index == pose))
-            keep: list[int] = []
-            for i in rows.tolist():
-                if not any(wrapped_difference(q[i], q[j]).max() < MERGE_TOLERANCE for j in keep):
+            close = (wrapped_difference(q[rows][:, None], q[rows][None]).max(axis=2)
+                     < MERGE_TOLERANCE).tolist()
+            keep: list[int] = []  # positions in rows, each unlike every earlier one kept
+            for i in range(rows.size):
+                if not any(close[i][j] for j in keep):
                     keep.append(i)
-            chosen = np.array(keep, dtype=np.intp)
+            chosen = rows[np.array(keep, dtype=np.intp)]
             order = chosen[np.lexsort(q[chosen].T[::-1])][:MAX_SOLUTIONS]
             out.append((q[order], result.position_error[order], result.rotation_error[order]))
         return out, conditioning, seeds.shape[0]

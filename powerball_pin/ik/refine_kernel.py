@@ -368,12 +368,12 @@ def refine_seeds(frames, rows, offsets, targets, seeds, group, position_toleranc
                 start[i] = q[i]
                 step[i] *= scale
             trial = math.inf
-            for _ in range(HALVINGS + 1):
+            for halving in range(HALVINGS + 1):
                 turn(cosines, sines, step, trial_cosines, trial_sines)
                 trial = evaluate(frames, rows, tool, trial_cosines, trial_sines, target, axes,
                                  origins, trial_error)
-                if not trial > squared:
-                    break
+                if not trial > squared or halving == HALVINGS:
+                    break  # the last halved step is taken anyway: q and its cosines agree
                 for i in range(6):
                     step[i] *= 0.5
             largest = 0.0

@@ -39,7 +39,7 @@ from .analytic import (
     kernel_constants,
     reach_reason,
 )
-from .assembly import Entry, ResultAssembly
+from .assembly import Entry, ResultAssembly, closed_form_entries, search_entries
 from .batch_solve import DUPLICATE_TOLERANCE, REFINED_TOLERANCE, solve_poses
 from .chain import CLASS_DESCRIPTIONS, chain_of, classify, nearest_ideal_model
 from .closed_form import (
@@ -51,6 +51,7 @@ from .closed_form import (
     scalar_chain,
 )
 from .elimination import GENERAL_TOPOLOGIES, GeneralIK
+from .fallback import RefinedFallback
 from .geometry import geometry_deviation, nearest_nominal_geometry, nominal_geometry
 from .kernel_choice import seed_kernel, single_pose_kernel
 from .limits import TWO_PI
@@ -71,7 +72,12 @@ class IKSolver:
     Attributes: ``method`` (see the module), ``geometry_class`` (``"opw"``, ``"three_parallel"`` or
     ``"general"``), ``classification`` (with the deviation figures), ``solver`` (one line saying
     which solver and why), ``topologies`` (the branch codes), ``geometry`` (the Powerball kernel's
-    nominal-type geometry when that kernel is used, else None).
+    nominal-type geometry when that kernel is used, else None). For :mod:`.batch_solve` and the
+    benchmarks: ``uses_kernel`` (the Powerball kernel solves or seeds), ``constants`` and
+    ``kernel_array`` (its constants, tuple and array), ``ideal_chain`` and ``scalar_constants``
+    (the closed form's chain and kernel constants), ``base_inverse`` (None for an identity base),
+    ``kinematics`` (the refiner's chain), ``assembly`` (limits, result assembly), ``fallback``
+    (the refined path's :class:`~powerball_pin.ik.fallback.RefinedFallback`, else None).
 
     Args:
         model: the robot model (DH table, joint limits, base, fixed frames).
@@ -85,23 +91,26 @@ class IKSolver:
         self.geometry = nominal_geometry(model) if classification.exact else None
         self.geometry_class = classification.geometry_class
         self.topologies = TOPOLOGIES
-        self._kernel = self.geometry is not None  # the Powerball kernel (exact or as the seed)
-        self._ideal_chain = None
+        self.uses_kernel = self.geometry is not None  # the Powerball kernel (exact or as the seed)
+        self.ideal_chain = None
         base_free = model.with_base(np.eye(4))
         self.kinematics = ChainKinematics(base_free)
+        self.fallback: RefinedFallback | None = None  # the refined path's (docs/ik.md)
         if self.geometry is not None:
             self.method, what = "analytic", "closed form of thesis section 4.2 (Powerball kernel)"
         elif classification.exact:
             self.method, what = "analytic", "closed form by subproblems"
-            self._ideal_chain = chain_of(model, classification.geometry_class)
+            self.ideal_chain = chain_of(model, classification.geometry_class)
         elif (
             geometry_deviation(model) <= REFINE_LIMIT
             and model.dh_table()[1, 2] > 0
             and model.dh_table()[3, 1] > 0
         ):
             self.geometry = nearest_nominal_geometry(model)
-            self._kernel = True
+            self.uses_kernel = True
             self.geometry_class = "opw"
+            self.fallback = RefinedFallback(base_free, nearest_ideal_model(
+                base_free.with_dh_table(self.geometry.dh_table()), "opw"), "opw", self.kinematics)
             self.method, what = (
                 "refined",
                 "Powerball kernel of the nearest nominal-type geometry + damped Newton",
@@ -110,7 +119,9 @@ class IKSolver:
             classification.deviation <= REFINE_LIMIT
             and classify(ideal := nearest_ideal_model(model, classification.geometry_class)).exact
         ):
-            self._ideal_chain = chain_of(ideal, classification.geometry_class)
+            self.ideal_chain = chain_of(ideal, classification.geometry_class)
+            self.fallback = RefinedFallback(base_free, ideal.with_base(np.eye(4)),
+                                            classification.geometry_class, self.kinematics)
             self.method, what = (
                 "refined",
                 "closed form of the nearest ideal geometry + damped Newton",
@@ -125,24 +136,35 @@ class IKSolver:
                 f"{what}; geometry: {CLASS_DESCRIPTIONS['general']} (nearest closed-form class "
                 f"{classification.describe()})"
             )
-        self._constants = kernel_constants(self.geometry) if self._kernel else None
-        self._scalar_chain = None if self._ideal_chain is None else scalar_chain(self._ideal_chain)
+        self.constants = kernel_constants(self.geometry) if self.uses_kernel else None
+        self.scalar_constants = None if self.ideal_chain is None else scalar_chain(self.ideal_chain)
         self.assembly = ResultAssembly(model, self.topologies, self.method,
-                                       self.geometry if self._kernel else None,
+                                       self.geometry if self.uses_kernel else None,
                                        self.geometry_class, self.solver)
         self._lower, self._upper = self.assembly.lower, self.assembly.upper
         self._wide_joints = self.assembly.wide_joints
-        self._kernel_constants = None  # the Powerball kernel's constants and limits, when used
-        if self._kernel:
-            assert self._constants is not None
+        self.kernel_array = None  # the Powerball kernel's constants and limits, when used
+        if self.uses_kernel:
+            assert self.constants is not None
             limits = (None, None) if self._wide_joints else model.joint_limits()
-            self._kernel_constants = constants_array(self._constants, *limits)
-            self._kernel_constants_list = self._kernel_constants.tolist()
+            self.kernel_array = constants_array(self.constants, *limits)
+            self._kernel_constants_list = self.kernel_array.tolist()
         base = np.asarray(model.transform_base_to_world, dtype=float)
-        self._base_inverse = None if np.array_equal(base, np.eye(4)) else invert(base)
+        self.base_inverse = None if np.array_equal(base, np.eye(4)) else invert(base)
         self._tool_inverse: dict[str, NDArray[np.float64] | None] = {FLANGE_FRAME: None}
 
-    def _tool(self, frame: str) -> NDArray[np.float64] | None:
+    def tool_inverse(self, frame: str) -> NDArray[np.float64] | None:
+        """``T_frame_to_flange^-1`` of a frame (cached), None for the flange.
+
+        Args:
+            frame: ``"flange"`` or a fixed frame of the model.
+
+        Returns:
+            The (4, 4) inverse tool transform (metres), or None.
+
+        Raises:
+            KeyError: an unknown frame.
+        """
         if frame not in self._tool_inverse:
             self._tool_inverse[frame] = invert(self.model.transform_frame_to_flange(frame))
         return self._tool_inverse[frame]
@@ -161,11 +183,11 @@ class IKSolver:
             The flange pose(s) in the base frame, same shape.
         """
         pose = np.asarray(transform_frame_to_world, dtype=float)
-        tool = self._tool(frame)
+        tool = self.tool_inverse(frame)
         if tool is not None:
             pose = pose @ tool
-        if self._base_inverse is not None:
-            pose = self._base_inverse @ pose
+        if self.base_inverse is not None:
+            pose = self.base_inverse @ pose
         return pose
 
     # ---------------------------------------------------------------- one pose
@@ -189,7 +211,7 @@ class IKSolver:
             ValueError: a bad pose or previous configuration (one line naming the problem).
             KeyError: an unknown frame.
         """
-        if self._kernel_constants is not None:
+        if self.kernel_array is not None:
             if self.method == "analytic":
                 return self._kernel_solve(transform_frame_to_world, frame, previous,
                                           respect_limits)
@@ -197,26 +219,26 @@ class IKSolver:
                                               respect_limits)
         rows = check_pose(transform_frame_to_world)
         previous_tuple = None if previous is None else check_previous(previous, 6)
-        if (frame != FLANGE_FRAME or self._base_inverse is not None) and (
-                self._base_inverse is not None or self._tool(frame) is not None):
+        if (frame != FLANGE_FRAME or self.base_inverse is not None) and (
+                self.base_inverse is not None or self.tool_inverse(frame) is not None):
             rows = self.flange_in_base(np.array(rows), frame).tolist()
         if self.method == "analytic":  # the kernel now, the entries and result on first access
-            assert self._scalar_chain is not None
+            assert self.scalar_constants is not None
             flange = np.array(rows)
-            branches = SCALAR_SOLVERS[self.geometry_class](self._scalar_chain, rows,
+            branches = SCALAR_SOLVERS[self.geometry_class](self.scalar_constants, rows,
                                                            previous_tuple)
             return self.assembly.deferred_result(
                 partial(self._closed_form_entries, flange, branches), previous_tuple, frame,
                 respect_limits)
         elif self.method == "refined":
-            assert self._scalar_chain is not None
+            assert self.scalar_constants is not None
             seeds = np.array([branch.q for branch in SCALAR_SOLVERS[self.geometry_class](
-                self._scalar_chain, rows, previous_tuple, seeding=True)])
+                self.scalar_constants, rows, previous_tuple, seeding=True)])
             flange = np.array(rows)
             flange[3] = (0.0, 0.0, 0.0, 1.0)
             return self._refined_result(flange, seeds, previous_tuple, frame, respect_limits)
         else:
-            entries, dropped = self._search_entries(np.array(rows))
+            entries, dropped = search_entries(*self.general_ik().solve(np.array(rows)))
         return self.assembly.result(entries, dropped, previous_tuple, frame, respect_limits)
 
     def _kernel_solve(self, transform_frame_to_world: ArrayLike, frame: str,
@@ -226,8 +248,8 @@ class IKSolver:
         status, q, flags, reference, pose = self._kernel_branches(
             transform_frame_to_world, frame, previous, False)
         if status == UNREACHABLE_POSE:
-            assert self._constants is not None
-            c = self._constants
+            assert self.constants is not None
+            c = self.constants
             matrix = np.asarray(pose, dtype=float)
             wrist = matrix[:3, 3] - c.d6 * matrix[:3, 2] - np.array([0.0, 0.0, c.d1])
             reason = reach_reason(float(np.linalg.norm(wrist)), c)
@@ -254,6 +276,8 @@ class IKSolver:
         """Refine the eight seeds (8, 6) of one flange pose (4, 4) on the model; lazy result."""
         refinement = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE,
                             REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
+        assert self.fallback is not None
+        self.fallback.repair(flange[None], seeds, refinement.values, refinement.counts)
         return self.assembly.refined_result(refinement.values, refinement.counts, previous,
                                             frame, respect_limits)
 
@@ -277,7 +301,7 @@ class IKSolver:
             reference = np.array(check_previous(previous, 6))
         has_previous = reference is not None
         if compiled:
-            constants: Any = self._kernel_constants
+            constants: Any = self.kernel_array
             values: Any = NO_PREVIOUS if reference is None else reference
             q: Any = np.empty(48)
             flags: Any = np.empty(8, dtype=np.int64)
@@ -290,7 +314,7 @@ class IKSolver:
             scratch = [0.0] * 57
         status = BAD_POSE
         if (type(pose) is np.ndarray and pose.dtype == np.float64 and pose.shape == (4, 4)
-                and self._base_inverse is None and frame == FLANGE_FRAME):
+                and self.base_inverse is None and frame == FLANGE_FRAME):
             flat = pose.reshape(16)
             status = pose_branches(constants, flat if compiled else flat.tolist(), 0, values,
                                    has_previous, seeding, False, q, flags, scratch, 1, 0)
@@ -299,8 +323,8 @@ class IKSolver:
             check_previous(previous, 6)
             flange = np.array(rows)
             flange[3] = (0.0, 0.0, 0.0, 1.0)
-            if (frame != FLANGE_FRAME or self._base_inverse is not None) and (
-                    self._base_inverse is not None or self._tool(frame) is not None):
+            if (frame != FLANGE_FRAME or self.base_inverse is not None) and (
+                    self.base_inverse is not None or self.tool_inverse(frame) is not None):
                 flange = self.flange_in_base(flange, frame)
             flat = np.ascontiguousarray(flange).reshape(16)
             status = pose_branches(constants, flat if compiled else flat.tolist(), 0, values,
@@ -319,35 +343,23 @@ class IKSolver:
             q = np.array([branches[k].q for k in rough])
             self._polish(flange[None], q[None], np.ones((1, len(rough)), dtype=bool))
             polished = dict(zip(rough, q.tolist(), strict=True))
-        entries: list[Entry] = []
-        dropped: dict[str, str] = {}
-        for k, branch in enumerate(branches):
-            code = TOPOLOGIES[k]
-            if branch.failed or branch.q is None:
-                dropped[code] = (
-                    f"unreachable: {FAILURE_REASONS[self.geometry_class, branch.failed]} "
-                    f"(no {branch.failed} on this branch)"
-                )
-            elif branch.duplicate_of >= 0:
-                dropped[code] = (
-                    f"same configuration as {TOPOLOGIES[branch.duplicate_of]} (singular: "
-                    f"{branch.singularity})"
-                )
-            else:
-                entries.append(
-                    (k, polished.get(k, list(branch.q)), branch.singularity, 0, None, None)
-                )
-        if not entries:
-            reasons = set(dropped.values())
-            if len(reasons) == 1:
-                dropped = dict.fromkeys(TOPOLOGIES, reasons.pop())
-        return entries, dropped
+        return closed_form_entries(branches, polished, FAILURE_REASONS, self.geometry_class)
 
-    def _closed_form(self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None,
-                     seeding: bool = False) -> ClosedFormBranches:
-        """Closed-form branches (N poses) of the (ideal) chain; polished unless seeding."""
-        assert self._ideal_chain is not None
-        branches = SOLVERS[self.geometry_class](self._ideal_chain, flange, previous, seeding)
+    def closed_form_branches(self, flange: NDArray[np.float64],
+                             previous: NDArray[np.float64] | None,
+                             seeding: bool = False) -> ClosedFormBranches:
+        """Closed-form branches (N poses) of the (ideal) chain; polished unless seeding.
+
+        Args:
+            flange: (N, 4, 4) flange poses in the base frame (metres).
+            previous: (N, 6) joint angles (rad) fixing the free angles, or None.
+            seeding: seeds of the refined path (no polish, roots kept off double roots).
+
+        Returns:
+            The :class:`~powerball_pin.ik.closed_form.ClosedFormBranches`.
+        """
+        assert self.ideal_chain is not None
+        branches = SOLVERS[self.geometry_class](self.ideal_chain, flange, previous, seeding)
         if not seeding:
             self._polish(flange, branches.q, branches.valid & branches.rough)
         return branches
@@ -374,18 +386,26 @@ class IKSolver:
             )
             flat[which[better]] = np.remainder(result.q[better] + np.pi, TWO_PI) - np.pi
 
-    def _seeds(
+    def refined_seeds(
         self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None
     ) -> NDArray[np.float64]:
-        """(N, 8, 6) seeds of the refined path: every branch of the nearest ideal geometry."""
-        if self._kernel:
-            assert self.geometry is not None and self._constants is not None
-            assert self._kernel_constants is not None
+        """The seeds of the refined path: every branch of the nearest ideal geometry.
+
+        Args:
+            flange: (N, 4, 4) flange poses in the base frame (metres).
+            previous: (N, 6) or (6,) joint angles (rad) fixing the free angles, or None.
+
+        Returns:
+            (N, 8, 6) seeds (rad), branch axis in TOPOLOGIES order.
+        """
+        if self.uses_kernel:
+            assert self.geometry is not None and self.constants is not None
+            assert self.kernel_array is not None
             from .refined_kernels import kernel_seeds
 
-            return kernel_seeds(self._kernel_constants, self._constants, flange, previous,
+            return kernel_seeds(self.kernel_array, self.constants, flange, previous,
                                 float(self.geometry.theta_offsets[4]), SEED_ELBOW_MARGIN)
-        return self._closed_form(flange, previous, seeding=True).q
+        return self.closed_form_branches(flange, previous, seeding=True).q
 
     def _wrist_margin(self, seeds: NDArray[np.float64]) -> NDArray[np.float64]:
         """A copy of kernel seeds (8, 6) with the wrist angle t5 = q5 + o5 kept SEED_ELBOW_MARGIN
@@ -397,24 +417,15 @@ class IKSolver:
         wrist_margin(out, float(self.geometry.theta_offsets[4]), SEED_ELBOW_MARGIN)
         return out
 
-    def _search_entries(self, flange: NDArray[np.float64]) -> tuple[list[Entry], dict[str, str]]:
-        q, position, rotation = self._general_ik().solve(flange)
-        entries: list[Entry] = [
-            (k, q[k].tolist(), "", 0, float(position[k]), float(rotation[k]))
-            for k in range(q.shape[0])
-        ]
-        dropped = {
-            code: f"no such solution: the pose has {q.shape[0]} (real roots of the elimination)"
-            for code in GENERAL_TOPOLOGIES[q.shape[0] :]
-        }
-        if not entries:
-            dropped = dict.fromkeys(
-                GENERAL_TOPOLOGIES, "unreachable: the elimination polynomial has no real root"
-            )
-        return entries, dropped
+    def general_ik(self) -> GeneralIK:
+        """The elimination solver of this chain (built on first use: it scores its closures; on the
+        refined path the fallback's).
 
-    def _general_ik(self) -> GeneralIK:
-        """The elimination solver of this chain (built on first use: it scores its closures)."""
+        Returns:
+            The :class:`~powerball_pin.ik.elimination.GeneralIK` of the model's chain.
+        """
+        if self.fallback is not None:
+            return self.fallback.general_ik
         if getattr(self, "_general", None) is None:
             self._general = GeneralIK(self.kinematics)
         return self._general

@@ -1,0 +1,256 @@
+"""The refined path's fallback: the branches Newton missed near a singularity of the ideal arm.
+
+The refined path (a calibrated model) converges the eight branches of the nearest ideal closed form
+by damped Newton (:func:`powerball_pin.ik.refine.refine`). Near a singularity of the ideal arm
+(elbow stretched or folded, wrist axes aligned, wrist centre near axis 1) a seed can stall at a
+least-squares minimum short of a solution the model has. :class:`RefinedFallback` repairs the
+refiner's arrays in place, in two stages, only on poses where a branch did not converge:
+
+1. **Continuation from the ideal branch** (cheap, keeps the branch's topology code): the exact
+   closed-form solution of the ideal model for the branch is tracked along the straight path of
+   DH values (and Hayati betas) from the ideal model to the calibrated one, in
+   :data:`CONTINUATION_STEPS` steps of Newton (the pose is fixed; each step starts next to the
+   solution of the previous model).
+2. **General 6R elimination** (exact, every solution;
+   :class:`powerball_pin.ik.elimination.GeneralIK`, about 1 ms a pose): on the poses still short
+   (:func:`unexplained_losses`, an odd number of solutions, or none). Every solution not already
+   found fills an empty branch slot (the slot whose Newton stalled nearest it), so no reachable
+   pose is left without a solution.
+
+The counts of both stages are kept in :attr:`RefinedFallback.statistics` (docs/ik.md quotes the
+rate and the cost).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model.robot_model import RobotModel
+from .chain import chain_of
+from .closed_form import solve_poses
+from .elimination import GeneralIK, wrapped_difference
+from .refine import CONVERGED, ITERATIONS, MERGED, ChainKinematics, refine
+
+CONTINUATION_STEPS = 4
+"""Models on the path from the ideal model to the calibrated one (the last is the calibrated)."""
+
+STEP_TOLERANCE = 1e-9
+"""Newton tolerance (m, rad) of the intermediate models of the continuation."""
+
+FINAL_TOLERANCE = 1e-12
+"""Tolerance (m, rad) of the solutions the fallback adds (the refined path's own)."""
+
+DISTINCT_TOLERANCE = 1e-7
+"""A fallback solution within this (rad, every joint) of one already found is not new."""
+
+FOLD_TOLERANCE = 0.1
+"""Two lost partner branches that stalled within this (rad, every joint) of each other sit at a
+fold."""
+
+CONTINUATION, ELIMINATION = -1, -2
+"""What the iterations column of a repaired branch holds: found by continuation / elimination."""
+
+
+def _wrapped(angles: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.remainder(angles + np.pi, 2.0 * np.pi) - np.pi
+
+
+def _found(counts: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """(M,) the branches holding a solution: converged and not merged into an earlier one."""
+    return (counts[:, CONVERGED] == 1) & (counts[:, MERGED] < 0)
+
+
+def path_models(ideal: RobotModel, model: RobotModel, steps: int) -> list[RobotModel]:
+    """The models on the straight path of DH values from ``ideal`` to ``model``.
+
+    ``table(t) = table_ideal + t (table - table_ideal)`` with the angle differences wrapped into
+    [-pi, pi) and each joint's Hayati ``beta`` scaled by ``t``, for ``t = 1/steps, ..., 1``.
+
+    Args:
+        ideal: the ideal model (its betas are 0).
+        model: the calibrated model (same joints).
+        steps: the number of models.
+
+    Returns:
+        ``steps`` models, the last with ``model``'s DH table and betas.
+    """
+    start, end = ideal.dh_table(), model.dh_table()
+    delta = end - start
+    delta[:, [0, 3]] = _wrapped(delta[:, [0, 3]])
+    betas = [joint.beta for joint in model.joints]
+    out = []
+    for t in np.arange(1, steps + 1) / steps:
+        step = model.with_dh_table(end if t == 1.0 else start + t * delta)
+        out.append(replace(step, joints=tuple(
+            replace(joint, beta=float(t * beta)) for joint, beta in zip(step.joints, betas,
+                                                                         strict=True))))
+    return out
+
+
+def unexplained_losses(found: NDArray[np.bool_], q: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """The lost branches a fold does not explain.
+
+    A branch is lost where its Newton stalled. When a partner (branch ``k ^ 1``, ``k ^ 2`` or
+    ``k ^ 4``: the other root of the shoulder, wrist or elbow subproblem) is lost too and both
+    stalled within :data:`FOLD_TOLERANCE` of one configuration, the pose lies beyond the fold where
+    the two solutions meet (e.g. the elbow stretched): both are absent on this model, and nothing
+    is missing.
+
+    Args:
+        found: (P, 8) the branches holding a solution.
+        q: (P, 8, 6) the refined angles (rad; the stall point of a lost branch).
+
+    Returns:
+        (P, 8) lost branches without that explanation.
+    """
+    lost = ~found
+    folded = np.zeros_like(lost)
+    for bit in (1, 2, 4):  # the shoulder, wrist and elbow partners
+        partner = np.arange(8) ^ bit
+        folded |= lost[:, partner] & (
+            wrapped_difference(q, q[:, partner]).max(axis=2) < FOLD_TOLERANCE)
+    return lost & ~folded
+
+
+class RefinedFallback:
+    """The fallback of one calibrated model's refined path (see the module).
+
+    Args:
+        model: the calibrated model with its base at the identity (the refiner's chain).
+        ideal: the ideal model whose closed form seeds the refinement (same base).
+        geometry_class: the ideal model's class, ``"opw"`` or ``"three_parallel"``.
+        kinematics: the refiner's chain of ``model``.
+    """
+
+    def __init__(self, model: RobotModel, ideal: RobotModel, geometry_class: str,
+                 kinematics: ChainKinematics) -> None:
+        self.model, self.ideal, self.geometry_class = model, ideal, geometry_class
+        self.kinematics = kinematics
+        self._chain = chain_of(ideal, geometry_class)
+        self._path: list[ChainKinematics] | None = None
+        self._general: GeneralIK | None = None
+        self.statistics = {"poses": 0, "repaired_poses": 0, "continued": 0, "eliminated_poses": 0,
+                           "eliminated": 0}
+
+    @property
+    def general_ik(self) -> GeneralIK:
+        """The elimination solver of the model's chain (built on first use: it scores its
+        closures)."""
+        if self._general is None:
+            self._general = GeneralIK(self.kinematics)
+        return self._general
+
+    def _path_kinematics(self) -> list[ChainKinematics]:
+        if self._path is None:
+            models = path_models(self.ideal, self.model, CONTINUATION_STEPS)
+            self._path = [ChainKinematics(m) for m in models[:-1]] + [self.kinematics]
+        return self._path
+
+    def repair(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
+               values: NDArray[np.float64], counts: NDArray[np.intp]) -> int:
+        """Fill the branches the refiner missed, in place.
+
+        Args:
+            flange: (N, 4, 4) flange poses in the base frame (metres).
+            seeds: (N, 8, 6) or (8 N, 6) the refiner's seeds (rad).
+            values: (8 N, 9) the refiner's values (q, errors, sigma_min), changed in place.
+            counts: (8 N, 3) its counts (iterations, converged, merged into), changed in place;
+                a repaired branch has iterations :data:`CONTINUATION` or :data:`ELIMINATION`.
+
+        Returns:
+            The number of branches added.
+        """
+        n = flange.shape[0]
+        self.statistics["poses"] += n
+        if n == 1 and all(row[CONVERGED] == 1 and row[MERGED] < 0 for row in counts.tolist()):
+            return 0  # one pose, every branch found (the common case, without NumPy calls)
+        poses = np.flatnonzero(~_found(counts).reshape(n, 8).all(axis=1))
+        if poses.size == 0:
+            return 0
+        self.statistics["repaired_poses"] += int(poses.size)
+        seeds = seeds.reshape(n, 8, 6)
+        ideal = solve_poses(self._chain, flange[poses], self.geometry_class, compiled=True)
+        added = self._continue(flange, seeds, values, counts, poses, ideal.q, ideal.valid)
+        found = _found(counts).reshape(n, 8)[poses]
+        count = found.sum(axis=1)
+        missing = poses[unexplained_losses(found, values.reshape(n, 8, 9)[poses, :, :6]).any(axis=1)
+                        | (count % 2 == 1) | (count == 0)]
+        return added + self._eliminate(flange, seeds, values, counts, missing)
+
+    def _continue(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
+                  values: NDArray[np.float64], counts: NDArray[np.intp], poses: NDArray[np.intp],
+                  ideal_q: NDArray[np.float64], ideal_valid: NDArray[np.bool_]) -> int:
+        """Stage 1: each unconverged branch from the ideal solution nearest its seed."""
+        converged = _found(counts).reshape(-1, 8)[poses]
+        rows, slots = np.nonzero(~converged & ideal_valid.any(axis=1)[:, None])
+        if rows.size == 0:
+            return 0
+        distance = wrapped_difference(ideal_q[rows], seeds[poses[rows], slots][:, None, :]).max(
+            axis=2)
+        distance[~ideal_valid[rows]] = np.inf
+        q = ideal_q[rows, distance.argmin(axis=1)]
+        targets = flange[poses[rows]]
+        for step, kinematics in enumerate(path := self._path_kinematics()):
+            tolerance = FINAL_TOLERANCE if step == len(path) - 1 else STEP_TOLERANCE
+            result = refine(kinematics, targets, q, tolerance, tolerance)
+            q = result.q.copy()
+        return self._accept(values, counts, 8 * poses[rows] + slots, result.values,
+                            result.converged, CONTINUATION, "continued")
+
+    def _eliminate(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
+                   values: NDArray[np.float64], counts: NDArray[np.intp],
+                   poses: NDArray[np.intp]) -> int:
+        """Stage 2: the elimination solutions not yet found fill the empty slots."""
+        if poses.size == 0:
+            return 0
+        from scipy.optimize import linear_sum_assignment  # SciPy only when it runs
+
+        self.statistics["eliminated_poses"] += int(poses.size)
+        added = 0
+        for pose, (found, _, _) in zip(poses.tolist(), self.general_ik.solve_many(flange[poses]),
+                                       strict=True):
+            block = slice(8 * pose, 8 * pose + 8)
+            done = _found(counts[block])
+            known = values[block, :6][done]
+            new = [x for x in found if not known.shape[0]
+                   or wrapped_difference(known, x).max(axis=1).min() >= DISTINCT_TOLERANCE]
+            empty = np.flatnonzero(~done)
+            if not new or empty.size == 0:
+                continue
+            new_q = np.array(new)
+            # more new solutions than empty slots (a general 6R pose has up to 16): each slot takes
+            # the one nearest where its Newton stalled (the least total distance)
+            stalled = values[8 * pose + empty, :6]
+            difference = wrapped_difference(stalled[:, None, :], new_q[None])
+            slot_index, chosen = linear_sum_assignment(np.sqrt((difference ** 2).sum(axis=2)))
+            new_q, slots = new_q[chosen], empty[slot_index]
+            result = refine(self.kinematics, flange[pose][None], new_q, FINAL_TOLERANCE,
+                            FINAL_TOLERANCE, 2)  # the Jacobian's sigma_min at each solution
+            added += self._accept(values, counts, 8 * pose + slots, result.values,
+                                  result.converged, ELIMINATION, "eliminated")
+        return added
+
+    def _accept(self, values: NDArray[np.float64], counts: NDArray[np.intp],
+                rows: NDArray[np.intp], new_values: NDArray[np.float64],
+                converged: NDArray[np.bool_], marker: int, statistic: str) -> int:
+        """Write the converged new branches that differ from their pose's known ones."""
+        accepted = 0
+        for row, value, ok in zip(rows.tolist(), new_values, converged.tolist(), strict=True):
+            if not ok:
+                continue
+            block = slice(row - row % 8, row - row % 8 + 8)
+            done = _found(counts[block])
+            q = _wrapped(value[:6])
+            known = values[block, :6][done]
+            if known.shape[0] and wrapped_difference(known, q).max(axis=1).min() < (
+                    DISTINCT_TOLERANCE):
+                continue
+            values[row] = value
+            values[row, :6] = q
+            counts[row, ITERATIONS], counts[row, CONVERGED], counts[row, MERGED] = marker, 1, -1
+            accepted += 1
+        self.statistics[statistic] += accepted
+        return accepted
