@@ -199,6 +199,24 @@ def test_no_private_name_imported_across_subpackages() -> None:
     assert offending == []
 
 
+def test_no_ik_module_reads_another_modules_underscore_names() -> None:
+    """Issue 31: inside ik/ too, no ``from .x import _name`` and no ``obj._name`` on anything but
+    ``self`` / ``cls`` (``batch_solve`` used to call ``IKSolver._closed_form`` and friends)."""
+    offending = []
+    for module, path in MODULES.items():
+        if not module.startswith(f"{PACKAGE}.ik."):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                offending += [f"{module} imports {a.name}" for a in node.names
+                              if a.name.startswith("_") and not a.name.startswith("__")]
+            elif (isinstance(node, ast.Attribute) and node.attr.startswith("_")
+                  and not node.attr.startswith("__")
+                  and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+                offending.append(f"{module}:{node.lineno} reads {ast.unparse(node)}")
+    assert offending == []
+
+
 MAX_MODULE_LINES = 550
 """Issue 12 item 2 asks for no module over about 500 lines; this is the hard ceiling (every module
 is at or below 500 after the round-2 splits: the margin is for growth, not for today's files)."""

@@ -69,8 +69,10 @@ from .closed_form_equations import (
     constants_array,
     pose_branches,
 )
-from .kernel_choice import COMPILE_AFTER  # single poses interpreted before compiling
-from .kernel_choice import _state as _kernel_state  # the forced choice, shared
+from .kernel_choice import (
+    COMPILE_AFTER,  # single poses interpreted before compiling
+    forced_choice,  # the forced choice, shared
+)
 
 COMPILE_BATCH = 10_000
 """A batch of at least this many poses loads the compiled kernel (interpreted, a pose costs 80-120
@@ -161,7 +163,7 @@ def _compiled_single() -> bool:
     """Whether this single pose runs the compiled kernel (the policy of
     :mod:`powerball_pin.ik.kernel_choice`: interpreted for the first COMPILE_AFTER single poses
     of a process, or as :func:`~powerball_pin.ik.kernel_choice.use_compiled_kernel` forces)."""
-    forced = _kernel_state["forced"]
+    forced = forced_choice()
     if forced is None:
         _calls[0] += 1
         return _calls[0] > COMPILE_AFTER and numba_available()
@@ -179,7 +181,7 @@ def _compiled_kernel() -> Any:
 def _compiled_batch(count: int) -> bool:
     """Whether a batch of ``count`` poses runs the compiled kernel (once loaded, or for at least
     COMPILE_BATCH poses, or as forced)."""
-    forced = _kernel_state["forced"]
+    forced = forced_choice()
     if forced is not None:
         return bool(forced) and numba_available()
     return (_MODULE in sys.modules or count >= COMPILE_BATCH) and numba_available()

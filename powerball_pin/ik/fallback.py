@@ -185,7 +185,8 @@ class RefinedFallback:
                   ideal_q: NDArray[np.float64], ideal_valid: NDArray[np.bool_]) -> int:
         """Stage 1: each unconverged branch from the ideal solution nearest its seed."""
         converged = _found(counts).reshape(-1, 8)[poses]
-        rows, slots = np.nonzero(~converged & ideal_valid.any(axis=1)[:, None])
+        has_branches: NDArray[np.bool_] = np.asarray(ideal_valid.any(axis=1))
+        rows, slots = np.nonzero(~converged & has_branches[:, None])
         if rows.size == 0:
             return 0
         distance = wrapped_difference(ideal_q[rows], seeds[poses[rows], slots][:, None, :]).max(

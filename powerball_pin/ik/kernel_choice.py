@@ -53,6 +53,16 @@ def use_compiled_kernel(enabled: bool | None = True) -> bool:
     return False
 
 
+def forced_choice() -> bool | None:
+    """The choice :func:`use_compiled_kernel` forced (shared by both closed-form kernels).
+
+    Returns:
+        True (compiled), False (interpreted) or None (the automatic choice).
+    """
+    forced = _state["forced"]
+    return None if forced is None else bool(forced)
+
+
 def single_pose_kernel() -> tuple[Callable[..., int], bool]:
     """The kernel function for one pose, and whether it is the compiled one (which takes arrays;
     the interpreted one is fastest on lists of Python floats).
