@@ -115,6 +115,16 @@ def test_calibrated_models_never_say_no_solution_and_keep_the_producing_configur
             assert found[i]
 
 
+def test_without_the_fallback_the_issue_example_has_no_solution():
+    """What the fallback changes (``solver.fallback = None`` switches it off)."""
+    model = load_model(DEMO_MODEL)
+    solver = IKSolver(model)
+    solver.fallback = None
+    target = forward_kinematics_dh(model, ISSUE_EXAMPLE)
+    assert solver.solve(target, respect_limits=False).all_solutions == []
+    assert not solver.solve_batch(target[None]).valid.any()
+
+
 def test_the_fallback_runs_only_where_a_branch_stalled_and_marks_what_it_found():
     model = load_model(DEMO_MODEL)
     solver = IKSolver(model)

@@ -108,8 +108,8 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
         seeds = solver.refined_seeds(flange, broadcast)
         result = refine(solver.kinematics, flange, seeds.reshape(-1, 6), REFINED_TOLERANCE,
                         REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
-        assert solver.fallback is not None
-        solver.fallback.repair(flange, seeds, result.values, result.counts)
+        if solver.fallback is not None:  # None: switched off by the caller
+            solver.fallback.repair(flange, seeds, result.values, result.counts)
         # the refiner's angles in [-pi, pi] are the only candidates
         if not solver.assembly.wide_joints:
             q, valid, within, singular, recheck = _refined_masks(solver, result, n)

@@ -46,7 +46,7 @@ FINAL_TOLERANCE = 1e-12
 DISTINCT_TOLERANCE = 1e-7
 """A fallback solution within this (rad, every joint) of one already found is not new."""
 
-FOLD_TOLERANCE = 0.1
+FOLD_TOLERANCE = 0.3
 """Two lost partner branches that stalled within this (rad, every joint) of each other sit at a
 fold."""
 

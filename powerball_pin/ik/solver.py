@@ -17,7 +17,8 @@ path, named in ``method``:
   round-off near a double root left more than 1e-13.
 * ``"refined"``: a calibrated or near-ideal model (within :data:`REFINE_LIMIT`
   of a class): the closed form of the nearest ideal model seeds every branch,
-  and :func:`powerball_pin.ik.refine.refine` converges all of them at once.
+  and :func:`powerball_pin.ik.refine.refine` converges all of them at once; where a branch
+  stalls, :mod:`powerball_pin.ik.fallback` continues it from the ideal arm or eliminates.
 * ``"search"``: a general 6R arm, every solution by polynomial elimination
   (:mod:`powerball_pin.ik.elimination`; the name ``"search"`` is kept for the API).
 """
@@ -77,7 +78,8 @@ class IKSolver:
     ``kernel_array`` (its constants, tuple and array), ``ideal_chain`` and ``scalar_constants``
     (the closed form's chain and kernel constants), ``base_inverse`` (None for an identity base),
     ``kinematics`` (the refiner's chain), ``assembly`` (limits, result assembly), ``fallback``
-    (the refined path's :class:`~powerball_pin.ik.fallback.RefinedFallback`, else None).
+    (the refined path's :class:`~powerball_pin.ik.fallback.RefinedFallback`, else None; set it to
+    None to switch it off).
 
     Args:
         model: the robot model (DH table, joint limits, base, fixed frames).
@@ -276,8 +278,8 @@ class IKSolver:
         """Refine the eight seeds (8, 6) of one flange pose (4, 4) on the model; lazy result."""
         refinement = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE,
                             REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
-        assert self.fallback is not None
-        self.fallback.repair(flange[None], seeds, refinement.values, refinement.counts)
+        if self.fallback is not None:  # None: switched off by the caller (docs/ik.md)
+            self.fallback.repair(flange[None], seeds, refinement.values, refinement.counts)
         return self.assembly.refined_result(refinement.values, refinement.counts, previous,
                                             frame, respect_limits)
 
