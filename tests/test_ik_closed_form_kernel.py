@@ -180,3 +180,25 @@ def test_aligned_ur_wrist_keeps_the_elbow_in_reach(name):
         assert batch.valid[i].any()
         found = batch.q[i][batch.valid[i]]
         assert np.abs(forward_kinematics_dh(model, found) - pose).max() < 1e-9
+
+
+def test_the_subproblem_kernel_solves_the_powerball_with_table_4_3_codes_relabelled():
+    """Issue 31's premise (docs/method.md, "The thesis's closed form and the OPW subproblem
+    kernel"): on the nominal Powerball the subproblem kernel's branch j is Table 4.3's branch
+    j XOR 5 (the Powerball kernel's), with the same valid and singular flags and angles within
+    1e-11 rad (1e-9 on the branches next to a double root, which the solver polishes), on 10,000
+    random configurations inside the limits."""
+    model = load_model(DATA_DIR / "powerball_lwa4p.yaml").with_base(np.eye(4))
+    powerball = IKSolver(model)
+    assert powerball.uses_kernel and powerball.method == "analytic"
+    q = model.random_configurations(10_000, np.random.default_rng(43))
+    targets = forward_kinematics_dh(model, q)
+    table = powerball.solve_batch(targets)
+    branches = SOLVERS["opw"](chain_of(model, "opw"), targets)
+    relabel = np.arange(8) ^ 5
+    assert np.array_equal(branches.valid[:, relabel], table.valid)
+    assert np.array_equal(branches.singular[:, relabel], table.singular)
+    difference = np.remainder(branches.q[:, relabel] - table.q + np.pi, 2 * np.pi) - np.pi
+    smooth = table.valid & ~branches.rough[:, relabel]
+    assert np.abs(difference[smooth]).max() < 1e-11
+    assert np.abs(difference[table.valid]).max() < 1e-9  # next to a double root: polished later
