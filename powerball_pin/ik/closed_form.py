@@ -69,8 +69,10 @@ from .closed_form_equations import (
     constants_array,
     pose_branches,
 )
-from .kernel_choice import COMPILE_AFTER  # single poses interpreted before compiling
-from .kernel_choice import _state as _kernel_state  # the forced choice, shared
+from .kernel_choice import (
+    COMPILE_AFTER,  # single poses interpreted before compiling
+    forced_choice,  # the forced choice, shared
+)
 
 COMPILE_BATCH = 10_000
 """A batch of at least this many poses loads the compiled kernel (interpreted, a pose costs 80-120
@@ -161,7 +163,7 @@ def _compiled_single() -> bool:
     """Whether this single pose runs the compiled kernel (the policy of
     :mod:`powerball_pin.ik.kernel_choice`: interpreted for the first COMPILE_AFTER single poses
     of a process, or as :func:`~powerball_pin.ik.kernel_choice.use_compiled_kernel` forces)."""
-    forced = _kernel_state["forced"]
+    forced = forced_choice()
     if forced is None:
         _calls[0] += 1
         return _calls[0] > COMPILE_AFTER and numba_available()
@@ -179,7 +181,7 @@ def _compiled_kernel() -> Any:
 def _compiled_batch(count: int) -> bool:
     """Whether a batch of ``count`` poses runs the compiled kernel (once loaded, or for at least
     COMPILE_BATCH poses, or as forced)."""
-    forced = _kernel_state["forced"]
+    forced = forced_choice()
     if forced is not None:
         return bool(forced) and numba_available()
     return (_MODULE in sys.modules or count >= COMPILE_BATCH) and numba_available()
@@ -248,8 +250,8 @@ def _interpreted_batch(c: list[float], poses: NDArray[np.float64],
 
 
 def solve_poses(chain: Chain, poses: NDArray[np.float64], geometry_class: str,
-                previous: NDArray[np.float64] | None = None, seeding: bool = False
-                ) -> ClosedFormBranches:
+                previous: NDArray[np.float64] | None = None, seeding: bool = False,
+                compiled: bool | None = None) -> ClosedFormBranches:
     """The eight branches of N flange poses (base frame) of an OPW or UR-family chain.
 
     Args:
@@ -258,13 +260,15 @@ def solve_poses(chain: Chain, poses: NDArray[np.float64], geometry_class: str,
         geometry_class: "opw" or "three_parallel".
         previous: (N, 6) or (6,) joint angles (rad) fixing the free angles, or None (0).
         seeding: as in :func:`solve_pose`; the angles of branches without a root are kept.
+        compiled: True runs the compiled kernel (when Numba is there: a caller that has loaded
+            Numba anyway), None the policy of the module.
 
     Returns:
         The :class:`ClosedFormBranches`.
     """
     constants = scalar_chain(chain, geometry_class)
     poses = np.ascontiguousarray(poses, dtype=float)
-    if _compiled_batch(poses.shape[0]):
+    if (numba_available() if compiled else _compiled_batch(poses.shape[0])):
         from .closed_form_kernel import batch_branches
 
         q, flags = batch_branches(constants.array, poses, previous, seeding)
