@@ -49,6 +49,10 @@ class VisualizationError(PowerballError, ValueError):
     """A view request that cannot be served (missing files, bad options)."""
 
 
+class PlanningError(PowerballError, ValueError):
+    """A measurement-campaign plan that cannot be made as asked (terms, box, tracker, pose count)."""
+
+
 class CanError(PowerballError, RuntimeError):
     """A CAN bus or drive condition that stops a command (refused state change, timeout, safety
     stop)."""
@@ -75,6 +79,7 @@ __all__ = [
     "MeasurementError",
     "ModelError",
     "MotionError",
+    "PlanningError",
     "PowerballError",
     "UnknownNameError",
     "VisualizationError",

@@ -34,6 +34,7 @@ LAYERS: dict[str, int] = {
     "measurement": 3,
     "calibration": 4,
     "can": 4,
+    "planning": 5,
     "visualization": 5,
     "cli": 6,
 }

@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (  # in the order `powerball --help` lists th
     "powerball_pin.cli.ik_command",
     "powerball_pin.cli.simulate_command",
     "powerball_pin.cli.calibrate_command",
+    "powerball_pin.cli.plan_command",
     "powerball_pin.cli.convert_command",
     "powerball_pin.cli.view_command",
     "powerball_pin.cli.export_command",

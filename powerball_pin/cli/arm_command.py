@@ -94,10 +94,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "written as FILE.partial and renamed when the run ends",
     )
     run.add_argument(
+        "--sequence",
+        metavar="FILE",
+        help="run the static poses of this sequence file (sequence.json of powerball plan) "
+        "instead of the joint-by-joint calibration sequence",
+    )
+    run.add_argument(
         "--velocity-scale",
         type=finite_float,
-        default=0.5,
-        help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5)",
+        default=None,
+        help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5, "
+        "with --sequence the file's)",
     )
     run.add_argument(
         "--amplitude-scale",
@@ -211,7 +218,8 @@ def run_sequence(args: argparse.Namespace) -> int:
     from ..signals import interrupt_on_termination
 
     _quiet_library_logging()
-    _in_range("--velocity-scale", args.velocity_scale, 0.0, 1.0, low_open=True)
+    if args.velocity_scale is not None:
+        _in_range("--velocity-scale", args.velocity_scale, 0.0, 1.0, low_open=True)
     _in_range("--amplitude-scale", args.amplitude_scale, 0.0, MAX_AMPLITUDE_SCALE, low_open=True)
     _in_range("--dwell", args.dwell, 0.0, MAX_DWELL_S)
     config = _config(args)
@@ -219,15 +227,22 @@ def run_sequence(args: argparse.Namespace) -> int:
         check_writable(args.record)  # before any drive is enabled
     model = model_from_args(args)
     acceleration = float(np.min(model.velocity_limits())) / config.acceleration_time_s
-    trajectory = calibration_sequence(
-        model,
-        amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale,
-        dwell=args.dwell,
-        velocity_scale=args.velocity_scale,
-        acceleration_limit=acceleration,
-    )
+    if args.sequence is not None:
+        from ..motion.pose_sequence_file import load_static_pose_sequence, static_pose_trajectory
+
+        trajectory = static_pose_trajectory(
+            model, load_static_pose_sequence(args.sequence), args.velocity_scale)
+    else:
+        trajectory = calibration_sequence(
+            model,
+            amplitudes=DEFAULT_AMPLITUDES * args.amplitude_scale,
+            dwell=args.dwell,
+            velocity_scale=0.5 if args.velocity_scale is None else args.velocity_scale,
+            acceleration_limit=acceleration,
+        )
     print(
-        f"calibration sequence for {model.name}: {len(trajectory.segments)} segments, "
+        f"{'static-pose' if args.sequence else 'calibration'} sequence for {model.name}: "
+        f"{len(trajectory.segments)} segments, "
         f"{trajectory.duration:.1f} s, on {args.interface} {args.channel}"
     )
     with (
