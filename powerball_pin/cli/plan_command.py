@@ -42,7 +42,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                            "(default: geometry)")
     plan.add_argument("--workspace", type=_numbers(6, "--workspace"), metavar="BOX",
                       help="box every marker and the flange stay in, world frame: "
-                           "x_min,y_min,z_min,x_max,y_max,z_max (m)")
+                           "x_min,y_min,z_min,x_max,y_max,z_max (m); write --workspace=-0.6,... "
+                           "when it starts with a minus sign")
     plan.add_argument("--tracker-at", type=_numbers(3, "--tracker-at"), metavar="XYZ",
                       help="tracker position x,y,z (m, world); with --view-cone every marker must "
                            "be in its view")

@@ -35,7 +35,9 @@ from ..model.transforms import invert_transform
 DEFAULT_MARGIN = math.radians(5.0)
 """Distance (rad) kept from each joint limit (the margin of the motion sequences)."""
 MAX_DRAW_ROUNDS = 200
-"""Rounds of uniform draws :func:`sample_candidates` makes before it reports too few feasible."""
+"""Rounds of uniform draws :func:`sample_candidates` makes before it reports too few feasible
+(it gives up after :data:`EMPTY_ROUNDS` rounds when none at all was feasible)."""
+EMPTY_ROUNDS = 10
 
 
 @dataclass(frozen=True)
@@ -266,7 +268,9 @@ def sample_candidates(model: RobotModel, count: int, rng: np.random.Generator,
     kept: list[NDArray[np.float64]] = []
     found = drawn = 0
     batch = max(1000, count)
-    for _ in range(MAX_DRAW_ROUNDS):
+    for rounds in range(MAX_DRAW_ROUNDS):
+        if rounds == EMPTY_ROUNDS and found == 0:
+            break
         q = rng.uniform(low, high, size=(batch, model.dof))
         _, ok_box, ok_view = _feasibility(model, q, marker_offsets, margin, box, tracker)
         good = q[ok_box & ok_view.all(axis=1)]

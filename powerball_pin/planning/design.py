@@ -11,7 +11,8 @@ measurement exists:
   (eq. 6.16-6.21, analytic), 3 rows per marker and pose, in the tracker frame of the planned
   tracker, with g(q) of the nominal model for the compliance columns;
 * the parameter set is what
-  :func:`powerball_pin.calibration.identifiability.analyse_identifiability` keeps on the whole candidate set (beta and compliance candidates from
+  :func:`powerball_pin.calibration.identifiability.analyse_identifiability` keeps on the whole
+  candidate set (beta and compliance candidates from
   :func:`powerball_pin.calibration.model_selection.term_reasons`), so the plan optimises exactly
   the free set the calibration would fit;
 * columns are scaled by their RMS norm per pose over the candidates
