@@ -50,7 +50,7 @@ class VisualizationError(PowerballError, ValueError):
 
 
 class PlanningError(PowerballError, ValueError):
-    """A measurement-campaign plan that cannot be made as asked (terms, box, tracker, pose count)."""
+    """A measurement-campaign plan that cannot be made as asked (terms, box, tracker, poses)."""
 
 
 class CanError(PowerballError, RuntimeError):

@@ -191,3 +191,24 @@ def test_the_planned_sequence_runs_on_the_virtual_bus_without_a_limit_trip(const
         arm.run_trajectory(trajectory, record=tmp_path / "joints.csv")
         final = arm.positions()
     np.testing.assert_allclose(final, short.poses[-1], atol=math.radians(0.5))
+
+
+def test_view_plan_draws_numbered_translucent_arms_tracker_and_cone(constrained_plan, tmp_path):
+    from browser import require_chromium, screenshot
+
+    from powerball_pin.visualization.plan_view import pose_color
+
+    require_chromium()
+    (tmp_path / "plan").mkdir()
+    write_plan(constrained_plan, tmp_path / "plan")
+    html = tmp_path / "plan.html"
+    assert main(["view", "plan", str(tmp_path / "plan"), "--html", str(html), "--quiet"]) == 0
+    image = screenshot(html, tmp_path / "plan.png").astype(float)
+    flat = image.reshape(-1, 3)
+    # the tracker's dark box, and arms in at least half of the pose colours (blended, so near)
+    assert np.sum(np.all(flat < 60, axis=1)) > 200
+    seen = 0
+    for n in range(constrained_plan.q.shape[0]):
+        rgb = 255 * np.array(pose_color(n, constrained_plan.q.shape[0]))
+        seen += np.sum(np.linalg.norm(flat - rgb, axis=1) < 40) > 30
+    assert seen >= constrained_plan.q.shape[0] // 2

@@ -1,4 +1,4 @@
-"""``powerball view ik`` and ``powerball view calibration``: browser views with Meshcat.
+"""``powerball view ik``, ``view calibration`` and ``view plan``: browser views with Meshcat.
 
 ``--html FILE`` writes a self-contained static page (no server, no
 network); without it the view is served live by a Meshcat server on
@@ -107,6 +107,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     calibration.add_argument("--no-animation", action="store_true", help="do not animate the arm")
     _add_output_arguments(calibration)
     calibration.set_defaults(func=run_view_calibration)
+
+    plan = views.add_parser("plan", help="the poses of a powerball plan directory")
+    plan.add_argument("directory", metavar="DIR", help="output directory of powerball plan")
+    add_model_argument(plan)
+    _add_output_arguments(plan)
+    plan.set_defaults(func=run_view_plan)
 
 
 def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
@@ -219,3 +225,25 @@ def run_view_calibration(args: argparse.Namespace) -> int:
         print(f"arm under gravity drawn x{scene.deflection_magnify:g} (largest flange sag "
               f"{scene.max_flange_sag_m * 1e3:.3f} mm)")
     return _finish(args, viewer, f"calibration ({data.calibrated.name})")
+
+
+def run_view_plan(args: argparse.Namespace) -> int:
+    from ..planning.plan_files import load_plan_view
+    from ..visualization.plan_view import draw_plan
+
+    directory = Path(args.directory)
+    _check_html_target(
+        args, [p for p in directory.iterdir() if p.suffix != ".html"] if directory.is_dir() else []
+    )
+    plan = load_plan_view(directory)
+    model = model_from_args(args)
+    Progress("view plan", args.quiet).stage(f"drawing {plan.poses.shape[0]} poses")
+    viewer = _viewer(args)
+    tracker = plan.tracker
+    scene = draw_plan(viewer, model, plan.poses, plan.marker_offsets,
+                      None if tracker is None else tracker.position,
+                      None if tracker is None else tracker.look_at,
+                      None if tracker is None else tracker.cone_half_angle, plan.workspace)
+    print(f"{len(scene.pose_paths)} poses" + (", tracker and view cone" if scene.tracker else "")
+          + (", workspace box" if scene.workspace else ""))
+    return _finish(args, viewer, f"measurement plan ({model.name})")
