@@ -218,7 +218,8 @@ def _plan(model: RobotModel, count: int, options: PlanOptions | None) -> Campaig
     random = np.arange(options.candidates + options.held_out, q.shape[0])
     order = np.lexsort((q[design.indices, 1], q[design.indices, 0]))
     chosen = design.indices[order]
-    figures = [design_figures(problem, indices, options.noise_std, held_out)
-               for indices in (chosen, random, uniform)]
+    planned, random_figures, uniform_figures = (
+        design_figures(problem, indices, options.noise_std, held_out)
+        for indices in (chosen, random, uniform))
     return CampaignPlan(model, options, q[chosen].copy(), q[random].copy(), problem, design,
-                        *figures, time.perf_counter() - began)
+                        planned, random_figures, uniform_figures, time.perf_counter() - began)
