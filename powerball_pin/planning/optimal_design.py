@@ -125,7 +125,9 @@ class _Scores:
     def reset(self, information: NDArray[np.float64]) -> None:
         """Recompute M^-1 and every W_c from the information matrix."""
         self.inverse = np.linalg.inv(information)
-        self.w = _gram_lower(self._stack(np.linalg.cholesky(self.inverse)))
+        projected = (self.rows.reshape(-1, self.p) @ np.linalg.cholesky(self.inverse)).reshape(
+            self.rows.shape)
+        self.w = np.ascontiguousarray((projected @ projected.transpose(0, 2, 1)).transpose(1, 2, 0))
 
     def gains(self) -> NDArray[np.float64]:
         """log det(I + W_c) of every candidate (-inf where not positive definite)."""
