@@ -31,8 +31,6 @@ from threadpoolctl import threadpool_limits
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from timing import best_of
-
 from powerball_pin import default_model
 from powerball_pin.planning.campaign import PlanOptions, plan_campaign
 from powerball_pin.planning.candidates import sample_candidates
@@ -40,6 +38,18 @@ from powerball_pin.planning.design import identification_problem
 from powerball_pin.planning.optimal_design import REGULARISATION, d_optimal_design
 
 TERMS = ("geometry", "beta", "compliance")
+
+
+def best_of(function, repeats: int) -> tuple[float, float]:
+    """(minimum wall time, minimum CPU time of this process) of ``repeats`` runs, seconds: on a
+    busy machine the CPU time is the figure that says what the code costs."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        wall, cpu = time.perf_counter(), time.process_time()
+        function()
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    return min(walls), min(cpus)
 
 
 def naive_greedy(rows: np.ndarray, count: int) -> list[int]:
@@ -90,9 +100,9 @@ def main() -> None:
         t_problem = best_of(lambda: identification_problem(
             model, q, options.offsets, options.transform_world_to_camera, TERMS), args.repeats)
         t_greedy = best_of(lambda: d_optimal_design(rows, 30, time_budget_s=0.0), args.repeats)
-        start = time.perf_counter()
-        baseline = naive_greedy(rows, 30)
-        t_naive = time.perf_counter() - start
+        baselines: list[list[int]] = []
+        t_naive = best_of(lambda: baselines.append(naive_greedy(rows, 30)), 1)
+        baseline = baselines[0]
     greedy = d_optimal_design(rows, 30, time_budget_s=0.0)
     common = len(set(baseline) & set(greedy.indices.tolist()))
     block = rows[baseline].reshape(-1, rows.shape[2])
@@ -100,12 +110,14 @@ def main() -> None:
     plans = []
     t_plan = best_of(lambda: plans.append(plan_campaign(model, 30, options)), args.repeats)
     design = plans[-1].design
-    print(f"identification problem (candidates' Jacobian, identifiability): {t_problem:6.2f} s")
-    print(f"greedy, Woodbury updates:                {t_greedy:6.2f} s")
-    print(f"greedy, gains recomputed (baseline, 1 run): {t_naive:6.2f} s "
-          f"(x{t_naive / t_greedy:.1f} of the updates; {common} of 30 poses the same, log det "
-          f"{naive_log_det:.4f} against {greedy.log_det_greedy:.4f})")
-    print(f"plan_campaign, whole (5 s exchange budget): {t_plan:6.2f} s "
+    print("wall s / CPU s, minimum of the runs")
+    print(f"identification problem (candidates' Jacobian, identifiability): "
+          f"{t_problem[0]:6.2f} / {t_problem[1]:6.2f}")
+    print(f"greedy, Woodbury updates:                {t_greedy[0]:6.2f} / {t_greedy[1]:6.2f}")
+    print(f"greedy, gains recomputed (baseline, 1 run): {t_naive[0]:6.2f} / {t_naive[1]:6.2f} "
+          f"(CPU x{t_naive[1] / t_greedy[1]:.1f} of the updates; {common} of 30 poses the same, "
+          f"log det {naive_log_det:.4f} against {greedy.log_det_greedy:.4f})")
+    print(f"plan_campaign, whole (5 s exchange budget): {t_plan[0]:6.2f} / {t_plan[1]:6.2f} "
           f"(last run: {design.passes} pass(es), {design.swaps} swap(s), log det "
           f"{design.log_det_greedy:.3f} -> {design.log_det:.3f})")
     print(f"machine after: load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
