@@ -212,3 +212,15 @@ def test_view_plan_draws_numbered_translucent_arms_tracker_and_cone(constrained_
         rgb = 255 * np.array(pose_color(n, constrained_plan.q.shape[0]))
         seen += np.sum(np.linalg.norm(flat - rgb, axis=1) < 40) > 30
     assert seen >= constrained_plan.q.shape[0] // 2
+
+
+def test_run_sequence_refuses_a_bad_sequence_file_before_the_bus(tmp_path, capsys):
+    path = tmp_path / "sequence.json"
+    path.write_text(json.dumps({"format": "powerball-pin static-pose sequence", "version": 1,
+                                "dwell_s": 1.0, "velocity_scale": 0.5,
+                                "poses_rad": [[0, 0, 0, 0, 0, 0], [0, 0, 9.0, 0, 0, 0]]}))
+    code = main(["arm", "run-sequence", "--interface", "no-such-interface", "--sequence",
+                 str(path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "pose 2: joint 3 at 9.0000 rad is outside its limits" in err, err
+    assert err.count("\n") == 1
