@@ -200,22 +200,54 @@ def test_no_private_name_imported_across_subpackages() -> None:
     assert offending == []
 
 
-def test_no_ik_module_reads_another_modules_underscore_names() -> None:
-    """Issue 31: inside ik/ too, no ``from .x import _name`` and no ``obj._name`` on anything but
-    ``self`` / ``cls`` (``batch_solve`` used to call ``IKSolver._closed_form`` and friends)."""
+def _external_module_aliases(tree: ast.AST) -> set[str]:
+    """Names bound by ``import x`` of modules outside the package (``argparse`` and the like,
+    whose underscore names such as ``argparse._SubParsersAction`` are theirs to publish)."""
+    return {alias.asname or alias.name.split(".")[0] for node in ast.walk(tree)
+            if isinstance(node, ast.Import) for alias in node.names
+            if not alias.name.startswith(PACKAGE)}
+
+
+def _own_names(tree: ast.AST) -> set[str]:
+    """Functions, classes and attributes the module defines itself (``other._value`` in a class's
+    ``__eq__`` reads its own module's name)."""
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+            names.add(node.attr)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            names.add(node.id)
+    return names
+
+
+def test_no_module_reads_another_modules_underscore_names() -> None:
+    """Issue 31: no ``from .x import _name`` and no ``obj._name`` on anything but ``self`` /
+    ``cls`` or the module's own names (``ik/batch_solve`` used to call ``IKSolver._closed_form``
+    and friends; export and model modules imported each other's helpers)."""
     offending = []
     for module, path in MODULES.items():
-        if not module.startswith(f"{PACKAGE}.ik."):
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        external, own = _external_module_aliases(tree), _own_names(tree)
+        for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 offending += [f"{module} imports {a.name}" for a in node.names
                               if a.name.startswith("_") and not a.name.startswith("__")]
             elif (isinstance(node, ast.Attribute) and node.attr.startswith("_")
-                  and not node.attr.startswith("__")
-                  and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+                  and not node.attr.startswith("__") and node.attr not in own
+                  and not (isinstance(node.value, ast.Name)
+                           and node.value.id in ("self", "cls", *external))):
                 offending.append(f"{module}:{node.lineno} reads {ast.unparse(node)}")
     assert offending == []
+
+
+def test_the_underscore_check_sees_reads(tmp_path: Path) -> None:
+    """Guards the check above on a module of its own shape."""
+    tree = ast.parse("import argparse\nfrom .x import _y\nargparse._Sub\nthing._private\n")
+    assert _external_module_aliases(tree) == {"argparse"}
+    reads = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Attribute)]
+    assert reads == ["argparse._Sub", "thing._private"]
 
 
 MAX_MODULE_LINES = 550

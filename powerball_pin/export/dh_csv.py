@@ -21,22 +21,22 @@ import numpy as np
 from ..atomic_output import write_text_atomic
 from ..model.robot_model import FixedFrame, RobotModel
 from .dh_table import (
-    _KIND,
-    _UNIT_SCALE,
+    COLUMN_KIND,
     CONVENTION,
     FORMAT_NAME,
     FORMAT_VERSION,
     PARAMETERS,
     SI_UNITS,
+    UNIT_SCALE,
     DHTable,
     DHTableError,
-    _assemble,
-    _float,
-    _matrix,
-    _payload,
-    _text_and_source,
+    assemble_model,
     dh_table_from_model,
     model_from_dh_table,
+    parse_float,
+    parse_matrix,
+    parse_payload,
+    text_and_source,
 )
 from .text_safety import one_line
 
@@ -154,24 +154,24 @@ def write_dh_csv(model: RobotModel, path: str | Path) -> Path:
 def _parse_column(name: str, source: str) -> tuple[str, float]:
     """``d_mm`` -> ("d", 1e-3); the unit suffix is required."""
     name = name.strip()
-    if name in _KIND:
-        unit = SI_UNITS[_KIND[name]].replace("/", "_per_")
+    if name in COLUMN_KIND:
+        unit = SI_UNITS[COLUMN_KIND[name]].replace("/", "_per_")
         raise DHTableError(
             source, f"column {name!r}", f"has no unit; name it {name}_{unit} (or another unit)"
         )
-    for parameter in sorted(_KIND, key=len, reverse=True):
+    for parameter in sorted(COLUMN_KIND, key=len, reverse=True):
         if name.startswith(parameter + "_"):
             suffix = name[len(parameter) + 1:]
-            kind = _KIND[parameter]
+            kind = COLUMN_KIND[parameter]
             column_unit = _COLUMN_UNIT.get(suffix)
-            if column_unit is None or column_unit not in _UNIT_SCALE[kind]:
+            if column_unit is None or column_unit not in UNIT_SCALE[kind]:
                 allowed = ", ".join(
-                    f"{parameter}_{u.replace('/', '_per_')}" for u in _UNIT_SCALE[kind]
+                    f"{parameter}_{u.replace('/', '_per_')}" for u in UNIT_SCALE[kind]
                 )
                 raise DHTableError(
                     source, f"column {name!r}", f"unknown unit {suffix!r} (use {allowed})"
                 )
-            return parameter, _UNIT_SCALE[kind][column_unit]
+            return parameter, UNIT_SCALE[kind][column_unit]
     raise DHTableError(source, f"column {name!r}", "unknown column (expected joint, " +
                        ", ".join(f"{p}_<unit>" for p in PARAMETERS) + ")")
 
@@ -194,7 +194,7 @@ def read_dh_csv(
         TypeError: both or neither of ``path`` and ``text``.
         DHTableError: unreadable file or bad content (the message names line and column).
     """
-    text, source = _text_and_source(path, text, source, "<csv>")
+    text, source = text_and_source(path, text, source, "<csv>")
     comments: list[tuple[int, str]] = []
     data_lines: list[tuple[int, str]] = []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -214,7 +214,7 @@ def read_dh_csv(
         if key == "model":
             model_name = value or model_name
         elif key.startswith("transform_base_to_world"):
-            base = _matrix(value.split(), source, f"{where} (transform_base_to_world)")
+            base = parse_matrix(value.split(), source, f"{where} (transform_base_to_world)")
         elif key == "frame":
             match = re.fullmatch(r"(\S+)\s+parent=(\S+)\s+transform_frame_to_parent=(.*)", value)
             if match is None:
@@ -228,14 +228,14 @@ def read_dh_csv(
                 FixedFrame(
                     match[1],
                     match[2],
-                    _matrix(match[3].split(), source, f"{where} (frame {match[1]})"),
+                    parse_matrix(match[3].split(), source, f"{where} (frame {match[1]})"),
                 )
             )
         elif key == "payload":
             match = re.fullmatch(r"mass_kg=(\S+)\s+com_m=(.*)", value)
             if match is None:
                 raise DHTableError(source, where, "expected 'payload: mass_kg=M com_m=X Y Z'")
-            payload = _payload(match[1], match[2].split(), source, where)
+            payload = parse_payload(match[1], match[2].split(), source, where)
         elif key:
             metadata[key] = value
     rows = list(csv.reader([line for _, line in data_lines]))
@@ -262,9 +262,9 @@ def read_dh_csv(
         names.append(row[0].strip())
         for (parameter, scale), cell, column in zip(columns, row[1:], header[1:], strict=True):
             values[parameter].append(
-                _float(cell, source, f"line {line_number}, column {column.strip()}") * scale
+                parse_float(cell, source, f"line {line_number}, column {column.strip()}") * scale
             )
-    return _assemble(source, model_name, names, values, base, frames, metadata, payload)
+    return assemble_model(source, model_name, names, values, base, frames, metadata, payload)
 
 
 

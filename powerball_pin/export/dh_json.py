@@ -20,8 +20,7 @@ import numpy as np
 from ..atomic_output import write_text_atomic
 from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from .dh_table import (
-    _KIND,
-    _UNIT_SCALE,
+    COLUMN_KIND,
     CONVENTION,
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -30,15 +29,16 @@ from .dh_table import (
     PARAMETERS,
     REQUIRED_PARAMETERS,
     SI_UNITS,
+    UNIT_SCALE,
     DHTable,
     DHTableError,
-    _assemble,
-    _float,
-    _matrix,
-    _payload,
-    _text_and_source,
+    assemble_model,
     dh_table_from_model,
     model_from_dh_table,
+    parse_float,
+    parse_matrix,
+    parse_payload,
+    text_and_source,
 )
 
 
@@ -78,7 +78,7 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
         "version": FORMAT_VERSION,
         "model": dh.model_name,
         "convention": CONVENTION,
-        "units": {name: SI_UNITS[_KIND[name]] for name in PARAMETERS},
+        "units": {name: SI_UNITS[COLUMN_KIND[name]] for name in PARAMETERS},
         "joints": joints,
     }
     if dh.transform_base_to_world is not None:
@@ -134,7 +134,7 @@ def read_dh_json(
         TypeError: both or neither of ``path`` and ``text``.
         DHTableError: unreadable file, invalid JSON or bad content (the message names the key).
     """
-    text, source = _text_and_source(path, text, source, "<json>")
+    text, source = text_and_source(path, text, source, "<json>")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
@@ -162,21 +162,22 @@ def read_dh_json(
             )
         names.append(str(entry.get("name", f"joint_{index + 1}")))
         for parameter in keys:
-            kind = _KIND[parameter]
+            kind = COLUMN_KIND[parameter]
             unit = units.get(parameter, SI_UNITS[kind])
-            if unit not in _UNIT_SCALE[kind]:
+            if unit not in UNIT_SCALE[kind]:
                 raise DHTableError(
                     source,
                     f"units.{parameter}",
-                    f"unknown {kind} unit {unit!r} (use {', '.join(_UNIT_SCALE[kind])})",
+                    f"unknown {kind} unit {unit!r} (use {', '.join(UNIT_SCALE[kind])})",
                 )
             value = (
-                _float(entry[parameter], source, f"{where}.{parameter}") * _UNIT_SCALE[kind][unit]
+                parse_float(entry[parameter], source, f"{where}.{parameter}")
+                * UNIT_SCALE[kind][unit]
             )
             values.setdefault(parameter, []).append(value)
     base = None
     if data.get("transform_base_to_world") is not None:
-        base = _matrix(
+        base = parse_matrix(
             list(np.ravel(np.asarray(data["transform_base_to_world"], dtype=object))),
             source,
             "transform_base_to_world",
@@ -192,7 +193,7 @@ def read_dh_json(
                 raise DHTableError(
                     source, where, "expected name, parent and transform_frame_to_parent"
                 )
-            matrix = _matrix(
+            matrix = parse_matrix(
                 list(np.ravel(np.asarray(entry["transform_frame_to_parent"], dtype=object))),
                 source,
                 f"{where}.transform_frame_to_parent",
@@ -205,9 +206,9 @@ def read_dh_json(
         entry = data["payload"]
         if not isinstance(entry, dict) or "mass" not in entry:
             raise DHTableError(source, "payload", "expected a mapping with mass (kg) and com (m)")
-        payload = _payload(entry["mass"], entry.get("com", [0, 0, 0]), source, "payload")
+        payload = parse_payload(entry["mass"], entry.get("com", [0, 0, 0]), source, "payload")
     meta = {k: v for k, v in data.items() if k in ("format", "version", "convention")}
-    return _assemble(
+    return assemble_model(
         source, str(data.get("model", "dh_model")), names, values, base, frames, meta, payload
     )
 

@@ -48,7 +48,7 @@ HARMONIC_PARAMETERS: tuple[str, ...] = ("harmonic_sin", "harmonic_cos")
 REQUIRED_PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 LIMIT_PARAMETERS: tuple[str, ...] = ("lower", "upper", "velocity")
 INERTIAL_PARAMETERS: tuple[str, ...] = ("mass", "com_x", "com_y", "com_z")
-_KIND = {
+COLUMN_KIND = {
     "theta_offset": "angle",
     "d": "length",
     "a": "length",
@@ -72,7 +72,7 @@ SI_UNITS = {
     "compliance": "rad/Nm",
     "mass": "kg",
 }
-_UNIT_SCALE = {
+UNIT_SCALE = {
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
     "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
@@ -162,7 +162,7 @@ def dh_table_from_model(model: RobotModel) -> DHTable:
 # ------------------------------------------ reading (shared by the CSV and JSON readers)
 
 
-def _float(text: Any, source: str, where: str) -> float:
+def parse_float(text: Any, source: str, where: str) -> float:
     if isinstance(text, bool) or text is None:
         raise DHTableError(source, where, f"expected a number, got {text!r}")
     try:
@@ -174,10 +174,10 @@ def _float(text: Any, source: str, where: str) -> float:
     return value
 
 
-def _matrix(values: list, source: str, where: str) -> NDArray[np.float64]:
+def parse_matrix(values: list, source: str, where: str) -> NDArray[np.float64]:
     if len(values) != 16:
         raise DHTableError(source, where, f"expected 16 numbers (row-major 4x4), got {len(values)}")
-    matrix = np.array([_float(v, source, where) for v in values]).reshape(4, 4)
+    matrix = np.array([parse_float(v, source, where) for v in values]).reshape(4, 4)
     if not is_rigid_transform(matrix, 1e-6):
         raise DHTableError(source, where, "not a rigid transform (R orthonormal, last row 0 0 0 1)")
     return matrix
@@ -192,17 +192,17 @@ def _check_joint_names(names: list[str], source: str) -> None:
         raise DHTableError(source, "column joint", "joint names must be unique")
 
 
-def _payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
+def parse_payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
     if not isinstance(com, (list, tuple)) or len(com) != 3:
         raise DHTableError(source, where, f"payload com must be 3 numbers (m), got {com!r}")
-    value = _float(mass, source, f"{where} mass")
+    value = parse_float(mass, source, f"{where} mass")
     if value < 0.0:
         raise DHTableError(source, where, f"payload mass must not be negative, got {value!r} kg")
-    x, y, z = (_float(c, source, f"{where} com") for c in com)
+    x, y, z = (parse_float(c, source, f"{where} com") for c in com)
     return Inertial(value, (x, y, z))
 
 
-def _assemble(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
+def assemble_model(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
               base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict,
               payload: Inertial | None = None) -> DHTable:
     for parameter in REQUIRED_PARAMETERS:
@@ -281,7 +281,7 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
     )
 
 
-def _text_and_source(path: str | Path | None, text: str | None, source: str | None,
+def text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
     """The text to parse and the name errors give it: a file's contents and path, or the text
     itself."""

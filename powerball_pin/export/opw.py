@@ -63,11 +63,11 @@ from ..model.robot_model import RobotModel
 from .harmonic_support import check_representable, without_harmonics
 from .opw_chain import (
     OPWParameters,
-    _replace,
-    _wrap,
     flange_error,
     flange_poses_from_opw,
     opw_forward,
+    replace_parameters,
+    wrap_angle,
 )
 from .text_safety import one_line
 
@@ -216,7 +216,7 @@ def _upright_joint_angle(
     candidates = []
     for angle in (up, up + math.pi):
         trial = q.copy()
-        trial[joint] = _wrap(q[joint] + angle)
+        trial[joint] = wrap_angle(q[joint] + angle)
         candidates.append((trial[joint], height(*arm.axes(trial))))
     return max(candidates, key=lambda c: (c[1] > length_tolerance, -abs(c[0])))[0]
 
@@ -267,7 +267,7 @@ def opw_parameters(
 
     q = _opw_zero_configuration(arm, length_tolerance)
     params, flange = _parameters_at(arm, q)
-    params = _replace(
+    params = replace_parameters(
         params,
         transform_opw_base_to_world=np.array(model.transform_base_to_world, float),
         transform_flange_to_opw_tool=_flange_to_tool(params, q, flange, approximate),
@@ -288,7 +288,7 @@ def opw_parameters(
             f"{position_error:.3g} m, "
             f"{angle_error:.3g} rad"
         )
-    return _replace(
+    return replace_parameters(
         params, keys_only_error=(position_error, angle_error), error=(position_error, angle_error)
     )
 
@@ -304,12 +304,12 @@ def _opw_zero_configuration(arm: _Arm, length_tolerance: float) -> NDArray[np.fl
     # joint 1: axis 2 along +y or -y of the OPW base (= DH frame 0)
     _, z, _ = arm.axes(q)
     phi = math.atan2(z[1][1], z[1][0])
-    q[0] = min((_wrap(math.pi / 2 - phi), _wrap(-math.pi / 2 - phi)), key=abs)
+    q[0] = min((wrap_angle(math.pi / 2 - phi), wrap_angle(-math.pi / 2 - phi)), key=abs)
     # joint 2: the common normal from axis 2 to axis 3 points up (+z), c2 > 0
     points, z, _ = arm.axes(q)
     normal = points[2] - points[1]
     normal -= z[1] * float(normal @ z[1])
-    q[1] = _wrap(q[1] + _signed_angle(normal, _Z, z[1]))
+    q[1] = wrap_angle(q[1] + _signed_angle(normal, _Z, z[1]))
     # joint 3: axis 4 vertical with the wrist centre above the elbow (c3 > 0 when c3 != 0)
     q[2] = _upright_joint_angle(
         arm,
@@ -323,7 +323,7 @@ def _opw_zero_configuration(arm: _Arm, length_tolerance: float) -> NDArray[np.fl
     # joint 4: axis 5 along +-y (smallest joint change)
     _, z, _ = arm.axes(q)
     along_y = _signed_angle(z[4], _Y, z[3])
-    q[3] = min((_wrap(q[3] + along_y), _wrap(q[3] + along_y + math.pi)), key=abs)
+    q[3] = min((wrap_angle(q[3] + along_y), wrap_angle(q[3] + along_y + math.pi)), key=abs)
     # joint 5: axis 6 vertical with the flange above the wrist centre (c4 > 0 when c4 != 0)
     q[4] = _upright_joint_angle(
         arm,
@@ -339,7 +339,7 @@ def _opw_zero_configuration(arm: _Arm, length_tolerance: float) -> NDArray[np.fl
         if np.linalg.norm(np.cross(flange[:3, 0], z[5])) > 1e-6
         else (flange[:3, 1], _Y)
     )
-    q[5] = _wrap(q[5] + _signed_angle(reference, target, z[5]))
+    q[5] = wrap_angle(q[5] + _signed_angle(reference, target, z[5]))
     return q
 
 
@@ -368,7 +368,7 @@ def _parameters_at(
         c2=_snap(elbow[2] - c1),
         c3=_snap(wrist[2] - elbow[2]),
         c4=_snap((flange[:3, 3] - wrist) @ _Z),
-        offsets=tuple(_snap(_wrap(s * qi)) for s, qi in zip(signs, q, strict=True)),
+        offsets=tuple(_snap(wrap_angle(s * qi)) for s, qi in zip(signs, q, strict=True)),
         sign_corrections=signs,
     )
     return params, flange

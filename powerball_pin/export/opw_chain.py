@@ -114,12 +114,12 @@ def flange_poses_from_opw(params: OPWParameters, q: ArrayLike) -> NDArray[np.flo
     )
 
 
-def _wrap(angle: float) -> float:
+def wrap_angle(angle: float) -> float:
     wrapped = math.remainder(angle, 2 * math.pi)
     return math.pi if wrapped == -math.pi else wrapped
 
 
-def _replace(params: OPWParameters, **changes) -> OPWParameters:
+def replace_parameters(params: OPWParameters, **changes) -> OPWParameters:
     return replace(params, **changes)
 
 

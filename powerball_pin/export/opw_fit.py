@@ -14,7 +14,13 @@ from numpy.typing import NDArray
 
 from ..model.dh_kinematics import forward_kinematics_dh
 from ..model.robot_model import RobotModel
-from .opw_chain import OPWParameters, _replace, _wrap, flange_error, flange_poses_from_opw
+from .opw_chain import (
+    OPWParameters,
+    flange_error,
+    flange_poses_from_opw,
+    replace_parameters,
+    wrap_angle,
+)
 
 FIT_CONFIGURATIONS = 300
 """Configurations of the least-squares fits behind ``approximate=True``."""
@@ -50,7 +56,7 @@ def approximate_fit(
     # to the corrections
     structural_tool = np.eye(4)
     structural_tool[:3, :3] = _right_angle_rotation(projected.transform_flange_to_opw_tool[:3, :3])
-    start = _replace(projected, transform_flange_to_opw_tool=structural_tool)
+    start = replace_parameters(projected, transform_flange_to_opw_tool=structural_tool)
     keys_fit = _fit_to_model(model, start, fit, corrections=False)
     fitted = _fit_to_model(model, keys_fit, fit, corrections=True)
     candidates = [start, keys_fit, fitted]
@@ -82,7 +88,7 @@ def approximate_fit(
         f"flange error with transform_opw_base_to_world and transform_flange_to_opw_tool: "
         f"max {position * 1e3:.6g} mm, {math.degrees(angle):.6g} deg"
     )
-    return _replace(
+    return replace_parameters(
         params,
         approximate=True,
         dropped=tuple(dropped),
@@ -110,8 +116,11 @@ def _right_angle_rotation(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
 def _keys_only(params: OPWParameters, reference: OPWParameters) -> OPWParameters:
     """``params`` with the base and tool frames of ``reference`` (what a reader of the keys alone
     sees)."""
-    return _replace(params, transform_opw_base_to_world=reference.transform_opw_base_to_world,
-                    transform_flange_to_opw_tool=reference.transform_flange_to_opw_tool)
+    return replace_parameters(
+        params,
+        transform_opw_base_to_world=reference.transform_opw_base_to_world,
+        transform_flange_to_opw_tool=reference.transform_flange_to_opw_tool,
+    )
 
 
 def _fit_to_model(
@@ -140,10 +149,12 @@ def _fit_to_model(
         return transform
 
     def unpack(x: NDArray[np.float64]) -> OPWParameters:
-        params = _replace(start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
-                          offsets=tuple(float(v) for v in x[7:13]))
+        params = replace_parameters(
+            start, a1=x[0], a2=x[1], b=x[2], c1=x[3], c2=x[4], c3=x[5], c4=x[6],
+            offsets=tuple(float(v) for v in x[7:13]),
+        )
         if corrections:
-            params = _replace(
+            params = replace_parameters(
                 params,
                 transform_opw_base_to_world=start.transform_opw_base_to_world
                 @ correction(x[13:17]),
@@ -171,4 +182,4 @@ def _fit_to_model(
 
     solution = least_squares(residual, x0, method="lm")
     params = unpack(solution.x)
-    return _replace(params, offsets=tuple(_wrap(v) for v in params.offsets))
+    return replace_parameters(params, offsets=tuple(wrap_angle(v) for v in params.offsets))

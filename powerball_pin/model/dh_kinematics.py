@@ -89,7 +89,7 @@ def dh_transform(
     return transform
 
 
-def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], bool]:
+def as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], bool]:
     q = np.asarray(q, dtype=float)
     single = q.ndim == 1
     q = np.atleast_2d(q)
@@ -102,7 +102,7 @@ def _as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], boo
     return q, single
 
 
-def _chain_columns(
+def chain_columns(
     model: RobotModel, q: NDArray[np.float64], dh_table: ArrayLike | None, keep_frames: bool,
     beta: ArrayLike | None = None,
 ):
@@ -174,8 +174,8 @@ def joint_frame_transforms(
     Raises:
         ModelError: for a wrong shape or a non-finite angle.
     """
-    q, _ = _as_configurations(q, model.dof)
-    frames = _chain_columns(model, q, dh_table, keep_frames=True, beta=beta)
+    q, _ = as_configurations(q, model.dof)
+    frames = chain_columns(model, q, dh_table, keep_frames=True, beta=beta)
     return np.stack([_assemble(columns) for columns in frames], axis=1)
 
 
@@ -204,9 +204,9 @@ def forward_kinematics_dh(
         ModelError: for a wrong shape or a non-finite angle.
         UnknownNameError: for an unknown frame.
     """
-    q_array, single = _as_configurations(q, model.dof)
+    q_array, single = as_configurations(q, model.dof)
     if frame == FLANGE_FRAME:
-        pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
+        pose = _assemble(chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
         return pose[0] if single else pose
     chain = model
     if dh_table is not None or beta is not None:  # link frames and tool0 follow the table used
@@ -214,11 +214,11 @@ def forward_kinematics_dh(
         chain = chain if beta is None else chain.with_betas(beta)
     k, transform = frame_attachment(chain, frame)
     if k == model.dof:
-        pose = _assemble(_chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
+        pose = _assemble(chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
     elif k < 0:
         pose = np.broadcast_to(np.eye(4), (q_array.shape[0], 4, 4))
     else:
-        frames = _chain_columns(model, q_array, dh_table, keep_frames=True, beta=beta)
+        frames = chain_columns(model, q_array, dh_table, keep_frames=True, beta=beta)
         pose = _assemble(frames[k])
     pose = pose @ transform
     return pose[0] if single else pose
@@ -243,8 +243,8 @@ def positions_dh(
     Raises:
         ModelError: for a wrong shape or a non-finite angle.
     """
-    q_array, _ = _as_configurations(q, model.dof)
-    x, y, z, p = _chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0]
+    q_array, _ = as_configurations(q, model.dof)
+    x, y, z, p = chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0]
     point = np.asarray(point_in_flange, dtype=float)
     return (p + point[0] * x + point[1] * y + point[2] * z).T
 

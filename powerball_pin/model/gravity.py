@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dh_kinematics import _as_configurations, _chain_columns, dh_transform
+from .dh_kinematics import as_configurations, chain_columns, dh_transform
 from .joint_harmonics import harmonic_error
 from .robot_model import Inertial, RobotModel
 
@@ -77,9 +77,9 @@ def gravity_torques(
     Raises:
         ModelError: a wrong shape or a non-finite angle.
     """
-    q_array, single = _as_configurations(q, model.dof)
+    q_array, single = as_configurations(q, model.dof)
     masses, coms = _mass_distribution(model)
-    frames = _chain_columns(model, q_array, dh_table, keep_frames=True, beta=beta)
+    frames = chain_columns(model, q_array, dh_table, keep_frames=True, beta=beta)
     n = q_array.shape[0]
     torques = np.zeros((n, model.dof))
     if np.any(masses != 0.0):
@@ -131,7 +131,7 @@ def deflected_configuration(
     q_array = np.asarray(q, dtype=float)
     compliance = model.compliances()
     if not np.any(compliance):
-        _as_configurations(q_array, model.dof)  # same validation as the loaded path
+        as_configurations(q_array, model.dof)  # same validation as the loaded path
         q_eff = q_array.copy()
     else:
         q_eff = q_array - compliance * gravity_torques(model, q_array, dh_table, beta)

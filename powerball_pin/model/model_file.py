@@ -28,13 +28,13 @@ from .input_limits import InputLimitError, decode_text, excerpt, load_yaml
 from .joint_harmonics import HARMONIC_KEYS
 from .model_file_values import (
     ModelFileError,
-    _check_keys,
-    _identifier,
-    _inertial,
-    _key_part,
-    _pose,
-    _require_mapping,
+    check_keys,
+    key_part,
+    parse_identifier,
+    parse_inertial,
+    parse_pose,
     parse_quantity,
+    require_mapping,
 )
 from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from .transforms import QUATERNION_KEYS, quaternion_from_rotation
@@ -81,8 +81,8 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         ModelFileError: a missing or unknown key, a bad value or unit, a reserved or duplicate
             name, a frame with an unknown parent (the message names the key).
     """
-    data = _require_mapping(data, source, "top level")
-    _check_keys(data, _TOP_KEYS, {"name", "joints"}, source, "")
+    data = require_mapping(data, source, "top level")
+    check_keys(data, _TOP_KEYS, {"name", "joints"}, source, "")
     name = data["name"]
     if not isinstance(name, str) or not name.strip():
         raise ModelFileError(source, "name", "expected a non-empty string")
@@ -103,10 +103,10 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     joints = []
     for index, entry in enumerate(joint_list):
         key = f"joints[{index}]"
-        entry = _require_mapping(entry, source, key)
-        _check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
-        limits = _require_mapping(entry["limits"], source, f"{key}.limits")
-        _check_keys(limits, _LIMIT_KEYS, _LIMIT_KEYS, source, f"{key}.limits")
+        entry = require_mapping(entry, source, key)
+        check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
+        limits = require_mapping(entry["limits"], source, f"{key}.limits")
+        check_keys(limits, _LIMIT_KEYS, _LIMIT_KEYS, source, f"{key}.limits")
         lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
         upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
         velocity = parse_quantity(
@@ -120,7 +120,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
             raise ModelFileError(
                 source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s"
             )
-        joint_name = _identifier(
+        joint_name = parse_identifier(
             entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name"
         )
         joints.append(
@@ -141,7 +141,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 ),
                 inertial=None
                 if entry.get("inertial") is None
-                else _inertial(entry["inertial"], source, f"{key}.inertial"),
+                else parse_inertial(entry["inertial"], source, f"{key}.inertial"),
                 harmonic_sin=parse_quantity(
                     entry.get("harmonic_sin", 0.0), "harmonic", source, f"{key}.harmonic_sin"
                 ),
@@ -155,25 +155,25 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
 
     base = np.eye(4)
     if data.get("base") is not None:
-        base_map = _require_mapping(data["base"], source, "base")
-        _check_keys(base_map, _POSE_KEYS, set(), source, "base")
-        base = _pose(base_map, source, "base")
+        base_map = require_mapping(data["base"], source, "base")
+        check_keys(base_map, _POSE_KEYS, set(), source, "base")
+        base = parse_pose(base_map, source, "base")
 
     frames: list[FixedFrame] = []
     reserved = GENERATED_NAMES | {joint.name for joint in joints}
     frame_map = data.get("frames") or {}
-    frame_map = _require_mapping(frame_map, source, "frames")
+    frame_map = require_mapping(frame_map, source, "frames")
     known = {
         FLANGE_FRAME
     }  # parents a frame may name: the flange and the frames above it (grows; linear)
     for frame_name, entry in frame_map.items():
-        key = f"frames.{_key_part(frame_name)}"
-        frame_name = _identifier(frame_name, reserved, source, key)
+        key = f"frames.{key_part(frame_name)}"
+        frame_name = parse_identifier(frame_name, reserved, source, key)
         if f"{frame_name}_joint" in reserved:  # the URDF joint that carries the frame
             raise ModelFileError(source, key, f"name {frame_name!r} would make the URDF joint "
                                  f"'{frame_name}_joint', which is taken")
-        entry = _require_mapping(entry, source, key)
-        _check_keys(entry, _FRAME_KEYS, set(), source, key)
+        entry = require_mapping(entry, source, key)
+        check_keys(entry, _FRAME_KEYS, set(), source, key)
         parent = entry.get("parent", FLANGE_FRAME)
         if not isinstance(parent, str) or parent not in known:
             shown = ", ".join(sorted(known)[:8]) + (", ..." if len(known) > 8 else "")
@@ -181,9 +181,12 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 source, f"{key}.parent",
                 f"unknown parent {excerpt(parent)} (use flange or a frame defined above: {shown})",
             )
-        frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
+        frames.append(FixedFrame(frame_name, parent, parse_pose(entry, source, key)))
         known.add(frame_name)
-    payload = None if data.get("payload") is None else _inertial(data["payload"], source, "payload")
+    payload = (
+        None if data.get("payload") is None
+        else parse_inertial(data["payload"], source, "payload")
+    )
     return RobotModel(
         name=name.strip(),
         joints=tuple(joints),

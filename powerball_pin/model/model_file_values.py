@@ -146,7 +146,7 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
     return number
 
 
-def _key_part(name: Any) -> str:
+def key_part(name: Any) -> str:
     """A key as it appears in a message: short printable strings as they are, anything else as an
     excerpt."""
     if isinstance(name, str) and len(name) <= 40 and name.isprintable():
@@ -154,7 +154,7 @@ def _key_part(name: Any) -> str:
     return excerpt(name, 40)
 
 
-def _identifier(name: Any, reserved: frozenset[str] | set[str], source: str, key: str) -> str:
+def parse_identifier(name: Any, reserved: frozenset[str] | set[str], source: str, key: str) -> str:
     """A joint or frame name: an identifier (letters, digits, _) that the URDF does not generate
     itself."""
     if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
@@ -173,19 +173,19 @@ def _article(kind: str) -> str:
     return f"{'an' if words[0] in 'aeiou' else 'a'} {words}"
 
 
-def _require_mapping(value: Any, source: str, key: str) -> dict:
+def require_mapping(value: Any, source: str, key: str) -> dict:
     if not isinstance(value, dict):
         raise ModelFileError(source, key, f"expected a mapping, got {type(value).__name__}")
     return value
 
 
-def _check_keys(
+def check_keys(
     mapping: dict, allowed: set[str], required: set[str], source: str, key: str
 ) -> None:
     for name in mapping:
         if name not in allowed:
             raise ModelFileError(
-                source, f"{key}.{_key_part(name)}" if key else _key_part(name),
+                source, f"{key}.{key_part(name)}" if key else key_part(name),
                 f"unknown key (allowed: {', '.join(sorted(allowed))})",
             )
     for name in sorted(required):
@@ -201,10 +201,10 @@ def _vector(value: Any, length: int, kind: str, source: str, key: str) -> np.nda
     return np.array([parse_quantity(v, kind, source, f"{key}[{i}]") for i, v in enumerate(value)])
 
 
-def _inertial(value: Any, source: str, key: str) -> Inertial:
+def parse_inertial(value: Any, source: str, key: str) -> Inertial:
     """``{mass: KG, com: [x, y, z]}`` (com defaults to the frame origin)."""
-    mapping = _require_mapping(value, source, key)
-    _check_keys(mapping, _INERTIAL_KEYS, {"mass"}, source, key)
+    mapping = require_mapping(value, source, key)
+    check_keys(mapping, _INERTIAL_KEYS, {"mass"}, source, key)
     mass = parse_quantity(mapping["mass"], "mass", source, f"{key}.mass")
     if mass < 0.0:
         raise ModelFileError(source, f"{key}.mass", f"must not be negative, got {mass!r} kg")
@@ -212,7 +212,7 @@ def _inertial(value: Any, source: str, key: str) -> Inertial:
     return Inertial(mass, (float(com[0]), float(com[1]), float(com[2])))
 
 
-def _pose(mapping: dict, source: str, key: str) -> np.ndarray:
+def parse_pose(mapping: dict, source: str, key: str) -> np.ndarray:
     """A 4x4 transform from ``xyz`` plus one of ``rpy``, a quaternion or ``matrix``.
 
     Quaternion keys (:data:`~.transforms.QUATERNION_KEYS`): ``quaternion_wxyz``,
