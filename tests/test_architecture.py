@@ -35,7 +35,8 @@ LAYERS: dict[str, int] = {
     "calibration": 4,
     "can": 4,
     "visualization": 5,
-    "cli": 6,
+    "service": 6,
+    "cli": 7,
 }
 ENTRY_POINTS = {f"{PACKAGE}.__main__": "cli"}  # `python -m powerball_pin` is the CLI
 

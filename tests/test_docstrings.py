@@ -34,6 +34,7 @@ PACKAGE = ROOT / "powerball_pin"
 
 DOCUMENTED_PACKAGES: tuple[str, ...] = (
     "model", "motion", "export", "can", "visualization", "calibration", "measurement", "ik",
+    "service",
 )
 """Subpackages whose public API is held to the rules above; extend it as packages are finished
 (every subpackage of the Python API is in now). ``cli`` is left out on purpose: it is the

@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (  # in the order `powerball --help` lists th
     "powerball_pin.cli.calibrate_command",
     "powerball_pin.cli.convert_command",
     "powerball_pin.cli.view_command",
+    "powerball_pin.cli.serve_command",
     "powerball_pin.cli.export_command",
     "powerball_pin.cli.arm_command",
 )
