@@ -186,8 +186,11 @@ class ServiceHandler(tornado.web.RequestHandler):
         if self.service.token is not None:
             given = self.request.headers.get("Authorization", "")
             scheme, _, value = given.partition(" ")
-            if scheme.lower() != "bearer" or not hmac.compare_digest(
-                    value.strip().encode(), self.service.token):
+            if scheme.lower() != "bearer":
+                value = ""
+            if self.request.path == "/" and self.request.method == "GET" and not value:
+                value = self.get_query_argument("access_token", "")  # the page: a browser link
+            if not hmac.compare_digest(value.strip().encode(), self.service.token):
                 return self.fail(401, "missing or wrong bearer token (Authorization: Bearer "
                                       "TOKEN)")
         if self.request.method == "POST":
