@@ -225,7 +225,7 @@ def test_watch_swaps_the_model_atomically(tmp_path):
 
         def hammer() -> None:
             while not stop.is_set():
-                status, answer = call(running.url, "/v1/fk", {"q_rad": Q})
+                _status, answer = call(running.url, "/v1/fk", {"q_rad": Q})
                 revision = answer["model_revision"]
                 seen.append((revision, answer["matrix_m"] == expected.get(revision)))
 

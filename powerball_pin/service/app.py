@@ -60,12 +60,14 @@ class Service:
         self.in_flight = 0
         """Requests received and not yet answered."""
 
-    async def compute(self, function: Any, *args: Any) -> Any:
+    async def compute(self, function: Any, *args: Any, timed: bool = True) -> Any:
         """Run ``function(*args)`` on the worker thread, at most ``request_seconds``.
 
         Args:
             function: the computation.
             *args: its arguments.
+            timed: apply the time limit (False for the page's first build: bounded work that
+                no request controls, seconds on a busy machine).
 
         Returns:
             Its result.
@@ -76,7 +78,7 @@ class Service:
         future = self.executor.submit(function, *args)
         try:
             return await asyncio.wait_for(asyncio.wrap_future(future),
-                                          self.limits.request_seconds)
+                                          self.limits.request_seconds if timed else None)
         except asyncio.TimeoutError:
             future.cancel()
             raise RequestError(f"the computation took longer than {self.limits.request_seconds:g} "
@@ -281,7 +283,8 @@ class GetHandler(ServiceHandler):
         snapshot = self.service.holder.current
         try:
             media, value = await self.service.compute(self.content, snapshot,
-                                                      self.service.limits)
+                                                      self.service.limits,
+                                                      timed=self.request.path != "/")
         except RequestError as error:
             return self.fail(error.status, str(error))
         self.set_header("Content-Type", media)

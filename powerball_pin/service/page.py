@@ -26,9 +26,10 @@ from .requests import number_array, parse_body
 from .state import ModelSnapshot
 
 ROOT = "service"
-HOME_FRACTION = 0.35
-"""The first target is the flange at ``lower + HOME_FRACTION * (upper - lower)`` of each joint
-(wrapped to at most +-1.2 rad), a pose every model reaches by construction."""
+HOME_SAMPLES = 256
+"""The first target is the flange pose of one of this many configurations (a fixed random draw
+inside the joint limits): the one whose flange is farthest from the base axis at a height between
+0.25 and 0.75 of the arm's reach, so the solutions spread out; reachable by construction."""
 MAX_ARMS = 16
 
 
@@ -41,9 +42,15 @@ def home_configuration(snapshot: ModelSnapshot) -> np.ndarray:
     Returns:
         (dof,) joint angles, rad.
     """
-    lower, upper = snapshot.model.joint_limits()
-    q = lower + HOME_FRACTION * (upper - lower)
-    return np.clip(q, -1.2, 1.2)
+    candidates = snapshot.model.random_configurations(HOME_SAMPLES, np.random.default_rng(0))
+    positions = snapshot.kinematics.transforms_frame_to_world(candidates)[:, :3, 3]
+    height = positions[:, 2] / _reach(snapshot)
+    score = np.hypot(positions[:, 0], positions[:, 1]) - 10.0 * ((height < 0.25) | (height > 0.75))
+    return candidates[int(np.argmax(score))]
+
+
+def _reach(snapshot: ModelSnapshot) -> float:
+    return float(np.sum(np.abs(snapshot.model.dh_table()[:, 1:3]))) or 1.0
 
 
 def _colors(codes: tuple[str, ...]) -> list[tuple[float, float, float]]:
@@ -68,17 +75,21 @@ def _scene(snapshot: ModelSnapshot) -> dict[str, Any]:
     kinematics = snapshot.kinematics
     home = home_configuration(snapshot)
     target = kinematics.transform_frame_to_world(home, "flange")
-    reach = float(np.sum(np.abs(snapshot.model.dh_table()[:, 1:3]))) or 1.0
+    reach = _reach(snapshot)
     set_background(viewer)
-    floor_grid(viewer, (-reach, -reach), (reach, reach), spacing=round(max(reach / 10, 0.05), 2))
-    set_camera(viewer, (0.0, 0.0, 0.4 * reach), (1.6 * reach, -1.9 * reach, 1.3 * reach))
+    floor_grid(viewer, (-0.8 * reach, -0.8 * reach), (0.8 * reach, 0.8 * reach),
+               spacing=round(max(reach / 10, 0.05), 2))
+    out = target[:2, 3] / max(float(np.hypot(*target[:2, 3])), 1e-9)  # the arm reaches this way
+    side = np.array([out[1], -out[0]])  # the camera looks at it from the side
+    look = np.array([*(0.4 * target[:2, 3]), 0.35 * reach])
+    set_camera(viewer, look, look + np.array([*(reach * (1.4 * side + 0.3 * out)), 0.6 * reach]))
     arms = []
     for code, color in zip(codes, _colors(codes), strict=True):
         arm = ArmVisual(viewer, kinematics, f"{ROOT}/solution_{code}", (*color, 0.85))
         arm.display(home)
         viewer[arm.root].set_property("visible", False)
         arms.append(arm)
-    length = 0.15 * reach
+    length = 0.2 * reach
     viewer[f"{ROOT}/target/axes"].set_object(mg.triad(length))
     viewer[f"{ROOT}/target/origin"].set_object(
         mg.Sphere(0.06 * length), mg.MeshBasicMaterial(color=hex_color((0.1, 0.1, 0.1))))
