@@ -1,4 +1,4 @@
-"""The page of ``powerball serve`` in headless Chromium: move the target, the drawn IK solutions follow.
+"""The page of ``powerball serve`` in headless Chromium: move the target, the drawn arms follow.
 
 The real service runs on a free loopback port; Chromium (software WebGL) opens ``/`` and is
 driven over the DevTools protocol (tornado's websocket client): a scripted ``change`` of the x

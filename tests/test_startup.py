@@ -61,7 +61,8 @@ def _heavy(modules: set[str], names: tuple[str, ...] = HEAVY) -> list[str]:
 
 
 @pytest.mark.parametrize("arguments", [("--help",), ("simulate", "--help"), ("calibrate", "--help"),
-                                       ("export", "--help"), ("arm", "--help")])
+                                       ("export", "--help"), ("arm", "--help"),
+                                       ("serve", "--help")])
 def test_help_loads_no_heavy_library_and_no_sub_command(arguments: tuple[str, ...]) -> None:
     modules = _loaded_modules(arguments=arguments)
     assert _heavy(modules, (*HEAVY, "yaml", "urllib.request", "can", "canopen")) == []
@@ -99,6 +100,9 @@ def test_commands_load_only_what_they_use(tmp_path: Path) -> None:
         arguments=("ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0")
     )
     assert _heavy(ik) == []  # the closed form and the NumPy refiner need no Pinocchio
+    service = _loaded_modules("import powerball_pin.service.server, powerball_pin.service.app")
+    assert _heavy(service, ("meshcat", "matplotlib", "mujoco", "scipy")) == []  # the page's
+    # Meshcat scene loads on the first GET /, never for the API
     fk = _loaded_modules(arguments=("fk", "0", "0", "0", "0", "0", "0"))
     assert "pinocchio" in fk  # the probe sees what a command loads
     assert _heavy(fk, ("scipy", "meshcat", "matplotlib", "mujoco")) == []

@@ -202,11 +202,12 @@ class ServiceHandler(tornado.web.RequestHandler):
                                       f"application/json (or {FORM} with one field json=TEXT)")
             self.form = media == FORM
             length = self.request.headers.get("Content-Length")
+            connection: Any = self.request.connection  # tornado's HTTP1Connection
             if length is not None and length.isdigit() and int(length) > limits.max_body_bytes:
-                self.request.connection.set_max_body_size(limits.max_body_bytes)
+                connection.set_max_body_size(limits.max_body_bytes)
                 return self.fail(PAYLOAD_TOO_LARGE, f"request body of {int(length)} bytes, more "
                                  f"than the {limits.max_body_bytes} this service accepts")
-            self.request.connection.set_max_body_size(2 * limits.max_body_bytes + CHUNK_SLACK)
+            connection.set_max_body_size(2 * limits.max_body_bytes + CHUNK_SLACK)
         return None
 
     def data_received(self, chunk: bytes) -> None:

@@ -132,8 +132,8 @@ ERRORS = {
 }
 
 
-def _properties(keys: tuple[str, ...], overrides: dict[str, tuple[dict, str]] | None = None
-                ) -> dict[str, Any]:
+def _properties(keys: tuple[str, ...],
+                overrides: dict[str, tuple[dict[str, Any], str]] | None = None) -> dict[str, Any]:
     table = {**FIELDS, **(overrides or {})}
     properties = {}
     for key in keys:
@@ -158,7 +158,7 @@ def _schemas() -> dict[str, Any]:
     solution_keys = ("topology", "q_rad", "q_commanded_rad", "q_effective_rad", "within_limits",
                      "singular", "singularity", "distance_to_previous_rad", "position_error_m",
                      "rotation_error_rad", "iterations")
-    solution_fields = {
+    solution_fields: dict[str, tuple[dict[str, Any], str]] = {
         "topology": (TEXT, "branch code (Table 4.3 bits wes, or g01.. for a general 6R arm)"),
         "within_limits": (BOOL, "inside the joint limits (compensated: the commanded angles)"),
         "singular": (BOOL, "at an elbow, shoulder or wrist singularity"),

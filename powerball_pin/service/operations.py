@@ -373,7 +373,7 @@ def compensate(snapshot: ModelSnapshot, data: bytes, limits: Limits) -> dict[str
     from ..ik.compensation import compensate_deflection
 
     body = parse_body(data, ("q_effective_rad",), ("q_effective_rad",))
-    q = joint_angles(body, "q_effective_rad", snapshot.model.dof)
+    q = number_array(body["q_effective_rad"], "q_effective_rad", (snapshot.model.dof,), "rad")
     try:
         q_commanded = compensate_deflection(snapshot.model, q)
     except PowerballError as error:

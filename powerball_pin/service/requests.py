@@ -1,11 +1,15 @@
 """Parsing and checking the JSON body of a service request, with the HTTP status of each failure.
 
-Bodies are strict JSON (no NaN / Infinity, bounded depth: :func:`powerball_pin.model.input_limits.
-load_json`), one object whose keys are checked against the endpoint's list, so a misspelt key is
-named instead of silently ignored. Numbers arrive in the units their key names (``q_rad`` in
-radians, ``position_m`` in metres); quaternions are ``quaternion_wxyz`` (scalar first) or
-``quaternion_xyzw`` (scalar last, ROS / SciPy), normalised after a check that the norm is 1
-within :data:`QUATERNION_NORM_TOLERANCE`. No request names a file path.
+Bodies are strict JSON in UTF-8 (RFC 8259): no NaN / Infinity, nesting bounded by the
+interpreter's recursion limit (a ``RecursionError`` is a 400), size bounded by the service before
+parsing (:mod:`.app`). This is :func:`json.loads` itself rather than the file parser
+:func:`powerball_pin.model.input_limits.load_json`, whose character-by-character depth scan costs
+about 1 us per byte (0.7 s for a 10,000-pose batch). The body is one object whose keys are
+checked against the endpoint's list, so a misspelt key is named instead of silently ignored.
+Numbers arrive in the units their key names (``q_rad`` in radians, ``position_m`` in metres);
+quaternions are ``quaternion_wxyz`` (scalar first) or ``quaternion_xyzw`` (scalar last, ROS /
+SciPy), normalised after a check that the norm is 1 within :data:`QUATERNION_NORM_TOLERANCE`.
+No request names a file path.
 
 Statuses: 400 for malformed input, 413 for a batch over the service's limit (the body limit is
 enforced before parsing, :mod:`.app`), 422 for a well-formed request without an answer
@@ -14,13 +18,13 @@ enforced before parsing, :mod:`.app`), 422 for a well-formed request without an 
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PowerballError
-from ..model.input_limits import InputLimitError, decode_text, load_json
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 """A pose's quaternion must have norm 1 within this (it is then normalised)."""
@@ -43,6 +47,10 @@ class RequestError(PowerballError, ValueError):
         self.status = status
 
 
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
 def parse_body(data: bytes, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
     """The request body as a dict, strict JSON, only the ``allowed`` keys.
 
@@ -62,10 +70,13 @@ def parse_body(data: bytes, allowed: tuple[str, ...], required: tuple[str, ...] 
         body: Any = {}
     else:
         try:
-            body = load_json(decode_text(data))
-        except InputLimitError as error:
-            where = "" if error.where == "file" else f"{error.where}: "
-            raise RequestError(f"request body: {where}{error.problem}") from None
+            body = json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+        except UnicodeDecodeError:
+            raise RequestError("request body: not UTF-8 text") from None
+        except RecursionError:
+            raise RequestError("request body: JSON nested too deeply") from None
+        except ValueError as error:
+            raise RequestError(f"request body: invalid JSON ({error})") from None
     if not isinstance(body, dict):
         raise RequestError(f"request body: must be a JSON object, got {type(body).__name__}")
     unknown = sorted(set(body) - set(allowed))
