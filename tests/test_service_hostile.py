@@ -4,10 +4,10 @@ Each bad request gets its status and a one-line JSON error, and the service keep
 good request after it. Slow clients are cut by the header / body timeouts while others are
 served; 100 concurrent connections are all answered; a bounded load (8 clients) loses nothing
 (the 20,000-request version with RSS is ``scripts/bench_service.py --load``). The bearer token
-is checked on a loopback bind (the same check a non-loopback bind enforces; no test binds an
-address off the machine), and a non-loopback address without a token is refused before anything
-is bound. ``--watch`` swaps the model atomically: every answer equals the old model's or the
-new one's, as its ``model_revision`` says. SIGTERM and Ctrl-C stop the real command cleanly.
+is checked on a loopback bind and on 127.0.0.2 declared non-loopback (a test double; no test
+binds an address off the machine), and a non-loopback address without a token is refused before
+anything is bound. ``--watch`` swaps the model atomically: every answer equals the old model's
+or the new one's, as its ``model_revision`` says. SIGTERM and Ctrl-C stop the real command cleanly.
 """
 
 from __future__ import annotations
@@ -210,6 +210,26 @@ def test_a_non_loopback_address_needs_a_token_before_anything_is_bound():
         env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert completed.returncode == 2 and completed.stdout == ""
     assert completed.stderr.count("\n") == 1 and "--token" in completed.stderr
+
+
+def test_a_non_loopback_bind_announces_itself_and_refuses_requests_without_the_token(monkeypatch):
+    """A test double for "another interface": 127.0.0.2 (on this machine) declared non-loopback."""
+    import powerball_pin.service.server as server
+
+    monkeypatch.setattr(server, "is_loopback", lambda host: False)
+    with pytest.raises(ServiceError, match="--token"):
+        with running_service(None, host="127.0.0.2"):
+            pass
+    with running_service(None, host="127.0.0.2", token=TOKEN) as running:
+        assert running.url.startswith("http://127.0.0.2:")
+        assert "127.0.0.2 is NOT loopback: every request needs Authorization: Bearer TOKEN" in \
+            running.log.getvalue()
+        for headers in ({}, {"Authorization": "Bearer not-the-token-but-long-enough"}):
+            status, answer = call(running.url, "/v1/ik", {"pose": {"matrix_m": np.eye(4).tolist()}},
+                                  headers)
+            assert status == 401, answer
+        status, _ = call(running.url, "/v1/fk", {"q_rad": Q}, {"Authorization": f"Bearer {TOKEN}"})
+        assert status == 200
 
 
 def test_watch_swaps_the_model_atomically(tmp_path):
