@@ -19,6 +19,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from service_client import call, running_service
@@ -186,13 +187,23 @@ def test_the_openapi_document_is_checked_in_and_names_every_answer_key(served):
               "/v1/deflection": {"q_rad": q}, "/v1/deflection/compensate": {"q_effective_rad": q},
               "/v1/view/arm_poses": {"q_rad": [q]}}
     assert set(bodies) == set(ENDPOINTS)
+    components = {"components": served_document["components"]}  # where the $refs point
     for path, body in bodies.items():
         status, answer = call(url, path, body)
         assert status == 200, (path, answer)
-        documented = served_document["paths"][path]["post"]["responses"]["200"]["content"][
-            "application/json"]["schema"]["properties"]
+        operation = served_document["paths"][path]["post"]
+        request = operation["requestBody"]["content"]["application/json"]["schema"]
+        schema = operation["responses"]["200"]["content"]["application/json"]["schema"]
+        jsonschema.Draft202012Validator.check_schema({**schema, **components})
+        jsonschema.validate(body, {**request, **components})  # JSON Schema 2020-12 (OpenAPI 3.1)
+        jsonschema.validate(answer, {**schema, **components})
+        documented = schema["properties"]
         assert set(answer) == set(documented), path
         assert all("description" in field for field in documented.values())
+    status, error = call(url, "/v1/fk", {"q_rad": [1]})
+    error_schema = served_document["paths"]["/v1/fk"]["post"]["responses"]["400"]["content"][
+        "application/json"]["schema"]
+    jsonschema.validate(error, {**error_schema, **components})
     for path, (_, _, keys) in GET_ENDPOINTS.items():
         status, answer = call(url, path)
         assert status == 200, path

@@ -75,6 +75,19 @@ FIELDS: dict[str, tuple[dict[str, Any], str]] = {
 
 BATCH_IK_Q = (_array(_array({"oneOf": [VECTOR, {"type": "null"}]})),
               "N x B x n joint angles, rad; null for a branch that does not reach the pose")
+BATCH_FIELDS: dict[str, tuple[dict[str, Any], str]] = {
+    "q_rad": (_array(VECTOR), "N configurations, N x n joint angles, rad"),
+    "matrix_m": (_array(MATRIX), "N x 4 x 4 T_frame_to_world, row by row; translation in m"),
+    "position_m": (_array(VECTOR), "N x 3 frame origins in the world, m"),
+    "quaternion_wxyz": (_array(VECTOR), "N x 4 unit quaternions, order w x y z (w >= 0)"),
+}
+OVERRIDES: dict[str, dict[str, tuple[dict[str, Any], str]]] = {
+    "/v1/fk/batch": BATCH_FIELDS,
+    "/v1/ik/batch": {"q_rad": BATCH_IK_Q, "previous_q_rad": (
+        {"oneOf": [VECTOR, _array(VECTOR)]}, "the current configuration(s), rad: n or N x n")},
+    "/v1/view/arm_poses": {"q_rad": (_array(VECTOR), "K configurations (K <= 16), K x n, rad")},
+}
+"""Keys whose shape differs on an endpoint (batches)."""
 
 INFO_KEYS = ("service", "version", "model_revision", "model_source", "model_sha256", "dof",
              "geometry_class", "ik_method", "topologies", "max_body_bytes", "max_batch",
@@ -194,13 +207,13 @@ def openapi_document() -> dict[str, Any]:
     paths: dict[str, Any] = {}
     for path, (summary, request, answer) in ENDPOINTS.items():
         keys = tuple(k.rstrip("*") for k in request)
-        overrides = {"q_rad": BATCH_IK_Q} if path == "/v1/ik/batch" else {}
+        overrides = OVERRIDES.get(path, {})
         paths[path] = {"post": {
             "summary": summary,
             "requestBody": {"required": True, "content": {"application/json": {"schema": {
                 "type": "object", "additionalProperties": False,
                 "required": [k.rstrip("*") for k in request if k.endswith("*")],
-                "properties": _properties(keys)}}}},
+                "properties": _properties(keys, overrides)}}}},
             "responses": {"200": {"description": "the answer", "content": {"application/json": {
                 "schema": {"type": "object", "properties": _properties(answer, overrides)}}}},
                 **_error_responses()}}}
