@@ -149,21 +149,35 @@ def test_100_concurrent_connections_are_all_answered(service):
     _still_serving(service.url)
 
 
-def test_bounded_load_loses_no_request(service):
+def _rss_mib() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    pytest.skip("no /proc/self/status")
+
+
+def test_bounded_load_loses_no_request_and_memory_stays_flat(service):
+    """8 clients x 3 rounds of 40 FK requests; the process (service and clients) grows less than
+    16 MiB from the end of the first round to the end of the third (a leak of a few kB per request
+    would show; the 20,000-request figure is in docs/benchmarks.md)."""
     rng = np.random.default_rng(5)
-    qs = default_model().random_configurations(8 * 40, rng)
     kinematics = Kinematics(default_model())
+    rss = []
+    for _ in range(3):
+        qs = default_model().random_configurations(8 * 40, rng)
 
-    def client(k: int) -> int:
-        good = 0
-        for q in qs[k * 40:(k + 1) * 40]:
-            status, answer = call(service.url, "/v1/fk", {"q_rad": q.tolist()})
-            good += status == 200 and answer["matrix_m"] == \
-                kinematics.transform_frame_to_world(q).tolist()
-        return good
+        def client(k: int, qs=qs) -> int:
+            good = 0
+            for q in qs[k * 40:(k + 1) * 40]:
+                status, answer = call(service.url, "/v1/fk", {"q_rad": q.tolist()})
+                good += status == 200 and answer["matrix_m"] == \
+                    kinematics.transform_frame_to_world(q).tolist()
+            return good
 
-    with ThreadPoolExecutor(max_workers=8) as pool:
-        assert sum(pool.map(client, range(8))) == 8 * 40
+        with ThreadPoolExecutor(max_workers=8) as pool:
+            assert sum(pool.map(client, range(8))) == 8 * 40
+        rss.append(_rss_mib())
+    assert rss[2] - rss[0] < 16.0, rss
 
 
 def test_the_request_time_limit_answers_503_and_the_service_recovers():
