@@ -275,3 +275,37 @@ def test_octave_gets_the_same_numbers(served):
     assert _close(np.reshape(fk, (4, 4)), target)
     expected = solve_ik(model, target, "tool", q, respect_limits=False).solutions[0]
     assert _close(ik, expected.q)
+
+
+@pytest.mark.parametrize("arm", ["ur5", "general"])
+def test_other_geometry_classes_answer_as_the_python_api(tmp_path, arm):
+    """A UR-family arm (closed form of the three-parallel class) and a general 6R arm (polynomial
+    elimination, up to 16 branch codes) through the same endpoints."""
+    from general_arms import random_general_arm
+
+    rng = np.random.default_rng(11)
+    if arm == "ur5":
+        model = load_model(ROOT / "powerball_pin" / "data" / "ur5_standard_dh.yaml")
+    else:
+        path = tmp_path / "general.yaml"
+        save_model(random_general_arm(rng), path)
+        model = load_model(path)
+    path = tmp_path / "model.yaml"
+    save_model(model, path)
+    model = load_model(path)
+    kinematics = Kinematics(model)
+    with running_service(path) as running:
+        status, info = call(running.url, "/v1/info")
+        assert info["geometry_class"] == solve_ik(model, np.eye(4)).geometry_class
+        for q in model.random_configurations(3, rng):
+            target = kinematics.transform_frame_to_world(q)
+            status, answer = call(running.url, "/v1/ik", {
+                "pose": {"matrix_m": target.tolist()}, "previous_q_rad": q.tolist(),
+                "respect_limits": False})
+            assert status == 200, answer
+            expected = solve_ik(model, target, previous=q, respect_limits=False)
+            by_code = {s.topology: s.q for s in expected.all_solutions}
+            assert {s["topology"] for s in answer["solutions"]} == set(by_code)
+            for solution in answer["solutions"]:
+                assert _close(solution["q_rad"], by_code[solution["topology"]])
+            assert _close(answer["solutions"][0]["q_rad"], q, 1e-8)  # IK vs FK: the producer
