@@ -283,6 +283,24 @@ def test_watch_swaps_the_model_atomically(tmp_path):
     assert revisions == sorted(revisions)  # never back to the old model
 
 
+def test_a_stop_lets_the_answer_under_way_go_out():
+    target = Kinematics(default_model()).transform_frame_to_world(np.array(Q)).tolist()
+    answers: list = []
+    with running_service(None, limits=Limits(max_batch=20_000)) as running:
+        thread = threading.Thread(target=lambda: answers.append(call(
+            running.url, "/v1/ik/batch", {"poses": {"matrix_m": [target] * 3000}})))
+        thread.start()
+        deadline = time.monotonic() + 60
+        while not running.in_flight() and thread.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        running.stop()  # while the batch is computed (or just after it was answered)
+        thread.join(120)
+    status, answer = answers[0]
+    assert status == 200 and len(answer["valid"]) == 3000
+    with pytest.raises(OSError):  # and nothing listens any more
+        socket.create_connection(("127.0.0.1", running.port), timeout=10).close()
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_the_command_stops_cleanly_on_sigterm_and_ctrl_c(signum):
     process = subprocess.Popen(

@@ -90,11 +90,13 @@ class Running:
         url: ``http://host:port``.
         port: the bound port (useful with port 0).
         stop: ask the service to stop (thread-safe).
+        in_flight: the number of requests received and not yet answered.
     """
 
     url: str
     port: int
     stop: Callable[[], None] = field(repr=False)
+    in_flight: Callable[[], int] = field(repr=False, default=lambda: 0)
 
 
 def serve(model_path: str | Path | None = None, host: str = DEFAULT_HOST,
@@ -172,12 +174,15 @@ def serve(model_path: str | Path | None = None, host: str = DEFAULT_HOST,
                 pass
 
     def request_stop(*_: object) -> None:
-        loop.call_soon_threadsafe(stopping.set)
+        try:
+            loop.call_soon_threadsafe(stopping.set)
+        except RuntimeError:  # the loop is closed: the service has stopped already
+            pass
 
     async def main() -> None:
         watcher = loop.create_task(watch_loop()) if watch else None
         if on_ready is not None:
-            on_ready(Running(url, bound, request_stop))
+            on_ready(Running(url, bound, request_stop, lambda: service.in_flight))
         await stopping.wait()
         if watcher is not None:
             await watcher
