@@ -11,9 +11,10 @@ YAML and URDF, the OpenAPI document and the browser page. The safety rules:
   preflight, which the service never grants);
 * the body is streamed and counted: 413 as soon as it passes ``max_body_bytes`` (from
   ``Content-Length`` before reading anything); batches over ``max_batch`` are 413 as well;
-* computations run on one worker thread (models keep working buffers) and an answer that takes
-  longer than ``request_seconds`` is 503; slow clients are cut by the server's header and body
-  timeouts (:mod:`.server`).
+* one pose or configuration is computed at once on the event loop (:data:`INLINE`); batches and
+  the page run on one worker thread with their own copies of the model's buffers, and an answer
+  that takes longer than ``request_seconds`` is 503; slow clients are cut by the server's header
+  and body timeouts (:mod:`.server`).
 """
 
 from __future__ import annotations
@@ -254,20 +255,38 @@ class ServiceHandler(tornado.web.RequestHandler):
             self.service.in_flight -= 1
 
 
+INLINE = frozenset({"/v1/fk", "/v1/jacobian", "/v1/ik", "/v1/ik/compensated", "/v1/deflection",
+                    "/v1/deflection/compensate"})
+"""Endpoints of one pose or configuration: bounded work (microseconds to a few milliseconds),
+computed on the event loop with the snapshot's own Kinematics and IK solver, which saves two thread
+hand-offs per request. Batches and the page run on the worker thread with the worker's copies
+(:func:`~powerball_pin.service.state.worker_snapshot`), so no two threads share a buffer."""
+
+
+def _on_worker(content: Any, snapshot: Any, *args: Any) -> Any:
+    from .state import worker_snapshot
+
+    return content(worker_snapshot(snapshot), *args)
+
+
 class PostHandler(ServiceHandler):
     """``POST`` endpoints: the body goes to the operation of :data:`POST_OPERATIONS`."""
 
     async def post(self) -> None:
-        """Compute the answer on the worker thread from one model snapshot."""
+        """Compute the answer from one model snapshot: a single pose or configuration at once on
+        the event loop, a batch (or the page's arms) on the worker thread under the time limit."""
         if self._finished:
             return
         service = self.service
         snapshot = service.holder.current  # one snapshot for the whole request
         try:
             body = b"".join(self.chunks)
-            answer = await service.compute(self.content, snapshot,
-                                           form_json(body) if self.form else body,
-                                           service.limits)
+            body = form_json(body) if self.form else body
+            if self.request.path in INLINE:
+                answer = self.content(snapshot, body, service.limits)
+            else:
+                answer = await service.compute(_on_worker, self.content, snapshot, body,
+                                               service.limits)
         except RequestError as error:
             return self.fail(error.status, str(error))
         if not self._finished:
@@ -283,9 +302,11 @@ class GetHandler(ServiceHandler):
             return
         snapshot = self.service.holder.current
         try:
-            media, value = await self.service.compute(self.content, snapshot,
-                                                      self.service.limits,
-                                                      timed=self.request.path != "/")
+            if self.request.path != "/":
+                media, value = self.content(snapshot, self.service.limits)
+            else:
+                media, value = await self.service.compute(_on_worker, self.content, snapshot,
+                                                          self.service.limits, timed=False)
         except RequestError as error:
             return self.fail(error.status, str(error))
         self.set_header("Content-Type", media)

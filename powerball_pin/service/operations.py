@@ -47,7 +47,8 @@ class Limits:
     Attributes:
         max_body_bytes: the largest request body, bytes (413 beyond).
         max_batch: the most configurations or poses in one batch request (413 beyond).
-        request_seconds: the longest a computation may take before the answer is 503.
+        request_seconds: the longest a batch (or the page's arms) may compute before the answer is
+            503 (one pose or configuration is bounded work and answered at once).
         idle_seconds: how long a connection may take to send its headers or sit idle.
         body_seconds: how long a client may take to send its body.
     """

@@ -10,8 +10,9 @@ new snapshot completely before one attribute assignment publishes it. So a reque
 model or the new one, never a mix (``--watch``). A file that does not load (a calibration still
 writing it, a typo) leaves the old model in place and the reason is reported.
 
-Kinematics and IK solvers keep working buffers, so a snapshot is used by one thread at a time:
-the service runs every computation on one worker thread (:mod:`.app`).
+Kinematics and IK solvers keep working buffers, so each is used by one thread: the snapshot's own
+by the event loop (single poses), those of :func:`worker_snapshot` by the worker thread (batches,
+the page; :mod:`.app`).
 """
 
 from __future__ import annotations
@@ -79,6 +80,25 @@ def build_snapshot(model: RobotModel, revision: int, source: str,
         model=model, revision=revision, source=source, sha256=digest, kinematics=kinematics,
         solver=IKSolver(model), model_yaml=model_yaml,
         model_json=json.dumps(model_to_dict(model), indent=1), urdf=kinematics.urdf)
+
+
+def worker_snapshot(snapshot: ModelSnapshot) -> ModelSnapshot:
+    """The snapshot with Kinematics and IK solver of its own for the worker thread (built on first
+    use, on that thread), sharing everything else (the texts, the page's views).
+
+    Args:
+        snapshot: the published snapshot (its Kinematics and solver serve the event loop).
+
+    Returns:
+        The worker's copy.
+    """
+    from dataclasses import replace
+
+    worker = snapshot.views.get("worker")
+    if worker is None:
+        worker = snapshot.views["worker"] = replace(
+            snapshot, kinematics=Kinematics(snapshot.model), solver=IKSolver(snapshot.model))
+    return worker
 
 
 def warm_up(snapshot: ModelSnapshot) -> None:
