@@ -72,6 +72,8 @@ def test_typed_marker_and_data_files_are_package_data():
     ]
     assert (PACKAGE / "py.typed").exists() and "py.typed" in config["powerball_pin"]
     assert (PACKAGE / "data" / "display.rviz").exists() and "*.rviz" in config["powerball_pin.data"]
+    assert (PACKAGE / "service" / "page.html").exists()
+    assert "page.html" in config["powerball_pin.service"]  # powerball serve's browser page
 
 
 def test_the_version_is_written_once():
