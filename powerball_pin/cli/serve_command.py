@@ -30,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve.add_argument("--max-batch", type=int, default=10_000, metavar="N",
                        help="most configurations or poses per batch request (413 beyond)")
     serve.add_argument("--request-seconds", type=finite_float, default=10.0, metavar="S",
-                       help="longest computation per request before a 503 (default 10)")
+                       help="longest batch computation before a 503 (default 10; a single pose "
+                            "is answered at once)")
     serve.set_defaults(func=run_serve)
 
 
