@@ -163,6 +163,19 @@ def dh_table_from_model(model: RobotModel) -> DHTable:
 
 
 def parse_float(text: Any, source: str, where: str) -> float:
+    """A finite float from a table cell.
+
+    Args:
+        text: the cell (a number or its text).
+        source: the file, for the message.
+        where: the row and column, for the message.
+
+    Returns:
+        The value, in the unit of its column.
+
+    Raises:
+        DHTableError: not a number, a boolean, or not finite.
+    """
     if isinstance(text, bool) or text is None:
         raise DHTableError(source, where, f"expected a number, got {text!r}")
     try:
@@ -175,6 +188,19 @@ def parse_float(text: Any, source: str, where: str) -> float:
 
 
 def parse_matrix(values: list, source: str, where: str) -> NDArray[np.float64]:
+    """A rigid 4x4 transform from 16 row-major numbers (m).
+
+    Args:
+        values: the 16 numbers.
+        source: the file, for the message.
+        where: the key, for the message.
+
+    Returns:
+        The (4, 4) transform.
+
+    Raises:
+        DHTableError: not 16 numbers, or not a rigid transform (to 1e-6).
+    """
     if len(values) != 16:
         raise DHTableError(source, where, f"expected 16 numbers (row-major 4x4), got {len(values)}")
     matrix = np.array([parse_float(v, source, where) for v in values]).reshape(4, 4)
@@ -193,6 +219,20 @@ def _check_joint_names(names: list[str], source: str) -> None:
 
 
 def parse_payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
+    """The payload's mass (kg) and centre of mass (m, flange frame).
+
+    Args:
+        mass: the mass, kg.
+        com: three numbers, m.
+        source: the file, for the message.
+        where: the key, for the message.
+
+    Returns:
+        The :class:`Inertial`.
+
+    Raises:
+        DHTableError: a negative mass or a com that is not three numbers.
+    """
     if not isinstance(com, (list, tuple)) or len(com) != 3:
         raise DHTableError(source, where, f"payload com must be 3 numbers (m), got {com!r}")
     value = parse_float(mass, source, f"{where} mass")
@@ -205,6 +245,24 @@ def parse_payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
 def assemble_model(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
               base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict,
               payload: Inertial | None = None) -> DHTable:
+    """A :class:`DHTable` from the parsed columns of a DH CSV or JSON file.
+
+    Args:
+        source: the file, for the messages.
+        model_name: the model's name.
+        names: joint names, base to flange.
+        values: per parameter (``theta_offset``, ``d``, ... in SI units) one value per joint.
+        base: the base transform (4x4, m) or None for the identity.
+        frames: fixed frames of the flange, or None.
+        metadata: the file's metadata (kept in the table).
+        payload: the payload, or None.
+
+    Returns:
+        The table (its ``model`` is the robot).
+
+    Raises:
+        DHTableError: a missing parameter, an incomplete set of limits, a bad value.
+    """
     for parameter in REQUIRED_PARAMETERS:
         if parameter not in values:
             raise DHTableError(source, "columns", f"missing {parameter} (give {parameter}_<unit>)")
@@ -284,7 +342,21 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
 def text_and_source(path: str | Path | None, text: str | None, source: str | None,
                      default_source: str) -> tuple[str, str]:
     """The text to parse and the name errors give it: a file's contents and path, or the text
-    itself."""
+    itself.
+
+    Args:
+        path: a file to read, or None.
+        text: the contents, or None (exactly one of ``path`` and ``text``).
+        source: the name messages give it (default: the path, or ``default_source``).
+        default_source: the name of a text given without a source.
+
+    Returns:
+        ``(text, source)``.
+
+    Raises:
+        TypeError: both or neither of ``path`` and ``text``.
+        DHTableError: the file cannot be read.
+    """
     if path is None or text is not None:
         if path is not None or text is None:
             raise TypeError("give exactly one of path= (a file) or text= (its contents)")

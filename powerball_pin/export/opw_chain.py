@@ -115,11 +115,28 @@ def flange_poses_from_opw(params: OPWParameters, q: ArrayLike) -> NDArray[np.flo
 
 
 def wrap_angle(angle: float) -> float:
+    """An angle in (-pi, pi] (rad).
+
+    Args:
+        angle: rad.
+
+    Returns:
+        The same direction, rad, with -pi written as pi.
+    """
     wrapped = math.remainder(angle, 2 * math.pi)
     return math.pi if wrapped == -math.pi else wrapped
 
 
 def replace_parameters(params: OPWParameters, **changes) -> OPWParameters:
+    """A copy of an OPW parameter set with some fields changed (``dataclasses.replace``).
+
+    Args:
+        params: the parameter set.
+        **changes: field names and their new values (m, rad, 4x4 transforms).
+
+    Returns:
+        The new parameter set.
+    """
     return replace(params, **changes)
 
 

@@ -90,6 +90,18 @@ def dh_transform(
 
 
 def as_configurations(q: ArrayLike, dof: int) -> tuple[NDArray[np.float64], bool]:
+    """Joint configurations as an (N, dof) float array, checked.
+
+    Args:
+        q: (dof,) or (N, dof) joint angles, rad.
+        dof: the model's joint count.
+
+    Returns:
+        ``(Q, single)``: the (N, dof) array and whether one configuration was given.
+
+    Raises:
+        ModelError: a wrong shape, NaN or infinite angles.
+    """
     q = np.asarray(q, dtype=float)
     single = q.ndim == 1
     q = np.atleast_2d(q)
@@ -112,6 +124,17 @@ def chain_columns(
     x' = c x + s y,  w = -s x + c y,  y' = ca w + sa z,  z' = ca z - sa w,  p' = p + a x' + d z
     where (c, s) = (cos, sin)(q_i + theta_offset_i) and (ca, sa) = (cos, sin)(alpha_i);
     a nonzero beta_i then turns (x', z') about y': x'' = cb x' - sb z', z'' = sb x' + cb z'.
+
+    Args:
+        model: the robot (base transform; DH table and betas unless overridden).
+        q: (N, dof) joint angles, rad.
+        dh_table: (dof, 4) table overriding the model's, or None.
+        keep_frames: also return the columns of every intermediate frame.
+        beta: (dof,) betas overriding the model's, rad, or None.
+
+    Returns:
+        A list of ``(x, y, z, p)`` column tuples in the world frame, each (3, N) (p in m): the
+        base and every DH frame with ``keep_frames``, else only the last frame.
     """
     table = model.dh_table() if dh_table is None else np.asarray(dh_table, dtype=float)
     betas = model.betas() if beta is None else np.asarray(beta, dtype=float).reshape(-1)
