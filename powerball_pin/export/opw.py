@@ -383,7 +383,7 @@ def _flange_to_tool(
     """The OPW tool frame in the model's flange frame (4x4): a pure rotation for an exact OPW
     arm, re-orthonormalised by SVD; with ``approximate`` it keeps the translation too."""
     tool_at_zero = opw_forward(params, q)
-    transform_flange_to_tool = np.linalg.solve(tool_at_zero, flange)
+    transform_flange_to_tool = np.asarray(np.linalg.solve(tool_at_zero, flange), dtype=float)
     if not approximate:
         transform_flange_to_tool[:3, 3] = 0.0
     u, _, vt = np.linalg.svd(transform_flange_to_tool[:3, :3])
