@@ -142,7 +142,8 @@ def test_deflected_jacobian_matches_central_differences(nominal_model):
 
 
 def test_fast_single_calls_equal_the_reference_paths(nominal_model):
-    """10,000 random configurations and frames: thin FK bit-identical, thin Jacobian to rounding."""
+    """10,000 random configurations and frames: thin FK bit-identical (fixed frames of the model
+    file, composed in NumPy, to 1e-14 m), thin Jacobian to rounding."""
     rng = np.random.default_rng(6)
     model = perturbed_model(nominal_model, rng).with_betas(rng.uniform(-0.01, 0.01, 6))
     kinematics = Kinematics(model)
@@ -151,10 +152,16 @@ def test_fast_single_calls_equal_the_reference_paths(nominal_model):
     for k, qk in enumerate(q):
         frame = frames[k % len(frames)]
         reference = "local" if k % 2 else "local_world_aligned"
-        np.testing.assert_array_equal(
-            kinematics.transform_frame_to_world(qk, frame),
-            kinematics.transform_frame_to_world_reference(qk, frame),
-        )
+        if frame in model.frame_names[1:]:  # composed in NumPy, the reference's from the URDF
+            np.testing.assert_allclose(
+                kinematics.transform_frame_to_world(qk, frame),
+                kinematics.transform_frame_to_world_reference(qk, frame), rtol=0, atol=1e-14,
+            )
+        else:
+            np.testing.assert_array_equal(
+                kinematics.transform_frame_to_world(qk, frame),
+                kinematics.transform_frame_to_world_reference(qk, frame),
+            )
         np.testing.assert_allclose(
             kinematics.frame_jacobian(qk, frame, reference),
             kinematics.frame_jacobian_reference(qk, frame, reference),

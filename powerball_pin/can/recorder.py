@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic_output import check_output_file
 from ..measurement.recording import JointLogWriter
 from .drive import Drive, DriveFeedback
 from .watchdog import SafetyEvent
@@ -86,12 +87,13 @@ def check_writable(path: str | Path) -> Path:
         ``path`` as a :class:`~pathlib.Path`.
 
     Raises:
-        OSError: the path is a directory, or its directory is missing or not writable.
+        OSError: the path (or its ``.partial``) is a directory, device or FIFO, or an input of
+            the command (:func:`powerball_pin.atomic_output.check_output_file`), or its directory
+            is missing or not writable.
     """
-    path = Path(path)
+    path = check_output_file(path)  # a regular file, not one of the command's inputs
+    check_output_file(path.with_name(path.name + PARTIAL_SUFFIX))
     parent = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise OSError(f"{path}: recording path is a directory")
     if not parent.is_dir():
         raise OSError(f"{path}: directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):

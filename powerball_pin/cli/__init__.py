@@ -53,13 +53,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+OUTPUT_ARGUMENTS = frozenset({"output", "record", "html"})
+"""Arguments that name what a command writes; every other argument naming an existing file or
+directory is one of its inputs."""
+
+
+def register_argument_inputs(args: argparse.Namespace) -> None:
+    """Record each file or directory named on the command line (but not as an output) as an input
+    of the running command (:func:`powerball_pin.input_files.register_input`), so no output of the
+    command can replace it, even one it never opens (``export eds --model m.yaml -o m.yaml``).
+
+    Args:
+        args: the parsed arguments.
+    """
+    from ..input_files import register_input
+
+    for name, value in vars(args).items():
+        if name in OUTPUT_ARGUMENTS or callable(value):
+            continue
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, str) and item and os.path.lexists(item):
+                register_input(item)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..input_files import command_inputs
     from ..signals import interrupt_on_termination
 
     try:
-        with interrupt_on_termination():  # SIGTERM / SIGHUP run every clean-up, like Ctrl-C
+        # SIGTERM / SIGHUP run every clean-up, like Ctrl-C; no output over a file the command read
+        with interrupt_on_termination(), command_inputs():
+            register_argument_inputs(args)
             result = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
     except BrokenPipeError:  # `powerball ik --json | head`: the reader has all it wants

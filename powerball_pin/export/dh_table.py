@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ExportError
+from ..input_files import InputFileError, read_input_text
 from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 from ..model.transforms import is_rigid_transform
 
@@ -274,9 +275,9 @@ def _text_and_source(path: str | Path | None, text: str | None, source: str | No
         return text, source or default_source
     name = source or str(path)
     try:
-        return Path(path).read_text(), name
-    except OSError as error:
-        raise DHTableError(name, "file", f"cannot be read ({error.strerror})") from None
+        return read_input_text(path), name  # regular files only, bounded while reading
+    except InputFileError as error:
+        raise DHTableError(name, "file", error.problem) from None
 
 
 def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> RobotModel:

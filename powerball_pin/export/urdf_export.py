@@ -12,18 +12,18 @@ plain 4x4 matrix, or a calibration report holding ``transform_world_to_camera`` 
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from ..atomic_output import write_text_atomic
 from ..errors import ExportError
+from ..input_files import InputFileError
+from ..model.input_limits import InputLimitError, read_document
 from ..model.model_file import parse_quantity
 from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import (
@@ -174,17 +174,15 @@ def camera_from_data(data: Any, source: str = "<camera>") -> CameraFrame:
 
 
 def _read_data_file(path: Path) -> Any:
-    """Parsed JSON (``.json``) or YAML (anything else), with one-line errors."""
+    """Parsed JSON (``.json``) or YAML (anything else) through the bounded loader
+    (:func:`..model.input_limits.read_document`: regular files only, alias, depth and size limits),
+    with one-line errors."""
     try:
-        text = path.read_text()
-    except OSError as error:
-        raise ExportError(f"{path}: cannot be read ({error.strerror})") from None
-    try:
-        return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as error:
-        raise ExportError(
-            f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'} ({error})"
-        ) from None
+        return read_document(path)
+    except InputFileError as error:
+        raise ExportError(str(error)) from None
+    except InputLimitError as error:
+        raise ExportError(f"{path}: {error}") from None
 
 
 def camera_from_file(path: str | Path) -> CameraFrame:

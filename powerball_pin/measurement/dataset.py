@@ -20,6 +20,7 @@ Layout::
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +31,8 @@ from numpy.typing import NDArray
 
 from ..atomic_output import write_text_atomic
 from ..errors import MeasurementError
-from ..model.input_limits import InputLimitError, decode_text, excerpt, load_json
+from ..input_files import InputFileError
+from ..model.input_limits import InputLimitError, excerpt, read_document
 from ..model.model_file import default_model, load_model
 from ..model.robot_model import RobotModel
 from .logs import JointLog, TrackerLog
@@ -78,7 +80,9 @@ class Dataset:
         """
         name = self.metadata.get("model_file")
         if name and self.path is not None:
-            return load_model(self.path / name)
+            return load_model(
+                dataset_file(self.path, name, "model_file", str(self.path / METADATA_FILE))
+            )
         return default_model()
 
 
@@ -109,11 +113,11 @@ def _read_json(path: Path) -> dict[str, Any]:
     """A JSON object from ``path``: UTF-8 (BOM allowed), strict JSON, bounded
     (:mod:`..model.input_limits`)."""
     try:
-        data = load_json(decode_text(path.read_bytes()))
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing (is {path.parent} a dataset directory?)") from None
-    except OSError as error:
-        raise DatasetError(f"{path}: cannot be read ({error.strerror})") from None
+        data = read_document(path, "json")
+    except InputFileError:
+        if not os.path.lexists(path):
+            raise DatasetError(f"{path}: missing (is {path.parent} a dataset directory?)") from None
+        raise
     except InputLimitError as error:
         raise DatasetError(f"{path}: {error}") from None
     if not isinstance(data, dict):
@@ -162,6 +166,62 @@ def check_metadata(metadata: dict[str, Any], source: str) -> None:
             ok = all(isinstance(name, str) for name in value)
         if not ok:
             raise DatasetError(f"{source}: key {key!r} must be {wanted}, got {excerpt(value)}")
+        if key.endswith("_rate_hz") and not (math.isfinite(value) and value > 0):
+            raise DatasetError(
+                f"{source}: key {key!r} must be a positive finite rate in Hz, got {excerpt(value)}"
+            )
+
+
+def check_units(metadata: dict[str, Any], source: str, angle_unit: str, length_unit: str) -> None:
+    """Refuse a ``dataset.json`` whose ``units`` contradict the units the logs are read in.
+
+    Args:
+        metadata: the parsed ``dataset.json``.
+        source: the file, for messages.
+        angle_unit: the joint log's angle unit the caller reads with ("rad" or "deg").
+        length_unit: the tracker log's length unit ("m" or "mm").
+
+    Raises:
+        DatasetError: ``units.angle`` or ``units.length`` differs (naming both and the option).
+    """
+    units = metadata.get("units") or {}
+    for kind, given, option in (("angle", angle_unit, "--angle-unit"),
+                                ("length", length_unit, "--length-unit")):
+        stated = units.get(kind)
+        if stated is not None and stated != given:
+            raise DatasetError(
+                f"{source}: units.{kind} is {excerpt(stated)} but the logs are read in {given!r}; "
+                f"pass {option} {excerpt(stated)} or correct the file"
+            )
+
+
+def dataset_file(directory: Path, name: str, key: str, source: str) -> Path:
+    """A file named by ``dataset.json``, confined to the dataset directory.
+
+    A file given on the command line may be anywhere; one named inside ``dataset.json`` may not
+    leave its directory (``"joints": "/etc/shadow"`` or ``"../x"``), so a dataset from elsewhere
+    cannot make a command read, or echo lines of, files outside it.
+
+    Args:
+        directory: the dataset directory.
+        name: the file name from the metadata.
+        key: the metadata key, for the message.
+        source: ``dataset.json``'s path, for the message.
+
+    Returns:
+        ``directory / name``.
+
+    Raises:
+        DatasetError: the name resolves (links followed) outside ``directory``.
+    """
+    path = directory / name
+    root = directory.resolve()
+    if not path.resolve().is_relative_to(root):
+        raise DatasetError(
+            f"{source}: key {key!r} names a file outside the dataset directory {directory}; "
+            "only files inside it are read"
+        )
+    return path
 
 
 def load_dataset(
@@ -193,9 +253,15 @@ def load_dataset(
         raise DatasetError(
             f"{path / METADATA_FILE}: format {metadata.get('format')!r} is not {DATASET_FORMAT!r}"
         )
-    joints = read_joint_log(path / (metadata.get("joints") or JOINTS_FILE), angle_unit=angle_unit)
+    source = str(path / METADATA_FILE)
+    check_units(metadata, source, angle_unit, length_unit)
+    joints = read_joint_log(
+        dataset_file(path, metadata.get("joints") or JOINTS_FILE, "joints", source),
+        angle_unit=angle_unit,
+    )
     tracker = read_tracker_log(
-        path / (metadata.get("tracker") or TRACKER_FILE), length_unit=length_unit
+        dataset_file(path, metadata.get("tracker") or TRACKER_FILE, "tracker", source),
+        length_unit=length_unit,
     )
     names = metadata.get("marker_names")
     if names is not None and list(names) != tracker.marker_names:

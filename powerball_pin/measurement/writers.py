@@ -17,7 +17,7 @@ from typing import IO, TextIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..atomic_output import atomic_file
+from ..atomic_output import atomic_file, check_output_file
 from .logs import (
     JOINT_COLUMNS,
     JOINT_COUNT,
@@ -174,6 +174,7 @@ class JointLogWriter:
         self._pending = 0
         self._last_flush = time.monotonic()
         self._last_timestamp: int | None = None
+        check_output_file(self.path)  # a regular file, never an input of the command
         self._handle: TextIO | None = open(self.path, "w", newline="")  # closed in close()
         self._handle.write(_comment_lines(comment))
         self._handle.write(joint_log_header(with_velocities) + "\n")

@@ -16,6 +16,9 @@ most a small multiple of its size and fail with one line naming the file:
   unique; PyYAML silently keeps the last one); files over :data:`MAX_BYTES` are refused.
 - :func:`load_json`: ``json.loads`` with the same size and depth limits and without
   the non-standard ``NaN`` / ``Infinity`` literals.
+- :func:`read_document`: a YAML or JSON file read through the one bounded opener
+  (:func:`powerball_pin.input_files.open_input`: regular files only, at most
+  :data:`MAX_BYTES` counted while reading), decoded and parsed as above.
 - :func:`excerpt`: a bounded ``repr`` (at most :data:`EXCERPT_CHARS` characters, at
   most a few items per level), for error messages about values of any size.
 """
@@ -32,8 +35,9 @@ from yaml.constructor import SafeConstructor
 from yaml.resolver import Resolver
 
 from ..errors import PowerballError
+from ..input_files import DOCUMENT_BYTES, read_input
 
-MAX_BYTES = 64 * 1024 * 1024
+MAX_BYTES = DOCUMENT_BYTES
 """Largest input file read (64 MiB): far beyond any model file or dataset.json."""
 MAX_DEPTH = 64
 """Deepest nesting of lists / mappings accepted (a model file needs 4)."""
@@ -269,3 +273,26 @@ def load_json(text: str) -> Any:
         raise InputLimitError("file", f"invalid JSON ({excerpt(str(error), 120)})") from None
     except RecursionError:
         raise InputLimitError("file", "nested too deeply") from None
+
+
+def read_document(path: Any, kind: str = "auto") -> Any:
+    """Read, decode and parse a YAML or JSON document under every limit of this module.
+
+    Args:
+        path: the file; read through :func:`powerball_pin.input_files.read_input` (regular files
+            only, at most :data:`MAX_BYTES` counted while reading).
+        kind: "json", "yaml", or "auto" (JSON for a ``.json`` name, else YAML; JSON is YAML's
+            subset, but the strict JSON parser refuses ``NaN`` and reports JSON errors).
+
+    Returns:
+        The parsed value.
+
+    Raises:
+        InputFileError: not a regular file, unreadable, or over the budget (names the file).
+        InputLimitError: not UTF-8, over a parsing limit, or not valid (``where`` names the line;
+            the caller adds the file name).
+    """
+    if kind == "auto":
+        kind = "json" if str(path).lower().endswith(".json") else "yaml"
+    text = decode_text(read_input(path, MAX_BYTES))
+    return load_json(text) if kind == "json" else load_yaml(text)

@@ -12,6 +12,14 @@ on the URDF's inertials, gravity along -z of the world; see :mod:`.gravity`), an
 Jacobian is that of the deflected pose with respect to the commanded ``q``:
 ``J(q_eff) (I - C dg/dq)``.
 
+The fixed frames of the model file (tools, markers) are not Pinocchio frames: each is held as
+its constant ``T_frame_to_flange`` (composed once, in file order, so building costs time linear in
+the number of frames: Pinocchio's ``addFrame`` searches every existing frame, quadratic, 79 s for
+64,000 frames) and its pose and Jacobian are the flange's composed with it:
+``T_frame = T_flange T_frame_to_flange``, ``v_frame = v_flange + omega x (p_frame - p_flange)``.
+The ``*_reference`` methods use a second Pinocchio model built from the full URDF (frames as
+Pinocchio frames), the independent check of that composition.
+
 Single calls are kept thin (issue 14): frame ids are cached, the configuration is checked
 with one dot product (the sum of the angles is finite iff each is; exact fallback), and only the
 frame asked for is updated (``forwardKinematics`` + ``updateFramePlacement``,
@@ -28,7 +36,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, UnknownNameError
-from .robot_model import RobotModel
+from .robot_model import FLANGE_FRAME, RobotModel
 from .urdf import urdf_from_model
 
 ReferenceFrame = Literal["local_world_aligned", "local"]
@@ -62,8 +70,10 @@ class Kinematics:
 
     def __init__(self, model: RobotModel) -> None:
         self.robot_model = model
-        self.urdf = urdf_from_model(model)
+        self.urdf = urdf_from_model(model.with_frames(()))
         self.model = pin.buildModelFromXML(self.urdf)
+        self._offsets = _frames_to_flange(model)
+        self._reference_pair: tuple[pin.Model, pin.Data] | None = None
         self.data = self.model.createData()
         if self.model.nq != model.dof:
             raise ModelError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
@@ -75,6 +85,23 @@ class Kinematics:
         self._shape = (self._nq,)
         self.compliance = model.compliances()
         self.flange_frame_id = self.frame_id("flange")
+        for name in self._offsets:
+            self._frame_ids.setdefault(name, self.flange_frame_id)
+
+    def _target(self, frame: str) -> tuple[int, NDArray[np.float64] | None]:
+        """Pinocchio frame index and, for a fixed frame of the model file, its
+        ``T_frame_to_flange``."""
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            frame_id = self.frame_id(frame)
+        return frame_id, self._offsets.get(frame)
+
+    def _reference(self) -> tuple[pin.Model, pin.Data]:
+        """Pinocchio model and data of the full URDF (fixed frames as Pinocchio frames)."""
+        if self._reference_pair is None:
+            full = pin.buildModelFromXML(urdf_from_model(self.robot_model))
+            self._reference_pair = full, full.createData()
+        return self._reference_pair
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of a link or fixed frame.
@@ -84,7 +111,8 @@ class Kinematics:
                 fixed frame of the model file).
 
         Returns:
-            The index into ``self.model.frames``.
+            The index into ``self.model.frames`` (for a fixed frame of the model file, that of
+            ``flange``, the Pinocchio frame it is fixed to).
 
         Raises:
             UnknownNameError: (a KeyError) naming the unknown frame and listing the known ones.
@@ -92,6 +120,7 @@ class Kinematics:
         frame_id = self._frame_ids.get(name)
         if frame_id is None:
             known = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+            known += list(self._offsets)[:20]
             raise UnknownNameError(f"unknown frame {name!r}; known frames: {', '.join(known)}")
         return frame_id
 
@@ -169,9 +198,7 @@ class Kinematics:
             ModelError: for a wrong number of angles or a non-finite angle.
             UnknownNameError: for an unknown frame.
         """
-        frame_id = self._frame_ids.get(frame)
-        if frame_id is None:
-            frame_id = self.frame_id(frame)
+        frame_id, offset = self._target(frame)
         # _configuration inlined for the common case (a finite float64 (6,) array): this is the hot
         # path
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
@@ -180,7 +207,25 @@ class Kinematics:
         if deflected:
             q = self._deflect(q)
         pin.forwardKinematics(self.model, self.data, q)
-        return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
+        pose = pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
+        return pose if offset is None else pose @ offset
+
+    def _jacobian(self, q: NDArray[np.float64], frame_id: int, offset: NDArray[np.float64] | None,
+                  reference_frame: pin.ReferenceFrame) -> NDArray[np.float64]:
+        """Pinocchio's frame Jacobian, shifted to a fixed frame (``offset``) when there is one."""
+        if offset is None:
+            return pin.computeFrameJacobian(self.model, self.data, q, frame_id, reference_frame)
+        jacobian = pin.computeFrameJacobian(
+            self.model, self.data, q, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        flange = self.data.oMf[frame_id].homogeneous
+        pose = flange @ offset
+        lever = pose[:3, 3] - flange[:3, 3]
+        linear = jacobian[:3] + np.cross(jacobian[3:].T, lever).T  # v + omega x r
+        if reference_frame == pin.ReferenceFrame.LOCAL:
+            rotation = pose[:3, :3].T
+            return np.vstack([rotation @ linear, rotation @ jacobian[3:]])
+        return np.vstack([linear, jacobian[3:]])
 
     def frame_jacobian(
         self,
@@ -210,17 +255,15 @@ class Kinematics:
         reference_frame = _REFERENCE.get(reference)
         if reference_frame is None:
             raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
-        frame_id = self._frame_ids.get(frame)
-        if frame_id is None:
-            frame_id = self.frame_id(frame)
+        frame_id, offset = self._target(frame)
         if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != self._shape \
                 or not math.isfinite(q.dot(self._ones)):
             q = self._configuration(q)
         if not deflected:
-            return pin.computeFrameJacobian(self.model, self.data, q, frame_id, reference_frame)
+            return self._jacobian(q, frame_id, offset, reference_frame)
         gravity_derivative = pin.computeGeneralizedGravityDerivatives(self.model, self.data, q)
         q_eff = self._deflect(q)
-        jacobian = pin.computeFrameJacobian(self.model, self.data, q_eff, frame_id, reference_frame)
+        jacobian = self._jacobian(q_eff, frame_id, offset, reference_frame)
         return jacobian @ (np.eye(self._nq) - self.compliance[:, None] * gravity_derivative)
 
     def frame_jacobian_reference(
@@ -246,11 +289,12 @@ class Kinematics:
         if reference not in _REFERENCE:
             raise ModelError(f"reference must be one of {sorted(_REFERENCE)}, got {reference!r}")
         q = self._configuration(q)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(
-            self.model, self.data, self.frame_id(frame), _REFERENCE[reference]
-        ).copy()
+        self.frame_id(frame)  # an unknown name is an UnknownNameError
+        model, data = self._reference()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        frame_id = model.getFrameId(frame)
+        return pin.getFrameJacobian(model, data, frame_id, _REFERENCE[reference]).copy()
 
     def transform_frame_to_world_reference(
         self, q: ArrayLike, frame: str = "flange"
@@ -272,8 +316,10 @@ class Kinematics:
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
             raise ModelError(f"configuration must be {self._nq} finite joint angles")
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
+        self.frame_id(frame)  # an unknown name is an UnknownNameError
+        model, data = self._reference()
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[model.getFrameId(frame)].homogeneous.copy()
 
     def joint_placements(self, q: ArrayLike) -> NDArray[np.float64]:
         """World poses of the moving joint frames ``link_1`` .. ``link_6``.
@@ -310,7 +356,7 @@ class Kinematics:
             ModelError: for a wrong shape or a non-finite angle.
             UnknownNameError: for an unknown frame.
         """
-        frame_id = self.frame_id(frame)
+        frame_id, offset = self._target(frame)
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if q.ndim != 2 or q.shape[1] != self._nq:
             raise ModelError(f"configurations must have shape (N, {self._nq}), got {q.shape}")
@@ -323,4 +369,26 @@ class Kinematics:
                 qk = self._deflect(qk)
             pin.forwardKinematics(model, data, qk)
             poses[k] = pin.updateFramePlacement(model, data, frame_id).homogeneous
-        return poses
+        return poses if offset is None else poses @ offset
+
+
+def _frames_to_flange(model: RobotModel) -> dict[str, NDArray[np.float64]]:
+    """``T_frame_to_flange`` of every fixed frame, composed in file order (each parent comes first),
+    so in time linear in the number of frames.
+
+    Args:
+        model: the robot.
+
+    Returns:
+        Frame name -> (4, 4) transform, m.
+    """
+    offsets: dict[str, NDArray[np.float64]] = {}
+    for frame in model.frames:
+        local = np.asarray(frame.transform_frame_to_parent, dtype=float)
+        if frame.parent == FLANGE_FRAME:
+            offsets[frame.name] = local.copy()
+        elif frame.parent in offsets:
+            offsets[frame.name] = offsets[frame.parent] @ local
+        else:  # a parent listed after its child (models built in code): walk the chain
+            offsets[frame.name] = model.transform_frame_to_flange(frame.name)
+    return offsets

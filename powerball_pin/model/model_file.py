@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from ..atomic_output import write_text_atomic
+from ..input_files import InputFileError, read_input
 from .input_limits import InputLimitError, decode_text, excerpt, load_yaml
 from .model_file_values import (
     ModelFileError,
@@ -39,6 +40,11 @@ from .transforms import QUATERNION_KEYS, quaternion_from_rotation
 DEFAULT_MODEL_RESOURCE = "powerball_lwa4p.yaml"
 JOINT_COUNT = 6
 
+MAX_FRAMES = 100_000
+"""Most fixed frames a model file may hold (a tracked tool has a few; 64,000 load in seconds)."""
+MAX_FRAME_DEPTH = 32
+"""Longest chain of fixed frames below the flange (a deep chain overflowed the URDF parsers' stack:
+4,000 frames each on the previous one crashed ``fk`` with a segmentation fault)."""
 _TOP_KEYS = {"name", "joints", "base", "frames", "payload"}
 _JOINT_KEYS = {
     "name",
@@ -153,9 +159,12 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     reserved = GENERATED_NAMES | {joint.name for joint in joints}
     frame_map = data.get("frames") or {}
     frame_map = _require_mapping(frame_map, source, "frames")
+    if len(frame_map) > MAX_FRAMES:
+        raise ModelFileError(source, "frames", f"{len(frame_map)} frames, more than the "
+                             f"{MAX_FRAMES} accepted")
     known = {
-        FLANGE_FRAME
-    }  # parents a frame may name: the flange and the frames above it (grows; linear)
+        FLANGE_FRAME: 0
+    }  # parents a frame may name and their depth below the flange (grows; linear)
     for frame_name, entry in frame_map.items():
         key = f"frames.{_key_part(frame_name)}"
         frame_name = _identifier(frame_name, reserved, source, key)
@@ -171,8 +180,15 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 source, f"{key}.parent",
                 f"unknown parent {excerpt(parent)} (use flange or a frame defined above: {shown})",
             )
+        depth = known[parent] + 1
+        if depth > MAX_FRAME_DEPTH:
+            raise ModelFileError(
+                source, f"{key}.parent", f"frame chain {depth} frames below the flange, more "
+                f"than the {MAX_FRAME_DEPTH} accepted (parent each tool frame on one nearer the "
+                "flange)",
+            )
         frames.append(FixedFrame(frame_name, parent, _pose(entry, source, key)))
-        known.add(frame_name)
+        known[frame_name] = depth
     payload = None if data.get("payload") is None else _inertial(data["payload"], source, "payload")
     return RobotModel(
         name=name.strip(),
@@ -201,9 +217,9 @@ def load_model(path: str | Path | None = None) -> RobotModel:
         return model_from_yaml(text, source=f"<embedded {DEFAULT_MODEL_RESOURCE}>")
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise ModelFileError(str(path), "file", f"cannot be read ({error.strerror})") from None
+        data = read_input(path)  # regular files only, bounded while reading
+    except InputFileError as error:
+        raise ModelFileError(str(path), "file", error.problem) from None
     try:
         text = decode_text(data)
     except InputLimitError as error:

@@ -43,7 +43,7 @@ the pipeline's ``CalibrationResult``.
 from __future__ import annotations
 
 import contextlib
-import json
+import os
 import zipfile
 import zlib
 from collections.abc import Iterator
@@ -57,6 +57,8 @@ from numpy.typing import NDArray
 from ..atomic_output import atomic_file
 from ..calibration.report import SAMPLES_FILE
 from ..errors import VisualizationError
+from ..input_files import ARCHIVE_BYTES, InputFileError, open_input
+from ..model.input_limits import InputLimitError, read_document
 from ..model.model_file import load_model, save_model
 from .calibration_data import (
     AxisLine,
@@ -123,14 +125,14 @@ def save_calibration_view_data(directory: str | Path, data: CalibrationViewData)
 
 
 def _read_report(path: Path) -> dict:
-    if not path.exists():
+    if not os.path.lexists(path):
         return {}
     try:
-        report = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise VisualizationError(
-            f"{path}: not valid JSON ({error.msg}, line {error.lineno})"
-        ) from None
+        report = read_document(path, "json")  # bounded: regular file, size, depth, strict JSON
+    except InputFileError as error:
+        raise VisualizationError(str(error)) from None
+    except InputLimitError as error:
+        raise VisualizationError(f"{path}: {error}") from None
     if not isinstance(report, dict):
         raise VisualizationError(f"{path}: expected a JSON object")
     return report
@@ -169,8 +171,11 @@ def _samples_archive(path: Path) -> Iterator[Any]:
     """``np.load`` of ``samples.npz``; a damaged or truncated archive (e.g. a full disk) is one line
     naming it."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            yield archive
+        with open_input(path, ARCHIVE_BYTES) as handle:
+            with np.load(handle, allow_pickle=False) as archive:
+                yield archive
+    except InputFileError as error:
+        raise VisualizationError(str(error)) from None
     except VisualizationError:
         raise
     except (zipfile.BadZipFile, EOFError, zlib.error, ValueError) as error:

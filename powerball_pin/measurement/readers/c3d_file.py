@@ -18,6 +18,7 @@ import warnings
 
 import numpy as np
 
+from ...input_files import TABLE_BYTES, InputFileError, open_input
 from ..logs import RecordingError, TrackerLog
 from .formats import (
     TrackerExport,
@@ -29,6 +30,28 @@ from .formats import (
 )
 
 EXTRA = "pip install 'powerball-pin[c3d]' (or pip install c3d)"
+
+
+def _check_frame_count(count: int, points: int, size: int, source: str) -> None:
+    """Refuse a header whose frame count cannot fit in the file, before allocating for it.
+
+    A C3D frame takes at least 8 bytes per point (four 16-bit words), so ``count`` frames of
+    ``points`` points need ``8 * count * points`` bytes.
+
+    Args:
+        count: the frames the header announces.
+        points: points per frame.
+        size: the file's size, bytes.
+        source: the file name for the message.
+
+    Raises:
+        RecordingError: the frames cannot be in the file.
+    """
+    if count < 0 or 8 * count * max(points, 1) > size:
+        raise RecordingError(
+            f"{source}: the header announces {count} frames of {points} points, more than the "
+            f"{size} bytes of the file can hold (cut short, or a damaged last-frame field)"
+        )
 
 
 def read_c3d(
@@ -53,7 +76,11 @@ def read_c3d(
     except ImportError:
         raise RecordingError(f"reading C3D files needs the c3d package: {EXTRA}") from None
     source = str(path)
-    with open(path, "rb") as handle:
+    try:
+        handle = open_input(path, TABLE_BYTES)  # regular files only, bounded while reading
+    except InputFileError as error:
+        raise RecordingError(str(error)) from None
+    with handle:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter(
@@ -66,6 +93,7 @@ def read_c3d(
                 count = int(reader.frame_count)
                 units_parameter = reader.get("POINT:UNITS")
                 units = units_parameter.string_value.strip() if units_parameter is not None else ""
+                _check_frame_count(count, len(labels), os.fstat(handle.fileno()).st_size, source)
                 frames = np.empty(count)
                 positions = np.full((count, len(labels), 3), np.nan)
                 row = -1
@@ -75,8 +103,17 @@ def read_c3d(
                     frames[row] = frame
                     seen = points[:, 3] >= 0
                     positions[row, seen] = points[seen, :3]
+        except RecordingError:
+            raise
         except Exception as error:  # the c3d package raises assorted types for a damaged file
-            raise RecordingError(f"{source}: not a readable C3D file: {error}") from None
+            raise RecordingError(
+                f"{source}: not a readable C3D file: {str(error).splitlines()[0][:120]}"
+            ) from None
+    if row + 1 < count:
+        raise RecordingError(
+            f"{source}: the header announces {count} frames but the file holds only {row + 1} "
+            "(cut short, or a damaged last-frame field); nothing was read"
+        )
     count = row + 1
     frames, positions = frames[:count], positions[:count]
     if not labels or count == 0:

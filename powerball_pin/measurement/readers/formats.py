@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ...input_files import TABLE_BYTES, InputFileError, open_input
 from ..logs import LENGTH_UNITS, MAX_PLAUSIBLE_DISTANCE_M, RecordingError, TrackerLog
 
 TRACKER_FORMATS: tuple[str, ...] = ("csv", "motive", "vicon", "qualisys", "c3d", "points", "rosbag")
@@ -211,10 +212,10 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if file.is_dir() or file.suffix.lower() in (".bag", ".db3", ".mcap"):
         return "rosbag"
     try:
-        with open(file, "rb") as handle:
+        with open_input(file, TABLE_BYTES) as handle:  # regular files only (a FIFO never blocks)
             head = handle.read(4096)
-    except OSError as error:
-        raise RecordingError(f"{file}: cannot read: {error.strerror or error}") from None
+    except InputFileError as error:
+        raise RecordingError(str(error)) from None
     if len(head) >= 2 and head[1] == 0x50 and file.suffix.lower() == ".c3d":
         return "c3d"
     if len(head) >= 2 and head[1] == 0x50 and b"\n" not in head[:512]:

@@ -32,6 +32,7 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from ...input_files import TABLE_BYTES, open_input
 from ..logs import (
     ANGLE_UNITS,
     JOINT_COLUMNS,
@@ -73,7 +74,12 @@ def unit_scale(units: dict[str, float], unit: str, what: str) -> float:
 
 
 def open_text(path: str | os.PathLike[str]) -> TextIO:
-    """Open a text export (UTF-8, a byte-order mark skipped, newlines as written).
+    """Open a text export (UTF-8, a byte-order mark skipped, newlines as written) through the one
+    bounded opener (:func:`powerball_pin.input_files.open_input`).
+
+    Regular files only; at most :data:`~powerball_pin.input_files.TABLE_BYTES` and lines of at most
+    :data:`~powerball_pin.input_files.LINE_BYTES`, counted while reading; a byte that is not UTF-8
+    is one line naming the file.
 
     Args:
         path: the file.
@@ -82,9 +88,11 @@ def open_text(path: str | os.PathLike[str]) -> TextIO:
         The open text handle.
 
     Raises:
-        OSError: a missing or unreadable file (the error names it).
+        InputFileError: (an OSError) missing, unreadable, not a regular file, and while reading:
+            over a budget or not UTF-8 (the error names the file).
     """
-    return open(path, newline="", encoding="utf-8-sig")
+    handle: TextIO = open_input(path, TABLE_BYTES, text=True)
+    return handle
 
 
 class _Csv:
