@@ -14,7 +14,8 @@ marker files, joint logs, tracker exports, C3D, ``samples.npz``) opens its file 
   ``/proc`` or a FUSE file can misreport): the reader raises :class:`InputFileError` as soon as
   more than ``budget`` bytes came through, and text readers also refuse a line longer than
   ``max_line`` bytes, so a gigabyte of NUL bytes without a newline costs at most ``max_line`` of
-  memory instead of the whole file several times over.
+  memory instead of the whole file several times over. A NUL byte in a text file is refused
+  (naming its line) as it is read.
 - **decoding errors are one line** (:class:`InputFileError`, naming the file and the byte), never
   a ``UnicodeDecodeError`` traceback.
 - **each command knows its inputs**: inside :func:`command_inputs` (the ``powerball`` command runs
@@ -34,7 +35,7 @@ import os
 import stat
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import IO, Any
 
 from .errors import PowerballError
@@ -57,6 +58,10 @@ _KINDS = (
     (stat.S_ISBLK, "a block device"),
     (stat.S_ISSOCK, "a socket"),
 )
+
+
+ErrorFactory = Callable[[str, str], Exception]
+"""Builds the exception an input problem raises, from the file name and the problem."""
 
 
 class InputFileError(PowerballError, OSError):
@@ -151,8 +156,10 @@ class _BoundedRaw(io.RawIOBase):
     """A file descriptor whose reads raise once more than ``budget`` bytes (or a line longer than
     ``max_line``) came through."""
 
-    def __init__(self, fd: int, name: str, budget: int, max_line: int | None):
+    def __init__(self, fd: int, name: str, budget: int, max_line: int | None,
+                 error: ErrorFactory):
         super().__init__()
+        self.error = error
         self._file = io.FileIO(fd, "rb", closefd=True)
         self.name = name
         self.budget = budget
@@ -186,17 +193,22 @@ class _BoundedRaw(io.RawIOBase):
             return count or 0
         self.count += count
         if self.count > self.budget:
-            raise InputFileError(
+            raise self.error(
                 self.name,
                 f"larger than the {self.budget:,} bytes accepted for this kind of file; nothing "
                 "was used",
             )
         if self.max_line is not None:
             chunk = bytes(memoryview(buffer)[:count])
+            if b"\0" in chunk:
+                line = self.lines + chunk[: chunk.index(b"\0")].count(b"\n")
+                raise self.error(
+                    self.name, f"line {line}: a NUL byte, so not UTF-8 text (UTF-16, or binary?)"
+                )
             end = max(chunk.rfind(b"\n"), chunk.rfind(b"\r"))
             self.run = self.run + count if end < 0 else count - end - 1
             if self.run > self.max_line:
-                raise InputFileError(
+                raise self.error(
                     self.name,
                     f"line {self.lines} is longer than {self.max_line:,} bytes (not a text "
                     "table of this format?)",
@@ -208,9 +220,11 @@ class _BoundedRaw(io.RawIOBase):
 class _Text(io.TextIOWrapper):
     """Text over a bounded file; a decoding error is an :class:`InputFileError` naming the file."""
 
-    def _refuse(self, error: UnicodeDecodeError) -> InputFileError:
+    error: ErrorFactory = InputFileError
+
+    def _refuse(self, error: UnicodeDecodeError) -> Exception:
         byte = error.object[error.start] if error.start < len(error.object) else 0
-        return InputFileError(
+        return self.error(
             str(self.name), f"not UTF-8 text (byte 0x{byte:02X}); save the file as UTF-8"
         )
 
@@ -239,7 +253,8 @@ class _Text(io.TextIOWrapper):
             raise self._refuse(error) from None
 
 
-def _open_descriptor(path: PathLike, allow_stdin: bool) -> tuple[int, str]:
+def _open_descriptor(path: PathLike, allow_stdin: bool,
+                     error: ErrorFactory = InputFileError) -> tuple[int, str]:
     name = os.fspath(path)
     if allow_stdin and name == "-":
         return os.dup(sys.stdin.fileno()), "<stdin>"
@@ -247,14 +262,14 @@ def _open_descriptor(path: PathLike, allow_stdin: bool) -> tuple[int, str]:
     flags |= getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
     try:
         fd = os.open(name, flags)
-    except OSError as error:
-        raise InputFileError(name, f"cannot be read ({error.strerror or error})") from None
+    except OSError as failure:
+        raise error(name, f"cannot be read ({failure.strerror or failure})") from None
     except ValueError:  # an embedded NUL character in the name
-        raise InputFileError(repr(name), "not a valid file name") from None
+        raise error(repr(name), "not a valid file name") from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise InputFileError(name, f"is {file_kind(info.st_mode)}; only regular files are read")
+            raise error(name, f"is {file_kind(info.st_mode)}; only regular files are read")
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
     except BaseException:
@@ -271,6 +286,7 @@ def open_input(
     text: bool = False,
     max_line: int | None = LINE_BYTES,
     allow_stdin: bool = False,
+    error: ErrorFactory = InputFileError,
 ) -> IO[Any]:
     """Open an input file for reading under the rules of the module docstring.
 
@@ -281,6 +297,8 @@ def open_input(
             ``newline=""``), else binary.
         max_line: text only: the longest line accepted, bytes (None: no limit).
         allow_stdin: accept ``-`` for standard input (only where a command documents it).
+        error: builds the exception raised, from the file name and the problem (default
+            :class:`InputFileError`; the recording readers raise their ``RecordingError``).
 
     Returns:
         A file object (binary: buffered and seekable like ``open(path, "rb")``; text: like
@@ -290,12 +308,14 @@ def open_input(
         InputFileError: missing or unreadable, not a regular file, and later while reading: over
             ``budget``, a line over ``max_line`` or (text) not UTF-8.
     """
-    fd, name = _open_descriptor(path, allow_stdin)
-    raw = _BoundedRaw(fd, name, budget, max_line if text else None)
+    fd, name = _open_descriptor(path, allow_stdin, error)
+    raw = _BoundedRaw(fd, name, budget, max_line if text else None, error)
     buffered = io.BufferedReader(raw)
     if not text:
         return buffered
-    return _Text(buffered, encoding="utf-8-sig", newline="")
+    handle = _Text(buffered, encoding="utf-8-sig", newline="")
+    handle.error = error
+    return handle
 
 
 def read_input(path: PathLike, budget: int = DOCUMENT_BYTES, allow_stdin: bool = False) -> bytes:

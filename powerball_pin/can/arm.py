@@ -45,11 +45,12 @@ from ..errors import CanError, CanSettingError
 from ..model.robot_model import RobotModel
 from ..signals import deferred_interrupts
 from .arm_motion import ArmMotion
+from .bus_threads import quiet_library_threads
 from .command_limits import CommandClampedWarning, CommandLimits
 from .config import ArmConfig, NodeStatus
 from .drive import Drive, DriveError
 from .limits import OutOfLimitsError, SetpointLimiter
-from .protocol import COB_HEARTBEAT, NMT_OPERATIONAL
+from .protocol import COB_EMCY, COB_HEARTBEAT, NMT_OPERATIONAL
 from .recorder import JointRecorder, RecordingSummary
 from .startup import start_up_nodes
 from .status import arm_states, node_statuses, nodes_enabled
@@ -156,6 +157,7 @@ class Arm(ArmMotion):
             can.CanError: python-can cannot open the interface or channel.
         """
         config = self.config
+        quiet_library_threads()  # python-can's threads end on a bus fault with one log line
         self.network = canopen.Network()
         self.network.NOTIFIER_CYCLE = 0.1  # receive timeout: bounds how long disconnect() waits
         self.network.connect(
@@ -167,6 +169,10 @@ class Arm(ArmMotion):
             drive.add_feedback_callback(self._on_feedback)
             drive.add_velocity_callback(lambda _drive: self.recorder.offer())
             drive.node.emcy.add_callback(self.supervisor.emcy_callback(node_id))
+            # before canopen's EMCY parser, which drops a short frame with a log line
+            self.network.subscribers.setdefault(COB_EMCY + node_id, []).insert(
+                0, self.supervisor.emcy_frame_callback(node_id)
+            )
             self.network.subscribe(
                 COB_HEARTBEAT + node_id, self.supervisor.heartbeat_callback(node_id)
             )

@@ -43,6 +43,7 @@ MANUFACTURER_AREA = (
     0x2000  # object indices from here on are manufacturer specific (kept by a communication reset)
 )
 
+EMCY_LENGTH = 8  # bytes of an EMCY frame: code (2), error register (1), manufacturer data (5)
 EMCY_ERROR_RESET_MASK = 0xFF00  # an EMCY whose code has no bits here is "error reset / no error"
 
 # EMCY error codes the drives (and the simulated drives) send (CiA 301 / CiA 402 table; see

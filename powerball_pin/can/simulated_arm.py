@@ -41,6 +41,7 @@ from canopen.pdo.base import PdoMap
 from ..errors import CanSettingError
 from . import cia402
 from . import object_dictionary as odx
+from .bus_threads import quiet_library_threads
 from .cia402 import DriveState
 from .protocol import (
     COB_HEARTBEAT,
@@ -140,6 +141,7 @@ class SimulatedArm:
         Returns:
             The simulated arm.
         """
+        quiet_library_threads()
         self.network.NOTIFIER_CYCLE = 0.1
         self.network.connect(interface=self.interface, channel=self.channel, bitrate=500_000)
         now = time.monotonic()

@@ -23,7 +23,7 @@ from . import cia402
 from . import object_dictionary as odx
 from .cia402 import DriveState
 from .drive import Drive, DriveFeedback
-from .protocol import EMCY_ERROR_RESET_MASK
+from .protocol import EMCY_ERROR_RESET_MASK, EMCY_LENGTH
 from .watchdog import (
     FeedbackWatchdog,
     HeartbeatMonitor,
@@ -151,6 +151,31 @@ class SafetySupervisor:
             )
 
         return on_emcy
+
+    def emcy_frame_callback(self, node_id: int) -> Callable[[int, bytes, float], None]:
+        """A raw subscriber of node ``node_id``'s EMCY COB-ID: trip on a frame shorter than the
+        8 bytes of CiA 301 (canopen's parser cannot unpack it and dropped it: a 1-byte EMCY was
+        ignored, exit 0).
+
+        Args:
+            node_id: the node.
+
+        Returns:
+            A canopen subscriber ``(can_id, data, timestamp)``.
+        """
+        def on_frame(can_id: int, data: bytes, timestamp: float) -> None:
+            if len(data) < EMCY_LENGTH:
+                self.trip(
+                    SafetyEvent(
+                        "emcy",
+                        f"EMCY from node {node_id} with {len(data)} bytes (CiA 301 sends "
+                        f"{EMCY_LENGTH}): a damaged frame, treated as a fault",
+                        time.monotonic(),
+                        node_id,
+                    )
+                )
+
+        return on_frame
 
     def feedback(self, drive: Drive, feedback: DriveFeedback) -> None:
         """Every TPDO1: feed the watchdog; while enabled, trip on any state but operation enabled.

@@ -53,6 +53,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+MAX_ERROR_CHARS = 2000
+
+
+def error_line(error: BaseException) -> str:
+    """The error's text as one line: a control character (a newline in a marker name read from a
+    file) is shown escaped (``\\n``), never as a line break; cut to :data:`MAX_ERROR_CHARS`.
+
+    Args:
+        error: the exception.
+
+    Returns:
+        The line.
+    """
+    text = "".join(
+        char if char.isprintable() else repr(char)[1:-1] for char in str(error)[:MAX_ERROR_CHARS]
+    )
+    return text if len(str(error)) <= MAX_ERROR_CHARS else text + " ..."
+
+
 OUTPUT_ARGUMENTS = frozenset({"output", "record", "html"})
 """Arguments that name what a command writes; every other argument naming an existing file or
 directory is one of its inputs."""
@@ -103,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ) as error:  # user errors; anything else is a bug and shows its traceback
         if os.environ.get("POWERBALL_DEBUG"):
             raise
-        print(f"powerball {args.command}: error: {error}", file=sys.stderr)
+        print(f"powerball {args.command}: error: {error_line(error)}", file=sys.stderr)
         return 2
     return int(result or 0)
 

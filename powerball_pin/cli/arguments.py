@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -14,6 +15,11 @@ if TYPE_CHECKING:  # the model modules load when a command runs, not when the pa
     from ..model.robot_model import RobotModel
 
 QUATERNION_NORM_TOLERANCE = 1e-6
+MAX_POSITION_M = 1000.0
+"""Largest target position accepted (m per coordinate): far beyond any arm, small enough that the
+IK's squares stay finite (``--xyz 1e300 ...`` gave 8 all-zero "solutions")."""
+PREVIOUS_MARGIN_RAD = 2 * math.pi
+"""``--previous`` angles may lie at most one turn outside the joint limits."""
 
 
 def add_model_argument(parser: argparse.ArgumentParser) -> None:
@@ -118,7 +124,7 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
                     f"accepted within {ORTHONORMALIZE_TOLERANCE:g})"
                 )
             matrix[:3, :3] = u @ vt
-        return matrix
+        return _within_reach(matrix, "--matrix")
     if not given:
         raise CliError("--xyz needs --quat-wxyz W X Y Z or --quat-xyzw X Y Z W")
     if args.orthonormalize:
@@ -131,9 +137,45 @@ def pose_from_args(args: argparse.Namespace) -> np.ndarray:
         )
     from ..model.transforms import quaternion_to_wxyz, transform_from_xyz_quaternion
 
-    return transform_from_xyz_quaternion(
-        np.array(args.xyz), quaternion_to_wxyz(np.array(values) / norm, order)
+    return _within_reach(
+        transform_from_xyz_quaternion(
+            np.array(args.xyz), quaternion_to_wxyz(np.array(values) / norm, order)
+        ),
+        "--xyz",
     )
+
+
+def _within_reach(matrix: np.ndarray, option: str) -> np.ndarray:
+    """``matrix`` if its translation is within :data:`MAX_POSITION_M` per coordinate."""
+    largest = float(np.max(np.abs(matrix[:3, 3])))
+    if not largest <= MAX_POSITION_M:
+        raise CliError(
+            f"{option}: a coordinate of {largest:.6g} m is beyond the {MAX_POSITION_M:g} m "
+            "accepted (metres, not millimetres?)"
+        )
+    return matrix
+
+
+def check_previous(previous: Sequence[float] | None, model: RobotModel) -> None:
+    """Refuse ``--previous`` angles more than a turn outside their joint's limits.
+
+    Args:
+        previous: q1..q6 in radians, or None.
+        model: the robot (its joint limits).
+
+    Raises:
+        CliError: naming the joint, its angle and the accepted range, radians.
+    """
+    if previous is None:
+        return
+    lower, upper = model.joint_limits()
+    for index, value in enumerate(previous):
+        low, high = lower[index] - PREVIOUS_MARGIN_RAD, upper[index] + PREVIOUS_MARGIN_RAD
+        if not low <= value <= high:
+            raise CliError(
+                f"--previous: joint {index + 1} is {value:.6g} rad, outside {low:.4f} .. "
+                f"{high:.4f} rad (its limits and one turn more; angles in radians)"
+            )
 
 
 def strict_json(value):

@@ -22,6 +22,9 @@ from .progress import Progress
 DEFAULT_NODE_IDS = "3,4,5,6,7,8"
 MAX_DWELL_S = 600.0
 MAX_AMPLITUDE_SCALE = 2.0
+MIN_VELOCITY_SCALE = 0.01
+"""Slowest ``--velocity-scale`` (1 % of the limits: the sequence takes at most about 100x its time;
+1e-300 printed a 300-digit duration)."""
 
 
 def _in_range(name: str, value: float, low: float, high: float, low_open: bool = False) -> None:
@@ -97,7 +100,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--velocity-scale",
         type=finite_float,
         default=0.5,
-        help="peak speed of each move as a fraction of the velocity limit, (0, 1] (default: 0.5)",
+        help="peak speed of each move as a fraction of the velocity limit, "
+        f"[{MIN_VELOCITY_SCALE:g}, 1] (default: 0.5)",
     )
     run.add_argument(
         "--amplitude-scale",
@@ -211,7 +215,7 @@ def run_sequence(args: argparse.Namespace) -> int:
     from ..signals import interrupt_on_termination
 
     _quiet_library_logging()
-    _in_range("--velocity-scale", args.velocity_scale, 0.0, 1.0, low_open=True)
+    _in_range("--velocity-scale", args.velocity_scale, MIN_VELOCITY_SCALE, 1.0)
     _in_range("--amplitude-scale", args.amplitude_scale, 0.0, MAX_AMPLITUDE_SCALE, low_open=True)
     _in_range("--dwell", args.dwell, 0.0, MAX_DWELL_S)
     config = _config(args)

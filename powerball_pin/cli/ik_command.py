@@ -14,6 +14,7 @@ import json
 from .arguments import (
     add_model_argument,
     add_pose_arguments,
+    check_previous,
     finite_float,
     model_from_args,
     pose_from_args,
@@ -50,6 +51,7 @@ def run_ik(args: argparse.Namespace) -> int:
 
     model = model_from_args(args)
     target = pose_from_args(args)
+    check_previous(args.previous, model)
     result = solve_ik(
         model, target, frame=args.frame, previous=args.previous, respect_limits=not args.all
     )

@@ -16,6 +16,7 @@ from . import CliError
 from .arguments import (
     add_model_argument,
     add_pose_arguments,
+    check_previous,
     finite_float,
     model_from_args,
     pose_from_args,
@@ -165,6 +166,7 @@ def run_view_ik(args: argparse.Namespace) -> int:
     progress = Progress("view ik", args.quiet)
     model = model_from_args(args)
     target = pose_from_args(args)
+    check_previous(args.previous, model)
     result = solve_ik(model, target, frame=args.frame, previous=args.previous)
     progress.stage(f"drawing the {len(result.all_solutions)} solutions")
     found = {s.topology for s in result.all_solutions}

@@ -45,7 +45,16 @@ def main() -> (
             app.listen = listen_on_host
             return app
 
+        def setup_zmq(self, url):
+            # the command channel is between this process and its parent only: always loopback
+            # IPv4 (ZMQ needs an IPv6 literal bracketed and its IPv6 option; "::1" looped over
+            # every port as "in use")
+            method, _, rest = url.partition("://")
+            return super().setup_zmq(f"{method}://127.0.0.1:{rest.rsplit(':', 1)[1]}")
+
     bridge = BoundBridge(host=args.host)
+    if ":" in args.host:  # an IPv6 literal is bracketed in a URL (RFC 3986)
+        bridge.web_url = bridge.web_url.replace(f"//{args.host}:", f"//[{args.host}]:", 1)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     if args.parent_pid is not None:

@@ -31,6 +31,7 @@ import os
 
 import numpy as np
 
+from ...model.input_limits import excerpt
 from ...model.transforms import quaternion_to_wxyz
 from ..logs import RecordingError, TrackerLog
 from .formats import (
@@ -167,6 +168,7 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
         for k, key in enumerate(markers):
             if key in with_rotation:
                 xyzw = body.values[:, [columns[key][f"R{a}"] for a in "XYZW"]]
+                _check_unit_quaternions(xyzw, body.lines, source, key[0])
                 quaternions[:, k] = quaternion_to_wxyz(xyzw, "xyzw")
         norm = np.linalg.norm(quaternions, axis=2, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -206,6 +208,36 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     return TrackerExport(
         TrackerLog(times, labels, positions, quaternions), "motive", notes, absolute
     )
+
+
+QUATERNION_NORM_TOLERANCE = 0.01
+"""Motive writes unit quaternions to about 6 digits; a norm further than this from 1 is damage."""
+
+
+def _check_unit_quaternions(xyzw: np.ndarray, lines: np.ndarray, source: str, name: str) -> None:
+    """Refuse a rotation that is not a unit quaternion (an empty row, a lost body, is allowed).
+
+    ``1e308`` became a zero-norm quaternion and ``inf`` NaN, both with exit 0.
+
+    Args:
+        xyzw: (N, 4) the Rotation X, Y, Z, W columns.
+        lines: (N,) file line of each row.
+        source: the file, for the message.
+        name: the rigid body's name, for the message.
+
+    Raises:
+        RecordingError: naming the line and the body.
+    """
+    lost = np.isnan(xyzw).any(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = np.linalg.norm(xyzw, axis=1)  # 1e308 overflows to inf: refused too
+    bad = ~lost & ~(np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE)
+    if bad.any():
+        row = int(np.argmax(bad))
+        raise RecordingError(
+            f"{source}: line {int(lines[row])}: rotation of {excerpt(name)} has norm "
+            f"{float(norm[row]):.6g}, not a unit quaternion (X, Y, Z, W)"
+        )
 
 
 def _padded(cells: list[str], width: int) -> list[str]:

@@ -88,11 +88,15 @@ def open_text(path: str | os.PathLike[str]) -> TextIO:
         The open text handle.
 
     Raises:
-        InputFileError: (an OSError) missing, unreadable, not a regular file, and while reading:
-            over a budget or not UTF-8 (the error names the file).
+        RecordingError: missing, unreadable, not a regular file, and while reading: over a
+            budget, a NUL byte or not UTF-8 (the error names the file).
     """
-    handle: TextIO = open_input(path, TABLE_BYTES, text=True)
+    handle: TextIO = open_input(path, TABLE_BYTES, text=True, error=_recording_error)
     return handle
+
+
+def _recording_error(path: str, problem: str) -> RecordingError:
+    return RecordingError(f"{path}: {problem}")
 
 
 class _Csv:
