@@ -27,7 +27,10 @@ from powerball_pin.measurement.readers.formats import read_tracker_file
 from powerball_pin.measurement.readers.project_csv import read_joint_log
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.model.model_file import default_model, load_model, save_model
-from powerball_pin.visualization.calibration_files import CALIBRATED_FILE, load_calibration_view_data
+from powerball_pin.visualization.calibration_files import (
+    CALIBRATED_FILE,
+    load_calibration_view_data,
+)
 
 
 @pytest.fixture
