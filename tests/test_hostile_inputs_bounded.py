@@ -155,7 +155,7 @@ def test_dataset_rates_must_be_positive_and_finite(dataset_dir, tmp_path, key, v
 
 def test_dataset_units_that_contradict_the_reading_are_refused(dataset_dir, tmp_path):
     copy = edited(dataset_dir, tmp_path, units={"angle": "deg", "length": "m"})
-    with pytest.raises(PowerballError, match="units.angle is 'deg'.*--angle-unit"):
+    with pytest.raises(PowerballError, match=r"units\.angle is 'deg'.*--angle-unit"):
         load_dataset(copy)
     assert load_dataset(copy, angle_unit="deg").joints is not None
 

@@ -142,7 +142,7 @@ def test_ik_with_an_in_range_previous_still_solves(capsys):
 # --- damaged files ---------------------------------------------------------------------------
 def tracker_log(frames: int = 200, markers: int = 2, quaternions: bool = False) -> TrackerLog:
     rng = np.random.default_rng(1)
-    positions = rng.uniform(-0.5, 0.5, (frames, markers, 3)) + [0, 0, 2.0]
+    positions = rng.uniform(-0.5, 0.5, (frames, markers, 3)) + np.array([0.0, 0.0, 2.0])
     rotation = None
     if quaternions:
         rotation = rng.normal(size=(frames, markers, 4))
