@@ -234,19 +234,19 @@ class _Text(io.TextIOWrapper):
         except UnicodeDecodeError as error:
             raise self._refuse(error) from None
 
-    def readline(self, size: int | None = -1) -> str:
+    def readline(self, size: int | None = -1) -> str:  # type: ignore[override]
         try:
             return super().readline(-1 if size is None else size)
         except UnicodeDecodeError as error:
             raise self._refuse(error) from None
 
-    def readlines(self, hint: int | None = -1) -> list[str]:
+    def readlines(self, hint: int | None = -1) -> list[str]:  # type: ignore[override]
         try:
-            return super().readlines(hint)
+            return super().readlines(-1 if hint is None else hint)
         except UnicodeDecodeError as error:
             raise self._refuse(error) from None
 
-    def __next__(self) -> str:
+    def __next__(self) -> str:  # type: ignore[override]
         try:
             return super().__next__()
         except UnicodeDecodeError as error:

@@ -152,7 +152,7 @@ class SafetySupervisor:
 
         return on_emcy
 
-    def emcy_frame_callback(self, node_id: int) -> Callable[[int, bytes, float], None]:
+    def emcy_frame_callback(self, node_id: int) -> Callable[[int, bytearray, float], None]:
         """A raw subscriber of node ``node_id``'s EMCY COB-ID: trip on a frame shorter than the
         8 bytes of CiA 301 (canopen's parser cannot unpack it and dropped it: a 1-byte EMCY was
         ignored, exit 0).
@@ -163,7 +163,7 @@ class SafetySupervisor:
         Returns:
             A canopen subscriber ``(can_id, data, timestamp)``.
         """
-        def on_frame(can_id: int, data: bytes, timestamp: float) -> None:
+        def on_frame(can_id: int, data: bytearray, timestamp: float) -> None:
             if len(data) < EMCY_LENGTH:
                 self.trip(
                     SafetyEvent(

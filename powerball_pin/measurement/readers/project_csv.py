@@ -27,7 +27,7 @@ from __future__ import annotations
 import csv
 import itertools
 import os
-from typing import TextIO
+from typing import TextIO, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,8 +91,7 @@ def open_text(path: str | os.PathLike[str]) -> TextIO:
         RecordingError: missing, unreadable, not a regular file, and while reading: over a
             budget, a NUL byte or not UTF-8 (the error names the file).
     """
-    handle: TextIO = open_input(path, TABLE_BYTES, text=True, error=_recording_error)
-    return handle
+    return cast(TextIO, open_input(path, TABLE_BYTES, text=True, error=_recording_error))
 
 
 def _recording_error(path: str, problem: str) -> RecordingError:
