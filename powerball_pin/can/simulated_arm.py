@@ -34,6 +34,7 @@ import threading
 import time
 from collections.abc import Sequence
 
+import can
 import canopen
 import numpy as np
 from canopen.pdo.base import PdoMap
@@ -468,6 +469,14 @@ class SimulatedArm:
                 pdo_map.transmit()
 
     def _supervise(self) -> None:
+        """:meth:`_supervise_loop` until stopped; a bus that fails under it ends it with one log
+        line (the drives' bus-off), not a thread traceback."""
+        try:
+            self._supervise_loop()
+        except can.CanError as error:
+            logger.warning("simulated arm: its bus failed (%s); the simulation stops", error)
+
+    def _supervise_loop(self) -> None:
         """Heartbeat consumer, SYNC-loss timeout, release of held-back feedback."""
         while not self._stop.wait(self.supervision_period_s):
             with self._lock:

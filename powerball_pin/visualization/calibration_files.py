@@ -132,7 +132,7 @@ def _read_report(path: Path) -> dict:
     except InputFileError as error:
         raise VisualizationError(str(error)) from None
     except InputLimitError as error:
-        raise VisualizationError(f"{path}: {error}") from None
+        raise VisualizationError(f"{path}: not valid JSON ({error})") from None
     if not isinstance(report, dict):
         raise VisualizationError(f"{path}: expected a JSON object")
     return report
