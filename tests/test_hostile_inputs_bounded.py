@@ -20,7 +20,6 @@ import pytest
 from powerball_pin.cli import main
 from powerball_pin.errors import PowerballError
 from powerball_pin.export.urdf_export import camera_from_file, marker_frames_from_file
-from powerball_pin.input_files import LINE_BYTES, InputFileError, open_input, read_input
 from powerball_pin.measurement.dataset import load_dataset
 from powerball_pin.measurement.logs import RecordingError
 from powerball_pin.measurement.readers.formats import read_tracker_file
@@ -82,6 +81,8 @@ def test_a_device_is_refused_by_its_kind_not_read(tmp_path):
 
 
 def test_the_budget_is_counted_while_reading_not_taken_from_stat(tmp_path):
+    from powerball_pin.input_files import InputFileError, read_input
+
     maps = Path("/proc/self/maps")  # a regular file whose stat size is 0
     if not maps.exists() or maps.stat().st_size != 0:
         pytest.skip("needs Linux /proc")
@@ -95,6 +96,7 @@ def test_the_budget_is_counted_while_reading_not_taken_from_stat(tmp_path):
 def test_a_long_line_costs_at_most_the_line_limit(tmp_path):
     """A 1 GB NUL file as Qualisys TSV peaked at 9.47 GB; a 6 MB line without a newline is refused
     within one line limit of memory."""
+    LINE_BYTES = 1024 * 1024
     path = tmp_path / "one-line.tsv"
     path.write_bytes(b"NO_OF_FRAMES\t" + b"7" * (6 * LINE_BYTES))
     tracemalloc.start()
@@ -223,6 +225,8 @@ def test_a_nul_only_joint_log_is_one_line_in_convert(tmp_path, capsys, dataset_d
 
 
 def test_open_input_reads_like_open_for_regular_files(tmp_path):
+    from powerball_pin.input_files import open_input
+
     path = tmp_path / "rows.csv"
     path.write_bytes("\ufeffa,b\r\n1,2\n".encode())
     with open_input(path, 1000, text=True) as handle:

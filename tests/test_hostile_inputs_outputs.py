@@ -18,7 +18,6 @@ import pytest
 from powerball_pin import atomic_output
 from powerball_pin.atomic_output import OutputError, check_output_directory, output_directory
 from powerball_pin.cli import main
-from powerball_pin.input_files import command_inputs, read_input
 from powerball_pin.model.model_file import default_model, save_model
 
 CAMERA = {
@@ -100,6 +99,8 @@ def test_no_output_replaces_an_input_of_the_same_command(inputs, tmp_path, capsy
 
 
 def test_every_file_opened_in_a_command_is_an_input_compared_by_device_and_inode(tmp_path):
+    from powerball_pin.input_files import command_inputs, read_input
+
     source = tmp_path / "source.yaml"
     source.write_text("a: 1\n")
     alias = tmp_path / "alias.yaml"

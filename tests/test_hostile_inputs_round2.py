@@ -18,12 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from vendor_files import write_c3d, write_motive
 
-from powerball_pin.cli import error_line, main
+from powerball_pin.cli import main
 from powerball_pin.measurement.logs import RecordingError, TrackerLog
 from powerball_pin.measurement.readers.formats import read_tracker_file
 from powerball_pin.model.kinematics import Kinematics
 from powerball_pin.model.model_file import (
-    MAX_FRAME_DEPTH,
     ModelFileError,
     default_model,
     model_from_yaml,
@@ -34,6 +33,7 @@ from powerball_pin.model.robot_model import FixedFrame
 from powerball_pin.model.urdf import urdf_from_model
 
 BASE = model_to_yaml(default_model())
+MAX_FRAME_DEPTH = 32  # powerball_pin.model.model_file.MAX_FRAME_DEPTH
 FIXTURES = [HealthCheck.function_scoped_fixture]
 
 
@@ -209,6 +209,8 @@ def test_an_error_naming_a_value_with_a_newline_stays_one_line(capsys, tmp_path)
     assert main(["fk", "--model", str(model), "--frame", "marker\n1", "0", "0", "0", "0", "0",
                  "0"]) == 2
     assert "marker\\n1" in one_error_line(capsys, "fk")
+    from powerball_pin.cli import error_line
+
     assert error_line(ValueError("a\r\nb\x1bc")) == "a\\r\\nb\\x1bc"
 
 
