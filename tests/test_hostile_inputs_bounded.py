@@ -234,3 +234,12 @@ def test_open_input_reads_like_open_for_regular_files(tmp_path):
     with open_input(path, 1000) as handle:
         handle.seek(3)
         assert handle.read(3) == b"a,b"
+
+
+def test_a_deep_dh_json_is_one_line_not_a_recursion_error(tmp_path):
+    from powerball_pin.export.dh_json import read_dh_json
+
+    path = tmp_path / "dh.json"
+    path.write_bytes(b'{"joints": ' + b"[" * 100_000 + b"]" * 100_000 + b"}")
+    with pytest.raises(PowerballError, match="nested more than"):
+        read_dh_json(path)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic_output import write_text_atomic
+from ..model.input_limits import InputLimitError, load_json
 from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
 from .dh_table import (
     _KIND,
@@ -133,11 +134,9 @@ def read_dh_json(
     """
     text, source = _text_and_source(path, text, source, "<json>")
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise DHTableError(
-            source, f"line {error.lineno}", f"not valid JSON ({error.msg})"
-        ) from None
+        data = load_json(text)  # depth and size limits, no NaN / Infinity
+    except InputLimitError as error:
+        raise DHTableError(source, error.where, f"not valid JSON: {error.problem}") from None
     if not isinstance(data, dict) or not isinstance(data.get("joints"), list) or not data["joints"]:
         raise DHTableError(source, "joints", "expected a non-empty list of joints")
     units = data.get("units", {})
