@@ -92,6 +92,10 @@ def test_fixed_frames_are_not_pinocchio_frames_and_match_the_full_urdf():
                     kinematics.frame_jacobian_reference(q, name, reference), atol=1e-12)
         batch = kinematics.transforms_frame_to_world(q[None], "tool_299")[0]
         np.testing.assert_allclose(batch, kinematics.transform_frame_to_world(q, "tool_299"))
+    from powerball_pin.visualization.arm import visual_geometry
+
+    drawn = {g.name for g in visual_geometry(kinematics).geometryObjects}
+    assert {"tool_0_0", "tool_299_0"} <= drawn  # the views still draw every frame
 
 
 # --- XML -------------------------------------------------------------------------------------

@@ -59,7 +59,9 @@ class Kinematics:
 
     Attributes:
         robot_model: the :class:`RobotModel` it was built from.
-        urdf: the URDF text (:func:`powerball_pin.model.urdf.urdf_from_model`).
+        urdf: the URDF text the Pinocchio model is built from
+            (:func:`powerball_pin.model.urdf.urdf_from_model` of the model without its fixed
+            frames; :attr:`full_urdf` has them).
         model, data: the Pinocchio ``Model`` and ``Data``, for callers that use Pinocchio directly
             (pass configurations through :meth:`configuration`).
         compliance: joint compliances (rad/Nm), shape (dof,).
@@ -74,6 +76,7 @@ class Kinematics:
         self.model = pin.buildModelFromXML(self.urdf)
         self._offsets = _frames_to_flange(model)
         self._reference_pair: tuple[pin.Model, pin.Data] | None = None
+        self._full_urdf: str | None = None
         self.data = self.model.createData()
         if self.model.nq != model.dof:
             raise ModelError(f"URDF gives {self.model.nq} joints, the DH model has {model.dof}")
@@ -96,12 +99,27 @@ class Kinematics:
             frame_id = self.frame_id(frame)
         return frame_id, self._offsets.get(frame)
 
-    def _reference(self) -> tuple[pin.Model, pin.Data]:
-        """Pinocchio model and data of the full URDF (fixed frames as Pinocchio frames)."""
+    @property
+    def full_urdf(self) -> str:
+        """The URDF of the whole model, fixed frames included (``urdf`` leaves them out)."""
+        if self._full_urdf is None:
+            self._full_urdf = urdf_from_model(self.robot_model)
+        return self._full_urdf
+
+    def full_model(self) -> tuple[pin.Model, pin.Data]:
+        """Pinocchio model and data of :attr:`full_urdf`, built on first use (fixed frames as
+        Pinocchio frames; quadratic in their number): the reference paths and the views use it.
+
+        Returns:
+            ``(model, data)``; the same pair on every call.
+        """
         if self._reference_pair is None:
-            full = pin.buildModelFromXML(urdf_from_model(self.robot_model))
+            full = pin.buildModelFromXML(self.full_urdf)
             self._reference_pair = full, full.createData()
         return self._reference_pair
+
+    def _reference(self) -> tuple[pin.Model, pin.Data]:
+        return self.full_model()
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of a link or fixed frame.

@@ -25,15 +25,17 @@ JOINT_HOUSING_RGB = (0.2, 0.22, 0.25)
 
 
 def visual_geometry(kinematics: Kinematics) -> pin.GeometryModel:
-    """Pinocchio VISUAL geometry model of the generated URDF.
+    """Pinocchio VISUAL geometry model of the generated URDF, fixed frames included.
 
     Args:
-        kinematics: the arm's Pinocchio model and URDF.
+        kinematics: the arm's Pinocchio model and URDF (its :meth:`~Kinematics.full_model`).
 
     Returns:
         The geometry model (meshes in the URDF's link frames).
     """
-    return pin.buildGeomFromUrdfString(kinematics.model, kinematics.urdf, pin.GeometryType.VISUAL)
+    return pin.buildGeomFromUrdfString(
+        kinematics.full_model()[0], kinematics.full_urdf, pin.GeometryType.VISUAL
+    )
 
 
 def hex_color(rgb: Sequence[float]) -> int:
@@ -76,7 +78,7 @@ class ArmVisual:
         self.viewer = viewer
         self.geometry = visual_geometry(self.kinematics)
         self._geometry_data = self.geometry.createData()
-        self.visualizer = MeshcatVisualizer(self.kinematics.model, None, self.geometry)
+        self.visualizer = MeshcatVisualizer(self.kinematics.full_model()[0], None, self.geometry)
         self.visualizer.initViewer(viewer=viewer[self.root])
         self.visualizer.viewerRootNodeName = ""
         self.visualizer.viewerVisualGroupName = "visuals"
@@ -124,7 +126,7 @@ class ArmVisual:
         """
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-        model, data = self.kinematics.model, self.kinematics.data
+        model, data = self.kinematics.full_model()
         geometry_data = self._geometry_data
         pin.forwardKinematics(model, data, self.kinematics.configuration(q))
         pin.updateGeometryPlacements(model, data, self.geometry, geometry_data)
