@@ -34,6 +34,7 @@ import threading
 import time
 from collections.abc import Sequence
 
+import can
 import canopen
 import numpy as np
 from canopen.pdo.base import PdoMap
@@ -41,6 +42,7 @@ from canopen.pdo.base import PdoMap
 from ..errors import CanSettingError
 from . import cia402
 from . import object_dictionary as odx
+from .bus_threads import quiet_library_threads
 from .cia402 import DriveState
 from .protocol import (
     COB_HEARTBEAT,
@@ -141,6 +143,7 @@ class SimulatedArm:
         Returns:
             The simulated arm.
         """
+        quiet_library_threads()
         self.network.NOTIFIER_CYCLE = 0.1
         # on the virtual bus the drives' answers carry their own time (SimulationNetwork)
         options = {"preserve_timestamps": True} if self.interface == "virtual" else {}
@@ -478,6 +481,14 @@ class SimulatedArm:
                 pdo_map.transmit()
 
     def _supervise(self) -> None:
+        """:meth:`_supervise_loop` until stopped; a bus that fails under it ends it with one log
+        line (the drives' bus-off), not a thread traceback."""
+        try:
+            self._supervise_loop()
+        except can.CanError as error:
+            logger.warning("simulated arm: its bus failed (%s); the simulation stops", error)
+
+    def _supervise_loop(self) -> None:
         """Heartbeat consumer, SYNC-loss timeout, release of held-back feedback."""
         while not self._stop.wait(self.supervision_period_s):
             with self._lock:
