@@ -64,8 +64,8 @@ def arms():
 
 def test_frame_names_are_pinocchios_body_frames(arms):
     for model in arms.values():
-        kinematics = Kinematics(model)
-        body = {f.name for f in kinematics.model.frames if f.type == pin.FrameType.BODY}
+        full, _ = Kinematics(model).full_model()  # fixed frames as Pinocchio frames (issue 25)
+        body = {f.name for f in full.frames if f.type == pin.FrameType.BODY}
         assert set(frame_names(model)) == body
         assert len(frame_names(model)) == len(body)
 

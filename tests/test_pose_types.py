@@ -154,14 +154,16 @@ def test_pose_orders_are_not_interchangeable(target):
 def test_jacobian_references_match_pinocchio():
     model = gross_model(default_model(), np.random.default_rng(7))
     kinematics = Kinematics(model)
+    full = pin.buildModelFromXML(kinematics.full_urdf)  # every frame a Pinocchio frame
+    data = full.createData()
     q = model.random_configurations(1, np.random.default_rng(8))[0]
     names = {"local": pin.LOCAL, "world": pin.WORLD, "local_world_aligned": pin.LOCAL_WORLD_ALIGNED}
     for frame in ("flange", "tool0", "marker_1", "link_3"):
-        frame_id = kinematics.model.getFrameId(frame)
-        pin.computeJointJacobians(kinematics.model, kinematics.data, q)
-        pin.updateFramePlacements(kinematics.model, kinematics.data)
+        frame_id = full.getFrameId(frame)
+        pin.computeJointJacobians(full, data, q)
+        pin.updateFramePlacements(full, data)
         for name, value in names.items():
-            truth = pin.getFrameJacobian(kinematics.model, kinematics.data, frame_id, value)
+            truth = pin.getFrameJacobian(full, data, frame_id, value)
             for reference in (name, value):
                 np.testing.assert_allclose(kinematics.frame_jacobian(q, frame, reference), truth,
                                            atol=1e-12, err_msg=f"{frame} {reference}")
