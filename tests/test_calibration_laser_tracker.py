@@ -74,7 +74,8 @@ def test_static_poses_from_degree_and_millimetre_csv_files(tmp_path, capsys):
         == 0
     )
     printed = capsys.readouterr().out
-    assert "held-out RMS: geometric model" in printed
+    assert "the same for both): geometric model RMS" in printed
+    assert "terms estimated beyond the geometry: compliance_" in printed
     report = json.loads((out / "report.json").read_text())
     assert report["samples"]["used"] == 60 and report["start"] == "kabsch"
     assert "compliance" in report["model_selection"]["chosen_terms"]

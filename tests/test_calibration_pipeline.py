@@ -191,7 +191,9 @@ def test_cpa_refuses_a_segment_without_enough_rotation():
 
 def test_bad_inputs_give_clear_errors():
     nominal, _truth, observations = _random_poses_case(1, count=200, markers=1)
-    with pytest.raises(ValueError, match="too few samples: 10"):
+    with pytest.raises(
+        ValueError, match=r"too little data: 10 poses x .* measure at least \d+ poses of 1 point"
+    ):
         calibrate(observations.subset(np.arange(10)), nominal)
     q = observations.q.copy()
     q[:, 3] = 0.4

@@ -1,13 +1,23 @@
-"""k-fold cross-validation of candidate calibration models and the choice of the physical terms.
+"""Cross-validation of candidate calibration models over groups, and the choice of the physical
+terms.
 
-The (training) samples are cut into time blocks dealt round-robin to k folds
-(:func:`.model_selection.fold_of_samples`); a candidate model (a free-parameter mask) is fitted k
-times without one fold, warm-started from its fit on all the samples given and stopped at a
-:data:`FOLD_COST_TOLERANCE` relative cost change, and scored on the fold left out, so every sample
-gets one held-out squared error per model (m^2, summed over its seen markers). :func:`select_terms`
-runs :func:`.model_selection.select_groups` on those errors and gives the reasons for the terms
-left out. The samples are at most :data:`.model_selection.THINNED_SAMPLES` (the pipeline thins
-larger sets), so the selection's cost is bounded.
+The (training) samples are in groups that share no error (:mod:`.pose_groups`: poses or time
+blocks); a fold is one group (leave-one-group-out) or, above :data:`.model_selection.LOGO_LIMIT`
+groups, every k-th group. A candidate model (a free-parameter mask) is fitted once on all the
+samples given (the caller's ``start``, warm-started); the fit without fold f is then **one
+Gauss-Newton step from that fit**, on the normal equations of the robust loss (IRLS weights
+rho' at the fit)::
+
+    A = sum_f A_f,  g = sum_f g_f,  (A_f, g_f) = (J_f^T W_f J_f, J_f^T W_f r_f)
+    x_-f = x - (A - A_f)^-1 (g - g_f)
+
+and the fold's held-out residuals are those of the linearised model, ``r_f + J_f (x_-f - x)``.
+Leaving out a few percent of the data moves the estimate by about one standard deviation, where
+the model is linear to a small fraction of that, so the step lands on the refit's optimum to
+second order (the tests compare it with refits); it costs one residual and one Jacobian
+evaluation of the samples per candidate (two in slabs for large sets) instead of one
+Levenberg-Marquardt fit per fold. :func:`select_terms` runs :func:`.model_selection.select_groups`
+on those errors and gives the reasons for the terms left out.
 """
 
 from __future__ import annotations
@@ -20,136 +30,184 @@ from numpy.typing import NDArray
 from ..errors import CalibrationError
 from ..model.robot_model import RobotModel
 from .measurement_model import MarkerMeasurementModel
-from .model_selection import ModelSelection, fold_of_samples, select_groups
+from .model_selection import LOGO_LIMIT, ModelSelection, select_groups
 from .observations import MarkerObservations
 from .parameters import ParameterSpace
-from .result import CalibrationOptions
-from .robust_fit import robust_fit
+from .solvers import loss_weights
 
-FOLD_COST_TOLERANCE = 1e-4
-"""Relative cost change that ends a cross-validation fold's fit: it starts at the model's fit on all
-training samples, a Gauss-Newton step or two from the fold's optimum, and its held-out error is all
-that is used."""
+
+def fold_of_groups(groups: int, folds: int) -> NDArray[np.intp]:
+    """The fold of every group: itself up to :data:`.model_selection.LOGO_LIMIT` groups, else
+    round-robin over ``folds``.
+
+    Args:
+        groups: G, the number of groups.
+        folds: k, used above the limit.
+
+    Returns:
+        (G,) fold indices.
+    """
+    index = np.arange(groups, dtype=np.intp)
+    return index if groups <= LOGO_LIMIT else index % folds
+
+
+SLAB_POINTS = 20_000
+"""Seen marker positions per evaluation slab of the cross-validation: its Jacobian (3 rows per
+point, one column per free parameter) is held whole, about 20 MB at 45 columns."""
 
 
 class CrossValidation:
-    """Per-sample k-fold held-out errors of candidate models on one set of samples.
+    """Per-group held-out errors of candidate models on one set of samples (module docstring).
+
+    The samples are evaluated in slabs of whole folds (at most :data:`SLAB_POINTS` seen points
+    each, one slab for a static campaign): residuals and Jacobian once per slab and candidate,
+    the folds' normal equations and held-out residuals are row blocks of them.
 
     Args:
         robot: the nominal model (kinematics, masses).
-        space: the parameter space; a candidate is a free mask of it.
+        space: the parameter space; a candidate is a free mask within its free parameters.
         observations: the samples.
         torques: g(q) (N, 6) N m of the samples, or None without compliance terms.
-        options: ``selection_folds``, ``selection_blocks`` and the loss.
-        scale: the robust loss scale (m) of the training fits, or None.
-        start: free mask -> the model's parameter vector fitted on all of ``observations``, the
-            warm start of its folds.
+        group: (N,) group index 0..G-1 of every sample.
+        folds: k, when there are more groups than :data:`.model_selection.LOGO_LIMIT`.
+        loss: the robust loss of the training fits.
+        scale: its scale (m), or None (linear loss).
+        start: free mask -> the model's parameter vector fitted on all of ``observations``.
     """
 
     def __init__(self, robot: RobotModel, space: ParameterSpace, observations: MarkerObservations,
-                 torques: NDArray[np.float64] | None, options: CalibrationOptions,
-                 scale: float | None, start: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
-                 ) -> None:
-        self.robot, self.space, self.observations = robot, space, observations
-        self.torques, self.options, self.scale, self.start = torques, options, scale, start
-        self.fold, self.block = fold_of_samples(
-            observations.sample_count, options.selection_folds, options.selection_blocks
-        )
+                 torques: NDArray[np.float64] | None, group: NDArray[np.intp], folds: int,
+                 loss: str, scale: float | None,
+                 start: Callable[[NDArray[np.bool_]], NDArray[np.float64]]) -> None:
+        self.space, self.observations, self.start = space, observations, start
+        self.loss, self.scale = loss, scale
+        self.group = np.asarray(group, dtype=np.intp)
+        self.group_count = int(self.group.max()) + 1 if self.group.size else 0
+        self.fold_of_group = fold_of_groups(self.group_count, folds)
+        self.fold_count = int(self.fold_of_group.max()) + 1 if self.group_count else 0
+        fold = self.fold_of_group[self.group]
+        points = observations.valid.sum(axis=1)
+        per_fold = np.bincount(fold, weights=points, minlength=self.fold_count)
+        slab_of_fold = (np.cumsum(per_fold) - per_fold) // SLAB_POINTS
+        self.slabs: list[tuple[MarkerMeasurementModel, NDArray[np.intp], NDArray[np.intp]]] = []
+        for slab in np.unique(slab_of_fold).astype(int):
+            rows = np.flatnonzero(slab_of_fold[fold] == slab)
+            model = MarkerMeasurementModel(
+                robot, observations.subset(rows), space, None if torques is None else torques[rows]
+            )
+            sample = rows[model.sample_index]  # the sample of every seen point
+            self.slabs.append((model, fold[sample], self.group[sample]))
 
-    def _model(self, rows: NDArray[np.intp], space: ParameterSpace) -> MarkerMeasurementModel:
-        torques = None if self.torques is None else self.torques[rows]
-        return MarkerMeasurementModel(self.robot, self.observations.subset(rows), space, torques)
+    def _evaluate(self, slab: int, vector: NDArray[np.float64], columns: NDArray[np.intp]):
+        """(residuals (V, 3), Jacobian (V, 3, C), IRLS weights (V, 3)) of one slab."""
+        model = self.slabs[slab][0]
+        r = model.residuals(vector)
+        J = model.jacobian(vector, free_only=True)[:, columns]
+        w = (np.ones_like(r) if self.loss == "linear" or self.scale is None
+             else loss_weights(r, self.scale, self.loss))
+        return r.reshape(-1, 3), J.reshape(-1, 3, columns.size), w.reshape(-1, 3)
 
-    def fold_errors(self, free: NDArray[np.bool_]) -> NDArray[np.float64]:
-        """Held-out squared error of every sample (m^2, summed over its seen markers; NaN where
-        none is seen) of the model with ``free`` parameters.
+    def held_out(self, free: NDArray[np.bool_]) -> tuple[NDArray[np.float64], float]:
+        """Held-out mean squared error of every group (m^2 per seen marker position) and the
+        held-out RMS (m) of the model with ``free`` parameters.
+
+        The fold's residuals at the one-step estimate are linearised, ``r_f + J_f (x_-f - x)``
+        (the step is about one standard deviation, so the neglected term is second order).
 
         Args:
-            free: the candidate's free-parameter mask.
+            free: the candidate's free-parameter mask (within the space's free parameters).
 
         Returns:
-            (N,) one value per sample, each from the fit without its fold.
+            ((G,) per-group mean of |e|^2 over the group's seen markers, NaN if none is seen;
+            the RMS of |e| over all held-out points).
 
         Raises:
-            CalibrationError: a fold too small for the free parameters.
+            CalibrationError: no free parameter.
         """
-        start = self.start(free)
-        fold_space = self.space.with_free(free)
-        squared = np.full(self.observations.sample_count, np.nan)
-        for f in range(self.options.selection_folds):
-            inside, outside = np.flatnonzero(self.fold != f), np.flatnonzero(self.fold == f)
-            fit = robust_fit(
-                self._model(inside, fold_space),
-                start,
-                self.options,
-                None,
-                "fold",
-                scale=self.scale,
-                cost_tolerance=FOLD_COST_TOLERANCE,
-            )[0]
-            test = self._model(outside, fold_space)
-            error2 = np.sum(test.errors(fit.vector) ** 2, axis=1)
-            sums = np.bincount(test.sample_index, weights=error2, minlength=outside.size)
-            counts = np.bincount(test.sample_index, minlength=outside.size)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                squared[outside] = sums / counts
-        return squared
+        columns = np.flatnonzero(free[self.space.free])
+        if columns.size == 0:
+            raise CalibrationError("the cross-validation needs at least one free parameter")
+        vector = self.start(free)
+        kept = [self._evaluate(0, vector, columns)] if len(self.slabs) == 1 else None
+        A_f = np.zeros((self.fold_count, columns.size, columns.size))
+        g_f = np.zeros((self.fold_count, columns.size))
+        for slab, (_, point_fold, _) in enumerate(self.slabs):
+            r, J, w = kept[0] if kept else self._evaluate(slab, vector, columns)
+            for f in np.unique(point_fold):
+                at = point_fold == f
+                Jw = (J[at] * w[at][:, :, None]).reshape(-1, columns.size)
+                A_f[f] = Jw.T @ J[at].reshape(-1, columns.size)
+                g_f[f] = Jw.T @ r[at].reshape(-1)
+        A_all, g_all = A_f.sum(axis=0), g_f.sum(axis=0)
+        try:
+            steps = np.linalg.solve(A_all[None] - A_f, -(g_all[None] - g_f)[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a fold the others cannot do without: least squares
+            steps = np.stack([np.linalg.lstsq(A_all - A, -(g_all - g), rcond=1e-13)[0]
+                              for A, g in zip(A_f, g_f, strict=True)])
+        sums = np.zeros(self.group_count)
+        counts = np.zeros(self.group_count)
+        for slab, (_, point_fold, point_group) in enumerate(self.slabs):
+            r, J, _ = kept[0] if kept else self._evaluate(slab, vector, columns)
+            for f in np.unique(point_fold):
+                at = point_fold == f
+                squared = np.sum((r[at] + J[at] @ steps[f]) ** 2, axis=1)
+                sums += np.bincount(point_group[at], weights=squared, minlength=self.group_count)
+                counts += np.bincount(point_group[at], minlength=self.group_count)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mse = sums / counts
+        rms = float(np.sqrt(sums.sum() / max(counts.sum(), 1.0)))
+        return mse, rms
 
 
 def select_terms(
     cross_validation: CrossValidation,
     base_free: NDArray[np.bool_],
-    groups: dict[str, NDArray[np.intp]],
-    options: CalibrationOptions,
+    families: dict[str, NDArray[np.intp]],
+    alpha: float,
     names: Sequence[str],
 ) -> tuple[NDArray[np.bool_], ModelSelection, dict[str, str], str | None]:
-    """Forward selection of the term groups by cross-validation, then pruning inside them.
+    """Forward selection of the term families by cross-validation, then pruning inside them.
 
     Args:
         cross_validation: the held-out errors of the candidates.
-        base_free: the free mask of the model without any group.
-        groups: group name ("beta", "compliance") -> the parameter indices of its candidates.
-        options: ``selection_alpha`` (the significance) and ``selection_folds``.
+        base_free: the free mask of the model without any candidate family.
+        families: family name ("beta", "compliance", ...) -> the parameter indices of its
+            candidates.
+        alpha: the significance of the test.
         names: parameter names by index.
 
     Returns:
         (chosen free mask, the selection and its scores, parameter name -> reason for each
         candidate left out, a note when the selection had to be skipped or None). A selection
-        that fails (e.g. a fold too small for the free parameters) keeps ``base_free``.
+        that fails (e.g. a fit that cannot be done) keeps ``base_free``.
     """
-    alpha = options.selection_alpha
     try:
         chosen_free, selection = select_groups(
-            base_free,
-            groups,
-            cross_validation.fold_errors,
-            cross_validation.block,
-            alpha,
-            options.selection_folds,
-            names,
+            base_free, families, cross_validation.held_out, alpha, names
         )
         note = None
-    except CalibrationError as error:  # e.g. a fold too small for the free parameters
-        note = f"model selection skipped ({error}): {', '.join(groups)} not estimated"
-        chosen_free, selection = base_free, ModelSelection("skipped", [])
+    except CalibrationError as error:
+        note = f"model selection skipped ({error}): {', '.join(families)} not estimated"
+        chosen_free, selection = base_free, ModelSelection("skipped", [], alpha=alpha)
     selection.samples = cross_validation.observations.sample_count
+    selection.groups = cross_validation.group_count
+    selection.folds = cross_validation.fold_count
     reasons: dict[str, str] = {}
-    for kind, indices in groups.items():
+    for kind, indices in families.items():
         if kind not in selection.chosen:
             scores = [c for c in selection.candidates if c.name.endswith(f" + {kind}")]
             reason = (
                 "model selection skipped (see notes)"
                 if not scores
-                else "not kept by the model selection: the cross-validated error did not drop "
-                "beyond noise "
+                else "not kept by the model selection: the held-out error over "
+                f"{selection.groups} groups did not drop beyond noise "
                 f"(p = {scores[-1].p_value:.3g} >= {alpha:g})"
             )
             for i in indices:
                 reasons[names[i]] = reason
     for i, p in selection.pruned.items():
         reasons[names[i]] = (
-            "dropped by the model selection: without it the cross-validated error is not "
-            "significantly worse "
-            f"(p = {p:.3g} >= {alpha:g})"
+            "dropped by the model selection: without it the held-out error is not "
+            f"significantly worse (p = {p:.3g} >= {alpha:g})"
         )
     return chosen_free, selection, reasons, note

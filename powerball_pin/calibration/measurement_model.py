@@ -8,11 +8,12 @@ with the effective joint angles (joint compliance under gravity, residual delay)
 
     q_eff = q - qdot delta - C g(q),    C = diag(compliance_1..6) rad/Nm
 
-where g(q) (N m) is the gravity torque that holds the arm still, computed once
-at the starting model (:mod:`powerball_pin.model.gravity`, Pinocchio's
-generalized gravity on the model's inertials, or the lumped-mass estimate) and
-kept fixed during the fit: the compliance is small, so the torque change of
-the estimated geometry is second order.
+where g(q) (N m) is the gravity torque that holds the arm still, given to the
+model (:mod:`powerball_pin.model.gravity`, Pinocchio's generalized gravity on
+the model's inertials, or the lumped-mass estimate) and kept fixed during a
+solve: the compliance is small, so the torque change of the estimated geometry
+is second order; the pipeline recomputes it at the estimate between solves
+(:mod:`.final_fit`).
 
 Derivatives of the tracker-frame point y: the DH and beta columns are those of
 :mod:`powerball_pin.model.dh_jacobian` evaluated with the chain expressed in the

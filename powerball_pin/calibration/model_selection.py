@@ -1,5 +1,5 @@
-"""Which physical terms does the calibration estimate? Hayati beta, joint compliance, chosen by
-held-out evidence.
+"""Which physical terms does the calibration estimate? Hayati beta, joint compliance (the families
+of :mod:`.term_families`), chosen by held-out evidence.
 
 Candidates:
 
@@ -13,20 +13,21 @@ Candidates:
   data (range at least :data:`TORQUE_RANGE_FRACTION` of the largest range):
   a constant torque only shifts theta_offset_j.
 
-Selection (``auto``): the training samples are cut into time blocks and the
-blocks dealt to ``k`` folds; every model is fitted k times without one fold
-and scored on it, so each block gets one held-out mean squared error per model.
-A group of terms (all beta, or all candidate compliances) is kept only if
-adding it to the geometric model lowers the per-block held-out error by more
-than noise explains: a one-sided Wilcoxon signed-rank test on the per-block
-differences ``d_b = mse_current,b - mse_with_term,b`` (H0: the differences are
-symmetric about zero or below it) at significance ``alpha`` (default 0.01).
-Blocks, not single points, are the pairs because neighbouring samples of a
-trajectory share their errors; a rank test, not a t-test, because the
-differences are heavy-tailed (the poses with the largest torques gain most):
-on the demo's 7,600-sample run the paired t-test gave p = 0.012 for a
-compliance that lowered the cross-validated error by 4 %, the signed-rank test
-p = 2e-11.
+Selection (``auto``): the training samples are cut into **groups** that share no error
+(:mod:`.pose_groups`: whole poses of a static campaign, repeated readings included, or contiguous
+time blocks of a continuous run); every candidate is scored by leave-one-group-out
+cross-validation (k folds of whole groups above :data:`LOGO_LIMIT` groups), so each group gets one
+held-out mean squared error per candidate (:mod:`.cross_validation`). A family is kept only if
+adding it lowers the per-group held-out error by more than noise explains: a one-sided Wilcoxon
+signed-rank test on the per-group differences ``d_g = mse_current,g - mse_with_term,g`` (H0: the
+differences are symmetric about zero or below it) at significance ``alpha`` (default 0.01),
+exact over all 2^n sign patterns up to :data:`EXACT_LIMIT` groups. The smallest p such a test can
+reach on n groups is 2^-n (every group gains): :func:`smallest_reachable_p`; below
+:func:`groups_needed` groups (7 at alpha 0.01) no term could ever be kept, so the calibration
+refuses the test and says what to do instead. Groups, not single points, are the pairs because
+the readings of one pose (or neighbouring samples of a trajectory) share their errors; a rank
+test, not a t-test, because the differences are heavy-tailed (the poses with the largest torques
+gain most). Measured false-positive rates and power: docs/calibration.md.
 """
 
 from __future__ import annotations
@@ -53,8 +54,11 @@ model's training fit, the fit on all samples, the covariance) use all samples, s
 values are those of all the data. The demo's 7,600 samples decide with p = 2e-11: 50,000 leave
 ample power."""
 SELECTION_TEST = (
-    "one-sided Wilcoxon signed-rank test on per-block k-fold held-out mean squared errors"
+    "one-sided Wilcoxon signed-rank test on per-group held-out mean squared errors"
 )
+LOGO_LIMIT = 200
+"""Up to this many groups the cross-validation leaves one group out at a time; above it, k folds of
+whole groups (``selection_folds``). The test's pairs are the groups either way."""
 
 
 def parallel_axes_joints(
@@ -127,24 +131,6 @@ def term_reasons(model: RobotModel, space: ParameterSpace, torques: NDArray[np.f
     return {name: reason for name, reason in reasons.items() if name in space.names}
 
 
-def fold_of_samples(
-    sample_count: int, folds: int, blocks: int
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """(fold, block) index of every sample: contiguous time blocks dealt round-robin to the folds.
-
-    Args:
-        sample_count: N samples in time order.
-        folds: k.
-        blocks: time blocks (at least k, at most N / 5).
-
-    Returns:
-        (fold (N,), block (N,)).
-    """
-    blocks = max(folds, min(blocks, sample_count // 5))
-    block = (np.arange(sample_count) * blocks) // max(sample_count, 1)
-    return block % folds, block
-
-
 def selection_subset(sample_count: int, max_samples: int | None) -> NDArray[np.intp]:
     """Indices of the training samples the cross-validation runs on: all, or every s-th.
 
@@ -208,22 +194,68 @@ def paired_one_sided_p_value(differences: NDArray[np.float64]) -> float:
     ranks = _average_ranks(np.abs(d))
     w_plus = float(ranks[d > 0].sum())
     if n <= EXACT_LIMIT:
-        signs = (np.arange(2**n)[:, None] >> np.arange(n)) & 1
-        return float(np.mean(signs @ ranks >= w_plus - 1e-9))
+        # the exact null distribution of W+ over the 2^n sign patterns, by dynamic programming on
+        # doubled ranks (averaged ranks of ties are multiples of 1/2)
+        doubled = np.rint(2.0 * ranks).astype(np.int64)
+        counts = np.zeros(int(doubled.sum()) + 1)
+        counts[0] = 1.0
+        for r in doubled:
+            counts[r:] = counts[r:] + counts[:-r].copy() if r else 2.0 * counts
+        threshold = int(np.rint(2.0 * w_plus))
+        return float(counts[threshold:].sum() / 2.0**n)
     _, counts = np.unique(ranks, return_counts=True)
     variance = n * (n + 1) * (2 * n + 1) / 24.0 - float(np.sum(counts**3 - counts)) / 48.0
     z = (w_plus - n * (n + 1) / 4.0 - 0.5) / math.sqrt(variance)
     return 0.5 * math.erfc(z / math.sqrt(2.0))
 
 
+
+
+def smallest_reachable_p(groups: int) -> float:
+    """The smallest p-value :func:`paired_one_sided_p_value` can return on ``groups`` pairs.
+
+    Every difference positive (W+ = n (n + 1) / 2): 2^-n exactly up to :data:`EXACT_LIMIT` pairs,
+    else the normal approximation at that W+ (without ties).
+
+    Args:
+        groups: n, the number of paired groups.
+
+    Returns:
+        The smallest reachable p (1 without groups).
+    """
+    n = int(groups)
+    if n <= 0:
+        return 1.0
+    if n <= EXACT_LIMIT:
+        return 2.0 ** (-n)
+    variance = n * (n + 1) * (2 * n + 1) / 24.0
+    z = (n * (n + 1) / 4.0 - 0.5) / math.sqrt(variance)
+    return 0.5 * math.erfc(z / math.sqrt(2.0))
+
+
+def groups_needed(alpha: float) -> int:
+    """The fewest groups on which the selection's test can reach p < ``alpha``.
+
+    Args:
+        alpha: the significance, in (0, 1).
+
+    Returns:
+        The smallest n with :func:`smallest_reachable_p` (n) < alpha (7 at alpha 0.01).
+    """
+    n = 1
+    while not smallest_reachable_p(n) < alpha:
+        n += 1
+    return n
+
+
 @dataclass
 class CandidateScore:
-    """k-fold held-out errors of one candidate model."""
+    """Held-out errors of one candidate model, per group."""
 
     name: str
     free_count: int
     rms_m: float
-    block_mse: NDArray[np.float64]
+    group_mse: NDArray[np.float64]
     p_value: float | None = None
     kept: bool | None = None
 
@@ -244,12 +276,16 @@ class CandidateScore:
 
 @dataclass
 class ModelSelection:
-    """Outcome of the selection: which groups were kept and the scores behind it."""
+    """Outcome of the selection: which families were kept (or asked for) and the scores behind it.
+
+    ``mode`` is ``auto`` (some family was a candidate), ``explicit`` (none was) or ``skipped``.
+    """
 
     mode: str
     chosen: list[str]
     candidates: list[CandidateScore] = field(default_factory=list)
     folds: int = 0
+    """Folds of the cross-validation (= ``groups`` when leaving one group out)."""
     alpha: float = DEFAULT_ALPHA
     pruned: dict[int, float] = field(default_factory=dict)
     """Parameter index -> p-value of the members of a kept group that were dropped again on their
@@ -258,149 +294,150 @@ class ModelSelection:
     """Training samples the cross-validation ran on (see :data:`THINNED_SAMPLES`)."""
     training_samples: int = 0
     """Training samples of the calibration (``samples`` is every s-th of them when fewer)."""
+    groups: int = 0
+    """Groups of the cross-validation: the pairs of the test."""
+    group_kind: str = ""
+    """``poses`` (static data, repeated readings together) or ``time blocks`` (continuous run)."""
+    explicit: list[str] = field(default_factory=list)
+    """Families estimated because the options asked for them (no test)."""
+    estimated: list[str] = field(default_factory=list)
+    """Names of the parameters beyond the DH geometry that were estimated."""
+
+    @property
+    def smallest_reachable_p(self) -> float | None:
+        """The smallest p the test could reach on these groups (None without a test)."""
+        return smallest_reachable_p(self.groups) if self.mode == "auto" else None
+
+    @property
+    def cross_validation(self) -> str | None:
+        """How the held-out errors were made (None without a test)."""
+        if self.mode != "auto":
+            return None
+        split = ("leave-one-group-out" if self.folds == self.groups
+                 else f"{self.folds} folds of whole groups")
+        return f"{split}, one Gauss-Newton step from the candidate's training fit"
 
     def to_dict(self) -> dict:
         """The selection as JSON types (``report.json`` ``model_selection``).
 
         Returns:
-            ``mode``, ``test``, ``alpha``, ``folds``, ``samples`` (cross-validated),
-            ``training_samples``, ``chosen_terms`` and the ``candidates``.
+            ``mode``, ``test``, ``alpha``, ``cross_validation``, ``groups``, ``group_kind``,
+            ``smallest_reachable_p``, ``folds``, ``samples`` (cross-validated),
+            ``training_samples``, ``chosen_terms``, ``explicit_terms``, ``estimated_parameters``
+            and the ``candidates``.
         """
         return {
             "mode": self.mode,
             "test": SELECTION_TEST if self.candidates else None,
             "alpha": self.alpha,
+            "cross_validation": self.cross_validation,
+            "groups": self.groups,
+            "group_kind": self.group_kind,
+            "smallest_reachable_p": self.smallest_reachable_p,
             "folds": self.folds,
             "samples": self.samples,
             "training_samples": self.training_samples,
             "chosen_terms": self.chosen,
+            "explicit_terms": self.explicit,
+            "estimated_parameters": self.estimated,
             "candidates": [c.to_dict() for c in self.candidates],
         }
 
 
-FoldErrors = Callable[[NDArray[np.bool_]], NDArray[np.float64]]
-"""free mask -> per-sample held-out squared error (N,) summed over the sample's markers, NaN if
-unseen."""
+HeldOutErrors = Callable[[NDArray[np.bool_]], tuple[NDArray[np.float64], float]]
+"""free mask -> (per-group held-out mean squared error (G,) m^2, held-out RMS m)."""
 
 
-def block_mse(squared: NDArray[np.float64], block: NDArray[np.intp]) -> NDArray[np.float64]:
-    """Mean of the per-sample squared errors in each block.
+def _score(held_out: HeldOutErrors, free: NDArray[np.bool_], label: str,
+           reference: NDArray[np.float64] | None, sign: float = 1.0,
+           ) -> CandidateScore:
+    """Score ``free``; p of "it beats ``reference``" (sign 1) or "``reference`` beats it" (-1)."""
+    mse, rms = held_out(free)
+    p = None if reference is None else paired_one_sided_p_value(sign * (reference - mse))
+    return CandidateScore(label, int(free.sum()), rms, mse, p, None if p is None else False)
 
-    Args:
-        squared: (N,) per-sample squared errors, m^2 (NaN where no marker is seen).
-        block: (N,) block index of each sample.
 
-    Returns:
-        One mean per block that has a seen marker, m^2.
-    """
-    seen = np.isfinite(squared)
-    sums = np.bincount(block[seen], weights=squared[seen], minlength=block.max() + 1)
-    counts = np.bincount(block[seen], minlength=block.max() + 1)
-    return sums[counts > 0] / counts[counts > 0]
+def _prune(current: NDArray[np.bool_], reference: CandidateScore, members: list[int],
+           held_out: HeldOutErrors, alpha: float, names: Sequence[str] | None,
+           candidates: list[CandidateScore], pruned: dict[int, float],
+           ) -> tuple[NDArray[np.bool_], CandidateScore]:
+    """Backward pruning inside one kept family (see :func:`select_groups`)."""
+    while len(members) > 1:
+        trials = []
+        for i in members:
+            free = current.copy()
+            free[i] = False
+            label = f"pruning: without {names[i] if names is not None else i}"
+            score = _score(held_out, free, label, reference.group_mse, sign=-1.0)
+            score.kept = True
+            trials.append((score.p_value, i, free, score))
+        p, i, free, score = max(trials, key=lambda item: item[0])
+        candidates.extend(trial[3] for trial in trials)
+        if p < alpha:
+            break
+        score.kept = False  # the smaller model is as good: the member goes
+        pruned[i] = p
+        members.remove(i)
+        current, reference = free, score
+    return current, reference
 
 
 def select_groups(
     base_free: NDArray[np.bool_],
-    groups: dict[str, NDArray[np.intp]],
-    fold_errors: FoldErrors,
-    block: NDArray[np.intp],
+    families: dict[str, NDArray[np.intp]],
+    held_out: HeldOutErrors,
     alpha: float = DEFAULT_ALPHA,
-    folds: int = DEFAULT_FOLDS,
     names: Sequence[str] | None = None,
 ) -> tuple[NDArray[np.bool_], ModelSelection]:
-    """Free mask of the chosen model, by forward selection from ``base_free``, then pruning inside
-    the groups.
+    """Free mask of the chosen model, by forward selection of families from ``base_free``, then
+    pruning inside the kept families.
 
-    Each round scores every remaining group added to the current model and
-    keeps the most significant one if its p-value is below ``alpha``; the
-    next round tests the rest against the enlarged model (so a large effect,
-    such as the sag under gravity, does not hide a smaller one, such as beta).
-    Then each kept group of several parameters (e.g. the compliances of
-    joints 2 and 3) is pruned backward: the member whose removal is least
-    significantly worse (largest p of "with it is better") is dropped while
-    that p is not below ``alpha`` and more than one member is left.
+    Each round scores every remaining family added to the current model and keeps the most
+    significant one if its p-value is below ``alpha``; the next round tests the rest against the
+    enlarged model (so a large effect, such as the sag under gravity, does not hide a smaller one,
+    such as beta). Then each kept family of several parameters (e.g. the compliances of joints 2
+    and 3) is pruned backward: the member whose removal is least significantly worse (largest p
+    of "with it is better") is dropped while that p is not below ``alpha`` and more than one
+    member is left.
 
     Args:
-        base_free: the free mask of the model without any group.
-        groups: group name -> parameter indices of its members.
-        fold_errors: free mask -> per-sample held-out squared errors (m^2, NaN if unseen).
-        block: (N,) time block of each sample, the pairs of the test.
+        base_free: the free mask of the model without any candidate family.
+        families: family name -> parameter indices of its candidates.
+        held_out: free mask -> (per-group held-out mean squared errors m^2, held-out RMS m).
         alpha: significance of the one-sided signed-rank test.
-        folds: k, for the report.
         names: parameter names by index, to label the pruning candidates.
 
     Returns:
-        (the chosen free mask, the :class:`ModelSelection` with every candidate's score).
+        (the chosen free mask, the :class:`ModelSelection` with every candidate's score; its
+        ``groups`` and ``folds`` are the caller's to fill).
 
     Raises:
-        CalibrationError: from ``fold_errors`` (e.g. a fold too small for the free parameters).
+        CalibrationError: from ``held_out`` (e.g. a fit that cannot be done).
     """
     current = base_free.copy()
-    squared = fold_errors(current)
-    current_blocks = block_mse(squared, block)
-    candidates = [
-        CandidateScore(
-            "geometric", int(current.sum()), float(np.sqrt(np.nanmean(squared))), current_blocks
-        )
-    ]
+    reference = _score(held_out, current, "geometric", None)
+    candidates = [reference]
     kept: list[str] = []
-    remaining = dict(groups)
+    remaining = dict(families)
     while remaining:
         round_scores = []
         for name, indices in remaining.items():
             free = current.copy()
             free[indices] = True
-            squared = fold_errors(free)
-            blocks = block_mse(squared, block)
-            p = paired_one_sided_p_value(current_blocks - blocks)
             label = " + ".join(["geometric", *kept, name])
-            score = CandidateScore(
-                label, int(free.sum()), float(np.sqrt(np.nanmean(squared))), blocks, p, False
-            )
+            score = _score(held_out, free, label, reference.group_mse)
             candidates.append(score)
-            round_scores.append((p, name, free, score))
+            round_scores.append((score.p_value, name, free, score))
         p, name, free, score = min(round_scores, key=lambda item: item[0])
         if not p < alpha:
             break
         score.kept = True
         kept.append(name)
-        current, current_blocks = free, score.block_mse
+        current, reference = free, score
         del remaining[name]
     pruned: dict[int, float] = {}
     for name in kept:
-        members = [int(i) for i in groups[name]]
-        while len(members) > 1:
-            trials = []
-            for i in members:
-                free = current.copy()
-                free[i] = False
-                squared = fold_errors(free)
-                blocks = block_mse(squared, block)
-                p = paired_one_sided_p_value(
-                    blocks - current_blocks
-                )  # > 0: the member lowers the error
-                label = f"pruning: without {names[i] if names is not None else i}"
-                trials.append(
-                    (
-                        p,
-                        i,
-                        free,
-                        CandidateScore(
-                            label,
-                            int(free.sum()),
-                            float(np.sqrt(np.nanmean(squared))),
-                            blocks,
-                            p,
-                            True,
-                        ),
-                    )
-                )
-            p, i, free, score = max(trials, key=lambda item: item[0])
-            candidates.extend(trial[3] for trial in trials)
-            if p < alpha:
-                break
-            score.kept = False  # the smaller model is as good: the member goes
-            pruned[i] = p
-            members.remove(i)
-            current, current_blocks = free, score.block_mse
-    return current, ModelSelection("auto", kept, candidates, folds, alpha, pruned)
+        members = [int(i) for i in families[name]]
+        current, reference = _prune(current, reference, members, held_out, alpha, names,
+                                    candidates, pruned)
+    return current, ModelSelection("auto", kept, candidates, alpha=alpha, pruned=pruned)

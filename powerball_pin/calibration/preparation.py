@@ -1,9 +1,19 @@
 """Checks and preparation of the samples before a calibration fit.
 
-:func:`check_observations` refuses data that cannot calibrate anything (too few samples, no marker
-seen, a joint that never moved); :func:`drop_unseen_markers` leaves out markers never seen;
-:func:`joint_velocities` gives the samples the joint velocities (rad/s) of the residual-delay column
-(the joint log's, else central differences of q within continuous stretches, see
+:func:`check_observations` refuses data that cannot calibrate anything (no marker seen, a joint
+that never moved); :func:`check_data_sufficiency` refuses too little data, decided by equations
+against identifiable parameters (not by a pose count):
+
+    3 x (distinct training poses x markers seen) >= EQUATIONS_PER_PARAMETER x identifiable
+    parameters
+
+where repeated readings of one pose count once (they average noise, they add no geometry) and
+the identifiable parameters are those of the same parameter space on a generic design
+(:func:`generic_free_count`: the identifiability analysis at :data:`GENERIC_POSES` random
+configurations), so a small data set cannot lower the count by being rank deficient;
+:func:`drop_unseen_markers` leaves out markers never seen; :func:`joint_velocities` gives the
+samples the joint velocities (rad/s) of the residual-delay column (the joint log's, else central
+differences of q within continuous stretches, see
 :func:`.observations.central_difference_velocities`); rows faster than a multiple of the joint
 velocity limits are not a continuous motion (e.g. static poses in a row) and get none.
 """
@@ -13,13 +23,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import CalibrationError
 from ..model.robot_model import RobotModel
+from .identifiability import analyse_identifiability
+from .measurement_model import MarkerMeasurementModel, gravity_torques_for
 from .observations import MarkerObservations, central_difference_velocities
+from .parameters import ParameterSpace
+from .validation import time_block_split
 
-MIN_SAMPLES = 20
-"""Samples a calibration needs at least."""
+MIN_POSES = 3
+"""Distinct poses below which not even the camera pose can be aligned."""
+EQUATIONS_PER_PARAMETER = 2.0
+"""Equations (3 per seen marker position of a distinct training pose) per identifiable parameter a
+calibration needs at least: twice the unknowns, so the residual variance and the held-out test
+have as many degrees of freedom as the fit."""
+GENERIC_POSES = 60
+"""Random configurations of the generic design behind :func:`generic_free_count`."""
 
 
 def check_observations(observations: MarkerObservations, min_joint_range: float) -> None:
@@ -30,14 +51,10 @@ def check_observations(observations: MarkerObservations, min_joint_range: float)
         min_joint_range: the range every joint must have moved through, rad.
 
     Raises:
-        CalibrationError: fewer than :data:`MIN_SAMPLES` samples, no marker seen in any sample, or
-            a joint whose range is below ``min_joint_range`` (naming it and its range in degrees).
+        CalibrationError: no marker seen in any sample, or a joint whose range is below
+            ``min_joint_range`` (naming it and its range in degrees).
     """
     n = observations.sample_count
-    if n < MIN_SAMPLES:
-        raise CalibrationError(
-            f"too few samples: {n} (a calibration needs at least {MIN_SAMPLES} poses)"
-        )
     if observations.measurement_count == 0:
         raise CalibrationError(
             f"all markers were lost: none of {', '.join(observations.marker_names)} is seen "
@@ -134,3 +151,87 @@ def joint_velocities(
             "delay column is 0"
         )
     return observations.with_velocities(dq), source, note
+
+
+def generic_free_count(robot: RobotModel, space: ParameterSpace, vector: NDArray[np.float64],
+                       fixed_reasons: dict[str, str], forced_fixed: tuple[str, ...],
+                       tolerance: float, with_torques: bool) -> int:
+    """Identifiable parameters of ``space`` on a generic design: :data:`GENERIC_POSES` random
+    configurations (fixed seed), every marker seen, no joint velocities.
+
+    Args:
+        robot: the nominal model (limits, masses).
+        space: the parameter space of the calibration (all its parameters).
+        vector: the start vector.
+        fixed_reasons: the entries fixed up front (switched-off or inapplicable terms).
+        forced_fixed: names fixed by the user.
+        tolerance: the identifiability tolerance.
+        with_torques: give the compliance columns their gravity torques.
+
+    Returns:
+        The free-parameter count of the identifiability analysis on that design.
+    """
+    q = robot.random_configurations(GENERIC_POSES, np.random.default_rng(0))
+    positions = np.zeros((GENERIC_POSES, space.marker_count, 3))
+    observations = MarkerObservations(q, positions, space.marker_names)
+    torques = gravity_torques_for(robot, q) if with_torques else None
+    measurement = MarkerMeasurementModel(robot, observations, space, torques)
+    normal = measurement.normal_equations(vector, free_only=False)[0]
+    report = analyse_identifiability(normal, space, tolerance, forced_fixed=forced_fixed,
+                                     fixed_reasons=fixed_reasons)
+    return int(report.free.sum())
+
+
+def training_group_count(groups: int, holdout_fraction: float, holdout_blocks: int) -> int:
+    """Groups left for training by the held-out split of ``groups`` poses.
+
+    Args:
+        groups: distinct poses.
+        holdout_fraction: the share held out.
+        holdout_blocks: the held-out split's block count.
+
+    Returns:
+        The training poses of :func:`.validation.time_block_split` over whole poses.
+    """
+    return int(time_block_split(groups, holdout_fraction, min(holdout_blocks, groups),
+                                min_block=1)[0].size)
+
+
+def check_data_sufficiency(poses: int, points_per_pose: float, training_equations: int,
+                           identifiable: int, marker_count: int, holdout_fraction: float,
+                           holdout_blocks: int) -> None:
+    """Refuse too little data with one line that says how many poses of how many points are needed.
+
+    Args:
+        poses: distinct poses in the data.
+        points_per_pose: marker positions seen per pose (mean).
+        training_equations: 3 x the seen (distinct training pose, marker) pairs.
+        identifiable: identifiable parameters with the data's markers
+            (:func:`generic_free_count`).
+        marker_count: markers in the data (3 offsets each among ``identifiable``).
+        holdout_fraction: the share of poses held out.
+        holdout_blocks: the held-out split's block count.
+
+    Raises:
+        CalibrationError: fewer than :data:`EQUATIONS_PER_PARAMETER` equations per identifiable
+            parameter, or fewer than :data:`MIN_POSES` poses.
+    """
+    if poses >= MIN_POSES and training_equations >= EQUATIONS_PER_PARAMETER * identifiable:
+        return
+
+    def needed(points: int) -> int:
+        unknowns = identifiable + 3 * (points - marker_count)
+        count = MIN_POSES
+        while (3 * points * training_group_count(count, holdout_fraction, holdout_blocks)
+               < EQUATIONS_PER_PARAMETER * unknowns):
+            count += 1
+        return count
+
+    points = max(1, round(points_per_pose))
+    alternatives = "" if points >= 3 else f" (or {needed(3)} poses of 3 points)"
+    raise CalibrationError(
+        f"too little data: {poses} poses x {points_per_pose:.3g} points give {training_equations} "
+        f"training equations for {identifiable} identifiable parameters (at least "
+        f"{EQUATIONS_PER_PARAMETER:g} per parameter); measure at least {needed(points)} poses of "
+        f"{points} point{'s' if points > 1 else ''}{alternatives}"
+    )

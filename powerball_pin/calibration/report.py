@@ -140,7 +140,8 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
     return {
         "model": "q_eff = q - C g(q) - qdot delta; g(q) = gravity torque holding the arm "
                  "(Pinocchio generalized "
-        "gravity, gravity along world -z), computed once at the starting model; "
+        "gravity, gravity along world -z), recomputed at the calibrated geometry until the "
+        "compliances move less than their standard deviation; "
         "T_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)",
         "torques_from": (
             "lumped-mass estimate from the DH lengths (compliances are effective values)"
@@ -148,6 +149,7 @@ def deflection_dict(result: CalibrationResult) -> dict[str, Any]:
             else "the nominal model's inertials and payload"
         ),
         "effective_compliance": result.effective_compliance,
+        "gravity_iterations": result.gravity_iterations,
         "joints": joints,
     }
 
@@ -251,6 +253,8 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         "model_selection": None
         if result.model_selection is None
         else result.model_selection.to_dict(),
+        "repeatability": None if result.repeatability is None else result.repeatability.to_dict(),
+        "data_kind": "static poses" if result.static else "continuous run",
         "solver": {
             "name": "levenberg-marquardt",
             "iterations": result.solver.iterations,
@@ -265,6 +269,58 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
     if source:
         report["source"] = source
     return report
+
+
+def selection_lines(result: CalibrationResult) -> list[str]:
+    """What was estimated beyond the geometry and why, and the chosen and geometric models on the
+    same held-out samples.
+
+    Args:
+        result: a calibration result.
+
+    Returns:
+        Lines: the estimated terms with their reason (the auto choice with its test, p-values and
+        groups, or the explicit request), the measured repeatability, the held-out comparison.
+    """
+    lines = []
+    selection = result.model_selection
+    if selection is not None:
+        estimated = ", ".join(selection.estimated) or "none"
+        why = []
+        if selection.explicit:
+            why.append("asked for: " + ", ".join(selection.explicit))
+        if selection.mode == "auto":
+            tested = []
+            for family in [c.name.rsplit(" + ", 1)[-1] for c in selection.candidates
+                           if c.p_value is not None and not c.name.startswith("pruning")]:
+                scores = [c for c in selection.candidates if c.name.endswith(f" + {family}")]
+                verdict = "kept" if family in selection.chosen else "not kept"
+                entry = f"{family} {verdict} (p = {scores[-1].p_value:.2g})"
+                if entry not in tested:
+                    tested.append(entry)
+            why.append(
+                f"auto: {', '.join(tested)}; signed-rank test over {selection.groups} "
+                f"{selection.group_kind}, alpha {selection.alpha:g}, smallest reachable p "
+                f"{selection.smallest_reachable_p:.2g}"
+            )
+        elif selection.mode == "skipped":
+            why.append("the model selection was skipped (see notes)")
+        lines.append(f"terms estimated beyond the geometry: {estimated}"
+                     + (f" ({'; '.join(why)})" if why else ""))
+    spread = result.repeatability
+    if spread is not None and spread.sigma_m is not None:
+        lines.append(f"repeatability: {spread.sigma_m * 1e3:.4f} mm per axis from "
+                     f"{spread.repeated_poses} repeatedly read poses ({spread.readings} readings "
+                     f"of {spread.poses} poses)")
+    if result.holdout_geometric is not None and result.holdout_samples:
+        lines.append(
+            f"held-out ({result.holdout_samples} samples, {result.holdout_after.count} points, "
+            f"the same for both): geometric model RMS {result.holdout_geometric.rms * 1e3:.3f} "
+            f"mm (max {result.holdout_geometric.maximum * 1e3:.3f}), chosen model RMS "
+            f"{result.holdout_after.rms * 1e3:.3f} mm "
+            f"(max {result.holdout_after.maximum * 1e3:.3f})"
+        )
+    return lines
 
 
 def summary_lines(result: CalibrationResult) -> list[str]:
@@ -301,18 +357,7 @@ def summary_lines(result: CalibrationResult) -> list[str]:
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
         f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
     ]
-    if result.holdout_geometric is not None and result.holdout_samples:
-        lines.append(
-            f"held-out RMS: geometric model {result.holdout_geometric.rms * 1e3:.3f} mm, chosen "
-            "model "
-            f"{result.holdout_after.rms * 1e3:.3f} mm"
-        )
-    selection = result.model_selection
-    if selection is not None:
-        chosen = ", ".join(selection.chosen) or "none"
-        lines.append(
-            f"model selection ({selection.mode}): terms kept beyond the geometry: {chosen}"
-        )
+    lines += selection_lines(result)
     for j in np.flatnonzero(np.isfinite(result.compliance_std)):
         c, c_std = result.compliance[j], result.compliance_std[j]
         stiffness = f", stiffness {1 / c:.4g} Nm/rad" if c > 0 else ""

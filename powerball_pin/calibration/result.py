@@ -20,6 +20,7 @@ from .identifiability import DEFAULT_TOLERANCE, IdentifiabilityReport
 from .model_selection import DEFAULT_ALPHA, DEFAULT_FOLDS, THINNED_SAMPLES, ModelSelection
 from .observations import MarkerObservations
 from .parameters import DELAY_PARAMETER_NAME, CalibrationState, ParameterSpace
+from .pose_groups import POSE_TOLERANCE, Repeatability
 from .solvers import ROBUST_LOSSES, SolverResult
 from .validation import ErrorStatistics
 
@@ -54,7 +55,8 @@ class CalibrationOptions:
     )
     selection_folds: int = DEFAULT_FOLDS  # k of the k-fold cross-validation behind "auto"
     selection_alpha: float = DEFAULT_ALPHA  # significance of the signed-rank test behind "auto"
-    selection_blocks: int = 50  # time blocks of the training samples, the pairs of that test
+    selection_blocks: int = 50  # time blocks of a continuous run's training samples (the pairs)
+    pose_tolerance: float = POSE_TOLERANCE  # rad: rows this close on every joint are one pose
     # model selection, nominal fit and first geometric solve on at most this many training samples
     # (every s-th; None: all); the final fits use all
     thinned_samples: int | None = THINNED_SAMPLES
@@ -95,6 +97,10 @@ class CalibrationOptions:
             )
         if not 0.0 < self.selection_alpha < 1.0:
             raise CalibrationError(f"selection_alpha must be in (0, 1), got {self.selection_alpha}")
+        if not self.pose_tolerance >= 0.0:
+            raise CalibrationError(
+                f"pose_tolerance must be a non-negative angle (rad), got {self.pose_tolerance}"
+            )
         if self.thinned_samples is not None and self.thinned_samples < 100:
             raise CalibrationError(
                 f"thinned_samples must be at least 100 or None, got "
@@ -197,6 +203,14 @@ class CalibrationResult:
         return self._block("beta")[1]
     held_out_indices: NDArray[np.intp] | None = None
     """Indices of the held-out samples (rows of ``observations``), for the plots."""
+    repeatability: Repeatability | None = None
+    """The poses of the data and the scatter of their repeated readings (:mod:`.pose_groups`)."""
+    static: bool = True
+    """True for stop-and-measure data (groups are poses), False for a continuous run (time
+    blocks)."""
+    gravity_iterations: int = 0
+    """Outer iterations of the final fit with g(q) recomputed at the estimate (0: compliances not
+    estimated, the torques of the starting model)."""
 
     @property
     def delay_estimated(self) -> bool:

@@ -121,6 +121,20 @@ def _loss_sum_and_weights(r: NDArray, f_scale: float, loss: str) -> tuple[float,
     raise CalibrationError(f"loss must be one of {', '.join(ROBUST_LOSSES)}, got {loss!r}")
 
 
+def loss_weights(r: NDArray, f_scale: float, loss: str) -> NDArray:
+    """IRLS weights rho'((r / f)^2) of the robust loss at residuals ``r`` (1 for the linear loss).
+
+    Args:
+        r: residuals, m.
+        f_scale: the loss scale f, m.
+        loss: "linear", "soft_l1", "huber", "cauchy" or "arctan".
+
+    Returns:
+        The weights, shaped like ``r``.
+    """
+    return _loss_sum_and_weights(np.asarray(r, dtype=float), f_scale, loss)[1]
+
+
 def levenberg_marquardt(measurement: MarkerMeasurementModel, start: ArrayLike, loss: str = "linear",
                         f_scale: float = 1e-3, max_iterations: int = 100,
                         progress: ProgressCallback | None = None, tolerance: float = 1e-9,

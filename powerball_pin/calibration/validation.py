@@ -18,15 +18,17 @@ from ..errors import CalibrationError
 
 
 def time_block_split(sample_count: int, fraction: float = 0.2, blocks: int = 50,
-                     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+                     min_block: int = 10) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Held-out split by time blocks.
 
     Args:
         sample_count: N samples in time order.
         fraction: share held out, in [0, 1) (0 = none).
-        blocks: contiguous time blocks (at most N / 10); of every ``round(1 / fraction)``
-            consecutive blocks the middle one is held out, so every stretch of the trajectory
-            keeps training samples.
+        blocks: contiguous time blocks (at most N / ``min_block``); of every
+            ``round(1 / fraction)`` consecutive blocks the middle one is held out, so every
+            stretch of the trajectory keeps training samples.
+        min_block: the fewest items of a block (10 samples of a continuous run; 1 when the
+            items are whole poses, which share no error with their neighbours).
 
     Returns:
         (training indices, held-out indices), sorted.
@@ -39,7 +41,7 @@ def time_block_split(sample_count: int, fraction: float = 0.2, blocks: int = 50,
     indices = np.arange(sample_count)
     if fraction == 0.0:
         return indices, indices[:0]
-    blocks = max(1, min(blocks, sample_count // 10))
+    blocks = max(1, min(blocks, sample_count // max(min_block, 1)))
     block_of = (indices * blocks) // sample_count
     step = max(2, round(1.0 / fraction))
     held = (block_of % step) == (step // 2)
