@@ -197,12 +197,12 @@ def paired_one_sided_p_value(differences: NDArray[np.float64]) -> float:
         # the exact null distribution of W+ over the 2^n sign patterns, by dynamic programming on
         # doubled ranks (averaged ranks of ties are multiples of 1/2)
         doubled = np.rint(2.0 * ranks).astype(np.int64)
-        counts = np.zeros(int(doubled.sum()) + 1)
-        counts[0] = 1.0
+        patterns = np.zeros(int(doubled.sum()) + 1)
+        patterns[0] = 1.0
         for r in doubled:
-            counts[r:] = counts[r:] + counts[:-r].copy() if r else 2.0 * counts
+            patterns[r:] = patterns[r:] + patterns[:-r]
         threshold = int(np.rint(2.0 * w_plus))
-        return float(counts[threshold:].sum() / 2.0**n)
+        return float(patterns[threshold:].sum() / 2.0**n)
     _, counts = np.unique(ranks, return_counts=True)
     variance = n * (n + 1) * (2 * n + 1) / 24.0 - float(np.sum(counts**3 - counts)) / 48.0
     z = (w_plus - n * (n + 1) / 4.0 - 0.5) / math.sqrt(variance)
@@ -357,6 +357,12 @@ def _score(held_out: HeldOutErrors, free: NDArray[np.bool_], label: str,
     return CandidateScore(label, int(free.sum()), rms, mse, p, None if p is None else False)
 
 
+def _p(score: CandidateScore) -> float:
+    """The p-value of a score that was tested against a reference."""
+    assert score.p_value is not None
+    return score.p_value
+
+
 def _prune(current: NDArray[np.bool_], reference: CandidateScore, members: list[int],
            held_out: HeldOutErrors, alpha: float, names: Sequence[str] | None,
            candidates: list[CandidateScore], pruned: dict[int, float],
@@ -370,7 +376,7 @@ def _prune(current: NDArray[np.bool_], reference: CandidateScore, members: list[
             label = f"pruning: without {names[i] if names is not None else i}"
             score = _score(held_out, free, label, reference.group_mse, sign=-1.0)
             score.kept = True
-            trials.append((score.p_value, i, free, score))
+            trials.append((_p(score), i, free, score))
         p, i, free, score = max(trials, key=lambda item: item[0])
         candidates.extend(trial[3] for trial in trials)
         if p < alpha:
@@ -427,7 +433,7 @@ def select_groups(
             label = " + ".join(["geometric", *kept, name])
             score = _score(held_out, free, label, reference.group_mse)
             candidates.append(score)
-            round_scores.append((score.p_value, name, free, score))
+            round_scores.append((_p(score), name, free, score))
         p, name, free, score = min(round_scores, key=lambda item: item[0])
         if not p < alpha:
             break

@@ -134,7 +134,7 @@ def repeatability(observations: MarkerObservations, pose: NDArray[np.intp],
     """
     count = int(pose.max()) + 1 if pose.size else 0
     positions = observations.positions
-    seen = np.isfinite(positions).all(axis=2)  # (N, K)
+    seen = observations.valid  # (N, K)
     squares = np.zeros(3)
     dof = 0
     per_pose = np.bincount(pose, minlength=count)

@@ -173,7 +173,7 @@ def generic_free_count(robot: RobotModel, space: ParameterSpace, vector: NDArray
     """
     q = robot.random_configurations(GENERIC_POSES, np.random.default_rng(0))
     positions = np.zeros((GENERIC_POSES, space.marker_count, 3))
-    observations = MarkerObservations(q, positions, space.marker_names)
+    observations = MarkerObservations(q, positions, tuple(space.marker_names))
     torques = gravity_torques_for(robot, q) if with_torques else None
     measurement = MarkerMeasurementModel(robot, observations, space, torques)
     normal = measurement.normal_equations(vector, free_only=False)[0]

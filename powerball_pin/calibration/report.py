@@ -163,6 +163,24 @@ def _nominal_fit(result: CalibrationResult) -> dict[str, Any]:
                                          for k, name in enumerate(result.space.marker_names)}}
 
 
+def _delay_dict(result: CalibrationResult, delay_s: float | None) -> dict[str, Any]:
+    """The ``delay_refinement`` entry of ``report.json``."""
+    residual, residual_std = result.delay_residual_s, result.delay_residual_std_s
+    return {
+        "estimated": result.delay_estimated,
+        "model": "q = q0 - qdot * delta (first order); true delay = delay_s + delta",
+        "residual_s": residual,
+        "std_s": None if residual_std is None else _finite(residual_std),
+        "refined_delay_s": None
+        if residual is None or delay_s is None
+        else float(delay_s + residual),
+        "velocity_source": result.velocity_source,
+        "samples_with_velocity": result.samples_with_velocity,
+        "samples_without_velocity": result.observations.sample_count - result.samples_with_velocity,
+        "fixed_reason": result.delay_fixed_reason,
+    }
+
+
 def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_summary: Any = None,
                 source: dict[str, Any] | None = None) -> dict[str, Any]:
     """The content of ``report.json`` (SI units; NaN and infinities become null).
@@ -187,20 +205,7 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
         else:
             entry["fixed_reason"] = result.identifiability.fixed_reasons.get(name, "")
         parameters.append(entry)
-    residual, residual_std = result.delay_residual_s, result.delay_residual_std_s
-    delay_refinement = {
-        "estimated": result.delay_estimated,
-        "model": "q = q0 - qdot * delta (first order); true delay = delay_s + delta",
-        "residual_s": residual,
-        "std_s": None if residual_std is None else _finite(residual_std),
-        "refined_delay_s": None
-        if residual is None or delay_s is None
-        else float(delay_s + residual),
-        "velocity_source": result.velocity_source,
-        "samples_with_velocity": result.samples_with_velocity,
-        "samples_without_velocity": result.observations.sample_count - result.samples_with_velocity,
-        "fixed_reason": result.delay_fixed_reason,
-    }
+    delay_refinement = _delay_dict(result, delay_s)
     held = {
         "samples": result.holdout_samples,
         "before": result.holdout_before.to_dict(),

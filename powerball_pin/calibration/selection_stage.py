@@ -198,7 +198,9 @@ def select(observations: MarkerObservations, group: NDArray[np.intp], static: bo
                                    "training fit, " + ", ".join(kinds), scale=scale)[0]
         return fits[key]
 
-    chosen_free, reasons, notes = base_free, {}, []
+    chosen_free = base_free
+    reasons: dict[str, str] = {}
+    notes: list[str] = []
     selection = ModelSelection("explicit", list(explicit), alpha=options.selection_alpha,
                                explicit=list(explicit))
     if auto:
