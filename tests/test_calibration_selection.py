@@ -42,13 +42,14 @@ FAST = CalibrationOptions(loss="linear")  # the rate tests: least squares, both 
 
 
 def campaign(seed, poses, noise_m, compliant=True, readings=1, markers=3):
-    """(nominal, true model, observations) of a static campaign of the simulator's arm."""
+    """(nominal, true model, observations) of a static campaign of the simulator's arm;
+    ``compliant``: True (realistic compliance), False (none) or a factor on the realistic ones."""
     settings = SimulationSettings(seed=seed, sequence="static-poses", pose_count=poses,
                                   noise_m=noise_m, marker_count=markers, dropout_rate=0.0,
                                   compliance_rad_per_nm=REALISTIC_POWERBALL_COMPLIANCE)
     simulation = simulate_dataset(settings)
-    true = simulation.true_model if compliant else simulation.true_model.with_compliances(
-        np.zeros(6))
+    true = simulation.true_model.with_compliances(
+        float(compliant) * simulation.true_model.compliances())
     q = simulation.joints.q[:poses]  # one joint reading per pose (stop-and-measure)
     rng = np.random.default_rng(1000 + seed)
     truth = SyntheticTruth(true, simulation.transform_world_to_camera,

@@ -68,7 +68,7 @@ from .measurement_model import MarkerMeasurementModel, gravity_torques_for, mass
 from .model_selection import term_reasons
 from .observations import MarkerObservations, SampleArrays
 from .parameters import DELAY_PARAMETER_NAME, CalibrationState, ParameterSpace
-from .pose_groups import Repeatability, pose_index, repeatability
+from .pose_groups import Repeatability, pose_index, pose_runs, repeatability, time_block_groups
 from .preparation import (
     check_data_sufficiency,
     check_observations,
@@ -184,8 +184,6 @@ def prepare(samples: SampleArrays, nominal: RobotModel, options: CalibrationOpti
     Raises:
         CalibrationError: no marker seen, a joint that never moved.
     """
-    from .pose_groups import time_block_groups
-
     observations = MarkerObservations.from_samples(samples)
     check_observations(observations, options.min_joint_range)
     observations, dropped = drop_unseen_markers(observations)
@@ -203,8 +201,9 @@ def prepare(samples: SampleArrays, nominal: RobotModel, options: CalibrationOpti
         notes.extend([velocity_note] if velocity_note else [])
     else:
         observations, velocity_source = observations.with_velocities(None), "none"
-    pose = pose_index(observations.q, options.pose_tolerance)
     static = samples_with_velocity == 0
+    # a continuous run: its dwells are the only repeated poses (no search for revisited poses)
+    pose = (pose_index if static else pose_runs)(observations.q, options.pose_tolerance)
     group = pose if static else time_block_groups(observations.q, options.selection_blocks,
                                                   options.pose_tolerance)
     spread = repeatability(observations, pose, options.pose_tolerance)

@@ -126,9 +126,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="auto|none|all|JOINT[,JOINT...]",
         type=compliance_choice,
         help="joint compliance under gravity (q_eff = q - c g(q)): auto (default) keeps it only if "
-             "it "
-        "lowers the k-fold cross-validated error beyond noise; none; all joints whose gravity "
-        "torque varies; or the listed joints, e.g. 2,3",
+        "it lowers the held-out error of whole poses (leave-one-pose-out) beyond noise; none; all "
+        "joints whose gravity torque varies; or the listed joints, e.g. 2,3",
     )
     parser.add_argument(
         "--beta",
