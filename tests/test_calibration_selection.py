@@ -207,3 +207,77 @@ def test_auto_keeps_compliance_when_present_and_adds_nothing_when_absent(poses, 
     assert kept >= 19
     _, added = _rates(poses, readings, compliant=False)
     assert added <= 1
+
+
+def test_gravity_torques_at_the_estimate_remove_the_bias_of_the_nominal_torques():
+    """A grossly built arm (DH errors of 1 cm / 1 deg, three times the realistic sag): torques at
+    the nominal geometry bias the compliances by many sigma; recomputed at the estimate they are
+    within 3 sigma of the truth and the held-out error is at the floor."""
+    from test_calibration_physics import MASK
+
+    from powerball_pin.calibration.synthetic import DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS
+    from powerball_pin.model.gravity import gravity_torques
+    from powerball_pin.model.model_file import default_model
+    from powerball_pin.model.perturbation import perturbed_model
+
+    rng = np.random.default_rng(1)
+    nominal = default_model()
+    true = perturbed_model(nominal, rng, 0.01, math.radians(1.0), distribution="gaussian",
+                           mask=MASK).with_compliances([0.0, 3e-4, 4.5e-4, 0.0, 0.0, 0.0])
+    q = nominal.random_configurations(300, rng)
+    truth = SyntheticTruth(true, DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-5)
+    observations = MarkerObservations(q, marker_positions(truth, deflected_configuration(true, q),
+                                                          rng), ("m1", "m2", "m3"))
+    options = CalibrationOptions(loss="linear", beta="none", compliance=(2, 3))
+    result = calibrate(observations, nominal, options)
+    assert result.gravity_iterations >= 1
+    # the torques of the final fit are the calibrated model's own (model layer, Pinocchio-checked)
+    own = gravity_torques(result.model, q)
+    assert np.abs(result.gravity_torques - own).max() < 0.01 * np.abs(own).max()
+    z = (result.compliance - true.compliances())[1:3] / result.compliance_std[1:3]
+    assert np.all(np.abs(z) < 3), z
+    assert result.holdout_after.rms < 1.2 * 1e-5 * math.sqrt(3)
+    # the same fit with the torques of the nominal model (what the pipeline did before)
+    at_nominal = MarkerMeasurementModel(nominal, observations, result.space,
+                                        gravity_torques(nominal, q))
+    biased, _ = robust_fit(at_nominal, result.vector, options, None, "nominal torques")
+    z_nominal = (biased.vector[result.space.compliance_slice] - true.compliances())[1:3]
+    assert np.abs(z_nominal / result.compliance_std[1:3]).max() > 5
+
+
+def test_laser_tracker_csv_with_repeated_readings_through_the_cli(tmp_path, capsys):
+    """The workflow of docs/calibration.md: 20 poses x 10 readings x 3 nests as the tracker wrote
+    them (degrees, millimetres, one row per reading, a reading a second, a pose every 30 s)."""
+    import json
+
+    from powerball_pin.cli import main
+
+    _, _, observations = campaign(8, 20, 4e-5, readings=10)
+    stamps = (np.arange(200) % 10 + 30 * (np.arange(200) // 10)) * 1_000_000_000
+    joints, tracker = tmp_path / "joints.csv", tmp_path / "tracker.csv"
+    joints.write_text("timestamp_ns,q1,q2,q3,q4,q5,q6\n" + "".join(
+        f"{t}," + ",".join(f"{v:.7f}" for v in np.degrees(row)) + "\n"
+        for t, row in zip(stamps, observations.q, strict=True)))
+    header = ",".join(f"nest{k + 1}_{axis}" for k in range(3) for axis in "xyz")
+    tracker.write_text(f"timestamp_ns,{header}\n" + "".join(
+        f"{t}," + ",".join(f"{v:.5f}" for v in row.reshape(-1) * 1e3) + "\n"
+        for t, row in zip(stamps, observations.positions, strict=True)))
+    common = ["calibrate", "--joints", str(joints), "--tracker", str(tracker), "--angle-unit",
+              "deg", "--length-unit", "mm", "--delay", "0", "--no-plots", "--quiet"]
+    assert main([*common, "-o", str(tmp_path / "out"), "--pose-tolerance", "0.01"]) == 0
+    printed = capsys.readouterr().out
+    assert "repeatability: 0.04" in printed or "repeatability: 0.03" in printed
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["data_kind"] == "static poses"
+    spread = report["repeatability"]
+    assert spread["poses"] == 20 and spread["readings"] == 200
+    assert abs(spread["sigma_m"] - 4e-5) < 0.1 * 4e-5
+    assert spread["pose_tolerance_rad"] == pytest.approx(math.radians(0.01))
+    selection = report["model_selection"]
+    assert selection["group_kind"] == "poses" and selection["groups"] == 16
+    assert "compliance" in selection["chosen_terms"]
+    with pytest.raises(SystemExit) as refused:
+        main([*common, "-o", str(tmp_path / "bad"), "--pose-tolerance", "nan"])
+    assert refused.value.code == 2 and "expected a finite number" in capsys.readouterr().err
+    assert main([*common, "-o", str(tmp_path / "bad"), "--pose-tolerance", "-1"]) == 2
+    assert "pose_tolerance must be a non-negative angle" in capsys.readouterr().err

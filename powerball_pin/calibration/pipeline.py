@@ -4,7 +4,9 @@ named stages.
 1. **prepare** (:func:`prepare`, :mod:`.preparation`, :mod:`.pose_groups`): every joint moved,
    some marker seen; the joint velocities of the residual-delay column; rows with identical joint
    angles are one pose (repeated readings), their scatter the measured repeatability; static
-   data (no usable non-zero velocity) are grouped by pose, a continuous run by time blocks;
+   data (fewer than half of the samples with a usable non-zero velocity, or a median step of
+   :data:`STATIC_POSE_STEP` or more between consecutive poses) are grouped by pose, a continuous
+   run by time blocks;
 2. **start** (:func:`start`): Circle Point Analysis aligns the camera to the base when axes 1 and
    2 each moved alone (eq. 6.11-6.12), else a Kabsch fit of nominal predictions (static poses);
    marker offsets and camera pose are refined by alternating fits with the nominal DH values
@@ -57,7 +59,7 @@ from .circle_point_analysis import (
     camera_from_axes,
     circle_point_analysis,
 )
-from .final_fit import Final, fit
+from .final_fit import Final, fit, training_fit_at_gravity
 from .identifiability import (
     NO_VELOCITY_REASON,
     IdentifiabilityReport,
@@ -68,7 +70,14 @@ from .measurement_model import MarkerMeasurementModel, gravity_torques_for, mass
 from .model_selection import term_reasons
 from .observations import MarkerObservations, SampleArrays
 from .parameters import DELAY_PARAMETER_NAME, CalibrationState, ParameterSpace
-from .pose_groups import Repeatability, pose_index, pose_runs, repeatability, time_block_groups
+from .pose_groups import (
+    Repeatability,
+    pose_index,
+    pose_runs,
+    pose_step,
+    repeatability,
+    time_block_groups,
+)
 from .preparation import (
     check_data_sufficiency,
     check_observations,
@@ -90,6 +99,12 @@ __all__ = [
     "joint_velocities",
 ]
 
+STATIC_MOVING_FRACTION = 0.5
+"""Data with fewer samples than this fraction moving (a usable non-zero joint velocity) are static
+poses, grouped by pose; the others a continuous run, grouped by time blocks."""
+STATIC_POSE_STEP = 0.1
+"""rad: data whose median step between consecutive poses (largest joint change) is at least this
+are static poses whatever their velocities say (a continuous run is sampled far finer)."""
 LARGE_DELAY_RESIDUAL_S = 0.02  # beyond this the first-order q0 - qdot delta is poor: re-synchronise
 DISABLED_DELAY_REASON = (
     "delay refinement switched off (estimate_delay=False, --no-delay-refinement)"
@@ -143,8 +158,10 @@ def _calibrate(samples: SampleArrays, nominal: RobotModel, options: CalibrationO
                       started.start_vector, started.torques, nominal, options, progress)
     started.identifiability.fixed_reasons.update(selected.reasons)
     prepared.notes.extend(selected.notes)
-    final = fit(prepared.observations, selected, started.torques, nominal, options, progress)
-    validate(selected, prepared.observations, started.torques, nominal, say)
+    torques = training_fit_at_gravity(selected, prepared.observations, started.torques, nominal,
+                                      options, progress)
+    validate(selected, prepared.observations, torques, nominal, say)
+    final = fit(prepared.observations, selected, torques, nominal, options, progress)
     result = write(prepared, started, selected, final, nominal, options, say)
     result.time_s = time.perf_counter() - began
     say(f"done in {result.time_s:.2f} s: RMS {result.errors_before.rms * 1000:.3f} mm before, "
@@ -201,7 +218,10 @@ def prepare(samples: SampleArrays, nominal: RobotModel, options: CalibrationOpti
         notes.extend([velocity_note] if velocity_note else [])
     else:
         observations, velocity_source = observations.with_velocities(None), "none"
-    static = samples_with_velocity == 0
+    # repeated readings of static poses: central differences are zero inside a pose, non-zero only
+    # at its first and last reading; a continuous run moves in most samples
+    static = (samples_with_velocity < STATIC_MOVING_FRACTION * observations.sample_count
+              or pose_step(observations.q, options.pose_tolerance) >= STATIC_POSE_STEP)
     # a continuous run: its dwells are the only repeated poses (no search for revisited poses)
     pose = (pose_index if static else pose_runs)(observations.q, options.pose_tolerance)
     group = pose if static else time_block_groups(observations.q, options.selection_blocks,

@@ -8,11 +8,13 @@ one pose. A laser tracker's repeated readings of one configuration are therefore
 group of the cross-validation and of the held-out split (never split between training and test),
 and their scatter about their mean is the measured repeatability.
 
-The data are **static** when no sample has a usable non-zero joint velocity (stop-and-measure: no
-timestamps, or consecutive samples farther apart than the joints can move); then the groups are the
-poses. Otherwise (a continuous run) the groups are contiguous time blocks of samples, each pose run
-(a dwell) kept whole in the block of its first sample, because neighbouring samples of a
-trajectory share their errors.
+The data are **static** when fewer than half of the samples have a usable non-zero joint velocity
+(stop-and-measure: no timestamps, consecutive samples farther apart than the joints can move, or
+repeated readings, whose central differences vanish inside a pose), or when the median step between
+consecutive poses (:func:`pose_step`) is 0.1 rad or more (a continuous run is sampled far finer);
+then the groups are the poses. Otherwise (a continuous run) the groups are contiguous time blocks
+of samples, each pose run (a dwell) kept whole in the block of its first sample, because
+neighbouring samples of a trajectory share their errors.
 
 Repeatability (pooled over the poses with at least two readings, per tracker axis)::
 
@@ -51,6 +53,24 @@ def pose_runs(q: NDArray[np.float64], tolerance: float = POSE_TOLERANCE) -> NDAr
         return np.zeros(0, dtype=np.intp)
     jumps = np.abs(np.diff(q, axis=0)).max(axis=1) > tolerance
     return np.concatenate([[0], np.cumsum(jumps)]).astype(np.intp)
+
+
+def pose_step(q: NDArray[np.float64], tolerance: float = POSE_TOLERANCE) -> float:
+    """The median step between consecutive pose runs: the largest joint change, rad.
+
+    Args:
+        q: (N, 6) joint angles in time order, rad.
+        tolerance: rad (steps within it are repeated readings, not steps).
+
+    Returns:
+        The median over the steps larger than ``tolerance`` (0 without any).
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[0] < 2:
+        return 0.0
+    steps = np.abs(np.diff(q, axis=0)).max(axis=1)
+    steps = steps[steps > tolerance]
+    return float(np.median(steps)) if steps.size else 0.0
 
 
 def pose_index(q: NDArray[np.float64], tolerance: float = POSE_TOLERANCE) -> NDArray[np.intp]:

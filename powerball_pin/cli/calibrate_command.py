@@ -144,9 +144,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
         "oversubscribe a shared machine; 0 = the libraries' default)",
     )
+    parser.add_argument(
+        "--pose-tolerance",
+        type=finite_float,
+        default=None,
+        metavar="ANGLE",
+        help="rows whose joint angles agree within this on every joint are one pose (repeated "
+        "readings: one group of the selection and the held-out split), in the joint log's "
+        "--angle-unit (default 1e-4 rad)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run_calibrate)
+
+
+def _pose_tolerance(args: argparse.Namespace) -> dict[str, float]:
+    """``pose_tolerance`` in rad from ``--pose-tolerance`` in the joint log's angle unit."""
+    if args.pose_tolerance is None:
+        return {}
+    scale = np.pi / 180.0 if getattr(args, "angle_unit", "rad") == "deg" else 1.0
+    return {"pose_tolerance": args.pose_tolerance * scale}
 
 
 def compliance_choice(text: str) -> str | tuple[int, ...]:
@@ -254,6 +271,7 @@ def _calibrate_command(args: argparse.Namespace) -> int:
         compliance=args.compliance,
         beta=args.beta,
         threads=None if args.threads == 0 else args.threads,
+        **_pose_tolerance(args),
     )
     calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)
     result, samples, delay = calibration.result, calibration.samples, calibration.delay_s
