@@ -117,7 +117,9 @@ def test_eighteen_poses_of_three_points_calibrate_and_eight_of_one_are_refused_w
     with pytest.raises(CalibrationError) as refused:
         calibrate(few, nominal, FAST)
     message = str(refused.value)
-    assert "\n" not in message and message.startswith("too little data: 8 poses x 1 points")
+    assert "\n" not in message
+    equations = 3 * training_group_count(8, FAST.holdout_fraction, FAST.holdout_blocks)
+    assert message.startswith(f"too little data: 8 poses x 1 point give {equations} training ")
     needed = int(message.split("measure at least ")[1].split(" poses")[0])
     nominal, _, enough = campaign(5, needed, 3e-5, markers=1)
     assert calibrate(enough, nominal, FAST).model_selection.groups >= 7  # the need is enough

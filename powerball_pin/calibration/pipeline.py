@@ -5,8 +5,9 @@ named stages.
    some marker seen; the joint velocities of the residual-delay column; rows with identical joint
    angles are one pose (repeated readings), their scatter the measured repeatability; static
    data (fewer than half of the samples with a usable non-zero velocity, or a median step of
-   :data:`STATIC_POSE_STEP` or more between consecutive poses) are grouped by pose, a continuous
-   run by time blocks;
+   :data:`STATIC_POSE_STEP` or more between consecutive poses) are grouped by pose and have no
+   joint velocity (the arm was at rest when measured; differences across poses span the moves), a
+   continuous run is grouped by time blocks;
 2. **start** (:func:`start`): Circle Point Analysis aligns the camera to the base when axes 1 and
    2 each moved alone (eq. 6.11-6.12), else a Kabsch fit of nominal predictions (static poses);
    marker offsets and camera pose are refined by alternating fits with the nominal DH values
@@ -222,6 +223,10 @@ def prepare(samples: SampleArrays, nominal: RobotModel, options: CalibrationOpti
     # at its first and last reading; a continuous run moves in most samples
     static = (samples_with_velocity < STATIC_MOVING_FRACTION * observations.sample_count
               or pose_step(observations.q, options.pose_tolerance) >= STATIC_POSE_STEP)
+    if static and observations.dq is not None:  # at rest when measured: differences span moves
+        observations, velocity_source, samples_with_velocity = (
+            observations.with_velocities(None), "none", 0)
+        notes[:] = [note for note in notes if note != velocity_note]
     # a continuous run: its dwells are the only repeated poses (no search for revisited poses)
     pose = (pose_index if static else pose_runs)(observations.q, options.pose_tolerance)
     group = pose if static else time_block_groups(observations.q, options.selection_blocks,

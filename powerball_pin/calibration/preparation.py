@@ -230,7 +230,8 @@ def check_data_sufficiency(poses: int, points_per_pose: float, training_equation
     points = max(1, round(points_per_pose))
     alternatives = "" if points >= 3 else f" (or {needed(3)} poses of 3 points)"
     raise CalibrationError(
-        f"too little data: {poses} poses x {points_per_pose:.3g} points give {training_equations} "
+        f"too little data: {poses} poses x {points_per_pose:.3g} "
+        f"point{'' if points_per_pose == 1 else 's'} give {training_equations} "
         f"training equations for {identifiable} identifiable parameters (at least "
         f"{EQUATIONS_PER_PARAMETER:g} per parameter); measure at least {needed(points)} poses of "
         f"{points} point{'s' if points > 1 else ''}{alternatives}"

@@ -158,12 +158,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run_calibrate)
 
 
-def _pose_tolerance(args: argparse.Namespace) -> dict[str, float]:
+def _pose_tolerance(args: argparse.Namespace) -> float:
     """``pose_tolerance`` in rad from ``--pose-tolerance`` in the joint log's angle unit."""
+    from ..calibration.pose_groups import POSE_TOLERANCE
+
     if args.pose_tolerance is None:
-        return {}
+        return POSE_TOLERANCE
     scale = np.pi / 180.0 if getattr(args, "angle_unit", "rad") == "deg" else 1.0
-    return {"pose_tolerance": args.pose_tolerance * scale}
+    return float(args.pose_tolerance * scale)
 
 
 def compliance_choice(text: str) -> str | tuple[int, ...]:
@@ -271,7 +273,7 @@ def _calibrate_command(args: argparse.Namespace) -> int:
         compliance=args.compliance,
         beta=args.beta,
         threads=None if args.threads == 0 else args.threads,
-        **_pose_tolerance(args),
+        pose_tolerance=_pose_tolerance(args),
     )
     calibration = calibrate_logs(joints, tracker, nominal, delay, options, progress=say)
     result, samples, delay = calibration.result, calibration.samples, calibration.delay_s
