@@ -89,6 +89,7 @@ from .preparation import (
 )
 from .result import CalibrationOptions, CalibrationResult
 from .selection_stage import Progress, Selected, select, validate
+from .term_families import TERM_FAMILIES
 from .validation import ErrorStatistics
 
 __all__ = [
@@ -318,6 +319,9 @@ def start(prepared: Prepared, nominal: RobotModel, options: CalibrationOptions,
     torques = gravity_torques_for(nominal, observations.q) if with_torques else None
     preset = term_reasons(nominal, space, np.zeros((0, 6)) if torques is None else torques,
                           options.beta, options.compliance)
+    for family in TERM_FAMILIES:
+        if family.reasons is not None:
+            preset.update(family.reasons(space, family.setting(options)))
     if not options.estimate_delay:
         preset[DELAY_PARAMETER_NAME] = DISABLED_DELAY_REASON
     elif observations.dq is None:

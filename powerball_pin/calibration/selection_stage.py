@@ -107,12 +107,11 @@ def _families(space: ParameterSpace, options: CalibrationOptions,
         part = family.part(space)
         if part is None:
             continue
-        indices = np.arange(part.start, part.stop)[space.free[part]]
         geometric_free[part] = False
-        if family.setting(options) == "auto" and indices.size:
-            auto[family.name] = indices
+        for name, indices in family.groups(space, options).items():
+            auto[name] = indices
             base_free[indices] = False
-        elif family.explicit(options) and indices.size:
+        if family.explicit(options) and space.free[part].any():
             explicit.append(family.name)
     return auto, explicit, base_free, geometric_free
 
