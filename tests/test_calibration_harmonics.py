@@ -38,10 +38,6 @@ HARMONIC_4 = np.array([8e-4, -6e-4])
 """(s_4, c_4), rad: a 1 mrad (0.057 deg) once-per-revolution error on joint 4."""
 STATIC = {"loss": "linear", "beta": "none", "compliance": "none", "estimate_delay": False}
 """Static poses of a rigid arm: only the harmonic family is a candidate."""
-SELECTION = {"selection_folds": 7, "selection_blocks": 7}
-"""The selection as it is on this branch: k-fold over time blocks, where the default 5 blocks on 30
-poses cannot reach p < 0.01 (the smallest one-sided signed-rank p of 5 pairs is 1/32); 7 folds of
-4-5 poses can (1/128). With whole-pose groups (issue 23, item 1) this entry can go."""
 
 
 def _static_case(seed, poses, harmonic_4=None, compliance=None):
@@ -127,7 +123,7 @@ def test_auto_keeps_a_present_harmonic_and_adds_none_when_absent():
     once when it has none."""
     kept = added = 0
     for seed in range(20):
-        options = CalibrationOptions(**STATIC, **SELECTION, harmonics="auto", holdout_fraction=0.0)
+        options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
         nominal, _, observations = _static_case(1000 + seed, 30, HARMONIC_4)
         chosen = calibrate(observations, nominal, options).model_selection.chosen
         kept += "harmonics_4" in chosen

@@ -13,11 +13,12 @@ residual delay)::
 where q is the recorded joint angle: the harmonic, like the torque, is a function of the
 reading (not of the delay-corrected angle; the difference is second order).
 
-where g(q) (N m) is the gravity torque that holds the arm still, computed once
-at the starting model (:mod:`powerball_pin.model.gravity`, Pinocchio's
-generalized gravity on the model's inertials, or the lumped-mass estimate) and
-kept fixed during the fit: the compliance is small, so the torque change of
-the estimated geometry is second order.
+where g(q) (N m) is the gravity torque that holds the arm still, given to the
+model (:mod:`powerball_pin.model.gravity`, Pinocchio's generalized gravity on
+the model's inertials, or the lumped-mass estimate) and kept fixed during a
+solve: the compliance is small, so the torque change of the estimated geometry
+is second order; the pipeline recomputes it at the estimate between solves
+(:mod:`.final_fit`).
 
 Derivatives of the tracker-frame point y: the DH and beta columns are those of
 :mod:`powerball_pin.model.dh_jacobian` evaluated with the chain expressed in the
