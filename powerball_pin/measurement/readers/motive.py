@@ -74,42 +74,10 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     source = str(path)
     notes: list[str] = []
     with open_text(path) as handle:
-        meta: dict[str, str] = {}
-        rows: dict[str, tuple[int, list[str]]] = {}
-        number = 0
-        axis_line = 0
-        for line in iter(handle.readline, ""):
-            number += 1
-            cells = next(csv.reader([line.rstrip("\r\n")]), [])
-            if number == 1 and cells and cells[0].strip() == "Format Version":
-                meta = {cells[i].strip(): cells[i + 1].strip() for i in range(0, len(cells) - 1, 2)}
-                continue
-            if not any(cell.strip() for cell in cells):
-                continue
-            label = cells[1].strip() if len(cells) > 1 else ""
-            if cells[0].strip() == "Frame":
-                rows["Axis"] = (number, [cell.strip() for cell in cells])
-                axis_line = number
-                break
-            rows[label or "Property"] = (number, [cell.strip() for cell in cells])
-        if not axis_line:
-            raise RecordingError(
-                f"{source}: no 'Frame,Time (Seconds),X,Y,Z,...' column row: not a Motive CSV "
-                f"export (export it with Header information on)"
-            )
-        for needed in ("Type", "Name"):
-            if needed not in rows:
-                raise RecordingError(
-                    f"{source}: no ',{needed},...' header row above line {axis_line} (Motive "
-                    "writes "
-                    f"Type, Name, ID and the Position/Rotation row above the Frame row)"
-                )
+        meta, rows, axis_line = _header(handle, source)
         axis = rows["Axis"][1]
         body = read_rows(handle, source, axis, axis_line + 1)
     width = len(axis)
-    types, names = (_padded(rows[key][1], width) for key in ("Type", "Name"))
-    ids = _padded(rows["ID"][1], width) if "ID" in rows else [""] * width
-    properties = _padded(rows.get("Property", (0, []))[1], width)
     if len(body) == 0:
         raise RecordingError(f"{source}: no data rows after line {axis_line}")
     unit = length_unit
@@ -123,8 +91,72 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
     notes.append(
         f"lengths in {short} ({'given' if length_unit else 'Length Units'}), converted to m"
     )
-    quaternion_rotation = meta.get("Rotation Type", "Quaternion").strip().lower() == "quaternion"
+    columns, markers = _marker_columns(rows, axis, width, source, notes)
+    positions = np.stack(
+        [body.values[:, [columns[key][f"P{a}"] for a in "XYZ"]] for key in markers], axis=1
+    )
+    bad = np.isinf(positions)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0])
+        raise RecordingError(f"{source}: line {body.lines[row]}: infinite coordinate")
+    lost = np.isnan(positions).any(axis=2)
+    positions[lost] = np.nan
+    positions *= scale
+    check_plausible(positions, source, short)
+    quaternions = _rotations(body, columns, markers, meta, source, notes)
+    times, absolute = _times(body, meta, absolute_time, source, notes)
+    labels = unique_names([name for name, _ in markers], [marker_id for _, marker_id in markers])
+    check_increasing(times, body.lines, source)
+    return TrackerExport(
+        TrackerLog(times, labels, positions, quaternions), "motive", notes, absolute
+    )
 
+
+def _header(handle, source: str) -> tuple[dict[str, str], dict[str, tuple[int, list[str]]], int]:
+    """Line 1's metadata, the header rows by label (``Type``, ``Name``, ``ID``, ``Property``,
+    ``Axis``: line number and cells) and the line of the ``Frame,Time (Seconds),...`` row."""
+    meta: dict[str, str] = {}
+    rows: dict[str, tuple[int, list[str]]] = {}
+    number = 0
+    axis_line = 0
+    for line in iter(handle.readline, ""):
+        number += 1
+        cells = next(csv.reader([line.rstrip("\r\n")]), [])
+        if number == 1 and cells and cells[0].strip() == "Format Version":
+            meta = {cells[i].strip(): cells[i + 1].strip() for i in range(0, len(cells) - 1, 2)}
+            continue
+        if not any(cell.strip() for cell in cells):
+            continue
+        label = cells[1].strip() if len(cells) > 1 else ""
+        if cells[0].strip() == "Frame":
+            rows["Axis"] = (number, [cell.strip() for cell in cells])
+            axis_line = number
+            break
+        rows[label or "Property"] = (number, [cell.strip() for cell in cells])
+    if not axis_line:
+        raise RecordingError(
+            f"{source}: no 'Frame,Time (Seconds),X,Y,Z,...' column row: not a Motive CSV "
+            f"export (export it with Header information on)"
+        )
+    for needed in ("Type", "Name"):
+        if needed not in rows:
+            raise RecordingError(
+                f"{source}: no ',{needed},...' header row above line {axis_line} (Motive "
+                "writes "
+                f"Type, Name, ID and the Position/Rotation row above the Frame row)"
+            )
+    return meta, rows, axis_line
+
+
+def _marker_columns(
+    rows: dict[str, tuple[int, list[str]]], axis: list[str], width: int, source: str,
+    notes: list[str],
+) -> tuple[dict[tuple[str, str], dict[str, int]], list[tuple[str, str]]]:
+    """Column index of each (marker or rigid body, ID)'s ``PX``.. ``RW``, and the ones with a
+    full position, in file order."""
+    types, names = (_padded(rows[key][1], width) for key in ("Type", "Name"))
+    ids = _padded(rows["ID"][1], width) if "ID" in rows else [""] * width
+    properties = _padded(rows.get("Property", (0, []))[1], width)
     columns: dict[tuple[str, str], dict[str, int]] = {}
     order: list[tuple[str, str]] = []
     skipped: set[str] = set()
@@ -150,35 +182,42 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
             f"{source}: line {rows['Type'][0]}: no Marker or Rigid Body with Position X, Y, Z "
             f"columns (types found: {', '.join(sorted(set(types[2:]) - {''})) or 'none'})"
         )
-    positions = np.stack(
-        [body.values[:, [columns[key][f"P{a}"] for a in "XYZ"]] for key in markers], axis=1
-    )
-    bad = np.isinf(positions)
-    if bad.any():
-        row = int(np.argwhere(bad)[0][0])
-        raise RecordingError(f"{source}: line {body.lines[row]}: infinite coordinate")
-    lost = np.isnan(positions).any(axis=2)
-    positions[lost] = np.nan
-    positions *= scale
-    check_plausible(positions, source, short)
-    quaternions = None
+    return columns, markers
+
+
+def _rotations(body, columns: dict[tuple[str, str], dict[str, int]],
+               markers: list[tuple[str, str]], meta: dict[str, str], source: str,
+               notes: list[str]) -> np.ndarray | None:
+    """Rigid-body rotations as unit quaternions w x y z (Motive writes X, Y, Z, W), NaN where a
+    marker has none; None when the export has no quaternion rotations."""
+    quaternion_rotation = meta.get("Rotation Type", "Quaternion").strip().lower() == "quaternion"
     with_rotation = [key for key in markers if all(f"R{a}" in columns[key] for a in "XYZW")]
-    if quaternion_rotation and with_rotation:
-        quaternions = np.full((len(body), len(markers), 4), np.nan)
-        for k, key in enumerate(markers):
-            if key in with_rotation:
-                xyzw = body.values[:, [columns[key][f"R{a}"] for a in "XYZW"]]
-                _check_unit_quaternions(xyzw, body.lines, source, key[0])
-                quaternions[:, k] = quaternion_to_wxyz(xyzw, "xyzw")
-        norm = np.linalg.norm(quaternions, axis=2, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            quaternions = np.where(norm > 0, quaternions / norm, np.nan)
-        notes.append("rigid-body rotations read as quaternions (Motive X, Y, Z, W -> w, x, y, z)")
-    elif with_rotation:
+    if not with_rotation:
+        return None
+    if not quaternion_rotation:
         notes.append(
             f"rigid-body rotations ignored (Rotation Type {meta.get('Rotation Type')}, not "
             "Quaternion)"
         )
+        return None
+    quaternions = np.full((len(body), len(markers), 4), np.nan)
+    for k, key in enumerate(markers):
+        if key in with_rotation:
+            xyzw = body.values[:, [columns[key][f"R{a}"] for a in "XYZW"]]
+            _check_unit_quaternions(xyzw, body.lines, source, key[0])
+            quaternions[:, k] = quaternion_to_wxyz(xyzw, "xyzw")
+    norm = np.linalg.norm(quaternions, axis=2, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        quaternions = np.where(norm > 0, quaternions / norm, np.nan)
+    notes.append("rigid-body rotations read as quaternions (Motive X, Y, Z, W -> w, x, y, z)")
+    return quaternions
+
+
+def _times(body, meta: dict[str, str], absolute_time: bool, source: str,
+           notes: list[str]) -> tuple[np.ndarray, bool]:
+    """Timestamps (ns): frame numbers at the export rate, else the Time (Seconds) column; from
+    the Capture Start Time (local time) when asked and present. Returns them and whether the
+    start is absolute."""
     frames = body.values[:, 0]
     rate = _number(meta.get("Export Frame Rate") or meta.get("Capture Frame Rate"))
     start_ns, absolute = 0, False
@@ -203,12 +242,7 @@ def read_motive_csv(path: str | os.PathLike[str], length_unit: str | None = None
         if absolute
         else "no absolute start used: times are from the take's start"
     )
-    labels = unique_names([name for name, _ in markers], [marker_id for _, marker_id in markers])
-    check_increasing(times, body.lines, source)
-    return TrackerExport(
-        TrackerLog(times, labels, positions, quaternions), "motive", notes, absolute
-    )
-
+    return times, absolute
 
 QUATERNION_NORM_TOLERANCE = 0.01
 """Motive writes unit quaternions to about 6 digits; a norm further than this from 1 is damage."""
