@@ -31,7 +31,7 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     assert "d_3" in report["fixed_parameters"]
     free = [p for p in report["parameters"] if p["free"]]
     assert all(p["std"] > 0 for p in free)
-    for name in ("cpa_axes.png", "parameter_convergence.png", "per_axis.png", "tracks_3d.png",
+    for name in ("cpa_axes.png", "parameter_convergence.png", "per_axis.png", "track_errors.png",
                  "error_per_iteration.png"):
         if name != "cpa_axes.png":  # static poses: no Circle Point Analysis
             assert (out / name).read_bytes()[:4] == b"\x89PNG"

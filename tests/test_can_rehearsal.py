@@ -100,6 +100,10 @@ def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
     out = capsys.readouterr().out
     assert code == 0
     assert out.count("NMT operational") == 6 and "node 8 (joint_6)" in out
+    assert out.count(" rad\n") == 6 and "deg" not in out  # radians, like every other printout
+    code = main(["arm", "status", "--interface", "virtual", "--channel", channel + "s",
+                 "--degrees"])
+    assert code == 0 and capsys.readouterr().out.count(" deg\n") == 6
 
 
 def test_cli_reports_a_missing_bus_as_one_line(tmp_path, capsys):

@@ -7,6 +7,7 @@ Layout (all SI)::
     camera_rx, camera_ry, camera_rz        rotation vector r: R_world_to_camera = R_ref Exp(r)
     camera_x, camera_y, camera_z           translation of T_world_to_camera (metres)
     marker_<name>_x, _y, _z                marker offset in the flange frame (metres), per marker
+                                           (<name>_x when the name starts with "marker")
     beta_1 ... beta_6                      (only with ``beta=True``) Hayati rotation about the
                                            y axis of DH frame i (rad),
                                            T_i = Rz Tz Tx Rx(alpha_i) Ry(beta_i)
@@ -174,6 +175,24 @@ class CalibrationState:
         object.__setattr__(self, "marker_offsets", markers)
 
 
+def marker_parameter_names(marker_names: Sequence[str]) -> list[str]:
+    """The offset parameter names of the markers: ``marker_<name>_x``, ``_y``, ``_z``, or
+    ``<name>_x`` when the name already starts with ``marker`` (``marker_1_x``, not
+    ``marker_marker_1_x``); the prefixed form for all when the short one would repeat a name.
+
+    Args:
+        marker_names: the tracker's marker names.
+
+    Returns:
+        Three names per marker, x, y, z.
+    """
+    short = [f"{name}_{axis}" if name.startswith("marker") else f"marker_{name}_{axis}"
+             for name in marker_names for axis in "xyz"]
+    if len(set(short)) == len(short):
+        return short
+    return [f"marker_{name}_{axis}" for name in marker_names for axis in "xyz"]
+
+
 class ParameterSpace:
     """Maps :class:`CalibrationState` to and from the flat vector; knows which entries are free.
 
@@ -208,7 +227,7 @@ class ParameterSpace:
                              f"{reference.marker_offsets.shape[0]} marker offsets")
         self.names: list[str] = [dh_parameter_name(i, c) for i in range(6) for c in range(4)]
         self.names += list(CAMERA_PARAMETER_NAMES)
-        self.names += [f"marker_{name}_{axis}" for name in self.marker_names for axis in "xyz"]
+        self.names += marker_parameter_names(self.marker_names)
         if self.beta:
             self.names += [f"beta_{i + 1}" for i in range(6)]
         if self.compliance:
@@ -246,6 +265,8 @@ class ParameterSpace:
         Raises:
             UnknownNameError: no such parameter.
         """
+        if name not in self.names and name.startswith("marker_marker_"):
+            name = name[len("marker_"):]  # the doubled prefix of earlier reports
         try:
             return self.names.index(name)
         except ValueError:

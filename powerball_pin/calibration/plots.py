@@ -5,14 +5,20 @@ backend untouched).
   camera axis, in mm: measured minus nominal fit (nominal DH, camera pose
   and marker offsets fitted with them: the "before" of ``powerball
   calibrate``) and measured minus calibrated; held-out time blocks shaded;
+  every run of motion labelled with the joint(s) that moved (``J2``, ``J2+J3``,
+  :mod:`.joint_motion`);
 * ``error_histogram.png``: the distribution of the error norms before and after;
 * ``parameter_convergence.png``: each free parameter's distance from its
   final value over the iterations (training fit, then final fit), in units
   of its standard deviation, one panel per group (DH lengths, DH angles,
   camera, markers, delay), each with its own legend;
-* ``cpa_axes.png``: Circle Point Analysis tracks and the fitted axes (thesis fig. 6.1);
-* ``tracks_3d.png``: the measured track of the first marker against the calibrated FK (fig. 6.4);
-* ``error_per_iteration.png``: the RMS error per iteration (fig. 6.5).
+* ``cpa_axes.png``: Circle Point Analysis tracks and the fitted axes (thesis fig. 6.1), at equal
+  scale on the three axes so the axis geometry can be judged;
+* ``track_errors.png``: |error| along each joint's track against that joint's angle, nominal
+  fit and calibrated, one panel per joint (it replaces fig. 6.4's 3D track, where measured and
+  fitted tracks coincide at the arm's scale);
+* ``error_per_iteration.png``: the RMS error of the nominal fit, then per iteration of the final
+  fit, on a plain mm axis (fig. 6.5).
 
 A ``Figure`` made directly (not through ``pyplot``) renders with the Agg
 canvas on ``savefig`` and is not registered with pyplot, so writing the
@@ -30,6 +36,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ..errors import CalibrationError
+from .joint_motion import moving_joint_runs
 from .measurement_model import MarkerMeasurementModel
 from .pipeline import CalibrationResult
 
@@ -45,6 +52,10 @@ more, and matplotlib's time and memory grow with every point (1 M samples x 3 ma
 seconds). Thinning keeps every s-th point and, in the error plots, the largest errors."""
 EXTREME_POINTS = 2_000
 """Largest errors per axis kept by the thinning, so outliers stay visible."""
+TRACK_POINTS = 20_000
+"""Points per series and panel of ``track_errors.png`` at most (panels are a third as wide)."""
+MAX_RUN_LABELS = 60
+"""Motion runs labelled in ``per_axis.png`` at most (the longest ones beyond that)."""
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -95,6 +106,22 @@ def _group_of(result: CalibrationResult, index: int) -> str:
     return "camera" if kind.startswith("camera") else kind
 
 
+def _label_runs(ax: Any, result: CalibrationResult, sample_times: NDArray[np.float64]) -> None:
+    """Mark each run of motion (:func:`.joint_motion.moving_joint_runs`) on a time axis: a thin
+    line at its start and its joint label (``J2``) centred over it at the top of the panel."""
+    runs = moving_joint_runs(result.observations.q)
+    if len(runs) > MAX_RUN_LABELS:
+        runs = sorted(sorted(runs, key=lambda run: run.start - run.stop)[:MAX_RUN_LABELS],
+                      key=lambda run: run.start)
+    transform = ax.get_xaxis_transform()  # x in data (s), y in axes fraction
+    for run in runs:
+        start, end = float(sample_times[run.start]), float(sample_times[run.stop - 1])
+        ax.axvline(start, color="0.55", lw=0.5, ls=":")
+        ax.text((start + end) / 2, 0.97, run.label, transform=transform, ha="center", va="top",
+                fontsize=7, color="0.2", gid="joint-label",
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+
+
 def plot_errors_over_time(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray,
                           times: NDArray[np.float64], sample_times: NDArray[np.float64]) -> Figure:
     """Per-axis errors (mm) over time, nominal fit and calibrated, held-out blocks shaded.
@@ -141,6 +168,7 @@ def plot_errors_over_time(result: CalibrationResult, errors_before: NDArray, err
         ax.axhline(0.0, color="0.3", lw=0.6)
         ax.set_ylabel(f"{label} error (mm)")
         ax.grid(True, alpha=0.3)
+        _label_runs(ax, result, sample_times)
     axes[0].legend(
         loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, markerscale=6, borderaxespad=0
     )
@@ -288,60 +316,116 @@ def plot_cpa_axes(result: CalibrationResult) -> Figure:
         xlabel="x (m)",
         ylabel="y (m)",
         zlabel="z (m)",
-        title="Circle Point Analysis: tracks and axes (camera)",
+        title="Circle Point Analysis: tracks and axes (camera), equal scale",
     )
+    _equal_scale(ax)
     ax.legend(fontsize=7, loc="upper left")
     return fig
 
 
-def plot_track(measured: NDArray, after: NDArray) -> Figure:
-    """The first marker's measured track and its calibrated FK (thesis fig. 6.4).
+def _equal_scale(ax: Any) -> None:
+    """The same metres per unit length on the three axes of a 3D plot: equal limit ranges
+    around the drawn data's centre and a cubic box."""
+    limits = np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()])
+    centre, half = limits.mean(axis=1), float(np.ptp(limits, axis=1).max()) / 2
+    ax.set_xlim3d(centre[0] - half, centre[0] + half)
+    ax.set_ylim3d(centre[1] - half, centre[1] + half)
+    ax.set_zlim3d(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
 
-    Every s-th point above :data:`PLOT_MAX_POINTS`.
+
+def plot_track_errors(result: CalibrationResult, errors_before: NDArray, errors_after: NDArray,
+                      sample_index: NDArray[np.intp]) -> Figure:
+    """|error| (mm) along each joint's track against that joint's angle (rad), nominal fit and
+    calibrated: one panel per joint that moved alone, a last panel for the runs where several
+    joints moved together (against time). Replaces the 3D track plot, whose measured and fitted
+    tracks coincide at the scale of the arm.
 
     Args:
-        measured: (M, 3) m, camera frame.
-        after: (M, 3) the calibrated predictions, m.
+        result: the calibration (its samples' joint angles).
+        errors_before: (V, 3) measured minus the nominal fit, m.
+        errors_after: (V, 3) measured minus calibrated, m.
+        sample_index: (V,) the sample of each position.
 
     Returns:
-        The 3D figure.
+        The figure; each panel titled ``joint n moving`` (or ``several joints moving``).
     """
-    rows = thinned_rows(len(measured))
-    measured, after = measured[rows], after[rows]
-    fig = Figure(figsize=(7, 6), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(*measured.T, ".", ms=1, color="0.2", label="tracker")
-    ax.plot(*after.T, "-", lw=0.8, color=CALIBRATED_COLOR, label="FK calibrated")
-    ax.set(
-        xlabel="x (m)",
-        ylabel="y (m)",
-        zlabel="z (m)",
-        title="First marker: measured track vs calibrated FK",
-    )
-    ax.legend(fontsize=7)
+    q = result.observations.q
+    runs = moving_joint_runs(q)
+    by_sample = np.full(q.shape[0], -1)
+    for k, run in enumerate(runs):
+        by_sample[run.start:run.stop] = k
+    run_of = by_sample[sample_index]
+    single = sorted({run.joints[0] for run in runs if len(run.joints) == 1})
+    several = [k for k, run in enumerate(runs) if len(run.joints) > 1]
+    panels: list[tuple[str, NDArray[np.bool_], NDArray[np.float64], str]] = []
+    for j in single:
+        rows = np.isin(run_of, [k for k, run in enumerate(runs) if run.joints == (j,)])
+        panels.append((f"joint {j + 1} moving", rows, q[sample_index, j], f"q{j + 1} (rad)"))
+    if several:
+        rows = np.isin(run_of, several)
+        names = ", ".join(sorted({runs[k].label for k in several}))
+        panels.append((f"several joints moving ({names})", rows,
+                       result.observations.times_s()[sample_index], "time (s)"))
+    if not panels:
+        panels.append(("all positions", np.ones(run_of.size, dtype=bool),
+                       np.arange(run_of.size, dtype=float), "marker position"))
+    columns = min(3, len(panels))
+    lines = -(-len(panels) // columns)
+    fig = Figure(figsize=(4 * columns + 1, 2.8 * lines + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(lines, columns, squeeze=False)).ravel()
+    before = np.linalg.norm(errors_before, axis=1) * 1e3
+    after = np.linalg.norm(errors_after, axis=1) * 1e3
+    for ax, (title, rows, x, xlabel) in zip(axes, panels, strict=False):
+        members = np.flatnonzero(rows)
+        for values, color, label in ((before, NOMINAL_COLOR, "nominal fit"),
+                                     (after, CALIBRATED_COLOR, "calibrated")):
+            shown = members[thinned_rows(members.size, TRACK_POINTS, values[members])]
+            ax.plot(x[shown], values[shown], ".", ms=1.5, color=color, label=label)
+        ax.set_title(title, fontsize=10)
+        ax.set(xlabel=xlabel, ylabel="|error| (mm)")
+        ax.set_ylim(bottom=0.0)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    axes[0].legend(fontsize=7, markerscale=6)
+    fig.suptitle("Error along each joint's track: measured - nominal fit and - calibrated")
     return fig
 
 
 def plot_error_per_iteration(result: CalibrationResult) -> Figure:
-    """The RMS error (mm) per iteration of the training and the final fit (thesis fig. 6.5).
+    """The RMS error (mm, all samples) of the nominal fit, of the final fit's start (the training
+    fit's result) and after each iteration of the final fit (thesis fig. 6.5): one point per
+    iteration the summary counts (``result.solver.iterations``; the restart of each robust-scale
+    stage is the same vector and not repeated).
 
     Args:
         result: the calibration.
 
     Returns:
-        The figure (log scale).
+        The figure (linear mm axis from 0).
     """
+    vectors, rms = result.solver.history_vectors, result.solver.history_rms
+    kept = [0] + [k for k in range(1, len(vectors)) if not np.array_equal(vectors[k],
+                                                                          vectors[k - 1])]
+    values = np.r_[result.errors_before.rms, np.asarray(rms)[kept]] * 1e3
     fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.subplots()
-    rms = np.array(result.training_solver.history_rms + result.solver.history_rms) * 1e3
-    ax.semilogy(rms, "o-")
-    ax.axvline(len(result.training_solver.history_rms) - 0.5, color="0.4", lw=0.8, ls="--")
-    ax.set(
-        xlabel="iteration (training fit | final fit)",
-        ylabel="RMS error (mm)",
-        title="Error per iteration",
-    )
-    ax.grid(True, which="both", alpha=0.3)
+    ax.plot([0], values[:1], "s", color=NOMINAL_COLOR, ms=7,
+            label="nominal (camera, markers fitted)")
+    ax.plot(np.arange(1, values.size), values[1:], "o-", color=CALIBRATED_COLOR,
+            label="final fit (start: the training fit's result)")
+    for x, value in enumerate(values):
+        ax.annotate(f"{value:.3f}", (x, value), textcoords="offset points", xytext=(0, 6),
+                    ha="center", fontsize=7)
+    ax.set_xticks(np.arange(values.size), ["nominal", "start"]
+                  + [str(k) for k in range(1, values.size - 1)])
+    ax.set_ylim(0.0, float(values.max()) * 1.15)
+    ax.ticklabel_format(axis="y", style="plain", useOffset=False)
+    ax.set(xlabel="iteration of the final fit", ylabel="RMS error (mm)",
+           title=f"Error per iteration ({values.size - 2} iterations)")
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
     return fig
 
 
@@ -355,7 +439,8 @@ def error_series(result: CalibrationResult) -> dict[str, NDArray[Any]]:
     Returns:
         ``measured`` (V, 3) camera frame, m; ``before`` / ``after`` (V, 3) the nominal fit's and
         the calibrated predictions, m; ``times`` (V,) s of each position; ``sample_times`` (N,) s
-        of each sample (all float64); ``first`` (V,) bool, True on the rows of the first marker.
+        of each sample (all float64); ``first`` (V,) bool, True on the rows of the first marker;
+        ``sample_index`` (V,) the sample of each position.
     """
     observations = result.observations
     model = MarkerMeasurementModel(result.nominal, observations, result.space)
@@ -374,6 +459,7 @@ def error_series(result: CalibrationResult) -> dict[str, NDArray[Any]]:
         "times": sample_times[model.sample_index],
         "sample_times": sample_times,
         "first": model.marker_index == 0,
+        "sample_index": model.sample_index,
     }
 
 
@@ -399,7 +485,7 @@ def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, P
         ),
         "error_histogram": lambda: plot_error_histogram(result, before, after),
         "parameter_convergence": lambda: plot_parameter_convergence(result),
-        "tracks_3d": lambda: plot_track(e["measured"][e["first"]], e["after"][e["first"]]),
+        "track_errors": lambda: plot_track_errors(result, before, after, e["sample_index"]),
         "error_per_iteration": lambda: plot_error_per_iteration(result),
     }
     if result.cpa is not None and result.cpa.axes:

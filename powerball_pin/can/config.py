@@ -79,7 +79,24 @@ class NodeStatus:
     statusword: int | None
 
     def __str__(self) -> str:
-        position = "-" if self.position is None else f"{math.degrees(self.position):9.3f} deg"
+        return self.line()
+
+    def line(self, degrees: bool = False) -> str:
+        """The status line, the position in rad (like every other printout) or deg.
+
+        Args:
+            degrees: print the position in degrees.
+
+        Returns:
+            ``node 3 (joint_3): NMT operational, CiA 402 ..., statusword 0x0237, position
+            0.1234 rad``.
+        """
+        if self.position is None:
+            position = "-"
+        elif degrees:
+            position = f"{math.degrees(self.position):9.3f} deg"
+        else:
+            position = f"{self.position:8.4f} rad"
         word = "-" if self.statusword is None else f"0x{self.statusword:04X}"
         return (
             f"node {self.node_id} ({self.joint}): NMT {self.nmt_state}, CiA 402 "

@@ -70,7 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (
         KeyboardInterrupt
     ) as interrupt:  # Ctrl-C, or SIGTERM / SIGHUP inside signals.interrupt_on_termination
-        print(f"powerball: {interrupt or 'interrupted'}", file=sys.stderr)
+        print(f"powerball: {str(interrupt) or 'interrupted'}", file=sys.stderr)
         return int(getattr(interrupt, "exit_status", 130))
     except (
         PowerballError,

@@ -130,6 +130,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.set_defaults(func=run_sequence)
     status = commands.add_parser("status", help="list nodes, NMT and CiA 402 states and positions")
     _add_bus_arguments(status)
+    status.add_argument(
+        "--degrees", action="store_true", help="print the positions in degrees (default: rad)"
+    )
     status.set_defaults(func=run_status)
 
 
@@ -259,7 +262,7 @@ def run_status(args: argparse.Namespace) -> int:
         _simulation(args),
         Arm(model, config) as arm,
     ):
-        for line in arm.status():
-            print(line)
+        for node in arm.status():
+            print(node.line(args.degrees))
     sys.stdout.flush()
     return 0

@@ -111,7 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="NAME",
-        help="keep a parameter at its start value (e.g. marker_marker_1_x); repeatable",
+        help="keep a parameter at its start value (e.g. marker_1_x or d_3); repeatable",
     )
     parser.add_argument(
         "--no-delay-refinement",
