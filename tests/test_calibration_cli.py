@@ -17,9 +17,15 @@ from powerball_pin.model.model_file import load_model
 def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     data, out = tmp_path / "static", tmp_path / "out"
     simulate_dataset(SimulationSettings(seed=4, sequence="static-poses", pose_count=60)).write(data)
-    assert main(["calibrate", str(data), "-o", str(out), "--quiet"]) == 0
-    printed = capsys.readouterr().out
+    assert main(["calibrate", str(data), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "RMS error" in printed and "fixed at nominal" in printed
+    # stderr is not a terminal here: no progress at all; every iteration is in the log instead
+    assert captured.err == "" and printed.count("\n") <= 20
+    log = (out / "calibrate.log").read_text()
+    assert log.count("final fit: iteration") >= 2 and "summary:\nsamples:" in log
+    assert "marker_marker" not in (out / "report.json").read_text() + log
     report = json.loads((out / "report.json").read_text())
     assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
     assert (

@@ -13,7 +13,7 @@ from test_can_rehearsal import fast_model
 
 from powerball_pin.cli import main
 from powerball_pin.cli.arm_command import _positions_line
-from powerball_pin.cli.progress import Progress, bar_line, format_duration
+from powerball_pin.cli.progress import LoggedProgress, Progress, bar_line, format_duration
 from powerball_pin.measurement.recording import read_joint_log
 from powerball_pin.model.model_file import save_model
 
@@ -34,6 +34,24 @@ def test_bar_is_drawn_only_on_a_terminal_and_cleared_at_the_end():
     assert pipe.getvalue() == ""
     assert bar_line(0.5, "x", 5, 10).startswith("[" + "#" * 12 + "." * 12 + "]  50 %")
     assert [format_duration(s) for s in (4.2, 65, 600)] == ["4 s", "1:05", "10:00"]
+
+
+def test_logged_progress_keeps_every_line_and_shows_one_in_place(tmp_path):
+    terminal, pipe, quiet = Terminal(), io.StringIO(), Terminal()
+    for stream, is_quiet in ((terminal, False), (pipe, False), (quiet, True)):
+        say = LoggedProgress("calibrate", is_quiet, stream)
+        for k in range(50):
+            say(f"final fit: iteration {k}, RMS error {1.0 / (k + 1):.4f} mm")
+        say.add(["summary line"])
+        say.close()
+        assert len(say.lines) == 51 and say.lines[0].endswith("iteration 0, RMS error 1.0000 mm")
+    shown = terminal.getvalue()
+    assert "\n" not in shown and shown.count("\r") == 52  # 50 redraws, the wipe's two
+    assert shown.split("\r")[50].startswith("calibrate: final fit: iteration 49")
+    assert shown.split("\r")[-2].strip() == "" and shown.endswith("\r")
+    assert pipe.getvalue() == "" and quiet.getvalue() == ""
+    written = say.write(tmp_path / "calibrate.log").read_text().splitlines()
+    assert len(written) == 51 and re.match(r"\[ +\d+\.\d s\] final fit: iteration 0", written[0])
 
 
 def test_stage_lines_go_to_stderr_unless_quiet():

@@ -12,19 +12,26 @@ module); ``--delay 0`` skips it (static poses at matching timestamps). Writes
 the calibrated model file, URDF, report.json and plots to OUT. The calibration
 then refines a residual delay from the joint velocities unless
 ``--no-delay-refinement``.
+
+Printing: on a terminal one progress line on stderr, redrawn in place with the
+current step or iteration (nothing on stderr when it is a file or pipe, or with
+``--quiet``); the summary on stdout; every step and iteration, with the seconds
+since the start, and the summary in ``OUT/calibrate.log``.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from . import CliError
 from .arguments import add_force_argument, finite_float
+from .progress import LoggedProgress
 from .recording_arguments import add_recording_arguments, read_recordings, select_markers
+
+LOG_FILE = "calibrate.log"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -146,7 +153,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "oversubscribe a shared machine; 0 = the libraries' default)",
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress line (shown in place on a terminal only; every step and iteration is "
+        f"in OUT/{LOG_FILE} either way)",
+    )
     parser.set_defaults(func=run_calibrate)
 
 
@@ -181,6 +193,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 
 def _calibrate_command(args: argparse.Namespace) -> int:
+    say = LoggedProgress("calibrate", args.quiet)  # every line to calibrate.log, one shown
+    try:
+        return _calibrate_logged(args, say)
+    finally:
+        say.close()
+
+
+def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
     from ..atomic_output import check_output_directory, output_directory
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.pipeline import CalibrationOptions
@@ -188,10 +208,6 @@ def _calibrate_command(args: argparse.Namespace) -> int:
     from ..measurement.dataset import load_dataset
     from ..measurement.synchronisation import estimate_delay
     from ..model.model_file import load_model
-
-    def say(message: str) -> None:
-        if not args.quiet:
-            print(f"calibrate: {message}", file=sys.stderr, flush=True)
 
     if args.dataset and (args.joints or args.tracker):
         raise CliError("give either DATASET_DIR or --joints and --tracker, not both")
@@ -266,6 +282,7 @@ def _calibrate_command(args: argparse.Namespace) -> int:
               "and "
             "the nominal model (or pass --accept-large-changes)"
         )
+    summary = summary_lines(result)
     with output_directory(args.output, args.force, inputs) as staging:
         paths = write_outputs(
             result,
@@ -275,7 +292,11 @@ def _calibrate_command(args: argparse.Namespace) -> int:
             source=source,
             plots=not args.no_plots,
         )
-    for line in summary_lines(result):
+        say.add(["", "summary:", *summary])
+        paths["log"] = say.write(staging / LOG_FILE)
+    say.close()
+    for line in summary:
         print(line)
-    print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output}")
+    print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output} "
+          f"(every step and iteration in {LOG_FILE})")
     return 0

@@ -8,7 +8,12 @@ time.
   duration runs (``powerball arm run-sequence``: the sequence runs open loop
   in real time, so its elapsed time is the trajectory's time).
 
-``--quiet`` silences both. A bar is drawn only when stderr is a terminal
+* :class:`LoggedProgress` keeps every line of a long computation for a log
+  file (``calibrate.log`` of ``powerball calibrate``: the per-iteration lines)
+  and shows only the latest as one line redrawn in place (``\r``) on a
+  terminal; on a file or pipe it writes nothing.
+
+``--quiet`` silences all three. A bar is drawn only when stderr is a terminal
 (the convention of progress bars: logs and pipes stay clean); stage lines
 are plain text and are written to a file or pipe as well.
 """
@@ -16,10 +21,12 @@ are plain text and are written to a file or pipe as well.
 from __future__ import annotations
 
 import contextlib
+import shutil
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import TextIO
 
 BAR_WIDTH = 24
@@ -96,3 +103,58 @@ class Progress:
             if width[0]:
                 self.stream.write("\r" + " " * width[0] + "\r")
                 self.stream.flush()
+
+
+class LoggedProgress:
+    """Every progress line kept for a log file, the latest shown in place on a terminal.
+
+    Called with a message (a ``progress`` callback): the line ``[  12.3 s] message`` (seconds
+    since the start) is kept in :attr:`lines`; on a terminal, unless quiet, ``name: message``
+    replaces the previous one on the same line, cut to the terminal's width. Nothing is written
+    to a stream that is not a terminal. :meth:`close` wipes the line.
+    """
+
+    def __init__(self, name: str, quiet: bool = False, stream: TextIO | None = None) -> None:
+        self.name = name
+        self.stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self.stream, "isatty", None)
+        self.in_place = not quiet and bool(isatty and isatty())
+        self.lines: list[str] = []
+        self._began = time.monotonic()
+        self._width = 0
+
+    def __call__(self, message: str) -> None:
+        self.lines.append(f"[{time.monotonic() - self._began:7.1f} s] {message}")
+        if self.in_place:
+            columns = shutil.get_terminal_size((80, 24)).columns
+            line = f"{self.name}: {message}"[: max(columns - 1, 10)]
+            self.stream.write("\r" + line.ljust(self._width))
+            self.stream.flush()
+            self._width = len(line)
+
+    def add(self, lines: Sequence[str]) -> None:
+        """Keep ``lines`` (e.g. the printed summary) in the log as they are, not shown."""
+        self.lines.extend(lines)
+
+    def close(self) -> None:
+        """Wipe the in-place line (a no-op off a terminal)."""
+        if self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+    def write(self, path: str | Path) -> Path:
+        """Write the kept lines, one per line, to ``path`` (UTF-8).
+
+        Args:
+            path: the log file, e.g. inside an output directory's staging directory.
+
+        Returns:
+            The path.
+
+        Raises:
+            OSError: the file cannot be written.
+        """
+        path = Path(path)
+        path.write_text("\n".join(self.lines) + "\n", encoding="utf-8")
+        return path
