@@ -15,6 +15,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..measurement.logs import TrackerLog
 
 from .arguments import add_force_argument, finite_float
 from .recording_arguments import add_recording_arguments, read_recordings
@@ -76,4 +80,33 @@ def run_convert(args: argparse.Namespace) -> int:
             write_tracker_log(staging / TRACKER_FILE, recordings.tracker, comment=comment)
         written = sorted(file.name for file in staging.iterdir())
     print(f"wrote {', '.join(written)} to {out}")
+    print(tracker_description(recordings.tracker, recordings.static, recordings.joints is not None,
+                              recordings.source["tracker_format"]))
     return 0
+
+
+def tracker_description(tracker: TrackerLog, static: bool, with_joints: bool,
+                        tracker_format: str = "") -> str:
+    """What ``tracker.csv`` holds, read from the log written: frames, markers and time base.
+
+    Args:
+        tracker: the tracker log as written.
+        static: the poses were paired with the joint log row by row.
+        with_joints: a joint log was converted with it (its clock).
+        tracker_format: the export's format (``points``: pose index x 1 s alone).
+
+    Returns:
+        ``tracker.csv: 60 frames of marker_1, marker_2 (m); time: ...``.
+    """
+    seconds = (tracker.timestamps_ns - tracker.timestamps_ns[0]) * 1e-9
+    if static:
+        clock = "the joint log's timestamps (pose k at joint row k)"
+    elif with_joints:
+        clock = "on the joint log's clock (the tracker's time base converted)"
+    elif tracker_format == "points":
+        clock = "pose index x 1 s (no joint log to pair the poses with)"
+    else:
+        clock = "the export's own time base"
+    span = f"{seconds[-1]:.3f} s" if len(seconds) else "0 s"
+    return (f"tracker.csv: {len(tracker)} frames of {', '.join(tracker.marker_names)} (m), "
+            f"over {span}; time: {clock}")

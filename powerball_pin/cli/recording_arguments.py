@@ -137,7 +137,12 @@ def read_recordings(
     export, detected = read_tracker_file(args.tracker, args.tracker_format, args.length_unit)
     how = "detected from its header" if detected else "as given by --tracker-format"
     say(f"tracker file {args.tracker}: {FORMAT_TITLES[export.format]} ({how})")
-    for note in export.notes:
+    notes = list(export.notes)
+    if joints is not None and export.format == "points":  # the poses take the joint log's times
+        notes = [note for note in notes if not note.startswith("time:")] + [
+            "time: the joint log's timestamps, pose k at joint row k"
+        ]
+    for note in notes:
         say(f"  {note}")
     tracker = select_markers(args, export.log, args.tracker)
     say(f"  markers: {', '.join(tracker.marker_names)}; {len(tracker)} frames")
@@ -146,7 +151,7 @@ def read_recordings(
         "tracker": args.tracker,
         "tracker_format": export.format,
         "tracker_format_detected": detected,
-        "tracker_notes": list(export.notes),
+        "tracker_notes": notes,
     }
     static = False
     if joints is not None and export.format == "points":
