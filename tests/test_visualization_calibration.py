@@ -79,7 +79,9 @@ def test_predicted_tracks_match_the_true_robot_and_the_nominal_one_does_not():
 def test_scene_draws_points_error_vectors_tracks_axes_and_the_animated_arm():
     data, exact = simulated()
     window = RecordingWindow()
-    scene = draw_calibration(window.visualizer(), data, magnify=20.0)
+    # x2: centimetre errors x2 stay under the vector cap and the ink budget, so every vector is
+    # drawn whole (test_large_magnification_is_capped_and_thinned covers the rest)
+    scene = draw_calibration(window.visualizer(), data, magnify=2.0)
     root = "/meshcat/calibration"
     seen = np.all(np.isfinite(data.measured_positions), axis=2)
     for k, name in enumerate(NAMES):
@@ -96,23 +98,23 @@ def test_scene_draws_points_error_vectors_tracks_axes_and_the_animated_arm():
         nominal = _vertices(window, f"{root}/nominal/{name}")
         assert np.max(np.linalg.norm(nominal[0::2] - exact[:-1, k], axis=1)) > 0.005
         assert scene.measured_points[name] == int(seen[:, k].sum())
-    # one error vector per seen marker position and model: from the measurement, 20 x (prediction -
+    # one error vector per seen marker position and model: from the measurement, 2 x (prediction -
     # measurement)
     rows, markers = np.nonzero(seen)
     measured = data.measured_positions[rows, markers]
     assert (
         scene.error_vectors == {"nominal": rows.size, "calibrated": rows.size}
-        and scene.magnify == 20
+        and scene.magnify == 2
     )
     vectors = _vertices(window, f"{root}/errors/calibrated")
     np.testing.assert_allclose(vectors[0::2], measured, atol=1e-6)
     np.testing.assert_allclose(
-        vectors[1::2], measured + 20 * (exact[rows, markers] - measured), atol=1e-5
+        vectors[1::2], measured + 2 * (exact[rows, markers] - measured), atol=1e-5
     )
     nominal_vectors = _vertices(window, f"{root}/errors/nominal")
     np.testing.assert_allclose(
         nominal_vectors[1::2],
-        measured + 20 * (data.predicted_positions("nominal")[rows, markers] - measured),
+        measured + 2 * (data.predicted_positions("nominal")[rows, markers] - measured),
         atol=1e-5,
     )
     frames = joint_frame_transforms(data.calibrated, data.q[:1])[0]

@@ -92,7 +92,7 @@ def test_view_calibration_writes_a_static_page(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert (
         "error vectors x10:" in out
-        and "1 to calibrated (>= 5 mm)" in out
+        and "1 to calibrated (>= 5 mm" in out
         and "CPA axes [1, 2, 3, 4, 5, 6]" in out
     )
     assert page.exists()
@@ -127,7 +127,7 @@ def test_view_calibration_writes_a_static_page(tmp_path, capsys):
         )
         == 0
     )
-    assert "1 to calibrated (>= 5 mm)" in capsys.readouterr().out
+    assert "1 to calibrated (>= 5 mm" in capsys.readouterr().out
 
 
 RMS_LINE = re.compile(r"RMS error: ([0-9.]+) mm nominal -> ([0-9.]+) mm calibrated")

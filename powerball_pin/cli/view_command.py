@@ -30,6 +30,7 @@ CALIBRATION_NODES = (
     "axes",
     "arm",
     "arm_deflected",
+    "track_labels",
     "legend",
     "floor",
 )
@@ -197,9 +198,7 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     viewer = _viewer(args)
     scene = draw_calibration(viewer, data, magnify=args.magnify, error_min=args.error_min * 1e-3,
                              color_by=args.color_by, animate=not args.no_animation,
-                             deflection_magnify=args.deflection_magnify)
-    for name in args.hide:
-        viewer[f"calibration/{name}"].set_property("visible", False)
+                             deflection_magnify=args.deflection_magnify, hidden=args.hide)
     print(
         f"{data.sample_count} samples ({int(data.seen.sum())} marker positions, "
         f"{len(data.marker_names)} markers)"
@@ -212,10 +211,16 @@ def run_view_calibration(args: argparse.Namespace) -> int:
     )
     print(
         f"error vectors x{scene.magnify:g}: {scene.error_vectors['nominal']} to nominal, "
-        f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm); "
-        f"tracks in {scene.track_pieces} pieces; CPA axes {list(scene.axes)}"
+        f"{scene.error_vectors['calibrated']} to calibrated (>= {args.error_min:g} mm"
+        + (f", {sum(scene.capped_vectors.values())} capped at {scene.vector_cap_m:.2f} m"
+           if any(scene.capped_vectors.values()) else "")
+        + "); "
+        + (f"tracks in {scene.track_pieces} pieces" if scene.tracks_drawn
+           else "static poses: no tracks")
+        + f"; CPA axes {list(scene.axes)}"
     )
-    if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:  # set together
+    if (scene.deflection_magnify is not None and scene.max_flange_sag_m is not None
+            and "arm_deflected" not in scene.hidden):  # set together
         print(f"arm under gravity drawn x{scene.deflection_magnify:g} (largest flange sag "
               f"{scene.max_flange_sag_m * 1e3:.3f} mm)")
     return _finish(args, viewer, f"calibration ({data.calibrated.name})")

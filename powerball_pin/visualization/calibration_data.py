@@ -41,6 +41,45 @@ WHICH = ("nominal", "calibrated")
 
 
 @dataclass(frozen=True)
+class ParameterChange:
+    """One calibrated parameter: its name (``a_2``, ``compliance_3``), unit (``m``, ``rad``,
+    ``rad/Nm``...), its change from the start (calibrated - start, in that unit) and standard
+    deviation (NaN where it was fixed)."""
+
+    name: str
+    unit: str
+    change: float
+    std: float
+
+    @property
+    def sigmas(self) -> float:
+        """|change| / std (NaN when fixed or without a deviation)."""
+        if not (np.isfinite(self.std) and self.std > 0):
+            return float("nan")
+        return abs(self.change) / self.std
+
+
+def parameter_changes(names, units, values, starts, stds) -> tuple[ParameterChange, ...]:
+    """The :class:`ParameterChange` of each parameter (sequences of equal length).
+
+    Args:
+        names: the parameter names.
+        units: their units.
+        values: calibrated values.
+        starts: start values (nominal DH values).
+        stds: standard deviations, None or NaN where fixed.
+
+    Returns:
+        One change per name.
+    """
+    return tuple(
+        ParameterChange(str(n), str(u), float(v) - float(s),
+                        float("nan") if d is None else float(d))
+        for n, u, v, s, d in zip(names, units, values, starts, stds, strict=True)
+    )
+
+
+@dataclass(frozen=True)
 class AxisLine:
     """A joint axis as a line in the world frame: ``point + s direction`` (metres, unit direction).
     """
@@ -77,7 +116,8 @@ class CalibrationViewData:
     ``timestamps_ns`` (N,) optional; ``nominal_q`` (N, 6) the joint angles
     as given, for the nominal prediction (default: ``q``);
     ``transform_nominal_fit_to_world`` (4, 4) the nominal fit's world frame in
-    this one (default: identity; see the module docstring).
+    this one (default: identity; see the module docstring); ``parameters`` the
+    calibration's parameter changes and deviations, for the legend (optional).
     """
 
     calibrated: RobotModel
@@ -91,6 +131,7 @@ class CalibrationViewData:
     timestamps_ns: NDArray[np.int64] | None = None
     nominal_q: NDArray[np.float64] | None = None
     transform_nominal_fit_to_world: NDArray[np.float64] | None = None
+    parameters: tuple[ParameterChange, ...] = ()
 
     def __post_init__(self) -> None:
         q = self._joint_angles(self.q, "q")
@@ -366,5 +407,9 @@ def view_data_from_result(result) -> CalibrationViewData:
         nominal_q=given.q,
         transform_nominal_fit_to_world=nominal_fit_to_world(
             camera, baseline.transform_world_to_camera
+        ),
+        parameters=parameter_changes(
+            result.space.names, [result.space.unit(i) for i in range(result.space.size)],
+            result.vector, result.space.pack(result.start_state), result.std,
         ),
     )

@@ -61,8 +61,10 @@ from ..model.model_file import load_model, save_model
 from .calibration_data import (
     AxisLine,
     CalibrationViewData,
+    ParameterChange,
     camera_to_world,
     nominal_fit_to_world,
+    parameter_changes,
     view_data_from_result,
 )
 
@@ -316,4 +318,14 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
                 raise VisualizationError(f"{samples}: CPA axes: {error}") from None
         else:
             axes = _report_axes(report, camera, report_path)
-    return replace(data, axes=axes)
+    return replace(data, axes=axes, parameters=_report_parameters(report, report_path))
+
+
+def _report_parameters(report: dict, path: Path) -> tuple[ParameterChange, ...]:
+    """The ``parameters`` of report.json as changes from their start (none without them)."""
+    entries = report.get("parameters") or []
+    try:
+        columns = [[entry[key] for entry in entries] for key in ("name", "unit", "value", "start")]
+        return parameter_changes(*columns, [entry.get("std") for entry in entries])
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise VisualizationError(f"{path}: parameters: {error!r} in an entry") from None

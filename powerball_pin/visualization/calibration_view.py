@@ -12,9 +12,13 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
   model predict, magnified ``magnify`` times (default: a 1-2-5 factor that
   draws the geometric mean of the median nominal and calibrated errors at
   about 2.5 % of the scene, so both are visible), so errors of
-  tenths of a millimetre are visible in a metre-sized scene;
+  tenths of a millimetre are visible in a metre-sized scene; each drawn at most
+  25 % of the scene long and all of a model's together at most 100 scene spans
+  (thinned evenly beyond), so a large ``magnify`` does not bury the scene;
 * ``nominal/<marker>`` and ``calibrated/<marker>``: the predicted tracks as
   lines, broken where the samples have a gap (see :func:`track_segments`);
+* ``track_labels``: ``J2`` (the joint(s) that moved) beside the calibrated
+  track at the middle of each run of motion (static poses: no tracks, no labels);
 * ``axes/joint_<j>``: the joint axes found by Circle Point Analysis as rods,
   each labelled ``J<j>``;
 * ``arm``: the calibrated arm, animated along the recorded joint trajectory;
@@ -26,9 +30,11 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
   (default: a 1-2-5 factor that moves the flange by up to about 12 % of the scene);
   the legend gives the factor, the largest true flange sag and the estimated
   Hayati betas;
-* ``legend``: both RMS errors (the numbers ``powerball calibrate`` prints, see
-  :mod:`.calibration_data`), the magnification and the colour scale, placed
-  beside the data on the screen, never over it (:mod:`.screen`).
+* ``legend`` (:mod:`.calibration_legend`): both RMS errors (the numbers
+  ``powerball calibrate`` prints, see :mod:`.calibration_data`), the
+  magnification, the chosen terms (compliance, beta) with their values, the DH
+  values changed beyond 3 sigma and the colour scale, placed beside the data on
+  the screen, never over it (:mod:`.screen`); hidden nodes are not listed.
 
 The input is :class:`~.calibration_data.CalibrationViewData` (see
 :mod:`powerball_pin.visualization.calibration_files` for the directory
@@ -44,10 +50,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..calibration.joint_motion import moving_joint_runs
 from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from .arm import ArmVisual, hex_color
 from .calibration_data import AxisLine, CalibrationViewData, view_data_from_result
+from .calibration_legend import AXIS_RGB, CALIBRATED_RGB, DEFLECTED_RGB, NOMINAL_RGB, draw_legend
 from .calibration_scales import (
     DEFLECTION_FRACTION,
     ERROR_SCALE_RGB,
@@ -59,12 +67,15 @@ from .calibration_scales import (
     nice_factor,
     track_segments,
 )
-from .labels import add_label, legend_png, png_card
-from .screen import ScreenCamera, frame_points, ndc_box, screen_card_pose
+from .labels import add_label
+from .screen import ScreenCamera, frame_points, ndc_box
 from .stage import floor_grid, set_background, set_camera
 from .static_html import RecordingWindow
 
 __all__ = [
+    "CALIBRATED_RGB",
+    "ERROR_SCALE_RGB",
+    "NOMINAL_RGB",
     "AxisLine",
     "CalibrationScene",
     "CalibrationViewData",
@@ -76,14 +87,6 @@ __all__ = [
     "view_data_from_result",
 ]
 
-NOMINAL_RGB = (0.90, 0.16, 0.10)
-"""Nominal fit: its error vectors and predicted track (red)."""
-CALIBRATED_RGB = (0.10, 0.45, 0.95)
-"""Calibrated model: its error vectors and predicted track (blue)."""
-AXIS_RGB = (0.45, 0.15, 0.70)
-LEGEND_BORDER_RGB = (0.30, 0.30, 0.35)
-DEFLECTED_RGB = (0.95, 0.45, 0.75)
-"""The translucent arm deflected under gravity (magnified)."""
 ROOT = "calibration"
 MAX_ERROR_VECTORS = 3000
 """Error vectors drawn per model at most (evenly spaced over the samples), to keep the page small.
@@ -93,7 +96,16 @@ MAX_TRACK_POINTS = 1500
 DATA_REGION = (-0.30, 0.96, -0.92, 0.90)
 """Where the data goes on the screen (NDC x_min, x_max, y_min, y_max); the legend goes left of it.
 """
-LEGEND_REGION = (-0.97, -0.34, -0.95, 0.93)
+VECTOR_CAP_FRACTION = 0.25
+"""A magnified error vector is drawn at most this fraction of the scene's span long (its direction
+kept; the legend counts the capped ones), so a large ``magnify`` stays readable."""
+VECTOR_INK_SPANS = 100.0
+"""Drawn error vectors per model add up to at most this many scene spans (evenly thinned beyond):
+the default magnification stays below it; ``--magnify 200`` on a 1 mm error does not."""
+MAX_TRACK_LABELS = 24
+"""Joint labels on the predicted tracks at most (the longest runs of motion)."""
+HIDE_WITH = {"arm": ("arm", "arm_deflected")}
+"""Hiding a node hides these (the deflected arm is a copy of the arm)."""
 
 
 @dataclass
@@ -114,6 +126,11 @@ class CalibrationScene:
     deflection_magnify: float | None = None
     max_flange_sag_m: float | None = None
     deflected_arm: ArmVisual | None = None
+    tracks_drawn: bool = False
+    track_labels: list[str] = field(default_factory=list)
+    capped_vectors: dict[str, int] = field(default_factory=dict)
+    vector_cap_m: float = float("inf")
+    hidden: tuple[str, ...] = ()
 
     @property
     def camera_target(self) -> NDArray[np.float64] | None:
@@ -176,6 +193,7 @@ def draw_calibration(
     animate: bool = True,
     max_error_vectors: int = MAX_ERROR_VECTORS,
     deflection_magnify: float | None = None,
+    hidden: Sequence[str] = (),
 ) -> CalibrationScene:
     """Draw ``data`` into ``viewer`` (see the module docstring).
 
@@ -190,6 +208,8 @@ def draw_calibration(
         max_error_vectors: the most error vectors drawn per model (evenly thinned).
         deflection_magnify: scale of the drawn gravity deflection of a compliant arm (None: a
             round factor).
+        hidden: nodes under ``calibration/`` to start hidden (a toggle in the viewer) and to leave
+            out of the legend; ``arm`` hides the deflected arm too.
 
     Returns:
         What was drawn (counts, magnification, colour range, camera, legend).
@@ -228,7 +248,7 @@ def draw_calibration(
     scene.color_range_m = (0.0, high)
     _draw_points_and_tracks(root, data, scene, predicted, sizes[color_by], high, span, scale)
     extent += _draw_error_vectors(root, data, scene, predicted, sizes, error_min,
-                                  max_error_vectors)
+                                  max_error_vectors, span)
     half_length = 0.18 * scale
     extent += _draw_axes(root["axes"], data, half_length, scale)
     scene.axes = tuple(axis.joint for axis in data.axes)
@@ -239,11 +259,39 @@ def draw_calibration(
     scene.camera = camera
     scene.data_ndc = ndc_box(camera.ndc(points))
     _axis_labels(root["axes"], data.axes, half_length, camera)
-    _legend(root["legend"], data, scene, medians, color_by)
+    _track_labels(root["track_labels"], data, predicted["calibrated"], scene, camera)
+    scene.hidden = tuple(dict.fromkeys(n for name in hidden for n in HIDE_WITH.get(name, (name,))))
+    draw_legend(root["legend"], data, scene, medians, color_by, scene.hidden)
     low, high_corner = points.min(axis=0), points.max(axis=0)
     floor_grid(root["floor"], low - 0.1 * span, high_corner + 0.1 * span)
     set_camera(viewer, camera.target, camera.position)
+    for name in scene.hidden:
+        root[name].set_property("visible", False)
     return scene
+
+
+def _track_labels(node, data: CalibrationViewData, track: NDArray[np.float64],
+                  scene: CalibrationScene, camera: ScreenCamera) -> None:
+    """``J2`` (the joint(s) that moved, :func:`~..calibration.joint_motion.moving_joint_runs`)
+    beside the calibrated track of the first seen marker, at the middle of each run of motion
+    (the :data:`MAX_TRACK_LABELS` longest), about 20 px tall; none without drawn tracks."""
+    if not scene.tracks_drawn:
+        return
+    runs = moving_joint_runs(data.q)
+    runs = sorted(sorted(runs, key=lambda run: run.start - run.stop)[:MAX_TRACK_LABELS],
+                  key=lambda run: run.start)
+    _, metres_y = camera.metres_per_ndc()
+    up = np.array([0.0, 0.0, 0.06 * metres_y])
+    for k, run in enumerate(runs):
+        middle = (run.start + run.stop) // 2
+        seen = np.flatnonzero(np.isfinite(track[middle, :, 0]))
+        if not seen.size:
+            continue
+        anchor = track[middle, seen[0]] + up
+        add_label(node[f"run_{k}"], [run.label], anchor,
+                  anchor + (camera.position - camera.target), height=0.055 * metres_y,
+                  text_rgb=(0.15, 0.15, 0.2), border_rgb=CALIBRATED_RGB)
+        scene.track_labels.append(run.label)
 
 
 def _draw_points_and_tracks(
@@ -271,6 +319,7 @@ def _draw_points_and_tracks(
         for which in ("nominal", "calibrated"):
             joined = track_segments(predicted[which][:, k], data.timestamps_ns)
             scene.track_pieces += int(np.sum(~joined)) + 1
+            scene.tracks_drawn |= bool(joined.any())
             # a smooth track needs fewer points
             kept = evenly_spaced(data.sample_count, MAX_TRACK_POINTS)
             breaks = np.r_[0, np.cumsum(~joined)]
@@ -289,20 +338,36 @@ def _draw_error_vectors(
     sizes: dict[str, NDArray[np.float64]],
     error_min: float,
     max_error_vectors: int,
+    span: float,
 ) -> list[NDArray[np.float64]]:
     """Magnified error vectors from each measured point to each model's prediction (at most
-    ``max_error_vectors`` per model, none shorter than ``error_min`` m); returns their ends."""
+    ``max_error_vectors`` per model, none shorter than ``error_min`` m, each at most
+    :data:`VECTOR_CAP_FRACTION` of ``span`` long, thinned to :data:`VECTOR_INK_SPANS`); returns
+    their ends."""
     measured = data.measured_positions
+    cap = VECTOR_CAP_FRACTION * span
+    scene.vector_cap_m = cap
     rows, markers = np.nonzero(data.seen)
     ends_drawn = []
     for which, rgb in (("nominal", NOMINAL_RGB), ("calibrated", CALIBRATED_RGB)):
         keep = sizes[which][rows, markers] >= error_min
         chosen = evenly_spaced(int(keep.sum()), max_error_vectors)
+        size = sizes[which][rows[keep][chosen], markers[keep][chosen]]
+        lengths = np.minimum(scene.magnify * size, cap)
+        if lengths.sum() > VECTOR_INK_SPANS * span:  # thin evenly to the ink budget
+            chosen = chosen[evenly_spaced(chosen.size, max(1, int(
+                chosen.size * VECTOR_INK_SPANS * span / lengths.sum())))]
         n, k = rows[keep][chosen], markers[keep][chosen]
         scene.error_vectors[which] = int(chosen.size)
+        scene.capped_vectors[which] = 0
         if chosen.size:
             starts = measured[n, k]
-            ends = starts + scene.magnify * (predicted[which][n, k] - starts)
+            steps = scene.magnify * (predicted[which][n, k] - starts)
+            length = np.linalg.norm(steps, axis=1)
+            over = length > cap
+            steps[over] *= (cap / length[over])[:, None]
+            scene.capped_vectors[which] = int(over.sum())
+            ends = starts + steps
             root["errors"][which].set_object(_segments(starts, ends, rgb))
             ends_drawn.append(ends)
     return ends_drawn
@@ -409,64 +474,6 @@ def _axis_labels(node, axes: Sequence[AxisLine], half_length: float, camera: Scr
             text_rgb=AXIS_RGB,
             border_rgb=AXIS_RGB,
         )
-
-
-def _legend(node, data: CalibrationViewData, scene: CalibrationScene, medians: dict[str, float],
-            color_by: str) -> None:
-    nominal, calibrated = data.rms_error("nominal"), data.rms_error("calibrated")
-    vectors = scene.error_vectors
-    entries = [
-        (f"error to nominal: RMS {nominal * 1e3:.3f} mm", NOMINAL_RGB),
-        ("  (camera, markers fitted with nominal DH)", None),
-        (f"error to calibrated: RMS {calibrated * 1e3:.3f} mm", CALIBRATED_RGB),
-        (f"error vectors x{scene.magnify:g} (medians {medians['nominal'] * 1e3:.2f}, "
-         f"{medians['calibrated'] * 1e3:.2f} mm)", None),
-        (f"  {vectors['nominal']} + {vectors['calibrated']} vectors drawn", None),
-        ("red / blue lines: predicted tracks", None),
-        (
-            f"CPA joint axes {', '.join(str(j) for j in scene.axes)}"
-            if scene.axes
-            else "no CPA axes",
-            AXIS_RGB,
-        ),
-        (f"{data.sample_count} samples, {int(data.seen.sum())} positions", None),
-    ]
-    if scene.deflection_magnify is not None and scene.max_flange_sag_m is not None:
-        entries.insert(-1, (f"arm under gravity x{scene.deflection_magnify:g} (flange sag up to "
-                            f"{scene.max_flange_sag_m * 1e3:.2f} mm)", DEFLECTED_RGB))
-    betas = data.calibrated.betas()
-    if np.any(betas):
-        entries.insert(
-            -1,
-            (
-                "Hayati beta: "
-                + ", ".join(f"J{j + 1} {np.degrees(b):.3f} deg" for j, b in enumerate(betas) if b),
-                None,
-            ),
-        )
-    colorbar = (
-        ERROR_SCALE_RGB,
-        "0",
-        f"{scene.color_range_m[1] * 1e3:.2f} mm (95 %)",
-        f"measured points: |error to {color_by}|",
-    )
-    png, width_px, height_px = legend_png(
-        "Calibration errors", entries, colorbar, border_rgb=LEGEND_BORDER_RGB
-    )
-    scene.legend_lines = [text for text, _ in entries]
-    camera = scene.camera
-    assert camera is not None  # framed before the legend is placed
-    x0, x1, y0, y1 = LEGEND_REGION
-    metres_x, metres_y = camera.metres_per_ndc()
-    width_ndc = x1 - x0
-    height_ndc = width_ndc * metres_x / metres_y * height_px / width_px
-    if height_ndc > y1 - y0:
-        width_ndc *= (y1 - y0) / height_ndc
-        height_ndc = y1 - y0
-    centre = (x0 + 0.5 * width_ndc, y1 - 0.5 * height_ndc)
-    node.set_object(png_card(png, width_px, height_px, height_ndc * metres_y))
-    node.set_transform(screen_card_pose(camera, centre))
-    scene.legend_ndc = (x0, x0 + width_ndc, y1 - height_ndc, y1)
 
 
 def calibration_view(data: CalibrationViewData, viewer=None, **options):

@@ -86,6 +86,8 @@ class IKScene:
     camera: ScreenCamera | None = None
     labels: dict[str, tuple[NDArray[np.float64], float, int, int]] = field(default_factory=dict)
     """Code (or ``legend``) -> (centre in the scene, height m, image width px, image height px)."""
+    legend_lines: list[str] = field(default_factory=list)
+    """The legend's text, first the model and the method that solved it."""
 
     @property
     def camera_target(self) -> NDArray[np.float64] | None:
@@ -309,6 +311,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         else f"IK solutions: {len(codes_drawn)} branches ({result.geometry_class} class); q in rad"
     )
     legend = [
+        f"{model.name}: {method_title(result.method)} ({result.solver})",
         heading,
         f"target ({result.frame}): triad x/y/z = red/green/blue; "
         + (
@@ -330,6 +333,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         )
         for code, (lines, _, rgb) in cards.items()
     }
+    scene.legend_lines = legend
     pngs["legend"] = label_png(legend, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
     # screen layout: back-row labels in a band at the top, front-row labels and the legend in bands
     # at the bottom, the arms framed in between (each card sized for its depth: LABEL_TEXT_PIXELS on
@@ -383,6 +387,26 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     )
     set_camera(viewer, camera.target, camera.position)
     return scene
+
+
+METHOD_TITLES = {
+    "analytic": "closed form",
+    "refined": "refined (closed-form seeds of the nearest ideal geometry + damped Newton)",
+    "search": "general 6R search",
+}
+
+
+def method_title(method: str) -> str:
+    """How an IK result was solved, in words: ``closed form``, ``refined (...)``, ``general 6R
+    search`` (an unknown method as it is).
+
+    Args:
+        method: ``IKResult.method``.
+
+    Returns:
+        The words for the view's legend.
+    """
+    return METHOD_TITLES.get(method, method)
 
 
 def _codes_to_draw(result: IKResult) -> tuple[str, ...]:
