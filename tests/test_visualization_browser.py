@@ -14,6 +14,7 @@ import numpy as np
 from browser import pixels_near, pixels_of_hue, require_chromium, screenshot
 
 from powerball_pin.cli import main
+from powerball_pin.visualization.calibration_legend import AXIS_RGB
 from powerball_pin.visualization.calibration_view import CALIBRATED_RGB, NOMINAL_RGB
 from powerball_pin.visualization.ik_view import NEAREST_RGB, SOLUTION_COLORS
 
@@ -173,3 +174,15 @@ def test_demo_calibration_page_shows_both_errors_apart_and_the_legend_beside_the
     assert lx1 < dx0 or dx1 < lx0 or ly1 < dy0 or dy1 < ly0, (
         f"legend {legend} intersects the data {data}"
     )
+    # --magnify 200 --error-min 0.5 stays readable: the capped, thinned vectors cover under 3 % of
+    # the screen (the uncapped 3000 covered 4.8 % and hid the J4 label) and the axis labels show
+    loud = tmp_path / "loud.html"
+    assert main(["view", "calibration", directory, "--magnify", "200", "--error-min", "0.5",
+                 "--html", str(loud)]) == 0
+    assert "capped at" in capsys.readouterr().out
+    loud_image = screenshot(loud, tmp_path / "loud.png")
+    _keep(tmp_path / "loud.png", "view_calibration_magnified.png")
+    red = np.linalg.norm(loud_image.astype(float) - np.array(NOMINAL_RGB) * 255, axis=2) < 40
+    red[:, : _largest_white_card(loud_image)[1] + 1] = False  # not the legend's swatch
+    assert red.mean() < 0.03, f"error vectors cover {red.mean():.1%} of the screen"
+    assert pixels_near(loud_image, AXIS_RGB, 40) > 1000  # the purple CPA axes and their labels

@@ -58,7 +58,7 @@ def test_legend_of_a_calibration_lists_its_changes_and_chosen_terms():
 def test_tracks_are_labelled_by_the_joint_that_moved():
     data, _ = simulated(samples_per_sweep=20)
     window, scene = _draw(data)
-    runs = moving_joint_runs(data.q)
+    runs = moving_joint_runs(data.q)  # joint_by_joint_configurations: one sweep per joint
     assert scene.track_labels == [f"J{j}" for j in range(1, 7)] == [r.label for r in runs]
     paths = window.object_paths()
     assert all(f"/meshcat/calibration/track_labels/run_{k}" in paths for k in range(6))
@@ -128,5 +128,5 @@ def test_ik_view_names_the_model_and_the_method(perturb):
     result = solve_ik(model, target)
     scene = draw_ik_solutions(RecordingWindow().visualizer(), model, result, target)
     assert result.method == ("refined" if perturb else "analytic")
-    assert scene.legend_lines[0].startswith(f"{model.name}: {method_title(result.method)}")
-    assert ("refined" if perturb else "closed form") in scene.legend_lines[0]
+    assert scene.legend_lines[0] == f"model {model.name}, solved by {method_title(result.method)}"
+    assert ("refinement" if perturb else "closed form") in scene.legend_lines[0]

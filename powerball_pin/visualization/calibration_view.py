@@ -17,8 +17,9 @@ Drawn in the world (robot base) frame, metres, under the Meshcat node
   (thinned evenly beyond), so a large ``magnify`` does not bury the scene;
 * ``nominal/<marker>`` and ``calibrated/<marker>``: the predicted tracks as
   lines, broken where the samples have a gap (see :func:`track_segments`);
-* ``track_labels``: ``J2`` (the joint(s) that moved) beside the calibrated
-  track at the middle of each run of motion (static poses: no tracks, no labels);
+* ``track_labels``: ``J2 moving`` (the joint(s) that moved) beside the
+  calibrated track at the middle of the longest run of each set of moving
+  joints (static poses: no tracks, no labels);
 * ``axes/joint_<j>``: the joint axes found by Circle Point Analysis as rods,
   each labelled ``J<j>``;
 * ``arm``: the calibrated arm, animated along the recorded joint trajectory;
@@ -50,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..calibration.joint_motion import moving_joint_runs
+from ..calibration.joint_motion import MotionRun, moving_joint_runs
 from ..errors import VisualizationError
 from ..model.dh_kinematics import joint_frame_transforms
 from .arm import ArmVisual, hex_color
@@ -103,7 +104,7 @@ VECTOR_INK_SPANS = 100.0
 """Drawn error vectors per model add up to at most this many scene spans (evenly thinned beyond):
 the default magnification stays below it; ``--magnify 200`` on a 1 mm error does not."""
 MAX_TRACK_LABELS = 24
-"""Joint labels on the predicted tracks at most (the longest runs of motion)."""
+"""Joint labels on the predicted tracks at most (one per set of moving joints, the longest runs)."""
 HIDE_WITH = {"arm": ("arm", "arm_deflected")}
 """Hiding a node hides these (the deflected arm is a copy of the arm)."""
 
@@ -272,14 +273,16 @@ def draw_calibration(
 
 def _track_labels(node, data: CalibrationViewData, track: NDArray[np.float64],
                   scene: CalibrationScene, camera: ScreenCamera) -> None:
-    """``J2`` (the joint(s) that moved, :func:`~..calibration.joint_motion.moving_joint_runs`)
-    beside the calibrated track of the first seen marker, at the middle of each run of motion
-    (the :data:`MAX_TRACK_LABELS` longest), about 20 px tall; none without drawn tracks."""
+    """``J2 moving`` (the joint(s) that moved, :func:`.joint_motion.moving_joint_runs`) beside
+    the calibrated track of the first seen marker, at the middle of the longest run of
+    each set of joints (:data:`MAX_TRACK_LABELS` at most), about 20 px tall; none without drawn
+    tracks."""
     if not scene.tracks_drawn:
         return
-    runs = moving_joint_runs(data.q)
-    runs = sorted(sorted(runs, key=lambda run: run.start - run.stop)[:MAX_TRACK_LABELS],
-                  key=lambda run: run.start)
+    longest: dict[str, MotionRun] = {}  # one label per set of joints, on its longest run
+    for run in sorted(moving_joint_runs(data.q), key=lambda run: run.start - run.stop):
+        longest.setdefault(run.label, run)
+    runs = sorted(list(longest.values())[:MAX_TRACK_LABELS], key=lambda run: run.start)
     _, metres_y = camera.metres_per_ndc()
     up = np.array([0.0, 0.0, 0.06 * metres_y])
     for k, run in enumerate(runs):
@@ -288,7 +291,7 @@ def _track_labels(node, data: CalibrationViewData, track: NDArray[np.float64],
         if not seen.size:
             continue
         anchor = track[middle, seen[0]] + up
-        add_label(node[f"run_{k}"], [run.label], anchor,
+        add_label(node[f"run_{k}"], [f"{run.label} moving"], anchor,
                   anchor + (camera.position - camera.target), height=0.055 * metres_y,
                   text_rgb=(0.15, 0.15, 0.2), border_rgb=CALIBRATED_RGB)
         scene.track_labels.append(run.label)

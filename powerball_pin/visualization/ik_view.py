@@ -87,7 +87,8 @@ class IKScene:
     labels: dict[str, tuple[NDArray[np.float64], float, int, int]] = field(default_factory=dict)
     """Code (or ``legend``) -> (centre in the scene, height m, image width px, image height px)."""
     legend_lines: list[str] = field(default_factory=list)
-    """The legend's text, first the model and the method that solved it."""
+    """The legend's text, first the model and the method that solved it (``result.solver`` has
+    the details; it is too long for the card)."""
 
     @property
     def camera_target(self) -> NDArray[np.float64] | None:
@@ -311,7 +312,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         else f"IK solutions: {len(codes_drawn)} branches ({result.geometry_class} class); q in rad"
     )
     legend = [
-        f"{model.name}: {method_title(result.method)} ({result.solver})",
+        f"model {model.name}, solved by {method_title(result.method)}",
         heading,
         f"target ({result.frame}): triad x/y/z = red/green/blue; "
         + (
@@ -391,14 +392,14 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
 
 METHOD_TITLES = {
     "analytic": "closed form",
-    "refined": "refined (closed-form seeds of the nearest ideal geometry + damped Newton)",
+    "refined": "refinement (closed-form seeds + damped Newton)",
     "search": "general 6R search",
 }
 
 
 def method_title(method: str) -> str:
-    """How an IK result was solved, in words: ``closed form``, ``refined (...)``, ``general 6R
-    search`` (an unknown method as it is).
+    """How an IK result was solved, in words: ``closed form``, ``refinement (closed-form seeds +
+    damped Newton)``, ``general 6R search`` (an unknown method as it is).
 
     Args:
         method: ``IKResult.method``.
