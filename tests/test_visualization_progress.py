@@ -111,3 +111,14 @@ def test_degrees_only_on_request():
         == "final positions (rad): 0.10000 -0.20000 0.30000 0.00000 1.00000 -1.00000"
     )
     assert _positions_line(q, degrees=True).split(": ")[1].split()[4] == f"{np.degrees(1.0):.3f}"
+
+
+def test_ctrl_c_prints_interrupted_not_an_empty_message(monkeypatch, capsys):
+    from powerball_pin.cli import demo_command
+
+    def interrupted(args):
+        raise KeyboardInterrupt  # what Ctrl-C raises: no message
+
+    monkeypatch.setattr(demo_command, "run_demo", interrupted)
+    assert main(["demo", "-o", "unused"]) == 130
+    assert capsys.readouterr().err == "powerball: interrupted\n"
