@@ -26,6 +26,16 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     log = (out / "calibrate.log").read_text()
     assert log.count("final fit: iteration") >= 2 and "summary:\nsamples:" in log
     assert "marker_marker" not in (out / "report.json").read_text() + log
+    # the view's legend reads the same parameter changes and deviations from report.json
+    from powerball_pin.visualization.calibration_files import load_calibration_view_data
+
+    changes = {p.name: p for p in load_calibration_view_data(out).parameters}
+    report_parameters = json.loads((out / "report.json").read_text())["parameters"]
+    assert set(changes) == {p["name"] for p in report_parameters} and "marker_1_x" in changes
+    for p in report_parameters:
+        assert changes[p["name"]].change == pytest.approx(p["value"] - p["start"], abs=1e-15)
+        if p["free"]:
+            assert changes[p["name"]].std == pytest.approx(p["std"])
     report = json.loads((out / "report.json").read_text())
     assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
     assert (

@@ -25,6 +25,7 @@ camera pose, so its predictions are mapped by
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,9 @@ class ParameterChange:
         return abs(self.change) / self.std
 
 
-def parameter_changes(names, units, values, starts, stds) -> tuple[ParameterChange, ...]:
+def parameter_changes(names: Sequence[str], units: Sequence[str], values: ArrayLike,
+                      starts: ArrayLike, stds: Sequence[float | None],
+                      ) -> tuple[ParameterChange, ...]:
     """The :class:`ParameterChange` of each parameter (sequences of equal length).
 
     Args:
@@ -75,7 +78,9 @@ def parameter_changes(names, units, values, starts, stds) -> tuple[ParameterChan
     return tuple(
         ParameterChange(str(n), str(u), float(v) - float(s),
                         float("nan") if d is None else float(d))
-        for n, u, v, s, d in zip(names, units, values, starts, stds, strict=True)
+        for n, u, v, s, d in zip(names, units, np.asarray(values, dtype=float).tolist(),
+                                 np.asarray(starts, dtype=float).tolist(), list(stds),
+                                 strict=True)
     )
 
 
@@ -410,6 +415,6 @@ def view_data_from_result(result) -> CalibrationViewData:
         ),
         parameters=parameter_changes(
             result.space.names, [result.space.unit(i) for i in range(result.space.size)],
-            result.vector, result.space.pack(result.start_state), result.std,
+            result.vector, result.space.pack(result.start_state), result.std.tolist(),
         ),
     )

@@ -325,7 +325,10 @@ def _report_parameters(report: dict, path: Path) -> tuple[ParameterChange, ...]:
     """The ``parameters`` of report.json as changes from their start (none without them)."""
     entries = report.get("parameters") or []
     try:
-        columns = [[entry[key] for entry in entries] for key in ("name", "unit", "value", "start")]
-        return parameter_changes(*columns, [entry.get("std") for entry in entries])
+        names, units, values, starts = (
+            [entry[key] for entry in entries] for key in ("name", "unit", "value", "start")
+        )
+        stds = [entry.get("std") for entry in entries]
+        return parameter_changes(names, units, values, starts, stds)
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise VisualizationError(f"{path}: parameters: {error!r} in an entry") from None
