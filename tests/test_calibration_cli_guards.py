@@ -115,5 +115,7 @@ def test_static_logs_given_as_files_need_no_delay_option(tmp_path, capsys):
         )
         == 0
     )
-    assert "static poses" in capsys.readouterr().err
+    # stderr is not a terminal here: the step lines are in the log, not on stderr
+    assert capsys.readouterr().err == ""
+    assert "static poses" in (tmp_path / "out" / "calibrate.log").read_text()
     assert json.loads((tmp_path / "out" / "report.json").read_text())["delay_s"] == 0.0
