@@ -17,9 +17,25 @@ from powerball_pin.model.model_file import load_model
 def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     data, out = tmp_path / "static", tmp_path / "out"
     simulate_dataset(SimulationSettings(seed=4, sequence="static-poses", pose_count=60)).write(data)
-    assert main(["calibrate", str(data), "-o", str(out), "--quiet"]) == 0
-    printed = capsys.readouterr().out
+    assert main(["calibrate", str(data), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "RMS error" in printed and "fixed at nominal" in printed
+    # stderr is not a terminal here: no progress at all; every iteration is in the log instead
+    assert captured.err == "" and printed.count("\n") <= 20
+    log = (out / "calibrate.log").read_text()
+    assert log.count("final fit: iteration") >= 2 and "summary:\nsamples:" in log
+    assert "marker_marker" not in (out / "report.json").read_text() + log
+    # the view's legend reads the same parameter changes and deviations from report.json
+    from powerball_pin.visualization.calibration_files import load_calibration_view_data
+
+    changes = {p.name: p for p in load_calibration_view_data(out).parameters}
+    report_parameters = json.loads((out / "report.json").read_text())["parameters"]
+    assert set(changes) == {p["name"] for p in report_parameters} and "marker_1_x" in changes
+    for p in report_parameters:
+        assert changes[p["name"]].change == pytest.approx(p["value"] - p["start"], abs=1e-15)
+        if p["free"]:
+            assert changes[p["name"]].std == pytest.approx(p["std"])
     report = json.loads((out / "report.json").read_text())
     assert report["delay_s"] == 0.0 and report["start"] == "kabsch"
     assert (
@@ -31,7 +47,7 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     assert "d_3" in report["fixed_parameters"]
     free = [p for p in report["parameters"] if p["free"]]
     assert all(p["std"] > 0 for p in free)
-    for name in ("cpa_axes.png", "parameter_convergence.png", "per_axis.png", "tracks_3d.png",
+    for name in ("cpa_axes.png", "parameter_convergence.png", "per_axis.png", "track_errors.png",
                  "error_per_iteration.png"):
         if name != "cpa_axes.png":  # static poses: no Circle Point Analysis
             assert (out / name).read_bytes()[:4] == b"\x89PNG"
