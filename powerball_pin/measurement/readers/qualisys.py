@@ -69,74 +69,13 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
             rows.
     """
     source = str(path)
-    header: dict[str, list[str]] = {}
-    lines: dict[str, int] = {}
     with open_text(path) as handle:
-        number = 0
-        position = handle.tell()
-        columns_row: list[str] | None = None
-        for text in iter(handle.readline, ""):
-            cells = text.rstrip("\r\n").split("\t")
-            key = cells[0].strip()
-            if not key and len(cells) == 1:
-                number += 1
-                position = handle.tell()
-                continue
-            if _is_number(key) or (key == "" and len(cells) > 1 and _is_number(cells[1].strip())):
-                break  # the first data row: read it again with the body
-            number += 1
-            position = handle.tell()
-            if key == "Frame" or key.endswith(" X"):
-                columns_row = [cell.strip() for cell in cells]
-                continue
-            header[key] = [cell.strip() for cell in cells[1:]]
-            lines[key] = number
+        header, lines, number, position, columns_row = _header(handle)
         handle.seek(position)
-        for needed in ("FREQUENCY", "MARKER_NAMES"):
-            if needed not in header:
-                raise RecordingError(
-                    f"{source}: no {needed} line in the TSV header (export with 'Include TSV "
-                    f"header' on)"
-                )
-        if header.get("DATA_INCLUDED", ["3D"])[0].upper() != "3D":
-            raise RecordingError(f"{source}: line {lines['DATA_INCLUDED']}: DATA_INCLUDED is "
-                                 f"{header['DATA_INCLUDED'][0]!r}; export 3D data")
-        names = [name for name in header["MARKER_NAMES"] if name]
-        if "NO_OF_MARKERS" in header and header["NO_OF_MARKERS"][0] != str(len(names)):
-            raise RecordingError(
-                f"{source}: line {lines['NO_OF_MARKERS']}: NO_OF_MARKERS "
-                f"{header['NO_OF_MARKERS'][0]} but MARKER_NAMES lists {len(names)}"
-            )
-        try:
-            rate = float(header["FREQUENCY"][0])
-        except (ValueError, IndexError):
-            raise RecordingError(
-                f"{source}: line {lines['FREQUENCY']}: FREQUENCY "
-                f"{' '.join(header['FREQUENCY'])[:20]!r} is not a number (EXT timebase: "
-                "re-export with a fixed frequency)"
-            ) from None
-        if not (rate > 0 and math.isfinite(rate)):
-            raise RecordingError(
-                f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not a positive number"
-            )
+        names, rate = _checked_header(header, lines, source)
         first = handle.readline()
         handle.seek(position)
-        cells = first.rstrip("\r\n").split("\t") if first else []
-        allowed = (3 * len(names), 3 * len(names) + 2)
-        width = len(cells)
-        if cells and cells[-1] == "" and width not in allowed and width - 1 in allowed:
-            width -= 1  # a trailing tab
-        with_frame = width == 3 * len(names) + 2
-        if not with_frame and width != 3 * len(names):
-            raise RecordingError(
-                f"{source}: line {number + 1}: {width} values, expected {3 * len(names)} "
-                f"(3 per marker) or {3 * len(names) + 2} (with Frame and Time)"
-            )
-        columns = (["Frame", "Time"] if with_frame else []) + [
-            f"{n} {a}" for n in names for a in "XYZ"
-        ]
-        if columns_row is not None and len(columns_row) >= len(columns):
-            columns = columns_row[:len(columns)]
+        columns, with_frame = _body_columns(first, names, columns_row, number, source)
         body = read_rows(handle, source, columns, number + 1, "\t")
     if len(body) == 0:
         raise RecordingError(f"{source}: no data rows after the header")
@@ -176,6 +115,92 @@ def read_qualisys_tsv(path: str | os.PathLike[str], length_unit: str | None = No
     if declared and declared != str(len(body)):
         notes.append(f"NO_OF_FRAMES says {declared}, the file has {len(body)} rows")
     return TrackerExport(TrackerLog(times, names, positions), "qualisys", notes, absolute)
+
+
+def _header(handle) -> tuple[dict[str, list[str]], dict[str, int], int, int, list[str] | None]:
+    """The TSV header: its keyed lines (``FREQUENCY``, ``MARKER_NAMES``, ...), their line
+    numbers, the number of header lines, the file position of the first data row and the
+    optional column-name row."""
+    header: dict[str, list[str]] = {}
+    lines: dict[str, int] = {}
+    number = 0
+    position = handle.tell()
+    columns_row: list[str] | None = None
+    for text in iter(handle.readline, ""):
+        cells = text.rstrip("\r\n").split("\t")
+        key = cells[0].strip()
+        if not key and len(cells) == 1:
+            number += 1
+            position = handle.tell()
+            continue
+        if _is_number(key) or (key == "" and len(cells) > 1 and _is_number(cells[1].strip())):
+            break  # the first data row: read it again with the body
+        number += 1
+        position = handle.tell()
+        if key == "Frame" or key.endswith(" X"):
+            columns_row = [cell.strip() for cell in cells]
+            continue
+        header[key] = [cell.strip() for cell in cells[1:]]
+        lines[key] = number
+    return header, lines, number, position, columns_row
+
+
+def _checked_header(
+    header: dict[str, list[str]], lines: dict[str, int], source: str
+) -> tuple[list[str], float]:
+    """The marker names and the frame rate (Hz), after checking the header's keys."""
+    for needed in ("FREQUENCY", "MARKER_NAMES"):
+        if needed not in header:
+            raise RecordingError(
+                f"{source}: no {needed} line in the TSV header (export with 'Include TSV "
+                f"header' on)"
+            )
+    if header.get("DATA_INCLUDED", ["3D"])[0].upper() != "3D":
+        raise RecordingError(f"{source}: line {lines['DATA_INCLUDED']}: DATA_INCLUDED is "
+                             f"{header['DATA_INCLUDED'][0]!r}; export 3D data")
+    names = [name for name in header["MARKER_NAMES"] if name]
+    if "NO_OF_MARKERS" in header and header["NO_OF_MARKERS"][0] != str(len(names)):
+        raise RecordingError(
+            f"{source}: line {lines['NO_OF_MARKERS']}: NO_OF_MARKERS "
+            f"{header['NO_OF_MARKERS'][0]} but MARKER_NAMES lists {len(names)}"
+        )
+    try:
+        rate = float(header["FREQUENCY"][0])
+    except (ValueError, IndexError):
+        raise RecordingError(
+            f"{source}: line {lines['FREQUENCY']}: FREQUENCY "
+            f"{' '.join(header['FREQUENCY'])[:20]!r} is not a number (EXT timebase: "
+            "re-export with a fixed frequency)"
+        ) from None
+    if not (rate > 0 and math.isfinite(rate)):
+        raise RecordingError(
+            f"{source}: line {lines['FREQUENCY']}: FREQUENCY {rate:g} is not a positive number"
+        )
+    return names, rate
+
+
+def _body_columns(
+    first: str, names: list[str], columns_row: list[str] | None, number: int, source: str
+) -> tuple[list[str], bool]:
+    """The data rows' column names, from the width of the first row: three per marker, with or
+    without leading Frame and Time columns (a trailing tab allowed)."""
+    cells = first.rstrip("\r\n").split("\t") if first else []
+    allowed = (3 * len(names), 3 * len(names) + 2)
+    width = len(cells)
+    if cells and cells[-1] == "" and width not in allowed and width - 1 in allowed:
+        width -= 1  # a trailing tab
+    with_frame = width == 3 * len(names) + 2
+    if not with_frame and width != 3 * len(names):
+        raise RecordingError(
+            f"{source}: line {number + 1}: {width} values, expected {3 * len(names)} "
+            f"(3 per marker) or {3 * len(names) + 2} (with Frame and Time)"
+        )
+    columns = (["Frame", "Time"] if with_frame else []) + [
+        f"{n} {a}" for n in names for a in "XYZ"
+    ]
+    if columns_row is not None and len(columns_row) >= len(columns):
+        columns = columns_row[:len(columns)]
+    return columns, with_frame
 
 
 def _is_number(text: str) -> bool:
