@@ -266,6 +266,125 @@ def _seconds_to_ns(seconds: ArrayLike) -> NDArray[np.int64]:
     return TIME_ORIGIN_NS + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
 
 
+def _sample_times(
+    settings: SimulationSettings, trajectory: JointTrajectory, rng: np.random.Generator,
+    static: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Tracker frame times and joint sample times (true time, s) and the joint-stream delay (s):
+    the middle of each dwell for static poses; jittered streams at their rates otherwise."""
+    if static:
+        times = np.array(
+            [
+                segment.start_time + 0.5 * segment.duration
+                for segment in trajectory.segments
+                if segment.kind == "dwell"
+            ]
+        )
+        return times, times.copy(), 0.0
+    start, stop = -settings.record_margin_s, trajectory.duration + settings.record_margin_s
+    period = 1.0 / settings.tracker_rate_hz
+    times = np.arange(start, stop, period)
+    times = times + rng.uniform(-1.0, 1.0, times.size) * settings.tracker_jitter_s
+    joint_period = 1.0 / settings.joint_rate_hz
+    count = int((stop - start) / joint_period * 1.2) + 10
+    steps = joint_period * (1.0 + rng.uniform(-1.0, 1.0, count) * settings.joint_jitter)
+    joint_times = start + np.cumsum(steps)
+    return times, joint_times[joint_times < stop], settings.delay_s
+
+
+def _joint_gaps(
+    settings: SimulationSettings, trajectory: JointTrajectory, joint_times: NDArray[np.float64],
+    rng: np.random.Generator, static: bool,
+) -> tuple[NDArray[np.float64], list[tuple[float, float]]]:
+    """The joint samples left after the feedback gaps (kept away from the ends of the record),
+    and every sample-free interval longer than two nominal periods (true time, s)."""
+    keep = np.ones(joint_times.size, dtype=bool)
+    if not static and settings.joint_gap_count and settings.max_joint_gap_s > 0:
+        lengths = rng.uniform(0.2, 1.0, settings.joint_gap_count) * settings.max_joint_gap_s
+        lengths[0] = settings.max_joint_gap_s
+        starts = rng.uniform(
+            0.0, max(trajectory.duration - settings.max_joint_gap_s, 0.0), lengths.size
+        )
+        for gap_start, length in zip(starts, lengths, strict=True):
+            keep &= ~((joint_times > gap_start) & (joint_times < gap_start + length))
+    joint_times = joint_times[keep]
+    gaps: list[tuple[float, float]] = []
+    if joint_times.size > 1 and not static:
+        intervals = np.diff(joint_times)
+        long = np.flatnonzero(intervals > 2.0 / settings.joint_rate_hz)
+        gaps = [(float(joint_times[i]), float(joint_times[i + 1])) for i in long]
+    return joint_times, gaps
+
+
+def _measured_positions(
+    true_model: RobotModel, q: NDArray[np.float64], offsets: NDArray[np.float64],
+    world_to_camera: NDArray[np.float64], settings: SimulationSettings,
+    rng: np.random.Generator, static: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Marker positions as the tracker reports them (camera frame, m): the true arm's, plus bias,
+    Gaussian noise and gross outliers (5-50 mm), NaN where dropped. Returns the positions and the
+    outlier and dropout masks (frames, markers)."""
+    positions = _marker_positions(true_model, q, offsets, world_to_camera)
+    positions = (
+        positions + np.asarray(settings.bias_m) + rng.normal(0.0, settings.noise_m, positions.shape)
+    )
+    outliers = rng.random(positions.shape[:2]) < settings.outlier_rate
+    if np.any(outliers):
+        direction = rng.normal(size=(int(outliers.sum()), 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        positions[outliers] += direction * rng.uniform(0.005, 0.05, (direction.shape[0], 1))
+    lost = _dropouts(
+        rng,
+        q.shape[0],
+        settings.marker_count,
+        0.0 if static else settings.dropout_rate,
+        settings.dropout_burst_frames,
+    )
+    positions[lost] = np.nan
+    return positions, outliers, lost
+
+
+def _truth(
+    nominal: RobotModel, true_model: RobotModel, world_to_camera: NDArray[np.float64],
+    names: list[str], offsets: NDArray[np.float64], delay: float, settings: SimulationSettings,
+    trajectory: JointTrajectory, gaps: list[tuple[float, float]], lost: NDArray[np.bool_],
+    outliers: NDArray[np.bool_],
+) -> dict:
+    """The ground truth written to ``truth.json`` (SI units, ns timestamps)."""
+    return {
+        "note": "ground truth of a simulated run; calibration code must not read this file",
+        "dh_parameter_names": list(DH_PARAMETER_NAMES),
+        "dh_table": true_model.dh_table().tolist(),
+        "dh_table_nominal": nominal.dh_table().tolist(),
+        "beta_rad": true_model.betas().tolist(),
+        "compliance_rad_per_nm": true_model.compliances().tolist(),
+        "harmonics_rad": true_model.harmonics().tolist(),
+        "link_masses_kg": [
+            0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints
+        ],
+        "link_coms_m": [
+            [0.0, 0.0, 0.0] if j.inertial is None else list(j.inertial.com)
+            for j in true_model.joints
+        ],
+        "payload": None
+        if true_model.payload is None
+        else {"mass_kg": true_model.payload.mass, "com_m": list(true_model.payload.com)},
+        "transform_world_to_camera": world_to_camera.tolist(),
+        "marker_names": names,
+        "marker_offsets_in_flange": offsets.tolist(),
+        "delay_s": delay,
+        "tracker_bias_m": list(settings.bias_m),
+        "trajectory_start_ns": TIME_ORIGIN_NS,
+        "trajectory_duration_s": trajectory.duration,
+        "joint_gaps_tracker_time_ns": [
+            [int(_seconds_to_ns(a)), int(_seconds_to_ns(b))] for a, b in gaps
+        ],
+        "marker_samples_lost": int(lost.sum()),
+        "outlier_samples": [[int(n), int(k)] for n, k in np.argwhere(outliers & ~lost)],
+        "settings": asdict(settings),
+    }
+
+
 def simulate_dataset(
     settings: SimulationSettings | None = None, model: RobotModel | None = None
 ) -> SimulatedDataset:
@@ -305,46 +424,8 @@ def simulate_dataset(
     names = [f"marker_{k + 1}" for k in range(settings.marker_count)]
     trajectory = _trajectory(nominal, settings, rng)
     static = settings.sequence == "static-poses"
-
-    if static:
-        times = np.array(
-            [
-                segment.start_time + 0.5 * segment.duration
-                for segment in trajectory.segments
-                if segment.kind == "dwell"
-            ]
-        )
-        delay = 0.0
-        joint_times = times.copy()
-    else:
-        delay = settings.delay_s
-        start, stop = -settings.record_margin_s, trajectory.duration + settings.record_margin_s
-        period = 1.0 / settings.tracker_rate_hz
-        times = np.arange(start, stop, period)
-        times = times + rng.uniform(-1.0, 1.0, times.size) * settings.tracker_jitter_s
-        joint_period = 1.0 / settings.joint_rate_hz
-        count = int((stop - start) / joint_period * 1.2) + 10
-        steps = joint_period * (1.0 + rng.uniform(-1.0, 1.0, count) * settings.joint_jitter)
-        joint_times = start + np.cumsum(steps)
-        joint_times = joint_times[joint_times < stop]
-    # joint feedback gaps (true time), kept away from the ends of the record
-    gaps: list[tuple[float, float]] = []
-    keep = np.ones(joint_times.size, dtype=bool)
-    if not static and settings.joint_gap_count and settings.max_joint_gap_s > 0:
-        lengths = rng.uniform(0.2, 1.0, settings.joint_gap_count) * settings.max_joint_gap_s
-        lengths[0] = settings.max_joint_gap_s
-        starts = rng.uniform(
-            0.0, max(trajectory.duration - settings.max_joint_gap_s, 0.0), lengths.size
-        )
-        for gap_start, length in zip(starts, lengths, strict=True):
-            keep &= ~((joint_times > gap_start) & (joint_times < gap_start + length))
-    joint_times = joint_times[keep]
-    # the sample-free intervals longer than two nominal periods, in true (tracker) time
-    if joint_times.size > 1 and not static:
-        intervals = np.diff(joint_times)
-        long = np.flatnonzero(intervals > 2.0 / settings.joint_rate_hz)
-        gaps = [(float(joint_times[i]), float(joint_times[i + 1])) for i in long]
-
+    times, joint_times, delay = _sample_times(settings, trajectory, rng, static)
+    joint_times, gaps = _joint_gaps(settings, trajectory, joint_times, rng, static)
     q_joint, dq_joint = trajectory.sample(joint_times)
     q_joint = (
         q_joint + rng.normal(0.0, settings.encoder_noise_rad, q_joint.shape)
@@ -353,27 +434,11 @@ def simulate_dataset(
     )
     joint_stamps = _seconds_to_ns(joint_times - delay)
     joints = JointLog(joint_stamps, q_joint, dq_joint if settings.with_velocities else None)
-
     q_tracker, _ = trajectory.sample(times)
-    positions = _marker_positions(true_model, q_tracker, offsets, world_to_camera)
-    positions = (
-        positions + np.asarray(settings.bias_m) + rng.normal(0.0, settings.noise_m, positions.shape)
+    positions, outliers, lost = _measured_positions(
+        true_model, q_tracker, offsets, world_to_camera, settings, rng, static
     )
-    outliers = rng.random(positions.shape[:2]) < settings.outlier_rate
-    if np.any(outliers):
-        direction = rng.normal(size=(int(outliers.sum()), 3))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        positions[outliers] += direction * rng.uniform(0.005, 0.05, (direction.shape[0], 1))
-    lost = _dropouts(
-        rng,
-        times.size,
-        settings.marker_count,
-        0.0 if static else settings.dropout_rate,
-        settings.dropout_burst_frames,
-    )
-    positions[lost] = np.nan
     tracker = TrackerLog(_seconds_to_ns(times), names, positions)
-
     metadata = {
         "source": "powerball_pin.measurement.simulator",
         "sequence": settings.sequence,
@@ -383,38 +448,8 @@ def simulate_dataset(
         "tracker_rate_hz": settings.tracker_rate_hz,
         "tracker_noise_m": settings.noise_m,
     }
-    truth = {
-        "note": "ground truth of a simulated run; calibration code must not read this file",
-        "dh_parameter_names": list(DH_PARAMETER_NAMES),
-        "dh_table": true_model.dh_table().tolist(),
-        "dh_table_nominal": nominal.dh_table().tolist(),
-        "beta_rad": true_model.betas().tolist(),
-        "compliance_rad_per_nm": true_model.compliances().tolist(),
-        "harmonics_rad": true_model.harmonics().tolist(),
-        "link_masses_kg": [
-            0.0 if j.inertial is None else j.inertial.mass for j in true_model.joints
-        ],
-        "link_coms_m": [
-            [0.0, 0.0, 0.0] if j.inertial is None else list(j.inertial.com)
-            for j in true_model.joints
-        ],
-        "payload": None
-        if true_model.payload is None
-        else {"mass_kg": true_model.payload.mass, "com_m": list(true_model.payload.com)},
-        "transform_world_to_camera": world_to_camera.tolist(),
-        "marker_names": names,
-        "marker_offsets_in_flange": offsets.tolist(),
-        "delay_s": delay,
-        "tracker_bias_m": list(settings.bias_m),
-        "trajectory_start_ns": TIME_ORIGIN_NS,
-        "trajectory_duration_s": trajectory.duration,
-        "joint_gaps_tracker_time_ns": [
-            [int(_seconds_to_ns(a)), int(_seconds_to_ns(b))] for a, b in gaps
-        ],
-        "marker_samples_lost": int(lost.sum()),
-        "outlier_samples": [[int(n), int(k)] for n, k in np.argwhere(outliers & ~lost)],
-        "settings": asdict(settings),
-    }
+    truth = _truth(nominal, true_model, world_to_camera, names, offsets, delay, settings,
+                   trajectory, gaps, lost, outliers)
     dataset = Dataset(joints, tracker, metadata)
     return SimulatedDataset(
         dataset, nominal, true_model, world_to_camera, offsets, trajectory, settings, truth
