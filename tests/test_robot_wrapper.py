@@ -23,9 +23,8 @@ def test_robot_wrapper_has_the_model_visual_and_collision_geometry(calibrated):
     robot = load_robot(calibrated)
     assert isinstance(robot, pin.RobotWrapper)
     assert robot.model.nq == 6 and robot.q0.shape == (6,)
-    assert (
-        robot.visual_model.ngeoms > 6 and robot.collision_model.ngeoms == robot.visual_model.ngeoms
-    )
+    assert robot.visual_model.ngeoms > robot.collision_model.ngeoms > 6
+    assert len(robot.collision_model.collisionPairs) > 0
     q = calibrated.random_configurations(20, np.random.default_rng(3))
     truth = forward_kinematics_dh(calibrated, q)
     for qk, tk in zip(q, truth, strict=True):

@@ -8,39 +8,52 @@
   <link name="world"/>
   <link name="base_link">
     <visual><origin xyz="0.0 0.0 0.013554000000000004" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07228800000000002" length="0.027108000000000007"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.013554000000000004" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07228800000000002" length="0.027108000000000007"/></geometry></collision>
   </link>
   <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.145" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.29"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.145" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.29"/></geometry></collision>
   </link>
   <joint name="joint_1" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.8797932657906435" upper="2.8797932657906435" velocity="4.363323129985824" effort="0.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="8.266365894244634e-18 -0.135 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.04518000000000001" length="0.27"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
+    <collision><origin xyz="8.266365894244634e-18 -0.135 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.04518000000000001" length="0.27"/></geometry></collision>
   </link>
   <joint name="joint_2" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.29" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-1.9198621771937625" upper="1.9198621771937625" velocity="4.363323129985824" effort="0.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.035 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.07"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
+    <collision><origin xyz="0.035 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.07"/></geometry></collision>
   </link>
   <joint name="joint_3" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="1.653273178848927e-17 -0.27 0.0" rpy="0.0 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-1.9198621771937625" upper="1.2217304763960306" velocity="4.363323129985824" effort="0.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.151" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.302"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.151" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.302"/></geometry></collision>
   </link>
   <joint name="joint_4" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="0.07 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.792526803190927" upper="2.792526803190927" velocity="5.585053606381854" effort="0.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
   </link>
   <joint name="joint_5" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.302" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.0943951023931953" upper="2.0943951023931953" velocity="5.585053606381854" effort="0.0"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.036" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.072"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05647500000000001" length="0.11295000000000002"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.036" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04518000000000001" length="0.072"/></geometry></collision>
   </link>
   <joint name="joint_6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="7.3303828583761845" effort="0.0"/></joint>
   <link name="flange">
     <visual><origin xyz="0.0 0.0 -0.004518000000000001" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04066200000000001" length="0.009036000000000002"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 -0.004518000000000001" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04066200000000001" length="0.009036000000000002"/></geometry></collision>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.072" rpy="0.0 0.0 3.141592653589793"/></joint>
   <link name="base"/>

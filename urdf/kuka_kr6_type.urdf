@@ -8,40 +8,54 @@
   <link name="world"/>
   <link name="base_link">
     <visual><origin xyz="0.0 0.0 0.0191025" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.10188000000000003" length="0.038205"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0191025" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.10188000000000003" length="0.038205"/></geometry></collision>
   </link>
   <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.4"/></geometry><material name="link_orange"/></visual>
     <visual><origin xyz="0.0125 0.0 0.4" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.025"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.4"/></geometry></collision>
+    <collision><origin xyz="0.0125 0.0 0.4" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.025"/></geometry></collision>
   </link>
   <joint name="a1" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="6.283185307179586" effort="0.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="1.3930357340301143e-17 -0.2275 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.06367500000000001" length="0.455"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
+    <collision><origin xyz="1.3930357340301143e-17 -0.2275 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.06367500000000001" length="0.455"/></geometry></collision>
   </link>
   <joint name="a2" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.025 0.0 0.4" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-1.7453292519943295" upper="2.356194490192345" velocity="5.235987755982989" effort="0.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0175 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.035"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
+    <collision><origin xyz="0.0175 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.035"/></geometry></collision>
   </link>
   <joint name="a3" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="2.7860714680602285e-17 -0.455 0.0" rpy="0.0 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-3.6651914291880923" upper="1.1519173063162575" velocity="6.283185307179586" effort="0.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.21" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.42"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.21" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.42"/></geometry></collision>
   </link>
   <joint name="a4" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="0.035 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-3.2288591161895095" upper="3.2288591161895095" velocity="6.649704450098396" effort="0.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
   </link>
   <joint name="a5" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.42" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.0943951023931953" upper="2.0943951023931953" velocity="6.771877497737998" effort="0.0"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.04" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.08"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07959375000000002" length="0.15918750000000004"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.04" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.08"/></geometry></collision>
   </link>
   <joint name="a6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.1086523819801535" upper="6.1086523819801535" velocity="10.733774899765127" effort="0.0"/></joint>
   <link name="flange">
     <visual><origin xyz="0.0 0.0 -0.006367500000000002" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05730750000000001" length="0.012735000000000003"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 -0.006367500000000002" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05730750000000001" length="0.012735000000000003"/></geometry></collision>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.08" rpy="0.0 0.0 0.0"/></joint>
   <link name="base"/>

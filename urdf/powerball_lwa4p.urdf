@@ -8,44 +8,56 @@
   <link name="world"/>
   <link name="base_link">
     <visual><origin xyz="0.0 0.0 0.012622499999999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06731999999999998" length="0.025244999999999993"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.012622499999999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06731999999999998" length="0.025244999999999993"/></geometry></collision>
   </link>
   <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.1025" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.205"/></geometry><material name="link_orange"/></visual>
-    <inertial><origin xyz="0.0 0.0 0.205" rpy="0.0 0.0 0.0"/><mass value="0.294"/><inertia ixx="0.00029400000000000004" ixy="0.0" ixz="0.0" iyy="0.00029400000000000004" iyz="0.0" izz="0.00029400000000000004"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.1025" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.205"/></geometry></collision>
+    <inertial><origin xyz="0.0 0.0 0.205" rpy="0.0 0.0 0.0"/><mass value="0.294"/><inertia ixx="0.0011597299634374997" ixy="0.0" ixz="0.0" iyy="0.0011597299634374997" iyz="0.0" izz="0.00026023492687499985"/></inertial>
   </link>
-  <joint name="joint_1" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_1" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="370.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="1.071565949253934e-17 -0.175 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.04207499999999999" length="0.35"/></geometry><material name="link_grey"/></visual>
-    <inertial><origin xyz="1.0715659492539338e-17 -0.17499999999999996 0.0" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.0016830000000000005" ixy="0.0" ixz="0.0" iyy="0.0016830000000000005" iyz="0.0" izz="0.0016830000000000005"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <collision><origin xyz="1.071565949253934e-17 -0.175 0.0" rpy="0.0 1.5707963267948966 -1.5707963267948966"/><geometry><cylinder radius="0.04207499999999999" length="0.35"/></geometry></collision>
+    <inertial><origin xyz="1.0715659492539338e-17 -0.17499999999999996 0.0" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.017925481091718747" ixy="0.0" ixz="0.0" iyy="0.0014897121834374992" iyz="0.0" izz="0.017925481091718747"/></inertial>
   </link>
-  <joint name="joint_2" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.205" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-1.9198621771937625" upper="1.9198621771937625" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_2" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.205" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-1.9198621771937625" upper="1.9198621771937625" velocity="1.2566370614359172" effort="370.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
-    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="2.1"/><inertia ixx="0.0021000000000000007" ixy="0.0" ixz="0.0" iyy="0.0021000000000000007" iyz="0.0" izz="0.0021000000000000007"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="2.1"/><inertia ixx="0.00338847561035156" ixy="0.0" ixz="0.0" iyy="0.00338847561035156" iyz="0.0" izz="0.0029044076660156228"/></inertial>
   </link>
-  <joint name="joint_3" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="2.143131898507868e-17 -0.35 0.0" rpy="3.141592653589793 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.705260340591211" upper="2.705260340591211" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_3" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="2.143131898507868e-17 -0.35 0.0" rpy="3.141592653589793 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.705260340591211" upper="2.705260340591211" velocity="1.2566370614359172" effort="176.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.1525" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.305"/></geometry><material name="link_grey"/></visual>
-    <inertial><origin xyz="0.0 -9.337931843498568e-18 0.1525" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.0016830000000000005" ixy="0.0" ixz="0.0" iyy="0.0016830000000000005" iyz="0.0" izz="0.0016830000000000005"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.1525" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.305"/></geometry></collision>
+    <inertial><origin xyz="0.0 -9.337931843498568e-18 0.1525" rpy="0.0 0.0 0.0"/><mass value="1.683"/><inertia ixx="0.01379161234171875" ixy="0.0" ixz="0.0" iyy="0.01379161234171875" iyz="0.0" izz="0.0014897121834374992"/></inertial>
   </link>
-  <joint name="joint_4" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_4" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 -1.5707963267948966"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="176.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
-    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="0.807"/><inertia ixx="0.0008070000000000002" ixy="0.0" ixz="0.0" iyy="0.0008070000000000002" iyz="0.0" izz="0.0008070000000000002"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="0.807"/><inertia ixx="0.0013021427702636708" ixy="0.0" ixz="0.0" iyy="0.0013021427702636708" iyz="0.0" izz="0.001116122374511718"/></inertial>
   </link>
-  <joint name="joint_5" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.305" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.443460952792061" upper="2.443460952792061" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_5" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.305" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.443460952792061" upper="2.443460952792061" velocity="1.2566370614359172" effort="41.6"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.075"/></geometry><material name="link_grey"/></visual>
-    <inertial><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><mass value="0.819"/><inertia ixx="0.0008190000000000002" ixy="0.0" ixz="0.0" iyy="0.0008190000000000002" iyz="0.0" izz="0.0008190000000000002"/></inertial>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05259374999999998" length="0.10518749999999996"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.04207499999999999" length="0.075"/></geometry></collision>
+    <inertial><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><mass value="0.819"/><inertia ixx="0.0013215054880371085" ixy="0.0" ixz="0.0" iyy="0.0013215054880371085" iyz="0.0" izz="0.001132718989746093"/></inertial>
   </link>
-  <joint name="joint_6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="0.0"/></joint>
+  <joint name="joint_6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="20.1"/></joint>
   <link name="flange">
     <visual><origin xyz="0.0 0.0 -0.004207499999999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.03786749999999999" length="0.008414999999999997"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 -0.004207499999999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.03786749999999999" length="0.008414999999999997"/></geometry></collision>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/></joint>
   <link name="base"/>

@@ -8,40 +8,54 @@
   <link name="world"/>
   <link name="base_link">
     <visual><origin xyz="0.0 0.0 0.022726453499999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.12120775199999999" length="0.045452906999999994"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.022726453499999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.12120775199999999" length="0.045452906999999994"/></geometry></collision>
   </link>
   <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.06365" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.1273"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.06365" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.1273"/></geometry></collision>
   </link>
   <joint name="shoulder_pan" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="2.0943951023931953" effort="0.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="-0.306 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.612"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="-0.306 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.612"/></geometry></collision>
   </link>
   <joint name="shoulder_lift" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.1273" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="2.0943951023931953" effort="0.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="-0.28615 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.5723"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="-0.28615 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.5723"/></geometry></collision>
   </link>
   <joint name="elbow" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="-0.612 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-3.141592653589793" upper="3.141592653589793" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.0819705" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.163941"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.0819705" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.163941"/></geometry></collision>
   </link>
   <joint name="wrist_1" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="-0.5723 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.05785" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.1157"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.05785" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.1157"/></geometry></collision>
   </link>
   <joint name="wrist_2" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.163941" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.0461" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.0922"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.09469355624999998" length="0.18938711249999995"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.0461" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.07575484499999999" length="0.0922"/></geometry></collision>
   </link>
   <joint name="wrist_3" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.1157" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="flange">
     <visual><origin xyz="0.0 0.0 -0.007575484499999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0681793605" length="0.015150968999999999"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 -0.007575484499999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0681793605" length="0.015150968999999999"/></geometry></collision>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.0922" rpy="0.0 0.0 0.0"/></joint>
   <link name="base"/>

@@ -8,40 +8,54 @@
   <link name="world"/>
   <link name="base_link">
     <visual><origin xyz="0.0 0.0 0.016098871499999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.085860648" length="0.032197742999999994"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.016098871499999997" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.085860648" length="0.032197742999999994"/></geometry></collision>
   </link>
   <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
   <link name="link_1">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.0445795" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.089159"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.0445795" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.089159"/></geometry></collision>
   </link>
   <joint name="shoulder_pan" type="revolute"><parent link="base_link"/><child link="link_1"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_2">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="-0.2125 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.053662905" length="0.425"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="-0.2125 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.053662905" length="0.425"/></geometry></collision>
   </link>
   <joint name="shoulder_lift" type="revolute"><parent link="link_1"/><child link="link_2"/><origin xyz="0.0 0.0 0.089159" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_3">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="-0.196125 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.053662905" length="0.39225"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="-0.196125 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/><geometry><cylinder radius="0.053662905" length="0.39225"/></geometry></collision>
   </link>
   <joint name="elbow" type="revolute"><parent link="link_2"/><child link="link_3"/><origin xyz="-0.425 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-3.141592653589793" upper="3.141592653589793" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_4">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.054575" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.10915"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.054575" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.10915"/></geometry></collision>
   </link>
   <joint name="wrist_1" type="revolute"><parent link="link_3"/><child link="link_4"/><origin xyz="-0.39225 0.0 0.0" rpy="0.0 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_5">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.047325" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.09465"/></geometry><material name="link_orange"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.047325" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.09465"/></geometry></collision>
   </link>
   <joint name="wrist_2" type="revolute"><parent link="link_4"/><child link="link_5"/><origin xyz="0.0 0.0 0.10915" rpy="1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="link_6">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry><material name="joint_housing"/></visual>
     <visual><origin xyz="0.0 0.0 0.04115" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.0823"/></geometry><material name="link_grey"/></visual>
+    <collision><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06707863124999999" length="0.13415726249999999"/></geometry></collision>
+    <collision><origin xyz="0.0 0.0 0.04115" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.0823"/></geometry></collision>
   </link>
   <joint name="wrist_3" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.09465" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
   <link name="flange">
     <visual><origin xyz="0.0 0.0 -0.0053662905" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0482966145" length="0.010732581"/></geometry><material name="joint_housing"/></visual>
+    <collision><origin xyz="0.0 0.0 -0.0053662905" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0482966145" length="0.010732581"/></geometry></collision>
   </link>
   <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.0823" rpy="0.0 0.0 0.0"/></joint>
   <link name="tool">

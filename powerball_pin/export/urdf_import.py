@@ -25,7 +25,7 @@ original file, 1e-12 m and rad).
 
 What the model file cannot hold is reported, never dropped silently: frames on the base side or
 on links other than the last (the model's fixed frames hang off the flange), visual and
-collision meshes, joint efforts, inertia tensors (the model keeps each moving body's mass and
+collision meshes, inertia tensors (the model keeps each moving body's mass and
 centre of mass, fixed children lumped in), continuous joints (given limits of +-2 pi).
 """
 
@@ -397,10 +397,16 @@ def _joints(
         joints.append(DHJoint(
             name=_identifier(joint.name, GENERATED_NAMES),
             theta_offset=_wrap(theta), d=_snap(d), a=_snap(a), alpha=_wrap(alpha), lower=lower,
-            upper=upper, velocity=velocity, beta=beta,
+            upper=upper, velocity=velocity, beta=beta, effort=_effort(joint),
             inertial=_lumped_inertial(body, links, transforms, frames[i + 1]),
         ))
     return joints
+
+
+def _effort(joint: _ChainJoint) -> float:
+    """The URDF's ``<limit effort>`` (N m; 0 when absent, negative or not finite)."""
+    effort = float(getattr(joint.limit, "effort", 0.0) or 0.0)
+    return effort if np.isfinite(effort) and effort > 0.0 else 0.0
 
 
 def _limits(joint: _ChainJoint, notes: list[str]) -> tuple[float, float, float]:
@@ -466,7 +472,7 @@ def _note_dropped(
     above = [link.name for link in robot.links if link.name not in transforms]
     if above:
         notes.append(f"links above or beside the base are not imported: {', '.join(above)}")
-    notes.append("not imported: visual and collision meshes, joint efforts, inertia tensors "
+    notes.append("not imported: visual and collision meshes, inertia tensors "
                  "(mass and centre of mass are kept)")
 
 

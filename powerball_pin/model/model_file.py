@@ -10,7 +10,8 @@ Physics (optional): a joint may carry ``beta`` (Hayati angle, default 0),
 ``compliance`` (rad/Nm, default 0), ``harmonic_sin`` and ``harmonic_cos`` (the joint-angle
 harmonic error ``s sin q + c cos q``, rad, default 0; :mod:`.joint_harmonics`) and
 ``inertial: {mass, com}`` (kg; centre of mass in that joint's DH frame i, metres); the model may
-carry ``payload: {mass, com}`` (com in the flange frame). See docs/model.md.
+carry ``payload: {mass, com}`` (com in the flange frame). A joint's ``limits`` may carry ``effort``
+(the torque limit, N m, default 0 = unknown). See docs/model.md.
 """
 
 from __future__ import annotations
@@ -55,7 +56,8 @@ _JOINT_KEYS = {
     "inertial",
     *HARMONIC_KEYS,
 }
-_LIMIT_KEYS = {"lower", "upper", "velocity"}
+_LIMIT_KEYS = {"lower", "upper", "velocity", "effort"}
+_REQUIRED_LIMIT_KEYS = {"lower", "upper", "velocity"}
 _POSE_KEYS = {"xyz", "rpy", "matrix", *QUATERNION_KEYS}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
 
@@ -106,7 +108,12 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         entry = _require_mapping(entry, source, key)
         _check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
         limits = _require_mapping(entry["limits"], source, f"{key}.limits")
-        _check_keys(limits, _LIMIT_KEYS, _LIMIT_KEYS, source, f"{key}.limits")
+        _check_keys(limits, _LIMIT_KEYS, _REQUIRED_LIMIT_KEYS, source, f"{key}.limits")
+        effort = parse_quantity(limits.get("effort", 0.0), "torque", source, f"{key}.limits.effort")
+        if effort < 0:
+            raise ModelFileError(
+                source, f"{key}.limits.effort", f"must not be negative, got {effort!r} Nm"
+            )
         lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
         upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
         velocity = parse_quantity(
@@ -135,6 +142,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
                 lower=lower,
                 upper=upper,
                 velocity=velocity,
+                effort=effort,
                 beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
                 compliance=parse_quantity(
                     entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"
@@ -299,6 +307,8 @@ def model_to_dict(model: RobotModel) -> dict:
             "upper": float(joint.upper),
             "velocity": float(joint.velocity),
         }
+        if joint.effort != 0.0:
+            entry["limits"]["effort"] = float(joint.effort)
         if joint.compliance != 0.0:
             entry["compliance"] = float(joint.compliance)
         if joint.harmonic_sin != 0.0 or joint.harmonic_cos != 0.0:

@@ -36,6 +36,7 @@ _UNIT_SCALE = {
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
     "mass": {"kg": 1.0, "g": 1e-3},
+    "torque": {"Nm": 1.0, "mNm": 1e-3, "kNm": 1e3},
     "compliance": {"rad/Nm": 1.0, "mrad/Nm": 1e-3, "urad/Nm": 1e-6, "deg/Nm": math.pi / 180.0},
     "harmonic": {
         "rad": 1.0, "mrad": 1e-3, "urad": 1e-6, "deg": math.pi / 180.0,
@@ -53,6 +54,7 @@ _PLAUSIBLE = {
     "angle": (2.0 * math.pi + 1e-9, "degrees", "170 deg"),
     "angular_velocity": (20.0, "deg/s", "72 deg/s"),
     "mass": (1000.0, "grams", "3.9 kg"),
+    "torque": (100000.0, "N mm", "370 Nm"),
     "compliance": (0.1, "a stiffness in Nm/rad rather than a compliance", "1e-4 rad/Nm"),
     "harmonic": (0.1, "degrees", "0.02 deg"),
 }
@@ -83,13 +85,13 @@ def parse_quantity(value: Any, kind: str, source: str, key: str) -> float:
 
     Args:
         value: a number (SI), or a string with a unit or a multiple of pi.
-        kind: ``length``, ``angle``, ``angular_velocity``, ``mass``, ``compliance`` or
-            ``harmonic`` (a joint-angle harmonic error, rad).
+        kind: ``length``, ``angle``, ``angular_velocity``, ``mass``, ``torque`` (N m),
+            ``compliance`` or ``harmonic`` (a joint-angle harmonic error, rad).
         source: the file, for the message.
         key: the key, for the message.
 
     Returns:
-        The value in m, rad, rad/s, kg or rad/Nm.
+        The value in m, rad, rad/s, kg, N m or rad/Nm.
 
     Raises:
         ModelFileError: not a number, an unknown unit, a non-finite value, or a magnitude

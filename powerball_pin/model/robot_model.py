@@ -108,7 +108,8 @@ class DHJoint:
     is the joint's torsional compliance under load (effective angle ``q - compliance * tau``);
     ``inertial`` is the mass and centre of mass of link i in DH frame i (``None``: massless);
     ``harmonic_sin`` and ``harmonic_cos`` (rad) are the joint-angle harmonic error
-    ``s sin(q) + c cos(q)`` added to the angle (:mod:`.joint_harmonics`).
+    ``s sin(q) + c cos(q)`` added to the angle (:mod:`.joint_harmonics`); ``effort`` (N m) is
+    the joint's torque limit (0: unknown, written as URDF ``effort="0"``).
     """
 
     name: str
@@ -124,6 +125,7 @@ class DHJoint:
     inertial: Inertial | None = None
     harmonic_sin: float = 0.0
     harmonic_cos: float = 0.0
+    effort: float = 0.0
 
     def dh(self) -> tuple[float, float, float, float]:
         """The joint's DH row.

@@ -11,9 +11,11 @@ So it goes straight into pink (``pink.Configuration(robot.model, robot.data, q)`
 The kinematic model is built from :func:`urdf_from_model`, so the frame names are the
 URDF's: ``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, the model's
 fixed frames, and the ROS-Industrial ``base`` and ``tool0``. The visual model holds the
-URDF's primitive shapes (cylinders and spheres, no mesh files). The URDF has no
-``<collision>`` elements, so the collision model is a copy of the visual one: the same
-cylinders and spheres, which are convex and cheap for collision checks.
+URDF's primitive shapes (cylinders and spheres, no mesh files). The collision model is
+Pinocchio's from the URDF's ``<collision>`` elements (the same cylinders, no marker spheres) with
+its collision pairs set: every pair of geometries on two links that are not joined by one joint
+(:func:`~.collision_pairs.collision_models`), so ``pin.computeCollisions(robot.model, robot.data,
+robot.collision_model, robot.collision_data, q, False)`` is a self-collision check.
 """
 
 from __future__ import annotations
@@ -24,14 +26,15 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from .collision_pairs import collision_models
 from .model_file import default_model, load_model
 from .robot_model import RobotModel
 from .urdf import urdf_from_model
 
 
 def load_robot(model: RobotModel | str | os.PathLike[str] | None = None) -> pin.RobotWrapper:
-    """``RobotWrapper`` of ``model`` with visual and collision models (the collision model is a copy
-    of the visual one).
+    """``RobotWrapper`` of ``model`` with visual and collision models (collision pairs set: every
+    pair of non-adjacent links).
 
     ``robot.q0`` is the zero configuration (radians), inside the limits of the shipped models.
 
@@ -55,9 +58,8 @@ def load_robot(model: RobotModel | str | os.PathLike[str] | None = None) -> pin.
             f"load_robot takes a RobotModel or a model file path, got {type(model).__name__}"
         )
     urdf = urdf_from_model(model)
-    pin_model = pin.buildModelFromXML(urdf)
+    pin_model, collision_model = collision_models(model)
     visual_model = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.VISUAL)
-    collision_model = visual_model.copy()
     robot = pin.RobotWrapper(pin_model, collision_model, visual_model)
     robot.q0 = np.zeros(pin_model.nq)
     return robot

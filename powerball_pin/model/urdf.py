@@ -15,19 +15,27 @@ Hayati ``beta_i`` is folded into the same origin (``A_i`` times ``Ry(beta_i)``,
 written through its roll-pitch-yaw angles).
 Numbers are written with ``repr`` so the text carries full double precision.
 
+Geometry: each link carries the same cylinders (:func:`link_cylinders`) as ``<visual>`` and as
+``<collision>``: a joint housing and a tube per nonzero ``d`` / ``a``; ``base_link`` a base disc,
+``flange`` a flange disc. Marker and tool frames get a visual sphere only (no collision).
+
 Inertials: link i carries ``<inertial>`` when joint i has one, with the centre of mass
 moved from DH frame i into the URDF link frame (``A_i com``) and the payload goes on the
-``flange`` link (Pinocchio lumps it into joint 6's body). The URDF needs an inertia
-tensor the model does not carry (static gravity does not depend on it): a uniform solid
-sphere of radius :data:`INERTIA_SPHERE_RADIUS` about the centre of mass,
-``ixx = iyy = izz = 2/5 m r^2``.
+``flange`` link (Pinocchio lumps it into joint 6's body). The model carries no inertia tensor
+(static gravity does not depend on it), so the URDF's is an ESTIMATE from the link geometry: a
+uniform solid cylinder of the link's mass shaped like its longest primitive (the tube, or the
+housing for a link without one), about the centre of mass (:func:`cylinder_inertia`). The
+payload, whose shape is unknown, gets a solid sphere of radius :data:`INERTIA_SPHERE_RADIUS`
+(``2/5 m r^2``). Joint ``effort`` is the model's torque limit (N m; 0 when unknown).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .dh_kinematics import dh_transform, transform_tool0_to_flange
 from .robot_model import (
@@ -38,11 +46,11 @@ from .robot_model import (
     Inertial,
     RobotModel,
 )
-from .transforms import rpy_from_rotation
+from .transforms import rotation_from_rpy, rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
 INERTIA_SPHERE_RADIUS = 0.05
-"""Radius (m) of the solid sphere whose inertia tensor the URDF gives every body (placeholder, see
+"""Radius (m) of the solid sphere whose inertia tensor the URDF gives the payload (placeholder, see
 above)."""
 
 
@@ -114,20 +122,95 @@ def joint_origin(joint: DHJoint) -> str:
     return _origin_of_transform(dh_transform(*joint.dh(), joint.beta))
 
 
-def _inertial(inertial: Inertial | None, transform_frame_to_link: np.ndarray | None = None) -> str:
+@dataclass(frozen=True)
+class Cylinder:
+    """A solid cylinder in a link's frame: ``radius`` and ``length`` (m), centre ``xyz`` (m), axis
+    the z axis of ``Rz(yaw) Ry(pitch) Rx(roll)`` with ``rpy`` (rad), and its material name."""
+
+    radius: float
+    length: float
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    material: str
+
+
+def link_cylinders(theta_offset: float, d: float, a: float, radius: float,
+                   material: str) -> list[Cylinder]:
+    """The primitives of a link (visual and collision geometry alike).
+
+    A joint housing about z at the link origin (radius ``1.25 r``, length ``2.5 r``), then a tube
+    of radius ``r`` along z for ``d`` and one along ``x'`` (``Rz(theta_offset)`` x) for ``a``.
+
+    Args:
+        theta_offset: the joint's DH offset, rad.
+        d: m.
+        a: m.
+        radius: the tube radius ``r``, m.
+        material: the tubes' material name.
+
+    Returns:
+        The housing first, then the tubes whose length exceeds 1 nm.
+    """
+    shapes = [Cylinder(1.25 * radius, 2.5 * radius, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                       "joint_housing")]
+    if abs(d) > 1e-9:
+        shapes.append(Cylinder(radius, abs(d), (0.0, 0.0, d / 2), (0.0, 0.0, 0.0), material))
+    if abs(a) > 1e-9:
+        c, s = math.cos(theta_offset), math.sin(theta_offset)
+        rpy = (0.0, math.pi / 2 if a > 0 else -math.pi / 2, theta_offset)
+        shapes.append(Cylinder(radius, abs(a), (a * c / 2, a * s / 2, d), rpy, material))
+    return shapes
+
+
+def cylinder_inertia(mass: float, cylinder: Cylinder) -> NDArray[np.float64]:
+    """Inertia tensor (kg m^2) of a uniform solid cylinder of ``mass``, in the link frame.
+
+    About its own axis ``m r^2 / 2``, about a diameter ``m (3 r^2 + L^2) / 12``; rotated into the
+    link frame, ``I = R diag(I_t, I_t, I_a) R^T`` with ``R`` the cylinder's orientation.
+
+    Args:
+        mass: kg.
+        cylinder: the shape (its orientation; its centre plays no part).
+
+    Returns:
+        The symmetric 3x3 tensor about the centre of mass.
+    """
+    r, length = cylinder.radius, cylinder.length
+    axial = 0.5 * mass * r * r
+    transverse = mass * (3.0 * r * r + length * length) / 12.0
+    rotation = rotation_from_rpy(cylinder.rpy)
+    tensor = rotation @ np.diag([transverse, transverse, axial]) @ rotation.T
+    tensor[np.abs(tensor) < 1e-12 * transverse] = 0.0  # rounding of the rotation, not inertia
+    return tensor
+
+
+def _inertial(inertial: Inertial | None, tensor: NDArray[np.float64],
+              transform_frame_to_link: np.ndarray | None = None) -> str:
     """``<inertial>`` of a body whose com is given in a frame ``transform_frame_to_link`` of the
-    link."""
+    link, with the inertia ``tensor`` (kg m^2, link axes, about the com)."""
     if inertial is None or inertial.mass == 0.0:
         return ""
     com = np.asarray(inertial.com, dtype=float)
     if transform_frame_to_link is not None:
         com = transform_frame_to_link[:3, :3] @ com + transform_frame_to_link[:3, 3]
-    moment = _num(0.4 * inertial.mass * INERTIA_SPHERE_RADIUS**2)
+    entries = " ".join(
+        f'{name}="{_num(tensor[i, j])}"'
+        for name, i, j in (("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1),
+                           ("iyz", 1, 2), ("izz", 2, 2))
+    )
     return (
         f'    <inertial>{_origin(com, (0, 0, 0))}<mass value="{_num(inertial.mass)}"/>'
-        f'<inertia ixx="{moment}" ixy="0.0" ixz="0.0" iyy="{moment}" iyz="0.0" '
-        f'izz="{moment}"/></inertial>\n'
+        f"<inertia {entries}/></inertial>\n"
     )
+
+
+def _link_inertia(mass: float, shapes: list[Cylinder]) -> NDArray[np.float64]:
+    """The estimate for a link: a solid cylinder shaped like its longest primitive."""
+    return cylinder_inertia(mass, max(shapes, key=lambda shape: shape.length))
+
+
+def _sphere_inertia(mass: float) -> NDArray[np.float64]:
+    return np.eye(3) * 0.4 * mass * INERTIA_SPHERE_RADIUS**2
 
 
 def _cylinder(name_material: str, radius: float, length: float, xyz, rpy) -> str:
@@ -137,23 +220,25 @@ def _cylinder(name_material: str, radius: float, length: float, xyz, rpy) -> str
     )
 
 
+def _shape_elements(shapes: list[Cylinder]) -> str:
+    """``<visual>`` then ``<collision>`` of each primitive."""
+    text = ""
+    for shape in shapes:
+        text += _cylinder(shape.material, shape.radius, shape.length, shape.xyz, shape.rpy)
+    for shape in shapes:
+        text += (
+            f"    <collision>{_origin(shape.xyz, shape.rpy)}<geometry><cylinder "
+            f'radius="{_num(shape.radius)}" length="{_num(shape.length)}"/></geometry>'
+            "</collision>\n"
+        )
+    return text
+
+
 def _sphere(name_material: str, radius: float, xyz) -> str:
     return (
         f"    <visual>{_origin(xyz, (0, 0, 0))}<geometry><sphere radius=\"{_num(radius)}\"/>"
         f"</geometry><material name=\"{name_material}\"/></visual>\n"
     )
-
-
-def _link_visuals(theta_offset: float, d: float, a: float, radius: float, material: str) -> str:
-    """Joint housing about z, then a cylinder along z for d and one along x' for a."""
-    text = _cylinder("joint_housing", 1.25 * radius, 2.5 * radius, (0, 0, 0), (0, 0, 0))
-    if abs(d) > 1e-9:
-        text += _cylinder(material, radius, abs(d), (0, 0, d / 2), (0, 0, 0))
-    if abs(a) > 1e-9:
-        c, s = math.cos(theta_offset), math.sin(theta_offset)
-        rpy = (0.0, math.pi / 2 if a > 0 else -math.pi / 2, theta_offset)
-        text += _cylinder(material, radius, abs(a), (a * c / 2, a * s / 2, d), rpy)
-    return text
 
 
 def visual_scale(model: RobotModel) -> float:
@@ -192,9 +277,9 @@ def urdf_from_model(model: RobotModel) -> str:
         '  <material name="frame_marker"><color rgba="0.1 0.7 0.3 1.0"/></material>',
         '  <link name="world"/>',
         '  <link name="base_link">',
-        _cylinder("link_grey", 1.6 * radius, 0.6 * radius, (0, 0, 0.3 * radius), (0, 0, 0)).rstrip(
-            "\n"
-        ),
+        _shape_elements(
+            [Cylinder(1.6 * radius, 0.6 * radius, (0, 0, 0.3 * radius), (0, 0, 0), "link_grey")]
+        ).rstrip("\n"),
         "  </link>",
         '  <joint name="base_joint" type="fixed"><parent link="world"/><child link="base_link"/>'
         f"{_origin_of_transform(model.transform_base_to_world)}</joint>",
@@ -204,10 +289,12 @@ def urdf_from_model(model: RobotModel) -> str:
         link = f"link_{i + 1}"
         material = "link_orange" if i % 2 == 0 else "link_grey"
         lines.append(f'  <link name="{link}">')
-        lines.append(
-            _link_visuals(table[i, 0], table[i, 1], table[i, 2], radius, material).rstrip("\n")
+        shapes = link_cylinders(table[i, 0], table[i, 1], table[i, 2], radius, material)
+        lines.append(_shape_elements(shapes).rstrip("\n"))
+        mass = 0.0 if joint.inertial is None else joint.inertial.mass
+        inertial = _inertial(
+            joint.inertial, _link_inertia(mass, shapes), dh_transform(*joint.dh(), joint.beta)
         )
-        inertial = _inertial(joint.inertial, dh_transform(*joint.dh(), joint.beta))
         if inertial:
             lines.append(inertial.rstrip("\n"))
         lines.append("  </link>")
@@ -220,17 +307,18 @@ def urdf_from_model(model: RobotModel) -> str:
             f'link="{link}"/>'
             f'{origin}<axis xyz="0 0 1"/>'
             f'<limit lower="{_num(joint.lower)}" upper="{_num(joint.upper)}" '
-            f'velocity="{_num(joint.velocity)}" effort="0.0"/></joint>'
+            f'velocity="{_num(joint.velocity)}" effort="{_num(joint.effort)}"/></joint>'
         )
         parent = link
     lines += [
         f'  <link name="{FLANGE_FRAME}">',
-        _cylinder(
-            "joint_housing", 0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0)
+        _shape_elements(
+            [Cylinder(0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0),
+                      "joint_housing")]
         ).rstrip("\n"),
     ]
     if model.payload is not None and model.payload.mass != 0.0:
-        lines.append(_inertial(model.payload).rstrip("\n"))
+        lines.append(_inertial(model.payload, _sphere_inertia(model.payload.mass)).rstrip("\n"))
     lines += [
         "  </link>",
         f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/><child '
