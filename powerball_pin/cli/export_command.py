@@ -67,6 +67,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"(default when given without a value: {MOCK_HARDWARE})",
     )
     export.add_argument(
+        "--moveit", action="store_true",
+        help="ros-package: add a MoveIt 2 configuration (SRDF with sampled collision pairs, "
+        "kinematics.yaml, ros2_controllers.yaml, a mock-hardware launch file); implies "
+        "--ros2-control",
+    )
+    export.add_argument(
         "--maintainer", help="ros-package: maintainer name (default: powerball-pin export)"
     )
     export.add_argument(
@@ -124,6 +130,8 @@ def run_export(args: argparse.Namespace) -> int:
         model = with_marker_frames(model, marker_frames_from_file(args.with_markers))
     if args.ros2_control and args.format != "ros-package":
         raise CliError("--ros2-control applies to the ros-package format only")
+    if args.moveit and args.format != "ros-package":
+        raise CliError("--moveit applies to the ros-package format only")
     if args.approximate and args.format == "dh":
         raise CliError("--approximate applies to opw, urdf, mjcf and ros-package, not dh")
     if args.approximate and args.format != "opw":  # opw drops them itself, into its warnings
@@ -150,7 +158,7 @@ def run_export(args: argparse.Namespace) -> int:
         email = DEFAULT_EMAIL if args.maintainer_email is None else args.maintainer_email
         files = write_ros_package(model, output, args.package_name, include_frames, camera,
                                   maintainer, email, args.license, overwrite=args.force,
-                                  ros2_control=args.ros2_control)
+                                  ros2_control=args.ros2_control, moveit=args.moveit)
         print(f"wrote ROS 2 (ament_cmake) package {files[0].parent} ({len(files)} files)")
     elif args.format == "dh":
         suffix = output.suffix.lower()

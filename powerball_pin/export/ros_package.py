@@ -23,6 +23,9 @@ so the package has no ``meshes/`` directory and needs no ``package://`` resoluti
 block with a position command interface (limits from the model) and position and velocity state
 interfaces per joint; the default plugin ``mock_components/GenericSystem`` (package
 ``hardware_interface``) echoes commands, for trying controllers without the arm.
+
+``moveit=True`` adds the MoveIt 2 configuration of :mod:`.moveit_config` (SRDF, kinematics.yaml,
+ros2_controllers.yaml, moveit_controllers.yaml, launch/control.launch.py) and the mock hardware.
 """
 
 from __future__ import annotations
@@ -320,6 +323,8 @@ def write_ros_package(
     license_name: str = "BSD-3-Clause",
     overwrite: bool = False,
     ros2_control: str | None = None,
+    moveit: bool = False,
+    collision_samples: int = 10_000,
 ) -> list[Path]:
     """Write the ROS 2 description package (see the module docstring for its name and place).
 
@@ -337,6 +342,9 @@ def write_ros_package(
         overwrite: write into a non-empty package directory.
         ros2_control: a hardware plugin (``MOCK_HARDWARE`` for a mock system) for a
             ``<ros2_control>`` block in the URDF, or None for none.
+        moveit: add the MoveIt 2 configuration (:mod:`.moveit_config`: SRDF, kinematics, limits,
+            controllers, a mock-hardware launch file); implies ``ros2_control`` (default the mock).
+        collision_samples: random configurations for the SRDF's never-colliding pairs.
 
     Returns:
         The files written.
@@ -363,10 +371,18 @@ def write_ros_package(
     urdf_name = f"{re.sub(r'[^A-Za-z0-9_]+', '_', model.name)}.urdf"
     urdf = urdf_for_export(model, include_frames, camera)
     exec_depends = EXEC_DEPENDS
+    if moveit and not ros2_control:
+        ros2_control = MOCK_HARDWARE
     if ros2_control:
         urdf = _with_ros2_control(urdf, ros2_control_block(model, ros2_control))
         if ros2_control.startswith("mock_components/"):
             exec_depends = (*exec_depends, "hardware_interface")
+    extra: dict[str, str] = {}
+    if moveit:
+        from .moveit_config import moveit_files
+
+        extra, depends = moveit_files(model, package, urdf_name, model.name, collision_samples)
+        exec_depends = (*exec_depends, *(d for d in depends if d not in exec_depends))
     files = {
         "package.xml": package_xml(
             package, model, maintainer, email, license_name, exec_depends=exec_depends
@@ -378,6 +394,7 @@ def write_ros_package(
         "launch/display.launch.py": display_launch(package, urdf_name),
         "rviz/display.rviz": rviz_config("world"),
     }
+    files.update(extra)
     written = []
     with output_directory(
         root, force=overwrite
