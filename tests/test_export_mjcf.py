@@ -121,11 +121,6 @@ def test_mjcf_carries_beta_and_the_gravity_of_the_inertials(nominal_model, tmp_p
     path = tmp_path / "loaded.xml"
     exported = write_mjcf(model, path)
     mj_model = _check_against_pinocchio(model, path, ["flange", "tool"], count=300, seed=4)
-    from powerball_pin.export.mjcf import BOUND_MASS
-
-    mj_model.body_mass[mj_model.body_mass == BOUND_MASS] = (
-        0.0  # the 1 g placeholders of the massless frame bodies
-    )
     data = mujoco.MjData(mj_model)
     addresses = [mj_model.joint(name).qposadr[0] for name in model.joint_names]
     dofs = [mj_model.joint(name).dofadr[0] for name in model.joint_names]

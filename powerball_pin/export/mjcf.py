@@ -6,7 +6,14 @@ flange, marker and camera links survive as bodies; ``discardvisual="false"`` so 
 visual primitives survive as non-colliding geoms; ``boundmass``/``boundinertia`` because
 MuJoCo refuses massless moving bodies and links without inertial data have none).
 Link inertials (mass, centre of mass) and the payload come through the URDF's ``<inertial>``
-elements (with its placeholder sphere inertia tensors); joint compliance does not (an MJCF
+elements (with its solid-cylinder inertia estimates); ``inertiafromgeom="false"`` so no geom adds
+mass, and the mass bounds are set only when a moving link has no mass, so for a model with
+inertials MuJoCo's gravity (``qfrc_bias`` at rest) is Pinocchio's ``computeGeneralizedGravity``
+(tests: 1e-9 N m). Each joint gets a ``<position>`` actuator (ctrlrange = the joint limits, rad;
+forcerange = +-effort, N m, when known; ``kp`` from :func:`position_gain`, critically damped), the
+``base`` and ``tool0`` bodies get sites, and the adjacent link pairs and those whose collision
+cylinders touch in every pose get a ``<contact><exclude>``; the integrator is ``implicitfast``.
+Joint compliance does not (an MJCF
 joint ``stiffness`` is a spring towards a reference angle, not the same model) and is noted. MuJoCo
 compiles it (``MjModel.from_xml_string``) and writes it back (``mj_saveLastXML``). That writer
 prints numbers with 6 significant digits, which would cost ~1e-7 m; so the body ``pos``/``quat`` and
@@ -28,13 +35,19 @@ import numpy as np
 
 from ..atomic_output import write_text_atomic
 from ..errors import ExportError
-from ..model.robot_model import FLANGE_FRAME, RobotModel
+from ..model.robot_model import FLANGE_FRAME, ROS_BASE_FRAME, ROS_TOOL_FRAME, RobotModel
 from .urdf_export import CameraFrame, urdf_for_export
 
 BOUND_MASS = 1e-3
 """Placeholder mass (kg) MuJoCo gives each body: the model is kinematic only."""
 BOUND_INERTIA = 1e-6
 """Placeholder rotational inertia (kg m^2)."""
+FULL_EFFORT_ERROR = 0.1
+"""Position error (rad) at which a position actuator gives the joint's full effort."""
+DEFAULT_GAIN = 100.0
+"""Position actuator stiffness (N m/rad) of a joint whose effort is unknown."""
+EXCLUDE_SAMPLES = 1000
+"""Random configurations on which the always-touching link pairs are found."""
 
 
 @dataclass(frozen=True)
@@ -65,17 +78,22 @@ def _vector(values) -> str:
     return " ".join(_num(v) for v in values)
 
 
-def mujoco_extension() -> str:
+def mujoco_extension(bounds: bool = True) -> str:
     """The ``<mujoco>`` element inserted into the URDF for MuJoCo's URDF compiler.
 
+    Args:
+        bounds: give every body at least :data:`BOUND_MASS` kg and :data:`BOUND_INERTIA` kg m^2
+            (needed when a moving link has no mass; it then adds placeholder masses to gravity).
+
     Returns:
-        The element (angles in radians, static bodies kept, visuals kept, mass and inertia
-        bounds :data:`BOUND_MASS` kg and :data:`BOUND_INERTIA` kg m^2), one line.
+        The element (angles in radians, static bodies kept, visuals kept, inertia never inferred
+        from the geoms' volume, the bounds when asked), one line.
     """
+    bound = (f' boundmass="{_num(BOUND_MASS)}" boundinertia="{_num(BOUND_INERTIA)}"'
+             if bounds else "")
     return (
         '  <mujoco><compiler angle="radian" fusestatic="false" discardvisual="false" '
-        'strippath="false" '
-        f'boundmass="{_num(BOUND_MASS)}" boundinertia="{_num(BOUND_INERTIA)}"/></mujoco>\n'
+        f'strippath="false" inertiafromgeom="false"{bound}/></mujoco>\n'
     )
 
 
@@ -109,7 +127,8 @@ def mjcf_from_model(
     mujoco = _mujoco()
     urdf = urdf_for_export(model, include_frames, camera)
     closing = urdf.rindex("</robot>")
-    compiled = _compile(urdf[:closing] + mujoco_extension() + urdf[closing:])
+    bounds = not all(j.inertial is not None and j.inertial.mass > 0 for j in model.joints)
+    compiled = _compile(urdf[:closing] + mujoco_extension(bounds) + urdf[closing:])
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "model.xml"
         mujoco.mj_saveLastXML(str(path), compiled)
@@ -122,13 +141,16 @@ def mjcf_from_model(
         if inertial is not None:
             inertial.set("pos", _vector(compiled.body_ipos[body.id]))
             inertial.set("mass", _num(compiled.body_mass[body.id]))
+            inertial.set("quat", _vector(compiled.body_iquat[body.id]))
+            inertial.set("diaginertia", _vector(compiled.body_inertia[body.id]))
     for element in root.iter("joint"):
         joint = compiled.joint(element.get("name"))
         element.set("pos", _vector(compiled.jnt_pos[joint.id]))
         element.set("axis", _vector(compiled.jnt_axis[joint.id]))
         if compiled.jnt_limited[joint.id]:
             element.set("range", _vector(compiled.jnt_range[joint.id]))
-    fixed_frames = [FLANGE_FRAME] + ([f.name for f in model.frames] if include_frames else [])
+    fixed_frames = [ROS_BASE_FRAME, FLANGE_FRAME, ROS_TOOL_FRAME] + (
+        [f.name for f in model.frames] if include_frames else [])
     if camera is not None:
         fixed_frames.append(camera.name)
     bodies = {element.get("name"): element for element in root.iter("body")}
@@ -136,22 +158,37 @@ def mjcf_from_model(
         site = ET.Element("site", {"name": name, "pos": "0 0 0", "size": "0.005", "group": "2"})
         children = list(bodies[name])
         bodies[name].insert(len(children), site)
+    _add_actuators(root, model)
+    option = root.find("option")
+    if option is None:
+        option = ET.Element("option")
+        root.insert(1, option)
+    option.set("integrator", "implicitfast")  # the stiff, light wrist's actuators stay stable
+    _add_contact_excludes(root, model)
     ET.indent(root, space="  ")
     velocities = ", ".join(f"{j.name} {j.velocity!r} rad/s" for j in model.joints)
     notes: tuple[str, ...] = (
         f"joint velocity limits are not representable in MJCF and were dropped ({velocities})",
     )
-    if model.has_inertials:
+    if not bounds:
+        notes += (
+            "link masses and centres of mass are the model's (gravity as the model's); inertia "
+            "tensors are the URDF's solid-cylinder estimates; bodies without mass data stay "
+            "massless",
+        )
+    elif model.has_inertials:
         notes += (
             "link masses and centres of mass are the model's; inertia tensors are the URDF's "
-            "placeholder "
-            f"spheres, and bodies without mass data get boundmass {BOUND_MASS} kg",
+            "estimates, and bodies without mass data get boundmass "
+            f"{BOUND_MASS} kg (a link without mass makes MuJoCo need it; gravity then includes "
+            "these placeholders)",
         )
     else:
         notes += (
             f"masses and inertias are placeholders (boundmass {BOUND_MASS} kg, boundinertia "
             f"{BOUND_INERTIA} "
-            "kg m^2): the model has no dynamics",
+            "kg m^2): the model has no dynamics (do not simulate the position actuators on it; "
+            "add inertials to the model file first)",
         )
     if any(model.compliances()):
         notes += (
@@ -169,6 +206,52 @@ def mjcf_from_model(
     xml = header + ET.tostring(root, encoding="unicode") + "\n"
     _check_reload(compiled, xml)
     return MjcfExport(xml, notes)
+
+
+def position_gain(effort: float) -> float:
+    """Stiffness ``kp`` (N m/rad) of a joint's position actuator: the joint's effort at
+    :data:`FULL_EFFORT_ERROR` rad of error, or :data:`DEFAULT_GAIN` when the effort is unknown (0).
+
+    Args:
+        effort: the joint's torque limit, N m.
+
+    Returns:
+        ``kp``, N m/rad.
+    """
+    return effort / FULL_EFFORT_ERROR if effort > 0.0 else DEFAULT_GAIN
+
+
+def _add_actuators(root: ET.Element, model: RobotModel) -> None:
+    """One ``<position>`` actuator per joint: ctrlrange = the joint limits (rad), forcerange =
+    +-effort (N m) when known, critically damped (``dampratio="1"``)."""
+    actuator = root.find("actuator")
+    if actuator is None:
+        actuator = ET.SubElement(root, "actuator")
+    for joint in model.joints:
+        attributes = {"name": joint.name, "joint": joint.name,
+                      "kp": _num(position_gain(joint.effort)), "dampratio": "1",
+                      "ctrllimited": "true", "ctrlrange": _vector((joint.lower, joint.upper))}
+        if joint.effort > 0.0:
+            attributes.update(forcelimited="true",
+                              forcerange=_vector((-joint.effort, joint.effort)))
+        ET.SubElement(actuator, "position", attributes)
+
+
+def _add_contact_excludes(root: ET.Element, model: RobotModel) -> None:
+    """``<contact><exclude>`` for the adjacent link pairs and those whose cylinders touch in every
+    pose (the elbow and wrist housings; :func:`~..model.collision_pairs.disabled_collision_pairs`,
+    ``Adjacent`` and ``Always``); MuJoCo's own parent-child filter misses ``base_link``-``link_1``
+    (a body welded to the world)."""
+    from ..model.collision_pairs import disabled_collision_pairs
+
+    always = [p for p in disabled_collision_pairs(model, EXCLUDE_SAMPLES) if p.reason != "Never"]
+    if not always:
+        return
+    contact = root.find("contact")
+    if contact is None:
+        contact = ET.SubElement(root, "contact")
+    for pair in always:
+        ET.SubElement(contact, "exclude", {"body1": pair.link1, "body2": pair.link2})
 
 
 def _check_reload(compiled, xml: str) -> None:
