@@ -46,15 +46,15 @@ def test_json_reimports_to_the_same_model(nominal_model):
 def test_csv_header_names_units_and_rows(nominal_model):
     text = dh_csv_text(nominal_model)
     header = next(line for line in text.splitlines() if not line.startswith("#"))
-    # the embedded Powerball carries (estimated) link inertials, so the inertial columns follow the
-    # limits
+    # the embedded Powerball carries (estimated) link inertials and efforts, so the inertial
+    # columns follow the limits and the effort (N m) comes last
     assert header == (
         "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s,"
-        "mass_kg,com_x_m,com_y_m,com_z_m"
+        "mass_kg,com_x_m,com_y_m,com_z_m,effort_Nm"
     )
     geometric = dh_csv_text(nominal_model.with_inertials((None,) * 6))
     assert next(line for line in geometric.splitlines() if not line.startswith("#")) == (
-        "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s")
+        "joint,theta_offset_rad,d_m,a_m,alpha_rad,lower_rad,upper_rad,velocity_rad_per_s,effort_Nm")
     rows = [line.split(",") for line in text.splitlines()[1:] if not line.startswith("#")][1:]
     assert [r[0] for r in rows] == nominal_model.joint_names
     np.testing.assert_array_equal(np.array([r[1:5] for r in rows], float), nominal_model.dh_table())

@@ -3,9 +3,9 @@
 ``#`` comment lines carry the metadata (model name, convention, units, base transform, fixed
 frames, payload as ``# payload: mass_kg=M com_m=X Y Z``), then one header row whose column names
 carry the unit (``theta_offset_rad``, ``d_m``, ``velocity_rad_per_s``, ``compliance_rad_per_Nm``,
-``mass_kg``, ``com_x_m``; ``_deg``, ``_mm``, ``_deg_per_s`` ... are accepted on read and
-converted to SI), then one row per joint. Numbers are written with ``repr`` so a written table
-reads back bit for bit. The table itself and its checks are in ``dh_table.py``.
+``mass_kg``, ``com_x_m``, ``effort_Nm``; ``_deg``, ``_mm``, ``_deg_per_s`` ... are accepted on
+read and converted to SI), then one row per joint. Numbers are written with ``repr`` so a written
+table reads back bit for bit. The table itself and its checks are in ``dh_table.py``.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ _COLUMN_UNIT = {
     "urad_per_Nm": "urad/Nm",
     "kg": "kg",
     "g": "g",
+    "Nm": "Nm",
 }
 
 
@@ -60,7 +61,8 @@ def _num(value: float) -> str:
 
 
 def _column_names(has_beta: bool, has_limits: bool, has_compliance: bool = False,
-                  has_inertial: bool = False, has_harmonics: bool = False) -> list[str]:
+                  has_inertial: bool = False, has_harmonics: bool = False,
+                  has_effort: bool = False) -> list[str]:
     columns = ["joint", "theta_offset_rad", "d_m", "a_m", "alpha_rad"]
     if has_beta:
         columns.append("beta_rad")
@@ -72,6 +74,8 @@ def _column_names(has_beta: bool, has_limits: bool, has_compliance: bool = False
         columns += ["mass_kg", "com_x_m", "com_y_m", "com_z_m"]
     if has_harmonics:
         columns += ["harmonic_sin_rad", "harmonic_cos_rad"]
+    if has_effort:
+        columns.append("effort_Nm")
     return columns
 
 
@@ -91,7 +95,7 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
         f"# model: {one_line(dh.model_name)}",
         f"# convention: {CONVENTION}",
         "# units: theta_offset, alpha, beta, lower, upper, harmonic_sin, harmonic_cos in rad; "
-        "d, a in m; velocity in rad/s (column names carry the unit)",
+        "d, a in m; velocity in rad/s; effort in Nm (column names carry the unit)",
     ]
     if dh.transform_base_to_world is not None:
         lines.append("# transform_base_to_world (row-major 4x4, m): "
@@ -113,6 +117,7 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
             dh.compliance is not None,
             dh.inertial is not None,
             dh.harmonics is not None,
+            dh.effort is not None,
         )
     )
     for i, name in enumerate(dh.joint_names):
@@ -127,6 +132,8 @@ def dh_csv_text(model: RobotModel | DHTable) -> str:
             row += [_num(v) for v in dh.inertial[i]]
         if dh.harmonics is not None:
             row += [_num(v) for v in dh.harmonics[i]]
+        if dh.effort is not None:
+            row.append(_num(dh.effort[i]))
         writer.writerow(row)
     return "\n".join(lines) + "\n" + buffer.getvalue()
 

@@ -3,7 +3,7 @@
 The same content as the CSV (``dh_csv.py``): a ``joints`` list with one mapping per joint
 (``name``, ``theta_offset``, ``d``, ``a``, ``alpha`` and optionally ``beta``, ``lower``,
 ``upper``, ``velocity``, ``compliance``, ``mass``, ``com_x``, ``com_y``, ``com_z``,
-``harmonic_sin``, ``harmonic_cos``), a ``units``
+``harmonic_sin``, ``harmonic_cos``, ``effort`` (N m)), a ``units``
 mapping (SI when written; ``deg``, ``mm``, ``deg/s`` ... are accepted on read and converted),
 ``transform_base_to_world`` and ``frames`` as nested 4x4 lists, and a ``payload`` mapping. The
 table itself and its checks are in ``dh_table.py``.
@@ -72,6 +72,8 @@ def dh_json_text(model: RobotModel | DHTable) -> str:
             )
         if dh.harmonics is not None:
             entry["harmonic_sin"], entry["harmonic_cos"] = (float(v) for v in dh.harmonics[i])
+        if dh.effort is not None:
+            entry["effort"] = float(dh.effort[i])
         joints.append(entry)
     data: dict[str, Any] = {
         "format": FORMAT_NAME,

@@ -42,7 +42,7 @@ CONVENTION = (
 )
 PARAMETERS: tuple[str, ...] = (
     "theta_offset", "d", "a", "alpha", "beta", "lower", "upper", "velocity",
-    "compliance", "mass", "com_x", "com_y", "com_z", "harmonic_sin", "harmonic_cos",
+    "compliance", "mass", "com_x", "com_y", "com_z", "harmonic_sin", "harmonic_cos", "effort",
 )
 HARMONIC_PARAMETERS: tuple[str, ...] = ("harmonic_sin", "harmonic_cos")
 REQUIRED_PARAMETERS: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
@@ -64,6 +64,7 @@ _KIND = {
     "com_z": "length",
     "harmonic_sin": "angle",
     "harmonic_cos": "angle",
+    "effort": "torque",
 }
 SI_UNITS = {
     "angle": "rad",
@@ -71,6 +72,7 @@ SI_UNITS = {
     "angular_velocity": "rad/s",
     "compliance": "rad/Nm",
     "mass": "kg",
+    "torque": "Nm",
 }
 _UNIT_SCALE = {
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
@@ -78,6 +80,7 @@ _UNIT_SCALE = {
     "angular_velocity": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
     "compliance": {"rad/Nm": 1.0, "urad/Nm": 1e-6},
     "mass": {"kg": 1.0, "g": 1e-3},
+    "torque": {"Nm": 1.0},
 }
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -104,7 +107,7 @@ class DHTable:
     ``limits`` is (N, 3) of (lower, upper, velocity) or None when the file has none;
     ``compliance`` is (N,) rad/Nm or None; ``inertial`` is (N, 4) of (mass, com_x, com_y, com_z)
     or None; ``payload`` the payload or None; ``harmonics`` (N, 2) of (harmonic_sin,
-    harmonic_cos), rad, or None.
+    harmonic_cos), rad, or None; ``effort`` (N,) N m or None (all unknown).
     """
 
     model_name: str
@@ -119,6 +122,7 @@ class DHTable:
     inertial: NDArray[np.float64] | None = None
     payload: Inertial | None = None
     harmonics: NDArray[np.float64] | None = None
+    effort: NDArray[np.float64] | None = None
 
 
 def dh_table_from_model(model: RobotModel) -> DHTable:
@@ -156,6 +160,8 @@ def dh_table_from_model(model: RobotModel) -> DHTable:
         inertial=inertial,
         payload=model.payload,
         harmonics=model.harmonics() if model.has_harmonics else None,
+        effort=np.array([j.effort for j in model.joints]) if any(
+            j.effort for j in model.joints) else None,
     )
 
 
@@ -236,6 +242,11 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
                                    f"must be positive, got {velocity!r} rad/s")
     beta = np.array(values["beta"]) if "beta" in values else None
     compliance = np.array(values["compliance"]) if "compliance" in values else None
+    effort = np.array(values["effort"]) if "effort" in values else None
+    if effort is not None and np.any(effort < 0):
+        i = int(np.argmax(effort < 0))
+        raise DHTableError(source, f"row {i + 1} ({names[i]}), effort",
+                           f"must not be negative, got {effort[i]!r} Nm")
     present = [p for p in HARMONIC_PARAMETERS if p in values]
     if len(present) == 1:
         raise DHTableError(source, "columns", "harmonics need harmonic_sin and harmonic_cos")
@@ -278,6 +289,7 @@ def _assemble(source: str, model_name: str, names: list[str], values: dict[str, 
         inertial=inertial,
         payload=payload,
         harmonics=harmonics,
+        effort=effort,
     )
 
 
@@ -301,8 +313,9 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
 
     Limits, base and frames missing from the table are taken from ``template``; without
     one, missing limits are an error and the base is the identity with no frames. Beta,
-    compliance, harmonics, inertials and payload come from the table; where the table has none of a
-    kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no inertial.
+    compliance, harmonics, efforts, inertials and payload come from the table; where the table has
+    none of a kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no
+    inertial.
 
     Args:
         dh: the table (SI units).
@@ -354,6 +367,12 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         inertials = (
             tuple(j.inertial for j in template.joints) if template is not None else (None,) * count
         )
+    effort = (
+        dh.effort
+        if dh.effort is not None
+        else (np.array([j.effort for j in template.joints]) if template is not None
+              else np.zeros(count))
+    )
     payload = (
         dh.payload
         if dh.payload is not None
@@ -374,6 +393,7 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
             inertial=inertials[i],
             harmonic_sin=float(harmonics[i][0]),
             harmonic_cos=float(harmonics[i][1]),
+            effort=float(effort[i]),
         )
         for i, name in enumerate(dh.joint_names)
     )
