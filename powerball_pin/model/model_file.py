@@ -108,62 +108,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         raise ModelFileError(
             source, "joints", f"expected {JOINT_COUNT} joints, got {len(joint_list)}"
         )
-    joints = []
-    for index, entry in enumerate(joint_list):
-        key = f"joints[{index}]"
-        entry = require_mapping(entry, source, key)
-        check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
-        limits = require_mapping(entry["limits"], source, f"{key}.limits")
-        check_keys(limits, _LIMIT_KEYS, _REQUIRED_LIMIT_KEYS, source, f"{key}.limits")
-        effort = parse_quantity(limits.get("effort", 0.0), "torque", source, f"{key}.limits.effort")
-        if effort < 0:
-            raise ModelFileError(
-                source, f"{key}.limits.effort", f"must not be negative, got {effort!r} Nm"
-            )
-        lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
-        upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
-        velocity = parse_quantity(
-            limits["velocity"], "angular_velocity", source, f"{key}.limits.velocity"
-        )
-        if lower > upper:
-            raise ModelFileError(
-                source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)"
-            )
-        if velocity <= 0:
-            raise ModelFileError(
-                source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s"
-            )
-        joint_name = parse_identifier(
-            entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name"
-        )
-        joints.append(
-            DHJoint(
-                name=joint_name,
-                theta_offset=parse_quantity(
-                    entry["theta_offset"], "angle", source, f"{key}.theta_offset"
-                ),
-                d=parse_quantity(entry["d"], "length", source, f"{key}.d"),
-                a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
-                alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
-                lower=lower,
-                upper=upper,
-                velocity=velocity,
-                effort=effort,
-                beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
-                compliance=parse_quantity(
-                    entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"
-                ),
-                inertial=None
-                if entry.get("inertial") is None
-                else parse_inertial(entry["inertial"], source, f"{key}.inertial"),
-                harmonic_sin=parse_quantity(
-                    entry.get("harmonic_sin", 0.0), "harmonic", source, f"{key}.harmonic_sin"
-                ),
-                harmonic_cos=parse_quantity(
-                    entry.get("harmonic_cos", 0.0), "harmonic", source, f"{key}.harmonic_cos"
-                ),
-            )
-        )
+    joints = [_joint(entry, index, source) for index, entry in enumerate(joint_list)]
     if len({joint.name for joint in joints}) != len(joints):
         raise ModelFileError(source, "joints", "joint names must be unique")
 
@@ -173,9 +118,82 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         check_keys(base_map, _POSE_KEYS, set(), source, "base")
         base = parse_pose(base_map, source, "base")
 
-    frames: list[FixedFrame] = []
     reserved = GENERATED_NAMES | {joint.name for joint in joints}
-    frame_map = data.get("frames") or {}
+    frames = _frames(data.get("frames") or {}, reserved, source)
+    payload = (
+        None if data.get("payload") is None
+        else parse_inertial(data["payload"], source, "payload")
+    )
+    return RobotModel(
+        name=name.strip(),
+        joints=tuple(joints),
+        transform_base_to_world=base,
+        frames=tuple(frames),
+        payload=payload,
+    )
+
+
+def _joint(entry: Any, index: int, source: str) -> DHJoint:
+    """Joint ``index`` of the file: DH values, limits (rad, rad/s, N m), physics."""
+    key = f"joints[{index}]"
+    entry = require_mapping(entry, source, key)
+    check_keys(entry, _JOINT_KEYS, {"theta_offset", "d", "a", "alpha", "limits"}, source, key)
+    limits = require_mapping(entry["limits"], source, f"{key}.limits")
+    check_keys(limits, _LIMIT_KEYS, _REQUIRED_LIMIT_KEYS, source, f"{key}.limits")
+    effort = parse_quantity(limits.get("effort", 0.0), "torque", source, f"{key}.limits.effort")
+    if effort < 0:
+        raise ModelFileError(
+            source, f"{key}.limits.effort", f"must not be negative, got {effort!r} Nm"
+        )
+    lower = parse_quantity(limits["lower"], "angle", source, f"{key}.limits.lower")
+    upper = parse_quantity(limits["upper"], "angle", source, f"{key}.limits.upper")
+    velocity = parse_quantity(
+        limits["velocity"], "angular_velocity", source, f"{key}.limits.velocity"
+    )
+    if lower > upper:
+        raise ModelFileError(
+            source, f"{key}.limits", f"lower ({lower!r} rad) > upper ({upper!r} rad)"
+        )
+    if velocity <= 0:
+        raise ModelFileError(
+            source, f"{key}.limits.velocity", f"must be positive, got {velocity!r} rad/s"
+        )
+    joint_name = parse_identifier(
+        entry.get("name", f"joint_{index + 1}"), GENERATED_NAMES, source, f"{key}.name"
+    )
+    return DHJoint(
+        name=joint_name,
+        theta_offset=parse_quantity(
+            entry["theta_offset"], "angle", source, f"{key}.theta_offset"
+        ),
+        d=parse_quantity(entry["d"], "length", source, f"{key}.d"),
+        a=parse_quantity(entry["a"], "length", source, f"{key}.a"),
+        alpha=parse_quantity(entry["alpha"], "angle", source, f"{key}.alpha"),
+        lower=lower,
+        upper=upper,
+        velocity=velocity,
+        effort=effort,
+        beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
+        compliance=parse_quantity(
+            entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"
+        ),
+        inertial=None
+        if entry.get("inertial") is None
+        else parse_inertial(entry["inertial"], source, f"{key}.inertial"),
+        harmonic_sin=parse_quantity(
+            entry.get("harmonic_sin", 0.0), "harmonic", source, f"{key}.harmonic_sin"
+        ),
+        harmonic_cos=parse_quantity(
+            entry.get("harmonic_cos", 0.0), "harmonic", source, f"{key}.harmonic_cos"
+        ),
+    )
+
+
+def _frames(
+    frame_map: Any, reserved: frozenset[str] | set[str], source: str
+) -> list[FixedFrame]:
+    """The fixed frames of the file, in file order, each on the flange or a frame above it."""
+    frames: list[FixedFrame] = []
     frame_map = require_mapping(frame_map, source, "frames")
     if len(frame_map) > MAX_FRAMES:
         raise ModelFileError(source, "frames", f"{len(frame_map)} frames, more than the "
@@ -207,17 +225,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
             )
         frames.append(FixedFrame(frame_name, parent, parse_pose(entry, source, key)))
         known[frame_name] = depth
-    payload = (
-        None if data.get("payload") is None
-        else parse_inertial(data["payload"], source, "payload")
-    )
-    return RobotModel(
-        name=name.strip(),
-        joints=tuple(joints),
-        transform_base_to_world=base,
-        frames=tuple(frames),
-        payload=payload,
-    )
+    return frames
 
 
 def load_model(path: str | Path | None = None) -> RobotModel:
