@@ -51,6 +51,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="poses of a multi-joint / static-poses run (default: 12 / 40)",
     )
+    _add_recording_arguments(parser, defaults)
+    _add_true_robot_arguments(parser, defaults)
+    add_physics_arguments(parser)
+    parser.set_defaults(func=run_simulate)
+
+
+def _add_recording_arguments(parser: argparse.ArgumentParser,
+                             defaults: SimulationSettings) -> None:
+    """The tracker's noise, bias, dropouts and outliers; the streams' delay, gaps and rates."""
     parser.add_argument(
         "--noise-mm",
         type=finite_float,
@@ -108,6 +117,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.tracker_rate_hz,
         help="tracker frame rate in Hz (default: %(default)s)",
     )
+
+
+def _add_true_robot_arguments(parser: argparse.ArgumentParser,
+                              defaults: SimulationSettings) -> None:
+    """How far the hidden true robot's DH values are from the nominal ones."""
     parser.add_argument(
         "--length-tolerance-mm",
         type=finite_float,
@@ -120,8 +134,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=math.degrees(defaults.angle_tolerance_rad),
         help="DH angle errors of the true robot, +- degrees (default: %(default).2f)",
     )
-    add_physics_arguments(parser)
-    parser.set_defaults(func=run_simulate)
 
 
 def run_simulate(args: argparse.Namespace) -> int:
