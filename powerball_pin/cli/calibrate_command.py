@@ -64,6 +64,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="output directory: must be new or empty (or --force); written whole or not at all",
     )
     add_force_argument(parser)
+    _add_fit_arguments(parser)
+    _add_term_arguments(parser)
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
+        "oversubscribe a shared machine; 0 = the libraries' default)",
+    )
+    parser.add_argument(
+        "--pose-tolerance",
+        type=finite_float,
+        default=None,
+        metavar="ANGLE",
+        help="rows whose joint angles agree within this on every joint are one pose (repeated "
+        "readings: one group of the selection and the held-out split), in the joint log's "
+        "--angle-unit (default 1e-4 rad)",
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress line (shown in place on a terminal only; every step and iteration is "
+        f"in OUT/{LOG_FILE} either way)",
+    )
+    parser.set_defaults(func=run_calibrate)
+
+
+def _add_fit_arguments(parser: argparse.ArgumentParser) -> None:
+    """The delay, the loss, the start, the held-out split and the fixed parameters."""
     parser.add_argument(
         "--delay",
         type=finite_float,
@@ -127,6 +158,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
              "is "
         "estimated when the samples have joint velocities)",
     )
+
+
+def _add_term_arguments(parser: argparse.ArgumentParser) -> None:
+    """The physical terms beyond the geometry: compliance, beta, harmonics."""
     parser.add_argument(
         "--compliance",
         default="auto",
@@ -152,31 +187,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "none (default); auto keeps a joint's pair only on cross-validated evidence; all; or the "
         "listed joints, e.g. 4",
     )
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        metavar="N",
-        help="BLAS threads for the calibration (default 1: the matrices are small and more threads "
-        "oversubscribe a shared machine; 0 = the libraries' default)",
-    )
-    parser.add_argument(
-        "--pose-tolerance",
-        type=finite_float,
-        default=None,
-        metavar="ANGLE",
-        help="rows whose joint angles agree within this on every joint are one pose (repeated "
-        "readings: one group of the selection and the held-out split), in the joint log's "
-        "--angle-unit (default 1e-4 rad)",
-    )
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    parser.add_argument(
-        "--quiet",
-        action="store_true",
-        help="no progress line (shown in place on a terminal only; every step and iteration is "
-        f"in OUT/{LOG_FILE} either way)",
-    )
-    parser.set_defaults(func=run_calibrate)
 
 
 def _pose_tolerance(args: argparse.Namespace) -> float:
