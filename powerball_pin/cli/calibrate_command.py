@@ -237,13 +237,10 @@ def _calibrate_command(args: argparse.Namespace) -> int:
         say.close()
 
 
-def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
-    from ..atomic_output import check_output_directory, output_directory
-    from ..calibration.from_logs import calibrate_logs
-    from ..calibration.pipeline import CalibrationOptions
-    from ..calibration.report import summary_lines, write_outputs
+def _read_inputs(args: argparse.Namespace, say: LoggedProgress) -> tuple:
+    """(joints, tracker, nominal model, static poses?, source) from a dataset directory or from
+    --joints and --tracker."""
     from ..measurement.dataset import load_dataset
-    from ..measurement.synchronisation import estimate_delay
     from ..model.model_file import load_model
 
     if args.dataset and (args.joints or args.tracker):
@@ -268,13 +265,15 @@ def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
             recordings.source,
         )
         nominal = load_model(args.model)
-    inputs = [
-        args.dataset,
-        getattr(args, "joints", None),
-        getattr(args, "tracker", None),
-        args.model,
-    ]
-    check_output_directory(args.output, args.force, inputs)  # before the fit, not after it
+    return joints, tracker, nominal, static, source
+
+
+def _delay(args: argparse.Namespace, joints, tracker, nominal, static: bool,
+           say: LoggedProgress) -> float:
+    """The joint-to-tracker delay (s): --delay, 0 for static poses, else estimated (and refused
+    when the estimate is not reliable)."""
+    from ..measurement.synchronisation import estimate_delay
+
     delay = args.delay
     if delay is None:
         if (
@@ -298,6 +297,24 @@ def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
                     f"({'; '.join(estimate.warnings)}); "
                     "pass --delay SECONDS, a larger --max-delay, or --delay 0 for static poses"
                 )
+    return delay
+
+
+def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
+    from ..atomic_output import check_output_directory, output_directory
+    from ..calibration.from_logs import calibrate_logs
+    from ..calibration.pipeline import CalibrationOptions
+    from ..calibration.report import summary_lines, write_outputs
+
+    joints, tracker, nominal, static, source = _read_inputs(args, say)
+    inputs = [
+        args.dataset,
+        getattr(args, "joints", None),
+        getattr(args, "tracker", None),
+        args.model,
+    ]
+    check_output_directory(args.output, args.force, inputs)  # before the fit, not after it
+    delay = _delay(args, joints, tracker, nominal, static, say)
     options = CalibrationOptions(
         loss=args.loss,
         f_scale=args.f_scale,
