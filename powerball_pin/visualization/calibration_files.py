@@ -60,6 +60,7 @@ from ..errors import VisualizationError
 from ..input_files import ARCHIVE_BYTES, InputFileError, open_input
 from ..model.input_limits import InputLimitError, read_document
 from ..model.model_file import load_model, save_model
+from ..model.robot_model import RobotModel
 from .calibration_data import (
     AxisLine,
     CalibrationViewData,
@@ -236,17 +237,7 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
     calibrated = load_model(calibrated_path)
     report_path = directory / REPORT_FILE
     report = _read_report(report_path)
-    if (directory / NOMINAL_FILE).exists():
-        nominal = load_model(directory / NOMINAL_FILE)
-    elif "dh_table_nominal" in (report.get("model") or {}):
-        try:
-            nominal = calibrated.with_dh_table(
-                np.asarray(report["model"]["dh_table_nominal"], dtype=float)
-            )
-        except ValueError as error:
-            raise VisualizationError(f"{report_path}: model.dh_table_nominal: {error}") from None
-    else:
-        nominal = load_model(None)
+    nominal = _nominal_model(directory, calibrated, report, report_path)
 
     samples = directory / SAMPLES_FILE
     if not samples.exists():
@@ -262,36 +253,9 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
                 f"{', '.join(sorted(archive.files))})"
             )
         names = tuple(str(n) for n in archive["marker_names"])
-        camera = _optional(archive, "transform_world_to_camera")
-        if camera is None and "transform_world_to_camera" in report:
-            camera = report["transform_world_to_camera"]
-        if camera is not None:
-            camera = np.asarray(camera, dtype=float)
-            if camera.shape != (4, 4) or not np.all(np.isfinite(camera)):
-                raise VisualizationError(
-                    f"{directory}: transform_world_to_camera must be a finite 4x4 matrix"
-                )
-        positions = _optional(archive, "positions_world")
-        if positions is None:
-            if "positions_camera" not in archive.files:
-                raise VisualizationError(f"{samples}: needs positions_world or positions_camera")
-            if camera is None:
-                raise VisualizationError(
-                    f"{samples}: positions_camera needs transform_world_to_camera "
-                    f"(in {SAMPLES_FILE} or {REPORT_FILE})"
-                )
-            positions = camera_to_world(archive["positions_camera"], camera)
-        offsets = _optional(archive, "marker_offsets")
-        if offsets is None:
-            table = report.get("marker_offsets_in_flange") or {}
-            unknown = [n for n in names if n not in table]
-            if unknown:
-                raise VisualizationError(
-                    f"{samples}: no marker_offsets, and {REPORT_FILE} has no "
-                    "marker_offsets_in_flange "
-                    f"for {', '.join(unknown)}"
-                )
-            offsets = np.array([table[n] for n in names], dtype=float)
+        camera, positions, offsets = _camera_positions_offsets(
+            archive, report, names, directory, samples
+        )
         nominal_offsets, fit = _nominal_fit(archive, report, names, camera, report_path)
         try:
             data = CalibrationViewData(
@@ -308,22 +272,81 @@ def load_calibration_view_data(directory: str | Path) -> CalibrationViewData:
             )
         except ValueError as error:
             raise VisualizationError(f"{samples}: {error}") from None
-        if "axis_joints" in archive.files:
-            try:
-                axes = tuple(
-                    AxisLine(int(j), p, d)
-                    for j, p, d in zip(
-                        archive["axis_joints"],
-                        archive["axis_points_world"],
-                        archive["axis_directions_world"],
-                        strict=True,
-                    )
-                )
-            except (KeyError, ValueError) as error:
-                raise VisualizationError(f"{samples}: CPA axes: {error}") from None
-        else:
-            axes = _report_axes(report, camera, report_path)
+        axes = _axes(archive, report, camera, samples, report_path)
     return replace(data, axes=axes, parameters=_report_parameters(report, report_path))
+
+
+def _nominal_model(directory: Path, calibrated: RobotModel, report: dict,
+                   report_path: Path) -> RobotModel:
+    """The nominal model: its file beside the calibration, else the report's nominal DH table on
+    the calibrated model, else the embedded Powerball."""
+    if (directory / NOMINAL_FILE).exists():
+        return load_model(directory / NOMINAL_FILE)
+    if "dh_table_nominal" in (report.get("model") or {}):
+        try:
+            return calibrated.with_dh_table(
+                np.asarray(report["model"]["dh_table_nominal"], dtype=float)
+            )
+        except ValueError as error:
+            raise VisualizationError(f"{report_path}: model.dh_table_nominal: {error}") from None
+    return load_model(None)
+
+
+def _camera_positions_offsets(archive, report: dict, names: tuple[str, ...], directory: Path,
+                              samples: Path) -> tuple:
+    """The camera pose (4x4 or None), the measured positions in the world frame (m) and the
+    marker offsets in the flange frame (m), from the samples archive or the report."""
+    camera = _optional(archive, "transform_world_to_camera")
+    if camera is None and "transform_world_to_camera" in report:
+        camera = report["transform_world_to_camera"]
+    if camera is not None:
+        camera = np.asarray(camera, dtype=float)
+        if camera.shape != (4, 4) or not np.all(np.isfinite(camera)):
+            raise VisualizationError(
+                f"{directory}: transform_world_to_camera must be a finite 4x4 matrix"
+            )
+    positions = _optional(archive, "positions_world")
+    if positions is None:
+        if "positions_camera" not in archive.files:
+            raise VisualizationError(f"{samples}: needs positions_world or positions_camera")
+        if camera is None:
+            raise VisualizationError(
+                f"{samples}: positions_camera needs transform_world_to_camera "
+                f"(in {SAMPLES_FILE} or {REPORT_FILE})"
+            )
+        positions = camera_to_world(archive["positions_camera"], camera)
+    offsets = _optional(archive, "marker_offsets")
+    if offsets is None:
+        table = report.get("marker_offsets_in_flange") or {}
+        unknown = [n for n in names if n not in table]
+        if unknown:
+            raise VisualizationError(
+                f"{samples}: no marker_offsets, and {REPORT_FILE} has no "
+                "marker_offsets_in_flange "
+                f"for {', '.join(unknown)}"
+            )
+        offsets = np.array([table[n] for n in names], dtype=float)
+    return camera, positions, offsets
+
+
+def _axes(archive, report: dict, camera, samples: Path, report_path: Path) -> tuple:
+    """The CPA axis lines (world frame) from the samples archive, else from the report."""
+    if "axis_joints" in archive.files:
+        try:
+            axes = tuple(
+                AxisLine(int(j), p, d)
+                for j, p, d in zip(
+                    archive["axis_joints"],
+                    archive["axis_points_world"],
+                    archive["axis_directions_world"],
+                    strict=True,
+                )
+            )
+        except (KeyError, ValueError) as error:
+            raise VisualizationError(f"{samples}: CPA axes: {error}") from None
+    else:
+        axes = _report_axes(report, camera, report_path)
+    return axes
 
 
 def _report_parameters(report: dict, path: Path) -> tuple[ParameterChange, ...]:
