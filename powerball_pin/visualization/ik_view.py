@@ -14,6 +14,7 @@ joints named; codes without a solution get an empty cell with the reason.
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -218,8 +219,6 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
     Returns:
         The layout (cells, camera, label placements) that was drawn.
     """
-    import meshcat.geometry as mg
-
     target = np.array(as_transform(transform_target_to_world, "target pose"), dtype=float)
     kinematics = Kinematics(model)
     by_code = {s.topology: s for s in result.all_solutions}
@@ -255,31 +254,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         placement = _translation(column * spacing[0], (rows - 1 - row) * spacing[1])
         color = _solution_color(code, k, len(codes_drawn))
         solution = by_code.get(code)
-        if solution is None:
-            state, q = "missing", None
-            note = result.dropped.get(code, "no solution")
-        elif not solution.within_limits:
-            state, q = "outside_limits", np.asarray(solution.q, dtype=float)
-            joints = _violations(model, q)
-            note = (
-                "outside limits: joint " + ", ".join(str(j) for j in joints)
-                if joints
-                else "outside limits"
-            )
-        else:
-            q = np.asarray(solution.q, dtype=float)
-            state = (
-                "nearest" if nearest is not None and nearest.topology == code else "within_limits"
-            )
-            note = (
-                "nearest to previous"
-                if state == "nearest"
-                else ("within limits" if code in usable else result.dropped.get(code, ""))
-            )
-        if solution is not None and solution.singular:
-            note += (
-                f" (singular: {solution.singularity})" if solution.singularity else " (singular)"
-            )
+        state, q, note = _cell_state(model, result, code, solution, usable, nearest)
         cell = SolutionCell(code, placement, state, q, note, color)
         scene.cells[code] = cell
         node = viewer[cell.path]
@@ -293,12 +268,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         _triad(node["target"], triad, triad_length)
         content.append(triad[:3, 3] + triad_length * np.vstack([np.zeros(3), triad[:3, :3].T]))
         if state == "nearest":
-            x, y, _ = placement[:3, 3] + 0.5 * (low + high)
-            plate = _translation(x, y, -0.004)
-            node["nearest_plate"].set_object(
-                mg.Box([0.92 * spacing[0], 0.92 * spacing[1], 0.006]),
-                mg.MeshLambertMaterial(color=hex_color(NEAREST_RGB), opacity=0.55))
-            node["nearest_plate"].set_transform(plate)
+            _nearest_plate(node["nearest_plate"], placement, 0.5 * (low + high), spacing)
         base = placement[:3, 3] + model.transform_base_to_world[:3, 3] * np.array([1.0, 1.0, 0.0])
         text_rgb = (
             (0.1, 0.1, 0.12) if state not in ("outside_limits", "missing") else (0.38, 0.38, 0.42)
@@ -306,6 +276,85 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         anchor = np.array([base[0], placement[1, 3] + low[1] - 0.25 * scale, 0.0])
         cards[code] = (_label_lines(code, note, q, table_words), anchor, text_rgb)
 
+    legend = _legend_lines(model, result, codes_drawn, table_words, nearest)
+    scene.legend_lines = legend
+    pngs = _card_images(scene, cards, legend)
+    camera = _place_labels(viewer, scene, cards, pngs, content, codes_drawn, columns, rows,
+                           screen_size)
+    cell_low = low - 0.5 * np.array([spacing[0], spacing[1], 0.0])
+    floor_grid(
+        viewer[f"{ROOT}/floor"],
+        cell_low,
+        cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]),
+    )
+    set_camera(viewer, camera.target, camera.position)
+    return scene
+
+
+def _nearest_plate(node, placement: NDArray[np.float64], centre: NDArray[np.float64],
+                   spacing: tuple[float, float]) -> None:
+    """The gold plate under the cell of the solution nearest to the previous configuration."""
+    import meshcat.geometry as mg
+
+    x, y, _ = placement[:3, 3] + centre
+    node.set_object(mg.Box([0.92 * spacing[0], 0.92 * spacing[1], 0.006]),
+                    mg.MeshLambertMaterial(color=hex_color(NEAREST_RGB), opacity=0.55))
+    node.set_transform(_translation(x, y, -0.004))
+
+
+def _card_images(scene: IKScene, cards: dict, legend: list[str]) -> dict:
+    """The label cards as PNGs (each cell's, bordered in its colour or gold, and the legend)."""
+    pngs = {
+        code: label_png(
+            lines,
+            text_rgb=rgb,
+            background_rgb=(1.0, 1.0, 1.0),
+            background_alpha=1.0,
+            border_rgb=NEAREST_RGB
+            if scene.cells[code].state == "nearest"
+            else scene.cells[code].color,
+        )
+        for code, (lines, _, rgb) in cards.items()
+    }
+    pngs["legend"] = label_png(legend, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
+    return pngs
+
+
+def _cell_state(model: RobotModel, result, code: str, solution, usable: set, nearest,
+                ) -> tuple[str, NDArray[np.float64] | None, str]:
+    """(state, q rad or None, note) of one branch's cell: missing, outside the limits (naming
+    the joints), nearest to the previous configuration or within the limits; singular noted."""
+    if solution is None:
+        state, q = "missing", None
+        note = result.dropped.get(code, "no solution")
+    elif not solution.within_limits:
+        state, q = "outside_limits", np.asarray(solution.q, dtype=float)
+        joints = _violations(model, q)
+        note = (
+            "outside limits: joint " + ", ".join(str(j) for j in joints)
+            if joints
+            else "outside limits"
+        )
+    else:
+        q = np.asarray(solution.q, dtype=float)
+        state = (
+            "nearest" if nearest is not None and nearest.topology == code else "within_limits"
+        )
+        note = (
+            "nearest to previous"
+            if state == "nearest"
+            else ("within limits" if code in usable else result.dropped.get(code, ""))
+        )
+    if solution is not None and solution.singular:
+        note += (
+            f" (singular: {solution.singularity})" if solution.singularity else " (singular)"
+        )
+    return state, q, note
+
+
+def _legend_lines(model: RobotModel, result, codes_drawn: Sequence[str], table_words: bool,
+                  nearest) -> list[str]:
+    """The legend: the model and the method, what the codes mean, how to read the cells."""
     heading = (
         "IK solutions: Table 4.3 codes (wrist, elbow, shoulder); q in rad"
         if table_words
@@ -322,23 +371,18 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
         )
         + "translucent: outside joint limits",
     ]
-    pngs = {
-        code: label_png(
-            lines,
-            text_rgb=rgb,
-            background_rgb=(1.0, 1.0, 1.0),
-            background_alpha=1.0,
-            border_rgb=NEAREST_RGB
-            if scene.cells[code].state == "nearest"
-            else scene.cells[code].color,
-        )
-        for code, (lines, _, rgb) in cards.items()
-    }
-    scene.legend_lines = legend
-    pngs["legend"] = label_png(legend, background_alpha=1.0, border_rgb=(0.3, 0.3, 0.35))
-    # screen layout: back-row labels in a band at the top, front-row labels and the legend in bands
-    # at the bottom, the arms framed in between (each card sized for its depth: LABEL_TEXT_PIXELS on
-    # screen)
+    return legend
+
+
+def _place_labels(viewer, scene: IKScene, cards: dict, pngs: dict,
+                  content: list[NDArray[np.float64]], codes_drawn: Sequence[str], columns: int,
+                  rows: int, screen_size: tuple[int, int]):
+    """Frame the arms between the label bands and draw every card facing the camera.
+
+    Back-row labels go in a band at the top, front-row labels and the legend in bands at the
+    bottom, each card sized for its depth so its text is :data:`LABEL_TEXT_PIXELS` on screen.
+    Returns the camera.
+    """
     pixel_height = {
         name: LABEL_TEXT_PIXELS / SMALL_FONT_PIXELS * png[2] for name, png in pngs.items()
     }
@@ -380,14 +424,7 @@ def draw_ik_solutions(viewer, model: RobotModel, result, transform_target_to_wor
             facing_transform(centre_point, centre_point + camera.position - camera.target)
         )
         scene.labels[name] = (centre_point, height, width_px, height_px)
-    cell_low = low - 0.5 * np.array([spacing[0], spacing[1], 0.0])
-    floor_grid(
-        viewer[f"{ROOT}/floor"],
-        cell_low,
-        cell_low + np.array([width + spacing[0], depth + spacing[1], 0.0]),
-    )
-    set_camera(viewer, camera.target, camera.position)
-    return scene
+    return camera
 
 
 METHOD_TITLES = {
