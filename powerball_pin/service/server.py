@@ -99,6 +99,36 @@ class Running:
     in_flight: Callable[[], int] = field(repr=False, default=lambda: 0)
 
 
+def _announce(say: Callable[[str], None], url: str, holder, host: str, token: str | None,
+              loopback: bool) -> None:
+    """The start lines: where it listens, the model, and who may ask (loopback or a token)."""
+    say(f"listening on {url}/ (model {holder.current.source}, revision 1, "
+        f"{holder.current.solver.geometry_class} IK)")
+    say("loopback only" if loopback else f"{host} is NOT loopback: every request needs "
+        "Authorization: Bearer TOKEN (the page: " + url + "/?access_token=TOKEN)")
+    if token is not None and loopback:
+        say("every request needs Authorization: Bearer TOKEN")
+
+
+async def _watch_loop(holder, loop: asyncio.AbstractEventLoop, reloader: ThreadPoolExecutor,
+                      stopping: asyncio.Event, say: Callable[[str], None]) -> None:
+    """Every :data:`WATCH_SECONDS` until the stop: reload a changed model file on the reload
+    thread and publish it whole (or keep the old model and say why)."""
+    while not stopping.is_set():
+        if holder.changed():
+            published = await loop.run_in_executor(reloader, holder.reload)
+            if published:
+                say(f"model reloaded: revision {holder.current.revision} "
+                    f"(sha256 {holder.current.sha256[:12]})")
+            elif holder.last_error:
+                say(f"model file not reloaded, still revision {holder.current.revision}: "
+                    f"{holder.last_error}")
+        try:
+            await asyncio.wait_for(stopping.wait(), WATCH_SECONDS)
+        except asyncio.TimeoutError:
+            pass
+
+
 def serve(model_path: str | Path | None = None, host: str = DEFAULT_HOST,
           port: int = DEFAULT_PORT, token: str | None = None, watch: bool = False,
           limits: Limits | None = None, out: TextIO | None = None,
@@ -150,28 +180,8 @@ def serve(model_path: str | Path | None = None, host: str = DEFAULT_HOST,
     def say(text: str) -> None:
         print(f"powerball serve: {text}", file=out, flush=True)
 
-    say(f"listening on {url}/ (model {holder.current.source}, revision 1, "
-        f"{holder.current.solver.geometry_class} IK)")
-    say("loopback only" if loopback else f"{host} is NOT loopback: every request needs "
-        "Authorization: Bearer TOKEN (the page: " + url + "/?access_token=TOKEN)")
-    if token is not None and loopback:
-        say("every request needs Authorization: Bearer TOKEN")
+    _announce(say, url, holder, host, token, loopback)
     reloader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="powerball-watch")
-
-    async def watch_loop() -> None:
-        while not stopping.is_set():
-            if holder.changed():
-                published = await loop.run_in_executor(reloader, holder.reload)
-                if published:
-                    say(f"model reloaded: revision {holder.current.revision} "
-                        f"(sha256 {holder.current.sha256[:12]})")
-                elif holder.last_error:
-                    say(f"model file not reloaded, still revision {holder.current.revision}: "
-                        f"{holder.last_error}")
-            try:
-                await asyncio.wait_for(stopping.wait(), WATCH_SECONDS)
-            except asyncio.TimeoutError:
-                pass
 
     def request_stop(*_: object) -> None:
         try:
@@ -180,7 +190,8 @@ def serve(model_path: str | Path | None = None, host: str = DEFAULT_HOST,
             pass
 
     async def main() -> None:
-        watcher = loop.create_task(watch_loop()) if watch else None
+        watcher = (loop.create_task(_watch_loop(holder, loop, reloader, stopping, say))
+                   if watch else None)
         if on_ready is not None:
             on_ready(Running(url, bound, request_stop, lambda: service.in_flight))
         await stopping.wait()
