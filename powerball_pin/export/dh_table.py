@@ -381,39 +381,9 @@ def text_and_source(path: str | Path | None, text: str | None, source: str | Non
         raise DHTableError(name, "file", error.problem) from None
 
 
-def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> RobotModel:
-    """Build a :class:`RobotModel` from a DH table.
-
-    Limits, base and frames missing from the table are taken from ``template``; without
-    one, missing limits are an error and the base is the identity with no frames. Beta,
-    compliance, harmonics, efforts, inertials and payload come from the table; where the table has
-    none of a kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no
-    inertial.
-
-    Args:
-        dh: the table (SI units).
-        template: the model that supplies what the table lacks, or None.
-
-    Returns:
-        The model.
-
-    Raises:
-        DHTableError: no limits and no template, a template with another joint count, or a
-            frame whose parent is unknown.
-    """
-    source = dh.metadata.get("source", dh.model_name)
-    if template is not None and template.dof != len(dh.joint_names):
-        raise DHTableError(source, "joints", f"the table has {len(dh.joint_names)} joints, "
-                           f"the template model {template.dof}")
-    if dh.limits is None:
-        if template is None:
-            raise DHTableError(
-                source, "columns", "no joint limits (lower, upper, velocity) and no template model"
-            )
-        limits = np.array([[j.lower, j.upper, j.velocity] for j in template.joints])
-    else:
-        limits = dh.limits
-    count = len(dh.joint_names)
+def _physics(dh: DHTable, template: RobotModel | None, count: int) -> tuple:
+    """Per joint beta (rad), compliance (rad/Nm), harmonics (rad), inertials, effort (N m), and
+    the payload: from the table, else from ``template``, else 0 / none."""
     beta = (
         dh.beta
         if dh.beta is not None
@@ -451,6 +421,43 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
         if dh.payload is not None
         else (template.payload if template is not None else None)
     )
+    return beta, compliance, harmonics, inertials, effort, payload
+
+
+def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> RobotModel:
+    """Build a :class:`RobotModel` from a DH table.
+
+    Limits, base and frames missing from the table are taken from ``template``; without
+    one, missing limits are an error and the base is the identity with no frames. Beta,
+    compliance, harmonics, efforts, inertials and payload come from the table; where the table has
+    none of a kind, from ``template`` (without one: 0 / none). A row of mass 0 at the origin is no
+    inertial.
+
+    Args:
+        dh: the table (SI units).
+        template: the model that supplies what the table lacks, or None.
+
+    Returns:
+        The model.
+
+    Raises:
+        DHTableError: no limits and no template, a template with another joint count, or a
+            frame whose parent is unknown.
+    """
+    source = dh.metadata.get("source", dh.model_name)
+    if template is not None and template.dof != len(dh.joint_names):
+        raise DHTableError(source, "joints", f"the table has {len(dh.joint_names)} joints, "
+                           f"the template model {template.dof}")
+    if dh.limits is None:
+        if template is None:
+            raise DHTableError(
+                source, "columns", "no joint limits (lower, upper, velocity) and no template model"
+            )
+        limits = np.array([[j.lower, j.upper, j.velocity] for j in template.joints])
+    else:
+        limits = dh.limits
+    count = len(dh.joint_names)
+    beta, compliance, harmonics, inertials, effort, payload = _physics(dh, template, count)
     joints = tuple(
         DHJoint(
             name,
