@@ -21,7 +21,9 @@ kernel (a C extension would be a second implementation of each equation).
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from collections.abc import Callable
 from functools import lru_cache
 from typing import Any, TypeVar
@@ -33,14 +35,19 @@ DISABLE_VARIABLE = "POWERBALL_PIN_NO_NUMBA"
 
 @lru_cache(maxsize=1)
 def numba_available() -> bool:
-    """True when Numba imports and :data:`DISABLE_VARIABLE` is not set to a true value."""
+    """True when Numba is installed and :data:`DISABLE_VARIABLE` is not set to a true value.
+
+    Asks the import system whether Numba is there without importing it (the import costs
+    0.3-0.5 s: a caller that only asks, such as a small IK batch, must not pay it).
+    """
     if os.environ.get(DISABLE_VARIABLE, "").strip().lower() in {"1", "true", "yes", "on"}:
         return False
+    if "numba" in sys.modules:
+        return True
     try:
-        import numba  # noqa: F401
-    except ImportError:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
         return False
-    return True
 
 
 def kernel(function: F) -> F:
@@ -48,9 +55,12 @@ def kernel(function: F) -> F:
 
     Either way the result has ``py_func``, the interpreted original.
     """
-    if not numba_available():
+    try:
+        if not numba_available():
+            raise ImportError(DISABLE_VARIABLE)
+        import numba
+    except ImportError:  # switched off, or installed but broken: the interpreted original
         function.py_func = function  # type: ignore[attr-defined]
         return function
-    import numba
 
     return numba.njit(cache=True, fastmath=False, nogil=True)(function)  # type: ignore[return-value]

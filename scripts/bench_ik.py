@@ -37,6 +37,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ik_latency import report as latency_report
+from ik_latency import simd_level
 from timing import best_of
 
 from powerball_pin import forward_kinematics_dh, load_model
@@ -221,15 +223,20 @@ def main() -> None:
                         help="batch sizes N of the Powerball batch against N (comma-separated)")
     parser.add_argument("--single", type=int, default=200, help="poses of the single-pose figures")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--latency-calls", type=int, default=5000,
+                        help="consecutive calls of the latency figures (0: skip them)")
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, "
         f"{platform.python_implementation()} "
-        f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start"
+        f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start, "
+        f"SIMD {simd_level()}"
     )
-    # the figures use the compiled Powerball kernel (by default the interpreted one serves the
-    # first 1000 single poses of a process; measured separately below)
+    if args.latency_calls:
+        print(latency_report(args.latency_calls))
+    # the figures use the compiled Powerball kernel (by default single poses run the interpreted
+    # one; measured separately below)
     use_compiled_kernel(True)
     print(
         f"{'arm':20} {'method':9} {'single us':>10} {'+objects':>9} {'batch us':>9} "

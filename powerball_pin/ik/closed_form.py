@@ -8,8 +8,8 @@ the base frame; ``R_06 = R R_6T^T``. The equations below are implemented once,
 for one pose, in the kernel :mod:`powerball_pin.ik.closed_form_equations`
 (compiled by :mod:`powerball_pin.ik.closed_form_kernel` when Numba is there);
 this module chooses the form (the policy of :mod:`powerball_pin.ik.kernel_choice`:
-the first single poses of a process and batches below :data:`COMPILE_BATCH`
-interpreted, unless the compiled kernel is loaded or forced) and turns the
+single poses and batches below :data:`COMPILE_BATCH` interpreted, unless a compiled
+batch has already run in the process or the compiled kernel is forced) and turns the
 kernel's flags into :class:`ClosedFormBranches` (N poses) or :class:`ScalarBranch`
 lists (one pose).
 
@@ -48,7 +48,6 @@ and the angles of branches without a root.
 
 from __future__ import annotations
 
-import sys
 from functools import lru_cache
 from typing import Any, NamedTuple
 
@@ -69,20 +68,16 @@ from .closed_form_equations import (
     constants_array,
     pose_branches,
 )
-from .kernel_choice import (
-    COMPILE_AFTER,  # single poses interpreted before compiling
-    forced_choice,  # the forced choice, shared
-)
+from .kernel_choice import forced_choice  # the forced choice, shared
 
 COMPILE_BATCH = 10_000
 """A batch of at least this many poses loads the compiled kernel (interpreted, a pose costs 80-120
 us; loading the compiled kernel 0.5-1 s, after which a pose costs about 2 us)."""
 
-_MODULE = "powerball_pin.ik.closed_form_kernel"
 _NO_PREVIOUS = np.zeros(6)
 _NO_PREVIOUS_LIST = [0.0] * 6
 _new = tuple.__new__
-_calls = [0]
+_batch_warm = [False]
 
 
 class ClosedFormBranches(NamedTuple):
@@ -160,14 +155,10 @@ def scalar_chain(chain: Chain, geometry_class: str | None = None) -> ClosedFormC
 
 
 def _compiled_single() -> bool:
-    """Whether this single pose runs the compiled kernel (the policy of
-    :mod:`powerball_pin.ik.kernel_choice`: interpreted for the first COMPILE_AFTER single poses
-    of a process, or as :func:`~powerball_pin.ik.kernel_choice.use_compiled_kernel` forces)."""
-    forced = forced_choice()
-    if forced is None:
-        _calls[0] += 1
-        return _calls[0] > COMPILE_AFTER and numba_available()
-    return bool(forced) and numba_available()
+    """Whether this single pose runs the compiled kernel: only when
+    :func:`~powerball_pin.ik.kernel_choice.use_compiled_kernel` forces it (a running process never
+    switches on its own, :mod:`powerball_pin.ik.kernel_choice`)."""
+    return bool(forced_choice()) and numba_available()
 
 
 @lru_cache(maxsize=1)
@@ -179,12 +170,15 @@ def _compiled_kernel() -> Any:
 
 
 def _compiled_batch(count: int) -> bool:
-    """Whether a batch of ``count`` poses runs the compiled kernel (once loaded, or for at least
-    COMPILE_BATCH poses, or as forced)."""
+    """Whether a batch of ``count`` poses runs the compiled kernel (as forced, else for at least
+    COMPILE_BATCH poses or once a compiled batch has run: no stall in a running process)."""
     forced = forced_choice()
     if forced is not None:
         return bool(forced) and numba_available()
-    return (_MODULE in sys.modules or count >= COMPILE_BATCH) and numba_available()
+    if _batch_warm[0] or (count >= COMPILE_BATCH and numba_available()):
+        _batch_warm[0] = True
+        return True
+    return False
 
 
 def solve_pose(constants: ClosedFormConstants, rows: Any, previous: Any = None,

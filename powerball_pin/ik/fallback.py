@@ -134,6 +134,7 @@ class RefinedFallback:
         self._general: GeneralIK | None = None
         self.statistics = {"poses": 0, "repaired_poses": 0, "continued": 0, "eliminated_poses": 0,
                            "eliminated": 0}
+        self._warm = False
 
     @property
     def general_ik(self) -> GeneralIK:
@@ -148,6 +149,21 @@ class RefinedFallback:
             models = path_models(self.ideal, self.model, CONTINUATION_STEPS)
             self._path = [ChainKinematics(m) for m in models[:-1]] + [self.kinematics]
         return self._path
+
+    def warm_up(self, flange: NDArray[np.float64]) -> None:
+        """Load everything a repair runs (the compiled closed form, the elimination's kernels,
+        SciPy's assignment), once, on the refined path's first call: a repair needed at call 3,000
+        of a process must not stall it loading them (issue 26: no call above 10x the warm median).
+
+        Args:
+            flange: (1, 4, 4) a flange pose in the base frame (metres), e.g. the first target.
+        """
+        from scipy.optimize import linear_sum_assignment  # noqa: F401  (loaded, used by repairs)
+
+        self._warm = True
+        solve_poses(self._chain, flange, self.geometry_class, compiled=True)
+        self._path_kinematics()
+        self.general_ik.solve_many(flange)
 
     def repair(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
                values: NDArray[np.float64], counts: NDArray[np.intp]) -> int:
@@ -164,6 +180,8 @@ class RefinedFallback:
             The number of branches added.
         """
         n = flange.shape[0]
+        if not self._warm:
+            self.warm_up(flange[:1])
         self.statistics["poses"] += n
         if n == 1 and all(row[CONVERGED] == 1 and row[MERGED] < 0 for row in counts.tolist()):
             return 0  # one pose, every branch found (the common case, without NumPy calls)

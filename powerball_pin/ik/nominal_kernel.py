@@ -5,9 +5,9 @@ Compiled by :func:`powerball_pin.compiled.kernel` (Numba ``njit``, ``nopython``,
 IEEE arithmetic in source order, cached on disk) when Numba is installed, else the interpreted
 function itself; ``pose_branches.py_func`` is the interpreted original either way. Importing this
 module imports Numba (about 0.4 s, and about 0.5-0.7 s more for the first call of a process, which
-loads the cached machine code): :mod:`powerball_pin.ik.solver` imports it only after
-:data:`powerball_pin.ik.solver.COMPILE_AFTER` single-pose calls (or
-:func:`powerball_pin.ik.solver.use_compiled_kernel`), so a one-shot ``powerball ik`` never pays it.
+loads the cached machine code): :mod:`powerball_pin.ik.kernel_choice` imports it only when forced
+(:func:`powerball_pin.ik.kernel_choice.use_compiled_kernel`) or for a very large batch, so neither a
+one-shot ``powerball ik`` nor a running loop of single poses pays it.
 
 :func:`batch_branches` solves N poses in blocks of :data:`BLOCK`: one compiled call computes the
 arguments of the 19 ``atan2`` of every pose of the block (pass 1 of the kernel, ``phase`` 3: the

@@ -266,6 +266,46 @@ def pose_errors(pose: NDArray[np.float64], target: NDArray[np.float64]) -> NDArr
     return error
 
 
+def newton_polish(kinematics: ChainKinematics, targets: NDArray[np.float64],
+                  q: NDArray[np.float64], tolerance: float, iterations: int
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Newton steps in NumPy, without the compiled kernel: the polish of a few rough closed-form
+    branches in a process that has not loaded Numba (loading it mid-process is a 0.6 s stall).
+
+    ``dq = J^+ e`` (least squares, ``numpy.linalg.lstsq``) with ``e = [p_target - p;
+    log(R_target R^T)]`` (m, rad) and the geometric Jacobian J at the tool point, until every
+    component of ``e`` is below ``tolerance`` or after ``iterations`` steps; each configuration
+    keeps its best iterate.
+
+    Args:
+        kinematics: the chain (world frame, with its tool).
+        targets: (M, 4, 4) one target pose per configuration (metres).
+        q: (M, 6) starting joint angles (rad).
+        tolerance: stop below this error (m, rad).
+        iterations: Newton steps at most.
+
+    Returns:
+        ``(q, error)``: (M, 6) the best angles (rad, not wrapped) and (M,) their largest absolute
+        error component (m or rad).
+    """
+    best = np.array(q, dtype=np.float64)
+    current = best.copy()
+    frames, pose = kinematics.frames(current)
+    best_error = np.abs(pose_errors(pose, targets)).max(axis=1)
+    for _ in range(iterations):
+        if best_error.max(initial=0.0) < tolerance:
+            break
+        error = pose_errors(pose, targets)
+        jacobian = ChainKinematics.jacobian(frames, pose[:, :3, 3])
+        for i in range(current.shape[0]):
+            current[i] += np.linalg.lstsq(jacobian[i], error[i], rcond=None)[0]
+        frames, pose = kinematics.frames(current)
+        size = np.abs(pose_errors(pose, targets)).max(axis=1)
+        better = size < best_error
+        best[better], best_error[better] = current[better], size[better]
+    return best, best_error
+
+
 @cache
 def _kernel() -> Callable[..., tuple[NDArray[np.float64], NDArray[np.intp]]]:
     """:func:`powerball_pin.ik.refine_kernel.run`, imported (with Numba) by the first refinement."""

@@ -56,11 +56,11 @@ from .closed_form import (
 from .elimination import GENERAL_TOPOLOGIES, GeneralIK
 from .fallback import RefinedFallback
 from .geometry import geometry_deviation, nearest_nominal_geometry, nominal_geometry
-from .kernel_choice import seed_kernel, single_pose_kernel
+from .kernel_choice import compiled_refiner, seed_kernel, single_pose_kernel
 from .limits import TWO_PI
 from .nominal_equations import NO_PREVIOUS, NO_PREVIOUS_LIST, constants_array
 from .poses import check_pose, check_previous, invert
-from .refine import POLISH_TOLERANCE, ChainKinematics, pose_errors, refine
+from .refine import POLISH_TOLERANCE, ChainKinematics, newton_polish, pose_errors, refine
 from .result import BatchIKResult, IKResult
 from .topology import TOPOLOGIES
 
@@ -389,13 +389,16 @@ class IKSolver:
         rough = error > POLISH_TOLERANCE
         if rough.any():
             which = index[rough]
-            result = refine(
-                self.kinematics, targets[rough], flat[which], POLISH_TOLERANCE, POLISH_TOLERANCE, 4
-            )
-            better = result.converged | (
-                np.maximum(result.position_error, result.rotation_error) < error[rough]
-            )
-            flat[which[better]] = np.remainder(result.q[better] + np.pi, TWO_PI) - np.pi
+            if compiled_refiner():
+                result = refine(self.kinematics, targets[rough], flat[which], POLISH_TOLERANCE,
+                                POLISH_TOLERANCE, 4)
+                q_new, error_new = result.q, np.where(result.converged, 0.0, np.maximum(
+                    result.position_error, result.rotation_error))
+            else:  # in NumPy: no Numba load mid-process (kernel_choice)
+                q_new, error_new = newton_polish(self.kinematics, targets[rough], flat[which],
+                                                 POLISH_TOLERANCE, 4)
+            better = error_new < error[rough]
+            flat[which[better]] = np.remainder(q_new[better] + np.pi, TWO_PI) - np.pi
 
     def refined_seeds(
         self, flange: NDArray[np.float64], previous: NDArray[np.float64] | None

@@ -1,0 +1,83 @@
+"""No latency stall in a running process (issue 26 item 1): the automatic kernel choice never loads
+Numba mid-process, so small batches and single poses of nominal arms never import it, and the
+NumPy polish that replaces the compiled one there reaches the pose (checked by FK).
+
+The fresh-interpreter checks read ``sys.modules`` after the calls, as tests/test_startup.py does;
+times are measured by scripts/ik_latency.py, not asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from powerball_pin import forward_kinematics_dh, load_model
+from powerball_pin.ik.refine import ChainKinematics, newton_polish, pose_errors
+
+ROOT = Path(__file__).resolve().parent.parent
+
+PROBE = """
+import json, sys
+import numpy as np
+from powerball_pin import forward_kinematics_dh, load_model
+from powerball_pin.ik import IKSolver, solve_ik_batch
+model = load_model(sys.argv[1])
+q = model.random_configurations(1216, np.random.default_rng(3))
+q[:16, 4] = 1e-9  # wrist at its singularity: the rough branches the polish serves
+targets = forward_kinematics_dh(model, q)
+reached = []
+for start in range(0, 1200, 16):  # 75 small batches, then 16 single poses
+    result = solve_ik_batch(model, targets[start:start + 16])
+    reached.append(bool(result.valid.any(axis=1).all()))
+solver = IKSolver(model)
+for target in targets[1200:]:
+    reached.append(bool(solver.solve(target).all_solutions))
+print(json.dumps({"numba": "numba" in sys.modules, "reached": all(reached)}))
+"""
+
+
+@pytest.mark.parametrize("name", ["powerball_lwa4p", "ur5"])
+def test_small_batches_and_single_poses_never_import_numba(name: str) -> None:
+    done = subprocess.run([sys.executable, "-c", PROBE, name], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout.splitlines()[-1])
+    assert found["reached"]  # every pose (FK of a configuration) has a solution
+    assert not found["numba"]
+
+
+def test_numpy_polish_reaches_the_pose() -> None:
+    """newton_polish from angles 1e-4 rad off converges to the target (FK, independent truth)."""
+    model = load_model("ur5")
+    kinematics = ChainKinematics(model)
+    rng = np.random.default_rng(4)
+    q_true = model.random_configurations(6, rng)
+    targets = forward_kinematics_dh(model, q_true)
+    start = q_true + rng.normal(0.0, 1e-4, q_true.shape)
+    q, error = newton_polish(kinematics, targets, start, 1e-13, 6)
+    measured = np.abs(pose_errors(forward_kinematics_dh(model, q), targets)).max(axis=1)
+    assert np.all(measured < 1e-12)
+    np.testing.assert_allclose(error, measured, atol=1e-15)
+    assert np.all(error < np.abs(pose_errors(forward_kinematics_dh(model, start),
+                                             targets)).max(axis=1))
+
+
+def test_compile_setting_at_start_forces_the_compiled_kernel() -> None:
+    """POWERBALL_PIN_COMPILE=1 is use_compiled_kernel() (the user asked: Numba on first call)."""
+    from powerball_pin.compiled import numba_available
+
+    if not numba_available():
+        pytest.skip("Numba is not installed")
+    code = ("import sys; from powerball_pin.ik import kernel_choice as k; "
+            "print(k.single_pose_kernel()[1], k.compiled_batch(16))")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300, check=False,
+                          env={**os.environ, "POWERBALL_PIN_COMPILE": "1"})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True"]
