@@ -165,7 +165,7 @@ def _check_class(node: ast.ClassDef, where: str) -> list[str]:
             continue
         if child.name.startswith("_"):
             continue
-        if "property" in decorators or "cached_property" in decorators:
+        if decorators & {"property", "cached_property", "lazy_field"}:  # lazy_field: ik/result
             if not ast.get_docstring(child):
                 problems.append(f"{name}: property without a docstring")
             continue

@@ -43,7 +43,7 @@ from .refine import (
     SIGMA,
     SINGULAR_VALUE_TOLERANCE,
 )
-from .result import IKResult, IKSolution, LazyIKResult, Resolution
+from .result import Arrays, IKResult, IKSolution, LazyIKResult, Resolution
 from .topology import TOPOLOGIES
 
 Entry = tuple[int, list[float], str, int, float | None, float | None]
@@ -288,7 +288,23 @@ class ResultAssembly:
         """
         return LazyIKResult(partial(self._kernel_resolution, q, flags, previous, respect_limits),
                             self.method, frame, previous, self.geometry, self.geometry_class,
-                            self.solver, self.topologies)
+                            self.solver, self.topologies,
+                            None if self.wide_joints else partial(self._kernel_arrays, q, flags))
+
+    def _kernel_arrays(self, q: NDArray[np.float64] | list[float],
+                       flags: NDArray[np.int64] | list[int]) -> Arrays:
+        """``(all_q, all_topologies, all_within_limits)`` of the kernel's branches, as
+        :meth:`_kernel_resolution` gives them (joint ranges inside [-pi, pi]: the rows unwrapped),
+        without the solution objects."""
+        values = flags.tolist() if isinstance(flags, np.ndarray) else flags
+        keep = [k for k, value in enumerate(values) if not value & DUPLICATE_MASK]
+        rows = np.asarray(q, dtype=float).reshape(8, 6)
+        if len(keep) < 8:
+            rows = rows[keep]
+        codes = self.topologies
+        within = [bool(values[k] & WITHIN) or (bool(values[k] & NEAR) and self._inside_roundoff(
+            rows[i].tolist())) for i, k in enumerate(keep)]
+        return rows, tuple(codes[k] for k in keep), np.array(within, dtype=bool)
 
     def _kernel_resolution(self, q: NDArray[np.float64] | list[float],
                            flags: NDArray[np.int64] | list[int],

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from functools import cached_property
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,6 +95,22 @@ class IKResult:
             return None
         return self.solutions[0]
 
+    @property
+    def all_q(self) -> NDArray[np.float64]:
+        """(B, 6) the angles (rad) of ``all_solutions``, one row each, in their order (on the
+        Powerball kernel's path an array read without building the solution objects)."""
+        return arrays_of(self.all_solutions)[0]
+
+    @property
+    def all_topologies(self) -> tuple[str, ...]:
+        """The topology codes of ``all_solutions``, in their order."""
+        return arrays_of(self.all_solutions)[1]
+
+    @property
+    def all_within_limits(self) -> NDArray[np.bool_]:
+        """(B,) whether each of ``all_solutions`` is inside the joint limits."""
+        return arrays_of(self.all_solutions)[2]
+
     def by_topology(self, topology: str) -> IKSolution | None:
         """The solution with this topology code among ``all_solutions``, or None.
 
@@ -126,6 +141,51 @@ class IKResult:
         }
 
 
+Arrays = tuple[NDArray[np.float64], tuple[str, ...], NDArray[np.bool_]]
+"""(all_q, all_topologies, all_within_limits) of one pose, without the solution objects."""
+
+
+def arrays_of(solutions: list[IKSolution]) -> Arrays:
+    """``(all_q, all_topologies, all_within_limits)`` of solutions: (B, 6) angles (rad), their
+    codes, (B,) limit flags.
+
+    Args:
+        solutions: the solutions, in order.
+
+    Returns:
+        The three as :data:`Arrays`.
+    """
+    return (np.array([s.q for s in solutions], dtype=float).reshape(-1, 6),
+            tuple(s.topology for s in solutions),
+            np.array([s.within_limits for s in solutions], dtype=bool))
+
+
+T = TypeVar("T")
+
+
+class lazy_field(Generic[T]):  # noqa: N801 (a decorator, named like functools.cached_property)
+    """``functools.cached_property`` without its lock (Python 3.11 takes an ``RLock`` on every
+    first access, about 1 us each: a fifth of reading a single-pose result): computed on first
+    access, then stored in the instance's ``__dict__``, which shadows this non-data descriptor.
+
+    Args:
+        function: computes the value from the instance.
+    """
+
+    def __init__(self, function: Callable[[Any], T]) -> None:
+        self.function, self.name, self.__doc__ = function, function.__name__, function.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance: Any, owner: type | None = None) -> T:
+        if instance is None:
+            return self  # type: ignore[return-value]
+        value = self.function(instance)
+        instance.__dict__[self.name] = value
+        return value
+
+
 Resolution = tuple[
     list[IKSolution], list[IKSolution], Callable[[], tuple[dict[str, str], str | None]]
 ]
@@ -134,51 +194,74 @@ Resolution = tuple[
 
 class LazyIKResult(IKResult):
     """An :class:`IKResult` whose ``solutions``, ``all_solutions``, ``dropped`` and ``reason`` are
-    computed by ``resolve()`` on first access (``functools.cached_property``), so a caller that
+    computed by ``resolve()`` on first access (:class:`lazy_field`), so a caller that
     reads only some fields of a fast single-pose call does not pay for the rest. It pickles as the
     plain :class:`IKResult` with the same fields (``IKResult(**fields)`` builds that one too).
 
     Args:
         resolve: returns ``(solutions, all_solutions, reasons)``, and ``reasons()`` returns
             ``(dropped, reason)`` (built only when one of them is read).
+        arrays: returns :data:`Arrays` without building the solutions (None: from them).
         method, frame, previous, geometry, geometry_class, solver, topologies: as in
             :class:`IKResult`.
     """
 
     def __init__(self, resolve: Callable[[], Resolution], method: str, frame: str,
                  previous: NDArray[np.float64] | None, geometry: NominalGeometry | None,
-                 geometry_class: str, solver: str, topologies: tuple[str, ...]) -> None:
-        self._resolve = resolve
+                 geometry_class: str, solver: str, topologies: tuple[str, ...],
+                 arrays: Callable[[], Arrays] | None = None) -> None:
+        self._resolve, self._arrays = resolve, arrays
         self.method, self.frame, self.previous, self.geometry = method, frame, previous, geometry
         self.geometry_class, self.solver, self.topologies = geometry_class, solver, topologies
 
-    @cached_property
+    @lazy_field
     def _resolution(self) -> Resolution:
         return self._resolve()
 
-    @cached_property
+    @lazy_field
     def solutions(self) -> list[IKSolution]:  # type: ignore[override]
         """The usable solutions (as :class:`IKResult`'s), built on first access."""
         return self._resolution[0]
 
-    @cached_property
+    @lazy_field
     def all_solutions(self) -> list[IKSolution]:  # type: ignore[override]
         """Every solution, inside the limits or not, built on first access."""
         return self._resolution[1]
 
-    @cached_property
+    @lazy_field
     def _reasons(self) -> tuple[dict[str, str], str | None]:
         return self._resolution[2]()
 
-    @cached_property
+    @lazy_field
     def dropped(self) -> dict[str, str]:  # type: ignore[override]
         """Topology -> reason for each code not in ``solutions``, built on first access."""
         return self._reasons[0]
 
-    @cached_property
+    @lazy_field
     def reason(self) -> str | None:  # type: ignore[override]
         """Why ``solutions`` is empty (else None), built on first access."""
         return self._reasons[1]
+
+    @lazy_field
+    def _array_views(self) -> Arrays:
+        if self._arrays is not None and "_resolution" not in self.__dict__:
+            return self._arrays()
+        return arrays_of(self.all_solutions)
+
+    @property
+    def all_q(self) -> NDArray[np.float64]:
+        """(B, 6) the angles (rad) of ``all_solutions`` (the kernel's rows, no objects built)."""
+        return self._array_views[0]
+
+    @property
+    def all_topologies(self) -> tuple[str, ...]:
+        """The topology codes of ``all_solutions``."""
+        return self._array_views[1]
+
+    @property
+    def all_within_limits(self) -> NDArray[np.bool_]:
+        """(B,) whether each of ``all_solutions`` is inside the joint limits."""
+        return self._array_views[2]
 
     def __reduce__(self) -> tuple[type[IKResult], tuple[Any, ...]]:
         return IKResult, tuple(getattr(self, f.name) for f in fields(IKResult))
@@ -206,7 +289,7 @@ class BatchIKResult:
         """The number of poses N."""
         return self.q.shape[0]
 
-    @cached_property
+    @lazy_field
     def solution_counts(self) -> NDArray[np.intp]:
         """(N,) number of valid branches per pose."""
         return np.count_nonzero(self.valid, axis=1)
