@@ -32,6 +32,18 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 DISABLE_VARIABLE = "POWERBALL_PIN_NO_NUMBA"
 
+_switched_off = [False]
+
+
+def interpret_kernels() -> None:
+    """Run the kernels imported from now on interpreted, for the rest of the process: for a
+    one-shot command (``powerball ik``), where Numba's start-up (0.6-1 s, more under load) exceeds
+    what compiled code saves on one pose. Call it before the kernels' modules are imported (the
+    kernels already imported keep their form).
+    """
+    _switched_off[0] = True
+    numba_available.cache_clear()
+
 
 @lru_cache(maxsize=1)
 def numba_available() -> bool:
@@ -40,7 +52,8 @@ def numba_available() -> bool:
     Asks the import system whether Numba is there without importing it (the import costs
     0.3-0.5 s: a caller that only asks, such as a small IK batch, must not pay it).
     """
-    if os.environ.get(DISABLE_VARIABLE, "").strip().lower() in {"1", "true", "yes", "on"}:
+    if _switched_off[0] or os.environ.get(DISABLE_VARIABLE, "").strip().lower() in {
+            "1", "true", "yes", "on"}:
         return False
     if "numba" in sys.modules:
         return True

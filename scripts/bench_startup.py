@@ -38,7 +38,27 @@ COMMANDS = (
     ),
     ("powerball urdf", ["urdf"]),
     ("powerball export dh", ["export", "dh", "-o", "{tmp}/dh.csv"]),
+    (
+        "powerball ik --model CALIBRATED ...",
+        ["ik", "--model", "{tmp}/calibrated.yaml", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz",
+         "0", "1", "0", "0"],
+    ),
 )
+
+
+def _write_calibrated(path: Path) -> None:
+    """A calibrated-like Powerball (2 mm / 0.3 deg DH perturbation: the refined IK path)."""
+    import numpy as np
+
+    from powerball_pin import load_model
+    from powerball_pin.model.model_file import save_model
+
+    model = load_model("powerball_lwa4p")
+    rng = np.random.default_rng(1)
+    table = model.dh_table()
+    table[:, 1:3] += rng.normal(0.0, 0.002, (6, 2))
+    table[:, [0, 3]] += rng.normal(0.0, np.radians(0.3), (6, 2))
+    save_model(model.with_dh_table(table), path)
 # prints the loaded modules on exit, then runs the command as `python -m powerball_pin` would
 PROBE = (
     "import atexit, sys\n"
@@ -85,6 +105,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
+        _write_calibrated(Path(tmp) / "calibrated.yaml")
         rows = [
             EMPTY,
             BASELINE,

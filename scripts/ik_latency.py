@@ -112,8 +112,14 @@ def report(calls: int) -> str:
 def reading_cost(repeats: int = 15, count: int = 200) -> str:
     """Single-pose IK with every solution read (angles, topology codes, limit flags: from the
     ``IKSolution`` objects, and from the array views ``all_q``, ``all_topologies``,
-    ``all_within_limits``) against the bare kernel of the same arm (interpreted, the default), interleaved rounds, min of
-    ``repeats`` (issue 26 item 2: within 2x)."""
+    ``all_within_limits``) against the bare kernel of the same arm (interpreted, the default),
+    interleaved rounds, min of ``repeats`` (issue 26 item 2: within 2x)."""
+    lines = [_reading_row(name, repeats, count) for name in ("powerball_lwa4p", "ur5", "ur10")]
+    return ("single pose, every solution read (interpreted kernels, min of "
+            f"{repeats} interleaved rounds of {count} poses):\n" + "\n".join(lines))
+
+
+def _reading_row(name: str, repeats: int, count: int) -> str:
     import time
 
     import numpy as np
@@ -123,53 +129,46 @@ def reading_cost(repeats: int = 15, count: int = 200) -> str:
     from powerball_pin.ik import closed_form_equations as subproblem
     from powerball_pin.ik.nominal_equations import constants_array, pose_branches
 
-    lines = []
-    for name in ("powerball_lwa4p", "ur5", "ur10"):
-        model = load_model(name)
-        solver = IKSolver(model)
-        targets = list(forward_kinematics_dh(
-            model, model.random_configurations(count, np.random.default_rng(5))))
-        rows = [t.reshape(16).tolist() for t in targets]
-        out, flags = [0.0] * 48, [0] * 8
-        if solver.constants is not None and solver.kernel_array is not None:  # Powerball kernel
-            listed = constants_array(solver.constants, *model.joint_limits()).tolist()
-            scratch = [0.0] * 57
+    model = load_model(name)
+    solver = IKSolver(model)
+    targets = list(forward_kinematics_dh(
+        model, model.random_configurations(count, np.random.default_rng(5))))
+    rows = [t.reshape(16).tolist() for t in targets]
+    out, flags, scratch = [0.0] * 48, [0] * 8, [0.0] * 57
+    if solver.constants is not None and solver.kernel_array is not None:  # Powerball kernel
+        listed = constants_array(solver.constants, *model.joint_limits()).tolist()
 
-            def bare(r: list[float]) -> object:
-                return pose_branches(listed, r, 0, [0.0] * 6, False, False, False, out, flags,
-                                     scratch, 1, 0)
-        else:
-            assert solver.scalar_constants is not None
-            values = solver.scalar_constants.values
+        def bare(r: list[float]) -> object:
+            return pose_branches(listed, r, 0, [0.0] * 6, False, False, False, out, flags,
+                                 scratch, 1, 0)
+    else:
+        assert solver.scalar_constants is not None
+        values = solver.scalar_constants.values
 
-            def bare(r: list[float]) -> object:
-                return subproblem.pose_branches(values, r, 0, [0.0] * 6, False, False, out,
-                                                flags)
+        def bare(r: list[float]) -> object:
+            return subproblem.pose_branches(values, r, 0, [0.0] * 6, False, False, out, flags)
 
-        def read(t: np.ndarray) -> object:
-            return [(s.q, s.topology, s.within_limits) for s in solver.solve(t).all_solutions]
+    def read(t: np.ndarray) -> object:
+        return [(s.q, s.topology, s.within_limits) for s in solver.solve(t).all_solutions]
 
-        def views(t: np.ndarray) -> object:
-            result = solver.solve(t)
-            return result.all_q, result.all_topologies, result.all_within_limits
+    def views(t: np.ndarray) -> object:
+        result = solver.solve(t)
+        return result.all_q, result.all_topologies, result.all_within_limits
 
-        cases = {"bare kernel": (bare, rows), "solve": (solver.solve, targets),
-                 "solve + read all": (read, targets), "solve + arrays": (views, targets)}
-        best = dict.fromkeys(cases, np.inf)
-        for _ in range(repeats):
-            for label, (function, items) in cases.items():
-                start = time.perf_counter()
-                for item in items:
-                    function(item)
-                best[label] = min(best[label], (time.perf_counter() - start) / count)
-        lines.append(f"  {name:16} bare kernel {best['bare kernel'] * 1e6:6.1f} us, solve "
-                     f"{best['solve'] * 1e6:6.1f} us, solve + read all "
-                     f"{best['solve + read all'] * 1e6:6.1f} us = "
-                     f"{best['solve + read all'] / best['bare kernel']:.2f}x the bare kernel; "
-                     f"array views {best['solve + arrays'] * 1e6:6.1f} us = "
-                     f"{best['solve + arrays'] / best['bare kernel']:.2f}x")
-    return ("single pose, every solution read (interpreted kernels, min of "
-            f"{repeats} interleaved rounds of {count} poses):\n" + "\n".join(lines))
+    cases = {"bare kernel": (bare, rows), "solve": (solver.solve, targets),
+             "solve + read all": (read, targets), "solve + arrays": (views, targets)}
+    best = dict.fromkeys(cases, np.inf)
+    for _ in range(repeats):
+        for label, (function, items) in cases.items():
+            start = time.perf_counter()
+            for item in items:
+                function(item)
+            best[label] = min(best[label], (time.perf_counter() - start) / count)
+    kernel = best["bare kernel"]
+    return (f"  {name:16} bare kernel {kernel * 1e6:6.1f} us, solve {best['solve'] * 1e6:6.1f} us, "
+            f"solve + read all {best['solve + read all'] * 1e6:6.1f} us = "
+            f"{best['solve + read all'] / kernel:.2f}x the bare kernel; array views "
+            f"{best['solve + arrays'] * 1e6:6.1f} us = {best['solve + arrays'] / kernel:.2f}x")
 
 
 def main() -> None:

@@ -81,3 +81,46 @@ def test_compile_setting_at_start_forces_the_compiled_kernel() -> None:
                           env={**os.environ, "POWERBALL_PIN_COMPILE": "1"})
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["True", "True"]
+
+
+CLI_PROBE = """
+import contextlib, io, json, sys
+from powerball_pin.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    status = main(sys.argv[1:])
+print(json.dumps({"numba": "numba" in sys.modules, "status": status, "out": out.getvalue()}))
+"""
+
+
+def test_one_shot_calibrated_ik_runs_interpreted_with_the_compiled_answer(tmp_path: Path) -> None:
+    """`powerball ik --model CALIBRATED` (the refined path) never loads Numba, and prints the same
+    solutions (codes, angles to 1e-12 rad) as with POWERBALL_PIN_COMPILE=1 (the same kernels
+    compiled)."""
+    from powerball_pin.compiled import numba_available
+    from powerball_pin.model.model_file import save_model
+
+    model = load_model("powerball_lwa4p")
+    rng = np.random.default_rng(1)
+    table = model.dh_table()
+    table[:, 1:3] += rng.normal(0.0, 0.002, (6, 2))
+    table[:, [0, 3]] += rng.normal(0.0, np.radians(0.3), (6, 2))
+    path = tmp_path / "calibrated.yaml"
+    save_model(model.with_dh_table(table), path)
+    arguments = ["ik", "--model", str(path), "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0",
+                 "1", "0", "0", "--json", "--all"]
+    runs = {}
+    for compile_setting in ("", "1"):
+        done = subprocess.run([sys.executable, "-c", CLI_PROBE, *arguments], cwd=ROOT,
+                              capture_output=True, text=True, timeout=300, check=False,
+                              env={**os.environ, "POWERBALL_PIN_COMPILE": compile_setting})
+        assert done.returncode == 0, done.stderr
+        runs[compile_setting] = json.loads(done.stdout.splitlines()[-1])
+    assert runs[""]["status"] == 0 and not runs[""]["numba"]
+    assert json.loads(runs[""]["out"])["method"] == "refined"
+    if numba_available():
+        assert runs["1"]["numba"]
+        interpreted, compiled = (json.loads(runs[key]["out"])["solutions"] for key in ("", "1"))
+        assert [s["topology"] for s in interpreted] == [s["topology"] for s in compiled]
+        np.testing.assert_allclose([s["q"] for s in interpreted], [s["q"] for s in compiled],
+                                   rtol=0, atol=1e-12)

@@ -50,7 +50,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_ik(args: argparse.Namespace) -> int:
+    from ..compiled import interpret_kernels
     from ..ik import solve_ik
+    from ..ik.kernel_choice import forced_choice
+
+    if not forced_choice():  # one pose: interpreted, unless POWERBALL_PIN_COMPILE=1 asks for Numba
+        interpret_kernels()
 
     model = model_from_args(args)
     target = pose_from_args(args)

@@ -28,6 +28,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiled import numba_available
 from ..model.robot_model import RobotModel
 from .chain import chain_of
 from .closed_form import solve_poses
@@ -154,6 +155,8 @@ class RefinedFallback:
         """Load everything a repair runs (the compiled closed form, the elimination's kernels,
         SciPy's assignment), once, on the refined path's first call: a repair needed at call 3,000
         of a process must not stall it loading them (issue 26: no call above 10x the warm median).
+        Only where the kernels run compiled (a process running them interpreted, such as the
+        one-shot ``powerball ik``, loads them on its first repair).
 
         Args:
             flange: (1, 4, 4) a flange pose in the base frame (metres), e.g. the first target.
@@ -180,7 +183,7 @@ class RefinedFallback:
             The number of branches added.
         """
         n = flange.shape[0]
-        if not self._warm:
+        if not self._warm and numba_available():  # a compiled process: no stall later
             self.warm_up(flange[:1])
         self.statistics["poses"] += n
         if n == 1 and all(row[CONVERGED] == 1 and row[MERGED] < 0 for row in counts.tolist()):
