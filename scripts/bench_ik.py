@@ -22,7 +22,12 @@ All in this process, on the same poses (FK of random configurations inside the l
   interpreted), its single-pose wrapper ``solve_pose`` and its batch ``solve_poses``, against
   py-opw-kinematics' ``inverse``.
 
-Each figure is the minimum over ``--repeats`` runs (the machine is shared: quote the load printed).
+* first, latency and reading cost (:mod:`ik_latency`): max/median over ``--latency-calls``
+  consecutive calls in fresh processes, and single-pose IK with every solution read against the
+  bare kernel.
+
+Each figure is the minimum over ``--repeats`` runs (the machine is shared: quote the load and the
+SIMD level printed).
 
     python scripts/bench_ik.py [--count N] [--single M] [--repeats R]
 """
