@@ -5,8 +5,9 @@ All in this process, on the same poses (FK of random configurations inside the l
 * per arm (Powerball, IRB 120-type, KR 6-type, UR5, UR10, a random general 6R arm): the single-pose
   call ``IKSolver.solve`` (every branch with topology codes and limit flags; the Powerball's
   compiled kernel, after its warm-up) and ``solve(T).solutions`` (the eight ``IKSolution`` objects
-  built), the batch ``solve_batch`` (us per pose), against ik-geo's ``get_ik`` (one pose per call,
-  from Python) and, for the OPW arms, py-opw-kinematics' bare ``inverse`` on a prebuilt
+  built), the batch ``solve_batch`` (us per pose), against ik-geo's bare ``get_ik`` (one pose per
+  call, from Python, on prebuilt rotation and position lists) and, for the OPW arms,
+  py-opw-kinematics' bare ``inverse`` on a prebuilt
   ``RigidTransform`` (its own call, the fair baseline; the adapter of tests/ik_peers.py also
   builds the transform from a matrix through SciPy, most of its time) and ``batch_inverse``;
   ratios ours / peer;
@@ -275,7 +276,12 @@ def main() -> None:
                f"{with_objects * 1e6:9.1f} {batch * 1e6:9.2f}")
         found = peers(model)
         if "ik-geo" in found:
-            peer_time = per_pose(found["ik-geo"].solve, sample, args.repeats)
+            geo = found["ik-geo"]  # its bare get_ik on prebuilt lists (the adapter's conversions
+            # and filtering excluded: how its users call it)
+            bare_inputs = [((t[:3, :3] @ geo.chain.rotation_tool.T).T.tolist(), t[:3, 3].tolist())
+                           for t in sample]
+            peer_time = per_pose(lambda rp, geo=geo: geo.robot.get_ik(*rp), bare_inputs,
+                                 args.repeats)
             row += f" {peer_time * 1e6:10.1f} {single / peer_time:6.1f}"
         else:
             row += f" {'-':>10} {'-':>6}"
