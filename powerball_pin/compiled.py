@@ -21,7 +21,9 @@ kernel (a C extension would be a second implementation of each equation).
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from collections.abc import Callable
 from functools import lru_cache
 from typing import Any, TypeVar
@@ -30,17 +32,35 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 DISABLE_VARIABLE = "POWERBALL_PIN_NO_NUMBA"
 
+_switched_off = [False]
+
+
+def interpret_kernels() -> None:
+    """Run the kernels imported from now on interpreted, for the rest of the process: for a
+    one-shot command (``powerball ik``), where Numba's start-up (0.6-1 s, more under load) exceeds
+    what compiled code saves on one pose. Call it before the kernels' modules are imported (the
+    kernels already imported keep their form).
+    """
+    _switched_off[0] = True
+    numba_available.cache_clear()
+
 
 @lru_cache(maxsize=1)
 def numba_available() -> bool:
-    """True when Numba imports and :data:`DISABLE_VARIABLE` is not set to a true value."""
-    if os.environ.get(DISABLE_VARIABLE, "").strip().lower() in {"1", "true", "yes", "on"}:
+    """True when Numba is installed and :data:`DISABLE_VARIABLE` is not set to a true value.
+
+    Asks the import system whether Numba is there without importing it (the import costs
+    0.3-0.5 s: a caller that only asks, such as a small IK batch, must not pay it).
+    """
+    if _switched_off[0] or os.environ.get(DISABLE_VARIABLE, "").strip().lower() in {
+            "1", "true", "yes", "on"}:
         return False
+    if "numba" in sys.modules:
+        return True
     try:
-        import numba  # noqa: F401
-    except ImportError:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
         return False
-    return True
 
 
 def kernel(function: F) -> F:
@@ -48,9 +68,12 @@ def kernel(function: F) -> F:
 
     Either way the result has ``py_func``, the interpreted original.
     """
-    if not numba_available():
+    try:
+        if not numba_available():
+            raise ImportError(DISABLE_VARIABLE)
+        import numba
+    except ImportError:  # switched off, or installed but broken: the interpreted original
         function.py_func = function  # type: ignore[attr-defined]
         return function
-    import numba
 
     return numba.njit(cache=True, fastmath=False, nogil=True)(function)  # type: ignore[return-value]

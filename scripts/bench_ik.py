@@ -5,8 +5,9 @@ All in this process, on the same poses (FK of random configurations inside the l
 * per arm (Powerball, IRB 120-type, KR 6-type, UR5, UR10, a random general 6R arm): the single-pose
   call ``IKSolver.solve`` (every branch with topology codes and limit flags; the Powerball's
   compiled kernel, after its warm-up) and ``solve(T).solutions`` (the eight ``IKSolution`` objects
-  built), the batch ``solve_batch`` (us per pose), against ik-geo's ``get_ik`` (one pose per call,
-  from Python) and, for the OPW arms, py-opw-kinematics' bare ``inverse`` on a prebuilt
+  built), the batch ``solve_batch`` (us per pose), against ik-geo's bare ``get_ik`` (one pose per
+  call, from Python, on prebuilt rotation and position lists) and, for the OPW arms,
+  py-opw-kinematics' bare ``inverse`` on a prebuilt
   ``RigidTransform`` (its own call, the fair baseline; the adapter of tests/ik_peers.py also
   builds the transform from a matrix through SciPy, most of its time) and ``batch_inverse``;
   ratios ours / peer;
@@ -22,7 +23,12 @@ All in this process, on the same poses (FK of random configurations inside the l
   interpreted), its single-pose wrapper ``solve_pose`` and its batch ``solve_poses``, against
   py-opw-kinematics' ``inverse``.
 
-Each figure is the minimum over ``--repeats`` runs (the machine is shared: quote the load printed).
+* first, latency and reading cost (:mod:`ik_latency`): max/median over ``--latency-calls``
+  consecutive calls in fresh processes, and single-pose IK with every solution read against the
+  bare kernel.
+
+Each figure is the minimum over ``--repeats`` runs (the machine is shared: quote the load and the
+SIMD level printed).
 
     python scripts/bench_ik.py [--count N] [--single M] [--repeats R]
 """
@@ -37,6 +43,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ik_latency import report as latency_report
+from ik_latency import simd_level
 from timing import best_of
 
 from powerball_pin import forward_kinematics_dh, load_model
@@ -221,15 +229,20 @@ def main() -> None:
                         help="batch sizes N of the Powerball batch against N (comma-separated)")
     parser.add_argument("--single", type=int, default=200, help="poses of the single-pose figures")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--latency-calls", type=int, default=5000,
+                        help="consecutive calls of the latency figures (0: skip them)")
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, "
         f"{platform.python_implementation()} "
-        f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start"
+        f"{platform.python_version()}, numpy {np.__version__}, load average {load:.2f} at start, "
+        f"SIMD {simd_level()}"
     )
-    # the figures use the compiled Powerball kernel (by default the interpreted one serves the
-    # first 1000 single poses of a process; measured separately below)
+    if args.latency_calls:
+        print(latency_report(args.latency_calls))
+    # the figures use the compiled Powerball kernel (by default single poses run the interpreted
+    # one; measured separately below)
     use_compiled_kernel(True)
     print(
         f"{'arm':20} {'method':9} {'single us':>10} {'+objects':>9} {'batch us':>9} "
@@ -263,7 +276,12 @@ def main() -> None:
                f"{with_objects * 1e6:9.1f} {batch * 1e6:9.2f}")
         found = peers(model)
         if "ik-geo" in found:
-            peer_time = per_pose(found["ik-geo"].solve, sample, args.repeats)
+            geo = found["ik-geo"]  # its bare get_ik on prebuilt lists (the adapter's conversions
+            # and filtering excluded: how its users call it)
+            bare_inputs = [((t[:3, :3] @ geo.chain.rotation_tool.T).T.tolist(), t[:3, 3].tolist())
+                           for t in sample]
+            peer_time = per_pose(lambda rp, geo=geo: geo.robot.get_ik(*rp), bare_inputs,
+                                 args.repeats)
             row += f" {peer_time * 1e6:10.1f} {single / peer_time:6.1f}"
         else:
             row += f" {'-':>10} {'-':>6}"
