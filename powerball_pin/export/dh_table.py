@@ -249,6 +249,33 @@ def parse_payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
     return Inertial(value, (x, y, z))
 
 
+def _inertial_columns(values: dict[str, list[float]], names: list[str],
+                      source: str) -> NDArray[np.float64] | None:
+    """(joints, 4) mass (kg) and centre of mass (m) columns, all four or none."""
+    present = [p for p in INERTIAL_PARAMETERS if p in values]
+    if present and len(present) != 4:
+        missing = [p for p in INERTIAL_PARAMETERS if p not in values]
+        raise DHTableError(
+            source,
+            "columns",
+            f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}",
+        )
+    inertial = (
+        np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4)
+        if present
+        else None
+    )
+    if inertial is not None:
+        for i, mass in enumerate(inertial[:, 0]):
+            if mass < 0:
+                raise DHTableError(
+                    source,
+                    f"row {i + 1} ({names[i]}), mass",
+                    f"must not be negative, got {mass!r} kg",
+                )
+    return inertial
+
+
 def assemble_model(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
               base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict,
               payload: Inertial | None = None) -> DHTable:
@@ -314,27 +341,7 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
         if present
         else None
     )
-    present = [p for p in INERTIAL_PARAMETERS if p in values]
-    if present and len(present) != 4:
-        missing = [p for p in INERTIAL_PARAMETERS if p not in values]
-        raise DHTableError(
-            source,
-            "columns",
-            f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}",
-        )
-    inertial = (
-        np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4)
-        if present
-        else None
-    )
-    if inertial is not None:
-        for i, mass in enumerate(inertial[:, 0]):
-            if mass < 0:
-                raise DHTableError(
-                    source,
-                    f"row {i + 1} ({names[i]}), mass",
-                    f"must not be negative, got {mass!r} kg",
-                )
+    inertial = _inertial_columns(values, names, source)
     return DHTable(
         model_name,
         tuple(names),
