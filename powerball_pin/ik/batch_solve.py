@@ -127,17 +127,7 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
             q[i, :len(found)], valid[i, :len(found)] = found, True
         singular = np.zeros_like(valid)
     if not fast_limits:
-        q = wrap_angles(
-            q, limits[0], limits[1], 0.0 if broadcast is None else broadcast[:, None, :]
-        )
-        q[~valid] = 0.0
-        within = valid & solver.model.within_limits(q, LIMIT_TOLERANCE)
-        outside = np.flatnonzero(valid & ~within)
-        q_outside = q.reshape(-1, 6)[outside]
-        excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(
-            axis=-1, initial=-np.inf
-        )
-        recheck = outside[excess <= MAX_ROUNDOFF_TOLERANCE]
+        q, within, recheck = _wrapped_within_limits(solver, q, valid, limits, broadcast)
     # just outside a limit (rare): near a singularity round-off exceeds LIMIT_TOLERANCE
     assert within is not None and recheck is not None
     if recheck.size:
@@ -146,6 +136,22 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
         )
     return BatchIKResult(q, valid, within, singular, solver.topologies, solver.method)
 
+
+def _wrapped_within_limits(
+    solver: IKSolver, q: NDArray[np.float64], valid: NDArray[np.bool_],
+    limits: tuple[NDArray[np.float64], NDArray[np.float64]],
+    broadcast: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.intp]]:
+    """Angles (rad) wrapped into the limits (the 2 pi equivalent nearest ``broadcast``), zero on
+    invalid branches; the within-limits mask; the flat indices just outside a limit by no more
+    than round-off (to be re-checked)."""
+    q = wrap_angles(q, limits[0], limits[1], 0.0 if broadcast is None else broadcast[:, None, :])
+    q[~valid] = 0.0
+    within = valid & solver.model.within_limits(q, LIMIT_TOLERANCE)
+    outside = np.flatnonzero(valid & ~within)
+    q_outside = q.reshape(-1, 6)[outside]
+    excess = np.maximum(limits[0] - q_outside, q_outside - limits[1]).max(axis=-1, initial=-np.inf)
+    return q, within, outside[excess <= MAX_ROUNDOFF_TOLERANCE]
 
 
 def _refined_masks(solver: IKSolver, result: Refinement, n: int) -> tuple[
