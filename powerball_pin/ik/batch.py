@@ -234,47 +234,57 @@ def _largest(
     return a if b is None else np.maximum(a, b)
 
 
-def _analytic_block(
-    c: KernelConstants,
-    rows: NDArray[np.float64],
-    previous: NDArray[np.float64] | None,
-    seeding: bool,
-    checks: list[tuple[float, float] | None] | None,
-    out: NDArray[np.float64],
-) -> tuple[
-    NDArray[np.bool_] | None, NDArray[np.bool_], NDArray[np.bool_] | None, NDArray[np.bool_] | None
-]:
-    """One block: ``rows`` (12 or 16, m) pose entries row-major, each row contiguous; fills ``out``
-    (8, 6, m).
-
-    The four shoulder/elbow combinations are computed together as (elbow, shoulder, m) arrays
-    (broadcasting (2, 1, m) elbow and (2, m) shoulder factors), so each step is one NumPy call.
-    Returns ``reachable`` (m,) (None when seeding: all), ``singular`` (8, m), and with ``checks``
-    ``within`` (8, m) and ``near`` (8, m) (just outside, to recheck; None if there is none).
-    """
-    d1, d6, a2, d4, lengths_squared, half_inverse = (
-        c.d1,
-        c.d6,
-        c.a2,
-        c.d4,
-        c.lengths_squared,
-        c.half_inverse,
-    )
-    unit1, unit2, unit3, o4, o5, o6 = c.unit1, c.unit2, c.unit3, c.o4, c.o5, c.o6
+def _shoulder(c: KernelConstants, rows: NDArray[np.float64], wx: NDArray[np.float64],
+              wy: NDArray[np.float64], horizontal_squared: NDArray[np.float64],
+              previous: NDArray[np.float64] | None, grid: NDArray[np.float64]) -> tuple:
+    """Eq. 4.7 over a block: theta1 of both shoulders into ``grid`` (rad), the shoulder-singular
+    mask (wrist centre on axis 1: theta1 from ``previous``), and, as (shoulder, m) arrays, the
+    signed horizontal distance u (m) and rows 0 and 1 of ``M = Rz(-t1) R`` (the left
+    shoulder, t1 + pi, negates them)."""
+    r00, r02, r10, r12 = (rows[i] for i in (0, 2, 4, 6))
     m = rows.shape[1]
-    grid = out.reshape(
-        2, 2, 2, 6, m
-    )  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
-    r00, r02, px, r10, r12, py, r20, r22, pz = (rows[i] for i in (0, 2, 3, 4, 6, 7, 8, 10, 11))
-    wx = d6 * r02
-    np.subtract(px, wx, out=wx)
-    wy = d6 * r12
-    np.subtract(py, wy, out=wy)
-    wz = d6 * r22
-    np.subtract(pz, wz, out=wz)
-    wz -= d1
+    horizontal = np.sqrt(horizontal_squared)
+    shoulder_singular = horizontal < SHOULDER_TOLERANCE
+    scale = np.maximum(horizontal, 1e-300)
+    np.divide(-1.0, scale, out=scale)
+    c1 = wx * scale
+    s1 = wy * scale
+    u = np.negative(horizontal)
+    if shoulder_singular.any():
+        t1_previous = (previous[:, 0] if previous is not None else 0.0) + c.o1
+        c1 = np.where(shoulder_singular, np.cos(t1_previous), c1)
+        s1 = np.where(shoulder_singular, np.sin(t1_previous), s1)
+        u = np.where(shoulder_singular, c1 * wx + s1 * wy, u)
+    x, y = _turn(c1, s1, c.unit1)
+    q1 = np.arctan2(y, x)
+    grid[:, :, 0, 0] = q1
+    grid[:, :, 1, 0] = _flip(q1)
+    # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's), as (shoulder, m): the left shoulder (t1 + pi)
+    # negates them
+    n00, n02, m10, m12, signed_u = (np.empty((2, m)) for _ in range(5))
+    np.multiply(c1, r00, out=n00[0])
+    n00[0] += s1 * r10
+    np.multiply(c1, r02, out=n02[0])
+    n02[0] += s1 * r12
+    np.multiply(c1, r10, out=m10[0])
+    m10[0] -= s1 * r00
+    np.multiply(c1, r12, out=m12[0])
+    m12[0] -= s1 * r02
+    signed_u[0] = u
+    for rows_of_m in (n00, n02, m10, m12, signed_u):
+        np.negative(rows_of_m[0], out=rows_of_m[1])
 
-    # elbow (eq. 4.6): cos(beta) with beta = t3 + pi/2, elbow up beta >= 0
+    return shoulder_singular, n00, n02, m10, m12, signed_u
+
+
+def _elbow(wx: NDArray[np.float64], wy: NDArray[np.float64], wz: NDArray[np.float64],
+           c: KernelConstants, seeding: bool) -> tuple:
+    """Eq. 4.6 over a block: the squared horizontal wrist-centre distance (m^2), cos(beta)
+    (clipped; snapped to +-1 at a stretched or folded elbow), cos t3 of both elbows (2, 1, m),
+    1 / |w|^2 (1/m^2), P of subproblem 2 (m), and the reachable and elbow-singular masks (None
+    when seeding: the elbow is kept off the singularity)."""
+    lengths_squared, half_inverse = c.lengths_squared, c.half_inverse
+    m = wx.shape[0]
     horizontal_squared = wx * wx
     horizontal_squared += wy * wy
     distance_squared = wz * wz
@@ -300,40 +310,105 @@ def _analytic_block(
     np.negative(cos3[0, 0], out=cos3[1, 0])
     inverse_square = np.maximum(distance_squared, 1e-300)
     np.divide(1.0, inverse_square, out=inverse_square)
-    lateral = d4 * cos_beta  # P of subproblem 2
-    lateral += a2
+    lateral = c.d4 * cos_beta  # P of subproblem 2
+    lateral += c.a2
+    return (horizontal_squared, cos_beta, cos3, inverse_square, lateral, reachable,
+            elbow_singular)
+
+
+def _limit_masks(grid: NDArray[np.float64], checks: list[tuple[float, float] | None],
+                 m: int) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None]:
+    """``within`` (8, m) and ``near`` (8, m, just outside by round-off, or None) from the largest
+    excess (rad) over the limits per branch, from the distinct values of each joint."""
+    excess = _largest(
+        _excess(grid[:, 0, :, 1], checks[1]), _excess(grid[0, 0, :, 0], checks[0])
+    )  # (2, 2, m)
+    excess3 = _excess(grid[:, 0, 0, 2], checks[2])
+    excess = _largest(excess, None if excess3 is None else excess3[:, None])
+    excess = None if excess is None else excess[:, None]  # (elbow, 1, shoulder, m)
+    for j in (3, 4, 5):
+        excess = _largest(excess, _excess(grid[:, :, :, j], checks[j]))
+    if excess is None:  # no limits at all
+        return np.ones((8, m), dtype=bool), None
+    excess = np.broadcast_to(excess, (2, 2, 2, m)).reshape(8, m)
+    within = excess <= LIMIT_TOLERANCE
+    loose = excess <= MAX_ROUNDOFF_TOLERANCE
+    near = None
+    if np.count_nonzero(loose) != np.count_nonzero(within):
+        near = loose & ~within
+    return within, near
+
+
+def _wrist_down(down: NDArray[np.float64], q4: NDArray[np.float64], q5: NDArray[np.float64],
+                q6: NDArray[np.float64], o5: float) -> None:
+    """The wrist-down branches from the wrist-up ones: (t4 + pi, -t5, t6 + pi), in place (rad)."""
+    _flip(q4, out=down[:, :, 3])
+    if o5 == 0.0:
+        np.negative(q5, out=down[:, :, 4])
+    else:
+        down[:, :, 4] = _wrap(-q5 - 2.0 * o5)
+    _flip(q6, out=down[:, :, 5])
+
+
+def _wrist_singular(wrist_singular, previous, o4: float, o6: float, q4, q6, m00, m10, m20,
+                    m22, sin5) -> None:
+    """At a wrist singularity (sin t5 ~ 0): theta4 from ``previous`` (or 0), theta6 solved for
+    the same flange, written into ``q4`` and ``q6`` (rad) in place."""
+    if not wrist_singular.any():
+        return
+    elbow, shoulder, pose = np.nonzero(wrist_singular)
+    t4 = (previous[pose, 3] if previous is not None else np.zeros(pose.size)) + o4
+    c4, s4 = np.cos(t4), np.sin(t4)
+    q4[elbow, shoulder, pose] = _angle(s4, c4, o4)
+    a, b = m00[elbow, shoulder, pose], m10[shoulder, pose]
+    q6[elbow, shoulder, pose] = _angle(
+        c4 * b - s4 * a,
+        m22[elbow, shoulder, pose] * (c4 * a + s4 * b)
+        + sin5[elbow, shoulder, pose] * m20[elbow, shoulder, pose],
+        o6,
+    )
+
+
+def _analytic_block(
+    c: KernelConstants,
+    rows: NDArray[np.float64],
+    previous: NDArray[np.float64] | None,
+    seeding: bool,
+    checks: list[tuple[float, float] | None] | None,
+    out: NDArray[np.float64],
+) -> tuple[
+    NDArray[np.bool_] | None, NDArray[np.bool_], NDArray[np.bool_] | None, NDArray[np.bool_] | None
+]:
+    """One block: ``rows`` (12 or 16, m) pose entries row-major, each row contiguous; fills ``out``
+    (8, 6, m).
+
+    The four shoulder/elbow combinations are computed together as (elbow, shoulder, m) arrays
+    (broadcasting (2, 1, m) elbow and (2, m) shoulder factors), so each step is one NumPy call.
+    Returns ``reachable`` (m,) (None when seeding: all), ``singular`` (8, m), and with ``checks``
+    ``within`` (8, m) and ``near`` (8, m) (just outside, to recheck; None if there is none).
+    """
+    d1, d6, d4 = c.d1, c.d6, c.d4
+    unit2, unit3, o4, o5, o6 = c.unit2, c.unit3, c.o4, c.o5, c.o6
+    m = rows.shape[1]
+    grid = out.reshape(
+        2, 2, 2, 6, m
+    )  # elbow, wrist, shoulder, joint, pose (k = 4 elbow + 2 wrist + shoulder)
+    r02, px, r12, py, r20, r22, pz = (rows[i] for i in (2, 3, 6, 7, 8, 10, 11))
+    wx = d6 * r02
+    np.subtract(px, wx, out=wx)
+    wy = d6 * r12
+    np.subtract(py, wy, out=wy)
+    wz = d6 * r22
+    np.subtract(pz, wz, out=wz)
+    wz -= d1
+
+    # elbow (eq. 4.6): cos(beta) with beta = t3 + pi/2, elbow up beta >= 0
+    horizontal_squared, cos_beta, cos3, inverse_square, lateral, reachable, elbow_singular = (
+        _elbow(wx, wy, wz, c, seeding))
 
     # shoulder (eq. 4.7): right puts the wrist centre on -x1, left on +x1
-    horizontal = np.sqrt(horizontal_squared)
-    shoulder_singular = horizontal < SHOULDER_TOLERANCE
-    scale = np.maximum(horizontal, 1e-300)
-    np.divide(-1.0, scale, out=scale)
-    c1 = wx * scale
-    s1 = wy * scale
-    u = np.negative(horizontal)
-    if shoulder_singular.any():
-        t1_previous = (previous[:, 0] if previous is not None else 0.0) + c.o1
-        c1 = np.where(shoulder_singular, np.cos(t1_previous), c1)
-        s1 = np.where(shoulder_singular, np.sin(t1_previous), s1)
-        u = np.where(shoulder_singular, c1 * wx + s1 * wy, u)
-    x, y = _turn(c1, s1, unit1)
-    q1 = np.arctan2(y, x)
-    grid[:, :, 0, 0] = q1
-    grid[:, :, 1, 0] = _flip(q1)
-    # M = Rz(-t1) R, rows 0 and 1 (row 2 is R's), as (shoulder, m): the left shoulder (t1 + pi)
-    # negates them
-    n00, n02, m10, m12, signed_u = (np.empty((2, m)) for _ in range(5))
-    np.multiply(c1, r00, out=n00[0])
-    n00[0] += s1 * r10
-    np.multiply(c1, r02, out=n02[0])
-    n02[0] += s1 * r12
-    np.multiply(c1, r10, out=m10[0])
-    m10[0] -= s1 * r00
-    np.multiply(c1, r12, out=m12[0])
-    m12[0] -= s1 * r02
-    signed_u[0] = u
-    for rows_of_m in (n00, n02, m10, m12, signed_u):
-        np.negative(rows_of_m[0], out=rows_of_m[1])
+    shoulder_singular, n00, n02, m10, m12, signed_u = _shoulder(
+        c, rows, wx, wy, horizontal_squared, previous, grid)
     minus_m12 = m12[::-1]
 
     # theta3 per elbow; theta2 and phi = t2 - t3 for the four combinations (elbow, shoulder, m)
@@ -381,55 +456,18 @@ def _analytic_block(
     q5 = _angle(sin5, m22, o5, out=up[:, :, 4])
     q6 = _angle(y6, x6, o6, out=up[:, :, 5])
     wrist_singular = sin5 < WRIST_TOLERANCE
+    _wrist_singular(wrist_singular, previous, o4, o6, q4, q6, m00, m10, m20, m22, sin5)
     singular = np.empty((8, m), dtype=bool)
     flags = singular.reshape(2, 2, 2, m)
-    if wrist_singular.any():  # theta4 from previous (or 0), theta6 solved
-        elbow, shoulder, pose = np.nonzero(wrist_singular)
-        t4 = (previous[pose, 3] if previous is not None else np.zeros(pose.size)) + o4
-        c4, s4 = np.cos(t4), np.sin(t4)
-        q4[elbow, shoulder, pose] = _angle(s4, c4, o4)
-        a, b = m00[elbow, shoulder, pose], m10[shoulder, pose]
-        q6[elbow, shoulder, pose] = _angle(
-            c4 * b - s4 * a,
-            m22[elbow, shoulder, pose] * (c4 * a + s4 * b)
-            + sin5[elbow, shoulder, pose] * m20[elbow, shoulder, pose],
-            o6,
-        )
-        np.logical_or(
-            any_singular(elbow_singular, shoulder_singular), wrist_singular, out=flags[:, 0]
-        )
-    else:
-        flags[:, 0] = any_singular(elbow_singular, shoulder_singular)
+    flags[:, 0] = any_singular(elbow_singular, shoulder_singular)
+    if wrist_singular.any():
+        flags[:, 0] |= wrist_singular
     flags[:, 1] = flags[:, 0]
-    # wrist down: (t4 + pi, -t5, t6 + pi)
-    down = grid[:, 1]
-    _flip(q4, out=down[:, :, 3])
-    if o5 == 0.0:
-        np.negative(q5, out=down[:, :, 4])
-    else:
-        down[:, :, 4] = _wrap(-q5 - 2.0 * o5)
-    _flip(q6, out=down[:, :, 5])
+    _wrist_down(grid[:, 1], q4, q5, q6, o5)
 
     if checks is None:
         return reachable, singular, None, None
-    # largest excess over the limits per branch, from the distinct values of each joint
-    excess = _largest(
-        _excess(grid[:, 0, :, 1], checks[1]), _excess(grid[0, 0, :, 0], checks[0])
-    )  # (2, 2, m)
-    excess3 = _excess(grid[:, 0, 0, 2], checks[2])
-    excess = _largest(excess, None if excess3 is None else excess3[:, None])
-    excess = None if excess is None else excess[:, None]  # (elbow, 1, shoulder, m)
-    for j in (3, 4, 5):
-        excess = _largest(excess, _excess(grid[:, :, :, j], checks[j]))
-    if excess is None:  # no limits at all
-        within = np.ones((8, m), dtype=bool)
-        return reachable, singular, within, None
-    excess = np.broadcast_to(excess, (2, 2, 2, m)).reshape(8, m)
-    within = excess <= LIMIT_TOLERANCE
-    loose = excess <= MAX_ROUNDOFF_TOLERANCE
-    near = None
-    if np.count_nonzero(loose) != np.count_nonzero(within):
-        near = loose & ~within
+    within, near = _limit_masks(grid, checks, m)
     return reachable, singular, within, near
 
 
