@@ -134,10 +134,9 @@ def frames(snapshot: ModelSnapshot) -> dict[str, Any]:
     Returns:
         ``frames`` (every link and fixed frame) and ``ik_frames`` (flange and fixed frames).
     """
-    import pinocchio as pin
+    from ..model.dh_kinematics import frame_names
 
-    names = [f.name for f in snapshot.kinematics.model.frames if f.type == pin.FrameType.BODY]
-    return {"model_revision": snapshot.revision, "frames": names,
+    return {"model_revision": snapshot.revision, "frames": frame_names(snapshot.model),
             "ik_frames": snapshot.model.frame_names}
 
 

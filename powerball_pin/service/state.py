@@ -44,7 +44,7 @@ class ModelSnapshot:
         model_yaml: the model file text as :func:`~powerball_pin.model.model_file.save_model`
             writes it.
         model_json: :func:`~powerball_pin.model.model_file.model_to_dict` as JSON text.
-        urdf: the generated URDF.
+        urdf: the generated URDF, fixed frames (tools, markers) included.
     """
 
     model: RobotModel
@@ -79,7 +79,7 @@ def build_snapshot(model: RobotModel, revision: int, source: str,
     return ModelSnapshot(
         model=model, revision=revision, source=source, sha256=digest, kinematics=kinematics,
         solver=IKSolver(model), model_yaml=model_yaml,
-        model_json=json.dumps(model_to_dict(model), indent=1), urdf=kinematics.urdf)
+        model_json=json.dumps(model_to_dict(model), indent=1), urdf=kinematics.full_urdf)
 
 
 def worker_snapshot(snapshot: ModelSnapshot) -> ModelSnapshot:
