@@ -71,13 +71,14 @@ def _resolve_from(module: str, node: ast.ImportFrom) -> str:
     return ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
 
 
-def _imports(module: str) -> set[str]:
-    """Modules of this package that ``module`` imports (resolved, relative imports included)."""
+def _imports(module: str, type_checking: bool = False) -> set[str]:
+    """Modules of this package that ``module`` imports (resolved, relative imports included);
+    with ``type_checking``, the imports under ``if TYPE_CHECKING:`` count too."""
     tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
-        if _is_type_checking_block(node):
+        if _is_type_checking_block(node) and not type_checking:
             for child in node.orelse:  # the else branch runs
                 visit(child)
             return
@@ -97,6 +98,8 @@ def _imports(module: str) -> set[str]:
 
 
 GRAPH: dict[str, set[str]] = {module: _imports(module) for module in MODULES}
+TYPED_GRAPH: dict[str, set[str]] = {module: _imports(module, True) for module in MODULES}
+"""GRAPH plus the edges under ``if TYPE_CHECKING:``: a circle hidden there is still a circle."""
 
 
 def _group(module: str) -> str:
@@ -169,8 +172,11 @@ def test_imports_go_only_downward() -> None:
     assert violations == [], "\n".join(violations)
 
 
-def test_no_import_cycle_between_modules() -> None:
-    assert _find_cycle(GRAPH) is None, " -> ".join(_find_cycle(GRAPH) or [])
+@pytest.mark.parametrize("graph", [GRAPH, TYPED_GRAPH], ids=["run time", "with TYPE_CHECKING"])
+def test_no_import_cycle_between_modules(graph: dict[str, set[str]]) -> None:
+    """No circle, not even one that only ``if TYPE_CHECKING:`` hides (the root ``__init__``'s
+    lazy re-exports are leaves: no module imports the package root)."""
+    assert _find_cycle(graph) is None, " -> ".join(_find_cycle(graph) or [])
 
 
 def test_no_import_cycle_between_subpackages() -> None:

@@ -13,7 +13,7 @@ a limit).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,8 +33,34 @@ from .poses import BlockCheck, check_poses, pose_array
 from .refine import SINGULAR_VALUE_TOLERANCE, Refinement, refine
 from .result import BatchIKResult
 
-if TYPE_CHECKING:
-    from .solver import IKSolver
+
+class _SolverParts(Protocol):
+    """What the batch reads of :class:`powerball_pin.ik.solver.IKSolver` (typed structurally, so
+    this module does not import the solver that imports it)."""
+
+    model: Any
+    method: str
+    assembly: Any
+    kinematics: Any
+    constants: Any
+    kernel_array: NDArray[np.float64] | None
+    base_inverse: NDArray[np.float64] | None
+    uses_kernel: bool
+    topologies: Any
+    fallback: Any
+
+    def tool_inverse(self, frame: str) -> NDArray[np.float64] | None: ...
+
+    def flange_in_base(self, poses: NDArray[np.float64], frame: str) -> NDArray[np.float64]: ...
+
+    def closed_form_branches(self, flange: NDArray[np.float64],
+                             previous: NDArray[np.float64] | None) -> Any: ...
+
+    def refined_seeds(self, flange: NDArray[np.float64],
+                      previous: NDArray[np.float64] | None) -> NDArray[np.float64]: ...
+
+    def general_ik(self) -> Any: ...
+
 
 REFINED_TOLERANCE = 1e-12
 """The refined path converges every branch to this (m, rad)."""
@@ -43,9 +69,10 @@ DUPLICATE_TOLERANCE = 1e-7
 """Refined branches closer than this (rad, every joint) have merged into one configuration."""
 
 
-def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: str = FLANGE_FRAME,
-                previous: ArrayLike | None = None) -> BatchIKResult:
-    """Every branch for N poses (N, 4, 4) of ``frame`` in the world: :meth:`IKSolver.solve_batch`.
+def solve_poses(solver: _SolverParts, transforms_frame_to_world: ArrayLike,
+                frame: str = FLANGE_FRAME, previous: ArrayLike | None = None) -> BatchIKResult:
+    """Every branch for N poses (N, 4, 4) of ``frame`` in the world (what
+    :meth:`powerball_pin.ik.solver.IKSolver.solve_batch` runs).
 
     Args:
         solver: the model's solver (its path, kernel constants, chains, refiner).
@@ -138,7 +165,7 @@ def solve_poses(solver: IKSolver, transforms_frame_to_world: ArrayLike, frame: s
 
 
 def _wrapped_within_limits(
-    solver: IKSolver, q: NDArray[np.float64], valid: NDArray[np.bool_],
+    solver: _SolverParts, q: NDArray[np.float64], valid: NDArray[np.bool_],
     limits: tuple[NDArray[np.float64], NDArray[np.float64]],
     broadcast: NDArray[np.float64] | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.intp]]:
@@ -154,7 +181,7 @@ def _wrapped_within_limits(
     return q, within, outside[excess <= MAX_ROUNDOFF_TOLERANCE]
 
 
-def _refined_masks(solver: IKSolver, result: Refinement, n: int) -> tuple[
+def _refined_masks(solver: _SolverParts, result: Refinement, n: int) -> tuple[
         NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_],
         NDArray[np.intp]]:
     """q (N, 8, 6), valid, within, singular (N, 8) and the flat indices to recheck with the
