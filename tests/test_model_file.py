@@ -264,3 +264,24 @@ def test_frames_and_base(tmp_path):
     np.testing.assert_allclose(marker[:3, 3], [0.05, 0, 0.1], atol=1e-15)
     np.testing.assert_allclose(np.diag(marker[:3, :3]), [-1, -1, 1], atol=1e-15)
     assert model.frame_names == ["flange", "tool", "marker_1"]
+
+
+def test_a_negative_compliance_is_refused_and_a_calibration_writes_zero():
+    """Issue 25 item 11: the model file refuses a negative compliance; a calibration whose
+    estimate came out below zero (noise around a stiff joint) writes 0, so its model loads."""
+    from powerball_pin.calibration.calibrated_model import calibrated_model
+    from powerball_pin.calibration.parameters import CalibrationState
+    from powerball_pin.model.model_file import default_model
+
+    text = model_to_yaml(default_model().with_compliances([0, 1e-4, 1e-4, 0, 0, 0]))
+    bad = text.replace("compliance: 0.0001", "compliance: -1.0e-05", 1)
+    assert bad != text
+    with pytest.raises(ModelFileError, match=r"joints\[1\]\.compliance: must not be negative"):
+        model_from_yaml(bad)
+    nominal = default_model()
+    state = CalibrationState(nominal.dh_table(), np.eye(4), np.zeros((1, 3)),
+                             compliance=[0.0, 1e-4, -2e-6, 0.0, 0.0, 0.0])
+    model = calibrated_model(nominal, state, ("marker_1",))
+    assert model.compliances().tolist() == [0.0, 1e-4, 0.0, 0.0, 0.0, 0.0]
+    reread = model_from_yaml(model_to_yaml(model))
+    assert reread.compliances().tolist() == model.compliances().tolist()

@@ -61,6 +61,10 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
     """The nominal model with the estimated DH values, betas, compliances and joint-angle harmonic
     errors, its frames and the marker frames.
 
+    A compliance estimated below zero (noise around a stiff joint; beyond 3 sigma it is also a
+    warning of :func:`plausibility_warnings`) is written as 0 rad/Nm, the physical bound, which
+    the model file requires; ``report.json`` keeps the estimate and its sigma.
+
     Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
     ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the
     same name is replaced.
@@ -79,7 +83,7 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
     model = (
         nominal.with_dh_table(state.dh_table)
         .with_betas(state.beta)
-        .with_compliances(state.compliance)
+        .with_compliances(np.maximum(state.compliance, 0.0))  # a joint does not stiffen: 0 at most
         .with_harmonics(state.harmonics)
     )
     if mass_model is not None:

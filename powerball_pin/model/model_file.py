@@ -174,9 +174,7 @@ def _joint(entry: Any, index: int, source: str) -> DHJoint:
         velocity=velocity,
         effort=effort,
         beta=parse_quantity(entry.get("beta", 0.0), "angle", source, f"{key}.beta"),
-        compliance=parse_quantity(
-            entry.get("compliance", 0.0), "compliance", source, f"{key}.compliance"
-        ),
+        compliance=_compliance(entry, source, key),
         inertial=None
         if entry.get("inertial") is None
         else parse_inertial(entry["inertial"], source, f"{key}.inertial"),
@@ -187,6 +185,16 @@ def _joint(entry: Any, index: int, source: str) -> DHJoint:
             entry.get("harmonic_cos", 0.0), "harmonic", source, f"{key}.harmonic_cos"
         ),
     )
+
+
+def _compliance(entry: dict, source: str, key: str) -> float:
+    """A joint's compliance (rad/Nm), not negative: a joint does not stiffen under load."""
+    compliance = parse_quantity(entry.get("compliance", 0.0), "compliance", source,
+                                f"{key}.compliance")
+    if compliance < 0:
+        raise ModelFileError(source, f"{key}.compliance", f"must not be negative, got "
+                             f"{compliance!r} rad/Nm (a joint does not stiffen under load)")
+    return compliance
 
 
 def _frames(
