@@ -88,7 +88,7 @@ import contextlib, io, json, sys
 from powerball_pin.cli import main
 out = io.StringIO()
 with contextlib.redirect_stdout(out):
-    status = main(sys.argv[1:])
+    status = main()  # as the console script calls it: the process is this one command
 print(json.dumps({"numba": "numba" in sys.modules, "status": status, "out": out.getvalue()}))
 """
 
@@ -124,3 +124,19 @@ def test_one_shot_calibrated_ik_runs_interpreted_with_the_compiled_answer(tmp_pa
         assert [s["topology"] for s in interpreted] == [s["topology"] for s in compiled]
         np.testing.assert_allclose([s["q"] for s in interpreted], [s["q"] for s in compiled],
                                    rtol=0, atol=1e-12)
+
+
+def test_powerball_ik_called_from_python_leaves_the_kernel_choice_alone():
+    """`main(["ik", ...])` from a longer-lived process (a test, a notebook) must not switch the
+    process to interpreted kernels: that switch would outlive the call and silently skip every
+    compiled-kernel test run after it."""
+    import contextlib
+    import io
+
+    from powerball_pin.cli import main
+    from powerball_pin.compiled import numba_available
+
+    before = numba_available()
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["ik", "--xyz", "0.3", "0.1", "0.4", "--quat-wxyz", "0", "1", "0", "0"]) == 0
+    assert numba_available() == before

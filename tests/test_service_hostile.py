@@ -103,8 +103,11 @@ def test_wrong_method_and_chunked_oversized_body(service):
         connection.sendall(b"POST /v1/fk HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: "
                            b"application/json\r\nTransfer-Encoding: chunked\r\n\r\n")
         chunk = b"x" * 16384
-        for _ in range(8):  # 128 KiB against a 64 KiB limit
-            connection.sendall(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+        try:
+            for _ in range(5):  # 80 KiB against a 64 KiB limit
+                connection.sendall(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+        except (BrokenPipeError, ConnectionResetError):
+            pass  # the server answered and closed before the client was done: as it may
         answer = connection.recv(65536)
     assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
     _still_serving(service.url)

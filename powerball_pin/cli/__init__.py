@@ -101,6 +101,10 @@ def register_argument_inputs(args: argparse.Namespace) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # the process is this one command (the console script, python -m): a command may then set
+    # process-wide choices, such as interpreted kernels for one IK pose; called with an argument
+    # list (from Python, a test), it must leave the process as it found it
+    args.whole_process = argv is None
     from ..input_files import command_inputs
     from ..signals import interrupt_on_termination
 

@@ -55,7 +55,9 @@ def run_ik(args: argparse.Namespace) -> int:
     from ..ik import solve_ik
     from ..ik.kernel_choice import forced_choice
 
-    if not forced_choice():  # one pose: interpreted, unless POWERBALL_PIN_COMPILE=1 asks for Numba
+    # one pose in a process of its own: interpreted, unless POWERBALL_PIN_COMPILE=1 asks for
+    # Numba (in a longer-lived process the kernel policy decides: a switch would outlive the call)
+    if args.whole_process and not forced_choice():
         interpret_kernels()
 
     model = model_from_args(args)
