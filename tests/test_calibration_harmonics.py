@@ -117,19 +117,40 @@ def test_a_harmonic_error_on_one_joint_is_recovered_within_its_sigma():
     assert result.holdout_after.rms < 0.7 * rigid.holdout_after.rms
 
 
-def test_auto_keeps_a_present_harmonic_and_adds_none_when_absent():
-    """20 seeds of static campaigns (30 poses x 3 points, 0.03 mm): with ``harmonics="auto"`` the
-    joint-4 pair is kept in at least 19 when the arm has it, and a harmonic term is added at most
-    once when it has none."""
+ENCODER_JITTER = 1e-6
+"""rad: the spread of repeated encoder readings of one pose."""
+
+
+def repeated_readings(observations, readings: int, seed: int):
+    """Each pose read ``readings`` times: the same marker positions plus fresh tracker noise
+    (0.03 mm) and jittered joint angles (the encoders of a standing arm)."""
+    if readings == 1:
+        return observations
+    rng = np.random.default_rng(5000 + seed)
+    q = np.repeat(observations.q, readings, axis=0)
+    q = q + rng.normal(0.0, ENCODER_JITTER, q.shape)
+    positions = np.repeat(observations.positions, readings, axis=0)
+    positions = positions + rng.normal(0.0, NOISE, positions.shape)
+    return MarkerObservations(q, positions, observations.marker_names)
+
+
+@pytest.mark.parametrize(("poses", "readings"), [(20, 1), (20, 10), (30, 1), (30, 10), (40, 1),
+                                                 (40, 10)])
+def test_auto_keeps_a_present_harmonic_and_adds_none_when_absent(poses, readings):
+    """20 seeds of static campaigns like the real ones (20, 30, 40 poses x 3 points, 0.03 mm, with
+    and without 10 readings per pose): with ``harmonics="auto"`` the joint-4 pair is kept in at
+    least 19 when the arm has it, and a harmonic term is added at most once when it has none."""
     kept = added = 0
+    options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
     for seed in range(20):
-        options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
-        nominal, _, observations = _static_case(1000 + seed, 30, HARMONIC_4)
-        chosen = calibrate(observations, nominal, options).model_selection.chosen
+        nominal, _, observations = _static_case(1000 + seed, poses, HARMONIC_4)
+        chosen = calibrate(repeated_readings(observations, readings, seed), nominal,
+                           options).model_selection.chosen
         kept += "harmonics_4" in chosen
         added += any(name != "harmonics_4" for name in chosen)
-        nominal, _, observations = _static_case(1000 + seed, 30)
-        added += bool(calibrate(observations, nominal, options).model_selection.chosen)
+        nominal, _, observations = _static_case(1000 + seed, poses)
+        added += bool(calibrate(repeated_readings(observations, readings, seed), nominal,
+                                options).model_selection.chosen)
     assert kept >= 19
     assert added <= 1
 
