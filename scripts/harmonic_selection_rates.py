@@ -23,9 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from test_calibration_harmonics import HARMONIC_4, STATIC, _static_case, repeated_readings
-
-from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
+from test_calibration_harmonics import harmonic_selection_counts
 
 
 def main() -> None:
@@ -35,21 +33,12 @@ def main() -> None:
     parser.add_argument("--poses", default="20,30,40")
     parser.add_argument("--readings", default="1,10")
     args = parser.parse_args()
-    options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
     print(f"{platform.processor() or platform.machine()}, load {os.getloadavg()[0]:.1f}")
     for poses in (int(p) for p in args.poses.split(",")):
         for readings in (int(r) for r in args.readings.split(",")):
-            kept = added = 0
             wall, cpu = time.perf_counter(), time.process_time()
-            for seed in range(args.seeds):
-                nominal, _, observations = _static_case(2000 + seed, poses, HARMONIC_4)
-                chosen = calibrate(repeated_readings(observations, readings, seed), nominal,
-                                   options).model_selection.chosen
-                kept += "harmonics_4" in chosen
-                added += any(name != "harmonics_4" for name in chosen)
-                nominal, _, observations = _static_case(2000 + seed, poses)
-                added += bool(calibrate(repeated_readings(observations, readings, seed), nominal,
-                                        options).model_selection.chosen)
+            kept, added = harmonic_selection_counts(poses, readings,
+                                                    range(2000, 2000 + args.seeds))
             runs = 2 * args.seeds
             print(f"{poses} poses x {readings} readings: harmonic kept {kept}/{args.seeds}, "
                   f"terms added {added} (of {args.seeds} absent, {args.seeds} present), "

@@ -134,23 +134,30 @@ def repeated_readings(observations, readings: int, seed: int):
     return MarkerObservations(q, positions, observations.marker_names)
 
 
+def harmonic_selection_counts(poses: int, readings: int, seeds) -> tuple[int, int]:
+    """(campaigns where the present joint-4 harmonic was kept, terms added that are not there)
+    over ``seeds``, each seed calibrated once with the harmonic and once without, ``auto``."""
+    kept = added = 0
+    options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
+    for seed in seeds:
+        nominal, _, observations = _static_case(seed, poses, HARMONIC_4)
+        chosen = calibrate(repeated_readings(observations, readings, seed), nominal,
+                           options).model_selection.chosen
+        kept += "harmonics_4" in chosen
+        added += any(name != "harmonics_4" for name in chosen)
+        nominal, _, observations = _static_case(seed, poses)
+        added += bool(calibrate(repeated_readings(observations, readings, seed), nominal,
+                                options).model_selection.chosen)
+    return kept, added
+
+
 @pytest.mark.parametrize(("poses", "readings"), [(20, 1), (20, 10), (30, 1), (30, 10), (40, 1),
                                                  (40, 10)])
 def test_auto_keeps_a_present_harmonic_and_adds_none_when_absent(poses, readings):
     """20 seeds of static campaigns like the real ones (20, 30, 40 poses x 3 points, 0.03 mm, with
     and without 10 readings per pose): with ``harmonics="auto"`` the joint-4 pair is kept in at
     least 19 when the arm has it, and a harmonic term is added at most once when it has none."""
-    kept = added = 0
-    options = CalibrationOptions(**STATIC, harmonics="auto", holdout_fraction=0.0)
-    for seed in range(20):
-        nominal, _, observations = _static_case(1000 + seed, poses, HARMONIC_4)
-        chosen = calibrate(repeated_readings(observations, readings, seed), nominal,
-                           options).model_selection.chosen
-        kept += "harmonics_4" in chosen
-        added += any(name != "harmonics_4" for name in chosen)
-        nominal, _, observations = _static_case(1000 + seed, poses)
-        added += bool(calibrate(repeated_readings(observations, readings, seed), nominal,
-                                options).model_selection.chosen)
+    kept, added = harmonic_selection_counts(poses, readings, range(1000, 1020))
     assert kept >= 19
     assert added <= 1
 
