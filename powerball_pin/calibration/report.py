@@ -396,7 +396,8 @@ def summary_lines(result: CalibrationResult) -> list[str]:
             else "calibrated; no held-out samples (holdout fraction 0)"
         ),
         f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
-        f"{result.solver.iterations} iterations, {result.time_s:.2f} s",
+        f"{result.solver.iterations} iteration{'' if result.solver.iterations == 1 else 's'}, "
+        f"{result.time_s:.2f} s",
     ]
     lines += selection_lines(result)
     for j in np.flatnonzero(np.isfinite(result.compliance_std)):
