@@ -164,6 +164,16 @@ def test_missing_limits_need_a_template(nominal_model):
             "j1,0,0,0,0,0",
             "limits need lower, upper",
         ),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad,harmonic_sin_rad",
+            "j1,0,0,0,0,0",
+            "harmonics need harmonic_sin and harmonic_cos; missing harmonic_cos",
+        ),
+        (
+            "joint,theta_offset_rad,d_m,a_m,alpha_rad,mass_kg,com_x_m",
+            "j1,0,0,0,0,1,0",
+            "inertials need mass, com_x, com_y and com_z; missing com_y, com_z",
+        ),
         ("name,theta_offset_rad", "j1,0", "must start with the column 'joint'"),
     ],
 )

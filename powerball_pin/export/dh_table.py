@@ -249,31 +249,21 @@ def parse_payload(mass: Any, com: Any, source: str, where: str) -> Inertial:
     return Inertial(value, (x, y, z))
 
 
-def _inertial_columns(values: dict[str, list[float]], names: list[str],
-                      source: str) -> NDArray[np.float64] | None:
-    """(joints, 4) mass (kg) and centre of mass (m) columns, all four or none."""
-    present = [p for p in INERTIAL_PARAMETERS if p in values]
-    if present and len(present) != 4:
-        missing = [p for p in INERTIAL_PARAMETERS if p not in values]
-        raise DHTableError(
-            source,
-            "columns",
-            f"inertials need mass, com_x, com_y and com_z; missing {', '.join(missing)}",
-        )
-    inertial = (
-        np.array([values[p] for p in INERTIAL_PARAMETERS]).T.reshape(len(names), 4)
-        if present
-        else None
-    )
-    if inertial is not None:
-        for i, mass in enumerate(inertial[:, 0]):
-            if mass < 0:
-                raise DHTableError(
-                    source,
-                    f"row {i + 1} ({names[i]}), mass",
-                    f"must not be negative, got {mass!r} kg",
-                )
-    return inertial
+def _column_group(values: dict[str, list[float]], parameters: tuple[str, ...], count: int,
+                  source: str, need: str) -> NDArray[np.float64] | None:
+    """The (joints, len(parameters)) columns of a group the file gives whole or not at all
+    (limits, harmonics, inertials), in SI units; None when it gives none of them.
+
+    Raises:
+        DHTableError: some of the group's columns but not all (``need`` says which belong).
+    """
+    present = [p for p in parameters if p in values]
+    if not present:
+        return None
+    if len(present) != len(parameters):
+        missing = [p for p in parameters if p not in values]
+        raise DHTableError(source, "columns", f"{need}; missing {', '.join(missing)}")
+    return np.array([values[p] for p in parameters]).T.reshape(count, len(parameters))
 
 
 def assemble_model(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
@@ -300,21 +290,10 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
     for parameter in REQUIRED_PARAMETERS:
         if parameter not in values:
             raise DHTableError(source, "columns", f"missing {parameter} (give {parameter}_<unit>)")
-    present = [p for p in LIMIT_PARAMETERS if p in values]
-    if present and len(present) != 3:
-        missing = [p for p in LIMIT_PARAMETERS if p not in values]
-        raise DHTableError(
-            source,
-            "columns",
-            f"limits need lower, upper and velocity; missing {', '.join(missing)}",
-        )
+    limits = _column_group(values, LIMIT_PARAMETERS, len(names), source,
+                           "limits need lower, upper and velocity")
     _check_joint_names(names, source)
     table = np.array([values[p] for p in REQUIRED_PARAMETERS]).T.reshape(len(names), 4)
-    limits = (
-        np.array([values[p] for p in LIMIT_PARAMETERS]).T.reshape(len(names), 3)
-        if present
-        else None
-    )
     if limits is not None:
         for i, (lower, upper, velocity) in enumerate(limits):
             if lower > upper:
@@ -333,15 +312,15 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
         i = int(np.argmax(effort < 0))
         raise DHTableError(source, f"row {i + 1} ({names[i]}), effort",
                            f"must not be negative, got {effort[i]!r} Nm")
-    present = [p for p in HARMONIC_PARAMETERS if p in values]
-    if len(present) == 1:
-        raise DHTableError(source, "columns", "harmonics need harmonic_sin and harmonic_cos")
-    harmonics = (
-        np.array([values[p] for p in HARMONIC_PARAMETERS]).T.reshape(len(names), 2)
-        if present
-        else None
-    )
-    inertial = _inertial_columns(values, names, source)
+    harmonics = _column_group(values, HARMONIC_PARAMETERS, len(names), source,
+                              "harmonics need harmonic_sin and harmonic_cos")
+    inertial = _column_group(values, INERTIAL_PARAMETERS, len(names), source,
+                             "inertials need mass, com_x, com_y and com_z")
+    if inertial is not None:
+        for i, mass in enumerate(inertial[:, 0]):
+            if mass < 0:
+                raise DHTableError(source, f"row {i + 1} ({names[i]}), mass",
+                                   f"must not be negative, got {mass!r} kg")
     return DHTable(
         model_name,
         tuple(names),
