@@ -31,7 +31,7 @@ from powerball_pin.model.robot_model import FixedFrame
 def flat_model(count: int):
     offset = np.eye(4)
     offset[:3, 3] = [0.0, 0.0, 0.01]
-    frames = tuple(FixedFrame(f"f{i}", "flange", offset) for i in range(count))
+    frames = tuple(FixedFrame(f"f{i}", "dh_flange", offset) for i in range(count))
     return default_model().with_frames(frames)
 
 
@@ -49,7 +49,7 @@ def main() -> int:
     baseline_model = default_model()
     for count in args.frames:
         model = flat_model(count)
-        baseline = best_of(lambda: build_and_fk(baseline_model, "flange"), args.repeats)
+        baseline = best_of(lambda: build_and_fk(baseline_model, "dh_flange"), args.repeats)
         with_frames = best_of(lambda m=model, c=count: build_and_fk(m, f"f{c - 1}"),
                               args.repeats)
         text = model_to_yaml(model)

@@ -85,7 +85,7 @@ def check(label: str, model: RobotModel, nominal: RobotModel, count: int, single
           f"largest FK error of a solution {error:.1e}")
     missing = np.flatnonzero(~found & (sigma > 1e-6))
     counts = [len(x[0]) for x in solver.general_ik().solve_many(
-        solver.flange_in_base(targets[missing], "flange"))] if missing.size else []
+        solver.flange_in_base(targets[missing], "dh_flange"))] if missing.size else []
     print(f"  of the missing with sigma_min > 1e-6, {sum(c > 8 for c in counts)} have more than 8 "
           f"solutions (elimination; the refined result holds 8)")
     print(f"  fallback: repaired poses {stats['repaired_poses'] / count:.2%}, branches by "

@@ -55,7 +55,7 @@ def perturbed_model(
         random_transform(rng)
     )
     if with_frames:
-        tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
+        tool = FixedFrame("tool", "dh_flange", random_transform(rng, 0.1))
         marker = FixedFrame("marker_1", "tool", random_transform(rng, 0.05))
         perturbed = perturbed.with_frames((tool, marker))
     return perturbed

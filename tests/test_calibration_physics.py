@@ -74,7 +74,7 @@ def test_dh_jacobian_with_beta_matches_numpy_fk_pinocchio_and_finite_differences
     np.testing.assert_allclose(positions[:, 0], positions_dh(model, q, offset), atol=1e-12)
     kinematics = Kinematics(model)
     for n in range(len(q)):
-        pose = kinematics.transform_frame_to_world(q[n], "flange")
+        pose = kinematics.transform_frame_to_world(q[n], "dh_flange")
         np.testing.assert_allclose(positions[n, 0], pose[:3, :3] @ offset + pose[:3, 3], atol=1e-12)
     step = 1e-6
     for i in range(6):

@@ -25,7 +25,7 @@ def calibrated_compliant_model(nominal_model, rng):
     producing configuration on a few seeds in a hundred (e.g. seed 7: one branch returned, 0.47 rad
     from it) although the compensation itself is exact.
     """
-    tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
+    tool = FixedFrame("tool", "dh_flange", random_transform(rng, 0.1))
     model = loaded_model(perturbed_model(nominal_model, rng).with_frames((tool,)), rng)
     return model.with_compliances(1.0 / np.array([2e4, 1.2e4, 1.5e4, 8e3, 6e3, 4e3]))
 
@@ -104,7 +104,7 @@ def test_solve_ik_compensated_with_beta_tool_and_payload(nominal_model, seed):
             assert max(_pose_error(reached, target)) < 1e-10
             assert solution.within_limits
         jacobian = kinematics.frame_jacobian(
-            deflected_configuration(model, q_true), "flange", reference="local_world_aligned"
+            deflected_configuration(model, q_true), "dh_flange", reference="local_world_aligned"
         )
         if np.linalg.svd(jacobian, compute_uv=False)[-1] < WELL_CONDITIONED:
             continue  # the IK's documented limit: the producing branch may merge with another

@@ -54,7 +54,7 @@ def test_urdf_and_opw_refuse_and_the_approximation_states_its_error(harmonic_mod
     # the stated error is what the exported URDF really misses by: Pinocchio on the export
     model = pin.buildModelFromXML(urdf_for_export(rigid))
     data = model.createData()
-    frame = model.getFrameId("flange")
+    frame = model.getFrameId("dh_flange")
     q = harmonic_model.random_configurations(200, np.random.default_rng(1))
     true = forward_kinematics_dh(harmonic_model, deflected_configuration(harmonic_model, q))
     misses = []

@@ -53,7 +53,7 @@ def _check_against_pinocchio(model, path, frames, count=1000, seed=0):
 def test_mjcf_fk_equals_pinocchio_nominal(nominal_model, tmp_path):
     path = tmp_path / "powerball.xml"
     write_mjcf(nominal_model, path)
-    mj_model = _check_against_pinocchio(nominal_model, path, ["flange", "link_3"])
+    mj_model = _check_against_pinocchio(nominal_model, path, ["dh_flange", "link_3"])
     lower, upper = nominal_model.joint_limits()
     ids = [mj_model.joint(name).id for name in nominal_model.joint_names]
     assert np.all(mj_model.jnt_limited[ids])
@@ -68,14 +68,14 @@ def test_mjcf_fk_equals_pinocchio_calibrated_with_frames_and_camera(nominal_mode
     path = tmp_path / "calibrated.xml"
     exported = write_mjcf(model, path, camera=CameraFrame(camera_pose, parent="world"))
     mj_model = _check_against_pinocchio(
-        model, path, ["flange", "tool", "marker_1"], count=1000, seed=3
+        model, path, ["dh_flange", "tool", "marker_1"], count=1000, seed=3
     )
     data = mujoco.MjData(mj_model)
     mujoco.mj_kinematics(mj_model, data)
     camera = mj_model.body("camera").id
     np.testing.assert_allclose(data.xpos[camera], camera_pose[:3, 3], atol=1e-12)
     np.testing.assert_allclose(data.xmat[camera].reshape(3, 3), camera_pose[:3, :3], atol=1e-12)
-    for site in ("flange", "tool", "marker_1", "camera"):
+    for site in ("dh_flange", "tool", "marker_1", "camera"):
         assert mj_model.site(site).bodyid[0] == mj_model.body(site).id
     assert any("velocity limits" in note for note in exported.notes)
 
@@ -120,7 +120,7 @@ def test_mjcf_carries_beta_and_the_gravity_of_the_inertials(nominal_model, tmp_p
     )
     path = tmp_path / "loaded.xml"
     exported = write_mjcf(model, path)
-    mj_model = _check_against_pinocchio(model, path, ["flange", "tool"], count=300, seed=4)
+    mj_model = _check_against_pinocchio(model, path, ["dh_flange", "tool"], count=300, seed=4)
     data = mujoco.MjData(mj_model)
     addresses = [mj_model.joint(name).qposadr[0] for name in model.joint_names]
     dofs = [mj_model.joint(name).dofadr[0] for name in model.joint_names]

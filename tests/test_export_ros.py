@@ -60,7 +60,7 @@ def test_package_layout_and_urdf_loads_with_model_limits(calibrated, tmp_path):
     for qk, tk in zip(q, truth, strict=True):
         pin.framesForwardKinematics(pin_model, data, qk)
         np.testing.assert_allclose(
-            data.oMf[pin_model.getFrameId("flange")].homogeneous, tk, atol=1e-12
+            data.oMf[pin_model.getFrameId("dh_flange")].homogeneous, tk, atol=1e-12
         )
     camera_pose = data.oMf[pin_model.getFrameId("camera")].homogeneous
     np.testing.assert_allclose(
@@ -79,7 +79,7 @@ def test_package_layout_and_urdf_loads_with_model_limits(calibrated, tmp_path):
             joint.velocity,
         )
     robot.update_cfg(q[0])
-    np.testing.assert_allclose(robot.get_transform("flange", "world"), truth[0], atol=1e-12)
+    np.testing.assert_allclose(robot.get_transform("dh_flange", "world"), truth[0], atol=1e-12)
     assert {"camera", "tool", "marker_1"} <= set(robot.link_map)
 
     limits = yaml.safe_load((root / "config" / "joint_limits.yaml").read_text())["joint_limits"]

@@ -23,18 +23,18 @@ def _compare_all_frames(model, rng, frames):
 
 
 def test_nominal_powerball_pinocchio_equals_dh(nominal_model):
-    _compare_all_frames(nominal_model, np.random.default_rng(1), ["flange"])
+    _compare_all_frames(nominal_model, np.random.default_rng(1), ["dh_flange"])
 
 
 def test_perturbed_model_pinocchio_equals_dh(nominal_model):
     rng = np.random.default_rng(2)
     model = perturbed_model(nominal_model, rng)
     assert np.all(model.dh_table() != nominal_model.dh_table())
-    _compare_all_frames(model, rng, ["flange", "tool", "marker_1"])
+    _compare_all_frames(model, rng, ["dh_flange", "tool", "marker_1"])
 
 
 def test_second_robot_pinocchio_equals_dh(ur5_model):
-    _compare_all_frames(ur5_model, np.random.default_rng(3), ["flange", "tool"])
+    _compare_all_frames(ur5_model, np.random.default_rng(3), ["dh_flange", "tool"])
 
 
 def test_dh_transform_is_eq_4_1():
@@ -101,7 +101,7 @@ def _numerical_twist(kinematics, q, frame, step=1e-6):
     return jacobian
 
 
-@pytest.mark.parametrize("frame", ["flange", "tool", "marker_1"])
+@pytest.mark.parametrize("frame", ["dh_flange", "tool", "marker_1"])
 def test_frame_jacobians_match_finite_differences(nominal_model, frame):
     rng = np.random.default_rng(5)
     model = perturbed_model(nominal_model, rng)
@@ -127,4 +127,4 @@ def test_bad_configurations_rejected(nominal_model):
     with pytest.raises(KeyError, match="unknown frame"):
         kinematics.transform_frame_to_world(np.zeros(6), "gripper")
     with pytest.raises(ValueError, match="reference"):
-        kinematics.frame_jacobian(np.zeros(6), "flange", "global")
+        kinematics.frame_jacobian(np.zeros(6), "dh_flange", "global")

@@ -27,13 +27,13 @@ from powerball_pin.model.kinematics import Kinematics
 from powerball_pin.model.perturbation import perturbed_model
 from powerball_pin.model.urdf import transform_tool0_to_flange
 
-RIGID = ("flange", "tool0", "link_6", "tool", "marker_1")
+RIGID = ("dh_flange", "flange", "tool0", "link_6", "tool", "marker_1")
 MOVING = ("world", "base_link", "base", "link_1", "link_2", "link_3", "link_4", "link_5")
 
 
 def _with_frames(model, rng):
     """``model`` on a random base with a tool and a marker on the tool."""
-    tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
+    tool = FixedFrame("tool", "dh_flange", random_transform(rng, 0.1))
     marker = FixedFrame("marker_1", "tool", random_transform(rng, 0.05))
     return model.with_base(random_transform(rng)).with_frames((tool, marker))
 
@@ -121,7 +121,7 @@ def test_ik_of_every_rigid_frame_reaches_the_target_in_pinocchio(arms):
         model = arms[label]
         kinematics = Kinematics(model)
         for q in model.random_configurations(4, rng):
-            flange_result = solve_ik(model, kinematics.transform_frame_to_world(q, "flange"))
+            flange_result = solve_ik(model, kinematics.transform_frame_to_world(q, "dh_flange"))
             for frame in RIGID:
                 if frame not in frame_names(model):
                     continue

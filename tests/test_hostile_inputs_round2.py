@@ -69,13 +69,13 @@ def test_fixed_frames_are_not_pinocchio_frames_and_match_the_full_urdf():
     (its addFrame searches all of them); poses and Jacobians agree with the full-URDF model."""
     rng = np.random.default_rng(25)
     nominal = default_model()
-    frames, parents = [], ["flange"]
+    frames, parents = [], ["dh_flange"]
     for i in range(300):
         transform = np.eye(4)
         transform[:3, 3] = rng.uniform(-0.05, 0.05, 3)
         angle = rng.uniform(-1, 1)
         transform[:2, :2] = [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
-        parent = parents[int(rng.integers(len(parents)))] if i % 3 else "flange"
+        parent = parents[int(rng.integers(len(parents)))] if i % 3 else "dh_flange"
         frames.append(FixedFrame(f"tool_{i}", parent, transform))
         parents.append(f"tool_{i}")
     model = nominal.with_frames(tuple(frames))

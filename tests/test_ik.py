@@ -55,7 +55,7 @@ def kinematics(model):
     return Kinematics(model)
 
 
-def assert_reproduces(kinematics, solutions, target, frame="flange", tolerance=1e-9):
+def assert_reproduces(kinematics, solutions, target, frame="dh_flange", tolerance=1e-9):
     assert solutions
     for solution in solutions:
         pose = kinematics.transform_frame_to_world(solution.q, frame)
@@ -382,7 +382,7 @@ def test_stretched_elbow_reported_once(model, kinematics):
 # ------------------------------------------------------------------ base transform and tool frame
 def test_tool_frame_and_base_transform(model):
     tool = FixedFrame(
-        "tool", "flange", transform_from_xyz_rpy([0.01, -0.02, 0.12], [0.1, 0.2, -0.3])
+        "tool", "dh_flange", transform_from_xyz_rpy([0.01, -0.02, 0.12], [0.1, 0.2, -0.3])
     )
     moved = model.with_base(
         transform_from_xyz_rpy([0.5, -0.2, 0.8], [math.pi, 0.1, 0.4])

@@ -77,7 +77,7 @@ def test_issue_example_has_its_producing_configuration_single_pose_and_batch():
     assert min(wrapped_difference(s.q, ISSUE_EXAMPLE).max() for s in result.all_solutions) < 1e-9
     kinematics = Kinematics(model)
     for solution in result.all_solutions:  # Pinocchio, independent of the DH chain
-        pose = kinematics.transform_frame_to_world(solution.q, "flange")
+        pose = kinematics.transform_frame_to_world(solution.q, "dh_flange")
         assert np.abs(pose - target).max() < 1e-10
     batch = solver.solve_batch(target[None])
     assert batch.valid[0].sum() == len(result.all_solutions)
@@ -105,7 +105,7 @@ def test_calibrated_models_never_say_no_solution_and_keep_the_producing_configur
     missing = np.flatnonzero(~found & (_smallest_singular_values(solver, q) > SIGMA_FLOOR))
     if missing.size:
         counts = [len(x[0]) for x in solver.fallback.general_ik.solve_many(
-            solver.flange_in_base(targets[missing], "flange"))]
+            solver.flange_in_base(targets[missing], "dh_flange"))]
         assert min(counts) > 8, (missing, counts)
         assert missing.size <= 3
     if name == "demo":  # the hard cases, single pose as batch

@@ -26,7 +26,7 @@ COMPLIANCE = 1.0 / np.array([2e4, 1.2e4, 1.5e4, 8e3, 6e3, 4e3])
 
 def harmonic_model(nominal_model, rng):
     """A calibrated-size arm with masses, a payload, a tool, compliance and harmonics."""
-    tool = FixedFrame("tool", "flange", random_transform(rng, 0.1))
+    tool = FixedFrame("tool", "dh_flange", random_transform(rng, 0.1))
     model = loaded_model(perturbed_model(nominal_model, rng).with_frames((tool,)), rng)
     return model.with_compliances(COMPLIANCE).with_harmonics(HARMONICS)
 

@@ -53,7 +53,7 @@ def test_urdf_with_beta_equals_numpy_fk(nominal_model, seed):
     model = beta_model(nominal_model, rng)
     kinematics = Kinematics(model)
     q = model.random_configurations(3000, rng)
-    for frame in ("flange", "tool", "marker_1"):
+    for frame in ("dh_flange", "tool", "marker_1"):
         reference = forward_kinematics_dh(model, q, frame=frame)
         assert (
             np.abs(kinematics.transforms_frame_to_world(q, frame=frame) - reference).max() < 1e-12
@@ -134,7 +134,7 @@ def test_deflected_jacobian_matches_central_differences(nominal_model):
     kinematics = Kinematics(model)
     for q in model.random_configurations(5, rng):
         numeric = _numeric_jacobian(
-            lambda x: kinematics.transform_frame_to_world(x, "flange", deflected=True), q
+            lambda x: kinematics.transform_frame_to_world(x, "dh_flange", deflected=True), q
         )
         deflected = kinematics.frame_jacobian(q, deflected=True)
         np.testing.assert_allclose(deflected, numeric, atol=1e-7)
@@ -147,7 +147,7 @@ def test_fast_single_calls_equal_the_reference_paths(nominal_model):
     rng = np.random.default_rng(6)
     model = perturbed_model(nominal_model, rng).with_betas(rng.uniform(-0.01, 0.01, 6))
     kinematics = Kinematics(model)
-    frames = ["flange", "tool", "marker_1", "link_3", "base_link"]
+    frames = ["dh_flange", "tool", "marker_1", "link_3", "base_link"]
     q = rng.uniform(-4, 4, (10_000, 6))
     for k, qk in enumerate(q):
         frame = frames[k % len(frames)]

@@ -263,7 +263,7 @@ def test_frames_and_base(tmp_path):
     marker = model.transform_frame_to_flange("marker_1")
     np.testing.assert_allclose(marker[:3, 3], [0.05, 0, 0.1], atol=1e-15)
     np.testing.assert_allclose(np.diag(marker[:3, :3]), [-1, -1, 1], atol=1e-15)
-    assert model.frame_names == ["flange", "tool", "marker_1"]
+    assert model.frame_names == ["dh_flange", "tool", "marker_1"]
 
 
 def test_a_negative_compliance_is_refused_and_a_calibration_writes_zero():

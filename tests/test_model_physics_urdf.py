@@ -78,7 +78,7 @@ def test_urdf_inertias_are_not_isotropic_and_collision_cylinders_are_there():
     collision = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.COLLISION)
     visual = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.VISUAL)
     link_of = {g.name.rsplit("_", 1)[0] for g in collision.geometryObjects}
-    assert link_of == {"base_link", "flange"} | {f"link_{i}" for i in range(1, 7)}
+    assert link_of == {"base_link", "dh_flange"} | {f"link_{i}" for i in range(1, 7)}
     assert collision.ngeoms == urdf.count("<collision>")
     assert visual.ngeoms == collision.ngeoms  # the bundled model has no marker frames
 
@@ -100,7 +100,7 @@ def test_load_robot_collision_pairs_detect_a_folded_wrist():
     from powerball_pin.model.collision_pairs import link_collision_counts
 
     counts = link_collision_counts(default_model(), np.array([[0.0] * 6, folded]))
-    assert counts[("link_4", "flange")] == 1  # the flange hits the forearm only when folded
+    assert counts[("link_4", "dh_flange")] == 1  # the flange hits the forearm only when folded
 
 
 def test_urdf_import_keeps_vendor_efforts():

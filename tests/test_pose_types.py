@@ -158,7 +158,7 @@ def test_jacobian_references_match_pinocchio():
     data = full.createData()
     q = model.random_configurations(1, np.random.default_rng(8))[0]
     names = {"local": pin.LOCAL, "world": pin.WORLD, "local_world_aligned": pin.LOCAL_WORLD_ALIGNED}
-    for frame in ("flange", "tool0", "marker_1", "link_3"):
+    for frame in ("dh_flange", "tool0", "marker_1", "link_3"):
         frame_id = full.getFrameId(frame)
         pin.computeJointJacobians(full, data, q)
         pin.updateFramePlacements(full, data)
@@ -179,7 +179,7 @@ def test_jacobian_references_match_pinocchio():
                                    atol=1e-12)
         assert np.abs(world - aligned).max() > 1e-3
     with pytest.raises(ModelError, match="reference must be one of local, local_world_aligned"):
-        kinematics.frame_jacobian(q, "flange", "global")
+        kinematics.frame_jacobian(q, "dh_flange", "global")
 
 
 def test_load_robot_takes_a_model_or_a_path(tmp_path):

@@ -30,7 +30,7 @@ def test_robot_wrapper_has_the_model_visual_and_collision_geometry(calibrated):
     for qk, tk in zip(q, truth, strict=True):
         robot.framesForwardKinematics(qk)
         np.testing.assert_allclose(
-            robot.data.oMf[robot.model.getFrameId("flange")].homogeneous, tk, atol=1e-12
+            robot.data.oMf[robot.model.getFrameId("dh_flange")].homogeneous, tk, atol=1e-12
         )
         pin.updateGeometryPlacements(
             robot.model, robot.data, robot.collision_model, robot.collision_data
@@ -48,7 +48,7 @@ def test_ros_industrial_base_and_tool0(calibrated):
     for qk in q:
         frames = joint_frame_transforms(calibrated, qk[None])[0]
         tool0 = kinematics.transform_frame_to_world(qk, "tool0")
-        flange = kinematics.transform_frame_to_world(qk, "flange")
+        flange = kinematics.transform_frame_to_world(qk, "dh_flange")
         np.testing.assert_allclose(
             tool0, flange @ transform_tool0_to_flange(calibrated), atol=1e-12
         )
@@ -107,7 +107,7 @@ def test_pinocchio_meshcat_visualizer_via_pink(calibrated):
         q = np.array([0.2, -0.4, 0.6, 0.1, 0.5, 0.3])
         visualizer.display(q)
         flange_geometries = [g for g in robot.visual_model.geometryObjects
-                             if robot.model.frames[g.parentFrame].name == "flange"]
+                             if robot.model.frames[g.parentFrame].name == "dh_flange"]
         assert flange_geometries  # the flange housing is drawn
         robot.forwardKinematics(q)
         for index, geometry in enumerate(robot.visual_model.geometryObjects):

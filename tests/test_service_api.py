@@ -55,7 +55,7 @@ def _close(a, b, tolerance=TOLERANCE) -> bool:
 def test_fk_and_jacobians_equal_the_python_api(served):
     url, _, kinematics, qs = served
     for k, q in enumerate(qs):
-        frame = ("flange", "tool", "link_3")[k % 3]
+        frame = ("dh_flange", "tool", "link_3")[k % 3]
         for deflected in (False, True):
             status, answer = call(url, "/v1/fk", {"q_rad": q.tolist(), "frame": frame,
                                                   "deflected": deflected})
@@ -76,7 +76,7 @@ def test_fk_and_jacobians_equal_the_python_api(served):
                 assert _close(answer["angular_rad_per_rad"], jacobian[3:])
     status, answer = call(url, "/v1/fk/batch", {"q_rad": qs.tolist(), "deflected": True})
     assert status == 200
-    assert _close(answer["matrix_m"], kinematics.transforms_frame_to_world(qs, "flange", True))
+    assert _close(answer["matrix_m"], kinematics.transforms_frame_to_world(qs, "dh_flange", True))
 
 
 def test_ik_equals_the_python_api_and_reaches_the_target(served):
@@ -102,7 +102,7 @@ def test_ik_equals_the_python_api_and_reaches_the_target(served):
                                             "frame": "tool", "previous_q_rad": q.tolist(),
                                             "nearest_only": True, "respect_limits": False})
         assert [s["q_rad"] for s in only["solutions"]] == [nearest["q_rad"]]
-    targets = kinematics.transforms_frame_to_world(qs, "flange")
+    targets = kinematics.transforms_frame_to_world(qs, "dh_flange")
     status, answer = call(url, "/v1/ik/batch", {"poses": {"matrix_m": targets.tolist()}})
     assert status == 200
     expected = solve_ik_batch(model, targets)
@@ -116,7 +116,7 @@ def test_ik_equals_the_python_api_and_reaches_the_target(served):
 def test_compensation_and_deflection_equal_the_python_api(served):
     url, model, kinematics, qs = served
     for q in qs[:4]:
-        target = kinematics.transform_frame_to_world(q, "flange", deflected=True)
+        target = kinematics.transform_frame_to_world(q, "dh_flange", deflected=True)
         position = target[:3, 3].tolist()
         quaternion_xyzw = _quaternion_xyzw(target)
         status, answer = call(url, "/v1/ik/compensated", {
@@ -124,7 +124,7 @@ def test_compensation_and_deflection_equal_the_python_api(served):
             "previous_q_rad": q.tolist(), "respect_limits": False})
         assert status == 200, answer
         pose_sent = _pose_from_position_xyzw(position, quaternion_xyzw)
-        expected = solve_ik_compensated(model, pose_sent, "flange", q, respect_limits=False)
+        expected = solve_ik_compensated(model, pose_sent, "dh_flange", q, respect_limits=False)
         assert [s["topology"] for s in answer["solutions"]] == [s.topology for s in expected]
         for got, want in zip(answer["solutions"], expected, strict=True):
             assert _close(got["q_commanded_rad"], want.q_commanded)
@@ -223,7 +223,7 @@ def test_curl_gets_the_same_numbers(served):
         capture_output=True, text=True, timeout=60, check=True)
     assert _close(json.loads(completed.stdout)["matrix_m"],
                   kinematics.transform_frame_to_world(q, "tool", deflected=True))
-    target = kinematics.transform_frame_to_world(q, "flange")
+    target = kinematics.transform_frame_to_world(q, "dh_flange")
     body = json.dumps({"pose": {"matrix_m": target.tolist()}, "previous_q_rad": q.tolist(),
                        "nearest_only": True, "respect_limits": False})
     completed = subprocess.run(

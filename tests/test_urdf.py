@@ -41,7 +41,7 @@ def test_urdf_round_trips_through_yourdfpy(nominal_model, tmp_path):
         assert joint.limit.velocity == dh_joint.velocity
     for q in model.random_configurations(20, rng):
         robot.update_cfg(q)
-        for frame in ("flange", "tool", "marker_1"):
+        for frame in ("dh_flange", "tool", "marker_1"):
             np.testing.assert_allclose(
                 robot.get_transform(frame, "world"),
                 forward_kinematics_dh(model, q, frame),

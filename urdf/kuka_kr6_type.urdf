@@ -53,13 +53,15 @@
     <collision><origin xyz="0.0 0.0 0.04" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.06367500000000001" length="0.08"/></geometry></collision>
   </link>
   <joint name="a6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.1086523819801535" upper="6.1086523819801535" velocity="10.733774899765127" effort="0.0"/></joint>
-  <link name="flange">
+  <link name="dh_flange">
     <visual><origin xyz="0.0 0.0 -0.006367500000000002" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05730750000000001" length="0.012735000000000003"/></geometry><material name="joint_housing"/></visual>
     <collision><origin xyz="0.0 0.0 -0.006367500000000002" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.05730750000000001" length="0.012735000000000003"/></geometry></collision>
   </link>
-  <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.08" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="dh_flange_joint" type="fixed"><parent link="link_6"/><child link="dh_flange"/><origin xyz="0.0 0.0 0.08" rpy="0.0 0.0 0.0"/></joint>
   <link name="base"/>
   <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/><child link="base"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <link name="flange"/>
+  <joint name="dh_flange-flange" type="fixed"><parent link="dh_flange"/><child link="flange"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 -1.5707963267948966 0.0"/></joint>
   <link name="tool0"/>
-  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="1.5707963267948966 0.0 1.5707963267948966"/></joint>
 </robot>

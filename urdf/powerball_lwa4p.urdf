@@ -55,13 +55,15 @@
     <inertial><origin xyz="0.0 0.0 0.0375" rpy="0.0 0.0 0.0"/><mass value="0.819"/><inertia ixx="0.0013215054880371085" ixy="0.0" ixz="0.0" iyy="0.0013215054880371085" iyz="0.0" izz="0.001132718989746093"/></inertial>
   </link>
   <joint name="joint_6" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-2.9670597283903604" upper="2.9670597283903604" velocity="1.2566370614359172" effort="20.1"/></joint>
-  <link name="flange">
+  <link name="dh_flange">
     <visual><origin xyz="0.0 0.0 -0.004207499999999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.03786749999999999" length="0.008414999999999997"/></geometry><material name="joint_housing"/></visual>
     <collision><origin xyz="0.0 0.0 -0.004207499999999999" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.03786749999999999" length="0.008414999999999997"/></geometry></collision>
   </link>
-  <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="dh_flange_joint" type="fixed"><parent link="link_6"/><child link="dh_flange"/><origin xyz="0.0 0.0 0.075" rpy="0.0 0.0 0.0"/></joint>
   <link name="base"/>
   <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/><child link="base"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <link name="flange"/>
+  <joint name="dh_flange-flange" type="fixed"><parent link="dh_flange"/><child link="flange"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 -1.5707963267948966 0.0"/></joint>
   <link name="tool0"/>
-  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="1.5707963267948966 0.0 1.5707963267948966"/></joint>
 </robot>

@@ -53,17 +53,19 @@
     <collision><origin xyz="0.0 0.0 0.04115" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.053662905" length="0.0823"/></geometry></collision>
   </link>
   <joint name="wrist_3" type="revolute"><parent link="link_5"/><child link="link_6"/><origin xyz="0.0 0.0 0.09465" rpy="-1.5707963267948966 0.0 0.0"/><axis xyz="0 0 1"/><limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="0.0"/></joint>
-  <link name="flange">
+  <link name="dh_flange">
     <visual><origin xyz="0.0 0.0 -0.0053662905" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0482966145" length="0.010732581"/></geometry><material name="joint_housing"/></visual>
     <collision><origin xyz="0.0 0.0 -0.0053662905" rpy="0.0 0.0 0.0"/><geometry><cylinder radius="0.0482966145" length="0.010732581"/></geometry></collision>
   </link>
-  <joint name="flange_joint" type="fixed"><parent link="link_6"/><child link="flange"/><origin xyz="0.0 0.0 0.0823" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="dh_flange_joint" type="fixed"><parent link="link_6"/><child link="dh_flange"/><origin xyz="0.0 0.0 0.0823" rpy="0.0 0.0 0.0"/></joint>
   <link name="tool">
     <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><sphere radius="0.010732581"/></geometry><material name="frame_marker"/></visual>
   </link>
-  <joint name="tool_joint" type="fixed"><parent link="flange"/><child link="tool"/><origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 1.5707963267948966"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="dh_flange"/><child link="tool"/><origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 1.5707963267948966"/></joint>
   <link name="base"/>
   <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/><child link="base"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <link name="flange"/>
+  <joint name="dh_flange-flange" type="fixed"><parent link="dh_flange"/><child link="flange"/><origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 -1.5707963267948966 0.0"/></joint>
   <link name="tool0"/>
-  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/></joint>
+  <joint name="flange-tool0" type="fixed"><parent link="flange"/><child link="tool0"/><origin xyz="0.0 0.0 0.0" rpy="1.5707963267948966 0.0 1.5707963267948966"/></joint>
 </robot>

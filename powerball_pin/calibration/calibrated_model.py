@@ -1,11 +1,11 @@
 """The calibrated model and the plausibility of the estimate.
 
 :func:`calibrated_model` writes the estimated DH values, betas and compliances into the nominal
-model and adds one frame per marker under the flange; :func:`wrap_angles_near` keeps the DH angles
-within pi of the start; :func:`delayed_angles` gives the samples' joint angles as calibrated (with
-the residual delay); :func:`plausibility_warnings` names the values that moved further from nominal
-than a well-built arm does, and compliances negative beyond 3 sigma. Lengths in metres, angles in
-radians, compliances in rad/Nm.
+model and adds one frame per marker under ``dh_flange`` (DH frame 6); :func:`wrap_angles_near` keeps
+the DH angles within pi of the start; :func:`delayed_angles` gives the samples' joint angles as
+calibrated (with the residual delay); :func:`plausibility_warnings` names the values that moved
+further from nominal than a well-built arm does, and compliances negative beyond 3 sigma. Lengths in
+metres, angles in radians, compliances in rad/Nm.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
+from ..model.robot_model import DH_FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .measurement_model import MarkerMeasurementModel
 from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace
@@ -65,7 +65,7 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
     warning of :func:`plausibility_warnings`) is written as 0 rad/Nm, the physical bound, which
     the model file requires; ``report.json`` keeps the estimate and its sigma.
 
-    Marker k becomes a fixed frame named after it under the flange (offset, no rotation), so
+    Marker k becomes a fixed frame named after it under ``dh_flange`` (offset, no rotation), so
     ``powerball fk --model model_calibrated.yaml --frame marker_1`` works; a nominal frame of the
     same name is replaced.
 
@@ -89,7 +89,7 @@ def calibrated_model(nominal: RobotModel, state: CalibrationState, marker_names:
     if mass_model is not None:
         model = model.with_inertials(tuple(joint.inertial for joint in mass_model.joints))
     markers = tuple(
-        FixedFrame(name, FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
+        FixedFrame(name, DH_FLANGE_FRAME, transform_from_rotation_translation(np.eye(3), offset))
         for name, offset in zip(marker_names, state.marker_offsets, strict=True)
     )
     kept = tuple(frame for frame in nominal.frames if frame.name not in marker_names)

@@ -50,7 +50,7 @@ from ..errors import CalibrationError
 from ..model.dh_jacobian import DH_COLUMN_COUNT, DHFrames, cross_into, position_jacobian_into
 from ..model.dh_kinematics import dh_transform
 from ..model.kinematics import Kinematics
-from ..model.robot_model import FixedFrame, RobotModel
+from ..model.robot_model import DH_FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .observations import MarkerObservations
 from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace, right_jacobian_so3
@@ -405,7 +405,7 @@ def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.floa
     """DH frames 0..6 in the world from Pinocchio's joint placements (test reference).
 
     ``link_i`` is DH frame i-1 rotated by q_i, so frame i-1 = link_i Rz(-q_i), and
-    frame 6 is the ``flange`` frame.
+    frame 6 is ``dh_flange``.
 
     Args:
         kinematics: the Pinocchio kinematics of the model.
@@ -419,7 +419,7 @@ def dh_frames_pinocchio(kinematics: Kinematics, q: ArrayLike) -> NDArray[np.floa
     frames = np.empty((7, 4, 4))
     for i in range(6):
         frames[i] = placements[i] @ dh_transform(-q[i], 0.0, 0.0, 0.0)
-    frames[6] = kinematics.transform_frame_to_world(q, "flange")
+    frames[6] = kinematics.transform_frame_to_world(q, DH_FLANGE_FRAME)
     return frames
 
 
@@ -435,14 +435,14 @@ def marker_jacobian_pinocchio(
     Args:
         robot: the model.
         q: (6,) joint angles, rad.
-        marker_offset: (3,) marker offset in the flange frame, m.
+        marker_offset: (3,) marker offset in DH frame 6 (``dh_flange``), m.
 
     Returns:
         (3, 24): per joint the columns of theta offset, d, a, alpha (m/rad, m/m).
     """
     marker_frame = FixedFrame(
         "calibration_marker",
-        "flange",
+        DH_FLANGE_FRAME,
         transform_from_rotation_translation(np.eye(3), np.asarray(marker_offset, float)),
     )
     kinematics = Kinematics(robot.with_frames((*robot.frames, marker_frame)))

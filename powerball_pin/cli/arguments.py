@@ -56,6 +56,27 @@ def finite_float(text: str) -> float:
     return value
 
 
+DH_FLANGE = "dh_flange"
+"""DH frame 6, the default ``--frame`` (the model's ``DH_FLANGE_FRAME``; a literal here so the
+parser loads no model module)."""
+
+
+def check_frame(frame: str) -> str:
+    """``--frame``'s name, except ``flange``, refused with the new names.
+
+    Before REP 199, ``--frame flange`` meant DH frame 6; ``flange`` is now REP 199's (x out of the
+    flange), so a command line written for the old meaning would print other numbers without a
+    word. It is refused in one line instead (exit 2), naming ``dh_flange``.
+    """
+    if frame == "flange":
+        raise CliError(
+            "--frame flange: 'flange' now means REP 199's flange (x out of the flange, tool0 = "
+            f"flange * rpy(pi/2, 0, pi/2)); for DH frame 6, what --frame flange meant before, "
+            f"pass --frame {DH_FLANGE}; for tool0 (z out of the flange) --frame tool0"
+        )
+    return frame
+
+
 def add_pose_arguments(parser: argparse.ArgumentParser, what: str = "target pose") -> None:
     """``--matrix`` (16 numbers, row-major) or ``--xyz`` with ``--quat-wxyz W X Y Z`` (alias
     ``--quat``) or ``--quat-xyzw X Y Z W`` (the ROS / scipy order); ``--orthonormalize``."""

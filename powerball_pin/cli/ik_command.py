@@ -12,8 +12,10 @@ import argparse
 import json
 
 from .arguments import (
+    DH_FLANGE,
     add_model_argument,
     add_pose_arguments,
+    check_frame,
     check_previous,
     finite_float,
     model_from_args,
@@ -34,9 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_pose_arguments(ik)
     add_model_argument(ik)
     ik.add_argument(
-        "--frame", default="flange",
-        help="frame whose pose is given, rigid to the flange: flange, tool0, link_6 or a fixed "
-             "frame of the model file (default: flange)",
+        "--frame", default=DH_FLANGE,
+        help="frame whose pose is given, rigid to the flange: dh_flange (DH frame 6), tool0, "
+             "link_6 or a fixed frame of the model file (default: dh_flange; 'flange' is refused: "
+             "it follows REP 199 now, see docs/model.md)",
     )
     ik.add_argument(
         "--previous",
@@ -64,7 +67,8 @@ def run_ik(args: argparse.Namespace) -> int:
     target = pose_from_args(args)
     check_previous(args.previous, model)
     result = solve_ik(
-        model, target, frame=args.frame, previous=args.previous, respect_limits=not args.all
+        model, target, frame=check_frame(args.frame), previous=args.previous,
+        respect_limits=not args.all,
     )
     if args.json:
         print(json.dumps(strict_json({"model": model.name, **result.to_dict()}), allow_nan=False))

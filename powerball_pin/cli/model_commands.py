@@ -9,7 +9,14 @@ import sys
 import numpy as np
 
 from . import CliError
-from .arguments import add_model_argument, finite_float, model_from_args, strict_json
+from .arguments import (
+    DH_FLANGE,
+    add_model_argument,
+    check_frame,
+    finite_float,
+    model_from_args,
+    strict_json,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,9 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_model_argument(fk)
     fk.add_argument(
-        "--frame", default="flange",
-        help="frame name: world, base_link, base, link_1..link_6, flange, tool0 or a fixed frame "
-             "of the model file (default: flange)",
+        "--frame", default=DH_FLANGE,
+        help="frame name: world, base_link, base, link_1..link_6, dh_flange (DH frame 6), tool0 "
+             "or a fixed frame of the model file (default: dh_flange; 'flange' is refused: it "
+             "follows REP 199 now, see docs/model.md)",
     )
     fk.add_argument("--json", action="store_true", help="print JSON instead of a matrix")
     fk.add_argument(
@@ -61,7 +69,8 @@ def run_fk(args: argparse.Namespace) -> int:
     from ..number_format import fixed
 
     model = model_from_args(args)
-    frame_attachment(model, args.frame)  # an unknown frame: one line listing the known ones
+    # an unknown frame: one line listing the known ones; 'flange': one line naming dh_flange
+    frame_attachment(model, check_frame(args.frame))
     if len(args.q) != model.dof:
         raise CliError(
             f"expected {model.dof} joint angles q1..q{model.dof} in radians, got {len(args.q)}"

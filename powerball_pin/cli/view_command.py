@@ -14,8 +14,10 @@ from pathlib import Path
 
 from . import CliError
 from .arguments import (
+    DH_FLANGE,
     add_model_argument,
     add_pose_arguments,
+    check_frame,
     check_previous,
     finite_float,
     model_from_args,
@@ -48,7 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_pose_arguments(ik)
     add_model_argument(ik)
     ik.add_argument(
-        "--frame", default="flange", help="frame whose pose is the target (default: flange)"
+        "--frame", default=DH_FLANGE,
+        help="frame whose pose is the target (default: dh_flange, DH frame 6; 'flange' is "
+             "refused: it follows REP 199 now)",
     )
     ik.add_argument(
         "--previous",
@@ -174,7 +178,7 @@ def run_view_ik(args: argparse.Namespace) -> int:
     model = model_from_args(args)
     target = pose_from_args(args)
     check_previous(args.previous, model)
-    result = solve_ik(model, target, frame=args.frame, previous=args.previous)
+    result = solve_ik(model, target, frame=check_frame(args.frame), previous=args.previous)
     progress.stage(f"drawing the {len(result.all_solutions)} solutions")
     found = {s.topology for s in result.all_solutions}
     if not found:

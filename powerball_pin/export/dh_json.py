@@ -19,7 +19,7 @@ import numpy as np
 
 from ..atomic_output import write_text_atomic
 from ..model.input_limits import InputLimitError, load_json
-from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
+from ..model.robot_model import DH_FLANGE_FRAME, FixedFrame, RobotModel
 from .dh_table import (
     COLUMN_KIND,
     CONVENTION,
@@ -200,7 +200,7 @@ def read_dh_json(
                 f"{where}.transform_frame_to_parent",
             )
             frames.append(
-                FixedFrame(str(entry["name"]), str(entry.get("parent", FLANGE_FRAME)), matrix)
+                FixedFrame(str(entry["name"]), str(entry.get("parent", DH_FLANGE_FRAME)), matrix)
             )
     payload = None
     if data.get("payload") is not None:

@@ -31,11 +31,20 @@ from numpy.typing import NDArray
 
 from ..errors import ExportError
 from ..input_files import InputFileError, read_input_text
-from ..model.robot_model import FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
+from ..model.robot_model import (
+    DH_FLANGE_FRAME,
+    ROS_FLANGE_FRAME,
+    DHJoint,
+    FixedFrame,
+    Inertial,
+    RobotModel,
+)
 from ..model.transforms import is_rigid_transform
 
 FORMAT_NAME = "powerball_pin.dh_table"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""Version 2 names DH frame 6 ``dh_flange`` (a frame's parent); version 1 called it ``flange``,
+and its frames are read as hanging on ``dh_flange`` (meaning kept, docs/model.md, "Frames")."""
 CONVENTION = (
     "standard DH (thesis eq. 4.1): T_{i-1,i} = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha) "
     "Ry(beta); "
@@ -266,6 +275,16 @@ def _column_group(values: dict[str, list[float]], parameters: tuple[str, ...], c
     return np.array([values[p] for p in parameters]).T.reshape(count, len(parameters))
 
 
+def _table_version(metadata: dict) -> int:
+    """The file's format version: JSON's ``version``, the CSV's ``# <format> version N`` line, else
+    1 (a table written before versions, or by hand)."""
+    version = metadata.get("version")
+    for key in metadata:
+        if isinstance(key, str) and key.startswith(f"{FORMAT_NAME} version "):
+            version = key.rsplit(" ", 1)[-1]
+    return 2 if str(version) == str(FORMAT_VERSION) else 1
+
+
 def assemble_model(source: str, model_name: str, names: list[str], values: dict[str, list[float]],
               base: NDArray | None, frames: list[FixedFrame] | None, metadata: dict,
               payload: Inertial | None = None) -> DHTable:
@@ -277,8 +296,9 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
         names: joint names, base to flange.
         values: per parameter (``theta_offset``, ``d``, ... in SI units) one value per joint.
         base: the base transform (4x4, m) or None for the identity.
-        frames: fixed frames of the flange, or None.
-        metadata: the file's metadata (kept in the table).
+        frames: fixed frames of DH frame 6, or None; in a version-1 file (``metadata``) the
+            parent ``flange`` is DH frame 6 and becomes ``dh_flange``.
+        metadata: the file's metadata (kept in the table; its version decides the parent name).
         payload: the payload, or None.
 
     Returns:
@@ -321,6 +341,9 @@ def assemble_model(source: str, model_name: str, names: list[str], values: dict[
             if mass < 0:
                 raise DHTableError(source, f"row {i + 1} ({names[i]}), mass",
                                    f"must not be negative, got {mass!r} kg")
+    if frames is not None and _table_version(metadata) == 1:
+        frames = [FixedFrame(f.name, DH_FLANGE_FRAME, f.transform_frame_to_parent)
+                  if f.parent == ROS_FLANGE_FRAME else f for f in frames]
     return DHTable(
         model_name,
         tuple(names),
@@ -470,10 +493,11 @@ def model_from_dh_table(dh: DHTable, template: RobotModel | None = None) -> Robo
     frames = (
         dh.frames if dh.frames is not None else (template.frames if template is not None else ())
     )
-    known = {FLANGE_FRAME}
+    known = {DH_FLANGE_FRAME}
     for frame in frames:
         if frame.parent not in known:
-            raise DHTableError(source, f"frame {frame.name}", f"unknown parent {frame.parent!r}")
+            raise DHTableError(source, f"frame {frame.name}", f"unknown parent {frame.parent!r} "
+                               f"(use {DH_FLANGE_FRAME}, DH frame 6, or a frame listed before)")
         known.add(frame.name)
     return RobotModel(
         name=dh.model_name,

@@ -35,7 +35,13 @@ import numpy as np
 
 from ..atomic_output import write_text_atomic
 from ..errors import ExportError
-from ..model.robot_model import FLANGE_FRAME, ROS_BASE_FRAME, ROS_TOOL_FRAME, RobotModel
+from ..model.robot_model import (
+    DH_FLANGE_FRAME,
+    ROS_BASE_FRAME,
+    ROS_FLANGE_FRAME,
+    ROS_TOOL_FRAME,
+    RobotModel,
+)
 from ..model.urdf import xml_comment_text
 from .urdf_export import CameraFrame, urdf_for_export
 
@@ -150,7 +156,7 @@ def mjcf_from_model(
         element.set("axis", _vector(compiled.jnt_axis[joint.id]))
         if compiled.jnt_limited[joint.id]:
             element.set("range", _vector(compiled.jnt_range[joint.id]))
-    fixed_frames = [ROS_BASE_FRAME, FLANGE_FRAME, ROS_TOOL_FRAME] + (
+    fixed_frames = [ROS_BASE_FRAME, DH_FLANGE_FRAME, ROS_FLANGE_FRAME, ROS_TOOL_FRAME] + (
         [f.name for f in model.frames] if include_frames else [])
     if camera is not None:
         fixed_frames.append(camera.name)

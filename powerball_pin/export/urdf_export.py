@@ -1,7 +1,8 @@
 """URDF for export: the generated URDF, optionally with the marker frames and a camera frame.
 
 The arm part is :func:`powerball_pin.model.urdf.urdf_from_model` unchanged. The model's fixed
-frames (tracker markers, tools) are fixed links under ``flange`` (``include_frames``).
+frames (tracker markers, tools) are fixed links under ``dh_flange``, DH frame 6
+(``include_frames``); REP 199's ``flange`` and ``tool0`` are always there.
 A camera (tracker) frame is a fixed link ``camera`` whose joint origin is
 ``T_camera_to_parent``, with parent ``world`` (camera fixed in the room) or
 ``base_link``. A camera pose comes from :func:`camera_from_file` (YAML/JSON pose, a
@@ -24,8 +25,8 @@ from ..atomic_output import write_text_atomic
 from ..errors import ExportError
 from ..input_files import InputFileError
 from ..model.input_limits import InputLimitError, read_document
-from ..model.model_file import parse_quantity
-from ..model.robot_model import FLANGE_FRAME, FixedFrame, RobotModel
+from ..model.model_file import GENERATED_NAMES, parse_quantity
+from ..model.robot_model import DH_FLANGE_FRAME, FixedFrame, RobotModel
 from ..model.transforms import (
     QUATERNION_KEYS,
     invert_transform,
@@ -221,8 +222,10 @@ def _find_key(data: Any, key: str) -> Any:
 def marker_frames_from_file(path: str | Path) -> tuple[FixedFrame, ...]:
     """Marker frames from a calibration report's ``marker_offsets_in_flange`` (name -> [x, y, z] m).
 
-    Each marker becomes a fixed frame under ``flange`` with that offset and the flange's orientation
-    (a marker is a point; the report has no orientation for it).
+    The offsets are in DH frame 6 coordinates (the calibration's reference; the key's "flange" is
+    that frame in every report, before and after REP 199 named ``flange`` otherwise), so each
+    marker becomes a fixed frame under ``dh_flange`` with that offset and its orientation (a marker
+    is a point; the report has no orientation for it).
 
     Args:
         path: the report (YAML or JSON).
@@ -249,7 +252,7 @@ def marker_frames_from_file(path: str | Path) -> tuple[FixedFrame, ...]:
         transform[:3, 3] = [
             parse_quantity(v, "length", str(path), f"{MARKER_REPORT_KEY}.{name}") for v in values
         ]
-        frames.append(FixedFrame(name, FLANGE_FRAME, transform))
+        frames.append(FixedFrame(name, DH_FLANGE_FRAME, transform))
     return tuple(frames)
 
 
@@ -270,7 +273,7 @@ def with_marker_frames(model: RobotModel, markers: tuple[FixedFrame, ...]) -> Ro
     """
     names = {marker.name for marker in markers}
     reserved = sorted(
-        names & ({FLANGE_FRAME, "world", "base", "base_link", "tool0"} | set(model.joint_names))
+        names & (GENERATED_NAMES | set(model.joint_names))
     )
     if reserved:
         raise ExportError(
@@ -383,7 +386,7 @@ def urdf_for_export(
     """
     check_representable(model, "a URDF (nor MJCF or a ROS package built from it)")
     if camera is not None:
-        taken = {"world", "base_link", "flange", *(f"link_{i + 1}" for i in range(model.dof)),
+        taken = {*GENERATED_NAMES, *(f"link_{i + 1}" for i in range(model.dof)),
                  *model.frame_names, *model.joint_names}
         if camera.name in taken:
             raise ExportError(

@@ -14,9 +14,11 @@ of the chosen base link (our ``world``):
   angle below ``parallel_tolerance``) the common normal is ill-defined: ``d = 0``, the origin is
   where axis i+1 meets the plane normal to axis i through frame i-1, and the small tilt is
   Hayati's ``beta`` about the new y (0 for exactly parallel axes);
-* frame 6, the flange: z along axis 6. It is the URDF's ``tool0`` where that frame's z lies on
-  axis 6 (so our ``tool0`` is the vendor's); otherwise its origin is the tip link's origin
-  projected onto axis 6 and its x the tip link's x projected normal to axis 6.
+* frame 6 (``dh_flange``): z along axis 6. It is the URDF's ``tool0`` where that frame's z lies
+  on axis 6 (so our ``tool0`` is the vendor's, and a REP 199 ``flange`` of the vendor, tool0
+  turned by ``rpy(pi/2, 0, pi/2)^-1``, is ours and is not kept twice); otherwise its origin is
+  the tip link's origin projected onto axis 6 and its x the tip link's x projected normal to
+  axis 6.
 
 Each row's ``theta`` at q = 0 becomes ``theta_offset``, so the zero configuration is the
 URDF's. Every frame is built from the previous one by the row itself (no drift), so the FK of
@@ -24,7 +26,7 @@ the model equals the URDF's to rounding (``tests/test_urdf_import.py``: Pinocchi
 original file, 1e-12 m and rad).
 
 What the model file cannot hold is reported, never dropped silently: frames on the base side or
-on links other than the last (the model's fixed frames hang off the flange), visual and
+on links other than the last (the model's fixed frames hang off ``dh_flange``), visual and
 collision meshes, inertia tensors (the model keeps each moving body's mass and
 centre of mass, fixed children lumped in), continuous joints (given limits of +-2 pi).
 """
@@ -41,9 +43,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ExportError
-from ..model.dh_kinematics import dh_transform
+from ..model.dh_kinematics import dh_transform, transform_ros_flange_to_dh_flange
 from ..model.model_file import GENERATED_NAMES
-from ..model.robot_model import DHJoint, FixedFrame, Inertial, RobotModel
+from ..model.robot_model import DH_FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
 
 JOINT_COUNT = 6
 PARALLEL_TOLERANCE = 1e-3
@@ -135,7 +137,23 @@ def model_from_urdf(
         transform_base_to_world=frames[0],
         frames=tuple(fixed),
     )
-    return UrdfImport(model, base, tip, tuple(notes))
+    return UrdfImport(_without_rep199_flange(model, notes), base, tip, tuple(notes))
+
+
+def _without_rep199_flange(model: RobotModel, notes: list[str]) -> RobotModel:
+    """Drop the vendor's ``flange`` (kept as ``urdf_flange``) where it is our REP 199 ``flange``
+    (to 1e-12), which the model generates itself; it stays a fixed frame where it differs."""
+    ours = transform_ros_flange_to_dh_flange(model)
+    kept = []
+    for frame in model.frames:
+        if (frame.name == "urdf_flange" and frame.parent == DH_FLANGE_FRAME
+                and float(np.abs(frame.transform_frame_to_parent - ours).max()) < 1e-12):
+            notes[:] = [note for note in notes if "'urdf_flange'" not in note]
+            notes.append("flange: the URDF's flange is REP 199's (x out of the flange), so our "
+                         "flange means the same")
+            continue
+        kept.append(frame)
+    return model if len(kept) == len(model.frames) else model.with_frames(tuple(kept))
 
 
 def _parse(path: Path) -> Any:
@@ -436,7 +454,7 @@ def _flange_frames(
     joint_names: set[str],
     notes: list[str],
 ) -> list[FixedFrame]:
-    """Every link fixed to the last moving link, as a fixed frame of the flange."""
+    """Every link fixed to the last moving link, as a fixed frame of ``dh_flange`` (DH frame 6)."""
     taken = set(GENERATED_NAMES) | joint_names
     frames = []
     inverse = np.linalg.inv(flange)
@@ -453,7 +471,7 @@ def _flange_frames(
             notes.append(f"link {link!r} is the fixed frame {name!r} (its name is taken)")
         taken |= {name, f"{name}_joint"}
         transform[np.abs(transform) < 1e-15] = 0.0
-        frames.append(FixedFrame(name, "flange", transform))
+        frames.append(FixedFrame(name, DH_FLANGE_FRAME, transform))
     return frames
 
 
@@ -468,7 +486,7 @@ def _note_dropped(
         for link in _body(by_child, robot, start):
             if link not in chain_links:
                 notes.append(f"link {link!r} (fixed to {start!r}) is not imported: the model's "
-                             "fixed frames hang off the flange")
+                             "fixed frames hang off dh_flange, DH frame 6")
     above = [link.name for link in robot.links if link.name not in transforms]
     if above:
         notes.append(f"links above or beside the base are not imported: {', '.join(above)}")

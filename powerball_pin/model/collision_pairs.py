@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .robot_model import RobotModel
+from .robot_model import DH_FLANGE_FRAME, RobotModel
 from .urdf import urdf_from_model
 
 DEFAULT_SAMPLES = 10_000
@@ -83,7 +83,7 @@ def geometry_links(pin_model: pin.Model, collision: pin.GeometryModel) -> list[s
 
 def adjacent_link_pairs(model: RobotModel) -> list[tuple[str, str]]:
     """Links with collision geometry joined by one joint: ``base_link``-``link_1``,
-    ``link_i``-``link_{i+1}``, ``link_6``-``flange``.
+    ``link_i``-``link_{i+1}``, ``link_6``-``dh_flange``.
 
     Args:
         model: the robot.
@@ -91,7 +91,7 @@ def adjacent_link_pairs(model: RobotModel) -> list[tuple[str, str]]:
     Returns:
         The ``(parent, child)`` link names.
     """
-    chain = ["base_link"] + [f"link_{i + 1}" for i in range(model.dof)] + ["flange"]
+    chain = ["base_link"] + [f"link_{i + 1}" for i in range(model.dof)] + [DH_FLANGE_FRAME]
     return list(itertools.pairwise(chain))
 
 

@@ -210,7 +210,7 @@ def marker_position_jacobian(q: ArrayLike, dh_table: ArrayLike, transform_base_t
         q: (N, dof) or (dof,) joint angles, rad.
         dh_table: (dof, 4) DH table (theta_offset, d, a, alpha; rad, m).
         transform_base_to_world: (4, 4) base pose, m.
-        marker_offsets: (K, 3) marker positions in the flange frame, m.
+        marker_offsets: (K, 3) marker positions in DH frame 6 (``dh_flange``), m.
         beta: optional (dof,) Hayati betas, rad.
 
     Returns:

@@ -11,17 +11,20 @@ chained as eq. 4.2.
 
 Named frames (:func:`frame_attachment`, the one frame resolution of the package): every frame the
 URDF and so :class:`powerball_pin.model.kinematics.Kinematics` has is a DH frame ``k`` (0 = the
-base, 6 = the flange; ``-1`` stands for the world) times a fixed transform::
+base, 6 = ``dh_flange``; ``-1`` stands for the world) times a fixed transform::
 
     world                      k = -1   identity
     base_link, base            k = 0    identity (REP 199 ``base`` is DH frame 0 here)
     link_i  (i = 1..6)         k = i    A_i(q_i = 0)^-1, since DH frame i = link_i A_i(0)
-    flange                     k = 6    identity
+    dh_flange                  k = 6    identity
     tool0                      k = 6    identity or diag(1, -1, -1, 1) (z out of the flange)
-    fixed frames of the file   k = 6    T_frame_to_flange (chained through their parents)
+    flange                     k = 6    T_tool0_to_dh_flange rpy(pi/2, 0, pi/2)^-1 (REP 199: x out
+                                        of the flange, tool0 = flange rpy(pi/2, 0, pi/2))
+    fixed frames of the file   k = 6    T_frame_to_dh_flange (chained through their parents)
 
 IK places frames with ``k = 6`` only (rigid to the flange); the others move with fewer joints
-and are refused by :func:`transform_frame_to_flange`.
+and are refused by :func:`transform_frame_to_flange`. In this module's function names and
+arguments, "flange" without a prefix is DH frame 6 (``dh_flange``).
 """
 
 from __future__ import annotations
@@ -32,14 +35,21 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ModelError, UnknownNameError
 from .robot_model import (
     BASE_LINK_FRAME,
-    FLANGE_FRAME,
+    DH_FLANGE_FRAME,
     LINK_FRAME_PREFIX,
     ROS_BASE_FRAME,
+    ROS_FLANGE_FRAME,
     ROS_TOOL_FRAME,
     WORLD_FRAME,
     RobotModel,
 )
 from .transforms import invert_transform
+
+TRANSFORM_ROS_FLANGE_TO_TOOL0 = np.array(
+    [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+"""REP 199's ``T_flange_to_tool0`` (exact): the inverse of ``rpy(pi/2, 0, pi/2)``, the rotation of
+``tool0`` in ``flange`` (tool0 x = flange y, tool0 y = flange z, tool0 z = flange x)."""
 
 
 def dh_transform(
@@ -203,8 +213,8 @@ def joint_frame_transforms(
 
 
 def forward_kinematics_dh(
-    model: RobotModel, q: ArrayLike, frame: str = "flange", dh_table: ArrayLike | None = None,
-    beta: ArrayLike | None = None,
+    model: RobotModel, q: ArrayLike, frame: str = DH_FLANGE_FRAME,
+    dh_table: ArrayLike | None = None, beta: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Pose ``T_frame_to_world`` of a named frame, in pure NumPy (eq. 4.1, 4.2), vectorised over N.
 
@@ -214,8 +224,9 @@ def forward_kinematics_dh(
     Args:
         model: the robot.
         q: joint angles (rad), shape (dof,) or (N, dof).
-        frame: any frame of :func:`frame_names` (``flange``, ``tool0``, ``base``, ``link_3``, a
-            fixed frame of the model; :func:`frame_attachment`).
+        frame: any frame of :func:`frame_names` (``dh_flange``, the default, is DH frame 6;
+            ``flange`` and ``tool0`` are REP 199's; ``base``, ``link_3``, a fixed frame of the
+            model; :func:`frame_attachment`).
         dh_table: optional (dof, 4) table (theta_offset, d, a, alpha; m, rad) used instead of the
             model's (link frames then use its values too).
         beta: optional (dof,) Hayati betas (rad) used instead of the model's.
@@ -228,7 +239,7 @@ def forward_kinematics_dh(
         UnknownNameError: for an unknown frame.
     """
     q_array, single = as_configurations(q, model.dof)
-    if frame == FLANGE_FRAME:
+    if frame == DH_FLANGE_FRAME:
         pose = _assemble(chain_columns(model, q_array, dh_table, keep_frames=False, beta=beta)[0])
         return pose[0] if single else pose
     chain = model
@@ -256,7 +267,7 @@ def positions_dh(
     Args:
         model: the robot.
         q: joint angles (rad), shape (N, dof) or (dof,).
-        point_in_flange: the point in flange coordinates (m), shape (3,).
+        point_in_flange: the point in DH frame 6 (``dh_flange``) coordinates (m), shape (3,).
         dh_table: optional (dof, 4) table used instead of the model's.
         beta: optional (dof,) Hayati betas (rad) used instead of the model's.
 
@@ -273,20 +284,35 @@ def positions_dh(
 
 
 def transform_tool0_to_flange(model: RobotModel) -> NDArray[np.float64]:
-    """ROS-Industrial ``tool0``: the flange frame, turned half a revolution about x if the DH z axis
-    points into the arm instead of out of the flange (so z always points out of the flange; x stays
-    the flange's).
+    """ROS-Industrial ``tool0`` in DH frame 6: ``dh_flange``, turned half a revolution about x if
+    the DH z axis points into the arm instead of out of the flange (so z always points out of the
+    flange; x stays DH frame 6's).
 
     Args:
         model: the robot.
 
     Returns:
-        (4, 4) ``T_tool0_to_flange``: the identity or ``diag(1, -1, -1, 1)``.
+        (4, 4) ``T_tool0_to_dh_flange``: the identity or ``diag(1, -1, -1, 1)``.
     """
     last = model.joints[-1]
     transform = dh_transform(*last.dh(), last.beta)  # DH frame 5 -> flange
     outward = float(transform[:3, 3] @ transform[:3, 2])  # flange origin beyond the wrist, along z?
     return np.diag([1.0, 1.0, 1.0, 1.0]) if outward >= 0.0 else np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def transform_ros_flange_to_dh_flange(model: RobotModel) -> NDArray[np.float64]:
+    """REP 199 ``flange`` in DH frame 6: ``T_tool0_to_dh_flange T_flange_to_tool0``.
+
+    REP 199 defines ``tool0 = flange * rpy(pi/2, 0, pi/2)``, so the flange's x is tool0's z (out of
+    the flange), its y tool0's x and its z tool0's y.
+
+    Args:
+        model: the robot.
+
+    Returns:
+        (4, 4) ``T_flange_to_dh_flange`` (a pure rotation, exact entries 0 and +-1).
+    """
+    return transform_tool0_to_flange(model) @ TRANSFORM_ROS_FLANGE_TO_TOOL0
 
 
 def frame_names(model: RobotModel) -> list[str]:
@@ -296,12 +322,12 @@ def frame_names(model: RobotModel) -> list[str]:
         model: the robot.
 
     Returns:
-        ``world``, ``base_link``, ``base``, ``link_1`` .. ``link_<dof>``, ``flange``, ``tool0``,
-        then the model's fixed frames in file order.
+        ``world``, ``base_link``, ``base``, ``link_1`` .. ``link_<dof>``, ``dh_flange``,
+        ``flange``, ``tool0``, then the model's fixed frames in file order.
     """
     links = [f"{LINK_FRAME_PREFIX}{i + 1}" for i in range(model.dof)]
-    return [WORLD_FRAME, BASE_LINK_FRAME, ROS_BASE_FRAME, *links, FLANGE_FRAME, ROS_TOOL_FRAME,
-            *(frame.name for frame in model.frames)]
+    return [WORLD_FRAME, BASE_LINK_FRAME, ROS_BASE_FRAME, *links, DH_FLANGE_FRAME,
+            ROS_FLANGE_FRAME, ROS_TOOL_FRAME, *(frame.name for frame in model.frames)]
 
 
 def frame_attachment(model: RobotModel, frame: str) -> tuple[int, NDArray[np.float64]]:
@@ -315,16 +341,18 @@ def frame_attachment(model: RobotModel, frame: str) -> tuple[int, NDArray[np.flo
         frame: a name of :func:`frame_names`.
 
     Returns:
-        ``(k, transform)``: ``k`` in -1 (the world), 0 (the base) .. dof (the flange), and the
+        ``(k, transform)``: ``k`` in -1 (the world), 0 (the base) .. dof (DH frame 6), and the
         (4, 4) fixed transform of the frame into DH frame ``k`` (metres), a new array.
 
     Raises:
         UnknownNameError: (a KeyError) an unknown frame, the message listing the known ones.
     """
-    if frame == FLANGE_FRAME:
+    if frame == DH_FLANGE_FRAME:
         return model.dof, np.eye(4)
     if frame == ROS_TOOL_FRAME:
         return model.dof, transform_tool0_to_flange(model)
+    if frame == ROS_FLANGE_FRAME:
+        return model.dof, transform_ros_flange_to_dh_flange(model)
     if frame == WORLD_FRAME:
         return -1, np.eye(4)
     if frame in (BASE_LINK_FRAME, ROS_BASE_FRAME):
@@ -341,17 +369,17 @@ def frame_attachment(model: RobotModel, frame: str) -> tuple[int, NDArray[np.flo
 
 
 def transform_frame_to_flange(model: RobotModel, frame: str) -> NDArray[np.float64]:
-    """The fixed ``T_frame_to_flange`` of a frame rigid to the flange, the frames IK can place.
+    """The fixed ``T_frame_to_dh_flange`` of a frame rigid to the flange, the frames IK can place.
 
-    IK solves for the flange and maps a target of ``frame`` through this transform:
-    ``T_flange_to_world = T_frame_to_world T_frame_to_flange^-1``.
+    IK solves for DH frame 6 (``dh_flange``) and maps a target of ``frame`` through this
+    transform: ``T_dh_flange_to_world = T_frame_to_world T_frame_to_dh_flange^-1``.
 
     Args:
         model: the robot.
-        frame: ``flange``, ``tool0``, ``link_<dof>`` or a fixed frame of the model.
+        frame: ``dh_flange``, ``flange``, ``tool0``, ``link_<dof>`` or a fixed frame of the model.
 
     Returns:
-        (4, 4) ``T_frame_to_flange`` (metres), a new array.
+        (4, 4) ``T_frame_to_dh_flange`` (metres), a new array.
 
     Raises:
         UnknownNameError: an unknown frame.
@@ -360,8 +388,9 @@ def transform_frame_to_flange(model: RobotModel, frame: str) -> NDArray[np.float
     """
     k, transform = frame_attachment(model, frame)
     if k != model.dof:
-        rigid = [name for name in frame_names(model) if name == ROS_TOOL_FRAME or name ==
-                 FLANGE_FRAME or name == f"{LINK_FRAME_PREFIX}{model.dof}"
+        rigid = [name for name in frame_names(model)
+                 if name in (ROS_TOOL_FRAME, ROS_FLANGE_FRAME, DH_FLANGE_FRAME)
+                 or name == f"{LINK_FRAME_PREFIX}{model.dof}"
                  or any(fixed.name == name for fixed in model.frames)]
         moved = "no joint" if k <= 0 else f"joints 1-{k} only"
         raise ModelError(

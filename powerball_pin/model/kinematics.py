@@ -1,7 +1,8 @@
 """Forward kinematics, frame Jacobians and gravity through Pinocchio, from the generated URDF.
 
 Frame names: ``world``, ``base_link``, ``link_1`` .. ``link_6`` (the moving
-joint frames), ``flange`` (DH frame 6) and every fixed frame of the model file.
+joint frames), ``dh_flange`` (DH frame 6, the default), the REP 199 ``base``, ``flange`` (x out of
+the flange) and ``tool0`` (z out of it), and every fixed frame of the model file.
 Jacobians map joint velocities to the frame's spatial velocity ``[v; omega]``,
 expressed in the frame (``"local"``, ``pin.LOCAL``), at the frame origin with world axes
 (``"local_world_aligned"``, ``pin.LOCAL_WORLD_ALIGNED``, the default) or in the world frame
@@ -18,10 +19,11 @@ Jacobian is that of the deflected pose with respect to the commanded ``q``:
 ``J(q_eff) (I + dh/dq - C dg/dq)``. The rigid path (``deflected=False``) is the DH chain at
 ``q`` itself: the URDF holds neither compliance nor harmonics.
 
-The fixed frames of the model file (tools, markers) are not Pinocchio frames: each is held as
-its constant ``T_frame_to_flange`` (composed once, in file order, so building costs time linear in
-the number of frames: Pinocchio's ``addFrame`` searches every existing frame, quadratic, 79 s for
-64,000 frames) and its pose and Jacobian are the flange's composed with it:
+The fixed frames of the model file (tools, markers) are not Pinocchio frames: each is held as its
+constant ``T_frame_to_flange`` (into ``dh_flange``, DH frame 6; composed once, in file order, so
+building costs time linear in the number of frames: Pinocchio's ``addFrame`` searches every
+existing frame, quadratic, 79 s for 64,000 frames) and its pose and Jacobian are the flange's
+composed with it:
 ``T_frame = T_flange T_frame_to_flange``, ``v_frame = v_flange + omega x (p_frame - p_flange)``.
 The ``*_reference`` methods use a second Pinocchio model built from the full URDF (frames as
 Pinocchio frames), the independent check of that composition.
@@ -43,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, UnknownNameError
 from .joint_harmonics import harmonic_error, harmonic_error_derivative
-from .robot_model import FLANGE_FRAME, RobotModel
+from .robot_model import DH_FLANGE_FRAME, RobotModel
 from .urdf import urdf_from_model
 
 ReferenceFrame: TypeAlias = 'Literal["local_world_aligned", "local", "world"] | pin.ReferenceFrame'
@@ -89,7 +91,7 @@ class Kinematics:
         compliance: joint compliances (rad/Nm), shape (dof,).
         harmonics: joint-angle harmonic errors (s_j, c_j), rad, shape (dof, 2), or None without
             them.
-        flange_frame_id: Pinocchio frame index of ``flange``.
+        flange_frame_id: Pinocchio frame index of ``dh_flange`` (DH frame 6).
 
     A ``Kinematics`` holds one Pinocchio ``Data``: use one instance per thread.
     """
@@ -112,7 +114,7 @@ class Kinematics:
         self._shape = (self._nq,)
         self.compliance = model.compliances()
         self.harmonics = model.harmonics() if model.has_harmonics else None
-        self.flange_frame_id = self.frame_id("flange")
+        self.flange_frame_id = self.frame_id(DH_FLANGE_FRAME)
         for name in self._offsets:
             self._frame_ids.setdefault(name, self.flange_frame_id)
 
@@ -150,12 +152,12 @@ class Kinematics:
         """Pinocchio frame index of a link or fixed frame.
 
         Args:
-            name: frame name (``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, or a
-                fixed frame of the model file).
+            name: frame name (``world``, ``base_link``, ``link_1`` .. ``link_6``, ``dh_flange``,
+                REP 199's ``base``, ``flange``, ``tool0``, or a fixed frame of the model file).
 
         Returns:
             The index into ``self.model.frames`` (for a fixed frame of the model file, that of
-            ``flange``, the Pinocchio frame it is fixed to).
+            ``dh_flange``, the Pinocchio frame it is fixed to).
 
         Raises:
             UnknownNameError: (a KeyError) naming the unknown frame and listing the known ones.
@@ -228,7 +230,7 @@ class Kinematics:
         return self._deflect(self._configuration(q))
 
     def transform_frame_to_world(
-        self, q: ArrayLike, frame: str = "flange", deflected: bool = False
+        self, q: ArrayLike, frame: str = DH_FLANGE_FRAME, deflected: bool = False
     ) -> NDArray[np.float64]:
         """Pose of ``frame`` in the world, ``T_frame_to_world`` (eq. 4.2 with base and fixed
         frames).
@@ -281,7 +283,7 @@ class Kinematics:
     def frame_jacobian(
         self,
         q: ArrayLike,
-        frame: str = "flange",
+        frame: str = DH_FLANGE_FRAME,
         reference: ReferenceFrame = "local_world_aligned",
         deflected: bool = False,
     ) -> NDArray[np.float64]:
@@ -320,7 +322,8 @@ class Kinematics:
         return jacobian @ chain
 
     def frame_jacobian_reference(
-        self, q: ArrayLike, frame: str = "flange", reference: ReferenceFrame = "local_world_aligned"
+        self, q: ArrayLike, frame: str = DH_FLANGE_FRAME,
+        reference: ReferenceFrame = "local_world_aligned",
     ) -> NDArray[np.float64]:
         """The all-joints path (``computeJointJacobians`` + ``updateFramePlacements`` +
         ``getFrameJacobian``).
@@ -349,7 +352,7 @@ class Kinematics:
         return pin.getFrameJacobian(model, data, frame_id, reference_frame).copy()
 
     def transform_frame_to_world_reference(
-        self, q: ArrayLike, frame: str = "flange"
+        self, q: ArrayLike, frame: str = DH_FLANGE_FRAME
     ) -> NDArray[np.float64]:
         """The all-frames path (``framesForwardKinematics``), the reference for
         :meth:`transform_frame_to_world`.
@@ -389,7 +392,7 @@ class Kinematics:
         return np.array([self.data.oMi[i].homogeneous for i in range(1, self.model.njoints)])
 
     def transforms_frame_to_world(
-        self, q: ArrayLike, frame: str = "flange", deflected: bool = False
+        self, q: ArrayLike, frame: str = DH_FLANGE_FRAME, deflected: bool = False
     ) -> NDArray[np.float64]:
         """:meth:`transform_frame_to_world` for N configurations (a Pinocchio loop).
 
@@ -437,7 +440,7 @@ def _frames_to_flange(model: RobotModel) -> dict[str, NDArray[np.float64]]:
     offsets: dict[str, NDArray[np.float64]] = {}
     for frame in model.frames:
         local = np.asarray(frame.transform_frame_to_parent, dtype=float)
-        if frame.parent == FLANGE_FRAME:
+        if frame.parent == DH_FLANGE_FRAME:
             offsets[frame.name] = local.copy()
         elif frame.parent in offsets:
             offsets[frame.name] = offsets[frame.parent] @ local

@@ -10,8 +10,14 @@ Physics (optional): a joint may carry ``beta`` (Hayati angle, default 0),
 ``compliance`` (rad/Nm, default 0), ``harmonic_sin`` and ``harmonic_cos`` (the joint-angle
 harmonic error ``s sin q + c cos q``, rad, default 0; :mod:`.joint_harmonics`) and
 ``inertial: {mass, com}`` (kg; centre of mass in that joint's DH frame i, metres); the model may
-carry ``payload: {mass, com}`` (com in the flange frame). A joint's ``limits`` may carry ``effort``
-(the torque limit, N m, default 0 = unknown). See docs/model.md.
+carry ``payload: {mass, com}`` (com in DH frame 6, ``dh_flange``). A joint's ``limits`` may carry
+``effort`` (the torque limit, N m, default 0 = unknown). See docs/model.md.
+
+Format versions (key ``format``; a file without it is format 1): format 2 names DH frame 6
+``dh_flange`` and leaves ``flange`` to REP 199 (x out of the flange). In a format-1 file the fixed
+frames' parent ``flange`` (written or by default) is DH frame 6, so it is read as ``dh_flange``
+and the frames stay where they were; a format-2 file that hangs a frame on ``flange`` or
+``tool0`` is refused in one line naming ``dh_flange``. :func:`model_to_dict` writes format 2.
 """
 
 from __future__ import annotations
@@ -38,7 +44,16 @@ from .model_file_values import (
     parse_quantity,
     require_mapping,
 )
-from .robot_model import FLANGE_FRAME, WORLD_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
+from .robot_model import (
+    DH_FLANGE_FRAME,
+    ROS_FLANGE_FRAME,
+    ROS_TOOL_FRAME,
+    WORLD_FRAME,
+    DHJoint,
+    FixedFrame,
+    Inertial,
+    RobotModel,
+)
 from .transforms import QUATERNION_KEYS, quaternion_from_rotation
 
 DEFAULT_MODEL_RESOURCE = "powerball_lwa4p.yaml"
@@ -49,7 +64,10 @@ MAX_FRAMES = 100_000
 MAX_FRAME_DEPTH = 32
 """Longest chain of fixed frames below the flange (a deep chain overflowed the URDF parsers' stack:
 4,000 frames each on the previous one crashed ``fk`` with a segmentation fault)."""
-_TOP_KEYS = {"name", "joints", "base", "frames", "payload"}
+_TOP_KEYS = {"format", "name", "joints", "base", "frames", "payload"}
+FORMAT_VERSION = 2
+"""The model-file format :func:`model_to_dict` writes (1: no ``format`` key, DH frame 6 named
+``flange``; 2: DH frame 6 named ``dh_flange``, ``flange`` and ``tool0`` REP 199's)."""
 _JOINT_KEYS = {
     "name",
     "theta_offset",
@@ -68,7 +86,8 @@ _POSE_KEYS = {"xyz", "rpy", "matrix", *QUATERNION_KEYS}
 _FRAME_KEYS = _POSE_KEYS | {"parent"}
 
 GENERATED_NAMES = frozenset(
-    {WORLD_FRAME, "base", "base_link", "base_joint", FLANGE_FRAME, "flange_joint", "tool0"}
+    {WORLD_FRAME, "base", "base_link", "base_joint", DH_FLANGE_FRAME, f"{DH_FLANGE_FRAME}_joint",
+     ROS_FLANGE_FRAME, "flange_joint", ROS_TOOL_FRAME}
     | {f"link_{i}" for i in range(1, JOINT_COUNT + 1)}
 )
 """Names the URDF (and Pinocchio's frame list) generates itself: no joint or frame may take one."""
@@ -91,6 +110,10 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
     """
     data = require_mapping(data, source, "top level")
     check_keys(data, _TOP_KEYS, {"name", "joints"}, source, "")
+    version = data.get("format", 1)
+    if type(version) is not int or not 1 <= version <= FORMAT_VERSION:
+        raise ModelFileError(source, "format", f"expected 1 or {FORMAT_VERSION} (the model-file "
+                             f"formats this version reads), got {excerpt(version)}")
     name = data["name"]
     if not isinstance(name, str) or not name.strip():
         raise ModelFileError(source, "name", "expected a non-empty string")
@@ -119,7 +142,7 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         base = parse_pose(base_map, source, "base")
 
     reserved = GENERATED_NAMES | {joint.name for joint in joints}
-    frames = _frames(data.get("frames") or {}, reserved, source)
+    frames = _frames(data.get("frames") or {}, reserved, source, version)
     payload = (
         None if data.get("payload") is None
         else parse_inertial(data["payload"], source, "payload")
@@ -198,17 +221,19 @@ def _compliance(entry: dict, source: str, key: str) -> float:
 
 
 def _frames(
-    frame_map: Any, reserved: frozenset[str] | set[str], source: str
+    frame_map: Any, reserved: frozenset[str] | set[str], source: str, version: int
 ) -> list[FixedFrame]:
-    """The fixed frames of the file, in file order, each on the flange or a frame above it."""
+    """The fixed frames of the file, in file order, each on ``dh_flange`` or a frame above it
+    (a format-1 file's ``flange`` is ``dh_flange``)."""
     frames: list[FixedFrame] = []
     frame_map = require_mapping(frame_map, source, "frames")
     if len(frame_map) > MAX_FRAMES:
         raise ModelFileError(source, "frames", f"{len(frame_map)} frames, more than the "
                              f"{MAX_FRAMES} accepted")
     known = {
-        FLANGE_FRAME: 0
+        DH_FLANGE_FRAME: 0
     }  # parents a frame may name and their depth below the flange (grows; linear)
+    old_name = ROS_FLANGE_FRAME if version == 1 else None  # format 1's name of DH frame 6
     for frame_name, entry in frame_map.items():
         key = f"frames.{key_part(frame_name)}"
         frame_name = parse_identifier(frame_name, reserved, source, key)
@@ -217,12 +242,22 @@ def _frames(
                                  f"'{frame_name}_joint', which is taken")
         entry = require_mapping(entry, source, key)
         check_keys(entry, _FRAME_KEYS, set(), source, key)
-        parent = entry.get("parent", FLANGE_FRAME)
+        parent = entry.get("parent", DH_FLANGE_FRAME)
+        if parent == old_name:
+            parent = DH_FLANGE_FRAME
+        elif parent in (ROS_FLANGE_FRAME, ROS_TOOL_FRAME):
+            raise ModelFileError(
+                source, f"{key}.parent",
+                f"{parent!r} is REP 199's frame since model-file format 2 (flange: x out of the "
+                f"flange); hang fixed frames on {DH_FLANGE_FRAME} (DH frame 6, format 1's "
+                "'flange') or on a frame defined above",
+            )
         if not isinstance(parent, str) or parent not in known:
             shown = ", ".join(sorted(known)[:8]) + (", ..." if len(known) > 8 else "")
             raise ModelFileError(
                 source, f"{key}.parent",
-                f"unknown parent {excerpt(parent)} (use flange or a frame defined above: {shown})",
+                f"unknown parent {excerpt(parent)} (use {DH_FLANGE_FRAME} or a frame defined "
+                f"above: {shown})",
             )
         depth = known[parent] + 1
         if depth > MAX_FRAME_DEPTH:
@@ -327,7 +362,7 @@ def model_to_dict(model: RobotModel) -> dict:
     Returns:
         The mapping :func:`model_from_dict` reads back to an equal model.
     """
-    data: dict[str, Any] = {"name": model.name, "joints": []}
+    data: dict[str, Any] = {"format": FORMAT_VERSION, "name": model.name, "joints": []}
     for joint in model.joints:
         entry: dict[str, Any] = {
             "name": joint.name,

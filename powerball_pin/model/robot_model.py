@@ -9,9 +9,13 @@ Joint ``i`` contributes (thesis eq. 4.1, extended by Hayati's beta)::
 (joint i and joint i+1), where standard DH is singular: it tilts frame i about its
 own y axis, the misalignment that ``d`` cannot represent there (see docs/model.md).
 
-and the flange pose in the world is (eq. 4.2 with a fixed base transform)::
+and the pose of DH frame 6 (``dh_flange``, the reference of IK, calibration and the model file's
+fixed frames) in the world is (eq. 4.2 with a fixed base transform)::
 
-    T_flange_to_world = T_base_to_world T_{0,1} ... T_{5,6}
+    T_dh_flange_to_world = T_base_to_world T_{0,1} ... T_{5,6}
+
+The ROS-Industrial (REP 199) ``flange`` and ``tool0`` are fixed to it (:data:`ROS_FLANGE_FRAME`,
+:data:`ROS_TOOL_FRAME`; docs/model.md, "Frames").
 
 ``q`` is the joint (encoder) angle; ``theta_offset`` is added to it. Lengths
 are metres, angles radians, velocities rad/s.
@@ -30,7 +34,13 @@ from .transforms import PoseLike, as_transform
 DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 """Column order of :meth:`RobotModel.dh_table`."""
 
-FLANGE_FRAME = "flange"
+DH_FLANGE_FRAME = "dh_flange"
+"""DH frame 6 (z along axis 6, x from the DH table): the one reference frame of IK, calibration
+(marker offsets), payloads and the model file's fixed frames. Model files of format 1 called it
+``flange`` (:mod:`.model_file` reads them so)."""
+FLANGE_FRAME = DH_FLANGE_FRAME
+"""The reference frame IK and calibration solve for, DH frame 6 (the same as
+:data:`DH_FLANGE_FRAME`; the REP 199 frame *named* ``flange`` is :data:`ROS_FLANGE_FRAME`)."""
 WORLD_FRAME = "world"
 BASE_LINK_FRAME = "base_link"
 """DH frame 0, the arm's base (``T_base_to_world`` places it in the world)."""
@@ -38,8 +48,13 @@ ROS_BASE_FRAME = "base"
 """ROS-Industrial base frame (REP 199): the robot's base, z up, x forward; fixed to ``base_link``.
 """
 ROS_TOOL_FRAME = "tool0"
-"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange; fixed to
-``flange``."""
+"""ROS-Industrial tool frame (REP 199): the mounting flange, z out of the flange, x that of DH
+frame 6 (``dh_flange``, turned half a revolution about x where the DH z points into the arm);
+fixed to ``flange`` by ``T_tool0_to_flange = rpy(pi/2, 0, pi/2)``."""
+ROS_FLANGE_FRAME = "flange"
+"""ROS-Industrial flange frame (REP 199): on the mounting flange, x out of it (tool0's z), y along
+tool0's x, z along tool0's y, so ``tool0 = flange * rpy(pi/2, 0, pi/2)``. Until format 2 of the
+model file this name meant DH frame 6 (now :data:`DH_FLANGE_FRAME`)."""
 LINK_FRAME_PREFIX = "link_"
 """``link_1`` .. ``link_6``: the URDF link each joint moves (joint i's frame at q_i = 0 is DH frame
 i-1)."""
@@ -93,7 +108,7 @@ class Inertial:
 
     For a joint, the body is the link that joint moves and ``com`` is expressed in
     that joint's DH frame i (the frame after ``T_{i-1,i}``); for the payload, in the
-    flange frame. Only mass and centre of mass enter the static gravity torque.
+    DH frame 6 (``dh_flange``). Only mass and centre of mass enter the static gravity torque.
     """
 
     mass: float
@@ -138,7 +153,7 @@ class DHJoint:
 
 @dataclass(frozen=True, eq=False)
 class FixedFrame(_ValueEquality):
-    """A frame rigidly attached to ``parent`` (``flange`` or another fixed frame).
+    """A frame rigidly attached to ``parent`` (``dh_flange``, DH frame 6, or another fixed frame).
 
     ``transform_frame_to_parent`` maps coordinates in this frame to the parent frame.
     """
@@ -150,7 +165,7 @@ class FixedFrame(_ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class RobotModel(_ValueEquality):
-    """A 6R standard-DH arm with a base transform and named frames on the flange.
+    """A 6R standard-DH arm with a base transform and named frames on DH frame 6 (``dh_flange``).
 
     Models compare by value (``==`` on every field, arrays entry by entry) and hash alike when
     equal, so a model can be a dict key or a cache key; nothing in it may be mutated (the arrays
@@ -175,8 +190,8 @@ class RobotModel(_ValueEquality):
 
     @property
     def frame_names(self) -> list[str]:
-        """Every named frame: ``flange`` then the fixed frames in file order."""
-        return [FLANGE_FRAME] + [frame.name for frame in self.frames]
+        """Every named frame: ``dh_flange`` then the fixed frames in file order."""
+        return [DH_FLANGE_FRAME] + [frame.name for frame in self.frames]
 
     def dh_table(self) -> NDArray[np.float64]:
         """The DH table.
@@ -269,24 +284,31 @@ class RobotModel(_ValueEquality):
         for frame in self.frames:
             if frame.name == name:
                 return frame
+        if name == ROS_FLANGE_FRAME:
+            raise UnknownNameError(
+                f"'{ROS_FLANGE_FRAME}' is REP 199's flange frame, not a fixed frame: fixed frames "
+                f"hang on {DH_FLANGE_FRAME} (DH frame 6, which model-file format 1 named "
+                f"'{ROS_FLANGE_FRAME}')")
         raise UnknownNameError(
             f"unknown frame {name!r}; the model has {', '.join(self.frame_names)}"
         )
 
     def transform_frame_to_flange(self, name: str) -> NDArray[np.float64]:
-        """Fixed transform of a named frame into the flange frame (identity for ``flange``).
+        """Fixed transform of a named frame into DH frame 6 (identity for ``dh_flange``).
+
+        ``flange`` in this method's name is DH frame 6 (``dh_flange``), not the REP 199 frame.
 
         Args:
-            name: ``flange`` or a fixed frame of the model.
+            name: ``dh_flange`` or a fixed frame of the model.
 
         Returns:
-            (4, 4) ``T_frame_to_flange``, m.
+            (4, 4) ``T_frame_to_dh_flange``, m.
 
         Raises:
             UnknownNameError: an unknown frame.
         """
         transform = np.eye(4)
-        while name != FLANGE_FRAME:
+        while name != DH_FLANGE_FRAME:
             frame = self.frame(name)
             transform = frame.transform_frame_to_parent @ transform
             name = frame.parent
@@ -410,7 +432,7 @@ class RobotModel(_ValueEquality):
         """Copy of the model with a payload or none.
 
         Args:
-            payload: mass (kg) and centre of mass in the flange frame (m), or None.
+            payload: mass (kg) and centre of mass in DH frame 6 (``dh_flange``, m), or None.
 
         Returns:
             The new model.

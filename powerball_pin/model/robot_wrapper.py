@@ -8,10 +8,10 @@ So it goes straight into pink (``pink.Configuration(robot.model, robot.data, q)`
 ``pink.visualization.start_meshcat_visualizer(robot)``) and into Pinocchio's
 ``MeshcatVisualizer(robot.model, robot.collision_model, robot.visual_model)``.
 
-The kinematic model is built from :func:`urdf_from_model`, so the frame names are the
-URDF's: ``world``, ``base_link``, ``link_1`` .. ``link_6``, ``flange``, the model's
-fixed frames, and the ROS-Industrial ``base`` and ``tool0``. The visual model holds the
-URDF's primitive shapes (cylinders and spheres, no mesh files). The collision model is
+The kinematic model is built from :func:`urdf_from_model`, so the frame names are the URDF's:
+``world``, ``base_link``, ``link_1`` .. ``link_6``, ``dh_flange`` (DH frame 6), the model's fixed
+frames, and the ROS-Industrial (REP 199) ``base``, ``flange`` and ``tool0``. The visual model holds
+the URDF's primitive shapes (cylinders and spheres, no mesh files). The collision model is
 Pinocchio's from the URDF's ``<collision>`` elements (the same cylinders, no marker spheres) with
 its collision pairs set: every pair of geometries on two links that are not joined by one joint
 (:func:`~.collision_pairs.collision_models`), so ``pin.computeCollisions(robot.model, robot.data,

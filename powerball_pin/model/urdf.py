@@ -5,8 +5,13 @@ Chain (``A_i`` is eq. 4.1 evaluated at ``theta = theta_offset_i``)::
     world --base_joint(T_base_to_world)--> base_link
           --joint_1(origin I,      axis z)--> link_1
           --joint_i(origin A_{i-1}, axis z)--> link_i          (i = 2..6)
-          --flange_joint(origin A_6)--> flange --fixed--> tool / marker frames
-    base_link --fixed--> base;  flange --fixed--> tool0   (ROS-Industrial frames, REP 199)
+          --dh_flange_joint(origin A_6)--> dh_flange (DH frame 6) --fixed--> tool / marker frames
+    base_link --fixed--> base;  dh_flange --fixed--> flange --fixed--> tool0   (REP 199)
+
+``flange`` and ``tool0`` are ROS-Industrial's (REP 199): ``tool0`` z out of the flange
+(``dh_flange`` itself, or turned half a revolution about x), ``flange`` x out of the flange and
+``tool0 = flange * rpy(pi/2, 0, pi/2)``, so code ported from a ROS-Industrial description finds
+both where it expects them.
 
 Because ``Rz(q) Rz(theta_offset) = Rz(theta_offset) Rz(q)``, moving each
 offset into the next joint's origin gives exactly eq. 4.2; the origin of
@@ -17,11 +22,11 @@ Numbers are written with ``repr`` so the text carries full double precision.
 
 Geometry: each link carries the same cylinders (:func:`link_cylinders`) as ``<visual>`` and as
 ``<collision>``: a joint housing and a tube per nonzero ``d`` / ``a``; ``base_link`` a base disc,
-``flange`` a flange disc. Marker and tool frames get a visual sphere only (no collision).
+``dh_flange`` a flange disc. Marker and tool frames get a visual sphere only (no collision).
 
 Inertials: link i carries ``<inertial>`` when joint i has one, with the centre of mass
 moved from DH frame i into the URDF link frame (``A_i com``) and the payload goes on the
-``flange`` link (Pinocchio lumps it into joint 6's body). The model carries no inertia tensor
+``dh_flange`` link (Pinocchio lumps it into joint 6's body). The model carries no inertia tensor
 (static gravity does not depend on it), so the URDF's is an ESTIMATE from the link geometry: a
 uniform solid cylinder of the link's mass shaped like its longest primitive (the tube, or the
 housing for a link without one), about the centre of mass (:func:`cylinder_inertia`). The
@@ -37,16 +42,22 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .dh_kinematics import dh_transform, transform_tool0_to_flange
+from .dh_kinematics import (
+    TRANSFORM_ROS_FLANGE_TO_TOOL0,
+    dh_transform,
+    transform_ros_flange_to_dh_flange,
+    transform_tool0_to_flange,  # noqa: F401  (importable from here, as before)
+)
 from .robot_model import (
-    FLANGE_FRAME,
+    DH_FLANGE_FRAME,
     ROS_BASE_FRAME,
+    ROS_FLANGE_FRAME,
     ROS_TOOL_FRAME,
     DHJoint,
     Inertial,
     RobotModel,
 )
-from .transforms import rotation_from_rpy, rpy_from_rotation
+from .transforms import invert_transform, rotation_from_rpy, rpy_from_rotation
 
 GENERATOR = "powerball_pin.model.urdf"
 INERTIA_SPHERE_RADIUS = 0.05
@@ -335,7 +346,7 @@ def urdf_from_model(model: RobotModel) -> str:
         )
         parent = link
     lines += [
-        f'  <link name="{FLANGE_FRAME}">',
+        f'  <link name="{DH_FLANGE_FRAME}">',
         _shape_elements(
             [Cylinder(0.9 * radius, 0.2 * radius, (0, 0, -0.1 * radius), (0, 0, 0),
                       "joint_housing")]
@@ -345,8 +356,8 @@ def urdf_from_model(model: RobotModel) -> str:
         lines.append(_inertial(model.payload, _sphere_inertia(model.payload.mass)).rstrip("\n"))
     lines += [
         "  </link>",
-        f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/><child '
-        f'link="{FLANGE_FRAME}"/>'
+        f'  <joint name="{DH_FLANGE_FRAME}_joint" type="fixed"><parent link="{parent}"/><child '
+        f'link="{DH_FLANGE_FRAME}"/>'
         f"{joint_origin(model.joints[-1])}</joint>",
     ]
     for frame in model.frames:
@@ -366,13 +377,19 @@ def urdf_from_model(model: RobotModel) -> str:
 
 def _ros_industrial_frames(model: RobotModel) -> list[str]:
     """REP 199 / ROS-Industrial frames: ``base`` (the robot's base, z up along axis 1, x forward: DH
-    frame 0, so identical to ``base_link``) and ``tool0`` (the flange, z out of it)."""
+    frame 0, so identical to ``base_link``), ``flange`` (x out of the flange) and ``tool0`` on it
+    (z out of the flange, ``rpy(pi/2, 0, pi/2)`` from ``flange`` as in ROS-Industrial's
+    descriptions)."""
     return [
         f'  <link name="{ROS_BASE_FRAME}"/>',
         f'  <joint name="base_link-base_fixed_joint" type="fixed"><parent link="base_link"/>'
         f'<child link="{ROS_BASE_FRAME}"/>{_origin((0, 0, 0), (0, 0, 0))}</joint>',
+        f'  <link name="{ROS_FLANGE_FRAME}"/>',
+        f'  <joint name="{DH_FLANGE_FRAME}-{ROS_FLANGE_FRAME}" type="fixed"><parent '
+        f'link="{DH_FLANGE_FRAME}"/><child link="{ROS_FLANGE_FRAME}"/>'
+        f"{_origin_of_transform(transform_ros_flange_to_dh_flange(model))}</joint>",
         f'  <link name="{ROS_TOOL_FRAME}"/>',
-        f'  <joint name="flange-tool0" type="fixed"><parent link="{FLANGE_FRAME}"/><child '
+        f'  <joint name="flange-tool0" type="fixed"><parent link="{ROS_FLANGE_FRAME}"/><child '
         f'link="{ROS_TOOL_FRAME}"/>'
-        f"{_origin_of_transform(transform_tool0_to_flange(model))}</joint>",
+        f"{_origin_of_transform(invert_transform(TRANSFORM_ROS_FLANGE_TO_TOOL0))}</joint>",
     ]

@@ -35,7 +35,8 @@ FIELDS: dict[str, tuple[dict[str, Any], str]] = {
     "q_commanded_rad": (VECTOR, "joint angles to command, rad"),
     "previous_q_rad": (VECTOR, "the current configuration, rad: solutions sorted by distance to "
                                "it (batch: n or N x n)"),
-    "frame": (TEXT, "frame name (GET /v1/frames); default flange"),
+    "frame": (TEXT, "frame name (GET /v1/frames); default dh_flange "
+              "(DH frame 6); 'flange' (REP 199's now, DH frame 6 before) is refused"),
     "deflected": (BOOL, "evaluate at the deflected angles q - C g(q) (the arm under gravity); "
                         "default false"),
     "reference": ({"type": "string", "enum": ["local_world_aligned", "local"]},

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PowerballError
+from ..model.robot_model import DH_FLANGE_FRAME, ROS_FLANGE_FRAME
 from ..model.transforms import quaternion_from_rotation
 from .requests import (
     UNPROCESSABLE,
@@ -66,8 +67,11 @@ def _pose_fields(transform: NDArray[np.float64]) -> dict[str, Any]:
 
 
 def _frame(snapshot: ModelSnapshot, body: dict, ik: bool = False) -> str:
-    frame = choice(body, "frame", (), "flange")
+    frame = choice(body, "frame", (), DH_FLANGE_FRAME)
     names = snapshot.model.frame_names if ik else None
+    if frame == ROS_FLANGE_FRAME:  # its meaning changed (REP 199): refused, as on the command line
+        raise RequestError(f"frame: 'flange' now means REP 199's flange (x out of the flange); "
+                           f"for DH frame 6, what 'flange' meant before, send {DH_FLANGE_FRAME!r}")
     try:
         if names is not None and frame not in names:
             raise RequestError(f"frame: unknown IK target frame {frame!r}; the model has "

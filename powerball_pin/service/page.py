@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model.robot_model import DH_FLANGE_FRAME
 from .operations import Limits
 from .requests import number_array, parse_body
 from .state import ModelSnapshot
@@ -74,7 +75,7 @@ def _scene(snapshot: ModelSnapshot) -> dict[str, Any]:
     codes = tuple(snapshot.solver.topologies)[:MAX_ARMS]
     kinematics = snapshot.kinematics
     home = home_configuration(snapshot)
-    target = kinematics.transform_frame_to_world(home, "flange")
+    target = kinematics.transform_frame_to_world(home, DH_FLANGE_FRAME)
     reach = _reach(snapshot)
     set_background(viewer)
     floor_grid(viewer, (-0.8 * reach, -0.8 * reach), (0.8 * reach, 0.8 * reach),
@@ -99,7 +100,7 @@ def _scene(snapshot: ModelSnapshot) -> dict[str, Any]:
         "colors": [f"#{hex_color(c):06x}" for c in _colors(codes)],
         "nodes": list(arms[0].link_transforms(home)) if arms else [],
         "position_m": target[:3, 3].tolist(),
-        "quaternion_wxyz": _quaternion(target), "frame": "flange",
+        "quaternion_wxyz": _quaternion(target), "frame": DH_FLANGE_FRAME,
         "previous_q_rad": home.tolist(), "joint_names": snapshot.model.joint_names,
         "model_source": snapshot.source, "model_revision": snapshot.revision,
     }

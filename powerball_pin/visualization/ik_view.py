@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..ik.result import IKResult
 from ..ik.topology import TOPOLOGIES, describe
 from ..model.kinematics import Kinematics
-from ..model.robot_model import RobotModel
+from ..model.robot_model import DH_FLANGE_FRAME, RobotModel
 from ..model.transforms import PoseLike, as_transform
 from ..number_format import fixed
 from .arm import ArmVisual, hex_color
@@ -471,7 +471,7 @@ def ik_view(
     model: RobotModel,
     transform_target_to_world: PoseLike,
     previous: ArrayLike | None = None,
-    frame: str = "flange",
+    frame: str = DH_FLANGE_FRAME,
     viewer=None,
     respect_limits: bool = True,
 ):
