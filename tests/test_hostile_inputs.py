@@ -122,7 +122,7 @@ def test_non_utf8_and_bom_model_files(tmp_path, capsys):
 
 def test_many_frames_parse_in_linear_work(monkeypatch):
     frames = "".join(
-        f"  f{i}: {{parent: {'flange' if i % 32 == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
+        f"  f{i}: {{parent: {'dh_flange' if i % 32 == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
         for i in range(2000)  # chains of 32, the deepest accepted
     )
     model = model_from_yaml(BASE + "frames:\n" + frames, "frames.yaml")

@@ -47,7 +47,7 @@ def one_error_line(capsys, command: str) -> str:
 # --- frame trees -----------------------------------------------------------------------------
 def test_a_frame_chain_deeper_than_the_limit_is_one_line_not_a_segfault():
     frames = "".join(
-        f"  f{i}: {{parent: {'flange' if i == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
+        f"  f{i}: {{parent: {'dh_flange' if i == 0 else f'f{i - 1}'}, xyz: [0, 0, 0.001]}}\n"
         for i in range(400)  # the issue's 4,000 crashed fk (exit 139); the limit stops at 33
     )
     with pytest.raises(ModelFileError, match=f"more than the {MAX_FRAME_DEPTH} accepted") as error:

@@ -252,3 +252,72 @@ def test_cli_frame_flange_is_refused_and_the_default_is_dh_frame_6():
     assert printed["frame"] == "dh_flange"
     np.testing.assert_allclose(printed["transform_frame_to_world"],
                                forward_kinematics_dh(default_model(), q), atol=1e-12)
+
+
+def _mesh_poses(path_or_text: str, Q: np.ndarray, joint_names) -> dict:
+    """(role, filename) -> (N, 4, 4) world poses of each mesh (link FK by Pinocchio, origins and
+    scales as yourdfpy parses the file; the mesh files are not opened)."""
+    yourdfpy = pytest.importorskip("yourdfpy")
+    import io
+
+    text = Path(path_or_text).read_text() if path_or_text.endswith(".urdf") else path_or_text
+    urdf = yourdfpy.URDF.load(io.StringIO(text), build_scene_graph=False, load_meshes=False,
+                              load_collision_meshes=False)
+    elements = [(link.name, role, element) for link in urdf.robot.links
+                for role, group in (("visual", link.visuals), ("collision", link.collisions))
+                for element in group if element.geometry.mesh is not None]
+    model = pin.buildModelFromXML(text)
+    links = sorted({name for name, _, _ in elements})
+    poses = dict(zip(links, np.moveaxis(_pinocchio_frames(model, joint_names, links, Q), 1, 0),
+                     strict=True))
+    out = {}
+    for name, role, element in elements:
+        origin = np.eye(4) if element.origin is None else element.origin
+        scale = element.geometry.mesh.scale
+        out[(role, element.geometry.mesh.filename)] = (poses[name] @ origin,
+                                                       np.broadcast_to(1.0 if scale is None
+                                                                       else scale, 3))
+    return out
+
+
+def test_import_keeps_the_vendors_meshes_and_the_urdf_writes_them_back(tmp_path: Path):
+    """Every mesh of the UR5 description: same file, scale and world pose (1e-12) in the URDF we
+    write from the imported model, also after the model file round trip."""
+    imported = model_from_urdf(VENDOR)
+    assert len(imported.model.meshes) == 14  # visual and collision of 7 bodies
+    assert any("kept 14 visual and collision mesh references" in n for n in imported.notes)
+    reread = model_from_yaml(model_to_yaml(imported.model))
+    assert [m.filename for m in reread.meshes] == [m.filename for m in imported.model.meshes]
+    Q = imported.model.random_configurations(30, np.random.default_rng(9))
+    truth = _mesh_poses(str(VENDOR), Q, UR_JOINTS)
+    for model in (imported.model, reread):
+        ours = _mesh_poses(urdf_from_model(model), Q, model.joint_names)
+        assert set(ours) == set(truth)
+        for key, (pose, scale) in truth.items():
+            np.testing.assert_allclose(ours[key][0], pose, atol=1e-12, err_msg=str(key))
+            np.testing.assert_array_equal(ours[key][1], scale)
+    assert "<mesh" not in urdf_from_model(imported.model, meshes=False)
+    assert "<mesh" not in Kinematics(imported.model).full_urdf  # Pinocchio never opens them
+
+
+def test_bad_mesh_entries_are_one_line():
+    text = model_to_yaml(model_from_urdf(VENDOR).model)
+    for old, new, key in (("role: visual", "role: drawing", "meshes[0].role"),
+                          ("link: base_link", "link: wrist", "meshes[0].link"),
+                          ("scale: [1.0, 1.0, 1.0]", "scale: [1.0, -1.0, 1.0]", "meshes[0].scale")):
+        with pytest.raises(ModelFileError) as error:
+            model_from_yaml(text.replace(old, new, 1))
+        assert key in str(error.value) and "\n" not in str(error.value)
+
+
+def test_ros_package_of_an_imported_arm_depends_on_the_mesh_package(tmp_path: Path):
+    from powerball_pin.export.ros_package import write_ros_package
+
+    model = model_from_urdf(VENDOR).model
+    write_ros_package(model, tmp_path / "ur5_imported")
+    root = tmp_path / "ur5_imported"
+    package_xml = (root / "package.xml").read_text()
+    assert "<exec_depend>ur_description</exec_depend>" in package_xml
+    urdf = next((root / "urdf").glob("*.urdf")).read_text()
+    assert urdf.count("package://ur_description/meshes/ur5/") == 14
+    assert '<link name="flange"/>' in urdf and '<link name="tool0"/>' in urdf

@@ -132,7 +132,7 @@ def mjcf_from_model(
             same kinematics.
     """
     mujoco = _mujoco()
-    urdf = urdf_for_export(model, include_frames, camera)
+    urdf = urdf_for_export(model, include_frames, camera, meshes=False)
     closing = urdf.rindex("</robot>")
     bounds = not all(j.inertial is not None and j.inertial.mass > 0 for j in model.joints)
     compiled = _compile(urdf[:closing] + mujoco_extension(bounds) + urdf[closing:])
@@ -213,6 +213,11 @@ def _export_notes(model: RobotModel, bounds: bool) -> tuple[str, ...]:
             f"{BOUND_INERTIA} "
             "kg m^2): the model has no dynamics (do not simulate the position actuators on it; "
             "add inertials to the model file first)",
+        )
+    if model.meshes:
+        notes += (
+            f"the model's {len(model.meshes)} mesh references are not written (MuJoCo would need "
+            "the files; the MJCF keeps the cylinders)",
         )
     if any(model.compliances()):
         notes += (

@@ -16,8 +16,11 @@ Layout::
 The package is named after its directory: ``write_ros_package(model, "src/lwa4p_description")``
 gives the package ``lwa4p_description``. With an explicit ``package_name`` that differs from the
 directory's name, the directory is taken as the parent (a workspace's ``src/``) and the package
-goes into ``<directory>/<package_name>``. ROS 1 (catkin) is not generated. The URDF has no meshes,
-so the package has no ``meshes/`` directory and needs no ``package://`` resolution.
+goes into ``<directory>/<package_name>``. ROS 1 (catkin) is not generated. The package ships no
+meshes: a model imported from a vendor URDF keeps the vendor's mesh references
+(``package://ur_description/...``), so every package such a URI names becomes an ``exec_depend``
+(the vendor's description package must be installed for RViz to draw them); other models have
+cylinders only.
 
 ``ros2_control``: with ``ros2_control=PLUGIN`` the URDF gets a ``<ros2_control type="system">``
 block with a position command interface (limits from the model) and position and velocity state
@@ -370,7 +373,9 @@ def write_ros_package(
         )
     urdf_name = f"{re.sub(r'[^A-Za-z0-9_]+', '_', model.name)}.urdf"
     urdf = urdf_for_export(model, include_frames, camera)
-    exec_depends = EXEC_DEPENDS
+    exec_depends = (*EXEC_DEPENDS, *sorted({
+        mesh.filename[len("package://"):].split("/", 1)[0] for mesh in model.meshes
+        if mesh.filename.startswith("package://")} - set(EXEC_DEPENDS)))
     if moveit and not ros2_control:
         ros2_control = MOCK_HARDWARE
     if ros2_control:

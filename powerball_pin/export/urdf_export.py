@@ -368,7 +368,8 @@ def camera_urdf_elements(camera: CameraFrame) -> str:
 
 
 def urdf_for_export(
-    model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None
+    model: RobotModel, include_frames: bool = True, camera: CameraFrame | None = None,
+    meshes: bool = True,
 ) -> str:
     """URDF text: the generated arm, the fixed frames when ``include_frames``, and the camera link.
 
@@ -376,6 +377,7 @@ def urdf_for_export(
         model: the robot.
         include_frames: add the model's fixed frames (tools, markers) as links.
         camera: an extra camera (tracker) link, or None.
+        meshes: write the model's mesh references (False: cylinders only, for MuJoCo).
 
     Returns:
         The URDF text.
@@ -392,7 +394,7 @@ def urdf_for_export(
             raise ExportError(
                 f"camera frame name {camera.name!r} is already a link or joint of the model"
             )
-    text = urdf_from_model(model if include_frames else model.with_frames(()))
+    text = urdf_from_model(model if include_frames else model.with_frames(()), meshes=meshes)
     if camera is None:
         return text
     closing = text.rindex("</robot>")

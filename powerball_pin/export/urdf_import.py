@@ -25,10 +25,13 @@ URDF's. Every frame is built from the previous one by the row itself (no drift),
 the model equals the URDF's to rounding (``tests/test_urdf_import.py``: Pinocchio on the
 original file, 1e-12 m and rad).
 
-What the model file cannot hold is reported, never dropped silently: frames on the base side or
-on links other than the last (the model's fixed frames hang off ``dh_flange``), visual and
-collision meshes, inertia tensors (the model keeps each moving body's mass and
-centre of mass, fixed children lumped in), continuous joints (given limits of +-2 pi).
+Visual and collision meshes of the base and of each moving body are kept as references (file,
+scale, origin moved into our link frames; :mod:`powerball_pin.model.mesh_references`), so the
+URDF we write draws the vendor's meshes again. What the model file cannot hold is reported,
+never dropped silently: frames on the base side or on links other than the last (the model's
+fixed frames hang off ``dh_flange``), primitive visual and collision shapes, inertia tensors
+(the model keeps each moving body's mass and centre of mass, fixed children lumped in),
+continuous joints (given limits of +-2 pi).
 """
 
 from __future__ import annotations
@@ -44,8 +47,10 @@ from numpy.typing import NDArray
 
 from ..errors import ExportError
 from ..model.dh_kinematics import dh_transform, transform_ros_flange_to_dh_flange
+from ..model.mesh_references import MeshReference
 from ..model.model_file import GENERATED_NAMES
 from ..model.robot_model import DH_FLANGE_FRAME, DHJoint, FixedFrame, Inertial, RobotModel
+from .urdf_meshes import link_meshes
 
 JOINT_COUNT = 6
 PARALLEL_TOLERANCE = 1e-3
@@ -137,7 +142,29 @@ def model_from_urdf(
         transform_base_to_world=frames[0],
         frames=tuple(fixed),
     )
-    return UrdfImport(_without_rep199_flange(model, notes), base, tip, tuple(notes))
+    model = _without_rep199_flange(model, notes)
+    model = model.with_meshes(_mesh_references(robot, by_child, base, movable, transforms, model,
+                                               notes))
+    return UrdfImport(model, base, tip, tuple(notes))
+
+
+def _mesh_references(
+    robot: Any, by_child: dict[str, Any], base: str, movable: list[_ChainJoint],
+    transforms: dict[str, NDArray[np.float64]], model: RobotModel, notes: list[str],
+) -> tuple[MeshReference, ...]:
+    """The vendor's meshes of the base and of each moving body (:func:`.urdf_meshes.link_meshes`),
+    with one note for what is kept and one for the primitive shapes that are not."""
+    bodies = [("base_link", _body(by_child, robot, base))] + [
+        (f"link_{i + 1}", _body(by_child, robot, joint.child)) for i, joint in enumerate(movable)]
+    meshes, primitives = link_meshes({link.name: link for link in robot.links}, bodies,
+                                     transforms, model)
+    notes[:] = [note for note in notes if not note.startswith("not imported: visual and collision")]
+    notes.append(f"kept {len(meshes)} visual and collision mesh references (file, scale, origin "
+                 "in our link frames; the files themselves are not read)"
+                 + (f"; not kept: {primitives} primitive shapes (box, cylinder, sphere)"
+                    if primitives else "")
+                 + "; not imported: inertia tensors (mass and centre of mass are kept)")
+    return meshes
 
 
 def _without_rep199_flange(model: RobotModel, notes: list[str]) -> RobotModel:

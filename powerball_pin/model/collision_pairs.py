@@ -56,7 +56,7 @@ def collision_models(model: RobotModel) -> tuple[pin.Model, pin.GeometryModel]:
         ``(pin_model, collision_model)``; the collision model has every pair of geometry objects on
         different links of which neither link is the other's parent (adjacent links removed).
     """
-    urdf = urdf_from_model(model)
+    urdf = urdf_from_model(model, meshes=False)  # the cylinders are the collision model
     pin_model = pin.buildModelFromXML(urdf)
     collision = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.COLLISION)
     links = geometry_links(pin_model, collision)

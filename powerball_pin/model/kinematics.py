@@ -98,7 +98,7 @@ class Kinematics:
 
     def __init__(self, model: RobotModel) -> None:
         self.robot_model = model
-        self.urdf = urdf_from_model(model.with_frames(()))
+        self.urdf = urdf_from_model(model.with_frames(()), meshes=False)
         self.model = pin.buildModelFromXML(self.urdf)
         self._offsets = _frames_to_flange(model)
         self._reference_pair: tuple[pin.Model, pin.Data] | None = None
@@ -130,7 +130,7 @@ class Kinematics:
     def full_urdf(self) -> str:
         """The URDF of the whole model, fixed frames included (``urdf`` leaves them out)."""
         if self._full_urdf is None:
-            self._full_urdf = urdf_from_model(self.robot_model)
+            self._full_urdf = urdf_from_model(self.robot_model, meshes=False)
         return self._full_urdf
 
     def full_model(self) -> tuple[pin.Model, pin.Data]:

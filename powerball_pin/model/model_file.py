@@ -38,6 +38,8 @@ from .model_file_values import (
     ModelFileError,
     check_keys,
     key_part,
+    meshes_from_list,
+    meshes_to_list,
     parse_identifier,
     parse_inertial,
     parse_pose,
@@ -64,7 +66,7 @@ MAX_FRAMES = 100_000
 MAX_FRAME_DEPTH = 32
 """Longest chain of fixed frames below the flange (a deep chain overflowed the URDF parsers' stack:
 4,000 frames each on the previous one crashed ``fk`` with a segmentation fault)."""
-_TOP_KEYS = {"format", "name", "joints", "base", "frames", "payload"}
+_TOP_KEYS = {"format", "name", "joints", "base", "frames", "payload", "meshes"}
 FORMAT_VERSION = 2
 """The model-file format :func:`model_to_dict` writes (1: no ``format`` key, DH frame 6 named
 ``flange``; 2: DH frame 6 named ``dh_flange``, ``flange`` and ``tool0`` REP 199's)."""
@@ -147,12 +149,15 @@ def model_from_dict(data: Any, source: str = "<model>") -> RobotModel:
         None if data.get("payload") is None
         else parse_inertial(data["payload"], source, "payload")
     )
+    meshes = () if data.get("meshes") is None else meshes_from_list(data["meshes"], len(joints),
+                                                                       source)
     return RobotModel(
         name=name.strip(),
         joints=tuple(joints),
         transform_base_to_world=base,
         frames=tuple(frames),
         payload=payload,
+        meshes=meshes,
     )
 
 
@@ -394,6 +399,8 @@ def model_to_dict(model: RobotModel) -> dict:
         data["base"] = {
             "matrix": [[float(v) for v in row] for row in model.transform_base_to_world]
         }
+    if model.meshes:
+        data["meshes"] = meshes_to_list(model.meshes)
     if model.frames:
         data["frames"] = {
             frame.name: {"parent": frame.parent, **_pose_to_dict(frame.transform_frame_to_parent)}

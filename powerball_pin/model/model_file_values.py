@@ -18,10 +18,12 @@ import numpy as np
 
 from ..errors import ModelError
 from .input_limits import excerpt
+from .mesh_references import MESH_ROLES, MeshReference, mesh_links
 from .robot_model import Inertial
 from .transforms import (
     QUATERNION_KEYS,
     is_rigid_transform,
+    quaternion_from_rotation,
     quaternion_key,
     quaternion_to_wxyz,
     transform_from_xyz_quaternion,
@@ -321,3 +323,79 @@ def parse_pose(mapping: dict, source: str, key: str) -> np.ndarray:
         return transform_from_xyz_quaternion(xyz, quaternion_to_wxyz(values, order))
     rpy = _vector(mapping.get("rpy", [0, 0, 0]), 3, "angle", source, f"{key}.rpy")
     return transform_from_xyz_rpy(xyz, rpy)
+
+
+MAX_MESHES = 1000
+"""Most mesh references a model file may hold (a vendor arm has two per link)."""
+MAX_FILENAME_LENGTH = 1000
+_MESH_KEYS = {"link", "role", "filename", "scale", "xyz", "rpy", "matrix", *QUATERNION_KEYS}
+
+
+def meshes_from_list(data: Any, dof: int, source: str) -> tuple[MeshReference, ...]:
+    """The ``meshes`` list of a model file.
+
+    Args:
+        data: the parsed list, each entry ``{link, role, filename, scale?, pose keys?}`` (the pose
+            keys of a fixed frame, lengths with units as elsewhere in the model file).
+        dof: the model's number of joints (which links exist).
+        source: the file, for the messages.
+
+    Returns:
+        The references, in file order.
+
+    Raises:
+        ModelFileError: not a list, too many entries, an unknown link or role, a filename that is
+            not one line of text, a scale that is not three positive numbers, a bad pose.
+    """
+    if not isinstance(data, list):
+        raise ModelFileError(source, "meshes", "expected a list of {link, role, filename, ...}")
+    if len(data) > MAX_MESHES:
+        raise ModelFileError(source, "meshes", f"{len(data)} entries, more than {MAX_MESHES}")
+    links = mesh_links(dof)
+    meshes = []
+    for index, entry in enumerate(data):
+        key = f"meshes[{index}]"
+        entry = require_mapping(entry, source, key)
+        check_keys(entry, _MESH_KEYS, {"link", "role", "filename"}, source, key)
+        if entry["link"] not in links:
+            raise ModelFileError(source, f"{key}.link", f"expected one of {', '.join(links)}, "
+                                 f"got {str(entry['link'])[:60]!r}")
+        if entry["role"] not in MESH_ROLES:
+            raise ModelFileError(source, f"{key}.role", f"expected visual or collision, got "
+                                 f"{str(entry['role'])[:60]!r}")
+        filename = entry["filename"]
+        if (not isinstance(filename, str) or not filename or len(filename) > MAX_FILENAME_LENGTH
+                or not filename.isprintable()):
+            raise ModelFileError(source, f"{key}.filename", "expected one line of printable "
+                                 f"text of at most {MAX_FILENAME_LENGTH} characters")
+        scale = entry.get("scale", [1.0, 1.0, 1.0])
+        if not isinstance(scale, list) or len(scale) != 3:
+            raise ModelFileError(source, f"{key}.scale", "expected three numbers")
+        if not all(type(v) in (int, float) and np.isfinite(v) and v > 0 for v in scale):
+            raise ModelFileError(source, f"{key}.scale", f"expected three positive numbers, got "
+                                 f"{str(scale)[:80]}")
+        values = tuple(float(v) for v in scale)
+        pose = {k: v for k, v in entry.items() if k not in ("link", "role", "filename", "scale")}
+        transform = parse_pose(pose, source, key) if pose else np.eye(4)
+        meshes.append(MeshReference(entry["link"], entry["role"], filename,
+                                    (values[0], values[1], values[2]), transform))
+    return tuple(meshes)
+
+
+def meshes_to_list(meshes: tuple[MeshReference, ...]) -> list[dict[str, Any]]:
+    """The ``meshes`` list :func:`meshes_from_list` reads back (SI, full precision).
+
+    Args:
+        meshes: the references.
+
+    Returns:
+        One mapping per reference, pose as ``xyz`` and ``quaternion_wxyz`` (w x y z).
+    """
+    return [
+        {"link": mesh.link, "role": mesh.role, "filename": mesh.filename,
+         "scale": [float(v) for v in mesh.scale],
+         "xyz": [float(v) for v in mesh.transform_mesh_to_link[:3, 3]],
+         "quaternion_wxyz": [float(v) for v in
+                             quaternion_from_rotation(mesh.transform_mesh_to_link[:3, :3])]}
+        for mesh in meshes
+    ]

@@ -24,12 +24,16 @@ are metres, angles radians, velocities rad/s.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, UnknownNameError
 from .transforms import PoseLike, as_transform
+
+if TYPE_CHECKING:  # mesh_references imports model_file_values, which imports this module
+    from .mesh_references import MeshReference
 
 DH_PARAMETER_NAMES: tuple[str, ...] = ("theta_offset", "d", "a", "alpha")
 """Column order of :meth:`RobotModel.dh_table`."""
@@ -177,6 +181,9 @@ class RobotModel(_ValueEquality):
     transform_base_to_world: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
     frames: tuple[FixedFrame, ...] = ()
     payload: Inertial | None = None
+    meshes: tuple[MeshReference, ...] = ()
+    """Mesh files the links are drawn or collide with (kept from a vendor URDF; the URDF writes
+    them in place of the cylinders)."""
 
     @property
     def dof(self) -> int:
@@ -468,6 +475,17 @@ class RobotModel(_ValueEquality):
             The new model.
         """
         return replace(self, frames=tuple(frames))
+
+    def with_meshes(self, meshes: tuple[MeshReference, ...]) -> RobotModel:
+        """Copy of the model with new mesh references (replacing all of them).
+
+        Args:
+            meshes: the references (:class:`~.mesh_references.MeshReference`).
+
+        Returns:
+            The new model.
+        """
+        return replace(self, meshes=tuple(meshes))
 
     def random_configurations(self, count: int, rng: np.random.Generator) -> NDArray[np.float64]:
         """Configurations drawn uniformly inside the position limits.

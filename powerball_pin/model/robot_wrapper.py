@@ -57,7 +57,7 @@ def load_robot(model: RobotModel | str | os.PathLike[str] | None = None) -> pin.
         raise ModelError(
             f"load_robot takes a RobotModel or a model file path, got {type(model).__name__}"
         )
-    urdf = urdf_from_model(model)
+    urdf = urdf_from_model(model, meshes=False)  # Pinocchio would open the mesh files
     pin_model, collision_model = collision_models(model)
     visual_model = pin.buildGeomFromUrdfString(pin_model, urdf, pin.GeometryType.VISUAL)
     robot = pin.RobotWrapper(pin_model, collision_model, visual_model)
