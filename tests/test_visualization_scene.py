@@ -80,7 +80,7 @@ def test_arm_links_sit_on_the_dh_frames():
         )  # joint housing at joint i
         np.testing.assert_allclose(pose[:3, 3], frames[i - 1, :3, 3], atol=1e-12)
         np.testing.assert_allclose(pose[:3, 2], frames[i - 1, :3, 2], atol=1e-12)
-    flange_disc = window.scene_transform("/meshcat/arm/visuals/flange_0")
+    flange_disc = window.scene_transform("/meshcat/arm/visuals/dh_flange_0")
     offset = -0.1 * 0.045 * visual_scale(MODEL)  # the URDF's flange disc below the flange frame
     np.testing.assert_allclose(
         flange_disc, forward_kinematics_dh(MODEL, Q) @ _tz(offset), atol=1e-12
@@ -110,7 +110,7 @@ def test_ik_view_draws_eight_labelled_arms_whose_flanges_sit_on_the_target_triad
         assert cell.q is not None, f"{code}: the nominal arm has eight solutions for this pose"
         triad = window.scene_transform(f"{root}/target")
         np.testing.assert_allclose(triad, cell.transform_world_to_scene @ target, atol=1e-12)
-        disc = window.scene_transform(f"{root}/arm/visuals/flange_0")
+        disc = window.scene_transform(f"{root}/arm/visuals/dh_flange_0")
         offset = -0.1 * 0.045 * visual_scale(MODEL)
         np.testing.assert_allclose(
             disc, triad @ _tz(offset), atol=1e-9
