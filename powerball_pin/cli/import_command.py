@@ -44,5 +44,6 @@ def run_import_urdf(args: argparse.Namespace) -> int:
     for note in imported.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"{imported.model.name}: 6 joints from {imported.base_link} to {imported.tip_link}, "
-          f"{len(imported.model.frames)} frames on the flange; model file {args.output}")
+          f"{len(imported.model.frames)} frames on dh_flange (DH frame 6); model file "
+          f"{args.output}")
     return 0

@@ -386,9 +386,11 @@ def _dh_rows(
     exact = tool0 is not None and abs(float(tool0[:3, 2] @ z6)) > 1 - 1e-12 and float(
         np.linalg.norm(np.cross(tool0[:3, 3] - frames[-1][:3, 3], z6))) < 1e-9
     if exact:
-        notes.append("flange: the URDF's tool0 (its z lies on axis 6), so tool0 means the same")
+        notes.append("dh_flange (DH frame 6): the URDF's tool0 (its z lies on axis 6), so tool0 "
+                     "means the same")
     else:
-        notes.append("flange: on axis 6 at the tip link's origin, x from the tip link's x"
+        notes.append("dh_flange (DH frame 6): on axis 6 at the tip link's origin, x from the tip "
+                     "link's x"
                      + ("" if tool0 is None else "; the URDF's tool0 is not on axis 6 and is "
                         "kept as the fixed frame urdf_tool0"))
     rows.append(_row_to_flange(frames[-1], tool0 if exact and tool0 is not None else tip, exact))
@@ -492,7 +494,7 @@ def _flange_frames(
             continue  # the flange itself
         if link == "tool0" and deviation < 1e-6:
             notes.append(f"the URDF's tool0 is off axis 6 by {deviation:.1e} (rounded angles in "
-                         "the file): the flange takes its x; it stays exact as urdf_tool0")
+                         "the file): dh_flange takes its x; it stays exact as urdf_tool0")
         name = _identifier(link, taken)
         if name != link:
             notes.append(f"link {link!r} is the fixed frame {name!r} (its name is taken)")
