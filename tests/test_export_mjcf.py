@@ -53,7 +53,8 @@ def _check_against_pinocchio(model, path, frames, count=1000, seed=0):
 def test_mjcf_fk_equals_pinocchio_nominal(nominal_model, tmp_path):
     path = tmp_path / "powerball.xml"
     write_mjcf(nominal_model, path)
-    mj_model = _check_against_pinocchio(nominal_model, path, ["dh_flange", "link_3"])
+    mj_model = _check_against_pinocchio(nominal_model, path,
+                                        ["dh_flange", "flange", "tool0", "link_3"])
     lower, upper = nominal_model.joint_limits()
     ids = [mj_model.joint(name).id for name in nominal_model.joint_names]
     assert np.all(mj_model.jnt_limited[ids])

@@ -321,3 +321,16 @@ def test_ros_package_of_an_imported_arm_depends_on_the_mesh_package(tmp_path: Pa
     urdf = next((root / "urdf").glob("*.urdf")).read_text()
     assert urdf.count("package://ur_description/meshes/ur5/") == 14
     assert '<link name="flange"/>' in urdf and '<link name="tool0"/>' in urdf
+
+
+def test_mjcf_of_an_imported_arm_keeps_cylinders_and_says_so():
+    mujoco = pytest.importorskip("mujoco")
+    from powerball_pin.export.mjcf import mjcf_from_model
+
+    model = model_from_urdf(VENDOR).model
+    export = mjcf_from_model(model)
+    assert "ur_description" not in export.xml
+    assert any("14 mesh references are not written" in note for note in export.notes)
+    compiled = mujoco.MjModel.from_xml_string(export.xml)
+    sites = {compiled.site(i).name for i in range(compiled.nsite)}
+    assert {"dh_flange", "flange", "tool0"} <= sites
