@@ -168,7 +168,8 @@ def test_model_urdf_limits_and_frames(served):
     lower, upper = model.joint_limits()
     assert answer["lower_rad"] == lower.tolist() and answer["upper_rad"] == upper.tolist()
     status, answer = call(url, "/v1/frames")
-    assert {"flange", "tool", "link_3"} <= set(answer["frames"])
+    assert {"dh_flange", "tool", "link_3"} <= set(answer["frames"])
+    assert "flange" not in answer["frames"]  # refused in requests (REP 199 changed its meaning)
     assert answer["ik_frames"] == model.frame_names
 
 

@@ -61,6 +61,7 @@ HOSTILE = [  # (body bytes, headers, path, expected status, a word the error nam
     (b'{"q_rad": ["0", 0, 0, 0, 0, 0]}', {}, "/v1/fk", 400, "numbers"),
     (b'{"q_rad": [0, 0, 0, 0, 0, 0], "frame": "../../etc/passwd"}', {}, "/v1/fk", 400, "frame"),
     (b'{"q_rad": [0, 0, 0, 0, 0, 0], "path": "/etc/passwd"}', {}, "/v1/fk", 400, "unknown key"),
+    (b'{"q_rad": [0, 0, 0, 0, 0, 0], "frame": "flange"}', {}, "/v1/fk", 400, "dh_flange"),
     (b'[' * 10_000, {}, "/v1/fk", 400, "nest"),
     (b'\xff\xfe', {}, "/v1/fk", 400, "request body"),
     (b'"just a string"', {}, "/v1/fk", 400, "object"),

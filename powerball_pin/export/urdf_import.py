@@ -156,14 +156,10 @@ def _mesh_references(
     with one note for what is kept and one for the primitive shapes that are not."""
     bodies = [("base_link", _body(by_child, robot, base))] + [
         (f"link_{i + 1}", _body(by_child, robot, joint.child)) for i, joint in enumerate(movable)]
-    meshes, primitives = link_meshes({link.name: link for link in robot.links}, bodies,
-                                     transforms, model)
-    notes[:] = [note for note in notes if not note.startswith("not imported: visual and collision")]
-    notes.append(f"kept {len(meshes)} visual and collision mesh references (file, scale, origin "
-                 "in our link frames; the files themselves are not read)"
-                 + (f"; not kept: {primitives} primitive shapes (box, cylinder, sphere)"
-                    if primitives else "")
-                 + "; not imported: inertia tensors (mass and centre of mass are kept)")
+    meshes, note = link_meshes({link.name: link for link in robot.links}, bodies, transforms,
+                               model)
+    notes[:] = [n for n in notes if not n.startswith("not imported: visual and collision")]
+    notes.append(note + "; not imported: inertia tensors (mass and centre of mass are kept)")
     return meshes
 
 

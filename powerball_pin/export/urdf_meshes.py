@@ -25,7 +25,7 @@ from ..model.robot_model import RobotModel
 def link_meshes(
     links: dict[str, Any], bodies: list[tuple[str, list[str]]],
     transforms: dict[str, NDArray[np.float64]], model: RobotModel,
-) -> tuple[tuple[MeshReference, ...], int]:
+) -> tuple[tuple[MeshReference, ...], str]:
     """The mesh references of the vendor links rigid with each of our links.
 
     Args:
@@ -35,8 +35,8 @@ def link_meshes(
         model: the imported model (its link frames at q = 0).
 
     Returns:
-        ``(references, primitives)``: the references in file order per link, and how many
-        primitive shapes were not kept.
+        ``(references, note)``: the references in file order per link, and one line saying how
+        many were kept and how many primitive shapes were not.
     """
     zero = np.zeros(model.dof)
     meshes, primitives = [], 0
@@ -58,4 +58,8 @@ def link_meshes(
                     meshes.append(MeshReference(
                         ours, role, str(mesh.filename),
                         (float(scale[0]), float(scale[1]), float(scale[2])), transform))
-    return tuple(meshes), primitives
+    note = (f"kept {len(meshes)} visual and collision mesh references (file, scale, origin in our "
+            "link frames; the files themselves are not read)"
+            + (f"; not kept: {primitives} primitive shapes (box, cylinder, sphere)"
+               if primitives else ""))
+    return tuple(meshes), note

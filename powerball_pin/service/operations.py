@@ -136,11 +136,13 @@ def frames(snapshot: ModelSnapshot) -> dict[str, Any]:
         snapshot: the model.
 
     Returns:
-        ``frames`` (every link and fixed frame) and ``ik_frames`` (flange and fixed frames).
+        ``frames`` (every link and fixed frame the requests accept: not ``flange``, refused
+        since it follows REP 199) and ``ik_frames`` (``dh_flange`` and fixed frames).
     """
     from ..model.dh_kinematics import frame_names
 
-    return {"model_revision": snapshot.revision, "frames": frame_names(snapshot.model),
+    accepted = [name for name in frame_names(snapshot.model) if name != ROS_FLANGE_FRAME]
+    return {"model_revision": snapshot.revision, "frames": accepted,
             "ik_frames": snapshot.model.frame_names}
 
 
