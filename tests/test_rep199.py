@@ -334,3 +334,21 @@ def test_mjcf_of_an_imported_arm_keeps_cylinders_and_says_so():
     compiled = mujoco.MjModel.from_xml_string(export.xml)
     sites = {compiled.site(i).name for i in range(compiled.nsite)}
     assert {"dh_flange", "flange", "tool0"} <= sites
+
+
+def test_dh_json_version_1_frames_on_flange_keep_their_place(tmp_path: Path):
+    from powerball_pin.export.dh_json import dh_json_text, model_from_dh_json
+
+    model = model_from_yaml(_format_1_text())
+    data = json.loads(dh_json_text(model))
+    assert data["version"] == 2 and {f["parent"] for f in data["frames"]} == {"dh_flange", "tool"}
+    data["version"] = 1
+    for frame in data["frames"]:
+        frame["parent"] = "flange" if frame["parent"] == "dh_flange" else frame["parent"]
+    back = model_from_dh_json(text=json.dumps(data))
+    Q = model.random_configurations(5, np.random.default_rng(10))
+    np.testing.assert_allclose(forward_kinematics_dh(back, Q, "marker_2"),
+                               forward_kinematics_dh(model, Q, "marker_2"), atol=1e-15)
+    data["version"] = 2  # a version-2 table on 'flange' is refused, naming dh_flange
+    with pytest.raises(ValueError, match="dh_flange"):
+        model_from_dh_json(text=json.dumps(data))
