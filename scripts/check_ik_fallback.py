@@ -8,8 +8,9 @@ inside the limits, ``solve_batch`` on the poses, then per model
 
 * poses with no solution (must be 0) and poses whose producing configuration is missing, split by
   the smallest singular value of the Jacobian there (must be 0 above 1e-6);
-* the fallback's rates (poses repaired, branches found by continuation, poses sent to the
-  elimination and branches it found) and the batch time per pose with and without the fallback
+* the fallback's rates (poses repaired, branches found by continuation, poses searched along the
+  wrist family and the extra solutions found there, poses sent to the elimination and the branches
+  and extras it found) and the batch time per pose with and without the fallback
   (the same poses, min of ``--repeats``; the machine is shared: the load is printed);
 * single-pose ``solve`` with and without the fallback against the nominal model's on ``--single``
   of the poses (the target: calibrated <= 10x nominal; batch <= 10 us/pose).
@@ -71,11 +72,10 @@ def check(label: str, model: RobotModel, nominal: RobotModel, count: int, single
     error = np.abs(forward_kinematics_dh(model, batch.q[batch.valid])
                    - np.repeat(targets, batch.q.shape[1], axis=0)[batch.valid.reshape(-1)]).max()
     with_fallback = best_of(lambda: solver.solve_batch(targets), repeats) / count * 1e6
-    repair = solver.fallback.repair
-    solver.fallback.repair = lambda *args: 0  # type: ignore[method-assign]
+    fallback, solver.fallback = solver.fallback, None
     without = best_of(lambda: solver.solve_batch(targets), repeats) / count * 1e6
     bare = solver.solve_batch(targets)
-    solver.fallback.repair = repair  # type: ignore[method-assign]
+    solver.fallback = fallback
     bare_found = (bare.valid & (wrapped_difference(bare.q, q[:, None]).max(axis=2) < 1e-7)).any(1)
     print(f"{label}: {count} poses; no solution {int((~batch.valid.any(1)).sum())} "
           f"(without the fallback {int((~bare.valid.any(1)).sum())}); producing configuration "
@@ -87,11 +87,15 @@ def check(label: str, model: RobotModel, nominal: RobotModel, count: int, single
     counts = [len(x[0]) for x in solver.general_ik().solve_many(
         solver.flange_in_base(targets[missing], "flange"))] if missing.size else []
     print(f"  of the missing with sigma_min > 1e-6, {sum(c > 8 for c in counts)} have more than 8 "
-          f"solutions (elimination; the refined result holds 8)")
+          f"solutions (elimination); poses with extra solutions (slots 8-15): "
+          f"{int(batch.valid[:, 8:].any(axis=1).sum())}, most in one pose "
+          f"{int(batch.valid.sum(axis=1).max())}")
     print(f"  fallback: repaired poses {stats['repaired_poses'] / count:.2%}, branches by "
-          f"continuation {stats['continued']}, poses to the elimination "
-          f"{stats['eliminated_poses']} ({stats['eliminated_poses'] / count:.3%}), branches by "
-          f"elimination {stats['eliminated']}")
+          f"continuation {stats['continued']}; wrist-family search on {stats['family_poses']} "
+          f"poses ({stats['family_poses'] / count:.2%}), extras found {stats['family_extras']}; "
+          f"poses to the elimination {stats['eliminated_poses']} "
+          f"({stats['eliminated_poses'] / count:.3%}), branches by elimination "
+          f"{stats['eliminated']}, extras {stats['eliminated_extras']}")
     print(f"  batch {with_fallback:.2f} us/pose with the fallback, {without:.2f} without "
           f"(ratio {with_fallback / without:.2f}; target <= 10 us/pose: "
           f"{'met' if with_fallback <= 10 else 'NOT met'})")
@@ -108,11 +112,9 @@ def single(solver: IKSolver, nominal: RobotModel, targets: np.ndarray, repeats: 
         solver.solve(t)
     nominal_time = best_of(lambda: [nominal_solver.solve(t) for t in targets], repeats)
     with_fallback = best_of(lambda: [solver.solve(t) for t in targets], repeats)
-    assert solver.fallback is not None
-    repair = solver.fallback.repair
-    solver.fallback.repair = lambda *args: 0  # type: ignore[method-assign]
+    fallback, solver.fallback = solver.fallback, None
     without = best_of(lambda: [solver.solve(t) for t in targets], repeats)
-    solver.fallback.repair = repair  # type: ignore[method-assign]
+    solver.fallback = fallback
     n = len(targets)
     print(f"  single pose {with_fallback / n * 1e6:.1f} us with the fallback, "
           f"{without / n * 1e6:.1f} without, nominal {nominal_time / n * 1e6:.1f} us: "

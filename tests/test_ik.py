@@ -485,7 +485,8 @@ def test_refinement_reaches_tolerance(model, case):
     assert (
         np.abs(
             forward_kinematics_dh(other, flat)
-            - np.repeat(forward_kinematics_dh(other, q_true), 8, axis=0)[batch.valid.reshape(-1)]
+            - np.repeat(forward_kinematics_dh(other, q_true), batch.q.shape[1],
+                        axis=0)[batch.valid.reshape(-1)]
         ).max()
         < 1e-9
     )

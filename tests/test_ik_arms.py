@@ -248,7 +248,7 @@ def test_calibrated_models_keep_every_branch_of_the_nominal_arm(name):
         assert (
             np.abs(
                 forward_kinematics_dh(model, flat)
-                - np.repeat(targets, 8, axis=0)[batch.valid.reshape(-1)]
+                - np.repeat(targets, batch.q.shape[1], axis=0)[batch.valid.reshape(-1)]
             ).max()
             < 1e-10
         )
@@ -347,7 +347,7 @@ def test_hayati_beta_is_honoured():
     assert (
         np.abs(
             forward_kinematics_dh(model, batch.q[batch.valid])
-            - np.repeat(targets, 8, axis=0)[batch.valid.reshape(-1)]
+            - np.repeat(targets, batch.q.shape[1], axis=0)[batch.valid.reshape(-1)]
         ).max()
         < 1e-10
     )
@@ -431,7 +431,7 @@ def test_calibrated_model_with_beta_finds_the_producing_configuration_near_singu
     assert (
         np.abs(
             forward_kinematics_dh(model, batch.q[batch.valid])
-            - np.repeat(targets, 8, axis=0)[batch.valid.reshape(-1)]
+            - np.repeat(targets, batch.q.shape[1], axis=0)[batch.valid.reshape(-1)]
         ).max()
         < 1e-10
     )

@@ -81,38 +81,87 @@ def test_issue_example_has_its_producing_configuration_single_pose_and_batch():
         assert np.abs(pose - target).max() < 1e-10
     batch = solver.solve_batch(target[None])
     assert batch.valid[0].sum() == len(result.all_solutions)
+    assert batch.q.shape == (1, 16, 6)
     assert wrapped_difference(batch.q[0][batch.valid[0]], ISSUE_EXAMPLE).max(axis=1).min() < 1e-9
 
 
-@pytest.mark.parametrize("name", ["demo", "abb_irb120_type", "kuka_kr6_type", "ur5_standard_dh"])
+NAMES = ["demo", "abb_irb120_type", "kuka_kr6_type", "ur5_standard_dh"]
+
+
+def _check_batch(model, solver, q: np.ndarray) -> tuple[np.ndarray, object]:
+    """Solve the FK poses of ``q`` in one batch; assert every pose has a solution, every solution
+    reproduces its pose to 1e-10 (NumPy DH FK) and the producing configuration is among them
+    wherever the Jacobian's smallest singular value is above 1e-6. Returns (targets, batch)."""
+    targets = forward_kinematics_dh(model, q)
+    batch = solver.solve_batch(targets)
+    assert batch.q.shape == (len(q), 16, 6) and len(batch.topologies) == 16
+    assert batch.valid.any(axis=1).all()  # every pose is FK of a configuration: reachable
+    poses = forward_kinematics_dh(model, batch.q[batch.valid])
+    assert np.abs(poses - np.repeat(targets, 16, axis=0)[batch.valid.reshape(-1)]).max() < 1e-10
+    found = (batch.valid & (wrapped_difference(batch.q, q[:, None]).max(axis=2) < 1e-7)).any(1)
+    missing = np.flatnonzero(~found & (_smallest_singular_values(solver, q) > SIGMA_FLOOR))
+    assert missing.size == 0, missing
+    return targets, batch
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_calibrated_models_never_say_no_solution_and_keep_the_producing_configuration(name):
     """1,500 random configurations (and the demo's hard cases): every pose has a solution, every
     solution reproduces its pose to 1e-10, and the producing configuration is among them wherever
-    the Jacobian's smallest singular value is above 1e-6, unless the pose has more than the eight
-    branches' worth of solutions (the calibrated arm is a general 6R; counted by elimination)."""
+    the Jacobian's smallest singular value is above 1e-6."""
     model = calibrated(name)
     solver = IKSolver(model)
     assert solver.method == "refined" and solver.fallback is not None
     q = model.random_configurations(1500, np.random.default_rng(31))
     if name == "demo":
         q = np.vstack([DEMO_HARD_CASES, q])
-    targets = forward_kinematics_dh(model, q)
-    batch = solver.solve_batch(targets)
-    assert batch.valid.any(axis=1).all()  # every pose is FK of a configuration: reachable
-    poses = forward_kinematics_dh(model, batch.q[batch.valid])
-    assert np.abs(poses - np.repeat(targets, 8, axis=0)[batch.valid.reshape(-1)]).max() < 1e-10
-    found = (batch.valid & (wrapped_difference(batch.q, q[:, None]).max(axis=2) < 1e-7)).any(1)
-    missing = np.flatnonzero(~found & (_smallest_singular_values(solver, q) > SIGMA_FLOOR))
-    if missing.size:
-        counts = [len(x[0]) for x in solver.fallback.general_ik.solve_many(
-            solver.flange_in_base(targets[missing], "flange"))]
-        assert min(counts) > 8, (missing, counts)
-        assert missing.size <= 3
+    targets, batch = _check_batch(model, solver, q)
     if name == "demo":  # the hard cases, single pose as batch
         for i in range(len(DEMO_HARD_CASES)):
             result = solver.solve(targets[i], respect_limits=False)
             assert len(result.all_solutions) == batch.valid[i].sum()
-            assert found[i]
+
+
+def _near_aligned_wrist(model, count: int, angle: float, rng) -> np.ndarray:
+    """``count`` random configurations inside the limits with axes 4 and 6 (the z axes of the DH
+    frames link_4 and link_6, NumPy FK) within ``angle`` (rad) of parallel or antiparallel."""
+    q = model.random_configurations(40 * count, rng)
+    z4 = forward_kinematics_dh(model, q, "link_4")[:, :3, 2]
+    z6 = forward_kinematics_dh(model, q, "link_6")[:, :3, 2]
+    keep = np.abs((z4 * z6).sum(axis=1)) > np.cos(angle)
+    assert keep.sum() >= count
+    return q[keep][:count]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_near_the_wrist_singularity_the_extra_solutions_are_returned(name):
+    """Where the refined path missed producing configurations (issue 24): a calibrated arm with the
+    wrist within 0.15 rad of aligned has ten or twelve solutions at some poses, beyond the ideal
+    arm's eight branches. 700 such configurations per model: no producing configuration missing
+    (with eight slots 8-29 were per model), the extra solutions in slots 8-15 (codes x1..x8),
+    the general 6R elimination finds no solution the batch lacks on poses with extras (two with
+    more than eight solutions), and a single-pose solve returns the same solutions."""
+    model = calibrated(name)
+    solver = IKSolver(model)
+    q = _near_aligned_wrist(model, 700, 0.15, np.random.default_rng(24))
+    targets, batch = _check_batch(model, solver, q)
+    with_extras = np.flatnonzero(batch.valid[:, 8:].any(axis=1))
+    assert with_extras.size >= 3  # the case exists on every model
+    assert batch.topologies[8:] == tuple(f"x{i}" for i in range(1, 9))
+    many = with_extras[batch.valid[with_extras].sum(axis=1) > 8]
+    sample = np.concatenate([with_extras[:2], many[:2]])
+    assert sample.size == 4
+    flange = solver.flange_in_base(targets[sample], "flange")
+    for i, (exact, _, _) in zip(sample, solver.fallback.general_ik.solve_many(flange),
+                                strict=True):
+        got = batch.q[i][batch.valid[i]]
+        assert len(exact) == len(got)
+        assert all(wrapped_difference(got, x).max(axis=1).min() < 1e-7 for x in exact)
+        result = solver.solve(targets[i], respect_limits=False)
+        assert len(result.all_solutions) == len(got)
+        assert any(s.topology.startswith("x") for s in result.all_solutions)
+        assert all(wrapped_difference(got, s.q).max(axis=1).min() < 1e-9
+                   for s in result.all_solutions)
 
 
 def test_without_the_fallback_the_issue_example_has_no_solution():
@@ -137,7 +186,7 @@ def test_the_fallback_runs_only_where_a_branch_stalled_and_marks_what_it_found()
     result = refine(solver.kinematics, flange, seeds.reshape(-1, 6), 1e-12, 1e-12,
                     merge_tolerance=1e-7)
     values, counts = result.values.copy(), result.counts.copy()
-    added = solver.fallback.repair(flange, seeds, values, counts)
+    added = solver.fallback.repair(flange, seeds, values, counts).added
     marked = np.isin(counts[:, 0], (CONTINUATION, ELIMINATION))
     assert added == marked.sum() > 0
     # untouched where the refinement had converged; what was added reproduces its pose

@@ -297,9 +297,9 @@ def test_single_pose_and_batch_give_the_same_branches(powerball):
     for i, target in enumerate(targets):
         single = solver.solve(target, respect_limits=False)
         assert {s.topology for s in single.all_solutions} == {
-            TOPOLOGIES[k] for k in np.flatnonzero(batch.valid[i])}
+            solver.topologies[k] for k in np.flatnonzero(batch.valid[i])}
         for solution in single.all_solutions:
-            k = TOPOLOGIES.index(solution.topology)
+            k = solver.topologies.index(solution.topology)
             # the seeds (scalar and vectorised closed form) agree to round-off, amplified near the
             # wrist singularity (joints 4 and 6 coupled)
             assert wrapped_difference(solution.q, batch.q[i, k]).max() < 1e-10

@@ -166,7 +166,7 @@ class ResultAssembly:
         the dropped codes and the reason (their texts are built only when asked for).
 
         ``inside`` (per entry) is the limit check already done (by the kernel), else it is done
-        here; ``branch_q`` (8, 6), if given, holds each branch's angles (the kernel's array: the
+        here; ``branch_q`` (B, 6), if given, holds each branch's angles (the kernel's array: the
         solutions' ``q`` are its rows).
 
         Args:
@@ -175,7 +175,7 @@ class ResultAssembly:
             previous: the reference configuration (rad) or None.
             respect_limits: only solutions inside the limits in ``solutions``.
             inside: per entry, whether it is inside the limits, or None.
-            branch_q: (8, 6) the branches' angles, or None.
+            branch_q: (B, 6) the branches' angles, or None.
 
         Returns:
             ``(solutions, all_solutions, reasons)`` (:data:`~powerball_pin.ik.result.Resolution`).
@@ -190,7 +190,8 @@ class ResultAssembly:
         if branch_q is None or wrap:
             rows = np.array([entry[1] for entry in entries]).reshape(-1, 6)
         else:
-            rows = branch_q[[entry[0] for entry in entries]] if len(entries) < 8 else branch_q
+            rows = (branch_q[[entry[0] for entry in entries]]
+                    if len(entries) < branch_q.shape[0] else branch_q)
         topologies = self.topologies
         for index, (k, q, note, iterations, position_error, rotation_error) in enumerate(entries):
             within = self.inside(q) if inside is None else inside[index]
@@ -333,11 +334,13 @@ class ResultAssembly:
     def refined_result(self, values: NDArray[np.float64], counts: NDArray[np.intp],
                        previous: tuple[float, ...] | None, frame: str,
                        respect_limits: bool) -> IKResult:
-        """The :class:`IKResult` of one pose's eight refined seeds, assembled on first access.
+        """The :class:`IKResult` of one pose's eight refined seeds (and the fallback's extra
+        solutions after them), assembled on first access.
 
         Args:
-            values: (8, 9) the refiner's values (:class:`powerball_pin.ik.refine.Refinement`).
-            counts: (8, 3) its counts (iterations, converged, merged into).
+            values: (8 + K, 9) the refiner's values (:class:`powerball_pin.ik.refine.Refinement`),
+                then the K extra solutions' (row 8 + j has code ``topologies[8 + j]``).
+            counts: (8 + K, 3) its counts (iterations, converged, merged into).
             previous: the reference configuration (rad) or None.
             frame: the target frame.
             respect_limits: only solutions inside the joint limits in ``solutions``.

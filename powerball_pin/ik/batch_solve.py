@@ -22,6 +22,7 @@ from ..errors import IKError
 from ..model.robot_model import FLANGE_FRAME
 from .batch import analytic_poses
 from .elimination import MAX_SOLUTIONS
+from .fallback import Extras, no_extras
 from .kernel_choice import compiled_batch
 from .limits import (
     LIMIT_TOLERANCE,
@@ -64,6 +65,11 @@ class _SolverParts(Protocol):
 
 REFINED_TOLERANCE = 1e-12
 """The refined path converges every branch to this (m, rad)."""
+
+REFINED_SLOTS = 16
+"""Slots per pose of a refined batch: the eight branches (Table 4.3), then up to eight extra
+solutions the fallback found (a calibrated arm near a singularity of its ideal arm has more than
+eight; docs/ik.md, "Result shapes")."""
 
 DUPLICATE_TOLERANCE = 1e-7
 """Refined branches closer than this (rad, every joint) have merged into one configuration."""
@@ -135,18 +141,24 @@ def solve_poses(solver: _SolverParts, transforms_frame_to_world: ArrayLike,
         seeds = solver.refined_seeds(flange, broadcast)
         result = refine(solver.kinematics, flange, seeds.reshape(-1, 6), REFINED_TOLERANCE,
                         REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
-        if solver.fallback is not None:  # None: switched off by the caller
-            solver.fallback.repair(flange, seeds, result.values, result.counts)
+        # None: switched off by the caller; the extra solutions go to slots 8-15
+        extras = (no_extras() if solver.fallback is None
+                  else solver.fallback.repair(flange, seeds, result.values, result.counts).extras)
         # the refiner's angles in [-pi, pi] are the only candidates
         if not solver.assembly.wide_joints:
-            q, valid, within, singular, recheck = _refined_masks(solver, result, n)
+            q, valid, within, singular, recheck = _refined_masks(solver, result, n, extras)
             fast_limits = True
         else:
-            q = result.q.reshape(n, 8, 6)
+            values = np.zeros((n, REFINED_SLOTS, 9))
+            counts = np.zeros((n, REFINED_SLOTS, 3), dtype=np.intp)
+            values[:, :8], counts[:, :8] = result.values.reshape(n, 8, 9), result.counts.reshape(
+                n, 8, 3)
+            values[extras.poses, 8 + extras.slots] = extras.values
+            counts[extras.poses, 8 + extras.slots] = extras.counts
+            q = values[:, :, :6]
             # a branch whose seed converged to an earlier branch's configuration merged into it
-            valid = (result.converged & (result.merged_with < 0)).reshape(n, 8)
-            singular = (result.smallest_singular_value < SINGULAR_VALUE_TOLERANCE).reshape(
-                n, 8) & valid
+            valid = (counts[:, :, 1] == 1) & (counts[:, :, 2] < 0)
+            singular = (values[:, :, 8] < SINGULAR_VALUE_TOLERANCE) & valid
     else:
         q = np.zeros((n, MAX_SOLUTIONS, 6))
         valid = np.zeros((n, MAX_SOLUTIONS), dtype=bool)
@@ -181,21 +193,33 @@ def _wrapped_within_limits(
     return q, within, outside[excess <= MAX_ROUNDOFF_TOLERANCE]
 
 
-def _refined_masks(solver: _SolverParts, result: Refinement, n: int) -> tuple[
+def _refined_masks(solver: _SolverParts, result: Refinement, n: int, extras: Extras) -> tuple[
         NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_],
         NDArray[np.intp]]:
-    """q (N, 8, 6), valid, within, singular (N, 8) and the flat indices to recheck with the
-    round-off tolerance, in one compiled pass
-    (:func:`powerball_pin.ik.refined_kernels.batch_masks`; joint ranges inside [-pi, pi])."""
+    """q (N, 16, 6), valid, within, singular (N, 16) and the flat indices to recheck with the
+    round-off tolerance, in one compiled pass over the eight branches
+    (:func:`powerball_pin.ik.refined_kernels.batch_masks`; joint ranges inside [-pi, pi]) and one
+    over the extra solutions, written to slots 8-15."""
     from .refined_kernels import batch_masks
 
     lower, upper = np.array(solver.assembly.lower), np.array(solver.assembly.upper)
     limits = np.ascontiguousarray(
         np.stack([lower - LIMIT_TOLERANCE, upper + LIMIT_TOLERANCE, lower, upper]))
-    m = 8 * n
+    m = REFINED_SLOTS * n
     q = np.empty((m, 6))
     valid, within, singular, near = (np.empty(m, dtype=bool) for _ in range(4))
     batch_masks(result.values, result.counts, limits, MAX_ROUNDOFF_TOLERANCE,
-                SINGULAR_VALUE_TOLERANCE, q, valid, within, singular, near)
-    return (q.reshape(n, 8, 6), valid.reshape(n, 8), within.reshape(n, 8),
-            singular.reshape(n, 8), np.flatnonzero(near))
+                SINGULAR_VALUE_TOLERANCE, q, valid, within, singular, near, REFINED_SLOTS)
+    if extras.poses.size:
+        k = extras.poses.size
+        extra_q = np.empty((k, 6))
+        flags = [np.empty(k, dtype=bool) for _ in range(4)]
+        batch_masks(np.ascontiguousarray(extras.values), np.ascontiguousarray(extras.counts),
+                    limits, MAX_ROUNDOFF_TOLERANCE, SINGULAR_VALUE_TOLERANCE, extra_q, *flags, 8)
+        rows = REFINED_SLOTS * extras.poses + 8 + extras.slots
+        q[rows] = extra_q
+        for out, flag in zip((valid, within, singular, near), flags, strict=True):
+            out[rows] = flag
+    return (q.reshape(n, REFINED_SLOTS, 6), valid.reshape(n, REFINED_SLOTS),
+            within.reshape(n, REFINED_SLOTS), singular.reshape(n, REFINED_SLOTS),
+            np.flatnonzero(near))

@@ -23,7 +23,9 @@ rate and the cost).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,7 +35,21 @@ from ..model.robot_model import RobotModel
 from .chain import chain_of
 from .closed_form import solve_poses
 from .elimination import GeneralIK, wrapped_difference
+from .fallback_family import (
+    FAMILY_TURNS,
+    SHOULDER_OFFSET_TOLERANCE,
+    SHOULDER_RADIUS,
+    WRIST_ALIGNMENT,
+    family_rows,
+    family_seeds,
+    lateral_offset,
+    shoulder_seeds,
+    wrist_centre_radii,
+    wrist_coefficients,
+    wrist_cosines,
+)
 from .refine import CONVERGED, ITERATIONS, MERGED, ChainKinematics, refine
+from .topology import TOPOLOGIES
 
 CONTINUATION_STEPS = 4
 """Models on the path from the ideal model to the calibrated one (the last is the calibrated)."""
@@ -51,8 +67,90 @@ FOLD_TOLERANCE = 0.3
 """Two lost partner branches that stalled within this (rad, every joint) of each other sit at a
 fold."""
 
-CONTINUATION, ELIMINATION = -1, -2
-"""What the iterations column of a repaired branch holds: found by continuation / elimination."""
+CONTINUATION, ELIMINATION, FAMILY = -1, -2, -3
+"""What the iterations column of a repaired branch or extra solution holds: found by continuation,
+elimination, or the wrist-family search."""
+
+EXTRA_SLOTS = 8
+"""Extra solutions per pose at most (a 6R pose has at most 16 solutions, the branches hold 8)."""
+
+EXTRA_TOPOLOGIES: tuple[str, ...] = tuple(f"x{i}" for i in range(1, EXTRA_SLOTS + 1))
+"""Codes of the extra solutions of the refined path (slots 8-15), in the order found."""
+
+REFINED_TOPOLOGIES: tuple[str, ...] = TOPOLOGIES + EXTRA_TOPOLOGIES
+"""The refined path's 16 codes: Table 4.3's eight branches, then the extra solutions."""
+
+
+class Extras(NamedTuple):
+    """Solutions of a repair beyond the eight branch slots, one row each.
+
+    ``poses`` (K,) pose index, ``slots`` (K,) extra slot (0-7: result slot 8 + slot), ``values``
+    (K, 9) as the refiner's (q in [-pi, pi] rad, errors m and rad, sigma_min), ``counts`` (K, 3)
+    (iterations :data:`FAMILY` or :data:`ELIMINATION`, converged 1, merged into -1).
+    """
+
+    poses: NDArray[np.intp]
+    slots: NDArray[np.intp]
+    values: NDArray[np.float64]
+    counts: NDArray[np.intp]
+
+
+class Repair(NamedTuple):
+    """What :meth:`RefinedFallback.repair` did: ``added`` branches filled in the eight slots, and
+    the :class:`Extras`."""
+
+    added: int
+    extras: Extras
+
+
+def no_extras() -> Extras:
+    """No extra solutions.
+
+    Returns:
+        An empty :class:`Extras`.
+    """
+    return Extras(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros((0, 9)),
+                  np.zeros((0, 3), dtype=np.intp))
+
+
+class _ExtraRows:
+    """The extra solutions of one repair, collected pose by pose (distinct, at most
+    :data:`EXTRA_SLOTS` a pose)."""
+
+    def __init__(self) -> None:
+        self.rows: dict[int, list[NDArray[np.float64]]] = {}
+        self.markers: dict[int, list[int]] = {}
+
+    def known(self, pose: int) -> NDArray[np.float64]:
+        """(K, 6) the angles (rad) of the pose's extras."""
+        return np.array([row[:6] for row in self.rows.get(pose, [])]).reshape(-1, 6)
+
+    def add(self, pose: int, value: NDArray[np.float64], marker: int) -> bool:
+        """Add one value row (q already wrapped) unless it repeats an extra or the pose is full."""
+        known = self.known(pose)
+        if known.shape[0] >= EXTRA_SLOTS or (known.shape[0] and wrapped_difference(
+                known, value[:6]).max(axis=1).min() < DISTINCT_TOLERANCE):
+            return False
+        self.rows.setdefault(pose, []).append(value)
+        self.markers.setdefault(pose, []).append(marker)
+        return True
+
+    def counts(self, poses: NDArray[np.intp]) -> NDArray[np.intp]:
+        """(P,) the number of extras of each pose."""
+        return np.array([len(self.rows.get(p, ())) for p in poses.tolist()], dtype=np.intp)
+
+    def extras(self) -> Extras:
+        """The :class:`Extras`, in pose order."""
+        if not self.rows:
+            return no_extras()
+        poses = sorted(self.rows)
+        counts = np.zeros((sum(len(self.rows[p]) for p in poses), 3), dtype=np.intp)
+        counts[:, ITERATIONS] = [m for p in poses for m in self.markers[p]]
+        counts[:, CONVERGED], counts[:, MERGED] = 1, -1
+        return Extras(np.array([p for p in poses for _ in self.rows[p]], dtype=np.intp),
+                      np.array([j for p in poses for j in range(len(self.rows[p]))],
+                               dtype=np.intp),
+                      np.array([row for p in poses for row in self.rows[p]]), counts)
 
 
 def _wrapped(angles: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -133,8 +231,12 @@ class RefinedFallback:
         self._chain = chain_of(ideal, geometry_class)
         self._path: list[ChainKinematics] | None = None
         self._general: GeneralIK | None = None
-        self.statistics = {"poses": 0, "repaired_poses": 0, "continued": 0, "eliminated_poses": 0,
-                           "eliminated": 0}
+        self._wrist = wrist_coefficients(self._chain.h)
+        self._shoulder = geometry_class == "opw" and abs(lateral_offset(
+            self._chain.h, self._chain.p)) < SHOULDER_OFFSET_TOLERANCE
+        self.statistics = {"poses": 0, "repaired_poses": 0, "continued": 0, "family_poses": 0,
+                           "family_extras": 0, "eliminated_poses": 0, "eliminated": 0,
+                           "eliminated_extras": 0}
         self._warm = False
 
     @property
@@ -169,8 +271,8 @@ class RefinedFallback:
         self.general_ik.solve_many(flange)
 
     def repair(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
-               values: NDArray[np.float64], counts: NDArray[np.intp]) -> int:
-        """Fill the branches the refiner missed, in place.
+               values: NDArray[np.float64], counts: NDArray[np.intp]) -> Repair:
+        """Fill the branches the refiner missed, in place, and find the extra solutions.
 
         Args:
             flange: (N, 4, 4) flange poses in the base frame (metres).
@@ -180,26 +282,95 @@ class RefinedFallback:
                 a repaired branch has iterations :data:`CONTINUATION` or :data:`ELIMINATION`.
 
         Returns:
-            The number of branches added.
+            The :class:`Repair`: the number of branches added, and the extra solutions.
         """
         n = flange.shape[0]
         if not self._warm and numba_available():  # a compiled process: no stall later
             self.warm_up(flange[:1])
         self.statistics["poses"] += n
-        if n == 1 and all(row[CONVERGED] == 1 and row[MERGED] < 0 for row in counts.tolist()):
-            return 0  # one pose, every branch found (the common case, without NumPy calls)
-        poses = np.flatnonzero(~_found(counts).reshape(n, 8).all(axis=1))
+        if n == 1 and self._complete(values.tolist(), counts.tolist()):
+            return Repair(0, no_extras())  # the common single pose, without NumPy calls
+        extras = _ExtraRows()
+        lost = np.flatnonzero(~_found(counts).reshape(n, 8).all(axis=1))
+        added = 0
+        if lost.size:
+            self.statistics["repaired_poses"] += int(lost.size)
+            seeds = seeds.reshape(n, 8, 6)
+            ideal = solve_poses(self._chain, flange[lost], self.geometry_class, compiled=True)
+            added = self._continue(flange, seeds, values, counts, lost, ideal.q, ideal.valid)
+        searched = self._family(flange, values, counts, extras)
+        poses = np.union1d(lost, searched)
         if poses.size == 0:
-            return 0
-        self.statistics["repaired_poses"] += int(poses.size)
-        seeds = seeds.reshape(n, 8, 6)
-        ideal = solve_poses(self._chain, flange[poses], self.geometry_class, compiled=True)
-        added = self._continue(flange, seeds, values, counts, poses, ideal.q, ideal.valid)
+            return Repair(added, no_extras())
         found = _found(counts).reshape(n, 8)[poses]
-        count = found.sum(axis=1)
+        count = found.sum(axis=1) + extras.counts(poses)
         missing = poses[unexplained_losses(found, values.reshape(n, 8, 9)[poses, :, :6]).any(axis=1)
                         | (count % 2 == 1) | (count == 0)]
-        return added + self._eliminate(flange, seeds, values, counts, missing)
+        added += self._eliminate(flange, values, counts, missing, extras)
+        return Repair(added, extras.extras())
+
+    def repaired(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
+                 values: NDArray[np.float64], counts: NDArray[np.intp]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+        """:meth:`repair` of one pose, its extra solutions appended as rows 8, 9, ...
+
+        Args:
+            flange: (1, 4, 4) the flange pose in the base frame (metres).
+            seeds: (8, 6) the refiner's seeds (rad).
+            values: (8, 9) the refiner's values, changed in place.
+            counts: (8, 3) its counts, changed in place.
+
+        Returns:
+            ``(values, counts)`` with 8 + K rows (the arrays given when K = 0).
+        """
+        extras = self.repair(flange, seeds, values, counts).extras
+        if extras.poses.size == 0:
+            return values, counts
+        return np.vstack([values, extras.values]), np.vstack([counts, extras.counts])
+
+    def _complete(self, values: list[list[float]], counts: list[list[int]]) -> bool:
+        """One pose: every branch found and no wrist near aligned (nothing to repair or search)."""
+        a, b, c = self._wrist
+        limit = math.cos(WRIST_ALIGNMENT) ** 2
+        for row, count in zip(values, counts, strict=True):
+            cosine = a * math.cos(row[4]) + b * math.sin(row[4]) + c
+            if count[CONVERGED] != 1 or count[MERGED] >= 0 or cosine * cosine > limit:
+                return False
+        return True
+
+    def _family(self, flange: NDArray[np.float64], values: NDArray[np.float64],
+                counts: NDArray[np.intp], extras: _ExtraRows) -> NDArray[np.intp]:
+        """The wrist-family search (:mod:`powerball_pin.ik.fallback_family`): the new solutions
+        are added to ``extras``; returns the poses searched."""
+        found = _found(counts)
+        cosines = wrist_cosines(self._wrist, values[:, 4])
+        rows = family_rows(found, cosines)
+        seeds = family_seeds(values[rows, :6], cosines[rows])
+        if self._shoulder:  # every found branch of a pose with the wrist centre near axis 1
+            near = wrist_centre_radii(self._chain.h, self._chain.p, self._chain.rotation_tool,
+                                      flange) < SHOULDER_RADIUS
+            shoulder = np.flatnonzero(found & np.repeat(near, 8))
+            rows = np.concatenate([rows, shoulder])
+            seeds = np.vstack([seeds, shoulder_seeds(values[shoulder, :6])])
+        if rows.size == 0:
+            return rows
+        poses = rows // 8
+        result = refine(self.kinematics, flange[poses], seeds, FINAL_TOLERANCE, FINAL_TOLERANCE)
+        searched = np.unique(poses)
+        self.statistics["family_poses"] += int(searched.size)
+        ok = result.converged
+        if not ok.any():
+            return searched
+        of_seed = np.repeat(poses, len(FAMILY_TURNS))[ok]
+        candidates = result.values[ok]
+        candidates[:, :6] = _wrapped(candidates[:, :6])
+        known = values.reshape(-1, 8, 9)[of_seed, :, :6]
+        repeated = (wrapped_difference(known, candidates[:, None, :6]).max(axis=2)
+                    < DISTINCT_TOLERANCE) & found.reshape(-1, 8)[of_seed]
+        new = ~repeated.any(axis=1)
+        for pose, value in zip(of_seed[new].tolist(), candidates[new], strict=True):
+            self.statistics["family_extras"] += extras.add(pose, value, FAMILY)
+        return searched
 
     def _continue(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
                   values: NDArray[np.float64], counts: NDArray[np.intp], poses: NDArray[np.intp],
@@ -222,10 +393,10 @@ class RefinedFallback:
         return self._accept(values, counts, 8 * poses[rows] + slots, result.values,
                             result.converged, CONTINUATION, "continued")
 
-    def _eliminate(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
-                   values: NDArray[np.float64], counts: NDArray[np.intp],
-                   poses: NDArray[np.intp]) -> int:
-        """Stage 2: the elimination solutions not yet found fill the empty slots."""
+    def _eliminate(self, flange: NDArray[np.float64], values: NDArray[np.float64],
+                   counts: NDArray[np.intp], poses: NDArray[np.intp], extras: _ExtraRows) -> int:
+        """Stage 2: the elimination solutions not yet found fill the empty slots, the rest are
+        extras."""
         if poses.size == 0:
             return 0
         from scipy.optimize import linear_sum_assignment  # SciPy only when it runs
@@ -236,23 +407,30 @@ class RefinedFallback:
                                        strict=True):
             block = slice(8 * pose, 8 * pose + 8)
             done = _found(counts[block])
-            known = values[block, :6][done]
+            known = np.vstack([values[block, :6][done], extras.known(pose)])
             new = [x for x in found if not known.shape[0]
                    or wrapped_difference(known, x).max(axis=1).min() >= DISTINCT_TOLERANCE]
-            empty = np.flatnonzero(~done)
-            if not new or empty.size == 0:
+            if not new:
                 continue
             new_q = np.array(new)
-            # more new solutions than empty slots (a general 6R pose has up to 16): each slot takes
-            # the one nearest where its Newton stalled (the least total distance)
-            stalled = values[8 * pose + empty, :6]
-            difference = wrapped_difference(stalled[:, None, :], new_q[None])
-            slot_index, chosen = linear_sum_assignment(np.sqrt((difference ** 2).sum(axis=2)))
-            new_q, slots = new_q[chosen], empty[slot_index]
             result = refine(self.kinematics, flange[pose][None], new_q, FINAL_TOLERANCE,
                             FINAL_TOLERANCE, 2)  # the Jacobian's sigma_min at each solution
-            added += self._accept(values, counts, 8 * pose + slots, result.values,
-                                  result.converged, ELIMINATION, "eliminated")
+            empty = np.flatnonzero(~done)
+            chosen = np.zeros(0, dtype=np.intp)
+            if empty.size:
+                # more new solutions than empty slots (a general 6R pose has up to 16): each slot
+                # takes the one nearest where its Newton stalled (the least total distance)
+                stalled = values[8 * pose + empty, :6]
+                difference = wrapped_difference(stalled[:, None, :], new_q[None])
+                slot_index, chosen = linear_sum_assignment(np.sqrt((difference ** 2).sum(axis=2)))
+                added += self._accept(values, counts, 8 * pose + empty[slot_index],
+                                      result.values[chosen], result.converged[chosen],
+                                      ELIMINATION, "eliminated")
+            for j in np.setdiff1d(np.arange(new_q.shape[0]), chosen).tolist():
+                if result.converged[j]:
+                    value = result.values[j].copy()
+                    value[:6] = _wrapped(value[:6])
+                    self.statistics["eliminated_extras"] += extras.add(pose, value, ELIMINATION)
         return added
 
     def _accept(self, values: NDArray[np.float64], counts: NDArray[np.intp],

@@ -49,13 +49,15 @@ def wrist_margin(seeds, offset, margin):
 
 @kernel
 def batch_masks(values, counts, limits, roundoff, sigma_tolerance, q, valid, within, singular,
-                near):
+                near, width=8):
     """The masks of a refined batch in one pass, for joint ranges inside [-pi, pi] (the refiner's
     angles are then the only candidates): ``valid`` = converged and not merged; ``q`` the angles
     (0 where not valid); ``within`` = valid and ``lower - tol <= q <= upper + tol`` on every joint;
     ``near`` = valid, not within, and ``max_i max(lower_i - q_i, q_i - upper_i) <= roundoff`` (the
     branches the caller rechecks with the conditioning-aware round-off tolerance); ``singular`` =
-    valid and ``sigma_min < sigma_tolerance``.
+    valid and ``sigma_min < sigma_tolerance``. With ``width`` > 8 the eight rows of pose p go to
+    output rows ``p width .. p width + 7`` and the rest of the pose's rows are cleared (not valid,
+    q 0): the extra slots of the refined result.
 
     Args:
         values: (M, 9) the refiner's values (q, errors, sigma_min).
@@ -68,21 +70,28 @@ def batch_masks(values, counts, limits, roundoff, sigma_tolerance, q, valid, wit
         within: (M,) bool out.
         singular: (M,) bool out.
         near: (M,) bool out.
+        width: output rows per pose (8, or 16 with the extra slots; outputs M / 8 * width rows).
     """
     for m in range(values.shape[0]):
+        out = (m // 8) * width + m % 8
         ok = counts[m, CONVERGED] != 0 and counts[m, MERGED] < 0
-        valid[m] = ok
+        valid[out] = ok
         inside = ok
         excess = -math.inf
         for i in range(6):
             angle = values[m, i] if ok else 0.0
-            q[m, i] = angle
+            q[out, i] = angle
             if not limits[0, i] <= angle <= limits[1, i]:
                 inside = False
             excess = max(excess, max(limits[2, i] - angle, angle - limits[3, i]))
-        within[m] = inside
-        near[m] = ok and not inside and excess <= roundoff
-        singular[m] = ok and values[m, SIGMA] < sigma_tolerance
+        within[out] = inside
+        near[out] = ok and not inside and excess <= roundoff
+        singular[out] = ok and values[m, SIGMA] < sigma_tolerance
+        if m % 8 == 7:
+            for extra in range(out + 1, out + width - 7):
+                valid[extra] = within[extra] = near[extra] = singular[extra] = False
+                for i in range(6):
+                    q[extra, i] = 0.0
 
 
 def kernel_seeds(kernel_constants: NDArray[np.float64], constants: KernelConstants,

@@ -54,7 +54,7 @@ from .closed_form import (
     scalar_chain,
 )
 from .elimination import GENERAL_TOPOLOGIES, GeneralIK
-from .fallback import RefinedFallback
+from .fallback import REFINED_TOPOLOGIES, RefinedFallback
 from .geometry import geometry_deviation, nearest_nominal_geometry, nominal_geometry
 from .kernel_choice import compiled_refiner, seed_kernel, single_pose_kernel
 from .limits import TWO_PI
@@ -115,6 +115,7 @@ class IKSolver:
             self.geometry_class = "opw"
             self.fallback = RefinedFallback(base_free, nearest_ideal_model(
                 base_free.with_dh_table(self.geometry.dh_table()), "opw"), "opw", self.kinematics)
+            self.topologies = REFINED_TOPOLOGIES  # eight branches, then the extra solutions
             self.method, what = (
                 "refined",
                 "Powerball kernel of the nearest nominal-type geometry + damped Newton",
@@ -126,6 +127,7 @@ class IKSolver:
             self.ideal_chain = chain_of(ideal, classification.geometry_class)
             self.fallback = RefinedFallback(base_free, ideal.with_base(np.eye(4)),
                                             classification.geometry_class, self.kinematics)
+            self.topologies = REFINED_TOPOLOGIES
             self.method, what = (
                 "refined",
                 "closed form of the nearest ideal geometry + damped Newton",
@@ -284,13 +286,14 @@ class IKSolver:
     def _refined_result(self, flange: NDArray[np.float64], seeds: NDArray[np.float64],
                         previous: tuple[float, ...] | None, frame: str,
                         respect_limits: bool) -> IKResult:
-        """Refine the eight seeds (8, 6) of one flange pose (4, 4) on the model; lazy result."""
+        """Refine the eight seeds (8, 6) of one flange pose (4, 4) on the model; lazy result (the
+        fallback's extra solutions after the eight branches, codes ``x1``...)."""
         refinement = refine(self.kinematics, flange[None], seeds, REFINED_TOLERANCE,
                             REFINED_TOLERANCE, merge_tolerance=DUPLICATE_TOLERANCE)
+        values, counts = refinement.values, refinement.counts
         if self.fallback is not None:  # None: switched off by the caller (docs/ik.md)
-            self.fallback.repair(flange[None], seeds, refinement.values, refinement.counts)
-        return self.assembly.refined_result(refinement.values, refinement.counts, previous,
-                                            frame, respect_limits)
+            values, counts = self.fallback.repaired(flange[None], seeds, values, counts)
+        return self.assembly.refined_result(values, counts, previous, frame, respect_limits)
 
     def _kernel_branches(self, transform_frame_to_world: ArrayLike, frame: str,
                          previous: ArrayLike | None, seeding: bool) -> tuple[int, Any, Any,
