@@ -232,3 +232,35 @@ def test_a_step_halved_to_the_end_keeps_angles_and_error_in_agreement():
     batch = IKSolver(model).solve_batch(target[None])
     assert batch.valid.any()
     assert np.abs(forward_kinematics_dh(model, batch.q[0][batch.valid[0]]) - target).max() < 1e-10
+
+
+@pytest.mark.parametrize("name", ["powerball_lwa4p", "abb_irb120_type", "ur5_standard_dh"])
+def test_family_seeds_stay_on_the_ideal_arms_circles_and_the_wrist_cosine_is_the_fk_one(name):
+    """On an ideal OPW arm (closed form exact) with axes 4 and 6 exactly aligned, every family seed
+    is a solution of the same pose (NumPy DH FK), for parallel and antiparallel axes alike (on the
+    UR the same orientation); at random
+    configurations the wrist cosine equals z_4 . z_6 of the DH frames link_4 and link_6 (FK)."""
+    from powerball_pin.ik.chain import chain_of
+    from powerball_pin.ik.fallback_family import family_seeds, wrist_coefficients, wrist_cosines
+
+    model = load_model(DATA_DIR / f"{name}.yaml")
+    solver = IKSolver(model)
+    h = chain_of(model, solver.geometry_class).h
+    coefficients = wrist_coefficients(h)
+    q = model.random_configurations(200, np.random.default_rng(3))
+    z4 = forward_kinematics_dh(model, q, "link_4")[:, :3, 2]
+    z6 = forward_kinematics_dh(model, q, "link_6")[:, :3, 2]
+    assert np.allclose(wrist_cosines(coefficients, q[:, 4]), (z4 * z6).sum(axis=1), atol=1e-12)
+    for q5 in (0.0, np.pi):  # the aligned wrist: q5 where the cosine is +-1
+        aligned = q[:20].copy()
+        aligned[:, 4] = q5 - np.arctan2(coefficients[1], coefficients[0])
+        cosines = wrist_cosines(coefficients, aligned[:, 4])
+        assert np.allclose(np.abs(cosines), 1.0, atol=1e-12)
+        seeds = family_seeds(aligned, cosines).reshape(20, -1, 6)
+        poses = forward_kinematics_dh(model, seeds.reshape(-1, 6)).reshape(20, -1, 4, 4)
+        error = np.abs(poses - forward_kinematics_dh(model, aligned)[:, None])
+        assert error[..., :3, :3].max() < 1e-12  # the orientation, on every arm
+        # the position too where axes 4 and 6 meet (spherical wrist); the UR's are offset by d5,
+        # so there the seeds are near the circle (joints 2-4 move along it) and Newton converges
+        assert error.max() < 1e-12 or solver.geometry_class == "three_parallel"
+        assert (wrapped_difference(seeds[:, :, 3], aligned[:, None, 3]) > 0.7).all()

@@ -69,7 +69,7 @@ REFINED_TOLERANCE = 1e-12
 REFINED_SLOTS = 16
 """Slots per pose of a refined batch: the eight branches (Table 4.3), then up to eight extra
 solutions the fallback found (a calibrated arm near a singularity of its ideal arm has more than
-eight; docs/ik.md, "Result shapes")."""
+eight; docs/ik.md, "Result shapes (the slot rule)")."""
 
 DUPLICATE_TOLERANCE = 1e-7
 """Refined branches closer than this (rad, every joint) have merged into one configuration."""
@@ -213,9 +213,11 @@ def _refined_masks(solver: _SolverParts, result: Refinement, n: int, extras: Ext
     if extras.poses.size:
         k = extras.poses.size
         extra_q = np.empty((k, 6))
-        flags = [np.empty(k, dtype=bool) for _ in range(4)]
+        flags = tuple(np.empty(k, dtype=bool) for _ in range(4))
+        extra_valid, extra_within, extra_singular, extra_near = flags
         batch_masks(np.ascontiguousarray(extras.values), np.ascontiguousarray(extras.counts),
-                    limits, MAX_ROUNDOFF_TOLERANCE, SINGULAR_VALUE_TOLERANCE, extra_q, *flags, 8)
+                    limits, MAX_ROUNDOFF_TOLERANCE, SINGULAR_VALUE_TOLERANCE, extra_q, extra_valid,
+                    extra_within, extra_singular, extra_near, 8)
         rows = REFINED_SLOTS * extras.poses + 8 + extras.slots
         q[rows] = extra_q
         for out, flag in zip((valid, within, singular, near), flags, strict=True):

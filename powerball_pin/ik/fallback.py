@@ -36,6 +36,8 @@ from .chain import chain_of
 from .closed_form import solve_poses
 from .elimination import GeneralIK, wrapped_difference
 from .fallback_family import (
+    FAMILY_ITERATIONS,
+    FAMILY_STALL,
     FAMILY_TURNS,
     SHOULDER_OFFSET_TOLERANCE,
     SHOULDER_RADIUS,
@@ -355,7 +357,8 @@ class RefinedFallback:
         if rows.size == 0:
             return rows
         poses = rows // 8
-        result = refine(self.kinematics, flange[poses], seeds, FINAL_TOLERANCE, FINAL_TOLERANCE)
+        result = refine(self.kinematics, flange[poses], seeds, FINAL_TOLERANCE, FINAL_TOLERANCE,
+                        FAMILY_ITERATIONS, FAMILY_STALL)
         searched = np.unique(poses)
         self.statistics["family_poses"] += int(searched.size)
         ok = result.converged

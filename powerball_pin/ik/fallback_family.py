@@ -12,7 +12,9 @@ the wrist within 0.13 rad of aligned, and ten solutions).
 :func:`family_seeds` puts seeds on those circles: for every found branch whose wrist is within
 :data:`WRIST_ALIGNMENT` of aligned, the branch with joints 4 and 6 turned by each of
 :data:`FAMILY_TURNS`. Newton on the calibrated model converges each to a point of the circle
-(often one already found); the new ones are the extra solutions.
+(often one already found); the new ones are the extra solutions. On the UR family axes 4 and 6
+are parallel but offset (by d5): the seeds keep the orientation and are near the circle, where
+joints 2-4 move too (tests/test_ik_fallback.py checks both).
 
 The angle between axes 4 and 6 depends only on ``q5``: with the unit axes ``h_4, h_5, h_6`` of the
 ideal chain at ``q = 0`` (:class:`powerball_pin.ik.chain.Chain`),
@@ -26,9 +28,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-WRIST_ALIGNMENT = 0.25
+WRIST_ALIGNMENT = 0.18
 """A found branch is searched along its wrist family when axes 4 and 6 are within this angle (rad)
 of parallel or antiparallel (the missed solutions were within 0.13 rad; docs/ik.md)."""
+
+FAMILY_ITERATIONS, FAMILY_STALL = 15, 5
+"""Newton steps at most, and stalling steps in a row, of a family seed (a seed that has not
+converged by then is far from every solution of the circle; the branch refinement: 30 and 8)."""
 
 FAMILY_TURNS = tuple(np.pi / 4 * np.array([1, 2, 3, 5, 6, 7]))
 """The turns ``d`` (rad) of joint 4 (and ``-d`` or ``+d`` of joint 6) seeded on each circle; the

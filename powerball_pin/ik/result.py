@@ -273,7 +273,9 @@ class BatchIKResult:
 
     ``q`` (N, B, 6) joint angles (rad), ``valid`` (N, B) the branch reaches the pose,
     ``within_limits`` (N, B) valid and inside the joint limits, ``singular`` (N, B) at an elbow,
-    shoulder or wrist singularity, ``topologies`` the B codes (8, or 16 for a general 6R arm).
+    shoulder or wrist singularity, ``topologies`` the B codes (8 for the closed forms; 16 for a
+    general 6R arm, and for the refined path: the eight branches, then the extra solutions
+    ``x1``..``x8``).
     ``method`` as in :class:`IKResult`.
     """
 
