@@ -155,6 +155,10 @@ class _ExtraRows:
                       np.array([row for p in poses for row in self.rows[p]]), counts)
 
 
+NO_REPAIR = Repair(0, no_extras())
+"""Nothing added, no extras (read-only: its arrays are empty)."""
+
+
 def _wrapped(angles: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.remainder(angles + np.pi, 2.0 * np.pi) - np.pi
 
@@ -234,6 +238,7 @@ class RefinedFallback:
         self._path: list[ChainKinematics] | None = None
         self._general: GeneralIK | None = None
         self._wrist = wrist_coefficients(self._chain.h)
+        self._alignment_limit = math.cos(WRIST_ALIGNMENT) ** 2
         self._shoulder = geometry_class == "opw" and abs(lateral_offset(
             self._chain.h, self._chain.p)) < SHOULDER_OFFSET_TOLERANCE
         self.statistics = {"poses": 0, "repaired_poses": 0, "continued": 0, "family_poses": 0,
@@ -290,8 +295,8 @@ class RefinedFallback:
         if not self._warm and numba_available():  # a compiled process: no stall later
             self.warm_up(flange[:1])
         self.statistics["poses"] += n
-        if n == 1 and self._complete(values.tolist(), counts.tolist()):
-            return Repair(0, no_extras())  # the common single pose, without NumPy calls
+        if n == 1 and self._complete(values, counts):
+            return NO_REPAIR  # the common single pose, without NumPy calls
         extras = _ExtraRows()
         lost = np.flatnonzero(~_found(counts).reshape(n, 8).all(axis=1))
         added = 0
@@ -330,13 +335,16 @@ class RefinedFallback:
             return values, counts
         return np.vstack([values, extras.values]), np.vstack([counts, extras.counts])
 
-    def _complete(self, values: list[list[float]], counts: list[list[int]]) -> bool:
+    def _complete(self, values: NDArray[np.float64], counts: NDArray[np.intp]) -> bool:
         """One pose: every branch found and no wrist near aligned (nothing to repair or search)."""
+        for count in counts.tolist():
+            if count[CONVERGED] != 1 or count[MERGED] >= 0:
+                return False
         a, b, c = self._wrist
-        limit = math.cos(WRIST_ALIGNMENT) ** 2
-        for row, count in zip(values, counts, strict=True):
-            cosine = a * math.cos(row[4]) + b * math.sin(row[4]) + c
-            if count[CONVERGED] != 1 or count[MERGED] >= 0 or cosine * cosine > limit:
+        limit, cos, sin = self._alignment_limit, math.cos, math.sin
+        for q5 in values[:, 4].tolist():
+            cosine = a * cos(q5) + b * sin(q5) + c
+            if cosine * cosine > limit:
                 return False
         return True
 
