@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import DATA_DIR, REPO_ROOT
 
-from powerball_pin import forward_kinematics_dh, load_model
+from powerball_pin import Kinematics, forward_kinematics_dh, load_model
 from powerball_pin.ik import IKSolver, kernel_choice
 from powerball_pin.ik import closed_form_equations as equations
 from powerball_pin.ik.chain import chain_of
@@ -202,3 +202,39 @@ def test_the_subproblem_kernel_solves_the_powerball_with_table_4_3_codes_relabel
     smooth = table.valid & ~branches.rough[:, relabel]
     assert np.abs(difference[smooth]).max() < 1e-11
     assert np.abs(difference[table.valid]).max() < 1e-9  # next to a double root: polished later
+
+
+def test_thesis_form_is_at_least_as_close_to_the_pose_as_the_subproblem_form_by_pinocchio():
+    """Issue 31's accuracy question, against an independent truth: on 2,000 nominal Powerball poses
+    (every tenth with an aligned wrist, q5 = 0) every valid branch of the Powerball kernel
+    (``solve_batch``) and of the subproblem kernel (``solve_opw``, labels relabelled by j XOR 5)
+    is put through Pinocchio's FK and compared with the target. The Powerball kernel reproduces
+    every pose to 1e-13 (measured here 1.8e-14, and 1.7e-15 on 100,000 poses without aligned
+    wrists, scripts/compare_closed_forms.py); the subproblem kernel, before the solver's Newton
+    polish, to 1e-10 on the branches not marked rough (measured 7e-14) and to 1e-7 on the rough
+    ones, next to a double root, where its arccos loses digits (measured 2.6e-8 at the aligned
+    wrists, 5.5e-11 on random poses), and never closer in the worst case than the thesis form
+    before that polish (after it, 9.1e-14 at the aligned wrists against the thesis form's 6.7e-13:
+    docs/ik.md, "Issue 31: one closed form per class, measured")."""
+    model = load_model(DATA_DIR / "powerball_lwa4p.yaml").with_base(np.eye(4))
+    q = model.random_configurations(2000, np.random.default_rng(31))
+    q[::10, 4] = 0.0
+    targets = forward_kinematics_dh(model, q)
+    thesis = IKSolver(model).solve_batch(targets)
+    assert thesis.method == "analytic" and thesis.valid.any(axis=1).all()
+    branches = SOLVERS["opw"](chain_of(model, "opw"), targets)
+    relabel = np.arange(8) ^ 5
+    valid = branches.valid[:, relabel]
+    assert np.array_equal(valid, thesis.valid)
+    kinematics = Kinematics(model)
+
+    def errors(angles: np.ndarray) -> np.ndarray:
+        reached = kinematics.transforms_frame_to_world(angles[valid])
+        return np.abs(reached - np.repeat(targets, valid.sum(axis=1), axis=0)).max(axis=(1, 2))
+
+    thesis_error = errors(thesis.q)
+    subproblem_error = errors(branches.q[:, relabel])
+    smooth = ~branches.rough[:, relabel][valid]
+    assert thesis_error.max() < 1e-13
+    assert subproblem_error[smooth].max() < 1e-10 and subproblem_error.max() < 1e-7
+    assert thesis_error.max() <= subproblem_error.max()
