@@ -19,6 +19,8 @@ All in this process, on the same poses (FK of random configurations inside the l
   and first call, in a fresh process); the batch of ``--big`` poses against the 0.25 us target;
   agreement of compiled, interpreted and batch answers; the Powerball batch per pose against N
   (``--sizes``, 1k to 1M), compiled and NumPy;
+* issue 31: the same Powerball poses through the OPW subproblem kernel's compiled batch, against
+  the Powerball kernel's batch of this run (scripts/compare_closed_forms.py: CPU times, accuracy);
 * the subproblem closed-form kernel of the other OPW arms and the UR arms: alone (compiled and
   interpreted), its single-pose wrapper ``solve_pose`` and its batch ``solve_poses``, against
   py-opw-kinematics' ``inverse``.
@@ -43,8 +45,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ik_latency import reading_cost, simd_level
 from ik_latency import report as latency_report
-from ik_latency import simd_level
 from timing import best_of
 
 from powerball_pin import forward_kinematics_dh, load_model
@@ -221,6 +223,25 @@ def _closed_form_row(solver: IKSolver, count: int, single_count: int, repeats: i
     return row
 
 
+def subproblem_powerball(solver: IKSolver, targets: np.ndarray, thesis_batch: float,
+                         repeats: int) -> str:
+    """Issue 31: the same poses through the OPW subproblem kernel's compiled batch (the Powerball
+    is an OPW arm), against the Powerball kernel's batch of this run (``thesis_batch``, s/pose);
+    scripts/compare_closed_forms.py has the accuracy and CPU-time figures."""
+    from powerball_pin.ik.chain import chain_of
+    from powerball_pin.ik.closed_form import scalar_chain
+    from powerball_pin.ik.closed_form_kernel import batch_branches
+
+    chain = chain_of(solver.model, "opw")
+    constants = scalar_chain(chain, "opw").array
+    flange = np.ascontiguousarray(solver.flange_in_base(targets, "flange"))
+    batch_branches(constants, flange[:16], None, False)
+    batch = best_of(lambda: batch_branches(constants, flange, None, False), repeats) / len(flange)
+    return (f"the same {len(flange)} Powerball poses, OPW subproblem kernel's compiled batch: "
+            f"{batch * 1e6:.3f} us/pose = {batch / thesis_batch:.1f}x the Powerball kernel's "
+            f"batch (issue 31's bound: 1.1x)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=20_000, help="poses of the batch figures")
@@ -241,6 +262,7 @@ def main() -> None:
     )
     if args.latency_calls:
         print(latency_report(args.latency_calls))
+    print(reading_cost())
     # the figures use the compiled Powerball kernel (by default single poses run the interpreted
     # one; measured separately below)
     use_compiled_kernel(True)
@@ -388,6 +410,7 @@ def main() -> None:
         f"difference compiled batch vs single pose {difference:.1e} rad, vs NumPy batch "
         f"{numpy_difference:.1e} rad"
     )
+    print(subproblem_powerball(kernel_solver, targets, big, args.repeats))
     closed_form_kernels(models, args.count, args.single, args.repeats)
     sizes = [int(size) for size in args.sizes.split(",") if size]
     if sizes:

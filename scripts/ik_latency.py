@@ -113,9 +113,12 @@ def reading_cost(repeats: int = 15, count: int = 200) -> str:
     """Single-pose IK with every solution read (angles, topology codes, limit flags: from the
     ``IKSolution`` objects, and from the array views ``all_q``, ``all_topologies``,
     ``all_within_limits``) against the bare kernel of the same arm (interpreted, the default),
-    interleaved rounds, min of ``repeats`` (issue 26 item 2: within 2x)."""
-    lines = [_reading_row(name, repeats, count) for name in ("powerball_lwa4p", "ur5", "ur10")]
-    return ("single pose, every solution read (interpreted kernels, min of "
+    interleaved rounds, min of ``repeats`` (issue 26 item 2: within 2x), for the Powerball, an
+    OPW arm (IRB 120-type) and the UR arms. The times are this thread's CPU time (the other
+    processes of a busy machine excluded; the ratios in wall-clock time follow in brackets)."""
+    lines = [_reading_row(name, repeats, count)
+             for name in ("powerball_lwa4p", "abb_irb120", "ur5", "ur10")]
+    return ("single pose, every solution read (interpreted kernels, CPU time, min of "
             f"{repeats} interleaved rounds of {count} poses):\n" + "\n".join(lines))
 
 
@@ -158,17 +161,21 @@ def _reading_row(name: str, repeats: int, count: int) -> str:
     cases = {"bare kernel": (bare, rows), "solve": (solver.solve, targets),
              "solve + read all": (read, targets), "solve + arrays": (views, targets)}
     best = dict.fromkeys(cases, np.inf)
+    wall = dict.fromkeys(cases, np.inf)
     for _ in range(repeats):
         for label, (function, items) in cases.items():
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.thread_time()
             for item in items:
                 function(item)
-            best[label] = min(best[label], (time.perf_counter() - start) / count)
-    kernel = best["bare kernel"]
+            best[label] = min(best[label], (time.thread_time() - start_cpu) / count)
+            wall[label] = min(wall[label], (time.perf_counter() - start) / count)
+    kernel, kernel_wall = best["bare kernel"], wall["bare kernel"]
     return (f"  {name:16} bare kernel {kernel * 1e6:6.1f} us, solve {best['solve'] * 1e6:6.1f} us, "
             f"solve + read all {best['solve + read all'] * 1e6:6.1f} us = "
-            f"{best['solve + read all'] / kernel:.2f}x the bare kernel; array views "
-            f"{best['solve + arrays'] * 1e6:6.1f} us = {best['solve + arrays'] / kernel:.2f}x")
+            f"{best['solve + read all'] / kernel:.2f}x the bare kernel "
+            f"({wall['solve + read all'] / kernel_wall:.2f}x wall); array views "
+            f"{best['solve + arrays'] * 1e6:6.1f} us = {best['solve + arrays'] / kernel:.2f}x "
+            f"({wall['solve + arrays'] / kernel_wall:.2f}x wall)")
 
 
 def main() -> None:
