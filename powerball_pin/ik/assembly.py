@@ -328,7 +328,7 @@ class ResultAssembly:
                               and self._inside_roundoff(qs[k])))
         return self.resolve(entries, dropped, None if previous is None else tuple(
             previous.tolist()), respect_limits, inside,
-            q.reshape(8, 6) if isinstance(q, np.ndarray) else None)
+            q.reshape(8, 6) if isinstance(q, np.ndarray) else np.array(flat).reshape(8, 6))
 
     def refined_result(self, values: NDArray[np.float64], counts: NDArray[np.intp],
                        previous: tuple[float, ...] | None, frame: str,

@@ -23,7 +23,14 @@ OPW family (spherical wrist at ``W``, axes 2 and 3 parallel)::
     q4:  rot(h4, q4) rot(h5, q5) h6 = R_03^T R_06 h6           subproblem 1
     q6:  rot(h6, q6) = (R_03 R_4 R_5)^T R_06                   subproblem 1
 
-(the first holds because rotations about h2 = +-h3 keep the h2 component).
+(the first holds because rotations about h2 = +-h3 keep the h2 component). On the Powerball these
+are the thesis's steps (section 4.2): ``x`` is the wrist centre of eq. 4.4-4.5; the subproblems for
+q1 and q2 are eq. 4.7 (Paden-Kahan subproblem 2 about axes 1 and 2, split into 4 and 1); the one
+for q3 is the law of cosines of eq. 4.6; those for q5, q4, q6 the roll-pitch-roll wrist of eq.
+4.8-4.9. The branch labels differ only in which root is called ``+``: this kernel's branch ``j``
+is Table 4.3's ``j XOR 5`` (shoulder and elbow bits flipped; tested on 10,000 poses), and its
+angles agree with the thesis kernel's (:mod:`powerball_pin.ik.nominal_equations`) to about 1e-9
+rad, not bitwise (docs/ik.md, "Issue 31", for the speed and accuracy of both).
 UR family (axes 2, 3, 4 parallel with signs ``s3 = h2 . h3``, ``s4 = h2 . h4``;
 axes 5 and 6 meet, p_56 = 0)::
 
