@@ -1,4 +1,5 @@
-"""Issue 31's last item measured: the nominal Powerball solved by its thesis kernel and by the OPW
+"""Issue 31's last item measured: an OPW arm (``--arm``: the Powerball, IRB 120, KR 6) solved by the
+thesis kernel generalised to the OPW offsets (:mod:`powerball_pin.ik.opw_geometry`) and by the OPW
 subproblem kernel, on the same poses, in one process.
 
 For ``--count`` poses (FK of random configurations inside the limits, 100,000 by default) it
@@ -10,15 +11,17 @@ prints, for both closed forms:
   thread's CPU time (the CPU time excludes the other processes of a busy machine), and their ratio;
 * the compiled single-pose kernel alone (min over ``--repeats`` rounds of ``--single`` poses);
 * the libm calls each form makes per pose (counted from the equations, printed for the reader);
-* agreement: valid and singular masks under the relabelling "Table 4.3 code = subproblem branch
-  j XOR 5", the largest angle difference and the share of bitwise-equal angles;
+* agreement: the relabelling between the two forms' branch indices (found on the first 200
+  poses: for each thesis-form branch the subproblem branch nearest it; "j XOR 5" on the Powerball),
+  valid and singular masks under it, the largest angle difference and the share of bitwise-equal
+  angles;
 * accuracy against an independent truth: every valid branch's flange pose by Pinocchio
   (``Kinematics.transforms_frame_to_world``, on ``--truth`` poses) and by the NumPy DH chain (all
   poses) against the target, largest entry of ``|T(q) - T_target|`` (metres for the position,
   unitless for the rotation); the subproblem form before and after the solver's Newton polish of
   its rough branches (what ``IKSolver`` runs for an OPW arm).
 
-    python scripts/compare_closed_forms.py [--count N] [--truth M] [--repeats R]
+    python scripts/compare_closed_forms.py [--arm NAME] [--count N] [--truth M] [--repeats R]
 
 The machine's SIMD level (``lscpu``) and load average are printed first and last.
 """
@@ -39,6 +42,7 @@ from powerball_pin import forward_kinematics_dh, load_model
 from powerball_pin.ik import IKSolver, use_compiled_kernel
 from powerball_pin.ik.chain import chain_of
 from powerball_pin.ik.closed_form import scalar_chain, solve_opw
+from powerball_pin.ik.opw_geometry import OpwGeometry, opw_geometry
 from powerball_pin.model.kinematics import Kinematics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,23 +81,42 @@ def truth_residual(kinematics: Kinematics, q: np.ndarray, valid: np.ndarray,
     return float(np.abs(reached - np.repeat(targets, valid.sum(axis=1), axis=0)).max())
 
 
-def accuracy(model, solver: IKSolver, chain, targets: np.ndarray, truth: int, label: str) -> None:
-    """Agreement of the two forms on ``targets`` and their distance to the pose (NumPy DH chain on
-    every pose, Pinocchio on the first ``truth``)."""
+def relabelling(q_thesis: np.ndarray, q_raw: np.ndarray) -> np.ndarray:
+    """For each thesis-form branch k the subproblem branch nearest it (most often, on the first
+    200 poses)."""
+    count = min(200, q_thesis.shape[0])
+    difference = np.abs(np.remainder(q_thesis[:count, :, None] - q_raw[:count, None] + np.pi,
+                                     2 * np.pi) - np.pi).max(axis=3)
+    nearest = difference.argmin(axis=2)  # (count, 8)
+    return np.array([np.bincount(nearest[:, k], minlength=8).argmax() for k in range(8)])
+
+
+def thesis_batch(geometry: OpwGeometry, constants: np.ndarray, targets: np.ndarray) -> tuple:
+    """The generalised thesis kernel's compiled batch in the model's joints: (q, valid,
+    singular)."""
     from powerball_pin.ik import nominal_kernel
 
-    _, q_thesis, valid_thesis, singular_thesis, _, _ = nominal_kernel.batch_branches(
-        solver.kernel_array, targets, None, False)
+    _, q, valid, singular, _, _ = nominal_kernel.batch_branches(constants, targets, None, False)
+    return q * np.asarray(geometry.signs), valid, singular
+
+
+def accuracy(model, geometry: OpwGeometry, constants: np.ndarray, chain, targets: np.ndarray,
+             truth: int, label: str) -> None:
+    """Agreement of the two forms on ``targets`` and their distance to the pose (NumPy DH chain on
+    every pose, Pinocchio on the first ``truth``)."""
+    q_thesis, valid_thesis, singular_thesis = thesis_batch(geometry, constants, targets)
     opw = IKSolver(model)  # the same model on the OPW path: the subproblem form + its polish
     opw.ideal_chain, opw.geometry_class = chain, "opw"
     raw = solve_opw(chain, targets)
     polished = opw.closed_form_branches(targets, None)
-    relabel = np.arange(8) ^ 5
+    relabel = relabelling(q_thesis, raw.q)
+    print(f"{label}: thesis-form branch k = subproblem branch {relabel.tolist()}[k]"
+          + (" (k XOR 5)" if np.array_equal(relabel, np.arange(8) ^ 5) else ""))
     q_raw, q_polished = raw.q[:, relabel], polished.q[:, relabel]
     same_valid = np.array_equal(raw.valid[:, relabel], valid_thesis)
     differ = int((raw.singular[:, relabel] != singular_thesis).sum())
     difference = np.remainder(q_raw - q_thesis + np.pi, 2 * np.pi) - np.pi
-    print(f"{label}, {targets.shape[0]} poses: valid masks equal under j XOR 5: {same_valid}, "
+    print(f"{label}, {targets.shape[0]} poses: valid masks equal under it: {same_valid}, "
           f"singular masks differ on {differ} of {singular_thesis.size} branches; largest angle "
           f"difference {np.abs(difference[valid_thesis]).max():.1e} rad, bitwise-equal angles "
           f"{np.mean(q_raw[valid_thesis] == q_thesis[valid_thesis]) * 100:.1f} %")
@@ -111,6 +134,7 @@ def accuracy(model, solver: IKSolver, chain, targets: np.ndarray, truth: int, la
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arm", default="powerball_lwa4p", help="a bundled OPW arm")
     parser.add_argument("--count", type=int, default=100_000)
     parser.add_argument("--truth", type=int, default=5_000, help="poses checked by Pinocchio")
     parser.add_argument("--single", type=int, default=2_000)
@@ -121,17 +145,19 @@ def main() -> None:
     use_compiled_kernel(True)
     from powerball_pin.ik import closed_form_kernel, nominal_kernel
 
-    model = load_model(ROOT / "powerball_pin" / "data" / "powerball_lwa4p.yaml").with_base(
-        np.eye(4))
-    solver = IKSolver(model)
-    assert solver.kernel_array is not None
+    model = load_model(args.arm).with_base(np.eye(4))
+    geometry = opw_geometry(model)
+    assert geometry is not None, f"{args.arm} is not an OPW arm in DH form"
+    kernel_array = geometry.constants(*model.joint_limits())
+    print(f"{args.arm}: a1 {geometry.a1} m, b {geometry.b} m, a3 {geometry.a3} m, a6 "
+          f"{geometry.a6} m, joint signs {geometry.signs}")
     chain = chain_of(model, "opw")
     constants = scalar_chain(chain, "opw").array
     targets = np.ascontiguousarray(forward_kinematics_dh(
         model, model.random_configurations(args.count, np.random.default_rng(11))))
 
     def thesis() -> object:
-        return nominal_kernel.batch_branches(solver.kernel_array, targets, None, False)
+        return nominal_kernel.batch_branches(kernel_array, targets, None, False)
 
     def subproblem() -> object:
         return closed_form_kernel.batch_branches(constants, targets, None, False)
@@ -150,7 +176,7 @@ def main() -> None:
     q, flags, zeros, scratch = np.empty(48), np.empty(8, dtype=np.int64), np.zeros(6), np.zeros(57)
     single = {
         "thesis kernel": minimum(lambda: [nominal_kernel.pose_branches(
-            solver.kernel_array, t, 0, zeros, False, False, False, q, flags, scratch, 1, 0)
+            kernel_array, t, 0, zeros, False, False, False, q, flags, scratch, 1, 0)
             for t in flat], args.repeats),
         "subproblem kernel": minimum(lambda: [closed_form_kernel.pose_branches(
             constants, t, 0, zeros, False, False, q, flags) for t in flat], args.repeats),
@@ -158,11 +184,11 @@ def main() -> None:
     print("single pose, compiled kernel alone (CPU): " + ", ".join(
         f"{name} {cpu / args.single * 1e6:.2f} us" for name, (_, cpu) in single.items()))
 
-    accuracy(model, solver, chain, targets, args.truth, "random poses")
+    accuracy(model, geometry, kernel_array, chain, targets, args.truth, "random poses")
     aligned = model.random_configurations(args.count // 10, np.random.default_rng(12))
-    aligned[:, 4] = 0.0  # the wrist singularity: a double root of the subproblem kernel's q5
-    accuracy(model, solver, chain, np.ascontiguousarray(forward_kinematics_dh(model, aligned)),
-             args.truth, "aligned wrists (q5 = 0)")
+    aligned[:, 4] = -model.dh_table()[4, 0]  # DH theta5 = 0: a double root of the subproblems' q5
+    accuracy(model, geometry, kernel_array, chain, np.ascontiguousarray(
+        forward_kinematics_dh(model, aligned)), args.truth, "aligned wrists (theta5 = 0)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..compiled import kernel
 from .analytic import NEAR, REACHABLE, SINGULAR_MASK, UNREACHABLE, WITHIN
+from .nominal_equations import atan2_slots
 from .nominal_equations import pose_branches as _equations
 
 BatchBranches = tuple[int, NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
@@ -117,8 +118,9 @@ def batch_branches(c: NDArray[np.float64], poses: NDArray[np.float64],
     rows = np.zeros(6) if previous is None else np.ascontiguousarray(previous, dtype=float)
     shared = rows.size == 6
     stride = size + _PAD
-    work = np.zeros(38 * stride)
-    arguments_y, arguments_x = work[:19 * stride], work[19 * stride:]
+    slots = atan2_slots(c)
+    work = np.zeros(2 * slots * stride)
+    arguments_y, arguments_x = work[:slots * stride], work[slots * stride:]
     shape = (count, 8, 6), (count, 8)
     for start in range(0, count, BLOCK):
         stop = min(count, start + BLOCK)
