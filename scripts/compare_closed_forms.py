@@ -48,7 +48,8 @@ from powerball_pin.model.kinematics import Kinematics
 ROOT = Path(__file__).resolve().parents[1]
 
 LIBM_CALLS = {
-    "thesis kernel": "19 atan2 (one vectorised numpy.arctan2 per block) + 9 sqrt",
+    "thesis kernel": "19 atan2 (22 with a shoulder or lateral offset; one vectorised "
+                     "numpy.arctan2 per block) + 9 sqrt",
     "subproblem kernel": "47 atan2 + 7 acos + 52 cos/sin + 15 sqrt, scalar libm, each on the "
                          "result of the one before (q1 -> q3 -> q2 -> R03 -> q5 -> q4 -> q6)",
 }
@@ -101,17 +102,20 @@ def thesis_batch(geometry: OpwGeometry, constants: np.ndarray, targets: np.ndarr
 
 
 def accuracy(model, geometry: OpwGeometry, constants: np.ndarray, chain, targets: np.ndarray,
-             truth: int, label: str) -> None:
+             truth: int, label: str, relabel: np.ndarray | None = None) -> np.ndarray:
     """Agreement of the two forms on ``targets`` and their distance to the pose (NumPy DH chain on
-    every pose, Pinocchio on the first ``truth``)."""
+    every pose, Pinocchio on the first ``truth``); returns the relabelling (found here unless
+    given: at singular poses the nearest branch is ambiguous)."""
     q_thesis, valid_thesis, singular_thesis = thesis_batch(geometry, constants, targets)
     opw = IKSolver(model)  # the same model on the OPW path: the subproblem form + its polish
     opw.ideal_chain, opw.geometry_class = chain, "opw"
     raw = solve_opw(chain, targets)
     polished = opw.closed_form_branches(targets, None)
-    relabel = relabelling(q_thesis, raw.q)
+    if relabel is None:
+        relabel = relabelling(q_thesis, raw.q)
+    xor = [f" (k XOR {x})" for x in range(8) if np.array_equal(relabel, np.arange(8) ^ x)]
     print(f"{label}: thesis-form branch k = subproblem branch {relabel.tolist()}[k]"
-          + (" (k XOR 5)" if np.array_equal(relabel, np.arange(8) ^ 5) else ""))
+          + "".join(xor))
     q_raw, q_polished = raw.q[:, relabel], polished.q[:, relabel]
     same_valid = np.array_equal(raw.valid[:, relabel], valid_thesis)
     differ = int((raw.singular[:, relabel] != singular_thesis).sum())
@@ -130,6 +134,7 @@ def accuracy(model, geometry: OpwGeometry, constants: np.ndarray, chain, targets
           f"subproblem raw "
           f"{truth_residual(kinematics, q_raw[:m], valid_thesis[:m], targets[:m]):.1e}, polished "
           f"{truth_residual(kinematics, q_polished[:m], valid_thesis[:m], targets[:m]):.1e}")
+    return relabel
 
 
 def main() -> None:
@@ -184,11 +189,12 @@ def main() -> None:
     print("single pose, compiled kernel alone (CPU): " + ", ".join(
         f"{name} {cpu / args.single * 1e6:.2f} us" for name, (_, cpu) in single.items()))
 
-    accuracy(model, geometry, kernel_array, chain, targets, args.truth, "random poses")
+    relabel = accuracy(model, geometry, kernel_array, chain, targets, args.truth, "random poses")
     aligned = model.random_configurations(args.count // 10, np.random.default_rng(12))
     aligned[:, 4] = -model.dh_table()[4, 0]  # DH theta5 = 0: a double root of the subproblems' q5
     accuracy(model, geometry, kernel_array, chain, np.ascontiguousarray(
-        forward_kinematics_dh(model, aligned)), args.truth, "aligned wrists (theta5 = 0)")
+        forward_kinematics_dh(model, aligned)), args.truth, "aligned wrists (theta5 = 0)",
+        relabel)
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -147,7 +147,7 @@ def unit_vector(angle: float) -> tuple[float, float]:
 
 @lru_cache(maxsize=64)
 def kernel_constants(geometry: NominalGeometry) -> KernelConstants:
-    """The constants :func:`solve_branches` needs for this geometry (computed once per geometry).
+    """The constants the kernel needs for this geometry (computed once per geometry).
 
     Args:
         geometry: a Powerball-type DH geometry (d1, a2, d4, d6 in m, theta offsets in rad).

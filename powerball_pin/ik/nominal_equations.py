@@ -1,29 +1,36 @@
-"""The Powerball closed form (thesis section 4.2) for one pose, as a kernel on floats and arrays.
+"""The OPW closed form: thesis section 4.2 generalised to the OPW offsets, for one pose, as a kernel
+on floats and arrays.
 
 The equations are those of :mod:`powerball_pin.ik.analytic` (eq. 4.4-4.9, in DH angles
 ``t_i = q_i + o_i``): wrist centre ``w = p - d6 R e_z - d1 e_z``; elbow ``cos(beta) = (|w|^2 - a2^2
 - d4^2) / (2 a2 d4)``; shoulder by subproblem 2, ``t1 = atan2(-w_y, -w_x)`` (right) or ``+ pi``
 (left), ``t2 = atan2(Q, P) - atan2(w_z, u)``; wrist from ``4R6 = Ry(-(t2 - t3)) Rz(-t1) R =
-Rz(t4) Ry(-t5) Rz(t6)``. :func:`pose_branches` is written once, on floats and float arrays (no
-Python objects, no calls but ``math``), so that :mod:`powerball_pin.ik.nominal_kernel` can compile
-it with Numba; interpreted (this module, no Numba import) it gives bitwise the same results
-(tested on 10,000 random poses).
+Rz(t4) Ry(-t5) Rz(t6)``. Any OPW arm in the thesis's DH form with offsets
+(:mod:`powerball_pin.ik.opw_geometry`) is solved by the same steps: a flange offset a6 moves the
+wrist centre by ``-a6 R e_x``; a lateral offset b along axis 2 gives ``x1 . w = -+sqrt(|w_xy|^2 -
+b^2)`` and a theta1 of its own to the left shoulder; a shoulder offset a1 gives each shoulder its
+own elbow, ``|w|^2 -> (x1 . w - a1)^2 + w_z^2`` (a shoulder may be out of reach alone); the elbow
+offset a3 is folded into d4 and o3 by the caller, and ``e^{i (o2 - t3)}`` of the wrist takes o2 less
+its angle. Every offset term is guarded by its offset being non-zero, so the Powerball (all zero)
+evaluates exactly the thesis form's operations (bitwise main's answers, tests/test_opw_kernel.py).
+:func:`pose_branches` is written once, on floats and float arrays (no Python objects, no calls but
+``math``), so that :mod:`powerball_pin.ik.nominal_kernel` can compile it with Numba; interpreted
+(this module, no Numba import) it gives bitwise the same results (tested on 10,000 random poses).
 
 :func:`pose_branches` also validates the pose (finite, last row ``[0, 0, 0, 1]``, ``|R^T R - I|
 <= 1e-6``, det > 0) and checks the joint limits, so one call gives all eight branches with their
 topology (branch index, Table 4.3 order), singularity bits and limit flags (bits of one int64 per
-branch, :mod:`powerball_pin.ik.analytic`).
+branch, :mod:`powerball_pin.ik.analytic`; UNREACHABLE on the four branches of a shoulder that cannot
+reach).
 """
 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import IKError
 from .analytic import (
     BAD_POSE,
     BAD_PREVIOUS,
@@ -36,7 +43,6 @@ from .analytic import (
     SEED_ELBOW_MARGIN,
     SHOULDER,
     SHOULDER_TOLERANCE,
-    SINGULAR_MASK,
     SINGULAR_TOLERANCE,
     UNREACHABLE,
     UNREACHABLE_POSE,
@@ -44,8 +50,6 @@ from .analytic import (
     WRIST,
     WRIST_TOLERANCE,
     KernelConstants,
-    branch_note,
-    reach_reason,
 )
 from .limits import LIMIT_TOLERANCE, MAX_ROUNDOFF_TOLERANCE
 from .poses import ROTATION_TOLERANCE_INPUT
@@ -171,7 +175,9 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
     a1, b_offset, a6 = c[A1], c[B], c[A6]  # OPW offsets (m): 0 on the Powerball
     split = a1 != 0.0  # a shoulder offset: each shoulder has its own elbow
     lateral = b_offset != 0.0  # a lateral offset: the left shoulder has its own theta1
-    slots = 22 if split or lateral else 19
+    offset_reach = split or lateral  # the elbow's reach is not |w|^2
+    slots = 22 if offset_reach else 19
+    shoulder_passes = 2 if split else 1
     batch = phase >= 3  # a block: poses i .. N - 1
     step = phase - 2 if batch else phase
     first = i
@@ -234,7 +240,6 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
             # rho = sqrt(|w_xy|^2 - b^2), (c1, s1) = (u wx + b wy, u wy - b wx) / |w_xy|^2
             on_axis = horizontal_squared < _SHOULDER_SQUARED
             shoulder_bits = 0
-            rho = 0.0
             if lateral:
                 horizontal = math.sqrt(horizontal_squared)
                 if horizontal < abs(b_offset) - SHOULDER_TOLERANCE:  # no q1 has z1 . w = b
@@ -252,18 +257,18 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
                 left_s1 = (rho * wy - b_offset * wx) * scale
                 scratch[y0 + 19 * n] = left_s1 * c1o - left_c1 * s1o  # m = 19: left theta1
                 scratch[x0 + 19 * n] = left_c1 * c1o + left_s1 * s1o
+                left_u = rho  # x1 . w of the left shoulder
             elif on_axis:
                 t1 = (previous[v] if has_previous else 0.0) + c[O1]
                 c1, s1 = math.cos(t1), math.sin(t1)
                 u = c1 * wx + s1 * wy
-                left_c1, left_s1 = -c1, -s1
+                left_c1, left_s1, left_u = -c1, -s1, -u
                 shoulder_bits = SHOULDER
             else:
                 horizontal = math.sqrt(horizontal_squared)
                 scale = -1.0 / horizontal
                 c1, s1, u = wx * scale, wy * scale, -horizontal
-                left_c1, left_s1 = -c1, -s1
-            left_u = rho if lateral else -u  # x1 . w of the left shoulder
+                left_c1, left_s1, left_u = -c1, -s1, horizontal
             scratch[y0], scratch[x0] = s1 * c1o - c1 * s1o, c1 * c1o + s1 * s1o  # m = 0: theta1
 
             # 3. elbow, law of cosines (eq. 4.6) in each shoulder's arm plane: beta = t3 + pi/2,
@@ -279,12 +284,10 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
             reach = 0  # bit s: shoulder s reaches
             cos_beta0 = sin_beta0 = cos_beta1 = sin_beta1 = 0.0
             square0 = square1 = 0.0
-            for shoulder in range(2 if split else 1):
-                if split:
+            for shoulder in range(shoulder_passes):
+                if offset_reach:
                     planar = (u if shoulder == 0 else left_u) - a1
                     reach_squared = planar * planar + wz * wz
-                elif lateral:
-                    reach_squared = u * u + wz * wz
                 else:
                     reach_squared = distance_squared
                 cos_beta = (reach_squared - c[LENGTHS_SQUARED]) * c[HALF_INVERSE]
@@ -327,17 +330,22 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
             else:  # the left shoulder (t1 + pi) negates them
                 left_n00, left_n02, left_m10, left_m12 = -n00, -n02, -m10, -m12
             p2 = q2_along = ec = es = cos3 = 0.0
-            for elbow in range(2):
+            # the second root of a double root is not computed but copied (unless twins); with a
+            # shoulder offset per shoulder (its own elbow), below
+            elbows = 1 if state & ELBOW_BITS and not twins and not split else 2
+            shoulders = 1 if state & SHOULDER and not twins and not split else 2
+            for elbow in range(elbows):
                 sign = 1.0 - 2.0 * elbow
-                for shoulder in range(2):
-                    own_elbow = state >> (SHOULDER1_SHIFT * shoulder) & ELBOW_BITS
-                    if not twins and ((elbow == 1 and own_elbow)
-                                      or (shoulder == 1 and not split and state & SHOULDER)):
-                        continue  # the second root of a double root: copied below
+                for shoulder in range(shoulders):
+                    if split and (state >> (OUT_SHIFT + shoulder) & 1 or (
+                            elbow == 1 and not twins
+                            and state >> (SHOULDER1_SHIFT * shoulder) & ELBOW_BITS)):
+                        continue
                     if shoulder == 0 or split:
-                        cos_beta = cos_beta0 if shoulder == 0 else cos_beta1
-                        sin_beta = sin_beta0 if shoulder == 0 else sin_beta1
-                        inverse_square = square0 if shoulder == 0 else square1
+                        if shoulder == 0:
+                            cos_beta, sin_beta, inverse_square = cos_beta0, sin_beta0, square0
+                        else:
+                            cos_beta, sin_beta, inverse_square = cos_beta1, sin_beta1, square1
                         lateral_p = a2 + d4 * cos_beta  # P of subproblem 2; Q = d4 sin(beta)
                         along = d4 * sin_beta
                         sin3 = -cos_beta  # t3 = beta - pi/2: sin t3 = -cos(beta), cos t3 = +-sin
@@ -394,24 +402,29 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
         wrist_offsets = o4 != 0.0 or o5 != 0.0 or o6 != 0.0
         q1 = scratch[a0]
         computed = 0  # bit k: branch k computed
-        for elbow in range(2):
-            for shoulder in range(2):
-                own_elbow = state >> (SHOULDER1_SHIFT * shoulder) & ELBOW_BITS  # this shoulder's
-                if not twins and ((elbow == 1 and own_elbow)
-                                  or (shoulder == 1 and not split and state & SHOULDER)):
-                    continue  # the second root of a double root: copied below
+        elbow_bits = state & ELBOW_BITS
+        elbows = 1 if elbow_bits != 0 and not twins and not split else 2
+        shoulders = 1 if shoulder_bits != 0 and not twins and not split else 2
+        own_elbow = elbow_bits
+        for elbow in range(elbows):
+            q3 = scratch[a0 + (1 + elbow) * n]
+            for shoulder in range(shoulders):
                 k = 4 * elbow + shoulder  # Table 4.3 order: k = 4 elbow + 2 wrist + shoulder
                 down = k + 2  # wrist down: (t4 + pi, -t5, t6 + pi), still in [-pi, pi]
                 r, d = b + 6 * k, b + 6 * down
-                computed |= (1 << k) | (1 << down)
-                if state >> (OUT_SHIFT + shoulder) & 1:  # this shoulder's elbow cannot reach
-                    for j in range(6):
-                        q[r + j] = 0.0
-                        q[d + j] = 0.0
-                    flags[f + k] = UNREACHABLE
-                    flags[f + down] = UNREACHABLE
-                    continue
-                q3 = scratch[a0 + (1 + elbow if shoulder == 0 or not split else 20 + elbow) * n]
+                if split:  # this shoulder's elbow: q3 (slots 20, 21), reach, double root
+                    own_elbow = state >> (SHOULDER1_SHIFT * shoulder) & ELBOW_BITS
+                    if elbow == 1 and own_elbow and not twins:
+                        continue
+                    q3 = scratch[a0 + (1 + elbow if shoulder == 0 else 20 + elbow) * n]
+                    if state >> (OUT_SHIFT + shoulder) & 1:  # it cannot reach: no branch
+                        for j in range(6):
+                            q[r + j] = 0.0
+                            q[d + j] = 0.0
+                        flags[f + k] = UNREACHABLE
+                        flags[f + down] = UNREACHABLE
+                        computed |= (1 << k) | (1 << down)
+                        continue
                 if shoulder == 0:
                     q1k = q1
                 elif lateral:
@@ -440,6 +453,7 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
                 q[d + 5] = q6 - _PI if q6 > 0.0 else q6 + _PI
                 flags[f + k] = bits
                 flags[f + down] = bits
+                computed |= (1 << k) | (1 << down)
                 if bits & WRIST and not twins:  # the wrist-down twin of a wrist singularity
                     for j in range(6):
                         q[b + 6 * down + j] = q[b + 6 * k + j]
@@ -458,8 +472,6 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
                     )
         for k in range(8):  # joint limits (the constants in locals: no reload per branch)
             r = b + 6 * k
-            if flags[f + k] & UNREACHABLE:
-                continue
             j1, j2, j3, j4, j5, j6 = q[r], q[r + 1], q[r + 2], q[r + 3], q[r + 4], q[r + 5]
             if (low1 <= j1 <= high1 and low2 <= j2 <= high2 and low3 <= j3 <= high3
                     and low4 <= j4 <= high4 and low5 <= j5 <= high5 and low6 <= j6 <= high6):
@@ -468,6 +480,10 @@ def pose_branches(c: Floats, poses: Floats, i: int, previous: Floats, has_previo
                   and loose_low3 <= j3 <= loose_high3 and loose_low4 <= j4 <= loose_high4
                   and loose_low5 <= j5 <= loose_high5 and loose_low6 <= j6 <= loose_high6):
                 flags[f + k] |= NEAR
+        if split:  # a shoulder out of reach: its zeros are no branch within the limits
+            for k in range(8):
+                if flags[f + k] & UNREACHABLE:
+                    flags[f + k] = UNREACHABLE
     return REACHABLE
 
 
@@ -481,51 +497,3 @@ def atan2_slots(c: Floats) -> int:
         19 (the thesis form), or 22 with a shoulder offset a1 or a lateral offset b.
     """
     return 22 if c[A1] != 0.0 or c[B] != 0.0 else 19
-
-
-Branches = tuple[list[tuple[float, ...]] | None, list[str] | str | None, list[int] | None]
-
-
-def solve_branches(constants: KernelConstants, rows: list[list[float]],
-                   previous: tuple[float, ...] | None = None, seeding: bool = False) -> Branches:
-    """The eight branches of one flange pose in the base frame, as Python lists (one pose).
-
-    Args:
-        constants: :func:`powerball_pin.ik.analytic.kernel_constants` of the geometry.
-        rows: the pose ``[R | p]`` (3 or 4 rows of 4 numbers, metres), assumed rigid.
-        previous: 6 joint angles (rad) fixing theta1 and theta4 at singularities.
-        seeding: as in :func:`pose_branches`.
-
-    Returns:
-        ``(qs, notes, duplicates)``: eight 6-tuples of joint angles in [-pi, pi] (Table 4.3
-        order); None when every branch is regular, else the eight singularity notes; None, or
-        per branch the index of the branch it coincides with (-1 when distinct). An unreachable
-        pose gives ``(None, reason, None)``.
-
-    Raises:
-        IKError: the pose is not a finite rigid transform or previous is not finite.
-    """
-    pose = [*[float(x) for row in rows for x in row][:12], 0.0, 0.0, 0.0, 1.0]
-    q = [0.0] * 48
-    flags = [0] * 8
-    has_previous = previous is not None
-    reference = list(previous) if previous is not None else NO_PREVIOUS_LIST
-    status = pose_branches(_constants(constants), pose, 0, reference, has_previous, seeding,
-                           False, q, flags, [0.0] * 44, 1, 0)
-    if status == UNREACHABLE_POSE:
-        (r02, x), (r12, y), (r22, z) = pose[2:4], pose[6:8], pose[10:12]
-        w = (x - constants.d6 * r02, y - constants.d6 * r12, z - constants.d6 * r22 - constants.d1)
-        return None, reach_reason(math.hypot(*w), constants), None
-    if status != REACHABLE:
-        raise IKError("target pose must be a finite rigid transform, previous finite angles")
-    values = flags
-    qs = [tuple(q[6 * k:6 * k + 6]) for k in range(8)]
-    if not any(value & SINGULAR_MASK for value in values):
-        return qs, None, None
-    return qs, [branch_note(value) for value in values], [
-        (value & DUPLICATE_MASK) - 1 for value in values]
-
-
-@lru_cache(maxsize=64)
-def _constants(constants: KernelConstants) -> list[float]:
-    return constants_array(constants).tolist()

@@ -38,7 +38,8 @@ pose_branches = kernel(_equations)
 """Compiled :func:`powerball_pin.ik.nominal_equations.pose_branches` (same arguments, results)."""
 
 BLOCK = 2048
-"""Poses per block of :func:`batch_branches` (its 38 x 2048 scratch floats stay in cache)."""
+"""Poses per block of :func:`batch_branches` (its 38 x 2048 scratch floats, 44 x 2048 with a
+shoulder or lateral offset, stay in cache)."""
 _PAD = 8
 """Scratch rows are BLOCK + 8 floats apart: rows a multiple of 4 KiB apart map to one L1 cache set
 (the 38 rows pass 1 writes per pose would evict each other)."""
@@ -87,7 +88,7 @@ def batch_branches(c: NDArray[np.float64], poses: NDArray[np.float64],
                    previous: NDArray[np.float64] | None, seeding: bool) -> BatchBranches:
     """Every branch of N poses, coinciding branches kept (all valid), block by block.
 
-    Per block of :data:`BLOCK` poses: pass 1 (the 19 ``atan2`` arguments of every pose), one
+    Per block of :data:`BLOCK` poses: pass 1 (the 19 or 22 ``atan2`` arguments of every pose), one
     vectorised ``numpy.arctan2`` over the block's contiguous arguments, pass 2 (angles, flags and
     the masks written straight into the result).
 
