@@ -181,3 +181,30 @@ def test_compiled_kernel_is_bitwise_the_interpreted_one_with_offsets():
                                      [0.0] * 44, 1, 0)
             assert status == expected == 0
             assert out.tobytes() == np.array(listed).tobytes() and flags.tolist() == listed_flags
+
+
+@pytest.mark.parametrize(("name", "relabel"), [("powerball_lwa4p", 5), ("abb_irb120", 1),
+                                               ("kuka_kr6", 1)])
+def test_branch_labels_against_the_subproblem_kernel(name, relabel):
+    """Today's OPW path labels branches by the subproblem roots: the generalised kernel's branch k
+    is its branch ``k XOR relabel`` (what the dispatch will map), with equal valid and singular
+    masks and angles within 1e-9 rad (random and aligned-wrist poses)."""
+    from powerball_pin.ik.chain import chain_of
+    from powerball_pin.ik.closed_form import solve_opw
+
+    model = load_model(name)
+    geometry = opw_geometry(model)
+    constants = geometry.constants().tolist()
+    q = model.random_configurations(300, np.random.default_rng(6))
+    q[::3, 4] = -model.dh_table()[4, 0]
+    poses = forward_kinematics_dh(model.with_base(np.eye(4)), q)
+    theirs = solve_opw(chain_of(model, "opw"), poses)
+    order = np.arange(8) ^ relabel
+    for i, pose in enumerate(poses):
+        status, solutions, flags = geometry.branches(constants, pose, keep_twins=True)
+        assert status == 0
+        valid = (flags & UNREACHABLE) == 0
+        assert np.array_equal(valid, theirs.valid[i, order])
+        assert np.array_equal((flags & SINGULAR_MASK) != 0, theirs.singular[i, order])
+        if not (flags & WRIST).any():  # aligned wrists: each form splits q4 + q6 its own way
+            assert wrapped_difference(solutions[valid], theirs.q[i, order][valid]).max() < 1e-9
