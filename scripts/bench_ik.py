@@ -234,7 +234,7 @@ def subproblem_powerball(solver: IKSolver, targets: np.ndarray, thesis_batch: fl
 
     chain = chain_of(solver.model, "opw")
     constants = scalar_chain(chain, "opw").array
-    flange = np.ascontiguousarray(solver.flange_in_base(targets, "flange"))
+    flange = np.ascontiguousarray(solver.flange_in_base(targets, "dh_flange"))
     batch_branches(constants, flange[:16], None, False)
     batch = best_of(lambda: batch_branches(constants, flange, None, False), repeats) / len(flange)
     return (f"the same {len(flange)} Powerball poses, OPW subproblem kernel's compiled batch: "

@@ -87,7 +87,7 @@ def _check_arm(model, count: int, seed: int) -> int:
         assert status == 0
         reached = (flags & UNREACHABLE) == 0
         for x, bits in zip(solutions[reached], flags[reached], strict=True):
-            error = kinematics.transform_frame_to_world(x, "flange") - poses[i]
+            error = kinematics.transform_frame_to_world(x, "dh_flange") - poses[i]
             # a singular branch fixes a near-zero sin(theta5) or double root (error <= 1e-10)
             assert np.abs(error).max() < (1e-9 if bits & SINGULAR_MASK else 1e-12)
         assert wrapped_difference(solutions[reached], q[i]).max(axis=1).min() < 1e-9
