@@ -83,7 +83,7 @@ def solve_poses(solver: _SolverParts, transforms_frame_to_world: ArrayLike,
     Args:
         solver: the model's solver (its path, kernel constants, chains, refiner).
         transforms_frame_to_world: (N, 4, 4) target poses (rigid, metres).
-        frame: ``"flange"`` or a fixed frame of the model.
+        frame: ``"dh_flange"`` or a fixed frame of the model.
         previous: (6,) or (N, 6) joint angles (rad): free angles at singularities and the 2 pi
             equivalents of joints with ranges wider than [-pi, pi].
 

@@ -163,7 +163,7 @@ class IKSolver:
         """``T_frame_to_flange^-1`` of a frame (cached), None for the flange.
 
         Args:
-            frame: ``"flange"`` or a fixed frame of the model.
+            frame: ``"dh_flange"`` or a fixed frame of the model.
 
         Returns:
             The (4, 4) inverse tool transform (metres), or None.
@@ -183,7 +183,7 @@ class IKSolver:
 
         Args:
             transform_frame_to_world: (4, 4) or (N, 4, 4) poses of ``frame`` in the world (metres).
-            frame: ``"flange"`` or a fixed frame of the model.
+            frame: ``"dh_flange"`` or a fixed frame of the model.
 
         Returns:
             The flange pose(s) in the base frame, same shape.
@@ -206,7 +206,7 @@ class IKSolver:
                 ``pin.SE3``, scipy ``RigidTransform`` or
                 :class:`~powerball_pin.model.transforms.Pose` (position and a named quaternion
                 order; :func:`~powerball_pin.model.transforms.as_transform`).
-            frame: a frame rigid to the flange: ``"flange"``, ``"tool0"``, ``"link_6"`` or a fixed
+            frame: a flange-rigid frame: ``"dh_flange"``, ``"tool0"``, ``"link_6"`` or a fixed
                 frame of the model (:func:`~powerball_pin.model.dh_kinematics.frame_attachment`).
             previous: 6 joint angles (rad): solutions are sorted by distance to it, ``nearest`` is
                 the first,
@@ -460,7 +460,7 @@ class IKSolver:
             transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres), or N
                 poses as a list of ``pin.SE3``, a stacked ``RigidTransform`` or a batched
                 :class:`~powerball_pin.model.transforms.Pose`.
-            frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed
+            frame: a flange-rigid frame (``"dh_flange"``, ``"tool0"``, ``"link_6"``, a fixed
                 frame of the model).
             previous: (6,) or (N, 6) joint angles (rad), or None.
 
@@ -506,7 +506,7 @@ def solve_ik(model: RobotModel, transform_frame_to_world: PoseLike, frame: str =
         model: the robot model.
         transform_frame_to_world: target pose of ``frame`` (metres): a rigid 4x4 array,
             ``pin.SE3``, scipy ``RigidTransform`` or :class:`~powerball_pin.model.transforms.Pose`.
-        frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
+        frame: a flange-rigid frame (``"dh_flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
             of the model).
         previous: 6 joint angles (rad) the solutions are sorted by, or None.
         respect_limits: only solutions inside the joint limits in ``solutions``.
@@ -534,7 +534,7 @@ def solve_ik_batch(
         transforms_frame_to_world: (N, 4, 4) target poses of ``frame`` (rigid, metres), a list of
             ``pin.SE3``, a stacked ``RigidTransform`` or a batched
             :class:`~powerball_pin.model.transforms.Pose`.
-        frame: a frame rigid to the flange (``"flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
+        frame: a flange-rigid frame (``"dh_flange"``, ``"tool0"``, ``"link_6"``, a fixed frame
             of the model).
         previous: (6,) or (N, 6) joint angles (rad), or None.
 
