@@ -15,9 +15,11 @@ any thread can be late by a large fraction of a second, so:
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 BASE_TOLERANCE_S = 0.2
 """Scheduling tolerance of a quiet machine on top of a watchdog limit, s."""
@@ -107,3 +109,55 @@ def wait_until(condition: Callable[[], bool], timeout_s: float, step_s: float = 
             return True
         time.sleep(step_s)
     return condition()
+
+
+def relax_cli_timeouts(monkeypatch: Any) -> None:
+    """Make the ``powerball arm`` commands run in this process build their :class:`ArmConfig`
+    with :data:`RELAXED` SDO, state, boot and heartbeat timeouts (the CLI's own options, e.g.
+    ``--feedback-limit``, still win): for CLI tests whose subject is not a timeout.
+
+    Args:
+        monkeypatch: pytest's ``monkeypatch`` fixture.
+    """
+    import powerball_pin.can.arm as can_arm
+
+    relaxed = {key: value for key, value in RELAXED.items() if key != "feedback_limit_s"}
+    monkeypatch.setattr(can_arm, "ArmConfig", functools.partial(can_arm.ArmConfig, **relaxed))
+
+
+class When:
+    """Call ``action`` once, from a daemon thread, as soon as ``condition`` holds (polled every
+    ``step_s``; given up after ``timeout_s``): fault injection tied to what the run has done (rows
+    recorded, the arm moving), not to how much wall time a busy host took. Use as a context
+    manager so that it never fires into a later test.
+
+    Args:
+        condition: checked every ``step_s``.
+        action: called once.
+        timeout_s: give up after this, s (only bounds a broken run).
+        step_s: the polling period, s.
+    """
+
+    def __init__(self, condition: Callable[[], bool], action: Callable[[], None],
+                 timeout_s: float = 60.0, step_s: float = 0.005):
+        self.fired_ns: int | None = None
+        self._cancel = threading.Event()
+
+        def run() -> None:
+            deadline = time.monotonic() + timeout_s
+            while not self._cancel.is_set() and time.monotonic() < deadline:
+                if condition():
+                    self.fired_ns = time.time_ns()
+                    action()
+                    return
+                self._cancel.wait(step_s)
+
+        self._thread = threading.Thread(target=run, name="when", daemon=True)
+
+    def __enter__(self) -> When:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self._cancel.set()
+        self._thread.join(timeout=5.0)

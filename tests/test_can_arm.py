@@ -16,12 +16,11 @@ import _thread
 import dataclasses
 import itertools
 import math
-import threading
 import time
 
 import numpy as np
 import pytest
-from can_timing import RELAXED, SchedulingProbe, wait_until
+from can_timing import RELAXED, SchedulingProbe, When, wait_until
 
 from powerball_pin import default_model
 from powerball_pin.can.arm import Arm, ArmConfig, CommandClampedWarning
@@ -438,14 +437,16 @@ def test_keyboard_interrupt_mid_run_leaves_no_node_enabled_and_a_readable_record
         _thread.interrupt_main()
 
     with SimulatedArm(channel=channel) as sim, SchedulingProbe() as probe:
-        timer = threading.Timer(1.0, interrupt)
         with pytest.raises(KeyboardInterrupt), Arm(model, config(channel)) as arm:
             probe.arm = arm
             arm.enable()
             started = time.time_ns()
-            timer.start()
-            arm.run_trajectory(sequence, record=path)
-        timer.cancel()
+            # Ctrl-C mid-run: once 20 rows are recorded and joint 1 is 5 deg out, however long
+            # a busy host took to get there (left at the block's end, it cannot fire later)
+            moving = When(lambda: arm.recorder.samples >= 20
+                          and abs(arm.setpoint[0]) > math.radians(5.0), interrupt)
+            with moving:
+                arm.run_trajectory(sequence, record=path)
         interrupted = time.time_ns()
         assert_none_enabled(sim)
         assert all(state is DriveState.QUICK_STOP_ACTIVE for state in sim.states().values())

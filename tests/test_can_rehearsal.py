@@ -12,14 +12,13 @@ perturbed "physical" arm the calibration must fit them to the tracker noise.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import itertools
 import math
 import time
 
 import numpy as np
 import pytest
-from can_timing import RELAXED
+from can_timing import RELAXED, relax_cli_timeouts
 
 from powerball_pin import default_model
 from powerball_pin.calibration.pipeline import calibrate
@@ -66,10 +65,7 @@ def test_cli_run_sequence_on_the_virtual_bus_records_a_readable_joint_log(
 ):
     # the CLI's wiring is under test, not its timeouts: relax those it has no option for (SDO,
     # heartbeats), as a busy machine needs (can_timing.RELAXED)
-    import powerball_pin.can.arm as can_arm
-
-    relaxed = {key: value for key, value in RELAXED.items() if key != "feedback_limit_s"}
-    monkeypatch.setattr(can_arm, "ArmConfig", functools.partial(ArmConfig, **relaxed))
+    relax_cli_timeouts(monkeypatch)
     model_file = tmp_path / "fast.yaml"
     save_model(fast_model(), model_file, "nominal Powerball, 180 deg/s velocity limits (test)")
     record = tmp_path / "joints.csv"
@@ -143,12 +139,19 @@ def test_full_rehearsal_recording_synchronisation_and_calibration(channel, tmp_p
         arm.run_trajectory(sequence, record=joints_path)
     joints = read_joint_log(joints_path)
 
-    # a 50 Hz tracker on the simulation's true motion, its clock 0.37 s ahead of the host clock
+    # a 50 Hz tracker on the simulation's true motion, its clock 0.37 s ahead of the host clock.
+    # A tracker samples on its own clock, every 20 ms whatever the host does; the truth is known
+    # exactly only at the SYNCs (which a busy host spaces irregularly: every second SYNC made a
+    # tracker at a few Hz, whose delay could not be found at load 9), so a frame is the SYNC
+    # nearest each 20 ms tick, none where the host sent no SYNC within 5 ms of the tick
     delay_s = 0.37
-    truth_ns = np.array([stamp for stamp, _ in sim.truth], dtype=np.int64)
-    truth_q = np.array([q for _, q in sim.truth])
-    keep = (truth_ns >= joints.timestamps_ns[0]) & (truth_ns <= joints.timestamps_ns[-1])
-    truth_ns, truth_q = truth_ns[keep][::2], truth_q[keep][::2]
+    sync_ns = np.array([stamp for stamp, _ in sim.truth], dtype=np.int64)
+    sync_q = np.array([q for _, q in sim.truth])
+    ticks = np.arange(joints.timestamps_ns[0], joints.timestamps_ns[-1], 20_000_000)
+    nearest = np.clip(np.searchsorted(sync_ns, ticks), 1, len(sync_ns) - 1)
+    nearest -= (ticks - sync_ns[nearest - 1]) < (sync_ns[nearest] - ticks)
+    nearest = np.unique(nearest[np.abs(sync_ns[nearest] - ticks) <= 5_000_000])
+    truth_ns, truth_q = sync_ns[nearest], sync_q[nearest]
     offsets = np.array([[0.05, 0.0, 0.03], [-0.04, 0.05, 0.02], [0.0, -0.06, 0.04]])
     world_to_camera = transform_from_xyz_rpy([0.2, -0.1, 2.0], [math.pi, 0.1, -0.3])
     stamps = truth_ns + round(delay_s * 1e9)

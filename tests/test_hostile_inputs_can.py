@@ -19,6 +19,7 @@ import time
 import can
 import numpy as np
 import pytest
+from can_timing import RELAXED, When, relax_cli_timeouts
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,8 +34,6 @@ from powerball_pin.cli import main
 from powerball_pin.measurement.recording import read_joint_log
 from powerball_pin.model.model_file import save_model
 
-RELAXED = {"feedback_limit_s": 0.5, "heartbeat_timeout_s": 1.0, "consumer_heartbeat_ms": 1000,
-           "sync_loss_timeout_ms": 1000}
 _channels = itertools.count()
 
 
@@ -160,6 +159,7 @@ def test_cli_run_sequence_with_the_pose_outside_the_model_refuses_with_one_line(
     save_model(
         model_with(velocity_deg_s=180.0), model_file, "nominal limits, joint 1 within +-170 deg"
     )
+    relax_cli_timeouts(monkeypatch)  # the refusal is under test, not the SDO timeouts
     capture = _Capture(monkeypatch, initial_positions=np.radians([175.0, 0, 0, 0, 0, 0]))
     record = tmp_path / "joints.csv"
     code = main(
@@ -241,6 +241,7 @@ class _Capture:
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_quick_stop_like_ctrl_c(signum, channel, tmp_path, capsys, monkeypatch):
+    relax_cli_timeouts(monkeypatch)  # the signal is under test, not the SDO timeouts
     capture = _Capture(monkeypatch)
     original_enable = Arm.enable
 
@@ -263,7 +264,7 @@ def test_sigterm_and_sighup_quick_stop_like_ctrl_c(signum, channel, tmp_path, ca
                 "--channel",
                 channel,
                 "--feedback-limit",
-                "0.5",
+                "2.0",
                 "--record",
                 str(record),
                 "--dwell",
@@ -309,7 +310,9 @@ def test_two_interrupts_during_close_cannot_cut_it_short(channel):
 def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording(
     channel, tmp_path, capsys, monkeypatch, caplog
 ):
+    relax_cli_timeouts(monkeypatch)  # the bus-off is under test, not the SDO timeouts
     original_enable = Arm.enable
+    injections: list[When] = []
 
     def enable_then_bus_off(self, recover=False):
         original_enable(self, recover)
@@ -317,27 +320,19 @@ def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording
 
         def bus_off(*args, **kwargs):
             raise can.CanOperationError("bus-off (simulated)")
-        threading_timer = __import__("threading").Timer(0.4, lambda: setattr(bus, "send", bus_off))
-        threading_timer.start()
+        # the bus fails once 20 rows are recorded, however long a busy host took to get there
+        injections.append(When(lambda: self.recorder.samples >= 20,
+                               lambda: setattr(bus, "send", bus_off)).__enter__())
 
     monkeypatch.setattr(Arm, "enable", enable_then_bus_off)
     record = tmp_path / "joints.csv"
-    code = main(
-        [
-            "arm",
-            "run-sequence",
-            "--interface",
-            "virtual",
-            "--channel",
-            channel,
-            "--feedback-limit",
-            "0.5",
-            "--record",
-            str(record),
-            "--dwell",
-            "0.3",
-        ]
-    )
+    try:
+        code = main(["arm", "run-sequence", "--interface", "virtual", "--channel", channel,
+                     "--feedback-limit", "2.0", "--record", str(record), "--dwell", "0.3"])
+    finally:
+        for injection in injections:
+            injection.__exit__()
+    assert injections and injections[0].fired_ns is not None, "the bus never failed"
     err = capsys.readouterr().err
     assert code == 2, err
     lines = [line for line in err.splitlines() if line.startswith("powerball arm: error")]
@@ -346,7 +341,7 @@ def test_bus_off_gives_one_line_exit_2_quick_stop_attempt_and_a_closed_recording
     errors = [r for r in caplog.records if r.levelname == "ERROR"]
     assert any("quick stop" in r.getMessage() for r in errors)
     assert len(errors) <= 6, [r.getMessage() for r in errors]
-    assert len(read_joint_log(record)) > 10  # the recording is closed under its name and readable
+    assert len(read_joint_log(record)) >= 20  # the recording is closed under its name, readable
     assert not (tmp_path / "joints.csv.partial").exists()
 
 
@@ -405,6 +400,52 @@ def test_a_late_cycle_cannot_command_a_step_longer_than_one_period_at_the_veloci
         # the drive spreads each step over its interpolation period (0x60C2 = the SYNC period)
         assert np.all(np.abs(setpoint - previous) <= limits.velocity * period * (1 + 1e-9))
         previous = setpoint
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 5), st.floats(0.05, 0.5), st.floats(0.5, 1.0), st.floats(0.05, 0.2),
+       st.lists(st.floats(0.0, 0.3), min_size=20, max_size=20), st.integers(0, 2**32 - 1))
+def test_a_late_host_never_drives_a_setpoint_beyond_the_commanded_path(
+    joint, amplitude_scale, velocity_scale, dwell, stalls, seed
+):
+    """Whatever the host's lateness, every set-point stays within the range the commanded
+    trajectory covers (per joint), and the set-point ends on the trajectory's end.
+
+    Found under load: a stall at the end of a move made the wish jump several periods in one
+    cycle; the limiter took that jump over one period for the wish's own speed and let the
+    set-point run onto the stopped wish too fast to brake (9.68 deg after a 9 deg move).
+    """
+    from types import SimpleNamespace
+
+    from powerball_pin.can.sync_loop import SyncLoop, TrajectorySource
+    from powerball_pin.motion.sequences import DEFAULT_AMPLITUDES, calibration_sequence
+
+    model = model_with(velocity_deg_s=180.0)
+    amplitudes = np.where(np.arange(6) == joint, DEFAULT_AMPLITUDES * amplitude_scale, 0.0)
+    sequence = calibration_sequence(model, amplitudes=amplitudes, dwell=dwell,
+                                    velocity_scale=velocity_scale)
+    velocity = np.array([joint.velocity for joint in model.joints])
+    limiter = SetpointLimiter(lower=[j.lower for j in model.joints],
+                              upper=[j.upper for j in model.joints],
+                              velocity=velocity, acceleration=velocity / 0.05)
+    period = 0.01
+    loop = SyncLoop(network=None, drives=[], limiter=limiter, period_s=period, recorder=None,
+                    supervisor=SimpleNamespace(fault=None), on_clamp=lambda *args: None)
+    loop.hold_at(sequence.sample(np.array([0.0]))[0][0])
+    loop.set_source(TrajectorySource(sequence, start=0.0))
+    path = sequence.sample(np.arange(0.0, sequence.duration + period, 0.001))[0]
+    low, high = path.min(axis=0) - 1e-9, path.max(axis=0) + 1e-9
+    rng = np.random.default_rng(seed)
+    now, previous = 0.0, loop.setpoint
+    for _ in range(int(sequence.duration / period) + 100):
+        late = stalls[int(rng.integers(len(stalls)))] if rng.random() < 0.2 else 0.0
+        elapsed = period + late  # the control loop passes its measured time, capped
+        now += elapsed
+        setpoint = loop._next_setpoint(now, min(elapsed, 3 * period))
+        assert np.all((setpoint >= low) & (setpoint <= high)), (np.degrees(setpoint), now)
+        assert np.all(np.abs(setpoint - previous) <= velocity * period * (1 + 1e-9))
+        previous = setpoint
+    np.testing.assert_allclose(setpoint, path[-1], atol=1e-9)
 
 
 def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_name(

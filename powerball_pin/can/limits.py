@@ -18,7 +18,14 @@ one order in which no later step can undo an earlier one:
    as the set-point could still stop on the wish (the braking speed of step 5 for
    the distance to the wish), so it closes the gap without overshooting a wish
    that stops. On a trajectory that is followed the wished velocity is ``w`` and
-   this step changes nothing.
+   this step changes nothing. ``w`` is the source's own velocity at this instant
+   when it knows it (a trajectory's ``dq``: 0 once a move has ended), else the
+   wish's change since the previous cycle over ``dt``. Not that change when the
+   host was late: after a stall of the control loop the wish has moved several
+   periods' worth in one cycle, and that change over ``dt`` looked like a fast
+   wish, which let the set-point jump onto a wish that had already stopped at a
+   speed it could not brake from (0.7 deg past the end of a 9 deg move in
+   simulation, 0.4 deg seen on the simulated arm at load 8).
 3. **Acceleration.** The velocity is clipped to ``[v_k - a dt, v_k + a dt]``.
 4. **Velocity.** Then to ``[-v_max, v_max]`` (hard).
 5. **Braking distance.** Then to the largest speed from which the joint can
@@ -101,13 +108,22 @@ class SetpointLimiter:
         if not (np.all(self.velocity > 0) and np.all(self.acceleration > 0)):
             raise CanSettingError("limiter: velocity and acceleration limits must be positive")
 
-    def limit(self, wish: NDArray[np.float64], state: LimiterState, dt: float) -> LimiterState:
+    def limit(
+        self,
+        wish: NDArray[np.float64],
+        state: LimiterState,
+        dt: float,
+        wish_velocity: NDArray[np.float64] | None = None,
+    ) -> LimiterState:
         """The next set-point and its velocity from the wished set-point, ``dt`` seconds on.
 
         Args:
             wish: (dof,) wished set-point, rad (non-finite entries hold the joint).
             state: the limiter state after the previous SYNC period.
             dt: the SYNC period, s.
+            wish_velocity: (dof,) the wish's own velocity at this instant, rad/s (step 2), if
+                the source knows it; None: the wish's change since the previous cycle over
+                ``dt``.
 
         Returns:
             The new state: set-point within the position limits, reached within the velocity and
@@ -115,11 +131,15 @@ class SetpointLimiter:
         """
         q, v_prev = state.setpoint, state.velocity
         lo, hi = np.minimum(self.lower, q), np.maximum(self.upper, q)
-        wish = np.clip(np.where(np.isfinite(wish), wish, q), lo, hi)
-        previous_wish = q if state.wish is None else state.wish
-        w = np.clip(
-            (wish - previous_wish) / dt, -self.velocity, self.velocity
-        )  # the wish's own velocity
+        wish = np.where(np.isfinite(wish), wish, q)
+        clipped = (wish < lo) | (wish > hi)
+        wish = np.clip(wish, lo, hi)
+        if wish_velocity is None:
+            previous_wish = q if state.wish is None else state.wish
+            wish_velocity = (wish - previous_wish) / dt
+        # the wish's own velocity (none where the wish was clipped into the box)
+        w = np.where(clipped, 0.0,
+                     np.clip(np.nan_to_num(wish_velocity), -self.velocity, self.velocity))
         error = wish - q
         v = error / dt
         v = np.where(error >= 0.0, np.minimum(v, np.maximum(w, self._braking_speed(error, dt))),

@@ -139,6 +139,12 @@ class JointRecorder:
         """True while a recording is open."""
         return self._summary is not None
 
+    @property
+    def samples(self) -> int:
+        """Rows written so far to the open recording (0 when none is open)."""
+        summary = self._summary
+        return 0 if summary is None else summary.samples
+
     def start(self, path: str | Path, comment: str) -> None:
         """Open ``<path>.partial`` for a new recording (closing any running one first).
 

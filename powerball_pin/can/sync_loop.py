@@ -133,6 +133,19 @@ class HoldSource:
         """
         return previous
 
+    def velocity(self, now: float) -> NDArray[np.float64] | None:
+        """The wish's own velocity at ``now``, for the limiter's catch-up (step 2 of
+        :mod:`.limits`), after :meth:`setpoint` was asked for ``now``.
+
+        Args:
+            now: host ``time.monotonic()``, s.
+
+        Returns:
+            (dof,) rad/s, or None when the source does not know it (the limiter then takes the
+            wish's change per period): here None (a hold does not move).
+        """
+        return None
+
 
 class VelocitySource(HoldSource):
     """Set-points that integrate a constant joint velocity.
@@ -156,6 +169,17 @@ class VelocitySource(HoldSource):
         """
         return previous + self.velocities * dt
 
+    def velocity(self, now: float) -> NDArray[np.float64] | None:
+        """The commanded velocities, rad/s.
+
+        Args:
+            now: host ``time.monotonic()``, s (unused).
+
+        Returns:
+            (dof,) rad/s.
+        """
+        return self.velocities
+
 
 class TrajectorySource(HoldSource):
     """Set-points sampled from a trajectory in host time; ``done`` once its end is reached.
@@ -168,6 +192,7 @@ class TrajectorySource(HoldSource):
         self.trajectory = trajectory
         self.start = start
         self.duration = float(trajectory.duration)
+        self._velocity: NDArray[np.float64] | None = None
 
     def setpoint(self, now: float, dt: float, previous: NDArray[np.float64]) -> NDArray[np.float64]:
         """The trajectory at ``now - start`` (its end once past it, and ``done`` is set).
@@ -184,7 +209,20 @@ class TrajectorySource(HoldSource):
         if t >= self.duration:
             self.done = True
             t = self.duration
-        return self.trajectory.sample(np.array([t]))[0][0]
+        q, dq = self.trajectory.sample(np.array([t]))
+        self._velocity = np.zeros_like(dq[0]) if self.done else dq[0]
+        return q[0]
+
+    def velocity(self, now: float) -> NDArray[np.float64] | None:
+        """The trajectory's velocity at the instant last sampled (0 once its end is reached).
+
+        Args:
+            now: host ``time.monotonic()``, s (the instant :meth:`setpoint` sampled).
+
+        Returns:
+            (dof,) rad/s, or None before the first sample.
+        """
+        return self._velocity
 
 
 class SyncLoop:
@@ -306,12 +344,17 @@ class SyncLoop:
             state = self.state
             if state is None:
                 raise RuntimeError("SYNC loop started without a set-point")
-            wish = state.setpoint if self.supervisor.fault is not None else \
-                self.source.setpoint(now, dt, state.setpoint)
+            if self.supervisor.fault is not None:
+                wish, wish_velocity = state.setpoint, None
+            else:
+                wish = self.source.setpoint(now, dt, state.setpoint)
+                wish_velocity = self.source.velocity(now)
             # the drives interpolate each set-point over the configured period (0x60C2), whatever
             # the host's timing: a step is limited per period, so a late cycle cannot command a
-            # faster move
-            new = self.limiter.limit(np.asarray(wish, dtype=float), state, self.period_s)
+            # faster move; the source's own velocity keeps the catch-up after a late cycle from
+            # overshooting a wish that has stopped meanwhile
+            new = self.limiter.limit(np.asarray(wish, dtype=float), state, self.period_s,
+                                     wish_velocity)
             self.state = new
         deviation = np.abs(new.setpoint - wish)
         if np.any(deviation > TOLERANCE_RAD):
