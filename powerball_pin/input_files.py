@@ -358,3 +358,72 @@ def read_input_text(path: PathLike, budget: int = DOCUMENT_BYTES) -> str:
             f"not UTF-8 text (byte 0x{data[error.start]:02X} at offset {error.start}); save the "
             "file as UTF-8",
         ) from None
+
+
+MAX_TREE_FILES = 10_000
+"""Most files :func:`check_input_tree` accepts in one input directory (a ROS 2 bag holds a few)."""
+
+
+def check_input_tree(path: PathLike, budget: int, error: ErrorFactory = InputFileError) -> int:
+    """Check an input that another library opens by name (a ROS 1 ``.bag`` file or a ROS 2 bag
+    directory, read by ``rosbags``) under this module's rules, as far as they can be checked
+    before that library opens it: the path is a regular file, or a directory whose every entry
+    (walked down, symbolic links to files followed) is a regular file; their sizes together are
+    within ``budget``. Each file is recorded as an input of the running command.
+
+    The sizes come from ``stat`` here, not from counting while reading (the library reads the
+    files itself), so a file that grows after the check is not caught; what is refused for certain
+    is what would hang or never end: a FIFO (opening it waits for a writer), a device such as
+    ``/dev/zero``, a socket.
+
+    Args:
+        path: the file or directory.
+        budget: the most bytes that all its files together may hold.
+        error: builds the exception raised, from the file name and the problem.
+
+    Returns:
+        The total size of its files, bytes.
+
+    Raises:
+        InputFileError: (or ``error``'s type) a missing path, an entry that is not a regular file
+            or directory, more than :data:`MAX_TREE_FILES` files, or more than ``budget`` bytes.
+    """
+    name = os.fspath(path)
+    files: list[tuple[str, os.stat_result]] = []
+
+    def visit(entry_name: str, info: os.stat_result, depth: int) -> None:
+        if stat.S_ISREG(info.st_mode):
+            if len(files) >= MAX_TREE_FILES:
+                raise error(name, f"holds more than {MAX_TREE_FILES:,} files; nothing was read")
+            files.append((entry_name, info))
+            return
+        if not stat.S_ISDIR(info.st_mode) or (depth > 0 and os.path.islink(entry_name)):
+            kind = "a link to a directory" if stat.S_ISDIR(info.st_mode) else file_kind(
+                info.st_mode)
+            raise error(entry_name, f"is {kind}; only regular files are read")
+        try:
+            entries = sorted(os.scandir(entry_name), key=lambda item: item.name)
+        except OSError as failure:
+            raise error(entry_name, f"cannot be read ({failure.strerror or failure})") from None
+        for item in entries:
+            try:
+                info = os.stat(item.path)
+            except OSError as failure:  # e.g. a dangling link
+                raise error(item.path, f"cannot be read ({failure.strerror or failure})") from None
+            visit(item.path, info, depth + 1)
+
+    try:
+        top = os.stat(name)
+    except OSError as failure:
+        raise error(name, f"cannot be read ({failure.strerror or failure})") from None
+    except ValueError:  # an embedded NUL character in the name
+        raise error(repr(name), "not a valid file name") from None
+    visit(name, top, 0)
+    total = sum(info.st_size for _, info in files)
+    if total > budget:
+        raise error(name, f"is {total:,} bytes, larger than the {budget:,} bytes accepted for "
+                          "this kind of file; nothing was read")
+    _record(top, name)
+    for entry_name, info in files:
+        _record(info, entry_name)
+    return total

@@ -1,7 +1,10 @@
 """ROS bags (ROS 1 ``.bag`` or ROS 2 bag directories) as joint and tracker logs.
 
 Optional: needs the ``rosbags`` package (``pip install powerball-pin[rosbag]``); without it the
-readers raise :class:`RecordingError` naming the extra. JointState positions are radians and
+readers raise :class:`RecordingError` naming the extra. ``rosbags`` opens the bag's files by name,
+so the package's bounded opener cannot count its bytes; instead every file of the bag is checked
+first (:func:`powerball_pin.input_files.check_input_tree`: regular files only, :data:`BAG_BYTES`
+in all) and recorded as an input of the command. JointState positions are radians and
 velocities rad/s; PoseStamped positions metres, orientations read as (w, x, y, z).
 """
 
@@ -17,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...input_files import TABLE_BYTES, check_input_tree
 from ..logs import (
     JOINT_COUNT,
     MAX_PLAUSIBLE_ANGLE_RAD,
@@ -26,6 +30,8 @@ from ..logs import (
     TrackerLog,
 )
 
+BAG_BYTES = TABLE_BYTES
+"""Budget of one bag, all its files together (like every recording: 32 GiB)."""
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 POSE_STAMPED_TYPE = "geometry_msgs/msg/PoseStamped"
 
@@ -43,6 +49,10 @@ def _open_bag(path: str | os.PathLike[str]) -> Iterator[Any]:
     bag = Path(path)
     if not bag.exists():
         raise RecordingError(f"{bag}: no such ROS bag (a ROS 1 .bag file or a ROS 2 bag directory)")
+    # rosbags opens the files by name itself: before it does, the bag must be regular files within
+    # the budget (a FIFO would hang it, /dev/zero never end), and they count as this command's
+    # inputs (no output may overwrite them)
+    check_input_tree(bag, BAG_BYTES, lambda name, problem: RecordingError(f"{name}: {problem}"))
     try:
         reader = AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()
