@@ -82,4 +82,4 @@ def install(fault: str, patch: Callable[[Any, str, Any], None]) -> None:
 def command(channel: str) -> list[str]:
     """The run-sequence arguments of one faulted run on the virtual bus ``channel``."""
     return ["arm", "run-sequence", "--interface", "virtual", "--channel", channel,
-            "--feedback-limit", "0.5", "--dwell", "0.3"]
+            "--feedback-limit", "0.5", "--dwell", "0.3", "--sdo-timeout", "5"]

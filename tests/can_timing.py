@@ -15,7 +15,6 @@ any thread can be late by a large fraction of a second, so:
 
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from collections.abc import Callable
@@ -113,8 +112,8 @@ def wait_until(condition: Callable[[], bool], timeout_s: float, step_s: float = 
 
 def relax_cli_timeouts(monkeypatch: Any) -> None:
     """Make the ``powerball arm`` commands run in this process build their :class:`ArmConfig`
-    with :data:`RELAXED` SDO, state, boot and heartbeat timeouts (the CLI's own options, e.g.
-    ``--feedback-limit``, still win): for CLI tests whose subject is not a timeout.
+    with :data:`RELAXED` SDO, state, boot and heartbeat timeouts, whatever the command line says
+    (only ``--feedback-limit`` is left to it): for CLI tests whose subject is not a timeout.
 
     Args:
         monkeypatch: pytest's ``monkeypatch`` fixture.
@@ -122,7 +121,12 @@ def relax_cli_timeouts(monkeypatch: Any) -> None:
     import powerball_pin.can.arm as can_arm
 
     relaxed = {key: value for key, value in RELAXED.items() if key != "feedback_limit_s"}
-    monkeypatch.setattr(can_arm, "ArmConfig", functools.partial(can_arm.ArmConfig, **relaxed))
+    original = can_arm.ArmConfig
+
+    def config(*args: Any, **kwargs: Any) -> Any:
+        return original(*args, **{**kwargs, **relaxed})
+
+    monkeypatch.setattr(can_arm, "ArmConfig", config)
 
 
 class When:

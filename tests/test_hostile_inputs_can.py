@@ -200,6 +200,7 @@ def test_cli_run_sequence_with_the_pose_outside_the_model_refuses_with_one_line(
         ("--feedback-limit", "1e9", "feedback limit"),
         ("--bitrate", "-5", "bit rate"),
         ("--velocity-scale", "3", "--velocity-scale must be in"),
+        ("--sdo-timeout", "0", "SDO timeout must be 0.01..10 s"),
     ],
 )
 def test_out_of_range_arguments_are_refused_before_the_bus_is_touched(
@@ -471,6 +472,8 @@ def test_kill_9_mid_recording_leaves_a_readable_partial_file_never_the_finished_
             channel,
             "--feedback-limit",
             "0.5",
+            "--sdo-timeout",  # the kill is under test, not the SDO timeouts of a busy host
+            "10",
             "--record",
             str(record),
             "--quiet",

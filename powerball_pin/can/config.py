@@ -50,6 +50,8 @@ class ArmConfig:
         if not self.sync_period_s < self.feedback_limit_s <= 2.0:
             raise CanSettingError(f"feedback limit must exceed the SYNC period and be at most 2 s, "
                              f"got {self.feedback_limit_s} s")
+        if not 0.01 <= self.sdo_timeout_s <= 10.0:
+            raise CanSettingError(f"SDO timeout must be 0.01..10 s, got {self.sdo_timeout_s} s")
         if self.sync_loss_timeout_ms is not None and self.sync_loss_timeout_ms <= 0:
             raise CanSettingError("the SYNC-loss timeout 0x200E must never be switched off (0)")
         if self.heartbeat_timeout_s * 1000 <= self.producer_heartbeat_ms:

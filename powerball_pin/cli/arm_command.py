@@ -77,6 +77,14 @@ def _add_bus_arguments(parser: argparse.ArgumentParser) -> None:
         help="quick stop when any node's feedback is older than this, SYNC period..2 s "
         "(default: 0.1 s)",
     )
+    parser.add_argument(
+        "--sdo-timeout",
+        type=finite_float,
+        default=0.3,
+        metavar="S",
+        help="how long to wait for a drive's SDO answer (configuration, enabling, status), "
+        "0.01..10 s (default: 0.3 s; more for a slow CAN adapter or a busy host)",
+    )
     add_model_argument(parser)
 
 
@@ -158,6 +166,7 @@ def _config(args: argparse.Namespace):
             node_ids=args.node_ids,
             sync_period_s=args.sync_period,
             feedback_limit_s=args.feedback_limit,
+            sdo_timeout_s=args.sdo_timeout,
         )
     except ValueError as error:  # ArmConfig validates its settings with ValueError
         raise CliError(f"bus settings: {error}") from error
