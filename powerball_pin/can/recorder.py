@@ -43,8 +43,9 @@ from .watchdog import SafetyEvent
 logger = logging.getLogger(__name__)
 
 PARTIAL_SUFFIX = ".partial"
-PENDING_SYNCS = 64
-"""SYNCs whose rows may still be completed by late answers (0.64 s at the default 10 ms)."""
+PENDING_SYNCS = 512
+"""SYNCs whose rows may still be completed by late answers (5.12 s at the default 10 ms: a master
+bus thread that a busy host let fall 0.64 s behind lost every row of a run with the former 64)."""
 
 
 @dataclass
@@ -203,6 +204,9 @@ class JointRecorder:
         with self._lock:
             self._last_sync = (monotonic, wall_ns)
             self._sync_ns.append(wall_ns)
+            oldest = self._sync_ns[0]
+            while self._rows and next(iter(self._rows)) < oldest:  # rows are in SYNC order
+                del self._rows[next(iter(self._rows))]  # no answer can be filed under it any more
             summary = self._summary
             if summary is not None and summary.start_monotonic is not None \
                     and monotonic >= summary.start_monotonic:
@@ -250,29 +254,31 @@ class JointRecorder:
             summary, writer = self._summary, self._writer
             if summary is None or writer is None or not self._rows:
                 return
+            touched: set[int] = set()  # only a row that got an answer now can be complete now
             for drive in self.drives:
                 feedback = drive.feedback
                 if feedback is not None:
-                    row = self._rows.get(self._sync_of(feedback.bus_time_ns) or -1)
+                    sync_ns = self._sync_of(feedback.bus_time_ns) or -1
+                    row = self._rows.get(sync_ns)
                     if row is not None:
                         row["q"][drive.node_id] = feedback.position
+                        touched.add(sync_ns)
                 if drive.velocity_time_monotonic is not None:
-                    row = self._rows.get(self._sync_of(drive.velocity_bus_time_ns) or -1)
+                    sync_ns = self._sync_of(drive.velocity_bus_time_ns) or -1
+                    row = self._rows.get(sync_ns)
                     if row is not None:
                         row["dq"][drive.node_id] = drive.velocity
+                        touched.add(sync_ns)
             nodes = [drive.node_id for drive in self.drives]
-            for sync_ns in sorted(self._rows):
+            for sync_ns in sorted(touched):
                 row = self._rows.get(sync_ns)
                 if row is None or len(row["q"]) < len(nodes) or len(row["dq"]) < len(nodes):
                     continue
-                for older in [stamp for stamp in self._rows if stamp <= sync_ns]:
-                    del self._rows[older]  # written now, or never (rows stay in time order)
+                while self._rows and next(iter(self._rows)) <= sync_ns:
+                    del self._rows[next(iter(self._rows))]  # written now, or never (time order)
                 self._write_row(summary, writer, sync_ns,
                                 np.array([row["q"][node] for node in nodes]),
                                 np.array([row["dq"][node] for node in nodes]))
-            oldest = self._sync_ns[0] if self._sync_ns else 0
-            for stale in [stamp for stamp in self._rows if stamp < oldest]:
-                del self._rows[stale]  # no answer can be filed under it any more
 
     @staticmethod
     def _write_row(summary: RecordingSummary, writer: JointLogWriter, sync_ns: int,
