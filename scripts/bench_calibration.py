@@ -14,7 +14,12 @@ minimum of ``--repeat`` runs and printed as a ratio to its baseline:
 3. one BLAS thread (the default) against the libraries' default thread count
    while two busy processes share the cores (``--no-load`` skips the load);
 4. growth: time and peak traced memory (tracemalloc: NumPy's allocations) of
-   the geometric calibration for N in ``--growth`` (default 1k..1M).
+   the geometric calibration for N in ``--growth`` (default 1k..1M);
+5. command (issue 26): ``powerball calibrate`` of a simulated 10,000-sample dataset
+   (joint-by-joint, 160 Hz tracker) in a fresh interpreter, as a user runs it, with plots and
+   with ``--no-plots``, with the delay estimated and with ``--delay`` given; wall and CPU time
+   (the command and its plot workers), against ``python -c "import numpy"`` in the same run,
+   interleaved, the minimum of ``--repeat`` runs (targets: 3 s with plots, 1.5 s without).
 
 Wall times depend on what else runs on the machine; the CPU time of this
 process (``time.process_time``, one BLAS thread) is what a run costs on a core
@@ -27,14 +32,20 @@ of its own, and cases 2 and 4 print both.
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import os
 import platform
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
-from timing import best_of
+from timing import best_of, machine_line
 
 from powerball_pin.calibration.observations import MarkerObservations
 from powerball_pin.calibration.pipeline import CalibrationOptions, calibrate
@@ -238,6 +249,51 @@ def growth(args) -> None:
         previous = (count, cpu)
 
 
+def _run_child(command: list[str]) -> tuple[float, float]:
+    """(wall, CPU) seconds of one subprocess run, CPU of it and its children (plot workers)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    began = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - began
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def command_wall(args) -> None:
+    """``powerball calibrate`` of about 10,000 samples in a fresh interpreter: plots or not,
+    delay estimated or given."""
+    from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
+
+    print(f"\n5. powerball calibrate, fresh interpreter ({machine_line()})")
+    with tempfile.TemporaryDirectory() as directory:
+        data, out = Path(directory) / "run", Path(directory) / "out"
+        settings = SimulationSettings(seed=args.seed, tracker_rate_hz=160.0)
+        simulation = simulate_dataset(settings)
+        simulation.write(data)
+        base = [sys.executable, "-m", "powerball_pin", "calibrate", str(data), "-o", str(out),
+                "--force", "--quiet"]
+        cases = {
+            'python -c "import numpy" (baseline)': [sys.executable, "-c", "import numpy"],
+            "calibrate, plots, delay estimated": base,
+            "calibrate --no-plots, delay estimated": [*base, "--no-plots"],
+            "calibrate, plots, --delay given": [*base, "--delay", f"{settings.delay_s}"],
+            "calibrate --no-plots, --delay given": [*base, "--delay", f"{settings.delay_s}",
+                                                    "--no-plots"],
+        }
+        best = {name: (float("inf"), float("inf")) for name in cases}
+        for _ in range(args.repeat):  # interleaved: each round runs every case once
+            for name, command in cases.items():
+                wall, cpu = _run_child(command)
+                best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
+        samples = json.loads((out / "report.json").read_text())["samples"]["used"]
+        print(f"   {samples} samples; minimum of {args.repeat} interleaved runs; "
+              f"load average now {os.getloadavg()[0]:.1f}")
+        numpy_wall = best['python -c "import numpy" (baseline)'][0]
+        for name, (wall, cpu) in best.items():
+            print(f"   {name:40s} wall {wall:6.2f} s ({wall / numpy_wall:5.1f}x numpy)   "
+                  f"CPU {cpu:6.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=10_000)
@@ -254,7 +310,7 @@ def main() -> None:
         "--no-load", action="store_true", help="threads case without the two busy processes"
     )
     parser.add_argument(
-        "--only", choices=("thesis", "compliant", "threads", "growth"), default=None
+        "--only", choices=("thesis", "compliant", "threads", "growth", "command"), default=None
     )
     args = parser.parse_args()
     print(
@@ -269,6 +325,7 @@ def main() -> None:
         "compliant": compliant_case,
         "threads": threads_under_load,
         "growth": growth,
+        "command": command_wall,
     }
     for name, case in cases.items():
         if args.only in (None, name):

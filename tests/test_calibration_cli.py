@@ -22,7 +22,7 @@ def test_static_pose_dataset_calibrates_with_plots(tmp_path, capsys):
     printed = captured.out
     assert "RMS error" in printed and "fixed at nominal" in printed
     # stderr is not a terminal here: no progress at all; every iteration is in the log instead
-    assert captured.err == "" and printed.count("\n") <= 20
+    assert captured.err == "" and printed.count("\n") <= 12  # issue 30: a dozen lines
     log = (out / "calibrate.log").read_text()
     assert log.count("final fit: iteration") >= 2 and "summary:\nsamples:" in log
     assert "marker_marker" not in (out / "report.json").read_text() + log

@@ -27,18 +27,20 @@ plots neither opens a window nor changes ``matplotlib.get_backend()``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
 
 from ..errors import CalibrationError
 from .joint_motion import moving_joint_runs
 from .measurement_model import MarkerMeasurementModel
 from .pipeline import CalibrationResult
+from .plot_names import SERIES_PLOTS, plot_names
 
 NOMINAL_COLOR = "tab:red"
 CALIBRATED_COLOR = "tab:blue"
@@ -245,8 +247,13 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
         (title, [i for i in free if _group_of(result, int(i)) == key]) for title, key in GROUPS
     ]
     groups = [(title, members) for title, members in groups if members]
-    fig = Figure(figsize=(11, 2.6 * len(groups) + 0.6), layout="constrained")
+    # fixed margins (room for the legends on the right), not the constrained layout, and plain
+    # tick labels, not mathtext: the same figure at about 0.6x the time (docs/benchmarks.md)
+    height = 2.6 * len(groups) + 0.6
+    fig = Figure(figsize=(11, height))
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
+    fig.subplots_adjust(left=0.075, right=0.75, bottom=0.55 / height, top=1 - 0.6 / height,
+                        hspace=0.3)
     boundary = len(result.training_solver.history_vectors) - 0.5
     colors = [f"C{k}" for k in range(10)]
     styles = ("-", "--", ":")
@@ -262,6 +269,7 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
             )
         ax.axvline(boundary, color="0.4", lw=0.8, ls="--")
         ax.set_yscale("symlog", linthresh=1.0)
+        ax.yaxis.set_major_formatter(FuncFormatter(_plain_tick))
         ax.axhspan(-1, 1, color="0.9", lw=0)
         ax.set_ylabel("(value - final) / sigma")
         ax.set_title(title, fontsize=10, loc="left")
@@ -278,6 +286,11 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
     )
     fig.suptitle("Parameter convergence in units of each parameter's standard deviation")
     return fig
+
+
+def _plain_tick(value: float, _position: Any) -> str:
+    """A symlog tick as plain text (``-100``, ``0``, ``1e+04``), no mathtext to lay out."""
+    return f"{value:g}"
 
 
 def plot_cpa_axes(result: CalibrationResult) -> Figure:
@@ -467,31 +480,41 @@ def error_series(result: CalibrationResult) -> dict[str, NDArray[Any]]:
     }
 
 
-def write_plots(result: CalibrationResult, directory: str | Path) -> dict[str, Path]:
-    """Write the PNG plots (see the module docstring) into ``directory``.
+def write_plots(result: CalibrationResult, directory: str | Path,
+                names: Sequence[str] | None = None) -> dict[str, Path]:
+    """Write the PNG plots (see the module docstring) into ``directory``, in this process
+    (:func:`.plot_jobs.start_plots` draws them in worker processes).
 
     Args:
         result: the calibration.
         directory: an existing directory.
+        names: the plots to draw (default :func:`.plot_names.plot_names`); the error series are
+            computed only when one of :data:`.plot_names.SERIES_PLOTS` is among them.
 
     Returns:
         Their paths by name (``per_axis``, ``error_histogram``, ...).
 
     Raises:
         OSError: a file cannot be written.
+        CalibrationError: a name is not one of :func:`.plot_names.plot_names`.
     """
     out = Path(directory)
-    e = error_series(result)
-    before, after = e["measured"] - e["before"], e["measured"] - e["after"]
+    wanted = plot_names(result) if names is None else list(names)
+    unknown = sorted(set(wanted) - set(plot_names(result)))
+    if unknown:
+        raise CalibrationError(f"no plot named {', '.join(unknown)} for this calibration; "
+                               f"known: {', '.join(plot_names(result))}")
     figures: dict[str, Callable[[], Figure]] = {
-        "per_axis": lambda: plot_errors_over_time(
-            result, before, after, e["times"], e["sample_times"]
-        ),
-        "error_histogram": lambda: plot_error_histogram(result, before, after),
         "parameter_convergence": lambda: plot_parameter_convergence(result),
-        "track_errors": lambda: plot_track_errors(result, before, after, e["sample_index"]),
         "error_per_iteration": lambda: plot_error_per_iteration(result),
+        "cpa_axes": lambda: plot_cpa_axes(result),
     }
-    if result.cpa is not None and result.cpa.axes:
-        figures["cpa_axes"] = lambda: plot_cpa_axes(result)
-    return {name: _save(make(), out / f"{name}.png") for name, make in figures.items()}
+    if set(wanted) & set(SERIES_PLOTS):
+        e = error_series(result)
+        before, after = e["measured"] - e["before"], e["measured"] - e["after"]
+        figures["per_axis"] = lambda: plot_errors_over_time(result, before, after, e["times"],
+                                                            e["sample_times"])
+        figures["error_histogram"] = lambda: plot_error_histogram(result, before, after)
+        figures["track_errors"] = lambda: plot_track_errors(result, before, after,
+                                                            e["sample_index"])
+    return {name: _save(figures[name](), out / f"{name}.png") for name in wanted}

@@ -28,6 +28,9 @@ from ..atomic_output import atomic_file, write_text_atomic
 from ..model.model_file import model_to_yaml
 from ..model.urdf import urdf_from_model
 from .pipeline import CalibrationResult
+from .summary import selection_lines, summary_lines
+
+__all__ = ["report_dict", "save_samples", "selection_lines", "summary_lines", "write_outputs"]
 
 MODEL_FILE = "model_calibrated.yaml"
 URDF_FILE = "robot_calibrated.urdf"
@@ -312,131 +315,6 @@ def report_dict(result: CalibrationResult, delay_s: float | None = None, sample_
     return report
 
 
-def selection_lines(result: CalibrationResult) -> list[str]:
-    """What was estimated beyond the geometry and why, and the chosen and geometric models on the
-    same held-out samples.
-
-    Args:
-        result: a calibration result.
-
-    Returns:
-        Lines: the estimated terms with their reason (the auto choice with its test, p-values and
-        groups, or the explicit request), the measured repeatability, the held-out comparison.
-    """
-    lines = []
-    selection = result.model_selection
-    if selection is not None:
-        estimated = ", ".join(selection.estimated) or "none"
-        why = []
-        if selection.explicit:
-            why.append("asked for: " + ", ".join(selection.explicit))
-        if selection.mode == "auto":
-            tested = []
-            for family in [c.name.rsplit(" + ", 1)[-1] for c in selection.candidates
-                           if c.p_value is not None and not c.name.startswith("pruning")]:
-                scores = [c for c in selection.candidates if c.name.endswith(f" + {family}")]
-                verdict = "kept" if family in selection.chosen else "not kept"
-                entry = f"{family} {verdict} (p = {scores[-1].p_value:.2g})"
-                if entry not in tested:
-                    tested.append(entry)
-            why.append(
-                f"auto: {', '.join(tested)}; signed-rank test over {selection.groups} "
-                f"{selection.group_kind}, alpha {selection.alpha:g}, smallest reachable p "
-                f"{selection.smallest_reachable_p:.2g}"
-            )
-        elif selection.mode == "skipped":
-            why.append("the model selection was skipped (see notes)")
-        lines.append(f"terms estimated beyond the geometry: {estimated}"
-                     + (f" ({'; '.join(why)})" if why else ""))
-    spread = result.repeatability
-    if spread is not None and spread.sigma_m is not None:
-        lines.append(f"repeatability: {spread.sigma_m * 1e3:.4f} mm per axis from "
-                     f"{spread.repeated_poses} repeatedly read poses ({spread.readings} readings "
-                     f"of {spread.poses} poses)")
-    if result.holdout_geometric is not None and result.holdout_samples:
-        lines.append(
-            f"held-out ({result.holdout_samples} samples, {result.holdout_after.count} points, "
-            f"the same for both): geometric model RMS {result.holdout_geometric.rms * 1e3:.3f} "
-            f"mm (max {result.holdout_geometric.maximum * 1e3:.3f}), chosen model RMS "
-            f"{result.holdout_after.rms * 1e3:.3f} mm "
-            f"(max {result.holdout_after.maximum * 1e3:.3f})"
-        )
-    return lines
-
-
-def summary_lines(result: CalibrationResult) -> list[str]:
-    """A short human summary for the terminal.
-
-    Args:
-        result: a calibration result.
-
-    Returns:
-        Lines without newlines: samples, free and fixed parameters, RMS before/after, held-out
-        errors, model selection, residual delay, the change of every DH value (mm, rad) and the
-        warnings.
-    """
-    reasons = result.identifiability.fixed_reasons
-    physics = [name for name in reasons if name.startswith(("beta_", "compliance_"))]
-    fixed = ", ".join(name for name in reasons if name not in physics)
-    # the beta / compliance entries that do not apply or were not kept: counted, named in the report
-    if physics:
-        fixed += f" (and {len(physics)} beta/compliance entries, reasons in report.json)"
-    lines = [
-        f"samples: {result.observations.sample_count} ({result.observations.measurement_count} "
-        "marker positions, "
-        f"{result.outliers} outliers), start from {result.start_method.replace('_', ' ')}",
-        f"free parameters: {int(result.space.free.sum())}; fixed at nominal: {fixed}",
-        f"RMS error: {result.errors_before.rms * 1e3:.3f} mm nominal -> "
-        f"{result.errors_after.rms * 1e3:.3f} mm "
-        + (
-            f"calibrated; held-out {result.holdout_before.rms * 1e3:.3f} -> "
-            f"{result.holdout_after.rms * 1e3:.3f} mm "
-            f"(max {result.holdout_after.maximum * 1e3:.3f} mm)"
-            if result.holdout_samples
-            else "calibrated; no held-out samples (holdout fraction 0)"
-        ),
-        f"condition number {result.condition_number:.1f}, O1 {result.observability_index:.3g}, "
-        f"{result.solver.iterations} iteration{'' if result.solver.iterations == 1 else 's'}, "
-        f"{result.time_s:.2f} s",
-    ]
-    lines += selection_lines(result)
-    for j in np.flatnonzero(np.isfinite(result.compliance_std)):
-        c, c_std = result.compliance[j], result.compliance_std[j]
-        stiffness = f", stiffness {1 / c:.4g} Nm/rad" if c > 0 else ""
-        lines.append(f"  joint {j + 1} compliance {c:.4g} +- {c_std:.2g} rad/Nm{stiffness}"
-                     + (" (effective: lumped masses)" if result.effective_compliance else ""))
-    for b in np.flatnonzero(np.isfinite(result.beta_std)):
-        lines.append(
-            f"  beta_{b + 1} {result.beta[b]:+.4g} +- {result.beta_std[b]:.2g} rad (Hayati, "
-            "parallel axes)"
-        )
-    for j in np.flatnonzero(np.isfinite(result.harmonics_std).any(axis=1)):
-        (s, c), (s_std, c_std) = result.harmonics[j] * 1e3, result.harmonics_std[j] * 1e3
-        lines.append(f"  joint {j + 1} harmonic error {s:+.4g} sin q + {c:+.4g} cos q mrad "
-                     f"(+- {s_std:.2g}, {c_std:.2g} mrad; amplitude {np.hypot(s, c):.3g} mrad)")
-    residual_s, residual_std_s = result.delay_residual_s, result.delay_residual_std_s
-    if residual_s is not None and residual_std_s is not None:  # the delay was estimated
-        lines.append(
-            f"residual delay: {residual_s * 1e3:+.3f} ms +- "
-            f"{residual_std_s * 1e3:.2g} ms "  # 2 significant digits: sub-microsecond at 1M samples
-            f"(velocities from {result.velocity_source}, {result.samples_with_velocity} samples)"
-        )
-    else:
-        lines.append(f"residual delay: not estimated ({result.delay_fixed_reason})")
-    table, nominal = result.state.dh_table, result.nominal.dh_table()
-    std = result.std[:24].reshape(6, 4)
-    for i in range(6):
-        cells = []
-        for c, label in enumerate(("theta", "d", "a", "alpha")):
-            scale, unit = (1.0, "rad") if c in (0, 3) else (1e3, "mm")
-            delta = (table[i, c] - nominal[i, c]) * scale
-            spread = "fixed" if math.isnan(std[i, c]) else f"+-{std[i, c] * scale:.2g}"
-            cells.append(f"{label} {delta:+.4g} {unit} ({spread})")
-        lines.append(f"  joint {i + 1} change: " + ", ".join(cells))
-    lines += [f"warning: {w}" for w in result.warnings]
-    return lines
-
-
 def write_outputs(
     result: CalibrationResult,
     directory: str | Path,
@@ -444,6 +322,7 @@ def write_outputs(
     sample_summary: Any = None,
     source: dict[str, Any] | None = None,
     plots: bool = True,
+    plot_workers: int | None = None,
 ) -> dict[str, Path]:
     """Write the model file, URDF, report.json, the nominal model, samples.npz and the plots.
 
@@ -454,15 +333,23 @@ def write_outputs(
         sample_summary: the synchronisation summary, or None.
         source: where the data came from, or None.
         plots: also write the PNG plots of :mod:`.plots`.
+        plot_workers: processes drawing them while the other files are written
+            (:func:`.plot_jobs.start_plots`; None: two where two CPUs are available).
 
     Returns:
         The paths written, by kind ("model", "urdf", "report", ...).
 
     Raises:
         OSError: a file cannot be written.
+        CalibrationError: a plot could not be drawn.
     """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
+    drawing = None
+    if plots:  # drawn by worker processes while this one writes the rest
+        from .plot_jobs import start_plots
+
+        drawing = start_plots(result, out, plot_workers)
     paths = {"model": out / MODEL_FILE, "urdf": out / URDF_FILE, "report": out / REPORT_FILE}
     header = (f"Calibrated by powerball calibrate from {result.observations.sample_count} samples; "
               f"held-out RMS {result.holdout_after.rms * 1e3:.3f} mm")
@@ -483,11 +370,8 @@ def write_outputs(
         q_given=None if result.input_observations is None else result.input_observations.q,
     )
     report = report_dict(result, delay_s, sample_summary, source)
-    if plots:
-        from .plots import write_plots
-
-        for name, path in write_plots(result, out).items():
-            paths[name] = path
+    if drawing is not None:
+        paths.update(drawing.wait())
         report["plots"] = sorted(p.name for p in paths.values() if p.suffix == ".png")
     write_text_atomic(
         paths["report"], json.dumps(_json_safe(report), indent=2, allow_nan=False) + "\n"

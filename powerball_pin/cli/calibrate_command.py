@@ -15,8 +15,10 @@ then refines a residual delay from the joint velocities unless
 
 Printing: on a terminal one progress line on stderr, redrawn in place with the
 current step or iteration (nothing on stderr when it is a file or pipe, or with
-``--quiet``); the summary on stdout; every step and iteration, with the seconds
-since the start, and the summary in ``OUT/calibrate.log``.
+``--quiet``); a summary of at most a dozen lines on stdout
+(``calibration.summary.terminal_summary_lines`` and the files written); every step
+and iteration, with the seconds since the start, and the full summary (standard
+deviations of the DH changes, every warning) in ``OUT/calibrate.log``.
 """
 
 from __future__ import annotations
@@ -304,7 +306,8 @@ def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
     from ..atomic_output import check_output_directory, output_directory
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.pipeline import CalibrationOptions
-    from ..calibration.report import summary_lines, write_outputs
+    from ..calibration.report import write_outputs
+    from ..calibration.summary import summary_lines, terminal_summary_lines
 
     joints, tracker, nominal, static, source = _read_inputs(args, say)
     inputs = [
@@ -351,7 +354,7 @@ def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
         say.add(["", "summary:", *summary])
         paths["log"] = say.write(staging / LOG_FILE)
     say.close()
-    for line in summary:
+    for line in terminal_summary_lines(result, LOG_FILE):
         print(line)
     print(f"wrote {', '.join(p.name for p in paths.values())} to {args.output} "
           f"(every step and iteration in {LOG_FILE})")

@@ -1,0 +1,62 @@
+"""Plots drawn by worker processes beside the other outputs (issue 26): the same files as drawn
+in process, errors of a worker raised in the caller, no duplicated output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from powerball_pin.calibration.pipeline import calibrate
+from powerball_pin.calibration.plot_jobs import start_plots
+from powerball_pin.calibration.plot_names import FIT_PLOTS, SERIES_PLOTS, plot_names
+from powerball_pin.calibration.plots import write_plots
+from powerball_pin.calibration.synthetic import (
+    ANGLE_STD,
+    DEFAULT_CAMERA_POSE,
+    DEFAULT_MARKER_OFFSETS,
+    LENGTH_STD,
+    SyntheticTruth,
+    joint_by_joint_configurations,
+    synthetic_observations,
+)
+from powerball_pin.errors import CalibrationError
+from powerball_pin.model.model_file import default_model
+from powerball_pin.model.perturbation import perturbed_model
+
+
+@pytest.fixture(scope="module")
+def result():
+    rng = np.random.default_rng(5)
+    nominal = default_model()
+    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD,
+                                           distribution="gaussian"),
+                           DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
+    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]),
+                                      samples_per_sweep=40)
+    return calibrate(synthetic_observations(truth, q, rng), nominal)
+
+
+def test_workers_write_the_same_files_as_this_process(result, tmp_path, capsys):
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    serial.mkdir()
+    parallel.mkdir()
+    print("before", end="")  # unflushed: a forked worker must not print it again
+    here = write_plots(result, serial)
+    job = start_plots(result, parallel, workers=2)
+    assert len(job._running) == 2  # two workers forked, nothing drawn here
+    there = job.wait()
+    assert list(there) == list(here) == plot_names(result)
+    assert set(plot_names(result)) == set(SERIES_PLOTS + FIT_PLOTS)  # this run has a CPA
+    for name in here:  # Agg draws the same pixels in a worker: identical PNG bytes
+        assert there[name].read_bytes() == here[name].read_bytes(), name
+    assert capsys.readouterr().out == "before"
+
+
+def test_a_worker_error_is_raised_in_the_caller(result, tmp_path):
+    missing = tmp_path / "no such directory"
+    with pytest.raises(OSError, match="no such directory"):
+        start_plots(result, missing, workers=2).wait()
+    with pytest.raises(OSError, match="no such directory"):  # the same error drawn in process
+        start_plots(result, missing, workers=1).wait()
+    with pytest.raises(CalibrationError, match="no plot named scatter"):
+        write_plots(result, tmp_path, ["scatter"])
