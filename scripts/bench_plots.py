@@ -4,7 +4,10 @@ Issue 26 asks ``powerball calibrate`` of 10,000 samples to draw its plots in 3 s
 A simulated joint-by-joint calibration (a perturbed Powerball, 0.1 mm tracker noise, three
 markers, ``--samples`` samples) is made once; then every plot is drawn and saved ``--repeat``
 times and the fastest run is printed, with its ratio to the baseline of the same run: an empty
-figure of the same size saved as PNG (what a plot costs before it draws anything).
+figure of the same size saved as PNG (what a plot costs before it draws anything). Last, all of
+them as ``powerball calibrate`` draws them, ``plot_jobs.start_plots`` (two workers forked from
+this process, where Matplotlib is already imported: the command's workers import it themselves),
+against ``write_plots`` in this process, interleaved.
 
     python scripts/bench_plots.py [--samples 10000] [--repeat 5]
 """
@@ -12,17 +15,17 @@ figure of the same size saved as PNG (what a plot costs before it draws anything
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from timing import best_of
+from timing import best_of, machine_line
 
 from powerball_pin.calibration import plots
 from powerball_pin.calibration.pipeline import calibrate
+from powerball_pin.calibration.plot_jobs import start_plots
 from powerball_pin.calibration.synthetic import (
     ANGLE_STD,
     DEFAULT_CAMERA_POSE,
@@ -52,7 +55,7 @@ def main() -> None:
     result = calibrate(synthetic_observations(truth, q, rng), nominal)
     print(f"calibration of {q.shape[0]} samples ({result.observations.measurement_count} marker "
           f"positions): {time.perf_counter() - began:.2f} s (once)")
-    print(f"load average {os.getloadavg()[0]:.1f} (1 min) on {os.cpu_count()} cores")
+    print(machine_line())
     with tempfile.TemporaryDirectory() as directory:
         out = Path(directory)
         baseline = best_of(lambda: plots._save(Figure(figsize=(10, 7.5)), out / "empty.png"),
@@ -79,10 +82,16 @@ def main() -> None:
                               args.repeat)
             total += seconds
             print(f"{name + '.png':44s} {seconds:7.3f} s {seconds / baseline:5.1f}x")
-        whole = best_of(lambda: plots.write_plots(result, out), args.repeat)
         print(f"{'sum of the above':44s} {total:7.3f} s")
-        print(f"{'write_plots (all, as powerball calibrate)':44s} {whole:7.3f} s "
-              f"{whole / baseline:5.1f}x")
+        serial, workers = float("inf"), float("inf")
+        for _ in range(args.repeat):  # interleaved
+            serial = min(serial, best_of(lambda: plots.write_plots(result, out), 1))
+            workers = min(workers, best_of(lambda: start_plots(result, out, 2).wait(), 1))
+        print(f"{'write_plots (all, in this process)':44s} {serial:7.3f} s "
+              f"{serial / baseline:5.1f}x")
+        print(f"{'start_plots(workers=2).wait() (as calibrate)':44s} {workers:7.3f} s "
+              f"{workers / baseline:5.1f}x   ({workers / serial:.2f}x in this process)")
+        print(f"{machine_line()} at the end")
 
 
 if __name__ == "__main__":

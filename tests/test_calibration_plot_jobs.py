@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from powerball_pin.calibration.pipeline import calibrate
-from powerball_pin.calibration.plot_jobs import start_plots
+from powerball_pin.calibration.plot_jobs import PlotWorkers, start_plots
 from powerball_pin.calibration.plot_names import FIT_PLOTS, SERIES_PLOTS, plot_names
 from powerball_pin.calibration.plots import write_plots
 from powerball_pin.calibration.synthetic import (
@@ -42,8 +42,10 @@ def test_workers_write_the_same_files_as_this_process(result, tmp_path, capsys):
     parallel.mkdir()
     print("before", end="")  # unflushed: a forked worker must not print it again
     here = write_plots(result, serial)
-    job = start_plots(result, parallel, workers=2)
-    assert len(job._running) == 2  # two workers forked, nothing drawn here
+    workers = PlotWorkers(2)  # forked now, importing Matplotlib while this process goes on
+    assert workers.count == 2
+    job = start_plots(result, parallel, workers)
+    assert job.worker is not None  # the worker draws, not this process
     there = job.wait()
     assert list(there) == list(here) == plot_names(result)
     assert set(plot_names(result)) == set(SERIES_PLOTS + FIT_PLOTS)  # this run has a CPA
@@ -60,3 +62,6 @@ def test_a_worker_error_is_raised_in_the_caller(result, tmp_path):
         start_plots(result, missing, workers=1).wait()
     with pytest.raises(CalibrationError, match="no plot named scatter"):
         write_plots(result, tmp_path, ["scatter"])
+    with PlotWorkers(2) as unused:  # closed without a request (a refused calibration)
+        process = unused._process
+    assert not process.is_alive()  # ended, not left behind

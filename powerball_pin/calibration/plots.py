@@ -141,8 +141,9 @@ def plot_errors_over_time(result: CalibrationResult, errors_before: NDArray, err
     Returns:
         The figure (three panels, x, y, z).
     """
-    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    fig = Figure(figsize=(10, 7.5))  # fixed margins, room for the legend on the right
     axes = fig.subplots(3, 1, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.8, bottom=0.07, top=0.95, hspace=0.12)
     spans = _held_out_spans(sample_times, result.held_out_indices)
     for c, (ax, label) in enumerate(zip(axes, "xyz", strict=True)):
         for k, (start, end) in enumerate(spans):
@@ -200,8 +201,9 @@ def plot_error_histogram(
     after = np.linalg.norm(errors_after, axis=1) * 1e3
     top = float(np.percentile(np.r_[before, after], 99.5)) if before.size else 1.0
     bins = np.linspace(0.0, max(top, 1e-6), 60)
-    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    fig = Figure(figsize=(8, 4.5))
     ax = fig.subplots()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)
     ax.hist(
         np.clip(before, 0, top),
         bins.tolist(),
@@ -247,8 +249,8 @@ def plot_parameter_convergence(result: CalibrationResult) -> Figure:
         (title, [i for i in free if _group_of(result, int(i)) == key]) for title, key in GROUPS
     ]
     groups = [(title, members) for title, members in groups if members]
-    # fixed margins (room for the legends on the right), not the constrained layout, and plain
-    # tick labels, not mathtext: the same figure at about 0.6x the time (docs/benchmarks.md)
+    # plain tick labels, not mathtext (fixed margins in every figure here, not the constrained
+    # layout: the same figures at about 0.6-0.8x the time, docs/benchmarks.md)
     height = 2.6 * len(groups) + 0.6
     fig = Figure(figsize=(11, height))
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
@@ -309,8 +311,9 @@ def plot_cpa_axes(result: CalibrationResult) -> Figure:
     if result.cpa is None:
         raise CalibrationError("the calibration result has no circle-point analysis to plot")
     cpa = result.cpa
-    fig = Figure(figsize=(7, 6), layout="constrained")
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.95)
     for j, axis in sorted(cpa.axes.items()):
         rows = np.arange(axis.segment.start, axis.segment.stop)
         rows = rows[thinned_rows(rows.size)]
@@ -426,8 +429,9 @@ def plot_error_per_iteration(result: CalibrationResult) -> Figure:
     kept = [0] + [k for k in range(1, len(vectors)) if not np.array_equal(vectors[k],
                                                                           vectors[k - 1])]
     values = np.r_[result.errors_before.rms, np.asarray(rms)[kept]] * 1e3
-    fig = Figure(figsize=(7, 4), layout="constrained")
+    fig = Figure(figsize=(7, 4))
     ax = fig.subplots()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.91)
     ax.plot([0], values[:1], "s", color=NOMINAL_COLOR, ms=7,
             label="nominal (camera, markers fitted)")
     ax.plot(np.arange(1, values.size), values[1:], "o-", color=CALIBRATED_COLOR,

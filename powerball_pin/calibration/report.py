@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from ..model.model_file import model_to_yaml
 from ..model.urdf import urdf_from_model
 from .pipeline import CalibrationResult
 from .summary import selection_lines, summary_lines
+
+if TYPE_CHECKING:
+    from .plot_jobs import PlotWorkers
 
 __all__ = ["report_dict", "save_samples", "selection_lines", "summary_lines", "write_outputs"]
 
@@ -322,7 +325,7 @@ def write_outputs(
     sample_summary: Any = None,
     source: dict[str, Any] | None = None,
     plots: bool = True,
-    plot_workers: int | None = None,
+    plot_workers: int | PlotWorkers | None = None,
 ) -> dict[str, Path]:
     """Write the model file, URDF, report.json, the nominal model, samples.npz and the plots.
 
@@ -333,8 +336,9 @@ def write_outputs(
         sample_summary: the synchronisation summary, or None.
         source: where the data came from, or None.
         plots: also write the PNG plots of :mod:`.plots`.
-        plot_workers: processes drawing them while the other files are written
-            (:func:`.plot_jobs.start_plots`; None: two where two CPUs are available).
+        plot_workers: :class:`.plot_jobs.PlotWorkers` started earlier, or the number of
+            processes drawing the plots while the other files are written (None: two where two
+            CPUs are available; :func:`.plot_jobs.start_plots`).
 
     Returns:
         The paths written, by kind ("model", "urdf", "report", ...).

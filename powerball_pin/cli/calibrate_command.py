@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -233,9 +234,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 def _calibrate_command(args: argparse.Namespace) -> int:
     say = LoggedProgress("calibrate", args.quiet)  # every line to calibrate.log, one shown
+    workers = None
+    if not args.no_plots:  # forked now: Matplotlib is imported while the data are calibrated
+        from ..calibration.plot_jobs import PlotWorkers
+
+        workers = PlotWorkers()
     try:
-        return _calibrate_logged(args, say)
+        return _calibrate_logged(args, say, workers)
     finally:
+        if workers is not None:
+            workers.close()
         say.close()
 
 
@@ -302,7 +310,7 @@ def _delay(args: argparse.Namespace, joints, tracker, nominal, static: bool,
     return delay
 
 
-def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
+def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress, plot_workers: Any) -> int:
     from ..atomic_output import check_output_directory, output_directory
     from ..calibration.from_logs import calibrate_logs
     from ..calibration.pipeline import CalibrationOptions
@@ -350,6 +358,7 @@ def _calibrate_logged(args: argparse.Namespace, say: LoggedProgress) -> int:
             sample_summary=samples.summary,
             source=source,
             plots=not args.no_plots,
+            plot_workers=plot_workers,
         )
         say.add(["", "summary:", *summary])
         paths["log"] = say.write(staging / LOG_FILE)
