@@ -22,6 +22,7 @@ the mean over the round's calls; ratios are ours / peer from the same round's mi
 header gives the CPU's SIMD level and the load averages, which inflate every absolute figure.
 
     PYTHONPATH=. python scripts/bench_peers.py [--poses 2000] [--batch 20000] [--rounds 7]
+        [--compiled]
 """
 
 from __future__ import annotations
@@ -194,9 +195,20 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--arms", default=",".join(ARMS))
+    parser.add_argument("--compiled", action="store_true",
+                        help="our compiled (Numba) kernels from the first call "
+                             "(ik.kernel_choice.use_compiled_kernel); default: the automatic "
+                             "choice, interpreted single poses")
     args = parser.parse_args()
+    kernels = "automatic kernel choice"
+    if args.compiled:
+        from powerball_pin.ik import kernel_choice
+
+        switch = getattr(kernel_choice, "use_compiled_kernel", None)
+        kernels = ("compiled kernels (use_compiled_kernel)" if switch is not None and switch(True)
+                   else "compiled kernels not available: automatic choice")
     print(f"{platform.machine()}, CPython {platform.python_version()}, NumPy {np.__version__}; "
-          f"{machine_line()}; minimum of {args.rounds} interleaved rounds")
+          f"{machine_line()}; minimum of {args.rounds} interleaved rounds; ours: {kernels}")
     for name in args.arms.split(","):
         ik_case(name, args)
     pinocchio_case(args)
