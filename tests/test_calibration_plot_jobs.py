@@ -3,6 +3,9 @@ in process, errors of a worker raised in the caller, no duplicated output."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -20,6 +23,7 @@ from powerball_pin.calibration.synthetic import (
     synthetic_observations,
 )
 from powerball_pin.errors import CalibrationError
+from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
 from powerball_pin.model.model_file import default_model
 from powerball_pin.model.perturbation import perturbed_model
 
@@ -65,3 +69,17 @@ def test_a_worker_error_is_raised_in_the_caller(result, tmp_path):
     with PlotWorkers(2) as unused:  # closed without a request (a refused calibration)
         process = unused._process
     assert not process.is_alive()  # ended, not left behind
+
+
+def test_a_refused_calibrate_prints_one_line_not_the_workers_traceback(tmp_path):
+    """The worker forked at the start is ended quietly when the command fails."""
+    data = tmp_path / "static"
+    simulate_dataset(SimulationSettings(seed=1, sequence="static-poses", pose_count=20)).write(data)
+    completed = subprocess.run(  # fails after the fork: the model file is read with the data
+        [sys.executable, "-m", "powerball_pin", "calibrate", str(data), "-o",
+         str(tmp_path / "out"), "--model", str(tmp_path / "missing.yaml")],
+        capture_output=True, text=True, check=False)
+    assert completed.returncode == 2
+    assert completed.stderr.splitlines() == [completed.stderr.strip()]
+    assert "missing.yaml" in completed.stderr and "Traceback" not in completed.stderr
+    assert not (tmp_path / "out").exists()

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import sys
 import threading
 import traceback
@@ -99,7 +100,12 @@ def _draw_forked(result: CalibrationResult, directory: Path,
 
 def _serve(connection: Connection, workers: int) -> None:
     """The worker: import Matplotlib at once, then draw the one request it is sent, its shares
-    split with a child forked from it, and send the combined answer."""
+    split with a child forked from it, and send the combined answer. Interrupts and termination
+    end it quietly (the CLI's handlers, inherited, would raise and print a traceback): the
+    caller reports them."""
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
     from . import plots  # noqa: F401 - imported while the caller still calibrates
 
     try:
