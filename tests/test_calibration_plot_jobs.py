@@ -83,3 +83,18 @@ def test_a_refused_calibrate_prints_one_line_not_the_workers_traceback(tmp_path)
     assert completed.stderr.splitlines() == [completed.stderr.strip()]
     assert "missing.yaml" in completed.stderr and "Traceback" not in completed.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_calibrate_loads_neither_pinocchio_nor_matplotlib_itself(tmp_path):
+    """The calibration needs no Pinocchio (the measurement model is NumPy; Pinocchio is its
+    cross-check) and, with the plots drawn by the worker, the command's process no Matplotlib."""
+    from test_startup import _loaded_modules
+
+    data = tmp_path / "static"
+    simulate_dataset(SimulationSettings(seed=1, sequence="static-poses", pose_count=20)).write(data)
+    common = ("calibrate", str(data), "--delay", "0", "--quiet")
+    bare = _loaded_modules(arguments=(*common, "-o", str(tmp_path / "a"), "--no-plots"))
+    assert [m for m in ("pinocchio", "matplotlib", "scipy.ndimage") if m in bare] == []
+    plotted = _loaded_modules(arguments=(*common, "-o", str(tmp_path / "b")))
+    assert "matplotlib" not in plotted and "powerball_pin.calibration.plot_jobs" in plotted
+    assert (tmp_path / "b" / "per_axis.png").read_bytes()[:4] == b"\x89PNG"

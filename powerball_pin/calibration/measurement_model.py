@@ -43,17 +43,21 @@ joint placements and frame Jacobians and is the cross-check used by the tests.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CalibrationError
 from ..model.dh_jacobian import DH_COLUMN_COUNT, DHFrames, cross_into, position_jacobian_into
 from ..model.dh_kinematics import dh_transform
-from ..model.kinematics import Kinematics
 from ..model.robot_model import FixedFrame, RobotModel
 from ..model.transforms import transform_from_rotation_translation
 from .observations import MarkerObservations
 from .parameters import DH_PARAMETER_COUNT, CalibrationState, ParameterSpace, right_jacobian_so3
+
+if TYPE_CHECKING:  # Pinocchio is loaded by the cross-checks only, not by a calibration
+    from ..model.kinematics import Kinematics
 
 CHUNK_SIZE = 8192
 """(sample, marker) pairs per evaluation chunk: the buffers stay in cache, the loop overhead small.
@@ -445,6 +449,8 @@ def marker_jacobian_pinocchio(
         "flange",
         transform_from_rotation_translation(np.eye(3), np.asarray(marker_offset, float)),
     )
+    from ..model.kinematics import Kinematics
+
     kinematics = Kinematics(robot.with_frames((*robot.frames, marker_frame)))
     q = np.asarray(q, dtype=float)
     frames = dh_frames_pinocchio(kinematics, q)

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import median_filter
 
 from ..errors import MeasurementError
 from .logs import JointLog, TrackerLog
@@ -52,6 +51,8 @@ def grid_speed_joints(
     speed[1:-1] = np.linalg.norm(q[2:] - q[:-2], axis=1) / step
     valid = np.isfinite(speed)
     if valid.sum() > 5:
+        from scipy.ndimage import median_filter  # here: building samples needs no SciPy import
+
         speed[valid] = median_filter(speed[valid], size=5, mode="nearest")
     return speed
 
@@ -92,6 +93,8 @@ class FrameSpeed:
                 "delay"
             )
         # an outlier makes a two-frame spike: a running median over 5 frames removes it
+        from scipy.ndimage import median_filter  # imported by the delay search only
+
         midpoints = t[:-1] + np.diff(t) // 2
         return cls(midpoints[valid], median_filter(speed[valid], size=5, mode="nearest"))
 
