@@ -98,14 +98,19 @@ def _draw_forked(result: CalibrationResult, directory: Path,
     return pid, receive
 
 
-def _serve(connection: Connection, workers: int) -> None:
+_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                 if hasattr(signal, name))
+
+
+def _serve(connection: Connection, callers_end: Connection, workers: int) -> None:
     """The worker: import Matplotlib at once, then draw the one request it is sent, its shares
     split with a child forked from it, and send the combined answer. Interrupts and termination
     end it quietly (the CLI's handlers, inherited, would raise and print a traceback): the
     caller reports them."""
-    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), signal.SIG_DFL)
+    for number in _SIGNALS:  # blocked by the caller around the fork: none is lost meanwhile
+        signal.signal(number, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+    callers_end.close()  # so that the caller closing its end ends the recv below
     from . import plots  # noqa: F401 - imported while the caller still calibrates
 
     try:
@@ -129,6 +134,16 @@ def _serve(connection: Connection, workers: int) -> None:
     failed = [answer for answer in answers if answer[0] != "ok"]
     connection.send(failed[0] if failed else ("ok", {k: v for _, paths in answers
                                                      for k, v in paths.items()}))
+
+
+def _end(process: Any) -> None:
+    """Terminate ``process`` if it still runs, kill it if that does not end it, and reap it."""
+    if process.is_alive():
+        process.terminate()
+        process.join(timeout=2.0)
+    if process.is_alive():
+        process.kill()
+    process.join()
 
 
 class PlotWorkers:
@@ -155,9 +170,16 @@ class PlotWorkers:
             sys.stderr.flush()
             context = multiprocessing.get_context("fork")
             self._connection, theirs = context.Pipe()
-            self._process = context.Process(target=_serve, args=(theirs, self.count),
+            self._process = context.Process(target=_serve,
+                                            args=(theirs, self._connection, self.count),
                                             name="calibration-plots", daemon=True)
-            self._process.start()
+            # the worker inherits the caller's handlers (the CLI's raise); it sets its own with
+            # these signals blocked, so a SIGTERM sent right after the fork is not swallowed
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+            try:
+                self._process.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
             theirs.close()
 
     def start(self, result: CalibrationResult, directory: str | Path) -> PlotJob:
@@ -191,9 +213,7 @@ class PlotWorkers:
         if self._connection is not None:
             self._connection.close()
             self._connection = None
-            if self._process.is_alive():
-                self._process.terminate()
-            self._process.join()
+            _end(self._process)
 
     def __enter__(self) -> PlotWorkers:
         return self
@@ -241,11 +261,8 @@ class PlotJob:
                                    "before it finished") from None
         finally:
             connection.close()
-            if process.is_alive() and process.exitcode is None:
-                process.join(timeout=5.0)
-            if process.is_alive():  # interrupted, or it hangs
-                process.terminate()
-                process.join()
+            process.join(timeout=5.0)  # it exits once it has answered
+            _end(process)  # interrupted, or it hangs
         if kind == "OSError":
             raise OSError(payload)
         if kind != "ok":
