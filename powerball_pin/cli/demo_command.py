@@ -66,7 +66,8 @@ def run_demo(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     from ..calibration.from_logs import calibrate_logs
-    from ..calibration.report import summary_lines, write_outputs
+    from ..calibration.report import write_outputs
+    from ..calibration.summary import terminal_summary_lines
     from ..measurement.simulator import SimulationSettings, simulate_dataset
     from ..measurement.synchronisation import estimate_delay
 
@@ -95,11 +96,7 @@ def _demo(args: argparse.Namespace, out: Path, staging: Path) -> int:
     progress.stage("4/4 writing the model, URDF, report.json and plots")
     write_outputs(result, staging / "calibration", delay_s=calibration.delay_s,
                   sample_summary=calibration.samples.summary)
-    lines = summary_lines(result)
-    physics = ("held-out RMS: geometric", "model selection", "  beta_")
-    for line in lines[:4] + [
-        line for line in lines[4:] if line.startswith(physics) or " compliance " in line
-    ]:
+    for line in terminal_summary_lines(result, "report.json"):  # what calibrate prints
         print(line)
     signed = result.state.dh_table - simulation.true_model.dh_table()
     error = np.abs(signed)
