@@ -6,38 +6,19 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import numpy as np
 import pytest
+from synthetic_calibration import joint_by_joint_calibration
 
-from powerball_pin.calibration.pipeline import calibrate
 from powerball_pin.calibration.plot_jobs import PlotWorkers, start_plots
 from powerball_pin.calibration.plot_names import FIT_PLOTS, SERIES_PLOTS, plot_names
 from powerball_pin.calibration.plots import write_plots
-from powerball_pin.calibration.synthetic import (
-    ANGLE_STD,
-    DEFAULT_CAMERA_POSE,
-    DEFAULT_MARKER_OFFSETS,
-    LENGTH_STD,
-    SyntheticTruth,
-    joint_by_joint_configurations,
-    synthetic_observations,
-)
 from powerball_pin.errors import CalibrationError
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
-from powerball_pin.model.model_file import default_model
-from powerball_pin.model.perturbation import perturbed_model
 
 
 @pytest.fixture(scope="module")
 def result():
-    rng = np.random.default_rng(5)
-    nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD,
-                                           distribution="gaussian"),
-                           DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
-    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]),
-                                      samples_per_sweep=40)
-    return calibrate(synthetic_observations(truth, q, rng), nominal)
+    return joint_by_joint_calibration(5, 40)
 
 
 def test_workers_write_the_same_files_as_this_process(result, tmp_path, capsys):

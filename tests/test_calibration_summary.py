@@ -10,38 +10,21 @@ import re
 
 import numpy as np
 import pytest
+from synthetic_calibration import joint_by_joint_calibration
 
-from powerball_pin.calibration.pipeline import CalibrationResult, calibrate
+from powerball_pin.calibration.pipeline import CalibrationResult
 from powerball_pin.calibration.summary import (
     TERMINAL_SUMMARY_LINES,
     summary_lines,
     terminal_summary_lines,
 )
-from powerball_pin.calibration.synthetic import (
-    ANGLE_STD,
-    DEFAULT_CAMERA_POSE,
-    DEFAULT_MARKER_OFFSETS,
-    LENGTH_STD,
-    SyntheticTruth,
-    joint_by_joint_configurations,
-    synthetic_observations,
-)
 from powerball_pin.cli import main
 from powerball_pin.measurement.simulator import SimulationSettings, simulate_dataset
-from powerball_pin.model.model_file import default_model
-from powerball_pin.model.perturbation import perturbed_model
 
 
 @pytest.fixture(scope="module")
 def result():
-    rng = np.random.default_rng(3)
-    nominal = default_model()
-    truth = SyntheticTruth(perturbed_model(nominal, rng, LENGTH_STD, ANGLE_STD,
-                                           distribution="gaussian"),
-                           DEFAULT_CAMERA_POSE, DEFAULT_MARKER_OFFSETS, 1e-4)
-    q = joint_by_joint_configurations(nominal, start=np.array([0, 0.5, 1.0, 0, 0.8, 0]),
-                                      samples_per_sweep=60)
-    return calibrate(synthetic_observations(truth, q, rng), nominal)
+    return joint_by_joint_calibration(3, 60)
 
 
 def _numbers(line: str) -> list[float]:
